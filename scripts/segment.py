@@ -1,0 +1,72 @@
+"""Segment one movie: per-frame outline measures, onset, collapse and QC images."""
+
+from pathlib import Path
+
+import cv2
+import pandas as pd
+
+from cavrheo.contract import FRAME_COLUMNS
+from cavrheo.io import open_log, write_csv, write_json
+from cavrheo.segment import draw_qc, segment_movie
+from cavrheo.video import MovieError, iter_frames, probe
+
+log = open_log(snakemake.log[0], "segment")
+movie = snakemake.input.movie
+fps = snakemake.params.fps
+um_per_px = snakemake.params.um_per_px
+n_qc = snakemake.params.options.get("n_qc_frames", 4)
+qc_dir = Path(snakemake.output.qc)
+qc_dir.mkdir(parents=True, exist_ok=True)
+
+meta = {"movie": movie, "fps": fps, "um_per_px": um_per_px, "status": "ok", "reason": ""}
+stream_error = []
+
+
+def frames_until_error(frames):
+    """Yield decoded frames; a decode failure ends the stream and is recorded."""
+    try:
+        yield from frames
+    except MovieError as err:
+        stream_error.append(err)
+
+
+try:
+    info = probe(movie, fps=fps)
+    meta.update(
+        width_px=info.width,
+        height_px=info.height,
+        n_frames_reported=info.n_frames_reported,
+        fps_container=info.fps_container,
+        codec=info.codec,
+        rotation_deg=info.rotation_deg,
+    )
+    result = segment_movie(
+        frames_until_error(iter_frames(movie)), fps=fps, um_per_px=um_per_px, n_qc=n_qc
+    )
+except (MovieError, OSError, ValueError) as err:
+    log.error("cannot read %s: %s", movie, err)
+    write_csv(snakemake.output.frames, pd.DataFrame(columns=list(FRAME_COLUMNS)))
+    meta.update(status="failed", reason=f"movie {movie}: {err}", n_frames=0)
+    write_json(snakemake.output.meta, meta)
+else:
+    meta.update(
+        n_frames=result.n_frames,
+        onset_frame=result.onset_frame,
+        collapse_frame=result.collapse_frame,
+        segment_reason=result.reason,
+    )
+    if stream_error:
+        err = stream_error[0]
+        meta.update(
+            status="failed", reason=f"movie {movie}: {err.message} at frame {err.frame_reached}"
+        )
+    elif not result.ok:
+        meta.update(status="failed", reason=f"movie {movie}: {result.reason}")
+    elif result.reason:
+        meta.update(status="flagged", reason=f"movie {movie}: {result.reason}")
+    write_csv(snakemake.output.frames, result.frames)
+    for frame_index, image, row, needle_mask in result.qc:
+        drawn = draw_qc(image, row, needle_mask=needle_mask, um_per_px=um_per_px)
+        cv2.imwrite(str(qc_dir / f"frame_{frame_index:05d}.png"), drawn[:, :, ::-1])
+    write_json(snakemake.output.meta, meta)
+log.info("%s: status %s %s", movie, meta["status"], meta["reason"])

@@ -1,0 +1,1142 @@
+"""Bubble-growth kinetics: growth-law fits, the aspect-ratio turn, GVG, Deborah number, R_min.
+
+Conventions
+-----------
+Time.  Every ``time_s`` passed in is growth time: t = 0 is the first frame in which the
+bubble is detected (onset), and the series ends at the collapse. Times returned with a
+``_ms`` suffix are on the same clock, in milliseconds. Radii are in mm, as in the frame
+tables; R_min is computed in SI and returned in mm.
+
+Growth law (eq. 12, 13).  ``R(t) = R0 + R1 (1 - exp(-t/tau))``; ``R0`` is the radius at
+onset, ``R0 + R1`` the plateau. Where the data need it (AICc lower by more than
+``richards_delta_aicc``, 10 by default, i.e. the exponential is ~150 times less likely)
+the Richards generalisation ``R(t) = R0 + R1 (1 - exp(-t/tau))**nu`` is used instead. It
+keeps R(0) = R0 and the plateau R0 + R1, so R0 and R1 mean the same in both laws; ``nu``
+shapes the approach (nu = 1 is eq. 12). The law used is recorded in ``GrowthFit.law``.
+
+Fit.  Bounded least squares (``scipy.optimize.least_squares``) in two passes: a robust
+pass (``loss="soft_l1"``, scale = the noise sd estimated from the MAD of Savitzky-Golay
+residuals) that finds the outliers (|residual| > ``outlier_k`` x the MAD noise sd of the
+robust fit's residuals, 4 by default), then an ordinary least-squares pass on the inliers,
+whose Jacobian gives the covariance ``s^2 (J^T J)^-1`` (s^2 = RSS / (n - p), as
+``curve_fit`` with ``absolute_sigma=False``) and 95 % intervals from the t distribution
+with n - p degrees of freedom. A fit is refused (``ok=False`` with the reason, never a
+number that merely looks fine) when there are fewer than ``min_points`` finite frames,
+when the smoothed radius falls by more than the noise allows (non-monotonic growth),
+when the observed window is shorter than ``min_window_tau`` (1.5) time constants or the
+95 % interval of tau is wider than ``max_tau_rel_ci`` (50 %) of tau on either side (the
+plateau is not reached, so tau is not determined), or when a parameter sits on a bound.
+
+AR turn.  Two models are fitted robustly to the aspect-ratio series:
+
+* "minimum" (E gels): a parabola on each side of a vertex ``t_m``, continuous with zero
+  slope there, ``AR = AR_min + p (t - t_m)^2`` before and ``AR_min + q (t - t_m)^2``
+  after (p, q >= 0). This is exactly the synthetic truth
+  ``AR_min + a_pre (1 - t/t_m)^2`` / ``AR_min + a_post ((t - t_m)/(T - t_m))^2`` with
+  ``p = a_pre / t_m^2``, ``q = a_post / (T - t_m)^2``. Turn time = the fitted vertex
+  ``t_m`` (sub-frame), ``ar_at_turn = AR_min``.
+* "plateau" (VE gels): ``AR = AR_inf + dAR exp(-t/tau_AR)``. The turn is where AR has
+  become constant, defined as the time at which 95 % of the excess has decayed:
+  ``t = tau_AR ln 20``, ``ar_at_turn = AR_inf + dAR / 20``.
+
+Rule: noise sd ``sigma`` from the MAD of Savitzky-Golay residuals. "minimum" when the
+fitted rise after the vertex and the fitted fall before it both exceed ``k_sigma`` x sigma
+(3 by default), at least ``min_side_points`` frames lie on each side, and the
+piecewise-parabola model has the lower AICc. Otherwise "plateau" when the fitted decay
+of the exponential model over the window exceeds ``k_sigma`` x sigma. Otherwise "none"
+(``ok=False``). AICc of both models uses residuals truncated at 4 sigma so that a few
+outlier frames do not decide the comparison. A plateau whose 95 % time lies beyond the
+last frame is reported with ``ok=False`` (AR never became constant inside the window).
+
+GVG.  ``GVG = R Rddot + 1.5 Rdot^2`` (inertial side of eq. 14) in m^2/s^2. With eq. 12
+``GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1))``, ``u = exp(-t/tau)``, whose minimum lies at
+``t* = tau ln(5 R1 / (R0 + R1))`` (NaN when ``5 R1 <= R0 + R1``: the minimum would be at
+or before onset).
+
+Deborah number.  ``De = tau2 / (R / Rdot)`` with tau2 the slow Prony time; the workflow
+evaluates R and Rdot from the growth law at the AR turn (E: the minimum; VE: the time AR
+becomes constant, as above).
+
+R_min (eq. 2).  See :func:`solve_x_log_x` and :func:`r_min_ratio`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import optimize, signal, special, stats
+
+__all__ = [
+    "ARTurn",
+    "GVGFromData",
+    "GrowthFit",
+    "ar_turn",
+    "deborah",
+    "fit_growth",
+    "growth_accel_mm_s2",
+    "growth_law_mm",
+    "growth_velocity_mm_s",
+    "gvg_from_data",
+    "gvg_min_ms",
+    "gvg_series",
+    "noise_sd",
+    "r_min_mm",
+    "r_min_ratio",
+    "solve_x_log_x",
+]
+
+# Normal-consistency factor of the median absolute deviation.
+_MAD_TO_SD = 1.4826
+
+
+# --------------------------------------------------------------------------- growth law
+
+
+def _richards_parts(t_s: NDArray, tau_ms: float) -> tuple[NDArray, NDArray]:
+    tau_s = tau_ms * 1e-3
+    u = np.exp(-t_s / tau_s)
+    return u, 1.0 - u
+
+
+def growth_law_mm(
+    t_s: ArrayLike, r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0
+) -> NDArray[np.float64]:
+    """Bubble radius from the growth law.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Growth time, s (t = 0 at onset).
+    r0_mm, r1_mm : float
+        Radius at onset and rise to the plateau, mm.
+    tau_ms : float
+        Time constant, ms.
+    nu : float, optional
+        Richards shape exponent; 1 (default) is eq. 12.
+
+    Returns
+    -------
+    ndarray
+        R(t), mm.
+
+    Notes
+    -----
+    Eq. 12: ``R = R0 + R1 (1 - exp(-t/tau))``; Richards: ``R0 + R1 (1 - exp(-t/tau))**nu``.
+    """
+    t = np.asarray(t_s, dtype=float)
+    _, g = _richards_parts(t, tau_ms)
+    return r0_mm + r1_mm * np.power(np.clip(g, 0.0, None), nu)
+
+
+def growth_velocity_mm_s(
+    t_s: ArrayLike, r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0
+) -> NDArray[np.float64]:
+    """Radial velocity dR/dt of the growth law, mm/s.
+
+    Parameters are those of :func:`growth_law_mm`; ``r0_mm`` does not enter but is kept
+    so that the three functions share one signature.
+
+    Notes
+    -----
+    Eq. 13: ``dR/dt = (R1/tau) exp(-t/tau)``; Richards:
+    ``R1 nu g**(nu-1) u / tau`` with ``u = exp(-t/tau)``, ``g = 1 - u``.
+    """
+    t = np.asarray(t_s, dtype=float)
+    tau_s = tau_ms * 1e-3
+    u, g = _richards_parts(t, tau_ms)
+    if nu == 1.0:
+        return r1_mm / tau_s * u
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return r1_mm * nu * np.power(g, nu - 1.0) * u / tau_s
+
+
+def growth_accel_mm_s2(
+    t_s: ArrayLike, r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0
+) -> NDArray[np.float64]:
+    """Radial acceleration d2R/dt2 of the growth law, mm/s^2.
+
+    Notes
+    -----
+    Derivative of eq. 13: ``-(R1/tau^2) exp(-t/tau)``; Richards:
+    ``R1 nu g**(nu-2) (u/tau^2) ((nu - 1) u - g)``.
+    """
+    t = np.asarray(t_s, dtype=float)
+    tau_s = tau_ms * 1e-3
+    u, g = _richards_parts(t, tau_ms)
+    if nu == 1.0:
+        return -r1_mm / tau_s**2 * u
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return r1_mm * nu * np.power(g, nu - 2.0) * (u / tau_s**2) * ((nu - 1.0) * u - g)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _as_series(time_s: ArrayLike, values: ArrayLike, name: str) -> tuple[NDArray, NDArray]:
+    """Check a (time, value) pair and drop non-finite rows (undetected frames)."""
+    t = np.asarray(time_s, dtype=float)
+    y = np.asarray(values, dtype=float)
+    if t.ndim != 1 or y.ndim != 1:
+        raise ValueError(f"time_s and {name} must be 1-D, got shapes {t.shape} and {y.shape}")
+    if t.shape != y.shape:
+        raise ValueError(f"time_s and {name} differ in length: {t.size} vs {y.size}")
+    keep = np.isfinite(t) & np.isfinite(y)
+    t, y = t[keep], y[keep]
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        raise ValueError("time_s must be strictly increasing")
+    return t, y
+
+
+def noise_sd(y: ArrayLike, *, window: int = 7, polyorder: int = 3) -> float:
+    """Per-point noise sd of a smooth series, from the MAD of Savitzky-Golay residuals.
+
+    A local cubic over 7 frames follows the growth curve at 240 fps to well below the
+    noise, so the residual is noise times ``(1 - h0)`` in variance, ``h0`` the filter's
+    central weight; the MAD makes the estimate insensitive to a few outlier frames.
+
+    Parameters
+    ----------
+    y : array_like
+        Evenly sampled series (any unit; the sd is returned in the same unit).
+    window, polyorder : int, optional
+        Savitzky-Golay window (odd) and polynomial order.
+
+    Returns
+    -------
+    float
+        Noise sd; NaN when the series is shorter than ``window``.
+    """
+    y = np.asarray(y, dtype=float)
+    if y.size < window:
+        return float("nan")
+    resid = y - signal.savgol_filter(y, window, polyorder, mode="interp")
+    h0 = signal.savgol_coeffs(window, polyorder)[window // 2]
+    mad = np.median(np.abs(resid - np.median(resid)))
+    return float(_MAD_TO_SD * mad / np.sqrt(1.0 - h0))
+
+
+def _mad_sd(resid: NDArray) -> float:
+    return float(_MAD_TO_SD * np.median(np.abs(resid - np.median(resid))))
+
+
+def _aicc(rss: float, n: int, n_params: int) -> float:
+    """AICc of a Gaussian least-squares fit; the noise variance counts as a parameter."""
+    k = n_params + 1
+    if n - k - 1 <= 0 or rss <= 0:
+        return float("nan")
+    return float(n * np.log(rss / n) + 2 * k + 2 * k * (k + 1) / (n - k - 1))
+
+
+def _covariance(jac: NDArray, resid: NDArray) -> NDArray | None:
+    n, p = jac.shape
+    if n <= p:
+        return None
+    s2 = float(resid @ resid) / (n - p)
+    try:
+        return s2 * np.linalg.inv(jac.T @ jac)
+    except np.linalg.LinAlgError:
+        return None
+
+
+# --------------------------------------------------------------------------- fit_growth
+
+
+@dataclass(frozen=True, eq=False)
+class GrowthFit:
+    """Result of :func:`fit_growth`.
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+        False with a reason a person can act on when the fit is not trustworthy.
+    law : str
+        "exponential" (eq. 12) or "richards".
+    r0_mm, r1_mm, tau_ms : float
+        Fitted constants (NaN when the fit could not be made at all).
+    nu : float or None
+        Richards exponent, None for the exponential law.
+    se, ci95 : dict
+        Standard errors and 95 % t intervals ``(lo, hi)`` keyed by parameter name.
+    r2, rmse_mm : float
+        Coefficient of determination and RMS residual over the inliers.
+    n_points, n_outliers : int
+        Inlier frames used by the final fit, and frames rejected as outliers.
+    aic : dict
+        AICc of each law tried (same inliers), keyed by law name.
+    residuals_mm : ndarray
+        Data minus model at every finite input frame (outliers included).
+    """
+
+    ok: bool
+    reason: str
+    law: str = "exponential"
+    r0_mm: float = float("nan")
+    r1_mm: float = float("nan")
+    tau_ms: float = float("nan")
+    nu: float | None = None
+    se: dict = field(default_factory=dict)
+    ci95: dict = field(default_factory=dict)
+    r2: float = float("nan")
+    rmse_mm: float = float("nan")
+    n_points: int = 0
+    n_outliers: int = 0
+    aic: dict = field(default_factory=dict)
+    residuals_mm: NDArray = field(default_factory=lambda: np.empty(0))
+
+    def summary(self) -> dict:
+        """Flat JSON-ready record (contract names where they exist)."""
+        out = {
+            "fit_ok": self.ok,
+            "fit_reason": self.reason,
+            "growth_law": self.law,
+            "r0_mm": self.r0_mm,
+            "r1_mm": self.r1_mm,
+            "tau_ms": self.tau_ms,
+            "nu": self.nu,
+            "fit_r2": self.r2,
+            "fit_rmse_mm": self.rmse_mm,
+            "fit_n_points": self.n_points,
+            "fit_n_outliers": self.n_outliers,
+        }
+        for name, value in self.se.items():
+            out[f"{name}_se"] = value
+        for name, (lo, hi) in self.ci95.items():
+            out[f"{name}_ci95_lo"] = lo
+            out[f"{name}_ci95_hi"] = hi
+        for law, value in self.aic.items():
+            out[f"aicc_{law}"] = value
+        return out
+
+
+def _model_and_jac(t_ms: NDArray, params: NDArray, richards: bool) -> tuple[NDArray, NDArray]:
+    r0, r1, tau = params[:3]
+    nu = params[3] if richards else 1.0
+    u = np.exp(-t_ms / tau)
+    g = 1.0 - u
+    gnu = np.power(g, nu)
+    model = r0 + r1 * gnu
+    # d g^nu / d tau = -nu g^(nu-1) (t/tau^2) u, written with the finite ratio
+    # (t u)/(tau g) -> 1 as t -> 0 so that nu < 1 does not produce 0 * inf at onset.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(g > 0, t_ms * u / (tau * g), 1.0)
+        dlog = np.where(g > 0, np.log(np.where(g > 0, g, 1.0)), 0.0)
+    cols = [np.ones_like(t_ms), gnu, -r1 * nu * gnu * ratio / tau]
+    if richards:
+        cols.append(r1 * gnu * dlog)
+    return model, np.column_stack(cols)
+
+
+def _fit_once(
+    t_ms: NDArray,
+    y: NDArray,
+    w: NDArray,
+    x0: NDArray,
+    lower: NDArray,
+    upper: NDArray,
+    *,
+    richards: bool,
+    loss: str,
+    f_scale: float,
+) -> optimize.OptimizeResult:
+    def fun(p: NDArray) -> NDArray:
+        return (_model_and_jac(t_ms, p, richards)[0] - y) * w
+
+    def jac(p: NDArray) -> NDArray:
+        return _model_and_jac(t_ms, p, richards)[1] * w[:, None]
+
+    x0 = np.clip(x0, lower + 1e-12 * np.abs(lower), upper - 1e-12 * np.abs(upper))
+    return optimize.least_squares(
+        fun,
+        x0,
+        jac=jac,
+        bounds=(lower, upper),
+        loss=loss,
+        f_scale=f_scale,
+        x_scale="jac",
+        max_nfev=2000,
+    )
+
+
+def _initial_guess(t_ms: NDArray, y_smooth: NDArray) -> NDArray:
+    r0 = float(y_smooth[0])
+    r1 = max(float(y_smooth[-1] - y_smooth[0]), 1e-6)
+    # time to 63 % of the observed rise; the observed rise underestimates R1 if the plateau
+    # is not reached, which only makes the start conservative.
+    target = r0 + (1.0 - np.exp(-1.0)) * r1
+    above = np.nonzero(y_smooth >= target)[0]
+    tau = float(t_ms[above[0]] - t_ms[0]) if above.size else float(t_ms[-1] - t_ms[0])
+    return np.array([r0, r1, max(tau, 1e-3)])
+
+
+def _smooth(y: NDArray) -> NDArray:
+    # A 5-frame median removes isolated outlier frames before the polynomial smoother.
+    med = signal.medfilt(y, 5) if y.size >= 5 else y
+    med[:2], med[-2:] = y[:2], y[-2:]
+    win = min(11, y.size if y.size % 2 else y.size - 1)
+    if win < 5:
+        return med
+    return signal.savgol_filter(med, win, 2, mode="interp")
+
+
+def fit_growth(
+    time_s: ArrayLike,
+    r_eff_mm: ArrayLike,
+    *,
+    min_points: int = 8,
+    sigma_mm: float | ArrayLike | None = None,
+    allow_richards: bool = True,
+    richards_delta_aicc: float = 10.0,
+    outlier_k: float = 4.0,
+    min_window_tau: float = 1.5,
+    max_tau_rel_ci: float = 0.5,
+    monotonic_k: float = 4.0,
+) -> GrowthFit:
+    """Fit the growth law (eq. 12) to an effective-radius series.
+
+    Parameters
+    ----------
+    time_s : array_like
+        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped.
+    r_eff_mm : array_like
+        Effective radius ``2A/P`` (eq. 11), mm; NaN for undetected frames.
+    min_points : int, optional
+        Fewest finite frames accepted.
+    sigma_mm : float or array_like, optional
+        Per-frame radius uncertainty, mm, used as relative weights ``1/sigma``. Standard
+        errors are always scaled by the residual variance.
+    allow_richards : bool, optional
+        Try the Richards law and use it when AICc is lower by more than
+        ``richards_delta_aicc``.
+    outlier_k : float, optional
+        Frames whose robust-fit residual exceeds ``outlier_k`` noise sd are excluded from
+        the final least-squares pass.
+    min_window_tau : float, optional
+        Shortest observed window accepted, in units of the fitted tau.
+    max_tau_rel_ci : float, optional
+        Largest accepted half-width of tau's 95 % interval relative to tau.
+    monotonic_k : float, optional
+        The smoothed radius may fall below its running maximum by at most ``monotonic_k``
+        noise sd (and 5 % of the rise) before the series counts as non-monotonic.
+
+    Returns
+    -------
+    GrowthFit
+        See the class. ``ok=False`` carries the reason (too few frames, non-monotonic,
+        plateau not reached, tau undetermined, parameter on a bound, solver failure).
+
+    Notes
+    -----
+    Eq. 12, 13 of the paper; the procedure is described in the module docstring.
+    """
+    t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
+    if min_points < 4:
+        raise ValueError(f"min_points must be >= 4 (3 parameters + noise), got {min_points}")
+    if sigma_mm is None:
+        w_all = np.ones_like(y)
+    else:
+        sig = np.broadcast_to(np.asarray(sigma_mm, dtype=float), np.shape(r_eff_mm))
+        sig = sig[np.isfinite(np.asarray(time_s, float)) & np.isfinite(np.asarray(r_eff_mm, float))]
+        if np.any(~np.isfinite(sig)) or np.any(sig <= 0):
+            raise ValueError("sigma_mm must be finite and > 0")
+        w_all = 1.0 / sig
+    n = y.size
+    if n < min_points:
+        return GrowthFit(False, f"too few detected frames for a growth fit ({n} < {min_points})")
+    t_ms = t_s * 1e3
+
+    y_s = _smooth(y)
+    sigma = noise_sd(y) if n >= 7 else _mad_sd(np.diff(y)) / np.sqrt(2.0)
+    rise = float(np.max(y_s) - y_s[0])
+    if not np.isfinite(sigma) or sigma <= 0:
+        sigma = max(1e-6, 1e-3 * abs(rise))
+    drawdown = float(np.max(np.maximum.accumulate(y_s) - y_s))
+    if rise <= monotonic_k * sigma:
+        return GrowthFit(
+            False,
+            f"radius does not grow: rise {rise:.4g} mm is within {monotonic_k:g} noise sd "
+            f"({sigma:.2g} mm)",
+        )
+    if drawdown > max(monotonic_k * sigma, 0.05 * rise):
+        return GrowthFit(
+            False,
+            f"non-monotonic growth: smoothed radius falls {drawdown:.3g} mm below its running "
+            f"maximum (noise sd {sigma:.2g} mm, rise {rise:.3g} mm); check the growth window",
+        )
+
+    window_ms = float(t_ms[-1] - t_ms[0])
+    frame_ms = float(np.median(np.diff(t_ms)))
+    x0 = _initial_guess(t_ms, y_s)
+    y_span = float(np.max(y) - np.min(y))
+    lower = np.array([0.0, 0.0, 0.05 * frame_ms])
+    upper = np.array([np.max(y) + y_span, 50.0 * max(y_span, np.max(y)), 50.0 * window_ms])
+
+    f_scale = sigma * float(np.median(w_all))
+    robust = _fit_once(
+        t_ms, y, w_all, x0, lower, upper, richards=False, loss="soft_l1", f_scale=f_scale
+    )
+    resid_robust = y - _model_and_jac(t_ms, robust.x, False)[0]
+    sd_robust = _mad_sd(resid_robust * w_all) or f_scale
+    inlier = np.abs(resid_robust * w_all) <= outlier_k * sd_robust
+    if inlier.sum() < min_points:
+        return GrowthFit(False, f"too few inlier frames ({inlier.sum()} < {min_points})")
+    ti, yi, wi = t_ms[inlier], y[inlier], w_all[inlier]
+
+    fits: dict[str, optimize.OptimizeResult] = {}
+    fits["exponential"] = _fit_once(
+        ti, yi, wi, robust.x, lower, upper, richards=False, loss="linear", f_scale=1.0
+    )
+    aic = {"exponential": _aicc(float(np.sum(fits["exponential"].fun ** 2)), ti.size, 3)}
+    if allow_richards and ti.size > 6:
+        lo_r, hi_r = np.append(lower, 0.2), np.append(upper, 5.0)
+        fits["richards"] = _fit_once(
+            ti,
+            yi,
+            wi,
+            np.append(fits["exponential"].x, 1.0),
+            lo_r,
+            hi_r,
+            richards=True,
+            loss="linear",
+            f_scale=1.0,
+        )
+        aic["richards"] = _aicc(float(np.sum(fits["richards"].fun ** 2)), ti.size, 4)
+    law = "exponential"
+    if "richards" in aic and aic["exponential"] - aic["richards"] > richards_delta_aicc:
+        law = "richards"
+    best = fits[law]
+    richards = law == "richards"
+    names = ["r0_mm", "r1_mm", "tau_ms"] + (["nu"] if richards else [])
+    params = best.x
+    model_all = _model_and_jac(t_ms, params, richards)[0]
+    residuals = y - model_all
+    resid_in = residuals[inlier]
+    rss = float(resid_in @ resid_in)
+    tss = float(np.sum((yi - yi.mean()) ** 2))
+    r2 = 1.0 - rss / tss if tss > 0 else float("nan")
+    rmse = float(np.sqrt(rss / yi.size))
+
+    jac = _model_and_jac(ti, params, richards)[1] * wi[:, None]
+    cov = _covariance(jac, best.fun)
+    se: dict = {}
+    ci: dict = {}
+    if cov is not None and np.all(np.diag(cov) >= 0):
+        tq = float(stats.t.ppf(0.975, ti.size - len(names)))
+        for i, name in enumerate(names):
+            s = float(np.sqrt(cov[i, i]))
+            se[name] = s
+            ci[name] = (float(params[i] - tq * s), float(params[i] + tq * s))
+
+    base = {
+        "law": law,
+        "r0_mm": float(params[0]),
+        "r1_mm": float(params[1]),
+        "tau_ms": float(params[2]),
+        "nu": float(params[3]) if richards else None,
+        "se": se,
+        "ci95": ci,
+        "r2": float(r2),
+        "rmse_mm": rmse,
+        "n_points": int(ti.size),
+        "n_outliers": int(n - ti.size),
+        "aic": aic,
+        "residuals_mm": residuals,
+    }
+    reason = ""
+    lo_b, hi_b = (np.append(lower, 0.2), np.append(upper, 5.0)) if richards else (lower, upper)
+    on_bound = [
+        nm
+        for nm, p, lo_, hi_ in zip(names, params, lo_b, hi_b, strict=True)
+        if np.isclose(p, lo_, rtol=1e-6, atol=0) or np.isclose(p, hi_, rtol=1e-6, atol=0)
+    ]
+    tau = float(params[2])
+    if not best.success:
+        reason = f"growth fit did not converge: {best.message}"
+    elif on_bound:
+        reason = f"growth fit parameter(s) on a bound: {', '.join(on_bound)}"
+    elif not se:
+        reason = "growth fit covariance is singular: parameters not determined"
+    elif window_ms < min_window_tau * tau:
+        reason = (
+            f"plateau not reached: window {window_ms:.1f} ms < {min_window_tau:g} tau "
+            f"(tau = {tau:.1f} ms)"
+        )
+    elif (ci["tau_ms"][1] - tau) > max_tau_rel_ci * tau:
+        reason = (
+            f"tau not determined: 95 % interval {ci['tau_ms'][0]:.1f}-{ci['tau_ms'][1]:.1f} ms "
+            f"for tau = {tau:.1f} ms"
+        )
+    return GrowthFit(ok=not reason, reason=reason, **base)
+
+
+# --------------------------------------------------------------------------- AR turn
+
+
+@dataclass(frozen=True)
+class ARTurn:
+    """Result of :func:`ar_turn`.
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+        False (with the reason) for kind "none" and for a plateau not reached in the window.
+    kind : str
+        "minimum" (E-like), "plateau" (VE-like) or "none".
+    t_ms : float
+        Turn time on the growth clock, ms (NaN for "none").
+    ar_at_turn : float
+        Model aspect ratio at the turn.
+    t_se_ms : float
+        Standard error of ``t_ms`` from the fit's Jacobian, ms.
+    noise_sd : float
+        Per-frame AR noise sd used by the rule.
+    aicc_minimum, aicc_plateau : float
+        AICc of the two models (truncated residuals, see module docstring).
+    rise, fall : float
+        Fitted AR rise after / fall before the vertex of the minimum model.
+    decay : float
+        Fitted AR decay over the window of the plateau model.
+    """
+
+    ok: bool
+    reason: str
+    kind: str = "none"
+    t_ms: float = float("nan")
+    ar_at_turn: float = float("nan")
+    t_se_ms: float = float("nan")
+    noise_sd: float = float("nan")
+    aicc_minimum: float = float("nan")
+    aicc_plateau: float = float("nan")
+    rise: float = float("nan")
+    fall: float = float("nan")
+    decay: float = float("nan")
+
+
+def _vpar(t: NDArray, m: float, p: float, q: float, tm: float) -> NDArray:
+    d2 = (t - tm) ** 2
+    return m + np.where(t < tm, p, q) * d2
+
+
+def _vpar_jac(t: NDArray, m: float, p: float, q: float, tm: float) -> NDArray:
+    before = t < tm
+    d = t - tm
+    return np.column_stack(
+        [
+            np.ones_like(t),
+            np.where(before, d**2, 0.0),
+            np.where(before, 0.0, d**2),
+            -2.0 * np.where(before, p, q) * d,
+        ]
+    )
+
+
+def _fit_minimum(t: NDArray, y: NDArray, sigma: float, frame: float) -> tuple[NDArray, NDArray]:
+    """Piecewise parabola: grid over the vertex (non-negative LS), then robust refinement."""
+    grid = np.arange(t[1], t[-2] + 1e-12, frame / 4.0)
+    best_rss, best = np.inf, None
+    for tm in grid:
+        d2 = (t - tm) ** 2
+        a = np.column_stack([np.ones_like(t), np.where(t < tm, d2, 0.0), np.where(t < tm, 0.0, d2)])
+        coef, rnorm = optimize.nnls(a, y)
+        if rnorm < best_rss:
+            best_rss, best = rnorm, np.append(coef, tm)
+    assert best is not None
+    bounds = ([-np.inf, 0.0, 0.0, t[0]], [np.inf, np.inf, np.inf, t[-1]])
+    x = best
+    # Robust pass to find outlier frames, then plain least squares on the inliers (full
+    # efficiency for Gaussian noise, and the Jacobian then gives honest standard errors).
+    for loss, keep in (("soft_l1", np.ones_like(t, bool)), ("linear", None)):
+        if keep is None:
+            keep = np.abs(y - _vpar(t, *x)) <= 4.0 * sigma
+        tk, yk = t[keep], y[keep]
+        x = optimize.least_squares(
+            lambda x_, tk=tk, yk=yk: _vpar(tk, *x_) - yk,
+            x,
+            jac=lambda x_, tk=tk: _vpar_jac(tk, *x_),
+            bounds=bounds,
+            loss=loss,
+            f_scale=sigma,
+            x_scale="jac",
+        ).x
+    return x, y - _vpar(t, *x)
+
+
+def _decay(t: NDArray, x: NDArray) -> NDArray:
+    return x[0] + x[1] * np.exp(-t / x[2])
+
+
+def _decay_jac(t: NDArray, x: NDArray) -> NDArray:
+    e = np.exp(-t / x[2])
+    return np.column_stack([np.ones_like(t), e, x[1] * e * t / x[2] ** 2])
+
+
+def _fit_decay(t: NDArray, y: NDArray, sigma: float, frame: float) -> tuple[NDArray, NDArray]:
+    window = t[-1] - t[0]
+    y_s = _smooth(y)
+    x0 = np.array([y_s[-1], y_s[0] - y_s[-1], window / 3.0])
+
+    lower = [-np.inf, -np.inf, frame / 4.0]
+    upper = [np.inf, np.inf, 50.0 * window]
+    x = x0
+    x[2] = np.clip(x[2], lower[2] * 1.01, upper[2] / 1.01)
+    for loss, keep in (("soft_l1", np.ones_like(t, bool)), ("linear", None)):
+        if keep is None:
+            keep = np.abs(y - _decay(t, x)) <= 4.0 * sigma
+        tk, yk = t[keep], y[keep]
+        x = optimize.least_squares(
+            lambda x_, tk=tk, yk=yk: _decay(tk, x_) - yk,
+            x,
+            jac=lambda x_, tk=tk: _decay_jac(tk, x_),
+            bounds=(lower, upper),
+            loss=loss,
+            f_scale=sigma,
+            x_scale="jac",
+        ).x
+    return x, y - _decay(t, x)
+
+
+def _se_from(jac: NDArray, resid: NDArray, mask: NDArray, index: int) -> float:
+    cov = _covariance(jac[mask], resid[mask])
+    if cov is None or cov[index, index] < 0:
+        return float("nan")
+    return float(np.sqrt(cov[index, index]))
+
+
+def ar_turn(
+    time_s: ArrayLike,
+    ar: ArrayLike,
+    *,
+    k_sigma: float = 3.0,
+    min_points: int = 10,
+    min_side_points: int = 3,
+    noise_ar: float | None = None,
+) -> ARTurn:
+    """Find the aspect-ratio turn: a minimum (E gels) or the approach to a plateau (VE gels).
+
+    Parameters
+    ----------
+    time_s : array_like
+        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped.
+    ar : array_like
+        Aspect ratio major/minor (>= 1) of each frame.
+    k_sigma : float, optional
+        A rise, fall or decay counts when it exceeds ``k_sigma`` noise sd.
+    min_points : int, optional
+        Fewest finite frames accepted.
+    min_side_points : int, optional
+        Fewest frames required on each side of a minimum.
+    noise_ar : float, optional
+        Per-frame AR noise sd if known; estimated from the data otherwise.
+
+    Returns
+    -------
+    ARTurn
+        Kind, turn time (ms, sub-frame), AR at the turn and the time's standard error.
+
+    Notes
+    -----
+    Models, conventions and the decision rule are in the module docstring. The turn is
+    what the paper's Table 3 calls the "bubble inflection time" (E gels) and the point
+    "when AR reached a constant value" (VE gels, Fig. 6).
+    """
+    t_s, y = _as_series(time_s, ar, "ar")
+    n = y.size
+    if n < min_points:
+        return ARTurn(False, f"too few frames with an aspect ratio ({n} < {min_points})")
+    t = t_s * 1e3
+    frame = float(np.median(np.diff(t)))
+    sigma = float(noise_ar) if noise_ar is not None else noise_sd(y)
+    if not np.isfinite(sigma) or sigma <= 0:
+        sigma = 1e-6
+    clip = (4.0 * sigma) ** 2
+
+    xm, rm = _fit_minimum(t, y, sigma, frame)
+    xd, rd = _fit_decay(t, y, sigma, frame)
+    aic_m = _aicc(float(np.sum(np.minimum(rm**2, clip))), n, 4)
+    aic_d = _aicc(float(np.sum(np.minimum(rd**2, clip))), n, 3)
+    m, p, q, tm = xm
+    fall = float(p * (t[0] - tm) ** 2)
+    rise = float(q * (t[-1] - tm) ** 2)
+    n_before = int(np.sum(t < tm))
+    n_after = int(np.sum(t > tm))
+    decay = float(xd[1] * (np.exp(-t[0] / xd[2]) - np.exp(-t[-1] / xd[2])))
+    common = {
+        "noise_sd": sigma,
+        "aicc_minimum": aic_m,
+        "aicc_plateau": aic_d,
+        "rise": rise,
+        "fall": fall,
+        "decay": decay,
+    }
+
+    thr = k_sigma * sigma
+    is_min = (
+        rise > thr
+        and fall > thr
+        and n_before >= min_side_points
+        and n_after >= min_side_points
+        and aic_m < aic_d
+    )
+    if is_min:
+        jac = _vpar_jac(t, *xm)
+        se = _se_from(jac, rm, np.abs(rm) <= 4.0 * sigma, 3)
+        return ARTurn(True, "", "minimum", float(tm), float(m), se, **common)
+    if abs(decay) > thr:
+        ar_inf, dar, tau = xd
+        t_turn = float(tau * np.log(20.0))
+        jac = _decay_jac(t, xd)
+        se = np.log(20.0) * _se_from(jac, rd, np.abs(rd) <= 4.0 * sigma, 2)
+        reason = ""
+        if t_turn > t[-1]:
+            reason = (
+                f"AR still changing at the last frame: 95 % of its decay at {t_turn:.1f} ms, "
+                f"window ends at {t[-1]:.1f} ms"
+            )
+        return ARTurn(
+            not reason, reason, "plateau", t_turn, float(ar_inf + dar / 20.0), float(se), **common
+        )
+    if rise > thr and n_after >= min_side_points:
+        why = f"AR rises from onset without a minimum inside the window (rise {rise:.3g})"
+    else:
+        why = (
+            f"no significant AR change: rise {rise:.3g}, fall {fall:.3g}, decay {decay:.3g} "
+            f"vs {k_sigma:g} x noise sd {sigma:.2g}"
+        )
+    return ARTurn(False, why, "none", **common)
+
+
+# --------------------------------------------------------------------------- GVG
+
+
+def gvg_min_ms(r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0) -> float:
+    """Time of the GVG minimum of the growth law, ms.
+
+    Parameters
+    ----------
+    r0_mm, r1_mm, tau_ms : float
+        Growth-law constants (eq. 12).
+    nu : float, optional
+        Richards exponent; for nu != 1 the minimum is found numerically on [0, 20 tau].
+
+    Returns
+    -------
+    float
+        ``t* = tau ln(5 R1 / (R0 + R1))`` for eq. 12; NaN when ``5 R1 <= R0 + R1`` (the
+        minimum would lie at or before onset) or the constants are not finite.
+
+    Notes
+    -----
+    GVG is the left side of eq. 14, ``R Rddot + 1.5 Rdot^2``. With u = exp(-t/tau),
+    ``GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1))``; d/du = 0 gives ``u* = (R0+R1)/(5 R1)``.
+    """
+    vals = np.array([r0_mm, r1_mm, tau_ms], dtype=float)
+    if not np.all(np.isfinite(vals)) or tau_ms <= 0:
+        return float("nan")
+    if nu == 1.0:
+        arg = 5.0 * r1_mm / (r0_mm + r1_mm)
+        return float(tau_ms * np.log(arg)) if arg > 1.0 else float("nan")
+    t_grid = np.linspace(0.0, 20.0 * tau_ms, 4001)[1:] * 1e-3
+    g = gvg_series(t_grid, r0_mm, r1_mm, tau_ms, nu=nu)
+    i = int(np.nanargmin(g))
+    if i == 0 or i == g.size - 1:
+        return float("nan")
+    res = optimize.minimize_scalar(
+        lambda ts: float(gvg_series(np.array([ts]), r0_mm, r1_mm, tau_ms, nu=nu)[0]),
+        bounds=(t_grid[i - 1], t_grid[i + 1]),
+        method="bounded",
+        options={"xatol": 1e-9},
+    )
+    return float(res.x * 1e3)
+
+
+def gvg_series(
+    time_s: ArrayLike, r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0
+) -> NDArray[np.float64]:
+    """Growth velocity gradient ``R Rddot + 1.5 Rdot^2`` of the growth law, m^2/s^2.
+
+    Parameters
+    ----------
+    time_s : array_like
+        Growth time, s.
+    r0_mm, r1_mm, tau_ms : float
+        Growth-law constants; ``nu`` the Richards exponent (1 = eq. 12).
+
+    Returns
+    -------
+    ndarray
+        GVG, m^2/s^2 (mm -> m conversion applied).
+
+    Notes
+    -----
+    Inertial side of eq. 14 with eq. 12, 13.
+    """
+    r = growth_law_mm(time_s, r0_mm, r1_mm, tau_ms, nu=nu) * 1e-3
+    v = growth_velocity_mm_s(time_s, r0_mm, r1_mm, tau_ms, nu=nu) * 1e-3
+    a = growth_accel_mm_s2(time_s, r0_mm, r1_mm, tau_ms, nu=nu) * 1e-3
+    return r * a + 1.5 * v**2
+
+
+@dataclass(frozen=True, eq=False)
+class GVGFromData:
+    """Result of :func:`gvg_from_data`.
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+        False when the series is too short/uneven or the minimum sits at a window edge.
+    time_s : ndarray
+        Times of the evaluated frames, s.
+    gvg_m2_s2 : ndarray
+        ``R Rddot + 1.5 Rdot^2`` from Savitzky-Golay derivatives, m^2/s^2.
+    t_min_ms : float
+        Time of the GVG minimum (parabolic interpolation between frames), ms.
+    gvg_min_m2_s2 : float
+        GVG at that frame, m^2/s^2.
+    window_frames, polyorder : int
+        Savitzky-Golay settings used.
+    """
+
+    ok: bool
+    reason: str
+    time_s: NDArray = field(default_factory=lambda: np.empty(0))
+    gvg_m2_s2: NDArray = field(default_factory=lambda: np.empty(0))
+    t_min_ms: float = float("nan")
+    gvg_min_m2_s2: float = float("nan")
+    window_frames: int = 0
+    polyorder: int = 0
+
+
+def gvg_from_data(
+    time_s: ArrayLike, r_mm: ArrayLike, *, window_frames: int = 15, polyorder: int = 3
+) -> GVGFromData:
+    """GVG from measured radii via Savitzky-Golay derivatives, and the time of its minimum.
+
+    Parameters
+    ----------
+    time_s : array_like
+        Growth time, s, evenly spaced (one frame apart; gaps from undetected frames are
+        refused).
+    r_mm : array_like
+        Radius, mm.
+    window_frames, polyorder : int, optional
+        Savitzky-Golay window (odd, frames) and polynomial order. The second derivative
+        amplifies noise by ~1/dt^2, so the window trades resolution (the GVG minimum of
+        the E gels is ~8 frames from onset) against noise.
+
+    Returns
+    -------
+    GVGFromData
+
+    Notes
+    -----
+    Model-free counterpart of :func:`gvg_series` (eq. 14, inertial side).
+    """
+    t, r = _as_series(time_s, r_mm, "r_mm")
+    if window_frames % 2 == 0 or window_frames <= polyorder:
+        raise ValueError(
+            f"window_frames must be odd and > polyorder, got {window_frames}, {polyorder}"
+        )
+    if t.size < window_frames:
+        return GVGFromData(False, f"too few frames ({t.size} < window {window_frames})")
+    dt = np.diff(t)
+    step = float(np.median(dt))
+    if np.any(np.abs(dt - step) > 0.01 * step):
+        return GVGFromData(False, "frames are not evenly spaced (missing detections?)")
+    r_m = r * 1e-3
+    rs = signal.savgol_filter(r_m, window_frames, polyorder, mode="interp")
+    v = signal.savgol_filter(r_m, window_frames, polyorder, deriv=1, delta=step, mode="interp")
+    a = signal.savgol_filter(r_m, window_frames, polyorder, deriv=2, delta=step, mode="interp")
+    gvg = rs * a + 1.5 * v**2
+    i = int(np.argmin(gvg))
+    common = {"time_s": t, "gvg_m2_s2": gvg, "window_frames": window_frames, "polyorder": polyorder}
+    if i == 0 or i == gvg.size - 1:
+        return GVGFromData(False, "GVG minimum at the edge of the window", **common)
+    g0, g1, g2 = gvg[i - 1 : i + 2]
+    denom = g0 - 2.0 * g1 + g2
+    shift = 0.5 * (g0 - g2) / denom if denom > 0 else 0.0
+    t_min = (t[i] + np.clip(shift, -0.5, 0.5) * step) * 1e3
+    return GVGFromData(True, "", t_min_ms=float(t_min), gvg_min_m2_s2=float(g1), **common)
+
+
+# --------------------------------------------------------------------------- Deborah
+
+
+def deborah(tau2_s: float, r_mm: ArrayLike, rdot_mm_s: ArrayLike) -> NDArray[np.float64] | float:
+    """Deborah number ``De = tau2 / (R / Rdot)``.
+
+    Parameters
+    ----------
+    tau2_s : float
+        Slow Prony relaxation time (Table 2's tau2), s.
+    r_mm : array_like
+        Bubble radius, mm (> 0).
+    rdot_mm_s : array_like
+        Radial velocity, mm/s.
+
+    Returns
+    -------
+    float or ndarray
+        De (dimensionless); a float for scalar input.
+
+    Notes
+    -----
+    As defined in the paper's results (Fig. 6). The workflow evaluates R and Rdot from
+    the growth law at the AR turn (E gels) or where AR becomes constant (VE gels).
+    """
+    if not np.isfinite(tau2_s) or tau2_s <= 0:
+        raise ValueError(f"tau2_s must be finite and > 0, got {tau2_s}")
+    r = np.asarray(r_mm, dtype=float)
+    v = np.asarray(rdot_mm_s, dtype=float)
+    if np.any(r <= 0):
+        raise ValueError("r_mm must be > 0")
+    de = tau2_s * v / r
+    return float(de) if de.ndim == 0 else de
+
+
+# --------------------------------------------------------------------------- R_min
+
+
+def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
+    """Positive real root x of ``a x ln x + c x + b = 0`` through the Wright omega function.
+
+    Parameters
+    ----------
+    a, b, c : float
+        Coefficients; ``a != 0``.
+    branch : {0, -1}, optional
+        Lambert-W branch when two real roots exist (only if ``-b/a < 0``); 0 gives the
+        larger root. Ignored when the root is unique.
+
+    Returns
+    -------
+    float
+        The root; NaN when no real root exists (``-b/a < 0`` and
+        ``-(b/a) exp(c/a) < -1/e``) or it overflows.
+
+    Notes
+    -----
+    With x = e^y: ``e^y (a y + c) = -b``. Put z = y + c/a: ``z e^z = -(b/a) e^{c/a}``, so
+    ``z = W(-(b/a) e^{c/a}) = omega(ln(-b/a) + c/a)`` and ``x = exp(omega - c/a)``, which
+    is eq. 2, ``R_min/R0 = exp(W(log(-B/A) + C/A)) / exp(C/A)``, W there being the Wright
+    omega ``omega(z) = W(e^z)``. Working with omega of ln(...) avoids overflowing
+    ``e^{c/a}``. For ``-b/a > 0`` the argument of W is positive and the principal branch
+    is the only real one, so the root is unique. For ``-b/a < 0``,
+    ``ln(-b/a) = ln|b/a| + i pi``, and ``omega(z + i pi) = W_0(e^z e^{i pi})``,
+    ``omega(z - i pi) = W_{-1}(...)``: real iff the argument is >= -1/e.
+    For b = 0: x = exp(-c/a).
+    """
+    if not np.isfinite(a) or a == 0 or not np.isfinite(b) or not np.isfinite(c):
+        raise ValueError(f"need finite a != 0, b, c; got a={a}, b={b}, c={c}")
+    if branch not in (0, -1):
+        raise ValueError(f"branch must be 0 or -1, got {branch}")
+    ratio = -b / a
+    ca = c / a
+    with np.errstate(over="ignore"):
+        if ratio == 0:
+            x = float(np.exp(-ca))
+        elif ratio > 0:
+            x = float(np.exp(float(special.wrightomega(np.log(ratio) + ca)) - ca))
+        else:
+            re = np.log(-ratio) + ca
+            if re > -1.0:  # argument of W below -1/e: complex roots only
+                return float("nan")
+            w = special.wrightomega(complex(re, np.pi if branch == 0 else -np.pi))
+            if abs(w.imag) > 1e-9 * max(1.0, abs(w.real)):
+                return float("nan")
+            x = float(np.exp(w.real - ca))
+    return x if np.isfinite(x) and x > 0 else float("nan")
+
+
+def r_min_ratio(
+    *,
+    mu_pa: float,
+    density_kg_m3: float,
+    delta_p_pa: float,
+    surface_tension_n_m: float,
+    r0_m: float,
+    p_g0_pa: float = 101325.0,
+) -> float:
+    """Ratio ``R_min / R0`` of the minimum to the initial bubble radius (eq. 2).
+
+    Parameters
+    ----------
+    mu_pa : float
+        Shear modulus ``mu = 2 C10``, Pa (>= 0).
+    density_kg_m3 : float
+        Gel density, kg/m^3 (> 0).
+    delta_p_pa : float
+        Driving pressure difference across the bubble wall, Pa. The paper does not
+        define it; the workflow passes the measured critical (gauge) pressure Pc, the
+        pressure difference between bubble and far field when the bubble collapses.
+    surface_tension_n_m : float
+        Surface tension, N/m (>= 0).
+    r0_m : float
+        Initial radius R0, m (> 0), e.g. the fitted growth-law R0.
+    p_g0_pa : float, optional
+        Initial gas pressure in the bubble, Pa absolute (> 0). Default: atmospheric,
+        101325 Pa, for a bubble of air injected from a line at ambient pressure.
+
+    Returns
+    -------
+    float
+        ``x = R_min / R0``, the root of ``A x ln x + C x + B = 0`` with ``A = p_G0/rho``,
+        ``B = -mu/rho``, ``C = 2 dp/(3 rho) + 2 S/(rho R0) + 2 mu/(3 rho)``. With these
+        signs (A > 0, -B/A >= 0) the root is real and unique (principal branch); NaN only
+        if it overflows.
+
+    Notes
+    -----
+    Eq. 2 via :func:`solve_x_log_x` (derivation there). The coefficients are the paper's
+    (after Gaudron et al., ref. 39); we solve the equation they define. In the mu -> 0
+    limit the root is ``exp(-C/A)``; the printed eq. 3, ``exp(A/C)``, contradicts eq. 2
+    and is not used.
+    """
+    checks = {
+        "mu_pa": (mu_pa, mu_pa >= 0),
+        "density_kg_m3": (density_kg_m3, density_kg_m3 > 0),
+        "surface_tension_n_m": (surface_tension_n_m, surface_tension_n_m >= 0),
+        "r0_m": (r0_m, r0_m > 0),
+        "p_g0_pa": (p_g0_pa, p_g0_pa > 0),
+        "delta_p_pa": (delta_p_pa, True),
+    }
+    for name, (value, good) in checks.items():
+        if not np.isfinite(value) or not good:
+            raise ValueError(f"{name} out of range: {value}")
+    a = p_g0_pa / density_kg_m3
+    b = -mu_pa / density_kg_m3
+    c = (
+        2.0 * delta_p_pa / (3.0 * density_kg_m3)
+        + 2.0 * surface_tension_n_m / (density_kg_m3 * r0_m)
+        + 2.0 * mu_pa / (3.0 * density_kg_m3)
+    )
+    return solve_x_log_x(a, b, c)
+
+
+def r_min_mm(
+    *,
+    r0_mm: float,
+    mu_pa: float,
+    density_kg_m3: float,
+    delta_p_pa: float,
+    surface_tension_n_m: float,
+    p_g0_pa: float = 101325.0,
+) -> float:
+    """Minimum bubble radius R_min (eq. 2), mm.
+
+    Parameters are those of :func:`r_min_ratio`, with the initial radius ``r0_mm`` in mm
+    (converted to m for the surface term).
+
+    Returns
+    -------
+    float
+        ``R0 * r_min_ratio(...)``, mm; NaN when eq. 2 has no real solution.
+    """
+    return r0_mm * r_min_ratio(
+        mu_pa=mu_pa,
+        density_kg_m3=density_kg_m3,
+        delta_p_pa=delta_p_pa,
+        surface_tension_n_m=surface_tension_n_m,
+        r0_m=r0_mm * 1e-3,
+        p_g0_pa=p_g0_pa,
+    )

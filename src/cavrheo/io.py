@@ -1,0 +1,135 @@
+"""Atomic file writes and the per-sample status record shared by every stage.
+
+Every result file is written to a temporary name in its own folder and moved into place
+with :func:`os.replace`, so a run killed mid-write never leaves a half-written file that
+a later run would take for a finished one.
+
+A stage's JSON side file carries ``status`` (``ok``, ``flagged`` or ``failed``) and
+``reason``; :func:`merge_status` combines them down the chain so that the worst status
+and every reason reach ``results/samples.csv``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+STATUS_ORDER = {"ok": 0, "flagged": 1, "failed": 2}
+
+
+def _atomic(path: str | Path, write, *, mode: str = "w", suffix: str = "") -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=path.parent
+    )
+    try:
+        with os.fdopen(fd, mode) as handle:
+            write(handle)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically."""
+    _atomic(path, lambda handle: handle.write(text))
+
+
+def write_csv(path: str | Path, table: pd.DataFrame) -> None:
+    """Write a table as CSV atomically (no index; NaN as an empty cell)."""
+    _atomic(path, lambda handle: table.to_csv(handle, index=False, lineterminator="\n"))
+
+
+def _plain(value: Any) -> Any:
+    """JSON-safe copy of a value: numpy scalars to Python, NaN/inf to None."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def write_json(path: str | Path, record: Mapping[str, Any]) -> None:
+    """Write a record as indented JSON atomically (NaN becomes null)."""
+    _atomic(path, lambda handle: json.dump(_plain(record), handle, indent=2, sort_keys=False))
+
+
+def read_json(path: str | Path) -> dict[str, Any]:
+    """Read a JSON record; null numbers come back as NaN-able None."""
+    with open(path) as handle:
+        return json.load(handle)
+
+
+def save_figure(fig, path: str | Path, *, dpi: int = 110) -> None:
+    """Save a matplotlib figure atomically with no timestamp metadata (deterministic)."""
+    suffix = Path(path).suffix.lstrip(".") or "png"
+    metadata = {"Software": None} if suffix == "png" else {"CreationDate": None}
+    _atomic(
+        path,
+        lambda handle: fig.savefig(handle, format=suffix, dpi=dpi, metadata=metadata),
+        mode="wb",
+    )
+
+
+def merge_status(records: Iterable[Mapping[str, Any]]) -> tuple[str, str]:
+    """Worst status and the joined reasons of several stage records.
+
+    Parameters
+    ----------
+    records
+        Mappings with optional ``status`` and ``reason`` keys.
+
+    Returns
+    -------
+    (status, reason)
+        ``status`` is the worst of ``ok`` < ``flagged`` < ``failed``; ``reason`` joins the
+        distinct non-empty reasons with "; ".
+    """
+    status = "ok"
+    reasons: list[str] = []
+    for record in records:
+        this = record.get("status") or "ok"
+        if STATUS_ORDER[this] > STATUS_ORDER[status]:
+            status = this
+        reason = record.get("reason") or ""
+        if reason and reason not in reasons:
+            reasons.append(reason)
+    return status, "; ".join(reasons)
+
+
+def number(value: Any) -> float:
+    """A float from a JSON value (None becomes NaN)."""
+    if value is None:
+        return math.nan
+    return float(value)
+
+
+def open_log(path: str | Path, name: str):
+    """A logger writing to one stage's log file (and nothing else)."""
+    import logging
+
+    logger = logging.getLogger(f"cavrheo.{name}")
+    logger.setLevel(logging.INFO)
+    logger.handlers.clear()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(path, mode="w")
+    handler.setFormatter(logging.Formatter("%(levelname)s %(message)s"))
+    logger.addHandler(handler)
+    logger.propagate = False
+    return logger

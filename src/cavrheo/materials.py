@@ -1,0 +1,362 @@
+"""Material fits: neo-Hookean C10 from compression, two-term Prony series from relaxation.
+
+Tables 1 and 2 of the paper.
+
+Conventions
+-----------
+- Compression data are engineering strain (compressive positive) and engineering
+  (nominal, force over initial area) stress, compressive positive, as the instrument
+  reports them and as the data contract names them. The fit is to the **engineering**
+  stress, ``P = 2 C10 (1/lambda^2 - lambda)``, ``lambda = 1 - strain`` (eq. 6 divided by
+  the stretch; the paper computes engineering stress and fits it). ``stress_measure=
+  "cauchy"`` fits eq. 6 itself, for data already converted to true stress.
+- The model is linear in C10, so the least-squares fit is closed form and its standard
+  error is the ordinary-least-squares one. ``r2 = 1 - SSR/SST`` and ``rmse_kpa`` is
+  eq. 7, both on the fitted stress measure.
+- Relaxation: a held step strain ``strain``; ``stress = strain * E(t)`` with
+  ``E(t) = E_inf + E1 exp(-t/tau1) + E2 exp(-t/tau2)`` (eq. 1, eq. 8), ``E0 = E_inf + E1
+  + E2``, ``gi = Ei/E0`` (eq. 9). ``tau1 < tau2`` by convention (1 = fast mode). The fit
+  is variable projection: the three moduli are a non-negative linear least-squares
+  problem for given relaxation times, the two log-times are searched on a grid and then
+  refined. Time zero is the end of the loading ramp; points at ``t < 0`` are rejected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares, nnls
+
+__all__ = [
+    "NeoHookeanFit",
+    "PronyFit",
+    "fit_materials_table",
+    "fit_neo_hookean",
+    "fit_prony",
+    "prony_modulus_kpa",
+]
+
+
+@dataclass(frozen=True)
+class NeoHookeanFit:
+    """Result of :func:`fit_neo_hookean` (kPa; NaN where ``ok`` is False)."""
+
+    ok: bool
+    reason: str
+    c10_kpa: float
+    c10_se_kpa: float
+    r2: float
+    rmse_kpa: float
+    stress_measure: str = "engineering"
+    n_points: int = 0
+
+
+@dataclass(frozen=True)
+class PronyFit:
+    """Result of :func:`fit_prony` (moduli in kPa, times in s; NaN where ``ok`` is False)."""
+
+    ok: bool
+    reason: str
+    e_inf_kpa: float
+    e1_kpa: float
+    e2_kpa: float
+    tau1_s: float
+    tau2_s: float
+    g1: float
+    g2: float
+    r2: float
+    rmse_kpa: float = float("nan")
+    n_points: int = 0
+
+    @property
+    def e0_kpa(self) -> float:
+        """Instantaneous modulus ``E0 = E_inf + E1 + E2`` (kPa)."""
+        return self.e_inf_kpa + self.e1_kpa + self.e2_kpa
+
+
+def _clean_pairs(x, y, xname: str, yname: str) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if x.shape != y.shape:
+        raise ValueError(f"{xname} and {yname} differ in length: {x.size} vs {y.size}")
+    keep = np.isfinite(x) & np.isfinite(y)
+    return x[keep], y[keep]
+
+
+def _goodness(y: np.ndarray, model: np.ndarray) -> tuple[float, float]:
+    ssr = float(np.sum((y - model) ** 2))
+    sst = float(np.sum((y - y.mean()) ** 2))
+    r2 = 1.0 - ssr / sst if sst > 0 else float("nan")
+    return r2, float(np.sqrt(ssr / y.size))
+
+
+def fit_neo_hookean(
+    strain,
+    stress_kpa,
+    *,
+    stress_measure: str = "engineering",
+    min_points: int = 5,
+) -> NeoHookeanFit:
+    """Fit the incompressible neo-Hookean constant C10 to a uniaxial compression curve.
+
+    Parameters
+    ----------
+    strain : array_like
+        Engineering strain, compressive positive, in [0, 1).
+    stress_kpa : array_like
+        Stress (kPa), compressive positive; engineering unless ``stress_measure="cauchy"``.
+    stress_measure : {"engineering", "cauchy"}, optional
+        Which stress the data are (and the fit uses).
+    min_points : int, optional
+        Fewest finite points accepted.
+
+    Returns
+    -------
+    NeoHookeanFit
+        ``c10_kpa`` with its OLS standard error, ``r2`` and ``rmse_kpa`` (eq. 7).
+
+    Notes
+    -----
+    Engineering: ``P = 2 C10 (1/lambda^2 - lambda)``; Cauchy (eq. 6, compression
+    positive): ``sigma = 2 C10 (1/lambda - lambda^2)``; ``lambda = 1 - strain``.
+    """
+    if stress_measure not in ("engineering", "cauchy"):
+        raise ValueError(
+            f"stress_measure must be 'engineering' or 'cauchy', got {stress_measure!r}"
+        )
+    x, y = _clean_pairs(strain, stress_kpa, "strain", "stress_kpa")
+
+    def fail(reason: str) -> NeoHookeanFit:
+        nan = float("nan")
+        return NeoHookeanFit(False, reason, nan, nan, nan, nan, stress_measure, int(x.size))
+
+    if x.size < min_points:
+        return fail(f"only {x.size} finite points (need {min_points})")
+    if np.any(x < 0) or np.any(x >= 1):
+        return fail("strain outside [0, 1): expected engineering strain, compressive positive")
+    if np.ptp(x) <= 0:
+        return fail("strain does not vary")
+    stretch = 1.0 - x
+    if stress_measure == "engineering":
+        basis = 2.0 * (1.0 / stretch**2 - stretch)
+    else:
+        basis = 2.0 * (1.0 / stretch - stretch**2)
+    c10 = float(basis @ y / (basis @ basis))
+    model = c10 * basis
+    dof = max(x.size - 1, 1)
+    se = float(np.sqrt(np.sum((y - model) ** 2) / dof / (basis @ basis)))
+    r2, rmse = _goodness(y, model)
+    if not c10 > 0:
+        return fail(f"fitted C10 = {c10:.3g} kPa is not positive")
+    return NeoHookeanFit(True, "", c10, se, r2, rmse, stress_measure, int(x.size))
+
+
+def prony_modulus_kpa(time_s, e_inf_kpa, e1_kpa, e2_kpa, tau1_s, tau2_s) -> np.ndarray:
+    """Two-term Prony relaxation modulus ``E(t)`` (kPa), eq. 1."""
+    t = np.asarray(time_s, dtype=float)
+    return e_inf_kpa + e1_kpa * np.exp(-t / tau1_s) + e2_kpa * np.exp(-t / tau2_s)
+
+
+def _prony_design(t: np.ndarray, tau1: float, tau2: float, strain: float) -> np.ndarray:
+    return strain * np.column_stack([np.ones_like(t), np.exp(-t / tau1), np.exp(-t / tau2)])
+
+
+def fit_prony(
+    time_s,
+    stress_kpa,
+    *,
+    strain: float,
+    n_grid: int = 40,
+    min_points: int = 8,
+) -> PronyFit:
+    """Fit a two-term Prony series (Maxwell-Weichert model) to a stress-relaxation curve.
+
+    Parameters
+    ----------
+    time_s : array_like
+        Time since the strain step (s), >= 0.
+    stress_kpa : array_like
+        Engineering stress (kPa), compressive positive.
+    strain : float
+        Held strain (engineering, > 0); the paper holds 0.10.
+    n_grid : int, optional
+        Grid points per log-relaxation-time axis for the global search.
+    min_points : int, optional
+        Fewest finite points accepted.
+
+    Returns
+    -------
+    PronyFit
+        Moduli (kPa), relaxation times (s, ``tau1 < tau2``), ``g1``, ``g2`` (eq. 9),
+        ``r2`` and ``rmse_kpa`` of the stress.
+
+    Notes
+    -----
+    ``stress = strain (E_inf + E1 exp(-t/tau1) + E2 exp(-t/tau2))`` (eq. 8).
+    The searched times span from the first sample spacing to ten times the record
+    length; a relaxation time the record cannot resolve is reported as a failed fit.
+    """
+    if not strain > 0:
+        raise ValueError(f"strain must be > 0, got {strain}")
+    t, y = _clean_pairs(time_s, stress_kpa, "time_s", "stress_kpa")
+
+    def fail(reason: str) -> PronyFit:
+        nan = float("nan")
+        return PronyFit(False, reason, nan, nan, nan, nan, nan, nan, nan, nan, nan, int(t.size))
+
+    if t.size < min_points:
+        return fail(f"only {t.size} finite points (need {min_points})")
+    if np.any(t < 0):
+        return fail("negative times: time_s must start at the strain step")
+    order = np.argsort(t)
+    t, y = t[order], y[order]
+    span = float(t[-1] - t[0])
+    if span <= 0:
+        return fail("time does not vary")
+    positive_dt = np.diff(t)[np.diff(t) > 0]
+    lo = max(float(positive_dt.min()), span * 1e-5)
+    hi = 10.0 * float(t[-1])
+    grid = np.geomspace(lo, hi, n_grid)
+
+    def projected(tau1: float, tau2: float) -> tuple[np.ndarray, float]:
+        moduli, rnorm = nnls(_prony_design(t, tau1, tau2, strain), y)
+        return moduli, rnorm
+
+    best = (np.inf, lo, hi)
+    for i, tau1 in enumerate(grid[:-1]):
+        for tau2 in grid[i + 1 :]:
+            _, rnorm = projected(tau1, tau2)
+            if rnorm < best[0]:
+                best = (rnorm, tau1, tau2)
+    _, tau1_0, tau2_0 = best
+    moduli0, _ = projected(tau1_0, tau2_0)
+    scale = max(float(np.max(np.abs(y))) / strain, 1e-12)
+    x0 = np.r_[moduli0 / scale, np.log(tau1_0), np.log(tau2_0)]
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        e = p[:3] * scale
+        return (_prony_design(t, np.exp(p[3]), np.exp(p[4]), strain) @ e - y) / scale
+
+    lower = [0.0, 0.0, 0.0, np.log(lo) - 1.0, np.log(lo) - 1.0]
+    upper = [np.inf, np.inf, np.inf, np.log(hi) + 1.0, np.log(hi) + 1.0]
+    x0 = np.clip(x0, np.array(lower) + 1e-12, np.array(upper) - 1e-12)
+    sol = least_squares(residual, x0, bounds=(lower, upper), x_scale="jac", method="trf")
+    e_inf, e1, e2 = (sol.x[:3] * scale).tolist()
+    tau1, tau2 = float(np.exp(sol.x[3])), float(np.exp(sol.x[4]))
+    if tau1 > tau2:
+        tau1, tau2, e1, e2 = tau2, tau1, e2, e1
+    model = _prony_design(t, tau1, tau2, strain) @ np.array([e_inf, e1, e2])
+    r2, rmse = _goodness(y, model)
+    e0 = e_inf + e1 + e2
+    if not e0 > 0:
+        return fail("fitted instantaneous modulus is not positive")
+    result = PronyFit(True, "", e_inf, e1, e2, tau1, tau2, e1 / e0, e2 / e0, r2, rmse, int(t.size))
+    # A mode faster than the sampling or slower than the record is not identified by
+    # the data; report it rather than hand back a number the curve does not support.
+    if tau1 < lo * 1.01 or tau2 > hi / 1.01 or min(e1, e2) < 1e-3 * e0:
+        why = "a relaxation mode is not resolved by the record (time at the search bound or zero weight)"
+        return replace(result, ok=False, reason=why)
+    return result
+
+
+def fit_materials_table(
+    materials: pd.DataFrame,
+    base_dir: str | Path,
+    *,
+    held_strain: float,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Fit every compression and relaxation curve of a ``materials.tsv`` sheet.
+
+    Parameters
+    ----------
+    materials : pandas.DataFrame
+        Columns ``gel``, ``specimen``, ``test`` (``compression`` or ``relaxation``),
+        ``path`` (CSV relative to ``base_dir``).
+    base_dir : str or Path
+        Folder the paths are relative to.
+    held_strain : float
+        Strain held in the relaxation tests (engineering, e.g. 0.10).
+
+    Returns
+    -------
+    table1 : pandas.DataFrame
+        One row per compression curve: ``gel``, ``specimen``, ``c10_kpa``, ``r2``,
+        ``rmse_kpa``, plus ``c10_se_kpa``, ``ok``, ``reason``.
+    table2 : pandas.DataFrame
+        One row per relaxation curve: ``gel``, ``specimen``, ``g1``, ``g2``,
+        ``tau1_min``, ``tau2_min``, ``e_inf_kpa``, ``e1_kpa``, ``e2_kpa``, ``r2``, plus
+        ``ok``, ``reason``.
+
+    Notes
+    -----
+    A missing or malformed CSV gives a row with ``ok=False`` and a reason naming the
+    file; it does not stop the other rows.
+    """
+    missing = {"gel", "specimen", "test", "path"} - set(materials.columns)
+    if missing:
+        raise ValueError(f"materials table lacks column(s) {sorted(missing)}")
+    bad = set(materials["test"]) - {"compression", "relaxation"}
+    if bad:
+        raise ValueError(f"unknown test kind(s) {sorted(bad)}: use compression or relaxation")
+    base = Path(base_dir)
+    rows1: list[dict] = []
+    rows2: list[dict] = []
+    needed = {"compression": ("strain", "stress_kpa"), "relaxation": ("time_s", "stress_kpa")}
+    for rec in materials.itertuples(index=False):
+        key = {"gel": rec.gel, "specimen": rec.specimen}
+        path = base / str(rec.path)
+        reason = ""
+        try:
+            curve = pd.read_csv(path)
+            lacking = set(needed[rec.test]) - set(curve.columns)
+            if lacking:
+                reason = f"{path}: missing column(s) {sorted(lacking)}"
+        except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            reason = f"{path}: cannot read ({exc.__class__.__name__}: {exc})"
+        if rec.test == "compression":
+            if reason:
+                fit = NeoHookeanFit(False, reason, *([float("nan")] * 4))
+            else:
+                fit = fit_neo_hookean(curve["strain"], curve["stress_kpa"])
+                if not fit.ok:
+                    reason = f"{path}: {fit.reason}"
+            rows1.append(
+                key
+                | {
+                    "c10_kpa": fit.c10_kpa,
+                    "r2": fit.r2,
+                    "rmse_kpa": fit.rmse_kpa,
+                    "c10_se_kpa": fit.c10_se_kpa,
+                    "ok": fit.ok,
+                    "reason": reason,
+                }
+            )
+        else:
+            if reason:
+                pf = PronyFit(False, reason, *([float("nan")] * 8))
+            else:
+                pf = fit_prony(curve["time_s"], curve["stress_kpa"], strain=held_strain)
+                if not pf.ok:
+                    reason = f"{path}: {pf.reason}"
+            rows2.append(
+                key
+                | {
+                    "g1": pf.g1,
+                    "g2": pf.g2,
+                    "tau1_min": pf.tau1_s / 60.0,
+                    "tau2_min": pf.tau2_s / 60.0,
+                    "e_inf_kpa": pf.e_inf_kpa,
+                    "e1_kpa": pf.e1_kpa,
+                    "e2_kpa": pf.e2_kpa,
+                    "r2": pf.r2,
+                    "ok": pf.ok,
+                    "reason": reason,
+                }
+            )
+    cols1 = ["gel", "specimen", "c10_kpa", "r2", "rmse_kpa", "c10_se_kpa", "ok", "reason"]
+    cols2 = ["gel", "specimen", "g1", "g2", "tau1_min", "tau2_min", "e_inf_kpa", "e1_kpa"]
+    cols2 += ["e2_kpa", "r2", "ok", "reason"]
+    return pd.DataFrame(rows1, columns=cols1), pd.DataFrame(rows2, columns=cols2)

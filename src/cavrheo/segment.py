@@ -1,0 +1,1100 @@
+"""Bubble outlines from transmitted-light movies: background, onset, sub-pixel edge, ellipse.
+
+The scene (``cavrheo.scene``; physics.md "Instrument facts"): an air bubble in a gel is a
+diverging lens, seen from above as a thick dark rim around a brighter centre, pierced by
+the dark needle bar whose tip sits in the bubble; the illumination has vignetting and a
+slow drift; large bubbles leave the field of view.
+
+Method (production, ``method="rays"``)
+--------------------------------------
+1. Background model: the mean of the pre-roll frames (before the bubble), accumulated
+   while the onset detector sees nothing, frozen after ``n_background`` frames or at the
+   onset. The needle is the dark bar of the background relative to its own grey-level
+   closing (a flat illumination estimate), dilated by ``needle_margin_px``.
+2. Ratio image ``frame / background`` (removes vignetting and the needle's own darkness),
+   divided by a scalar gain: the median ratio just outside the outline (removes drift).
+   It is only ever evaluated at the sample points below, never over the whole frame.
+3. Onset and re-acquisition: on a 4x subsampled ratio image, the largest connected blob
+   darker than ``1 - onset_contrast`` (3x3 mean) gives a centre and a size.
+4. Edge: ``n_rays`` rays from the current centre estimate; the ratio is sampled along
+   each ray (bilinear, 0.5 px steps) in a band around the predicted outline, and the
+   outer edge is the outermost crossing, going outwards, of the half level between the
+   rim and the background, linearly interpolated between samples: a sub-pixel point per
+   ray. Searching from the outside in makes the bright centre irrelevant (it is "filled"
+   by construction). The rim and background levels are re-measured on each frame from
+   the samples 1.5 px inside and 3-5 px outside the first-pass edge, and the crossings
+   are recomputed at the new half level. For the scene model that level lies on the true
+   outline (``cavrheo.scene``: ``I = B (1 + T_rim) / 2`` at distance 0).
+5. Points are excluded from the fit when they fall on the needle mask, within 1.5 px of
+   the image border, or when the ray runs out of the image before reaching background
+   (a clipped ray). A direct least-squares ellipse (Fitzgibbon, in the numerically
+   stable form of Halir & Flusser) is fitted to the rest, points farther than
+   ``max(3 x robust sigma, 0.5 px)`` (Sampson distance) are dropped and the fit repeated.
+6. Measures. Unclipped outline: the polar curve r(theta) about the ellipse centre, with
+   excluded rays filled from the fitted ellipse, is smoothed by keeping its first
+   ``n_harmonics`` Fourier harmonics (a polygon perimeter of a noisy contour is biased
+   high), then ``A = 1/2 int r^2 dtheta`` and ``P = int sqrt(r^2 + r'^2) dtheta``
+   (exact on the series). Clipped outline (any clipped ray): A and P of the fitted
+   ellipse (``pi a b`` and the exact elliptic-integral perimeter), flagged ``clipped=1``.
+   ``R_eff = 2A/P`` (eq. 11); major/minor are the FULL axes 2a, 2b; AR = a/b; the angle
+   is that of the major axis from +x towards +y (image axes, y down), in [0, 180); the
+   centroid is the ellipse centre.
+7. Cheap path and robust path: a frame is first measured from the tracked ellipse of the
+   previous frame (band search, ``n_rays`` rays). Only when that result is unsure
+   (no previous ellipse, fewer than ``min_valid_fraction`` of the rays found an edge,
+   or the fit residual exceeds ``max_residual_px``) is the frame measured again on the
+   robust path: re-acquisition by the blob detector and full-length rays from the blob
+   centre (the bubble may have jumped), and the better of the two results kept.
+8. Quality: ``ok``; ``clipped`` (valid, outline leaves the frame: A, P from the ellipse);
+   ``unsure`` (an outline was found but fails the residual / coverage checks: measures
+   left empty rather than wrong); ``no_bubble`` (before the onset); ``lost`` (after the
+   onset, nothing found); ``collapsed`` (after the collapse). ``detected`` is 1 for
+   ok, clipped and unsure.
+9. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames.
+   Collapse: the first frame after the onset that starts a run of ``n_confirm`` frames
+   that are not ok/clipped (the bubble vanishes or its outline breaks up); frames from
+   there on are not measured. The growth window is [onset, collapse).
+
+Pixel coordinates: x = column, y = row, pixel centres at integers (as ``cavrheo.scene``);
+millimetres are pixels x ``um_per_px`` / 1000 from the same origin (the top-left pixel
+centre). Time is frame index / ``fps`` (the capture rate, not the container's).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import pandas as pd
+from scipy.special import ellipe
+
+from cavrheo.video import MovieError
+
+FRAME_COLUMNS = (
+    "frame",
+    "time_s",
+    "detected",
+    "area_mm2",
+    "perimeter_mm",
+    "r_eff_mm",
+    "major_mm",
+    "minor_mm",
+    "ar",
+    "angle_deg",
+    "centroid_x_mm",
+    "centroid_y_mm",
+)
+EXTRA_COLUMNS = ("clipped", "quality", "fit_residual_px", "method")
+QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed")
+
+_ONSET_STEP = 4  # subsampling of the onset / re-acquisition detector
+_SAMPLE_STEP_PX = 0.5  # spacing of samples along a ray
+_BORDER_PX = 1.5  # edge points closer than this to the frame border are not fitted
+
+
+@dataclass(frozen=True)
+class EllipseFit:
+    """A fitted ellipse, px.
+
+    Attributes
+    ----------
+    cx_px, cy_px : float
+        Centre (x = column, y = row).
+    a_px, b_px : float
+        Semi-major and semi-minor axes, ``a_px >= b_px``.
+    angle_deg : float
+        Major axis from +x towards +y, in [0, 180).
+    residual_px : float
+        RMS Sampson (first-order geometric) distance of the inlier points.
+    n_points : int
+        Inlier points used.
+    conic : tuple of float
+        ``(A, B, C, D, E, F)`` of ``A x^2 + B x y + C y^2 + D x + E y + F = 0``.
+    """
+
+    cx_px: float
+    cy_px: float
+    a_px: float
+    b_px: float
+    angle_deg: float
+    residual_px: float
+    n_points: int
+    conic: tuple[float, float, float, float, float, float]
+
+    def radius_along(self, cx_px: float, cy_px: float, theta: np.ndarray) -> np.ndarray:
+        """Distance from (cx_px, cy_px) to the ellipse along the directions ``theta`` (rad)."""
+        a, b, c, d, e, f = self.conic
+        u, v = np.cos(theta), np.sin(theta)
+        qa = a * u * u + b * u * v + c * v * v
+        qb = 2 * a * cx_px * u + b * (cx_px * v + cy_px * u) + 2 * c * cy_px * v + d * u + e * v
+        qc = a * cx_px**2 + b * cx_px * cy_px + c * cy_px**2 + d * cx_px + e * cy_px + f
+        disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
+        return np.maximum((-qb + disc) / (2 * qa), (-qb - disc) / (2 * qa))
+
+
+def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
+    """Direct least-squares ellipse fit (Fitzgibbon 1999; Halir & Flusser 1998).
+
+    Parameters
+    ----------
+    points_xy : (N, 2) float array
+        Boundary points (x, y), px; N >= 6.
+
+    Returns
+    -------
+    EllipseFit or None
+        None when the points do not determine an ellipse.
+    """
+    points_xy = np.asarray(points_xy, dtype=np.float64)
+    if points_xy.ndim != 2 or points_xy.shape[1] != 2:
+        raise ValueError(f"points_xy must have shape (N, 2), got {points_xy.shape}")
+    if len(points_xy) < 6:
+        return None
+    # Centre and scale the points first: the scatter matrix is badly conditioned otherwise.
+    mean = points_xy.mean(axis=0)
+    scale = float(np.sqrt(((points_xy - mean) ** 2).sum(axis=1).mean())) or 1.0
+    x = (points_xy[:, 0] - mean[0]) / scale
+    y = (points_xy[:, 1] - mean[1]) / scale
+    d1 = np.column_stack([x * x, x * y, y * y])
+    d2 = np.column_stack([x, y, np.ones_like(x)])
+    s1, s2, s3 = d1.T @ d1, d1.T @ d2, d2.T @ d2
+    try:
+        t = -np.linalg.solve(s3, s2.T)
+    except np.linalg.LinAlgError:
+        return None
+    m = s1 + s2 @ t
+    m = np.array([m[2] / 2, -m[1], m[0] / 2])
+    evals, evecs = np.linalg.eig(m)
+    evecs = np.real(evecs)
+    cond = 4 * evecs[0] * evecs[2] - evecs[1] ** 2
+    good = np.nonzero(cond > 0)[0]
+    if len(good) == 0:
+        return None
+    a1 = evecs[:, good[0]]
+    a2 = t @ a1
+    # Back to pixel coordinates: substitute x_n = (x - mx)/s, y_n = (y - my)/s.
+    ca, cb, cc = a1 / np.array([scale**2, scale**2, scale**2])
+    cd, ce, cf = a2[0] / scale, a2[1] / scale, a2[2]
+    mx, my = mean
+    conic = (
+        ca,
+        cb,
+        cc,
+        cd - 2 * ca * mx - cb * my,
+        ce - 2 * cc * my - cb * mx,
+        ca * mx**2 + cb * mx * my + cc * my**2 - cd * mx - ce * my + cf,
+    )
+    return _ellipse_from_conic(conic, points_xy)
+
+
+def _ellipse_from_conic(conic: tuple, points_xy: np.ndarray) -> EllipseFit | None:
+    a, b, c, d, e, f = (float(v) for v in conic)
+    den = b * b - 4 * a * c
+    if den >= 0:
+        return None
+    cx = (2 * c * d - b * e) / den
+    cy = (2 * a * e - b * d) / den
+    # Value of the conic at the centre; the semi-axes follow from the quadratic form.
+    f0 = a * cx * cx + b * cx * cy + c * cy * cy + d * cx + e * cy + f
+    quad = np.array([[a, b / 2], [b / 2, c]])
+    evals, evecs = np.linalg.eigh(quad)
+    if f0 == 0 or np.any(-f0 / evals <= 0):
+        return None
+    semi = np.sqrt(-f0 / evals)
+    i_major = int(np.argmax(semi))
+    vx, vy = evecs[:, i_major]
+    angle = math.degrees(math.atan2(vy, vx)) % 180.0
+    residual = sampson_distance(conic, points_xy)
+    return EllipseFit(
+        cx_px=cx,
+        cy_px=cy,
+        a_px=float(semi[i_major]),
+        b_px=float(semi[1 - i_major]),
+        angle_deg=angle,
+        residual_px=float(np.sqrt(np.mean(residual**2))),
+        n_points=len(points_xy),
+        conic=(a, b, c, d, e, f),
+    )
+
+
+def sampson_distance(conic: tuple, points_xy: np.ndarray) -> np.ndarray:
+    """First-order geometric distance |F| / |grad F| of points to a conic, px."""
+    a, b, c, d, e, f = conic
+    x, y = points_xy[:, 0], points_xy[:, 1]
+    val = a * x * x + b * x * y + c * y * y + d * x + e * y + f
+    gx = 2 * a * x + b * y + d
+    gy = b * x + 2 * c * y + e
+    return np.abs(val) / np.maximum(np.hypot(gx, gy), 1e-12)
+
+
+def fit_ellipse_robust(
+    points_xy: np.ndarray, *, n_sigma: float = 3.0, floor_px: float = 0.5
+) -> tuple[EllipseFit | None, np.ndarray]:
+    """Direct fit, drop points beyond ``max(n_sigma x robust sigma, floor_px)``, refit.
+
+    Returns the fit and the boolean inlier mask over ``points_xy``.
+    """
+    inliers = np.ones(len(points_xy), dtype=bool)
+    fit = fit_ellipse_direct(points_xy)
+    if fit is None:
+        return None, inliers
+    dist = sampson_distance(fit.conic, points_xy)
+    sigma = 1.4826 * float(np.median(dist))
+    inliers = dist <= max(n_sigma * sigma, floor_px)
+    if inliers.sum() < len(points_xy) and inliers.sum() >= 6:
+        refit = fit_ellipse_direct(points_xy[inliers])
+        if refit is not None:
+            fit = refit
+    return fit, inliers
+
+
+def ellipse_area_perimeter_px(a_px: float, b_px: float) -> tuple[float, float]:
+    """Exact area ``pi a b`` and perimeter ``4 a E(1 - b^2/a^2)`` of an ellipse (semi-axes)."""
+    a, b = max(a_px, b_px), min(a_px, b_px)
+    return math.pi * a * b, 4.0 * a * float(ellipe(1.0 - (b / a) ** 2))
+
+
+@dataclass(frozen=True)
+class BackgroundModel:
+    """Pre-roll background and needle mask.
+
+    Attributes
+    ----------
+    image : (H, W) float32
+        Mean pre-roll frame, grey levels.
+    needle_mask : (H, W) bool
+        Dilated needle bar (dark relative to the flat illumination).
+    small : (h, w) float32
+        ``image`` subsampled by 4 (for the onset detector).
+    n_frames : int
+        Frames averaged.
+    """
+
+    image: np.ndarray
+    needle_mask: np.ndarray
+    small: np.ndarray
+    n_frames: int
+
+
+def build_background(
+    mean_image: np.ndarray,
+    *,
+    n_frames: int = 1,
+    needle_contrast: float = 0.25,
+    needle_margin_px: float = 3.0,
+) -> BackgroundModel:
+    """Background model from a mean pre-roll frame.
+
+    Parameters
+    ----------
+    mean_image : (H, W) array
+        Mean of the frames before the bubble, grey levels.
+    n_frames : int
+        How many frames ``mean_image`` averages (bookkeeping).
+    needle_contrast : float
+        A pixel is needle when it is darker than ``1 - needle_contrast`` times the local
+        flat illumination (grey closing of the background wider than the needle).
+    needle_margin_px : float
+        Dilation of the needle mask, px (PSF tails and the bar's blurred edges).
+    """
+    image = np.asarray(mean_image, dtype=np.float32)
+    if image.ndim != 2 or min(image.shape) < 8:
+        raise ValueError(f"background must be a 2-D frame of at least 8x8 px, got {image.shape}")
+    small = np.ascontiguousarray(image[::_ONSET_STEP, ::_ONSET_STEP])
+    # The closing fills dark structures narrower than the kernel: the needle, not the
+    # vignetting, which is smooth on that scale.
+    k = max(5, int(2 * round(min(small.shape) / 12) + 1))
+    flat = cv2.morphologyEx(small, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+    dark = (small < (1.0 - needle_contrast) * flat).astype(np.uint8)
+    mask = cv2.resize(dark, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_NEAREST)
+    r = int(math.ceil(needle_margin_px + _ONSET_STEP / 2))
+    mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    return BackgroundModel(
+        image=image, needle_mask=mask.astype(bool), small=small, n_frames=int(n_frames)
+    )
+
+
+@dataclass(frozen=True)
+class Blob:
+    """Coarse detection: centre (px), equivalent radius (px), mean darkness."""
+
+    cx_px: float
+    cy_px: float
+    radius_px: float
+    area_px2: float
+
+
+def detect_blob(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    *,
+    onset_contrast: float = 0.2,
+    min_radius_px: float = 4.0,
+) -> Blob | None:
+    """Largest region darker than the background on a 4x subsampled ratio image.
+
+    Parameters
+    ----------
+    frame : (H, W) uint8 or float
+    background : BackgroundModel
+    onset_contrast : float
+        Darkening (fraction of the background, after the drift gain) that counts as bubble.
+    min_radius_px : float
+        Smallest equivalent radius (full-resolution px) reported.
+
+    Returns
+    -------
+    Blob or None
+    """
+    small = frame[::_ONSET_STEP, ::_ONSET_STEP].astype(np.float32)
+    ratio = small / np.maximum(background.small, 1.0)
+    gain = float(np.median(ratio[:: _ONSET_STEP, :: _ONSET_STEP]))
+    if not gain > 0:
+        return None
+    ratio = cv2.blur(ratio, (3, 3))
+    mask = (ratio < (1.0 - onset_contrast) * gain).astype(np.uint8)
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return None
+    i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    # The rim is dark, the centre is not: the bounding box is a better size than the area.
+    w = stats[i, cv2.CC_STAT_WIDTH] * _ONSET_STEP
+    h = stats[i, cv2.CC_STAT_HEIGHT] * _ONSET_STEP
+    radius = 0.25 * (w + h)
+    if radius < min_radius_px:
+        return None
+    x0 = stats[i, cv2.CC_STAT_LEFT] * _ONSET_STEP
+    y0 = stats[i, cv2.CC_STAT_TOP] * _ONSET_STEP
+    return Blob(
+        cx_px=float(x0 + (w - _ONSET_STEP) / 2),
+        cy_px=float(y0 + (h - _ONSET_STEP) / 2),
+        radius_px=float(radius),
+        area_px2=float(stats[i, cv2.CC_STAT_AREA] * _ONSET_STEP**2),
+    )
+
+
+@dataclass(frozen=True)
+class FrameMeasure:
+    """Outline measures of one frame, px.
+
+    Attributes
+    ----------
+    ok : bool
+        True when quality is ``ok`` or ``clipped``.
+    reason : str
+        Why not ok (empty when ok).
+    quality : str
+        ``ok``, ``clipped``, ``unsure`` or ``no_bubble`` (see module docstring).
+    clipped : bool
+        Some rays left the frame before reaching background.
+    area_px2, perimeter_px, r_eff_px : float
+        Outline area, perimeter and ``2A/P`` (eq. 11); NaN unless ok.
+    ellipse : EllipseFit or None
+    points_xy : (N, 2) float array
+        Sub-pixel edge points found (all, fitted or not), for QC.
+    used : (N,) bool
+        Which of ``points_xy`` entered the final fit.
+    n_rays : int
+    valid_fraction : float
+        Fraction of rays with an edge point usable for the fit.
+    needle_fraction : float
+        Fraction of rays whose edge point lies on the needle.
+    level : float
+        Half level used (ratio units, gain-corrected).
+    rim_contrast : float
+        ``1 - rim level`` (ratio units); 0 means no lens.
+    path : str
+        ``cheap`` or ``robust``.
+    """
+
+    ok: bool
+    reason: str
+    quality: str
+    clipped: bool
+    area_px2: float
+    perimeter_px: float
+    r_eff_px: float
+    ellipse: EllipseFit | None
+    points_xy: np.ndarray
+    used: np.ndarray
+    n_rays: int
+    valid_fraction: float
+    needle_fraction: float
+    level: float
+    rim_contrast: float
+    path: str = "cheap"
+
+
+def _no_measure(reason: str, quality: str = "no_bubble", n_rays: int = 0, path: str = "cheap"):
+    return FrameMeasure(
+        ok=False,
+        reason=reason,
+        quality=quality,
+        clipped=False,
+        area_px2=math.nan,
+        perimeter_px=math.nan,
+        r_eff_px=math.nan,
+        ellipse=None,
+        points_xy=np.zeros((0, 2)),
+        used=np.zeros(0, dtype=bool),
+        n_rays=n_rays,
+        valid_fraction=0.0,
+        needle_fraction=0.0,
+        level=math.nan,
+        rim_contrast=0.0,
+        path=path,
+    )
+
+
+def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples of ``image`` at float coordinates (inside the frame)."""
+    return cv2.remap(
+        image,
+        x.astype(np.float32),
+        y.astype(np.float32),
+        interpolation=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+
+
+def _outer_crossing(profile: np.ndarray, level: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outermost upward crossing of ``level`` along each row of ``profile``.
+
+    Returns (sub-sample index, found) per row; the index is fractional (linear
+    interpolation between the two samples that straddle the level).
+    """
+    lev = np.asarray(level, dtype=np.float32)
+    if lev.ndim == 1:
+        lev = lev[:, None]
+    below = profile < lev
+    up = below[:, :-1] & ~below[:, 1:]
+    n = up.shape[1]
+    # Index of the last True per row (argmax on the reversed array).
+    last = n - 1 - np.argmax(up[:, ::-1], axis=1)
+    found = up[np.arange(len(up)), last]
+    rows = np.arange(len(profile))
+    p0 = profile[rows, last]
+    p1 = profile[rows, np.minimum(last + 1, profile.shape[1] - 1)]
+    levr = np.broadcast_to(lev, (len(profile), 1))[:, 0]
+    frac = np.clip((levr - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
+    return last + frac, found
+
+
+def measure_frame(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    *,
+    centre_xy_px: tuple[float, float],
+    radius_px: float,
+    prior: EllipseFit | None = None,
+    band_px: float | None = None,
+    n_rays: int | None = None,
+    level: float | None = None,
+    n_harmonics: int = 24,
+    min_valid_fraction: float = 0.5,
+    max_residual_px: float = 0.6,
+    min_rim_contrast: float = 0.12,
+    path: str = "cheap",
+) -> FrameMeasure:
+    """Measure the bubble outline in one frame by sub-pixel edge search along rays.
+
+    Parameters
+    ----------
+    frame : (H, W) uint8 or float array
+        Gray frame.
+    background : BackgroundModel
+        From :func:`build_background`.
+    centre_xy_px : (float, float)
+        Ray origin (x, y), px: inside the bubble (previous centre, blob centre).
+    radius_px : float
+        Expected outline radius, px (previous fit, blob size).
+    prior : EllipseFit, optional
+        Expected outline: the search band follows it, ray by ray.
+    band_px : float, optional
+        Half-width of the search band around the expected radius, px; None searches
+        each ray from the centre out to ``2 radius_px + 10`` px (the robust path).
+    n_rays : int, optional
+        Number of rays; default ``clip(2 pi radius / 1.5 px, 64, 256)``.
+    level : float, optional
+        First-pass half level (ratio units); default 0.66, the scene's ``(1 + 0.32) / 2``.
+    n_harmonics : int
+        Fourier harmonics kept in r(theta) for A and P.
+    min_valid_fraction : float
+        Below this fraction of usable rays the frame is ``unsure``.
+    max_residual_px : float
+        Above this RMS fit residual the frame is ``unsure``.
+    min_rim_contrast : float
+        Below this ``1 - rim/background`` there is no lens (``no_bubble``).
+    path : str
+        Label stored in the result (``cheap`` or ``robust``).
+
+    Returns
+    -------
+    FrameMeasure
+    """
+    frame = np.asarray(frame)
+    if frame.ndim != 2:
+        raise ValueError(f"frame must be 2-D gray, got shape {frame.shape}")
+    if frame.shape != background.image.shape:
+        raise ValueError(f"frame shape {frame.shape} != background {background.image.shape}")
+    if not (np.isfinite(radius_px) and radius_px > 0):
+        raise ValueError(f"radius_px must be positive, got {radius_px}")
+    height, width = frame.shape
+    cx, cy = (float(v) for v in centre_xy_px)
+    if n_rays is None:
+        n_rays = int(np.clip(round(2 * math.pi * radius_px / 1.5), 64, 256))
+    theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
+    ux, uy = np.cos(theta), np.sin(theta)
+
+    if band_px is None:
+        r_lo = np.full(n_rays, 0.0)
+        r_hi = np.full(n_rays, 2.0 * radius_px + 10.0)
+    else:
+        r_mid = prior.radius_along(cx, cy, theta) if prior is not None else np.full(n_rays, radius_px)
+        r_lo = np.maximum(r_mid - band_px, 0.0)
+        r_hi = r_mid + band_px
+    n_samples = int(math.ceil((r_hi - r_lo).max() / _SAMPLE_STEP_PX)) + 1
+    s = r_lo[:, None] + _SAMPLE_STEP_PX * np.arange(n_samples)[None, :]
+    xs = cx + ux[:, None] * s
+    ys = cy + uy[:, None] * s
+    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
+    img = frame if frame.dtype == np.float32 else frame.astype(np.float32)
+    ratio = _bilinear(img, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+
+    # Gain (drift) from the outer end of the rays that stay in the frame.
+    outer = ratio[:, -max(3, n_samples // 8) :][inside[:, -max(3, n_samples // 8) :]]
+    if outer.size < 8:
+        return _no_measure("rays leave the frame", "unsure", n_rays, path)
+    gain = float(np.median(outer))
+    ratio /= gain
+    # Outside the frame the profile is treated as background so that a ray leaving the
+    # frame produces no crossing there; such rays are marked clipped below.
+    ratio[~inside] = 1.0
+
+    lev = 0.66 if level is None else float(level)
+    rows = np.arange(n_rays)
+    idx, found = _outer_crossing(ratio, lev)
+    for _ in range(2):
+        if found.sum() < 6:
+            break
+        # Re-measure rim and background next to the edge, then the half level between.
+        i_in = np.clip(np.rint(idx - 1.5 / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
+        i_out = np.clip(np.rint(idx + 4.0 / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
+        rim = float(np.median(ratio[rows[found], i_in[found]]))
+        bg = float(np.median(ratio[rows[found], i_out[found]]))
+        if not (bg - rim) >= min_rim_contrast:
+            return _no_measure(f"no rim (contrast {bg - rim:.3f})", "no_bubble", n_rays, path)
+        lev = 0.5 * (rim + bg)
+        idx, found = _outer_crossing(ratio, lev)
+    rim_contrast = 1.0 - (2 * lev - 1.0)
+    if found.sum() < 6:
+        return _no_measure("no edge found", "no_bubble", n_rays, path)
+
+    r_edge = r_lo + idx * _SAMPLE_STEP_PX
+    ex, ey = cx + ux * r_edge, cy + uy * r_edge
+    # A ray is clipped when its samples leave the frame before background is confirmed:
+    # either no crossing and the ray ran out of the frame, or the edge is at the border.
+    out_of_frame = ~inside.all(axis=1)
+    i_conf = np.clip(np.ceil(idx + 3.0 / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
+    conf_inside = inside[rows, i_conf]
+    near_border = (
+        (ex < _BORDER_PX) | (ex > width - 1 - _BORDER_PX) | (ey < _BORDER_PX) | (ey > height - 1 - _BORDER_PX)
+    )
+    clipped_ray = (out_of_frame & ~found) | (found & (near_border | ~conf_inside))
+    exi = np.clip(np.rint(ex).astype(int), 0, width - 1)
+    eyi = np.clip(np.rint(ey).astype(int), 0, height - 1)
+    on_needle = found & background.needle_mask[eyi, exi]
+    # A crossing at the inner end of the band means the outline is not in the band.
+    at_band_edge = found & (idx < 1.0) & (r_lo > 0)
+    usable = found & ~clipped_ray & ~on_needle & ~at_band_edge
+    valid_fraction = float(usable.mean())
+    needle_fraction = float(on_needle.mean())
+    points = np.column_stack([ex, ey])
+    if usable.sum() < 6:
+        return _no_measure("too few edge points", "unsure", n_rays, path)
+    fit, inl = fit_ellipse_robust(points[usable])
+    used = np.zeros(n_rays, dtype=bool)
+    if fit is None:
+        return _no_measure("ellipse fit failed", "unsure", n_rays, path)
+    used[np.nonzero(usable)[0][inl]] = True
+    clipped = bool(clipped_ray.any())
+
+    reasons = []
+    if fit.residual_px > max_residual_px:
+        reasons.append(f"fit residual {fit.residual_px:.2f} px > {max_residual_px}")
+    # Clipped and needle rays are expected gaps; judge the coverage on the others.
+    expected = ~(clipped_ray | on_needle)
+    coverage = used[expected].mean() if expected.any() else 0.0
+    if coverage < min_valid_fraction or used.sum() < 0.25 * n_rays:
+        reasons.append(f"edge found on {used.sum()} of {n_rays} rays")
+    if not (fit.b_px > 1.0 and fit.a_px < 4 * max(width, height)):
+        reasons.append("implausible ellipse")
+
+    if clipped:
+        area, perim = ellipse_area_perimeter_px(fit.a_px, fit.b_px)
+    else:
+        area, perim = _polar_area_perimeter(fit, theta, ex, ey, used, n_harmonics)
+    quality = "clipped" if clipped else "ok"
+    if reasons:
+        return FrameMeasure(
+            ok=False,
+            reason="; ".join(reasons),
+            quality="unsure",
+            clipped=clipped,
+            area_px2=math.nan,
+            perimeter_px=math.nan,
+            r_eff_px=math.nan,
+            ellipse=fit,
+            points_xy=points[found],
+            used=used[found],
+            n_rays=n_rays,
+            valid_fraction=valid_fraction,
+            needle_fraction=needle_fraction,
+            level=lev,
+            rim_contrast=rim_contrast,
+            path=path,
+        )
+    return FrameMeasure(
+        ok=True,
+        reason="",
+        quality=quality,
+        clipped=clipped,
+        area_px2=area,
+        perimeter_px=perim,
+        r_eff_px=2.0 * area / perim,
+        ellipse=fit,
+        points_xy=points[found],
+        used=used[found],
+        n_rays=n_rays,
+        valid_fraction=valid_fraction,
+        needle_fraction=needle_fraction,
+        level=lev,
+        rim_contrast=rim_contrast,
+        path=path,
+    )
+
+
+def _polar_area_perimeter(
+    fit: EllipseFit,
+    theta_rays: np.ndarray,
+    ex: np.ndarray,
+    ey: np.ndarray,
+    used: np.ndarray,
+    n_harmonics: int,
+) -> tuple[float, float]:
+    """A and P of the smoothed polar outline about the ellipse centre, px^2 and px."""
+    n = len(theta_rays)
+    cx, cy = fit.cx_px, fit.cy_px
+    # Re-express the used points in polar form about the fitted centre, on a uniform grid:
+    # the rays were cast from a slightly different origin.
+    phi = np.arctan2(ey[used] - cy, ex[used] - cx) % (2 * math.pi)
+    rad = np.hypot(ex[used] - cx, ey[used] - cy)
+    grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    r_fit = fit.radius_along(cx, cy, grid)
+    order = np.argsort(phi)
+    phi, resid = phi[order], (rad - fit.radius_along(cx, cy, phi))[order]
+    # Interpolate the residual to the ellipse (periodically) and add it back; gaps (needle,
+    # rejected rays) get the ellipse itself, because the residual decays to 0 over them.
+    resid_grid = np.interp(grid, phi, resid, period=2 * math.pi)
+    gap = _gap_mask(grid, phi)
+    resid_grid[gap] = 0.0
+    r = r_fit + resid_grid
+    spec = np.fft.rfft(r)
+    k = np.arange(len(spec))
+    spec[k > n_harmonics] = 0.0
+    r_s = np.fft.irfft(spec, n)
+    dr = np.fft.irfft(1j * k * spec, n)
+    dtheta = 2 * math.pi / n
+    area = 0.5 * float(np.sum(r_s**2)) * dtheta
+    perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
+    return area, perim
+
+
+def _gap_mask(grid: np.ndarray, phi_sorted: np.ndarray) -> np.ndarray:
+    """Grid angles that lie in a gap wider than 3 grid steps between used points."""
+    if len(phi_sorted) < 2:
+        return np.ones(len(grid), dtype=bool)
+    step = 2 * math.pi / len(grid)
+    ext = np.concatenate([phi_sorted, [phi_sorted[0] + 2 * math.pi]])
+    gaps = np.diff(ext)
+    big = np.nonzero(gaps > 3 * step)[0]
+    mask = np.zeros(len(grid), dtype=bool)
+    for i in big:
+        lo, hi = ext[i], ext[i + 1]
+        g = grid + 2 * math.pi * (grid < lo)
+        mask |= (g > lo + step) & (g < hi - step)
+    return mask
+
+
+@dataclass(frozen=True)
+class QCFrame:
+    """One frame kept for a QC drawing."""
+
+    frame_index: int
+    image: np.ndarray
+    row: dict
+    needle_mask: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class MovieResult:
+    """Result of :func:`segment_movie`.
+
+    Attributes
+    ----------
+    frames : pandas.DataFrame
+        One row per frame read: contract frame columns (mm, s, deg) + ``clipped`` (0/1),
+        ``quality``, ``fit_residual_px``, ``method`` (``rays-cheap`` / ``rays-robust``),
+        ``path``. Undetected frames keep their row with NaN measures.
+    onset_frame, collapse_frame : int or None
+        First frame of the bubble (growth t = 0) and first frame after it where the
+        bubble is gone or broken up; None when not seen.
+    ok : bool
+    reason : str
+    n_frames : int
+        Frames read.
+    qc : list of QCFrame
+        A few frames for :func:`draw_qc`.
+    background : BackgroundModel or None
+    """
+
+    frames: pd.DataFrame
+    onset_frame: int | None
+    collapse_frame: int | None
+    ok: bool
+    reason: str
+    n_frames: int
+    qc: list = field(default_factory=list)
+    background: BackgroundModel | None = None
+
+    @property
+    def qc_frames(self) -> list:
+        """Alias of ``qc`` (DESIGN.md name)."""
+        return self.qc
+
+
+def _row(index: int, fps: float, mm_per_px: float, m: FrameMeasure | None, quality: str) -> dict:
+    row = dict.fromkeys(FRAME_COLUMNS, math.nan)
+    row.update(frame=index, time_s=index / fps, detected=0, clipped=0, quality=quality)
+    row.update(fit_residual_px=math.nan, method="", path="")
+    if m is None:
+        return row
+    row["method"] = f"rays-{m.path}"
+    row["path"] = m.path
+    if m.ellipse is not None:
+        row["fit_residual_px"] = m.ellipse.residual_px
+        row["centroid_x_mm"] = m.ellipse.cx_px * mm_per_px
+        row["centroid_y_mm"] = m.ellipse.cy_px * mm_per_px
+    if m.quality in ("ok", "clipped", "unsure"):
+        row["detected"] = 1
+        row["quality"] = m.quality
+        row["clipped"] = int(m.clipped)
+    if m.ok:
+        e = m.ellipse
+        row.update(
+            area_mm2=m.area_px2 * mm_per_px**2,
+            perimeter_mm=m.perimeter_px * mm_per_px,
+            r_eff_mm=m.r_eff_px * mm_per_px,
+            major_mm=2 * e.a_px * mm_per_px,
+            minor_mm=2 * e.b_px * mm_per_px,
+            ar=e.a_px / e.b_px,
+            angle_deg=e.angle_deg,
+        )
+    return row
+
+
+def _better(a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
+    """The more trustworthy of two measures of the same frame."""
+    if a.ok != b.ok:
+        return a if a.ok else b
+    ra = a.ellipse.residual_px if a.ellipse is not None else math.inf
+    rb = b.ellipse.residual_px if b.ellipse is not None else math.inf
+    return a if (a.valid_fraction, -ra) >= (b.valid_fraction, -rb) else b
+
+
+def segment_movie(
+    frames: Iterable[np.ndarray],
+    *,
+    fps: float,
+    um_per_px: float,
+    n_background: int = 10,
+    n_confirm: int = 3,
+    n_qc_frames: int = 4,
+    onset_contrast: float = 0.2,
+    max_residual_px: float = 0.6,
+    min_valid_fraction: float = 0.5,
+    robust_only: bool = False,
+) -> MovieResult:
+    """Segment a streamed movie: background, onset, tracked outline, collapse.
+
+    Parameters
+    ----------
+    frames : iterable of (H, W) arrays
+        Gray frames in order (e.g. :func:`cavrheo.video.iter_frames`); consumed once.
+        A :class:`cavrheo.video.MovieError` raised by the iterable ends the movie with
+        ``ok=False`` and its message as the reason (the rows read so far are kept).
+    fps : float
+        Capture frame rate, frames/s (time = frame index / fps).
+    um_per_px : float
+        Image scale, micrometres per pixel.
+    n_background : int
+        Pre-roll frames averaged into the background model (fewer if the bubble
+        appears sooner; at least one bubble-free first frame is needed).
+    n_confirm : int
+        Consecutive frames that confirm an onset or a collapse.
+    n_qc_frames : int
+        Frames kept for QC drawings.
+    onset_contrast : float
+        Darkening that the blob detector counts as bubble (fraction of background).
+    max_residual_px, min_valid_fraction : float
+        Thresholds of the cheap-path check and of the ``unsure`` flag
+        (see :func:`measure_frame`).
+    robust_only : bool
+        Measure every frame on the robust path (for benchmarks of the switching rule).
+
+    Returns
+    -------
+    MovieResult
+    """
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a positive finite number, got {fps!r}")
+    if not (np.isfinite(um_per_px) and um_per_px > 0):
+        raise ValueError(f"um_per_px must be a positive finite number, got {um_per_px!r}")
+    if n_background < 1 or n_confirm < 1:
+        raise ValueError("n_background and n_confirm must be >= 1")
+    mm_per_px = um_per_px / 1000.0
+    rows: list[dict] = []
+    acc: np.ndarray | None = None
+    n_acc = 0
+    background: BackgroundModel | None = None
+    prior: EllipseFit | None = None
+    prior_growth_px = 0.0
+    onset: int | None = None
+    candidate: int | None = None
+    collapse: int | None = None
+    fail_run: list[int] = []
+    qc_keep: dict[int, QCFrame] = {}
+    reason = ""
+    ok = True
+    opts = dict(max_residual_px=max_residual_px, min_valid_fraction=min_valid_fraction)
+    index = -1
+    shape = None
+    iterator = iter(frames)
+    while True:
+        try:
+            frame = next(iterator)
+        except StopIteration:
+            break
+        except MovieError as err:
+            ok, reason = False, str(err)
+            break
+        index += 1
+        frame = np.asarray(frame)
+        if frame.ndim == 3:
+            frame = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY)
+        if shape is None:
+            shape = frame.shape
+        elif frame.shape != shape:
+            ok, reason = False, f"frame {index}: size {frame.shape} != {shape}"
+            break
+        if collapse is not None:
+            rows.append(_row(index, fps, mm_per_px, None, "collapsed"))
+            continue
+        if background is None or (onset is None and candidate is None and n_acc < n_background):
+            # Pre-roll: the frame joins the background unless it already shows a bubble.
+            blob = detect_blob(frame, background, onset_contrast=onset_contrast) if background else None
+            if blob is None:
+                acc = frame.astype(np.float32) if acc is None else acc + frame
+                n_acc += 1
+                background = build_background(acc / n_acc, n_frames=n_acc)
+                rows.append(_row(index, fps, mm_per_px, None, "no_bubble"))
+                continue
+
+        m = None
+        if prior is not None and not robust_only:
+            band = max(4.0, 0.15 * prior.a_px, 2.5 * prior_growth_px)
+            m = measure_frame(
+                frame,
+                background,
+                centre_xy_px=(prior.cx_px, prior.cy_px),
+                radius_px=prior.a_px,
+                prior=prior,
+                band_px=band,
+                **opts,
+            )
+        if m is None or not m.ok:
+            blob = detect_blob(frame, background, onset_contrast=onset_contrast)
+            if blob is not None or prior is not None:
+                centre = (blob.cx_px, blob.cy_px) if blob else (prior.cx_px, prior.cy_px)
+                radius = blob.radius_px if blob else prior.a_px
+                if blob is not None and prior is not None:
+                    radius = max(radius, prior.a_px)
+                robust = measure_frame(
+                    frame,
+                    background,
+                    centre_xy_px=centre,
+                    radius_px=radius,
+                    path="robust",
+                    **opts,
+                )
+                m = robust if m is None else _better(m, robust)
+        if m is not None and m.ok:
+            new_prior = m.ellipse
+            if prior is not None:
+                prior_growth_px = abs(new_prior.a_px - prior.a_px)
+            prior = new_prior
+
+        state_q = "no_bubble" if onset is None and candidate is None else "lost"
+        row = _row(index, fps, mm_per_px, m, state_q)
+        if row["quality"] in ("no_bubble", "lost"):
+            for key in ("centroid_x_mm", "centroid_y_mm", "fit_residual_px"):
+                row[key] = math.nan
+        rows.append(row)
+        good = m is not None and m.ok
+        detected = row["detected"] == 1
+
+        if onset is None:
+            if detected and good:
+                candidate = index if candidate is None else candidate
+                if index - candidate + 1 >= n_confirm:
+                    onset = candidate
+            else:
+                candidate = None
+                prior = None
+            if onset is None and candidate is None and n_acc < n_background:
+                continue
+        if onset is not None:
+            fail_run = [] if good else [*fail_run, index]
+            if len(fail_run) >= n_confirm:
+                collapse = fail_run[0]
+                for i in fail_run:
+                    rows[i]["quality"] = "collapsed" if rows[i]["detected"] == 0 else rows[i]["quality"]
+            if good and n_qc_frames > 0:
+                _keep_qc(qc_keep, index, onset, frame, rows[index], background, n_qc_frames)
+        elif candidate is not None and good and n_qc_frames > 0:
+            _keep_qc(qc_keep, index, candidate, frame, rows[index], background, n_qc_frames)
+
+    n_frames = index + 1
+    table = pd.DataFrame(rows, columns=[*FRAME_COLUMNS, *EXTRA_COLUMNS, "path"])
+    if n_frames:
+        table["detected"] = table["detected"].astype(int)
+        table["clipped"] = table["clipped"].astype(int)
+    if onset is None and candidate is not None:
+        onset = candidate
+    if ok and n_frames == 0:
+        ok, reason = False, "no frames"
+    elif ok and onset is None:
+        ok, reason = False, "no bubble detected"
+    qc = [qc_keep[k] for k in sorted(qc_keep)]
+    return MovieResult(
+        frames=table,
+        onset_frame=onset,
+        collapse_frame=collapse,
+        ok=ok,
+        reason=reason,
+        n_frames=n_frames,
+        qc=qc,
+        background=background,
+    )
+
+
+def _keep_qc(
+    keep: dict,
+    index: int,
+    onset: int,
+    frame: np.ndarray,
+    row: dict,
+    background: BackgroundModel,
+    n_max: int,
+) -> None:
+    """Keep the onset frame, frames at onset + 2^k, and the latest good frame.
+
+    Holds references (no copies): the reader allocates a new array per frame.
+    """
+    age = index - onset
+    latest = [k for k, v in keep.items() if v.row.get("_latest")]
+    for k in latest:
+        if k in keep and not _power_of_two(k - onset) and k != onset:
+            del keep[k]
+    entry = QCFrame(index, frame, {**row, "_latest": True}, background.needle_mask)
+    if age == 0 or _power_of_two(age):
+        keep[index] = QCFrame(index, frame, dict(row), background.needle_mask)
+        powers = sorted(k for k in keep if k != onset and _power_of_two(k - onset))
+        while len(powers) > max(n_max - 2, 0):
+            del keep[powers.pop(0)]
+    else:
+        keep[index] = entry
+
+
+def _power_of_two(n: int) -> bool:
+    return n > 0 and (n & (n - 1)) == 0
+
+
+def draw_qc(
+    image: np.ndarray,
+    row: dict,
+    *,
+    needle_mask: np.ndarray | None = None,
+    um_per_px: float,
+    points_xy: np.ndarray | None = None,
+) -> np.ndarray:
+    """Draw the fitted ellipse (and the excluded needle) on a frame.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) uint8
+    row : mapping
+        One row of ``MovieResult.frames`` (mm, deg).
+    needle_mask : (H, W) bool, optional
+        Drawn as a translucent red overlay.
+    um_per_px : float
+        Image scale, micrometres per pixel.
+    points_xy : (N, 2) array, optional
+        Edge points, drawn as yellow dots.
+
+    Returns
+    -------
+    (H, W, 3) uint8 RGB
+    """
+    if not (np.isfinite(um_per_px) and um_per_px > 0):
+        raise ValueError(f"um_per_px must be positive, got {um_per_px!r}")
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        raise ValueError(f"image must be uint8, got {img.dtype}")
+    rgb = cv2.cvtColor(img, cv2.COLOR_GRAY2RGB) if img.ndim == 2 else img.copy()
+    if needle_mask is not None:
+        red = np.zeros_like(rgb)
+        red[..., 0] = 255
+        sel = needle_mask.astype(bool)
+        rgb[sel] = (0.6 * rgb[sel] + 0.4 * red[sel]).astype(np.uint8)
+    px_per_mm = 1000.0 / um_per_px
+    major = row.get("major_mm", math.nan)
+    if row.get("detected", 0) and np.isfinite(major):
+        centre = (row["centroid_x_mm"] * px_per_mm, row["centroid_y_mm"] * px_per_mm)
+        axes = (major * px_per_mm / 2, row["minor_mm"] * px_per_mm / 2)
+        shift = 4  # cv2 draws with fixed-point sub-pixel coordinates (2^-4 px)
+        colour = (255, 160, 0) if row.get("clipped", 0) else (0, 220, 0)
+        cv2.ellipse(
+            rgb,
+            (int(round(centre[0] * 16)), int(round(centre[1] * 16))),
+            (int(round(axes[0] * 16)), int(round(axes[1] * 16))),
+            float(row["angle_deg"]),
+            0,
+            360,
+            colour,
+            1,
+            cv2.LINE_AA,
+            shift,
+        )
+    if points_xy is not None and len(points_xy):
+        pts = np.rint(np.asarray(points_xy)).astype(int)
+        keep = (pts[:, 0] >= 0) & (pts[:, 0] < rgb.shape[1]) & (pts[:, 1] >= 0) & (pts[:, 1] < rgb.shape[0])
+        rgb[pts[keep, 1], pts[keep, 0]] = (255, 255, 0)
+    label = f"f{int(row.get('frame', -1))} {row.get('quality', '')}"
+    if np.isfinite(row.get("r_eff_mm", math.nan)):
+        label += f" Reff={row['r_eff_mm']:.3f}mm AR={row['ar']:.3f}"
+    cv2.putText(rgb, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    return rgb

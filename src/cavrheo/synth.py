@@ -1,0 +1,847 @@
+"""The synthetic demo dataset: movies, Arduino logs, materials curves and their truth.
+
+The demo is laid out like a lab folder (DESIGN.md, "Demo dataset layout") and is the
+ground truth of every accuracy test: each sample's truth is drawn from the paper's tables
+and written in the pipeline's own column names next to the movie and log drawn from it.
+
+Samples
+-------
+2 gels (``E``, ``VE``) x 6 rates (500 ... 8000 ul/min) x 3 batches, ids
+``{gel}_{rate:04d}_b{batch}``. Every draw of a sample comes from
+``np.random.default_rng([seed, crc32(sample), stream])`` with separate streams for the
+truth (0), the sensor noise of the movie (1) and the pressure log (2), so the truth does
+not depend on the resolution, codec or how the frames are rendered.
+
+Per-sample truth (paper tables)
+-------------------------------
+- Growth law (eq. 12) ``R_eff(t) = R0 + R1 (1 - exp(-t/tau))`` with Table 4's R0, R1, tau
+  for the gel and rate, each times an independent lognormal batch factor (sigma 0.05).
+- ``Pc`` from Table 3 (normal, mean +/- sd, clipped to +/- 2 sd);
+  ``Gc = 3 Pc^2 r / (pi E)`` (eq. 10), r = 150 um, E = 12.58 kPa (E) or 13.09 kPa (VE).
+- ``t_init_s`` (start of inflation to onset, pressure clock) = ``4000 / rate`` s times
+  U(0.9, 1.1): inversely proportional to the rate (Fig. 2D).
+- Growth window: t = 0 is the first frame with the bubble, which appears at R0; it lasts
+  ``T = max(4 tau, 100 ms)`` rounded to whole frames (``n_growth`` intervals, so the growth
+  frames are ``onset_frame ... onset_frame + n_growth``). The last growth frame is the
+  pressure peak (``t_collapse_s`` on the pressure clock).
+- Collapse: the bubble shrinks linearly (shape and angle kept) from ``R_eff(T)`` starting
+  half a frame after the last growth frame, reaching zero ``n_shrink`` (1 or 2) frames
+  later; ``collapse_frame`` is the first frame without bubble. The shrinking frames are
+  drawn and listed as detected in the frame truth; they are not part of the growth law.
+- Pre-roll of 20-40 frames without bubble (the needle is there), 10-20 frames after the
+  collapse.
+
+Aspect ratio ``AR = a / b`` (t in the growth window)
+-----------------------------------------------------
+- E gels, ``"minimum"``: ``AR = AR_min + a_pre (1 - t/t_m)^2`` for ``t <= t_m`` and
+  ``AR_min + a_post ((t - t_m)/(T - t_m))^2`` after, with AR(0) ~ U(1.25, 1.35),
+  AR_min ~ U(1.03, 1.08), AR(T) ~ U(1.30, 1.50). ``t_m`` is Table 3's "bubble inflection
+  time" (normal, mean +/- sd) clipped into [0.25, 0.65] T so that it is observable.
+  Truth: ``t_ar_turn_ms = t_m``, ``ar_at_turn = AR_min``.
+- VE gels, ``"plateau"``: ``AR = AR_inf + dAR exp(-t/tau_AR)`` with AR(0) ~ U(1.20, 1.30),
+  AR_inf ~ U(1.02, 1.05) and ``tau_AR ln 20`` ~ U(0.2, 0.5) T. Truth:
+  ``t_ar_turn_ms = tau_AR ln 20`` (95 % of the excess decayed),
+  ``ar_at_turn = AR_inf + dAR / 20``.
+- The drawn ellipse has exactly that AR and exactly that R_eff = 2A/P (eq. 11):
+  ``b = R_eff 2 E(m) / pi``, ``m = 1 - 1/AR^2``, ``a = AR b``.
+- Derived truth: ``t_gvg_min_ms = tau ln(5 R1 / (R0 + R1))`` (None when
+  ``5 R1 <= R0 + R1``) and ``deborah = tau2 Rdot / R`` at ``t_ar_turn`` from the growth
+  law, with tau2 from Table 2 (E 133.1 min, VE 90.4 min).
+
+Geometry and clocks
+-------------------
+- Field of view 23.04 mm wide: ``um_per_px = 23040 / width_px`` (36 at 640 px).
+- Pixel centres at integer coordinates, x right, y down; ``centroid_x_mm = cx_px *
+  um_per_px / 1000``. The angle of the major axis is measured from +x towards +y in
+  degrees, in [-90, 90): a fixed random angle per sample plus a slow wobble of 1.5-4 deg.
+- The bubble centre sits within +/- 1 mm (x) and +/- 0.6 mm (y) of the frame centre; the
+  needle enters from the top edge with its tip at the bubble centre.
+- ``clipped`` = 1 when the drawn ellipse's bounding box leaves the frame (the truth keeps
+  the whole ellipse).
+- Movie time ``frame / fps`` (240 fps). Pressure clock: Arduino millis / 1000 from boot;
+  ``movie_time = pressure_time - clock_offset_s``; the onset frame is at ``t_onset_s``.
+- Motion blur: exposure 1/480 s centred on the frame time; the lens is averaged over
+  5-9 sub-exposure states (one per ~1 px of edge travel), or not blurred when the edge
+  moves less than 0.25 px during the exposure (negligible next to the 0.7 px PSF).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import zlib
+from collections.abc import Iterator, Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.special import ellipe
+
+from cavrheo.io import write_csv, write_json, write_text
+from cavrheo.scene import EllipseState, SceneStyle, ellipse_bbox_half_extent_px, render_frame
+
+__all__ = [
+    "DEMO_SCALE_UM_PER_PX",
+    "FPS",
+    "SampleTruth",
+    "aspect_ratio",
+    "demo_sample_table",
+    "ellipse_at",
+    "frame_truth_table",
+    "gvg_min_time_ms",
+    "iter_sample_frames",
+    "r_eff_mm",
+    "sample_record",
+    "sample_truth",
+    "scene_style",
+    "semi_axes_from_r_eff",
+    "write_materials",
+    "write_movie",
+    "write_sample",
+    "write_sample_sheet",
+]
+
+FPS = 240.0
+EXPOSURE_S = 1.0 / 480.0
+FOV_WIDTH_UM = 23040.0
+NEEDLE_RADIUS_UM = 150.0
+NEEDLE_WIDTH_MM = 0.7
+GELS = ("E", "VE")
+RATES_UL_MIN = (500, 1000, 2000, 4000, 6000, 8000)
+BATCHES = (1, 2, 3)
+
+# Table 4: R0 (mm), R1 (mm), tau (ms) per gel and rate.
+TABLE4 = {
+    "E": {
+        500: (0.87, 1.93, 27.58),
+        1000: (0.75, 2.06, 23.69),
+        2000: (0.81, 2.04, 26.66),
+        4000: (0.94, 2.25, 30.94),
+        6000: (0.98, 2.26, 32.93),
+        8000: (0.46, 2.16, 15.20),
+    },
+    "VE": {
+        500: (1.08, 2.96, 37.05),
+        1000: (1.26, 3.67, 67.83),
+        2000: (1.14, 3.48, 67.24),
+        4000: (1.10, 3.46, 56.20),
+        6000: (1.10, 3.56, 54.55),
+        8000: (1.38, 3.45, 79.93),
+    },
+}
+# Table 3: Pc mean, sd (kPa) per gel and rate.
+TABLE3_PC_KPA = {
+    "E": {
+        500: (11.39, 0.49),
+        1000: (11.39, 0.27),
+        2000: (12.10, 0.49),
+        4000: (11.78, 0.48),
+        6000: (11.70, 1.34),
+        8000: (12.34, 1.60),
+    },
+    "VE": {
+        500: (14.85, 0.85),
+        1000: (16.42, 1.57),
+        2000: (15.39, 0.36),
+        4000: (15.48, 0.89),
+        6000: (15.40, 0.13),
+        8000: (15.39, 0.60),
+    },
+}
+# Table 3: E-gel bubble inflection (AR minimum) time, mean and sd (ms).
+TABLE3_INFLECTION_MS = {
+    500: (29.2, 7.2),
+    1000: (43.1, 17.4),
+    2000: (23.6, 10.5),
+    4000: (44.4, 26.8),
+    6000: (27.8, 9.6),
+    8000: (20.8, 11.0),
+}
+YOUNGS_MODULUS_KPA = {"E": 12.58, "VE": 13.09}
+# Table 2: slow Prony time (min), used for the Deborah number.
+TAU2_MIN = {"E": 133.1, "VE": 90.4}
+# Table 1: C10 per specimen (kPa); Table 2: Prony g1, g2, tau1 (min), tau2 (min).
+TABLE1_C10_KPA = {"E": (2.12, 2.13, 2.42, 1.71), "VE": (2.06, 1.84, 2.05, 1.97)}
+TABLE2_PRONY = {"E": (0.14, 0.19, 9.8, 133.1), "VE": (0.19, 0.21, 9.4, 90.4)}
+RELAXATION_STRAIN = 0.10
+
+_AR_KINDS = {"E": "minimum", "VE": "plateau"}
+
+
+def DEMO_SCALE_UM_PER_PX(width_px: int) -> float:  # noqa: N802 (name fixed by DESIGN.md)
+    """Image scale of the demo at a frame width: 23.04 mm field of view, um per px."""
+    if width_px <= 0:
+        raise ValueError(f"width_px must be > 0, got {width_px}")
+    return FOV_WIDTH_UM / width_px
+
+
+@dataclass(frozen=True)
+class SampleTruth:
+    """Everything that defines one synthetic sample (lengths mm, times s unless named).
+
+    Growth time ``t`` (s) is 0 at ``onset_frame``. See the module docstring for the laws.
+    """
+
+    sample: str
+    gel: str
+    batch: int
+    rate_ul_min: float
+    seed: int
+    width_px: int
+    height_px: int
+    um_per_px: float
+    fps: float
+    r0_mm: float
+    r1_mm: float
+    tau_ms: float
+    pc_kpa: float
+    t_init_s: float
+    t_start_s: float
+    sample_rate_hz: float
+    n_pre: int
+    n_growth: int
+    n_shrink: int
+    n_post: int
+    ar_turn_kind: str
+    ar_start: float
+    ar_turn: float
+    ar_end: float
+    ar_turn_time_ms: float
+    angle0_deg: float
+    wobble_amp_deg: float
+    wobble_period_s: float
+    wobble_phase_rad: float
+    cx_px: float
+    cy_px: float
+
+    @property
+    def onset_frame(self) -> int:
+        """First frame with the bubble (growth time 0)."""
+        return self.n_pre
+
+    @property
+    def collapse_frame(self) -> int:
+        """First frame after the collapse in which the bubble is gone."""
+        return self.n_pre + self.n_growth + self.n_shrink + 1
+
+    @property
+    def n_frames(self) -> int:
+        return self.collapse_frame + self.n_post
+
+    @property
+    def growth_window_s(self) -> float:
+        """T, growth time of the last growth frame (the pressure peak), s."""
+        return self.n_growth / self.fps
+
+    @property
+    def t_onset_s(self) -> float:
+        return self.t_start_s + self.t_init_s
+
+    @property
+    def t_collapse_s(self) -> float:
+        return self.t_onset_s + self.growth_window_s
+
+    @property
+    def clock_offset_s(self) -> float:
+        """``movie_time = pressure_time - clock_offset_s``."""
+        return self.t_onset_s - self.onset_frame / self.fps
+
+    @property
+    def gc_j_m2(self) -> float:
+        """LEFM fracture energy, eq. 10: ``3 Pc^2 r / (pi E)``, J/m^2."""
+        e_pa = YOUNGS_MODULUS_KPA[self.gel] * 1e3
+        return 3.0 * (self.pc_kpa * 1e3) ** 2 * NEEDLE_RADIUS_UM * 1e-6 / (math.pi * e_pa)
+
+    @property
+    def t_ar_turn_ms(self) -> float:
+        if self.ar_turn_kind == "minimum":
+            return self.ar_turn_time_ms
+        return self.ar_turn_time_ms * math.log(20.0)
+
+    @property
+    def ar_at_turn(self) -> float:
+        if self.ar_turn_kind == "minimum":
+            return self.ar_turn
+        return self.ar_turn + (self.ar_start - self.ar_turn) / 20.0
+
+    @property
+    def t_gvg_min_ms(self) -> float | None:
+        return gvg_min_time_ms(self.r0_mm, self.r1_mm, self.tau_ms)
+
+    @property
+    def deborah(self) -> float:
+        """``tau2 Rdot / R`` at the AR turn, from the growth law (dimensionless)."""
+        t = self.t_ar_turn_ms / 1e3
+        tau_s = self.tau_ms / 1e3
+        r = self.r0_mm + self.r1_mm * (1.0 - math.exp(-t / tau_s))
+        rdot = self.r1_mm / tau_s * math.exp(-t / tau_s)
+        return TAU2_MIN[self.gel] * 60.0 * rdot / r
+
+
+def gvg_min_time_ms(r0_mm: float, r1_mm: float, tau_ms: float) -> float | None:
+    """Time of the GVG minimum of the growth law, ``tau ln(5 R1 / (R0 + R1))``, ms.
+
+    GVG = R R'' + 1.5 R'^2 (the inertial side of eq. 14) with eq. 12 has its minimum there;
+    None when ``5 R1 <= R0 + R1`` (the minimum would lie before t = 0).
+    """
+    ratio = 5.0 * r1_mm / (r0_mm + r1_mm)
+    if ratio <= 1.0:
+        return None
+    return tau_ms * math.log(ratio)
+
+
+def semi_axes_from_r_eff(r_eff: np.ndarray, ar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Semi-axes (a, b) of the ellipse with effective radius ``2A/P = r_eff`` and ``a/b = ar``.
+
+    ``2A/P = 2 pi a b / (4 a E(m)) = pi b / (2 E(m))``, ``m = 1 - 1/ar^2``, so
+    ``b = 2 E(m) r_eff / pi``; same unit as ``r_eff``.
+    """
+    r_eff = np.asarray(r_eff, dtype=float)
+    ar = np.asarray(ar, dtype=float)
+    if np.any(ar < 1):
+        raise ValueError("aspect ratio must be >= 1")
+    b = 2.0 * ellipe(1.0 - 1.0 / ar**2) * r_eff / math.pi
+    return ar * b, b
+
+
+def _rng(seed: int, sample: str, stream: int) -> np.random.Generator:
+    return np.random.default_rng([int(seed), zlib.crc32(sample.encode()), stream])
+
+
+def sample_truth(
+    sample: str,
+    gel: str,
+    batch: int,
+    rate_ul_min: float,
+    *,
+    seed: int,
+    width_px: int = 640,
+    height_px: int = 360,
+) -> SampleTruth:
+    """Draw the truth of one sample, deterministically from ``(seed, sample)``.
+
+    Parameters
+    ----------
+    sample : str
+        Sample id (seeds the draws).
+    gel : {"E", "VE"}
+    batch : int
+    rate_ul_min : float
+        One of Table 3/4's rates, ul/min.
+    seed : int
+        Dataset seed.
+    width_px, height_px : int
+        Frame size, px (even: the movie is yuv420p); the scale follows from the width.
+
+    Returns
+    -------
+    SampleTruth
+    """
+    if gel not in TABLE4:
+        raise ValueError(f"gel must be one of {tuple(TABLE4)}, got {gel!r}")
+    rate = int(round(float(rate_ul_min)))
+    if rate != rate_ul_min or rate not in TABLE4[gel]:
+        raise ValueError(f"rate_ul_min must be one of {tuple(TABLE4[gel])}, got {rate_ul_min}")
+    if width_px < 16 or height_px < 16 or width_px % 2 or height_px % 2:
+        raise ValueError(f"frame size must be even and >= 16 px, got {width_px} x {height_px}")
+    rng = _rng(seed, sample, 0)
+    r0, r1, tau = (v * math.exp(rng.normal(0.0, 0.05)) for v in TABLE4[gel][rate])
+    pc_mean, pc_sd = TABLE3_PC_KPA[gel][rate]
+    pc = pc_mean + pc_sd * float(np.clip(rng.normal(), -2.0, 2.0))
+    t_init = 4000.0 / rate * rng.uniform(0.9, 1.1)
+    t_start = rng.uniform(1.0, 2.0)
+    sample_rate_hz = float(rng.choice([100, 200, 500, 1000]))
+    n_growth = int(round(max(4.0 * tau, 100.0) / 1e3 * FPS))
+    window_ms = n_growth / FPS * 1e3
+    n_pre = int(rng.integers(20, 41))
+    n_shrink = int(rng.integers(1, 3))
+    n_post = int(rng.integers(10, 21))
+    kind = _AR_KINDS[gel]
+    if kind == "minimum":
+        ar_start = rng.uniform(1.25, 1.35)
+        ar_turn = rng.uniform(1.03, 1.08)
+        ar_end = rng.uniform(1.30, 1.50)
+        m_mean, m_sd = TABLE3_INFLECTION_MS[rate]
+        turn_ms = float(np.clip(rng.normal(m_mean, m_sd), 0.25 * window_ms, 0.65 * window_ms))
+    else:
+        ar_start = rng.uniform(1.20, 1.30)
+        ar_turn = rng.uniform(1.02, 1.05)
+        ar_end = math.nan
+        turn_ms = rng.uniform(0.2, 0.5) * window_ms / math.log(20.0)
+    um_per_px = DEMO_SCALE_UM_PER_PX(width_px)
+    px_per_mm = 1e3 / um_per_px
+    return SampleTruth(
+        sample=sample,
+        gel=gel,
+        batch=int(batch),
+        rate_ul_min=float(rate),
+        seed=int(seed),
+        width_px=int(width_px),
+        height_px=int(height_px),
+        um_per_px=um_per_px,
+        fps=FPS,
+        r0_mm=r0,
+        r1_mm=r1,
+        tau_ms=tau,
+        pc_kpa=pc,
+        t_init_s=t_init,
+        t_start_s=t_start,
+        sample_rate_hz=sample_rate_hz,
+        n_pre=n_pre,
+        n_growth=n_growth,
+        n_shrink=n_shrink,
+        n_post=n_post,
+        ar_turn_kind=kind,
+        ar_start=ar_start,
+        ar_turn=ar_turn,
+        ar_end=ar_end,
+        ar_turn_time_ms=turn_ms,
+        angle0_deg=rng.uniform(-90.0, 90.0),
+        wobble_amp_deg=rng.uniform(1.5, 4.0),
+        wobble_period_s=rng.uniform(0.3, 0.8),
+        wobble_phase_rad=rng.uniform(0.0, 2.0 * math.pi),
+        cx_px=(width_px - 1) / 2 + rng.uniform(-1.0, 1.0) * px_per_mm,
+        cy_px=(height_px - 1) / 2 + rng.uniform(-0.6, 0.6) * px_per_mm,
+    )
+
+
+def r_eff_mm(truth: SampleTruth, t_s: np.ndarray) -> np.ndarray:
+    """Drawn effective radius at growth time ``t_s``, mm (growth law, then the collapse).
+
+    Before t = 0 this extrapolates the growth law (only sub-exposure states of the onset
+    frame ask for it); after the collapse it is 0.
+    """
+    t = np.asarray(t_s, dtype=float)
+    tau_s = truth.tau_ms / 1e3
+    grow = truth.r0_mm + truth.r1_mm * (1.0 - np.exp(-t / tau_s))
+    big_t = truth.growth_window_s
+    r_peak = truth.r0_mm + truth.r1_mm * (1.0 - math.exp(-big_t / tau_s))
+    shrink_start = big_t + 0.5 / truth.fps
+    frac = (t - shrink_start) * truth.fps / truth.n_shrink
+    shrink = r_peak * np.clip(1.0 - frac, 0.0, 1.0)
+    return np.where(t <= shrink_start, grow, shrink)
+
+
+def aspect_ratio(truth: SampleTruth, t_s: np.ndarray) -> np.ndarray:
+    """Drawn aspect ratio a/b at growth time ``t_s`` (held at its ends outside [0, T])."""
+    big_t = truth.growth_window_s
+    t = np.clip(np.asarray(t_s, dtype=float), 0.0, big_t)
+    tm = truth.ar_turn_time_ms / 1e3
+    if truth.ar_turn_kind == "minimum":
+        pre = truth.ar_turn + (truth.ar_start - truth.ar_turn) * (1.0 - t / tm) ** 2
+        post = truth.ar_turn + (truth.ar_end - truth.ar_turn) * ((t - tm) / (big_t - tm)) ** 2
+        return np.where(t <= tm, pre, post)
+    return truth.ar_turn + (truth.ar_start - truth.ar_turn) * np.exp(-t / tm)
+
+
+def _angle_deg(truth: SampleTruth, t_s: float) -> float:
+    wobble = truth.wobble_amp_deg * math.sin(
+        2.0 * math.pi * t_s / truth.wobble_period_s + truth.wobble_phase_rad
+    )
+    return (truth.angle0_deg + wobble + 90.0) % 180.0 - 90.0
+
+
+def ellipse_at(truth: SampleTruth, t_s: float) -> EllipseState | None:
+    """The drawn ellipse (px) at growth time ``t_s``; None when there is no bubble."""
+    r = float(r_eff_mm(truth, t_s))
+    if r <= 0.0:
+        return None
+    a_mm, b_mm = semi_axes_from_r_eff(r, aspect_ratio(truth, t_s))
+    px_per_mm = 1e3 / truth.um_per_px
+    return EllipseState(
+        truth.cx_px,
+        truth.cy_px,
+        float(a_mm) * px_per_mm,
+        float(b_mm) * px_per_mm,
+        _angle_deg(truth, t_s),
+    )
+
+
+def _has_bubble(truth: SampleTruth, frame: int) -> bool:
+    return truth.onset_frame <= frame < truth.collapse_frame
+
+
+def _blur_states(truth: SampleTruth, t_s: float, state: EllipseState) -> list[EllipseState]:
+    """Sub-exposure states around ``t_s`` (excluding ``t_s`` itself), from the edge travel."""
+    dt = 1e-4
+    r_lo, r_hi = r_eff_mm(truth, [t_s - dt, t_s + dt])
+    r_now = float(r_eff_mm(truth, t_s))
+    # The semi-major axis moves fastest: dR/dt scaled by a / R_eff (a already in px).
+    travel_px = abs(r_hi - r_lo) / (2 * dt) * EXPOSURE_S * state.a_px / max(r_now, 1e-9)
+    if travel_px < 0.25:
+        return []
+    n_sub = int(min(9, max(5, 2 * math.ceil(travel_px / 2.0) + 1)))
+    offsets = ((np.arange(n_sub) + 0.5) / n_sub - 0.5) * EXPOSURE_S
+    states = []
+    for k, off in enumerate(offsets):
+        if k == n_sub // 2:
+            continue
+        st = ellipse_at(truth, t_s + off)
+        if st is not None:
+            states.append(st)
+    return states
+
+
+def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
+    """Per-frame truth in the contract frame columns plus ``clipped``.
+
+    Columns: frame, time_s (= frame / fps), detected (0/1), area_mm2, perimeter_mm,
+    r_eff_mm (= 2A/P), major_mm, minor_mm (full axes), ar, angle_deg, centroid_x_mm,
+    centroid_y_mm, clipped (0/1). Frames without bubble have empty (NaN) measures.
+    """
+    n = truth.n_frames
+    frames = np.arange(n)
+    t = (frames - truth.onset_frame) / truth.fps
+    mm_per_px = truth.um_per_px / 1e3
+    cols = {
+        k: np.full(n, np.nan)
+        for k in (
+            "area_mm2",
+            "perimeter_mm",
+            "r_eff_mm",
+            "major_mm",
+            "minor_mm",
+            "ar",
+            "angle_deg",
+            "centroid_x_mm",
+            "centroid_y_mm",
+        )
+    }
+    detected = np.zeros(n, dtype=int)
+    clipped = np.zeros(n, dtype=int)
+    for f in frames:
+        if not _has_bubble(truth, f):
+            continue
+        st = ellipse_at(truth, t[f])
+        if st is None:
+            continue
+        a_mm, b_mm = st.a_px * mm_per_px, st.b_px * mm_per_px
+        area = math.pi * a_mm * b_mm
+        perim = 4.0 * a_mm * float(ellipe(1.0 - (b_mm / a_mm) ** 2))
+        detected[f] = 1
+        cols["area_mm2"][f] = area
+        cols["perimeter_mm"][f] = perim
+        cols["r_eff_mm"][f] = 2.0 * area / perim
+        cols["major_mm"][f] = 2.0 * a_mm
+        cols["minor_mm"][f] = 2.0 * b_mm
+        cols["ar"][f] = a_mm / b_mm
+        cols["angle_deg"][f] = st.angle_deg
+        cols["centroid_x_mm"][f] = st.cx_px * mm_per_px
+        cols["centroid_y_mm"][f] = st.cy_px * mm_per_px
+        hx, hy = ellipse_bbox_half_extent_px(st)
+        clipped[f] = int(
+            st.cx_px - hx < -0.5
+            or st.cx_px + hx > truth.width_px - 0.5
+            or st.cy_px - hy < -0.5
+            or st.cy_px + hy > truth.height_px - 0.5
+        )
+    table = pd.DataFrame({"frame": frames, "time_s": frames / truth.fps, "detected": detected})
+    for k, v in cols.items():
+        table[k] = v
+    table["clipped"] = clipped
+    return table
+
+
+def scene_style(truth: SampleTruth) -> SceneStyle:
+    """The demo's scene look at this sample's scale (needle 0.7 mm wide)."""
+    return SceneStyle(needle_width_px=NEEDLE_WIDTH_MM * 1e3 / truth.um_per_px)
+
+
+def iter_sample_frames(
+    truth: SampleTruth, *, style: SceneStyle | None = None, noise: bool = True
+) -> Iterator[np.ndarray]:
+    """Render the movie of a sample frame by frame (uint8, height x width).
+
+    Sensor noise comes from stream 1 of the sample's generator, so the frames are a
+    deterministic function of the truth; ``noise=False`` renders them noise-free.
+    """
+    style = style or scene_style(truth)
+    rng = _rng(truth.seed, truth.sample, 1) if noise else None
+    tip = (truth.cx_px, truth.cy_px)
+    for f in range(truth.n_frames):
+        t = (f - truth.onset_frame) / truth.fps
+        state = ellipse_at(truth, t) if _has_bubble(truth, f) else None
+        blur = _blur_states(truth, t, state) if state is not None else []
+        yield render_frame(
+            truth.height_px,
+            truth.width_px,
+            state,
+            style=style,
+            time_s=f / truth.fps,
+            needle_tip_xy_px=tip,
+            blur_states=blur,
+            rng=rng,
+        )
+
+
+def sample_record(truth: SampleTruth) -> dict[str, Any]:
+    """Per-sample truth in the contract's column names plus the extras of the demo."""
+    rec: dict[str, Any] = {
+        "sample": truth.sample,
+        "gel": truth.gel,
+        "batch": truth.batch,
+        "rate_ul_min": truth.rate_ul_min,
+        "pc_kpa": truth.pc_kpa,
+        "gc_j_m2": truth.gc_j_m2,
+        "t_init_s": truth.t_init_s,
+        "r0_mm": truth.r0_mm,
+        "r1_mm": truth.r1_mm,
+        "tau_ms": truth.tau_ms,
+        "t_ar_turn_ms": truth.t_ar_turn_ms,
+        "ar_turn_kind": truth.ar_turn_kind,
+        "ar_at_turn": truth.ar_at_turn,
+        "t_gvg_min_ms": truth.t_gvg_min_ms,
+        "deborah": truth.deborah,
+        "onset_frame": truth.onset_frame,
+        "collapse_frame": truth.collapse_frame,
+        "n_frames": truth.n_frames,
+        "fps": truth.fps,
+        "um_per_px": truth.um_per_px,
+        "clock_offset_s": truth.clock_offset_s,
+        "t_start_s": truth.t_start_s,
+        "t_onset_s": truth.t_onset_s,
+        "t_collapse_s": truth.t_collapse_s,
+        "sample_rate_hz": truth.sample_rate_hz,
+        "growth_window_ms": truth.growth_window_s * 1e3,
+        "youngs_modulus_kpa": YOUNGS_MODULUS_KPA[truth.gel],
+        "needle_radius_um": NEEDLE_RADIUS_UM,
+        "tau2_s": TAU2_MIN[truth.gel] * 60.0,
+    }
+    rec["params"] = asdict(truth)
+    return rec
+
+
+def demo_sample_table(
+    *,
+    gels: tuple[str, ...] = GELS,
+    rates_ul_min: tuple[int, ...] = RATES_UL_MIN,
+    batches: tuple[int, ...] = BATCHES,
+    width_px: int = 640,
+) -> pd.DataFrame:
+    """Rows of the demo's samples.tsv (contract columns, fps and um_per_px filled)."""
+    rows = []
+    for gel in gels:
+        if gel not in TABLE4:
+            raise ValueError(f"gel must be one of {tuple(TABLE4)}, got {gel!r}")
+        for rate in rates_ul_min:
+            if rate not in TABLE4[gel]:
+                raise ValueError(f"rate {rate} ul/min is not in Table 4 {tuple(TABLE4[gel])}")
+            for batch in batches:
+                sample = f"{gel}_{int(rate):04d}_b{batch}"
+                rows.append(
+                    {
+                        "sample": sample,
+                        "gel": gel,
+                        "batch": batch,
+                        "rate_ul_min": int(rate),
+                        "movie": f"movies/{sample}.mp4",
+                        "pressure": f"pressure/{sample}.txt",
+                        "fps": FPS,
+                        "um_per_px": DEMO_SCALE_UM_PER_PX(width_px),
+                    }
+                )
+    return pd.DataFrame(rows)
+
+
+def write_movie(
+    path: str | Path,
+    frames: Iterator[np.ndarray],
+    *,
+    width_px: int,
+    height_px: int,
+    n_frames: int,
+    fps: float = FPS,
+    codec: str = "libx264",
+    crf: int = 16,
+) -> None:
+    """Stream frames into an mp4 (gray in, yuv420p out) atomically and check its length.
+
+    The frames are encoded as they come (the movie is never held in memory), into a
+    temporary file in the same folder, decoded back with PyAV and moved into place only if
+    exactly ``n_frames`` frames of the right size come back.
+    """
+    import av
+    import imageio_ffmpeg
+
+    if codec not in ("libx264", "libx265"):
+        raise ValueError(f"codec must be 'libx264' or 'libx265', got {codec!r}")
+    if not 0 <= crf <= 51:
+        raise ValueError(f"crf must be in 0..51, got {crf}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".mp4", dir=path.parent)
+    os.close(fd)
+    out_params = ["-crf", str(int(crf)), "-preset", "fast"]
+    if codec == "libx265":
+        out_params += ["-x265-params", "log-level=error", "-tag:v", "hvc1"]
+    try:
+        writer = imageio_ffmpeg.write_frames(
+            tmp,
+            (width_px, height_px),
+            pix_fmt_in="gray",
+            pix_fmt_out="yuv420p",
+            fps=fps,
+            codec=codec,
+            quality=None,
+            macro_block_size=2,
+            ffmpeg_log_level="error",
+            output_params=out_params,
+        )
+        writer.send(None)
+        for frame in frames:
+            writer.send(np.ascontiguousarray(frame))
+        writer.close()
+        with av.open(tmp) as container:
+            stream = container.streams.video[0]
+            got = 0
+            for frame in container.decode(stream):
+                if (frame.width, frame.height) != (width_px, height_px):
+                    raise RuntimeError(
+                        f"{path}: decoded size {frame.width}x{frame.height}, "
+                        f"expected {width_px}x{height_px}"
+                    )
+                got += 1
+        if got != n_frames:
+            raise RuntimeError(f"{path}: {got} frames decode back, {n_frames} were written")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_sample(
+    out_dir: str | Path,
+    row: Mapping[str, Any],
+    *,
+    seed: int,
+    width_px: int = 640,
+    height_px: int = 360,
+    codec: str = "libx264",
+    crf: int = 16,
+) -> None:
+    """Write one demo sample: movie, pressure log, per-frame and per-sample truth.
+
+    Parameters
+    ----------
+    out_dir : path
+        Demo folder (created if needed).
+    row : mapping
+        A row of :func:`demo_sample_table` (sample, gel, batch, rate_ul_min, movie,
+        pressure, fps, um_per_px); ``movie`` and ``pressure`` are relative to ``out_dir``.
+    seed : int
+        Dataset seed; the sample's draws depend on ``(seed, sample)`` only.
+    width_px, height_px : int
+        Frame size, px.
+    codec : {"libx264", "libx265"}
+    crf : int
+        Constant rate factor. 16 keeps the sensor noise; >= 19 erases much of it.
+    """
+    from cavrheo.synth_pressure import simulate_arduino_log
+
+    out_dir = Path(out_dir)
+    truth = sample_truth(
+        str(row["sample"]),
+        str(row["gel"]),
+        int(row["batch"]),
+        float(row["rate_ul_min"]),
+        seed=seed,
+        width_px=width_px,
+        height_px=height_px,
+    )
+    for key, value in (("fps", truth.fps), ("um_per_px", truth.um_per_px)):
+        given = row.get(key)
+        if given is not None and not pd.isna(given) and not math.isclose(float(given), value):
+            raise ValueError(
+                f"sample {truth.sample}: row {key}={given} but the demo at "
+                f"{width_px} px wide draws {key}={value}"
+            )
+    write_movie(
+        out_dir / str(row["movie"]),
+        iter_sample_frames(truth),
+        width_px=width_px,
+        height_px=height_px,
+        n_frames=truth.n_frames,
+        codec=codec,
+        crf=crf,
+    )
+    log = simulate_arduino_log(
+        t_start_s=truth.t_start_s,
+        t_onset_s=truth.t_onset_s,
+        t_collapse_s=truth.t_collapse_s,
+        pc_kpa=truth.pc_kpa,
+        sample_rate_hz=truth.sample_rate_hz,
+        rng=_rng(seed, truth.sample, 2),
+    )
+    write_text(out_dir / str(row["pressure"]), log)
+    write_csv(out_dir / "truth" / "frames" / f"{truth.sample}.csv", frame_truth_table(truth))
+    record = sample_record(truth)
+    record.update({"width_px": width_px, "height_px": height_px, "codec": codec, "crf": crf})
+    write_json(out_dir / "truth" / "samples" / f"{truth.sample}.json", record)
+
+
+def write_sample_sheet(out_dir: str | Path, table: pd.DataFrame) -> None:
+    """Write ``samples.tsv`` (tab-separated, one header row) atomically."""
+    missing = [
+        c
+        for c in ("sample", "gel", "batch", "rate_ul_min", "movie", "pressure")
+        if c not in table.columns
+    ]
+    if missing:
+        raise ValueError(f"sample table lacks columns {missing}")
+    text = table.to_csv(sep="\t", index=False, lineterminator="\n")
+    write_text(Path(out_dir) / "samples.tsv", text)
+
+
+def write_materials(out_dir: str | Path, *, seed: int) -> None:
+    """Write materials.tsv, the compression and relaxation CSVs and truth/materials.json.
+
+    Per gel: 4 compression curves (Table 1's C10 per specimen) and 1 relaxation curve
+    (Table 2's Prony terms, ``E0 = 6 C10_mean``, held strain 0.10, 4 h), drawn by
+    :mod:`cavrheo.synth_materials` with generators seeded from ``(seed, file name)``.
+    """
+    from cavrheo.synth_materials import compression_curve, relaxation_curve
+
+    out_dir = Path(out_dir)
+    rows = []
+    truth: dict[str, Any] = {}
+    for gel, c10s in TABLE1_C10_KPA.items():
+        for i, c10 in enumerate(c10s, start=1):
+            rel = f"materials/{gel}_{i}_compression.csv"
+            curve = compression_curve(c10, rng=_rng(seed, rel, 3))
+            write_csv(out_dir / rel, curve)
+            rows.append({"gel": gel, "specimen": str(i), "test": "compression", "path": rel})
+        g1, g2, tau1_min, tau2_min = TABLE2_PRONY[gel]
+        c10_mean = float(np.mean(c10s))
+        e0 = 6.0 * c10_mean
+        rel = f"materials/{gel}_1_relaxation.csv"
+        curve = relaxation_curve(
+            e0,
+            g1,
+            g2,
+            tau1_min * 60.0,
+            tau2_min * 60.0,
+            strain=RELAXATION_STRAIN,
+            rng=_rng(seed, rel, 3),
+        )
+        write_csv(out_dir / rel, curve)
+        rows.append({"gel": gel, "specimen": "1", "test": "relaxation", "path": rel})
+        truth[gel] = {
+            "c10_kpa": {str(i): c for i, c in enumerate(c10s, start=1)},
+            "c10_mean_kpa": c10_mean,
+            "e0_kpa": e0,
+            "g1": g1,
+            "g2": g2,
+            "tau1_s": tau1_min * 60.0,
+            "tau2_s": tau2_min * 60.0,
+            "e_inf_kpa": e0 * (1.0 - g1 - g2),
+            "held_strain": RELAXATION_STRAIN,
+            "youngs_modulus_kpa": YOUNGS_MODULUS_KPA[gel],
+        }
+    write_text(
+        out_dir / "materials.tsv",
+        pd.DataFrame(rows).to_csv(sep="\t", index=False, lineterminator="\n"),
+    )
+    write_json(out_dir / "truth" / "materials.json", {"seed": int(seed), "gels": truth})

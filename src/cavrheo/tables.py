@@ -1,0 +1,157 @@
+"""Across-sample tables: samples.csv, qc.csv, and the paper's Tables 3 and 4.
+
+Tables 3 and 4 hold one row per gel and inflation rate with ``{quantity}_mean``,
+``{quantity}_sd`` (sample standard deviation, ddof = 1) and ``{quantity}_n`` columns, ``n``
+(samples in the cell with status other than failed), and, where two gels are present,
+``{quantity}_p``: the p-value of an unpaired two-sided t-test (Welch's, which does not
+assume equal variances) between the first two gels at that rate. The p-value is repeated
+on every row of the rate. A quantity is averaged over the samples in which it was
+measured; failed samples are left out of every statistic but stay in samples.csv.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from cavrheo.contract import SAMPLE_COLUMNS, TABLE3_QUANTITIES, TABLE4_QUANTITIES
+from cavrheo.io import merge_status
+
+
+def samples_table(
+    summaries: Iterable[Mapping], mechanics: Iterable[Mapping] | None = None
+) -> pd.DataFrame:
+    """One row per sample, contract columns first, extras after.
+
+    Parameters
+    ----------
+    summaries
+        Per-sample summary records (``results/samples/{sample}.json``).
+    mechanics
+        Per-sample mechanics records in the same order; their status and reason are
+        merged into the sample's.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns of :data:`cavrheo.contract.SAMPLE_COLUMNS`, then any extra keys.
+    """
+    rows = []
+    mechanics = list(mechanics) if mechanics is not None else []
+    for index, summary in enumerate(summaries):
+        row = dict(summary)
+        if index < len(mechanics):
+            mech = mechanics[index]
+            row["status"], row["reason"] = merge_status([row, mech])
+            row["mechanics_model"] = mech.get("model")
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    for column in SAMPLE_COLUMNS:
+        if column not in table.columns:
+            table[column] = np.nan
+    extras = [c for c in table.columns if c not in SAMPLE_COLUMNS]
+    table = table[list(SAMPLE_COLUMNS) + extras]
+    table["reason"] = table["reason"].fillna("")
+    return table
+
+
+def qc_table(samples: pd.DataFrame) -> pd.DataFrame:
+    """Every sample that is not ``ok``, with its reason."""
+    keep = ["sample", "gel", "batch", "rate_ul_min", "status", "reason"]
+    return samples.loc[samples["status"] != "ok", keep].reset_index(drop=True)
+
+
+def welch_p(a: Sequence[float], b: Sequence[float]) -> float:
+    """Two-sided p-value of Welch's unpaired t-test; NaN with fewer than 2 values a side."""
+    a = np.asarray([x for x in a if np.isfinite(x)], dtype=float)
+    b = np.asarray([x for x in b if np.isfinite(x)], dtype=float)
+    if len(a) < 2 or len(b) < 2:
+        return float("nan")
+    if np.ptp(a) == 0 and np.ptp(b) == 0:
+        return 0.0 if a[0] != b[0] else 1.0
+    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
+def group_table(samples: pd.DataFrame, quantities: Sequence[str]) -> pd.DataFrame:
+    """Mean, sd and n per gel x rate, with E-vs-VE (first two gels) t-test p-values.
+
+    Parameters
+    ----------
+    samples
+        The samples table; rows with status ``failed`` are left out.
+    quantities
+        Numeric columns to summarise.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``gel``, ``rate_ul_min``, ``n``, then per quantity ``_mean``, ``_sd``,
+        ``_n`` and (two or more gels) ``_p``.
+    """
+    used = samples[samples["status"] != "failed"].copy()
+    for quantity in quantities:
+        used[quantity] = pd.to_numeric(used[quantity], errors="coerce")
+    gels = list(dict.fromkeys(samples["gel"]))
+    rows = []
+    for (gel, rate), cell in used.groupby(["gel", "rate_ul_min"], sort=True):
+        row: dict = {"gel": gel, "rate_ul_min": rate, "n": len(cell)}
+        for quantity in quantities:
+            values = cell[quantity].dropna()
+            row[f"{quantity}_mean"] = values.mean() if len(values) else np.nan
+            row[f"{quantity}_sd"] = values.std(ddof=1) if len(values) > 1 else np.nan
+            row[f"{quantity}_n"] = len(values)
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    if table.empty:
+        return pd.DataFrame(columns=["gel", "rate_ul_min", "n"])
+    if len(gels) >= 2:
+        first, second = gels[0], gels[1]
+        for quantity in quantities:
+            p_by_rate = {}
+            for rate, cell in used.groupby("rate_ul_min"):
+                p_by_rate[rate] = welch_p(
+                    cell.loc[cell["gel"] == first, quantity],
+                    cell.loc[cell["gel"] == second, quantity],
+                )
+            table[f"{quantity}_p"] = table["rate_ul_min"].map(p_by_rate)
+    order = {gel: i for i, gel in enumerate(gels)}
+    table = table.sort_values(
+        ["gel", "rate_ul_min"], key=lambda s: s.map(order) if s.name == "gel" else s
+    )
+    return table.reset_index(drop=True)
+
+
+def table3(samples: pd.DataFrame) -> pd.DataFrame:
+    """Table 3: failure and bubble dynamics per gel x rate."""
+    return group_table(samples, TABLE3_QUANTITIES + ("deborah", "ar_at_turn"))
+
+
+def table4(samples: pd.DataFrame) -> pd.DataFrame:
+    """Table 4: growth-law constants and R_min per gel x rate."""
+    return group_table(samples, TABLE4_QUANTITIES)
+
+
+def to_markdown(table: pd.DataFrame, *, title: str, quantities: Sequence[str]) -> str:
+    """A Markdown table a person reads: "mean ± sd (n)" per quantity, p-values last."""
+    header = ["gel", "rate (µl/min)"] + list(quantities)
+    p_columns = [q for q in quantities if f"{q}_p" in table.columns]
+    header += [f"p {q}" for q in p_columns]
+    lines = [f"### {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for _, row in table.iterrows():
+        cells = [str(row["gel"]), f"{row['rate_ul_min']:g}"]
+        for q in quantities:
+            mean, sd, n = row.get(f"{q}_mean"), row.get(f"{q}_sd"), row.get(f"{q}_n", 0)
+            if mean is None or not np.isfinite(mean):
+                cells.append("–")
+            elif sd is None or not np.isfinite(sd):
+                cells.append(f"{mean:.4g} ({int(n)})")
+            else:
+                cells.append(f"{mean:.4g} ± {sd:.2g} ({int(n)})")
+        for q in p_columns:
+            p = row[f"{q}_p"]
+            cells.append("–" if not np.isfinite(p) else f"{p:.2g}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

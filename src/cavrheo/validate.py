@@ -1,0 +1,221 @@
+"""Checks on the sample sheet and materials sheet that a JSON schema cannot express.
+
+The workflow runs these before building its job graph, so a bad sheet stops the run
+before any work. Every message names the file, the row (as the line number in the file,
+the header being line 1) and the column, so that a person can go straight to the cell.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import pandas as pd
+
+SAMPLE_COLUMNS = ("sample", "gel", "batch", "rate_ul_min", "movie")
+OPTIONAL_SAMPLE_COLUMNS = ("pressure", "fps", "um_per_px")
+MATERIAL_COLUMNS = ("gel", "specimen", "test", "path")
+SAMPLE_ID = re.compile(r"^[A-Za-z0-9_.-]+$")
+MOVIE_SUFFIXES = (".mov", ".mp4", ".avi", ".mkv", ".m4v")
+
+
+class SheetError(ValueError):
+    """A sample or materials sheet that the workflow cannot run on."""
+
+
+def _line(index: int) -> int:
+    """Line number in the file of data row ``index`` (header is line 1)."""
+    return index + 2
+
+
+def read_sheet(path: str | Path) -> pd.DataFrame:
+    """Read a tab-separated sheet with every cell as text (empty cells as "").
+
+    Parameters
+    ----------
+    path
+        The ``samples.tsv`` or ``materials.tsv`` file.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns as in the file, stripped of surrounding white space.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SheetError(f"{path}: file not found")
+    table = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False, comment=None)
+    table.columns = [str(c).strip() for c in table.columns]
+    return table.apply(lambda col: col.str.strip())
+
+
+def _number(value: str) -> float | None:
+    if value == "":
+        return None
+    try:
+        number = float(value)
+    except ValueError:
+        return math.nan
+    return number
+
+
+def check_sample_sheet(
+    table: pd.DataFrame,
+    *,
+    path: str | Path,
+    gels: Iterable[str],
+    data_dir: str | Path,
+    check_files: bool = True,
+) -> pd.DataFrame:
+    """Validate ``samples.tsv`` and return it with typed columns.
+
+    Parameters
+    ----------
+    table
+        The sheet as read by :func:`read_sheet` (all cells text).
+    path
+        The sheet's path, used in messages.
+    gels
+        Gel names configured under ``gels:``.
+    data_dir
+        Folder the ``movie`` and ``pressure`` paths are relative to.
+    check_files
+        Check that movie and pressure files exist (off for the demo, whose files a rule
+        generates).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``sample``, ``gel``, ``batch`` as text; ``rate_ul_min``, ``fps``, ``um_per_px``
+        as floats (NaN where empty); ``movie`` and ``pressure`` as given.
+
+    Raises
+    ------
+    SheetError
+        With one line per problem, each naming the row and column.
+    """
+    problems: list[str] = []
+    missing = [c for c in SAMPLE_COLUMNS if c not in table.columns]
+    if missing:
+        raise SheetError(f"{path}: missing column(s) {', '.join(missing)}")
+    table = table.copy()
+    for column in OPTIONAL_SAMPLE_COLUMNS:
+        if column not in table.columns:
+            table[column] = ""
+    gels = set(gels)
+    data_dir = Path(data_dir)
+    seen: dict[str, int] = {}
+    for index, row in table.iterrows():
+        where = f"{path}: row {_line(index)}"
+        sample = row["sample"]
+        if not SAMPLE_ID.match(sample):
+            problems.append(f"{where}, column sample: id {sample!r} must match [A-Za-z0-9_.-]+")
+        elif sample in seen:
+            problems.append(
+                f"{where}, column sample: duplicate sample id {sample!r} "
+                f"(first on row {seen[sample]})"
+            )
+        else:
+            seen[sample] = _line(index)
+        if row["gel"] not in gels:
+            problems.append(
+                f"{where}, column gel: unknown gel {row['gel']!r} "
+                f"(config gels: {', '.join(sorted(gels))})"
+            )
+        rate = _number(row["rate_ul_min"])
+        if rate is None or not rate > 0:
+            problems.append(
+                f"{where}, column rate_ul_min: {row['rate_ul_min']!r} is not a positive number"
+            )
+        for column in ("fps", "um_per_px"):
+            value = _number(row[column])
+            if value is not None and not value > 0:
+                problems.append(
+                    f"{where}, column {column}: {row[column]!r} is not a positive number"
+                )
+        movie = row["movie"]
+        if movie == "":
+            problems.append(f"{where}, column movie: empty")
+        elif check_files:
+            movie_path = data_dir / movie
+            if not movie_path.exists():
+                problems.append(f"{where}, column movie: file not found: {movie_path}")
+            elif movie_path.is_file() and movie_path.suffix.lower() not in MOVIE_SUFFIXES:
+                problems.append(
+                    f"{where}, column movie: {movie_path} is not a movie "
+                    f"({', '.join(MOVIE_SUFFIXES)}) or a folder of frames"
+                )
+        if check_files and row["pressure"] != "":
+            log_path = data_dir / row["pressure"]
+            if not log_path.is_file():
+                problems.append(f"{where}, column pressure: file not found: {log_path}")
+    if problems:
+        raise SheetError("\n".join(problems))
+    for column in ("rate_ul_min", "fps", "um_per_px"):
+        table[column] = pd.to_numeric(table[column].replace("", math.nan))
+    return table
+
+
+def check_materials_sheet(
+    table: pd.DataFrame, *, path: str | Path, gels: Iterable[str], data_dir: str | Path
+) -> pd.DataFrame:
+    """Validate ``materials.tsv`` (columns gel, specimen, test, path).
+
+    Raises
+    ------
+    SheetError
+        Naming the row and column of every problem.
+    """
+    missing = [c for c in MATERIAL_COLUMNS if c not in table.columns]
+    if missing:
+        raise SheetError(f"{path}: missing column(s) {', '.join(missing)}")
+    gels = set(gels)
+    problems = []
+    for index, row in table.iterrows():
+        where = f"{path}: row {_line(index)}"
+        if row["gel"] not in gels:
+            problems.append(f"{where}, column gel: unknown gel {row['gel']!r}")
+        if row["test"] not in ("compression", "relaxation"):
+            problems.append(
+                f"{where}, column test: {row['test']!r} is neither compression nor relaxation"
+            )
+        if not (Path(data_dir) / row["path"]).is_file():
+            problems.append(f"{where}, column path: file not found: {Path(data_dir) / row['path']}")
+    if problems:
+        raise SheetError("\n".join(problems))
+    return table
+
+
+def select_samples(table: pd.DataFrame, only: Iterable[str]) -> pd.DataFrame:
+    """Keep the rows named in ``only`` (all rows when it is empty).
+
+    Raises
+    ------
+    SheetError
+        When ``only`` names a sample the sheet does not have (config key only_samples).
+    """
+    only = list(only)
+    if not only:
+        return table
+    unknown = sorted(set(only) - set(table["sample"]))
+    if unknown:
+        raise SheetError(f"config key only_samples: unknown sample(s) {', '.join(unknown)}")
+    return table[table["sample"].isin(only)]
+
+
+def check_gel_config(gels: Mapping[str, Mapping]) -> None:
+    """Cross-field checks on ``gels:`` that the schema cannot express.
+
+    Raises
+    ------
+    SheetError
+        Naming the config key, e.g. ``gels.E.prony``.
+    """
+    for name, gel in gels.items():
+        prony = gel.get("prony")
+        if prony and prony["g1"] + prony["g2"] >= 1:
+            raise SheetError(f"config key gels.{name}.prony: g1 + g2 must be below 1")
+        if prony and prony["tau1_min"] >= prony["tau2_min"]:
+            raise SheetError(f"config key gels.{name}.prony: tau1_min must be below tau2_min")

@@ -1,0 +1,376 @@
+"""Streaming movie reader: metadata, frames, truncation detection.
+
+A *movie* is a video file (``.mov``, ``.mp4``, ``.avi``, ``.mkv``; H.264, HEVC, MJPEG or
+anything else FFmpeg decodes) or a folder of ``.tif``/``.tiff``/``.png`` frames. Frames
+are streamed one at a time; nothing here holds a whole movie in memory.
+
+Conventions
+-----------
+- Decoder: PyAV (FFmpeg) with ``thread_type="AUTO"`` (frame + slice threading). It was
+  chosen by measurement (``benchmarks/bench_vision_decode.py``): it decodes faster than
+  OpenCV's ``VideoCapture`` on the same files and, unlike it, exposes the display matrix
+  and the exact frame count. ``backend="cv2"`` is kept only so that claim can be re-measured.
+- Gray frames are the decoded luma plane (8-bit ``Y'``) as stored, copied out of the
+  decoder without a colour conversion (``to_ndarray(format="gray")`` costs about 20 % of
+  the decode time at 1080p). Limited-range sources (Y' in 16..235) are *not* expanded to
+  0..255: the segmentation works on ratios to a background model and on half levels
+  between two local intensities, which a locally affine change of the grey scale leaves
+  in place. Sources that are not 8-bit planar YUV (RGB, 10-bit HEVC) go through FFmpeg's
+  converter to 8-bit gray.
+- Rotation: the display-matrix rotation is applied to every frame (counter-clockwise, as
+  ``ffmpeg`` does by default), whatever the backend, so ``width``/``height`` of
+  :class:`MovieInfo` are those of the frames :func:`iter_frames` yields.
+- Time: frame index / capture fps. Containers written with a QuickTime time base of 600
+  report rates such as 239.8 fps for a 240 fps capture, so the capture fps (sample
+  sheet, else config) is passed in and wins over the container's rate.
+- Failure: an empty, undecodable or truncated movie raises :class:`MovieError` naming the
+  file and the frame reached. Truncation is detected after the last frame: a truncated
+  ``.MOV`` opens cleanly, reports its full frame count, then stops early.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import av
+import cv2
+import numpy as np
+
+FRAME_SUFFIXES = (".tif", ".tiff", ".png")
+THREAD_TYPES = ("AUTO", "FRAME", "SLICE", "NONE")
+BACKENDS = ("pyav", "cv2")
+
+
+class MovieError(Exception):
+    """A movie that cannot be read to its end.
+
+    Parameters
+    ----------
+    path : str
+        The movie file or frame folder.
+    frame_reached : int
+        Number of frames decoded before the failure (0: nothing decodable).
+    message : str
+        What went wrong.
+    """
+
+    def __init__(self, path: str | Path, frame_reached: int, message: str) -> None:
+        self.path = str(path)
+        self.frame_reached = int(frame_reached)
+        self.message = message
+        super().__init__(f"{self.path}: {message} (frames decoded: {self.frame_reached})")
+
+
+@dataclass(frozen=True)
+class MovieInfo:
+    """Metadata of one movie.
+
+    Attributes
+    ----------
+    path : str
+        File or folder.
+    width, height : int
+        Frame size in pixels after the rotation metadata is applied.
+    n_frames_reported : int
+        Frame count the container reports (for a folder: the number of frame files);
+        estimated from duration x rate when the container has no count; 0 if unknown.
+    fps_container : float
+        Frame rate the container reports (frames/s); NaN for a folder.
+    fps : float
+        Capture frame rate used for time (frames/s): the ``fps`` argument of
+        :func:`probe` if given, else ``fps_container``.
+    rotation_deg : int
+        Counter-clockwise display rotation applied to the frames (0, 90, 180, 270).
+    codec : str
+        Decoder name (``h264``, ``hevc``, ``mjpeg``, ...) or ``"frames"`` for a folder.
+    """
+
+    path: str
+    width: int
+    height: int
+    n_frames_reported: int
+    fps_container: float
+    fps: float
+    rotation_deg: int
+    codec: str
+
+
+def _natural_key(name: str) -> list:
+    """Sort key that orders ``f2.png`` before ``f10.png``."""
+    return [int(tok) if tok.isdigit() else tok.lower() for tok in re.split(r"(\d+)", name)]
+
+
+def _frame_files(folder: Path) -> list[Path]:
+    files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in FRAME_SUFFIXES]
+    return sorted(files, key=lambda p: _natural_key(p.name))
+
+
+def _rotate(image: np.ndarray, rotation_deg: int) -> np.ndarray:
+    k = (rotation_deg // 90) % 4
+    return np.ascontiguousarray(np.rot90(image, k=k)) if k else image
+
+
+def _normalise_rotation(angle: float | int | None) -> int:
+    """Display-matrix angle (degrees, CCW, any sign) to one of 0/90/180/270."""
+    if angle is None or not np.isfinite(angle):
+        return 0
+    return int(round(float(angle) / 90.0)) * 90 % 360
+
+
+def _read_image(path: Path, *, gray: bool) -> np.ndarray:
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError("not a readable image")
+    if image.dtype != np.uint8:
+        if not np.issubdtype(image.dtype, np.integer):
+            raise ValueError(f"unsupported pixel type {image.dtype}")
+        # Scale by the dtype's full range so 16-bit frames keep their relative levels.
+        image = (image.astype(np.float64) * (255.0 / np.iinfo(image.dtype).max)).round()
+        image = image.astype(np.uint8)
+    if image.ndim == 3:
+        if image.shape[2] == 4:
+            image = image[:, :, :3]
+        code = cv2.COLOR_BGR2GRAY if gray else cv2.COLOR_BGR2RGB
+        image = cv2.cvtColor(image, code)
+    elif not gray:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
+    return image
+
+
+def _open_container(path: Path) -> av.container.InputContainer:
+    try:
+        container = av.open(str(path), mode="r")
+    except (av.error.FFmpegError, OSError) as err:
+        raise MovieError(path, 0, f"cannot open movie: {err}") from err
+    if not container.streams.video:
+        container.close()
+        raise MovieError(path, 0, "no video stream")
+    return container
+
+
+def _reported_frames(stream: av.video.stream.VideoStream) -> tuple[int, bool]:
+    """(frame count, exact?) of a stream; estimated from duration x rate if not stored."""
+    if stream.frames and stream.frames > 0:
+        return int(stream.frames), True
+    rate = stream.average_rate or stream.guessed_rate
+    if stream.duration and stream.time_base and rate:
+        return int(round(float(stream.duration * stream.time_base * rate))), False
+    return 0, False
+
+
+def _check_path(path: str | Path) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise MovieError(path, 0, "file or folder does not exist")
+    if path.is_file() and path.stat().st_size == 0:
+        raise MovieError(path, 0, "empty file (0 bytes)")
+    return path
+
+
+def probe(path: str | Path, *, fps: float | None = None) -> MovieInfo:
+    """Read a movie's metadata (and decode its first frame to prove it is decodable).
+
+    Parameters
+    ----------
+    path : str or Path
+        Movie file or folder of ``.tif``/``.png`` frames.
+    fps : float, optional
+        Capture frame rate (frames/s) from the sample sheet or config; overrides the
+        container's rate in ``MovieInfo.fps``.
+
+    Returns
+    -------
+    MovieInfo
+
+    Raises
+    ------
+    MovieError
+        Missing, empty or undecodable movie, or a folder without frames.
+    ValueError
+        ``fps`` given but not a positive finite number.
+    """
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a positive finite number, got {fps!r}")
+    path = _check_path(path)
+    if path.is_dir():
+        files = _frame_files(path)
+        if not files:
+            raise MovieError(path, 0, f"folder holds no {'/'.join(FRAME_SUFFIXES)} frames")
+        try:
+            first = _read_image(files[0], gray=True)
+        except ValueError as err:
+            raise MovieError(path, 0, f"{files[0].name}: {err}") from err
+        return MovieInfo(
+            path=str(path),
+            width=first.shape[1],
+            height=first.shape[0],
+            n_frames_reported=len(files),
+            fps_container=float("nan"),
+            fps=float(fps) if fps is not None else float("nan"),
+            rotation_deg=0,
+            codec="frames",
+        )
+    container = _open_container(path)
+    try:
+        stream = container.streams.video[0]
+        n_reported, _ = _reported_frames(stream)
+        rate = stream.average_rate or stream.guessed_rate or Fraction(0)
+        try:
+            first = next(container.decode(stream), None)
+        except av.error.FFmpegError as err:
+            raise MovieError(path, 0, f"first frame undecodable: {err}") from err
+        if first is None:
+            raise MovieError(path, 0, "no decodable frame")
+        rotation = _normalise_rotation(first.rotation)
+        width, height = first.width, first.height
+        if rotation in (90, 270):
+            width, height = height, width
+        fps_container = float(rate)
+        return MovieInfo(
+            path=str(path),
+            width=int(width),
+            height=int(height),
+            n_frames_reported=n_reported,
+            fps_container=fps_container,
+            fps=float(fps) if fps is not None else fps_container,
+            rotation_deg=rotation,
+            codec=stream.codec_context.name,
+        )
+    finally:
+        container.close()
+
+
+def _luma(frame: av.VideoFrame) -> np.ndarray:
+    """8-bit gray image of a decoded frame (the Y' plane when the format has one)."""
+    fmt = frame.format
+    component = fmt.components[0] if fmt.components else None
+    planar_yuv = fmt.name.startswith(("yuv", "yuvj", "nv12", "nv21", "gray"))
+    if planar_yuv and component is not None and component.bits == 8 and not fmt.is_rgb:
+        plane = frame.planes[0]
+        rows = np.frombuffer(plane, np.uint8).reshape(-1, plane.line_size)
+        return np.ascontiguousarray(rows[: frame.height, : frame.width])
+    return frame.to_ndarray(format="gray")
+
+
+def _iter_folder(path: Path, *, gray: bool) -> Iterator[np.ndarray]:
+    files = _frame_files(path)
+    if not files:
+        raise MovieError(path, 0, f"folder holds no {'/'.join(FRAME_SUFFIXES)} frames")
+    shape = None
+    for index, file in enumerate(files):
+        try:
+            image = _read_image(file, gray=gray)
+        except ValueError as err:
+            raise MovieError(path, index, f"{file.name}: {err}") from err
+        if shape is None:
+            shape = image.shape
+        elif image.shape != shape:
+            raise MovieError(path, index, f"{file.name}: size {image.shape} != {shape}")
+        yield image
+
+
+def _iter_pyav(path: Path, *, gray: bool, threads: str) -> Iterator[np.ndarray]:
+    container = _open_container(path)
+    n_done = 0
+    try:
+        stream = container.streams.video[0]
+        stream.thread_type = threads
+        n_reported, exact = _reported_frames(stream)
+        rotation = None
+        try:
+            for frame in container.decode(stream):
+                if rotation is None:
+                    rotation = _normalise_rotation(frame.rotation)
+                image = _luma(frame) if gray else frame.to_ndarray(format="rgb24")
+                yield _rotate(image, rotation)
+                n_done += 1
+        except av.error.FFmpegError as err:
+            raise MovieError(path, n_done, f"decode error: {err}") from err
+    finally:
+        container.close()
+    _check_count(path, n_done, n_reported, exact)
+
+
+def _iter_cv2(path: Path, *, gray: bool) -> Iterator[np.ndarray]:
+    info = probe(path)
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        raise MovieError(path, 0, "OpenCV cannot open the movie")
+    # Rotation is applied here from the container's display matrix, as in the PyAV path,
+    # so both backends give the same frames whatever OpenCV's own default is.
+    capture.set(cv2.CAP_PROP_ORIENTATION_AUTO, 0)
+    n_done = 0
+    try:
+        while True:
+            ok, image = capture.read()
+            if not ok:
+                break
+            code = cv2.COLOR_BGR2GRAY if gray else cv2.COLOR_BGR2RGB
+            yield _rotate(cv2.cvtColor(image, code), info.rotation_deg)
+            n_done += 1
+    finally:
+        capture.release()
+    _check_count(path, n_done, info.n_frames_reported, True)
+
+
+def _check_count(path: Path, n_done: int, n_reported: int, exact: bool) -> None:
+    if n_done == 0:
+        raise MovieError(path, 0, "no decodable frame")
+    # A count estimated from duration x rate can be off by a frame or two of rounding.
+    slack = 0 if exact else max(2, int(0.02 * n_reported))
+    if n_reported and n_done < n_reported - slack:
+        raise MovieError(
+            path, n_done, f"truncated: {n_done} of {n_reported} reported frames decoded"
+        )
+
+
+def iter_frames(
+    path: str | Path,
+    *,
+    gray: bool = True,
+    threads: str = "AUTO",
+    backend: str = "pyav",
+) -> Iterator[np.ndarray]:
+    """Stream the frames of a movie, rotation applied.
+
+    Parameters
+    ----------
+    path : str or Path
+        Movie file or folder of ``.tif``/``.png`` frames (natural sort order:
+        ``f2.png`` before ``f10.png``).
+    gray : bool
+        True: (H, W) uint8 luma; False: (H, W, 3) uint8 RGB.
+    threads : {"AUTO", "FRAME", "SLICE", "NONE"}
+        FFmpeg decoder threading (PyAV ``thread_type``).
+    backend : {"pyav", "cv2"}
+        Decoder. ``"cv2"`` exists for benchmarks only.
+
+    Returns
+    -------
+    Iterator[np.ndarray]
+        One frame at a time, in display order. Arguments and the path's existence are
+        checked at the call; decoding errors surface during iteration.
+
+    Raises
+    ------
+    MovieError
+        On open or decode failure, or after the last frame when fewer frames were
+        decoded than the container reported (truncated file). Frames decoded before
+        the failure have been yielded.
+    ValueError
+        Unknown ``threads`` or ``backend``.
+    """
+    if threads not in THREAD_TYPES:
+        raise ValueError(f"threads must be one of {THREAD_TYPES}, got {threads!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    path = _check_path(path)
+    if path.is_dir():
+        return _iter_folder(path, gray=gray)
+    if backend == "cv2":
+        return _iter_cv2(path, gray=gray)
+    return _iter_pyav(path, gray=gray, threads=threads)

@@ -1,0 +1,139 @@
+# Validation of the config and the sample sheets, and the small input helpers.
+# No science here: everything that computes lives in src/cavrheo/.
+
+from pathlib import Path
+
+from snakemake.exceptions import WorkflowError
+from snakemake.utils import validate
+
+from cavrheo import validate as checks
+
+validate(config, schema="../schemas/config.schema.yaml")
+
+DEMO = config["data_dir"] == ""
+DATA_DIR = Path(config["demo"]["dir"] if DEMO else config["data_dir"])
+RESULTS = Path("results")
+
+
+def _demo_sheet():
+    from cavrheo.synth import demo_sample_table
+
+    demo = config["demo"]
+    table = demo_sample_table(
+        gels=tuple(demo["gels"]),
+        rates_ul_min=tuple(demo["rates_ul_min"]),
+        batches=tuple(demo["batches"]),
+        width_px=demo["width_px"],
+    )
+    return table.astype(str).replace({"nan": "", "None": ""})
+
+
+def _load_samples():
+    sheet_path = DATA_DIR / "samples.tsv"
+    try:
+        checks.check_gel_config(config["gels"])
+        raw = _demo_sheet() if DEMO else checks.read_sheet(sheet_path)
+        sheet = checks.check_sample_sheet(
+            raw,
+            path=sheet_path,
+            gels=config["gels"],
+            data_dir=DATA_DIR,
+            check_files=not DEMO,
+        )
+        sheet = checks.select_samples(sheet, config["only_samples"])
+    except checks.SheetError as err:
+        raise WorkflowError(f"Invalid input, nothing was run:\n{err}") from None
+    validate(sheet, schema="../schemas/samples.schema.yaml")
+    return sheet.set_index("sample", drop=False)
+
+
+def _load_materials():
+    path = DATA_DIR / "materials.tsv"
+    if DEMO:
+        return True
+    if not path.is_file():
+        return False
+    try:
+        table = checks.check_materials_sheet(
+            checks.read_sheet(path), path=path, gels=config["gels"], data_dir=DATA_DIR
+        )
+    except checks.SheetError as err:
+        raise WorkflowError(f"Invalid input, nothing was run:\n{err}") from None
+    validate(table, schema="../schemas/materials.schema.yaml")
+    return True
+
+
+SAMPLES = _load_samples()
+HAS_MATERIALS = _load_materials()
+SAMPLE_IDS = list(SAMPLES.index)
+
+
+wildcard_constraints:
+    sample="|".join(SAMPLE_IDS) if SAMPLE_IDS else "[A-Za-z0-9_.-]+",
+
+
+def sample_row(wildcards):
+    """The sample sheet row as plain values (NaN for empty numbers)."""
+    return SAMPLES.loc[wildcards.sample].to_dict()
+
+
+def movie_path(wildcards):
+    return str(DATA_DIR / SAMPLES.loc[wildcards.sample, "movie"])
+
+
+def pressure_input(wildcards):
+    log = SAMPLES.loc[wildcards.sample, "pressure"]
+    return {"log": str(DATA_DIR / log)} if log else {}
+
+
+def sample_fps(wildcards):
+    fps = SAMPLES.loc[wildcards.sample, "fps"]
+    return float(fps) if fps == fps else float(config["camera"]["fps"])
+
+
+def sample_um_per_px(wildcards):
+    scale = SAMPLES.loc[wildcards.sample, "um_per_px"]
+    return float(scale) if scale == scale else float(config["camera"]["um_per_px"])
+
+
+def gel_of(wildcards):
+    return config["gels"][SAMPLES.loc[wildcards.sample, "gel"]]
+
+
+def mechanics_material(wildcards):
+    """Only the gel values the mechanics use, so editing E does not re-run it."""
+    gel = gel_of(wildcards)
+    keys = (
+        "c10_kpa",
+        "viscosity_pa_s",
+        "surface_tension_n_m",
+        "density_kg_m3",
+        "prony",
+    )
+    return {key: gel.get(key) for key in keys}
+
+
+def fitted_materials_input(wildcards):
+    if config["mechanics"]["use_fitted_materials"] and HAS_MATERIALS:
+        return {"fitted": "results/materials/fitted.json"}
+    return {}
+
+
+def per_sample(pattern):
+    return expand(pattern, sample=SAMPLE_IDS)
+
+
+def final_outputs():
+    outputs = [
+        "results/samples.csv",
+        "results/qc.csv",
+        "results/tables/table3.csv",
+        "results/tables/table4.csv",
+        "results/tables/verification.csv",
+        *rules.figures.output,
+        *rules.qc_montage.output,
+    ]
+    outputs += per_sample("results/mechanics/{sample}.csv")
+    if HAS_MATERIALS:
+        outputs += ["results/tables/table1.csv", "results/tables/table2.csv"]
+    return outputs

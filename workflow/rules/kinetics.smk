@@ -1,0 +1,21 @@
+# Growth-law fit of R_eff(t), the AR turn and the GVG minimum, per sample.
+
+
+rule kinetics:
+    input:
+        frames="results/frames/{sample}.csv",
+        frames_meta="results/frames/{sample}.json",
+    output:
+        meta="results/kinetics/{sample}.json",
+        figure=report(
+            "results/figures/samples/{sample}_growth.png",
+            category="Per sample",
+            subcategory="{sample}",
+            caption="../report/growth.rst",
+        ),
+    log:
+        "results/logs/kinetics/{sample}.log",
+    params:
+        options=config["kinetics"],
+    script:
+        "../../scripts/kinetics.py"

@@ -1,0 +1,69 @@
+# Material fits (Tables 1, 2), closed-form checks of the FE hierarchy, and per-sample
+# wall stresses: Rayleigh-Plesset terms against the chosen mechanics level.
+
+
+rule materials:
+    input:
+        sheet=f"{DATA_DIR}/materials.tsv",
+    output:
+        table1="results/tables/table1.csv",
+        table2="results/tables/table2.csv",
+        fitted="results/materials/fitted.json",
+        figure=report(
+            "results/figures/materials.png",
+            category="Materials",
+            caption="../report/materials.rst",
+        ),
+    log:
+        "results/logs/materials.log",
+    params:
+        data_dir=str(DATA_DIR),
+        held_strain=0.10,
+    script:
+        "../../scripts/materials.py"
+
+
+rule verification:
+    output:
+        report(
+            "results/tables/verification.csv",
+            category="Verification",
+            caption="../report/verification.rst",
+        ),
+    log:
+        "results/logs/verification.log",
+    benchmark:
+        "results/benchmarks/rules/verification.tsv"
+    params:
+        outer_radius_mm=config["mechanics"]["outer_radius_mm"],
+    script:
+        "../../scripts/verification.py"
+
+
+rule mechanics:
+    input:
+        unpack(fitted_materials_input),
+        frames="results/frames/{sample}.csv",
+        kinetics="results/kinetics/{sample}.json",
+        align="results/align/{sample}.json",
+        pressure="results/pressure/{sample}.csv",
+    output:
+        table="results/mechanics/{sample}.csv",
+        meta="results/mechanics/{sample}.json",
+        figure=report(
+            "results/figures/samples/{sample}_stresses.png",
+            category="Per sample",
+            subcategory="{sample}",
+            caption="../report/stresses.rst",
+        ),
+    log:
+        "results/logs/mechanics/{sample}.log",
+    benchmark:
+        "results/benchmarks/rules/mechanics/{sample}.tsv"
+    params:
+        gel=lambda w: SAMPLES.loc[w.sample, "gel"],
+        material=mechanics_material,
+        options=config["mechanics"],
+        rayleigh_plesset=config["rayleigh_plesset"],
+    script:
+        "../../scripts/mechanics.py"

@@ -1,0 +1,21 @@
+# Movies -> per-frame bubble outline measures (contract: results/frames/{sample}.csv).
+
+
+rule segment:
+    input:
+        movie=movie_path,
+    output:
+        frames="results/frames/{sample}.csv",
+        meta="results/frames/{sample}.json",
+        qc=directory("results/qc/{sample}"),
+    log:
+        "results/logs/segment/{sample}.log",
+    benchmark:
+        "results/benchmarks/rules/segment/{sample}.tsv"
+    threads: 1
+    params:
+        fps=sample_fps,
+        um_per_px=sample_um_per_px,
+        options=config["segment"],
+    script:
+        "../../scripts/segment.py"

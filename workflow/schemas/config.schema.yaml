@@ -1,0 +1,102 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: cavrheo configuration (config/config.yaml)
+type: object
+additionalProperties: false
+definitions:
+  positive: {type: number, exclusiveMinimum: 0}
+  gel:
+    type: object
+    additionalProperties: false
+    required: [youngs_modulus_kpa, c10_kpa, viscosity_pa_s]
+    properties:
+      youngs_modulus_kpa: {$ref: "#/definitions/positive"}
+      c10_kpa: {$ref: "#/definitions/positive"}
+      viscosity_pa_s: {type: number, minimum: 0}
+      surface_tension_n_m: {type: number, minimum: 0, default: 0.072}
+      density_kg_m3: {$ref: "#/definitions/positive", default: 1000.0}
+      work_of_fracture_kj_m3: {$ref: "#/definitions/positive", default: 20.0}
+      prony:
+        type: object
+        additionalProperties: false
+        required: [g1, g2, tau1_min, tau2_min]
+        properties:
+          g1: {type: number, minimum: 0, maximum: 1}
+          g2: {type: number, minimum: 0, maximum: 1}
+          tau1_min: {$ref: "#/definitions/positive"}
+          tau2_min: {$ref: "#/definitions/positive"}
+properties:
+  data_dir: {type: string, default: ""}
+  only_samples:
+    type: array
+    items: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
+    default: []
+  demo:
+    type: object
+    additionalProperties: false
+    properties:
+      dir: {type: string, default: results/demo}
+      seed: {type: integer, minimum: 0, default: 20261214}
+      width_px: {type: integer, minimum: 64, default: 640}
+      height_px: {type: integer, minimum: 64, default: 360}
+      codec: {enum: [libx264, libx265], default: libx264}
+      crf: {type: integer, minimum: 0, maximum: 51, default: 16}
+      gels: {type: array, items: {enum: [E, VE]}, minItems: 1}
+      rates_ul_min: {type: array, items: {$ref: "#/definitions/positive"}, minItems: 1}
+      batches: {type: array, items: {type: integer, minimum: 1}, minItems: 1}
+  camera:
+    type: object
+    additionalProperties: false
+    required: [fps, um_per_px]
+    properties:
+      fps: {$ref: "#/definitions/positive"}
+      um_per_px: {$ref: "#/definitions/positive"}
+  segment:
+    type: object
+    additionalProperties: false
+    properties:
+      n_qc_frames: {type: integer, minimum: 0, maximum: 20, default: 4}
+  pressure:
+    type: object
+    additionalProperties: false
+    properties:
+      value_unit: {enum: [counts, volts, kpa, psi], default: counts}
+      range_psi: {$ref: "#/definitions/positive", default: 30.0}
+      supply_v: {$ref: "#/definitions/positive", default: 5.0}
+      band_low: {type: number, minimum: 0, maximum: 1, default: 0.1}
+      band_high: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      adc_bits: {type: integer, minimum: 1, maximum: 32, default: 10}
+      adc_ref_v: {$ref: "#/definitions/positive", default: 5.0}
+      zero_from_baseline: {type: boolean, default: true}
+      max_dropped_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
+  needle:
+    type: object
+    additionalProperties: false
+    required: [inner_radius_um]
+    properties:
+      inner_radius_um: {$ref: "#/definitions/positive"}
+  gels:
+    type: object
+    minProperties: 1
+    additionalProperties: {$ref: "#/definitions/gel"}
+  kinetics:
+    type: object
+    additionalProperties: false
+    properties:
+      min_points: {type: integer, minimum: 4, default: 8}
+      allow_richards: {type: boolean, default: true}
+  rayleigh_plesset:
+    type: object
+    additionalProperties: false
+    properties:
+      p_g0_kpa: {$ref: "#/definitions/positive", default: 101.325}
+      p_v_kpa: {type: number, minimum: 0, default: 2.339}
+      polytropic_k: {$ref: "#/definitions/positive", default: 1.0}
+  mechanics:
+    type: object
+    additionalProperties: false
+    properties:
+      level: {enum: [auto, closed_form, fe_1d, fe_axisym], default: auto}
+      tolerance: {$ref: "#/definitions/positive", default: 0.01}
+      use_fitted_materials: {type: boolean, default: false}
+      outer_radius_mm: {$ref: "#/definitions/positive", default: 5.0}
+required: [camera, needle, gels, pressure, demo, mechanics]
