@@ -42,8 +42,8 @@ AR turn.  Two models are fitted robustly to the aspect-ratio series:
 Rule: noise sd ``sigma`` from the MAD of Savitzky-Golay residuals. "minimum" when the
 fitted rise after the vertex and the fitted fall before it both exceed ``k_sigma`` x sigma
 (3 by default), at least ``min_side_points`` frames lie on each side, and the
-piecewise-parabola model has the lower AICc. Otherwise "plateau" when the fitted decay
-of the exponential model over the window exceeds ``k_sigma`` x sigma. Otherwise "none"
+piecewise-parabola model has the lower AICc. Otherwise "plateau" when the fitted decay (a
+fall of AR) of the exponential model over the window exceeds ``k_sigma`` x sigma. Otherwise "none"
 (``ok=False``). AICc of both models uses residuals truncated at 4 sigma so that a few
 outlier frames do not decide the comparison. A plateau whose 95 % time lies beyond the
 last frame is reported with ``ok=False`` (AR never became constant inside the window).
@@ -473,12 +473,33 @@ def fit_growth(
     upper = np.array([np.max(y) + y_span, 50.0 * max(y_span, np.max(y)), 50.0 * window_ms])
 
     f_scale = sigma * float(np.median(w_all))
+    use_richards = allow_richards and n > 6
+    lo_r, hi_r = np.append(lower, 0.2), np.append(upper, 5.0)
     robust = _fit_once(
         t_ms, y, w_all, x0, lower, upper, richards=False, loss="soft_l1", f_scale=f_scale
     )
-    resid_robust = y - _model_and_jac(t_ms, robust.x, False)[0]
-    sd_robust = _mad_sd(resid_robust * w_all) or f_scale
-    inlier = np.abs(resid_robust * w_all) <= outlier_k * sd_robust
+    robust_x = {"exponential": robust.x}
+    robust_cost = {"exponential": robust.cost}
+    if use_richards:
+        rr = _fit_once(
+            t_ms,
+            y,
+            w_all,
+            np.append(robust.x, 1.0),
+            lo_r,
+            hi_r,
+            richards=True,
+            loss="soft_l1",
+            f_scale=f_scale,
+        )
+        robust_x["richards"], robust_cost["richards"] = rr.x, rr.cost
+    # Outliers are judged against the robust fit of the better-fitting law, so that a
+    # misfitting exponential (data that need Richards) does not hide them; both laws are
+    # then refitted on the same inliers so that their AICc values are comparable.
+    ref = min(robust_cost, key=robust_cost.get)
+    resid_robust = (y - _model_and_jac(t_ms, robust_x[ref], ref == "richards")[0]) * w_all
+    sd_robust = _mad_sd(resid_robust) or f_scale
+    inlier = np.abs(resid_robust) <= outlier_k * sd_robust
     if inlier.sum() < min_points:
         return GrowthFit(False, f"too few inlier frames ({inlier.sum()} < {min_points})")
     ti, yi, wi = t_ms[inlier], y[inlier], w_all[inlier]
@@ -488,18 +509,9 @@ def fit_growth(
         ti, yi, wi, robust.x, lower, upper, richards=False, loss="linear", f_scale=1.0
     )
     aic = {"exponential": _aicc(float(np.sum(fits["exponential"].fun ** 2)), ti.size, 3)}
-    if allow_richards and ti.size > 6:
-        lo_r, hi_r = np.append(lower, 0.2), np.append(upper, 5.0)
+    if use_richards:
         fits["richards"] = _fit_once(
-            ti,
-            yi,
-            wi,
-            np.append(fits["exponential"].x, 1.0),
-            lo_r,
-            hi_r,
-            richards=True,
-            loss="linear",
-            f_scale=1.0,
+            ti, yi, wi, robust_x["richards"], lo_r, hi_r, richards=True, loss="linear", f_scale=1.0
         )
         aic["richards"] = _aicc(float(np.sum(fits["richards"].fun ** 2)), ti.size, 4)
     law = "exponential"
@@ -749,12 +761,21 @@ def ar_turn(
     sigma = float(noise_ar) if noise_ar is not None else noise_sd(y)
     if not np.isfinite(sigma) or sigma <= 0:
         sigma = 1e-6
-    clip = (4.0 * sigma) ** 2
-
-    xm, rm = _fit_minimum(t, y, sigma, frame)
-    xd, rd = _fit_decay(t, y, sigma, frame)
-    aic_m = _aicc(float(np.sum(np.minimum(rm**2, clip))), n, 4)
-    aic_d = _aicc(float(np.sum(np.minimum(rd**2, clip))), n, 3)
+    # Two passes when the noise is estimated: the residuals of the better model estimate
+    # it with fewer degrees of freedom spent than the local-cubic pre-estimate (which
+    # outlier frames inflate), and the second pass uses that value for the outlier cut,
+    # the AICc truncation and the significance thresholds.
+    for _ in range(1 if noise_ar is not None else 2):
+        clip = (4.0 * sigma) ** 2
+        xm, rm = _fit_minimum(t, y, sigma, frame)
+        xd, rd = _fit_decay(t, y, sigma, frame)
+        aic_m = _aicc(float(np.sum(np.minimum(rm**2, clip))), n, 4)
+        aic_d = _aicc(float(np.sum(np.minimum(rd**2, clip))), n, 3)
+        if noise_ar is None:
+            best_r, n_par = (rm, 4) if aic_m < aic_d else (rd, 3)
+            refined = _mad_sd(best_r) * np.sqrt(n / (n - n_par))
+            if np.isfinite(refined) and refined > 0:
+                sigma = float(refined)
     m, p, q, tm = xm
     fall = float(p * (t[0] - tm) ** 2)
     rise = float(q * (t[-1] - tm) ** 2)
@@ -782,7 +803,7 @@ def ar_turn(
         jac = _vpar_jac(t, *xm)
         se = _se_from(jac, rm, np.abs(rm) <= 4.0 * sigma, 3)
         return ARTurn(True, "", "minimum", float(tm), float(m), se, **common)
-    if abs(decay) > thr:
+    if decay > thr:
         ar_inf, dar, tau = xd
         t_turn = float(tau * np.log(20.0))
         jac = _decay_jac(t, xd)
@@ -1022,8 +1043,10 @@ def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
     omega ``omega(z) = W(e^z)``. Working with omega of ln(...) avoids overflowing
     ``e^{c/a}``. For ``-b/a > 0`` the argument of W is positive and the principal branch
     is the only real one, so the root is unique. For ``-b/a < 0``,
-    ``ln(-b/a) = ln|b/a| + i pi``, and ``omega(z + i pi) = W_0(e^z e^{i pi})``,
-    ``omega(z - i pi) = W_{-1}(...)``: real iff the argument is >= -1/e.
+    ``ln(-b/a) = ln|b/a| +- i pi``, and ``omega(z + i pi)``,
+    ``omega(z - i pi)`` the other real branch (W_0 and W_-1; which sign gives which is a
+    convention of the implementation, so the two are told apart by value, W_0 >= -1):
+    real iff the argument is >= -1/e.
     For b = 0: x = exp(-c/a).
     """
     if not np.isfinite(a) or a == 0 or not np.isfinite(b) or not np.isfinite(c):
@@ -1041,10 +1064,13 @@ def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
             re = np.log(-ratio) + ca
             if re > -1.0:  # argument of W below -1/e: complex roots only
                 return float("nan")
-            w = special.wrightomega(complex(re, np.pi if branch == 0 else -np.pi))
-            if abs(w.imag) > 1e-9 * max(1.0, abs(w.real)):
+            # Which side of the cut (+i pi or -i pi) scipy maps to W_0 is a convention of
+            # its implementation; W_0 >= -1 >= W_-1, so pick by value instead.
+            pair = [special.wrightomega(complex(re, sgn * np.pi)) for sgn in (1.0, -1.0)]
+            if any(abs(w.imag) > 1e-9 * max(1.0, abs(w.real)) for w in pair):
                 return float("nan")
-            x = float(np.exp(w.real - ca))
+            reals = [w.real for w in pair]
+            x = float(np.exp((max(reals) if branch == 0 else min(reals)) - ca))
     return x if np.isfinite(x) and x > 0 else float("nan")
 
 

@@ -23,6 +23,8 @@ import numpy as np
 import pandas as pd
 
 STATUS_ORDER = {"ok": 0, "flagged": 1, "failed": 2}
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
 def _atomic(path: str | Path, write, *, mode: str = "w", suffix: str = "") -> None:
@@ -34,6 +36,8 @@ def _atomic(path: str | Path, write, *, mode: str = "w", suffix: str = "") -> No
     try:
         with os.fdopen(fd, mode) as handle:
             write(handle)
+        # mkstemp creates the file 0600; results are meant to be read by the whole lab.
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

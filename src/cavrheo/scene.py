@@ -28,7 +28,9 @@ Conventions
   a 12 px bubble at sigma = 0.7 px, which this model does not add).
 - Motion blur: the lens transmission is averaged with equal weights over ``ellipse`` and
   ``blur_states``. The frame time is the exposure mid-point, so ``ellipse`` is the truth
-  and ``blur_states`` should be placed symmetrically in time around it.
+  and ``blur_states`` should be placed symmetrically in time around it. Blur states that
+  are scaled copies of ``ellipse`` about its centre (same centre, angle and aspect ratio)
+  take a fast path that reuses its geometry; others are evaluated in full.
 - Noise: ``rng=None`` renders a noise-free frame (for tests of the geometry); pass a
   ``np.random.default_rng(seed)`` for sensor noise.
 """
@@ -223,10 +225,15 @@ def _gauss_lut() -> np.ndarray:
     return lut
 
 
-def _lens_transmission(
+def _lens_geometry(
     xs: np.ndarray, ys: np.ndarray, state: EllipseState, style: SceneStyle
-) -> np.ndarray:
-    """Transmission of one air lens on the grid ``xs`` (row vector), ``ys`` (column), float32."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Normalised elliptic radius, ``d / sigma`` and ``h / sigma`` on a grid (float32).
+
+    ``rho = sqrt((u/a)^2 + (v/b)^2)``; ``h = rho / |grad rho|`` (px), so that the signed
+    distance is ``d = (rho - 1) h``; a copy scaled by ``s`` about the centre has
+    ``d_s = (rho - s) h / s`` exactly, which is what makes motion blur cheap.
+    """
     t = math.radians(state.angle_deg)
     c, s = math.cos(t), math.sin(t)
     dx = xs - np.float32(state.cx_px)
@@ -238,19 +245,68 @@ def _lens_transmission(
     # |grad rho| = sqrt(u^2/a^4 + v^2/b^4) / rho; the floor keeps the centre finite, where
     # d is irrelevant anyway (deep inside, the edge term is 1).
     grad2 = ua * ua * np.float32(1 / state.a_px**2) + vb * vb * np.float32(1 / state.b_px**2)
-    d_over_sigma = (rho2 - rho) / (
+    h_over_sigma = rho2 / (
         np.sqrt(np.maximum(grad2, np.float32(1e-18))) * np.float32(style.psf_sigma_px)
     )
-    edge = _phi_fast(-np.clip(d_over_sigma, -6.0, 6.0))
-    # Inner profile: rim level near the outline, smoothstep up to the centre level.
+    return rho, (rho - np.float32(1.0)) * h_over_sigma, h_over_sigma
+
+
+def _inner_profile(rho: np.ndarray, style: SceneStyle) -> np.ndarray:
+    """Lens transmission inside the outline: rim level near it, smoothstep to the centre."""
     z = (rho - np.float32(1.0 - style.rim_fraction)) * np.float32(
         1 / style.rim_transition
     ) + np.float32(0.5)
     z = np.clip(z, 0.0, 1.0)
-    inner = np.float32(style.centre_level) + np.float32(style.rim_level - style.centre_level) * (
+    return np.float32(style.centre_level) + np.float32(style.rim_level - style.centre_level) * (
         z * z * (np.float32(3.0) - np.float32(2.0) * z)
     )
-    return np.float32(1.0) - (np.float32(1.0) - inner) * edge
+
+
+def _edge(d_over_sigma: np.ndarray) -> np.ndarray:
+    """Fraction of the PSF inside the outline at signed distance d (positive outside)."""
+    return _phi_fast(-np.clip(d_over_sigma, -6.0, 6.0))
+
+
+def _scale_of_copy(state: EllipseState, ref: EllipseState) -> float | None:
+    """``s`` if ``state`` is ``ref`` scaled by ``s`` about its centre, else None."""
+    same = (
+        abs(state.cx_px - ref.cx_px) < 1e-6
+        and abs(state.cy_px - ref.cy_px) < 1e-6
+        and abs(state.angle_deg - ref.angle_deg) < 1e-6
+        and abs(state.a_px * ref.b_px - state.b_px * ref.a_px) < 1e-9 * ref.a_px * ref.b_px
+    )
+    return state.a_px / ref.a_px if same else None
+
+
+def _lens_transmission(
+    xs: np.ndarray,
+    ys: np.ndarray,
+    state: EllipseState,
+    blur_states: Sequence[EllipseState],
+    style: SceneStyle,
+) -> np.ndarray:
+    """Lens transmission averaged over ``state`` and ``blur_states`` on a grid, float32.
+
+    Blur states that are scaled copies of ``state`` (what a growing bubble does within one
+    exposure) reuse its geometry; the rim-to-centre transition is then taken from
+    ``state`` (it is several px wide and smooth, so blurring it changes nothing visible).
+    Any other state is evaluated in full.
+    """
+    rho, d_over_sigma, h_over_sigma = _lens_geometry(xs, ys, state, style)
+    inner = _inner_profile(rho, style)
+    dark = np.float32(1.0) - inner
+    lens = np.float32(1.0) - dark * _edge(d_over_sigma)
+    for st in blur_states:
+        scale = _scale_of_copy(st, state)
+        if scale is None:
+            rho_k, d_k, _ = _lens_geometry(xs, ys, st, style)
+            lens += np.float32(1.0) - (np.float32(1.0) - _inner_profile(rho_k, style)) * _edge(d_k)
+        else:
+            d_k = (rho - np.float32(scale)) * h_over_sigma * np.float32(1.0 / scale)
+            lens += np.float32(1.0) - dark * _edge(d_k)
+    if blur_states:
+        lens *= np.float32(1.0 / (1 + len(blur_states)))
+    return lens
 
 
 def _needle_transmission(
@@ -356,12 +412,7 @@ def render_frame(
         if c0 < c1 and r0 < r1:
             xs = np.arange(c0, c1, dtype=np.float32)[None, :]
             ys = np.arange(r0, r1, dtype=np.float32)[:, None]
-            lens = _lens_transmission(xs, ys, states[0], style)
-            for st in states[1:]:
-                lens += _lens_transmission(xs, ys, st, style)
-            if len(states) > 1:
-                lens *= np.float32(1.0 / len(states))
-            image[r0:r1, c0:c1] *= lens
+            image[r0:r1, c0:c1] *= _lens_transmission(xs, ys, ellipse, blur_states, style)
 
     if needle_tip_xy_px is not None:
         rows, cols, trans = _needle_transmission(height_px, width_px, needle_tip_xy_px, style)

@@ -284,7 +284,7 @@ def build_background(
     *,
     n_frames: int = 1,
     needle_contrast: float = 0.25,
-    needle_margin_px: float = 3.0,
+    needle_margin_px: float = 2.0,
 ) -> BackgroundModel:
     """Background model from a mean pre-roll frame.
 
@@ -305,13 +305,18 @@ def build_background(
         raise ValueError(f"background must be a 2-D frame of at least 8x8 px, got {image.shape}")
     small = np.ascontiguousarray(image[::_ONSET_STEP, ::_ONSET_STEP])
     # The closing fills dark structures narrower than the kernel: the needle, not the
-    # vignetting, which is smooth on that scale.
+    # vignetting, which is smooth on that scale. Done subsampled, compared at full size.
     k = max(5, int(2 * round(min(small.shape) / 12) + 1))
-    flat = cv2.morphologyEx(small, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
-    dark = (small < (1.0 - needle_contrast) * flat).astype(np.uint8)
-    mask = cv2.resize(dark, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_NEAREST)
-    r = int(math.ceil(needle_margin_px + _ONSET_STEP / 2))
-    mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    flat = cv2.resize(
+        cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel),
+        (image.shape[1], image.shape[0]),
+        interpolation=cv2.INTER_LINEAR,
+    )
+    mask = (image < (1.0 - needle_contrast) * flat).astype(np.uint8)
+    r = int(math.ceil(needle_margin_px))
+    if r > 0:
+        mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
     return BackgroundModel(
         image=image, needle_mask=mask.astype(bool), small=small, n_frames=int(n_frames)
     )
@@ -491,6 +496,7 @@ def measure_frame(
     radius_px: float,
     prior: EllipseFit | None = None,
     band_px: float | None = None,
+    band_shift_px: float = 0.0,
     n_rays: int | None = None,
     level: float | None = None,
     n_harmonics: int = 24,
@@ -516,6 +522,8 @@ def measure_frame(
     band_px : float, optional
         Half-width of the search band around the expected radius, px; None searches
         each ray from the centre out to ``2 radius_px + 10`` px (the robust path).
+    band_shift_px : float
+        Expected growth since ``prior``, px: the band is centred on prior + shift.
     n_rays : int, optional
         Number of rays; default ``clip(2 pi radius / 1.5 px, 64, 256)``.
     level : float, optional
@@ -554,6 +562,7 @@ def measure_frame(
         r_hi = np.full(n_rays, 2.0 * radius_px + 10.0)
     else:
         r_mid = prior.radius_along(cx, cy, theta) if prior is not None else np.full(n_rays, radius_px)
+        r_mid = r_mid + band_shift_px
         r_lo = np.maximum(r_mid - band_px, 0.0)
         r_hi = r_mid + band_px
     n_samples = int(math.ceil((r_hi - r_lo).max() / _SAMPLE_STEP_PX)) + 1
@@ -575,16 +584,29 @@ def measure_frame(
     ratio[~inside] = 1.0
 
     lev = 0.66 if level is None else float(level)
+    # The rim is sampled deep enough inside the edge to be clear of the PSF tail
+    # (Phi(-2 / 0.7) = 0.2 % of the step), and shallow enough to stay on the rim of a
+    # small bubble (the scene's rim is flat over the outer 20 % of the radius): per ray,
+    # clip(0.15 r, 2 px, 4 px).
     rows = np.arange(n_rays)
+    needle = background.needle_mask
     idx, found = _outer_crossing(ratio, lev)
     for _ in range(2):
-        if found.sum() < 6:
+        # Levels are measured off the needle: there the ratio of two bilinear samples
+        # across the bar's sharp edges is not the ratio of the underlying images.
+        r_first = r_lo + idx * _SAMPLE_STEP_PX
+        xi = np.clip(np.rint(cx + ux * r_first).astype(int), 0, width - 1)
+        yi = np.clip(np.rint(cy + uy * r_first).astype(int), 0, height - 1)
+        found_clear = found & ~needle[yi, xi]
+        if found_clear.sum() < 6:
             break
-        # Re-measure rim and background next to the edge, then the half level between.
-        i_in = np.clip(np.rint(idx - 1.5 / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
+        # Re-measure rim (d_in_px inside) and background (4 px outside) next to the edge,
+        # then the half level between.
+        d_in_px = np.clip(0.15 * r_first, 2.0, 4.0)
+        i_in = np.clip(np.rint(idx - d_in_px / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
         i_out = np.clip(np.rint(idx + 4.0 / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
-        rim = float(np.median(ratio[rows[found], i_in[found]]))
-        bg = float(np.median(ratio[rows[found], i_out[found]]))
+        rim = float(np.median(ratio[rows[found_clear], i_in[found_clear]]))
+        bg = float(np.median(ratio[rows[found_clear], i_out[found_clear]]))
         if not (bg - rim) >= min_rim_contrast:
             return _no_measure(f"no rim (contrast {bg - rim:.3f})", "no_bubble", n_rays, path)
         lev = 0.5 * (rim + bg)
@@ -606,9 +628,10 @@ def measure_frame(
     clipped_ray = (out_of_frame & ~found) | (found & (near_border | ~conf_inside))
     exi = np.clip(np.rint(ex).astype(int), 0, width - 1)
     eyi = np.clip(np.rint(ey).astype(int), 0, height - 1)
-    on_needle = found & background.needle_mask[eyi, exi]
-    # A crossing at the inner end of the band means the outline is not in the band.
-    at_band_edge = found & (idx < 1.0) & (r_lo > 0)
+    on_needle = found & needle[eyi, exi]
+    # A crossing at either end of the band means the outline may lie outside the band.
+    margin = 2.0 / _SAMPLE_STEP_PX
+    at_band_edge = found & (((idx < margin) & (r_lo > 0)) | (idx > n_samples - 1 - margin))
     usable = found & ~clipped_ray & ~on_needle & ~at_band_edge
     valid_fraction = float(usable.mean())
     needle_fraction = float(on_needle.mean())
@@ -915,7 +938,7 @@ def segment_movie(
 
         m = None
         if prior is not None and not robust_only:
-            band = max(4.0, 0.15 * prior.a_px, 2.5 * prior_growth_px)
+            band = max(4.0, 0.15 * prior.a_px, 2.0 * prior_growth_px)
             m = measure_frame(
                 frame,
                 background,
@@ -923,6 +946,7 @@ def segment_movie(
                 radius_px=prior.a_px,
                 prior=prior,
                 band_px=band,
+                band_shift_px=prior_growth_px,
                 **opts,
             )
         if m is None or not m.ok:

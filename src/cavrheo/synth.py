@@ -465,24 +465,28 @@ def _has_bubble(truth: SampleTruth, frame: int) -> bool:
 
 
 def _blur_states(truth: SampleTruth, t_s: float, state: EllipseState) -> list[EllipseState]:
-    """Sub-exposure states around ``t_s`` (excluding ``t_s`` itself), from the edge travel."""
-    dt = 1e-4
-    r_lo, r_hi = r_eff_mm(truth, [t_s - dt, t_s + dt])
+    """Sub-exposure states around ``t_s`` (``t_s`` itself excluded), from the edge travel.
+
+    The states are ``state`` scaled by ``R_eff(t_k) / R_eff(t_s)``: within one 1/480 s
+    exposure the aspect ratio changes by < 2 % and the angle by < 0.1 deg, so only the
+    growth (or collapse) of the outline blurs it.
+    """
+    offsets_all = np.array([-0.5, 0.5]) * EXPOSURE_S
     r_now = float(r_eff_mm(truth, t_s))
-    # The semi-major axis moves fastest: dR/dt scaled by a / R_eff (a already in px).
-    travel_px = abs(r_hi - r_lo) / (2 * dt) * EXPOSURE_S * state.a_px / max(r_now, 1e-9)
+    r_ends = r_eff_mm(truth, t_s + offsets_all)
+    # The semi-major axis travels furthest: the change of R_eff scaled by a / R_eff.
+    travel_px = float(np.max(np.abs(r_ends - r_now))) * 2.0 * state.a_px / r_now
     if travel_px < 0.25:
         return []
     n_sub = int(min(9, max(5, 2 * math.ceil(travel_px / 2.0) + 1)))
     offsets = ((np.arange(n_sub) + 0.5) / n_sub - 0.5) * EXPOSURE_S
-    states = []
-    for k, off in enumerate(offsets):
-        if k == n_sub // 2:
-            continue
-        st = ellipse_at(truth, t_s + off)
-        if st is not None:
-            states.append(st)
-    return states
+    offsets = np.delete(offsets, n_sub // 2)
+    scales = r_eff_mm(truth, t_s + offsets) / r_now
+    return [
+        EllipseState(state.cx_px, state.cy_px, state.a_px * k, state.b_px * k, state.angle_deg)
+        for k in scales
+        if k > 0
+    ]
 
 
 def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
@@ -674,7 +678,8 @@ def write_movie(
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".mp4", dir=path.parent)
     os.close(fd)
-    out_params = ["-crf", str(int(crf)), "-preset", "fast"]
+    # veryfast: 2.5x faster than the default at CRF 16 for ~15 % larger files.
+    out_params = ["-crf", str(int(crf)), "-preset", "veryfast"]
     if codec == "libx265":
         out_params += ["-x265-params", "log-level=error", "-tag:v", "hvc1"]
     try:
@@ -706,6 +711,7 @@ def write_movie(
                 got += 1
         if got != n_frames:
             raise RuntimeError(f"{path}: {got} frames decode back, {n_frames} were written")
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -220,7 +220,9 @@ def simulate_arduino_log(
     counts = np.floor(analog + rng.normal(0.0, noise_counts, n)).clip(0, ADC_COUNTS - 1)
     stamp_ms = np.floor(time_s * 1e3 + rng.uniform(-jitter_ms, jitter_ms, n))
     stamp_ms = stamp_ms.clip(0, None).astype(np.int64)
-    lines = [f"{m},{c}" for m, c in zip(stamp_ms.tolist(), counts.astype(np.int64).tolist())]
+    lines = [
+        f"{m},{c}" for m, c in zip(stamp_ms.tolist(), counts.astype(np.int64).tolist(), strict=True)
+    ]
 
     out: list[str] = []
     if banner:
@@ -232,7 +234,7 @@ def simulate_arduino_log(
     junk_kind = rng.integers(0, 4, junk_at.size)
     cut_frac = rng.random(junk_at.size)
     previous = 0
-    for i, kind, frac in zip(junk_at.tolist(), junk_kind.tolist(), cut_frac.tolist()):
+    for i, kind, frac in zip(junk_at.tolist(), junk_kind.tolist(), cut_frac.tolist(), strict=True):
         out.extend(lines[previous:i])
         line = lines[i]
         if kind == 0:

@@ -1,0 +1,598 @@
+"""Large-deformation finite elements for cavity expansion (engine behind ``cavrheo.fem``).
+
+Formulation
+-----------
+Total Lagrangian, mixed displacement-pressure (u-p) so that a nearly incompressible
+gel does not lock: Taylor-Hood pairs, P2-P1 on the 1D spherical line, Q2-Q1 on the 2D
+axisymmetric quadrilaterals (isoparametric, so the cavity arc is curved). The unknowns
+are the displacement ``u`` and a pressure-like field ``p`` (Cauchy mean stress, tension
+positive) with the weak form
+
+    int  P(F, p) : grad(du) dV = 0                          (all admissible du)
+    int  (J - 1 - p / kappa) dp dV = 0                      (all dp)
+
+``P = F S`` the first Piola-Kirchhoff stress and ``S`` the second,
+
+    S = S_iso + S_visc + p J C^-1
+    S_iso  = (1 - g1 - g2) S0 + g1 q1 + g2 q2,     S0 = mu J^(-2/3) (I - I1/3 C^-1)
+    q_k(t) = int_0^t exp(-(t-s)/tau_k) dS0/ds ds   (exact recursion for S0 linear in a step)
+    S_visc = J F^-1 [2 eta dev(D)] F^-T,   D = sym(dF/dt F^-1)
+
+i.e. a compressible-limit neo-Hookean solid (``mu`` the instantaneous shear modulus)
+whose isochoric stress relaxes with the two-term Prony series of eq. 9 (the hereditary
+integral on the second Piola-Kirchhoff stress, objective because it lives in the
+reference frame), in parallel with a Kelvin-Voigt dashpot of viscosity ``eta``. ``dF/dt``
+is the variable-step BDF2 difference of the converged states (backward Euler on the
+first step), so the viscous stress is second-order accurate in time.
+
+Only the components of F that the symmetry allows are unknown: (rr, thetatheta) for the
+sphere, where the two hoop stretches are equal, and (rr, rz, zr, zz, thetatheta) for the
+axisymmetric body. The consistent tangent is the complex-step derivative of the stress
+function with respect to those components, exact to round-off, so Newton converges
+quadratically and new material terms need no hand-derived linearisation. Geometric
+factors 4 pi (sphere) and 2 pi (axisymmetric) are dropped from every integral: the wall
+stress is a ratio in which they cancel.
+
+Wall stress
+-----------
+The cavity wall displacement is prescribed. The generalised force conjugate to the
+volume-equivalent cavity radius ``a`` is ``f . dx_wall/da``, with ``f`` the internal
+nodal forces at the wall, and the wall stress is that force over ``dV/da = a^2`` (per
+steradian / per radian): exactly the cavity pressure for a sphere, and the
+volume-work-equivalent mean normal stress for a spheroid. The viscous share is the
+dissipation rate over the cavity-volume rate, ``int 2 eta J dev(D):dev(D) dV / (a^2
+da/dt)`` (exactly ``4 eta adot/a (1 - a^3/b^3)`` for a thick incompressible sphere);
+the elastic share is the rest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+from skfem import (
+    Basis,
+    ElementLineP1,
+    ElementLineP2,
+    ElementQuad1,
+    ElementQuad2,
+    ElementVector,
+    MeshLine,
+    MeshQuad1,
+    MeshQuad2,
+)
+
+# Complex-step increment: far below round-off of the real part, so the tangent is exact.
+_CSTEP = 1e-30
+
+
+def _det3(F: np.ndarray) -> np.ndarray:
+    return (
+        F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
+        - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
+        + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0])
+    )
+
+
+def _inv3(F: np.ndarray, det: np.ndarray) -> np.ndarray:
+    inv = np.empty_like(F)
+    inv[0, 0] = F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1]
+    inv[0, 1] = F[0, 2] * F[2, 1] - F[0, 1] * F[2, 2]
+    inv[0, 2] = F[0, 1] * F[1, 2] - F[0, 2] * F[1, 1]
+    inv[1, 0] = F[1, 2] * F[2, 0] - F[1, 0] * F[2, 2]
+    inv[1, 1] = F[0, 0] * F[2, 2] - F[0, 2] * F[2, 0]
+    inv[1, 2] = F[0, 2] * F[1, 0] - F[0, 0] * F[1, 2]
+    inv[2, 0] = F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]
+    inv[2, 1] = F[0, 1] * F[2, 0] - F[0, 0] * F[2, 1]
+    inv[2, 2] = F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
+    return inv / det
+
+
+def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    return np.einsum("ik...,kj...->ij...", A, B)
+
+
+def _tr(A: np.ndarray) -> np.ndarray:
+    return A[0, 0] + A[1, 1] + A[2, 2]
+
+
+@dataclass(frozen=True)
+class MaterialLaw:
+    """Constitutive constants in SI (Pa, Pa s, s); see the module docstring."""
+
+    mu_pa: float
+    kappa_pa: float
+    eta_pa_s: float
+    prony_g: tuple[float, float]
+    prony_tau_s: tuple[float, float]
+
+
+@dataclass
+class MaterialState:
+    """History at the quadrature points after the last converged step."""
+
+    s0: np.ndarray  # (3, 3, n) elastic isochoric PK2 stress, Pa
+    q: np.ndarray  # (2, 3, 3, n) Prony internal variables, Pa
+    f_hist: list[np.ndarray] = field(default_factory=list)  # last two F, newest last
+    t_hist: list[float] = field(default_factory=list)  # their times, s
+
+    @classmethod
+    def undeformed(cls, n: int, time_s: float) -> MaterialState:
+        eye = np.repeat(np.eye(3)[:, :, None], n, axis=2)
+        return cls(np.zeros((3, 3, n)), np.zeros((2, 3, 3, n)), [eye], [time_s])
+
+
+def bdf_weights(times: list[float], t_new: float) -> np.ndarray:
+    """Weights ``w`` with ``dy/dt(t_new) ~ w[0] y_new + w[1] y_-1 + w[2] y_-2``.
+
+    Variable-step BDF2 when two past states exist, backward Euler otherwise.
+    """
+    h2 = t_new - times[-1]
+    if len(times) < 2:
+        return np.array([1.0 / h2, -1.0 / h2, 0.0])
+    h1 = times[-1] - times[-2]
+    return np.array(
+        [(2 * h2 + h1) / (h2 * (h2 + h1)), -(h2 + h1) / (h1 * h2), h2 / (h1 * (h2 + h1))]
+    )
+
+
+def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState, t_new: float):
+    """First Piola-Kirchhoff stress and the pieces needed for the wall-stress split.
+
+    Returns ``(P, J, S0, q_new, dissipation_density)``; works on complex ``F`` for the
+    complex-step tangent.
+    """
+    J = _det3(F)
+    Finv = _inv3(F, J)
+    Cinv = _mm(Finv, np.swapaxes(Finv, 0, 1))
+    C = _mm(np.swapaxes(F, 0, 1), F)
+    I1 = _tr(C)
+    eye = np.eye(3)[:, :, None]
+    S0 = law.mu_pa * J ** (-2.0 / 3.0) * (eye - I1 / 3.0 * Cinv)
+    dt = t_new - state.t_hist[-1]
+    g = np.asarray(law.prony_g)
+    S_iso = (1.0 - g.sum()) * S0
+    q_new = np.empty(state.q.shape, dtype=S0.dtype)
+    for k in range(2):
+        decay = np.exp(-dt / law.prony_tau_s[k])
+        gamma = law.prony_tau_s[k] / dt * (1.0 - decay)
+        q_new[k] = decay * state.q[k] + gamma * (S0 - state.s0)
+        S_iso = S_iso + g[k] * q_new[k]
+    S = S_iso + p * J * Cinv
+    dissipation = np.zeros(J.shape, dtype=J.dtype)
+    if law.eta_pa_s > 0:
+        w = bdf_weights(state.t_hist, t_new)
+        Fdot = w[0] * F + w[1] * state.f_hist[-1]
+        if len(state.f_hist) > 1:
+            Fdot = Fdot + w[2] * state.f_hist[-2]
+        L = _mm(Fdot, Finv)
+        D = 0.5 * (L + np.swapaxes(L, 0, 1))
+        devD = D - _tr(D) / 3.0 * eye
+        tau_v = 2.0 * law.eta_pa_s * J * devD
+        S = S + _mm(_mm(Finv, tau_v), np.swapaxes(Finv, 0, 1))
+        dissipation = np.einsum("ij...,ij...->...", tau_v, devD)
+    return _mm(F, S), J, S0, q_new, dissipation
+
+
+@dataclass
+class Discretisation:
+    """Precomputed Total-Lagrangian operators of one mesh (all in the reference frame).
+
+    ``Bu`` maps element displacement dofs to the active F components,
+    shape (n_loc_u, n_comp, n_el, n_qp); ``Np`` pressure shape values (n_loc_p, n_el,
+    n_qp); ``dV`` quadrature weights times the symmetry factor (R^2 or R).
+    """
+
+    comp_index: list[list[tuple[int, int]]]
+    Bu: np.ndarray
+    Np: np.ndarray
+    dV: np.ndarray
+    dofs_u: np.ndarray  # (n_loc_u, n_el)
+    dofs_p: np.ndarray  # (n_loc_p, n_el)
+    n_u: int
+    n_p: int
+    doflocs_u: np.ndarray  # (dim, n_u) reference positions of the u dofs, m
+    comp_of_dof: np.ndarray  # (n_u,) which displacement component each u dof is
+    wall_dofs: np.ndarray  # u dofs on the cavity wall
+    fixed_dofs: np.ndarray  # all Dirichlet u dofs (wall and symmetry)
+    wall_angle: np.ndarray  # polar angle from the z axis of each wall dof (rad; 1D: 0)
+    r0_m: float
+    description: str
+
+    def __post_init__(self) -> None:
+        n_loc_u, n_loc_p = self.dofs_u.shape[0], self.dofs_p.shape[0]
+        offs_p = self.dofs_p + self.n_u
+        allloc = np.vstack([self.dofs_u, offs_p])  # (n_loc, n_el)
+        n_loc = n_loc_u + n_loc_p
+        self._rows = np.broadcast_to(allloc[:, None, :], (n_loc, n_loc, allloc.shape[1])).ravel()
+        self._cols = np.broadcast_to(allloc[None, :, :], (n_loc, n_loc, allloc.shape[1])).ravel()
+        self.n_qp_total = self.dV.size
+        self._free = np.setdiff1d(np.arange(self.n_u + self.n_p), self.fixed_dofs)
+
+    def fields(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Active F components (n_comp, n_el, n_qp) and p (n_el, n_qp) from ``x``."""
+        ue = x[: self.n_u][self.dofs_u]
+        pe = x[self.n_u :][self.dofs_p]
+        comps = np.einsum("icEq,iE->cEq", self.Bu, ue)
+        for c, idx in enumerate(self.comp_index):
+            if idx[0][0] == idx[0][1]:
+                comps[c] += 1.0
+        return comps, np.einsum("iEq,iE->Eq", self.Np, pe)
+
+    def full_f(self, comps: np.ndarray) -> np.ndarray:
+        n = comps[0].size
+        F = np.zeros((3, 3, n), dtype=comps.dtype)
+        for c, idx in enumerate(self.comp_index):
+            for i, j in idx:
+                F[i, j] = comps[c].ravel()
+        return F
+
+    def hat(self, P: np.ndarray) -> np.ndarray:
+        """Work-conjugate generalised stress of each active component (n_comp, n)."""
+        return np.stack([sum(P[i, j] for i, j in idx) for idx in self.comp_index])
+
+    def assemble(self, law: MaterialLaw, x: np.ndarray, state: MaterialState, t_new: float):
+        """Residual, tangent and the converged-state pieces at trial solution ``x``."""
+        comps, p = self.fields(x)
+        shape = comps.shape[1:]
+        nc = comps.shape[0]
+        F = self.full_f(comps)
+        pr = p.ravel()
+        P, J, S0, q_new, diss = stress(law, F, pr, state, t_new)
+        Phat = self.hat(P).reshape((nc,) + shape)
+        A = np.empty((nc, nc) + shape)
+        dJ = np.empty((nc,) + shape)
+        for d in range(nc):
+            cc = comps.astype(complex)
+            cc[d] += 1j * _CSTEP
+            Pc, Jc, *_ = stress(law, self.full_f(cc), pr, state, t_new)
+            A[:, d] = (self.hat(Pc).imag / _CSTEP).reshape((nc,) + shape)
+            dJ[d] = (Jc.imag / _CSTEP).reshape(shape)
+        Jr = J.reshape(shape)
+        # dP/dp = J F^-T = dJ/dF, so the u-p coupling block is symmetric.
+        dV = self.dV
+        r_u = np.einsum("icEq,cEq,Eq->iE", self.Bu, Phat, dV)
+        r_p = np.einsum("iEq,Eq,Eq->iE", self.Np, Jr - 1.0 - p / law.kappa_pa, dV)
+        k_uu = np.einsum("icEq,cdEq,jdEq,Eq->ijE", self.Bu, A, self.Bu, dV, optimize=True)
+        k_up = np.einsum("icEq,cEq,jEq,Eq->ijE", self.Bu, dJ, self.Np, dV, optimize=True)
+        k_pp = -np.einsum("iEq,jEq,Eq->ijE", self.Np, self.Np, dV) / law.kappa_pa
+        top = np.concatenate([k_uu, k_up], axis=1)
+        bottom = np.concatenate([np.swapaxes(k_up, 0, 1), k_pp], axis=1)
+        ke = np.concatenate([top, bottom], axis=0)
+        n = self.n_u + self.n_p
+        K = sp.coo_matrix((ke.ravel(), (self._rows, self._cols)), shape=(n, n)).tocsc()
+        r = np.zeros(n)
+        np.add.at(r, self.dofs_u.ravel(), r_u.ravel())
+        np.add.at(r, self.n_u + self.dofs_p.ravel(), r_p.ravel())
+        return r, K, (F, S0, q_new, diss, Jr)
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    converged: bool
+    iterations: int
+    reason: str
+
+
+def newton_step(
+    disc: Discretisation,
+    law: MaterialLaw,
+    x: np.ndarray,
+    state: MaterialState,
+    t_new: float,
+    *,
+    max_iter: int = 20,
+    u_tol: float = 1e-10,
+    p_tol: float = 1e-9,
+):
+    """Newton iterations at fixed Dirichlet values (already set in ``x``).
+
+    Converged when the last increment is below ``u_tol * r0`` in displacement and
+    ``p_tol * mu`` in pressure (Newton is quadratic here, so the error is far smaller).
+    Returns ``(x, outcome, pieces, residual)``; ``pieces`` as in ``assemble``.
+    """
+    free = disc._free
+    is_u = free < disc.n_u
+    pieces: tuple = ()
+    r = np.zeros(0)
+    for it in range(1, max_iter + 1):
+        r, K, pieces = disc.assemble(law, x, state, t_new)
+        if not np.all(np.isfinite(r)) or np.min(pieces[4]) <= 0:
+            return x, StepOutcome(False, it, "element inverted (J <= 0) or non-finite"), pieces, r
+        try:
+            dx = splu(K[free][:, free]).solve(-r[free])
+        except RuntimeError as exc:
+            return x, StepOutcome(False, it, f"singular tangent ({exc})"), pieces, r
+        if not np.all(np.isfinite(dx)):
+            return x, StepOutcome(False, it, "non-finite Newton increment"), pieces, r
+        x = x.copy()
+        x[free] += dx
+        du = np.max(np.abs(dx[is_u]), initial=0.0)
+        dp = np.max(np.abs(dx[~is_u]), initial=0.0)
+        if du < u_tol * disc.r0_m and dp < p_tol * law.mu_pa:
+            r, K, pieces = disc.assemble(law, x, state, t_new)
+            if np.min(pieces[4]) <= 0:
+                return x, StepOutcome(False, it, "element inverted (J <= 0)"), pieces, r
+            return x, StepOutcome(True, it, ""), pieces, r
+    return x, StepOutcome(False, max_iter, f"no convergence in {max_iter} Newton steps"), pieces, r
+
+
+# ----------------------------------------------------------------------------- meshes
+
+
+def sphere_1d(r0_m: float, outer_m: float, *, n_elements: int = 24) -> Discretisation:
+    """P2-P1 line mesh of a thick sphere ``r0 <= R <= outer``, nodes log-spaced in R."""
+    mesh = MeshLine(np.geomspace(r0_m, outer_m, n_elements + 1))
+    bu = Basis(mesh, ElementLineP2(), intorder=5)
+    bp = Basis(mesh, ElementLineP1(), quadrature=bu.quadrature)
+    R = bu.global_coordinates().value[0]
+    Bu = np.stack(
+        [np.stack([phi[0].grad[0], phi[0].value / R]) for phi in bu.basis]
+    )  # (n_loc, 2, n_el, n_qp)
+    Np = np.stack([phi[0].value for phi in bp.basis])
+    wall = bu.get_dofs(lambda x: x[0] < r0_m * (1 + 1e-12)).all()
+    if wall.size != 1:
+        raise RuntimeError(f"expected one wall dof, found {wall.size}")
+    return Discretisation(
+        comp_index=[[(0, 0)], [(1, 1), (2, 2)]],
+        Bu=Bu,
+        Np=Np,
+        dV=bu.dx * R**2,
+        dofs_u=bu.element_dofs,
+        dofs_p=bp.element_dofs,
+        n_u=bu.N,
+        n_p=bp.N,
+        doflocs_u=bu.doflocs,
+        comp_of_dof=np.zeros(bu.N, dtype=int),
+        wall_dofs=wall,
+        fixed_dofs=wall,
+        wall_angle=np.zeros(1),
+        r0_m=r0_m,
+        description=f"1D P2-P1, {n_elements} elements, B/A = {outer_m / r0_m:.3g}",
+    )
+
+
+def _ray_length(theta: np.ndarray, radius_m: float, half_height_m: float) -> np.ndarray:
+    """Distance from the centre to the rectangle r <= radius, z <= half_height along
+    the ray at polar angle theta (from the z axis)."""
+    with np.errstate(divide="ignore"):
+        to_top = np.where(np.cos(theta) > 1e-15, half_height_m / np.cos(theta), np.inf)
+        to_side = np.where(np.sin(theta) > 1e-15, radius_m / np.sin(theta), np.inf)
+    return np.minimum(to_top, to_side)
+
+
+def cylinder_axisym(
+    r0_m: float,
+    radius_m: float,
+    half_height_m: float,
+    *,
+    n_radial: int = 16,
+    n_theta: int = 12,
+    grading: float = 1.0,
+) -> Discretisation:
+    """Q2-Q1 mesh of a quarter cylinder section with a centred cavity of radius r0.
+
+    Coordinates (r, z); the cavity wall is the quarter circle |X| = r0, the z axis and
+    the mid-plane z = 0 are symmetry lines, the outer edges r = radius and
+    z = half_height are traction-free. Nodes lie on rays from the centre, log-spaced
+    along each ray (``grading`` > 1 crowds them further towards the cavity); the ray
+    through the outer corner is a mesh line so the corner is kept sharp.
+    """
+    if not (radius_m > r0_m and half_height_m > r0_m):
+        raise ValueError("the cavity must fit inside the sample")
+    corner = np.arctan2(radius_m, half_height_m)
+    n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
+    n_top = min(n_top, n_theta - 1)
+    th = np.r_[np.linspace(0, corner, n_top + 1), np.linspace(corner, np.pi / 2, n_theta - n_top + 1)[1:]]
+    param = MeshQuad1.init_tensor(np.linspace(0.0, 1.0, n_radial + 1), np.arange(n_theta + 1.0))
+    m2 = MeshQuad2.from_mesh(param)
+    s, k = m2.doflocs
+    # Piecewise-linear angle in the integer parameter k keeps the corner ray exact.
+    theta = np.interp(k, np.arange(n_theta + 1.0), th)
+    length = _ray_length(theta, radius_m, half_height_m)
+    rho = r0_m * (length / r0_m) ** (s**grading)
+    mesh = MeshQuad2(np.vstack([rho * np.sin(theta), rho * np.cos(theta)]), m2.t)
+    elem = ElementVector(ElementQuad2())
+    bu = Basis(mesh, elem, intorder=5)
+    bp = Basis(mesh, ElementQuad1(), quadrature=bu.quadrature)
+    Rq = bu.global_coordinates().value[0]
+    Bu = np.stack(
+        [
+            np.stack(
+                [
+                    phi[0].grad[0, 0],
+                    phi[0].grad[0, 1],
+                    phi[0].grad[1, 0],
+                    phi[0].grad[1, 1],
+                    phi[0].value[0] / Rq,
+                ]
+            )
+            for phi in bu.basis
+        ]
+    )
+    Np = np.stack([phi[0].value for phi in bp.basis])
+    # Classify dofs in parameter space, where the boundaries are exact grid lines.
+    pb = Basis(m2, elem, intorder=5)
+    ps, pk = pb.doflocs
+    comp = np.empty(bu.N, dtype=int)
+    for c in range(2):
+        comp[bu.nodal_dofs[c]] = c
+        comp[bu.facet_dofs[c]] = c
+        comp[bu.interior_dofs[c]] = c
+    on_wall = ps < 1e-12
+    on_axis = pk < 1e-12
+    on_mid = pk > n_theta - 1e-12
+    wall = np.flatnonzero(on_wall)
+    fixed = np.unique(
+        np.r_[wall, np.flatnonzero(on_axis & (comp == 0)), np.flatnonzero(on_mid & (comp == 1))]
+    )
+    n_wall_nodes = 2 * n_theta + 1  # Q2: vertices plus edge midpoints along the arc
+    if wall.size != 2 * n_wall_nodes:
+        raise RuntimeError(f"cavity wall has {wall.size} dofs, expected {2 * n_wall_nodes}")
+    wall_theta = np.interp(pk[wall], np.arange(n_theta + 1.0), th)
+    return Discretisation(
+        comp_index=[[(0, 0)], [(0, 1)], [(1, 0)], [(1, 1)], [(2, 2)]],
+        Bu=Bu,
+        Np=Np,
+        dV=bu.dx * Rq,
+        dofs_u=bu.element_dofs,
+        dofs_p=bp.element_dofs,
+        n_u=bu.N,
+        n_p=bp.N,
+        doflocs_u=bu.doflocs,
+        comp_of_dof=comp,
+        wall_dofs=wall,
+        fixed_dofs=fixed,
+        wall_angle=wall_theta,
+        r0_m=r0_m,
+        description=(
+            f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, "
+            f"sample {2e3 * radius_m:.3g} x {2e3 * half_height_m:.3g} mm"
+        ),
+    )
+
+
+# ------------------------------------------------------------------------- histories
+
+
+def _sphere_field(disc: Discretisation, a_m: float) -> np.ndarray:
+    """Displacement of the incompressible sphere solution with cavity radius ``a``
+    (exact in 1D; a predictor in 2D): r^3 = R^3 + a^3 - r0^3 along each ray."""
+    X = disc.doflocs_u
+    rho = np.sqrt(np.sum(X**2, axis=0))
+    r_cur = np.cbrt(rho**3 + a_m**3 - disc.r0_m**3)
+    if X.shape[0] == 1:
+        return r_cur - rho
+    unit = X / rho
+    return (r_cur - rho) * unit[disc.comp_of_dof, np.arange(X.shape[1])]
+
+
+def wall_motion(disc: Discretisation, a_m: float, ar: float) -> tuple[np.ndarray, np.ndarray]:
+    """Prescribed displacement of the wall dofs and its derivative in ``a``.
+
+    A prolate (ar > 1) or oblate spheroid about the z axis with the volume of a sphere
+    of radius ``a``: semi-axes ``a ar^(-1/3)`` (equatorial) and ``a ar^(2/3)`` (axial);
+    a wall point keeps its parametric angle.
+    """
+    if disc.doflocs_u.shape[0] == 1:
+        return np.array([a_m - disc.r0_m]), np.array([1.0])
+    th = disc.wall_angle
+    comp = disc.comp_of_dof[disc.wall_dofs]
+    d = np.where(comp == 0, ar ** (-1 / 3) * np.sin(th), ar ** (2 / 3) * np.cos(th))
+    ref = np.where(comp == 0, np.sin(th), np.cos(th)) * disc.r0_m
+    return a_m * d - ref, d
+
+
+@dataclass(frozen=True)
+class HistoryResult:
+    ok: bool
+    reason: str
+    wall_stress_elastic_pa: np.ndarray
+    wall_stress_viscous_pa: np.ndarray
+    max_stretch_reached: float
+    n_steps: int
+    n_cutbacks: int
+    newton_iterations: int
+
+
+def solve_history(
+    disc: Discretisation,
+    law: MaterialLaw,
+    time_s: np.ndarray,
+    radius_m: np.ndarray,
+    aspect_ratio: np.ndarray,
+    *,
+    max_cutbacks: int = 8,
+) -> HistoryResult:
+    """March the prescribed cavity history; Newton per step, halving the step on failure.
+
+    Intermediate states of a cut step come from monotone (PCHIP) interpolation of the
+    prescribed radius and aspect ratio. On failure the arrays are NaN from the failed
+    output step on and ``max_stretch_reached`` is the last converged a / r0.
+    """
+    from scipy.interpolate import PchipInterpolator
+
+    n_out = time_s.size
+    a_of_t = PchipInterpolator(time_s, radius_m)
+    ar_of_t = PchipInterpolator(time_s, aspect_ratio)
+    elastic = np.full(n_out, np.nan)
+    viscous = np.full(n_out, np.nan)
+    elastic[0] = 0.0
+    state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]))
+    x = np.zeros(disc.n_u + disc.n_p)
+    a_hist = [float(radius_m[0])]
+    a_cur = float(radius_m[0])
+    t_cur = float(time_s[0])
+    early_f: list[tuple[float, float, np.ndarray]] = []  # (t, a, F) of output steps 1, 2
+    stretch_max = a_cur / disc.r0_m
+    n_steps = n_cuts = n_newton = 0
+    for n in range(1, n_out):
+        pending = [float(time_s[n])]
+        while pending:
+            t_try = pending[-1]
+            a_try = float(a_of_t(t_try))
+            ar_try = float(ar_of_t(t_try))
+            trial = x.copy()
+            trial[: disc.n_u] = x[: disc.n_u] + _sphere_field(disc, a_try) - _sphere_field(disc, a_cur)
+            u_wall, direction = wall_motion(disc, a_try, ar_try)
+            trial[disc.fixed_dofs] = 0.0
+            trial[disc.wall_dofs] = u_wall
+            x_new, outcome, pieces, r = newton_step(disc, law, trial, state, t_try)
+            n_newton += outcome.iterations
+            if not outcome.converged:
+                if len(pending) > max_cutbacks:
+                    return HistoryResult(
+                        False,
+                        f"solver failed at t = {t_try:.6g} s, stretch {a_try / disc.r0_m:.4g} "
+                        f"after {max_cutbacks} step halvings: {outcome.reason}",
+                        elastic,
+                        viscous,
+                        stretch_max,
+                        n_steps,
+                        n_cuts,
+                        n_newton,
+                    )
+                n_cuts += 1
+                pending.append(0.5 * (t_cur + t_try))
+                continue
+            F, S0, q_new, diss, _ = pieces
+            w = bdf_weights(state.t_hist, t_try)
+            adot = w[0] * a_try + w[1] * a_hist[-1] + (w[2] * a_hist[-2] if len(a_hist) > 1 else 0.0)
+            total = float(r[disc.wall_dofs] @ direction) / a_try**2
+            power = float(np.sum(diss.reshape(disc.dV.shape) * disc.dV))
+            visc = power / (a_try**2 * adot) if abs(adot) > 0 else 0.0
+            state = MaterialState(S0, q_new, (state.f_hist + [F])[-2:], (state.t_hist + [t_try])[-2:])
+            a_hist = (a_hist + [a_try])[-2:]
+            x, a_cur, t_cur = x_new, a_try, t_try
+            stretch_max = max(stretch_max, a_try / disc.r0_m)
+            n_steps += 1
+            pending.pop()
+            if not pending:
+                elastic[n] = total - visc
+                viscous[n] = visc
+                if n <= 2:
+                    early_f.append((t_try, a_try, F))
+    if law.eta_pa_s > 0 and len(early_f) == 2:
+        viscous[0] = _initial_viscous(disc, law, float(time_s[0]), float(radius_m[0]), early_f)
+    elif law.eta_pa_s == 0:
+        viscous[0] = 0.0
+    return HistoryResult(True, "", elastic, viscous, stretch_max, n_steps, n_cuts, n_newton)
+
+
+def _initial_viscous(disc, law, t0, a0, early) -> float:
+    """Viscous wall stress at the reference state, from a forward BDF2 rate."""
+    (t1, a1, F1), (t2, a2, F2) = early
+    h1, h2 = t1 - t0, t2 - t1
+    w0 = -(2 * h1 + h2) / (h1 * (h1 + h2))
+    w1 = (h1 + h2) / (h1 * h2)
+    w2 = -h1 / (h2 * (h1 + h2))
+    eye = np.eye(3)[:, :, None]
+    Fdot = w0 * eye + w1 * F1 + w2 * F2
+    D = 0.5 * (Fdot + np.swapaxes(Fdot, 0, 1))
+    devD = D - _tr(D) / 3.0 * eye
+    diss = 2.0 * law.eta_pa_s * np.einsum("ij...,ij...->...", devD, devD)
+    adot = w0 * a0 + w1 * a1 + w2 * a2
+    power = float(np.sum(diss.reshape(disc.dV.shape) * disc.dV))
+    return power / (a0**2 * adot) if abs(adot) > 0 else 0.0

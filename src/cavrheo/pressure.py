@@ -1,0 +1,1202 @@
+"""Arduino pressure logs: parsing, calibration, events (start, onset, Pc, collapse), Gc.
+
+A log is what a serial monitor captured from the rig's Arduino: text lines
+``stamp<sep>value`` with the stamp from ``millis()`` (or ``micros()``), mixed with boot
+banners, headers and junk. :func:`analyse_log` turns one into a calibrated gauge-pressure
+table and the inflation's events; :func:`fracture_energy_j_m2` is eq. 10 solved for Gc;
+:func:`align_clocks` and :func:`initiation_time_s` relate the Arduino clock to the movie's.
+
+Conventions
+-----------
+Parsing (:func:`parse_log`)
+
+- A data line is a non-negative integer stamp, a separator (any run of commas,
+  semicolons, tabs or spaces), and one finite number; leading and trailing whitespace
+  and ``\\r`` are ignored. Every other line is dropped and counted under a reason:
+  ``blank``; ``text`` (has letters and printable ASCII only: banners, headers);
+  ``binary`` (control or non-ASCII bytes); ``malformed`` (digits and separators that do
+  not form one stamp and one number: half-written lines); ``duplicate`` (an exact repeat
+  of the previous data line, only when the stamps step by at least 2 units, since at
+  higher rates two true samples can share a stamp and value); ``time_glitch`` (a stamp
+  that leaves its neighbours by more than ``max(1 s, 100 typical steps)`` while they
+  agree with each other: a line fused with a half-written one); ``out_of_range``
+  (counts outside ``0 .. 2**adc_bits - 1``, impossible for the ADC).
+- Clock: a backward step of more than ``max(0.1 s, 10 typical steps)`` is a wrap of the
+  32-bit counter when adding ``2**32`` makes it a forward step of at most
+  ``max(1 s, 100 typical steps)``, otherwise a reset of the board. A reset's true
+  duration is unknown; the new segment is placed one typical step after the old one
+  and the sample is flagged. Smaller backward steps are stamp jitter; the table is
+  stably sorted by time.
+
+Calibration (:func:`calibrate`)
+
+- ``value_unit`` ``counts``: ``Vout/Vs = N / 2**adc_bits * adc_ref_v / supply_v``;
+  ``volts``: ``Vout/Vs = V / supply_v``; then ``P = (Vout/Vs - band_low) /
+  (band_high - band_low) * range_psi`` (Honeywell ASDX transfer function).
+  ``kpa`` and ``psi`` values are taken as gauge pressure.
+- A reading is saturated when its output fraction of supply lies outside
+  ``[band_low - saturation_margin, band_high + saturation_margin]``; the margin (default
+  0.01 of supply, ~10 counts) keeps a sensor zero offset of a few counts from counting.
+- With ``zero_from_baseline`` the pre-inflation baseline (median before the start of
+  inflation, or over the first ``baseline_s`` when given) is subtracted: the table and
+  Pc are gauge pressure relative to that baseline.
+
+Events (:func:`detect_events`)
+
+- Collapse: the first sample after the (median-filtered) maximum below
+  ``baseline + drop_level * rise``. The last pre-collapse sample is the latest one before
+  it not below the plateau's trend by more than 4 noise sd; the collapse time lies
+  between it and the next sample: where the exponential fitted to the decay samples
+  meets the plateau level, or the midpoint when fewer than two decay samples exist.
+- Pc: a robust (Huber) line through the last ``fit_window_s`` (at least
+  ``min_fit_points`` samples) before the collapse, evaluated at the collapse time:
+  the peak just before the drop, resolved below one count, not the raw maximum.
+- Start of inflation: a least-squares hinge (flat baseline, then a straight rise) on
+  the samples up to half the rise, its breakpoint resolved between samples.
+- Onset (pressure only): a continuous fit of a line that turns, at the onset, into a
+  slower quadratic, on the samples from half the rise to the collapse. It is reported
+  with ``onset_resolved = False`` when the kink is not significant; the movie's first
+  detected frame, mapped through the clock alignment, is the preferred onset
+  (:func:`initiation_time_s`).
+- Standard errors of breakpoints come from the Jacobian of the fitted model
+  (``cov = s**2 (J^T J)^-1``); noise sd from the baseline (MAD of first differences),
+  floored at the quantisation step over sqrt(12).
+
+Clocks
+
+- ``movie_time = pressure_time - offset_s``; the offset matches the collapse in both
+  signals (:func:`align_clocks`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from io import BytesIO
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.ndimage import median_filter
+
+__all__ = [
+    "CALIBRATION_DEFAULTS",
+    "EVENTS_DEFAULTS",
+    "KPA_PER_PSI",
+    "ClockAlignment",
+    "Events",
+    "InitiationTime",
+    "ParsedLog",
+    "PressureResult",
+    "align_clocks",
+    "analyse_log",
+    "calibrate",
+    "detect_events",
+    "elastocohesive_length_um",
+    "elastoadhesive_length_um",
+    "fracture_energy_j_m2",
+    "initiation_time_s",
+    "parse_log",
+]
+
+KPA_PER_PSI = 6.894757
+
+CALIBRATION_DEFAULTS: dict[str, object] = {
+    "value_unit": "counts",
+    "range_psi": 30.0,
+    "supply_v": 5.0,
+    "band_low": 0.1,
+    "band_high": 0.9,
+    "adc_bits": 10,
+    "adc_ref_v": 5.0,
+    "zero_from_baseline": True,
+    "saturation_margin": 0.01,
+    "time_unit": "ms",
+}
+"""Calibration keys: ``value_unit`` (``counts``, ``volts``, ``kpa`` or ``psi``),
+``range_psi`` (sensor full scale, psi gauge), ``supply_v`` (sensor supply, V),
+``band_low``/``band_high`` (output at zero/full scale, fraction of supply), ``adc_bits``,
+``adc_ref_v`` (ADC reference, V), ``zero_from_baseline`` (subtract the pre-inflation
+baseline), ``saturation_margin`` (fraction of supply tolerated outside the band),
+``time_unit`` (``ms`` for millis, ``us`` for micros)."""
+
+EVENTS_DEFAULTS: dict[str, object] = {
+    "baseline_s": None,
+    "min_rise_kpa": 2.0,
+    "max_dropped_fraction": 0.05,
+    "fit_window_s": 0.05,
+    "min_fit_points": 6,
+    "drop_level": 0.5,
+    "onset_min_slope_drop": 0.1,
+}
+"""Event keys: ``baseline_s`` (length of the pre-inflation baseline from the log's first
+sample, s; ``None``: everything before the detected start), ``min_rise_kpa`` (smallest
+rise above baseline that counts as an inflation), ``max_dropped_fraction`` (flag the
+sample when more than this fraction of lines, banners and blank lines excepted, is
+dropped), ``fit_window_s`` and ``min_fit_points`` (the Pc fit window), ``drop_level``
+(fraction of the rise the collapse must fall below), ``onset_min_slope_drop`` (relative
+slope decrease at the onset kink for it to count as resolved)."""
+
+_UNIT_S = {"ms": 1e-3, "us": 1e-6}
+_WRAP = 2**32
+_MAD_TO_SD = 1.4826
+# Residual threshold (noise sd) separating decay samples from the plateau.
+_DECAY_SIGMA = 4.0
+# Delta chi-square for a significant onset kink (a 5-sigma improvement).
+_ONSET_CHI2 = 25.0
+_COARSE_CANDIDATES = 2000
+_REFINE_STEPS = 40
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+@dataclass(frozen=True)
+class ParsedLog:
+    """Data lines of a serial capture.
+
+    Attributes
+    ----------
+    time_s : numpy.ndarray
+        Sample times on the Arduino clock (s), wraps and resets unrolled, sorted.
+    value : numpy.ndarray
+        The value column, in the log's own unit.
+    n_lines : int
+        Lines in the capture.
+    dropped : dict
+        Reason -> number of dropped lines (see the module docstring).
+    n_resets, n_wraps : int
+        Board resets and counter wrap-arounds found in the stamps.
+    """
+
+    time_s: np.ndarray
+    value: np.ndarray
+    n_lines: int
+    dropped: dict[str, int]
+    n_resets: int = 0
+    n_wraps: int = 0
+
+    @property
+    def n_dropped(self) -> int:
+        """Total dropped lines."""
+        return int(sum(self.dropped.values()))
+
+
+def _normalise(data: bytes) -> bytes:
+    data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    data = data.translate(bytes.maketrans(b";\t ", b",,,"))
+    while b",," in data:
+        data = data.replace(b",,", b",")
+    if not data.endswith(b"\n"):
+        data += b"\n"
+    # Separator runs at either end of a line are leading or trailing whitespace.
+    data = data.replace(b"\n,", b"\n").replace(b",\n", b"\n")
+    return data[1:] if data.startswith(b",") else data
+
+
+def _lut(chars: bytes) -> np.ndarray:
+    table = np.zeros(256, dtype=bool)
+    table[np.frombuffer(chars, dtype=np.uint8)] = True
+    return table
+
+
+_DIGIT = _lut(b"0123456789")
+_NUMBER_CHARS = _lut(b"0123456789,.+-eE\n")
+
+
+def _classify(line: bytes) -> str:
+    if any(c < 32 or c > 126 for c in line):
+        return "binary"
+    if any(chr(c).isalpha() for c in line):
+        return "text"
+    return "malformed"
+
+
+def _add(dropped: dict[str, int], reason: str, count: int) -> None:
+    if count:
+        dropped[reason] = dropped.get(reason, 0) + int(count)
+
+
+def parse_log(data: bytes | str, *, time_unit: str = "ms") -> ParsedLog:
+    """Parse a serial-monitor capture into stamped values, counting every dropped line.
+
+    Parameters
+    ----------
+    data : bytes or str
+        The capture's contents.
+    time_unit : {"ms", "us"}
+        Unit of the stamp column (``millis()`` or ``micros()``).
+
+    Returns
+    -------
+    ParsedLog
+        Times (s) and values of the data lines, with the dropped-line counts.
+
+    Notes
+    -----
+    Vectorised over the whole buffer (byte classes and cumulative sums per line, one
+    pandas C-parser pass over the lines that pass); only dropped lines are looked at one
+    by one. The line grammar and the clock rules are in the module docstring.
+    """
+    if time_unit not in _UNIT_S:
+        raise ValueError(f"time_unit must be 'ms' or 'us', got {time_unit!r}")
+    raw = data.encode("utf-8", "surrogateescape") if isinstance(data, str) else bytes(data)
+    if not raw:
+        return ParsedLog(np.empty(0), np.empty(0), 0, {})
+    buf_bytes = _normalise(raw)
+    buf = np.frombuffer(buf_bytes, dtype=np.uint8)
+    ends = np.flatnonzero(buf == 10)
+    starts = np.concatenate(([0], ends[:-1] + 1))
+    n_lines = ends.size
+
+    is_comma = buf == 44
+    comma_count = np.concatenate(([0], np.cumsum(is_comma)))
+    bad_count = np.concatenate(([0], np.cumsum(~_NUMBER_CHARS[buf])))
+    n_commas = comma_count[ends] - comma_count[starts]
+    n_bad = bad_count[ends] - bad_count[starts]
+    candidate = (n_bad == 0) & (n_commas == 1)
+    # The stamp (before the one comma) must be a non-empty run of digits.
+    comma_pos = np.flatnonzero(is_comma)
+    first_comma = comma_pos[np.minimum(np.searchsorted(comma_pos, starts), comma_pos.size - 1)]
+    first_comma = np.where(candidate, first_comma, starts)
+    nondigit = np.concatenate(([0], np.cumsum(~_DIGIT[buf])))
+    stamp_ok = (first_comma > starts) & (nondigit[first_comma] - nondigit[starts] == 0)
+    candidate &= stamp_ok & (ends > first_comma + 1)
+
+    lengths = ends - starts
+    blank = lengths == 0
+    dropped: dict[str, int] = {}
+    _add(dropped, "blank", np.count_nonzero(blank))
+    for i in np.flatnonzero(~candidate & ~blank):
+        _add(dropped, _classify(buf_bytes[starts[i] : ends[i]]), 1)
+    if not candidate.any():
+        return ParsedLog(np.empty(0), np.empty(0), n_lines, dropped)
+
+    line_of_byte = np.repeat(np.arange(n_lines), lengths + 1)
+    kept = buf[candidate[line_of_byte]].tobytes()
+    table = pd.read_csv(BytesIO(kept), header=None, names=["stamp", "value"], engine="c")
+    value = table["value"]
+    if value.dtype == object:
+        # Only when some value has number characters but is not a number ("1-2", "e").
+        value = pd.to_numeric(value, errors="coerce")
+    stamp = table["stamp"].to_numpy()
+    if stamp.dtype == object:
+        # A stamp longer than int64: impossible for millis/micros, so malformed.
+        stamp = pd.to_numeric(table["stamp"], errors="coerce").to_numpy()
+    value = value.to_numpy(dtype=float)
+    finite = np.isfinite(value) & np.isfinite(stamp.astype(float))
+    _add(dropped, "malformed", np.count_nonzero(~finite))
+    stamp = stamp[finite].astype(np.int64)
+    value = value[finite]
+    return _unroll_clock(stamp, value, n_lines, dropped, _UNIT_S[time_unit])
+
+
+def _typical_step(stamp: np.ndarray) -> float:
+    steps = np.diff(stamp)
+    steps = steps[steps > 0]
+    return float(np.median(steps)) if steps.size else 1.0
+
+
+def _unroll_clock(
+    stamp: np.ndarray, value: np.ndarray, n_lines: int, dropped: dict[str, int], unit_s: float
+) -> ParsedLog:
+    typical = _typical_step(stamp)
+    if stamp.size > 1 and typical >= 2:
+        dup = np.concatenate(([False], (stamp[1:] == stamp[:-1]) & (value[1:] == value[:-1])))
+        _add(dropped, "duplicate", np.count_nonzero(dup))
+        stamp, value = stamp[~dup], value[~dup]
+
+    big = max(1.0 / unit_s, 100.0 * typical)
+    if stamp.size > 2:
+        before = np.abs(stamp[1:-1] - stamp[:-2]) > big
+        after = np.abs(stamp[2:] - stamp[1:-1]) > big
+        bridged = np.abs(stamp[2:] - stamp[:-2]) <= big
+        glitch = np.concatenate(([False], before & after & bridged, [False]))
+        _add(dropped, "time_glitch", np.count_nonzero(glitch))
+        stamp, value = stamp[~glitch], value[~glitch]
+
+    n_resets = n_wraps = 0
+    if stamp.size > 1:
+        step = np.diff(stamp)
+        back = np.flatnonzero(step < -max(0.1 / unit_s, 10.0 * typical))
+        correction = np.zeros(stamp.size, dtype=np.int64)
+        for i in back:
+            wrapped = step[i] + _WRAP
+            if 0 <= wrapped <= big:
+                correction[i + 1] = _WRAP
+                n_wraps += 1
+            else:
+                correction[i + 1] = -step[i] + int(round(typical))
+                n_resets += 1
+        stamp = stamp + np.cumsum(correction)
+
+    order = np.argsort(stamp, kind="stable")
+    return ParsedLog(
+        time_s=stamp[order] * unit_s,
+        value=value[order],
+        n_lines=n_lines,
+        dropped=dropped,
+        n_resets=n_resets,
+        n_wraps=n_wraps,
+    )
+
+
+# ----------------------------------------------------------------------- calibration
+
+
+def _options(
+    calibration: Mapping[str, object] | None, events: Mapping[str, object] | None
+) -> dict[str, object]:
+    """Merge the two option mappings over the defaults, rejecting unknown keys."""
+    merged: dict[str, object] = {**CALIBRATION_DEFAULTS, **EVENTS_DEFAULTS}
+    for name, given in (("calibration", calibration), ("events", events)):
+        for key, value in (given or {}).items():
+            if key not in merged:
+                known = ", ".join(sorted(merged))
+                raise ValueError(f"unknown {name} key {key!r}; known keys: {known}")
+            merged[key] = value
+    return merged
+
+
+def calibrate(
+    value: np.ndarray,
+    *,
+    value_unit: str = "counts",
+    range_psi: float = 30.0,
+    supply_v: float = 5.0,
+    band_low: float = 0.1,
+    band_high: float = 0.9,
+    adc_bits: int = 10,
+    adc_ref_v: float = 5.0,
+    saturation_margin: float = 0.01,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gauge pressure from the log's value column through the ASDX transfer function.
+
+    Parameters
+    ----------
+    value : array_like
+        Value column in ``value_unit``.
+    value_unit : {"counts", "volts", "kpa", "psi"}
+        What the column holds.
+    range_psi : float
+        Sensor full-scale range (psi, gauge).
+    supply_v : float
+        Sensor supply (V).
+    band_low, band_high : float
+        Sensor output at zero and full scale as fractions of the supply.
+    adc_bits : int
+        ADC resolution (bits).
+    adc_ref_v : float
+        ADC reference (V).
+    saturation_margin : float
+        Fraction of supply tolerated outside the band before a reading is saturated.
+
+    Returns
+    -------
+    pressure_kpa : numpy.ndarray
+        Gauge pressure (kPa), zero offset not removed.
+    saturated : numpy.ndarray of bool
+        Readings outside the sensor's band.
+
+    Notes
+    -----
+    ``P = (Vout/Vs - band_low) / (band_high - band_low) * range_psi``; with the defaults
+    and counts ``N``: ``P[kPa] = (N/1024 - 0.1) * 206.843 / 0.8``.
+    """
+    if value_unit not in ("counts", "volts", "kpa", "psi"):
+        raise ValueError(f"value_unit must be counts, volts, kpa or psi, got {value_unit!r}")
+    if not (range_psi > 0 and supply_v > 0 and adc_ref_v > 0 and 0 <= band_low < band_high):
+        raise ValueError(
+            "need range_psi, supply_v, adc_ref_v > 0 and 0 <= band_low < band_high; got "
+            f"{range_psi=}, {supply_v=}, {adc_ref_v=}, {band_low=}, {band_high=}"
+        )
+    if int(adc_bits) != adc_bits or not 1 <= adc_bits <= 32:
+        raise ValueError(f"adc_bits must be an integer in 1..32, got {adc_bits}")
+    value = np.asarray(value, dtype=float)
+    range_kpa = range_psi * KPA_PER_PSI
+    span = band_high - band_low
+    if value_unit in ("counts", "volts"):
+        scale = adc_ref_v / (2**adc_bits * supply_v) if value_unit == "counts" else 1 / supply_v
+        fraction = value * scale
+        pressure_kpa = (fraction - band_low) / span * range_kpa
+    else:
+        pressure_kpa = value * (KPA_PER_PSI if value_unit == "psi" else 1.0)
+        fraction = band_low + span * pressure_kpa / range_kpa
+    saturated = (fraction < band_low - saturation_margin) | (
+        fraction > band_high + saturation_margin
+    )
+    return pressure_kpa, saturated
+
+
+def _resolution_kpa(opts: Mapping[str, object]) -> float:
+    """One quantisation step in kPa (0 for values logged as floats)."""
+    if opts["value_unit"] != "counts":
+        return 0.0
+    span = float(opts["band_high"]) - float(opts["band_low"])
+    step = float(opts["adc_ref_v"]) / (2 ** int(opts["adc_bits"]) * float(opts["supply_v"]))
+    return step / span * float(opts["range_psi"]) * KPA_PER_PSI
+
+
+# ---------------------------------------------------------------------------- events
+
+
+@dataclass(frozen=True)
+class Events:
+    """Events of one inflation on the Arduino clock.
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+        Whether the collapse, Pc and the start were found; why not.
+    baseline_kpa, baseline_se_kpa : float
+        Pre-inflation level of the input series and its standard error (kPa).
+    noise_sd_kpa : float
+        Sample noise sd (kPa).
+    t_start_s, t_start_se_s : float
+        Start of inflation (s).
+    t_onset_s, t_onset_se_s : float
+        Cavitation onset from the pressure kink alone (s).
+    onset_resolved : bool
+        Whether the kink is significant (see the module docstring).
+    t_collapse_s, t_collapse_se_s : float
+        Start of the collapse drop (s).
+    peak_kpa, peak_se_kpa : float
+        Fitted pressure at the collapse, on the input's zero (kPa).
+    """
+
+    ok: bool
+    reason: str = ""
+    baseline_kpa: float = math.nan
+    baseline_se_kpa: float = math.nan
+    noise_sd_kpa: float = math.nan
+    t_start_s: float = math.nan
+    t_start_se_s: float = math.nan
+    t_onset_s: float = math.nan
+    t_onset_se_s: float = math.nan
+    onset_resolved: bool = False
+    t_collapse_s: float = math.nan
+    t_collapse_se_s: float = math.nan
+    peak_kpa: float = math.nan
+    peak_se_kpa: float = math.nan
+
+
+def _robust_line(t: np.ndarray, p: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Huber line fit ``p = a + b (t - t[-1])``; returns coefficients and covariance."""
+    x = t - t[-1]
+    design = np.column_stack((np.ones_like(x), x))
+    weights = np.ones_like(p)
+    for _ in range(10):
+        sw = np.sqrt(weights)
+        coef, *_ = np.linalg.lstsq(design * sw[:, None], p * sw, rcond=None)
+        resid = p - design @ coef
+        # Huber weights at 1.345 sd: 95 % efficiency on Gaussian noise.
+        limit = 1.345 * scale
+        new = np.minimum(1.0, limit / np.maximum(np.abs(resid), 1e-300))
+        if np.allclose(new, weights):
+            break
+        weights = new
+    dof = max(p.size - 2, 1)
+    s2 = max(float(np.sum(weights * resid**2) / dof), scale**2 / 4)
+    cov = s2 * np.linalg.pinv(design.T @ (design * weights[:, None]))
+    return coef, cov
+
+
+def _breakpoint_scan(
+    x: np.ndarray, p: np.ndarray, columns: tuple[int, ...], cand: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """RSS of least-squares fits with a breakpoint ``c`` for every candidate.
+
+    The regressors are a subset ``columns`` of ``[1, x, h, h**2]``, ``h = max(x - c, 0)``;
+    ``cand[j]`` is the first sample index with ``x >= c[j]``. Uses suffix sums of powers
+    of ``x`` so every candidate costs O(1). Returns RSS and coefficients per candidate.
+    """
+    powers = np.vstack([x**k for k in range(5)])
+    ppowers = np.vstack([p * x**k for k in range(3)])
+
+    def suffix(rows: np.ndarray) -> np.ndarray:
+        total = np.concatenate(
+            (np.cumsum(rows[:, ::-1], axis=1)[:, ::-1], np.zeros((len(rows), 1))), axis=1
+        )
+        return total[:, cand]
+
+    s = suffix(powers)
+    q = suffix(ppowers)
+    c1, c2, c3, c4 = c, c**2, c**3, c**4
+    sh1 = s[1] - c1 * s[0]
+    sh2 = s[2] - 2 * c1 * s[1] + c2 * s[0]
+    sh3 = s[3] - 3 * c1 * s[2] + 3 * c2 * s[1] - c3 * s[0]
+    sh4 = s[4] - 4 * c1 * s[3] + 6 * c2 * s[2] - 4 * c3 * s[1] + c4 * s[0]
+    sxh = s[2] - c1 * s[1]
+    sxh2 = s[3] - 2 * c1 * s[2] + c2 * s[1]
+    sph = q[1] - c1 * q[0]
+    sph2 = q[2] - 2 * c1 * q[1] + c2 * q[0]
+    n = np.full_like(c, x.size, dtype=float)
+    sx, sx2 = np.full_like(n, x.sum()), np.full_like(n, (x**2).sum())
+    sp, spx = np.full_like(n, p.sum()), np.full_like(n, (p * x).sum())
+    gram = np.array(
+        [
+            [n, sx, sh1, sh2],
+            [sx, sx2, sxh, sxh2],
+            [sh1, sxh, sh2, sh3],
+            [sh2, sxh2, sh3, sh4],
+        ]
+    ).transpose(2, 0, 1)
+    rhs = np.array([sp, spx, sph, sph2]).T
+    idx = np.array(columns)
+    gram = gram[:, idx[:, None], idx[None, :]]
+    rhs = rhs[:, idx]
+    # A tiny ridge keeps candidates with almost no samples after the break solvable.
+    ridge = 1e-12 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(idx.size)
+    coef = np.linalg.solve(gram + ridge, rhs[..., None])[..., 0]
+    rss = float(np.sum(p**2)) - np.sum(coef * rhs, axis=1)
+    return rss, coef
+
+
+def _fit_breakpoint(
+    t: np.ndarray, p: np.ndarray, columns: tuple[int, ...], *, min_side: int
+) -> tuple[float, float, np.ndarray, float] | None:
+    """Least-squares breakpoint of ``p(t)`` with regressors ``columns`` (see the scan).
+
+    Scans sample times (coarse, then every sample near the best), then refines between
+    samples. Returns (breakpoint, its se, coefficients, RSS) or None when too short.
+    """
+    n = t.size
+    if n < 2 * min_side + 2:
+        return None
+    origin, scale = t[0], max(t[-1] - t[0], 1e-12)
+    x = (t - origin) / scale
+    lo, hi = min_side, n - min_side
+    coarse = np.unique(np.linspace(lo, hi - 1, min(_COARSE_CANDIDATES, hi - lo)).astype(int))
+    rss, _ = _breakpoint_scan(x, p, columns, coarse, x[coarse])
+    best = int(np.argmin(rss))
+    left = coarse[max(best - 1, 0)]
+    right = coarse[min(best + 1, coarse.size - 1)]
+    fine = np.arange(left, right + 1)
+    rss, _ = _breakpoint_scan(x, p, columns, fine, x[fine])
+    m = int(fine[np.argmin(rss)])
+    # Between samples the suffix set is fixed: scan c in (x[m-1], x[m]] and (x[m], x[m+1]].
+    cand_parts, c_parts = [], []
+    for k in (m, m + 1):
+        if lo <= k < hi:
+            c_parts.append(np.linspace(x[k - 1], x[k], _REFINE_STEPS, endpoint=False)[1:])
+            c_parts.append(np.array([x[k]]))
+            cand_parts.append(np.full(_REFINE_STEPS, k))
+    cand = np.concatenate(cand_parts)
+    cs = np.concatenate(c_parts)
+    rss, coef = _breakpoint_scan(x, p, columns, cand, cs)
+    j = int(np.argmin(rss))
+    c_best, beta = float(cs[j]), coef[j]
+
+    h = np.clip(x - c_best, 0.0, None)
+    basis = [np.ones_like(x), x, h, h**2]
+    full = dict(zip(columns, beta, strict=True))
+    dh = -(full.get(2, 0.0) + 2.0 * full.get(3, 0.0) * h) * (x > c_best)
+    jac = np.column_stack([basis[k] for k in columns] + [dh])
+    dof = max(n - len(columns) - 1, 1)
+    s2 = float(rss[j]) / dof
+    cov = s2 * np.linalg.pinv(jac.T @ jac)
+    se = math.sqrt(max(cov[-1, -1], 0.0)) * scale
+    return origin + c_best * scale, se, beta, float(rss[j])
+
+
+def detect_events(
+    time_s: np.ndarray,
+    pressure_kpa: np.ndarray,
+    *,
+    baseline_s: float | None = None,
+    min_rise_kpa: float = 2.0,
+    fit_window_s: float = 0.05,
+    min_fit_points: int = 6,
+    drop_level: float = 0.5,
+    onset_min_slope_drop: float = 0.1,
+    resolution_kpa: float = 0.0,
+) -> Events:
+    """Start of inflation, onset, collapse and the peak pressure of one inflation.
+
+    Parameters
+    ----------
+    time_s : array_like
+        Sorted sample times (s).
+    pressure_kpa : array_like
+        Calibrated pressure (kPa), any zero.
+    baseline_s : float, optional
+        Baseline window from the first sample (s); default: all samples before the start.
+    min_rise_kpa : float
+        Smallest rise above the baseline that counts as an inflation (kPa).
+    fit_window_s, min_fit_points : float, int
+        Length of the Pc fit window before the collapse (s) and its fewest samples.
+    drop_level : float
+        The collapse falls below ``baseline + drop_level * rise``.
+    onset_min_slope_drop : float
+        Relative slope decrease at the onset for the kink to count as resolved.
+    resolution_kpa : float
+        Quantisation step (kPa), the floor of the noise estimate.
+
+    Returns
+    -------
+    Events
+        ``ok = False`` with a reason when no inflation and collapse are found.
+    """
+    t = np.asarray(time_s, dtype=float)
+    p = np.asarray(pressure_kpa, dtype=float)
+    if t.shape != p.shape or t.ndim != 1:
+        raise ValueError("time_s and pressure_kpa must be 1-D arrays of equal length")
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        raise ValueError("time_s must be sorted")
+    if not 0 < drop_level < 1:
+        raise ValueError(f"drop_level must lie in (0, 1), got {drop_level}")
+    if min_fit_points < 3:
+        raise ValueError(f"min_fit_points must be >= 3, got {min_fit_points}")
+    if t.size < 4 * min_fit_points:
+        return Events(False, f"too few samples ({t.size})")
+
+    smooth = median_filter(p, size=5, mode="nearest")
+    i_peak = int(np.argmax(smooth))
+    if baseline_s is not None:
+        in_base = t <= t[0] + baseline_s
+    else:
+        in_base = np.arange(t.size) < max(5, i_peak // 20)
+    rough_base = float(np.median(p[in_base]))
+    rise = float(smooth[i_peak]) - rough_base
+    if rise < min_rise_kpa:
+        return Events(False, f"no inflation: rise {rise:.2f} kPa < min_rise_kpa {min_rise_kpa}")
+    below = np.flatnonzero(p[i_peak:] < rough_base + drop_level * rise)
+    if below.size == 0:
+        return Events(False, "no collapse: the pressure never drops after its maximum")
+    j_drop = i_peak + int(below[0])
+
+    diffs = np.diff(p[in_base]) if np.count_nonzero(in_base) > 2 else np.diff(p[:j_drop])
+    noise = _MAD_TO_SD * float(np.median(np.abs(diffs - np.median(diffs)))) / math.sqrt(2)
+    noise = max(noise, resolution_kpa / math.sqrt(12), 1e-9)
+
+    # Plateau trend from the window ending at the smoothed maximum: certainly pre-drop.
+    i_lo = min(int(np.searchsorted(t, t[i_peak] - fit_window_s)), i_peak - min_fit_points + 1)
+    i_lo = max(i_lo, 0)
+    coef, _ = _robust_line(t[i_lo : i_peak + 1], p[i_lo : i_peak + 1], noise)
+    trend = coef[0] + coef[1] * (t[i_peak:j_drop] - t[i_peak])
+    on_plateau = p[i_peak:j_drop] >= trend - _DECAY_SIGMA * noise
+    i_last = i_peak + int(np.flatnonzero(on_plateau)[-1])
+    if i_last + 1 >= t.size:
+        return Events(False, "no collapse: the log ends at the peak")
+
+    i_lo = min(int(np.searchsorted(t, t[i_last] - fit_window_s)), i_last - min_fit_points + 1)
+    i_lo = max(i_lo, 0)
+    coef, cov = _robust_line(t[i_lo : i_last + 1], p[i_lo : i_last + 1], noise)
+
+    t_collapse, t_collapse_se = _collapse_time(t, p, i_last, coef[0], rough_base, noise, rise)
+    # The fit's origin is the last plateau sample; the collapse is at most a sample later.
+    dx = t_collapse - t[i_last]
+    peak = coef[0] + coef[1] * dx
+    peak_se = math.sqrt(max(cov[0, 0] + 2 * dx * cov[0, 1] + dx**2 * cov[1, 1], 0.0))
+
+    i_half = int(np.flatnonzero(p[: i_peak + 1] >= rough_base + 0.5 * rise)[0])
+    hinge = _fit_breakpoint(t[: i_half + 1], p[: i_half + 1], (0, 2), min_side=5)
+    if hinge is None:
+        return Events(False, "no pre-inflation baseline: the log starts in the rise")
+    t_start, t_start_se, hinge_coef, _ = hinge
+    if baseline_s is not None:
+        base_mask = in_base
+    else:
+        base_mask = t < t_start - 3 * t_start_se
+        if np.count_nonzero(base_mask) < 5:
+            base_mask = t < t_start
+    if np.count_nonzero(base_mask) < 3:
+        return Events(False, "no pre-inflation baseline: the log starts in the rise")
+    baseline = float(np.median(p[base_mask]))
+    baseline_se = 1.2533 * noise / math.sqrt(np.count_nonzero(base_mask))
+
+    t_onset, t_onset_se, resolved = _onset(
+        t[i_half : i_last + 1], p[i_half : i_last + 1], noise, onset_min_slope_drop
+    )
+    return Events(
+        ok=True,
+        baseline_kpa=baseline,
+        baseline_se_kpa=baseline_se,
+        noise_sd_kpa=noise,
+        t_start_s=t_start,
+        t_start_se_s=t_start_se,
+        t_onset_s=t_onset,
+        t_onset_se_s=t_onset_se,
+        onset_resolved=resolved,
+        t_collapse_s=t_collapse,
+        t_collapse_se_s=t_collapse_se,
+        peak_kpa=float(peak),
+        peak_se_kpa=peak_se,
+    )
+
+
+def _collapse_time(
+    t: np.ndarray,
+    p: np.ndarray,
+    i_last: int,
+    level: float,
+    base: float,
+    noise: float,
+    rise: float,
+) -> tuple[float, float]:
+    """Collapse time between the last plateau sample and the next, and its se (s).
+
+    The decay ``p - base = exp(c0 - r t)`` is fitted (weighted in log space) to the
+    samples after ``i_last`` still clearly above the baseline; where it meets the
+    plateau ``level`` is the collapse. Fewer than two such samples: the midpoint.
+    """
+    t_a, t_d = t[i_last], t[i_last + 1]
+    bracket_se = (t_d - t_a) / math.sqrt(12)
+    floor = base + max(5 * noise, 0.05 * rise)
+    after = p[i_last + 1 : i_last + 41]
+    n_decay = int(np.argmax(after < floor)) if np.any(after < floor) else after.size
+    if n_decay >= 2 and level > base:
+        td = t[i_last + 1 : i_last + 1 + n_decay]
+        y = p[i_last + 1 : i_last + 1 + n_decay] - base
+        w = (y / noise) ** 2
+        design = np.column_stack((np.ones_like(td), -(td - t_a)))
+        gram = design.T @ (design * w[:, None])
+        coef = np.linalg.solve(gram, design.T @ (w * np.log(y)))
+        c0, r = coef
+        if r > 0:
+            tc = t_a + (c0 - math.log(level - base)) / r
+            if t_a <= tc <= t_d:
+                cov = np.linalg.inv(gram)
+                grad = np.array([1 / r, -(tc - t_a) / r])
+                se = math.sqrt(max(grad @ cov @ grad, 0.0))
+                return float(tc), min(se, bracket_se)
+            return float(np.clip(tc, t_a, t_d)), bracket_se
+    return float(0.5 * (t_a + t_d)), bracket_se
+
+
+def _onset(
+    t: np.ndarray, p: np.ndarray, noise: float, min_slope_drop: float
+) -> tuple[float, float, bool]:
+    """Onset from the kink of a line turning into a slower quadratic; (t, se, resolved)."""
+    fit = _fit_breakpoint(t, p, (0, 1, 2, 3), min_side=max(5, t.size // 50))
+    if fit is None:
+        return math.nan, math.nan, False
+    t_onset, se, coef, rss = fit
+    # Without a kink the window is one quadratic; the kink must beat it clearly.
+    x = (t - t[0]) / max(t[-1] - t[0], 1e-12)
+    quad = np.polynomial.polynomial.polyfit(x, p, 2)
+    rss_quad = float(np.sum((p - np.polynomial.polynomial.polyval(x, quad)) ** 2))
+    slope_before, slope_after = coef[1], coef[1] + coef[2]
+    resolved = bool(
+        (rss_quad - rss) / noise**2 > _ONSET_CHI2
+        and slope_before > 0
+        and slope_after < (1 - min_slope_drop) * slope_before
+    )
+    return t_onset, se, resolved
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class PressureResult:
+    """A pressure log analysed: calibrated table, events and parse statistics.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        ``time_s`` (Arduino clock, s) and ``pressure_kpa`` (gauge, baseline removed when
+        ``zero_from_baseline``), sorted by time.
+    ok, reason : bool, str
+        ``ok``: the events and Pc were found. ``reason``: why not, or, when ok, the flags
+        joined by ``"; "`` (empty for a clean log).
+    flags : tuple of str
+        Conditions a person should look at (dropped fraction above threshold, saturated
+        readings, clock resets, an unresolved onset kink).
+    pc_kpa, pc_se_kpa : float
+        Critical pressure (gauge, kPa) and its standard error.
+    t_start_s, t_start_se_s, t_onset_s, t_onset_se_s, t_collapse_s, t_collapse_se_s : float
+        Events on the Arduino clock (s); the onset from the pressure kink alone.
+    onset_resolved : bool
+        Whether the pressure kink at the onset is significant.
+    baseline_kpa : float
+        Zero offset found on the pre-inflation baseline (kPa).
+    noise_sd_kpa : float
+        Sample noise (kPa).
+    n_lines, n_dropped : int
+        Lines in the log and lines dropped.
+    dropped : dict
+        Reason -> dropped lines.
+    saturated : int
+        Readings outside the sensor's band (kept in the table).
+    sample_rate_hz : float
+        Mean logging rate (Hz).
+    n_resets, n_wraps : int
+        Clock resets and wrap-arounds.
+    """
+
+    table: pd.DataFrame
+    ok: bool
+    reason: str
+    flags: tuple[str, ...] = ()
+    pc_kpa: float = math.nan
+    pc_se_kpa: float = math.nan
+    t_start_s: float = math.nan
+    t_start_se_s: float = math.nan
+    t_onset_s: float = math.nan
+    t_onset_se_s: float = math.nan
+    onset_resolved: bool = False
+    t_collapse_s: float = math.nan
+    t_collapse_se_s: float = math.nan
+    baseline_kpa: float = math.nan
+    noise_sd_kpa: float = math.nan
+    n_lines: int = 0
+    n_dropped: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
+    saturated: int = 0
+    sample_rate_hz: float = math.nan
+    n_resets: int = 0
+    n_wraps: int = 0
+
+    @property
+    def flagged(self) -> bool:
+        """Whether any flag was raised."""
+        return bool(self.flags)
+
+
+def analyse_log(
+    path: str | PathLike[str],
+    *,
+    calibration: Mapping[str, object] | None = None,
+    events: Mapping[str, object] | None = None,
+) -> PressureResult:
+    """Parse, calibrate and find the events of one Arduino pressure log.
+
+    Parameters
+    ----------
+    path : path-like
+        The serial capture (text).
+    calibration : mapping, optional
+        Keys of :data:`CALIBRATION_DEFAULTS`; missing keys take the defaults.
+    events : mapping, optional
+        Keys of :data:`EVENTS_DEFAULTS`. The two mappings are merged (a key may sit in
+        either), so a config's single ``pressure:`` block can be passed as one of them.
+
+    Returns
+    -------
+    PressureResult
+        Failures (no data, no inflation, no collapse) are ``ok = False`` with a reason
+        naming the file; flags do not make the result fail.
+
+    Raises
+    ------
+    FileNotFoundError
+        When ``path`` does not exist.
+    ValueError
+        On unknown option keys or bad calibration values.
+    """
+    opts = _options(calibration, events)
+    path = Path(path)
+    parsed = parse_log(path.read_bytes(), time_unit=str(opts["time_unit"]))
+    pressure, saturated = calibrate(
+        parsed.value,
+        **{
+            k: opts[k] for k in CALIBRATION_DEFAULTS if k not in ("zero_from_baseline", "time_unit")
+        },
+    )
+    dropped = dict(parsed.dropped)
+    time_s = parsed.time_s
+    if opts["value_unit"] == "counts":
+        impossible = (parsed.value < 0) | (parsed.value >= 2 ** int(opts["adc_bits"]))
+        impossible |= parsed.value != np.round(parsed.value)
+        _add(dropped, "out_of_range", np.count_nonzero(impossible))
+        time_s, pressure, saturated = (
+            time_s[~impossible],
+            pressure[~impossible],
+            saturated[~impossible],
+        )
+    n_dropped = int(sum(dropped.values()))
+    sample_rate = (
+        (time_s.size - 1) / (time_s[-1] - time_s[0])
+        if time_s.size > 1 and time_s[-1] > time_s[0]
+        else math.nan
+    )
+
+    flags = []
+    junk = n_dropped - dropped.get("text", 0) - dropped.get("blank", 0)
+    limit = float(opts["max_dropped_fraction"])
+    if parsed.n_lines and junk / parsed.n_lines > limit:
+        flags.append(
+            f"{junk} of {parsed.n_lines} lines dropped ({junk / parsed.n_lines:.1%} > {limit:.1%})"
+        )
+    if saturated.any():
+        flags.append(f"{np.count_nonzero(saturated)} readings outside the sensor band")
+    if parsed.n_resets:
+        flags.append(f"Arduino clock reset {parsed.n_resets} time(s) in the log")
+
+    common = dict(
+        n_lines=parsed.n_lines,
+        n_dropped=n_dropped,
+        dropped=dropped,
+        saturated=int(np.count_nonzero(saturated)),
+        sample_rate_hz=float(sample_rate),
+        n_resets=parsed.n_resets,
+        n_wraps=parsed.n_wraps,
+    )
+    if time_s.size == 0:
+        table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure})
+        return PressureResult(table, False, f"{path.name}: no data lines", tuple(flags), **common)
+
+    found = detect_events(
+        time_s,
+        pressure,
+        baseline_s=opts["baseline_s"],
+        min_rise_kpa=float(opts["min_rise_kpa"]),
+        fit_window_s=float(opts["fit_window_s"]),
+        min_fit_points=int(opts["min_fit_points"]),
+        drop_level=float(opts["drop_level"]),
+        onset_min_slope_drop=float(opts["onset_min_slope_drop"]),
+        resolution_kpa=_resolution_kpa(opts),
+    )
+    zero = found.baseline_kpa if opts["zero_from_baseline"] and found.ok else 0.0
+    table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure - zero})
+    if not found.ok:
+        return PressureResult(table, False, f"{path.name}: {found.reason}", tuple(flags), **common)
+
+    window = (time_s >= found.t_collapse_s - float(opts["fit_window_s"])) & (
+        time_s <= found.t_collapse_s
+    )
+    if np.any(saturated & window):
+        return PressureResult(
+            table, False, f"{path.name}: sensor saturated at the peak", tuple(flags), **common
+        )
+    if not found.onset_resolved:
+        flags.append("onset kink not resolved in the pressure trace")
+    pc_se = math.hypot(found.peak_se_kpa, found.baseline_se_kpa if zero else 0.0)
+    return PressureResult(
+        table,
+        True,
+        "; ".join(flags),
+        tuple(flags),
+        pc_kpa=found.peak_kpa - zero,
+        pc_se_kpa=pc_se,
+        t_start_s=found.t_start_s,
+        t_start_se_s=found.t_start_se_s,
+        t_onset_s=found.t_onset_s,
+        t_onset_se_s=found.t_onset_se_s,
+        onset_resolved=found.onset_resolved,
+        t_collapse_s=found.t_collapse_s,
+        t_collapse_se_s=found.t_collapse_se_s,
+        baseline_kpa=found.baseline_kpa,
+        noise_sd_kpa=found.noise_sd_kpa,
+        **common,
+    )
+
+
+# ----------------------------------------------------------------- Gc and lengths
+
+
+def fracture_energy_j_m2(
+    pc_kpa: float | np.ndarray, *, needle_radius_um: float, youngs_modulus_kpa: float
+) -> float | np.ndarray:
+    """Critical energy release rate from the critical pressure (LEFM, eq. 10).
+
+    Parameters
+    ----------
+    pc_kpa : float or array_like
+        Critical pressure (gauge, kPa).
+    needle_radius_um : float
+        Needle inner radius r (um).
+    youngs_modulus_kpa : float
+        Young's modulus E of the gel (kPa).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        Gc (J/m^2).
+
+    Notes
+    -----
+    Eq. 10 solved for Gc: ``Gc = 3 Pc^2 r / (pi E)``, SI inside. E gel, Pc = 11.39 kPa,
+    E = 12.58 kPa, r = 150 um: 1.477 J/m^2 (Table 3: 1.48).
+    """
+    if not needle_radius_um > 0 or not youngs_modulus_kpa > 0:
+        raise ValueError(
+            f"needle_radius_um and youngs_modulus_kpa must be positive, got "
+            f"{needle_radius_um} and {youngs_modulus_kpa}"
+        )
+    pc_pa = np.asarray(pc_kpa, dtype=float) * 1e3
+    gc = 3.0 * pc_pa**2 * (needle_radius_um * 1e-6) / (math.pi * youngs_modulus_kpa * 1e3)
+    return float(gc) if gc.ndim == 0 else gc
+
+
+def elastoadhesive_length_um(
+    gc_j_m2: float | np.ndarray, youngs_modulus_kpa: float
+) -> float | np.ndarray:
+    """Elasto-adhesive length ``Gc / E`` (um) from Gc (J/m^2) and E (kPa)."""
+    if not youngs_modulus_kpa > 0:
+        raise ValueError(f"youngs_modulus_kpa must be positive, got {youngs_modulus_kpa}")
+    length = np.asarray(gc_j_m2, dtype=float) / (youngs_modulus_kpa * 1e3) * 1e6
+    return float(length) if length.ndim == 0 else length
+
+
+def elastocohesive_length_um(
+    gc_j_m2: float | np.ndarray, work_of_fracture_kj_m3: float
+) -> float | np.ndarray:
+    """Elasto-cohesive length ``Gc / W_f`` (um) from Gc (J/m^2) and W_f (kJ/m^3)."""
+    if not work_of_fracture_kj_m3 > 0:
+        raise ValueError(f"work_of_fracture_kj_m3 must be positive, got {work_of_fracture_kj_m3}")
+    length = np.asarray(gc_j_m2, dtype=float) / (work_of_fracture_kj_m3 * 1e3) * 1e6
+    return float(length) if length.ndim == 0 else length
+
+
+# ------------------------------------------------------------------------ clocks
+
+
+@dataclass(frozen=True)
+class ClockAlignment:
+    """Offset between the Arduino and movie clocks: ``movie = pressure - offset_s``.
+
+    Attributes
+    ----------
+    offset_s, offset_se_s : float
+        Offset (s) and its standard error.
+    method : str
+        ``collapse`` (matched collapse times) or ``override`` (given per sample).
+    """
+
+    offset_s: float
+    offset_se_s: float
+    method: str
+
+    def to_movie_s(self, pressure_time_s: float | np.ndarray) -> float | np.ndarray:
+        """Movie-clock time of an Arduino-clock time (s)."""
+        return pressure_time_s - self.offset_s
+
+    def to_pressure_s(self, movie_time_s: float | np.ndarray) -> float | np.ndarray:
+        """Arduino-clock time of a movie-clock time (s)."""
+        return movie_time_s + self.offset_s
+
+
+def align_clocks(
+    t_collapse_pressure_s: float,
+    t_collapse_movie_s: float,
+    *,
+    pressure_dt_s: float,
+    frame_dt_s: float,
+    override_s: float | None = None,
+) -> ClockAlignment:
+    """Align the Arduino clock to the movie's by the collapse seen in both.
+
+    Parameters
+    ----------
+    t_collapse_pressure_s : float
+        Collapse on the Arduino clock (s), e.g. :attr:`PressureResult.t_collapse_s`.
+    t_collapse_movie_s : float
+        Collapse on the movie clock (s), from the collapse frame.
+    pressure_dt_s, frame_dt_s : float
+        Sampling intervals of the log and the movie (s).
+    override_s : float, optional
+        A per-sample offset (s) to use instead (its se is then 0).
+
+    Returns
+    -------
+    ClockAlignment
+        ``offset_s = t_collapse_pressure_s - t_collapse_movie_s``, so that
+        ``movie_time = pressure_time - offset_s``.
+
+    Notes
+    -----
+    Each collapse time is known to within one sampling interval; taken as uniform there,
+    ``offset_se_s = sqrt(pressure_dt^2 / 12 + frame_dt^2 / 12)``.
+    """
+    if override_s is not None:
+        if not math.isfinite(override_s):
+            raise ValueError(f"override_s must be finite, got {override_s}")
+        return ClockAlignment(float(override_s), 0.0, "override")
+    if not (math.isfinite(t_collapse_pressure_s) and math.isfinite(t_collapse_movie_s)):
+        raise ValueError(
+            f"collapse times must be finite, got {t_collapse_pressure_s} (pressure) and "
+            f"{t_collapse_movie_s} (movie)"
+        )
+    if not (pressure_dt_s > 0 and frame_dt_s > 0):
+        raise ValueError(
+            f"pressure_dt_s and frame_dt_s must be positive, got {pressure_dt_s}, {frame_dt_s}"
+        )
+    se = math.sqrt((pressure_dt_s**2 + frame_dt_s**2) / 12.0)
+    return ClockAlignment(float(t_collapse_pressure_s - t_collapse_movie_s), se, "collapse")
+
+
+@dataclass(frozen=True)
+class InitiationTime:
+    """Time from the start of inflation to the cavitation onset (pressure clock).
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+    t_init_s, t_init_se_s : float
+        Initiation time (s) and its standard error.
+    t_onset_pressure_s : float
+        The onset on the Arduino clock (s).
+    method : str
+        ``movie`` (first detected frame through the alignment), ``pressure_kink`` or
+        ``none``.
+    """
+
+    ok: bool
+    reason: str
+    t_init_s: float
+    t_init_se_s: float
+    t_onset_pressure_s: float
+    method: str
+
+
+def initiation_time_s(
+    t_start_s: float,
+    *,
+    t_start_se_s: float = 0.0,
+    t_first_detected_movie_s: float | None = None,
+    alignment: ClockAlignment | None = None,
+    frame_dt_s: float = 0.0,
+    t_onset_kink_s: float | None = None,
+    t_onset_kink_se_s: float = 0.0,
+    onset_resolved: bool = True,
+) -> InitiationTime:
+    """``t_init = t_onset - t_start`` on the Arduino clock, the onset from the movie if any.
+
+    Parameters
+    ----------
+    t_start_s, t_start_se_s : float
+        Start of inflation on the Arduino clock (s) and its se.
+    t_first_detected_movie_s : float, optional
+        Movie time of the first frame with the bubble (s).
+    alignment : ClockAlignment, optional
+        Required with ``t_first_detected_movie_s``.
+    frame_dt_s : float
+        Frame interval (s): the first detection lags the onset by up to one frame.
+    t_onset_kink_s, t_onset_kink_se_s : float, optional
+        Onset from the pressure kink (s) and its se: the fallback without a movie.
+    onset_resolved : bool
+        Whether that kink was significant; an unresolved kink gives ``ok = False``.
+
+    Returns
+    -------
+    InitiationTime
+
+    Notes
+    -----
+    The movie onset is preferred: the collapse is sharp in both signals, so the aligned
+    first detection is good to a frame or two, while the pressure kink at the onset is
+    faint at low inflation rates. The movie onset is the first detected frame (no
+    half-frame correction: the segmenter's convention of growth time zero); its se adds
+    the alignment's and a frame's uniform sd.
+    """
+    if not math.isfinite(t_start_s):
+        return InitiationTime(False, "no start of inflation", math.nan, math.nan, math.nan, "none")
+    if t_first_detected_movie_s is not None and math.isfinite(t_first_detected_movie_s):
+        if alignment is None:
+            raise ValueError("t_first_detected_movie_s needs the clock alignment")
+        onset = float(alignment.to_pressure_s(t_first_detected_movie_s))
+        se = math.sqrt(t_start_se_s**2 + alignment.offset_se_s**2 + frame_dt_s**2 / 12.0)
+        return InitiationTime(True, "", onset - t_start_s, se, onset, "movie")
+    if t_onset_kink_s is not None and math.isfinite(t_onset_kink_s):
+        se = math.hypot(t_start_se_s, t_onset_kink_se_s)
+        reason = "" if onset_resolved else "onset kink not resolved in the pressure trace"
+        return InitiationTime(
+            onset_resolved, reason, t_onset_kink_s - t_start_s, se, t_onset_kink_s, "pressure_kink"
+        )
+    return InitiationTime(
+        False, "no onset (no movie and no pressure kink)", math.nan, math.nan, math.nan, "none"
+    )

@@ -1,0 +1,379 @@
+"""Recovery tests for cavrheo.growth on synthetic series with known truth.
+
+Ground truth: the paper's Table 4 growth constants (E and VE gels, all six rates) sampled at
+240 fps over max(4 tau, 100 ms), Gaussian noise of 0.3 % of R plus a few outlier frames; AR
+series drawn with the synthetic conventions documented in the module.
+"""
+
+import numpy as np
+import pytest
+
+from cavrheo import growth
+
+FPS = 240.0
+FRAME_MS = 1e3 / FPS
+# Table 4 (r0_mm, r1_mm, tau_ms) per rate 500, 1000, 2000, 4000, 6000, 8000 ul/min.
+TABLE4_E = [
+    (0.87, 1.93, 27.58),
+    (0.75, 2.06, 23.69),
+    (0.81, 2.04, 26.66),
+    (0.94, 2.25, 30.94),
+    (0.98, 2.26, 32.93),
+    (0.46, 2.16, 15.20),
+]
+TABLE4_VE = [
+    (1.08, 2.96, 37.05),
+    (1.26, 3.67, 67.83),
+    (1.14, 3.48, 67.24),
+    (1.10, 3.46, 56.20),
+    (1.10, 3.56, 54.55),
+    (1.38, 3.45, 79.93),
+]
+# Table 3 "GVG_min time" (E gels), whole frames.
+TABLE3_GVG_MS = [33.33, 33.33, 33.33, 37.50, 37.50, 20.83]
+# physics.md: t* = tau ln(5 R1/(R0+R1)) from Table 4.
+PHYSICS_TSTAR_MS = [34.1, 30.8, 34.0, 39.0, 41.1, 21.5]
+
+
+def _growth_series(r0, r1, tau, seed, *, noise_rel=0.003, n_outliers=3, nu=1.0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, max(4.0 * tau, 100.0) * 1e-3, 1.0 / FPS)
+    r = growth.growth_law_mm(t, r0, r1, tau, nu=nu)
+    y = r + rng.normal(0.0, noise_rel * r)
+    idx = rng.choice(np.arange(3, t.size), n_outliers, replace=False)
+    y[idx] += rng.choice([-1.0, 1.0], n_outliers) * 0.1 * r1
+    return t, y
+
+
+def test_derivatives_match_finite_differences():
+    """Velocity and acceleration are the derivatives of the law (central differences)."""
+    t = np.linspace(0.002, 0.1, 50)
+    h = 1e-6
+    for nu in (1.0, 1.7):
+        args = (0.9, 2.0, 25.0)
+        fd_v = (
+            growth.growth_law_mm(t + h, *args, nu=nu) - growth.growth_law_mm(t - h, *args, nu=nu)
+        ) / (2 * h)
+        fd_a = (
+            growth.growth_velocity_mm_s(t + h, *args, nu=nu)
+            - growth.growth_velocity_mm_s(t - h, *args, nu=nu)
+        ) / (2 * h)
+        # central differences with h = 1 us are accurate to ~1e-7 relative here
+        np.testing.assert_allclose(growth.growth_velocity_mm_s(t, *args, nu=nu), fd_v, rtol=1e-6)
+        np.testing.assert_allclose(growth.growth_accel_mm_s2(t, *args, nu=nu), fd_a, rtol=1e-5)
+
+
+@pytest.mark.parametrize("i", range(6))
+def test_gvg_min_reproduces_table3(i):
+    """Table 4's E constants give Table 3's GVG_min times within one frame (physics.md)."""
+    t_star = growth.gvg_min_ms(*TABLE4_E[i])
+    assert abs(t_star - PHYSICS_TSTAR_MS[i]) < 0.05  # physics.md rounds to 0.1 ms
+    assert abs(t_star - TABLE3_GVG_MS[i]) < FRAME_MS
+
+
+def test_gvg_min_closed_form_is_the_minimum_of_the_series():
+    r0, r1, tau = TABLE4_E[0]
+    t = np.linspace(0.0, 0.2, 200001)
+    t_num = t[np.argmin(growth.gvg_series(t, r0, r1, tau))] * 1e3
+    assert abs(growth.gvg_min_ms(r0, r1, tau) - t_num) < 2e-3  # grid step is 1e-3 ms
+    # Richards branch (numeric) with nu = 1 must agree with the closed form
+    assert abs(growth.gvg_min_ms(r0, r1, tau, nu=1.0 + 1e-9) - t_num) < 1e-3
+    assert np.isnan(growth.gvg_min_ms(2.0, 0.4, 20.0))  # 5 R1 <= R0 + R1
+
+
+def test_gvg_series_closed_form_value():
+    """GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1)), in m^2/s^2, from physics.md."""
+    r0, r1, tau = 0.87, 1.93, 27.58
+    t = np.array([0.0, 0.01, 0.05])
+    u = np.exp(-t / (tau * 1e-3))
+    expected = (r1 * 1e-3 / (tau * 1e-3) ** 2) * u * (2.5 * r1 * 1e-3 * u - (r0 + r1) * 1e-3)
+    np.testing.assert_allclose(growth.gvg_series(t, r0, r1, tau), expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize("gel,i", [("E", i) for i in range(6)] + [("VE", i) for i in range(6)])
+def test_fit_growth_recovers_table4(gel, i):
+    """Issue accuracy goals: R0, R1 within 2 %, tau within 5 %, t_gvg_min within half a frame."""
+    r0, r1, tau = (TABLE4_E if gel == "E" else TABLE4_VE)[i]
+    t, y = _growth_series(r0, r1, tau, seed=100 + i + (50 if gel == "VE" else 0))
+    fit = growth.fit_growth(t, y)
+    assert fit.ok, fit.reason
+    assert fit.law == "exponential"
+    assert abs(fit.r0_mm / r0 - 1) < 0.02
+    assert abs(fit.r1_mm / r1 - 1) < 0.02
+    assert abs(fit.tau_ms / tau - 1) < 0.05
+    assert fit.n_outliers >= 3  # the three injected outliers are rejected
+    assert fit.r2 > 0.99
+    t_fit = growth.gvg_min_ms(fit.r0_mm, fit.r1_mm, fit.tau_ms)
+    t_true = growth.gvg_min_ms(r0, r1, tau)
+    assert abs(t_fit - t_true) < 0.5 * FRAME_MS
+    # the 95 % interval should usually hold the truth; 4 se allows for the rare miss
+    for name, truth in (("r0_mm", r0), ("r1_mm", r1), ("tau_ms", tau)):
+        value = getattr(fit, name)
+        assert abs(value - truth) < 4 * fit.se[name]
+        assert fit.ci95[name][0] < value < fit.ci95[name][1]
+
+
+def test_fit_growth_interval_coverage():
+    """95 % intervals of tau hold the truth in about 95 % of repeated noisy draws."""
+    r0, r1, tau = TABLE4_E[0]
+    hits = 0
+    n_rep = 60
+    for seed in range(n_rep):
+        t, y = _growth_series(r0, r1, tau, seed=seed, n_outliers=0)
+        lo, hi = growth.fit_growth(t, y).ci95["tau_ms"]
+        hits += lo <= tau <= hi
+    # binomial(60, 0.95): P(hits < 51) ~ 1 %
+    assert hits >= 51
+
+
+def test_fit_growth_selects_richards_only_when_needed():
+    r0, r1, tau = 0.9, 2.0, 25.0
+    t, y = _growth_series(r0, r1, tau, seed=7, nu=2.0)
+    fit = growth.fit_growth(t, y)
+    assert fit.ok, fit.reason
+    assert fit.law == "richards"
+    assert abs(fit.nu - 2.0) < 0.1  # se of nu is ~0.02 at this noise
+    assert fit.aic["exponential"] - fit.aic["richards"] > 10
+    assert abs(fit.r0_mm / r0 - 1) < 0.02 and abs(fit.r1_mm / r1 - 1) < 0.02
+    no = growth.fit_growth(t, y, allow_richards=False)
+    assert no.law == "exponential" and "richards" not in no.aic
+
+
+def test_fit_growth_flags_too_few_points():
+    t, y = _growth_series(*TABLE4_E[0], seed=1, n_outliers=0)
+    fit = growth.fit_growth(t[:6], y[:6])
+    assert not fit.ok and "too few" in fit.reason
+    assert np.isnan(fit.tau_ms)
+
+
+def test_fit_growth_flags_missing_plateau():
+    """A window of 0.8 tau never shows the plateau: tau is not determined."""
+    r0, r1, tau = TABLE4_VE[5]
+    t = np.arange(0.0, 0.8 * tau * 1e-3, 1.0 / FPS)
+    rng = np.random.default_rng(3)
+    r = growth.growth_law_mm(t, r0, r1, tau)
+    fit = growth.fit_growth(t, r + rng.normal(0.0, 0.003 * r))
+    assert not fit.ok
+    assert "plateau" in fit.reason or "tau" in fit.reason
+
+
+def test_fit_growth_flags_linear_growth():
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 0.1, 1.0 / FPS)
+    r = 1.0 + 20.0 * t
+    fit = growth.fit_growth(t, r + rng.normal(0.0, 0.003 * r))
+    assert not fit.ok
+
+
+def test_fit_growth_flags_non_monotonic():
+    """Growth followed by a shrink of 20 % of the rise (window runs past the collapse)."""
+    r0, r1, tau = TABLE4_E[0]
+    t = np.arange(0.0, 0.15, 1.0 / FPS)
+    r = growth.growth_law_mm(t, r0, r1, tau) - np.where(t > 0.1, 8.0 * (t - 0.1), 0.0)
+    rng = np.random.default_rng(5)
+    fit = growth.fit_growth(t, r + rng.normal(0.0, 0.003 * r))
+    assert not fit.ok and "non-monotonic" in fit.reason
+
+
+def test_fit_growth_bad_input():
+    with pytest.raises(ValueError, match="differ in length"):
+        growth.fit_growth(np.arange(10.0), np.arange(9.0))
+    with pytest.raises(ValueError, match="increasing"):
+        growth.fit_growth(np.zeros(10), np.arange(10.0))
+
+
+def test_fit_growth_skips_undetected_frames():
+    t, y = _growth_series(*TABLE4_E[2], seed=9, n_outliers=0)
+    y[[0, 10, 11]] = np.nan
+    fit = growth.fit_growth(t, y)
+    assert fit.ok and fit.residuals_mm.size == t.size - 3
+
+
+# ----------------------------------------------------------------------------- AR turn
+
+# Table 3 E inflection times (ms) serve as the vertex times of the synthetic minimum.
+E_TURN_MS = [29.2, 43.1, 23.6, 44.4, 27.8, 20.8]
+
+
+def _ar_minimum(t, t_m, *, ar_min=1.15, a_pre=0.25, a_post=0.25):
+    T = t[-1]
+    return np.where(
+        t <= t_m,
+        ar_min + a_pre * (1 - t / t_m) ** 2,
+        ar_min + a_post * ((t - t_m) / (T - t_m)) ** 2,
+    )
+
+
+@pytest.mark.parametrize("noise", [0.005, 0.01])
+@pytest.mark.parametrize("i", range(6))
+def test_ar_turn_minimum(i, noise):
+    """E convention: vertex time within one frame, AR_min within 2 noise sd."""
+    rng = np.random.default_rng(200 + i)
+    tau = TABLE4_E[i][2]
+    t = np.arange(0.0, max(4 * tau, 100.0) * 1e-3, 1.0 / FPS)
+    t_m = E_TURN_MS[i] * 1e-3
+    drawn = rng.normal(0.0, noise, t.size)
+    ar = _ar_minimum(t, t_m) + drawn
+    ar[rng.choice(t.size, 2, replace=False)] += 0.08  # segmentation glitches
+    turn = growth.ar_turn(t, ar)
+    assert turn.ok, turn.reason
+    assert turn.kind == "minimum"
+    assert abs(turn.t_ms - E_TURN_MS[i]) < FRAME_MS
+    assert abs(turn.ar_at_turn - 1.15) < 2 * noise
+    assert 0 < turn.t_se_ms < FRAME_MS
+    # MAD of ~24-30 residuals has a relative sd of ~25 %: allow -40 % / +50 % around the
+    # sd of the noise actually drawn
+    assert 0.6 < turn.noise_sd / np.std(drawn) < 1.5
+
+
+@pytest.mark.parametrize("i", range(6))
+def test_ar_turn_plateau(i):
+    """VE convention: t = tau_AR ln 20 within one frame at noise 0.005."""
+    rng = np.random.default_rng(300 + i)
+    tau = TABLE4_VE[i][2]
+    t = np.arange(0.0, max(4 * tau, 100.0) * 1e-3, 1.0 / FPS)
+    tau_ar = 0.3 * tau * 1e-3
+    ar = 1.03 + 0.3 * np.exp(-t / tau_ar) + rng.normal(0.0, 0.005, t.size)
+    ar[rng.choice(t.size, 2, replace=False)] += 0.05
+    turn = growth.ar_turn(t, ar)
+    assert turn.ok, turn.reason
+    assert turn.kind == "plateau"
+    truth_ms = tau_ar * np.log(20.0) * 1e3
+    assert abs(turn.t_ms - truth_ms) < FRAME_MS
+    assert abs(turn.ar_at_turn - (1.03 + 0.3 / 20)) < 0.005
+
+
+def test_ar_turn_plateau_noisier_within_its_standard_error():
+    """At noise 0.01 the time of 95 % decay is ~3 tau_AR, so its sd can exceed a frame:
+    the rule must still name the kind, and its reported se must cover the error."""
+    errors = []
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        t = np.arange(0.0, 0.2, 1.0 / FPS)
+        ar = 1.02 + 0.25 * np.exp(-t / 0.015) + rng.normal(0.0, 0.01, t.size)
+        turn = growth.ar_turn(t, ar)
+        assert turn.kind == "plateau"
+        errors.append((turn.t_ms - 15.0 * np.log(20.0)) / turn.t_se_ms)
+    # standardized errors ~ N(0, 1): their rms within [0.5, 1.6] for 12 draws (chi2 99 %)
+    rms = float(np.sqrt(np.mean(np.square(errors))))
+    assert 0.5 < rms < 1.6
+
+
+def test_ar_turn_none_for_flat_series():
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 0.1, 1.0 / FPS)
+    turn = growth.ar_turn(t, 1.1 + rng.normal(0.0, 0.01, t.size))
+    assert turn.kind == "none" and not turn.ok
+    assert np.isnan(turn.t_ms)
+
+
+def test_ar_turn_rise_only_is_not_a_minimum():
+    rng = np.random.default_rng(12)
+    t = np.arange(0.0, 0.1, 1.0 / FPS)
+    ar = 1.05 + 3.0 * t**2 / 0.01 + rng.normal(0.0, 0.005, t.size)
+    turn = growth.ar_turn(t, ar)
+    assert turn.kind == "none" and "rises" in turn.reason
+
+
+def test_ar_turn_too_few_frames():
+    turn = growth.ar_turn(np.arange(5) / FPS, np.ones(5))
+    assert not turn.ok and "too few" in turn.reason
+
+
+# ----------------------------------------------------------------------------- GVG from data
+
+
+def test_gvg_from_data_finds_minimum():
+    """Savitzky-Golay GVG on noise-free Table 4 E data puts the minimum at t* (within a frame
+    for the window-15 cubic, whose bias on this curve is below a millisecond)."""
+    r0, r1, tau = TABLE4_E[0]
+    t = np.arange(0.0, 0.12, 1.0 / FPS)
+    res = growth.gvg_from_data(t, growth.growth_law_mm(t, r0, r1, tau))
+    assert res.ok, res.reason
+    assert abs(res.t_min_ms - growth.gvg_min_ms(r0, r1, tau)) < FRAME_MS
+
+
+def test_gvg_from_data_rejects_gaps():
+    t = np.arange(0.0, 0.1, 1.0 / FPS)
+    t = np.delete(t, 10)
+    res = growth.gvg_from_data(t, 1.0 + t)
+    assert not res.ok and "evenly" in res.reason
+
+
+# ----------------------------------------------------------------------------- Deborah
+
+
+def test_deborah_hand_value():
+    # tau2 = 133.1 min (Table 2, E), R = 2 mm, Rdot = 70 mm/s: De = 7986 s * 35 /s
+    assert growth.deborah(133.1 * 60, 2.0, 70.0) == pytest.approx(133.1 * 60 * 35.0)
+    np.testing.assert_allclose(growth.deborah(1.0, [1.0, 2.0], [1.0, 1.0]), [1.0, 0.5])
+    with pytest.raises(ValueError):
+        growth.deborah(-1.0, 1.0, 1.0)
+
+
+# ----------------------------------------------------------------------------- R_min
+
+
+def _equation_residual(x, a, b, c):
+    """Residual of A x ln x + C x + B relative to the largest term."""
+    terms = np.array([a * x * np.log(x), c * x, b])
+    return abs(terms.sum()) / np.max(np.abs(terms))
+
+
+@pytest.mark.parametrize(
+    "mu_pa,dp_pa,r0_m",
+    [(4190.0, 11390.0, 0.87e-3), (3940.0, 14850.0, 1.08e-3), (500.0, 0.0, 1e-4), (2e5, 5e4, 1e-3)],
+)
+def test_r_min_solves_equation(mu_pa, dp_pa, r0_m):
+    rho, s, pg0 = 1000.0, 0.072, 101325.0
+    x = growth.r_min_ratio(
+        mu_pa=mu_pa,
+        density_kg_m3=rho,
+        delta_p_pa=dp_pa,
+        surface_tension_n_m=s,
+        r0_m=r0_m,
+        p_g0_pa=pg0,
+    )
+    a, b = pg0 / rho, -mu_pa / rho
+    c = 2 * dp_pa / (3 * rho) + 2 * s / (rho * r0_m) + 2 * mu_pa / (3 * rho)
+    assert _equation_residual(x, a, b, c) < 1e-10
+    r_mm = growth.r_min_mm(
+        r0_mm=r0_m * 1e3,
+        mu_pa=mu_pa,
+        density_kg_m3=rho,
+        delta_p_pa=dp_pa,
+        surface_tension_n_m=s,
+        p_g0_pa=pg0,
+    )
+    assert r_mm == pytest.approx(x * r0_m * 1e3, rel=1e-12)
+
+
+def test_r_min_mu_to_zero_limit():
+    """mu -> 0 gives exp(-C/A) (physics.md), not the printed exp(A/C)."""
+    rho, dp, s, r0, pg0 = 1000.0, 11390.0, 0.072, 0.87e-3, 101325.0
+    c_over_a = (2 * dp / (3 * rho) + 2 * s / (rho * r0)) / (pg0 / rho)
+    kw = dict(density_kg_m3=rho, delta_p_pa=dp, surface_tension_n_m=s, r0_m=r0, p_g0_pa=pg0)
+    assert growth.r_min_ratio(mu_pa=0.0, **kw) == pytest.approx(np.exp(-c_over_a), rel=1e-14)
+    # continuity: x(mu) - x(0) = O(mu log mu)
+    assert growth.r_min_ratio(mu_pa=1e-6, **kw) == pytest.approx(np.exp(-c_over_a), rel=1e-6)
+
+
+def test_solve_x_log_x_branches_and_no_root():
+    # -b/a < 0: two real roots when -(b/a) e^(c/a) >= -1/e; both must solve the equation
+    a, b, c = 1.0, 0.2, 0.0  # x ln x = -0.2: x = exp(W(-0.2)), W0 = -0.2592, W-1 = -2.5426
+    x0 = growth.solve_x_log_x(a, b, c, branch=0)
+    xm = growth.solve_x_log_x(a, b, c, branch=-1)
+    assert x0 == pytest.approx(np.exp(-0.2591711018190737), rel=1e-12)
+    assert xm == pytest.approx(np.exp(-2.5426413577735265), rel=1e-12)
+    assert _equation_residual(x0, a, b, c) < 1e-10
+    assert _equation_residual(xm, a, b, c) < 1e-10
+    assert np.isnan(growth.solve_x_log_x(1.0, 0.5, 0.0))  # x ln x >= -1/e: no real root
+    with pytest.raises(ValueError):
+        growth.solve_x_log_x(0.0, 1.0, 1.0)
+
+
+def test_r_min_bad_input():
+    with pytest.raises(ValueError, match="mu_pa"):
+        growth.r_min_ratio(
+            mu_pa=-1.0, density_kg_m3=1000.0, delta_p_pa=1.0, surface_tension_n_m=0.0, r0_m=1e-3
+        )

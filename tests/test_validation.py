@@ -1,0 +1,82 @@
+"""A bad config or sample sheet stops the run before any job, naming the key/row/column.
+
+Each case edits one cell of a valid lab folder and asserts that a dry run fails with a
+message naming what is wrong, and that no result file was written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from conftest import run_snakemake
+
+
+def _edit_sheet(folder: Path, old: str, new: str) -> None:
+    sheet = folder / "samples.tsv"
+    text = sheet.read_text()
+    assert old in text, f"test setup: {old!r} not in the sheet"
+    sheet.write_text(text.replace(old, new, 1))
+
+
+def test_valid_lab_folder_plans_every_stage(lab_folder, tmp_path):
+    result = run_snakemake(tmp_path, "-n", "--cores", "1", "--config", f"data_dir={lab_folder}")
+    assert result.returncode == 0, result.stderr[-3000:]
+    for rule in ("segment", "pressure", "align", "kinetics", "summary", "mechanics", "tables"):
+        assert rule in result.stdout, f"rule {rule} missing from the plan"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        ("a1\tE\t", "a1\tXX\t", "row 2, column gel: unknown gel 'XX'"),
+        ("b1\tVE", "a1\tVE", "row 3, column sample: duplicate sample id 'a1'"),
+        ("\t500\t", "\t-5\t", "row 2, column rate_ul_min: '-5' is not a positive number"),
+        ("\t1000\t", "\t0\t", "row 3, column rate_ul_min: '0' is not a positive number"),
+        ("movies/b1.mp4", "movies/missing.mp4", "row 3, column movie: file not found"),
+        ("\t240\t36\n", "\t240\tabc\n", "row 2, column um_per_px: 'abc' is not a positive number"),
+        ("\t240\t36\n", "\t240\t-1\n", "row 2, column um_per_px: '-1' is not a positive number"),
+        ("sample\tgel\tbatch\trate_ul_min", "sample\tgel\tbatch\trate", "missing column(s) rate_ul_min"),
+        ("logs/a1.txt", "logs/nolog.txt", "row 2, column pressure: file not found"),
+    ],
+)
+def test_bad_sheet_stops_before_any_job(lab_folder, tmp_path, old, new, expected):
+    _edit_sheet(lab_folder, old, new)
+    result = run_snakemake(tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}")
+    assert result.returncode != 0
+    assert expected in result.stderr, result.stderr[-3000:]
+    assert not (tmp_path / "results").exists(), "a job ran despite the invalid sheet"
+
+
+@pytest.mark.parametrize(
+    ("config", "expected"),
+    [
+        ("colour=blue", "'colour' was unexpected"),
+        ("camera={'fps': -1, 'um_per_px': 36}", "-1"),
+        ("mechanics={'level': 'magic'}", "'magic' is not one of"),
+        ("only_samples=['zz9']", "only_samples: unknown sample(s) zz9"),
+    ],
+)
+def test_bad_config_stops_before_any_job(lab_folder, tmp_path, config, expected):
+    result = run_snakemake(
+        tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}", config
+    )
+    assert result.returncode != 0
+    assert expected in result.stderr, result.stderr[-3000:]
+    assert not (tmp_path / "results").exists()
+
+
+def test_inconsistent_prony_names_the_key(lab_folder, tmp_path):
+    extra = tmp_path / "batch.yaml"
+    extra.write_text(
+        "gels:\n"
+        "  E: {youngs_modulus_kpa: 12.58, c10_kpa: 2.1, viscosity_pa_s: 6,\n"
+        "      prony: {g1: 0.6, g2: 0.5, tau1_min: 9.8, tau2_min: 133.1}}\n"
+        "  VE: {youngs_modulus_kpa: 13.09, c10_kpa: 2.0, viscosity_pa_s: 9}\n"
+    )
+    result = run_snakemake(
+        tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}", extra_config=extra
+    )
+    assert result.returncode != 0
+    assert "gels.E.prony: g1 + g2 must be below 1" in result.stderr, result.stderr[-3000:]
