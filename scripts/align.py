@@ -7,6 +7,7 @@ import pandas as pd
 from cavrheo import plots
 from cavrheo.io import number, open_log, read_json, save_figure, write_json
 from cavrheo.pressure import align_clocks, initiation_time_s
+from cavrheo.window import growth_window
 
 log = open_log(snakemake.log[0], "align")
 movie = read_json(snakemake.input.frames_meta)
@@ -19,11 +20,11 @@ override_s = float(override) if override not in ("", None) and override == overr
 meta = {"status": "ok", "reason": "", "offset_s": math.nan, "t_init_s": math.nan}
 fps = movie["fps"]
 t_collapse_pressure = number(pressure.get("t_collapse_s"))
-collapse_frame = movie.get("collapse_frame")
-t_collapse_movie = number(movie.get("collapse_time_s", math.nan))
-if not math.isfinite(t_collapse_movie) and collapse_frame is not None:
-    # First frame without the bubble: the collapse lies within the frame before it.
-    t_collapse_movie = (collapse_frame - 0.5) / fps
+span = growth_window(
+    frames["frame"], frames["r_eff_mm"], frames["detected"],
+    onset_frame=movie.get("onset_frame"), collapse_frame=movie.get("collapse_frame"),
+)
+t_collapse_movie = span.collapse_time_frames / fps
 onset_frame = movie.get("onset_frame")
 t_onset_movie = onset_frame / fps if onset_frame is not None else math.nan
 
@@ -46,15 +47,24 @@ else:
     meta.update(
         offset_s=alignment.offset_s, offset_se_s=alignment.offset_se_s, method=alignment.method
     )
-    t_start = number(pressure.get("t_start_s"))
-    if math.isfinite(t_onset_movie):
-        meta["t_onset_pressure_s"] = t_onset_movie + alignment.offset_s
-    meta["t_init_s"] = initiation_time_s(
-        t_start_s=t_start,
-        t_onset_movie_s=t_onset_movie,
-        offset_s=alignment.offset_s,
-        t_onset_pressure_s=number(pressure.get("t_onset_s")),
+    initiation = initiation_time_s(
+        number(pressure.get("t_start_s")),
+        t_start_se_s=number(pressure.get("t_start_se_s")) or 0.0,
+        t_first_detected_movie_s=t_onset_movie,
+        alignment=alignment,
+        frame_dt_s=1.0 / fps,
+        t_onset_kink_s=number(pressure.get("t_onset_s")),
+        t_onset_kink_se_s=number(pressure.get("t_onset_se_s")) or 0.0,
+        onset_resolved=bool(pressure.get("onset_resolved")),
     )
+    meta.update(
+        t_init_s=initiation.t_init_s,
+        t_init_se_s=initiation.t_init_se_s,
+        t_onset_pressure_s=initiation.t_onset_pressure_s,
+        t_init_method=initiation.method,
+    )
+    if not initiation.ok:
+        meta.update(status="flagged", reason=f"initiation time: {initiation.reason}")
 meta.update(t_collapse_movie_s=t_collapse_movie, t_onset_movie_s=t_onset_movie)
 write_json(snakemake.output.meta, meta)
 fig = plots.aligned(

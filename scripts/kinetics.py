@@ -6,6 +6,7 @@ import pandas as pd
 from cavrheo import plots
 from cavrheo.growth import ar_turn, fit_growth, growth_law_mm, gvg_from_data, gvg_min_ms
 from cavrheo.io import open_log, read_json, save_figure, write_json
+from cavrheo.window import growth_window
 
 log = open_log(snakemake.log[0], "kinetics")
 frames = pd.read_csv(snakemake.input.frames)
@@ -15,16 +16,21 @@ meta = {"status": "ok", "reason": ""}
 t_ms = r_mm = ar = np.empty(0)
 fit_record, turn_record, model_ms, model_mm = {}, {}, None, None
 
-onset, collapse = movie.get("onset_frame"), movie.get("collapse_frame")
-if movie["status"] == "failed" or onset is None:
-    meta.update(status="failed", reason="no growth window (segmentation failed)")
+span = growth_window(
+    frames["frame"], frames["r_eff_mm"], frames["detected"],
+    onset_frame=movie.get("onset_frame"), collapse_frame=movie.get("collapse_frame"),
+)
+if movie["status"] == "failed" or not span.ok:
+    meta.update(status="failed", reason=f"no growth window: {span.reason or movie['reason']}")
 else:
-    end = collapse if collapse is not None else frames["frame"].max() + 1
-    window = frames[
-        (frames["frame"] >= onset) & (frames["frame"] < end) & (frames["detected"] == 1)
-    ]
+    onset = span.onset_frame
+    in_window = (frames["frame"] >= onset) & (frames["frame"] <= span.last_frame)
+    window = frames[in_window & (frames["detected"] == 1)]
+    meta.update(last_growth_frame=span.last_frame, collapse_time_frames=span.collapse_time_frames)
     if "quality" in window:
-        usable = window["quality"].isin(["ok", "unsure"])
+        # Clipped outlines understate R_eff and unsure frames are past the segmenter's
+        # break point: neither enters the fits.
+        usable = window["quality"] == "ok"
         meta["n_frames_excluded"] = int((~usable).sum())
         window = window[usable]
     t0 = onset / movie["fps"]

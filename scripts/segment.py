@@ -41,7 +41,7 @@ try:
         rotation_deg=info.rotation_deg,
     )
     result = segment_movie(
-        frames_until_error(iter_frames(movie)), fps=fps, um_per_px=um_per_px, n_qc=n_qc
+        frames_until_error(iter_frames(movie)), fps=fps, um_per_px=um_per_px, n_qc_frames=n_qc
     )
 except (MovieError, OSError, ValueError) as err:
     log.error("cannot read %s: %s", movie, err)
@@ -65,8 +65,10 @@ else:
     elif result.reason:
         meta.update(status="flagged", reason=f"movie {movie}: {result.reason}")
     write_csv(snakemake.output.frames, result.frames)
-    for frame_index, image, row, needle_mask in result.qc:
-        drawn = draw_qc(image, row, needle_mask=needle_mask, um_per_px=um_per_px)
-        cv2.imwrite(str(qc_dir / f"frame_{frame_index:05d}.png"), drawn[:, :, ::-1])
+    for qc in result.qc:
+        drawn = draw_qc(
+            qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px, points_xy=qc.points_xy
+        )
+        cv2.imwrite(str(qc_dir / f"frame_{qc.frame_index:05d}.png"), drawn[:, :, ::-1])
     write_json(snakemake.output.meta, meta)
 log.info("%s: status %s %s", movie, meta["status"], meta["reason"])

@@ -385,7 +385,9 @@ def cylinder_axisym(
     corner = np.arctan2(radius_m, half_height_m)
     n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
     n_top = min(n_top, n_theta - 1)
-    th = np.r_[np.linspace(0, corner, n_top + 1), np.linspace(corner, np.pi / 2, n_theta - n_top + 1)[1:]]
+    th = np.r_[
+        np.linspace(0, corner, n_top + 1), np.linspace(corner, np.pi / 2, n_theta - n_top + 1)[1:]
+    ]
     param = MeshQuad1.init_tensor(np.linspace(0.0, 1.0, n_radial + 1), np.arange(n_theta + 1.0))
     m2 = MeshQuad2.from_mesh(param)
     s, k = m2.doflocs
@@ -535,7 +537,9 @@ def solve_history(
             a_try = float(a_of_t(t_try))
             ar_try = float(ar_of_t(t_try))
             trial = x.copy()
-            trial[: disc.n_u] = x[: disc.n_u] + _sphere_field(disc, a_try) - _sphere_field(disc, a_cur)
+            trial[: disc.n_u] = (
+                x[: disc.n_u] + _sphere_field(disc, a_try) - _sphere_field(disc, a_cur)
+            )
             u_wall, direction = wall_motion(disc, a_try, ar_try)
             trial[disc.fixed_dofs] = 0.0
             trial[disc.wall_dofs] = u_wall
@@ -559,11 +563,15 @@ def solve_history(
                 continue
             F, S0, q_new, diss, _ = pieces
             w = bdf_weights(state.t_hist, t_try)
-            adot = w[0] * a_try + w[1] * a_hist[-1] + (w[2] * a_hist[-2] if len(a_hist) > 1 else 0.0)
+            adot = (
+                w[0] * a_try + w[1] * a_hist[-1] + (w[2] * a_hist[-2] if len(a_hist) > 1 else 0.0)
+            )
             total = float(r[disc.wall_dofs] @ direction) / a_try**2
             power = float(np.sum(diss.reshape(disc.dV.shape) * disc.dV))
             visc = power / (a_try**2 * adot) if abs(adot) > 0 else 0.0
-            state = MaterialState(S0, q_new, (state.f_hist + [F])[-2:], (state.t_hist + [t_try])[-2:])
+            state = MaterialState(
+                S0, q_new, (state.f_hist + [F])[-2:], (state.t_hist + [t_try])[-2:]
+            )
             a_hist = (a_hist + [a_try])[-2:]
             x, a_cur, t_cur = x_new, a_try, t_try
             stretch_max = max(stretch_max, a_try / disc.r0_m)

@@ -66,7 +66,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import optimize, signal, special, stats
+from scipy import ndimage, optimize, signal, special, stats
 
 __all__ = [
     "ARTurn",
@@ -371,9 +371,10 @@ def _initial_guess(t_ms: NDArray, y_smooth: NDArray) -> NDArray:
 
 
 def _smooth(y: NDArray) -> NDArray:
-    # A 5-frame median removes isolated outlier frames before the polynomial smoother.
-    med = signal.medfilt(y, 5) if y.size >= 5 else y
-    med[:2], med[-2:] = y[:2], y[-2:]
+    # A 5-frame median removes isolated outlier frames before the polynomial smoother;
+    # mirroring at the ends (without repeating the end frame) keeps an outlier in the
+    # first or last frame from surviving the median.
+    med = ndimage.median_filter(y, size=5, mode="mirror") if y.size >= 5 else y
     win = min(11, y.size if y.size % 2 else y.size - 1)
     if win < 5:
         return med
@@ -447,10 +448,26 @@ def fit_growth(
     t_ms = t_s * 1e3
 
     y_s = _smooth(y)
-    sigma = noise_sd(y) if n >= 7 else _mad_sd(np.diff(y)) / np.sqrt(2.0)
-    rise = float(np.max(y_s) - y_s[0])
+    window_ms = float(t_ms[-1] - t_ms[0])
+    frame_ms = float(np.median(np.diff(t_ms)))
+    x0 = _initial_guess(t_ms, y_s)
+    y_span = float(np.max(y) - np.min(y))
+    lower = np.array([0.0, 0.0, 0.05 * frame_ms])
+    upper = np.array([np.max(y) + y_span, 50.0 * max(y_span, np.max(y)), 50.0 * window_ms])
+
+    # Noise: the local-cubic estimate is only a start (outlier frames spread into the
+    # residuals of their neighbours); the MAD of a first robust fit's residuals replaces it.
+    sigma = noise_sd(y)
     if not np.isfinite(sigma) or sigma <= 0:
-        sigma = max(1e-6, 1e-3 * abs(rise))
+        sigma = max(1e-6, 1e-3 * y_span)
+    w_med = float(np.median(w_all))
+    robust = _fit_once(
+        t_ms, y, w_all, x0, lower, upper, richards=False, loss="soft_l1", f_scale=sigma * w_med
+    )
+    refined = _mad_sd((y - _model_and_jac(t_ms, robust.x, False)[0]) * w_all) / w_med
+    if np.isfinite(refined) and refined > 0:
+        sigma = refined
+    rise = float(np.max(y_s) - y_s[0])
     drawdown = float(np.max(np.maximum.accumulate(y_s) - y_s))
     if rise <= monotonic_k * sigma:
         return GrowthFit(
@@ -465,19 +482,12 @@ def fit_growth(
             f"maximum (noise sd {sigma:.2g} mm, rise {rise:.3g} mm); check the growth window",
         )
 
-    window_ms = float(t_ms[-1] - t_ms[0])
-    frame_ms = float(np.median(np.diff(t_ms)))
-    x0 = _initial_guess(t_ms, y_s)
-    y_span = float(np.max(y) - np.min(y))
-    lower = np.array([0.0, 0.0, 0.05 * frame_ms])
-    upper = np.array([np.max(y) + y_span, 50.0 * max(y_span, np.max(y)), 50.0 * window_ms])
-
-    f_scale = sigma * float(np.median(w_all))
+    f_scale = sigma * w_med
+    robust = _fit_once(
+        t_ms, y, w_all, robust.x, lower, upper, richards=False, loss="soft_l1", f_scale=f_scale
+    )
     use_richards = allow_richards and n > 6
     lo_r, hi_r = np.append(lower, 0.2), np.append(upper, 5.0)
-    robust = _fit_once(
-        t_ms, y, w_all, x0, lower, upper, richards=False, loss="soft_l1", f_scale=f_scale
-    )
     robust_x = {"exponential": robust.x}
     robust_cost = {"exponential": robust.cost}
     if use_richards:

@@ -26,7 +26,8 @@ Parsing (:func:`parse_log`)
   ``max(1 s, 100 typical steps)``, otherwise a reset of the board. A reset's true
   duration is unknown; the new segment is placed one typical step after the old one
   and the sample is flagged. Smaller backward steps are stamp jitter; the table is
-  stably sorted by time.
+  stably sorted by time. ``time_s = (stamp + 0.5) * unit``: the counters truncate, so a
+  sample lies on average half a tick after its stamp.
 
 Calibration (:func:`calibrate`)
 
@@ -37,8 +38,8 @@ Calibration (:func:`calibrate`)
 - A reading is saturated when its output fraction of supply lies outside
   ``[band_low - saturation_margin, band_high + saturation_margin]``; the margin (default
   0.01 of supply, ~10 counts) keeps a sensor zero offset of a few counts from counting.
-- With ``zero_from_baseline`` the pre-inflation baseline (median before the start of
-  inflation, or over the first ``baseline_s`` when given) is subtracted: the table and
+- With ``zero_from_baseline`` the pre-inflation baseline (mean, clipped at 5 noise sd
+  around the median, before the start of inflation, or over the first ``baseline_s`` when given) is subtracted: the table and
   Pc are gauge pressure relative to that baseline.
 
 Events (:func:`detect_events`)
@@ -80,6 +81,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from scipy.ndimage import median_filter
+from scipy.optimize import least_squares
 
 __all__ = [
     "CALIBRATION_DEFAULTS",
@@ -334,7 +336,8 @@ def _unroll_clock(
 
     order = np.argsort(stamp, kind="stable")
     return ParsedLog(
-        time_s=stamp[order] * unit_s,
+        # millis()/micros() truncate: a sample lies on average half a tick after its stamp.
+        time_s=(stamp[order] + 0.5) * unit_s,
         value=value[order],
         n_lines=n_lines,
         dropped=dropped,
@@ -671,25 +674,12 @@ def detect_events(
     noise = _MAD_TO_SD * float(np.median(np.abs(diffs - np.median(diffs)))) / math.sqrt(2)
     noise = max(noise, resolution_kpa / math.sqrt(12), 1e-9)
 
-    # Plateau trend from the window ending at the smoothed maximum: certainly pre-drop.
-    i_lo = min(int(np.searchsorted(t, t[i_peak] - fit_window_s)), i_peak - min_fit_points + 1)
-    i_lo = max(i_lo, 0)
-    coef, _ = _robust_line(t[i_lo : i_peak + 1], p[i_lo : i_peak + 1], noise)
-    trend = coef[0] + coef[1] * (t[i_peak:j_drop] - t[i_peak])
-    on_plateau = p[i_peak:j_drop] >= trend - _DECAY_SIGMA * noise
-    i_last = i_peak + int(np.flatnonzero(on_plateau)[-1])
-    if i_last + 1 >= t.size:
+    collapse = _collapse_and_peak(
+        t, p, i_peak, j_drop, rough_base, noise, rise, fit_window_s, min_fit_points
+    )
+    if collapse is None:
         return Events(False, "no collapse: the log ends at the peak")
-
-    i_lo = min(int(np.searchsorted(t, t[i_last] - fit_window_s)), i_last - min_fit_points + 1)
-    i_lo = max(i_lo, 0)
-    coef, cov = _robust_line(t[i_lo : i_last + 1], p[i_lo : i_last + 1], noise)
-
-    t_collapse, t_collapse_se = _collapse_time(t, p, i_last, coef[0], rough_base, noise, rise)
-    # The fit's origin is the last plateau sample; the collapse is at most a sample later.
-    dx = t_collapse - t[i_last]
-    peak = coef[0] + coef[1] * dx
-    peak_se = math.sqrt(max(cov[0, 0] + 2 * dx * cov[0, 1] + dx**2 * cov[1, 1], 0.0))
+    t_collapse, t_collapse_se, peak, peak_se = collapse
 
     i_half = int(np.flatnonzero(p[: i_peak + 1] >= rough_base + 0.5 * rise)[0])
     hinge = _fit_breakpoint(t[: i_half + 1], p[: i_half + 1], (0, 2), min_side=5)
@@ -704,11 +694,16 @@ def detect_events(
             base_mask = t < t_start
     if np.count_nonzero(base_mask) < 3:
         return Events(False, "no pre-inflation baseline: the log starts in the rise")
-    baseline = float(np.median(p[base_mask]))
+    # A clipped mean, not the median: the median of quantised samples snaps to a whole
+    # count (up to 0.13 kPa off), the mean of dithered ones does not.
+    base_values = p[base_mask]
+    centre = float(np.median(base_values))
+    baseline = float(np.mean(base_values[np.abs(base_values - centre) <= 5 * noise + 1e-12]))
     baseline_se = 1.2533 * noise / math.sqrt(np.count_nonzero(base_mask))
 
+    i_end = int(np.searchsorted(t, t_collapse, side="right"))
     t_onset, t_onset_se, resolved = _onset(
-        t[i_half : i_last + 1], p[i_half : i_last + 1], noise, onset_min_slope_drop
+        t[i_half:i_end], p[i_half:i_end], noise, onset_min_slope_drop
     )
     return Events(
         ok=True,
@@ -727,43 +722,109 @@ def detect_events(
     )
 
 
-def _collapse_time(
+def _window_start(t: np.ndarray, i_end: int, window_s: float, min_points: int) -> int:
+    """First index of the fit window ending at ``i_end``: ``window_s`` long, >= min_points."""
+    i_lo = min(int(np.searchsorted(t, t[i_end] - window_s)), i_end - min_points + 1)
+    return max(i_lo, 0)
+
+
+def _collapse_and_peak(
     t: np.ndarray,
     p: np.ndarray,
-    i_last: int,
-    level: float,
+    i_peak: int,
+    j_drop: int,
     base: float,
     noise: float,
     rise: float,
-) -> tuple[float, float]:
-    """Collapse time between the last plateau sample and the next, and its se (s).
+    window_s: float,
+    min_points: int,
+) -> tuple[float, float, float, float] | None:
+    """Collapse time and the pressure there, each with its se: (t_c, se, P_c, se).
 
-    The decay ``p - base = exp(c0 - r t)`` is fitted (weighted in log space) to the
-    samples after ``i_last`` still clearly above the baseline; where it meets the
-    plateau ``level`` is the collapse. Fewer than two such samples: the midpoint.
+    The last plateau sample is the latest one before ``j_drop`` within
+    ``max(4 sd, 3 % of the rise)`` of the plateau maximum. With three or more decay
+    samples clearly above the baseline, one model is fitted (robust least squares) to
+    the plateau window and the decay: a line up to ``t_c`` continued by
+    ``base + (P_c - base) exp(-(t - t_c) / tau)``. With fewer, a robust line through the
+    window is evaluated at ``t_c``, which lies where the exponential through the two
+    decay samples meets the plateau, or at the midpoint of the gap.
     """
-    t_a, t_d = t[i_last], t[i_last + 1]
-    bracket_se = (t_d - t_a) / math.sqrt(12)
+    threshold = max(_DECAY_SIGMA * noise, 0.03 * rise)
+    near_top = np.flatnonzero(p[i_peak:j_drop] >= np.max(p[i_peak:j_drop]) - threshold)
+    i_last = i_peak + int(near_top[-1])
+    if i_last + 1 >= t.size:
+        return None
+    i_lo = _window_start(t, i_last, window_s, min_points)
+    coef, cov = _robust_line(t[i_lo : i_last + 1], p[i_lo : i_last + 1], noise)
     floor = base + max(5 * noise, 0.05 * rise)
     after = p[i_last + 1 : i_last + 41]
     n_decay = int(np.argmax(after < floor)) if np.any(after < floor) else after.size
-    if n_decay >= 2 and level > base:
-        td = t[i_last + 1 : i_last + 1 + n_decay]
-        y = p[i_last + 1 : i_last + 1 + n_decay] - base
-        w = (y / noise) ** 2
-        design = np.column_stack((np.ones_like(td), -(td - t_a)))
-        gram = design.T @ (design * w[:, None])
-        coef = np.linalg.solve(gram, design.T @ (w * np.log(y)))
-        c0, r = coef
-        if r > 0:
-            tc = t_a + (c0 - math.log(level - base)) / r
-            if t_a <= tc <= t_d:
-                cov = np.linalg.inv(gram)
-                grad = np.array([1 / r, -(tc - t_a) / r])
-                se = math.sqrt(max(grad @ cov @ grad, 0.0))
-                return float(tc), min(se, bracket_se)
-            return float(np.clip(tc, t_a, t_d)), bracket_se
-    return float(0.5 * (t_a + t_d)), bracket_se
+    t_a, t_d = t[i_last], t[i_last + 1]
+    bracket_se = (t_d - t_a) / math.sqrt(12)
+
+    if n_decay >= 3:
+        joint = _joint_collapse_fit(t, p, i_lo, i_last + n_decay, t_a, coef, base, noise)
+        if joint is not None:
+            return joint
+    tc, tc_se = t_a + 0.5 * (t_d - t_a), bracket_se
+    if n_decay >= 2 and coef[0] > base:
+        td, y = t[i_last + 1 : i_last + 3], p[i_last + 1 : i_last + 3] - base
+        if y[0] > y[1] > 0:
+            rate = math.log(y[0] / y[1]) / (td[1] - td[0])
+            tc = float(np.clip(td[0] - math.log((coef[0] - base) / y[0]) / rate, t_a, t_d))
+    dx = tc - t_a
+    peak_se = math.sqrt(max(cov[0, 0] + 2 * dx * cov[0, 1] + dx**2 * cov[1, 1], 0.0))
+    return float(tc), tc_se, float(coef[0] + coef[1] * dx), peak_se
+
+
+def _joint_collapse_fit(
+    t: np.ndarray,
+    p: np.ndarray,
+    i_lo: int,
+    i_hi: int,
+    t_a: float,
+    line: np.ndarray,
+    base: float,
+    noise: float,
+) -> tuple[float, float, float, float] | None:
+    """Fit plateau line + exponential decay on samples ``i_lo..i_hi``; see above."""
+    tw, pw = t[i_lo : i_hi + 1] - t_a, p[i_lo : i_hi + 1]
+
+    def model(theta: np.ndarray) -> np.ndarray:
+        level, slope, tc, log_tau = theta
+        decay = base + (level - base) * np.exp(-np.clip(tw - tc, 0.0, None) / np.exp(log_tau))
+        return np.where(tw <= tc, level + slope * (tw - tc), decay)
+
+    y = pw[tw > 0] - base
+    tau0 = 0.02
+    if y.size >= 2 and y[0] > y[-1] > 0:
+        tau0 = float((tw[tw > 0][-1] - tw[tw > 0][0]) / math.log(y[0] / y[-1]))
+    # Mean step: the median can be 0 when several samples share a millisecond stamp.
+    dt = float((tw[-1] - tw[0]) / (tw.size - 1))
+    theta0 = np.array([line[0], line[1], 0.0, math.log(max(tau0, dt))])
+    lower = [-np.inf, -np.inf, tw[0], math.log(dt / 10)]
+    upper = [np.inf, np.inf, tw[-1], math.log(10.0)]
+    fit = least_squares(
+        lambda th: (model(th) - pw) / noise,
+        theta0,
+        bounds=(lower, upper),
+        loss="huber",
+        f_scale=1.345,
+        x_scale=[noise, noise / max(dt, 1e-6), dt, 1.0],
+    )
+    if not fit.success:
+        return None
+    dof = max(pw.size - 4, 1)
+    s2 = max(2 * fit.cost / dof, 0.25)
+    # Residuals are in noise units, so the Jacobian gives the covariance directly.
+    cov = s2 * np.linalg.pinv(fit.jac.T @ fit.jac)
+    level, _, tc, _ = fit.x
+    return (
+        float(t_a + tc),
+        math.sqrt(max(cov[2, 2], 0.0)),
+        float(level),
+        math.sqrt(max(cov[0, 0], 0.0)),
+    )
 
 
 def _onset(

@@ -37,7 +37,7 @@ Method (production, ``method="rays"``)
    (exact on the series). Clipped outline (any clipped ray): A and P of the fitted
    ellipse (``pi a b`` and the exact elliptic-integral perimeter), flagged ``clipped=1``.
    ``R_eff = 2A/P`` (eq. 11); major/minor are the FULL axes 2a, 2b; AR = a/b; the angle
-   is that of the major axis from +x towards +y (image axes, y down), in [0, 180); the
+   is that of the major axis from +x towards +y (image axes, y down), in [-90, 90); the
    centroid is the ellipse centre.
 7. Cheap path and robust path: a frame is first measured from the tracked ellipse of the
    previous frame (band search, ``n_rays`` rays). Only when that result is unsure
@@ -106,7 +106,7 @@ class EllipseFit:
     a_px, b_px : float
         Semi-major and semi-minor axes, ``a_px >= b_px``.
     angle_deg : float
-        Major axis from +x towards +y, in [0, 180).
+        Major axis from +x towards +y, in [-90, 90).
     residual_px : float
         RMS Sampson (first-order geometric) distance of the inlier points.
     n_points : int
@@ -206,7 +206,7 @@ def _ellipse_from_conic(conic: tuple, points_xy: np.ndarray) -> EllipseFit | Non
     semi = np.sqrt(-f0 / evals)
     i_major = int(np.argmax(semi))
     vx, vy = evecs[:, i_major]
-    angle = math.degrees(math.atan2(vy, vx)) % 180.0
+    angle = (math.degrees(math.atan2(vy, vx)) + 90.0) % 180.0 - 90.0
     residual = sampson_distance(conic, points_xy)
     return EllipseFit(
         cx_px=cx,
@@ -354,14 +354,20 @@ def detect_blob(
     -------
     Blob or None
     """
+    return _blob(frame, background.small, onset_contrast, min_radius_px)
+
+
+def _blob(
+    frame: np.ndarray, small_bg: np.ndarray, onset_contrast: float, min_radius_px: float = 4.0
+) -> Blob | None:
     small = frame[::_ONSET_STEP, ::_ONSET_STEP].astype(np.float32)
-    ratio = small / np.maximum(background.small, 1.0)
-    gain = float(np.median(ratio[:: _ONSET_STEP, :: _ONSET_STEP]))
+    ratio = small / np.maximum(small_bg, 1.0)
+    gain = float(np.median(ratio[::_ONSET_STEP, ::_ONSET_STEP]))
     if not gain > 0:
         return None
     ratio = cv2.blur(ratio, (3, 3))
     mask = (ratio < (1.0 - onset_contrast) * gain).astype(np.uint8)
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return None
     i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -455,14 +461,27 @@ def _no_measure(reason: str, quality: str = "no_bubble", n_rays: int = 0, path: 
 
 
 def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``image`` at float coordinates (inside the frame)."""
-    return cv2.remap(
-        image,
-        x.astype(np.float32),
-        y.astype(np.float32),
-        interpolation=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
+    """Bilinear samples (float32) of ``image`` at float coordinates, clamped to the frame.
+
+    A gather on the flat image: unlike ``cv2.remap`` it needs no float copy of a uint8
+    frame (which would cost more than the whole measurement) and does not round.
+    """
+    height, width = image.shape
+    flat = image.reshape(-1)
+    xc = np.clip(x, 0.0, width - 1.001)
+    yc = np.clip(y, 0.0, height - 1.001)
+    x0 = xc.astype(np.int32)
+    y0 = yc.astype(np.int32)
+    fx = (xc - x0).astype(np.float32)
+    fy = (yc - y0).astype(np.float32)
+    i00 = y0 * width + x0
+    v00 = flat[i00].astype(np.float32)
+    v01 = flat[i00 + 1].astype(np.float32)
+    v10 = flat[i00 + width].astype(np.float32)
+    v11 = flat[i00 + width + 1].astype(np.float32)
+    top = v00 + fx * (v01 - v00)
+    bottom = v10 + fx * (v11 - v10)
+    return top + fy * (bottom - top)
 
 
 def _outer_crossing(profile: np.ndarray, level: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -500,6 +519,7 @@ def measure_frame(
     n_rays: int | None = None,
     level: float | None = None,
     n_harmonics: int = 24,
+    max_rays: int = 128,
     min_valid_fraction: float = 0.5,
     max_residual_px: float = 0.6,
     min_rim_contrast: float = 0.12,
@@ -525,11 +545,14 @@ def measure_frame(
     band_shift_px : float
         Expected growth since ``prior``, px: the band is centred on prior + shift.
     n_rays : int, optional
-        Number of rays; default ``clip(2 pi radius / 1.5 px, 64, 256)``.
+        Number of rays; default ``clip(2 pi radius / 1.5 px, 64, max_rays)``.
     level : float, optional
         First-pass half level (ratio units); default 0.66, the scene's ``(1 + 0.32) / 2``.
     n_harmonics : int
-        Fourier harmonics kept in r(theta) for A and P.
+        Fourier harmonics kept in r(theta) for A and P (at most n_rays / 4).
+    max_rays : int
+        Cap of the default ray count: beyond ~128 rays the per-ray noise is averaged out
+        and the cost grows linearly.
     min_valid_fraction : float
         Below this fraction of usable rays the frame is ``unsure``.
     max_residual_px : float
@@ -553,7 +576,7 @@ def measure_frame(
     height, width = frame.shape
     cx, cy = (float(v) for v in centre_xy_px)
     if n_rays is None:
-        n_rays = int(np.clip(round(2 * math.pi * radius_px / 1.5), 64, 256))
+        n_rays = int(np.clip(round(2 * math.pi * radius_px / 1.5), 64, max_rays))
     theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
     ux, uy = np.cos(theta), np.sin(theta)
 
@@ -570,8 +593,7 @@ def measure_frame(
     xs = cx + ux[:, None] * s
     ys = cy + uy[:, None] * s
     inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
-    img = frame if frame.dtype == np.float32 else frame.astype(np.float32)
-    ratio = _bilinear(img, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
 
     # Gain (drift) from the outer end of the rays that stay in the frame.
     outer = ratio[:, -max(3, n_samples // 8) :][inside[:, -max(3, n_samples // 8) :]]
@@ -727,7 +749,7 @@ def _polar_area_perimeter(
     r = r_fit + resid_grid
     spec = np.fft.rfft(r)
     k = np.arange(len(spec))
-    spec[k > n_harmonics] = 0.0
+    spec[k > min(n_harmonics, n // 4)] = 0.0
     r_s = np.fft.irfft(spec, n)
     dr = np.fft.irfft(1j * k * spec, n)
     dtheta = 2 * math.pi / n
@@ -760,6 +782,7 @@ class QCFrame:
     image: np.ndarray
     row: dict
     needle_mask: np.ndarray | None
+    points_xy: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -770,8 +793,8 @@ class MovieResult:
     ----------
     frames : pandas.DataFrame
         One row per frame read: contract frame columns (mm, s, deg) + ``clipped`` (0/1),
-        ``quality``, ``fit_residual_px``, ``method`` (``rays-cheap`` / ``rays-robust``),
-        ``path``. Undetected frames keep their row with NaN measures.
+        ``quality``, ``fit_residual_px``, ``method`` (``rays-cheap`` / ``rays-robust``:
+        which path measured the frame). Undetected frames keep their row with NaN measures.
     onset_frame, collapse_frame : int or None
         First frame of the bubble (growth t = 0) and first frame after it where the
         bubble is gone or broken up; None when not seen.
@@ -802,11 +825,10 @@ class MovieResult:
 def _row(index: int, fps: float, mm_per_px: float, m: FrameMeasure | None, quality: str) -> dict:
     row = dict.fromkeys(FRAME_COLUMNS, math.nan)
     row.update(frame=index, time_s=index / fps, detected=0, clipped=0, quality=quality)
-    row.update(fit_residual_px=math.nan, method="", path="")
+    row.update(fit_residual_px=math.nan, method="")
     if m is None:
         return row
     row["method"] = f"rays-{m.path}"
-    row["path"] = m.path
     if m.ellipse is not None:
         row["fit_residual_px"] = m.ellipse.residual_px
         row["centroid_x_mm"] = m.ellipse.cx_px * mm_per_px
@@ -859,13 +881,14 @@ def segment_movie(
         Gray frames in order (e.g. :func:`cavrheo.video.iter_frames`); consumed once.
         A :class:`cavrheo.video.MovieError` raised by the iterable ends the movie with
         ``ok=False`` and its message as the reason (the rows read so far are kept).
+        QC frames are kept by reference: the iterable must yield a new array per frame.
     fps : float
         Capture frame rate, frames/s (time = frame index / fps).
     um_per_px : float
         Image scale, micrometres per pixel.
     n_background : int
         Pre-roll frames averaged into the background model (fewer if the bubble
-        appears sooner; at least one bubble-free first frame is needed).
+        appears sooner; the first frame must be bubble-free).
     n_confirm : int
         Consecutive frames that confirm an onset or a collapse.
     n_qc_frames : int
@@ -886,25 +909,23 @@ def segment_movie(
         raise ValueError(f"fps must be a positive finite number, got {fps!r}")
     if not (np.isfinite(um_per_px) and um_per_px > 0):
         raise ValueError(f"um_per_px must be a positive finite number, got {um_per_px!r}")
-    if n_background < 1 or n_confirm < 1:
-        raise ValueError("n_background and n_confirm must be >= 1")
+    if n_background < 1 or n_confirm < 1 or n_qc_frames < 0:
+        raise ValueError("n_background and n_confirm must be >= 1, n_qc_frames >= 0")
     mm_per_px = um_per_px / 1000.0
+    opts = dict(max_residual_px=max_residual_px, min_valid_fraction=min_valid_fraction)
     rows: list[dict] = []
     acc: np.ndarray | None = None
     n_acc = 0
-    background: BackgroundModel | None = None
+    model: BackgroundModel | None = None
     prior: EllipseFit | None = None
-    prior_growth_px = 0.0
+    growth_px = 0.0
+    candidate: int | None = None  # first frame of the current run of good frames
     onset: int | None = None
-    candidate: int | None = None
-    collapse: int | None = None
-    fail_run: list[int] = []
-    qc_keep: dict[int, QCFrame] = {}
-    reason = ""
-    ok = True
-    opts = dict(max_residual_px=max_residual_px, min_valid_fraction=min_valid_fraction)
-    index = -1
+    fail_run: list[int] = []  # frames since the last good one, after the onset
+    qc = _QCKeeper(n_qc_frames)
+    ok, reason = True, ""
     shape = None
+    index = -1
     iterator = iter(frames)
     while True:
         try:
@@ -921,98 +942,85 @@ def segment_movie(
         if shape is None:
             shape = frame.shape
         elif frame.shape != shape:
-            ok, reason = False, f"frame {index}: size {frame.shape} != {shape}"
+            ok, reason = False, f"frame {index}: size {frame.shape} != first frame {shape}"
             break
-        if collapse is not None:
+        if onset is not None and _collapse_settled(rows, fail_run, n_confirm):
             rows.append(_row(index, fps, mm_per_px, None, "collapsed"))
             continue
-        if background is None or (onset is None and candidate is None and n_acc < n_background):
-            # Pre-roll: the frame joins the background unless it already shows a bubble.
-            blob = detect_blob(frame, background, onset_contrast=onset_contrast) if background else None
+
+        if model is None:
+            # Pre-roll: a frame joins the background until one shows a bubble.
+            small_bg = None if acc is None else acc[::_ONSET_STEP, ::_ONSET_STEP] / n_acc
+            blob = None if small_bg is None else _blob(frame, small_bg, onset_contrast)
             if blob is None:
                 acc = frame.astype(np.float32) if acc is None else acc + frame
                 n_acc += 1
-                background = build_background(acc / n_acc, n_frames=n_acc)
+                if n_acc >= n_background:
+                    model = build_background(acc / n_acc, n_frames=n_acc)
+                    acc = None
                 rows.append(_row(index, fps, mm_per_px, None, "no_bubble"))
                 continue
+            model = build_background(acc / n_acc, n_frames=n_acc)
+            acc = None
 
         m = None
         if prior is not None and not robust_only:
-            band = max(4.0, 0.15 * prior.a_px, 2.0 * prior_growth_px)
             m = measure_frame(
                 frame,
-                background,
+                model,
                 centre_xy_px=(prior.cx_px, prior.cy_px),
                 radius_px=prior.a_px,
                 prior=prior,
-                band_px=band,
-                band_shift_px=prior_growth_px,
+                band_px=max(4.0, 0.06 * prior.a_px, 2.0 * growth_px),
+                band_shift_px=growth_px,
                 **opts,
             )
         if m is None or not m.ok:
-            blob = detect_blob(frame, background, onset_contrast=onset_contrast)
+            blob = _blob(frame, model.small, onset_contrast)
             if blob is not None or prior is not None:
-                centre = (blob.cx_px, blob.cy_px) if blob else (prior.cx_px, prior.cy_px)
-                radius = blob.radius_px if blob else prior.a_px
-                if blob is not None and prior is not None:
-                    radius = max(radius, prior.a_px)
+                if blob is None:
+                    centre, radius = (prior.cx_px, prior.cy_px), prior.a_px
+                else:
+                    centre = (blob.cx_px, blob.cy_px)
+                    radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 robust = measure_frame(
-                    frame,
-                    background,
-                    centre_xy_px=centre,
-                    radius_px=radius,
-                    path="robust",
-                    **opts,
+                    frame, model, centre_xy_px=centre, radius_px=radius, path="robust", **opts
                 )
                 m = robust if m is None else _better(m, robust)
-        if m is not None and m.ok:
-            new_prior = m.ellipse
-            if prior is not None:
-                prior_growth_px = abs(new_prior.a_px - prior.a_px)
-            prior = new_prior
 
-        state_q = "no_bubble" if onset is None and candidate is None else "lost"
-        row = _row(index, fps, mm_per_px, m, state_q)
-        if row["quality"] in ("no_bubble", "lost"):
-            for key in ("centroid_x_mm", "centroid_y_mm", "fit_residual_px"):
-                row[key] = math.nan
-        rows.append(row)
         good = m is not None and m.ok
-        detected = row["detected"] == 1
-
-        if onset is None:
-            if detected and good:
-                candidate = index if candidate is None else candidate
-                if index - candidate + 1 >= n_confirm:
-                    onset = candidate
-            else:
-                candidate = None
-                prior = None
-            if onset is None and candidate is None and n_acc < n_background:
-                continue
-        if onset is not None:
-            fail_run = [] if good else [*fail_run, index]
-            if len(fail_run) >= n_confirm:
-                collapse = fail_run[0]
-                for i in fail_run:
-                    rows[i]["quality"] = "collapsed" if rows[i]["detected"] == 0 else rows[i]["quality"]
-            if good and n_qc_frames > 0:
-                _keep_qc(qc_keep, index, onset, frame, rows[index], background, n_qc_frames)
-        elif candidate is not None and good and n_qc_frames > 0:
-            _keep_qc(qc_keep, index, candidate, frame, rows[index], background, n_qc_frames)
+        before = "no_bubble" if onset is None else "lost"
+        row = _row(index, fps, mm_per_px, m, before)
+        rows.append(row)
+        if good:
+            growth_px = 0.0 if prior is None else max(m.ellipse.a_px - prior.a_px, 0.0)
+            prior = m.ellipse
+            candidate = index if candidate is None else candidate
+            fail_run = []
+            if onset is None and index - candidate + 1 >= n_confirm:
+                onset = candidate
+            qc.offer(index, candidate, frame, row, m, model)
+        elif onset is None:
+            candidate, prior, growth_px = None, None, 0.0
+            qc.clear()
+        else:
+            fail_run.append(index)
 
     n_frames = index + 1
-    table = pd.DataFrame(rows, columns=[*FRAME_COLUMNS, *EXTRA_COLUMNS, "path"])
-    if n_frames:
-        table["detected"] = table["detected"].astype(int)
-        table["clipped"] = table["clipped"].astype(int)
     if onset is None and candidate is not None:
-        onset = candidate
+        onset = candidate  # a bubble seen in the last frames, too few to confirm
+    collapse = _collapse_frame(rows, fail_run, n_confirm) if onset is not None else None
+    if collapse is not None:
+        for r in rows[collapse:]:
+            if r["detected"] == 0:
+                r["quality"] = "collapsed"
+    table = pd.DataFrame(rows, columns=[*FRAME_COLUMNS, *EXTRA_COLUMNS])
+    table["detected"] = table["detected"].astype(int)
+    table["clipped"] = table["clipped"].astype(int)
     if ok and n_frames == 0:
         ok, reason = False, "no frames"
     elif ok and onset is None:
         ok, reason = False, "no bubble detected"
-    qc = [qc_keep[k] for k in sorted(qc_keep)]
     return MovieResult(
         frames=table,
         onset_frame=onset,
@@ -1020,41 +1028,59 @@ def segment_movie(
         ok=ok,
         reason=reason,
         n_frames=n_frames,
-        qc=qc,
-        background=background,
+        qc=qc.frames(),
+        background=model,
     )
 
 
-def _keep_qc(
-    keep: dict,
-    index: int,
-    onset: int,
-    frame: np.ndarray,
-    row: dict,
-    background: BackgroundModel,
-    n_max: int,
-) -> None:
-    """Keep the onset frame, frames at onset + 2^k, and the latest good frame.
+def _collapse_frame(rows: list[dict], fail_run: list[int], n_confirm: int) -> int | None:
+    """First frame of the final run of >= n_confirm failed frames; its first undetected
+    frame when it has one (a breaking-up outline is still a bubble), else its start."""
+    if len(fail_run) < n_confirm:
+        return None
+    gone = [i for i in fail_run if rows[i]["detected"] == 0]
+    return gone[0] if gone else fail_run[0]
 
-    Holds references (no copies): the reader allocates a new array per frame.
+
+def _collapse_settled(rows: list[dict], fail_run: list[int], n_confirm: int) -> bool:
+    """Stop measuring after n_confirm frames without any outline, or 4 n_confirm failures."""
+    if len(fail_run) >= 4 * n_confirm:
+        return True
+    tail = fail_run[-n_confirm:]
+    return len(tail) == n_confirm and all(rows[i]["detected"] == 0 for i in tail)
+
+
+class _QCKeeper:
+    """Keeps the first frame of the bubble, frames at ages 2^k, and the latest good frame.
+
+    Holds references (no copies); at most ``n_max + 1`` frames at any time.
     """
-    age = index - onset
-    latest = [k for k, v in keep.items() if v.row.get("_latest")]
-    for k in latest:
-        if k in keep and not _power_of_two(k - onset) and k != onset:
-            del keep[k]
-    entry = QCFrame(index, frame, {**row, "_latest": True}, background.needle_mask)
-    if age == 0 or _power_of_two(age):
-        keep[index] = QCFrame(index, frame, dict(row), background.needle_mask)
-        powers = sorted(k for k in keep if k != onset and _power_of_two(k - onset))
-        while len(powers) > max(n_max - 2, 0):
-            del keep[powers.pop(0)]
-    else:
-        keep[index] = entry
 
+    def __init__(self, n_max: int) -> None:
+        self.n_max = n_max
+        self.fixed: dict[int, QCFrame] = {}
+        self.latest: QCFrame | None = None
 
-def _power_of_two(n: int) -> bool:
-    return n > 0 and (n & (n - 1)) == 0
+    def clear(self) -> None:
+        self.fixed, self.latest = {}, None
+
+    def offer(self, index, start, frame, row, m, model) -> None:
+        if self.n_max == 0:
+            return
+        entry = QCFrame(index, frame, dict(row), model.needle_mask, m.points_xy)
+        age = index - start
+        if age == 0 or (age & (age - 1)) == 0:
+            self.fixed[index] = entry
+            powers = sorted(k for k in self.fixed if k != start)
+            while len(self.fixed) > max(self.n_max - 1, 1):
+                del self.fixed[powers.pop(0)]
+        self.latest = entry
+
+    def frames(self) -> list[QCFrame]:
+        keep = dict(self.fixed)
+        if self.latest is not None:
+            keep[self.latest.frame_index] = self.latest
+        return [keep[k] for k in sorted(keep)][-self.n_max :] if self.n_max else []
 
 
 def draw_qc(
