@@ -13,6 +13,7 @@ and ``pressure_accuracy.png``.
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -38,7 +39,7 @@ def draw_truth(rng: np.random.Generator) -> dict[str, float]:
     }
 
 
-def accuracy(seeds: int, folder: Path) -> pd.DataFrame:
+def accuracy(seeds: int, folder: Path, events: dict | None = None) -> pd.DataFrame:
     rows = []
     for rate in RATES_HZ:
         for seed in range(seeds):
@@ -46,7 +47,7 @@ def accuracy(seeds: int, folder: Path) -> pd.DataFrame:
             truth = draw_truth(rng)
             path = folder / f"log_{rate}_{seed}.txt"
             path.write_text(simulate_arduino_log(**truth, sample_rate_hz=rate, rng=rng))
-            result = analyse_log(path)
+            result = analyse_log(path, events=events)
             rows.append(
                 {
                     "rate_hz": rate,
@@ -78,6 +79,9 @@ def summarise(table: pd.DataFrame) -> pd.DataFrame:
             row[f"{col}_p95"] = err.quantile(0.95)
             row[f"{col}_max"] = err.max()
         se_col = columns[0].replace("err", "se")
+        row["t_start_z_rms"] = float(
+            np.sqrt(np.mean((group["t_start_err_ms"] / group["t_start_se_ms"]) ** 2))
+        )
         row["pc_z_rms"] = float(np.sqrt(np.mean((group["pc_err_kpa"] / group[se_col]) ** 2)))
         resolved = group[group["onset_resolved"]]
         row["onset_resolved_fraction"] = len(resolved) / len(group)
@@ -139,11 +143,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--out", type=Path, default=Path("results/benchmarks"))
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--events", type=json.loads, default=None, help="events options, JSON")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        table = accuracy(args.seeds, folder)
+        table = accuracy(args.seeds, folder, args.events)
         table.to_csv(args.out / "pressure_accuracy.csv", index=False)
         summary = summarise(table)
         summary.to_csv(args.out / "pressure_accuracy_summary.csv", index=False)

@@ -75,6 +75,7 @@ else:
         outer_radius_m=options["outer_radius_mm"] * 1e-3,
         level=options["level"],
         tol=options["tolerance"],
+        velocity_m_s=v,
     )
     meta.update(
         model=result.model,

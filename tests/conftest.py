@@ -12,17 +12,18 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_snakemake(
-    workdir: Path, *args: str, check: bool = False, extra_config: Path | None = None
-) -> subprocess.CompletedProcess:
-    """Run ``snakemake`` on the project's Snakefile in ``workdir`` (no workflow profile).
+def snakemake_command(
+    workdir: Path, *args: str, extra_config: Path | None = None, profile: bool = False
+) -> list[str]:
+    """The ``snakemake`` command line for the project's Snakefile in ``workdir``.
 
-    ``extra_config`` is a YAML file layered over ``config/config.yaml``.
+    ``extra_config`` is a YAML file layered over ``config/config.yaml``; ``profile``
+    keeps the workflow's default profile (``profiles/default``), off otherwise.
     """
     configs = [str(ROOT / "config" / "config.yaml")]
     if extra_config is not None:
         configs.append(str(extra_config))
-    command = [
+    return [
         sys.executable,
         "-m",
         "snakemake",
@@ -32,10 +33,16 @@ def run_snakemake(
         *configs,
         "--directory",
         str(workdir),
-        "--workflow-profile",
-        "none",
+        *([] if profile else ["--workflow-profile", "none"]),
         *args,
     ]
+
+
+def run_snakemake(
+    workdir: Path, *args: str, check: bool = False, extra_config: Path | None = None
+) -> subprocess.CompletedProcess:
+    """Run ``snakemake`` in ``workdir`` without the default profile."""
+    command = snakemake_command(workdir, *args, extra_config=extra_config)
     result = subprocess.run(command, capture_output=True, text=True, timeout=900)
     if check and result.returncode != 0:
         raise AssertionError(

@@ -101,7 +101,9 @@ def test_fit_growth_recovers_table4(gel, i):
     assert abs(fit.r0_mm / r0 - 1) < 0.02
     assert abs(fit.r1_mm / r1 - 1) < 0.02
     assert abs(fit.tau_ms / tau - 1) < 0.05
-    assert fit.n_outliers >= 3  # the three injected outliers are rejected
+    # the three injected outliers are rejected (a low one in the last frame looks like the
+    # start of the collapse and is trimmed as such)
+    assert fit.n_outliers + fit.n_collapse_trimmed >= 3
     assert fit.r2 > 0.99
     t_fit = growth.gvg_min_ms(fit.r0_mm, fit.r1_mm, fit.tau_ms)
     t_true = growth.gvg_min_ms(r0, r1, tau)
@@ -111,6 +113,23 @@ def test_fit_growth_recovers_table4(gel, i):
         value = getattr(fit, name)
         assert abs(value - truth) < 4 * fit.se[name]
         assert fit.ci95[name][0] < value < fit.ci95[name][1]
+
+
+@pytest.mark.parametrize("n_shrink", [1, 2])
+def test_fit_growth_trims_collapse_frames(n_shrink):
+    """The demo's collapse: R shrinks linearly to 0 within n_shrink frames after the last
+    growth frame, and those frames can still be detected; they end the growth window."""
+    r0, r1, tau = TABLE4_E[1]
+    t, y = _growth_series(r0, r1, tau, seed=21, n_outliers=0)
+    k = np.arange(1, n_shrink + 1)
+    t_all = np.append(t, t[-1] + k / FPS)
+    y_all = np.append(y, y[-1] * (1 - (k - 0.5) / n_shrink))
+    fit = growth.fit_growth(t_all, y_all)
+    assert fit.ok, fit.reason
+    assert fit.n_collapse_trimmed == n_shrink
+    assert fit.t_end_s == pytest.approx(t[-1])
+    assert abs(fit.tau_ms / tau - 1) < 0.05 and abs(fit.r1_mm / r1 - 1) < 0.02
+    assert fit.residuals_mm.size == t_all.size
 
 
 def test_fit_growth_interval_coverage():

@@ -9,7 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from conftest import run_snakemake
 
 
@@ -37,7 +36,11 @@ def test_valid_lab_folder_plans_every_stage(lab_folder, tmp_path):
         ("movies/b1.mp4", "movies/missing.mp4", "row 3, column movie: file not found"),
         ("\t240\t36\n", "\t240\tabc\n", "row 2, column um_per_px: 'abc' is not a positive number"),
         ("\t240\t36\n", "\t240\t-1\n", "row 2, column um_per_px: '-1' is not a positive number"),
-        ("sample\tgel\tbatch\trate_ul_min", "sample\tgel\tbatch\trate", "missing column(s) rate_ul_min"),
+        (
+            "sample\tgel\tbatch\trate_ul_min",
+            "sample\tgel\tbatch\trate",
+            "missing column(s) rate_ul_min",
+        ),
         ("logs/a1.txt", "logs/nolog.txt", "row 2, column pressure: file not found"),
     ],
 )
@@ -59,9 +62,7 @@ def test_bad_sheet_stops_before_any_job(lab_folder, tmp_path, old, new, expected
     ],
 )
 def test_bad_config_stops_before_any_job(lab_folder, tmp_path, config, expected):
-    result = run_snakemake(
-        tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}", config
-    )
+    result = run_snakemake(tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}", config)
     assert result.returncode != 0
     assert expected in result.stderr, result.stderr[-3000:]
     assert not (tmp_path / "results").exists()

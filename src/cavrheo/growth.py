@@ -263,6 +263,10 @@ class GrowthFit:
         Coefficient of determination and RMS residual over the inliers.
     n_points, n_outliers : int
         Inlier frames used by the final fit, and frames rejected as outliers.
+    n_collapse_trimmed : int
+        Trailing frames removed as the start of the collapse.
+    t_end_s : float
+        Growth time of the last frame of the (trimmed) growth window, s.
     aic : dict
         AICc of each law tried (same inliers), keyed by law name.
     residuals_mm : ndarray
@@ -282,6 +286,8 @@ class GrowthFit:
     rmse_mm: float = float("nan")
     n_points: int = 0
     n_outliers: int = 0
+    n_collapse_trimmed: int = 0
+    t_end_s: float = float("nan")
     aic: dict = field(default_factory=dict)
     residuals_mm: NDArray = field(default_factory=lambda: np.empty(0))
 
@@ -299,6 +305,8 @@ class GrowthFit:
             "fit_rmse_mm": self.rmse_mm,
             "fit_n_points": self.n_points,
             "fit_n_outliers": self.n_outliers,
+            "fit_n_collapse_trimmed": self.n_collapse_trimmed,
+            "growth_t_end_s": self.t_end_s,
         }
         for name, value in self.se.items():
             out[f"{name}_se"] = value
@@ -381,6 +389,30 @@ def _smooth(y: NDArray) -> NDArray:
     return signal.savgol_filter(med, win, 2, mode="interp")
 
 
+def _start(t_ms: NDArray, y: NDArray, frame_ms: float) -> tuple[NDArray, ...]:
+    """Smoothed series, initial guess and parameter bounds (r0_mm, r1_mm, tau_ms)."""
+    y_s = _smooth(y)
+    span = float(np.max(y) - np.min(y))
+    lower = np.array([0.0, 0.0, 0.05 * frame_ms])
+    upper = np.array([np.max(y) + span, 50.0 * max(span, np.max(y)), 50.0 * (t_ms[-1] - t_ms[0])])
+    return y_s, _initial_guess(t_ms, y_s), lower, upper
+
+
+def _robust_exponential(
+    t_ms: NDArray,
+    y: NDArray,
+    w: NDArray,
+    x0: NDArray,
+    bounds: tuple[NDArray, NDArray],
+    sigma: float,
+    w_med: float,
+) -> tuple[optimize.OptimizeResult, float]:
+    """Robust fit of eq. 12 and the MAD noise sd of its residuals (sigma if degenerate)."""
+    res = _fit_once(t_ms, y, w, x0, *bounds, richards=False, loss="soft_l1", f_scale=sigma * w_med)
+    sd = _mad_sd((y - _model_and_jac(t_ms, res.x, False)[0]) * w) / w_med
+    return res, (sd if np.isfinite(sd) and sd > 0 else sigma)
+
+
 def fit_growth(
     time_s: ArrayLike,
     r_eff_mm: ArrayLike,
@@ -393,6 +425,7 @@ def fit_growth(
     min_window_tau: float = 1.5,
     max_tau_rel_ci: float = 0.5,
     monotonic_k: float = 4.0,
+    max_collapse_frames: int = 3,
 ) -> GrowthFit:
     """Fit the growth law (eq. 12) to an effective-radius series.
 
@@ -420,6 +453,10 @@ def fit_growth(
     monotonic_k : float, optional
         The smoothed radius may fall below its running maximum by at most ``monotonic_k``
         noise sd (and 5 % of the rise) before the series counts as non-monotonic.
+    max_collapse_frames : int, optional
+        At most this many trailing frames that lie more than ``outlier_k`` noise sd (and
+        5 % of the rise) below the robust growth-law fit are taken as the start of the
+        collapse and removed from the growth window (``GrowthFit.n_collapse_trimmed``).
 
     Returns
     -------
@@ -431,43 +468,54 @@ def fit_growth(
     -----
     Eq. 12, 13 of the paper; the procedure is described in the module docstring.
     """
-    t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
     if min_points < 4:
         raise ValueError(f"min_points must be >= 4 (3 parameters + noise), got {min_points}")
     if sigma_mm is None:
+        t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
         w_all = np.ones_like(y)
     else:
         sig = np.broadcast_to(np.asarray(sigma_mm, dtype=float), np.shape(r_eff_mm))
-        sig = sig[np.isfinite(np.asarray(time_s, float)) & np.isfinite(np.asarray(r_eff_mm, float))]
         if np.any(~np.isfinite(sig)) or np.any(sig <= 0):
             raise ValueError("sigma_mm must be finite and > 0")
-        w_all = 1.0 / sig
+        t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
+        # the same row filter as _as_series applies to the weights
+        keep = np.isfinite(np.asarray(time_s, float)) & np.isfinite(np.asarray(r_eff_mm, float))
+        w_all = 1.0 / sig[keep]
     n = y.size
     if n < min_points:
         return GrowthFit(False, f"too few detected frames for a growth fit ({n} < {min_points})")
-    t_ms = t_s * 1e3
-
-    y_s = _smooth(y)
-    window_ms = float(t_ms[-1] - t_ms[0])
+    t_full_ms, y_full = t_s * 1e3, y
+    t_ms = t_full_ms
     frame_ms = float(np.median(np.diff(t_ms)))
-    x0 = _initial_guess(t_ms, y_s)
-    y_span = float(np.max(y) - np.min(y))
-    lower = np.array([0.0, 0.0, 0.05 * frame_ms])
-    upper = np.array([np.max(y) + y_span, 50.0 * max(y_span, np.max(y)), 50.0 * window_ms])
 
     # Noise: the local-cubic estimate is only a start (outlier frames spread into the
     # residuals of their neighbours); the MAD of a first robust fit's residuals replaces it.
+    y_s, x0, lower, upper = _start(t_ms, y, frame_ms)
     sigma = noise_sd(y)
     if not np.isfinite(sigma) or sigma <= 0:
-        sigma = max(1e-6, 1e-3 * y_span)
+        sigma = max(1e-6, 1e-3 * float(np.ptp(y)))
     w_med = float(np.median(w_all))
-    robust = _fit_once(
-        t_ms, y, w_all, x0, lower, upper, richards=False, loss="soft_l1", f_scale=sigma * w_med
-    )
-    refined = _mad_sd((y - _model_and_jac(t_ms, robust.x, False)[0]) * w_all) / w_med
-    if np.isfinite(refined) and refined > 0:
-        sigma = refined
+    robust, sigma = _robust_exponential(t_ms, y, w_all, x0, (lower, upper), sigma, w_med)
     rise = float(np.max(y_s) - y_s[0])
+
+    # The frames that start the collapse (the bubble shrinks within 1-2 frames at 240 fps
+    # and may still be detected) end the growth window: trailing frames far below the
+    # growth law are trimmed, at most max_collapse_frames of them.
+    model = _model_and_jac(t_ms, robust.x, False)[0]
+    cut = max(outlier_k * sigma, 0.05 * rise)
+    n_trim = 0
+    while n_trim < min(max_collapse_frames, n - min_points) and (
+        y[n - 1 - n_trim] - model[n - 1 - n_trim] < -cut
+    ):
+        n_trim += 1
+    if n_trim:
+        t_ms, y, w_all = t_ms[:-n_trim], y[:-n_trim], w_all[:-n_trim]
+        y_s, _, lower, upper = _start(t_ms, y, frame_ms)
+        robust, sigma = _robust_exponential(t_ms, y, w_all, robust.x, (lower, upper), sigma, w_med)
+        rise = float(np.max(y_s) - y_s[0])
+    n = y.size
+    window_ms = float(t_ms[-1] - t_ms[0])
+
     drawdown = float(np.max(np.maximum.accumulate(y_s) - y_s))
     if rise <= monotonic_k * sigma:
         return GrowthFit(
@@ -531,9 +579,8 @@ def fit_growth(
     richards = law == "richards"
     names = ["r0_mm", "r1_mm", "tau_ms"] + (["nu"] if richards else [])
     params = best.x
-    model_all = _model_and_jac(t_ms, params, richards)[0]
-    residuals = y - model_all
-    resid_in = residuals[inlier]
+    residuals = y_full - _model_and_jac(t_full_ms, params, richards)[0]
+    resid_in = residuals[: y.size][inlier]
     rss = float(resid_in @ resid_in)
     tss = float(np.sum((yi - yi.mean()) ** 2))
     r2 = 1.0 - rss / tss if tss > 0 else float("nan")
@@ -562,6 +609,8 @@ def fit_growth(
         "rmse_mm": rmse,
         "n_points": int(ti.size),
         "n_outliers": int(n - ti.size),
+        "n_collapse_trimmed": n_trim,
+        "t_end_s": float(t_ms[-1] * 1e-3),
         "aic": aic,
         "residuals_mm": residuals,
     }

@@ -53,7 +53,8 @@ Events (:func:`detect_events`)
   ``min_fit_points`` samples) before the collapse, evaluated at the collapse time:
   the peak just before the drop, resolved below one count, not the raw maximum.
 - Start of inflation: a least-squares hinge (flat baseline, then a straight rise) on
-  the samples up to half the rise, its breakpoint resolved between samples.
+  the samples up to ``ramp_level`` (85 %) of the rise, below the onset's kink (at
+  95-97 % of Pc in the study's traces), its breakpoint resolved between samples.
 - Onset (pressure only): a continuous fit of a line that turns, at the onset, into a
   slower quadratic, on the samples from half the rise to the collapse. It is reported
   with ``onset_resolved = False`` when the kink is not significant; the movie's first
@@ -132,6 +133,7 @@ EVENTS_DEFAULTS: dict[str, object] = {
     "min_fit_points": 6,
     "drop_level": 0.5,
     "onset_min_slope_drop": 0.1,
+    "ramp_level": 0.85,
 }
 """Event keys: ``baseline_s`` (length of the pre-inflation baseline from the log's first
 sample, s; ``None``: everything before the detected start), ``min_rise_kpa`` (smallest
@@ -139,7 +141,8 @@ rise above baseline that counts as an inflation), ``max_dropped_fraction`` (flag
 sample when more than this fraction of lines, banners and blank lines excepted, is
 dropped), ``fit_window_s`` and ``min_fit_points`` (the Pc fit window), ``drop_level``
 (fraction of the rise the collapse must fall below), ``onset_min_slope_drop`` (relative
-slope decrease at the onset kink for it to count as resolved)."""
+slope decrease at the onset kink for it to count as resolved), ``ramp_level`` (fraction of
+the rise up to which the start-of-inflation hinge is fitted)."""
 
 _UNIT_S = {"ms": 1e-3, "us": 1e-6}
 _WRAP = 2**32
@@ -204,7 +207,6 @@ def _lut(chars: bytes) -> np.ndarray:
     return table
 
 
-_DIGIT = _lut(b"0123456789")
 _NUMBER_CHARS = _lut(b"0123456789,.+-eE\n")
 
 
@@ -253,20 +255,10 @@ def parse_log(data: bytes | str, *, time_unit: str = "ms") -> ParsedLog:
     starts = np.concatenate(([0], ends[:-1] + 1))
     n_lines = ends.size
 
-    is_comma = buf == 44
-    comma_count = np.concatenate(([0], np.cumsum(is_comma)))
-    bad_count = np.concatenate(([0], np.cumsum(~_NUMBER_CHARS[buf])))
-    n_commas = comma_count[ends] - comma_count[starts]
-    n_bad = bad_count[ends] - bad_count[starts]
+    # Per-line counts over [start, next start): the newline itself counts as neither.
+    n_commas = np.add.reduceat(buf == 44, starts)
+    n_bad = np.add.reduceat(~_NUMBER_CHARS[buf], starts)
     candidate = (n_bad == 0) & (n_commas == 1)
-    # The stamp (before the one comma) must be a non-empty run of digits.
-    comma_pos = np.flatnonzero(is_comma)
-    first_comma = comma_pos[np.minimum(np.searchsorted(comma_pos, starts), comma_pos.size - 1)]
-    first_comma = np.where(candidate, first_comma, starts)
-    nondigit = np.concatenate(([0], np.cumsum(~_DIGIT[buf])))
-    stamp_ok = (first_comma > starts) & (nondigit[first_comma] - nondigit[starts] == 0)
-    candidate &= stamp_ok & (ends > first_comma + 1)
-
     lengths = ends - starts
     blank = lengths == 0
     dropped: dict[str, int] = {}
@@ -276,22 +268,16 @@ def parse_log(data: bytes | str, *, time_unit: str = "ms") -> ParsedLog:
     if not candidate.any():
         return ParsedLog(np.empty(0), np.empty(0), n_lines, dropped)
 
-    line_of_byte = np.repeat(np.arange(n_lines), lengths + 1)
-    kept = buf[candidate[line_of_byte]].tobytes()
+    kept = buf[np.repeat(candidate, lengths + 1)].tobytes()
     table = pd.read_csv(BytesIO(kept), header=None, names=["stamp", "value"], engine="c")
-    value = table["value"]
-    if value.dtype == object:
-        # Only when some value has number characters but is not a number ("1-2", "e").
-        value = pd.to_numeric(value, errors="coerce")
-    stamp = table["stamp"].to_numpy()
-    if stamp.dtype == object:
-        # A stamp longer than int64: impossible for millis/micros, so malformed.
-        stamp = pd.to_numeric(table["stamp"], errors="coerce").to_numpy()
-    value = value.to_numpy(dtype=float)
-    finite = np.isfinite(value) & np.isfinite(stamp.astype(float))
-    _add(dropped, "malformed", np.count_nonzero(~finite))
-    stamp = stamp[finite].astype(np.int64)
-    value = value[finite]
+    # Non-numeric columns only arise from number characters that are not numbers
+    # ("1-2", "e", "1.2.3"): those rows become NaN and are dropped as malformed.
+    stamp = pd.to_numeric(table["stamp"], errors="coerce").to_numpy(dtype=float)
+    value = pd.to_numeric(table["value"], errors="coerce").to_numpy(dtype=float)
+    good = np.isfinite(value) & (stamp >= 0) & (stamp == np.round(stamp)) & (stamp < 2**62)
+    _add(dropped, "malformed", np.count_nonzero(~good))
+    stamp = stamp[good].astype(np.int64)
+    value = value[good]
     return _unroll_clock(stamp, value, n_lines, dropped, _UNIT_S[time_unit])
 
 
@@ -506,26 +492,33 @@ def _robust_line(t: np.ndarray, p: np.ndarray, scale: float) -> tuple[np.ndarray
     return coef, cov
 
 
+def _suffix_sums(x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Suffix sums ``sum_{i>=m} x^k`` (k = 0..4) and ``sum_{i>=m} p x^k`` (k = 0..2).
+
+    Column ``m`` holds the sums from sample ``m`` on; column ``n`` is zero.
+    """
+    rows = np.vstack([x**k for k in range(5)] + [p * x**k for k in range(3)])
+    sums = np.zeros((rows.shape[0], x.size + 1))
+    sums[:, :-1] = np.cumsum(rows[:, ::-1], axis=1)[:, ::-1]
+    return sums[:5], sums[5:]
+
+
 def _breakpoint_scan(
-    x: np.ndarray, p: np.ndarray, columns: tuple[int, ...], cand: np.ndarray, c: np.ndarray
+    x: np.ndarray,
+    p: np.ndarray,
+    sums: tuple[np.ndarray, np.ndarray],
+    columns: tuple[int, ...],
+    cand: np.ndarray,
+    c: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """RSS of least-squares fits with a breakpoint ``c`` for every candidate.
 
     The regressors are a subset ``columns`` of ``[1, x, h, h**2]``, ``h = max(x - c, 0)``;
-    ``cand[j]`` is the first sample index with ``x >= c[j]``. Uses suffix sums of powers
-    of ``x`` so every candidate costs O(1). Returns RSS and coefficients per candidate.
+    ``cand[j]`` is the first sample index with ``x >= c[j]``. With the suffix sums of
+    :func:`_suffix_sums` every candidate costs O(1). Returns RSS and coefficients.
     """
-    powers = np.vstack([x**k for k in range(5)])
-    ppowers = np.vstack([p * x**k for k in range(3)])
-
-    def suffix(rows: np.ndarray) -> np.ndarray:
-        total = np.concatenate(
-            (np.cumsum(rows[:, ::-1], axis=1)[:, ::-1], np.zeros((len(rows), 1))), axis=1
-        )
-        return total[:, cand]
-
-    s = suffix(powers)
-    q = suffix(ppowers)
+    s = sums[0][:, cand]
+    q = sums[1][:, cand]
     c1, c2, c3, c4 = c, c**2, c**3, c**4
     sh1 = s[1] - c1 * s[0]
     sh2 = s[2] - 2 * c1 * s[1] + c2 * s[0]
@@ -536,8 +529,8 @@ def _breakpoint_scan(
     sph = q[1] - c1 * q[0]
     sph2 = q[2] - 2 * c1 * q[1] + c2 * q[0]
     n = np.full_like(c, x.size, dtype=float)
-    sx, sx2 = np.full_like(n, x.sum()), np.full_like(n, (x**2).sum())
-    sp, spx = np.full_like(n, p.sum()), np.full_like(n, (p * x).sum())
+    sx, sx2 = np.full_like(n, sums[0][1, 0]), np.full_like(n, sums[0][2, 0])
+    sp, spx = np.full_like(n, sums[1][0, 0]), np.full_like(n, sums[1][1, 0])
     gram = np.array(
         [
             [n, sx, sh1, sh2],
@@ -570,14 +563,15 @@ def _fit_breakpoint(
         return None
     origin, scale = t[0], max(t[-1] - t[0], 1e-12)
     x = (t - origin) / scale
+    sums = _suffix_sums(x, p)
     lo, hi = min_side, n - min_side
     coarse = np.unique(np.linspace(lo, hi - 1, min(_COARSE_CANDIDATES, hi - lo)).astype(int))
-    rss, _ = _breakpoint_scan(x, p, columns, coarse, x[coarse])
+    rss, _ = _breakpoint_scan(x, p, sums, columns, coarse, x[coarse])
     best = int(np.argmin(rss))
     left = coarse[max(best - 1, 0)]
     right = coarse[min(best + 1, coarse.size - 1)]
     fine = np.arange(left, right + 1)
-    rss, _ = _breakpoint_scan(x, p, columns, fine, x[fine])
+    rss, _ = _breakpoint_scan(x, p, sums, columns, fine, x[fine])
     m = int(fine[np.argmin(rss)])
     # Between samples the suffix set is fixed: scan c in (x[m-1], x[m]] and (x[m], x[m+1]].
     cand_parts, c_parts = [], []
@@ -588,7 +582,7 @@ def _fit_breakpoint(
             cand_parts.append(np.full(_REFINE_STEPS, k))
     cand = np.concatenate(cand_parts)
     cs = np.concatenate(c_parts)
-    rss, coef = _breakpoint_scan(x, p, columns, cand, cs)
+    rss, coef = _breakpoint_scan(x, p, sums, columns, cand, cs)
     j = int(np.argmin(rss))
     c_best, beta = float(cs[j]), coef[j]
 
@@ -614,6 +608,7 @@ def detect_events(
     min_fit_points: int = 6,
     drop_level: float = 0.5,
     onset_min_slope_drop: float = 0.1,
+    ramp_level: float = 0.85,
     resolution_kpa: float = 0.0,
 ) -> Events:
     """Start of inflation, onset, collapse and the peak pressure of one inflation.
@@ -634,6 +629,9 @@ def detect_events(
         The collapse falls below ``baseline + drop_level * rise``.
     onset_min_slope_drop : float
         Relative slope decrease at the onset for the kink to count as resolved.
+    ramp_level : float
+        The start-of-inflation hinge is fitted up to ``baseline + ramp_level * rise``:
+        as much of the straight ramp as possible, below the onset's kink.
     resolution_kpa : float
         Quantisation step (kPa), the floor of the noise estimate.
 
@@ -682,7 +680,8 @@ def detect_events(
     t_collapse, t_collapse_se, peak, peak_se = collapse
 
     i_half = int(np.flatnonzero(p[: i_peak + 1] >= rough_base + 0.5 * rise)[0])
-    hinge = _fit_breakpoint(t[: i_half + 1], p[: i_half + 1], (0, 2), min_side=5)
+    i_ramp = int(np.flatnonzero(smooth[: i_peak + 1] >= rough_base + ramp_level * rise)[0])
+    hinge = _fit_breakpoint(t[: i_ramp + 1], p[: i_ramp + 1], (0, 2), min_side=5)
     if hinge is None:
         return Events(False, "no pre-inflation baseline: the log starts in the rise")
     t_start, t_start_se, hinge_coef, _ = hinge
@@ -1009,6 +1008,7 @@ def analyse_log(
         min_fit_points=int(opts["min_fit_points"]),
         drop_level=float(opts["drop_level"]),
         onset_min_slope_drop=float(opts["onset_min_slope_drop"]),
+        ramp_level=float(opts["ramp_level"]),
         resolution_kpa=_resolution_kpa(opts),
     )
     zero = found.baseline_kpa if opts["zero_from_baseline"] and found.ok else 0.0

@@ -213,7 +213,7 @@ def _phi_fast(z: np.ndarray) -> np.ndarray:
     exact, which is the property the truth relies on.
     """
     return 0.5 + 0.5 * np.tanh(
-        np.float32(math.sqrt(2.0 / math.pi)) * (z + np.float32(0.044715) * z**3)
+        np.float32(math.sqrt(2.0 / math.pi)) * (z + np.float32(0.044715) * (z * z * z))
     )
 
 

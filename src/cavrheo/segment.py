@@ -17,7 +17,7 @@ Method (production, ``method="rays"``)
 3. Onset and re-acquisition: on a 4x subsampled ratio image, the largest connected blob
    darker than ``1 - onset_contrast`` (3x3 mean) gives a centre and a size.
 4. Edge: ``n_rays`` rays from the current centre estimate; the ratio is sampled along
-   each ray (bilinear, 0.5 px steps) in a band around the predicted outline, and the
+   each ray (bilinear, 0.5 px steps by default) in a band around the predicted outline, and the
    outer edge is the outermost crossing, going outwards, of the half level between the
    rim and the background, linearly interpolated between samples: a sub-pixel point per
    ray. Searching from the outside in makes the bright centre irrelevant (it is "filled"
@@ -91,7 +91,6 @@ EXTRA_COLUMNS = ("clipped", "quality", "fit_residual_px", "method")
 QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed")
 
 _ONSET_STEP = 4  # subsampling of the onset / re-acquisition detector
-_SAMPLE_STEP_PX = 0.5  # spacing of samples along a ray
 _BORDER_PX = 1.5  # edge points closer than this to the frame border are not fitted
 
 
@@ -123,6 +122,13 @@ class EllipseFit:
     residual_px: float
     n_points: int
     conic: tuple[float, float, float, float, float, float]
+
+    def polar_radius(self, theta: np.ndarray) -> np.ndarray:
+        """Distance from the centre to the ellipse along the directions ``theta`` (rad)."""
+        psi = theta - math.radians(self.angle_deg)
+        return (self.a_px * self.b_px) / np.sqrt(
+            (self.b_px * np.cos(psi)) ** 2 + (self.a_px * np.sin(psi)) ** 2
+        )
 
     def radius_along(self, cx_px: float, cy_px: float, theta: np.ndarray) -> np.ndarray:
         """Distance from (cx_px, cy_px) to the ellipse along the directions ``theta`` (rad)."""
@@ -367,6 +373,8 @@ def _blob(
         return None
     ratio = cv2.blur(ratio, (3, 3))
     mask = (ratio < (1.0 - onset_contrast) * gain).astype(np.uint8)
+    if not mask.any():
+        return None
     n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return None
@@ -460,6 +468,17 @@ def _no_measure(reason: str, quality: str = "no_bubble", n_rays: int = 0, path: 
     )
 
 
+def _clamp(values, lo, hi):
+    """``np.clip`` without its per-call overhead (it dominates on arrays this small)."""
+    return np.minimum(np.maximum(values, lo), hi)
+
+
+def _median(values: np.ndarray) -> float:
+    """Median (upper for even sizes) by partition: np.median's overhead dominates here."""
+    k = len(values) // 2
+    return float(np.partition(values, k)[k])
+
+
 def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Bilinear samples (float32) of ``image`` at float coordinates, clamped to the frame.
 
@@ -468,8 +487,8 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """
     height, width = image.shape
     flat = image.reshape(-1)
-    xc = np.clip(x, 0.0, width - 1.001)
-    yc = np.clip(y, 0.0, height - 1.001)
+    xc = _clamp(x, 0.0, width - 1.001)
+    yc = _clamp(y, 0.0, height - 1.001)
     x0 = xc.astype(np.int32)
     y0 = yc.astype(np.int32)
     fx = (xc - x0).astype(np.float32)
@@ -503,7 +522,7 @@ def _outer_crossing(profile: np.ndarray, level: float | np.ndarray) -> tuple[np.
     p0 = profile[rows, last]
     p1 = profile[rows, np.minimum(last + 1, profile.shape[1] - 1)]
     levr = np.broadcast_to(lev, (len(profile), 1))[:, 0]
-    frac = np.clip((levr - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
+    frac = _clamp((levr - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
     return last + frac, found
 
 
@@ -520,6 +539,8 @@ def measure_frame(
     level: float | None = None,
     n_harmonics: int = 24,
     max_rays: int = 128,
+    sample_step_px: float = 0.5,
+    n_level_passes: int = 2,
     min_valid_fraction: float = 0.5,
     max_residual_px: float = 0.6,
     min_rim_contrast: float = 0.12,
@@ -553,6 +574,11 @@ def measure_frame(
     max_rays : int
         Cap of the default ray count: beyond ~128 rays the per-ray noise is averaged out
         and the cost grows linearly.
+    sample_step_px : float
+        Spacing of the samples along a ray, px.
+    n_level_passes : int
+        Re-measurements of the half level (each followed by a new crossing search);
+        1 suffices when ``level`` comes from the previous frame.
     min_valid_fraction : float
         Below this fraction of usable rays the frame is ``unsure``.
     max_residual_px : float
@@ -576,7 +602,7 @@ def measure_frame(
     height, width = frame.shape
     cx, cy = (float(v) for v in centre_xy_px)
     if n_rays is None:
-        n_rays = int(np.clip(round(2 * math.pi * radius_px / 1.5), 64, max_rays))
+        n_rays = int(_clamp(round(2 * math.pi * radius_px / 1.5), 64, max_rays))
     theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
     ux, uy = np.cos(theta), np.sin(theta)
 
@@ -584,14 +610,20 @@ def measure_frame(
         r_lo = np.full(n_rays, 0.0)
         r_hi = np.full(n_rays, 2.0 * radius_px + 10.0)
     else:
-        r_mid = prior.radius_along(cx, cy, theta) if prior is not None else np.full(n_rays, radius_px)
+        if prior is None:
+            r_mid = np.full(n_rays, radius_px)
+        elif (cx, cy) == (prior.cx_px, prior.cy_px):
+            r_mid = prior.polar_radius(theta)
+        else:
+            r_mid = prior.radius_along(cx, cy, theta)
         r_mid = r_mid + band_shift_px
         r_lo = np.maximum(r_mid - band_px, 0.0)
         r_hi = r_mid + band_px
-    n_samples = int(math.ceil((r_hi - r_lo).max() / _SAMPLE_STEP_PX)) + 1
-    s = r_lo[:, None] + _SAMPLE_STEP_PX * np.arange(n_samples)[None, :]
-    xs = cx + ux[:, None] * s
-    ys = cy + uy[:, None] * s
+    step = float(sample_step_px)
+    n_samples = int(math.ceil((r_hi - r_lo).max() / step)) + 1
+    s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
+    xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
+    ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
     inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
     ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
 
@@ -599,7 +631,7 @@ def measure_frame(
     outer = ratio[:, -max(3, n_samples // 8) :][inside[:, -max(3, n_samples // 8) :]]
     if outer.size < 8:
         return _no_measure("rays leave the frame", "unsure", n_rays, path)
-    gain = float(np.median(outer))
+    gain = _median(outer)
     ratio /= gain
     # Outside the frame the profile is treated as background so that a ray leaving the
     # frame produces no crossing there; such rays are marked clipped below.
@@ -613,22 +645,22 @@ def measure_frame(
     rows = np.arange(n_rays)
     needle = background.needle_mask
     idx, found = _outer_crossing(ratio, lev)
-    for _ in range(2):
+    for _ in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
         # across the bar's sharp edges is not the ratio of the underlying images.
-        r_first = r_lo + idx * _SAMPLE_STEP_PX
-        xi = np.clip(np.rint(cx + ux * r_first).astype(int), 0, width - 1)
-        yi = np.clip(np.rint(cy + uy * r_first).astype(int), 0, height - 1)
+        r_first = r_lo + idx * step
+        xi = _clamp(np.rint(cx + ux * r_first).astype(int), 0, width - 1)
+        yi = _clamp(np.rint(cy + uy * r_first).astype(int), 0, height - 1)
         found_clear = found & ~needle[yi, xi]
         if found_clear.sum() < 6:
             break
         # Re-measure rim (d_in_px inside) and background (4 px outside) next to the edge,
         # then the half level between.
-        d_in_px = np.clip(0.15 * r_first, 2.0, 4.0)
-        i_in = np.clip(np.rint(idx - d_in_px / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
-        i_out = np.clip(np.rint(idx + 4.0 / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
-        rim = float(np.median(ratio[rows[found_clear], i_in[found_clear]]))
-        bg = float(np.median(ratio[rows[found_clear], i_out[found_clear]]))
+        d_in_px = _clamp(0.15 * r_first, 2.0, 4.0)
+        i_in = _clamp(np.rint(idx - d_in_px / step).astype(int), 0, n_samples - 1)
+        i_out = _clamp(np.rint(idx + 4.0 / step).astype(int), 0, n_samples - 1)
+        rim = _median(ratio[rows[found_clear], i_in[found_clear]])
+        bg = _median(ratio[rows[found_clear], i_out[found_clear]])
         if not (bg - rim) >= min_rim_contrast:
             return _no_measure(f"no rim (contrast {bg - rim:.3f})", "no_bubble", n_rays, path)
         lev = 0.5 * (rim + bg)
@@ -637,22 +669,22 @@ def measure_frame(
     if found.sum() < 6:
         return _no_measure("no edge found", "no_bubble", n_rays, path)
 
-    r_edge = r_lo + idx * _SAMPLE_STEP_PX
+    r_edge = r_lo + idx * step
     ex, ey = cx + ux * r_edge, cy + uy * r_edge
     # A ray is clipped when its samples leave the frame before background is confirmed:
     # either no crossing and the ray ran out of the frame, or the edge is at the border.
     out_of_frame = ~inside.all(axis=1)
-    i_conf = np.clip(np.ceil(idx + 3.0 / _SAMPLE_STEP_PX).astype(int), 0, n_samples - 1)
+    i_conf = _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n_samples - 1)
     conf_inside = inside[rows, i_conf]
     near_border = (
         (ex < _BORDER_PX) | (ex > width - 1 - _BORDER_PX) | (ey < _BORDER_PX) | (ey > height - 1 - _BORDER_PX)
     )
     clipped_ray = (out_of_frame & ~found) | (found & (near_border | ~conf_inside))
-    exi = np.clip(np.rint(ex).astype(int), 0, width - 1)
-    eyi = np.clip(np.rint(ey).astype(int), 0, height - 1)
+    exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
+    eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
     on_needle = found & needle[eyi, exi]
     # A crossing at either end of the band means the outline may lie outside the band.
-    margin = 2.0 / _SAMPLE_STEP_PX
+    margin = 2.0 / step
     at_band_edge = found & (((idx < margin) & (r_lo > 0)) | (idx > n_samples - 1 - margin))
     usable = found & ~clipped_ray & ~on_needle & ~at_band_edge
     valid_fraction = float(usable.mean())
@@ -738,9 +770,9 @@ def _polar_area_perimeter(
     phi = np.arctan2(ey[used] - cy, ex[used] - cx) % (2 * math.pi)
     rad = np.hypot(ex[used] - cx, ey[used] - cy)
     grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
-    r_fit = fit.radius_along(cx, cy, grid)
+    r_fit = fit.polar_radius(grid)
     order = np.argsort(phi)
-    phi, resid = phi[order], (rad - fit.radius_along(cx, cy, phi))[order]
+    phi, resid = phi[order], (rad - fit.polar_radius(phi))[order]
     # Interpolate the residual to the ellipse (periodically) and add it back; gaps (needle,
     # rejected rays) get the ellipse itself, because the residual decays to 0 over them.
     resid_grid = np.interp(grid, phi, resid, period=2 * math.pi)
@@ -919,6 +951,7 @@ def segment_movie(
     model: BackgroundModel | None = None
     prior: EllipseFit | None = None
     growth_px = 0.0
+    level: float | None = None
     candidate: int | None = None  # first frame of the current run of good frames
     onset: int | None = None
     fail_run: list[int] = []  # frames since the last good one, after the onset
@@ -953,7 +986,10 @@ def segment_movie(
             small_bg = None if acc is None else acc[::_ONSET_STEP, ::_ONSET_STEP] / n_acc
             blob = None if small_bg is None else _blob(frame, small_bg, onset_contrast)
             if blob is None:
-                acc = frame.astype(np.float32) if acc is None else acc + frame
+                if acc is None:
+                    acc = frame.astype(np.float32)
+                else:
+                    np.add(acc, frame, out=acc, casting="unsafe")
                 n_acc += 1
                 if n_acc >= n_background:
                     model = build_background(acc / n_acc, n_frames=n_acc)
@@ -973,6 +1009,8 @@ def segment_movie(
                 prior=prior,
                 band_px=max(4.0, 0.06 * prior.a_px, 2.0 * growth_px),
                 band_shift_px=growth_px,
+                level=level,
+                n_level_passes=1,
                 **opts,
             )
         if m is None or not m.ok:
@@ -994,7 +1032,7 @@ def segment_movie(
         rows.append(row)
         if good:
             growth_px = 0.0 if prior is None else max(m.ellipse.a_px - prior.a_px, 0.0)
-            prior = m.ellipse
+            prior, level = m.ellipse, m.level
             candidate = index if candidate is None else candidate
             fail_run = []
             if onset is None and index - candidate + 1 >= n_confirm:

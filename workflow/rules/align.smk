@@ -18,6 +18,8 @@ rule align:
         ),
     log:
         "results/logs/align/{sample}.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         override_s=lambda w: sample_row(w).get("clock_offset_s", ""),
     script:

@@ -12,6 +12,8 @@ if DEMO:
             truth_frames=f"{DATA_DIR}/truth/frames/{{sample}}.csv",
         log:
             "results/logs/demo/{sample}.log",
+        conda:
+            "../envs/cavrheo.yaml"
         params:
             row=sample_row,
             seed=config["demo"]["seed"],
@@ -29,6 +31,8 @@ if DEMO:
             truth_materials=f"{DATA_DIR}/truth/materials.json",
         log:
             "results/logs/demo/sheet.log",
+        conda:
+            "../envs/cavrheo.yaml"
         params:
             rows=[row for row in SAMPLES.to_dict("records")],
             seed=config["demo"]["seed"],

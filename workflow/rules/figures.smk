@@ -48,6 +48,8 @@ rule figures:
         ),
     log:
         "results/logs/figures.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         sample_ids=SAMPLE_IDS,
         truth_dir=str(DATA_DIR / "truth") if DEMO else "",
@@ -66,6 +68,8 @@ rule qc_montage:
         ),
     log:
         "results/logs/qc_montage.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         sample_ids=SAMPLE_IDS,
     script:

@@ -15,6 +15,8 @@ rule kinetics:
         ),
     log:
         "results/logs/kinetics/{sample}.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         options=config["kinetics"],
     script:

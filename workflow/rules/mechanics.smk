@@ -16,8 +16,10 @@ rule materials:
         ),
     log:
         "results/logs/materials.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
-        data_dir=str(DATA_DIR),
+        data_dir=lambda wildcards, input: str(Path(input.sheet).parent),
         held_strain=0.10,
     script:
         "../../scripts/materials.py"
@@ -34,6 +36,8 @@ rule verification:
         "results/logs/verification.log",
     benchmark:
         "results/benchmarks/rules/verification.tsv"
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         outer_radius_mm=config["mechanics"]["outer_radius_mm"],
     script:
@@ -60,6 +64,8 @@ rule mechanics:
         "results/logs/mechanics/{sample}.log",
     benchmark:
         "results/benchmarks/rules/mechanics/{sample}.tsv"
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         gel=lambda w: SAMPLES.loc[w.sample, "gel"],
         material=mechanics_material,

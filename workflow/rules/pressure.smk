@@ -9,6 +9,8 @@ rule pressure:
         meta="results/pressure/{sample}.json",
     log:
         "results/logs/pressure/{sample}.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         calibration=config["pressure"],
     script:

@@ -12,6 +12,8 @@ rule segment:
         "results/logs/segment/{sample}.log",
     benchmark:
         "results/benchmarks/rules/segment/{sample}.tsv"
+    conda:
+        "../envs/cavrheo.yaml"
     threads: 1
     params:
         fps=sample_fps,

@@ -13,6 +13,8 @@ rule summary:
         "results/samples/{sample}.json",
     log:
         "results/logs/summary/{sample}.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         row=sample_row,
         gel=gel_of,

@@ -23,6 +23,8 @@ rule tables:
         markdown="results/tables/tables.md",
     log:
         "results/logs/tables.log",
+    conda:
+        "../envs/cavrheo.yaml"
     params:
         sample_ids=SAMPLE_IDS,
     script:

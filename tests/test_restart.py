@@ -1,0 +1,77 @@
+"""A run killed mid-way and started again redoes only the unfinished jobs.
+
+The run is killed (SIGKILL, the whole process group: the worst case, no clean-up) as
+soon as Snakemake reports a finished segmentation; the restart, with the workflow's
+default profile as a user would run it, must not plan that job again and must finish.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import time
+
+from conftest import snakemake_command
+
+ONLY = "only_samples=[E_1000_b1,VE_1000_b1]"
+
+
+def _jobs(text: str) -> dict[str, tuple[str, str]]:
+    """jobid -> (rule, sample) from Snakemake's job announcements."""
+    jobs = {}
+    for block in re.split(r"\n(?=(?:local)?rule \w+:)", text):
+        rule = re.match(r"(?:local)?rule (\w+):", block.strip())
+        jobid = re.search(r"jobid: (\d+)", block)
+        sample = re.search(r"wildcards: sample=([\w.-]+)", block)
+        if rule and jobid:
+            jobs[jobid.group(1)] = (rule.group(1), sample.group(1) if sample else "")
+    return jobs
+
+
+def test_killed_run_restarts_where_it_stopped(tmp_path):
+    command = snakemake_command(tmp_path, "--cores", "2", "--config", ONLY, profile=True)
+    process = subprocess.Popen(
+        command,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    log, finished = "", None
+    deadline = time.monotonic() + 300
+    try:
+        for line in process.stderr:
+            log += line
+            match = re.search(r"Finished jobid: (\d+) \(Rule: segment\)", line)
+            if match:
+                finished = match.group(1)
+                break
+            assert time.monotonic() < deadline, "no segmentation finished in time"
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert finished is not None, log[-3000:]
+    done_sample = _jobs(log)[finished][1]
+
+    restart = subprocess.run(
+        snakemake_command(tmp_path, "-n", "--cores", "2", "--config", ONLY, profile=True),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert restart.returncode == 0, restart.stderr[-3000:]
+    planned = set(_jobs(restart.stdout).values())
+    assert ("segment", done_sample) not in planned, "a finished job was planned again"
+    assert ("demo_sample", done_sample) not in planned
+    assert ("kinetics", done_sample) in planned, "the unfinished rest of the chain is missing"
+
+    final = subprocess.run(
+        snakemake_command(tmp_path, "--cores", "2", "--config", ONLY, profile=True),
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert final.returncode == 0, final.stderr[-3000:]
+    assert (tmp_path / "results" / "samples.csv").exists()

@@ -1,0 +1,130 @@
+"""End to end through the CLI: the demo on a few samples, the contract, the truth, re-runs.
+
+The workflow generates its own demo folder (``cavrheo.synth``) and analyses it like a
+lab folder; the ground truth written beside the data is read only here.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import run_snakemake
+
+from cavrheo.contract import (
+    FRAME_COLUMNS,
+    MECHANICS_COLUMNS,
+    MECHANICS_MODELS,
+    PRESSURE_COLUMNS,
+    SAMPLE_COLUMNS,
+    VERIFICATION_COLUMNS,
+)
+
+SAMPLES = ["E_0500_b1", "E_4000_b2", "VE_8000_b3"]
+ONLY = "only_samples=[" + ",".join(SAMPLES) + "]"
+
+
+def _plan(result) -> dict[str, int]:
+    """Rule -> job count from a dry run's "Job stats" table."""
+    stats = result.stdout.split("Job stats:")[-1]
+    counts = {}
+    for line in stats.splitlines():
+        match = re.match(r"^(\w+)\s+(\d+)$", line.strip())
+        if match and match.group(1) != "total":
+            counts[match.group(1)] = int(match.group(2))
+    return counts
+
+
+def _planned_samples(result) -> set[str]:
+    return set(re.findall(r"wildcards: sample=([\w.-]+)", result.stdout))
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory) -> Path:
+    """One full run of the workflow on three demo samples."""
+    workdir = tmp_path_factory.mktemp("demo_run")
+    run_snakemake(workdir, "--cores", "2", "--config", ONLY, check=True)
+    return workdir
+
+
+def test_contract_files_and_columns(demo_run):
+    results = demo_run / "results"
+    samples = pd.read_csv(results / "samples.csv")
+    assert list(samples.columns[: len(SAMPLE_COLUMNS)]) == list(SAMPLE_COLUMNS)
+    assert sorted(samples["sample"]) == sorted(SAMPLES)
+    assert set(samples["status"]) <= {"ok", "flagged", "failed"}
+    for sample in SAMPLES:
+        frames = pd.read_csv(results / "frames" / f"{sample}.csv")
+        assert list(frames.columns[: len(FRAME_COLUMNS)]) == list(FRAME_COLUMNS)
+        assert frames["frame"].tolist() == list(range(len(frames))), "a frame row is missing"
+        np.testing.assert_allclose(frames["time_s"], frames["frame"] / 240.0)
+        pressure = pd.read_csv(results / "pressure" / f"{sample}.csv")
+        assert list(pressure.columns[:2]) == list(PRESSURE_COLUMNS)
+        mechanics = pd.read_csv(results / "mechanics" / f"{sample}.csv")
+        assert list(mechanics.columns[: len(MECHANICS_COLUMNS)]) == list(MECHANICS_COLUMNS)
+        assert set(mechanics["model"]) <= set(MECHANICS_MODELS)
+        assert len(list((results / "qc" / sample).glob("*.png"))) >= 1
+    for name in ("table1", "table2", "table3", "table4"):
+        assert (results / "tables" / f"{name}.csv").stat().st_size > 0
+    table3 = pd.read_csv(results / "tables" / "table3.csv")
+    for column in ("gel", "rate_ul_min", "n", "pc_kpa_mean", "pc_kpa_sd", "gc_j_m2_mean"):
+        assert column in table3.columns
+    verification = pd.read_csv(results / "tables" / "verification.csv")
+    assert list(verification.columns[: len(VERIFICATION_COLUMNS)]) == list(VERIFICATION_COLUMNS)
+    assert (results / "qc.csv").exists()
+    assert (results / "figures" / "qc_montage.png").stat().st_size > 0
+
+
+def test_recovers_ground_truth(demo_run):
+    """Pc, R0, R1, tau and t_init against the generator's truth.
+
+    Tolerances: Pc 0.3 kPa (about one ADC count, 0.25 kPa, plus the local-fit error);
+    R0, R1 within 3 % and tau within 6 % (the issue's goals are 2 % and 5 %; a margin for
+    the few frames of the fastest E samples); t_init within 20 ms (the alignment is good
+    to about a frame, 4.2 ms, plus the start-of-inflation estimate on a slow ramp).
+    """
+    samples = pd.read_csv(demo_run / "results" / "samples.csv").set_index("sample")
+    truth_dir = demo_run / "results" / "demo" / "truth" / "samples"
+    for sample in SAMPLES:
+        truth = json.loads((truth_dir / f"{sample}.json").read_text())
+        got = samples.loc[sample]
+        assert got["status"] != "failed", got["reason"]
+        assert abs(got["pc_kpa"] - truth["pc_kpa"]) < 0.3, sample
+        assert abs(got["gc_j_m2"] / truth["gc_j_m2"] - 1) < 0.05, sample
+        assert abs(got["t_init_s"] - truth["t_init_s"]) < 0.020, sample
+        assert abs(got["r0_mm"] / truth["r0_mm"] - 1) < 0.03, sample
+        assert abs(got["r1_mm"] / truth["r1_mm"] - 1) < 0.03, sample
+        assert abs(got["tau_ms"] / truth["tau_ms"] - 1) < 0.06, sample
+        assert got["ar_turn_kind"] == truth["ar_turn_kind"], sample
+
+
+def test_second_run_has_nothing_to_do(demo_run):
+    result = run_snakemake(demo_run, "-n", "--cores", "2", "--config", ONLY, check=True)
+    assert "Nothing to be done" in result.stdout + result.stderr
+
+
+def test_editing_youngs_modulus_reruns_only_gc_and_tables(demo_run, tmp_path):
+    extra = tmp_path / "stiffer.yaml"
+    extra.write_text("gels:\n  E:\n    youngs_modulus_kpa: 14.0\n")
+    result = run_snakemake(
+        demo_run, "-n", "--cores", "2", "--config", ONLY, extra_config=extra, check=True
+    )
+    plan = _plan(result)
+    assert set(plan) <= {"summary", "tables", "figures", "all"}, plan
+    assert plan.get("summary") == 2, plan  # the two E samples
+    assert _planned_samples(result) == {"E_0500_b1", "E_4000_b2"}
+
+
+def test_deleting_frames_reruns_only_that_sample(demo_run, tmp_path):
+    workdir = tmp_path / "copy"
+    shutil.copytree(demo_run, workdir, symlinks=True)
+    (workdir / "results" / "frames" / "E_4000_b2.csv").unlink()
+    result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
+    plan = _plan(result)
+    assert plan.get("segment") == 1 and "pressure" not in plan and "demo_sample" not in plan
+    assert _planned_samples(result) == {"E_4000_b2"}
