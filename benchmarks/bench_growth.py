@@ -6,7 +6,8 @@ conventions, 240 fps over the growth window) gets Gaussian noise (R: ``--r-noise
 AR: each of ``--ar-noise``) and two outlier frames, and is analysed by ``fit_growth``,
 ``ar_turn`` and ``gvg_min_ms``. Prints, per AR noise level, the share of samples meeting
 the issue's goals (R0, R1 within 2 %, tau within 5 %, AR kind right, turn time within one
-frame, t_gvg_min within half a frame) and the worst errors.
+frame, t_gvg_min within half a frame), the worst errors, and the rms of the turn-time error
+divided by its reported standard error (~1 when ``t_se_ms`` is honest).
 
     python benchmarks/bench_growth.py --seeds 5
 """
@@ -39,7 +40,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--r-noise", type=float, default=0.003)
-    parser.add_argument("--ar-noise", type=float, nargs="+", default=[0.005, 0.01, 0.02])
+    parser.add_argument("--ar-noise", type=float, nargs="+", default=[0.001, 0.005, 0.01, 0.02])
     args = parser.parse_args()
     table = synth.demo_sample_table()
     for ar_noise in args.ar_noise:
@@ -48,7 +49,9 @@ def main() -> None:
         for seed in range(args.seeds):
             rng = np.random.default_rng([seed, 12345])
             for rec in table.itertuples():
-                truth = synth.sample_truth(rec.sample, rec.gel, rec.batch, rec.rate_ul_min, seed=seed)
+                truth = synth.sample_truth(
+                    rec.sample, rec.gel, rec.batch, rec.rate_ul_min, seed=seed
+                )
                 t, r, ar = _draw(truth, rng, args.r_noise, ar_noise)
                 start = time.process_time()
                 fit = growth.fit_growth(t, r)
@@ -65,6 +68,7 @@ def main() -> None:
                         turn.kind == truth.ar_turn_kind,
                         abs(turn.t_ms - truth.t_ar_turn_ms),
                         abs(t_gvg - truth.t_gvg_min_ms),
+                        (turn.t_ms - truth.t_ar_turn_ms) / turn.t_se_ms,
                     )
                 )
         gel = np.array([row[0] for row in rows])
@@ -78,7 +82,8 @@ def main() -> None:
                 f"(max {a[:, 1].max():.4f} {a[:, 2].max():.4f} {a[:, 3].max():.4f}) | "
                 f"kind {a[:, 4].mean():.3f} turn<1fr {np.mean(a[:, 5] < FRAME_MS):.3f} "
                 f"(p95 {np.nanpercentile(a[:, 5], 95):.2f} ms, max {np.nanmax(a[:, 5]):.2f}) | "
-                f"gvg<0.5fr {np.mean(a[:, 6] < 0.5 * FRAME_MS):.3f} (max {a[:, 6].max():.3f} ms)"
+                f"gvg<0.5fr {np.mean(a[:, 6] < 0.5 * FRAME_MS):.3f} (max {a[:, 6].max():.3f} ms) | "
+                f"turn z rms {np.sqrt(np.nanmean(a[:, 7] ** 2)):.2f}"
             )
 
 

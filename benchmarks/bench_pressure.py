@@ -104,12 +104,23 @@ def speed(folder: Path, *, repeats: int = 3) -> pd.DataFrame:
         ("parse_log", lambda: parse_log(data)),
         ("analyse_log", lambda: analyse_log(path)),
     ):
-        best = np.inf
+        # Wall time and process CPU time: on a shared machine the CPU time is the one
+        # that does not grow with the other users' load.
+        wall = cpu = np.inf
         for _ in range(repeats):
-            tic = time.perf_counter()
+            tic, tic_cpu = time.perf_counter(), time.process_time()
             run()
-            best = min(best, time.perf_counter() - tic)
-        rows.append({"step": step, "lines": text.count("\n"), "best_of": repeats, "time_s": best})
+            wall = min(wall, time.perf_counter() - tic)
+            cpu = min(cpu, time.process_time() - tic_cpu)
+        rows.append(
+            {
+                "step": step,
+                "lines": text.count("\n"),
+                "best_of": repeats,
+                "wall_s": wall,
+                "cpu_s": cpu,
+            }
+        )
     return pd.DataFrame(rows)
 
 

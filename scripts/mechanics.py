@@ -37,9 +37,9 @@ n = int(kinetics.get("n_growth_frames") or 0)
 t0 = number(kinetics.get("growth_t0_movie_s"))
 fps = 1.0 / np.median(np.diff(frames["time_s"])) if len(frames) > 1 else math.nan
 
-if not (math.isfinite(r0) and math.isfinite(tau) and n >= 2 and math.isfinite(fps)):
-    meta.update(status="flagged", reason="mechanics skipped: no growth-law fit")
-else:
+
+def wall_stresses():
+    """RP terms, the chosen mechanics level and the aligned pressure on the frame times."""
     t_s = np.arange(n) / fps
     r_m = growth_law_mm(t_s, r0, r1, tau, nu=nu) * 1e-3
     v = growth_velocity_mm_s(t_s, r0, r1, tau, nu=nu) * 1e-3
@@ -111,6 +111,17 @@ else:
     for name in ("elastic", "viscous"):
         diff = table[f"wall_stress_{name}_kpa"] - table[f"rp_{name}_kpa"]
         meta[f"fe_minus_rp_{name}_max_kpa"] = float(np.nanmax(np.abs(diff)))
+    return table
+
+
+if not (math.isfinite(r0) and math.isfinite(tau) and n >= 2 and math.isfinite(fps)):
+    meta.update(status="flagged", reason="mechanics skipped: no growth-law fit")
+else:
+    try:
+        table = wall_stresses()
+    except Exception as err:  # a numerical failure flags this sample, never the batch
+        log.exception("mechanics failed")
+        meta.update(status="flagged", reason=f"mechanics failed: {type(err).__name__}: {err}")
 write_csv(snakemake.output.table, table)
 write_json(snakemake.output.meta, meta)
 save_figure(

@@ -7,6 +7,8 @@ series drawn with the synthetic conventions documented in the module.
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cavrheo import growth
 
@@ -334,9 +336,13 @@ def test_deborah_hand_value():
 
 
 def _equation_residual(x, a, b, c):
-    """Residual of A x ln x + C x + B relative to the largest term."""
+    """Residual of A x ln x + C x + B relative to the largest term and to A x.
+
+    A x is how much A x ln x changes per unit relative change of x; it sets the scale
+    near x = 1, where x ln x cancels and a double x cannot make the terms agree to better
+    than ~1e-16 A x."""
     terms = np.array([a * x * np.log(x), c * x, b])
-    return abs(terms.sum()) / np.max(np.abs(terms))
+    return abs(terms.sum()) / max(np.max(np.abs(terms)), abs(a * x))
 
 
 @pytest.mark.parametrize(
@@ -396,3 +402,18 @@ def test_r_min_bad_input():
         growth.r_min_ratio(
             mu_pa=-1.0, density_kg_m3=1000.0, delta_p_pa=1.0, surface_tension_n_m=0.0, r0_m=1e-3
         )
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    a=st.floats(1e-2, 1e4),
+    b=st.floats(-1e4, -1e-6),
+    c=st.floats(-50.0, 1e4),
+)
+def test_solve_x_log_x_property(a, b, c):
+    """With a > 0 > b (the physical signs of eq. 2) the root is real, unique and exact."""
+    x = growth.solve_x_log_x(a, b, c)
+    if np.isfinite(x):
+        assert _equation_residual(x, a, b, c) < 1e-10
+    else:  # only when x overflows: x ~ exp(-c/a) with c/a < -700
+        assert c / a < -700

@@ -10,6 +10,8 @@ import av
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cavrheo import synth
 from cavrheo.scene import ellipse_area_perimeter
@@ -60,7 +62,8 @@ def test_drawn_r_eff_is_the_growth_law(sample):
     assert frames["detected"].iloc[truth.collapse_frame :].eq(0).all()
     assert frames["r_eff_mm"].iloc[truth.collapse_frame :].isna().all()
     shrinking = frames.iloc[truth.onset_frame + truth.n_growth + 1 : truth.collapse_frame]
-    assert len(shrinking) == truth.n_shrink
+    assert len(shrinking) == truth.n_shrink and shrinking["phase"].eq("collapse").all()
+    assert growth["phase"].eq("growth").all() and growth["frame"].iloc[-1] == truth.peak_frame
     assert (shrinking["r_eff_mm"] < growth["r_eff_mm"].iloc[-1]).all()
     np.testing.assert_allclose(frames["time_s"], frames["frame"] / 240.0)
 
@@ -113,7 +116,7 @@ def test_ar_patterns_turn_where_the_truth_says():
         t = np.arange(0.0, tr.growth_window_s, 1e-4)
         ar = synth.aspect_ratio(tr, t)
         assert np.all(np.diff(ar) < 0) and 1.2 <= ar[0] <= 1.3
-        ar_inf = tr.ar_turn
+        ar_inf = tr.ar_floor
         at_turn = synth.aspect_ratio(tr, tr.t_ar_turn_ms / 1e3)
         assert (at_turn - ar_inf) / (ar[0] - ar_inf) == pytest.approx(0.05, rel=1e-9)
         assert at_turn == pytest.approx(tr.ar_at_turn, rel=1e-12)
@@ -226,3 +229,22 @@ def test_sample_sheet_and_materials(tmp_path):
     assert truth["gels"]["E"]["c10_mean_kpa"] == pytest.approx(2.095)
     assert truth["gels"]["E"]["e0_kpa"] == pytest.approx(12.57)
     assert truth["gels"]["VE"]["tau2_s"] == pytest.approx(90.4 * 60)
+
+
+def test_clipped_flags_ellipses_leaving_the_frame():
+    """A bubble centred 10 px from the left edge (R0 > 20 px) is clipped on every detected
+    frame; the same bubble at the drawn centre never is (largest E bubble < 4 mm)."""
+    truth = _truth("E_2000_b1")
+    assert synth.frame_truth_table(truth)["clipped"].sum() == 0
+    edge = synth.frame_truth_table(dataclasses.replace(truth, cx_px=10.0))
+    assert (edge["clipped"] == edge["detected"]).all() and edge["clipped"].sum() > 20
+
+
+@settings(max_examples=200, deadline=None)
+@given(r_eff=st.floats(0.05, 50.0), ar=st.floats(1.0, 3.0))
+def test_semi_axes_reproduce_r_eff_and_ar(r_eff, ar):
+    """b = 2 E(m) R_eff / pi, a = AR b is the ellipse with 2A/P = R_eff (float rounding)."""
+    a, b = synth.semi_axes_from_r_eff(r_eff, ar)
+    area, perim = ellipse_area_perimeter(float(a), float(b))
+    assert 2 * area / perim == pytest.approx(r_eff, rel=1e-12)
+    assert a / b == pytest.approx(ar, rel=1e-12)

@@ -368,7 +368,12 @@ def wall_stress_history(
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
     t, a, ar = _check_history(time_s, radius_m, aspect_ratio)
-    vel = None if velocity_m_s is None else np.asarray(velocity_m_s, dtype=float).ravel()
+    if velocity_m_s is None:
+        vel = np.gradient(a, t, edge_order=2)
+    else:
+        vel = np.asarray(velocity_m_s, dtype=float).ravel()
+        if vel.shape != a.shape or not np.all(np.isfinite(vel)):
+            raise ValueError("velocity_m_s must be finite and match radius_m")
     r0 = float(a[0])
     stretch = a / r0
     start = time.process_time()
@@ -396,14 +401,16 @@ def wall_stress_history(
 
     def fe_1d():
         disc = _disc_1d(r0, outer_radius_m, n_elements_1d)
-        return solve_history(disc, material.law(), t, a, ar), disc.description
+        return solve_history(disc, material.law(), t, a, ar, vel), disc.description
 
     def fe_axisym(mesh, idx=None):
         disc = cylinder_axisym(
             r0, sample_radius_m, sample_half_height_m, n_radial=mesh[0], n_theta=mesh[1]
         )
         sel = slice(None) if idx is None else idx
-        return solve_history(disc, material.law(), t[sel], a[sel], ar[sel]), disc.description
+        return solve_history(
+            disc, material.law(), t[sel], a[sel], ar[sel], vel[sel]
+        ), disc.description
 
     if level == "closed_form":
         el, vi = closed()
@@ -445,7 +452,7 @@ def wall_stress_history(
     if r2c.ok:
         # The 1D FE on the same sub-sampled steps, so time discretisation cancels.
         d1 = _disc_1d(r0, outer_radius_m, n_elements_1d)
-        r1s = solve_history(d1, material.law(), t[idx], a[idx], ar[idx])
+        r1s = solve_history(d1, material.law(), t[idx], a[idx], ar[idx], vel[idx])
         err_1d_2d = _rel_diff(
             (r2c.wall_stress_elastic_pa, r2c.wall_stress_viscous_pa),
             (r1s.wall_stress_elastic_pa, r1s.wall_stress_viscous_pa),

@@ -116,33 +116,49 @@ class MaterialState:
     s0: np.ndarray  # (3, 3, n) elastic isochoric PK2 stress, Pa
     q: np.ndarray  # (2, 3, 3, n) Prony internal variables, Pa
     f_hist: list[np.ndarray] = field(default_factory=list)  # last two F, newest last
-    t_hist: list[float] = field(default_factory=list)  # their times, s
+    a_hist: list[float] = field(default_factory=list)  # cavity radius of each, m
+    time_s: float = 0.0  # time of the newest state
 
     @classmethod
-    def undeformed(cls, n: int, time_s: float) -> MaterialState:
+    def undeformed(cls, n: int, time_s: float, r0_m: float) -> MaterialState:
         eye = np.repeat(np.eye(3)[:, :, None], n, axis=2)
-        return cls(np.zeros((3, 3, n)), np.zeros((2, 3, 3, n)), [eye], [time_s])
+        return cls(np.zeros((3, 3, n)), np.zeros((2, 3, 3, n)), [eye], [r0_m], time_s)
 
 
-def bdf_weights(times: list[float], t_new: float) -> np.ndarray:
-    """Weights ``w`` with ``dy/dt(t_new) ~ w[0] y_new + w[1] y_-1 + w[2] y_-2``.
+@dataclass(frozen=True)
+class Target:
+    """Prescribed state of one step: time (s), cavity radius (m), its rate (m/s), AR."""
+
+    time_s: float
+    a_m: float
+    adot_m_s: float
+    ar: float
+
+
+def bdf_weights(xs: list[float], x_new: float) -> np.ndarray:
+    """Weights ``w`` with ``dy/dx(x_new) ~ w[0] y_new + w[1] y_-1 + w[2] y_-2``.
 
     Variable-step BDF2 when two past states exist, backward Euler otherwise.
     """
-    h2 = t_new - times[-1]
-    if len(times) < 2:
+    h2 = x_new - xs[-1]
+    if len(xs) < 2:
         return np.array([1.0 / h2, -1.0 / h2, 0.0])
-    h1 = times[-1] - times[-2]
+    h1 = xs[-1] - xs[-2]
     return np.array(
         [(2 * h2 + h1) / (h2 * (h2 + h1)), -(h2 + h1) / (h1 * h2), h2 / (h1 * (h2 + h1))]
     )
 
 
-def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState, t_new: float):
+def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState, target: Target):
     """First Piola-Kirchhoff stress and the pieces needed for the wall-stress split.
 
     Returns ``(P, J, S0, q_new, dissipation_density)``; works on complex ``F`` for the
     complex-step tangent.
+
+    The deformation rate is ``dF/dt = (dF/da) da/dt``: ``dF/da`` the BDF2 difference of
+    the converged states along the loading path (in the cavity radius, not in time), and
+    ``da/dt`` the prescribed wall speed. The path F(a) is smooth where F(t) is not (the
+    growth law is exponential in time), so this stays accurate on coarse frames.
     """
     J = _det3(F)
     Finv = _inv3(F, J)
@@ -151,7 +167,7 @@ def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState,
     I1 = _tr(C)
     eye = np.eye(3)[:, :, None]
     S0 = law.mu_pa * J ** (-2.0 / 3.0) * (eye - I1 / 3.0 * Cinv)
-    dt = t_new - state.t_hist[-1]
+    dt = target.time_s - state.time_s
     g = np.asarray(law.prony_g)
     S_iso = (1.0 - g.sum()) * S0
     q_new = np.empty(state.q.shape, dtype=S0.dtype)
@@ -162,12 +178,12 @@ def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState,
         S_iso = S_iso + g[k] * q_new[k]
     S = S_iso + p * J * Cinv
     dissipation = np.zeros(J.shape, dtype=J.dtype)
-    if law.eta_pa_s > 0:
-        w = bdf_weights(state.t_hist, t_new)
-        Fdot = w[0] * F + w[1] * state.f_hist[-1]
+    if law.eta_pa_s > 0 and target.a_m != state.a_hist[-1]:
+        w = bdf_weights(state.a_hist, target.a_m)
+        dFda = w[0] * F + w[1] * state.f_hist[-1]
         if len(state.f_hist) > 1:
-            Fdot = Fdot + w[2] * state.f_hist[-2]
-        L = _mm(Fdot, Finv)
+            dFda = dFda + w[2] * state.f_hist[-2]
+        L = target.adot_m_s * _mm(dFda, Finv)
         D = 0.5 * (L + np.swapaxes(L, 0, 1))
         devD = D - _tr(D) / 3.0 * eye
         tau_v = 2.0 * law.eta_pa_s * J * devD
@@ -233,21 +249,21 @@ class Discretisation:
         """Work-conjugate generalised stress of each active component (n_comp, n)."""
         return np.stack([sum(P[i, j] for i, j in idx) for idx in self.comp_index])
 
-    def assemble(self, law: MaterialLaw, x: np.ndarray, state: MaterialState, t_new: float):
+    def assemble(self, law: MaterialLaw, x: np.ndarray, state: MaterialState, target: Target):
         """Residual, tangent and the converged-state pieces at trial solution ``x``."""
         comps, p = self.fields(x)
         shape = comps.shape[1:]
         nc = comps.shape[0]
         F = self.full_f(comps)
         pr = p.ravel()
-        P, J, S0, q_new, diss = stress(law, F, pr, state, t_new)
+        P, J, S0, q_new, diss = stress(law, F, pr, state, target)
         Phat = self.hat(P).reshape((nc,) + shape)
         A = np.empty((nc, nc) + shape)
         dJ = np.empty((nc,) + shape)
         for d in range(nc):
             cc = comps.astype(complex)
             cc[d] += 1j * _CSTEP
-            Pc, Jc, *_ = stress(law, self.full_f(cc), pr, state, t_new)
+            Pc, Jc, *_ = stress(law, self.full_f(cc), pr, state, target)
             A[:, d] = (self.hat(Pc).imag / _CSTEP).reshape((nc,) + shape)
             dJ[d] = (Jc.imag / _CSTEP).reshape(shape)
         Jr = J.reshape(shape)
@@ -281,16 +297,17 @@ def newton_step(
     law: MaterialLaw,
     x: np.ndarray,
     state: MaterialState,
-    t_new: float,
+    target: Target,
     *,
     max_iter: int = 20,
-    u_tol: float = 1e-10,
-    p_tol: float = 1e-9,
+    u_tol: float = 1e-7,
+    p_tol: float = 1e-6,
 ):
     """Newton iterations at fixed Dirichlet values (already set in ``x``).
 
     Converged when the last increment is below ``u_tol * r0`` in displacement and
-    ``p_tol * mu`` in pressure (Newton is quadratic here, so the error is far smaller).
+    ``p_tol * mu`` in pressure: the tangent is exact, so convergence is quadratic and the
+    error left after such an increment is of the order of its square.
     Returns ``(x, outcome, pieces, residual)``; ``pieces`` as in ``assemble``.
     """
     free = disc._free
@@ -298,7 +315,7 @@ def newton_step(
     pieces: tuple = ()
     r = np.zeros(0)
     for it in range(1, max_iter + 1):
-        r, K, pieces = disc.assemble(law, x, state, t_new)
+        r, K, pieces = disc.assemble(law, x, state, target)
         if not np.all(np.isfinite(r)) or np.min(pieces[4]) <= 0:
             return x, StepOutcome(False, it, "element inverted (J <= 0) or non-finite"), pieces, r
         try:
@@ -312,7 +329,7 @@ def newton_step(
         du = np.max(np.abs(dx[is_u]), initial=0.0)
         dp = np.max(np.abs(dx[~is_u]), initial=0.0)
         if du < u_tol * disc.r0_m and dp < p_tol * law.mu_pa:
-            r, K, pieces = disc.assemble(law, x, state, t_new)
+            r, K, pieces = disc.assemble(law, x, state, target)
             if np.min(pieces[4]) <= 0:
                 return x, StepOutcome(False, it, "element inverted (J <= 0)"), pieces, r
             return x, StepOutcome(True, it, ""), pieces, r
@@ -499,108 +516,121 @@ class HistoryResult:
     newton_iterations: int
 
 
+def _viscous_wall_stress(disc, law, state, target, F_new) -> float:
+    """Dissipation rate over cavity-volume rate, written so that adot cancels."""
+    if law.eta_pa_s == 0 or target.a_m == state.a_hist[-1]:
+        return 0.0
+    w = bdf_weights(state.a_hist, target.a_m)
+    dFda = w[0] * F_new + w[1] * state.f_hist[-1]
+    if len(state.f_hist) > 1:
+        dFda = dFda + w[2] * state.f_hist[-2]
+    J = _det3(F_new)
+    G = _mm(dFda, _inv3(F_new, J))
+    D = 0.5 * (G + np.swapaxes(G, 0, 1))
+    devD = D - _tr(D) / 3.0 * np.eye(3)[:, :, None]
+    density = 2.0 * law.eta_pa_s * J * np.einsum("ij...,ij...->...", devD, devD)
+    return target.adot_m_s * float(np.sum(density.reshape(disc.dV.shape) * disc.dV)) / target.a_m**2
+
+
 def solve_history(
     disc: Discretisation,
     law: MaterialLaw,
     time_s: np.ndarray,
     radius_m: np.ndarray,
     aspect_ratio: np.ndarray,
+    velocity_m_s: np.ndarray,
     *,
-    max_cutbacks: int = 8,
+    max_da_frac: float = 0.1,
+    max_cutbacks: int = 6,
 ) -> HistoryResult:
-    """March the prescribed cavity history; Newton per step, halving the step on failure.
+    """March the prescribed cavity history with Newton, sub-stepping and cut-back.
 
-    Intermediate states of a cut step come from monotone (PCHIP) interpolation of the
-    prescribed radius and aspect ratio. On failure the arrays are NaN from the failed
-    output step on and ``max_stretch_reached`` is the last converged a / r0.
+    Each output interval is split so that the radius grows by at most ``max_da_frac``
+    of itself per step (load stepping); a step whose Newton iterations fail is halved,
+    up to ``max_cutbacks`` times. Intermediate states come from the cubic Hermite
+    interpolant of (radius, velocity) and linear interpolation of the aspect ratio. On
+    failure the arrays are NaN from the failed output step on, ``ok`` is False and
+    ``max_stretch_reached`` is the last converged a / r0.
     """
-    from scipy.interpolate import PchipInterpolator
+    from scipy.interpolate import CubicHermiteSpline
 
     n_out = time_s.size
-    a_of_t = PchipInterpolator(time_s, radius_m)
-    ar_of_t = PchipInterpolator(time_s, aspect_ratio)
+    a_of_t = CubicHermiteSpline(time_s, radius_m, velocity_m_s)
+    adot_of_t = a_of_t.derivative()
     elastic = np.full(n_out, np.nan)
     viscous = np.full(n_out, np.nan)
     elastic[0] = 0.0
-    state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]))
+    state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]), disc.r0_m)
     x = np.zeros(disc.n_u + disc.n_p)
-    a_hist = [float(radius_m[0])]
-    a_cur = float(radius_m[0])
-    t_cur = float(time_s[0])
-    early_f: list[tuple[float, float, np.ndarray]] = []  # (t, a, F) of output steps 1, 2
-    stretch_max = a_cur / disc.r0_m
+    stretch_max = 1.0
     n_steps = n_cuts = n_newton = 0
+    early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
     for n in range(1, n_out):
-        pending = [float(time_s[n])]
+        t0, t1 = float(time_s[n - 1]), float(time_s[n])
+        a0 = float(radius_m[n - 1])
+        growth = abs(float(radius_m[n]) - a0) / (max_da_frac * a0)
+        n_sub = max(1, int(np.ceil(growth)))
+        pending = list(np.linspace(t0, t1, n_sub + 1)[:0:-1])  # latest first
+        cuts_here = 0
         while pending:
-            t_try = pending[-1]
-            a_try = float(a_of_t(t_try))
-            ar_try = float(ar_of_t(t_try))
+            t_try = float(pending[-1])
+            ar_try = float(np.interp(t_try, time_s, aspect_ratio))
+            target = Target(t_try, float(a_of_t(t_try)), float(adot_of_t(t_try)), ar_try)
             trial = x.copy()
-            trial[: disc.n_u] = (
-                x[: disc.n_u] + _sphere_field(disc, a_try) - _sphere_field(disc, a_cur)
-            )
-            u_wall, direction = wall_motion(disc, a_try, ar_try)
+            a_cur = state.a_hist[-1]
+            trial[: disc.n_u] += _sphere_field(disc, target.a_m) - _sphere_field(disc, a_cur)
+            u_wall, direction = wall_motion(disc, target.a_m, ar_try)
             trial[disc.fixed_dofs] = 0.0
             trial[disc.wall_dofs] = u_wall
-            x_new, outcome, pieces, r = newton_step(disc, law, trial, state, t_try)
+            x_new, outcome, pieces, r = newton_step(disc, law, trial, state, target)
             n_newton += outcome.iterations
             if not outcome.converged:
-                if len(pending) > max_cutbacks:
-                    return HistoryResult(
-                        False,
-                        f"solver failed at t = {t_try:.6g} s, stretch {a_try / disc.r0_m:.4g} "
-                        f"after {max_cutbacks} step halvings: {outcome.reason}",
-                        elastic,
-                        viscous,
-                        stretch_max,
-                        n_steps,
-                        n_cuts,
-                        n_newton,
+                if cuts_here >= max_cutbacks:
+                    reason = (
+                        f"solver failed at t = {t_try:.6g} s, stretch "
+                        f"{target.a_m / disc.r0_m:.4g} after {max_cutbacks} step halvings: "
+                        f"{outcome.reason}; last converged stretch {stretch_max:.4g}"
                     )
+                    return HistoryResult(
+                        False, reason, elastic, viscous, stretch_max, n_steps, n_cuts, n_newton
+                    )
+                cuts_here += 1
                 n_cuts += 1
-                pending.append(0.5 * (t_cur + t_try))
+                pending.append(0.5 * (state.time_s + t_try))
                 continue
-            F, S0, q_new, diss, _ = pieces
-            w = bdf_weights(state.t_hist, t_try)
-            adot = (
-                w[0] * a_try + w[1] * a_hist[-1] + (w[2] * a_hist[-2] if len(a_hist) > 1 else 0.0)
-            )
-            total = float(r[disc.wall_dofs] @ direction) / a_try**2
-            power = float(np.sum(diss.reshape(disc.dV.shape) * disc.dV))
-            visc = power / (a_try**2 * adot) if abs(adot) > 0 else 0.0
+            F, S0, q_new, _, _ = pieces
+            total = float(r[disc.wall_dofs] @ direction) / target.a_m**2
+            visc = _viscous_wall_stress(disc, law, state, target, F)
+            if len(early) < 2:
+                early.append((target.a_m, F))
             state = MaterialState(
-                S0, q_new, (state.f_hist + [F])[-2:], (state.t_hist + [t_try])[-2:]
+                S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], t_try
             )
-            a_hist = (a_hist + [a_try])[-2:]
-            x, a_cur, t_cur = x_new, a_try, t_try
-            stretch_max = max(stretch_max, a_try / disc.r0_m)
+            x = x_new
+            stretch_max = max(stretch_max, target.a_m / disc.r0_m)
             n_steps += 1
             pending.pop()
             if not pending:
                 elastic[n] = total - visc
                 viscous[n] = visc
-                if n <= 2:
-                    early_f.append((t_try, a_try, F))
-    if law.eta_pa_s > 0 and len(early_f) == 2:
-        viscous[0] = _initial_viscous(disc, law, float(time_s[0]), float(radius_m[0]), early_f)
-    elif law.eta_pa_s == 0:
-        viscous[0] = 0.0
+    viscous[0] = _initial_viscous(disc, law, float(radius_m[0]), float(velocity_m_s[0]), early)
     return HistoryResult(True, "", elastic, viscous, stretch_max, n_steps, n_cuts, n_newton)
 
 
-def _initial_viscous(disc, law, t0, a0, early) -> float:
-    """Viscous wall stress at the reference state, from a forward BDF2 rate."""
-    (t1, a1, F1), (t2, a2, F2) = early
-    h1, h2 = t1 - t0, t2 - t1
-    w0 = -(2 * h1 + h2) / (h1 * (h1 + h2))
-    w1 = (h1 + h2) / (h1 * h2)
-    w2 = -h1 / (h2 * (h1 + h2))
+def _initial_viscous(disc, law, a0: float, adot0: float, early) -> float:
+    """Viscous wall stress at the reference state, dF/da by a forward BDF2 difference
+    over the first two converged sub-steps."""
+    if law.eta_pa_s == 0 or len(early) < 2:
+        return 0.0
+    (a1, F1), (a2, F2) = early
+    h1, h2 = a1 - a0, a2 - a1
     eye = np.eye(3)[:, :, None]
-    Fdot = w0 * eye + w1 * F1 + w2 * F2
-    D = 0.5 * (Fdot + np.swapaxes(Fdot, 0, 1))
+    G = (
+        -(2 * h1 + h2) / (h1 * (h1 + h2)) * eye
+        + (h1 + h2) / (h1 * h2) * F1
+        - h1 / (h2 * (h1 + h2)) * F2
+    )
+    D = 0.5 * (G + np.swapaxes(G, 0, 1))
     devD = D - _tr(D) / 3.0 * eye
-    diss = 2.0 * law.eta_pa_s * np.einsum("ij...,ij...->...", devD, devD)
-    adot = w0 * a0 + w1 * a1 + w2 * a2
-    power = float(np.sum(diss.reshape(disc.dV.shape) * disc.dV))
-    return power / (a0**2 * adot) if abs(adot) > 0 else 0.0
+    density = 2.0 * law.eta_pa_s * np.einsum("ij...,ij...->...", devD, devD)
+    return adot0 * float(np.sum(density.reshape(disc.dV.shape) * disc.dV)) / a0**2

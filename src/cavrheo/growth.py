@@ -14,18 +14,26 @@ the Richards generalisation ``R(t) = R0 + R1 (1 - exp(-t/tau))**nu`` is used ins
 keeps R(0) = R0 and the plateau R0 + R1, so R0 and R1 mean the same in both laws; ``nu``
 shapes the approach (nu = 1 is eq. 12). The law used is recorded in ``GrowthFit.law``.
 
-Fit.  Bounded least squares (``scipy.optimize.least_squares``) in two passes: a robust
-pass (``loss="soft_l1"``, scale = the noise sd estimated from the MAD of Savitzky-Golay
-residuals) that finds the outliers (|residual| > ``outlier_k`` x the MAD noise sd of the
-robust fit's residuals, 4 by default), then an ordinary least-squares pass on the inliers,
-whose Jacobian gives the covariance ``s^2 (J^T J)^-1`` (s^2 = RSS / (n - p), as
+Fit.  Bounded least squares (``scipy.optimize.least_squares``). Noise: a start from the
+MAD of Savitzky-Golay residuals (:func:`noise_sd`), replaced by the MAD of the residuals
+of a first robust fit (``loss="soft_l1"`` with that scale), which outlier frames do not
+inflate. Collapse: up to ``max_collapse_frames`` (3) trailing frames lying more than
+``outlier_k`` noise sd and 5 % of the rise below that fit are the start of the collapse
+(the bubble shrinks within 1-2 frames at 240 fps and can still be detected) and are
+trimmed from the growth window (``n_collapse_trimmed``, ``t_end_s``). Then a robust
+pass finds the outliers (|residual| > ``outlier_k`` = 4 noise sd, judged against the
+better-fitting law) and an ordinary least-squares pass on the inliers gives the
+parameters; its Jacobian gives the covariance ``s^2 (J^T J)^-1`` (s^2 = RSS / (n - p), as
 ``curve_fit`` with ``absolute_sigma=False``) and 95 % intervals from the t distribution
-with n - p degrees of freedom. A fit is refused (``ok=False`` with the reason, never a
-number that merely looks fine) when there are fewer than ``min_points`` finite frames,
-when the smoothed radius falls by more than the noise allows (non-monotonic growth),
-when the observed window is shorter than ``min_window_tau`` (1.5) time constants or the
-95 % interval of tau is wider than ``max_tau_rel_ci`` (50 %) of tau on either side (the
-plateau is not reached, so tau is not determined), or when a parameter sits on a bound.
+with n - p degrees of freedom. These intervals describe noise only, not systematic
+segmentation bias. A fit is refused (``ok=False`` with the reason, never a number that
+merely looks fine) when there are fewer than ``min_points`` finite frames, when the radius
+does not grow beyond the noise, when the smoothed radius (5-frame median, then a
+quadratic Savitzky-Golay) falls below its running maximum by more than ``monotonic_k`` (4)
+noise sd and 5 % of the rise (non-monotonic growth), when the observed window is shorter
+than ``min_window_tau`` (1.5) time constants or the upper half-width of tau's 95 %
+interval exceeds ``max_tau_rel_ci`` (50 %) of tau (the plateau is not reached, so tau is
+not determined), or when a parameter sits on a bound.
 
 AR turn.  Two models are fitted robustly to the aspect-ratio series:
 
@@ -39,14 +47,28 @@ AR turn.  Two models are fitted robustly to the aspect-ratio series:
   become constant, defined as the time at which 95 % of the excess has decayed:
   ``t = tau_AR ln 20``, ``ar_at_turn = AR_inf + dAR / 20``.
 
-Rule: noise sd ``sigma`` from the MAD of Savitzky-Golay residuals. "minimum" when the
-fitted rise after the vertex and the fitted fall before it both exceed ``k_sigma`` x sigma
-(3 by default), at least ``min_side_points`` frames lie on each side, and the
-piecewise-parabola model has the lower AICc. Otherwise "plateau" when the fitted decay (a
-fall of AR) of the exponential model over the window exceeds ``k_sigma`` x sigma. Otherwise "none"
-(``ok=False``). AICc of both models uses residuals truncated at 4 sigma so that a few
-outlier frames do not decide the comparison. A plateau whose 95 % time lies beyond the
-last frame is reported with ``ok=False`` (AR never became constant inside the window).
+Fitting: the vertex of the minimum model is first found on a quarter-frame grid
+(non-negative least squares for AR_min, p, q at each candidate), then both models are
+refined robustly (``soft_l1``) and refitted by plain least squares on the frames within 4
+sigma (outliers out; full efficiency for Gaussian noise). The turn time's standard error
+comes from the Jacobian of that last fit (for the plateau, ``ln 20`` x se of tau_AR).
+
+Rule: noise sd ``sigma`` starts from the MAD of Savitzky-Golay residuals and, unless
+``noise_ar`` is given, is re-estimated once from the MAD of the better model's residuals
+and both fits repeated with it. "minimum" when the fitted rise after the vertex and the
+fitted fall before it both exceed ``k_sigma`` x sigma (3 by default), at least
+``min_side_points`` (3) frames lie on each side, and the piecewise-parabola model has the
+lower AICc. Otherwise "plateau" when the fitted decay (a fall of AR) of the exponential
+model over the window exceeds ``k_sigma`` x sigma. Otherwise "none" (``ok=False``; an AR
+that only rises from onset is "none" too, with that reason). AICc of both models uses
+residuals truncated at 4 sigma so that a few outlier frames do not decide the comparison.
+A plateau whose 95 % time lies beyond the last frame is reported with ``ok=False`` (AR
+never became constant inside the window).
+
+Precision: both estimators are close to efficient (turn-time errors / reported se have an
+rms of 0.93-1.24 in ``benchmarks/bench_growth.py``). The 95 % time of an exponential
+decay is ~3 tau_AR, so with per-frame AR noise 0.01 and the demo's dAR ~ 0.15-0.3 its
+Cramer-Rao sd is 2-11 ms: one-frame accuracy for VE needs AR noise <~ 0.005.
 
 GVG.  ``GVG = R Rddot + 1.5 Rdot^2`` (inertial side of eq. 14) in m^2/s^2. With eq. 12
 ``GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1))``, ``u = exp(-t/tau)``, whose minimum lies at
@@ -704,15 +726,16 @@ def _vpar_jac(t: NDArray, m: float, p: float, q: float, tm: float) -> NDArray:
 
 def _fit_minimum(t: NDArray, y: NDArray, sigma: float, frame: float) -> tuple[NDArray, NDArray]:
     """Piecewise parabola: grid over the vertex (non-negative LS), then robust refinement."""
+    # Vertex candidates every quarter frame between the second and the penultimate frame
+    # (the caller guarantees >= 6 frames, so the grid is never empty).
     grid = np.arange(t[1], t[-2] + 1e-12, frame / 4.0)
-    best_rss, best = np.inf, None
+    best_rss, best = np.inf, np.array([np.median(y), 0.0, 0.0, grid[0]])
     for tm in grid:
         d2 = (t - tm) ** 2
         a = np.column_stack([np.ones_like(t), np.where(t < tm, d2, 0.0), np.where(t < tm, 0.0, d2)])
         coef, rnorm = optimize.nnls(a, y)
         if rnorm < best_rss:
             best_rss, best = rnorm, np.append(coef, tm)
-    assert best is not None
     bounds = ([-np.inf, 0.0, 0.0, t[0]], [np.inf, np.inf, np.inf, t[-1]])
     x = best
     # Robust pass to find outlier frames, then plain least squares on the inliers (full
@@ -811,6 +834,12 @@ def ar_turn(
     what the paper's Table 3 calls the "bubble inflection time" (E gels) and the point
     "when AR reached a constant value" (VE gels, Fig. 6).
     """
+    if min_points < 6:
+        raise ValueError(
+            f"min_points must be >= 6 (4 parameters + noise + a vertex), got {min_points}"
+        )
+    if noise_ar is not None and not (np.isfinite(noise_ar) and noise_ar > 0):
+        raise ValueError(f"noise_ar must be finite and > 0, got {noise_ar}")
     t_s, y = _as_series(time_s, ar, "ar")
     n = y.size
     if n < min_points:
@@ -1077,6 +1106,17 @@ def deborah(tau2_s: float, r_mm: ArrayLike, rdot_mm_s: ArrayLike) -> NDArray[np.
 # --------------------------------------------------------------------------- R_min
 
 
+def _root_from_omega(omega: float, ratio: float, c_over_a: float) -> float:
+    """x = exp(omega - c/a) = (-b/a) / omega, whichever form is accurate.
+
+    For |omega| > 1 the quotient avoids the cancellation of omega against a large c/a;
+    for |omega| <= 1 (omega may underflow to 0) the exponential has no cancellation.
+    """
+    if abs(omega) > 1.0:
+        return ratio / omega
+    return float(np.exp(omega - c_over_a))
+
+
 def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
     """Positive real root x of ``a x ln x + c x + b = 0`` through the Wright omega function.
 
@@ -1100,12 +1140,15 @@ def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
     ``z = W(-(b/a) e^{c/a}) = omega(ln(-b/a) + c/a)`` and ``x = exp(omega - c/a)``, which
     is eq. 2, ``R_min/R0 = exp(W(log(-B/A) + C/A)) / exp(C/A)``, W there being the Wright
     omega ``omega(z) = W(e^z)``. Working with omega of ln(...) avoids overflowing
-    ``e^{c/a}``. For ``-b/a > 0`` the argument of W is positive and the principal branch
-    is the only real one, so the root is unique. For ``-b/a < 0``,
-    ``ln(-b/a) = ln|b/a| +- i pi``, and ``omega(z + i pi)``,
-    ``omega(z - i pi)`` the other real branch (W_0 and W_-1; which sign gives which is a
-    convention of the implementation, so the two are told apart by value, W_0 >= -1):
-    real iff the argument is >= -1/e.
+    ``e^{c/a}``. Since ``omega + ln(omega) = z`` exactly, ``omega - c/a = ln(-b/a) -
+    ln(omega)``, i.e. ``x = (-b/a) / omega`` too; that form is evaluated for |omega| > 1,
+    because ``exp(omega - c/a)`` loses digits to cancellation when c/a is large, and the
+    exponential form otherwise (omega may underflow to 0).
+    For ``-b/a > 0`` the argument of W is positive and the principal branch is the only
+    real one, so the root is unique. For ``-b/a < 0``, ``ln(-b/a) = ln|b/a| +- i pi``;
+    ``omega(z + i pi)`` and ``omega(z - i pi)`` are then W_0 and W_-1 of the negative
+    argument (which sign gives which is a convention of the implementation, so the two are
+    told apart by value, W_0 >= -1), real iff the argument is >= -1/e.
     For b = 0: x = exp(-c/a).
     """
     if not np.isfinite(a) or a == 0 or not np.isfinite(b) or not np.isfinite(c):
@@ -1118,7 +1161,7 @@ def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
         if ratio == 0:
             x = float(np.exp(-ca))
         elif ratio > 0:
-            x = float(np.exp(float(special.wrightomega(np.log(ratio) + ca)) - ca))
+            x = _root_from_omega(float(special.wrightomega(np.log(ratio) + ca)), ratio, ca)
         else:
             re = np.log(-ratio) + ca
             if re > -1.0:  # argument of W below -1/e: complex roots only
@@ -1129,7 +1172,7 @@ def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
             if any(abs(w.imag) > 1e-9 * max(1.0, abs(w.real)) for w in pair):
                 return float("nan")
             reals = [w.real for w in pair]
-            x = float(np.exp((max(reals) if branch == 0 else min(reals)) - ca))
+            x = _root_from_omega(max(reals) if branch == 0 else min(reals), ratio, ca)
     return x if np.isfinite(x) and x > 0 else float("nan")
 
 

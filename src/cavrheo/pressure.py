@@ -38,6 +38,8 @@ Calibration (:func:`calibrate`)
 - A reading is saturated when its output fraction of supply lies outside
   ``[band_low - saturation_margin, band_high + saturation_margin]``; the margin (default
   0.01 of supply, ~10 counts) keeps a sensor zero offset of a few counts from counting.
+  Saturated readings stay in the table and are counted and flagged; the analysis fails
+  when more than a quarter of the Pc fit window is saturated (a clipped peak).
 - With ``zero_from_baseline`` the pre-inflation baseline (mean, clipped at 5 noise sd
   around the median, before the start of inflation, or over the first ``baseline_s`` when given) is subtracted: the table and
   Pc are gauge pressure relative to that baseline.
@@ -57,12 +59,15 @@ Events (:func:`detect_events`)
   95-97 % of Pc in the study's traces), its breakpoint resolved between samples.
 - Onset (pressure only): a continuous fit of a line that turns, at the onset, into a
   slower quadratic, on the samples from half the rise to the collapse. It is reported
-  with ``onset_resolved = False`` when the kink is not significant; the movie's first
+  with ``onset_resolved = False`` unless the kink beats a plain quadratic by 25 noise
+  variances, the slope falls by ``onset_min_slope_drop`` and its se is at most
+  ``onset_max_se_s``; the movie's first
   detected frame, mapped through the clock alignment, is the preferred onset
   (:func:`initiation_time_s`).
 - Standard errors of breakpoints come from the Jacobian of the fitted model
-  (``cov = s**2 (J^T J)^-1``); noise sd from the baseline (MAD of first differences),
-  floored at the quantisation step over sqrt(12).
+  (``cov = s**2 (J^T J)^-1``) or, when wider, half the width of the RSS profile's
+  ``Delta RSS < s**2`` set (weak kinks have flat, skewed profiles); the noise sd from the baseline's first differences
+  (outliers clipped), floored at the quantisation step over sqrt(12).
 
 Clocks
 
@@ -133,6 +138,7 @@ EVENTS_DEFAULTS: dict[str, object] = {
     "min_fit_points": 6,
     "drop_level": 0.5,
     "onset_min_slope_drop": 0.1,
+    "onset_max_se_s": 0.01,
     "ramp_level": 0.85,
 }
 """Event keys: ``baseline_s`` (length of the pre-inflation baseline from the log's first
@@ -141,7 +147,8 @@ rise above baseline that counts as an inflation), ``max_dropped_fraction`` (flag
 sample when more than this fraction of lines, banners and blank lines excepted, is
 dropped), ``fit_window_s`` and ``min_fit_points`` (the Pc fit window), ``drop_level``
 (fraction of the rise the collapse must fall below), ``onset_min_slope_drop`` (relative
-slope decrease at the onset kink for it to count as resolved), ``ramp_level`` (fraction of
+slope decrease at the onset kink for it to count as resolved), ``onset_max_se_s`` (largest
+standard error of a resolved kink, s), ``ramp_level`` (fraction of
 the rise up to which the start-of-inflation hinge is fitted)."""
 
 _UNIT_S = {"ms": 1e-3, "us": 1e-6}
@@ -208,6 +215,7 @@ def _lut(chars: bytes) -> np.ndarray:
 
 
 _NUMBER_CHARS = _lut(b"0123456789,.+-eE\n")
+_SYMBOL_CHARS = _lut(b".+-eE")
 
 
 def _classify(line: bytes) -> str:
@@ -256,9 +264,17 @@ def parse_log(data: bytes | str, *, time_unit: str = "ms") -> ParsedLog:
     n_lines = ends.size
 
     # Per-line counts over [start, next start): the newline itself counts as neither.
-    n_commas = np.add.reduceat(buf == 44, starts)
+    is_comma = buf == 44
+    n_commas = np.add.reduceat(is_comma, starts)
     n_bad = np.add.reduceat(~_NUMBER_CHARS[buf], starts)
     candidate = (n_bad == 0) & (n_commas == 1)
+    # The stamp must be digits only: no sign, point or exponent before the comma.
+    comma_of_line = np.full(n_lines, -1)
+    commas = np.flatnonzero(is_comma)
+    comma_of_line[np.searchsorted(starts, commas, side="right") - 1] = commas
+    symbols = np.flatnonzero(_SYMBOL_CHARS[buf])
+    symbol_line = np.searchsorted(starts, symbols, side="right") - 1
+    candidate[symbol_line[symbols < comma_of_line[symbol_line]]] = False
     lengths = ends - starts
     blank = lengths == 0
     dropped: dict[str, int] = {}
@@ -274,7 +290,8 @@ def parse_log(data: bytes | str, *, time_unit: str = "ms") -> ParsedLog:
     # ("1-2", "e", "1.2.3"): those rows become NaN and are dropped as malformed.
     stamp = pd.to_numeric(table["stamp"], errors="coerce").to_numpy(dtype=float)
     value = pd.to_numeric(table["value"], errors="coerce").to_numpy(dtype=float)
-    good = np.isfinite(value) & (stamp >= 0) & (stamp == np.round(stamp)) & (stamp < 2**62)
+    # Digit-only stamps parse as integers; only one beyond int64 could fail here.
+    good = np.isfinite(value) & np.isfinite(stamp) & (stamp < 2**62)
     _add(dropped, "malformed", np.count_nonzero(~good))
     stamp = stamp[good].astype(np.int64)
     value = value[good]
@@ -453,6 +470,8 @@ class Events:
         Start of the collapse drop (s).
     peak_kpa, peak_se_kpa : float
         Fitted pressure at the collapse, on the input's zero (kPa).
+    note : str
+        A limitation of an ok result (no pre-inflation baseline: start and zero unknown).
     """
 
     ok: bool
@@ -469,6 +488,7 @@ class Events:
     t_collapse_se_s: float = math.nan
     peak_kpa: float = math.nan
     peak_se_kpa: float = math.nan
+    note: str = ""
 
 
 def _robust_line(t: np.ndarray, p: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
@@ -566,8 +586,8 @@ def _fit_breakpoint(
     sums = _suffix_sums(x, p)
     lo, hi = min_side, n - min_side
     coarse = np.unique(np.linspace(lo, hi - 1, min(_COARSE_CANDIDATES, hi - lo)).astype(int))
-    rss, _ = _breakpoint_scan(x, p, sums, columns, coarse, x[coarse])
-    best = int(np.argmin(rss))
+    rss_coarse, _ = _breakpoint_scan(x, p, sums, columns, coarse, x[coarse])
+    best = int(np.argmin(rss_coarse))
     left = coarse[max(best - 1, 0)]
     right = coarse[min(best + 1, coarse.size - 1)]
     fine = np.arange(left, right + 1)
@@ -594,8 +614,12 @@ def _fit_breakpoint(
     dof = max(n - len(columns) - 1, 1)
     s2 = float(rss[j]) / dof
     cov = s2 * np.linalg.pinv(jac.T @ jac)
-    se = math.sqrt(max(cov[-1, -1], 0.0)) * scale
-    return origin + c_best * scale, se, beta, float(rss[j])
+    se_local = math.sqrt(max(cov[-1, -1], 0.0))
+    # A weak kink has a flat, skewed RSS profile that the local curvature understates:
+    # take the half-width of the profile's Delta RSS < s^2 set when it is larger.
+    inside = x[coarse][rss_coarse <= float(rss[j]) + s2]
+    se_profile = 0.5 * float(inside.max() - inside.min()) if inside.size else 0.0
+    return origin + c_best * scale, max(se_local, se_profile) * scale, beta, float(rss[j])
 
 
 def detect_events(
@@ -608,6 +632,7 @@ def detect_events(
     min_fit_points: int = 6,
     drop_level: float = 0.5,
     onset_min_slope_drop: float = 0.1,
+    onset_max_se_s: float = 0.01,
     ramp_level: float = 0.85,
     resolution_kpa: float = 0.0,
 ) -> Events:
@@ -629,6 +654,9 @@ def detect_events(
         The collapse falls below ``baseline + drop_level * rise``.
     onset_min_slope_drop : float
         Relative slope decrease at the onset for the kink to count as resolved.
+    onset_max_se_s : float
+        Largest standard error of a resolved onset (s); the default, 10 ms, keeps a
+        pressure-only t_init within the 20 ms the study needs at 2 se.
     ramp_level : float
         The start-of-inflation hinge is fitted up to ``baseline + ramp_level * rise``:
         as much of the straight ramp as possible, below the onset's kink.
@@ -663,47 +691,52 @@ def detect_events(
     rise = float(smooth[i_peak]) - rough_base
     if rise < min_rise_kpa:
         return Events(False, f"no inflation: rise {rise:.2f} kPa < min_rise_kpa {min_rise_kpa}")
-    below = np.flatnonzero(p[i_peak:] < rough_base + drop_level * rise)
+    # Two samples in a row below the level: one low spike is not a collapse.
+    low = p[i_peak:] < rough_base + drop_level * rise
+    below = np.flatnonzero(low & np.append(low[1:], True))
     if below.size == 0:
         return Events(False, "no collapse: the pressure never drops after its maximum")
     j_drop = i_peak + int(below[0])
 
     diffs = np.diff(p[in_base]) if np.count_nonzero(in_base) > 2 else np.diff(p[:j_drop])
-    noise = _MAD_TO_SD * float(np.median(np.abs(diffs - np.median(diffs)))) / math.sqrt(2)
-    noise = max(noise, resolution_kpa / math.sqrt(12), 1e-9)
+    noise = _noise_sd(diffs, resolution_kpa)
 
     collapse = _collapse_and_peak(
-        t, p, i_peak, j_drop, rough_base, noise, rise, fit_window_s, min_fit_points
-    )
+        t, p, float(smooth[i_peak]), i_peak, j_drop, rough_base, noise, rise, fit_window_s,
+        min_fit_points,
+    )  # fmt: skip
     if collapse is None:
         return Events(False, "no collapse: the log ends at the peak")
     t_collapse, t_collapse_se, peak, peak_se = collapse
 
     i_half = int(np.flatnonzero(p[: i_peak + 1] >= rough_base + 0.5 * rise)[0])
     i_ramp = int(np.flatnonzero(smooth[: i_peak + 1] >= rough_base + ramp_level * rise)[0])
-    hinge = _fit_breakpoint(t[: i_ramp + 1], p[: i_ramp + 1], (0, 2), min_side=5)
-    if hinge is None:
-        return Events(False, "no pre-inflation baseline: the log starts in the rise")
-    t_start, t_start_se, hinge_coef, _ = hinge
-    if baseline_s is not None:
-        base_mask = in_base
+    start = _start_of_inflation(t[: i_ramp + 1], p[: i_ramp + 1])
+    note = ""
+    t_start = t_start_se = baseline = baseline_se = math.nan
+    if start is None:
+        note = "no pre-inflation baseline (the log starts in the rise): no start, no zero"
     else:
-        base_mask = t < t_start - 3 * t_start_se
-        if np.count_nonzero(base_mask) < 5:
-            base_mask = t < t_start
-    if np.count_nonzero(base_mask) < 3:
-        return Events(False, "no pre-inflation baseline: the log starts in the rise")
-    # A clipped mean, not the median: the median of quantised samples snaps to a whole
-    # count (up to 0.13 kPa off), the mean of dithered ones does not.
-    base_values = p[base_mask]
-    centre = float(np.median(base_values))
-    baseline = float(np.mean(base_values[np.abs(base_values - centre) <= 5 * noise + 1e-12]))
-    baseline_se = 1.2533 * noise / math.sqrt(np.count_nonzero(base_mask))
+        t_start, t_start_se = start
+        if baseline_s is not None:
+            base_mask = in_base
+        else:
+            base_mask = t < t_start - 3 * t_start_se
+            if np.count_nonzero(base_mask) < 5:
+                base_mask = t < t_start
+        # A clipped mean, not the median: the median of quantised samples snaps to a
+        # whole count (up to 0.13 kPa off), the mean of dithered ones does not.
+        base_values = p[base_mask]
+        centre = float(np.median(base_values))
+        kept = base_values[np.abs(base_values - centre) <= 5 * noise + 1e-12]
+        baseline = float(np.mean(kept))
+        baseline_se = noise / math.sqrt(kept.size)
 
     i_end = int(np.searchsorted(t, t_collapse, side="right"))
     t_onset, t_onset_se, resolved = _onset(
         t[i_half:i_end], p[i_half:i_end], noise, onset_min_slope_drop
     )
+    resolved = resolved and t_onset_se <= onset_max_se_s
     return Events(
         ok=True,
         baseline_kpa=baseline,
@@ -718,7 +751,44 @@ def detect_events(
         t_collapse_se_s=t_collapse_se,
         peak_kpa=float(peak),
         peak_se_kpa=peak_se,
+        note=note,
     )
+
+
+def _start_of_inflation(t: np.ndarray, p: np.ndarray) -> tuple[float, float] | None:
+    """Hinge fit (flat, then a straight rise) on the ramp's samples: (t_start, se) in s.
+
+    None when there is no flat stretch before the rise: fewer than 5 samples before the
+    breakpoint, or a single straight line fitting about as well (the hinge must lower
+    the RSS by 25 noise variances, a 5-sd improvement): the log started after the pump.
+    """
+    hinge = _fit_breakpoint(t, p, (0, 2), min_side=5)
+    if hinge is None:
+        return None
+    t_start, t_start_se, _, rss_hinge = hinge
+    if np.count_nonzero(t < t_start) < 5:
+        return None
+    x = (t - t[0]) / max(t[-1] - t[0], 1e-12)
+    line = np.polynomial.polynomial.polyfit(x, p, 1)
+    rss_line = float(np.sum((p - np.polynomial.polynomial.polyval(x, line)) ** 2))
+    variance = rss_hinge / max(t.size - 3, 1)
+    if rss_line - rss_hinge < 25.0 * variance:
+        return None
+    return t_start, t_start_se
+
+
+def _noise_sd(diffs: np.ndarray, resolution_kpa: float) -> float:
+    """Sample noise sd from first differences of a flat stretch (kPa).
+
+    The sd of the differences over sqrt(2), after clipping outliers beyond 5 robust sd.
+    The robust sd (MAD) alone fails on quantised data, where most differences are 0 and
+    the MAD with them, so the clip is at least 5 quantisation steps; the result is at
+    least the quantisation noise, step / sqrt(12).
+    """
+    spread = _MAD_TO_SD * float(np.median(np.abs(diffs - np.median(diffs))))
+    kept = diffs[np.abs(diffs - np.median(diffs)) <= 5 * max(spread, resolution_kpa) + 1e-12]
+    noise = float(np.std(kept)) / math.sqrt(2) if kept.size > 1 else 0.0
+    return max(noise, resolution_kpa / math.sqrt(12), 1e-9)
 
 
 def _window_start(t: np.ndarray, i_end: int, window_s: float, min_points: int) -> int:
@@ -730,6 +800,7 @@ def _window_start(t: np.ndarray, i_end: int, window_s: float, min_points: int) -
 def _collapse_and_peak(
     t: np.ndarray,
     p: np.ndarray,
+    top: float,
     i_peak: int,
     j_drop: int,
     base: float,
@@ -741,7 +812,8 @@ def _collapse_and_peak(
     """Collapse time and the pressure there, each with its se: (t_c, se, P_c, se).
 
     The last plateau sample is the latest one before ``j_drop`` within
-    ``max(4 sd, 3 % of the rise)`` of the plateau maximum. With three or more decay
+    ``max(4 sd, 3 % of the rise)`` of the plateau maximum ``top`` (of the median-filtered
+    series, so a spike does not set it). With three or more decay
     samples clearly above the baseline, one model is fitted (robust least squares) to
     the plateau window and the decay: a line up to ``t_c`` continued by
     ``base + (P_c - base) exp(-(t - t_c) / tau)``. With fewer, a robust line through the
@@ -749,8 +821,8 @@ def _collapse_and_peak(
     decay samples meets the plateau, or at the midpoint of the gap.
     """
     threshold = max(_DECAY_SIGMA * noise, 0.03 * rise)
-    near_top = np.flatnonzero(p[i_peak:j_drop] >= np.max(p[i_peak:j_drop]) - threshold)
-    i_last = i_peak + int(near_top[-1])
+    near_top = np.flatnonzero(p[i_peak:j_drop] >= top - threshold)
+    i_last = i_peak + (int(near_top[-1]) if near_top.size else 0)
     if i_last + 1 >= t.size:
         return None
     i_lo = _window_start(t, i_last, window_s, min_points)
@@ -1008,10 +1080,12 @@ def analyse_log(
         min_fit_points=int(opts["min_fit_points"]),
         drop_level=float(opts["drop_level"]),
         onset_min_slope_drop=float(opts["onset_min_slope_drop"]),
+        onset_max_se_s=float(opts["onset_max_se_s"]),
         ramp_level=float(opts["ramp_level"]),
         resolution_kpa=_resolution_kpa(opts),
     )
-    zero = found.baseline_kpa if opts["zero_from_baseline"] and found.ok else 0.0
+    zeroed = bool(opts["zero_from_baseline"]) and found.ok and math.isfinite(found.baseline_kpa)
+    zero = found.baseline_kpa if zeroed else 0.0
     table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure - zero})
     if not found.ok:
         return PressureResult(table, False, f"{path.name}: {found.reason}", tuple(flags), **common)
@@ -1019,13 +1093,16 @@ def analyse_log(
     window = (time_s >= found.t_collapse_s - float(opts["fit_window_s"])) & (
         time_s <= found.t_collapse_s
     )
-    if np.any(saturated & window):
+    # A clipped sensor saturates the whole peak; a lone stuck reading does not count.
+    if np.count_nonzero(saturated & window) > 0.25 * max(np.count_nonzero(window), 1):
         return PressureResult(
             table, False, f"{path.name}: sensor saturated at the peak", tuple(flags), **common
         )
+    if found.note:
+        flags.append(found.note)
     if not found.onset_resolved:
         flags.append("onset kink not resolved in the pressure trace")
-    pc_se = math.hypot(found.peak_se_kpa, found.baseline_se_kpa if zero else 0.0)
+    pc_se = math.hypot(found.peak_se_kpa, found.baseline_se_kpa if zeroed else 0.0)
     return PressureResult(
         table,
         True,

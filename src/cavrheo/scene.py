@@ -22,9 +22,10 @@ Conventions
   to the ellipse (first-order distance ``G / |grad G|`` of ``G = rho - 1``, with
   ``rho = sqrt((u/a)^2 + (v/b)^2)`` in the ellipse frame, exact on the outline), and the
   step from rim to background is convolved with the PSF analytically,
-  ``I = B [1 - (1 - T_rim) Phi(-d / sigma)]``. At ``d = 0`` this is exactly
-  ``B (1 + T_rim) / 2``: the level halfway between rim and background sits on the true
-  ellipse (up to the curvature bias of a Gaussian blur, ``sigma^2 / (2 R)`` or 0.02 px for
+  ``I = B [1 - (1 - T_rim) Phi(-d / sigma)]`` (``Phi``, the normal CDF, through a tanh
+  approximation good to 2e-4 and odd about 0, 25x faster than erf). At ``d = 0`` this is
+  exactly ``B (1 + T_rim) / 2``: the level halfway between rim and background sits on the
+  true ellipse (up to the curvature bias of a Gaussian blur, ``sigma^2 / (2 R)`` or 0.02 px for
   a 12 px bubble at sigma = 0.7 px, which this model does not add).
 - Motion blur: the lens transmission is averaged with equal weights over ``ellipse`` and
   ``blur_states``. The frame time is the exposure mid-point, so ``ellipse`` is the truth
@@ -421,9 +422,16 @@ def render_frame(
     if rng is not None:
         # Gaussian noise through a 16-bit inverse-CDF table: 4x faster than
         # standard_normal and exact to the 1/65536 quantile (tails cut at 4.3 sigma).
-        sigma = np.sqrt(np.float32(style.read_noise**2) + np.float32(style.shot_gain) * image)
-        idx = rng.integers(0, 65536, size=image.size, dtype=np.uint16)
-        image += sigma * np.take(_gauss_lut(), idx).reshape(image.shape)
+        # In-place steps: at 1920x1080 every full-frame temporary costs ~1-2 ms.
+        sigma = image * np.float32(style.shot_gain)
+        sigma += np.float32(style.read_noise**2)
+        np.sqrt(sigma, out=sigma)
+        noise = np.take(_gauss_lut(), rng.integers(0, 65536, size=image.size, dtype=np.uint16))
+        noise = noise.reshape(image.shape)
+        noise *= sigma
+        image += noise
     if not quantize:
         return image
-    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    np.rint(image, out=image)
+    np.clip(image, 0, 255, out=image)
+    return image.astype(np.uint8)

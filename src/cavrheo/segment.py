@@ -14,7 +14,8 @@ Method (production, ``method="rays"``)
 2. Ratio image ``frame / background`` (removes vignetting and the needle's own darkness),
    divided by a scalar gain: the median ratio just outside the outline (removes drift).
    It is only ever evaluated at the sample points below, never over the whole frame.
-3. Onset and re-acquisition: on a 4x subsampled ratio image, the largest connected blob
+3. Onset and re-acquisition: on a subsampled ratio image (``onset_step``: 4x at 640x360,
+   12x at 1920x1080), the largest connected blob
    darker than ``1 - onset_contrast`` (3x3 mean) gives a centre and a size.
 4. Edge: ``n_rays`` rays from the current centre estimate; the ratio is sampled along
    each ray (bilinear, 0.5 px steps by default) in a band around the predicted outline, and the
@@ -50,7 +51,8 @@ Method (production, ``method="rays"``)
    left empty rather than wrong); ``no_bubble`` (before the onset); ``lost`` (after the
    onset, nothing found); ``collapsed`` (after the collapse). ``detected`` is 1 for
    ok, clipped and unsure.
-9. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames.
+9. Onset: the first detected frame (ok, clipped or unsure) that starts a run of
+   ``n_confirm`` detected frames.
    Collapse: the first frame after the onset that starts a run of ``n_confirm`` frames
    that are not ok/clipped (the bubble vanishes or its outline breaks up); frames from
    there on are not measured. The growth window is [onset, collapse).
@@ -90,7 +92,13 @@ FRAME_COLUMNS = (
 EXTRA_COLUMNS = ("clipped", "quality", "fit_residual_px", "method")
 QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed")
 
-_ONSET_STEP = 4  # subsampling of the onset / re-acquisition detector
+
+def onset_step(shape: tuple[int, ...]) -> int:
+    """Subsampling of the onset / re-acquisition detector: ~90 samples across the short
+    side (4 at 640x360, 12 at 1920x1080), so its cost does not grow with the frame."""
+    return max(2, int(round(min(shape[:2]) / 90)))
+
+
 _BORDER_PX = 1.5  # edge points closer than this to the frame border are not fitted
 
 
@@ -274,7 +282,7 @@ class BackgroundModel:
     needle_mask : (H, W) bool
         Dilated needle bar (dark relative to the flat illumination).
     small : (h, w) float32
-        ``image`` subsampled by 4 (for the onset detector).
+        ``image`` subsampled by :func:`onset_step` (for the onset detector).
     n_frames : int
         Frames averaged.
     """
@@ -309,7 +317,8 @@ def build_background(
     image = np.asarray(mean_image, dtype=np.float32)
     if image.ndim != 2 or min(image.shape) < 8:
         raise ValueError(f"background must be a 2-D frame of at least 8x8 px, got {image.shape}")
-    small = np.ascontiguousarray(image[::_ONSET_STEP, ::_ONSET_STEP])
+    step = onset_step(image.shape)
+    small = np.ascontiguousarray(image[::step, ::step])
     # The closing fills dark structures narrower than the kernel: the needle, not the
     # vignetting, which is smooth on that scale. Done subsampled, compared at full size.
     k = max(5, int(2 * round(min(small.shape) / 12) + 1))
@@ -322,7 +331,9 @@ def build_background(
     mask = (image < (1.0 - needle_contrast) * flat).astype(np.uint8)
     r = int(math.ceil(needle_margin_px))
     if r > 0:
-        mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+        mask = cv2.dilate(
+            mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        )
     return BackgroundModel(
         image=image, needle_mask=mask.astype(bool), small=small, n_frames=int(n_frames)
     )
@@ -345,7 +356,10 @@ def detect_blob(
     onset_contrast: float = 0.2,
     min_radius_px: float = 4.0,
 ) -> Blob | None:
-    """Largest region darker than the background on a 4x subsampled ratio image.
+    """Largest region darker than the background on a subsampled ratio image.
+
+    The subsampling is :func:`onset_step` (plain decimation: a 3x3 mean on the decimated
+    ratio image then lowers the noise).
 
     Parameters
     ----------
@@ -366,9 +380,10 @@ def detect_blob(
 def _blob(
     frame: np.ndarray, small_bg: np.ndarray, onset_contrast: float, min_radius_px: float = 4.0
 ) -> Blob | None:
-    small = frame[::_ONSET_STEP, ::_ONSET_STEP].astype(np.float32)
+    step = onset_step(frame.shape)
+    small = frame[::step, ::step].astype(np.float32)
     ratio = small / np.maximum(small_bg, 1.0)
-    gain = float(np.median(ratio[::_ONSET_STEP, ::_ONSET_STEP]))
+    gain = float(np.median(ratio[::4, ::4]))
     if not gain > 0:
         return None
     ratio = cv2.blur(ratio, (3, 3))
@@ -380,18 +395,18 @@ def _blob(
         return None
     i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     # The rim is dark, the centre is not: the bounding box is a better size than the area.
-    w = stats[i, cv2.CC_STAT_WIDTH] * _ONSET_STEP
-    h = stats[i, cv2.CC_STAT_HEIGHT] * _ONSET_STEP
+    w = stats[i, cv2.CC_STAT_WIDTH] * step
+    h = stats[i, cv2.CC_STAT_HEIGHT] * step
     radius = 0.25 * (w + h)
     if radius < min_radius_px:
         return None
-    x0 = stats[i, cv2.CC_STAT_LEFT] * _ONSET_STEP
-    y0 = stats[i, cv2.CC_STAT_TOP] * _ONSET_STEP
+    x0 = stats[i, cv2.CC_STAT_LEFT] * step
+    y0 = stats[i, cv2.CC_STAT_TOP] * step
     return Blob(
-        cx_px=float(x0 + (w - _ONSET_STEP) / 2),
-        cy_px=float(y0 + (h - _ONSET_STEP) / 2),
+        cx_px=float(x0 + (w - step) / 2),
+        cy_px=float(y0 + (h - step) / 2),
         radius_px=float(radius),
-        area_px2=float(stats[i, cv2.CC_STAT_AREA] * _ONSET_STEP**2),
+        area_px2=float(stats[i, cv2.CC_STAT_AREA] * step**2),
     )
 
 
@@ -427,6 +442,8 @@ class FrameMeasure:
         ``1 - rim level`` (ratio units); 0 means no lens.
     path : str
         ``cheap`` or ``robust``.
+    edge_width_px : float
+        Median 25-75 % width of the edge along the rays, px.
     """
 
     ok: bool
@@ -445,6 +462,7 @@ class FrameMeasure:
     level: float
     rim_contrast: float
     path: str = "cheap"
+    edge_width_px: float = math.nan
 
 
 def _no_measure(reason: str, quality: str = "no_bubble", n_rays: int = 0, path: str = "cheap"):
@@ -503,7 +521,9 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return top + fy * (bottom - top)
 
 
-def _outer_crossing(profile: np.ndarray, level: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _outer_crossing(
+    profile: np.ndarray, level: float | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Outermost upward crossing of ``level`` along each row of ``profile``.
 
     Returns (sub-sample index, found) per row; the index is fractional (linear
@@ -539,10 +559,12 @@ def measure_frame(
     level: float | None = None,
     n_harmonics: int = 24,
     max_rays: int = 128,
-    sample_step_px: float = 0.5,
+    sample_step_px: float = 1.0,
     n_level_passes: int = 2,
     min_valid_fraction: float = 0.5,
     max_residual_px: float = 0.6,
+    max_edge_width_px: float = 4.0,
+    max_edge_width_fraction: float = 0.10,
     min_rim_contrast: float = 0.12,
     path: str = "cheap",
 ) -> FrameMeasure:
@@ -583,6 +605,13 @@ def measure_frame(
         Below this fraction of usable rays the frame is ``unsure``.
     max_residual_px : float
         Above this RMS fit residual the frame is ``unsure``.
+    max_edge_width_px, max_edge_width_fraction : float
+        Above a median 25-75 % edge width of ``min(max_edge_width_px,
+        max_edge_width_fraction * b)`` (b the semi-minor axis; never below 1.5 px) the
+        outline is motion-blurred: ``unsure``. A blur that is a sizeable fraction of the
+        radius smears the thin rim of a small bubble and biases its half level outward
+        (+7 % in R_eff at the onset of the fastest demo sample at 640 px, width 19 % of b;
+        -2.7 % at 1920 px, width 3.9 px = 12 % of b; below 0.4 % once the width is < 4 %).
     min_rim_contrast : float
         Below this ``1 - rim/background`` there is no lens (``no_bubble``).
     path : str
@@ -644,6 +673,7 @@ def measure_frame(
     # clip(0.15 r, 2 px, 4 px).
     rows = np.arange(n_rays)
     needle = background.needle_mask
+    bg_level = 1.0
     idx, found = _outer_crossing(ratio, lev)
     for _ in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
@@ -663,7 +693,7 @@ def measure_frame(
         bg = _median(ratio[rows[found_clear], i_out[found_clear]])
         if not (bg - rim) >= min_rim_contrast:
             return _no_measure(f"no rim (contrast {bg - rim:.3f})", "no_bubble", n_rays, path)
-        lev = 0.5 * (rim + bg)
+        lev, bg_level = 0.5 * (rim + bg), bg
         idx, found = _outer_crossing(ratio, lev)
     rim_contrast = 1.0 - (2 * lev - 1.0)
     if found.sum() < 6:
@@ -671,15 +701,20 @@ def measure_frame(
 
     r_edge = r_lo + idx * step
     ex, ey = cx + ux * r_edge, cy + uy * r_edge
-    # A ray is clipped when its samples leave the frame before background is confirmed:
-    # either no crossing and the ray ran out of the frame, or the edge is at the border.
-    out_of_frame = ~inside.all(axis=1)
+    # A ray is clipped when the bubble reaches the frame border along it: no crossing and
+    # the last sample in the frame still below the level, or the edge at the border, or
+    # background not confirmed inside the frame beyond the edge.
+    i_last = _clamp(inside.sum(axis=1) - 1, 0, n_samples - 1)
+    runs_out = ~inside[:, -1] & (ratio[rows, i_last] < lev)
     i_conf = _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n_samples - 1)
     conf_inside = inside[rows, i_conf]
     near_border = (
-        (ex < _BORDER_PX) | (ex > width - 1 - _BORDER_PX) | (ey < _BORDER_PX) | (ey > height - 1 - _BORDER_PX)
+        (ex < _BORDER_PX)
+        | (ex > width - 1 - _BORDER_PX)
+        | (ey < _BORDER_PX)
+        | (ey > height - 1 - _BORDER_PX)
     )
-    clipped_ray = (out_of_frame & ~found) | (found & (near_border | ~conf_inside))
+    clipped_ray = (runs_out & ~found) | (found & (near_border | ~conf_inside))
     exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
     eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
     on_needle = found & needle[eyi, exi]
@@ -709,6 +744,17 @@ def measure_frame(
         reasons.append(f"edge found on {used.sum()} of {n_rays} rays")
     if not (fit.b_px > 1.0 and fit.a_px < 4 * max(width, height)):
         reasons.append("implausible ellipse")
+    # Edge width (25 % to 75 % of the rim-to-background step): ~1.35 sigma of the PSF on a
+    # sharp frame (0.9 px here); motion blur of a fast-moving outline widens it, and moves
+    # the half-level crossing off the mid-exposure outline.
+    rim_level = 2 * lev - bg_level
+    idx25, f25 = _outer_crossing(ratio, rim_level + 0.25 * (bg_level - rim_level))
+    idx75, f75 = _outer_crossing(ratio, rim_level + 0.75 * (bg_level - rim_level))
+    both = used & f25 & f75
+    edge_width_px = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
+    width_limit_px = min(max_edge_width_px, max_edge_width_fraction * fit.b_px)
+    if edge_width_px > max(width_limit_px, 1.5):
+        reasons.append(f"edge width {edge_width_px:.1f} px > {width_limit_px:.1f} (motion blur)")
 
     if clipped:
         area, perim = ellipse_area_perimeter_px(fit.a_px, fit.b_px)
@@ -733,6 +779,7 @@ def measure_frame(
             level=lev,
             rim_contrast=rim_contrast,
             path=path,
+            edge_width_px=edge_width_px,
         )
     return FrameMeasure(
         ok=True,
@@ -751,6 +798,7 @@ def measure_frame(
         level=lev,
         rim_contrast=rim_contrast,
         path=path,
+        edge_width_px=edge_width_px,
     )
 
 
@@ -983,7 +1031,8 @@ def segment_movie(
 
         if model is None:
             # Pre-roll: a frame joins the background until one shows a bubble.
-            small_bg = None if acc is None else acc[::_ONSET_STEP, ::_ONSET_STEP] / n_acc
+            step = onset_step(frame.shape)
+            small_bg = None if acc is None else acc[::step, ::step] / n_acc
             blob = None if small_bg is None else _blob(frame, small_bg, onset_contrast)
             if blob is None:
                 if acc is None:
@@ -1030,18 +1079,21 @@ def segment_movie(
         before = "no_bubble" if onset is None else "lost"
         row = _row(index, fps, mm_per_px, m, before)
         rows.append(row)
-        if good:
-            growth_px = 0.0 if prior is None else max(m.ellipse.a_px - prior.a_px, 0.0)
-            prior, level = m.ellipse, m.level
+        # Onset counts every frame with an outline (an unsure, motion-blurred first frame
+        # is still the first frame of the bubble); tracking and collapse need good ones.
+        if row["detected"] and onset is None:
             candidate = index if candidate is None else candidate
-            fail_run = []
-            if onset is None and index - candidate + 1 >= n_confirm:
+            if index - candidate + 1 >= n_confirm:
                 onset = candidate
-            qc.offer(index, candidate, frame, row, m, model)
         elif onset is None:
             candidate, prior, growth_px = None, None, 0.0
             qc.clear()
-        else:
+        if good:
+            growth_px = 0.0 if prior is None else max(m.ellipse.a_px - prior.a_px, 0.0)
+            prior, level = m.ellipse, m.level
+            fail_run = []
+            qc.offer(index, candidate, frame, row, m, model)
+        elif onset is not None:
             fail_run.append(index)
 
     n_frames = index + 1
@@ -1179,7 +1231,12 @@ def draw_qc(
         )
     if points_xy is not None and len(points_xy):
         pts = np.rint(np.asarray(points_xy)).astype(int)
-        keep = (pts[:, 0] >= 0) & (pts[:, 0] < rgb.shape[1]) & (pts[:, 1] >= 0) & (pts[:, 1] < rgb.shape[0])
+        keep = (
+            (pts[:, 0] >= 0)
+            & (pts[:, 0] < rgb.shape[1])
+            & (pts[:, 1] >= 0)
+            & (pts[:, 1] < rgb.shape[0])
+        )
         rgb[pts[keep, 1], pts[keep, 0]] = (255, 255, 0)
     label = f"f{int(row.get('frame', -1))} {row.get('quality', '')}"
     if np.isfinite(row.get("r_eff_mm", math.nan)):

@@ -22,12 +22,13 @@ Per-sample truth (paper tables)
   U(0.9, 1.1): inversely proportional to the rate (Fig. 2D).
 - Growth window: t = 0 is the first frame with the bubble, which appears at R0; it lasts
   ``T = max(4 tau, 100 ms)`` rounded to whole frames (``n_growth`` intervals, so the growth
-  frames are ``onset_frame ... onset_frame + n_growth``). The last growth frame is the
-  pressure peak (``t_collapse_s`` on the pressure clock).
+  frames are ``onset_frame ... peak_frame = onset_frame + n_growth``). The last growth
+  frame, ``peak_frame``, is the pressure peak (``t_collapse_s`` on the pressure clock).
 - Collapse: the bubble shrinks linearly (shape and angle kept) from ``R_eff(T)`` starting
   half a frame after the last growth frame, reaching zero ``n_shrink`` (1 or 2) frames
-  later; ``collapse_frame`` is the first frame without bubble. The shrinking frames are
-  drawn and listed as detected in the frame truth; they are not part of the growth law.
+  later; ``collapse_frame`` is the first frame without bubble. The shrinking frames
+  (``phase = "collapse"`` in the frame truth) are drawn, heavily motion-blurred, and listed
+  as detected with their true size; they are not part of the growth law.
 - Pre-roll of 20-40 frames without bubble (the needle is there), 10-20 frames after the
   collapse.
 
@@ -81,7 +82,13 @@ import pandas as pd
 from scipy.special import ellipe
 
 from cavrheo.io import write_csv, write_json, write_text
-from cavrheo.scene import EllipseState, SceneStyle, ellipse_bbox_half_extent_px, render_frame
+from cavrheo.scene import (
+    EllipseState,
+    SceneStyle,
+    ellipse_area_perimeter,
+    ellipse_bbox_half_extent_px,
+    render_frame,
+)
 
 __all__ = [
     "DEMO_SCALE_UM_PER_PX",
@@ -183,6 +190,11 @@ class SampleTruth:
     """Everything that defines one synthetic sample (lengths mm, times s unless named).
 
     Growth time ``t`` (s) is 0 at ``onset_frame``. See the module docstring for the laws.
+    AR parameters: ``ar_start`` = AR(0); ``ar_floor`` = AR_min (E) or AR_inf (VE);
+    ``ar_end`` = AR(T) (E; NaN for VE); ``ar_time_ms`` = t_m (E) or tau_AR (VE).
+    ``n_growth``, ``n_shrink``, ``n_pre``, ``n_post`` are frame counts; ``cx_px``,
+    ``cy_px`` the bubble centre and needle tip; ``angle0_deg`` plus a sine wobble of
+    ``wobble_amp_deg``, period ``wobble_period_s``, phase ``wobble_phase_rad``.
     """
 
     sample: str
@@ -207,9 +219,9 @@ class SampleTruth:
     n_post: int
     ar_turn_kind: str
     ar_start: float
-    ar_turn: float
+    ar_floor: float
     ar_end: float
-    ar_turn_time_ms: float
+    ar_time_ms: float
     angle0_deg: float
     wobble_amp_deg: float
     wobble_period_s: float
@@ -223,12 +235,18 @@ class SampleTruth:
         return self.n_pre
 
     @property
+    def peak_frame(self) -> int:
+        """Last growth frame (growth time T): the pressure peak, ``t_collapse_s``."""
+        return self.n_pre + self.n_growth
+
+    @property
     def collapse_frame(self) -> int:
         """First frame after the collapse in which the bubble is gone."""
         return self.n_pre + self.n_growth + self.n_shrink + 1
 
     @property
     def n_frames(self) -> int:
+        """Frames in the movie."""
         return self.collapse_frame + self.n_post
 
     @property
@@ -238,10 +256,12 @@ class SampleTruth:
 
     @property
     def t_onset_s(self) -> float:
+        """Cavitation onset on the pressure clock, s."""
         return self.t_start_s + self.t_init_s
 
     @property
     def t_collapse_s(self) -> float:
+        """Pressure peak (= peak_frame) on the pressure clock, s."""
         return self.t_onset_s + self.growth_window_s
 
     @property
@@ -257,18 +277,21 @@ class SampleTruth:
 
     @property
     def t_ar_turn_ms(self) -> float:
+        """AR turn: t_m (minimum) or tau_AR ln 20 (plateau), ms from onset."""
         if self.ar_turn_kind == "minimum":
-            return self.ar_turn_time_ms
-        return self.ar_turn_time_ms * math.log(20.0)
+            return self.ar_time_ms
+        return self.ar_time_ms * math.log(20.0)
 
     @property
     def ar_at_turn(self) -> float:
+        """AR at the turn: AR_min, or AR_inf + dAR / 20."""
         if self.ar_turn_kind == "minimum":
-            return self.ar_turn
-        return self.ar_turn + (self.ar_start - self.ar_turn) / 20.0
+            return self.ar_floor
+        return self.ar_floor + (self.ar_start - self.ar_floor) / 20.0
 
     @property
     def t_gvg_min_ms(self) -> float | None:
+        """GVG minimum of the drawn growth law, ms (None: before t = 0)."""
         return gvg_min_time_ms(self.r0_mm, self.r1_mm, self.tau_ms)
 
     @property
@@ -362,15 +385,15 @@ def sample_truth(
     kind = _AR_KINDS[gel]
     if kind == "minimum":
         ar_start = rng.uniform(1.25, 1.35)
-        ar_turn = rng.uniform(1.03, 1.08)
+        ar_floor = rng.uniform(1.03, 1.08)
         ar_end = rng.uniform(1.30, 1.50)
         m_mean, m_sd = TABLE3_INFLECTION_MS[rate]
-        turn_ms = float(np.clip(rng.normal(m_mean, m_sd), 0.25 * window_ms, 0.65 * window_ms))
+        ar_time_ms = float(np.clip(rng.normal(m_mean, m_sd), 0.25 * window_ms, 0.65 * window_ms))
     else:
         ar_start = rng.uniform(1.20, 1.30)
-        ar_turn = rng.uniform(1.02, 1.05)
+        ar_floor = rng.uniform(1.02, 1.05)
         ar_end = math.nan
-        turn_ms = rng.uniform(0.2, 0.5) * window_ms / math.log(20.0)
+        ar_time_ms = rng.uniform(0.2, 0.5) * window_ms / math.log(20.0)
     um_per_px = DEMO_SCALE_UM_PER_PX(width_px)
     px_per_mm = 1e3 / um_per_px
     return SampleTruth(
@@ -396,9 +419,9 @@ def sample_truth(
         n_post=n_post,
         ar_turn_kind=kind,
         ar_start=ar_start,
-        ar_turn=ar_turn,
+        ar_floor=ar_floor,
         ar_end=ar_end,
-        ar_turn_time_ms=turn_ms,
+        ar_time_ms=ar_time_ms,
         angle0_deg=rng.uniform(-90.0, 90.0),
         wobble_amp_deg=rng.uniform(1.5, 4.0),
         wobble_period_s=rng.uniform(0.3, 0.8),
@@ -429,12 +452,12 @@ def aspect_ratio(truth: SampleTruth, t_s: np.ndarray) -> np.ndarray:
     """Drawn aspect ratio a/b at growth time ``t_s`` (held at its ends outside [0, T])."""
     big_t = truth.growth_window_s
     t = np.clip(np.asarray(t_s, dtype=float), 0.0, big_t)
-    tm = truth.ar_turn_time_ms / 1e3
+    tm = truth.ar_time_ms / 1e3
     if truth.ar_turn_kind == "minimum":
-        pre = truth.ar_turn + (truth.ar_start - truth.ar_turn) * (1.0 - t / tm) ** 2
-        post = truth.ar_turn + (truth.ar_end - truth.ar_turn) * ((t - tm) / (big_t - tm)) ** 2
+        pre = truth.ar_floor + (truth.ar_start - truth.ar_floor) * (1.0 - t / tm) ** 2
+        post = truth.ar_floor + (truth.ar_end - truth.ar_floor) * ((t - tm) / (big_t - tm)) ** 2
         return np.where(t <= tm, pre, post)
-    return truth.ar_turn + (truth.ar_start - truth.ar_turn) * np.exp(-t / tm)
+    return truth.ar_floor + (truth.ar_start - truth.ar_floor) * np.exp(-t / tm)
 
 
 def _angle_deg(truth: SampleTruth, t_s: float) -> float:
@@ -467,9 +490,11 @@ def _has_bubble(truth: SampleTruth, frame: int) -> bool:
 def _blur_states(truth: SampleTruth, t_s: float, state: EllipseState) -> list[EllipseState]:
     """Sub-exposure states around ``t_s`` (``t_s`` itself excluded), from the edge travel.
 
-    The states are ``state`` scaled by ``R_eff(t_k) / R_eff(t_s)``: within one 1/480 s
-    exposure the aspect ratio changes by < 2 % and the angle by < 0.1 deg, so only the
-    growth (or collapse) of the outline blurs it.
+    The states are ``state`` scaled by ``R_eff(t_k) / R_eff(t_s)`` (the renderer's fast
+    path). Within one 1/480 s exposure the aspect ratio changes by at most ~4 % (steepest
+    E-gel AR branches) and the angle by < 0.2 deg, i.e. the ends of the major axis move by
+    < 0.3 px more than the scaling gives at the demo scale; the edge travel from growth
+    (up to ~8 px) is what blurs the outline.
     """
     offsets_all = np.array([-0.5, 0.5]) * EXPOSURE_S
     r_now = float(r_eff_mm(truth, t_s))
@@ -494,7 +519,9 @@ def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
 
     Columns: frame, time_s (= frame / fps), detected (0/1), area_mm2, perimeter_mm,
     r_eff_mm (= 2A/P), major_mm, minor_mm (full axes), ar, angle_deg, centroid_x_mm,
-    centroid_y_mm, clipped (0/1). Frames without bubble have empty (NaN) measures.
+    centroid_y_mm, clipped (0/1), phase (``pre``, ``growth`` = onset ... peak frame,
+    ``collapse`` = the shrinking frames, ``post``). Frames without bubble have empty (NaN)
+    measures.
     """
     n = truth.n_frames
     frames = np.arange(n)
@@ -523,8 +550,7 @@ def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
         if st is None:
             continue
         a_mm, b_mm = st.a_px * mm_per_px, st.b_px * mm_per_px
-        area = math.pi * a_mm * b_mm
-        perim = 4.0 * a_mm * float(ellipe(1.0 - (b_mm / a_mm) ** 2))
+        area, perim = ellipse_area_perimeter(a_mm, b_mm)
         detected[f] = 1
         cols["area_mm2"][f] = area
         cols["perimeter_mm"][f] = perim
@@ -546,6 +572,11 @@ def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
     for k, v in cols.items():
         table[k] = v
     table["clipped"] = clipped
+    phase = np.full(n, "post", dtype=object)
+    phase[: truth.onset_frame] = "pre"
+    phase[truth.onset_frame : truth.peak_frame + 1] = "growth"
+    phase[truth.peak_frame + 1 : truth.collapse_frame] = "collapse"
+    table["phase"] = phase
     return table
 
 
@@ -600,7 +631,9 @@ def sample_record(truth: SampleTruth) -> dict[str, Any]:
         "t_gvg_min_ms": truth.t_gvg_min_ms,
         "deborah": truth.deborah,
         "onset_frame": truth.onset_frame,
+        "peak_frame": truth.peak_frame,
         "collapse_frame": truth.collapse_frame,
+        "n_shrink_frames": truth.n_shrink,
         "n_frames": truth.n_frames,
         "fps": truth.fps,
         "um_per_px": truth.um_per_px,
@@ -696,9 +729,16 @@ def write_movie(
             output_params=out_params,
         )
         writer.send(None)
-        for frame in frames:
-            writer.send(np.ascontiguousarray(frame))
-        writer.close()
+        try:
+            for frame in frames:
+                if frame.shape != (height_px, width_px) or frame.dtype != np.uint8:
+                    raise ValueError(
+                        f"{path}: frame {frame.shape} {frame.dtype}, expected "
+                        f"({height_px}, {width_px}) uint8"
+                    )
+                writer.send(np.ascontiguousarray(frame))
+        finally:
+            writer.close()
         with av.open(tmp) as container:
             stream = container.streams.video[0]
             got = 0

@@ -1,0 +1,208 @@
+"""Segmentation: truth from ``cavrheo.scene`` / ``cavrheo.synth`` comes back in our columns.
+
+Tolerances are looser than the benchmark targets (R_eff median 0.3 %, p95 1.5 %; AR median
+0.01, p95 0.03) by the margin stated next to each, so that a seed change cannot flip them
+while a real regression (a biased edge, a staircase perimeter) still does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cavrheo import scene, segment, synth, video
+from cavrheo.scene import EllipseState, SceneStyle
+
+H, W = 360, 640
+TIP = (321.3, 170.6)
+STYLE = SceneStyle(needle_width_px=19.4)
+
+
+def _ellipse(r_eff_px: float, ar: float, angle_deg: float, cx=TIP[0], cy=TIP[1]) -> EllipseState:
+    a, b = synth.semi_axes_from_r_eff(r_eff_px, ar)
+    return EllipseState(cx, cy, float(a), float(b), angle_deg)
+
+
+@pytest.fixture(scope="module")
+def background() -> segment.BackgroundModel:
+    rng = np.random.default_rng(0)
+    frames = [scene.render_frame(H, W, None, style=STYLE, needle_tip_xy_px=TIP, rng=rng)
+              for _ in range(8)]  # fmt: skip
+    return segment.build_background(np.mean(frames, axis=0), n_frames=8)
+
+
+def test_direct_ellipse_fit_recovers_exact_ellipse():
+    """Points on an exact ellipse: the algebraic fit is exact up to round-off."""
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    for angle in (-80.0, -30.0, 0.0, 45.0, 89.0):
+        th = math.radians(angle)
+        u, v = 50.0 * np.cos(t), 30.0 * np.sin(t)
+        pts = np.column_stack([100 + u * math.cos(th) - v * math.sin(th),
+                               80 + u * math.sin(th) + v * math.cos(th)])  # fmt: skip
+        fit = segment.fit_ellipse_direct(pts)
+        assert fit.cx_px == pytest.approx(100, abs=1e-6) and fit.cy_px == pytest.approx(
+            80, abs=1e-6
+        )
+        assert fit.a_px == pytest.approx(50, abs=1e-6) and fit.b_px == pytest.approx(30, abs=1e-6)
+        assert fit.angle_deg == pytest.approx(angle, abs=1e-6)
+        assert fit.residual_px < 1e-6
+    assert segment.fit_ellipse_direct(pts[:5]) is None
+    with pytest.raises(ValueError, match="shape"):
+        segment.fit_ellipse_direct(pts[:, :1])
+
+
+def test_needle_mask_covers_the_bar_and_not_the_gel(background):
+    mask = background.needle_mask
+    x0 = int(TIP[0])
+    assert mask[5 : int(TIP[1]) - 3, x0].all()  # the bar, top edge down to the tip
+    assert not mask[int(TIP[1]) + 8 :, :].any()  # nothing below the tip
+    # Margin of 2 px either side of a 19.4 px bar (+1 px of PSF-blurred edge each side).
+    assert 19 <= mask[50].sum() <= 27
+
+
+@pytest.mark.parametrize("r_eff_px", [14.0, 30.0, 90.0])
+@pytest.mark.parametrize("ar", [1.0, 1.35])
+def test_measure_frame_recovers_reff_and_ar(background, r_eff_px, ar):
+    """Noisy frames (sensor noise, no codec) over 12 angles: R_eff and AR from truth."""
+    rng = np.random.default_rng(int(r_eff_px * 10 + ar * 100))
+    errs, ar_errs = [], []
+    for angle in np.linspace(-90, 90, 12, endpoint=False):
+        e = _ellipse(r_eff_px, ar, float(angle))
+        frame = scene.render_frame(H, W, e, style=STYLE, needle_tip_xy_px=TIP, time_s=0.3, rng=rng)
+        blob = segment.detect_blob(frame, background)
+        m = segment.measure_frame(
+            frame, background, centre_xy_px=(blob.cx_px, blob.cy_px), radius_px=blob.radius_px
+        )
+        assert m.ok and m.quality == "ok" and not m.clipped
+        area, perim = scene.ellipse_area_perimeter(e.a_px, e.b_px)
+        errs.append(m.r_eff_px / (2 * area / perim) - 1)
+        ar_errs.append(m.ellipse.a_px / m.ellipse.b_px - ar)
+        if ar > 1.1:  # the angle is undefined for a circle
+            d_angle = (m.ellipse.angle_deg - angle + 90) % 180 - 90
+            assert abs(d_angle) < 1.0
+    errs = np.abs(errs)
+    # Targets: median 0.3 %, p95 1.5 %. The 14 px bubble has half its outline under the
+    # needle: allow 2x there; elsewhere the median must meet the target itself.
+    factor = 2.0 if r_eff_px < 20 else 1.0
+    assert np.median(errs) < 0.003 * factor
+    assert errs.max() < 0.015
+    assert np.median(np.abs(ar_errs)) < 0.01 * factor and np.abs(ar_errs).max() < 0.03
+
+
+def test_clipped_bubble_gets_its_ellipse_and_a_flag(background):
+    """A bubble whose bottom leaves the frame: the ellipse comes from the visible arc."""
+    e = _ellipse(150.0, 1.3, 80.0, cy=240.0)  # semi-major ~170 px down to row ~410 > 359
+    frame = scene.render_frame(H, W, e, style=STYLE, needle_tip_xy_px=(TIP[0], 240.0),
+                               rng=np.random.default_rng(3))  # fmt: skip
+    bg_frame = scene.render_frame(H, W, None, style=STYLE, needle_tip_xy_px=(TIP[0], 240.0))
+    model = segment.build_background(bg_frame)
+    m = segment.measure_frame(frame, model, centre_xy_px=(TIP[0] + 3, 236.0), radius_px=140.0)
+    assert m.ok and m.clipped and m.quality == "clipped"
+    area, perim = scene.ellipse_area_perimeter(e.a_px, e.b_px)
+    # Half the outline is outside the frame: 0.5 % (ellipse from a partial arc).
+    assert m.r_eff_px == pytest.approx(2 * area / perim, rel=0.005)
+    assert m.ellipse.a_px / m.ellipse.b_px == pytest.approx(1.3, abs=0.01)
+
+
+def test_outline_that_is_not_an_ellipse_is_flagged_not_measured(background):
+    """Two overlapping lenses (a breaking-up outline): unsure, measures left empty."""
+    e1, e2 = _ellipse(40.0, 1.0, 0.0), _ellipse(30.0, 1.0, 0.0, cx=TIP[0] + 45)
+    flat = scene.render_frame(H, W, None, style=STYLE, needle_tip_xy_px=TIP, quantize=False)
+    f1 = scene.render_frame(H, W, e1, style=STYLE, needle_tip_xy_px=TIP, quantize=False)
+    f2 = scene.render_frame(H, W, e2, style=STYLE, quantize=False)
+    two = f1 * f2 / scene.render_frame(H, W, None, style=STYLE, quantize=False)
+    frame = np.clip(np.rint(two), 0, 255).astype(np.uint8)
+    model = segment.build_background(flat)
+    m = segment.measure_frame(frame, model, centre_xy_px=(TIP[0] + 15, TIP[1]), radius_px=45.0)
+    assert not m.ok and m.quality == "unsure"
+    assert math.isnan(m.r_eff_px) and "residual" in m.reason
+
+
+def _run_sample(sample: str, frames) -> tuple[segment.MovieResult, pd.DataFrame, synth.SampleTruth]:
+    gel, rate, batch = sample.split("_")
+    truth = synth.sample_truth(sample, gel, int(batch[1:]), float(rate), seed=7)
+    res = segment.segment_movie(
+        frames(truth) if callable(frames) else frames, fps=truth.fps, um_per_px=truth.um_per_px
+    )
+    return res, synth.frame_truth_table(truth), truth
+
+
+def _errors(res: segment.MovieResult, table: pd.DataFrame, truth) -> tuple[np.ndarray, np.ndarray]:
+    growth = (table.frame >= truth.onset_frame) & (
+        table.frame <= truth.onset_frame + truth.n_growth
+    )
+    got = res.frames[growth]
+    ref = table[growth]
+    # Every growth frame is seen; only the first one or two of the fastest growths are
+    # motion blurred enough (edge width > 15 % of b) to be flagged instead of measured.
+    assert got.detected.all() and got.r_eff_mm.isna().sum() <= 2
+    rel = (got.r_eff_mm / ref.r_eff_mm - 1).abs().dropna().to_numpy()
+    dar = (got.ar - ref.ar).abs().dropna().to_numpy()
+    return rel, dar
+
+
+@pytest.mark.parametrize("sample", ["E_8000_b1", "VE_2000_b2"])
+def test_segment_movie_on_rendered_sample(sample):
+    """A whole demo sample rendered (no codec): onset, collapse and per-frame measures."""
+    res, table, truth = _run_sample(sample, synth.iter_sample_frames)
+    assert res.ok and res.n_frames == truth.n_frames
+    assert res.onset_frame == truth.onset_frame
+    # The collapse shrinks the bubble over 1-2 frames; allow the frame either side.
+    assert abs(res.collapse_frame - truth.collapse_frame) <= 1
+    assert list(res.frames.columns[:12]) == list(segment.FRAME_COLUMNS)
+    pre = res.frames[res.frames.frame < truth.onset_frame]
+    assert (pre.detected == 0).all() and pre.r_eff_mm.isna().all()
+    rel, dar = _errors(res, table, truth)
+    assert np.median(rel) < 0.003 and np.percentile(rel, 95) < 0.015
+    assert np.median(dar) < 0.01 and np.percentile(dar, 95) < 0.03
+    assert 1 <= len(res.qc) <= 4
+
+
+def test_segment_movie_on_encoded_demo_movie(tmp_path):
+    """The demo movie as the workflow reads it (H.264 CRF 16, PyAV)."""
+    row = {"sample": "E_1000_b2", "gel": "E", "batch": 2, "rate_ul_min": 1000,
+           "movie": "movies/E_1000_b2.mp4", "pressure": "pressure/E_1000_b2.txt"}  # fmt: skip
+    synth.write_sample(tmp_path, row, seed=7)
+    frames = video.iter_frames(tmp_path / row["movie"])
+    res, table, truth = _run_sample("E_1000_b2", frames)
+    assert res.ok and res.onset_frame == truth.onset_frame
+    rel, dar = _errors(res, table, truth)
+    # Codec noise on top of sensor noise: same targets as for rendered frames.
+    assert np.median(rel) < 0.003 and np.percentile(rel, 95) < 0.015
+    assert np.median(dar) < 0.01 and np.percentile(dar, 95) < 0.03
+    rgb = segment.draw_qc(res.qc[-1].image, res.qc[-1].row, needle_mask=res.qc[-1].needle_mask,
+                          um_per_px=truth.um_per_px)  # fmt: skip
+    assert rgb.shape == (*res.qc[-1].image.shape, 3) and rgb.dtype == np.uint8
+    green = (rgb[..., 1] > 200) & (rgb[..., 0] < 60)
+    assert green.sum() > 100  # the fitted ellipse is drawn
+
+
+def test_movie_errors_end_the_movie_as_a_failed_result():
+    def frames():
+        yield np.full((40, 60), 100, np.uint8)
+        raise video.MovieError("clip.mov", 1, "decode error: boom")
+
+    res = segment.segment_movie(frames(), fps=240.0, um_per_px=36.0)
+    assert not res.ok and "clip.mov" in res.reason and res.n_frames == 1
+    assert len(res.frames) == 1
+
+
+def test_movie_without_bubble_is_not_ok():
+    rng = np.random.default_rng(5)
+    frames = (scene.render_frame(H, W, None, style=STYLE, needle_tip_xy_px=TIP, rng=rng,
+                                 time_s=i / 240) for i in range(30))  # fmt: skip
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=36.0)
+    assert not res.ok and res.reason == "no bubble detected"
+    assert res.onset_frame is None and (res.frames.detected == 0).all()
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="fps"):
+        segment.segment_movie([], fps=0.0, um_per_px=36.0)
+    with pytest.raises(ValueError, match="um_per_px"):
+        segment.segment_movie([], fps=240.0, um_per_px=-1.0)
+    res = segment.segment_movie([], fps=240.0, um_per_px=36.0)
+    assert not res.ok and res.reason == "no frames"

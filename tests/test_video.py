@@ -1,0 +1,142 @@
+"""Movie reading: metadata, frame streams, rotation, and failure as a value-like error.
+
+Ground truth is what we write: small movies encoded with PyAV (libx264) from known
+frames, frame folders written with OpenCV, and damaged copies of them.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import av
+import cv2
+import imageio_ffmpeg
+import numpy as np
+import pytest
+
+from cavrheo import video
+
+HEIGHT, WIDTH, N_FRAMES = 48, 64, 24
+
+
+def _pattern(index: int) -> np.ndarray:
+    """A frame with a bright top-left block (orientation) and a moving bar (order)."""
+    img = np.full((HEIGHT, WIDTH), 60, np.uint8)
+    img[:8, :16] = 220
+    img[20:28, (2 * index) % WIDTH] = 180
+    return img
+
+
+def _write_movie(path: Path, *, n_frames: int = N_FRAMES, faststart: bool = False) -> Path:
+    options = {"movflags": "faststart"} if faststart else {}
+    with av.open(str(path), "w", options=options) as out:
+        stream = out.add_stream("libx264", rate=240)
+        stream.width, stream.height, stream.pix_fmt = WIDTH, HEIGHT, "yuv420p"
+        stream.options = {"crf": "10", "preset": "ultrafast"}
+        for i in range(n_frames):
+            frame = av.VideoFrame.from_ndarray(_pattern(i), format="gray")
+            out.mux(stream.encode(frame))
+        out.mux(stream.encode())
+    return path
+
+
+@pytest.fixture(scope="module")
+def movie(tmp_path_factory) -> Path:
+    return _write_movie(tmp_path_factory.mktemp("mov") / "clip.mp4")
+
+
+def test_probe_reports_size_count_codec_and_fps_override(movie):
+    info = video.probe(movie, fps=239.0)
+    assert (info.width, info.height) == (WIDTH, HEIGHT)
+    assert info.n_frames_reported == N_FRAMES
+    assert info.codec == "h264"
+    assert info.fps_container == pytest.approx(240.0)
+    assert info.fps == 239.0  # the capture rate given wins over the container's
+    assert info.rotation_deg == 0
+
+
+def test_iter_frames_streams_every_frame_in_order(movie):
+    frames = list(video.iter_frames(movie))
+    assert len(frames) == N_FRAMES
+    for i, frame in enumerate(frames):
+        assert frame.shape == (HEIGHT, WIDTH) and frame.dtype == np.uint8
+        # Luma is stored limited-range (16..235): 60 -> ~67, 180 -> ~171 (x 219/255 + 16).
+        bar_col = int(np.argmax(frame[24, :].astype(int)))
+        assert bar_col == (2 * i) % WIDTH
+    # The same frames through OpenCV (full-range BGR -> gray) keep the same structure.
+    other = list(video.iter_frames(movie, backend="cv2"))
+    assert len(other) == N_FRAMES
+    assert np.corrcoef(other[5].ravel(), frames[5].ravel())[0, 1] > 0.99
+
+
+def test_rotation_metadata_applied_like_ffmpeg(movie, tmp_path):
+    rotated = tmp_path / "rot90.mov"
+    ffmpeg = imageio_ffmpeg.get_ffmpeg_exe()
+    cmd = [ffmpeg, "-loglevel", "error", "-y", "-display_rotation", "90", "-i", str(movie)]
+    subprocess.run([*cmd, "-c", "copy", str(rotated)], check=True)
+    info = video.probe(rotated)
+    assert info.rotation_deg == 90
+    assert (info.width, info.height) == (HEIGHT, WIDTH)
+    # ffmpeg's own autorotation is the reference: the bright block ends bottom-left.
+    ref = tmp_path / "ref.pgm"
+    subprocess.run([ffmpeg, "-loglevel", "error", "-y", "-i", str(rotated), "-frames:v", "1",
+                    "-pix_fmt", "gray", str(ref)], check=True)  # fmt: skip
+    expected = cv2.imread(str(ref), cv2.IMREAD_GRAYSCALE)
+    for backend in video.BACKENDS:
+        first = next(iter(video.iter_frames(rotated, backend=backend)))
+        assert first.shape == expected.shape
+        # Compare where the bright block is, not grey levels (range conventions differ).
+        assert np.array_equal(first > 140, expected > 140)
+
+
+def test_folder_of_frames_sorted_naturally_and_16_bit_scaled(tmp_path):
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in (1, 2, 10):  # "f10" must come after "f2"
+        img = np.full((20, 30), 1000 * i, np.uint16)
+        cv2.imwrite(str(folder / f"f{i}.tif"), img)
+    (folder / "notes.txt").write_text("not a frame")
+    frames = list(video.iter_frames(folder))
+    assert [int(f[0, 0]) for f in frames] == [round(1000 * i * 255 / 65535) for i in (1, 2, 10)]
+    info = video.probe(folder, fps=240.0)
+    assert (info.n_frames_reported, info.width, info.height, info.codec) == (3, 30, 20, "frames")
+
+
+def test_truncated_movie_raises_after_its_last_frame(tmp_path):
+    full = _write_movie(tmp_path / "full.mp4", n_frames=60, faststart=True)
+    cut = tmp_path / "cut.mp4"
+    data = full.read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    assert video.probe(cut).n_frames_reported == 60  # opens cleanly, claims all frames
+    n_seen = 0
+    with pytest.raises(video.MovieError) as err:
+        for _ in video.iter_frames(cut):
+            n_seen += 1
+    assert 0 < err.value.frame_reached == n_seen < 60
+    assert "cut.mp4" in str(err.value) and "truncated" in str(err.value)
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00junk" * 500])
+def test_empty_or_undecodable_file_is_a_movie_error(tmp_path, content):
+    bad = tmp_path / "bad.mov"
+    bad.write_bytes(content)
+    with pytest.raises(video.MovieError) as err:
+        video.probe(bad)
+    assert err.value.frame_reached == 0 and err.value.path == str(bad)
+    with pytest.raises(video.MovieError):
+        list(video.iter_frames(bad))
+
+
+def test_missing_path_and_bad_arguments(tmp_path, movie):
+    with pytest.raises(video.MovieError, match="does not exist"):
+        video.iter_frames(tmp_path / "nope.mp4")
+    with pytest.raises(ValueError, match="threads"):
+        video.iter_frames(movie, threads="MANY")
+    with pytest.raises(ValueError, match="backend"):
+        video.iter_frames(movie, backend="gstreamer")
+    with pytest.raises(ValueError, match="fps"):
+        video.probe(movie, fps=0.0)
+    with pytest.raises(video.MovieError, match="no .tif"):
+        (tmp_path / "empty_dir").mkdir()
+        video.probe(tmp_path / "empty_dir")
