@@ -39,14 +39,19 @@ def draw_truth(rng: np.random.Generator) -> dict[str, float]:
     }
 
 
-def accuracy(seeds: int, folder: Path, events: dict | None = None) -> pd.DataFrame:
+def accuracy(
+    seeds: int, folder: Path, events: dict | None = None, noise_counts: float = 0.35
+) -> pd.DataFrame:
     rows = []
     for rate in RATES_HZ:
         for seed in range(seeds):
             rng = np.random.default_rng([rate, seed])
             truth = draw_truth(rng)
             path = folder / f"log_{rate}_{seed}.txt"
-            path.write_text(simulate_arduino_log(**truth, sample_rate_hz=rate, rng=rng))
+            text = simulate_arduino_log(
+                **truth, sample_rate_hz=rate, rng=rng, noise_counts=noise_counts
+            )
+            path.write_text(text)
             result = analyse_log(path, events=events)
             rows.append(
                 {
@@ -56,6 +61,8 @@ def accuracy(seeds: int, folder: Path, events: dict | None = None) -> pd.DataFra
                     "ok": result.ok,
                     "pc_err_kpa": result.pc_kpa - truth["pc_kpa"],
                     "pc_se_kpa": result.pc_se_kpa,
+                    # Gc ~ Pc^2 at fixed r and E (eq. 10): the relative error needs no E.
+                    "gc_err_pct": 100 * ((result.pc_kpa / truth["pc_kpa"]) ** 2 - 1),
                     "t_start_err_ms": 1e3 * (result.t_start_s - truth["t_start_s"]),
                     "t_start_se_ms": 1e3 * result.t_start_se_s,
                     "t_collapse_err_ms": 1e3 * (result.t_collapse_s - truth["t_collapse_s"]),
@@ -69,7 +76,7 @@ def accuracy(seeds: int, folder: Path, events: dict | None = None) -> pd.DataFra
 
 
 def summarise(table: pd.DataFrame) -> pd.DataFrame:
-    columns = ["pc_err_kpa", "t_start_err_ms", "t_collapse_err_ms"]
+    columns = ["pc_err_kpa", "gc_err_pct", "t_start_err_ms", "t_collapse_err_ms"]
     out = []
     for rate, group in table.groupby("rate_hz"):
         row = {"rate_hz": rate, "n": len(group), "n_ok": int(group["ok"].sum())}
@@ -155,11 +162,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/benchmarks"))
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--events", type=json.loads, default=None, help="events options, JSON")
+    parser.add_argument("--noise-counts", type=float, default=0.35, help="sensor noise sd")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        table = accuracy(args.seeds, folder, args.events)
+        table = accuracy(args.seeds, folder, args.events, args.noise_counts)
         table.to_csv(args.out / "pressure_accuracy.csv", index=False)
         summary = summarise(table)
         summary.to_csv(args.out / "pressure_accuracy_summary.csv", index=False)

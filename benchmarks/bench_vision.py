@@ -9,8 +9,9 @@ Writes under results/benchmarks/:
   R_eff median/p95 |relative error| (%), AR median/p95 |error|, measured fraction.
 - vision_accuracy_frames.csv: the per-frame errors behind it.
 - vision_speed.csv: per clip and repetition, decode-only and decode+segment wall times
-  (same file, same decoder, interleaved), their ratio, and the peak traced memory of the
-  movie stage over the first half and the whole clip.
+  (same file, same decoder, interleaved; the movie stage with and without decoding in a
+  prefetch thread), their ratios, and the peak traced memory of the movie stage over
+  the first half and the whole clip.
 - vision_accuracy.png: per-frame |R_eff error| and AR error distributions per scene set.
 """
 
@@ -27,6 +28,15 @@ from bench_vision_scenes import OUT, PHONE_BITRATE, clip, demo_samples, growth_e
 
 from cavrheo import segment, video
 
+SPEED_COLS = [
+    "decode_ms_per_frame",
+    "movie_stage_ms_per_frame",
+    "throughput_ratio",
+    "throughput_ratio_prefetch",
+    "peak_mib_half",
+    "peak_mib_full",
+]
+PREFETCH = 4  # frames decoded ahead in a thread (video.iter_frames(prefetch=...))
 HARD = [("E_8000_b1", "VE_1000_b2", "E_2000_b3"), ("VE_4000_b1", "E_0500_b2", "VE_8000_b3")]
 
 
@@ -86,6 +96,11 @@ def speed(clips, reps: int) -> pd.DataFrame:
             t0 = time.perf_counter()
             segment.segment_movie(video.iter_frames(path), fps=truth.fps, um_per_px=truth.um_per_px)
             t_full = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            segment.segment_movie(
+                video.iter_frames(path, prefetch=PREFETCH), fps=truth.fps, um_per_px=truth.um_per_px
+            )
+            t_pre = time.perf_counter() - t0
             rows.append(
                 {
                     "set": name,
@@ -95,6 +110,8 @@ def speed(clips, reps: int) -> pd.DataFrame:
                     "decode_ms_per_frame": 1e3 * t_decode / n,
                     "movie_stage_ms_per_frame": 1e3 * t_full / n,
                     "throughput_ratio": t_decode / t_full,
+                    "movie_stage_prefetch_ms_per_frame": 1e3 * t_pre / n,
+                    "throughput_ratio_prefetch": t_decode / t_pre,
                     "load_avg_1min": os.getloadavg()[0],
                 }
             )
@@ -147,9 +164,17 @@ def main() -> None:
     parser.add_argument("--demo", type=int, default=36, help="demo samples (640x360 H.264)")
     parser.add_argument("--hard", type=int, default=3, help="1080p samples per codec")
     parser.add_argument("--speed-reps", type=int, default=3, help="repetitions of the timing")
+    parser.add_argument("--speed-only", action="store_true", help="skip the accuracy part")
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     sets = scene_sets(args.demo, args.hard)
+    hard = [c for c in sets if c[0].startswith("hard")]
+    fast = [next(c for c in hard if "h264" in c[0]), next(c for c in hard if "hevc" in c[0])]
+    if args.speed_only:
+        sp = speed(fast, args.speed_reps)
+        sp.to_csv(OUT / "vision_speed.csv", index=False)
+        print(sp.groupby("set")[SPEED_COLS].median().to_string())
+        return
     table, frames = accuracy(sets)
     table.to_csv(OUT / "vision_accuracy.csv", index=False)
     frames.to_csv(OUT / "vision_accuracy_frames.csv", index=False)
@@ -160,13 +185,9 @@ def main() -> None:
         s["onset_exact_fraction"] = table[table["set"] == name].onset_exact.mean()
         overall.append({"set": name, **s})
     print(pd.DataFrame(overall).to_string(index=False))
-    hard = [c for c in sets if c[0].startswith("hard")]
-    fast = [next(c for c in hard if "h264" in c[0]), next(c for c in hard if "hevc" in c[0])]
     sp = speed(fast, args.speed_reps)
     sp.to_csv(OUT / "vision_speed.csv", index=False)
-    print(sp.groupby("set")[["decode_ms_per_frame", "movie_stage_ms_per_frame",
-                             "throughput_ratio", "peak_mib_half", "peak_mib_full"]]
-          .median().to_string())  # fmt: skip
+    print(sp.groupby("set")[SPEED_COLS].median().to_string())
 
 
 if __name__ == "__main__":

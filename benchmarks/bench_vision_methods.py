@@ -55,7 +55,9 @@ def _component_at(mask: np.ndarray, xy: tuple[float, float] | None) -> np.ndarra
     if n <= 1:
         return None
     if xy is not None:
-        lab = labels[int(round(xy[1])), int(round(xy[0]))]
+        row = min(max(int(round(xy[1])), 0), mask.shape[0] - 1)
+        col = min(max(int(round(xy[0])), 0), mask.shape[1] - 1)
+        lab = labels[row, col]
         if lab > 0:
             return labels == lab
     sizes = np.bincount(labels.ravel())[1:]
@@ -244,7 +246,7 @@ def plot(table: pd.DataFrame, path) -> None:
     handles += [
         plt.Line2D([], [], color="k", marker=mk, ls="", label=s) for s, mk in markers.items()
     ]
-    axes[1].legend(handles=handles, fontsize=7, loc="upper right")
+    axes[1].legend(handles=handles, fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.suptitle("Segmentation methods: time per frame against accuracy (dashed: targets)")
     fig.tight_layout()
     fig.savefig(path, dpi=120, metadata={"Software": None})

@@ -4,8 +4,7 @@ import math
 
 import pandas as pd
 
-from cavrheo import plots
-from cavrheo.io import number, open_log, read_json, save_figure, write_json
+from cavrheo.io import number, open_log, read_json, write_json
 from cavrheo.pressure import align_clocks, initiation_time_s
 from cavrheo.window import growth_window
 
@@ -13,7 +12,6 @@ log = open_log(snakemake.log[0], "align")
 movie = read_json(snakemake.input.frames_meta)
 pressure = read_json(snakemake.input.pressure_meta)
 frames = pd.read_csv(snakemake.input.frames)
-trace = pd.read_csv(snakemake.input.pressure)
 override = snakemake.params.override_s
 override_s = float(override) if override not in ("", None) and override == override else None
 
@@ -21,8 +19,11 @@ meta = {"status": "ok", "reason": "", "offset_s": math.nan, "t_init_s": math.nan
 fps = movie["fps"]
 t_collapse_pressure = number(pressure.get("t_collapse_s"))
 span = growth_window(
-    frames["frame"], frames["r_eff_mm"], frames["detected"],
-    onset_frame=movie.get("onset_frame"), collapse_frame=movie.get("collapse_frame"),
+    frames["frame"],
+    frames["r_eff_mm"],
+    frames["detected"],
+    onset_frame=movie.get("onset_frame"),
+    collapse_frame=movie.get("collapse_frame"),
 )
 t_collapse_movie = span.collapse_time_frames / fps
 onset_frame = movie.get("onset_frame")
@@ -67,12 +68,4 @@ else:
         meta.update(status="flagged", reason=f"initiation time: {initiation.reason}")
 meta.update(t_collapse_movie_s=t_collapse_movie, t_onset_movie_s=t_onset_movie)
 write_json(snakemake.output.meta, meta)
-fig = plots.aligned(
-    trace,
-    frames,
-    offset_s=meta["offset_s"],
-    sample=snakemake.wildcards.sample,
-    t_onset_movie_s=t_onset_movie,
-)
-save_figure(fig, snakemake.output.figure)
 log.info("offset %s s, t_init %s s (%s)", meta["offset_s"], meta["t_init_s"], meta["reason"])

@@ -2,19 +2,68 @@
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from cavrheo import plots
-from cavrheo.io import open_log, read_json, save_figure
+from cavrheo.growth import growth_law_mm
+from cavrheo.io import number, open_log, read_json, save_figure
+from cavrheo.window import growth_frames
 
 log = open_log(snakemake.log[0], "figures")
 ids = snakemake.params.sample_ids
 samples = pd.read_csv(snakemake.input.samples)
 frames = {s: pd.read_csv(p) for s, p in zip(ids, snakemake.input.frames, strict=True)}
 traces = {s: pd.read_csv(p) for s, p in zip(ids, snakemake.input.pressure, strict=True)}
-offsets = {s: read_json(p).get("offset_s") for s, p in zip(ids, snakemake.input.align, strict=True)}
+aligns = {s: read_json(p) for s, p in zip(ids, snakemake.input.align, strict=True)}
+offsets = {s: a.get("offset_s") for s, a in aligns.items()}
+kinetics = {s: read_json(p) for s, p in zip(ids, snakemake.input.kinetics, strict=True)}
 mechanics = {s: pd.read_csv(p) for s, p in zip(ids, snakemake.input.mechanics, strict=True)}
+models = {
+    s: read_json(p).get("model") for s, p in zip(ids, snakemake.input.mechanics_meta, strict=True)
+}
 out = snakemake.output
+
+
+def growth_figure(sample):
+    """R_eff, fit, residuals and AR of one sample's growth window."""
+    kin = kinetics[sample]
+    t_ms = r_mm = ar = np.empty(0)
+    model_ms = model_mm = None
+    if kin.get("last_growth_frame") is not None:
+        window = growth_frames(
+            frames[sample], onset_frame=kin["onset_frame"], last_frame=kin["last_growth_frame"]
+        )
+        t_ms = (window["time_s"].to_numpy() - kin["growth_t0_movie_s"]) * 1e3
+        r_mm, ar = window["r_eff_mm"].to_numpy(), window["ar"].to_numpy()
+        r0, r1, tau = (number(kin.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms"))
+        if len(t_ms) and np.isfinite(tau):
+            model_ms = np.linspace(0, t_ms.max(), 300)
+            model_mm = growth_law_mm(model_ms / 1e3, r0, r1, tau, nu=kin.get("nu") or 1.0)
+    fit = {k: number(kin.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms")}
+    fit.update(r2=number(kin.get("fit_r2")), law=kin.get("growth_law"))
+    turn = {"kind": kin.get("ar_turn_kind"), "t_ms": number(kin.get("t_ar_turn_ms"))}
+    return plots.growth(
+        t_ms, r_mm, ar, fit=fit, model_ms=model_ms, model_mm=model_mm, turn=turn, sample=sample
+    )
+
+
+per_sample = Path(out.per_sample)
+per_sample.mkdir(parents=True, exist_ok=True)
+for sample in ids:
+    t_onset = number(aligns[sample].get("t_onset_movie_s"))
+    fig = plots.aligned(
+        traces[sample],
+        frames[sample],
+        offset_s=number(offsets[sample]),
+        sample=sample,
+        t_onset_movie_s=t_onset,
+    )
+    save_figure(fig, per_sample / f"{sample}_aligned.png")
+    save_figure(growth_figure(sample), per_sample / f"{sample}_growth.png")
+    fig = plots.stresses(mechanics[sample], sample=sample, model=models[sample] or "none")
+    save_figure(fig, per_sample / f"{sample}_stresses.png")
+    plots.close_all()
 
 save_figure(plots.pressure_traces(samples, traces, offsets), out.pressure)
 save_figure(plots.rate_summary(samples), out.rate)

@@ -6,11 +6,10 @@ import math
 import numpy as np
 import pandas as pd
 
-from cavrheo import plots
 from cavrheo.contract import MECHANICS_COLUMNS
 from cavrheo.fem import Material, wall_stress_history
 from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
-from cavrheo.io import number, open_log, read_json, save_figure, write_csv, write_json
+from cavrheo.io import number, open_log, read_json, write_csv, write_json
 from cavrheo.rayleigh_plesset import pressure_balance, rp_terms
 
 log = open_log(snakemake.log[0], "mechanics")
@@ -124,7 +123,4 @@ else:
         meta.update(status="flagged", reason=f"mechanics failed: {type(err).__name__}: {err}")
 write_csv(snakemake.output.table, table)
 write_json(snakemake.output.meta, meta)
-save_figure(
-    plots.stresses(table, sample=sample, model=meta["model"] or "none"), snakemake.output.figure
-)
 log.info("%s: model %s, status %s %s", sample, meta["model"], meta["status"], meta["reason"])

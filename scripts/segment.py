@@ -67,7 +67,11 @@ else:
     write_csv(snakemake.output.frames, result.frames)
     for qc in result.qc:
         drawn = draw_qc(
-            qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px, points_xy=qc.points_xy
+            qc.image,
+            qc.row,
+            needle_mask=qc.needle_mask,
+            um_per_px=um_per_px,
+            points_xy=qc.points_xy,
         )
         cv2.imwrite(str(qc_dir / f"frame_{qc.frame_index:05d}.png"), drawn[:, :, ::-1])
     write_json(snakemake.output.meta, meta)

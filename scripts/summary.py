@@ -70,6 +70,7 @@ record = {
     "elastoadhesive_um": elastoadhesive_length_um(gc, e_kpa),
     "elastocohesive_um": elastocohesive_length_um(gc, gel["work_of_fracture_kj_m3"]),
     "pc_se_kpa": number(pressure.get("pc_se_kpa")),
+    "t_init_se_s": number(align.get("t_init_se_s")),
     "r0_se_mm": number(kinetics.get("r0_mm_se")),
     "r1_se_mm": number(kinetics.get("r1_mm_se")),
     "tau_se_ms": number(kinetics.get("tau_ms_se")),

@@ -76,13 +76,17 @@ def test_prony_recovers_table2(gel):
     )
     fit = fit_prony(curve["time_s"], curve["stress_kpa"], strain=HELD_STRAIN)
     assert fit.ok, fit.reason
-    # Tolerances measured over seeds 0-9 at the default 2 % noise: the weights come
-    # back within ~0.01, tau1 within ~6 %; tau2 (about half the 4 h record for E)
-    # is the least identified, within ~15 %.
-    assert fit.g1 == pytest.approx(g1, abs=0.02)
-    assert fit.g2 == pytest.approx(g2, abs=0.02)
-    assert fit.tau1_s / 60 == pytest.approx(tau1_min, rel=0.10)
-    assert fit.tau2_s / 60 == pytest.approx(tau2_min, rel=0.20)
+    # The asymptotic standard errors are honest (rms z-score 0.9-1.0 over 40 seeds,
+    # measured); 4 SE fails with probability ~1e-4. tau2 (about half the 4 h record
+    # for E) is the least identified: its SE is ~10 % at the default 2 % noise.
+    for got, true, se in [
+        (fit.g1, g1, fit.g1_se),
+        (fit.g2, g2, fit.g2_se),
+        (fit.tau1_s / 60, tau1_min, fit.tau1_se_s / 60),
+        (fit.tau2_s / 60, tau2_min, fit.tau2_se_s / 60),
+    ]:
+        assert abs(got - true) < 4 * se
+    assert fit.tau1_se_s / fit.tau1_s < 0.05 and fit.tau2_se_s / fit.tau2_s < 0.15
     assert fit.e0_kpa == pytest.approx(_e0_kpa(gel), rel=0.02)
     assert fit.r2 > 0.99
 

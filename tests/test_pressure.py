@@ -14,6 +14,7 @@ from cavrheo.pressure import (
     align_clocks,
     analyse_log,
     calibrate,
+    detect_events,
     elastoadhesive_length_um,
     elastocohesive_length_um,
     fracture_energy_j_m2,
@@ -166,8 +167,9 @@ def test_parser_keeps_repeated_samples_at_high_rates():
 
 def test_parser_empty_and_junk_only():
     assert parse_log(b"").n_lines == 0
-    parsed = parse_log("hello\n\n\x01\x02\n")
-    assert parsed.time_s.size == 0 and parsed.n_dropped == parsed.n_lines == 3
+    parsed = parse_log("hello\n\n\x01\x02\n\ud800\udcff,5\n")
+    assert parsed.time_s.size == 0 and parsed.n_dropped == parsed.n_lines == 4
+    assert parsed.dropped == {"text": 1, "blank": 1, "binary": 2}
 
 
 junk_line = st.one_of(
@@ -325,6 +327,42 @@ def test_table_is_calibrated_gauge_with_the_offset_removed(tmp_path):
     assert list(result.table.columns[:2]) == ["time_s", "pressure_kpa"]
 
 
+@pytest.mark.parametrize("unit", ["volts", "kpa", "psi"])
+def test_value_units_end_to_end(tmp_path, unit):
+    """The same capture logged as volts, kPa or psi gives the same Pc and events."""
+    rng = np.random.default_rng(17)
+    truth = draw_truth(rng)
+    text = simulate_arduino_log(**truth, sample_rate_hz=500, rng=rng, junk_rate=0.0)
+    lines = text.splitlines()
+    data = [x.split(",") for x in lines[3:]]
+    counts = np.array([float(c) for _, c in data])
+    kpa = counts_to_kpa(counts)
+    value = {"volts": counts / 1024 * 5.0, "kpa": kpa, "psi": kpa / KPA_PER_PSI}[unit]
+    body = [f"{m};{v:.6f}" for (m, _), v in zip(data, value, strict=True)]
+    counts_result = analyse_log(write_log(tmp_path, "c.txt", text))
+    result = analyse_log(
+        write_log(tmp_path, "u.txt", "\n".join(body)), calibration={"value_unit": unit}
+    )
+    assert result.ok
+    # Same samples, six decimals: identical events up to the noise-floor difference (the
+    # count-resolution floor applies to counts only), far below the tolerances.
+    assert result.pc_kpa == pytest.approx(counts_result.pc_kpa, abs=0.02)
+    assert result.t_collapse_s == pytest.approx(counts_result.t_collapse_s, abs=5e-4)
+    assert abs(result.pc_kpa - truth["pc_kpa"]) < 0.3
+
+
+def test_explicit_baseline_window(tmp_path):
+    rng = np.random.default_rng(19)
+    truth = draw_truth(rng)
+    text = simulate_arduino_log(**truth, sample_rate_hz=200, rng=rng, zero_offset_counts=-2.0)
+    path = write_log(tmp_path, "b.txt", text)
+    auto = analyse_log(path)
+    given = analyse_log(path, events={"baseline_s": 1.0})
+    # Both windows lie in the flat pre-inflation stretch: same zero within a few se.
+    assert given.baseline_kpa == pytest.approx(auto.baseline_kpa, abs=0.03)
+    assert abs(given.pc_kpa - truth["pc_kpa"]) < 0.3
+
+
 def test_analyse_log_failures_and_flags(tmp_path):
     flat = "".join(f"{10 * i},{102}\n" for i in range(500))
     result = analyse_log(write_log(tmp_path, "flat.txt", flat))
@@ -376,6 +414,36 @@ def test_events_survive_single_sample_spikes(tmp_path):
     assert result.ok
     assert abs(result.pc_kpa - truth["pc_kpa"]) < 0.3  # spec tolerance
     assert abs(result.t_collapse_s - truth["t_collapse_s"]) < 0.003  # as across rates
+
+
+def test_reset_before_the_inflation(tmp_path):
+    """Opening the serial monitor resets an UNO: a stretch of old stamps, a new banner,
+    then the run from millis 0. Flagged; only the run's segment is searched for events,
+    which keep their gaps on the unrolled clock."""
+    rng = np.random.default_rng(23)
+    truth = {"t_start_s": 1.5, "t_onset_s": 5.0, "t_collapse_s": 5.2, "pc_kpa": 12.0}
+    text = simulate_arduino_log(**truth, sample_rate_hz=200, rng=rng)
+    # The old stretch: the pressurised tail of an earlier run (5 kPa), later stamps.
+    old = "".join(f"{90_000 + 5 * i},{122 + i % 2}\n" for i in range(100))
+    result = analyse_log(write_log(tmp_path, "r.txt", old + text))
+    assert result.ok and result.n_resets == 1
+    assert any("reset" in f for f in result.flags)
+    # Durations within one segment are untouched by the unrolling: same tolerances as
+    # across rates (start se ~5 ms at 200 Hz; collapse 3 ms).
+    duration = result.t_collapse_s - result.t_start_s
+    assert abs(duration - (truth["t_collapse_s"] - truth["t_start_s"])) < 0.03
+    assert abs(result.pc_kpa - truth["pc_kpa"]) < 0.3
+
+
+def test_detect_events_rejects_bad_input():
+    t = np.linspace(0.0, 1.0, 100)
+    with pytest.raises(ValueError, match="sorted"):
+        detect_events(t[::-1], np.zeros(100))
+    with pytest.raises(ValueError, match="equal length"):
+        detect_events(t, np.zeros(99))
+    with pytest.raises(ValueError, match="drop_level"):
+        detect_events(t, np.zeros(100), drop_level=1.5)
+    assert not detect_events(t[:10], np.zeros(10)).ok
 
 
 def test_saturated_peak_fails(tmp_path):

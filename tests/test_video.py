@@ -140,3 +140,49 @@ def test_missing_path_and_bad_arguments(tmp_path, movie):
     with pytest.raises(video.MovieError, match="no .tif"):
         (tmp_path / "empty_dir").mkdir()
         video.probe(tmp_path / "empty_dir")
+
+
+@pytest.mark.parametrize(
+    ("codec", "decoder", "suffix", "pix_fmt"),
+    [("mjpeg", "mjpeg", ".avi", "yuvj420p"), ("libx265", "hevc", ".mov", "yuv420p")],
+)
+def test_other_codecs_and_containers(tmp_path, codec, decoder, suffix, pix_fmt):
+    """MJPEG (full-range luma) in AVI and HEVC in QuickTime stream like H.264."""
+    path = tmp_path / f"clip{suffix}"
+    with av.open(str(path), "w") as out:
+        stream = out.add_stream(codec, rate=240)
+        stream.width, stream.height, stream.pix_fmt = WIDTH, HEIGHT, pix_fmt
+        if codec == "libx265":
+            stream.options = {"x265-params": "log-level=error"}
+        for i in range(10):
+            img = np.full((HEIGHT, WIDTH), 100 + 5 * i, np.uint8)
+            out.mux(stream.encode(av.VideoFrame.from_ndarray(img, format="gray")))
+        out.mux(stream.encode())
+    info = video.probe(path)
+    assert info.n_frames_reported == 10 and info.codec == decoder
+    levels = [int(f[20, 20]) for f in video.iter_frames(path)]
+    assert len(levels) == 10
+    assert np.all(np.diff(levels) > 0)  # order kept, grey levels increasing as written
+
+
+def test_prefetch_thread_gives_the_same_frames_and_errors(movie, tmp_path):
+    plain = list(video.iter_frames(movie))
+    ahead = list(video.iter_frames(movie, prefetch=3))
+    assert len(ahead) == len(plain)
+    assert all(np.array_equal(a, b) for a, b in zip(ahead, plain, strict=True))
+    # Stopping early must not leave the decoding thread blocked on a full buffer.
+    stream = video.iter_frames(movie, prefetch=2)
+    next(stream)
+    stream.close()
+    # A truncation found by the decoding thread is raised in the consumer, after the
+    # frames that were decoded.
+    full = _write_movie(tmp_path / "full.mp4", n_frames=60, faststart=True)
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(full.read_bytes()[: int(full.stat().st_size * 0.6)])
+    seen = 0
+    with pytest.raises(video.MovieError, match="truncated"):
+        for _ in video.iter_frames(cut, prefetch=4):
+            seen += 1
+    assert seen > 0
+    with pytest.raises(ValueError, match="prefetch"):
+        video.iter_frames(movie, prefetch=-1)

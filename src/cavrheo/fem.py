@@ -42,9 +42,11 @@ Conventions
 - Wall stress: the cavity pressure that the prescribed motion needs, split into an
   elastic (hyperelastic + Prony) and a viscous share; for spheroids the
   volume-work-equivalent mean normal stress (see ``cavrheo.fem_core``).
-- The reference state is the first sample: a sphere of radius ``R0 = radius_m[0]``;
-  stretch = R/R0. ``radius_m`` is the volume-equivalent radius; ``aspect_ratio`` (>= 1,
-  prolate about the cylinder axis) only enters ``fe_axisym``.
+- The reference (stress-free) state is the first sample: a cavity of volume-equivalent
+  radius ``R0 = radius_m[0]``, stretch = R/R0. ``radius_m`` is the volume-equivalent
+  radius; ``aspect_ratio`` (major/minor >= 1) makes the cavity a prolate spheroid about
+  the cylinder axis and only enters ``fe_axisym``, whose stress-free cavity already has
+  ``aspect_ratio[0]`` (a bubble first seen slightly elongated is not forced round).
 - Model choice (``level="auto"``): the closed form and a coarse 1D FE estimate the
   closed form's error against ``fe_1d``; a coarse ``fe_axisym`` on a sub-sampled history
   estimates ``fe_1d``'s error against ``fe_axisym``. A level's estimated error is the
@@ -273,8 +275,10 @@ def _check_history(time_s, radius_m, aspect_ratio):
         ar = np.ones_like(a)
     else:
         ar = np.broadcast_to(np.asarray(aspect_ratio, dtype=float), a.shape).copy()
-        if not np.all(np.isfinite(ar)) or np.any(ar < 1):
+        # major/minor is >= 1 by definition; allow round-off below it.
+        if not np.all(np.isfinite(ar)) or np.any(ar < 1 - 1e-9):
             raise ValueError("aspect_ratio must be finite and >= 1 (major/minor)")
+        ar = np.maximum(ar, 1.0)
     return t, a, ar
 
 
@@ -314,7 +318,7 @@ def wall_stress_history(
     sample_half_height_m: float = 5e-3,
     velocity_m_s=None,
     n_elements_1d: int = 24,
-    mesh_axisym: tuple[int, int] = (16, 12),
+    mesh_axisym: tuple[int, int] = (12, 8),
     mesh_axisym_coarse: tuple[int, int] = (8, 6),
     n_estimate_steps: int = 8,
 ) -> MechanicsResult:
@@ -405,7 +409,12 @@ def wall_stress_history(
 
     def fe_axisym(mesh, idx=None):
         disc = cylinder_axisym(
-            r0, sample_radius_m, sample_half_height_m, n_radial=mesh[0], n_theta=mesh[1]
+            r0,
+            sample_radius_m,
+            sample_half_height_m,
+            n_radial=mesh[0],
+            n_theta=mesh[1],
+            reference_ar=float(ar[0]),
         )
         sel = slice(None) if idx is None else idx
         return solve_history(
@@ -520,3 +529,283 @@ def wall_stress_history(
         estimates,
         desc2,
     )
+
+
+# ----------------------------------------------------------------------- verification
+
+# Reference gel of the checks: Table 1 E-gel mean C10 (2.095 kPa), viscosity in the
+# 5-10 Pa s range of the study, Table 2 E-gel Prony constants.
+_C10_CHECK_PA = 2095.0
+_ETA_CHECK_PA_S = 7.0
+_PRONY_E = ((0.14, 0.19), (9.8 * 60.0, 133.1 * 60.0))
+
+
+def _growth(r0_m, r1_m, tau_s, fps, n_tau=5.0):
+    """Growth law (eq. 12, 13) sampled at the frame rate."""
+    t = np.arange(0.0, n_tau * tau_s, 1.0 / fps)
+    u = np.exp(-t / tau_s)
+    return t, r0_m + r1_m * (1.0 - u), r1_m / tau_s * u
+
+
+def _row(check, expected, got, model, cpu_s, unit="Pa", note=""):
+    rel = abs(got - expected) / abs(expected) if expected != 0 else abs(got)
+    return {
+        "check": check,
+        "expected": expected,
+        "got": got,
+        "rel_error": rel,
+        "model": model,
+        "cpu_s": cpu_s,
+        "unit": unit,
+        "note": note,
+    }
+
+
+def _timed(fn):
+    start = time.process_time()
+    out = fn()
+    return out, time.process_time() - start
+
+
+def verification_table(*, quick: bool = True, outer_radius_m: float = 5e-3) -> pd.DataFrame:
+    """Closed-form checks of every level, and mesh and time-step convergence studies.
+
+    Parameters
+    ----------
+    quick : bool, optional
+        Small meshes and few steps (well under 30 s of CPU); False adds finer meshes
+        and time steps to the studies.
+    outer_radius_m : float, optional
+        Outer radius of the thick-sphere check (m), with R0 = 1 mm.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``check``, ``expected``, ``got``, ``rel_error``, ``model``, ``cpu_s``, plus
+        ``unit`` and ``note``. For the convergence studies ``expected`` is the closed
+        form, so ``rel_error`` is the discretisation error of that mesh / step.
+
+    Notes
+    -----
+    Stresses are in Pa. "Large domain" is 100 R0 (1D) and a 60 R0 x 60 R0 cylinder
+    section (2D), where the thick-sphere correction (A/B)^3 is below 1e-5. Relative
+    errors of a history are the largest deviation over the peak of the expected curve.
+    """
+    rows = []
+    r0 = 1e-3
+    mu = 2.0 * _C10_CHECK_PA
+    elastic = Material(mu_pa=mu)
+
+    # Table S1 scene and Table 1 -> E: homogeneous closed forms, no mesh needed.
+    got, cpu = _timed(lambda: float(uniaxial_engineering_stress_pa(0.22, _C10_CHECK_PA)))
+    rows.append(
+        _row(
+            "table_s1_compression_78pct",
+            -85.648e3,
+            got,
+            "closed_form",
+            cpu,
+            note="2 C10 (lambda - 1/lambda^2), C10 = 2.095 kPa, lambda = 0.22",
+        )
+    )
+    rows.append(
+        _row(
+            "table1_youngs_modulus_e_gel",
+            12.58e3,
+            6.0 * np.mean([2.12, 2.13, 2.42, 1.71]) * 1e3,
+            "closed_form",
+            0.0,
+            note="E = 6 C10 (mean of Table 1, E gels) against 12.58 kPa",
+        )
+    )
+    got, cpu = _timed(lambda: float(cavity_pressure_thick_sphere_pa(4.0, mu, outer_ratio=1e4)))
+    rows.append(
+        _row(
+            "thick_sphere_limit_b_to_infinity",
+            float(cavity_pressure_infinite_pa(4.0, mu)),
+            got,
+            "closed_form",
+            cpu,
+            note="B/A = 1e4 against mu/2 (5 - 4/l - 1/l^4), l = 4",
+        )
+    )
+
+    # Elastic cavity expansion: load-stepped to stretch 4.
+    t_load = np.linspace(0.0, 1.0, 9)
+    a_load = r0 * np.linspace(1.0, 4.0, 9)
+    v_load = np.full_like(a_load, 3.0 * r0)
+    ones = np.ones_like(a_load)
+    exact_inf = cavity_pressure_infinite_pa(a_load / r0, mu)
+    d_big = sphere_1d(r0, _INFINITE_OUTER_FACTOR * r0, n_elements=24)
+    res, cpu = _timed(lambda: solve_history(d_big, elastic.law(), t_load, a_load, ones, v_load))
+    for k in (4, 8):
+        rows.append(
+            _row(
+                f"fe_1d_elastic_large_domain_stretch_{a_load[k] / r0:.0f}",
+                float(exact_inf[k]),
+                float(res.wall_stress_elastic_pa[k]),
+                "fe_1d",
+                cpu,
+                note=d_big.description,
+            )
+        )
+    d_thick = sphere_1d(r0, outer_radius_m, n_elements=24)
+    exact_thick = cavity_pressure_thick_sphere_pa(4.0, mu, outer_ratio=outer_radius_m / r0)
+    res, cpu = _timed(lambda: solve_history(d_thick, elastic.law(), t_load, a_load, ones, v_load))
+    rows.append(
+        _row(
+            "fe_1d_elastic_thick_sphere_stretch_4",
+            float(exact_thick),
+            float(res.wall_stress_elastic_pa[-1]),
+            "fe_1d",
+            cpu,
+            note=d_thick.description,
+        )
+    )
+
+    # Kelvin-Voigt viscous wall stress on a growth history (E 500 ul/min-like, 240 fps).
+    t_g, a_g, v_g = _growth(r0, 2.0 * r0, 0.03, 240.0, n_tau=3.0)
+    visc_mat = Material(mu_pa=mu, eta_pa_s=_ETA_CHECK_PA_S)
+    kv = kelvin_voigt_wall_stress_pa(a_g, v_g, eta_pa_s=_ETA_CHECK_PA_S, r0_m=r0)
+    res, cpu = _timed(
+        lambda: solve_history(d_big, visc_mat.law(), t_g, a_g, np.ones_like(a_g), v_g)
+    )
+    err = float(np.max(np.abs(res.wall_stress_viscous_pa - kv)) / np.max(kv))
+    rows.append(
+        _row(
+            "fe_1d_viscous_kelvin_voigt_history",
+            0.0,
+            err,
+            "fe_1d",
+            cpu,
+            unit="1",
+            note="max |FE - 4 eta Rdot/R| / max(4 eta Rdot/R), eta = 7 Pa s",
+        )
+        | {"rel_error": err}
+    )
+
+    # Prony relaxation: small ramp then hold over one fast relaxation time.
+    t_r = np.r_[np.linspace(0.0, 10.0, 6), np.geomspace(20.0, 1200.0, 12)]
+    a_r = r0 * (1.0 + 0.01 * np.minimum(t_r / 10.0, 1.0))
+    v_r = np.where(t_r < 10.0, 0.01 * r0 / 10.0, 0.0)
+    prony_mat = Material(mu_pa=mu, prony_g=_PRONY_E[0], prony_tau_s=_PRONY_E[1])
+    qlv, _ = closed_form_history(
+        t_r, a_r, material=prony_mat, outer_radius_m=None, velocity_m_s=v_r
+    )
+    res, cpu = _timed(
+        lambda: solve_history(d_big, prony_mat.law(), t_r, a_r, np.ones_like(a_r), v_r)
+    )
+    rows.append(
+        _row(
+            "fe_1d_prony_relaxation_1200s",
+            float(qlv[-1]),
+            float(res.wall_stress_elastic_pa[-1]),
+            "fe_1d",
+            cpu,
+            note="stretch 1.01 held; hereditary closed form, Table 2 E gel",
+        )
+    )
+
+    # 2D axisymmetric: large domain, Prony, elastic, and the viscous history.
+    big = 60.0 * r0
+    disc = cylinder_axisym(r0, big, big, n_radial=8, n_theta=6)
+    res, cpu = _timed(
+        lambda: solve_history(disc, prony_mat.law(), t_r, a_r, np.ones_like(a_r), v_r)
+    )
+    rows.append(
+        _row(
+            "fe_axisym_prony_relaxation_1200s",
+            float(qlv[-1]),
+            float(res.wall_stress_elastic_pa[-1]),
+            "fe_axisym",
+            cpu,
+            note="as fe_1d_prony_relaxation_1200s; " + disc.description,
+        )
+    )
+    meshes = [(6, 4), (8, 6), (12, 8), (16, 12)] + ([] if quick else [(24, 16), (32, 24)])
+    for nr, nt in meshes:
+        disc = cylinder_axisym(r0, big, big, n_radial=nr, n_theta=nt)
+        res, cpu = _timed(
+            lambda disc=disc: solve_history(disc, elastic.law(), t_load, a_load, ones, v_load)
+        )
+        rows.append(
+            _row(
+                f"mesh_study_fe_axisym_{nr}x{nt}_stretch_4",
+                float(exact_inf[-1]),
+                float(res.wall_stress_elastic_pa[-1]),
+                "fe_axisym",
+                cpu,
+                note=f"{nr * nt} Q2-Q1 elements (Table S1 analogue)",
+            )
+        )
+    disc = cylinder_axisym(r0, big, big, n_radial=16, n_theta=12)
+    rows.append(
+        _row(
+            "fe_axisym_elastic_large_domain_stretch_2",
+            float(exact_inf[4]),
+            float(res.wall_stress_elastic_pa[4]),
+            "fe_axisym",
+            0.0,
+            note=disc.description,
+        )
+    )
+    disc = cylinder_axisym(r0, big, big, n_radial=12, n_theta=8)
+    t_s, a_s, v_s = t_g[:13], a_g[:13], v_g[:13]
+    res, cpu = _timed(lambda: solve_history(disc, visc_mat.law(), t_s, a_s, np.ones_like(a_s), v_s))
+    err = float(np.max(np.abs(res.wall_stress_viscous_pa - kv[:13])) / np.max(kv[:13]))
+    rows.append(
+        _row(
+            "fe_axisym_viscous_kelvin_voigt_history",
+            0.0,
+            err,
+            "fe_axisym",
+            cpu,
+            unit="1",
+            note="max |FE - 4 eta Rdot/R| / max, first 50 ms at 240 fps",
+        )
+        | {"rel_error": err}
+    )
+    for n_el in (6, 12, 24) + (() if quick else (48,)):
+        d = sphere_1d(r0, _INFINITE_OUTER_FACTOR * r0, n_elements=n_el)
+        res, cpu = _timed(lambda d=d: solve_history(d, elastic.law(), t_load, a_load, ones, v_load))
+        rows.append(
+            _row(
+                f"mesh_study_fe_1d_{n_el}el_stretch_4",
+                float(exact_inf[-1]),
+                float(res.wall_stress_elastic_pa[-1]),
+                "fe_1d",
+                cpu,
+                note=d.description,
+            )
+        )
+
+    # Time-step study (Table S2 analogue): viscous + Prony growth history, frame rate.
+    full = Material(
+        mu_pa=mu, eta_pa_s=_ETA_CHECK_PA_S, prony_g=_PRONY_E[0], prony_tau_s=_PRONY_E[1]
+    )
+    for fps in (60.0, 120.0, 240.0) + (() if quick else (480.0, 960.0)):
+        t_f, a_f, v_f = _growth(r0, 2.0 * r0, 0.03, fps, n_tau=3.0)
+        el_cf, vi_cf = closed_form_history(
+            t_f, a_f, material=full, outer_radius_m=None, velocity_m_s=v_f
+        )
+        res, cpu = _timed(
+            lambda t_f=t_f, a_f=a_f, v_f=v_f: solve_history(
+                d_big, full.law(), t_f, a_f, np.ones_like(a_f), v_f
+            )
+        )
+        tot_fe = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
+        tot_cf = el_cf + vi_cf
+        err = float(np.max(np.abs(tot_fe - tot_cf)) / np.max(np.abs(tot_cf)))
+        rows.append(
+            _row(
+                f"time_step_study_fe_1d_dt_{1e3 / fps:.3g}ms",
+                0.0,
+                err,
+                "fe_1d",
+                cpu,
+                unit="1",
+                note="max |total FE - closed form| / peak, growth law R0 1 mm, R1 2 mm, tau 30 ms",
+            )
+            | {"rel_error": err}
+        )
+    return pd.DataFrame(rows)

@@ -166,7 +166,9 @@ def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState,
     C = _mm(np.swapaxes(F, 0, 1), F)
     I1 = _tr(C)
     eye = np.eye(3)[:, :, None]
-    S0 = law.mu_pa * J ** (-2.0 / 3.0) * (eye - I1 / 3.0 * Cinv)
+    # An inverted trial state (J <= 0) gives NaN here; newton_step reports it.
+    with np.errstate(invalid="ignore"):
+        S0 = law.mu_pa * J ** (-2.0 / 3.0) * (eye - I1 / 3.0 * Cinv)
     dt = target.time_s - state.time_s
     g = np.asarray(law.prony_g)
     S_iso = (1.0 - g.sum()) * S0
@@ -213,9 +215,11 @@ class Discretisation:
     comp_of_dof: np.ndarray  # (n_u,) which displacement component each u dof is
     wall_dofs: np.ndarray  # u dofs on the cavity wall
     fixed_dofs: np.ndarray  # all Dirichlet u dofs (wall and symmetry)
-    wall_angle: np.ndarray  # polar angle from the z axis of each wall dof (rad; 1D: 0)
+    wall_angle: np.ndarray  # spheroid parametric angle of each wall dof (rad; 1D: 0)
     r0_m: float
     description: str
+    dof_theta: np.ndarray | None = None  # parametric angle of every u dof (2D only)
+    reference_ar: float = 1.0  # aspect ratio of the stress-free cavity
 
     def __post_init__(self) -> None:
         n_loc_u, n_loc_p = self.dofs_u.shape[0], self.dofs_p.shape[0]
@@ -344,11 +348,11 @@ def sphere_1d(r0_m: float, outer_m: float, *, n_elements: int = 24) -> Discretis
     mesh = MeshLine(np.geomspace(r0_m, outer_m, n_elements + 1))
     bu = Basis(mesh, ElementLineP2(), intorder=5)
     bp = Basis(mesh, ElementLineP1(), quadrature=bu.quadrature)
-    R = bu.global_coordinates().value[0]
+    R = np.asarray(bu.global_coordinates())[0]
     Bu = np.stack(
-        [np.stack([phi[0].grad[0], phi[0].value / R]) for phi in bu.basis]
+        [np.stack([phi[0].grad[0], np.asarray(phi[0]) / R]) for phi in bu.basis]
     )  # (n_loc, 2, n_el, n_qp)
-    Np = np.stack([phi[0].value for phi in bp.basis])
+    Np = np.stack([np.asarray(phi[0]) for phi in bp.basis])
     wall = bu.get_dofs(lambda x: x[0] < r0_m * (1 + 1e-12)).all()
     if wall.size != 1:
         raise RuntimeError(f"expected one wall dof, found {wall.size}")
@@ -380,6 +384,12 @@ def _ray_length(theta: np.ndarray, radius_m: float, half_height_m: float) -> np.
     return np.minimum(to_top, to_side)
 
 
+def spheroid_point(a_m: float, ar: float, theta: np.ndarray) -> np.ndarray:
+    """Point (r, z) at parametric angle theta (from the z axis) of the spheroid with the
+    volume of a sphere of radius a and aspect ratio ar (axial / equatorial)."""
+    return np.vstack([a_m * ar ** (-1 / 3) * np.sin(theta), a_m * ar ** (2 / 3) * np.cos(theta)])
+
+
 def cylinder_axisym(
     r0_m: float,
     radius_m: float,
@@ -388,18 +398,25 @@ def cylinder_axisym(
     n_radial: int = 16,
     n_theta: int = 12,
     grading: float = 1.0,
+    reference_ar: float = 1.0,
 ) -> Discretisation:
-    """Q2-Q1 mesh of a quarter cylinder section with a centred cavity of radius r0.
+    """Q2-Q1 mesh of a quarter cylinder section with a centred cavity.
 
-    Coordinates (r, z); the cavity wall is the quarter circle |X| = r0, the z axis and
-    the mid-plane z = 0 are symmetry lines, the outer edges r = radius and
-    z = half_height are traction-free. Nodes lie on rays from the centre, log-spaced
-    along each ray (``grading`` > 1 crowds them further towards the cavity); the ray
-    through the outer corner is a mesh line so the corner is kept sharp.
+    Coordinates (r, z); the stress-free cavity is the spheroid of volume-equivalent
+    radius r0 and aspect ratio ``reference_ar`` about the z axis (a sphere by default);
+    the z axis and the mid-plane z = 0 are symmetry lines, the outer edges r = radius and
+    z = half_height are traction-free. Nodes lie on rays from the centre through the
+    wall nodes, log-spaced along each ray (``grading`` > 1 crowds them further towards
+    the cavity); the ray through the outer corner is a mesh line so the corner stays
+    sharp.
     """
-    if not (radius_m > r0_m and half_height_m > r0_m):
+    q = float(reference_ar)
+    if not q >= 1:
+        raise ValueError(f"reference_ar must be >= 1, got {reference_ar}")
+    if not (radius_m > r0_m * q ** (-1 / 3) and half_height_m > r0_m * q ** (2 / 3)):
         raise ValueError("the cavity must fit inside the sample")
-    corner = np.arctan2(radius_m, half_height_m)
+    corner_dir = np.arctan2(radius_m, half_height_m)
+    corner = np.arctan(np.tan(corner_dir) * q)  # parametric angle of the corner ray
     n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
     n_top = min(n_top, n_theta - 1)
     th = np.r_[
@@ -410,13 +427,16 @@ def cylinder_axisym(
     s, k = m2.doflocs
     # Piecewise-linear angle in the integer parameter k keeps the corner ray exact.
     theta = np.interp(k, np.arange(n_theta + 1.0), th)
-    length = _ray_length(theta, radius_m, half_height_m)
-    rho = r0_m * (length / r0_m) ** (s**grading)
-    mesh = MeshQuad2(np.vstack([rho * np.sin(theta), rho * np.cos(theta)]), m2.t)
+    wall_pt = spheroid_point(r0_m, q, theta)
+    rho_wall = np.sqrt(np.sum(wall_pt**2, axis=0))
+    direction = np.arctan2(wall_pt[0], wall_pt[1])
+    length = _ray_length(direction, radius_m, half_height_m)
+    rho = rho_wall * (length / rho_wall) ** (s**grading)
+    mesh = MeshQuad2(np.vstack([rho * np.sin(direction), rho * np.cos(direction)]), m2.t)
     elem = ElementVector(ElementQuad2())
     bu = Basis(mesh, elem, intorder=5)
     bp = Basis(mesh, ElementQuad1(), quadrature=bu.quadrature)
-    Rq = bu.global_coordinates().value[0]
+    Rq = np.asarray(bu.global_coordinates())[0]
     Bu = np.stack(
         [
             np.stack(
@@ -425,13 +445,13 @@ def cylinder_axisym(
                     phi[0].grad[0, 1],
                     phi[0].grad[1, 0],
                     phi[0].grad[1, 1],
-                    phi[0].value[0] / Rq,
+                    np.asarray(phi[0])[0] / Rq,
                 ]
             )
             for phi in bu.basis
         ]
     )
-    Np = np.stack([phi[0].value for phi in bp.basis])
+    Np = np.stack([np.asarray(phi[0]) for phi in bp.basis])
     # Classify dofs in parameter space, where the boundaries are exact grid lines.
     pb = Basis(m2, elem, intorder=5)
     ps, pk = pb.doflocs
@@ -470,37 +490,54 @@ def cylinder_axisym(
             f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, "
             f"sample {2e3 * radius_m:.3g} x {2e3 * half_height_m:.3g} mm"
         ),
+        dof_theta=np.interp(pk, np.arange(n_theta + 1.0), th),
+        reference_ar=q,
     )
 
 
 # ------------------------------------------------------------------------- histories
 
 
-def _sphere_field(disc: Discretisation, a_m: float) -> np.ndarray:
-    """Displacement of the incompressible sphere solution with cavity radius ``a``
-    (exact in 1D; a predictor in 2D): r^3 = R^3 + a^3 - r0^3 along each ray."""
+def predictor_field(disc: Discretisation, a_m: float, ar: float) -> np.ndarray:
+    """A volume-preserving guess of the displacement for wall state (a, ar).
+
+    Each reference ray maps as ``r^3 = rho^3 + |x_w|^3 - |X_w|^3`` (the incompressible
+    sphere, exact in 1D), ``X_w`` and ``x_w`` the reference and current wall points of
+    the ray, in a direction that turns from ``x_w``'s to the ray's own as
+    ``(|X_w|/rho)^3``, so a spheroidal wall does not drag the far field. Newton
+    corrects the rest.
+    """
     X = disc.doflocs_u
     rho = np.sqrt(np.sum(X**2, axis=0))
-    r_cur = np.cbrt(rho**3 + a_m**3 - disc.r0_m**3)
     if X.shape[0] == 1:
-        return r_cur - rho
-    unit = X / rho
-    return (r_cur - rho) * unit[disc.comp_of_dof, np.arange(X.shape[1])]
+        return np.cbrt(rho**3 + a_m**3 - disc.r0_m**3) - rho
+    ref_len = np.sqrt(
+        np.sum(spheroid_point(disc.r0_m, disc.reference_ar, disc.dof_theta) ** 2, axis=0)
+    )
+    wall = spheroid_point(a_m, ar, disc.dof_theta)
+    wall_len = np.sqrt(np.sum(wall**2, axis=0))
+    ray = X / rho
+    blend = ray + (wall / wall_len - ray) * (ref_len / rho) ** 3
+    blend /= np.sqrt(np.sum(blend**2, axis=0))
+    r_cur = np.cbrt(rho**3 + wall_len**3 - ref_len**3)
+    u = r_cur * blend - X
+    return u[disc.comp_of_dof, np.arange(X.shape[1])]
 
 
 def wall_motion(disc: Discretisation, a_m: float, ar: float) -> tuple[np.ndarray, np.ndarray]:
     """Prescribed displacement of the wall dofs and its derivative in ``a``.
 
-    A prolate (ar > 1) or oblate spheroid about the z axis with the volume of a sphere
-    of radius ``a``: semi-axes ``a ar^(-1/3)`` (equatorial) and ``a ar^(2/3)`` (axial);
-    a wall point keeps its parametric angle.
+    The wall is the spheroid of ``spheroid_point`` (prolate for ar > 1, about the z
+    axis, volume of the sphere of radius ``a``); a wall point keeps its parametric
+    angle.
     """
     if disc.doflocs_u.shape[0] == 1:
         return np.array([a_m - disc.r0_m]), np.array([1.0])
     th = disc.wall_angle
     comp = disc.comp_of_dof[disc.wall_dofs]
-    d = np.where(comp == 0, ar ** (-1 / 3) * np.sin(th), ar ** (2 / 3) * np.cos(th))
-    ref = np.where(comp == 0, np.sin(th), np.cos(th)) * disc.r0_m
+    cols = np.arange(th.size)
+    d = spheroid_point(1.0, ar, th)[comp, cols]
+    ref = spheroid_point(disc.r0_m, disc.reference_ar, th)[comp, cols]
     return a_m * d - ref, d
 
 
@@ -565,6 +602,7 @@ def solve_history(
     stretch_max = 1.0
     n_steps = n_cuts = n_newton = 0
     early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
+    ar_last = float(aspect_ratio[0])
     for n in range(1, n_out):
         t0, t1 = float(time_s[n - 1]), float(time_s[n])
         a0 = float(radius_m[n - 1])
@@ -577,8 +615,9 @@ def solve_history(
             ar_try = float(np.interp(t_try, time_s, aspect_ratio))
             target = Target(t_try, float(a_of_t(t_try)), float(adot_of_t(t_try)), ar_try)
             trial = x.copy()
-            a_cur = state.a_hist[-1]
-            trial[: disc.n_u] += _sphere_field(disc, target.a_m) - _sphere_field(disc, a_cur)
+            trial[: disc.n_u] += predictor_field(disc, target.a_m, ar_try) - predictor_field(
+                disc, state.a_hist[-1], ar_last
+            )
             u_wall, direction = wall_motion(disc, target.a_m, ar_try)
             trial[disc.fixed_dofs] = 0.0
             trial[disc.wall_dofs] = u_wall
@@ -606,7 +645,7 @@ def solve_history(
             state = MaterialState(
                 S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], t_try
             )
-            x = x_new
+            x, ar_last = x_new, ar_try
             stretch_max = max(stretch_max, target.a_m / disc.r0_m)
             n_steps += 1
             pending.pop()

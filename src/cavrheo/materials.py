@@ -70,6 +70,10 @@ class PronyFit:
     r2: float
     rmse_kpa: float = float("nan")
     n_points: int = 0
+    tau1_se_s: float = float("nan")
+    tau2_se_s: float = float("nan")
+    g1_se: float = float("nan")
+    g2_se: float = float("nan")
 
     @property
     def e0_kpa(self) -> float:
@@ -191,7 +195,8 @@ def fit_prony(
     -------
     PronyFit
         Moduli (kPa), relaxation times (s, ``tau1 < tau2``), ``g1``, ``g2`` (eq. 9),
-        ``r2`` and ``rmse_kpa`` of the stress.
+        ``r2`` and ``rmse_kpa`` of the stress, asymptotic standard errors of the times
+        and weights (Gauss-Newton covariance, delta method).
 
     Notes
     -----
@@ -253,13 +258,41 @@ def fit_prony(
     e0 = e_inf + e1 + e2
     if not e0 > 0:
         return fail("fitted instantaneous modulus is not positive")
-    result = PronyFit(True, "", e_inf, e1, e2, tau1, tau2, e1 / e0, e2 / e0, r2, rmse, int(t.size))
+    se = _prony_standard_errors(t, y - model, strain, e_inf, e1, e2, tau1, tau2)
+    result = PronyFit(
+        True, "", e_inf, e1, e2, tau1, tau2, e1 / e0, e2 / e0, r2, rmse, int(t.size), *se
+    )
     # A mode faster than the sampling or slower than the record is not identified by
     # the data; report it rather than hand back a number the curve does not support.
     if tau1 < lo * 1.01 or tau2 > hi / 1.01 or min(e1, e2) < 1e-3 * e0:
         why = "a relaxation mode is not resolved by the record (time at the search bound or zero weight)"
         return replace(result, ok=False, reason=why)
     return result
+
+
+def _prony_standard_errors(t, resid, strain, e_inf, e1, e2, tau1, tau2) -> tuple[float, ...]:
+    """Asymptotic standard errors (tau1, tau2, g1, g2) from the Gauss-Newton covariance
+    ``s^2 (J^T J)^-1`` in (E_inf, E1, E2, ln tau1, ln tau2), mapped by the delta method."""
+    x1, x2 = np.exp(-t / tau1), np.exp(-t / tau2)
+    jac = strain * np.column_stack(
+        [np.ones_like(t), x1, x2, e1 * t / tau1 * x1, e2 * t / tau2 * x2]
+    )
+    dof = t.size - 5
+    if dof <= 0:
+        return (float("nan"),) * 4
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * float(resid @ resid) / dof
+    except np.linalg.LinAlgError:
+        return (float("nan"),) * 4
+    e0 = e_inf + e1 + e2
+    grad_g1 = np.array([-e1, e0 - e1, -e1, 0.0, 0.0]) / e0**2
+    grad_g2 = np.array([-e2, -e2, e0 - e2, 0.0, 0.0]) / e0**2
+    return (
+        tau1 * float(np.sqrt(cov[3, 3])),
+        tau2 * float(np.sqrt(cov[4, 4])),
+        float(np.sqrt(grad_g1 @ cov @ grad_g1)),
+        float(np.sqrt(grad_g2 @ cov @ grad_g2)),
+    )
 
 
 def fit_materials_table(
@@ -288,7 +321,8 @@ def fit_materials_table(
     table2 : pandas.DataFrame
         One row per relaxation curve: ``gel``, ``specimen``, ``g1``, ``g2``,
         ``tau1_min``, ``tau2_min``, ``e_inf_kpa``, ``e1_kpa``, ``e2_kpa``, ``r2``, plus
-        ``ok``, ``reason``.
+        standard errors ``tau1_se_min``, ``tau2_se_min``, ``g1_se``, ``g2_se``, ``ok``,
+        ``reason``.
 
     Notes
     -----
@@ -352,11 +386,15 @@ def fit_materials_table(
                     "e1_kpa": pf.e1_kpa,
                     "e2_kpa": pf.e2_kpa,
                     "r2": pf.r2,
+                    "tau1_se_min": pf.tau1_se_s / 60.0,
+                    "tau2_se_min": pf.tau2_se_s / 60.0,
+                    "g1_se": pf.g1_se,
+                    "g2_se": pf.g2_se,
                     "ok": pf.ok,
                     "reason": reason,
                 }
             )
     cols1 = ["gel", "specimen", "c10_kpa", "r2", "rmse_kpa", "c10_se_kpa", "ok", "reason"]
     cols2 = ["gel", "specimen", "g1", "g2", "tau1_min", "tau2_min", "e_inf_kpa", "e1_kpa"]
-    cols2 += ["e2_kpa", "r2", "ok", "reason"]
+    cols2 += ["e2_kpa", "r2", "tau1_se_min", "tau2_se_min", "g1_se", "g2_se", "ok", "reason"]
     return pd.DataFrame(rows1, columns=cols1), pd.DataFrame(rows2, columns=cols2)

@@ -25,6 +25,11 @@ def _pyplot():
     return plt
 
 
+def close_all() -> None:
+    """Free every open figure (loops over many samples)."""
+    _pyplot().close("all")
+
+
 def _colour(gel: str, index: int = 0) -> str:
     return GEL_COLOURS.get(gel, f"C{index % 10}")
 

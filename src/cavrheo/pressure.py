@@ -24,8 +24,8 @@ Parsing (:func:`parse_log`)
 - Clock: a backward step of more than ``max(0.1 s, 10 typical steps)`` is a wrap of the
   32-bit counter when adding ``2**32`` makes it a forward step of at most
   ``max(1 s, 100 typical steps)``, otherwise a reset of the board. A reset's true
-  duration is unknown; the new segment is placed one typical step after the old one
-  and the sample is flagged. Smaller backward steps are stamp jitter; the table is
+  duration is unknown; the new segment is placed one typical step after the old one,
+  the sample is flagged and only the segment holding the peak is searched for events. Smaller backward steps are stamp jitter; the table is
   stably sorted by time. ``time_s = (stamp + 0.5) * unit``: the counters truncate, so a
   sample lies on average half a tick after its stamp.
 
@@ -40,20 +40,27 @@ Calibration (:func:`calibrate`)
   0.01 of supply, ~10 counts) keeps a sensor zero offset of a few counts from counting.
   Saturated readings stay in the table and are counted and flagged; the analysis fails
   when more than a quarter of the Pc fit window is saturated (a clipped peak).
-- With ``zero_from_baseline`` the pre-inflation baseline (mean, clipped at 5 noise sd
-  around the median, before the start of inflation, or over the first ``baseline_s`` when given) is subtracted: the table and
-  Pc are gauge pressure relative to that baseline.
+- With ``zero_from_baseline`` the pre-inflation baseline is subtracted (the mean, clipped
+  at 5 noise sd around the median, of the samples before the start of inflation, or of
+  the first ``baseline_s`` when given): the table and Pc are gauge pressure relative to
+  it. A log without a flat start keeps its calibrated zero and is flagged.
 
 Events (:func:`detect_events`)
 
-- Collapse: the first sample after the (median-filtered) maximum below
-  ``baseline + drop_level * rise``. The last pre-collapse sample is the latest one before
-  it not below the plateau's trend by more than 4 noise sd; the collapse time lies
-  between it and the next sample: where the exponential fitted to the decay samples
-  meets the plateau level, or the midpoint when fewer than two decay samples exist.
-- Pc: a robust (Huber) line through the last ``fit_window_s`` (at least
-  ``min_fit_points`` samples) before the collapse, evaluated at the collapse time:
-  the peak just before the drop, resolved below one count, not the raw maximum.
+- Collapse: the drop is where two samples in a row after the (median-filtered) maximum
+  fall below ``baseline + drop_level * rise``; the last plateau sample is the latest one
+  before it within ``max(4 noise sd, 3 % of the rise)`` of the plateau maximum. With
+  three or more decay samples above the baseline, one model is fitted by robust
+  (Huber) least squares to the plateau window and the decay: a line up to the collapse
+  time ``t_c``, then ``base + (Pc - base) exp(-(t - t_c) / tau)``; ``t_c`` and Pc come
+  out together with their se. With fewer decay samples (low rates, fast drops) ``t_c``
+  lies between the last plateau sample and the next, where the exponential through
+  two decay samples meets the plateau, or at the midpoint (se: the gap / sqrt(12)).
+- Pc: the plateau line through the last ``fit_window_s`` (at least ``min_fit_points``
+  samples) before the collapse, evaluated at ``t_c``: the peak just before the drop,
+  resolved below one count, not the raw maximum of a noisy series. When a quadratic
+  term is 3-sd significant in that window (it reaches back across the onset's kink, as
+  with fast ramps) the window is halved (at least 6 samples).
 - Start of inflation: a least-squares hinge (flat baseline, then a straight rise) on
   the samples up to ``ramp_level`` (85 %) of the rise, below the onset's kink (at
   95-97 % of Pc in the study's traces), its breakpoint resolved between samples.
@@ -61,18 +68,29 @@ Events (:func:`detect_events`)
   slower quadratic, on the samples from half the rise to the collapse. It is reported
   with ``onset_resolved = False`` unless the kink beats a plain quadratic by 25 noise
   variances, the slope falls by ``onset_min_slope_drop`` and its se is at most
-  ``onset_max_se_s``; the movie's first
-  detected frame, mapped through the clock alignment, is the preferred onset
-  (:func:`initiation_time_s`).
+  ``onset_max_se_s``. The movie's first detected frame, mapped through the clock
+  alignment, is the preferred onset (:func:`initiation_time_s`).
+- One inflation per log: the global maximum of the median-filtered series is its peak.
 - Standard errors of breakpoints come from the Jacobian of the fitted model
   (``cov = s**2 (J^T J)^-1``) or, when wider, half the width of the RSS profile's
-  ``Delta RSS < s**2`` set (weak kinks have flat, skewed profiles); the noise sd from the baseline's first differences
-  (outliers clipped), floored at the quantisation step over sqrt(12).
+  ``Delta RSS < s**2`` set (weak kinks have flat, skewed profiles). They are
+  statistical: the ADC's quantisation adds a bias of up to ~0.03 count (for 0.35 count
+  of dither) to a flat baseline, i.e. ``0.0075 kPa / ramp slope`` to the start time.
+- Noise sd: from the baseline's first differences (outliers clipped), floored at the
+  quantisation step over sqrt(12).
 
 Clocks
 
 - ``movie_time = pressure_time - offset_s``; the offset matches the collapse in both
-  signals (:func:`align_clocks`).
+  signals (:func:`align_clocks`), its se the two sampling intervals' uniform sds
+  combined, ``sqrt((dt_p^2 + dt_f^2) / 12)``.
+- ``t_init = t_onset - t_start`` on the Arduino clock (:func:`initiation_time_s`), the
+  onset from the movie's first detected frame plus the offset when a movie exists.
+
+Options
+-------
+:func:`analyse_log` merges its ``calibration`` and ``events`` mappings (a key may sit in
+either) over :data:`CALIBRATION_DEFAULTS` and :data:`EVENTS_DEFAULTS`; unknown keys raise.
 """
 
 from __future__ import annotations
@@ -134,8 +152,8 @@ EVENTS_DEFAULTS: dict[str, object] = {
     "baseline_s": None,
     "min_rise_kpa": 2.0,
     "max_dropped_fraction": 0.05,
-    "fit_window_s": 0.05,
-    "min_fit_points": 6,
+    "fit_window_s": 0.1,
+    "min_fit_points": 14,
     "drop_level": 0.5,
     "onset_min_slope_drop": 0.1,
     "onset_max_se_s": 0.01,
@@ -181,6 +199,8 @@ class ParsedLog:
         Reason -> number of dropped lines (see the module docstring).
     n_resets, n_wraps : int
         Board resets and counter wrap-arounds found in the stamps.
+    segment : numpy.ndarray
+        Per sample, the number of resets before it (0 without resets).
     """
 
     time_s: np.ndarray
@@ -189,6 +209,7 @@ class ParsedLog:
     dropped: dict[str, int]
     n_resets: int = 0
     n_wraps: int = 0
+    segment: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def n_dropped(self) -> int:
@@ -197,6 +218,7 @@ class ParsedLog:
 
 
 def _normalise(data: bytes) -> bytes:
+    """``\n`` line ends, every separator run as one comma, no separators at line ends."""
     data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
     data = data.translate(bytes.maketrans(b";\t ", b",,,"))
     while b",," in data:
@@ -254,7 +276,9 @@ def parse_log(data: bytes | str, *, time_unit: str = "ms") -> ParsedLog:
     """
     if time_unit not in _UNIT_S:
         raise ValueError(f"time_unit must be 'ms' or 'us', got {time_unit!r}")
-    raw = data.encode("utf-8", "surrogateescape") if isinstance(data, str) else bytes(data)
+    # surrogatepass: text decoded with surrogateescape (or any lone surrogate) still
+    # encodes, as non-ASCII bytes that the parser then counts as binary junk.
+    raw = data.encode("utf-8", "surrogatepass") if isinstance(data, str) else bytes(data)
     if not raw:
         return ParsedLog(np.empty(0), np.empty(0), 0, {})
     buf_bytes = _normalise(raw)
@@ -285,7 +309,10 @@ def parse_log(data: bytes | str, *, time_unit: str = "ms") -> ParsedLog:
         return ParsedLog(np.empty(0), np.empty(0), n_lines, dropped)
 
     kept = buf[np.repeat(candidate, lengths + 1)].tobytes()
-    table = pd.read_csv(BytesIO(kept), header=None, names=["stamp", "value"], engine="c")
+    # low_memory=False: one type inference over the whole column, not per chunk.
+    table = pd.read_csv(
+        BytesIO(kept), header=None, names=["stamp", "value"], engine="c", low_memory=False
+    )
     # Non-numeric columns only arise from number characters that are not numbers
     # ("1-2", "e", "1.2.3"): those rows become NaN and are dropped as malformed.
     stamp = pd.to_numeric(table["stamp"], errors="coerce").to_numpy(dtype=float)
@@ -323,6 +350,7 @@ def _unroll_clock(
         stamp, value = stamp[~glitch], value[~glitch]
 
     n_resets = n_wraps = 0
+    reset_at = np.zeros(stamp.size, dtype=np.int64)
     if stamp.size > 1:
         step = np.diff(stamp)
         back = np.flatnonzero(step < -max(0.1 / unit_s, 10.0 * typical))
@@ -334,6 +362,7 @@ def _unroll_clock(
                 n_wraps += 1
             else:
                 correction[i + 1] = -step[i] + int(round(typical))
+                reset_at[i + 1] = 1
                 n_resets += 1
         stamp = stamp + np.cumsum(correction)
 
@@ -346,6 +375,7 @@ def _unroll_clock(
         dropped=dropped,
         n_resets=n_resets,
         n_wraps=n_wraps,
+        segment=np.cumsum(reset_at)[order],
     )
 
 
@@ -628,8 +658,8 @@ def detect_events(
     *,
     baseline_s: float | None = None,
     min_rise_kpa: float = 2.0,
-    fit_window_s: float = 0.05,
-    min_fit_points: int = 6,
+    fit_window_s: float = 0.1,
+    min_fit_points: int = 14,
     drop_level: float = 0.5,
     onset_min_slope_drop: float = 0.1,
     onset_max_se_s: float = 0.01,
@@ -791,6 +821,17 @@ def _noise_sd(diffs: np.ndarray, resolution_kpa: float) -> float:
     return max(noise, resolution_kpa / math.sqrt(12), 1e-9)
 
 
+def _curved(t: np.ndarray, p: np.ndarray, noise: float) -> bool:
+    """Whether a quadratic term is 3-sd significant in ``p(t)`` (noise sd known)."""
+    if t.size < 5:
+        return False
+    x = (t - t.mean()) / max(float(np.ptp(t)), 1e-12)
+    design = np.column_stack((np.ones_like(x), x, x**2))
+    coef, *_ = np.linalg.lstsq(design, p, rcond=None)
+    se = noise * math.sqrt(float(np.linalg.pinv(design.T @ design)[2, 2]))
+    return abs(float(coef[2])) > 3.0 * se
+
+
 def _window_start(t: np.ndarray, i_end: int, window_s: float, min_points: int) -> int:
     """First index of the fit window ending at ``i_end``: ``window_s`` long, >= min_points."""
     i_lo = min(int(np.searchsorted(t, t[i_end] - window_s)), i_end - min_points + 1)
@@ -826,6 +867,9 @@ def _collapse_and_peak(
     if i_last + 1 >= t.size:
         return None
     i_lo = _window_start(t, i_last, window_s, min_points)
+    if _curved(t[i_lo : i_last + 1], p[i_lo : i_last + 1], noise):
+        # The window reaches back across the onset's kink (fast ramps): halve it.
+        i_lo = _window_start(t, i_last, window_s / 2, max(6, min_points // 2))
     coef, cov = _robust_line(t[i_lo : i_last + 1], p[i_lo : i_last + 1], noise)
     floor = base + max(5 * noise, 0.05 * rise)
     after = p[i_last + 1 : i_last + 41]
@@ -1029,16 +1073,15 @@ def analyse_log(
         },
     )
     dropped = dict(parsed.dropped)
-    time_s = parsed.time_s
+    time_s, segment = parsed.time_s, parsed.segment
     if opts["value_unit"] == "counts":
         impossible = (parsed.value < 0) | (parsed.value >= 2 ** int(opts["adc_bits"]))
         impossible |= parsed.value != np.round(parsed.value)
         _add(dropped, "out_of_range", np.count_nonzero(impossible))
-        time_s, pressure, saturated = (
-            time_s[~impossible],
-            pressure[~impossible],
-            saturated[~impossible],
-        )
+        keep = ~impossible
+        time_s, pressure, saturated, segment = (
+            time_s[keep], pressure[keep], saturated[keep], segment[keep],
+        )  # fmt: skip
     n_dropped = int(sum(dropped.values()))
     sample_rate = (
         (time_s.size - 1) / (time_s[-1] - time_s[0])
@@ -1071,9 +1114,14 @@ def analyse_log(
         table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure})
         return PressureResult(table, False, f"{path.name}: no data lines", tuple(flags), **common)
 
+    # After a board reset only the segment holding the inflation's peak is analysed: an
+    # earlier stretch may be another run, at another level.
+    in_run = np.ones(time_s.size, dtype=bool)
+    if parsed.n_resets:
+        in_run = segment == segment[np.argmax(median_filter(pressure, size=5, mode="nearest"))]
     found = detect_events(
-        time_s,
-        pressure,
+        time_s[in_run],
+        pressure[in_run],
         baseline_s=opts["baseline_s"],
         min_rise_kpa=float(opts["min_rise_kpa"]),
         fit_window_s=float(opts["fit_window_s"]),

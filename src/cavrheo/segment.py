@@ -5,57 +5,69 @@ diverging lens, seen from above as a thick dark rim around a brighter centre, pi
 the dark needle bar whose tip sits in the bubble; the illumination has vignetting and a
 slow drift; large bubbles leave the field of view.
 
-Method (production, ``method="rays"``)
---------------------------------------
-1. Background model: the mean of the pre-roll frames (before the bubble), accumulated
-   while the onset detector sees nothing, frozen after ``n_background`` frames or at the
-   onset. The needle is the dark bar of the background relative to its own grey-level
-   closing (a flat illumination estimate), dilated by ``needle_margin_px``.
-2. Ratio image ``frame / background`` (removes vignetting and the needle's own darkness),
-   divided by a scalar gain: the median ratio just outside the outline (removes drift).
-   It is only ever evaluated at the sample points below, never over the whole frame.
-3. Onset and re-acquisition: on a subsampled ratio image (``onset_step``: 4x at 640x360,
-   12x at 1920x1080), the largest connected blob
-   darker than ``1 - onset_contrast`` (3x3 mean) gives a centre and a size.
-4. Edge: ``n_rays`` rays from the current centre estimate; the ratio is sampled along
-   each ray (bilinear, 0.5 px steps by default) in a band around the predicted outline, and the
-   outer edge is the outermost crossing, going outwards, of the half level between the
-   rim and the background, linearly interpolated between samples: a sub-pixel point per
-   ray. Searching from the outside in makes the bright centre irrelevant (it is "filled"
-   by construction). The rim and background levels are re-measured on each frame from
-   the samples 1.5 px inside and 3-5 px outside the first-pass edge, and the crossings
-   are recomputed at the new half level. For the scene model that level lies on the true
-   outline (``cavrheo.scene``: ``I = B (1 + T_rim) / 2`` at distance 0).
-5. Points are excluded from the fit when they fall on the needle mask, within 1.5 px of
-   the image border, or when the ray runs out of the image before reaching background
-   (a clipped ray). A direct least-squares ellipse (Fitzgibbon, in the numerically
-   stable form of Halir & Flusser) is fitted to the rest, points farther than
-   ``max(3 x robust sigma, 0.5 px)`` (Sampson distance) are dropped and the fit repeated.
-6. Measures. Unclipped outline: the polar curve r(theta) about the ellipse centre, with
-   excluded rays filled from the fitted ellipse, is smoothed by keeping its first
-   ``n_harmonics`` Fourier harmonics (a polygon perimeter of a noisy contour is biased
-   high), then ``A = 1/2 int r^2 dtheta`` and ``P = int sqrt(r^2 + r'^2) dtheta``
-   (exact on the series). Clipped outline (any clipped ray): A and P of the fitted
-   ellipse (``pi a b`` and the exact elliptic-integral perimeter), flagged ``clipped=1``.
-   ``R_eff = 2A/P`` (eq. 11); major/minor are the FULL axes 2a, 2b; AR = a/b; the angle
-   is that of the major axis from +x towards +y (image axes, y down), in [-90, 90); the
-   centroid is the ellipse centre.
-7. Cheap path and robust path: a frame is first measured from the tracked ellipse of the
-   previous frame (band search, ``n_rays`` rays). Only when that result is unsure
-   (no previous ellipse, fewer than ``min_valid_fraction`` of the rays found an edge,
-   or the fit residual exceeds ``max_residual_px``) is the frame measured again on the
-   robust path: re-acquisition by the blob detector and full-length rays from the blob
-   centre (the bubble may have jumped), and the better of the two results kept.
-8. Quality: ``ok``; ``clipped`` (valid, outline leaves the frame: A, P from the ellipse);
-   ``unsure`` (an outline was found but fails the residual / coverage checks: measures
-   left empty rather than wrong); ``no_bubble`` (before the onset); ``lost`` (after the
-   onset, nothing found); ``collapsed`` (after the collapse). ``detected`` is 1 for
-   ok, clipped and unsure.
-9. Onset: the first detected frame (ok, clipped or unsure) that starts a run of
-   ``n_confirm`` detected frames.
-   Collapse: the first frame after the onset that starts a run of ``n_confirm`` frames
-   that are not ok/clipped (the bubble vanishes or its outline breaks up); frames from
-   there on are not measured. The growth window is [onset, collapse).
+Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
+-----------------------------------------------------------------------
+1. Background model: the mean of the pre-roll frames, accumulated while the onset
+   detector sees nothing, frozen after ``n_background`` frames or at the onset. The
+   needle is where the background is darker than ``1 - needle_contrast`` times its own
+   grey-level closing (a flat-illumination estimate), dilated by ``needle_margin_px``.
+2. Ratio ``frame / background`` (removes vignetting and the needle's own darkness),
+   divided by a scalar gain, the median ratio at the outer end of the rays (removes the
+   illumination drift). It is evaluated only at the ray samples, never on whole frames.
+3. Onset and re-acquisition: on a decimated ratio image (:func:`onset_step`: 4x at
+   640x360, 12x at 1920x1080), the largest connected region darker than
+   ``1 - onset_contrast`` after a 3x3 mean gives a centre and a size.
+4. Edge: rays from the current centre estimate (``clip(2 pi r / 1.5 px, 64, 128)`` of
+   them); the ratio is sampled bilinearly every ``sample_step_px`` (1 px) in a band
+   around the predicted outline; the edge point of a ray is the outermost upward
+   crossing of the half level between rim and background, linearly interpolated: one
+   sub-pixel point per ray. Searching from the outside in makes the bright centre
+   irrelevant (it is "filled" by construction). The rim level is re-measured on each
+   frame ``clip(0.15 r, 2, 4)`` px inside the first-pass edge and the background 4 px
+   outside it (medians over the rays off the needle), and the crossings are recomputed
+   at the new half level. In the scene model that level lies exactly on the true
+   outline (``cavrheo.scene``: ``I = B (1 + T_rim) / 2`` at distance 0); no curvature
+   correction is applied (PSF curvature bias ``sigma^2 / 2R`` ~ 0.01 px at R = 20 px).
+5. Points are left out of the fit when they fall on the needle mask, within 1.5 px of the
+   frame border, at either end of the search band, or on a ray along which the bubble
+   reaches the border (a clipped ray). A direct least-squares ellipse (Fitzgibbon, in the
+   numerically stable form of Halir & Flusser) is fitted to the rest; points farther
+   than ``max(3 x robust sigma, 0.5 px)`` (Sampson distance) are dropped and the fit
+   repeated.
+6. Measures. Unclipped outline: the polar curve r(theta) about the ellipse centre, gaps
+   (needle, rejected rays) filled from the fitted ellipse, is smoothed by keeping its
+   first ``n_harmonics`` (24, at most n_rays / 4) Fourier harmonics -- a polygon
+   perimeter of a noisy contour is biased high -- and ``A = 1/2 int r^2 dtheta``,
+   ``P = int sqrt(r^2 + r'^2) dtheta`` (exact on the series). Clipped outline (any
+   clipped ray): A and P of the fitted ellipse (``pi a b`` and the exact
+   elliptic-integral perimeter), flagged ``clipped=1``. ``R_eff = 2A/P`` (eq. 11);
+   major/minor are the FULL axes 2a, 2b; AR = a/b; the angle is that of the major axis
+   from +x towards +y (image axes, y down) in [-90, 90); the centroid is the ellipse
+   centre.
+7. Cheap path, robust path: a frame is first measured in a band (``max(4 px, 0.06 a,
+   2 x last growth)``) around the previous frame's ellipse grown by the last growth
+   step, with the previous frame's level and one level pass. Only if that result is not
+   ok (coverage, residual, blur or size checks below) is the frame measured again on
+   the robust path: re-acquisition by the blob detector, rays over the full radius from
+   the blob centre, two level passes; the better of the two results is kept. On the
+   demo scenes the robust path runs on ~3-16 % of the growth frames (the first frames,
+   when growth per frame is largest) and halves the cost against running it on every
+   frame, at equal accuracy (benchmarks/bench_vision_stability.py).
+8. Quality: ``ok``; ``clipped`` (outline leaves the frame: A, P from the ellipse);
+   ``unsure`` (an outline was found but fails a check -- fit residual > 0.35 px, edge on
+   too few rays, edge blurred (25-75 % width > ``min(4 px, 0.1 b)``: motion blur of a
+   fast onset), semi-minor axis < 9 px -- and its measures are left empty rather than
+   wrong; also a tracked bubble seen only by the blob detector); ``no_bubble`` (before
+   the onset); ``lost`` (after the onset, nothing found);
+   ``collapsed`` (from the collapse on). ``detected`` is 1 for ok, clipped and unsure.
+9. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames
+   (an unsure, motion-blurred first frame still marks the onset). Collapse: the first
+   frame of the final run of at least ``n_confirm`` frames that are not ok/clipped --
+   its first frame without any outline when it has one (a breaking-up outline is still
+   a bubble), else its first frame. Frames after the collapse are not measured. The
+   growth window is [onset, collapse).
+10. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes
+    ``ok=False`` with the error (file, frame reached) as the reason, never an exception.
 
 Pixel coordinates: x = column, y = row, pixel centres at integers (as ``cavrheo.scene``);
 millimetres are pixels x ``um_per_px`` / 1000 from the same origin (the top-left pixel
@@ -323,17 +335,24 @@ def build_background(
     # vignetting, which is smooth on that scale. Done subsampled, compared at full size.
     k = max(5, int(2 * round(min(small.shape) / 12) + 1))
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-    flat = cv2.resize(
-        cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel),
-        (image.shape[1], image.shape[0]),
-        interpolation=cv2.INTER_LINEAR,
-    )
-    mask = (image < (1.0 - needle_contrast) * flat).astype(np.uint8)
+    flat_small = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel)
+    dark_small = small < (1.0 - needle_contrast) * flat_small
+    mask = np.zeros(image.shape, dtype=np.uint8)
     r = int(math.ceil(needle_margin_px))
-    if r > 0:
-        mask = cv2.dilate(
-            mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    if dark_small.any():
+        # Full-resolution comparison only around the dark region found subsampled.
+        rows, cols = np.nonzero(dark_small)
+        pad = 2 * step + r + 2
+        y0, y1 = max(0, rows.min() * step - pad), min(image.shape[0], rows.max() * step + pad)
+        x0, x1 = max(0, cols.min() * step - pad), min(image.shape[1], cols.max() * step + pad)
+        flat = cv2.resize(
+            flat_small, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_LINEAR
         )
+        box = image[y0:y1, x0:x1] < (1.0 - needle_contrast) * flat[y0:y1, x0:x1]
+        mask[y0:y1, x0:x1] = box
+        if r > 0:
+            disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+            mask[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], disk)
     return BackgroundModel(
         image=image, needle_mask=mask.astype(bool), small=small, n_frames=int(n_frames)
     )
@@ -341,7 +360,7 @@ def build_background(
 
 @dataclass(frozen=True)
 class Blob:
-    """Coarse detection: centre (px), equivalent radius (px), mean darkness."""
+    """Coarse detection: centre (px), radius from the bounding box (px), area (px^2)."""
 
     cx_px: float
     cy_px: float
@@ -353,7 +372,7 @@ def detect_blob(
     frame: np.ndarray,
     background: BackgroundModel,
     *,
-    onset_contrast: float = 0.2,
+    onset_contrast: float = 0.15,
     min_radius_px: float = 4.0,
 ) -> Blob | None:
     """Largest region darker than the background on a subsampled ratio image.
@@ -465,7 +484,9 @@ class FrameMeasure:
     edge_width_px: float = math.nan
 
 
-def _no_measure(reason: str, quality: str = "no_bubble", n_rays: int = 0, path: str = "cheap"):
+def _no_measure(
+    reason: str, quality: str = "no_bubble", n_rays: int = 0, path: str = "cheap"
+) -> FrameMeasure:
     return FrameMeasure(
         ok=False,
         reason=reason,
@@ -562,9 +583,10 @@ def measure_frame(
     sample_step_px: float = 1.0,
     n_level_passes: int = 2,
     min_valid_fraction: float = 0.5,
-    max_residual_px: float = 0.6,
+    max_residual_px: float = 0.35,
     max_edge_width_px: float = 4.0,
     max_edge_width_fraction: float = 0.10,
+    min_semi_minor_px: float = 9.0,
     min_rim_contrast: float = 0.12,
     path: str = "cheap",
 ) -> FrameMeasure:
@@ -590,7 +612,8 @@ def measure_frame(
     n_rays : int, optional
         Number of rays; default ``clip(2 pi radius / 1.5 px, 64, max_rays)``.
     level : float, optional
-        First-pass half level (ratio units); default 0.66, the scene's ``(1 + 0.32) / 2``.
+        First-pass half level (ratio units), e.g. the previous frame's; default halfway
+        between 1 and the 5th percentile of the ratio samples.
     n_harmonics : int
         Fourier harmonics kept in r(theta) for A and P (at most n_rays / 4).
     max_rays : int
@@ -604,7 +627,9 @@ def measure_frame(
     min_valid_fraction : float
         Below this fraction of usable rays the frame is ``unsure``.
     max_residual_px : float
-        Above this RMS fit residual the frame is ``unsure``.
+        Above this RMS fit residual the frame is ``unsure``. Sensor noise and CRF 16 give
+        0.03-0.15 px; at 640x360 CRF 33 gives ~0.3 px for R_eff errors of ~0.5 %, CRF 38
+        ~0.5 px for ~2 % (benchmarks/bench_vision_stability.py).
     max_edge_width_px, max_edge_width_fraction : float
         Above a median 25-75 % edge width of ``min(max_edge_width_px,
         max_edge_width_fraction * b)`` (b the semi-minor axis; never below 1.5 px) the
@@ -612,6 +637,9 @@ def measure_frame(
         radius smears the thin rim of a small bubble and biases its half level outward
         (+7 % in R_eff at the onset of the fastest demo sample at 640 px, width 19 % of b;
         -2.7 % at 1920 px, width 3.9 px = 12 % of b; below 0.4 % once the width is < 4 %).
+    min_semi_minor_px : float
+        Below this semi-minor axis the rim is too thin to sample clear of the PSF:
+        ``unsure`` (R_eff error 1.9 % at b = 7 px, 0.5 % at b = 10.5 px).
     min_rim_contrast : float
         Below this ``1 - rim/background`` there is no lens (``no_bubble``).
     path : str
@@ -666,7 +694,14 @@ def measure_frame(
     # frame produces no crossing there; such rays are marked clipped below.
     ratio[~inside] = 1.0
 
-    lev = 0.66 if level is None else float(level)
+    if level is None:
+        # First pass halfway between background and the darkest 5 % of the samples (the
+        # rim), so that a faint lens is not missed by a fixed level.
+        flat = ratio.reshape(-1)
+        k = len(flat) // 20
+        lev = 0.5 * (1.0 + float(np.partition(flat, k)[k]))
+    else:
+        lev = float(level)
     # The rim is sampled deep enough inside the edge to be clear of the PSF tail
     # (Phi(-2 / 0.7) = 0.2 % of the step), and shallow enough to stay on the rim of a
     # small bubble (the scene's rim is flat over the outer 20 % of the radius): per ray,
@@ -742,19 +777,26 @@ def measure_frame(
     coverage = used[expected].mean() if expected.any() else 0.0
     if coverage < min_valid_fraction or used.sum() < 0.25 * n_rays:
         reasons.append(f"edge found on {used.sum()} of {n_rays} rays")
-    if not (fit.b_px > 1.0 and fit.a_px < 4 * max(width, height)):
+    if not fit.a_px < 4 * max(width, height):
         reasons.append("implausible ellipse")
+    if fit.b_px < min_semi_minor_px:
+        reasons.append(f"too small (b = {fit.b_px:.1f} px < {min_semi_minor_px})")
     # Edge width (25 % to 75 % of the rim-to-background step): ~1.35 sigma of the PSF on a
     # sharp frame (0.9 px here); motion blur of a fast-moving outline widens it, and moves
     # the half-level crossing off the mid-exposure outline.
+    # Searched in a window of +/- 4 px around each edge point, so that background noise
+    # dipping below the 75 % level farther out is not taken for the edge.
     rim_level = 2 * lev - bg_level
-    idx25, f25 = _outer_crossing(ratio, rim_level + 0.25 * (bg_level - rim_level))
-    idx75, f75 = _outer_crossing(ratio, rim_level + 0.75 * (bg_level - rim_level))
+    half = int(math.ceil(4.0 / step))
+    cols = _clamp(np.rint(idx).astype(int)[:, None] + np.arange(-half, half + 1), 0, n_samples - 1)
+    window = ratio[rows[:, None], cols]
+    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * (bg_level - rim_level))
+    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * (bg_level - rim_level))
     both = used & f25 & f75
     edge_width_px = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
     width_limit_px = min(max_edge_width_px, max_edge_width_fraction * fit.b_px)
     if edge_width_px > max(width_limit_px, 1.5):
-        reasons.append(f"edge width {edge_width_px:.1f} px > {width_limit_px:.1f} (motion blur)")
+        reasons.append(f"edge width {edge_width_px:.1f} px > {width_limit_px:.1f} (blurred)")
 
     if clipped:
         area, perim = ellipse_area_perimeter_px(fit.a_px, fit.b_px)
@@ -856,7 +898,20 @@ def _gap_mask(grid: np.ndarray, phi_sorted: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class QCFrame:
-    """One frame kept for a QC drawing."""
+    """One frame kept for a QC drawing.
+
+    Attributes
+    ----------
+    frame_index : int
+    image : (H, W) uint8
+        The frame as read (a reference, not a copy).
+    row : dict
+        Its row of ``MovieResult.frames``.
+    needle_mask : (H, W) bool or None
+        Needle pixels left out of the fit.
+    points_xy : (N, 2) float or None
+        Sub-pixel edge points found on the frame, px.
+    """
 
     frame_index: int
     image: np.ndarray
@@ -948,8 +1003,8 @@ def segment_movie(
     n_background: int = 10,
     n_confirm: int = 3,
     n_qc_frames: int = 4,
-    onset_contrast: float = 0.2,
-    max_residual_px: float = 0.6,
+    onset_contrast: float = 0.15,
+    max_residual_px: float = 0.35,
     min_valid_fraction: float = 0.5,
     robust_only: bool = False,
 ) -> MovieResult:
@@ -1032,20 +1087,20 @@ def segment_movie(
         if model is None:
             # Pre-roll: a frame joins the background until one shows a bubble.
             step = onset_step(frame.shape)
-            small_bg = None if acc is None else acc[::step, ::step] / n_acc
+            small_bg = None if acc is None else acc[::step, ::step] / np.float32(n_acc)
             blob = None if small_bg is None else _blob(frame, small_bg, onset_contrast)
             if blob is None:
                 if acc is None:
                     acc = frame.astype(np.float32)
                 else:
-                    np.add(acc, frame, out=acc, casting="unsafe")
+                    cv2.accumulate(frame, acc)  # in place; 4x faster than cv2.add to uint16
                 n_acc += 1
                 if n_acc >= n_background:
-                    model = build_background(acc / n_acc, n_frames=n_acc)
+                    model = build_background(acc / np.float32(n_acc), n_frames=n_acc)
                     acc = None
                 rows.append(_row(index, fps, mm_per_px, None, "no_bubble"))
                 continue
-            model = build_background(acc / n_acc, n_frames=n_acc)
+            model = build_background(acc / np.float32(n_acc), n_frames=n_acc)
             acc = None
 
         m = None
@@ -1062,6 +1117,7 @@ def segment_movie(
                 n_level_passes=1,
                 **opts,
             )
+        blob = None
         if m is None or not m.ok:
             blob = _blob(frame, model.small, onset_contrast)
             if blob is not None or prior is not None:
@@ -1078,6 +1134,11 @@ def segment_movie(
         good = m is not None and m.ok
         before = "no_bubble" if onset is None else "lost"
         row = _row(index, fps, mm_per_px, m, before)
+        if not row["detected"] and blob is not None and candidate is not None:
+            # A tracked bubble still visible as a dark blob but without a measurable
+            # outline (e.g. the motion-blurred frame of the collapse) is still there.
+            row.update(detected=1, quality="unsure")
+            row.update(centroid_x_mm=blob.cx_px * mm_per_px, centroid_y_mm=blob.cy_px * mm_per_px)
         rows.append(row)
         # Onset counts every frame with an outline (an unsure, motion-blurred first frame
         # is still the first frame of the bubble); tracking and collapse need good ones.

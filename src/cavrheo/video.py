@@ -30,7 +30,9 @@ Conventions
 
 from __future__ import annotations
 
+import queue
 import re
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from fractions import Fraction
@@ -328,12 +330,60 @@ def _check_count(path: Path, n_done: int, n_reported: int, exact: bool) -> None:
         )
 
 
+def _prefetched(frames: Iterator[np.ndarray], depth: int) -> Iterator[np.ndarray]:
+    """Decode in a background thread, at most ``depth`` frames ahead of the consumer.
+
+    FFmpeg decodes with the GIL released, so decoding the next frames overlaps the
+    caller's work on this one. Errors are re-raised in the consumer, in order; closing
+    the iterator early stops the thread and closes the movie.
+    """
+    buffer: queue.Queue = queue.Queue(depth)
+    stop = threading.Event()
+
+    def put(item) -> bool:
+        while not stop.is_set():
+            try:
+                buffer.put(item, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def work() -> None:
+        try:
+            for frame in frames:
+                if not put(("frame", frame)):
+                    break
+            else:
+                put(("end", None))
+        except BaseException as err:  # handed to the consumer, raised there
+            put(("error", err))
+        finally:
+            frames.close()
+
+    thread = threading.Thread(target=work, name="cavrheo-decode", daemon=True)
+    thread.start()
+    try:
+        while True:
+            kind, value = buffer.get()
+            if kind == "frame":
+                yield value
+            elif kind == "error":
+                raise value
+            else:
+                return
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+
+
 def iter_frames(
     path: str | Path,
     *,
     gray: bool = True,
     threads: str = "AUTO",
     backend: str = "pyav",
+    prefetch: int = 0,
 ) -> Iterator[np.ndarray]:
     """Stream the frames of a movie, rotation applied.
 
@@ -348,6 +398,9 @@ def iter_frames(
         FFmpeg decoder threading (PyAV ``thread_type``).
     backend : {"pyav", "cv2"}
         Decoder. ``"cv2"`` exists for benchmarks only.
+    prefetch : int
+        Frames decoded ahead in a background thread (0: decode on demand). Memory is
+        bounded by ``prefetch`` frames.
 
     Returns
     -------
@@ -368,9 +421,13 @@ def iter_frames(
         raise ValueError(f"threads must be one of {THREAD_TYPES}, got {threads!r}")
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if prefetch < 0:
+        raise ValueError(f"prefetch must be >= 0, got {prefetch}")
     path = _check_path(path)
     if path.is_dir():
-        return _iter_folder(path, gray=gray)
-    if backend == "cv2":
-        return _iter_cv2(path, gray=gray)
-    return _iter_pyav(path, gray=gray, threads=threads)
+        frames = _iter_folder(path, gray=gray)
+    elif backend == "cv2":
+        frames = _iter_cv2(path, gray=gray)
+    else:
+        frames = _iter_pyav(path, gray=gray, threads=threads)
+    return _prefetched(frames, prefetch) if prefetch else frames

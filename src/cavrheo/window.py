@@ -86,3 +86,27 @@ def growth_window(
     collapse = last + 0.5 if collapse_frame is not None or last < frames.max() else np.nan
     reason = "" if collapse_frame is not None else "no collapse within the movie"
     return GrowthWindow(True, reason, int(onset_frame), last, float(collapse))
+
+
+def growth_frames(frames, *, onset_frame: int, last_frame: int):
+    """Rows of a frames table that enter the growth fits.
+
+    Parameters
+    ----------
+    frames : pandas.DataFrame
+        ``results/frames/{sample}.csv``.
+    onset_frame, last_frame : int
+        The growth window (inclusive), from :func:`growth_window`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Detected frames in the window whose ``quality`` is ``ok`` (when the column
+        exists): clipped outlines understate R_eff and ``unsure`` frames are past the
+        segmenter's break point, so neither enters a fit.
+    """
+    pick = (frames["frame"] >= onset_frame) & (frames["frame"] <= last_frame)
+    pick &= frames["detected"] == 1
+    if "quality" in frames:
+        pick &= frames["quality"] == "ok"
+    return frames[pick]

@@ -6,16 +6,9 @@ rule align:
     input:
         frames="results/frames/{sample}.csv",
         frames_meta="results/frames/{sample}.json",
-        pressure="results/pressure/{sample}.csv",
         pressure_meta="results/pressure/{sample}.json",
     output:
         meta="results/align/{sample}.json",
-        figure=report(
-            "results/figures/samples/{sample}_aligned.png",
-            category="Per sample",
-            subcategory="{sample}",
-            caption="../report/aligned.rst",
-        ),
     log:
         "results/logs/align/{sample}.log",
     conda:

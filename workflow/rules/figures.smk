@@ -10,7 +10,15 @@ rule figures:
         align=per_sample("results/align/{sample}.json"),
         kinetics=per_sample("results/kinetics/{sample}.json"),
         mechanics=per_sample("results/mechanics/{sample}.csv"),
+        mechanics_meta=per_sample("results/mechanics/{sample}.json"),
     output:
+        per_sample=report(
+            directory("results/figures/samples"),
+            patterns=["{sample}_{kind}.png"],
+            category="Per sample",
+            subcategory="{sample}",
+            caption="../report/per_sample.rst",
+        ),
         pressure=report(
             "results/figures/pressure_traces.png",
             category="Figures",

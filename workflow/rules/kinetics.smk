@@ -7,12 +7,6 @@ rule kinetics:
         frames_meta="results/frames/{sample}.json",
     output:
         meta="results/kinetics/{sample}.json",
-        figure=report(
-            "results/figures/samples/{sample}_growth.png",
-            category="Per sample",
-            subcategory="{sample}",
-            caption="../report/growth.rst",
-        ),
     log:
         "results/logs/kinetics/{sample}.log",
     conda:

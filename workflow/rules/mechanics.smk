@@ -9,11 +9,6 @@ rule materials:
         table1="results/tables/table1.csv",
         table2="results/tables/table2.csv",
         fitted="results/materials/fitted.json",
-        figure=report(
-            "results/figures/materials.png",
-            category="Materials",
-            caption="../report/materials.rst",
-        ),
     log:
         "results/logs/materials.log",
     conda:
@@ -54,12 +49,6 @@ rule mechanics:
     output:
         table="results/mechanics/{sample}.csv",
         meta="results/mechanics/{sample}.json",
-        figure=report(
-            "results/figures/samples/{sample}_stresses.png",
-            category="Per sample",
-            subcategory="{sample}",
-            caption="../report/stresses.rst",
-        ),
     log:
         "results/logs/mechanics/{sample}.log",
     benchmark:

@@ -1,0 +1,233 @@
+"""Where the segmentation methods break: error against one scene factor at a time. By hand::
+
+    python benchmarks/bench_vision_stability.py [--reps 8]
+
+Baseline scene: 640x360, R_eff 30 px, AR 1.3, needle 19.4 px, default ``SceneStyle``
+(sensor noise on, PSF sigma 0.7 px, rim at 0.32 of the background). One factor is swept
+at a time: sensor noise, PSF blur, rim contrast, H.264 CRF, needle width, the fraction of
+the outline outside the frame, bubble size. Each point is ``--reps`` frames at different
+angles and noise draws, measured by every method of ``bench_vision_methods``.
+
+Per method and point: median |R_eff error| (%), median |AR error|, the fraction of frames
+without a result ("flagged": for the production method, a frame it marks unsure instead
+of measuring) and the fraction measured with an R_eff error above 1.5 % ("wrong"). The
+break point of a method is the first sweep value where its median error exceeds 1.5 % or
+it returns nothing for half the frames. Writes results/benchmarks/vision_stability.csv,
+vision_breakpoints.csv and vision_stability.png. A second part times the production
+switching rule (cheap path + robust fallback) against the robust path on every frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import time
+import zlib
+
+import av
+import cv2
+import numpy as np
+import pandas as pd
+from bench_vision_methods import METHODS
+from bench_vision_scenes import OUT, truth_of
+
+from cavrheo import scene, segment, synth
+
+H, W = 360, 640
+BASE = dict(r_eff_px=30.0, ar=1.3, noise=1.0, psf=0.7, rim=0.32, crf=None, needle=19.4, out=0.0)
+SWEEPS = {
+    "noise": [1.0, 2.0, 4.0, 8.0, 16.0],  # x the default read noise and shot gain
+    "psf": [0.7, 1.5, 3.0, 5.0, 8.0],  # PSF sigma, px
+    "rim": [0.32, 0.5, 0.7, 0.8, 0.9],  # rim transmission (contrast = 1 - rim)
+    "crf": [16, 23, 28, 33, 38, 45],  # H.264 CRF of an 8-frame clip
+    "needle": [0.0, 19.4, 40.0, 60.0, 80.0],  # needle width, px
+    "out": [0.0, 0.1, 0.25, 0.4, 0.55],  # fraction of the bubble's height out of frame
+    "r_eff_px": [3.0, 5.0, 8.0, 12.0, 20.0, 60.0, 140.0],
+}
+
+
+def _scene(p: dict, angle: float, rng: np.random.Generator):
+    """Background frame, bubble frame and the true ellipse for one parameter set."""
+    style = scene.SceneStyle(
+        psf_sigma_px=p["psf"],
+        rim_level=p["rim"],
+        needle_width_px=max(p["needle"], 1e-3),
+        read_noise=1.5 * p["noise"],
+        shot_gain=0.034 * p["noise"] ** 2,
+    )
+    a, b = synth.semi_axes_from_r_eff(p["r_eff_px"], p["ar"])
+    # "out": the bubble centre is moved down until that fraction of its height (2a at
+    # worst, the major axis is not vertical in general) lies below the bottom edge.
+    cy = 175.0 if p["out"] == 0 else (H - 0.5) - (1 - 2 * p["out"]) * float(a)
+    e = scene.EllipseState(317.3, cy, float(a), float(b), angle)
+    tip = (317.3, cy) if p["needle"] > 0 else None
+    frames = [
+        scene.render_frame(H, W, None, style=style, needle_tip_xy_px=tip, rng=rng) for _ in range(6)
+    ]
+    frames += [scene.render_frame(H, W, e, style=style, needle_tip_xy_px=tip, rng=rng)] * 2
+    if p["crf"] is not None:
+        frames = _through_h264(frames, int(p["crf"]))
+    return frames, e, tip
+
+
+def _through_h264(frames: list[np.ndarray], crf: int) -> list[np.ndarray]:
+    buf = io.BytesIO()
+    with av.open(buf, "w", format="mp4") as out:
+        st = out.add_stream("libx264", rate=240)
+        st.width, st.height, st.pix_fmt = W, H, "yuv420p"
+        st.options = {"crf": str(crf), "preset": "veryfast"}
+        for f in frames:
+            out.mux(st.encode(av.VideoFrame.from_ndarray(f, format="gray")))
+        out.mux(st.encode())
+    buf.seek(0)
+    with av.open(buf) as cont:
+        return [f.to_ndarray(format="gray") for f in cont.decode(video=0)]
+
+
+def sweep(reps: int) -> pd.DataFrame:
+    rows = []
+    for factor, values in SWEEPS.items():
+        for value in values:
+            p = {**BASE, factor: value}
+            rng = np.random.default_rng([zlib.crc32(factor.encode()), int(value * 100)])
+            for k in range(reps):
+                angle = -90 + 180 * (k + 0.37) / reps
+                frames, e, tip = _scene(p, angle, rng)
+                model = segment.build_background(np.mean(frames[:6], axis=0), n_frames=6)
+                area, perim = scene.ellipse_area_perimeter(e.a_px, e.b_px)
+                for name, fn in METHODS.items():
+                    try:
+                        r_eff, ar = fn(frames[-1], model, tip)
+                    except (ValueError, cv2.error):
+                        r_eff, ar = math.nan, math.nan
+                    rows.append(
+                        {
+                            "factor": factor,
+                            "value": value,
+                            "method": name,
+                            "rep": k,
+                            "r_eff_rel": r_eff / (2 * area / perim) - 1,
+                            "ar_abs": abs(ar - e.a_px / e.b_px),
+                        }
+                    )
+        print(factor, flush=True)
+    return pd.DataFrame(rows)
+
+
+def aggregate(df: pd.DataFrame) -> pd.DataFrame:
+    def agg(g):
+        ok = g.dropna(subset=["r_eff_rel"])
+        rel = ok.r_eff_rel.abs()
+        return pd.Series(
+            {
+                "r_eff_median_pct": 100 * rel.median() if len(ok) else math.nan,
+                "ar_median": ok.ar_abs.median() if len(ok) else math.nan,
+                "flagged_fraction": 1 - len(ok) / len(g),
+                "wrong_fraction": float((rel > 0.015).sum()) / len(g),
+            }
+        )
+
+    cols = ["r_eff_rel", "ar_abs"]
+    return df.groupby(["factor", "value", "method"], sort=False)[cols].apply(agg).reset_index()
+
+
+def breakpoints(table: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (factor, method), g in table.groupby(["factor", "method"], sort=False):
+        order = g if factor != "r_eff_px" else g.iloc[::-1]  # small bubbles are the hard end
+        bad = order[(order.r_eff_median_pct > 1.5) | (order.flagged_fraction >= 0.5)]
+        rows.append(
+            {
+                "factor": factor,
+                "method": method,
+                "break_value": bad.value.iloc[0] if len(bad) else None,
+                "wrong_fraction_max": g.wrong_fraction.max(),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def switching(n_samples: int) -> pd.DataFrame:
+    """Cheap path + robust fallback (production) against the robust path on every frame."""
+    rows = []
+    for sample in ["E_8000_b1", "VE_1000_b2", "E_2000_b3", "VE_4000_b1"][:n_samples]:
+        truth = truth_of(sample, W, H)
+        frames = list(synth.iter_sample_frames(truth))
+        table = synth.frame_truth_table(truth)
+        growth = slice(truth.onset_frame, truth.onset_frame + truth.n_growth + 1)
+        for robust_only in (False, True):
+            t0 = time.perf_counter()
+            res = segment.segment_movie(
+                frames, fps=truth.fps, um_per_px=truth.um_per_px, robust_only=robust_only
+            )
+            dt = time.perf_counter() - t0
+            got, ref = res.frames.iloc[growth], table.iloc[growth]
+            rel = (got.r_eff_mm / ref.r_eff_mm - 1).abs()
+            rows.append(
+                {
+                    "sample": sample,
+                    "rule": "robust_every_frame" if robust_only else "cheap_then_robust",
+                    "ms_per_frame": 1e3 * dt / len(frames),
+                    "robust_fraction_growth": float((got.method == "rays-robust").mean()),
+                    "r_eff_median_pct": 100 * rel.median(),
+                    "r_eff_p95_pct": 100 * rel.quantile(0.95),
+                    "ar_median": (got.ar - ref.ar).abs().median(),
+                }
+            )
+            print(rows[-1], flush=True)
+    return pd.DataFrame(rows)
+
+
+def plot(table: pd.DataFrame, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    factors = list(SWEEPS)
+    fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
+    colours = dict(zip(METHODS, plt.cm.tab10.colors, strict=False))
+    for ax, factor in zip(axes.ravel(), factors, strict=False):
+        g = table[table.factor == factor]
+        for method, c in colours.items():
+            m = g[g.method == method]
+            ax.plot(m.value, m.r_eff_median_pct.clip(lower=1e-3), "o-", color=c, label=method)
+            if method == "rays_robust":
+                ax2 = ax.twinx()
+                ax2.plot(m.value, m.flagged_fraction, "s--", color=c, alpha=0.5)
+                ax2.set_ylim(-0.05, 1.05)
+                ax2.set_ylabel("production: flagged fraction", fontsize=7)
+        ax.axhline(1.5, color="grey", ls="--", lw=1)
+        ax.set_yscale("log")
+        ax.set_title(factor)
+        ax.set_ylabel("median |R_eff error| (%)", fontsize=8)
+    axes.ravel()[-1].axis("off")
+    axes.ravel()[0].legend(fontsize=7)
+    fig.suptitle("Error against scene factors (dashed grey: 1.5 %); production flags beyond")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--reps", type=int, default=8, help="frames per sweep point")
+    parser.add_argument("--switch-samples", type=int, default=4, help="clips for the rule")
+    args = parser.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    per_frame = sweep(args.reps)
+    table = aggregate(per_frame)
+    table.to_csv(OUT / "vision_stability.csv", index=False)
+    bp = breakpoints(table)
+    bp.to_csv(OUT / "vision_breakpoints.csv", index=False)
+    plot(table, OUT / "vision_stability.png")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print(bp.to_string(index=False))
+    sw = switching(args.switch_samples)
+    sw.to_csv(OUT / "vision_switching.csv", index=False)
+    print(sw.groupby("rule")[sw.columns[2:]].median().to_string())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,209 @@
+"""Mechanics hierarchy: closed forms, FE levels against them, model choice, failure reports."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from cavrheo.fem import (
+    Material,
+    cavity_pressure_infinite_pa,
+    cavity_pressure_thick_sphere_pa,
+    closed_form_history,
+    kelvin_voigt_wall_stress_pa,
+    uniaxial_engineering_stress_pa,
+    verification_table,
+    wall_stress_history,
+)
+from cavrheo.fem_core import (
+    MaterialState,
+    Target,
+    cylinder_axisym,
+    newton_step,
+    predictor_field,
+    wall_motion,
+)
+
+MU_PA = 4190.0  # 2 x 2.095 kPa, Table 1 E-gel mean
+
+
+def _growth(r0_m, r1_m, tau_s, fps, n):
+    t = np.arange(n) / fps
+    u = np.exp(-t / tau_s)
+    return t, r0_m + r1_m * (1 - u), r1_m / tau_s * u
+
+
+def test_thick_sphere_closed_form_is_the_integral_and_has_the_infinite_limit():
+    """p = int_{l_b}^{l_a} 2 mu (l^-2 + l^-5) dl, l_b^3 = 1 + (l_a^3 - 1)(A/B)^3; B -> inf
+    gives mu/2 (5 - 4/l - 1/l^4)."""
+    for lam, ratio in [(1.5, 3.0), (4.0, 5.0), (6.0, 20.0)]:
+        lam_b = (1 + (lam**3 - 1) / ratio**3) ** (1 / 3)
+        integral, _ = quad(lambda x: 2 * MU_PA * (x**-2 + x**-5), lam_b, lam)
+        got = cavity_pressure_thick_sphere_pa(lam, MU_PA, outer_ratio=ratio)
+        assert got == pytest.approx(integral, rel=1e-10)  # quadrature accuracy
+    lam = np.linspace(1.01, 8, 20)
+    np.testing.assert_allclose(
+        cavity_pressure_thick_sphere_pa(lam, MU_PA, outer_ratio=np.inf),
+        cavity_pressure_infinite_pa(lam, MU_PA),
+        rtol=1e-12,
+    )
+    # The elastic cavitation limit 5 mu / 2 as the stretch grows without bound.
+    assert cavity_pressure_infinite_pa(1e4, MU_PA) == pytest.approx(2.5 * MU_PA, rel=1e-3)
+
+
+def test_uniaxial_table_s1_and_kelvin_voigt():
+    assert uniaxial_engineering_stress_pa(0.22, 2095.0) == pytest.approx(-85648.0, abs=1.0)
+    # Infinite body: exactly 4 eta Rdot / R.
+    assert kelvin_voigt_wall_stress_pa(2e-3, 0.07, eta_pa_s=7.0, r0_m=1e-3) == pytest.approx(980.0)
+    # Thick sphere: the dissipating shell is thinner, so the stress is lower.
+    finite = kelvin_voigt_wall_stress_pa(2e-3, 0.07, eta_pa_s=7.0, r0_m=1e-3, outer_radius_m=5e-3)
+    assert finite == pytest.approx(980.0 * (1 - 8 / (125 + 8 - 1)))
+
+
+def test_closed_form_prony_hereditary_small_step():
+    """A step to a small stretch held: the elastic wall stress relaxes as E(t)/E0."""
+    mat = Material(mu_pa=MU_PA, prony_g=(0.14, 0.19), prony_tau_s=(588.0, 7986.0))
+    t = np.r_[0.0, 1e-6, np.geomspace(1, 14400, 30)]
+    a = np.r_[1.0, 1.001, np.full(30, 1.001)] * 1e-3
+    el, vi = closed_form_history(t, a, material=mat, outer_radius_m=None, velocity_m_s=0 * t)
+    p0 = cavity_pressure_infinite_pa(1.001, MU_PA)
+    g = 1 - 0.14 * (1 - np.exp(-t[2:] / 588)) - 0.19 * (1 - np.exp(-t[2:] / 7986))
+    # Midpoint of a 1e-6 s step: relaxation error 1e-9.
+    np.testing.assert_allclose(el[2:], p0 * g, rtol=1e-6)
+    assert np.all(vi == 0)
+
+
+def test_verification_table_quick_passes():
+    table = verification_table(quick=True)
+    assert list(table.columns[:6]) == ["check", "expected", "got", "rel_error", "model", "cpu_s"]
+    assert set(table["model"]) == {"closed_form", "fe_1d", "fe_axisym"}
+    studies = table["check"].str.startswith("mesh_study")
+    # Every closed-form comparison within 0.5 % (the brief's accuracy target); the
+    # Table 1 row compares 6 x mean(C10) with the paper's rounded 12.58 kPa.
+    assert (table.loc[~studies, "rel_error"] < 0.005).all(), table.loc[~studies]
+    for prefix in ("mesh_study_fe_axisym", "mesh_study_fe_1d"):
+        errs = table.loc[table["check"].str.startswith(prefix), "rel_error"].to_numpy()
+        assert errs[-1] < 0.005 and errs[-1] < errs[0], errs  # converges on refinement
+    assert table["cpu_s"].sum() < 30.0
+
+
+def test_wall_stress_split_1d_against_closed_form():
+    mat = Material(mu_pa=MU_PA, eta_pa_s=7.0, prony_g=(0.14, 0.19), prony_tau_s=(588.0, 7986.0))
+    t, a, v = _growth(0.87e-3, 1.93e-3, 27.58e-3, 240.0, 30)
+    fe = wall_stress_history(t, a, material=mat, level="fe_1d", velocity_m_s=v)
+    cf = wall_stress_history(t, a, material=mat, level="closed_form", velocity_m_s=v)
+    assert fe.ok and fe.model == "fe_1d" and cf.model == "closed_form"
+    # Both are the 5 mm thick sphere; they differ by compressibility (bulk ratio 1e4)
+    # and discretisation, ~1e-4 (verification table), so 0.3 % is generous.
+    peak = np.max(cf.wall_stress_elastic_pa)
+    assert np.max(np.abs(fe.wall_stress_elastic_pa - cf.wall_stress_elastic_pa)) < 3e-3 * peak
+    np.testing.assert_allclose(fe.wall_stress_viscous_pa, cf.wall_stress_viscous_pa, rtol=3e-3)
+    assert fe.max_stretch_reached == pytest.approx(a[-1] / a[0])
+
+
+def test_auto_picks_closed_form_for_a_small_cavity_in_a_big_sample():
+    mat = Material(mu_pa=MU_PA, eta_pa_s=5.0)
+    t, a, v = _growth(0.2e-3, 0.2e-3, 30e-3, 120.0, 10)
+    res = wall_stress_history(
+        t,
+        a,
+        material=mat,
+        outer_radius_m=None,
+        sample_radius_m=5e-3,
+        sample_half_height_m=5e-3,
+        velocity_m_s=v,
+        n_estimate_steps=4,
+    )
+    assert res.ok and res.model == "closed_form", res.reason
+    assert res.error_estimate < 0.01 and "closed form within" in res.reason
+
+
+def test_auto_goes_to_axisym_for_a_spheroid_filling_the_sample():
+    mat = Material(mu_pa=MU_PA, eta_pa_s=7.0)
+    t, a, v = _growth(1.0e-3, 2.0e-3, 30e-3, 60.0, 5)
+    # First seen already elongated: the stress-free cavity takes that shape, so a
+    # first step with little volume change must not force it round.
+    t = np.r_[0.0, 1e-5, t[1:]]
+    a = np.r_[a[0], a[0] + v[0] * 1e-5, a[1:]]
+    v = np.r_[v[0], v[0], v[1:]]
+    ar = np.linspace(1.1, 1.4, t.size)
+    res = wall_stress_history(
+        t, a, ar, material=mat, velocity_m_s=v, mesh_axisym=(8, 6), mesh_axisym_coarse=(6, 4)
+    )
+    assert res.ok and res.model == "fe_axisym", res.reason
+    assert res.estimates["fe_1d_vs_fe_axisym"] > 0.01  # why the top level was needed
+    assert np.all(np.isfinite(res.wall_stress_elastic_pa))
+
+
+def test_extreme_stretch_is_reported_not_hidden():
+    """Stretch 15 on a coarse mesh inverts the wall elements (measured: the last
+    converged stretch is ~8.8); the result must say so instead of returning numbers."""
+    mat = Material(mu_pa=MU_PA)
+    t = np.linspace(0, 1, 6)
+    a = 1e-3 * np.linspace(1, 15, 6)
+    res = wall_stress_history(t, a, material=mat, level="fe_axisym", mesh_axisym=(6, 4))
+    assert not res.ok and "stretch" in res.reason
+    assert 2.0 < res.max_stretch_reached < 15
+    assert f"{res.max_stretch_reached:.4g}" in res.reason
+    assert np.isfinite(res.wall_stress_elastic_pa[1]) and np.isnan(res.wall_stress_elastic_pa[-1])
+
+
+def test_spheroid_wall_stress_is_work_conjugate_to_volume():
+    """Elastic and quasi-static: the wall stress equals dW/dV, W the stored energy.
+
+    Checked by the generalised force of two nearby prescribed states against the
+    energy difference (central difference, error ~ (da)^2).
+    """
+    from cavrheo.fem_core import MaterialLaw
+
+    r0 = 1e-3
+    law = MaterialLaw(MU_PA, 1e4 * MU_PA, 0.0, (0.0, 0.0), (1.0, 1.0))
+    disc = cylinder_axisym(r0, 8e-3, 5e-3, n_radial=8, n_theta=6)
+    ar = 1.3
+
+    def solve(a_m):
+        state = MaterialState.undeformed(disc.n_qp_total, 0.0, r0)
+        x = np.zeros(disc.n_u + disc.n_p)
+        ar_old = 1.0
+        for k, aa in enumerate(np.linspace(r0, a_m, 7)[1:], start=1):
+            ar_k = 1 + (ar - 1) * k / 6
+            x[: disc.n_u] += predictor_field(disc, aa, ar_k) - predictor_field(
+                disc, state.a_hist[-1], ar_old
+            )
+            u_wall, direction = wall_motion(disc, aa, ar_k)
+            x[disc.wall_dofs] = u_wall
+            ar_old = ar_k
+            x, out, pieces, r = newton_step(disc, law, x, state, Target(float(k), aa, 0.0, 1.0))
+            assert out.converged
+            state = MaterialState(pieces[1], pieces[2], [pieces[0]], [aa], float(k))
+        comps, p = disc.fields(x)
+        F = disc.full_f(comps)
+        J = pieces[4].ravel()
+        i1 = np.einsum("ij...,ij...->...", F, F)
+        w = (
+            MU_PA / 2 * (J ** (-2 / 3) * i1 - 3)
+            + p.ravel() * (J - 1)
+            - p.ravel() ** 2 / (2 * law.kappa_pa)
+        )
+        energy = float(np.sum(w.reshape(disc.dV.shape) * disc.dV))
+        return energy, float(r[disc.wall_dofs] @ direction) / a_m**2
+
+    a, da = 2.0e-3, 1e-6
+    e_plus, _ = solve(a + da)
+    e_minus, _ = solve(a - da)
+    _, wall = solve(a)
+    dvolume = ((a + da) ** 3 - (a - da) ** 3) / 3  # per radian, half space
+    assert wall == pytest.approx((e_plus - e_minus) / dvolume, rel=1e-4)
+
+
+def test_bad_input():
+    mat = Material(mu_pa=MU_PA)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        wall_stress_history([0, 0, 1], [1e-3, 2e-3, 3e-3], material=mat)
+    with pytest.raises(ValueError, match="level"):
+        wall_stress_history([0, 1, 2], [1e-3, 2e-3, 3e-3], material=mat, level="abaqus")
+    with pytest.raises(ValueError, match="aspect_ratio"):
+        wall_stress_history([0, 1, 2], [1e-3, 2e-3, 3e-3], 0.5, material=mat)
+    with pytest.raises(ValueError, match="prony_g"):
+        Material(mu_pa=MU_PA, prony_g=(0.6, 0.5))
