@@ -3,6 +3,7 @@ and its throughput against decoding alone. Run by hand, never by pytest::
 
     python benchmarks/bench_vision.py                 # demo (36 samples) + 1080p (3+3)
     python benchmarks/bench_vision.py --demo 6 --hard 2 --speed-reps 3
+    python benchmarks/bench_vision.py --accuracy-only   (or --speed-only)
 
 Writes under results/benchmarks/:
 - vision_accuracy.csv: one row per (scene set, sample): onset/collapse found vs truth,
@@ -33,6 +34,11 @@ SPEED_COLS = [
     "movie_stage_ms_per_frame",
     "throughput_ratio",
     "throughput_ratio_prefetch",
+    "throughput_ratio_best",
+    "throughput_ratio_prefetch_best",
+    "decode_cpu_ms_per_frame",
+    "movie_stage_cpu_ms_per_frame",
+    "cpu_ratio",
     "peak_mib_half",
     "peak_mib_full",
 ]
@@ -90,12 +96,12 @@ def speed(clips, reps: int) -> pd.DataFrame:
         path, truth = clip(sample, **kw)
         for rep in range(reps):
             # Interleaved in the same run so that load from other processes hits both.
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             n = sum(1 for _ in video.iter_frames(path))
-            t_decode = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t_decode, c_decode = time.perf_counter() - t0, time.process_time() - c0
+            t0, c0 = time.perf_counter(), time.process_time()
             segment.segment_movie(video.iter_frames(path), fps=truth.fps, um_per_px=truth.um_per_px)
-            t_full = time.perf_counter() - t0
+            t_full, c_full = time.perf_counter() - t0, time.process_time() - c0
             t0 = time.perf_counter()
             segment.segment_movie(
                 video.iter_frames(path, prefetch=PREFETCH), fps=truth.fps, um_per_px=truth.um_per_px
@@ -112,6 +118,11 @@ def speed(clips, reps: int) -> pd.DataFrame:
                     "throughput_ratio": t_decode / t_full,
                     "movie_stage_prefetch_ms_per_frame": 1e3 * t_pre / n,
                     "throughput_ratio_prefetch": t_decode / t_pre,
+                    # CPU seconds of all threads: what the stage adds to decoding, much
+                    # less sensitive than wall time to other processes on a shared machine.
+                    "decode_cpu_ms_per_frame": 1e3 * c_decode / n,
+                    "movie_stage_cpu_ms_per_frame": 1e3 * c_full / n,
+                    "cpu_ratio": c_decode / c_full,
                     "load_avg_1min": os.getloadavg()[0],
                 }
             )
@@ -128,7 +139,16 @@ def speed(clips, reps: int) -> pd.DataFrame:
         for r in rows:
             if r["sample"] == sample and r["set"] == name:
                 r["peak_mib_half"], r["peak_mib_full"] = peaks
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    # Best of the repetitions: the run least disturbed by other processes.
+    best = table.groupby(["set", "sample"])[
+        ["decode_ms_per_frame", "movie_stage_ms_per_frame", "movie_stage_prefetch_ms_per_frame"]
+    ].transform("min")
+    table["throughput_ratio_best"] = best.decode_ms_per_frame / best.movie_stage_ms_per_frame
+    table["throughput_ratio_prefetch_best"] = (
+        best.decode_ms_per_frame / best.movie_stage_prefetch_ms_per_frame
+    )
+    return table
 
 
 def plot(frames: pd.DataFrame, path) -> None:
@@ -165,6 +185,7 @@ def main() -> None:
     parser.add_argument("--hard", type=int, default=3, help="1080p samples per codec")
     parser.add_argument("--speed-reps", type=int, default=3, help="repetitions of the timing")
     parser.add_argument("--speed-only", action="store_true", help="skip the accuracy part")
+    parser.add_argument("--accuracy-only", action="store_true", help="skip the timing part")
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     sets = scene_sets(args.demo, args.hard)
@@ -185,6 +206,8 @@ def main() -> None:
         s["onset_exact_fraction"] = table[table["set"] == name].onset_exact.mean()
         overall.append({"set": name, **s})
     print(pd.DataFrame(overall).to_string(index=False))
+    if args.accuracy_only:
+        return
     sp = speed(fast, args.speed_reps)
     sp.to_csv(OUT / "vision_speed.csv", index=False)
     print(sp.groupby("set")[SPEED_COLS].median().to_string())

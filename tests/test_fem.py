@@ -174,7 +174,7 @@ def test_spheroid_wall_stress_is_work_conjugate_to_volume():
             u_wall, direction = wall_motion(disc, aa, ar_k)
             x[disc.wall_dofs] = u_wall
             ar_old = ar_k
-            x, out, pieces, r = newton_step(disc, law, x, state, Target(float(k), aa, 0.0, 1.0))
+            x, out, pieces, r, _ = newton_step(disc, law, x, state, Target(float(k), aa, 0.0, 1.0))
             assert out.converged
             state = MaterialState(pieces[1], pieces[2], [pieces[0]], [aa], float(k))
         comps, p = disc.fields(x)
@@ -205,5 +205,27 @@ def test_bad_input():
         wall_stress_history([0, 1, 2], [1e-3, 2e-3, 3e-3], material=mat, level="abaqus")
     with pytest.raises(ValueError, match="aspect_ratio"):
         wall_stress_history([0, 1, 2], [1e-3, 2e-3, 3e-3], 0.5, material=mat)
+    gaps = wall_stress_history(
+        [0, 1, 2], [1e-3, 2e-3, 3e-3], [np.nan, 1.1, 1.2], material=mat, level="closed_form"
+    )
+    assert gaps.ok and "missing at 1 steps" in gaps.reason
     with pytest.raises(ValueError, match="prony_g"):
         Material(mu_pa=MU_PA, prony_g=(0.6, 0.5))
+
+
+def test_shape_change_at_constant_volume_is_not_volume_viscosity():
+    """AR turning 1 -> 1.25 while the radius has nearly stopped: the viscous wall stress
+    (virtual power in the volume mode) stays that of the sphere. Dividing the whole
+    dissipation by the small volume rate would multiply it instead."""
+    mat = Material(mu_pa=MU_PA, eta_pa_s=7.0)
+    t, a, v = _growth(1e-3, 1e-3, 20e-3, 120.0, 12)
+    ar = np.where(t > 0.05, 1 + 0.3 * (t - 0.05) / 0.05, 1.0)
+    kw = dict(material=mat, velocity_m_s=v, level="fe_axisym", mesh_axisym=(8, 6))
+    turning = wall_stress_history(t, a, ar, **kw)
+    sphere = wall_stress_history(t, a, **kw)
+    peak = sphere.wall_stress_viscous_pa[0]
+    # Measured: 4 Pa at most against a 1.4 kPa peak; 1 % leaves room.
+    diff = np.abs(turning.wall_stress_viscous_pa - sphere.wall_stress_viscous_pa)
+    assert np.max(diff) < 0.01 * peak
+    # The shape change does stiffen the elastic share (a spheroid stores more energy).
+    assert turning.wall_stress_elastic_pa[-1] > sphere.wall_stress_elastic_pa[-1]

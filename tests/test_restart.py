@@ -1,8 +1,10 @@
 """A run killed mid-way and started again redoes only the unfinished jobs.
 
-The run is killed (SIGKILL, the whole process group: the worst case, no clean-up) as
-soon as Snakemake reports a finished segmentation; the restart, with the workflow's
-default profile as a user would run it, must not plan that job again and must finish.
+The run is interrupted as a user's Ctrl-C does it (SIGINT to the whole process group,
+the running job scripts included) as soon as Snakemake reports a finished
+segmentation; the restart, with the same command and the workflow's default profile
+(rerun-incomplete), must not plan that job again and must finish. (After a SIGKILL or a
+power cut Snakemake leaves its lock: `snakemake --unlock` first, as the README says.)
 """
 
 from __future__ import annotations
@@ -50,8 +52,12 @@ def test_killed_run_restarts_where_it_stopped(tmp_path):
                 break
             assert time.monotonic() < deadline, "no segmentation finished in time"
     finally:
-        os.killpg(process.pid, signal.SIGKILL)
-        process.wait()
+        os.killpg(process.pid, signal.SIGINT)
+        try:
+            process.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            raise
     assert finished is not None, log[-3000:]
     done_sample = _jobs(log)[finished][1]
 

@@ -128,3 +128,14 @@ def test_deleting_frames_reruns_only_that_sample(demo_run, tmp_path):
     plan = _plan(result)
     assert plan.get("segment") == 1 and "pressure" not in plan and "demo_sample" not in plan
     assert _planned_samples(result) == {"E_4000_b2"}
+
+
+def test_html_report_is_self_contained(demo_run):
+    result = run_snakemake(
+        demo_run, "--report", "results/report.html", "--config", ONLY, check=True
+    )
+    report = demo_run / "results" / "report.html"
+    assert report.stat().st_size > 100_000, result.stderr[-2000:]
+    text = report.read_text(errors="ignore")
+    for name in ("table3.csv", "pc_gc_tinit_vs_rate.png", "qc_montage.png", "E_0500_b1"):
+        assert name in text, f"{name} missing from the report"

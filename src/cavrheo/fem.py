@@ -271,19 +271,26 @@ def _check_history(time_s, radius_m, aspect_ratio):
         raise ValueError("time_s must be strictly increasing")
     if np.any(a <= 0):
         raise ValueError("radius_m must be > 0")
+    note = ""
     if aspect_ratio is None:
         ar = np.ones_like(a)
     else:
         ar = np.broadcast_to(np.asarray(aspect_ratio, dtype=float), a.shape).copy()
+        known = np.isfinite(ar)
         # major/minor is >= 1 by definition; allow round-off below it.
-        if not np.all(np.isfinite(ar)) or np.any(ar < 1 - 1e-9):
-            raise ValueError("aspect_ratio must be finite and >= 1 (major/minor)")
+        if np.any(ar[known] < 1 - 1e-9):
+            raise ValueError("aspect_ratio must be >= 1 (major/minor)")
+        # Frames without an outline leave gaps: fill them from the neighbours in time
+        # (nearest at the ends) and say so, rather than drop the sample.
+        if not known.all():
+            if known.any():
+                ar = np.interp(t, t[known], ar[known])
+                note = f"; aspect ratio missing at {int((~known).sum())} steps, interpolated"
+            else:
+                ar = np.ones_like(a)
+                note = "; no aspect ratio measured, cavity taken as spherical"
         ar = np.maximum(ar, 1.0)
-    return t, a, ar
-
-
-def _peak(el, vi) -> float:
-    return float(np.nanmax(np.abs(el + vi)))
+    return t, a, ar, note
 
 
 def _rel_diff(ref, other) -> float:
@@ -371,7 +378,7 @@ def wall_stress_history(
         raise ValueError(f"level must be 'auto' or one of {LEVELS}, got {level!r}")
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
-    t, a, ar = _check_history(time_s, radius_m, aspect_ratio)
+    t, a, ar, ar_note = _check_history(time_s, radius_m, aspect_ratio)
     if velocity_m_s is None:
         vel = np.gradient(a, t, edge_order=2)
     else:
@@ -385,7 +392,7 @@ def wall_stress_history(
     def result(ok, reason, model, el, vi, reached, err, estimates, mesh=""):
         return MechanicsResult(
             ok,
-            reason,
+            reason + ar_note,
             model,
             t,
             el,
@@ -807,5 +814,43 @@ def verification_table(*, quick: bool = True, outer_radius_m: float = 5e-3) -> p
                 note="max |total FE - closed form| / peak, growth law R0 1 mm, R1 2 mm, tau 30 ms",
             )
             | {"rel_error": err}
+        )
+        if fps <= 240.0:
+            d2 = cylinder_axisym(r0, big, big, n_radial=12, n_theta=8)
+            res, cpu = _timed(
+                lambda t_f=t_f, a_f=a_f, v_f=v_f, d2=d2: solve_history(
+                    d2, full.law(), t_f, a_f, np.ones_like(a_f), v_f
+                )
+            )
+            tot_fe = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
+            err = float(np.max(np.abs(tot_fe - tot_cf)) / np.max(np.abs(tot_cf)))
+            rows.append(
+                _row(
+                    f"time_step_study_fe_axisym_dt_{1e3 / fps:.3g}ms",
+                    0.0,
+                    err,
+                    "fe_axisym",
+                    cpu,
+                    unit="1",
+                    note="as the fe_1d rows; " + d2.description,
+                )
+                | {"rel_error": err}
+            )
+
+    # The floor of the 1D errors above is compressibility: it scales as mu/kappa.
+    for ratio in (1e3, 1e4, 1e5):
+        mat = Material(mu_pa=mu, bulk_ratio=ratio)
+        res, cpu = _timed(
+            lambda mat=mat: solve_history(d_big, mat.law(), t_load, a_load, ones, v_load)
+        )
+        rows.append(
+            _row(
+                f"bulk_ratio_study_fe_1d_{ratio:.0e}_stretch_4",
+                float(exact_inf[-1]),
+                float(res.wall_stress_elastic_pa[-1]),
+                "fe_1d",
+                cpu,
+                note=f"kappa/mu = {ratio:.0e} against the incompressible closed form",
+            )
         )
     return pd.DataFrame(rows)

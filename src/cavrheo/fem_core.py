@@ -40,9 +40,13 @@ volume-equivalent cavity radius ``a`` is ``f . dx_wall/da``, with ``f`` the inte
 nodal forces at the wall, and the wall stress is that force over ``dV/da = a^2`` (per
 steradian / per radian): exactly the cavity pressure for a sphere, and the
 volume-work-equivalent mean normal stress for a spheroid. The viscous share is the
-dissipation rate over the cavity-volume rate, ``int 2 eta J dev(D):dev(D) dV / (a^2
-da/dt)`` (exactly ``4 eta adot/a (1 - a^3/b^3)`` for a thick incompressible sphere);
-the elastic share is the rest.
+virtual power of the viscous stress in the volume mode, ``int tau_v : sym(dF F^-1) dV /
+a^2``, where ``dF`` is the response of the body to a unit change of ``a`` at fixed
+aspect ratio (one extra solve with the converged tangent's factorisation). The pressure
+field does no work in that isochoric mode, so the split is clean: exactly ``4 eta adot/a
+(1 - a^3/b^3)`` for a thick incompressible sphere, and a change of shape at constant
+volume (a turning AR) is not mistaken for volume-driven flow. The elastic share is the
+rest.
 """
 
 from __future__ import annotations
@@ -152,8 +156,8 @@ def bdf_weights(xs: list[float], x_new: float) -> np.ndarray:
 def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState, target: Target):
     """First Piola-Kirchhoff stress and the pieces needed for the wall-stress split.
 
-    Returns ``(P, J, S0, q_new, dissipation_density)``; works on complex ``F`` for the
-    complex-step tangent.
+    Returns ``(P, J, S0, q_new, tau_v)`` (``tau_v`` the viscous Kirchhoff stress); works
+    on complex ``F`` for the complex-step tangent.
 
     The deformation rate is ``dF/dt = (dF/da) da/dt``: ``dF/da`` the BDF2 difference of
     the converged states along the loading path (in the cavity radius, not in time), and
@@ -179,7 +183,7 @@ def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState,
         q_new[k] = decay * state.q[k] + gamma * (S0 - state.s0)
         S_iso = S_iso + g[k] * q_new[k]
     S = S_iso + p * J * Cinv
-    dissipation = np.zeros(J.shape, dtype=J.dtype)
+    tau_v = np.zeros(F.shape, dtype=F.dtype)
     if law.eta_pa_s > 0 and target.a_m != state.a_hist[-1]:
         w = bdf_weights(state.a_hist, target.a_m)
         dFda = w[0] * F + w[1] * state.f_hist[-1]
@@ -190,8 +194,7 @@ def stress(law: MaterialLaw, F: np.ndarray, p: np.ndarray, state: MaterialState,
         devD = D - _tr(D) / 3.0 * eye
         tau_v = 2.0 * law.eta_pa_s * J * devD
         S = S + _mm(_mm(Finv, tau_v), np.swapaxes(Finv, 0, 1))
-        dissipation = np.einsum("ij...,ij...->...", tau_v, devD)
-    return _mm(F, S), J, S0, q_new, dissipation
+    return _mm(F, S), J, S0, q_new, tau_v
 
 
 @dataclass
@@ -260,7 +263,7 @@ class Discretisation:
         nc = comps.shape[0]
         F = self.full_f(comps)
         pr = p.ravel()
-        P, J, S0, q_new, diss = stress(law, F, pr, state, target)
+        P, J, S0, q_new, tau_v = stress(law, F, pr, state, target)
         Phat = self.hat(P).reshape((nc,) + shape)
         A = np.empty((nc, nc) + shape)
         dJ = np.empty((nc,) + shape)
@@ -286,7 +289,7 @@ class Discretisation:
         r = np.zeros(n)
         np.add.at(r, self.dofs_u.ravel(), r_u.ravel())
         np.add.at(r, self.n_u + self.dofs_p.ravel(), r_p.ravel())
-        return r, K, (F, S0, q_new, diss, Jr)
+        return r, K, (F, S0, q_new, tau_v, Jr)
 
 
 @dataclass(frozen=True)
@@ -312,22 +315,26 @@ def newton_step(
     Converged when the last increment is below ``u_tol * r0`` in displacement and
     ``p_tol * mu`` in pressure: the tangent is exact, so convergence is quadratic and the
     error left after such an increment is of the order of its square.
-    Returns ``(x, outcome, pieces, residual)``; ``pieces`` as in ``assemble``.
+    Returns ``(x, outcome, pieces, residual, tangent)``; ``pieces`` as in ``assemble``,
+    ``tangent`` = (K, LU of its free block) for :func:`volume_mode`.
     """
     free = disc._free
     is_u = free < disc.n_u
     pieces: tuple = ()
     r = np.zeros(0)
+    tangent = None
     for it in range(1, max_iter + 1):
         r, K, pieces = disc.assemble(law, x, state, target)
         if not np.all(np.isfinite(r)) or np.min(pieces[4]) <= 0:
-            return x, StepOutcome(False, it, "element inverted (J <= 0) or non-finite"), pieces, r
+            why = "element inverted (J <= 0) or non-finite"
+            return x, StepOutcome(False, it, why), pieces, r, tangent
         try:
-            dx = splu(K[free][:, free]).solve(-r[free])
+            lu = splu(K[free][:, free])
         except RuntimeError as exc:
-            return x, StepOutcome(False, it, f"singular tangent ({exc})"), pieces, r
+            return x, StepOutcome(False, it, f"singular tangent ({exc})"), pieces, r, tangent
+        dx = lu.solve(-r[free])
         if not np.all(np.isfinite(dx)):
-            return x, StepOutcome(False, it, "non-finite Newton increment"), pieces, r
+            return x, StepOutcome(False, it, "non-finite Newton increment"), pieces, r, tangent
         x = x.copy()
         x[free] += dx
         du = np.max(np.abs(dx[is_u]), initial=0.0)
@@ -335,9 +342,31 @@ def newton_step(
         if du < u_tol * disc.r0_m and dp < p_tol * law.mu_pa:
             r, K, pieces = disc.assemble(law, x, state, target)
             if np.min(pieces[4]) <= 0:
-                return x, StepOutcome(False, it, "element inverted (J <= 0)"), pieces, r
-            return x, StepOutcome(True, it, ""), pieces, r
-    return x, StepOutcome(False, max_iter, f"no convergence in {max_iter} Newton steps"), pieces, r
+                return x, StepOutcome(False, it, "element inverted (J <= 0)"), pieces, r, tangent
+            # The factorisation is one (tiny) increment old; the volume mode it gives is
+            # accurate to that increment.
+            return x, StepOutcome(True, it, ""), pieces, r, (K, lu)
+    why = f"no convergence in {max_iter} Newton steps"
+    return x, StepOutcome(False, max_iter, why), pieces, r, tangent
+
+
+def volume_mode(disc: Discretisation, tangent, direction: np.ndarray) -> np.ndarray:
+    """Linear response ``dx/da`` to a unit wall motion ``direction`` at fixed shape."""
+    K, lu = tangent
+    free = disc._free
+    mode = np.zeros(disc.n_u + disc.n_p)
+    mode[disc.wall_dofs] = direction
+    mode[free] = lu.solve(-(K[free][:, disc.wall_dofs] @ direction))
+    return mode
+
+
+def viscous_wall_stress(disc: Discretisation, F: np.ndarray, tau_v: np.ndarray, mode, a_m):
+    """Virtual power of the viscous stress in the volume mode over ``a^2`` (Pa)."""
+    ue = mode[: disc.n_u][disc.dofs_u]
+    dF = disc.full_f(np.einsum("icEq,iE->cEq", disc.Bu, ue))
+    G = _mm(dF, _inv3(F, _det3(F)))
+    power = np.einsum("ij...,ij...->...", tau_v, 0.5 * (G + np.swapaxes(G, 0, 1)))
+    return float(np.sum(power.reshape(disc.dV.shape) * disc.dV)) / a_m**2
 
 
 # ----------------------------------------------------------------------------- meshes
@@ -553,22 +582,6 @@ class HistoryResult:
     newton_iterations: int
 
 
-def _viscous_wall_stress(disc, law, state, target, F_new) -> float:
-    """Dissipation rate over cavity-volume rate, written so that adot cancels."""
-    if law.eta_pa_s == 0 or target.a_m == state.a_hist[-1]:
-        return 0.0
-    w = bdf_weights(state.a_hist, target.a_m)
-    dFda = w[0] * F_new + w[1] * state.f_hist[-1]
-    if len(state.f_hist) > 1:
-        dFda = dFda + w[2] * state.f_hist[-2]
-    J = _det3(F_new)
-    G = _mm(dFda, _inv3(F_new, J))
-    D = 0.5 * (G + np.swapaxes(G, 0, 1))
-    devD = D - _tr(D) / 3.0 * np.eye(3)[:, :, None]
-    density = 2.0 * law.eta_pa_s * J * np.einsum("ij...,ij...->...", devD, devD)
-    return target.adot_m_s * float(np.sum(density.reshape(disc.dV.shape) * disc.dV)) / target.a_m**2
-
-
 def solve_history(
     disc: Discretisation,
     law: MaterialLaw,
@@ -621,7 +634,7 @@ def solve_history(
             u_wall, direction = wall_motion(disc, target.a_m, ar_try)
             trial[disc.fixed_dofs] = 0.0
             trial[disc.wall_dofs] = u_wall
-            x_new, outcome, pieces, r = newton_step(disc, law, trial, state, target)
+            x_new, outcome, pieces, r, tangent = newton_step(disc, law, trial, state, target)
             n_newton += outcome.iterations
             if not outcome.converged:
                 if cuts_here >= max_cutbacks:
@@ -637,11 +650,17 @@ def solve_history(
                 n_cuts += 1
                 pending.append(0.5 * (state.time_s + t_try))
                 continue
-            F, S0, q_new, _, _ = pieces
-            total = float(r[disc.wall_dofs] @ direction) / target.a_m**2
-            visc = _viscous_wall_stress(disc, law, state, target, F)
+            F, S0, q_new, tau_v, _ = pieces
             if len(early) < 2:
                 early.append((target.a_m, F))
+            if len(pending) == 1:  # an output step: report its wall stress
+                total = float(r[disc.wall_dofs] @ direction) / target.a_m**2
+                visc = 0.0
+                if law.eta_pa_s > 0:
+                    mode = volume_mode(disc, tangent, direction)
+                    visc = viscous_wall_stress(disc, F, tau_v, mode, target.a_m)
+                elastic[n] = total - visc
+                viscous[n] = visc
             state = MaterialState(
                 S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], t_try
             )
@@ -649,16 +668,21 @@ def solve_history(
             stretch_max = max(stretch_max, target.a_m / disc.r0_m)
             n_steps += 1
             pending.pop()
-            if not pending:
-                elastic[n] = total - visc
-                viscous[n] = visc
-    viscous[0] = _initial_viscous(disc, law, float(radius_m[0]), float(velocity_m_s[0]), early)
+    viscous[0] = _initial_viscous(
+        disc,
+        law,
+        float(time_s[0]),
+        float(radius_m[0]),
+        float(velocity_m_s[0]),
+        float(aspect_ratio[0]),
+        early,
+    )
     return HistoryResult(True, "", elastic, viscous, stretch_max, n_steps, n_cuts, n_newton)
 
 
-def _initial_viscous(disc, law, a0: float, adot0: float, early) -> float:
-    """Viscous wall stress at the reference state, dF/da by a forward BDF2 difference
-    over the first two converged sub-steps."""
+def _initial_viscous(disc, law, t0, a0, adot0, ar0, early) -> float:
+    """Viscous wall stress at the reference state: dF/da by a forward BDF2 difference
+    over the first two converged sub-steps, the volume mode from the reference tangent."""
     if law.eta_pa_s == 0 or len(early) < 2:
         return 0.0
     (a1, F1), (a2, F2) = early
@@ -669,7 +693,14 @@ def _initial_viscous(disc, law, a0: float, adot0: float, early) -> float:
         + (h1 + h2) / (h1 * h2) * F1
         - h1 / (h2 * (h1 + h2)) * F2
     )
-    D = 0.5 * (G + np.swapaxes(G, 0, 1))
-    devD = D - _tr(D) / 3.0 * eye
-    density = 2.0 * law.eta_pa_s * np.einsum("ij...,ij...->...", devD, devD)
-    return adot0 * float(np.sum(density.reshape(disc.dV.shape) * disc.dV)) / a0**2
+    D = adot0 * 0.5 * (G + np.swapaxes(G, 0, 1))
+    tau_v = 2.0 * law.eta_pa_s * (D - _tr(D) / 3.0 * eye)
+    elastic_law = MaterialLaw(law.mu_pa, law.kappa_pa, 0.0, (0.0, 0.0), (1.0, 1.0))
+    state0 = MaterialState.undeformed(disc.n_qp_total, t0, a0)
+    _, K, _ = disc.assemble(
+        elastic_law, np.zeros(disc.n_u + disc.n_p), state0, Target(t0 + 1.0, a0, 0.0, ar0)
+    )
+    direction = wall_motion(disc, a0, ar0)[1]
+    mode = volume_mode(disc, (K, splu(K[disc._free][:, disc._free])), direction)
+    F0 = np.repeat(eye, disc.n_qp_total, axis=2)
+    return viscous_wall_stress(disc, F0, tau_v, mode, a0)

@@ -211,13 +211,17 @@ def _by_rate(ax, samples: pd.DataFrame, column: str, ylabel: str, *, logx: bool 
 
 
 def rate_summary(samples: pd.DataFrame):
-    """Pc, Gc and initiation time against inflation rate (mean ± sd per gel)."""
+    """Pc, Gc, initiation time and the two lengths against rate (Figs. 2C-E, 3E-F)."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
-    _by_rate(axes[0], samples, "pc_kpa", "Pc (kPa)")
-    _by_rate(axes[1], samples, "gc_j_m2", "Gc (J/m²)")
-    _by_rate(axes[2], samples, "t_init_s", "initiation time (s)")
-    axes[2].set_yscale("log")
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
+    _by_rate(axes[0][0], samples, "pc_kpa", "Pc (kPa)")
+    _by_rate(axes[0][1], samples, "gc_j_m2", "Gc (J/m²)")
+    _by_rate(axes[0][2], samples, "t_init_s", "initiation time (s)")
+    axes[0][2].set_yscale("log")
+    _by_rate(axes[1][0], samples, "elastoadhesive_um", "elasto-adhesive length Gc/E (µm)")
+    if "elastocohesive_um" in samples:
+        _by_rate(axes[1][1], samples, "elastocohesive_um", "elasto-cohesive length Gc/W_f (µm)")
+    _by_rate(axes[1][2], samples, "r0_mm", "R0 (mm)")
     fig.tight_layout()
     return fig
 

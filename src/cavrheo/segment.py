@@ -268,7 +268,7 @@ def fit_ellipse_robust(
     if fit is None:
         return None, inliers
     dist = sampson_distance(fit.conic, points_xy)
-    sigma = 1.4826 * float(np.median(dist))
+    sigma = 1.4826 * _median(dist)
     inliers = dist <= max(n_sigma * sigma, floor_px)
     if inliers.sum() < len(points_xy) and inliers.sum() >= 6:
         refit = fit_ellipse_direct(points_xy[inliers])
@@ -519,51 +519,33 @@ def _median(values: np.ndarray) -> float:
 
 
 def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear samples (float32) of ``image`` at float coordinates, clamped to the frame.
+    """Bilinear samples (float32) of ``image`` at float32 coordinates, clamped to the frame.
 
-    A gather on the flat image: unlike ``cv2.remap`` it needs no float copy of a uint8
-    frame (which would cost more than the whole measurement) and does not round.
+    ``cv2.remap`` on the image as it is: no float copy of a whole uint8 frame (which would
+    cost more than the measurement). For uint8 it rounds each sample to a grey level; that
+    adds 0.29 grey levels RMS, against ~3 of sensor noise and ~130 of edge contrast
+    (0.006 px per edge point).
     """
-    height, width = image.shape
-    flat = image.reshape(-1)
-    xc = _clamp(x, 0.0, width - 1.001)
-    yc = _clamp(y, 0.0, height - 1.001)
-    x0 = xc.astype(np.int32)
-    y0 = yc.astype(np.int32)
-    fx = (xc - x0).astype(np.float32)
-    fy = (yc - y0).astype(np.float32)
-    i00 = y0 * width + x0
-    v00 = flat[i00].astype(np.float32)
-    v01 = flat[i00 + 1].astype(np.float32)
-    v10 = flat[i00 + width].astype(np.float32)
-    v11 = flat[i00 + width + 1].astype(np.float32)
-    top = v00 + fx * (v01 - v00)
-    bottom = v10 + fx * (v11 - v10)
-    return top + fy * (bottom - top)
+    out = cv2.remap(image, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out.astype(np.float32, copy=False)
 
 
-def _outer_crossing(
-    profile: np.ndarray, level: float | np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def _outer_crossing(profile: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
     """Outermost upward crossing of ``level`` along each row of ``profile``.
 
     Returns (sub-sample index, found) per row; the index is fractional (linear
     interpolation between the two samples that straddle the level).
     """
-    lev = np.asarray(level, dtype=np.float32)
-    if lev.ndim == 1:
-        lev = lev[:, None]
-    below = profile < lev
+    below = profile < level
     up = below[:, :-1] & ~below[:, 1:]
     n = up.shape[1]
     # Index of the last True per row (argmax on the reversed array).
     last = n - 1 - np.argmax(up[:, ::-1], axis=1)
-    found = up[np.arange(len(up)), last]
     rows = np.arange(len(profile))
+    found = up[rows, last]
     p0 = profile[rows, last]
-    p1 = profile[rows, np.minimum(last + 1, profile.shape[1] - 1)]
-    levr = np.broadcast_to(lev, (len(profile), 1))[:, 0]
-    frac = _clamp((levr - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
+    p1 = profile[rows, last + 1]
+    frac = _clamp((level - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
     return last + frac, found
 
 
@@ -649,7 +631,7 @@ def measure_frame(
     -------
     FrameMeasure
     """
-    frame = np.asarray(frame)
+    frame = np.ascontiguousarray(frame)  # cv2.remap needs unit column stride
     if frame.ndim != 2:
         raise ValueError(f"frame must be 2-D gray, got shape {frame.shape}")
     if frame.shape != background.image.shape:

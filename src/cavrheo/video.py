@@ -6,10 +6,11 @@ are streamed one at a time; nothing here holds a whole movie in memory.
 
 Conventions
 -----------
-- Decoder: PyAV (FFmpeg) with ``thread_type="AUTO"`` (frame + slice threading). It was
-  chosen by measurement (``benchmarks/bench_vision_decode.py``): it decodes faster than
-  OpenCV's ``VideoCapture`` on the same files and, unlike it, exposes the display matrix
-  and the exact frame count. ``backend="cv2"`` is kept only so that claim can be re-measured.
+- Decoder: PyAV (FFmpeg) with ``thread_type="AUTO"`` (frame + slice threading), chosen by
+  measurement (``benchmarks/bench_vision_decode.py``, 1080p phone-bitrate clips): it
+  decodes H.264 1.45x and HEVC 1.2x faster than OpenCV's ``VideoCapture`` on the same
+  files (wall and CPU time) and, unlike it, exposes the display matrix and the exact
+  frame count. ``backend="cv2"`` is kept only so that this can be re-measured.
 - Gray frames are the decoded luma plane (8-bit ``Y'``) as stored, copied out of the
   decoder without a colour conversion (``to_ndarray(format="gray")`` costs about 20 % of
   the decode time at 1080p). Limited-range sources (Y' in 16..235) are *not* expanded to

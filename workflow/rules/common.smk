@@ -133,7 +133,10 @@ def final_outputs():
         *rules.figures.output,
         *rules.qc_montage.output,
     ]
-    outputs += per_sample("results/mechanics/{sample}.csv")
+    # Every per-sample contract file is a target, so deleting one (say a frames CSV)
+    # re-runs its producer and, through it, the rest of that sample's chain.
+    for pattern in ("frames", "pressure", "mechanics"):
+        outputs += per_sample(f"results/{pattern}/{{sample}}.csv")
     if HAS_MATERIALS:
         outputs += ["results/tables/table1.csv", "results/tables/table2.csv"]
     return outputs

@@ -9,6 +9,11 @@ rule materials:
         table1="results/tables/table1.csv",
         table2="results/tables/table2.csv",
         fitted="results/materials/fitted.json",
+        figure=report(
+            "results/figures/materials.png",
+            category="Materials",
+            caption="../report/materials.rst",
+        ),
     log:
         "results/logs/materials.log",
     conda:
