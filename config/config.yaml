@@ -113,5 +113,8 @@ mechanics:
   tolerance: 0.01
   # Use C10 and Prony values fitted from materials.tsv instead of gels: above.
   use_fitted_materials: false
-  # Outer radius of the gel around the cavity (mm): half the 10 mm sample height.
-  outer_radius_mm: 5.0
+  # Outer radius (mm) of the thick sphere that stands in for the 16 mm x 10 mm gel
+  # cylinder in the closed form and the 1D FE: 7 mm matches the 2D axisymmetric model of
+  # the real cylinder within ~1 % for the paper's bubbles (docs/notes/mechanics.md);
+  # half the height (5 mm) is 6-14 % too soft.
+  outer_radius_mm: 7.0

@@ -11,6 +11,7 @@ from cavrheo.fem import Material, wall_stress_history
 from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
 from cavrheo.io import number, open_log, read_json, write_csv, write_json
 from cavrheo.rayleigh_plesset import pressure_balance, rp_terms
+from cavrheo.window import growth_frames, smooth_aspect_ratio
 
 log = open_log(snakemake.log[0], "mechanics")
 sample = snakemake.wildcards.sample
@@ -43,8 +44,13 @@ def wall_stresses():
     r_m = growth_law_mm(t_s, r0, r1, tau, nu=nu) * 1e-3
     v = growth_velocity_mm_s(t_s, r0, r1, tau, nu=nu) * 1e-3
     a = growth_accel_mm_s2(t_s, r0, r1, tau, nu=nu) * 1e-3
-    detected = frames[frames["detected"] == 1]
-    ar = np.interp(t_s + t0, detected["time_s"], detected["ar"]) if len(detected) else None
+    detected = growth_frames(
+        frames, onset_frame=kinetics["onset_frame"], last_frame=kinetics["last_growth_frame"]
+    )
+    ar = None
+    if len(detected):
+        ar_frames = smooth_aspect_ratio(detected["time_s"].to_numpy(), detected["ar"].to_numpy())
+        ar = np.interp(t_s + t0, detected["time_s"], ar_frames)
     prony = material["prony"]
     mat = Material(
         mu_pa=2.0 * material["c10_kpa"] * 1e3,

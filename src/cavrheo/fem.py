@@ -47,9 +47,10 @@ Conventions
   radius; ``aspect_ratio`` (major/minor >= 1) makes the cavity a prolate spheroid about
   the cylinder axis and only enters ``fe_axisym``, whose stress-free cavity already has
   ``aspect_ratio[0]`` (a bubble first seen slightly elongated is not forced round).
-- Model choice (``level="auto"``): the closed form and a coarse 1D FE estimate the
-  closed form's error against ``fe_1d``; a coarse ``fe_axisym`` on a sub-sampled history
-  estimates ``fe_1d``'s error against ``fe_axisym``. A level's estimated error is the
+- Model choice (``level="auto"``): the closed form against the full ``fe_1d`` history
+  gives the closed form's error against ``fe_1d``; a coarse ``fe_axisym`` against
+  ``fe_1d``, both on a sub-sampled history, estimates ``fe_1d``'s error against
+  ``fe_axisym``. A level's estimated error is the
   sum of the steps between it and the top level, as a fraction of the peak total wall
   stress; the cheapest level under ``tol`` is used and ``reason`` says why.
 """
@@ -353,7 +354,9 @@ def wall_stress_history(
     sample_radius_m, sample_half_height_m : float, optional
         Gel cylinder of ``fe_axisym`` (m): 16 mm x 10 mm by default.
     velocity_m_s : array_like, optional
-        dR/dt (m/s) for the closed-form viscous term (e.g. eq. 13); default finite
+        dR/dt (m/s) at the same times (pass eq. 13 when R comes from the growth law):
+        the closed-form viscous term, the FE deformation rate and the cubic Hermite
+        interpolation of R between frames use it. Default: second-order finite
         differences of ``radius_m``.
     n_elements_1d : int, optional
         Elements of the 1D mesh.
@@ -464,7 +467,7 @@ def wall_stress_history(
     fe1 = (r1d.wall_stress_elastic_pa, r1d.wall_stress_viscous_pa)
     err_cf_1d = _rel_diff(fe1, cf)
     idx = _subsample(t.size, n_estimate_steps)
-    r2c, desc2c = fe_axisym(mesh_axisym_coarse, idx)
+    r2c, _ = fe_axisym(mesh_axisym_coarse, idx)
     if r2c.ok:
         # The 1D FE on the same sub-sampled steps, so time discretisation cancels.
         d1 = _disc_1d(r0, outer_radius_m, n_elements_1d)
@@ -836,6 +839,35 @@ def verification_table(*, quick: bool = True, outer_radius_m: float = 5e-3) -> p
                 )
                 | {"rel_error": err}
             )
+
+    # Table S2 analogue proper: the 4 h relaxation hold after a 1 min ramp (stretch
+    # 1.01), few against many log-spaced hold steps. The Prony recursion is exact for
+    # a stress that is linear within a step, so the step count should not matter.
+    def hold(n_hold):
+        t = np.r_[np.linspace(0.0, 60.0, 4), np.geomspace(120.0, 14400.0, n_hold)]
+        return t, r0 * (1 + 0.01 * np.minimum(t / 60.0, 1.0)), np.where(t < 60, r0 / 6e3, 0.0)
+
+    t_h, a_h, v_h = hold(4000)
+    ref_hold, _ = closed_form_history(
+        t_h, a_h, material=prony_mat, outer_radius_m=None, velocity_m_s=v_h
+    )
+    for n_hold in (3, 6, 24):
+        t_h, a_h, v_h = hold(n_hold)
+        res, cpu = _timed(
+            lambda t_h=t_h, a_h=a_h, v_h=v_h: solve_history(
+                d_big, prony_mat.law(), t_h, a_h, np.ones_like(a_h), v_h
+            )
+        )
+        rows.append(
+            _row(
+                f"time_step_study_prony_hold_{n_hold}steps",
+                float(ref_hold[-1]),
+                float(res.wall_stress_elastic_pa[-1]),
+                "fe_1d",
+                cpu,
+                note="wall stress after 4 h against the closed form on 4000 steps",
+            )
+        )
 
     # The floor of the 1D errors above is compressibility: it scales as mu/kappa.
     for ratio in (1e3, 1e4, 1e5):

@@ -18,12 +18,13 @@ positive) with the weak form
     q_k(t) = int_0^t exp(-(t-s)/tau_k) dS0/ds ds   (exact recursion for S0 linear in a step)
     S_visc = J F^-1 [2 eta dev(D)] F^-T,   D = sym(dF/dt F^-1)
 
-i.e. a compressible-limit neo-Hookean solid (``mu`` the instantaneous shear modulus)
-whose isochoric stress relaxes with the two-term Prony series of eq. 9 (the hereditary
-integral on the second Piola-Kirchhoff stress, objective because it lives in the
-reference frame), in parallel with a Kelvin-Voigt dashpot of viscosity ``eta``. ``dF/dt``
-is the variable-step BDF2 difference of the converged states (backward Euler on the
-first step), so the viscous stress is second-order accurate in time.
+i.e. a nearly incompressible neo-Hookean solid (``mu`` the instantaneous shear
+modulus, ``kappa`` the bulk modulus) whose isochoric stress relaxes with the two-term
+Prony series of eq. 9 (the hereditary integral on the second Piola-Kirchhoff stress,
+objective because it lives in the reference frame), in parallel with a Kelvin-Voigt
+dashpot of viscosity ``eta``. ``dF/dt = (dF/da) da/dt``: ``dF/da`` the variable-step
+BDF2 difference of the converged states along the loading path (backward Euler on the
+first step), ``da/dt`` the prescribed wall speed (see ``stress``).
 
 Only the components of F that the symmetry allows are unknown: (rr, thetatheta) for the
 sphere, where the two hoop stretches are equal, and (rr, rz, zr, zz, thetatheta) for the
@@ -232,7 +233,7 @@ class Discretisation:
         self._rows = np.broadcast_to(allloc[:, None, :], (n_loc, n_loc, allloc.shape[1])).ravel()
         self._cols = np.broadcast_to(allloc[None, :, :], (n_loc, n_loc, allloc.shape[1])).ravel()
         self.n_qp_total = self.dV.size
-        self._free = np.setdiff1d(np.arange(self.n_u + self.n_p), self.fixed_dofs)
+        self.free_dofs = np.setdiff1d(np.arange(self.n_u + self.n_p), self.fixed_dofs)
 
     def fields(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Active F components (n_comp, n_el, n_qp) and p (n_el, n_qp) from ``x``."""
@@ -318,7 +319,7 @@ def newton_step(
     Returns ``(x, outcome, pieces, residual, tangent)``; ``pieces`` as in ``assemble``,
     ``tangent`` = (K, LU of its free block) for :func:`volume_mode`.
     """
-    free = disc._free
+    free = disc.free_dofs
     is_u = free < disc.n_u
     pieces: tuple = ()
     r = np.zeros(0)
@@ -353,7 +354,7 @@ def newton_step(
 def volume_mode(disc: Discretisation, tangent, direction: np.ndarray) -> np.ndarray:
     """Linear response ``dx/da`` to a unit wall motion ``direction`` at fixed shape."""
     K, lu = tangent
-    free = disc._free
+    free = disc.free_dofs
     mode = np.zeros(disc.n_u + disc.n_p)
     mode[disc.wall_dofs] = direction
     mode[free] = lu.solve(-(K[free][:, disc.wall_dofs] @ direction))
@@ -443,7 +444,10 @@ def cylinder_axisym(
     if not q >= 1:
         raise ValueError(f"reference_ar must be >= 1, got {reference_ar}")
     if not (radius_m > r0_m * q ** (-1 / 3) and half_height_m > r0_m * q ** (2 / 3)):
-        raise ValueError("the cavity must fit inside the sample")
+        raise ValueError(
+            f"the cavity (R0 = {r0_m * 1e3:.3g} mm, AR {q:.3g}) must fit inside the sample "
+            f"(radius {radius_m * 1e3:.3g} mm, half-height {half_height_m * 1e3:.3g} mm)"
+        )
     corner_dir = np.arctan2(radius_m, half_height_m)
     corner = np.arctan(np.tan(corner_dir) * q)  # parametric angle of the corner ray
     n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
@@ -701,6 +705,6 @@ def _initial_viscous(disc, law, t0, a0, adot0, ar0, early) -> float:
         elastic_law, np.zeros(disc.n_u + disc.n_p), state0, Target(t0 + 1.0, a0, 0.0, ar0)
     )
     direction = wall_motion(disc, a0, ar0)[1]
-    mode = volume_mode(disc, (K, splu(K[disc._free][:, disc._free])), direction)
+    mode = volume_mode(disc, (K, splu(K[disc.free_dofs][:, disc.free_dofs])), direction)
     F0 = np.repeat(eye, disc.n_qp_total, axis=2)
     return viscous_wall_stress(disc, F0, tau_v, mode, a0)

@@ -101,12 +101,45 @@ def growth_frames(frames, *, onset_frame: int, last_frame: int):
     Returns
     -------
     pandas.DataFrame
-        Detected frames in the window whose ``quality`` is ``ok`` (when the column
-        exists): clipped outlines understate R_eff and ``unsure`` frames are past the
-        segmenter's break point, so neither enters a fit.
+        Detected frames in the window whose ``quality`` is ``ok`` or ``clipped`` (when
+        the column exists) and whose R_eff is measured. ``unsure`` frames are past the
+        segmenter's break point and carry no measures; a ``clipped`` frame's area and
+        perimeter come from its ellipse, fitted to the unclipped part of the outline.
     """
     pick = (frames["frame"] >= onset_frame) & (frames["frame"] <= last_frame)
-    pick &= frames["detected"] == 1
+    pick &= (frames["detected"] == 1) & frames["r_eff_mm"].notna()
     if "quality" in frames:
-        pick &= frames["quality"] == "ok"
+        pick &= frames["quality"].isin(["ok", "clipped"])
     return frames[pick]
+
+
+def smooth_aspect_ratio(time_s, ar, *, window_frames: int = 9, polyorder: int = 2):
+    """Aspect ratio smoothed in time for the mechanics (Savitzky-Golay).
+
+    The FE levels take the cavity shape literally, so frame-to-frame measurement noise
+    would become a spurious deformation rate. Missing values are interpolated in time.
+
+    Parameters
+    ----------
+    time_s, ar : array_like
+        Times (s) and aspect ratios (>= 1, NaN where not measured).
+    window_frames, polyorder : int
+        Savitzky-Golay window (odd, shortened to the series) and polynomial order.
+
+    Returns
+    -------
+    ndarray
+        Smoothed AR, clipped to >= 1.
+    """
+    from scipy.signal import savgol_filter
+
+    t = np.asarray(time_s, dtype=float)
+    ar = np.asarray(ar, dtype=float)
+    finite = np.isfinite(ar)
+    if finite.sum() < 2:
+        return np.ones_like(t)
+    filled = np.interp(t, t[finite], ar[finite])
+    window = min(window_frames, len(t) if len(t) % 2 else len(t) - 1)
+    if window > polyorder:
+        filled = savgol_filter(filled, window, polyorder)
+    return np.maximum(filled, 1.0)
