@@ -82,6 +82,11 @@ def wall_stresses():
         tol=options["tolerance"],
         velocity_m_s=v,
     )
+    # The level estimates quantify what each simplification costs on this history:
+    # closed_form_vs_fe_1d is the finite-size / viscoelastic effect of the thick sphere,
+    # fe_1d_vs_fe_axisym the cost of ignoring the cavity's shape and the real cylinder.
+    meta["level_error_estimates"] = result.estimates
+    meta["error_estimate"] = result.error_estimate
     meta.update(
         model=result.model,
         model_reason=result.reason,
@@ -115,7 +120,9 @@ def wall_stresses():
     meta.update({f"balance_{k}": v for k, v in balance.items()})
     for name in ("elastic", "viscous"):
         diff = table[f"wall_stress_{name}_kpa"] - table[f"rp_{name}_kpa"]
+        peak = np.nanmax(np.abs(table[f"rp_{name}_kpa"]))
         meta[f"fe_minus_rp_{name}_max_kpa"] = float(np.nanmax(np.abs(diff)))
+        meta[f"fe_minus_rp_{name}_rel"] = float(np.nanmax(np.abs(diff)) / peak) if peak else None
     return table
 
 

@@ -20,6 +20,14 @@ from scipy import stats
 from cavrheo.contract import SAMPLE_COLUMNS, TABLE3_QUANTITIES, TABLE4_QUANTITIES
 from cavrheo.io import merge_status
 
+# Per-sample mechanics results carried into samples.csv after the contract columns.
+MECHANICS_EXTRAS = (
+    "fe_minus_rp_elastic_rel",
+    "fe_minus_rp_viscous_rel",
+    "balance_rms_residual_kpa",
+    "balance_mean_residual_kpa",
+)
+
 
 def samples_table(
     summaries: Iterable[Mapping], mechanics: Iterable[Mapping] | None = None
@@ -47,6 +55,8 @@ def samples_table(
             mech = mechanics[index]
             row["status"], row["reason"] = merge_status([row, mech])
             row["mechanics_model"] = mech.get("model")
+            for key in MECHANICS_EXTRAS:
+                row[key] = mech.get(key)
         rows.append(row)
     table = pd.DataFrame(rows)
     for column in SAMPLE_COLUMNS:

@@ -98,5 +98,5 @@ properties:
       level: {enum: [auto, closed_form, fe_1d, fe_axisym], default: auto}
       tolerance: {$ref: "#/definitions/positive", default: 0.01}
       use_fitted_materials: {type: boolean, default: false}
-      outer_radius_mm: {$ref: "#/definitions/positive", default: 5.0}
+      outer_radius_mm: {$ref: "#/definitions/positive", default: 7.0}
 required: [camera, needle, gels, pressure, demo, mechanics]
