@@ -88,7 +88,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage, optimize, signal, special, stats
+from scipy import optimize, special
 
 __all__ = [
     "ARTurn",
@@ -233,6 +233,9 @@ def noise_sd(y: ArrayLike, *, window: int = 7, polyorder: int = 3) -> float:
     y = np.asarray(y, dtype=float)
     if y.size < window:
         return float("nan")
+    # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
+    from scipy import signal
+
     resid = y - signal.savgol_filter(y, window, polyorder, mode="interp")
     h0 = signal.savgol_coeffs(window, polyorder)[window // 2]
     mad = np.median(np.abs(resid - np.median(resid)))
@@ -404,6 +407,9 @@ def _smooth(y: NDArray) -> NDArray:
     # A 5-frame median removes isolated outlier frames before the polynomial smoother;
     # mirroring at the ends (without repeating the end frame) keeps an outlier in the
     # first or last frame from surviving the median.
+    # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
+    from scipy import ndimage, signal
+
     med = ndimage.median_filter(y, size=5, mode="mirror") if y.size >= 5 else y
     win = min(11, y.size if y.size % 2 else y.size - 1)
     if win < 5:
@@ -613,6 +619,9 @@ def fit_growth(
     se: dict = {}
     ci: dict = {}
     if cov is not None and np.all(np.diag(cov) >= 0):
+        # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
+        from scipy import stats
+
         tq = float(stats.t.ppf(0.975, ti.size - len(names)))
         for i, name in enumerate(names):
             s = float(np.sqrt(cov[i, i]))
@@ -1053,6 +1062,9 @@ def gvg_from_data(
     if np.any(np.abs(dt - step) > 0.01 * step):
         return GVGFromData(False, "frames are not evenly spaced (missing detections?)")
     r_m = r * 1e-3
+    # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
+    from scipy import signal
+
     rs = signal.savgol_filter(r_m, window_frames, polyorder, mode="interp")
     v = signal.savgol_filter(r_m, window_frames, polyorder, deriv=1, delta=step, mode="interp")
     a = signal.savgol_filter(r_m, window_frames, polyorder, deriv=2, delta=step, mode="interp")
