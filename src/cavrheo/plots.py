@@ -205,6 +205,9 @@ def _by_rate(ax, samples: pd.DataFrame, column: str, ylabel: str, *, logx: bool 
         ax.plot(cell["rate_ul_min"], values, ".", color=_colour(gel, index), alpha=0.35)
     if logx:
         ax.set_xscale("log")
+        rates = sorted(samples["rate_ul_min"].unique())
+        ax.set_xticks(rates, [f"{rate:g}" for rate in rates])
+        ax.minorticks_off()
     ax.set_xlabel("inflation rate (µl/min)")
     ax.set_ylabel(ylabel)
     ax.legend(fontsize=7)
