@@ -6,7 +6,7 @@ import pandas as pd
 
 from cavrheo.io import number, open_log, read_json, write_json
 from cavrheo.pressure import align_clocks, initiation_time_s
-from cavrheo.window import growth_window
+from cavrheo.window import sample_growth_window
 
 log = open_log(snakemake.log[0], "align")
 movie = read_json(snakemake.input.frames_meta)
@@ -18,13 +18,7 @@ override_s = float(override) if override not in ("", None) and override == overr
 meta = {"status": "ok", "reason": "", "offset_s": math.nan, "t_init_s": math.nan}
 fps = movie["fps"]
 t_collapse_pressure = number(pressure.get("t_collapse_s"))
-span = growth_window(
-    frames["frame"],
-    frames["r_eff_mm"],
-    frames["detected"],
-    onset_frame=movie.get("onset_frame"),
-    collapse_frame=movie.get("collapse_frame"),
-)
+span = sample_growth_window(frames, movie)
 t_collapse_movie = span.collapse_time_frames / fps
 onset_frame = movie.get("onset_frame")
 t_onset_movie = onset_frame / fps if onset_frame is not None else math.nan

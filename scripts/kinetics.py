@@ -5,7 +5,7 @@ import pandas as pd
 
 from cavrheo.growth import ar_turn, fit_growth, gvg_from_data, gvg_min_ms
 from cavrheo.io import open_log, read_json, write_json
-from cavrheo.window import growth_frames, growth_window
+from cavrheo.window import growth_frames, sample_growth_window
 
 log = open_log(snakemake.log[0], "kinetics")
 frames = pd.read_csv(snakemake.input.frames)
@@ -13,13 +13,7 @@ movie = read_json(snakemake.input.frames_meta)
 options = snakemake.params.options
 meta = {"status": "ok", "reason": ""}
 
-span = growth_window(
-    frames["frame"],
-    frames["r_eff_mm"],
-    frames["detected"],
-    onset_frame=movie.get("onset_frame"),
-    collapse_frame=movie.get("collapse_frame"),
-)
+span = sample_growth_window(frames, movie)
 if movie["status"] == "failed" or not span.ok:
     meta.update(status="failed", reason=f"no growth window: {span.reason or movie['reason']}")
 else:

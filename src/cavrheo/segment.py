@@ -85,22 +85,9 @@ import numpy as np
 import pandas as pd
 from scipy.special import ellipe
 
+from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.video import MovieError
 
-FRAME_COLUMNS = (
-    "frame",
-    "time_s",
-    "detected",
-    "area_mm2",
-    "perimeter_mm",
-    "r_eff_mm",
-    "major_mm",
-    "minor_mm",
-    "ar",
-    "angle_deg",
-    "centroid_x_mm",
-    "centroid_y_mm",
-)
 EXTRA_COLUMNS = ("clipped", "quality", "fit_residual_px", "method")
 QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed")
 

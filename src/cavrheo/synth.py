@@ -81,6 +81,7 @@ import numpy as np
 import pandas as pd
 from scipy.special import ellipe
 
+from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.io import write_csv, write_json, write_text
 from cavrheo.scene import (
     EllipseState,
@@ -527,20 +528,8 @@ def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
     frames = np.arange(n)
     t = (frames - truth.onset_frame) / truth.fps
     mm_per_px = truth.um_per_px / 1e3
-    cols = {
-        k: np.full(n, np.nan)
-        for k in (
-            "area_mm2",
-            "perimeter_mm",
-            "r_eff_mm",
-            "major_mm",
-            "minor_mm",
-            "ar",
-            "angle_deg",
-            "centroid_x_mm",
-            "centroid_y_mm",
-        )
-    }
+    # The measures of the contract's frame columns (after frame, time_s, detected).
+    cols = {k: np.full(n, np.nan) for k in FRAME_COLUMNS[3:]}
     detected = np.zeros(n, dtype=int)
     clipped = np.zeros(n, dtype=int)
     for f in frames:

@@ -143,3 +143,14 @@ def smooth_aspect_ratio(time_s, ar, *, window_frames: int = 9, polyorder: int = 
     if window > polyorder:
         filled = savgol_filter(filled, window, polyorder)
     return np.maximum(filled, 1.0)
+
+
+def sample_growth_window(frames, movie: dict) -> GrowthWindow:
+    """:func:`growth_window` of a frames table and its segmentation record (JSON side file)."""
+    return growth_window(
+        frames["frame"],
+        frames["r_eff_mm"],
+        frames["detected"],
+        onset_frame=movie.get("onset_frame"),
+        collapse_frame=movie.get("collapse_frame"),
+    )
