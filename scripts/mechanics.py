@@ -136,4 +136,6 @@ else:
         meta.update(status="flagged", reason=f"mechanics failed: {type(err).__name__}: {err}")
 write_csv(snakemake.output.table, table)
 write_json(snakemake.output.meta, meta)
-log.info("%s: model %s, status %s %s", sample, meta["model"], meta["status"], meta["reason"])
+log.info("%s: model %s (%s)", sample, meta["model"], meta.get("model_reason", ""))
+log.info("level error estimates: %s", meta.get("level_error_estimates"))
+log.info("status %s %s", meta["status"], meta["reason"])
