@@ -88,6 +88,11 @@ gels:
     work_of_fracture_kj_m3: 20.0
     prony: {g1: 0.19, g2: 0.21, tau1_min: 9.4, tau2_min: 90.4}
 
+# Material tests listed in materials.tsv (Tables 1 and 2).
+materials:
+  # Strain held in the stress-relaxation tests (engineering, compressive positive).
+  held_strain: 0.10
+
 # Growth-law fits and AR turn detection.
 kinetics:
   # Fewest detected frames a growth fit accepts.

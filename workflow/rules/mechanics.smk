@@ -20,7 +20,7 @@ rule materials:
         "../envs/cavrheo.yaml"
     params:
         data_dir=lambda wildcards, input: str(Path(input.sheet).parent),
-        held_strain=0.10,
+        held_strain=config["materials"]["held_strain"],
     script:
         "../../scripts/materials.py"
 

@@ -78,6 +78,11 @@ properties:
     type: object
     minProperties: 1
     additionalProperties: {$ref: "#/definitions/gel"}
+  materials:
+    type: object
+    additionalProperties: false
+    properties:
+      held_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.10}
   kinetics:
     type: object
     additionalProperties: false
@@ -99,4 +104,4 @@ properties:
       tolerance: {$ref: "#/definitions/positive", default: 0.01}
       use_fitted_materials: {type: boolean, default: false}
       outer_radius_mm: {$ref: "#/definitions/positive", default: 7.0}
-required: [camera, needle, gels, pressure, demo, mechanics]
+required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics]
