@@ -139,3 +139,19 @@ def test_html_report_is_self_contained(demo_run):
     text = report.read_text(errors="ignore")
     for name in ("table3.csv", "pc_gc_tinit_vs_rate.png", "qc_montage.png", "E_0500_b1"):
         assert name in text, f"{name} missing from the report"
+
+
+@pytest.mark.parametrize(
+    "setting", ["mechanics: {level: closed_form}", "mechanics: {use_fitted_materials: true}"]
+)
+def test_mechanics_settings_rerun_only_mechanics(demo_run, tmp_path, setting):
+    """Forcing a level or feeding the fitted materials re-runs the mechanics and what
+    reads it, for every sample, and nothing upstream."""
+    extra = tmp_path / "mechanics.yaml"
+    extra.write_text(setting + "\n")
+    result = run_snakemake(
+        demo_run, "-n", "--cores", "2", "--config", ONLY, extra_config=extra, check=True
+    )
+    plan = _plan(result)
+    assert plan.get("mechanics") == len(SAMPLES), plan
+    assert set(plan) <= {"mechanics", "tables", "figures", "all"}, plan
