@@ -27,10 +27,10 @@ if override_s is None and not (
     math.isfinite(t_collapse_pressure) and math.isfinite(t_collapse_movie)
 ):
     missing = "pressure collapse" if not math.isfinite(t_collapse_pressure) else "movie collapse"
-    status = (
-        "flagged" if pressure["status"] != "failed" and movie["status"] != "failed" else "failed"
-    )
-    meta.update(status=status, reason=f"clocks not aligned: no {missing}")
+    # When the log or the movie is the cause, its own reason already says so.
+    upstream = movie["status"] == "failed" or not pressure.get("log")
+    status = "failed" if movie["status"] == "failed" else "flagged"
+    meta.update(status=status, reason="" if upstream else f"clocks not aligned: no {missing}")
 else:
     alignment = align_clocks(
         t_collapse_pressure,

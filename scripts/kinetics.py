@@ -15,7 +15,9 @@ meta = {"status": "ok", "reason": ""}
 
 span = sample_growth_window(frames, movie)
 if movie["status"] == "failed" or not span.ok:
-    meta.update(status="failed", reason=f"no growth window: {span.reason or movie['reason']}")
+    # A failed segmentation already carries the reason; say more only when it did not.
+    reason = "" if movie["status"] == "failed" else f"no growth window: {span.reason}"
+    meta.update(status="failed", reason=reason)
 else:
     window = growth_frames(frames, onset_frame=span.onset_frame, last_frame=span.last_frame)
     t0 = span.onset_frame / movie["fps"]

@@ -127,7 +127,8 @@ def wall_stresses():
 
 
 if not (math.isfinite(r0) and math.isfinite(tau) and n >= 2 and math.isfinite(fps)):
-    meta.update(status="flagged", reason="mechanics skipped: no growth-law fit")
+    # The growth fit's own record says why there is no fit; only the status comes along.
+    meta.update(status="flagged", reason="")
 else:
     try:
         table = wall_stresses()

@@ -19,16 +19,6 @@ qc_dir = Path(snakemake.output.qc)
 qc_dir.mkdir(parents=True, exist_ok=True)
 
 meta = {"movie": movie, "fps": fps, "um_per_px": um_per_px, "status": "ok", "reason": ""}
-stream_error = []
-
-
-def frames_until_error(frames):
-    """Yield decoded frames; a decode failure ends the stream and is recorded."""
-    try:
-        yield from frames
-    except MovieError as err:
-        stream_error.append(err)
-
 
 try:
     info = probe(movie, fps=fps)
@@ -40,13 +30,14 @@ try:
         codec=info.codec,
         rotation_deg=info.rotation_deg,
     )
-    result = segment_movie(
-        frames_until_error(iter_frames(movie)), fps=fps, um_per_px=um_per_px, n_qc_frames=n_qc
-    )
+    # A decode failure mid-movie ends segment_movie with ok=False and a reason naming the
+    # file and the frames decoded; the rows read before it are kept.
+    result = segment_movie(iter_frames(movie), fps=fps, um_per_px=um_per_px, n_qc_frames=n_qc)
 except (MovieError, OSError, ValueError) as err:
     log.error("cannot read %s: %s", movie, err)
     write_csv(snakemake.output.frames, pd.DataFrame(columns=list(FRAME_COLUMNS)))
-    meta.update(status="failed", reason=f"movie {movie}: {err}", n_frames=0)
+    reason = str(err) if movie in str(err) else f"movie {movie}: {err}"
+    meta.update(status="failed", reason=reason, n_frames=0)
     write_json(snakemake.output.meta, meta)
 else:
     meta.update(
@@ -55,13 +46,9 @@ else:
         collapse_frame=result.collapse_frame,
         segment_reason=result.reason,
     )
-    if stream_error:
-        err = stream_error[0]
-        meta.update(
-            status="failed", reason=f"movie {movie}: {err.message} at frame {err.frame_reached}"
-        )
-    elif not result.ok:
-        meta.update(status="failed", reason=f"movie {movie}: {result.reason}")
+    if not result.ok:
+        reason = result.reason if movie in result.reason else f"movie {movie}: {result.reason}"
+        meta.update(status="failed", reason=reason)
     elif result.reason:
         meta.update(status="flagged", reason=f"movie {movie}: {result.reason}")
     write_csv(snakemake.output.frames, result.frames)
