@@ -81,3 +81,16 @@ def test_inconsistent_prony_names_the_key(lab_folder, tmp_path):
     )
     assert result.returncode != 0
     assert "gels.E.prony: g1 + g2 must be below 1" in result.stderr, result.stderr[-3000:]
+
+
+def test_bad_clock_offset_override_names_the_cell(lab_folder, tmp_path):
+    sheet = lab_folder / "samples.tsv"
+    lines = sheet.read_text().splitlines()
+    lines[0] += "\tclock_offset_s"
+    lines[1] += "\tabc"
+    lines[2] += "\t1.25"
+    sheet.write_text("\n".join(lines) + "\n")
+    result = run_snakemake(tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}")
+    assert result.returncode != 0
+    assert "row 2, column clock_offset_s: 'abc' is not a number" in result.stderr
+    assert "row 3" not in result.stderr, "a valid override was refused"

@@ -135,6 +135,11 @@ def check_sample_sheet(
                 problems.append(
                     f"{where}, column {column}: {row[column]!r} is not a positive number"
                 )
+        offset = _number(row.get("clock_offset_s") or "")
+        if offset is not None and not math.isfinite(offset):
+            problems.append(
+                f"{where}, column clock_offset_s: {row['clock_offset_s']!r} is not a number"
+            )
         movie = row["movie"]
         if movie == "":
             problems.append(f"{where}, column movie: empty")

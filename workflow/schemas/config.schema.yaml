@@ -7,7 +7,7 @@ definitions:
   gel:
     type: object
     additionalProperties: false
-    required: [youngs_modulus_kpa, c10_kpa, viscosity_pa_s]
+    required: [youngs_modulus_kpa, c10_kpa, viscosity_pa_s, prony]
     properties:
       youngs_modulus_kpa: {$ref: "#/definitions/positive"}
       c10_kpa: {$ref: "#/definitions/positive"}
