@@ -10,11 +10,8 @@ rendering.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
-import imageio_ffmpeg
 import numpy as np
 import pandas as pd
 
@@ -59,39 +56,16 @@ def clip(
     if path.exists():
         return path, truth
     CLIPS.mkdir(parents=True, exist_ok=True)
-    if bitrate is None:
-        synth.write_movie(
-            path,
-            synth.iter_sample_frames(truth),
-            width_px=width_px,
-            height_px=height_px,
-            n_frames=truth.n_frames,
-            codec=codec,
-            crf=int(crf),
-        )
-        return path, truth
-    params = ["-b:v", bitrate, "-maxrate", bitrate, "-bufsize", bitrate, "-preset", "veryfast"]
-    if codec == "libx265":
-        params += ["-x265-params", "log-level=error", "-tag:v", "hvc1"]
-    fd, tmp = tempfile.mkstemp(suffix=".mp4", dir=CLIPS)
-    os.close(fd)
-    writer = imageio_ffmpeg.write_frames(
-        tmp,
-        (width_px, height_px),
-        pix_fmt_in="gray",
-        pix_fmt_out="yuv420p",
-        fps=truth.fps,
+    synth.write_movie(
+        path,
+        synth.iter_sample_frames(truth),
+        width_px=width_px,
+        height_px=height_px,
+        n_frames=truth.n_frames,
         codec=codec,
-        quality=None,
-        macro_block_size=2,
-        ffmpeg_log_level="error",
-        output_params=params,
+        crf=16 if crf is None else int(crf),
+        bitrate=bitrate,
     )
-    writer.send(None)
-    for frame in synth.iter_sample_frames(truth):
-        writer.send(np.ascontiguousarray(frame))
-    writer.close()
-    os.replace(tmp, path)
     return path, truth
 
 

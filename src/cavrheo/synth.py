@@ -682,12 +682,14 @@ def write_movie(
     fps: float = FPS,
     codec: str = "libx264",
     crf: int = 16,
+    bitrate: str | None = None,
 ) -> None:
     """Stream frames into an mp4 (gray in, yuv420p out) atomically and check its length.
 
     The frames are encoded as they come (the movie is never held in memory), into a
     temporary file in the same folder, decoded back with PyAV and moved into place only if
-    exactly ``n_frames`` frames of the right size come back.
+    exactly ``n_frames`` frames of the right size come back. ``bitrate`` (e.g. ``"64M"``,
+    a phone-like constant rate) replaces the constant-quality ``crf`` when given.
     """
     import av
     import imageio_ffmpeg
@@ -701,7 +703,11 @@ def write_movie(
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".mp4", dir=path.parent)
     os.close(fd)
     # veryfast: 2.5x faster than the default at CRF 16 for ~15 % larger files.
-    out_params = ["-crf", str(int(crf)), "-preset", "veryfast"]
+    if bitrate is None:
+        out_params = ["-crf", str(int(crf)), "-preset", "veryfast"]
+    else:
+        out_params = ["-b:v", bitrate, "-maxrate", bitrate, "-bufsize", bitrate]
+        out_params += ["-preset", "veryfast"]
     if codec == "libx265":
         out_params += ["-x265-params", "log-level=error", "-tag:v", "hvc1"]
     try:
