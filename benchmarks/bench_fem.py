@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cavrheo.fem import Material, cavity_pressure_infinite_pa, wall_stress_history
+from cavrheo.mechanics import Material, cavity_pressure_infinite_pa, wall_stress_history
 
 OUT = Path("results/benchmarks")
 MU_PA = 2.0 * 2095.0  # Table 1 E-gel mean C10

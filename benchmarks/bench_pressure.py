@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from cavrheo.pressure import analyse_log, parse_log
-from cavrheo.synth_pressure import simulate_arduino_log
+from cavrheo.synth.pressure import simulate_arduino_log
 
 RATES_HZ = (50, 100, 240, 500, 1000, 2000)
 

@@ -32,7 +32,8 @@ import pandas as pd
 from bench_vision_methods import METHODS
 from bench_vision_scenes import OUT, truth_of
 
-from cavrheo import scene, segment, synth
+from cavrheo import segment, synth
+from cavrheo.synth import scene
 
 H, W = 360, 640
 BASE = dict(r_eff_px=30.0, ar=1.3, noise=1.0, psf=0.7, rim=0.32, crf=None, needle=19.4, out=0.0)

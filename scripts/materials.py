@@ -7,7 +7,7 @@ import pandas as pd
 from cavrheo import plots
 from cavrheo.io import open_log, save_figure, write_csv, write_json
 from cavrheo.materials import fit_materials_table, prony_modulus_kpa
-from cavrheo.synth_materials import neo_hookean_engineering_stress_kpa
+from cavrheo.synth.materials import neo_hookean_engineering_stress_kpa
 from cavrheo.validate import read_sheet
 
 log = open_log(snakemake.log[0], "materials")

@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 
 from cavrheo.contract import MECHANICS_COLUMNS
-from cavrheo.fem import Material, wall_stress_history
 from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
 from cavrheo.io import number, open_log, read_json, write_csv, write_json
+from cavrheo.mechanics import Material, wall_stress_history
 from cavrheo.rayleigh_plesset import pressure_balance, rp_terms
 from cavrheo.window import growth_frames, smooth_aspect_ratio
 

@@ -1,7 +1,7 @@
 """Closed-form checks and convergence studies of the mechanics hierarchy."""
 
-from cavrheo.fem import verification_table
 from cavrheo.io import open_log, write_csv
+from cavrheo.mechanics import verification_table
 
 log = open_log(snakemake.log[0], "verification")
 table = verification_table(quick=True, outer_radius_m=snakemake.params.outer_radius_mm * 1e-3)

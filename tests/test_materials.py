@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from cavrheo.materials import fit_materials_table, fit_neo_hookean, fit_prony
-from cavrheo.synth_materials import (
+from cavrheo.synth.materials import (
     compression_curve,
     neo_hookean_engineering_stress_kpa,
     relaxation_curve,

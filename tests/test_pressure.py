@@ -1,4 +1,4 @@
-"""Tests of cavrheo.pressure and cavrheo.synth_pressure against known truth."""
+"""Tests of cavrheo.pressure and cavrheo.synth.pressure against known truth."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from cavrheo.pressure import (
     initiation_time_s,
     parse_log,
 )
-from cavrheo.synth_pressure import counts_to_kpa, simulate_arduino_log
+from cavrheo.synth.pressure import counts_to_kpa, simulate_arduino_log
 
 FRAME_DT_S = 1 / 240
 

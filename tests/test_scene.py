@@ -1,4 +1,4 @@
-"""cavrheo.scene: the rendered outline sits on the true ellipse; the look is as specified."""
+"""cavrheo.synth.scene: the rendered outline sits on the true ellipse; the look is as specified."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from scipy.integrate import quad
 from scipy.optimize import least_squares
 from skimage.measure import find_contours
 
-from cavrheo.scene import EllipseState, SceneStyle, ellipse_area_perimeter, render_frame
+from cavrheo.synth.scene import EllipseState, SceneStyle, ellipse_area_perimeter, render_frame
 
 H, W = 360, 640
 

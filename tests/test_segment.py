@@ -1,4 +1,4 @@
-"""Segmentation: truth from ``cavrheo.scene`` / ``cavrheo.synth`` comes back in our columns.
+"""Segmentation: truth from ``cavrheo.synth.scene`` / ``cavrheo.synth`` comes back in our columns.
 
 Tolerances are looser than the benchmark targets (R_eff median 0.3 %, p95 1.5 %; AR median
 0.01, p95 0.03) by the margin stated next to each, so that a seed change cannot flip them
@@ -13,8 +13,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cavrheo import scene, segment, synth, video
-from cavrheo.scene import EllipseState, SceneStyle
+from cavrheo import segment, synth, video
+from cavrheo.synth import scene
+from cavrheo.synth.scene import EllipseState, SceneStyle
 
 H, W = 360, 640
 TIP = (321.3, 170.6)

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cavrheo import synth
-from cavrheo.scene import ellipse_area_perimeter
+from cavrheo.synth.scene import ellipse_area_perimeter
 
 SEED = 7
 

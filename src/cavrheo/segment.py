@@ -1,6 +1,6 @@
 """Bubble outlines from transmitted-light movies: background, onset, sub-pixel edge, ellipse.
 
-The scene (``cavrheo.scene``; physics.md "Instrument facts"): an air bubble in a gel is a
+The scene (``cavrheo.synth.scene``; physics.md "Instrument facts"): an air bubble in a gel is a
 diverging lens, seen from above as a thick dark rim around a brighter centre, pierced by
 the dark needle bar whose tip sits in the bubble; the illumination has vignetting and a
 slow drift; large bubbles leave the field of view.
@@ -26,7 +26,7 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    frame ``clip(0.15 r, 2, 4)`` px inside the first-pass edge and the background 4 px
    outside it (medians over the rays off the needle), and the crossings are recomputed
    at the new half level. In the scene model that level lies exactly on the true
-   outline (``cavrheo.scene``: ``I = B (1 + T_rim) / 2`` at distance 0); no curvature
+   outline (``cavrheo.synth.scene``: ``I = B (1 + T_rim) / 2`` at distance 0); no curvature
    correction is applied (PSF curvature bias ``sigma^2 / 2R`` ~ 0.01 px at R = 20 px).
 5. Points are left out of the fit when they fall on the needle mask, within 1.5 px of the
    frame border, at either end of the search band, or on a ray along which the bubble
@@ -69,7 +69,7 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 10. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes
     ``ok=False`` with the error (file, frame reached) as the reason, never an exception.
 
-Pixel coordinates: x = column, y = row, pixel centres at integers (as ``cavrheo.scene``);
+Pixel coordinates: x = column, y = row, pixel centres at integers (as ``cavrheo.synth.scene``);
 millimetres are pixels x ``um_per_px`` / 1000 from the same origin (the top-left pixel
 centre). Time is frame index / ``fps`` (the capture rate, not the container's).
 """

@@ -9,7 +9,7 @@ Three levels, cheapest first, all driven by the measured cavity radius history R
     (hereditary) convolution of the elastic pressure, Kelvin-Voigt viscous stress.
 ``fe_1d``
     Spherically symmetric large-deformation FE, mixed u-p, nearly incompressible
-    (``cavrheo.fem_core`` gives the formulation).
+    (``cavrheo.fe_cavity`` gives the formulation).
 ``fe_axisym``
     2D axisymmetric large-deformation FE of the gel cylinder (default 16 mm diameter x
     10 mm height, cavity at the centre, quarter section by symmetry, free outer faces),
@@ -41,7 +41,7 @@ Conventions
   (``mu = 2 C10``, ``E0 = 3 mu = 6 C10``); the Prony weights relax it, eq. 9.
 - Wall stress: the cavity pressure that the prescribed motion needs, split into an
   elastic (hyperelastic + Prony) and a viscous share; for spheroids the
-  volume-work-equivalent mean normal stress (see ``cavrheo.fem_core``).
+  volume-work-equivalent mean normal stress (see ``cavrheo.fe_cavity``).
 - The reference (stress-free) state is the first sample: a cavity of volume-equivalent
   radius ``R0 = radius_m[0]``, stretch = R/R0. ``radius_m`` is the volume-equivalent
   radius; ``aspect_ratio`` (major/minor >= 1) makes the cavity a prolate spheroid about
@@ -63,7 +63,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from cavrheo.fem_core import (
+from cavrheo.fe_cavity import (
     MaterialLaw,
     cylinder_axisym,
     solve_history,

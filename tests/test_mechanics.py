@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from cavrheo.fem import (
+from cavrheo.fe_cavity import (
+    MaterialState,
+    Target,
+    cylinder_axisym,
+    newton_step,
+    predictor_field,
+    wall_motion,
+)
+from cavrheo.mechanics import (
     Material,
     cavity_pressure_infinite_pa,
     cavity_pressure_thick_sphere_pa,
@@ -15,14 +23,6 @@ from cavrheo.fem import (
     uniaxial_engineering_stress_pa,
     verification_table,
     wall_stress_history,
-)
-from cavrheo.fem_core import (
-    MaterialState,
-    Target,
-    cylinder_axisym,
-    newton_step,
-    predictor_field,
-    wall_motion,
 )
 
 MU_PA = 4190.0  # 2 x 2.095 kPa, Table 1 E-gel mean
@@ -155,7 +155,7 @@ def test_spheroid_wall_stress_is_work_conjugate_to_volume():
     Checked by the generalised force of two nearby prescribed states against the
     energy difference (central difference, error ~ (da)^2).
     """
-    from cavrheo.fem_core import MaterialLaw
+    from cavrheo.fe_cavity import MaterialLaw
 
     r0 = 1e-3
     law = MaterialLaw(MU_PA, 1e4 * MU_PA, 0.0, (0.0, 0.0), (1.0, 1.0))

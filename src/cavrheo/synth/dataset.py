@@ -83,7 +83,7 @@ from scipy.special import ellipe
 
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.io import write_csv, write_json, write_text
-from cavrheo.scene import (
+from cavrheo.synth.scene import (
     EllipseState,
     SceneStyle,
     ellipse_area_perimeter,
@@ -780,7 +780,7 @@ def write_sample(
     crf : int
         Constant rate factor. 16 keeps the sensor noise; >= 19 erases much of it.
     """
-    from cavrheo.synth_pressure import simulate_arduino_log
+    from cavrheo.synth.pressure import simulate_arduino_log
 
     out_dir = Path(out_dir)
     truth = sample_truth(
@@ -841,9 +841,9 @@ def write_materials(out_dir: str | Path, *, seed: int) -> None:
 
     Per gel: 4 compression curves (Table 1's C10 per specimen) and 1 relaxation curve
     (Table 2's Prony terms, ``E0 = 6 C10_mean``, held strain 0.10, 4 h), drawn by
-    :mod:`cavrheo.synth_materials` with generators seeded from ``(seed, file name)``.
+    :mod:`cavrheo.synth.materials` with generators seeded from ``(seed, file name)``.
     """
-    from cavrheo.synth_materials import compression_curve, relaxation_curve
+    from cavrheo.synth.materials import compression_curve, relaxation_curve
 
     out_dir = Path(out_dir)
     rows = []

@@ -1,4 +1,4 @@
-"""Large-deformation finite elements for cavity expansion (engine behind ``cavrheo.fem``).
+"""Large-deformation finite elements for cavity expansion (engine behind ``cavrheo.mechanics``).
 
 Formulation
 -----------
