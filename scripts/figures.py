@@ -25,12 +25,28 @@ models = {
 out = snakemake.output
 
 
+def save(path, builder, *args, **kwargs):
+    """Draw and save one figure; log what it left out. A figure that still cannot be
+    drawn becomes a placeholder naming the error, so the other figures are kept."""
+    try:
+        fig = builder(*args, **kwargs)
+        save_figure(fig, path)
+    except Exception as err:  # noqa: BLE001 - one figure never stops the others
+        log.exception("%s could not be drawn", path)
+        save_figure(plots.placeholder(f"{Path(path).name} could not be drawn: {err}"), path)
+        return
+    finally:
+        plots.close_all()
+    for note in fig.omitted:
+        log.warning("%s: %s", Path(path).name, note)
+
+
 def growth_figure(sample):
     """R_eff, fit, residuals and AR of one sample's growth window."""
     kin = kinetics[sample]
     t_ms = r_mm = ar = np.empty(0)
     model_ms = model_mm = None
-    if kin.get("last_growth_frame") is not None:
+    if kin.get("last_growth_frame") is not None and kin.get("onset_frame") is not None:
         window = growth_frames(
             frames[sample], onset_frame=kin["onset_frame"], last_frame=kin["last_growth_frame"]
         )
@@ -51,26 +67,31 @@ def growth_figure(sample):
 per_sample = Path(out.per_sample)
 per_sample.mkdir(parents=True, exist_ok=True)
 for sample in ids:
-    t_onset = number(aligns[sample].get("t_onset_movie_s"))
-    fig = plots.aligned(
+    save(
+        per_sample / f"{sample}_aligned.png",
+        plots.aligned,
         traces[sample],
         frames[sample],
         offset_s=number(offsets[sample]),
         sample=sample,
-        t_onset_movie_s=t_onset,
+        t_onset_movie_s=number(aligns[sample].get("t_onset_movie_s")),
     )
-    save_figure(fig, per_sample / f"{sample}_aligned.png")
-    save_figure(growth_figure(sample), per_sample / f"{sample}_growth.png")
-    fig = plots.stresses(mechanics[sample], sample=sample, model=models[sample] or "none")
-    save_figure(fig, per_sample / f"{sample}_stresses.png")
-    plots.close_all()
+    save(per_sample / f"{sample}_growth.png", growth_figure, sample)
+    model = models[sample] or "none"
+    save(
+        per_sample / f"{sample}_stresses.png",
+        plots.stresses,
+        mechanics[sample],
+        sample=sample,
+        model=model,
+    )
 
-save_figure(plots.pressure_traces(samples, traces, offsets), out.pressure)
-save_figure(plots.rate_summary(samples), out.rate)
-save_figure(plots.shape_vs_time(samples, frames), out.shape)
-save_figure(plots.growth_fits(samples), out.growth)
-save_figure(plots.ar_vs_deborah(samples), out.deborah)
-save_figure(plots.fe_vs_rp(samples, mechanics), out.stresses)
+save(out.pressure, plots.pressure_traces, samples, traces, offsets)
+save(out.rate, plots.rate_summary, samples)
+save(out.shape, plots.shape_vs_time, samples, frames)
+save(out.growth, plots.growth_fits, samples)
+save(out.deborah, plots.ar_vs_deborah, samples)
+save(out.stresses, plots.fe_vs_rp, samples, mechanics)
 
 truth = pd.DataFrame()
 truth_dir = snakemake.params.truth_dir
@@ -87,5 +108,5 @@ columns = [
     "t_ar_turn_ms",
     "t_gvg_min_ms",
 ]
-save_figure(plots.recovered_vs_truth(samples, truth, columns), out.truth)
+save(out.truth, plots.recovered_vs_truth, samples, truth, columns)
 log.info("figures for %d samples", len(samples))

@@ -7,6 +7,12 @@ Tables 3 and 4 hold one row per gel and inflation rate with ``{quantity}_mean``,
 assume equal variances) between the first two gels at that rate. The p-value is repeated
 on every row of the rate. A quantity is averaged over the samples in which it was
 measured; failed samples are left out of every statistic but stay in samples.csv.
+
+Physics bounds: a quantity that can only be positive (Pc, Gc, t_init, R0, R1, tau, De,
+R_min, the lengths) or an aspect ratio below 1 marks its sample ``flagged`` in
+samples.csv with a reason naming the column and value (the value is kept, nothing
+computed is lost), and it is left out of the Table 3/4 statistics. Infinite values are
+treated the same way.
 """
 
 from __future__ import annotations
@@ -27,6 +33,54 @@ MECHANICS_EXTRAS = (
     "balance_rms_residual_kpa",
     "balance_mean_residual_kpa",
 )
+
+
+# Quantities physics allows only above a bound (strictly): column -> lower bound.
+LOWER_BOUNDS = {
+    "pc_kpa": 0.0,
+    "gc_j_m2": 0.0,
+    "t_init_s": 0.0,
+    "r0_mm": 0.0,
+    "r1_mm": 0.0,
+    "tau_ms": 0.0,
+    "deborah": 0.0,
+    "r_min_mm": 0.0,
+    "elastoadhesive_um": 0.0,
+    "elastocohesive_um": 0.0,
+}
+# Quantities that may equal their bound (an aspect ratio is at least 1).
+INCLUSIVE_BOUNDS = {"ar_at_turn": 1.0}
+
+
+def unphysical(column: str, values) -> np.ndarray:
+    """Mask of present values of ``column`` that physics does not allow (or infinite)."""
+    values = pd.to_numeric(pd.Series(values, dtype=object), errors="coerce").to_numpy(float)
+    present = ~np.isnan(values)
+    bad = present & ~np.isfinite(values)
+    with np.errstate(invalid="ignore"):
+        if column in LOWER_BOUNDS:
+            bad |= present & (values <= LOWER_BOUNDS[column])
+        elif column in INCLUSIVE_BOUNDS:
+            bad |= present & (values < INCLUSIVE_BOUNDS[column])
+    return bad
+
+
+def _physics_reasons(table: pd.DataFrame) -> list[list[str]]:
+    """Per row, one reason per value outside its physical range."""
+    reasons: list[list[str]] = [[] for _ in range(len(table))]
+    for column in (*LOWER_BOUNDS, *INCLUSIVE_BOUNDS):
+        if column not in table:
+            continue
+        bad = unphysical(column, table[column])
+        rule = (
+            f"must be above {LOWER_BOUNDS[column]:g}"
+            if column in LOWER_BOUNDS
+            else f"must be at least {INCLUSIVE_BOUNDS[column]:g}"
+        )
+        for index in np.flatnonzero(bad):
+            value = table[column].iloc[index]
+            reasons[index].append(f"{column} = {value} is outside its physical range ({rule})")
+    return reasons
 
 
 def samples_table(
@@ -63,8 +117,19 @@ def samples_table(
         if column not in table.columns:
             table[column] = np.nan
     extras = [c for c in table.columns if c not in SAMPLE_COLUMNS]
-    table = table[list(SAMPLE_COLUMNS) + extras]
-    table["reason"] = table["reason"].fillna("")
+    table = table[list(SAMPLE_COLUMNS) + extras].reset_index(drop=True)
+    table["reason"] = table["reason"].fillna("").astype(str)
+    table["status"] = table["status"].fillna("failed")
+    for index, reasons in enumerate(_physics_reasons(table)):
+        if not reasons:
+            continue
+        status, reason = merge_status(
+            [
+                table.loc[index, ["status", "reason"]].to_dict(),
+                *({"status": "flagged", "reason": r} for r in reasons),
+            ]
+        )
+        table.loc[index, ["status", "reason"]] = [status, reason]
     return table
 
 
@@ -103,8 +168,14 @@ def group_table(samples: pd.DataFrame, quantities: Sequence[str]) -> pd.DataFram
     """
     used = samples[samples["status"] != "failed"].copy()
     for quantity in quantities:
-        used[quantity] = pd.to_numeric(used[quantity], errors="coerce")
-    gels = list(dict.fromkeys(samples["gel"]))
+        if quantity not in used:
+            used[quantity] = np.nan
+        values = pd.to_numeric(used[quantity], errors="coerce")
+        used[quantity] = values.mask(unphysical(quantity, values))
+    used["rate_ul_min"] = pd.to_numeric(used["rate_ul_min"], errors="coerce")
+    used = used[np.isfinite(used["rate_ul_min"])]
+    used["gel"] = used["gel"].astype(str)
+    gels = list(dict.fromkeys(samples["gel"].astype(str)))
     rows = []
     for (gel, rate), cell in used.groupby(["gel", "rate_ul_min"], sort=True):
         row: dict = {"gel": gel, "rate_ul_min": rate, "n": len(cell)}
