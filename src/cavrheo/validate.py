@@ -7,6 +7,7 @@ the header being line 1) and the column, so that a person can go straight to the
 
 from __future__ import annotations
 
+import csv
 import math
 import re
 from collections.abc import Iterable, Mapping
@@ -30,8 +31,60 @@ def _line(index: int) -> int:
     return index + 2
 
 
+_BOMS = (
+    (b"\xef\xbb\xbf", "utf-8-sig"),
+    (b"\xff\xfe", "utf-16"),
+    (b"\xfe\xff", "utf-16"),
+)
+SAVE_AS = (
+    'save it from the spreadsheet as tab-separated text ("Text (Tab delimited)" or "Unicode Text")'
+)
+
+
+def _decode(path: Path) -> str:
+    """Text of a sheet: UTF-8 with or without BOM, or UTF-16 with BOM (Excel's
+    "Unicode Text"); any other encoding is refused with the line and column of the first
+    byte that is not UTF-8."""
+    data = path.read_bytes()
+    for bom, encoding in _BOMS:
+        if data.startswith(bom):
+            try:
+                return data.decode(encoding)
+            except UnicodeDecodeError as err:
+                raise SheetError(
+                    f"{path}: not valid {encoding} text after its BOM: {err}"
+                ) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[: err.start].count(b"\n") + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        raise SheetError(
+            f"{path}: line {line}, character {column}: byte 0x{data[err.start]:02x} is not "
+            'UTF-8 text; save the sheet as Excel\'s "Unicode Text" or as tab-separated '
+            "text in UTF-8"
+        ) from None
+
+
+def _separator_problem(path: Path, header: str) -> str | None:
+    """A message when the header line is not tab-separated but comma/semicolon-separated."""
+    if "\t" in header:
+        return None
+    for name, char in (("semicolons", ";"), ("commas", ",")):
+        if header.count(char) >= 1:
+            return (
+                f"{path}: line 1 (the header) holds no tab but {header.count(char)} {name} "
+                f"({header[:60]!r}): the sheet must be tab-separated; {SAVE_AS}"
+            )
+    return None
+
+
 def read_sheet(path: str | Path) -> pd.DataFrame:
     """Read a tab-separated sheet with every cell as text (empty cells as "").
+
+    Accepts what spreadsheets write: UTF-8 with or without a BOM, UTF-16 with a BOM
+    (Excel's "Unicode Text"), CRLF or LF line ends, quoted cells, trailing blank lines
+    and trailing blank columns (or cells).
 
     Parameters
     ----------
@@ -42,13 +95,71 @@ def read_sheet(path: str | Path) -> pd.DataFrame:
     -------
     pandas.DataFrame
         Columns as in the file, stripped of surrounding white space.
+
+    Raises
+    ------
+    SheetError
+        File missing, not UTF-8/UTF-16 text, not tab-separated (commas or semicolons in
+        the header), a row with more filled cells than the header has columns, or a
+        filled cell under an empty header; each message names the line and column.
     """
     path = Path(path)
     if not path.is_file():
         raise SheetError(f"{path}: file not found")
-    table = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False, comment=None)
-    table.columns = [str(c).strip() for c in table.columns]
-    return table.apply(lambda col: col.str.strip())
+    text = _decode(path)
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if not lines:
+        raise SheetError(f"{path}: empty sheet (no header row)")
+    problem = _separator_problem(path, lines[0])
+    if problem:
+        raise SheetError(problem)
+    rows = list(csv.reader(lines, delimiter="\t"))
+    header = [cell.strip() for cell in rows[0]]
+    while header and header[-1] == "":
+        header.pop()
+    problems = []
+    body = []
+    for number, row in enumerate(rows[1:], start=2):
+        cells = [cell.strip() for cell in row]
+        if not any(cells):
+            continue  # a blank line, or one of empty cells only
+        if len(header) > 1 and len(cells) == 1:
+            for name, char in (("semicolons", ";"), ("commas", ",")):
+                if char in cells[0]:
+                    problems.append(
+                        f"{path}: line {number}, column 1: no tab but "
+                        f"{cells[0].count(char)} {name} ({cells[0][:60]!r}): rows must be "
+                        f"tab-separated like the header; {SAVE_AS}"
+                    )
+                    break
+        extra = [c for c in cells[len(header) :] if c]
+        if extra:
+            problems.append(
+                f"{path}: line {number}, column {len(header) + 1}: {len(cells)} cells but the "
+                f"header has {len(header)} columns (extra cell {extra[0]!r})"
+            )
+        cells = (cells + [""] * len(header))[: len(header)]
+        for column, (name, cell) in enumerate(zip(header, cells, strict=True), start=1):
+            if name == "" and cell:
+                problems.append(
+                    f"{path}: line {number}, column {column}: {cell!r} under an empty header"
+                )
+        body.append(cells)
+    if problems:
+        raise SheetError("\n".join(problems))
+    keep = [i for i, name in enumerate(header) if name]
+    table = pd.DataFrame(
+        [[row[i] for i in keep] for row in body], columns=[header[i] for i in keep], dtype=str
+    )
+    table.attrs["lines"] = [
+        number for number, row in enumerate(rows[1:], start=2) if any(c.strip() for c in row)
+    ]
+    return table
+
+
+DECIMAL_COMMA = re.compile(r"^[-+]?\d*,\d+(?:[eE][-+]?\d+)?$")
 
 
 def _number(value: str) -> float | None:
@@ -59,6 +170,16 @@ def _number(value: str) -> float | None:
     except ValueError:
         return math.nan
     return number
+
+
+def _not_number(value: str, what: str) -> str:
+    """Why ``value`` is refused, with the fix for a decimal comma."""
+    if DECIMAL_COMMA.match(value):
+        return (
+            f"{value!r} has a decimal comma: write {value.replace(',', '.')!r} "
+            "(numbers need a decimal point)"
+        )
+    return f"{value!r} is not {what}"
 
 
 def check_sample_sheet(
@@ -99,16 +220,20 @@ def check_sample_sheet(
     problems: list[str] = []
     missing = [c for c in SAMPLE_COLUMNS if c not in table.columns]
     if missing:
-        raise SheetError(f"{path}: missing column(s) {', '.join(missing)}")
-    table = table.copy()
+        raise SheetError(
+            f"{path}: missing column(s) {', '.join(missing)} "
+            f"(line 1 has: {', '.join(map(str, table.columns)) or 'nothing'})"
+        )
+    lines = table.attrs.get("lines") or [_line(i) for i in range(len(table))]
+    table = table.reset_index(drop=True).copy()
     for column in OPTIONAL_SAMPLE_COLUMNS:
         if column not in table.columns:
             table[column] = ""
     gels = set(gels)
     data_dir = Path(data_dir)
     seen: dict[str, int] = {}
-    for index, row in table.iterrows():
-        where = f"{path}: row {_line(index)}"
+    for index, row in enumerate(table.to_dict("records")):
+        where = f"{path}: row {lines[index]}"
         sample = row["sample"]
         if not SAMPLE_ID.match(sample):
             problems.append(f"{where}, column sample: id {sample!r} must match [A-Za-z0-9_.-]+")
@@ -118,28 +243,25 @@ def check_sample_sheet(
                 f"(first on row {seen[sample]})"
             )
         else:
-            seen[sample] = _line(index)
+            seen[sample] = lines[index]
         if row["gel"] not in gels:
             problems.append(
                 f"{where}, column gel: unknown gel {row['gel']!r} "
                 f"(config gels: {', '.join(sorted(gels))})"
             )
         rate = _number(row["rate_ul_min"])
-        if rate is None or not rate > 0:
-            problems.append(
-                f"{where}, column rate_ul_min: {row['rate_ul_min']!r} is not a positive number"
-            )
+        if rate is None or not (rate > 0 and math.isfinite(rate)):
+            why = _not_number(row["rate_ul_min"], "a positive number")
+            problems.append(f"{where}, column rate_ul_min: {why}")
         for column in ("fps", "um_per_px"):
             value = _number(row[column])
-            if value is not None and not value > 0:
-                problems.append(
-                    f"{where}, column {column}: {row[column]!r} is not a positive number"
-                )
+            if value is not None and not (value > 0 and math.isfinite(value)):
+                why = _not_number(row[column], "a positive number")
+                problems.append(f"{where}, column {column}: {why}")
         offset = _number(row.get("clock_offset_s") or "")
         if offset is not None and not math.isfinite(offset):
-            problems.append(
-                f"{where}, column clock_offset_s: {row['clock_offset_s']!r} is not a number"
-            )
+            why = _not_number(row["clock_offset_s"], "a number")
+            problems.append(f"{where}, column clock_offset_s: {why}")
         movie = row["movie"]
         if movie == "":
             problems.append(f"{where}, column movie: empty")
@@ -175,11 +297,15 @@ def check_materials_sheet(
     """
     missing = [c for c in MATERIAL_COLUMNS if c not in table.columns]
     if missing:
-        raise SheetError(f"{path}: missing column(s) {', '.join(missing)}")
+        raise SheetError(
+            f"{path}: missing column(s) {', '.join(missing)} "
+            f"(line 1 has: {', '.join(map(str, table.columns)) or 'nothing'})"
+        )
     gels = set(gels)
     problems = []
-    for index, row in table.iterrows():
-        where = f"{path}: row {_line(index)}"
+    lines = table.attrs.get("lines") or [_line(i) for i in range(len(table))]
+    for index, (_, row) in enumerate(table.iterrows()):
+        where = f"{path}: row {lines[index]}"
         if row["gel"] not in gels:
             problems.append(f"{where}, column gel: unknown gel {row['gel']!r}")
         if row["test"] not in ("compression", "relaxation"):

@@ -66,38 +66,44 @@ def _load_materials():
 SAMPLES = _load_samples()
 HAS_MATERIALS = _load_materials()
 SAMPLE_IDS = list(SAMPLES.index)
+# Plain per-sample records: the input and params functions below run once per job
+# (6 jobs a sample), and a dict lookup costs a microsecond where SAMPLES.loc costs
+# ~0.1 ms (a 1000-sample dry run spent seconds in .loc).
+ROWS = {row["sample"]: row for row in SAMPLES.to_dict("records")}
 
 
+# Sample ids are validated against this pattern; a 1000-way alternation of the ids
+# would be matched against every file the DAG looks at.
 wildcard_constraints:
-    sample="|".join(SAMPLE_IDS) if SAMPLE_IDS else "[A-Za-z0-9_.-]+",
+    sample=checks.SAMPLE_ID.pattern.strip("^$"),
 
 
 def sample_row(wildcards):
     """The sample sheet row as plain values (NaN for empty numbers)."""
-    return SAMPLES.loc[wildcards.sample].to_dict()
+    return dict(ROWS[wildcards.sample])
 
 
 def movie_path(wildcards):
-    return str(DATA_DIR / SAMPLES.loc[wildcards.sample, "movie"])
+    return str(DATA_DIR / ROWS[wildcards.sample]["movie"])
 
 
 def pressure_input(wildcards):
-    log = SAMPLES.loc[wildcards.sample, "pressure"]
+    log = ROWS[wildcards.sample]["pressure"]
     return {"log": str(DATA_DIR / log)} if log else {}
 
 
 def sample_fps(wildcards):
-    fps = SAMPLES.loc[wildcards.sample, "fps"]
+    fps = ROWS[wildcards.sample]["fps"]
     return float(fps) if fps == fps else float(config["camera"]["fps"])
 
 
 def sample_um_per_px(wildcards):
-    scale = SAMPLES.loc[wildcards.sample, "um_per_px"]
+    scale = ROWS[wildcards.sample]["um_per_px"]
     return float(scale) if scale == scale else float(config["camera"]["um_per_px"])
 
 
 def gel_of(wildcards):
-    return config["gels"][SAMPLES.loc[wildcards.sample, "gel"]]
+    return config["gels"][ROWS[wildcards.sample]["gel"]]
 
 
 def mechanics_material(wildcards):

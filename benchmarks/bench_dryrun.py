@@ -1,0 +1,142 @@
+"""Benchmark: how long `snakemake -n` takes to plan a run of N samples.
+
+Run by hand (not by pytest), from the repository root:
+
+    python benchmarks/bench_dryrun.py [--sizes 10 100 1000] [--repeats 2]
+        [--out results/benchmarks] [--profile]
+
+For each size, a lab folder with N rows (placeholder movie and log files: a dry run
+checks that they exist, never reads them) is planned with a dry run in a fresh working
+directory. Wall time and the CPU time of the snakemake process (user + system, from
+``resource.getrusage`` of the child) are reported: on a loaded machine wall time counts
+other people's work too. ``--profile`` also writes a cProfile dump of the largest size
+(``dryrun_profile.prof``) and prints its top entries.
+
+Writes ``dryrun.csv`` (size, repeat, wall_s, cpu_s, jobs) and ``dryrun.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def lab_folder(root: Path, n: int) -> Path:
+    """N samples with empty placeholder movie and log files."""
+    (root / "movies").mkdir(parents=True)
+    (root / "logs").mkdir()
+    lines = ["sample\tgel\tbatch\trate_ul_min\tmovie\tpressure\tfps\tum_per_px"]
+    for i in range(n):
+        (root / "movies" / f"m{i}.mp4").touch()
+        (root / "logs" / f"p{i}.txt").touch()
+        gel = "E" if i % 2 else "VE"
+        rate = 500 * (1 + i % 6)
+        lines.append(f"s{i}\t{gel}\t{i % 3}\t{rate}\tmovies/m{i}.mp4\tlogs/p{i}.txt\t240\t36")
+    (root / "samples.tsv").write_text("\n".join(lines) + "\n")
+    return root
+
+
+def command(work: Path, data: Path, *, profile: Path | None = None) -> list[str]:
+    runner = [sys.executable]
+    if profile is not None:
+        runner += ["-m", "cProfile", "-o", str(profile)]
+    return [
+        *runner,
+        "-m",
+        "snakemake",
+        "--snakefile",
+        str(ROOT / "Snakefile"),
+        "--configfile",
+        str(ROOT / "config" / "config.yaml"),
+        "--directory",
+        str(work),
+        "--workflow-profile",
+        "none",
+        "-n",
+        "--cores",
+        "2",
+        "--config",
+        f"data_dir={data}",
+    ]
+
+
+def dry_run(work: Path, data: Path, *, profile: Path | None = None) -> tuple[float, float, int]:
+    """(wall s, CPU s, jobs planned) of one dry run."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    result = subprocess.run(
+        command(work, data, profile=profile), capture_output=True, text=True, check=True
+    )
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    match = re.search(r"^total\s+(\d+)", result.stdout, flags=re.MULTILINE)
+    return wall, cpu, int(match.group(1)) if match else -1
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000])
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("results/benchmarks"))
+    parser.add_argument("--profile", action="store_true")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    env_load = os.getloadavg()[0]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.sizes:
+            data = lab_folder(Path(tmp) / f"lab{n}", n)
+            for repeat in range(args.repeats):
+                work = Path(tmp) / f"work{n}_{repeat}"
+                work.mkdir()
+                wall, cpu, jobs = dry_run(work, data)
+                rows.append(
+                    {"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu, "jobs": jobs}
+                )
+                print(f"{n:5d} samples: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s")
+        if args.profile:
+            n = max(args.sizes)
+            work = Path(tmp) / "work_profile"
+            work.mkdir()
+            dump = args.out / "dryrun_profile.prof"
+            dry_run(work, Path(tmp) / f"lab{n}", profile=dump)
+            import pstats
+
+            pstats.Stats(str(dump)).sort_stats("cumulative").print_stats(25)
+    table = pd.DataFrame(rows)
+    table["load_1min"] = env_load
+    table.to_csv(args.out / "dryrun.csv", index=False)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    summary = table.groupby("samples")[["wall_s", "cpu_s"]].min()
+    ax.plot(summary.index, summary["wall_s"], "o-", label="wall (best of repeats)")
+    ax.plot(summary.index, summary["cpu_s"], "s--", label="CPU (user + system)")
+    ax.axhline(10, color="tab:red", lw=0.8, ls=":", label="goal: 10 s at 1000 samples")
+    ax.set_xscale("log")
+    ax.set_xlabel("samples in samples.tsv")
+    ax.set_ylabel("snakemake -n (s)")
+    ax.set_title(f"dry-run time (1-min load {env_load:.1f} at start)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(args.out / "dryrun.png", dpi=110, metadata={"Software": None})
+    print(table.groupby("samples")[["wall_s", "cpu_s"]].agg(["min", "median"]))
+
+
+if __name__ == "__main__":
+    main()
