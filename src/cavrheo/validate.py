@@ -224,7 +224,9 @@ def check_sample_sheet(
             f"{path}: missing column(s) {', '.join(missing)} "
             f"(line 1 has: {', '.join(map(str, table.columns)) or 'nothing'})"
         )
-    lines = table.attrs.get("lines") or [_line(i) for i in range(len(table))]
+    # Line numbers of the rows in the file (blank lines skipped). Popped: pandas deep-copies
+    # attrs on every operation, which made each SAMPLES.loc lookup cost milliseconds.
+    lines = table.attrs.pop("lines", None) or [_line(i) for i in range(len(table))]
     table = table.reset_index(drop=True).copy()
     for column in OPTIONAL_SAMPLE_COLUMNS:
         if column not in table.columns:
@@ -303,7 +305,9 @@ def check_materials_sheet(
         )
     gels = set(gels)
     problems = []
-    lines = table.attrs.get("lines") or [_line(i) for i in range(len(table))]
+    # Line numbers of the rows in the file (blank lines skipped). Popped: pandas deep-copies
+    # attrs on every operation, which made each SAMPLES.loc lookup cost milliseconds.
+    lines = table.attrs.pop("lines", None) or [_line(i) for i in range(len(table))]
     for index, (_, row) in enumerate(table.iterrows()):
         where = f"{path}: row {lines[index]}"
         if row["gel"] not in gels:
