@@ -28,7 +28,7 @@ if override_s is None and not (
 ):
     missing = "pressure collapse" if not math.isfinite(t_collapse_pressure) else "movie collapse"
     # When the log or the movie is the cause, its own reason already says so.
-    upstream = movie["status"] == "failed" or not pressure.get("log")
+    upstream = movie["status"] == "failed" or pressure.get("status", "ok") != "ok"
     status = "failed" if movie["status"] == "failed" else "flagged"
     meta.update(status=status, reason="" if upstream else f"clocks not aligned: no {missing}")
 else:

@@ -1075,8 +1075,29 @@ def analyse_log(
     dropped = dict(parsed.dropped)
     time_s, segment = parsed.time_s, parsed.segment
     if opts["value_unit"] == "counts":
+        decimal = parsed.value != np.round(parsed.value)
+        if decimal.size and np.count_nonzero(decimal) > decimal.size / 2:
+            # Volts (or kPa) logged where whole ADC counts are configured: say so, with
+            # the config key to change, rather than "no data lines".
+            lo, hi = np.nanmin(parsed.value), np.nanmax(parsed.value)
+            table = pd.DataFrame({"time_s": np.empty(0), "pressure_kpa": np.empty(0)})
+            return PressureResult(
+                table,
+                False,
+                f"{path.name}: values are decimals ({lo:.4g} to {hi:.4g}) but config "
+                "pressure.value_unit is counts (whole ADC counts): if the log holds volts, "
+                "set pressure.value_unit: volts",
+                (),
+                n_lines=parsed.n_lines,
+                n_dropped=int(np.count_nonzero(decimal)),
+                dropped={**parsed.dropped, "out_of_range": int(np.count_nonzero(decimal))},
+                saturated=0,
+                sample_rate_hz=math.nan,
+                n_resets=parsed.n_resets,
+                n_wraps=parsed.n_wraps,
+            )
         impossible = (parsed.value < 0) | (parsed.value >= 2 ** int(opts["adc_bits"]))
-        impossible |= parsed.value != np.round(parsed.value)
+        impossible |= decimal
         _add(dropped, "out_of_range", np.count_nonzero(impossible))
         keep = ~impossible
         time_s, pressure, saturated, segment = (

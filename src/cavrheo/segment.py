@@ -315,7 +315,10 @@ def build_background(
     """
     image = np.asarray(mean_image, dtype=np.float32)
     if image.ndim != 2 or min(image.shape) < 8:
-        raise ValueError(f"background must be a 2-D frame of at least 8x8 px, got {image.shape}")
+        raise ValueError(
+            f"frames of {'x'.join(map(str, image.shape[::-1]))} px are too small to hold a "
+            "bubble (at least 8x8 px needed)"
+        )
     step = onset_step(image.shape)
     small = np.ascontiguousarray(image[::step, ::step])
     # The closing fills dark structures narrower than the kernel: the needle, not the
