@@ -7,7 +7,7 @@ import pandas as pd
 
 from cavrheo import plots
 from cavrheo.growth import growth_law_mm
-from cavrheo.io import number, open_log, read_json, save_figure
+from cavrheo.io import figure_bytes, number, open_log, read_json, write_bytes
 from cavrheo.window import growth_frames
 
 log = open_log(snakemake.log[0], "figures")
@@ -26,17 +26,18 @@ out = snakemake.output
 
 
 def save(path, builder, *args, **kwargs):
-    """Draw and save one figure; log what it left out. A figure that still cannot be
-    drawn becomes a placeholder naming the error, so the other figures are kept."""
+    """Draw and save one figure; log what it left out. A figure that cannot be drawn
+    becomes a placeholder naming the error, so the other figures are kept; a failed
+    write (disk full, quota) is not caught: the job fails and leaves no file."""
     try:
         fig = builder(*args, **kwargs)
-        save_figure(fig, path)
+        data = figure_bytes(fig)  # matplotlib raises on unplottable data when rendering
     except Exception as err:  # noqa: BLE001 - one figure never stops the others
         log.exception("%s could not be drawn", path)
-        save_figure(plots.placeholder(f"{Path(path).name} could not be drawn: {err}"), path)
-        return
-    finally:
-        plots.close_all()
+        fig = plots.placeholder(f"{Path(path).name} could not be drawn: {err}")
+        data = figure_bytes(fig)
+    plots.close_all()
+    write_bytes(path, data)
     for note in fig.omitted:
         log.warning("%s: %s", Path(path).name, note)
 

@@ -2,11 +2,10 @@
 
 from pathlib import Path
 
-import cv2
 import pandas as pd
 
 from cavrheo.contract import FRAME_COLUMNS
-from cavrheo.io import open_log, write_csv, write_json
+from cavrheo.io import open_log, write_csv, write_json, write_png
 from cavrheo.segment import draw_qc, segment_movie
 from cavrheo.video import MovieError, iter_frames, probe
 
@@ -60,6 +59,6 @@ else:
             um_per_px=um_per_px,
             points_xy=qc.points_xy,
         )
-        cv2.imwrite(str(qc_dir / f"frame_{qc.frame_index:05d}.png"), drawn[:, :, ::-1])
+        write_png(qc_dir / f"frame_{qc.frame_index:05d}.png", drawn[:, :, ::-1])
     write_json(snakemake.output.meta, meta)
 log.info("%s: status %s %s", movie, meta["status"], meta["reason"])

@@ -186,3 +186,29 @@ def test_prefetch_thread_gives_the_same_frames_and_errors(movie, tmp_path):
     assert seen > 0
     with pytest.raises(ValueError, match="prefetch"):
         video.iter_frames(movie, prefetch=-1)
+
+
+def test_folder_of_4k_frames_is_measured(tmp_path):
+    """A folder of 3840x2160 frames (a scientific camera's export) streams and segments:
+    the disk's radius comes back within 1 %."""
+    from cavrheo.segment import segment_movie
+
+    rng = np.random.default_rng(1)
+    height, width = 2160, 3840
+    radii_px = [0, 0, 120, 180, 240, 300]
+    for index, radius in enumerate(radii_px):
+        image = np.full((height, width), 190.0, np.float32) + rng.normal(0, 3, (height, width))
+        if radius:
+            mask = np.zeros((height, width), np.uint8)
+            centre = (width // 2 * 8, height // 2 * 8)
+            cv2.circle(mask, centre, radius * 8, 255, -1, lineType=cv2.LINE_AA, shift=3)
+            image -= mask.astype(np.float32) / 255 * 120
+        cv2.imwrite(str(tmp_path / f"f{index:03d}.png"), np.clip(image, 0, 255).astype(np.uint8))
+    info = video.probe(tmp_path, fps=240.0)
+    assert (info.width, info.height, info.n_frames_reported) == (3840, 2160, 6)
+    result = segment_movie(video.iter_frames(tmp_path), fps=240.0, um_per_px=10.0, n_qc_frames=1)
+    assert result.ok, result.reason
+    detected = result.frames[result.frames["detected"] == 1]
+    assert list(detected["frame"]) == [2, 3, 4, 5]
+    expected_mm = np.array(radii_px[2:]) * 10.0 / 1000.0
+    np.testing.assert_allclose(detected["r_eff_mm"], expected_mm, rtol=0.01)

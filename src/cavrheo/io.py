@@ -39,6 +39,10 @@ def _atomic(path: str | Path, write, *, mode: str = "w", suffix: str = "") -> No
         # mkstemp creates the file 0600; results are meant to be read by the whole lab.
         os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
+    except OSError as err:
+        # A full disk, a quota or a file-size limit: name the file and leave nothing.
+        Path(tmp).unlink(missing_ok=True)
+        raise OSError(err.errno, f"cannot write {path}: {err.strerror or err}") from err
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -80,15 +84,43 @@ def read_json(path: str | Path) -> dict[str, Any]:
         return json.load(handle)
 
 
+def figure_bytes(fig, *, fmt: str = "png", dpi: int = 110) -> bytes:
+    """A matplotlib figure rendered to bytes, without timestamp metadata (deterministic).
+
+    Rendering is where matplotlib raises on data it cannot draw (e.g. a log axis with
+    nothing positive), so a caller can tell a drawing failure from a write failure.
+    """
+    import io
+
+    metadata = {"Software": None} if fmt == "png" else {"CreationDate": None}
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=fmt, dpi=dpi, metadata=metadata)
+    return buffer.getvalue()
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically."""
+    _atomic(path, lambda handle: handle.write(data), mode="wb")
+
+
 def save_figure(fig, path: str | Path, *, dpi: int = 110) -> None:
     """Save a matplotlib figure atomically with no timestamp metadata (deterministic)."""
-    suffix = Path(path).suffix.lstrip(".") or "png"
-    metadata = {"Software": None} if suffix == "png" else {"CreationDate": None}
-    _atomic(
-        path,
-        lambda handle: fig.savefig(handle, format=suffix, dpi=dpi, metadata=metadata),
-        mode="wb",
-    )
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    write_bytes(path, figure_bytes(fig, fmt=fmt, dpi=dpi))
+
+
+def write_png(path: str | Path, image: np.ndarray) -> None:
+    """Write an image as PNG atomically (OpenCV channel order: BGR or gray).
+
+    ``cv2.imwrite`` returns False on a failed write and may leave a partial file; this
+    raises instead (naming the file) and leaves nothing.
+    """
+    import cv2
+
+    ok, encoded = cv2.imencode(".png", image)
+    if not ok:
+        raise ValueError(f"cannot encode {path} as PNG (image {image.shape} {image.dtype})")
+    write_bytes(path, encoded.tobytes())
 
 
 def merge_status(records: Iterable[Mapping[str, Any]]) -> tuple[str, str]:
