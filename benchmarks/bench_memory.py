@@ -3,7 +3,7 @@
 Run by hand (not by pytest), from the repository root:
 
     python benchmarks/bench_memory.py [--frames 1000 10000 144000] [--out results/benchmarks]
-        [--stage decode segment]
+        [--stage decode segment] [--max-segment-frames N]
 
 A 10-minute 240 fps phone movie is 144,000 frames. The movies are made cheaply: one demo
 sample (640x360, a bubble growing and collapsing) is encoded once, then looped by
@@ -114,6 +114,12 @@ def main() -> None:
     parser.add_argument("--frames", type=int, nargs="+", default=[1000, 10000, 144000])
     parser.add_argument("--stage", nargs="+", default=["decode", "segment"])
     parser.add_argument("--out", type=Path, default=Path("results/benchmarks"))
+    parser.add_argument(
+        "--max-segment-frames",
+        type=int,
+        default=None,
+        help="segment only movies up to this length (decode all): a loaded machine",
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -121,6 +127,8 @@ def main() -> None:
         movies = make_movies(Path(tmp), sorted(args.frames))
         for n, movie in movies.items():
             for stage in args.stage:
+                if stage == "segment" and args.max_segment_frames and n > args.max_segment_frames:
+                    continue
                 row = measure(movie, stage, Path(tmp) / f"frames_{n}.csv")
                 row["load_1min"] = os.getloadavg()[0]
                 rows.append(row)

@@ -126,7 +126,8 @@ def fitted_materials_input(wildcards):
 
 
 def per_sample(pattern):
-    return expand(pattern, sample=SAMPLE_IDS)
+    # str.format, not expand(): 12 calls x 1000 samples at every start-up.
+    return [pattern.format(sample=sample) for sample in SAMPLE_IDS]
 
 
 def final_outputs():
