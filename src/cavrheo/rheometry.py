@@ -1,0 +1,884 @@
+"""Cavitation rheometry: each experiment's modulus and viscosity, with uncertainties.
+
+Two measurements per sample, both from the experiment's own data:
+
+1. **Elastic cavitation modulus** ``E_nic`` from the critical pressure ``Pc``.
+2. **Viscosity** ``eta`` (and, where the data identify both, the shear modulus ``mu``)
+   from the pressure balance of the growing bubble: the measured, clock-aligned line
+   pressure against the fitted radius history R(t).
+
+Elastic cavity pressure (incompressible, spherical, thick sphere)
+-----------------------------------------------------------------
+A cavity of stress-free radius A in a sphere of outer radius B (``beta = B/A``) is
+inflated to radius R, hoop stretch at the wall ``lambda = R/A``; the outer surface moves
+to ``lambda_b^3 = 1 + (lambda^3 - 1)/beta^3``. For a strain energy ``W(I1)``, the radial
+equilibrium integrated over the shell gives
+
+    p_el(lambda) = int_{lambda_b}^{lambda} W'(x) / (x^3 - 1) dx,   I1 = 2 x^2 + x^-4.
+
+- ``neo_hookean``, ``W = mu/2 (I1 - 3)``: integrand ``2 mu (x^-2 + x^-5)``, so
+  ``p_el = 2 mu [Phi(lambda) - Phi(lambda_b)]``, ``Phi(x) = -1/x - 1/(4 x^4)``. For
+  ``beta -> inf``: ``mu/2 (5 - 4/lambda - 1/lambda^4)`` (the paper's eq. 15).
+- ``quadratic`` (strain stiffening, the quadratic law of the inertial-cavitation
+  literature), ``W = mu/2 [(I1 - 3) + alpha/2 (I1 - 3)^2]``: integrand
+  ``2 mu [1 + alpha (I1 - 3)] (x^-2 + x^-5)``, so
+  ``p_el = (1 - 3 alpha) p_NH + 2 mu alpha [Psi(lambda) - Psi(lambda_b)]``,
+  ``Psi(x) = 2 x - x^-2 - x^-5/5 - x^-8/8``. mu stays the small-strain shear modulus.
+
+Elastic cavitation criterion
+----------------------------
+``Pc = p_el,crit + 2 gamma / r`` with r the needle inner radius (the nucleating defect,
+A = r) and ``E = 3 mu`` (incompressible).
+
+- ``critical_stretch: instability`` (default, neo-Hookean only): ``p_el,crit`` is the
+  peak of the pressure-stretch curve. For an infinite body it is the limit
+  ``lambda -> inf``, ``5 mu / 2 = 5E/6``: the paper's ``Pc = 5E/6 + 2 gamma / r``. A
+  finite body has a true maximum at a finite stretch (beyond it the shell thins and the
+  pressure falls): ``p_el,crit = c(beta) mu`` with c(5) = 1.595, c(10) = 1.951,
+  c(50) = 2.333, c(inf) = 2.5. With the project's equivalent outer radius B = 7 mm and
+  r = 150 um (beta = 46.7) c = 2.324: **the finite-size correction raises E_nic by 7.6 %**
+  over the paper's infinite-body formula.
+- ``critical_stretch: measured``: ``p_el,crit`` is the largest elastic pressure reached
+  up to the measured stretch at Pc, ``lambda_c = R_peak / r`` (R_peak the last growth
+  radius). This is what a strain-stiffening law needs: the quadratic law has no
+  instability (its pressure rises without bound), so an elastic modulus can only be read
+  at an observed stretch.
+
+So ``E_nic = 3 (Pc - 2 gamma / r) / c``, with standard error ``3 se(Pc) / c`` (gamma and
+the geometry are taken as exact; their uncertainty is a systematic, not a statistical,
+error). ``Pc_elastic`` of a gel is the same relation run forwards with the compression E;
+``pc_excess = Pc - Pc_elastic`` is what the elastic criterion does not explain (the
+viscous contribution in the paper's reading).
+
+Pressure balance of the growing bubble
+--------------------------------------
+With p the measured gauge line pressure (the bubble is fed from the line, so its
+pressure is the line's; the closed-bubble gas law of eq. 16 does not apply and losses in
+the needle are neglected, as in ``cavrheo.rayleigh_plesset``):
+
+    p(t) = mu g(t) + eta h(t) + 2 gamma / R + rho (R Rddot + 1.5 Rdot^2)
+    g = p_el(R / A; beta) / mu,     h = 4 (Rdot / R) (1 - R^3 / b^3),   b^3 = B^3 + R^3 - A^3
+
+(Kelvin-Voigt dashpot in the thick sphere; ``h -> 4 Rdot / R`` for B -> inf). The
+stress-free radius A is the needle radius (``reference: needle``, consistent with the
+criterion) or the growth law's R0 (``reference: growth_r0``, the mechanics stage's
+convention, which makes the elastic term vanish at the first frame). R, Rdot, Rddot come
+from the fitted growth law, the pressure from the aligned log inside the growth window.
+
+The balance is linear in (mu, eta). Weighted least squares (weights ``1/sigma_p^2``, the
+pressure stage's noise estimate) gives
+
+- ``eta`` with mu fixed (from compression or from E_nic, a config choice), its standard
+  error and 95 % interval, and the closure residual (rms of measured - balance);
+- the joint (mu, eta) fit, accepted only where the data identify both: the condition
+  number of the column-normalised weighted design below ``max_condition`` and both 95 %
+  relative half-widths below their limits, otherwise the sample's rheometry is flagged.
+
+Standard errors are scaled by the residual (model error dominates sensor noise) and
+inflated by ``sqrt((1 + rho1) / (1 - rho1))`` for the lag-1 autocorrelation rho1 of the
+residuals (an AR(1) effective sample size), so a smooth misfit is not mistaken for many
+independent samples.
+
+Departures from the paper
+-------------------------
+- The paper's criterion is the infinite-body limit; here the finite sample enters
+  (7.6 % on E_nic at beta = 46.7) and the infinite-body value is reported beside it.
+- The paper takes eta = E''/omega from DMA and never fits it; here it is fitted per
+  experiment from the balance (eq. 14 read as a regression, not a forward model).
+- The paper's eq. 15 uses the growth law's R0 as the stress-free radius; the default
+  here is the needle radius (the cavity nucleates at the needle tip).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike
+
+__all__ = [
+    "ELASTIC_MODELS",
+    "BalanceFit",
+    "BalanceSetup",
+    "CavitationModulus",
+    "balance_columns",
+    "balance_pressure_pa",
+    "cavitation_modulus",
+    "cavity_pressure_pa",
+    "criterion_factor",
+    "elastic_cavitation_pressure_kpa",
+    "fit_balance",
+    "instability",
+    "spherical_vs_axisym",
+    "verification_rows",
+]
+
+ELASTIC_MODELS = ("neo_hookean", "quadratic")
+CRITICAL_STRETCH = ("instability", "measured")
+REFERENCES = ("needle", "growth_r0")
+
+
+# --------------------------------------------------------------------- elastic laws
+
+
+def _check_model(model: str, alpha: float) -> None:
+    if model not in ELASTIC_MODELS:
+        raise ValueError(f"model must be one of {ELASTIC_MODELS}, got {model!r}")
+    if not (np.isfinite(alpha) and alpha >= 0):
+        raise ValueError(f"alpha must be finite and >= 0, got {alpha}")
+
+
+def cavity_pressure_pa(
+    stretch: ArrayLike,
+    mu_pa: float,
+    *,
+    outer_ratio: float = math.inf,
+    model: str = "neo_hookean",
+    alpha: float = 0.0,
+) -> np.ndarray:
+    """Elastic pressure of a thick incompressible sphere at wall hoop stretch ``R/A``.
+
+    Parameters
+    ----------
+    stretch : array_like
+        Hoop stretch at the cavity wall, ``lambda = R/A`` (> 0).
+    mu_pa : float
+        Small-strain shear modulus, Pa.
+    outer_ratio : float, optional
+        ``B/A`` in the reference state (> 1); ``inf`` for an infinite body.
+    model : {"neo_hookean", "quadratic"}
+    alpha : float, optional
+        Stiffening parameter of the quadratic law (>= 0; 0 is neo-Hookean).
+
+    Returns
+    -------
+    ndarray
+        Pa; closed forms in the module docstring.
+    """
+    _check_model(model, alpha)
+    if not outer_ratio > 1:
+        raise ValueError(f"outer_ratio must be > 1, got {outer_ratio}")
+    lam = np.asarray(stretch, dtype=float)
+    if np.any(~(lam > 0)):
+        raise ValueError("stretch must be > 0")
+    lam_b = np.cbrt(1.0 + (lam**3 - 1.0) / outer_ratio**3)
+
+    def phi(x):
+        return -1.0 / x - 0.25 / x**4
+
+    p = 2.0 * mu_pa * (phi(lam) - phi(lam_b))
+    if model == "quadratic" and alpha > 0:
+
+        def psi(x):
+            return 2.0 * x - x**-2 - x**-5 / 5.0 - x**-8 / 8.0
+
+        p = (1.0 - 3.0 * alpha) * p + 2.0 * mu_pa * alpha * (psi(lam) - psi(lam_b))
+    return p
+
+
+def instability(outer_ratio: float) -> tuple[float, float]:
+    """Peak of the neo-Hookean thick-sphere pressure: ``(lambda*, p_max / mu)``.
+
+    ``outer_ratio = inf`` gives ``(inf, 2.5)``: the pressure rises to 5 mu / 2 only in
+    the limit. A finite body peaks at a finite stretch (module docstring).
+    """
+    from scipy.optimize import minimize_scalar
+
+    if not outer_ratio > 1:
+        raise ValueError(f"outer_ratio must be > 1, got {outer_ratio}")
+    if not np.isfinite(outer_ratio):
+        return math.inf, 2.5
+
+    def neg(s):
+        return -float(cavity_pressure_pa(math.exp(s), 1.0, outer_ratio=outer_ratio))
+
+    # The peak lies well inside 1 < lambda < 10 beta (lambda* ~ 0.3 beta at large beta).
+    grid = np.linspace(0.0, math.log(10.0 * outer_ratio), 400)
+    k = int(np.argmin([neg(s) for s in grid]))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    res = minimize_scalar(neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
+    return math.exp(res.x), -float(res.fun)
+
+
+def criterion_factor(
+    *,
+    outer_ratio: float,
+    model: str = "neo_hookean",
+    alpha: float = 0.0,
+    critical_stretch: float | None = None,
+) -> tuple[float, float]:
+    """``c = p_el,crit / mu`` of the cavitation criterion and the stretch it is read at.
+
+    ``critical_stretch=None`` is the neo-Hookean instability (the paper's 5/2 for an
+    infinite body). A number is the measured stretch at Pc: ``c`` is then the largest
+    elastic pressure over ``1 <= lambda <= critical_stretch`` (the instability, if it lies
+    before). The quadratic law has no instability and needs a measured stretch.
+    """
+    _check_model(model, alpha)
+    if critical_stretch is None:
+        if model != "neo_hookean" or alpha > 0:
+            raise ValueError(
+                "the quadratic law has no cavitation instability: give the measured "
+                "critical stretch (rheometry.critical_stretch: measured)"
+            )
+        lam_star, c = instability(outer_ratio)
+        return c, lam_star
+    lam_c = float(critical_stretch)
+    if not (np.isfinite(lam_c) and lam_c > 1):
+        raise ValueError(f"critical_stretch must be finite and > 1, got {critical_stretch}")
+    lam = np.geomspace(1.0, lam_c, 2001)
+    p = cavity_pressure_pa(lam, 1.0, outer_ratio=outer_ratio, model=model, alpha=alpha)
+    k = int(np.argmax(p))
+    if model == "neo_hookean" and alpha == 0 and k < lam.size - 1:
+        lam_star, c = instability(outer_ratio)
+        return c, lam_star
+    return float(p[k]), float(lam[k])
+
+
+@dataclass(frozen=True)
+class CavitationModulus:
+    """Elastic cavitation modulus of one sample (kPa); see :func:`cavitation_modulus`."""
+
+    ok: bool
+    reason: str
+    e_nic_kpa: float = math.nan
+    e_nic_se_kpa: float = math.nan
+    mu_kpa: float = math.nan
+    factor: float = math.nan
+    critical_stretch: float = math.nan
+    surface_kpa: float = math.nan
+    e_nic_infinite_kpa: float = math.nan
+
+    def summary(self) -> dict:
+        return {
+            "e_nic_kpa": self.e_nic_kpa,
+            "e_nic_se_kpa": self.e_nic_se_kpa,
+            "e_nic_infinite_kpa": self.e_nic_infinite_kpa,
+            "criterion_factor": self.factor,
+            "criterion_stretch": self.critical_stretch,
+            "criterion_surface_kpa": self.surface_kpa,
+        }
+
+
+def cavitation_modulus(
+    pc_kpa: float,
+    *,
+    pc_se_kpa: float = math.nan,
+    needle_radius_m: float,
+    outer_radius_m: float | None,
+    surface_tension_n_m: float,
+    model: str = "neo_hookean",
+    alpha: float = 0.0,
+    critical_stretch: float | None = None,
+) -> CavitationModulus:
+    """``E_nic = 3 (Pc - 2 gamma / r) / c(B/r)`` with its standard error (module docstring).
+
+    Parameters
+    ----------
+    pc_kpa, pc_se_kpa : float
+        Critical pressure and its standard error, kPa.
+    needle_radius_m : float
+        Needle inner radius r = the cavity's stress-free radius A, m.
+    outer_radius_m : float or None
+        Outer radius B of the equivalent thick sphere, m (None: infinite body).
+    surface_tension_n_m : float
+    model, alpha, critical_stretch
+        As :func:`criterion_factor`.
+
+    Returns
+    -------
+    CavitationModulus
+        ``ok=False`` with a reason when Pc is missing or does not exceed the surface term.
+    """
+    if not (np.isfinite(needle_radius_m) and needle_radius_m > 0):
+        raise ValueError(f"needle_radius_m must be > 0, got {needle_radius_m}")
+    beta = math.inf if outer_radius_m is None else outer_radius_m / needle_radius_m
+    surface = 2.0 * surface_tension_n_m / needle_radius_m / 1e3
+    if not np.isfinite(pc_kpa):
+        return CavitationModulus(False, "no critical pressure", surface_kpa=surface)
+    try:
+        c, lam = criterion_factor(
+            outer_ratio=beta, model=model, alpha=alpha, critical_stretch=critical_stretch
+        )
+    except ValueError as err:
+        return CavitationModulus(False, f"criterion: {err}", surface_kpa=surface)
+    elastic = pc_kpa - surface
+    if not elastic > 0:
+        return CavitationModulus(
+            False,
+            f"Pc {pc_kpa:.3g} kPa does not exceed the surface term 2 gamma/r = {surface:.3g} kPa",
+            surface_kpa=surface,
+        )
+    se = 3.0 * pc_se_kpa / c if np.isfinite(pc_se_kpa) else math.nan
+    return CavitationModulus(
+        True,
+        "",
+        e_nic_kpa=3.0 * elastic / c,
+        e_nic_se_kpa=se,
+        mu_kpa=elastic / c,
+        factor=c,
+        critical_stretch=lam,
+        surface_kpa=surface,
+        e_nic_infinite_kpa=1.2 * elastic,
+    )
+
+
+def elastic_cavitation_pressure_kpa(
+    e_kpa: float,
+    *,
+    needle_radius_m: float,
+    outer_radius_m: float | None,
+    surface_tension_n_m: float,
+    model: str = "neo_hookean",
+    alpha: float = 0.0,
+    critical_stretch: float | None = None,
+) -> float:
+    """``Pc_elastic = c E / 3 + 2 gamma / r``: the criterion run forwards (kPa)."""
+    beta = math.inf if outer_radius_m is None else outer_radius_m / needle_radius_m
+    c, _ = criterion_factor(
+        outer_ratio=beta, model=model, alpha=alpha, critical_stretch=critical_stretch
+    )
+    return c * e_kpa / 3.0 + 2.0 * surface_tension_n_m / needle_radius_m / 1e3
+
+
+# ------------------------------------------------------------------ pressure balance
+
+
+@dataclass(frozen=True)
+class BalanceSetup:
+    """Geometry and constants of the balance (SI).
+
+    ``reference_radius_m`` is the stress-free cavity radius A; ``outer_radius_m`` the
+    equivalent outer radius B (None: infinite body).
+    """
+
+    reference_radius_m: float
+    outer_radius_m: float | None = 7e-3
+    surface_tension_n_m: float = 0.072
+    density_kg_m3: float = 1000.0
+    model: str = "neo_hookean"
+    alpha: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_model(self.model, self.alpha)
+        if not (np.isfinite(self.reference_radius_m) and self.reference_radius_m > 0):
+            raise ValueError(f"reference_radius_m must be > 0, got {self.reference_radius_m}")
+        if self.outer_radius_m is not None and not self.outer_radius_m > self.reference_radius_m:
+            raise ValueError("outer_radius_m must exceed reference_radius_m")
+
+
+def balance_columns(
+    radius_m: ArrayLike, velocity_m_s: ArrayLike, accel_m_s2: ArrayLike, setup: BalanceSetup
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The balance's regressors: ``g`` (elastic per unit mu), ``h`` (viscous per unit eta,
+    1/s) and the known part (surface + inertia, Pa); module docstring."""
+    r = np.asarray(radius_m, dtype=float)
+    v = np.asarray(velocity_m_s, dtype=float)
+    a = np.asarray(accel_m_s2, dtype=float)
+    if np.any(~(r > 0)):
+        raise ValueError("radius_m must be > 0")
+    big_a = setup.reference_radius_m
+    beta = math.inf if setup.outer_radius_m is None else setup.outer_radius_m / big_a
+    g = cavity_pressure_pa(r / big_a, 1.0, outer_ratio=beta, model=setup.model, alpha=setup.alpha)
+    factor = 1.0
+    if setup.outer_radius_m is not None:
+        factor = 1.0 - r**3 / (setup.outer_radius_m**3 + r**3 - big_a**3)
+    h = 4.0 * v / r * factor
+    known = 2.0 * setup.surface_tension_n_m / r + setup.density_kg_m3 * (r * a + 1.5 * v**2)
+    return g, h, known
+
+
+def balance_pressure_pa(
+    radius_m: ArrayLike,
+    velocity_m_s: ArrayLike,
+    accel_m_s2: ArrayLike,
+    *,
+    mu_pa: float,
+    eta_pa_s: float,
+    setup: BalanceSetup,
+) -> np.ndarray:
+    """Gauge bubble pressure (Pa) the balance needs for a radius history."""
+    g, h, known = balance_columns(radius_m, velocity_m_s, accel_m_s2, setup)
+    return mu_pa * g + eta_pa_s * h + known
+
+
+@dataclass(frozen=True)
+class BalanceFit:
+    """Result of :func:`fit_balance` (kPa, Pa s).
+
+    ``eta_pa_s`` etc. are the fixed-mu fit (``mu_fixed_kpa``); ``*_joint`` the joint fit,
+    whose mu and eta are reported only where ``identified`` (``identify_reason`` says
+    why not otherwise). ``condition_number`` of the column-normalised weighted design;
+    ``*_ci_rel`` the 95 % half-widths over the estimates. ``table`` holds the per-point
+    series (growth time, measured, fixed-mu and joint balance, residuals).
+    """
+
+    ok: bool
+    reason: str
+    n_points: int = 0
+    mu_fixed_kpa: float = math.nan
+    eta_pa_s: float = math.nan
+    eta_se_pa_s: float = math.nan
+    eta_ci95: tuple[float, float] = (math.nan, math.nan)
+    closure_rms_kpa: float = math.nan
+    closure_mean_kpa: float = math.nan
+    mu_joint_kpa: float = math.nan
+    mu_joint_se_kpa: float = math.nan
+    eta_joint_pa_s: float = math.nan
+    eta_joint_se_pa_s: float = math.nan
+    closure_rms_joint_kpa: float = math.nan
+    condition_number: float = math.nan
+    mu_ci_rel: float = math.nan
+    eta_ci_rel: float = math.nan
+    identified: bool = False
+    identify_reason: str = ""
+    se_inflation: float = math.nan
+    noise_sd_kpa: float = math.nan
+    table: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+    def summary(self) -> dict:
+        ident = self.identified
+        return {
+            "eta_fit_pa_s": self.eta_pa_s,
+            "eta_fit_se_pa_s": self.eta_se_pa_s,
+            "eta_fit_ci95_lo_pa_s": self.eta_ci95[0],
+            "eta_fit_ci95_hi_pa_s": self.eta_ci95[1],
+            "mu_fixed_kpa": self.mu_fixed_kpa,
+            "closure_rms_kpa": self.closure_rms_kpa,
+            "closure_mean_kpa": self.closure_mean_kpa,
+            "mu_fit_kpa": self.mu_joint_kpa if ident else math.nan,
+            "mu_fit_se_kpa": self.mu_joint_se_kpa if ident else math.nan,
+            "eta_joint_pa_s": self.eta_joint_pa_s if ident else math.nan,
+            "eta_joint_se_pa_s": self.eta_joint_se_pa_s if ident else math.nan,
+            "mu_joint_unidentified_kpa": math.nan if ident else self.mu_joint_kpa,
+            "closure_rms_joint_kpa": self.closure_rms_joint_kpa,
+            "joint_condition_number": self.condition_number,
+            "joint_mu_ci_rel": self.mu_ci_rel,
+            "joint_eta_ci_rel": self.eta_ci_rel,
+            "joint_identified": self.identified,
+            "joint_reason": self.identify_reason,
+            "balance_n_points": self.n_points,
+            "balance_se_inflation": self.se_inflation,
+        }
+
+
+def _ar1_inflation(resid: np.ndarray) -> float:
+    if resid.size < 4 or not np.any(resid):
+        return 1.0
+    r = resid - resid.mean()
+    rho = float(np.dot(r[1:], r[:-1]) / np.dot(r, r))
+    rho = min(max(rho, 0.0), 0.95)
+    return math.sqrt((1.0 + rho) / (1.0 - rho))
+
+
+def fit_balance(
+    time_s: ArrayLike,
+    pressure_kpa: ArrayLike,
+    radius_m: ArrayLike,
+    velocity_m_s: ArrayLike,
+    accel_m_s2: ArrayLike,
+    *,
+    setup: BalanceSetup,
+    mu_fixed_pa: float,
+    sigma_kpa: float | None = None,
+    max_condition: float = 10.0,
+    max_rel_ci_mu: float = 0.10,
+    max_rel_ci_eta: float = 0.50,
+    min_points: int = 8,
+) -> BalanceFit:
+    """Fit the pressure balance (module docstring) to a measured pressure history.
+
+    Parameters
+    ----------
+    time_s : array_like
+        Growth time of each pressure sample, s (0 = first frame with the bubble).
+    pressure_kpa : array_like
+        Measured gauge pressure, kPa; NaN samples are left out.
+    radius_m, velocity_m_s, accel_m_s2 : array_like
+        R, Rdot, Rddot at those times (the fitted growth law).
+    setup : BalanceSetup
+    mu_fixed_pa : float
+        Shear modulus of the fixed-mu fit, Pa (NaN: only the joint fit).
+    sigma_kpa : float, optional
+        Pressure noise sd (weights ``1/sigma^2``; one value: every sample alike).
+    max_condition, max_rel_ci_mu, max_rel_ci_eta : float
+        Identification limits of the joint fit.
+    min_points : int
+        Fewest pressure samples accepted.
+
+    Returns
+    -------
+    BalanceFit
+    """
+    from scipy import stats
+
+    t = np.asarray(time_s, dtype=float)
+    p = np.asarray(pressure_kpa, dtype=float) * 1e3
+    r = np.asarray(radius_m, dtype=float)
+    v = np.asarray(velocity_m_s, dtype=float)
+    a = np.asarray(accel_m_s2, dtype=float)
+    if not (t.shape == p.shape == r.shape == v.shape == a.shape):
+        raise ValueError("time, pressure, radius, velocity and acceleration differ in shape")
+    good = np.isfinite(t) & np.isfinite(p) & np.isfinite(r) & np.isfinite(v) & np.isfinite(a)
+    good &= r > 0
+    n = int(good.sum())
+    if n < min_points:
+        return BalanceFit(
+            False, f"{n} pressure samples in the growth window (need {min_points})", n
+        )
+    t, p, r, v, a = t[good], p[good], r[good], v[good], a[good]
+    g, h, known = balance_columns(r, v, a, setup)
+    sigma = float(sigma_kpa) * 1e3 if sigma_kpa and np.isfinite(sigma_kpa) else 1.0
+    w = np.full(n, 1.0 / sigma**2)
+    sw = np.sqrt(w)
+    y = p - known
+
+    out: dict = {"n_points": n, "noise_sd_kpa": sigma / 1e3 if sigma_kpa else math.nan}
+    table = pd.DataFrame(
+        {
+            "time_ms": t * 1e3,
+            "pressure_kpa": p / 1e3,
+            "elastic_per_mu": g,
+            "viscous_per_eta_1_s": h,
+            "known_kpa": known / 1e3,
+        }
+    )
+    # Fixed mu: one regressor.
+    mu_fixed = float(mu_fixed_pa)
+    reason = ""
+    if np.isfinite(mu_fixed) and mu_fixed > 0:
+        yf = y - mu_fixed * g
+        hh = float(np.sum(w * h * h))
+        if hh > 0:
+            eta = float(np.sum(w * h * yf) / hh)
+            resid = yf - eta * h
+            s2 = float(np.sum(w * resid**2) / max(n - 1, 1))
+            infl = _ar1_inflation(resid)
+            se = math.sqrt(s2 / hh) * infl
+            tq = float(stats.t.ppf(0.975, max(n - 1, 1)))
+            out.update(
+                mu_fixed_kpa=mu_fixed / 1e3,
+                eta_pa_s=eta,
+                eta_se_pa_s=se,
+                eta_ci95=(eta - tq * se, eta + tq * se),
+                closure_rms_kpa=float(np.sqrt(np.mean(resid**2))) / 1e3,
+                closure_mean_kpa=float(np.mean(resid)) / 1e3,
+                se_inflation=infl,
+            )
+            table["balance_fixed_kpa"] = (p - resid) / 1e3
+            table["residual_fixed_kpa"] = resid / 1e3
+        else:
+            reason = "no bubble growth in the window (Rdot = 0): eta not identified"
+    else:
+        reason = "no fixed shear modulus: only the joint fit"
+
+    # Joint (mu, eta).
+    x = np.column_stack([g, h]) * sw[:, None]
+    yw = y * sw
+    norms = np.linalg.norm(x, axis=0)
+    ident, why = False, ""
+    if np.all(norms > 0):
+        xn = x / norms
+        cond = float(np.linalg.cond(xn))
+        coef, *_ = np.linalg.lstsq(x, yw, rcond=None)
+        resid_w = yw - x @ coef
+        resid = resid_w / sw
+        s2 = float(np.sum(resid_w**2) / max(n - 2, 1))
+        infl = _ar1_inflation(resid)
+        cov = np.linalg.pinv(x.T @ x) * s2 * infl**2
+        se_mu, se_eta = (float(math.sqrt(max(c, 0.0))) for c in np.diag(cov))
+        tq = float(stats.t.ppf(0.975, max(n - 2, 1)))
+        mu_j, eta_j = float(coef[0]), float(coef[1])
+        rel_mu = tq * se_mu / abs(mu_j) if mu_j else math.inf
+        rel_eta = tq * se_eta / abs(eta_j) if eta_j else math.inf
+        problems = []
+        if not cond <= max_condition:
+            problems.append(f"condition number {cond:.3g} > {max_condition:g}")
+        if not rel_mu <= max_rel_ci_mu:
+            problems.append(f"mu 95 % half-width {100 * rel_mu:.3g} % > {100 * max_rel_ci_mu:g} %")
+        if not rel_eta <= max_rel_ci_eta:
+            problems.append(
+                f"eta 95 % half-width {100 * rel_eta:.3g} % > {100 * max_rel_ci_eta:g} %"
+            )
+        if mu_j <= 0 or eta_j < 0:
+            problems.append(f"unphysical joint fit (mu {mu_j / 1e3:.3g} kPa, eta {eta_j:.3g} Pa s)")
+        ident = not problems
+        why = "; ".join(problems)
+        out.update(
+            mu_joint_kpa=mu_j / 1e3,
+            mu_joint_se_kpa=se_mu / 1e3,
+            eta_joint_pa_s=eta_j,
+            eta_joint_se_pa_s=se_eta,
+            closure_rms_joint_kpa=float(np.sqrt(np.mean(resid**2))) / 1e3,
+            condition_number=cond,
+            mu_ci_rel=rel_mu,
+            eta_ci_rel=rel_eta,
+        )
+        table["balance_joint_kpa"] = (p - resid) / 1e3
+        table["residual_joint_kpa"] = resid / 1e3
+    else:
+        why = "a regressor vanishes in the window: mu and eta not identified"
+    ok = np.isfinite(out.get("eta_pa_s", math.nan)) or ident
+    return BalanceFit(
+        bool(ok),
+        reason if not ok else "",
+        identified=ident,
+        identify_reason=why,
+        table=table,
+        **out,
+    )
+
+
+# --------------------------------------------------------- where sphericity is weak
+
+
+def spherical_vs_axisym(
+    mechanics_table: pd.DataFrame,
+    aspect_ratio: ArrayLike,
+    *,
+    material,
+    outer_radius_m: float | None,
+    velocity_m_s: ArrayLike | None = None,
+    ar_threshold: float = 1.2,
+) -> tuple[pd.DataFrame, dict]:
+    """The mechanics stage's FE wall stress against the spherical thick-sphere closed form.
+
+    Parameters
+    ----------
+    mechanics_table : DataFrame
+        ``results/mechanics/{sample}.csv`` (contract columns).
+    aspect_ratio : array_like
+        AR at each of its time steps (the smoothed AR the FE was driven with).
+    material : cavrheo.mechanics.Material
+        The constants the mechanics stage used.
+    outer_radius_m : float or None
+        Outer radius of the thick sphere, m.
+    velocity_m_s : array_like, optional
+        dR/dt at the steps (default: finite differences).
+    ar_threshold : float
+        AR above which the spherical balance is suspected.
+
+    Returns
+    -------
+    table : DataFrame
+        ``time_ms``, ``ar``, ``fe_wall_stress_kpa``, ``sphere_wall_stress_kpa``,
+        ``sphere_minus_fe_rel`` (over the peak FE wall stress).
+    summary : dict
+        ``sphere_vs_axisym_rel_ar_gt`` / ``_ar_le`` (largest |relative difference| where
+        AR > threshold / <= threshold), ``n_steps_ar_gt``, ``ar_threshold``,
+        ``sphere_vs_axisym_model``; NaN unless the level is ``fe_axisym`` (the other
+        levels are spherical themselves).
+    """
+    from cavrheo.mechanics import closed_form_history
+
+    model = str(mechanics_table["model"].iloc[0]) if len(mechanics_table) else "none"
+    summary = {
+        "sphere_vs_axisym_model": model,
+        "ar_threshold": ar_threshold,
+        "sphere_vs_axisym_rel_ar_gt": math.nan,
+        "sphere_vs_axisym_rel_ar_le": math.nan,
+        "n_steps_ar_gt": 0,
+    }
+    empty = pd.DataFrame(
+        columns=["time_ms", "ar", "fe_wall_stress_kpa", "sphere_wall_stress_kpa",
+                 "sphere_minus_fe_rel"]
+    )  # fmt: skip
+    if len(mechanics_table) < 3 or model != "fe_axisym":
+        return empty, summary
+    t = mechanics_table["time_ms"].to_numpy(float) / 1e3
+    radius = mechanics_table["radius_mm"].to_numpy(float) / 1e3
+    fe = mechanics_table["wall_stress_elastic_kpa"].to_numpy(float) + mechanics_table[
+        "wall_stress_viscous_kpa"
+    ].to_numpy(float)
+    ar = np.asarray(aspect_ratio, dtype=float)
+    if ar.shape != t.shape or not np.all(np.isfinite(radius)):
+        return empty, summary
+    el, vi = closed_form_history(
+        t, radius, material=material, outer_radius_m=outer_radius_m, velocity_m_s=velocity_m_s
+    )
+    sphere = (el + vi) / 1e3
+    peak = float(np.nanmax(np.abs(fe))) if np.any(np.isfinite(fe)) else math.nan
+    rel = (sphere - fe) / peak if peak and np.isfinite(peak) else np.full_like(fe, np.nan)
+    table = pd.DataFrame(
+        {
+            "time_ms": t * 1e3,
+            "ar": ar,
+            "fe_wall_stress_kpa": fe,
+            "sphere_wall_stress_kpa": sphere,
+            "sphere_minus_fe_rel": rel,
+        }
+    )
+    finite = np.isfinite(rel)
+    high = finite & (ar > ar_threshold)
+    low = finite & (ar <= ar_threshold)
+    summary.update(
+        sphere_vs_axisym_rel_ar_gt=float(np.max(np.abs(rel[high]))) if high.any() else math.nan,
+        sphere_vs_axisym_rel_ar_le=float(np.max(np.abs(rel[low]))) if low.any() else math.nan,
+        n_steps_ar_gt=int(high.sum()),
+    )
+    return table, summary
+
+
+# ------------------------------------------------------------------- verification
+
+
+def _row(check, expected, got, model, cpu_s, unit="Pa", note=""):
+    rel = abs(got - expected) / abs(expected) if expected != 0 else abs(got)
+    return {
+        "check": check,
+        "expected": float(expected),
+        "got": float(got),
+        "rel_error": float(rel),
+        "model": model,
+        "cpu_s": float(cpu_s),
+        "unit": unit,
+        "note": note,
+    }
+
+
+def _fe_pressure(stretch, outer_ratio, *, n_elements, bulk_ratio=1e4, r0=1e-3, mu=1000.0):
+    """1D FE elastic cavity pressure over mu along a stretch history (quasi-static)."""
+    from cavrheo.fe_cavity import solve_history, sphere_1d
+    from cavrheo.mechanics import Material
+
+    lam = np.asarray(stretch, dtype=float)
+    disc = sphere_1d(r0, outer_ratio * r0, n_elements=n_elements)
+    t = np.linspace(0.0, 1.0, lam.size)
+    a = r0 * lam
+    res = solve_history(
+        disc, Material(mu_pa=mu, bulk_ratio=bulk_ratio).law(), t, a, np.ones_like(a),
+        np.gradient(a, t),
+    )  # fmt: skip
+    if not res.ok:
+        raise RuntimeError(res.reason)
+    return res.wall_stress_elastic_pa / mu, disc.description
+
+
+def _peak(x, y):
+    """Vertex of the parabola through the largest sample and its neighbours."""
+    k = int(np.clip(np.argmax(y), 1, y.size - 2))
+    c = np.polyfit(x[k - 1 : k + 2], y[k - 1 : k + 2], 2)
+    return float(c[2] - c[1] ** 2 / (4.0 * c[0])) if c[0] < 0 else float(y[k])
+
+
+def _growth(r0, r1, tau, t):
+    u = np.exp(-t / tau)
+    return r0 + r1 * (1 - u), r1 / tau * u, -r1 / tau**2 * u
+
+
+def verification_rows(*, quick: bool = True) -> pd.DataFrame:
+    """Checks of the criterion and of the balance fit (mechanics verification format).
+
+    Rows: the paper's E and VE criterion numbers; the criterion's lambda -> inf limit
+    5 mu / 2 against the 1D FE (Richardson extrapolation of lambda = 10, 20 in a
+    B/A = 1e4 body); the finite-size instability pressure against the peak of the 1D FE
+    pressure-stretch curve at B/A = 5, 10, 50; eta (and mu) recovery on a closed-form
+    balance history with sensor-like noise, and on a pressure history computed by the 1D
+    FE (viscous Kelvin-Voigt gel, A = 150 um, B = 7 mm).
+    """
+    rows = []
+    n_el = 24 if quick else 48
+    gamma, r_needle = 0.072, 150e-6
+    for gel, pc, expected, note in (
+        ("e", 11.39, 12.5, "issue: ~12.5 kPa (compression 12.58)"),
+        ("ve", 14.85, 16.7, "issue: ~16.7 kPa (compression 13.09; the excess is viscous)"),
+    ):
+        start = time.process_time()
+        res = cavitation_modulus(
+            pc, needle_radius_m=r_needle, outer_radius_m=None, surface_tension_n_m=gamma
+        )
+        rows.append(
+            _row(
+                f"criterion_infinite_body_{gel}_gel_pc_{pc:g}kpa",
+                expected,
+                res.e_nic_kpa,
+                "closed_form",
+                time.process_time() - start,
+                unit="kPa",
+                note=f"E = 6/5 (Pc - 2 gamma/r), gamma 0.072 N/m, r 150 um; {note}",
+            )
+        )
+
+    # lambda -> inf: p = 5/2 mu - 2 mu / lambda + O(lambda^-4), so 2 p(20) - p(10).
+    start = time.process_time()
+    lam = np.r_[np.geomspace(1.0, 10.0, 24), np.geomspace(10.0, 20.0, 8)[1:]]
+    p, desc = _fe_pressure(lam, 1e4, n_elements=48, bulk_ratio=1e5)
+    i10, i20 = int(np.argmin(abs(lam - 10))), int(np.argmin(abs(lam - 20)))
+    rows.append(
+        _row(
+            "criterion_limit_5mu_over_2_fe_1d",
+            2.5,
+            2.0 * p[i20] - p[i10],
+            "fe_1d",
+            time.process_time() - start,
+            unit="1 (p/mu)",
+            note=f"Richardson 2 p(20) - p(10); {desc}, kappa/mu 1e5",
+        )
+    )
+    for beta in (5.0, 10.0, 50.0):
+        start = time.process_time()
+        lam_star, c = instability(beta)
+        lam = np.geomspace(1.0, 3.0 * lam_star, 40)
+        p, desc = _fe_pressure(lam, beta, n_elements=n_el)
+        rows.append(
+            _row(
+                f"finite_size_criterion_b_over_a_{beta:g}_fe_1d",
+                c,
+                _peak(np.log(lam), p),
+                "fe_1d",
+                time.process_time() - start,
+                unit="1 (p/mu)",
+                note=f"peak of p(lambda) at lambda* = {lam_star:.4g}; {desc}",
+            )
+        )
+
+    # eta recovery on closed-form balance histories (E 500 ul/min-like growth).
+    setup = BalanceSetup(reference_radius_m=r_needle, outer_radius_m=7e-3)
+    mu, eta = 4190.0, 6.0
+    t = np.arange(0.0, 0.11, 1.0 / 500.0)
+    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    exact = balance_pressure_pa(r, v, a, mu_pa=mu, eta_pa_s=eta, setup=setup) / 1e3
+    rng = np.random.default_rng(11)
+    for label, noise in (("noise_free", 0.0), ("noise_0.1kpa", 0.1)):
+        start = time.process_time()
+        measured = exact + rng.normal(0.0, noise, t.size) if noise else exact
+        fit = fit_balance(t, measured, r, v, a, setup=setup, mu_fixed_pa=mu,
+                          sigma_kpa=noise or None)  # fmt: skip
+        cpu = time.process_time() - start
+        note = f"{t.size} samples at 500 Hz, mu 4.19 kPa, eta 6 Pa s, {label}"
+        rows.append(_row(f"eta_recovery_balance_{label}", eta, fit.eta_pa_s, "closed_form",
+                         cpu, unit="Pa s", note="mu fixed; " + note))  # fmt: skip
+        rows.append(_row(f"eta_joint_recovery_balance_{label}", eta, fit.eta_joint_pa_s,
+                         "closed_form", cpu, unit="Pa s", note="joint fit; " + note))  # fmt: skip
+        rows.append(_row(f"mu_joint_recovery_balance_{label}", mu / 1e3, fit.mu_joint_kpa,
+                         "closed_form", cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
+
+    # The same history computed by the 1D FE: A = 150 um grown to R0, then the growth law.
+    from cavrheo.fe_cavity import solve_history, sphere_1d
+    from cavrheo.mechanics import Material
+
+    start = time.process_time()
+    t_pre = np.linspace(-0.02, 0.0, 12)[:-1]
+    r_pre = r_needle + (0.87e-3 - r_needle) * np.sin(0.5 * np.pi * (t_pre + 0.02) / 0.02) ** 2
+    v_pre = np.gradient(r_pre, t_pre)
+    t_fe = np.r_[t_pre, t[::2]]
+    r_fe = np.r_[r_pre, r[::2]]
+    v_fe = np.r_[v_pre, v[::2]]
+    disc = sphere_1d(r_needle, 7e-3, n_elements=n_el)
+    law = Material(mu_pa=mu, eta_pa_s=eta).law()
+    res = solve_history(disc, law, t_fe, r_fe, np.ones_like(r_fe), v_fe)
+    grow = t_fe >= 0
+    p_fe = (res.wall_stress_elastic_pa + res.wall_stress_viscous_pa)[grow]
+    _, _, known = balance_columns(r_fe[grow], v_fe[grow], a[::2], setup)
+    fit = fit_balance(t_fe[grow], (p_fe + known) / 1e3, r_fe[grow], v_fe[grow], a[::2],
+                      setup=setup, mu_fixed_pa=mu)  # fmt: skip
+    cpu = time.process_time() - start
+    note = f"FE pressure history ({disc.description}), mu fixed 4.19 kPa"
+    rows.append(_row("eta_recovery_fe_1d_history", eta, fit.eta_pa_s, "fe_1d", cpu,
+                     unit="Pa s", note=note))  # fmt: skip
+    rows.append(_row("mu_joint_recovery_fe_1d_history", mu / 1e3, fit.mu_joint_kpa, "fe_1d",
+                     cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
+    return pd.DataFrame(rows)
