@@ -9,6 +9,7 @@
 #   kinetics      growth-law fit, AR turn, GVG minimum
 #   summary       per-sample scalars: Gc, lengths, Deborah number, R_min
 #   mechanics     material fits, RP terms, FE wall stresses, verification
+#   rheometry     E_nic from Pc; eta (and mu) from the pressure balance; sphericity
 #   tables        samples.csv, qc.csv, tables 3 and 4
 #   figures       figures and QC montage for the report
 
@@ -24,6 +25,7 @@ include: "workflow/rules/align.smk"
 include: "workflow/rules/kinetics.smk"
 include: "workflow/rules/summary.smk"
 include: "workflow/rules/mechanics.smk"
+include: "workflow/rules/rheometry.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
 

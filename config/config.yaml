@@ -25,6 +25,11 @@ demo:
   gels: [E, VE]
   rates_ul_min: [500, 1000, 2000, 4000, 6000, 8000]
   batches: [1, 2, 3]
+  # Pressure log during growth: ramp (a ramp and concave plateau to Table 3's Pc, not a
+  # solution of any balance) or balance (the spherical pressure balance of
+  # cavrheo.rheometry with each sample's known mu and eta: a demo the balance fit can be
+  # checked on; Pc is then the balance pressure at the collapse).
+  pressure_model: ramp
 
 # Camera defaults, used where samples.tsv leaves fps / um_per_px empty.
 camera:
@@ -123,3 +128,32 @@ mechanics:
   # the real cylinder within ~1 % for the paper's bubbles (docs/notes/mechanics.md);
   # half the height (5 mm) is 6-14 % too soft.
   outer_radius_mm: 7.0
+
+# Cavitation rheometry (cavrheo.rheometry): E_nic from Pc, eta (and mu) from the pressure
+# balance of the growing bubble. Results are extra columns of samples.csv and Table 5.
+rheometry:
+  # Elastic law of the criterion and the balance: neo_hookean or quadratic (strain
+  # stiffening W = mu/2 [(I1 - 3) + alpha/2 (I1 - 3)^2]).
+  elastic_model: neo_hookean
+  # Stiffening parameter alpha of the quadratic law (dimensionless, >= 0).
+  quadratic_alpha: 0.0
+  # Where the criterion reads the elastic pressure: instability (peak of the
+  # pressure-stretch curve; 5 mu/2 for an infinite body; neo-Hookean only) or measured
+  # (up to the stretch R_peak / needle radius at Pc; required by the quadratic law).
+  critical_stretch: instability
+  # Stress-free cavity radius of the balance: growth_r0 (the growth law's R0, the
+  # paper's eq. 15 and the mechanics stage) or needle (the needle inner radius).
+  reference: growth_r0
+  # Shear modulus of the fixed-mu eta fit: compression (E/3, configured or fitted E) or
+  # e_nic (this sample's E_nic / 3).
+  mu_source: compression
+  # The joint (mu, eta) fit is kept only where the column-normalised design's condition
+  # number is below max_condition and the 95 % half-widths over the estimates are below
+  # max_rel_ci_mu and max_rel_ci_eta (fractions); otherwise the sample is flagged.
+  max_condition: 10.0
+  max_rel_ci_mu: 0.10
+  max_rel_ci_eta: 0.50
+  # Aspect ratio above which the spherical balance is compared with the axisymmetric FE.
+  ar_threshold: 1.2
+  # Fewest pressure samples in the growth window for a balance fit.
+  min_points: 8

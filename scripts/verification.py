@@ -1,10 +1,15 @@
-"""Closed-form checks and convergence studies of the mechanics hierarchy."""
+"""Closed-form checks and convergence studies of the mechanics hierarchy and of the
+cavitation rheometry (criterion limits, finite size, balance recovery)."""
+
+import pandas as pd
 
 from cavrheo.io import open_log, write_csv
 from cavrheo.mechanics import verification_table
+from cavrheo.rheometry import verification_rows
 
 log = open_log(snakemake.log[0], "verification")
 table = verification_table(quick=True, outer_radius_m=snakemake.params.outer_radius_mm * 1e-3)
+table = pd.concat([table, verification_rows(quick=True)], ignore_index=True)
 write_csv(snakemake.output[0], table)
 worst = table["rel_error"].abs().max()
 log.info("%d checks, worst relative error %.3g", len(table), worst)

@@ -424,3 +424,121 @@ def montage(images: Sequence[np.ndarray], labels: Sequence[str], *, ncols: int =
         ax.set_title(label, fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def _finite_xy(x, y):
+    x = pd.to_numeric(pd.Series(x), errors="coerce").to_numpy(float)
+    y = pd.to_numeric(pd.Series(y), errors="coerce").to_numpy(float)
+    keep = np.isfinite(x) & np.isfinite(y)
+    return x[keep], y[keep]
+
+
+def rheometry_vs_rate(samples: pd.DataFrame, references: Mapping[str, Mapping[str, float]]):
+    """E_nic and eta_fit (and the joint mu_fit as 3 mu) against rate, per gel, with the
+    compression E and the DMA viscosity as horizontal lines.
+
+    ``references``: gel -> ``{"e_kpa": ..., "eta_pa_s": ...}``. NaN or missing values
+    are left out; a panel without any value says so.
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    panels = (
+        (axes[0], "e_nic_kpa", "e_nic_se_kpa", "e_kpa", "E (kPa)"),
+        (axes[1], "eta_fit_pa_s", "eta_fit_se_pa_s", "eta_pa_s", "viscosity (Pa s)"),
+    )
+    gels = list(dict.fromkeys(samples["gel"])) if "gel" in samples else []
+    for ax, column, se_column, ref_key, label in panels:
+        drawn = False
+        for index, gel in enumerate(gels):
+            colour = _colour(gel, index)
+            rows = samples[samples["gel"] == gel]
+            if column in rows:
+                x, y = _finite_xy(rows["rate_ul_min"], rows[column])
+                se = pd.to_numeric(rows.get(se_column), errors="coerce")
+                if len(x):
+                    se_v = se.to_numpy(float) if se is not None else None
+                    keep = np.isfinite(pd.to_numeric(rows[column], errors="coerce")).to_numpy()
+                    keep &= np.isfinite(pd.to_numeric(rows["rate_ul_min"], errors="coerce"))
+                    yerr = None if se_v is None else np.nan_to_num(se_v[keep])
+                    ax.errorbar(x, y, yerr=yerr, fmt="o", ms=4, color=colour, label=f"{gel}")
+                    drawn = True
+            if column == "e_nic_kpa" and "mu_fit_kpa" in rows:
+                x, y = _finite_xy(rows["rate_ul_min"], rows["mu_fit_kpa"])
+                if len(x):
+                    ax.plot(x, 3.0 * y, "s", mfc="none", color=colour, label=f"{gel} 3 mu_fit")
+                    drawn = True
+            ref = (references.get(gel) or {}).get(ref_key)
+            if ref is not None and np.isfinite(ref):
+                name = "compression" if ref_key == "e_kpa" else "DMA"
+                ax.axhline(ref, color=colour, ls="--", lw=1, label=f"{gel} {name}")
+        if not drawn:
+            _empty(ax)
+        ax.set_xscale("log")
+        ax.set_xlabel("inflation rate (µl/min)")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
+    axes[0].set_title("E_nic from Pc (finite-size criterion)", fontsize=9)
+    axes[1].set_title("eta from the pressure balance (mu fixed)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def balance_closure(samples: pd.DataFrame, balances: Mapping[str, pd.DataFrame]):
+    """Measured pressure against the fitted balance (mu fixed), every sample, and the
+    residuals against growth time."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    drawn = False
+    for index, (_, row) in enumerate(samples.iterrows()):
+        table = balances.get(row["sample"])
+        if table is None or not len(table) or "balance_fixed_kpa" not in table:
+            continue
+        colour = _colour(row["gel"], index)
+        axes[0].plot(table["balance_fixed_kpa"], table["pressure_kpa"], ".", ms=2, color=colour)
+        axes[1].plot(table["time_ms"], table["residual_fixed_kpa"], "-", lw=0.7, color=colour)
+        drawn = True
+    if not drawn:
+        _empty(axes[0])
+        _empty(axes[1])
+    else:
+        lo, hi = axes[0].get_xlim()
+        axes[0].plot([lo, hi], [lo, hi], "k--", lw=0.8)
+    for index, gel in enumerate(dict.fromkeys(samples.get("gel", []))):
+        axes[0].plot([], [], ".", color=_colour(gel, index), label=gel)
+    if drawn:
+        axes[0].legend(fontsize=7)
+    axes[0].set_xlabel("balance, fitted eta (kPa)")
+    axes[0].set_ylabel("measured pressure (kPa)")
+    axes[1].set_xlabel("growth time (ms)")
+    axes[1].set_ylabel("measured - balance (kPa)")
+    axes[1].axhline(0.0, color="k", lw=0.8)
+    fig.tight_layout()
+    return fig
+
+
+def sphere_vs_axisym(
+    samples: pd.DataFrame, tables: Mapping[str, pd.DataFrame], *, ar_threshold: float = 1.2
+):
+    """Spherical thick-sphere wall stress minus the axisymmetric FE (over its peak)
+    against the cavity aspect ratio, every time step of every sample."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    drawn = False
+    for index, (_, row) in enumerate(samples.iterrows()):
+        table = tables.get(row["sample"])
+        if table is None or not len(table) or "sphere_minus_fe_rel" not in table:
+            continue
+        x, y = _finite_xy(table["ar"], table["sphere_minus_fe_rel"])
+        if len(x):
+            ax.plot(x, 100.0 * y, ".", ms=3, color=_colour(row["gel"], index), alpha=0.7)
+            drawn = True
+    if not drawn:
+        _empty(ax, "no fe_axisym sample")
+    ax.axvline(ar_threshold, color="k", ls="--", lw=0.8, label=f"AR = {ar_threshold:g}")
+    for index, gel in enumerate(dict.fromkeys(samples.get("gel", []))):
+        ax.plot([], [], ".", color=_colour(gel, index), label=gel)
+    ax.legend(fontsize=7)
+    ax.set_xlabel("aspect ratio (smoothed)")
+    ax.set_ylabel("sphere - axisymmetric FE (% of peak FE wall stress)")
+    fig.tight_layout()
+    return fig

@@ -105,7 +105,9 @@ __all__ = [
     "BalanceSetup",
     "CavitationModulus",
     "balance_columns",
+    "analyse_sample",
     "balance_pressure_pa",
+    "check_options",
     "cavitation_modulus",
     "cavity_pressure_pa",
     "criterion_factor",
@@ -882,3 +884,234 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
     rows.append(_row("mu_joint_recovery_fe_1d_history", mu / 1e3, fit.mu_joint_kpa, "fe_1d",
                      cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
     return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------ one experiment
+
+DEFAULT_OPTIONS = {
+    "elastic_model": "neo_hookean",
+    "quadratic_alpha": 0.0,
+    "critical_stretch": "instability",
+    "reference": "growth_r0",
+    "mu_source": "compression",
+    "max_condition": 10.0,
+    "max_rel_ci_mu": 0.10,
+    "max_rel_ci_eta": 0.50,
+    "ar_threshold": 1.2,
+    "min_points": 8,
+}
+
+
+def _num(value) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        return math.nan
+    return out if math.isfinite(out) else math.nan
+
+
+def check_options(options: dict | None) -> dict:
+    """The rheometry options merged over :data:`DEFAULT_OPTIONS`; ValueError naming the
+    key for an unknown key or an inconsistent combination."""
+    opts = dict(DEFAULT_OPTIONS)
+    for key, value in (options or {}).items():
+        if key not in DEFAULT_OPTIONS:
+            raise ValueError(f"rheometry.{key}: unknown key (known: {sorted(DEFAULT_OPTIONS)})")
+        opts[key] = value
+    _check_model(opts["elastic_model"], float(opts["quadratic_alpha"]))
+    if opts["critical_stretch"] not in CRITICAL_STRETCH:
+        raise ValueError(f"rheometry.critical_stretch must be one of {CRITICAL_STRETCH}")
+    if opts["reference"] not in REFERENCES:
+        raise ValueError(f"rheometry.reference must be one of {REFERENCES}")
+    if opts["mu_source"] not in ("compression", "e_nic"):
+        raise ValueError("rheometry.mu_source must be 'compression' or 'e_nic'")
+    if opts["elastic_model"] == "quadratic" and opts["critical_stretch"] == "instability":
+        raise ValueError(
+            "rheometry.critical_stretch: the quadratic law has no cavitation instability; "
+            "use 'measured' with elastic_model: quadratic"
+        )
+    return opts
+
+
+def analyse_sample(
+    *,
+    pressure_table: pd.DataFrame,
+    pressure_meta: dict,
+    kinetics: dict,
+    align: dict,
+    frames: pd.DataFrame,
+    mechanics_table: pd.DataFrame,
+    gel: dict,
+    needle_radius_m: float,
+    outer_radius_m: float | None,
+    options: dict | None = None,
+    fitted: dict | None = None,
+) -> tuple[dict, pd.DataFrame, pd.DataFrame]:
+    """Criterion, balance fit and sphericity check of one experiment.
+
+    Parameters
+    ----------
+    pressure_table, pressure_meta
+        ``results/pressure/{sample}.csv`` and its JSON (``pc_kpa``, ``pc_se_kpa``,
+        ``noise_sd_kpa``).
+    kinetics, align
+        The growth fit and the clock alignment records.
+    frames, mechanics_table
+        ``results/frames/{sample}.csv`` and ``results/mechanics/{sample}.csv``.
+    gel : dict
+        The gel's config entry (``youngs_modulus_kpa``, ``c10_kpa``, ``viscosity_pa_s``,
+        ``surface_tension_n_m``, ``density_kg_m3``, ``prony``).
+    needle_radius_m, outer_radius_m : float
+        Needle inner radius (criterion, and the ``needle`` reference) and the equivalent
+        outer radius of the sample.
+    options : dict
+        ``rheometry:`` config block (:data:`DEFAULT_OPTIONS`).
+    fitted : dict, optional
+        Fitted materials of this gel (``c10_kpa``): the compression modulus then comes
+        from the fit, not from the config.
+
+    Returns
+    -------
+    record : dict
+        ``rheometry_status`` (``ok`` / ``flagged``), ``rheometry_reason`` and the values
+        (kPa, Pa s) that go into samples.csv.
+    balance : DataFrame
+        Per pressure sample in the growth window (:class:`BalanceFit` ``table``).
+    sphericity : DataFrame
+        :func:`spherical_vs_axisym` table.
+    """
+    from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
+    from cavrheo.mechanics import Material
+    from cavrheo.window import growth_frames, smooth_aspect_ratio
+
+    opts = check_options(options)
+    reasons: list[str] = []
+    gamma = float(gel.get("surface_tension_n_m", 0.072))
+    c10 = _num((fitted or {}).get("c10_kpa"))
+    e_comp = 6.0 * c10 if np.isfinite(c10) else float(gel["youngs_modulus_kpa"])
+    record: dict = {
+        "rheometry_status": "ok",
+        "rheometry_reason": "",
+        "elastic_model": opts["elastic_model"],
+        "balance_reference": opts["reference"],
+        "mu_source": opts["mu_source"],
+        "e_compression_kpa": e_comp,
+    }
+    r0, r1, tau = (_num(kinetics.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms"))
+    nu = _num(kinetics.get("nu"))
+    nu = nu if np.isfinite(nu) else 1.0
+    n_frames = int(_num(kinetics.get("n_growth_frames")) or 0) if kinetics else 0
+    n_frames = n_frames if n_frames > 0 else 0
+    fps = math.nan
+    if len(frames) > 1:
+        fps = 1.0 / float(np.median(np.diff(frames["time_s"].to_numpy(float))))
+    has_growth = np.isfinite(r0) and np.isfinite(r1) and np.isfinite(tau) and n_frames >= 2
+    t_end = (n_frames - 1) / fps if has_growth and np.isfinite(fps) else math.nan
+
+    # 1. Criterion.
+    lam_c = None
+    if opts["critical_stretch"] == "measured":
+        lam_c = math.nan
+        if np.isfinite(t_end):
+            lam_c = float(growth_law_mm(t_end, r0, r1, tau, nu=nu)) * 1e-3 / needle_radius_m
+    crit = dict(
+        needle_radius_m=needle_radius_m,
+        outer_radius_m=outer_radius_m,
+        surface_tension_n_m=gamma,
+        model=opts["elastic_model"],
+        alpha=float(opts["quadratic_alpha"]),
+        critical_stretch=lam_c,
+    )
+    pc = _num(pressure_meta.get("pc_kpa"))
+    modulus = cavitation_modulus(pc, pc_se_kpa=_num(pressure_meta.get("pc_se_kpa")), **crit)
+    record.update(modulus.summary())
+    if modulus.ok:
+        pc_el = elastic_cavitation_pressure_kpa(e_comp, **crit)
+        record.update(
+            pc_elastic_kpa=pc_el,
+            pc_excess_kpa=pc - pc_el,
+            e_nic_over_compression=modulus.e_nic_kpa / e_comp,
+        )
+    else:
+        reasons.append(f"E_nic: {modulus.reason}")
+
+    # 2. Balance.
+    offset = _num(align.get("offset_s"))
+    t0 = _num(kinetics.get("growth_t0_movie_s"))
+    fit = None
+    if not has_growth:
+        reasons.append("balance: no growth-law fit")
+    elif not (np.isfinite(offset) and np.isfinite(t0)) or not len(pressure_table):
+        reasons.append("balance: no aligned pressure")
+    else:
+        t_g = pressure_table["time_s"].to_numpy(float) - offset - t0
+        inside = (t_g >= 0.0) & (t_g <= t_end)
+        t_g = t_g[inside]
+        p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
+        r = growth_law_mm(t_g, r0, r1, tau, nu=nu) * 1e-3
+        v = growth_velocity_mm_s(t_g, r0, r1, tau, nu=nu) * 1e-3
+        a = growth_accel_mm_s2(t_g, r0, r1, tau, nu=nu) * 1e-3
+        ref = needle_radius_m if opts["reference"] == "needle" else r0 * 1e-3
+        setup = BalanceSetup(
+            reference_radius_m=ref,
+            outer_radius_m=outer_radius_m,
+            surface_tension_n_m=gamma,
+            density_kg_m3=float(gel.get("density_kg_m3", 1000.0)),
+            model=opts["elastic_model"],
+            alpha=float(opts["quadratic_alpha"]),
+        )
+        mu_fixed = e_comp / 3.0 if opts["mu_source"] == "compression" else modulus.mu_kpa
+        fit = fit_balance(
+            t_g,
+            p_g,
+            r,
+            v,
+            a,
+            setup=setup,
+            mu_fixed_pa=mu_fixed * 1e3,
+            sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
+            max_condition=float(opts["max_condition"]),
+            max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
+            max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
+            min_points=int(opts["min_points"]),
+        )
+        record.update(fit.summary())
+        if not fit.ok:
+            reasons.append(f"balance: {fit.reason}")
+        elif not fit.identified:
+            reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
+        if fit.ok and fit.eta_pa_s < 0:
+            reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
+    balance = fit.table if fit is not None else pd.DataFrame()
+
+    # 3. Where the spherical assumption is weak: the mechanics FE against the sphere.
+    sphericity = pd.DataFrame()
+    if has_growth and len(mechanics_table) >= 3 and np.isfinite(t0):
+        t_s = mechanics_table["time_ms"].to_numpy(float) / 1e3
+        ar = np.ones_like(t_s)
+        detected = growth_frames(
+            frames, onset_frame=kinetics["onset_frame"], last_frame=kinetics["last_growth_frame"]
+        )
+        if len(detected):
+            smooth = smooth_aspect_ratio(detected["time_s"].to_numpy(), detected["ar"].to_numpy())
+            ar = np.interp(t_s + t0, detected["time_s"], smooth)
+        prony = gel["prony"]
+        material = Material(
+            mu_pa=2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"])) * 1e3,
+            eta_pa_s=float(gel["viscosity_pa_s"]),
+            prony_g=(prony["g1"], prony["g2"]),
+            prony_tau_s=(prony["tau1_min"] * 60.0, prony["tau2_min"] * 60.0),
+        )
+        sphericity, summary = spherical_vs_axisym(
+            mechanics_table,
+            ar,
+            material=material,
+            outer_radius_m=outer_radius_m,
+            velocity_m_s=growth_velocity_mm_s(t_s, r0, r1, tau, nu=nu) * 1e-3,
+            ar_threshold=float(opts["ar_threshold"]),
+        )
+        record.update(summary)
+        record["ar_max"] = float(np.nanmax(ar)) if ar.size else math.nan
+    if reasons:
+        record.update(rheometry_status="flagged", rheometry_reason="; ".join(reasons))
+    return record, balance, sphericity

@@ -28,9 +28,41 @@ MECHANICS_EXTRAS = (
     "balance_mean_residual_kpa",
 )
 
+# Per-sample cavitation rheometry (cavrheo.rheometry) carried into samples.csv.
+RHEOMETRY_EXTRAS = (
+    "e_nic_kpa",
+    "e_nic_se_kpa",
+    "e_nic_infinite_kpa",
+    "e_compression_kpa",
+    "pc_elastic_kpa",
+    "pc_excess_kpa",
+    "eta_fit_pa_s",
+    "eta_fit_se_pa_s",
+    "mu_fixed_kpa",
+    "mu_fit_kpa",
+    "mu_fit_se_kpa",
+    "eta_joint_pa_s",
+    "eta_joint_se_pa_s",
+    "closure_rms_kpa",
+    "closure_rms_joint_kpa",
+    "joint_condition_number",
+    "joint_mu_ci_rel",
+    "joint_eta_ci_rel",
+    "joint_identified",
+    "sphere_vs_axisym_rel_ar_gt",
+    "sphere_vs_axisym_rel_ar_le",
+    "ar_max",
+    "rheometry_status",
+    "rheometry_reason",
+)
+# Table 5 quantities: per gel x rate mean, sd, n and Welch p.
+TABLE5_QUANTITIES = ("e_nic_kpa", "mu_fit_kpa", "eta_fit_pa_s", "closure_rms_kpa")
+
 
 def samples_table(
-    summaries: Iterable[Mapping], mechanics: Iterable[Mapping] | None = None
+    summaries: Iterable[Mapping],
+    mechanics: Iterable[Mapping] | None = None,
+    rheometry: Iterable[Mapping] | None = None,
 ) -> pd.DataFrame:
     """One row per sample, contract columns first, extras after.
 
@@ -41,6 +73,11 @@ def samples_table(
     mechanics
         Per-sample mechanics records in the same order; their status and reason are
         merged into the sample's.
+    rheometry
+        Per-sample rheometry records in the same order; their values
+        (:data:`RHEOMETRY_EXTRAS`) are extra columns. Their own ``rheometry_status``
+        does not change the sample's status: an unidentified viscosity does not make the
+        contract's values doubtful.
 
     Returns
     -------
@@ -49,6 +86,7 @@ def samples_table(
     """
     rows = []
     mechanics = list(mechanics) if mechanics is not None else []
+    rheometry = list(rheometry) if rheometry is not None else []
     for index, summary in enumerate(summaries):
         row = dict(summary)
         if index < len(mechanics):
@@ -57,6 +95,9 @@ def samples_table(
             row["mechanics_model"] = mech.get("model")
             for key in MECHANICS_EXTRAS:
                 row[key] = mech.get(key)
+        if index < len(rheometry):
+            for key in RHEOMETRY_EXTRAS:
+                row[key] = rheometry[index].get(key)
         rows.append(row)
     table = pd.DataFrame(rows)
     for column in SAMPLE_COLUMNS:
@@ -142,6 +183,26 @@ def table3(samples: pd.DataFrame) -> pd.DataFrame:
 def table4(samples: pd.DataFrame) -> pd.DataFrame:
     """Table 4: growth-law constants and R_min per gel x rate."""
     return group_table(samples, TABLE4_QUANTITIES)
+
+
+def table5(samples: pd.DataFrame) -> pd.DataFrame:
+    """Table 5: cavitation rheometry per gel x rate (E_nic, mu_fit, eta_fit, closure).
+
+    Mean, sd and n over the samples in which each value was measured (NaN values, i.e.
+    failed criteria or unidentified joint fits, are left out of that quantity only),
+    Welch p-values between the first two gels, and the gel's compression modulus
+    (median of ``e_compression_kpa``) for reference. Missing columns give NaN cells.
+    """
+    samples = samples.copy()
+    for column in TABLE5_QUANTITIES + ("e_compression_kpa",):
+        if column not in samples.columns:
+            samples[column] = np.nan
+    table = group_table(samples, TABLE5_QUANTITIES)
+    if len(table):
+        e_comp = pd.to_numeric(samples["e_compression_kpa"], errors="coerce")
+        reference = e_comp.groupby(samples["gel"]).median()
+        table["e_compression_kpa"] = table["gel"].map(reference)
+    return table
 
 
 def to_markdown(table: pd.DataFrame, *, title: str, quantities: Sequence[str]) -> str:

@@ -130,7 +130,9 @@ def final_outputs():
         "results/tables/table3.csv",
         "results/tables/table4.csv",
         "results/tables/verification.csv",
+        "results/tables/table5.csv",
         *rules.figures.output,
+        *rules.rheometry_figures.output,
         *rules.qc_montage.output,
     ]
     # Every per-sample contract file is a target, so deleting one (say a frames CSV)

@@ -21,6 +21,7 @@ if DEMO:
             height_px=config["demo"]["height_px"],
             codec=config["demo"]["codec"],
             crf=config["demo"]["crf"],
+            pressure_model=config["demo"].get("pressure_model", "ramp"),
         script:
             "../../scripts/demo_sample.py"
 

@@ -1,10 +1,12 @@
-# Across samples: the contract's samples.csv and qc.csv, and Tables 3 and 4.
+# Across samples: the contract's samples.csv and qc.csv, Tables 3 and 4, and Table 5
+# (cavitation rheometry).
 
 
 rule tables:
     input:
         summaries=per_sample("results/samples/{sample}.json"),
         mechanics=per_sample("results/mechanics/{sample}.json"),
+        rheometry=per_sample("results/rheometry/{sample}.json"),
     output:
         samples=report(
             "results/samples.csv", category="Tables", caption="../report/samples.rst"
@@ -19,6 +21,11 @@ rule tables:
             "results/tables/table4.csv",
             category="Tables",
             caption="../report/table4.rst",
+        ),
+        table5=report(
+            "results/tables/table5.csv",
+            category="Tables",
+            caption="../report/table5.rst",
         ),
         markdown="results/tables/tables.md",
     log:

@@ -43,6 +43,7 @@ properties:
       gels: {type: array, items: {enum: [E, VE]}, minItems: 1}
       rates_ul_min: {type: array, items: {$ref: "#/definitions/positive"}, minItems: 1}
       batches: {type: array, items: {type: integer, minimum: 1}, minItems: 1}
+      pressure_model: {enum: [ramp, balance], default: ramp}
   camera:
     type: object
     additionalProperties: false
@@ -104,4 +105,18 @@ properties:
       tolerance: {$ref: "#/definitions/positive", default: 0.01}
       use_fitted_materials: {type: boolean, default: false}
       outer_radius_mm: {$ref: "#/definitions/positive", default: 7.0}
-required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics]
+  rheometry:
+    type: object
+    additionalProperties: false
+    properties:
+      elastic_model: {enum: [neo_hookean, quadratic], default: neo_hookean}
+      quadratic_alpha: {type: number, minimum: 0, default: 0.0}
+      critical_stretch: {enum: [instability, measured], default: instability}
+      reference: {enum: [growth_r0, needle], default: growth_r0}
+      mu_source: {enum: [compression, e_nic], default: compression}
+      max_condition: {type: number, exclusiveMinimum: 1, default: 10.0}
+      max_rel_ci_mu: {$ref: "#/definitions/positive", default: 0.10}
+      max_rel_ci_eta: {$ref: "#/definitions/positive", default: 0.50}
+      ar_threshold: {type: number, minimum: 1, default: 1.2}
+      min_points: {type: integer, minimum: 3, default: 8}
+required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics, rheometry]

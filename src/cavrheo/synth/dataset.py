@@ -32,6 +32,22 @@ Per-sample truth (paper tables)
 - Pre-roll of 20-40 frames without bubble (the needle is there), 10-20 frames after the
   collapse.
 
+Pressure model (``pressure_model``)
+-----------------------------------
+- ``ramp`` (default): the pressure log follows :mod:`cavrheo.synth.pressure`'s ramp and
+  concave plateau to Table 3's Pc. It is not a solution of any pressure balance.
+- ``balance``: during the growth window the pressure is the spherical balance of
+  :mod:`cavrheo.rheometry` (neo-Hookean thick sphere whose stress-free radius is the
+  growth law's R0, as in the paper's eq. 15; outer radius 7 mm, Kelvin-Voigt viscosity,
+  surface tension 0.072 N/m, inertia with rho = 1000 kg/m^3) along the drawn growth
+  law, with the sample's true
+  ``mu_kpa = 2 C10 (Table 1 mean) x lognormal(0.05)`` and
+  ``eta_pa_s = (6 Pa s for E, 9 for VE) x lognormal(0.10)``; Pc is then that pressure at
+  the collapse (the Table 3 draw is replaced). The pressure rises through the growth
+  window (the elastic term grows from 0 faster than the viscous one decays), so Pc is
+  still the peak just before the collapse, as the pressure stage expects. Both truths are drawn (and written) for
+  either model, so the streams of every other draw are the same.
+
 Aspect ratio ``AR = a / b`` (t in the growth window)
 -----------------------------------------------------
 - E gels, ``"minimum"``: ``AR = AR_min + a_pre (1 - t/t_m)^2`` for ``t <= t_m`` and
@@ -73,7 +89,7 @@ import os
 import tempfile
 import zlib
 from collections.abc import Iterator, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -93,9 +109,11 @@ from cavrheo.synth.scene import (
 
 __all__ = [
     "DEMO_SCALE_UM_PER_PX",
+    "PRESSURE_MODELS",
     "FPS",
     "SampleTruth",
     "aspect_ratio",
+    "balance_pressure_kpa",
     "demo_sample_table",
     "ellipse_at",
     "frame_truth_table",
@@ -175,6 +193,15 @@ TAU2_MIN = {"E": 133.1, "VE": 90.4}
 TABLE1_C10_KPA = {"E": (2.12, 2.13, 2.42, 1.71), "VE": (2.06, 1.84, 2.05, 1.97)}
 TABLE2_PRONY = {"E": (0.14, 0.19, 9.8, 133.1), "VE": (0.19, 0.21, 9.4, 90.4)}
 RELAXATION_STRAIN = 0.10
+# Balance demo: true shear modulus 2 C10 (Table 1 mean) and viscosity per gel, with the
+# sample-to-sample lognormal spreads; geometry of the balance (module docstring).
+BALANCE_MU_KPA = {gel: 2.0 * float(np.mean(c)) for gel, c in TABLE1_C10_KPA.items()}
+BALANCE_ETA_PA_S = {"E": 6.0, "VE": 9.0}
+BALANCE_SPREAD = (0.05, 0.10)
+BALANCE_OUTER_RADIUS_MM = 7.0
+BALANCE_SURFACE_TENSION_N_M = 0.072
+BALANCE_DENSITY_KG_M3 = 1000.0
+PRESSURE_MODELS = ("ramp", "balance")
 
 _AR_KINDS = {"E": "minimum", "VE": "plateau"}
 
@@ -229,6 +256,9 @@ class SampleTruth:
     wobble_phase_rad: float
     cx_px: float
     cy_px: float
+    pressure_model: str = "ramp"
+    mu_kpa: float = math.nan
+    eta_pa_s: float = math.nan
 
     @property
     def onset_frame(self) -> int:
@@ -344,6 +374,7 @@ def sample_truth(
     seed: int,
     width_px: int = 640,
     height_px: int = 360,
+    pressure_model: str = "ramp",
 ) -> SampleTruth:
     """Draw the truth of one sample, deterministically from ``(seed, sample)``.
 
@@ -359,11 +390,15 @@ def sample_truth(
         Dataset seed.
     width_px, height_px : int
         Frame size, px (even: the movie is yuv420p); the scale follows from the width.
+    pressure_model : {"ramp", "balance"}
+        How the pressure log is drawn (module docstring); ``balance`` replaces Pc.
 
     Returns
     -------
     SampleTruth
     """
+    if pressure_model not in PRESSURE_MODELS:
+        raise ValueError(f"pressure_model must be one of {PRESSURE_MODELS}, got {pressure_model!r}")
     if gel not in TABLE4:
         raise ValueError(f"gel must be one of {tuple(TABLE4)}, got {gel!r}")
     rate = int(round(float(rate_ul_min)))
@@ -397,7 +432,7 @@ def sample_truth(
         ar_time_ms = rng.uniform(0.2, 0.5) * window_ms / math.log(20.0)
     um_per_px = DEMO_SCALE_UM_PER_PX(width_px)
     px_per_mm = 1e3 / um_per_px
-    return SampleTruth(
+    truth = SampleTruth(
         sample=sample,
         gel=gel,
         batch=int(batch),
@@ -429,6 +464,36 @@ def sample_truth(
         wobble_phase_rad=rng.uniform(0.0, 2.0 * math.pi),
         cx_px=(width_px - 1) / 2 + rng.uniform(-1.0, 1.0) * px_per_mm,
         cy_px=(height_px - 1) / 2 + rng.uniform(-0.6, 0.6) * px_per_mm,
+    )
+    # Drawn last, so every earlier draw is the same as before the balance demo existed.
+    mu = BALANCE_MU_KPA[gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[0]))
+    eta = BALANCE_ETA_PA_S[gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[1]))
+    truth = replace(truth, pressure_model=pressure_model, mu_kpa=mu, eta_pa_s=eta)
+    if pressure_model == "balance":
+        truth = replace(truth, pc_kpa=float(balance_pressure_kpa(truth, truth.growth_window_s)))
+    return truth
+
+
+def balance_pressure_kpa(truth: SampleTruth, t_s):
+    """Gauge pressure of the balance demo at growth time ``t_s`` (kPa), from the drawn
+    growth law and the sample's true mu and eta (module docstring)."""
+    from cavrheo.rheometry import BalanceSetup, balance_pressure_pa
+
+    t = np.asarray(t_s, dtype=float)
+    tau = truth.tau_ms / 1e3
+    u = np.exp(-t / tau)
+    r = (truth.r0_mm + truth.r1_mm * (1.0 - u)) * 1e-3
+    v = truth.r1_mm / tau * u * 1e-3
+    a = -truth.r1_mm / tau**2 * u * 1e-3
+    setup = BalanceSetup(
+        reference_radius_m=truth.r0_mm * 1e-3,
+        outer_radius_m=BALANCE_OUTER_RADIUS_MM * 1e-3,
+        surface_tension_n_m=BALANCE_SURFACE_TENSION_N_M,
+        density_kg_m3=BALANCE_DENSITY_KG_M3,
+    )
+    return (
+        balance_pressure_pa(r, v, a, mu_pa=truth.mu_kpa * 1e3, eta_pa_s=truth.eta_pa_s, setup=setup)
+        / 1e3
     )
 
 
@@ -635,6 +700,11 @@ def sample_record(truth: SampleTruth) -> dict[str, Any]:
         "youngs_modulus_kpa": YOUNGS_MODULUS_KPA[truth.gel],
         "needle_radius_um": NEEDLE_RADIUS_UM,
         "tau2_s": TAU2_MIN[truth.gel] * 60.0,
+        "pressure_model": truth.pressure_model,
+        "mu_kpa": truth.mu_kpa,
+        "eta_pa_s": truth.eta_pa_s,
+        "balance_reference": "growth_r0",
+        "balance_outer_radius_mm": BALANCE_OUTER_RADIUS_MM,
     }
     rec["params"] = asdict(truth)
     return rec
@@ -762,6 +832,7 @@ def write_sample(
     height_px: int = 360,
     codec: str = "libx264",
     crf: int = 16,
+    pressure_model: str = "ramp",
 ) -> None:
     """Write one demo sample: movie, pressure log, per-frame and per-sample truth.
 
@@ -779,6 +850,8 @@ def write_sample(
     codec : {"libx264", "libx265"}
     crf : int
         Constant rate factor. 16 keeps the sensor noise; >= 19 erases much of it.
+    pressure_model : {"ramp", "balance"}
+        How the pressure log is drawn (module docstring).
     """
     from cavrheo.synth.pressure import simulate_arduino_log
 
@@ -791,6 +864,7 @@ def write_sample(
         seed=seed,
         width_px=width_px,
         height_px=height_px,
+        pressure_model=pressure_model,
     )
     for key, value in (("fps", truth.fps), ("um_per_px", truth.um_per_px)):
         given = row.get(key)
@@ -815,6 +889,9 @@ def write_sample(
         pc_kpa=truth.pc_kpa,
         sample_rate_hz=truth.sample_rate_hz,
         rng=_rng(seed, truth.sample, 2),
+        growth_pressure_kpa=(
+            (lambda t: balance_pressure_kpa(truth, t)) if pressure_model == "balance" else None
+        ),
     )
     write_text(out_dir / str(row["pressure"]), log)
     write_csv(out_dir / "truth" / "frames" / f"{truth.sample}.csv", frame_truth_table(truth))

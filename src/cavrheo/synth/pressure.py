@@ -24,6 +24,12 @@ Conventions
     ``tau`` drawn from U(10, 30) ms.
 
   ``Pc`` is thus the pressure at the collapse time, the peak just before the drop.
+
+  With ``growth_pressure_kpa`` (the demo's ``pressure_model: balance``) the growth
+  window instead follows that function of growth time ``t - t_onset_s`` (the spherical
+  pressure balance of ``cavrheo.rheometry`` with known mu and eta); the ramp rises to its
+  value at the onset and the collapse decays from its value at ``t_collapse_s``, which is
+  then Pc.
 - Sensor: Honeywell ASDX 0-30 psi gauge, ratiometric, ``Vout = 0.1 Vs + 0.8 Vs P / 30
   psi``; Arduino UNO 10-bit ADC referenced to the same supply:
   ``counts = floor(1024 (Vout / Vs + e / 1024) + z)`` with Gaussian read noise ``e``
@@ -82,6 +88,7 @@ def pressure_profile_kpa(
     pc_kpa: float,
     onset_fraction: float,
     collapse_tau_s: float,
+    growth_pressure_kpa=None,
 ) -> np.ndarray:
     """Noise-free gauge pressure of one inflation (kPa); see the module docstring.
 
@@ -97,6 +104,9 @@ def pressure_profile_kpa(
         ``f``: pressure at the onset as a fraction of ``pc_kpa``.
     collapse_tau_s : float
         Time constant of the exponential drop after the collapse (s).
+    growth_pressure_kpa : callable, optional
+        Pressure (kPa) as a function of growth time (s) between onset and collapse;
+        replaces the plateau, and ``pc_kpa`` / ``onset_fraction`` are then unused.
 
     Returns
     -------
@@ -104,11 +114,17 @@ def pressure_profile_kpa(
         Gauge pressure (kPa), same shape as ``time_s``.
     """
     t = np.asarray(time_s, dtype=float)
-    p_onset = onset_fraction * pc_kpa
+    if growth_pressure_kpa is not None:
+        p_onset = float(growth_pressure_kpa(0.0))
+        pc_kpa = float(growth_pressure_kpa(t_collapse_s - t_onset_s))
+        inside = np.clip(t, t_onset_s, t_collapse_s) - t_onset_s
+        plateau = np.asarray(growth_pressure_kpa(inside), dtype=float)
+    else:
+        p_onset = onset_fraction * pc_kpa
+        s = (t - t_onset_s) / (t_collapse_s - t_onset_s)
+        a = _PLATEAU_CURVATURE
+        plateau = p_onset + (pc_kpa - p_onset) * s * (2.0 - a * s) / (2.0 - a)
     ramp = p_onset * (t - t_start_s) / (t_onset_s - t_start_s)
-    s = (t - t_onset_s) / (t_collapse_s - t_onset_s)
-    a = _PLATEAU_CURVATURE
-    plateau = p_onset + (pc_kpa - p_onset) * s * (2.0 - a * s) / (2.0 - a)
     # Clip the exponent so far-past-collapse times cannot overflow on the unused branch.
     drop = pc_kpa * np.exp(-np.clip(t - t_collapse_s, 0.0, None) / collapse_tau_s)
     return np.select(
@@ -142,6 +158,7 @@ def simulate_arduino_log(
     banner: bool = True,
     jitter_ms: float = 1.0,
     junk_rate: float = 1e-3,
+    growth_pressure_kpa=None,
 ) -> str:
     """Text of a serial-monitor capture of one inflation, on the Arduino clock.
 
@@ -172,6 +189,9 @@ def simulate_arduino_log(
     junk_rate : float
         Probability per data line of a junk event (blank, duplicate, half-written line,
         binary garbage).
+    growth_pressure_kpa : callable, optional
+        Pressure (kPa) against growth time (s) in the growth window (module docstring);
+        Pc is then its value at the collapse and ``pc_kpa`` only has to lie in range.
 
     Returns
     -------
@@ -215,6 +235,7 @@ def simulate_arduino_log(
         pc_kpa=pc_kpa,
         onset_fraction=fraction,
         collapse_tau_s=tau_s,
+        growth_pressure_kpa=growth_pressure_kpa,
     )
     analog = ADC_COUNTS * (_BAND_LOW + _BAND_SPAN * p_kpa / _RANGE_KPA) + zero_offset_counts
     counts = np.floor(analog + rng.normal(0.0, noise_counts, n)).clip(0, ADC_COUNTS - 1)
