@@ -144,7 +144,7 @@ rheometry:
   # Stress-free cavity radius of the balance: growth_r0 (the growth law's R0, the
   # paper's eq. 15 and the mechanics stage) or needle (the needle inner radius).
   reference: growth_r0
-  # Shear modulus of the fixed-mu eta fit: compression (E/3, configured or fitted E) or
+  # Shear modulus of the fixed-mu eta fit: compression (2 C10, configured or fitted) or
   # e_nic (this sample's E_nic / 3).
   mu_source: compression
   # The joint (mu, eta) fit is kept only where the column-normalised design's condition
@@ -157,3 +157,6 @@ rheometry:
   ar_threshold: 1.2
   # Fewest pressure samples in the growth window for a balance fit.
   min_points: 8
+  # Largest clock shift (ms) between pressure and radius the balance fit may estimate
+  # (the collapse alignment is good to about a millisecond); 0: no shift fitted.
+  max_time_shift_ms: 0.0

@@ -106,6 +106,7 @@ __all__ = [
     "CavitationModulus",
     "balance_columns",
     "analyse_sample",
+    "stamp_jitter_s",
     "balance_pressure_pa",
     "check_options",
     "cavitation_modulus",
@@ -439,6 +440,9 @@ class BalanceFit:
     identify_reason: str = ""
     se_inflation: float = math.nan
     noise_sd_kpa: float = math.nan
+    shift_fixed_ms: float = 0.0
+    shift_joint_ms: float = 0.0
+    shift_joint_se_ms: float = 0.0
     table: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     def summary(self) -> dict:
@@ -464,6 +468,9 @@ class BalanceFit:
             "joint_reason": self.identify_reason,
             "balance_n_points": self.n_points,
             "balance_se_inflation": self.se_inflation,
+            "balance_shift_ms": self.shift_joint_ms,
+            "balance_shift_se_ms": self.shift_joint_se_ms,
+            "balance_shift_fixed_ms": self.shift_fixed_ms,
         }
 
 
@@ -474,6 +481,40 @@ def _ar1_inflation(resid: np.ndarray) -> float:
     rho = float(np.dot(r[1:], r[:-1]) / np.dot(r, r))
     rho = min(max(rho, 0.0), 0.95)
     return math.sqrt((1.0 + rho) / (1.0 - rho))
+
+
+def stamp_jitter_s(time_s: ArrayLike) -> float:
+    """Clock jitter of a pressure log's stamps, s, measured in the log itself.
+
+    A logger samples at a steady rate, so the sorted stamps of a short window lie on a
+    line in the sample index; the robust scatter (1.4826 MAD) of the residuals is the
+    stamp error, rounding to whole milliseconds included (uniform rounding alone is
+    0.29 ms). A dropped line shifts the later indices by one: the MAD ignores the few
+    samples that makes misfit in a window of tens to hundreds of samples.
+    """
+    t = np.sort(np.asarray(time_s, dtype=float))
+    t = t[np.isfinite(t)]
+    if t.size < 6:
+        return 0.0
+    index = np.arange(t.size, dtype=float)
+    resid = t - np.polyval(np.polyfit(index, t, 1), index)
+    return float(1.4826 * np.median(np.abs(resid - np.median(resid))))
+
+
+def _fit(fun, x0, lower, upper):
+    """Least squares of weighted residuals ``fun(x)``: estimates, covariance (residual
+    scale, AR(1)-inflated), condition number of the column-normalised Jacobian."""
+    from scipy.optimize import least_squares
+
+    res = least_squares(fun, x0, bounds=(lower, upper), x_scale="jac", xtol=1e-12, ftol=1e-12)
+    jac, resid_w = res.jac, res.fun
+    n, k = jac.shape
+    s2 = float(np.sum(resid_w**2) / max(n - k, 1))
+    infl = _ar1_inflation(resid_w)
+    cov = np.linalg.pinv(jac.T @ jac) * s2 * infl**2
+    norms = np.linalg.norm(jac, axis=0)
+    cond = float(np.linalg.cond(jac / np.where(norms > 0, norms, 1.0))) if k > 1 else 1.0
+    return res.x, np.sqrt(np.maximum(np.diag(cov), 0.0)), resid_w, cond, infl
 
 
 def fit_balance(
@@ -490,6 +531,9 @@ def fit_balance(
     max_rel_ci_mu: float = 0.10,
     max_rel_ci_eta: float = 0.50,
     min_points: int = 8,
+    radius_fn=None,
+    max_shift_s: float = 0.0,
+    time_jitter_s: float = 0.0,
 ) -> BalanceFit:
     """Fit the pressure balance (module docstring) to a measured pressure history.
 
@@ -510,6 +554,20 @@ def fit_balance(
         Identification limits of the joint fit.
     min_points : int
         Fewest pressure samples accepted.
+    radius_fn : callable, optional
+        ``t -> (R, Rdot, Rddot)`` (the growth law). With ``max_shift_s > 0`` the fits
+        also estimate a clock shift ``delta`` (|delta| <= max_shift_s) between pressure
+        and radius, ``p(t) ~ balance(R(t + delta))``: the collapse alignment is good to
+        about a millisecond, and with the elastic term rising by ~1 kPa/ms at the first
+        frame that much shift is a large part of the viscous term. The shift is a third
+        fitted parameter: its correlation with eta enters the standard errors and the
+        condition number.
+    max_shift_s : float
+        Bound of the clock shift, s (0: no shift fitted).
+    time_jitter_s : float
+        Standard deviation of the pressure time stamps about their true times, s
+        (:func:`stamp_jitter_s`); each sample's weight is ``1 / (sigma^2 + (dp/dt
+        jitter)^2)`` with dp/dt the slope of a first linear fit.
 
     Returns
     -------
@@ -532,12 +590,27 @@ def fit_balance(
             False, f"{n} pressure samples in the growth window (need {min_points})", n
         )
     t, p, r, v, a = t[good], p[good], r[good], v[good], a[good]
-    g, h, known = balance_columns(r, v, a, setup)
-    sigma = float(sigma_kpa) * 1e3 if sigma_kpa and np.isfinite(sigma_kpa) else 1.0
-    w = np.full(n, 1.0 / sigma**2)
-    sw = np.sqrt(w)
-    y = p - known
+    shift = radius_fn is not None and max_shift_s > 0
+    cols0 = balance_columns(r, v, a, setup)
 
+    def columns(delta_ms):
+        if not shift or delta_ms == 0:
+            return cols0
+        return balance_columns(*radius_fn(t + delta_ms * 1e-3), setup)
+
+    sigma = float(sigma_kpa) * 1e3 if sigma_kpa and np.isfinite(sigma_kpa) else 1.0
+    g, h, known = cols0
+    # Start values from the linear joint fit without shift.
+    lin, *_ = np.linalg.lstsq(np.column_stack([g, h]), p - known, rcond=None)
+    # Weights: sensor noise plus the clock jitter of each stamp times the local slope of
+    # the balance (the elastic term rises by ~1 kPa/ms at the first frame, so a stamp off
+    # by 0.6 ms weighs as much as several counts of noise there).
+    slope = np.zeros(n)
+    if time_jitter_s > 0 and n > 2:
+        order = np.argsort(t)
+        start_model = lin[0] * g + lin[1] * h + known
+        slope[order] = np.gradient(start_model[order], t[order])
+    sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2)
     out: dict = {"n_points": n, "noise_sd_kpa": sigma / 1e3 if sigma_kpa else math.nan}
     table = pd.DataFrame(
         {
@@ -548,52 +621,62 @@ def fit_balance(
             "known_kpa": known / 1e3,
         }
     )
-    # Fixed mu: one regressor.
+    mu0 = float(lin[0]) if lin[0] > 0 else 4e3
+    eta0 = float(lin[1])
+    bound_ms = max_shift_s * 1e3 if shift else 0.0
+
+    def model(mu_pa, eta, delta_ms):
+        gg, hh, kk = columns(delta_ms)
+        return mu_pa * gg + eta * hh + kk, hh
+
+    # Fixed mu: eta (and the shift).
     mu_fixed = float(mu_fixed_pa)
     reason = ""
-    if np.isfinite(mu_fixed) and mu_fixed > 0:
-        yf = y - mu_fixed * g
-        hh = float(np.sum(w * h * h))
-        if hh > 0:
-            eta = float(np.sum(w * h * yf) / hh)
-            resid = yf - eta * h
-            s2 = float(np.sum(w * resid**2) / max(n - 1, 1))
-            infl = _ar1_inflation(resid)
-            se = math.sqrt(s2 / hh) * infl
-            tq = float(stats.t.ppf(0.975, max(n - 1, 1)))
-            out.update(
-                mu_fixed_kpa=mu_fixed / 1e3,
-                eta_pa_s=eta,
-                eta_se_pa_s=se,
-                eta_ci95=(eta - tq * se, eta + tq * se),
-                closure_rms_kpa=float(np.sqrt(np.mean(resid**2))) / 1e3,
-                closure_mean_kpa=float(np.mean(resid)) / 1e3,
-                se_inflation=infl,
-            )
-            table["balance_fixed_kpa"] = (p - resid) / 1e3
-            table["residual_fixed_kpa"] = resid / 1e3
-        else:
-            reason = "no bubble growth in the window (Rdot = 0): eta not identified"
+    if np.isfinite(mu_fixed) and mu_fixed > 0 and np.any(h != 0):
+
+        def fun_fixed(x):
+            delta = x[1] if shift else 0.0
+            return sw * (p - model(mu_fixed, x[0], delta)[0])
+
+        x0 = [eta0] + ([0.0] if shift else [])
+        lo = [-np.inf] + ([-bound_ms] if shift else [])
+        hi = [np.inf] + ([bound_ms] if shift else [])
+        est, se, resid_w, _, infl = _fit(fun_fixed, x0, lo, hi)
+        resid = resid_w / sw
+        tq = float(stats.t.ppf(0.975, max(n - len(x0), 1)))
+        out.update(
+            mu_fixed_kpa=mu_fixed / 1e3,
+            eta_pa_s=float(est[0]),
+            eta_se_pa_s=float(se[0]),
+            eta_ci95=(float(est[0] - tq * se[0]), float(est[0] + tq * se[0])),
+            closure_rms_kpa=float(np.sqrt(np.mean(resid**2))) / 1e3,
+            closure_mean_kpa=float(np.mean(resid)) / 1e3,
+            se_inflation=infl,
+            shift_fixed_ms=float(est[1]) if shift else 0.0,
+        )
+        table["balance_fixed_kpa"] = (p - resid) / 1e3
+        table["residual_fixed_kpa"] = resid / 1e3
+    elif not np.any(h != 0):
+        reason = "no bubble growth in the window (Rdot = 0): eta not identified"
     else:
         reason = "no fixed shear modulus: only the joint fit"
 
-    # Joint (mu, eta).
-    x = np.column_stack([g, h]) * sw[:, None]
-    yw = y * sw
-    norms = np.linalg.norm(x, axis=0)
+    # Joint (mu, eta) (and the shift).
     ident, why = False, ""
-    if np.all(norms > 0):
-        xn = x / norms
-        cond = float(np.linalg.cond(xn))
-        coef, *_ = np.linalg.lstsq(x, yw, rcond=None)
-        resid_w = yw - x @ coef
+    if np.any(g != 0) and np.any(h != 0):
+
+        def fun_joint(x):
+            delta = x[2] if shift else 0.0
+            return sw * (p - model(x[0] * 1e3, x[1], delta)[0])
+
+        x0 = [mu0 / 1e3, eta0] + ([0.0] if shift else [])
+        lo = [-np.inf, -np.inf] + ([-bound_ms] if shift else [])
+        hi = [np.inf, np.inf] + ([bound_ms] if shift else [])
+        est, se, resid_w, cond, _ = _fit(fun_joint, x0, lo, hi)
         resid = resid_w / sw
-        s2 = float(np.sum(resid_w**2) / max(n - 2, 1))
-        infl = _ar1_inflation(resid)
-        cov = np.linalg.pinv(x.T @ x) * s2 * infl**2
-        se_mu, se_eta = (float(math.sqrt(max(c, 0.0))) for c in np.diag(cov))
-        tq = float(stats.t.ppf(0.975, max(n - 2, 1)))
-        mu_j, eta_j = float(coef[0]), float(coef[1])
+        tq = float(stats.t.ppf(0.975, max(n - len(x0), 1)))
+        mu_j, eta_j = float(est[0]) * 1e3, float(est[1])
+        se_mu, se_eta = float(se[0]) * 1e3, float(se[1])
         rel_mu = tq * se_mu / abs(mu_j) if mu_j else math.inf
         rel_eta = tq * se_eta / abs(eta_j) if eta_j else math.inf
         problems = []
@@ -607,6 +690,8 @@ def fit_balance(
             )
         if mu_j <= 0 or eta_j < 0:
             problems.append(f"unphysical joint fit (mu {mu_j / 1e3:.3g} kPa, eta {eta_j:.3g} Pa s)")
+        if shift and abs(float(est[2])) >= 0.999 * bound_ms:
+            problems.append(f"clock shift at its bound ({float(est[2]):.3g} ms)")
         ident = not problems
         why = "; ".join(problems)
         out.update(
@@ -618,6 +703,8 @@ def fit_balance(
             condition_number=cond,
             mu_ci_rel=rel_mu,
             eta_ci_rel=rel_eta,
+            shift_joint_ms=float(est[2]) if shift else 0.0,
+            shift_joint_se_ms=float(se[2]) if shift else 0.0,
         )
         table["balance_joint_kpa"] = (p - resid) / 1e3
         table["residual_joint_kpa"] = resid / 1e3
@@ -899,6 +986,7 @@ DEFAULT_OPTIONS = {
     "max_rel_ci_eta": 0.50,
     "ar_threshold": 1.2,
     "min_points": 8,
+    "max_time_shift_ms": 0.0,
 }
 
 
@@ -1060,7 +1148,10 @@ def analyse_sample(
             model=opts["elastic_model"],
             alpha=float(opts["quadratic_alpha"]),
         )
-        mu_fixed = e_comp / 3.0 if opts["mu_source"] == "compression" else modulus.mu_kpa
+        # The neo-Hookean fit of the compression data, mu = 2 C10 (as the mechanics stage),
+        # not E/3: the paper's stated VE modulus (13.09 kPa) is not 6 C10 (11.88 kPa).
+        mu_comp = 2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"]))
+        mu_fixed = mu_comp if opts["mu_source"] == "compression" else modulus.mu_kpa
         fit = fit_balance(
             t_g,
             p_g,
@@ -1074,7 +1165,15 @@ def analyse_sample(
             max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
             max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
             min_points=int(opts["min_points"]),
+            radius_fn=lambda tt: (
+                growth_law_mm(tt, r0, r1, tau, nu=nu) * 1e-3,
+                growth_velocity_mm_s(tt, r0, r1, tau, nu=nu) * 1e-3,
+                growth_accel_mm_s2(tt, r0, r1, tau, nu=nu) * 1e-3,
+            ),
+            max_shift_s=float(opts["max_time_shift_ms"]) * 1e-3,
+            time_jitter_s=stamp_jitter_s(t_g),
         )
+        record["balance_time_jitter_ms"] = stamp_jitter_s(t_g) * 1e3
         record.update(fit.summary())
         if not fit.ok:
             reasons.append(f"balance: {fit.reason}")

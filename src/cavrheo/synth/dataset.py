@@ -43,7 +43,12 @@ Pressure model (``pressure_model``)
   law, with the sample's true
   ``mu_kpa = 2 C10 (Table 1 mean) x lognormal(0.05)`` and
   ``eta_pa_s = (6 Pa s for E, 9 for VE) x lognormal(0.10)``; Pc is then that pressure at
-  the collapse (the Table 3 draw is replaced). The pressure rises through the growth
+  the collapse (the Table 3 draw is replaced). The balance holds until the drawn bubble
+  starts to shrink, half a frame after the last growth frame, and the pressure drops
+  then (``t_collapse_s``): the movie's collapse time and the log's agree, as the clock
+  alignment assumes. (The ``ramp`` log drops at the last growth frame itself, half a
+  frame, 2.1 ms, before the drawn bubble shrinks: the alignment of that demo is biased by
+  that much.) The pressure rises through the growth
   window (the elastic term grows from 0 faster than the viscous one decays), so Pc is
   still the peak just before the collapse, as the pressure stage expects. Both truths are drawn (and written) for
   either model, so the streams of every other draw are the same.
@@ -292,8 +297,10 @@ class SampleTruth:
 
     @property
     def t_collapse_s(self) -> float:
-        """Pressure peak (= peak_frame) on the pressure clock, s."""
-        return self.t_onset_s + self.growth_window_s
+        """Pressure peak on the pressure clock, s: the peak frame (``ramp``), or half a
+        frame later, when the drawn bubble starts to shrink (``balance``)."""
+        late = 0.5 / self.fps if self.pressure_model == "balance" else 0.0
+        return self.t_onset_s + self.growth_window_s + late
 
     @property
     def clock_offset_s(self) -> float:
@@ -470,7 +477,8 @@ def sample_truth(
     eta = BALANCE_ETA_PA_S[gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[1]))
     truth = replace(truth, pressure_model=pressure_model, mu_kpa=mu, eta_pa_s=eta)
     if pressure_model == "balance":
-        truth = replace(truth, pc_kpa=float(balance_pressure_kpa(truth, truth.growth_window_s)))
+        t_drop = truth.t_collapse_s - truth.t_onset_s
+        truth = replace(truth, pc_kpa=float(balance_pressure_kpa(truth, t_drop)))
     return truth
 
 

@@ -1,0 +1,190 @@
+"""Cavitation rheometry: recovery of mu and eta on the balance demo, over many seeds.
+
+Every demo sample (2 gels x 6 rates x 3 batches) per seed goes through
+``cavrheo.rheometry_demo.simulate_experiment`` (the demo's Arduino log and per-frame
+truth with 0.3 % radius noise, through the pressure, clock and growth stage functions)
+and ``cavrheo.rheometry.analyse_sample``. Errors are against the sample's drawn mu and
+eta; the speed column is CPU per experiment (simulation and analysis apart).
+
+    python benchmarks/bench_rheometry.py --seeds 5
+
+Writes results/benchmarks/rheometry_recovery.csv (one row per experiment),
+rheometry_summary.csv (per gel x pressure rate) and rheometry_speed_accuracy.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cavrheo.rheometry import analyse_sample
+from cavrheo.rheometry_demo import simulate_experiment
+from cavrheo.synth.dataset import BATCHES, GELS, RATES_UL_MIN
+
+OUT = Path("results/benchmarks")
+
+
+def run(seeds: int, shift_ms: float, oracle_clock: bool = False) -> pd.DataFrame:
+    rows = []
+    for seed in range(seeds):
+        for gel in GELS:
+            for rate in RATES_UL_MIN:
+                for batch in BATCHES:
+                    sample = f"{gel}_{rate:04d}_b{batch}"
+                    start = time.process_time()
+                    inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
+                    sim = time.process_time() - start
+                    if oracle_clock:  # the generator's clock offset instead of the estimate
+                        inputs["align"] = {"offset_s": truth.clock_offset_s}
+                    start = time.process_time()
+                    rec, _, _ = analyse_sample(
+                        **inputs,
+                        needle_radius_m=150e-6,
+                        outer_radius_m=7e-3,
+                        options={"max_time_shift_ms": shift_ms},
+                    )
+                    cpu = time.process_time() - start
+                    rows.append(
+                        {
+                            "seed": seed,
+                            "sample": sample,
+                            "gel": gel,
+                            "rate_ul_min": rate,
+                            "pressure_rate_hz": truth.sample_rate_hz,
+                            "max_time_shift_ms": shift_ms,
+                            "clock": "true" if oracle_clock else "estimated",
+                            "offset_error_ms": 1e3
+                            * ((inputs["align"]["offset_s"] or np.nan) - truth.clock_offset_s),
+                            "mu_true_kpa": truth.mu_kpa,
+                            "eta_true_pa_s": truth.eta_pa_s,
+                            "mu_fit_kpa": rec.get("mu_fit_kpa"),
+                            "mu_joint_any_kpa": rec.get("mu_fit_kpa")
+                            if rec.get("joint_identified")
+                            else rec.get("mu_joint_unidentified_kpa"),
+                            "eta_joint_pa_s": rec.get("eta_joint_pa_s"),
+                            "eta_joint_se_pa_s": rec.get("eta_joint_se_pa_s"),
+                            "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
+                            "eta_fixed_se_pa_s": rec.get("eta_fit_se_pa_s"),
+                            "identified": bool(rec.get("joint_identified")),
+                            "condition": rec.get("joint_condition_number"),
+                            "closure_rms_kpa": rec.get("closure_rms_joint_kpa"),
+                            "shift_ms": rec.get("balance_shift_ms"),
+                            "cpu_simulate_s": sim,
+                            "cpu_analyse_s": cpu,
+                        }
+                    )
+    table = pd.DataFrame(rows)
+    for col in ("mu_fit_kpa", "mu_joint_any_kpa", "eta_joint_pa_s", "eta_fixed_pa_s"):
+        table[col] = pd.to_numeric(table[col], errors="coerce")
+    table["mu_err"] = table["mu_joint_any_kpa"] / table["mu_true_kpa"] - 1
+    table["eta_err"] = table["eta_joint_pa_s"] / table["eta_true_pa_s"] - 1
+    table["eta_fixed_err"] = table["eta_fixed_pa_s"] / table["eta_true_pa_s"] - 1
+    table["eta_z"] = (table["eta_joint_pa_s"] - table["eta_true_pa_s"]) / table[
+        "eta_joint_se_pa_s"
+    ].astype(float)
+    return table
+
+
+def summarise(table: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for keys, cell in table.groupby(["clock", "max_time_shift_ms", "gel", "pressure_rate_hz"]):
+        ident = cell[cell["identified"]]
+        rows.append(
+            {
+                "clock": keys[0],
+                "max_time_shift_ms": keys[1],
+                "gel": keys[2],
+                "pressure_rate_hz": keys[3],
+                "n": len(cell),
+                "identified_fraction": len(ident) / len(cell),
+                "mu_abs_err_median": ident["mu_err"].abs().median(),
+                "mu_abs_err_max": ident["mu_err"].abs().max(),
+                "mu_within_3pct": (ident["mu_err"].abs() < 0.03).mean(),
+                "eta_abs_err_median": ident["eta_err"].abs().median(),
+                "eta_abs_err_p90": ident["eta_err"].abs().quantile(0.9),
+                "eta_within_10pct": (ident["eta_err"].abs() < 0.10).mean(),
+                "eta_z_rms": float(np.sqrt(np.mean(ident["eta_z"] ** 2))) if len(ident) else np.nan,
+                "eta_fixed_abs_err_median": cell["eta_fixed_err"].abs().median(),
+                "cpu_analyse_ms_median": 1e3 * cell["cpu_analyse_s"].median(),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def chart(table: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cavrheo.io import save_figure
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for (clock, shift), marker in ((("estimated", 0.0), "o"), (("estimated", 3.0), "x"),
+                                   (("true", 0.0), "+")):  # fmt: skip
+        cell = table[
+            (table["clock"] == clock) & (table["max_time_shift_ms"] == shift) & table["identified"]
+        ]
+        for gel, colour in (("E", "tab:blue"), ("VE", "tab:red")):
+            g = cell[cell["gel"] == gel]
+            axes[0].plot(
+                1e3 * g["cpu_analyse_s"], 100 * g["eta_err"].abs(), marker, ms=3, color=colour,
+                alpha=0.6, label=f"{gel}, {clock} clock, shift <= {shift:g} ms",
+            )  # fmt: skip
+            axes[1].plot(
+                g["pressure_rate_hz"] * (1 + 0.05 * np.random.default_rng(0).normal(size=len(g))),
+                100 * g["eta_err"], marker, ms=3, color=colour, alpha=0.6,
+            )  # fmt: skip
+            axes[2].plot(
+                g["pressure_rate_hz"] * (1 + 0.05 * np.random.default_rng(1).normal(size=len(g))),
+                100 * g["mu_err"], marker, ms=3, color=colour, alpha=0.6,
+            )  # fmt: skip
+    axes[0].set_xlabel("analysis CPU per experiment (ms)")
+    axes[0].set_ylabel("|eta error| (%)")
+    axes[0].set_yscale("log")
+    axes[0].legend(fontsize=7)
+    for ax, name, tol in ((axes[1], "eta", 10), (axes[2], "mu", 3)):
+        ax.set_xscale("log")
+        ax.set_xlabel("pressure log rate (Hz)")
+        ax.set_ylabel(f"{name} error, joint fit (%)")
+        ax.axhline(tol, color="k", ls="--", lw=0.8)
+        ax.axhline(-tol, color="k", ls="--", lw=0.8)
+    fig.suptitle(
+        "Balance demo, identified joint fits (o: default; x: clock shift fitted; +: true clock)"
+    )
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=5)
+    args = parser.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    table = pd.concat(
+        [run(args.seeds, 0.0), run(args.seeds, 3.0), run(args.seeds, 0.0, oracle_clock=True)],
+        ignore_index=True,
+    )
+    table.to_csv(OUT / "rheometry_recovery.csv", index=False)
+    summary = summarise(table)
+    summary.to_csv(OUT / "rheometry_summary.csv", index=False)
+    chart(table, OUT / "rheometry_speed_accuracy.png")
+    with pd.option_context("display.width", 200, "display.max_columns", 30):
+        print(summary.round(4).to_string(index=False))
+        for (clock, shift), cell in table.groupby(["clock", "max_time_shift_ms"]):
+            ident = cell[cell["identified"]]
+            print(
+                f"{clock} clock, shift <= {shift:g} ms: identified {len(ident)}/{len(cell)}; "
+                f"mu |err| < 3 %: {(ident['mu_err'].abs() < 0.03).mean():.3f}; "
+                f"eta |err| < 10 %: {(ident['eta_err'].abs() < 0.10).mean():.3f}; "
+                f"eta |err| median {ident['eta_err'].abs().median():.4f}; "
+                f"|offset error| median {cell['offset_error_ms'].abs().median():.2f} ms"
+            )
+
+
+if __name__ == "__main__":
+    main()
