@@ -115,7 +115,9 @@ def test_editing_youngs_modulus_reruns_only_gc_and_tables(demo_run, tmp_path):
         demo_run, "-n", "--cores", "2", "--config", ONLY, extra_config=extra, check=True
     )
     plan = _plan(result)
-    assert set(plan) <= {"summary", "tables", "figures", "all"}, plan
+    # The rheometry reads the compression E (E_nic against it, Pc_elastic) as well.
+    allowed = {"summary", "rheometry", "rheometry_figures", "tables", "figures", "all"}
+    assert set(plan) <= allowed, plan
     assert plan.get("summary") == 2, plan  # the two E samples
     assert _planned_samples(result) == {"E_0500_b1", "E_4000_b2"}
 
@@ -154,4 +156,6 @@ def test_mechanics_settings_rerun_only_mechanics(demo_run, tmp_path, setting):
     )
     plan = _plan(result)
     assert plan.get("mechanics") == len(SAMPLES), plan
-    assert set(plan) <= {"mechanics", "tables", "figures", "all"}, plan
+    # The rheometry compares the balance with the mechanics' FE wall stress.
+    allowed = {"mechanics", "rheometry", "rheometry_figures", "tables", "figures", "all"}
+    assert set(plan) <= allowed, plan

@@ -60,13 +60,18 @@ the needle are neglected, as in ``cavrheo.rayleigh_plesset``):
     g = p_el(R / A; beta) / mu,     h = 4 (Rdot / R) (1 - R^3 / b^3),   b^3 = B^3 + R^3 - A^3
 
 (Kelvin-Voigt dashpot in the thick sphere; ``h -> 4 Rdot / R`` for B -> inf). The
-stress-free radius A is the needle radius (``reference: needle``, consistent with the
-criterion) or the growth law's R0 (``reference: growth_r0``, the mechanics stage's
-convention, which makes the elastic term vanish at the first frame). R, Rdot, Rddot come
-from the fitted growth law, the pressure from the aligned log inside the growth window.
+stress-free radius A is the growth law's R0 (``reference: growth_r0``, the default: the
+paper's eq. 15 and the mechanics stage), which makes the elastic term vanish at the first
+frame and rise steeply after it, or the needle radius (``reference: needle``, consistent
+with the criterion; the elastic term is then nearly constant over the window). R, Rdot,
+Rddot come from the fitted growth law, the pressure from the aligned log inside the
+growth window.
 
-The balance is linear in (mu, eta). Weighted least squares (weights ``1/sigma_p^2``, the
-pressure stage's noise estimate) gives
+The balance is linear in (mu, eta). Weighted least squares, weights
+``1 / (sigma_p^2 + (dp/dt s_t)^2)`` (``sigma_p`` the pressure stage's noise estimate,
+``s_t`` the stamp jitter measured in the same log, dp/dt the local slope of a first fit:
+with A = R0 the elastic term rises by ~1 kPa/ms at the first frame, where a stamp off by
+half a millisecond weighs as several counts of noise), gives
 
 - ``eta`` with mu fixed (from compression or from E_nic, a config choice), its standard
   error and 95 % interval, and the closure residual (rms of measured - balance);
@@ -85,8 +90,14 @@ Departures from the paper
   (7.6 % on E_nic at beta = 46.7) and the infinite-body value is reported beside it.
 - The paper takes eta = E''/omega from DMA and never fits it; here it is fitted per
   experiment from the balance (eq. 14 read as a regression, not a forward model).
-- The paper's eq. 15 uses the growth law's R0 as the stress-free radius; the default
-  here is the needle radius (the cavity nucleates at the needle tip).
+- The balance keeps eq. 15's stress-free radius (R0) by default, while the criterion
+  uses the needle radius (Crosby's): the two are different idealisations of one event.
+
+Limits measured on the balance demo (docs/notes/rheometry.md): mu is recovered within
+about 1 %; eta within 10 % only when the pressure and movie clocks agree to a fraction
+of a millisecond. The collapse alignment is good to ~0.7 ms, which moves eta by up to
+~15 % on the fast-rising E samples; an optional clock-shift nuisance parameter
+(``max_time_shift_ms``) widens the intervals instead, and does not remove the bias.
 """
 
 from __future__ import annotations
@@ -607,9 +618,21 @@ def fit_balance(
     # by 0.6 ms weighs as much as several counts of noise there).
     slope = np.zeros(n)
     if time_jitter_s > 0 and n > 2:
-        order = np.argsort(t)
         start_model = lin[0] * g + lin[1] * h + known
-        slope[order] = np.gradient(start_model[order], t[order])
+        if radius_fn is not None:
+            eps = 1e-4
+
+            def at(dt):
+                gg, hh, kk = balance_columns(*radius_fn(t + dt), setup)
+                return lin[0] * gg + lin[1] * hh + kk
+
+            slope = (at(eps) - at(-eps)) / (2 * eps)
+        else:  # sorted unique times: equal stamps (ms stamps at >= 1 kHz) share a slope
+            times, inverse = np.unique(t, return_inverse=True)
+            if times.size > 2:
+                mean = np.bincount(inverse, start_model) / np.bincount(inverse)
+                slope = np.gradient(mean, times)[inverse]
+        slope = np.nan_to_num(slope, nan=0.0, posinf=0.0, neginf=0.0)
     sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2)
     out: dict = {"n_points": n, "noise_sd_kpa": sigma / 1e3 if sigma_kpa else math.nan}
     table = pd.DataFrame(

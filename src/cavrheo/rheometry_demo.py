@@ -98,7 +98,9 @@ def simulate_experiment(
     rng = np.random.default_rng([seed, 7, int(rate_ul_min), batch])
     det = frames["detected"] == 1
     frames.loc[det, "r_eff_mm"] *= 1.0 + rng.normal(0.0, r_noise, int(det.sum()))
-    frames.loc[det, "ar"] = np.maximum(frames.loc[det, "ar"] + rng.normal(0, ar_noise, det.sum()), 1)
+    frames.loc[det, "ar"] = np.maximum(
+        frames.loc[det, "ar"] + rng.normal(0, ar_noise, det.sum()), 1
+    )
     movie = {"onset_frame": truth.onset_frame, "collapse_frame": truth.collapse_frame}
     span = sample_growth_window(frames, movie)
     window = growth_frames(frames, onset_frame=span.onset_frame, last_frame=span.last_frame)

@@ -1,0 +1,309 @@
+"""Cavitation rheometry: criterion closed forms against independent ones and the 1D FE,
+the paper's numbers, balance-fit recovery of known mu and eta, identification flags,
+Table 5 robustness, and the balance demo."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.integrate import quad
+
+from cavrheo import tables
+from cavrheo.mechanics import (
+    cavity_pressure_infinite_pa,
+    cavity_pressure_thick_sphere_pa,
+    kelvin_voigt_wall_stress_pa,
+)
+from cavrheo.rheometry import (
+    BalanceSetup,
+    analyse_sample,
+    balance_columns,
+    balance_pressure_pa,
+    cavitation_modulus,
+    cavity_pressure_pa,
+    check_options,
+    criterion_factor,
+    fit_balance,
+    instability,
+    spherical_vs_axisym,
+    stamp_jitter_s,
+)
+
+R_NEEDLE = 150e-6
+GAMMA = 0.072
+
+
+def _growth(r0, r1, tau, t):
+    u = np.exp(-t / tau)
+    return r0 + r1 * (1 - u), r1 / tau * u, -r1 / tau**2 * u
+
+
+@pytest.mark.parametrize("beta", [5.0, 46.7, 1e3, math.inf])
+def test_neo_hookean_pressure_matches_mechanics_closed_form(beta):
+    lam = np.geomspace(1.01, 40.0, 30)
+    ours = cavity_pressure_pa(lam, 4190.0, outer_ratio=beta)
+    theirs = (
+        cavity_pressure_infinite_pa(lam, 4190.0)
+        if math.isinf(beta)
+        else cavity_pressure_thick_sphere_pa(lam, 4190.0, outer_ratio=beta)
+    )
+    np.testing.assert_allclose(ours, theirs, rtol=1e-12)
+
+
+@pytest.mark.parametrize("beta", [8.0, math.inf])
+def test_quadratic_law_matches_quadrature_of_the_strain_energy(beta):
+    """p = int W'(x) / (x^3 - 1) dx with W = mu/2 [(I1-3) + alpha/2 (I1-3)^2],
+    I1 = 2 x^2 + x^-4, W' by central differences: independent of the closed form."""
+    mu, alpha = 1.0, 0.2
+
+    def w(x):
+        i1 = 2 * x**2 + x**-4
+        return mu / 2 * ((i1 - 3) + alpha / 2 * (i1 - 3) ** 2)
+
+    def integrand(x):
+        h = 1e-6 * x
+        return (w(x + h) - w(x - h)) / (2 * h) / (x**3 - 1)
+
+    for lam in (1.5, 3.0, 7.0):
+        lam_b = np.cbrt(1 + (lam**3 - 1) / beta**3)
+        expected, _ = quad(integrand, lam_b, lam, limit=200, points=[1.0 + 1e-9])
+        got = float(cavity_pressure_pa(lam, mu, outer_ratio=beta, model="quadratic", alpha=alpha))
+        assert got == pytest.approx(expected, rel=1e-6)
+
+
+def test_paper_numbers_infinite_body():
+    """Issue 11: Pc = 5E/6 + 2 gamma/r: E gels 11.39 kPa -> ~12.5 (compression 12.58),
+    VE gels 14.85 kPa -> ~16.7 (compression 13.09)."""
+    kw = dict(needle_radius_m=R_NEEDLE, outer_radius_m=None, surface_tension_n_m=GAMMA)
+    e = cavitation_modulus(11.39, pc_se_kpa=0.1, **kw)
+    ve = cavitation_modulus(14.85, **kw)
+    assert e.e_nic_kpa == pytest.approx(1.2 * (11.39 - 0.96), abs=1e-9)
+    assert abs(e.e_nic_kpa - 12.5) < 0.05 and abs(e.e_nic_kpa - 12.58) < 0.1
+    assert abs(ve.e_nic_kpa - 16.7) < 0.05
+    assert e.e_nic_se_kpa == pytest.approx(0.12)
+    assert e.factor == 2.5
+
+
+def test_finite_size_criterion_limits_and_correction():
+    lam_inf, c_inf = instability(math.inf)
+    assert math.isinf(lam_inf) and c_inf == 2.5
+    cs = [instability(b)[1] for b in (5.0, 10.0, 50.0, 1e3, 1e5)]
+    assert np.all(np.diff(cs) > 0) and cs[-1] < 2.5 and cs[-1] > 2.49
+    # The peak is a stationary point of the closed form.
+    lam_star, c = instability(10.0)
+    for k in (0.98, 1.02):
+        assert cavity_pressure_pa(lam_star * k, 1.0, outer_ratio=10.0) < c
+    # The project's sample (B = 7 mm, r = 150 um): E_nic 7.6 % above the infinite body.
+    res = cavitation_modulus(
+        11.39, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3, surface_tension_n_m=GAMMA
+    )
+    assert res.e_nic_kpa / res.e_nic_infinite_kpa == pytest.approx(2.5 / res.factor)
+    assert 1.07 < res.e_nic_kpa / res.e_nic_infinite_kpa < 1.08
+
+
+def test_finite_size_criterion_against_fe_1d():
+    """The closed-form instability pressure at B/A = 10 is the peak of the 1D FE
+    pressure-stretch curve (coarse 12-element mesh)."""
+    from cavrheo.rheometry import _fe_pressure, _peak
+
+    lam_star, c = instability(10.0)
+    lam = np.geomspace(1.0, 3.0 * lam_star, 30)
+    p, _ = _fe_pressure(lam, 10.0, n_elements=12)
+    assert _peak(np.log(lam), p) == pytest.approx(c, rel=2e-3)
+
+
+def test_stiffening_needs_a_measured_stretch_and_stiffens():
+    with pytest.raises(ValueError, match="measured"):
+        criterion_factor(outer_ratio=46.7, model="quadratic", alpha=0.05)
+    with pytest.raises(ValueError, match="critical_stretch"):
+        check_options({"elastic_model": "quadratic"})
+    with pytest.raises(ValueError, match="unknown key"):
+        check_options({"elastic_modle": "quadratic"})
+    c_nh, _ = criterion_factor(outer_ratio=46.7, critical_stretch=10.0)
+    c_q, lam = criterion_factor(
+        outer_ratio=46.7, model="quadratic", alpha=0.05, critical_stretch=10.0
+    )
+    assert c_q > c_nh and lam == pytest.approx(10.0)
+    # Neo-Hookean past its instability: the instability pressure.
+    lam_star, c = instability(10.0)
+    assert criterion_factor(outer_ratio=10.0, critical_stretch=3 * lam_star)[0] == c
+
+
+def test_bad_pressure_gives_a_reason_not_a_crash():
+    kw = dict(needle_radius_m=R_NEEDLE, outer_radius_m=7e-3, surface_tension_n_m=GAMMA)
+    assert not cavitation_modulus(math.nan, **kw).ok
+    low = cavitation_modulus(0.5, **kw)
+    assert not low.ok and "surface term" in low.reason
+
+
+def test_balance_columns_match_rayleigh_plesset_and_kelvin_voigt():
+    t = np.linspace(0, 0.1, 50)
+    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
+    g, h, known = balance_columns(r, v, a, setup)
+    np.testing.assert_allclose(
+        g, cavity_pressure_thick_sphere_pa(r / 0.87e-3, 1.0, outer_ratio=7 / 0.87), rtol=1e-12
+    )
+    kv = kelvin_voigt_wall_stress_pa(r, v, eta_pa_s=1.0, r0_m=0.87e-3, outer_radius_m=7e-3)
+    np.testing.assert_allclose(h, kv, rtol=1e-12)
+    np.testing.assert_allclose(known, 2 * 0.072 / r + 1000 * (r * a + 1.5 * v**2), rtol=1e-12)
+
+
+@pytest.mark.parametrize("reference", ["growth_r0", "needle"])
+def test_balance_fit_recovers_mu_and_eta_with_honest_intervals(reference):
+    """Closed-form balance histories with 0.1 kPa noise at 500 Hz: mu within 3 %, eta
+    within 10 %, and the 95 % interval of eta covers the truth in most of 40 draws."""
+    t = np.arange(0.0, 0.11, 1 / 500)
+    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    ref = 0.87e-3 if reference == "growth_r0" else R_NEEDLE
+    setup = BalanceSetup(reference_radius_m=ref, outer_radius_m=7e-3)
+    mu, eta = 4190.0, 6.0
+    exact = balance_pressure_pa(r, v, a, mu_pa=mu, eta_pa_s=eta, setup=setup) / 1e3
+    rng = np.random.default_rng(3)
+    covered = 0
+    for _ in range(40):
+        fit = fit_balance(
+            t, exact + rng.normal(0, 0.1, t.size), r, v, a, setup=setup, mu_fixed_pa=mu,
+            sigma_kpa=0.1,
+        )  # fmt: skip
+        assert fit.ok and fit.identified, fit.identify_reason
+        assert abs(fit.mu_joint_kpa / 4.19 - 1) < 0.03
+        assert abs(fit.eta_joint_pa_s / eta - 1) < 0.10
+        assert abs(fit.eta_pa_s / eta - 1) < 0.10
+        assert fit.closure_rms_kpa == pytest.approx(0.1, rel=0.35)
+        covered += fit.eta_ci95[0] <= eta <= fit.eta_ci95[1]
+        assert fit.condition_number < 10
+    assert covered >= 34
+
+
+def test_joint_fit_is_flagged_where_the_data_cannot_identify_eta():
+    """Late in the window Rdot ~ 0: eta is not identified, the sample is flagged."""
+    t = np.arange(0.15, 0.25, 1 / 500)
+    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
+    p = balance_pressure_pa(r, v, a, mu_pa=4190.0, eta_pa_s=6.0, setup=setup) / 1e3
+    fit = fit_balance(
+        t, p + np.random.default_rng(0).normal(0, 0.1, t.size), r, v, a, setup=setup,
+        mu_fixed_pa=4190.0, sigma_kpa=0.1,
+    )  # fmt: skip
+    assert fit.ok and not fit.identified
+    assert "eta 95 % half-width" in fit.identify_reason
+    assert math.isnan(fit.summary()["mu_fit_kpa"])
+    short = fit_balance(t[:3], p[:3], r[:3], v[:3], a[:3], setup=setup, mu_fixed_pa=4190.0)
+    assert not short.ok and "pressure samples" in short.reason
+
+
+def test_stamp_jitter_is_measured_from_the_log():
+    rng = np.random.default_rng(1)
+    true = np.arange(200) / 500.0
+    stamps = (np.floor(true * 1e3 + rng.uniform(-1, 1, true.size)) + 0.5) / 1e3
+    jit = stamp_jitter_s(stamps)
+    assert 0.3e-3 < jit < 0.9e-3  # uniform +-1 ms and the floor: sd 0.65 ms
+
+
+def test_spherical_vs_axisym_only_for_fe_axisym():
+    from cavrheo.mechanics import Material, closed_form_history
+
+    t = np.linspace(0, 0.1, 25)
+    r, v, _ = _growth(0.9e-3, 1.9e-3, 0.03, t)
+    mat = Material(mu_pa=4190.0, eta_pa_s=6.0)
+    el, vi = closed_form_history(t, r, material=mat, outer_radius_m=7e-3, velocity_m_s=v)
+    mech = pd.DataFrame(
+        {
+            "time_ms": t * 1e3,
+            "radius_mm": r * 1e3,
+            "model": "fe_axisym",
+            "wall_stress_elastic_kpa": el / 1e3 * 1.05,  # the FE 5 % stiffer
+            "wall_stress_viscous_kpa": vi / 1e3 * 1.05,
+        }
+    )
+    ar = np.linspace(1.3, 1.05, t.size)
+    table, summary = spherical_vs_axisym(
+        mech, ar, material=mat, outer_radius_m=7e-3, velocity_m_s=v
+    )
+    assert summary["n_steps_ar_gt"] == int((ar > 1.2).sum())
+    assert summary["sphere_vs_axisym_rel_ar_gt"] < summary["sphere_vs_axisym_rel_ar_le"] + 1e-12
+    assert 0.03 < summary["sphere_vs_axisym_rel_ar_le"] < 0.05
+    _, other = spherical_vs_axisym(
+        mech.assign(model="fe_1d"), ar, material=mat, outer_radius_m=7e-3
+    )
+    assert math.isnan(other["sphere_vs_axisym_rel_ar_gt"])
+
+
+def test_table5_survives_nan_failed_and_missing_columns():
+    rows = []
+    for gel, e in (("E", 12.5), ("VE", 16.0)):
+        for i in range(3):
+            rows.append(
+                {
+                    "sample": f"{gel}{i}",
+                    "gel": gel,
+                    "rate_ul_min": 500,
+                    "status": "failed" if i == 2 else "ok",
+                    "e_nic_kpa": e + 0.1 * i if i != 1 else math.nan,
+                    "eta_fit_pa_s": 6.0 + i,
+                    "closure_rms_kpa": 0.1,
+                    "e_compression_kpa": 12.58,
+                }
+            )
+    t5 = tables.table5(pd.DataFrame(rows))
+    assert list(t5["gel"]) == ["E", "VE"]
+    assert (t5["e_nic_kpa_n"] == 1).all() and t5["mu_fit_kpa_mean"].isna().all()
+    assert (t5["eta_fit_pa_s_n"] == 2).all() and t5["eta_fit_pa_s_p"].notna().all()
+    md = tables.to_markdown(t5, title="t5", quantities=tables.TABLE5_QUANTITIES)
+    assert "–" in md  # the missing mu_fit cells
+    empty = tables.table5(pd.DataFrame(columns=["sample", "gel", "rate_ul_min", "status"]))
+    assert empty.empty
+
+
+def test_balance_demo_truth_and_unchanged_ramp_draws():
+    from cavrheo.synth.dataset import balance_pressure_kpa, sample_truth
+
+    ramp = sample_truth("E_0500_b1", "E", 1, 500, seed=5)
+    bal = sample_truth("E_0500_b1", "E", 1, 500, seed=5, pressure_model="balance")
+    assert ramp.r0_mm == bal.r0_mm and ramp.tau_ms == bal.tau_ms and ramp.mu_kpa == bal.mu_kpa
+    assert bal.pc_kpa == pytest.approx(
+        float(balance_pressure_kpa(bal, bal.t_collapse_s - bal.t_onset_s))
+    )
+    assert bal.t_collapse_s - ramp.t_collapse_s == pytest.approx(0.5 / 240)
+    p = balance_pressure_kpa(bal, np.linspace(0, bal.growth_window_s, 50))
+    assert p[-1] > p[0]  # the pressure rises through the window: Pc is the last peak
+
+
+def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
+    """The balance demo's logs and frames through the pressure, clock and growth stage
+    functions, then analyse_sample (joint fit), samples logged at 500 Hz.
+
+    mu is within 3 % with the estimated clock. eta is within 10 % with the generator's
+    clock offset; with the clock estimated from the collapse (off by up to ~0.7 ms) the
+    error is up to ~15 %, and within 3.5 of its reported standard errors: the clock, not
+    the fit, limits eta (docs/notes/rheometry.md, bench_rheometry)."""
+    from cavrheo.rheometry_demo import simulate_experiment
+
+    checked = 0
+    for sample, gel, batch, rate in (
+        ("VE_8000_b3", "VE", 3, 8000),
+        ("E_2000_b3", "E", 3, 2000),
+        ("E_0500_b1", "E", 1, 500),
+    ):
+        inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=20261214)
+        assert truth.sample_rate_hz >= 500
+        for clock in ("estimated", "true"):
+            if clock == "true":
+                inputs["align"] = {"offset_s": truth.clock_offset_s}
+            record, balance, _ = analyse_sample(
+                **inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3
+            )
+            assert record["joint_identified"], record["rheometry_reason"]
+            assert abs(record["mu_fit_kpa"] / truth.mu_kpa - 1) < 0.03, sample
+            err = record["eta_joint_pa_s"] - truth.eta_pa_s
+            assert abs(err) < 3.5 * record["eta_joint_se_pa_s"], (sample, clock)
+            if clock == "true":
+                assert abs(err / truth.eta_pa_s) < 0.10, sample
+            assert record["closure_rms_joint_kpa"] < 0.2
+            assert len(balance) == record["balance_n_points"]
+        checked += 1
+    assert checked == 3
