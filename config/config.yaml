@@ -160,3 +160,6 @@ rheometry:
   # Largest clock shift (ms) between pressure and radius the balance fit may estimate
   # (the collapse alignment is good to about a millisecond); 0: no shift fitted.
   max_time_shift_ms: 0.0
+  # The joint fit is also refused when its rms residual exceeds this multiple of the
+  # noise model (sensor noise plus stamp jitter times the local slope): no closure.
+  max_closure_ratio: 2.0

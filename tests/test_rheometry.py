@@ -277,13 +277,12 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
     """The balance demo's logs and frames through the pressure, clock and growth stage
     functions, then analyse_sample (joint fit), samples logged at 500 Hz.
 
-    mu is within 3 % with the estimated clock. eta is within 10 % with the generator's
-    clock offset; with the clock estimated from the collapse (off by up to ~0.7 ms) the
-    error is up to ~15 %, and within 3.5 of its reported standard errors: the clock, not
-    the fit, limits eta (docs/notes/rheometry.md, bench_rheometry)."""
+    With the clock estimated from the collapse, mu is within 3 % and eta within 3.5 of
+    its standard error, which includes the alignment's uncertainty (it may then be too
+    wide for the joint fit to be accepted: the clock, not the fit, limits eta). With the
+    generator's clock offset, eta is within 10 % (docs/notes/rheometry.md)."""
     from cavrheo.rheometry_demo import simulate_experiment
 
-    checked = 0
     for sample, gel, batch, rate in (
         ("VE_8000_b3", "VE", 3, 8000),
         ("E_2000_b3", "E", 3, 2000),
@@ -291,19 +290,46 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
     ):
         inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=20261214)
         assert truth.sample_rate_hz >= 500
-        for clock in ("estimated", "true"):
-            if clock == "true":
-                inputs["align"] = {"offset_s": truth.clock_offset_s}
-            record, balance, _ = analyse_sample(
-                **inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3
-            )
-            assert record["joint_identified"], record["rheometry_reason"]
-            assert abs(record["mu_fit_kpa"] / truth.mu_kpa - 1) < 0.03, sample
+        record, balance, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
+        mu = (
+            record["mu_fit_kpa"]
+            if record["joint_identified"]
+            else record["mu_joint_unidentified_kpa"]
+        )
+        assert abs(mu / truth.mu_kpa - 1) < 0.03, sample
+        assert len(balance) == record["balance_n_points"]
+        if record["joint_identified"]:
             err = record["eta_joint_pa_s"] - truth.eta_pa_s
-            assert abs(err) < 3.5 * record["eta_joint_se_pa_s"], (sample, clock)
-            if clock == "true":
-                assert abs(err / truth.eta_pa_s) < 0.10, sample
-            assert record["closure_rms_joint_kpa"] < 0.2
-            assert len(balance) == record["balance_n_points"]
-        checked += 1
-    assert checked == 3
+            assert abs(err) < 3.5 * record["eta_joint_se_pa_s"], sample
+        else:
+            assert "eta 95 % half-width" in record["rheometry_reason"], sample
+        inputs["align"] = {"offset_s": truth.clock_offset_s}
+        record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
+        assert record["joint_identified"], record["rheometry_reason"]
+        assert abs(record["mu_fit_kpa"] / truth.mu_kpa - 1) < 0.03, sample
+        assert abs(record["eta_joint_pa_s"] / truth.eta_pa_s - 1) < 0.10, sample
+        assert record["closure_rms_joint_kpa"] < 0.2
+
+
+def test_a_balance_that_does_not_close_is_refused_and_the_clock_widens_eta():
+    t = np.arange(0.0, 0.11, 1 / 500)
+    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
+    exact = balance_pressure_pa(r, v, a, mu_pa=4190.0, eta_pa_s=6.0, setup=setup) / 1e3
+    noisy = exact + np.random.default_rng(2).normal(0, 0.1, t.size)
+    # A 0.4 kPa oscillation the balance has no term for: the closure gives it away.
+    bad = noisy + 0.4 * np.sin(2 * np.pi * t / 0.03)
+    fit = fit_balance(t, bad, r, v, a, setup=setup, mu_fixed_pa=4190.0, sigma_kpa=0.1)
+    assert not fit.identified and "does not close" in fit.identify_reason
+    assert fit.closure_ratio_joint > 2
+
+    def radius_fn(tt):
+        return _growth(0.87e-3, 1.93e-3, 0.0276, tt)
+
+    plain = fit_balance(t, noisy, r, v, a, setup=setup, mu_fixed_pa=4190.0, sigma_kpa=0.1)
+    clocked = fit_balance(
+        t, noisy, r, v, a, setup=setup, mu_fixed_pa=4190.0, sigma_kpa=0.1,
+        radius_fn=radius_fn, clock_se_s=1e-3,
+    )  # fmt: skip
+    assert clocked.eta_joint_pa_s == pytest.approx(plain.eta_joint_pa_s)
+    assert clocked.eta_joint_se_pa_s > 1.5 * plain.eta_joint_se_pa_s

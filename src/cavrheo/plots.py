@@ -453,14 +453,16 @@ def rheometry_vs_rate(samples: pd.DataFrame, references: Mapping[str, Mapping[st
             colour = _colour(gel, index)
             rows = samples[samples["gel"] == gel]
             if column in rows:
-                x, y = _finite_xy(rows["rate_ul_min"], rows[column])
-                se = pd.to_numeric(rows.get(se_column), errors="coerce")
-                if len(x):
-                    se_v = se.to_numpy(float) if se is not None else None
-                    keep = np.isfinite(pd.to_numeric(rows[column], errors="coerce")).to_numpy()
-                    keep &= np.isfinite(pd.to_numeric(rows["rate_ul_min"], errors="coerce"))
-                    yerr = None if se_v is None else np.nan_to_num(se_v[keep])
-                    ax.errorbar(x, y, yerr=yerr, fmt="o", ms=4, color=colour, label=f"{gel}")
+                x = pd.to_numeric(rows["rate_ul_min"], errors="coerce").to_numpy(float)
+                y = pd.to_numeric(rows[column], errors="coerce").to_numpy(float)
+                se = np.zeros_like(y)
+                if se_column in rows:
+                    se = pd.to_numeric(rows[se_column], errors="coerce").to_numpy(float)
+                keep = np.isfinite(x) & np.isfinite(y)
+                if keep.any():
+                    yerr = np.nan_to_num(np.abs(se[keep]), nan=0.0, posinf=0.0)
+                    ax.errorbar(x[keep], y[keep], yerr=yerr, fmt="o", ms=4, color=colour,
+                                label=f"{gel}")  # fmt: skip
                     drawn = True
             if column == "e_nic_kpa" and "mu_fit_kpa" in rows:
                 x, y = _finite_xy(rows["rate_ul_min"], rows["mu_fit_kpa"])

@@ -76,8 +76,10 @@ half a millisecond weighs as several counts of noise), gives
 - ``eta`` with mu fixed (from compression or from E_nic, a config choice), its standard
   error and 95 % interval, and the closure residual (rms of measured - balance);
 - the joint (mu, eta) fit, accepted only where the data identify both: the condition
-  number of the column-normalised weighted design below ``max_condition`` and both 95 %
-  relative half-widths below their limits, otherwise the sample's rheometry is flagged.
+  number of the column-normalised weighted design below ``max_condition``, both 95 %
+  relative half-widths below their limits, and the weighted rms residual below
+  ``max_closure_ratio`` times the noise model (a balance that does not close identifies
+  nothing); otherwise the sample's rheometry is flagged.
 
 Standard errors are scaled by the residual (model error dominates sensor noise) and
 inflated by ``sqrt((1 + rho1) / (1 - rho1))`` for the lag-1 autocorrelation rho1 of the
@@ -444,6 +446,7 @@ class BalanceFit:
     eta_joint_pa_s: float = math.nan
     eta_joint_se_pa_s: float = math.nan
     closure_rms_joint_kpa: float = math.nan
+    closure_ratio_joint: float = math.nan
     condition_number: float = math.nan
     mu_ci_rel: float = math.nan
     eta_ci_rel: float = math.nan
@@ -472,6 +475,7 @@ class BalanceFit:
             "eta_joint_se_pa_s": self.eta_joint_se_pa_s if ident else math.nan,
             "mu_joint_unidentified_kpa": math.nan if ident else self.mu_joint_kpa,
             "closure_rms_joint_kpa": self.closure_rms_joint_kpa,
+            "closure_ratio_joint": self.closure_ratio_joint,
             "joint_condition_number": self.condition_number,
             "joint_mu_ci_rel": self.mu_ci_rel,
             "joint_eta_ci_rel": self.eta_ci_rel,
@@ -545,6 +549,8 @@ def fit_balance(
     radius_fn=None,
     max_shift_s: float = 0.0,
     time_jitter_s: float = 0.0,
+    clock_se_s: float = 0.0,
+    max_closure_ratio: float = 2.0,
 ) -> BalanceFit:
     """Fit the pressure balance (module docstring) to a measured pressure history.
 
@@ -563,6 +569,10 @@ def fit_balance(
         Pressure noise sd (weights ``1/sigma^2``; one value: every sample alike).
     max_condition, max_rel_ci_mu, max_rel_ci_eta : float
         Identification limits of the joint fit.
+    max_closure_ratio : float
+        Largest rms of the weighted joint residuals (1 = the noise model, sensor noise
+        plus stamp jitter) for which the joint fit is accepted; only with ``sigma_kpa``.
+        A balance that does not close describes a misfit, not a material.
     min_points : int
         Fewest pressure samples accepted.
     radius_fn : callable, optional
@@ -579,6 +589,11 @@ def fit_balance(
         Standard deviation of the pressure time stamps about their true times, s
         (:func:`stamp_jitter_s`); each sample's weight is ``1 / (sigma^2 + (dp/dt
         jitter)^2)`` with dp/dt the slope of a first linear fit.
+    clock_se_s : float
+        Standard error of the pressure-movie clock alignment, s. With ``radius_fn``,
+        each estimate is refitted with the pressure moved by +-clock_se and half the
+        change is added in quadrature to its standard error (the alignment error is
+        common to all samples: no number of samples averages it away).
 
     Returns
     -------
@@ -605,7 +620,7 @@ def fit_balance(
     cols0 = balance_columns(r, v, a, setup)
 
     def columns(delta_ms):
-        if not shift or delta_ms == 0:
+        if radius_fn is None or delta_ms == 0:
             return cols0
         return balance_columns(*radius_fn(t + delta_ms * 1e-3), setup)
 
@@ -645,6 +660,17 @@ def fit_balance(
         }
     )
     mu0 = float(lin[0]) if lin[0] > 0 else 4e3
+    clock_ms = clock_se_s * 1e3 if radius_fn is not None and clock_se_s > 0 else 0.0
+
+    def _with_clock(se, est, fun, lo, hi):
+        """Add the clock's uncertainty: refit with the pressure moved by +-1 se of the
+        alignment and take half the change of each estimate as its clock error."""
+        if not clock_ms:
+            return se
+        plus = _fit(lambda x: fun(x, clock_ms), est, lo, hi)[0]
+        minus = _fit(lambda x: fun(x, -clock_ms), est, lo, hi)[0]
+        return np.sqrt(se**2 + (0.5 * (plus - minus)) ** 2)
+
     eta0 = float(lin[1])
     bound_ms = max_shift_s * 1e3 if shift else 0.0
 
@@ -657,14 +683,15 @@ def fit_balance(
     reason = ""
     if np.isfinite(mu_fixed) and mu_fixed > 0 and np.any(h != 0):
 
-        def fun_fixed(x):
-            delta = x[1] if shift else 0.0
+        def fun_fixed(x, extra=0.0):
+            delta = (x[1] if shift else 0.0) + extra
             return sw * (p - model(mu_fixed, x[0], delta)[0])
 
         x0 = [eta0] + ([0.0] if shift else [])
         lo = [-np.inf] + ([-bound_ms] if shift else [])
         hi = [np.inf] + ([bound_ms] if shift else [])
         est, se, resid_w, _, infl = _fit(fun_fixed, x0, lo, hi)
+        se = _with_clock(se, est, fun_fixed, lo, hi)
         resid = resid_w / sw
         tq = float(stats.t.ppf(0.975, max(n - len(x0), 1)))
         out.update(
@@ -688,14 +715,15 @@ def fit_balance(
     ident, why = False, ""
     if np.any(g != 0) and np.any(h != 0):
 
-        def fun_joint(x):
-            delta = x[2] if shift else 0.0
+        def fun_joint(x, extra=0.0):
+            delta = (x[2] if shift else 0.0) + extra
             return sw * (p - model(x[0] * 1e3, x[1], delta)[0])
 
         x0 = [mu0 / 1e3, eta0] + ([0.0] if shift else [])
         lo = [-np.inf, -np.inf] + ([-bound_ms] if shift else [])
         hi = [np.inf, np.inf] + ([bound_ms] if shift else [])
         est, se, resid_w, cond, _ = _fit(fun_joint, x0, lo, hi)
+        se = _with_clock(se, est, fun_joint, lo, hi)
         resid = resid_w / sw
         tq = float(stats.t.ppf(0.975, max(n - len(x0), 1)))
         mu_j, eta_j = float(est[0]) * 1e3, float(est[1])
@@ -713,6 +741,12 @@ def fit_balance(
             )
         if mu_j <= 0 or eta_j < 0:
             problems.append(f"unphysical joint fit (mu {mu_j / 1e3:.3g} kPa, eta {eta_j:.3g} Pa s)")
+        closure_ratio = float(np.sqrt(np.mean(resid_w**2))) if sigma_kpa else math.nan
+        if closure_ratio > max_closure_ratio:
+            problems.append(
+                f"the balance does not close (rms residual {closure_ratio:.3g} x the noise "
+                f"> {max_closure_ratio:g})"
+            )
         if shift and abs(float(est[2])) >= 0.999 * bound_ms:
             problems.append(f"clock shift at its bound ({float(est[2]):.3g} ms)")
         ident = not problems
@@ -723,6 +757,7 @@ def fit_balance(
             eta_joint_pa_s=eta_j,
             eta_joint_se_pa_s=se_eta,
             closure_rms_joint_kpa=float(np.sqrt(np.mean(resid**2))) / 1e3,
+            closure_ratio_joint=closure_ratio,
             condition_number=cond,
             mu_ci_rel=rel_mu,
             eta_ci_rel=rel_eta,
@@ -1010,6 +1045,7 @@ DEFAULT_OPTIONS = {
     "ar_threshold": 1.2,
     "min_points": 8,
     "max_time_shift_ms": 0.0,
+    "max_closure_ratio": 2.0,
 }
 
 
@@ -1195,6 +1231,10 @@ def analyse_sample(
             ),
             max_shift_s=float(opts["max_time_shift_ms"]) * 1e-3,
             time_jitter_s=stamp_jitter_s(t_g),
+            max_closure_ratio=float(opts["max_closure_ratio"]),
+            clock_se_s=_num(align.get("offset_se_s"))
+            if np.isfinite(_num(align.get("offset_se_s")))
+            else 0.0,
         )
         record["balance_time_jitter_ms"] = stamp_jitter_s(t_g) * 1e3
         record.update(fit.summary())

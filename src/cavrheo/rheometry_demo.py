@@ -126,7 +126,10 @@ def simulate_experiment(
         "pressure_table": res.table,
         "pressure_meta": pressure_meta,
         "kinetics": kinetics,
-        "align": {"offset_s": alignment.offset_s if math.isfinite(alignment.offset_s) else None},
+        "align": {
+            "offset_s": alignment.offset_s if math.isfinite(alignment.offset_s) else None,
+            "offset_se_s": alignment.offset_se_s,
+        },
         "frames": frames,
         "mechanics_table": pd.DataFrame(),
         "gel": DEMO_GELS[gel],

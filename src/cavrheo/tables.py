@@ -45,6 +45,7 @@ RHEOMETRY_EXTRAS = (
     "eta_joint_se_pa_s",
     "closure_rms_kpa",
     "closure_rms_joint_kpa",
+    "closure_ratio_joint",
     "joint_condition_number",
     "joint_mu_ci_rel",
     "joint_eta_ci_rel",

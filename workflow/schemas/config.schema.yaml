@@ -120,4 +120,5 @@ properties:
       ar_threshold: {type: number, minimum: 1, default: 1.2}
       min_points: {type: integer, minimum: 3, default: 8}
       max_time_shift_ms: {type: number, minimum: 0, default: 0.0}
+      max_closure_ratio: {type: number, exclusiveMinimum: 0, default: 2.0}
 required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics, rheometry]
