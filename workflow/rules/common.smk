@@ -119,6 +119,32 @@ def fitted_materials_input(wildcards):
     return {}
 
 
+def _rheometry_options():
+    from cavrheo.rheometry import check_options
+
+    try:
+        return check_options(config["rheometry"])
+    except ValueError as err:
+        raise WorkflowError(f"Invalid config, nothing was run:\n{err}") from None
+
+
+RHEOMETRY_OPTIONS = _rheometry_options()
+
+
+def rheometry_gel(wildcards):
+    """The gel values the rheometry reads (E, C10, eta, gamma, rho, Prony)."""
+    gel = gel_of(wildcards)
+    keys = (
+        "youngs_modulus_kpa",
+        "c10_kpa",
+        "viscosity_pa_s",
+        "surface_tension_n_m",
+        "density_kg_m3",
+        "prony",
+    )
+    return {key: gel.get(key) for key in keys}
+
+
 def per_sample(pattern):
     return expand(pattern, sample=SAMPLE_IDS)
 
