@@ -34,6 +34,8 @@ RHEOMETRY_EXTRAS = (
     "e_nic_se_kpa",
     "e_nic_infinite_kpa",
     "e_compression_kpa",
+    "e_nic_over_compression",
+    "criterion_factor",
     "pc_elastic_kpa",
     "pc_excess_kpa",
     "eta_fit_pa_s",
