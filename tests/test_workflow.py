@@ -159,3 +159,35 @@ def test_mechanics_settings_rerun_only_mechanics(demo_run, tmp_path, setting):
     # The rheometry compares the balance with the mechanics' FE wall stress.
     allowed = {"mechanics", "rheometry", "rheometry_figures", "tables", "figures", "all"}
     assert set(plan) <= allowed, plan
+
+
+def test_rheometry_outputs(demo_run):
+    """E_nic in samples.csv is the finite-size criterion applied to the sample's Pc,
+    Table 5 and the rheometry figures exist, the verification rows pass."""
+    from cavrheo.rheometry import cavitation_modulus
+
+    results = demo_run / "results"
+    samples = pd.read_csv(results / "samples.csv").set_index("sample")
+    for sample in SAMPLES:
+        row = samples.loc[sample]
+        expected = cavitation_modulus(
+            row["pc_kpa"], needle_radius_m=150e-6, outer_radius_m=7e-3, surface_tension_n_m=0.072
+        )
+        assert row["e_nic_kpa"] == pytest.approx(expected.e_nic_kpa, rel=1e-9), sample
+        assert np.isfinite(row["eta_fit_pa_s"]) and np.isfinite(row["closure_rms_kpa"])
+        assert row["rheometry_status"] in ("ok", "flagged")
+    table5 = pd.read_csv(results / "tables" / "table5.csv")
+    for column in ("e_nic_kpa_mean", "mu_fit_kpa_mean", "eta_fit_pa_s_mean", "closure_rms_kpa_sd"):
+        assert column in table5.columns
+    assert "Table 5" in (results / "tables" / "tables.md").read_text()
+    for name in ("rheometry_vs_rate", "balance_closure", "sphere_vs_axisym"):
+        assert (results / "figures" / f"{name}.png").stat().st_size > 0
+    verification = pd.read_csv(results / "tables" / "verification.csv").set_index("check")
+    for check in (
+        "criterion_limit_5mu_over_2_fe_1d",
+        "finite_size_criterion_b_over_a_5_fe_1d",
+        "finite_size_criterion_b_over_a_10_fe_1d",
+        "finite_size_criterion_b_over_a_50_fe_1d",
+        "eta_recovery_fe_1d_history",
+    ):
+        assert verification.loc[check, "rel_error"] < 1e-2, check
