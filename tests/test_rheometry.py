@@ -333,3 +333,23 @@ def test_a_balance_that_does_not_close_is_refused_and_the_clock_widens_eta():
     )  # fmt: skip
     assert clocked.eta_joint_pa_s == pytest.approx(plain.eta_joint_pa_s)
     assert clocked.eta_joint_se_pa_s > 1.5 * plain.eta_joint_se_pa_s
+
+
+def test_a_failed_sample_gives_a_flagged_record_not_an_exception():
+    from cavrheo.rheometry_demo import DEMO_GELS
+
+    record, balance, sphericity = analyse_sample(
+        pressure_table=pd.DataFrame(columns=["time_s", "pressure_kpa"]),
+        pressure_meta={"pc_kpa": None},
+        kinetics={"status": "failed"},
+        align={"offset_s": None},
+        frames=pd.DataFrame(columns=["frame", "time_s", "detected", "r_eff_mm", "ar"]),
+        mechanics_table=pd.DataFrame(),
+        gel=DEMO_GELS["E"],
+        needle_radius_m=R_NEEDLE,
+        outer_radius_m=7e-3,
+    )
+    assert record["rheometry_status"] == "flagged"
+    assert "no critical pressure" in record["rheometry_reason"]
+    assert "no growth-law fit" in record["rheometry_reason"]
+    assert balance.empty and sphericity.empty

@@ -1133,7 +1133,8 @@ def analyse_sample(
 
     opts = check_options(options)
     reasons: list[str] = []
-    gamma = float(gel.get("surface_tension_n_m", 0.072))
+    gamma = _num(gel.get("surface_tension_n_m"))
+    gamma = gamma if np.isfinite(gamma) else 0.072
     c10 = _num((fitted or {}).get("c10_kpa"))
     e_comp = 6.0 * c10 if np.isfinite(c10) else float(gel["youngs_modulus_kpa"])
     record: dict = {
@@ -1147,8 +1148,8 @@ def analyse_sample(
     r0, r1, tau = (_num(kinetics.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms"))
     nu = _num(kinetics.get("nu"))
     nu = nu if np.isfinite(nu) else 1.0
-    n_frames = int(_num(kinetics.get("n_growth_frames")) or 0) if kinetics else 0
-    n_frames = n_frames if n_frames > 0 else 0
+    n_frames = _num(kinetics.get("n_growth_frames"))
+    n_frames = int(n_frames) if np.isfinite(n_frames) and n_frames > 0 else 0
     fps = math.nan
     if len(frames) > 1:
         fps = 1.0 / float(np.median(np.diff(frames["time_s"].to_numpy(float))))
