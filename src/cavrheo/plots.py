@@ -486,18 +486,23 @@ def rheometry_vs_rate(samples: pd.DataFrame, references: Mapping[str, Mapping[st
 
 
 def balance_closure(samples: pd.DataFrame, balances: Mapping[str, pd.DataFrame]):
-    """Measured pressure against the fitted balance (mu fixed), every sample, and the
-    residuals against growth time."""
+    """Measured pressure against the fitted balance, every sample, and the residuals
+    against growth time: the joint (mu, eta) fit where it exists (solid), the fixed-mu
+    fit otherwise (dotted)."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     drawn = False
     for index, (_, row) in enumerate(samples.iterrows()):
         table = balances.get(row["sample"])
-        if table is None or not len(table) or "balance_fixed_kpa" not in table:
+        if table is None or not len(table):
+            continue
+        kind = "joint" if "balance_joint_kpa" in table else "fixed"
+        if f"balance_{kind}_kpa" not in table:
             continue
         colour = _colour(row["gel"], index)
-        axes[0].plot(table["balance_fixed_kpa"], table["pressure_kpa"], ".", ms=2, color=colour)
-        axes[1].plot(table["time_ms"], table["residual_fixed_kpa"], "-", lw=0.7, color=colour)
+        style = "-" if kind == "joint" else ":"
+        axes[0].plot(table[f"balance_{kind}_kpa"], table["pressure_kpa"], ".", ms=2, color=colour)
+        axes[1].plot(table["time_ms"], table[f"residual_{kind}_kpa"], style, lw=0.7, color=colour)
         drawn = True
     if not drawn:
         _empty(axes[0])
@@ -509,7 +514,7 @@ def balance_closure(samples: pd.DataFrame, balances: Mapping[str, pd.DataFrame])
         axes[0].plot([], [], ".", color=_colour(gel, index), label=gel)
     if drawn:
         axes[0].legend(fontsize=7)
-    axes[0].set_xlabel("balance, fitted eta (kPa)")
+    axes[0].set_xlabel("fitted balance (kPa)")
     axes[0].set_ylabel("measured pressure (kPa)")
     axes[1].set_xlabel("growth time (ms)")
     axes[1].set_ylabel("measured - balance (kPa)")
