@@ -125,6 +125,32 @@ def fitted_materials_input(wildcards):
     return {}
 
 
+def _rheometry_options():
+    from cavrheo.rheometry import check_options
+
+    try:
+        return check_options(config["rheometry"])
+    except ValueError as err:
+        raise WorkflowError(f"Invalid config, nothing was run:\n{err}") from None
+
+
+RHEOMETRY_OPTIONS = _rheometry_options()
+
+
+def rheometry_gel(wildcards):
+    """The gel values the rheometry reads (E, C10, eta, gamma, rho, Prony)."""
+    gel = gel_of(wildcards)
+    keys = (
+        "youngs_modulus_kpa",
+        "c10_kpa",
+        "viscosity_pa_s",
+        "surface_tension_n_m",
+        "density_kg_m3",
+        "prony",
+    )
+    return {key: gel.get(key) for key in keys}
+
+
 def per_sample(pattern):
     # str.format, not expand(): 12 calls x 1000 samples at every start-up.
     return [pattern.format(sample=sample) for sample in SAMPLE_IDS]
@@ -137,7 +163,9 @@ def final_outputs():
         "results/tables/table3.csv",
         "results/tables/table4.csv",
         "results/tables/verification.csv",
+        "results/tables/table5.csv",
         *rules.figures.output,
+        *rules.rheometry_figures.output,
         *rules.qc_montage.output,
     ]
     # Every per-sample contract file is a target, so deleting one (say a frames CSV)
