@@ -64,10 +64,12 @@ def _command(work: Path, lab: Path, fast: Path, *args: str, only: str = "") -> l
 
 
 def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
+    """mtime and size of every result file (logs and benchmark records left out: a job
+    still running appends to its own)."""
     return {
         str(p.relative_to(folder)): (p.stat().st_mtime_ns, p.stat().st_size)
         for p in folder.rglob("*")
-        if p.is_file()
+        if p.is_file() and p.relative_to(folder).parts[0] not in ("logs", "benchmarks")
     }
 
 
