@@ -28,7 +28,7 @@ import imageio_ffmpeg
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import run_snakemake
+from conftest import run_snakemake, snakemake_command
 
 from cavrheo.synth import demo_sample_table, write_sample
 from cavrheo.video import iter_frames
@@ -147,8 +147,15 @@ def fault_runs(tmp_path_factory):
     good = root / "good"
     for work, extra in ((every, ()), (good, (f"only_samples={list(GOOD)}",))):
         work.mkdir()
-        result = run_snakemake(
-            work, "--cores", "2", "--config", f"data_dir={lab}", *extra, extra_config=fast
+        # About 80 jobs: minutes on a quiet 2-core machine, more under load, hence the
+        # generous timeout (conftest's run_snakemake stops at 15 min).
+        result = subprocess.run(
+            snakemake_command(
+                work, "--cores", "2", "--config", f"data_dir={lab}", *extra, extra_config=fast
+            ),
+            capture_output=True,
+            text=True,
+            timeout=2400,
         )
         assert result.returncode == 0, result.stderr[-6000:]
     report = run_snakemake(
