@@ -64,13 +64,21 @@ def _command(work: Path, lab: Path, fast: Path, *args: str, only: str = "") -> l
 
 
 def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
-    """mtime and size of every result file (logs and benchmark records left out: a job
-    still running appends to its own)."""
-    return {
-        str(p.relative_to(folder)): (p.stat().st_mtime_ns, p.stat().st_size)
-        for p in folder.rglob("*")
-        if p.is_file() and p.relative_to(folder).parts[0] not in ("logs", "benchmarks")
-    }
+    """mtime and size of every result file. Left out: logs and benchmark records (a job
+    still running appends to its own) and hidden files (a running job's temporary file,
+    renamed into place when complete; Snakemake's directory timestamps)."""
+    snapshot = {}
+    for path in folder.rglob("*"):
+        name = path.relative_to(folder)
+        if name.parts[0] in ("logs", "benchmarks") or path.name.startswith("."):
+            continue
+        try:
+            stat = path.stat()
+        except FileNotFoundError:  # renamed away by the running job meanwhile
+            continue
+        if path.is_file():
+            snapshot[str(name)] = (stat.st_mtime_ns, stat.st_size)
+    return snapshot
 
 
 def _finished(text: str) -> set[tuple[str, str]]:
