@@ -108,8 +108,12 @@ def test_clipped_bubble_gets_its_ellipse_and_a_flag(background):
     assert m.ellipse.a_px / m.ellipse.b_px == pytest.approx(1.3, abs=0.01)
 
 
-def test_outline_that_is_not_an_ellipse_is_flagged_not_measured(background):
-    """Two overlapping lenses (a breaking-up outline): unsure, measures left empty."""
+def test_outline_that_is_not_an_ellipse_keeps_its_r_eff(background):
+    """Two overlapping lenses (a lobed outline): R_eff = 2A/P of the union, no AR.
+
+    (Before issue 9 such a frame was ``unsure`` with empty measures; R_eff is defined on
+    the outline, and only the axes/AR/angle depend on the ellipse.)
+    """
     e1, e2 = _ellipse(40.0, 1.0, 0.0), _ellipse(30.0, 1.0, 0.0, cx=TIP[0] + 45)
     flat = scene.render_frame(H, W, None, style=STYLE, needle_tip_xy_px=TIP, quantize=False)
     f1 = scene.render_frame(H, W, e1, style=STYLE, needle_tip_xy_px=TIP, quantize=False)
@@ -118,8 +122,16 @@ def test_outline_that_is_not_an_ellipse_is_flagged_not_measured(background):
     frame = np.clip(np.rint(two), 0, 255).astype(np.uint8)
     model = segment.build_background(flat)
     m = segment.measure_frame(frame, model, centre_xy_px=(TIP[0] + 15, TIP[1]), radius_px=45.0)
-    assert not m.ok and m.quality == "unsure"
-    assert math.isnan(m.r_eff_px) and "residual" in m.reason
+    assert m.ok and m.quality == "ok" and m.measures == "outline" and not m.ellipse_ok
+    # Union of two discs r1 = 40, r2 = 30 px, 45 px apart (exact area and perimeter).
+    r1, r2, d = 40.0, 30.0, 45.0
+    a1 = math.acos((d * d + r1 * r1 - r2 * r2) / (2 * d * r1))
+    a2 = math.acos((d * d + r2 * r2 - r1 * r1) / (2 * d * r2))
+    lens = r1 * r1 * (a1 - math.sin(2 * a1) / 2) + r2 * r2 * (a2 - math.sin(2 * a2) / 2)
+    area = math.pi * (r1 * r1 + r2 * r2) - lens
+    perim = 2 * math.pi * (r1 + r2) - 2 * a1 * r1 - 2 * a2 * r2
+    # The Fourier-smoothed outline rounds the two cusps: 0.3 % measured, 1 % allowed.
+    assert m.r_eff_px == pytest.approx(2 * area / perim, rel=0.01)
 
 
 def _run_sample(sample: str, frames) -> tuple[segment.MovieResult, pd.DataFrame, synth.SampleTruth]:

@@ -3,82 +3,100 @@
 The scene (``cavrheo.synth.scene``; physics.md "Instrument facts"): an air bubble in a gel is a
 diverging lens, seen from above as a thick dark rim around a brighter centre, pierced by
 the dark needle bar whose tip sits in the bubble; the illumination has vignetting and a
-slow drift; large bubbles leave the field of view.
+slow drift; large bubbles leave the field of view. Real outlines are rough, lobed or
+penny-shaped, the interior may carry crack lines and specks, and a bubble may be larger
+than the frame: none of that is an error, and R_eff = 2A/P is defined on the outline.
+
+Every threshold below is a field of :class:`SegmentOptions` (config.yaml ``segment:``).
 
 Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 -----------------------------------------------------------------------
-1. Background model: the mean of the pre-roll frames, accumulated while the onset
-   detector sees nothing, frozen after ``n_background`` frames or at the onset. The
-   needle is where the background is darker than ``1 - needle_contrast`` times its own
-   grey-level closing (a flat-illumination estimate), dilated by ``needle_margin_px``.
-2. Ratio ``frame / background`` (removes vignetting and the needle's own darkness),
-   divided by a scalar gain, the median ratio at the outer end of the rays (removes the
-   illumination drift). It is evaluated only at the ray samples, never on whole frames.
-3. Onset and re-acquisition: on a decimated ratio image (:func:`onset_step`: 4x at
-   640x360, 12x at 1920x1080), the largest connected region darker than
-   ``1 - onset_contrast`` after a 3x3 mean gives a centre and a size.
-4. Edge: rays from the current centre estimate (``clip(2 pi r / 1.5 px, 64, 128)`` of
-   them); the ratio is sampled bilinearly every ``sample_step_px`` (1 px) in a band
-   around the predicted outline; the edge point of a ray is the outermost upward
-   crossing of the half level between rim and background, linearly interpolated: one
-   sub-pixel point per ray. Searching from the outside in makes the bright centre
-   irrelevant (it is "filled" by construction). The rim level is re-measured on each
-   frame ``clip(0.15 r, 2, 4)`` px inside the first-pass edge and the background 4 px
-   outside it (medians over the rays off the needle), and the crossings are recomputed
-   at the new half level. In the scene model that level lies exactly on the true
-   outline (``cavrheo.synth.scene``: ``I = B (1 + T_rim) / 2`` at distance 0); no curvature
-   correction is applied (PSF curvature bias ``sigma^2 / 2R`` ~ 0.01 px at R = 20 px).
-5. Points are left out of the fit when they fall on the needle mask, within 1.5 px of the
+1. Background model (:func:`build_background`): the mean of the pre-roll frames,
+   accumulated while the onset detector sees nothing, frozen after ``n_background`` frames
+   or at the onset. The needle is where the background is darker than
+   ``1 - needle_contrast`` times its own grey-level closing, dilated by ``needle_margin_px``.
+2. Ray samples (:func:`sample_rays`): rays from the current centre estimate
+   (``clip(2 pi r / ray_spacing_px, min_rays, max_rays)`` of them); the ratio
+   ``frame / background`` is sampled bilinearly every ``sample_step_px`` along each ray
+   and divided by a scalar gain, the median ratio at the outer end of the rays (drift,
+   flash frames). It is evaluated only at the ray samples, never on whole frames.
+3. Onset and re-acquisition (:func:`detect_blob`): on a decimated ratio image
+   (:func:`onset_step`), the largest connected region darker than ``1 - onset_contrast``
+   after a 3x3 mean gives a centre and a size.
+4. Edge (:func:`find_edge`): the edge point of a ray is the outermost upward crossing of
+   the half level between rim and background, linearly interpolated: one sub-pixel point
+   per ray; searching from the outside in makes the bright centre and crack lines inside
+   the bubble irrelevant. The rim level is re-measured ``clip(0.15 r, 2, 4)`` px inside the
+   edge and the background 4 px outside it (medians over the rays off the needle).
+5. Ray classes (:func:`classify_rays`): points on the needle mask, within 1.5 px of the
    frame border, at either end of the search band, or on a ray along which the bubble
-   reaches the border (a clipped ray). A direct least-squares ellipse (Fitzgibbon, in the
-   numerically stable form of Halir & Flusser) is fitted to the rest; points farther
-   than ``max(3 x robust sigma, 0.5 px)`` (Sampson distance) are dropped and the fit
-   repeated.
-6. Measures. Unclipped outline: the polar curve r(theta) about the ellipse centre, gaps
-   (needle, rejected rays) filled from the fitted ellipse, is smoothed by keeping its
-   first ``n_harmonics`` (24, at most n_rays / 4) Fourier harmonics -- a polygon
-   perimeter of a noisy contour is biased high -- and ``A = 1/2 int r^2 dtheta``,
-   ``P = int sqrt(r^2 + r'^2) dtheta`` (exact on the series). Clipped outline (any
-   clipped ray): A and P of the fitted ellipse (``pi a b`` and the exact
-   elliptic-integral perimeter), flagged ``clipped=1``. ``R_eff = 2A/P`` (eq. 11);
-   major/minor are the FULL axes 2a, 2b; AR = a/b; the angle is that of the major axis
-   from +x towards +y (image axes, y down) in [-90, 90); the centroid is the ellipse
-   centre.
-7. Cheap path, robust path: a frame is first measured in a band (``max(4 px, 0.06 a,
-   2 x last growth)``) around the previous frame's ellipse grown by the last growth
-   step, with the previous frame's level and one level pass. Only if that result is not
-   ok (coverage, residual, blur or size checks below) is the frame measured again on
-   the robust path: re-acquisition by the blob detector, rays over the full radius from
-   the blob centre, two level passes; the better of the two results is kept. On the
-   demo scenes the robust path runs on ~3-16 % of the growth frames (the first frames,
-   when growth per frame is largest) and halves the cost against running it on every
-   frame, at equal accuracy (benchmarks/bench_vision_stability.py).
-8. Quality: ``ok``; ``clipped`` (outline leaves the frame: A, P from the ellipse);
-   ``unsure`` (an outline was found but fails a check -- fit residual > 0.35 px, edge on
-   too few rays, edge blurred (25-75 % width > ``min(4 px, 0.1 b)``: motion blur of a
-   fast onset), semi-minor axis < 9 px -- and its measures are left empty rather than
-   wrong; also a tracked bubble seen only by the blob detector); ``no_bubble`` (before
-   the onset); ``lost`` (after the onset, nothing found);
-   ``collapsed`` (from the collapse on). ``detected`` is 1 for ok, clipped and unsure.
-9. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames
-   (an unsure, motion-blurred first frame still marks the onset). Collapse: the first
-   frame of the final run of at least ``n_confirm`` frames that are not ok/clipped --
-   its first frame without any outline when it has one (a breaking-up outline is still
-   a bubble), else its first frame. Frames after the collapse are not measured. The
-   growth window is [onset, collapse).
-10. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes
-    ``ok=False`` with the error (file, frame reached) as the reason, never an exception.
+   reaches the border (a clipped ray) are left out.
+6. Edge quality (:func:`edge_width_noise`): the median 25-75 % edge width along the rays
+   and the edge-position noise of this frame, ``sigma_ratio / slope`` (``sigma_ratio`` the
+   robust spread of the background ratio 4 px outside the edge, ``slope`` the edge slope
+   implied by the rim contrast and the edge width).
+7. Ellipse (:func:`fit_ellipse_robust`): direct least squares (Fitzgibbon; Halir & Flusser),
+   points farther than ``max(3 robust sigma, 0.5 px)`` dropped and the fit repeated.
+8. Outline measures (:func:`outline_area_perimeter`): the polar curve r(theta) about the
+   ellipse centre, gaps (needle, rejected rays) interpolated, smoothed by keeping its first
+   ``n_harmonics`` Fourier harmonics (at most n_rays / 4); ``A = 1/2 int r^2``,
+   ``P = int sqrt(r^2 + r'^2)`` on the series. The jitter of the points about that smooth
+   curve is the outline's own consistency check.
+9. Clipped outlines (:func:`fit_clipped`): when rays leave the frame, A and P come from a
+   model of the visible arcs, an ellipse where the arcs constrain it (its AR standard
+   deviation, from the linearised covariance of the geometric fit, at most
+   ``max_clipped_ar_sd``, and the ellipse good by step 10), a circle otherwise; the
+   standard deviation of R_eff is stated (``r_eff_sd_mm``). Down to
+   ``min_visible_fraction`` of the rays visible.
+10. Judgement (:func:`judge_outline`, :func:`judge_ellipse`). Two separate questions:
+    - the outline is reliable when the edge was found on at least ``min_coverage`` of the
+      rays that could see it, the rim contrast is at least ``min_rim_contrast``, the edge
+      width is below ``min(max_edge_width_px, max_edge_width_fraction b)`` (motion blur),
+      b >= ``min_semi_minor_px``, and the jitter about the smoothed outline is below
+      ``max(max_jitter_noise x edge noise, max_jitter_fraction x radius)``. A, P and
+      R_eff stand whenever it is.
+    - the ellipse is good when its RMS residual is below ``max(max_ellipse_residual_noise
+      x edge noise, max_ellipse_residual_fraction x radius)``: only then do the axes, AR
+      and angle stand. Rough, lobed and penny-shaped outlines keep their R_eff.
+    The ``measures`` column says which stand: ``outline+ellipse``, ``outline``,
+    ``ellipse`` (clipped, ellipse model), ``circle`` (clipped, circle model) or ``none``.
+11. Cheap path, robust path (:class:`_MovieTracker`): a frame is first measured in a band
+    (``max(4 px, 0.06 a, 2 x last growth)``) around the previous frame's smoothed outline
+    grown by the last growth step, with one level pass. Only if that outline is not
+    reliable is the frame measured again on the robust path (re-acquisition by the blob
+    detector, rays over the full radius, two level passes); the better result is kept.
+12. Quality: ``ok`` (reliable outline), ``clipped`` (outline leaves the frame: A, P from
+    the arc model), ``unsure`` (an outline or blob is there, but it is not reliable: its
+    measures are left empty rather than wrong), ``no_bubble`` (before the onset), ``lost``
+    (after the onset, nothing found), ``collapsed`` (from the collapse on). ``detected`` is
+    1 for ok, clipped and unsure.
+13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames (or
+    the sample's ``onset_frame`` override). Collapse is the bubble vanishing or breaking up:
+    a frame is "gone" when it has no outline, when its outline is lost (coverage, jitter),
+    or when its area or rim contrast falls below ``collapse_area_fraction`` /
+    ``collapse_contrast_fraction`` of the last good frames'. The collapse is the first frame
+    of a run of ``n_confirm`` gone frames, or of ``max_unsure_run`` frames without a
+    reliable outline (or the ``end_frame`` override); from it on, nothing is reported (a
+    run of non-elliptic frames is reliable and never counts). The growth window is
+    [onset, collapse).
+14. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes ``ok=False``
+    with the error (file, frame reached) as the reason, never an exception.
 
-Pixel coordinates: x = column, y = row, pixel centres at integers (as ``cavrheo.synth.scene``);
-millimetres are pixels x ``um_per_px`` / 1000 from the same origin (the top-left pixel
-centre). Time is frame index / ``fps`` (the capture rate, not the container's).
+Pixel coordinates: x = column, y = row, pixel centres at integers (as ``cavrheo.synth.scene``),
+in the full frame (a ``roi_px`` crop is shifted back); millimetres are pixels x
+``um_per_px`` / 1000 from the same origin (the top-left pixel centre). Time is frame
+index / ``fps`` (the capture rate, not the container's).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
-from dataclasses import dataclass, field
+import os
+import tempfile
+from collections import deque
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -88,8 +106,75 @@ from scipy.special import ellipe
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.video import MovieError
 
-EXTRA_COLUMNS = ("clipped", "quality", "fit_residual_px", "method")
+EXTRA_COLUMNS = (
+    "clipped",
+    "quality",
+    "fit_residual_px",
+    "method",
+    "measures",
+    "visible_fraction",
+    "edge_noise_px",
+    "r_eff_sd_mm",
+)
 QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed")
+MEASURES = ("outline+ellipse", "outline", "ellipse", "circle", "none")
+
+
+@dataclass(frozen=True)
+class SegmentOptions:
+    """Every threshold of the segmenter (config.yaml ``segment:``; units in the names).
+
+    Build it from the config with :meth:`from_mapping`; the defaults are the config's.
+    """
+
+    n_background: int = 10  # pre-roll frames averaged into the background
+    n_confirm: int = 3  # consecutive frames that confirm an onset or a collapse
+    n_qc_frames: int = 4  # frames kept for QC drawings
+    onset_contrast: float = 0.15  # darkening (fraction of background) seen as bubble
+    needle_contrast: float = 0.25  # needle: darker than (1 - this) x flat illumination
+    needle_margin_px: float = 2.0  # dilation of the needle mask
+    min_rays: int = 96  # fewest rays (resolves roughness modes up to n/4 = 24)
+    max_rays: int = 128  # most rays
+    ray_spacing_px: float = 1.5  # arc length between rays on the expected outline
+    sample_step_px: float = 1.0  # spacing of the samples along a ray
+    n_harmonics: int = 24  # Fourier harmonics of r(theta) kept for A and P
+    min_rim_contrast: float = 0.12  # 1 - rim/background below which there is no lens
+    min_coverage: float = 0.5  # fraction of the rays that could see the edge and did
+    max_edge_width_px: float = 4.0  # 25-75 % edge width above which the edge is blurred
+    max_edge_width_fraction: float = 0.10  # ... or above this fraction of b
+    min_semi_minor_px: float = 9.0  # smaller bubbles: rim too thin to sample
+    max_jitter_noise: float = 4.0  # outline jitter / edge noise that is still an outline
+    max_jitter_fraction: float = 0.02  # ... or jitter / radius
+    max_ellipse_residual_noise: float = 3.0  # ellipse residual / edge noise for a good ellipse
+    max_ellipse_residual_fraction: float = 0.03  # ... or residual / radius
+    min_visible_fraction: float = 0.3  # fewest rays inside the frame for a clipped measure
+    max_clipped_ar_sd: float = 0.02  # AR sd of a clipped ellipse fit; above: circle model
+    collapse_area_fraction: float = 0.5  # area below this x recent area: bubble gone
+    collapse_contrast_fraction: float = 0.5  # rim contrast below this x recent: gone
+    max_unsure_run: int = 12  # frames without a reliable outline that end the growth
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"segment option {f.name} must be a number >= 0, got {value!r}")
+        if self.n_background < 1 or self.n_confirm < 1 or self.max_unsure_run < 1:
+            raise ValueError("n_background, n_confirm and max_unsure_run must be >= 1")
+        if not 8 <= self.min_rays <= self.max_rays:
+            raise ValueError("need 8 <= min_rays <= max_rays")
+        if self.sample_step_px <= 0 or self.ray_spacing_px <= 0:
+            raise ValueError("sample_step_px and ray_spacing_px must be > 0")
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping | None = None, **overrides) -> SegmentOptions:
+        """Options from a config mapping (unknown keys are an error), then ``overrides``."""
+        values = {**dict(mapping or {}), **overrides}
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f"unknown segment option(s): {', '.join(unknown)}")
+        types = {f.name: type(getattr(cls(), f.name)) for f in fields(cls)}
+        return cls(**{k: types[k](v) for k, v in values.items()})
 
 
 def onset_step(shape: tuple[int, ...]) -> int:
@@ -416,84 +501,6 @@ def _blob(
     )
 
 
-@dataclass(frozen=True)
-class FrameMeasure:
-    """Outline measures of one frame, px.
-
-    Attributes
-    ----------
-    ok : bool
-        True when quality is ``ok`` or ``clipped``.
-    reason : str
-        Why not ok (empty when ok).
-    quality : str
-        ``ok``, ``clipped``, ``unsure`` or ``no_bubble`` (see module docstring).
-    clipped : bool
-        Some rays left the frame before reaching background.
-    area_px2, perimeter_px, r_eff_px : float
-        Outline area, perimeter and ``2A/P`` (eq. 11); NaN unless ok.
-    ellipse : EllipseFit or None
-    points_xy : (N, 2) float array
-        Sub-pixel edge points found (all, fitted or not), for QC.
-    used : (N,) bool
-        Which of ``points_xy`` entered the final fit.
-    n_rays : int
-    valid_fraction : float
-        Fraction of rays with an edge point usable for the fit.
-    needle_fraction : float
-        Fraction of rays whose edge point lies on the needle.
-    level : float
-        Half level used (ratio units, gain-corrected).
-    rim_contrast : float
-        ``1 - rim level`` (ratio units); 0 means no lens.
-    path : str
-        ``cheap`` or ``robust``.
-    edge_width_px : float
-        Median 25-75 % width of the edge along the rays, px.
-    """
-
-    ok: bool
-    reason: str
-    quality: str
-    clipped: bool
-    area_px2: float
-    perimeter_px: float
-    r_eff_px: float
-    ellipse: EllipseFit | None
-    points_xy: np.ndarray
-    used: np.ndarray
-    n_rays: int
-    valid_fraction: float
-    needle_fraction: float
-    level: float
-    rim_contrast: float
-    path: str = "cheap"
-    edge_width_px: float = math.nan
-
-
-def _no_measure(
-    reason: str, quality: str = "no_bubble", n_rays: int = 0, path: str = "cheap"
-) -> FrameMeasure:
-    return FrameMeasure(
-        ok=False,
-        reason=reason,
-        quality=quality,
-        clipped=False,
-        area_px2=math.nan,
-        perimeter_px=math.nan,
-        r_eff_px=math.nan,
-        ellipse=None,
-        points_xy=np.zeros((0, 2)),
-        used=np.zeros(0, dtype=bool),
-        n_rays=n_rays,
-        valid_fraction=0.0,
-        needle_fraction=0.0,
-        level=math.nan,
-        rim_contrast=0.0,
-        path=path,
-    )
-
-
 def _clamp(values, lo, hi):
     """``np.clip`` without its per-call overhead (it dominates on arrays this small)."""
     return np.minimum(np.maximum(values, lo), hi)
@@ -536,27 +543,574 @@ def _outer_crossing(profile: np.ndarray, level: float) -> tuple[np.ndarray, np.n
     return last + frac, found
 
 
+@dataclass(frozen=True)
+class PolarOutline:
+    """A closed outline as r(theta) about (cx_px, cy_px) on a uniform grid of angles, px.
+
+    ``a_px`` is its largest radius (the size that sets a tracking band).
+    """
+
+    cx_px: float
+    cy_px: float
+    r_px: np.ndarray
+    a_px: float
+
+    def polar_radius(self, theta: np.ndarray) -> np.ndarray:
+        """Distance from the centre to the outline along the directions ``theta`` (rad)."""
+        grid = np.linspace(0.0, 2 * math.pi, len(self.r_px), endpoint=False)
+        return np.interp(np.asarray(theta) % (2 * math.pi), grid, self.r_px, period=2 * math.pi)
+
+
+@dataclass(frozen=True)
+class FrameMeasure:
+    """Outline measures of one frame, px.
+
+    Attributes
+    ----------
+    ok : bool
+        True when the outline is reliable (quality ``ok`` or ``clipped``).
+    reason : str
+        Why not ok (empty when ok).
+    quality : str
+        ``ok``, ``clipped``, ``unsure`` or ``no_bubble`` (see module docstring).
+    clipped : bool
+        Some rays left the frame before reaching background.
+    area_px2, perimeter_px, r_eff_px : float
+        Outline area, perimeter and ``2A/P`` (eq. 11); NaN unless ok.
+    ellipse : EllipseFit or None
+        Direct least-squares ellipse of the edge points.
+    points_xy : (N, 2) float array
+        Sub-pixel outline points found off the needle and inside the frame, px.
+    used : (N,) bool
+        Which of ``points_xy`` entered the final ellipse fit.
+    n_rays : int
+    valid_fraction : float
+        Fraction of rays with an edge point usable for the fit.
+    needle_fraction : float
+        Fraction of rays whose edge point lies on the needle.
+    level : float
+        Half level used (ratio units, gain-corrected).
+    rim_contrast : float
+        ``background - rim`` (ratio units); 0 means no lens.
+    path : str
+        ``cheap`` or ``robust``.
+    edge_width_px : float
+        Median 25-75 % width of the edge along the rays, px.
+    measures : str
+        Which measures stand (:data:`MEASURES`).
+    ellipse_ok : bool
+        The ellipse describes the outline (its axes, AR and angle stand).
+    visible_fraction : float
+        Fraction of the rays that stay inside the frame up to the edge.
+    edge_noise_px : float
+        Edge-position noise of this frame (step 6), px.
+    jitter_px : float
+        Robust RMS of the points about the smoothed outline, px.
+    r_eff_sd_px : float
+        Standard deviation of ``r_eff_px`` (statistical; from the arc model when clipped).
+    outline : PolarOutline or None
+        The smoothed outline (unclipped frames): the tracking band of the next frame.
+    shape_fit : EllipseFit or None
+        The shape the centroid and a clipped frame's A and P come from (the ellipse, or
+        a circle as an ``EllipseFit`` with ``a = b``).
+    outline_lost : bool
+        The frame has no usable outline (none found, too few rays, or too jagged).
+    """
+
+    ok: bool
+    reason: str
+    quality: str
+    clipped: bool
+    area_px2: float
+    perimeter_px: float
+    r_eff_px: float
+    ellipse: EllipseFit | None
+    points_xy: np.ndarray
+    used: np.ndarray
+    n_rays: int
+    valid_fraction: float
+    needle_fraction: float
+    level: float
+    rim_contrast: float
+    path: str = "cheap"
+    edge_width_px: float = math.nan
+    measures: str = "none"
+    ellipse_ok: bool = False
+    visible_fraction: float = math.nan
+    edge_noise_px: float = math.nan
+    jitter_px: float = math.nan
+    r_eff_sd_px: float = math.nan
+    outline: PolarOutline | None = None
+    shape_fit: EllipseFit | None = None
+    outline_lost: bool = True
+
+
+def _no_measure(
+    reason: str, quality: str = "no_bubble", n_rays: int = 0, path: str = "cheap"
+) -> FrameMeasure:
+    return FrameMeasure(
+        ok=False,
+        reason=reason,
+        quality=quality,
+        clipped=False,
+        area_px2=math.nan,
+        perimeter_px=math.nan,
+        r_eff_px=math.nan,
+        ellipse=None,
+        points_xy=np.zeros((0, 2)),
+        used=np.zeros(0, dtype=bool),
+        n_rays=n_rays,
+        valid_fraction=0.0,
+        needle_fraction=0.0,
+        level=math.nan,
+        rim_contrast=0.0,
+        path=path,
+    )
+
+
+@dataclass(frozen=True)
+class RaySamples:
+    """Gain-corrected ratio samples along rays (step 2).
+
+    ``ratio[i, j]`` is frame / background / gain at ``r_lo[i] + j step`` along ray i from
+    (cx, cy); samples outside the frame (``inside`` False) are set to 1 (background).
+    """
+
+    cx: float
+    cy: float
+    theta: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
+    r_lo: np.ndarray
+    step: float
+    ratio: np.ndarray
+    inside: np.ndarray
+
+    @property
+    def n_rays(self) -> int:
+        return len(self.theta)
+
+    @property
+    def n_samples(self) -> int:
+        return self.ratio.shape[1]
+
+
+def sample_rays(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    *,
+    centre_xy_px: tuple[float, float],
+    radius_px: float,
+    prior: EllipseFit | PolarOutline | None,
+    band_px: float | None,
+    band_shift_px: float,
+    options: SegmentOptions,
+) -> RaySamples | None:
+    """Step 2: ratio samples along rays; None when too few samples stay in the frame."""
+    height, width = frame.shape
+    cx, cy = (float(v) for v in centre_xy_px)
+    n_rays = int(
+        _clamp(round(2 * math.pi * radius_px / options.ray_spacing_px), options.min_rays,
+               options.max_rays)
+    )  # fmt: skip
+    theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
+    ux, uy = np.cos(theta), np.sin(theta)
+    if band_px is None:
+        r_lo = np.zeros(n_rays)
+        r_hi = np.full(n_rays, 2.0 * radius_px + 10.0)
+    else:
+        if prior is None:
+            r_mid = np.full(n_rays, radius_px)
+        elif (cx, cy) == (prior.cx_px, prior.cy_px):
+            r_mid = prior.polar_radius(theta)
+        elif isinstance(prior, EllipseFit):
+            r_mid = prior.radius_along(cx, cy, theta)
+        else:
+            r_mid = np.full(n_rays, radius_px)
+        r_mid = r_mid + band_shift_px
+        r_lo = np.maximum(r_mid - band_px, 0.0)
+        r_hi = r_mid + band_px
+    step = float(options.sample_step_px)
+    n_samples = int(math.ceil((r_hi - r_lo).max() / step)) + 1
+    s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
+    xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
+    ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
+    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
+    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+    # Gain (drift, flash) from the outer end of the rays that stay in the frame.
+    tail = max(3, n_samples // 8)
+    outer = ratio[:, -tail:][inside[:, -tail:]]
+    if outer.size < 8:
+        return None
+    ratio /= _median(outer)
+    # Outside the frame the profile is background, so that a ray leaving the frame
+    # produces no crossing there; such rays are marked clipped (classify_rays).
+    ratio[~inside] = 1.0
+    return RaySamples(cx, cy, theta, ux, uy, r_lo, step, ratio, inside)
+
+
+@dataclass(frozen=True)
+class EdgeCrossings:
+    """Step 4: per-ray crossing index (fractional sample), found flag, levels."""
+
+    idx: np.ndarray
+    found: np.ndarray
+    level: float
+    bg_level: float
+    rim_contrast: float
+
+
+def find_edge(
+    rays: RaySamples,
+    needle_mask: np.ndarray,
+    *,
+    level: float | None,
+    n_level_passes: int,
+    min_rim_contrast: float,
+) -> tuple[EdgeCrossings | None, str]:
+    """Step 4: outermost crossings of the half level between rim and background.
+
+    Returns the crossings, or None and the reason (no rim contrast, no edge).
+    """
+    ratio, step = rays.ratio, rays.step
+    height, width = needle_mask.shape
+    if level is None:
+        # First pass halfway between background and the darkest 5 % of the samples (the
+        # rim), so that a faint lens is not missed by a fixed level.
+        flat = ratio.reshape(-1)
+        k = len(flat) // 20
+        lev = 0.5 * (1.0 + float(np.partition(flat, k)[k]))
+    else:
+        lev = float(level)
+    rows = np.arange(rays.n_rays)
+    bg_level = 1.0
+    idx, found = _outer_crossing(ratio, lev)
+    for _ in range(n_level_passes):
+        # Levels are measured off the needle: there the ratio of two bilinear samples
+        # across the bar's sharp edges is not the ratio of the underlying images.
+        r_first = rays.r_lo + idx * step
+        xi = _clamp(np.rint(rays.cx + rays.ux * r_first).astype(int), 0, width - 1)
+        yi = _clamp(np.rint(rays.cy + rays.uy * r_first).astype(int), 0, height - 1)
+        clear = found & ~needle_mask[yi, xi]
+        if clear.sum() < 6:
+            break
+        # Rim clip(0.15 r, 2, 4) px inside (clear of the PSF tail, still on the rim of a
+        # small bubble), background 4 px outside; the half level between.
+        d_in_px = _clamp(0.15 * r_first, 2.0, 4.0)
+        i_in = _clamp(np.rint(idx - d_in_px / step).astype(int), 0, rays.n_samples - 1)
+        i_out = _clamp(np.rint(idx + 4.0 / step).astype(int), 0, rays.n_samples - 1)
+        rim = _median(ratio[rows[clear], i_in[clear]])
+        bg = _median(ratio[rows[clear], i_out[clear]])
+        if not (bg - rim) >= min_rim_contrast:
+            return None, f"no rim (contrast {bg - rim:.3f})"
+        lev, bg_level = 0.5 * (rim + bg), bg
+        idx, found = _outer_crossing(ratio, lev)
+    if found.sum() < 6:
+        return None, "no edge found"
+    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev)), ""
+
+
+@dataclass(frozen=True)
+class RayClasses:
+    """Step 5: edge points (x, y) and why each ray is or is not fitted."""
+
+    ex: np.ndarray
+    ey: np.ndarray
+    clipped: np.ndarray
+    on_needle: np.ndarray
+    usable: np.ndarray
+
+
+def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray) -> RayClasses:
+    """Step 5: clipped, needle and band-edge rays; the rest are usable."""
+    height, width = needle_mask.shape
+    idx, found, step, n = edge.idx, edge.found, rays.step, rays.n_samples
+    rows = np.arange(rays.n_rays)
+    r_edge = rays.r_lo + idx * step
+    ex, ey = rays.cx + rays.ux * r_edge, rays.cy + rays.uy * r_edge
+    # A ray is clipped when the bubble reaches the frame border along it: no crossing and
+    # the last sample in the frame still below the level, or the edge at the border, or
+    # background not confirmed inside the frame beyond the edge.
+    i_last = _clamp(rays.inside.sum(axis=1) - 1, 0, n - 1)
+    runs_out = ~rays.inside[:, -1] & (rays.ratio[rows, i_last] < edge.level)
+    conf_inside = rays.inside[rows, _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n - 1)]
+    near_border = (
+        (ex < _BORDER_PX)
+        | (ex > width - 1 - _BORDER_PX)
+        | (ey < _BORDER_PX)
+        | (ey > height - 1 - _BORDER_PX)
+    )
+    clipped = (runs_out & ~found) | (found & (near_border | ~conf_inside))
+    exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
+    eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
+    on_needle = found & needle_mask[eyi, exi]
+    # A crossing at either end of the band means the outline may lie outside the band.
+    margin = 2.0 / step
+    at_band_edge = found & (((idx < margin) & (rays.r_lo > 0)) | (idx > n - 1 - margin))
+    usable = found & ~clipped & ~on_needle & ~at_band_edge
+    return RayClasses(ex, ey, clipped, on_needle, usable)
+
+
+def edge_width_noise(
+    rays: RaySamples, edge: EdgeCrossings, select: np.ndarray
+) -> tuple[float, float]:
+    """Step 6: median 25-75 % edge width (px) and edge-position noise (px) of the frame.
+
+    The width is searched within +/- 4 px of each edge point (background noise farther
+    out is not the edge). The noise is ``sigma_ratio / slope``: ``sigma_ratio`` the robust
+    spread over the selected rays of the ratio just outside the edge (past the PSF tail),
+    ``slope = 0.54 contrast / width`` that of a Gaussian-blurred step.
+    """
+    if select.sum() < 6:
+        return math.nan, math.nan
+    ratio, step, n = rays.ratio, rays.step, rays.n_samples
+    rows = np.arange(rays.n_rays)
+    rim_level = 2 * edge.level - edge.bg_level
+    contrast = edge.bg_level - rim_level
+    half = int(math.ceil(4.0 / step))
+    cols = _clamp(np.rint(edge.idx).astype(int)[:, None] + np.arange(-half, half + 1), 0, n - 1)
+    window = ratio[rows[:, None], cols]
+    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast)
+    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast)
+    both = select & f25 & f75
+    width = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
+    w = width if math.isfinite(width) else 1.0
+    i_out = np.rint(edge.idx + max(4.0, 1.5 * w) / step).astype(int)
+    ok = select & (i_out < n)
+    ok[ok] &= rays.inside[rows[ok], i_out[ok]]
+    if ok.sum() < 6 or not contrast > 0:
+        return width, math.nan
+    out = ratio[rows[ok], i_out[ok]]
+    sigma_ratio = 1.4826 * _median(np.abs(out - _median(out)))
+    return width, sigma_ratio * max(w, 0.5) / (0.54 * contrast)
+
+
+def outline_area_perimeter(
+    fit: EllipseFit,
+    theta_rays: np.ndarray,
+    ex: np.ndarray,
+    ey: np.ndarray,
+    used: np.ndarray,
+    n_harmonics: int,
+) -> tuple[float, float, float, PolarOutline]:
+    """Step 8: A (px^2), P (px), jitter (px) and the smoothed polar outline.
+
+    The used points are re-expressed about the ellipse centre on a uniform grid (the rays
+    were cast from a slightly different origin) as residuals to the ellipse, interpolated
+    periodically over gaps (needle, rejected rays) and added back; r(theta) keeps its
+    first ``min(n_harmonics, n / 4)`` harmonics. The jitter is the robust RMS of the
+    points about that smooth curve.
+    """
+    n = len(theta_rays)
+    cx, cy = fit.cx_px, fit.cy_px
+    phi = np.arctan2(ey[used] - cy, ex[used] - cx) % (2 * math.pi)
+    rad = np.hypot(ex[used] - cx, ey[used] - cy)
+    grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    order = np.argsort(phi)
+    phi, rad = phi[order], rad[order]
+    resid = rad - fit.polar_radius(phi)
+    r = fit.polar_radius(grid) + np.interp(grid, phi, resid, period=2 * math.pi)
+    spec = np.fft.rfft(r)
+    k = np.arange(len(spec))
+    spec[k > min(n_harmonics, n // 4)] = 0.0
+    r_s = np.fft.irfft(spec, n)
+    dr = np.fft.irfft(1j * k * spec, n)
+    dtheta = 2 * math.pi / n
+    area = 0.5 * float(np.sum(r_s**2)) * dtheta
+    perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
+    dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
+    jitter = 1.4826 * _median(np.abs(dev - _median(dev)))
+    return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max()))
+
+
+def judge_outline(
+    *,
+    coverage: float,
+    n_used: int,
+    edge_width_px: float,
+    semi_minor_px: float,
+    jitter_px: float,
+    edge_noise_px: float,
+    radius_px: float,
+    visible_fraction: float,
+    implausible: bool,
+    options: SegmentOptions,
+) -> tuple[list[str], bool]:
+    """Step 10: reasons the outline is not reliable, and whether the outline is lost.
+
+    Lost (the bubble is gone or broken up, for the collapse) means too few rays saw the
+    edge or the points do not form one smooth outline; a blurred or small outline is
+    unreliable but still there.
+    """
+    reasons, lost = [], False
+    if coverage < options.min_coverage or n_used < 8:
+        reasons.append(f"edge found on {coverage:.0%} of the rays that could see it")
+        lost = True
+    if visible_fraction < options.min_visible_fraction:
+        reasons.append(f"only {visible_fraction:.0%} of the outline inside the frame")
+    noise = edge_noise_px if math.isfinite(edge_noise_px) else 0.0
+    jitter_limit = max(options.max_jitter_noise * noise, options.max_jitter_fraction * radius_px)
+    if not jitter_px <= jitter_limit:
+        reasons.append(f"outline jitter {jitter_px:.2f} px > {jitter_limit:.2f} px")
+        lost = True
+    if implausible:
+        reasons.append("implausible outline")
+        lost = True
+    if semi_minor_px < options.min_semi_minor_px:
+        reasons.append(f"too small (b = {semi_minor_px:.1f} px < {options.min_semi_minor_px})")
+    width_limit = max(
+        min(options.max_edge_width_px, options.max_edge_width_fraction * semi_minor_px), 1.5
+    )
+    if edge_width_px > width_limit:
+        reasons.append(f"edge width {edge_width_px:.1f} px > {width_limit:.1f} (blurred)")
+    return reasons, lost
+
+
+def judge_ellipse(
+    fit: EllipseFit, *, edge_noise_px: float, radius_px: float, options: SegmentOptions
+) -> bool:
+    """Step 10: the ellipse describes the outline when its residual is what the edge noise
+    of this frame, or a small fraction of the radius, explains."""
+    noise = edge_noise_px if math.isfinite(edge_noise_px) else 0.0
+    limit = max(
+        options.max_ellipse_residual_noise * noise,
+        options.max_ellipse_residual_fraction * radius_px,
+    )
+    return fit.residual_px <= limit
+
+
+def fit_circle(points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Geometric least-squares circle: (cx, cy, r), its covariance and the RMS residual.
+
+    Algebraic (Kasa) start, then Gauss-Newton on the distances; the covariance is the
+    linearised ``s^2 (J^T J)^-1`` with ``s^2`` the residual variance.
+    """
+    x, y = points_xy[:, 0], points_xy[:, 1]
+    if len(x) < 4:
+        return None
+    design = np.column_stack([x, y, np.ones_like(x)])
+    sol, *_ = np.linalg.lstsq(design, x * x + y * y, rcond=None)
+    p = np.array([sol[0] / 2, sol[1] / 2, 0.0])
+    p[2] = math.sqrt(max(sol[2] + p[0] ** 2 + p[1] ** 2, 1e-12))
+    for _ in range(10):
+        dx, dy = x - p[0], y - p[1]
+        d = np.maximum(np.hypot(dx, dy), 1e-12)
+        res = d - p[2]
+        jac = np.column_stack([-dx / d, -dy / d, -np.ones_like(d)])
+        delta, *_ = np.linalg.lstsq(jac, -res, rcond=None)
+        p += delta
+        if np.abs(delta).max() < 1e-6:
+            break
+    dx, dy = x - p[0], y - p[1]
+    d = np.maximum(np.hypot(dx, dy), 1e-12)
+    res = d - p[2]
+    jac = np.column_stack([-dx / d, -dy / d, -np.ones_like(d)])
+    s2 = float(res @ res) / max(len(x) - 3, 1)
+    cov = s2 * np.linalg.pinv(jac.T @ jac)
+    return p, cov, math.sqrt(float(np.mean(res**2)))
+
+
+def _ellipse_distance(p: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """First-order geometric distance of points to the ellipse (cx, cy, a, b, theta)."""
+    cx, cy, a, b, t = p
+    c, s = math.cos(t), math.sin(t)
+    u = (x - cx) * c + (y - cy) * s
+    v = -(x - cx) * s + (y - cy) * c
+    rho = np.sqrt((u / a) ** 2 + (v / b) ** 2)
+    grad = np.sqrt((u / a**2) ** 2 + (v / b**2) ** 2)
+    return (rho - 1.0) * rho / np.maximum(grad, 1e-12)
+
+
+def ellipse_covariance(fit: EllipseFit, points_xy: np.ndarray) -> np.ndarray:
+    """Linearised covariance of (cx, cy, a, b, theta) of an ellipse fitted to ``points_xy``.
+
+    Numerical Jacobian of the geometric distance; ``s^2 (J^T J)^-1`` with ``s^2`` the
+    residual variance (so roughness counts as noise, as it should for the arc's support).
+    """
+    x, y = points_xy[:, 0], points_xy[:, 1]
+    p0 = np.array([fit.cx_px, fit.cy_px, fit.a_px, fit.b_px, math.radians(fit.angle_deg)])
+    hs = np.array([1e-4 * fit.a_px] * 4 + [1e-5])
+    jac = np.empty((len(x), 5))
+    for j in range(5):
+        dp = np.zeros(5)
+        dp[j] = hs[j]
+        jac[:, j] = (_ellipse_distance(p0 + dp, x, y) - _ellipse_distance(p0 - dp, x, y)) / (
+            2 * hs[j]
+        )
+    res = _ellipse_distance(p0, x, y)
+    s2 = float(res @ res) / max(len(x) - 5, 1)
+    return s2 * np.linalg.pinv(jac.T @ jac)
+
+
+@dataclass(frozen=True)
+class ClippedFit:
+    """Step 9: the model of a clipped outline and its measures, px."""
+
+    model: str
+    shape: EllipseFit
+    area_px2: float
+    perimeter_px: float
+    r_eff_sd_px: float
+    ar_sd: float
+
+
+def _r_eff_ellipse(a: float, b: float) -> float:
+    area, perim = ellipse_area_perimeter_px(a, b)
+    return 2.0 * area / perim
+
+
+def fit_clipped(
+    fit: EllipseFit, points_xy: np.ndarray, *, ellipse_ok: bool, options: SegmentOptions
+) -> ClippedFit | None:
+    """Step 9: an ellipse where the visible arcs constrain it, a circle where they do not.
+
+    The ellipse is kept when it describes the points (``ellipse_ok``) and the standard
+    deviation of its AR from the linearised covariance is at most ``max_clipped_ar_sd``.
+    """
+    cov = ellipse_covariance(fit, points_xy)
+    a, b = fit.a_px, fit.b_px
+    g_ar = np.array([0, 0, 1 / b, -a / b**2, 0])
+    ar_sd = math.sqrt(max(float(g_ar @ cov @ g_ar), 0.0))
+    if ellipse_ok and ar_sd <= options.max_clipped_ar_sd:
+        h = 1e-4 * a
+        g = np.zeros(5)
+        g[2] = (_r_eff_ellipse(a + h, b) - _r_eff_ellipse(a - h, b)) / (2 * h)
+        g[3] = (_r_eff_ellipse(a, b + h) - _r_eff_ellipse(a, b - h)) / (2 * h)
+        area, perim = ellipse_area_perimeter_px(a, b)
+        sd = math.sqrt(max(float(g @ cov @ g), 0.0))
+        return ClippedFit("ellipse", fit, area, perim, sd, ar_sd)
+    circle = fit_circle(points_xy)
+    if circle is None:
+        return None
+    (cx, cy, r), ccov, rms = circle
+    if not (np.isfinite(r) and r > 0):
+        return None
+    shape = EllipseFit(
+        cx,
+        cy,
+        r,
+        r,
+        0.0,
+        rms,
+        len(points_xy),
+        (1.0, 0.0, 1.0, -2 * cx, -2 * cy, cx**2 + cy**2 - r**2),
+    )
+    sd = math.sqrt(max(float(ccov[2, 2]), 0.0))
+    return ClippedFit("circle", shape, math.pi * r * r, 2 * math.pi * r, sd, math.nan)
+
+
 def measure_frame(
     frame: np.ndarray,
     background: BackgroundModel,
     *,
     centre_xy_px: tuple[float, float],
     radius_px: float,
-    prior: EllipseFit | None = None,
+    prior: EllipseFit | PolarOutline | None = None,
     band_px: float | None = None,
     band_shift_px: float = 0.0,
-    n_rays: int | None = None,
     level: float | None = None,
-    n_harmonics: int = 24,
-    max_rays: int = 128,
-    sample_step_px: float = 1.0,
     n_level_passes: int = 2,
-    min_valid_fraction: float = 0.5,
-    max_residual_px: float = 0.35,
-    max_edge_width_px: float = 4.0,
-    max_edge_width_fraction: float = 0.10,
-    min_semi_minor_px: float = 9.0,
-    min_rim_contrast: float = 0.12,
+    options: SegmentOptions | None = None,
     path: str = "cheap",
 ) -> FrameMeasure:
     """Measure the bubble outline in one frame by sub-pixel edge search along rays.
@@ -571,46 +1125,21 @@ def measure_frame(
         Ray origin (x, y), px: inside the bubble (previous centre, blob centre).
     radius_px : float
         Expected outline radius, px (previous fit, blob size).
-    prior : EllipseFit, optional
+    prior : EllipseFit or PolarOutline, optional
         Expected outline: the search band follows it, ray by ray.
     band_px : float, optional
         Half-width of the search band around the expected radius, px; None searches
         each ray from the centre out to ``2 radius_px + 10`` px (the robust path).
     band_shift_px : float
         Expected growth since ``prior``, px: the band is centred on prior + shift.
-    n_rays : int, optional
-        Number of rays; default ``clip(2 pi radius / 1.5 px, 64, max_rays)``.
     level : float, optional
         First-pass half level (ratio units), e.g. the previous frame's; default halfway
         between 1 and the 5th percentile of the ratio samples.
-    n_harmonics : int
-        Fourier harmonics kept in r(theta) for A and P (at most n_rays / 4).
-    max_rays : int
-        Cap of the default ray count: beyond ~128 rays the per-ray noise is averaged out
-        and the cost grows linearly.
-    sample_step_px : float
-        Spacing of the samples along a ray, px.
     n_level_passes : int
         Re-measurements of the half level (each followed by a new crossing search);
         1 suffices when ``level`` comes from the previous frame.
-    min_valid_fraction : float
-        Below this fraction of usable rays the frame is ``unsure``.
-    max_residual_px : float
-        Above this RMS fit residual the frame is ``unsure``. Sensor noise and CRF 16 give
-        0.03-0.15 px; at 640x360 CRF 33 gives ~0.3 px for R_eff errors of ~0.5 %, CRF 38
-        ~0.5 px for ~2 % (benchmarks/bench_vision_stability.py).
-    max_edge_width_px, max_edge_width_fraction : float
-        Above a median 25-75 % edge width of ``min(max_edge_width_px,
-        max_edge_width_fraction * b)`` (b the semi-minor axis; never below 1.5 px) the
-        outline is motion-blurred: ``unsure``. A blur that is a sizeable fraction of the
-        radius smears the thin rim of a small bubble and biases its half level outward
-        (+7 % in R_eff at the onset of the fastest demo sample at 640 px, width 19 % of b;
-        -2.7 % at 1920 px, width 3.9 px = 12 % of b; below 0.4 % once the width is < 4 %).
-    min_semi_minor_px : float
-        Below this semi-minor axis the rim is too thin to sample clear of the PSF:
-        ``unsure`` (R_eff error 1.9 % at b = 7 px, 0.5 % at b = 10.5 px).
-    min_rim_contrast : float
-        Below this ``1 - rim/background`` there is no lens (``no_bubble``).
+    options : SegmentOptions, optional
+        Thresholds (module docstring, steps 2-10); defaults when None.
     path : str
         Label stored in the result (``cheap`` or ``robust``).
 
@@ -618,6 +1147,7 @@ def measure_frame(
     -------
     FrameMeasure
     """
+    opts = options if options is not None else SegmentOptions()
     frame = np.ascontiguousarray(frame)  # cv2.remap needs unit column stride
     if frame.ndim != 2:
         raise ValueError(f"frame must be 2-D gray, got shape {frame.shape}")
@@ -625,244 +1155,95 @@ def measure_frame(
         raise ValueError(f"frame shape {frame.shape} != background {background.image.shape}")
     if not (np.isfinite(radius_px) and radius_px > 0):
         raise ValueError(f"radius_px must be positive, got {radius_px}")
-    height, width = frame.shape
-    cx, cy = (float(v) for v in centre_xy_px)
-    if n_rays is None:
-        n_rays = int(_clamp(round(2 * math.pi * radius_px / 1.5), 64, max_rays))
-    theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
-    ux, uy = np.cos(theta), np.sin(theta)
-
-    if band_px is None:
-        r_lo = np.full(n_rays, 0.0)
-        r_hi = np.full(n_rays, 2.0 * radius_px + 10.0)
-    else:
-        if prior is None:
-            r_mid = np.full(n_rays, radius_px)
-        elif (cx, cy) == (prior.cx_px, prior.cy_px):
-            r_mid = prior.polar_radius(theta)
-        else:
-            r_mid = prior.radius_along(cx, cy, theta)
-        r_mid = r_mid + band_shift_px
-        r_lo = np.maximum(r_mid - band_px, 0.0)
-        r_hi = r_mid + band_px
-    step = float(sample_step_px)
-    n_samples = int(math.ceil((r_hi - r_lo).max() / step)) + 1
-    s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
-    xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
-    ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
-    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
-    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
-
-    # Gain (drift) from the outer end of the rays that stay in the frame.
-    outer = ratio[:, -max(3, n_samples // 8) :][inside[:, -max(3, n_samples // 8) :]]
-    if outer.size < 8:
-        return _no_measure("rays leave the frame", "unsure", n_rays, path)
-    gain = _median(outer)
-    ratio /= gain
-    # Outside the frame the profile is treated as background so that a ray leaving the
-    # frame produces no crossing there; such rays are marked clipped below.
-    ratio[~inside] = 1.0
-
-    if level is None:
-        # First pass halfway between background and the darkest 5 % of the samples (the
-        # rim), so that a faint lens is not missed by a fixed level.
-        flat = ratio.reshape(-1)
-        k = len(flat) // 20
-        lev = 0.5 * (1.0 + float(np.partition(flat, k)[k]))
-    else:
-        lev = float(level)
-    # The rim is sampled deep enough inside the edge to be clear of the PSF tail
-    # (Phi(-2 / 0.7) = 0.2 % of the step), and shallow enough to stay on the rim of a
-    # small bubble (the scene's rim is flat over the outer 20 % of the radius): per ray,
-    # clip(0.15 r, 2 px, 4 px).
-    rows = np.arange(n_rays)
     needle = background.needle_mask
-    bg_level = 1.0
-    idx, found = _outer_crossing(ratio, lev)
-    for _ in range(n_level_passes):
-        # Levels are measured off the needle: there the ratio of two bilinear samples
-        # across the bar's sharp edges is not the ratio of the underlying images.
-        r_first = r_lo + idx * step
-        xi = _clamp(np.rint(cx + ux * r_first).astype(int), 0, width - 1)
-        yi = _clamp(np.rint(cy + uy * r_first).astype(int), 0, height - 1)
-        found_clear = found & ~needle[yi, xi]
-        if found_clear.sum() < 6:
-            break
-        # Re-measure rim (d_in_px inside) and background (4 px outside) next to the edge,
-        # then the half level between.
-        d_in_px = _clamp(0.15 * r_first, 2.0, 4.0)
-        i_in = _clamp(np.rint(idx - d_in_px / step).astype(int), 0, n_samples - 1)
-        i_out = _clamp(np.rint(idx + 4.0 / step).astype(int), 0, n_samples - 1)
-        rim = _median(ratio[rows[found_clear], i_in[found_clear]])
-        bg = _median(ratio[rows[found_clear], i_out[found_clear]])
-        if not (bg - rim) >= min_rim_contrast:
-            return _no_measure(f"no rim (contrast {bg - rim:.3f})", "no_bubble", n_rays, path)
-        lev, bg_level = 0.5 * (rim + bg), bg
-        idx, found = _outer_crossing(ratio, lev)
-    rim_contrast = 1.0 - (2 * lev - 1.0)
-    if found.sum() < 6:
-        return _no_measure("no edge found", "no_bubble", n_rays, path)
-
-    r_edge = r_lo + idx * step
-    ex, ey = cx + ux * r_edge, cy + uy * r_edge
-    # A ray is clipped when the bubble reaches the frame border along it: no crossing and
-    # the last sample in the frame still below the level, or the edge at the border, or
-    # background not confirmed inside the frame beyond the edge.
-    i_last = _clamp(inside.sum(axis=1) - 1, 0, n_samples - 1)
-    runs_out = ~inside[:, -1] & (ratio[rows, i_last] < lev)
-    i_conf = _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n_samples - 1)
-    conf_inside = inside[rows, i_conf]
-    near_border = (
-        (ex < _BORDER_PX)
-        | (ex > width - 1 - _BORDER_PX)
-        | (ey < _BORDER_PX)
-        | (ey > height - 1 - _BORDER_PX)
-    )
-    clipped_ray = (runs_out & ~found) | (found & (near_border | ~conf_inside))
-    exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
-    eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
-    on_needle = found & needle[eyi, exi]
-    # A crossing at either end of the band means the outline may lie outside the band.
-    margin = 2.0 / step
-    at_band_edge = found & (((idx < margin) & (r_lo > 0)) | (idx > n_samples - 1 - margin))
-    usable = found & ~clipped_ray & ~on_needle & ~at_band_edge
-    valid_fraction = float(usable.mean())
-    needle_fraction = float(on_needle.mean())
-    points = np.column_stack([ex, ey])
-    if usable.sum() < 6:
-        return _no_measure("too few edge points", "unsure", n_rays, path)
-    fit, inl = fit_ellipse_robust(points[usable])
-    used = np.zeros(n_rays, dtype=bool)
+    rays = sample_rays(frame, background, centre_xy_px=centre_xy_px, radius_px=radius_px,
+                       prior=prior, band_px=band_px, band_shift_px=band_shift_px,
+                       options=opts)  # fmt: skip
+    if rays is None:
+        return _no_measure("rays leave the frame", "unsure", 0, path)
+    edge, why = find_edge(rays, needle, level=level, n_level_passes=n_level_passes,
+                          min_rim_contrast=opts.min_rim_contrast)  # fmt: skip
+    if edge is None:
+        return _no_measure(why, "no_bubble", rays.n_rays, path)
+    rc = classify_rays(rays, edge, needle)
+    if rc.usable.sum() < 6:
+        return _no_measure("too few edge points", "unsure", rays.n_rays, path)
+    points = np.column_stack([rc.ex, rc.ey])
+    fit, inl = fit_ellipse_robust(points[rc.usable])
     if fit is None:
-        return _no_measure("ellipse fit failed", "unsure", n_rays, path)
-    used[np.nonzero(usable)[0][inl]] = True
-    clipped = bool(clipped_ray.any())
-
-    reasons = []
-    if fit.residual_px > max_residual_px:
-        reasons.append(f"fit residual {fit.residual_px:.2f} px > {max_residual_px}")
+        return _no_measure("ellipse fit failed", "unsure", rays.n_rays, path)
+    n_rays = rays.n_rays
+    used = np.zeros(n_rays, dtype=bool)
+    used[np.nonzero(rc.usable)[0][inl]] = True
+    width_px, noise_px = edge_width_noise(rays, edge, used)
+    clipped = bool(rc.clipped.any())
+    visible = 1.0 - float(rc.clipped.mean())
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
-    expected = ~(clipped_ray | on_needle)
-    coverage = used[expected].mean() if expected.any() else 0.0
-    if coverage < min_valid_fraction or used.sum() < 0.25 * n_rays:
-        reasons.append(f"edge found on {used.sum()} of {n_rays} rays")
-    if not fit.a_px < 4 * max(width, height):
-        reasons.append("implausible ellipse")
-    if fit.b_px < min_semi_minor_px:
-        reasons.append(f"too small (b = {fit.b_px:.1f} px < {min_semi_minor_px})")
-    # Edge width (25 % to 75 % of the rim-to-background step): ~1.35 sigma of the PSF on a
-    # sharp frame (0.9 px here); motion blur of a fast-moving outline widens it, and moves
-    # the half-level crossing off the mid-exposure outline.
-    # Searched in a window of +/- 4 px around each edge point, so that background noise
-    # dipping below the 75 % level farther out is not taken for the edge.
-    rim_level = 2 * lev - bg_level
-    half = int(math.ceil(4.0 / step))
-    cols = _clamp(np.rint(idx).astype(int)[:, None] + np.arange(-half, half + 1), 0, n_samples - 1)
-    window = ratio[rows[:, None], cols]
-    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * (bg_level - rim_level))
-    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * (bg_level - rim_level))
-    both = used & f25 & f75
-    edge_width_px = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
-    width_limit_px = min(max_edge_width_px, max_edge_width_fraction * fit.b_px)
-    if edge_width_px > max(width_limit_px, 1.5):
-        reasons.append(f"edge width {edge_width_px:.1f} px > {width_limit_px:.1f} (blurred)")
-
+    expected = ~(rc.clipped | rc.on_needle)
+    coverage = float(used[expected].mean()) if expected.any() else 0.0
+    area, perim, jitter, outline = outline_area_perimeter(
+        fit, rays.theta, rc.ex, rc.ey, used, opts.n_harmonics
+    )
+    radius = math.sqrt(fit.a_px * fit.b_px)
+    reasons, lost = judge_outline(
+        coverage=coverage,
+        n_used=int(used.sum()),
+        edge_width_px=width_px,
+        semi_minor_px=fit.b_px,
+        jitter_px=jitter,
+        edge_noise_px=noise_px,
+        radius_px=radius,
+        visible_fraction=visible,
+        implausible=not fit.a_px < 4 * max(frame.shape),
+        options=opts,
+    )
+    ellipse_ok = judge_ellipse(fit, edge_noise_px=noise_px, radius_px=radius, options=opts)
+    shape, sd, measures = fit, math.nan, "outline+ellipse" if ellipse_ok else "outline"
     if clipped:
-        area, perim = ellipse_area_perimeter_px(fit.a_px, fit.b_px)
+        cf = fit_clipped(fit, points[used], ellipse_ok=ellipse_ok, options=opts)
+        if cf is None:
+            reasons.append("no arc model")
+        else:
+            shape, area, perim, sd, measures = (
+                cf.shape,
+                cf.area_px2,
+                cf.perimeter_px,
+                cf.r_eff_sd_px,
+                cf.model,
+            )
+            outline = None
     else:
-        area, perim = _polar_area_perimeter(fit, theta, ex, ey, used, n_harmonics)
-    quality = "clipped" if clipped else "ok"
+        sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(used.sum())
+    keep = edge.found & ~rc.clipped & ~rc.on_needle
+    common = dict(
+        clipped=clipped,
+        ellipse=fit,
+        points_xy=points[keep],
+        used=used[keep],
+        n_rays=n_rays,
+        valid_fraction=float(rc.usable.mean()),
+        needle_fraction=float(rc.on_needle.mean()),
+        level=edge.level,
+        rim_contrast=edge.rim_contrast,
+        path=path,
+        edge_width_px=width_px,
+        ellipse_ok=ellipse_ok,
+        visible_fraction=visible,
+        edge_noise_px=noise_px,
+        jitter_px=jitter,
+        shape_fit=shape,
+        outline_lost=lost,
+    )
     if reasons:
         return FrameMeasure(
-            ok=False,
-            reason="; ".join(reasons),
-            quality="unsure",
-            clipped=clipped,
-            area_px2=math.nan,
-            perimeter_px=math.nan,
-            r_eff_px=math.nan,
-            ellipse=fit,
-            points_xy=points[found],
-            used=used[found],
-            n_rays=n_rays,
-            valid_fraction=valid_fraction,
-            needle_fraction=needle_fraction,
-            level=lev,
-            rim_contrast=rim_contrast,
-            path=path,
-            edge_width_px=edge_width_px,
-        )
+            ok=False, reason="; ".join(reasons), quality="unsure", area_px2=math.nan,
+            perimeter_px=math.nan, r_eff_px=math.nan, measures="none", **common
+        )  # fmt: skip
     return FrameMeasure(
-        ok=True,
-        reason="",
-        quality=quality,
-        clipped=clipped,
-        area_px2=area,
-        perimeter_px=perim,
-        r_eff_px=2.0 * area / perim,
-        ellipse=fit,
-        points_xy=points[found],
-        used=used[found],
-        n_rays=n_rays,
-        valid_fraction=valid_fraction,
-        needle_fraction=needle_fraction,
-        level=lev,
-        rim_contrast=rim_contrast,
-        path=path,
-        edge_width_px=edge_width_px,
-    )
-
-
-def _polar_area_perimeter(
-    fit: EllipseFit,
-    theta_rays: np.ndarray,
-    ex: np.ndarray,
-    ey: np.ndarray,
-    used: np.ndarray,
-    n_harmonics: int,
-) -> tuple[float, float]:
-    """A and P of the smoothed polar outline about the ellipse centre, px^2 and px."""
-    n = len(theta_rays)
-    cx, cy = fit.cx_px, fit.cy_px
-    # Re-express the used points in polar form about the fitted centre, on a uniform grid:
-    # the rays were cast from a slightly different origin.
-    phi = np.arctan2(ey[used] - cy, ex[used] - cx) % (2 * math.pi)
-    rad = np.hypot(ex[used] - cx, ey[used] - cy)
-    grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
-    r_fit = fit.polar_radius(grid)
-    order = np.argsort(phi)
-    phi, resid = phi[order], (rad - fit.polar_radius(phi))[order]
-    # Interpolate the residual to the ellipse (periodically) and add it back; gaps (needle,
-    # rejected rays) get the ellipse itself, because the residual decays to 0 over them.
-    resid_grid = np.interp(grid, phi, resid, period=2 * math.pi)
-    gap = _gap_mask(grid, phi)
-    resid_grid[gap] = 0.0
-    r = r_fit + resid_grid
-    spec = np.fft.rfft(r)
-    k = np.arange(len(spec))
-    spec[k > min(n_harmonics, n // 4)] = 0.0
-    r_s = np.fft.irfft(spec, n)
-    dr = np.fft.irfft(1j * k * spec, n)
-    dtheta = 2 * math.pi / n
-    area = 0.5 * float(np.sum(r_s**2)) * dtheta
-    perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
-    return area, perim
-
-
-def _gap_mask(grid: np.ndarray, phi_sorted: np.ndarray) -> np.ndarray:
-    """Grid angles that lie in a gap wider than 3 grid steps between used points."""
-    if len(phi_sorted) < 2:
-        return np.ones(len(grid), dtype=bool)
-    step = 2 * math.pi / len(grid)
-    ext = np.concatenate([phi_sorted, [phi_sorted[0] + 2 * math.pi]])
-    gaps = np.diff(ext)
-    big = np.nonzero(gaps > 3 * step)[0]
-    mask = np.zeros(len(grid), dtype=bool)
-    for i in big:
-        lo, hi = ext[i], ext[i + 1]
-        g = grid + 2 * math.pi * (grid < lo)
-        mask |= (g > lo + step) & (g < hi - step)
-    return mask
+        ok=True, reason="", quality="clipped" if clipped else "ok", area_px2=area,
+        perimeter_px=perim, r_eff_px=2.0 * area / perim, measures=measures, r_eff_sd_px=sd,
+        outline=outline, **common
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -873,13 +1254,13 @@ class QCFrame:
     ----------
     frame_index : int
     image : (H, W) uint8
-        The frame as read (a reference, not a copy).
+        The frame as read (a reference, not a copy; cropped to ``roi_px`` if one is set).
     row : dict
         Its row of ``MovieResult.frames``.
     needle_mask : (H, W) bool or None
         Needle pixels left out of the fit.
     points_xy : (N, 2) float or None
-        Sub-pixel edge points found on the frame, px.
+        Sub-pixel edge points found on the frame, px (in ``image`` coordinates).
     """
 
     frame_index: int
@@ -896,9 +1277,11 @@ class MovieResult:
     Attributes
     ----------
     frames : pandas.DataFrame
-        One row per frame read: contract frame columns (mm, s, deg) + ``clipped`` (0/1),
-        ``quality``, ``fit_residual_px``, ``method`` (``rays-cheap`` / ``rays-robust``:
-        which path measured the frame). Undetected frames keep their row with NaN measures.
+        One row per frame read: contract frame columns (mm, s, deg) + :data:`EXTRA_COLUMNS`
+        (``clipped`` 0/1, ``quality``, ``fit_residual_px``, ``method`` (``rays-cheap`` /
+        ``rays-robust``), ``measures`` (which measures stand), ``visible_fraction``,
+        ``edge_noise_px``, ``r_eff_sd_mm``). Undetected frames keep their row with NaN
+        measures.
     onset_frame, collapse_frame : int or None
         First frame of the bubble (growth t = 0) and first frame after it where the
         bubble is gone or broken up; None when not seen.
@@ -909,6 +1292,9 @@ class MovieResult:
     qc : list of QCFrame
         A few frames for :func:`draw_qc`.
     background : BackgroundModel or None
+    outlines : list of (int, (N, 2) float32 array)
+        Sub-pixel outline points (x, y; full-frame px) of every frame with an outline
+        before the collapse (:func:`write_outlines`).
     """
 
     frames: pd.DataFrame
@@ -919,6 +1305,7 @@ class MovieResult:
     n_frames: int
     qc: list = field(default_factory=list)
     background: BackgroundModel | None = None
+    outlines: list = field(default_factory=list)
 
     @property
     def qc_frames(self) -> list:
@@ -926,42 +1313,273 @@ class MovieResult:
         return self.qc
 
 
-def _row(index: int, fps: float, mm_per_px: float, m: FrameMeasure | None, quality: str) -> dict:
-    row = dict.fromkeys(FRAME_COLUMNS, math.nan)
-    row.update(frame=index, time_s=index / fps, detected=0, clipped=0, quality=quality)
-    row.update(fit_residual_px=math.nan, method="")
-    if m is None:
-        return row
-    row["method"] = f"rays-{m.path}"
-    if m.ellipse is not None:
-        row["fit_residual_px"] = m.ellipse.residual_px
-        row["centroid_x_mm"] = m.ellipse.cx_px * mm_per_px
-        row["centroid_y_mm"] = m.ellipse.cy_px * mm_per_px
-    if m.quality in ("ok", "clipped", "unsure"):
-        row["detected"] = 1
-        row["quality"] = m.quality
-        row["clipped"] = int(m.clipped)
-    if m.ok:
-        e = m.ellipse
-        row.update(
-            area_mm2=m.area_px2 * mm_per_px**2,
-            perimeter_mm=m.perimeter_px * mm_per_px,
-            r_eff_mm=m.r_eff_px * mm_per_px,
-            major_mm=2 * e.a_px * mm_per_px,
-            minor_mm=2 * e.b_px * mm_per_px,
-            ar=e.a_px / e.b_px,
-            angle_deg=e.angle_deg,
-        )
-    return row
-
-
 def _better(a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
     """The more trustworthy of two measures of the same frame."""
     if a.ok != b.ok:
         return a if a.ok else b
-    ra = a.ellipse.residual_px if a.ellipse is not None else math.inf
-    rb = b.ellipse.residual_px if b.ellipse is not None else math.inf
-    return a if (a.valid_fraction, -ra) >= (b.valid_fraction, -rb) else b
+    ja = a.jitter_px if math.isfinite(a.jitter_px) else math.inf
+    jb = b.jitter_px if math.isfinite(b.jitter_px) else math.inf
+    return a if (a.valid_fraction, -ja) >= (b.valid_fraction, -jb) else b
+
+
+class _MovieTracker:
+    """The per-movie state machine: pre-roll, tracking, onset and collapse (steps 1, 11-13).
+
+    Feed it the frames in order with :meth:`feed`; :meth:`result` builds the table.
+    ``rows[i]`` is frame i's row.
+    """
+
+    def __init__(
+        self,
+        opts: SegmentOptions,
+        *,
+        fps: float,
+        mm_per_px: float,
+        offset_xy: tuple[int, int] = (0, 0),
+        onset_frame: int | None = None,
+        end_frame: int | None = None,
+        robust_only: bool = False,
+    ) -> None:
+        self.opts, self.fps, self.mm_per_px = opts, fps, mm_per_px
+        self.offset = np.array(offset_xy, dtype=np.float64)
+        self.onset_override, self.end_override = onset_frame, end_frame
+        self.robust_only = robust_only
+        self.rows: list[dict] = []
+        self.outlines: list[tuple[int, np.ndarray]] = []
+        self.model: BackgroundModel | None = None
+        self.onset: int | None = None
+        self.collapse: int | None = None
+        self.qc = _QCKeeper(opts.n_qc_frames)
+        self._acc: np.ndarray | None = None
+        self._n_acc = 0
+        self._prior: EllipseFit | PolarOutline | None = None
+        self._size_px = 0.0  # equivalent radius of the last good outline
+        self._growth_px = 0.0
+        self._level: float | None = None
+        self._candidate: int | None = None  # first frame of the current detected run
+        self._gone: list[int] = []  # current run of gone frames
+        self._unsure: list[int] = []  # frames since the last reliable outline
+        self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+
+    # -- pre-roll ---------------------------------------------------------------------
+    def _accumulate(self, frame: np.ndarray) -> None:
+        if self._acc is None:
+            self._acc = frame.astype(np.float32)
+        else:
+            cv2.accumulate(frame, self._acc)  # in place; 4x faster than cv2.add to uint16
+        self._n_acc += 1
+        if self._n_acc >= self.opts.n_background:
+            self._freeze()
+
+    def _freeze(self) -> None:
+        self.model = build_background(
+            self._acc / np.float32(self._n_acc),
+            n_frames=self._n_acc,
+            needle_contrast=self.opts.needle_contrast,
+            needle_margin_px=self.opts.needle_margin_px,
+        )
+        self._acc = None
+
+    def _pre_roll(self, index: int, frame: np.ndarray) -> bool:
+        """Step 1: True when the frame was used as background (no bubble yet)."""
+        if self.onset_override is not None:
+            if index < self.onset_override:
+                if self.model is None:
+                    self._accumulate(frame)
+                self.rows.append(self._row(index, None, "no_bubble"))
+                return True
+            if self.model is None:
+                self._freeze()
+            if index == self.onset_override:
+                self.onset = self._candidate = index
+            return False
+        if self.model is not None:
+            return False
+        step = onset_step(frame.shape)
+        if (
+            self._acc is None
+            or _blob(
+                frame, self._acc[::step, ::step] / np.float32(self._n_acc), self.opts.onset_contrast
+            )
+            is None
+        ):
+            self._accumulate(frame)
+            self.rows.append(self._row(index, None, "no_bubble"))
+            return True
+        self._freeze()
+        return False
+
+    # -- measuring --------------------------------------------------------------------
+    def _measure(self, frame: np.ndarray) -> tuple[FrameMeasure | None, Blob | None]:
+        """Step 11: cheap tracked path, robust path only when the cheap one is not ok."""
+        m = None
+        prior, opts = self._prior, self.opts
+        if prior is not None and not self.robust_only:
+            m = measure_frame(
+                frame,
+                self.model,
+                centre_xy_px=(prior.cx_px, prior.cy_px),
+                radius_px=prior.a_px,
+                prior=prior,
+                band_px=max(4.0, 0.06 * prior.a_px, 2.0 * self._growth_px),
+                band_shift_px=self._growth_px,
+                level=self._level,
+                n_level_passes=1,
+                options=opts,
+            )
+        blob = None
+        if m is None or not m.ok:
+            blob = _blob(frame, self.model.small, opts.onset_contrast)
+            if blob is not None or prior is not None:
+                if blob is None:
+                    centre, radius = (prior.cx_px, prior.cy_px), prior.a_px
+                else:
+                    centre = (blob.cx_px, blob.cy_px)
+                    radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
+                robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
+                                       options=opts, path="robust")  # fmt: skip
+                m = robust if m is None else _better(m, robust)
+        return m, blob
+
+    def _row(self, index: int, m: FrameMeasure | None, quality: str) -> dict:
+        mm = self.mm_per_px
+        row = dict.fromkeys(FRAME_COLUMNS, math.nan)
+        row.update(frame=index, time_s=index / self.fps, detected=0, clipped=0, quality=quality)
+        row.update(fit_residual_px=math.nan, method="", measures="none",
+                   visible_fraction=math.nan, edge_noise_px=math.nan, r_eff_sd_mm=math.nan)  # fmt: skip
+        if m is None:
+            return row
+        row["method"] = f"rays-{m.path}"
+        shape = m.shape_fit if m.shape_fit is not None else m.ellipse
+        if shape is not None:
+            row["fit_residual_px"] = m.ellipse.residual_px
+            row["centroid_x_mm"] = (shape.cx_px + self.offset[0]) * mm
+            row["centroid_y_mm"] = (shape.cy_px + self.offset[1]) * mm
+            row.update(visible_fraction=m.visible_fraction, edge_noise_px=m.edge_noise_px)
+        if m.quality in ("ok", "clipped", "unsure"):
+            row.update(detected=1, quality=m.quality, clipped=int(m.clipped))
+        if m.ok:
+            row.update(area_mm2=m.area_px2 * mm**2, perimeter_mm=m.perimeter_px * mm,
+                       r_eff_mm=m.r_eff_px * mm, r_eff_sd_mm=m.r_eff_sd_px * mm,
+                       measures=m.measures)  # fmt: skip
+            if m.measures in ("outline+ellipse", "ellipse"):
+                e = m.ellipse
+                row.update(major_mm=2 * e.a_px * mm, minor_mm=2 * e.b_px * mm,
+                           ar=e.a_px / e.b_px, angle_deg=e.angle_deg)  # fmt: skip
+        return row
+
+    # -- the state machine ------------------------------------------------------------
+    def feed(self, index: int, frame: np.ndarray) -> None:
+        """Measure frame ``index`` (frames must come in order, from 0)."""
+        if self.collapse is None and self.end_override is not None:
+            if index >= self.end_override:
+                self.collapse = self.end_override
+        if self.collapse is not None:
+            self.rows.append(self._row(index, None, "collapsed"))
+            return
+        if self._pre_roll(index, frame):
+            return
+        m, blob = self._measure(frame)
+        row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
+        if not row["detected"] and blob is not None and self._candidate is not None:
+            # A tracked bubble still visible as a dark blob but without a measurable
+            # outline (e.g. the motion-blurred frame of the collapse) is still there.
+            row.update(detected=1, quality="unsure")
+            row.update(centroid_x_mm=(blob.cx_px + self.offset[0]) * self.mm_per_px,
+                       centroid_y_mm=(blob.cy_px + self.offset[1]) * self.mm_per_px)  # fmt: skip
+        self.rows.append(row)
+        if m is not None and m.ellipse is not None and len(m.points_xy):
+            self.outlines.append((index, (m.points_xy + self.offset).astype(np.float32)))
+        self._advance(index, frame, m, row)
+
+    def _advance(self, index: int, frame: np.ndarray, m: FrameMeasure | None, row: dict) -> None:
+        good = m is not None and m.ok
+        if self.onset is None:
+            # Onset counts every frame with an outline (an unsure, motion-blurred first
+            # frame is still the first frame of the bubble); tracking needs good ones.
+            if not row["detected"]:
+                self._candidate, self._prior, self._growth_px = None, None, 0.0
+                self.qc.clear()
+                return
+            self._candidate = index if self._candidate is None else self._candidate
+            if index - self._candidate + 1 >= self.opts.n_confirm:
+                self.onset = self._candidate
+        if good:
+            size = math.sqrt(m.area_px2 / math.pi)
+            self._growth_px = 0.0 if self._prior is None else max(size - self._size_px, 0.0)
+            self._size_px = size
+            self._prior = m.outline if m.outline is not None else m.shape_fit
+            self._level = m.level
+            self._recent.append((m.area_px2, m.rim_contrast))
+            self._gone, self._unsure = [], []
+            self.qc.offer(index, self._candidate, frame, row, m, self.model)
+            return
+        if self.onset is None or self.end_override is not None:
+            return
+        self._unsure.append(index)
+        self._gone = [*self._gone, index] if self._is_gone(m) else []
+        if len(self._gone) >= self.opts.n_confirm:
+            self._set_collapse(self._gone)
+        elif len(self._unsure) >= self.opts.max_unsure_run:
+            self._set_collapse(self._unsure)
+
+    def _is_gone(self, m: FrameMeasure | None) -> bool:
+        """Step 13: the bubble vanished or broke up in this frame."""
+        if m is None or m.ellipse is None or m.outline_lost:
+            return True
+        if not self._recent:
+            return False
+        area_ref = float(np.median([a for a, _ in self._recent]))
+        contrast_ref = float(np.median([c for _, c in self._recent]))
+        area = math.pi * m.ellipse.a_px * m.ellipse.b_px
+        return (
+            area < self.opts.collapse_area_fraction * area_ref
+            or m.rim_contrast < self.opts.collapse_contrast_fraction * contrast_ref
+        )
+
+    def _set_collapse(self, run: list[int]) -> None:
+        """The collapse is the run's first frame without an outline, else its first frame;
+        nothing is reported from it on."""
+        no_outline = [i for i in run if not np.isfinite(self.rows[i]["fit_residual_px"])]
+        self.collapse = no_outline[0] if no_outline else run[0]
+        for i in range(self.collapse, len(self.rows)):
+            self.rows[i] = self._row(i, None, "collapsed")
+        while self.outlines and self.outlines[-1][0] >= self.collapse:
+            self.outlines.pop()
+        self.qc.drop_from(self.collapse)
+
+    def result(self, n_frames: int, ok: bool, reason: str) -> MovieResult:
+        onset = self.onset
+        if onset is None and self._candidate is not None:
+            onset = self._candidate  # a bubble seen in the last frames, too few to confirm
+        table = pd.DataFrame(self.rows, columns=[*FRAME_COLUMNS, *EXTRA_COLUMNS])
+        table["detected"] = table["detected"].astype(int)
+        table["clipped"] = table["clipped"].astype(int)
+        if ok and n_frames == 0:
+            ok, reason = False, "no frames"
+        elif ok and onset is None:
+            ok, reason = False, "no bubble detected"
+        collapse = self.collapse if self.collapse is None or self.collapse < n_frames else None
+        return MovieResult(
+            frames=table,
+            onset_frame=onset,
+            collapse_frame=collapse,
+            ok=ok,
+            reason=reason,
+            n_frames=n_frames,
+            qc=self.qc.frames(),
+            background=self.model,
+            outlines=self.outlines,
+        )
+
+
+def _check_roi(roi_px, shape) -> tuple[int, int, int, int]:
+    x0, y0, x1, y1 = (int(v) for v in roi_px)
+    if not (0 <= x0 < x1 <= shape[1] and 0 <= y0 < y1 <= shape[0]):
+        raise ValueError(f"roi_px {roi_px} does not fit a {shape[1]}x{shape[0]} frame")
+    if min(x1 - x0, y1 - y0) < 8:
+        raise ValueError(f"roi_px {roi_px} is smaller than 8x8 px")
+    return x0, y0, x1, y1
 
 
 def segment_movie(
@@ -969,13 +1587,12 @@ def segment_movie(
     *,
     fps: float,
     um_per_px: float,
-    n_background: int = 10,
-    n_confirm: int = 3,
-    n_qc_frames: int = 4,
-    onset_contrast: float = 0.15,
-    max_residual_px: float = 0.35,
-    min_valid_fraction: float = 0.5,
+    options: SegmentOptions | Mapping | None = None,
+    onset_frame: int | None = None,
+    end_frame: int | None = None,
+    roi_px: tuple[int, int, int, int] | None = None,
     robust_only: bool = False,
+    **option_overrides,
 ) -> MovieResult:
     """Segment a streamed movie: background, onset, tracked outline, collapse.
 
@@ -990,18 +1607,18 @@ def segment_movie(
         Capture frame rate, frames/s (time = frame index / fps).
     um_per_px : float
         Image scale, micrometres per pixel.
-    n_background : int
-        Pre-roll frames averaged into the background model (fewer if the bubble
-        appears sooner; the first frame must be bubble-free).
-    n_confirm : int
-        Consecutive frames that confirm an onset or a collapse.
-    n_qc_frames : int
-        Frames kept for QC drawings.
-    onset_contrast : float
-        Darkening that the blob detector counts as bubble (fraction of background).
-    max_residual_px, min_valid_fraction : float
-        Thresholds of the cheap-path check and of the ``unsure`` flag
-        (see :func:`measure_frame`).
+    options : SegmentOptions or mapping, optional
+        Thresholds (config.yaml ``segment:``); ``option_overrides`` replace single ones
+        (e.g. ``n_confirm=2``).
+    onset_frame : int, optional
+        Per-sample override: the bubble's first frame (the frames before it are the
+        background, none is searched for a bubble).
+    end_frame : int, optional
+        Per-sample override: the first frame after the growth window (the collapse);
+        automatic collapse detection is off, nothing is measured from it on.
+    roi_px : (x0, y0, x1, y1), optional
+        Per-sample override: only columns x0..x1-1 and rows y0..y1-1 are analysed (the
+        ROI border acts as the frame border); coordinates stay full-frame.
     robust_only : bool
         Measure every frame on the robust path (for benchmarks of the switching rule).
 
@@ -1013,24 +1630,22 @@ def segment_movie(
         raise ValueError(f"fps must be a positive finite number, got {fps!r}")
     if not (np.isfinite(um_per_px) and um_per_px > 0):
         raise ValueError(f"um_per_px must be a positive finite number, got {um_per_px!r}")
-    if n_background < 1 or n_confirm < 1 or n_qc_frames < 0:
-        raise ValueError("n_background and n_confirm must be >= 1, n_qc_frames >= 0")
-    mm_per_px = um_per_px / 1000.0
-    opts = dict(max_residual_px=max_residual_px, min_valid_fraction=min_valid_fraction)
-    rows: list[dict] = []
-    acc: np.ndarray | None = None
-    n_acc = 0
-    model: BackgroundModel | None = None
-    prior: EllipseFit | None = None
-    growth_px = 0.0
-    level: float | None = None
-    candidate: int | None = None  # first frame of the current run of good frames
-    onset: int | None = None
-    fail_run: list[int] = []  # frames since the last good one, after the onset
-    qc = _QCKeeper(n_qc_frames)
-    ok, reason = True, ""
-    shape = None
-    index = -1
+    if isinstance(options, SegmentOptions):
+        opts = SegmentOptions.from_mapping(
+            {f.name: getattr(options, f.name) for f in fields(options)}, **option_overrides
+        )
+    else:
+        opts = SegmentOptions.from_mapping(options, **option_overrides)
+    if onset_frame is not None and onset_frame < 1:
+        raise ValueError(f"onset_frame must be >= 1 (frame 0 is background), got {onset_frame}")
+    if end_frame is not None and onset_frame is not None and end_frame <= onset_frame:
+        raise ValueError(f"end_frame {end_frame} must be after onset_frame {onset_frame}")
+    roi = None
+    tracker = _MovieTracker(opts, fps=fps, mm_per_px=um_per_px / 1000.0,
+                            offset_xy=(0, 0) if roi_px is None else (int(roi_px[0]), int(roi_px[1])),
+                            onset_frame=onset_frame, end_frame=end_frame,
+                            robust_only=robust_only)  # fmt: skip
+    ok, reason, shape, index = True, "", None, -1
     iterator = iter(frames)
     while True:
         try:
@@ -1040,134 +1655,56 @@ def segment_movie(
         except MovieError as err:
             ok, reason = False, str(err)
             break
-        index += 1
         frame = np.asarray(frame)
         if frame.ndim == 3:
             frame = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY)
         if shape is None:
             shape = frame.shape
+            if roi_px is not None:
+                try:
+                    roi = _check_roi(roi_px, shape)
+                except ValueError as err:
+                    ok, reason = False, str(err)
+                    break
         elif frame.shape != shape:
-            ok, reason = False, f"frame {index}: size {frame.shape} != first frame {shape}"
+            ok, reason = False, f"frame {index + 1}: size {frame.shape} != first frame {shape}"
             break
-        if onset is not None and _collapse_settled(rows, fail_run, n_confirm):
-            rows.append(_row(index, fps, mm_per_px, None, "collapsed"))
-            continue
+        index += 1
+        if roi is not None:
+            frame = frame[roi[1] : roi[3], roi[0] : roi[2]]
+        tracker.feed(index, frame)
+    return tracker.result(index + 1, ok, reason)
 
-        if model is None:
-            # Pre-roll: a frame joins the background until one shows a bubble.
-            step = onset_step(frame.shape)
-            small_bg = None if acc is None else acc[::step, ::step] / np.float32(n_acc)
-            blob = None if small_bg is None else _blob(frame, small_bg, onset_contrast)
-            if blob is None:
-                if acc is None:
-                    acc = frame.astype(np.float32)
-                else:
-                    cv2.accumulate(frame, acc)  # in place; 4x faster than cv2.add to uint16
-                n_acc += 1
-                if n_acc >= n_background:
-                    model = build_background(acc / np.float32(n_acc), n_frames=n_acc)
-                    acc = None
-                rows.append(_row(index, fps, mm_per_px, None, "no_bubble"))
-                continue
-            model = build_background(acc / np.float32(n_acc), n_frames=n_acc)
-            acc = None
 
-        m = None
-        if prior is not None and not robust_only:
-            m = measure_frame(
-                frame,
-                model,
-                centre_xy_px=(prior.cx_px, prior.cy_px),
-                radius_px=prior.a_px,
-                prior=prior,
-                band_px=max(4.0, 0.06 * prior.a_px, 2.0 * growth_px),
-                band_shift_px=growth_px,
-                level=level,
-                n_level_passes=1,
-                **opts,
-            )
-        blob = None
-        if m is None or not m.ok:
-            blob = _blob(frame, model.small, onset_contrast)
-            if blob is not None or prior is not None:
-                if blob is None:
-                    centre, radius = (prior.cx_px, prior.cy_px), prior.a_px
-                else:
-                    centre = (blob.cx_px, blob.cy_px)
-                    radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
-                robust = measure_frame(
-                    frame, model, centre_xy_px=centre, radius_px=radius, path="robust", **opts
-                )
-                m = robust if m is None else _better(m, robust)
+def write_outlines(path: str | Path, outlines: list[tuple[int, np.ndarray]]) -> None:
+    """Write :attr:`MovieResult.outlines` atomically as a compressed ``.npz``.
 
-        good = m is not None and m.ok
-        before = "no_bubble" if onset is None else "lost"
-        row = _row(index, fps, mm_per_px, m, before)
-        if not row["detected"] and blob is not None and candidate is not None:
-            # A tracked bubble still visible as a dark blob but without a measurable
-            # outline (e.g. the motion-blurred frame of the collapse) is still there.
-            row.update(detected=1, quality="unsure")
-            row.update(centroid_x_mm=blob.cx_px * mm_per_px, centroid_y_mm=blob.cy_px * mm_per_px)
-        rows.append(row)
-        # Onset counts every frame with an outline (an unsure, motion-blurred first frame
-        # is still the first frame of the bubble); tracking and collapse need good ones.
-        if row["detected"] and onset is None:
-            candidate = index if candidate is None else candidate
-            if index - candidate + 1 >= n_confirm:
-                onset = candidate
-        elif onset is None:
-            candidate, prior, growth_px = None, None, 0.0
-            qc.clear()
-        if good:
-            growth_px = 0.0 if prior is None else max(m.ellipse.a_px - prior.a_px, 0.0)
-            prior, level = m.ellipse, m.level
-            fail_run = []
-            qc.offer(index, candidate, frame, row, m, model)
-        elif onset is not None:
-            fail_run.append(index)
-
-    n_frames = index + 1
-    if onset is None and candidate is not None:
-        onset = candidate  # a bubble seen in the last frames, too few to confirm
-    collapse = _collapse_frame(rows, fail_run, n_confirm) if onset is not None else None
-    if collapse is not None:
-        for r in rows[collapse:]:
-            if r["detected"] == 0:
-                r["quality"] = "collapsed"
-    table = pd.DataFrame(rows, columns=[*FRAME_COLUMNS, *EXTRA_COLUMNS])
-    table["detected"] = table["detected"].astype(int)
-    table["clipped"] = table["clipped"].astype(int)
-    if ok and n_frames == 0:
-        ok, reason = False, "no frames"
-    elif ok and onset is None:
-        ok, reason = False, "no bubble detected"
-    return MovieResult(
-        frames=table,
-        onset_frame=onset,
-        collapse_frame=collapse,
-        ok=ok,
-        reason=reason,
-        n_frames=n_frames,
-        qc=qc.frames(),
-        background=model,
+    Arrays: ``frame_index`` int64 (n,), ``offsets`` int64 (n + 1,), ``x_px`` and ``y_px``
+    float32 (M,): frame k's points are ``x_px[offsets[k]:offsets[k + 1]]`` (x = column,
+    y = row, full-frame px). An empty list writes n = 0 arrays.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    counts = np.array([len(p) for _, p in outlines], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    pts = (
+        np.concatenate([p for _, p in outlines]).astype(np.float32)
+        if outlines
+        else np.zeros((0, 2), np.float32)
     )
-
-
-def _collapse_frame(rows: list[dict], fail_run: list[int], n_confirm: int) -> int | None:
-    """First frame of the final run of >= n_confirm failed frames; its first undetected
-    frame when it has one (a breaking-up outline is still a bubble), else its start."""
-    if len(fail_run) < n_confirm:
-        return None
-    gone = [i for i in fail_run if rows[i]["detected"] == 0]
-    return gone[0] if gone else fail_run[0]
-
-
-def _collapse_settled(rows: list[dict], fail_run: list[int], n_confirm: int) -> bool:
-    """Stop measuring after n_confirm frames without any outline, or 4 n_confirm failures."""
-    if len(fail_run) >= 4 * n_confirm:
-        return True
-    tail = fail_run[-n_confirm:]
-    return len(tail) == n_confirm and all(rows[i]["detected"] == 0 for i in tail)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            np.savez_compressed(
+                handle,
+                frame_index=np.array([i for i, _ in outlines], dtype=np.int64),
+                offsets=offsets,
+                x_px=np.ascontiguousarray(pts[:, 0]),
+                y_px=np.ascontiguousarray(pts[:, 1]),
+            )
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
 
 
 class _QCKeeper:
@@ -1195,6 +1732,12 @@ class _QCKeeper:
             while len(self.fixed) > max(self.n_max - 1, 1):
                 del self.fixed[powers.pop(0)]
         self.latest = entry
+
+    def drop_from(self, index: int) -> None:
+        """Forget frames from ``index`` on (after a collapse decided late)."""
+        self.fixed = {k: v for k, v in self.fixed.items() if k < index}
+        if self.latest is not None and self.latest.frame_index >= index:
+            self.latest = max(self.fixed.values(), key=lambda q: q.frame_index, default=None)
 
     def frames(self) -> list[QCFrame]:
         keep = dict(self.fixed)
