@@ -33,10 +33,56 @@ camera:
   # Image scale (micrometres per pixel).
   um_per_px: 36.0
 
-# Segmentation options (passed to cavrheo.segment.segment_movie).
+# Segmentation thresholds (cavrheo.segment.SegmentOptions; method in its docstring).
+# Thresholds are relative to what each frame measures (edge noise, radius, rim contrast)
+# wherever possible. Per-sample overrides: samples.tsv columns onset_frame, end_frame, roi_px.
 segment:
   # Number of QC frames drawn per sample into results/qc/{sample}/.
   n_qc_frames: 4
+  # Pre-roll frames averaged into the background model (frames).
+  n_background: 10
+  # Consecutive frames that confirm an onset or a collapse (frames).
+  n_confirm: 3
+  # Darkening that the onset detector counts as bubble (fraction of the background).
+  onset_contrast: 0.15
+  # Needle: darker than (1 - this) x the flat illumination (fraction).
+  needle_contrast: 0.25
+  # Dilation of the needle mask (px).
+  needle_margin_px: 2.0
+  # Rays cast per frame: arc length between rays (px), clipped to [min_rays, max_rays].
+  ray_spacing_px: 1.5
+  min_rays: 96
+  max_rays: 128
+  # Spacing of the samples along a ray (px).
+  sample_step_px: 1.0
+  # Fourier harmonics of the outline r(theta) kept for A and P (at most rays / 4).
+  n_harmonics: 24
+  # No lens below this rim contrast, 1 - rim/background (fraction).
+  min_rim_contrast: 0.12
+  # Outline reliable only if the edge is found on this fraction of the rays that can see it.
+  min_coverage: 0.5
+  # Edge blurred (motion) above a 25-75 % width of min(px, fraction x semi-minor axis).
+  max_edge_width_px: 4.0
+  max_edge_width_fraction: 0.10
+  # Smallest semi-minor axis measured (px): thinner rims cannot be sampled clear of the PSF.
+  min_semi_minor_px: 9.0
+  # Outline jitter about its smoothed self allowed: max(this x edge noise, fraction x radius).
+  max_jitter_noise: 4.0
+  max_jitter_fraction: 0.02
+  # Ellipse good (axes, AR, angle stand) if its RMS residual <= max(this x edge noise,
+  # fraction x radius); otherwise only the outline's A, P, R_eff stand.
+  max_ellipse_residual_noise: 3.0
+  max_ellipse_residual_fraction: 0.03
+  # Clipped bubbles: fewest visible rays (fraction); a clipped ellipse is kept if its AR
+  # standard deviation is at most max_clipped_ar_sd, else a circle is fitted.
+  min_visible_fraction: 0.3
+  max_clipped_ar_sd: 0.02
+  # Collapse: a frame without outline, with a lost outline, or whose area / rim contrast
+  # falls below these fractions of the last good frames' is "gone" (fractions).
+  collapse_area_fraction: 0.5
+  collapse_contrast_fraction: 0.5
+  # This many frames in a row without a reliable outline also end the growth (frames).
+  max_unsure_run: 12
 
 # Pressure sensor and Arduino ADC (Honeywell ASDX, ratiometric, 10-bit UNO).
 pressure:

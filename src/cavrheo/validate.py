@@ -16,6 +16,8 @@ import pandas as pd
 
 SAMPLE_COLUMNS = ("sample", "gel", "batch", "rate_ul_min", "movie")
 OPTIONAL_SAMPLE_COLUMNS = ("pressure", "fps", "um_per_px")
+# Per-sample segmentation overrides (README "Per-sample overrides"): text cells, "" = auto.
+SEGMENT_OVERRIDE_COLUMNS = ("onset_frame", "end_frame", "roi_px")
 MATERIAL_COLUMNS = ("gel", "specimen", "test", "path")
 SAMPLE_ID = re.compile(r"^[A-Za-z0-9_.-]+$")
 MOVIE_SUFFIXES = (".mov", ".mp4", ".avi", ".mkv", ".m4v")
@@ -101,7 +103,7 @@ def check_sample_sheet(
     if missing:
         raise SheetError(f"{path}: missing column(s) {', '.join(missing)}")
     table = table.copy()
-    for column in OPTIONAL_SAMPLE_COLUMNS:
+    for column in (*OPTIONAL_SAMPLE_COLUMNS, *SEGMENT_OVERRIDE_COLUMNS):
         if column not in table.columns:
             table[column] = ""
     gels = set(gels)
@@ -140,6 +142,7 @@ def check_sample_sheet(
             problems.append(
                 f"{where}, column clock_offset_s: {row['clock_offset_s']!r} is not a number"
             )
+        problems.extend(_override_problems(row, where))
         movie = row["movie"]
         if movie == "":
             problems.append(f"{where}, column movie: empty")
@@ -161,6 +164,69 @@ def check_sample_sheet(
     for column in ("rate_ul_min", "fps", "um_per_px"):
         table[column] = pd.to_numeric(table[column].replace("", math.nan))
     return table
+
+
+def _frame_number(value: str) -> int | None:
+    """A frame index cell: None when empty; raises ValueError unless a whole number >= 1."""
+    if value == "":
+        return None
+    number = float(value)
+    if not (math.isfinite(number) and number == int(number) and number >= 1):
+        raise ValueError(value)
+    return int(number)
+
+
+def _roi(value: str) -> list[int] | None:
+    """An ``x0,y0,x1,y1`` cell (px, x1/y1 exclusive): None when empty; else ValueError."""
+    if value == "":
+        return None
+    parts = [p.strip() for p in re.split(r"[,;\s]+", value.strip()) if p.strip()]
+    if len(parts) != 4 or not all(re.fullmatch(r"[0-9]+", p) for p in parts):
+        raise ValueError(value)
+    x0, y0, x1, y1 = (int(p) for p in parts)
+    if not (x1 - x0 >= 8 and y1 - y0 >= 8):
+        raise ValueError(value)
+    return [x0, y0, x1, y1]
+
+
+def _override_problems(row: Mapping[str, str], where: str) -> list[str]:
+    problems = []
+    frames = {}
+    for column in ("onset_frame", "end_frame"):
+        try:
+            frames[column] = _frame_number(row.get(column) or "")
+        except ValueError:
+            problems.append(f"{where}, column {column}: {row[column]!r} is not a frame number >= 1")
+    if frames.get("onset_frame") and frames.get("end_frame"):
+        if frames["end_frame"] <= frames["onset_frame"]:
+            problems.append(
+                f"{where}, column end_frame: {frames['end_frame']} is not after "
+                f"onset_frame {frames['onset_frame']}"
+            )
+    try:
+        _roi(row.get("roi_px") or "")
+    except ValueError:
+        problems.append(
+            f"{where}, column roi_px: {row['roi_px']!r} is not x0,y0,x1,y1 "
+            "(whole px, x0 + 8 <= x1, y0 + 8 <= y1)"
+        )
+    return problems
+
+
+def segment_overrides(row: Mapping[str, str]) -> dict:
+    """The per-sample segmentation overrides of a validated sample row.
+
+    Returns
+    -------
+    dict
+        ``onset_frame``, ``end_frame`` (int or None) and ``roi_px`` (list of 4 int or
+        None), as :func:`cavrheo.segment.segment_movie` takes them.
+    """
+    return {
+        "onset_frame": _frame_number(str(row.get("onset_frame") or "")),
+        "end_frame": _frame_number(str(row.get("end_frame") or "")),
+        "roi_px": _roi(str(row.get("roi_px") or "")),
+    }
 
 
 def check_materials_sheet(

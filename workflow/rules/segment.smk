@@ -8,6 +8,7 @@ rule segment:
         frames="results/frames/{sample}.csv",
         meta="results/frames/{sample}.json",
         qc=directory("results/qc/{sample}"),
+        outlines="results/outlines/{sample}.npz",
     log:
         "results/logs/segment/{sample}.log",
     benchmark:
@@ -19,5 +20,6 @@ rule segment:
         fps=sample_fps,
         um_per_px=sample_um_per_px,
         options=config["segment"],
+        overrides=lambda w: checks.segment_overrides(sample_row(w)),
     script:
         "../../scripts/segment.py"

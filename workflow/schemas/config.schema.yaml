@@ -55,6 +55,30 @@ properties:
     additionalProperties: false
     properties:
       n_qc_frames: {type: integer, minimum: 0, maximum: 20, default: 4}
+      n_background: {type: integer, minimum: 1, default: 10}
+      n_confirm: {type: integer, minimum: 1, default: 3}
+      onset_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.15}
+      needle_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.25}
+      needle_margin_px: {type: number, minimum: 0, default: 2.0}
+      ray_spacing_px: {$ref: "#/definitions/positive", default: 1.5}
+      min_rays: {type: integer, minimum: 8, default: 96}
+      max_rays: {type: integer, minimum: 8, default: 128}
+      sample_step_px: {type: number, exclusiveMinimum: 0, maximum: 4, default: 1.0}
+      n_harmonics: {type: integer, minimum: 2, default: 24}
+      min_rim_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.12}
+      min_coverage: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      max_edge_width_px: {$ref: "#/definitions/positive", default: 4.0}
+      max_edge_width_fraction: {$ref: "#/definitions/positive", default: 0.10}
+      min_semi_minor_px: {type: number, minimum: 0, default: 9.0}
+      max_jitter_noise: {$ref: "#/definitions/positive", default: 4.0}
+      max_jitter_fraction: {$ref: "#/definitions/positive", default: 0.02}
+      max_ellipse_residual_noise: {$ref: "#/definitions/positive", default: 3.0}
+      max_ellipse_residual_fraction: {$ref: "#/definitions/positive", default: 0.03}
+      min_visible_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.3}
+      max_clipped_ar_sd: {$ref: "#/definitions/positive", default: 0.02}
+      collapse_area_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
+      collapse_contrast_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
+      max_unsure_run: {type: integer, minimum: 1, default: 12}
   pressure:
     type: object
     additionalProperties: false

@@ -10,4 +10,7 @@ properties:
   pressure: {type: [string, "null"]}
   fps: {type: [number, "null"], exclusiveMinimum: 0}
   um_per_px: {type: [number, "null"], exclusiveMinimum: 0}
+  onset_frame: {type: string, pattern: "^([0-9]+)?$"}
+  end_frame: {type: string, pattern: "^([0-9]+)?$"}
+  roi_px: {type: string}
 required: [sample, gel, batch, rate_ul_min, movie]
