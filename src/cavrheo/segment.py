@@ -885,42 +885,61 @@ def edge_width_noise(
     return width, sigma_ratio * max(w, 0.5) / (0.54 * contrast)
 
 
+def _smooth_polar(phi, rad, fit, grid, n_keep):
+    """r(theta) on ``grid``: residuals to the ellipse interpolated periodically, added back,
+    Fourier-truncated; returns the series' spectrum and the smooth curve."""
+    resid = rad - fit.polar_radius(phi)
+    r = fit.polar_radius(grid) + np.interp(grid, phi, resid, period=2 * math.pi)
+    spec = np.fft.rfft(r)
+    spec[n_keep + 1 :] = 0.0
+    return spec, np.fft.irfft(spec, len(grid))
+
+
 def outline_area_perimeter(
     fit: EllipseFit,
     theta_rays: np.ndarray,
     ex: np.ndarray,
     ey: np.ndarray,
-    used: np.ndarray,
+    usable: np.ndarray,
     n_harmonics: int,
-) -> tuple[float, float, float, PolarOutline]:
-    """Step 8: A (px^2), P (px), jitter (px) and the smoothed polar outline.
+) -> tuple[float, float, float, PolarOutline, np.ndarray]:
+    """Step 8: A (px^2), P (px), jitter (px), the smoothed polar outline, outline points.
 
-    The used points are re-expressed about the ellipse centre on a uniform grid (the rays
-    were cast from a slightly different origin) as residuals to the ellipse, interpolated
-    periodically over gaps (needle, rejected rays) and added back; r(theta) keeps its
-    first ``min(n_harmonics, n / 4)`` harmonics. The jitter is the robust RMS of the
-    points about that smooth curve.
+    The usable points are re-expressed about the ellipse centre on a uniform grid (the
+    rays were cast from a slightly different origin) as residuals to the ellipse,
+    interpolated periodically over gaps (needle, rejected rays) and added back; r(theta)
+    keeps its first ``min(n_harmonics, n / 4)`` harmonics. Points farther than
+    ``max(4 jitter, 0.25 px)`` from that curve (a speck, a spurious crossing) are dropped
+    and the curve is rebuilt once: the ellipse plays no part in which points make the
+    outline, so lobes and pointed tips are kept. The jitter is the robust RMS of the
+    points about the smooth curve. Returns also the mask of the points kept.
     """
     n = len(theta_rays)
     cx, cy = fit.cx_px, fit.cy_px
-    phi = np.arctan2(ey[used] - cy, ex[used] - cx) % (2 * math.pi)
-    rad = np.hypot(ex[used] - cx, ey[used] - cy)
+    index = np.nonzero(usable)[0]
+    phi = np.arctan2(ey[index] - cy, ex[index] - cx) % (2 * math.pi)
+    rad = np.hypot(ex[index] - cx, ey[index] - cy)
     grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
     order = np.argsort(phi)
-    phi, rad = phi[order], rad[order]
-    resid = rad - fit.polar_radius(phi)
-    r = fit.polar_radius(grid) + np.interp(grid, phi, resid, period=2 * math.pi)
-    spec = np.fft.rfft(r)
+    phi, rad, index = phi[order], rad[order], index[order]
+    n_keep = min(n_harmonics, n // 4)
+    keep = np.ones(len(phi), dtype=bool)
+    for _ in range(2):
+        spec, r_s = _smooth_polar(phi[keep], rad[keep], fit, grid, n_keep)
+        dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
+        jitter = 1.4826 * _median(np.abs(dev[keep] - _median(dev[keep])))
+        new_keep = np.abs(dev - _median(dev[keep])) <= max(4.0 * jitter, 0.25)
+        if new_keep.sum() < 6 or (new_keep == keep).all():
+            break
+        keep = new_keep
     k = np.arange(len(spec))
-    spec[k > min(n_harmonics, n // 4)] = 0.0
-    r_s = np.fft.irfft(spec, n)
     dr = np.fft.irfft(1j * k * spec, n)
     dtheta = 2 * math.pi / n
     area = 0.5 * float(np.sum(r_s**2)) * dtheta
     perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
-    dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
-    jitter = 1.4826 * _median(np.abs(dev - _median(dev)))
-    return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max()))
+    kept = np.zeros(len(usable), dtype=bool)
+    kept[index[keep]] = True
+    return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept
 
 
 def judge_outline(
@@ -1178,16 +1197,16 @@ def measure_frame(
     width_px, noise_px = edge_width_noise(rays, edge, used)
     clipped = bool(rc.clipped.any())
     visible = 1.0 - float(rc.clipped.mean())
+    area, perim, jitter, outline, on_outline = outline_area_perimeter(
+        fit, rays.theta, rc.ex, rc.ey, rc.usable, opts.n_harmonics
+    )
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
     expected = ~(rc.clipped | rc.on_needle)
-    coverage = float(used[expected].mean()) if expected.any() else 0.0
-    area, perim, jitter, outline = outline_area_perimeter(
-        fit, rays.theta, rc.ex, rc.ey, used, opts.n_harmonics
-    )
+    coverage = float(on_outline[expected].mean()) if expected.any() else 0.0
     radius = math.sqrt(fit.a_px * fit.b_px)
     reasons, lost = judge_outline(
         coverage=coverage,
-        n_used=int(used.sum()),
+        n_used=int(on_outline.sum()),
         edge_width_px=width_px,
         semi_minor_px=fit.b_px,
         jitter_px=jitter,
@@ -1213,7 +1232,7 @@ def measure_frame(
             )
             outline = None
     else:
-        sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(used.sum())
+        sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(on_outline.sum())
     keep = edge.found & ~rc.clipped & ~rc.on_needle
     common = dict(
         clipped=clipped,
