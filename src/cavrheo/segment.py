@@ -234,7 +234,11 @@ class EllipseFit:
 
 
 def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
-    """Direct least-squares ellipse fit (Fitzgibbon 1999; Halir & Flusser 1998).
+    """Direct least-squares ellipse fit (Fitzgibbon 1999): ``cv2.fitEllipseDirect``.
+
+    The points are centred before the float32 conversion OpenCV needs. It replaced a numpy
+    Halir-Flusser implementation of the same criterion: equal R_eff and AR to 1e-6
+    relative on full and partial arcs, 20x faster (benchmarks/bench_vision_fits.py).
 
     Parameters
     ----------
@@ -251,70 +255,40 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
         raise ValueError(f"points_xy must have shape (N, 2), got {points_xy.shape}")
     if len(points_xy) < 6:
         return None
-    # Centre and scale the points first: the scatter matrix is badly conditioned otherwise.
     mean = points_xy.mean(axis=0)
-    scale = float(np.sqrt(((points_xy - mean) ** 2).sum(axis=1).mean())) or 1.0
-    x = (points_xy[:, 0] - mean[0]) / scale
-    y = (points_xy[:, 1] - mean[1]) / scale
-    d1 = np.column_stack([x * x, x * y, y * y])
-    d2 = np.column_stack([x, y, np.ones_like(x)])
-    s1, s2, s3 = d1.T @ d1, d1.T @ d2, d2.T @ d2
     try:
-        t = -np.linalg.solve(s3, s2.T)
-    except np.linalg.LinAlgError:
+        (ux, uy), (w, h), angle = cv2.fitEllipseDirect((points_xy - mean).astype(np.float32))
+    except cv2.error:
         return None
-    m = s1 + s2 @ t
-    m = np.array([m[2] / 2, -m[1], m[0] / 2])
-    evals, evecs = np.linalg.eig(m)
-    evecs = np.real(evecs)
-    cond = 4 * evecs[0] * evecs[2] - evecs[1] ** 2
-    good = np.nonzero(cond > 0)[0]
-    if len(good) == 0:
+    if not (np.isfinite([ux, uy, w, h, angle]).all() and min(w, h) > 0):
         return None
-    a1 = evecs[:, good[0]]
-    a2 = t @ a1
-    # Back to pixel coordinates: substitute x_n = (x - mx)/s, y_n = (y - my)/s.
-    ca, cb, cc = a1 / np.array([scale**2, scale**2, scale**2])
-    cd, ce, cf = a2[0] / scale, a2[1] / scale, a2[2]
-    mx, my = mean
+    a, b = max(w, h) / 2, min(w, h) / 2
+    theta = math.radians(angle if w >= h else angle + 90.0)
+    cx, cy = ux + mean[0], uy + mean[1]
+    sn, cs = math.sin(theta), math.cos(theta)
+    ca = (a * sn) ** 2 + (b * cs) ** 2
+    cb = 2 * (b * b - a * a) * sn * cs
+    cc = (a * cs) ** 2 + (b * sn) ** 2
     conic = (
         ca,
         cb,
         cc,
-        cd - 2 * ca * mx - cb * my,
-        ce - 2 * cc * my - cb * mx,
-        ca * mx**2 + cb * mx * my + cc * my**2 - cd * mx - ce * my + cf,
+        -2 * ca * cx - cb * cy,
+        -cb * cx - 2 * cc * cy,
+        ca * cx * cx + cb * cx * cy + cc * cy * cy - (a * b) ** 2,
     )
-    return _ellipse_from_conic(conic, points_xy)
-
-
-def _ellipse_from_conic(conic: tuple, points_xy: np.ndarray) -> EllipseFit | None:
-    a, b, c, d, e, f = (float(v) for v in conic)
-    den = b * b - 4 * a * c
-    if den >= 0:
+    if a > 1e7:
         return None
-    cx = (2 * c * d - b * e) / den
-    cy = (2 * a * e - b * d) / den
-    # Value of the conic at the centre; the semi-axes follow from the quadratic form.
-    f0 = a * cx * cx + b * cx * cy + c * cy * cy + d * cx + e * cy + f
-    quad = np.array([[a, b / 2], [b / 2, c]])
-    evals, evecs = np.linalg.eigh(quad)
-    if f0 == 0 or np.any(-f0 / evals <= 0):
-        return None
-    semi = np.sqrt(-f0 / evals)
-    i_major = int(np.argmax(semi))
-    vx, vy = evecs[:, i_major]
-    angle = (math.degrees(math.atan2(vy, vx)) + 90.0) % 180.0 - 90.0
     residual = sampson_distance(conic, points_xy)
     return EllipseFit(
-        cx_px=cx,
-        cy_px=cy,
-        a_px=float(semi[i_major]),
-        b_px=float(semi[1 - i_major]),
-        angle_deg=angle,
+        cx_px=float(cx),
+        cy_px=float(cy),
+        a_px=float(a),
+        b_px=float(b),
+        angle_deg=(math.degrees(theta) + 90.0) % 180.0 - 90.0,
         residual_px=float(np.sqrt(np.mean(residual**2))),
         n_points=len(points_xy),
-        conic=(a, b, c, d, e, f),
+        conic=tuple(float(v) for v in conic),
     )
 
 
@@ -999,27 +973,26 @@ def judge_ellipse(
 
 
 def fit_circle(points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
-    """Geometric least-squares circle: (cx, cy, r), its covariance and the RMS residual.
+    """Least-squares circle (``skimage.measure.CircleModel``): (cx, cy, r), the linearised
+    covariance ``s^2 (J^T J)^-1`` of the distances (``s^2`` the residual variance) and the
+    RMS residual; None when the points do not determine a circle."""
+    from skimage.measure import CircleModel
 
-    Algebraic (Kasa) start, then Gauss-Newton on the distances; the covariance is the
-    linearised ``s^2 (J^T J)^-1`` with ``s^2`` the residual variance.
-    """
-    x, y = points_xy[:, 0], points_xy[:, 1]
-    if len(x) < 4:
+    if len(points_xy) < 4:
         return None
-    design = np.column_stack([x, y, np.ones_like(x)])
-    sol, *_ = np.linalg.lstsq(design, x * x + y * y, rcond=None)
-    p = np.array([sol[0] / 2, sol[1] / 2, 0.0])
-    p[2] = math.sqrt(max(sol[2] + p[0] ** 2 + p[1] ** 2, 1e-12))
-    for _ in range(10):
-        dx, dy = x - p[0], y - p[1]
-        d = np.maximum(np.hypot(dx, dy), 1e-12)
-        res = d - p[2]
-        jac = np.column_stack([-dx / d, -dy / d, -np.ones_like(d)])
-        delta, *_ = np.linalg.lstsq(jac, -res, rcond=None)
-        p += delta
-        if np.abs(delta).max() < 1e-6:
-            break
+    if hasattr(CircleModel, "from_estimate"):  # scikit-image >= 0.26
+        model = CircleModel.from_estimate(points_xy)
+        if not model:
+            return None
+        p = np.array([*model.center, model.radius], dtype=np.float64)
+    else:  # pragma: no cover - older scikit-image
+        model = CircleModel()
+        if not model.estimate(points_xy):
+            return None
+        p = np.asarray(model.params, dtype=np.float64)
+    if not (np.isfinite(p).all() and p[2] > 0):
+        return None
+    x, y = points_xy[:, 0], points_xy[:, 1]
     dx, dy = x - p[0], y - p[1]
     d = np.maximum(np.hypot(dx, dy), 1e-12)
     res = d - p[2]
