@@ -14,8 +14,9 @@ where the bubble was, fading. The truth is the exact polygon (2048 vertices): A,
 R_eff = 2A/P, and the base ellipse's AR (scored only on elliptic families).
 
 The "laser" family copies the real laser-bubble movie of issue 9: 512x128 px, the bubble
-grows far past the frame height (visible fraction of the outline from 100 % to ~20 %), dark
-interior with crack lines; the truth is the circle radius.
+grows far past the frame height (visible fraction of the outline from 100 % to ~20 %) and
+shrinks back into view before it vanishes, dark interior with crack lines; the truth is
+the circle radius.
 
 Writes under results/benchmarks/:
 - vision_families.csv: one row per (family, size, sample): recall over the growth frames,
@@ -185,9 +186,11 @@ def _static_base(h, w, rng, *, needle_xy, texture, needle_width_px):
     return base.astype(np.float32)
 
 
-def make_clip(fam: Family, seed: int, h: int, w: int):
+def make_clip(fam: Family, seed: int, h: int, w: int, codec: str = "libx264"):
     """Encode (once) one sample of a family; returns path and per-frame truth."""
-    path = CLIPS / f"family_{fam.name}_{w}x{h}_s{seed}.mp4"
+    tag = "" if codec == "libx264" else f"_{codec}"
+    path = CLIPS / f"family_{fam.name}_{w}x{h}_s{seed}{tag}.mp4"
+    cached = path.exists()
     rng = np.random.default_rng([seed, w, 11])
     s = h / 360
     r0, r1, tau = rng.uniform(14, 22) * s, rng.uniform(70, 85) * s, N_GROWTH / rng.uniform(2, 4)
@@ -220,21 +223,26 @@ def make_clip(fam: Family, seed: int, h: int, w: int):
             r = _outline(fam, shape_seed, theta, scale, ar, angle0 + 3 * math.sin(t / 9))
             poly = np.column_stack([cx + r * np.cos(theta), cy + r * np.sin(theta)])
             area, perim = _area_perimeter(poly[:, 0], poly[:, 1])
-            truth.update(phase="growth", r_eff_px=2 * area / perim, ar=ar if fam.elliptic else np.nan)
+            truth.update(
+                phase="growth", r_eff_px=2 * area / perim, ar=ar if fam.elliptic else np.nan
+            )
             if fam.texture:
                 cracks = _cracks(np.random.default_rng(seed + 9), cx, cy, scale * 0.9, 4)
         elif t >= N_GROWTH:
             truth["phase"] = "post"
         remnant_level = 1.0 if t < N_GROWTH else 0.45 + 0.5 * (t - N_GROWTH) / N_POST
+        rows.append(truth)
+        if cached:  # the truth is all that is needed
+            continue
         frame = render(h, w, poly, fam=fam, scale_px=(poly is not None) and scale or 1.0,
                        base=base * drift, rng=rng, cracks=cracks, remnant=remnant,
                        remnant_level=remnant_level,
                        flash=1.25 if i == flash_frame else 1.0)  # fmt: skip
         frames.append(frame)
-        rows.append(truth)
-    if not path.exists():
+    if not cached:
         CLIPS.mkdir(parents=True, exist_ok=True)
-        synth.write_movie(path, iter(frames), width_px=w, height_px=h, n_frames=n, crf=16)
+        synth.write_movie(path, iter(frames), width_px=w, height_px=h, n_frames=n,
+                          codec=codec, crf=16)  # fmt: skip
     return path, pd.DataFrame(rows)
 
 
@@ -254,7 +262,8 @@ def make_laser_clip(seed: int, h: int = 128, w: int = 512):
         poly, truth = None, dict(frame=i, phase="pre", r_eff_px=np.nan, visible_true=np.nan)
         cracks = ()
         if 0 <= t < n_grow:
-            radius = 25 + (r_max - 25) * math.sin(0.5 * math.pi * t / (n_grow - 1)) ** 0.8
+            # Grows far past the frame height and shrinks back into view before it goes.
+            radius = 25 + (r_max - 25) * math.sin(math.pi * t / (n_grow - 1)) ** 0.8
             r = _outline(fam, seed, theta, radius, 1.0, 0.0)
             poly = np.column_stack([cx + r * np.cos(theta), cy + r * np.sin(theta)])
             inside = (poly[:, 1] >= 1.5) & (poly[:, 1] <= h - 2.5)
@@ -328,7 +337,7 @@ def score_laser(seed: int):
     return out
 
 
-def _chart(summary: pd.DataFrame, laser: pd.DataFrame) -> None:
+def _chart(summary: pd.DataFrame, laser: pd.DataFrame, suffix: str = "") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -357,8 +366,14 @@ def _chart(summary: pd.DataFrame, laser: pd.DataFrame) -> None:
     axes[0, 1].axhline(1.5, color="r", lw=1, ls=":")
     ax = axes[1, 1]
     g = laser[laser.phase == "growth"]
-    ax.scatter(g.visible_true, 100 * g.r_eff_rel.abs(), s=8, c=g.measures.map(
-        {"circle": "C0", "ellipse": "C1", "outline+ellipse": "C2", "outline": "C3"}).fillna("k"))
+    ax.scatter(
+        g.visible_true,
+        100 * g.r_eff_rel.abs(),
+        s=8,
+        c=g.measures.map(
+            {"circle": "C0", "ellipse": "C1", "outline+ellipse": "C2", "outline": "C3"}
+        ).fillna("k"),
+    )
     miss = g[~np.isfinite(g.r_eff_rel)]
     ax.scatter(miss.visible_true, np.full(len(miss), 5.5), marker="x", c="k", s=10)
     ax.axhline(3, color="r", ls="--", lw=1)
@@ -369,7 +384,7 @@ def _chart(summary: pd.DataFrame, laser: pd.DataFrame) -> None:
     ax.set_title("laser-style 512x128: circle (blue), ellipse (orange), outline (green)",
                  fontsize=9)  # fmt: skip
     fig.tight_layout()
-    fig.savefig(OUT / "vision_families.png", dpi=110)
+    fig.savefig(OUT / f"vision_families{suffix}.png", dpi=110)
 
 
 def main() -> None:
@@ -378,15 +393,19 @@ def main() -> None:
     parser.add_argument("--reps-1080", type=int, default=1, help="samples per family at 1080p")
     parser.add_argument("--no-1080", action="store_true")
     parser.add_argument("--laser", type=int, default=3, help="laser-style clips")
+    parser.add_argument("--codec", default="libx264", choices=["libx264", "libx265"])
+    parser.add_argument("--families", default="", help="comma-separated subset")
     args = parser.parse_args()
     rows, frames = [], []
     sizes = [("640x360", 360, 640, args.reps)]
     if not args.no_1080:
         sizes.append(("1920x1080", 1080, 1920, args.reps_1080))
-    for fam in FAMILIES:
+    chosen = [f for f in FAMILIES if not args.families or f.name in args.families.split(",")]
+    suffix = "" if args.codec == "libx264" else f"_{args.codec}"
+    for fam in chosen:
         for size, h, w, reps in sizes:
             for seed in range(reps):
-                path, truth = make_clip(fam, seed, h, w)
+                path, truth = make_clip(fam, seed, h, w, args.codec)
                 row, fr = score(fam, size, seed, path, truth, um=23040 / w)
                 rows.append(row)
                 frames.append(fr)
@@ -394,12 +413,12 @@ def main() -> None:
                       flush=True)  # fmt: skip
     summary = pd.DataFrame(rows)
     OUT.mkdir(parents=True, exist_ok=True)
-    summary.to_csv(OUT / "vision_families.csv", index=False)
+    summary.to_csv(OUT / f"vision_families{suffix}.csv", index=False)
     allf = pd.concat(frames, ignore_index=True)
-    allf.to_csv(OUT / "vision_families_frames.csv", index=False)
+    allf.to_csv(OUT / f"vision_families_frames{suffix}.csv", index=False)
     laser = pd.concat([score_laser(s) for s in range(args.laser)], ignore_index=True)
     laser.to_csv(OUT / "vision_families_clipped.csv", index=False)
-    _chart(summary, laser)
+    _chart(summary, laser, suffix)
     for size in summary["size"].unique():
         f = allf[(allf["size"] == size) & (allf.phase == "growth")]
         m = f[np.isfinite(f.r_eff_rel)]

@@ -73,10 +73,13 @@ segment:
   # fraction x radius); otherwise only the outline's A, P, R_eff stand.
   max_ellipse_residual_noise: 3.0
   max_ellipse_residual_fraction: 0.03
-  # Clipped bubbles: fewest visible rays (fraction); a clipped ellipse is kept if its AR
-  # standard deviation is at most max_clipped_ar_sd, else a circle is fitted.
+  # Clipped bubbles: smallest fraction of the outline inside the frame that is measured;
+  # a clipped ellipse is kept if its AR standard deviation is at most max_clipped_ar_sd
+  # (and the information criterion prefers it), else a circle is fitted.
   min_visible_fraction: 0.3
   max_clipped_ar_sd: 0.02
+  # A clipped frame whose R_eff standard deviation exceeds this fraction of R_eff is unsure.
+  max_clipped_r_eff_sd_fraction: 0.01
   # Collapse: a frame without outline, with a lost outline, or whose area / rim contrast
   # falls below these fractions of the last good frames' is "gone" (fractions).
   collapse_area_fraction: 0.5

@@ -46,8 +46,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    model of the visible arcs, an ellipse where the arcs constrain it (its AR standard
    deviation, from the linearised covariance of the geometric fit, at most
    ``max_clipped_ar_sd``, and the ellipse good by step 10), a circle otherwise; the
-   standard deviation of R_eff is stated (``r_eff_sd_mm``). Down to
-   ``min_visible_fraction`` of the rays visible.
+   standard deviation of R_eff is stated (``r_eff_sd_mm``; at most
+   ``max_clipped_r_eff_sd_fraction`` of R_eff, else ``unsure``). Down to
+   ``min_visible_fraction`` of the model's perimeter inside the frame.
 10. Judgement (:func:`judge_outline`, :func:`judge_ellipse`). Two separate questions:
     - the outline is reliable when the edge was found on at least ``min_coverage`` of the
       rays that could see it, the rim contrast is at least ``min_rim_contrast``, the edge
@@ -95,7 +96,7 @@ import os
 import tempfile
 from collections import deque
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import cv2
@@ -147,8 +148,9 @@ class SegmentOptions:
     max_jitter_fraction: float = 0.02  # ... or jitter / radius
     max_ellipse_residual_noise: float = 3.0  # ellipse residual / edge noise for a good ellipse
     max_ellipse_residual_fraction: float = 0.03  # ... or residual / radius
-    min_visible_fraction: float = 0.3  # fewest rays inside the frame for a clipped measure
+    min_visible_fraction: float = 0.3  # smallest part of the outline inside the frame
     max_clipped_ar_sd: float = 0.02  # AR sd of a clipped ellipse fit; above: circle model
+    max_clipped_r_eff_sd_fraction: float = 0.01  # R_eff sd / R_eff of a clipped frame, at most
     collapse_area_fraction: float = 0.5  # area below this x recent area: bubble gone
     collapse_contrast_fraction: float = 0.5  # rim contrast below this x recent: gone
     max_unsure_run: int = 12  # frames without a reliable outline that end the growth
@@ -575,7 +577,8 @@ class FrameMeasure:
     ellipse_ok : bool
         The ellipse describes the outline (its axes, AR and angle stand).
     visible_fraction : float
-        Fraction of the rays that stay inside the frame up to the edge.
+        Fraction of the outline inside the frame (1 unless clipped; for a clipped frame,
+        of the perimeter of its arc model).
     edge_noise_px : float
         Edge-position noise of this frame (step 6), px.
     jitter_px : float
@@ -711,12 +714,19 @@ def sample_rays(
     ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
     inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
     ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
-    # Gain (drift, flash) from the outer end of the rays that stay in the frame.
+    # Gain (drift, flash) from the outer end of the rays that stay in the frame, unless
+    # those lie inside a bubble larger than the frame: never below the 90th percentile of
+    # the decimated frame ratio (background covers at least a tenth of any frame; the
+    # small upward bias does not matter, the levels are re-measured at the edge).
     tail = max(3, n_samples // 8)
     outer = ratio[:, -tail:][inside[:, -tail:]]
     if outer.size < 8:
         return None
-    ratio /= _median(outer)
+    step_s = onset_step(frame.shape)
+    small = frame[::step_s, ::step_s].astype(np.float32) / np.maximum(background.small, 1.0)
+    flat = small.reshape(-1)
+    k = int(0.9 * (len(flat) - 1))
+    ratio /= max(_median(outer), float(np.partition(flat, k)[k]))
     # Outside the frame the profile is background, so that a ray leaving the frame
     # produces no crossing there; such rays are marked clipped (classify_rays).
     ratio[~inside] = 1.0
@@ -814,6 +824,9 @@ def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray
         | (ey < _BORDER_PX)
         | (ey > height - 1 - _BORDER_PX)
     )
+    # A ray whose search band leaves the frame without a crossing cannot see the edge
+    # either (a bubble far larger than the frame): clipped too.
+    runs_out |= ~rays.inside[:, -1] & ~found
     clipped = (runs_out & ~found) | (found & (near_border | ~conf_inside))
     exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
     eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
@@ -925,7 +938,6 @@ def judge_outline(
     jitter_px: float,
     edge_noise_px: float,
     radius_px: float,
-    visible_fraction: float,
     implausible: bool,
     options: SegmentOptions,
 ) -> tuple[list[str], bool]:
@@ -939,8 +951,6 @@ def judge_outline(
     if coverage < options.min_coverage or n_used < 8:
         reasons.append(f"edge found on {coverage:.0%} of the rays that could see it")
         lost = True
-    if visible_fraction < options.min_visible_fraction:
-        reasons.append(f"only {visible_fraction:.0%} of the outline inside the frame")
     noise = edge_noise_px if math.isfinite(edge_noise_px) else 0.0
     jitter_limit = max(options.max_jitter_noise * noise, options.max_jitter_fraction * radius_px)
     if not jitter_px <= jitter_limit:
@@ -1051,44 +1061,89 @@ def _r_eff_ellipse(a: float, b: float) -> float:
     return 2.0 * area / perim
 
 
+def _block_jackknife(points_xy: np.ndarray, fit_one, n_blocks: int = 8) -> np.ndarray | None:
+    """Jackknife covariance of ``fit_one``'s parameter vector over contiguous blocks of
+    points (ordered by angle about their mean): correlated deviations such as roughness
+    count at their real weight, which the white-noise linearised covariance misses."""
+    c = points_xy.mean(axis=0)
+    order = np.argsort(np.arctan2(points_xy[:, 1] - c[1], points_xy[:, 0] - c[0]))
+    blocks = np.array_split(order, n_blocks)
+    est = []
+    for k in range(n_blocks):
+        keep = np.concatenate([blocks[j] for j in range(n_blocks) if j != k])
+        value = fit_one(points_xy[keep])
+        if value is None:
+            return None
+        est.append(value)
+    est = np.array(est)
+    dev = est - est.mean(axis=0)
+    return (n_blocks - 1) / n_blocks * dev.T @ dev
+
+
+def _ellipse_ar_reff(points_xy: np.ndarray) -> np.ndarray | None:
+    fit = fit_ellipse_direct(points_xy)
+    if fit is None:
+        return None
+    return np.array([fit.a_px / fit.b_px, _r_eff_ellipse(fit.a_px, fit.b_px)])
+
+
+def visible_fraction(shape: EllipseFit, frame_shape: tuple[int, int]) -> float:
+    """Fraction of the perimeter of ``shape`` (ellipse or circle) inside the frame."""
+    t = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
+    th = math.radians(shape.angle_deg)
+    u, v = shape.a_px * np.cos(t), shape.b_px * np.sin(t)
+    x = shape.cx_px + u * math.cos(th) - v * math.sin(th)
+    y = shape.cy_px + u * math.sin(th) + v * math.cos(th)
+    # Weight by arc length so that the fraction is of the perimeter, not of the angle.
+    ds = np.hypot(np.gradient(x), np.gradient(y))
+    inside = (x >= 0) & (x <= frame_shape[1] - 1) & (y >= 0) & (y <= frame_shape[0] - 1)
+    return float(ds[inside].sum() / ds.sum())
+
+
 def fit_clipped(
     fit: EllipseFit, points_xy: np.ndarray, *, ellipse_ok: bool, options: SegmentOptions
 ) -> ClippedFit | None:
     """Step 9: an ellipse where the visible arcs constrain it, a circle where they do not.
 
-    The ellipse is kept when it describes the points (``ellipse_ok``) and the standard
-    deviation of its AR from the linearised covariance is at most ``max_clipped_ar_sd``.
+    The ellipse is kept when it describes the points (``ellipse_ok``), the standard
+    deviation of its AR is at most ``max_clipped_ar_sd`` (the larger of the linearised
+    estimate and a block jackknife over the arcs), and the Bayesian information criterion
+    of its geometric residuals (``n ln(RSS / n) + k ln n``, k = 5 against 3) is lower
+    than the circle's: its two extra parameters must earn their place on the visible arcs.
     """
-    cov = ellipse_covariance(fit, points_xy)
-    a, b = fit.a_px, fit.b_px
-    g_ar = np.array([0, 0, 1 / b, -a / b**2, 0])
-    ar_sd = math.sqrt(max(float(g_ar @ cov @ g_ar), 0.0))
-    if ellipse_ok and ar_sd <= options.max_clipped_ar_sd:
+    n = len(points_xy)
+    circle = fit_circle(points_xy)
+    x, y = points_xy[:, 0], points_xy[:, 1]
+    p_e = np.array([fit.cx_px, fit.cy_px, fit.a_px, fit.b_px, math.radians(fit.angle_deg)])
+    rss_e = max(float(np.sum(_ellipse_distance(p_e, x, y) ** 2)), 1e-12)
+    prefer = circle is None
+    if circle is not None:
+        rss_c = max(circle[2] ** 2 * n, 1e-12)
+        prefer = n * math.log(rss_e / n) + 5 * math.log(n) < n * math.log(rss_c / n) + 3 * math.log(
+            n
+        )
+    if ellipse_ok and prefer:
+        cov = ellipse_covariance(fit, points_xy)
+        a, b = fit.a_px, fit.b_px
         h = 1e-4 * a
+        g_ar = np.array([0, 0, 1 / b, -a / b**2, 0])
         g = np.zeros(5)
         g[2] = (_r_eff_ellipse(a + h, b) - _r_eff_ellipse(a - h, b)) / (2 * h)
         g[3] = (_r_eff_ellipse(a, b + h) - _r_eff_ellipse(a, b - h)) / (2 * h)
-        area, perim = ellipse_area_perimeter_px(a, b)
-        sd = math.sqrt(max(float(g @ cov @ g), 0.0))
-        return ClippedFit("ellipse", fit, area, perim, sd, ar_sd)
-    circle = fit_circle(points_xy)
+        jk = _block_jackknife(points_xy, _ellipse_ar_reff)
+        ar_var = max(float(g_ar @ cov @ g_ar), jk[0, 0] if jk is not None else math.inf)
+        sd = math.sqrt(max(float(g @ cov @ g), jk[1, 1] if jk is not None else 0.0))
+        if math.sqrt(ar_var) <= options.max_clipped_ar_sd:
+            area, perim = ellipse_area_perimeter_px(a, b)
+            return ClippedFit("ellipse", fit, area, perim, sd, math.sqrt(ar_var))
     if circle is None:
         return None
     (cx, cy, r), ccov, rms = circle
-    if not (np.isfinite(r) and r > 0):
-        return None
-    shape = EllipseFit(
-        cx,
-        cy,
-        r,
-        r,
-        0.0,
-        rms,
-        len(points_xy),
-        (1.0, 0.0, 1.0, -2 * cx, -2 * cy, cx**2 + cy**2 - r**2),
-    )
-    sd = math.sqrt(max(float(ccov[2, 2]), 0.0))
-    return ClippedFit("circle", shape, math.pi * r * r, 2 * math.pi * r, sd, math.nan)
+    conic = (1.0, 0.0, 1.0, -2 * cx, -2 * cy, cx**2 + cy**2 - r**2)
+    shape = EllipseFit(cx, cy, r, r, 0.0, rms, n, conic)
+    jk = _block_jackknife(points_xy, lambda p: (c := fit_circle(p)) and c[0])
+    r_var = max(float(ccov[2, 2]), jk[2, 2] if jk is not None else 0.0)
+    return ClippedFit("circle", shape, math.pi * r * r, 2 * math.pi * r, math.sqrt(r_var), math.nan)
 
 
 def measure_frame(
@@ -1185,7 +1240,6 @@ def measure_frame(
         jitter_px=jitter,
         edge_noise_px=noise_px,
         radius_px=radius,
-        visible_fraction=visible,
         implausible=not fit.a_px < 4 * max(frame.shape),
         options=opts,
     )
@@ -1204,6 +1258,12 @@ def measure_frame(
                 cf.model,
             )
             outline = None
+            visible = visible_fraction(cf.shape, frame.shape)
+            if visible < opts.min_visible_fraction:
+                reasons.append(f"only {visible:.0%} of the outline inside the frame")
+            r_eff = 2.0 * area / perim
+            if not sd <= opts.max_clipped_r_eff_sd_fraction * r_eff:
+                reasons.append(f"arc model uncertain (R_eff sd {sd / r_eff:.1%})")
     else:
         sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(on_outline.sum())
     keep = edge.found & ~rc.clipped & ~rc.on_needle
@@ -1309,6 +1369,8 @@ def _better(a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
     """The more trustworthy of two measures of the same frame."""
     if a.ok != b.ok:
         return a if a.ok else b
+    if a.outline_lost != b.outline_lost:  # an outline that is there, if unreliable
+        return b if a.outline_lost else a
     ja = a.jitter_px if math.isfinite(a.jitter_px) else math.inf
     jb = b.jitter_px if math.isfinite(b.jitter_px) else math.inf
     return a if (a.valid_fraction, -ja) >= (b.valid_fraction, -jb) else b
@@ -1352,6 +1414,7 @@ class _MovieTracker:
         self._gone: list[int] = []  # current run of gone frames
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+        self._was_clipped = False  # the tracked bubble was last seen leaving the frame
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -1422,15 +1485,18 @@ class _MovieTracker:
         blob = None
         if m is None or not m.ok:
             blob = _blob(frame, self.model.small, opts.onset_contrast)
-            if blob is not None or prior is not None:
-                if blob is None:
-                    centre, radius = (prior.cx_px, prior.cy_px), prior.a_px
-                else:
-                    centre = (blob.cx_px, blob.cy_px)
-                    radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
+            # Robust path from the tracked centre first (a bubble larger than the frame
+            # leaves the blob detector only a part of it), then from the blob.
+            starts = [] if prior is None else [((prior.cx_px, prior.cy_px), prior.a_px)]
+            if blob is not None:
+                radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
+                starts.append(((blob.cx_px, blob.cy_px), radius))
+            for centre, radius in starts:
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
                                        options=opts, path="robust")  # fmt: skip
                 m = robust if m is None else _better(m, robust)
+                if m.ok:
+                    break
         return m, blob
 
     def _row(self, index: int, m: FrameMeasure | None, quality: str) -> dict:
@@ -1472,6 +1538,14 @@ class _MovieTracker:
         if self._pre_roll(index, frame):
             return
         m, blob = self._measure(frame)
+        if m is not None and m.ok and self._recent and self._was_clipped:
+            area_ref = float(np.median([a for a, _ in self._recent]))
+            if m.area_px2 < self.opts.collapse_area_fraction * area_ref:
+                # A bubble larger than the frame leaves only arcs: a closed outline a
+                # fraction of its size is a part of it, not the bubble.
+                m = replace(m, ok=False, quality="unsure", measures="none",
+                            reason=f"area {m.area_px2:.0f} px2 < {self.opts.collapse_area_fraction}"
+                            f" x recent {area_ref:.0f}")  # fmt: skip
         row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
         if not row["detected"] and blob is not None and self._candidate is not None:
             # A tracked bubble still visible as a dark blob but without a measurable
@@ -1503,10 +1577,15 @@ class _MovieTracker:
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
+            self._was_clipped = m.clipped
             self._gone, self._unsure = [], []
             self.qc.offer(index, self._candidate, frame, row, m, self.model)
             return
         if self.onset is None or self.end_override is not None:
+            return
+        if m is not None and not m.outline_lost and m.clipped:
+            # Larger than the frame: there, just not measurable; it may come back into view.
+            self._gone, self._was_clipped = [], True
             return
         self._unsure.append(index)
         self._gone = [*self._gone, index] if self._is_gone(m) else []

@@ -76,6 +76,7 @@ properties:
       max_ellipse_residual_fraction: {$ref: "#/definitions/positive", default: 0.03}
       min_visible_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.3}
       max_clipped_ar_sd: {$ref: "#/definitions/positive", default: 0.02}
+      max_clipped_r_eff_sd_fraction: {$ref: "#/definitions/positive", default: 0.01}
       collapse_area_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       collapse_contrast_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       max_unsure_run: {type: integer, minimum: 1, default: 12}
