@@ -1146,6 +1146,22 @@ def fit_clipped(
     return ClippedFit("circle", shape, math.pi * r * r, 2 * math.pi * r, math.sqrt(r_var), math.nan)
 
 
+def _clipped_measures(fit, points_xy, ellipse_ok, frame_shape, opts, reasons):
+    """Step 9 for :func:`measure_frame`: (shape, A, P, R_eff sd, measures, visible) of a
+    clipped outline, appending to ``reasons`` what makes it unsure; None without a model."""
+    cf = fit_clipped(fit, points_xy, ellipse_ok=ellipse_ok, options=opts)
+    if cf is None:
+        reasons.append("no arc model")
+        return None
+    visible = visible_fraction(cf.shape, frame_shape)
+    if visible < opts.min_visible_fraction:
+        reasons.append(f"only {visible:.0%} of the outline inside the frame")
+    r_eff = 2.0 * cf.area_px2 / cf.perimeter_px
+    if not cf.r_eff_sd_px <= opts.max_clipped_r_eff_sd_fraction * r_eff:
+        reasons.append(f"arc model uncertain (R_eff sd {cf.r_eff_sd_px / r_eff:.1%})")
+    return cf.shape, cf.area_px2, cf.perimeter_px, cf.r_eff_sd_px, cf.model, visible
+
+
 def measure_frame(
     frame: np.ndarray,
     background: BackgroundModel,
@@ -1233,59 +1249,27 @@ def measure_frame(
     coverage = float(on_outline[expected].mean()) if expected.any() else 0.0
     radius = math.sqrt(fit.a_px * fit.b_px)
     reasons, lost = judge_outline(
-        coverage=coverage,
-        n_used=int(on_outline.sum()),
-        edge_width_px=width_px,
-        semi_minor_px=fit.b_px,
-        jitter_px=jitter,
-        edge_noise_px=noise_px,
-        radius_px=radius,
-        implausible=not fit.a_px < 4 * max(frame.shape),
-        options=opts,
-    )
+        coverage=coverage, n_used=int(on_outline.sum()), edge_width_px=width_px,
+        semi_minor_px=fit.b_px, jitter_px=jitter, edge_noise_px=noise_px, radius_px=radius,
+        implausible=not fit.a_px < 4 * max(frame.shape), options=opts,
+    )  # fmt: skip
     ellipse_ok = judge_ellipse(fit, edge_noise_px=noise_px, radius_px=radius, options=opts)
     shape, sd, measures = fit, math.nan, "outline+ellipse" if ellipse_ok else "outline"
     if clipped:
-        cf = fit_clipped(fit, points[used], ellipse_ok=ellipse_ok, options=opts)
-        if cf is None:
-            reasons.append("no arc model")
-        else:
-            shape, area, perim, sd, measures = (
-                cf.shape,
-                cf.area_px2,
-                cf.perimeter_px,
-                cf.r_eff_sd_px,
-                cf.model,
-            )
-            outline = None
-            visible = visible_fraction(cf.shape, frame.shape)
-            if visible < opts.min_visible_fraction:
-                reasons.append(f"only {visible:.0%} of the outline inside the frame")
-            r_eff = 2.0 * area / perim
-            if not sd <= opts.max_clipped_r_eff_sd_fraction * r_eff:
-                reasons.append(f"arc model uncertain (R_eff sd {sd / r_eff:.1%})")
+        outline = None
+        arc = _clipped_measures(fit, points[used], ellipse_ok, frame.shape, opts, reasons)
+        if arc is not None:
+            shape, area, perim, sd, measures, visible = arc
     else:
         sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(on_outline.sum())
     keep = edge.found & ~rc.clipped & ~rc.on_needle
     common = dict(
-        clipped=clipped,
-        ellipse=fit,
-        points_xy=points[keep],
-        used=used[keep],
-        n_rays=n_rays,
-        valid_fraction=float(rc.usable.mean()),
-        needle_fraction=float(rc.on_needle.mean()),
-        level=edge.level,
-        rim_contrast=edge.rim_contrast,
-        path=path,
-        edge_width_px=width_px,
-        ellipse_ok=ellipse_ok,
-        visible_fraction=visible,
-        edge_noise_px=noise_px,
-        jitter_px=jitter,
-        shape_fit=shape,
-        outline_lost=lost,
-    )
+        clipped=clipped, ellipse=fit, points_xy=points[keep], used=used[keep], n_rays=n_rays,
+        valid_fraction=float(rc.usable.mean()), needle_fraction=float(rc.on_needle.mean()),
+        level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
+        ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
+        jitter_px=jitter, shape_fit=shape, outline_lost=lost,
+    )  # fmt: skip
     if reasons:
         return FrameMeasure(
             ok=False, reason="; ".join(reasons), quality="unsure", area_px2=math.nan,
