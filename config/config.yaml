@@ -21,6 +21,9 @@ demo:
   codec: libx264
   # Constant rate factor; CRF >= 19 erases sensor noise and makes scenes too easy.
   crf: 16
+  # Static boundary roughness of the VE bubbles (RMS fraction of the radius, Fourier
+  # modes 3-20), as the paper's VE cavities were rough; 0 draws smooth ellipses.
+  ve_roughness_rms: 0.006
   # Gels, inflation rates (ul/min) and batches the demo crosses.
   gels: [E, VE]
   rates_ul_min: [500, 1000, 2000, 4000, 6000, 8000]

@@ -16,5 +16,6 @@ write_sample(
     height_px=p.height_px,
     codec=p.codec,
     crf=p.crf,
+    ve_roughness_rms=p.ve_roughness_rms,
 )
 log.info("wrote demo sample %s into %s", p.row["sample"], out_dir)

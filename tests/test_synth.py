@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cavrheo import synth
-from cavrheo.synth.scene import ellipse_area_perimeter
+from cavrheo.synth.scene import ellipse_area_perimeter, outline_area_perimeter
 
 SEED = 7
 
@@ -54,9 +54,21 @@ def test_drawn_r_eff_is_the_growth_law(sample):
     law = truth.r0_mm + truth.r1_mm * (1 - np.exp(-t / (truth.tau_ms / 1e3)))
     np.testing.assert_allclose(growth["r_eff_mm"], law, rtol=1e-12)
     a, b = growth["major_mm"] / 2, growth["minor_mm"] / 2
-    area_perim = [ellipse_area_perimeter(x, y) for x, y in zip(a, b, strict=True)]
+    shape = synth.ellipse_at(truth, 0.0).shape
+    area_perim = [outline_area_perimeter(x, y, shape) for x, y in zip(a, b, strict=True)]
     np.testing.assert_allclose(growth["area_mm2"], [p[0] for p in area_perim], rtol=1e-12)
     np.testing.assert_allclose(growth["perimeter_mm"], [p[1] for p in area_perim], rtol=1e-12)
+    ellipse_r_eff = [
+        2 * x / y for x, y in (ellipse_area_perimeter(x, y) for x, y in zip(a, b, strict=True))
+    ]
+    if truth.gel == "VE":  # rough by default: the axes are those of the underlying ellipse,
+        # whose own 2A/P is larger (the rough outline is longer for about the same area)
+        assert shape is not None and shape.rms == pytest.approx(synth.VE_ROUGHNESS_RMS)
+        excess = np.asarray(ellipse_r_eff) / growth["r_eff_mm"].to_numpy() - 1
+        assert np.all((excess > 5e-4) & (excess < 1e-2)), excess
+    else:
+        assert shape is None
+        np.testing.assert_allclose(growth["r_eff_mm"], ellipse_r_eff, rtol=1e-12)
     assert growth["r_eff_mm"].iloc[0] == pytest.approx(truth.r0_mm, rel=1e-12)
     assert frames["detected"].iloc[: truth.onset_frame].eq(0).all()
     assert frames["detected"].iloc[truth.collapse_frame :].eq(0).all()

@@ -21,6 +21,7 @@ if DEMO:
             height_px=config["demo"]["height_px"],
             codec=config["demo"]["codec"],
             crf=config["demo"]["crf"],
+            ve_roughness_rms=config["demo"]["ve_roughness_rms"],
         script:
             "../../scripts/demo_sample.py"
 

@@ -40,6 +40,7 @@ properties:
       height_px: {type: integer, minimum: 64, default: 360}
       codec: {enum: [libx264, libx265], default: libx264}
       crf: {type: integer, minimum: 0, maximum: 51, default: 16}
+      ve_roughness_rms: {type: number, minimum: 0, maximum: 0.05, default: 0.006}
       gels: {type: array, items: {enum: [E, VE]}, minItems: 1}
       rates_ul_min: {type: array, items: {$ref: "#/definitions/positive"}, minItems: 1}
       batches: {type: array, items: {type: integer, minimum: 1}, minItems: 1}

@@ -64,6 +64,35 @@ Geometry and clocks
 - Motion blur: exposure 1/480 s centred on the frame time; the lens is averaged over
   5-9 sub-exposure states (one per ~1 px of edge travel), or not blurred when the edge
   moves less than 0.25 px during the exposure (negligible next to the 0.7 px PSF).
+
+Scene families beyond the plain demo (:class:`SceneVariant`)
+------------------------------------------------------------
+All static draws of a variant (roughness phases, lobe phase, interior texture, dust,
+occluder place, remnant cracks, speckle seed) come from stream 4 of the sample's
+generator, so the older streams, and the plain demo, are unchanged.
+
+- VE demo bubbles are rough by default (``ve_roughness_rms``, 0.6 % RMS of the radius,
+  modes 3-20, amplitudes ~ 1/k; the paper's "rough cavity surfaces"); E bubbles are smooth.
+- Truth of a non-elliptic outline: A and P are computed exactly on the drawn outline
+  (``scene.outline_area_perimeter``) and ``r_eff_mm = 2A/P`` still follows the growth law
+  exactly: the underlying ellipse is scaled by the (AR-dependent) ratio of the shaped to
+  the plain R_eff. ``major_mm``, ``minor_mm``, ``ar`` and ``angle_deg`` are those of the
+  underlying ellipse (so rough ellipse axes are ~0.2 % larger than the plain ones at the
+  same R_eff). ``clipped`` uses the drawn outline's extent.
+- Penny-shaped crack: ``tip_exponent`` 1 (sharp tips) with a fixed, large ``ar_fixed``.
+- Rebound: after ``collapse_frame``, 3 frames without bubble, then ``rebound_frames``
+  frames in which the bubble re-grows and collapses again, ``R_eff = f R_peak sin(pi (k +
+  1/2) / n)`` (``phase = "rebound"``, detected). The growth window ends at the first
+  collapse.
+- Flash frames (every ``flash_every``-th frame, the whole frame ``flash_gain`` brighter;
+  ``flash`` column in the frame truth), low rim contrast (``rim_level``), static speckle,
+  dust (small static discs), an opaque occluder disc on the outline (covering
+  ``occlusion`` of the peak outline's angle; in the pre-roll too), no needle, and
+  crack-like remnants (dark branched lines of ~0.6 R_peak from the collapse site, in the
+  frames after the collapse; truth: no bubble).
+- ``um_per_px`` may be given instead of the demo's 23.04 mm field of view (a bubble
+  bigger than the frame: a 512x128 strip at a few um/px); the centre offsets stay those
+  of the demo in pixels.
 """
 
 from __future__ import annotations
@@ -73,7 +102,8 @@ import os
 import tempfile
 import zlib
 from collections.abc import Iterator, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -84,17 +114,28 @@ from scipy.special import ellipe
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.io import write_csv, write_json, write_text
 from cavrheo.synth.scene import (
+    Disc,
     EllipseState,
+    InteriorTexture,
+    OutlineShape,
     SceneStyle,
     ellipse_area_perimeter,
     ellipse_bbox_half_extent_px,
+    lobed_outline,
+    outline_area_perimeter,
+    penny_outline,
+    remnant_cracks,
     render_frame,
+    rough_outline,
+    textured_interior,
 )
 
 __all__ = [
     "DEMO_SCALE_UM_PER_PX",
     "FPS",
     "SampleTruth",
+    "SceneVariant",
+    "VE_ROUGHNESS_RMS",
     "aspect_ratio",
     "demo_sample_table",
     "ellipse_at",
@@ -177,6 +218,47 @@ TABLE2_PRONY = {"E": (0.14, 0.19, 9.8, 133.1), "VE": (0.19, 0.21, 9.4, 90.4)}
 RELAXATION_STRAIN = 0.10
 
 _AR_KINDS = {"E": "minimum", "VE": "plateau"}
+# Default boundary roughness of VE bubbles, RMS fraction of the radius (config demo.ve_roughness_rms).
+VE_ROUGHNESS_RMS = 0.006
+N_REBOUND_GAP = 3
+
+
+@dataclass(frozen=True)
+class SceneVariant:
+    """Scene families the plain demo does not make; every default is off.
+
+    Lengths relative to the radius unless named. See the module docstring.
+    """
+
+    roughness_rms: float = 0.0  # boundary roughness, RMS fraction of the radius
+    roughness_modes: tuple[int, int] = (3, 20)  # Fourier modes of the roughness
+    lobes: int = 0  # number of lobes (0 = none)
+    lobe_amplitude: float = 0.0  # relative radial amplitude of the lobes
+    tip_exponent: float = 0.5  # 0.5 ellipse; 1 penny crack edge-on (sharp tips)
+    ar_fixed: float = 0.0  # > 0: this constant AR instead of the gel's AR law
+    n_cracks: int = 0  # crack lines inside the bubble
+    n_specks: int = 0  # bright specks inside the bubble
+    occlusion: float = 0.0  # fraction of the peak outline's angle behind an opaque disc
+    rebound_fraction: float = 0.0  # rebound peak R_eff / growth peak R_eff (0 = none)
+    rebound_frames: int = 8  # frames of the rebound
+    flash_every: int = 0  # every n-th frame is a flash frame (0 = none)
+    flash_gain: float = 1.3  # brightness of a flash frame
+    rim_level: float | None = None  # rim transmission (None: SceneStyle's 0.32)
+    centre_level: float | None = None  # centre transmission (None: SceneStyle's 0.95)
+    speckle_contrast: float = 0.0  # static speckle, relative sd
+    n_dust: int = 0  # static dust specks (small dark discs)
+    n_remnants: int = 0  # crack-like branches left after the collapse
+    needle: bool = True  # draw the needle
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.roughness_rms <= 0.05:
+            raise ValueError(f"roughness_rms must be in [0, 0.05], got {self.roughness_rms}")
+        if not 0 <= self.occlusion < 0.5:
+            raise ValueError(f"occlusion must be in [0, 0.5), got {self.occlusion}")
+        if not 0 <= self.rebound_fraction < 1 or self.rebound_frames < 1:
+            raise ValueError("need 0 <= rebound_fraction < 1 and rebound_frames >= 1")
+        if self.ar_fixed and self.ar_fixed < 1:
+            raise ValueError(f"ar_fixed must be 0 or >= 1, got {self.ar_fixed}")
 
 
 def DEMO_SCALE_UM_PER_PX(width_px: int) -> float:  # noqa: N802 (name fixed by DESIGN.md)
@@ -229,6 +311,7 @@ class SampleTruth:
     wobble_phase_rad: float
     cx_px: float
     cy_px: float
+    variant: SceneVariant = field(default_factory=SceneVariant)
 
     @property
     def onset_frame(self) -> int:
@@ -246,9 +329,17 @@ class SampleTruth:
         return self.n_pre + self.n_growth + self.n_shrink + 1
 
     @property
+    def rebound_start_frame(self) -> int | None:
+        """First frame of the rebound (None without one)."""
+        if not self.variant.rebound_fraction:
+            return None
+        return self.collapse_frame + N_REBOUND_GAP
+
+    @property
     def n_frames(self) -> int:
         """Frames in the movie."""
-        return self.collapse_frame + self.n_post
+        extra = N_REBOUND_GAP + self.variant.rebound_frames if self.variant.rebound_fraction else 0
+        return self.collapse_frame + extra + self.n_post
 
     @property
     def growth_window_s(self) -> float:
@@ -344,6 +435,9 @@ def sample_truth(
     seed: int,
     width_px: int = 640,
     height_px: int = 360,
+    ve_roughness_rms: float = VE_ROUGHNESS_RMS,
+    variant: SceneVariant | None = None,
+    um_per_px: float | None = None,
 ) -> SampleTruth:
     """Draw the truth of one sample, deterministically from ``(seed, sample)``.
 
@@ -359,6 +453,13 @@ def sample_truth(
         Dataset seed.
     width_px, height_px : int
         Frame size, px (even: the movie is yuv420p); the scale follows from the width.
+    ve_roughness_rms : float
+        Boundary roughness of VE bubbles (RMS fraction of the radius) when ``variant`` is
+        None; E bubbles are smooth.
+    variant : SceneVariant, optional
+        Scene family; None gives the demo (VE rough, nothing else).
+    um_per_px : float, optional
+        Image scale instead of the demo's 23.04 mm field of view.
 
     Returns
     -------
@@ -395,8 +496,12 @@ def sample_truth(
         ar_floor = rng.uniform(1.02, 1.05)
         ar_end = math.nan
         ar_time_ms = rng.uniform(0.2, 0.5) * window_ms / math.log(20.0)
-    um_per_px = DEMO_SCALE_UM_PER_PX(width_px)
-    px_per_mm = 1e3 / um_per_px
+    if variant is None:
+        variant = SceneVariant(roughness_rms=float(ve_roughness_rms) if gel == "VE" else 0.0)
+    px_per_mm = 1e3 / DEMO_SCALE_UM_PER_PX(width_px)  # centre offsets: the demo's, in px
+    um_per_px = DEMO_SCALE_UM_PER_PX(width_px) if um_per_px is None else float(um_per_px)
+    if not um_per_px > 0:
+        raise ValueError(f"um_per_px must be > 0, got {um_per_px}")
     return SampleTruth(
         sample=sample,
         gel=gel,
@@ -429,6 +534,7 @@ def sample_truth(
         wobble_phase_rad=rng.uniform(0.0, 2.0 * math.pi),
         cx_px=(width_px - 1) / 2 + rng.uniform(-1.0, 1.0) * px_per_mm,
         cy_px=(height_px - 1) / 2 + rng.uniform(-0.6, 0.6) * px_per_mm,
+        variant=variant,
     )
 
 
@@ -453,6 +559,8 @@ def aspect_ratio(truth: SampleTruth, t_s: np.ndarray) -> np.ndarray:
     """Drawn aspect ratio a/b at growth time ``t_s`` (held at its ends outside [0, T])."""
     big_t = truth.growth_window_s
     t = np.clip(np.asarray(t_s, dtype=float), 0.0, big_t)
+    if truth.variant.ar_fixed:
+        return np.full_like(t, truth.variant.ar_fixed)
     tm = truth.ar_time_ms / 1e3
     if truth.ar_turn_kind == "minimum":
         pre = truth.ar_floor + (truth.ar_start - truth.ar_floor) * (1.0 - t / tm) ** 2
@@ -468,24 +576,132 @@ def _angle_deg(truth: SampleTruth, t_s: float) -> float:
     return (truth.angle0_deg + wobble + 90.0) % 180.0 - 90.0
 
 
-def ellipse_at(truth: SampleTruth, t_s: float) -> EllipseState | None:
-    """The drawn ellipse (px) at growth time ``t_s``; None when there is no bubble."""
-    r = float(r_eff_mm(truth, t_s))
-    if r <= 0.0:
-        return None
-    a_mm, b_mm = semi_axes_from_r_eff(r, aspect_ratio(truth, t_s))
+@dataclass(frozen=True)
+class _Features:
+    """Static draws of a sample's variant (stream 4)."""
+
+    shape: OutlineShape | None
+    interior: InteriorTexture | None
+    marks: tuple  # static discs (dust, occluder), in every frame
+    remnants: tuple  # lines drawn from the collapse frame on
+    speckle_seed: int
+
+
+@lru_cache(maxsize=64)
+def _features(truth: SampleTruth) -> _Features:
+    v = truth.variant
+    rng = _rng(truth.seed, truth.sample, 4)
+    shape = None
+    if v.tip_exponent != 0.5:
+        shape = penny_outline(v.tip_exponent)
+    if v.lobes and v.lobe_amplitude:
+        shape = lobed_outline(
+            v.lobes, v.lobe_amplitude, phase_rad=rng.uniform(0, 2 * math.pi), base=shape
+        )
+    if v.roughness_rms:
+        shape = rough_outline(v.roughness_rms, rng, modes=v.roughness_modes, base=shape)
+    interior = None
+    if v.n_cracks or v.n_specks:
+        interior = textured_interior(rng, n_cracks=v.n_cracks, n_specks=v.n_specks)
+    px_per_mm = 1e3 / truth.um_per_px
+    big_t = truth.growth_window_s
+    r_peak_px = float(r_eff_mm(truth, big_t)) * px_per_mm
+    marks: list = []
+    for _ in range(v.n_dust):
+        marks.append(
+            Disc(
+                rng.uniform(0, truth.width_px - 1),
+                rng.uniform(0, truth.height_px - 1),
+                rng.uniform(0.5, 3.0),
+                rng.uniform(0.3, 0.8),
+            )
+        )
+    if v.occlusion:
+        # A disc centred on the peak outline covers 2 asin(r / 2R) / pi of its angle.
+        theta = rng.uniform(0, 2 * math.pi)
+        r = 2.0 * r_peak_px * math.sin(math.pi * v.occlusion / 2.0)
+        marks.append(
+            Disc(
+                truth.cx_px + r_peak_px * math.cos(theta),
+                truth.cy_px + r_peak_px * math.sin(theta),
+                r,
+                0.15,
+            )
+        )
+    remnants = ()
+    if v.n_remnants:
+        remnants = remnant_cracks(
+            rng, (truth.cx_px, truth.cy_px), 0.6 * r_peak_px, n_branches=v.n_remnants
+        )
+    return _Features(shape, interior, tuple(marks), remnants, int(rng.integers(0, 2**31)))
+
+
+@lru_cache(maxsize=4096)
+def _shape_r_eff_ratio(ar: float, shape: OutlineShape) -> float:
+    """R_eff of the shaped outline over that of its ellipse (b = 1, a = ar)."""
+    area, perim = outline_area_perimeter(ar, 1.0, shape)
+    area_e, perim_e = ellipse_area_perimeter(ar, 1.0)
+    return (area / perim) / (area_e / perim_e)
+
+
+def _state(truth: SampleTruth, r_mm: float, ar: float, angle_deg: float) -> EllipseState:
+    """The drawn bubble with effective radius ``r_mm`` (2A/P of the drawn outline)."""
+    feat = _features(truth)
+    if feat.shape is not None:
+        r_mm = r_mm / _shape_r_eff_ratio(float(ar), feat.shape)
+    a_mm, b_mm = semi_axes_from_r_eff(r_mm, ar)
     px_per_mm = 1e3 / truth.um_per_px
     return EllipseState(
         truth.cx_px,
         truth.cy_px,
         float(a_mm) * px_per_mm,
         float(b_mm) * px_per_mm,
-        _angle_deg(truth, t_s),
+        angle_deg,
+        shape=feat.shape,
+        interior=feat.interior,
     )
+
+
+def ellipse_at(truth: SampleTruth, t_s: float) -> EllipseState | None:
+    """The drawn bubble (px) at growth time ``t_s``; None when there is no bubble.
+
+    Its 2A/P (on the drawn outline, rough or not) is ``r_eff_mm(truth, t_s)``.
+    """
+    r = float(r_eff_mm(truth, t_s))
+    if r <= 0.0:
+        return None
+    return _state(truth, r, float(aspect_ratio(truth, t_s)), _angle_deg(truth, t_s))
+
+
+def _rebound_r_eff_mm(truth: SampleTruth, frame: int) -> float:
+    """R_eff of the rebound bubble in ``frame``, mm (0 outside the rebound)."""
+    start = truth.rebound_start_frame
+    n = truth.variant.rebound_frames
+    if start is None or not start <= frame < start + n:
+        return 0.0
+    r_peak = float(r_eff_mm(truth, truth.growth_window_s))
+    return truth.variant.rebound_fraction * r_peak * math.sin(math.pi * (frame - start + 0.5) / n)
+
+
+def _frame_state(truth: SampleTruth, frame: int) -> EllipseState | None:
+    """The drawn bubble in ``frame`` (growth, collapse or rebound), None without bubble."""
+    t = (frame - truth.onset_frame) / truth.fps
+    if _has_bubble(truth, frame):
+        return ellipse_at(truth, t)
+    r = _rebound_r_eff_mm(truth, frame)
+    if r <= 0.0:
+        return None
+    big_t = truth.growth_window_s
+    return _state(truth, r, float(aspect_ratio(truth, big_t)), _angle_deg(truth, t))
 
 
 def _has_bubble(truth: SampleTruth, frame: int) -> bool:
     return truth.onset_frame <= frame < truth.collapse_frame
+
+
+def _is_flash(truth: SampleTruth, frame: int) -> bool:
+    k = truth.variant.flash_every
+    return bool(k) and frame % k == k - 1
 
 
 def _blur_states(truth: SampleTruth, t_s: float, state: EllipseState) -> list[EllipseState]:
@@ -508,38 +724,46 @@ def _blur_states(truth: SampleTruth, t_s: float, state: EllipseState) -> list[El
     offsets = ((np.arange(n_sub) + 0.5) / n_sub - 0.5) * EXPOSURE_S
     offsets = np.delete(offsets, n_sub // 2)
     scales = r_eff_mm(truth, t_s + offsets) / r_now
-    return [
-        EllipseState(state.cx_px, state.cy_px, state.a_px * k, state.b_px * k, state.angle_deg)
-        for k in scales
-        if k > 0
-    ]
+    return [replace(state, a_px=state.a_px * k, b_px=state.b_px * k) for k in scales if k > 0]
+
+
+def _clipped(truth: SampleTruth, st: EllipseState) -> int:
+    """1 when the drawn outline leaves the frame (past the outer pixel edges)."""
+    if st.shape is None or st.shape.is_ellipse:
+        hx, hy = ellipse_bbox_half_extent_px(st)
+        x0, x1, y0, y1 = st.cx_px - hx, st.cx_px + hx, st.cy_px - hy, st.cy_px + hy
+    else:
+        u, v, _, _ = st.shape.curve(st.a_px, st.b_px, np.linspace(0, 2 * math.pi, 2048))
+        t = math.radians(st.angle_deg)
+        x = st.cx_px + u * math.cos(t) - v * math.sin(t)
+        y = st.cy_px + u * math.sin(t) + v * math.cos(t)
+        x0, x1, y0, y1 = x.min(), x.max(), y.min(), y.max()
+    return int(x0 < -0.5 or x1 > truth.width_px - 0.5 or y0 < -0.5 or y1 > truth.height_px - 0.5)
 
 
 def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
-    """Per-frame truth in the contract frame columns plus ``clipped``.
+    """Per-frame truth in the contract frame columns plus ``clipped`` and ``phase``.
 
     Columns: frame, time_s (= frame / fps), detected (0/1), area_mm2, perimeter_mm,
-    r_eff_mm (= 2A/P), major_mm, minor_mm (full axes), ar, angle_deg, centroid_x_mm,
-    centroid_y_mm, clipped (0/1), phase (``pre``, ``growth`` = onset ... peak frame,
-    ``collapse`` = the shrinking frames, ``post``). Frames without bubble have empty (NaN)
-    measures.
+    r_eff_mm (= 2A/P of the drawn outline), major_mm, minor_mm (full axes of the
+    underlying ellipse), ar, angle_deg, centroid_x_mm, centroid_y_mm, clipped (0/1), phase
+    (``pre``, ``growth`` = onset ... peak frame, ``collapse`` = the shrinking frames,
+    ``rebound``, ``post``), and ``flash`` (0/1) when the variant has flash frames. Frames
+    without bubble have empty (NaN) measures.
     """
     n = truth.n_frames
     frames = np.arange(n)
-    t = (frames - truth.onset_frame) / truth.fps
     mm_per_px = truth.um_per_px / 1e3
     # The measures of the contract's frame columns (after frame, time_s, detected).
     cols = {k: np.full(n, np.nan) for k in FRAME_COLUMNS[3:]}
     detected = np.zeros(n, dtype=int)
     clipped = np.zeros(n, dtype=int)
     for f in frames:
-        if not _has_bubble(truth, f):
-            continue
-        st = ellipse_at(truth, t[f])
+        st = _frame_state(truth, int(f))
         if st is None:
             continue
         a_mm, b_mm = st.a_px * mm_per_px, st.b_px * mm_per_px
-        area, perim = ellipse_area_perimeter(a_mm, b_mm)
+        area, perim = outline_area_perimeter(a_mm, b_mm, st.shape)
         detected[f] = 1
         cols["area_mm2"][f] = area
         cols["perimeter_mm"][f] = perim
@@ -550,13 +774,7 @@ def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
         cols["angle_deg"][f] = st.angle_deg
         cols["centroid_x_mm"][f] = st.cx_px * mm_per_px
         cols["centroid_y_mm"][f] = st.cy_px * mm_per_px
-        hx, hy = ellipse_bbox_half_extent_px(st)
-        clipped[f] = int(
-            st.cx_px - hx < -0.5
-            or st.cx_px + hx > truth.width_px - 0.5
-            or st.cy_px - hy < -0.5
-            or st.cy_px + hy > truth.height_px - 0.5
-        )
+        clipped[f] = _clipped(truth, st)
     table = pd.DataFrame({"frame": frames, "time_s": frames / truth.fps, "detected": detected})
     for k, v in cols.items():
         table[k] = v
@@ -565,13 +783,28 @@ def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
     phase[: truth.onset_frame] = "pre"
     phase[truth.onset_frame : truth.peak_frame + 1] = "growth"
     phase[truth.peak_frame + 1 : truth.collapse_frame] = "collapse"
+    start = truth.rebound_start_frame
+    if start is not None:
+        phase[start : start + truth.variant.rebound_frames] = "rebound"
     table["phase"] = phase
+    if truth.variant.flash_every:
+        table["flash"] = [int(_is_flash(truth, int(f))) for f in frames]
     return table
 
 
 def scene_style(truth: SampleTruth) -> SceneStyle:
-    """The demo's scene look at this sample's scale (needle 0.7 mm wide)."""
-    return SceneStyle(needle_width_px=NEEDLE_WIDTH_MM * 1e3 / truth.um_per_px)
+    """The demo's scene look at this sample's scale (needle 0.7 mm wide), with the
+    variant's rim/centre levels and speckle."""
+    v = truth.variant
+    extra: dict[str, Any] = {}
+    if v.rim_level is not None:
+        extra["rim_level"] = v.rim_level
+    if v.centre_level is not None:
+        extra["centre_level"] = v.centre_level
+    if v.speckle_contrast:
+        extra["speckle_contrast"] = v.speckle_contrast
+        extra["speckle_seed"] = _features(truth).speckle_seed
+    return SceneStyle(needle_width_px=NEEDLE_WIDTH_MM * 1e3 / truth.um_per_px, **extra)
 
 
 def iter_sample_frames(
@@ -584,11 +817,13 @@ def iter_sample_frames(
     """
     style = style or scene_style(truth)
     rng = _rng(truth.seed, truth.sample, 1) if noise else None
-    tip = (truth.cx_px, truth.cy_px)
+    tip = (truth.cx_px, truth.cy_px) if truth.variant.needle else None
+    feat = _features(truth)
     for f in range(truth.n_frames):
         t = (f - truth.onset_frame) / truth.fps
-        state = ellipse_at(truth, t) if _has_bubble(truth, f) else None
-        blur = _blur_states(truth, t, state) if state is not None else []
+        state = _frame_state(truth, f)
+        blur = _blur_states(truth, t, state) if state is not None and _has_bubble(truth, f) else []
+        marks = feat.marks + (feat.remnants if f >= truth.collapse_frame else ())
         yield render_frame(
             truth.height_px,
             truth.width_px,
@@ -598,6 +833,8 @@ def iter_sample_frames(
             needle_tip_xy_px=tip,
             blur_states=blur,
             rng=rng,
+            marks=marks,
+            gain=truth.variant.flash_gain if _is_flash(truth, f) else 1.0,
         )
 
 
@@ -762,6 +999,7 @@ def write_sample(
     height_px: int = 360,
     codec: str = "libx264",
     crf: int = 16,
+    ve_roughness_rms: float = VE_ROUGHNESS_RMS,
 ) -> None:
     """Write one demo sample: movie, pressure log, per-frame and per-sample truth.
 
@@ -779,6 +1017,8 @@ def write_sample(
     codec : {"libx264", "libx265"}
     crf : int
         Constant rate factor. 16 keeps the sensor noise; >= 19 erases much of it.
+    ve_roughness_rms : float
+        Boundary roughness of the VE bubbles, RMS fraction of the radius.
     """
     from cavrheo.synth.pressure import simulate_arduino_log
 
@@ -791,6 +1031,7 @@ def write_sample(
         seed=seed,
         width_px=width_px,
         height_px=height_px,
+        ve_roughness_rms=ve_roughness_rms,
     )
     for key, value in (("fps", truth.fps), ("um_per_px", truth.um_per_px)):
         given = row.get(key)
@@ -820,6 +1061,7 @@ def write_sample(
     write_csv(out_dir / "truth" / "frames" / f"{truth.sample}.csv", frame_truth_table(truth))
     record = sample_record(truth)
     record.update({"width_px": width_px, "height_px": height_px, "codec": codec, "crf": crf})
+    record["ve_roughness_rms"] = float(ve_roughness_rms)
     write_json(out_dir / "truth" / "samples" / f"{truth.sample}.json", record)
 
 
