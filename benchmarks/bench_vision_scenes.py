@@ -102,3 +102,61 @@ def summarise(errors: pd.DataFrame) -> dict:
         "ar_median": float(meas.ar_abs.median()) if len(meas) else math.nan,
         "ar_p95": float(meas.ar_abs.quantile(0.95)) if len(meas) else math.nan,
     }
+
+
+# --- Scene families the demo does not make (issue 9, goal 6) -------------------------
+# family -> (severity values, first = the easy end). Each point is a demo-like movie
+# (``synth.sample_truth(variant=...)``) with one factor changed from a smooth, plain scene.
+FAMILIES: dict[str, list[float]] = {
+    "roughness_rms_pct": [0.0, 0.4, 0.8, 1.2, 1.6, 2.0],  # % of the radius, modes 3-20
+    "lobe_amplitude_pct": [0.0, 3.0, 6.0, 10.0, 15.0, 20.0],  # 4 lobes, % of the radius
+    "penny_ar": [1.0, 2.0, 4.0, 8.0, 12.0],  # 1: face-on (faint disc); > 1: edge-on lens
+    "interior_cracks": [0.0, 3.0, 6.0, 12.0, 24.0],  # crack lines (+ 2 specks per crack)
+    "occlusion_pct": [0.0, 5.0, 10.0, 20.0, 30.0],  # % of the peak outline behind a disc
+    "rebound_pct": [0.0, 20.0, 40.0, 60.0, 80.0],  # rebound peak R_eff, % of the peak
+    "flash_gain": [1.0, 1.1, 1.2, 1.4, 1.8],  # every 7th frame that much brighter
+    "rim_level": [0.32, 0.5, 0.7, 0.8, 0.9],  # rim transmission (contrast = 1 - level)
+    "speckle_pct": [0.0, 2.0, 5.0, 10.0, 20.0],  # static speckle, relative sd
+    "dust": [0.0, 30.0, 100.0, 300.0, 1000.0],  # small static dark discs in the frame
+    "diameter_over_height": [0.5, 0.9, 1.5, 2.5, 4.0],  # 512x128 strip, no needle
+    "remnant_branches": [0.0, 2.0, 4.0, 8.0, 16.0],  # crack-like remnants after collapse
+}
+FAMILY_SAMPLES = ["E_2000_b1", "VE_4000_b2", "E_8000_b3", "VE_1000_b1"]
+
+
+def family_truth(family: str, value: float, rep: int) -> synth.SampleTruth:
+    """The truth of one movie of a family at one severity (``rep`` picks the sample)."""
+    sample = FAMILY_SAMPLES[rep % len(FAMILY_SAMPLES)]
+    gel, rate, batch = sample.split("_")
+    V = synth.SceneVariant
+    variant = {
+        "roughness_rms_pct": lambda v: V(roughness_rms=v / 100),
+        "lobe_amplitude_pct": lambda v: V(lobes=4, lobe_amplitude=v / 100),
+        "penny_ar": lambda v: (
+            V(ar_fixed=1.02, rim_level=0.75, centre_level=0.85)
+            if v <= 1
+            else V(tip_exponent=1.0, ar_fixed=v)
+        ),
+        "interior_cracks": lambda v: V(n_cracks=int(v), n_specks=2 * int(v)),
+        "occlusion_pct": lambda v: V(occlusion=v / 100),
+        "rebound_pct": lambda v: V(rebound_fraction=v / 100),
+        "flash_gain": lambda v: V(flash_every=7 if v > 1 else 0, flash_gain=v),
+        "rim_level": lambda v: V(rim_level=v),
+        "speckle_pct": lambda v: V(speckle_contrast=v / 100),
+        "dust": lambda v: V(n_dust=int(v)),
+        "diameter_over_height": lambda v: V(ar_fixed=1.05, needle=False),
+        "remnant_branches": lambda v: V(n_remnants=int(v)),
+    }[family](value)
+    kw = dict(seed=SEED + 1000 * rep, variant=variant)
+    if family == "diameter_over_height":
+        kw.update(width_px=512, height_px=128)
+    truth = synth.sample_truth(sample, gel, int(batch[1:]), float(rate), **kw)
+    if family == "penny_ar" and value > 1:  # scale: peak semi-major axis = 0.3 x width
+        a_px = synth.ellipse_at(truth, truth.growth_window_s).a_px
+        kw["um_per_px"] = truth.um_per_px * a_px / (0.3 * truth.width_px)
+        truth = synth.sample_truth(sample, gel, int(batch[1:]), float(rate), **kw)
+    if family == "diameter_over_height":  # peak diameter = value x frame height
+        r_mm = float(synth.r_eff_mm(truth, truth.growth_window_s))
+        kw["um_per_px"] = 2e3 * r_mm / (value * truth.height_px)
+        truth = synth.sample_truth(sample, gel, int(batch[1:]), float(rate), **kw)
+    return truth

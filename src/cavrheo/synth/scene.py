@@ -655,19 +655,42 @@ def _interior_transmission(
     dy = ys - np.float32(state.cy_px)
     u = dx * np.float32(c) + dy * np.float32(s)
     v = dy * np.float32(c) - dx * np.float32(s)
-    dark = np.zeros(np.broadcast(u, v).shape, dtype=np.float32)
+    shape = np.broadcast(u, v).shape
+    dark = np.zeros(shape, dtype=np.float32)
+    bright = np.zeros(shape, dtype=np.float32)
+    x_first, y_first = float(xs.flat[0]), float(ys.flat[0])
+
+    def window(px, py, reach):
+        """Slices of the grid within ``reach`` px of the image points (px, py)."""
+        gx, gy = state.cx_px + px * c - py * s - x_first, state.cy_px + px * s + py * c - y_first
+        c0, c1 = max(0, int(math.floor(min(gx) - reach))), int(math.ceil(max(gx) + reach)) + 1
+        r0, r1 = max(0, int(math.floor(min(gy) - reach))), int(math.ceil(max(gy) + reach)) + 1
+        return slice(r0, min(r1, shape[0])), slice(c0, min(c1, shape[1]))
+
+    uu, vv = np.broadcast_to(u, shape), np.broadcast_to(v, shape)
+    reach = 4.0 * tex.crack_width_px + 1.0
     for u0, v0, u1, v1 in tex.segments:
-        p0 = np.array([u0 * state.a_px, v0 * state.b_px])
-        p1 = np.array([u1 * state.a_px, v1 * state.b_px])
-        seg = p1 - p0
-        L2 = max(float(seg @ seg), 1e-12)
-        tt = np.clip(((u - p0[0]) * seg[0] + (v - p0[1]) * seg[1]) / np.float32(L2), 0.0, 1.0)
-        ex, ey = u - (p0[0] + tt * seg[0]), v - (p0[1] + tt * seg[1])
-        np.maximum(dark, np.exp(-(ex * ex + ey * ey) / np.float32(2 * tex.crack_width_px**2)), dark)
-    bright = np.zeros_like(dark)
-    for su, sv, rad, gain in tex.specks:
-        ex, ey = u - np.float32(su * state.a_px), v - np.float32(sv * state.b_px)
-        bright += np.float32(gain - 1.0) * np.exp(-(ex * ex + ey * ey) / np.float32(2 * rad**2))
+        p0 = (u0 * state.a_px, v0 * state.b_px)
+        p1 = (u1 * state.a_px, v1 * state.b_px)
+        rows, cols = window(np.array([p0[0], p1[0]]), np.array([p0[1], p1[1]]), reach)
+        if rows.start >= rows.stop or cols.start >= cols.stop:
+            continue
+        su, sv = uu[rows, cols], vv[rows, cols]
+        sx, sy = p1[0] - p0[0], p1[1] - p0[1]
+        seg2 = max(sx * sx + sy * sy, 1e-12)
+        tt = np.clip(((su - p0[0]) * sx + (sv - p0[1]) * sy) / np.float32(seg2), 0.0, 1.0)
+        ex, ey = su - (p0[0] + tt * sx), sv - (p0[1] + tt * sy)
+        prof = np.exp(-(ex * ex + ey * ey) / np.float32(2 * tex.crack_width_px**2))
+        np.maximum(dark[rows, cols], prof, out=dark[rows, cols])
+    for su0, sv0, rad, gain in tex.specks:
+        pu, pv = su0 * state.a_px, sv0 * state.b_px
+        rows, cols = window(np.array([pu]), np.array([pv]), 4.0 * rad + 1.0)
+        if rows.start >= rows.stop or cols.start >= cols.stop:
+            continue
+        ex, ey = uu[rows, cols] - np.float32(pu), vv[rows, cols] - np.float32(pv)
+        bright[rows, cols] += np.float32(gain - 1.0) * np.exp(
+            -(ex * ex + ey * ey) / np.float32(2 * rad**2)
+        )
     fade = np.clip((np.float32(0.93) - rho) * np.float32(1 / 0.05), 0.0, 1.0)
     out = np.float32(1.0) - np.float32(1.0 - tex.crack_level) * dark + bright
     return np.float32(1.0) + (out - np.float32(1.0)) * fade
