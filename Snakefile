@@ -11,6 +11,7 @@
 #   mechanics     material fits, RP terms, FE wall stresses, verification
 #   tables        samples.csv, qc.csv, tables 3 and 4
 #   figures       figures and QC montage for the report
+#   qc            QC overlay movies (growth window, outline, ellipse, quality)
 
 
 configfile: "config/config.yaml"
@@ -26,6 +27,7 @@ include: "workflow/rules/summary.smk"
 include: "workflow/rules/mechanics.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/qc.smk"
 
 
 rule all:

@@ -41,6 +41,20 @@ segment:
   # Number of QC frames drawn per sample into results/qc/{sample}/.
   n_qc_frames: 4
 
+# QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
+# the fitted ellipse and the frame quality drawn.
+qc:
+  # Write one per sample (part of the default targets).
+  movie: true
+  # Frames shown before the onset and after the collapse.
+  margin_frames: 6
+  # Frames wider than this (px) are downscaled.
+  max_width_px: 640
+  # libx264 constant rate factor (higher: smaller file, blurrier).
+  crf: 26
+  # Playback rate of the QC movie (frames/s); the capture rate is far higher.
+  fps: 24
+
 # Pressure sensor and Arduino ADC (Honeywell ASDX, ratiometric, 10-bit UNO).
 pressure:
   # What the log's value column holds: counts, volts, kpa or psi.

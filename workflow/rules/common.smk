@@ -63,6 +63,15 @@ def _load_materials():
     return True
 
 
+# QC movie options with their defaults (a config without a qc: section still runs).
+QC_MOVIE = {
+    "movie": True,
+    "margin_frames": 6,
+    "max_width_px": 640,
+    "crf": 26,
+    "fps": 24,
+    **config.get("qc", {}),
+}
 SAMPLES = _load_samples()
 HAS_MATERIALS = _load_materials()
 SAMPLE_IDS = list(SAMPLES.index)
@@ -119,6 +128,18 @@ def fitted_materials_input(wildcards):
     return {}
 
 
+def qc_movie_input(wildcards):
+    inputs = {
+        "movie": movie_path(wildcards),
+        "frames": f"results/frames/{wildcards.sample}.csv",
+        "meta": f"results/frames/{wildcards.sample}.json",
+    }
+    # The outlines file exists once the segment rule writes it.
+    if "outlines" in rules.segment.output.keys():
+        inputs["outlines"] = f"results/outlines/{wildcards.sample}.npz"
+    return inputs
+
+
 def per_sample(pattern):
     return expand(pattern, sample=SAMPLE_IDS)
 
@@ -137,6 +158,8 @@ def final_outputs():
     # re-runs its producer and, through it, the rest of that sample's chain.
     for pattern in ("frames", "pressure", "mechanics"):
         outputs += per_sample(f"results/{pattern}/{{sample}}.csv")
+    if QC_MOVIE["movie"]:
+        outputs += per_sample("results/qc/{sample}.mp4")
     if HAS_MATERIALS:
         outputs += ["results/tables/table1.csv", "results/tables/table2.csv"]
     return outputs

@@ -56,6 +56,15 @@ properties:
     additionalProperties: false
     properties:
       n_qc_frames: {type: integer, minimum: 0, maximum: 20, default: 4}
+  qc:
+    type: object
+    additionalProperties: false
+    properties:
+      movie: {type: boolean, default: true}
+      margin_frames: {type: integer, minimum: 0, maximum: 1000, default: 6}
+      max_width_px: {type: integer, minimum: 64, maximum: 7680, default: 640}
+      crf: {type: integer, minimum: 0, maximum: 51, default: 26}
+      fps: {$ref: "#/definitions/positive", default: 24}
   pressure:
     type: object
     additionalProperties: false
