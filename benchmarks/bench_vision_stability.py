@@ -13,10 +13,11 @@ recall = growth frames (truth) with an R_eff inside the detected growth window
 [onset, collapse); R_eff error median / p95 over them; false positives = frames after the
 collapse (truth ``post``) reported as detected. The baselines of ``bench_vision_methods``
 (and the production per-frame robust path) measure up to 8 growth frames per movie from a
-pre-roll background (the onset frame left out). A method breaks at the first severity where its recall < 95 %, its
-median |R_eff error| > 0.3 %, its p95 > 1.5 % or (production) false positives > 2 %
-(the issue's targets). Writes results/benchmarks/vision_families.csv,
-vision_families_breaks.csv and vision_families.png.
+pre-roll background (the onset frame left out). A method breaks at the first severity
+where its recall < 95 %, its median |R_eff error| > 0.3 %, its p95 > 1.5 % or
+(production) false positives > 2 % (the issue's targets). Writes results/benchmarks/vision_stability_families.csv,
+vision_stability_families_breaks.csv and vision_stability_families.png (the independent
+scenes of ``bench_vision_families.py`` on branch vision write vision_families.*).
 
 Part 2 (below), single frames:
 
@@ -468,10 +469,10 @@ def main() -> None:
     t0 = time.perf_counter()
     raw = families(1 if args.quick else args.family_reps, args.quick, args.jobs)
     fam = aggregate_families(raw)
-    fam.to_csv(OUT / "vision_families.csv", index=False)
+    fam.to_csv(OUT / "vision_stability_families.csv", index=False)
     fb = family_breaks(fam)
-    fb.to_csv(OUT / "vision_families_breaks.csv", index=False)
-    plot_families(fam, fb, OUT / "vision_families.png")
+    fb.to_csv(OUT / "vision_stability_families_breaks.csv", index=False)
+    plot_families(fam, fb, OUT / "vision_stability_families.png")
     with pd.option_context("display.width", 200):
         print(fam.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         print(fb.to_string(index=False))
