@@ -11,6 +11,7 @@ import re
 import shutil
 from pathlib import Path
 
+import av
 import numpy as np
 import pandas as pd
 import pytest
@@ -69,6 +70,13 @@ def test_contract_files_and_columns(demo_run):
         assert list(mechanics.columns[: len(MECHANICS_COLUMNS)]) == list(MECHANICS_COLUMNS)
         assert set(mechanics["model"]) <= set(MECHANICS_MODELS)
         assert len(list((results / "qc" / sample).glob("*.png"))) >= 1
+        # The QC overlay movie: H.264, the growth window plus 6 frames either side.
+        meta = json.loads((results / "frames" / f"{sample}.json").read_text())
+        with av.open(str(results / "qc" / f"{sample}.mp4")) as movie:
+            assert movie.streams.video[0].codec_context.name == "h264"
+            n = sum(1 for _ in movie.decode(video=0))
+        last = min(meta["collapse_frame"] + 6, len(frames) - 1)
+        assert n == last - max(meta["onset_frame"] - 6, 0) + 1, sample
     for name in ("table1", "table2", "table3", "table4"):
         assert (results / "tables" / f"{name}.csv").stat().st_size > 0
     table3 = pd.read_csv(results / "tables" / "table3.csv")
@@ -137,7 +145,7 @@ def test_html_report_is_self_contained(demo_run):
     report = demo_run / "results" / "report.html"
     assert report.stat().st_size > 100_000, result.stderr[-2000:]
     text = report.read_text(errors="ignore")
-    for name in ("table3.csv", "pc_gc_tinit_vs_rate.png", "qc_montage.png", "E_0500_b1"):
+    for name in ("table3.csv", "pc_gc_tinit_vs_rate.png", "qc_montage.png", "E_0500_b1", ".mp4"):
         assert name in text, f"{name} missing from the report"
 
 

@@ -9,7 +9,8 @@ The movie (``results/qc/{sample}.mp4``) lets a person check the segmentation at 
   polyline in the colour of the frame's ``quality``, over the fitted ellipse (centroid,
   axes and angle of ``results/frames``) in white with its centre marked;
 - a header with the sample, frame index, time (frame / capture fps, ms, and from the
-  onset), quality, R_eff and AR, and a legend of the quality colours;
+  onset), quality (and the ``measures`` column, which measures stand, when present),
+  R_eff and AR, and a legend of the quality colours;
 - frames wider than ``max_width_px`` are downscaled (area interpolation); the size is
   made even (yuv420p); H.264 (libx264, ``crf``, preset veryfast) through imageio-ffmpeg's
   ffmpeg, written to a temporary file and moved into place.
@@ -314,9 +315,11 @@ def write_qc_movie(
                 t_ms = 1e3 * index / fps
                 since = f" ({1e3 * (index - onset) / fps:+.1f} ms from onset)" if onset else ""
                 r_eff, ar = _num(row.get("r_eff_mm")), _num(row.get("ar"))
+                stands = row.get("measures")  # which measures stand, when the table says
+                measures = f" ({stands})" if isinstance(stands, str) and stands else ""
                 lines = [
                     f"{sample}  frame {index}  t = {t_ms:.1f} ms{since}",
-                    f"quality {quality}  R_eff {r_eff:.4f} mm  AR {ar:.3f}",
+                    f"quality {quality}{measures}  R_eff {r_eff:.4f} mm  AR {ar:.3f}",
                 ]
                 out = canvas.compose(gray, lines, colour)
                 canvas.draw(out, row, points.get(index), mm_to_px, colour)
