@@ -21,6 +21,9 @@ demo:
   codec: libx264
   # Constant rate factor; CRF >= 19 erases sensor noise and makes scenes too easy.
   crf: 16
+  # Static boundary roughness of the VE bubbles (RMS fraction of the radius, Fourier
+  # modes 3-20), as the paper's VE cavities were rough; 0 draws smooth ellipses.
+  ve_roughness_rms: 0.006
   # Gels, inflation rates (ul/min) and batches the demo crosses.
   gels: [E, VE]
   rates_ul_min: [500, 1000, 2000, 4000, 6000, 8000]
@@ -86,6 +89,20 @@ segment:
   collapse_contrast_fraction: 0.5
   # This many frames in a row without a reliable outline also end the growth (frames).
   max_unsure_run: 12
+
+# QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
+# the fitted ellipse and the frame quality drawn.
+qc:
+  # Write one per sample (part of the default targets).
+  movie: true
+  # Frames shown before the onset and after the collapse.
+  margin_frames: 6
+  # Frames wider than this (px) are downscaled.
+  max_width_px: 640
+  # libx264 constant rate factor (higher: smaller file, blurrier).
+  crf: 26
+  # Playback rate of the QC movie (frames/s); the capture rate is far higher.
+  fps: 24
 
 # Pressure sensor and Arduino ADC (Honeywell ASDX, ratiometric, 10-bit UNO).
 pressure:

@@ -40,6 +40,7 @@ properties:
       height_px: {type: integer, minimum: 64, default: 360}
       codec: {enum: [libx264, libx265], default: libx264}
       crf: {type: integer, minimum: 0, maximum: 51, default: 16}
+      ve_roughness_rms: {type: number, minimum: 0, maximum: 0.05, default: 0.006}
       gels: {type: array, items: {enum: [E, VE]}, minItems: 1}
       rates_ul_min: {type: array, items: {$ref: "#/definitions/positive"}, minItems: 1}
       batches: {type: array, items: {type: integer, minimum: 1}, minItems: 1}
@@ -80,6 +81,15 @@ properties:
       collapse_area_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       collapse_contrast_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       max_unsure_run: {type: integer, minimum: 1, default: 12}
+  qc:
+    type: object
+    additionalProperties: false
+    properties:
+      movie: {type: boolean, default: true}
+      margin_frames: {type: integer, minimum: 0, maximum: 1000, default: 6}
+      max_width_px: {type: integer, minimum: 64, maximum: 7680, default: 640}
+      crf: {type: integer, minimum: 0, maximum: 51, default: 26}
+      fps: {$ref: "#/definitions/positive", default: 24}
   pressure:
     type: object
     additionalProperties: false
