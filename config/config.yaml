@@ -52,6 +52,9 @@ segment:
   needle_contrast: 0.25
   # Dilation of the needle mask (px).
   needle_margin_px: 2.0
+  # Background darker than this fraction of its median is unlit (an opaque occluder):
+  # masked like the needle (fraction).
+  min_light_fraction: 0.25
   # Rays cast per frame: arc length between rays (px), clipped to [min_rays, max_rays].
   ray_spacing_px: 1.5
   min_rays: 96

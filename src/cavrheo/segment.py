@@ -134,6 +134,7 @@ class SegmentOptions:
     onset_contrast: float = 0.15  # darkening (fraction of background) seen as bubble
     needle_contrast: float = 0.25  # needle: darker than (1 - this) x flat illumination
     needle_margin_px: float = 2.0  # dilation of the needle mask
+    min_light_fraction: float = 0.25  # background below this x its median: unlit, masked
     min_rays: int = 96  # fewest rays (resolves roughness modes up to n/4 = 24)
     max_rays: int = 128  # most rays
     ray_spacing_px: float = 1.5  # arc length between rays on the expected outline
@@ -359,6 +360,7 @@ def build_background(
     n_frames: int = 1,
     needle_contrast: float = 0.25,
     needle_margin_px: float = 2.0,
+    min_light_fraction: float = 0.25,
 ) -> BackgroundModel:
     """Background model from a mean pre-roll frame.
 
@@ -373,6 +375,9 @@ def build_background(
         flat illumination (grey closing of the background wider than the needle).
     needle_margin_px : float
         Dilation of the needle mask, px (PSF tails and the bar's blurred edges).
+    min_light_fraction : float
+        Pixels darker than this fraction of the median background (an opaque occluder)
+        join the mask: no edge can be seen there.
     """
     image = np.asarray(mean_image, dtype=np.float32)
     if image.ndim != 2 or min(image.shape) < 8:
@@ -401,8 +406,9 @@ def build_background(
         if r > 0:
             disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
             mask[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], disk)
+    unlit = image < min_light_fraction * float(np.median(small))
     return BackgroundModel(
-        image=image, needle_mask=mask.astype(bool), small=small, n_frames=int(n_frames)
+        image=image, needle_mask=mask.astype(bool) | unlit, small=small, n_frames=int(n_frames)
     )
 
 
@@ -445,7 +451,11 @@ def detect_blob(
 
 
 def _blob(
-    frame: np.ndarray, small_bg: np.ndarray, onset_contrast: float, min_radius_px: float = 4.0
+    frame: np.ndarray,
+    small_bg: np.ndarray,
+    onset_contrast: float,
+    min_radius_px: float = 4.0,
+    min_light_fraction: float = 0.25,
 ) -> Blob | None:
     step = onset_step(frame.shape)
     small = frame[::step, ::step].astype(np.float32)
@@ -453,6 +463,8 @@ def _blob(
     gain = float(np.median(ratio[::4, ::4]))
     if not gain > 0:
         return None
+    # Unlit pixels (an opaque occluder, the needle's core) carry only noise in the ratio.
+    ratio[small_bg < min_light_fraction * float(np.median(small_bg))] = gain
     ratio = cv2.blur(ratio, (3, 3))
     mask = (ratio < (1.0 - onset_contrast) * gain).astype(np.uint8)
     if not mask.any():
@@ -1398,7 +1410,6 @@ class _MovieTracker:
         self._gone: list[int] = []  # current run of gone frames
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
-        self._was_clipped = False  # the tracked bubble was last seen leaving the frame
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -1416,6 +1427,7 @@ class _MovieTracker:
             n_frames=self._n_acc,
             needle_contrast=self.opts.needle_contrast,
             needle_margin_px=self.opts.needle_margin_px,
+            min_light_fraction=self.opts.min_light_fraction,
         )
         self._acc = None
 
@@ -1438,7 +1450,10 @@ class _MovieTracker:
         if (
             self._acc is None
             or _blob(
-                frame, self._acc[::step, ::step] / np.float32(self._n_acc), self.opts.onset_contrast
+                frame,
+                self._acc[::step, ::step] / np.float32(self._n_acc),
+                self.opts.onset_contrast,
+                min_light_fraction=self.opts.min_light_fraction,
             )
             is None
         ):
@@ -1468,7 +1483,8 @@ class _MovieTracker:
             )
         blob = None
         if m is None or not m.ok:
-            blob = _blob(frame, self.model.small, opts.onset_contrast)
+            blob = _blob(frame, self.model.small, opts.onset_contrast,
+                         min_light_fraction=opts.min_light_fraction)  # fmt: skip
             # Robust path from the tracked centre first (a bubble larger than the frame
             # leaves the blob detector only a part of it), then from the blob.
             starts = [] if prior is None else [((prior.cx_px, prior.cy_px), prior.a_px)]
@@ -1522,11 +1538,11 @@ class _MovieTracker:
         if self._pre_roll(index, frame):
             return
         m, blob = self._measure(frame)
-        if m is not None and m.ok and self._recent and self._was_clipped:
+        if m is not None and m.ok and self._recent:
             area_ref = float(np.median([a for a, _ in self._recent]))
             if m.area_px2 < self.opts.collapse_area_fraction * area_ref:
-                # A bubble larger than the frame leaves only arcs: a closed outline a
-                # fraction of its size is a part of it, not the bubble.
+                # The area fell (step 13): a remnant, or a part of a bubble larger than
+                # the frame, not the tracked bubble; the last good areas stay the reference.
                 m = replace(m, ok=False, quality="unsure", measures="none",
                             reason=f"area {m.area_px2:.0f} px2 < {self.opts.collapse_area_fraction}"
                             f" x recent {area_ref:.0f}")  # fmt: skip
@@ -1561,7 +1577,6 @@ class _MovieTracker:
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
-            self._was_clipped = m.clipped
             self._gone, self._unsure = [], []
             self.qc.offer(index, self._candidate, frame, row, m, self.model)
             return
@@ -1569,7 +1584,7 @@ class _MovieTracker:
             return
         if m is not None and not m.outline_lost and m.clipped:
             # Larger than the frame: there, just not measurable; it may come back into view.
-            self._gone, self._was_clipped = [], True
+            self._gone = []
             return
         self._unsure.append(index)
         self._gone = [*self._gone, index] if self._is_gone(m) else []

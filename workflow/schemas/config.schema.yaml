@@ -61,6 +61,7 @@ properties:
       onset_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.15}
       needle_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.25}
       needle_margin_px: {type: number, minimum: 0, default: 2.0}
+      min_light_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.25}
       ray_spacing_px: {$ref: "#/definitions/positive", default: 1.5}
       min_rays: {type: integer, minimum: 8, default: 96}
       max_rays: {type: integer, minimum: 8, default: 128}
