@@ -22,6 +22,7 @@ if DEMO:
             codec=config["demo"]["codec"],
             crf=config["demo"]["crf"],
             ve_roughness_rms=config["demo"]["ve_roughness_rms"],
+            pressure_model=config["demo"].get("pressure_model", "ramp"),
         script:
             "../../scripts/demo_sample.py"
 

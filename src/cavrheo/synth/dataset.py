@@ -32,6 +32,27 @@ Per-sample truth (paper tables)
 - Pre-roll of 20-40 frames without bubble (the needle is there), 10-20 frames after the
   collapse.
 
+Pressure model (``pressure_model``)
+-----------------------------------
+- ``ramp`` (default): the pressure log follows :mod:`cavrheo.synth.pressure`'s ramp and
+  concave plateau to Table 3's Pc. It is not a solution of any pressure balance.
+- ``balance``: during the growth window the pressure is the spherical balance of
+  :mod:`cavrheo.rheometry` (neo-Hookean thick sphere whose stress-free radius is the
+  growth law's R0, as in the paper's eq. 15; outer radius 7 mm, Kelvin-Voigt viscosity,
+  surface tension 0.072 N/m, inertia with rho = 1000 kg/m^3) along the drawn growth
+  law, with the sample's true
+  ``mu_kpa = 2 C10 (Table 1 mean) x lognormal(0.05)`` and
+  ``eta_pa_s = (6 Pa s for E, 9 for VE) x lognormal(0.10)``; Pc is then that pressure at
+  the collapse (the Table 3 draw is replaced). The balance holds until the drawn bubble
+  starts to shrink, half a frame after the last growth frame, and the pressure drops
+  then (``t_collapse_s``): the movie's collapse time and the log's agree, as the clock
+  alignment assumes. (The ``ramp`` log drops at the last growth frame itself, half a
+  frame, 2.1 ms, before the drawn bubble shrinks: the alignment of that demo is biased by
+  that much.) The pressure rises through the growth
+  window (the elastic term grows from 0 faster than the viscous one decays), so Pc is
+  still the peak just before the collapse, as the pressure stage expects. Both truths are drawn (and written) for
+  either model, so the streams of every other draw are the same.
+
 Aspect ratio ``AR = a / b`` (t in the growth window)
 -----------------------------------------------------
 - E gels, ``"minimum"``: ``AR = AR_min + a_pre (1 - t/t_m)^2`` for ``t <= t_m`` and
@@ -132,11 +153,13 @@ from cavrheo.synth.scene import (
 
 __all__ = [
     "DEMO_SCALE_UM_PER_PX",
+    "PRESSURE_MODELS",
     "FPS",
     "SampleTruth",
     "SceneVariant",
     "VE_ROUGHNESS_RMS",
     "aspect_ratio",
+    "balance_pressure_kpa",
     "demo_sample_table",
     "ellipse_at",
     "frame_truth_table",
@@ -216,6 +239,15 @@ TAU2_MIN = {"E": 133.1, "VE": 90.4}
 TABLE1_C10_KPA = {"E": (2.12, 2.13, 2.42, 1.71), "VE": (2.06, 1.84, 2.05, 1.97)}
 TABLE2_PRONY = {"E": (0.14, 0.19, 9.8, 133.1), "VE": (0.19, 0.21, 9.4, 90.4)}
 RELAXATION_STRAIN = 0.10
+# Balance demo: true shear modulus 2 C10 (Table 1 mean) and viscosity per gel, with the
+# sample-to-sample lognormal spreads; geometry of the balance (module docstring).
+BALANCE_MU_KPA = {gel: 2.0 * float(np.mean(c)) for gel, c in TABLE1_C10_KPA.items()}
+BALANCE_ETA_PA_S = {"E": 6.0, "VE": 9.0}
+BALANCE_SPREAD = (0.05, 0.10)
+BALANCE_OUTER_RADIUS_MM = 7.0
+BALANCE_SURFACE_TENSION_N_M = 0.072
+BALANCE_DENSITY_KG_M3 = 1000.0
+PRESSURE_MODELS = ("ramp", "balance")
 
 _AR_KINDS = {"E": "minimum", "VE": "plateau"}
 # Default boundary roughness of VE bubbles, RMS fraction of the radius (config demo.ve_roughness_rms).
@@ -312,6 +344,9 @@ class SampleTruth:
     cx_px: float
     cy_px: float
     variant: SceneVariant = field(default_factory=SceneVariant)
+    pressure_model: str = "ramp"
+    mu_kpa: float = math.nan
+    eta_pa_s: float = math.nan
 
     @property
     def onset_frame(self) -> int:
@@ -353,8 +388,10 @@ class SampleTruth:
 
     @property
     def t_collapse_s(self) -> float:
-        """Pressure peak (= peak_frame) on the pressure clock, s."""
-        return self.t_onset_s + self.growth_window_s
+        """Pressure peak on the pressure clock, s: the peak frame (``ramp``), or half a
+        frame later, when the drawn bubble starts to shrink (``balance``)."""
+        late = 0.5 / self.fps if self.pressure_model == "balance" else 0.0
+        return self.t_onset_s + self.growth_window_s + late
 
     @property
     def clock_offset_s(self) -> float:
@@ -438,6 +475,7 @@ def sample_truth(
     ve_roughness_rms: float = VE_ROUGHNESS_RMS,
     variant: SceneVariant | None = None,
     um_per_px: float | None = None,
+    pressure_model: str = "ramp",
 ) -> SampleTruth:
     """Draw the truth of one sample, deterministically from ``(seed, sample)``.
 
@@ -460,11 +498,15 @@ def sample_truth(
         Scene family; None gives the demo (VE rough, nothing else).
     um_per_px : float, optional
         Image scale instead of the demo's 23.04 mm field of view.
+    pressure_model : {"ramp", "balance"}
+        How the pressure log is drawn (module docstring); ``balance`` replaces Pc.
 
     Returns
     -------
     SampleTruth
     """
+    if pressure_model not in PRESSURE_MODELS:
+        raise ValueError(f"pressure_model must be one of {PRESSURE_MODELS}, got {pressure_model!r}")
     if gel not in TABLE4:
         raise ValueError(f"gel must be one of {tuple(TABLE4)}, got {gel!r}")
     rate = int(round(float(rate_ul_min)))
@@ -502,7 +544,7 @@ def sample_truth(
     um_per_px = DEMO_SCALE_UM_PER_PX(width_px) if um_per_px is None else float(um_per_px)
     if not um_per_px > 0:
         raise ValueError(f"um_per_px must be > 0, got {um_per_px}")
-    return SampleTruth(
+    truth = SampleTruth(
         sample=sample,
         gel=gel,
         batch=int(batch),
@@ -535,6 +577,37 @@ def sample_truth(
         cx_px=(width_px - 1) / 2 + rng.uniform(-1.0, 1.0) * px_per_mm,
         cy_px=(height_px - 1) / 2 + rng.uniform(-0.6, 0.6) * px_per_mm,
         variant=variant,
+    )
+    # Drawn last, so every earlier draw is the same as before the balance demo existed.
+    mu = BALANCE_MU_KPA[gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[0]))
+    eta = BALANCE_ETA_PA_S[gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[1]))
+    truth = replace(truth, pressure_model=pressure_model, mu_kpa=mu, eta_pa_s=eta)
+    if pressure_model == "balance":
+        t_drop = truth.t_collapse_s - truth.t_onset_s
+        truth = replace(truth, pc_kpa=float(balance_pressure_kpa(truth, t_drop)))
+    return truth
+
+
+def balance_pressure_kpa(truth: SampleTruth, t_s):
+    """Gauge pressure of the balance demo at growth time ``t_s`` (kPa), from the drawn
+    growth law and the sample's true mu and eta (module docstring)."""
+    from cavrheo.rheometry import BalanceSetup, balance_pressure_pa
+
+    t = np.asarray(t_s, dtype=float)
+    tau = truth.tau_ms / 1e3
+    u = np.exp(-t / tau)
+    r = (truth.r0_mm + truth.r1_mm * (1.0 - u)) * 1e-3
+    v = truth.r1_mm / tau * u * 1e-3
+    a = -truth.r1_mm / tau**2 * u * 1e-3
+    setup = BalanceSetup(
+        reference_radius_m=truth.r0_mm * 1e-3,
+        outer_radius_m=BALANCE_OUTER_RADIUS_MM * 1e-3,
+        surface_tension_n_m=BALANCE_SURFACE_TENSION_N_M,
+        density_kg_m3=BALANCE_DENSITY_KG_M3,
+    )
+    return (
+        balance_pressure_pa(r, v, a, mu_pa=truth.mu_kpa * 1e3, eta_pa_s=truth.eta_pa_s, setup=setup)
+        / 1e3
     )
 
 
@@ -872,6 +945,11 @@ def sample_record(truth: SampleTruth) -> dict[str, Any]:
         "youngs_modulus_kpa": YOUNGS_MODULUS_KPA[truth.gel],
         "needle_radius_um": NEEDLE_RADIUS_UM,
         "tau2_s": TAU2_MIN[truth.gel] * 60.0,
+        "pressure_model": truth.pressure_model,
+        "mu_kpa": truth.mu_kpa,
+        "eta_pa_s": truth.eta_pa_s,
+        "balance_reference": "growth_r0",
+        "balance_outer_radius_mm": BALANCE_OUTER_RADIUS_MM,
     }
     rec["params"] = asdict(truth)
     return rec
@@ -1000,6 +1078,7 @@ def write_sample(
     codec: str = "libx264",
     crf: int = 16,
     ve_roughness_rms: float = VE_ROUGHNESS_RMS,
+    pressure_model: str = "ramp",
 ) -> None:
     """Write one demo sample: movie, pressure log, per-frame and per-sample truth.
 
@@ -1019,6 +1098,8 @@ def write_sample(
         Constant rate factor. 16 keeps the sensor noise; >= 19 erases much of it.
     ve_roughness_rms : float
         Boundary roughness of the VE bubbles, RMS fraction of the radius.
+    pressure_model : {"ramp", "balance"}
+        How the pressure log is drawn (module docstring).
     """
     from cavrheo.synth.pressure import simulate_arduino_log
 
@@ -1032,6 +1113,7 @@ def write_sample(
         width_px=width_px,
         height_px=height_px,
         ve_roughness_rms=ve_roughness_rms,
+        pressure_model=pressure_model,
     )
     for key, value in (("fps", truth.fps), ("um_per_px", truth.um_per_px)):
         given = row.get(key)
@@ -1056,6 +1138,9 @@ def write_sample(
         pc_kpa=truth.pc_kpa,
         sample_rate_hz=truth.sample_rate_hz,
         rng=_rng(seed, truth.sample, 2),
+        growth_pressure_kpa=(
+            (lambda t: balance_pressure_kpa(truth, t)) if pressure_model == "balance" else None
+        ),
     )
     write_text(out_dir / str(row["pressure"]), log)
     write_csv(out_dir / "truth" / "frames" / f"{truth.sample}.csv", frame_truth_table(truth))
