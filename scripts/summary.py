@@ -2,7 +2,8 @@
 
 import math
 
-from cavrheo.growth import deborah, growth_law_mm, growth_velocity_mm_s, r_min_mm
+from cavrheo.cavitation_scales import deborah, r_min_mm
+from cavrheo.growth import growth_law_mm, growth_velocity_mm_s
 from cavrheo.io import merge_status, number, open_log, read_json, write_json
 from cavrheo.pressure import (
     elastoadhesive_length_um,

@@ -1,11 +1,11 @@
-"""Bubble-growth kinetics: growth-law fits, the aspect-ratio turn, GVG, Deborah number, R_min.
+"""Bubble-growth kinetics: growth-law fits, the aspect-ratio turn and GVG.
 
 Conventions
 -----------
 Time.  Every ``time_s`` passed in is growth time: t = 0 is the first frame in which the
 bubble is detected (onset), and the series ends at the collapse. Times returned with a
 ``_ms`` suffix are on the same clock, in milliseconds. Radii are in mm, as in the frame
-tables; R_min is computed in SI and returned in mm.
+tables.
 
 Growth law (eq. 12, 13).  ``R(t) = R0 + R1 (1 - exp(-t/tau))``; ``R0`` is the radius at
 onset, ``R0 + R1`` the plateau. Where the data need it (AICc lower by more than
@@ -75,11 +75,7 @@ GVG.  ``GVG = R Rddot + 1.5 Rdot^2`` (inertial side of eq. 14) in m^2/s^2. With 
 ``t* = tau ln(5 R1 / (R0 + R1))`` (NaN when ``5 R1 <= R0 + R1``: the minimum would be at
 or before onset).
 
-Deborah number.  ``De = tau2 / (R / Rdot)`` with tau2 the slow Prony time; the workflow
-evaluates R and Rdot from the growth law at the AR turn (E: the minimum; VE: the time AR
-becomes constant, as above).
-
-R_min (eq. 2).  See :func:`solve_x_log_x` and :func:`r_min_ratio`.
+The Deborah number and R_min (eq. 2) are in :mod:`cavrheo.cavitation_scales`.
 """
 
 from __future__ import annotations
@@ -88,14 +84,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import optimize, special
+from scipy import optimize
 
 __all__ = [
     "ARTurn",
     "GVGFromData",
     "GrowthFit",
     "ar_turn",
-    "deborah",
     "fit_growth",
     "growth_accel_mm_s2",
     "growth_law_mm",
@@ -104,9 +99,6 @@ __all__ = [
     "gvg_min_ms",
     "gvg_series",
     "noise_sd",
-    "r_min_mm",
-    "r_min_ratio",
-    "solve_x_log_x",
 ]
 
 # Normal-consistency factor of the median absolute deviation.
@@ -441,6 +433,290 @@ def _robust_exponential(
     return res, (sd if np.isfinite(sd) and sd > 0 else sigma)
 
 
+def _weighted_series(
+    time_s: ArrayLike, r_eff_mm: ArrayLike, sigma_mm: float | ArrayLike | None
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Finite (time, radius) rows and their relative weights ``1/sigma`` (ones by default)."""
+    t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
+    if sigma_mm is None:
+        return t_s, y, np.ones_like(y)
+    sig = np.broadcast_to(np.asarray(sigma_mm, dtype=float), np.shape(r_eff_mm))
+    if np.any(~np.isfinite(sig)) or np.any(sig <= 0):
+        raise ValueError("sigma_mm must be finite and > 0")
+    # the same row filter as _as_series applies to the weights
+    keep = np.isfinite(np.asarray(time_s, float)) & np.isfinite(np.asarray(r_eff_mm, float))
+    return t_s, y, 1.0 / sig[keep]
+
+
+@dataclass
+class _GrowthWindowFit:
+    """State of the growth fit after the noise estimate and the collapse trim."""
+
+    t_ms: NDArray
+    y: NDArray
+    w: NDArray
+    lower: NDArray
+    upper: NDArray
+    robust: optimize.OptimizeResult
+    sigma: float
+    w_med: float
+    rise: float
+    drawdown: float
+    n_trim: int
+
+
+def _noise_and_collapse(
+    t_ms: NDArray,
+    y: NDArray,
+    w: NDArray,
+    frame_ms: float,
+    *,
+    outlier_k: float,
+    min_points: int,
+    max_collapse_frames: int,
+) -> _GrowthWindowFit:
+    """Noise sd from a first robust fit, then the trailing collapse frames trimmed."""
+    # Noise: the local-cubic estimate is only a start (outlier frames spread into the
+    # residuals of their neighbours); the MAD of a first robust fit's residuals replaces it.
+    y_s, x0, lower, upper = _start(t_ms, y, frame_ms)
+    sigma = noise_sd(y)
+    if not np.isfinite(sigma) or sigma <= 0:
+        sigma = max(1e-6, 1e-3 * float(np.ptp(y)))
+    w_med = float(np.median(w))
+    robust, sigma = _robust_exponential(t_ms, y, w, x0, (lower, upper), sigma, w_med)
+    rise = float(np.max(y_s) - y_s[0])
+
+    # The frames that start the collapse (the bubble shrinks within 1-2 frames at 240 fps
+    # and may still be detected) end the growth window: trailing frames far below the
+    # growth law are trimmed, at most max_collapse_frames of them.
+    n = y.size
+    model = _model_and_jac(t_ms, robust.x, False)[0]
+    cut = max(outlier_k * sigma, 0.05 * rise)
+    n_trim = 0
+    while n_trim < min(max_collapse_frames, n - min_points) and (
+        y[n - 1 - n_trim] - model[n - 1 - n_trim] < -cut
+    ):
+        n_trim += 1
+    if n_trim:
+        t_ms, y, w = t_ms[:-n_trim], y[:-n_trim], w[:-n_trim]
+        y_s, _, lower, upper = _start(t_ms, y, frame_ms)
+        robust, sigma = _robust_exponential(t_ms, y, w, robust.x, (lower, upper), sigma, w_med)
+        rise = float(np.max(y_s) - y_s[0])
+    drawdown = float(np.max(np.maximum.accumulate(y_s) - y_s))
+    return _GrowthWindowFit(t_ms, y, w, lower, upper, robust, sigma, w_med, rise, drawdown, n_trim)
+
+
+def _growth_refusal(g: _GrowthWindowFit, monotonic_k: float) -> str:
+    """Reason the series is not a growth curve at all (no rise, or non-monotonic); "" if it is."""
+    if g.rise <= monotonic_k * g.sigma:
+        return (
+            f"radius does not grow: rise {g.rise:.4g} mm is within {monotonic_k:g} noise sd "
+            f"({g.sigma:.2g} mm)"
+        )
+    if g.drawdown > max(monotonic_k * g.sigma, 0.05 * g.rise):
+        return (
+            f"non-monotonic growth: smoothed radius falls {g.drawdown:.3g} mm below its running "
+            f"maximum (noise sd {g.sigma:.2g} mm, rise {g.rise:.3g} mm); check the growth window"
+        )
+    return ""
+
+
+def _richards_bounds(lower: NDArray, upper: NDArray) -> tuple[NDArray, NDArray]:
+    return np.append(lower, 0.2), np.append(upper, 5.0)
+
+
+def _robust_laws(g: _GrowthWindowFit, use_richards: bool) -> tuple[dict, dict]:
+    """Robust (soft_l1) fits of each law: parameters and costs keyed by law name."""
+    f_scale = g.sigma * g.w_med
+    robust = _fit_once(
+        g.t_ms,
+        g.y,
+        g.w,
+        g.robust.x,
+        g.lower,
+        g.upper,
+        richards=False,
+        loss="soft_l1",
+        f_scale=f_scale,
+    )
+    robust_x = {"exponential": robust.x}
+    robust_cost = {"exponential": robust.cost}
+    if use_richards:
+        rr = _fit_once(
+            g.t_ms,
+            g.y,
+            g.w,
+            np.append(robust.x, 1.0),
+            *_richards_bounds(g.lower, g.upper),
+            richards=True,
+            loss="soft_l1",
+            f_scale=f_scale,
+        )
+        robust_x["richards"], robust_cost["richards"] = rr.x, rr.cost
+    return robust_x, robust_cost
+
+
+def _inlier_mask(g: _GrowthWindowFit, robust_x: dict, robust_cost: dict, outlier_k: float):
+    """Frames within ``outlier_k`` MAD sd of the robust fit of the better-fitting law."""
+    # Outliers are judged against the robust fit of the better-fitting law, so that a
+    # misfitting exponential (data that need Richards) does not hide them; both laws are
+    # then refitted on the same inliers so that their AICc values are comparable.
+    ref = min(robust_cost, key=robust_cost.get)
+    resid_robust = (g.y - _model_and_jac(g.t_ms, robust_x[ref], ref == "richards")[0]) * g.w
+    sd_robust = _mad_sd(resid_robust) or g.sigma * g.w_med
+    return np.abs(resid_robust) <= outlier_k * sd_robust
+
+
+def _final_fits(
+    g: _GrowthWindowFit, inlier: NDArray, robust_x: dict, richards_delta_aicc: float
+) -> tuple[str, dict, dict]:
+    """Least-squares fit of each law on the inliers, their AICc, and the law chosen."""
+    ti, yi, wi = g.t_ms[inlier], g.y[inlier], g.w[inlier]
+    fits: dict[str, optimize.OptimizeResult] = {}
+    fits["exponential"] = _fit_once(
+        ti,
+        yi,
+        wi,
+        robust_x["exponential"],
+        g.lower,
+        g.upper,
+        richards=False,
+        loss="linear",
+        f_scale=1.0,
+    )
+    aic = {"exponential": _aicc(float(np.sum(fits["exponential"].fun ** 2)), ti.size, 3)}
+    if "richards" in robust_x:
+        fits["richards"] = _fit_once(
+            ti,
+            yi,
+            wi,
+            robust_x["richards"],
+            *_richards_bounds(g.lower, g.upper),
+            richards=True,
+            loss="linear",
+            f_scale=1.0,
+        )
+        aic["richards"] = _aicc(float(np.sum(fits["richards"].fun ** 2)), ti.size, 4)
+    law = "exponential"
+    if "richards" in aic and aic["exponential"] - aic["richards"] > richards_delta_aicc:
+        law = "richards"
+    return law, fits, aic
+
+
+def _standard_errors(
+    ti: NDArray, wi: NDArray, best: optimize.OptimizeResult, names: list[str], richards: bool
+) -> tuple[dict, dict]:
+    """Standard errors ``s^2 (J^T J)^-1`` and 95 % t intervals, keyed by parameter name."""
+    params = best.x
+    jac = _model_and_jac(ti, params, richards)[1] * wi[:, None]
+    cov = _covariance(jac, best.fun)
+    se: dict = {}
+    ci: dict = {}
+    if cov is not None and np.all(np.diag(cov) >= 0):
+        # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
+        from scipy import stats
+
+        tq = float(stats.t.ppf(0.975, ti.size - len(names)))
+        for i, name in enumerate(names):
+            s = float(np.sqrt(cov[i, i]))
+            se[name] = s
+            ci[name] = (float(params[i] - tq * s), float(params[i] + tq * s))
+    return se, ci
+
+
+def _fit_refusal(
+    best: optimize.OptimizeResult,
+    names: list[str],
+    bounds: tuple[NDArray, NDArray],
+    se: dict,
+    ci: dict,
+    window_ms: float,
+    *,
+    min_window_tau: float,
+    max_tau_rel_ci: float,
+) -> str:
+    """Reason the final fit is not trustworthy (solver, bound, plateau, tau); "" if it is."""
+    params = best.x
+    on_bound = [
+        nm
+        for nm, p, lo_, hi_ in zip(names, params, *bounds, strict=True)
+        if np.isclose(p, lo_, rtol=1e-6, atol=0) or np.isclose(p, hi_, rtol=1e-6, atol=0)
+    ]
+    tau = float(params[2])
+    if not best.success:
+        return f"growth fit did not converge: {best.message}"
+    if on_bound:
+        return f"growth fit parameter(s) on a bound: {', '.join(on_bound)}"
+    if not se:
+        return "growth fit covariance is singular: parameters not determined"
+    if window_ms < min_window_tau * tau:
+        return (
+            f"plateau not reached: window {window_ms:.1f} ms < {min_window_tau:g} tau "
+            f"(tau = {tau:.1f} ms)"
+        )
+    if (ci["tau_ms"][1] - tau) > max_tau_rel_ci * tau:
+        return (
+            f"tau not determined: 95 % interval {ci['tau_ms'][0]:.1f}-{ci['tau_ms'][1]:.1f} ms "
+            f"for tau = {tau:.1f} ms"
+        )
+    return ""
+
+
+def _assemble_fit(
+    g: _GrowthWindowFit,
+    inlier: NDArray,
+    law: str,
+    fits: dict,
+    aic: dict,
+    t_full_ms: NDArray,
+    y_full: NDArray,
+    *,
+    min_window_tau: float,
+    max_tau_rel_ci: float,
+) -> GrowthFit:
+    """The chosen law's fit as a GrowthFit: residuals, r2, standard errors, refusal."""
+    best = fits[law]
+    richards = law == "richards"
+    names = ["r0_mm", "r1_mm", "tau_ms"] + (["nu"] if richards else [])
+    params = best.x
+    ti, yi, wi = g.t_ms[inlier], g.y[inlier], g.w[inlier]
+    residuals = y_full - _model_and_jac(t_full_ms, params, richards)[0]
+    resid_in = residuals[: g.y.size][inlier]
+    rss = float(resid_in @ resid_in)
+    tss = float(np.sum((yi - yi.mean()) ** 2))
+    se, ci = _standard_errors(ti, wi, best, names, richards)
+    bounds = _richards_bounds(g.lower, g.upper) if richards else (g.lower, g.upper)
+    reason = _fit_refusal(
+        best,
+        names,
+        bounds,
+        se,
+        ci,
+        float(g.t_ms[-1] - g.t_ms[0]),
+        min_window_tau=min_window_tau,
+        max_tau_rel_ci=max_tau_rel_ci,
+    )
+    return GrowthFit(
+        ok=not reason,
+        reason=reason,
+        law=law,
+        r0_mm=float(params[0]),
+        r1_mm=float(params[1]),
+        tau_ms=float(params[2]),
+        nu=float(params[3]) if richards else None,
+        se=se,
+        ci95=ci,
+        r2=float(1.0 - rss / tss if tss > 0 else float("nan")),
+        rmse_mm=float(np.sqrt(rss / yi.size)),
+        n_points=int(ti.size),
+        n_outliers=int(g.y.size - ti.size),
+        n_collapse_trimmed=g.n_trim,
+        t_end_s=float(g.t_ms[-1] * 1e-3),
+        aic=aic,
+        residuals_mm=residuals,
+    )
+
+
 def fit_growth(
     time_s: ArrayLike,
     r_eff_mm: ArrayLike,
@@ -460,7 +736,8 @@ def fit_growth(
     Parameters
     ----------
     time_s : array_like
-        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped.
+        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped; the
+        frames need not be evenly spaced (undetected frames leave gaps).
     r_eff_mm : array_like
         Effective radius ``2A/P`` (eq. 11), mm; NaN for undetected frames.
     min_points : int, optional
@@ -494,182 +771,48 @@ def fit_growth(
 
     Notes
     -----
-    Eq. 12, 13 of the paper; the procedure is described in the module docstring.
+    Eq. 12, 13 of the paper; the procedure is described in the module docstring. The
+    steps: noise and collapse trim (:func:`_noise_and_collapse`), growth checks, robust
+    fits of both laws, outlier mask, least squares on the inliers and the choice of law,
+    standard errors, refusal checks.
     """
     if min_points < 4:
         raise ValueError(f"min_points must be >= 4 (3 parameters + noise), got {min_points}")
-    if sigma_mm is None:
-        t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
-        w_all = np.ones_like(y)
-    else:
-        sig = np.broadcast_to(np.asarray(sigma_mm, dtype=float), np.shape(r_eff_mm))
-        if np.any(~np.isfinite(sig)) or np.any(sig <= 0):
-            raise ValueError("sigma_mm must be finite and > 0")
-        t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
-        # the same row filter as _as_series applies to the weights
-        keep = np.isfinite(np.asarray(time_s, float)) & np.isfinite(np.asarray(r_eff_mm, float))
-        w_all = 1.0 / sig[keep]
-    n = y.size
-    if n < min_points:
-        return GrowthFit(False, f"too few detected frames for a growth fit ({n} < {min_points})")
-    t_full_ms, y_full = t_s * 1e3, y
-    t_ms = t_full_ms
-    frame_ms = float(np.median(np.diff(t_ms)))
-
-    # Noise: the local-cubic estimate is only a start (outlier frames spread into the
-    # residuals of their neighbours); the MAD of a first robust fit's residuals replaces it.
-    y_s, x0, lower, upper = _start(t_ms, y, frame_ms)
-    sigma = noise_sd(y)
-    if not np.isfinite(sigma) or sigma <= 0:
-        sigma = max(1e-6, 1e-3 * float(np.ptp(y)))
-    w_med = float(np.median(w_all))
-    robust, sigma = _robust_exponential(t_ms, y, w_all, x0, (lower, upper), sigma, w_med)
-    rise = float(np.max(y_s) - y_s[0])
-
-    # The frames that start the collapse (the bubble shrinks within 1-2 frames at 240 fps
-    # and may still be detected) end the growth window: trailing frames far below the
-    # growth law are trimmed, at most max_collapse_frames of them.
-    model = _model_and_jac(t_ms, robust.x, False)[0]
-    cut = max(outlier_k * sigma, 0.05 * rise)
-    n_trim = 0
-    while n_trim < min(max_collapse_frames, n - min_points) and (
-        y[n - 1 - n_trim] - model[n - 1 - n_trim] < -cut
-    ):
-        n_trim += 1
-    if n_trim:
-        t_ms, y, w_all = t_ms[:-n_trim], y[:-n_trim], w_all[:-n_trim]
-        y_s, _, lower, upper = _start(t_ms, y, frame_ms)
-        robust, sigma = _robust_exponential(t_ms, y, w_all, robust.x, (lower, upper), sigma, w_med)
-        rise = float(np.max(y_s) - y_s[0])
-    n = y.size
-    window_ms = float(t_ms[-1] - t_ms[0])
-
-    drawdown = float(np.max(np.maximum.accumulate(y_s) - y_s))
-    if rise <= monotonic_k * sigma:
+    t_s, y_full, w_all = _weighted_series(time_s, r_eff_mm, sigma_mm)
+    if y_full.size < min_points:
         return GrowthFit(
-            False,
-            f"radius does not grow: rise {rise:.4g} mm is within {monotonic_k:g} noise sd "
-            f"({sigma:.2g} mm)",
+            False, f"too few detected frames for a growth fit ({y_full.size} < {min_points})"
         )
-    if drawdown > max(monotonic_k * sigma, 0.05 * rise):
-        return GrowthFit(
-            False,
-            f"non-monotonic growth: smoothed radius falls {drawdown:.3g} mm below its running "
-            f"maximum (noise sd {sigma:.2g} mm, rise {rise:.3g} mm); check the growth window",
-        )
-
-    f_scale = sigma * w_med
-    robust = _fit_once(
-        t_ms, y, w_all, robust.x, lower, upper, richards=False, loss="soft_l1", f_scale=f_scale
+    t_full_ms = t_s * 1e3
+    frame_ms = float(np.median(np.diff(t_full_ms)))
+    g = _noise_and_collapse(
+        t_full_ms,
+        y_full,
+        w_all,
+        frame_ms,
+        outlier_k=outlier_k,
+        min_points=min_points,
+        max_collapse_frames=max_collapse_frames,
     )
-    use_richards = allow_richards and n > 6
-    lo_r, hi_r = np.append(lower, 0.2), np.append(upper, 5.0)
-    robust_x = {"exponential": robust.x}
-    robust_cost = {"exponential": robust.cost}
-    if use_richards:
-        rr = _fit_once(
-            t_ms,
-            y,
-            w_all,
-            np.append(robust.x, 1.0),
-            lo_r,
-            hi_r,
-            richards=True,
-            loss="soft_l1",
-            f_scale=f_scale,
-        )
-        robust_x["richards"], robust_cost["richards"] = rr.x, rr.cost
-    # Outliers are judged against the robust fit of the better-fitting law, so that a
-    # misfitting exponential (data that need Richards) does not hide them; both laws are
-    # then refitted on the same inliers so that their AICc values are comparable.
-    ref = min(robust_cost, key=robust_cost.get)
-    resid_robust = (y - _model_and_jac(t_ms, robust_x[ref], ref == "richards")[0]) * w_all
-    sd_robust = _mad_sd(resid_robust) or f_scale
-    inlier = np.abs(resid_robust) <= outlier_k * sd_robust
+    reason = _growth_refusal(g, monotonic_k)
+    if reason:
+        return GrowthFit(False, reason)
+    robust_x, robust_cost = _robust_laws(g, allow_richards and g.y.size > 6)
+    inlier = _inlier_mask(g, robust_x, robust_cost, outlier_k)
     if inlier.sum() < min_points:
         return GrowthFit(False, f"too few inlier frames ({inlier.sum()} < {min_points})")
-    ti, yi, wi = t_ms[inlier], y[inlier], w_all[inlier]
-
-    fits: dict[str, optimize.OptimizeResult] = {}
-    fits["exponential"] = _fit_once(
-        ti, yi, wi, robust.x, lower, upper, richards=False, loss="linear", f_scale=1.0
+    law, fits, aic = _final_fits(g, inlier, robust_x, richards_delta_aicc)
+    return _assemble_fit(
+        g,
+        inlier,
+        law,
+        fits,
+        aic,
+        t_full_ms,
+        y_full,
+        min_window_tau=min_window_tau,
+        max_tau_rel_ci=max_tau_rel_ci,
     )
-    aic = {"exponential": _aicc(float(np.sum(fits["exponential"].fun ** 2)), ti.size, 3)}
-    if use_richards:
-        fits["richards"] = _fit_once(
-            ti, yi, wi, robust_x["richards"], lo_r, hi_r, richards=True, loss="linear", f_scale=1.0
-        )
-        aic["richards"] = _aicc(float(np.sum(fits["richards"].fun ** 2)), ti.size, 4)
-    law = "exponential"
-    if "richards" in aic and aic["exponential"] - aic["richards"] > richards_delta_aicc:
-        law = "richards"
-    best = fits[law]
-    richards = law == "richards"
-    names = ["r0_mm", "r1_mm", "tau_ms"] + (["nu"] if richards else [])
-    params = best.x
-    residuals = y_full - _model_and_jac(t_full_ms, params, richards)[0]
-    resid_in = residuals[: y.size][inlier]
-    rss = float(resid_in @ resid_in)
-    tss = float(np.sum((yi - yi.mean()) ** 2))
-    r2 = 1.0 - rss / tss if tss > 0 else float("nan")
-    rmse = float(np.sqrt(rss / yi.size))
-
-    jac = _model_and_jac(ti, params, richards)[1] * wi[:, None]
-    cov = _covariance(jac, best.fun)
-    se: dict = {}
-    ci: dict = {}
-    if cov is not None and np.all(np.diag(cov) >= 0):
-        # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
-        from scipy import stats
-
-        tq = float(stats.t.ppf(0.975, ti.size - len(names)))
-        for i, name in enumerate(names):
-            s = float(np.sqrt(cov[i, i]))
-            se[name] = s
-            ci[name] = (float(params[i] - tq * s), float(params[i] + tq * s))
-
-    base = {
-        "law": law,
-        "r0_mm": float(params[0]),
-        "r1_mm": float(params[1]),
-        "tau_ms": float(params[2]),
-        "nu": float(params[3]) if richards else None,
-        "se": se,
-        "ci95": ci,
-        "r2": float(r2),
-        "rmse_mm": rmse,
-        "n_points": int(ti.size),
-        "n_outliers": int(n - ti.size),
-        "n_collapse_trimmed": n_trim,
-        "t_end_s": float(t_ms[-1] * 1e-3),
-        "aic": aic,
-        "residuals_mm": residuals,
-    }
-    reason = ""
-    lo_b, hi_b = (np.append(lower, 0.2), np.append(upper, 5.0)) if richards else (lower, upper)
-    on_bound = [
-        nm
-        for nm, p, lo_, hi_ in zip(names, params, lo_b, hi_b, strict=True)
-        if np.isclose(p, lo_, rtol=1e-6, atol=0) or np.isclose(p, hi_, rtol=1e-6, atol=0)
-    ]
-    tau = float(params[2])
-    if not best.success:
-        reason = f"growth fit did not converge: {best.message}"
-    elif on_bound:
-        reason = f"growth fit parameter(s) on a bound: {', '.join(on_bound)}"
-    elif not se:
-        reason = "growth fit covariance is singular: parameters not determined"
-    elif window_ms < min_window_tau * tau:
-        reason = (
-            f"plateau not reached: window {window_ms:.1f} ms < {min_window_tau:g} tau "
-            f"(tau = {tau:.1f} ms)"
-        )
-    elif (ci["tau_ms"][1] - tau) > max_tau_rel_ci * tau:
-        reason = (
-            f"tau not determined: 95 % interval {ci['tau_ms'][0]:.1f}-{ci['tau_ms'][1]:.1f} ms "
-            f"for tau = {tau:.1f} ms"
-        )
-    return GrowthFit(ok=not reason, reason=reason, **base)
 
 
 # --------------------------------------------------------------------------- AR turn
@@ -1078,205 +1221,3 @@ def gvg_from_data(
     shift = 0.5 * (g0 - g2) / denom if denom > 0 else 0.0
     t_min = (t[i] + np.clip(shift, -0.5, 0.5) * step) * 1e3
     return GVGFromData(True, "", t_min_ms=float(t_min), gvg_min_m2_s2=float(g1), **common)
-
-
-# --------------------------------------------------------------------------- Deborah
-
-
-def deborah(tau2_s: float, r_mm: ArrayLike, rdot_mm_s: ArrayLike) -> NDArray[np.float64] | float:
-    """Deborah number ``De = tau2 / (R / Rdot)``.
-
-    Parameters
-    ----------
-    tau2_s : float
-        Slow Prony relaxation time (Table 2's tau2), s.
-    r_mm : array_like
-        Bubble radius, mm (> 0).
-    rdot_mm_s : array_like
-        Radial velocity, mm/s.
-
-    Returns
-    -------
-    float or ndarray
-        De (dimensionless); a float for scalar input.
-
-    Notes
-    -----
-    As defined in the paper's results (Fig. 6). The workflow evaluates R and Rdot from
-    the growth law at the AR turn (E gels) or where AR becomes constant (VE gels).
-    """
-    if not np.isfinite(tau2_s) or tau2_s <= 0:
-        raise ValueError(f"tau2_s must be finite and > 0, got {tau2_s}")
-    r = np.asarray(r_mm, dtype=float)
-    v = np.asarray(rdot_mm_s, dtype=float)
-    if np.any(r <= 0):
-        raise ValueError("r_mm must be > 0")
-    de = tau2_s * v / r
-    return float(de) if de.ndim == 0 else de
-
-
-# --------------------------------------------------------------------------- R_min
-
-
-def _root_from_omega(omega: float, ratio: float, c_over_a: float) -> float:
-    """x = exp(omega - c/a) = (-b/a) / omega, whichever form is accurate.
-
-    For |omega| > 1 the quotient avoids the cancellation of omega against a large c/a;
-    for |omega| <= 1 (omega may underflow to 0) the exponential has no cancellation.
-    """
-    if abs(omega) > 1.0:
-        return ratio / omega
-    return float(np.exp(omega - c_over_a))
-
-
-def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
-    """Positive real root x of ``a x ln x + c x + b = 0`` through the Wright omega function.
-
-    Parameters
-    ----------
-    a, b, c : float
-        Coefficients; ``a != 0``.
-    branch : {0, -1}, optional
-        Lambert-W branch when two real roots exist (only if ``-b/a < 0``); 0 gives the
-        larger root. Ignored when the root is unique.
-
-    Returns
-    -------
-    float
-        The root; NaN when no real root exists (``-b/a < 0`` and
-        ``-(b/a) exp(c/a) < -1/e``) or it overflows.
-
-    Notes
-    -----
-    With x = e^y: ``e^y (a y + c) = -b``. Put z = y + c/a: ``z e^z = -(b/a) e^{c/a}``, so
-    ``z = W(-(b/a) e^{c/a}) = omega(ln(-b/a) + c/a)`` and ``x = exp(omega - c/a)``, which
-    is eq. 2, ``R_min/R0 = exp(W(log(-B/A) + C/A)) / exp(C/A)``, W there being the Wright
-    omega ``omega(z) = W(e^z)``. Working with omega of ln(...) avoids overflowing
-    ``e^{c/a}``. Since ``omega + ln(omega) = z`` exactly, ``omega - c/a = ln(-b/a) -
-    ln(omega)``, i.e. ``x = (-b/a) / omega`` too; that form is evaluated for |omega| > 1,
-    because ``exp(omega - c/a)`` loses digits to cancellation when c/a is large, and the
-    exponential form otherwise (omega may underflow to 0).
-    For ``-b/a > 0`` the argument of W is positive and the principal branch is the only
-    real one, so the root is unique. For ``-b/a < 0``, ``ln(-b/a) = ln|b/a| +- i pi``;
-    ``omega(z + i pi)`` and ``omega(z - i pi)`` are then W_0 and W_-1 of the negative
-    argument (which sign gives which is a convention of the implementation, so the two are
-    told apart by value, W_0 >= -1), real iff the argument is >= -1/e.
-    For b = 0: x = exp(-c/a).
-    """
-    if not np.isfinite(a) or a == 0 or not np.isfinite(b) or not np.isfinite(c):
-        raise ValueError(f"need finite a != 0, b, c; got a={a}, b={b}, c={c}")
-    if branch not in (0, -1):
-        raise ValueError(f"branch must be 0 or -1, got {branch}")
-    ratio = -b / a
-    ca = c / a
-    with np.errstate(over="ignore"):
-        if ratio == 0:
-            x = float(np.exp(-ca))
-        elif ratio > 0:
-            x = _root_from_omega(float(special.wrightomega(np.log(ratio) + ca)), ratio, ca)
-        else:
-            re = np.log(-ratio) + ca
-            if re > -1.0:  # argument of W below -1/e: complex roots only
-                return float("nan")
-            # Which side of the cut (+i pi or -i pi) scipy maps to W_0 is a convention of
-            # its implementation; W_0 >= -1 >= W_-1, so pick by value instead.
-            pair = [special.wrightomega(complex(re, sgn * np.pi)) for sgn in (1.0, -1.0)]
-            if any(abs(w.imag) > 1e-9 * max(1.0, abs(w.real)) for w in pair):
-                return float("nan")
-            reals = [w.real for w in pair]
-            x = _root_from_omega(max(reals) if branch == 0 else min(reals), ratio, ca)
-    return x if np.isfinite(x) and x > 0 else float("nan")
-
-
-def r_min_ratio(
-    *,
-    mu_pa: float,
-    density_kg_m3: float,
-    delta_p_pa: float,
-    surface_tension_n_m: float,
-    r0_m: float,
-    p_g0_pa: float = 101325.0,
-) -> float:
-    """Ratio ``R_min / R0`` of the minimum to the initial bubble radius (eq. 2).
-
-    Parameters
-    ----------
-    mu_pa : float
-        Shear modulus ``mu = 2 C10``, Pa (>= 0).
-    density_kg_m3 : float
-        Gel density, kg/m^3 (> 0).
-    delta_p_pa : float
-        Driving pressure difference across the bubble wall, Pa. The paper does not
-        define it; the workflow passes the measured critical (gauge) pressure Pc, the
-        pressure difference between bubble and far field when the bubble collapses.
-    surface_tension_n_m : float
-        Surface tension, N/m (>= 0).
-    r0_m : float
-        Initial radius R0, m (> 0), e.g. the fitted growth-law R0.
-    p_g0_pa : float, optional
-        Initial gas pressure in the bubble, Pa absolute (> 0). Default: atmospheric,
-        101325 Pa, for a bubble of air injected from a line at ambient pressure.
-
-    Returns
-    -------
-    float
-        ``x = R_min / R0``, the root of ``A x ln x + C x + B = 0`` with ``A = p_G0/rho``,
-        ``B = -mu/rho``, ``C = 2 dp/(3 rho) + 2 S/(rho R0) + 2 mu/(3 rho)``. With these
-        signs (A > 0, -B/A >= 0) the root is real and unique (principal branch); NaN only
-        if it overflows.
-
-    Notes
-    -----
-    Eq. 2 via :func:`solve_x_log_x` (derivation there). The coefficients are the paper's
-    (after Gaudron et al., ref. 39); we solve the equation they define. In the mu -> 0
-    limit the root is ``exp(-C/A)``; the printed eq. 3, ``exp(A/C)``, contradicts eq. 2
-    and is not used.
-    """
-    checks = {
-        "mu_pa": (mu_pa, mu_pa >= 0),
-        "density_kg_m3": (density_kg_m3, density_kg_m3 > 0),
-        "surface_tension_n_m": (surface_tension_n_m, surface_tension_n_m >= 0),
-        "r0_m": (r0_m, r0_m > 0),
-        "p_g0_pa": (p_g0_pa, p_g0_pa > 0),
-        "delta_p_pa": (delta_p_pa, True),
-    }
-    for name, (value, good) in checks.items():
-        if not np.isfinite(value) or not good:
-            raise ValueError(f"{name} out of range: {value}")
-    a = p_g0_pa / density_kg_m3
-    b = -mu_pa / density_kg_m3
-    c = (
-        2.0 * delta_p_pa / (3.0 * density_kg_m3)
-        + 2.0 * surface_tension_n_m / (density_kg_m3 * r0_m)
-        + 2.0 * mu_pa / (3.0 * density_kg_m3)
-    )
-    return solve_x_log_x(a, b, c)
-
-
-def r_min_mm(
-    *,
-    r0_mm: float,
-    mu_pa: float,
-    density_kg_m3: float,
-    delta_p_pa: float,
-    surface_tension_n_m: float,
-    p_g0_pa: float = 101325.0,
-) -> float:
-    """Minimum bubble radius R_min (eq. 2), mm.
-
-    Parameters are those of :func:`r_min_ratio`, with the initial radius ``r0_mm`` in mm
-    (converted to m for the surface term).
-
-    Returns
-    -------
-    float
-        ``R0 * r_min_ratio(...)``, mm; NaN when eq. 2 has no real solution.
-    """
-    return r0_mm * r_min_ratio(
-        mu_pa=mu_pa,
-        density_kg_m3=density_kg_m3,
-        delta_p_pa=delta_p_pa,
-        surface_tension_n_m=surface_tension_n_m,
-        r0_m=r0_mm * 1e-3,
-        p_g0_pa=p_g0_pa,
-    )
