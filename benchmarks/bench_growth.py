@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from cavrheo import growth, synth
+from cavrheo import aspect_turn, growth, synth
 
 FRAME_MS = 1e3 / synth.FPS
 
@@ -55,7 +55,7 @@ def main() -> None:
                 t, r, ar = _draw(truth, rng, args.r_noise, ar_noise)
                 start = time.process_time()
                 fit = growth.fit_growth(t, r)
-                turn = growth.ar_turn(t, ar)
+                turn = aspect_turn.ar_turn(t, ar)
                 t_gvg = growth.gvg_min_ms(fit.r0_mm, fit.r1_mm, fit.tau_ms)
                 cpu += time.process_time() - start
                 rows.append(

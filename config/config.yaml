@@ -99,6 +99,13 @@ kinetics:
   min_points: 8
   # Allow the Richards law where the information criterion asks for it.
   allow_richards: true
+  # Estimator of the AR minimum's time: split_cubic (a parabola or cubic each side of the
+  # vertex, adaptive window), local_cubic, spline (GCV smoothing spline) or
+  # piecewise_parabola (the former model). See docs/notes/kinetics.md for their accuracy.
+  ar_turn_method: split_cubic
+  # A fall or rise of AR counts when it exceeds this many standard errors (dimensionless;
+  # the noise is measured per sample).
+  ar_turn_k_sigma: 3.0
 
 # Rayleigh-Plesset terms and the minimum radius (eq. 2).
 rayleigh_plesset:

@@ -3,7 +3,8 @@
 import numpy as np
 import pandas as pd
 
-from cavrheo.growth import ar_turn, fit_growth, gvg_from_data, gvg_min_ms
+from cavrheo.aspect_turn import ar_turn
+from cavrheo.growth import fit_growth, gvg_from_data, gvg_min_ms
 from cavrheo.io import open_log, read_json, write_json
 from cavrheo.window import growth_frames, sample_growth_window
 
@@ -39,7 +40,7 @@ else:
         meta.update(status="flagged", reason=f"growth fit: {fit.reason}")
     if np.isfinite(fit.tau_ms):
         meta["t_gvg_min_ms"] = gvg_min_ms(fit.r0_mm, fit.r1_mm, fit.tau_ms, nu=fit.nu or 1.0)
-    turn = ar_turn(t_s, ar)
+    turn = ar_turn(t_s, ar, method=options["ar_turn_method"], k_sigma=options["ar_turn_k_sigma"])
     meta.update(
         ar_turn_kind=turn.kind,
         t_ar_turn_ms=turn.t_ms,

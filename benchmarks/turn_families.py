@@ -1,0 +1,158 @@
+"""AR-curve families the demo generator does not make, with their true turn (kind, time).
+
+Each family draws a noiseless curve on a 240 fps frame grid over a growth window of
+24-77 frames (the demo's E and VE windows), in the demo's AR ranges (AR(0) 1.25-1.35,
+minimum 1.03-1.08, AR(T) 1.30-1.50; turn at 0.25-0.65 T). The true time of a minimum is
+the argmin of the noiseless curve on a 1/1000-frame grid (drifts move it); of a plateau,
+the time at which 95 % of the excess has decayed. ``draw`` adds Gaussian noise and, for
+the gap families, removes frames.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FPS = 240.0
+FRAME_MS = 1e3 / FPS
+
+MINIMUM_FAMILIES = (
+    "demo_parabola",
+    "log_parabola",
+    "asymmetric_power",
+    "cubic",
+    "drift_linear",
+    "drift_log",
+    "gaps_random",
+    "gaps_runs",
+    "outliers",
+)
+PLATEAU_FAMILIES = ("plateau_exp", "plateau_stretched", "plateau_gaps")
+NONE_FAMILIES = ("none_flat", "none_rise", "none_drift")
+FAMILIES = MINIMUM_FAMILIES + PLATEAU_FAMILIES + NONE_FAMILIES
+
+
+def _window(rng):
+    n = int(rng.integers(24, 78))
+    return np.arange(n) / FPS * 1e3, n  # ms
+
+
+def _ends(rng):
+    return rng.uniform(1.25, 1.35), rng.uniform(1.03, 1.08), rng.uniform(1.30, 1.50)
+
+
+def _argmin_time(fun, t_end_ms):
+    grid = np.linspace(0.0, t_end_ms, int(t_end_ms / FRAME_MS * 1000) + 1)
+    return float(grid[np.argmin(fun(grid))])
+
+
+def _minimum_curve(family, rng):
+    t, n = _window(rng)
+    big_t = t[-1]
+    a0, m, a_end = _ends(rng)
+    tm = rng.uniform(0.25, 0.65) * big_t
+    base = family
+    if family in ("log_parabola", "drift_log"):
+        tm = rng.uniform(0.25, 0.5) * big_t  # later, the log-time rise is within the noise
+    if family in ("drift_linear", "gaps_random", "gaps_runs", "outliers"):
+        base = rng.choice(["demo_parabola", "log_parabola", "asymmetric_power", "cubic"])
+    if family == "drift_log":
+        base = "log_parabola"
+    if base == "demo_parabola":
+
+        def fun(x):
+            return np.where(
+                x <= tm,
+                m + (a0 - m) * (1 - x / tm) ** 2,
+                m + (a_end - m) * ((x - tm) / (big_t - tm)) ** 2,
+            )
+
+    elif base == "log_parabola":
+        # one parabola in log(t + off): log time counted from an origin before onset
+        off = tm * rng.uniform(0.3, 1.0)
+        c = (a0 - m) / np.log(off / (tm + off)) ** 2
+
+        def fun(x):
+            return m + c * np.log((x + off) / (tm + off)) ** 2
+
+    elif base == "asymmetric_power":
+        p1, p2 = rng.uniform(1.6, 2.6, 2)
+
+        def fun(x):
+            pre = m + (a0 - m) * np.clip((tm - x) / tm, 0, None) ** p1
+            post = m + (a_end - m) * np.clip((x - tm) / (big_t - tm), 0, None) ** p2
+            return np.where(x <= tm, pre, post)
+
+    else:  # cubic: a d^2 + b d^3, the other stationary point outside the window
+        d_end = max(tm, big_t - tm)
+        a = (a0 - m) / tm**2
+        b = rng.uniform(-0.6, 0.6) * a / d_end
+
+        def fun(x):
+            d = x - tm
+            return m + a * d**2 + b * d**3
+
+    curve = fun
+    if family == "drift_linear":
+        slope = rng.choice([-1, 1]) * rng.uniform(0.02, 0.06) / big_t
+
+        def curve(x):
+            return fun(x) + slope * x
+
+    elif family == "drift_log":
+        amp = rng.choice([-1, 1]) * rng.uniform(0.02, 0.06)
+
+        def curve(x):
+            return fun(x) + amp * np.log1p(x / big_t * 9.0) / np.log(10.0)
+
+    return t, curve(t), _argmin_time(curve, big_t)
+
+
+def _plateau_curve(family, rng):
+    t, n = _window(rng)
+    big_t = t[-1]
+    a_inf = rng.uniform(1.02, 1.05)
+    a0 = rng.uniform(1.20, 1.30)
+    t95 = rng.uniform(0.2, 0.5) * big_t
+    if family == "plateau_stretched":
+        beta = rng.uniform(0.6, 1.5)
+        tau = t95 / np.log(20.0) ** (1.0 / beta)
+        y = a_inf + (a0 - a_inf) * np.exp(-((t / tau) ** beta))
+    else:
+        y = a_inf + (a0 - a_inf) * np.exp(-t / (t95 / np.log(20.0)))
+    return t, y, t95
+
+
+def curve(family: str, rng: np.random.Generator):
+    """(t_ms, noiseless AR, true kind, true turn time ms or NaN)."""
+    if family in MINIMUM_FAMILIES:
+        t, y, tt = _minimum_curve(family, rng)
+        return t, y, "minimum", tt
+    if family in PLATEAU_FAMILIES:
+        t, y, tt = _plateau_curve(family, rng)
+        return t, y, "plateau", tt
+    t, n = _window(rng)
+    if family == "none_flat":
+        y = np.full(n, rng.uniform(1.03, 1.3))
+    elif family == "none_rise":
+        y = 1.05 + rng.uniform(0.1, 0.3) * (t / t[-1]) ** rng.uniform(1.0, 2.5)
+    else:  # a slow drift only, within a few noise sd over the window
+        y = 1.1 + rng.uniform(-0.004, 0.004) * t / t[-1]
+    return t, y, "none", float("nan")
+
+
+def draw(family: str, rng: np.random.Generator, noise: float):
+    """Noisy draw: (t_s, ar, true kind, true turn ms); gaps and outliers per family."""
+    t, y, kind, tt = curve(family, rng)
+    obs = y + rng.normal(0.0, noise, t.size)
+    keep = np.ones(t.size, bool)
+    if family in ("gaps_random", "plateau_gaps"):
+        keep[1:-1] = rng.random(t.size - 2) > 0.15
+    elif family == "gaps_runs":
+        for _ in range(int(rng.integers(1, 3))):
+            length = int(rng.integers(2, 6))
+            start = int(rng.integers(1, t.size - length - 1))
+            keep[start : start + length] = False
+    elif family == "outliers":
+        idx = rng.choice(np.arange(1, t.size - 1), 2, replace=False)
+        obs[idx] += rng.choice([-1.0, 1.0], 2) * rng.uniform(0.05, 0.08, 2)
+    return t[keep] * 1e-3, obs[keep], kind, tt

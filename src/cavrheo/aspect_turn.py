@@ -1,0 +1,619 @@
+"""The aspect-ratio turn of a growing bubble: a minimum (E gels), a plateau (VE gels) or none.
+
+Conventions
+-----------
+Time is growth time (t = 0 at onset), passed in s; every ``_ms`` output is on that clock.
+The frames need not be evenly spaced: undetected frames are simply absent.
+
+Smoother.  AR(t) is smoothed by a cubic smoothing spline
+(``scipy.interpolate.make_smoothing_spline``, time in frame units) whose penalty ``lam``
+is chosen by generalised cross-validation. The spline is a linear smoother, fitted values
+``S y`` with ``S = (I + lam K)^-1``: one fit of the identity at ``lam = 1`` gives ``K``,
+whose eigen-decomposition gives GCV(lam) in closed form on a grid of 121 values. A fit of
+``[y, I]`` at the chosen ``lam`` gives the curve and, for any time, the weights of the
+curve and its derivative on the data; every standard error below comes from those weights
+(``se = sigma ||w||``). Outliers (segmentation glitches): frames whose residual exceeds
+``outlier_k`` (4) times its own sd ``sigma sqrt([(I-S)(I-S)^T]_ii)``, with sigma from the
+MAD, are dropped and the spline refitted (up to 3 rounds). Noise: unless ``noise_ar`` is
+given, ``sigma^2 = RSS / tr((I-S)^T (I-S))`` on the kept frames.
+
+Kind: a test against the measured noise, no curve family assumed.  With ``t_low`` the
+lowest point of the spline (an interior root of its derivative, or an end):
+
+* "minimum" when ``t_low`` is interior, with at least ``min_side_points`` (3) frames on
+  each side, and both the fall from the first frame, ``g(t_first) - g(t_low)``, and the
+  rise to the last, ``g(t_last) - g(t_low)``, exceed ``k_sigma`` (3) of their standard
+  errors;
+* otherwise "plateau" when the fall from the first frame to the lowest point exceeds
+  ``k_sigma`` standard errors (AR decreases and then stays: no significant rise after);
+* otherwise "none" (``ok=False``): a rise only, or no change beyond the noise.
+
+Turn time of a minimum (sub-frame), by ``method``:
+
+* ``"local_cubic"`` (default): a cubic fitted to the frames within ``h`` frames of the
+  spline's minimum; the turn is the root of its derivative, recentred twice. The
+  half-width ``h`` is chosen per curve by the intersection-of-confidence-intervals rule
+  (Goldenshluger and Nemirovski 1997; Katkovnik 1999): the largest ``h`` for which the
+  vertex intervals ``t(h') +- ici_z se(h')`` of all ``h' <= h`` still overlap, i.e. the
+  window grows until the bias of the local cubic shows against its noise. A cubic (not a
+  quadratic) because an asymmetric minimum biases a local quadratic's vertex by about
+  ``0.3 h^2 f'''/f''`` (the t^3 term leaks into the slope), the reason the piecewise
+  parabola was early on log-time curves.
+* ``"spline"``: the minimum of the smoothing spline itself.
+* ``"piecewise_parabola"``: the former model, a parabola each side of a vertex with zero
+  slope there (exactly the demo generator's E shape); kept for comparison.
+
+Its standard error is the delta method on the estimator's linear weights:
+``se = sigma ||w'|| / g''`` with ``w'`` the weights of the derivative at the turn.
+
+Turn time of a plateau.  Defined by the VE convention "when AR reached a constant value":
+the time at which 95 % of the excess has decayed, from a robust fit of
+``AR_inf + dAR exp(-t/tau_AR)`` (``t = tau_AR ln 20``, ``ar_at_turn = AR_inf + dAR/20``,
+se from its Jacobian). The exponential is fitted only to time the plateau once the test
+above has found one. A plateau whose 95 % time lies beyond the last frame is reported
+with ``ok=False``.
+
+Accuracy (``benchmarks/bench_turn.py``, curve families the demo does not make, errors in
+frames) is in ``docs/notes/kinetics.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import optimize
+
+from cavrheo.growth import _aicc, _as_series, _covariance, _mad_sd, _smooth, noise_sd
+
+__all__ = ["ARTurn", "TURN_METHODS", "ar_turn"]
+
+TURN_METHODS = ("split_cubic", "local_cubic", "spline", "piecewise_parabola")
+# GCV grid for the spline penalty, time in frames (lam in frames^3).
+_LAM_GRID = np.logspace(-3.0, 9.0, 121)
+
+
+@dataclass(frozen=True)
+class ARTurn:
+    """Result of :func:`ar_turn`.
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+        False (with the reason) for kind "none" and for a plateau not reached in the window.
+    kind : str
+        "minimum" (E-like), "plateau" (VE-like) or "none".
+    t_ms : float
+        Turn time on the growth clock, ms (NaN for "none").
+    ar_at_turn : float
+        Aspect ratio at the turn (from the estimator's curve).
+    t_se_ms : float
+        Standard error of ``t_ms``, ms (noise only; a smoothing bias is not included).
+    noise_sd : float
+        Per-frame AR noise sd used by the test.
+    method : str
+        Estimator of a minimum's time (see the module docstring).
+    fall, rise : float
+        Smoothed AR fall from the first frame to the lowest point, rise from it to the last.
+    fall_z, rise_z : float
+        Least-squares slope of the frames before / after the lowest point over its
+        standard error (the kind test; negated for the fall).
+    decay : float
+        Decay of the fitted exponential over the window (plateau only).
+    n_outliers : int
+        Frames dropped as outliers.
+    """
+
+    ok: bool
+    reason: str
+    kind: str = "none"
+    t_ms: float = float("nan")
+    ar_at_turn: float = float("nan")
+    t_se_ms: float = float("nan")
+    noise_sd: float = float("nan")
+    method: str = ""
+    fall: float = float("nan")
+    rise: float = float("nan")
+    fall_z: float = float("nan")
+    rise_z: float = float("nan")
+    decay: float = float("nan")
+    n_outliers: int = 0
+
+
+# --------------------------------------------------------------------------- smoother
+
+
+@dataclass(frozen=True)
+class _Smooth:
+    """GCV smoothing spline of y(u), u in frames, with the weights of every evaluation."""
+
+    u: NDArray
+    y: NDArray
+    spline: object  # BSpline with n + 1 columns: [fit of y, fits of the unit vectors]
+    hat: NDArray
+    sigma: float
+
+    def value(self, u: float) -> tuple[float, NDArray]:
+        v = self.spline(u)
+        return float(v[0]), v[1:]
+
+    def deriv(self, u: float, order: int = 1) -> tuple[float, NDArray]:
+        v = self.spline.derivative(order)(u)
+        return float(v[0]), v[1:]
+
+
+def _gcv_lam(u: NDArray, y: NDArray) -> float:
+    """Penalty minimising GCV, from the eigenvalues of the spline's penalty in data space."""
+    from scipy.interpolate import make_smoothing_spline
+
+    n = u.size
+    s1 = make_smoothing_spline(u, np.eye(n), lam=1.0)(u)
+    k = np.linalg.inv(s1) - np.eye(n)
+    d, vec = np.linalg.eigh(0.5 * (k + k.T))
+    d = np.clip(d, 0.0, None)
+    z2 = (vec.T @ y) ** 2
+    s = 1.0 / (1.0 + _LAM_GRID[:, None] * d[None, :])
+    rss = ((1.0 - s) ** 2 * z2[None, :]).sum(axis=1)
+    dof = n - s.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gcv = np.where(dof > 0.5, n * rss / dof**2, np.inf)
+    return float(_LAM_GRID[int(np.argmin(gcv))])
+
+
+def _fit_smooth(u: NDArray, y: NDArray) -> tuple[object, NDArray]:
+    from scipy.interpolate import make_smoothing_spline
+
+    lam = _gcv_lam(u, y)
+    spline = make_smoothing_spline(u, np.column_stack([y, np.eye(u.size)]), lam=lam)
+    return spline, spline(u)[:, 1:]
+
+
+def _spike_mask(z: NDArray, limit: NDArray | float) -> NDArray:
+    """Isolated exceedances: |z| > limit, the largest among its neighbours, and no
+    neighbour beyond the limit with the same sign (a run of those is a curve a smoother
+    has not followed, e.g. a steep onset, not a set of glitches)."""
+    big = np.abs(z) > limit
+    left, right = np.r_[0.0, z[:-1]], np.r_[z[1:], 0.0]
+    big_l, big_r = np.r_[False, big[:-1]], np.r_[big[1:], False]
+    peak = (np.abs(z) >= np.abs(left)) & (np.abs(z) >= np.abs(right))
+    run = (big_l & (left * z > 0)) | (big_r & (right * z > 0))
+    return big & peak & ~run
+
+
+def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
+    """Glitch frames found before any smoothing: far from the 5-frame running median.
+
+    Glitches pull a GCV spline towards themselves (and make it choose a rougher curve), so
+    the first screen uses a median, which they cannot move. The noise is the robust
+    Savitzky-Golay estimate (:func:`cavrheo.growth.noise_sd`); the difference from a
+    median of 5 has ~1.15 sd (``sqrt(1 + pi / (2 * 5))``).
+    """
+    from scipy import ndimage
+
+    sigma0 = noise_ar if noise_ar is not None else noise_sd(y)
+    if y.size < 7 or not np.isfinite(sigma0) or sigma0 <= 0:
+        return np.zeros(y.size, bool)
+    spikes = np.zeros(y.size, bool)
+    for _ in range(3):  # a glitch next to another moves the median: look again without it
+        idx = np.flatnonzero(~spikes)
+        d = y[idx] - ndimage.median_filter(y[idx], size=5, mode="mirror")
+        found = _spike_mask(d, outlier_k * 1.15 * sigma0)
+        found[[0, -1]] = False  # a steep end is far from its median; the spline judges it
+        if not found.any():
+            break
+        spikes[idx[found]] = True
+    return spikes
+
+
+def _robust_smooth(
+    u: NDArray, y: NDArray, noise_ar: float | None, outlier_k: float
+) -> tuple[_Smooth, NDArray]:
+    """GCV spline with outlier frames removed; returns the smoother and the kept mask."""
+    keep = ~_spikes(y, noise_ar, outlier_k)
+    for _ in range(3):
+        spline, hat = _fit_smooth(u[keep], y[keep])
+        resid = y[keep] - hat @ y[keep]
+        m = np.eye(hat.shape[0]) - hat
+        v = np.sqrt(np.clip(np.einsum("ij,ij->i", m, m), 1e-12, None))
+        scale = noise_ar if noise_ar is not None else _mad_sd(resid / v)
+        # A glitch is a spike: the largest |residual| among its neighbours, which the
+        # spline's pull leaves with the opposite sign. A run of same-sign large residuals
+        # is a curve the spline has not followed (a steep onset), not a set of outliers.
+        bad = _spike_mask(resid / v, outlier_k * scale)
+        if not bad.any() or keep.sum() - bad.sum() < 6:
+            break
+        idx = np.flatnonzero(keep)
+        keep[idx[bad]] = False
+    if noise_ar is not None:
+        sigma = float(noise_ar)
+    else:
+        sigma = float(np.sqrt((resid @ resid) / max(np.trace(m.T @ m), 1.0)))
+    return _Smooth(u[keep], y[keep], spline, hat, max(sigma, 1e-9)), keep
+
+
+def _spline_minimum(sm: _Smooth) -> float | None:
+    """Lowest interior local minimum of the spline (frames), or None."""
+    from scipy.interpolate import BSpline, PPoly
+
+    sp = sm.spline
+    curve = BSpline(sp.t, sp.c[:, 0], sp.k)
+    roots = PPoly.from_spline(curve.derivative()).roots(extrapolate=False)
+    roots = roots[(roots > sm.u[0]) & (roots < sm.u[-1])]
+    roots = roots[curve.derivative(2)(roots) > 0] if roots.size else roots
+    if not roots.size:
+        return None
+    return float(roots[np.argmin(curve(roots))])
+
+
+# --------------------------------------------------------------------------- minimum time
+
+
+def _cubic_vertex(x: NDArray, y: NDArray, sigma: float) -> tuple[float, float, float] | None:
+    """Vertex (x, se, value) of a least-squares cubic in x, the derivative root near 0."""
+    a = np.vander(x, 4, increasing=True)
+    try:
+        ata_inv = np.linalg.inv(a.T @ a)
+    except np.linalg.LinAlgError:
+        return None
+    b = ata_inv @ (a.T @ y)
+    roots = np.roots([3.0 * b[3], 2.0 * b[2], b[1]]) if b[3] != 0 else np.array([-b[1] / b[2]])
+    roots = np.real(roots[np.isreal(roots)])
+    roots = roots[(2.0 * b[2] + 6.0 * b[3] * roots > 0) & (roots >= x[0]) & (roots <= x[-1])]
+    if not roots.size:
+        return None
+    r = float(roots[np.argmin(np.abs(roots))])
+    curv = 2.0 * b[2] + 6.0 * b[3] * r
+    grad = np.array([0.0, 1.0, 2.0 * r, 3.0 * r**2]) / curv
+    se = sigma * float(np.sqrt(grad @ ata_inv @ grad))
+    return r, se, float(b @ r ** np.arange(4))
+
+
+def _local_cubic_minimum(sm: _Smooth, u0: float, ici_z: float) -> tuple[float, float, float] | None:
+    """Local-cubic vertex (u, se, value) with the window chosen by the ICI rule."""
+    u, y = sm.u, sm.y
+    best = None
+    for _ in range(3):
+        lo, hi, chosen = -np.inf, np.inf, None
+        for h in np.arange(3.0, u[-1] - u[0] + 1.0, 1.0):
+            sel = np.abs(u - u0) <= h + 1e-9
+            if sel.sum() < 7 or np.sum(u[sel] < u0) < 2 or np.sum(u[sel] > u0) < 2:
+                continue
+            fit = _cubic_vertex(u[sel] - u0, y[sel], sm.sigma)
+            if fit is None:
+                continue
+            t_h, se_h = u0 + fit[0], fit[1]
+            lo, hi = max(lo, t_h - ici_z * se_h), min(hi, t_h + ici_z * se_h)
+            if lo > hi:
+                break
+            chosen = (t_h, se_h, fit[2])
+        if chosen is None:
+            return best
+        best = chosen
+        if abs(chosen[0] - u0) < 1e-3:
+            break
+        u0 = chosen[0]
+    return best
+
+
+def _vpar(t: NDArray, m: float, p: float, q: float, tm: float) -> NDArray:
+    d2 = (t - tm) ** 2
+    return m + np.where(t < tm, p, q) * d2
+
+
+def _vpar_jac(t: NDArray, m: float, p: float, q: float, tm: float) -> NDArray:
+    before = t < tm
+    d = t - tm
+    return np.column_stack(
+        [
+            np.ones_like(t),
+            np.where(before, d**2, 0.0),
+            np.where(before, 0.0, d**2),
+            -2.0 * np.where(before, p, q) * d,
+        ]
+    )
+
+
+def _piecewise_parabola_minimum(t: NDArray, y: NDArray, sigma: float) -> tuple[float, float, float]:
+    """Piecewise parabola: grid over the vertex (non-negative LS), then LS on the inliers.
+
+    Returns (vertex, se, AR_min) in the units of t.
+    """
+    grid = np.arange(t[1], t[-2] + 1e-12, 0.25)  # quarter-frame vertex candidates
+    best_rss, best = np.inf, np.array([np.median(y), 0.0, 0.0, grid[0]])
+    for tm in grid:
+        d2 = (t - tm) ** 2
+        a = np.column_stack([np.ones_like(t), np.where(t < tm, d2, 0.0), np.where(t < tm, 0.0, d2)])
+        coef, rnorm = optimize.nnls(a, y)
+        if rnorm < best_rss:
+            best_rss, best = rnorm, np.append(coef, tm)
+    bounds = ([-np.inf, 0.0, 0.0, t[0]], [np.inf, np.inf, np.inf, t[-1]])
+    x = optimize.least_squares(
+        lambda x_: _vpar(t, *x_) - y,
+        best,
+        jac=lambda x_: _vpar_jac(t, *x_),
+        bounds=bounds,
+        x_scale="jac",
+    ).x
+    resid = y - _vpar(t, *x)
+    cov = _covariance(_vpar_jac(t, *x), resid)
+    se = float(np.sqrt(cov[3, 3])) if cov is not None and cov[3, 3] >= 0 else float("nan")
+    return float(x[3]), se, float(x[0])
+
+
+def _split_design(u: NDArray, tm: float, cubic_left: bool, cubic_right: bool) -> NDArray:
+    """Columns of a polynomial on each side of ``tm`` sharing the value and zero slope there."""
+    d = u - tm
+    left = d < 0
+    cols = [np.ones_like(u), left * d**2, ~left * d**2]
+    if cubic_left:
+        cols.append(left * d**3)
+    if cubic_right:
+        cols.append(~left * d**3)
+    return np.column_stack(cols)
+
+
+def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[bool, bool]):
+    """Vertex minimising the RSS profiled over it: (tm, rss, rss curvature, value)."""
+    grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.25)
+    if grid.size < 3:
+        return None
+    rss = np.empty(grid.size)
+    for i, tm in enumerate(grid):
+        a = _split_design(u, tm, *shape)
+        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+        r = y - a @ coef
+        rss[i] = r @ r
+    i = int(np.clip(np.argmin(rss), 1, grid.size - 2))
+    r0, r1, r2 = rss[i - 1 : i + 2]
+    curv = (r0 - 2.0 * r1 + r2) / 0.25**2
+    shift = 0.5 * (r0 - r2) / (r0 - 2.0 * r1 + r2) if curv > 0 else 0.0
+    tm = float(grid[i] + np.clip(shift, -1.0, 1.0) * 0.25)
+    a = _split_design(u, tm, *shape)
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    r = y - a @ coef
+    return tm, float(r @ r), float(curv), float(coef[0])
+
+
+_SHAPES = ((False, False), (True, False), (False, True), (True, True))
+
+
+def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
+    """Vertex of a split polynomial (a parabola or cubic each side) over an adaptive window.
+
+    Per side the cubic term is used only when AICc asks for it ("model no more than the
+    data need"). The window starts as the whole series; while the chosen fit's RSS exceeds
+    what the measured noise allows (``RSS / sigma^2 > dof + k_sigma sqrt(2 dof)``), the
+    longer side is cut by a fifth (keeping >= 4 frames a side): the far ends of a curve
+    that is not polynomial are left out rather than allowed to bend the vertex. se =
+    ``sigma sqrt(2 / RSS'')`` from the profile.
+    """
+    u, y, sigma = sm.u, sm.y, sm.sigma
+    lo, hi, center, best = u[0], u[-1], u_low, None
+    for _ in range(8):
+        sel = (u >= lo - 1e-9) & (u <= hi + 1e-9)
+        us, ys = u[sel], y[sel]
+        fits = []
+        for shape in _SHAPES:
+            fit = _split_profile(us, ys, center, shape)
+            if fit is None:
+                continue
+            k = 4 + sum(shape)  # value, two curvatures, cubic terms, vertex
+            fits.append((_aicc(fit[1], us.size, k), fit, k))
+        if not fits:
+            break
+        _, fit, k = min(fits, key=lambda f: f[0])
+        tm, rss, curv, value = fit
+        best = (tm, sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan"), value)
+        dof = us.size - k
+        if dof <= 0 or rss / sigma**2 <= dof + k_sigma * np.sqrt(2.0 * dof):
+            break
+        if tm - lo >= hi - tm and np.sum(us < tm) > 4:
+            lo = tm - 0.8 * (tm - lo)
+        elif np.sum(us > tm) > 4:
+            hi = tm + 0.8 * (hi - tm)
+        else:
+            break
+        center = tm
+    return best
+
+
+def _minimum_time(sm: _Smooth, u_low: float, method: str, ici_z: float, k_sigma: float):
+    """(u, se, value) of the minimum in frame units by ``method``."""
+    if method == "split_cubic":
+        fit = _split_minimum(sm, u_low, k_sigma)
+        if fit is not None:
+            return fit
+    if method == "piecewise_parabola":
+        return _piecewise_parabola_minimum(sm.u, sm.y, sm.sigma)
+    if method == "local_cubic":
+        fit = _local_cubic_minimum(sm, u_low, ici_z)
+        if fit is not None:
+            return fit
+    g, _ = sm.value(u_low)
+    g2, _ = sm.deriv(u_low, 2)
+    _, w1 = sm.deriv(u_low, 1)
+    return u_low, sm.sigma * float(np.linalg.norm(w1)) / g2 if g2 > 0 else float("nan"), g
+
+
+# --------------------------------------------------------------------------- plateau time
+
+
+def _decay(t: NDArray, x: NDArray) -> NDArray:
+    return x[0] + x[1] * np.exp(-t / x[2])
+
+
+def _decay_jac(t: NDArray, x: NDArray) -> NDArray:
+    e = np.exp(-t / x[2])
+    return np.column_stack([np.ones_like(t), e, x[1] * e * t / x[2] ** 2])
+
+
+def _plateau_time(t: NDArray, y: NDArray, sigma: float) -> tuple[float, float, float, float]:
+    """Exponential decay fit on the kept frames: (t95, se, AR at t95, decay), t in frames."""
+    window = t[-1] - t[0]
+    y_s = _smooth(y)
+    lower, upper = [-np.inf, -np.inf, 0.25], [np.inf, np.inf, 50.0 * window]
+    x0 = np.array([y_s[-1], y_s[0] - y_s[-1], np.clip(window / 3.0, 0.26, upper[2] / 1.01)])
+    x = optimize.least_squares(
+        lambda x_: _decay(t, x_) - y,
+        x0,
+        jac=lambda x_: _decay_jac(t, x_),
+        bounds=(lower, upper),
+        loss="soft_l1",
+        f_scale=sigma,
+        x_scale="jac",
+    ).x
+    # plain least squares on the frames within 4 sd of the robust fit (outliers out)
+    keep = np.abs(y - _decay(t, x)) <= 4.0 * sigma
+    t, y = t[keep], y[keep]
+    x = optimize.least_squares(
+        lambda x_: _decay(t, x_) - y, x, jac=lambda x_: _decay_jac(t, x_), bounds=(lower, upper)
+    ).x
+    cov = _covariance(_decay_jac(t, x), y - _decay(t, x))
+    se = float(np.sqrt(cov[2, 2])) if cov is not None and cov[2, 2] >= 0 else float("nan")
+    decay = float(x[1] * (np.exp(-t[0] / x[2]) - np.exp(-t[-1] / x[2])))
+    ln20 = float(np.log(20.0))
+    return x[2] * ln20, ln20 * se, float(x[0] + x[1] / 20.0), decay
+
+
+# --------------------------------------------------------------------------- entry point
+
+
+def _slope_z(u: NDArray, y: NDArray, sigma: float) -> float:
+    """Least-squares slope of y(u) over its standard error with the measured noise."""
+    if u.size < 3:
+        return 0.0
+    du = u - u.mean()
+    sxx = float(du @ du)
+    return float((du @ y) / sxx / (sigma / np.sqrt(sxx))) if sxx > 0 else 0.0
+
+
+def _kind_tests(sm: _Smooth, min_side_points: int, k_sigma: float) -> dict:
+    """Lowest point of the spline, the slopes either side of it, and the kind they imply.
+
+    The fall is tested by the least-squares slope of the frames before the lowest point,
+    the rise by that of the frames after it, each against its standard error from the
+    measured noise (``sigma / sqrt(sum (t - mean t)^2)``). Straight lines over whole
+    sides are tested rather than smoothed differences at the selected point, whose
+    selection makes the nominal standard error too small (on a plateau, the spline's
+    lowest point is the lowest of its wiggles).
+    """
+    u_first, u_last = float(sm.u[0]), float(sm.u[-1])
+    u_min = _spline_minimum(sm)
+    ends = {u_first: sm.value(u_first)[0], u_last: sm.value(u_last)[0]}
+    u_low = u_min if u_min is not None and sm.value(u_min)[0] < min(ends.values()) else None
+    if u_low is None:
+        u_low = min(ends, key=ends.get)
+    g_low = sm.value(u_low)[0]
+    before, after = sm.u < u_low, sm.u > u_low
+    fall_z = -_slope_z(sm.u[before], sm.y[before], sm.sigma)
+    rise_z = _slope_z(sm.u[after], sm.y[after], sm.sigma)
+    sides = min(int(before.sum()), int(after.sum()))
+    sig_fall, sig_rise = fall_z > k_sigma, rise_z > k_sigma
+    if u_first < u_low < u_last and sides >= min_side_points and sig_fall and sig_rise:
+        kind = "minimum"
+    elif sig_fall and not sig_rise:
+        kind = "plateau"
+    else:
+        kind = "none"
+    return {
+        "kind": kind,
+        "u_low": u_low,
+        "fall": ends[u_first] - g_low,
+        "rise": ends[u_last] - g_low,
+        "fall_z": fall_z,
+        "rise_z": rise_z,
+        "sig_rise": sig_rise,
+    }
+
+
+def ar_turn(
+    time_s: ArrayLike,
+    ar: ArrayLike,
+    *,
+    method: str = "split_cubic",
+    k_sigma: float = 3.0,
+    min_points: int = 10,
+    min_side_points: int = 3,
+    noise_ar: float | None = None,
+    outlier_k: float = 4.0,
+    ici_z: float = 2.0,
+) -> ARTurn:
+    """Find the aspect-ratio turn: a minimum (E gels) or the approach to a plateau (VE gels).
+
+    Parameters
+    ----------
+    time_s : array_like
+        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped; gaps
+        (undetected frames) are allowed.
+    ar : array_like
+        Aspect ratio major/minor (>= 1) of each frame.
+    method : {"local_cubic", "spline", "piecewise_parabola"}, optional
+        Estimator of a minimum's time.
+    k_sigma : float, optional
+        A fall or rise counts when it exceeds ``k_sigma`` of its standard error.
+    min_points : int, optional
+        Fewest finite frames accepted.
+    min_side_points : int, optional
+        Fewest frames required on each side of a minimum.
+    noise_ar : float, optional
+        Per-frame AR noise sd if known; measured from the data otherwise.
+    outlier_k : float, optional
+        Frames whose smoothing residual exceeds ``outlier_k`` of its sd are dropped.
+    ici_z : float, optional
+        Width, in standard errors, of the vertex intervals of the ICI window rule.
+
+    Returns
+    -------
+    ARTurn
+        Kind, turn time (ms, sub-frame), AR at the turn and the time's standard error.
+
+    Notes
+    -----
+    Smoother, test, estimators and conventions are in the module docstring. The turn is
+    what the paper's Table 3 calls the "bubble inflection time" (E gels) and the point
+    "when AR reached a constant value" (VE gels, Fig. 6).
+    """
+    if method not in TURN_METHODS:
+        raise ValueError(f"method must be one of {TURN_METHODS}, got {method!r}")
+    if min_points < 7:
+        raise ValueError(f"min_points must be >= 7 (a local cubic + noise), got {min_points}")
+    if noise_ar is not None and not (np.isfinite(noise_ar) and noise_ar > 0):
+        raise ValueError(f"noise_ar must be finite and > 0, got {noise_ar}")
+    t_s, y = _as_series(time_s, ar, "ar")
+    if y.size < min_points:
+        return ARTurn(False, f"too few frames with an aspect ratio ({y.size} < {min_points})")
+    frame_ms = float(np.min(np.diff(t_s))) * 1e3
+    u = (t_s * 1e3 - t_s[0] * 1e3) / frame_ms  # frames since the first one: conditioning
+    u0_ms = t_s[0] * 1e3
+    sm, keep = _robust_smooth(u, y, noise_ar, outlier_k)
+    tests = _kind_tests(sm, min_side_points, k_sigma)
+    common = {
+        "noise_sd": sm.sigma,
+        "method": method,
+        "n_outliers": int((~keep).sum()),
+        **{k: float(tests[k]) for k in ("fall", "rise", "fall_z", "rise_z")},
+    }
+    if tests["kind"] == "minimum":
+        u_t, se, value = _minimum_time(sm, tests["u_low"], method, ici_z, k_sigma)
+        return ARTurn(True, "", "minimum", u0_ms + u_t * frame_ms, value, se * frame_ms, **common)
+    if tests["kind"] == "plateau":
+        u_t, se, value, decay = _plateau_time(sm.u, sm.y, sm.sigma)
+        t_ms = u0_ms + u_t * frame_ms
+        reason = ""
+        if u_t > sm.u[-1]:
+            reason = (
+                f"AR still changing at the last frame: 95 % of its decay at {t_ms:.1f} ms, "
+                f"window ends at {u0_ms + sm.u[-1] * frame_ms:.1f} ms"
+            )
+        return ARTurn(
+            not reason, reason, "plateau", t_ms, value, se * frame_ms, decay=decay, **common
+        )
+    if tests["sig_rise"]:
+        why = f"AR rises from onset without a minimum inside the window (rise {tests['rise']:.3g})"
+    else:
+        why = (
+            f"no significant AR change: fall {tests['fall']:.3g} (slope z {tests['fall_z']:.2g}), "
+            f"rise {tests['rise']:.3g} (slope z {tests['rise_z']:.2g}), k_sigma {k_sigma:g}"
+        )
+    return ARTurn(False, why, "none", **common)

@@ -1,0 +1,206 @@
+"""Recovery tests for cavrheo.aspect_turn: the AR turn on the demo's conventions and on
+curve families the demo does not make (log-time parabola, asymmetric and cubic minima,
+drifts, gaps), with known truth.
+
+Family truths: the time of a minimum is the argmin of the noiseless curve (found on a fine
+grid); of a plateau, the time at which 95 % of the excess has decayed.
+"""
+
+import numpy as np
+import pytest
+
+from cavrheo import aspect_turn
+
+FPS = 240.0
+FRAME_MS = 1e3 / FPS
+# Table 4 time constants (ms), E and VE gels, rates 500 ... 8000 ul/min: the window lengths.
+TABLE4_E_TAU = [27.58, 23.69, 26.66, 30.94, 32.93, 15.20]
+TABLE4_VE_TAU = [37.05, 67.83, 67.24, 56.20, 54.55, 79.93]
+
+# ----------------------------------------------------------------------------- AR turn
+
+# Table 3 E inflection times (ms) serve as the vertex times of the synthetic minimum.
+E_TURN_MS = [29.2, 43.1, 23.6, 44.4, 27.8, 20.8]
+
+
+def _ar_minimum(t, t_m, *, ar_min=1.15, a_pre=0.25, a_post=0.25):
+    T = t[-1]
+    return np.where(
+        t <= t_m,
+        ar_min + a_pre * (1 - t / t_m) ** 2,
+        ar_min + a_post * ((t - t_m) / (T - t_m)) ** 2,
+    )
+
+
+@pytest.mark.parametrize("noise", [0.005, 0.01])
+@pytest.mark.parametrize("i", range(6))
+def test_ar_turn_minimum(i, noise):
+    """E convention: vertex time within one frame, AR_min within 2 noise sd."""
+    rng = np.random.default_rng(200 + i)
+    tau = TABLE4_E_TAU[i]
+    t = np.arange(0.0, max(4 * tau, 100.0) * 1e-3, 1.0 / FPS)
+    t_m = E_TURN_MS[i] * 1e-3
+    drawn = rng.normal(0.0, noise, t.size)
+    ar = _ar_minimum(t, t_m) + drawn
+    ar[rng.choice(t.size, 2, replace=False)] += 0.08  # segmentation glitches
+    turn = aspect_turn.ar_turn(t, ar)
+    assert turn.ok, turn.reason
+    assert turn.kind == "minimum"
+    assert abs(turn.t_ms - E_TURN_MS[i]) < FRAME_MS
+    assert abs(turn.ar_at_turn - 1.15) < 2 * noise
+    assert 0 < turn.t_se_ms < FRAME_MS
+    # MAD of ~24-30 residuals has a relative sd of ~25 %: allow -40 % / +50 % around the
+    # sd of the noise actually drawn
+    assert 0.6 < turn.noise_sd / np.std(drawn) < 1.5
+
+
+@pytest.mark.parametrize("i", range(6))
+def test_ar_turn_plateau(i):
+    """VE convention: t = tau_AR ln 20 within one frame at noise 0.005."""
+    rng = np.random.default_rng(300 + i)
+    tau = TABLE4_VE_TAU[i]
+    t = np.arange(0.0, max(4 * tau, 100.0) * 1e-3, 1.0 / FPS)
+    tau_ar = 0.3 * tau * 1e-3
+    ar = 1.03 + 0.3 * np.exp(-t / tau_ar) + rng.normal(0.0, 0.005, t.size)
+    ar[rng.choice(t.size, 2, replace=False)] += 0.05
+    turn = aspect_turn.ar_turn(t, ar)
+    assert turn.ok, turn.reason
+    assert turn.kind == "plateau"
+    truth_ms = tau_ar * np.log(20.0) * 1e3
+    assert abs(turn.t_ms - truth_ms) < FRAME_MS
+    assert abs(turn.ar_at_turn - (1.03 + 0.3 / 20)) < 0.005
+
+
+def test_ar_turn_plateau_noisier_within_its_standard_error():
+    """At noise 0.01 the time of 95 % decay is ~3 tau_AR, so its sd can exceed a frame:
+    the rule must still name the kind, and its reported se must cover the error."""
+    errors = []
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        t = np.arange(0.0, 0.2, 1.0 / FPS)
+        ar = 1.02 + 0.25 * np.exp(-t / 0.015) + rng.normal(0.0, 0.01, t.size)
+        turn = aspect_turn.ar_turn(t, ar)
+        assert turn.kind == "plateau"
+        errors.append((turn.t_ms - 15.0 * np.log(20.0)) / turn.t_se_ms)
+    # standardized errors ~ N(0, 1): their rms within [0.5, 1.6] for 12 draws (chi2 99 %)
+    rms = float(np.sqrt(np.mean(np.square(errors))))
+    assert 0.5 < rms < 1.6
+
+
+def test_ar_turn_none_for_flat_series():
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 0.1, 1.0 / FPS)
+    turn = aspect_turn.ar_turn(t, 1.1 + rng.normal(0.0, 0.01, t.size))
+    assert turn.kind == "none" and not turn.ok
+    assert np.isnan(turn.t_ms)
+
+
+def test_ar_turn_rise_only_is_not_a_minimum():
+    rng = np.random.default_rng(12)
+    t = np.arange(0.0, 0.1, 1.0 / FPS)
+    ar = 1.05 + 3.0 * t**2 / 0.01 + rng.normal(0.0, 0.005, t.size)
+    turn = aspect_turn.ar_turn(t, ar)
+    assert turn.kind == "none" and "rises" in turn.reason
+
+
+def test_ar_turn_too_few_frames():
+    turn = aspect_turn.ar_turn(np.arange(5) / FPS, np.ones(5))
+    assert not turn.ok and "too few" in turn.reason
+
+
+def test_ar_turn_bad_method():
+    with pytest.raises(ValueError, match="method"):
+        aspect_turn.ar_turn(np.arange(20) / FPS, np.ones(20), method="vertex")
+
+
+# ----------------------------------------------------------------------------- families
+
+
+def _grid_argmin(fun, t_end_s):
+    grid = np.linspace(0.0, t_end_s, 200001)
+    return float(grid[np.argmin(fun(grid))]) * 1e3
+
+
+def _log_parabola(t_end, tm, off, ar0=1.3, m=1.05):
+    c = (ar0 - m) / np.log(off / (tm + off)) ** 2
+    return lambda x: m + c * np.log((x + off) / (tm + off)) ** 2
+
+
+def _asymmetric(t_end, tm, p1, p2, ar0=1.3, m=1.05, ar_end=1.4):
+    def fun(x):
+        pre = m + (ar0 - m) * np.clip((tm - x) / tm, 0, None) ** p1
+        post = m + (ar_end - m) * np.clip((x - tm) / (t_end - tm), 0, None) ** p2
+        return np.where(x <= tm, pre, post)
+
+    return fun
+
+
+def _cubic(t_end, tm, b_rel, ar0=1.3, m=1.05):
+    a = (ar0 - m) / tm**2
+    b = b_rel * a / max(tm, t_end - tm)
+    return lambda x: m + a * (x - tm) ** 2 + b * (x - tm) ** 3
+
+
+def _family_curve(name, rng):
+    t_end = rng.uniform(0.1, 0.3)
+    tm = rng.uniform(0.3, 0.5) * t_end
+    if name == "log_parabola":
+        fun = _log_parabola(t_end, tm, tm * rng.uniform(0.3, 1.0))
+    elif name == "asymmetric":
+        fun = _asymmetric(t_end, tm, *rng.uniform(1.7, 2.5, 2))
+    elif name == "cubic":
+        fun = _cubic(t_end, tm, rng.uniform(-0.6, 0.6))
+    else:  # a linear drift on an asymmetric minimum
+        base = _asymmetric(t_end, tm, *rng.uniform(1.7, 2.5, 2))
+        slope = rng.choice([-1, 1]) * rng.uniform(0.02, 0.05) / t_end
+
+        def fun(x):
+            return base(x) + slope * x
+
+    return np.arange(0.0, t_end, 1.0 / FPS), fun, _grid_argmin(fun, t_end)
+
+
+@pytest.mark.parametrize("name", ["log_parabola", "asymmetric", "cubic", "drift"])
+def test_ar_turn_minimum_families(name):
+    """Bias <= 0.5 frame and p95 <= 1 frame at AR noise 0.003, with random gaps."""
+    errors = []
+    for seed in range(12):
+        rng = np.random.default_rng([seed, 41])
+        t, fun, truth_ms = _family_curve(name, rng)
+        ar = fun(t) + rng.normal(0.0, 0.003, t.size)
+        keep = rng.random(t.size) > (0.1 if seed % 2 else 0.0)  # gaps in half the draws
+        turn = aspect_turn.ar_turn(t[keep], ar[keep])
+        assert turn.kind == "minimum", (seed, turn.reason)
+        errors.append((turn.t_ms - truth_ms) / FRAME_MS)
+    errors = np.array(errors)
+    assert abs(np.median(errors)) <= 0.5, errors
+    assert np.percentile(np.abs(errors), 95) <= 1.0, errors
+
+
+def test_ar_turn_old_model_was_biased_on_log_time():
+    """The piecewise parabola (the former model) misses a log-time minimum by frames."""
+    errors = []
+    for seed in range(6):
+        rng = np.random.default_rng([seed, 41])
+        t, fun, truth_ms = _family_curve("log_parabola", rng)
+        ar = fun(t) + rng.normal(0.0, 0.003, t.size)
+        turn = aspect_turn.ar_turn(t, ar, method="piecewise_parabola")
+        errors.append((turn.t_ms - truth_ms) / FRAME_MS)
+    assert np.median(np.abs(errors)) > 1.0
+
+
+@pytest.mark.parametrize("noise", [0.002, 0.01])
+def test_ar_turn_kind_on_gappy_plateau_and_none(noise):
+    """Plateau (stretched exponential, runs of missing frames) and flat/drift stay right."""
+    for seed in range(4):
+        rng = np.random.default_rng([seed, 43])
+        t = np.arange(0.0, 0.2, 1.0 / FPS)
+        keep = np.ones(t.size, bool)
+        start = int(rng.integers(5, t.size - 10))
+        keep[start : start + 4] = False
+        beta = rng.uniform(0.7, 1.3)
+        plateau = 1.03 + 0.22 * np.exp(-((t / 0.02) ** beta)) + rng.normal(0, noise, t.size)
+        turn = aspect_turn.ar_turn(t[keep], plateau[keep])
+        assert turn.kind == "plateau", (seed, turn.reason)
+        flat = 1.1 + 0.002 * t / t[-1] + rng.normal(0, noise, t.size)
+        assert aspect_turn.ar_turn(t[keep], flat[keep]).kind == "none"
