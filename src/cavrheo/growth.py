@@ -1,4 +1,4 @@
-"""Bubble-growth kinetics: growth-law fits, the aspect-ratio turn and GVG.
+"""Bubble-growth kinetics: growth-law fits and the growth velocity gradient (GVG).
 
 Conventions
 -----------
@@ -35,40 +35,7 @@ than ``min_window_tau`` (1.5) time constants or the upper half-width of tau's 95
 interval exceeds ``max_tau_rel_ci`` (50 %) of tau (the plateau is not reached, so tau is
 not determined), or when a parameter sits on a bound.
 
-AR turn.  Two models are fitted robustly to the aspect-ratio series:
-
-* "minimum" (E gels): a parabola on each side of a vertex ``t_m``, continuous with zero
-  slope there, ``AR = AR_min + p (t - t_m)^2`` before and ``AR_min + q (t - t_m)^2``
-  after (p, q >= 0). This is exactly the synthetic truth
-  ``AR_min + a_pre (1 - t/t_m)^2`` / ``AR_min + a_post ((t - t_m)/(T - t_m))^2`` with
-  ``p = a_pre / t_m^2``, ``q = a_post / (T - t_m)^2``. Turn time = the fitted vertex
-  ``t_m`` (sub-frame), ``ar_at_turn = AR_min``.
-* "plateau" (VE gels): ``AR = AR_inf + dAR exp(-t/tau_AR)``. The turn is where AR has
-  become constant, defined as the time at which 95 % of the excess has decayed:
-  ``t = tau_AR ln 20``, ``ar_at_turn = AR_inf + dAR / 20``.
-
-Fitting: the vertex of the minimum model is first found on a quarter-frame grid
-(non-negative least squares for AR_min, p, q at each candidate), then both models are
-refined robustly (``soft_l1``) and refitted by plain least squares on the frames within 4
-sigma (outliers out; full efficiency for Gaussian noise). The turn time's standard error
-comes from the Jacobian of that last fit (for the plateau, ``ln 20`` x se of tau_AR).
-
-Rule: noise sd ``sigma`` starts from the MAD of Savitzky-Golay residuals and, unless
-``noise_ar`` is given, is re-estimated once from the MAD of the better model's residuals
-and both fits repeated with it. "minimum" when the fitted rise after the vertex and the
-fitted fall before it both exceed ``k_sigma`` x sigma (3 by default), at least
-``min_side_points`` (3) frames lie on each side, and the piecewise-parabola model has the
-lower AICc. Otherwise "plateau" when the fitted decay (a fall of AR) of the exponential
-model over the window exceeds ``k_sigma`` x sigma. Otherwise "none" (``ok=False``; an AR
-that only rises from onset is "none" too, with that reason). AICc of both models uses
-residuals truncated at 4 sigma so that a few outlier frames do not decide the comparison.
-A plateau whose 95 % time lies beyond the last frame is reported with ``ok=False`` (AR
-never became constant inside the window).
-
-Precision: both estimators are close to efficient (turn-time errors / reported se have an
-rms of 0.93-1.24 in ``benchmarks/bench_growth.py``). The 95 % time of an exponential
-decay is ~3 tau_AR, so with per-frame AR noise 0.01 and the demo's dAR ~ 0.15-0.3 its
-Cramer-Rao sd is 2-11 ms: one-frame accuracy for VE needs AR noise <~ 0.005.
+The aspect-ratio turn is in :mod:`cavrheo.aspect_turn`.
 
 GVG.  ``GVG = R Rddot + 1.5 Rdot^2`` (inertial side of eq. 14) in m^2/s^2. With eq. 12
 ``GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1))``, ``u = exp(-t/tau)``, whose minimum lies at
@@ -87,10 +54,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
 __all__ = [
-    "ARTurn",
     "GVGFromData",
     "GrowthFit",
-    "ar_turn",
     "fit_growth",
     "growth_accel_mm_s2",
     "growth_law_mm",
