@@ -61,6 +61,7 @@ def _run(curves: int, methods: list[str]) -> pd.DataFrame:
                         "kind_right": turn.kind == kind,
                         "error_frames": err,
                         "z": (turn.t_ms - truth_ms) / turn.t_se_ms,
+                        "se_frames": turn.t_se_ms / tf.FRAME_MS,
                         "cpu_ms": cpu * 1e3,
                     }
                 )
@@ -79,6 +80,8 @@ def _summarise(df: pd.DataFrame) -> pd.DataFrame:
                 "p95_abs_frames": np.percentile(e.abs(), 95) if len(e) else np.nan,
                 "max_abs_frames": e.abs().max() if len(e) else np.nan,
                 "z_rms": float(np.sqrt(np.mean(z**2))) if len(z) else np.nan,
+                # the reported se: p95 <= 1 frame needs a median se well below 0.5 frame
+                "se_median_frames": g["se_frames"][g["kind_right"]].median(),
                 "cpu_ms": g["cpu_ms"].mean(),
             }
         )

@@ -5,7 +5,8 @@ Each family draws a noiseless curve on a 240 fps frame grid over a growth window
 minimum 1.03-1.08, AR(T) 1.30-1.50; turn at 0.25-0.65 T). The true time of a minimum is
 the argmin of the noiseless curve on a 1/1000-frame grid (drifts move it); of a plateau,
 the time at which 95 % of the excess has decayed. ``draw`` adds Gaussian noise and, for
-the gap families, removes frames.
+the gap families, removes frames ("none_drift": a drift of at most one noise sd over the
+window, which no test can tell from noise, is added there too).
 """
 
 from __future__ import annotations
@@ -135,8 +136,8 @@ def curve(family: str, rng: np.random.Generator):
         y = np.full(n, rng.uniform(1.03, 1.3))
     elif family == "none_rise":
         y = 1.05 + rng.uniform(0.1, 0.3) * (t / t[-1]) ** rng.uniform(1.0, 2.5)
-    else:  # a slow drift only, within a few noise sd over the window
-        y = 1.1 + rng.uniform(-0.004, 0.004) * t / t[-1]
+    else:  # flat; draw() adds a slow drift of at most one noise sd over the window
+        y = np.full(n, 1.1)
     return t, y, "none", float("nan")
 
 
@@ -144,6 +145,8 @@ def draw(family: str, rng: np.random.Generator, noise: float):
     """Noisy draw: (t_s, ar, true kind, true turn ms); gaps and outliers per family."""
     t, y, kind, tt = curve(family, rng)
     obs = y + rng.normal(0.0, noise, t.size)
+    if family == "none_drift":
+        obs += rng.uniform(-1.0, 1.0) * noise * t / t[-1]
     keep = np.ones(t.size, bool)
     if family in ("gaps_random", "plateau_gaps"):
         keep[1:-1] = rng.random(t.size - 2) > 0.15

@@ -7,7 +7,8 @@ The frames need not be evenly spaced: undetected frames are simply absent.
 
 Smoother.  AR(t) is smoothed by a cubic smoothing spline
 (``scipy.interpolate.make_smoothing_spline``, time in frame units) whose penalty ``lam``
-is chosen by generalised cross-validation. The spline is a linear smoother, fitted values
+is chosen by generalised cross-validation (each degree of freedom counted 1.4 times,
+against GCV's occasional near-interpolation). The spline is a linear smoother, fitted values
 ``S y`` with ``S = (I + lam K)^-1``: one fit of the identity at ``lam = 1`` gives ``K``,
 whose eigen-decomposition gives GCV(lam) in closed form on a grid of 121 values. A fit of
 ``[y, I]`` at the chosen ``lam`` gives the curve and, for any time, the weights of the
@@ -72,6 +73,10 @@ __all__ = ["ARTurn", "TURN_METHODS", "ar_turn"]
 TURN_METHODS = ("split_cubic", "local_cubic", "spline", "piecewise_parabola")
 # GCV grid for the spline penalty, time in frames (lam in frames^3).
 _LAM_GRID = np.logspace(-3.0, 9.0, 121)
+# GCV with each effective degree of freedom counted 1.4 times (Kim and Gu 2004; mgcv's
+# gamma): plain GCV now and then picks a near-interpolating spline, whose residuals then
+# understate the noise.
+_GCV_GAMMA = 1.4
 
 
 @dataclass(frozen=True)
@@ -144,7 +149,10 @@ class _Smooth:
 
 
 def _gcv_lam(u: NDArray, y: NDArray) -> float:
-    """Penalty minimising GCV, from the eigenvalues of the spline's penalty in data space."""
+    """Penalty minimising GCV, from the eigenvalues of the spline's penalty in data space.
+
+    ``GCV(lam) = n RSS / (n - gamma tr S)^2`` with ``S = V diag(1 / (1 + lam d)) V^T``.
+    """
     from scipy.interpolate import make_smoothing_spline
 
     n = u.size
@@ -155,7 +163,7 @@ def _gcv_lam(u: NDArray, y: NDArray) -> float:
     z2 = (vec.T @ y) ** 2
     s = 1.0 / (1.0 + _LAM_GRID[:, None] * d[None, :])
     rss = ((1.0 - s) ** 2 * z2[None, :]).sum(axis=1)
-    dof = n - s.sum(axis=1)
+    dof = n - _GCV_GAMMA * s.sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         gcv = np.where(dof > 0.5, n * rss / dof**2, np.inf)
     return float(_LAM_GRID[int(np.argmin(gcv))])
@@ -341,26 +349,27 @@ def _piecewise_parabola_minimum(t: NDArray, y: NDArray, sigma: float) -> tuple[f
     return float(x[3]), se, float(x[0])
 
 
-def _split_design(u: NDArray, tm: float, cubic_left: bool, cubic_right: bool) -> NDArray:
-    """Columns of a polynomial on each side of ``tm`` sharing the value and zero slope there."""
+def _split_design(u: NDArray, tm: float, shape: tuple[str, ...]) -> NDArray:
+    """Columns of a polynomial in ``d = u - tm`` with zero slope at ``tm``.
+
+    ``shape`` names the terms: ``d2``, ``d3`` (both sides), ``Ld2``, ``Ld3`` (before the
+    vertex only), ``Rd2``, ``Rd3`` (after it only); the constant is always there.
+    """
     d = u - tm
     left = d < 0
-    cols = [np.ones_like(u), left * d**2, ~left * d**2]
-    if cubic_left:
-        cols.append(left * d**3)
-    if cubic_right:
-        cols.append(~left * d**3)
+    side = {"": 1.0, "L": left, "R": ~left}
+    cols = [np.ones_like(u)] + [side[n[:-2]] * d ** int(n[-1]) for n in shape]
     return np.column_stack(cols)
 
 
-def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[bool, bool]):
+def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]):
     """Vertex minimising the RSS profiled over it: (tm, rss, rss curvature, value)."""
     grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.25)
     if grid.size < 3:
         return None
     rss = np.empty(grid.size)
     for i, tm in enumerate(grid):
-        a = _split_design(u, tm, *shape)
+        a = _split_design(u, tm, shape)
         coef, *_ = np.linalg.lstsq(a, y, rcond=None)
         r = y - a @ coef
         rss[i] = r @ r
@@ -369,42 +378,63 @@ def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[bool, boo
     curv = (r0 - 2.0 * r1 + r2) / 0.25**2
     shift = 0.5 * (r0 - r2) / (r0 - 2.0 * r1 + r2) if curv > 0 else 0.0
     tm = float(grid[i] + np.clip(shift, -1.0, 1.0) * 0.25)
-    a = _split_design(u, tm, *shape)
+    a = _split_design(u, tm, shape)
     coef, *_ = np.linalg.lstsq(a, y, rcond=None)
     r = y - a @ coef
     return tm, float(r @ r), float(curv), float(coef[0])
 
 
-_SHAPES = ((False, False), (True, False), (False, True), (True, True))
+# From one parabola to a cubic each side of the vertex: AICc picks the simplest that fits.
+_SHAPES = (
+    ("d2",),
+    ("d2", "d3"),
+    ("Ld2", "Rd2"),
+    ("Ld2", "Rd2", "d3"),
+    ("Ld2", "Rd2", "Ld3"),
+    ("Ld2", "Rd2", "Rd3"),
+    ("Ld2", "Rd2", "Ld3", "Rd3"),
+)
+
+
+def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float):
+    """(tm, se, value, rss, n_params) of the AICc-best zero-slope polynomial."""
+    fits = []
+    for shape in _SHAPES:
+        if u.size < len(shape) + 4:
+            continue
+        fit = _split_profile(u, y, center, shape)
+        if fit is not None:
+            k = 2 + len(shape)  # value, the terms, the vertex
+            fits.append((_aicc(fit[1], u.size, k), fit, k))
+    if not fits:
+        return None
+    _, (tm, rss, curv, value), k = min(fits, key=lambda f: f[0])
+    se = sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan")
+    return tm, se, value, rss, k
 
 
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
-    """Vertex of a split polynomial (a parabola or cubic each side) over an adaptive window.
+    """Vertex of a polynomial with zero slope there, over an adaptive window.
 
-    Per side the cubic term is used only when AICc asks for it ("model no more than the
-    data need"). The window starts as the whole series; while the chosen fit's RSS exceeds
-    what the measured noise allows (``RSS / sigma^2 > dof + k_sigma sqrt(2 dof)``), the
-    longer side is cut by a fifth (keeping >= 4 frames a side): the far ends of a curve
-    that is not polynomial are left out rather than allowed to bend the vertex. se =
-    ``sigma sqrt(2 / RSS'')`` from the profile.
+    The terms range from one parabola to a separate parabola and cubic on each side (a
+    jump of curvature at the vertex, as in the demo's E shape); AICc picks the simplest
+    the data support ("model no more than the data need"). The window starts as the
+    whole series; while the chosen fit's RSS exceeds what the measured noise allows
+    (``RSS / sigma^2 > dof + k_sigma sqrt(2 dof)``), the longer side is cut by a fifth
+    (keeping >= 4 frames a side): the far ends of a curve that is not polynomial are
+    left out rather than allowed to bend the vertex. se = ``sigma sqrt(2 / RSS'')`` from
+    the RSS profiled over the vertex.
     """
     u, y, sigma = sm.u, sm.y, sm.sigma
     lo, hi, center, best = u[0], u[-1], u_low, None
     for _ in range(8):
         sel = (u >= lo - 1e-9) & (u <= hi + 1e-9)
         us, ys = u[sel], y[sel]
-        fits = []
-        for shape in _SHAPES:
-            fit = _split_profile(us, ys, center, shape)
-            if fit is None:
-                continue
-            k = 4 + sum(shape)  # value, two curvatures, cubic terms, vertex
-            fits.append((_aicc(fit[1], us.size, k), fit, k))
-        if not fits:
+        fit = _best_shape(us, ys, center, sigma)
+        if fit is None:
             break
-        _, fit, k = min(fits, key=lambda f: f[0])
-        tm, rss, curv, value = fit
-        best = (tm, sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan"), value)
+        tm, se, value, rss, k = fit
+        best = (tm, se, value)
         dof = us.size - k
         if dof <= 0 or rss / sigma**2 <= dof + k_sigma * np.sqrt(2.0 * dof):
             break
@@ -491,12 +521,13 @@ def _slope_z(u: NDArray, y: NDArray, sigma: float) -> float:
 def _kind_tests(sm: _Smooth, min_side_points: int, k_sigma: float) -> dict:
     """Lowest point of the spline, the slopes either side of it, and the kind they imply.
 
-    The fall is tested by the least-squares slope of the frames before the lowest point,
-    the rise by that of the frames after it, each against its standard error from the
-    measured noise (``sigma / sqrt(sum (t - mean t)^2)``). Straight lines over whole
-    sides are tested rather than smoothed differences at the selected point, whose
-    selection makes the nominal standard error too small (on a plateau, the spline's
-    lowest point is the lowest of its wiggles).
+    A minimum needs a fall and a rise: the least-squares slope of the frames before the
+    lowest point, and of those after it, each beyond ``k_sigma`` standard errors from the
+    measured noise (``sigma / sqrt(sum (t - mean t)^2)``). A plateau needs a fall of the
+    slope over all frames and no significant rise after the lowest point. Straight lines
+    over whole sides are tested rather than smoothed differences at the selected point,
+    whose selection makes the nominal standard error too small (on a plateau, the
+    spline's lowest point is the lowest of its wiggles).
     """
     u_first, u_last = float(sm.u[0]), float(sm.u[-1])
     u_min = _spline_minimum(sm)
@@ -510,9 +541,12 @@ def _kind_tests(sm: _Smooth, min_side_points: int, k_sigma: float) -> dict:
     rise_z = _slope_z(sm.u[after], sm.y[after], sm.sigma)
     sides = min(int(before.sum()), int(after.sum()))
     sig_fall, sig_rise = fall_z > k_sigma, rise_z > k_sigma
+    # A plateau's fall is tested by the slope over all frames, which no selected point
+    # biases (AR falls, then stays; a minimum has been ruled out first).
+    overall_fall = -_slope_z(sm.u, sm.y, sm.sigma) > k_sigma
     if u_first < u_low < u_last and sides >= min_side_points and sig_fall and sig_rise:
         kind = "minimum"
-    elif sig_fall and not sig_rise:
+    elif overall_fall and not sig_rise:
         kind = "plateau"
     else:
         kind = "none"
