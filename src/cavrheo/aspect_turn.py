@@ -15,8 +15,13 @@ whose eigen-decomposition gives GCV(lam) in closed form on a grid of 121 values.
 curve and its derivative on the data; every standard error below comes from those weights
 (``se = sigma ||w||``). Outliers (segmentation glitches): frames whose residual exceeds
 ``outlier_k`` (4) times its own sd ``sigma sqrt([(I-S)(I-S)^T]_ii)``, with sigma from the
-MAD, are dropped and the spline refitted (up to 3 rounds). Noise: unless ``noise_ar`` is
-given, ``sigma^2 = RSS / tr((I-S)^T (I-S))`` on the kept frames.
+MAD, are dropped and the spline refitted (up to 3 rounds); a first screen against a
+5-frame running median catches glitches before they can pull the spline. Noise: unless
+``noise_ar`` is given, ``sigma^2 = sum r_i^2 / sum [(I-S)(I-S)^T]_ii`` on the kept
+frames. The end frames are judged last, once the interior is clean (the natural spline
+has no curvature at its ends, so a steep start misfits there): one far off the spline is
+left out of the smoother, the noise and the vertex fits, but kept for the plateau fit (a
+fitted exponential follows a steep start; its own 4-sd cut removes a glitch).
 
 Kind: a test against the measured noise, no curve family assumed.  With ``t_low`` the
 lowest point of the spline (an interior root of its derivative, or an end):
@@ -195,14 +200,15 @@ def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
     Glitches pull a GCV spline towards themselves (and make it choose a rougher curve), so
     the first screen uses a median, which they cannot move. The noise is the robust
     Savitzky-Golay estimate (:func:`cavrheo.growth.noise_sd`); the difference from a
-    median of 5 has ~1.15 sd (``sqrt(1 + pi / (2 * 5))``).
+    median of 5 has ~1.15 sd (``sqrt(1 + pi / (2 * 5))``). The screen is deliberately
+    loose (a vertex is itself far from its running median); the spline loop does the rest.
     """
     from scipy import ndimage
 
     sigma0 = noise_ar if noise_ar is not None else noise_sd(y)
-    if y.size < 7 or not np.isfinite(sigma0) or sigma0 <= 0:
-        return np.zeros(y.size, bool)
     spikes = np.zeros(y.size, bool)
+    if y.size < 7 or not np.isfinite(sigma0) or sigma0 <= 0:
+        return spikes
     for _ in range(3):  # a glitch next to another moves the median: look again without it
         idx = np.flatnonzero(~spikes)
         d = y[idx] - ndimage.median_filter(y[idx], size=5, mode="mirror")
@@ -216,10 +222,15 @@ def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
 
 def _robust_smooth(
     u: NDArray, y: NDArray, noise_ar: float | None, outlier_k: float
-) -> tuple[_Smooth, NDArray]:
-    """GCV spline with outlier frames removed; returns the smoother and the kept mask."""
+) -> tuple[_Smooth, NDArray, NDArray]:
+    """GCV spline with glitch frames removed.
+
+    Returns the smoother, the mask of the frames it uses, and the mask of the frames for
+    the plateau fit (those plus an end frame far off the spline, see the module notes).
+    """
     keep = ~_spikes(y, noise_ar, outlier_k)
-    for _ in range(3):
+    ends_done = False
+    for _ in range(6):
         spline, hat = _fit_smooth(u[keep], y[keep])
         resid = y[keep] - hat @ y[keep]
         m = np.eye(hat.shape[0]) - hat
@@ -229,15 +240,23 @@ def _robust_smooth(
         # spline's pull leaves with the opposite sign. A run of same-sign large residuals
         # is a curve the spline has not followed (a steep onset), not a set of outliers.
         bad = _spike_mask(resid / v, outlier_k * scale)
+        # The natural spline has no curvature at its ends, so a steep start (a fast AR
+        # decay) misfits there: end frames are judged last, once the interior is clean.
+        bad[[0, -1]] = False
+        if not bad.any() and not ends_done:
+            ends_done, plateau_keep = True, keep.copy()
+            bad[[0, -1]] = np.abs(resid[[0, -1]] / v[[0, -1]]) > outlier_k * scale
         if not bad.any() or keep.sum() - bad.sum() < 6:
             break
         idx = np.flatnonzero(keep)
         keep[idx[bad]] = False
+    if not ends_done:
+        plateau_keep = keep.copy()
     if noise_ar is not None:
         sigma = float(noise_ar)
     else:
-        sigma = float(np.sqrt((resid @ resid) / max(np.trace(m.T @ m), 1.0)))
-    return _Smooth(u[keep], y[keep], spline, hat, max(sigma, 1e-9)), keep
+        sigma = float(np.sqrt((resid @ resid) / (v @ v)))
+    return _Smooth(u[keep], y[keep], spline, hat, max(sigma, 1e-9)), keep, plateau_keep
 
 
 def _spline_minimum(sm: _Smooth) -> float | None:
@@ -620,7 +639,7 @@ def ar_turn(
     frame_ms = float(np.min(np.diff(t_s))) * 1e3
     u = (t_s * 1e3 - t_s[0] * 1e3) / frame_ms  # frames since the first one: conditioning
     u0_ms = t_s[0] * 1e3
-    sm, keep = _robust_smooth(u, y, noise_ar, outlier_k)
+    sm, keep, plateau_keep = _robust_smooth(u, y, noise_ar, outlier_k)
     tests = _kind_tests(sm, min_side_points, k_sigma)
     common = {
         "noise_sd": sm.sigma,
@@ -632,7 +651,7 @@ def ar_turn(
         u_t, se, value = _minimum_time(sm, tests["u_low"], method, ici_z, k_sigma)
         return ARTurn(True, "", "minimum", u0_ms + u_t * frame_ms, value, se * frame_ms, **common)
     if tests["kind"] == "plateau":
-        u_t, se, value, decay = _plateau_time(sm.u, sm.y, sm.sigma)
+        u_t, se, value, decay = _plateau_time(u[plateau_keep], y[plateau_keep], sm.sigma)
         t_ms = u0_ms + u_t * frame_ms
         reason = ""
         if u_t > sm.u[-1]:
