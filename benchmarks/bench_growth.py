@@ -10,6 +10,10 @@ frame, t_gvg_min within half a frame), the worst errors, and the rms of the turn
 divided by its reported standard error (~1 when ``t_se_ms`` is honest).
 
     python benchmarks/bench_growth.py --seeds 5
+    python benchmarks/bench_growth.py --seeds 3 --ar-noise 0.005 --gaps runs
+
+``--gaps random`` drops 15 % of the frames at random, ``--gaps runs`` one or two runs of
+2-5 frames (uneven time sampling, as undetected frames leave it).
 """
 
 from __future__ import annotations
@@ -22,6 +26,19 @@ import numpy as np
 from cavrheo import aspect_turn, growth, synth
 
 FRAME_MS = 1e3 / synth.FPS
+
+
+def _gap_mask(size: int, rng: np.random.Generator, gaps: str) -> np.ndarray:
+    """Frames kept: all, 85 % at random (ends kept), or all but 1-2 runs of 2-5 frames."""
+    keep = np.ones(size, bool)
+    if gaps == "random":
+        keep[1:-1] = rng.random(size - 2) > 0.15
+    elif gaps == "runs":
+        for _ in range(int(rng.integers(1, 3))):
+            n = int(rng.integers(2, 6))
+            start = int(rng.integers(1, size - n - 1))
+            keep[start : start + n] = False
+    return keep
 
 
 def _draw(truth: synth.SampleTruth, rng: np.random.Generator, r_noise: float, ar_noise: float):
@@ -41,6 +58,9 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--r-noise", type=float, default=0.003)
     parser.add_argument("--ar-noise", type=float, nargs="+", default=[0.001, 0.005, 0.01, 0.02])
+    parser.add_argument(
+        "--gaps", choices=["none", "random", "runs"], default="none", help="missing frames"
+    )
     args = parser.parse_args()
     table = synth.demo_sample_table()
     for ar_noise in args.ar_noise:
@@ -53,6 +73,8 @@ def main() -> None:
                     rec.sample, rec.gel, rec.batch, rec.rate_ul_min, seed=seed
                 )
                 t, r, ar = _draw(truth, rng, args.r_noise, ar_noise)
+                keep = _gap_mask(t.size, rng, args.gaps)
+                t, r, ar = t[keep], r[keep], ar[keep]
                 start = time.process_time()
                 fit = growth.fit_growth(t, r)
                 turn = aspect_turn.ar_turn(t, ar)

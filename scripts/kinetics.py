@@ -1,57 +1,13 @@
 """Growth-law fit, AR turn and GVG minimum of one sample's R_eff/AR series."""
 
-import numpy as np
 import pandas as pd
 
-from cavrheo.aspect_turn import ar_turn
-from cavrheo.growth import fit_growth, gvg_from_data, gvg_min_ms
 from cavrheo.io import open_log, read_json, write_json
-from cavrheo.window import growth_frames, sample_growth_window
+from cavrheo.kinetics import sample_kinetics
 
 log = open_log(snakemake.log[0], "kinetics")
 frames = pd.read_csv(snakemake.input.frames)
 movie = read_json(snakemake.input.frames_meta)
-options = snakemake.params.options
-meta = {"status": "ok", "reason": ""}
-
-span = sample_growth_window(frames, movie)
-if movie["status"] == "failed" or not span.ok:
-    # A failed segmentation already carries the reason; say more only when it did not.
-    reason = "" if movie["status"] == "failed" else f"no growth window: {span.reason}"
-    meta.update(status="failed", reason=reason)
-else:
-    window = growth_frames(frames, onset_frame=span.onset_frame, last_frame=span.last_frame)
-    t0 = span.onset_frame / movie["fps"]
-    t_s = window["time_s"].to_numpy() - t0
-    r_mm, ar = window["r_eff_mm"].to_numpy(), window["ar"].to_numpy()
-    meta.update(
-        onset_frame=span.onset_frame,
-        last_growth_frame=span.last_frame,
-        collapse_time_frames=span.collapse_time_frames,
-        n_growth_frames=span.last_frame - span.onset_frame + 1,
-        n_fit_frames=len(window),
-        growth_t0_movie_s=t0,
-    )
-    fit = fit_growth(
-        t_s, r_mm, min_points=options["min_points"], allow_richards=options["allow_richards"]
-    )
-    meta.update(fit.summary())
-    if not fit.ok:
-        meta.update(status="flagged", reason=f"growth fit: {fit.reason}")
-    if np.isfinite(fit.tau_ms):
-        meta["t_gvg_min_ms"] = gvg_min_ms(fit.r0_mm, fit.r1_mm, fit.tau_ms, nu=fit.nu or 1.0)
-    turn = ar_turn(t_s, ar, method=options["ar_turn_method"], k_sigma=options["ar_turn_k_sigma"])
-    meta.update(
-        ar_turn_kind=turn.kind,
-        t_ar_turn_ms=turn.t_ms,
-        t_ar_turn_se_ms=turn.t_se_ms,
-        ar_at_turn=turn.ar_at_turn,
-        ar_noise_sd=turn.noise_sd,
-        ar_turn_reason=turn.reason,
-    )
-    if len(window) > 1 and np.all(np.diff(window["frame"].to_numpy()) == 1):
-        gvg = gvg_from_data(t_s, r_mm)
-        meta.update(t_gvg_min_data_ms=gvg.t_min_ms, gvg_data_reason=gvg.reason)
-
+meta = sample_kinetics(frames, movie, snakemake.params.options)
 write_json(snakemake.output.meta, meta)
 log.info("status %s %s", meta["status"], meta["reason"])

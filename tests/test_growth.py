@@ -201,6 +201,26 @@ def test_fit_growth_bad_input():
         growth.fit_growth(np.zeros(10), np.arange(10.0))
 
 
+@pytest.mark.parametrize("gaps", ["random", "runs"])
+def test_fit_growth_tolerates_gaps(gaps):
+    """Uneven sampling (undetected frames: 15 % at random, or runs of 2-5) keeps the goals."""
+    rng = np.random.default_rng(17)
+    for i, (r0, r1, tau) in enumerate(TABLE4_E + TABLE4_VE):
+        t, y = _growth_series(r0, r1, tau, seed=400 + i, n_outliers=2)
+        keep = np.ones(t.size, bool)
+        if gaps == "random":
+            keep[1:-1] = rng.random(t.size - 2) > 0.15
+        else:
+            for _ in range(2):
+                n = int(rng.integers(2, 6))
+                start = int(rng.integers(1, t.size - n - 1))
+                keep[start : start + n] = False
+        fit = growth.fit_growth(t[keep], y[keep])
+        assert fit.ok, fit.reason
+        assert abs(fit.r0_mm / r0 - 1) < 0.02 and abs(fit.r1_mm / r1 - 1) < 0.02
+        assert abs(fit.tau_ms / tau - 1) < 0.05
+
+
 def test_fit_growth_skips_undetected_frames():
     t, y = _growth_series(*TABLE4_E[2], seed=9, n_outliers=0)
     y[[0, 10, 11]] = np.nan

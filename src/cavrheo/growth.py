@@ -54,6 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
 __all__ = [
+    "MAD_TO_SD",
     "GVGFromData",
     "GrowthFit",
     "fit_growth",
@@ -66,8 +67,9 @@ __all__ = [
     "noise_sd",
 ]
 
-# Normal-consistency factor of the median absolute deviation.
-_MAD_TO_SD = 1.4826
+# Normal-consistency factor of the median absolute deviation: sd = MAD_TO_SD * MAD for
+# Gaussian noise (1 / Phi^-1(3/4)). The one home of this constant for the kinetics.
+MAD_TO_SD = 1.4826
 
 
 # --------------------------------------------------------------------------- growth law
@@ -196,11 +198,11 @@ def noise_sd(y: ArrayLike, *, window: int = 7, polyorder: int = 3) -> float:
     resid = y - signal.savgol_filter(y, window, polyorder, mode="interp")
     h0 = signal.savgol_coeffs(window, polyorder)[window // 2]
     mad = np.median(np.abs(resid - np.median(resid)))
-    return float(_MAD_TO_SD * mad / np.sqrt(1.0 - h0))
+    return float(MAD_TO_SD * mad / np.sqrt(1.0 - h0))
 
 
 def _mad_sd(resid: NDArray) -> float:
-    return float(_MAD_TO_SD * np.median(np.abs(resid - np.median(resid))))
+    return float(MAD_TO_SD * np.median(np.abs(resid - np.median(resid))))
 
 
 def _aicc(rss: float, n: int, n_params: int) -> float:
