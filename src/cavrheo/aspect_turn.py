@@ -183,15 +183,26 @@ def _fit_smooth(u: NDArray, y: NDArray) -> tuple[object, NDArray]:
 
 
 def _spike_mask(z: NDArray, limit: NDArray | float) -> NDArray:
-    """Isolated exceedances: |z| > limit, the largest among its neighbours, and no
-    neighbour beyond the limit with the same sign (a run of those is a curve a smoother
-    has not followed, e.g. a steep onset, not a set of glitches)."""
+    """Glitches: runs of one or two same-sign exceedances ``|z| > limit`` that rise above
+    the frames either side. Longer runs are a curve a smoother has not followed (a steep
+    onset), not glitches; a frame beside a glitch that the smoother's pull pushed past the
+    limit with the other sign is not taken, the glitch itself is."""
     big = np.abs(z) > limit
-    left, right = np.r_[0.0, z[:-1]], np.r_[z[1:], 0.0]
-    big_l, big_r = np.r_[False, big[:-1]], np.r_[big[1:], False]
-    peak = (np.abs(z) >= np.abs(left)) & (np.abs(z) >= np.abs(right))
-    run = (big_l & (left * z > 0)) | (big_r & (right * z > 0))
-    return big & peak & ~run
+    out = np.zeros(z.size, bool)
+    i = 0
+    while i < z.size:
+        if not big[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < z.size and big[j + 1] and z[j + 1] * z[i] > 0:
+            j += 1
+        peak = float(np.max(np.abs(z[i : j + 1])))
+        beside = [abs(z[k]) for k in (i - 1, j + 1) if 0 <= k < z.size]
+        if j - i < 2 and all(peak >= b for b in beside):
+            out[i : j + 1] = True
+        i = j + 1
+    return out
 
 
 def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
@@ -400,7 +411,7 @@ def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]
     a = _split_design(u, tm, shape)
     coef, *_ = np.linalg.lstsq(a, y, rcond=None)
     r = y - a @ coef
-    return tm, float(r @ r), float(curv), float(coef[0])
+    return tm, float(r @ r), float(curv), float(coef[0]), r
 
 
 # From one parabola to a cubic each side of the vertex: AICc picks the simplest that fits.
@@ -415,8 +426,12 @@ _SHAPES = (
 )
 
 
-def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float):
-    """(tm, se, value, rss, n_params) of the AICc-best zero-slope polynomial."""
+def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
+    """(tm, se, value, rss, n_params, n_frames) of the AICc-best zero-slope polynomial.
+
+    Frames more than 4 sd off the chosen fit (a glitch the smoother kept) are dropped and
+    the choice made again once, as the robust-then-inliers passes of the other fits.
+    """
     fits = []
     for shape in _SHAPES:
         if u.size < len(shape) + 4:
@@ -427,9 +442,14 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float):
             fits.append((_aicc(fit[1], u.size, k), fit, k))
     if not fits:
         return None
-    _, (tm, rss, curv, value), k = min(fits, key=lambda f: f[0])
+    _, (tm, rss, curv, value, resid), k = min(fits, key=lambda f: f[0])
+    off = np.abs(resid) > 4.0 * sigma
+    if refit and off.any() and u.size - off.sum() >= k + 3:
+        again = _best_shape(u[~off], y[~off], tm, sigma, refit=False)
+        if again is not None:
+            return again
     se = sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan")
-    return tm, se, value, rss, k
+    return tm, se, value, rss, k, u.size
 
 
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
@@ -452,9 +472,9 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
         fit = _best_shape(us, ys, center, sigma)
         if fit is None:
             break
-        tm, se, value, rss, k = fit
+        tm, se, value, rss, k, n_used = fit
         best = (tm, se, value)
-        dof = us.size - k
+        dof = n_used - k
         if dof <= 0 or rss / sigma**2 <= dof + k_sigma * np.sqrt(2.0 * dof):
             break
         if tm - lo >= hi - tm and np.sum(us < tm) > 4:
