@@ -24,33 +24,41 @@ left out of the smoother, the noise and the vertex fits, but kept for the platea
 fitted exponential follows a steep start; its own 4-sd cut removes a glitch).
 
 Kind: a test against the measured noise, no curve family assumed.  With ``t_low`` the
-lowest point of the spline (an interior root of its derivative, or an end):
+lowest point of the spline (an interior root of its derivative, or an end), and slopes
+tested against their standard errors from the measured noise,
+``sigma / sqrt(sum (t - mean t)^2)`` (see :func:`_kind_tests`):
 
 * "minimum" when ``t_low`` is interior, with at least ``min_side_points`` (3) frames on
-  each side, and both the fall from the first frame, ``g(t_first) - g(t_low)``, and the
-  rise to the last, ``g(t_last) - g(t_low)``, exceed ``k_sigma`` (3) of their standard
-  errors;
-* otherwise "plateau" when the fall from the first frame to the lowest point exceeds
-  ``k_sigma`` standard errors (AR decreases and then stays: no significant rise after);
+  each side, and the least-squares slope of the frames before it is negative and that of
+  the frames after it positive, each beyond ``k_sigma`` (3) standard errors;
+* otherwise "plateau" when the slope over all frames is negative beyond ``k_sigma``
+  standard errors and the frames after ``t_low`` do not rise significantly;
 * otherwise "none" (``ok=False``): a rise only, or no change beyond the noise.
+
+``k_sigma`` is a significance level, not a scale: on pure noise a slope passes it in
+0.1 % of draws (measured: 0.1 % of 2000), whatever the noise level.
 
 Turn time of a minimum (sub-frame), by ``method``:
 
-* ``"local_cubic"`` (default): a cubic fitted to the frames within ``h`` frames of the
-  spline's minimum; the turn is the root of its derivative, recentred twice. The
-  half-width ``h`` is chosen per curve by the intersection-of-confidence-intervals rule
-  (Goldenshluger and Nemirovski 1997; Katkovnik 1999): the largest ``h`` for which the
-  vertex intervals ``t(h') +- ici_z se(h')`` of all ``h' <= h`` still overlap, i.e. the
-  window grows until the bias of the local cubic shows against its noise. A cubic (not a
-  quadratic) because an asymmetric minimum biases a local quadratic's vertex by about
-  ``0.3 h^2 f'''/f''`` (the t^3 term leaks into the slope), the reason the piecewise
-  parabola was early on log-time curves.
-* ``"spline"``: the minimum of the smoothing spline itself.
+* ``"split_cubic"`` (default): the vertex of a polynomial with zero slope there, fitted
+  by least squares with the vertex profiled on a quarter-frame grid; its terms range from
+  one parabola to a separate parabola and cubic on each side (a jump of curvature at the
+  vertex is allowed, as in the demo's E shape; the cubic terms take the asymmetry of a
+  log-time or cubic minimum), chosen by AICc. The window shrinks from the whole series
+  while the fit's RSS exceeds what the measured noise allows (:func:`_split_minimum`).
+  se from the curvature of the profiled RSS, ``sigma sqrt(2 / RSS'')``.
+* ``"local_cubic"``: one cubic fitted to the frames within ``h`` frames of the spline's
+  minimum, the root of its derivative, recentred; ``h`` chosen per curve by the
+  intersection-of-confidence-intervals rule (Goldenshluger and Nemirovski 1997; Katkovnik
+  1999): the largest ``h`` for which the vertex intervals ``t(h') +- ici_z se(h')`` of all
+  ``h' <= h`` still overlap. A cubic, not a quadratic: an asymmetric minimum biases a
+  local quadratic's vertex by about ``0.3 h^2 f'''/f''`` (the t^3 term leaks into the
+  slope), the reason the piecewise parabola was early on log-time curves. A smooth
+  model: it is biased where the curvature jumps at the vertex.
+* ``"spline"``: the minimum of the smoothing spline itself; se by the delta method on its
+  linear weights, ``sigma ||w'|| / g''``.
 * ``"piecewise_parabola"``: the former model, a parabola each side of a vertex with zero
   slope there (exactly the demo generator's E shape); kept for comparison.
-
-Its standard error is the delta method on the estimator's linear weights:
-``se = sigma ||w'|| / g''`` with ``w'`` the weights of the derivative at the turn.
 
 Turn time of a plateau.  Defined by the VE convention "when AR reached a constant value":
 the time at which 95 % of the excess has decayed, from a robust fit of
@@ -621,8 +629,8 @@ def ar_turn(
         (undetected frames) are allowed.
     ar : array_like
         Aspect ratio major/minor (>= 1) of each frame.
-    method : {"local_cubic", "spline", "piecewise_parabola"}, optional
-        Estimator of a minimum's time.
+    method : {"split_cubic", "local_cubic", "spline", "piecewise_parabola"}, optional
+        Estimator of a minimum's time (module docstring); default "split_cubic".
     k_sigma : float, optional
         A fall or rise counts when it exceeds ``k_sigma`` of its standard error.
     min_points : int, optional
