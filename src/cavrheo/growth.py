@@ -376,9 +376,20 @@ def _smooth(y: NDArray) -> NDArray:
     return signal.savgol_filter(med, win, 2, mode="interp")
 
 
+def _smooth_in_time(t_ms: NDArray, y: NDArray, frame_ms: float) -> NDArray:
+    """:func:`_smooth` on the frame clock: across gaps (undetected frames) the series is
+    first interpolated onto the regular frame grid, so that a filter counting samples does
+    not read a gap's jump as one frame's step (which it would smooth into a false dip)."""
+    steps = np.diff(t_ms) / frame_ms
+    if np.all(np.abs(steps - 1.0) < 0.01):
+        return _smooth(y)
+    grid = t_ms[0] + frame_ms * np.arange(int(round((t_ms[-1] - t_ms[0]) / frame_ms)) + 1)
+    return np.interp(t_ms, grid, _smooth(np.interp(grid, t_ms, y)))
+
+
 def _start(t_ms: NDArray, y: NDArray, frame_ms: float) -> tuple[NDArray, ...]:
     """Smoothed series, initial guess and parameter bounds (r0_mm, r1_mm, tau_ms)."""
-    y_s = _smooth(y)
+    y_s = _smooth_in_time(t_ms, y, frame_ms)
     span = float(np.max(y) - np.min(y))
     lower = np.array([0.0, 0.0, 0.05 * frame_ms])
     upper = np.array([np.max(y) + span, 50.0 * max(span, np.max(y)), 50.0 * (t_ms[-1] - t_ms[0])])
