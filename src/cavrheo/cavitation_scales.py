@@ -6,7 +6,7 @@ is computed in SI and returned in mm.
 
 Deborah number.  ``De = tau2 / (R / Rdot)`` with tau2 the slow Prony time; the workflow
 evaluates R and Rdot from the growth law (:mod:`cavrheo.growth`) at the AR turn (E: the
-minimum; VE: the time AR becomes constant, see :func:`cavrheo.growth.ar_turn`).
+minimum; VE: the time AR becomes constant, see :func:`cavrheo.aspect_turn.ar_turn`).
 
 R_min (eq. 2).  See :func:`solve_x_log_x` and :func:`r_min_ratio`.
 """
