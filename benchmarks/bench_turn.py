@@ -121,6 +121,15 @@ def _charts(df: pd.DataFrame, summary: pd.DataFrame) -> None:
     fig.savefig(OUT / "turn_speed_accuracy.png", dpi=120, metadata={"Software": None})
     plt.close(fig)
 
+    _family_chart(summary, methods)
+
+
+def _family_chart(summary: pd.DataFrame, methods: list[str]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fams = [f for f in tf.FAMILIES if f in set(summary["family"])]
     fig, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
     width = 0.8 / len(methods)
@@ -128,7 +137,11 @@ def _charts(df: pd.DataFrame, summary: pd.DataFrame) -> None:
     for j, method in enumerate(methods):
         x = np.arange(len(fams)) + (j - (len(methods) - 1) / 2) * width
         for ax, col in zip(axes, ("bias_frames", "p95_abs_frames"), strict=True):
-            ax.bar(x, [allrows.loc[(f, method), col] for f in fams], width, label=method)
+            values = [
+                allrows.loc[(f, method), col] if (f, method) in allrows.index else np.nan
+                for f in fams
+            ]
+            ax.bar(x, values, width, label=method)
     axes[0].set_ylabel("median error (frames)")
     axes[1].set_ylabel("p95 |error| (frames)")
     for ax, lim in zip(axes, (0.5, 1.0), strict=True):
@@ -147,8 +160,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--curves", type=int, default=200, help="curves per family")
     parser.add_argument("--methods", nargs="+", default=list(aspect_turn.TURN_METHODS))
+    parser.add_argument(
+        "--replot", action="store_true", help="redraw the family panels from the CSV only"
+    )
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.replot:
+        summary = pd.read_csv(OUT / "turn_families.csv")
+        summary["noise_sd"] = summary["noise_sd"].astype(str)
+        _family_chart(summary, list(dict.fromkeys(summary["method"])))
+        return
     df = _run(args.curves, args.methods)
     summary = _summarise(df)
     summary.to_csv(OUT / "turn_families.csv", index=False, float_format="%.4g")
