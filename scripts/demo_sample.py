@@ -16,6 +16,7 @@ write_sample(
     height_px=p.height_px,
     codec=p.codec,
     crf=p.crf,
+    ve_roughness_rms=p.ve_roughness_rms,
     pressure_model=p.pressure_model,
 )
 log.info("wrote demo sample %s into %s", p.row["sample"], out_dir)
