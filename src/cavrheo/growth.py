@@ -1,11 +1,11 @@
-"""Bubble-growth kinetics: growth-law fits, the aspect-ratio turn, GVG, Deborah number, R_min.
+"""Bubble-growth kinetics: growth-law fits and the growth velocity gradient (GVG).
 
 Conventions
 -----------
 Time.  Every ``time_s`` passed in is growth time: t = 0 is the first frame in which the
 bubble is detected (onset), and the series ends at the collapse. Times returned with a
 ``_ms`` suffix are on the same clock, in milliseconds. Radii are in mm, as in the frame
-tables; R_min is computed in SI and returned in mm.
+tables.
 
 Growth law (eq. 12, 13).  ``R(t) = R0 + R1 (1 - exp(-t/tau))``; ``R0`` is the radius at
 onset, ``R0 + R1`` the plateau. Where the data need it (AICc lower by more than
@@ -35,51 +35,14 @@ than ``min_window_tau`` (1.5) time constants or the upper half-width of tau's 95
 interval exceeds ``max_tau_rel_ci`` (50 %) of tau (the plateau is not reached, so tau is
 not determined), or when a parameter sits on a bound.
 
-AR turn.  Two models are fitted robustly to the aspect-ratio series:
-
-* "minimum" (E gels): a parabola on each side of a vertex ``t_m``, continuous with zero
-  slope there, ``AR = AR_min + p (t - t_m)^2`` before and ``AR_min + q (t - t_m)^2``
-  after (p, q >= 0). This is exactly the synthetic truth
-  ``AR_min + a_pre (1 - t/t_m)^2`` / ``AR_min + a_post ((t - t_m)/(T - t_m))^2`` with
-  ``p = a_pre / t_m^2``, ``q = a_post / (T - t_m)^2``. Turn time = the fitted vertex
-  ``t_m`` (sub-frame), ``ar_at_turn = AR_min``.
-* "plateau" (VE gels): ``AR = AR_inf + dAR exp(-t/tau_AR)``. The turn is where AR has
-  become constant, defined as the time at which 95 % of the excess has decayed:
-  ``t = tau_AR ln 20``, ``ar_at_turn = AR_inf + dAR / 20``.
-
-Fitting: the vertex of the minimum model is first found on a quarter-frame grid
-(non-negative least squares for AR_min, p, q at each candidate), then both models are
-refined robustly (``soft_l1``) and refitted by plain least squares on the frames within 4
-sigma (outliers out; full efficiency for Gaussian noise). The turn time's standard error
-comes from the Jacobian of that last fit (for the plateau, ``ln 20`` x se of tau_AR).
-
-Rule: noise sd ``sigma`` starts from the MAD of Savitzky-Golay residuals and, unless
-``noise_ar`` is given, is re-estimated once from the MAD of the better model's residuals
-and both fits repeated with it. "minimum" when the fitted rise after the vertex and the
-fitted fall before it both exceed ``k_sigma`` x sigma (3 by default), at least
-``min_side_points`` (3) frames lie on each side, and the piecewise-parabola model has the
-lower AICc. Otherwise "plateau" when the fitted decay (a fall of AR) of the exponential
-model over the window exceeds ``k_sigma`` x sigma. Otherwise "none" (``ok=False``; an AR
-that only rises from onset is "none" too, with that reason). AICc of both models uses
-residuals truncated at 4 sigma so that a few outlier frames do not decide the comparison.
-A plateau whose 95 % time lies beyond the last frame is reported with ``ok=False`` (AR
-never became constant inside the window).
-
-Precision: both estimators are close to efficient (turn-time errors / reported se have an
-rms of 0.93-1.24 in ``benchmarks/bench_growth.py``). The 95 % time of an exponential
-decay is ~3 tau_AR, so with per-frame AR noise 0.01 and the demo's dAR ~ 0.15-0.3 its
-Cramer-Rao sd is 2-11 ms: one-frame accuracy for VE needs AR noise <~ 0.005.
+The aspect-ratio turn is in :mod:`cavrheo.aspect_turn`.
 
 GVG.  ``GVG = R Rddot + 1.5 Rdot^2`` (inertial side of eq. 14) in m^2/s^2. With eq. 12
 ``GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1))``, ``u = exp(-t/tau)``, whose minimum lies at
 ``t* = tau ln(5 R1 / (R0 + R1))`` (NaN when ``5 R1 <= R0 + R1``: the minimum would be at
 or before onset).
 
-Deborah number.  ``De = tau2 / (R / Rdot)`` with tau2 the slow Prony time; the workflow
-evaluates R and Rdot from the growth law at the AR turn (E: the minimum; VE: the time AR
-becomes constant, as above).
-
-R_min (eq. 2).  See :func:`solve_x_log_x` and :func:`r_min_ratio`.
+The Deborah number and R_min (eq. 2) are in :mod:`cavrheo.cavitation_scales`.
 """
 
 from __future__ import annotations
@@ -88,14 +51,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import optimize, special
+from scipy import optimize
 
 __all__ = [
-    "ARTurn",
+    "MAD_TO_SD",
     "GVGFromData",
     "GrowthFit",
-    "ar_turn",
-    "deborah",
     "fit_growth",
     "growth_accel_mm_s2",
     "growth_law_mm",
@@ -104,13 +65,11 @@ __all__ = [
     "gvg_min_ms",
     "gvg_series",
     "noise_sd",
-    "r_min_mm",
-    "r_min_ratio",
-    "solve_x_log_x",
 ]
 
-# Normal-consistency factor of the median absolute deviation.
-_MAD_TO_SD = 1.4826
+# Normal-consistency factor of the median absolute deviation: sd = MAD_TO_SD * MAD for
+# Gaussian noise (1 / Phi^-1(3/4)). The one home of this constant for the kinetics.
+MAD_TO_SD = 1.4826
 
 
 # --------------------------------------------------------------------------- growth law
@@ -239,11 +198,11 @@ def noise_sd(y: ArrayLike, *, window: int = 7, polyorder: int = 3) -> float:
     resid = y - signal.savgol_filter(y, window, polyorder, mode="interp")
     h0 = signal.savgol_coeffs(window, polyorder)[window // 2]
     mad = np.median(np.abs(resid - np.median(resid)))
-    return float(_MAD_TO_SD * mad / np.sqrt(1.0 - h0))
+    return float(MAD_TO_SD * mad / np.sqrt(1.0 - h0))
 
 
 def _mad_sd(resid: NDArray) -> float:
-    return float(_MAD_TO_SD * np.median(np.abs(resid - np.median(resid))))
+    return float(MAD_TO_SD * np.median(np.abs(resid - np.median(resid))))
 
 
 def _aicc(rss: float, n: int, n_params: int) -> float:
@@ -417,9 +376,20 @@ def _smooth(y: NDArray) -> NDArray:
     return signal.savgol_filter(med, win, 2, mode="interp")
 
 
+def _smooth_in_time(t_ms: NDArray, y: NDArray, frame_ms: float) -> NDArray:
+    """:func:`_smooth` on the frame clock: across gaps (undetected frames) the series is
+    first interpolated onto the regular frame grid, so that a filter counting samples does
+    not read a gap's jump as one frame's step (which it would smooth into a false dip)."""
+    steps = np.diff(t_ms) / frame_ms
+    if np.all(np.abs(steps - 1.0) < 0.01):
+        return _smooth(y)
+    grid = t_ms[0] + frame_ms * np.arange(int(round((t_ms[-1] - t_ms[0]) / frame_ms)) + 1)
+    return np.interp(t_ms, grid, _smooth(np.interp(grid, t_ms, y)))
+
+
 def _start(t_ms: NDArray, y: NDArray, frame_ms: float) -> tuple[NDArray, ...]:
     """Smoothed series, initial guess and parameter bounds (r0_mm, r1_mm, tau_ms)."""
-    y_s = _smooth(y)
+    y_s = _smooth_in_time(t_ms, y, frame_ms)
     span = float(np.max(y) - np.min(y))
     lower = np.array([0.0, 0.0, 0.05 * frame_ms])
     upper = np.array([np.max(y) + span, 50.0 * max(span, np.max(y)), 50.0 * (t_ms[-1] - t_ms[0])])
@@ -441,6 +411,290 @@ def _robust_exponential(
     return res, (sd if np.isfinite(sd) and sd > 0 else sigma)
 
 
+def _weighted_series(
+    time_s: ArrayLike, r_eff_mm: ArrayLike, sigma_mm: float | ArrayLike | None
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Finite (time, radius) rows and their relative weights ``1/sigma`` (ones by default)."""
+    t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
+    if sigma_mm is None:
+        return t_s, y, np.ones_like(y)
+    sig = np.broadcast_to(np.asarray(sigma_mm, dtype=float), np.shape(r_eff_mm))
+    if np.any(~np.isfinite(sig)) or np.any(sig <= 0):
+        raise ValueError("sigma_mm must be finite and > 0")
+    # the same row filter as _as_series applies to the weights
+    keep = np.isfinite(np.asarray(time_s, float)) & np.isfinite(np.asarray(r_eff_mm, float))
+    return t_s, y, 1.0 / sig[keep]
+
+
+@dataclass
+class _GrowthWindowFit:
+    """State of the growth fit after the noise estimate and the collapse trim."""
+
+    t_ms: NDArray
+    y: NDArray
+    w: NDArray
+    lower: NDArray
+    upper: NDArray
+    robust: optimize.OptimizeResult
+    sigma: float
+    w_med: float
+    rise: float
+    drawdown: float
+    n_trim: int
+
+
+def _noise_and_collapse(
+    t_ms: NDArray,
+    y: NDArray,
+    w: NDArray,
+    frame_ms: float,
+    *,
+    outlier_k: float,
+    min_points: int,
+    max_collapse_frames: int,
+) -> _GrowthWindowFit:
+    """Noise sd from a first robust fit, then the trailing collapse frames trimmed."""
+    # Noise: the local-cubic estimate is only a start (outlier frames spread into the
+    # residuals of their neighbours); the MAD of a first robust fit's residuals replaces it.
+    y_s, x0, lower, upper = _start(t_ms, y, frame_ms)
+    sigma = noise_sd(y)
+    if not np.isfinite(sigma) or sigma <= 0:
+        sigma = max(1e-6, 1e-3 * float(np.ptp(y)))
+    w_med = float(np.median(w))
+    robust, sigma = _robust_exponential(t_ms, y, w, x0, (lower, upper), sigma, w_med)
+    rise = float(np.max(y_s) - y_s[0])
+
+    # The frames that start the collapse (the bubble shrinks within 1-2 frames at 240 fps
+    # and may still be detected) end the growth window: trailing frames far below the
+    # growth law are trimmed, at most max_collapse_frames of them.
+    n = y.size
+    model = _model_and_jac(t_ms, robust.x, False)[0]
+    cut = max(outlier_k * sigma, 0.05 * rise)
+    n_trim = 0
+    while n_trim < min(max_collapse_frames, n - min_points) and (
+        y[n - 1 - n_trim] - model[n - 1 - n_trim] < -cut
+    ):
+        n_trim += 1
+    if n_trim:
+        t_ms, y, w = t_ms[:-n_trim], y[:-n_trim], w[:-n_trim]
+        y_s, _, lower, upper = _start(t_ms, y, frame_ms)
+        robust, sigma = _robust_exponential(t_ms, y, w, robust.x, (lower, upper), sigma, w_med)
+        rise = float(np.max(y_s) - y_s[0])
+    drawdown = float(np.max(np.maximum.accumulate(y_s) - y_s))
+    return _GrowthWindowFit(t_ms, y, w, lower, upper, robust, sigma, w_med, rise, drawdown, n_trim)
+
+
+def _growth_refusal(g: _GrowthWindowFit, monotonic_k: float) -> str:
+    """Reason the series is not a growth curve at all (no rise, or non-monotonic); "" if it is."""
+    if g.rise <= monotonic_k * g.sigma:
+        return (
+            f"radius does not grow: rise {g.rise:.4g} mm is within {monotonic_k:g} noise sd "
+            f"({g.sigma:.2g} mm)"
+        )
+    if g.drawdown > max(monotonic_k * g.sigma, 0.05 * g.rise):
+        return (
+            f"non-monotonic growth: smoothed radius falls {g.drawdown:.3g} mm below its running "
+            f"maximum (noise sd {g.sigma:.2g} mm, rise {g.rise:.3g} mm); check the growth window"
+        )
+    return ""
+
+
+def _richards_bounds(lower: NDArray, upper: NDArray) -> tuple[NDArray, NDArray]:
+    return np.append(lower, 0.2), np.append(upper, 5.0)
+
+
+def _robust_laws(g: _GrowthWindowFit, use_richards: bool) -> tuple[dict, dict]:
+    """Robust (soft_l1) fits of each law: parameters and costs keyed by law name."""
+    f_scale = g.sigma * g.w_med
+    robust = _fit_once(
+        g.t_ms,
+        g.y,
+        g.w,
+        g.robust.x,
+        g.lower,
+        g.upper,
+        richards=False,
+        loss="soft_l1",
+        f_scale=f_scale,
+    )
+    robust_x = {"exponential": robust.x}
+    robust_cost = {"exponential": robust.cost}
+    if use_richards:
+        rr = _fit_once(
+            g.t_ms,
+            g.y,
+            g.w,
+            np.append(robust.x, 1.0),
+            *_richards_bounds(g.lower, g.upper),
+            richards=True,
+            loss="soft_l1",
+            f_scale=f_scale,
+        )
+        robust_x["richards"], robust_cost["richards"] = rr.x, rr.cost
+    return robust_x, robust_cost
+
+
+def _inlier_mask(g: _GrowthWindowFit, robust_x: dict, robust_cost: dict, outlier_k: float):
+    """Frames within ``outlier_k`` MAD sd of the robust fit of the better-fitting law."""
+    # Outliers are judged against the robust fit of the better-fitting law, so that a
+    # misfitting exponential (data that need Richards) does not hide them; both laws are
+    # then refitted on the same inliers so that their AICc values are comparable.
+    ref = min(robust_cost, key=robust_cost.get)
+    resid_robust = (g.y - _model_and_jac(g.t_ms, robust_x[ref], ref == "richards")[0]) * g.w
+    sd_robust = _mad_sd(resid_robust) or g.sigma * g.w_med
+    return np.abs(resid_robust) <= outlier_k * sd_robust
+
+
+def _final_fits(
+    g: _GrowthWindowFit, inlier: NDArray, robust_x: dict, richards_delta_aicc: float
+) -> tuple[str, dict, dict]:
+    """Least-squares fit of each law on the inliers, their AICc, and the law chosen."""
+    ti, yi, wi = g.t_ms[inlier], g.y[inlier], g.w[inlier]
+    fits: dict[str, optimize.OptimizeResult] = {}
+    fits["exponential"] = _fit_once(
+        ti,
+        yi,
+        wi,
+        robust_x["exponential"],
+        g.lower,
+        g.upper,
+        richards=False,
+        loss="linear",
+        f_scale=1.0,
+    )
+    aic = {"exponential": _aicc(float(np.sum(fits["exponential"].fun ** 2)), ti.size, 3)}
+    if "richards" in robust_x:
+        fits["richards"] = _fit_once(
+            ti,
+            yi,
+            wi,
+            robust_x["richards"],
+            *_richards_bounds(g.lower, g.upper),
+            richards=True,
+            loss="linear",
+            f_scale=1.0,
+        )
+        aic["richards"] = _aicc(float(np.sum(fits["richards"].fun ** 2)), ti.size, 4)
+    law = "exponential"
+    if "richards" in aic and aic["exponential"] - aic["richards"] > richards_delta_aicc:
+        law = "richards"
+    return law, fits, aic
+
+
+def _standard_errors(
+    ti: NDArray, wi: NDArray, best: optimize.OptimizeResult, names: list[str], richards: bool
+) -> tuple[dict, dict]:
+    """Standard errors ``s^2 (J^T J)^-1`` and 95 % t intervals, keyed by parameter name."""
+    params = best.x
+    jac = _model_and_jac(ti, params, richards)[1] * wi[:, None]
+    cov = _covariance(jac, best.fun)
+    se: dict = {}
+    ci: dict = {}
+    if cov is not None and np.all(np.diag(cov) >= 0):
+        # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
+        from scipy import stats
+
+        tq = float(stats.t.ppf(0.975, ti.size - len(names)))
+        for i, name in enumerate(names):
+            s = float(np.sqrt(cov[i, i]))
+            se[name] = s
+            ci[name] = (float(params[i] - tq * s), float(params[i] + tq * s))
+    return se, ci
+
+
+def _fit_refusal(
+    best: optimize.OptimizeResult,
+    names: list[str],
+    bounds: tuple[NDArray, NDArray],
+    se: dict,
+    ci: dict,
+    window_ms: float,
+    *,
+    min_window_tau: float,
+    max_tau_rel_ci: float,
+) -> str:
+    """Reason the final fit is not trustworthy (solver, bound, plateau, tau); "" if it is."""
+    params = best.x
+    on_bound = [
+        nm
+        for nm, p, lo_, hi_ in zip(names, params, *bounds, strict=True)
+        if np.isclose(p, lo_, rtol=1e-6, atol=0) or np.isclose(p, hi_, rtol=1e-6, atol=0)
+    ]
+    tau = float(params[2])
+    if not best.success:
+        return f"growth fit did not converge: {best.message}"
+    if on_bound:
+        return f"growth fit parameter(s) on a bound: {', '.join(on_bound)}"
+    if not se:
+        return "growth fit covariance is singular: parameters not determined"
+    if window_ms < min_window_tau * tau:
+        return (
+            f"plateau not reached: window {window_ms:.1f} ms < {min_window_tau:g} tau "
+            f"(tau = {tau:.1f} ms)"
+        )
+    if (ci["tau_ms"][1] - tau) > max_tau_rel_ci * tau:
+        return (
+            f"tau not determined: 95 % interval {ci['tau_ms'][0]:.1f}-{ci['tau_ms'][1]:.1f} ms "
+            f"for tau = {tau:.1f} ms"
+        )
+    return ""
+
+
+def _assemble_fit(
+    g: _GrowthWindowFit,
+    inlier: NDArray,
+    law: str,
+    fits: dict,
+    aic: dict,
+    t_full_ms: NDArray,
+    y_full: NDArray,
+    *,
+    min_window_tau: float,
+    max_tau_rel_ci: float,
+) -> GrowthFit:
+    """The chosen law's fit as a GrowthFit: residuals, r2, standard errors, refusal."""
+    best = fits[law]
+    richards = law == "richards"
+    names = ["r0_mm", "r1_mm", "tau_ms"] + (["nu"] if richards else [])
+    params = best.x
+    ti, yi, wi = g.t_ms[inlier], g.y[inlier], g.w[inlier]
+    residuals = y_full - _model_and_jac(t_full_ms, params, richards)[0]
+    resid_in = residuals[: g.y.size][inlier]
+    rss = float(resid_in @ resid_in)
+    tss = float(np.sum((yi - yi.mean()) ** 2))
+    se, ci = _standard_errors(ti, wi, best, names, richards)
+    bounds = _richards_bounds(g.lower, g.upper) if richards else (g.lower, g.upper)
+    reason = _fit_refusal(
+        best,
+        names,
+        bounds,
+        se,
+        ci,
+        float(g.t_ms[-1] - g.t_ms[0]),
+        min_window_tau=min_window_tau,
+        max_tau_rel_ci=max_tau_rel_ci,
+    )
+    return GrowthFit(
+        ok=not reason,
+        reason=reason,
+        law=law,
+        r0_mm=float(params[0]),
+        r1_mm=float(params[1]),
+        tau_ms=float(params[2]),
+        nu=float(params[3]) if richards else None,
+        se=se,
+        ci95=ci,
+        r2=float(1.0 - rss / tss if tss > 0 else float("nan")),
+        rmse_mm=float(np.sqrt(rss / yi.size)),
+        n_points=int(ti.size),
+        n_outliers=int(g.y.size - ti.size),
+        n_collapse_trimmed=g.n_trim,
+        t_end_s=float(g.t_ms[-1] * 1e-3),
+        aic=aic,
+        residuals_mm=residuals,
+    )
+
+
 def fit_growth(
     time_s: ArrayLike,
     r_eff_mm: ArrayLike,
@@ -460,7 +714,8 @@ def fit_growth(
     Parameters
     ----------
     time_s : array_like
-        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped.
+        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped; the
+        frames need not be evenly spaced (undetected frames leave gaps).
     r_eff_mm : array_like
         Effective radius ``2A/P`` (eq. 11), mm; NaN for undetected frames.
     min_points : int, optional
@@ -494,434 +749,48 @@ def fit_growth(
 
     Notes
     -----
-    Eq. 12, 13 of the paper; the procedure is described in the module docstring.
+    Eq. 12, 13 of the paper; the procedure is described in the module docstring. The
+    steps: noise and collapse trim (:func:`_noise_and_collapse`), growth checks, robust
+    fits of both laws, outlier mask, least squares on the inliers and the choice of law,
+    standard errors, refusal checks.
     """
     if min_points < 4:
         raise ValueError(f"min_points must be >= 4 (3 parameters + noise), got {min_points}")
-    if sigma_mm is None:
-        t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
-        w_all = np.ones_like(y)
-    else:
-        sig = np.broadcast_to(np.asarray(sigma_mm, dtype=float), np.shape(r_eff_mm))
-        if np.any(~np.isfinite(sig)) or np.any(sig <= 0):
-            raise ValueError("sigma_mm must be finite and > 0")
-        t_s, y = _as_series(time_s, r_eff_mm, "r_eff_mm")
-        # the same row filter as _as_series applies to the weights
-        keep = np.isfinite(np.asarray(time_s, float)) & np.isfinite(np.asarray(r_eff_mm, float))
-        w_all = 1.0 / sig[keep]
-    n = y.size
-    if n < min_points:
-        return GrowthFit(False, f"too few detected frames for a growth fit ({n} < {min_points})")
-    t_full_ms, y_full = t_s * 1e3, y
-    t_ms = t_full_ms
-    frame_ms = float(np.median(np.diff(t_ms)))
-
-    # Noise: the local-cubic estimate is only a start (outlier frames spread into the
-    # residuals of their neighbours); the MAD of a first robust fit's residuals replaces it.
-    y_s, x0, lower, upper = _start(t_ms, y, frame_ms)
-    sigma = noise_sd(y)
-    if not np.isfinite(sigma) or sigma <= 0:
-        sigma = max(1e-6, 1e-3 * float(np.ptp(y)))
-    w_med = float(np.median(w_all))
-    robust, sigma = _robust_exponential(t_ms, y, w_all, x0, (lower, upper), sigma, w_med)
-    rise = float(np.max(y_s) - y_s[0])
-
-    # The frames that start the collapse (the bubble shrinks within 1-2 frames at 240 fps
-    # and may still be detected) end the growth window: trailing frames far below the
-    # growth law are trimmed, at most max_collapse_frames of them.
-    model = _model_and_jac(t_ms, robust.x, False)[0]
-    cut = max(outlier_k * sigma, 0.05 * rise)
-    n_trim = 0
-    while n_trim < min(max_collapse_frames, n - min_points) and (
-        y[n - 1 - n_trim] - model[n - 1 - n_trim] < -cut
-    ):
-        n_trim += 1
-    if n_trim:
-        t_ms, y, w_all = t_ms[:-n_trim], y[:-n_trim], w_all[:-n_trim]
-        y_s, _, lower, upper = _start(t_ms, y, frame_ms)
-        robust, sigma = _robust_exponential(t_ms, y, w_all, robust.x, (lower, upper), sigma, w_med)
-        rise = float(np.max(y_s) - y_s[0])
-    n = y.size
-    window_ms = float(t_ms[-1] - t_ms[0])
-
-    drawdown = float(np.max(np.maximum.accumulate(y_s) - y_s))
-    if rise <= monotonic_k * sigma:
+    t_s, y_full, w_all = _weighted_series(time_s, r_eff_mm, sigma_mm)
+    if y_full.size < min_points:
         return GrowthFit(
-            False,
-            f"radius does not grow: rise {rise:.4g} mm is within {monotonic_k:g} noise sd "
-            f"({sigma:.2g} mm)",
+            False, f"too few detected frames for a growth fit ({y_full.size} < {min_points})"
         )
-    if drawdown > max(monotonic_k * sigma, 0.05 * rise):
-        return GrowthFit(
-            False,
-            f"non-monotonic growth: smoothed radius falls {drawdown:.3g} mm below its running "
-            f"maximum (noise sd {sigma:.2g} mm, rise {rise:.3g} mm); check the growth window",
-        )
-
-    f_scale = sigma * w_med
-    robust = _fit_once(
-        t_ms, y, w_all, robust.x, lower, upper, richards=False, loss="soft_l1", f_scale=f_scale
+    t_full_ms = t_s * 1e3
+    frame_ms = float(np.median(np.diff(t_full_ms)))
+    g = _noise_and_collapse(
+        t_full_ms,
+        y_full,
+        w_all,
+        frame_ms,
+        outlier_k=outlier_k,
+        min_points=min_points,
+        max_collapse_frames=max_collapse_frames,
     )
-    use_richards = allow_richards and n > 6
-    lo_r, hi_r = np.append(lower, 0.2), np.append(upper, 5.0)
-    robust_x = {"exponential": robust.x}
-    robust_cost = {"exponential": robust.cost}
-    if use_richards:
-        rr = _fit_once(
-            t_ms,
-            y,
-            w_all,
-            np.append(robust.x, 1.0),
-            lo_r,
-            hi_r,
-            richards=True,
-            loss="soft_l1",
-            f_scale=f_scale,
-        )
-        robust_x["richards"], robust_cost["richards"] = rr.x, rr.cost
-    # Outliers are judged against the robust fit of the better-fitting law, so that a
-    # misfitting exponential (data that need Richards) does not hide them; both laws are
-    # then refitted on the same inliers so that their AICc values are comparable.
-    ref = min(robust_cost, key=robust_cost.get)
-    resid_robust = (y - _model_and_jac(t_ms, robust_x[ref], ref == "richards")[0]) * w_all
-    sd_robust = _mad_sd(resid_robust) or f_scale
-    inlier = np.abs(resid_robust) <= outlier_k * sd_robust
+    reason = _growth_refusal(g, monotonic_k)
+    if reason:
+        return GrowthFit(False, reason)
+    robust_x, robust_cost = _robust_laws(g, allow_richards and g.y.size > 6)
+    inlier = _inlier_mask(g, robust_x, robust_cost, outlier_k)
     if inlier.sum() < min_points:
         return GrowthFit(False, f"too few inlier frames ({inlier.sum()} < {min_points})")
-    ti, yi, wi = t_ms[inlier], y[inlier], w_all[inlier]
-
-    fits: dict[str, optimize.OptimizeResult] = {}
-    fits["exponential"] = _fit_once(
-        ti, yi, wi, robust.x, lower, upper, richards=False, loss="linear", f_scale=1.0
+    law, fits, aic = _final_fits(g, inlier, robust_x, richards_delta_aicc)
+    return _assemble_fit(
+        g,
+        inlier,
+        law,
+        fits,
+        aic,
+        t_full_ms,
+        y_full,
+        min_window_tau=min_window_tau,
+        max_tau_rel_ci=max_tau_rel_ci,
     )
-    aic = {"exponential": _aicc(float(np.sum(fits["exponential"].fun ** 2)), ti.size, 3)}
-    if use_richards:
-        fits["richards"] = _fit_once(
-            ti, yi, wi, robust_x["richards"], lo_r, hi_r, richards=True, loss="linear", f_scale=1.0
-        )
-        aic["richards"] = _aicc(float(np.sum(fits["richards"].fun ** 2)), ti.size, 4)
-    law = "exponential"
-    if "richards" in aic and aic["exponential"] - aic["richards"] > richards_delta_aicc:
-        law = "richards"
-    best = fits[law]
-    richards = law == "richards"
-    names = ["r0_mm", "r1_mm", "tau_ms"] + (["nu"] if richards else [])
-    params = best.x
-    residuals = y_full - _model_and_jac(t_full_ms, params, richards)[0]
-    resid_in = residuals[: y.size][inlier]
-    rss = float(resid_in @ resid_in)
-    tss = float(np.sum((yi - yi.mean()) ** 2))
-    r2 = 1.0 - rss / tss if tss > 0 else float("nan")
-    rmse = float(np.sqrt(rss / yi.size))
-
-    jac = _model_and_jac(ti, params, richards)[1] * wi[:, None]
-    cov = _covariance(jac, best.fun)
-    se: dict = {}
-    ci: dict = {}
-    if cov is not None and np.all(np.diag(cov) >= 0):
-        # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
-        from scipy import stats
-
-        tq = float(stats.t.ppf(0.975, ti.size - len(names)))
-        for i, name in enumerate(names):
-            s = float(np.sqrt(cov[i, i]))
-            se[name] = s
-            ci[name] = (float(params[i] - tq * s), float(params[i] + tq * s))
-
-    base = {
-        "law": law,
-        "r0_mm": float(params[0]),
-        "r1_mm": float(params[1]),
-        "tau_ms": float(params[2]),
-        "nu": float(params[3]) if richards else None,
-        "se": se,
-        "ci95": ci,
-        "r2": float(r2),
-        "rmse_mm": rmse,
-        "n_points": int(ti.size),
-        "n_outliers": int(n - ti.size),
-        "n_collapse_trimmed": n_trim,
-        "t_end_s": float(t_ms[-1] * 1e-3),
-        "aic": aic,
-        "residuals_mm": residuals,
-    }
-    reason = ""
-    lo_b, hi_b = (np.append(lower, 0.2), np.append(upper, 5.0)) if richards else (lower, upper)
-    on_bound = [
-        nm
-        for nm, p, lo_, hi_ in zip(names, params, lo_b, hi_b, strict=True)
-        if np.isclose(p, lo_, rtol=1e-6, atol=0) or np.isclose(p, hi_, rtol=1e-6, atol=0)
-    ]
-    tau = float(params[2])
-    if not best.success:
-        reason = f"growth fit did not converge: {best.message}"
-    elif on_bound:
-        reason = f"growth fit parameter(s) on a bound: {', '.join(on_bound)}"
-    elif not se:
-        reason = "growth fit covariance is singular: parameters not determined"
-    elif window_ms < min_window_tau * tau:
-        reason = (
-            f"plateau not reached: window {window_ms:.1f} ms < {min_window_tau:g} tau "
-            f"(tau = {tau:.1f} ms)"
-        )
-    elif (ci["tau_ms"][1] - tau) > max_tau_rel_ci * tau:
-        reason = (
-            f"tau not determined: 95 % interval {ci['tau_ms'][0]:.1f}-{ci['tau_ms'][1]:.1f} ms "
-            f"for tau = {tau:.1f} ms"
-        )
-    return GrowthFit(ok=not reason, reason=reason, **base)
-
-
-# --------------------------------------------------------------------------- AR turn
-
-
-@dataclass(frozen=True)
-class ARTurn:
-    """Result of :func:`ar_turn`.
-
-    Attributes
-    ----------
-    ok, reason : bool, str
-        False (with the reason) for kind "none" and for a plateau not reached in the window.
-    kind : str
-        "minimum" (E-like), "plateau" (VE-like) or "none".
-    t_ms : float
-        Turn time on the growth clock, ms (NaN for "none").
-    ar_at_turn : float
-        Model aspect ratio at the turn.
-    t_se_ms : float
-        Standard error of ``t_ms`` from the fit's Jacobian, ms.
-    noise_sd : float
-        Per-frame AR noise sd used by the rule.
-    aicc_minimum, aicc_plateau : float
-        AICc of the two models (truncated residuals, see module docstring).
-    rise, fall : float
-        Fitted AR rise after / fall before the vertex of the minimum model.
-    decay : float
-        Fitted AR decay over the window of the plateau model.
-    """
-
-    ok: bool
-    reason: str
-    kind: str = "none"
-    t_ms: float = float("nan")
-    ar_at_turn: float = float("nan")
-    t_se_ms: float = float("nan")
-    noise_sd: float = float("nan")
-    aicc_minimum: float = float("nan")
-    aicc_plateau: float = float("nan")
-    rise: float = float("nan")
-    fall: float = float("nan")
-    decay: float = float("nan")
-
-
-def _vpar(t: NDArray, m: float, p: float, q: float, tm: float) -> NDArray:
-    d2 = (t - tm) ** 2
-    return m + np.where(t < tm, p, q) * d2
-
-
-def _vpar_jac(t: NDArray, m: float, p: float, q: float, tm: float) -> NDArray:
-    before = t < tm
-    d = t - tm
-    return np.column_stack(
-        [
-            np.ones_like(t),
-            np.where(before, d**2, 0.0),
-            np.where(before, 0.0, d**2),
-            -2.0 * np.where(before, p, q) * d,
-        ]
-    )
-
-
-def _fit_minimum(t: NDArray, y: NDArray, sigma: float, frame: float) -> tuple[NDArray, NDArray]:
-    """Piecewise parabola: grid over the vertex (non-negative LS), then robust refinement."""
-    # Vertex candidates every quarter frame between the second and the penultimate frame
-    # (the caller guarantees >= 6 frames, so the grid is never empty).
-    grid = np.arange(t[1], t[-2] + 1e-12, frame / 4.0)
-    best_rss, best = np.inf, np.array([np.median(y), 0.0, 0.0, grid[0]])
-    for tm in grid:
-        d2 = (t - tm) ** 2
-        a = np.column_stack([np.ones_like(t), np.where(t < tm, d2, 0.0), np.where(t < tm, 0.0, d2)])
-        coef, rnorm = optimize.nnls(a, y)
-        if rnorm < best_rss:
-            best_rss, best = rnorm, np.append(coef, tm)
-    bounds = ([-np.inf, 0.0, 0.0, t[0]], [np.inf, np.inf, np.inf, t[-1]])
-    x = best
-    # Robust pass to find outlier frames, then plain least squares on the inliers (full
-    # efficiency for Gaussian noise, and the Jacobian then gives honest standard errors).
-    for loss, keep in (("soft_l1", np.ones_like(t, bool)), ("linear", None)):
-        if keep is None:
-            keep = np.abs(y - _vpar(t, *x)) <= 4.0 * sigma
-        tk, yk = t[keep], y[keep]
-        x = optimize.least_squares(
-            lambda x_, tk=tk, yk=yk: _vpar(tk, *x_) - yk,
-            x,
-            jac=lambda x_, tk=tk: _vpar_jac(tk, *x_),
-            bounds=bounds,
-            loss=loss,
-            f_scale=sigma,
-            x_scale="jac",
-        ).x
-    return x, y - _vpar(t, *x)
-
-
-def _decay(t: NDArray, x: NDArray) -> NDArray:
-    return x[0] + x[1] * np.exp(-t / x[2])
-
-
-def _decay_jac(t: NDArray, x: NDArray) -> NDArray:
-    e = np.exp(-t / x[2])
-    return np.column_stack([np.ones_like(t), e, x[1] * e * t / x[2] ** 2])
-
-
-def _fit_decay(t: NDArray, y: NDArray, sigma: float, frame: float) -> tuple[NDArray, NDArray]:
-    window = t[-1] - t[0]
-    y_s = _smooth(y)
-    x0 = np.array([y_s[-1], y_s[0] - y_s[-1], window / 3.0])
-
-    lower = [-np.inf, -np.inf, frame / 4.0]
-    upper = [np.inf, np.inf, 50.0 * window]
-    x = x0
-    x[2] = np.clip(x[2], lower[2] * 1.01, upper[2] / 1.01)
-    for loss, keep in (("soft_l1", np.ones_like(t, bool)), ("linear", None)):
-        if keep is None:
-            keep = np.abs(y - _decay(t, x)) <= 4.0 * sigma
-        tk, yk = t[keep], y[keep]
-        x = optimize.least_squares(
-            lambda x_, tk=tk, yk=yk: _decay(tk, x_) - yk,
-            x,
-            jac=lambda x_, tk=tk: _decay_jac(tk, x_),
-            bounds=(lower, upper),
-            loss=loss,
-            f_scale=sigma,
-            x_scale="jac",
-        ).x
-    return x, y - _decay(t, x)
-
-
-def _se_from(jac: NDArray, resid: NDArray, mask: NDArray, index: int) -> float:
-    cov = _covariance(jac[mask], resid[mask])
-    if cov is None or cov[index, index] < 0:
-        return float("nan")
-    return float(np.sqrt(cov[index, index]))
-
-
-def ar_turn(
-    time_s: ArrayLike,
-    ar: ArrayLike,
-    *,
-    k_sigma: float = 3.0,
-    min_points: int = 10,
-    min_side_points: int = 3,
-    noise_ar: float | None = None,
-) -> ARTurn:
-    """Find the aspect-ratio turn: a minimum (E gels) or the approach to a plateau (VE gels).
-
-    Parameters
-    ----------
-    time_s : array_like
-        Growth time of each frame, s (t = 0 at onset). Non-finite rows are dropped.
-    ar : array_like
-        Aspect ratio major/minor (>= 1) of each frame.
-    k_sigma : float, optional
-        A rise, fall or decay counts when it exceeds ``k_sigma`` noise sd.
-    min_points : int, optional
-        Fewest finite frames accepted.
-    min_side_points : int, optional
-        Fewest frames required on each side of a minimum.
-    noise_ar : float, optional
-        Per-frame AR noise sd if known; estimated from the data otherwise.
-
-    Returns
-    -------
-    ARTurn
-        Kind, turn time (ms, sub-frame), AR at the turn and the time's standard error.
-
-    Notes
-    -----
-    Models, conventions and the decision rule are in the module docstring. The turn is
-    what the paper's Table 3 calls the "bubble inflection time" (E gels) and the point
-    "when AR reached a constant value" (VE gels, Fig. 6).
-    """
-    if min_points < 6:
-        raise ValueError(
-            f"min_points must be >= 6 (4 parameters + noise + a vertex), got {min_points}"
-        )
-    if noise_ar is not None and not (np.isfinite(noise_ar) and noise_ar > 0):
-        raise ValueError(f"noise_ar must be finite and > 0, got {noise_ar}")
-    t_s, y = _as_series(time_s, ar, "ar")
-    n = y.size
-    if n < min_points:
-        return ARTurn(False, f"too few frames with an aspect ratio ({n} < {min_points})")
-    t = t_s * 1e3
-    frame = float(np.median(np.diff(t)))
-    sigma = float(noise_ar) if noise_ar is not None else noise_sd(y)
-    if not np.isfinite(sigma) or sigma <= 0:
-        sigma = 1e-6
-    # Two passes when the noise is estimated: the residuals of the better model estimate
-    # it with fewer degrees of freedom spent than the local-cubic pre-estimate (which
-    # outlier frames inflate), and the second pass uses that value for the outlier cut,
-    # the AICc truncation and the significance thresholds.
-    for _ in range(1 if noise_ar is not None else 2):
-        clip = (4.0 * sigma) ** 2
-        xm, rm = _fit_minimum(t, y, sigma, frame)
-        xd, rd = _fit_decay(t, y, sigma, frame)
-        aic_m = _aicc(float(np.sum(np.minimum(rm**2, clip))), n, 4)
-        aic_d = _aicc(float(np.sum(np.minimum(rd**2, clip))), n, 3)
-        if noise_ar is None:
-            best_r, n_par = (rm, 4) if aic_m < aic_d else (rd, 3)
-            refined = _mad_sd(best_r) * np.sqrt(n / (n - n_par))
-            if np.isfinite(refined) and refined > 0:
-                sigma = float(refined)
-    m, p, q, tm = xm
-    fall = float(p * (t[0] - tm) ** 2)
-    rise = float(q * (t[-1] - tm) ** 2)
-    n_before = int(np.sum(t < tm))
-    n_after = int(np.sum(t > tm))
-    decay = float(xd[1] * (np.exp(-t[0] / xd[2]) - np.exp(-t[-1] / xd[2])))
-    common = {
-        "noise_sd": sigma,
-        "aicc_minimum": aic_m,
-        "aicc_plateau": aic_d,
-        "rise": rise,
-        "fall": fall,
-        "decay": decay,
-    }
-
-    thr = k_sigma * sigma
-    is_min = (
-        rise > thr
-        and fall > thr
-        and n_before >= min_side_points
-        and n_after >= min_side_points
-        and aic_m < aic_d
-    )
-    if is_min:
-        jac = _vpar_jac(t, *xm)
-        se = _se_from(jac, rm, np.abs(rm) <= 4.0 * sigma, 3)
-        return ARTurn(True, "", "minimum", float(tm), float(m), se, **common)
-    if decay > thr:
-        ar_inf, dar, tau = xd
-        t_turn = float(tau * np.log(20.0))
-        jac = _decay_jac(t, xd)
-        se = np.log(20.0) * _se_from(jac, rd, np.abs(rd) <= 4.0 * sigma, 2)
-        reason = ""
-        if t_turn > t[-1]:
-            reason = (
-                f"AR still changing at the last frame: 95 % of its decay at {t_turn:.1f} ms, "
-                f"window ends at {t[-1]:.1f} ms"
-            )
-        return ARTurn(
-            not reason, reason, "plateau", t_turn, float(ar_inf + dar / 20.0), float(se), **common
-        )
-    if rise > thr and n_after >= min_side_points:
-        why = f"AR rises from onset without a minimum inside the window (rise {rise:.3g})"
-    else:
-        why = (
-            f"no significant AR change: rise {rise:.3g}, fall {fall:.3g}, decay {decay:.3g} "
-            f"vs {k_sigma:g} x noise sd {sigma:.2g}"
-        )
-    return ARTurn(False, why, "none", **common)
 
 
 # --------------------------------------------------------------------------- GVG
@@ -1078,205 +947,3 @@ def gvg_from_data(
     shift = 0.5 * (g0 - g2) / denom if denom > 0 else 0.0
     t_min = (t[i] + np.clip(shift, -0.5, 0.5) * step) * 1e3
     return GVGFromData(True, "", t_min_ms=float(t_min), gvg_min_m2_s2=float(g1), **common)
-
-
-# --------------------------------------------------------------------------- Deborah
-
-
-def deborah(tau2_s: float, r_mm: ArrayLike, rdot_mm_s: ArrayLike) -> NDArray[np.float64] | float:
-    """Deborah number ``De = tau2 / (R / Rdot)``.
-
-    Parameters
-    ----------
-    tau2_s : float
-        Slow Prony relaxation time (Table 2's tau2), s.
-    r_mm : array_like
-        Bubble radius, mm (> 0).
-    rdot_mm_s : array_like
-        Radial velocity, mm/s.
-
-    Returns
-    -------
-    float or ndarray
-        De (dimensionless); a float for scalar input.
-
-    Notes
-    -----
-    As defined in the paper's results (Fig. 6). The workflow evaluates R and Rdot from
-    the growth law at the AR turn (E gels) or where AR becomes constant (VE gels).
-    """
-    if not np.isfinite(tau2_s) or tau2_s <= 0:
-        raise ValueError(f"tau2_s must be finite and > 0, got {tau2_s}")
-    r = np.asarray(r_mm, dtype=float)
-    v = np.asarray(rdot_mm_s, dtype=float)
-    if np.any(r <= 0):
-        raise ValueError("r_mm must be > 0")
-    de = tau2_s * v / r
-    return float(de) if de.ndim == 0 else de
-
-
-# --------------------------------------------------------------------------- R_min
-
-
-def _root_from_omega(omega: float, ratio: float, c_over_a: float) -> float:
-    """x = exp(omega - c/a) = (-b/a) / omega, whichever form is accurate.
-
-    For |omega| > 1 the quotient avoids the cancellation of omega against a large c/a;
-    for |omega| <= 1 (omega may underflow to 0) the exponential has no cancellation.
-    """
-    if abs(omega) > 1.0:
-        return ratio / omega
-    return float(np.exp(omega - c_over_a))
-
-
-def solve_x_log_x(a: float, b: float, c: float, *, branch: int = 0) -> float:
-    """Positive real root x of ``a x ln x + c x + b = 0`` through the Wright omega function.
-
-    Parameters
-    ----------
-    a, b, c : float
-        Coefficients; ``a != 0``.
-    branch : {0, -1}, optional
-        Lambert-W branch when two real roots exist (only if ``-b/a < 0``); 0 gives the
-        larger root. Ignored when the root is unique.
-
-    Returns
-    -------
-    float
-        The root; NaN when no real root exists (``-b/a < 0`` and
-        ``-(b/a) exp(c/a) < -1/e``) or it overflows.
-
-    Notes
-    -----
-    With x = e^y: ``e^y (a y + c) = -b``. Put z = y + c/a: ``z e^z = -(b/a) e^{c/a}``, so
-    ``z = W(-(b/a) e^{c/a}) = omega(ln(-b/a) + c/a)`` and ``x = exp(omega - c/a)``, which
-    is eq. 2, ``R_min/R0 = exp(W(log(-B/A) + C/A)) / exp(C/A)``, W there being the Wright
-    omega ``omega(z) = W(e^z)``. Working with omega of ln(...) avoids overflowing
-    ``e^{c/a}``. Since ``omega + ln(omega) = z`` exactly, ``omega - c/a = ln(-b/a) -
-    ln(omega)``, i.e. ``x = (-b/a) / omega`` too; that form is evaluated for |omega| > 1,
-    because ``exp(omega - c/a)`` loses digits to cancellation when c/a is large, and the
-    exponential form otherwise (omega may underflow to 0).
-    For ``-b/a > 0`` the argument of W is positive and the principal branch is the only
-    real one, so the root is unique. For ``-b/a < 0``, ``ln(-b/a) = ln|b/a| +- i pi``;
-    ``omega(z + i pi)`` and ``omega(z - i pi)`` are then W_0 and W_-1 of the negative
-    argument (which sign gives which is a convention of the implementation, so the two are
-    told apart by value, W_0 >= -1), real iff the argument is >= -1/e.
-    For b = 0: x = exp(-c/a).
-    """
-    if not np.isfinite(a) or a == 0 or not np.isfinite(b) or not np.isfinite(c):
-        raise ValueError(f"need finite a != 0, b, c; got a={a}, b={b}, c={c}")
-    if branch not in (0, -1):
-        raise ValueError(f"branch must be 0 or -1, got {branch}")
-    ratio = -b / a
-    ca = c / a
-    with np.errstate(over="ignore"):
-        if ratio == 0:
-            x = float(np.exp(-ca))
-        elif ratio > 0:
-            x = _root_from_omega(float(special.wrightomega(np.log(ratio) + ca)), ratio, ca)
-        else:
-            re = np.log(-ratio) + ca
-            if re > -1.0:  # argument of W below -1/e: complex roots only
-                return float("nan")
-            # Which side of the cut (+i pi or -i pi) scipy maps to W_0 is a convention of
-            # its implementation; W_0 >= -1 >= W_-1, so pick by value instead.
-            pair = [special.wrightomega(complex(re, sgn * np.pi)) for sgn in (1.0, -1.0)]
-            if any(abs(w.imag) > 1e-9 * max(1.0, abs(w.real)) for w in pair):
-                return float("nan")
-            reals = [w.real for w in pair]
-            x = _root_from_omega(max(reals) if branch == 0 else min(reals), ratio, ca)
-    return x if np.isfinite(x) and x > 0 else float("nan")
-
-
-def r_min_ratio(
-    *,
-    mu_pa: float,
-    density_kg_m3: float,
-    delta_p_pa: float,
-    surface_tension_n_m: float,
-    r0_m: float,
-    p_g0_pa: float = 101325.0,
-) -> float:
-    """Ratio ``R_min / R0`` of the minimum to the initial bubble radius (eq. 2).
-
-    Parameters
-    ----------
-    mu_pa : float
-        Shear modulus ``mu = 2 C10``, Pa (>= 0).
-    density_kg_m3 : float
-        Gel density, kg/m^3 (> 0).
-    delta_p_pa : float
-        Driving pressure difference across the bubble wall, Pa. The paper does not
-        define it; the workflow passes the measured critical (gauge) pressure Pc, the
-        pressure difference between bubble and far field when the bubble collapses.
-    surface_tension_n_m : float
-        Surface tension, N/m (>= 0).
-    r0_m : float
-        Initial radius R0, m (> 0), e.g. the fitted growth-law R0.
-    p_g0_pa : float, optional
-        Initial gas pressure in the bubble, Pa absolute (> 0). Default: atmospheric,
-        101325 Pa, for a bubble of air injected from a line at ambient pressure.
-
-    Returns
-    -------
-    float
-        ``x = R_min / R0``, the root of ``A x ln x + C x + B = 0`` with ``A = p_G0/rho``,
-        ``B = -mu/rho``, ``C = 2 dp/(3 rho) + 2 S/(rho R0) + 2 mu/(3 rho)``. With these
-        signs (A > 0, -B/A >= 0) the root is real and unique (principal branch); NaN only
-        if it overflows.
-
-    Notes
-    -----
-    Eq. 2 via :func:`solve_x_log_x` (derivation there). The coefficients are the paper's
-    (after Gaudron et al., ref. 39); we solve the equation they define. In the mu -> 0
-    limit the root is ``exp(-C/A)``; the printed eq. 3, ``exp(A/C)``, contradicts eq. 2
-    and is not used.
-    """
-    checks = {
-        "mu_pa": (mu_pa, mu_pa >= 0),
-        "density_kg_m3": (density_kg_m3, density_kg_m3 > 0),
-        "surface_tension_n_m": (surface_tension_n_m, surface_tension_n_m >= 0),
-        "r0_m": (r0_m, r0_m > 0),
-        "p_g0_pa": (p_g0_pa, p_g0_pa > 0),
-        "delta_p_pa": (delta_p_pa, True),
-    }
-    for name, (value, good) in checks.items():
-        if not np.isfinite(value) or not good:
-            raise ValueError(f"{name} out of range: {value}")
-    a = p_g0_pa / density_kg_m3
-    b = -mu_pa / density_kg_m3
-    c = (
-        2.0 * delta_p_pa / (3.0 * density_kg_m3)
-        + 2.0 * surface_tension_n_m / (density_kg_m3 * r0_m)
-        + 2.0 * mu_pa / (3.0 * density_kg_m3)
-    )
-    return solve_x_log_x(a, b, c)
-
-
-def r_min_mm(
-    *,
-    r0_mm: float,
-    mu_pa: float,
-    density_kg_m3: float,
-    delta_p_pa: float,
-    surface_tension_n_m: float,
-    p_g0_pa: float = 101325.0,
-) -> float:
-    """Minimum bubble radius R_min (eq. 2), mm.
-
-    Parameters are those of :func:`r_min_ratio`, with the initial radius ``r0_mm`` in mm
-    (converted to m for the surface term).
-
-    Returns
-    -------
-    float
-        ``R0 * r_min_ratio(...)``, mm; NaN when eq. 2 has no real solution.
-    """
-    return r0_mm * r_min_ratio(
-        mu_pa=mu_pa,
-        density_kg_m3=density_kg_m3,
-        delta_p_pa=delta_p_pa,
-        surface_tension_n_m=surface_tension_n_m,
-        r0_m=r0_mm * 1e-3,
-        p_g0_pa=p_g0_pa,
-    )
