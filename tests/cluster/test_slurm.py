@@ -273,7 +273,7 @@ def test_jobs_ran_through_slurm_with_the_profiles_resources(slurm_run):
     groups = _profile()["groups"]
     singles = records[records["log"].str.contains("/rule_")]
     assert len(singles) > 0
-    for job, row in singles.iterrows():
+    for _, row in singles.iterrows():
         rule = re.search(r"/rule_([A-Za-z0-9_]+?)(?:/|$)", row["log"]).group(1)
         assert rule not in groups, f"{rule} should have gone in a group job"
         runtime, mem_mb, cpus = _rule_limits(rule)
@@ -283,7 +283,7 @@ def test_jobs_ran_through_slurm_with_the_profiles_resources(slurm_run):
             assert row["mem_mb"] == mem_mb, (rule, row.to_dict())
     grouped = records[records["log"].str.contains("/group_sample")]
     limits = [_rule_limits(rule) for rule in groups]
-    for job, row in grouped.iterrows():
+    for _, row in grouped.iterrows():
         # A group job's limit adds up its rules run one after another, its memory and
         # CPUs the largest layer of rules run side by side (within the profile's cores).
         assert max(r for r, _, _ in limits) <= row["minutes"] <= sum(r for r, _, _ in limits)
