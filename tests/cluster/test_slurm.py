@@ -197,6 +197,7 @@ def _records(run: ClusterRun) -> pd.DataFrame:
                     "state": f["JobState"],
                     "partition": f["Partition"],
                     "cpus": f["ProcCnt"],
+                    "mem_mb": _megabytes(re.search(r"mem=([\d.]+[KMGT]?)", f["Tres"]).group(1)),
                     "limit": f["TimeLimit"],
                     "nodes": f["NodeList"],
                 }
