@@ -38,6 +38,8 @@ ONLY = "only_samples=[" + ",".join(SAMPLES) + "]"
 TOLERANCE = 1e-9
 # Columns that measure the run, not the result.
 TIMING_COLUMNS = {"cpu_s"}
+# Per-sample rules the profile leaves as jobs of their own (heavier, own limits).
+UNGROUPED_PER_SAMPLE = {"mechanics"}
 SUBMITTED = re.compile(r"has been submitted with SLURM jobid (\d+) \(log: (\S+)\)")
 
 
@@ -282,33 +284,50 @@ def test_jobs_ran_through_slurm_with_the_profiles_resources(slurm_run):
         assert row["cpus"] == cpus, (rule, row.to_dict())
         if "mem_mb" in row:
             assert row["mem_mb"] == mem_mb, (rule, row.to_dict())
-    grouped = records[records["log"].str.contains("/group_sample")]
-    limits = [_rule_limits(rule) for rule in groups]
+    grouped = records[records["log"].str.contains("/group_")]
+    assert len(grouped) > 0
     for _, row in grouped.iterrows():
+        rules = _group_rules(row["log"])
+        limits = [_rule_limits(rule) for rule in rules]
         # A group job's limit adds up its rules run one after another, its memory and
         # CPUs the largest layer of rules run side by side (within the profile's cores).
         assert max(r for r, _, _ in limits) <= row["minutes"] <= sum(r for r, _, _ in limits)
-        assert row["cpus"] == max(c for _, _, c in limits) <= _profile()["cores"]
+        assert row["cpus"] == min(max(c for _, _, c in limits), _profile()["cores"])
         if "mem_mb" in row:
             assert max(m for _, m, _ in limits) <= row["mem_mb"] <= sum(m for _, m, _ in limits)
         if "steps" in row:
             # Inside the allocation every grouped rule of the sample ran as one srun step,
-            # the segment step with its two threads.
-            assert row["steps"] == len(groups), row.to_dict()
-            assert row["step_cpus"] == 2, row.to_dict()
+            # each with its own threads.
+            assert row["steps"] == len(rules), (rules, row.to_dict())
+            assert row["step_cpus"] == max(c for _, _, c in limits), row.to_dict()
 
 
-def test_one_sample_is_two_cluster_jobs(slurm_run):
-    """Per sample: one group job (demo_sample, segment, pressure, align, kinetics,
-    summary) and the mechanics; the rest of the jobs are across samples."""
+def _group_rules(log: str) -> list[str]:
+    """The profile's rules of the group a group job's log path names."""
+    groups = _profile()["groups"]
+    names = [g for g in set(groups.values()) if f"/group_{g}_" in log]
+    assert names, log
+    name = max(names, key=len)
+    return [rule for rule, group in groups.items() if group == name]
+
+
+def test_one_sample_is_few_cluster_jobs(slurm_run):
+    """Per sample: one job per group of the profile (``sample``: demo_sample, segment,
+    pressure, align, kinetics, summary) and one per ungrouped per-sample rule
+    (mechanics); the rest of the jobs are across samples."""
+    groups = _profile()["groups"]
     logs = list(slurm_run.jobs.values())
-    assert sum("/group_sample" in log for log in logs) == len(SAMPLES), logs
+    for name in set(groups.values()):
+        assert sum(f"/group_{name}_" in log for log in logs) == len(SAMPLES), (name, logs)
     for sample in SAMPLES:
-        per_sample = [log for log in logs if f"/{sample}/" in log]
-        assert per_sample == [p for p in per_sample if "/rule_mechanics/" in p], per_sample
-        assert len(per_sample) == 1, per_sample
-    across = [log for log in logs if "/rule_" in log and "/rule_mechanics/" not in log]
-    assert len(logs) == 2 * len(SAMPLES) + len(across)
+        singles = sorted(
+            re.search(r"/rule_(\w+?)/", log).group(1) for log in logs if f"/{sample}/" in log
+        )
+        assert singles == sorted(UNGROUPED_PER_SAMPLE), (sample, singles)
+    per_sample = len(set(groups.values())) + len(UNGROUPED_PER_SAMPLE)
+    across = [log for log in logs if "/rule_" in log and not re.search(r"/rule_\w+/[\w.-]+/", log)]
+    assert len(logs) == per_sample * len(SAMPLES) + len(across)
+    assert per_sample < 7  # seven single jobs per sample without the profile's groups
 
 
 def test_rerun_submits_nothing(slurm_run):
