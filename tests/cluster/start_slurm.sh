@@ -40,7 +40,8 @@ die() {
     exit 2
 }
 
-pid_alive() { [[ -s "$1" ]] && kill -0 "$(cat "$1")" 2>/dev/null; }
+# ps, not kill -0, so that `status` also works for a user who may not signal root.
+pid_alive() { [[ -s "$1" ]] && ps -p "$(cat "$1")" >/dev/null 2>&1; }
 
 status() {
     local name pidfile
