@@ -38,8 +38,8 @@ ONLY = "only_samples=[" + ",".join(SAMPLES) + "]"
 TOLERANCE = 1e-9
 # Columns that measure the run, not the result.
 TIMING_COLUMNS = {"cpu_s"}
-# Per-sample rules the profile leaves as jobs of their own (heavier, own limits).
-UNGROUPED_PER_SAMPLE = {"mechanics"}
+# Per-sample rules the profile leaves as jobs of their own (none: all are grouped).
+UNGROUPED_PER_SAMPLE: set[str] = set()
 SUBMITTED = re.compile(r"has been submitted with SLURM jobid (\d+) \(log: (\S+)\)")
 
 
@@ -313,8 +313,8 @@ def _group_rules(log: str) -> list[str]:
 
 def test_one_sample_is_few_cluster_jobs(slurm_run):
     """Per sample: one job per group of the profile (``sample``: demo_sample, segment,
-    pressure, align, kinetics, summary) and one per ungrouped per-sample rule
-    (mechanics); the rest of the jobs are across samples."""
+    pressure, align, kinetics, summary; ``mechanics``: mechanics, rheometry) and one per
+    ungrouped per-sample rule (none); the rest of the jobs are across samples."""
     groups = _profile()["groups"]
     logs = list(slurm_run.jobs.values())
     for name in set(groups.values()):
@@ -327,7 +327,7 @@ def test_one_sample_is_few_cluster_jobs(slurm_run):
     per_sample = len(set(groups.values())) + len(UNGROUPED_PER_SAMPLE)
     across = [log for log in logs if "/rule_" in log and not re.search(r"/rule_\w+/[\w.-]+/", log)]
     assert len(logs) == per_sample * len(SAMPLES) + len(across)
-    assert per_sample < 7  # seven single jobs per sample without the profile's groups
+    assert per_sample == 2  # eight single jobs per sample without the groups
 
 
 def test_rerun_submits_nothing(slurm_run):

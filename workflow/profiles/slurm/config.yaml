@@ -51,9 +51,11 @@ cores: 2
 
 # Fewer, larger cluster jobs: the short per-sample rules of one sample run as ONE
 # SLURM job (a group job; its time limit is the sum of its rules' runtimes, its memory
-# and CPUs the largest of theirs). Across-sample rules and the mechanics (heavier, own
-# limits) stay separate jobs. Only this profile groups: local runs and per-rule
-# re-runs (`--force results/frames/X.csv`) are unchanged.
+# and CPUs the largest set of its rules run side by side). A sample's mechanics (FE,
+# heavier, own limits) and the rheometry that reads it are a second job: rheometry
+# cannot join the first group, which mechanics needs first. Across-sample rules stay
+# separate jobs. Only this profile groups: local runs and per-rule re-runs
+# (`--force results/frames/X.csv`) are unchanged.
 groups:
   demo_sample: sample
   segment: sample
@@ -61,7 +63,10 @@ groups:
   align: sample
   kinetics: sample
   summary: sample
-# Samples per group job. With hundreds of short movies, raise it (say 4) to bundle
+  mechanics: mechanics
+  rheometry: mechanics
+# Samples per group job. With hundreds of short movies, raise them (say 4) to bundle
 # several samples' chains into one job, at the cost of a longer time limit.
 group-components:
   sample: 1
+  mechanics: 1
