@@ -63,6 +63,7 @@ groups:
   align: sample
   kinetics: sample
   summary: sample
+  qc_movie: sample
   mechanics: mechanics
   rheometry: mechanics
 # Samples per group job. With hundreds of short movies, raise them (say 4) to bundle
