@@ -1,12 +1,9 @@
-"""Atomic file writes and the per-sample status record shared by every stage.
+"""Atomic file writes, JSON side files and the stage logs.
 
 Every result file is written to a temporary name in its own folder and moved into place
 with :func:`os.replace`, so a run killed mid-write never leaves a half-written file that
-a later run would take for a finished one.
-
-A stage's JSON side file carries ``status`` (``ok``, ``flagged`` or ``failed``) and
-``reason``; :func:`merge_status` combines them down the chain so that the worst status
-and every reason reach ``results/samples.csv``.
+a later run would take for a finished one. Combining the stages' statuses is
+:mod:`cavrheo.status`; decoding what a side file holds is :mod:`cavrheo.sidecar`.
 """
 
 from __future__ import annotations
@@ -15,14 +12,13 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-STATUS_ORDER = {"ok": 0, "flagged": 1, "failed": 2}
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
@@ -89,32 +85,6 @@ def save_figure(fig, path: str | Path, *, dpi: int = 110) -> None:
         lambda handle: fig.savefig(handle, format=suffix, dpi=dpi, metadata=metadata),
         mode="wb",
     )
-
-
-def merge_status(records: Iterable[Mapping[str, Any]]) -> tuple[str, str]:
-    """Worst status and the joined reasons of several stage records.
-
-    Parameters
-    ----------
-    records
-        Mappings with optional ``status`` and ``reason`` keys.
-
-    Returns
-    -------
-    (status, reason)
-        ``status`` is the worst of ``ok`` < ``flagged`` < ``failed``; ``reason`` joins the
-        distinct non-empty reasons with "; ".
-    """
-    status = "ok"
-    reasons: list[str] = []
-    for record in records:
-        this = record.get("status") or "ok"
-        if STATUS_ORDER[this] > STATUS_ORDER[status]:
-            status = this
-        reason = record.get("reason") or ""
-        if reason and reason not in reasons:
-            reasons.append(reason)
-    return status, "; ".join(reasons)
 
 
 def number(value: Any) -> float:

@@ -30,13 +30,21 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares, nnls
 
+from cavrheo.units import kpa_to_pa, min_to_s, s_to_min
+
 __all__ = [
     "NeoHookeanFit",
     "PronyFit",
     "fit_materials_table",
     "fit_neo_hookean",
     "fit_prony",
+    "fitted_gel_materials",
+    "material_curves",
+    "neo_hookean_engineering_stress_kpa",
+    "neo_hookean_nominal_stress",
     "prony_modulus_kpa",
+    "relaxation_function",
+    "shear_modulus_pa",
 ]
 
 
@@ -79,6 +87,56 @@ class PronyFit:
     def e0_kpa(self) -> float:
         """Instantaneous modulus ``E0 = E_inf + E1 + E2`` (kPa)."""
         return self.e_inf_kpa + self.e1_kpa + self.e2_kpa
+
+
+# ------------------------------------------------------------------ constitutive laws
+
+
+def neo_hookean_nominal_stress(stretch, c10):
+    """Nominal stress of incompressible neo-Hookean uniaxial loading, tension positive.
+
+    ``P = 2 C10 (lambda - 1/lambda^2)``: eq. 6 (Cauchy stress) divided by the stretch
+    (the cross-section grows by ``1/lambda``). Stress in the units of ``c10``.
+    """
+    lam = np.asarray(stretch, dtype=float)
+    return 2.0 * c10 * (lam - 1.0 / lam**2)
+
+
+def neo_hookean_engineering_stress_kpa(strain, c10_kpa: float) -> np.ndarray:
+    """Engineering stress of an incompressible neo-Hookean solid in uniaxial compression.
+
+    Parameters
+    ----------
+    strain : array_like
+        Engineering strain, compressive positive, ``0 <= strain < 1``.
+    c10_kpa : float
+        Neo-Hookean constant C10 (kPa); shear modulus ``mu = 2 C10``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Engineering (nominal) stress, compressive positive (kPa):
+        ``P = 2 C10 (1/lambda^2 - lambda)``, ``lambda = 1 - strain``, the sign of
+        :func:`neo_hookean_nominal_stress` flipped as the instrument reports it.
+    """
+    strain = np.asarray(strain, dtype=float)
+    if np.any(strain < 0) or np.any(strain >= 1):
+        raise ValueError("strain must lie in [0, 1) (engineering, compressive positive)")
+    return -neo_hookean_nominal_stress(1.0 - strain, c10_kpa)
+
+
+def relaxation_function(t_s, prony_g, prony_tau_s) -> np.ndarray:
+    """Normalised relaxation modulus ``E(t)/E0 = 1 - sum g_i (1 - exp(-t/tau_i))`` (eq. 9)."""
+    t = np.asarray(t_s, dtype=float)
+    out = np.ones_like(t)
+    for g, tau in zip(prony_g, prony_tau_s, strict=True):
+        out = out - g * (1.0 - np.exp(-t / tau))
+    return out
+
+
+def shear_modulus_pa(c10_kpa: float) -> float:
+    """Shear modulus ``mu = 2 C10`` (Pa) of an incompressible neo-Hookean gel, C10 in kPa."""
+    return kpa_to_pa(2.0 * c10_kpa)
 
 
 def _clean_pairs(x, y, xname: str, yname: str) -> tuple[np.ndarray, np.ndarray]:
@@ -143,10 +201,10 @@ def fit_neo_hookean(
         return fail("strain outside [0, 1): expected engineering strain, compressive positive")
     if np.ptp(x) <= 0:
         return fail("strain does not vary")
-    stretch = 1.0 - x
     if stress_measure == "engineering":
-        basis = 2.0 * (1.0 / stretch**2 - stretch)
+        basis = neo_hookean_engineering_stress_kpa(x, 1.0)
     else:
+        stretch = 1.0 - x
         basis = 2.0 * (1.0 / stretch - stretch**2)
     c10 = float(basis @ y / (basis @ basis))
     model = c10 * basis
@@ -295,6 +353,66 @@ def _prony_standard_errors(t, resid, strain, e_inf, e1, e2, tau1, tau2) -> tuple
     )
 
 
+_NEEDED_COLUMNS = {"compression": ("strain", "stress_kpa"), "relaxation": ("time_s", "stress_kpa")}
+
+
+def _read_curve(path: Path, test: str) -> tuple[pd.DataFrame | None, str]:
+    """A materials curve and "" or None-ish and the reason naming the file."""
+    curve, reason = None, ""
+    try:
+        curve = pd.read_csv(path)
+        lacking = set(_NEEDED_COLUMNS[test]) - set(curve.columns)
+        if lacking:
+            reason = f"{path}: missing column(s) {sorted(lacking)}"
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        reason = f"{path}: cannot read ({exc.__class__.__name__}: {exc})"
+    return curve, reason
+
+
+def _table1_row(path: Path, curve: pd.DataFrame | None, reason: str) -> dict:
+    """Table 1 columns of one compression curve (NaN with the reason when unreadable)."""
+    if reason:
+        fit = NeoHookeanFit(False, reason, *([float("nan")] * 4))
+    else:
+        fit = fit_neo_hookean(curve["strain"], curve["stress_kpa"])
+        if not fit.ok:
+            reason = f"{path}: {fit.reason}"
+    return {
+        "c10_kpa": fit.c10_kpa,
+        "r2": fit.r2,
+        "rmse_kpa": fit.rmse_kpa,
+        "c10_se_kpa": fit.c10_se_kpa,
+        "ok": fit.ok,
+        "reason": reason,
+    }
+
+
+def _table2_row(path: Path, curve: pd.DataFrame | None, reason: str, held_strain: float) -> dict:
+    """Table 2 columns of one relaxation curve (NaN with the reason when unreadable)."""
+    if reason:
+        pf = PronyFit(False, reason, *([float("nan")] * 8))
+    else:
+        pf = fit_prony(curve["time_s"], curve["stress_kpa"], strain=held_strain)
+        if not pf.ok:
+            reason = f"{path}: {pf.reason}"
+    return {
+        "g1": pf.g1,
+        "g2": pf.g2,
+        "tau1_min": s_to_min(pf.tau1_s),
+        "tau2_min": s_to_min(pf.tau2_s),
+        "e_inf_kpa": pf.e_inf_kpa,
+        "e1_kpa": pf.e1_kpa,
+        "e2_kpa": pf.e2_kpa,
+        "r2": pf.r2,
+        "tau1_se_min": s_to_min(pf.tau1_se_s),
+        "tau2_se_min": s_to_min(pf.tau2_se_s),
+        "g1_se": pf.g1_se,
+        "g2_se": pf.g2_se,
+        "ok": pf.ok,
+        "reason": reason,
+    }
+
+
 def fit_materials_table(
     materials: pd.DataFrame,
     base_dir: str | Path,
@@ -338,63 +456,87 @@ def fit_materials_table(
     base = Path(base_dir)
     rows1: list[dict] = []
     rows2: list[dict] = []
-    needed = {"compression": ("strain", "stress_kpa"), "relaxation": ("time_s", "stress_kpa")}
     for rec in materials.itertuples(index=False):
         key = {"gel": rec.gel, "specimen": rec.specimen}
         path = base / str(rec.path)
-        reason = ""
-        try:
-            curve = pd.read_csv(path)
-            lacking = set(needed[rec.test]) - set(curve.columns)
-            if lacking:
-                reason = f"{path}: missing column(s) {sorted(lacking)}"
-        except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-            reason = f"{path}: cannot read ({exc.__class__.__name__}: {exc})"
+        curve, reason = _read_curve(path, rec.test)
         if rec.test == "compression":
-            if reason:
-                fit = NeoHookeanFit(False, reason, *([float("nan")] * 4))
-            else:
-                fit = fit_neo_hookean(curve["strain"], curve["stress_kpa"])
-                if not fit.ok:
-                    reason = f"{path}: {fit.reason}"
-            rows1.append(
-                key
-                | {
-                    "c10_kpa": fit.c10_kpa,
-                    "r2": fit.r2,
-                    "rmse_kpa": fit.rmse_kpa,
-                    "c10_se_kpa": fit.c10_se_kpa,
-                    "ok": fit.ok,
-                    "reason": reason,
-                }
-            )
+            rows1.append(key | _table1_row(path, curve, reason))
         else:
-            if reason:
-                pf = PronyFit(False, reason, *([float("nan")] * 8))
-            else:
-                pf = fit_prony(curve["time_s"], curve["stress_kpa"], strain=held_strain)
-                if not pf.ok:
-                    reason = f"{path}: {pf.reason}"
-            rows2.append(
-                key
-                | {
-                    "g1": pf.g1,
-                    "g2": pf.g2,
-                    "tau1_min": pf.tau1_s / 60.0,
-                    "tau2_min": pf.tau2_s / 60.0,
-                    "e_inf_kpa": pf.e_inf_kpa,
-                    "e1_kpa": pf.e1_kpa,
-                    "e2_kpa": pf.e2_kpa,
-                    "r2": pf.r2,
-                    "tau1_se_min": pf.tau1_se_s / 60.0,
-                    "tau2_se_min": pf.tau2_se_s / 60.0,
-                    "g1_se": pf.g1_se,
-                    "g2_se": pf.g2_se,
-                    "ok": pf.ok,
-                    "reason": reason,
-                }
-            )
+            rows2.append(key | _table2_row(path, curve, reason, held_strain))
     cols1 = ["gel", "specimen", "c10_kpa", "r2", "rmse_kpa", "c10_se_kpa", "ok", "reason"]
     cols2 = ["gel", "specimen", "g1", "g2", "tau1_min", "tau2_min", "e_inf_kpa", "e1_kpa"]
     cols2 += ["e2_kpa", "r2", "tau1_se_min", "tau2_se_min", "g1_se", "g2_se", "ok", "reason"]
     return pd.DataFrame(rows1, columns=cols1), pd.DataFrame(rows2, columns=cols2)
+
+
+def fitted_gel_materials(
+    gels, table1: pd.DataFrame, table2: pd.DataFrame
+) -> dict[str, dict[str, object]]:
+    """Per gel, the mean of its successful fits: what ``use_fitted_materials`` applies.
+
+    Returns ``gel -> {"c10_kpa", "n_compression"[, "prony": {g1, g2, tau1_min,
+    tau2_min}]}`` (``c10_kpa`` NaN without a good compression fit; no ``prony`` without
+    a good relaxation fit).
+    """
+    fitted: dict[str, dict[str, object]] = {}
+    for gel in gels:
+        c10 = table1.loc[(table1["gel"] == gel) & table1["ok"], "c10_kpa"]
+        prony = table2.loc[(table2["gel"] == gel) & table2["ok"]]
+        fitted[gel] = {"c10_kpa": c10.mean(), "n_compression": len(c10)}
+        if len(prony):
+            fitted[gel]["prony"] = {
+                k: prony[k].mean() for k in ("g1", "g2", "tau1_min", "tau2_min")
+            }
+    return fitted
+
+
+def _model_curve(test: str, data: pd.DataFrame, fit: pd.Series, held_strain: float):
+    """``(x, model)`` of one fitted curve: strain or time, and the fitted stress (kPa)."""
+    if test == "compression":
+        return data["strain"], neo_hookean_engineering_stress_kpa(data["strain"], fit["c10_kpa"])
+    model = held_strain * prony_modulus_kpa(
+        data["time_s"],
+        fit["e_inf_kpa"],
+        fit["e1_kpa"],
+        fit["e2_kpa"],
+        min_to_s(fit["tau1_min"]),
+        min_to_s(fit["tau2_min"]),
+    )
+    return data["time_s"], model
+
+
+def material_curves(
+    materials: pd.DataFrame,
+    base_dir: str | Path,
+    table1: pd.DataFrame,
+    table2: pd.DataFrame,
+    *,
+    held_strain: float,
+) -> list[dict[str, object]]:
+    """The measured and fitted curves of every successful fit, for the materials figure.
+
+    Returns one dict per curve: ``gel``, ``specimen``, ``test``, ``x`` (strain or
+    ``time_s``), ``y`` (measured ``stress_kpa``) and ``model`` (fitted stress, kPa).
+    """
+    curves = []
+    for rec in materials.itertuples(index=False):
+        table = table1 if rec.test == "compression" else table2
+        fit = table[
+            (table["gel"] == rec.gel) & (table["specimen"].astype(str) == str(rec.specimen))
+        ]
+        if fit.empty or not fit["ok"].iloc[0]:
+            continue
+        data = pd.read_csv(Path(base_dir) / rec.path)
+        x, model = _model_curve(rec.test, data, fit.iloc[0], held_strain)
+        curves.append(
+            {
+                "gel": rec.gel,
+                "specimen": rec.specimen,
+                "test": rec.test,
+                "x": x,
+                "y": data["stress_kpa"],
+                "model": model,
+            }
+        )
+    return curves

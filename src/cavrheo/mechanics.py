@@ -58,10 +58,11 @@ Conventions
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from cavrheo.fe_cavity import (
     MaterialLaw,
@@ -69,8 +70,12 @@ from cavrheo.fe_cavity import (
     solve_history,
     sphere_1d,
 )
+from cavrheo.materials import relaxation_function, shear_modulus_pa
+from cavrheo.rayleigh_plesset import neo_hookean_elastic_pa
+from cavrheo.units import min_to_s
 
 __all__ = [
+    "INFINITE_OUTER_FACTOR",
     "LEVELS",
     "Material",
     "MechanicsResult",
@@ -78,16 +83,13 @@ __all__ = [
     "cavity_pressure_thick_sphere_pa",
     "closed_form_history",
     "kelvin_voigt_wall_stress_pa",
-    "relaxation_function",
-    "uniaxial_engineering_stress_pa",
-    "verification_table",
     "wall_stress_history",
 ]
 
 LEVELS = ("closed_form", "fe_1d", "fe_axisym")
 
 # Outer radius standing in for an infinite body in the 1D FE: (A/B)^3 = 1e-6.
-_INFINITE_OUTER_FACTOR = 100.0
+INFINITE_OUTER_FACTOR = 100.0
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,21 @@ class Material:
                 f"bulk_ratio must be > 10 (a nearly incompressible gel), got {self.bulk_ratio}"
             )
 
+    @classmethod
+    def from_gel(cls, gel: Mapping[str, Any]) -> Material:
+        """The SI material of a gel given in config units.
+
+        ``gel`` holds ``c10_kpa`` (``mu = 2 C10``), ``viscosity_pa_s`` and ``prony``
+        (``g1``, ``g2``, ``tau1_min``, ``tau2_min``), as a ``gels:`` block of the config.
+        """
+        prony = gel["prony"]
+        return cls(
+            mu_pa=shear_modulus_pa(gel["c10_kpa"]),
+            eta_pa_s=gel["viscosity_pa_s"],
+            prony_g=(prony["g1"], prony["g2"]),
+            prony_tau_s=(min_to_s(prony["tau1_min"]), min_to_s(prony["tau2_min"])),
+        )
+
     def law(self) -> MaterialLaw:
         return MaterialLaw(
             self.mu_pa,
@@ -162,28 +179,12 @@ class MechanicsResult:
 # ------------------------------------------------------------------------ closed forms
 
 
-def uniaxial_engineering_stress_pa(stretch, c10_pa: float) -> np.ndarray:
-    """Nominal stress of incompressible neo-Hookean uniaxial loading, tension positive.
-
-    ``P = 2 C10 (lambda - 1/lambda^2)``: eq. 6 (Cauchy) divided by the stretch.
-    """
-    lam = np.asarray(stretch, dtype=float)
-    return 2.0 * c10_pa * (lam - 1.0 / lam**2)
-
-
-def relaxation_function(t_s, prony_g, prony_tau_s) -> np.ndarray:
-    """Normalised relaxation modulus ``E(t)/E0 = 1 - sum g_i (1 - exp(-t/tau_i))`` (eq. 9)."""
-    t = np.asarray(t_s, dtype=float)
-    out = np.ones_like(t)
-    for g, tau in zip(prony_g, prony_tau_s, strict=True):
-        out = out - g * (1.0 - np.exp(-t / tau))
-    return out
-
-
 def cavity_pressure_infinite_pa(stretch, mu_pa: float) -> np.ndarray:
-    """Cavity pressure of an infinite incompressible neo-Hookean solid (eq. 15 term)."""
-    lam = np.asarray(stretch, dtype=float)
-    return 0.5 * mu_pa * (5.0 - 4.0 / lam - lam**-4)
+    """Cavity pressure of an infinite incompressible neo-Hookean solid (eq. 15 term).
+
+    The elastic term of the Rayleigh-Plesset balance at stretch ``R/R0``.
+    """
+    return neo_hookean_elastic_pa(stretch, 1.0, mu_pa)
 
 
 def cavity_pressure_thick_sphere_pa(stretch, mu_pa: float, *, outer_ratio: float) -> np.ndarray:
@@ -259,7 +260,42 @@ def closed_form_history(
 # --------------------------------------------------------------------------- driver
 
 
-def _check_history(time_s, radius_m, aspect_ratio):
+@dataclass(frozen=True)
+class _History:
+    """A prescribed cavity history, checked: times, radius, AR and velocity (SI)."""
+
+    t: np.ndarray
+    a: np.ndarray
+    ar: np.ndarray
+    vel: np.ndarray
+    note: str
+
+    @property
+    def r0(self) -> float:
+        return float(self.a[0])
+
+    @property
+    def stretch(self) -> np.ndarray:
+        return self.a / self.r0
+
+    @property
+    def max_stretch(self) -> float:
+        return float(self.stretch.max())
+
+    @classmethod
+    def checked(cls, time_s, radius_m, aspect_ratio, velocity_m_s) -> _History:
+        t, a = _check_times_and_radii(time_s, radius_m)
+        ar, note = _check_aspect_ratio(t, a, aspect_ratio)
+        if velocity_m_s is None:
+            vel = np.gradient(a, t, edge_order=2)
+        else:
+            vel = np.asarray(velocity_m_s, dtype=float).ravel()
+            if vel.shape != a.shape or not np.all(np.isfinite(vel)):
+                raise ValueError("velocity_m_s must be finite and match radius_m")
+        return cls(t, a, ar, vel, note)
+
+
+def _check_times_and_radii(time_s, radius_m) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(time_s, dtype=float).ravel()
     a = np.asarray(radius_m, dtype=float).ravel()
     if t.size != a.size:
@@ -272,26 +308,97 @@ def _check_history(time_s, radius_m, aspect_ratio):
         raise ValueError("time_s must be strictly increasing")
     if np.any(a <= 0):
         raise ValueError("radius_m must be > 0")
-    note = ""
+    return t, a
+
+
+def _check_aspect_ratio(t, a, aspect_ratio) -> tuple[np.ndarray, str]:
+    """AR per step (>= 1) and a note on how gaps were filled."""
     if aspect_ratio is None:
-        ar = np.ones_like(a)
-    else:
-        ar = np.broadcast_to(np.asarray(aspect_ratio, dtype=float), a.shape).copy()
-        known = np.isfinite(ar)
-        # major/minor is >= 1 by definition; allow round-off below it.
-        if np.any(ar[known] < 1 - 1e-9):
-            raise ValueError("aspect_ratio must be >= 1 (major/minor)")
-        # Frames without an outline leave gaps: fill them from the neighbours in time
-        # (nearest at the ends) and say so, rather than drop the sample.
-        if not known.all():
-            if known.any():
-                ar = np.interp(t, t[known], ar[known])
-                note = f"; aspect ratio missing at {int((~known).sum())} steps, interpolated"
-            else:
-                ar = np.ones_like(a)
-                note = "; no aspect ratio measured, cavity taken as spherical"
-        ar = np.maximum(ar, 1.0)
-    return t, a, ar, note
+        return np.ones_like(a), ""
+    note = ""
+    ar = np.broadcast_to(np.asarray(aspect_ratio, dtype=float), a.shape).copy()
+    known = np.isfinite(ar)
+    # major/minor is >= 1 by definition; allow round-off below it.
+    if np.any(ar[known] < 1 - 1e-9):
+        raise ValueError("aspect_ratio must be >= 1 (major/minor)")
+    # Frames without an outline leave gaps: fill them from the neighbours in time
+    # (nearest at the ends) and say so, rather than drop the sample.
+    if not known.all():
+        if known.any():
+            ar = np.interp(t, t[known], ar[known])
+            note = f"; aspect ratio missing at {int((~known).sum())} steps, interpolated"
+        else:
+            ar = np.ones_like(a)
+            note = "; no aspect ratio measured, cavity taken as spherical"
+    return np.maximum(ar, 1.0), note
+
+
+class _Levels:
+    """The three levels on one history, and the result record (CPU time from creation)."""
+
+    def __init__(
+        self,
+        history: _History,
+        material: Material,
+        *,
+        outer_radius_m: float | None,
+        sample_radius_m: float,
+        sample_half_height_m: float,
+        n_elements_1d: int,
+    ) -> None:
+        self.history = history
+        self.material = material
+        self.outer_radius_m = outer_radius_m
+        self.sample_radius_m = sample_radius_m
+        self.sample_half_height_m = sample_half_height_m
+        self.n_elements_1d = n_elements_1d
+        self.start = time.process_time()
+
+    def closed_form(self) -> tuple[np.ndarray, np.ndarray]:
+        h = self.history
+        return closed_form_history(
+            h.t, h.a, material=self.material, outer_radius_m=self.outer_radius_m, velocity_m_s=h.vel
+        )
+
+    def _solve(self, disc, idx):
+        h = self.history
+        sel = slice(None) if idx is None else idx
+        return solve_history(disc, self.material.law(), h.t[sel], h.a[sel], h.ar[sel], h.vel[sel])
+
+    def fe_1d(self, idx=None):
+        """The 1D FE on all steps or on ``idx``, and the mesh description."""
+        disc = _disc_1d(self.history.r0, self.outer_radius_m, self.n_elements_1d)
+        return self._solve(disc, idx), disc.description
+
+    def fe_axisym(self, mesh: tuple[int, int], idx=None):
+        """The 2D FE of the gel cylinder on ``mesh`` (radial, angular), all steps or ``idx``."""
+        disc = cylinder_axisym(
+            self.history.r0,
+            self.sample_radius_m,
+            self.sample_half_height_m,
+            n_radial=mesh[0],
+            n_theta=mesh[1],
+            reference_ar=float(self.history.ar[0]),
+        )
+        return self._solve(disc, idx), disc.description
+
+    def result(self, ok, reason, model, stresses, reached, error, estimates=None, mesh=""):
+        """The :class:`MechanicsResult` of the level ``model`` with ``(elastic, viscous)``."""
+        h = self.history
+        return MechanicsResult(
+            ok,
+            reason + h.note,
+            model,
+            h.t,
+            stresses[0],
+            stresses[1],
+            reached,
+            time.process_time() - self.start,
+            error,
+            h.stretch,
+            {} if estimates is None else estimates,
+            mesh,
+        )
 
 
 def _rel_diff(ref, other) -> float:
@@ -307,7 +414,7 @@ def _subsample(n: int, k: int) -> np.ndarray:
 
 
 def _disc_1d(r0, outer, n_elements):
-    b = _INFINITE_OUTER_FACTOR * r0 if outer is None else outer
+    b = INFINITE_OUTER_FACTOR * r0 if outer is None else outer
     if not b > r0:
         raise ValueError(f"outer_radius_m ({outer}) must exceed the initial radius {r0}")
     return sphere_1d(r0, b, n_elements=n_elements)
@@ -381,101 +488,63 @@ def wall_stress_history(
         raise ValueError(f"level must be 'auto' or one of {LEVELS}, got {level!r}")
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
-    t, a, ar, ar_note = _check_history(time_s, radius_m, aspect_ratio)
-    if velocity_m_s is None:
-        vel = np.gradient(a, t, edge_order=2)
-    else:
-        vel = np.asarray(velocity_m_s, dtype=float).ravel()
-        if vel.shape != a.shape or not np.all(np.isfinite(vel)):
-            raise ValueError("velocity_m_s must be finite and match radius_m")
-    r0 = float(a[0])
-    stretch = a / r0
-    start = time.process_time()
-
-    def result(ok, reason, model, el, vi, reached, err, estimates, mesh=""):
-        return MechanicsResult(
-            ok,
-            reason + ar_note,
-            model,
-            t,
-            el,
-            vi,
-            reached,
-            time.process_time() - start,
-            err,
-            stretch,
-            estimates,
-            mesh,
-        )
-
-    def closed():
-        return closed_form_history(
-            t, a, material=material, outer_radius_m=outer_radius_m, velocity_m_s=vel
-        )
-
-    def fe_1d():
-        disc = _disc_1d(r0, outer_radius_m, n_elements_1d)
-        return solve_history(disc, material.law(), t, a, ar, vel), disc.description
-
-    def fe_axisym(mesh, idx=None):
-        disc = cylinder_axisym(
-            r0,
-            sample_radius_m,
-            sample_half_height_m,
-            n_radial=mesh[0],
-            n_theta=mesh[1],
-            reference_ar=float(ar[0]),
-        )
-        sel = slice(None) if idx is None else idx
-        return solve_history(
-            disc, material.law(), t[sel], a[sel], ar[sel], vel[sel]
-        ), disc.description
-
+    history = _History.checked(time_s, radius_m, aspect_ratio, velocity_m_s)
+    levels = _Levels(
+        history,
+        material,
+        outer_radius_m=outer_radius_m,
+        sample_radius_m=sample_radius_m,
+        sample_half_height_m=sample_half_height_m,
+        n_elements_1d=n_elements_1d,
+    )
     if level == "closed_form":
-        el, vi = closed()
-        return result(True, "level forced", "closed_form", el, vi, float(stretch.max()), np.nan, {})
+        return levels.result(
+            True, "level forced", "closed_form", levels.closed_form(), history.max_stretch, np.nan
+        )
     if level in ("fe_1d", "fe_axisym"):
-        res, desc = fe_1d() if level == "fe_1d" else fe_axisym(mesh_axisym)
+        res, desc = levels.fe_1d() if level == "fe_1d" else levels.fe_axisym(mesh_axisym)
         why = "level forced" if res.ok else res.reason
-        return result(
-            res.ok,
-            why,
-            level,
-            res.wall_stress_elastic_pa,
-            res.wall_stress_viscous_pa,
-            res.max_stretch_reached,
-            np.nan,
-            {},
-            desc,
+        return levels.result(
+            res.ok, why, level, _stresses(res), res.max_stretch_reached, np.nan, mesh=desc
         )
+    return _auto_level(
+        levels,
+        tol=tol,
+        mesh_axisym=mesh_axisym,
+        mesh_axisym_coarse=mesh_axisym_coarse,
+        n_estimate_steps=n_estimate_steps,
+    )
 
-    # auto: estimate each step of the hierarchy, then take the cheapest level under tol.
-    cf = closed()
-    r1d, desc1d = fe_1d()
+
+def _stresses(res) -> tuple[np.ndarray, np.ndarray]:
+    """(elastic, viscous) wall stress (Pa) of an FE history."""
+    return res.wall_stress_elastic_pa, res.wall_stress_viscous_pa
+
+
+def _auto_level(
+    levels: _Levels,
+    *,
+    tol: float,
+    mesh_axisym: tuple[int, int],
+    mesh_axisym_coarse: tuple[int, int],
+    n_estimate_steps: int,
+) -> MechanicsResult:
+    """Estimate each step of the hierarchy, then take the cheapest level under ``tol``."""
+    cf = levels.closed_form()
+    r1d, desc1d = levels.fe_1d()
     if not r1d.ok:
-        return result(
-            False,
-            f"fe_1d (for the error estimate): {r1d.reason}",
-            "fe_1d",
-            r1d.wall_stress_elastic_pa,
-            r1d.wall_stress_viscous_pa,
-            r1d.max_stretch_reached,
-            np.nan,
-            {},
-            desc1d,
+        why = f"fe_1d (for the error estimate): {r1d.reason}"
+        return levels.result(
+            False, why, "fe_1d", _stresses(r1d), r1d.max_stretch_reached, np.nan, mesh=desc1d
         )
-    fe1 = (r1d.wall_stress_elastic_pa, r1d.wall_stress_viscous_pa)
+    fe1 = _stresses(r1d)
     err_cf_1d = _rel_diff(fe1, cf)
-    idx = _subsample(t.size, n_estimate_steps)
-    r2c, _ = fe_axisym(mesh_axisym_coarse, idx)
+    idx = _subsample(levels.history.t.size, n_estimate_steps)
+    r2c, _ = levels.fe_axisym(mesh_axisym_coarse, idx)
     if r2c.ok:
         # The 1D FE on the same sub-sampled steps, so time discretisation cancels.
-        d1 = _disc_1d(r0, outer_radius_m, n_elements_1d)
-        r1s = solve_history(d1, material.law(), t[idx], a[idx], ar[idx], vel[idx])
-        err_1d_2d = _rel_diff(
-            (r2c.wall_stress_elastic_pa, r2c.wall_stress_viscous_pa),
-            (r1s.wall_stress_elastic_pa, r1s.wall_stress_viscous_pa),
-        )
+        r1s, _ = levels.fe_1d(idx)
+        err_1d_2d = _rel_diff(_stresses(r2c), _stresses(r1s))
     else:
         err_1d_2d = np.inf
     estimates = {"closed_form_vs_fe_1d": err_cf_1d, "fe_1d_vs_fe_axisym": err_1d_2d}
@@ -484,38 +553,26 @@ def wall_stress_history(
             f"closed form within {100 * (err_cf_1d + err_1d_2d):.2g} % of the FE levels "
             f"(tol {100 * tol:.2g} %)"
         )
-        return result(
-            True,
-            why,
-            "closed_form",
-            cf[0],
-            cf[1],
-            float(stretch.max()),
-            err_cf_1d + err_1d_2d,
-            estimates,
+        reached = levels.history.max_stretch
+        return levels.result(
+            True, why, "closed_form", cf, reached, err_cf_1d + err_1d_2d, estimates
         )
     if err_1d_2d < tol:
         why = (
             f"closed form off by {100 * err_cf_1d:.2g} % against fe_1d; fe_1d within "
             f"{100 * err_1d_2d:.2g} % of fe_axisym (tol {100 * tol:.2g} %)"
         )
-        return result(
-            True,
-            why,
-            "fe_1d",
-            fe1[0],
-            fe1[1],
-            r1d.max_stretch_reached,
-            err_1d_2d,
-            estimates,
-            desc1d,
-        )
-    r2, desc2 = fe_axisym(mesh_axisym)
-    if r2.ok and r2c.ok:
-        own = _rel_diff(
-            (r2.wall_stress_elastic_pa[idx], r2.wall_stress_viscous_pa[idx]),
-            (r2c.wall_stress_elastic_pa, r2c.wall_stress_viscous_pa),
-        )
+        reached = r1d.max_stretch_reached
+        return levels.result(True, why, "fe_1d", fe1, reached, err_1d_2d, estimates, desc1d)
+    return _axisym_level(levels, r2c, idx, err_1d_2d, estimates, mesh_axisym=mesh_axisym, tol=tol)
+
+
+def _axisym_level(levels, coarse, idx, err_1d_2d, estimates, *, mesh_axisym, tol):
+    """The full 2D level, with its own coarse-against-fine error as the estimate."""
+    r2, desc2 = levels.fe_axisym(mesh_axisym)
+    if r2.ok and coarse.ok:
+        fine = (r2.wall_stress_elastic_pa[idx], r2.wall_stress_viscous_pa[idx])
+        own = _rel_diff(fine, _stresses(coarse))
     else:
         own = np.nan
     estimates["fe_axisym_coarse_vs_fine"] = own
@@ -524,365 +581,10 @@ def wall_stress_history(
             f"fe_1d off by {100 * err_1d_2d:.2g} % against a coarse fe_axisym "
             f"(tol {100 * tol:.2g} %)"
         )
-        if not r2c.ok:
-            reason = f"coarse fe_axisym estimate failed ({r2c.reason}); fe_axisym used"
+        if not coarse.ok:
+            reason = f"coarse fe_axisym estimate failed ({coarse.reason}); fe_axisym used"
     else:
         reason = f"fe_axisym: {r2.reason}"
-    return result(
-        r2.ok,
-        reason,
-        "fe_axisym",
-        r2.wall_stress_elastic_pa,
-        r2.wall_stress_viscous_pa,
-        r2.max_stretch_reached,
-        own,
-        estimates,
-        desc2,
+    return levels.result(
+        r2.ok, reason, "fe_axisym", _stresses(r2), r2.max_stretch_reached, own, estimates, desc2
     )
-
-
-# ----------------------------------------------------------------------- verification
-
-# Reference gel of the checks: Table 1 E-gel mean C10 (2.095 kPa), viscosity in the
-# 5-10 Pa s range of the study, Table 2 E-gel Prony constants.
-_C10_CHECK_PA = 2095.0
-_ETA_CHECK_PA_S = 7.0
-_PRONY_E = ((0.14, 0.19), (9.8 * 60.0, 133.1 * 60.0))
-
-
-def _growth(r0_m, r1_m, tau_s, fps, n_tau=5.0):
-    """Growth law (eq. 12, 13) sampled at the frame rate."""
-    t = np.arange(0.0, n_tau * tau_s, 1.0 / fps)
-    u = np.exp(-t / tau_s)
-    return t, r0_m + r1_m * (1.0 - u), r1_m / tau_s * u
-
-
-def _row(check, expected, got, model, cpu_s, unit="Pa", note=""):
-    rel = abs(got - expected) / abs(expected) if expected != 0 else abs(got)
-    return {
-        "check": check,
-        "expected": expected,
-        "got": got,
-        "rel_error": rel,
-        "model": model,
-        "cpu_s": cpu_s,
-        "unit": unit,
-        "note": note,
-    }
-
-
-def _timed(fn):
-    start = time.process_time()
-    out = fn()
-    return out, time.process_time() - start
-
-
-def verification_table(*, quick: bool = True, outer_radius_m: float = 5e-3) -> pd.DataFrame:
-    """Closed-form checks of every level, and mesh and time-step convergence studies.
-
-    Parameters
-    ----------
-    quick : bool, optional
-        Small meshes and few steps (well under 30 s of CPU); False adds finer meshes
-        and time steps to the studies.
-    outer_radius_m : float, optional
-        Outer radius of the thick-sphere check (m), with R0 = 1 mm.
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``check``, ``expected``, ``got``, ``rel_error``, ``model``, ``cpu_s``, plus
-        ``unit`` and ``note``. For the convergence studies ``expected`` is the closed
-        form, so ``rel_error`` is the discretisation error of that mesh / step.
-
-    Notes
-    -----
-    Stresses are in Pa. "Large domain" is 100 R0 (1D) and a 60 R0 x 60 R0 cylinder
-    section (2D), where the thick-sphere correction (A/B)^3 is below 1e-5. Relative
-    errors of a history are the largest deviation over the peak of the expected curve.
-    """
-    rows = []
-    r0 = 1e-3
-    mu = 2.0 * _C10_CHECK_PA
-    elastic = Material(mu_pa=mu)
-
-    # Table S1 scene and Table 1 -> E: homogeneous closed forms, no mesh needed.
-    got, cpu = _timed(lambda: float(uniaxial_engineering_stress_pa(0.22, _C10_CHECK_PA)))
-    rows.append(
-        _row(
-            "table_s1_compression_78pct",
-            -85.648e3,
-            got,
-            "closed_form",
-            cpu,
-            note="2 C10 (lambda - 1/lambda^2), C10 = 2.095 kPa, lambda = 0.22",
-        )
-    )
-    rows.append(
-        _row(
-            "table1_youngs_modulus_e_gel",
-            12.58e3,
-            6.0 * np.mean([2.12, 2.13, 2.42, 1.71]) * 1e3,
-            "closed_form",
-            0.0,
-            note="E = 6 C10 (mean of Table 1, E gels) against 12.58 kPa",
-        )
-    )
-    got, cpu = _timed(lambda: float(cavity_pressure_thick_sphere_pa(4.0, mu, outer_ratio=1e4)))
-    rows.append(
-        _row(
-            "thick_sphere_limit_b_to_infinity",
-            float(cavity_pressure_infinite_pa(4.0, mu)),
-            got,
-            "closed_form",
-            cpu,
-            note="B/A = 1e4 against mu/2 (5 - 4/l - 1/l^4), l = 4",
-        )
-    )
-
-    # Elastic cavity expansion: load-stepped to stretch 4.
-    t_load = np.linspace(0.0, 1.0, 9)
-    a_load = r0 * np.linspace(1.0, 4.0, 9)
-    v_load = np.full_like(a_load, 3.0 * r0)
-    ones = np.ones_like(a_load)
-    exact_inf = cavity_pressure_infinite_pa(a_load / r0, mu)
-    d_big = sphere_1d(r0, _INFINITE_OUTER_FACTOR * r0, n_elements=24)
-    res, cpu = _timed(lambda: solve_history(d_big, elastic.law(), t_load, a_load, ones, v_load))
-    for k in (4, 8):
-        rows.append(
-            _row(
-                f"fe_1d_elastic_large_domain_stretch_{a_load[k] / r0:.0f}",
-                float(exact_inf[k]),
-                float(res.wall_stress_elastic_pa[k]),
-                "fe_1d",
-                cpu,
-                note=d_big.description,
-            )
-        )
-    d_thick = sphere_1d(r0, outer_radius_m, n_elements=24)
-    exact_thick = cavity_pressure_thick_sphere_pa(4.0, mu, outer_ratio=outer_radius_m / r0)
-    res, cpu = _timed(lambda: solve_history(d_thick, elastic.law(), t_load, a_load, ones, v_load))
-    rows.append(
-        _row(
-            "fe_1d_elastic_thick_sphere_stretch_4",
-            float(exact_thick),
-            float(res.wall_stress_elastic_pa[-1]),
-            "fe_1d",
-            cpu,
-            note=d_thick.description,
-        )
-    )
-
-    # Kelvin-Voigt viscous wall stress on a growth history (E 500 ul/min-like, 240 fps).
-    t_g, a_g, v_g = _growth(r0, 2.0 * r0, 0.03, 240.0, n_tau=3.0)
-    visc_mat = Material(mu_pa=mu, eta_pa_s=_ETA_CHECK_PA_S)
-    kv = kelvin_voigt_wall_stress_pa(a_g, v_g, eta_pa_s=_ETA_CHECK_PA_S, r0_m=r0)
-    res, cpu = _timed(
-        lambda: solve_history(d_big, visc_mat.law(), t_g, a_g, np.ones_like(a_g), v_g)
-    )
-    err = float(np.max(np.abs(res.wall_stress_viscous_pa - kv)) / np.max(kv))
-    rows.append(
-        _row(
-            "fe_1d_viscous_kelvin_voigt_history",
-            0.0,
-            err,
-            "fe_1d",
-            cpu,
-            unit="1",
-            note="max |FE - 4 eta Rdot/R| / max(4 eta Rdot/R), eta = 7 Pa s",
-        )
-        | {"rel_error": err}
-    )
-
-    # Prony relaxation: small ramp then hold over one fast relaxation time.
-    t_r = np.r_[np.linspace(0.0, 10.0, 6), np.geomspace(20.0, 1200.0, 12)]
-    a_r = r0 * (1.0 + 0.01 * np.minimum(t_r / 10.0, 1.0))
-    v_r = np.where(t_r < 10.0, 0.01 * r0 / 10.0, 0.0)
-    prony_mat = Material(mu_pa=mu, prony_g=_PRONY_E[0], prony_tau_s=_PRONY_E[1])
-    qlv, _ = closed_form_history(
-        t_r, a_r, material=prony_mat, outer_radius_m=None, velocity_m_s=v_r
-    )
-    res, cpu = _timed(
-        lambda: solve_history(d_big, prony_mat.law(), t_r, a_r, np.ones_like(a_r), v_r)
-    )
-    rows.append(
-        _row(
-            "fe_1d_prony_relaxation_1200s",
-            float(qlv[-1]),
-            float(res.wall_stress_elastic_pa[-1]),
-            "fe_1d",
-            cpu,
-            note="stretch 1.01 held; hereditary closed form, Table 2 E gel",
-        )
-    )
-
-    # 2D axisymmetric: large domain, Prony, elastic, and the viscous history.
-    big = 60.0 * r0
-    disc = cylinder_axisym(r0, big, big, n_radial=8, n_theta=6)
-    res, cpu = _timed(
-        lambda: solve_history(disc, prony_mat.law(), t_r, a_r, np.ones_like(a_r), v_r)
-    )
-    rows.append(
-        _row(
-            "fe_axisym_prony_relaxation_1200s",
-            float(qlv[-1]),
-            float(res.wall_stress_elastic_pa[-1]),
-            "fe_axisym",
-            cpu,
-            note="as fe_1d_prony_relaxation_1200s; " + disc.description,
-        )
-    )
-    meshes = [(6, 4), (8, 6), (12, 8), (16, 12)] + ([] if quick else [(24, 16), (32, 24)])
-    for nr, nt in meshes:
-        disc = cylinder_axisym(r0, big, big, n_radial=nr, n_theta=nt)
-        res, cpu = _timed(
-            lambda disc=disc: solve_history(disc, elastic.law(), t_load, a_load, ones, v_load)
-        )
-        rows.append(
-            _row(
-                f"mesh_study_fe_axisym_{nr}x{nt}_stretch_4",
-                float(exact_inf[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
-                "fe_axisym",
-                cpu,
-                note=f"{nr * nt} Q2-Q1 elements (Table S1 analogue)",
-            )
-        )
-    disc = cylinder_axisym(r0, big, big, n_radial=16, n_theta=12)
-    rows.append(
-        _row(
-            "fe_axisym_elastic_large_domain_stretch_2",
-            float(exact_inf[4]),
-            float(res.wall_stress_elastic_pa[4]),
-            "fe_axisym",
-            0.0,
-            note=disc.description,
-        )
-    )
-    disc = cylinder_axisym(r0, big, big, n_radial=12, n_theta=8)
-    t_s, a_s, v_s = t_g[:13], a_g[:13], v_g[:13]
-    res, cpu = _timed(lambda: solve_history(disc, visc_mat.law(), t_s, a_s, np.ones_like(a_s), v_s))
-    err = float(np.max(np.abs(res.wall_stress_viscous_pa - kv[:13])) / np.max(kv[:13]))
-    rows.append(
-        _row(
-            "fe_axisym_viscous_kelvin_voigt_history",
-            0.0,
-            err,
-            "fe_axisym",
-            cpu,
-            unit="1",
-            note="max |FE - 4 eta Rdot/R| / max, first 50 ms at 240 fps",
-        )
-        | {"rel_error": err}
-    )
-    for n_el in (6, 12, 24) + (() if quick else (48,)):
-        d = sphere_1d(r0, _INFINITE_OUTER_FACTOR * r0, n_elements=n_el)
-        res, cpu = _timed(lambda d=d: solve_history(d, elastic.law(), t_load, a_load, ones, v_load))
-        rows.append(
-            _row(
-                f"mesh_study_fe_1d_{n_el}el_stretch_4",
-                float(exact_inf[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
-                "fe_1d",
-                cpu,
-                note=d.description,
-            )
-        )
-
-    # Time-step study (Table S2 analogue): viscous + Prony growth history, frame rate.
-    full = Material(
-        mu_pa=mu, eta_pa_s=_ETA_CHECK_PA_S, prony_g=_PRONY_E[0], prony_tau_s=_PRONY_E[1]
-    )
-    for fps in (60.0, 120.0, 240.0) + (() if quick else (480.0, 960.0)):
-        t_f, a_f, v_f = _growth(r0, 2.0 * r0, 0.03, fps, n_tau=3.0)
-        el_cf, vi_cf = closed_form_history(
-            t_f, a_f, material=full, outer_radius_m=None, velocity_m_s=v_f
-        )
-        res, cpu = _timed(
-            lambda t_f=t_f, a_f=a_f, v_f=v_f: solve_history(
-                d_big, full.law(), t_f, a_f, np.ones_like(a_f), v_f
-            )
-        )
-        tot_fe = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
-        tot_cf = el_cf + vi_cf
-        err = float(np.max(np.abs(tot_fe - tot_cf)) / np.max(np.abs(tot_cf)))
-        rows.append(
-            _row(
-                f"time_step_study_fe_1d_dt_{1e3 / fps:.3g}ms",
-                0.0,
-                err,
-                "fe_1d",
-                cpu,
-                unit="1",
-                note="max |total FE - closed form| / peak, growth law R0 1 mm, R1 2 mm, tau 30 ms",
-            )
-            | {"rel_error": err}
-        )
-        if fps <= 240.0:
-            d2 = cylinder_axisym(r0, big, big, n_radial=12, n_theta=8)
-            res, cpu = _timed(
-                lambda t_f=t_f, a_f=a_f, v_f=v_f, d2=d2: solve_history(
-                    d2, full.law(), t_f, a_f, np.ones_like(a_f), v_f
-                )
-            )
-            tot_fe = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
-            err = float(np.max(np.abs(tot_fe - tot_cf)) / np.max(np.abs(tot_cf)))
-            rows.append(
-                _row(
-                    f"time_step_study_fe_axisym_dt_{1e3 / fps:.3g}ms",
-                    0.0,
-                    err,
-                    "fe_axisym",
-                    cpu,
-                    unit="1",
-                    note="as the fe_1d rows; " + d2.description,
-                )
-                | {"rel_error": err}
-            )
-
-    # Table S2 analogue proper: the 4 h relaxation hold after a 1 min ramp (stretch
-    # 1.01), few against many log-spaced hold steps. The Prony recursion is exact for
-    # a stress that is linear within a step, so the step count should not matter.
-    def hold(n_hold):
-        t = np.r_[np.linspace(0.0, 60.0, 4), np.geomspace(120.0, 14400.0, n_hold)]
-        return t, r0 * (1 + 0.01 * np.minimum(t / 60.0, 1.0)), np.where(t < 60, r0 / 6e3, 0.0)
-
-    t_h, a_h, v_h = hold(4000)
-    ref_hold, _ = closed_form_history(
-        t_h, a_h, material=prony_mat, outer_radius_m=None, velocity_m_s=v_h
-    )
-    for n_hold in (3, 6, 24):
-        t_h, a_h, v_h = hold(n_hold)
-        res, cpu = _timed(
-            lambda t_h=t_h, a_h=a_h, v_h=v_h: solve_history(
-                d_big, prony_mat.law(), t_h, a_h, np.ones_like(a_h), v_h
-            )
-        )
-        rows.append(
-            _row(
-                f"time_step_study_prony_hold_{n_hold}steps",
-                float(ref_hold[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
-                "fe_1d",
-                cpu,
-                note="wall stress after 4 h against the closed form on 4000 steps",
-            )
-        )
-
-    # The floor of the 1D errors above is compressibility: it scales as mu/kappa.
-    for ratio in (1e3, 1e4, 1e5):
-        mat = Material(mu_pa=mu, bulk_ratio=ratio)
-        res, cpu = _timed(
-            lambda mat=mat: solve_history(d_big, mat.law(), t_load, a_load, ones, v_load)
-        )
-        rows.append(
-            _row(
-                f"bulk_ratio_study_fe_1d_{ratio:.0e}_stretch_4",
-                float(exact_inf[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
-                "fe_1d",
-                cpu,
-                note=f"kappa/mu = {ratio:.0e} against the incompressible closed form",
-            )
-        )
-    return pd.DataFrame(rows)

@@ -1,10 +1,10 @@
-"""Arduino pressure logs: parsing, calibration, events (start, onset, Pc, collapse), Gc.
+"""Arduino pressure logs: parsing, calibration, events (start, onset, Pc, collapse).
 
 A log is what a serial monitor captured from the rig's Arduino: text lines
 ``stamp<sep>value`` with the stamp from ``millis()`` (or ``micros()``), mixed with boot
 banners, headers and junk. :func:`analyse_log` turns one into a calibrated gauge-pressure
-table and the inflation's events; :func:`fracture_energy_j_m2` is eq. 10 solved for Gc;
-:func:`align_clocks` and :func:`initiation_time_s` relate the Arduino clock to the movie's.
+table and the inflation's events. Gc from Pc is :mod:`cavrheo.fracture`; the Arduino
+clock against the movie's is :mod:`cavrheo.alignment`.
 
 Conventions
 -----------
@@ -69,7 +69,7 @@ Events (:func:`detect_events`)
   with ``onset_resolved = False`` unless the kink beats a plain quadratic by 25 noise
   variances, the slope falls by ``onset_min_slope_drop`` and its se is at most
   ``onset_max_se_s``. The movie's first detected frame, mapped through the clock
-  alignment, is the preferred onset (:func:`initiation_time_s`).
+  alignment, is the preferred onset (:func:`cavrheo.alignment.initiation_time_s`).
 - One inflation per log: the global maximum of the median-filtered series is its peak.
 - Standard errors of breakpoints come from the Jacobian of the fitted model
   (``cov = s**2 (J^T J)^-1``) or, when wider, half the width of the RSS profile's
@@ -78,14 +78,6 @@ Events (:func:`detect_events`)
   of dither) to a flat baseline, i.e. ``0.0075 kPa / ramp slope`` to the start time.
 - Noise sd: from the baseline's first differences (outliers clipped), floored at the
   quantisation step over sqrt(12).
-
-Clocks
-
-- ``movie_time = pressure_time - offset_s``; the offset matches the collapse in both
-  signals (:func:`align_clocks`), its se the two sampling intervals' uniform sds
-  combined, ``sqrt((dt_p^2 + dt_f^2) / 12)``.
-- ``t_init = t_onset - t_start`` on the Arduino clock (:func:`initiation_time_s`), the
-  onset from the movie's first detected frame plus the offset when a movie exists.
 
 Options
 -------
@@ -107,23 +99,18 @@ import pandas as pd
 from scipy.ndimage import median_filter
 from scipy.optimize import least_squares
 
+from cavrheo.robust import robust_sd
+
 __all__ = [
     "CALIBRATION_DEFAULTS",
     "EVENTS_DEFAULTS",
     "KPA_PER_PSI",
-    "ClockAlignment",
     "Events",
-    "InitiationTime",
     "ParsedLog",
     "PressureResult",
-    "align_clocks",
     "analyse_log",
     "calibrate",
     "detect_events",
-    "elastocohesive_length_um",
-    "elastoadhesive_length_um",
-    "fracture_energy_j_m2",
-    "initiation_time_s",
     "parse_log",
 ]
 
@@ -171,7 +158,6 @@ the rise up to which the start-of-inflation hinge is fitted)."""
 
 _UNIT_S = {"ms": 1e-3, "us": 1e-6}
 _WRAP = 2**32
-_MAD_TO_SD = 1.4826
 # Residual threshold (noise sd) separating decay samples from the plateau.
 _DECAY_SIGMA = 4.0
 # Delta chi-square for a significant onset kink (a 5-sigma improvement).
@@ -815,7 +801,7 @@ def _noise_sd(diffs: np.ndarray, resolution_kpa: float) -> float:
     the MAD with them, so the clip is at least 5 quantisation steps; the result is at
     least the quantisation noise, step / sqrt(12).
     """
-    spread = _MAD_TO_SD * float(np.median(np.abs(diffs - np.median(diffs))))
+    spread = robust_sd(diffs)
     kept = diffs[np.abs(diffs - np.median(diffs)) <= 5 * max(spread, resolution_kpa) + 1e-12]
     noise = float(np.std(kept)) / math.sqrt(2) if kept.size > 1 else 0.0
     return max(noise, resolution_kpa / math.sqrt(12), 1e-9)
@@ -1168,221 +1154,4 @@ def analyse_log(
         baseline_kpa=found.baseline_kpa,
         noise_sd_kpa=found.noise_sd_kpa,
         **common,
-    )
-
-
-# ----------------------------------------------------------------- Gc and lengths
-
-
-def fracture_energy_j_m2(
-    pc_kpa: float | np.ndarray, *, needle_radius_um: float, youngs_modulus_kpa: float
-) -> float | np.ndarray:
-    """Critical energy release rate from the critical pressure (LEFM, eq. 10).
-
-    Parameters
-    ----------
-    pc_kpa : float or array_like
-        Critical pressure (gauge, kPa).
-    needle_radius_um : float
-        Needle inner radius r (um).
-    youngs_modulus_kpa : float
-        Young's modulus E of the gel (kPa).
-
-    Returns
-    -------
-    float or numpy.ndarray
-        Gc (J/m^2).
-
-    Notes
-    -----
-    Eq. 10 solved for Gc: ``Gc = 3 Pc^2 r / (pi E)``, SI inside. E gel, Pc = 11.39 kPa,
-    E = 12.58 kPa, r = 150 um: 1.477 J/m^2 (Table 3: 1.48).
-    """
-    if not needle_radius_um > 0 or not youngs_modulus_kpa > 0:
-        raise ValueError(
-            f"needle_radius_um and youngs_modulus_kpa must be positive, got "
-            f"{needle_radius_um} and {youngs_modulus_kpa}"
-        )
-    pc_pa = np.asarray(pc_kpa, dtype=float) * 1e3
-    gc = 3.0 * pc_pa**2 * (needle_radius_um * 1e-6) / (math.pi * youngs_modulus_kpa * 1e3)
-    return float(gc) if gc.ndim == 0 else gc
-
-
-def elastoadhesive_length_um(
-    gc_j_m2: float | np.ndarray, youngs_modulus_kpa: float
-) -> float | np.ndarray:
-    """Elasto-adhesive length ``Gc / E`` (um) from Gc (J/m^2) and E (kPa)."""
-    if not youngs_modulus_kpa > 0:
-        raise ValueError(f"youngs_modulus_kpa must be positive, got {youngs_modulus_kpa}")
-    length = np.asarray(gc_j_m2, dtype=float) / (youngs_modulus_kpa * 1e3) * 1e6
-    return float(length) if length.ndim == 0 else length
-
-
-def elastocohesive_length_um(
-    gc_j_m2: float | np.ndarray, work_of_fracture_kj_m3: float
-) -> float | np.ndarray:
-    """Elasto-cohesive length ``Gc / W_f`` (um) from Gc (J/m^2) and W_f (kJ/m^3)."""
-    if not work_of_fracture_kj_m3 > 0:
-        raise ValueError(f"work_of_fracture_kj_m3 must be positive, got {work_of_fracture_kj_m3}")
-    length = np.asarray(gc_j_m2, dtype=float) / (work_of_fracture_kj_m3 * 1e3) * 1e6
-    return float(length) if length.ndim == 0 else length
-
-
-# ------------------------------------------------------------------------ clocks
-
-
-@dataclass(frozen=True)
-class ClockAlignment:
-    """Offset between the Arduino and movie clocks: ``movie = pressure - offset_s``.
-
-    Attributes
-    ----------
-    offset_s, offset_se_s : float
-        Offset (s) and its standard error.
-    method : str
-        ``collapse`` (matched collapse times) or ``override`` (given per sample).
-    """
-
-    offset_s: float
-    offset_se_s: float
-    method: str
-
-    def to_movie_s(self, pressure_time_s: float | np.ndarray) -> float | np.ndarray:
-        """Movie-clock time of an Arduino-clock time (s)."""
-        return pressure_time_s - self.offset_s
-
-    def to_pressure_s(self, movie_time_s: float | np.ndarray) -> float | np.ndarray:
-        """Arduino-clock time of a movie-clock time (s)."""
-        return movie_time_s + self.offset_s
-
-
-def align_clocks(
-    t_collapse_pressure_s: float,
-    t_collapse_movie_s: float,
-    *,
-    pressure_dt_s: float,
-    frame_dt_s: float,
-    override_s: float | None = None,
-) -> ClockAlignment:
-    """Align the Arduino clock to the movie's by the collapse seen in both.
-
-    Parameters
-    ----------
-    t_collapse_pressure_s : float
-        Collapse on the Arduino clock (s), e.g. :attr:`PressureResult.t_collapse_s`.
-    t_collapse_movie_s : float
-        Collapse on the movie clock (s), from the collapse frame.
-    pressure_dt_s, frame_dt_s : float
-        Sampling intervals of the log and the movie (s).
-    override_s : float, optional
-        A per-sample offset (s) to use instead (its se is then 0).
-
-    Returns
-    -------
-    ClockAlignment
-        ``offset_s = t_collapse_pressure_s - t_collapse_movie_s``, so that
-        ``movie_time = pressure_time - offset_s``.
-
-    Notes
-    -----
-    Each collapse time is known to within one sampling interval; taken as uniform there,
-    ``offset_se_s = sqrt(pressure_dt^2 / 12 + frame_dt^2 / 12)``.
-    """
-    if override_s is not None:
-        if not math.isfinite(override_s):
-            raise ValueError(f"override_s must be finite, got {override_s}")
-        return ClockAlignment(float(override_s), 0.0, "override")
-    if not (math.isfinite(t_collapse_pressure_s) and math.isfinite(t_collapse_movie_s)):
-        raise ValueError(
-            f"collapse times must be finite, got {t_collapse_pressure_s} (pressure) and "
-            f"{t_collapse_movie_s} (movie)"
-        )
-    if not (pressure_dt_s > 0 and frame_dt_s > 0):
-        raise ValueError(
-            f"pressure_dt_s and frame_dt_s must be positive, got {pressure_dt_s}, {frame_dt_s}"
-        )
-    se = math.sqrt((pressure_dt_s**2 + frame_dt_s**2) / 12.0)
-    return ClockAlignment(float(t_collapse_pressure_s - t_collapse_movie_s), se, "collapse")
-
-
-@dataclass(frozen=True)
-class InitiationTime:
-    """Time from the start of inflation to the cavitation onset (pressure clock).
-
-    Attributes
-    ----------
-    ok, reason : bool, str
-    t_init_s, t_init_se_s : float
-        Initiation time (s) and its standard error.
-    t_onset_pressure_s : float
-        The onset on the Arduino clock (s).
-    method : str
-        ``movie`` (first detected frame through the alignment), ``pressure_kink`` or
-        ``none``.
-    """
-
-    ok: bool
-    reason: str
-    t_init_s: float
-    t_init_se_s: float
-    t_onset_pressure_s: float
-    method: str
-
-
-def initiation_time_s(
-    t_start_s: float,
-    *,
-    t_start_se_s: float = 0.0,
-    t_first_detected_movie_s: float | None = None,
-    alignment: ClockAlignment | None = None,
-    frame_dt_s: float = 0.0,
-    t_onset_kink_s: float | None = None,
-    t_onset_kink_se_s: float = 0.0,
-    onset_resolved: bool = True,
-) -> InitiationTime:
-    """``t_init = t_onset - t_start`` on the Arduino clock, the onset from the movie if any.
-
-    Parameters
-    ----------
-    t_start_s, t_start_se_s : float
-        Start of inflation on the Arduino clock (s) and its se.
-    t_first_detected_movie_s : float, optional
-        Movie time of the first frame with the bubble (s).
-    alignment : ClockAlignment, optional
-        Required with ``t_first_detected_movie_s``.
-    frame_dt_s : float
-        Frame interval (s): the first detection lags the onset by up to one frame.
-    t_onset_kink_s, t_onset_kink_se_s : float, optional
-        Onset from the pressure kink (s) and its se: the fallback without a movie.
-    onset_resolved : bool
-        Whether that kink was significant; an unresolved kink gives ``ok = False``.
-
-    Returns
-    -------
-    InitiationTime
-
-    Notes
-    -----
-    The movie onset is preferred: the collapse is sharp in both signals, so the aligned
-    first detection is good to a frame or two, while the pressure kink at the onset is
-    faint at low inflation rates. The movie onset is the first detected frame (no
-    half-frame correction: the segmenter's convention of growth time zero); its se adds
-    the alignment's and a frame's uniform sd.
-    """
-    if not math.isfinite(t_start_s):
-        return InitiationTime(False, "no start of inflation", math.nan, math.nan, math.nan, "none")
-    if t_first_detected_movie_s is not None and math.isfinite(t_first_detected_movie_s):
-        if alignment is None:
-            raise ValueError("t_first_detected_movie_s needs the clock alignment")
-        onset = float(alignment.to_pressure_s(t_first_detected_movie_s))
-        se = math.sqrt(t_start_se_s**2 + alignment.offset_se_s**2 + frame_dt_s**2 / 12.0)
-        return InitiationTime(True, "", onset - t_start_s, se, onset, "movie")
-    if t_onset_kink_s is not None and math.isfinite(t_onset_kink_s):
-        se = math.hypot(t_start_se_s, t_onset_kink_se_s)
-        reason = "" if onset_resolved else "onset kink not resolved in the pressure trace"
-        return InitiationTime(
-            onset_resolved, reason, t_onset_kink_s - t_start_s, se, t_onset_kink_s, "pressure_kink"
-        )
-    return InitiationTime(
-        False, "no onset (no movie and no pressure kink)", math.nan, math.nan, math.nan, "none"
     )

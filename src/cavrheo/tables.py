@@ -18,7 +18,7 @@ import pandas as pd
 from scipy import stats
 
 from cavrheo.contract import SAMPLE_COLUMNS, TABLE3_QUANTITIES, TABLE4_QUANTITIES
-from cavrheo.io import merge_status
+from cavrheo.status import merge_status
 
 # Per-sample mechanics results carried into samples.csv after the contract columns.
 MECHANICS_EXTRAS = (

@@ -81,6 +81,7 @@ import numpy as np
 import pandas as pd
 from scipy.special import ellipe
 
+from cavrheo import reference
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.io import write_csv, write_json, write_text
 from cavrheo.synth.scene import (
@@ -115,66 +116,24 @@ __all__ = [
 FPS = 240.0
 EXPOSURE_S = 1.0 / 480.0
 FOV_WIDTH_UM = 23040.0
-NEEDLE_RADIUS_UM = 150.0
+NEEDLE_RADIUS_UM = reference.NEEDLE_INNER_RADIUS_UM
 NEEDLE_WIDTH_MM = 0.7
-GELS = ("E", "VE")
-RATES_UL_MIN = (500, 1000, 2000, 4000, 6000, 8000)
+GELS = reference.GELS
+RATES_UL_MIN = reference.RATES_UL_MIN
 BATCHES = (1, 2, 3)
 
-# Table 4: R0 (mm), R1 (mm), tau (ms) per gel and rate.
-TABLE4 = {
-    "E": {
-        500: (0.87, 1.93, 27.58),
-        1000: (0.75, 2.06, 23.69),
-        2000: (0.81, 2.04, 26.66),
-        4000: (0.94, 2.25, 30.94),
-        6000: (0.98, 2.26, 32.93),
-        8000: (0.46, 2.16, 15.20),
-    },
-    "VE": {
-        500: (1.08, 2.96, 37.05),
-        1000: (1.26, 3.67, 67.83),
-        2000: (1.14, 3.48, 67.24),
-        4000: (1.10, 3.46, 56.20),
-        6000: (1.10, 3.56, 54.55),
-        8000: (1.38, 3.45, 79.93),
-    },
-}
-# Table 3: Pc mean, sd (kPa) per gel and rate.
-TABLE3_PC_KPA = {
-    "E": {
-        500: (11.39, 0.49),
-        1000: (11.39, 0.27),
-        2000: (12.10, 0.49),
-        4000: (11.78, 0.48),
-        6000: (11.70, 1.34),
-        8000: (12.34, 1.60),
-    },
-    "VE": {
-        500: (14.85, 0.85),
-        1000: (16.42, 1.57),
-        2000: (15.39, 0.36),
-        4000: (15.48, 0.89),
-        6000: (15.40, 0.13),
-        8000: (15.39, 0.60),
-    },
-}
-# Table 3: E-gel bubble inflection (AR minimum) time, mean and sd (ms).
-TABLE3_INFLECTION_MS = {
-    500: (29.2, 7.2),
-    1000: (43.1, 17.4),
-    2000: (23.6, 10.5),
-    4000: (44.4, 26.8),
-    6000: (27.8, 9.6),
-    8000: (20.8, 11.0),
-}
-YOUNGS_MODULUS_KPA = {"E": 12.58, "VE": 13.09}
-# Table 2: slow Prony time (min), used for the Deborah number.
-TAU2_MIN = {"E": 133.1, "VE": 90.4}
-# Table 1: C10 per specimen (kPa); Table 2: Prony g1, g2, tau1 (min), tau2 (min).
-TABLE1_C10_KPA = {"E": (2.12, 2.13, 2.42, 1.71), "VE": (2.06, 1.84, 2.05, 1.97)}
-TABLE2_PRONY = {"E": (0.14, 0.19, 9.8, 133.1), "VE": (0.19, 0.21, 9.4, 90.4)}
-RELAXATION_STRAIN = 0.10
+# The paper's tables (cavrheo.reference): Table 4 R0 (mm), R1 (mm), tau (ms); Table 3 Pc
+# mean, sd (kPa) and the E-gel inflection time mean, sd (ms); Table 2's slow Prony time
+# (min), used for the Deborah number; Table 1 C10 per specimen (kPa); Table 2 Prony g1,
+# g2, tau1 (min), tau2 (min).
+TABLE4 = reference.TABLE4_GROWTH
+TABLE3_PC_KPA = reference.TABLE3_PC_KPA
+TABLE3_INFLECTION_MS = reference.TABLE3_INFLECTION_E_MS
+YOUNGS_MODULUS_KPA = reference.YOUNGS_MODULUS_KPA
+TAU2_MIN = reference.TAU2_MIN
+TABLE1_C10_KPA = reference.TABLE1_C10_KPA
+TABLE2_PRONY = reference.TABLE2_PRONY
+RELAXATION_STRAIN = reference.RELAXATION_STRAIN
 
 _AR_KINDS = {"E": "minimum", "VE": "plateau"}
 

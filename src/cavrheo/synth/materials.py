@@ -7,10 +7,8 @@ Conventions
 -----------
 - Compression: engineering strain ``strain = 1 - lambda`` (compressive positive) and
   engineering (nominal, force / initial area) stress, compressive positive, of an
-  incompressible neo-Hookean solid: ``P = 2 C10 (1/lambda^2 - lambda)``. That is the
-  paper's eq. 6 (Cauchy stress ``2 C10 (lambda^2 - 1/lambda)``) divided by the stretch
-  (the cross-section grows by ``1/lambda``), with the sign flipped so compression is
-  positive, as the instrument reports it.
+  incompressible neo-Hookean solid: ``P = 2 C10 (1/lambda^2 - lambda)``
+  (:func:`cavrheo.materials.neo_hookean_engineering_stress_kpa`, the law the fit uses).
 - Relaxation: a step strain held from t = 0; ``stress = strain * E(t)`` with the two-term
   Prony series of eq. 9, ``E(t) = E0 (1 - g1 (1 - exp(-t/tau1)) - g2 (1 - exp(-t/tau2)))``
   (= eq. 1 with ``Ei = gi E0``). Small-strain linear viscoelasticity, as the paper's
@@ -25,38 +23,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["compression_curve", "neo_hookean_engineering_stress_kpa", "relaxation_curve"]
+from cavrheo.materials import neo_hookean_engineering_stress_kpa, relaxation_function
+
+__all__ = ["compression_curve", "relaxation_curve"]
 
 # Default noise as a fraction of the clean curve's stress range: a few per cent, like the load-cell
 # noise and ripple of a 25 N transducer on soft 16 mm discs (see module docstring).
 _NOISE_FRACTION = 0.02
-
-
-def neo_hookean_engineering_stress_kpa(strain: np.ndarray, c10_kpa: float) -> np.ndarray:
-    """Engineering stress of an incompressible neo-Hookean solid in uniaxial compression.
-
-    Parameters
-    ----------
-    strain : array_like
-        Engineering strain, compressive positive, ``0 <= strain < 1``.
-    c10_kpa : float
-        Neo-Hookean constant C10 (kPa); shear modulus ``mu = 2 C10``.
-
-    Returns
-    -------
-    numpy.ndarray
-        Engineering (nominal) stress, compressive positive (kPa).
-
-    Notes
-    -----
-    ``P = 2 C10 (1/lambda^2 - lambda)``, ``lambda = 1 - strain``: the paper's eq. 6
-    (Cauchy stress) divided by ``lambda`` with the sign of compression made positive.
-    """
-    strain = np.asarray(strain, dtype=float)
-    if np.any(strain < 0) or np.any(strain >= 1):
-        raise ValueError("strain must lie in [0, 1) (engineering, compressive positive)")
-    stretch = 1.0 - strain
-    return 2.0 * c10_kpa * (1.0 / stretch**2 - stretch)
 
 
 def compression_curve(
@@ -161,9 +134,7 @@ def relaxation_curve(
     if n_points < 5:
         raise ValueError(f"n_points must be >= 5, got {n_points}")
     time_s = np.geomspace(1.0, duration_s, n_points)
-    modulus = e0_kpa * (
-        1.0 - g1 * (1.0 - np.exp(-time_s / tau1_s)) - g2 * (1.0 - np.exp(-time_s / tau2_s))
-    )
+    modulus = e0_kpa * relaxation_function(time_s, (g1, g2), (tau1_s, tau2_s))
     clean = strain * modulus
     sd = _NOISE_FRACTION * float(np.ptp(clean)) if noise_kpa is None else float(noise_kpa)
     if sd < 0:
