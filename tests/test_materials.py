@@ -6,17 +6,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cavrheo.materials import fit_materials_table, fit_neo_hookean, fit_prony
-from cavrheo.synth.materials import (
-    compression_curve,
+from cavrheo.materials import (
+    fit_materials_table,
+    fit_neo_hookean,
+    fit_prony,
+    fitted_gel_materials,
+    material_curves,
     neo_hookean_engineering_stress_kpa,
-    relaxation_curve,
+    neo_hookean_nominal_stress,
 )
-
-TABLE1_C10_KPA = {"E": (2.12, 2.13, 2.42, 1.71), "VE": (2.06, 1.84, 2.05, 1.97)}
-# Table 2: g1, g2, tau1 (min), tau2 (min)
-TABLE2 = {"E": (0.14, 0.19, 9.8, 133.1), "VE": (0.19, 0.21, 9.4, 90.4)}
-HELD_STRAIN = 0.10
+from cavrheo.reference import RELAXATION_STRAIN as HELD_STRAIN
+from cavrheo.reference import TABLE1_C10_KPA, TABLE_S1_COMPRESSION
+from cavrheo.reference import TABLE2_PRONY as TABLE2
+from cavrheo.synth.materials import compression_curve, relaxation_curve
 
 
 def _e0_kpa(gel: str) -> float:
@@ -54,8 +56,16 @@ def test_neo_hookean_noise_free_is_exact_and_cauchy_option():
 
 def test_table_s1_scene_closed_form():
     """78 % compression, C10 = 2.095 kPa: engineering stress magnitude 85.648 kPa."""
-    got = neo_hookean_engineering_stress_kpa(np.array([0.78]), 2.095)[0]
-    assert got == pytest.approx(85.648, abs=5e-4)
+    ref = TABLE_S1_COMPRESSION
+    got = neo_hookean_engineering_stress_kpa(np.array([1 - ref["stretch"]]), ref["c10_kpa"])[0]
+    assert got == pytest.approx(-ref["stress_kpa"], abs=5e-4)
+    # The same law, tension positive, in the stretch: P = 2 C10 (lambda - 1/lambda^2).
+    lam = np.linspace(0.3, 2.0, 7)
+    np.testing.assert_allclose(
+        neo_hookean_nominal_stress(lam, 1.0), 2 * (lam - lam**-2.0), rtol=1e-14
+    )
+    with pytest.raises(ValueError, match="strain"):
+        neo_hookean_engineering_stress_kpa([1.0], 2.0)
 
 
 def test_neo_hookean_bad_input():
@@ -141,3 +151,16 @@ def test_fit_materials_table(tmp_path):
     assert ve["tau1_min"] == pytest.approx(9.4, rel=0.10)
     with pytest.raises(ValueError, match="unknown test"):
         fit_materials_table(sheet.assign(test="tension"), tmp_path, held_strain=0.1)
+
+    # What use_fitted_materials applies: the mean of the good fits per gel.
+    fitted = fitted_gel_materials(["E", "VE"], table1, table2)
+    assert fitted["E"]["n_compression"] == 2
+    assert fitted["E"]["c10_kpa"] == pytest.approx(np.mean(TABLE1_C10_KPA["E"][:2]), rel=0.02)
+    assert fitted["VE"]["prony"]["tau1_min"] == pytest.approx(ve["tau1_min"])
+    # The figure's curves: one per good fit, the model through the data it was fitted to.
+    curves = material_curves(sheet, tmp_path, table1, table2, held_strain=0.1)
+    assert len(curves) == int(table1["ok"].sum() + table2["ok"].sum())
+    for curve in curves:
+        scale = float(np.ptp(curve["y"]))
+        # 2 % noise of the range (synth.materials): the model stays within 10 % of it.
+        assert np.max(np.abs(np.asarray(curve["model"]) - curve["y"])) < 0.10 * scale

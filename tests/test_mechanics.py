@@ -14,18 +14,22 @@ from cavrheo.fe_cavity import (
     predictor_field,
     wall_motion,
 )
+from cavrheo.materials import neo_hookean_nominal_stress, shear_modulus_pa
 from cavrheo.mechanics import (
     Material,
     cavity_pressure_infinite_pa,
     cavity_pressure_thick_sphere_pa,
     closed_form_history,
     kelvin_voigt_wall_stress_pa,
-    uniaxial_engineering_stress_pa,
-    verification_table,
     wall_stress_history,
 )
+from cavrheo.reference import TABLE1_C10_MEAN_E_KPA, TABLE2_PRONY, TABLE_S1_COMPRESSION
+from cavrheo.units import kpa_to_pa, min_to_s
 
-MU_PA = 4190.0  # 2 x 2.095 kPa, Table 1 E-gel mean
+MU_PA = shear_modulus_pa(TABLE1_C10_MEAN_E_KPA)  # 2 x 2.095 kPa, Table 1 E-gel mean
+# Table 2, E gel: Prony weights and times (s).
+PRONY_G = TABLE2_PRONY["E"][:2]
+PRONY_TAU_S = tuple(min_to_s(x) for x in TABLE2_PRONY["E"][2:])
 
 
 def _growth(r0_m, r1_m, tau_s, fps, n):
@@ -53,7 +57,9 @@ def test_thick_sphere_closed_form_is_the_integral_and_has_the_infinite_limit():
 
 
 def test_uniaxial_table_s1_and_kelvin_voigt():
-    assert uniaxial_engineering_stress_pa(0.22, 2095.0) == pytest.approx(-85648.0, abs=1.0)
+    ref = TABLE_S1_COMPRESSION
+    got = neo_hookean_nominal_stress(ref["stretch"], kpa_to_pa(ref["c10_kpa"]))
+    assert got == pytest.approx(kpa_to_pa(ref["stress_kpa"]), abs=1.0)
     # Infinite body: exactly 4 eta Rdot / R.
     assert kelvin_voigt_wall_stress_pa(2e-3, 0.07, eta_pa_s=7.0, r0_m=1e-3) == pytest.approx(980.0)
     # Thick sphere: the dissipating shell is thinner, so the stress is lower.
@@ -63,33 +69,20 @@ def test_uniaxial_table_s1_and_kelvin_voigt():
 
 def test_closed_form_prony_hereditary_small_step():
     """A step to a small stretch held: the elastic wall stress relaxes as E(t)/E0."""
-    mat = Material(mu_pa=MU_PA, prony_g=(0.14, 0.19), prony_tau_s=(588.0, 7986.0))
+    mat = Material(mu_pa=MU_PA, prony_g=PRONY_G, prony_tau_s=PRONY_TAU_S)
     t = np.r_[0.0, 1e-6, np.geomspace(1, 14400, 30)]
     a = np.r_[1.0, 1.001, np.full(30, 1.001)] * 1e-3
     el, vi = closed_form_history(t, a, material=mat, outer_radius_m=None, velocity_m_s=0 * t)
     p0 = cavity_pressure_infinite_pa(1.001, MU_PA)
-    g = 1 - 0.14 * (1 - np.exp(-t[2:] / 588)) - 0.19 * (1 - np.exp(-t[2:] / 7986))
+    (g1, g2), (tau1, tau2) = PRONY_G, PRONY_TAU_S
+    g = 1 - g1 * (1 - np.exp(-t[2:] / tau1)) - g2 * (1 - np.exp(-t[2:] / tau2))
     # Midpoint of a 1e-6 s step: relaxation error 1e-9.
     np.testing.assert_allclose(el[2:], p0 * g, rtol=1e-6)
     assert np.all(vi == 0)
 
 
-def test_verification_table_quick_passes():
-    table = verification_table(quick=True)
-    assert list(table.columns[:6]) == ["check", "expected", "got", "rel_error", "model", "cpu_s"]
-    assert set(table["model"]) == {"closed_form", "fe_1d", "fe_axisym"}
-    studies = table["check"].str.startswith("mesh_study")
-    # Every closed-form comparison within 0.5 % (the brief's accuracy target); the
-    # Table 1 row compares 6 x mean(C10) with the paper's rounded 12.58 kPa.
-    assert (table.loc[~studies, "rel_error"] < 0.005).all(), table.loc[~studies]
-    for prefix in ("mesh_study_fe_axisym", "mesh_study_fe_1d"):
-        errs = table.loc[table["check"].str.startswith(prefix), "rel_error"].to_numpy()
-        assert errs[-1] < 0.005 and errs[-1] < errs[0], errs  # converges on refinement
-    assert table["cpu_s"].sum() < 30.0
-
-
 def test_wall_stress_split_1d_against_closed_form():
-    mat = Material(mu_pa=MU_PA, eta_pa_s=7.0, prony_g=(0.14, 0.19), prony_tau_s=(588.0, 7986.0))
+    mat = Material(mu_pa=MU_PA, eta_pa_s=7.0, prony_g=PRONY_G, prony_tau_s=PRONY_TAU_S)
     t, a, v = _growth(0.87e-3, 1.93e-3, 27.58e-3, 240.0, 30)
     fe = wall_stress_history(t, a, material=mat, level="fe_1d", velocity_m_s=v)
     cf = wall_stress_history(t, a, material=mat, level="closed_form", velocity_m_s=v)

@@ -9,18 +9,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from cavrheo.alignment import align_clocks, initiation_time_s
+from cavrheo.fracture import fracture_energy_j_m2
 from cavrheo.pressure import (
     KPA_PER_PSI,
-    align_clocks,
     analyse_log,
     calibrate,
     detect_events,
-    elastoadhesive_length_um,
-    elastocohesive_length_um,
-    fracture_energy_j_m2,
-    initiation_time_s,
     parse_log,
 )
+from cavrheo.reference import NEEDLE_INNER_RADIUS_UM, YOUNGS_MODULUS_KPA
 from cavrheo.synth.pressure import counts_to_kpa, simulate_arduino_log
 
 FRAME_DT_S = 1 / 240
@@ -461,37 +459,7 @@ def test_saturated_peak_fails(tmp_path):
     assert not result.ok and "saturated" in result.reason
 
 
-# ------------------------------------------------------------------ Gc and lengths
-
-TABLE3 = {  # rate: (Pc E, Pc VE, Gc E, Gc VE), paper Table 3
-    500: (11.39, 14.85, 1.48, 2.42),
-    1000: (11.39, 16.42, 1.48, 2.97),
-    2000: (12.10, 15.39, 1.67, 2.59),
-    4000: (11.78, 15.48, 1.58, 2.63),
-    6000: (11.70, 15.40, 1.57, 2.59),
-    8000: (12.34, 15.39, 1.75, 2.59),
-}
-
-
-def test_gc_reference_values():
-    """physics.md: E gel 11.39 kPa -> 1.477 J/m2; VE gel 14.85 kPa -> 2.413 J/m2."""
-    gc_e = fracture_energy_j_m2(11.39, needle_radius_um=150.0, youngs_modulus_kpa=12.58)
-    gc_ve = fracture_energy_j_m2(14.85, needle_radius_um=150.0, youngs_modulus_kpa=13.09)
-    assert gc_e == pytest.approx(1.477, abs=5e-4)
-    assert gc_ve == pytest.approx(2.413, abs=5e-4)
-
-
-def test_gc_reproduces_table3():
-    """All twelve cells within 0.02 J/m2 (the table averages per-sample Gc, not Pc)."""
-    pc = np.array([row[:2] for row in TABLE3.values()])
-    gc_table = np.array([row[2:] for row in TABLE3.values()])
-    gc = np.column_stack(
-        [
-            fracture_energy_j_m2(pc[:, 0], needle_radius_um=150.0, youngs_modulus_kpa=12.58),
-            fracture_energy_j_m2(pc[:, 1], needle_radius_um=150.0, youngs_modulus_kpa=13.09),
-        ]
-    )
-    np.testing.assert_allclose(gc, gc_table, atol=0.02)
+# ------------------------------------------------------------------ Gc from a log
 
 
 def test_gc_within_three_percent_from_a_synthetic_log(tmp_path):
@@ -501,37 +469,16 @@ def test_gc_within_three_percent_from_a_synthetic_log(tmp_path):
     truth = draw_truth(rng)
     text = simulate_arduino_log(**truth, sample_rate_hz=500, rng=rng)
     result = analyse_log(write_log(tmp_path, "g.txt", text))
-    gc = fracture_energy_j_m2(result.pc_kpa, needle_radius_um=150.0, youngs_modulus_kpa=12.58)
-    gc_true = fracture_energy_j_m2(
-        truth["pc_kpa"], needle_radius_um=150.0, youngs_modulus_kpa=12.58
-    )
+    gel = {
+        "needle_radius_um": NEEDLE_INNER_RADIUS_UM,
+        "youngs_modulus_kpa": YOUNGS_MODULUS_KPA["E"],
+    }
+    gc = fracture_energy_j_m2(result.pc_kpa, **gel)
+    gc_true = fracture_energy_j_m2(truth["pc_kpa"], **gel)
     assert abs(gc / gc_true - 1) < 0.03
 
 
-def test_lengths():
-    # Gc/E: 1.477 J/m2 / 12.58 kPa = 117.4 um; Gc/W_f with W_f = 10 kJ/m3: 147.7 um.
-    assert elastoadhesive_length_um(1.477, 12.58) == pytest.approx(117.41, abs=0.01)
-    assert elastocohesive_length_um(1.477, 10.0) == pytest.approx(147.7, abs=1e-9)
-    with pytest.raises(ValueError):
-        fracture_energy_j_m2(11.0, needle_radius_um=0.0, youngs_modulus_kpa=12.58)
-    with pytest.raises(ValueError):
-        elastoadhesive_length_um(1.0, -1.0)
-
-
-# -------------------------------------------------------------------------- clocks
-
-
-def test_align_clocks_convention_and_uncertainty():
-    a = align_clocks(12.5, 0.5, pressure_dt_s=0.01, frame_dt_s=FRAME_DT_S)
-    assert a.offset_s == pytest.approx(12.0) and a.method == "collapse"
-    assert a.to_movie_s(12.5) == pytest.approx(0.5)  # movie = pressure - offset
-    assert a.offset_se_s == pytest.approx(math.sqrt((0.01**2 + FRAME_DT_S**2) / 12))
-    o = align_clocks(12.5, 0.5, pressure_dt_s=0.01, frame_dt_s=FRAME_DT_S, override_s=11.9)
-    assert (o.offset_s, o.offset_se_s, o.method) == (11.9, 0.0, "override")
-    with pytest.raises(ValueError):
-        align_clocks(math.nan, 0.5, pressure_dt_s=0.01, frame_dt_s=FRAME_DT_S)
-    with pytest.raises(ValueError):
-        align_clocks(1.0, 0.5, pressure_dt_s=0.0, frame_dt_s=FRAME_DT_S)
+# ------------------------------------------------- clocks, through a simulated log
 
 
 def movie_times(truth: dict, offset_s: float) -> tuple[float, float]:
@@ -566,18 +513,6 @@ def test_initiation_time_through_the_movie(tmp_path, rate_hz):
     t_init_true = truth["t_onset_s"] - truth["t_start_s"]
     # Spec: t_init within 20 ms (frame quantisation twice, ~8 ms, plus the start's error).
     assert abs(init.t_init_s - t_init_true) < 0.020
-
-
-def test_initiation_time_fallbacks():
-    init = initiation_time_s(2.0, t_onset_kink_s=7.5, t_onset_kink_se_s=0.03, t_start_se_s=0.04)
-    assert init.ok and init.method == "pressure_kink"
-    assert init.t_init_s == pytest.approx(5.5) and init.t_init_se_s == pytest.approx(0.05)
-    weak = initiation_time_s(2.0, t_onset_kink_s=7.5, onset_resolved=False)
-    assert not weak.ok and "not resolved" in weak.reason and weak.t_init_s == pytest.approx(5.5)
-    none = initiation_time_s(2.0)
-    assert not none.ok and none.method == "none"
-    with pytest.raises(ValueError, match="alignment"):
-        initiation_time_s(2.0, t_first_detected_movie_s=1.0)
 
 
 def test_onset_kink_when_the_plateau_is_clearly_slower(tmp_path):

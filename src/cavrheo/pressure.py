@@ -89,7 +89,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from io import BytesIO
 from os import PathLike
 from pathlib import Path
@@ -99,16 +99,19 @@ import pandas as pd
 from scipy.ndimage import median_filter
 from scipy.optimize import least_squares
 
+from cavrheo.contract import PRESSURE_COLUMNS
 from cavrheo.robust import robust_sd
 
 __all__ = [
     "CALIBRATION_DEFAULTS",
     "EVENTS_DEFAULTS",
     "KPA_PER_PSI",
+    "EventTimes",
     "Events",
     "ParsedLog",
     "PressureResult",
     "analyse_log",
+    "analyse_sample_log",
     "calibrate",
     "detect_events",
     "parse_log",
@@ -464,18 +467,12 @@ def _resolution_kpa(opts: Mapping[str, object]) -> float:
 # ---------------------------------------------------------------------------- events
 
 
-@dataclass(frozen=True)
-class Events:
-    """Events of one inflation on the Arduino clock.
+@dataclass(frozen=True, kw_only=True)
+class EventTimes:
+    """Event times of one inflation on the Arduino clock, and the level they sit on.
 
     Attributes
     ----------
-    ok, reason : bool, str
-        Whether the collapse, Pc and the start were found; why not.
-    baseline_kpa, baseline_se_kpa : float
-        Pre-inflation level of the input series and its standard error (kPa).
-    noise_sd_kpa : float
-        Sample noise sd (kPa).
     t_start_s, t_start_se_s : float
         Start of inflation (s).
     t_onset_s, t_onset_se_s : float
@@ -484,6 +481,38 @@ class Events:
         Whether the kink is significant (see the module docstring).
     t_collapse_s, t_collapse_se_s : float
         Start of the collapse drop (s).
+    baseline_kpa : float
+        Pre-inflation level (kPa): of the input series in :class:`Events`, the zero
+        offset removed in :class:`PressureResult`.
+    noise_sd_kpa : float
+        Sample noise sd (kPa).
+    """
+
+    t_start_s: float = math.nan
+    t_start_se_s: float = math.nan
+    t_onset_s: float = math.nan
+    t_onset_se_s: float = math.nan
+    onset_resolved: bool = False
+    t_collapse_s: float = math.nan
+    t_collapse_se_s: float = math.nan
+    baseline_kpa: float = math.nan
+    noise_sd_kpa: float = math.nan
+
+    def event_times(self) -> dict[str, float | bool]:
+        """The :class:`EventTimes` fields of this record, by name."""
+        return {f.name: getattr(self, f.name) for f in fields(EventTimes)}
+
+
+@dataclass(frozen=True)
+class Events(EventTimes):
+    """Events of one inflation on the Arduino clock (the fields of :class:`EventTimes`).
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+        Whether the collapse, Pc and the start were found; why not.
+    baseline_se_kpa : float
+        Standard error of ``baseline_kpa`` (kPa).
     peak_kpa, peak_se_kpa : float
         Fitted pressure at the collapse, on the input's zero (kPa).
     note : str
@@ -492,16 +521,7 @@ class Events:
 
     ok: bool
     reason: str = ""
-    baseline_kpa: float = math.nan
     baseline_se_kpa: float = math.nan
-    noise_sd_kpa: float = math.nan
-    t_start_s: float = math.nan
-    t_start_se_s: float = math.nan
-    t_onset_s: float = math.nan
-    t_onset_se_s: float = math.nan
-    onset_resolved: bool = False
-    t_collapse_s: float = math.nan
-    t_collapse_se_s: float = math.nan
     peak_kpa: float = math.nan
     peak_se_kpa: float = math.nan
     note: str = ""
@@ -953,8 +973,11 @@ def _onset(
 
 
 @dataclass(frozen=True)
-class PressureResult:
+class PressureResult(EventTimes):
     """A pressure log analysed: calibrated table, events and parse statistics.
+
+    The event times are the fields of :class:`EventTimes` (``baseline_kpa``: the zero
+    offset found on the pre-inflation baseline).
 
     Attributes
     ----------
@@ -969,14 +992,6 @@ class PressureResult:
         readings, clock resets, an unresolved onset kink).
     pc_kpa, pc_se_kpa : float
         Critical pressure (gauge, kPa) and its standard error.
-    t_start_s, t_start_se_s, t_onset_s, t_onset_se_s, t_collapse_s, t_collapse_se_s : float
-        Events on the Arduino clock (s); the onset from the pressure kink alone.
-    onset_resolved : bool
-        Whether the pressure kink at the onset is significant.
-    baseline_kpa : float
-        Zero offset found on the pre-inflation baseline (kPa).
-    noise_sd_kpa : float
-        Sample noise (kPa).
     n_lines, n_dropped : int
         Lines in the log and lines dropped.
     dropped : dict
@@ -995,15 +1010,6 @@ class PressureResult:
     flags: tuple[str, ...] = ()
     pc_kpa: float = math.nan
     pc_se_kpa: float = math.nan
-    t_start_s: float = math.nan
-    t_start_se_s: float = math.nan
-    t_onset_s: float = math.nan
-    t_onset_se_s: float = math.nan
-    onset_resolved: bool = False
-    t_collapse_s: float = math.nan
-    t_collapse_se_s: float = math.nan
-    baseline_kpa: float = math.nan
-    noise_sd_kpa: float = math.nan
     n_lines: int = 0
     n_dropped: int = 0
     dropped: dict[str, int] = field(default_factory=dict)
@@ -1016,6 +1022,30 @@ class PressureResult:
     def flagged(self) -> bool:
         """Whether any flag was raised."""
         return bool(self.flags)
+
+    def record(self) -> dict[str, object]:
+        """The values of the ``pressure`` stage's side file (``results/pressure/{s}.json``)."""
+        return {
+            "pc_kpa": self.pc_kpa,
+            "pc_se_kpa": self.pc_se_kpa,
+            "t_start_s": self.t_start_s,
+            "t_start_se_s": self.t_start_se_s,
+            "t_onset_s": self.t_onset_s,
+            "t_onset_se_s": self.t_onset_se_s,
+            "onset_resolved": self.onset_resolved,
+            "t_collapse_s": self.t_collapse_s,
+            "t_collapse_se_s": self.t_collapse_se_s,
+            "noise_sd_kpa": self.noise_sd_kpa,
+            "flags": list(self.flags),
+            "n_resets": self.n_resets,
+            "n_wraps": self.n_wraps,
+            "baseline_kpa": self.baseline_kpa,
+            "sample_rate_hz": self.sample_rate_hz,
+            "n_lines": self.n_lines,
+            "n_dropped": self.n_dropped,
+            "dropped": self.dropped,
+            "saturated": self.saturated,
+        }
 
 
 def analyse_log(
@@ -1052,6 +1082,76 @@ def analyse_log(
     opts = _options(calibration, events)
     path = Path(path)
     parsed = parse_log(path.read_bytes(), time_unit=str(opts["time_unit"]))
+    log = _calibrated(parsed, opts)
+    flags = _log_flags(parsed, log, float(opts["max_dropped_fraction"]))
+    common = log.statistics(parsed)
+    if log.time_s.size == 0:
+        table = pd.DataFrame({"time_s": log.time_s, "pressure_kpa": log.pressure_kpa})
+        return PressureResult(table, False, f"{path.name}: no data lines", tuple(flags), **common)
+
+    found = _events_of_run(parsed, log, opts)
+    zeroed = bool(opts["zero_from_baseline"]) and found.ok and math.isfinite(found.baseline_kpa)
+    zero = found.baseline_kpa if zeroed else 0.0
+    table = pd.DataFrame({"time_s": log.time_s, "pressure_kpa": log.pressure_kpa - zero})
+    if not found.ok:
+        return PressureResult(table, False, f"{path.name}: {found.reason}", tuple(flags), **common)
+
+    window = (log.time_s >= found.t_collapse_s - float(opts["fit_window_s"])) & (
+        log.time_s <= found.t_collapse_s
+    )
+    # A clipped sensor saturates the whole peak; a lone stuck reading does not count.
+    if np.count_nonzero(log.saturated & window) > 0.25 * max(np.count_nonzero(window), 1):
+        return PressureResult(
+            table, False, f"{path.name}: sensor saturated at the peak", tuple(flags), **common
+        )
+    if found.note:
+        flags.append(found.note)
+    if not found.onset_resolved:
+        flags.append("onset kink not resolved in the pressure trace")
+    pc_se = math.hypot(found.peak_se_kpa, found.baseline_se_kpa if zeroed else 0.0)
+    return PressureResult(
+        table,
+        True,
+        "; ".join(flags),
+        tuple(flags),
+        pc_kpa=found.peak_kpa - zero,
+        pc_se_kpa=pc_se,
+        **found.event_times(),
+        **common,
+    )
+
+
+@dataclass(frozen=True)
+class _CalibratedLog:
+    """The data lines of a log in kPa, impossible readings dropped."""
+
+    time_s: np.ndarray
+    pressure_kpa: np.ndarray
+    saturated: np.ndarray
+    segment: np.ndarray
+    dropped: dict[str, int]
+
+    @property
+    def n_dropped(self) -> int:
+        return int(sum(self.dropped.values()))
+
+    def statistics(self, parsed: ParsedLog) -> dict[str, object]:
+        """The parse statistics of :class:`PressureResult`."""
+        t = self.time_s
+        sample_rate = (t.size - 1) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else math.nan
+        return dict(
+            n_lines=parsed.n_lines,
+            n_dropped=self.n_dropped,
+            dropped=self.dropped,
+            saturated=int(np.count_nonzero(self.saturated)),
+            sample_rate_hz=float(sample_rate),
+            n_resets=parsed.n_resets,
+            n_wraps=parsed.n_wraps,
+        )
+
+
+def _calibrated(parsed: ParsedLog, opts: Mapping[str, object]) -> _CalibratedLog:
+    """Calibrate the parsed values; counts outside the ADC's range are dropped lines."""
     pressure, saturated = calibrate(
         parsed.value,
         **{
@@ -1068,46 +1168,35 @@ def analyse_log(
         time_s, pressure, saturated, segment = (
             time_s[keep], pressure[keep], saturated[keep], segment[keep],
         )  # fmt: skip
-    n_dropped = int(sum(dropped.values()))
-    sample_rate = (
-        (time_s.size - 1) / (time_s[-1] - time_s[0])
-        if time_s.size > 1 and time_s[-1] > time_s[0]
-        else math.nan
-    )
+    return _CalibratedLog(time_s, pressure, saturated, segment, dropped)
 
+
+def _log_flags(parsed: ParsedLog, log: _CalibratedLog, limit: float) -> list[str]:
+    """Flags of the log itself: junk lines above ``limit``, saturation, clock resets."""
     flags = []
-    junk = n_dropped - dropped.get("text", 0) - dropped.get("blank", 0)
-    limit = float(opts["max_dropped_fraction"])
+    junk = log.n_dropped - log.dropped.get("text", 0) - log.dropped.get("blank", 0)
     if parsed.n_lines and junk / parsed.n_lines > limit:
         flags.append(
             f"{junk} of {parsed.n_lines} lines dropped ({junk / parsed.n_lines:.1%} > {limit:.1%})"
         )
-    if saturated.any():
-        flags.append(f"{np.count_nonzero(saturated)} readings outside the sensor band")
+    if log.saturated.any():
+        flags.append(f"{np.count_nonzero(log.saturated)} readings outside the sensor band")
     if parsed.n_resets:
         flags.append(f"Arduino clock reset {parsed.n_resets} time(s) in the log")
+    return flags
 
-    common = dict(
-        n_lines=parsed.n_lines,
-        n_dropped=n_dropped,
-        dropped=dropped,
-        saturated=int(np.count_nonzero(saturated)),
-        sample_rate_hz=float(sample_rate),
-        n_resets=parsed.n_resets,
-        n_wraps=parsed.n_wraps,
-    )
-    if time_s.size == 0:
-        table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure})
-        return PressureResult(table, False, f"{path.name}: no data lines", tuple(flags), **common)
 
+def _events_of_run(parsed: ParsedLog, log: _CalibratedLog, opts: Mapping[str, object]) -> Events:
+    """:func:`detect_events` on the stretch of the log that holds the inflation."""
     # After a board reset only the segment holding the inflation's peak is analysed: an
     # earlier stretch may be another run, at another level.
-    in_run = np.ones(time_s.size, dtype=bool)
+    in_run = np.ones(log.time_s.size, dtype=bool)
     if parsed.n_resets:
-        in_run = segment == segment[np.argmax(median_filter(pressure, size=5, mode="nearest"))]
-    found = detect_events(
-        time_s[in_run],
-        pressure[in_run],
+        peak = np.argmax(median_filter(log.pressure_kpa, size=5, mode="nearest"))
+        in_run = log.segment == log.segment[peak]
+    return detect_events(
+        log.time_s[in_run],
+        log.pressure_kpa[in_run],
         baseline_s=opts["baseline_s"],
         min_rise_kpa=float(opts["min_rise_kpa"]),
         fit_window_s=float(opts["fit_window_s"]),
@@ -1118,40 +1207,44 @@ def analyse_log(
         ramp_level=float(opts["ramp_level"]),
         resolution_kpa=_resolution_kpa(opts),
     )
-    zeroed = bool(opts["zero_from_baseline"]) and found.ok and math.isfinite(found.baseline_kpa)
-    zero = found.baseline_kpa if zeroed else 0.0
-    table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure - zero})
-    if not found.ok:
-        return PressureResult(table, False, f"{path.name}: {found.reason}", tuple(flags), **common)
 
-    window = (time_s >= found.t_collapse_s - float(opts["fit_window_s"])) & (
-        time_s <= found.t_collapse_s
-    )
-    # A clipped sensor saturates the whole peak; a lone stuck reading does not count.
-    if np.count_nonzero(saturated & window) > 0.25 * max(np.count_nonzero(window), 1):
-        return PressureResult(
-            table, False, f"{path.name}: sensor saturated at the peak", tuple(flags), **common
-        )
-    if found.note:
-        flags.append(found.note)
-    if not found.onset_resolved:
-        flags.append("onset kink not resolved in the pressure trace")
-    pc_se = math.hypot(found.peak_se_kpa, found.baseline_se_kpa if zeroed else 0.0)
-    return PressureResult(
-        table,
-        True,
-        "; ".join(flags),
-        tuple(flags),
-        pc_kpa=found.peak_kpa - zero,
-        pc_se_kpa=pc_se,
-        t_start_s=found.t_start_s,
-        t_start_se_s=found.t_start_se_s,
-        t_onset_s=found.t_onset_s,
-        t_onset_se_s=found.t_onset_se_s,
-        onset_resolved=found.onset_resolved,
-        t_collapse_s=found.t_collapse_s,
-        t_collapse_se_s=found.t_collapse_se_s,
-        baseline_kpa=found.baseline_kpa,
-        noise_sd_kpa=found.noise_sd_kpa,
-        **common,
-    )
+
+def analyse_sample_log(
+    path: str | PathLike[str] | None, *, calibration: Mapping[str, object]
+) -> tuple[pd.DataFrame, dict[str, object], PressureResult | None]:
+    """The ``pressure`` stage of one sample: table, side-file record and the result.
+
+    Parameters
+    ----------
+    path : path-like or None
+        The sample's log; None or "" when the sample sheet names none.
+    calibration : mapping
+        The ``pressure:`` config block (calibration and event keys together).
+
+    Returns
+    -------
+    (table, record, result)
+        ``table``: ``time_s``, ``pressure_kpa`` (empty without a usable log);
+        ``record``: ``log``, ``status``, ``reason`` and :meth:`PressureResult.record`;
+        ``result``: the analysis (None without a log or when it could not be read).
+        No log flags the sample; an unreadable one fails it; an analysis that failed,
+        or raised a flag other than an unresolved onset kink, flags it.
+    """
+    meta: dict[str, object] = {"log": path, "status": "ok", "reason": ""}
+    table = pd.DataFrame(columns=list(PRESSURE_COLUMNS))
+    if not path:
+        meta.update(status="flagged", reason="no pressure log")
+        return table, meta, None
+    try:
+        result = analyse_log(path, calibration=calibration)
+    except (OSError, ValueError) as err:
+        meta.update(status="failed", reason=f"pressure log {path}: {err}")
+        return table, meta, None
+    meta.update(result.record())
+    # An unresolved onset kink matters only without a movie: the aligned first
+    # detected frame gives the onset (align rule), so it alone does not flag.
+    serious = [flag for flag in result.flags if "onset kink" not in flag]
+    if not result.ok or serious:
+        why = result.reason if not result.ok else "; ".join(serious)
+        meta.update(status="flagged", reason=f"pressure log {path}: {why}")
+    return result.table, meta, result
