@@ -16,4 +16,3 @@ record = sample_summary(
 )
 write_json(snakemake.output[0], record)
 log.info("%s: %s %s", record["sample"], record["status"], record["reason"])
-

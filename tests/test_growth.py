@@ -10,31 +10,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cavrheo import growth
+from cavrheo import growth, reference
 
 FPS = 240.0
 FRAME_MS = 1e3 / FPS
 # Table 4 (r0_mm, r1_mm, tau_ms) per rate 500, 1000, 2000, 4000, 6000, 8000 ul/min.
-TABLE4_E = [
-    (0.87, 1.93, 27.58),
-    (0.75, 2.06, 23.69),
-    (0.81, 2.04, 26.66),
-    (0.94, 2.25, 30.94),
-    (0.98, 2.26, 32.93),
-    (0.46, 2.16, 15.20),
-]
-TABLE4_VE = [
-    (1.08, 2.96, 37.05),
-    (1.26, 3.67, 67.83),
-    (1.14, 3.48, 67.24),
-    (1.10, 3.46, 56.20),
-    (1.10, 3.56, 54.55),
-    (1.38, 3.45, 79.93),
-]
+TABLE4_E = [reference.TABLE4_GROWTH["E"][rate] for rate in reference.RATES_UL_MIN]
+TABLE4_VE = [reference.TABLE4_GROWTH["VE"][rate] for rate in reference.RATES_UL_MIN]
 # Table 3 "GVG_min time" (E gels), whole frames.
-TABLE3_GVG_MS = [33.33, 33.33, 33.33, 37.50, 37.50, 20.83]
-# physics.md: t* = tau ln(5 R1/(R0+R1)) from Table 4.
-PHYSICS_TSTAR_MS = [34.1, 30.8, 34.0, 39.0, 41.1, 21.5]
+TABLE3_GVG_MS = [reference.TABLE3_GVG_MIN_E_MS[rate] for rate in reference.RATES_UL_MIN]
+# docs/physics.md section 11: t* = tau ln(5 R1/(R0+R1)) from Table 4.
+PHYSICS_TSTAR_MS = [reference.GVG_MIN_TIME_E_MS[rate] for rate in reference.RATES_UL_MIN]
 
 
 def _growth_series(r0, r1, tau, seed, *, noise_rel=0.003, n_outliers=3, nu=1.0):
@@ -67,9 +53,9 @@ def test_derivatives_match_finite_differences():
 
 @pytest.mark.parametrize("i", range(6))
 def test_gvg_min_reproduces_table3(i):
-    """Table 4's E constants give Table 3's GVG_min times within one frame (physics.md)."""
+    """Table 4's E constants give Table 3's GVG_min times within one frame (docs/physics.md section 11)."""
     t_star = growth.gvg_min_ms(*TABLE4_E[i])
-    assert abs(t_star - PHYSICS_TSTAR_MS[i]) < 0.05  # physics.md rounds to 0.1 ms
+    assert abs(t_star - PHYSICS_TSTAR_MS[i]) < 0.05  # docs/physics.md rounds to 0.1 ms
     assert abs(t_star - TABLE3_GVG_MS[i]) < FRAME_MS
 
 
@@ -84,7 +70,7 @@ def test_gvg_min_closed_form_is_the_minimum_of_the_series():
 
 
 def test_gvg_series_closed_form_value():
-    """GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1)), in m^2/s^2, from physics.md."""
+    """GVG = (R1/tau^2) u (2.5 R1 u - (R0 + R1)), in m^2/s^2, from docs/physics.md section 5."""
     r0, r1, tau = 0.87, 1.93, 27.58
     t = np.array([0.0, 0.01, 0.05])
     u = np.exp(-t / (tau * 1e-3))
@@ -326,7 +312,8 @@ def test_gvg_from_data_rejects_gaps():
 
 def test_deborah_hand_value():
     # tau2 = 133.1 min (Table 2, E), R = 2 mm, Rdot = 70 mm/s: De = 7986 s * 35 /s
-    assert growth.deborah(133.1 * 60, 2.0, 70.0) == pytest.approx(133.1 * 60 * 35.0)
+    tau2_s = reference.TAU2_MIN["E"] * 60
+    assert growth.deborah(tau2_s, 2.0, 70.0) == pytest.approx(tau2_s * 35.0)
     np.testing.assert_allclose(growth.deborah(1.0, [1.0, 2.0], [1.0, 1.0]), [1.0, 0.5])
     with pytest.raises(ValueError):
         growth.deborah(-1.0, 1.0, 1.0)
@@ -374,7 +361,7 @@ def test_r_min_solves_equation(mu_pa, dp_pa, r0_m):
 
 
 def test_r_min_mu_to_zero_limit():
-    """mu -> 0 gives exp(-C/A) (physics.md), not the printed exp(A/C)."""
+    """mu -> 0 gives exp(-C/A) (docs/physics.md section 10), not the printed exp(A/C)."""
     rho, dp, s, r0, pg0 = 1000.0, 11390.0, 0.072, 0.87e-3, 101325.0
     c_over_a = (2 * dp / (3 * rho) + 2 * s / (rho * r0)) / (pg0 / rho)
     kw = dict(density_kg_m3=rho, delta_p_pa=dp, surface_tension_n_m=s, r0_m=r0, p_g0_pa=pg0)

@@ -219,7 +219,7 @@ def test_parser_never_loses_valid_lines(values, junk, random, sep):
 
 
 def test_calibration_counts_match_the_physics_notes():
-    """physics.md: P[kPa] = (N/1024 - 0.1) 206.843 / 0.8 ~ 0.2525 N - 25.86."""
+    """docs/physics.md section 3: P[kPa] = (N/1024 - 0.1) 206.843 / 0.8 ~ 0.2525 N - 25.86."""
     counts = np.array([102.4, 300.0, 921.6])
     kpa, saturated = calibrate(counts)
     np.testing.assert_allclose(kpa, (counts / 1024 - 0.1) * 206.843 / 0.8, rtol=1e-5)

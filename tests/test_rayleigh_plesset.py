@@ -4,11 +4,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cavrheo import growth
+from cavrheo import growth, reference
 from cavrheo.rayleigh_plesset import neo_hookean_elastic_pa, pressure_balance, rp_terms
 
 RHO = 1000.0
-MU = 2 * 2.095e3  # mu = 2 C10, C10 = 2.095 kPa (Table 1 mean, E gels)
+MU = 2 * reference.TABLE1_C10_MEAN_E_KPA * 1e3  # mu = 2 C10 (Table 1 mean, E gels)
 
 
 def _terms(r, v, a, **kw):
@@ -47,7 +47,7 @@ def test_elastic_limits():
 
 
 def test_inertia_is_a_few_pascal():
-    """physics.md: R ~ 2 mm, Rdot ~ 0.07 m/s, Rddot = 0 gives rho 1.5 Rdot^2 ~ 7 Pa."""
+    """docs/physics.md section 7: R ~ 2 mm, Rdot ~ 0.07 m/s, Rddot = 0 gives rho 1.5 Rdot^2 ~ 7 Pa."""
     df = _terms(2e-3, 0.07, 0.0)
     assert df["inertia_pa"].iloc[0] == pytest.approx(1.5 * RHO * 0.07**2, rel=1e-14)
     assert 1.0 < df["inertia_pa"].iloc[0] < 10.0

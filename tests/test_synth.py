@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cavrheo import synth
+from cavrheo import reference, synth
 from cavrheo.synth.scene import ellipse_area_perimeter
 
 SEED = 7
@@ -127,7 +127,7 @@ def test_ar_patterns_turn_where_the_truth_says():
 
 
 def test_gvg_minimum_reference_check():
-    """physics.md: Table 4's E-gel means give t* = 34.1, 30.8, 34.0, 39.0, 41.1, 21.5 ms
+    """docs/physics.md section 11: Table 4's E-gel means give t* = 34.1, 30.8, 34.0, 39.0, 41.1, 21.5 ms
     (printed to 0.1 ms, hence 0.06); and t* is the minimum of R R'' + 1.5 R'^2."""
     expected = (34.1, 30.8, 34.0, 39.0, 41.1, 21.5)
     for rate, want in zip(synth.RATES_UL_MIN, expected, strict=True):
@@ -144,7 +144,7 @@ def test_gvg_minimum_reference_check():
 
 
 def test_fracture_energy_and_deborah():
-    """physics.md's Gc checks (1.477 and 2.413 J/m^2) and De = tau2 Rdot/R at the turn."""
+    """docs/physics.md section 11: the Gc checks (1.477 and 2.413 J/m^2) and De = tau2 Rdot/R at the turn."""
     e = dataclasses.replace(_truth("E_0500_b1"), pc_kpa=11.39)
     ve = dataclasses.replace(_truth("VE_0500_b1"), pc_kpa=14.85)
     assert e.gc_j_m2 == pytest.approx(1.477, abs=5e-4)
@@ -154,7 +154,7 @@ def test_fracture_energy_and_deborah():
     h = 1e-7
     law = [tr.r0_mm + tr.r1_mm * (1 - math.exp(-x / tau)) for x in (t - h, t, t + h)]
     rdot = (law[2] - law[0]) / (2 * h)
-    assert tr.deborah == pytest.approx(133.1 * 60 * rdot / law[1], rel=1e-6)
+    assert tr.deborah == pytest.approx(reference.TAU2_MIN["E"] * 60 * rdot / law[1], rel=1e-6)
 
 
 def test_determinism():
@@ -226,9 +226,9 @@ def test_sample_sheet_and_materials(tmp_path):
         curve = pd.read_csv(tmp_path / rel)
         assert len(curve) > 50 and "stress_kpa" in curve.columns
     truth = json.loads((tmp_path / "truth/materials.json").read_text())
-    assert truth["gels"]["E"]["c10_mean_kpa"] == pytest.approx(2.095)
+    assert truth["gels"]["E"]["c10_mean_kpa"] == pytest.approx(reference.TABLE1_C10_MEAN_E_KPA)
     assert truth["gels"]["E"]["e0_kpa"] == pytest.approx(12.57)
-    assert truth["gels"]["VE"]["tau2_s"] == pytest.approx(90.4 * 60)
+    assert truth["gels"]["VE"]["tau2_s"] == pytest.approx(reference.TAU2_MIN["VE"] * 60)
 
 
 def test_clipped_flags_ellipses_leaving_the_frame():

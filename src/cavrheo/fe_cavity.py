@@ -420,6 +420,74 @@ def spheroid_point(a_m: float, ar: float, theta: np.ndarray) -> np.ndarray:
     return np.vstack([a_m * ar ** (-1 / 3) * np.sin(theta), a_m * ar ** (2 / 3) * np.cos(theta)])
 
 
+def _ray_angles(q: float, radius_m: float, half_height_m: float, n_theta: int) -> np.ndarray:
+    """Parametric angles of the mesh rays, one of them through the outer corner."""
+    corner_dir = np.arctan2(radius_m, half_height_m)
+    corner = np.arctan(np.tan(corner_dir) * q)  # parametric angle of the corner ray
+    n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
+    n_top = min(n_top, n_theta - 1)
+    return np.r_[
+        np.linspace(0, corner, n_top + 1), np.linspace(corner, np.pi / 2, n_theta - n_top + 1)[1:]
+    ]
+
+
+def _cylinder_mesh(r0_m, q, radius_m, half_height_m, n_radial, n_theta, th, grading):
+    """The physical Q2 mesh and its parameter-space twin (s along rays, k across)."""
+    param = MeshQuad1.init_tensor(np.linspace(0.0, 1.0, n_radial + 1), np.arange(n_theta + 1.0))
+    m2 = MeshQuad2.from_mesh(param)
+    s, k = m2.doflocs
+    # Piecewise-linear angle in the integer parameter k keeps the corner ray exact.
+    theta = np.interp(k, np.arange(n_theta + 1.0), th)
+    wall_pt = spheroid_point(r0_m, q, theta)
+    rho_wall = np.sqrt(np.sum(wall_pt**2, axis=0))
+    direction = np.arctan2(wall_pt[0], wall_pt[1])
+    length = _ray_length(direction, radius_m, half_height_m)
+    rho = rho_wall * (length / rho_wall) ** (s**grading)
+    mesh = MeshQuad2(np.vstack([rho * np.sin(direction), rho * np.cos(direction)]), m2.t)
+    return mesh, m2
+
+
+def _axisym_gradients(bu: Basis, Rq: np.ndarray) -> np.ndarray:
+    """Per basis function: du_r/dr, du_r/dz, du_z/dr, du_z/dz and the hoop term u_r/r."""
+    return np.stack(
+        [
+            np.stack(
+                [
+                    phi[0].grad[0, 0],
+                    phi[0].grad[0, 1],
+                    phi[0].grad[1, 0],
+                    phi[0].grad[1, 1],
+                    np.asarray(phi[0])[0] / Rq,
+                ]
+            )
+            for phi in bu.basis
+        ]
+    )
+
+
+def _cylinder_boundary_dofs(m2, elem, bu: Basis, n_theta: int):
+    """Component of every dof, the wall dofs, the fixed (symmetry + wall) dofs, and k."""
+    # Classify dofs in parameter space, where the boundaries are exact grid lines.
+    pb = Basis(m2, elem, intorder=5)
+    ps, pk = pb.doflocs
+    comp = np.empty(bu.N, dtype=int)
+    for c in range(2):
+        comp[bu.nodal_dofs[c]] = c
+        comp[bu.facet_dofs[c]] = c
+        comp[bu.interior_dofs[c]] = c
+    on_wall = ps < 1e-12
+    on_axis = pk < 1e-12
+    on_mid = pk > n_theta - 1e-12
+    wall = np.flatnonzero(on_wall)
+    fixed = np.unique(
+        np.r_[wall, np.flatnonzero(on_axis & (comp == 0)), np.flatnonzero(on_mid & (comp == 1))]
+    )
+    n_wall_nodes = 2 * n_theta + 1  # Q2: vertices plus edge midpoints along the arc
+    if wall.size != 2 * n_wall_nodes:
+        raise RuntimeError(f"cavity wall has {wall.size} dofs, expected {2 * n_wall_nodes}")
+    return comp, wall, fixed, pk
+
+
 def cylinder_axisym(
     r0_m: float,
     radius_m: float,
@@ -448,61 +516,15 @@ def cylinder_axisym(
             f"the cavity (R0 = {r0_m * 1e3:.3g} mm, AR {q:.3g}) must fit inside the sample "
             f"(radius {radius_m * 1e3:.3g} mm, half-height {half_height_m * 1e3:.3g} mm)"
         )
-    corner_dir = np.arctan2(radius_m, half_height_m)
-    corner = np.arctan(np.tan(corner_dir) * q)  # parametric angle of the corner ray
-    n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
-    n_top = min(n_top, n_theta - 1)
-    th = np.r_[
-        np.linspace(0, corner, n_top + 1), np.linspace(corner, np.pi / 2, n_theta - n_top + 1)[1:]
-    ]
-    param = MeshQuad1.init_tensor(np.linspace(0.0, 1.0, n_radial + 1), np.arange(n_theta + 1.0))
-    m2 = MeshQuad2.from_mesh(param)
-    s, k = m2.doflocs
-    # Piecewise-linear angle in the integer parameter k keeps the corner ray exact.
-    theta = np.interp(k, np.arange(n_theta + 1.0), th)
-    wall_pt = spheroid_point(r0_m, q, theta)
-    rho_wall = np.sqrt(np.sum(wall_pt**2, axis=0))
-    direction = np.arctan2(wall_pt[0], wall_pt[1])
-    length = _ray_length(direction, radius_m, half_height_m)
-    rho = rho_wall * (length / rho_wall) ** (s**grading)
-    mesh = MeshQuad2(np.vstack([rho * np.sin(direction), rho * np.cos(direction)]), m2.t)
+    th = _ray_angles(q, radius_m, half_height_m, n_theta)
+    mesh, m2 = _cylinder_mesh(r0_m, q, radius_m, half_height_m, n_radial, n_theta, th, grading)
     elem = ElementVector(ElementQuad2())
     bu = Basis(mesh, elem, intorder=5)
     bp = Basis(mesh, ElementQuad1(), quadrature=bu.quadrature)
     Rq = np.asarray(bu.global_coordinates())[0]
-    Bu = np.stack(
-        [
-            np.stack(
-                [
-                    phi[0].grad[0, 0],
-                    phi[0].grad[0, 1],
-                    phi[0].grad[1, 0],
-                    phi[0].grad[1, 1],
-                    np.asarray(phi[0])[0] / Rq,
-                ]
-            )
-            for phi in bu.basis
-        ]
-    )
+    Bu = _axisym_gradients(bu, Rq)
     Np = np.stack([np.asarray(phi[0]) for phi in bp.basis])
-    # Classify dofs in parameter space, where the boundaries are exact grid lines.
-    pb = Basis(m2, elem, intorder=5)
-    ps, pk = pb.doflocs
-    comp = np.empty(bu.N, dtype=int)
-    for c in range(2):
-        comp[bu.nodal_dofs[c]] = c
-        comp[bu.facet_dofs[c]] = c
-        comp[bu.interior_dofs[c]] = c
-    on_wall = ps < 1e-12
-    on_axis = pk < 1e-12
-    on_mid = pk > n_theta - 1e-12
-    wall = np.flatnonzero(on_wall)
-    fixed = np.unique(
-        np.r_[wall, np.flatnonzero(on_axis & (comp == 0)), np.flatnonzero(on_mid & (comp == 1))]
-    )
-    n_wall_nodes = 2 * n_theta + 1  # Q2: vertices plus edge midpoints along the arc
-    if wall.size != 2 * n_wall_nodes:
-        raise RuntimeError(f"cavity wall has {wall.size} dofs, expected {2 * n_wall_nodes}")
+    comp, wall, fixed, pk = _cylinder_boundary_dofs(m2, elem, bu, n_theta)
     wall_theta = np.interp(pk[wall], np.arange(n_theta + 1.0), th)
     return Discretisation(
         comp_index=[[(0, 0)], [(0, 1)], [(1, 0)], [(1, 1)], [(2, 2)]],
@@ -586,6 +608,31 @@ class HistoryResult:
     newton_iterations: int
 
 
+def _trial_state(disc, x, state, target, ar_last):
+    """Newton's start for ``target``: the previous solution moved by the predictor field,
+    with the symmetry dofs zero and the wall at the prescribed spheroid; and the wall's
+    outward direction."""
+    trial = x.copy()
+    trial[: disc.n_u] += predictor_field(disc, target.a_m, target.ar) - predictor_field(
+        disc, state.a_hist[-1], ar_last
+    )
+    u_wall, direction = wall_motion(disc, target.a_m, target.ar)
+    trial[disc.fixed_dofs] = 0.0
+    trial[disc.wall_dofs] = u_wall
+    return trial, direction
+
+
+def _wall_stresses(disc, law, r, direction, tangent, F, tau_v, a_m) -> tuple[float, float]:
+    """(elastic, viscous) wall stress (Pa) of a converged step: the total from the wall
+    reaction, the viscous share from the volume mode."""
+    total = float(r[disc.wall_dofs] @ direction) / a_m**2
+    visc = 0.0
+    if law.eta_pa_s > 0:
+        mode = volume_mode(disc, tangent, direction)
+        visc = viscous_wall_stress(disc, F, tau_v, mode, a_m)
+    return total - visc, visc
+
+
 def solve_history(
     disc: Discretisation,
     law: MaterialLaw,
@@ -631,13 +678,7 @@ def solve_history(
             t_try = float(pending[-1])
             ar_try = float(np.interp(t_try, time_s, aspect_ratio))
             target = Target(t_try, float(a_of_t(t_try)), float(adot_of_t(t_try)), ar_try)
-            trial = x.copy()
-            trial[: disc.n_u] += predictor_field(disc, target.a_m, ar_try) - predictor_field(
-                disc, state.a_hist[-1], ar_last
-            )
-            u_wall, direction = wall_motion(disc, target.a_m, ar_try)
-            trial[disc.fixed_dofs] = 0.0
-            trial[disc.wall_dofs] = u_wall
+            trial, direction = _trial_state(disc, x, state, target, ar_last)
             x_new, outcome, pieces, r, tangent = newton_step(disc, law, trial, state, target)
             n_newton += outcome.iterations
             if not outcome.converged:
@@ -658,13 +699,9 @@ def solve_history(
             if len(early) < 2:
                 early.append((target.a_m, F))
             if len(pending) == 1:  # an output step: report its wall stress
-                total = float(r[disc.wall_dofs] @ direction) / target.a_m**2
-                visc = 0.0
-                if law.eta_pa_s > 0:
-                    mode = volume_mode(disc, tangent, direction)
-                    visc = viscous_wall_stress(disc, F, tau_v, mode, target.a_m)
-                elastic[n] = total - visc
-                viscous[n] = visc
+                elastic[n], viscous[n] = _wall_stresses(
+                    disc, law, r, direction, tangent, F, tau_v, target.a_m
+                )
             state = MaterialState(
                 S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], t_try
             )

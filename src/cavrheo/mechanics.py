@@ -28,7 +28,7 @@ sigma_r) dr/r``. From ``lambda^3 - 1 = (a^3 - A^3)/R^3``, ``dr/r = -d lambda / (
       = int_{lambda_b}^{lambda_a} 2 mu (lambda^-2 + lambda^-5) d lambda
       = 2 mu [1/lambda_b + 1/(4 lambda_b^4) - 1/lambda_a - 1/(4 lambda_a^4)],
 
-``lambda_b^3 = 1 + (lambda_a^3 - 1) (A/B)^3``: the integrand of physics.md is right. As
+``lambda_b^3 = 1 + (lambda_a^3 - 1) (A/B)^3``: the integrand of docs/physics.md (section 9) is right. As
 B -> infinity, lambda_b -> 1 and p -> mu/2 (5 - 4/lambda_a - 1/lambda_a^4), the paper's
 eq. 15 elastic term. The Kelvin-Voigt dashpot (Cauchy ``2 eta D``) adds
 ``4 eta adot/a (1 - a^3/b^3)``, ``b^3 = B^3 + a^3 - A^3``: the paper's ``4 eta Rdot/R``

@@ -658,6 +658,37 @@ def _fit_breakpoint(
     return origin + c_best * scale, max(se_local, se_profile) * scale, beta, float(rss[j])
 
 
+def _check_event_inputs(time_s, pressure_kpa, drop_level, min_fit_points):
+    t = np.asarray(time_s, dtype=float)
+    p = np.asarray(pressure_kpa, dtype=float)
+    if t.shape != p.shape or t.ndim != 1:
+        raise ValueError("time_s and pressure_kpa must be 1-D arrays of equal length")
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        raise ValueError("time_s must be sorted")
+    if not 0 < drop_level < 1:
+        raise ValueError(f"drop_level must lie in (0, 1), got {drop_level}")
+    if min_fit_points < 3:
+        raise ValueError(f"min_fit_points must be >= 3, got {min_fit_points}")
+    return t, p
+
+
+def _baseline(t, p, t_start, t_start_se, noise, explicit) -> tuple[float, float]:
+    """Pre-inflation level (kPa) and its se: the samples of ``explicit`` (the
+    ``baseline_s`` window) or those well before the start, clipped at 5 noise sd."""
+    if explicit is not None:
+        base_mask = explicit
+    else:
+        base_mask = t < t_start - 3 * t_start_se
+        if np.count_nonzero(base_mask) < 5:
+            base_mask = t < t_start
+    # A clipped mean, not the median: the median of quantised samples snaps to a
+    # whole count (up to 0.13 kPa off), the mean of dithered ones does not.
+    base_values = p[base_mask]
+    centre = float(np.median(base_values))
+    kept = base_values[np.abs(base_values - centre) <= 5 * noise + 1e-12]
+    return float(np.mean(kept)), noise / math.sqrt(kept.size)
+
+
 def detect_events(
     time_s: np.ndarray,
     pressure_kpa: np.ndarray,
@@ -704,16 +735,7 @@ def detect_events(
     Events
         ``ok = False`` with a reason when no inflation and collapse are found.
     """
-    t = np.asarray(time_s, dtype=float)
-    p = np.asarray(pressure_kpa, dtype=float)
-    if t.shape != p.shape or t.ndim != 1:
-        raise ValueError("time_s and pressure_kpa must be 1-D arrays of equal length")
-    if t.size > 1 and np.any(np.diff(t) < 0):
-        raise ValueError("time_s must be sorted")
-    if not 0 < drop_level < 1:
-        raise ValueError(f"drop_level must lie in (0, 1), got {drop_level}")
-    if min_fit_points < 3:
-        raise ValueError(f"min_fit_points must be >= 3, got {min_fit_points}")
+    t, p = _check_event_inputs(time_s, pressure_kpa, drop_level, min_fit_points)
     if t.size < 4 * min_fit_points:
         return Events(False, f"too few samples ({t.size})")
 
@@ -754,19 +776,8 @@ def detect_events(
         note = "no pre-inflation baseline (the log starts in the rise): no start, no zero"
     else:
         t_start, t_start_se = start
-        if baseline_s is not None:
-            base_mask = in_base
-        else:
-            base_mask = t < t_start - 3 * t_start_se
-            if np.count_nonzero(base_mask) < 5:
-                base_mask = t < t_start
-        # A clipped mean, not the median: the median of quantised samples snaps to a
-        # whole count (up to 0.13 kPa off), the mean of dithered ones does not.
-        base_values = p[base_mask]
-        centre = float(np.median(base_values))
-        kept = base_values[np.abs(base_values - centre) <= 5 * noise + 1e-12]
-        baseline = float(np.mean(kept))
-        baseline_se = noise / math.sqrt(kept.size)
+        explicit = in_base if baseline_s is not None else None
+        baseline, baseline_se = _baseline(t, p, t_start, t_start_se, noise, explicit)
 
     i_end = int(np.searchsorted(t, t_collapse, side="right"))
     t_onset, t_onset_se, resolved = _onset(

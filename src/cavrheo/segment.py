@@ -1,6 +1,6 @@
 """Bubble outlines from transmitted-light movies: background, onset, sub-pixel edge, ellipse.
 
-The scene (``cavrheo.synth.scene``; physics.md "Instrument facts"): an air bubble in a gel is a
+The scene (``cavrheo.synth.scene``; docs/physics.md section 2): an air bubble in a gel is a
 diverging lens, seen from above as a thick dark rim around a brighter centre, pierced by
 the dark needle bar whose tip sits in the bubble; the illumination has vignetting and a
 slow drift; large bubbles leave the field of view.
