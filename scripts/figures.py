@@ -6,8 +6,9 @@ import numpy as np
 import pandas as pd
 
 from cavrheo import plots
-from cavrheo.growth import growth_law_mm
 from cavrheo.io import number, open_log, read_json, save_figure
+from cavrheo.sidecar import growth_law
+from cavrheo.units import ms_to_s
 from cavrheo.window import growth_frames
 
 log = open_log(snakemake.log[0], "figures")
@@ -36,10 +37,10 @@ def growth_figure(sample):
         )
         t_ms = (window["time_s"].to_numpy() - kin["growth_t0_movie_s"]) * 1e3
         r_mm, ar = window["r_eff_mm"].to_numpy(), window["ar"].to_numpy()
-        r0, r1, tau = (number(kin.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms"))
-        if len(t_ms) and np.isfinite(tau):
+        law = growth_law(kin)
+        if len(t_ms) and np.isfinite(law.tau_ms):
             model_ms = np.linspace(0, t_ms.max(), 300)
-            model_mm = growth_law_mm(model_ms / 1e3, r0, r1, tau, nu=kin.get("nu") or 1.0)
+            model_mm = law.radius_mm(ms_to_s(model_ms))
     fit = {k: number(kin.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms")}
     fit.update(r2=number(kin.get("fit_r2")), law=kin.get("growth_law"))
     turn = {"kind": kin.get("ar_turn_kind"), "t_ms": number(kin.get("t_ar_turn_ms"))}

@@ -15,8 +15,8 @@ Three levels, cheapest first, all driven by the measured cavity radius history R
     10 mm height, cavity at the centre, quarter section by symmetry, free outer faces),
     for spheroidal cavities of aspect ratio AR and the finite sample.
 
-Closed forms (derived here, checked in ``verification_table``)
---------------------------------------------------------------
+Closed forms (derived here, checked by ``cavrheo.verification``)
+---------------------------------------------------------------
 Incompressible radial motion ``r^3 = R^3 + a^3 - A^3``; hoop stretch ``lambda = r/R``,
 radial stretch ``lambda^-2``; neo-Hookean ``sigma_theta - sigma_r = mu (lambda^2 -
 lambda^-4)``. Radial equilibrium ``d sigma_r/dr + 2 (sigma_r - sigma_theta)/r = 0`` with a
@@ -33,7 +33,8 @@ B -> infinity, lambda_b -> 1 and p -> mu/2 (5 - 4/lambda_a - 1/lambda_a^4), the 
 eq. 15 elastic term. The Kelvin-Voigt dashpot (Cauchy ``2 eta D``) adds
 ``4 eta adot/a (1 - a^3/b^3)``, ``b^3 = B^3 + a^3 - A^3``: the paper's ``4 eta Rdot/R``
 for B -> infinity. Uniaxial compression (Table S1 scene) is homogeneous:
-nominal stress ``2 C10 (lambda - 1/lambda^2)``, tension positive.
+nominal stress ``2 C10 (lambda - 1/lambda^2)``, tension positive
+(``cavrheo.materials.neo_hookean_nominal_stress``).
 
 Conventions
 -----------
