@@ -69,6 +69,8 @@ from skfem import (
     MeshQuad2,
 )
 
+from cavrheo.units import m_to_mm
+
 # Complex-step increment: far below round-off of the real part, so the tangent is exact.
 _CSTEP = 1e-30
 
@@ -513,8 +515,8 @@ def cylinder_axisym(
         raise ValueError(f"reference_ar must be >= 1, got {reference_ar}")
     if not (radius_m > r0_m * q ** (-1 / 3) and half_height_m > r0_m * q ** (2 / 3)):
         raise ValueError(
-            f"the cavity (R0 = {r0_m * 1e3:.3g} mm, AR {q:.3g}) must fit inside the sample "
-            f"(radius {radius_m * 1e3:.3g} mm, half-height {half_height_m * 1e3:.3g} mm)"
+            f"the cavity (R0 = {m_to_mm(r0_m):.3g} mm, AR {q:.3g}) must fit inside the sample "
+            f"(radius {m_to_mm(radius_m):.3g} mm, half-height {m_to_mm(half_height_m):.3g} mm)"
         )
     th = _ray_angles(q, radius_m, half_height_m, n_theta)
     mesh, m2 = _cylinder_mesh(r0_m, q, radius_m, half_height_m, n_radial, n_theta, th, grading)
@@ -543,7 +545,7 @@ def cylinder_axisym(
         r0_m=r0_m,
         description=(
             f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, "
-            f"sample {2e3 * radius_m:.3g} x {2e3 * half_height_m:.3g} mm"
+            f"sample {m_to_mm(2 * radius_m):.3g} x {m_to_mm(2 * half_height_m):.3g} mm"
         ),
         dof_theta=np.interp(pk, np.arange(n_theta + 1.0), th),
         reference_ar=q,

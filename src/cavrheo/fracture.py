@@ -53,21 +53,23 @@ def fracture_energy_j_m2(
     return float(gc) if gc.ndim == 0 else gc
 
 
+def _length_um(gc_j_m2, modulus_kpa: float, name: str) -> float | np.ndarray:
+    """``Gc / modulus`` in um: J/m^2 over kPa (= kJ/m^3) is a length."""
+    if not modulus_kpa > 0:
+        raise ValueError(f"{name} must be positive, got {modulus_kpa}")
+    length = m_to_um(np.asarray(gc_j_m2, dtype=float) / kpa_to_pa(modulus_kpa))
+    return float(length) if length.ndim == 0 else length
+
+
 def elastoadhesive_length_um(
     gc_j_m2: float | np.ndarray, youngs_modulus_kpa: float
 ) -> float | np.ndarray:
     """Elasto-adhesive length ``Gc / E`` (um) from Gc (J/m^2) and E (kPa)."""
-    if not youngs_modulus_kpa > 0:
-        raise ValueError(f"youngs_modulus_kpa must be positive, got {youngs_modulus_kpa}")
-    length = m_to_um(np.asarray(gc_j_m2, dtype=float) / kpa_to_pa(youngs_modulus_kpa))
-    return float(length) if length.ndim == 0 else length
+    return _length_um(gc_j_m2, youngs_modulus_kpa, "youngs_modulus_kpa")
 
 
 def elastocohesive_length_um(
     gc_j_m2: float | np.ndarray, work_of_fracture_kj_m3: float
 ) -> float | np.ndarray:
     """Elasto-cohesive length ``Gc / W_f`` (um) from Gc (J/m^2) and W_f (kJ/m^3)."""
-    if not work_of_fracture_kj_m3 > 0:
-        raise ValueError(f"work_of_fracture_kj_m3 must be positive, got {work_of_fracture_kj_m3}")
-    length = m_to_um(np.asarray(gc_j_m2, dtype=float) / kpa_to_pa(work_of_fracture_kj_m3))
-    return float(length) if length.ndim == 0 else length
+    return _length_um(gc_j_m2, work_of_fracture_kj_m3, "work_of_fracture_kj_m3")

@@ -55,6 +55,13 @@ def _row(check, expected, got, model, cpu_s, unit="Pa", note=""):
     }
 
 
+def _elastic_row(check, expected, res, model, cpu_s, note, step=-1):
+    """A row comparing the FE elastic wall stress at ``step`` with ``expected`` (Pa)."""
+    return _row(
+        check, float(expected), float(res.wall_stress_elastic_pa[step]), model, cpu_s, note=note
+    )
+
+
 def _error_row(check, err, model, cpu_s, note):
     """A row whose quantity is itself a relative error (expected 0, rel_error = err)."""
     return _row(check, 0.0, err, model, cpu_s, unit="1", note=note) | {"rel_error": err}
@@ -274,13 +281,13 @@ def fe_1d_elastic_thick_sphere(s: Setup) -> list[dict]:
     exact = cavity_pressure_thick_sphere_pa(4.0, s.mu_pa, outer_ratio=s.outer_radius_m / s.r0_m)
     res, cpu = _timed(lambda: s.solve_load(disc))
     return [
-        _row(
+        _elastic_row(
             "fe_1d_elastic_thick_sphere_stretch_4",
             float(exact),
-            float(res.wall_stress_elastic_pa[-1]),
+            res,
             "fe_1d",
             cpu,
-            note=disc.description,
+            disc.description,
         )
     ]
 
@@ -300,13 +307,13 @@ def fe_1d_prony(s: Setup) -> list[dict]:
     res, cpu = _timed(lambda: _solve(s.big_1d, s.prony, s.relaxation))
     note = "stretch 1.01 held; hereditary closed form, Table 2 E gel"
     return [
-        _row(
+        _elastic_row(
             "fe_1d_prony_relaxation_1200s",
             s.relaxation_exact_pa,
-            float(res.wall_stress_elastic_pa[-1]),
+            res,
             "fe_1d",
             cpu,
-            note=note,
+            note,
         )
     ]
 
@@ -321,13 +328,13 @@ def fe_axisym_prony(s: Setup) -> list[dict]:
     disc = cylinder_axisym(s.r0_m, big, big, n_radial=8, n_theta=6)
     res, cpu = _timed(lambda: _solve(disc, s.prony, s.relaxation))
     return [
-        _row(
+        _elastic_row(
             "fe_axisym_prony_relaxation_1200s",
             s.relaxation_exact_pa,
-            float(res.wall_stress_elastic_pa[-1]),
+            res,
             "fe_axisym",
             cpu,
-            note="as fe_1d_prony_relaxation_1200s; " + disc.description,
+            "as fe_1d_prony_relaxation_1200s; " + disc.description,
         )
     ]
 
@@ -345,24 +352,25 @@ def fe_axisym_mesh_study(s: Setup) -> list[dict]:
         disc = cylinder_axisym(s.r0_m, big, big, n_radial=nr, n_theta=nt)
         res, cpu = _timed(lambda disc=disc: s.solve_load(disc))
         rows.append(
-            _row(
+            _elastic_row(
                 f"mesh_study_fe_axisym_{nr}x{nt}_stretch_4",
                 float(s.exact_load[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
+                res,
                 "fe_axisym",
                 cpu,
-                note=f"{nr * nt} Q2-Q1 elements (Table S1 analogue)",
+                f"{nr * nt} Q2-Q1 elements (Table S1 analogue)",
             )
         )
     disc = cylinder_axisym(s.r0_m, big, big, n_radial=16, n_theta=12)
     rows.append(
-        _row(
+        _elastic_row(
             "fe_axisym_elastic_large_domain_stretch_2",
             float(s.exact_load[4]),
-            float(res.wall_stress_elastic_pa[4]),
+            res,
             "fe_axisym",
             0.0,
-            note=disc.description,
+            disc.description,
+            step=4,
         )
     )
     return rows
@@ -391,13 +399,13 @@ def fe_1d_mesh_study(s: Setup) -> list[dict]:
         d = sphere_1d(s.r0_m, INFINITE_OUTER_FACTOR * s.r0_m, n_elements=n_el)
         res, cpu = _timed(lambda d=d: s.solve_load(d))
         rows.append(
-            _row(
+            _elastic_row(
                 f"mesh_study_fe_1d_{n_el}el_stretch_4",
                 float(s.exact_load[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
+                res,
                 "fe_1d",
                 cpu,
-                note=d.description,
+                d.description,
             )
         )
     return rows
@@ -419,7 +427,9 @@ def time_step_study(s: Setup) -> list[dict]:
         err = _max_rel(res.wall_stress_elastic_pa + res.wall_stress_viscous_pa, tot_cf)
         note = "max |total FE - closed form| / peak, growth law R0 1 mm, R1 2 mm, tau 30 ms"
         rows.append(
-            _error_row(f"time_step_study_fe_1d_dt_{1e3 / fps:.3g}ms", err, "fe_1d", cpu, note)
+            _error_row(
+                f"time_step_study_fe_1d_dt_{s_to_ms(1.0 / fps):.3g}ms", err, "fe_1d", cpu, note
+            )
         )
         if fps <= 240.0:
             d2 = cylinder_axisym(s.r0_m, big, big, n_radial=12, n_theta=8)
@@ -427,7 +437,7 @@ def time_step_study(s: Setup) -> list[dict]:
             err = _max_rel(res.wall_stress_elastic_pa + res.wall_stress_viscous_pa, tot_cf)
             rows.append(
                 _error_row(
-                    f"time_step_study_fe_axisym_dt_{1e3 / fps:.3g}ms",
+                    f"time_step_study_fe_axisym_dt_{s_to_ms(1.0 / fps):.3g}ms",
                     err,
                     "fe_axisym",
                     cpu,
@@ -459,13 +469,13 @@ def prony_hold_study(s: Setup) -> list[dict]:
         history = _hold(s.r0_m, n_hold)
         res, cpu = _timed(lambda history=history: _solve(s.big_1d, s.prony, history))
         rows.append(
-            _row(
+            _elastic_row(
                 f"time_step_study_prony_hold_{n_hold}steps",
                 float(ref_hold[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
+                res,
                 "fe_1d",
                 cpu,
-                note="wall stress after 4 h against the closed form on 4000 steps",
+                "wall stress after 4 h against the closed form on 4000 steps",
             )
         )
     return rows
@@ -479,13 +489,13 @@ def bulk_ratio_study(s: Setup) -> list[dict]:
         mat = Material(mu_pa=s.mu_pa, bulk_ratio=ratio)
         res, cpu = _timed(lambda mat=mat: s.solve_load(s.big_1d, mat))
         rows.append(
-            _row(
+            _elastic_row(
                 f"bulk_ratio_study_fe_1d_{ratio:.0e}_stretch_4",
                 float(s.exact_load[-1]),
-                float(res.wall_stress_elastic_pa[-1]),
+                res,
                 "fe_1d",
                 cpu,
-                note=f"kappa/mu = {ratio:.0e} against the incompressible closed form",
+                f"kappa/mu = {ratio:.0e} against the incompressible closed form",
             )
         )
     return rows
