@@ -8,12 +8,15 @@ from cavrheo import growth, reference
 from cavrheo.rayleigh_plesset import neo_hookean_elastic_pa, pressure_balance, rp_terms
 
 RHO = 1000.0
+# Atmospheric gas pressure and water's vapour pressure at 20 C, isothermal.
+GAS = {"p_g0_pa": 101325.0, "p_v_pa": 2339.0, "polytropic_k": 1.0}
 MU = 2 * reference.TABLE1_C10_MEAN_E_KPA * 1e3  # mu = 2 C10 (Table 1 mean, E gels)
 
 
 def _terms(r, v, a, **kw):
     r = np.atleast_1d(np.asarray(r, float))
     args = dict(r0_m=1e-3, mu_pa=MU, eta_pa_s=10.0, surface_tension_n_m=0.072, density_kg_m3=RHO)
+    args.update(GAS)
     args.update(kw)
     return rp_terms(
         np.arange(r.size) / 240.0,
@@ -85,6 +88,7 @@ def test_terms_from_growth_law_match_gvg():
         eta_pa_s=1.0,
         surface_tension_n_m=0.0,
         density_kg_m3=RHO,
+        **GAS,
     )
     np.testing.assert_allclose(df["inertia_pa"], RHO * growth.gvg_series(t, r0, r1, tau))
 
@@ -116,6 +120,7 @@ def test_bad_input():
             eta_pa_s=0.0,
             surface_tension_n_m=0.0,
             density_kg_m3=1.0,
+            **GAS,
         )
     with pytest.raises(ValueError, match="density"):
         _terms(1e-3, 0.0, 0.0, density_kg_m3=0.0)

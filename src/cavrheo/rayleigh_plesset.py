@@ -75,9 +75,9 @@ def rp_terms(
     eta_pa_s: float,
     surface_tension_n_m: float,
     density_kg_m3: float,
-    p_g0_pa: float = 101325.0,
-    p_v_pa: float = 2339.0,
-    polytropic_k: float = 1.0,
+    p_g0_pa: float,
+    p_v_pa: float,
+    polytropic_k: float,
 ) -> pd.DataFrame:
     """Stress terms of the modified Rayleigh-Plesset equation along a radius history.
 
@@ -97,11 +97,11 @@ def rp_terms(
         Surface tension S, N/m.
     density_kg_m3 : float
         Gel density, kg/m^3.
-    p_g0_pa : float, optional
-        Gas pressure at R0, Pa absolute (default atmospheric).
-    p_v_pa : float, optional
-        Vapour pressure, Pa (default water at 20 C, 2339 Pa).
-    polytropic_k : float, optional
+    p_g0_pa : float
+        Gas pressure at R0, Pa absolute (the workflow: ``rayleigh_plesset: p_g0_kpa``).
+    p_v_pa : float
+        Vapour pressure, Pa (``rayleigh_plesset: p_v_kpa``).
+    polytropic_k : float
         Polytropic exponent (1: isothermal).
 
     Returns
