@@ -226,6 +226,45 @@ def _prony_design(t: np.ndarray, tau1: float, tau2: float, strain: float) -> np.
     return strain * np.column_stack([np.ones_like(t), np.exp(-t / tau1), np.exp(-t / tau2)])
 
 
+def _prony_grid_search(t, y, strain, grid) -> tuple[np.ndarray, float, float]:
+    """Best (moduli, tau1, tau2) over pairs tau1 < tau2 of the grid (non-negative moduli)."""
+
+    def projected(tau1: float, tau2: float) -> tuple[np.ndarray, float]:
+        moduli, rnorm = nnls(_prony_design(t, tau1, tau2, strain), y)
+        return moduli, rnorm
+
+    best = (np.inf, grid[0], grid[-1])
+    for i, tau1 in enumerate(grid[:-1]):
+        for tau2 in grid[i + 1 :]:
+            _, rnorm = projected(tau1, tau2)
+            if rnorm < best[0]:
+                best = (rnorm, tau1, tau2)
+    _, tau1_0, tau2_0 = best
+    moduli0, _ = projected(tau1_0, tau2_0)
+    return moduli0, tau1_0, tau2_0
+
+
+def _prony_refine(t, y, strain, moduli0, tau1_0, tau2_0, lo, hi) -> tuple[float, ...]:
+    """(E_inf, E1, E2, tau1, tau2) refined from the grid start, log-times within one
+    e-fold of the search range, ``tau1 <= tau2``."""
+    scale = max(float(np.max(np.abs(y))) / strain, 1e-12)
+    x0 = np.r_[moduli0 / scale, np.log(tau1_0), np.log(tau2_0)]
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        e = p[:3] * scale
+        return (_prony_design(t, np.exp(p[3]), np.exp(p[4]), strain) @ e - y) / scale
+
+    lower = [0.0, 0.0, 0.0, np.log(lo) - 1.0, np.log(lo) - 1.0]
+    upper = [np.inf, np.inf, np.inf, np.log(hi) + 1.0, np.log(hi) + 1.0]
+    x0 = np.clip(x0, np.array(lower) + 1e-12, np.array(upper) - 1e-12)
+    sol = least_squares(residual, x0, bounds=(lower, upper), x_scale="jac", method="trf")
+    e_inf, e1, e2 = (sol.x[:3] * scale).tolist()
+    tau1, tau2 = float(np.exp(sol.x[3])), float(np.exp(sol.x[4]))
+    if tau1 > tau2:
+        tau1, tau2, e1, e2 = tau2, tau1, e2, e1
+    return e_inf, e1, e2, tau1, tau2
+
+
 def fit_prony(
     time_s,
     stress_kpa,
@@ -282,35 +321,10 @@ def fit_prony(
     positive_dt = np.diff(t)[np.diff(t) > 0]
     lo = max(float(positive_dt.min()), span * 1e-5)
     hi = 10.0 * float(t[-1])
-    grid = np.geomspace(lo, hi, n_grid)
-
-    def projected(tau1: float, tau2: float) -> tuple[np.ndarray, float]:
-        moduli, rnorm = nnls(_prony_design(t, tau1, tau2, strain), y)
-        return moduli, rnorm
-
-    best = (np.inf, lo, hi)
-    for i, tau1 in enumerate(grid[:-1]):
-        for tau2 in grid[i + 1 :]:
-            _, rnorm = projected(tau1, tau2)
-            if rnorm < best[0]:
-                best = (rnorm, tau1, tau2)
-    _, tau1_0, tau2_0 = best
-    moduli0, _ = projected(tau1_0, tau2_0)
-    scale = max(float(np.max(np.abs(y))) / strain, 1e-12)
-    x0 = np.r_[moduli0 / scale, np.log(tau1_0), np.log(tau2_0)]
-
-    def residual(p: np.ndarray) -> np.ndarray:
-        e = p[:3] * scale
-        return (_prony_design(t, np.exp(p[3]), np.exp(p[4]), strain) @ e - y) / scale
-
-    lower = [0.0, 0.0, 0.0, np.log(lo) - 1.0, np.log(lo) - 1.0]
-    upper = [np.inf, np.inf, np.inf, np.log(hi) + 1.0, np.log(hi) + 1.0]
-    x0 = np.clip(x0, np.array(lower) + 1e-12, np.array(upper) - 1e-12)
-    sol = least_squares(residual, x0, bounds=(lower, upper), x_scale="jac", method="trf")
-    e_inf, e1, e2 = (sol.x[:3] * scale).tolist()
-    tau1, tau2 = float(np.exp(sol.x[3])), float(np.exp(sol.x[4]))
-    if tau1 > tau2:
-        tau1, tau2, e1, e2 = tau2, tau1, e2, e1
+    # Variable projection: the moduli are linear given the times, so search the times
+    # on a log grid, then refine all five by bounded least squares.
+    moduli0, tau1_0, tau2_0 = _prony_grid_search(t, y, strain, np.geomspace(lo, hi, n_grid))
+    e_inf, e1, e2, tau1, tau2 = _prony_refine(t, y, strain, moduli0, tau1_0, tau2_0, lo, hi)
     model = _prony_design(t, tau1, tau2, strain) @ np.array([e_inf, e1, e2])
     r2, rmse = _goodness(y, model)
     e0 = e_inf + e1 + e2

@@ -658,6 +658,16 @@ def _fit_breakpoint(
     return origin + c_best * scale, max(se_local, se_profile) * scale, beta, float(rss[j])
 
 
+def _first_drop(p: np.ndarray, i_peak: int, level: float) -> int | None:
+    """Index of the first of two samples in a row below ``level`` after the peak.
+
+    Two in a row: one low spike is not a collapse.
+    """
+    low = p[i_peak:] < level
+    below = np.flatnonzero(low & np.append(low[1:], True))
+    return i_peak + int(below[0]) if below.size else None
+
+
 def _check_event_inputs(time_s, pressure_kpa, drop_level, min_fit_points):
     t = np.asarray(time_s, dtype=float)
     p = np.asarray(pressure_kpa, dtype=float)
@@ -749,12 +759,9 @@ def detect_events(
     rise = float(smooth[i_peak]) - rough_base
     if rise < min_rise_kpa:
         return Events(False, f"no inflation: rise {rise:.2f} kPa < min_rise_kpa {min_rise_kpa}")
-    # Two samples in a row below the level: one low spike is not a collapse.
-    low = p[i_peak:] < rough_base + drop_level * rise
-    below = np.flatnonzero(low & np.append(low[1:], True))
-    if below.size == 0:
+    j_drop = _first_drop(p, i_peak, rough_base + drop_level * rise)
+    if j_drop is None:
         return Events(False, "no collapse: the pressure never drops after its maximum")
-    j_drop = i_peak + int(below[0])
 
     diffs = np.diff(p[in_base]) if np.count_nonzero(in_base) > 2 else np.diff(p[:j_drop])
     noise = _noise_sd(diffs, resolution_kpa)
@@ -783,7 +790,6 @@ def detect_events(
     t_onset, t_onset_se, resolved = _onset(
         t[i_half:i_end], p[i_half:i_end], noise, onset_min_slope_drop
     )
-    resolved = resolved and t_onset_se <= onset_max_se_s
     return Events(
         ok=True,
         baseline_kpa=baseline,
@@ -793,7 +799,7 @@ def detect_events(
         t_start_se_s=t_start_se,
         t_onset_s=t_onset,
         t_onset_se_s=t_onset_se,
-        onset_resolved=resolved,
+        onset_resolved=resolved and t_onset_se <= onset_max_se_s,
         t_collapse_s=t_collapse,
         t_collapse_se_s=t_collapse_se,
         peak_kpa=float(peak),
