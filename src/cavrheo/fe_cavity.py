@@ -655,72 +655,112 @@ def solve_history(
     failure the arrays are NaN from the failed output step on, ``ok`` is False and
     ``max_stretch_reached`` is the last converged a / r0.
     """
-    from scipy.interpolate import CubicHermiteSpline
-
-    n_out = time_s.size
-    a_of_t = CubicHermiteSpline(time_s, radius_m, velocity_m_s)
-    adot_of_t = a_of_t.derivative()
-    elastic = np.full(n_out, np.nan)
-    viscous = np.full(n_out, np.nan)
-    elastic[0] = 0.0
-    state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]), disc.r0_m)
-    x = np.zeros(disc.n_u + disc.n_p)
-    stretch_max = 1.0
-    n_steps = n_cuts = n_newton = 0
-    early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
-    ar_last = float(aspect_ratio[0])
-    for n in range(1, n_out):
-        t0, t1 = float(time_s[n - 1]), float(time_s[n])
-        a0 = float(radius_m[n - 1])
-        growth = abs(float(radius_m[n]) - a0) / (max_da_frac * a0)
-        n_sub = max(1, int(np.ceil(growth)))
-        pending = list(np.linspace(t0, t1, n_sub + 1)[:0:-1])  # latest first
-        cuts_here = 0
-        while pending:
-            t_try = float(pending[-1])
-            ar_try = float(np.interp(t_try, time_s, aspect_ratio))
-            target = Target(t_try, float(a_of_t(t_try)), float(adot_of_t(t_try)), ar_try)
-            trial, direction = _trial_state(disc, x, state, target, ar_last)
-            x_new, outcome, pieces, r, tangent = newton_step(disc, law, trial, state, target)
-            n_newton += outcome.iterations
-            if not outcome.converged:
-                if cuts_here >= max_cutbacks:
-                    reason = (
-                        f"solver failed at t = {t_try:.6g} s, stretch "
-                        f"{target.a_m / disc.r0_m:.4g} after {max_cutbacks} step halvings: "
-                        f"{outcome.reason}; last converged stretch {stretch_max:.4g}"
-                    )
-                    return HistoryResult(
-                        False, reason, elastic, viscous, stretch_max, n_steps, n_cuts, n_newton
-                    )
-                cuts_here += 1
-                n_cuts += 1
-                pending.append(0.5 * (state.time_s + t_try))
-                continue
-            F, S0, q_new, tau_v, _ = pieces
-            if len(early) < 2:
-                early.append((target.a_m, F))
-            if len(pending) == 1:  # an output step: report its wall stress
-                elastic[n], viscous[n] = _wall_stresses(
-                    disc, law, r, direction, tangent, F, tau_v, target.a_m
-                )
-            state = MaterialState(
-                S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], t_try
-            )
-            x, ar_last = x_new, ar_try
-            stretch_max = max(stretch_max, target.a_m / disc.r0_m)
-            n_steps += 1
-            pending.pop()
-    viscous[0] = _initial_viscous(
+    march = _HistoryMarch(disc, law, time_s, radius_m, aspect_ratio, velocity_m_s)
+    for n in range(1, time_s.size):
+        failure = march.output_step(n, max_da_frac=max_da_frac, max_cutbacks=max_cutbacks)
+        if failure:
+            return march.result(False, failure)
+    march.viscous[0] = _initial_viscous(
         disc,
         law,
         float(time_s[0]),
         float(radius_m[0]),
         float(velocity_m_s[0]),
         float(aspect_ratio[0]),
-        early,
+        march.early,
     )
-    return HistoryResult(True, "", elastic, viscous, stretch_max, n_steps, n_cuts, n_newton)
+    return march.result(True, "")
+
+
+class _HistoryMarch:
+    """The state of :func:`solve_history` between converged steps, and its transitions.
+
+    ``output_step`` marches one output interval in sub-steps; each sub-step is tried
+    (``_try``), and either accepted (``_accept``: the new material state, and the wall
+    stress when it ends an output interval) or halved.
+    """
+
+    def __init__(self, disc, law, time_s, radius_m, aspect_ratio, velocity_m_s) -> None:
+        from scipy.interpolate import CubicHermiteSpline
+
+        self.disc, self.law = disc, law
+        self.time_s, self.radius_m, self.aspect_ratio = time_s, radius_m, aspect_ratio
+        self.a_of_t = CubicHermiteSpline(time_s, radius_m, velocity_m_s)
+        self.adot_of_t = self.a_of_t.derivative()
+        self.elastic = np.full(time_s.size, np.nan)
+        self.viscous = np.full(time_s.size, np.nan)
+        self.elastic[0] = 0.0
+        self.state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]), disc.r0_m)
+        self.x = np.zeros(disc.n_u + disc.n_p)
+        self.stretch_max = 1.0
+        self.n_steps = self.n_cuts = self.n_newton = 0
+        self.early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
+        self.ar_last = float(aspect_ratio[0])
+
+    def result(self, ok: bool, reason: str) -> HistoryResult:
+        return HistoryResult(
+            ok,
+            reason,
+            self.elastic,
+            self.viscous,
+            self.stretch_max,
+            self.n_steps,
+            self.n_cuts,
+            self.n_newton,
+        )
+
+    def output_step(self, n: int, *, max_da_frac: float, max_cutbacks: int) -> str:
+        """March to output time ``n``; "" or why the solver gave up."""
+        t0, t1 = float(self.time_s[n - 1]), float(self.time_s[n])
+        a0 = float(self.radius_m[n - 1])
+        growth = abs(float(self.radius_m[n]) - a0) / (max_da_frac * a0)
+        n_sub = max(1, int(np.ceil(growth)))
+        pending = list(np.linspace(t0, t1, n_sub + 1)[:0:-1])  # latest first
+        cuts_here = 0
+        while pending:
+            t_try = float(pending[-1])
+            target, direction, (x_new, outcome, pieces, r, tangent) = self._try(t_try)
+            self.n_newton += outcome.iterations
+            if not outcome.converged:
+                if cuts_here >= max_cutbacks:
+                    return (
+                        f"solver failed at t = {t_try:.6g} s, stretch "
+                        f"{target.a_m / self.disc.r0_m:.4g} after {max_cutbacks} step halvings: "
+                        f"{outcome.reason}; last converged stretch {self.stretch_max:.4g}"
+                    )
+                cuts_here += 1
+                self.n_cuts += 1
+                pending.append(0.5 * (self.state.time_s + t_try))
+                continue
+            if len(pending) == 1:  # an output step: report its wall stress
+                F, tau_v = pieces[0], pieces[3]
+                self.elastic[n], self.viscous[n] = _wall_stresses(
+                    self.disc, self.law, r, direction, tangent, F, tau_v, target.a_m
+                )
+            self._accept(target, x_new, pieces)
+            pending.pop()
+        return ""
+
+    def _try(self, t_try: float):
+        """Newton on the sub-step ending at ``t_try``: the target, the wall direction and
+        :func:`newton_step`'s outcome."""
+        ar_try = float(np.interp(t_try, self.time_s, self.aspect_ratio))
+        target = Target(t_try, float(self.a_of_t(t_try)), float(self.adot_of_t(t_try)), ar_try)
+        trial, direction = _trial_state(self.disc, self.x, self.state, target, self.ar_last)
+        return target, direction, newton_step(self.disc, self.law, trial, self.state, target)
+
+    def _accept(self, target: Target, x_new: np.ndarray, pieces) -> None:
+        """Make a converged sub-step the current state."""
+        F, S0, q_new, _, _ = pieces
+        if len(self.early) < 2:
+            self.early.append((target.a_m, F))
+        state = self.state
+        self.state = MaterialState(
+            S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], target.time_s
+        )
+        self.x, self.ar_last = x_new, target.ar
+        self.stretch_max = max(self.stretch_max, target.a_m / self.disc.r0_m)
+        self.n_steps += 1
 
 
 def _initial_viscous(disc, law, t0, a0, adot0, ar0, early) -> float:
