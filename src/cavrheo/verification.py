@@ -204,6 +204,16 @@ def _solve(disc, material: Material, history):
     return solve_history(disc, material.law(), t, a, np.ones_like(a), v)
 
 
+def _load_study(s: Setup, cases, model: str):
+    """The elastic load history to stretch 4 on each ``(check, disc, note)``: the rows,
+    and the last solution."""
+    rows, res = [], None
+    for name, disc, note in cases:
+        res, cpu = _timed(lambda disc=disc: s.solve_load(disc))
+        rows.append(_elastic_row(name, float(s.exact_load[-1]), res, model, cpu, note))
+    return rows, res
+
+
 Check = Callable[[Setup], list[dict]]
 CHECKS: list[Check] = []
 
@@ -347,20 +357,15 @@ def fe_axisym_mesh_study(s: Setup) -> list[dict]:
     """
     big = s.big_axisym_m
     meshes = [(6, 4), (8, 6), (12, 8), (16, 12)] + ([] if s.quick else [(24, 16), (32, 24)])
-    rows = []
-    for nr, nt in meshes:
-        disc = cylinder_axisym(s.r0_m, big, big, n_radial=nr, n_theta=nt)
-        res, cpu = _timed(lambda disc=disc: s.solve_load(disc))
-        rows.append(
-            _elastic_row(
-                f"mesh_study_fe_axisym_{nr}x{nt}_stretch_4",
-                float(s.exact_load[-1]),
-                res,
-                "fe_axisym",
-                cpu,
-                f"{nr * nt} Q2-Q1 elements (Table S1 analogue)",
-            )
+    cases = [
+        (
+            f"mesh_study_fe_axisym_{nr}x{nt}_stretch_4",
+            cylinder_axisym(s.r0_m, big, big, n_radial=nr, n_theta=nt),
+            f"{nr * nt} Q2-Q1 elements (Table S1 analogue)",
         )
+        for nr, nt in meshes
+    ]
+    rows, res = _load_study(s, cases, "fe_axisym")
     disc = cylinder_axisym(s.r0_m, big, big, n_radial=16, n_theta=12)
     rows.append(
         _elastic_row(
@@ -394,20 +399,11 @@ def fe_axisym_viscous(s: Setup) -> list[dict]:
 @check
 def fe_1d_mesh_study(s: Setup) -> list[dict]:
     """Elastic expansion to stretch 4 on refined 1D meshes of the infinite body."""
-    rows = []
+    cases = []
     for n_el in (6, 12, 24) + (() if s.quick else (48,)):
         d = sphere_1d(s.r0_m, INFINITE_OUTER_FACTOR * s.r0_m, n_elements=n_el)
-        res, cpu = _timed(lambda d=d: s.solve_load(d))
-        rows.append(
-            _elastic_row(
-                f"mesh_study_fe_1d_{n_el}el_stretch_4",
-                float(s.exact_load[-1]),
-                res,
-                "fe_1d",
-                cpu,
-                d.description,
-            )
-        )
+        cases.append((f"mesh_study_fe_1d_{n_el}el_stretch_4", d, d.description))
+    rows, _ = _load_study(s, cases, "fe_1d")
     return rows
 
 
