@@ -14,6 +14,7 @@ from cavrheo.fracture import fracture_energy_j_m2
 from cavrheo.pressure import (
     KPA_PER_PSI,
     analyse_log,
+    analyse_sample_log,
     calibrate,
     detect_events,
     parse_log,
@@ -524,3 +525,27 @@ def test_onset_kink_when_the_plateau_is_clearly_slower(tmp_path):
     assert result.onset_resolved
     # Slope falls from 14.3 to ~1 kPa/s: the kink is sharp to a few tens of ms.
     assert abs(result.t_onset_s - truth["t_onset_s"]) < 0.05
+
+
+# ------------------------------------------------------------------- the pressure stage
+
+
+def test_analyse_sample_log_record_and_statuses(tmp_path):
+    """The stage's record carries the result's values under the side file's names; no
+    log flags, an unreadable log fails, a clean log is ok."""
+    rng = np.random.default_rng(31)
+    truth = draw_truth(rng)
+    path = write_log(tmp_path, "s.txt", simulate_arduino_log(**truth, sample_rate_hz=500, rng=rng))
+    table, meta, result = analyse_sample_log(path, calibration={"max_dropped_fraction": 0.05})
+    assert meta["log"] == path and meta["status"] in ("ok", "flagged")
+    assert table is result.table and list(table.columns) == ["time_s", "pressure_kpa"]
+    assert meta["pc_kpa"] == result.pc_kpa and abs(meta["pc_kpa"] - truth["pc_kpa"]) < 0.3
+    for name in ("t_start_s", "t_onset_s", "t_collapse_s", "baseline_kpa", "noise_sd_kpa"):
+        assert meta[name] == getattr(result, name)  # EventTimes fields, one definition
+    assert set(result.event_times()) <= set(meta)
+    table, meta, result = analyse_sample_log("", calibration={})
+    assert meta["status"] == "flagged" and meta["reason"] == "no pressure log" and result is None
+    assert table.empty and list(table.columns) == ["time_s", "pressure_kpa"]
+    missing = tmp_path / "missing.txt"
+    _, meta, result = analyse_sample_log(missing, calibration={})
+    assert meta["status"] == "failed" and str(missing) in meta["reason"] and result is None
