@@ -371,7 +371,7 @@ _NEEDED_COLUMNS = {"compression": ("strain", "stress_kpa"), "relaxation": ("time
 
 
 def _read_curve(path: Path, test: str) -> tuple[pd.DataFrame | None, str]:
-    """A materials curve and "" or None-ish and the reason naming the file."""
+    """A materials curve and "", or what is there and the reason naming the file."""
     curve, reason = None, ""
     try:
         curve = pd.read_csv(path)
