@@ -12,6 +12,7 @@
 #   rheometry     E_nic from Pc; eta (and mu) from the pressure balance; sphericity
 #   tables        samples.csv, qc.csv, tables 3 and 4
 #   figures       figures and QC montage for the report
+#   qc            QC overlay movies (growth window, outline, ellipse, quality)
 
 
 configfile: "config/config.yaml"
@@ -28,6 +29,7 @@ include: "workflow/rules/mechanics.smk"
 include: "workflow/rules/rheometry.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/qc.smk"
 
 
 rule all:
