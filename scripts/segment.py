@@ -2,11 +2,10 @@
 
 from pathlib import Path
 
-import cv2
 import pandas as pd
 
 from cavrheo.contract import FRAME_COLUMNS
-from cavrheo.io import open_log, write_csv, write_json
+from cavrheo.io import open_log, write_csv, write_json, write_png
 from cavrheo.segment import draw_qc, segment_movie, write_outlines
 from cavrheo.video import MovieError, iter_frames, probe
 
@@ -42,7 +41,7 @@ if result is not None:
     for qc in result.qc:
         drawn = draw_qc(qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px,
                         points_xy=qc.points_xy)  # fmt: skip
-        cv2.imwrite(str(qc_dir / f"frame_{qc.frame_index:05d}.png"), drawn[:, :, ::-1])
+        write_png(qc_dir / f"frame_{qc.frame_index:05d}.png", drawn[:, :, ::-1])
 frames = result.frames if result is not None else pd.DataFrame(columns=list(FRAME_COLUMNS))
 write_csv(snakemake.output.frames, frames)
 write_outlines(snakemake.output.outlines, result.outlines if result is not None else [])

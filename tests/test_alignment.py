@@ -68,8 +68,9 @@ def test_align_sample_without_a_pressure_collapse_or_with_an_override():
     meta = align_sample(movie, {"log": "p.txt"}, _frames(24, 71, 90))
     assert meta["status"] == "flagged" and "no pressure collapse" in meta["reason"]
     assert math.isnan(meta["offset_s"])
-    # Without a log the pressure stage already said so: no second reason.
-    assert align_sample(movie, {}, _frames(24, 71, 90))["reason"] == ""
+    # A pressure stage that flagged (no log, no events) already said so: no second reason.
+    no_log = {"status": "flagged", "reason": "no pressure log"}
+    assert align_sample(movie, no_log, _frames(24, 71, 90))["reason"] == ""
     forced = align_sample(movie, {"log": "p.txt"}, _frames(24, 71, 90), override_s=2.5)
     assert forced["offset_s"] == 2.5 and forced["method"] == "override"
     assert forced["status"] == "flagged" and "initiation time" in forced["reason"]

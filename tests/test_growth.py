@@ -7,8 +7,6 @@ series drawn with the synthetic conventions documented in the module.
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from cavrheo import growth, reference
 
@@ -189,102 +187,31 @@ def test_fit_growth_bad_input():
         growth.fit_growth(np.zeros(10), np.arange(10.0))
 
 
+@pytest.mark.parametrize("gaps", ["random", "runs"])
+def test_fit_growth_tolerates_gaps(gaps):
+    """Uneven sampling (undetected frames: 15 % at random, or runs of 2-5) keeps the goals."""
+    rng = np.random.default_rng(17)
+    for i, (r0, r1, tau) in enumerate(TABLE4_E + TABLE4_VE):
+        t, y = _growth_series(r0, r1, tau, seed=400 + i, n_outliers=2)
+        keep = np.ones(t.size, bool)
+        if gaps == "random":
+            keep[1:-1] = rng.random(t.size - 2) > 0.15
+        else:
+            for _ in range(2):
+                n = int(rng.integers(2, 6))
+                start = int(rng.integers(1, t.size - n - 1))
+                keep[start : start + n] = False
+        fit = growth.fit_growth(t[keep], y[keep])
+        assert fit.ok, fit.reason
+        assert abs(fit.r0_mm / r0 - 1) < 0.02 and abs(fit.r1_mm / r1 - 1) < 0.02
+        assert abs(fit.tau_ms / tau - 1) < 0.05
+
+
 def test_fit_growth_skips_undetected_frames():
     t, y = _growth_series(*TABLE4_E[2], seed=9, n_outliers=0)
     y[[0, 10, 11]] = np.nan
     fit = growth.fit_growth(t, y)
     assert fit.ok and fit.residuals_mm.size == t.size - 3
-
-
-# ----------------------------------------------------------------------------- AR turn
-
-# Table 3 E inflection times (ms) serve as the vertex times of the synthetic minimum.
-E_TURN_MS = [29.2, 43.1, 23.6, 44.4, 27.8, 20.8]
-
-
-def _ar_minimum(t, t_m, *, ar_min=1.15, a_pre=0.25, a_post=0.25):
-    T = t[-1]
-    return np.where(
-        t <= t_m,
-        ar_min + a_pre * (1 - t / t_m) ** 2,
-        ar_min + a_post * ((t - t_m) / (T - t_m)) ** 2,
-    )
-
-
-@pytest.mark.parametrize("noise", [0.005, 0.01])
-@pytest.mark.parametrize("i", range(6))
-def test_ar_turn_minimum(i, noise):
-    """E convention: vertex time within one frame, AR_min within 2 noise sd."""
-    rng = np.random.default_rng(200 + i)
-    tau = TABLE4_E[i][2]
-    t = np.arange(0.0, max(4 * tau, 100.0) * 1e-3, 1.0 / FPS)
-    t_m = E_TURN_MS[i] * 1e-3
-    drawn = rng.normal(0.0, noise, t.size)
-    ar = _ar_minimum(t, t_m) + drawn
-    ar[rng.choice(t.size, 2, replace=False)] += 0.08  # segmentation glitches
-    turn = growth.ar_turn(t, ar)
-    assert turn.ok, turn.reason
-    assert turn.kind == "minimum"
-    assert abs(turn.t_ms - E_TURN_MS[i]) < FRAME_MS
-    assert abs(turn.ar_at_turn - 1.15) < 2 * noise
-    assert 0 < turn.t_se_ms < FRAME_MS
-    # MAD of ~24-30 residuals has a relative sd of ~25 %: allow -40 % / +50 % around the
-    # sd of the noise actually drawn
-    assert 0.6 < turn.noise_sd / np.std(drawn) < 1.5
-
-
-@pytest.mark.parametrize("i", range(6))
-def test_ar_turn_plateau(i):
-    """VE convention: t = tau_AR ln 20 within one frame at noise 0.005."""
-    rng = np.random.default_rng(300 + i)
-    tau = TABLE4_VE[i][2]
-    t = np.arange(0.0, max(4 * tau, 100.0) * 1e-3, 1.0 / FPS)
-    tau_ar = 0.3 * tau * 1e-3
-    ar = 1.03 + 0.3 * np.exp(-t / tau_ar) + rng.normal(0.0, 0.005, t.size)
-    ar[rng.choice(t.size, 2, replace=False)] += 0.05
-    turn = growth.ar_turn(t, ar)
-    assert turn.ok, turn.reason
-    assert turn.kind == "plateau"
-    truth_ms = tau_ar * np.log(20.0) * 1e3
-    assert abs(turn.t_ms - truth_ms) < FRAME_MS
-    assert abs(turn.ar_at_turn - (1.03 + 0.3 / 20)) < 0.005
-
-
-def test_ar_turn_plateau_noisier_within_its_standard_error():
-    """At noise 0.01 the time of 95 % decay is ~3 tau_AR, so its sd can exceed a frame:
-    the rule must still name the kind, and its reported se must cover the error."""
-    errors = []
-    for seed in range(12):
-        rng = np.random.default_rng(seed)
-        t = np.arange(0.0, 0.2, 1.0 / FPS)
-        ar = 1.02 + 0.25 * np.exp(-t / 0.015) + rng.normal(0.0, 0.01, t.size)
-        turn = growth.ar_turn(t, ar)
-        assert turn.kind == "plateau"
-        errors.append((turn.t_ms - 15.0 * np.log(20.0)) / turn.t_se_ms)
-    # standardized errors ~ N(0, 1): their rms within [0.5, 1.6] for 12 draws (chi2 99 %)
-    rms = float(np.sqrt(np.mean(np.square(errors))))
-    assert 0.5 < rms < 1.6
-
-
-def test_ar_turn_none_for_flat_series():
-    rng = np.random.default_rng(11)
-    t = np.arange(0.0, 0.1, 1.0 / FPS)
-    turn = growth.ar_turn(t, 1.1 + rng.normal(0.0, 0.01, t.size))
-    assert turn.kind == "none" and not turn.ok
-    assert np.isnan(turn.t_ms)
-
-
-def test_ar_turn_rise_only_is_not_a_minimum():
-    rng = np.random.default_rng(12)
-    t = np.arange(0.0, 0.1, 1.0 / FPS)
-    ar = 1.05 + 3.0 * t**2 / 0.01 + rng.normal(0.0, 0.005, t.size)
-    turn = growth.ar_turn(t, ar)
-    assert turn.kind == "none" and "rises" in turn.reason
-
-
-def test_ar_turn_too_few_frames():
-    turn = growth.ar_turn(np.arange(5) / FPS, np.ones(5))
-    assert not turn.ok and "too few" in turn.reason
 
 
 # ----------------------------------------------------------------------------- GVG from data
@@ -305,102 +232,3 @@ def test_gvg_from_data_rejects_gaps():
     t = np.delete(t, 10)
     res = growth.gvg_from_data(t, 1.0 + t)
     assert not res.ok and "evenly" in res.reason
-
-
-# ----------------------------------------------------------------------------- Deborah
-
-
-def test_deborah_hand_value():
-    # tau2 = 133.1 min (Table 2, E), R = 2 mm, Rdot = 70 mm/s: De = 7986 s * 35 /s
-    tau2_s = reference.TAU2_MIN["E"] * 60
-    assert growth.deborah(tau2_s, 2.0, 70.0) == pytest.approx(tau2_s * 35.0)
-    np.testing.assert_allclose(growth.deborah(1.0, [1.0, 2.0], [1.0, 1.0]), [1.0, 0.5])
-    with pytest.raises(ValueError):
-        growth.deborah(-1.0, 1.0, 1.0)
-
-
-# ----------------------------------------------------------------------------- R_min
-
-
-def _equation_residual(x, a, b, c):
-    """Residual of A x ln x + C x + B relative to the largest term and to A x.
-
-    A x is how much A x ln x changes per unit relative change of x; it sets the scale
-    near x = 1, where x ln x cancels and a double x cannot make the terms agree to better
-    than ~1e-16 A x."""
-    terms = np.array([a * x * np.log(x), c * x, b])
-    return abs(terms.sum()) / max(np.max(np.abs(terms)), abs(a * x))
-
-
-@pytest.mark.parametrize(
-    "mu_pa,dp_pa,r0_m",
-    [(4190.0, 11390.0, 0.87e-3), (3940.0, 14850.0, 1.08e-3), (500.0, 0.0, 1e-4), (2e5, 5e4, 1e-3)],
-)
-def test_r_min_solves_equation(mu_pa, dp_pa, r0_m):
-    rho, s, pg0 = 1000.0, 0.072, 101325.0
-    x = growth.r_min_ratio(
-        mu_pa=mu_pa,
-        density_kg_m3=rho,
-        delta_p_pa=dp_pa,
-        surface_tension_n_m=s,
-        r0_m=r0_m,
-        p_g0_pa=pg0,
-    )
-    a, b = pg0 / rho, -mu_pa / rho
-    c = 2 * dp_pa / (3 * rho) + 2 * s / (rho * r0_m) + 2 * mu_pa / (3 * rho)
-    assert _equation_residual(x, a, b, c) < 1e-10
-    r_mm = growth.r_min_mm(
-        r0_mm=r0_m * 1e3,
-        mu_pa=mu_pa,
-        density_kg_m3=rho,
-        delta_p_pa=dp_pa,
-        surface_tension_n_m=s,
-        p_g0_pa=pg0,
-    )
-    assert r_mm == pytest.approx(x * r0_m * 1e3, rel=1e-12)
-
-
-def test_r_min_mu_to_zero_limit():
-    """mu -> 0 gives exp(-C/A) (docs/physics.md section 10), not the printed exp(A/C)."""
-    rho, dp, s, r0, pg0 = 1000.0, 11390.0, 0.072, 0.87e-3, 101325.0
-    c_over_a = (2 * dp / (3 * rho) + 2 * s / (rho * r0)) / (pg0 / rho)
-    kw = dict(density_kg_m3=rho, delta_p_pa=dp, surface_tension_n_m=s, r0_m=r0, p_g0_pa=pg0)
-    assert growth.r_min_ratio(mu_pa=0.0, **kw) == pytest.approx(np.exp(-c_over_a), rel=1e-14)
-    # continuity: x(mu) - x(0) = O(mu log mu)
-    assert growth.r_min_ratio(mu_pa=1e-6, **kw) == pytest.approx(np.exp(-c_over_a), rel=1e-6)
-
-
-def test_solve_x_log_x_branches_and_no_root():
-    # -b/a < 0: two real roots when -(b/a) e^(c/a) >= -1/e; both must solve the equation
-    a, b, c = 1.0, 0.2, 0.0  # x ln x = -0.2: x = exp(W(-0.2)), W0 = -0.2592, W-1 = -2.5426
-    x0 = growth.solve_x_log_x(a, b, c, branch=0)
-    xm = growth.solve_x_log_x(a, b, c, branch=-1)
-    assert x0 == pytest.approx(np.exp(-0.2591711018190737), rel=1e-12)
-    assert xm == pytest.approx(np.exp(-2.5426413577735265), rel=1e-12)
-    assert _equation_residual(x0, a, b, c) < 1e-10
-    assert _equation_residual(xm, a, b, c) < 1e-10
-    assert np.isnan(growth.solve_x_log_x(1.0, 0.5, 0.0))  # x ln x >= -1/e: no real root
-    with pytest.raises(ValueError):
-        growth.solve_x_log_x(0.0, 1.0, 1.0)
-
-
-def test_r_min_bad_input():
-    with pytest.raises(ValueError, match="mu_pa"):
-        growth.r_min_ratio(
-            mu_pa=-1.0, density_kg_m3=1000.0, delta_p_pa=1.0, surface_tension_n_m=0.0, r0_m=1e-3
-        )
-
-
-@settings(max_examples=200, deadline=None)
-@given(
-    a=st.floats(1e-2, 1e4),
-    b=st.floats(-1e4, -1e-6),
-    c=st.floats(-50.0, 1e4),
-)
-def test_solve_x_log_x_property(a, b, c):
-    """With a > 0 > b (the physical signs of eq. 2) the root is real, unique and exact."""
-    x = growth.solve_x_log_x(a, b, c)
-    if np.isfinite(x):
-        assert _equation_residual(x, a, b, c) < 1e-10
-    else:  # only when x overflows: x ~ exp(-c/a) with c/a < -700
-        assert c / a < -700

@@ -239,7 +239,7 @@ def align_sample(
             "pressure collapse" if not math.isfinite(t_collapse_pressure) else "movie collapse"
         )
         # When the log or the movie is the cause, its own reason already says so.
-        upstream = movie["status"] == "failed" or not pressure.get("log")
+        upstream = movie["status"] == "failed" or pressure.get("status", "ok") != "ok"
         status = "failed" if movie["status"] == "failed" else "flagged"
         meta.update(status=status, reason="" if upstream else f"clocks not aligned: no {missing}")
     else:

@@ -1099,6 +1099,9 @@ def analyse_log(
     opts = _options(calibration, events)
     path = Path(path)
     parsed = parse_log(path.read_bytes(), time_unit=str(opts["time_unit"]))
+    wrong_unit = _decimals_as_counts(path, parsed, opts)
+    if wrong_unit is not None:
+        return wrong_unit
     log = _calibrated(parsed, opts)
     flags = _log_flags(parsed, log, float(opts["max_dropped_fraction"]))
     common = log.statistics(parsed)
@@ -1165,6 +1168,38 @@ class _CalibratedLog:
             n_resets=parsed.n_resets,
             n_wraps=parsed.n_wraps,
         )
+
+
+def _decimals_as_counts(
+    path: Path, parsed: ParsedLog, opts: Mapping[str, object]
+) -> PressureResult | None:
+    """A failed result when most values are decimals but whole ADC counts are configured.
+
+    Volts (or kPa) logged where counts are configured: say so, with the config key to
+    change, rather than "no data lines".
+    """
+    if opts["value_unit"] != "counts":
+        return None
+    decimal = parsed.value != np.round(parsed.value)
+    if not (decimal.size and np.count_nonzero(decimal) > decimal.size / 2):
+        return None
+    lo, hi = np.nanmin(parsed.value), np.nanmax(parsed.value)
+    table = pd.DataFrame({"time_s": np.empty(0), "pressure_kpa": np.empty(0)})
+    return PressureResult(
+        table,
+        False,
+        f"{path.name}: values are decimals ({lo:.4g} to {hi:.4g}) but config "
+        "pressure.value_unit is counts (whole ADC counts): if the log holds volts, "
+        "set pressure.value_unit: volts",
+        (),
+        n_lines=parsed.n_lines,
+        n_dropped=int(np.count_nonzero(decimal)),
+        dropped={**parsed.dropped, "out_of_range": int(np.count_nonzero(decimal))},
+        saturated=0,
+        sample_rate_hz=math.nan,
+        n_resets=parsed.n_resets,
+        n_wraps=parsed.n_wraps,
+    )
 
 
 def _calibrated(parsed: ParsedLog, opts: Mapping[str, object]) -> _CalibratedLog:

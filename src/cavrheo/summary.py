@@ -13,12 +13,12 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from cavrheo.cavitation_scales import deborah, r_min_mm
 from cavrheo.fracture import (
     elastoadhesive_length_um,
     elastocohesive_length_um,
     fracture_energy_j_m2,
 )
-from cavrheo.growth import deborah, r_min_mm
 from cavrheo.io import number
 from cavrheo.materials import shear_modulus_pa
 from cavrheo.sidecar import GrowthLaw, growth_law
