@@ -5,14 +5,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cavrheo import cavitation_scales
+from cavrheo import cavitation_scales, reference
 
 # ----------------------------------------------------------------------------- Deborah
 
 
 def test_deborah_hand_value():
     # tau2 = 133.1 min (Table 2, E), R = 2 mm, Rdot = 70 mm/s: De = 7986 s * 35 /s
-    assert cavitation_scales.deborah(133.1 * 60, 2.0, 70.0) == pytest.approx(133.1 * 60 * 35.0)
+    tau2_s = reference.TAU2_MIN["E"] * 60
+    assert cavitation_scales.deborah(tau2_s, 2.0, 70.0) == pytest.approx(tau2_s * 35.0)
     np.testing.assert_allclose(cavitation_scales.deborah(1.0, [1.0, 2.0], [1.0, 1.0]), [1.0, 0.5])
     with pytest.raises(ValueError):
         cavitation_scales.deborah(-1.0, 1.0, 1.0)
@@ -60,7 +61,7 @@ def test_r_min_solves_equation(mu_pa, dp_pa, r0_m):
 
 
 def test_r_min_mu_to_zero_limit():
-    """mu -> 0 gives exp(-C/A) (physics.md), not the printed exp(A/C)."""
+    """mu -> 0 gives exp(-C/A) (docs/physics.md section 10), not the printed exp(A/C)."""
     rho, dp, s, r0, pg0 = 1000.0, 11390.0, 0.072, 0.87e-3, 101325.0
     c_over_a = (2 * dp / (3 * rho) + 2 * s / (rho * r0)) / (pg0 / rho)
     kw = dict(density_kg_m3=rho, delta_p_pa=dp, surface_tension_n_m=s, r0_m=r0, p_g0_pa=pg0)

@@ -69,6 +69,8 @@ from skfem import (
     MeshQuad2,
 )
 
+from cavrheo.units import m_to_mm
+
 # Complex-step increment: far below round-off of the real part, so the tangent is exact.
 _CSTEP = 1e-30
 
@@ -420,6 +422,74 @@ def spheroid_point(a_m: float, ar: float, theta: np.ndarray) -> np.ndarray:
     return np.vstack([a_m * ar ** (-1 / 3) * np.sin(theta), a_m * ar ** (2 / 3) * np.cos(theta)])
 
 
+def _ray_angles(q: float, radius_m: float, half_height_m: float, n_theta: int) -> np.ndarray:
+    """Parametric angles of the mesh rays, one of them through the outer corner."""
+    corner_dir = np.arctan2(radius_m, half_height_m)
+    corner = np.arctan(np.tan(corner_dir) * q)  # parametric angle of the corner ray
+    n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
+    n_top = min(n_top, n_theta - 1)
+    return np.r_[
+        np.linspace(0, corner, n_top + 1), np.linspace(corner, np.pi / 2, n_theta - n_top + 1)[1:]
+    ]
+
+
+def _cylinder_mesh(r0_m, q, radius_m, half_height_m, n_radial, n_theta, th, grading):
+    """The physical Q2 mesh and its parameter-space twin (s along rays, k across)."""
+    param = MeshQuad1.init_tensor(np.linspace(0.0, 1.0, n_radial + 1), np.arange(n_theta + 1.0))
+    m2 = MeshQuad2.from_mesh(param)
+    s, k = m2.doflocs
+    # Piecewise-linear angle in the integer parameter k keeps the corner ray exact.
+    theta = np.interp(k, np.arange(n_theta + 1.0), th)
+    wall_pt = spheroid_point(r0_m, q, theta)
+    rho_wall = np.sqrt(np.sum(wall_pt**2, axis=0))
+    direction = np.arctan2(wall_pt[0], wall_pt[1])
+    length = _ray_length(direction, radius_m, half_height_m)
+    rho = rho_wall * (length / rho_wall) ** (s**grading)
+    mesh = MeshQuad2(np.vstack([rho * np.sin(direction), rho * np.cos(direction)]), m2.t)
+    return mesh, m2
+
+
+def _axisym_gradients(bu: Basis, Rq: np.ndarray) -> np.ndarray:
+    """Per basis function: du_r/dr, du_r/dz, du_z/dr, du_z/dz and the hoop term u_r/r."""
+    return np.stack(
+        [
+            np.stack(
+                [
+                    phi[0].grad[0, 0],
+                    phi[0].grad[0, 1],
+                    phi[0].grad[1, 0],
+                    phi[0].grad[1, 1],
+                    np.asarray(phi[0])[0] / Rq,
+                ]
+            )
+            for phi in bu.basis
+        ]
+    )
+
+
+def _cylinder_boundary_dofs(m2, elem, bu: Basis, n_theta: int):
+    """Component of every dof, the wall dofs, the fixed (symmetry + wall) dofs, and k."""
+    # Classify dofs in parameter space, where the boundaries are exact grid lines.
+    pb = Basis(m2, elem, intorder=5)
+    ps, pk = pb.doflocs
+    comp = np.empty(bu.N, dtype=int)
+    for c in range(2):
+        comp[bu.nodal_dofs[c]] = c
+        comp[bu.facet_dofs[c]] = c
+        comp[bu.interior_dofs[c]] = c
+    on_wall = ps < 1e-12
+    on_axis = pk < 1e-12
+    on_mid = pk > n_theta - 1e-12
+    wall = np.flatnonzero(on_wall)
+    fixed = np.unique(
+        np.r_[wall, np.flatnonzero(on_axis & (comp == 0)), np.flatnonzero(on_mid & (comp == 1))]
+    )
+    n_wall_nodes = 2 * n_theta + 1  # Q2: vertices plus edge midpoints along the arc
+    if wall.size != 2 * n_wall_nodes:
+        raise RuntimeError(f"cavity wall has {wall.size} dofs, expected {2 * n_wall_nodes}")
+    return comp, wall, fixed, pk
+
+
 def cylinder_axisym(
     r0_m: float,
     radius_m: float,
@@ -445,64 +515,18 @@ def cylinder_axisym(
         raise ValueError(f"reference_ar must be >= 1, got {reference_ar}")
     if not (radius_m > r0_m * q ** (-1 / 3) and half_height_m > r0_m * q ** (2 / 3)):
         raise ValueError(
-            f"the cavity (R0 = {r0_m * 1e3:.3g} mm, AR {q:.3g}) must fit inside the sample "
-            f"(radius {radius_m * 1e3:.3g} mm, half-height {half_height_m * 1e3:.3g} mm)"
+            f"the cavity (R0 = {m_to_mm(r0_m):.3g} mm, AR {q:.3g}) must fit inside the sample "
+            f"(radius {m_to_mm(radius_m):.3g} mm, half-height {m_to_mm(half_height_m):.3g} mm)"
         )
-    corner_dir = np.arctan2(radius_m, half_height_m)
-    corner = np.arctan(np.tan(corner_dir) * q)  # parametric angle of the corner ray
-    n_top = max(1, int(round(n_theta * corner / (np.pi / 2))))
-    n_top = min(n_top, n_theta - 1)
-    th = np.r_[
-        np.linspace(0, corner, n_top + 1), np.linspace(corner, np.pi / 2, n_theta - n_top + 1)[1:]
-    ]
-    param = MeshQuad1.init_tensor(np.linspace(0.0, 1.0, n_radial + 1), np.arange(n_theta + 1.0))
-    m2 = MeshQuad2.from_mesh(param)
-    s, k = m2.doflocs
-    # Piecewise-linear angle in the integer parameter k keeps the corner ray exact.
-    theta = np.interp(k, np.arange(n_theta + 1.0), th)
-    wall_pt = spheroid_point(r0_m, q, theta)
-    rho_wall = np.sqrt(np.sum(wall_pt**2, axis=0))
-    direction = np.arctan2(wall_pt[0], wall_pt[1])
-    length = _ray_length(direction, radius_m, half_height_m)
-    rho = rho_wall * (length / rho_wall) ** (s**grading)
-    mesh = MeshQuad2(np.vstack([rho * np.sin(direction), rho * np.cos(direction)]), m2.t)
+    th = _ray_angles(q, radius_m, half_height_m, n_theta)
+    mesh, m2 = _cylinder_mesh(r0_m, q, radius_m, half_height_m, n_radial, n_theta, th, grading)
     elem = ElementVector(ElementQuad2())
     bu = Basis(mesh, elem, intorder=5)
     bp = Basis(mesh, ElementQuad1(), quadrature=bu.quadrature)
     Rq = np.asarray(bu.global_coordinates())[0]
-    Bu = np.stack(
-        [
-            np.stack(
-                [
-                    phi[0].grad[0, 0],
-                    phi[0].grad[0, 1],
-                    phi[0].grad[1, 0],
-                    phi[0].grad[1, 1],
-                    np.asarray(phi[0])[0] / Rq,
-                ]
-            )
-            for phi in bu.basis
-        ]
-    )
+    Bu = _axisym_gradients(bu, Rq)
     Np = np.stack([np.asarray(phi[0]) for phi in bp.basis])
-    # Classify dofs in parameter space, where the boundaries are exact grid lines.
-    pb = Basis(m2, elem, intorder=5)
-    ps, pk = pb.doflocs
-    comp = np.empty(bu.N, dtype=int)
-    for c in range(2):
-        comp[bu.nodal_dofs[c]] = c
-        comp[bu.facet_dofs[c]] = c
-        comp[bu.interior_dofs[c]] = c
-    on_wall = ps < 1e-12
-    on_axis = pk < 1e-12
-    on_mid = pk > n_theta - 1e-12
-    wall = np.flatnonzero(on_wall)
-    fixed = np.unique(
-        np.r_[wall, np.flatnonzero(on_axis & (comp == 0)), np.flatnonzero(on_mid & (comp == 1))]
-    )
-    n_wall_nodes = 2 * n_theta + 1  # Q2: vertices plus edge midpoints along the arc
-    if wall.size != 2 * n_wall_nodes:
-        raise RuntimeError(f"cavity wall has {wall.size} dofs, expected {2 * n_wall_nodes}")
+    comp, wall, fixed, pk = _cylinder_boundary_dofs(m2, elem, bu, n_theta)
     wall_theta = np.interp(pk[wall], np.arange(n_theta + 1.0), th)
     return Discretisation(
         comp_index=[[(0, 0)], [(0, 1)], [(1, 0)], [(1, 1)], [(2, 2)]],
@@ -521,7 +545,7 @@ def cylinder_axisym(
         r0_m=r0_m,
         description=(
             f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, "
-            f"sample {2e3 * radius_m:.3g} x {2e3 * half_height_m:.3g} mm"
+            f"sample {m_to_mm(2 * radius_m):.3g} x {m_to_mm(2 * half_height_m):.3g} mm"
         ),
         dof_theta=np.interp(pk, np.arange(n_theta + 1.0), th),
         reference_ar=q,
@@ -586,6 +610,31 @@ class HistoryResult:
     newton_iterations: int
 
 
+def _trial_state(disc, x, state, target, ar_last):
+    """Newton's start for ``target``: the previous solution moved by the predictor field,
+    with the symmetry dofs zero and the wall at the prescribed spheroid; and the wall's
+    outward direction."""
+    trial = x.copy()
+    trial[: disc.n_u] += predictor_field(disc, target.a_m, target.ar) - predictor_field(
+        disc, state.a_hist[-1], ar_last
+    )
+    u_wall, direction = wall_motion(disc, target.a_m, target.ar)
+    trial[disc.fixed_dofs] = 0.0
+    trial[disc.wall_dofs] = u_wall
+    return trial, direction
+
+
+def _wall_stresses(disc, law, r, direction, tangent, F, tau_v, a_m) -> tuple[float, float]:
+    """(elastic, viscous) wall stress (Pa) of a converged step: the total from the wall
+    reaction, the viscous share from the volume mode."""
+    total = float(r[disc.wall_dofs] @ direction) / a_m**2
+    visc = 0.0
+    if law.eta_pa_s > 0:
+        mode = volume_mode(disc, tangent, direction)
+        visc = viscous_wall_stress(disc, F, tau_v, mode, a_m)
+    return total - visc, visc
+
+
 def solve_history(
     disc: Discretisation,
     law: MaterialLaw,
@@ -606,82 +655,112 @@ def solve_history(
     failure the arrays are NaN from the failed output step on, ``ok`` is False and
     ``max_stretch_reached`` is the last converged a / r0.
     """
-    from scipy.interpolate import CubicHermiteSpline
-
-    n_out = time_s.size
-    a_of_t = CubicHermiteSpline(time_s, radius_m, velocity_m_s)
-    adot_of_t = a_of_t.derivative()
-    elastic = np.full(n_out, np.nan)
-    viscous = np.full(n_out, np.nan)
-    elastic[0] = 0.0
-    state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]), disc.r0_m)
-    x = np.zeros(disc.n_u + disc.n_p)
-    stretch_max = 1.0
-    n_steps = n_cuts = n_newton = 0
-    early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
-    ar_last = float(aspect_ratio[0])
-    for n in range(1, n_out):
-        t0, t1 = float(time_s[n - 1]), float(time_s[n])
-        a0 = float(radius_m[n - 1])
-        growth = abs(float(radius_m[n]) - a0) / (max_da_frac * a0)
-        n_sub = max(1, int(np.ceil(growth)))
-        pending = list(np.linspace(t0, t1, n_sub + 1)[:0:-1])  # latest first
-        cuts_here = 0
-        while pending:
-            t_try = float(pending[-1])
-            ar_try = float(np.interp(t_try, time_s, aspect_ratio))
-            target = Target(t_try, float(a_of_t(t_try)), float(adot_of_t(t_try)), ar_try)
-            trial = x.copy()
-            trial[: disc.n_u] += predictor_field(disc, target.a_m, ar_try) - predictor_field(
-                disc, state.a_hist[-1], ar_last
-            )
-            u_wall, direction = wall_motion(disc, target.a_m, ar_try)
-            trial[disc.fixed_dofs] = 0.0
-            trial[disc.wall_dofs] = u_wall
-            x_new, outcome, pieces, r, tangent = newton_step(disc, law, trial, state, target)
-            n_newton += outcome.iterations
-            if not outcome.converged:
-                if cuts_here >= max_cutbacks:
-                    reason = (
-                        f"solver failed at t = {t_try:.6g} s, stretch "
-                        f"{target.a_m / disc.r0_m:.4g} after {max_cutbacks} step halvings: "
-                        f"{outcome.reason}; last converged stretch {stretch_max:.4g}"
-                    )
-                    return HistoryResult(
-                        False, reason, elastic, viscous, stretch_max, n_steps, n_cuts, n_newton
-                    )
-                cuts_here += 1
-                n_cuts += 1
-                pending.append(0.5 * (state.time_s + t_try))
-                continue
-            F, S0, q_new, tau_v, _ = pieces
-            if len(early) < 2:
-                early.append((target.a_m, F))
-            if len(pending) == 1:  # an output step: report its wall stress
-                total = float(r[disc.wall_dofs] @ direction) / target.a_m**2
-                visc = 0.0
-                if law.eta_pa_s > 0:
-                    mode = volume_mode(disc, tangent, direction)
-                    visc = viscous_wall_stress(disc, F, tau_v, mode, target.a_m)
-                elastic[n] = total - visc
-                viscous[n] = visc
-            state = MaterialState(
-                S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], t_try
-            )
-            x, ar_last = x_new, ar_try
-            stretch_max = max(stretch_max, target.a_m / disc.r0_m)
-            n_steps += 1
-            pending.pop()
-    viscous[0] = _initial_viscous(
+    march = _HistoryMarch(disc, law, time_s, radius_m, aspect_ratio, velocity_m_s)
+    for n in range(1, time_s.size):
+        failure = march.output_step(n, max_da_frac=max_da_frac, max_cutbacks=max_cutbacks)
+        if failure:
+            return march.result(False, failure)
+    march.viscous[0] = _initial_viscous(
         disc,
         law,
         float(time_s[0]),
         float(radius_m[0]),
         float(velocity_m_s[0]),
         float(aspect_ratio[0]),
-        early,
+        march.early,
     )
-    return HistoryResult(True, "", elastic, viscous, stretch_max, n_steps, n_cuts, n_newton)
+    return march.result(True, "")
+
+
+class _HistoryMarch:
+    """The state of :func:`solve_history` between converged steps, and its transitions.
+
+    ``output_step`` marches one output interval in sub-steps; each sub-step is tried
+    (``_try``), and either accepted (``_accept``: the new material state, and the wall
+    stress when it ends an output interval) or halved.
+    """
+
+    def __init__(self, disc, law, time_s, radius_m, aspect_ratio, velocity_m_s) -> None:
+        from scipy.interpolate import CubicHermiteSpline
+
+        self.disc, self.law = disc, law
+        self.time_s, self.radius_m, self.aspect_ratio = time_s, radius_m, aspect_ratio
+        self.a_of_t = CubicHermiteSpline(time_s, radius_m, velocity_m_s)
+        self.adot_of_t = self.a_of_t.derivative()
+        self.elastic = np.full(time_s.size, np.nan)
+        self.viscous = np.full(time_s.size, np.nan)
+        self.elastic[0] = 0.0
+        self.state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]), disc.r0_m)
+        self.x = np.zeros(disc.n_u + disc.n_p)
+        self.stretch_max = 1.0
+        self.n_steps = self.n_cuts = self.n_newton = 0
+        self.early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
+        self.ar_last = float(aspect_ratio[0])
+
+    def result(self, ok: bool, reason: str) -> HistoryResult:
+        return HistoryResult(
+            ok,
+            reason,
+            self.elastic,
+            self.viscous,
+            self.stretch_max,
+            self.n_steps,
+            self.n_cuts,
+            self.n_newton,
+        )
+
+    def output_step(self, n: int, *, max_da_frac: float, max_cutbacks: int) -> str:
+        """March to output time ``n``; "" or why the solver gave up."""
+        t0, t1 = float(self.time_s[n - 1]), float(self.time_s[n])
+        a0 = float(self.radius_m[n - 1])
+        growth = abs(float(self.radius_m[n]) - a0) / (max_da_frac * a0)
+        n_sub = max(1, int(np.ceil(growth)))
+        pending = list(np.linspace(t0, t1, n_sub + 1)[:0:-1])  # latest first
+        cuts_here = 0
+        while pending:
+            t_try = float(pending[-1])
+            target, direction, (x_new, outcome, pieces, r, tangent) = self._try(t_try)
+            self.n_newton += outcome.iterations
+            if not outcome.converged:
+                if cuts_here >= max_cutbacks:
+                    return (
+                        f"solver failed at t = {t_try:.6g} s, stretch "
+                        f"{target.a_m / self.disc.r0_m:.4g} after {max_cutbacks} step halvings: "
+                        f"{outcome.reason}; last converged stretch {self.stretch_max:.4g}"
+                    )
+                cuts_here += 1
+                self.n_cuts += 1
+                pending.append(0.5 * (self.state.time_s + t_try))
+                continue
+            if len(pending) == 1:  # an output step: report its wall stress
+                F, tau_v = pieces[0], pieces[3]
+                self.elastic[n], self.viscous[n] = _wall_stresses(
+                    self.disc, self.law, r, direction, tangent, F, tau_v, target.a_m
+                )
+            self._accept(target, x_new, pieces)
+            pending.pop()
+        return ""
+
+    def _try(self, t_try: float):
+        """Newton on the sub-step ending at ``t_try``: the target, the wall direction and
+        :func:`newton_step`'s outcome."""
+        ar_try = float(np.interp(t_try, self.time_s, self.aspect_ratio))
+        target = Target(t_try, float(self.a_of_t(t_try)), float(self.adot_of_t(t_try)), ar_try)
+        trial, direction = _trial_state(self.disc, self.x, self.state, target, self.ar_last)
+        return target, direction, newton_step(self.disc, self.law, trial, self.state, target)
+
+    def _accept(self, target: Target, x_new: np.ndarray, pieces) -> None:
+        """Make a converged sub-step the current state."""
+        F, S0, q_new, _, _ = pieces
+        if len(self.early) < 2:
+            self.early.append((target.a_m, F))
+        state = self.state
+        self.state = MaterialState(
+            S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], target.time_s
+        )
+        self.x, self.ar_last = x_new, target.ar
+        self.stretch_max = max(self.stretch_max, target.a_m / self.disc.r0_m)
+        self.n_steps += 1
 
 
 def _initial_viscous(disc, law, t0, a0, adot0, ar0, early) -> float:

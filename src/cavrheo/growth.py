@@ -53,6 +53,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
+from cavrheo.robust import MAD_TO_SD
+
 __all__ = [
     "MAD_TO_SD",
     "GVGFromData",
@@ -66,10 +68,6 @@ __all__ = [
     "gvg_series",
     "noise_sd",
 ]
-
-# Normal-consistency factor of the median absolute deviation: sd = MAD_TO_SD * MAD for
-# Gaussian noise (1 / Phi^-1(3/4)). The one home of this constant for the kinetics.
-MAD_TO_SD = 1.4826
 
 
 # --------------------------------------------------------------------------- growth law

@@ -1,10 +1,10 @@
-"""Arduino pressure logs: parsing, calibration, events (start, onset, Pc, collapse), Gc.
+"""Arduino pressure logs: parsing, calibration, events (start, onset, Pc, collapse).
 
 A log is what a serial monitor captured from the rig's Arduino: text lines
 ``stamp<sep>value`` with the stamp from ``millis()`` (or ``micros()``), mixed with boot
 banners, headers and junk. :func:`analyse_log` turns one into a calibrated gauge-pressure
-table and the inflation's events; :func:`fracture_energy_j_m2` is eq. 10 solved for Gc;
-:func:`align_clocks` and :func:`initiation_time_s` relate the Arduino clock to the movie's.
+table and the inflation's events. Gc from Pc is :mod:`cavrheo.fracture`; the Arduino
+clock against the movie's is :mod:`cavrheo.alignment`.
 
 Conventions
 -----------
@@ -69,7 +69,7 @@ Events (:func:`detect_events`)
   with ``onset_resolved = False`` unless the kink beats a plain quadratic by 25 noise
   variances, the slope falls by ``onset_min_slope_drop`` and its se is at most
   ``onset_max_se_s``. The movie's first detected frame, mapped through the clock
-  alignment, is the preferred onset (:func:`initiation_time_s`).
+  alignment, is the preferred onset (:func:`cavrheo.alignment.initiation_time_s`).
 - One inflation per log: the global maximum of the median-filtered series is its peak.
 - Standard errors of breakpoints come from the Jacobian of the fitted model
   (``cov = s**2 (J^T J)^-1``) or, when wider, half the width of the RSS profile's
@@ -78,14 +78,6 @@ Events (:func:`detect_events`)
   of dither) to a flat baseline, i.e. ``0.0075 kPa / ramp slope`` to the start time.
 - Noise sd: from the baseline's first differences (outliers clipped), floored at the
   quantisation step over sqrt(12).
-
-Clocks
-
-- ``movie_time = pressure_time - offset_s``; the offset matches the collapse in both
-  signals (:func:`align_clocks`), its se the two sampling intervals' uniform sds
-  combined, ``sqrt((dt_p^2 + dt_f^2) / 12)``.
-- ``t_init = t_onset - t_start`` on the Arduino clock (:func:`initiation_time_s`), the
-  onset from the movie's first detected frame plus the offset when a movie exists.
 
 Options
 -------
@@ -97,7 +89,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from io import BytesIO
 from os import PathLike
 from pathlib import Path
@@ -107,23 +99,21 @@ import pandas as pd
 from scipy.ndimage import median_filter
 from scipy.optimize import least_squares
 
+from cavrheo.contract import PRESSURE_COLUMNS
+from cavrheo.robust import robust_sd
+
 __all__ = [
     "CALIBRATION_DEFAULTS",
     "EVENTS_DEFAULTS",
     "KPA_PER_PSI",
-    "ClockAlignment",
+    "EventTimes",
     "Events",
-    "InitiationTime",
     "ParsedLog",
     "PressureResult",
-    "align_clocks",
     "analyse_log",
+    "analyse_sample_log",
     "calibrate",
     "detect_events",
-    "elastocohesive_length_um",
-    "elastoadhesive_length_um",
-    "fracture_energy_j_m2",
-    "initiation_time_s",
     "parse_log",
 ]
 
@@ -171,7 +161,6 @@ the rise up to which the start-of-inflation hinge is fitted)."""
 
 _UNIT_S = {"ms": 1e-3, "us": 1e-6}
 _WRAP = 2**32
-_MAD_TO_SD = 1.4826
 # Residual threshold (noise sd) separating decay samples from the plateau.
 _DECAY_SIGMA = 4.0
 # Delta chi-square for a significant onset kink (a 5-sigma improvement).
@@ -478,18 +467,12 @@ def _resolution_kpa(opts: Mapping[str, object]) -> float:
 # ---------------------------------------------------------------------------- events
 
 
-@dataclass(frozen=True)
-class Events:
-    """Events of one inflation on the Arduino clock.
+@dataclass(frozen=True, kw_only=True)
+class EventTimes:
+    """Event times of one inflation on the Arduino clock, and the level they sit on.
 
     Attributes
     ----------
-    ok, reason : bool, str
-        Whether the collapse, Pc and the start were found; why not.
-    baseline_kpa, baseline_se_kpa : float
-        Pre-inflation level of the input series and its standard error (kPa).
-    noise_sd_kpa : float
-        Sample noise sd (kPa).
     t_start_s, t_start_se_s : float
         Start of inflation (s).
     t_onset_s, t_onset_se_s : float
@@ -498,6 +481,38 @@ class Events:
         Whether the kink is significant (see the module docstring).
     t_collapse_s, t_collapse_se_s : float
         Start of the collapse drop (s).
+    baseline_kpa : float
+        Pre-inflation level (kPa): of the input series in :class:`Events`, the zero
+        offset removed in :class:`PressureResult`.
+    noise_sd_kpa : float
+        Sample noise sd (kPa).
+    """
+
+    t_start_s: float = math.nan
+    t_start_se_s: float = math.nan
+    t_onset_s: float = math.nan
+    t_onset_se_s: float = math.nan
+    onset_resolved: bool = False
+    t_collapse_s: float = math.nan
+    t_collapse_se_s: float = math.nan
+    baseline_kpa: float = math.nan
+    noise_sd_kpa: float = math.nan
+
+    def event_times(self) -> dict[str, float | bool]:
+        """The :class:`EventTimes` fields of this record, by name."""
+        return {f.name: getattr(self, f.name) for f in fields(EventTimes)}
+
+
+@dataclass(frozen=True)
+class Events(EventTimes):
+    """Events of one inflation on the Arduino clock (the fields of :class:`EventTimes`).
+
+    Attributes
+    ----------
+    ok, reason : bool, str
+        Whether the collapse, Pc and the start were found; why not.
+    baseline_se_kpa : float
+        Standard error of ``baseline_kpa`` (kPa).
     peak_kpa, peak_se_kpa : float
         Fitted pressure at the collapse, on the input's zero (kPa).
     note : str
@@ -506,16 +521,7 @@ class Events:
 
     ok: bool
     reason: str = ""
-    baseline_kpa: float = math.nan
     baseline_se_kpa: float = math.nan
-    noise_sd_kpa: float = math.nan
-    t_start_s: float = math.nan
-    t_start_se_s: float = math.nan
-    t_onset_s: float = math.nan
-    t_onset_se_s: float = math.nan
-    onset_resolved: bool = False
-    t_collapse_s: float = math.nan
-    t_collapse_se_s: float = math.nan
     peak_kpa: float = math.nan
     peak_se_kpa: float = math.nan
     note: str = ""
@@ -652,6 +658,47 @@ def _fit_breakpoint(
     return origin + c_best * scale, max(se_local, se_profile) * scale, beta, float(rss[j])
 
 
+def _first_drop(p: np.ndarray, i_peak: int, level: float) -> int | None:
+    """Index of the first of two samples in a row below ``level`` after the peak.
+
+    Two in a row: one low spike is not a collapse.
+    """
+    low = p[i_peak:] < level
+    below = np.flatnonzero(low & np.append(low[1:], True))
+    return i_peak + int(below[0]) if below.size else None
+
+
+def _check_event_inputs(time_s, pressure_kpa, drop_level, min_fit_points):
+    t = np.asarray(time_s, dtype=float)
+    p = np.asarray(pressure_kpa, dtype=float)
+    if t.shape != p.shape or t.ndim != 1:
+        raise ValueError("time_s and pressure_kpa must be 1-D arrays of equal length")
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        raise ValueError("time_s must be sorted")
+    if not 0 < drop_level < 1:
+        raise ValueError(f"drop_level must lie in (0, 1), got {drop_level}")
+    if min_fit_points < 3:
+        raise ValueError(f"min_fit_points must be >= 3, got {min_fit_points}")
+    return t, p
+
+
+def _baseline(t, p, t_start, t_start_se, noise, explicit) -> tuple[float, float]:
+    """Pre-inflation level (kPa) and its se: the samples of ``explicit`` (the
+    ``baseline_s`` window) or those well before the start, clipped at 5 noise sd."""
+    if explicit is not None:
+        base_mask = explicit
+    else:
+        base_mask = t < t_start - 3 * t_start_se
+        if np.count_nonzero(base_mask) < 5:
+            base_mask = t < t_start
+    # A clipped mean, not the median: the median of quantised samples snaps to a
+    # whole count (up to 0.13 kPa off), the mean of dithered ones does not.
+    base_values = p[base_mask]
+    centre = float(np.median(base_values))
+    kept = base_values[np.abs(base_values - centre) <= 5 * noise + 1e-12]
+    return float(np.mean(kept)), noise / math.sqrt(kept.size)
+
+
 def detect_events(
     time_s: np.ndarray,
     pressure_kpa: np.ndarray,
@@ -698,16 +745,7 @@ def detect_events(
     Events
         ``ok = False`` with a reason when no inflation and collapse are found.
     """
-    t = np.asarray(time_s, dtype=float)
-    p = np.asarray(pressure_kpa, dtype=float)
-    if t.shape != p.shape or t.ndim != 1:
-        raise ValueError("time_s and pressure_kpa must be 1-D arrays of equal length")
-    if t.size > 1 and np.any(np.diff(t) < 0):
-        raise ValueError("time_s must be sorted")
-    if not 0 < drop_level < 1:
-        raise ValueError(f"drop_level must lie in (0, 1), got {drop_level}")
-    if min_fit_points < 3:
-        raise ValueError(f"min_fit_points must be >= 3, got {min_fit_points}")
+    t, p = _check_event_inputs(time_s, pressure_kpa, drop_level, min_fit_points)
     if t.size < 4 * min_fit_points:
         return Events(False, f"too few samples ({t.size})")
 
@@ -721,12 +759,9 @@ def detect_events(
     rise = float(smooth[i_peak]) - rough_base
     if rise < min_rise_kpa:
         return Events(False, f"no inflation: rise {rise:.2f} kPa < min_rise_kpa {min_rise_kpa}")
-    # Two samples in a row below the level: one low spike is not a collapse.
-    low = p[i_peak:] < rough_base + drop_level * rise
-    below = np.flatnonzero(low & np.append(low[1:], True))
-    if below.size == 0:
+    j_drop = _first_drop(p, i_peak, rough_base + drop_level * rise)
+    if j_drop is None:
         return Events(False, "no collapse: the pressure never drops after its maximum")
-    j_drop = i_peak + int(below[0])
 
     diffs = np.diff(p[in_base]) if np.count_nonzero(in_base) > 2 else np.diff(p[:j_drop])
     noise = _noise_sd(diffs, resolution_kpa)
@@ -748,25 +783,13 @@ def detect_events(
         note = "no pre-inflation baseline (the log starts in the rise): no start, no zero"
     else:
         t_start, t_start_se = start
-        if baseline_s is not None:
-            base_mask = in_base
-        else:
-            base_mask = t < t_start - 3 * t_start_se
-            if np.count_nonzero(base_mask) < 5:
-                base_mask = t < t_start
-        # A clipped mean, not the median: the median of quantised samples snaps to a
-        # whole count (up to 0.13 kPa off), the mean of dithered ones does not.
-        base_values = p[base_mask]
-        centre = float(np.median(base_values))
-        kept = base_values[np.abs(base_values - centre) <= 5 * noise + 1e-12]
-        baseline = float(np.mean(kept))
-        baseline_se = noise / math.sqrt(kept.size)
+        explicit = in_base if baseline_s is not None else None
+        baseline, baseline_se = _baseline(t, p, t_start, t_start_se, noise, explicit)
 
     i_end = int(np.searchsorted(t, t_collapse, side="right"))
     t_onset, t_onset_se, resolved = _onset(
         t[i_half:i_end], p[i_half:i_end], noise, onset_min_slope_drop
     )
-    resolved = resolved and t_onset_se <= onset_max_se_s
     return Events(
         ok=True,
         baseline_kpa=baseline,
@@ -776,7 +799,7 @@ def detect_events(
         t_start_se_s=t_start_se,
         t_onset_s=t_onset,
         t_onset_se_s=t_onset_se,
-        onset_resolved=resolved,
+        onset_resolved=resolved and t_onset_se <= onset_max_se_s,
         t_collapse_s=t_collapse,
         t_collapse_se_s=t_collapse_se,
         peak_kpa=float(peak),
@@ -815,7 +838,7 @@ def _noise_sd(diffs: np.ndarray, resolution_kpa: float) -> float:
     the MAD with them, so the clip is at least 5 quantisation steps; the result is at
     least the quantisation noise, step / sqrt(12).
     """
-    spread = _MAD_TO_SD * float(np.median(np.abs(diffs - np.median(diffs))))
+    spread = robust_sd(diffs)
     kept = diffs[np.abs(diffs - np.median(diffs)) <= 5 * max(spread, resolution_kpa) + 1e-12]
     noise = float(np.std(kept)) / math.sqrt(2) if kept.size > 1 else 0.0
     return max(noise, resolution_kpa / math.sqrt(12), 1e-9)
@@ -967,8 +990,11 @@ def _onset(
 
 
 @dataclass(frozen=True)
-class PressureResult:
+class PressureResult(EventTimes):
     """A pressure log analysed: calibrated table, events and parse statistics.
+
+    The event times are the fields of :class:`EventTimes` (``baseline_kpa``: the zero
+    offset found on the pre-inflation baseline).
 
     Attributes
     ----------
@@ -983,14 +1009,6 @@ class PressureResult:
         readings, clock resets, an unresolved onset kink).
     pc_kpa, pc_se_kpa : float
         Critical pressure (gauge, kPa) and its standard error.
-    t_start_s, t_start_se_s, t_onset_s, t_onset_se_s, t_collapse_s, t_collapse_se_s : float
-        Events on the Arduino clock (s); the onset from the pressure kink alone.
-    onset_resolved : bool
-        Whether the pressure kink at the onset is significant.
-    baseline_kpa : float
-        Zero offset found on the pre-inflation baseline (kPa).
-    noise_sd_kpa : float
-        Sample noise (kPa).
     n_lines, n_dropped : int
         Lines in the log and lines dropped.
     dropped : dict
@@ -1009,15 +1027,6 @@ class PressureResult:
     flags: tuple[str, ...] = ()
     pc_kpa: float = math.nan
     pc_se_kpa: float = math.nan
-    t_start_s: float = math.nan
-    t_start_se_s: float = math.nan
-    t_onset_s: float = math.nan
-    t_onset_se_s: float = math.nan
-    onset_resolved: bool = False
-    t_collapse_s: float = math.nan
-    t_collapse_se_s: float = math.nan
-    baseline_kpa: float = math.nan
-    noise_sd_kpa: float = math.nan
     n_lines: int = 0
     n_dropped: int = 0
     dropped: dict[str, int] = field(default_factory=dict)
@@ -1030,6 +1039,30 @@ class PressureResult:
     def flagged(self) -> bool:
         """Whether any flag was raised."""
         return bool(self.flags)
+
+    def record(self) -> dict[str, object]:
+        """The values of the ``pressure`` stage's side file (``results/pressure/{s}.json``)."""
+        return {
+            "pc_kpa": self.pc_kpa,
+            "pc_se_kpa": self.pc_se_kpa,
+            "t_start_s": self.t_start_s,
+            "t_start_se_s": self.t_start_se_s,
+            "t_onset_s": self.t_onset_s,
+            "t_onset_se_s": self.t_onset_se_s,
+            "onset_resolved": self.onset_resolved,
+            "t_collapse_s": self.t_collapse_s,
+            "t_collapse_se_s": self.t_collapse_se_s,
+            "noise_sd_kpa": self.noise_sd_kpa,
+            "flags": list(self.flags),
+            "n_resets": self.n_resets,
+            "n_wraps": self.n_wraps,
+            "baseline_kpa": self.baseline_kpa,
+            "sample_rate_hz": self.sample_rate_hz,
+            "n_lines": self.n_lines,
+            "n_dropped": self.n_dropped,
+            "dropped": self.dropped,
+            "saturated": self.saturated,
+        }
 
 
 def analyse_log(
@@ -1066,104 +1099,28 @@ def analyse_log(
     opts = _options(calibration, events)
     path = Path(path)
     parsed = parse_log(path.read_bytes(), time_unit=str(opts["time_unit"]))
-    pressure, saturated = calibrate(
-        parsed.value,
-        **{
-            k: opts[k] for k in CALIBRATION_DEFAULTS if k not in ("zero_from_baseline", "time_unit")
-        },
-    )
-    dropped = dict(parsed.dropped)
-    time_s, segment = parsed.time_s, parsed.segment
-    if opts["value_unit"] == "counts":
-        decimal = parsed.value != np.round(parsed.value)
-        if decimal.size and np.count_nonzero(decimal) > decimal.size / 2:
-            # Volts (or kPa) logged where whole ADC counts are configured: say so, with
-            # the config key to change, rather than "no data lines".
-            lo, hi = np.nanmin(parsed.value), np.nanmax(parsed.value)
-            table = pd.DataFrame({"time_s": np.empty(0), "pressure_kpa": np.empty(0)})
-            return PressureResult(
-                table,
-                False,
-                f"{path.name}: values are decimals ({lo:.4g} to {hi:.4g}) but config "
-                "pressure.value_unit is counts (whole ADC counts): if the log holds volts, "
-                "set pressure.value_unit: volts",
-                (),
-                n_lines=parsed.n_lines,
-                n_dropped=int(np.count_nonzero(decimal)),
-                dropped={**parsed.dropped, "out_of_range": int(np.count_nonzero(decimal))},
-                saturated=0,
-                sample_rate_hz=math.nan,
-                n_resets=parsed.n_resets,
-                n_wraps=parsed.n_wraps,
-            )
-        impossible = (parsed.value < 0) | (parsed.value >= 2 ** int(opts["adc_bits"]))
-        impossible |= decimal
-        _add(dropped, "out_of_range", np.count_nonzero(impossible))
-        keep = ~impossible
-        time_s, pressure, saturated, segment = (
-            time_s[keep], pressure[keep], saturated[keep], segment[keep],
-        )  # fmt: skip
-    n_dropped = int(sum(dropped.values()))
-    sample_rate = (
-        (time_s.size - 1) / (time_s[-1] - time_s[0])
-        if time_s.size > 1 and time_s[-1] > time_s[0]
-        else math.nan
-    )
-
-    flags = []
-    junk = n_dropped - dropped.get("text", 0) - dropped.get("blank", 0)
-    limit = float(opts["max_dropped_fraction"])
-    if parsed.n_lines and junk / parsed.n_lines > limit:
-        flags.append(
-            f"{junk} of {parsed.n_lines} lines dropped ({junk / parsed.n_lines:.1%} > {limit:.1%})"
-        )
-    if saturated.any():
-        flags.append(f"{np.count_nonzero(saturated)} readings outside the sensor band")
-    if parsed.n_resets:
-        flags.append(f"Arduino clock reset {parsed.n_resets} time(s) in the log")
-
-    common = dict(
-        n_lines=parsed.n_lines,
-        n_dropped=n_dropped,
-        dropped=dropped,
-        saturated=int(np.count_nonzero(saturated)),
-        sample_rate_hz=float(sample_rate),
-        n_resets=parsed.n_resets,
-        n_wraps=parsed.n_wraps,
-    )
-    if time_s.size == 0:
-        table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure})
+    wrong_unit = _decimals_as_counts(path, parsed, opts)
+    if wrong_unit is not None:
+        return wrong_unit
+    log = _calibrated(parsed, opts)
+    flags = _log_flags(parsed, log, float(opts["max_dropped_fraction"]))
+    common = log.statistics(parsed)
+    if log.time_s.size == 0:
+        table = pd.DataFrame({"time_s": log.time_s, "pressure_kpa": log.pressure_kpa})
         return PressureResult(table, False, f"{path.name}: no data lines", tuple(flags), **common)
 
-    # After a board reset only the segment holding the inflation's peak is analysed: an
-    # earlier stretch may be another run, at another level.
-    in_run = np.ones(time_s.size, dtype=bool)
-    if parsed.n_resets:
-        in_run = segment == segment[np.argmax(median_filter(pressure, size=5, mode="nearest"))]
-    found = detect_events(
-        time_s[in_run],
-        pressure[in_run],
-        baseline_s=opts["baseline_s"],
-        min_rise_kpa=float(opts["min_rise_kpa"]),
-        fit_window_s=float(opts["fit_window_s"]),
-        min_fit_points=int(opts["min_fit_points"]),
-        drop_level=float(opts["drop_level"]),
-        onset_min_slope_drop=float(opts["onset_min_slope_drop"]),
-        onset_max_se_s=float(opts["onset_max_se_s"]),
-        ramp_level=float(opts["ramp_level"]),
-        resolution_kpa=_resolution_kpa(opts),
-    )
+    found = _events_of_run(parsed, log, opts)
     zeroed = bool(opts["zero_from_baseline"]) and found.ok and math.isfinite(found.baseline_kpa)
     zero = found.baseline_kpa if zeroed else 0.0
-    table = pd.DataFrame({"time_s": time_s, "pressure_kpa": pressure - zero})
+    table = pd.DataFrame({"time_s": log.time_s, "pressure_kpa": log.pressure_kpa - zero})
     if not found.ok:
         return PressureResult(table, False, f"{path.name}: {found.reason}", tuple(flags), **common)
 
-    window = (time_s >= found.t_collapse_s - float(opts["fit_window_s"])) & (
-        time_s <= found.t_collapse_s
+    window = (log.time_s >= found.t_collapse_s - float(opts["fit_window_s"])) & (
+        log.time_s <= found.t_collapse_s
     )
     # A clipped sensor saturates the whole peak; a lone stuck reading does not count.
-    if np.count_nonzero(saturated & window) > 0.25 * max(np.count_nonzero(window), 1):
+    if np.count_nonzero(log.saturated & window) > 0.25 * max(np.count_nonzero(window), 1):
         return PressureResult(
             table, False, f"{path.name}: sensor saturated at the peak", tuple(flags), **common
         )
@@ -1179,231 +1136,167 @@ def analyse_log(
         tuple(flags),
         pc_kpa=found.peak_kpa - zero,
         pc_se_kpa=pc_se,
-        t_start_s=found.t_start_s,
-        t_start_se_s=found.t_start_se_s,
-        t_onset_s=found.t_onset_s,
-        t_onset_se_s=found.t_onset_se_s,
-        onset_resolved=found.onset_resolved,
-        t_collapse_s=found.t_collapse_s,
-        t_collapse_se_s=found.t_collapse_se_s,
-        baseline_kpa=found.baseline_kpa,
-        noise_sd_kpa=found.noise_sd_kpa,
+        **found.event_times(),
         **common,
     )
 
 
-# ----------------------------------------------------------------- Gc and lengths
-
-
-def fracture_energy_j_m2(
-    pc_kpa: float | np.ndarray, *, needle_radius_um: float, youngs_modulus_kpa: float
-) -> float | np.ndarray:
-    """Critical energy release rate from the critical pressure (LEFM, eq. 10).
-
-    Parameters
-    ----------
-    pc_kpa : float or array_like
-        Critical pressure (gauge, kPa).
-    needle_radius_um : float
-        Needle inner radius r (um).
-    youngs_modulus_kpa : float
-        Young's modulus E of the gel (kPa).
-
-    Returns
-    -------
-    float or numpy.ndarray
-        Gc (J/m^2).
-
-    Notes
-    -----
-    Eq. 10 solved for Gc: ``Gc = 3 Pc^2 r / (pi E)``, SI inside. E gel, Pc = 11.39 kPa,
-    E = 12.58 kPa, r = 150 um: 1.477 J/m^2 (Table 3: 1.48).
-    """
-    if not needle_radius_um > 0 or not youngs_modulus_kpa > 0:
-        raise ValueError(
-            f"needle_radius_um and youngs_modulus_kpa must be positive, got "
-            f"{needle_radius_um} and {youngs_modulus_kpa}"
-        )
-    pc_pa = np.asarray(pc_kpa, dtype=float) * 1e3
-    gc = 3.0 * pc_pa**2 * (needle_radius_um * 1e-6) / (math.pi * youngs_modulus_kpa * 1e3)
-    return float(gc) if gc.ndim == 0 else gc
-
-
-def elastoadhesive_length_um(
-    gc_j_m2: float | np.ndarray, youngs_modulus_kpa: float
-) -> float | np.ndarray:
-    """Elasto-adhesive length ``Gc / E`` (um) from Gc (J/m^2) and E (kPa)."""
-    if not youngs_modulus_kpa > 0:
-        raise ValueError(f"youngs_modulus_kpa must be positive, got {youngs_modulus_kpa}")
-    length = np.asarray(gc_j_m2, dtype=float) / (youngs_modulus_kpa * 1e3) * 1e6
-    return float(length) if length.ndim == 0 else length
-
-
-def elastocohesive_length_um(
-    gc_j_m2: float | np.ndarray, work_of_fracture_kj_m3: float
-) -> float | np.ndarray:
-    """Elasto-cohesive length ``Gc / W_f`` (um) from Gc (J/m^2) and W_f (kJ/m^3)."""
-    if not work_of_fracture_kj_m3 > 0:
-        raise ValueError(f"work_of_fracture_kj_m3 must be positive, got {work_of_fracture_kj_m3}")
-    length = np.asarray(gc_j_m2, dtype=float) / (work_of_fracture_kj_m3 * 1e3) * 1e6
-    return float(length) if length.ndim == 0 else length
-
-
-# ------------------------------------------------------------------------ clocks
-
-
 @dataclass(frozen=True)
-class ClockAlignment:
-    """Offset between the Arduino and movie clocks: ``movie = pressure - offset_s``.
+class _CalibratedLog:
+    """The data lines of a log in kPa, impossible readings dropped."""
 
-    Attributes
-    ----------
-    offset_s, offset_se_s : float
-        Offset (s) and its standard error.
-    method : str
-        ``collapse`` (matched collapse times) or ``override`` (given per sample).
-    """
+    time_s: np.ndarray
+    pressure_kpa: np.ndarray
+    saturated: np.ndarray
+    segment: np.ndarray
+    dropped: dict[str, int]
 
-    offset_s: float
-    offset_se_s: float
-    method: str
+    @property
+    def n_dropped(self) -> int:
+        return int(sum(self.dropped.values()))
 
-    def to_movie_s(self, pressure_time_s: float | np.ndarray) -> float | np.ndarray:
-        """Movie-clock time of an Arduino-clock time (s)."""
-        return pressure_time_s - self.offset_s
-
-    def to_pressure_s(self, movie_time_s: float | np.ndarray) -> float | np.ndarray:
-        """Arduino-clock time of a movie-clock time (s)."""
-        return movie_time_s + self.offset_s
-
-
-def align_clocks(
-    t_collapse_pressure_s: float,
-    t_collapse_movie_s: float,
-    *,
-    pressure_dt_s: float,
-    frame_dt_s: float,
-    override_s: float | None = None,
-) -> ClockAlignment:
-    """Align the Arduino clock to the movie's by the collapse seen in both.
-
-    Parameters
-    ----------
-    t_collapse_pressure_s : float
-        Collapse on the Arduino clock (s), e.g. :attr:`PressureResult.t_collapse_s`.
-    t_collapse_movie_s : float
-        Collapse on the movie clock (s), from the collapse frame.
-    pressure_dt_s, frame_dt_s : float
-        Sampling intervals of the log and the movie (s).
-    override_s : float, optional
-        A per-sample offset (s) to use instead (its se is then 0).
-
-    Returns
-    -------
-    ClockAlignment
-        ``offset_s = t_collapse_pressure_s - t_collapse_movie_s``, so that
-        ``movie_time = pressure_time - offset_s``.
-
-    Notes
-    -----
-    Each collapse time is known to within one sampling interval; taken as uniform there,
-    ``offset_se_s = sqrt(pressure_dt^2 / 12 + frame_dt^2 / 12)``.
-    """
-    if override_s is not None:
-        if not math.isfinite(override_s):
-            raise ValueError(f"override_s must be finite, got {override_s}")
-        return ClockAlignment(float(override_s), 0.0, "override")
-    if not (math.isfinite(t_collapse_pressure_s) and math.isfinite(t_collapse_movie_s)):
-        raise ValueError(
-            f"collapse times must be finite, got {t_collapse_pressure_s} (pressure) and "
-            f"{t_collapse_movie_s} (movie)"
+    def statistics(self, parsed: ParsedLog) -> dict[str, object]:
+        """The parse statistics of :class:`PressureResult`."""
+        t = self.time_s
+        sample_rate = (t.size - 1) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else math.nan
+        return dict(
+            n_lines=parsed.n_lines,
+            n_dropped=self.n_dropped,
+            dropped=self.dropped,
+            saturated=int(np.count_nonzero(self.saturated)),
+            sample_rate_hz=float(sample_rate),
+            n_resets=parsed.n_resets,
+            n_wraps=parsed.n_wraps,
         )
-    if not (pressure_dt_s > 0 and frame_dt_s > 0):
-        raise ValueError(
-            f"pressure_dt_s and frame_dt_s must be positive, got {pressure_dt_s}, {frame_dt_s}"
-        )
-    se = math.sqrt((pressure_dt_s**2 + frame_dt_s**2) / 12.0)
-    return ClockAlignment(float(t_collapse_pressure_s - t_collapse_movie_s), se, "collapse")
 
 
-@dataclass(frozen=True)
-class InitiationTime:
-    """Time from the start of inflation to the cavitation onset (pressure clock).
+def _decimals_as_counts(
+    path: Path, parsed: ParsedLog, opts: Mapping[str, object]
+) -> PressureResult | None:
+    """A failed result when most values are decimals but whole ADC counts are configured.
 
-    Attributes
-    ----------
-    ok, reason : bool, str
-    t_init_s, t_init_se_s : float
-        Initiation time (s) and its standard error.
-    t_onset_pressure_s : float
-        The onset on the Arduino clock (s).
-    method : str
-        ``movie`` (first detected frame through the alignment), ``pressure_kink`` or
-        ``none``.
+    Volts (or kPa) logged where counts are configured: say so, with the config key to
+    change, rather than "no data lines".
     """
-
-    ok: bool
-    reason: str
-    t_init_s: float
-    t_init_se_s: float
-    t_onset_pressure_s: float
-    method: str
-
-
-def initiation_time_s(
-    t_start_s: float,
-    *,
-    t_start_se_s: float = 0.0,
-    t_first_detected_movie_s: float | None = None,
-    alignment: ClockAlignment | None = None,
-    frame_dt_s: float = 0.0,
-    t_onset_kink_s: float | None = None,
-    t_onset_kink_se_s: float = 0.0,
-    onset_resolved: bool = True,
-) -> InitiationTime:
-    """``t_init = t_onset - t_start`` on the Arduino clock, the onset from the movie if any.
-
-    Parameters
-    ----------
-    t_start_s, t_start_se_s : float
-        Start of inflation on the Arduino clock (s) and its se.
-    t_first_detected_movie_s : float, optional
-        Movie time of the first frame with the bubble (s).
-    alignment : ClockAlignment, optional
-        Required with ``t_first_detected_movie_s``.
-    frame_dt_s : float
-        Frame interval (s): the first detection lags the onset by up to one frame.
-    t_onset_kink_s, t_onset_kink_se_s : float, optional
-        Onset from the pressure kink (s) and its se: the fallback without a movie.
-    onset_resolved : bool
-        Whether that kink was significant; an unresolved kink gives ``ok = False``.
-
-    Returns
-    -------
-    InitiationTime
-
-    Notes
-    -----
-    The movie onset is preferred: the collapse is sharp in both signals, so the aligned
-    first detection is good to a frame or two, while the pressure kink at the onset is
-    faint at low inflation rates. The movie onset is the first detected frame (no
-    half-frame correction: the segmenter's convention of growth time zero); its se adds
-    the alignment's and a frame's uniform sd.
-    """
-    if not math.isfinite(t_start_s):
-        return InitiationTime(False, "no start of inflation", math.nan, math.nan, math.nan, "none")
-    if t_first_detected_movie_s is not None and math.isfinite(t_first_detected_movie_s):
-        if alignment is None:
-            raise ValueError("t_first_detected_movie_s needs the clock alignment")
-        onset = float(alignment.to_pressure_s(t_first_detected_movie_s))
-        se = math.sqrt(t_start_se_s**2 + alignment.offset_se_s**2 + frame_dt_s**2 / 12.0)
-        return InitiationTime(True, "", onset - t_start_s, se, onset, "movie")
-    if t_onset_kink_s is not None and math.isfinite(t_onset_kink_s):
-        se = math.hypot(t_start_se_s, t_onset_kink_se_s)
-        reason = "" if onset_resolved else "onset kink not resolved in the pressure trace"
-        return InitiationTime(
-            onset_resolved, reason, t_onset_kink_s - t_start_s, se, t_onset_kink_s, "pressure_kink"
-        )
-    return InitiationTime(
-        False, "no onset (no movie and no pressure kink)", math.nan, math.nan, math.nan, "none"
+    if opts["value_unit"] != "counts":
+        return None
+    decimal = parsed.value != np.round(parsed.value)
+    if not (decimal.size and np.count_nonzero(decimal) > decimal.size / 2):
+        return None
+    lo, hi = np.nanmin(parsed.value), np.nanmax(parsed.value)
+    table = pd.DataFrame({"time_s": np.empty(0), "pressure_kpa": np.empty(0)})
+    return PressureResult(
+        table,
+        False,
+        f"{path.name}: values are decimals ({lo:.4g} to {hi:.4g}) but config "
+        "pressure.value_unit is counts (whole ADC counts): if the log holds volts, "
+        "set pressure.value_unit: volts",
+        (),
+        n_lines=parsed.n_lines,
+        n_dropped=int(np.count_nonzero(decimal)),
+        dropped={**parsed.dropped, "out_of_range": int(np.count_nonzero(decimal))},
+        saturated=0,
+        sample_rate_hz=math.nan,
+        n_resets=parsed.n_resets,
+        n_wraps=parsed.n_wraps,
     )
+
+
+def _calibrated(parsed: ParsedLog, opts: Mapping[str, object]) -> _CalibratedLog:
+    """Calibrate the parsed values; counts outside the ADC's range are dropped lines."""
+    pressure, saturated = calibrate(
+        parsed.value,
+        **{
+            k: opts[k] for k in CALIBRATION_DEFAULTS if k not in ("zero_from_baseline", "time_unit")
+        },
+    )
+    dropped = dict(parsed.dropped)
+    time_s, segment = parsed.time_s, parsed.segment
+    if opts["value_unit"] == "counts":
+        impossible = (parsed.value < 0) | (parsed.value >= 2 ** int(opts["adc_bits"]))
+        impossible |= parsed.value != np.round(parsed.value)
+        _add(dropped, "out_of_range", np.count_nonzero(impossible))
+        keep = ~impossible
+        time_s, pressure, saturated, segment = (
+            time_s[keep], pressure[keep], saturated[keep], segment[keep],
+        )  # fmt: skip
+    return _CalibratedLog(time_s, pressure, saturated, segment, dropped)
+
+
+def _log_flags(parsed: ParsedLog, log: _CalibratedLog, limit: float) -> list[str]:
+    """Flags of the log itself: junk lines above ``limit``, saturation, clock resets."""
+    flags = []
+    junk = log.n_dropped - log.dropped.get("text", 0) - log.dropped.get("blank", 0)
+    if parsed.n_lines and junk / parsed.n_lines > limit:
+        flags.append(
+            f"{junk} of {parsed.n_lines} lines dropped ({junk / parsed.n_lines:.1%} > {limit:.1%})"
+        )
+    if log.saturated.any():
+        flags.append(f"{np.count_nonzero(log.saturated)} readings outside the sensor band")
+    if parsed.n_resets:
+        flags.append(f"Arduino clock reset {parsed.n_resets} time(s) in the log")
+    return flags
+
+
+def _events_of_run(parsed: ParsedLog, log: _CalibratedLog, opts: Mapping[str, object]) -> Events:
+    """:func:`detect_events` on the stretch of the log that holds the inflation."""
+    # After a board reset only the segment holding the inflation's peak is analysed: an
+    # earlier stretch may be another run, at another level.
+    in_run = np.ones(log.time_s.size, dtype=bool)
+    if parsed.n_resets:
+        peak = np.argmax(median_filter(log.pressure_kpa, size=5, mode="nearest"))
+        in_run = log.segment == log.segment[peak]
+    return detect_events(
+        log.time_s[in_run],
+        log.pressure_kpa[in_run],
+        baseline_s=opts["baseline_s"],
+        min_rise_kpa=float(opts["min_rise_kpa"]),
+        fit_window_s=float(opts["fit_window_s"]),
+        min_fit_points=int(opts["min_fit_points"]),
+        drop_level=float(opts["drop_level"]),
+        onset_min_slope_drop=float(opts["onset_min_slope_drop"]),
+        onset_max_se_s=float(opts["onset_max_se_s"]),
+        ramp_level=float(opts["ramp_level"]),
+        resolution_kpa=_resolution_kpa(opts),
+    )
+
+
+def analyse_sample_log(
+    path: str | PathLike[str] | None, *, calibration: Mapping[str, object]
+) -> tuple[pd.DataFrame, dict[str, object], PressureResult | None]:
+    """The ``pressure`` stage of one sample: table, side-file record and the result.
+
+    Parameters
+    ----------
+    path : path-like or None
+        The sample's log; None or "" when the sample sheet names none.
+    calibration : mapping
+        The ``pressure:`` config block (calibration and event keys together).
+
+    Returns
+    -------
+    (table, record, result)
+        ``table``: ``time_s``, ``pressure_kpa`` (empty without a usable log);
+        ``record``: ``log``, ``status``, ``reason`` and :meth:`PressureResult.record`;
+        ``result``: the analysis (None without a log or when it could not be read).
+        No log flags the sample; an unreadable one fails it; an analysis that failed,
+        or raised a flag other than an unresolved onset kink, flags it.
+    """
+    meta: dict[str, object] = {"log": path, "status": "ok", "reason": ""}
+    table = pd.DataFrame(columns=list(PRESSURE_COLUMNS))
+    if not path:
+        meta.update(status="flagged", reason="no pressure log")
+        return table, meta, None
+    try:
+        result = analyse_log(path, calibration=calibration)
+    except (OSError, ValueError) as err:
+        meta.update(status="failed", reason=f"pressure log {path}: {err}")
+        return table, meta, None
+    meta.update(result.record())
+    # An unresolved onset kink matters only without a movie: the aligned first
+    # detected frame gives the onset (align rule), so it alone does not flag.
+    serious = [flag for flag in result.flags if "onset kink" not in flag]
+    if not result.ok or serious:
+        why = result.reason if not result.ok else "; ".join(serious)
+        meta.update(status="flagged", reason=f"pressure log {path}: {why}")
+    return result.table, meta, result

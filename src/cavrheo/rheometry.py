@@ -112,6 +112,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
+from cavrheo.robust import robust_sd
+
 __all__ = [
     "ELASTIC_MODELS",
     "BalanceFit",
@@ -513,7 +515,7 @@ def stamp_jitter_s(time_s: ArrayLike) -> float:
         return 0.0
     index = np.arange(t.size, dtype=float)
     resid = t - np.polyval(np.polyfit(index, t, 1), index)
-    return float(1.4826 * np.median(np.abs(resid - np.median(resid))))
+    return robust_sd(resid)
 
 
 def _fit(fun, x0, lower, upper):

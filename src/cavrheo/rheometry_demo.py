@@ -5,7 +5,7 @@ The demo generator (:mod:`cavrheo.synth`) draws a sample's truth and its Arduino
 the frames are the generator's per-frame truth with multiplicative radius noise (the
 segmenter's ~0.3 % per frame, the default) and additive AR noise. The log goes through
 :func:`cavrheo.pressure.analyse_log`, the clocks through
-:func:`cavrheo.pressure.align_clocks` by the collapse, the radius through
+:func:`cavrheo.alignment.align_clocks` by the collapse, the radius through
 :func:`cavrheo.growth.fit_growth`: exactly the stage functions the workflow calls, so
 :func:`cavrheo.rheometry.analyse_sample` sees what it sees in a run, minus segmentation.
 """
@@ -62,8 +62,9 @@ def simulate_experiment(
         ``mechanics_table`` (empty) and ``gel``.
     truth : cavrheo.synth.SampleTruth
     """
+    from cavrheo.alignment import align_clocks
     from cavrheo.growth import fit_growth
-    from cavrheo.pressure import align_clocks, analyse_log
+    from cavrheo.pressure import analyse_log
     from cavrheo.synth.dataset import _rng, balance_pressure_kpa, frame_truth_table, sample_truth
     from cavrheo.synth.pressure import simulate_arduino_log
     from cavrheo.window import growth_frames, sample_growth_window
