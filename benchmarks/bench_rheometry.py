@@ -1,7 +1,7 @@
 """Cavitation rheometry: recovery of mu and eta on the balance demo, over many seeds.
 
 Every demo sample (2 gels x 6 rates x 3 batches) per seed goes through
-``cavrheo.rheometry_demo.simulate_experiment`` (the demo's Arduino log and per-frame
+``cavrheo.synth.rheometry.simulate_experiment`` (the demo's Arduino log and per-frame
 truth with 0.3 % radius noise, through the pressure, clock and growth stage functions)
 and ``cavrheo.rheometry.analyse_sample``. Errors are against the sample's drawn mu and
 eta; the speed column is CPU per experiment (simulation and analysis apart).
@@ -22,8 +22,8 @@ import numpy as np
 import pandas as pd
 
 from cavrheo.rheometry import analyse_sample
-from cavrheo.rheometry_demo import simulate_experiment
 from cavrheo.synth.dataset import BATCHES, GELS, RATES_UL_MIN
+from cavrheo.synth.rheometry import simulate_experiment
 
 OUT = Path("results/benchmarks")
 

@@ -281,7 +281,7 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
     its standard error, which includes the alignment's uncertainty (it may then be too
     wide for the joint fit to be accepted: the clock, not the fit, limits eta). With the
     generator's clock offset, eta is within 10 % (docs/notes/rheometry.md)."""
-    from cavrheo.rheometry_demo import simulate_experiment
+    from cavrheo.synth.rheometry import simulate_experiment
 
     for sample, gel, batch, rate in (
         ("VE_8000_b3", "VE", 3, 8000),
@@ -336,7 +336,7 @@ def test_a_balance_that_does_not_close_is_refused_and_the_clock_widens_eta():
 
 
 def test_a_failed_sample_gives_a_flagged_record_not_an_exception():
-    from cavrheo.rheometry_demo import DEMO_GELS
+    from cavrheo.synth.rheometry import DEMO_GELS
 
     record, balance, sphericity = analyse_sample(
         pressure_table=pd.DataFrame(columns=["time_s", "pressure_kpa"]),

@@ -105,6 +105,7 @@ import pandas as pd
 from scipy.special import ellipe
 
 from cavrheo.contract import FRAME_COLUMNS
+from cavrheo.robust import MAD_TO_SD
 from cavrheo.video import MovieError
 
 EXTRA_COLUMNS = (
@@ -317,7 +318,7 @@ def fit_ellipse_robust(
     if fit is None:
         return None, inliers
     dist = sampson_distance(fit.conic, points_xy)
-    sigma = 1.4826 * _median(dist)
+    sigma = MAD_TO_SD * _median(dist)
     inliers = dist <= max(n_sigma * sigma, floor_px)
     if inliers.sum() < len(points_xy) and inliers.sum() >= 6:
         refit = fit_ellipse_direct(points_xy[inliers])
@@ -883,7 +884,7 @@ def edge_width_noise(
     if ok.sum() < 6 or not contrast > 0:
         return width, math.nan
     out = ratio[rows[ok], i_out[ok]]
-    sigma_ratio = 1.4826 * _median(np.abs(out - _median(out)))
+    sigma_ratio = MAD_TO_SD * _median(np.abs(out - _median(out)))
     return width, sigma_ratio * max(w, 0.5) / (0.54 * contrast)
 
 
@@ -929,7 +930,7 @@ def outline_area_perimeter(
     for _ in range(2):
         spec, r_s = _smooth_polar(phi[keep], rad[keep], fit, grid, n_keep)
         dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
-        jitter = 1.4826 * _median(np.abs(dev[keep] - _median(dev[keep])))
+        jitter = MAD_TO_SD * _median(np.abs(dev[keep] - _median(dev[keep])))
         new_keep = np.abs(dev - _median(dev[keep])) <= max(4.0 * jitter, 0.25)
         if new_keep.sum() < 6 or (new_keep == keep).all():
             break
