@@ -123,7 +123,10 @@ def test_second_run_is_locked_out_and_sigkill_resumes_after_unlock(lab, tmp_path
             if re.search(r"Finished jobid: \d+ \(Rule: segment\)", line):
                 break
             assert time.monotonic() < deadline, "no segmentation finished in time"
-        # The run is going: a second one in the same folder must stop at the lock.
+        # The run is going: a second one in the same folder must stop at the lock. The
+        # first run is paused meanwhile (it keeps its lock), so that any change to a
+        # result file can only come from the second run.
+        os.killpg(first.pid, signal.SIGSTOP)
         before = _snapshot(tmp_path / "results")
         second = subprocess.run(
             _command(tmp_path, data, fast), capture_output=True, text=True, timeout=300
