@@ -132,7 +132,8 @@ class SegmentOptions:
     n_background: int = 10  # pre-roll frames averaged into the background
     n_confirm: int = 3  # consecutive frames that confirm an onset or a collapse
     n_qc_frames: int = 4  # frames kept for QC drawings
-    onset_contrast: float = 0.15  # darkening (fraction of background) seen as bubble
+    onset_contrast: float = 0.02  # least darkening (fraction of background) seen as bubble
+    onset_noise_k: float = 6.0  # ... and at least this x the frame's noise (onset detector)
     needle_contrast: float = 0.25  # needle: darker than (1 - this) x flat illumination
     needle_margin_px: float = 2.0  # dilation of the needle mask
     min_light_fraction: float = 0.25  # background below this x its median: unlit, masked
@@ -141,7 +142,8 @@ class SegmentOptions:
     ray_spacing_px: float = 1.5  # arc length between rays on the expected outline
     sample_step_px: float = 1.0  # spacing of the samples along a ray
     n_harmonics: int = 24  # Fourier harmonics of r(theta) kept for A and P
-    min_rim_contrast: float = 0.12  # 1 - rim/background below which there is no lens
+    min_rim_contrast: float = 0.02  # 1 - rim/background below which there is no lens
+    rim_noise_k: float = 4.0  # ... nor below this x the ray samples' noise outside the edge
     min_coverage: float = 0.5  # fraction of the rays that could see the edge and did
     max_edge_width_px: float = 4.0  # 25-75 % edge width above which the edge is blurred
     max_edge_width_fraction: float = 0.10  # ... or above this fraction of b
@@ -430,7 +432,8 @@ def detect_blob(
     frame: np.ndarray,
     background: BackgroundModel,
     *,
-    onset_contrast: float = 0.15,
+    onset_contrast: float = 0.02,
+    onset_noise_k: float = 6.0,
     min_radius_px: float = 4.0,
 ) -> Blob | None:
     """Largest region darker than the background on a subsampled ratio image.
@@ -442,8 +445,10 @@ def detect_blob(
     ----------
     frame : (H, W) uint8 or float
     background : BackgroundModel
-    onset_contrast : float
-        Darkening (fraction of the background, after the drift gain) that counts as bubble.
+    onset_contrast, onset_noise_k : float
+        Darkening (fraction of the background, after the drift gain) that counts as
+        bubble: at least ``onset_contrast`` and ``onset_noise_k`` times the robust noise
+        of the smoothed ratio image of this frame.
     min_radius_px : float
         Smallest equivalent radius (full-resolution px) reported.
 
@@ -451,7 +456,8 @@ def detect_blob(
     -------
     Blob or None
     """
-    return _blob(frame, background.small, onset_contrast, min_radius_px)
+    return _blob(frame, background.small, onset_contrast, min_radius_px,
+                 onset_noise_k=onset_noise_k)  # fmt: skip
 
 
 def _blob(
@@ -460,6 +466,8 @@ def _blob(
     onset_contrast: float,
     min_radius_px: float = 4.0,
     min_light_fraction: float = 0.25,
+    *,
+    onset_noise_k: float = 6.0,
 ) -> Blob | None:
     step = onset_step(frame.shape)
     small = frame[::step, ::step].astype(np.float32)
@@ -470,7 +478,12 @@ def _blob(
     # Unlit pixels (an opaque occluder, the needle's core) carry only noise in the ratio.
     ratio[small_bg < min_light_fraction * float(np.median(small_bg))] = gain
     ratio = cv2.blur(ratio, (3, 3))
-    mask = (ratio < (1.0 - onset_contrast) * gain).astype(np.uint8)
+    # The threshold comes from this frame's noise (robust spread of the smoothed ratio;
+    # the bubble is a minority of the pixels), never below onset_contrast.
+    flat = ratio.reshape(-1)
+    sigma = MAD_TO_SD * _median(np.abs(flat - _median(flat))) / gain
+    threshold = max(onset_contrast, onset_noise_k * sigma)
+    mask = (ratio < (1.0 - threshold) * gain).astype(np.uint8)
     if not mask.any():
         return None
     n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
@@ -517,13 +530,18 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def _outer_crossing(profile: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
-    """Outermost upward crossing of ``level`` along each row of ``profile``.
+    """Outermost upward crossing of ``level`` along each row of ``profile``, after at least
+    two samples below it.
 
     Returns (sub-sample index, found) per row; the index is fractional (linear
     interpolation between the two samples that straddle the level).
     """
     below = profile < level
     up = below[:, :-1] & ~below[:, 1:]
+    # Only a rim at least two samples wide counts: a single sample of noise below the
+    # level beyond the edge (low rim contrast) is not an edge.
+    up[:, 1:] &= below[:, :-2]
+    up[:, 0] = False
     n = up.shape[1]
     # Index of the last True per row (argmax on the reversed array).
     last = n - 1 - np.argmax(up[:, ::-1], axis=1)
@@ -678,6 +696,7 @@ class RaySamples:
     step: float
     ratio: np.ndarray
     inside: np.ndarray
+    gain: float = 1.0
 
     @property
     def n_rays(self) -> int:
@@ -700,7 +719,6 @@ def sample_rays(
     options: SegmentOptions,
 ) -> RaySamples | None:
     """Step 2: ratio samples along rays; None when too few samples stay in the frame."""
-    height, width = frame.shape
     cx, cy = (float(v) for v in centre_xy_px)
     n_rays = int(
         _clamp(round(2 * math.pi * radius_px / options.ray_spacing_px), options.min_rays,
@@ -725,11 +743,7 @@ def sample_rays(
         r_hi = r_mid + band_px
     step = float(options.sample_step_px)
     n_samples = int(math.ceil((r_hi - r_lo).max() / step)) + 1
-    s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
-    xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
-    ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
-    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
-    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+    ratio, inside = _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step)
     # Gain (drift, flash) from the outer end of the rays that stay in the frame, unless
     # those lie inside a bubble larger than the frame: never below the 90th percentile of
     # the decimated frame ratio (background covers at least a tenth of any frame; the
@@ -742,11 +756,24 @@ def sample_rays(
     small = frame[::step_s, ::step_s].astype(np.float32) / np.maximum(background.small, 1.0)
     flat = small.reshape(-1)
     k = int(0.9 * (len(flat) - 1))
-    ratio /= max(_median(outer), float(np.partition(flat, k)[k]))
+    gain = max(_median(outer), float(np.partition(flat, k)[k]))
+    ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
     # produces no crossing there; such rays are marked clipped (classify_rays).
     ratio[~inside] = 1.0
-    return RaySamples(cx, cy, theta, ux, uy, r_lo, step, ratio, inside)
+    return RaySamples(cx, cy, theta, ux, uy, r_lo, step, ratio, inside, gain)
+
+
+def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
+    """frame / background sampled along rays from (cx, cy) (not yet gain-corrected), and
+    which samples lie inside the frame."""
+    height, width = frame.shape
+    s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
+    xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
+    ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
+    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
+    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+    return ratio, inside
 
 
 @dataclass(frozen=True)
@@ -767,10 +794,14 @@ def find_edge(
     level: float | None,
     n_level_passes: int,
     min_rim_contrast: float,
+    rim_noise_k: float = 4.0,
 ) -> tuple[EdgeCrossings | None, str]:
     """Step 4: outermost crossings of the half level between rim and background.
 
-    Returns the crossings, or None and the reason (no rim contrast, no edge).
+    There is a rim when ``background - rim`` is at least ``min_rim_contrast`` and
+    ``rim_noise_k`` times the robust spread of the background samples (this frame's
+    noise, ratio units). Returns the crossings, or None and the reason (no rim contrast,
+    no edge).
     """
     ratio, step = rays.ratio, rays.step
     height, width = needle_mask.shape
@@ -799,10 +830,15 @@ def find_edge(
         d_in_px = _clamp(0.15 * r_first, 2.0, 4.0)
         i_in = _clamp(np.rint(idx - d_in_px / step).astype(int), 0, rays.n_samples - 1)
         i_out = _clamp(np.rint(idx + 4.0 / step).astype(int), 0, rays.n_samples - 1)
-        rim = _median(ratio[rows[clear], i_in[clear]])
-        bg = _median(ratio[rows[clear], i_out[clear]])
-        if not (bg - rim) >= min_rim_contrast:
-            return None, f"no rim (contrast {bg - rim:.3f})"
+        inner = ratio[rows[clear], i_in[clear]]
+        outside = ratio[rows[clear], i_out[clear]]
+        rim, bg = _median(inner), _median(outside)
+        # Per-sample noise from both sides of the edge (each ray must see the edge).
+        spread = np.abs(np.concatenate([outside - bg, inner - rim]))
+        noise = MAD_TO_SD * _median(spread) if clear.sum() >= 16 else math.inf
+        limit = max(min_rim_contrast, rim_noise_k * noise)
+        if not (bg - rim) >= limit:
+            return None, f"no rim (contrast {bg - rim:.3f} < {limit:.3f})"
         lev, bg_level = 0.5 * (rim + bg), bg
         idx, found = _outer_crossing(ratio, lev)
     if found.sum() < 6:
@@ -854,6 +890,83 @@ def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray
     return RayClasses(ex, ey, clipped, on_needle, usable)
 
 
+@dataclass(frozen=True)
+class ExtraRays:
+    """Step 5b: edge points of the rays cast into wide gaps of the outline (sharp tips)."""
+
+    theta: np.ndarray
+    ex: np.ndarray
+    ey: np.ndarray
+    usable: np.ndarray
+
+
+def refine_gaps(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    rays: RaySamples,
+    edge: EdgeCrossings,
+    rc: RayClasses,
+    *,
+    max_extra: int = 128,
+) -> ExtraRays | None:
+    """Step 5b: more rays where neighbouring edge points lie far apart along the outline.
+
+    Rays cast at equal angles sample a pointed tip (a penny-shaped crack seen edge-on)
+    sparsely: next to a tip the outline runs nearly along the rays, so two neighbouring
+    edge points can lie many ray spacings apart and the tip falls between them. Each gap
+    between two usable neighbours longer than 2.5 x the median spacing gets
+    ``ceil(gap / spacing) - 1`` rays (at most 15, ``max_extra`` in all) at intermediate
+    angles, searched within the gap length of the two radii, at the frame's half level
+    and gain. Returns None when no gap is that wide (the usual case: no cost).
+    """
+    n = rays.n_rays
+    use = rc.usable
+    if use.sum() < 8:
+        return None
+    nxt = np.roll(np.arange(n), -1)
+    pair = use & use[nxt]
+    gap = np.hypot(rc.ex[nxt] - rc.ex, rc.ey[nxt] - rc.ey)
+    spacing = _median(gap[pair]) if pair.sum() >= 8 else math.nan
+    if not spacing > 0:
+        return None
+    wide = np.nonzero(pair & (gap > 2.5 * spacing) & (gap > 3.0))[0]
+    if not len(wide):
+        return None
+    m = np.minimum(np.ceil(gap[wide] / spacing).astype(int) - 1, 15)
+    keep = np.cumsum(m) <= max_extra
+    wide, m = wide[keep], m[keep]
+    if not len(wide):
+        return None
+    dtheta = 2 * math.pi / n
+    theta = np.concatenate(
+        [rays.theta[i] + dtheta * np.arange(1, k + 1) / (k + 1) for i, k in zip(wide, m)]
+    )
+    r_edge = rays.r_lo + edge.idx * rays.step
+    r1, r2 = r_edge[wide], r_edge[nxt[wide]]
+    lo = np.repeat(np.maximum(np.minimum(r1, r2) - gap[wide] - 4.0, 0.0), m)
+    hi = np.repeat(np.maximum(r1, r2) + gap[wide] + 4.0, m)
+    step = rays.step
+    n_samples = int(math.ceil((hi - lo).max() / step)) + 1
+    ux, uy = np.cos(theta), np.sin(theta)
+    ratio, inside = _ray_ratio(frame, background, rays.cx, rays.cy, ux, uy, lo, n_samples, step)
+    ratio /= rays.gain
+    ratio[~inside] = 1.0
+    idx, found = _outer_crossing(ratio, edge.level)
+    r = lo + idx * step
+    ex, ey = rays.cx + ux * r, rays.cy + uy * r
+    height, width = frame.shape
+    margin = 2.0 / step
+    rows = np.arange(len(theta))
+    conf = inside[rows, _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n_samples - 1)]
+    in_frame = (ex >= _BORDER_PX) & (ex <= width - 1 - _BORDER_PX)
+    in_frame &= (ey >= _BORDER_PX) & (ey <= height - 1 - _BORDER_PX)
+    exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
+    eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
+    usable = found & conf & in_frame & ~background.needle_mask[eyi, exi]
+    usable &= (idx >= margin) & (idx <= n_samples - 1 - margin)
+    return ExtraRays(theta, ex, ey, usable)
+
+
 def edge_width_noise(
     rays: RaySamples, edge: EdgeCrossings, select: np.ndarray
 ) -> tuple[float, float]:
@@ -898,6 +1011,17 @@ def _smooth_polar(phi, rad, fit, grid, n_keep):
     return spec, np.fft.irfft(spec, len(grid))
 
 
+def _run_lengths(values: np.ndarray) -> np.ndarray:
+    """Length of the cyclic run of equal values each element belongs to."""
+    n = len(values)
+    change = np.nonzero(values != np.roll(values, 1))[0]
+    if not len(change):
+        return np.full(n, n)
+    rolled = np.roll(values, -change[0])
+    ids = np.cumsum(np.r_[True, rolled[1:] != rolled[:-1]]) - 1
+    return np.roll(np.bincount(ids)[ids], change[0])
+
+
 def outline_area_perimeter(
     fit: EllipseFit,
     theta_rays: np.ndarray,
@@ -905,44 +1029,86 @@ def outline_area_perimeter(
     ey: np.ndarray,
     usable: np.ndarray,
     n_harmonics: int,
+    *,
+    n_grid: int | None = None,
+    noise_px: float = math.nan,
 ) -> tuple[float, float, float, PolarOutline, np.ndarray]:
-    """Step 8: A (px^2), P (px), jitter (px), the smoothed polar outline, outline points.
+    """Step 8: A (px^2), P (px), jitter (px), the polar outline, outline points.
 
-    The usable points are re-expressed about the ellipse centre on a uniform grid (the
-    rays were cast from a slightly different origin) as residuals to the ellipse,
-    interpolated periodically over gaps (needle, rejected rays) and added back; r(theta)
-    keeps its first ``min(n_harmonics, n / 4)`` harmonics. Points farther than
-    ``max(4 jitter, 0.25 px)`` from that curve (a speck, a spurious crossing) are dropped
-    and the curve is rebuilt once: the ellipse plays no part in which points make the
-    outline, so lobes and pointed tips are kept. The jitter is the robust RMS of the
-    points about the smooth curve. Returns also the mask of the points kept.
+    The usable points (ray angles ``theta_rays``, cast from about the ellipse centre) are
+    re-expressed about the ellipse centre as residuals to the ellipse, interpolated
+    periodically over gaps (needle, rejected rays) on a grid of ``n_grid`` angles and
+    added back; that r(theta) keeps its first ``min(n_harmonics, n_grid / 4)`` harmonics
+    (the series). The jitter is the robust RMS of the points about it.
+
+    Points farther than ``max(4 jitter, 0.25 px)`` from the series are of two kinds. A
+    run of at least 3 neighbours on the same side is a feature the series cannot carry
+    (a pointed tip, a cusp between lobes); an isolated one is an outlier (a speck, a
+    spurious crossing) and is dropped. The series is refitted without both. With no
+    feature, A and P are those of the series. With one, the outline is the curve through
+    the points themselves (ellipse + linearly interpolated residual, so the tips stay
+    sharp and gaps follow the ellipse), its jitter is the robust spread of the radial
+    second differences of neighbouring points, and its perimeter is corrected for the
+    edge noise: each segment between neighbouring points is lengthened on average by
+    ``noise^2 / length`` (``noise = min(noise_px, jitter)``). Returns also the mask of
+    the points kept.
     """
-    n = len(theta_rays)
+    n = int(n_grid or len(theta_rays))
     cx, cy = fit.cx_px, fit.cy_px
     index = np.nonzero(usable)[0]
+    index = index[np.argsort(np.asarray(theta_rays)[index] % (2 * math.pi), kind="stable")]
     phi = np.arctan2(ey[index] - cy, ex[index] - cx) % (2 * math.pi)
     rad = np.hypot(ex[index] - cx, ey[index] - cy)
     grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
-    order = np.argsort(phi)
-    phi, rad, index = phi[order], rad[order], index[order]
     n_keep = min(n_harmonics, n // 4)
     keep = np.ones(len(phi), dtype=bool)
-    for _ in range(2):
-        spec, r_s = _smooth_polar(phi[keep], rad[keep], fit, grid, n_keep)
+    feature = np.zeros(len(phi), dtype=bool)
+    for _ in range(3):
+        fitted = keep & ~feature
+        spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
         dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
-        jitter = MAD_TO_SD * _median(np.abs(dev[keep] - _median(dev[keep])))
-        new_keep = np.abs(dev - _median(dev[keep])) <= max(4.0 * jitter, 0.25)
-        if new_keep.sum() < 6 or (new_keep == keep).all():
+        centre = _median(dev[fitted])
+        jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
+        side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
+        long_run = (_run_lengths(side) >= 3) & (side != 0)
+        new_feature, new_keep = long_run, (side == 0) | long_run
+        if new_keep.sum() - new_feature.sum() < 6:
             break
-        keep = new_keep
-    k = np.arange(len(spec))
-    dr = np.fft.irfft(1j * k * spec, n)
-    dtheta = 2 * math.pi / n
-    area = 0.5 * float(np.sum(r_s**2)) * dtheta
-    perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
+        if (new_keep == keep).all() and (new_feature == feature).all():
+            break
+        keep, feature = new_keep, new_feature
     kept = np.zeros(len(usable), dtype=bool)
     kept[index[keep]] = True
-    return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept
+    if not feature.any():
+        k = np.arange(len(spec))
+        dr = np.fft.irfft(1j * k * spec, n)
+        dtheta = 2 * math.pi / n
+        area = 0.5 * float(np.sum(r_s**2)) * dtheta
+        perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
+        return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept
+    o = np.argsort(phi[keep])
+    p_k, r_k = phi[keep][o], rad[keep][o]
+    # The series does not describe this outline: its jitter is measured about the
+    # neighbours instead (radius minus the chord of its two neighbours in angle, in the
+    # order the outline below follows; variance ~1.5 noise^2).
+    p_prev, p_next = np.roll(p_k, 1), np.roll(p_k, -1)
+    span = (p_next - p_prev) % (2 * math.pi)
+    w = ((p_k - p_prev) % (2 * math.pi)) / np.where(span > 0, span, 1.0)
+    d2 = r_k - ((1.0 - w) * np.roll(r_k, 1) + w * np.roll(r_k, -1))
+    jitter = MAD_TO_SD * _median(np.abs(d2 - _median(d2))) / math.sqrt(1.5)
+    resid = r_k - fit.polar_radius(p_k)
+    ang = np.sort(np.concatenate([grid, p_k]))
+    r_all = fit.polar_radius(ang) + np.interp(ang, p_k, resid, period=2 * math.pi)
+    x, y = r_all * np.cos(ang), r_all * np.sin(ang)
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    perim = float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
+    noise = min(v for v in (noise_px, jitter, math.inf) if math.isfinite(v))
+    if math.isfinite(noise) and noise > 0:
+        xk, yk = r_k * np.cos(p_k), r_k * np.sin(p_k)
+        seg = np.hypot(np.roll(xk, -1) - xk, np.roll(yk, -1) - yk)
+        perim -= noise**2 * float(np.sum(1.0 / np.maximum(seg, 4.0 * noise)))
+    r_grid = fit.polar_radius(grid) + np.interp(grid, p_k, resid, period=2 * math.pi)
+    return area, perim, jitter, PolarOutline(cx, cy, r_grid, float(r_all.max())), kept
 
 
 def judge_outline(
@@ -1241,7 +1407,8 @@ def measure_frame(
     if rays is None:
         return _no_measure("rays leave the frame", "unsure", 0, path)
     edge, why = find_edge(rays, needle, level=level, n_level_passes=n_level_passes,
-                          min_rim_contrast=opts.min_rim_contrast)  # fmt: skip
+                          min_rim_contrast=opts.min_rim_contrast,
+                          rim_noise_k=opts.rim_noise_k)  # fmt: skip
     if edge is None:
         return _no_measure(why, "no_bubble", rays.n_rays, path)
     rc = classify_rays(rays, edge, needle)
@@ -1257,9 +1424,18 @@ def measure_frame(
     width_px, noise_px = edge_width_noise(rays, edge, used)
     clipped = bool(rc.clipped.any())
     visible = 1.0 - float(rc.clipped.mean())
-    area, perim, jitter, outline, on_outline = outline_area_perimeter(
-        fit, rays.theta, rc.ex, rc.ey, rc.usable, opts.n_harmonics
-    )
+    extra = refine_gaps(frame, background, rays, edge, rc)
+    if extra is None:
+        theta_all, ex_all, ey_all, usable_all = rays.theta, rc.ex, rc.ey, rc.usable
+    else:
+        theta_all = np.concatenate([rays.theta, extra.theta])
+        ex_all, ey_all = np.concatenate([rc.ex, extra.ex]), np.concatenate([rc.ey, extra.ey])
+        usable_all = np.concatenate([rc.usable, extra.usable])
+    area, perim, jitter, outline, on_all = outline_area_perimeter(
+        fit, theta_all, ex_all, ey_all, usable_all, opts.n_harmonics, n_grid=n_rays,
+        noise_px=noise_px,
+    )  # fmt: skip
+    on_outline = on_all[:n_rays]
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
     expected = ~(rc.clipped | rc.on_needle)
     coverage = float(on_outline[expected].mean()) if expected.any() else 0.0
@@ -1458,6 +1634,7 @@ class _MovieTracker:
                 self._acc[::step, ::step] / np.float32(self._n_acc),
                 self.opts.onset_contrast,
                 min_light_fraction=self.opts.min_light_fraction,
+                onset_noise_k=self.opts.onset_noise_k,
             )
             is None
         ):
@@ -1488,7 +1665,8 @@ class _MovieTracker:
         blob = None
         if m is None or not m.ok:
             blob = _blob(frame, self.model.small, opts.onset_contrast,
-                         min_light_fraction=opts.min_light_fraction)  # fmt: skip
+                         min_light_fraction=opts.min_light_fraction,
+                         onset_noise_k=opts.onset_noise_k)  # fmt: skip
             # Robust path from the tracked centre first (a bubble larger than the frame
             # leaves the blob detector only a part of it), then from the blob.
             starts = [] if prior is None else [((prior.cx_px, prior.cy_px), prior.a_px)]
@@ -1550,6 +1728,14 @@ class _MovieTracker:
                 m = replace(m, ok=False, quality="unsure", measures="none",
                             reason=f"area {m.area_px2:.0f} px2 < {self.opts.collapse_area_fraction}"
                             f" x recent {area_ref:.0f}")  # fmt: skip
+        if m is not None and m.ok and self._size_px > 0:
+            size = math.sqrt(m.area_px2 / math.pi)
+            limit = 2.0 * self._size_px + 3.0 * self._growth_px + 5.0
+            if size > limit:
+                # No bubble doubles its radius between frames beyond its growth: this is
+                # not the tracked bubble (e.g. noise fitted after the collapse).
+                m = replace(m, ok=False, quality="unsure", measures="none", outline_lost=True,
+                            reason=f"size jump {size:.0f} px > {limit:.0f} px")  # fmt: skip
         row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
         if not row["detected"] and blob is not None and self._candidate is not None:
             # A tracked bubble still visible as a dark blob but without a measurable
