@@ -51,8 +51,11 @@ segment:
   n_background: 10
   # Consecutive frames that confirm an onset or a collapse (frames).
   n_confirm: 3
-  # Darkening that the onset detector counts as bubble (fraction of the background).
-  onset_contrast: 0.15
+  # Onset detector: a region darker than max(onset_contrast, onset_noise_k x the noise of
+  # the frame's smoothed ratio image, measured in that frame) is a bubble (fraction of the
+  # background; dimensionless multiple of the noise).
+  onset_contrast: 0.02
+  onset_noise_k: 6.0
   # Needle: darker than (1 - this) x the flat illumination (fraction).
   needle_contrast: 0.25
   # Dilation of the needle mask (px).
@@ -68,8 +71,10 @@ segment:
   sample_step_px: 1.0
   # Fourier harmonics of the outline r(theta) kept for A and P (at most rays / 4).
   n_harmonics: 24
-  # No lens below this rim contrast, 1 - rim/background (fraction).
-  min_rim_contrast: 0.12
+  # No lens below a rim contrast (1 - rim/background, fraction) of max(min_rim_contrast,
+  # rim_noise_k x the per-sample noise measured on the rays of that frame).
+  min_rim_contrast: 0.02
+  rim_noise_k: 4.0
   # Outline reliable only if the edge is found on this fraction of the rays that can see it.
   min_coverage: 0.5
   # Edge blurred (motion) above a 25-75 % width of min(px, fraction x semi-minor axis).

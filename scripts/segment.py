@@ -40,7 +40,7 @@ if result is not None:
         meta.update(status="flagged", reason=f"movie {movie}: {result.reason}")
     for qc in result.qc:
         drawn = draw_qc(qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px,
-                        points_xy=qc.points_xy)  # fmt: skip
+                        points_xy=qc.points_xy, offset_xy=qc.offset_xy)  # fmt: skip
         write_png(qc_dir / f"frame_{qc.frame_index:05d}.png", drawn[:, :, ::-1])
 frames = result.frames if result is not None else pd.DataFrame(columns=list(FRAME_COLUMNS))
 write_csv(snakemake.output.frames, frames)

@@ -6,6 +6,8 @@ crack-like remnants after the collapse are not reported (goal 2).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -74,3 +76,69 @@ def test_heavily_clipped_circle_is_measured_with_its_uncertainty():
         assert m.ok and m.quality == "clipped" and m.measures in ("circle", "ellipse")
         assert m.r_eff_px == pytest.approx(radius, rel=0.01)
         assert 0 < m.r_eff_sd_px < 0.01 * radius
+
+
+def _penny_frames(rim_level: float, n: int = 3):
+    """A pre-roll background and ``n`` frames of one penny crack seen edge-on (AR 4,
+    sharp tips, one tip near the needle side), rendered with sensor noise."""
+    from cavrheo.synth.scene import EllipseState, SceneStyle, penny_outline, render_frame
+
+    style = SceneStyle(needle_width_px=19.4, rim_level=rim_level)
+    tip = (320.0, 170.0)
+    rng = np.random.default_rng(5)
+    pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+           for _ in range(8)]  # fmt: skip
+    model = segment.build_background(np.mean(pre, axis=0), n_frames=8)
+    e = EllipseState(321.4, 171.2, 150.0, 37.5, 27.0, shape=penny_outline(1.0))
+    frames = [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+              for _ in range(n)]  # fmt: skip
+    return model, frames, e
+
+
+def test_penny_crack_with_sharp_tips_keeps_its_r_eff():
+    """Edge-on penny crack, AR 4, tip half-angle 27 deg: the polar series alone rounded the
+    tips (R_eff +9.8 %); the rays cast into the wide gaps and the curve through the points
+    follow them (the tips are still blunted by the PSF, within 1 %)."""
+    from cavrheo.synth.scene import outline_area_perimeter
+
+    model, frames, e = _penny_frames(rim_level=0.32)
+    area, perim = outline_area_perimeter(e.a_px, e.b_px, e.shape)
+    r_true = 2 * area / perim
+    for frame in frames:
+        blob = segment.detect_blob(frame, model)
+        m = segment.measure_frame(frame, model, centre_xy_px=(blob.cx_px, blob.cy_px),
+                                  radius_px=blob.radius_px)  # fmt: skip
+        assert m.ok and m.measures in ("outline", "outline+ellipse")
+        assert m.r_eff_px == pytest.approx(r_true, rel=0.01)
+        assert m.area_px2 == pytest.approx(area, rel=0.01)
+        assert m.perimeter_px == pytest.approx(perim, rel=0.015)
+
+
+@pytest.mark.parametrize("rim_level", [0.9, 0.93])
+def test_low_rim_contrast_is_detected_from_the_frame_noise(rim_level):
+    """Rim contrast 0.10 and 0.07 (the old fixed thresholds 0.15 / 0.12 saw nothing): the
+    thresholds are multiples of the noise measured in the frame, and the outline is exact."""
+    from cavrheo.synth.scene import EllipseState, SceneStyle, ellipse_area_perimeter, render_frame
+
+    style = SceneStyle(needle_width_px=19.4, rim_level=rim_level)
+    tip = (320.0, 170.0)
+    rng = np.random.default_rng(8)
+    pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+           for _ in range(8)]  # fmt: skip
+    model = segment.build_background(np.mean(pre, axis=0), n_frames=8)
+    e = EllipseState(322.3, 171.8, 62.0, 50.0, 35.0)
+    area, perim = ellipse_area_perimeter(e.a_px, e.b_px)
+    r_true = 2 * area / perim
+    for _ in range(3):
+        frame = render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+        blob = segment.detect_blob(frame, model)
+        assert blob is not None and abs(blob.cx_px - e.cx_px) < 10
+        m = segment.measure_frame(frame, model, centre_xy_px=(blob.cx_px, blob.cy_px),
+                                  radius_px=blob.radius_px)  # fmt: skip
+        assert m.ok, m.reason
+        assert m.r_eff_px == pytest.approx(r_true, rel=0.005)
+    # Pure noise (no bubble) stays empty at these thresholds.
+    empty = render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+    assert segment.detect_blob(empty, model) is None
+    m = segment.measure_frame(empty, model, centre_xy_px=(e.cx_px, e.cy_px), radius_px=60.0)
+    assert not m.ok

@@ -107,6 +107,16 @@ def test_roi_gives_the_same_measures_in_full_frame_coordinates():
     assert rel.max() < 1e-3
     dx = (roi.frames.centroid_x_mm[both] - full.frames.centroid_x_mm[both]).abs()
     assert dx.max() < 1e-3
+    # The QC drawing of a cropped frame puts the ellipse where the bubble is in the crop.
+    qc = roi.qc[-1]
+    assert qc.offset_xy == (60, 10) and qc.image.shape == (345, 560)
+    rgb = segment.draw_qc(np.zeros_like(qc.image), qc.row, um_per_px=truth.um_per_px,
+                          offset_xy=qc.offset_xy)  # fmt: skip
+    ys, xs = np.nonzero((rgb[..., 1] > 100) & (rgb[..., 0] < 100) & (rgb[..., 2] < 100))
+    px_per_mm = 1000 / truth.um_per_px
+    assert len(xs) > 50
+    assert np.mean(xs) == pytest.approx(qc.row["centroid_x_mm"] * px_per_mm - 60, abs=1.5)
+    assert np.mean(ys) == pytest.approx(qc.row["centroid_y_mm"] * px_per_mm - 10, abs=1.5)
     with pytest.raises(ValueError, match="onset_frame"):
         segment.segment_movie([], fps=240.0, um_per_px=36.0, onset_frame=0)
     bad = segment.segment_movie(synth.iter_sample_frames(truth), fps=truth.fps,

@@ -106,6 +106,7 @@ from scipy.special import ellipe
 
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.robust import MAD_TO_SD
+from cavrheo.units import m_to_mm, um_to_m
 from cavrheo.video import MovieError
 
 EXTRA_COLUMNS = (
@@ -914,35 +915,50 @@ def refine_gaps(
     Rays cast at equal angles sample a pointed tip (a penny-shaped crack seen edge-on)
     sparsely: next to a tip the outline runs nearly along the rays, so two neighbouring
     edge points can lie many ray spacings apart and the tip falls between them. Each gap
-    between two usable neighbours longer than 2.5 x the median spacing gets
-    ``ceil(gap / spacing) - 1`` rays (at most 15, ``max_extra`` in all) at intermediate
+    between two usable rays (across at most 3 rejected ones) longer than 2.5 x the
+    median spacing (per ray spanned), or where the outline turns by more than 60 deg
+    across the gap (a tip between two close points), gets ``ceil(gap / spacing) - 1``
+    rays (at least 6 at a sharp turn, at most 15, ``max_extra`` in all) at intermediate
     angles, searched within the gap length of the two radii, at the frame's half level
     and gain. Returns None when no gap is that wide (the usual case: no cost).
     """
     n = rays.n_rays
-    use = rc.usable
-    if use.sum() < 8:
+    ray = np.nonzero(rc.usable)[0]
+    if len(ray) < 8:
         return None
-    nxt = np.roll(np.arange(n), -1)
-    pair = use & use[nxt]
-    gap = np.hypot(rc.ex[nxt] - rc.ex, rc.ey[nxt] - rc.ey)
-    spacing = _median(gap[pair]) if pair.sum() >= 8 else math.nan
+    nxt = np.roll(ray, -1)  # the next usable ray
+    skipped = (nxt - ray) % n  # 1 for neighbours; more across rejected rays
+    gap = np.hypot(rc.ex[nxt] - rc.ex[ray], rc.ey[nxt] - rc.ey[ray])
+    spacing = _median(gap[skipped == 1]) if (skipped == 1).sum() >= 8 else math.nan
     if not spacing > 0:
         return None
-    wide = np.nonzero(pair & (gap > 2.5 * spacing) & (gap > 3.0))[0]
+    # Gaps across at most 3 rejected rays (a needle or clipped stretch is a gap the
+    # outline measure bridges with the ellipse; rays there would be rejected again).
+    # A pointed tip between two points on either side of it leaves a short chord but a
+    # sharp turn: the outline turns by more than 60 deg from the segment before the gap
+    # to the segment after it.
+    prv, nn = np.roll(ray, 1), np.roll(nxt, -1)
+    d0x, d0y = rc.ex[ray] - rc.ex[prv], rc.ey[ray] - rc.ey[prv]
+    d1x, d1y = rc.ex[nn] - rc.ex[nxt], rc.ey[nn] - rc.ey[nxt]
+    cos_turn = (d0x * d1x + d0y * d1y) / np.maximum(np.hypot(d0x, d0y) * np.hypot(d1x, d1y), 1e-9)
+    sharp = cos_turn < 0.5
+    wide = np.nonzero(
+        (skipped <= 4) & (gap > 1.0) & (((gap > 2.5 * spacing * skipped) & (gap > 3.0)) | sharp)
+    )[0]
     if not len(wide):
         return None
-    m = np.minimum(np.ceil(gap[wide] / spacing).astype(int) - 1, 15)
+    m = np.minimum(np.maximum(np.ceil(gap[wide] / spacing).astype(int) - 1, 6 * sharp[wide]), 15)
     keep = np.cumsum(m) <= max_extra
     wide, m = wide[keep], m[keep]
     if not len(wide):
         return None
     dtheta = 2 * math.pi / n
     theta = np.concatenate(
-        [rays.theta[i] + dtheta * np.arange(1, k + 1) / (k + 1) for i, k in zip(wide, m)]
-    )
+        [rays.theta[ray[i]] + dtheta * skipped[i] * np.arange(1, k + 1) / (k + 1)
+         for i, k in zip(wide, m)]
+    )  # fmt: skip
     r_edge = rays.r_lo + edge.idx * rays.step
-    r1, r2 = r_edge[wide], r_edge[nxt[wide]]
+    r1, r2 = r_edge[ray[wide]], r_edge[nxt[wide]]
     lo = np.repeat(np.maximum(np.minimum(r1, r2) - gap[wide] - 4.0, 0.0), m)
     hi = np.repeat(np.maximum(r1, r2) + gap[wide] + 4.0, m)
     step = rays.step
@@ -1489,6 +1505,9 @@ class QCFrame:
         Needle pixels left out of the fit.
     points_xy : (N, 2) float or None
         Sub-pixel edge points found on the frame, px (in ``image`` coordinates).
+    offset_xy : (int, int)
+        Full-frame position of ``image``'s top-left pixel (the ``roi_px`` origin): the
+        row's millimetres are full-frame, ``image`` coordinates are these px less.
     """
 
     frame_index: int
@@ -1496,6 +1515,7 @@ class QCFrame:
     row: dict
     needle_mask: np.ndarray | None
     points_xy: np.ndarray | None = None
+    offset_xy: tuple[int, int] = (0, 0)
 
 
 @dataclass(frozen=True)
@@ -1579,7 +1599,7 @@ class _MovieTracker:
         self.model: BackgroundModel | None = None
         self.onset: int | None = None
         self.collapse: int | None = None
-        self.qc = _QCKeeper(opts.n_qc_frames)
+        self.qc = _QCKeeper(opts.n_qc_frames, offset_xy)
         self._acc: np.ndarray | None = None
         self._n_acc = 0
         self._prior: EllipseFit | PolarOutline | None = None
@@ -1901,7 +1921,7 @@ def segment_movie(
     if end_frame is not None and onset_frame is not None and end_frame <= onset_frame:
         raise ValueError(f"end_frame {end_frame} must be after onset_frame {onset_frame}")
     roi = None
-    tracker = _MovieTracker(opts, fps=fps, mm_per_px=um_per_px / 1000.0,
+    tracker = _MovieTracker(opts, fps=fps, mm_per_px=m_to_mm(um_to_m(um_per_px)),
                             offset_xy=(0, 0) if roi_px is None else (int(roi_px[0]), int(roi_px[1])),
                             onset_frame=onset_frame, end_frame=end_frame,
                             robust_only=robust_only)  # fmt: skip
@@ -1973,8 +1993,9 @@ class _QCKeeper:
     Holds references (no copies); at most ``n_max + 1`` frames at any time.
     """
 
-    def __init__(self, n_max: int) -> None:
+    def __init__(self, n_max: int, offset_xy: tuple[int, int] = (0, 0)) -> None:
         self.n_max = n_max
+        self.offset_xy = (int(offset_xy[0]), int(offset_xy[1]))
         self.fixed: dict[int, QCFrame] = {}
         self.latest: QCFrame | None = None
 
@@ -1984,7 +2005,7 @@ class _QCKeeper:
     def offer(self, index, start, frame, row, m, model) -> None:
         if self.n_max == 0:
             return
-        entry = QCFrame(index, frame, dict(row), model.needle_mask, m.points_xy)
+        entry = QCFrame(index, frame, dict(row), model.needle_mask, m.points_xy, self.offset_xy)
         age = index - start
         if age == 0 or (age & (age - 1)) == 0:
             self.fixed[index] = entry
@@ -2013,6 +2034,7 @@ def draw_qc(
     needle_mask: np.ndarray | None = None,
     um_per_px: float,
     points_xy: np.ndarray | None = None,
+    offset_xy: tuple[float, float] = (0, 0),
 ) -> np.ndarray:
     """Draw the fitted ellipse (and the excluded needle) on a frame.
 
@@ -2026,7 +2048,11 @@ def draw_qc(
     um_per_px : float
         Image scale, micrometres per pixel.
     points_xy : (N, 2) array, optional
-        Edge points, drawn as yellow dots.
+        Edge points in ``image`` coordinates, drawn as yellow dots.
+    offset_xy : (x, y), optional
+        Full-frame px of ``image``'s top-left pixel (:attr:`QCFrame.offset_xy`, the
+        ``roi_px`` origin of a cropped frame); the row's full-frame centroid is shifted
+        by it.
 
     Returns
     -------
@@ -2043,10 +2069,11 @@ def draw_qc(
         red[..., 0] = 255
         sel = needle_mask.astype(bool)
         rgb[sel] = (0.6 * rgb[sel] + 0.4 * red[sel]).astype(np.uint8)
-    px_per_mm = 1000.0 / um_per_px
+    px_per_mm = 1.0 / m_to_mm(um_to_m(um_per_px))
     major = row.get("major_mm", math.nan)
     if row.get("detected", 0) and np.isfinite(major):
-        centre = (row["centroid_x_mm"] * px_per_mm, row["centroid_y_mm"] * px_per_mm)
+        centre = (row["centroid_x_mm"] * px_per_mm - offset_xy[0],
+                  row["centroid_y_mm"] * px_per_mm - offset_xy[1])  # fmt: skip
         axes = (major * px_per_mm / 2, row["minor_mm"] * px_per_mm / 2)
         shift = 4  # cv2 draws with fixed-point sub-pixel coordinates (2^-4 px)
         colour = (255, 160, 0) if row.get("clipped", 0) else (0, 220, 0)

@@ -59,7 +59,8 @@ properties:
       n_qc_frames: {type: integer, minimum: 0, maximum: 20, default: 4}
       n_background: {type: integer, minimum: 1, default: 10}
       n_confirm: {type: integer, minimum: 1, default: 3}
-      onset_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.15}
+      onset_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.02}
+      onset_noise_k: {$ref: "#/definitions/positive", default: 6.0}
       needle_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.25}
       needle_margin_px: {type: number, minimum: 0, default: 2.0}
       min_light_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.25}
@@ -68,7 +69,8 @@ properties:
       max_rays: {type: integer, minimum: 8, default: 128}
       sample_step_px: {type: number, exclusiveMinimum: 0, maximum: 4, default: 1.0}
       n_harmonics: {type: integer, minimum: 2, default: 24}
-      min_rim_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.12}
+      min_rim_contrast: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.02}
+      rim_noise_k: {$ref: "#/definitions/positive", default: 4.0}
       min_coverage: {type: number, minimum: 0, maximum: 1, default: 0.5}
       max_edge_width_px: {$ref: "#/definitions/positive", default: 4.0}
       max_edge_width_fraction: {$ref: "#/definitions/positive", default: 0.10}
