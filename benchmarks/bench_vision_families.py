@@ -337,6 +337,69 @@ def score_laser(seed: int):
     return out
 
 
+CONTRASTS = [0.3, 0.2, 0.15, 0.1, 0.07, 0.05, 0.04, 0.03, 0.02]  # rim contrast 1 - level
+
+
+def _pixel_noise(path) -> float:
+    """Robust per-pixel noise of the ratio frame / background, from two pre-roll frames."""
+    it = video.iter_frames(path)
+    f0, f1 = (next(it).astype(np.float32) for _ in range(2))
+    it.close()
+    d = (f1 - f0) / np.maximum(0.5 * (f0 + f1), 1.0)
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2))
+
+
+def contrast_sweep(reps: int) -> pd.DataFrame:
+    """Recall and R_eff error against the rim contrast, with the SNR it means (contrast /
+    per-pixel noise measured on the clip), 640x360, 0.5 % roughness."""
+    rows = []
+    for c in CONTRASTS:
+        fam = Family(f"contrast_{c:g}", rim_level=round(1 - c, 4), rough_rms=0.005)
+        for seed in range(reps):
+            path, truth = make_clip(fam, seed, 360, 640)
+            row, _ = score(fam, "640x360", seed, path, truth, um=23040 / 640)
+            row.update(contrast=c, pixel_noise=_pixel_noise(path))
+            row["snr"] = c / row["pixel_noise"]
+            rows.append(row)
+            print({k: row[k] for k in ("family", "seed", "recall", "r_eff_median_pct",
+                                       "r_eff_p95_pct", "snr", "post_fp_detected")}, flush=True)
+    table = pd.DataFrame(rows)
+    OUT.mkdir(parents=True, exist_ok=True)
+    table.to_csv(OUT / "vision_contrast.csv", index=False)
+    agg = table.groupby("contrast", sort=False).agg(
+        recall=("recall", "mean"), med=("r_eff_median_pct", "median"),
+        p95=("r_eff_p95_pct", "max"), snr=("snr", "median"), fp=("post_fp_detected", "mean"),
+    ).reset_index()  # fmt: skip
+    bad = agg[(agg.recall < 0.98) | ~(agg.med <= 0.3) | ~(agg.p95 <= 1.5) | (agg.fp > 0.02)]
+    brk = bad.contrast.max() if len(bad) else math.nan
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(agg.contrast, agg.recall, "o-", label="recall of growth frames")
+    ax.plot(agg.contrast, np.minimum(agg.p95, 5) / 5, "s--", label="R_eff p95 |error| / 5 %")
+    ax.axhline(0.98, color="r", ls=":", lw=1)
+    if math.isfinite(brk):
+        ax.axvline(brk, color="k", ls="--", lw=1)
+        snr = float(agg.loc[agg.contrast == brk, "snr"].iloc[0])
+        ax.annotate(f"break: contrast {brk:g}\n(SNR {snr:.1f} per pixel)", (brk, 0.5),
+                    xytext=(5, 0), textcoords="offset points", fontsize=8)  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_xlabel("rim contrast (1 - rim transmission); SNR = contrast / pixel noise")
+    ax.set_ylim(-0.02, 1.05)
+    noise = float(np.median(table.pixel_noise))
+    top = ax.secondary_xaxis("top", functions=(lambda c: c / noise, lambda q: q * noise))
+    top.set_xlabel("SNR per pixel")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(OUT / "vision_contrast.png", dpi=110, metadata={"Software": None})
+    print(agg.to_string(index=False))
+    print(f"break (largest contrast failing a target): {brk}")
+    return table
+
+
 def _chart(summary: pd.DataFrame, laser: pd.DataFrame, suffix: str = "") -> None:
     import matplotlib
 
@@ -395,7 +458,12 @@ def main() -> None:
     parser.add_argument("--laser", type=int, default=3, help="laser-style clips")
     parser.add_argument("--codec", default="libx264", choices=["libx264", "libx265"])
     parser.add_argument("--families", default="", help="comma-separated subset")
+    parser.add_argument("--contrast-sweep", type=int, default=0, metavar="REPS",
+                        help="only the rim-contrast sweep, REPS clips per contrast")  # fmt: skip
     args = parser.parse_args()
+    if args.contrast_sweep:
+        contrast_sweep(args.contrast_sweep)
+        return
     rows, frames = [], []
     sizes = [("640x360", 360, 640, args.reps)]
     if not args.no_1080:

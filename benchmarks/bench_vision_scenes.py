@@ -115,7 +115,7 @@ FAMILIES: dict[str, list[float]] = {
     "occlusion_pct": [0.0, 5.0, 10.0, 20.0, 30.0],  # % of the peak outline behind a disc
     "rebound_pct": [0.0, 20.0, 40.0, 60.0, 80.0],  # rebound peak R_eff, % of the peak
     "flash_gain": [1.0, 1.1, 1.2, 1.4, 1.8],  # every 7th frame that much brighter
-    "rim_level": [0.32, 0.5, 0.7, 0.8, 0.9],  # rim transmission (contrast = 1 - level)
+    "rim_level": [0.32, 0.5, 0.7, 0.8, 0.9, 0.93, 0.95],  # rim transmission (contrast 1 - level)
     "speckle_pct": [0.0, 2.0, 5.0, 10.0, 20.0],  # static speckle, relative sd
     "dust": [0.0, 30.0, 100.0, 300.0, 1000.0],  # small static dark discs in the frame
     "diameter_over_height": [0.5, 0.9, 1.5, 2.5, 4.0],  # 512x128 strip, no needle

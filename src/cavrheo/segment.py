@@ -941,7 +941,9 @@ def refine_gaps(
     d0x, d0y = rc.ex[ray] - rc.ex[prv], rc.ey[ray] - rc.ey[prv]
     d1x, d1y = rc.ex[nn] - rc.ex[nxt], rc.ey[nn] - rc.ey[nxt]
     cos_turn = (d0x * d1x + d0y * d1y) / np.maximum(np.hypot(d0x, d0y) * np.hypot(d1x, d1y), 1e-9)
-    sharp = cos_turn < 0.5
+    seg0, seg1 = np.hypot(d0x, d0y), np.hypot(d1x, d1y)
+    # ... on segments long enough that the edge noise cannot turn them (>= 2 px).
+    sharp = (cos_turn < 0.5) & (seg0 >= 2.0) & (seg1 >= 2.0) & (gap >= 2.0)
     wide = np.nonzero(
         (skipped <= 4) & (gap > 1.0) & (((gap > 2.5 * spacing * skipped) & (gap > 3.0)) | sharp)
     )[0]
@@ -1059,7 +1061,8 @@ def outline_area_perimeter(
 
     Points farther than ``max(4 jitter, 0.25 px)`` from the series are of two kinds. A
     run of at least 3 neighbours on the same side is a feature the series cannot carry
-    (a pointed tip, a cusp between lobes); an isolated one is an outlier (a speck, a
+    (a pointed tip, a cusp between lobes) when one of its points lies beyond 8 x the
+    noise; an isolated one is an outlier (a speck, a
     spurious crossing) and is dropped. The series is refitted without both. With no
     feature, A and P are those of the series. With one, the outline is the curve through
     the points themselves (ellipse + linearly interpolated residual, so the tips stay
@@ -1087,6 +1090,17 @@ def outline_area_perimeter(
         jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
         side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
         long_run = (_run_lengths(side) >= 3) & (side != 0)
+        # A feature stands out of the noise: some point of its run lies beyond 8 x the
+        # noise (a tip lies pixels outside the series; a run of noise does not).
+        floor = 8.0 * max(jitter, noise_px if math.isfinite(noise_px) else 0.0)
+        if long_run.any():
+            run_id = np.cumsum(np.r_[True, long_run[1:] != long_run[:-1]])
+            big = np.abs(dev - centre) > floor
+            strong = np.zeros_like(long_run)
+            for r in np.unique(run_id[long_run]):
+                sel = run_id == r
+                strong[sel] = big[sel].any()
+            long_run &= strong
         new_feature, new_keep = long_run, (side == 0) | long_run
         if new_keep.sum() - new_feature.sum() < 6:
             break
@@ -1609,6 +1623,7 @@ class _MovieTracker:
         self._candidate: int | None = None  # first frame of the current detected run
         self._gone: list[int] = []  # current run of gone frames
         self._unsure: list[int] = []  # frames since the last reliable outline
+        self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
 
     # -- pre-roll ---------------------------------------------------------------------
@@ -1788,16 +1803,20 @@ class _MovieTracker:
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
             self._gone, self._unsure = [], []
+            self._lost.clear()
             self.qc.offer(index, self._candidate, frame, row, m, self.model)
             return
         if self.onset is None or self.end_override is not None:
             return
-        if m is not None and not m.outline_lost and m.clipped:
+        gone = self._is_gone(m)
+        if m is not None and not m.outline_lost and m.clipped and not gone:
             # Larger than the frame: there, just not measurable; it may come back into view.
             self._gone = []
             return
         self._unsure.append(index)
-        self._gone = [*self._gone, index] if self._is_gone(m) else []
+        self._gone = [*self._gone, index] if gone else []
+        if m is None or m.outline_lost:
+            self._lost.add(index)
         if len(self._gone) >= self.opts.n_confirm:
             self._set_collapse(self._gone)
         elif len(self._unsure) >= self.opts.max_unsure_run:
@@ -1818,9 +1837,11 @@ class _MovieTracker:
         )
 
     def _set_collapse(self, run: list[int]) -> None:
-        """The collapse is the run's first frame without an outline, else its first frame;
-        nothing is reported from it on."""
-        no_outline = [i for i in run if not np.isfinite(self.rows[i]["fit_residual_px"])]
+        """The collapse is the run's first frame without an outline (none, or a lost one),
+        else its first frame; nothing is reported from it on."""
+        no_outline = [
+            i for i in run if i in self._lost or not np.isfinite(self.rows[i]["fit_residual_px"])
+        ]
         self.collapse = no_outline[0] if no_outline else run[0]
         for i in range(self.collapse, len(self.rows)):
             self.rows[i] = self._row(i, None, "collapsed")
