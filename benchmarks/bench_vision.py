@@ -19,6 +19,7 @@ Writes under results/benchmarks/:
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import time
 import tracemalloc
@@ -90,7 +91,16 @@ def accuracy(sets) -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.DataFrame(rows), pd.concat(frames, ignore_index=True)
 
 
-def speed(clips, reps: int) -> pd.DataFrame:
+def load_baseline(path: str):
+    """Another ``segment.py`` (e.g. ``git show REF:src/cavrheo/segment.py > /tmp/s.py``),
+    imported under its own name, to be timed side by side with this one."""
+    spec = importlib.util.spec_from_file_location("segment_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def speed(clips, reps: int, baseline=None) -> pd.DataFrame:
     rows = []
     for name, sample, kw in clips:
         path, truth = clip(sample, **kw)
@@ -107,6 +117,17 @@ def speed(clips, reps: int) -> pd.DataFrame:
                 video.iter_frames(path, prefetch=PREFETCH), fps=truth.fps, um_per_px=truth.um_per_px
             )
             t_pre = time.perf_counter() - t0
+            extra = {}
+            if baseline is not None:  # the same stage with the other segment.py, interleaved
+                t0, c0 = time.perf_counter(), time.process_time()
+                baseline.segment_movie(video.iter_frames(path), fps=truth.fps,
+                                       um_per_px=truth.um_per_px)  # fmt: skip
+                t_b, c_b = time.perf_counter() - t0, time.process_time() - c0
+                extra = {
+                    "baseline_stage_cpu_ms_per_frame": 1e3 * c_b / n,
+                    "baseline_cpu_ratio": c_decode / c_b,
+                    "baseline_throughput_ratio": t_decode / t_b,
+                }
             rows.append(
                 {
                     "set": name,
@@ -124,6 +145,7 @@ def speed(clips, reps: int) -> pd.DataFrame:
                     "movie_stage_cpu_ms_per_frame": 1e3 * c_full / n,
                     "cpu_ratio": c_decode / c_full,
                     "load_avg_1min": os.getloadavg()[0],
+                    **extra,
                 }
             )
             print(rows[-1], flush=True)
@@ -186,15 +208,20 @@ def main() -> None:
     parser.add_argument("--speed-reps", type=int, default=3, help="repetitions of the timing")
     parser.add_argument("--speed-only", action="store_true", help="skip the accuracy part")
     parser.add_argument("--accuracy-only", action="store_true", help="skip the timing part")
+    parser.add_argument("--baseline", default="", metavar="SEGMENT_PY",
+                        help="also time this segment.py, interleaved (before/after)")  # fmt: skip
     args = parser.parse_args()
+    baseline = load_baseline(args.baseline) if args.baseline else None
     OUT.mkdir(parents=True, exist_ok=True)
     sets = scene_sets(args.demo, args.hard)
     hard = [c for c in sets if c[0].startswith("hard")]
     fast = [next(c for c in hard if "h264" in c[0]), next(c for c in hard if "hevc" in c[0])]
     if args.speed_only:
-        sp = speed(fast, args.speed_reps)
+        sp = speed(fast, args.speed_reps, baseline)
         sp.to_csv(OUT / "vision_speed.csv", index=False)
-        print(sp.groupby("set")[SPEED_COLS].median().to_string())
+        cols = [c for c in [*SPEED_COLS, "baseline_stage_cpu_ms_per_frame", "baseline_cpu_ratio",
+                            "baseline_throughput_ratio"] if c in sp]  # fmt: skip
+        print(sp.groupby("set")[cols].median().T.to_string())
         return
     table, frames = accuracy(sets)
     table.to_csv(OUT / "vision_accuracy.csv", index=False)

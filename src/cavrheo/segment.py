@@ -1484,9 +1484,17 @@ def measure_frame(
             shape, area, perim, sd, measures, visible = arc
     else:
         sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(on_outline.sum())
+        # The stretch bridged by the ellipse (needle, an occluder, rejected rays) may leave
+        # it as far as the rest of the outline does: its share of the uncertainty.
+        bridged = float(np.mean(~on_outline & ~rc.clipped))
+        sd = math.hypot(sd, fit.residual_px * bridged)
     keep = edge.found & ~rc.clipped & ~rc.on_needle
+    points_out, used_out = points[keep], used[keep]
+    if extra is not None and extra.usable.any():  # the tip rays belong to the outline too
+        points_out = np.vstack([points_out, np.column_stack([extra.ex, extra.ey])[extra.usable]])
+        used_out = np.concatenate([used_out, np.zeros(int(extra.usable.sum()), dtype=bool)])
     common = dict(
-        clipped=clipped, ellipse=fit, points_xy=points[keep], used=used[keep], n_rays=n_rays,
+        clipped=clipped, ellipse=fit, points_xy=points_out, used=used_out, n_rays=n_rays,
         valid_fraction=float(rc.usable.mean()), needle_fraction=float(rc.on_needle.mean()),
         level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
