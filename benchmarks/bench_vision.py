@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import sys
 import time
 import tracemalloc
 from itertools import islice
@@ -96,6 +97,7 @@ def load_baseline(path: str):
     imported under its own name, to be timed side by side with this one."""
     spec = importlib.util.spec_from_file_location("segment_baseline", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
     spec.loader.exec_module(module)
     return module
 

@@ -350,12 +350,16 @@ class BackgroundModel:
         ``image`` subsampled by :func:`onset_step` (for the onset detector).
     n_frames : int
         Frames averaged.
+    small_mask : (h, w) bool or None
+        Needle and unlit pixels on ``small`` (left out of the onset detector: the ratio
+        of two dark values is noise).
     """
 
     image: np.ndarray
     needle_mask: np.ndarray
     small: np.ndarray
     n_frames: int
+    small_mask: np.ndarray | None = None
 
 
 def build_background(
@@ -391,12 +395,7 @@ def build_background(
         )
     step = onset_step(image.shape)
     small = np.ascontiguousarray(image[::step, ::step])
-    # The closing fills dark structures narrower than the kernel: the needle, not the
-    # vignetting, which is smooth on that scale. Done subsampled, compared at full size.
-    k = max(5, int(2 * round(min(small.shape) / 12) + 1))
-    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-    flat_small = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel)
-    dark_small = small < (1.0 - needle_contrast) * flat_small
+    flat_small, dark_small = _dark_small(small, needle_contrast)
     mask = np.zeros(image.shape, dtype=np.uint8)
     r = int(math.ceil(needle_margin_px))
     if dark_small.any():
@@ -415,8 +414,26 @@ def build_background(
             mask[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], disk)
     unlit = image < min_light_fraction * float(np.median(small))
     return BackgroundModel(
-        image=image, needle_mask=mask.astype(bool) | unlit, small=small, n_frames=int(n_frames)
-    )
+        image=image, needle_mask=mask.astype(bool) | unlit, small=small, n_frames=int(n_frames),
+        small_mask=_small_mask(small, dark_small),
+    )  # fmt: skip
+
+
+def _dark_small(small: np.ndarray, needle_contrast: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat illumination (grey closing) and needle pixels of a subsampled background.
+
+    The closing fills dark structures narrower than the kernel: the needle, not the
+    vignetting, which is smooth on that scale.
+    """
+    k = max(5, int(2 * round(min(small.shape) / 12) + 1))
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    flat_small = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel)
+    return flat_small, small < (1.0 - needle_contrast) * flat_small
+
+
+def _small_mask(small: np.ndarray, dark_small: np.ndarray) -> np.ndarray:
+    """The needle on the subsampled background, dilated by one sample."""
+    return cv2.dilate(dark_small.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
 
 
 @dataclass(frozen=True)
@@ -458,7 +475,7 @@ def detect_blob(
     Blob or None
     """
     return _blob(frame, background.small, onset_contrast, min_radius_px,
-                 onset_noise_k=onset_noise_k)  # fmt: skip
+                 onset_noise_k=onset_noise_k, exclude=background.small_mask)  # fmt: skip
 
 
 def _blob(
@@ -469,6 +486,7 @@ def _blob(
     min_light_fraction: float = 0.25,
     *,
     onset_noise_k: float = 6.0,
+    exclude: np.ndarray | None = None,
 ) -> Blob | None:
     step = onset_step(frame.shape)
     small = frame[::step, ::step].astype(np.float32)
@@ -478,10 +496,12 @@ def _blob(
         return None
     # Unlit pixels (an opaque occluder, the needle's core) carry only noise in the ratio.
     ratio[small_bg < min_light_fraction * float(np.median(small_bg))] = gain
+    if exclude is not None:  # the needle: the ratio of two dark values flickers
+        ratio[exclude] = gain
     ratio = cv2.blur(ratio, (3, 3))
     # The threshold comes from this frame's noise (robust spread of the smoothed ratio;
     # the bubble is a minority of the pixels), never below onset_contrast.
-    flat = ratio.reshape(-1)
+    flat = ratio[::2, ::2].reshape(-1)
     sigma = MAD_TO_SD * _median(np.abs(flat - _median(flat))) / gain
     threshold = max(onset_contrast, onset_noise_k * sigma)
     mask = (ratio < (1.0 - threshold) * gain).astype(np.uint8)
@@ -928,25 +948,23 @@ def refine_gaps(
         return None
     nxt = np.roll(ray, -1)  # the next usable ray
     skipped = (nxt - ray) % n  # 1 for neighbours; more across rejected rays
-    gap = np.hypot(rc.ex[nxt] - rc.ex[ray], rc.ey[nxt] - rc.ey[ray])
-    spacing = _median(gap[skipped == 1]) if (skipped == 1).sum() >= 8 else math.nan
+    # Segment k joins usable point k to the next one; its length is the gap.
+    px, py = rc.ex[ray], rc.ey[ray]
+    sx, sy = np.roll(px, -1) - px, np.roll(py, -1) - py
+    gap = np.hypot(sx, sy)
+    spacing = _median(gap)
     if not spacing > 0:
         return None
+    # A pointed tip between two points on either side of it leaves a short chord but a
+    # sharp turn: the segment after the gap turns by more than 60 deg from the one
+    # before it, both long enough (>= 2 px) that the edge noise cannot turn them.
+    s0x, s0y, s1x, s1y = np.roll(sx, 1), np.roll(sy, 1), np.roll(sx, -1), np.roll(sy, -1)
+    g0, g1 = np.roll(gap, 1), np.roll(gap, -1)
+    sharp = (s0x * s1x + s0y * s1y < 0.5 * g0 * g1) & (g0 >= 2.0) & (g1 >= 2.0) & (gap >= 2.0)
     # Gaps across at most 3 rejected rays (a needle or clipped stretch is a gap the
     # outline measure bridges with the ellipse; rays there would be rejected again).
-    # A pointed tip between two points on either side of it leaves a short chord but a
-    # sharp turn: the outline turns by more than 60 deg from the segment before the gap
-    # to the segment after it.
-    prv, nn = np.roll(ray, 1), np.roll(nxt, -1)
-    d0x, d0y = rc.ex[ray] - rc.ex[prv], rc.ey[ray] - rc.ey[prv]
-    d1x, d1y = rc.ex[nn] - rc.ex[nxt], rc.ey[nn] - rc.ey[nxt]
-    cos_turn = (d0x * d1x + d0y * d1y) / np.maximum(np.hypot(d0x, d0y) * np.hypot(d1x, d1y), 1e-9)
-    seg0, seg1 = np.hypot(d0x, d0y), np.hypot(d1x, d1y)
-    # ... on segments long enough that the edge noise cannot turn them (>= 2 px).
-    sharp = (cos_turn < 0.5) & (seg0 >= 2.0) & (seg1 >= 2.0) & (gap >= 2.0)
-    wide = np.nonzero(
-        (skipped <= 4) & (gap > 1.0) & (((gap > 2.5 * spacing * skipped) & (gap > 3.0)) | sharp)
-    )[0]
+    wide = (gap > 2.5 * spacing * skipped) & (gap > 3.0)
+    wide = np.nonzero((skipped <= 4) & (wide | sharp))[0]
     if not len(wide):
         return None
     m = np.minimum(np.maximum(np.ceil(gap[wide] / spacing).astype(int) - 1, 6 * sharp[wide]), 15)
@@ -1050,8 +1068,9 @@ def outline_area_perimeter(
     *,
     n_grid: int | None = None,
     noise_px: float = math.nan,
-) -> tuple[float, float, float, PolarOutline, np.ndarray]:
-    """Step 8: A (px^2), P (px), jitter (px), the polar outline, outline points.
+) -> tuple[float, float, float, PolarOutline, np.ndarray, bool]:
+    """Step 8: A (px^2), P (px), jitter (px), the polar outline, outline points, and
+    whether any point lay off the series.
 
     The usable points (ray angles ``theta_rays``, cast from about the ellipse centre) are
     re-expressed about the ellipse centre as residuals to the ellipse, interpolated
@@ -1070,7 +1089,8 @@ def outline_area_perimeter(
     second differences of neighbouring points, and its perimeter is corrected for the
     edge noise: each segment between neighbouring points is lengthened on average by
     ``noise^2 / length`` (``noise = min(noise_px, jitter)``). Returns also the mask of
-    the points kept.
+    the points kept, and whether any point lay off the series (then sharp tips may fall
+    between the rays: :func:`refine_gaps`).
     """
     n = int(n_grid or len(theta_rays))
     cx, cy = fit.cx_px, fit.cy_px
@@ -1089,7 +1109,9 @@ def outline_area_perimeter(
         centre = _median(dev[fitted])
         jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
         side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
-        long_run = (_run_lengths(side) >= 3) & (side != 0)
+        long_run = np.zeros(len(side), dtype=bool)
+        if np.count_nonzero(side) >= 3:
+            long_run = (_run_lengths(side) >= 3) & (side != 0)
         # A feature stands out of the noise: some point of its run lies beyond 8 x the
         # noise (a tip lies pixels outside the series; a run of noise does not).
         floor = 8.0 * max(jitter, noise_px if math.isfinite(noise_px) else 0.0)
@@ -1109,13 +1131,14 @@ def outline_area_perimeter(
         keep, feature = new_keep, new_feature
     kept = np.zeros(len(usable), dtype=bool)
     kept[index[keep]] = True
+    irregular = bool(np.any(side != 0))
     if not feature.any():
         k = np.arange(len(spec))
         dr = np.fft.irfft(1j * k * spec, n)
         dtheta = 2 * math.pi / n
         area = 0.5 * float(np.sum(r_s**2)) * dtheta
         perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
-        return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept
+        return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept, irregular
     o = np.argsort(phi[keep])
     p_k, r_k = phi[keep][o], rad[keep][o]
     # The series does not describe this outline: its jitter is measured about the
@@ -1138,7 +1161,7 @@ def outline_area_perimeter(
         seg = np.hypot(np.roll(xk, -1) - xk, np.roll(yk, -1) - yk)
         perim -= noise**2 * float(np.sum(1.0 / np.maximum(seg, 4.0 * noise)))
     r_grid = fit.polar_radius(grid) + np.interp(grid, p_k, resid, period=2 * math.pi)
-    return area, perim, jitter, PolarOutline(cx, cy, r_grid, float(r_all.max())), kept
+    return area, perim, jitter, PolarOutline(cx, cy, r_grid, float(r_all.max())), kept, True
 
 
 def judge_outline(
@@ -1454,18 +1477,18 @@ def measure_frame(
     width_px, noise_px = edge_width_noise(rays, edge, used)
     clipped = bool(rc.clipped.any())
     visible = 1.0 - float(rc.clipped.mean())
-    extra = refine_gaps(frame, background, rays, edge, rc)
-    if extra is None:
-        theta_all, ex_all, ey_all, usable_all = rays.theta, rc.ex, rc.ey, rc.usable
-    else:
-        theta_all = np.concatenate([rays.theta, extra.theta])
-        ex_all, ey_all = np.concatenate([rc.ex, extra.ex]), np.concatenate([rc.ey, extra.ey])
-        usable_all = np.concatenate([rc.usable, extra.usable])
-    area, perim, jitter, outline, on_all = outline_area_perimeter(
-        fit, theta_all, ex_all, ey_all, usable_all, opts.n_harmonics, n_grid=n_rays,
-        noise_px=noise_px,
-    )  # fmt: skip
-    on_outline = on_all[:n_rays]
+    area, perim, jitter, outline, on_outline, irregular = outline_area_perimeter(
+        fit, rays.theta, rc.ex, rc.ey, rc.usable, opts.n_harmonics, noise_px=noise_px
+    )
+    # Only an outline with points off its series can hide a tip between rays (step 5b).
+    extra = refine_gaps(frame, background, rays, edge, rc) if irregular else None
+    if extra is not None:
+        area, perim, jitter, outline, on_all, _ = outline_area_perimeter(
+            fit, np.concatenate([rays.theta, extra.theta]), np.concatenate([rc.ex, extra.ex]),
+            np.concatenate([rc.ey, extra.ey]), np.concatenate([rc.usable, extra.usable]),
+            opts.n_harmonics, n_grid=n_rays, noise_px=noise_px,
+        )  # fmt: skip
+        on_outline = on_all[:n_rays]
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
     expected = ~(rc.clipped | rc.on_needle)
     coverage = float(on_outline[expected].mean()) if expected.any() else 0.0
@@ -1670,17 +1693,14 @@ class _MovieTracker:
         if self.model is not None:
             return False
         step = onset_step(frame.shape)
-        if (
-            self._acc is None
-            or _blob(
-                frame,
-                self._acc[::step, ::step] / np.float32(self._n_acc),
-                self.opts.onset_contrast,
-                min_light_fraction=self.opts.min_light_fraction,
-                onset_noise_k=self.opts.onset_noise_k,
-            )
-            is None
-        ):
+        blob = None
+        if self._acc is not None:
+            small = self._acc[::step, ::step] / np.float32(self._n_acc)
+            blob = _blob(frame, small, self.opts.onset_contrast,
+                         min_light_fraction=self.opts.min_light_fraction,
+                         onset_noise_k=self.opts.onset_noise_k,
+                         exclude=_small_mask(small, _dark_small(small, self.opts.needle_contrast)[1]))  # fmt: skip
+        if blob is None:
             self._accumulate(frame)
             self.rows.append(self._row(index, None, "no_bubble"))
             return True
@@ -1709,7 +1729,8 @@ class _MovieTracker:
         if m is None or not m.ok:
             blob = _blob(frame, self.model.small, opts.onset_contrast,
                          min_light_fraction=opts.min_light_fraction,
-                         onset_noise_k=opts.onset_noise_k)  # fmt: skip
+                         onset_noise_k=opts.onset_noise_k,
+                         exclude=self.model.small_mask)  # fmt: skip
             # Robust path from the tracked centre first (a bubble larger than the frame
             # leaves the blob detector only a part of it), then from the blob.
             starts = [] if prior is None else [((prior.cx_px, prior.cy_px), prior.a_px)]
