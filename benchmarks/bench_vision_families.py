@@ -361,8 +361,21 @@ def contrast_sweep(reps: int) -> pd.DataFrame:
             row.update(contrast=c, pixel_noise=_pixel_noise(path))
             row["snr"] = c / row["pixel_noise"]
             rows.append(row)
-            print({k: row[k] for k in ("family", "seed", "recall", "r_eff_median_pct",
-                                       "r_eff_p95_pct", "snr", "post_fp_detected")}, flush=True)
+            print(
+                {
+                    k: row[k]
+                    for k in (
+                        "family",
+                        "seed",
+                        "recall",
+                        "r_eff_median_pct",
+                        "r_eff_p95_pct",
+                        "snr",
+                        "post_fp_detected",
+                    )
+                },
+                flush=True,
+            )
     table = pd.DataFrame(rows)
     OUT.mkdir(parents=True, exist_ok=True)
     table.to_csv(OUT / "vision_contrast.csv", index=False)

@@ -6,8 +6,6 @@ crack-like remnants after the collapse are not reported (goal 2).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 

@@ -975,7 +975,7 @@ def refine_gaps(
     dtheta = 2 * math.pi / n
     theta = np.concatenate(
         [rays.theta[ray[i]] + dtheta * skipped[i] * np.arange(1, k + 1) / (k + 1)
-         for i, k in zip(wide, m)]
+         for i, k in zip(wide, m, strict=True)]
     )  # fmt: skip
     r_edge = rays.r_lo + edge.idx * rays.step
     r1, r2 = r_edge[ray[wide]], r_edge[nxt[wide]]
