@@ -1792,6 +1792,7 @@ class _MovieTracker:
                 m = replace(m, ok=False, quality="unsure", measures="none",
                             reason=f"area {m.area_px2:.0f} px2 < {self.opts.collapse_area_fraction}"
                             f" x recent {area_ref:.0f}")  # fmt: skip
+                self._lost.add(index)  # not the bubble's outline (where a collapse starts)
         if m is not None and m.ok and self._size_px > 0:
             size = math.sqrt(m.area_px2 / math.pi)
             limit = 2.0 * self._size_px + 3.0 * self._growth_px + 5.0
@@ -1866,7 +1867,8 @@ class _MovieTracker:
         )
 
     def _set_collapse(self, run: list[int]) -> None:
-        """The collapse is the run's first frame without an outline (none, or a lost one),
+        """The collapse is the run's first frame without an outline of the bubble (none, a
+        lost one, or one of a remnant below ``collapse_area_fraction`` of the recent area),
         else its first frame; nothing is reported from it on."""
         no_outline = [
             i for i in run if i in self._lost or not np.isfinite(self.rows[i]["fit_residual_px"])
