@@ -550,9 +550,11 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out.astype(np.float32, copy=False)
 
 
-def _outer_crossing(profile: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
-    """Outermost upward crossing of ``level`` along each row of ``profile``, after at least
-    two samples below it.
+def _outer_crossing(
+    profile: np.ndarray, level: float, confirm: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Outermost upward crossing of ``level`` along each row of ``profile``; with
+    ``confirm``, only after at least two samples below it.
 
     Returns (sub-sample index, found) per row; the index is fractional (linear
     interpolation between the two samples that straddle the level).
@@ -561,8 +563,9 @@ def _outer_crossing(profile: np.ndarray, level: float) -> tuple[np.ndarray, np.n
     up = below[:, :-1] & ~below[:, 1:]
     # Only a rim at least two samples wide counts: a single sample of noise below the
     # level beyond the edge (low rim contrast) is not an edge.
-    up[:, 1:] &= below[:, :-2]
-    up[:, 0] = False
+    if confirm:
+        up[:, 1:] &= below[:, :-2]
+        up[:, 0] = False
     n = up.shape[1]
     # Index of the last True per row (argmax on the reversed array).
     last = n - 1 - np.argmax(up[:, ::-1], axis=1)
@@ -1022,8 +1025,8 @@ def edge_width_noise(
     half = int(math.ceil(4.0 / step))
     cols = _clamp(np.rint(edge.idx).astype(int)[:, None] + np.arange(-half, half + 1), 0, n - 1)
     window = ratio[rows[:, None], cols]
-    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast)
-    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast)
+    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast, confirm=False)
+    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast, confirm=False)
     both = select & f25 & f75
     width = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
     w = width if math.isfinite(width) else 1.0
