@@ -432,8 +432,17 @@ def _dark_small(small: np.ndarray, needle_contrast: float) -> tuple[np.ndarray, 
 
 
 def _small_mask(small: np.ndarray, dark_small: np.ndarray) -> np.ndarray:
-    """The needle on the subsampled background, dilated by one sample."""
-    return cv2.dilate(dark_small.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    """The needle on the subsampled background (the largest dark connected region, not
+    dark texture such as speckle), dilated by one sample."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(
+        dark_small.astype(np.uint8), connectivity=8
+    )
+    if n <= 1:
+        return np.zeros(small.shape, dtype=bool)
+    bar = (labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))).astype(np.uint8)
+    if bar.mean() > 0.25:  # a bar does not cover a quarter of the frame: dark texture
+        return np.zeros(small.shape, dtype=bool)
+    return cv2.dilate(bar, np.ones((3, 3), np.uint8)).astype(bool)
 
 
 @dataclass(frozen=True)
@@ -857,9 +866,12 @@ def find_edge(
         inner = ratio[rows[clear], i_in[clear]]
         outside = ratio[rows[clear], i_out[clear]]
         rim, bg = _median(inner), _median(outside)
-        # Per-sample noise from both sides of the edge (each ray must see the edge).
-        spread = np.abs(np.concatenate([outside - bg, inner - rim]))
-        noise = MAD_TO_SD * _median(spread) if clear.sum() >= 16 else math.inf
+        # Per-sample noise from both sides of the edge (each ray must see the edge), over
+        # at least 16 rays (all rays with a crossing if too few are off the needle).
+        sel = clear if clear.sum() >= 16 else found
+        spread = np.abs(np.concatenate([ratio[rows[sel], i_out[sel]] - bg,
+                                        ratio[rows[sel], i_in[sel]] - rim]))  # fmt: skip
+        noise = MAD_TO_SD * _median(spread) if sel.sum() >= 16 else math.inf
         limit = max(min_rim_contrast, rim_noise_k * noise)
         if not (bg - rim) >= limit:
             return None, f"no rim (contrast {bg - rim:.3f} < {limit:.3f})"
