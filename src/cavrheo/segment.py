@@ -21,16 +21,21 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    and divided by a scalar gain, the median ratio at the outer end of the rays (drift,
    flash frames). It is evaluated only at the ray samples, never on whole frames.
 3. Onset and re-acquisition (:func:`detect_blob`): on a decimated ratio image
-   (:func:`onset_step`), the largest connected region darker than ``1 - onset_contrast``
-   after a 3x3 mean gives a centre and a size.
+   (:func:`onset_step`), the largest connected region darker than ``1 - threshold`` after
+   a 3x3 mean gives a centre and a size; ``threshold = max(onset_contrast, onset_noise_k x
+   the robust spread of that image)`` (this frame's noise), the needle bar left out.
 4. Edge (:func:`find_edge`): the edge point of a ray is the outermost upward crossing of
-   the half level between rim and background, linearly interpolated: one sub-pixel point
-   per ray; searching from the outside in makes the bright centre and crack lines inside
-   the bubble irrelevant. The rim level is re-measured ``clip(0.15 r, 2, 4)`` px inside the
-   edge and the background 4 px outside it (medians over the rays off the needle).
+   the half level between rim and background after at least two samples below it,
+   linearly interpolated: one sub-pixel point per ray; searching from the outside in makes
+   the bright centre and crack lines inside the bubble irrelevant. The rim level is
+   re-measured ``clip(0.15 r, 2, 4)`` px inside the edge and the background 4 px outside it
+   (medians over the rays off the needle); there is a rim when their difference is at
+   least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there.
 5. Ray classes (:func:`classify_rays`): points on the needle mask, within 1.5 px of the
    frame border, at either end of the search band, or on a ray along which the bubble
    reaches the border (a clipped ray) are left out.
+5b. Tips (:func:`refine_gaps`): when points lie off the outline's series (step 8), more
+    rays are cast into wide gaps and sharp turns between usable neighbours.
 6. Edge quality (:func:`edge_width_noise`): the median 25-75 % edge width along the rays
    and the edge-position noise of this frame, ``sigma_ratio / slope`` (``sigma_ratio`` the
    robust spread of the background ratio 4 px outside the edge, ``slope`` the edge slope
@@ -41,7 +46,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    ellipse centre, gaps (needle, rejected rays) interpolated, smoothed by keeping its first
    ``n_harmonics`` Fourier harmonics (at most n_rays / 4); ``A = 1/2 int r^2``,
    ``P = int sqrt(r^2 + r'^2)`` on the series. The jitter of the points about that smooth
-   curve is the outline's own consistency check.
+   curve is the outline's own consistency check. A run of points off the series (a tip,
+   a cusp) makes A and P those of the curve through the points instead, its perimeter
+   corrected for the edge noise.
 9. Clipped outlines (:func:`fit_clipped`): when rays leave the frame, A and P come from a
    model of the visible arcs, an ellipse where the arcs constrain it (its AR standard
    deviation, from the linearised covariance of the geometric fit, at most
