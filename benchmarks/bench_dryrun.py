@@ -85,6 +85,23 @@ def dry_run(work: Path, data: Path, *, profile: Path | None = None) -> tuple[flo
     return wall, cpu, int(match.group(1)) if match else -1
 
 
+def plugin_startup_s() -> float:
+    """Wall time of importing the SLURM executor plugin in a fresh process (0 if absent).
+
+    Every ``snakemake`` start imports the installed executor plugins; the SLURM plugin
+    (the ``[slurm]`` extra) then runs ``scontrol show config`` with a 10 s timeout. On a
+    machine with SLURM's client but no reachable controller that waits ~9 s: a cost of
+    the machine, not of the workflow (none where SLURM is absent or its controller
+    answers), reported apart so that the two are not confused.
+    """
+    code = "import importlib.util as u, sys; sys.exit(u.find_spec('snakemake_executor_plugin_slurm') is None)"
+    if subprocess.run([sys.executable, "-c", code]).returncode:
+        return 0.0
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import snakemake_executor_plugin_slurm"], check=True)
+    return time.perf_counter() - start
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000])
@@ -117,6 +134,10 @@ def main() -> None:
             pstats.Stats(str(dump)).sort_stats("cumulative").print_stats(25)
     table = pd.DataFrame(rows)
     table["load_1min"] = env_load
+    table["slurm_plugin_import_s"] = plugin_startup_s()
+    print(
+        f"of the wall time, SLURM plugin start-up: {table['slurm_plugin_import_s'].iloc[0]:.1f} s"
+    )
     table.to_csv(args.out / "dryrun.csv", index=False)
     import matplotlib
 

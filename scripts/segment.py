@@ -24,8 +24,11 @@ try:
                 rotation_deg=info.rotation_deg)  # fmt: skip
     # A decode failure mid-movie ends segment_movie with ok=False and a reason naming the
     # file and the frames decoded; the rows read before it are kept.
+    # The frames table and outlines are streamed to their files (flat memory).
     result = segment_movie(iter_frames(movie), fps=fps, um_per_px=um_per_px,
-                           options=snakemake.params.options, **overrides)  # fmt: skip
+                           options=snakemake.params.options, **overrides,
+                           frames_csv=snakemake.output.frames,
+                           outlines_npz=snakemake.output.outlines)  # fmt: skip
 except (MovieError, OSError, ValueError) as err:
     log.error("cannot read %s: %s", movie, err)
     reason = str(err) if movie in str(err) else f"movie {movie}: {err}"
@@ -42,8 +45,8 @@ if result is not None:
         drawn = draw_qc(qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px,
                         points_xy=qc.points_xy)  # fmt: skip
         write_png(qc_dir / f"frame_{qc.frame_index:05d}.png", drawn[:, :, ::-1])
-frames = result.frames if result is not None else pd.DataFrame(columns=list(FRAME_COLUMNS))
-write_csv(snakemake.output.frames, frames)
-write_outlines(snakemake.output.outlines, result.outlines if result is not None else [])
+if result is None:
+    write_csv(snakemake.output.frames, pd.DataFrame(columns=list(FRAME_COLUMNS)))
+    write_outlines(snakemake.output.outlines, [])
 write_json(snakemake.output.meta, meta)
 log.info("%s: status %s %s", movie, meta["status"], meta["reason"])

@@ -98,7 +98,8 @@ def test_folder_of_frames_sorted_naturally_and_16_bit_scaled(tmp_path):
         cv2.imwrite(str(folder / f"f{i}.tif"), img)
     (folder / "notes.txt").write_text("not a frame")
     frames = list(video.iter_frames(folder))
-    assert [int(f[0, 0]) for f in frames] == [round(1000 * i * 255 / 65535) for i in (1, 2, 10)]
+    # The movie's maximum (10000) needs 14 bits: one scale, 255 / (2**14 - 1), for all.
+    assert [int(f[0, 0]) for f in frames] == [round(1000 * i * 255 / 16383) for i in (1, 2, 10)]
     info = video.probe(folder, fps=240.0)
     assert (info.n_frames_reported, info.width, info.height, info.codec) == (3, 30, 20, "frames")
 
@@ -212,3 +213,48 @@ def test_folder_of_4k_frames_is_measured(tmp_path):
     assert list(detected["frame"]) == [2, 3, 4, 5]
     expected_mm = np.array(radii_px[2:]) * 10.0 / 1000.0
     np.testing.assert_allclose(detected["r_eff_mm"], expected_mm, rtol=0.01)
+
+
+def _disk_frames_12bit(folder, radii_px, *, height=360, width=480, peak=4095):
+    """Frames of a dark disk on a light background, 12-bit values in 16-bit TIFFs."""
+    rng = np.random.default_rng(3)
+    for index, radius in enumerate(radii_px):
+        image = np.full((height, width), 0.75 * peak) + rng.normal(0, 0.012 * peak, (height, width))
+        if radius:
+            mask = np.zeros((height, width), np.uint8)
+            cv2.circle(mask, (width // 2 * 8, height // 2 * 8), radius * 8, 255, -1,
+                       lineType=cv2.LINE_AA, shift=3)  # fmt: skip
+            image -= mask.astype(np.float64) / 255 * 0.47 * peak
+        cv2.imwrite(str(folder / f"f{index:03d}.tif"), np.clip(image, 0, peak).astype(np.uint16))
+
+
+def test_12_bit_frames_in_16_bit_tiffs_use_their_bit_depth(tmp_path):
+    """A 12-bit camera's 16-bit TIFFs (values 0..4095): scaled by 4095, not 65535 (which
+    left 16 grey levels), so the radii come back within 1 %."""
+    from cavrheo.segment import segment_movie
+
+    radii_px = [0, 0, 60, 90, 120, 150]  # cv2's anti-aliased disks are ~0.5 px large
+    _disk_frames_12bit(tmp_path, radii_px)
+    frames = list(video.iter_frames(tmp_path))
+    assert frames[0].dtype == np.uint8 and 180 < np.median(frames[0]) < 200  # 0.75 of 255
+    result = segment_movie(iter(frames), fps=240.0, um_per_px=10.0, n_qc_frames=1)
+    assert result.ok, result.reason
+    detected = result.frames[result.frames["detected"] == 1]
+    assert list(detected["frame"]) == [2, 3, 4, 5]
+    np.testing.assert_allclose(detected["r_eff_mm"], np.array(radii_px[2:]) * 1e-2, rtol=0.01)
+
+
+def test_bit_depth_from_tiff_tags_else_from_the_movie_maximum(tmp_path):
+    from PIL import Image
+
+    image = np.full((16, 16), 1000, np.uint16)  # a dim 12-bit frame: its tag says 4095
+    Image.fromarray(image).save(tmp_path / "a.tif", tiffinfo={281: 4095})
+    assert video._folder_full_scale([tmp_path / "a.tif"]) == 4095.0
+    cv2.imwrite(str(tmp_path / "b.tif"), image)  # no tag: 1000 needs 10 bits
+    cv2.imwrite(str(tmp_path / "c.tif"), image * 3)  # 3000: the folder needs 12 bits
+    assert video._folder_full_scale([tmp_path / "b.tif"]) == 1023.0
+    assert video._folder_full_scale([tmp_path / "b.tif", tmp_path / "c.tif"]) == 4095.0
+    cv2.imwrite(str(tmp_path / "d.tif"), image * 60)  # 60000: the full 16 bits
+    assert video._folder_full_scale([tmp_path / "b.tif", tmp_path / "d.tif"]) == 65535.0
+    cv2.imwrite(str(tmp_path / "e.png"), image.astype(np.uint8))
+    assert video._folder_full_scale([tmp_path / "e.png"]) is None  # 8-bit: as stored

@@ -112,3 +112,28 @@ def test_pressure_outside_the_log_or_unaligned_is_nan():
     np.testing.assert_allclose(got, [math.nan, 3.0, math.nan], equal_nan=True)
     unaligned = pressure_on_growth_time(trace, np.array([0.7]), offset_s=math.nan, t0_movie_s=0)
     assert math.isnan(unaligned[0])
+
+
+@pytest.mark.parametrize("nu", [0.99, 1.0033])
+def test_richards_law_near_one_gives_finite_stresses_at_the_onset(nu):
+    """A Richards fit with nu just below 1 (infinite dR/dt at the onset) was flagged
+    "velocity_m_s must be finite"; just above 1, rp_inertia_kpa was inf at t = 0. The
+    onset frame's rates are the law's means over the first frame interval."""
+    kinetics, align, frames, trace = _sample()
+    table, meta = sample_wall_stresses(
+        {**kinetics, "nu": nu}, align, frames, trace,
+        material=GEL, options=OPTIONS, rayleigh_plesset=RP,
+    )  # fmt: skip
+    assert meta["status"] == "ok", meta["reason"]
+    numbers = table.drop(columns="model").to_numpy(float)
+    assert np.isfinite(numbers).all()
+    t = table["time_ms"].to_numpy() / 1e3
+    g = 1 - np.exp(-t / (TAU / 1e3))
+    r = R0 + R1 * g**nu
+    np.testing.assert_allclose(table["radius_mm"], r, rtol=1e-12)
+    rdot = R1 * nu * g[1:] ** (nu - 1) * (1 - g[1:]) / (TAU / 1e3)  # exact after the onset
+    np.testing.assert_allclose(table["rp_viscous_kpa"][1:], 4 * 6.0 * rdot / r[1:] / 1e3, rtol=1e-9)
+    # The onset: for nu < 1 the mean velocity over the first frame interval; for nu > 1
+    # the law's own (0, finite), only its infinite acceleration is replaced.
+    rdot0 = (r[1] - r[0]) * FPS if nu < 1 else 0.0
+    assert table["rp_viscous_kpa"][0] == pytest.approx(4 * 6.0 * rdot0 / r[0] / 1e3, rel=1e-9)

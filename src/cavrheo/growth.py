@@ -150,6 +150,39 @@ def growth_accel_mm_s2(
         return r1_mm * nu * np.power(g, nu - 2.0) * (u / tau_s**2) * ((nu - 1.0) * u - g)
 
 
+def growth_rates_on_frames(
+    t_s: ArrayLike, r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """dR/dt (mm/s) and d2R/dt2 (mm/s^2) of the law at frame times, finite at the onset.
+
+    At the onset (g = 0) a Richards law has an infinite velocity when ``nu < 1`` and an
+    infinite acceleration when ``nu < 2`` (``nu != 1``): a fit with nu = 0.99 or 1.003
+    of a near-exponential growth is such a law. The radius there is finite, and so is
+    what the frames resolve of its rate: where a rate is not finite at the first frame
+    it is the mean over the first frame interval, ``(R(t1) - R(t0)) / (t1 - t0)`` for
+    the velocity and ``(v(t1) - v(t0)) / (t1 - t0)`` for the acceleration (with that
+    velocity). Other frames keep the law's exact derivatives.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Increasing growth times of the frames, s (the first is the onset, t = 0).
+    r0_mm, r1_mm, tau_ms, nu : float
+        The law (:func:`growth_law_mm`).
+    """
+    t = np.asarray(t_s, dtype=float)
+    v = np.array(growth_velocity_mm_s(t, r0_mm, r1_mm, tau_ms, nu=nu), dtype=float, ndmin=1)
+    a = np.array(growth_accel_mm_s2(t, r0_mm, r1_mm, tau_ms, nu=nu), dtype=float, ndmin=1)
+    if t.size >= 2 and t[1] > t[0]:
+        dt = t[1] - t[0]
+        if not np.isfinite(v[0]):
+            r = growth_law_mm(t[:2], r0_mm, r1_mm, tau_ms, nu=nu)
+            v[0] = (r[1] - r[0]) / dt
+        if not np.isfinite(a[0]):
+            a[0] = (v[1] - v[0]) / dt
+    return v, a
+
+
 # --------------------------------------------------------------------------- helpers
 
 

@@ -23,25 +23,62 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
+class AtomicFile:
+    """A file written under a temporary name in its folder, moved into place on success.
+
+    For results written bit by bit (a frames table streamed as a movie is read)::
+
+        with AtomicFile(path) as handle:
+            handle.write(...)
+
+    On leaving the block normally the file is closed and renamed to ``path``; on an
+    exception (or :meth:`abort`) the temporary file is removed and ``path`` untouched.
+    An ``OSError`` (full disk, quota, file-size limit) names the file.
+    """
+
+    def __init__(self, path: str | Path, *, mode: str = "w", suffix: str = "") -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, self.tmp = tempfile.mkstemp(
+            prefix=f".{self.path.name}.", suffix=suffix or self.path.suffix, dir=self.path.parent
+        )
+        self.handle = os.fdopen(fd, mode)
+
+    def commit(self) -> None:
+        try:
+            self.handle.close()
+            # mkstemp creates the file 0600; results are meant to be read by the whole lab.
+            os.chmod(self.tmp, 0o666 & ~_UMASK)
+            os.replace(self.tmp, self.path)
+        except OSError as err:
+            self.abort()
+            raise OSError(err.errno, f"cannot write {self.path}: {err.strerror or err}") from err
+
+    def abort(self) -> None:
+        try:
+            self.handle.close()
+        except OSError:
+            pass
+        Path(self.tmp).unlink(missing_ok=True)
+
+    def __enter__(self):
+        return self.handle
+
+    def __exit__(self, kind, error, trace) -> None:
+        if kind is None:
+            self.commit()
+            return
+        self.abort()
+        if isinstance(error, OSError) and not str(error).startswith("cannot write"):
+            # A full disk, a quota or a file-size limit: name the file and leave nothing.
+            raise OSError(
+                error.errno, f"cannot write {self.path}: {error.strerror or error}"
+            ) from error
+
+
 def _atomic(path: str | Path, write, *, mode: str = "w", suffix: str = "") -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=path.parent
-    )
-    try:
-        with os.fdopen(fd, mode) as handle:
-            write(handle)
-        # mkstemp creates the file 0600; results are meant to be read by the whole lab.
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        os.replace(tmp, path)
-    except OSError as err:
-        # A full disk, a quota or a file-size limit: name the file and leave nothing.
-        Path(tmp).unlink(missing_ok=True)
-        raise OSError(err.errno, f"cannot write {path}: {err.strerror or err}") from err
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with AtomicFile(path, mode=mode, suffix=suffix) as handle:
+        write(handle)
 
 
 def write_text(path: str | Path, text: str) -> None:

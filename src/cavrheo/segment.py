@@ -105,6 +105,7 @@ import pandas as pd
 from scipy.special import ellipe
 
 from cavrheo.contract import FRAME_COLUMNS
+from cavrheo.framestore import FrameOutlines, FrameRows
 from cavrheo.robust import MAD_TO_SD
 from cavrheo.video import MovieError
 
@@ -1393,13 +1394,19 @@ class _MovieTracker:
         onset_frame: int | None = None,
         end_frame: int | None = None,
         robust_only: bool = False,
+        frames_csv: str | Path | None = None,
+        outlines_npz: str | Path | None = None,
     ) -> None:
         self.opts, self.fps, self.mm_per_px = opts, fps, mm_per_px
         self.offset = np.array(offset_xy, dtype=np.float64)
         self.onset_override, self.end_override = onset_frame, end_frame
         self.robust_only = robust_only
-        self.rows: list[dict] = []
-        self.outlines: list[tuple[int, np.ndarray]] = []
+        # Rows and outlines leave memory once settled (see settle); with paths they
+        # are streamed to those files, else kept as typed tables.
+        self.rows = FrameRows([*FRAME_COLUMNS, *EXTRA_COLUMNS], int_columns=("detected", "clipped"),
+                              csv_path=frames_csv)  # fmt: skip
+        self.outlines_npz = outlines_npz
+        self.outlines = FrameOutlines(None if outlines_npz is None else Path(outlines_npz).parent)
         self.model: BackgroundModel | None = None
         self.onset: int | None = None
         self.collapse: int | None = None
@@ -1618,17 +1625,41 @@ class _MovieTracker:
         self.collapse = no_outline[0] if no_outline else run[0]
         for i in range(self.collapse, len(self.rows)):
             self.rows[i] = self._row(i, None, "collapsed")
-        while self.outlines and self.outlines[-1][0] >= self.collapse:
-            self.outlines.pop()
+        self.outlines.drop_from(self.collapse)
         self.qc.drop_from(self.collapse)
+
+    # -- row collection -----------------------------------------------------------------
+    def settle(self) -> None:
+        """Pass on the rows and outlines no later decision can rewrite.
+
+        Only a collapse rewrites earlier frames, from the first frame of the current run
+        of unsure (or gone) frames on; after the collapse nothing changes.
+        """
+        if self.collapse is not None:
+            before = len(self.rows)
+        else:
+            before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
+        self.rows.settle(before)
+        self.outlines.settle(before)
+
+    def abort(self) -> None:
+        """Remove the files being streamed (an error before :meth:`result`)."""
+        self.rows.abort()
+        self.outlines.abort()
+
+    def _collected(self) -> tuple[pd.DataFrame | None, list]:
+        """The frames table and outlines (None and [] when they went to their files)."""
+        table = self.rows.finish()
+        if self.outlines_npz is None:
+            return table, self.outlines.as_list()
+        self.outlines.write_npz(self.outlines_npz)
+        return table, []
 
     def result(self, n_frames: int, ok: bool, reason: str) -> MovieResult:
         onset = self.onset
         if onset is None and self._candidate is not None:
             onset = self._candidate  # a bubble seen in the last frames, too few to confirm
-        table = pd.DataFrame(self.rows, columns=[*FRAME_COLUMNS, *EXTRA_COLUMNS])
-        table["detected"] = table["detected"].astype(int)
-        table["clipped"] = table["clipped"].astype(int)
+        table, outlines = self._collected()
         if ok and n_frames == 0:
             ok, reason = False, "no frames"
         elif ok and onset is None:
@@ -1643,7 +1674,7 @@ class _MovieTracker:
             n_frames=n_frames,
             qc=self.qc.frames(),
             background=self.model,
-            outlines=self.outlines,
+            outlines=outlines,
         )
 
 
@@ -1666,6 +1697,8 @@ def segment_movie(
     end_frame: int | None = None,
     roi_px: tuple[int, int, int, int] | None = None,
     robust_only: bool = False,
+    frames_csv: str | Path | None = None,
+    outlines_npz: str | Path | None = None,
     **option_overrides,
 ) -> MovieResult:
     """Segment a streamed movie: background, onset, tracked outline, collapse.
@@ -1695,6 +1728,11 @@ def segment_movie(
         ROI border acts as the frame border); coordinates stay full-frame.
     robust_only : bool
         Measure every frame on the robust path (for benchmarks of the switching rule).
+    frames_csv, outlines_npz : path, optional
+        Stream the frames table (the bytes :func:`cavrheo.io.write_csv` writes) and the
+        outlines (:func:`write_outlines`) to these files as the movie is read, so memory
+        stays flat however long the movie; both appear (atomically) only when the movie
+        ends. ``MovieResult.frames`` is then None and ``MovieResult.outlines`` empty.
 
     Returns
     -------
@@ -1714,11 +1752,21 @@ def segment_movie(
         raise ValueError(f"onset_frame must be >= 1 (frame 0 is background), got {onset_frame}")
     if end_frame is not None and onset_frame is not None and end_frame <= onset_frame:
         raise ValueError(f"end_frame {end_frame} must be after onset_frame {onset_frame}")
-    roi = None
     tracker = _MovieTracker(opts, fps=fps, mm_per_px=um_per_px / 1000.0,
                             offset_xy=(0, 0) if roi_px is None else (int(roi_px[0]), int(roi_px[1])),
                             onset_frame=onset_frame, end_frame=end_frame,
-                            robust_only=robust_only)  # fmt: skip
+                            robust_only=robust_only, frames_csv=frames_csv,
+                            outlines_npz=outlines_npz)  # fmt: skip
+    try:
+        return _segment_frames(frames, tracker, roi_px)
+    except BaseException:
+        tracker.abort()
+        raise
+
+
+def _segment_frames(frames, tracker: _MovieTracker, roi_px) -> MovieResult:
+    """Feed the frames to the tracker (checking sizes and the ROI); its result."""
+    roi = None
     ok, reason, shape, index = True, "", None, -1
     iterator = iter(frames)
     while True:
@@ -1747,6 +1795,7 @@ def segment_movie(
         if roi is not None:
             frame = frame[roi[1] : roi[3], roi[0] : roi[2]]
         tracker.feed(index, frame)
+        tracker.settle()
     return tracker.result(index + 1, ok, reason)
 
 

@@ -14,7 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
+from cavrheo.growth import (
+    growth_accel_mm_s2,
+    growth_law_mm,
+    growth_rates_on_frames,
+    growth_velocity_mm_s,
+)
 from cavrheo.io import number
 
 __all__ = ["GrowthLaw", "growth_law", "with_fitted_materials"]
@@ -53,6 +58,11 @@ class GrowthLaw:
     def accel_mm_s2(self, t_s) -> np.ndarray:
         """d^2R/dt^2 (mm/s^2) at growth times ``t_s`` (s)."""
         return growth_accel_mm_s2(t_s, self.r0_mm, self.r1_mm, self.tau_ms, nu=self.nu)
+
+    def rates_on_frames(self, t_s) -> tuple[np.ndarray, np.ndarray]:
+        """dR/dt and d^2R/dt^2 at frame times, finite at the onset
+        (:func:`cavrheo.growth.growth_rates_on_frames`)."""
+        return growth_rates_on_frames(t_s, self.r0_mm, self.r1_mm, self.tau_ms, nu=self.nu)
 
 
 def growth_law(kinetics: Mapping[str, Any]) -> GrowthLaw:

@@ -420,3 +420,32 @@ def check_gel_config(gels: Mapping[str, Mapping]) -> None:
             raise SheetError(f"config key gels.{name}.prony: g1 + g2 must be below 1")
         if prony and prony["tau1_min"] >= prony["tau2_min"]:
             raise SheetError(f"config key gels.{name}.prony: tau1_min must be below tau2_min")
+
+
+def id_pattern(ids: Iterable[str]) -> str:
+    """A regular expression matching exactly the given ids, built as a prefix tree.
+
+    Used as the workflow's ``sample`` wildcard constraint: a pattern admitting any
+    well-formed id lets ``results/qc/{sample}`` (a QC frames folder) claim
+    ``results/qc/s1.mp4`` (a QC movie) for a sample ``s1.mp4`` that does not exist,
+    and a flat alternation of 1000 ids is tried branch by branch against every path.
+    The prefix tree is matched in time proportional to the path's length.
+    """
+    tree: dict = {}
+    for sample in ids:
+        node = tree
+        for char in sample:
+            node = node.setdefault(char, {})
+        node[""] = {}
+
+    def branch(node: dict) -> str:
+        parts = [re.escape(char) + branch(child) for char, child in sorted(node.items()) if char]
+        if not parts:
+            return ""
+        if "" in node:  # an id ends here, and longer ids continue
+            return "(?:" + "|".join(parts) + ")?"
+        return parts[0] if len(parts) == 1 else "(?:" + "|".join(parts) + ")"
+
+    if not tree:
+        return "(?!)"
+    return branch(tree)

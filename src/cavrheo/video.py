@@ -124,15 +124,20 @@ def _normalise_rotation(angle: float | int | None) -> int:
     return int(round(float(angle) / 90.0)) * 90 % 360
 
 
-def _read_image(path: Path, *, gray: bool) -> np.ndarray:
+def _read_image(path: Path, *, gray: bool, full_scale: float | None = None) -> np.ndarray:
+    """One frame file as 8-bit gray (or RGB).
+
+    Frames of more than 8 bits are scaled so that ``full_scale`` (the folder's white,
+    :func:`_folder_full_scale`) becomes 255; without it, the pixel type's maximum.
+    """
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise ValueError("not a readable image")
     if image.dtype != np.uint8:
         if not np.issubdtype(image.dtype, np.integer):
             raise ValueError(f"unsupported pixel type {image.dtype}")
-        # Scale by the dtype's full range so 16-bit frames keep their relative levels.
-        image = (image.astype(np.float64) * (255.0 / np.iinfo(image.dtype).max)).round()
+        top = float(full_scale or np.iinfo(image.dtype).max)
+        image = np.clip(image.astype(np.float64) * (255.0 / top), 0, 255).round()
         image = image.astype(np.uint8)
     if image.ndim == 3:
         if image.shape[2] == 4:
@@ -142,6 +147,60 @@ def _read_image(path: Path, *, gray: bool) -> np.ndarray:
     elif not gray:
         image = cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
     return image
+
+
+def _tagged_maximum(path: Path) -> int | None:
+    """The largest value a TIFF says its samples take (MaxSampleValue, SMaxSampleValue, or
+    a BitsPerSample below the container's), or None when it says nothing useful."""
+    if path.suffix.lower() not in (".tif", ".tiff"):
+        return None
+    from PIL import Image
+
+    try:
+        with Image.open(path) as image:
+            tags = dict(getattr(image, "tag_v2", {}) or {})
+    except (OSError, ValueError):
+        return None
+
+    def first(value):
+        return value[0] if isinstance(value, tuple | list) and value else value
+
+    for tag in (281, 341):  # MaxSampleValue, SMaxSampleValue
+        value = first(tags.get(tag))
+        if isinstance(value, int | float) and 255 < value < 65535:
+            return int(value)
+    bits = first(tags.get(258))  # BitsPerSample
+    if isinstance(bits, int) and 8 < bits < 16:
+        return 2**bits - 1
+    return None
+
+
+def _folder_full_scale(files: list[Path]) -> float | None:
+    """The white level of a folder of frames with more than 8 bits, else None.
+
+    A 12-bit camera stores its frames in 16-bit files with values 0..4095: scaled by the
+    16-bit range they would use 16 grey levels. The bit depth comes from the first file's
+    TIFF tags where they state it, else from the movie's own maximum over all frames
+    (the smallest depth of 9..16 bits that holds it). One scale serves every frame, so
+    the frames keep their relative levels.
+    """
+    first = cv2.imread(str(files[0]), cv2.IMREAD_UNCHANGED)
+    if first is None or first.dtype == np.uint8 or not np.issubdtype(first.dtype, np.integer):
+        return None
+    container = np.iinfo(first.dtype).max
+    tagged = _tagged_maximum(files[0])
+    if tagged is not None:
+        return float(tagged)
+    peak = 0
+    for file in files:
+        image = first if file == files[0] else cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
+        if image is None or image.dtype != first.dtype:
+            continue  # reported when the frame is read
+        peak = max(peak, int(image.max()))
+        if peak > container // 2:
+            return float(container)  # the full depth is used
+    bits = max(8, int(peak).bit_length())
+    return float(2**bits - 1)
 
 
 def _open_container(path: Path) -> av.container.InputContainer:
@@ -263,10 +322,11 @@ def _iter_folder(path: Path, *, gray: bool) -> Iterator[np.ndarray]:
     files = _frame_files(path)
     if not files:
         raise MovieError(path, 0, f"folder holds no {'/'.join(FRAME_SUFFIXES)} frames")
+    full_scale = _folder_full_scale(files)
     shape = None
     for index, file in enumerate(files):
         try:
-            image = _read_image(file, gray=gray)
+            image = _read_image(file, gray=gray, full_scale=full_scale)
         except ValueError as err:
             raise MovieError(path, index, f"{file.name}: {err}") from err
         if shape is None:

@@ -35,14 +35,14 @@ __all__ = [
 
 
 def growth_history_si(law: GrowthLaw, n_frames: int, fps: float) -> tuple[np.ndarray, ...]:
-    """``(t_s, radius_m, velocity_m_s, accel_m_s2)`` of the law at ``n_frames`` frames."""
+    """``(t_s, radius_m, velocity_m_s, accel_m_s2)`` of the law at ``n_frames`` frames.
+
+    The rates are finite at the onset frame, where a Richards law's are not
+    (:meth:`cavrheo.sidecar.GrowthLaw.rates_on_frames`).
+    """
     t_s = np.arange(n_frames) / fps
-    return (
-        t_s,
-        mm_to_m(law.radius_mm(t_s)),
-        mm_to_m(law.velocity_mm_s(t_s)),
-        mm_to_m(law.accel_mm_s2(t_s)),
-    )
+    velocity, accel = law.rates_on_frames(t_s)
+    return t_s, mm_to_m(law.radius_mm(t_s)), mm_to_m(velocity), mm_to_m(accel)
 
 
 def aspect_ratio_on_growth_time(

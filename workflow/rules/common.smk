@@ -81,10 +81,11 @@ SAMPLE_IDS = list(SAMPLES.index)
 ROWS = {row["sample"]: row for row in SAMPLES.to_dict("records")}
 
 
-# Sample ids are validated against this pattern; a 1000-way alternation of the ids
-# would be matched against every file the DAG looks at.
+# Exactly the sheet's ids (as a prefix tree: linear-time matching). A pattern admitting
+# any id let the QC frames folder results/qc/{sample} claim results/qc/s1.mp4 for a
+# sample "s1.mp4": one InputFunctionException warning per sample in every dry run.
 wildcard_constraints:
-    sample=checks.SAMPLE_ID.pattern.strip("^$"),
+    sample=checks.id_pattern(SAMPLE_IDS),
 
 
 def sample_row(wildcards):

@@ -61,7 +61,7 @@ rule mechanics:
     conda:
         "../envs/cavrheo.yaml"
     params:
-        gel=lambda w: SAMPLES.loc[w.sample, "gel"],
+        gel=lambda w: ROWS[w.sample]["gel"],
         material=mechanics_material,
         options=config["mechanics"],
         rayleigh_plesset=config["rayleigh_plesset"],

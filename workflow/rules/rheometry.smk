@@ -21,7 +21,7 @@ rule rheometry:
     conda:
         "../envs/cavrheo.yaml"
     params:
-        gel_name=lambda w: SAMPLES.loc[w.sample, "gel"],
+        gel_name=lambda w: ROWS[w.sample]["gel"],
         gel=rheometry_gel,
         needle_radius_um=config["needle"]["inner_radius_um"],
         outer_radius_mm=config["mechanics"]["outer_radius_mm"],
