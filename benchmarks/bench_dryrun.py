@@ -3,7 +3,7 @@
 Run by hand (not by pytest), from the repository root:
 
     python benchmarks/bench_dryrun.py [--sizes 10 100 1000] [--repeats 2]
-        [--out results/benchmarks] [--profile]
+        [--out results/benchmarks] [--profile] [--floor 8 4]
 
 For each size, a lab folder with N rows (placeholder movie and log files: a dry run
 checks that they exist, never reads them) is planned with a dry run in a fresh working
@@ -12,7 +12,11 @@ directory. Wall time and the CPU time of the snakemake process (user + system, f
 other people's work too. ``--profile`` also writes a cProfile dump of the largest size
 (``dryrun_profile.prof``) and prints its top entries.
 
-Writes ``dryrun.csv`` (size, repeat, wall_s, cpu_s, jobs) and ``dryrun.png``.
+``--floor K`` also plans a bare Snakefile with K shell rules per sample (Snakemake's own
+per-job cost, the floor under any workflow with K jobs a sample).
+
+Writes ``dryrun.csv`` (samples, repeat, wall_s, cpu_s, jobs, workflow,
+slurm_plugin_import_s) and ``dryrun.png``.
 """
 
 from __future__ import annotations
@@ -85,6 +89,44 @@ def dry_run(work: Path, data: Path, *, profile: Path | None = None) -> tuple[flo
     return wall, cpu, int(match.group(1)) if match else -1
 
 
+FLOOR_SNAKEFILE = """
+IDS = [f"s{i}" for i in range(int(config["n_samples"]))]
+STAGES = [f"r{k}" for k in range(int(config["n_rules"]))]
+
+rule all:
+    input:
+        [f"results/{STAGES[-1]}/{s}.txt" for s in IDS],
+
+for k, stage in enumerate(STAGES):
+    rule:
+        name: stage
+        input:
+            (lambda w, p=STAGES[k - 1]: f"results/{p}/{w.sample}.txt") if k else []
+        output:
+            f"results/{stage}/{{sample}}.txt"
+        shell:
+            "touch {output}"
+"""
+
+
+def floor_dry_run(root: Path, n: int, rules: int) -> tuple[float, float, int]:
+    """(wall, CPU, jobs) of Snakemake alone: ``rules`` bare shell rules per sample (one
+    input, one output, no params, log, benchmark or conda), the same snakemake."""
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "Snakefile").write_text(FLOOR_SNAKEFILE)
+    command = [sys.executable, "-m", "snakemake", "--snakefile", str(root / "Snakefile"),
+               "--directory", str(root), "--workflow-profile", "none", "-n", "--cores", "2",
+               "--config", f"n_samples={n}", f"n_rules={rules}"]  # fmt: skip
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    result = subprocess.run(command, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    match = re.search(r"^total\s+(\d+)", result.stdout, flags=re.MULTILINE)
+    return wall, cpu, int(match.group(1)) if match else -1
+
+
 def plugin_startup_s() -> float:
     """Wall time of importing the SLURM executor plugin in a fresh process (0 if absent).
 
@@ -108,6 +150,14 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("results/benchmarks"))
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument(
+        "--floor",
+        type=int,
+        nargs="*",
+        default=[],
+        metavar="RULES",
+        help="also time bare Snakefiles with this many rules per sample (Snakemake's floor)",
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     env_load = os.getloadavg()[0]
@@ -120,9 +170,20 @@ def main() -> None:
                 work.mkdir()
                 wall, cpu, jobs = dry_run(work, data)
                 rows.append(
-                    {"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu, "jobs": jobs}
-                )
+                    {"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu, "jobs": jobs,
+                     "workflow": "cavrheo"}
+                )  # fmt: skip
                 print(f"{n:5d} samples: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s")
+        for k in args.floor:
+            for n in args.sizes:
+                for repeat in range(args.repeats):
+                    root = Path(tmp) / f"floor{k}_{n}_{repeat}"
+                    wall, cpu, jobs = floor_dry_run(root, n, k)
+                    rows.append({"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu,
+                                 "jobs": jobs, "workflow": f"bare, {k} rules/sample"})  # fmt: skip
+                    print(
+                        f"{n:5d} samples, bare {k} rules: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s"
+                    )
         if args.profile:
             n = max(args.sizes)
             work = Path(tmp) / "work_profile"
@@ -145,9 +206,10 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
-    summary = table.groupby("samples")[["wall_s", "cpu_s"]].min()
-    ax.plot(summary.index, summary["wall_s"], "o-", label="wall (best of repeats)")
-    ax.plot(summary.index, summary["cpu_s"], "s--", label="CPU (user + system)")
+    for name, cell in table.groupby("workflow", sort=False):
+        summary = cell.groupby("samples")[["wall_s", "cpu_s"]].min()
+        ax.plot(summary.index, summary["wall_s"], "o-", label=f"{name}: wall (best)")
+        ax.plot(summary.index, summary["cpu_s"], "s--", label=f"{name}: CPU (best)")
     ax.axhline(10, color="tab:red", lw=0.8, ls=":", label="goal: 10 s at 1000 samples")
     ax.set_xscale("log")
     ax.set_xlabel("samples in samples.tsv")
@@ -156,7 +218,7 @@ def main() -> None:
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(args.out / "dryrun.png", dpi=110, metadata={"Software": None})
-    print(table.groupby("samples")[["wall_s", "cpu_s"]].agg(["min", "median"]))
+    print(table.groupby(["workflow", "samples"])[["wall_s", "cpu_s"]].agg(["min", "median"]))
 
 
 if __name__ == "__main__":

@@ -3,18 +3,21 @@
 Run by hand (not by pytest), from the repository root:
 
     python benchmarks/bench_memory.py [--frames 1000 10000 144000] [--out results/benchmarks]
-        [--stage decode segment] [--max-segment-frames N]
+        [--stage decode segment] [--max-segment-frames N] [--scene loop held]
 
 A 10-minute 240 fps phone movie is 144,000 frames. The movies are made cheaply: one demo
-sample (640x360, a bubble growing and collapsing) is encoded once, then looped by
-ffmpeg's ``-stream_loop`` into an H.264 movie of each length (``-preset ultrafast``),
-so every movie holds realistic content. Each case runs in a fresh Python process that
-does what the ``segment`` rule does (``probe``, ``segment_movie(iter_frames(...))``,
-write the frames CSV), or only decodes (``--stage decode``); its peak resident set size
-comes from ``os.wait4`` (the child's own ``ru_maxrss``), its CPU time likewise.
+sample (640x360, a bubble growing and collapsing) is encoded once, then made into an
+H.264 movie of each length (``-preset ultrafast``), so every movie holds realistic
+content: ``--scene loop`` loops the clip with ffmpeg's ``-stream_loop`` (one growth and
+collapse, then "collapsed" rows), ``--scene held`` repeats a mid-growth frame so that a
+bubble is measured and its outline kept in every frame (the worst case). Each case runs
+in a fresh Python process that does what the ``segment`` rule does (``probe``,
+``segment_movie(iter_frames(...))`` streaming the frames CSV and the outlines ``.npz``
+to their files), or only decodes (``--stage decode``); its peak resident set size comes
+from ``os.wait4`` (the child's own ``ru_maxrss``), its CPU time likewise.
 
-Writes ``memory.csv`` (stage, frames, peak_rss_mb, cpu_s, wall_s, frames_per_s) and
-``memory.png`` (peak RSS against movie length: flat means streaming).
+Writes ``memory.csv`` (stage, frames, peak_rss_mb, cpu_s, wall_s, frames_per_s, scene)
+and ``memory.png`` (peak RSS against movie length: flat means streaming).
 """
 
 from __future__ import annotations
@@ -32,7 +35,6 @@ import pandas as pd
 
 CHILD = """
 import sys
-from cavrheo.io import write_csv
 from cavrheo.segment import segment_movie
 from cavrheo.video import iter_frames, probe
 
@@ -40,16 +42,25 @@ movie, stage, out = sys.argv[1], sys.argv[2], sys.argv[3]
 info = probe(movie, fps=240.0)
 if stage == "decode":
     n = sum(1 for _ in iter_frames(movie))
-else:
-    result = segment_movie(iter_frames(movie), fps=240.0, um_per_px=36.0, n_qc_frames=4)
-    write_csv(out, result.frames)
+else:  # what the segment rule does: frames table and outlines streamed to their files
+    result = segment_movie(iter_frames(movie), fps=240.0, um_per_px=36.0, n_qc_frames=4,
+                           frames_csv=out + ".csv", outlines_npz=out + ".npz")
     n = result.n_frames
 print(n)
 """
 
+# The demo clip's frame where the bubble is held in the "held" scene (mid-growth).
+HOLD_FRAME = 60
 
-def make_movies(folder: Path, lengths: list[int]) -> dict[int, Path]:
-    """One demo clip, looped into a movie per length."""
+
+def make_movies(folder: Path, lengths: list[int], scene: str = "loop") -> dict[int, Path]:
+    """One demo clip made into a movie per length.
+
+    ``loop``: the clip looped (the bubble grows and collapses once, then the tracker
+    records "collapsed" rows). ``held``: the clip up to a mid-growth frame, that frame
+    then repeated, so a bubble is measured and its outline kept in every frame (the
+    worst case for the outlines file).
+    """
     from cavrheo.synth import demo_sample_table, write_sample
 
     table = demo_sample_table(gels=("E",), rates_ul_min=(2000,), batches=(1,), width_px=640)
@@ -59,17 +70,17 @@ def make_movies(folder: Path, lengths: list[int]) -> dict[int, Path]:
     ffmpeg = imageio_ffmpeg.get_ffmpeg_exe()
     movies = {}
     for n in lengths:
-        path = folder / f"loop_{n}.mp4"
+        path = folder / f"{scene}_{n}.mp4"
         subprocess.run(
             [
                 ffmpeg,
                 "-v",
                 "error",
                 "-y",
-                "-stream_loop",
-                "-1",
+                *(["-stream_loop", "-1"] if scene == "loop" else []),
                 "-i",
                 str(clip),
+                *(["-vf", f"loop=loop=-1:size=1:start={HOLD_FRAME}"] if scene == "held" else []),
                 "-frames:v",
                 str(n),
                 "-c:v",
@@ -88,7 +99,8 @@ def make_movies(folder: Path, lengths: list[int]) -> dict[int, Path]:
     return movies
 
 
-def measure(movie: Path, stage: str, out: Path) -> dict:
+def measure(movie: Path, stage: str, out: str) -> dict:
+    """Peak RSS and CPU of one child process decoding or segmenting ``movie``."""
     start = time.perf_counter()
     child = subprocess.Popen(
         [sys.executable, "-c", CHILD, str(movie), stage, str(out)], stdout=subprocess.PIPE
@@ -120,22 +132,28 @@ def main() -> None:
         default=None,
         help="segment only movies up to this length (decode all): a loaded machine",
     )
+    parser.add_argument("--scene", nargs="+", default=["loop"], choices=["loop", "held"])
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        movies = make_movies(Path(tmp), sorted(args.frames))
-        for n, movie in movies.items():
-            for stage in args.stage:
-                if stage == "segment" and args.max_segment_frames and n > args.max_segment_frames:
-                    continue
-                row = measure(movie, stage, Path(tmp) / f"frames_{n}.csv")
-                row["load_1min"] = os.getloadavg()[0]
-                rows.append(row)
-                print(
-                    f"{stage:8s} {row['frames']:7d} frames: peak RSS {row['peak_rss_mb']:.0f} MB,"
-                    f" CPU {row['cpu_s']:.1f} s, {row['frames_per_s']:.0f} frames/s wall"
-                )
+        for scene in args.scene:
+            movies = make_movies(Path(tmp), sorted(args.frames), scene)
+            for n, movie in movies.items():
+                for stage in args.stage:
+                    too_long = args.max_segment_frames and n > args.max_segment_frames
+                    if stage == "segment" and too_long:
+                        continue
+                    row = measure(movie, stage, str(Path(tmp) / f"out_{scene}_{n}"))
+                    row.update(scene=scene, load_1min=os.getloadavg()[0])
+                    rows.append(row)
+                    print(
+                        f"{scene:4s} {stage:8s} {row['frames']:7d} frames: peak RSS"
+                        f" {row['peak_rss_mb']:.0f} MB, CPU {row['cpu_s']:.1f} s,"
+                        f" {row['frames_per_s']:.0f} frames/s wall",
+                        flush=True,
+                    )
+                movie.unlink()
     table = pd.DataFrame(rows)
     table.to_csv(args.out / "memory.csv", index=False)
     import matplotlib
@@ -144,8 +162,8 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    for stage, cell in table.groupby("stage"):
-        ax.plot(cell["frames"], cell["peak_rss_mb"], "o-", label=stage)
+    for (scene, stage), cell in table.groupby(["scene", "stage"]):
+        ax.plot(cell["frames"], cell["peak_rss_mb"], "o-", label=f"{stage} ({scene})")
     ax.set_xscale("log")
     ax.set_ylim(bottom=0)
     ax.set_xlabel("movie length (frames, 640x360 H.264)")
