@@ -3,26 +3,35 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from cavrheo import pressure
 from cavrheo.alignment import align_clocks, initiation_time_s
 from cavrheo.fracture import fracture_energy_j_m2
-from cavrheo.pressure import (
-    KPA_PER_PSI,
-    analyse_log,
-    analyse_sample_log,
-    calibrate,
-    detect_events,
-    parse_log,
-)
+from cavrheo.pressure import CONFIG_KEYS, SENSOR_KEYS, analyse_sample_log, detect_events, parse_log
 from cavrheo.reference import NEEDLE_INNER_RADIUS_UM, YOUNGS_MODULUS_KPA
-from cavrheo.synth.pressure import counts_to_kpa, simulate_arduino_log
+from cavrheo.synth.pressure import DEMO_CALIBRATION, counts_to_kpa, simulate_arduino_log
+from cavrheo.units import KPA_PER_PSI
 
 FRAME_DT_S = 1 / 240
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def analyse_log(path, *, calibration=None, events=None):
+    """:func:`cavrheo.pressure.analyse_log` on the demo rig (the rig has no code default)."""
+    rig = {**DEMO_CALIBRATION, **(calibration or {})}
+    return pressure.analyse_log(path, calibration=rig, events=events)
+
+
+def calibrate(value, **options):
+    """:func:`cavrheo.pressure.calibrate` with the demo rig's sensor unless overridden."""
+    return pressure.calibrate(value, **{k: DEMO_CALIBRATION[k] for k in SENSOR_KEYS} | options)
 
 
 def draw_truth(rng: np.random.Generator, *, plateau_s: tuple[float, float] = (0.05, 0.4)):
@@ -536,7 +545,7 @@ def test_analyse_sample_log_record_and_statuses(tmp_path):
     rng = np.random.default_rng(31)
     truth = draw_truth(rng)
     path = write_log(tmp_path, "s.txt", simulate_arduino_log(**truth, sample_rate_hz=500, rng=rng))
-    table, meta, result = analyse_sample_log(path, calibration={"max_dropped_fraction": 0.05})
+    table, meta, result = analyse_sample_log(path, calibration=DEMO_CALIBRATION)
     assert meta["log"] == path and meta["status"] in ("ok", "flagged")
     assert table is result.table and list(table.columns) == ["time_s", "pressure_kpa"]
     assert meta["pc_kpa"] == result.pc_kpa and abs(meta["pc_kpa"] - truth["pc_kpa"]) < 0.3
@@ -547,5 +556,20 @@ def test_analyse_sample_log_record_and_statuses(tmp_path):
     assert meta["status"] == "flagged" and meta["reason"] == "no pressure log" and result is None
     assert table.empty and list(table.columns) == ["time_s", "pressure_kpa"]
     missing = tmp_path / "missing.txt"
-    _, meta, result = analyse_sample_log(missing, calibration={})
+    _, meta, result = analyse_sample_log(missing, calibration=DEMO_CALIBRATION)
     assert meta["status"] == "failed" and str(missing) in meta["reason"] and result is None
+    # The rig's keys have no default in code: a block without one fails naming it.
+    rig = {k: v for k, v in DEMO_CALIBRATION.items() if k != "range_psi"}
+    _, meta, result = analyse_sample_log(path, calibration=rig)
+    assert meta["status"] == "failed" and "lacks range_psi" in meta["reason"] and result is None
+
+
+def test_the_rig_has_one_source():
+    """The config's pressure: block sets every rig key, code holds no default for one, and
+    the shipped config decodes the demo's logs (it equals the demo rig)."""
+    block = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["pressure"]
+    assert set(block) == set(CONFIG_KEYS) and block == DEMO_CALIBRATION
+    defaults = {**pressure.CALIBRATION_DEFAULTS, **pressure.EVENTS_DEFAULTS}
+    assert not set(defaults) & set(CONFIG_KEYS)
+    with pytest.raises(TypeError):
+        pressure.calibrate(np.ones(3))

@@ -17,6 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import special
 
+from cavrheo.units import mm_to_m
+
 __all__ = ["deborah", "r_min_mm", "r_min_ratio", "solve_x_log_x"]
 
 
@@ -214,6 +216,6 @@ def r_min_mm(
         density_kg_m3=density_kg_m3,
         delta_p_pa=delta_p_pa,
         surface_tension_n_m=surface_tension_n_m,
-        r0_m=r0_mm * 1e-3,
+        r0_m=mm_to_m(r0_mm),
         p_g0_pa=p_g0_pa,
     )

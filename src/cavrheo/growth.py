@@ -53,10 +53,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
-from cavrheo.robust import MAD_TO_SD
+from cavrheo.robust import robust_sd
+from cavrheo.units import mm_to_m, ms_to_s, s_to_ms
 
 __all__ = [
-    "MAD_TO_SD",
     "GVGFromData",
     "GrowthFit",
     "fit_growth",
@@ -74,7 +74,7 @@ __all__ = [
 
 
 def _richards_parts(t_s: NDArray, tau_ms: float) -> tuple[NDArray, NDArray]:
-    tau_s = tau_ms * 1e-3
+    tau_s = ms_to_s(tau_ms)
     u = np.exp(-t_s / tau_s)
     return u, 1.0 - u
 
@@ -123,7 +123,7 @@ def growth_velocity_mm_s(
     ``R1 nu g**(nu-1) u / tau`` with ``u = exp(-t/tau)``, ``g = 1 - u``.
     """
     t = np.asarray(t_s, dtype=float)
-    tau_s = tau_ms * 1e-3
+    tau_s = ms_to_s(tau_ms)
     u, g = _richards_parts(t, tau_ms)
     if nu == 1.0:
         return r1_mm / tau_s * u
@@ -142,7 +142,7 @@ def growth_accel_mm_s2(
     ``R1 nu g**(nu-2) (u/tau^2) ((nu - 1) u - g)``.
     """
     t = np.asarray(t_s, dtype=float)
-    tau_s = tau_ms * 1e-3
+    tau_s = ms_to_s(tau_ms)
     u, g = _richards_parts(t, tau_ms)
     if nu == 1.0:
         return -r1_mm / tau_s**2 * u
@@ -195,12 +195,12 @@ def noise_sd(y: ArrayLike, *, window: int = 7, polyorder: int = 3) -> float:
 
     resid = y - signal.savgol_filter(y, window, polyorder, mode="interp")
     h0 = signal.savgol_coeffs(window, polyorder)[window // 2]
-    mad = np.median(np.abs(resid - np.median(resid)))
-    return float(MAD_TO_SD * mad / np.sqrt(1.0 - h0))
+    return float(robust_sd(resid) / np.sqrt(1.0 - h0))
 
 
-def _mad_sd(resid: NDArray) -> float:
-    return float(MAD_TO_SD * np.median(np.abs(resid - np.median(resid))))
+# The robust scale is cavrheo.robust.robust_sd; this name stays while aspect_turn
+# (another helper's file) still imports it.
+_mad_sd = robust_sd
 
 
 def _aicc(rss: float, n: int, n_params: int) -> float:
@@ -687,7 +687,7 @@ def _assemble_fit(
         n_points=int(ti.size),
         n_outliers=int(g.y.size - ti.size),
         n_collapse_trimmed=g.n_trim,
-        t_end_s=float(g.t_ms[-1] * 1e-3),
+        t_end_s=float(ms_to_s(g.t_ms[-1])),
         aic=aic,
         residuals_mm=residuals,
     )
@@ -759,7 +759,7 @@ def fit_growth(
         return GrowthFit(
             False, f"too few detected frames for a growth fit ({y_full.size} < {min_points})"
         )
-    t_full_ms = t_s * 1e3
+    t_full_ms = s_to_ms(t_s)
     frame_ms = float(np.median(np.diff(t_full_ms)))
     g = _noise_and_collapse(
         t_full_ms,
@@ -821,7 +821,7 @@ def gvg_min_ms(r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0) ->
     if nu == 1.0:
         arg = 5.0 * r1_mm / (r0_mm + r1_mm)
         return float(tau_ms * np.log(arg)) if arg > 1.0 else float("nan")
-    t_grid = np.linspace(0.0, 20.0 * tau_ms, 4001)[1:] * 1e-3
+    t_grid = ms_to_s(np.linspace(0.0, 20.0 * tau_ms, 4001)[1:])
     g = gvg_series(t_grid, r0_mm, r1_mm, tau_ms, nu=nu)
     i = int(np.nanargmin(g))
     if i == 0 or i == g.size - 1:
@@ -832,7 +832,7 @@ def gvg_min_ms(r0_mm: float, r1_mm: float, tau_ms: float, *, nu: float = 1.0) ->
         method="bounded",
         options={"xatol": 1e-9},
     )
-    return float(res.x * 1e3)
+    return float(s_to_ms(res.x))
 
 
 def gvg_series(
@@ -856,9 +856,9 @@ def gvg_series(
     -----
     Inertial side of eq. 14 with eq. 12, 13.
     """
-    r = growth_law_mm(time_s, r0_mm, r1_mm, tau_ms, nu=nu) * 1e-3
-    v = growth_velocity_mm_s(time_s, r0_mm, r1_mm, tau_ms, nu=nu) * 1e-3
-    a = growth_accel_mm_s2(time_s, r0_mm, r1_mm, tau_ms, nu=nu) * 1e-3
+    r = mm_to_m(growth_law_mm(time_s, r0_mm, r1_mm, tau_ms, nu=nu))
+    v = mm_to_m(growth_velocity_mm_s(time_s, r0_mm, r1_mm, tau_ms, nu=nu))
+    a = mm_to_m(growth_accel_mm_s2(time_s, r0_mm, r1_mm, tau_ms, nu=nu))
     return r * a + 1.5 * v**2
 
 
@@ -928,7 +928,7 @@ def gvg_from_data(
     step = float(np.median(dt))
     if np.any(np.abs(dt - step) > 0.01 * step):
         return GVGFromData(False, "frames are not evenly spaced (missing detections?)")
-    r_m = r * 1e-3
+    r_m = mm_to_m(r)
     # Lazy: scipy.signal/ndimage/stats take ~1 s to import; closed-form callers skip it.
     from scipy import signal
 
@@ -943,5 +943,5 @@ def gvg_from_data(
     g0, g1, g2 = gvg[i - 1 : i + 2]
     denom = g0 - 2.0 * g1 + g2
     shift = 0.5 * (g0 - g2) / denom if denom > 0 else 0.0
-    t_min = (t[i] + np.clip(shift, -0.5, 0.5) * step) * 1e3
+    t_min = s_to_ms(t[i] + np.clip(shift, -0.5, 0.5) * step)
     return GVGFromData(True, "", t_min_ms=float(t_min), gvg_min_m2_s2=float(g1), **common)

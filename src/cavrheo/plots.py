@@ -18,6 +18,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from cavrheo.growth import growth_law_mm, growth_velocity_mm_s
+from cavrheo.units import mm_to_um, ms_to_s, s_to_ms
+
 GEL_COLOURS = {"E": "tab:blue", "VE": "tab:red"}
 
 
@@ -188,7 +191,7 @@ def growth(
                 label=f"{fit.get('law', 'fit')} fit",
             )
             fitted = np.interp(time_ms[ok], model_ms[good], model_mm[good])
-            residual = (r_eff_mm[ok] - fitted) * 1000
+            residual = mm_to_um(r_eff_mm[ok] - fitted)
             keep = np.isfinite(residual)
             res.plot(time_ms[ok][keep], residual[keep], ".", ms=3, color="tab:blue")
             res.axhline(0, color="0.5", lw=0.8)
@@ -393,7 +396,7 @@ def shape_vs_time(samples: pd.DataFrame, frames: Mapping[str, pd.DataFrame]):
             keep = (_numeric(table["detected"]) == 1) & (frame >= onset) & np.isfinite(t_s)
             if not keep.any():
                 continue
-            t_ms = (t_s[keep] - t_s[keep].min()) * 1000
+            t_ms = s_to_ms(t_s[keep] - t_s[keep].min())
             colour = _rate_colour(cmap, rates, _numeric([row["rate_ul_min"]])[0])
             for axis, name in ((axes[0][column], "r_eff_mm"), (axes[1][column], "ar")):
                 y = _numeric(table[name])[keep]
@@ -432,10 +435,9 @@ def growth_fits(samples: pd.DataFrame):
         t = np.linspace(0, 4 * tau, 200)
         colour = _rate_colour(cmap, rates, rate)
         style = styles.get(gel, "-")
-        axes[0].plot(
-            t, r0 + r1 * (1 - np.exp(-t / tau)), style, color=colour, label=f"{gel} {rate:g}"
-        )
-        axes[1].plot(t, r1 / tau * np.exp(-t / tau) * 1000, style, color=colour)
+        law = (ms_to_s(t), r0, r1, tau)
+        axes[0].plot(t, growth_law_mm(*law), style, color=colour, label=f"{gel} {rate:g}")
+        axes[1].plot(t, growth_velocity_mm_s(*law), style, color=colour)
     axes[0].set_xlabel("growth time (ms)")
     axes[0].set_ylabel("R (mm), eq. 12")
     axes[1].set_xlabel("growth time (ms)")

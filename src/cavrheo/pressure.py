@@ -83,6 +83,9 @@ Options
 -------
 :func:`analyse_log` merges its ``calibration`` and ``events`` mappings (a key may sit in
 either) over :data:`CALIBRATION_DEFAULTS` and :data:`EVENTS_DEFAULTS`; unknown keys raise.
+The rig's keys, :data:`CONFIG_KEYS` (the sensor, its ADC, the zero and the dropped-line
+limit), have no default in code: the ``pressure:`` block of ``config/config.yaml`` is
+their one source, and a call without one of them raises naming it.
 """
 
 from __future__ import annotations
@@ -101,11 +104,13 @@ from scipy.optimize import least_squares
 
 from cavrheo.contract import PRESSURE_COLUMNS
 from cavrheo.robust import robust_sd
+from cavrheo.units import ms_to_s, psi_to_kpa, us_to_s
 
 __all__ = [
     "CALIBRATION_DEFAULTS",
+    "CONFIG_KEYS",
     "EVENTS_DEFAULTS",
-    "KPA_PER_PSI",
+    "SENSOR_KEYS",
     "EventTimes",
     "Events",
     "ParsedLog",
@@ -117,31 +122,33 @@ __all__ = [
     "parse_log",
 ]
 
-KPA_PER_PSI = 6.894757
+SENSOR_KEYS = (
+    "value_unit",
+    "range_psi",
+    "supply_v",
+    "band_low",
+    "band_high",
+    "adc_bits",
+    "adc_ref_v",
+)
+"""The sensor's and the ADC's keys, :func:`calibrate`'s required arguments:
+``value_unit`` (``counts``, ``volts``, ``kpa`` or ``psi``), ``range_psi`` (sensor full
+scale, psi gauge), ``supply_v`` (sensor supply, V), ``band_low``/``band_high`` (output at
+zero/full scale, fraction of supply), ``adc_bits``, ``adc_ref_v`` (ADC reference, V)."""
 
-CALIBRATION_DEFAULTS: dict[str, object] = {
-    "value_unit": "counts",
-    "range_psi": 30.0,
-    "supply_v": 5.0,
-    "band_low": 0.1,
-    "band_high": 0.9,
-    "adc_bits": 10,
-    "adc_ref_v": 5.0,
-    "zero_from_baseline": True,
-    "saturation_margin": 0.01,
-    "time_unit": "ms",
-}
-"""Calibration keys: ``value_unit`` (``counts``, ``volts``, ``kpa`` or ``psi``),
-``range_psi`` (sensor full scale, psi gauge), ``supply_v`` (sensor supply, V),
-``band_low``/``band_high`` (output at zero/full scale, fraction of supply), ``adc_bits``,
-``adc_ref_v`` (ADC reference, V), ``zero_from_baseline`` (subtract the pre-inflation
-baseline), ``saturation_margin`` (fraction of supply tolerated outside the band),
-``time_unit`` (``ms`` for millis, ``us`` for micros)."""
+CONFIG_KEYS = (*SENSOR_KEYS, "zero_from_baseline", "max_dropped_fraction")
+"""The keys of the config's ``pressure:`` block, all required by :func:`analyse_log` (no
+default in code): :data:`SENSOR_KEYS`, ``zero_from_baseline`` (subtract the
+pre-inflation baseline) and ``max_dropped_fraction`` (flag the sample when more than this
+fraction of lines, banners and blank lines excepted, is dropped)."""
+
+CALIBRATION_DEFAULTS: dict[str, object] = {"saturation_margin": 0.01, "time_unit": "ms"}
+"""Calibration keys no config sets: ``saturation_margin`` (fraction of supply tolerated
+outside the band), ``time_unit`` (``ms`` for millis, ``us`` for micros)."""
 
 EVENTS_DEFAULTS: dict[str, object] = {
     "baseline_s": None,
     "min_rise_kpa": 2.0,
-    "max_dropped_fraction": 0.05,
     "fit_window_s": 0.1,
     "min_fit_points": 14,
     "drop_level": 0.5,
@@ -151,15 +158,13 @@ EVENTS_DEFAULTS: dict[str, object] = {
 }
 """Event keys: ``baseline_s`` (length of the pre-inflation baseline from the log's first
 sample, s; ``None``: everything before the detected start), ``min_rise_kpa`` (smallest
-rise above baseline that counts as an inflation), ``max_dropped_fraction`` (flag the
-sample when more than this fraction of lines, banners and blank lines excepted, is
-dropped), ``fit_window_s`` and ``min_fit_points`` (the Pc fit window), ``drop_level``
+rise above baseline that counts as an inflation), ``fit_window_s`` and ``min_fit_points`` (the Pc fit window), ``drop_level``
 (fraction of the rise the collapse must fall below), ``onset_min_slope_drop`` (relative
 slope decrease at the onset kink for it to count as resolved), ``onset_max_se_s`` (largest
 standard error of a resolved kink, s), ``ramp_level`` (fraction of
 the rise up to which the start-of-inflation hinge is fitted)."""
 
-_UNIT_S = {"ms": 1e-3, "us": 1e-6}
+_UNIT_S = {"ms": ms_to_s(1.0), "us": us_to_s(1.0)}
 _WRAP = 2**32
 # Residual threshold (noise sd) separating decay samples from the plateau.
 _DECAY_SIGMA = 4.0
@@ -374,28 +379,33 @@ def _unroll_clock(
 def _options(
     calibration: Mapping[str, object] | None, events: Mapping[str, object] | None
 ) -> dict[str, object]:
-    """Merge the two option mappings over the defaults, rejecting unknown keys."""
+    """Merge the two option mappings over the defaults, rejecting unknown or missing keys."""
     merged: dict[str, object] = {**CALIBRATION_DEFAULTS, **EVENTS_DEFAULTS}
     for name, given in (("calibration", calibration), ("events", events)):
         for key, value in (given or {}).items():
-            if key not in merged:
-                known = ", ".join(sorted(merged))
+            if key not in merged and key not in CONFIG_KEYS:
+                known = ", ".join(sorted((*merged, *CONFIG_KEYS)))
                 raise ValueError(f"unknown {name} key {key!r}; known keys: {known}")
             merged[key] = value
+    missing = [key for key in CONFIG_KEYS if key not in merged]
+    if missing:
+        raise ValueError(
+            f"pressure calibration lacks {', '.join(missing)} (the config's pressure: block)"
+        )
     return merged
 
 
 def calibrate(
     value: np.ndarray,
     *,
-    value_unit: str = "counts",
-    range_psi: float = 30.0,
-    supply_v: float = 5.0,
-    band_low: float = 0.1,
-    band_high: float = 0.9,
-    adc_bits: int = 10,
-    adc_ref_v: float = 5.0,
-    saturation_margin: float = 0.01,
+    value_unit: str,
+    range_psi: float,
+    supply_v: float,
+    band_low: float,
+    band_high: float,
+    adc_bits: int,
+    adc_ref_v: float,
+    saturation_margin: float = CALIBRATION_DEFAULTS["saturation_margin"],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Gauge pressure from the log's value column through the ASDX transfer function.
 
@@ -427,8 +437,9 @@ def calibrate(
 
     Notes
     -----
-    ``P = (Vout/Vs - band_low) / (band_high - band_low) * range_psi``; with the defaults
-    and counts ``N``: ``P[kPa] = (N/1024 - 0.1) * 206.843 / 0.8``.
+    ``P = (Vout/Vs - band_low) / (band_high - band_low) * range_psi``; for the shipped
+    config's ASDX 0-30 psi on a 10-bit ADC and counts ``N``:
+    ``P[kPa] = (N/1024 - 0.1) * 206.843 / 0.8``.
     """
     if value_unit not in ("counts", "volts", "kpa", "psi"):
         raise ValueError(f"value_unit must be counts, volts, kpa or psi, got {value_unit!r}")
@@ -440,14 +451,14 @@ def calibrate(
     if int(adc_bits) != adc_bits or not 1 <= adc_bits <= 32:
         raise ValueError(f"adc_bits must be an integer in 1..32, got {adc_bits}")
     value = np.asarray(value, dtype=float)
-    range_kpa = range_psi * KPA_PER_PSI
+    range_kpa = psi_to_kpa(range_psi)
     span = band_high - band_low
     if value_unit in ("counts", "volts"):
         scale = adc_ref_v / (2**adc_bits * supply_v) if value_unit == "counts" else 1 / supply_v
         fraction = value * scale
         pressure_kpa = (fraction - band_low) / span * range_kpa
     else:
-        pressure_kpa = value * (KPA_PER_PSI if value_unit == "psi" else 1.0)
+        pressure_kpa = psi_to_kpa(value) if value_unit == "psi" else value.copy()
         fraction = band_low + span * pressure_kpa / range_kpa
     saturated = (fraction < band_low - saturation_margin) | (
         fraction > band_high + saturation_margin
@@ -461,7 +472,7 @@ def _resolution_kpa(opts: Mapping[str, object]) -> float:
         return 0.0
     span = float(opts["band_high"]) - float(opts["band_low"])
     step = float(opts["adc_ref_v"]) / (2 ** int(opts["adc_bits"]) * float(opts["supply_v"]))
-    return step / span * float(opts["range_psi"]) * KPA_PER_PSI
+    return psi_to_kpa(step / span * float(opts["range_psi"]))
 
 
 # ---------------------------------------------------------------------------- events
@@ -1068,7 +1079,7 @@ class PressureResult(EventTimes):
 def analyse_log(
     path: str | PathLike[str],
     *,
-    calibration: Mapping[str, object] | None = None,
+    calibration: Mapping[str, object],
     events: Mapping[str, object] | None = None,
 ) -> PressureResult:
     """Parse, calibrate and find the events of one Arduino pressure log.
@@ -1077,8 +1088,9 @@ def analyse_log(
     ----------
     path : path-like
         The serial capture (text).
-    calibration : mapping, optional
-        Keys of :data:`CALIBRATION_DEFAULTS`; missing keys take the defaults.
+    calibration : mapping
+        Every key of :data:`CONFIG_KEYS` (the config's ``pressure:`` block), and any of
+        :data:`CALIBRATION_DEFAULTS` (missing ones take the defaults).
     events : mapping, optional
         Keys of :data:`EVENTS_DEFAULTS`. The two mappings are merged (a key may sit in
         either), so a config's single ``pressure:`` block can be passed as one of them.
@@ -1094,7 +1106,7 @@ def analyse_log(
     FileNotFoundError
         When ``path`` does not exist.
     ValueError
-        On unknown option keys or bad calibration values.
+        On unknown or missing option keys or bad calibration values.
     """
     opts = _options(calibration, events)
     path = Path(path)
@@ -1206,9 +1218,7 @@ def _calibrated(parsed: ParsedLog, opts: Mapping[str, object]) -> _CalibratedLog
     """Calibrate the parsed values; counts outside the ADC's range are dropped lines."""
     pressure, saturated = calibrate(
         parsed.value,
-        **{
-            k: opts[k] for k in CALIBRATION_DEFAULTS if k not in ("zero_from_baseline", "time_unit")
-        },
+        **{k: opts[k] for k in (*SENSOR_KEYS, "saturation_margin")},
     )
     dropped = dict(parsed.dropped)
     time_s, segment = parsed.time_s, parsed.segment

@@ -37,6 +37,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
+from cavrheo.units import pa_to_kpa
+
 __all__ = ["neo_hookean_elastic_pa", "pressure_balance", "rp_terms"]
 
 _TERMS = ("inertia_pa", "viscous_pa", "surface_pa", "elastic_pa")
@@ -192,7 +194,7 @@ def pressure_balance(
         raise ValueError(
             f"measured_pressure_kpa has shape {p.shape}, expected ({len(rp_terms_df)},)"
         )
-    total_kpa = rp_terms_df[list(_TERMS)].sum(axis=1).to_numpy() * 1e-3
+    total_kpa = pa_to_kpa(rp_terms_df[list(_TERMS)].sum(axis=1).to_numpy())
     resid = p - total_kpa
     table = pd.DataFrame(
         {

@@ -238,56 +238,74 @@ def check_sample_sheet(
     seen: dict[str, int] = {}
     for index, row in enumerate(table.to_dict("records")):
         where = f"{path}: row {lines[index]}"
-        sample = row["sample"]
-        if not SAMPLE_ID.match(sample):
-            problems.append(f"{where}, column sample: id {sample!r} must match [A-Za-z0-9_.-]+")
-        elif sample in seen:
-            problems.append(
-                f"{where}, column sample: duplicate sample id {sample!r} "
-                f"(first on row {seen[sample]})"
-            )
-        else:
-            seen[sample] = lines[index]
-        if row["gel"] not in gels:
-            problems.append(
-                f"{where}, column gel: unknown gel {row['gel']!r} "
-                f"(config gels: {', '.join(sorted(gels))})"
-            )
-        rate = _number(row["rate_ul_min"])
-        if rate is None or not (rate > 0 and math.isfinite(rate)):
-            why = _not_number(row["rate_ul_min"], "a positive number")
-            problems.append(f"{where}, column rate_ul_min: {why}")
-        for column in ("fps", "um_per_px"):
-            value = _number(row[column])
-            if value is not None and not (value > 0 and math.isfinite(value)):
-                why = _not_number(row[column], "a positive number")
-                problems.append(f"{where}, column {column}: {why}")
-        offset = _number(row.get("clock_offset_s") or "")
-        if offset is not None and not math.isfinite(offset):
-            why = _not_number(row["clock_offset_s"], "a number")
-            problems.append(f"{where}, column clock_offset_s: {why}")
+        problems.extend(_id_problems(row["sample"], where, seen, lines[index]))
+        problems.extend(_value_problems(row, where, gels))
         problems.extend(_override_problems(row, where))
-        movie = row["movie"]
-        if movie == "":
-            problems.append(f"{where}, column movie: empty")
-        elif check_files:
-            movie_path = data_dir / movie
-            if not movie_path.exists():
-                problems.append(f"{where}, column movie: file not found: {movie_path}")
-            elif movie_path.is_file() and movie_path.suffix.lower() not in MOVIE_SUFFIXES:
-                problems.append(
-                    f"{where}, column movie: {movie_path} is not a movie "
-                    f"({', '.join(MOVIE_SUFFIXES)}) or a folder of frames"
-                )
-        if check_files and row["pressure"] != "":
-            log_path = data_dir / row["pressure"]
-            if not log_path.is_file():
-                problems.append(f"{where}, column pressure: file not found: {log_path}")
+        problems.extend(_file_problems(row, where, data_dir, check_files))
     if problems:
         raise SheetError("\n".join(problems))
     for column in ("rate_ul_min", "fps", "um_per_px"):
         table[column] = pd.to_numeric(table[column].replace("", math.nan))
     return table
+
+
+def _id_problems(sample: str, where: str, seen: dict[str, int], line: int) -> list[str]:
+    """A malformed or repeated sample id (``seen`` maps ids to their first row)."""
+    if not SAMPLE_ID.match(sample):
+        return [f"{where}, column sample: id {sample!r} must match [A-Za-z0-9_.-]+"]
+    if sample in seen:
+        return [
+            f"{where}, column sample: duplicate sample id {sample!r} (first on row {seen[sample]})"
+        ]
+    seen[sample] = line
+    return []
+
+
+def _value_problems(row: dict, where: str, gels: set[str]) -> list[str]:
+    """An unknown gel, a rate that is not positive, a bad fps, scale or clock offset."""
+    problems = []
+    if row["gel"] not in gels:
+        problems.append(
+            f"{where}, column gel: unknown gel {row['gel']!r} "
+            f"(config gels: {', '.join(sorted(gels))})"
+        )
+    rate = _number(row["rate_ul_min"])
+    if rate is None or not (rate > 0 and math.isfinite(rate)):
+        why = _not_number(row["rate_ul_min"], "a positive number")
+        problems.append(f"{where}, column rate_ul_min: {why}")
+    for column in ("fps", "um_per_px"):
+        value = _number(row[column])
+        if value is not None and not (value > 0 and math.isfinite(value)):
+            why = _not_number(row[column], "a positive number")
+            problems.append(f"{where}, column {column}: {why}")
+    offset = _number(row.get("clock_offset_s") or "")
+    if offset is not None and not math.isfinite(offset):
+        why = _not_number(row["clock_offset_s"], "a number")
+        problems.append(f"{where}, column clock_offset_s: {why}")
+    return problems
+
+
+def _file_problems(row: dict, where: str, data_dir: Path, check_files: bool) -> list[str]:
+    """An empty movie cell; with ``check_files``, a movie or log that is not there or a
+    movie file of an unknown kind."""
+    problems = []
+    movie = row["movie"]
+    if movie == "":
+        problems.append(f"{where}, column movie: empty")
+    elif check_files:
+        movie_path = data_dir / movie
+        if not movie_path.exists():
+            problems.append(f"{where}, column movie: file not found: {movie_path}")
+        elif movie_path.is_file() and movie_path.suffix.lower() not in MOVIE_SUFFIXES:
+            problems.append(
+                f"{where}, column movie: {movie_path} is not a movie "
+                f"({', '.join(MOVIE_SUFFIXES)}) or a folder of frames"
+            )
+    if check_files and row["pressure"] != "":
+        log_path = data_dir / row["pressure"]
+        if not log_path.is_file():
+            problems.append(f"{where}, column pressure: file not found: {log_path}")
+    return problems
 
 
 def _frame_number(value: str) -> int | None:

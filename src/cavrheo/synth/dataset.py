@@ -133,7 +133,10 @@ import pandas as pd
 from scipy.special import ellipe
 
 from cavrheo import reference
+from cavrheo.cavitation_scales import deborah
 from cavrheo.contract import FRAME_COLUMNS
+from cavrheo.fracture import fracture_energy_j_m2
+from cavrheo.growth import growth_law_mm, growth_velocity_mm_s, gvg_min_ms
 from cavrheo.io import write_csv, write_json, write_text
 from cavrheo.synth.scene import (
     Disc,
@@ -150,6 +153,17 @@ from cavrheo.synth.scene import (
     render_frame,
     rough_outline,
     textured_interior,
+)
+from cavrheo.units import (
+    UM_PER_MM,
+    kpa_to_pa,
+    min_to_s,
+    mm_to_m,
+    mm_to_um,
+    ms_to_s,
+    pa_to_kpa,
+    s_to_ms,
+    um_to_mm,
 )
 
 __all__ = [
@@ -360,8 +374,11 @@ class SampleTruth:
     @property
     def gc_j_m2(self) -> float:
         """LEFM fracture energy, eq. 10: ``3 Pc^2 r / (pi E)``, J/m^2."""
-        e_pa = YOUNGS_MODULUS_KPA[self.gel] * 1e3
-        return 3.0 * (self.pc_kpa * 1e3) ** 2 * NEEDLE_RADIUS_UM * 1e-6 / (math.pi * e_pa)
+        return fracture_energy_j_m2(
+            self.pc_kpa,
+            needle_radius_um=NEEDLE_RADIUS_UM,
+            youngs_modulus_kpa=YOUNGS_MODULUS_KPA[self.gel],
+        )
 
     @property
     def t_ar_turn_ms(self) -> float:
@@ -385,11 +402,10 @@ class SampleTruth:
     @property
     def deborah(self) -> float:
         """``tau2 Rdot / R`` at the AR turn, from the growth law (dimensionless)."""
-        t = self.t_ar_turn_ms / 1e3
-        tau_s = self.tau_ms / 1e3
-        r = self.r0_mm + self.r1_mm * (1.0 - math.exp(-t / tau_s))
-        rdot = self.r1_mm / tau_s * math.exp(-t / tau_s)
-        return TAU2_MIN[self.gel] * 60.0 * rdot / r
+        law = (ms_to_s(self.t_ar_turn_ms), self.r0_mm, self.r1_mm, self.tau_ms)
+        return deborah(
+            min_to_s(TAU2_MIN[self.gel]), growth_law_mm(*law), growth_velocity_mm_s(*law)
+        )
 
 
 def gvg_min_time_ms(r0_mm: float, r1_mm: float, tau_ms: float) -> float | None:
@@ -398,10 +414,8 @@ def gvg_min_time_ms(r0_mm: float, r1_mm: float, tau_ms: float) -> float | None:
     GVG = R R'' + 1.5 R'^2 (the inertial side of eq. 14) with eq. 12 has its minimum there;
     None when ``5 R1 <= R0 + R1`` (the minimum would lie before t = 0).
     """
-    ratio = 5.0 * r1_mm / (r0_mm + r1_mm)
-    if ratio <= 1.0:
-        return None
-    return tau_ms * math.log(ratio)
+    t_ms = gvg_min_ms(r0_mm, r1_mm, tau_ms)
+    return None if math.isnan(t_ms) else t_ms
 
 
 def semi_axes_from_r_eff(r_eff: np.ndarray, ar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -464,42 +478,14 @@ def sample_truth(
     -------
     SampleTruth
     """
-    if pressure_model not in PRESSURE_MODELS:
-        raise ValueError(f"pressure_model must be one of {PRESSURE_MODELS}, got {pressure_model!r}")
-    if gel not in TABLE4:
-        raise ValueError(f"gel must be one of {tuple(TABLE4)}, got {gel!r}")
-    rate = int(round(float(rate_ul_min)))
-    if rate != rate_ul_min or rate not in TABLE4[gel]:
-        raise ValueError(f"rate_ul_min must be one of {tuple(TABLE4[gel])}, got {rate_ul_min}")
-    if width_px < 16 or height_px < 16 or width_px % 2 or height_px % 2:
-        raise ValueError(f"frame size must be even and >= 16 px, got {width_px} x {height_px}")
+    rate = _checked_rate(gel, rate_ul_min, width_px, height_px, pressure_model)
     rng = _rng(seed, sample, 0)
-    r0, r1, tau = (v * math.exp(rng.normal(0.0, 0.05)) for v in TABLE4[gel][rate])
-    pc_mean, pc_sd = TABLE3_PC_KPA[gel][rate]
-    pc = pc_mean + pc_sd * float(np.clip(rng.normal(), -2.0, 2.0))
-    t_init = 4000.0 / rate * rng.uniform(0.9, 1.1)
-    t_start = rng.uniform(1.0, 2.0)
-    sample_rate_hz = float(rng.choice([100, 200, 500, 1000]))
-    n_growth = int(round(max(4.0 * tau, 100.0) / 1e3 * FPS))
-    window_ms = n_growth / FPS * 1e3
-    n_pre = int(rng.integers(20, 41))
-    n_shrink = int(rng.integers(1, 3))
-    n_post = int(rng.integers(10, 21))
-    kind = _AR_KINDS[gel]
-    if kind == "minimum":
-        ar_start = rng.uniform(1.25, 1.35)
-        ar_floor = rng.uniform(1.03, 1.08)
-        ar_end = rng.uniform(1.30, 1.50)
-        m_mean, m_sd = TABLE3_INFLECTION_MS[rate]
-        ar_time_ms = float(np.clip(rng.normal(m_mean, m_sd), 0.25 * window_ms, 0.65 * window_ms))
-    else:
-        ar_start = rng.uniform(1.20, 1.30)
-        ar_floor = rng.uniform(1.02, 1.05)
-        ar_end = math.nan
-        ar_time_ms = rng.uniform(0.2, 0.5) * window_ms / math.log(20.0)
+    # The draws keep their order (each step draws from the same generator in turn).
+    growth = _draw_growth(rng, gel, rate)
+    shape = _draw_aspect_ratio(rng, gel, rate, s_to_ms(growth["n_growth"] / FPS))
     if variant is None:
         variant = SceneVariant(roughness_rms=float(ve_roughness_rms) if gel == "VE" else 0.0)
-    px_per_mm = 1e3 / DEMO_SCALE_UM_PER_PX(width_px)  # centre offsets: the demo's, in px
+    px_per_mm = UM_PER_MM / DEMO_SCALE_UM_PER_PX(width_px)  # centre offsets: the demo's, in px
     um_per_px = DEMO_SCALE_UM_PER_PX(width_px) if um_per_px is None else float(um_per_px)
     if not um_per_px > 0:
         raise ValueError(f"um_per_px must be > 0, got {um_per_px}")
@@ -513,35 +499,96 @@ def sample_truth(
         height_px=int(height_px),
         um_per_px=um_per_px,
         fps=FPS,
-        r0_mm=r0,
-        r1_mm=r1,
-        tau_ms=tau,
-        pc_kpa=pc,
-        t_init_s=t_init,
-        t_start_s=t_start,
-        sample_rate_hz=sample_rate_hz,
-        n_pre=n_pre,
-        n_growth=n_growth,
-        n_shrink=n_shrink,
-        n_post=n_post,
-        ar_turn_kind=kind,
-        ar_start=ar_start,
-        ar_floor=ar_floor,
-        ar_end=ar_end,
-        ar_time_ms=ar_time_ms,
-        angle0_deg=rng.uniform(-90.0, 90.0),
-        wobble_amp_deg=rng.uniform(1.5, 4.0),
-        wobble_period_s=rng.uniform(0.3, 0.8),
-        wobble_phase_rad=rng.uniform(0.0, 2.0 * math.pi),
-        cx_px=(width_px - 1) / 2 + rng.uniform(-1.0, 1.0) * px_per_mm,
-        cy_px=(height_px - 1) / 2 + rng.uniform(-0.6, 0.6) * px_per_mm,
+        **growth,
+        **shape,
+        **_draw_pose(rng, width_px, height_px, px_per_mm),
         variant=variant,
     )
+    return _with_balance(truth, rng, pressure_model)
+
+
+def _checked_rate(gel: str, rate_ul_min: float, width_px: int, height_px: int, model: str) -> int:
+    """The tabulated rate of a valid request (ValueError naming the bad argument)."""
+    if model not in PRESSURE_MODELS:
+        raise ValueError(f"pressure_model must be one of {PRESSURE_MODELS}, got {model!r}")
+    if gel not in TABLE4:
+        raise ValueError(f"gel must be one of {tuple(TABLE4)}, got {gel!r}")
+    rate = int(round(float(rate_ul_min)))
+    if rate != rate_ul_min or rate not in TABLE4[gel]:
+        raise ValueError(f"rate_ul_min must be one of {tuple(TABLE4[gel])}, got {rate_ul_min}")
+    if width_px < 16 or height_px < 16 or width_px % 2 or height_px % 2:
+        raise ValueError(f"frame size must be even and >= 16 px, got {width_px} x {height_px}")
+    return rate
+
+
+def _draw_growth(rng: np.random.Generator, gel: str, rate: int) -> dict[str, Any]:
+    """Growth law (Table 4, 5 % log-normal), Pc (Table 3, clipped at 2 sd), the clocks and
+    the frame counts."""
+    r0, r1, tau = (v * math.exp(rng.normal(0.0, 0.05)) for v in TABLE4[gel][rate])
+    pc_mean, pc_sd = TABLE3_PC_KPA[gel][rate]
+    pc = pc_mean + pc_sd * float(np.clip(rng.normal(), -2.0, 2.0))
+    return {
+        "r0_mm": r0,
+        "r1_mm": r1,
+        "tau_ms": tau,
+        "pc_kpa": pc,
+        "t_init_s": 4000.0 / rate * rng.uniform(0.9, 1.1),
+        "t_start_s": rng.uniform(1.0, 2.0),
+        "sample_rate_hz": float(rng.choice([100, 200, 500, 1000])),
+        "n_growth": int(round(ms_to_s(max(4.0 * tau, 100.0)) * FPS)),
+        "n_pre": int(rng.integers(20, 41)),
+        "n_shrink": int(rng.integers(1, 3)),
+        "n_post": int(rng.integers(10, 21)),
+    }
+
+
+def _draw_aspect_ratio(
+    rng: np.random.Generator, gel: str, rate: int, window_ms: float
+) -> dict[str, Any]:
+    """AR path: a minimum at t_m (Table 3's inflection times) or a plateau."""
+    kind = _AR_KINDS[gel]
+    if kind == "minimum":
+        ar_start = rng.uniform(1.25, 1.35)
+        ar_floor = rng.uniform(1.03, 1.08)
+        ar_end = rng.uniform(1.30, 1.50)
+        m_mean, m_sd = TABLE3_INFLECTION_MS[rate]
+        ar_time_ms = float(np.clip(rng.normal(m_mean, m_sd), 0.25 * window_ms, 0.65 * window_ms))
+    else:
+        ar_start = rng.uniform(1.20, 1.30)
+        ar_floor = rng.uniform(1.02, 1.05)
+        ar_end = math.nan
+        ar_time_ms = rng.uniform(0.2, 0.5) * window_ms / math.log(20.0)
+    return {
+        "ar_turn_kind": kind,
+        "ar_start": ar_start,
+        "ar_floor": ar_floor,
+        "ar_end": ar_end,
+        "ar_time_ms": ar_time_ms,
+    }
+
+
+def _draw_pose(
+    rng: np.random.Generator, width_px: int, height_px: int, px_per_mm: float
+) -> dict[str, float]:
+    """Major-axis angle and its wobble, and the centre near the middle of the frame."""
+    return {
+        "angle0_deg": rng.uniform(-90.0, 90.0),
+        "wobble_amp_deg": rng.uniform(1.5, 4.0),
+        "wobble_period_s": rng.uniform(0.3, 0.8),
+        "wobble_phase_rad": rng.uniform(0.0, 2.0 * math.pi),
+        "cx_px": (width_px - 1) / 2 + rng.uniform(-1.0, 1.0) * px_per_mm,
+        "cy_px": (height_px - 1) / 2 + rng.uniform(-0.6, 0.6) * px_per_mm,
+    }
+
+
+def _with_balance(truth: SampleTruth, rng: np.random.Generator, model: str) -> SampleTruth:
+    """The balance demo's mu and eta; with ``model == "balance"`` Pc is the balance
+    pressure at the drop."""
     # Drawn last, so every earlier draw is the same as before the balance demo existed.
-    mu = BALANCE_MU_KPA[gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[0]))
-    eta = BALANCE_ETA_PA_S[gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[1]))
-    truth = replace(truth, pressure_model=pressure_model, mu_kpa=mu, eta_pa_s=eta)
-    if pressure_model == "balance":
+    mu = BALANCE_MU_KPA[truth.gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[0]))
+    eta = BALANCE_ETA_PA_S[truth.gel] * math.exp(rng.normal(0.0, BALANCE_SPREAD[1]))
+    truth = replace(truth, pressure_model=model, mu_kpa=mu, eta_pa_s=eta)
+    if model == "balance":
         t_drop = truth.t_collapse_s - truth.t_onset_s
         truth = replace(truth, pc_kpa=float(balance_pressure_kpa(truth, t_drop)))
     return truth
@@ -553,20 +600,21 @@ def balance_pressure_kpa(truth: SampleTruth, t_s):
     from cavrheo.rheometry import BalanceSetup, balance_pressure_pa
 
     t = np.asarray(t_s, dtype=float)
-    tau = truth.tau_ms / 1e3
+    tau = ms_to_s(truth.tau_ms)
     u = np.exp(-t / tau)
-    r = (truth.r0_mm + truth.r1_mm * (1.0 - u)) * 1e-3
-    v = truth.r1_mm / tau * u * 1e-3
-    a = -truth.r1_mm / tau**2 * u * 1e-3
+    r = mm_to_m(truth.r0_mm + truth.r1_mm * (1.0 - u))
+    v = mm_to_m(truth.r1_mm / tau * u)
+    a = mm_to_m(-truth.r1_mm / tau**2 * u)
     setup = BalanceSetup(
-        reference_radius_m=truth.r0_mm * 1e-3,
-        outer_radius_m=BALANCE_OUTER_RADIUS_MM * 1e-3,
+        reference_radius_m=mm_to_m(truth.r0_mm),
+        outer_radius_m=mm_to_m(BALANCE_OUTER_RADIUS_MM),
         surface_tension_n_m=BALANCE_SURFACE_TENSION_N_M,
         density_kg_m3=BALANCE_DENSITY_KG_M3,
     )
-    return (
-        balance_pressure_pa(r, v, a, mu_pa=truth.mu_kpa * 1e3, eta_pa_s=truth.eta_pa_s, setup=setup)
-        / 1e3
+    return pa_to_kpa(
+        balance_pressure_pa(
+            r, v, a, mu_pa=kpa_to_pa(truth.mu_kpa), eta_pa_s=truth.eta_pa_s, setup=setup
+        )
     )
 
 
@@ -577,7 +625,7 @@ def r_eff_mm(truth: SampleTruth, t_s: np.ndarray) -> np.ndarray:
     frame ask for it); after the collapse it is 0.
     """
     t = np.asarray(t_s, dtype=float)
-    tau_s = truth.tau_ms / 1e3
+    tau_s = ms_to_s(truth.tau_ms)
     grow = truth.r0_mm + truth.r1_mm * (1.0 - np.exp(-t / tau_s))
     big_t = truth.growth_window_s
     r_peak = truth.r0_mm + truth.r1_mm * (1.0 - math.exp(-big_t / tau_s))
@@ -593,7 +641,7 @@ def aspect_ratio(truth: SampleTruth, t_s: np.ndarray) -> np.ndarray:
     t = np.clip(np.asarray(t_s, dtype=float), 0.0, big_t)
     if truth.variant.ar_fixed:
         return np.full_like(t, truth.variant.ar_fixed)
-    tm = truth.ar_time_ms / 1e3
+    tm = ms_to_s(truth.ar_time_ms)
     if truth.ar_turn_kind == "minimum":
         pre = truth.ar_floor + (truth.ar_start - truth.ar_floor) * (1.0 - t / tm) ** 2
         post = truth.ar_floor + (truth.ar_end - truth.ar_floor) * ((t - tm) / (big_t - tm)) ** 2
@@ -635,7 +683,7 @@ def _features(truth: SampleTruth) -> _Features:
     interior = None
     if v.n_cracks or v.n_specks:
         interior = textured_interior(rng, n_cracks=v.n_cracks, n_specks=v.n_specks)
-    px_per_mm = 1e3 / truth.um_per_px
+    px_per_mm = UM_PER_MM / truth.um_per_px
     big_t = truth.growth_window_s
     r_peak_px = float(r_eff_mm(truth, big_t)) * px_per_mm
     marks: list = []
@@ -682,7 +730,7 @@ def _state(truth: SampleTruth, r_mm: float, ar: float, angle_deg: float) -> Elli
     if feat.shape is not None:
         r_mm = r_mm / _shape_r_eff_ratio(float(ar), feat.shape)
     a_mm, b_mm = semi_axes_from_r_eff(r_mm, ar)
-    px_per_mm = 1e3 / truth.um_per_px
+    px_per_mm = UM_PER_MM / truth.um_per_px
     return EllipseState(
         truth.cx_px,
         truth.cy_px,
@@ -785,7 +833,7 @@ def frame_truth_table(truth: SampleTruth) -> pd.DataFrame:
     """
     n = truth.n_frames
     frames = np.arange(n)
-    mm_per_px = truth.um_per_px / 1e3
+    mm_per_px = um_to_mm(truth.um_per_px)
     # The measures of the contract's frame columns (after frame, time_s, detected).
     cols = {k: np.full(n, np.nan) for k in FRAME_COLUMNS[3:]}
     detected = np.zeros(n, dtype=int)
@@ -836,7 +884,7 @@ def scene_style(truth: SampleTruth) -> SceneStyle:
     if v.speckle_contrast:
         extra["speckle_contrast"] = v.speckle_contrast
         extra["speckle_seed"] = _features(truth).speckle_seed
-    return SceneStyle(needle_width_px=NEEDLE_WIDTH_MM * 1e3 / truth.um_per_px, **extra)
+    return SceneStyle(needle_width_px=mm_to_um(NEEDLE_WIDTH_MM) / truth.um_per_px, **extra)
 
 
 def iter_sample_frames(
@@ -900,10 +948,10 @@ def sample_record(truth: SampleTruth) -> dict[str, Any]:
         "t_onset_s": truth.t_onset_s,
         "t_collapse_s": truth.t_collapse_s,
         "sample_rate_hz": truth.sample_rate_hz,
-        "growth_window_ms": truth.growth_window_s * 1e3,
+        "growth_window_ms": s_to_ms(truth.growth_window_s),
         "youngs_modulus_kpa": YOUNGS_MODULUS_KPA[truth.gel],
         "needle_radius_um": NEEDLE_RADIUS_UM,
-        "tau2_s": TAU2_MIN[truth.gel] * 60.0,
+        "tau2_s": min_to_s(TAU2_MIN[truth.gel]),
         "pressure_model": truth.pressure_model,
         "mu_kpa": truth.mu_kpa,
         "eta_pa_s": truth.eta_pa_s,
@@ -1148,8 +1196,8 @@ def write_materials(out_dir: str | Path, *, seed: int) -> None:
             e0,
             g1,
             g2,
-            tau1_min * 60.0,
-            tau2_min * 60.0,
+            min_to_s(tau1_min),
+            min_to_s(tau2_min),
             strain=RELAXATION_STRAIN,
             rng=_rng(seed, rel, 3),
         )
@@ -1161,8 +1209,8 @@ def write_materials(out_dir: str | Path, *, seed: int) -> None:
             "e0_kpa": e0,
             "g1": g1,
             "g2": g2,
-            "tau1_s": tau1_min * 60.0,
-            "tau2_s": tau2_min * 60.0,
+            "tau1_s": min_to_s(tau1_min),
+            "tau2_s": min_to_s(tau2_min),
             "e_inf_kpa": e0 * (1.0 - g1 - g2),
             "held_strain": RELAXATION_STRAIN,
             "youngs_modulus_kpa": YOUNGS_MODULUS_KPA[gel],

@@ -53,20 +53,37 @@ from __future__ import annotations
 
 import numpy as np
 
+from cavrheo.units import psi_to_kpa, s_to_ms
+
 __all__ = [
     "ADC_COUNTS",
-    "KPA_PER_PSI",
+    "DEMO_CALIBRATION",
     "counts_to_kpa",
     "pressure_profile_kpa",
     "simulate_arduino_log",
 ]
 
-KPA_PER_PSI = 6.894757
-ADC_COUNTS = 1024
-# ASDX 0-30 psi gauge, 10 %-90 % of supply (see module docstring).
-_RANGE_KPA = 30.0 * KPA_PER_PSI
-_BAND_LOW = 0.1
-_BAND_SPAN = 0.8
+DEMO_CALIBRATION: dict[str, object] = {
+    "value_unit": "counts",
+    "range_psi": 30.0,
+    "supply_v": 5.0,
+    "band_low": 0.1,
+    "band_high": 0.9,
+    "adc_bits": 10,
+    "adc_ref_v": 5.0,
+    "zero_from_baseline": True,
+    "max_dropped_fraction": 0.05,
+}
+"""The demo rig's pressure keys (:data:`cavrheo.pressure.CONFIG_KEYS`): an ASDX 0-30 psi
+gauge, 10 %-90 % of a 5 V supply, on a 10-bit ADC referenced to the same 5 V, logged as
+counts with a zero offset (see module docstring). The logs are encoded with it; the
+shipped ``config/config.yaml`` decodes them with the same values (a test checks the two
+agree), and callers outside the workflow pass it to :func:`cavrheo.pressure.analyse_log`."""
+
+ADC_COUNTS = 2 ** int(DEMO_CALIBRATION["adc_bits"])
+_RANGE_KPA = psi_to_kpa(float(DEMO_CALIBRATION["range_psi"]))
+_BAND_LOW = float(DEMO_CALIBRATION["band_low"])
+_BAND_SPAN = float(DEMO_CALIBRATION["band_high"]) - _BAND_LOW
 # Plateau curvature a in g(s) = s (2 - a s) / (2 - a) (see module docstring).
 _PLATEAU_CURVATURE = 0.8
 # Largest plateau mean slope as a fraction of the ramp slope ("rising more slowly").
@@ -204,21 +221,12 @@ def simulate_arduino_log(
     analysis must recover is the arguments: ``t_start_s``, ``t_onset_s``,
     ``t_collapse_s``, ``pc_kpa`` (and ``t_init = t_onset_s - t_start_s``).
     """
-    if not 0.0 <= t_start_s < t_onset_s < t_collapse_s:
-        raise ValueError("need 0 <= t_start_s < t_onset_s < t_collapse_s (s)")
-    if not 0.0 < pc_kpa < _RANGE_KPA:
-        raise ValueError(f"pc_kpa must lie in (0, {_RANGE_KPA:.1f}) kPa, got {pc_kpa}")
-    if not sample_rate_hz > 0:
-        raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
     if baseline_s is None:
         baseline_s = t_start_s
-    if not 0.0 <= baseline_s <= t_start_s:
-        raise ValueError(f"baseline_s must lie in [0, t_start_s={t_start_s}] s, got {baseline_s}")
-    if duration_after_s < 0 or noise_counts < 0 or jitter_ms < 0:
-        raise ValueError("duration_after_s, noise_counts and jitter_ms must be >= 0")
-    if not 0.0 <= junk_rate < 1.0:
-        raise ValueError(f"junk_rate must lie in [0, 1), got {junk_rate}")
-
+    _check_log_arguments(
+        t_start_s, t_onset_s, t_collapse_s, pc_kpa, sample_rate_hz, baseline_s,
+        duration_after_s, noise_counts, jitter_ms, junk_rate,
+    )  # fmt: skip
     fraction = _onset_fraction(rng, t_onset_s - t_start_s, t_collapse_s - t_onset_s)
     tau_s = rng.uniform(0.010, 0.030)
     if zero_offset_counts is None:
@@ -237,20 +245,60 @@ def simulate_arduino_log(
         collapse_tau_s=tau_s,
         growth_pressure_kpa=growth_pressure_kpa,
     )
+    lines = _sensor_lines(time_s, p_kpa, zero_offset_counts, noise_counts, jitter_ms, rng)
+    return "\n".join(_with_junk(lines, banner=banner, junk_rate=junk_rate, rng=rng)) + "\n"
+
+
+def _check_log_arguments(
+    t_start_s, t_onset_s, t_collapse_s, pc_kpa, sample_rate_hz, baseline_s,
+    duration_after_s, noise_counts, jitter_ms, junk_rate,
+) -> None:  # fmt: skip
+    """ValueError naming the first argument of :func:`simulate_arduino_log` out of range."""
+    if not 0.0 <= t_start_s < t_onset_s < t_collapse_s:
+        raise ValueError("need 0 <= t_start_s < t_onset_s < t_collapse_s (s)")
+    if not 0.0 < pc_kpa < _RANGE_KPA:
+        raise ValueError(f"pc_kpa must lie in (0, {_RANGE_KPA:.1f}) kPa, got {pc_kpa}")
+    if not sample_rate_hz > 0:
+        raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
+    if not 0.0 <= baseline_s <= t_start_s:
+        raise ValueError(f"baseline_s must lie in [0, t_start_s={t_start_s}] s, got {baseline_s}")
+    if duration_after_s < 0 or noise_counts < 0 or jitter_ms < 0:
+        raise ValueError("duration_after_s, noise_counts and jitter_ms must be >= 0")
+    if not 0.0 <= junk_rate < 1.0:
+        raise ValueError(f"junk_rate must lie in [0, 1), got {junk_rate}")
+
+
+def _sensor_lines(
+    time_s: np.ndarray,
+    p_kpa: np.ndarray,
+    zero_offset_counts: float,
+    noise_counts: float,
+    jitter_ms: float,
+    rng: np.random.Generator,
+) -> list[str]:
+    """``millis,counts`` lines: the ratiometric sensor with read noise, the ADC's floor
+    and the truncating millis() clock with its jitter."""
+    n = time_s.size
     analog = ADC_COUNTS * (_BAND_LOW + _BAND_SPAN * p_kpa / _RANGE_KPA) + zero_offset_counts
     counts = np.floor(analog + rng.normal(0.0, noise_counts, n)).clip(0, ADC_COUNTS - 1)
-    stamp_ms = np.floor(time_s * 1e3 + rng.uniform(-jitter_ms, jitter_ms, n))
+    stamp_ms = np.floor(s_to_ms(time_s) + rng.uniform(-jitter_ms, jitter_ms, n))
     stamp_ms = stamp_ms.clip(0, None).astype(np.int64)
-    lines = [
+    return [
         f"{m},{c}" for m, c in zip(stamp_ms.tolist(), counts.astype(np.int64).tolist(), strict=True)
     ]
 
+
+def _with_junk(
+    lines: list[str], *, banner: bool, junk_rate: float, rng: np.random.Generator
+) -> list[str]:
+    """The boot banner, then the lines with junk events (blank, duplicate, half-written
+    line, binary garbage) at ``junk_rate`` per line."""
     out: list[str] = []
     if banner:
         garbage = rng.integers(128, 256, rng.integers(2, 8))
         out.append("".join(map(chr, garbage.tolist())) + _BANNER[0])
         out.extend(_BANNER[1:])
-    kinds = rng.random(n)
+    kinds = rng.random(len(lines))
     junk_at = np.flatnonzero(kinds < junk_rate)
     junk_kind = rng.integers(0, 4, junk_at.size)
     cut_frac = rng.random(junk_at.size)
@@ -271,4 +319,4 @@ def simulate_arduino_log(
             out.extend(("".join(map(chr, rng.integers(0, 32, 5).tolist())), line))
         previous = i + 1
     out.extend(lines[previous:])
-    return "\n".join(out) + "\n"
+    return out

@@ -66,7 +66,7 @@ def simulate_experiment(
     from cavrheo.growth import fit_growth
     from cavrheo.pressure import analyse_log
     from cavrheo.synth.dataset import _rng, balance_pressure_kpa, frame_truth_table, sample_truth
-    from cavrheo.synth.pressure import simulate_arduino_log
+    from cavrheo.synth.pressure import DEMO_CALIBRATION, simulate_arduino_log
     from cavrheo.window import growth_frames, sample_growth_window
 
     truth = sample_truth(sample, gel, batch, rate_ul_min, seed=seed, pressure_model=pressure_model)
@@ -85,7 +85,7 @@ def simulate_experiment(
     try:
         with os.fdopen(fd, "w") as handle:
             handle.write(log)
-        res = analyse_log(path)
+        res = analyse_log(path, calibration=DEMO_CALIBRATION)
     finally:
         os.unlink(path)
     pressure_meta = {
