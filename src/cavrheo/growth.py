@@ -693,6 +693,7 @@ def _assemble_fit(
     )
 
 
+# Long by its 9 documented options; the body is 9 named steps.
 def fit_growth(
     time_s: ArrayLike,
     r_eff_mm: ArrayLike,

@@ -421,6 +421,7 @@ def _disc_1d(r0, outer, n_elements):
     return sphere_1d(r0, b, n_elements=n_elements)
 
 
+# Long by its numpydoc (14 parameters); the body is ~30 lines over _History and _Levels.
 def wall_stress_history(
     time_s,
     radius_m,

@@ -710,6 +710,8 @@ def _baseline(t, p, t_start, t_start_se, noise, explicit) -> tuple[float, float]
     return float(np.mean(kept)), noise / math.sqrt(kept.size)
 
 
+# Long by its 9 method options and their numpydoc; the body is the method's steps, each
+# a named helper (drop, noise, collapse and peak, start and zero, onset).
 def detect_events(
     time_s: np.ndarray,
     pressure_kpa: np.ndarray,
@@ -787,15 +789,10 @@ def detect_events(
 
     i_half = int(np.flatnonzero(p[: i_peak + 1] >= rough_base + 0.5 * rise)[0])
     i_ramp = int(np.flatnonzero(smooth[: i_peak + 1] >= rough_base + ramp_level * rise)[0])
-    start = _start_of_inflation(t[: i_ramp + 1], p[: i_ramp + 1])
-    note = ""
-    t_start = t_start_se = baseline = baseline_se = math.nan
-    if start is None:
-        note = "no pre-inflation baseline (the log starts in the rise): no start, no zero"
-    else:
-        t_start, t_start_se = start
-        explicit = in_base if baseline_s is not None else None
-        baseline, baseline_se = _baseline(t, p, t_start, t_start_se, noise, explicit)
+    explicit = in_base if baseline_s is not None else None
+    t_start, t_start_se, baseline, baseline_se, note = _start_and_zero(
+        t, p, i_ramp, noise, explicit
+    )
 
     i_end = int(np.searchsorted(t, t_collapse, side="right"))
     t_onset, t_onset_se, resolved = _onset(
@@ -817,6 +814,21 @@ def detect_events(
         peak_se_kpa=peak_se,
         note=note,
     )
+
+
+def _start_and_zero(
+    t: np.ndarray, p: np.ndarray, i_ramp: int, noise: float, explicit: np.ndarray | None
+) -> tuple[float, float, float, float, str]:
+    """(t_start, se, baseline, se, note): the start of inflation on the samples up to
+    ``i_ramp`` and the zero before it (on the ``explicit`` window when given); NaN and a
+    note when the log starts in the rise."""
+    start = _start_of_inflation(t[: i_ramp + 1], p[: i_ramp + 1])
+    if start is None:
+        note = "no pre-inflation baseline (the log starts in the rise): no start, no zero"
+        return math.nan, math.nan, math.nan, math.nan, note
+    t_start, t_start_se = start
+    baseline, baseline_se = _baseline(t, p, t_start, t_start_se, noise, explicit)
+    return t_start, t_start_se, baseline, baseline_se, ""
 
 
 def _start_of_inflation(t: np.ndarray, p: np.ndarray) -> tuple[float, float] | None:

@@ -66,6 +66,7 @@ def neo_hookean_elastic_pa(radius_m: ArrayLike, r0_m: float, mu_pa: float) -> np
     return 0.5 * mu_pa * (5.0 - 4.0 * inv - inv**4)
 
 
+# Long by its numpydoc (each stress term's formula and units); the body is ~40 lines.
 def rp_terms(
     time_s: ArrayLike,
     radius_m: ArrayLike,

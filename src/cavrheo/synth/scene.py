@@ -822,6 +822,7 @@ def _needle_transmission(
     return slice(a0, a1), slice(l0, l1), trans.T
 
 
+# Long by its numpydoc (one entry per drawing option); the body draws in named steps.
 def render_frame(
     height_px: int,
     width_px: int,
@@ -888,17 +889,7 @@ def render_frame(
         )
 
     if ellipse is not None:
-        states = (ellipse, *blur_states)
-        margin = 4.0 * style.psf_sigma_px + 1.0
-        x0, y0, x1, y1 = math.inf, math.inf, -math.inf, -math.inf
-        for st in states:
-            hx, hy = _half_extent(st)
-            x0, x1 = min(x0, st.cx_px - hx), max(x1, st.cx_px + hx)
-            y0, y1 = min(y0, st.cy_px - hy), max(y1, st.cy_px + hy)
-        c0 = max(0, int(math.floor(x0 - margin)))
-        c1 = min(width_px, int(math.ceil(x1 + margin)) + 1)
-        r0 = max(0, int(math.floor(y0 - margin)))
-        r1 = min(height_px, int(math.ceil(y1 + margin)) + 1)
+        r0, r1, c0, c1 = _lens_window((ellipse, *blur_states), style, height_px, width_px)
         if c0 < c1 and r0 < r1:
             xs = np.arange(c0, c1, dtype=np.float32)[None, :]
             ys = np.arange(r0, r1, dtype=np.float32)[:, None]
@@ -911,18 +902,41 @@ def render_frame(
         _marks_transmission(image, marks, style.psf_sigma_px)
 
     if rng is not None:
-        # Gaussian noise through a 16-bit inverse-CDF table: 4x faster than
-        # standard_normal and exact to the 1/65536 quantile (tails cut at 4.3 sigma).
-        # In-place steps: at 1920x1080 every full-frame temporary costs ~1-2 ms.
-        sigma = image * np.float32(style.shot_gain)
-        sigma += np.float32(style.read_noise**2)
-        np.sqrt(sigma, out=sigma)
-        noise = np.take(_gauss_lut(), rng.integers(0, 65536, size=image.size, dtype=np.uint16))
-        noise = noise.reshape(image.shape)
-        noise *= sigma
-        image += noise
+        _add_sensor_noise(image, style, rng)
     if not quantize:
         return image
     np.rint(image, out=image)
     np.clip(image, 0, 255, out=image)
     return image.astype(np.uint8)
+
+
+def _lens_window(
+    states: tuple[EllipseState, ...], style: SceneStyle, height_px: int, width_px: int
+) -> tuple[int, int, int, int]:
+    """Rows ``r0:r1`` and columns ``c0:c1`` that the bubble's states and their blur
+    reach, clipped to the frame (empty when the bubble lies outside it)."""
+    margin = 4.0 * style.psf_sigma_px + 1.0
+    x0, y0, x1, y1 = math.inf, math.inf, -math.inf, -math.inf
+    for st in states:
+        hx, hy = _half_extent(st)
+        x0, x1 = min(x0, st.cx_px - hx), max(x1, st.cx_px + hx)
+        y0, y1 = min(y0, st.cy_px - hy), max(y1, st.cy_px + hy)
+    c0 = max(0, int(math.floor(x0 - margin)))
+    c1 = min(width_px, int(math.ceil(x1 + margin)) + 1)
+    r0 = max(0, int(math.floor(y0 - margin)))
+    r1 = min(height_px, int(math.ceil(y1 + margin)) + 1)
+    return r0, r1, c0, c1
+
+
+def _add_sensor_noise(image: np.ndarray, style: SceneStyle, rng: np.random.Generator) -> None:
+    """Shot and read noise added in place (float32 image, grey levels)."""
+    # Gaussian noise through a 16-bit inverse-CDF table: 4x faster than
+    # standard_normal and exact to the 1/65536 quantile (tails cut at 4.3 sigma).
+    # In-place steps: at 1920x1080 every full-frame temporary costs ~1-2 ms.
+    sigma = image * np.float32(style.shot_gain)
+    sigma += np.float32(style.read_noise**2)
+    np.sqrt(sigma, out=sigma)
+    noise = np.take(_gauss_lut(), rng.integers(0, 65536, size=image.size, dtype=np.uint16))
+    noise = noise.reshape(image.shape)
+    noise *= sigma
+    image += noise
