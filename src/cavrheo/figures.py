@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from cavrheo import plots
+from cavrheo.contract import TABLE3_QUANTITIES, TABLE4_QUANTITIES
 from cavrheo.io import figure_bytes, number, read_json
 from cavrheo.sidecar import growth_law
 from cavrheo.units import ms_to_s, s_to_ms
@@ -32,17 +33,10 @@ __all__ = [
     "summary_figures",
 ]
 
-# The demo truth's quantities drawn against the recovered ones, in panel order.
-TRUTH_COLUMNS = (
-    "pc_kpa",
-    "gc_j_m2",
-    "t_init_s",
-    "r0_mm",
-    "r1_mm",
-    "tau_ms",
-    "t_ar_turn_ms",
-    "t_gvg_min_ms",
-)
+# The per-sample quantities of Tables 3 and 4 drawn against the demo's truth, in panel
+# order: Pc, Gc, t_init; R0, R1, tau (not R_min: the truth does not draw it); the AR turn
+# and the GVG minimum.
+TRUTH_COLUMNS = (*TABLE3_QUANTITIES[:3], *TABLE4_QUANTITIES[:3], *TABLE3_QUANTITIES[3:])
 
 
 @dataclass(frozen=True)

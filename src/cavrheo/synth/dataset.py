@@ -181,6 +181,7 @@ __all__ = [
     "gvg_min_time_ms",
     "iter_sample_frames",
     "r_eff_mm",
+    "sample_log",
     "sample_record",
     "sample_truth",
     "scene_style",
@@ -1108,8 +1109,6 @@ def write_sample(
     pressure_model : {"ramp", "balance"}
         How the pressure log is drawn (module docstring).
     """
-    from cavrheo.synth.pressure import simulate_arduino_log
-
     out_dir = Path(out_dir)
     truth = sample_truth(
         str(row["sample"]),
@@ -1138,23 +1137,30 @@ def write_sample(
         codec=codec,
         crf=crf,
     )
-    log = simulate_arduino_log(
+    write_text(out_dir / str(row["pressure"]), sample_log(truth, seed=seed))
+    write_csv(out_dir / "truth" / "frames" / f"{truth.sample}.csv", frame_truth_table(truth))
+    record = sample_record(truth)
+    record.update({"width_px": width_px, "height_px": height_px, "codec": codec, "crf": crf})
+    record["ve_roughness_rms"] = float(ve_roughness_rms)
+    write_json(out_dir / "truth" / "samples" / f"{truth.sample}.json", record)
+
+
+def sample_log(truth: SampleTruth, *, seed: int) -> str:
+    """The Arduino log of a sample (text): its clocks and Pc, drawn from ``(seed, sample)``;
+    the balance model's pressure in the growth window when ``truth.pressure_model`` is
+    ``balance``."""
+    from cavrheo.synth.pressure import simulate_arduino_log
+
+    balance = truth.pressure_model == "balance"
+    return simulate_arduino_log(
         t_start_s=truth.t_start_s,
         t_onset_s=truth.t_onset_s,
         t_collapse_s=truth.t_collapse_s,
         pc_kpa=truth.pc_kpa,
         sample_rate_hz=truth.sample_rate_hz,
         rng=_rng(seed, truth.sample, 2),
-        growth_pressure_kpa=(
-            (lambda t: balance_pressure_kpa(truth, t)) if pressure_model == "balance" else None
-        ),
+        growth_pressure_kpa=(lambda t: balance_pressure_kpa(truth, t)) if balance else None,
     )
-    write_text(out_dir / str(row["pressure"]), log)
-    write_csv(out_dir / "truth" / "frames" / f"{truth.sample}.csv", frame_truth_table(truth))
-    record = sample_record(truth)
-    record.update({"width_px": width_px, "height_px": height_px, "codec": codec, "crf": crf})
-    record["ve_roughness_rms"] = float(ve_roughness_rms)
-    write_json(out_dir / "truth" / "samples" / f"{truth.sample}.json", record)
 
 
 def write_sample_sheet(out_dir: str | Path, table: pd.DataFrame) -> None:

@@ -65,22 +65,12 @@ def simulate_experiment(
     from cavrheo.alignment import align_clocks
     from cavrheo.growth import fit_growth
     from cavrheo.pressure import analyse_log
-    from cavrheo.synth.dataset import _rng, balance_pressure_kpa, frame_truth_table, sample_truth
-    from cavrheo.synth.pressure import DEMO_CALIBRATION, simulate_arduino_log
+    from cavrheo.synth.dataset import frame_truth_table, sample_log, sample_truth
+    from cavrheo.synth.pressure import DEMO_CALIBRATION
     from cavrheo.window import growth_frames, sample_growth_window
 
     truth = sample_truth(sample, gel, batch, rate_ul_min, seed=seed, pressure_model=pressure_model)
-    log = simulate_arduino_log(
-        t_start_s=truth.t_start_s,
-        t_onset_s=truth.t_onset_s,
-        t_collapse_s=truth.t_collapse_s,
-        pc_kpa=truth.pc_kpa,
-        sample_rate_hz=truth.sample_rate_hz,
-        rng=_rng(seed, truth.sample, 2),
-        growth_pressure_kpa=(
-            (lambda t: balance_pressure_kpa(truth, t)) if pressure_model == "balance" else None
-        ),
-    )
+    log = sample_log(truth, seed=seed)
     fd, path = tempfile.mkstemp(suffix=".txt")
     try:
         with os.fdopen(fd, "w") as handle:
