@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from cavrheo.pressure import analyse_log, parse_log
-from cavrheo.synth.pressure import simulate_arduino_log
+from cavrheo.synth.pressure import DEMO_CALIBRATION, simulate_arduino_log
 
 RATES_HZ = (50, 100, 240, 500, 1000, 2000)
 
@@ -52,7 +52,7 @@ def accuracy(
                 **truth, sample_rate_hz=rate, rng=rng, noise_counts=noise_counts
             )
             path.write_text(text)
-            result = analyse_log(path, events=events)
+            result = analyse_log(path, calibration=DEMO_CALIBRATION, events=events)
             rows.append(
                 {
                     "rate_hz": rate,
@@ -109,7 +109,7 @@ def speed(folder: Path, *, repeats: int = 3) -> pd.DataFrame:
     rows = []
     for step, run in (
         ("parse_log", lambda: parse_log(data)),
-        ("analyse_log", lambda: analyse_log(path)),
+        ("analyse_log", lambda: analyse_log(path, calibration=DEMO_CALIBRATION)),
     ):
         # Wall time and process CPU time: on a shared machine the CPU time is the one
         # that does not grow with the other users' load.

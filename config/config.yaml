@@ -112,7 +112,8 @@ qc:
   # Playback rate of the QC movie (frames/s); the capture rate is far higher.
   fps: 24
 
-# Pressure sensor and Arduino ADC (Honeywell ASDX, ratiometric, 10-bit UNO).
+# Pressure sensor and Arduino ADC (Honeywell ASDX, ratiometric, 10-bit UNO). These keys
+# have no default in the code (cavrheo.pressure.CONFIG_KEYS): this block is their source.
 pressure:
   # What the log's value column holds: counts, volts, kpa or psi.
   value_unit: counts

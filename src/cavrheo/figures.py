@@ -77,6 +77,7 @@ def demo_truth(truth_dir: str | Path, sample_ids: Sequence[str]) -> pd.DataFrame
 
 def sample_growth(kinetics: Mapping[str, Any], frames: pd.DataFrame, *, sample: str):
     """R_eff, the growth-law fit, residuals and AR of one sample's growth window."""
+    law = growth_law(kinetics)
     t_ms = r_mm = ar = np.empty(0)
     model_ms = model_mm = None
     onset, last = kinetics.get("onset_frame"), kinetics.get("last_growth_frame")
@@ -84,11 +85,10 @@ def sample_growth(kinetics: Mapping[str, Any], frames: pd.DataFrame, *, sample: 
         window = growth_frames(frames, onset_frame=onset, last_frame=last)
         t_ms = s_to_ms(window["time_s"].to_numpy() - kinetics["growth_t0_movie_s"])
         r_mm, ar = window["r_eff_mm"].to_numpy(), window["ar"].to_numpy()
-        law = growth_law(kinetics)
         if len(t_ms) and np.isfinite(law.tau_ms):
             model_ms = np.linspace(0, t_ms.max(), 300)
             model_mm = law.radius_mm(ms_to_s(model_ms))
-    fit = {k: number(kinetics.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms")}
+    fit = {"r0_mm": law.r0_mm, "r1_mm": law.r1_mm, "tau_ms": law.tau_ms}
     fit.update(r2=number(kinetics.get("fit_r2")), law=kinetics.get("growth_law"))
     turn = {"kind": kinetics.get("ar_turn_kind"), "t_ms": number(kinetics.get("t_ar_turn_ms"))}
     return plots.growth(
