@@ -614,17 +614,24 @@ def _lens_geometry(
     return rho, (rho - np.float32(1.0)) * h_over_sigma, h_over_sigma
 
 
+def _ellipse_frame(
+    xs: np.ndarray, ys: np.ndarray, state: EllipseState
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel grid in the bubble's frame (float32, px): ``u`` along the major axis, ``v``
+    along the minor one, from the centre."""
+    t = math.radians(state.angle_deg)
+    c, s = math.cos(t), math.sin(t)
+    dx = xs - np.float32(state.cx_px)
+    dy = ys - np.float32(state.cy_px)
+    return dx * np.float32(c) + dy * np.float32(s), dy * np.float32(c) - dx * np.float32(s)
+
+
 def _shaped_geometry(
     xs: np.ndarray, ys: np.ndarray, state: EllipseState, style: SceneStyle
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """As :func:`_lens_geometry` for an :class:`OutlineShape`: gauge ``rho = r / R(theta)``,
     ``h = r / sqrt(1 + (R'/R)^2)``, so ``d = (rho - 1) h`` (exact on the outline)."""
-    t = math.radians(state.angle_deg)
-    c, s = math.cos(t), math.sin(t)
-    dx = xs - np.float32(state.cx_px)
-    dy = ys - np.float32(state.cy_px)
-    u = dx * np.float32(c) + dy * np.float32(s)
-    v = dy * np.float32(c) - dx * np.float32(s)
+    u, v = _ellipse_frame(xs, ys, state)
     r = np.sqrt(u * u + v * v)
     r_tab, dr_tab = _polar_table(state.a_px, state.b_px, state.shape)
     pos = (np.arctan2(v, u) + np.float32(math.pi)) * np.float32(_N_TABLE / (2.0 * math.pi))
@@ -649,12 +656,9 @@ def _interior_transmission(
 ) -> np.ndarray:
     """Crack lines (dark) and specks (bright) of ``state.interior``, faded out at rho 0.88-0.93."""
     tex = state.interior
+    u, v = _ellipse_frame(xs, ys, state)
     t = math.radians(state.angle_deg)
-    c, s = math.cos(t), math.sin(t)
-    dx = xs - np.float32(state.cx_px)
-    dy = ys - np.float32(state.cy_px)
-    u = dx * np.float32(c) + dy * np.float32(s)
-    v = dy * np.float32(c) - dx * np.float32(s)
+    c, s = math.cos(t), math.sin(t)  # the marks' image positions (window below)
     shape = np.broadcast(u, v).shape
     dark = np.zeros(shape, dtype=np.float32)
     bright = np.zeros(shape, dtype=np.float32)
