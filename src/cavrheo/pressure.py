@@ -158,11 +158,11 @@ EVENTS_DEFAULTS: dict[str, object] = {
 }
 """Event keys: ``baseline_s`` (length of the pre-inflation baseline from the log's first
 sample, s; ``None``: everything before the detected start), ``min_rise_kpa`` (smallest
-rise above baseline that counts as an inflation), ``fit_window_s`` and ``min_fit_points`` (the Pc fit window), ``drop_level``
-(fraction of the rise the collapse must fall below), ``onset_min_slope_drop`` (relative
-slope decrease at the onset kink for it to count as resolved), ``onset_max_se_s`` (largest
-standard error of a resolved kink, s), ``ramp_level`` (fraction of
-the rise up to which the start-of-inflation hinge is fitted)."""
+rise above baseline that counts as an inflation), ``fit_window_s`` and ``min_fit_points``
+(the Pc fit window), ``drop_level`` (fraction of the rise the collapse must fall below),
+``onset_min_slope_drop`` (relative slope decrease at the onset kink for it to count as
+resolved), ``onset_max_se_s`` (largest standard error of a resolved kink, s),
+``ramp_level`` (fraction of the rise up to which the start-of-inflation hinge is fitted)."""
 
 _UNIT_S = {"ms": ms_to_s(1.0), "us": us_to_s(1.0)}
 _WRAP = 2**32
