@@ -31,20 +31,35 @@ import pandas as pd
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import turn_families as tf  # noqa: E402
+import turn_oracle  # noqa: E402
 
 from cavrheo import aspect_turn  # noqa: E402
 
-NOISES = (0.002, 0.005, 0.01)
+ALL_FAMILIES = tf.FAMILIES
+NOISES = (0.0005, 0.001, 0.002, 0.005, 0.01)
 OUT = pathlib.Path("results/benchmarks")
 
 
-def _run(curves: int, methods: list[str]) -> pd.DataFrame:
+def _run(curves: int, methods: list[str], noises: tuple[float, ...]) -> pd.DataFrame:
     rows = []
-    for fi, family in enumerate(tf.FAMILIES):
+    for family in tf.FAMILIES:
+        fi = ALL_FAMILIES.index(family)  # the seed follows the family, not the subset
         for s in range(curves):
-            noise = NOISES[s % len(NOISES)]
+            noise = noises[s % len(noises)]
             rng = np.random.default_rng([s, 99, fi])
-            t, ar, kind, truth_ms = tf.draw(family, rng, noise)
+            t, ar, kind, truth_ms, model, theta = tf.draw_model(family, rng, noise)
+            common = {"family": family, "true_kind": kind, "noise_sd": noise, "n_frames": t.size}
+            if model is not None:  # the bounds: the true family fitted, and its CRB
+                t_ms = t * 1e3
+                common["crb_frames"] = noise * turn_oracle.crb_sd(model, theta, t_ms) / tf.FRAME_MS
+                start = time.process_time()
+                got = turn_oracle.oracle_fit(model, theta, t_ms, ar, noise, family == "outliers")
+                rows.append(
+                    {**common, "method": "oracle_fit", "kind_right": True,
+                     "error_frames": (got - truth_ms) / tf.FRAME_MS, "z": np.nan,
+                     "se_frames": common["crb_frames"],
+                     "cpu_ms": (time.process_time() - start) * 1e3}
+                )  # fmt: skip
             # The kind test and the plateau time do not depend on the method: the other
             # families run the default method only.
             for method in methods if kind == "minimum" else methods[:1]:
@@ -54,10 +69,8 @@ def _run(curves: int, methods: list[str]) -> pd.DataFrame:
                 err = (turn.t_ms - truth_ms) / tf.FRAME_MS if turn.kind == kind else np.nan
                 rows.append(
                     {
-                        "family": family,
-                        "true_kind": kind,
+                        **common,
                         "method": method,
-                        "noise_sd": noise,
                         "kind_right": turn.kind == kind,
                         "error_frames": err,
                         "z": (turn.t_ms - truth_ms) / turn.t_se_ms,
@@ -82,6 +95,14 @@ def _summarise(df: pd.DataFrame) -> pd.DataFrame:
                 "z_rms": float(np.sqrt(np.mean(z**2))) if len(z) else np.nan,
                 # the reported se: p95 <= 1 frame needs a median se well below 0.5 frame
                 "se_median_frames": g["se_frames"][g["kind_right"]].median(),
+                # honesty of the reported se: share of |error| <= 1.96 se (0.95 if honest)
+                "coverage_95": float(np.mean(e.abs() <= 1.96 * g.loc[e.index, "se_frames"]))
+                if len(e)
+                else np.nan,
+                # Cramer-Rao p95 of the true family on the same curves (minimum families)
+                "crb_p95_frames": turn_oracle.mixture_p95(g["crb_frames"])
+                if "crb_frames" in g and g["crb_frames"].notna().any()
+                else np.nan,
                 "cpu_ms": g["cpu_ms"].mean(),
             }
         )
@@ -100,28 +121,83 @@ def _charts(df: pd.DataFrame, summary: pd.DataFrame) -> None:
     import matplotlib.pyplot as plt
 
     methods = list(dict.fromkeys(df["method"]))
+    noises = sorted(df["noise_sd"].unique())
     minima = df[df["true_kind"] == "minimum"]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for method in methods:
         m = minima[minima["method"] == method]
         xs, ys = [], []
-        for noise in NOISES:
+        for noise in noises:
             e = m[m["noise_sd"] == noise]["error_frames"].dropna().abs()
             xs.append(m[m["noise_sd"] == noise]["cpu_ms"].mean())
-            ys.append(np.percentile(e, 95))
+            ys.append(np.percentile(e, 95) if len(e) else np.nan)
         ax.plot(xs, ys, "o-", label=method)
-        for x, y, noise in zip(xs, ys, NOISES, strict=True):
+        for x, y, noise in zip(xs, ys, noises, strict=True):
             ax.annotate(f"{noise:g}", (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.axhline(1.0, color="grey", ls="--", lw=0.8)
-    ax.set_xlabel("CPU per curve (ms, shared machine)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("CPU per curve (ms)")
     ax.set_ylabel("p95 |turn error| over the minimum families (frames)")
     ax.set_title("AR turn: speed vs accuracy (labels: AR noise sd)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(OUT / "turn_speed_accuracy.png", dpi=120, metadata={"Software": None})
     plt.close(fig)
-
+    _noise_chart(summary, methods)
     _family_chart(summary, methods)
+
+
+def _noise_chart(summary: pd.DataFrame, methods: list[str]) -> None:
+    """p95 against AR noise per minimum family: estimators, the oracle fit and the CRB."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = summary[(summary["true_kind"] == "minimum") & (summary["noise_sd"] != "all")].copy()
+    rows["noise"] = rows["noise_sd"].astype(float)
+    fams = [f for f in tf.FAMILIES if f in set(rows["family"])]
+    ncol = 4
+    fig, axes = plt.subplots(
+        -(-len(fams) // ncol), ncol, figsize=(13, 3 * -(-len(fams) // ncol)), squeeze=False
+    )
+    for ax, fam in zip(axes.flat, fams, strict=False):
+        f = rows[rows["family"] == fam]
+        for method in methods:
+            m = f[f["method"] == method].sort_values("noise")
+            ax.plot(m["noise"], m["p95_abs_frames"], "o-", ms=3, label=method)
+        crb = f[f["method"] == methods[0]].sort_values("noise")
+        ax.plot(crb["noise"], crb["crb_p95_frames"], "k:", label="Cramér-Rao p95")
+        ax.axhline(1.0, color="grey", ls="--", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(fam, fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in axes.flat[len(fams) :]:
+        ax.axis("off")
+    axes[0, 0].legend(fontsize=6)
+    fig.supxlabel("AR noise sd")
+    fig.supylabel("p95 |turn error| (frames)")
+    fig.tight_layout()
+    fig.savefig(OUT / "turn_p95_vs_noise.png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+def _bounds(df: pd.DataFrame) -> pd.DataFrame:
+    """Per minimum family and frame-count bin: the AR noise sd at which the Cramér-Rao p95
+    of the true family reaches 1 frame (it scales with the noise)."""
+    one = df[df["method"] == "oracle_fit"].copy()
+    one["unit_crb"] = one["crb_frames"] / one["noise_sd"]
+    one["frames_bin"] = pd.cut(one["n_frames"], [0, 40, 60, 1000], labels=["<40", "40-59", ">=60"])
+    rows = []
+    for (fam, fbin), g in one.groupby(["family", "frames_bin"], observed=True):
+        rows.append({"family": fam, "frames": fbin, "n": len(g),
+                     "noise_for_crb_p95_1frame": 1.0 / turn_oracle.mixture_p95(g["unit_crb"])})  # fmt: skip
+    for fam, g in one.groupby("family"):
+        rows.append({"family": fam, "frames": "all", "n": len(g),
+                     "noise_for_crb_p95_1frame": 1.0 / turn_oracle.mixture_p95(g["unit_crb"])})  # fmt: skip
+    return pd.DataFrame(rows)
 
 
 def _family_chart(summary: pd.DataFrame, methods: list[str]) -> None:
@@ -160,6 +236,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--curves", type=int, default=200, help="curves per family")
     parser.add_argument("--methods", nargs="+", default=list(aspect_turn.TURN_METHODS))
+    parser.add_argument("--noises", nargs="+", type=float, default=list(NOISES))
+    parser.add_argument("--families", nargs="+", default=None, help="subset of the families")
     parser.add_argument(
         "--replot", action="store_true", help="redraw the family panels from the CSV only"
     )
@@ -170,12 +248,18 @@ def main() -> None:
         summary["noise_sd"] = summary["noise_sd"].astype(str)
         _family_chart(summary, list(dict.fromkeys(summary["method"])))
         return
-    df = _run(args.curves, args.methods)
+    if args.families:
+        tf.FAMILIES = tuple(f for f in tf.FAMILIES if f in args.families)  # same seeds: by name
+    df = _run(args.curves, args.methods, tuple(args.noises))
+    df.to_csv(OUT / "turn_curves.csv", index=False, float_format="%.5g")
     summary = _summarise(df)
     summary.to_csv(OUT / "turn_families.csv", index=False, float_format="%.4g")
+    bounds = _bounds(df)
+    bounds.to_csv(OUT / "turn_bounds.csv", index=False, float_format="%.4g")
     _charts(df, summary)
     with pd.option_context("display.width", 200, "display.max_rows", 500):
         print(summary[summary["noise_sd"] == "all"].to_string(index=False))
+        print(bounds.to_string(index=False))
 
 
 if __name__ == "__main__":

@@ -26,10 +26,18 @@ MINIMUM_FAMILIES = (
     "gaps_random",
     "gaps_runs",
     "outliers",
+    "log_split_parabola",
 )
 PLATEAU_FAMILIES = ("plateau_exp", "plateau_stretched", "plateau_gaps")
 NONE_FAMILIES = ("none_flat", "none_rise", "none_drift")
-FAMILIES = MINIMUM_FAMILIES + PLATEAU_FAMILIES + NONE_FAMILIES
+# Families added later go last, so that the earlier ones keep their random draws.
+_LATER = ("log_split_parabola",)
+FAMILIES = (
+    tuple(f for f in MINIMUM_FAMILIES if f not in _LATER)
+    + PLATEAU_FAMILIES
+    + NONE_FAMILIES
+    + _LATER
+)
 
 
 def _window(rng):
@@ -46,7 +54,53 @@ def _argmin_time(fun, t_end_ms):
     return float(grid[np.argmin(fun(grid))])
 
 
+def _demo_model(big_t):
+    def model(x, th):
+        m, a0, a_end, tm = th
+        return np.where(
+            x <= tm, m + (a0 - m) * (1 - x / tm) ** 2, m + (a_end - m) * ((x - tm) / (big_t - tm)) ** 2
+        )
+
+    return model
+
+
+def _log_model(x, th):
+    m, c, off, tm = th
+    return m + c * np.log((x + off) / (tm + off)) ** 2
+
+
+def _log_split_model(x, th):
+    m, c_left, c_right, off, tm = th
+    s = np.log(x + off) - np.log(tm + off)
+    return m + np.where(s < 0, c_left, c_right) * s**2
+
+
+def _power_model(big_t):
+    def model(x, th):
+        m, a0, a_end, tm, p1, p2 = th
+        pre = m + (a0 - m) * np.clip((tm - x) / tm, 0, None) ** p1
+        post = m + (a_end - m) * np.clip((x - tm) / (big_t - tm), 0, None) ** p2
+        return np.where(x <= tm, pre, post)
+
+    return model
+
+
+def _cubic_model(x, th):
+    m, a, b, tm = th
+    d = x - tm
+    return m + a * d**2 + b * d**3
+
+
+def _with_drift(model, shape):
+    def drifted(x, th):
+        return model(x, th[:-1]) + th[-1] * shape(x)
+
+    return drifted
+
+
 def _minimum_curve(family, rng):
+    """(t_ms, noiseless AR, true turn ms, model(x_ms, theta), theta): the parametric
+    family itself, for the oracle fit of ``bench_turn_oracle``."""
     t, n = _window(rng)
     big_t = t[-1]
     a0, m, a_end = _ends(rng)
@@ -59,53 +113,39 @@ def _minimum_curve(family, rng):
     if family == "drift_log":
         base = "log_parabola"
     if base == "demo_parabola":
-
-        def fun(x):
-            return np.where(
-                x <= tm,
-                m + (a0 - m) * (1 - x / tm) ** 2,
-                m + (a_end - m) * ((x - tm) / (big_t - tm)) ** 2,
-            )
-
+        model, theta = _demo_model(big_t), [m, a0, a_end, tm]
     elif base == "log_parabola":
         # one parabola in log(t + off): log time counted from an origin before onset
         off = tm * rng.uniform(0.3, 1.0)
-        c = (a0 - m) / np.log(off / (tm + off)) ** 2
-
-        def fun(x):
-            return m + c * np.log((x + off) / (tm + off)) ** 2
-
+        model, theta = _log_model, [m, (a0 - m) / np.log(off / (tm + off)) ** 2, off, tm]
+    elif base == "log_split_parabola":
+        # a parabola in log(t + off) each side, with its own curvature: the shape of the
+        # vision benchmark's scenes (origin 0.05-1 tm before onset, curvature jump at tm)
+        off = tm * rng.uniform(0.05, 1.0)
+        lm = np.log(tm + off)
+        c_left = (a0 - m) / (np.log(off) - lm) ** 2
+        c_right = (a_end - m) / (np.log(big_t + off) - lm) ** 2
+        model, theta = _log_split_model, [m, c_left, c_right, off, tm]
     elif base == "asymmetric_power":
         p1, p2 = rng.uniform(1.6, 2.6, 2)
-
-        def fun(x):
-            pre = m + (a0 - m) * np.clip((tm - x) / tm, 0, None) ** p1
-            post = m + (a_end - m) * np.clip((x - tm) / (big_t - tm), 0, None) ** p2
-            return np.where(x <= tm, pre, post)
-
+        model, theta = _power_model(big_t), [m, a0, a_end, tm, p1, p2]
     else:  # cubic: a d^2 + b d^3, the other stationary point outside the window
         d_end = max(tm, big_t - tm)
         a = (a0 - m) / tm**2
-        b = rng.uniform(-0.6, 0.6) * a / d_end
-
-        def fun(x):
-            d = x - tm
-            return m + a * d**2 + b * d**3
-
-    curve = fun
+        model, theta = _cubic_model, [m, a, rng.uniform(-0.6, 0.6) * a / d_end, tm]
     if family == "drift_linear":
         slope = rng.choice([-1, 1]) * rng.uniform(0.02, 0.06) / big_t
-
-        def curve(x):
-            return fun(x) + slope * x
-
+        model, theta = _with_drift(model, lambda x: x), [*theta, slope]
     elif family == "drift_log":
         amp = rng.choice([-1, 1]) * rng.uniform(0.02, 0.06)
+        shape = lambda x: np.log1p(x / big_t * 9.0) / np.log(10.0)  # noqa: E731
+        model, theta = _with_drift(model, shape), [*theta, amp]
+    theta = np.array(theta, dtype=float)
 
-        def curve(x):
-            return fun(x) + amp * np.log1p(x / big_t * 9.0) / np.log(10.0)
+    def curve(x):
+        return model(x, theta)
 
-    return t, curve(t), _argmin_time(curve, big_t)
+    return t, curve(t), _argmin_time(curve, big_t), model, theta
 
 
 def _plateau_curve(family, rng):
@@ -125,12 +165,16 @@ def _plateau_curve(family, rng):
 
 def curve(family: str, rng: np.random.Generator):
     """(t_ms, noiseless AR, true kind, true turn time ms or NaN)."""
+    return _curve_model(family, rng)[:4]
+
+
+def _curve_model(family, rng):
     if family in MINIMUM_FAMILIES:
-        t, y, tt = _minimum_curve(family, rng)
-        return t, y, "minimum", tt
+        t, y, tt, model, theta = _minimum_curve(family, rng)
+        return t, y, "minimum", tt, model, theta
     if family in PLATEAU_FAMILIES:
         t, y, tt = _plateau_curve(family, rng)
-        return t, y, "plateau", tt
+        return t, y, "plateau", tt, None, None
     t, n = _window(rng)
     if family == "none_flat":
         y = np.full(n, rng.uniform(1.03, 1.3))
@@ -138,12 +182,18 @@ def curve(family: str, rng: np.random.Generator):
         y = 1.05 + rng.uniform(0.1, 0.3) * (t / t[-1]) ** rng.uniform(1.0, 2.5)
     else:  # flat; draw() adds a slow drift of at most one noise sd over the window
         y = np.full(n, 1.1)
-    return t, y, "none", float("nan")
+    return t, y, "none", float("nan"), None, None
 
 
 def draw(family: str, rng: np.random.Generator, noise: float):
     """Noisy draw: (t_s, ar, true kind, true turn ms); gaps and outliers per family."""
-    t, y, kind, tt = curve(family, rng)
+    return draw_model(family, rng, noise)[:4]
+
+
+def draw_model(family: str, rng: np.random.Generator, noise: float):
+    """As :func:`draw`, plus the true parametric model ``model(t_ms, theta)`` and
+    ``theta`` of a minimum family (None otherwise)."""
+    t, y, kind, tt, model, theta = _curve_model(family, rng)
     obs = y + rng.normal(0.0, noise, t.size)
     if family == "none_drift":
         obs += rng.uniform(-1.0, 1.0) * noise * t / t[-1]
@@ -158,4 +208,4 @@ def draw(family: str, rng: np.random.Generator, noise: float):
     elif family == "outliers":
         idx = rng.choice(np.arange(1, t.size - 1), 2, replace=False)
         obs[idx] += rng.choice([-1.0, 1.0], 2) * rng.uniform(0.05, 0.08, 2)
-    return t[keep] * 1e-3, obs[keep], kind, tt
+    return t[keep] * 1e-3, obs[keep], kind, tt, model, theta

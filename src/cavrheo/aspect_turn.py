@@ -79,17 +79,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
-from cavrheo.growth import _aicc, _as_series, _covariance, _mad_sd, _smooth, noise_sd
+from cavrheo.growth import _aicc, _as_series, _covariance, _smooth, noise_sd
+from cavrheo.robust import robust_sd
 
 __all__ = ["ARTurn", "TURN_METHODS", "ar_turn"]
 
-TURN_METHODS = ("split_cubic", "local_cubic", "spline", "piecewise_parabola")
+TURN_METHODS = ("adaptive", "split_cubic", "local_cubic", "spline", "piecewise_parabola")
 # GCV grid for the spline penalty, time in frames (lam in frames^3).
 _LAM_GRID = np.logspace(-3.0, 9.0, 121)
 # GCV with each effective degree of freedom counted 1.4 times (Kim and Gu 2004; mgcv's
 # gamma): plain GCV now and then picks a near-interpolating spline, whose residuals then
 # understate the noise.
 _GCV_GAMMA = 1.4
+_NOISE_MAD = True
 
 
 @dataclass(frozen=True)
@@ -239,6 +241,27 @@ def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
     return spikes
 
 
+def _no_long_runs(before: NDArray, after: NDArray, longest: int = 2) -> NDArray:
+    """``after`` with newly dropped frames restored where they would make a run of
+    dropped frames longer than ``longest``: glitches are isolated frames, while a run
+    eaten round after round is a steep stretch the smoother misfits (a fast AR fall at
+    onset), not a set of glitches."""
+    out = after.copy()
+    dropped = ~after
+    i = 0
+    while i < dropped.size:
+        if not dropped[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < dropped.size and dropped[j + 1]:
+            j += 1
+        if j - i + 1 > longest:
+            out[i : j + 1] |= before[i : j + 1]
+        i = j + 1
+    return out
+
+
 def _robust_smooth(
     u: NDArray, y: NDArray, noise_ar: float | None, outlier_k: float
 ) -> tuple[_Smooth, NDArray, NDArray]:
@@ -254,7 +277,7 @@ def _robust_smooth(
         resid = y[keep] - hat @ y[keep]
         m = np.eye(hat.shape[0]) - hat
         v = np.sqrt(np.clip(np.einsum("ij,ij->i", m, m), 1e-12, None))
-        scale = noise_ar if noise_ar is not None else _mad_sd(resid / v)
+        scale = noise_ar if noise_ar is not None else robust_sd(resid / v)
         # A glitch is a spike: the largest |residual| among its neighbours, which the
         # spline's pull leaves with the opposite sign. A run of same-sign large residuals
         # is a curve the spline has not followed (a steep onset), not a set of outliers.
@@ -268,11 +291,18 @@ def _robust_smooth(
         if not bad.any() or keep.sum() - bad.sum() < 6:
             break
         idx = np.flatnonzero(keep)
-        keep[idx[bad]] = False
+        trial = keep.copy()
+        trial[idx[bad]] = False
+        trial = _no_long_runs(keep, trial)
+        if np.array_equal(trial, keep):
+            break
+        keep = trial
     if not ends_done:
         plateau_keep = keep.copy()
     if noise_ar is not None:
         sigma = float(noise_ar)
+    elif _NOISE_MAD:
+        sigma = robust_sd(resid / v)
     else:
         sigma = float(np.sqrt((resid @ resid) / (v @ v)))
     return _Smooth(u[keep], y[keep], spline, hat, max(sigma, 1e-9)), keep, plateau_keep
@@ -474,29 +504,186 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     """
     u, y, sigma = sm.u, sm.y, sm.sigma
     lo, hi, center, best = u[0], u[-1], u_low, None
-    for _ in range(8):
+    chain = []
+    settled = False
+    for _ in range(20):
         sel = (u >= lo - 1e-9) & (u <= hi + 1e-9)
         us, ys = u[sel], y[sel]
         fit = _best_shape(us, ys, center, sigma)
         if fit is None:
             break
         tm, se, value, rss, k, n_used = fit
-        best = (tm, se, value)
         dof = n_used - k
-        if dof <= 0 or rss / sigma**2 <= dof + k_sigma * np.sqrt(2.0 * dof):
-            break
-        if tm - lo >= hi - tm and np.sum(us < tm) > 4:
+        if not settled:
+            best = (tm, se, value)
+            settled = dof <= 0 or rss / sigma**2 <= dof + k_sigma * np.sqrt(2.0 * dof)
+        if settled:
+            if not _SPLIT_LEPSKI:
+                break
+            chain.append((tm, se, value))
+            # past the window the noise allows: shrink both sides, for the bias check
+            n_l, n_r = np.sum(us < tm), np.sum(us > tm)
+            if min(n_l, n_r) <= 4 or len(chain) >= 8:
+                break
+            lo, hi = tm - 0.8 * (tm - lo), tm + 0.8 * (hi - tm)
+        elif tm - lo >= hi - tm and np.sum(us < tm) > 4:
             lo = tm - 0.8 * (tm - lo)
         elif np.sum(us > tm) > 4:
             hi = tm + 0.8 * (hi - tm)
         else:
             break
         center = tm
+    if len(chain) > 1:
+        t = np.array([c[0] for c in chain])
+        se = np.array([c[1] for c in chain])
+        for i in range(len(chain)):
+            if np.all(np.abs(t[i] - t[i + 1 :]) <= _ADAPT_Z * se[i + 1 :]):
+                return chain[i]
+    return best
+
+
+# --------------------------------------------------------------------------- adaptive minimum
+
+# Half-widths (frames) of the windows either side of the vertex, and the zero-slope
+# polynomials tried on each window: smooth ones (one parabola, + cubic, + quartic) and
+# ones with a jump of curvature at the vertex (+ a shared or a per-side cubic).
+_ADAPT_H = np.array([3.0, 4.0, 6.0, 8.0, 11.0, 15.0, 20.0, 28.0, 40.0, 80.0])
+_ADAPT_SHAPES = (
+    ("d2",),
+    ("d2", "d3"),
+    ("Ld2", "Rd2"),
+    ("d2", "d3", "d4"),
+    ("Ld2", "Rd2", "d3"),
+    ("Ld2", "Rd2", "Ld3", "Rd3"),
+)
+_ADAPT_STEP = 0.25  # vertex grid of the profiled RSS, frames
+import os
+_ADAPT_Z = float(os.environ.get("ADAPT_Z", "3"))
+_ADAPT_MODE = os.environ.get("ADAPT_MODE", "lepski")
+_SPLIT_LEPSKI = os.environ.get("SPLIT_LEPSKI", "1") == "1"
+
+
+def _profile_batch(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]):
+    """Vertex minimising the RSS profiled over a quarter-frame grid within 3 frames of
+    ``center`` (all grid points solved at once): (tm, RSS'' at tm) or None."""
+    grid = np.arange(center - 3.0, center + 3.0 + 1e-9, _ADAPT_STEP)
+    grid = grid[(grid > u[0]) & (grid < u[-1])]
+    if grid.size < 3:
+        return None
+    d = u[None, :] - grid[:, None]
+    left = d < 0
+    cols = [np.ones_like(d)]
+    for name in shape:
+        v = d ** int(name[-1])
+        if name[0] == "L":
+            v = np.where(left, v, 0.0)
+        elif name[0] == "R":
+            v = np.where(left, 0.0, v)
+        cols.append(v)
+    a = np.stack(cols, axis=-1)
+    try:
+        coef = np.linalg.solve(a.transpose(0, 2, 1) @ a, (a.transpose(0, 2, 1) @ y)[..., None])
+    except np.linalg.LinAlgError:
+        return None
+    r = y[None, :] - (a @ coef)[..., 0]
+    rss = np.einsum("gn,gn->g", r, r)
+    i = int(np.argmin(rss))
+    if i == 0 or i == grid.size - 1:
+        return None  # the vertex is not inside the grid: not a minimum of this fit
+    r0, r1, r2 = rss[i - 1 : i + 2]
+    den = r0 - 2.0 * r1 + r2
+    if den <= 0:
+        return None
+    return float(grid[i] + 0.5 * (r0 - r2) / den * _ADAPT_STEP), float(den / _ADAPT_STEP**2), float(coef[i, 0, 0])
+
+
+def _chain_candidates(u: NDArray, y: NDArray, center: float, sigma: float) -> list:
+    """Per symmetric window, the zero-slope polynomial of least AIC (known noise)."""
+    out = []
+    for h in _ADAPT_H:
+        sel = (u >= center - h) & (u <= center + h)
+        us, ys = u[sel], y[sel]
+        n_left, n_right = int(np.sum(us < center)), int(np.sum(us > center))
+        if n_left < 2 or n_right < 2:
+            continue
+        best = None
+        for shape in _ADAPT_SHAPES:
+            split = shape[0][0] == "L"
+            if us.size < len(shape) + 5 or (split and min(n_left, n_right) < 3):
+                continue
+            fit = _profile_batch(us, ys, center, shape)
+            if fit is None:
+                continue
+            tm = fit[0]
+            a = _split_design(us, tm, shape)
+            coef, *_ = np.linalg.lstsq(a, ys, rcond=None)
+            r = ys - a @ coef
+            crit = (r @ r) / sigma**2 + 2.0 * (2 + len(shape))
+            if best is None or crit < best[0]:
+                best = (crit, (tm, sigma * float(np.sqrt(2.0 / fit[1])), fit[2]))
+        if best is not None:
+            out.append(best[1])
+    return out
+
+
+def _adaptive_candidates(u: NDArray, y: NDArray, center: float, sigma: float) -> list:
+    """(tm, se, value) of every zero-slope polynomial on every window around ``center``."""
+    if _ADAPT_MODE == "chain":
+        return _chain_candidates(u, y, center, sigma)
+    out = []
+    for h_left in _ADAPT_H:
+        for h_right in _ADAPT_H:
+            sel = (u >= center - h_left) & (u <= center + h_right)
+            us, ys = u[sel], y[sel]
+            n_left, n_right = int(np.sum(us < center)), int(np.sum(us > center))
+            if n_left < 2 or n_right < 2:
+                continue
+            for shape in _ADAPT_SHAPES:
+                split = shape[0][0] == "L"
+                if us.size < len(shape) + 5 or (split and min(n_left, n_right) < 3):
+                    continue
+                fit = _profile_batch(us, ys, center, shape)
+                if fit is not None:
+                    out.append((fit[0], sigma * float(np.sqrt(2.0 / fit[1])), fit[2]))
+    return out
+
+
+def _lepski(cands: list, z: float, se_cap: float) -> tuple[float, float, float] | None:
+    """Lepski's rule: the candidate of least se whose vertex agrees, within ``z`` se of
+    the other, with every candidate of larger se (less smoothing, less bias)."""
+    cands = sorted((c for c in cands if np.isfinite(c[1]) and c[1] < se_cap), key=lambda c: c[1])
+    if not cands:
+        return None
+    t = np.array([c[0] for c in cands])
+    se = np.array([c[1] for c in cands])
+    for i in range(len(cands)):
+        if np.all(np.abs(t[i] - t[i + 1 :]) <= z * se[i + 1 :]):
+            return cands[i]
+    return cands[-1]
+
+
+def _adaptive_minimum(
+    sm: _Smooth, u_low: float, z: float, se_cap: float = 3.0
+) -> tuple[float, float, float] | None:
+    """Vertex by Lepski's rule over zero-slope polynomials and asymmetric windows."""
+    center, best = u_low, None
+    for _ in range(2):
+        fit = _lepski(_adaptive_candidates(sm.u, sm.y, center, sm.sigma), z, se_cap)
+        if fit is None:
+            break
+        best = fit
+        if abs(fit[0] - center) < 0.5:
+            break
+        center = fit[0]
     return best
 
 
 def _minimum_time(sm: _Smooth, u_low: float, method: str, ici_z: float, k_sigma: float):
     """(u, se, value) of the minimum in frame units by ``method``."""
+    if method == "adaptive":
+        fit = _adaptive_minimum(sm, u_low, _ADAPT_Z)
+        if fit is not None:
+            return fit
     if method == "split_cubic":
         fit = _split_minimum(sm, u_low, k_sigma)
         if fit is not None:
