@@ -40,8 +40,9 @@ def true_minimum_frames(seed: int, w: int) -> float:
     return math.expm1(lt_m)
 
 
-def run(reps: int, reps_1080: int, methods: list[str]) -> pd.DataFrame:
-    rows = []
+def segment_series(reps: int, reps_1080: int) -> list[dict]:
+    """Measured and true AR of the growth frames of every clip (segmenting is the cost)."""
+    out = []
     sizes = [("640x360", 360, 640, reps), ("1920x1080", 1080, 1920, reps_1080)]
     for fam in [f for f in bvf.FAMILIES if f.elliptic]:
         for size, h, w, n_rep in sizes:
@@ -50,15 +51,25 @@ def run(reps: int, reps_1080: int, methods: list[str]) -> pd.DataFrame:
                 res = segment.segment_movie(video.iter_frames(path), fps=FPS, um_per_px=23040 / w)
                 got = res.frames.set_index("frame").reindex(truth.frame)
                 grow = truth.phase.to_numpy() == "growth"
-                ar_true = truth.ar.to_numpy()[grow]
-                ar = got["ar"].to_numpy()[grow]
-                t_frames = np.arange(grow.sum(), dtype=float)
-                tm = true_minimum_frames(seed, w)
+                out.append(dict(family=fam.name, size=size, seed=seed,
+                                ar_true=truth.ar.to_numpy()[grow], ar=got["ar"].to_numpy()[grow],
+                                tm=true_minimum_frames(seed, w)))  # fmt: skip
+    return out
+
+
+def run(series: list[dict], methods: list[str]) -> pd.DataFrame:
+    rows = []
+    for one in series:
+        if True:
+            if True:
+                fam_name, size, seed = one["family"], one["size"], one["seed"]
+                ar_true, ar, tm = one["ar_true"], one["ar"], one["tm"]
+                t_frames = np.arange(ar.size, dtype=float)
                 # the replayed draw must give the clip's own truth at the minimum frame
                 fin = np.isfinite(ar)
                 err = ar[fin] - ar_true[fin]
                 d = err - pd.Series(err).rolling(5, center=True, min_periods=1).median().to_numpy()
-                row = dict(family=fam.name, size=size, seed=seed, n_frames=int(fin.sum()),
+                row = dict(family=fam_name, size=size, seed=seed, n_frames=int(fin.sum()),
                            true_min_frame=tm, ar_noise_sd=robust_sd(d) / math.sqrt(1 + math.pi / 10),
                            ar_bias=float(np.median(err)))  # fmt: skip
                 for method in methods:
@@ -67,7 +78,6 @@ def run(reps: int, reps_1080: int, methods: list[str]) -> pd.DataFrame:
                     rows.append({**row, "method": method, "kind": turn.kind,
                                  "error_frames": e, "se_frames": turn.t_se_ms * FPS / 1e3,
                                  "turn_noise_sd": turn.noise_sd})  # fmt: skip
-                print(rows[-1], flush=True)
     return pd.DataFrame(rows)
 
 
@@ -76,9 +86,16 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=4, help="clips per family at 640x360")
     parser.add_argument("--reps-1080", type=int, default=1, help="clips per family at 1080p")
     parser.add_argument("--methods", nargs="+", default=list(aspect_turn.TURN_METHODS))
+    parser.add_argument("--reuse", action="store_true", help="reuse the segmented AR series")
     args = parser.parse_args()
-    df = run(args.reps, args.reps_1080, args.methods)
     bvf.OUT.mkdir(parents=True, exist_ok=True)
+    cache = bvf.OUT / "turn_vision_series.pkl"
+    if args.reuse and cache.exists():
+        series = pd.read_pickle(cache)
+    else:
+        series = segment_series(args.reps, args.reps_1080)
+        pd.to_pickle(series, cache)
+    df = run(series, args.methods)
     df.to_csv(bvf.OUT / "turn_vision.csv", index=False, float_format="%.5g")
     g = df.groupby(["size", "method"])
     summary = pd.DataFrame(

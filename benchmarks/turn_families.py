@@ -58,7 +58,9 @@ def _demo_model(big_t):
     def model(x, th):
         m, a0, a_end, tm = th
         return np.where(
-            x <= tm, m + (a0 - m) * (1 - x / tm) ** 2, m + (a_end - m) * ((x - tm) / (big_t - tm)) ** 2
+            x <= tm,
+            m + (a0 - m) * (1 - x / tm) ** 2,
+            m + (a_end - m) * ((x - tm) / (big_t - tm)) ** 2,
         )
 
     return model

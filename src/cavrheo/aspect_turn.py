@@ -84,14 +84,13 @@ from cavrheo.robust import robust_sd
 
 __all__ = ["ARTurn", "TURN_METHODS", "ar_turn"]
 
-TURN_METHODS = ("adaptive", "split_cubic", "local_cubic", "spline", "piecewise_parabola")
+TURN_METHODS = ("split_cubic", "lepski", "local_cubic", "spline", "piecewise_parabola")
 # GCV grid for the spline penalty, time in frames (lam in frames^3).
 _LAM_GRID = np.logspace(-3.0, 9.0, 121)
 # GCV with each effective degree of freedom counted 1.4 times (Kim and Gu 2004; mgcv's
 # gamma): plain GCV now and then picks a near-interpolating spline, whose residuals then
 # understate the noise.
 _GCV_GAMMA = 1.4
-_NOISE_MAD = True
 
 
 @dataclass(frozen=True)
@@ -215,17 +214,22 @@ def _spike_mask(z: NDArray, limit: NDArray | float) -> NDArray:
     return out
 
 
-def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
+def _spikes(u: NDArray, y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
     """Glitch frames found before any smoothing: far from the 5-frame running median.
 
     Glitches pull a GCV spline towards themselves (and make it choose a rougher curve), so
     the first screen uses a median, which they cannot move. The noise is the robust
     Savitzky-Golay estimate (:func:`cavrheo.growth.noise_sd`); the difference from a
     median of 5 has ~1.15 sd (``sqrt(1 + pi / (2 * 5))``). The screen is deliberately
-    loose (a vertex is itself far from its running median); the spline loop does the rest.
+    loose; the spline loop does the rest. A vertex is itself off its running median by
+    about its curvature: once the noise is far below that, a run of vertex frames is
+    flagged, and runs of more than 2 are given back (:func:`_no_long_runs`). Below AR
+    noise ~1e-5 on a vision-style curve two vertex frames can still go (a break point).
+    ``u`` (frames) is unused: the screen runs on frame order.
     """
     from scipy import ndimage
 
+    del u
     sigma0 = noise_ar if noise_ar is not None else noise_sd(y)
     spikes = np.zeros(y.size, bool)
     if y.size < 7 or not np.isfinite(sigma0) or sigma0 <= 0:
@@ -235,9 +239,12 @@ def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
         d = y[idx] - ndimage.median_filter(y[idx], size=5, mode="mirror")
         found = _spike_mask(d, outlier_k * 1.15 * sigma0)
         found[[0, -1]] = False  # a steep end is far from its median; the spline judges it
-        if not found.any():
+        trial = spikes.copy()
+        trial[idx[found]] = True
+        trial = ~_no_long_runs(~spikes, ~trial)
+        if np.array_equal(trial, spikes):
             break
-        spikes[idx[found]] = True
+        spikes = trial
     return spikes
 
 
@@ -270,7 +277,7 @@ def _robust_smooth(
     Returns the smoother, the mask of the frames it uses, and the mask of the frames for
     the plateau fit (those plus an end frame far off the spline, see the module notes).
     """
-    keep = ~_spikes(y, noise_ar, outlier_k)
+    keep = ~_spikes(u, y, noise_ar, outlier_k)
     ends_done = False
     for _ in range(6):
         spline, hat = _fit_smooth(u[keep], y[keep])
@@ -301,10 +308,13 @@ def _robust_smooth(
         plateau_keep = keep.copy()
     if noise_ar is not None:
         sigma = float(noise_ar)
-    elif _NOISE_MAD:
-        sigma = robust_sd(resid / v)
     else:
-        sigma = float(np.sqrt((resid @ resid) / (v @ v)))
+        # RMS over the frames within 3 MAD-sd (a steep onset the spline cannot follow
+        # inflated the plain RMS 2-3 fold on the vision benchmark's AR series, widening
+        # every window; the MAD alone is too noisy on 24 frames). 0.9733 = E[z^2 | |z| < 3].
+        z = resid / v
+        inl = np.abs(z) <= 3.0 * robust_sd(z)
+        sigma = float(np.sqrt((resid[inl] @ resid[inl]) / (v[inl] @ v[inl]) / 0.9733))
     return _Smooth(u[keep], y[keep], spline, hat, max(sigma, 1e-9)), keep, plateau_keep
 
 
@@ -482,12 +492,19 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
         return None
     _, (tm, rss, curv, value, resid), k = min(fits, key=lambda f: f[0])
     off = np.abs(resid) > 4.0 * sigma
-    if refit and off.any() and u.size - off.sum() >= k + 3:
+    # more than two frames off is the model misfitting (the window is too wide), not glitches
+    if refit and 0 < off.sum() <= 2 and u.size - off.sum() >= k + 3:
         again = _best_shape(u[~off], y[~off], tm, sigma, refit=False)
         if again is not None:
             return again
     se = sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan")
-    return tm, se, value, rss, k, u.size
+    left = u < tm
+    # excess of each side's RSS over what the noise allows, in its own sd (k shared out)
+    excess = []
+    for side in (left, ~left):
+        dof = max(side.sum() * (1.0 - k / u.size), 1.0)
+        excess.append((float(resid[side] @ resid[side]) / sigma**2 - dof) / np.sqrt(2.0 * dof))
+    return tm, se, value, rss, k, u.size, excess
 
 
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
@@ -496,49 +513,37 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     The terms range from one parabola to a separate parabola and cubic on each side (a
     jump of curvature at the vertex, as in the demo's E shape); AICc picks the simplest
     the data support ("model no more than the data need"). The window starts as the
-    whole series; while the chosen fit's RSS exceeds what the measured noise allows
-    (``RSS / sigma^2 > dof + k_sigma sqrt(2 dof)``), the longer side is cut by a fifth
-    (keeping >= 4 frames a side): the far ends of a curve that is not polynomial are
-    left out rather than allowed to bend the vertex. se = ``sigma sqrt(2 / RSS'')`` from
-    the RSS profiled over the vertex.
+    whole series. Each side of the vertex is tested on its own: while the RSS of either
+    side exceeds what the measured noise allows (``RSS_side / sigma^2 > dof_side +
+    k_sigma sqrt(2 dof_side)``, the parameters shared out by frame count), the side with
+    the larger excess is cut by a fifth (keeping >= 4 frames a side): the far ends of a
+    curve that is not polynomial are left out rather than allowed to bend the vertex.
+    (Cutting the longer side instead, as before, kept a steep log-time onset in the
+    window and cut the well-fitted side: 5 frames early on 2 of 8 vision-style curves.)
+    se = ``sigma sqrt(2 / RSS'')`` from the RSS profiled over the vertex.
     """
     u, y, sigma = sm.u, sm.y, sm.sigma
     lo, hi, center, best = u[0], u[-1], u_low, None
-    chain = []
-    settled = False
     for _ in range(20):
         sel = (u >= lo - 1e-9) & (u <= hi + 1e-9)
         us, ys = u[sel], y[sel]
         fit = _best_shape(us, ys, center, sigma)
         if fit is None:
             break
-        tm, se, value, rss, k, n_used = fit
+        tm, se, value, rss, k, n_used, excess = fit
+        best = (tm, se, value)
         dof = n_used - k
-        if not settled:
-            best = (tm, se, value)
-            settled = dof <= 0 or rss / sigma**2 <= dof + k_sigma * np.sqrt(2.0 * dof)
-        if settled:
-            if not _SPLIT_LEPSKI:
-                break
-            chain.append((tm, se, value))
-            # past the window the noise allows: shrink both sides, for the bias check
-            n_l, n_r = np.sum(us < tm), np.sum(us > tm)
-            if min(n_l, n_r) <= 4 or len(chain) >= 8:
-                break
-            lo, hi = tm - 0.8 * (tm - lo), tm + 0.8 * (hi - tm)
-        elif tm - lo >= hi - tm and np.sum(us < tm) > 4:
+        if dof <= 0 or max(excess) <= k_sigma:
+            break
+        worse_left = excess[0] > excess[1]
+        n_left, n_right = np.sum(us < tm), np.sum(us > tm)
+        if (worse_left or n_right <= 4) and n_left > 4:
             lo = tm - 0.8 * (tm - lo)
-        elif np.sum(us > tm) > 4:
+        elif n_right > 4:
             hi = tm + 0.8 * (hi - tm)
         else:
             break
         center = tm
-    if len(chain) > 1:
-        t = np.array([c[0] for c in chain])
-        se = np.array([c[1] for c in chain])
-        for i in range(len(chain)):
-            if np.all(np.abs(t[i] - t[i + 1 :]) <= _ADAPT_Z * se[i + 1 :]):
-                return chain[i]
     return best
 
 
@@ -557,10 +562,9 @@ _ADAPT_SHAPES = (
     ("Ld2", "Rd2", "Ld3", "Rd3"),
 )
 _ADAPT_STEP = 0.25  # vertex grid of the profiled RSS, frames
-import os
-_ADAPT_Z = float(os.environ.get("ADAPT_Z", "3"))
-_ADAPT_MODE = os.environ.get("ADAPT_MODE", "lepski")
-_SPLIT_LEPSKI = os.environ.get("SPLIT_LEPSKI", "1") == "1"
+# Lepski's rule: a vertex must agree with every less-smoothed one within this many of its
+# se (a significance level, as k_sigma; 2 chose too rough a fit on the benchmark).
+_LEPSKI_Z = 3.0
 
 
 def _profile_batch(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]):
@@ -594,42 +598,15 @@ def _profile_batch(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]
     den = r0 - 2.0 * r1 + r2
     if den <= 0:
         return None
-    return float(grid[i] + 0.5 * (r0 - r2) / den * _ADAPT_STEP), float(den / _ADAPT_STEP**2), float(coef[i, 0, 0])
-
-
-def _chain_candidates(u: NDArray, y: NDArray, center: float, sigma: float) -> list:
-    """Per symmetric window, the zero-slope polynomial of least AIC (known noise)."""
-    out = []
-    for h in _ADAPT_H:
-        sel = (u >= center - h) & (u <= center + h)
-        us, ys = u[sel], y[sel]
-        n_left, n_right = int(np.sum(us < center)), int(np.sum(us > center))
-        if n_left < 2 or n_right < 2:
-            continue
-        best = None
-        for shape in _ADAPT_SHAPES:
-            split = shape[0][0] == "L"
-            if us.size < len(shape) + 5 or (split and min(n_left, n_right) < 3):
-                continue
-            fit = _profile_batch(us, ys, center, shape)
-            if fit is None:
-                continue
-            tm = fit[0]
-            a = _split_design(us, tm, shape)
-            coef, *_ = np.linalg.lstsq(a, ys, rcond=None)
-            r = ys - a @ coef
-            crit = (r @ r) / sigma**2 + 2.0 * (2 + len(shape))
-            if best is None or crit < best[0]:
-                best = (crit, (tm, sigma * float(np.sqrt(2.0 / fit[1])), fit[2]))
-        if best is not None:
-            out.append(best[1])
-    return out
+    return (
+        float(grid[i] + 0.5 * (r0 - r2) / den * _ADAPT_STEP),
+        float(den / _ADAPT_STEP**2),
+        float(coef[i, 0, 0]),
+    )
 
 
 def _adaptive_candidates(u: NDArray, y: NDArray, center: float, sigma: float) -> list:
     """(tm, se, value) of every zero-slope polynomial on every window around ``center``."""
-    if _ADAPT_MODE == "chain":
-        return _chain_candidates(u, y, center, sigma)
     out = []
     for h_left in _ADAPT_H:
         for h_right in _ADAPT_H:
@@ -680,8 +657,8 @@ def _adaptive_minimum(
 
 def _minimum_time(sm: _Smooth, u_low: float, method: str, ici_z: float, k_sigma: float):
     """(u, se, value) of the minimum in frame units by ``method``."""
-    if method == "adaptive":
-        fit = _adaptive_minimum(sm, u_low, _ADAPT_Z)
+    if method == "lepski":
+        fit = _adaptive_minimum(sm, u_low, _LEPSKI_Z)
         if fit is not None:
             return fit
     if method == "split_cubic":
