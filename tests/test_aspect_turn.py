@@ -215,3 +215,55 @@ def test_ar_turn_kind_on_gappy_plateau_and_none(noise):
         flat = 1.1 + 0.002 * t / t[-1] + rng.normal(0, noise, t.size)
         wrong_none += aspect_turn.ar_turn(t[keep], flat[keep]).kind != "none"
     assert wrong_none <= 1
+
+
+# ------------------------------------------------------- vision-style: split log-time parabola
+
+
+def _log_split_truth(seed):
+    """The AR of bench_vision_families' scenes: a parabola in log(1 + frame) each side of
+    the vertex, with its own curvature (6x steeper after it), steep at onset; 40 frames."""
+    rng = np.random.default_rng([seed, 77])
+    ar_min, ar0, ar_end = rng.uniform(1.03, 1.08), rng.uniform(1.25, 1.35), rng.uniform(1.3, 1.45)
+    lt_m = np.log1p(rng.uniform(0.3, 0.6) * 40)
+    lt = np.log1p(np.arange(40.0))
+    right = np.log1p(40.0) - lt_m
+    scale = np.where(lt < lt_m, (ar0 - ar_min) / lt_m**2, (ar_end - ar_min) / right**2)
+    return ar_min + scale * (lt - lt_m) ** 2, float(np.expm1(lt_m))
+
+
+@pytest.mark.parametrize("noise,p95_max", [(1e-4, 0.5), (5e-4, 1.0)])
+def test_ar_turn_vision_style_minimum(noise, p95_max):
+    """Bias <= 0.5 frame and p95 within the goal on the vision scenes' AR shape at the
+    segmenter's measured AR noise (benchmarks/bench_turn_vision.py: 1e-4 at 1080p,
+    5e-4 at 640x360), a third of the draws with random gaps. Before the per-side window
+    test, split_cubic was 0.6-5 frames early here; the steep onset is not taken for
+    glitches (at most three onset frames left out, where 6-8 went before)."""
+    errors = []
+    for seed in range(9):
+        ar, tm = _log_split_truth(seed)
+        rng = np.random.default_rng([seed, 78])
+        y = ar + rng.normal(0.0, noise, ar.size)
+        keep = rng.random(ar.size) > (0.1 if seed % 3 == 0 else 0.0)
+        u = np.arange(ar.size, dtype=float)
+        turn = aspect_turn.ar_turn(u[keep] / FPS, y[keep])
+        assert turn.kind == "minimum", (seed, turn.reason)
+        assert turn.n_outliers <= 3, (seed, turn.n_outliers)
+        errors.append(turn.t_ms / FRAME_MS - tm)
+    errors = np.array(errors)
+    assert abs(np.median(errors)) <= 0.5, errors
+    assert np.percentile(np.abs(errors), 95) <= p95_max, errors
+
+
+def test_ar_turn_lepski_recovers_cubic_minimum():
+    """The Lepski-rule estimator on asymmetric (cubic) minima at AR noise 0.002."""
+    errors = []
+    for seed in range(8):
+        rng = np.random.default_rng([seed, 41])
+        t, fun, truth_ms = _family_curve("cubic", rng)
+        ar = fun(t) + rng.normal(0.0, 0.002, t.size)
+        turn = aspect_turn.ar_turn(t, ar, method="lepski")
+        assert turn.kind == "minimum"
+        errors.append((turn.t_ms - truth_ms) / FRAME_MS)
+    assert abs(np.median(errors)) <= 0.5, errors
+    assert np.percentile(np.abs(errors), 95) <= 1.0, errors
