@@ -174,8 +174,10 @@ kinetics:
   # Allow the Richards law where the information criterion asks for it.
   allow_richards: true
   # Estimator of the AR minimum's time: split_cubic (a parabola or cubic each side of the
-  # vertex, adaptive window), local_cubic, spline (GCV smoothing spline) or
-  # piecewise_parabola (the former model). See docs/notes/kinetics.md for their accuracy.
+  # vertex, window cut per side until it fits the measured noise; the best measured),
+  # lepski (Lepski's rule over polynomials and windows), local_cubic, spline (GCV
+  # smoothing spline) or piecewise_parabola (the former model). See
+  # docs/notes/kinetics.md for their accuracy and speed.
   ar_turn_method: split_cubic
   # A fall or rise of AR counts when it exceeds this many standard errors (dimensionless;
   # the noise is measured per sample).

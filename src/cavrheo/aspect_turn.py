@@ -16,9 +16,13 @@ curve and its derivative on the data; every standard error below comes from thos
 (``se = sigma ||w||``). Outliers (segmentation glitches): frames whose residual exceeds
 ``outlier_k`` (4) times its own sd ``sigma sqrt([(I-S)(I-S)^T]_ii)``, with sigma from the
 MAD, are dropped and the spline refitted (up to 3 rounds); a first screen against a
-5-frame running median catches glitches before they can pull the spline. Noise: unless
-``noise_ar`` is given, ``sigma^2 = sum r_i^2 / sum [(I-S)(I-S)^T]_ii`` on the kept
-frames. The end frames are judged last, once the interior is clean (the natural spline
+5-frame running median catches glitches before they can pull the spline. Glitches are
+isolated: a run of more than 2 dropped frames is given back (a steep onset that the
+spline misfits round after round, or a vertex far sharper than the noise, is not a set of
+glitches). Noise: unless ``noise_ar`` is given, ``sigma^2 = sum r_i^2 / sum
+[(I-S)(I-S)^T]_ii`` over the kept frames whose studentised residual is within 3 MAD-sd
+(divided by 0.9733, the truncated Gaussian's second moment): the plain RMS took a steep
+onset's misfit for noise (2-3x on the vision benchmark's AR series). The end frames are judged last, once the interior is clean (the natural spline
 has no curvature at its ends, so a steep start misfits there): one far off the spline is
 left out of the smoother, the noise and the vertex fits, but kept for the plateau fit (a
 fitted exponential follows a steep start; its own 4-sd cut removes a glitch).
@@ -44,9 +48,15 @@ Turn time of a minimum (sub-frame), by ``method``:
   by least squares with the vertex profiled on a quarter-frame grid; its terms range from
   one parabola to a separate parabola and cubic on each side (a jump of curvature at the
   vertex is allowed, as in the demo's E shape; the cubic terms take the asymmetry of a
-  log-time or cubic minimum), chosen by AICc. The window shrinks from the whole series
-  while the fit's RSS exceeds what the measured noise allows (:func:`_split_minimum`).
-  se from the curvature of the profiled RSS, ``sigma sqrt(2 / RSS'')``.
+  log-time or cubic minimum), chosen by AICc. The window shrinks from the whole series,
+  cutting the side whose RSS most exceeds what the measured noise allows, until both
+  sides pass (:func:`_split_minimum`). se from the curvature of the profiled RSS,
+  ``sigma sqrt(2 / RSS'')``.
+* ``"lepski"``: the same zero-slope polynomials (smooth up to a quartic, or with a jump
+  of curvature) on every pair of window half-widths (3-80 frames each side), the vertex
+  chosen by Lepski's rule: the candidate of least se whose vertex agrees within
+  ``_LEPSKI_Z`` (3) se with every candidate of larger se. Honest se (coverage ~0.9) but
+  more variance and 2x the CPU of ``split_cubic``; kept for comparison.
 * ``"local_cubic"``: one cubic fitted to the frames within ``h`` frames of the spline's
   minimum, the root of its derivative, recentred; ``h`` chosen per curve by the
   intersection-of-confidence-intervals rule (Goldenshluger and Nemirovski 1997; Katkovnik
@@ -793,7 +803,7 @@ def ar_turn(
         (undetected frames) are allowed.
     ar : array_like
         Aspect ratio major/minor (>= 1) of each frame.
-    method : {"split_cubic", "local_cubic", "spline", "piecewise_parabola"}, optional
+    method : {"split_cubic", "lepski", "local_cubic", "spline", "piecewise_parabola"}, optional
         Estimator of a minimum's time (module docstring); default "split_cubic".
     k_sigma : float, optional
         A fall or rise counts when it exceeds ``k_sigma`` of its standard error.

@@ -127,7 +127,7 @@ properties:
       min_points: {type: integer, minimum: 4, default: 8}
       allow_richards: {type: boolean, default: true}
       ar_turn_method:
-        enum: [split_cubic, local_cubic, spline, piecewise_parabola]
+        enum: [split_cubic, lepski, local_cubic, spline, piecewise_parabola]
         default: split_cubic
       ar_turn_k_sigma: {$ref: "#/definitions/positive", default: 3.0}
   rayleigh_plesset:
