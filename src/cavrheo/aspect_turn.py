@@ -16,9 +16,13 @@ curve and its derivative on the data; every standard error below comes from thos
 (``se = sigma ||w||``). Outliers (segmentation glitches): frames whose residual exceeds
 ``outlier_k`` (4) times its own sd ``sigma sqrt([(I-S)(I-S)^T]_ii)``, with sigma from the
 MAD, are dropped and the spline refitted (up to 3 rounds); a first screen against a
-5-frame running median catches glitches before they can pull the spline. Noise: unless
-``noise_ar`` is given, ``sigma^2 = sum r_i^2 / sum [(I-S)(I-S)^T]_ii`` on the kept
-frames. The end frames are judged last, once the interior is clean (the natural spline
+5-frame running median catches glitches before they can pull the spline. Glitches are
+isolated: a run of more than 2 dropped frames is given back (a steep onset that the
+spline misfits round after round, or a vertex far sharper than the noise, is not a set of
+glitches). Noise: unless ``noise_ar`` is given, ``sigma^2 = sum r_i^2 / sum
+[(I-S)(I-S)^T]_ii`` over the kept frames whose studentised residual is within 3 MAD-sd
+(divided by 0.9733, the truncated Gaussian's second moment): the plain RMS took a steep
+onset's misfit for noise (2-3x on the vision benchmark's AR series). The end frames are judged last, once the interior is clean (the natural spline
 has no curvature at its ends, so a steep start misfits there): one far off the spline is
 left out of the smoother, the noise and the vertex fits, but kept for the plateau fit (a
 fitted exponential follows a steep start; its own 4-sd cut removes a glitch).
@@ -44,9 +48,15 @@ Turn time of a minimum (sub-frame), by ``method``:
   by least squares with the vertex profiled on a quarter-frame grid; its terms range from
   one parabola to a separate parabola and cubic on each side (a jump of curvature at the
   vertex is allowed, as in the demo's E shape; the cubic terms take the asymmetry of a
-  log-time or cubic minimum), chosen by AICc. The window shrinks from the whole series
-  while the fit's RSS exceeds what the measured noise allows (:func:`_split_minimum`).
-  se from the curvature of the profiled RSS, ``sigma sqrt(2 / RSS'')``.
+  log-time or cubic minimum), chosen by AICc. The window shrinks from the whole series,
+  cutting the side whose RSS most exceeds what the measured noise allows, until both
+  sides pass (:func:`_split_minimum`). se from the curvature of the profiled RSS,
+  ``sigma sqrt(2 / RSS'')``.
+* ``"lepski"``: the same zero-slope polynomials (smooth up to a quartic, or with a jump
+  of curvature) on every pair of window half-widths (3-80 frames each side), the vertex
+  chosen by Lepski's rule: the candidate of least se whose vertex agrees within
+  ``_LEPSKI_Z`` (3) se with every candidate of larger se. Honest se (coverage ~0.9) but
+  more variance and 2x the CPU of ``split_cubic``; kept for comparison.
 * ``"local_cubic"``: one cubic fitted to the frames within ``h`` frames of the spline's
   minimum, the root of its derivative, recentred; ``h`` chosen per curve by the
   intersection-of-confidence-intervals rule (Goldenshluger and Nemirovski 1997; Katkovnik
@@ -79,11 +89,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
-from cavrheo.growth import _aicc, _as_series, _covariance, _mad_sd, _smooth, noise_sd
+from cavrheo.growth import _aicc, _as_series, _covariance, _smooth, noise_sd
+from cavrheo.robust import robust_sd
 
 __all__ = ["ARTurn", "TURN_METHODS", "ar_turn"]
 
-TURN_METHODS = ("split_cubic", "local_cubic", "spline", "piecewise_parabola")
+TURN_METHODS = ("split_cubic", "lepski", "local_cubic", "spline", "piecewise_parabola")
 # GCV grid for the spline penalty, time in frames (lam in frames^3).
 _LAM_GRID = np.logspace(-3.0, 9.0, 121)
 # GCV with each effective degree of freedom counted 1.4 times (Kim and Gu 2004; mgcv's
@@ -213,17 +224,22 @@ def _spike_mask(z: NDArray, limit: NDArray | float) -> NDArray:
     return out
 
 
-def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
+def _spikes(u: NDArray, y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
     """Glitch frames found before any smoothing: far from the 5-frame running median.
 
     Glitches pull a GCV spline towards themselves (and make it choose a rougher curve), so
     the first screen uses a median, which they cannot move. The noise is the robust
     Savitzky-Golay estimate (:func:`cavrheo.growth.noise_sd`); the difference from a
     median of 5 has ~1.15 sd (``sqrt(1 + pi / (2 * 5))``). The screen is deliberately
-    loose (a vertex is itself far from its running median); the spline loop does the rest.
+    loose; the spline loop does the rest. A vertex is itself off its running median by
+    about its curvature: once the noise is far below that, a run of vertex frames is
+    flagged, and runs of more than 2 are given back (:func:`_no_long_runs`). Below AR
+    noise ~1e-5 on a vision-style curve two vertex frames can still go (a break point).
+    ``u`` (frames) is unused: the screen runs on frame order.
     """
     from scipy import ndimage
 
+    del u
     sigma0 = noise_ar if noise_ar is not None else noise_sd(y)
     spikes = np.zeros(y.size, bool)
     if y.size < 7 or not np.isfinite(sigma0) or sigma0 <= 0:
@@ -233,10 +249,34 @@ def _spikes(y: NDArray, noise_ar: float | None, outlier_k: float) -> NDArray:
         d = y[idx] - ndimage.median_filter(y[idx], size=5, mode="mirror")
         found = _spike_mask(d, outlier_k * 1.15 * sigma0)
         found[[0, -1]] = False  # a steep end is far from its median; the spline judges it
-        if not found.any():
+        trial = spikes.copy()
+        trial[idx[found]] = True
+        trial = ~_no_long_runs(~spikes, ~trial)
+        if np.array_equal(trial, spikes):
             break
-        spikes[idx[found]] = True
+        spikes = trial
     return spikes
+
+
+def _no_long_runs(before: NDArray, after: NDArray, longest: int = 2) -> NDArray:
+    """``after`` with newly dropped frames restored where they would make a run of
+    dropped frames longer than ``longest``: glitches are isolated frames, while a run
+    eaten round after round is a steep stretch the smoother misfits (a fast AR fall at
+    onset), not a set of glitches."""
+    out = after.copy()
+    dropped = ~after
+    i = 0
+    while i < dropped.size:
+        if not dropped[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < dropped.size and dropped[j + 1]:
+            j += 1
+        if j - i + 1 > longest:
+            out[i : j + 1] |= before[i : j + 1]
+        i = j + 1
+    return out
 
 
 def _robust_smooth(
@@ -247,14 +287,14 @@ def _robust_smooth(
     Returns the smoother, the mask of the frames it uses, and the mask of the frames for
     the plateau fit (those plus an end frame far off the spline, see the module notes).
     """
-    keep = ~_spikes(y, noise_ar, outlier_k)
+    keep = ~_spikes(u, y, noise_ar, outlier_k)
     ends_done = False
     for _ in range(6):
         spline, hat = _fit_smooth(u[keep], y[keep])
         resid = y[keep] - hat @ y[keep]
         m = np.eye(hat.shape[0]) - hat
         v = np.sqrt(np.clip(np.einsum("ij,ij->i", m, m), 1e-12, None))
-        scale = noise_ar if noise_ar is not None else _mad_sd(resid / v)
+        scale = noise_ar if noise_ar is not None else robust_sd(resid / v)
         # A glitch is a spike: the largest |residual| among its neighbours, which the
         # spline's pull leaves with the opposite sign. A run of same-sign large residuals
         # is a curve the spline has not followed (a steep onset), not a set of outliers.
@@ -268,13 +308,23 @@ def _robust_smooth(
         if not bad.any() or keep.sum() - bad.sum() < 6:
             break
         idx = np.flatnonzero(keep)
-        keep[idx[bad]] = False
+        trial = keep.copy()
+        trial[idx[bad]] = False
+        trial = _no_long_runs(keep, trial)
+        if np.array_equal(trial, keep):
+            break
+        keep = trial
     if not ends_done:
         plateau_keep = keep.copy()
     if noise_ar is not None:
         sigma = float(noise_ar)
     else:
-        sigma = float(np.sqrt((resid @ resid) / (v @ v)))
+        # RMS over the frames within 3 MAD-sd (a steep onset the spline cannot follow
+        # inflated the plain RMS 2-3 fold on the vision benchmark's AR series, widening
+        # every window; the MAD alone is too noisy on 24 frames). 0.9733 = E[z^2 | |z| < 3].
+        z = resid / v
+        inl = np.abs(z) <= 3.0 * robust_sd(z)
+        sigma = float(np.sqrt((resid[inl] @ resid[inl]) / (v[inl] @ v[inl]) / 0.9733))
     return _Smooth(u[keep], y[keep], spline, hat, max(sigma, 1e-9)), keep, plateau_keep
 
 
@@ -452,12 +502,19 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
         return None
     _, (tm, rss, curv, value, resid), k = min(fits, key=lambda f: f[0])
     off = np.abs(resid) > 4.0 * sigma
-    if refit and off.any() and u.size - off.sum() >= k + 3:
+    # more than two frames off is the model misfitting (the window is too wide), not glitches
+    if refit and 0 < off.sum() <= 2 and u.size - off.sum() >= k + 3:
         again = _best_shape(u[~off], y[~off], tm, sigma, refit=False)
         if again is not None:
             return again
     se = sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan")
-    return tm, se, value, rss, k, u.size
+    left = u < tm
+    # excess of each side's RSS over what the noise allows, in its own sd (k shared out)
+    excess = []
+    for side in (left, ~left):
+        dof = max(side.sum() * (1.0 - k / u.size), 1.0)
+        excess.append((float(resid[side] @ resid[side]) / sigma**2 - dof) / np.sqrt(2.0 * dof))
+    return tm, se, value, rss, k, u.size, excess
 
 
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
@@ -466,28 +523,33 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     The terms range from one parabola to a separate parabola and cubic on each side (a
     jump of curvature at the vertex, as in the demo's E shape); AICc picks the simplest
     the data support ("model no more than the data need"). The window starts as the
-    whole series; while the chosen fit's RSS exceeds what the measured noise allows
-    (``RSS / sigma^2 > dof + k_sigma sqrt(2 dof)``), the longer side is cut by a fifth
-    (keeping >= 4 frames a side): the far ends of a curve that is not polynomial are
-    left out rather than allowed to bend the vertex. se = ``sigma sqrt(2 / RSS'')`` from
-    the RSS profiled over the vertex.
+    whole series. Each side of the vertex is tested on its own: while the RSS of either
+    side exceeds what the measured noise allows (``RSS_side / sigma^2 > dof_side +
+    k_sigma sqrt(2 dof_side)``, the parameters shared out by frame count), the side with
+    the larger excess is cut by a fifth (keeping >= 4 frames a side): the far ends of a
+    curve that is not polynomial are left out rather than allowed to bend the vertex.
+    (Cutting the longer side instead, as before, kept a steep log-time onset in the
+    window and cut the well-fitted side: 5 frames early on 2 of 8 vision-style curves.)
+    se = ``sigma sqrt(2 / RSS'')`` from the RSS profiled over the vertex.
     """
     u, y, sigma = sm.u, sm.y, sm.sigma
     lo, hi, center, best = u[0], u[-1], u_low, None
-    for _ in range(8):
+    for _ in range(20):
         sel = (u >= lo - 1e-9) & (u <= hi + 1e-9)
         us, ys = u[sel], y[sel]
         fit = _best_shape(us, ys, center, sigma)
         if fit is None:
             break
-        tm, se, value, rss, k, n_used = fit
+        tm, se, value, rss, k, n_used, excess = fit
         best = (tm, se, value)
         dof = n_used - k
-        if dof <= 0 or rss / sigma**2 <= dof + k_sigma * np.sqrt(2.0 * dof):
+        if dof <= 0 or max(excess) <= k_sigma:
             break
-        if tm - lo >= hi - tm and np.sum(us < tm) > 4:
+        worse_left = excess[0] > excess[1]
+        n_left, n_right = np.sum(us < tm), np.sum(us > tm)
+        if (worse_left or n_right <= 4) and n_left > 4:
             lo = tm - 0.8 * (tm - lo)
-        elif np.sum(us > tm) > 4:
+        elif n_right > 4:
             hi = tm + 0.8 * (hi - tm)
         else:
             break
@@ -495,8 +557,120 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     return best
 
 
+# --------------------------------------------------------------------------- adaptive minimum
+
+# Half-widths (frames) of the windows either side of the vertex, and the zero-slope
+# polynomials tried on each window: smooth ones (one parabola, + cubic, + quartic) and
+# ones with a jump of curvature at the vertex (+ a shared or a per-side cubic).
+_ADAPT_H = np.array([3.0, 4.0, 6.0, 8.0, 11.0, 15.0, 20.0, 28.0, 40.0, 80.0])
+_ADAPT_SHAPES = (
+    ("d2",),
+    ("d2", "d3"),
+    ("Ld2", "Rd2"),
+    ("d2", "d3", "d4"),
+    ("Ld2", "Rd2", "d3"),
+    ("Ld2", "Rd2", "Ld3", "Rd3"),
+)
+_ADAPT_STEP = 0.25  # vertex grid of the profiled RSS, frames
+# Lepski's rule: a vertex must agree with every less-smoothed one within this many of its
+# se (a significance level, as k_sigma; 2 chose too rough a fit on the benchmark).
+_LEPSKI_Z = 3.0
+
+
+def _profile_batch(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]):
+    """Vertex minimising the RSS profiled over a quarter-frame grid within 3 frames of
+    ``center`` (all grid points solved at once): (tm, RSS'' at tm) or None."""
+    grid = np.arange(center - 3.0, center + 3.0 + 1e-9, _ADAPT_STEP)
+    grid = grid[(grid > u[0]) & (grid < u[-1])]
+    if grid.size < 3:
+        return None
+    d = u[None, :] - grid[:, None]
+    left = d < 0
+    cols = [np.ones_like(d)]
+    for name in shape:
+        v = d ** int(name[-1])
+        if name[0] == "L":
+            v = np.where(left, v, 0.0)
+        elif name[0] == "R":
+            v = np.where(left, 0.0, v)
+        cols.append(v)
+    a = np.stack(cols, axis=-1)
+    try:
+        coef = np.linalg.solve(a.transpose(0, 2, 1) @ a, (a.transpose(0, 2, 1) @ y)[..., None])
+    except np.linalg.LinAlgError:
+        return None
+    r = y[None, :] - (a @ coef)[..., 0]
+    rss = np.einsum("gn,gn->g", r, r)
+    i = int(np.argmin(rss))
+    if i == 0 or i == grid.size - 1:
+        return None  # the vertex is not inside the grid: not a minimum of this fit
+    r0, r1, r2 = rss[i - 1 : i + 2]
+    den = r0 - 2.0 * r1 + r2
+    if den <= 0:
+        return None
+    return (
+        float(grid[i] + 0.5 * (r0 - r2) / den * _ADAPT_STEP),
+        float(den / _ADAPT_STEP**2),
+        float(coef[i, 0, 0]),
+    )
+
+
+def _adaptive_candidates(u: NDArray, y: NDArray, center: float, sigma: float) -> list:
+    """(tm, se, value) of every zero-slope polynomial on every window around ``center``."""
+    out = []
+    for h_left in _ADAPT_H:
+        for h_right in _ADAPT_H:
+            sel = (u >= center - h_left) & (u <= center + h_right)
+            us, ys = u[sel], y[sel]
+            n_left, n_right = int(np.sum(us < center)), int(np.sum(us > center))
+            if n_left < 2 or n_right < 2:
+                continue
+            for shape in _ADAPT_SHAPES:
+                split = shape[0][0] == "L"
+                if us.size < len(shape) + 5 or (split and min(n_left, n_right) < 3):
+                    continue
+                fit = _profile_batch(us, ys, center, shape)
+                if fit is not None:
+                    out.append((fit[0], sigma * float(np.sqrt(2.0 / fit[1])), fit[2]))
+    return out
+
+
+def _lepski(cands: list, z: float, se_cap: float) -> tuple[float, float, float] | None:
+    """Lepski's rule: the candidate of least se whose vertex agrees, within ``z`` se of
+    the other, with every candidate of larger se (less smoothing, less bias)."""
+    cands = sorted((c for c in cands if np.isfinite(c[1]) and c[1] < se_cap), key=lambda c: c[1])
+    if not cands:
+        return None
+    t = np.array([c[0] for c in cands])
+    se = np.array([c[1] for c in cands])
+    for i in range(len(cands)):
+        if np.all(np.abs(t[i] - t[i + 1 :]) <= z * se[i + 1 :]):
+            return cands[i]
+    return cands[-1]
+
+
+def _adaptive_minimum(
+    sm: _Smooth, u_low: float, z: float, se_cap: float = 3.0
+) -> tuple[float, float, float] | None:
+    """Vertex by Lepski's rule over zero-slope polynomials and asymmetric windows."""
+    center, best = u_low, None
+    for _ in range(2):
+        fit = _lepski(_adaptive_candidates(sm.u, sm.y, center, sm.sigma), z, se_cap)
+        if fit is None:
+            break
+        best = fit
+        if abs(fit[0] - center) < 0.5:
+            break
+        center = fit[0]
+    return best
+
+
 def _minimum_time(sm: _Smooth, u_low: float, method: str, ici_z: float, k_sigma: float):
     """(u, se, value) of the minimum in frame units by ``method``."""
+    if method == "lepski":
+        fit = _adaptive_minimum(sm, u_low, _LEPSKI_Z)
+        if fit is not None:
+            return fit
     if method == "split_cubic":
         fit = _split_minimum(sm, u_low, k_sigma)
         if fit is not None:
@@ -629,7 +803,7 @@ def ar_turn(
         (undetected frames) are allowed.
     ar : array_like
         Aspect ratio major/minor (>= 1) of each frame.
-    method : {"split_cubic", "local_cubic", "spline", "piecewise_parabola"}, optional
+    method : {"split_cubic", "lepski", "local_cubic", "spline", "piecewise_parabola"}, optional
         Estimator of a minimum's time (module docstring); default "split_cubic".
     k_sigma : float, optional
         A fall or rise counts when it exceeds ``k_sigma`` of its standard error.
