@@ -112,6 +112,35 @@ def test_penny_crack_with_sharp_tips_keeps_its_r_eff():
         assert m.perimeter_px == pytest.approx(perim, rel=0.015)
 
 
+@pytest.mark.parametrize("angle_deg", [80.0, 90.0, 100.0])
+def test_tiny_penny_under_the_needle_is_not_reported_good(angle_deg):
+    """First frame of a penny crack (b 10 px, AR 3) lying along the needle, which hides
+    most of it: the ellipse through the short visible arc ran along the needle and R_eff
+    came out 26-44 % high, reported ok. The stretch the ellipse bridges is now measured
+    by arc length and its jackknife uncertainty enters r_eff_sd: unsure, or within 3 %."""
+    from cavrheo.synth.scene import EllipseState, SceneStyle, penny_outline, render_frame
+    from cavrheo.synth.scene import outline_area_perimeter as true_area_perimeter
+
+    style = SceneStyle(needle_width_px=19.4, rim_level=0.32)
+    tip = (320.0, 170.0)
+    rng = np.random.default_rng(5)
+    pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+           for _ in range(8)]  # fmt: skip
+    model = segment.build_background(np.mean(pre, axis=0), n_frames=8)
+    e = EllipseState(320.7, 170.0, 30.0, 10.0, angle_deg, shape=penny_outline(1.0))
+    area, perim = true_area_perimeter(e.a_px, e.b_px, e.shape)
+    r_true = 2 * area / perim
+    frame = render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+    blob = segment.detect_blob(frame, model)
+    assert blob is not None
+    m = segment.measure_frame(frame, model, centre_xy_px=(blob.cx_px, blob.cy_px),
+                              radius_px=blob.radius_px)  # fmt: skip
+    if m.ok:
+        assert m.r_eff_px == pytest.approx(r_true, rel=0.03)
+    else:
+        assert m.quality == "unsure" and "bridged" in m.reason
+
+
 @pytest.mark.parametrize("rim_level", [0.9, 0.93])
 def test_low_rim_contrast_is_detected_from_the_frame_noise(rim_level):
     """Rim contrast 0.10 and 0.07 (the old fixed thresholds 0.15 / 0.12 saw nothing): the

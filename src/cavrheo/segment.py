@@ -667,6 +667,9 @@ class FrameMeasure:
         a circle as an ``EllipseFit`` with ``a = b``).
     outline_lost : bool
         The frame has no usable outline (none found, too few rays, or too jagged).
+    bridged_share : float
+        Share of the ellipse's perimeter (arc length) the ellipse bridges without edge
+        points (:func:`bridged_share`) when that makes the frame unsure, else 0.
     """
 
     ok: bool
@@ -695,6 +698,7 @@ class FrameMeasure:
     outline: PolarOutline | None = None
     shape_fit: EllipseFit | None = None
     outline_lost: bool = True
+    bridged_share: float = 0.0
 
 
 def _no_measure(
@@ -1358,6 +1362,29 @@ def visible_fraction(shape: EllipseFit, frame_shape: tuple[int, int]) -> float:
     return float(ds[inside].sum() / ds.sum())
 
 
+def bridged_share(fit: EllipseFit, points_xy: np.ndarray, spacing_px: float) -> float:
+    """Share of the ellipse's perimeter (by arc length) farther than ``2 spacing_px`` from
+    every measured edge point: the part of the outline the model supplies, not the data.
+
+    Rays cast at equal angles see a stretch hidden under the needle as a few rays, but an
+    ellipse fitted to a short visible arc may run far along the needle: by arc length that
+    stretch can be half the perimeter.
+    """
+    t = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
+    th = math.radians(fit.angle_deg)
+    u, v = fit.a_px * np.cos(t), fit.b_px * np.sin(t)
+    x = fit.cx_px + u * math.cos(th) - v * math.sin(th)
+    y = fit.cy_px + u * math.sin(th) + v * math.cos(th)
+    ds = np.hypot(np.gradient(x), np.gradient(y))
+    if not len(points_xy):
+        return 1.0
+    far = np.ones(len(t), dtype=bool)
+    for chunk in np.array_split(np.arange(len(points_xy)), max(1, len(points_xy) // 256)):
+        d2 = (x[:, None] - points_xy[chunk, 0]) ** 2 + (y[:, None] - points_xy[chunk, 1]) ** 2
+        far &= d2.min(axis=1) > (2.0 * spacing_px) ** 2
+    return float(ds[far].sum() / ds.sum())
+
+
 def fit_clipped(
     fit: EllipseFit, points_xy: np.ndarray, *, ellipse_ok: bool, options: SegmentOptions
 ) -> ClippedFit | None:
@@ -1523,6 +1550,7 @@ def measure_frame(
     )  # fmt: skip
     ellipse_ok = judge_ellipse(fit, edge_noise_px=noise_px, radius_px=radius, options=opts)
     shape, sd, measures = fit, math.nan, "outline+ellipse" if ellipse_ok else "outline"
+    too_bridged = 0.0
     if clipped:
         outline = None
         arc = _clipped_measures(fit, points[used], ellipse_ok, frame.shape, opts, reasons)
@@ -1534,6 +1562,23 @@ def measure_frame(
         # it as far as the rest of the outline does: its share of the uncertainty.
         bridged = float(np.mean(~on_outline & ~rc.clipped))
         sd = math.hypot(sd, fit.residual_px * bridged)
+        # By arc length the bridged stretch can be far larger than its share of the rays
+        # (a short visible arc, an ellipse running along the needle): there the outline is
+        # the model's, uncertain by how far the model moves when arcs of the data are left
+        # out (block jackknife of the ellipse's R_eff), weighted by that stretch's share.
+        pts = points[on_outline]
+        spacing = 2 * math.pi * radius / n_rays
+        share = bridged_share(fit, pts, max(spacing, 1.0)) if bridged > 0 else 0.0
+        if share > bridged:  # (the usual needle gap: share ~ bridged, nothing added)
+            jk = _block_jackknife(pts, _ellipse_ar_reff)
+            jk_sd = math.sqrt(jk[1, 1]) if jk is not None else math.inf
+            sd = math.hypot(sd, jk_sd * share)
+            r_eff = 2.0 * area / perim
+            if not sd <= opts.max_clipped_r_eff_sd_fraction * r_eff:
+                too_bridged = share
+                reasons.append(
+                    f"{share:.0%} of the outline bridged by the ellipse (R_eff sd {sd / r_eff:.1%})"
+                )
     keep = edge.found & ~rc.clipped & ~rc.on_needle
     points_out, used_out = points[keep], used[keep]
     if extra is not None and extra.usable.any():  # the tip rays belong to the outline too
@@ -1544,7 +1589,7 @@ def measure_frame(
         valid_fraction=float(rc.usable.mean()), needle_fraction=float(rc.on_needle.mean()),
         level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
-        jitter_px=jitter, shape_fit=shape, outline_lost=lost,
+        jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
     )  # fmt: skip
     if reasons:
         return FrameMeasure(
@@ -1822,6 +1867,15 @@ class _MovieTracker:
                             reason=f"area {m.area_px2:.0f} px2 < {self.opts.collapse_area_fraction}"
                             f" x recent {area_ref:.0f}")  # fmt: skip
                 self._lost.add(index)  # not the bubble's outline (where a collapse starts)
+        elif m is not None and m.bridged_share > 0 and m.ellipse is not None and self._recent:
+            # Unsure because the ellipse bridges most of it: a remnant too when even the
+            # ellipse's area fell (as a measured outline's would, above).
+            area_ref = float(np.median([a for a, _ in self._recent]))
+            if (
+                math.pi * m.ellipse.a_px * m.ellipse.b_px
+                < self.opts.collapse_area_fraction * area_ref
+            ):
+                self._lost.add(index)
         if m is not None and m.ok and self._size_px > 0:
             size = math.sqrt(m.area_px2 / math.pi)
             limit = 2.0 * self._size_px + 3.0 * self._growth_px + 5.0
