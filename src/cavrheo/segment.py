@@ -1362,27 +1362,30 @@ def visible_fraction(shape: EllipseFit, frame_shape: tuple[int, int]) -> float:
     return float(ds[inside].sum() / ds.sum())
 
 
-def bridged_share(fit: EllipseFit, points_xy: np.ndarray, spacing_px: float) -> float:
-    """Share of the ellipse's perimeter (by arc length) farther than ``2 spacing_px`` from
-    every measured edge point: the part of the outline the model supplies, not the data.
+def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
+    """Share of the ellipse's perimeter (by arc length) in the angular gaps between the
+    measured edge points (polar angles about the ellipse centre; a gap is wider than 3 x
+    the median angle between neighbours): the part of the outline the model supplies.
 
     Rays cast at equal angles see a stretch hidden under the needle as a few rays, but an
     ellipse fitted to a short visible arc may run far along the needle: by arc length that
-    stretch can be half the perimeter.
+    stretch can be most of the perimeter.
     """
-    t = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
+    if len(points_xy) < 3:
+        return 1.0
+    phi = np.sort(np.arctan2(points_xy[:, 1] - fit.cy_px, points_xy[:, 0] - fit.cx_px))
+    step = np.diff(phi, append=phi[0] + 2 * math.pi)
+    wide = step > 3.0 * _median(step)
+    t = np.linspace(0.0, 2 * math.pi, 1440, endpoint=False)
     th = math.radians(fit.angle_deg)
     u, v = fit.a_px * np.cos(t), fit.b_px * np.sin(t)
     x = fit.cx_px + u * math.cos(th) - v * math.sin(th)
     y = fit.cy_px + u * math.sin(th) + v * math.cos(th)
     ds = np.hypot(np.gradient(x), np.gradient(y))
-    if not len(points_xy):
-        return 1.0
-    far = np.ones(len(t), dtype=bool)
-    for chunk in np.array_split(np.arange(len(points_xy)), max(1, len(points_xy) // 256)):
-        d2 = (x[:, None] - points_xy[chunk, 0]) ** 2 + (y[:, None] - points_xy[chunk, 1]) ** 2
-        far &= d2.min(axis=1) > (2.0 * spacing_px) ** 2
-    return float(ds[far].sum() / ds.sum())
+    ang = np.arctan2(y - fit.cy_px, x - fit.cx_px)
+    k = np.searchsorted(phi, ang, side="right") - 1  # the point before, cyclically
+    in_gap = wide[k % len(phi)]
+    return float(ds[in_gap].sum() / ds.sum())
 
 
 def fit_clipped(
@@ -1563,16 +1566,15 @@ def measure_frame(
         bridged = float(np.mean(~on_outline & ~rc.clipped))
         sd = math.hypot(sd, fit.residual_px * bridged)
         # By arc length the bridged stretch can be far larger than its share of the rays
-        # (a short visible arc, an ellipse running along the needle): there the outline is
-        # the model's, uncertain by how far the model moves when arcs of the data are left
-        # out (block jackknife of the ellipse's R_eff), weighted by that stretch's share.
+        # (a short visible arc, an ellipse running along the needle): the arc beyond the
+        # rays' share is the model's alone, uncertain by how far the ellipse moves when
+        # arcs of the data are left out (block jackknife of its R_eff).
         pts = points[on_outline]
-        spacing = 2 * math.pi * radius / n_rays
-        share = bridged_share(fit, pts, max(spacing, 1.0)) if bridged > 0 else 0.0
-        if share > bridged:  # (the usual needle gap: share ~ bridged, nothing added)
+        share = bridged_share(fit, pts) if bridged > 0 else 0.0
+        if share > bridged:  # (the usual needle gap: share ~ bridged, little added)
             jk = _block_jackknife(pts, _ellipse_ar_reff)
             jk_sd = math.sqrt(jk[1, 1]) if jk is not None else math.inf
-            sd = math.hypot(sd, jk_sd * share)
+            sd = math.hypot(sd, jk_sd * (share - bridged))
             r_eff = 2.0 * area / perim
             if not sd <= opts.max_clipped_r_eff_sd_fraction * r_eff:
                 too_bridged = share
