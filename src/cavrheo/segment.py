@@ -670,8 +670,6 @@ class FrameMeasure:
     bridged_share : float
         Share of the ellipse's perimeter (arc length) the ellipse bridges without edge
         points (:func:`bridged_share`) when that makes the frame unsure, else 0.
-    size_uncertain : bool
-        A clipped frame whose arc model is missing or too uncertain to give its size.
     """
 
     ok: bool
@@ -701,7 +699,6 @@ class FrameMeasure:
     shape_fit: EllipseFit | None = None
     outline_lost: bool = True
     bridged_share: float = 0.0
-    size_uncertain: bool = False
 
 
 def _no_measure(
@@ -1595,7 +1592,6 @@ def measure_frame(
         level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
         jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
-        size_uncertain=any(r.startswith(("arc model", "no arc model")) for r in reasons),
     )  # fmt: skip
     if reasons:
         return FrameMeasure(
@@ -1949,14 +1945,11 @@ class _MovieTracker:
             return False
         area_ref = float(np.median([a for a, _ in self._recent]))
         contrast_ref = float(np.median([c for _, c in self._recent]))
-        # A clipped frame's size is that of its arc model (step 9), not of the robust
-        # ellipse, which may fit one short arc of a bubble larger than the frame; an arc
-        # model too uncertain to give a size is no evidence that the area fell.
-        shape = m.shape_fit if m.clipped and m.shape_fit is not None else m.ellipse
-        area = math.pi * shape.a_px * shape.b_px
+        area = math.pi * m.ellipse.a_px * m.ellipse.b_px
         return (
-            area < self.opts.collapse_area_fraction * area_ref and not m.size_uncertain
-        ) or m.rim_contrast < self.opts.collapse_contrast_fraction * contrast_ref
+            area < self.opts.collapse_area_fraction * area_ref
+            or m.rim_contrast < self.opts.collapse_contrast_fraction * contrast_ref
+        )
 
     def _set_collapse(self, run: list[int]) -> None:
         """The collapse is the run's first frame without an outline of the bubble (none, a
