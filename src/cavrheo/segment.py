@@ -55,7 +55,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    ``max_clipped_ar_sd``, and the ellipse good by step 10), a circle otherwise; the
    standard deviation of R_eff is stated (``r_eff_sd_mm``; at most
    ``max_clipped_r_eff_sd_fraction`` of R_eff, else ``unsure``). Down to
-   ``min_visible_fraction`` of the model's perimeter inside the frame.
+   ``min_visible_fraction`` of the model's perimeter inside the frame. Unclipped, the
+   stretch the ellipse bridges (needle, occluder) enters the stated sd; where by arc
+   length (:func:`bridged_share`) it exceeds its share of the rays (a short visible arc,
+   an ellipse running along the needle), that excess carries the ellipse's block-jackknife
+   R_eff sd, with the same ``max_clipped_r_eff_sd_fraction`` bound.
 10. Judgement (:func:`judge_outline`, :func:`judge_ellipse`). Two separate questions:
     - the outline is reliable when the edge was found on at least ``min_coverage`` of the
       rays that could see it, the rim contrast is at least ``min_rim_contrast``, the edge
