@@ -112,11 +112,11 @@ def test_penny_crack_with_sharp_tips_keeps_its_r_eff():
         assert m.perimeter_px == pytest.approx(perim, rel=0.015)
 
 
-@pytest.mark.parametrize("angle_deg", [80.0, 90.0, 100.0])
-def test_tiny_penny_under_the_needle_is_not_reported_good(angle_deg):
+@pytest.mark.parametrize(("angle_deg", "tip_exponent"), [(80.0, 1.0), (100.0, 1.0), (90.0, 2.0)])
+def test_tiny_penny_under_the_needle_is_not_reported_good(angle_deg, tip_exponent):
     """First frame of a penny crack (b 10 px, AR 3) lying along the needle, which hides
     most of it: the ellipse through the short visible arc ran along the needle and R_eff
-    came out 26-44 % high, reported ok. The stretch the ellipse bridges is now measured
+    came out 26-44 % high, reported ok (tip exponent 2: not an ellipse, measured as an outline). The stretch the ellipse bridges is now measured
     by arc length and its jackknife uncertainty enters r_eff_sd: unsure, or within 3 %."""
     from cavrheo.synth.scene import EllipseState, SceneStyle, penny_outline, render_frame
     from cavrheo.synth.scene import outline_area_perimeter as true_area_perimeter
@@ -127,7 +127,7 @@ def test_tiny_penny_under_the_needle_is_not_reported_good(angle_deg):
     pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
            for _ in range(8)]  # fmt: skip
     model = segment.build_background(np.mean(pre, axis=0), n_frames=8)
-    e = EllipseState(320.7, 170.0, 30.0, 10.0, angle_deg, shape=penny_outline(1.0))
+    e = EllipseState(320.7, 170.0, 30.0, 10.0, angle_deg, shape=penny_outline(tip_exponent))
     area, perim = true_area_perimeter(e.a_px, e.b_px, e.shape)
     r_true = 2 * area / perim
     frame = render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)

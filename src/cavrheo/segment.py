@@ -1575,7 +1575,10 @@ def measure_frame(
         # arcs of the data are left out (block jackknife of its R_eff).
         pts = points[on_outline]
         share = bridged_share(fit, pts) if bridged > 0 else 0.0
-        if share > bridged:  # (the usual needle gap: share ~ bridged, little added)
+        # The usual needle gap has share ~ bridged (their difference is the resolution
+        # of the two measures; for a lobed outline the ellipse's jackknife is its misfit,
+        # large): only an arc at least twice what the rays say is the model's alone.
+        if share > 2.0 * bridged:
             jk = _block_jackknife(pts, _ellipse_ar_reff)
             jk_sd = math.sqrt(jk[1, 1]) if jk is not None else math.inf
             sd = math.hypot(sd, jk_sd * (share - bridged))
