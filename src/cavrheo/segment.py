@@ -57,8 +57,8 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    ``max_clipped_r_eff_sd_fraction`` of R_eff, else ``unsure``). Down to
    ``min_visible_fraction`` of the model's perimeter inside the frame. Unclipped, the
    stretch the ellipse bridges (needle, occluder) enters the stated sd; where by arc
-   length (:func:`bridged_share`) it exceeds its share of the rays (a short visible arc,
-   an ellipse running along the needle), that excess carries the ellipse's block-jackknife
+   length (:func:`bridged_share`) it is at least twice its share of the rays (a short
+   visible arc, an ellipse running along the needle), the excess carries the ellipse's block-jackknife
    R_eff sd, with the same ``max_clipped_r_eff_sd_fraction`` bound.
 10. Judgement (:func:`judge_outline`, :func:`judge_ellipse`). Two separate questions:
     - the outline is reliable when the edge was found on at least ``min_coverage`` of the
