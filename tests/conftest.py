@@ -1,15 +1,49 @@
-"""Shared helpers: drive the workflow through its CLI, as a user would."""
+"""Shared helpers: drive the workflow through its CLI, as a user would.
+
+The full-workflow runs are the suite's cost (each run pays every job's interpreter start
+and the across-sample jobs), so the runs several files assert on are session fixtures here,
+built once per session even across pytest-xdist workers (``build_once``): ``demo_run``
+(three demo samples: test_workflow, tests/cluster) and ``fault_lab`` / ``good_run`` (the
+small lab with its bad inputs and a clean run of its good samples: test_faults,
+test_paths). New tests should assert on these runs instead of starting their own.
+"""
 
 from __future__ import annotations
 
+import fcntl
+import json
+import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+# Test files in the order they are handed to the xdist workers (--dist loadfile,
+# --no-loadscope-reorder): the longest first, so that neither worker is left with a long
+# file at the end; every other file follows in collection order.
+LONGEST_FIRST = (
+    "test_faults.py",
+    "test_workflow.py",
+    "test_interrupt.py",
+    "test_restart.py",
+    "test_paths.py",
+    "test_validation.py",
+    "test_segment_overrides.py",
+    "test_properties.py",
+    "test_sheets.py",
+    "test_verification.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Longest files first (stable: the order inside a file is kept)."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 def snakemake_command(
@@ -72,3 +106,76 @@ def lab_folder(tmp_path: Path) -> Path:
 def copy_tree(src: Path, dst: Path) -> Path:
     shutil.copytree(src, dst)
     return dst
+
+
+def build_once(tmp_path_factory, name: str, build: Callable[[Path], None]) -> Path:
+    """The folder ``name``, filled by ``build(folder)`` once per test session.
+
+    Under pytest-xdist every worker has its own session; they share the session's base
+    folder (the parent of each worker's ``popen-gwN``), and a lock file there makes the
+    first worker that asks build the folder while any other waits and then reuses it.
+    A build that raises leaves no ``.done`` mark, so the next asker builds again (and
+    reports the same failure).
+    """
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent
+    folder, done = base / name, base / f"{name}.done"
+    with open(base / f"{name}.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            build(folder)
+            done.touch()
+    return folder
+
+
+DEMO_SAMPLES = ["E_0500_b1", "E_4000_b2", "VE_8000_b3"]
+DEMO_ONLY = "only_samples=[" + ",".join(DEMO_SAMPLES) + "]"
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory) -> Path:
+    """One full run of the workflow on three demo samples (default config, --cores 2)."""
+
+    def build(workdir: Path) -> None:
+        run_snakemake(workdir, "--cores", "2", "--config", DEMO_ONLY, check=True)
+
+    return build_once(tmp_path_factory, "demo_run", build)
+
+
+@dataclass(frozen=True)
+class FaultLab:
+    lab: Path  # the data folder: good samples, faults/, samples.tsv of every row
+    fast: Path  # extra config: closed-form mechanics
+    source: dict[str, str]  # fault -> the good sample it was made from
+
+
+@pytest.fixture(scope="session")
+def fault_lab(tmp_path_factory) -> FaultLab:
+    """The small lab of tests/faultlab.py (two good samples and every kind of bad input)."""
+    from faultlab import build_fault_lab
+
+    def build(root: Path) -> None:
+        (root / "source.json").write_text(json.dumps(build_fault_lab(root)))
+
+    root = build_once(tmp_path_factory, "fault_lab", build)
+    source = json.loads((root / "source.json").read_text())
+    return FaultLab(root / "lab", root / "fast.yaml", source)
+
+
+@pytest.fixture(scope="session")
+def good_run(fault_lab, tmp_path_factory) -> Path:
+    """A clean run (--cores 2, closed-form mechanics) of the fault lab's good samples
+    alone: the reference that the per-sample outputs of other runs must equal byte for
+    byte."""
+    from faultlab import GOOD
+
+    def build(workdir: Path) -> None:
+        run_snakemake(
+            workdir, "--cores", "2", "--config", f"data_dir={fault_lab.lab}",
+            f"only_samples={list(GOOD)}", extra_config=fault_lab.fast, check=True,
+        )  # fmt: skip
+
+    return build_once(tmp_path_factory, "good_run", build)

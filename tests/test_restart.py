@@ -5,6 +5,8 @@ the running job scripts included) as soon as Snakemake reports a finished
 segmentation; the restart, with the same command and the workflow's default profile
 (rerun-incomplete), must not plan that job again and must finish. (After a SIGKILL or a
 power cut Snakemake leaves its lock: `snakemake --unlock` first, as the README says.)
+The demo is drawn at 320x180 px with closed-form mechanics: the restart logic does not
+depend on the frame size or the mechanics level, and the run costs half as much.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import time
 from conftest import snakemake_command
 
 ONLY = "only_samples=[E_1000_b1,VE_1000_b1]"
+SMALL = "demo:\n  width_px: 320\n  height_px: 180\nmechanics:\n  level: closed_form\n"
 
 
 def _jobs(text: str) -> dict[str, tuple[str, str]]:
@@ -32,8 +35,16 @@ def _jobs(text: str) -> dict[str, tuple[str, str]]:
     return jobs
 
 
+def _command(workdir, *args: str) -> list[str]:
+    small = workdir / "small.yaml"  # beside the results, read by no rule
+    small.write_text(SMALL)
+    return snakemake_command(
+        workdir, "--cores", "2", *args, "--config", ONLY, extra_config=small, profile=True
+    )
+
+
 def test_killed_run_restarts_where_it_stopped(tmp_path):
-    command = snakemake_command(tmp_path, "--cores", "2", "--config", ONLY, profile=True)
+    command = _command(tmp_path)
     process = subprocess.Popen(
         command,
         stdout=subprocess.DEVNULL,
@@ -62,7 +73,7 @@ def test_killed_run_restarts_where_it_stopped(tmp_path):
     done_sample = _jobs(log)[finished][1]
 
     restart = subprocess.run(
-        snakemake_command(tmp_path, "-n", "--cores", "2", "--config", ONLY, profile=True),
+        _command(tmp_path, "-n"),
         capture_output=True,
         text=True,
         timeout=300,
@@ -74,7 +85,7 @@ def test_killed_run_restarts_where_it_stopped(tmp_path):
     assert ("kinetics", done_sample) in planned, "the unfinished rest of the chain is missing"
 
     final = subprocess.run(
-        snakemake_command(tmp_path, "--cores", "2", "--config", ONLY, profile=True),
+        _command(tmp_path),
         capture_output=True,
         text=True,
         timeout=900,

@@ -9,13 +9,12 @@ from __future__ import annotations
 import json
 import re
 import shutil
-from pathlib import Path
 
 import av
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import run_snakemake
+from conftest import DEMO_ONLY, DEMO_SAMPLES, run_snakemake
 
 from cavrheo.contract import (
     FRAME_COLUMNS,
@@ -26,8 +25,7 @@ from cavrheo.contract import (
     VERIFICATION_COLUMNS,
 )
 
-SAMPLES = ["E_0500_b1", "E_4000_b2", "VE_8000_b3"]
-ONLY = "only_samples=[" + ",".join(SAMPLES) + "]"
+SAMPLES, ONLY = DEMO_SAMPLES, DEMO_ONLY
 
 
 def _plan(result) -> dict[str, int]:
@@ -45,12 +43,7 @@ def _planned_samples(result) -> set[str]:
     return set(re.findall(r"wildcards: sample=([\w.-]+)", result.stdout))
 
 
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory) -> Path:
-    """One full run of the workflow on three demo samples."""
-    workdir = tmp_path_factory.mktemp("demo_run")
-    run_snakemake(workdir, "--cores", "2", "--config", ONLY, check=True)
-    return workdir
+# demo_run (conftest, session-scoped): one full run of the workflow on SAMPLES.
 
 
 def test_contract_files_and_columns(demo_run):

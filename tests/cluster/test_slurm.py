@@ -26,15 +26,14 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from conftest import ROOT, run_snakemake, snakemake_command
+from conftest import DEMO_ONLY, DEMO_SAMPLES, ROOT, snakemake_command
 
 from cavrheo.contract import FRAME_COLUMNS, MECHANICS_COLUMNS, SAMPLE_COLUMNS
 
 pytestmark = pytest.mark.slurm
 
 PROFILE = ROOT / "workflow" / "profiles" / "slurm"
-SAMPLES = ["E_0500_b1", "E_4000_b2", "VE_8000_b3"]
-ONLY = "only_samples=[" + ",".join(SAMPLES) + "]"
+SAMPLES, ONLY = DEMO_SAMPLES, DEMO_ONLY  # conftest's demo_run: the local reference
 TOLERANCE = 1e-9
 # Columns that measure the run, not the result.
 TIMING_COLUMNS = {"cpu_s"}
@@ -119,9 +118,11 @@ class ClusterRun:
 
 
 @pytest.fixture(scope="module")
-def slurm_run(cluster, tmp_path_factory) -> ClusterRun:
-    local = tmp_path_factory.mktemp("local_run")
-    run_snakemake(local, "--cores", "2", "--config", ONLY, check=True)
+def slurm_run(cluster, tmp_path_factory, request) -> ClusterRun:
+    # The local run is the session's demo_run (conftest: the same samples, --cores 2),
+    # asked for only once the cluster is known to be there (a session fixture named in
+    # the signature would run before the module-scoped ``cluster`` could skip).
+    local = request.getfixturevalue("demo_run")
     workdir = tmp_path_factory.mktemp("slurm_run")
     result = _run(_slurm_command(workdir, cluster))
     log = result.stdout + result.stderr
