@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from cavrheo.rheometry import analyse_sample
 from cavrheo.synth.dataset import BATCHES, GELS, RATES_UL_MIN
@@ -28,7 +29,16 @@ from cavrheo.synth.rheometry import simulate_experiment
 OUT = Path("results/benchmarks")
 
 
-def run(seeds: int, shift_ms: float, oracle_clock: bool = False) -> pd.DataFrame:
+# (label, rheometry options, use the generator's clock)
+SETTINGS = (
+    ("collapse, phase unknown", {}, False),
+    ("collapse, phase known", {"movie_collapse_se_frames": 0.0}, False),
+    ("collapse, no clock nuisance", {"clock_nuisance": False}, False),
+    ("generator's clock", {}, True),
+)
+
+
+def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd.DataFrame:
     rows = []
     for seed in range(seeds):
         for gel in GELS:
@@ -39,13 +49,13 @@ def run(seeds: int, shift_ms: float, oracle_clock: bool = False) -> pd.DataFrame
                     inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
                     sim = time.process_time() - start
                     if oracle_clock:  # the generator's clock offset instead of the estimate
-                        inputs["align"] = {"offset_s": truth.clock_offset_s}
+                        inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
                     start = time.process_time()
                     rec, _, _ = analyse_sample(
                         **inputs,
                         needle_radius_m=150e-6,
                         outer_radius_m=7e-3,
-                        options={"max_time_shift_ms": shift_ms},
+                        options=options,
                     )
                     cpu = time.process_time() - start
                     rows.append(
@@ -55,8 +65,7 @@ def run(seeds: int, shift_ms: float, oracle_clock: bool = False) -> pd.DataFrame
                             "gel": gel,
                             "rate_ul_min": rate,
                             "pressure_rate_hz": truth.sample_rate_hz,
-                            "max_time_shift_ms": shift_ms,
-                            "clock": "true" if oracle_clock else "estimated",
+                            "setting": label,
                             "offset_error_ms": 1e3
                             * ((inputs["align"]["offset_s"] or np.nan) - truth.clock_offset_s),
                             "mu_true_kpa": truth.mu_kpa,
@@ -65,40 +74,46 @@ def run(seeds: int, shift_ms: float, oracle_clock: bool = False) -> pd.DataFrame
                             "mu_joint_any_kpa": rec.get("mu_fit_kpa")
                             if rec.get("joint_identified")
                             else rec.get("mu_joint_unidentified_kpa"),
-                            "eta_joint_pa_s": rec.get("eta_joint_pa_s"),
-                            "eta_joint_se_pa_s": rec.get("eta_joint_se_pa_s"),
+                            "eta_joint_pa_s": rec.get("eta_joint_pa_s")
+                            if rec.get("joint_identified")
+                            else rec.get("eta_joint_unidentified_pa_s"),
+                            "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
+                            "n_points": rec.get("balance_n_points"),
                             "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
                             "eta_fixed_se_pa_s": rec.get("eta_fit_se_pa_s"),
                             "identified": bool(rec.get("joint_identified")),
                             "condition": rec.get("joint_condition_number"),
                             "closure_rms_kpa": rec.get("closure_rms_joint_kpa"),
                             "shift_ms": rec.get("balance_shift_ms"),
+                            "clock_se_ms": rec.get("balance_clock_se_ms"),
                             "cpu_simulate_s": sim,
                             "cpu_analyse_s": cpu,
                         }
                     )
     table = pd.DataFrame(rows)
-    for col in ("mu_fit_kpa", "mu_joint_any_kpa", "eta_joint_pa_s", "eta_fixed_pa_s"):
+    cols = ("mu_fit_kpa", "mu_joint_any_kpa", "eta_joint_pa_s", "eta_fixed_pa_s",
+            "eta_joint_ci_rel", "n_points")  # fmt: skip
+    for col in cols:
         table[col] = pd.to_numeric(table[col], errors="coerce")
     table["mu_err"] = table["mu_joint_any_kpa"] / table["mu_true_kpa"] - 1
     table["eta_err"] = table["eta_joint_pa_s"] / table["eta_true_pa_s"] - 1
     table["eta_fixed_err"] = table["eta_fixed_pa_s"] / table["eta_true_pa_s"] - 1
-    table["eta_z"] = (table["eta_joint_pa_s"] - table["eta_true_pa_s"]) / table[
-        "eta_joint_se_pa_s"
-    ].astype(float)
+    # se from the 95 % relative half-width (t quantile with n - 2 dof), every joint fit
+    tq = stats.t.ppf(0.975, np.maximum(table["n_points"].fillna(3) - 2, 1))
+    se = table["eta_joint_ci_rel"] * table["eta_joint_pa_s"].abs() / tq
+    table["eta_z"] = (table["eta_joint_pa_s"] - table["eta_true_pa_s"]) / se
     return table
 
 
 def summarise(table: pd.DataFrame) -> pd.DataFrame:
     rows = []
-    for keys, cell in table.groupby(["clock", "max_time_shift_ms", "gel", "pressure_rate_hz"]):
+    for keys, cell in table.groupby(["setting", "gel", "pressure_rate_hz"]):
         ident = cell[cell["identified"]]
         rows.append(
             {
-                "clock": keys[0],
-                "max_time_shift_ms": keys[1],
-                "gel": keys[2],
-                "pressure_rate_hz": keys[3],
+                "setting": keys[0],
+                "gel": keys[1],
+                "pressure_rate_hz": keys[2],
                 "n": len(cell),
                 "identified_fraction": len(ident) / len(cell),
                 "mu_abs_err_median": ident["mu_err"].abs().median(),
@@ -108,6 +123,7 @@ def summarise(table: pd.DataFrame) -> pd.DataFrame:
                 "eta_abs_err_p90": ident["eta_err"].abs().quantile(0.9),
                 "eta_within_10pct": (ident["eta_err"].abs() < 0.10).mean(),
                 "eta_z_rms": float(np.sqrt(np.mean(ident["eta_z"] ** 2))) if len(ident) else np.nan,
+                "eta_all_abs_err_median": cell["eta_err"].abs().median(),
                 "eta_fixed_abs_err_median": cell["eta_fixed_err"].abs().median(),
                 "cpu_analyse_ms_median": 1e3 * cell["cpu_analyse_s"].median(),
             }
@@ -124,16 +140,14 @@ def chart(table: pd.DataFrame, path: Path) -> None:
     from cavrheo.io import save_figure
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for (clock, shift), marker in ((("estimated", 0.0), "o"), (("estimated", 3.0), "x"),
-                                   (("true", 0.0), "+")):  # fmt: skip
-        cell = table[
-            (table["clock"] == clock) & (table["max_time_shift_ms"] == shift) & table["identified"]
-        ]
+    markers = dict(zip([lab for lab, _, _ in SETTINGS], "oxs+", strict=True))
+    for label, marker in markers.items():
+        cell = table[(table["setting"] == label) & table["identified"]]
         for gel, colour in (("E", "tab:blue"), ("VE", "tab:red")):
             g = cell[cell["gel"] == gel]
             axes[0].plot(
                 1e3 * g["cpu_analyse_s"], 100 * g["eta_err"].abs(), marker, ms=3, color=colour,
-                alpha=0.6, label=f"{gel}, {clock} clock, shift <= {shift:g} ms",
+                alpha=0.6, label=f"{gel}, {label}",
             )  # fmt: skip
             axes[1].plot(
                 g["pressure_rate_hz"] * (1 + 0.05 * np.random.default_rng(0).normal(size=len(g))),
@@ -154,7 +168,8 @@ def chart(table: pd.DataFrame, path: Path) -> None:
         ax.axhline(tol, color="k", ls="--", lw=0.8)
         ax.axhline(-tol, color="k", ls="--", lw=0.8)
     fig.suptitle(
-        "Balance demo, identified joint fits (o: default; x: clock shift fitted; +: true clock)"
+        "Balance demo, accepted joint fits: "
+        + "; ".join(f"{m} {lab}" for lab, m in markers.items())
     )
     fig.tight_layout()
     save_figure(fig, path)
@@ -166,7 +181,7 @@ def main() -> None:
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     table = pd.concat(
-        [run(args.seeds, 0.0), run(args.seeds, 3.0), run(args.seeds, 0.0, oracle_clock=True)],
+        [run(args.seeds, label, opts, oracle) for label, opts, oracle in SETTINGS],
         ignore_index=True,
     )
     table.to_csv(OUT / "rheometry_recovery.csv", index=False)
@@ -175,13 +190,18 @@ def main() -> None:
     chart(table, OUT / "rheometry_speed_accuracy.png")
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         print(summary.round(4).to_string(index=False))
-        for (clock, shift), cell in table.groupby(["clock", "max_time_shift_ms"]):
+        for label, cell in table.groupby("setting", sort=False):
             ident = cell[cell["identified"]]
+            fast = cell[cell["pressure_rate_hz"] >= 500]
             print(
-                f"{clock} clock, shift <= {shift:g} ms: identified {len(ident)}/{len(cell)}; "
+                f"{label}: accepted {len(ident)}/{len(cell)} ({int(fast['identified'].sum())}/"
+                f"{len(fast)} at >= 500 Hz); "
                 f"mu |err| < 3 %: {(ident['mu_err'].abs() < 0.03).mean():.3f}; "
                 f"eta |err| < 10 %: {(ident['eta_err'].abs() < 0.10).mean():.3f}; "
-                f"eta |err| median {ident['eta_err'].abs().median():.4f}; "
+                f"eta |err| median {ident['eta_err'].abs().median():.4f} (all fits "
+                f"{cell['eta_err'].abs().median():.4f}); eta z rms "
+                f"{np.sqrt(np.mean(cell['eta_z'] ** 2)):.2f}; fixed-mu eta |err| median "
+                f"{cell['eta_fixed_err'].abs().median():.3f}; "
                 f"|offset error| median {cell['offset_error_ms'].abs().median():.2f} ms"
             )
 

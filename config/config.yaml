@@ -228,14 +228,21 @@ rheometry:
   # max_rel_ci_mu and max_rel_ci_eta (fractions); otherwise the sample is flagged.
   max_condition: 10.0
   max_rel_ci_mu: 0.10
-  max_rel_ci_eta: 0.50
+  # eta's limit is the goal itself: a 95 % interval within +-10 % of the estimate.
+  max_rel_ci_eta: 0.10
   # Aspect ratio above which the spherical balance is compared with the axisymmetric FE.
   ar_threshold: 1.2
   # Fewest pressure samples in the growth window for a balance fit.
   min_points: 8
-  # Largest clock shift (ms) between pressure and radius the balance fit may estimate
-  # (the collapse alignment is good to about a millisecond); 0: no shift fitted.
-  max_time_shift_ms: 0.0
+  # Fit the pressure-movie clock shift as a nuisance parameter of the balance, with the
+  # collapse alignment's uncertainty as its Gaussian prior, so that eta's interval
+  # carries the clock (a shift of eta/mu, 1.4-2.4 ms here, is the whole viscous term);
+  # false: the aligned clock is taken as exact.
+  clock_nuisance: true
+  # Uncertainty of the collapse instant within the movie, in frames (1/sqrt(12) = 0.2887:
+  # the collapse falls at an unknown moment between the last growth frame and the next;
+  # 0: known, e.g. a trigger shared by camera and logger).
+  movie_collapse_se_frames: 0.2887
   # The joint fit is also refused when its rms residual exceeds this multiple of the
   # noise model (sensor noise plus stamp jitter times the local slope): no closure.
   max_closure_ratio: 2.0

@@ -19,6 +19,7 @@ from cavrheo.mechanics import (
 )
 from cavrheo.rheometry import (
     BalanceSetup,
+    Criterion,
     analyse_sample,
     balance_columns,
     balance_pressure_pa,
@@ -77,9 +78,9 @@ def test_quadratic_law_matches_quadrature_of_the_strain_energy(beta):
 def test_paper_numbers_infinite_body():
     """Issue 11: Pc = 5E/6 + 2 gamma/r: E gels 11.39 kPa -> ~12.5 (compression 12.58),
     VE gels 14.85 kPa -> ~16.7 (compression 13.09)."""
-    kw = dict(needle_radius_m=R_NEEDLE, outer_radius_m=None, surface_tension_n_m=GAMMA)
-    e = cavitation_modulus(11.39, pc_se_kpa=0.1, **kw)
-    ve = cavitation_modulus(14.85, **kw)
+    crit = Criterion(needle_radius_m=R_NEEDLE, outer_radius_m=None, surface_tension_n_m=GAMMA)
+    e = cavitation_modulus(11.39, crit, pc_se_kpa=0.1)
+    ve = cavitation_modulus(14.85, crit)
     assert e.e_nic_kpa == pytest.approx(1.2 * (11.39 - 0.96), abs=1e-9)
     assert abs(e.e_nic_kpa - 12.5) < 0.05 and abs(e.e_nic_kpa - 12.58) < 0.1
     assert abs(ve.e_nic_kpa - 16.7) < 0.05
@@ -97,9 +98,7 @@ def test_finite_size_criterion_limits_and_correction():
     for k in (0.98, 1.02):
         assert cavity_pressure_pa(lam_star * k, 1.0, outer_ratio=10.0) < c
     # The project's sample (B = 7 mm, r = 150 um): E_nic 7.6 % above the infinite body.
-    res = cavitation_modulus(
-        11.39, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3, surface_tension_n_m=GAMMA
-    )
+    res = cavitation_modulus(11.39, Criterion(R_NEEDLE, 7e-3, GAMMA))
     assert res.e_nic_kpa / res.e_nic_infinite_kpa == pytest.approx(2.5 / res.factor)
     assert 1.07 < res.e_nic_kpa / res.e_nic_infinite_kpa < 1.08
 
@@ -133,9 +132,9 @@ def test_stiffening_needs_a_measured_stretch_and_stiffens():
 
 
 def test_bad_pressure_gives_a_reason_not_a_crash():
-    kw = dict(needle_radius_m=R_NEEDLE, outer_radius_m=7e-3, surface_tension_n_m=GAMMA)
-    assert not cavitation_modulus(math.nan, **kw).ok
-    low = cavitation_modulus(0.5, **kw)
+    crit = Criterion(R_NEEDLE, 7e-3, GAMMA)
+    assert not cavitation_modulus(math.nan, crit).ok
+    low = cavitation_modulus(0.5, crit)
     assert not low.ok and "surface term" in low.reason
 
 
@@ -268,19 +267,22 @@ def test_balance_demo_truth_and_unchanged_ramp_draws():
     assert bal.pc_kpa == pytest.approx(
         float(balance_pressure_kpa(bal, bal.t_collapse_s - bal.t_onset_s))
     )
-    assert bal.t_collapse_s - ramp.t_collapse_s == pytest.approx(0.5 / 240)
+    # Both logs drop when the drawn bubble starts to shrink, half a frame after the
+    # last growth frame (the ramp demo dropped half a frame early before issue 11).
+    assert bal.t_collapse_s == ramp.t_collapse_s
+    assert ramp.t_collapse_s - ramp.t_onset_s == pytest.approx(ramp.growth_window_s + 0.5 / 240)
     p = balance_pressure_kpa(bal, np.linspace(0, bal.growth_window_s, 50))
     assert p[-1] > p[0]  # the pressure rises through the window: Pc is the last peak
 
 
 def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
     """The balance demo's logs and frames through the pressure, clock and growth stage
-    functions, then analyse_sample (joint fit), samples logged at 500 Hz.
+    functions, then analyse_sample (joint fit), samples logged at 500-1000 Hz.
 
-    With the clock estimated from the collapse, mu is within 3 % and eta within 3.5 of
-    its standard error, which includes the alignment's uncertainty (it may then be too
-    wide for the joint fit to be accepted: the clock, not the fit, limits eta). With the
-    generator's clock offset, eta is within 10 % (docs/notes/rheometry.md)."""
+    With the clock estimated from the collapse (its uncertainty the prior of the fitted
+    clock shift), mu is within 3 % and an accepted eta within 10 %; an eta whose 95 %
+    interval is wider than 10 % is flagged. With the generator's clock (an override, taken
+    as exact) eta is within 10 % (docs/notes/rheometry.md)."""
     from cavrheo.synth.rheometry import simulate_experiment
 
     for sample, gel, batch, rate in (
@@ -290,24 +292,32 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
     ):
         inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=20261214)
         assert truth.sample_rate_hz >= 500
-        record, balance, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
-        mu = (
-            record["mu_fit_kpa"]
-            if record["joint_identified"]
-            else record["mu_joint_unidentified_kpa"]
-        )
-        assert abs(mu / truth.mu_kpa - 1) < 0.03, sample
-        assert len(balance) == record["balance_n_points"]
-        if record["joint_identified"]:
-            err = record["eta_joint_pa_s"] - truth.eta_pa_s
-            assert abs(err) < 3.5 * record["eta_joint_se_pa_s"], sample
-        else:
-            assert "eta 95 % half-width" in record["rheometry_reason"], sample
-        inputs["align"] = {"offset_s": truth.clock_offset_s}
+        for phase in (0.2887, 0.0):
+            record, balance, _ = analyse_sample(
+                **inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3,
+                options={"movie_collapse_se_frames": phase},
+            )  # fmt: skip
+            mu = (
+                record["mu_fit_kpa"]
+                if record["joint_identified"]
+                else record["mu_joint_unidentified_kpa"]
+            )
+            assert abs(mu / truth.mu_kpa - 1) < 0.03, sample
+            assert len(balance) == record["balance_n_points"]
+            assert record["balance_clock_se_ms"] > (1.2 if phase else 0.0)
+            if record["joint_identified"]:
+                assert abs(record["eta_joint_pa_s"] / truth.eta_pa_s - 1) < 0.10, sample
+            else:
+                assert "eta 95 % half-width" in record["rheometry_reason"], sample
+        inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
         record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
-        assert record["joint_identified"], record["rheometry_reason"]
-        assert abs(record["mu_fit_kpa"] / truth.mu_kpa - 1) < 0.03, sample
-        assert abs(record["eta_joint_pa_s"] / truth.eta_pa_s - 1) < 0.10, sample
+        assert record["balance_clock_prior_ms"] == 0.0
+        if not record["joint_identified"]:  # accepted or not, eta is within 10 %
+            assert "eta 95 % half-width" in record["rheometry_reason"], sample
+        key = "" if record["joint_identified"] else "_unidentified"
+        assert abs(record[f"eta_joint{key}_pa_s"] / truth.eta_pa_s - 1) < 0.10, sample
+        assert abs(record[f"mu_{'fit' if not key else 'joint_unidentified'}_kpa"]
+                   / truth.mu_kpa - 1) < 0.03, sample  # fmt: skip
         assert record["closure_rms_joint_kpa"] < 0.2
 
 
@@ -331,8 +341,53 @@ def test_a_balance_that_does_not_close_is_refused_and_the_clock_widens_eta():
         t, noisy, r, v, a, setup=setup, mu_fixed_pa=4190.0, sigma_kpa=0.1,
         radius_fn=radius_fn, clock_se_s=1e-3,
     )  # fmt: skip
-    assert clocked.eta_joint_pa_s == pytest.approx(plain.eta_joint_pa_s)
+    # The clock shift is a nuisance with the alignment's se as prior: eta's interval
+    # carries it (a shift of the pressure is, to first order, a change of eta).
     assert clocked.eta_joint_se_pa_s > 1.5 * plain.eta_joint_se_pa_s
+    assert abs(clocked.eta_joint_pa_s - 6.0) < 3 * clocked.eta_joint_se_pa_s
+    assert abs(clocked.shift_joint_ms) < 3.0 and clocked.clock_prior_ms == pytest.approx(1.0)
+
+
+def _growth_fn(tt):
+    return _growth(0.87e-3, 1.93e-3, 0.0276, tt)
+
+
+def test_clock_offset_is_estimated_as_a_nuisance_and_mu_eta_recovered():
+    """A closed-form balance history (mu 4.19 kPa, eta 6 Pa s, 1 kHz) whose pressure
+    clock is 0.6 ms late: taken as exact it moves eta by +18 %; as a nuisance with a 1 ms
+    prior the fit recovers the offset, mu within 3 % and eta within 10 %, noise-free
+    exactly, with 0.05 kPa noise within 3 se; with 0.1 kPa the interval is too wide and
+    the joint fit is refused rather than wrong."""
+    setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
+    t_true = np.arange(0.0, 0.11, 1e-3)
+    exact = balance_pressure_pa(*_growth_fn(t_true), mu_pa=4190.0, eta_pa_s=6.0, setup=setup)
+    offset_s = 0.6e-3
+    t = t_true - offset_s  # the aligned clock reads each sample 0.6 ms early
+    keep = t >= 0
+    t, exact = t[keep], exact[keep] / 1e3
+    kw = dict(setup=setup, mu_fixed_pa=4190.0, radius_fn=_growth_fn)
+    exact_clock = fit_balance(t, exact, *_growth_fn(t), **kw)
+    assert exact_clock.eta_joint_pa_s / 6.0 - 1 > 0.15  # the clock error alone
+    clean = fit_balance(t, exact, *_growth_fn(t), clock_se_s=1e-3, **kw)
+    assert clean.shift_joint_ms == pytest.approx(0.6, abs=1e-4)
+    assert clean.mu_joint_kpa == pytest.approx(4.19, rel=1e-5)
+    assert clean.eta_joint_pa_s == pytest.approx(6.0, rel=1e-4)
+    assert clean.eta_pa_s == pytest.approx(6.0, rel=1e-4)  # mu fixed, shift fitted
+    rng = np.random.default_rng(3)
+    noisy = fit_balance(
+        t, exact + rng.normal(0, 0.05, t.size), *_growth_fn(t), clock_se_s=1e-3,
+        sigma_kpa=0.05, **kw,
+    )  # fmt: skip
+    assert noisy.identified, noisy.identify_reason
+    assert abs(noisy.mu_joint_kpa / 4.19 - 1) < 0.03
+    assert abs(noisy.eta_joint_pa_s / 6.0 - 1) < 0.10
+    assert abs(noisy.eta_joint_pa_s - 6.0) < 3 * noisy.eta_joint_se_pa_s
+    assert abs(noisy.shift_joint_ms - 0.6) < 3 * noisy.shift_joint_se_ms
+    loud = fit_balance(
+        t, exact + rng.normal(0, 0.1, t.size), *_growth_fn(t), clock_se_s=1e-3,
+        sigma_kpa=0.1, **kw,
+    )  # fmt: skip
+    assert not loud.identified and "eta 95 % half-width" in loud.identify_reason
 
 
 def test_a_failed_sample_gives_a_flagged_record_not_an_exception():

@@ -172,15 +172,13 @@ def test_mechanics_settings_rerun_only_mechanics(demo_run, tmp_path, setting):
 def test_rheometry_outputs(demo_run):
     """E_nic in samples.csv is the finite-size criterion applied to the sample's Pc,
     Table 5 and the rheometry figures exist, the verification rows pass."""
-    from cavrheo.rheometry import cavitation_modulus
+    from cavrheo.rheometry import Criterion, cavitation_modulus
 
     results = demo_run / "results"
     samples = pd.read_csv(results / "samples.csv").set_index("sample")
     for sample in SAMPLES:
         row = samples.loc[sample]
-        expected = cavitation_modulus(
-            row["pc_kpa"], needle_radius_m=150e-6, outer_radius_m=7e-3, surface_tension_n_m=0.072
-        )
+        expected = cavitation_modulus(row["pc_kpa"], Criterion(150e-6, 7e-3, 0.072))
         assert row["e_nic_kpa"] == pytest.approx(expected.e_nic_kpa, rel=1e-9), sample
         assert np.isfinite(row["eta_fit_pa_s"]) and np.isfinite(row["closure_rms_kpa"])
         assert row["rheometry_status"] in ("ok", "flagged")

@@ -27,6 +27,7 @@ __all__ = [
     "InitiationTime",
     "align_clocks",
     "align_sample",
+    "collapse_offset_se_s",
     "initiation_time_s",
     "parse_override_s",
 ]
@@ -104,6 +105,41 @@ def align_clocks(
         )
     se = math.sqrt((pressure_dt_s**2 + frame_dt_s**2) / 12.0)
     return ClockAlignment(float(t_collapse_pressure_s - t_collapse_movie_s), se, "collapse")
+
+
+def collapse_offset_se_s(
+    *,
+    pressure_collapse_se_s: float,
+    stamp_jitter_s: float,
+    pressure_dt_s: float,
+    frame_dt_s: float,
+    movie_se_frames: float = 1.0 / math.sqrt(12.0),
+) -> float:
+    """Standard error of the collapse alignment's offset from what each side measured, s.
+
+    ``sqrt(se_p^2 + (movie_se_frames frame_dt)^2)``:
+
+    - pressure side ``se_p = sqrt(se_fit^2 + s_t^2 / 2)``: the pressure stage's se of its
+      collapse time (``t_collapse_se_s``, from its plateau-and-decay fit, which takes the
+      stamps as exact) and the stamp jitter ``s_t`` measured in the same log: the drop
+      is located by the two samples that bracket it, each stamped ``s_t`` off. On the
+      demo's logs (docs/notes/rheometry.md) this makes the collapse-time z rms 0.6-1.1 at
+      200-1000 Hz and 1.6 at 100 Hz (heavy tails), against 1.5-3 for ``se_fit`` alone.
+      Without a fitted se, the sampling interval's uniform sd ``pressure_dt / sqrt(12)``.
+    - movie side: the collapse falls at an unknown moment between the last growth frame
+      and the next, ``frame_dt / sqrt(12)`` (the default ``movie_se_frames``). A rig
+      whose movie and log share a trigger, or a scene whose collapse instant is known
+      within the frame (the demo draws it mid-gap), may state less.
+
+    The alignment stage's own ``offset_se_s`` (:func:`align_clocks`) is the coarser
+    ``sqrt((dt_p^2 + dt_f^2) / 12)`` used for the initiation time.
+    """
+    fit = pressure_collapse_se_s
+    if not (math.isfinite(fit) and fit >= 0):
+        fit, stamp_jitter_s = pressure_dt_s / math.sqrt(12.0), 0.0
+    jitter = stamp_jitter_s if math.isfinite(stamp_jitter_s) else 0.0
+    movie = movie_se_frames * frame_dt_s
+    return math.sqrt(fit**2 + 0.5 * jitter**2 + movie**2)
 
 
 @dataclass(frozen=True)

@@ -113,12 +113,14 @@ import pandas as pd
 from numpy.typing import ArrayLike
 
 from cavrheo.robust import robust_sd
+from cavrheo.units import kpa_to_pa, min_to_s, mm_to_m, ms_to_s, pa_to_kpa, s_to_ms
 
 __all__ = [
     "ELASTIC_MODELS",
     "BalanceFit",
     "BalanceSetup",
     "CavitationModulus",
+    "Criterion",
     "balance_columns",
     "analyse_sample",
     "stamp_jitter_s",
@@ -281,16 +283,50 @@ class CavitationModulus:
         }
 
 
+@dataclass(frozen=True)
+class Criterion:
+    """Geometry, surface tension and elastic law of the cavitation criterion (SI).
+
+    ``needle_radius_m`` is the needle inner radius r = the cavity's stress-free radius A;
+    ``outer_radius_m`` the outer radius B of the equivalent thick sphere (None: infinite
+    body); ``model``, ``alpha``, ``critical_stretch`` as :func:`criterion_factor`.
+    """
+
+    needle_radius_m: float
+    outer_radius_m: float | None
+    surface_tension_n_m: float
+    model: str = "neo_hookean"
+    alpha: float = 0.0
+    critical_stretch: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.needle_radius_m) and self.needle_radius_m > 0):
+            raise ValueError(f"needle_radius_m must be > 0, got {self.needle_radius_m}")
+
+    @property
+    def outer_ratio(self) -> float:
+        """B / r (inf for an infinite body)."""
+        return (
+            math.inf if self.outer_radius_m is None else self.outer_radius_m / self.needle_radius_m
+        )
+
+    @property
+    def surface_kpa(self) -> float:
+        """The surface term 2 gamma / r, kPa."""
+        return pa_to_kpa(2.0 * self.surface_tension_n_m / self.needle_radius_m)
+
+    def factor(self) -> tuple[float, float]:
+        """``(c, lambda)`` of :func:`criterion_factor` for this criterion."""
+        return criterion_factor(
+            outer_ratio=self.outer_ratio,
+            model=self.model,
+            alpha=self.alpha,
+            critical_stretch=self.critical_stretch,
+        )
+
+
 def cavitation_modulus(
-    pc_kpa: float,
-    *,
-    pc_se_kpa: float = math.nan,
-    needle_radius_m: float,
-    outer_radius_m: float | None,
-    surface_tension_n_m: float,
-    model: str = "neo_hookean",
-    alpha: float = 0.0,
-    critical_stretch: float | None = None,
+    pc_kpa: float, criterion: Criterion, *, pc_se_kpa: float = math.nan
 ) -> CavitationModulus:
     """``E_nic = 3 (Pc - 2 gamma / r) / c(B/r)`` with its standard error (module docstring).
 
@@ -298,29 +334,18 @@ def cavitation_modulus(
     ----------
     pc_kpa, pc_se_kpa : float
         Critical pressure and its standard error, kPa.
-    needle_radius_m : float
-        Needle inner radius r = the cavity's stress-free radius A, m.
-    outer_radius_m : float or None
-        Outer radius B of the equivalent thick sphere, m (None: infinite body).
-    surface_tension_n_m : float
-    model, alpha, critical_stretch
-        As :func:`criterion_factor`.
+    criterion : Criterion
 
     Returns
     -------
     CavitationModulus
         ``ok=False`` with a reason when Pc is missing or does not exceed the surface term.
     """
-    if not (np.isfinite(needle_radius_m) and needle_radius_m > 0):
-        raise ValueError(f"needle_radius_m must be > 0, got {needle_radius_m}")
-    beta = math.inf if outer_radius_m is None else outer_radius_m / needle_radius_m
-    surface = 2.0 * surface_tension_n_m / needle_radius_m / 1e3
+    surface = criterion.surface_kpa
     if not np.isfinite(pc_kpa):
         return CavitationModulus(False, "no critical pressure", surface_kpa=surface)
     try:
-        c, lam = criterion_factor(
-            outer_ratio=beta, model=model, alpha=alpha, critical_stretch=critical_stretch
-        )
+        c, lam = criterion.factor()
     except ValueError as err:
         return CavitationModulus(False, f"criterion: {err}", surface_kpa=surface)
     elastic = pc_kpa - surface
@@ -344,22 +369,10 @@ def cavitation_modulus(
     )
 
 
-def elastic_cavitation_pressure_kpa(
-    e_kpa: float,
-    *,
-    needle_radius_m: float,
-    outer_radius_m: float | None,
-    surface_tension_n_m: float,
-    model: str = "neo_hookean",
-    alpha: float = 0.0,
-    critical_stretch: float | None = None,
-) -> float:
+def elastic_cavitation_pressure_kpa(e_kpa: float, criterion: Criterion) -> float:
     """``Pc_elastic = c E / 3 + 2 gamma / r``: the criterion run forwards (kPa)."""
-    beta = math.inf if outer_radius_m is None else outer_radius_m / needle_radius_m
-    c, _ = criterion_factor(
-        outer_ratio=beta, model=model, alpha=alpha, critical_stretch=critical_stretch
-    )
-    return c * e_kpa / 3.0 + 2.0 * surface_tension_n_m / needle_radius_m / 1e3
+    c, _ = criterion.factor()
+    return c * e_kpa / 3.0 + criterion.surface_kpa
 
 
 # ------------------------------------------------------------------ pressure balance
@@ -459,6 +472,7 @@ class BalanceFit:
     shift_fixed_ms: float = 0.0
     shift_joint_ms: float = 0.0
     shift_joint_se_ms: float = 0.0
+    clock_prior_ms: float = 0.0
     table: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     def summary(self) -> dict:
@@ -476,6 +490,7 @@ class BalanceFit:
             "eta_joint_pa_s": self.eta_joint_pa_s if ident else math.nan,
             "eta_joint_se_pa_s": self.eta_joint_se_pa_s if ident else math.nan,
             "mu_joint_unidentified_kpa": math.nan if ident else self.mu_joint_kpa,
+            "eta_joint_unidentified_pa_s": math.nan if ident else self.eta_joint_pa_s,
             "closure_rms_joint_kpa": self.closure_rms_joint_kpa,
             "closure_ratio_joint": self.closure_ratio_joint,
             "joint_condition_number": self.condition_number,
@@ -488,6 +503,7 @@ class BalanceFit:
             "balance_shift_ms": self.shift_joint_ms,
             "balance_shift_se_ms": self.shift_joint_se_ms,
             "balance_shift_fixed_ms": self.shift_fixed_ms,
+            "balance_clock_prior_ms": self.clock_prior_ms,
         }
 
 
@@ -518,19 +534,41 @@ def stamp_jitter_s(time_s: ArrayLike) -> float:
     return robust_sd(resid)
 
 
-def _fit(fun, x0, lower, upper):
-    """Least squares of weighted residuals ``fun(x)``: estimates, covariance (residual
-    scale, AR(1)-inflated), condition number of the column-normalised Jacobian."""
+def _fit(fun, x0, *, prior_sd=None, n_core=None, floor_scale=False):
+    """Least squares of weighted residuals ``fun(x)``, optionally with a Gaussian prior
+    ``x[-1] ~ N(0, prior_sd^2)`` on the last parameter (the clock shift).
+
+    Returns the estimates, their standard errors, the data residuals, the condition
+    number of the column-normalised data Jacobian over the first ``n_core`` parameters
+    and the AR(1) inflation. The covariance is ``(J^T J / (s^2 f^2) + P)^-1``: the data's
+    information scaled by the residual variance ``s^2`` and the AR(1) factor ``f^2``,
+    plus the prior's precision ``P`` (which the residual scale does not touch).
+    """
     from scipy.optimize import least_squares
 
-    res = least_squares(fun, x0, bounds=(lower, upper), x_scale="jac", xtol=1e-12, ftol=1e-12)
-    jac, resid_w = res.jac, res.fun
-    n, k = jac.shape
-    s2 = float(np.sum(resid_w**2) / max(n - k, 1))
+    x0 = np.asarray(x0, dtype=float)
+    k = x0.size
+    n_core = k if n_core is None else n_core
+
+    def full(x):
+        r = fun(x)
+        return np.append(r, x[-1] / prior_sd) if prior_sd else r
+
+    res = least_squares(full, x0, x_scale="jac", xtol=1e-12, ftol=1e-12)
+    resid_w = fun(res.x)
+    n = resid_w.size
+    jac = res.jac[:n]
+    s2 = float(np.sum(resid_w**2) / max(n - n_core, 1))
+    if floor_scale:  # residuals in noise units: no fit is less noisy than the sensor
+        s2 = max(s2, 1.0)
     infl = _ar1_inflation(resid_w)
-    cov = np.linalg.pinv(jac.T @ jac) * s2 * infl**2
-    norms = np.linalg.norm(jac, axis=0)
-    cond = float(np.linalg.cond(jac / np.where(norms > 0, norms, 1.0))) if k > 1 else 1.0
+    info = jac.T @ jac / max(s2 * infl**2, 1e-300)
+    if prior_sd:
+        info[-1, -1] += 1.0 / prior_sd**2
+    cov = np.linalg.pinv(info)
+    core = jac[:, :n_core]
+    norms = np.linalg.norm(core, axis=0)
+    cond = float(np.linalg.cond(core / np.where(norms > 0, norms, 1.0))) if n_core > 1 else 1.0
     return res.x, np.sqrt(np.maximum(np.diag(cov), 0.0)), resid_w, cond, infl
 
 
@@ -546,10 +584,9 @@ def fit_balance(
     sigma_kpa: float | None = None,
     max_condition: float = 10.0,
     max_rel_ci_mu: float = 0.10,
-    max_rel_ci_eta: float = 0.50,
+    max_rel_ci_eta: float = 0.10,
     min_points: int = 8,
     radius_fn=None,
-    max_shift_s: float = 0.0,
     time_jitter_s: float = 0.0,
     clock_se_s: float = 0.0,
     max_closure_ratio: float = 2.0,
@@ -559,7 +596,8 @@ def fit_balance(
     Parameters
     ----------
     time_s : array_like
-        Growth time of each pressure sample, s (0 = first frame with the bubble).
+        Growth time of each pressure sample, s (0 = first frame with the bubble), on the
+        aligned clock.
     pressure_kpa : array_like
         Measured gauge pressure, kPa; NaN samples are left out.
     radius_m, velocity_m_s, accel_m_s2 : array_like
@@ -570,7 +608,8 @@ def fit_balance(
     sigma_kpa : float, optional
         Pressure noise sd (weights ``1/sigma^2``; one value: every sample alike).
     max_condition, max_rel_ci_mu, max_rel_ci_eta : float
-        Identification limits of the joint fit.
+        Identification limits of the joint fit: condition number of the (mu, eta)
+        design, 95 % half-widths over the estimates.
     max_closure_ratio : float
         Largest rms of the weighted joint residuals (1 = the noise model, sensor noise
         plus stamp jitter) for which the joint fit is accepted; only with ``sigma_kpa``.
@@ -578,24 +617,20 @@ def fit_balance(
     min_points : int
         Fewest pressure samples accepted.
     radius_fn : callable, optional
-        ``t -> (R, Rdot, Rddot)`` (the growth law). With ``max_shift_s > 0`` the fits
-        also estimate a clock shift ``delta`` (|delta| <= max_shift_s) between pressure
-        and radius, ``p(t) ~ balance(R(t + delta))``: the collapse alignment is good to
-        about a millisecond, and with the elastic term rising by ~1 kPa/ms at the first
-        frame that much shift is a large part of the viscous term. The shift is a third
-        fitted parameter: its correlation with eta enters the standard errors and the
-        condition number.
-    max_shift_s : float
-        Bound of the clock shift, s (0: no shift fitted).
+        ``t -> (R, Rdot, Rddot)`` (the growth law); needed for the clock shift.
     time_jitter_s : float
         Standard deviation of the pressure time stamps about their true times, s
         (:func:`stamp_jitter_s`); each sample's weight is ``1 / (sigma^2 + (dp/dt
         jitter)^2)`` with dp/dt the slope of a first linear fit.
     clock_se_s : float
-        Standard error of the pressure-movie clock alignment, s. With ``radius_fn``,
-        each estimate is refitted with the pressure moved by +-clock_se and half the
-        change is added in quadrature to its standard error (the alignment error is
-        common to all samples: no number of samples averages it away).
+        Standard error of the pressure-movie clock alignment, s. With ``radius_fn`` and
+        ``clock_se_s > 0`` both fits also estimate a clock shift ``delta`` between
+        pressure and radius, ``p(t) ~ balance(R(t + delta))``, with the Gaussian prior
+        ``delta ~ N(0, clock_se^2)`` (the alignment's estimate and its uncertainty):
+        the shift is a nuisance parameter whose covariance with eta enters eta's
+        standard error. To first order a shift is a change of eta (a Kelvin-Voigt
+        stress is the elastic stress read ``eta / mu`` earlier), so the balance itself
+        hardly narrows the prior: eta is only as good as the clock.
 
     Returns
     -------
@@ -604,7 +639,7 @@ def fit_balance(
     from scipy import stats
 
     t = np.asarray(time_s, dtype=float)
-    p = np.asarray(pressure_kpa, dtype=float) * 1e3
+    p = kpa_to_pa(np.asarray(pressure_kpa, dtype=float))
     r = np.asarray(radius_m, dtype=float)
     v = np.asarray(velocity_m_s, dtype=float)
     a = np.asarray(accel_m_s2, dtype=float)
@@ -618,118 +653,85 @@ def fit_balance(
             False, f"{n} pressure samples in the growth window (need {min_points})", n
         )
     t, p, r, v, a = t[good], p[good], r[good], v[good], a[good]
-    shift = radius_fn is not None and max_shift_s > 0
+    clock_ms = s_to_ms(clock_se_s) if radius_fn is not None and clock_se_s > 0 else 0.0
     cols0 = balance_columns(r, v, a, setup)
 
     def columns(delta_ms):
         if radius_fn is None or delta_ms == 0:
             return cols0
-        return balance_columns(*radius_fn(t + delta_ms * 1e-3), setup)
+        return balance_columns(*radius_fn(t + ms_to_s(delta_ms)), setup)
 
-    sigma = float(sigma_kpa) * 1e3 if sigma_kpa and np.isfinite(sigma_kpa) else 1.0
+    has_sigma = bool(sigma_kpa) and np.isfinite(sigma_kpa)
+    sigma = kpa_to_pa(float(sigma_kpa)) if has_sigma else 1.0
     g, h, known = cols0
-    # Start values from the linear joint fit without shift.
+    # Start values from the linear joint fit.
     lin, *_ = np.linalg.lstsq(np.column_stack([g, h]), p - known, rcond=None)
-    # Weights: sensor noise plus the clock jitter of each stamp times the local slope of
-    # the balance (the elastic term rises by ~1 kPa/ms at the first frame, so a stamp off
-    # by 0.6 ms weighs as much as several counts of noise there).
-    slope = np.zeros(n)
-    if time_jitter_s > 0 and n > 2:
-        start_model = lin[0] * g + lin[1] * h + known
-        if radius_fn is not None:
-            eps = 1e-4
-
-            def at(dt):
-                gg, hh, kk = balance_columns(*radius_fn(t + dt), setup)
-                return lin[0] * gg + lin[1] * hh + kk
-
-            slope = (at(eps) - at(-eps)) / (2 * eps)
-        else:  # sorted unique times: equal stamps (ms stamps at >= 1 kHz) share a slope
-            times, inverse = np.unique(t, return_inverse=True)
-            if times.size > 2:
-                mean = np.bincount(inverse, start_model) / np.bincount(inverse)
-                slope = np.gradient(mean, times)[inverse]
-        slope = np.nan_to_num(slope, nan=0.0, posinf=0.0, neginf=0.0)
-    sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2)
-    out: dict = {"n_points": n, "noise_sd_kpa": sigma / 1e3 if sigma_kpa else math.nan}
+    slope = _balance_slope(t, lin, cols0, setup, radius_fn) if time_jitter_s > 0 else 0.0
+    sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2) * np.ones(n)
+    out: dict = {"n_points": n, "noise_sd_kpa": pa_to_kpa(sigma) if has_sigma else math.nan}
     table = pd.DataFrame(
         {
-            "time_ms": t * 1e3,
-            "pressure_kpa": p / 1e3,
+            "time_ms": s_to_ms(t),
+            "pressure_kpa": pa_to_kpa(p),
             "elastic_per_mu": g,
             "viscous_per_eta_1_s": h,
-            "known_kpa": known / 1e3,
+            "known_kpa": pa_to_kpa(known),
         }
     )
     mu0 = float(lin[0]) if lin[0] > 0 else 4e3
-    clock_ms = clock_se_s * 1e3 if radius_fn is not None and clock_se_s > 0 else 0.0
-
-    def _with_clock(se, est, fun, lo, hi):
-        """Add the clock's uncertainty: refit with the pressure moved by +-1 se of the
-        alignment and take half the change of each estimate as its clock error."""
-        if not clock_ms:
-            return se
-        plus = _fit(lambda x: fun(x, clock_ms), est, lo, hi)[0]
-        minus = _fit(lambda x: fun(x, -clock_ms), est, lo, hi)[0]
-        return np.sqrt(se**2 + (0.5 * (plus - minus)) ** 2)
-
     eta0 = float(lin[1])
-    bound_ms = max_shift_s * 1e3 if shift else 0.0
+    prior = clock_ms or None
+    extra = [0.0] if prior else []
 
     def model(mu_pa, eta, delta_ms):
         gg, hh, kk = columns(delta_ms)
-        return mu_pa * gg + eta * hh + kk, hh
+        return mu_pa * gg + eta * hh + kk
 
-    # Fixed mu: eta (and the shift).
+    # Fixed mu: eta (and the clock shift).
     mu_fixed = float(mu_fixed_pa)
     reason = ""
     if np.isfinite(mu_fixed) and mu_fixed > 0 and np.any(h != 0):
 
-        def fun_fixed(x, extra=0.0):
-            delta = (x[1] if shift else 0.0) + extra
-            return sw * (p - model(mu_fixed, x[0], delta)[0])
+        def fun_fixed(x):
+            return sw * (p - model(mu_fixed, x[0], x[1] if prior else 0.0))
 
-        x0 = [eta0] + ([0.0] if shift else [])
-        lo = [-np.inf] + ([-bound_ms] if shift else [])
-        hi = [np.inf] + ([bound_ms] if shift else [])
-        est, se, resid_w, _, infl = _fit(fun_fixed, x0, lo, hi)
-        se = _with_clock(se, est, fun_fixed, lo, hi)
+        est, se, resid_w, _, infl = _fit(
+            fun_fixed, [eta0, *extra], prior_sd=prior, n_core=1, floor_scale=has_sigma
+        )
         resid = resid_w / sw
-        tq = float(stats.t.ppf(0.975, max(n - len(x0), 1)))
+        tq = float(stats.t.ppf(0.975, max(n - 1, 1)))
         out.update(
-            mu_fixed_kpa=mu_fixed / 1e3,
+            mu_fixed_kpa=pa_to_kpa(mu_fixed),
             eta_pa_s=float(est[0]),
             eta_se_pa_s=float(se[0]),
             eta_ci95=(float(est[0] - tq * se[0]), float(est[0] + tq * se[0])),
-            closure_rms_kpa=float(np.sqrt(np.mean(resid**2))) / 1e3,
-            closure_mean_kpa=float(np.mean(resid)) / 1e3,
+            closure_rms_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
+            closure_mean_kpa=pa_to_kpa(float(np.mean(resid))),
             se_inflation=infl,
-            shift_fixed_ms=float(est[1]) if shift else 0.0,
+            shift_fixed_ms=float(est[1]) if prior else 0.0,
         )
-        table["balance_fixed_kpa"] = (p - resid) / 1e3
-        table["residual_fixed_kpa"] = resid / 1e3
+        table["balance_fixed_kpa"] = pa_to_kpa(p - resid)
+        table["residual_fixed_kpa"] = pa_to_kpa(resid)
     elif not np.any(h != 0):
         reason = "no bubble growth in the window (Rdot = 0): eta not identified"
     else:
         reason = "no fixed shear modulus: only the joint fit"
 
-    # Joint (mu, eta) (and the shift).
+    # Joint (mu, eta) (and the clock shift).
     ident, why = False, ""
     if np.any(g != 0) and np.any(h != 0):
 
-        def fun_joint(x, extra=0.0):
-            delta = (x[2] if shift else 0.0) + extra
-            return sw * (p - model(x[0] * 1e3, x[1], delta)[0])
+        def fun_joint(x):
+            return sw * (p - model(kpa_to_pa(x[0]), x[1], x[2] if prior else 0.0))
 
-        x0 = [mu0 / 1e3, eta0] + ([0.0] if shift else [])
-        lo = [-np.inf, -np.inf] + ([-bound_ms] if shift else [])
-        hi = [np.inf, np.inf] + ([bound_ms] if shift else [])
-        est, se, resid_w, cond, _ = _fit(fun_joint, x0, lo, hi)
-        se = _with_clock(se, est, fun_joint, lo, hi)
+        x0 = [pa_to_kpa(mu0), eta0, *extra]
+        est, se, resid_w, cond, _ = _fit(
+            fun_joint, x0, prior_sd=prior, n_core=2, floor_scale=has_sigma
+        )
         resid = resid_w / sw
-        tq = float(stats.t.ppf(0.975, max(n - len(x0), 1)))
-        mu_j, eta_j = float(est[0]) * 1e3, float(est[1])
-        se_mu, se_eta = float(se[0]) * 1e3, float(se[1])
+        tq = float(stats.t.ppf(0.975, max(n - 2, 1)))
+        mu_j, eta_j = kpa_to_pa(float(est[0])), float(est[1])
+        se_mu, se_eta = kpa_to_pa(float(se[0])), float(se[1])
         rel_mu = tq * se_mu / abs(mu_j) if mu_j else math.inf
         rel_eta = tq * se_eta / abs(eta_j) if eta_j else math.inf
         problems = []
@@ -742,32 +744,37 @@ def fit_balance(
                 f"eta 95 % half-width {100 * rel_eta:.3g} % > {100 * max_rel_ci_eta:g} %"
             )
         if mu_j <= 0 or eta_j < 0:
-            problems.append(f"unphysical joint fit (mu {mu_j / 1e3:.3g} kPa, eta {eta_j:.3g} Pa s)")
-        closure_ratio = float(np.sqrt(np.mean(resid_w**2))) if sigma_kpa else math.nan
+            problems.append(
+                f"unphysical joint fit (mu {pa_to_kpa(mu_j):.3g} kPa, eta {eta_j:.3g} Pa s)"
+            )
+        closure_ratio = float(np.sqrt(np.mean(resid_w**2))) if has_sigma else math.nan
         if closure_ratio > max_closure_ratio:
             problems.append(
                 f"the balance does not close (rms residual {closure_ratio:.3g} x the noise "
                 f"> {max_closure_ratio:g})"
             )
-        if shift and abs(float(est[2])) >= 0.999 * bound_ms:
-            problems.append(f"clock shift at its bound ({float(est[2]):.3g} ms)")
+        if prior and abs(float(est[2])) > 3.0 * prior:
+            problems.append(
+                f"clock shift {float(est[2]):.3g} ms beyond 3 se ({prior:.3g} ms) of the "
+                "alignment: the balance and the collapse disagree"
+            )
         ident = not problems
         why = "; ".join(problems)
         out.update(
-            mu_joint_kpa=mu_j / 1e3,
-            mu_joint_se_kpa=se_mu / 1e3,
+            mu_joint_kpa=pa_to_kpa(mu_j),
+            mu_joint_se_kpa=pa_to_kpa(se_mu),
             eta_joint_pa_s=eta_j,
             eta_joint_se_pa_s=se_eta,
-            closure_rms_joint_kpa=float(np.sqrt(np.mean(resid**2))) / 1e3,
+            closure_rms_joint_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
             closure_ratio_joint=closure_ratio,
             condition_number=cond,
             mu_ci_rel=rel_mu,
             eta_ci_rel=rel_eta,
-            shift_joint_ms=float(est[2]) if shift else 0.0,
-            shift_joint_se_ms=float(se[2]) if shift else 0.0,
+            shift_joint_ms=float(est[2]) if prior else 0.0,
+            shift_joint_se_ms=float(se[2]) if prior else 0.0,
         )
-        table["balance_joint_kpa"] = (p - resid) / 1e3
-        table["residual_joint_kpa"] = resid / 1e3
+        table["balance_joint_kpa"] = pa_to_kpa(p - resid)
+        table["residual_joint_kpa"] = pa_to_kpa(resid)
     else:
         why = "a regressor vanishes in the window: mu and eta not identified"
     ok = np.isfinite(out.get("eta_pa_s", math.nan)) or ident
@@ -776,9 +783,37 @@ def fit_balance(
         reason if not ok else "",
         identified=ident,
         identify_reason=why,
+        clock_prior_ms=clock_ms,
         table=table,
         **out,
     )
+
+
+def _balance_slope(t, lin, cols, setup, radius_fn) -> np.ndarray:
+    """dp/dt of a first linear fit of the balance at each sample (Pa/s): the weights
+    turn the stamp jitter into pressure error through it (the elastic term rises by
+    ~1 kPa/ms at the first frame, so a stamp off by 0.6 ms weighs as much as several
+    counts of noise there)."""
+    n = t.size
+    slope = np.zeros(n)
+    if n <= 2:
+        return slope
+    if radius_fn is not None:
+        eps = 1e-4
+
+        def at(dt):
+            gg, hh, kk = balance_columns(*radius_fn(t + dt), setup)
+            return lin[0] * gg + lin[1] * hh + kk
+
+        slope = (at(eps) - at(-eps)) / (2 * eps)
+    else:  # sorted unique times: equal stamps (ms stamps at >= 1 kHz) share a slope
+        g, h, known = cols
+        times, inverse = np.unique(t, return_inverse=True)
+        if times.size > 2:
+            start = lin[0] * g + lin[1] * h + known
+            mean = np.bincount(inverse, start) / np.bincount(inverse)
+            slope = np.gradient(mean, times)[inverse]
+    return np.nan_to_num(slope, nan=0.0, posinf=0.0, neginf=0.0)
 
 
 # --------------------------------------------------------- where sphericity is weak
@@ -837,8 +872,8 @@ def spherical_vs_axisym(
     )  # fmt: skip
     if len(mechanics_table) < 3 or model != "fe_axisym":
         return empty, summary
-    t = mechanics_table["time_ms"].to_numpy(float) / 1e3
-    radius = mechanics_table["radius_mm"].to_numpy(float) / 1e3
+    t = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
+    radius = mm_to_m(mechanics_table["radius_mm"].to_numpy(float))
     fe = mechanics_table["wall_stress_elastic_kpa"].to_numpy(float) + mechanics_table[
         "wall_stress_viscous_kpa"
     ].to_numpy(float)
@@ -848,12 +883,12 @@ def spherical_vs_axisym(
     el, vi = closed_form_history(
         t, radius, material=material, outer_radius_m=outer_radius_m, velocity_m_s=velocity_m_s
     )
-    sphere = (el + vi) / 1e3
+    sphere = pa_to_kpa(el + vi)
     peak = float(np.nanmax(np.abs(fe))) if np.any(np.isfinite(fe)) else math.nan
     rel = (sphere - fe) / peak if peak and np.isfinite(peak) else np.full_like(fe, np.nan)
     table = pd.DataFrame(
         {
-            "time_ms": t * 1e3,
+            "time_ms": s_to_ms(t),
             "ar": ar,
             "fe_wall_stress_kpa": fe,
             "sphere_wall_stress_kpa": sphere,
@@ -936,9 +971,7 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
         ("ve", 14.85, 16.7, "issue: ~16.7 kPa (compression 13.09; the excess is viscous)"),
     ):
         start = time.process_time()
-        res = cavitation_modulus(
-            pc, needle_radius_m=r_needle, outer_radius_m=None, surface_tension_n_m=gamma
-        )
+        res = cavitation_modulus(pc, Criterion(r_needle, None, gamma))
         rows.append(
             _row(
                 f"criterion_infinite_body_{gel}_gel_pc_{pc:g}kpa",
@@ -989,7 +1022,7 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
     mu, eta = 4190.0, 6.0
     t = np.arange(0.0, 0.11, 1.0 / 500.0)
     r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
-    exact = balance_pressure_pa(r, v, a, mu_pa=mu, eta_pa_s=eta, setup=setup) / 1e3
+    exact = pa_to_kpa(balance_pressure_pa(r, v, a, mu_pa=mu, eta_pa_s=eta, setup=setup))
     rng = np.random.default_rng(11)
     for label, noise in (("noise_free", 0.0), ("noise_0.1kpa", 0.1)):
         start = time.process_time()
@@ -1002,7 +1035,7 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
                          cpu, unit="Pa s", note="mu fixed; " + note))  # fmt: skip
         rows.append(_row(f"eta_joint_recovery_balance_{label}", eta, fit.eta_joint_pa_s,
                          "closed_form", cpu, unit="Pa s", note="joint fit; " + note))  # fmt: skip
-        rows.append(_row(f"mu_joint_recovery_balance_{label}", mu / 1e3, fit.mu_joint_kpa,
+        rows.append(_row(f"mu_joint_recovery_balance_{label}", pa_to_kpa(mu), fit.mu_joint_kpa,
                          "closed_form", cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
 
     # The same history computed by the 1D FE: A = 150 um grown to R0, then the growth law.
@@ -1022,13 +1055,13 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
     grow = t_fe >= 0
     p_fe = (res.wall_stress_elastic_pa + res.wall_stress_viscous_pa)[grow]
     _, _, known = balance_columns(r_fe[grow], v_fe[grow], a[::2], setup)
-    fit = fit_balance(t_fe[grow], (p_fe + known) / 1e3, r_fe[grow], v_fe[grow], a[::2],
+    fit = fit_balance(t_fe[grow], pa_to_kpa(p_fe + known), r_fe[grow], v_fe[grow], a[::2],
                       setup=setup, mu_fixed_pa=mu)  # fmt: skip
     cpu = time.process_time() - start
     note = f"FE pressure history ({disc.description}), mu fixed 4.19 kPa"
     rows.append(_row("eta_recovery_fe_1d_history", eta, fit.eta_pa_s, "fe_1d", cpu,
                      unit="Pa s", note=note))  # fmt: skip
-    rows.append(_row("mu_joint_recovery_fe_1d_history", mu / 1e3, fit.mu_joint_kpa, "fe_1d",
+    rows.append(_row("mu_joint_recovery_fe_1d_history", pa_to_kpa(mu), fit.mu_joint_kpa, "fe_1d",
                      cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
     return pd.DataFrame(rows)
 
@@ -1043,10 +1076,11 @@ DEFAULT_OPTIONS = {
     "mu_source": "compression",
     "max_condition": 10.0,
     "max_rel_ci_mu": 0.10,
-    "max_rel_ci_eta": 0.50,
+    "max_rel_ci_eta": 0.10,
     "ar_threshold": 1.2,
     "min_points": 8,
-    "max_time_shift_ms": 0.0,
+    "clock_nuisance": True,
+    "movie_collapse_se_frames": 0.2887,  # 1/sqrt(12): a uniform phase within the frame
     "max_closure_ratio": 2.0,
 }
 
@@ -1129,6 +1163,7 @@ def analyse_sample(
     sphericity : DataFrame
         :func:`spherical_vs_axisym` table.
     """
+    from cavrheo.alignment import collapse_offset_se_s
     from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
     from cavrheo.mechanics import Material
     from cavrheo.window import growth_frames, smooth_aspect_ratio
@@ -1139,6 +1174,9 @@ def analyse_sample(
     gamma = gamma if np.isfinite(gamma) else 0.072
     c10 = _num((fitted or {}).get("c10_kpa"))
     e_comp = 6.0 * c10 if np.isfinite(c10) else float(gel["youngs_modulus_kpa"])
+    # The neo-Hookean fit of the compression data, mu = 2 C10 (as the mechanics stage),
+    # not E/3: the paper's stated VE modulus (13.09 kPa) is not 6 C10 (11.88 kPa).
+    mu_comp_kpa = 2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"]))
     record: dict = {
         "rheometry_status": "ok",
         "rheometry_reason": "",
@@ -1163,8 +1201,8 @@ def analyse_sample(
     if opts["critical_stretch"] == "measured":
         lam_c = math.nan
         if np.isfinite(t_end):
-            lam_c = float(growth_law_mm(t_end, r0, r1, tau, nu=nu)) * 1e-3 / needle_radius_m
-    crit = dict(
+            lam_c = mm_to_m(float(growth_law_mm(t_end, r0, r1, tau, nu=nu))) / needle_radius_m
+    crit = Criterion(
         needle_radius_m=needle_radius_m,
         outer_radius_m=outer_radius_m,
         surface_tension_n_m=gamma,
@@ -1173,10 +1211,10 @@ def analyse_sample(
         critical_stretch=lam_c,
     )
     pc = _num(pressure_meta.get("pc_kpa"))
-    modulus = cavitation_modulus(pc, pc_se_kpa=_num(pressure_meta.get("pc_se_kpa")), **crit)
+    modulus = cavitation_modulus(pc, crit, pc_se_kpa=_num(pressure_meta.get("pc_se_kpa")))
     record.update(modulus.summary())
     if modulus.ok:
-        pc_el = elastic_cavitation_pressure_kpa(e_comp, **crit)
+        pc_el = elastic_cavitation_pressure_kpa(e_comp, crit)
         record.update(
             pc_elastic_kpa=pc_el,
             pc_excess_kpa=pc - pc_el,
@@ -1198,10 +1236,10 @@ def analyse_sample(
         inside = (t_g >= 0.0) & (t_g <= t_end)
         t_g = t_g[inside]
         p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
-        r = growth_law_mm(t_g, r0, r1, tau, nu=nu) * 1e-3
-        v = growth_velocity_mm_s(t_g, r0, r1, tau, nu=nu) * 1e-3
-        a = growth_accel_mm_s2(t_g, r0, r1, tau, nu=nu) * 1e-3
-        ref = needle_radius_m if opts["reference"] == "needle" else r0 * 1e-3
+        r = mm_to_m(growth_law_mm(t_g, r0, r1, tau, nu=nu))
+        v = mm_to_m(growth_velocity_mm_s(t_g, r0, r1, tau, nu=nu))
+        a = mm_to_m(growth_accel_mm_s2(t_g, r0, r1, tau, nu=nu))
+        ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(r0)
         setup = BalanceSetup(
             reference_radius_m=ref,
             outer_radius_m=outer_radius_m,
@@ -1210,10 +1248,17 @@ def analyse_sample(
             model=opts["elastic_model"],
             alpha=float(opts["quadratic_alpha"]),
         )
-        # The neo-Hookean fit of the compression data, mu = 2 C10 (as the mechanics stage),
-        # not E/3: the paper's stated VE modulus (13.09 kPa) is not 6 C10 (11.88 kPa).
-        mu_comp = 2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"]))
-        mu_fixed = mu_comp if opts["mu_source"] == "compression" else modulus.mu_kpa
+        mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
+        jitter = stamp_jitter_s(t_g)
+        clock_se = 0.0  # a per-sample override is taken as exact (the align stage's se 0)
+        if align.get("method", "collapse") == "collapse":
+            clock_se = collapse_offset_se_s(
+                pressure_collapse_se_s=_num(pressure_meta.get("t_collapse_se_s")),
+                stamp_jitter_s=jitter,
+                pressure_dt_s=1.0 / _num(pressure_meta.get("sample_rate_hz")),
+                frame_dt_s=1.0 / fps,
+                movie_se_frames=float(opts["movie_collapse_se_frames"]),
+            )
         fit = fit_balance(
             t_g,
             p_g,
@@ -1221,25 +1266,23 @@ def analyse_sample(
             v,
             a,
             setup=setup,
-            mu_fixed_pa=mu_fixed * 1e3,
+            mu_fixed_pa=kpa_to_pa(mu_fixed),
             sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
             max_condition=float(opts["max_condition"]),
             max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
             max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
             min_points=int(opts["min_points"]),
             radius_fn=lambda tt: (
-                growth_law_mm(tt, r0, r1, tau, nu=nu) * 1e-3,
-                growth_velocity_mm_s(tt, r0, r1, tau, nu=nu) * 1e-3,
-                growth_accel_mm_s2(tt, r0, r1, tau, nu=nu) * 1e-3,
+                mm_to_m(growth_law_mm(tt, r0, r1, tau, nu=nu)),
+                mm_to_m(growth_velocity_mm_s(tt, r0, r1, tau, nu=nu)),
+                mm_to_m(growth_accel_mm_s2(tt, r0, r1, tau, nu=nu)),
             ),
-            max_shift_s=float(opts["max_time_shift_ms"]) * 1e-3,
-            time_jitter_s=stamp_jitter_s(t_g),
+            time_jitter_s=jitter,
             max_closure_ratio=float(opts["max_closure_ratio"]),
-            clock_se_s=_num(align.get("offset_se_s"))
-            if np.isfinite(_num(align.get("offset_se_s")))
-            else 0.0,
+            clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
         )
-        record["balance_time_jitter_ms"] = stamp_jitter_s(t_g) * 1e3
+        record["balance_clock_se_ms"] = s_to_ms(clock_se)
+        record["balance_time_jitter_ms"] = s_to_ms(jitter)
         record.update(fit.summary())
         if not fit.ok:
             reasons.append(f"balance: {fit.reason}")
@@ -1252,7 +1295,7 @@ def analyse_sample(
     # 3. Where the spherical assumption is weak: the mechanics FE against the sphere.
     sphericity = pd.DataFrame()
     if has_growth and len(mechanics_table) >= 3 and np.isfinite(t0):
-        t_s = mechanics_table["time_ms"].to_numpy(float) / 1e3
+        t_s = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
         ar = np.ones_like(t_s)
         detected = growth_frames(
             frames, onset_frame=kinetics["onset_frame"], last_frame=kinetics["last_growth_frame"]
@@ -1262,17 +1305,17 @@ def analyse_sample(
             ar = np.interp(t_s + t0, detected["time_s"], smooth)
         prony = gel["prony"]
         material = Material(
-            mu_pa=2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"])) * 1e3,
+            mu_pa=kpa_to_pa(mu_comp_kpa),
             eta_pa_s=float(gel["viscosity_pa_s"]),
             prony_g=(prony["g1"], prony["g2"]),
-            prony_tau_s=(prony["tau1_min"] * 60.0, prony["tau2_min"] * 60.0),
+            prony_tau_s=(min_to_s(prony["tau1_min"]), min_to_s(prony["tau2_min"])),
         )
         sphericity, summary = spherical_vs_axisym(
             mechanics_table,
             ar,
             material=material,
             outer_radius_m=outer_radius_m,
-            velocity_m_s=growth_velocity_mm_s(t_s, r0, r1, tau, nu=nu) * 1e-3,
+            velocity_m_s=mm_to_m(growth_velocity_mm_s(t_s, r0, r1, tau, nu=nu)),
             ar_threshold=float(opts["ar_threshold"]),
         )
         record.update(summary)

@@ -156,9 +156,10 @@ properties:
       mu_source: {enum: [compression, e_nic], default: compression}
       max_condition: {type: number, exclusiveMinimum: 1, default: 10.0}
       max_rel_ci_mu: {$ref: "#/definitions/positive", default: 0.10}
-      max_rel_ci_eta: {$ref: "#/definitions/positive", default: 0.50}
+      max_rel_ci_eta: {$ref: "#/definitions/positive", default: 0.10}
       ar_threshold: {type: number, minimum: 1, default: 1.2}
       min_points: {type: integer, minimum: 3, default: 8}
-      max_time_shift_ms: {type: number, minimum: 0, default: 0.0}
+      clock_nuisance: {type: boolean, default: true}
+      movie_collapse_se_frames: {type: number, minimum: 0, default: 0.2887}
       max_closure_ratio: {type: number, exclusiveMinimum: 0, default: 2.0}
 required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics, rheometry]

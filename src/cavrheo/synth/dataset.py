@@ -23,7 +23,8 @@ Per-sample truth (paper tables)
 - Growth window: t = 0 is the first frame with the bubble, which appears at R0; it lasts
   ``T = max(4 tau, 100 ms)`` rounded to whole frames (``n_growth`` intervals, so the growth
   frames are ``onset_frame ... peak_frame = onset_frame + n_growth``). The last growth
-  frame, ``peak_frame``, is the pressure peak (``t_collapse_s`` on the pressure clock).
+  frame, ``peak_frame``, is the last frame before the pressure peak (``t_collapse_s`` on
+  the pressure clock, half a frame later, when the bubble starts to shrink).
 - Collapse: the bubble shrinks linearly (shape and angle kept) from ``R_eff(T)`` starting
   half a frame after the last growth frame, reaching zero ``n_shrink`` (1 or 2) frames
   later; ``collapse_frame`` is the first frame without bubble. The shrinking frames
@@ -46,9 +47,9 @@ Pressure model (``pressure_model``)
   the collapse (the Table 3 draw is replaced). The balance holds until the drawn bubble
   starts to shrink, half a frame after the last growth frame, and the pressure drops
   then (``t_collapse_s``): the movie's collapse time and the log's agree, as the clock
-  alignment assumes. (The ``ramp`` log drops at the last growth frame itself, half a
-  frame, 2.1 ms, before the drawn bubble shrinks: the alignment of that demo is biased by
-  that much.) The pressure rises through the growth
+  alignment assumes. (The ``ramp`` log drops at the same moment; until the fix of issue
+  11 it dropped half a frame, 2.1 ms, earlier, at the last growth frame.) The pressure
+  rises through the growth
   window (the elastic term grows from 0 faster than the viscous one decays), so Pc is
   still the peak just before the collapse, as the pressure stage expects. Both truths are drawn (and written) for
   either model, so the streams of every other draw are the same.
@@ -314,7 +315,7 @@ class SampleTruth:
 
     @property
     def peak_frame(self) -> int:
-        """Last growth frame (growth time T): the pressure peak, ``t_collapse_s``."""
+        """Last growth frame (growth time T); the pressure peaks half a frame later."""
         return self.n_pre + self.n_growth
 
     @property
@@ -347,10 +348,9 @@ class SampleTruth:
 
     @property
     def t_collapse_s(self) -> float:
-        """Pressure peak on the pressure clock, s: the peak frame (``ramp``), or half a
-        frame later, when the drawn bubble starts to shrink (``balance``)."""
-        late = 0.5 / self.fps if self.pressure_model == "balance" else 0.0
-        return self.t_onset_s + self.growth_window_s + late
+        """Pressure peak on the pressure clock, s: half a frame after the peak frame,
+        when the drawn bubble starts to shrink (both pressure models)."""
+        return self.t_onset_s + self.growth_window_s + 0.5 / self.fps
 
     @property
     def clock_offset_s(self) -> float:
@@ -1060,8 +1060,6 @@ def write_sample(
     pressure_model : {"ramp", "balance"}
         How the pressure log is drawn (module docstring).
     """
-    from cavrheo.synth.pressure import simulate_arduino_log
-
     out_dir = Path(out_dir)
     truth = sample_truth(
         str(row["sample"]),
@@ -1090,23 +1088,29 @@ def write_sample(
         codec=codec,
         crf=crf,
     )
-    log = simulate_arduino_log(
-        t_start_s=truth.t_start_s,
-        t_onset_s=truth.t_onset_s,
-        t_collapse_s=truth.t_collapse_s,
-        pc_kpa=truth.pc_kpa,
-        sample_rate_hz=truth.sample_rate_hz,
-        rng=_rng(seed, truth.sample, 2),
-        growth_pressure_kpa=(
-            (lambda t: balance_pressure_kpa(truth, t)) if pressure_model == "balance" else None
-        ),
-    )
-    write_text(out_dir / str(row["pressure"]), log)
+    write_text(out_dir / str(row["pressure"]), arduino_log(truth))
     write_csv(out_dir / "truth" / "frames" / f"{truth.sample}.csv", frame_truth_table(truth))
     record = sample_record(truth)
     record.update({"width_px": width_px, "height_px": height_px, "codec": codec, "crf": crf})
     record["ve_roughness_rms"] = float(ve_roughness_rms)
     write_json(out_dir / "truth" / "samples" / f"{truth.sample}.json", record)
+
+
+def arduino_log(truth: SampleTruth) -> str:
+    """The sample's Arduino log text (:mod:`cavrheo.synth.pressure`, stream 2): the ramp,
+    or the balance during growth with ``pressure_model = "balance"``."""
+    from cavrheo.synth.pressure import simulate_arduino_log
+
+    balance = truth.pressure_model == "balance"
+    return simulate_arduino_log(
+        t_start_s=truth.t_start_s,
+        t_onset_s=truth.t_onset_s,
+        t_collapse_s=truth.t_collapse_s,
+        pc_kpa=truth.pc_kpa,
+        sample_rate_hz=truth.sample_rate_hz,
+        rng=_rng(truth.seed, truth.sample, 2),
+        growth_pressure_kpa=(lambda t: balance_pressure_kpa(truth, t)) if balance else None,
+    )
 
 
 def write_sample_sheet(out_dir: str | Path, table: pd.DataFrame) -> None:

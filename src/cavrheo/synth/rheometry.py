@@ -65,22 +65,11 @@ def simulate_experiment(
     from cavrheo.alignment import align_clocks
     from cavrheo.growth import fit_growth
     from cavrheo.pressure import analyse_log
-    from cavrheo.synth.dataset import _rng, balance_pressure_kpa, frame_truth_table, sample_truth
-    from cavrheo.synth.pressure import simulate_arduino_log
+    from cavrheo.synth.dataset import arduino_log, frame_truth_table, sample_truth
     from cavrheo.window import growth_frames, sample_growth_window
 
     truth = sample_truth(sample, gel, batch, rate_ul_min, seed=seed, pressure_model=pressure_model)
-    log = simulate_arduino_log(
-        t_start_s=truth.t_start_s,
-        t_onset_s=truth.t_onset_s,
-        t_collapse_s=truth.t_collapse_s,
-        pc_kpa=truth.pc_kpa,
-        sample_rate_hz=truth.sample_rate_hz,
-        rng=_rng(seed, truth.sample, 2),
-        growth_pressure_kpa=(
-            (lambda t: balance_pressure_kpa(truth, t)) if pressure_model == "balance" else None
-        ),
-    )
+    log = arduino_log(truth)
     fd, path = tempfile.mkstemp(suffix=".txt")
     try:
         with os.fdopen(fd, "w") as handle:
@@ -93,6 +82,8 @@ def simulate_experiment(
         "pc_se_kpa": res.pc_se_kpa,
         "noise_sd_kpa": res.noise_sd_kpa,
         "t_collapse_s": res.t_collapse_s,
+        "t_collapse_se_s": res.t_collapse_se_s,
+        "sample_rate_hz": res.sample_rate_hz,
     }
 
     frames = frame_truth_table(truth)
@@ -130,6 +121,7 @@ def simulate_experiment(
         "align": {
             "offset_s": alignment.offset_s if math.isfinite(alignment.offset_s) else None,
             "offset_se_s": alignment.offset_se_s,
+            "method": alignment.method,
         },
         "frames": frames,
         "mechanics_table": pd.DataFrame(),

@@ -1,0 +1,168 @@
+"""Error budget of the balance fit's eta on the balance demo: each error source alone.
+
+Every demo sample (2 gels x 6 rates x 3 batches) per seed is simulated once
+(``cavrheo.synth.rheometry.simulate_experiment``); then ``analyse_sample`` runs with the
+inputs replaced by the truth except for one source at a time:
+
+- ``exact``: pressure = the demo's balance at the log's true sample times (no noise, no
+  stamp error), R(t) the drawn growth law, the generator's clock;
+- ``pressure``: the real log through ``analyse_log`` (ADC noise, quantisation, stamp
+  jitter), everything else exact;
+- ``growth``: R(t) from ``fit_growth`` on the frames (0.3 % radius noise), else exact;
+- ``clock``: the collapse alignment's offset, else exact;
+- ``all``: the real inputs (the benchmark's default setting).
+
+Columns: joint eta error, fixed-mu eta error with the true mu (``eta_truemu_err``) and
+with the configured mu source (``eta_fixed_err``), mu error, acceptance.
+
+    python benchmarks/bench_rheometry_errors.py --seeds 2 [--options '{"clock_shift": "fit"}']
+
+Writes results/benchmarks/rheometry_errors.csv and prints one line per source.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cavrheo.rheometry import analyse_sample
+from cavrheo.synth.dataset import BATCHES, GELS, RATES_UL_MIN, balance_pressure_kpa
+from cavrheo.synth.rheometry import simulate_experiment
+
+OUT = Path("results/benchmarks")
+SOURCES = ("exact", "adc", "stamps", "pressure", "growth", "clock", "all")
+
+
+def _exact_table(truth, part: str = "exact") -> pd.DataFrame:
+    """The balance at the log's true sample times (the generator's grid k / rate);
+    ``adc``: with the generator's sensor noise and quantisation (zero offset removed);
+    ``stamps``: exact values, times from the generator's stamp model (floor of the true
+    ms plus U(-1, 1) ms, read as stamp + 0.5 ms as the pressure stage does)."""
+    from cavrheo.synth.pressure import counts_to_kpa
+
+    rate = truth.sample_rate_hz
+    k = np.arange(int(truth.t_onset_s * rate) - 5, int(truth.t_collapse_s * rate) + 6)
+    t = k / rate
+    g = np.clip(t - truth.t_onset_s, 0.0, truth.t_collapse_s - truth.t_onset_s)
+    p = balance_pressure_kpa(truth, g)
+    rng = np.random.default_rng([truth.seed, k.size, 99])
+    if part == "adc":
+        analog = 1024 * (0.1 + 0.8 * p / (30 * 6.894757))
+        p = counts_to_kpa(np.floor(analog + rng.normal(0.0, 0.35, k.size)) + 0.5)
+    elif part == "stamps":
+        t = (np.floor(t * 1e3 + rng.uniform(-1.0, 1.0, k.size)) + 0.5) / 1e3
+    return pd.DataFrame({"time_s": t, "pressure_kpa": p})
+
+
+def _variant(inputs: dict, truth, source: str) -> dict:
+    out = dict(inputs)
+    true_kin = dict(
+        inputs["kinetics"], r0_mm=truth.r0_mm, r1_mm=truth.r1_mm, tau_ms=truth.tau_ms, nu=1.0
+    )
+    true_clock = {"offset_s": truth.clock_offset_s, "offset_se_s": 0.0}
+    if source != "all":
+        if source not in ("pressure", "all"):
+            out["pressure_table"] = _exact_table(truth, source)
+            if source != "adc":
+                out["pressure_meta"] = dict(inputs["pressure_meta"], noise_sd_kpa=0.01)
+        if source != "growth":
+            out["kinetics"] = true_kin
+        if source != "clock":
+            out["align"] = true_clock
+    return out
+
+
+def run(seeds: int, options: dict) -> pd.DataFrame:
+    rows = []
+    for seed in range(seeds):
+        for gel in GELS:
+            for rate in RATES_UL_MIN:
+                for batch in BATCHES:
+                    sample = f"{gel}_{rate:04d}_b{batch}"
+                    inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
+                    for source in SOURCES:
+                        for mu_name, mu_opts in (("config", {}), ("true", {})):
+                            args = _variant(inputs, truth, source)
+                            if mu_name == "true":  # fixed mu = the sample's drawn mu
+                                args["gel"] = dict(args["gel"], c10_kpa=truth.mu_kpa / 2.0)
+                            rec, _, _ = analyse_sample(
+                                **args,
+                                needle_radius_m=150e-6,
+                                outer_radius_m=7e-3,
+                                options={**options, **mu_opts},
+                            )
+                            if mu_name == "config":
+                                row = {
+                                    "seed": seed,
+                                    "sample": sample,
+                                    "gel": gel,
+                                    "pressure_rate_hz": truth.sample_rate_hz,
+                                    "source": source,
+                                    "identified": bool(rec.get("joint_identified")),
+                                    "eta_joint": rec.get("eta_joint_pa_s")
+                                    if rec.get("joint_identified")
+                                    else rec.get("eta_joint_unidentified_pa_s", np.nan),
+                                    "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
+                                    "mu_joint": rec.get("mu_fit_kpa")
+                                    if rec.get("joint_identified")
+                                    else rec.get("mu_joint_unidentified_kpa"),
+                                    "eta_fixed": rec.get("eta_fit_pa_s"),
+                                    "shift_ms": rec.get("balance_shift_ms"),
+                                    "offset_error_ms": 1e3
+                                    * (float(args["align"]["offset_s"]) - truth.clock_offset_s),
+                                    "eta_true": truth.eta_pa_s,
+                                    "mu_true": truth.mu_kpa,
+                                }
+                            else:
+                                row["eta_truemu"] = rec.get("eta_fit_pa_s")
+                        rows.append(row)
+    table = pd.DataFrame(rows)
+    for col in ("eta_joint", "mu_joint", "eta_fixed", "eta_truemu", "eta_joint_ci_rel"):
+        table[col] = pd.to_numeric(table[col], errors="coerce")
+    table["eta_err"] = table["eta_joint"] / table["eta_true"] - 1
+    table["mu_err"] = table["mu_joint"] / table["mu_true"] - 1
+    table["eta_fixed_err"] = table["eta_fixed"] / table["eta_true"] - 1
+    table["eta_truemu_err"] = table["eta_truemu"] / table["eta_true"] - 1
+    return table
+
+
+def report(table: pd.DataFrame) -> None:
+    for source in SOURCES:
+        cell = table[table["source"] == source]
+        acc = cell[cell["identified"]]
+        q = cell["eta_err"].abs()
+        print(
+            f"{source:9s} joint eta |err| median {q.median():.3f} p90 {q.quantile(0.9):.3f} "
+            f"(all {len(cell)}); accepted {len(acc)}, within 10 % "
+            f"{(acc['eta_err'].abs() < 0.1).mean():.2f}; mu |err| max "
+            f"{cell['mu_err'].abs().max():.3f}; fixed true mu |err| median "
+            f"{cell['eta_truemu_err'].abs().median():.3f}; fixed config mu |err| median "
+            f"{cell['eta_fixed_err'].abs().median():.3f}"
+        )
+        for hz, sub in cell.groupby("pressure_rate_hz"):
+            a = sub[sub["identified"]]
+            print(
+                f"    {hz:6.0f} Hz n {len(sub):3d} joint median {sub['eta_err'].abs().median():.3f}"
+                f" accepted {len(a):3d} within10 {(a['eta_err'].abs() < 0.1).mean():.2f}"
+                f" truemu median {sub['eta_truemu_err'].abs().median():.3f}"
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--options", default="{}", help="rheometry options, JSON")
+    args = parser.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    table = run(args.seeds, json.loads(args.options))
+    table.to_csv(OUT / "rheometry_errors.csv", index=False)
+    with pd.option_context("display.width", 200):
+        report(table)
+
+
+if __name__ == "__main__":
+    main()
