@@ -15,7 +15,9 @@ inputs replaced by the truth except for one source at a time:
 Columns: joint eta error, fixed-mu eta error with the true mu (``eta_truemu_err``) and
 with the configured mu source (``eta_fixed_err``), mu error, acceptance.
 
-    python benchmarks/bench_rheometry_errors.py --seeds 2 [--options '{"clock_shift": "fit"}']
+    python benchmarks/bench_rheometry_errors.py --seeds 2 [--options JSON] [--clock]
+
+(``--clock``: only the collapse alignment's offset error on the ramp and balance demos.)
 
 Writes results/benchmarks/rheometry_errors.csv and prints one line per source.
 """
@@ -63,7 +65,7 @@ def _variant(inputs: dict, truth, source: str) -> dict:
     true_kin = dict(
         inputs["kinetics"], r0_mm=truth.r0_mm, r1_mm=truth.r1_mm, tau_ms=truth.tau_ms, nu=1.0
     )
-    true_clock = {"offset_s": truth.clock_offset_s, "offset_se_s": 0.0}
+    true_clock = {"offset_s": truth.clock_offset_s, "offset_se_s": 0.0, "method": "override"}
     if source != "all":
         if source not in ("pressure", "all"):
             out["pressure_table"] = _exact_table(truth, source)
@@ -152,12 +154,46 @@ def report(table: pd.DataFrame) -> None:
             )
 
 
+def clock_errors(seeds: int, pressure_model: str) -> pd.DataFrame:
+    """Collapse-alignment offset error (ms) against the generator's clock, per sample."""
+    rows = []
+    for seed in range(seeds):
+        for gel in GELS:
+            for rate in RATES_UL_MIN:
+                for batch in BATCHES:
+                    sample = f"{gel}_{rate:04d}_b{batch}"
+                    inputs, truth = simulate_experiment(
+                        sample, gel, batch, rate, seed=seed, pressure_model=pressure_model
+                    )
+                    offset = inputs["align"]["offset_s"]
+                    rows.append(
+                        {
+                            "pressure_model": pressure_model,
+                            "pressure_rate_hz": truth.sample_rate_hz,
+                            "offset_error_ms": 1e3 * (float(offset) - truth.clock_offset_s),
+                        }
+                    )
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--options", default="{}", help="rheometry options, JSON")
+    parser.add_argument(
+        "--clock", action="store_true", help="only the alignment's offset error, both demos"
+    )
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.clock:
+        table = pd.concat([clock_errors(args.seeds, m) for m in ("ramp", "balance")])
+        print(
+            table.groupby(["pressure_model", "pressure_rate_hz"])["offset_error_ms"]
+            .describe()[["count", "mean", "50%", "min", "max"]]
+            .round(3)
+            .to_string()
+        )
+        return
     table = run(args.seeds, json.loads(args.options))
     table.to_csv(OUT / "rheometry_errors.csv", index=False)
     with pd.option_context("display.width", 200):

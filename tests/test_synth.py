@@ -105,7 +105,9 @@ def test_truth_draws_follow_the_tables():
         assert tr.t_onset_s - tr.t_start_s == pytest.approx(tr.t_init_s)
         assert tr.onset_frame / tr.fps + tr.clock_offset_s == pytest.approx(tr.t_onset_s)
         last_growth = tr.onset_frame + tr.n_growth
-        assert last_growth / tr.fps + tr.clock_offset_s == pytest.approx(tr.t_collapse_s)
+        # The log drops when the drawn bubble starts to shrink, half a frame later.
+        shrink_start = (last_growth + 0.5) / tr.fps
+        assert shrink_start + tr.clock_offset_s == pytest.approx(tr.t_collapse_s)
 
 
 def test_ar_patterns_turn_where_the_truth_says():

@@ -520,10 +520,13 @@ def stamp_jitter_s(time_s: ArrayLike) -> float:
     """Clock jitter of a pressure log's stamps, s, measured in the log itself.
 
     A logger samples at a steady rate, so the sorted stamps of a short window lie on a
-    line in the sample index; the robust scatter (1.4826 MAD) of the residuals is the
-    stamp error, rounding to whole milliseconds included (uniform rounding alone is
-    0.29 ms). A dropped line shifts the later indices by one: the MAD ignores the few
-    samples that makes misfit in a window of tens to hundreds of samples.
+    line in the sample index; the scatter of the residuals is the stamp error, rounding
+    to whole ticks included (uniform rounding alone is 0.29 ms). The scatter is the rms
+    of the residuals within ``max(4 robust sd, 2 ticks)`` of their median (the tick: the
+    smallest step between distinct stamps): a dropped line shifts the later indices by
+    one and the trim leaves those out, while a MAD alone breaks down on integer stamps
+    (a logger in step with the millisecond gives residuals of +-0.5 ms only, whose MAD
+    can be 0; measured on the demo's stamps it gave 0.09-0.25 ms for a true 0.5-0.7).
     """
     t = np.sort(np.asarray(time_s, dtype=float))
     t = t[np.isfinite(t)]
@@ -531,7 +534,11 @@ def stamp_jitter_s(time_s: ArrayLike) -> float:
         return 0.0
     index = np.arange(t.size, dtype=float)
     resid = t - np.polyval(np.polyfit(index, t, 1), index)
-    return robust_sd(resid)
+    resid = resid - np.median(resid)
+    steps = np.diff(np.unique(t))
+    tick = float(steps.min()) if steps.size else 0.0
+    kept = resid[np.abs(resid) <= max(4.0 * robust_sd(resid), 2.0 * tick)]
+    return float(np.sqrt(np.mean(kept**2))) if kept.size else 0.0
 
 
 def _fit(fun, x0, *, prior_sd=None, n_core=None, floor_scale=False):
