@@ -35,6 +35,7 @@ SETTINGS = (
     ("collapse, phase known", {"movie_collapse_se_frames": 0.0}, False),
     ("collapse, no clock nuisance", {"clock_nuisance": False}, False),
     ("generator's clock", {}, True),
+    ("generator's clock, fixed mu from E_nic", {"mu_source": "e_nic"}, True),
 )
 
 
@@ -140,7 +141,7 @@ def chart(table: pd.DataFrame, path: Path) -> None:
     from cavrheo.io import save_figure
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    markers = dict(zip([lab for lab, _, _ in SETTINGS], "oxs+", strict=True))
+    markers = dict(zip([lab for lab, _, _ in SETTINGS], "oxs+^", strict=True))
     for label, marker in markers.items():
         cell = table[(table["setting"] == label) & table["identified"]]
         for gel, colour in (("E", "tab:blue"), ("VE", "tab:red")):

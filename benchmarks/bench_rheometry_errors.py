@@ -166,11 +166,20 @@ def clock_errors(seeds: int, pressure_model: str) -> pd.DataFrame:
                         sample, gel, batch, rate, seed=seed, pressure_model=pressure_model
                     )
                     offset = inputs["align"]["offset_s"]
+                    rec, _, _ = analyse_sample(
+                        **inputs, needle_radius_m=150e-6, outer_radius_m=7e-3
+                    )
                     rows.append(
                         {
                             "pressure_model": pressure_model,
+                            "gel": gel,
                             "pressure_rate_hz": truth.sample_rate_hz,
                             "offset_error_ms": 1e3 * (float(offset) - truth.clock_offset_s),
+                            "e_nic_kpa": rec.get("e_nic_kpa"),
+                            "closure_fixed_kpa": rec.get("closure_rms_kpa"),
+                            "closure_joint_kpa": rec.get("closure_rms_joint_kpa"),
+                            "joint_accepted": bool(rec.get("joint_identified")),
+                            "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
                         }
                     )
     return pd.DataFrame(rows)
@@ -193,6 +202,12 @@ def main() -> None:
             .round(3)
             .to_string()
         )
+        print(
+            table.groupby(["pressure_model", "gel"])[
+                ["e_nic_kpa", "closure_fixed_kpa", "closure_joint_kpa", "eta_fixed_pa_s",
+                 "joint_accepted"]
+            ].median().round(3).to_string()
+        )  # fmt: skip
         return
     table = run(args.seeds, json.loads(args.options))
     table.to_csv(OUT / "rheometry_errors.csv", index=False)

@@ -80,3 +80,21 @@ def test_parse_override():
     assert parse_override_s("") is None and parse_override_s(None) is None
     assert parse_override_s(float("nan")) is None
     assert parse_override_s("1.5") == 1.5
+
+
+def test_collapse_offset_se_combines_both_sides():
+    """se^2 = fit se^2 + jitter^2 / 2 + (k frame)^2; without a fitted se the sampling
+    interval's uniform sd; a known collapse phase (k = 0) leaves the pressure side."""
+    from cavrheo.alignment import collapse_offset_se_s
+
+    kw = dict(pressure_dt_s=1e-3, frame_dt_s=FRAME_DT_S)
+    se = collapse_offset_se_s(pressure_collapse_se_s=0.2e-3, stamp_jitter_s=0.6e-3, **kw)
+    assert se == pytest.approx(math.sqrt(0.2e-3**2 + 0.6e-3**2 / 2 + FRAME_DT_S**2 / 12), rel=1e-6)
+    known = collapse_offset_se_s(
+        pressure_collapse_se_s=0.2e-3, stamp_jitter_s=0.6e-3, movie_se_frames=0.0, **kw
+    )
+    assert known == pytest.approx(math.sqrt(0.2e-3**2 + 0.6e-3**2 / 2))
+    bare = collapse_offset_se_s(
+        pressure_collapse_se_s=math.nan, stamp_jitter_s=0.6e-3, movie_se_frames=0.0, **kw
+    )
+    assert bare == pytest.approx(1e-3 / math.sqrt(12))

@@ -201,6 +201,11 @@ def test_stamp_jitter_is_measured_from_the_log():
     stamps = (np.floor(true * 1e3 + rng.uniform(-1, 1, true.size)) + 0.5) / 1e3
     jit = stamp_jitter_s(stamps)
     assert 0.3e-3 < jit < 0.9e-3  # uniform +-1 ms and the floor: sd 0.65 ms
+    # A logger in step with the millisecond: residuals are +-0.5 ms only (a MAD gave ~0).
+    for hz in (100, 1000):
+        true = np.arange(120) / hz
+        stamps = (np.floor(true * 1e3 + rng.uniform(-1, 1, true.size)) + 0.5) / 1e3
+        assert 0.4e-3 < stamp_jitter_s(stamps) < 0.8e-3, hz
 
 
 def test_spherical_vs_axisym_only_for_fe_axisym():

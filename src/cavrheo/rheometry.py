@@ -81,10 +81,28 @@ half a millisecond weighs as several counts of noise), gives
   ``max_closure_ratio`` times the noise model (a balance that does not close identifies
   nothing); otherwise the sample's rheometry is flagged.
 
-Standard errors are scaled by the residual (model error dominates sensor noise) and
-inflated by ``sqrt((1 + rho1) / (1 - rho1))`` for the lag-1 autocorrelation rho1 of the
-residuals (an AR(1) effective sample size), so a smooth misfit is not mistaken for many
-independent samples.
+Clock shift (``clock_nuisance``, default on). The pressure's times come from the
+collapse alignment, whose error is common to every sample. Both fits therefore carry a
+third parameter, a clock shift ``delta`` with ``p(t) = balance(R(t + delta))``, under the
+Gaussian prior ``delta ~ N(0, s_c^2)``. Here ``s_c`` is
+:func:`cavrheo.alignment.collapse_offset_se_s`: the pressure stage's collapse-time se,
+the stamp jitter over sqrt(2), and the collapse instant's uncertainty within the movie,
+``movie_collapse_se_frames`` x the frame interval. Its default, 1/sqrt(12), is a collapse
+at an unknown moment between two frames. A per-sample override of the offset is taken as
+exact. The shift's covariance with eta enters eta's standard error.
+
+Why the clock matters so much: a Kelvin-Voigt stress ``mu eps + eta eps_dot`` is, to
+first order, the elastic stress read ``eta / mu`` earlier. That lead is 1.4 ms for the E
+gels (4.2 kPa, 6 Pa s) and 2.4 ms for the VE gels. A clock error ``delta`` thus looks like
+a change of eta by about ``mu delta``, 25-35 % per millisecond. Only the nonlinearity of
+the elastic law at finite stretch breaks the degeneracy, so the balance hardly narrows
+the prior: eta is only as good as the clock.
+
+Standard errors are scaled by the residual, never below the noise model when
+``sigma_p`` is given (a fit cannot be less noisy than its sensor). They are also inflated
+by ``sqrt((1 + rho1) / (1 - rho1))`` for the lag-1 autocorrelation rho1 of the residuals
+(an AR(1) effective sample size), so a smooth misfit is not mistaken for many independent
+samples. The prior's precision is added unscaled.
 
 Departures from the paper
 -------------------------
@@ -95,11 +113,15 @@ Departures from the paper
 - The balance keeps eq. 15's stress-free radius (R0) by default, while the criterion
   uses the needle radius (Crosby's): the two are different idealisations of one event.
 
-Limits measured on the balance demo (docs/notes/rheometry.md): mu is recovered within
-about 1 %; eta within 10 % only when the pressure and movie clocks agree to a fraction
-of a millisecond. The collapse alignment is good to ~0.7 ms, which moves eta by up to
-~15 % on the fast-rising E samples; an optional clock-shift nuisance parameter
-(``max_time_shift_ms``) widens the intervals instead, and does not remove the bias.
+Limits measured on the balance demo (docs/notes/rheometry.md,
+``benchmarks/bench_rheometry.py`` and ``bench_rheometry_errors.py``):
+- mu is recovered within 3 % everywhere.
+- The clock is the largest single error of eta; pressure noise and stamp jitter come
+  next, the growth fit last.
+- Accepted joint fits (95 % interval within 10 %) are within 10 % of the truth.
+- Acceptance is limited by the clock's honest uncertainty. With the collapse instant
+  unknown within a 240 fps frame (1.2 ms), almost no eta is identified. With the clock
+  exact, the 500-1000 Hz logs are identified.
 """
 
 from __future__ import annotations
