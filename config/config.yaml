@@ -239,6 +239,11 @@ rheometry:
   # carries the clock (a shift of eta/mu, 1.4-2.4 ms here, is the whole viscous term);
   # false: the aligned clock is taken as exact.
   clock_nuisance: true
+  # Sample times of the growth window from the index line of a steady logger's stamps
+  # (the logger samples at a steady rate and stamps each line a variable time later;
+  # dropped lines are found as index steps), good to ~0.1 ms against the stamps'
+  # 0.5-0.7 ms; refused, and the stamps kept, when the stamps are not steady.
+  steady_sampling: true
   # Uncertainty of the collapse instant within the movie, in frames (1/sqrt(12) = 0.2887:
   # the collapse falls at an unknown moment between the last growth frame and the next;
   # 0: known, e.g. a trigger shared by camera and logger).

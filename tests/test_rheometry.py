@@ -208,6 +208,25 @@ def test_stamp_jitter_is_measured_from_the_log():
         assert 0.4e-3 < stamp_jitter_s(stamps) < 0.8e-3, hz
 
 
+def test_steady_times_recover_the_sample_times_through_a_dropped_line():
+    """A steady logger's stamps (floor of the true ms plus U(-1, 1) ms) with one line lost:
+    the index line, with the step found, gives the true times to 0.1-0.3 ms (the stamps:
+    ~0.6 ms); unsteady stamps are refused and returned as they are."""
+    from cavrheo.rheometry import steady_times_s
+
+    rng = np.random.default_rng(4)
+    for hz, lost in ((100, 40), (1000, 70)):
+        true = np.delete(2.3456 + np.arange(120) / hz, lost)
+        stamps = np.sort((np.floor(true * 1e3 + rng.uniform(-1, 1, true.size)) + 0.5) / 1e3)
+        times, se, why = steady_times_s(stamps)
+        assert not why and 0 < se < 0.2e-3, hz
+        assert np.sqrt(np.mean((times - true) ** 2)) < 0.3e-3, hz
+        assert np.sqrt(np.mean((stamps - true) ** 2)) > 0.4e-3
+    erratic = np.sort(np.cumsum(rng.exponential(5e-3, 60)))  # no steady rate
+    times, se, why = steady_times_s(erratic)
+    assert math.isnan(se) and why and np.array_equal(times, erratic)
+
+
 def test_spherical_vs_axisym_only_for_fe_axisym():
     from cavrheo.mechanics import Material, closed_form_history
 

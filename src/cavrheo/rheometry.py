@@ -146,6 +146,7 @@ __all__ = [
     "balance_columns",
     "analyse_sample",
     "stamp_jitter_s",
+    "steady_times_s",
     "balance_pressure_pa",
     "check_options",
     "cavitation_modulus",
@@ -555,9 +556,67 @@ def stamp_jitter_s(time_s: ArrayLike) -> float:
     if t.size < 6:
         return 0.0
     index = np.arange(t.size, dtype=float)
-    resid = t - np.polyval(np.polyfit(index, t, 1), index)
+    return _trimmed_scatter(t - np.polyval(np.polyfit(index, t, 1), index), t)
+
+
+def steady_times_s(time_s: ArrayLike, *, max_steps: int = 3) -> tuple[np.ndarray, float, str]:
+    """Sample times of a steady logger from its sorted stamps: the line in the index.
+
+    The project's logger model (:mod:`cavrheo.pressure`): the ADC samples at a steady
+    rate and the printed stamp is read a variable time later, so each stamp is off by the
+    jitter (0.5-0.7 ms on the demo) while the index line through a window of n stamps is
+    good to about ``2 s_t / sqrt(n)``. A dropped line (half-written) shifts the later
+    indices by one: the split whose one-step index beats the plain line by 25 residual
+    variances moves the later indices by one, up to ``max_steps`` times.
+
+    Returns
+    -------
+    times : ndarray
+        The line's times, in the input's (sorted) order; the stamps when refused.
+    se : float
+        Their standard error, s (``2 s_t / sqrt(n)``); NaN when refused.
+    reason : str
+        Why the line was refused (fewer than 12 stamps, no steady rate, a step left over,
+        or scatter of a period or more: the order of the stamps is then not the order of
+        the samples).
+    """
+    t = np.asarray(time_s, dtype=float)
+    if t.size < 12 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        return t, math.nan, "fewer than 12 sorted stamps"
+    index = np.arange(t.size, dtype=float)
+    period = float(np.median(np.diff(t)))
+    if not period > 0:
+        period = float((t[-1] - t[0]) / (t.size - 1))
+    if not period > 0:
+        return t, math.nan, "no steady rate"
+
+    def rss(x):
+        c = np.polyfit(x, t, 1)
+        return float(np.sum((t - np.polyval(c, x)) ** 2))
+
+    for _ in range(max_steps + 1):
+        base = rss(index)
+        trials = [rss(index + (np.arange(t.size) >= m)) for m in range(2, t.size - 1)]
+        k = int(np.argmin(trials))
+        s2 = trials[k] / max(t.size - 3, 1)
+        # one index step (a dropped line) must beat the plain line by 25 variances
+        if not (base - trials[k]) > 25.0 * s2:
+            break
+        index[k + 2 :] += 1.0
+    else:
+        return t, math.nan, "steps left in the stamps after the dropped lines"
+    coef = np.polyfit(index, t, 1)
+    scatter = _trimmed_scatter(t - np.polyval(coef, index), t)
+    if not scatter < coef[0]:
+        return t, math.nan, f"stamp scatter {s_to_ms(scatter):.3g} ms >= the period"
+    return np.polyval(coef, index), 2.0 * scatter / math.sqrt(t.size), ""
+
+
+def _trimmed_scatter(resid: np.ndarray, stamps: np.ndarray) -> float:
+    """rms of residuals within max(4 robust sd, 2 ticks) of their median (the tick: the
+    smallest step between distinct stamps); :func:`stamp_jitter_s`."""
     resid = resid - np.median(resid)
-    steps = np.diff(np.unique(t))
+    steps = np.diff(np.unique(stamps))
     tick = float(steps.min()) if steps.size else 0.0
     kept = resid[np.abs(resid) <= max(4.0 * robust_sd(resid), 2.0 * tick)]
     return float(np.sqrt(np.mean(kept**2))) if kept.size else 0.0
@@ -1109,6 +1168,7 @@ DEFAULT_OPTIONS = {
     "ar_threshold": 1.2,
     "min_points": 8,
     "clock_nuisance": True,
+    "steady_sampling": True,
     "movie_collapse_se_frames": 0.2887,  # 1/sqrt(12): a uniform phase within the frame
     "max_closure_ratio": 2.0,
 }
@@ -1261,8 +1321,24 @@ def analyse_sample(
     elif not (np.isfinite(offset) and np.isfinite(t0)) or not len(pressure_table):
         reasons.append("balance: no aligned pressure")
     else:
-        t_g = pressure_table["time_s"].to_numpy(float) - offset - t0
-        inside = (t_g >= 0.0) & (t_g <= t_end)
+        t_log = pressure_table["time_s"].to_numpy(float)
+        t_g = t_log - offset - t0
+        # The growth window and a margin of 5 % of it each side (at least 5 ms), on the log.
+        margin = max(0.05 * t_end, 5e-3)
+        near = (t_g >= -margin) & (t_g <= t_end + margin)
+        steady_se = math.nan
+        if opts["steady_sampling"]:
+            steady, steady_se, steady_why = steady_times_s(t_log[near])
+            record["balance_times"] = "steady" if np.isfinite(steady_se) else "stamps"
+            if np.isfinite(steady_se):
+                t_g[near] = steady - offset - t0
+            else:
+                record["balance_times_reason"] = steady_why
+        inside = near & (t_g >= 0.0) & (t_g <= t_end)
+        jitter = stamp_jitter_s(t_g[inside])
+        if np.isfinite(steady_se):
+            record["balance_stamp_jitter_ms"] = s_to_ms(stamp_jitter_s(t_log[inside]))
+            jitter = steady_se
         t_g = t_g[inside]
         p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
         r = mm_to_m(growth_law_mm(t_g, r0, r1, tau, nu=nu))
@@ -1278,12 +1354,11 @@ def analyse_sample(
             alpha=float(opts["quadratic_alpha"]),
         )
         mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
-        jitter = stamp_jitter_s(t_g)
         clock_se = 0.0  # a per-sample override is taken as exact (the align stage's se 0)
         if align.get("method", "collapse") == "collapse":
             clock_se = collapse_offset_se_s(
                 pressure_collapse_se_s=_num(pressure_meta.get("t_collapse_se_s")),
-                stamp_jitter_s=jitter,
+                stamp_jitter_s=stamp_jitter_s(t_log[inside]),
                 pressure_dt_s=1.0 / _num(pressure_meta.get("sample_rate_hz")),
                 frame_dt_s=1.0 / fps,
                 movie_se_frames=float(opts["movie_collapse_se_frames"]),

@@ -160,6 +160,7 @@ properties:
       ar_threshold: {type: number, minimum: 1, default: 1.2}
       min_points: {type: integer, minimum: 3, default: 8}
       clock_nuisance: {type: boolean, default: true}
+      steady_sampling: {type: boolean, default: true}
       movie_collapse_se_frames: {type: number, minimum: 0, default: 0.2887}
       max_closure_ratio: {type: number, exclusiveMinimum: 0, default: 2.0}
 required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics, rheometry]
