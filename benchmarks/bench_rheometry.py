@@ -141,7 +141,9 @@ def chart(table: pd.DataFrame, path: Path) -> None:
     from cavrheo.io import save_figure
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    markers = dict(zip([lab for lab, _, _ in SETTINGS], "oxs+^", strict=True))
+    # the fixed-mu setting repeats the generator's-clock joint fits: not drawn
+    labels = [lab for lab, _, _ in SETTINGS if "fixed mu" not in lab]
+    markers = dict(zip(labels, "oxs+", strict=True))
     for label, marker in markers.items():
         cell = table[(table["setting"] == label) & table["identified"]]
         for gel, colour in (("E", "tab:blue"), ("VE", "tab:red")):
@@ -169,8 +171,9 @@ def chart(table: pd.DataFrame, path: Path) -> None:
         ax.axhline(tol, color="k", ls="--", lw=0.8)
         ax.axhline(-tol, color="k", ls="--", lw=0.8)
     fig.suptitle(
-        "Balance demo, accepted joint fits: "
-        + "; ".join(f"{m} {lab}" for lab, m in markers.items())
+        "Balance demo, accepted joint fits:\n"
+        + "; ".join(f"{m} {lab}" for lab, m in markers.items()),
+        fontsize=9,
     )
     fig.tight_layout()
     save_figure(fig, path)
@@ -179,8 +182,12 @@ def chart(table: pd.DataFrame, path: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--chart-only", action="store_true", help="redraw from the CSV")
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.chart_only:
+        chart(pd.read_csv(OUT / "rheometry_recovery.csv"), OUT / "rheometry_speed_accuracy.png")
+        return
     table = pd.concat(
         [run(args.seeds, label, opts, oracle) for label, opts, oracle in SETTINGS],
         ignore_index=True,
