@@ -65,16 +65,17 @@ def simulate_experiment(
     from cavrheo.alignment import align_clocks
     from cavrheo.growth import fit_growth
     from cavrheo.pressure import analyse_log
-    from cavrheo.synth.dataset import arduino_log, frame_truth_table, sample_truth
+    from cavrheo.synth.dataset import frame_truth_table, sample_log, sample_truth
+    from cavrheo.synth.pressure import DEMO_CALIBRATION
     from cavrheo.window import growth_frames, sample_growth_window
 
     truth = sample_truth(sample, gel, batch, rate_ul_min, seed=seed, pressure_model=pressure_model)
-    log = arduino_log(truth)
+    log = sample_log(truth, seed=seed)
     fd, path = tempfile.mkstemp(suffix=".txt")
     try:
         with os.fdopen(fd, "w") as handle:
             handle.write(log)
-        res = analyse_log(path)
+        res = analyse_log(path, calibration=DEMO_CALIBRATION)
     finally:
         os.unlink(path)
     pressure_meta = {
