@@ -83,6 +83,8 @@ def simulate_experiment(
         "pc_se_kpa": res.pc_se_kpa,
         "noise_sd_kpa": res.noise_sd_kpa,
         "t_collapse_s": res.t_collapse_s,
+        "t_collapse_se_s": res.t_collapse_se_s,
+        "sample_rate_hz": res.sample_rate_hz,
     }
 
     frames = frame_truth_table(truth)
@@ -120,6 +122,7 @@ def simulate_experiment(
         "align": {
             "offset_s": alignment.offset_s if math.isfinite(alignment.offset_s) else None,
             "offset_se_s": alignment.offset_se_s,
+            "method": alignment.method,
         },
         "frames": frames,
         "mechanics_table": pd.DataFrame(),
