@@ -4,6 +4,7 @@ import pandas as pd
 
 from cavrheo.io import open_log, read_json, write_csv, write_json
 from cavrheo.rheometry import analyse_sample
+from cavrheo.units import mm_to_m, um_to_m
 
 log = open_log(snakemake.log[0], "rheometry")
 inp, p = snakemake.input, snakemake.params
@@ -17,8 +18,8 @@ try:
         frames=pd.read_csv(inp.frames),
         mechanics_table=pd.read_csv(inp.mechanics),
         gel=p.gel,
-        needle_radius_m=p.needle_radius_um * 1e-6,
-        outer_radius_m=p.outer_radius_mm * 1e-3,
+        needle_radius_m=um_to_m(p.needle_radius_um),
+        outer_radius_m=mm_to_m(p.outer_radius_mm),
         options=p.options,
         fitted=fitted,
     )

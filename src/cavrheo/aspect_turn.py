@@ -91,6 +91,7 @@ from scipy import optimize
 
 from cavrheo.growth import _aicc, _as_series, _covariance, _smooth, noise_sd
 from cavrheo.robust import robust_sd
+from cavrheo.units import s_to_ms
 
 __all__ = ["ARTurn", "TURN_METHODS", "ar_turn"]
 
@@ -838,9 +839,9 @@ def ar_turn(
     t_s, y = _as_series(time_s, ar, "ar")
     if y.size < min_points:
         return ARTurn(False, f"too few frames with an aspect ratio ({y.size} < {min_points})")
-    frame_ms = float(np.min(np.diff(t_s))) * 1e3
-    u = (t_s * 1e3 - t_s[0] * 1e3) / frame_ms  # frames since the first one: conditioning
-    u0_ms = t_s[0] * 1e3
+    frame_ms = s_to_ms(float(np.min(np.diff(t_s))))
+    u = (s_to_ms(t_s) - s_to_ms(t_s[0])) / frame_ms  # frames since the first one: conditioning
+    u0_ms = s_to_ms(t_s[0])
     sm, keep, plateau_keep = _robust_smooth(u, y, noise_ar, outlier_k)
     tests = _kind_tests(sm, min_side_points, k_sigma)
     common = {

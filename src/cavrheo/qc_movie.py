@@ -39,6 +39,8 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from cavrheo.units import UM_PER_MM, s_to_ms
+
 __all__ = ["QUALITY_COLOURS", "QCMovieResult", "read_outlines", "write_qc_movie"]
 
 # RGB colours per frame quality; any other quality is drawn magenta with its name.
@@ -275,7 +277,7 @@ def write_qc_movie(
         points, outline_reason = {}, f"outlines not drawn: {err}"
     rows = {int(r["frame"]): r for r in frames.to_dict("records")} if len(frames) else {}
     window = _window(frames, meta, int(margin_frames)) if len(frames) else None
-    mm_to_px = 1e3 / float(um_per_px)
+    mm_to_px = UM_PER_MM / float(um_per_px)
     try:
         info = probe(movie, fps=fps)
         width, height = info.width, info.height
@@ -312,8 +314,8 @@ def write_qc_movie(
                 row = rows.get(index, {})
                 quality = str(row.get("quality", "")) if row else "no row"
                 colour = QUALITY_COLOURS.get(quality, _OTHER)
-                t_ms = 1e3 * index / fps
-                since = f" ({1e3 * (index - onset) / fps:+.1f} ms from onset)" if onset else ""
+                t_ms = s_to_ms(index / fps)
+                since = f" ({s_to_ms((index - onset) / fps):+.1f} ms from onset)" if onset else ""
                 r_eff, ar = _num(row.get("r_eff_mm")), _num(row.get("ar"))
                 stands = row.get("measures")  # which measures stand, when the table says
                 measures = f" ({stands})" if isinstance(stands, str) and stands else ""
