@@ -17,7 +17,8 @@ with the configured mu source (``eta_fixed_err``), mu error, acceptance.
 
     python benchmarks/bench_rheometry_errors.py --seeds 2 [--options JSON] [--clock]
 
-(``--clock``: only the collapse alignment's offset error on the ramp and balance demos.)
+(``--clock``: only the collapse alignment's offset error on the ramp and balance demos;
+``--collapse``: only the calibration of the collapse-time se.)
 
 Writes results/benchmarks/rheometry_errors.csv and prints one line per source.
 """
@@ -185,6 +186,49 @@ def clock_errors(seeds: int, pressure_model: str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def collapse_errors(seeds: int) -> pd.DataFrame:
+    """The pressure stage's collapse time against the generator's, with its stated se
+    alone and with the stamp jitter added (``alignment.collapse_offset_se_s``, movie part
+    0): z = error / se, both pressure models."""
+    import os
+    import tempfile
+
+    from cavrheo.alignment import collapse_offset_se_s
+    from cavrheo.pressure import analyse_log
+    from cavrheo.rheometry import stamp_jitter_s
+    from cavrheo.synth.dataset import sample_log, sample_truth
+    from cavrheo.synth.pressure import DEMO_CALIBRATION
+
+    rows = []
+    for seed in range(seeds):
+        for gel in GELS:
+            for rate in RATES_UL_MIN:
+                for batch in BATCHES:
+                    sample = f"{gel}_{rate:04d}_b{batch}"
+                    for model in ("ramp", "balance"):
+                        truth = sample_truth(sample, gel, batch, rate, seed=seed,
+                                             pressure_model=model)  # fmt: skip
+                        fd, path = tempfile.mkstemp(suffix=".txt")
+                        with os.fdopen(fd, "w") as handle:
+                            handle.write(sample_log(truth, seed=seed))
+                        res = analyse_log(path, calibration=DEMO_CALIBRATION)
+                        os.unlink(path)
+                        t = res.table["time_s"].to_numpy(float)
+                        near = np.abs(t - res.t_collapse_s) < 0.1
+                        se = collapse_offset_se_s(
+                            pressure_collapse_se_s=res.t_collapse_se_s,
+                            stamp_jitter_s=stamp_jitter_s(t[near]),
+                            pressure_dt_s=1.0 / res.sample_rate_hz,
+                            frame_dt_s=1.0 / truth.fps,
+                            movie_se_frames=0.0,
+                        )
+                        err = res.t_collapse_s - truth.t_collapse_s
+                        rows.append({"pressure_model": model, "pressure_rate_hz":
+                                     truth.sample_rate_hz, "error_ms": 1e3 * err,
+                                     "z_fit": err / res.t_collapse_se_s, "z_se": err / se})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=2)
@@ -192,8 +236,25 @@ def main() -> None:
     parser.add_argument(
         "--clock", action="store_true", help="only the alignment's offset error, both demos"
     )
+    parser.add_argument(
+        "--collapse", action="store_true", help="only the collapse-time se calibration"
+    )
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.collapse:
+        table = collapse_errors(args.seeds)
+        print(
+            table.groupby(["pressure_model", "pressure_rate_hz"])
+            .agg(
+                n=("error_ms", "size"),
+                sd_ms=("error_ms", "std"),
+                z_rms_fit=("z_fit", lambda z: float(np.sqrt(np.mean(z**2)))),
+                z_rms_se=("z_se", lambda z: float(np.sqrt(np.mean(z**2)))),
+            )
+            .round(2)
+            .to_string()
+        )
+        return
     if args.clock:
         table = pd.concat([clock_errors(args.seeds, m) for m in ("ramp", "balance")])
         print(

@@ -123,8 +123,8 @@ def collapse_offset_se_s(
       collapse time (``t_collapse_se_s``, from its plateau-and-decay fit, which takes the
       stamps as exact) and the stamp jitter ``s_t`` measured in the same log: the drop
       is located by the two samples that bracket it, each stamped ``s_t`` off. On the
-      demo's logs (docs/notes/rheometry.md) this makes the collapse-time z rms 0.6-1.1 at
-      200-1000 Hz and 1.6 at 100 Hz (heavy tails), against 1.5-3 for ``se_fit`` alone.
+      demo's logs (docs/notes/rheometry.md) this makes the collapse-time z rms 0.6-1.2 at
+      200-1000 Hz and 1.3-1.7 at 100 Hz (heavy tails), against 1.5-3.5 for ``se_fit``.
       Without a fitted se, the sampling interval's uniform sd ``pressure_dt / sqrt(12)``.
     - movie side: the collapse falls at an unknown moment between the last growth frame
       and the next, ``frame_dt / sqrt(12)`` (the default ``movie_se_frames``). A rig
