@@ -266,15 +266,11 @@ def write_qc_movie(
     -------
     QCMovieResult
     """
-    from cavrheo.video import MovieError, iter_frames, probe
+    from cavrheo.video import MovieError, probe
 
     meta = dict(meta or {})
     out_path = Path(out_path)
-    try:
-        points = outlines if isinstance(outlines, Mapping) else read_outlines(outlines)
-        outline_reason = ""
-    except (OSError, KeyError, ValueError) as err:
-        points, outline_reason = {}, f"outlines not drawn: {err}"
+    points, outline_reason = _outline_points(outlines)
     rows = {int(r["frame"]): r for r in frames.to_dict("records")} if len(frames) else {}
     window = _window(frames, meta, int(margin_frames)) if len(frames) else None
     mm_to_px = UM_PER_MM / float(um_per_px)
@@ -298,40 +294,13 @@ def write_qc_movie(
             movie_fps,
             max_width_px,
         )
-    first, last = window
+    first = window[0]
     canvas = _Canvas(width, height, max_width_px)
-    onset = meta.get("onset_frame")
     status = {"reason": outline_reason}
-
-    def generate() -> Iterator[np.ndarray]:
-        it = iter_frames(movie)
-        try:
-            for index, gray in enumerate(it):
-                if index < first:
-                    continue
-                if index > last:
-                    break
-                row = rows.get(index, {})
-                quality = str(row.get("quality", "")) if row else "no row"
-                colour = QUALITY_COLOURS.get(quality, _OTHER)
-                t_ms = s_to_ms(index / fps)
-                since = f" ({s_to_ms((index - onset) / fps):+.1f} ms from onset)" if onset else ""
-                r_eff, ar = _num(row.get("r_eff_mm")), _num(row.get("ar"))
-                stands = row.get("measures")  # which measures stand, when the table says
-                measures = f" ({stands})" if isinstance(stands, str) and stands else ""
-                lines = [
-                    f"{sample}  frame {index}  t = {t_ms:.1f} ms{since}",
-                    f"quality {quality}{measures}  R_eff {r_eff:.4f} mm  AR {ar:.3f}",
-                ]
-                out = canvas.compose(gray, lines, colour)
-                canvas.draw(out, row, points.get(index), mm_to_px, colour)
-                yield out
-        except MovieError as err:
-            status["reason"] = f"movie {movie}: {err}"
-        finally:
-            getattr(it, "close", lambda: None)()
-
-    n = _encode(out_path, generate(), (canvas.w, canvas.height), fps=movie_fps, crf=crf)
+    overlaid = _overlay_frames(
+        movie, window, rows, points, canvas, mm_to_px, fps, meta.get("onset_frame"), sample, status
+    )
+    n = _encode(out_path, overlaid, (canvas.w, canvas.height), fps=movie_fps, crf=crf)
     if n == 0:
         return _status_movie(
             out_path,
@@ -354,6 +323,68 @@ def write_qc_movie(
         canvas.height,
         out_path.stat().st_size,
     )
+
+
+def _outline_points(
+    outlines: str | Path | Mapping[int, np.ndarray] | None,
+) -> tuple[Mapping[int, np.ndarray], str]:
+    """The outline points by frame, and why none are drawn ("" when they are)."""
+    try:
+        points = outlines if isinstance(outlines, Mapping) else read_outlines(outlines)
+        return points, ""
+    except (OSError, KeyError, ValueError) as err:
+        return {}, f"outlines not drawn: {err}"
+
+
+def _overlay_frames(
+    movie: str | Path,
+    window: tuple[int, int],
+    rows: Mapping[int, Mapping[str, Any]],
+    points: Mapping[int, np.ndarray],
+    canvas: _Canvas,
+    mm_to_px: float,
+    fps: float,
+    onset: Any,
+    sample: str,
+    status: dict[str, str],
+) -> Iterator[np.ndarray]:
+    """The window's frames with their overlays; a decode error goes to ``status["reason"]``."""
+    from cavrheo.video import MovieError, iter_frames
+
+    first, last = window
+    it = iter_frames(movie)
+    try:
+        for index, gray in enumerate(it):
+            if index < first:
+                continue
+            if index > last:
+                break
+            row = rows.get(index, {})
+            quality = str(row.get("quality", "")) if row else "no row"
+            colour = QUALITY_COLOURS.get(quality, _OTHER)
+            lines = _overlay_lines(row, quality, index, fps, onset, sample)
+            out = canvas.compose(gray, lines, colour)
+            canvas.draw(out, row, points.get(index), mm_to_px, colour)
+            yield out
+    except MovieError as err:
+        status["reason"] = f"movie {movie}: {err}"
+    finally:
+        getattr(it, "close", lambda: None)()
+
+
+def _overlay_lines(
+    row: Mapping[str, Any], quality: str, index: int, fps: float, onset: Any, sample: str
+) -> list[str]:
+    """The two text lines of one frame: sample, frame, time; quality and measures."""
+    t_ms = s_to_ms(index / fps)
+    since = f" ({s_to_ms((index - onset) / fps):+.1f} ms from onset)" if onset else ""
+    r_eff, ar = _num(row.get("r_eff_mm")), _num(row.get("ar"))
+    stands = row.get("measures")  # which measures stand, when the table says
+    measures = f" ({stands})" if isinstance(stands, str) and stands else ""
+    return [
+        f"{sample}  frame {index}  t = {t_ms:.1f} ms{since}",
+        f"quality {quality}{measures}  R_eff {r_eff:.4f} mm  AR {ar:.3f}",
+    ]
 
 
 def _status_movie(

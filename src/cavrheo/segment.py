@@ -1131,6 +1131,29 @@ def outline_area_perimeter(
     rad = np.hypot(ex[index] - cx, ey[index] - cy)
     grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
     n_keep = min(n_harmonics, n // 4)
+    spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px)
+    kept = np.zeros(len(usable), dtype=bool)
+    kept[index[keep]] = True
+    irregular = bool(np.any(side != 0))
+    if not feature.any():
+        k = np.arange(len(spec))
+        dr = np.fft.irfft(1j * k * spec, n)
+        dtheta = 2 * math.pi / n
+        area = 0.5 * float(np.sum(r_s**2)) * dtheta
+        perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
+        return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept, irregular
+    area, perim, jitter, outline = _feature_outline(phi[keep], rad[keep], fit, grid, noise_px)
+    return area, perim, jitter, outline, kept, True
+
+
+def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
+    """The series of :func:`outline_area_perimeter`, refitted (at most 3 times) without
+    the outliers and features.
+
+    Returns the last fit's spectrum, r(grid), jitter and side of each point (+1 outside
+    the band about the series, -1 inside it, 0 within it), and the masks of the points
+    kept and of the feature points.
+    """
     keep = np.ones(len(phi), dtype=bool)
     feature = np.zeros(len(phi), dtype=bool)
     for _ in range(3):
@@ -1160,18 +1183,15 @@ def outline_area_perimeter(
         if (new_keep == keep).all() and (new_feature == feature).all():
             break
         keep, feature = new_keep, new_feature
-    kept = np.zeros(len(usable), dtype=bool)
-    kept[index[keep]] = True
-    irregular = bool(np.any(side != 0))
-    if not feature.any():
-        k = np.arange(len(spec))
-        dr = np.fft.irfft(1j * k * spec, n)
-        dtheta = 2 * math.pi / n
-        area = 0.5 * float(np.sum(r_s**2)) * dtheta
-        perim = float(np.sum(np.sqrt(r_s**2 + dr**2))) * dtheta
-        return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept, irregular
-    o = np.argsort(phi[keep])
-    p_k, r_k = phi[keep][o], rad[keep][o]
+    return spec, r_s, jitter, side, keep, feature
+
+
+def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
+    """The outline through the kept points themselves, for an outline with a feature
+    (:func:`outline_area_perimeter`): area, perimeter, jitter and the polar outline."""
+    cx, cy = fit.cx_px, fit.cy_px
+    o = np.argsort(phi_kept)
+    p_k, r_k = phi_kept[o], rad_kept[o]
     # The series does not describe this outline: its jitter is measured about the
     # neighbours instead (radius minus the chord of its two neighbours in angle, in the
     # order the outline below follows; variance ~1.5 noise^2).
@@ -1192,7 +1212,7 @@ def outline_area_perimeter(
         seg = np.hypot(np.roll(xk, -1) - xk, np.roll(yk, -1) - yk)
         perim -= noise**2 * float(np.sum(1.0 / np.maximum(seg, 4.0 * noise)))
     r_grid = fit.polar_radius(grid) + np.interp(grid, p_k, resid, period=2 * math.pi)
-    return area, perim, jitter, PolarOutline(cx, cy, r_grid, float(r_all.max())), kept, True
+    return area, perim, jitter, PolarOutline(cx, cy, r_grid, float(r_all.max()))
 
 
 def judge_outline(
@@ -1503,13 +1523,7 @@ def measure_frame(
     FrameMeasure
     """
     opts = options if options is not None else SegmentOptions()
-    frame = np.ascontiguousarray(frame)  # cv2.remap needs unit column stride
-    if frame.ndim != 2:
-        raise ValueError(f"frame must be 2-D gray, got shape {frame.shape}")
-    if frame.shape != background.image.shape:
-        raise ValueError(f"frame shape {frame.shape} != background {background.image.shape}")
-    if not (np.isfinite(radius_px) and radius_px > 0):
-        raise ValueError(f"radius_px must be positive, got {radius_px}")
+    frame = _checked_frame(frame, background, radius_px)
     needle = background.needle_mask
     rays = sample_rays(frame, background, centre_xy_px=centre_xy_px, radius_px=radius_px,
                        prior=prior, band_px=band_px, band_shift_px=band_shift_px,
@@ -1534,18 +1548,9 @@ def measure_frame(
     width_px, noise_px = edge_width_noise(rays, edge, used)
     clipped = bool(rc.clipped.any())
     visible = 1.0 - float(rc.clipped.mean())
-    area, perim, jitter, outline, on_outline, irregular = outline_area_perimeter(
-        fit, rays.theta, rc.ex, rc.ey, rc.usable, opts.n_harmonics, noise_px=noise_px
+    area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
+        frame, background, rays, edge, rc, fit, noise_px, opts
     )
-    # Only an outline with points off its series can hide a tip between rays (step 5b).
-    extra = refine_gaps(frame, background, rays, edge, rc) if irregular else None
-    if extra is not None:
-        area, perim, jitter, outline, on_all, _ = outline_area_perimeter(
-            fit, np.concatenate([rays.theta, extra.theta]), np.concatenate([rc.ex, extra.ex]),
-            np.concatenate([rc.ey, extra.ey]), np.concatenate([rc.usable, extra.usable]),
-            opts.n_harmonics, n_grid=n_rays, noise_px=noise_px,
-        )  # fmt: skip
-        on_outline = on_all[:n_rays]
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
     expected = ~(rc.clipped | rc.on_needle)
     coverage = float(on_outline[expected].mean()) if expected.any() else 0.0
@@ -1564,35 +1569,10 @@ def measure_frame(
         if arc is not None:
             shape, area, perim, sd, measures, visible = arc
     else:
-        sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(on_outline.sum())
-        # The stretch bridged by the ellipse (needle, an occluder, rejected rays) may leave
-        # it as far as the rest of the outline does: its share of the uncertainty.
-        bridged = float(np.mean(~on_outline & ~rc.clipped))
-        sd = math.hypot(sd, fit.residual_px * bridged)
-        # By arc length the bridged stretch can be far larger than its share of the rays
-        # (a short visible arc, an ellipse running along the needle): the arc beyond the
-        # rays' share is the model's alone, uncertain by how far the ellipse moves when
-        # arcs of the data are left out (block jackknife of its R_eff).
-        pts = points[on_outline]
-        share = bridged_share(fit, pts) if bridged > 0 else 0.0
-        # The usual needle gap has share ~ bridged (their difference is the resolution
-        # of the two measures; for a lobed outline the ellipse's jackknife is its misfit,
-        # large): only an arc at least twice what the rays say is the model's alone.
-        if share > 2.0 * bridged:
-            jk = _block_jackknife(pts, _ellipse_ar_reff)
-            jk_sd = math.sqrt(jk[1, 1]) if jk is not None else math.inf
-            sd = math.hypot(sd, jk_sd * (share - bridged))
-            r_eff = 2.0 * area / perim
-            if not sd <= opts.max_clipped_r_eff_sd_fraction * r_eff:
-                too_bridged = share
-                reasons.append(
-                    f"{share:.0%} of the outline bridged by the ellipse (R_eff sd {sd / r_eff:.1%})"
-                )
-    keep = edge.found & ~rc.clipped & ~rc.on_needle
-    points_out, used_out = points[keep], used[keep]
-    if extra is not None and extra.usable.any():  # the tip rays belong to the outline too
-        points_out = np.vstack([points_out, np.column_stack([extra.ex, extra.ey])[extra.usable]])
-        used_out = np.concatenate([used_out, np.zeros(int(extra.usable.sum()), dtype=bool)])
+        sd, too_bridged = _unclipped_r_eff_sd(
+            fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons
+        )
+    points_out, used_out = _kept_points(points, used, edge, rc, extra)
     common = dict(
         clipped=clipped, ellipse=fit, points_xy=points_out, used=used_out, n_rays=n_rays,
         valid_fraction=float(rc.usable.mean()), needle_fraction=float(rc.on_needle.mean()),
@@ -1610,6 +1590,85 @@ def measure_frame(
         perimeter_px=perim, r_eff_px=2.0 * area / perim, measures=measures, r_eff_sd_px=sd,
         outline=outline, **common
     )  # fmt: skip
+
+
+def _checked_frame(frame: np.ndarray, background: BackgroundModel, radius_px: float) -> np.ndarray:
+    """:func:`measure_frame`'s input checks; the frame with unit column stride."""
+    frame = np.ascontiguousarray(frame)  # cv2.remap needs unit column stride
+    if frame.ndim != 2:
+        raise ValueError(f"frame must be 2-D gray, got shape {frame.shape}")
+    if frame.shape != background.image.shape:
+        raise ValueError(f"frame shape {frame.shape} != background {background.image.shape}")
+    if not (np.isfinite(radius_px) and radius_px > 0):
+        raise ValueError(f"radius_px must be positive, got {radius_px}")
+    return frame
+
+
+def _outline_and_gaps(frame, background, rays, edge, rc, fit, noise_px, opts):
+    """Step 5 of :func:`measure_frame`: the outline series, refined in its gaps (step 5b).
+
+    Returns area, perimeter, jitter, outline, on_outline (per ray) and the extra tip
+    rays (None when none were searched).
+    """
+    n_rays = rays.n_rays
+    area, perim, jitter, outline, on_outline, irregular = outline_area_perimeter(
+        fit, rays.theta, rc.ex, rc.ey, rc.usable, opts.n_harmonics, noise_px=noise_px
+    )
+    # Only an outline with points off its series can hide a tip between rays (step 5b).
+    extra = refine_gaps(frame, background, rays, edge, rc) if irregular else None
+    if extra is not None:
+        area, perim, jitter, outline, on_all, _ = outline_area_perimeter(
+            fit, np.concatenate([rays.theta, extra.theta]), np.concatenate([rc.ex, extra.ex]),
+            np.concatenate([rc.ey, extra.ey]), np.concatenate([rc.usable, extra.usable]),
+            opts.n_harmonics, n_grid=n_rays, noise_px=noise_px,
+        )  # fmt: skip
+        on_outline = on_all[:n_rays]
+    return area, perim, jitter, outline, on_outline, extra
+
+
+def _unclipped_r_eff_sd(fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons):
+    """The R_eff sd of an unclipped outline and the share bridged by the ellipse.
+
+    Returns (sd, too_bridged): too_bridged is the bridged share when it makes the sd too
+    large (a reason is then appended to ``reasons``), else 0.
+    """
+    too_bridged = 0.0
+    sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(on_outline.sum())
+    # The stretch bridged by the ellipse (needle, an occluder, rejected rays) may leave
+    # it as far as the rest of the outline does: its share of the uncertainty.
+    bridged = float(np.mean(~on_outline & ~rc.clipped))
+    sd = math.hypot(sd, fit.residual_px * bridged)
+    # By arc length the bridged stretch can be far larger than its share of the rays
+    # (a short visible arc, an ellipse running along the needle): the arc beyond the
+    # rays' share is the model's alone, uncertain by how far the ellipse moves when
+    # arcs of the data are left out (block jackknife of its R_eff).
+    pts = points[on_outline]
+    share = bridged_share(fit, pts) if bridged > 0 else 0.0
+    # The usual needle gap has share ~ bridged (their difference is the resolution
+    # of the two measures; for a lobed outline the ellipse's jackknife is its misfit,
+    # large): only an arc at least twice what the rays say is the model's alone.
+    if share > 2.0 * bridged:
+        jk = _block_jackknife(pts, _ellipse_ar_reff)
+        jk_sd = math.sqrt(jk[1, 1]) if jk is not None else math.inf
+        sd = math.hypot(sd, jk_sd * (share - bridged))
+        r_eff = 2.0 * area / perim
+        if not sd <= opts.max_clipped_r_eff_sd_fraction * r_eff:
+            too_bridged = share
+            reasons.append(
+                f"{share:.0%} of the outline bridged by the ellipse (R_eff sd {sd / r_eff:.1%})"
+            )
+    return sd, too_bridged
+
+
+def _kept_points(points, used, edge, rc, extra):
+    """The edge points kept with the measure (off the frame border and the needle) and
+    which of them the ellipse used; the tip rays of step 5b belong to the outline too."""
+    keep = edge.found & ~rc.clipped & ~rc.on_needle
+    points_out, used_out = points[keep], used[keep]
+    if extra is not None and extra.usable.any():
+        points_out = np.vstack([points_out, np.column_stack([extra.ex, extra.ey])[extra.usable]])
+        used_out = np.concatenate([used_out, np.zeros(int(extra.usable.sum()), dtype=bool)])
+    return points_out, used_out
 
 
 @dataclass(frozen=True)
