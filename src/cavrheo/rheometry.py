@@ -724,31 +724,15 @@ def fit_balance(
     -------
     BalanceFit
     """
-    from scipy import stats
-
-    t = np.asarray(time_s, dtype=float)
-    p = kpa_to_pa(np.asarray(pressure_kpa, dtype=float))
-    r = np.asarray(radius_m, dtype=float)
-    v = np.asarray(velocity_m_s, dtype=float)
-    a = np.asarray(accel_m_s2, dtype=float)
-    if not (t.shape == p.shape == r.shape == v.shape == a.shape):
-        raise ValueError("time, pressure, radius, velocity and acceleration differ in shape")
-    good = np.isfinite(t) & np.isfinite(p) & np.isfinite(r) & np.isfinite(v) & np.isfinite(a)
-    good &= r > 0
-    n = int(good.sum())
+    t, p, r, v, a = _balance_arrays(time_s, pressure_kpa, radius_m, velocity_m_s, accel_m_s2)
+    n = int(t.size)
     if n < min_points:
         return BalanceFit(
             False, f"{n} pressure samples in the growth window (need {min_points})", n
         )
-    t, p, r, v, a = t[good], p[good], r[good], v[good], a[good]
     clock_ms = s_to_ms(clock_se_s) if radius_fn is not None and clock_se_s > 0 else 0.0
     cols0 = balance_columns(r, v, a, setup)
-
-    def columns(delta_ms):
-        if radius_fn is None or delta_ms == 0:
-            return cols0
-        return balance_columns(*radius_fn(t + ms_to_s(delta_ms)), setup)
-
+    model = _balance_model(t, cols0, setup, radius_fn)
     has_sigma = bool(sigma_kpa) and np.isfinite(sigma_kpa)
     sigma = kpa_to_pa(float(sigma_kpa)) if has_sigma else 1.0
     g, h, known = cols0
@@ -757,49 +741,20 @@ def fit_balance(
     slope = _balance_slope(t, lin, cols0, setup, radius_fn) if time_jitter_s > 0 else 0.0
     sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2) * np.ones(n)
     out: dict = {"n_points": n, "noise_sd_kpa": pa_to_kpa(sigma) if has_sigma else math.nan}
-    table = pd.DataFrame(
-        {
-            "time_ms": s_to_ms(t),
-            "pressure_kpa": pa_to_kpa(p),
-            "elastic_per_mu": g,
-            "viscous_per_eta_1_s": h,
-            "known_kpa": pa_to_kpa(known),
-        }
-    )
+    table = _balance_table(t, p, cols0)
     mu0 = float(lin[0]) if lin[0] > 0 else 4e3
     eta0 = float(lin[1])
     prior = clock_ms or None
-    extra = [0.0] if prior else []
-
-    def model(mu_pa, eta, delta_ms):
-        gg, hh, kk = columns(delta_ms)
-        return mu_pa * gg + eta * hh + kk
+    fit = _BalanceProblem(p, sw, model, n, prior, has_sigma)
 
     # Fixed mu: eta (and the clock shift).
     mu_fixed = float(mu_fixed_pa)
     reason = ""
     if np.isfinite(mu_fixed) and mu_fixed > 0 and np.any(h != 0):
-
-        def fun_fixed(x):
-            return sw * (p - model(mu_fixed, x[0], x[1] if prior else 0.0))
-
-        est, se, resid_w, _, infl = _fit(
-            fun_fixed, [eta0, *extra], prior_sd=prior, n_core=1, floor_scale=has_sigma
-        )
-        resid = resid_w / sw
-        tq = float(stats.t.ppf(0.975, max(n - 1, 1)))
-        out.update(
-            mu_fixed_kpa=pa_to_kpa(mu_fixed),
-            eta_pa_s=float(est[0]),
-            eta_se_pa_s=float(se[0]),
-            eta_ci95=(float(est[0] - tq * se[0]), float(est[0] + tq * se[0])),
-            closure_rms_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
-            closure_mean_kpa=pa_to_kpa(float(np.mean(resid))),
-            se_inflation=infl,
-            shift_fixed_ms=float(est[1]) if prior else 0.0,
-        )
-        table["balance_fixed_kpa"] = pa_to_kpa(p - resid)
-        table["residual_fixed_kpa"] = pa_to_kpa(resid)
+        values, columns = _fit_balance_fixed(fit, mu_fixed, eta0)
+        out.update(values)
+        for name, column in columns.items():
+            table[name] = column
     elif not np.any(h != 0):
         reason = "no bubble growth in the window (Rdot = 0): eta not identified"
     else:
@@ -808,61 +763,11 @@ def fit_balance(
     # Joint (mu, eta) (and the clock shift).
     ident, why = False, ""
     if np.any(g != 0) and np.any(h != 0):
-
-        def fun_joint(x):
-            return sw * (p - model(kpa_to_pa(x[0]), x[1], x[2] if prior else 0.0))
-
-        x0 = [pa_to_kpa(mu0), eta0, *extra]
-        est, se, resid_w, cond, _ = _fit(
-            fun_joint, x0, prior_sd=prior, n_core=2, floor_scale=has_sigma
-        )
-        resid = resid_w / sw
-        tq = float(stats.t.ppf(0.975, max(n - 2, 1)))
-        mu_j, eta_j = kpa_to_pa(float(est[0])), float(est[1])
-        se_mu, se_eta = kpa_to_pa(float(se[0])), float(se[1])
-        rel_mu = tq * se_mu / abs(mu_j) if mu_j else math.inf
-        rel_eta = tq * se_eta / abs(eta_j) if eta_j else math.inf
-        problems = []
-        if not cond <= max_condition:
-            problems.append(f"condition number {cond:.3g} > {max_condition:g}")
-        if not rel_mu <= max_rel_ci_mu:
-            problems.append(f"mu 95 % half-width {100 * rel_mu:.3g} % > {100 * max_rel_ci_mu:g} %")
-        if not rel_eta <= max_rel_ci_eta:
-            problems.append(
-                f"eta 95 % half-width {100 * rel_eta:.3g} % > {100 * max_rel_ci_eta:g} %"
-            )
-        if mu_j <= 0 or eta_j < 0:
-            problems.append(
-                f"unphysical joint fit (mu {pa_to_kpa(mu_j):.3g} kPa, eta {eta_j:.3g} Pa s)"
-            )
-        closure_ratio = float(np.sqrt(np.mean(resid_w**2))) if has_sigma else math.nan
-        if closure_ratio > max_closure_ratio:
-            problems.append(
-                f"the balance does not close (rms residual {closure_ratio:.3g} x the noise "
-                f"> {max_closure_ratio:g})"
-            )
-        if prior and abs(float(est[2])) > 3.0 * prior:
-            problems.append(
-                f"clock shift {float(est[2]):.3g} ms beyond 3 se ({prior:.3g} ms) of the "
-                "alignment: the balance and the collapse disagree"
-            )
-        ident = not problems
-        why = "; ".join(problems)
-        out.update(
-            mu_joint_kpa=pa_to_kpa(mu_j),
-            mu_joint_se_kpa=pa_to_kpa(se_mu),
-            eta_joint_pa_s=eta_j,
-            eta_joint_se_pa_s=se_eta,
-            closure_rms_joint_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
-            closure_ratio_joint=closure_ratio,
-            condition_number=cond,
-            mu_ci_rel=rel_mu,
-            eta_ci_rel=rel_eta,
-            shift_joint_ms=float(est[2]) if prior else 0.0,
-            shift_joint_se_ms=float(se[2]) if prior else 0.0,
-        )
-        table["balance_joint_kpa"] = pa_to_kpa(p - resid)
-        table["residual_joint_kpa"] = pa_to_kpa(resid)
+        limits = (max_condition, max_rel_ci_mu, max_rel_ci_eta, max_closure_ratio)
+        ident, why, values, columns = _fit_balance_joint(fit, mu0, eta0, limits)
+        out.update(values)
+        for name, column in columns.items():
+            table[name] = column
     else:
         why = "a regressor vanishes in the window: mu and eta not identified"
     ok = np.isfinite(out.get("eta_pa_s", math.nan)) or ident
@@ -875,6 +780,175 @@ def fit_balance(
         table=table,
         **out,
     )
+
+
+def _balance_arrays(time_s, pressure_kpa, radius_m, velocity_m_s, accel_m_s2):
+    """The samples of :func:`fit_balance` (s, Pa, m, m/s, m/s^2) with every value finite
+    and R > 0."""
+    t = np.asarray(time_s, dtype=float)
+    p = kpa_to_pa(np.asarray(pressure_kpa, dtype=float))
+    r = np.asarray(radius_m, dtype=float)
+    v = np.asarray(velocity_m_s, dtype=float)
+    a = np.asarray(accel_m_s2, dtype=float)
+    if not (t.shape == p.shape == r.shape == v.shape == a.shape):
+        raise ValueError("time, pressure, radius, velocity and acceleration differ in shape")
+    good = np.isfinite(t) & np.isfinite(p) & np.isfinite(r) & np.isfinite(v) & np.isfinite(a)
+    good &= r > 0
+    return t[good], p[good], r[good], v[good], a[good]
+
+
+def _balance_model(t, cols0, setup, radius_fn):
+    """``(mu_pa, eta, delta_ms) -> balance pressure (Pa)`` at the samples, the growth law
+    read ``delta_ms`` later (the columns of ``t`` where there is no shift)."""
+
+    def columns(delta_ms):
+        if radius_fn is None or delta_ms == 0:
+            return cols0
+        return balance_columns(*radius_fn(t + ms_to_s(delta_ms)), setup)
+
+    def model(mu_pa, eta, delta_ms):
+        gg, hh, kk = columns(delta_ms)
+        return mu_pa * gg + eta * hh + kk
+
+    return model
+
+
+def _balance_table(t, p, cols0) -> pd.DataFrame:
+    """Per-sample table of :class:`BalanceFit` before the fits' columns."""
+    g, h, known = cols0
+    return pd.DataFrame(
+        {
+            "time_ms": s_to_ms(t),
+            "pressure_kpa": pa_to_kpa(p),
+            "elastic_per_mu": g,
+            "viscous_per_eta_1_s": h,
+            "known_kpa": pa_to_kpa(known),
+        }
+    )
+
+
+@dataclass(frozen=True)
+class _BalanceProblem:
+    """What the fixed-mu and the joint fit of :func:`fit_balance` share: the pressures
+    (Pa), their weights, the balance model, the sample count, the clock prior (ms, None
+    without the clock shift) and whether the weights are the noise model."""
+
+    p: np.ndarray
+    sw: np.ndarray
+    model: object
+    n: int
+    prior: float | None
+    has_sigma: bool
+
+    @property
+    def extra(self) -> list:
+        return [0.0] if self.prior else []
+
+
+def _fit_balance_fixed(fit: _BalanceProblem, mu_fixed: float, eta0: float):
+    """Fixed-mu fit: eta (and the clock shift). Returns the :class:`BalanceFit` values
+    and the table columns."""
+    from scipy import stats
+
+    p, sw, model, prior = fit.p, fit.sw, fit.model, fit.prior
+
+    def fun_fixed(x):
+        return sw * (p - model(mu_fixed, x[0], x[1] if prior else 0.0))
+
+    est, se, resid_w, _, infl = _fit(
+        fun_fixed, [eta0, *fit.extra], prior_sd=prior, n_core=1, floor_scale=fit.has_sigma
+    )
+    resid = resid_w / sw
+    tq = float(stats.t.ppf(0.975, max(fit.n - 1, 1)))
+    values = dict(
+        mu_fixed_kpa=pa_to_kpa(mu_fixed),
+        eta_pa_s=float(est[0]),
+        eta_se_pa_s=float(se[0]),
+        eta_ci95=(float(est[0] - tq * se[0]), float(est[0] + tq * se[0])),
+        closure_rms_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
+        closure_mean_kpa=pa_to_kpa(float(np.mean(resid))),
+        se_inflation=infl,
+        shift_fixed_ms=float(est[1]) if prior else 0.0,
+    )
+    columns = {
+        "balance_fixed_kpa": pa_to_kpa(p - resid),
+        "residual_fixed_kpa": pa_to_kpa(resid),
+    }
+    return values, columns
+
+
+def _fit_balance_joint(fit: _BalanceProblem, mu0: float, eta0: float, limits: tuple):
+    """Joint (mu, eta) fit (and the clock shift). ``limits``: the condition number, the
+    relative 95 % half-widths of mu and eta and the closure ratio accepted. Returns
+    whether mu and eta are identified, why not, the :class:`BalanceFit` values and the
+    table columns."""
+    from scipy import stats
+
+    p, sw, model, prior = fit.p, fit.sw, fit.model, fit.prior
+
+    def fun_joint(x):
+        return sw * (p - model(kpa_to_pa(x[0]), x[1], x[2] if prior else 0.0))
+
+    x0 = [pa_to_kpa(mu0), eta0, *fit.extra]
+    est, se, resid_w, cond, _ = _fit(
+        fun_joint, x0, prior_sd=prior, n_core=2, floor_scale=fit.has_sigma
+    )
+    resid = resid_w / sw
+    tq = float(stats.t.ppf(0.975, max(fit.n - 2, 1)))
+    mu_j, eta_j = kpa_to_pa(float(est[0])), float(est[1])
+    se_mu, se_eta = kpa_to_pa(float(se[0])), float(se[1])
+    rel_mu = tq * se_mu / abs(mu_j) if mu_j else math.inf
+    rel_eta = tq * se_eta / abs(eta_j) if eta_j else math.inf
+    closure_ratio = float(np.sqrt(np.mean(resid_w**2))) if fit.has_sigma else math.nan
+    shift = float(est[2]) if prior else 0.0
+    problems = _joint_problems(
+        cond, rel_mu, rel_eta, mu_j, eta_j, closure_ratio, shift, prior, limits
+    )
+    values = dict(
+        mu_joint_kpa=pa_to_kpa(mu_j),
+        mu_joint_se_kpa=pa_to_kpa(se_mu),
+        eta_joint_pa_s=eta_j,
+        eta_joint_se_pa_s=se_eta,
+        closure_rms_joint_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
+        closure_ratio_joint=closure_ratio,
+        condition_number=cond,
+        mu_ci_rel=rel_mu,
+        eta_ci_rel=rel_eta,
+        shift_joint_ms=shift,
+        shift_joint_se_ms=float(se[2]) if prior else 0.0,
+    )
+    columns = {
+        "balance_joint_kpa": pa_to_kpa(p - resid),
+        "residual_joint_kpa": pa_to_kpa(resid),
+    }
+    return not problems, "; ".join(problems), values, columns
+
+
+def _joint_problems(cond, rel_mu, rel_eta, mu_j, eta_j, closure_ratio, shift, prior, limits):
+    """Why a joint fit does not identify mu and eta (empty: it does)."""
+    max_condition, max_rel_ci_mu, max_rel_ci_eta, max_closure_ratio = limits
+    problems = []
+    if not cond <= max_condition:
+        problems.append(f"condition number {cond:.3g} > {max_condition:g}")
+    if not rel_mu <= max_rel_ci_mu:
+        problems.append(f"mu 95 % half-width {100 * rel_mu:.3g} % > {100 * max_rel_ci_mu:g} %")
+    if not rel_eta <= max_rel_ci_eta:
+        problems.append(f"eta 95 % half-width {100 * rel_eta:.3g} % > {100 * max_rel_ci_eta:g} %")
+    if mu_j <= 0 or eta_j < 0:
+        problems.append(
+            f"unphysical joint fit (mu {pa_to_kpa(mu_j):.3g} kPa, eta {eta_j:.3g} Pa s)"
+        )
+    if closure_ratio > max_closure_ratio:
+        problems.append(
+            f"the balance does not close (rms residual {closure_ratio:.3g} x the noise "
+            f"> {max_closure_ratio:g})"
+        )
+    if prior and abs(shift) > 3.0 * prior:
+        problems.append(
+            f"clock shift {shift:.3g} ms beyond 3 se ({prior:.3g} ms) of the "
+            "alignment: the balance and the collapse disagree"
+        )
+    return problems
 
 
 def _balance_slope(t, lin, cols, setup, radius_fn) -> np.ndarray:
