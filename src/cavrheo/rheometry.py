@@ -1326,11 +1326,6 @@ def analyse_sample(
     sphericity : DataFrame
         :func:`spherical_vs_axisym` table.
     """
-    from cavrheo.alignment import collapse_offset_se_s
-    from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
-    from cavrheo.mechanics import Material
-    from cavrheo.window import growth_frames, smooth_aspect_ratio
-
     opts = check_options(options)
     reasons: list[str] = []
     gamma = _num(gel.get("surface_tension_n_m"))
@@ -1348,6 +1343,75 @@ def analyse_sample(
         "mu_source": opts["mu_source"],
         "e_compression_kpa": e_comp,
     }
+    law, fps, has_growth, t_end = _sample_growth(kinetics, frames)
+
+    # 1. Criterion.
+    geometry = (needle_radius_m, outer_radius_m, gamma)
+    modulus = _sample_criterion(opts, law, t_end, geometry, pressure_meta, e_comp, record, reasons)
+
+    # 2. Balance.
+    offset = _num(align.get("offset_s"))
+    t0 = _num(kinetics.get("growth_t0_movie_s"))
+    fit = None
+    if not has_growth:
+        reasons.append("balance: no growth-law fit")
+    elif not (np.isfinite(offset) and np.isfinite(t0)) or not len(pressure_table):
+        reasons.append("balance: no aligned pressure")
+    else:
+        mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
+        fit = _sample_balance(
+            opts,
+            law,
+            offset,
+            t0,
+            t_end,
+            fps,
+            geometry,
+            gel,
+            mu_fixed,
+            pressure_table,
+            pressure_meta,
+            align,
+            record,
+            reasons,
+        )
+    balance = fit.table if fit is not None else pd.DataFrame()
+
+    # 3. Where the spherical assumption is weak: the mechanics FE against the sphere.
+    sphericity = pd.DataFrame()
+    if has_growth and len(mechanics_table) >= 3 and np.isfinite(t0):
+        sphericity = _sample_sphericity(
+            opts,
+            law,
+            t0,
+            kinetics,
+            frames,
+            mechanics_table,
+            gel,
+            mu_comp_kpa,
+            outer_radius_m,
+            record,
+        )
+    if reasons:
+        record.update(rheometry_status="flagged", rheometry_reason="; ".join(reasons))
+    return record, balance, sphericity
+
+
+def _law_m(tt, law):
+    """Growth law ``(r0, r1, tau, nu)`` at ``tt`` (s): R, Rdot, Rddot in m, m/s, m/s^2."""
+    from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
+
+    r0, r1, tau, nu = law
+    return (
+        mm_to_m(growth_law_mm(tt, r0, r1, tau, nu=nu)),
+        mm_to_m(growth_velocity_mm_s(tt, r0, r1, tau, nu=nu)),
+        mm_to_m(growth_accel_mm_s2(tt, r0, r1, tau, nu=nu)),
+    )
+
+
+def _sample_growth(kinetics: dict, frames: pd.DataFrame):
+    """Growth law ``(r0_mm, r1_mm, tau_ms, nu)`` of the kinetics record, the movie's
+    frame rate, whether there is a growth fit and the window's end (s)."""
     r0, r1, tau = (_num(kinetics.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms"))
     nu = _num(kinetics.get("nu"))
     nu = nu if np.isfinite(nu) else 1.0
@@ -1358,8 +1422,16 @@ def analyse_sample(
         fps = 1.0 / float(np.median(np.diff(frames["time_s"].to_numpy(float))))
     has_growth = np.isfinite(r0) and np.isfinite(r1) and np.isfinite(tau) and n_frames >= 2
     t_end = (n_frames - 1) / fps if has_growth and np.isfinite(fps) else math.nan
+    return (r0, r1, tau, nu), fps, has_growth, t_end
 
-    # 1. Criterion.
+
+def _sample_criterion(opts, law, t_end, geometry, pressure_meta, e_comp, record, reasons):
+    """Step 1 of :func:`analyse_sample`: the cavitation modulus; adds to ``record`` and
+    ``reasons``."""
+    from cavrheo.growth import growth_law_mm
+
+    needle_radius_m, outer_radius_m, gamma = geometry
+    r0, r1, tau, nu = law
     lam_c = None
     if opts["critical_stretch"] == "measured":
         lam_c = math.nan
@@ -1385,119 +1457,136 @@ def analyse_sample(
         )
     else:
         reasons.append(f"E_nic: {modulus.reason}")
+    return modulus
 
-    # 2. Balance.
-    offset = _num(align.get("offset_s"))
-    t0 = _num(kinetics.get("growth_t0_movie_s"))
-    fit = None
-    if not has_growth:
-        reasons.append("balance: no growth-law fit")
-    elif not (np.isfinite(offset) and np.isfinite(t0)) or not len(pressure_table):
-        reasons.append("balance: no aligned pressure")
-    else:
-        t_log = pressure_table["time_s"].to_numpy(float)
-        t_g = t_log - offset - t0
-        # The growth window and a margin of 5 % of it each side (at least 5 ms), on the log.
-        margin = max(0.05 * t_end, 5e-3)
-        near = (t_g >= -margin) & (t_g <= t_end + margin)
-        steady_se = math.nan
-        if opts["steady_sampling"]:
-            steady, steady_se, steady_why = steady_times_s(t_log[near])
-            record["balance_times"] = "steady" if np.isfinite(steady_se) else "stamps"
-            if np.isfinite(steady_se):
-                t_g[near] = steady - offset - t0
-            else:
-                record["balance_times_reason"] = steady_why
-        inside = near & (t_g >= 0.0) & (t_g <= t_end)
-        jitter = stamp_jitter_s(t_g[inside])
+
+def _sample_balance_times(opts, t_log, offset, t0, t_end, record):
+    """Growth times of the pressure samples (s, the steady sampling's where asked) and
+    the mask of those in the growth window; adds the time source to ``record``."""
+    t_g = t_log - offset - t0
+    # The growth window and a margin of 5 % of it each side (at least 5 ms), on the log.
+    margin = max(0.05 * t_end, 5e-3)
+    near = (t_g >= -margin) & (t_g <= t_end + margin)
+    steady_se = math.nan
+    if opts["steady_sampling"]:
+        steady, steady_se, steady_why = steady_times_s(t_log[near])
+        record["balance_times"] = "steady" if np.isfinite(steady_se) else "stamps"
         if np.isfinite(steady_se):
-            record["balance_stamp_jitter_ms"] = s_to_ms(stamp_jitter_s(t_log[inside]))
-            jitter = steady_se
-        t_g = t_g[inside]
-        p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
-        r = mm_to_m(growth_law_mm(t_g, r0, r1, tau, nu=nu))
-        v = mm_to_m(growth_velocity_mm_s(t_g, r0, r1, tau, nu=nu))
-        a = mm_to_m(growth_accel_mm_s2(t_g, r0, r1, tau, nu=nu))
-        ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(r0)
-        setup = BalanceSetup(
-            reference_radius_m=ref,
-            outer_radius_m=outer_radius_m,
-            surface_tension_n_m=gamma,
-            density_kg_m3=float(gel.get("density_kg_m3", 1000.0)),
-            model=opts["elastic_model"],
-            alpha=float(opts["quadratic_alpha"]),
-        )
-        mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
-        clock_se = 0.0  # a per-sample override is taken as exact (the align stage's se 0)
-        if align.get("method", "collapse") == "collapse":
-            clock_se = collapse_offset_se_s(
-                pressure_collapse_se_s=_num(pressure_meta.get("t_collapse_se_s")),
-                stamp_jitter_s=stamp_jitter_s(t_log[inside]),
-                pressure_dt_s=1.0 / _num(pressure_meta.get("sample_rate_hz")),
-                frame_dt_s=1.0 / fps,
-                movie_se_frames=float(opts["movie_collapse_se_frames"]),
-            )
-        fit = fit_balance(
-            t_g,
-            p_g,
-            r,
-            v,
-            a,
-            setup=setup,
-            mu_fixed_pa=kpa_to_pa(mu_fixed),
-            sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
-            max_condition=float(opts["max_condition"]),
-            max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
-            max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
-            min_points=int(opts["min_points"]),
-            radius_fn=lambda tt: (
-                mm_to_m(growth_law_mm(tt, r0, r1, tau, nu=nu)),
-                mm_to_m(growth_velocity_mm_s(tt, r0, r1, tau, nu=nu)),
-                mm_to_m(growth_accel_mm_s2(tt, r0, r1, tau, nu=nu)),
-            ),
-            time_jitter_s=jitter,
-            max_closure_ratio=float(opts["max_closure_ratio"]),
-            clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
-        )
-        record["balance_clock_se_ms"] = s_to_ms(clock_se)
-        record["balance_time_jitter_ms"] = s_to_ms(jitter)
-        record.update(fit.summary())
-        if not fit.ok:
-            reasons.append(f"balance: {fit.reason}")
-        elif not fit.identified:
-            reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
-        if fit.ok and fit.eta_pa_s < 0:
-            reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
-    balance = fit.table if fit is not None else pd.DataFrame()
+            t_g[near] = steady - offset - t0
+        else:
+            record["balance_times_reason"] = steady_why
+    inside = near & (t_g >= 0.0) & (t_g <= t_end)
+    jitter = stamp_jitter_s(t_g[inside])
+    if np.isfinite(steady_se):
+        record["balance_stamp_jitter_ms"] = s_to_ms(stamp_jitter_s(t_log[inside]))
+        jitter = steady_se
+    return t_g[inside], inside, jitter
 
-    # 3. Where the spherical assumption is weak: the mechanics FE against the sphere.
-    sphericity = pd.DataFrame()
-    if has_growth and len(mechanics_table) >= 3 and np.isfinite(t0):
-        t_s = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
-        ar = np.ones_like(t_s)
-        detected = growth_frames(
-            frames, onset_frame=kinetics["onset_frame"], last_frame=kinetics["last_growth_frame"]
+
+def _sample_balance(
+    opts,
+    law,
+    offset,
+    t0,
+    t_end,
+    fps,
+    geometry,
+    gel,
+    mu_fixed_kpa,
+    pressure_table,
+    pressure_meta,
+    align,
+    record,
+    reasons,
+):
+    """Step 2 of :func:`analyse_sample`: the balance fit on the aligned pressure; adds to
+    ``record`` and ``reasons``."""
+    from cavrheo.alignment import collapse_offset_se_s
+
+    needle_radius_m, outer_radius_m, gamma = geometry
+    t_log = pressure_table["time_s"].to_numpy(float)
+    t_g, inside, jitter = _sample_balance_times(opts, t_log, offset, t0, t_end, record)
+    p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
+    r, v, a = _law_m(t_g, law)
+    ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(law[0])
+    setup = BalanceSetup(
+        reference_radius_m=ref,
+        outer_radius_m=outer_radius_m,
+        surface_tension_n_m=gamma,
+        density_kg_m3=float(gel.get("density_kg_m3", 1000.0)),
+        model=opts["elastic_model"],
+        alpha=float(opts["quadratic_alpha"]),
+    )
+    clock_se = 0.0  # a per-sample override is taken as exact (the align stage's se 0)
+    if align.get("method", "collapse") == "collapse":
+        clock_se = collapse_offset_se_s(
+            pressure_collapse_se_s=_num(pressure_meta.get("t_collapse_se_s")),
+            stamp_jitter_s=stamp_jitter_s(t_log[inside]),
+            pressure_dt_s=1.0 / _num(pressure_meta.get("sample_rate_hz")),
+            frame_dt_s=1.0 / fps,
+            movie_se_frames=float(opts["movie_collapse_se_frames"]),
         )
-        if len(detected):
-            smooth = smooth_aspect_ratio(detected["time_s"].to_numpy(), detected["ar"].to_numpy())
-            ar = np.interp(t_s + t0, detected["time_s"], smooth)
-        prony = gel["prony"]
-        material = Material(
-            mu_pa=kpa_to_pa(mu_comp_kpa),
-            eta_pa_s=float(gel["viscosity_pa_s"]),
-            prony_g=(prony["g1"], prony["g2"]),
-            prony_tau_s=(min_to_s(prony["tau1_min"]), min_to_s(prony["tau2_min"])),
-        )
-        sphericity, summary = spherical_vs_axisym(
-            mechanics_table,
-            ar,
-            material=material,
-            outer_radius_m=outer_radius_m,
-            velocity_m_s=mm_to_m(growth_velocity_mm_s(t_s, r0, r1, tau, nu=nu)),
-            ar_threshold=float(opts["ar_threshold"]),
-        )
-        record.update(summary)
-        record["ar_max"] = float(np.nanmax(ar)) if ar.size else math.nan
-    if reasons:
-        record.update(rheometry_status="flagged", rheometry_reason="; ".join(reasons))
-    return record, balance, sphericity
+    fit = fit_balance(
+        t_g,
+        p_g,
+        r,
+        v,
+        a,
+        setup=setup,
+        mu_fixed_pa=kpa_to_pa(mu_fixed_kpa),
+        sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
+        max_condition=float(opts["max_condition"]),
+        max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
+        max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
+        min_points=int(opts["min_points"]),
+        radius_fn=lambda tt: _law_m(tt, law),
+        time_jitter_s=jitter,
+        max_closure_ratio=float(opts["max_closure_ratio"]),
+        clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
+    )
+    record["balance_clock_se_ms"] = s_to_ms(clock_se)
+    record["balance_time_jitter_ms"] = s_to_ms(jitter)
+    record.update(fit.summary())
+    if not fit.ok:
+        reasons.append(f"balance: {fit.reason}")
+    elif not fit.identified:
+        reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
+    if fit.ok and fit.eta_pa_s < 0:
+        reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
+    return fit
+
+
+def _sample_sphericity(
+    opts, law, t0, kinetics, frames, mechanics_table, gel, mu_comp_kpa, outer_radius_m, record
+):
+    """Step 3 of :func:`analyse_sample`: the mechanics FE against the sphere where the
+    bubble is not round; adds the summary to ``record``."""
+    from cavrheo.mechanics import Material
+    from cavrheo.window import growth_frames, smooth_aspect_ratio
+
+    t_s = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
+    ar = np.ones_like(t_s)
+    detected = growth_frames(
+        frames, onset_frame=kinetics["onset_frame"], last_frame=kinetics["last_growth_frame"]
+    )
+    if len(detected):
+        smooth = smooth_aspect_ratio(detected["time_s"].to_numpy(), detected["ar"].to_numpy())
+        ar = np.interp(t_s + t0, detected["time_s"], smooth)
+    prony = gel["prony"]
+    material = Material(
+        mu_pa=kpa_to_pa(mu_comp_kpa),
+        eta_pa_s=float(gel["viscosity_pa_s"]),
+        prony_g=(prony["g1"], prony["g2"]),
+        prony_tau_s=(min_to_s(prony["tau1_min"]), min_to_s(prony["tau2_min"])),
+    )
+    sphericity, summary = spherical_vs_axisym(
+        mechanics_table,
+        ar,
+        material=material,
+        outer_radius_m=outer_radius_m,
+        velocity_m_s=_law_m(t_s, law)[1],
+        ar_threshold=float(opts["ar_threshold"]),
+    )
+    record.update(summary)
+    record["ar_max"] = float(np.nanmax(ar)) if ar.size else math.nan
+    return sphericity
