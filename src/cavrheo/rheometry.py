@@ -724,6 +724,7 @@ def fit_balance(
     -------
     BalanceFit
     """
+    # Over 80 lines only by its signature and parameter docstring; the body is its steps.
     t, p, r, v, a = _balance_arrays(time_s, pressure_kpa, radius_m, velocity_m_s, accel_m_s2)
     n = int(t.size)
     if n < min_points:
@@ -736,10 +737,7 @@ def fit_balance(
     has_sigma = bool(sigma_kpa) and np.isfinite(sigma_kpa)
     sigma = kpa_to_pa(float(sigma_kpa)) if has_sigma else 1.0
     g, h, known = cols0
-    # Start values from the linear joint fit.
-    lin, *_ = np.linalg.lstsq(np.column_stack([g, h]), p - known, rcond=None)
-    slope = _balance_slope(t, lin, cols0, setup, radius_fn) if time_jitter_s > 0 else 0.0
-    sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2) * np.ones(n)
+    lin, sw = _balance_start(t, p, cols0, setup, radius_fn, sigma, time_jitter_s)
     out: dict = {"n_points": n, "noise_sd_kpa": pa_to_kpa(sigma) if has_sigma else math.nan}
     table = _balance_table(t, p, cols0)
     mu0 = float(lin[0]) if lin[0] > 0 else 4e3
@@ -747,8 +745,35 @@ def fit_balance(
     prior = clock_ms or None
     fit = _BalanceProblem(p, sw, model, n, prior, has_sigma)
 
+    limits = (max_condition, max_rel_ci_mu, max_rel_ci_eta, max_closure_ratio)
+    reason, ident, why = _balance_fits(fit, g, h, float(mu_fixed_pa), mu0, eta0, limits, out, table)
+    ok = np.isfinite(out.get("eta_pa_s", math.nan)) or ident
+    return BalanceFit(
+        bool(ok),
+        reason if not ok else "",
+        identified=ident,
+        identify_reason=why,
+        clock_prior_ms=clock_ms,
+        table=table,
+        **out,
+    )
+
+
+def _balance_start(t, p, cols0, setup, radius_fn, sigma, time_jitter_s):
+    """Start values from the linear joint fit, and the samples' weights (sensor noise
+    plus stamp jitter times the first fit's slope)."""
+    g, h, known = cols0
+    lin, *_ = np.linalg.lstsq(np.column_stack([g, h]), p - known, rcond=None)
+    slope = _balance_slope(t, lin, cols0, setup, radius_fn) if time_jitter_s > 0 else 0.0
+    sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2) * np.ones(t.size)
+    return lin, sw
+
+
+def _balance_fits(fit, g, h, mu_fixed, mu0, eta0, limits, out, table):
+    """The fixed-mu and the joint fit of :func:`fit_balance`, where their regressors do
+    not vanish; adds their values to ``out`` and their columns to ``table``. Returns why
+    there is no fixed-mu fit, whether mu and eta are identified and why not."""
     # Fixed mu: eta (and the clock shift).
-    mu_fixed = float(mu_fixed_pa)
     reason = ""
     if np.isfinite(mu_fixed) and mu_fixed > 0 and np.any(h != 0):
         values, columns = _fit_balance_fixed(fit, mu_fixed, eta0)
@@ -763,23 +788,13 @@ def fit_balance(
     # Joint (mu, eta) (and the clock shift).
     ident, why = False, ""
     if np.any(g != 0) and np.any(h != 0):
-        limits = (max_condition, max_rel_ci_mu, max_rel_ci_eta, max_closure_ratio)
         ident, why, values, columns = _fit_balance_joint(fit, mu0, eta0, limits)
         out.update(values)
         for name, column in columns.items():
             table[name] = column
     else:
         why = "a regressor vanishes in the window: mu and eta not identified"
-    ok = np.isfinite(out.get("eta_pa_s", math.nan)) or ident
-    return BalanceFit(
-        bool(ok),
-        reason if not ok else "",
-        identified=ident,
-        identify_reason=why,
-        clock_prior_ms=clock_ms,
-        table=table,
-        **out,
-    )
+    return reason, ident, why
 
 
 def _balance_arrays(time_s, pressure_kpa, radius_m, velocity_m_s, accel_m_s2):
@@ -1326,15 +1341,10 @@ def analyse_sample(
     sphericity : DataFrame
         :func:`spherical_vs_axisym` table.
     """
+    # Over 80 lines only by its signature and parameter docstring; the body is its steps.
     opts = check_options(options)
     reasons: list[str] = []
-    gamma = _num(gel.get("surface_tension_n_m"))
-    gamma = gamma if np.isfinite(gamma) else 0.072
-    c10 = _num((fitted or {}).get("c10_kpa"))
-    e_comp = 6.0 * c10 if np.isfinite(c10) else float(gel["youngs_modulus_kpa"])
-    # The neo-Hookean fit of the compression data, mu = 2 C10 (as the mechanics stage),
-    # not E/3: the paper's stated VE modulus (13.09 kPa) is not 6 C10 (11.88 kPa).
-    mu_comp_kpa = 2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"]))
+    gamma, e_comp, mu_comp_kpa = _sample_gel(gel, fitted)
     record: dict = {
         "rheometry_status": "ok",
         "rheometry_reason": "",
@@ -1359,21 +1369,9 @@ def analyse_sample(
         reasons.append("balance: no aligned pressure")
     else:
         mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
+        pressure = (pressure_table, pressure_meta, align)
         fit = _sample_balance(
-            opts,
-            law,
-            offset,
-            t0,
-            t_end,
-            fps,
-            geometry,
-            gel,
-            mu_fixed,
-            pressure_table,
-            pressure_meta,
-            align,
-            record,
-            reasons,
+            opts, law, (offset, t0, t_end, fps), geometry, gel, mu_fixed, pressure, record, reasons
         )
     balance = fit.table if fit is not None else pd.DataFrame()
 
@@ -1381,20 +1379,24 @@ def analyse_sample(
     sphericity = pd.DataFrame()
     if has_growth and len(mechanics_table) >= 3 and np.isfinite(t0):
         sphericity = _sample_sphericity(
-            opts,
-            law,
-            t0,
-            kinetics,
-            frames,
-            mechanics_table,
-            gel,
-            mu_comp_kpa,
-            outer_radius_m,
-            record,
+            opts, law, t0, kinetics, frames, mechanics_table, gel, mu_comp_kpa, geometry, record
         )
     if reasons:
         record.update(rheometry_status="flagged", rheometry_reason="; ".join(reasons))
     return record, balance, sphericity
+
+
+def _sample_gel(gel: dict, fitted: dict | None):
+    """Surface tension (N/m), compression Young's modulus and shear modulus (kPa) of
+    the gel (the fitted C10 where there is one)."""
+    gamma = _num(gel.get("surface_tension_n_m"))
+    gamma = gamma if np.isfinite(gamma) else 0.072
+    c10 = _num((fitted or {}).get("c10_kpa"))
+    e_comp = 6.0 * c10 if np.isfinite(c10) else float(gel["youngs_modulus_kpa"])
+    # The neo-Hookean fit of the compression data, mu = 2 C10 (as the mechanics stage),
+    # not E/3: the paper's stated VE modulus (13.09 kPa) is not 6 C10 (11.88 kPa).
+    mu_comp_kpa = 2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"]))
+    return gamma, e_comp, mu_comp_kpa
 
 
 def _law_m(tt, law):
@@ -1483,27 +1485,14 @@ def _sample_balance_times(opts, t_log, offset, t0, t_end, record):
     return t_g[inside], inside, jitter
 
 
-def _sample_balance(
-    opts,
-    law,
-    offset,
-    t0,
-    t_end,
-    fps,
-    geometry,
-    gel,
-    mu_fixed_kpa,
-    pressure_table,
-    pressure_meta,
-    align,
-    record,
-    reasons,
-):
+def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, record, reasons):
     """Step 2 of :func:`analyse_sample`: the balance fit on the aligned pressure; adds to
     ``record`` and ``reasons``."""
     from cavrheo.alignment import collapse_offset_se_s
 
     needle_radius_m, outer_radius_m, gamma = geometry
+    offset, t0, t_end, fps = window
+    pressure_table, pressure_meta, align = pressure
     t_log = pressure_table["time_s"].to_numpy(float)
     t_g, inside, jitter = _sample_balance_times(opts, t_log, offset, t0, t_end, record)
     p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
@@ -1557,13 +1546,14 @@ def _sample_balance(
 
 
 def _sample_sphericity(
-    opts, law, t0, kinetics, frames, mechanics_table, gel, mu_comp_kpa, outer_radius_m, record
+    opts, law, t0, kinetics, frames, mechanics_table, gel, mu_comp_kpa, geometry, record
 ):
     """Step 3 of :func:`analyse_sample`: the mechanics FE against the sphere where the
     bubble is not round; adds the summary to ``record``."""
     from cavrheo.mechanics import Material
     from cavrheo.window import growth_frames, smooth_aspect_ratio
 
+    outer_radius_m = geometry[1]
     t_s = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
     ar = np.ones_like(t_s)
     detected = growth_frames(
