@@ -1143,6 +1143,21 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
     rows = []
     n_el = 24 if quick else 48
     gamma, r_needle = 0.072, 150e-6
+    rows += _verify_criterion(gamma, r_needle)
+    rows += _verify_fe_criterion(n_el)
+    # eta recovery on closed-form balance histories (E 500 ul/min-like growth).
+    setup = BalanceSetup(reference_radius_m=r_needle, outer_radius_m=7e-3)
+    mu, eta = 4190.0, 6.0
+    t = np.arange(0.0, 0.11, 1.0 / 500.0)
+    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    rows += _verify_balance(setup, mu, eta, t, r, v, a)
+    rows += _verify_fe_history(setup, mu, eta, t, r, v, a, r_needle, n_el)
+    return pd.DataFrame(rows)
+
+
+def _verify_criterion(gamma, r_needle) -> list:
+    """:func:`verification_rows`: the paper's E and VE criterion numbers."""
+    rows = []
     for gel, pc, expected, note in (
         ("e", 11.39, 12.5, "issue: ~12.5 kPa (compression 12.58)"),
         ("ve", 14.85, 16.7, "issue: ~16.7 kPa (compression 13.09; the excess is viscous)"),
@@ -1161,6 +1176,12 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
             )
         )
 
+    return rows
+
+
+def _verify_fe_criterion(n_el) -> list:
+    """:func:`verification_rows`: the criterion's limits against the 1D FE."""
+    rows = []
     # lambda -> inf: p = 5/2 mu - 2 mu / lambda + O(lambda^-4), so 2 p(20) - p(10).
     start = time.process_time()
     lam = np.r_[np.geomspace(1.0, 10.0, 24), np.geomspace(10.0, 20.0, 8)[1:]]
@@ -1194,11 +1215,12 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
             )
         )
 
-    # eta recovery on closed-form balance histories (E 500 ul/min-like growth).
-    setup = BalanceSetup(reference_radius_m=r_needle, outer_radius_m=7e-3)
-    mu, eta = 4190.0, 6.0
-    t = np.arange(0.0, 0.11, 1.0 / 500.0)
-    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    return rows
+
+
+def _verify_balance(setup, mu, eta, t, r, v, a) -> list:
+    """:func:`verification_rows`: eta and mu recovery on closed-form balance histories."""
+    rows = []
     exact = pa_to_kpa(balance_pressure_pa(r, v, a, mu_pa=mu, eta_pa_s=eta, setup=setup))
     rng = np.random.default_rng(11)
     for label, noise in (("noise_free", 0.0), ("noise_0.1kpa", 0.1)):
@@ -1215,6 +1237,12 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
         rows.append(_row(f"mu_joint_recovery_balance_{label}", pa_to_kpa(mu), fit.mu_joint_kpa,
                          "closed_form", cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
 
+    return rows
+
+
+def _verify_fe_history(setup, mu, eta, t, r, v, a, r_needle, n_el) -> list:
+    """:func:`verification_rows`: eta and mu recovery on a 1D FE pressure history."""
+    rows = []
     # The same history computed by the 1D FE: A = 150 um grown to R0, then the growth law.
     from cavrheo.fe_cavity import solve_history, sphere_1d
     from cavrheo.mechanics import Material
@@ -1240,7 +1268,7 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
                      unit="Pa s", note=note))  # fmt: skip
     rows.append(_row("mu_joint_recovery_fe_1d_history", pa_to_kpa(mu), fit.mu_joint_kpa, "fe_1d",
                      cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
-    return pd.DataFrame(rows)
+    return rows
 
 
 # ------------------------------------------------------------------ one experiment
