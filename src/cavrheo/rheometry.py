@@ -1051,9 +1051,7 @@ def spherical_vs_axisym(
         return empty, summary
     t = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
     radius = mm_to_m(mechanics_table["radius_mm"].to_numpy(float))
-    fe = mechanics_table["wall_stress_elastic_kpa"].to_numpy(float) + mechanics_table[
-        "wall_stress_viscous_kpa"
-    ].to_numpy(float)
+    fe = _fe_wall_stress_kpa(mechanics_table)
     ar = np.asarray(aspect_ratio, dtype=float)
     if ar.shape != t.shape or not np.all(np.isfinite(radius)):
         return empty, summary
@@ -1072,15 +1070,28 @@ def spherical_vs_axisym(
             "sphere_minus_fe_rel": rel,
         }
     )
+    summary.update(_ar_split(rel, ar, ar_threshold))
+    return table, summary
+
+
+def _fe_wall_stress_kpa(mechanics_table: pd.DataFrame) -> np.ndarray:
+    """Elastic plus viscous FE wall stress of the mechanics table, kPa."""
+    return mechanics_table["wall_stress_elastic_kpa"].to_numpy(float) + mechanics_table[
+        "wall_stress_viscous_kpa"
+    ].to_numpy(float)
+
+
+def _ar_split(rel: np.ndarray, ar: np.ndarray, ar_threshold: float) -> dict:
+    """Largest |relative difference| above and at or below the AR threshold, and the
+    number of steps above (the :func:`spherical_vs_axisym` summary values)."""
     finite = np.isfinite(rel)
     high = finite & (ar > ar_threshold)
     low = finite & (ar <= ar_threshold)
-    summary.update(
+    return dict(
         sphere_vs_axisym_rel_ar_gt=float(np.max(np.abs(rel[high]))) if high.any() else math.nan,
         sphere_vs_axisym_rel_ar_le=float(np.max(np.abs(rel[low]))) if low.any() else math.nan,
         n_steps_ar_gt=int(high.sum()),
     )
-    return table, summary
 
 
 # ------------------------------------------------------------------- verification
