@@ -724,147 +724,29 @@ def fit_balance(
     -------
     BalanceFit
     """
-    from scipy import stats
-
-    t = np.asarray(time_s, dtype=float)
-    p = kpa_to_pa(np.asarray(pressure_kpa, dtype=float))
-    r = np.asarray(radius_m, dtype=float)
-    v = np.asarray(velocity_m_s, dtype=float)
-    a = np.asarray(accel_m_s2, dtype=float)
-    if not (t.shape == p.shape == r.shape == v.shape == a.shape):
-        raise ValueError("time, pressure, radius, velocity and acceleration differ in shape")
-    good = np.isfinite(t) & np.isfinite(p) & np.isfinite(r) & np.isfinite(v) & np.isfinite(a)
-    good &= r > 0
-    n = int(good.sum())
+    # Over 80 lines only by its signature and parameter docstring; the body is its steps.
+    t, p, r, v, a = _balance_arrays(time_s, pressure_kpa, radius_m, velocity_m_s, accel_m_s2)
+    n = int(t.size)
     if n < min_points:
         return BalanceFit(
             False, f"{n} pressure samples in the growth window (need {min_points})", n
         )
-    t, p, r, v, a = t[good], p[good], r[good], v[good], a[good]
     clock_ms = s_to_ms(clock_se_s) if radius_fn is not None and clock_se_s > 0 else 0.0
     cols0 = balance_columns(r, v, a, setup)
-
-    def columns(delta_ms):
-        if radius_fn is None or delta_ms == 0:
-            return cols0
-        return balance_columns(*radius_fn(t + ms_to_s(delta_ms)), setup)
-
+    model = _balance_model(t, cols0, setup, radius_fn)
     has_sigma = bool(sigma_kpa) and np.isfinite(sigma_kpa)
     sigma = kpa_to_pa(float(sigma_kpa)) if has_sigma else 1.0
     g, h, known = cols0
-    # Start values from the linear joint fit.
-    lin, *_ = np.linalg.lstsq(np.column_stack([g, h]), p - known, rcond=None)
-    slope = _balance_slope(t, lin, cols0, setup, radius_fn) if time_jitter_s > 0 else 0.0
-    sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2) * np.ones(n)
+    lin, sw = _balance_start(t, p, cols0, setup, radius_fn, sigma, time_jitter_s)
     out: dict = {"n_points": n, "noise_sd_kpa": pa_to_kpa(sigma) if has_sigma else math.nan}
-    table = pd.DataFrame(
-        {
-            "time_ms": s_to_ms(t),
-            "pressure_kpa": pa_to_kpa(p),
-            "elastic_per_mu": g,
-            "viscous_per_eta_1_s": h,
-            "known_kpa": pa_to_kpa(known),
-        }
-    )
+    table = _balance_table(t, p, cols0)
     mu0 = float(lin[0]) if lin[0] > 0 else 4e3
     eta0 = float(lin[1])
     prior = clock_ms or None
-    extra = [0.0] if prior else []
+    fit = _BalanceProblem(p, sw, model, n, prior, has_sigma)
 
-    def model(mu_pa, eta, delta_ms):
-        gg, hh, kk = columns(delta_ms)
-        return mu_pa * gg + eta * hh + kk
-
-    # Fixed mu: eta (and the clock shift).
-    mu_fixed = float(mu_fixed_pa)
-    reason = ""
-    if np.isfinite(mu_fixed) and mu_fixed > 0 and np.any(h != 0):
-
-        def fun_fixed(x):
-            return sw * (p - model(mu_fixed, x[0], x[1] if prior else 0.0))
-
-        est, se, resid_w, _, infl = _fit(
-            fun_fixed, [eta0, *extra], prior_sd=prior, n_core=1, floor_scale=has_sigma
-        )
-        resid = resid_w / sw
-        tq = float(stats.t.ppf(0.975, max(n - 1, 1)))
-        out.update(
-            mu_fixed_kpa=pa_to_kpa(mu_fixed),
-            eta_pa_s=float(est[0]),
-            eta_se_pa_s=float(se[0]),
-            eta_ci95=(float(est[0] - tq * se[0]), float(est[0] + tq * se[0])),
-            closure_rms_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
-            closure_mean_kpa=pa_to_kpa(float(np.mean(resid))),
-            se_inflation=infl,
-            shift_fixed_ms=float(est[1]) if prior else 0.0,
-        )
-        table["balance_fixed_kpa"] = pa_to_kpa(p - resid)
-        table["residual_fixed_kpa"] = pa_to_kpa(resid)
-    elif not np.any(h != 0):
-        reason = "no bubble growth in the window (Rdot = 0): eta not identified"
-    else:
-        reason = "no fixed shear modulus: only the joint fit"
-
-    # Joint (mu, eta) (and the clock shift).
-    ident, why = False, ""
-    if np.any(g != 0) and np.any(h != 0):
-
-        def fun_joint(x):
-            return sw * (p - model(kpa_to_pa(x[0]), x[1], x[2] if prior else 0.0))
-
-        x0 = [pa_to_kpa(mu0), eta0, *extra]
-        est, se, resid_w, cond, _ = _fit(
-            fun_joint, x0, prior_sd=prior, n_core=2, floor_scale=has_sigma
-        )
-        resid = resid_w / sw
-        tq = float(stats.t.ppf(0.975, max(n - 2, 1)))
-        mu_j, eta_j = kpa_to_pa(float(est[0])), float(est[1])
-        se_mu, se_eta = kpa_to_pa(float(se[0])), float(se[1])
-        rel_mu = tq * se_mu / abs(mu_j) if mu_j else math.inf
-        rel_eta = tq * se_eta / abs(eta_j) if eta_j else math.inf
-        problems = []
-        if not cond <= max_condition:
-            problems.append(f"condition number {cond:.3g} > {max_condition:g}")
-        if not rel_mu <= max_rel_ci_mu:
-            problems.append(f"mu 95 % half-width {100 * rel_mu:.3g} % > {100 * max_rel_ci_mu:g} %")
-        if not rel_eta <= max_rel_ci_eta:
-            problems.append(
-                f"eta 95 % half-width {100 * rel_eta:.3g} % > {100 * max_rel_ci_eta:g} %"
-            )
-        if mu_j <= 0 or eta_j < 0:
-            problems.append(
-                f"unphysical joint fit (mu {pa_to_kpa(mu_j):.3g} kPa, eta {eta_j:.3g} Pa s)"
-            )
-        closure_ratio = float(np.sqrt(np.mean(resid_w**2))) if has_sigma else math.nan
-        if closure_ratio > max_closure_ratio:
-            problems.append(
-                f"the balance does not close (rms residual {closure_ratio:.3g} x the noise "
-                f"> {max_closure_ratio:g})"
-            )
-        if prior and abs(float(est[2])) > 3.0 * prior:
-            problems.append(
-                f"clock shift {float(est[2]):.3g} ms beyond 3 se ({prior:.3g} ms) of the "
-                "alignment: the balance and the collapse disagree"
-            )
-        ident = not problems
-        why = "; ".join(problems)
-        out.update(
-            mu_joint_kpa=pa_to_kpa(mu_j),
-            mu_joint_se_kpa=pa_to_kpa(se_mu),
-            eta_joint_pa_s=eta_j,
-            eta_joint_se_pa_s=se_eta,
-            closure_rms_joint_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
-            closure_ratio_joint=closure_ratio,
-            condition_number=cond,
-            mu_ci_rel=rel_mu,
-            eta_ci_rel=rel_eta,
-            shift_joint_ms=float(est[2]) if prior else 0.0,
-            shift_joint_se_ms=float(se[2]) if prior else 0.0,
-        )
-        table["balance_joint_kpa"] = pa_to_kpa(p - resid)
-        table["residual_joint_kpa"] = pa_to_kpa(resid)
-    else:
-        why = "a regressor vanishes in the window: mu and eta not identified"
+    limits = (max_condition, max_rel_ci_mu, max_rel_ci_eta, max_closure_ratio)
+    reason, ident, why = _balance_fits(fit, g, h, float(mu_fixed_pa), mu0, eta0, limits, out, table)
     ok = np.isfinite(out.get("eta_pa_s", math.nan)) or ident
     return BalanceFit(
         bool(ok),
@@ -875,6 +757,213 @@ def fit_balance(
         table=table,
         **out,
     )
+
+
+def _balance_start(t, p, cols0, setup, radius_fn, sigma, time_jitter_s):
+    """Start values from the linear joint fit, and the samples' weights (sensor noise
+    plus stamp jitter times the first fit's slope)."""
+    g, h, known = cols0
+    lin, *_ = np.linalg.lstsq(np.column_stack([g, h]), p - known, rcond=None)
+    slope = _balance_slope(t, lin, cols0, setup, radius_fn) if time_jitter_s > 0 else 0.0
+    sw = 1.0 / np.sqrt(sigma**2 + (slope * time_jitter_s) ** 2) * np.ones(t.size)
+    return lin, sw
+
+
+def _balance_fits(fit, g, h, mu_fixed, mu0, eta0, limits, out, table):
+    """The fixed-mu and the joint fit of :func:`fit_balance`, where their regressors do
+    not vanish; adds their values to ``out`` and their columns to ``table``. Returns why
+    there is no fixed-mu fit, whether mu and eta are identified and why not."""
+    # Fixed mu: eta (and the clock shift).
+    reason = ""
+    if np.isfinite(mu_fixed) and mu_fixed > 0 and np.any(h != 0):
+        values, columns = _fit_balance_fixed(fit, mu_fixed, eta0)
+        out.update(values)
+        for name, column in columns.items():
+            table[name] = column
+    elif not np.any(h != 0):
+        reason = "no bubble growth in the window (Rdot = 0): eta not identified"
+    else:
+        reason = "no fixed shear modulus: only the joint fit"
+
+    # Joint (mu, eta) (and the clock shift).
+    ident, why = False, ""
+    if np.any(g != 0) and np.any(h != 0):
+        ident, why, values, columns = _fit_balance_joint(fit, mu0, eta0, limits)
+        out.update(values)
+        for name, column in columns.items():
+            table[name] = column
+    else:
+        why = "a regressor vanishes in the window: mu and eta not identified"
+    return reason, ident, why
+
+
+def _balance_arrays(time_s, pressure_kpa, radius_m, velocity_m_s, accel_m_s2):
+    """The samples of :func:`fit_balance` (s, Pa, m, m/s, m/s^2) with every value finite
+    and R > 0."""
+    t = np.asarray(time_s, dtype=float)
+    p = kpa_to_pa(np.asarray(pressure_kpa, dtype=float))
+    r = np.asarray(radius_m, dtype=float)
+    v = np.asarray(velocity_m_s, dtype=float)
+    a = np.asarray(accel_m_s2, dtype=float)
+    if not (t.shape == p.shape == r.shape == v.shape == a.shape):
+        raise ValueError("time, pressure, radius, velocity and acceleration differ in shape")
+    good = np.isfinite(t) & np.isfinite(p) & np.isfinite(r) & np.isfinite(v) & np.isfinite(a)
+    good &= r > 0
+    return t[good], p[good], r[good], v[good], a[good]
+
+
+def _balance_model(t, cols0, setup, radius_fn):
+    """``(mu_pa, eta, delta_ms) -> balance pressure (Pa)`` at the samples, the growth law
+    read ``delta_ms`` later (the columns of ``t`` where there is no shift)."""
+
+    def columns(delta_ms):
+        if radius_fn is None or delta_ms == 0:
+            return cols0
+        return balance_columns(*radius_fn(t + ms_to_s(delta_ms)), setup)
+
+    def model(mu_pa, eta, delta_ms):
+        gg, hh, kk = columns(delta_ms)
+        return mu_pa * gg + eta * hh + kk
+
+    return model
+
+
+def _balance_table(t, p, cols0) -> pd.DataFrame:
+    """Per-sample table of :class:`BalanceFit` before the fits' columns."""
+    g, h, known = cols0
+    return pd.DataFrame(
+        {
+            "time_ms": s_to_ms(t),
+            "pressure_kpa": pa_to_kpa(p),
+            "elastic_per_mu": g,
+            "viscous_per_eta_1_s": h,
+            "known_kpa": pa_to_kpa(known),
+        }
+    )
+
+
+@dataclass(frozen=True)
+class _BalanceProblem:
+    """What the fixed-mu and the joint fit of :func:`fit_balance` share: the pressures
+    (Pa), their weights, the balance model, the sample count, the clock prior (ms, None
+    without the clock shift) and whether the weights are the noise model."""
+
+    p: np.ndarray
+    sw: np.ndarray
+    model: object
+    n: int
+    prior: float | None
+    has_sigma: bool
+
+    @property
+    def extra(self) -> list:
+        return [0.0] if self.prior else []
+
+
+def _fit_balance_fixed(fit: _BalanceProblem, mu_fixed: float, eta0: float):
+    """Fixed-mu fit: eta (and the clock shift). Returns the :class:`BalanceFit` values
+    and the table columns."""
+    from scipy import stats
+
+    p, sw, model, prior = fit.p, fit.sw, fit.model, fit.prior
+
+    def fun_fixed(x):
+        return sw * (p - model(mu_fixed, x[0], x[1] if prior else 0.0))
+
+    est, se, resid_w, _, infl = _fit(
+        fun_fixed, [eta0, *fit.extra], prior_sd=prior, n_core=1, floor_scale=fit.has_sigma
+    )
+    resid = resid_w / sw
+    tq = float(stats.t.ppf(0.975, max(fit.n - 1, 1)))
+    values = dict(
+        mu_fixed_kpa=pa_to_kpa(mu_fixed),
+        eta_pa_s=float(est[0]),
+        eta_se_pa_s=float(se[0]),
+        eta_ci95=(float(est[0] - tq * se[0]), float(est[0] + tq * se[0])),
+        closure_rms_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
+        closure_mean_kpa=pa_to_kpa(float(np.mean(resid))),
+        se_inflation=infl,
+        shift_fixed_ms=float(est[1]) if prior else 0.0,
+    )
+    columns = {
+        "balance_fixed_kpa": pa_to_kpa(p - resid),
+        "residual_fixed_kpa": pa_to_kpa(resid),
+    }
+    return values, columns
+
+
+def _fit_balance_joint(fit: _BalanceProblem, mu0: float, eta0: float, limits: tuple):
+    """Joint (mu, eta) fit (and the clock shift). ``limits``: the condition number, the
+    relative 95 % half-widths of mu and eta and the closure ratio accepted. Returns
+    whether mu and eta are identified, why not, the :class:`BalanceFit` values and the
+    table columns."""
+    from scipy import stats
+
+    p, sw, model, prior = fit.p, fit.sw, fit.model, fit.prior
+
+    def fun_joint(x):
+        return sw * (p - model(kpa_to_pa(x[0]), x[1], x[2] if prior else 0.0))
+
+    x0 = [pa_to_kpa(mu0), eta0, *fit.extra]
+    est, se, resid_w, cond, _ = _fit(
+        fun_joint, x0, prior_sd=prior, n_core=2, floor_scale=fit.has_sigma
+    )
+    resid = resid_w / sw
+    tq = float(stats.t.ppf(0.975, max(fit.n - 2, 1)))
+    mu_j, eta_j = kpa_to_pa(float(est[0])), float(est[1])
+    se_mu, se_eta = kpa_to_pa(float(se[0])), float(se[1])
+    rel_mu = tq * se_mu / abs(mu_j) if mu_j else math.inf
+    rel_eta = tq * se_eta / abs(eta_j) if eta_j else math.inf
+    closure_ratio = float(np.sqrt(np.mean(resid_w**2))) if fit.has_sigma else math.nan
+    shift = float(est[2]) if prior else 0.0
+    problems = _joint_problems(
+        cond, rel_mu, rel_eta, mu_j, eta_j, closure_ratio, shift, prior, limits
+    )
+    values = dict(
+        mu_joint_kpa=pa_to_kpa(mu_j),
+        mu_joint_se_kpa=pa_to_kpa(se_mu),
+        eta_joint_pa_s=eta_j,
+        eta_joint_se_pa_s=se_eta,
+        closure_rms_joint_kpa=pa_to_kpa(float(np.sqrt(np.mean(resid**2)))),
+        closure_ratio_joint=closure_ratio,
+        condition_number=cond,
+        mu_ci_rel=rel_mu,
+        eta_ci_rel=rel_eta,
+        shift_joint_ms=shift,
+        shift_joint_se_ms=float(se[2]) if prior else 0.0,
+    )
+    columns = {
+        "balance_joint_kpa": pa_to_kpa(p - resid),
+        "residual_joint_kpa": pa_to_kpa(resid),
+    }
+    return not problems, "; ".join(problems), values, columns
+
+
+def _joint_problems(cond, rel_mu, rel_eta, mu_j, eta_j, closure_ratio, shift, prior, limits):
+    """Why a joint fit does not identify mu and eta (empty: it does)."""
+    max_condition, max_rel_ci_mu, max_rel_ci_eta, max_closure_ratio = limits
+    problems = []
+    if not cond <= max_condition:
+        problems.append(f"condition number {cond:.3g} > {max_condition:g}")
+    if not rel_mu <= max_rel_ci_mu:
+        problems.append(f"mu 95 % half-width {100 * rel_mu:.3g} % > {100 * max_rel_ci_mu:g} %")
+    if not rel_eta <= max_rel_ci_eta:
+        problems.append(f"eta 95 % half-width {100 * rel_eta:.3g} % > {100 * max_rel_ci_eta:g} %")
+    if mu_j <= 0 or eta_j < 0:
+        problems.append(
+            f"unphysical joint fit (mu {pa_to_kpa(mu_j):.3g} kPa, eta {eta_j:.3g} Pa s)"
+        )
+    if closure_ratio > max_closure_ratio:
+        problems.append(
+            f"the balance does not close (rms residual {closure_ratio:.3g} x the noise "
+            f"> {max_closure_ratio:g})"
+        )
+    if prior and abs(shift) > 3.0 * prior:
+        problems.append(
+            f"clock shift {shift:.3g} ms beyond 3 se ({prior:.3g} ms) of the "
+            "alignment: the balance and the collapse disagree"
+        )
+    return problems
 
 
 def _balance_slope(t, lin, cols, setup, radius_fn) -> np.ndarray:
@@ -962,9 +1051,7 @@ def spherical_vs_axisym(
         return empty, summary
     t = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
     radius = mm_to_m(mechanics_table["radius_mm"].to_numpy(float))
-    fe = mechanics_table["wall_stress_elastic_kpa"].to_numpy(float) + mechanics_table[
-        "wall_stress_viscous_kpa"
-    ].to_numpy(float)
+    fe = _fe_wall_stress_kpa(mechanics_table)
     ar = np.asarray(aspect_ratio, dtype=float)
     if ar.shape != t.shape or not np.all(np.isfinite(radius)):
         return empty, summary
@@ -983,15 +1070,28 @@ def spherical_vs_axisym(
             "sphere_minus_fe_rel": rel,
         }
     )
+    summary.update(_ar_split(rel, ar, ar_threshold))
+    return table, summary
+
+
+def _fe_wall_stress_kpa(mechanics_table: pd.DataFrame) -> np.ndarray:
+    """Elastic plus viscous FE wall stress of the mechanics table, kPa."""
+    return mechanics_table["wall_stress_elastic_kpa"].to_numpy(float) + mechanics_table[
+        "wall_stress_viscous_kpa"
+    ].to_numpy(float)
+
+
+def _ar_split(rel: np.ndarray, ar: np.ndarray, ar_threshold: float) -> dict:
+    """Largest |relative difference| above and at or below the AR threshold, and the
+    number of steps above (the :func:`spherical_vs_axisym` summary values)."""
     finite = np.isfinite(rel)
     high = finite & (ar > ar_threshold)
     low = finite & (ar <= ar_threshold)
-    summary.update(
+    return dict(
         sphere_vs_axisym_rel_ar_gt=float(np.max(np.abs(rel[high]))) if high.any() else math.nan,
         sphere_vs_axisym_rel_ar_le=float(np.max(np.abs(rel[low]))) if low.any() else math.nan,
         n_steps_ar_gt=int(high.sum()),
     )
-    return table, summary
 
 
 # ------------------------------------------------------------------- verification
@@ -1054,6 +1154,21 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
     rows = []
     n_el = 24 if quick else 48
     gamma, r_needle = 0.072, 150e-6
+    rows += _verify_criterion(gamma, r_needle)
+    rows += _verify_fe_criterion(n_el)
+    # eta recovery on closed-form balance histories (E 500 ul/min-like growth).
+    setup = BalanceSetup(reference_radius_m=r_needle, outer_radius_m=7e-3)
+    mu, eta = 4190.0, 6.0
+    t = np.arange(0.0, 0.11, 1.0 / 500.0)
+    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    rows += _verify_balance(setup, mu, eta, t, r, v, a)
+    rows += _verify_fe_history(setup, mu, eta, t, r, v, a, r_needle, n_el)
+    return pd.DataFrame(rows)
+
+
+def _verify_criterion(gamma, r_needle) -> list:
+    """:func:`verification_rows`: the paper's E and VE criterion numbers."""
+    rows = []
     for gel, pc, expected, note in (
         ("e", 11.39, 12.5, "issue: ~12.5 kPa (compression 12.58)"),
         ("ve", 14.85, 16.7, "issue: ~16.7 kPa (compression 13.09; the excess is viscous)"),
@@ -1072,6 +1187,12 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
             )
         )
 
+    return rows
+
+
+def _verify_fe_criterion(n_el) -> list:
+    """:func:`verification_rows`: the criterion's limits against the 1D FE."""
+    rows = []
     # lambda -> inf: p = 5/2 mu - 2 mu / lambda + O(lambda^-4), so 2 p(20) - p(10).
     start = time.process_time()
     lam = np.r_[np.geomspace(1.0, 10.0, 24), np.geomspace(10.0, 20.0, 8)[1:]]
@@ -1105,11 +1226,12 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
             )
         )
 
-    # eta recovery on closed-form balance histories (E 500 ul/min-like growth).
-    setup = BalanceSetup(reference_radius_m=r_needle, outer_radius_m=7e-3)
-    mu, eta = 4190.0, 6.0
-    t = np.arange(0.0, 0.11, 1.0 / 500.0)
-    r, v, a = _growth(0.87e-3, 1.93e-3, 0.0276, t)
+    return rows
+
+
+def _verify_balance(setup, mu, eta, t, r, v, a) -> list:
+    """:func:`verification_rows`: eta and mu recovery on closed-form balance histories."""
+    rows = []
     exact = pa_to_kpa(balance_pressure_pa(r, v, a, mu_pa=mu, eta_pa_s=eta, setup=setup))
     rng = np.random.default_rng(11)
     for label, noise in (("noise_free", 0.0), ("noise_0.1kpa", 0.1)):
@@ -1126,6 +1248,12 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
         rows.append(_row(f"mu_joint_recovery_balance_{label}", pa_to_kpa(mu), fit.mu_joint_kpa,
                          "closed_form", cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
 
+    return rows
+
+
+def _verify_fe_history(setup, mu, eta, t, r, v, a, r_needle, n_el) -> list:
+    """:func:`verification_rows`: eta and mu recovery on a 1D FE pressure history."""
+    rows = []
     # The same history computed by the 1D FE: A = 150 um grown to R0, then the growth law.
     from cavrheo.fe_cavity import solve_history, sphere_1d
     from cavrheo.mechanics import Material
@@ -1151,7 +1279,7 @@ def verification_rows(*, quick: bool = True) -> pd.DataFrame:
                      unit="Pa s", note=note))  # fmt: skip
     rows.append(_row("mu_joint_recovery_fe_1d_history", pa_to_kpa(mu), fit.mu_joint_kpa, "fe_1d",
                      cpu, unit="kPa", note="joint fit; " + note))  # fmt: skip
-    return pd.DataFrame(rows)
+    return rows
 
 
 # ------------------------------------------------------------------ one experiment
@@ -1252,20 +1380,10 @@ def analyse_sample(
     sphericity : DataFrame
         :func:`spherical_vs_axisym` table.
     """
-    from cavrheo.alignment import collapse_offset_se_s
-    from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
-    from cavrheo.mechanics import Material
-    from cavrheo.window import growth_frames, smooth_aspect_ratio
-
+    # Over 80 lines only by its signature and parameter docstring; the body is its steps.
     opts = check_options(options)
     reasons: list[str] = []
-    gamma = _num(gel.get("surface_tension_n_m"))
-    gamma = gamma if np.isfinite(gamma) else 0.072
-    c10 = _num((fitted or {}).get("c10_kpa"))
-    e_comp = 6.0 * c10 if np.isfinite(c10) else float(gel["youngs_modulus_kpa"])
-    # The neo-Hookean fit of the compression data, mu = 2 C10 (as the mechanics stage),
-    # not E/3: the paper's stated VE modulus (13.09 kPa) is not 6 C10 (11.88 kPa).
-    mu_comp_kpa = 2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"]))
+    gamma, e_comp, mu_comp_kpa = _sample_gel(gel, fitted)
     record: dict = {
         "rheometry_status": "ok",
         "rheometry_reason": "",
@@ -1274,6 +1392,67 @@ def analyse_sample(
         "mu_source": opts["mu_source"],
         "e_compression_kpa": e_comp,
     }
+    law, fps, has_growth, t_end = _sample_growth(kinetics, frames)
+
+    # 1. Criterion.
+    geometry = (needle_radius_m, outer_radius_m, gamma)
+    modulus = _sample_criterion(opts, law, t_end, geometry, pressure_meta, e_comp, record, reasons)
+
+    # 2. Balance.
+    offset = _num(align.get("offset_s"))
+    t0 = _num(kinetics.get("growth_t0_movie_s"))
+    fit = None
+    if not has_growth:
+        reasons.append("balance: no growth-law fit")
+    elif not (np.isfinite(offset) and np.isfinite(t0)) or not len(pressure_table):
+        reasons.append("balance: no aligned pressure")
+    else:
+        mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
+        pressure = (pressure_table, pressure_meta, align)
+        fit = _sample_balance(
+            opts, law, (offset, t0, t_end, fps), geometry, gel, mu_fixed, pressure, record, reasons
+        )
+    balance = fit.table if fit is not None else pd.DataFrame()
+
+    # 3. Where the spherical assumption is weak: the mechanics FE against the sphere.
+    sphericity = pd.DataFrame()
+    if has_growth and len(mechanics_table) >= 3 and np.isfinite(t0):
+        sphericity = _sample_sphericity(
+            opts, law, t0, kinetics, frames, mechanics_table, gel, mu_comp_kpa, geometry, record
+        )
+    if reasons:
+        record.update(rheometry_status="flagged", rheometry_reason="; ".join(reasons))
+    return record, balance, sphericity
+
+
+def _sample_gel(gel: dict, fitted: dict | None):
+    """Surface tension (N/m), compression Young's modulus and shear modulus (kPa) of
+    the gel (the fitted C10 where there is one)."""
+    gamma = _num(gel.get("surface_tension_n_m"))
+    gamma = gamma if np.isfinite(gamma) else 0.072
+    c10 = _num((fitted or {}).get("c10_kpa"))
+    e_comp = 6.0 * c10 if np.isfinite(c10) else float(gel["youngs_modulus_kpa"])
+    # The neo-Hookean fit of the compression data, mu = 2 C10 (as the mechanics stage),
+    # not E/3: the paper's stated VE modulus (13.09 kPa) is not 6 C10 (11.88 kPa).
+    mu_comp_kpa = 2.0 * (c10 if np.isfinite(c10) else float(gel["c10_kpa"]))
+    return gamma, e_comp, mu_comp_kpa
+
+
+def _law_m(tt, law):
+    """Growth law ``(r0, r1, tau, nu)`` at ``tt`` (s): R, Rdot, Rddot in m, m/s, m/s^2."""
+    from cavrheo.growth import growth_accel_mm_s2, growth_law_mm, growth_velocity_mm_s
+
+    r0, r1, tau, nu = law
+    return (
+        mm_to_m(growth_law_mm(tt, r0, r1, tau, nu=nu)),
+        mm_to_m(growth_velocity_mm_s(tt, r0, r1, tau, nu=nu)),
+        mm_to_m(growth_accel_mm_s2(tt, r0, r1, tau, nu=nu)),
+    )
+
+
+def _sample_growth(kinetics: dict, frames: pd.DataFrame):
+    """Growth law ``(r0_mm, r1_mm, tau_ms, nu)`` of the kinetics record, the movie's
+    frame rate, whether there is a growth fit and the window's end (s)."""
     r0, r1, tau = (_num(kinetics.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms"))
     nu = _num(kinetics.get("nu"))
     nu = nu if np.isfinite(nu) else 1.0
@@ -1284,8 +1463,16 @@ def analyse_sample(
         fps = 1.0 / float(np.median(np.diff(frames["time_s"].to_numpy(float))))
     has_growth = np.isfinite(r0) and np.isfinite(r1) and np.isfinite(tau) and n_frames >= 2
     t_end = (n_frames - 1) / fps if has_growth and np.isfinite(fps) else math.nan
+    return (r0, r1, tau, nu), fps, has_growth, t_end
 
-    # 1. Criterion.
+
+def _sample_criterion(opts, law, t_end, geometry, pressure_meta, e_comp, record, reasons):
+    """Step 1 of :func:`analyse_sample`: the cavitation modulus; adds to ``record`` and
+    ``reasons``."""
+    from cavrheo.growth import growth_law_mm
+
+    needle_radius_m, outer_radius_m, gamma = geometry
+    r0, r1, tau, nu = law
     lam_c = None
     if opts["critical_stretch"] == "measured":
         lam_c = math.nan
@@ -1311,119 +1498,124 @@ def analyse_sample(
         )
     else:
         reasons.append(f"E_nic: {modulus.reason}")
+    return modulus
 
-    # 2. Balance.
-    offset = _num(align.get("offset_s"))
-    t0 = _num(kinetics.get("growth_t0_movie_s"))
-    fit = None
-    if not has_growth:
-        reasons.append("balance: no growth-law fit")
-    elif not (np.isfinite(offset) and np.isfinite(t0)) or not len(pressure_table):
-        reasons.append("balance: no aligned pressure")
-    else:
-        t_log = pressure_table["time_s"].to_numpy(float)
-        t_g = t_log - offset - t0
-        # The growth window and a margin of 5 % of it each side (at least 5 ms), on the log.
-        margin = max(0.05 * t_end, 5e-3)
-        near = (t_g >= -margin) & (t_g <= t_end + margin)
-        steady_se = math.nan
-        if opts["steady_sampling"]:
-            steady, steady_se, steady_why = steady_times_s(t_log[near])
-            record["balance_times"] = "steady" if np.isfinite(steady_se) else "stamps"
-            if np.isfinite(steady_se):
-                t_g[near] = steady - offset - t0
-            else:
-                record["balance_times_reason"] = steady_why
-        inside = near & (t_g >= 0.0) & (t_g <= t_end)
-        jitter = stamp_jitter_s(t_g[inside])
+
+def _sample_balance_times(opts, t_log, offset, t0, t_end, record):
+    """Growth times of the pressure samples (s, the steady sampling's where asked) and
+    the mask of those in the growth window; adds the time source to ``record``."""
+    t_g = t_log - offset - t0
+    # The growth window and a margin of 5 % of it each side (at least 5 ms), on the log.
+    margin = max(0.05 * t_end, 5e-3)
+    near = (t_g >= -margin) & (t_g <= t_end + margin)
+    steady_se = math.nan
+    if opts["steady_sampling"]:
+        steady, steady_se, steady_why = steady_times_s(t_log[near])
+        record["balance_times"] = "steady" if np.isfinite(steady_se) else "stamps"
         if np.isfinite(steady_se):
-            record["balance_stamp_jitter_ms"] = s_to_ms(stamp_jitter_s(t_log[inside]))
-            jitter = steady_se
-        t_g = t_g[inside]
-        p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
-        r = mm_to_m(growth_law_mm(t_g, r0, r1, tau, nu=nu))
-        v = mm_to_m(growth_velocity_mm_s(t_g, r0, r1, tau, nu=nu))
-        a = mm_to_m(growth_accel_mm_s2(t_g, r0, r1, tau, nu=nu))
-        ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(r0)
-        setup = BalanceSetup(
-            reference_radius_m=ref,
-            outer_radius_m=outer_radius_m,
-            surface_tension_n_m=gamma,
-            density_kg_m3=float(gel.get("density_kg_m3", 1000.0)),
-            model=opts["elastic_model"],
-            alpha=float(opts["quadratic_alpha"]),
-        )
-        mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
-        clock_se = 0.0  # a per-sample override is taken as exact (the align stage's se 0)
-        if align.get("method", "collapse") == "collapse":
-            clock_se = collapse_offset_se_s(
-                pressure_collapse_se_s=_num(pressure_meta.get("t_collapse_se_s")),
-                stamp_jitter_s=stamp_jitter_s(t_log[inside]),
-                pressure_dt_s=1.0 / _num(pressure_meta.get("sample_rate_hz")),
-                frame_dt_s=1.0 / fps,
-                movie_se_frames=float(opts["movie_collapse_se_frames"]),
-            )
-        fit = fit_balance(
-            t_g,
-            p_g,
-            r,
-            v,
-            a,
-            setup=setup,
-            mu_fixed_pa=kpa_to_pa(mu_fixed),
-            sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
-            max_condition=float(opts["max_condition"]),
-            max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
-            max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
-            min_points=int(opts["min_points"]),
-            radius_fn=lambda tt: (
-                mm_to_m(growth_law_mm(tt, r0, r1, tau, nu=nu)),
-                mm_to_m(growth_velocity_mm_s(tt, r0, r1, tau, nu=nu)),
-                mm_to_m(growth_accel_mm_s2(tt, r0, r1, tau, nu=nu)),
-            ),
-            time_jitter_s=jitter,
-            max_closure_ratio=float(opts["max_closure_ratio"]),
-            clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
-        )
-        record["balance_clock_se_ms"] = s_to_ms(clock_se)
-        record["balance_time_jitter_ms"] = s_to_ms(jitter)
-        record.update(fit.summary())
-        if not fit.ok:
-            reasons.append(f"balance: {fit.reason}")
-        elif not fit.identified:
-            reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
-        if fit.ok and fit.eta_pa_s < 0:
-            reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
-    balance = fit.table if fit is not None else pd.DataFrame()
+            t_g[near] = steady - offset - t0
+        else:
+            record["balance_times_reason"] = steady_why
+    inside = near & (t_g >= 0.0) & (t_g <= t_end)
+    jitter = stamp_jitter_s(t_g[inside])
+    if np.isfinite(steady_se):
+        record["balance_stamp_jitter_ms"] = s_to_ms(stamp_jitter_s(t_log[inside]))
+        jitter = steady_se
+    return t_g[inside], inside, jitter
 
-    # 3. Where the spherical assumption is weak: the mechanics FE against the sphere.
-    sphericity = pd.DataFrame()
-    if has_growth and len(mechanics_table) >= 3 and np.isfinite(t0):
-        t_s = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
-        ar = np.ones_like(t_s)
-        detected = growth_frames(
-            frames, onset_frame=kinetics["onset_frame"], last_frame=kinetics["last_growth_frame"]
+
+def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, record, reasons):
+    """Step 2 of :func:`analyse_sample`: the balance fit on the aligned pressure; adds to
+    ``record`` and ``reasons``."""
+    from cavrheo.alignment import collapse_offset_se_s
+
+    needle_radius_m, outer_radius_m, gamma = geometry
+    offset, t0, t_end, fps = window
+    pressure_table, pressure_meta, align = pressure
+    t_log = pressure_table["time_s"].to_numpy(float)
+    t_g, inside, jitter = _sample_balance_times(opts, t_log, offset, t0, t_end, record)
+    p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
+    r, v, a = _law_m(t_g, law)
+    ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(law[0])
+    setup = BalanceSetup(
+        reference_radius_m=ref,
+        outer_radius_m=outer_radius_m,
+        surface_tension_n_m=gamma,
+        density_kg_m3=float(gel.get("density_kg_m3", 1000.0)),
+        model=opts["elastic_model"],
+        alpha=float(opts["quadratic_alpha"]),
+    )
+    clock_se = 0.0  # a per-sample override is taken as exact (the align stage's se 0)
+    if align.get("method", "collapse") == "collapse":
+        clock_se = collapse_offset_se_s(
+            pressure_collapse_se_s=_num(pressure_meta.get("t_collapse_se_s")),
+            stamp_jitter_s=stamp_jitter_s(t_log[inside]),
+            pressure_dt_s=1.0 / _num(pressure_meta.get("sample_rate_hz")),
+            frame_dt_s=1.0 / fps,
+            movie_se_frames=float(opts["movie_collapse_se_frames"]),
         )
-        if len(detected):
-            smooth = smooth_aspect_ratio(detected["time_s"].to_numpy(), detected["ar"].to_numpy())
-            ar = np.interp(t_s + t0, detected["time_s"], smooth)
-        prony = gel["prony"]
-        material = Material(
-            mu_pa=kpa_to_pa(mu_comp_kpa),
-            eta_pa_s=float(gel["viscosity_pa_s"]),
-            prony_g=(prony["g1"], prony["g2"]),
-            prony_tau_s=(min_to_s(prony["tau1_min"]), min_to_s(prony["tau2_min"])),
-        )
-        sphericity, summary = spherical_vs_axisym(
-            mechanics_table,
-            ar,
-            material=material,
-            outer_radius_m=outer_radius_m,
-            velocity_m_s=mm_to_m(growth_velocity_mm_s(t_s, r0, r1, tau, nu=nu)),
-            ar_threshold=float(opts["ar_threshold"]),
-        )
-        record.update(summary)
-        record["ar_max"] = float(np.nanmax(ar)) if ar.size else math.nan
-    if reasons:
-        record.update(rheometry_status="flagged", rheometry_reason="; ".join(reasons))
-    return record, balance, sphericity
+    fit = fit_balance(
+        t_g,
+        p_g,
+        r,
+        v,
+        a,
+        setup=setup,
+        mu_fixed_pa=kpa_to_pa(mu_fixed_kpa),
+        sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
+        max_condition=float(opts["max_condition"]),
+        max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
+        max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
+        min_points=int(opts["min_points"]),
+        radius_fn=lambda tt: _law_m(tt, law),
+        time_jitter_s=jitter,
+        max_closure_ratio=float(opts["max_closure_ratio"]),
+        clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
+    )
+    record["balance_clock_se_ms"] = s_to_ms(clock_se)
+    record["balance_time_jitter_ms"] = s_to_ms(jitter)
+    record.update(fit.summary())
+    if not fit.ok:
+        reasons.append(f"balance: {fit.reason}")
+    elif not fit.identified:
+        reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
+    if fit.ok and fit.eta_pa_s < 0:
+        reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
+    return fit
+
+
+def _sample_sphericity(
+    opts, law, t0, kinetics, frames, mechanics_table, gel, mu_comp_kpa, geometry, record
+):
+    """Step 3 of :func:`analyse_sample`: the mechanics FE against the sphere where the
+    bubble is not round; adds the summary to ``record``."""
+    from cavrheo.mechanics import Material
+    from cavrheo.window import growth_frames, smooth_aspect_ratio
+
+    outer_radius_m = geometry[1]
+    t_s = ms_to_s(mechanics_table["time_ms"].to_numpy(float))
+    ar = np.ones_like(t_s)
+    detected = growth_frames(
+        frames, onset_frame=kinetics["onset_frame"], last_frame=kinetics["last_growth_frame"]
+    )
+    if len(detected):
+        smooth = smooth_aspect_ratio(detected["time_s"].to_numpy(), detected["ar"].to_numpy())
+        ar = np.interp(t_s + t0, detected["time_s"], smooth)
+    prony = gel["prony"]
+    material = Material(
+        mu_pa=kpa_to_pa(mu_comp_kpa),
+        eta_pa_s=float(gel["viscosity_pa_s"]),
+        prony_g=(prony["g1"], prony["g2"]),
+        prony_tau_s=(min_to_s(prony["tau1_min"]), min_to_s(prony["tau2_min"])),
+    )
+    sphericity, summary = spherical_vs_axisym(
+        mechanics_table,
+        ar,
+        material=material,
+        outer_radius_m=outer_radius_m,
+        velocity_m_s=_law_m(t_s, law)[1],
+        ar_threshold=float(opts["ar_threshold"]),
+    )
+    record.update(summary)
+    record["ar_max"] = float(np.nanmax(ar)) if ar.size else math.nan
+    return sphericity
