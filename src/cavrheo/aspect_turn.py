@@ -783,6 +783,8 @@ def _kind_tests(sm: _Smooth, min_side_points: int, k_sigma: float) -> dict:
     }
 
 
+# Long by its numpydoc (every option and the result's fields); the body is ~43 lines of
+# named steps: series, robust smoothing, kind tests, the chosen estimator, the record.
 def ar_turn(
     time_s: ArrayLike,
     ar: ArrayLike,
