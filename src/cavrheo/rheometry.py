@@ -135,6 +135,7 @@ import pandas as pd
 from numpy.typing import ArrayLike
 
 from cavrheo.robust import robust_sd
+from cavrheo.sidecar import growth_law
 from cavrheo.units import kpa_to_pa, min_to_s, mm_to_m, ms_to_s, pa_to_kpa, s_to_ms
 
 __all__ = [
@@ -1453,8 +1454,9 @@ def _law_m(tt, law):
 def _sample_growth(kinetics: dict, frames: pd.DataFrame):
     """Growth law ``(r0_mm, r1_mm, tau_ms, nu)`` of the kinetics record, the movie's
     frame rate, whether there is a growth fit and the window's end (s)."""
-    r0, r1, tau = (_num(kinetics.get(k)) for k in ("r0_mm", "r1_mm", "tau_ms"))
-    nu = _num(kinetics.get("nu"))
+    law = growth_law(kinetics)
+    r0, r1, tau = law.r0_mm, law.r1_mm, law.tau_ms
+    nu = _num(law.nu)
     nu = nu if np.isfinite(nu) else 1.0
     n_frames = _num(kinetics.get("n_growth_frames"))
     n_frames = int(n_frames) if np.isfinite(n_frames) and n_frames > 0 else 0
