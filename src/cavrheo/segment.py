@@ -2350,3 +2350,61 @@ def draw_qc(
         label += f" Reff={row['r_eff_mm']:.3f}mm AR={row['ar']:.3f}"
     cv2.putText(rgb, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
     return rgb
+
+
+def segment_sample(
+    movie: str,
+    *,
+    fps: float,
+    um_per_px: float,
+    options: Mapping | None,
+    overrides: Mapping,
+    frames_csv: str | Path,
+    outlines_npz: str | Path,
+    qc_dir: str | Path,
+    log=None,
+) -> dict:
+    """Segment one sample's movie into its files; return the side-file record (``meta``).
+
+    Writes the frames table and outlines (streamed, atomic), the QC frames under
+    ``qc_dir``, and returns ``movie, fps, um_per_px, status, reason, overrides`` plus the
+    probe's and the segmenter's facts. A movie that cannot be read fails the sample with
+    a reason naming the file; a decode failure mid-movie keeps the rows read before it.
+    """
+    from cavrheo.io import write_csv, write_png
+    from cavrheo.video import iter_frames, probe
+
+    qc_dir = Path(qc_dir)
+    qc_dir.mkdir(parents=True, exist_ok=True)
+    meta = {"movie": movie, "fps": fps, "um_per_px": um_per_px, "status": "ok", "reason": ""}
+    meta["overrides"] = dict(overrides)
+    result = None
+    try:
+        info = probe(movie, fps=fps)
+        meta.update(width_px=info.width, height_px=info.height, codec=info.codec,
+                    n_frames_reported=info.n_frames_reported, fps_container=info.fps_container,
+                    rotation_deg=info.rotation_deg)  # fmt: skip
+        result = segment_movie(iter_frames(movie), fps=fps, um_per_px=um_per_px,
+                               options=options, **dict(overrides), frames_csv=frames_csv,
+                               outlines_npz=outlines_npz)  # fmt: skip
+    except (MovieError, OSError, ValueError) as err:
+        if log is not None:
+            log.error("cannot read %s: %s", movie, err)
+        reason = str(err) if movie in str(err) else f"movie {movie}: {err}"
+        meta.update(status="failed", reason=reason, n_frames=0)
+    if result is None:
+        write_csv(frames_csv, pd.DataFrame(columns=list(FRAME_COLUMNS)))
+        write_outlines(outlines_npz, [])
+        return meta
+    meta.update(n_frames=result.n_frames, onset_frame=result.onset_frame,
+                collapse_frame=result.collapse_frame, segment_reason=result.reason)  # fmt: skip
+    if not result.ok:
+        reason = result.reason if movie in result.reason else f"movie {movie}: {result.reason}"
+        meta.update(status="failed", reason=reason)
+    elif result.reason:
+        meta.update(status="flagged", reason=f"movie {movie}: {result.reason}")
+    for qc in result.qc:
+        drawn = draw_qc(qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px,
+                        points_xy=qc.points_xy, offset_xy=qc.offset_xy)  # fmt: skip
+        write_png(qc_dir / f"frame_{qc.frame_index:05d}.png", drawn[:, :, ::-1])
+    return meta
