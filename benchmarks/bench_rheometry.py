@@ -23,7 +23,7 @@ import pandas as pd
 from scipy import stats
 
 from cavrheo.rheometry import analyse_sample
-from cavrheo.synth.dataset import BATCHES, GELS, RATES_UL_MIN
+from cavrheo.synth.dataset import demo_grid
 from cavrheo.synth.rheometry import simulate_experiment
 
 OUT = Path("results/benchmarks")
@@ -41,56 +41,52 @@ SETTINGS = (
 
 def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd.DataFrame:
     rows = []
-    for seed in range(seeds):
-        for gel in GELS:
-            for rate in RATES_UL_MIN:
-                for batch in BATCHES:
-                    sample = f"{gel}_{rate:04d}_b{batch}"
-                    start = time.process_time()
-                    inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
-                    sim = time.process_time() - start
-                    if oracle_clock:  # the generator's clock offset instead of the estimate
-                        inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
-                    start = time.process_time()
-                    rec, _, _ = analyse_sample(
-                        **inputs,
-                        needle_radius_m=150e-6,
-                        outer_radius_m=7e-3,
-                        options=options,
-                    )
-                    cpu = time.process_time() - start
-                    rows.append(
-                        {
-                            "seed": seed,
-                            "sample": sample,
-                            "gel": gel,
-                            "rate_ul_min": rate,
-                            "pressure_rate_hz": truth.sample_rate_hz,
-                            "setting": label,
-                            "offset_error_ms": 1e3
-                            * ((inputs["align"]["offset_s"] or np.nan) - truth.clock_offset_s),
-                            "mu_true_kpa": truth.mu_kpa,
-                            "eta_true_pa_s": truth.eta_pa_s,
-                            "mu_fit_kpa": rec.get("mu_fit_kpa"),
-                            "mu_joint_any_kpa": rec.get("mu_fit_kpa")
-                            if rec.get("joint_identified")
-                            else rec.get("mu_joint_unidentified_kpa"),
-                            "eta_joint_pa_s": rec.get("eta_joint_pa_s")
-                            if rec.get("joint_identified")
-                            else rec.get("eta_joint_unidentified_pa_s"),
-                            "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
-                            "n_points": rec.get("balance_n_points"),
-                            "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
-                            "eta_fixed_se_pa_s": rec.get("eta_fit_se_pa_s"),
-                            "identified": bool(rec.get("joint_identified")),
-                            "condition": rec.get("joint_condition_number"),
-                            "closure_rms_kpa": rec.get("closure_rms_joint_kpa"),
-                            "shift_ms": rec.get("balance_shift_ms"),
-                            "clock_se_ms": rec.get("balance_clock_se_ms"),
-                            "cpu_simulate_s": sim,
-                            "cpu_analyse_s": cpu,
-                        }
-                    )
+    for seed, sample, gel, batch, rate in demo_grid(seeds):
+        start = time.process_time()
+        inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
+        sim = time.process_time() - start
+        if oracle_clock:  # the generator's clock offset instead of the estimate
+            inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
+        start = time.process_time()
+        rec, _, _ = analyse_sample(
+            **inputs,
+            needle_radius_m=150e-6,
+            outer_radius_m=7e-3,
+            options=options,
+        )
+        cpu = time.process_time() - start
+        rows.append(
+            {
+                "seed": seed,
+                "sample": sample,
+                "gel": gel,
+                "rate_ul_min": rate,
+                "pressure_rate_hz": truth.sample_rate_hz,
+                "setting": label,
+                "offset_error_ms": 1e3
+                * ((inputs["align"]["offset_s"] or np.nan) - truth.clock_offset_s),
+                "mu_true_kpa": truth.mu_kpa,
+                "eta_true_pa_s": truth.eta_pa_s,
+                "mu_fit_kpa": rec.get("mu_fit_kpa"),
+                "mu_joint_any_kpa": rec.get("mu_fit_kpa")
+                if rec.get("joint_identified")
+                else rec.get("mu_joint_unidentified_kpa"),
+                "eta_joint_pa_s": rec.get("eta_joint_pa_s")
+                if rec.get("joint_identified")
+                else rec.get("eta_joint_unidentified_pa_s"),
+                "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
+                "n_points": rec.get("balance_n_points"),
+                "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
+                "eta_fixed_se_pa_s": rec.get("eta_fit_se_pa_s"),
+                "identified": bool(rec.get("joint_identified")),
+                "condition": rec.get("joint_condition_number"),
+                "closure_rms_kpa": rec.get("closure_rms_joint_kpa"),
+                "shift_ms": rec.get("balance_shift_ms"),
+                "clock_se_ms": rec.get("balance_clock_se_ms"),
+                "cpu_simulate_s": sim,
+                "cpu_analyse_s": cpu,
+            }
+        )
     table = pd.DataFrame(rows)
     cols = ("mu_fit_kpa", "mu_joint_any_kpa", "eta_joint_pa_s", "eta_fixed_pa_s",
             "eta_joint_ci_rel", "n_points")  # fmt: skip

@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from cavrheo.rheometry import analyse_sample
-from cavrheo.synth.dataset import BATCHES, GELS, RATES_UL_MIN, balance_pressure_kpa
+from cavrheo.synth.dataset import balance_pressure_kpa, demo_grid
 from cavrheo.synth.rheometry import simulate_experiment
 
 OUT = Path("results/benchmarks")
@@ -81,48 +81,44 @@ def _variant(inputs: dict, truth, source: str) -> dict:
 
 def run(seeds: int, options: dict) -> pd.DataFrame:
     rows = []
-    for seed in range(seeds):
-        for gel in GELS:
-            for rate in RATES_UL_MIN:
-                for batch in BATCHES:
-                    sample = f"{gel}_{rate:04d}_b{batch}"
-                    inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
-                    for source in SOURCES:
-                        for mu_name, mu_opts in (("config", {}), ("true", {})):
-                            args = _variant(inputs, truth, source)
-                            if mu_name == "true":  # fixed mu = the sample's drawn mu
-                                args["gel"] = dict(args["gel"], c10_kpa=truth.mu_kpa / 2.0)
-                            rec, _, _ = analyse_sample(
-                                **args,
-                                needle_radius_m=150e-6,
-                                outer_radius_m=7e-3,
-                                options={**options, **mu_opts},
-                            )
-                            if mu_name == "config":
-                                row = {
-                                    "seed": seed,
-                                    "sample": sample,
-                                    "gel": gel,
-                                    "pressure_rate_hz": truth.sample_rate_hz,
-                                    "source": source,
-                                    "identified": bool(rec.get("joint_identified")),
-                                    "eta_joint": rec.get("eta_joint_pa_s")
-                                    if rec.get("joint_identified")
-                                    else rec.get("eta_joint_unidentified_pa_s", np.nan),
-                                    "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
-                                    "mu_joint": rec.get("mu_fit_kpa")
-                                    if rec.get("joint_identified")
-                                    else rec.get("mu_joint_unidentified_kpa"),
-                                    "eta_fixed": rec.get("eta_fit_pa_s"),
-                                    "shift_ms": rec.get("balance_shift_ms"),
-                                    "offset_error_ms": 1e3
-                                    * (float(args["align"]["offset_s"]) - truth.clock_offset_s),
-                                    "eta_true": truth.eta_pa_s,
-                                    "mu_true": truth.mu_kpa,
-                                }
-                            else:
-                                row["eta_truemu"] = rec.get("eta_fit_pa_s")
-                        rows.append(row)
+    for seed, sample, gel, batch, rate in demo_grid(seeds):
+        inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
+        for source in SOURCES:
+            for mu_name, mu_opts in (("config", {}), ("true", {})):
+                args = _variant(inputs, truth, source)
+                if mu_name == "true":  # fixed mu = the sample's drawn mu
+                    args["gel"] = dict(args["gel"], c10_kpa=truth.mu_kpa / 2.0)
+                rec, _, _ = analyse_sample(
+                    **args,
+                    needle_radius_m=150e-6,
+                    outer_radius_m=7e-3,
+                    options={**options, **mu_opts},
+                )
+                if mu_name == "config":
+                    row = {
+                        "seed": seed,
+                        "sample": sample,
+                        "gel": gel,
+                        "pressure_rate_hz": truth.sample_rate_hz,
+                        "source": source,
+                        "identified": bool(rec.get("joint_identified")),
+                        "eta_joint": rec.get("eta_joint_pa_s")
+                        if rec.get("joint_identified")
+                        else rec.get("eta_joint_unidentified_pa_s", np.nan),
+                        "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
+                        "mu_joint": rec.get("mu_fit_kpa")
+                        if rec.get("joint_identified")
+                        else rec.get("mu_joint_unidentified_kpa"),
+                        "eta_fixed": rec.get("eta_fit_pa_s"),
+                        "shift_ms": rec.get("balance_shift_ms"),
+                        "offset_error_ms": 1e3
+                        * (float(args["align"]["offset_s"]) - truth.clock_offset_s),
+                        "eta_true": truth.eta_pa_s,
+                        "mu_true": truth.mu_kpa,
+                    }
+                else:
+                    row["eta_truemu"] = rec.get("eta_fit_pa_s")
+            rows.append(row)
     table = pd.DataFrame(rows)
     for col in ("eta_joint", "mu_joint", "eta_fixed", "eta_truemu", "eta_joint_ci_rel"):
         table[col] = pd.to_numeric(table[col], errors="coerce")
@@ -158,31 +154,25 @@ def report(table: pd.DataFrame) -> None:
 def clock_errors(seeds: int, pressure_model: str) -> pd.DataFrame:
     """Collapse-alignment offset error (ms) against the generator's clock, per sample."""
     rows = []
-    for seed in range(seeds):
-        for gel in GELS:
-            for rate in RATES_UL_MIN:
-                for batch in BATCHES:
-                    sample = f"{gel}_{rate:04d}_b{batch}"
-                    inputs, truth = simulate_experiment(
-                        sample, gel, batch, rate, seed=seed, pressure_model=pressure_model
-                    )
-                    offset = inputs["align"]["offset_s"]
-                    rec, _, _ = analyse_sample(
-                        **inputs, needle_radius_m=150e-6, outer_radius_m=7e-3
-                    )
-                    rows.append(
-                        {
-                            "pressure_model": pressure_model,
-                            "gel": gel,
-                            "pressure_rate_hz": truth.sample_rate_hz,
-                            "offset_error_ms": 1e3 * (float(offset) - truth.clock_offset_s),
-                            "e_nic_kpa": rec.get("e_nic_kpa"),
-                            "closure_fixed_kpa": rec.get("closure_rms_kpa"),
-                            "closure_joint_kpa": rec.get("closure_rms_joint_kpa"),
-                            "joint_accepted": bool(rec.get("joint_identified")),
-                            "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
-                        }
-                    )
+    for seed, sample, gel, batch, rate in demo_grid(seeds):
+        inputs, truth = simulate_experiment(
+            sample, gel, batch, rate, seed=seed, pressure_model=pressure_model
+        )
+        offset = inputs["align"]["offset_s"]
+        rec, _, _ = analyse_sample(**inputs, needle_radius_m=150e-6, outer_radius_m=7e-3)
+        rows.append(
+            {
+                "pressure_model": pressure_model,
+                "gel": gel,
+                "pressure_rate_hz": truth.sample_rate_hz,
+                "offset_error_ms": 1e3 * (float(offset) - truth.clock_offset_s),
+                "e_nic_kpa": rec.get("e_nic_kpa"),
+                "closure_fixed_kpa": rec.get("closure_rms_kpa"),
+                "closure_joint_kpa": rec.get("closure_rms_joint_kpa"),
+                "joint_accepted": bool(rec.get("joint_identified")),
+                "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -200,32 +190,28 @@ def collapse_errors(seeds: int) -> pd.DataFrame:
     from cavrheo.synth.pressure import DEMO_CALIBRATION
 
     rows = []
-    for seed in range(seeds):
-        for gel in GELS:
-            for rate in RATES_UL_MIN:
-                for batch in BATCHES:
-                    sample = f"{gel}_{rate:04d}_b{batch}"
-                    for model in ("ramp", "balance"):
-                        truth = sample_truth(sample, gel, batch, rate, seed=seed,
-                                             pressure_model=model)  # fmt: skip
-                        fd, path = tempfile.mkstemp(suffix=".txt")
-                        with os.fdopen(fd, "w") as handle:
-                            handle.write(sample_log(truth, seed=seed))
-                        res = analyse_log(path, calibration=DEMO_CALIBRATION)
-                        os.unlink(path)
-                        t = res.table["time_s"].to_numpy(float)
-                        near = np.abs(t - res.t_collapse_s) < 0.1
-                        se = collapse_offset_se_s(
-                            pressure_collapse_se_s=res.t_collapse_se_s,
-                            stamp_jitter_s=stamp_jitter_s(t[near]),
-                            pressure_dt_s=1.0 / res.sample_rate_hz,
-                            frame_dt_s=1.0 / truth.fps,
-                            movie_se_frames=0.0,
-                        )
-                        err = res.t_collapse_s - truth.t_collapse_s
-                        rows.append({"pressure_model": model, "pressure_rate_hz":
-                                     truth.sample_rate_hz, "error_ms": 1e3 * err,
-                                     "z_fit": err / res.t_collapse_se_s, "z_se": err / se})  # fmt: skip
+    for seed, sample, gel, batch, rate in demo_grid(seeds):
+        for model in ("ramp", "balance"):
+            truth = sample_truth(sample, gel, batch, rate, seed=seed,
+                                 pressure_model=model)  # fmt: skip
+            fd, path = tempfile.mkstemp(suffix=".txt")
+            with os.fdopen(fd, "w") as handle:
+                handle.write(sample_log(truth, seed=seed))
+            res = analyse_log(path, calibration=DEMO_CALIBRATION)
+            os.unlink(path)
+            t = res.table["time_s"].to_numpy(float)
+            near = np.abs(t - res.t_collapse_s) < 0.1
+            se = collapse_offset_se_s(
+                pressure_collapse_se_s=res.t_collapse_se_s,
+                stamp_jitter_s=stamp_jitter_s(t[near]),
+                pressure_dt_s=1.0 / res.sample_rate_hz,
+                frame_dt_s=1.0 / truth.fps,
+                movie_se_frames=0.0,
+            )
+            err = res.t_collapse_s - truth.t_collapse_s
+            rows.append({"pressure_model": model, "pressure_rate_hz":
+                         truth.sample_rate_hz, "error_ms": 1e3 * err,
+                         "z_fit": err / res.t_collapse_se_s, "z_se": err / se})  # fmt: skip
     return pd.DataFrame(rows)
 
 

@@ -963,6 +963,16 @@ def sample_record(truth: SampleTruth) -> dict[str, Any]:
     return rec
 
 
+def demo_grid(seeds: int):
+    """(seed, sample, gel, batch, rate_ul_min) of every demo sample for seeds 0..seeds-1, in
+    the order of :func:`demo_sample_table` (gel, then rate, then batch)."""
+    for seed in range(seeds):
+        for gel in GELS:
+            for rate in RATES_UL_MIN:
+                for batch in BATCHES:
+                    yield seed, f"{gel}_{rate:04d}_b{batch}", gel, batch, rate
+
+
 def demo_sample_table(
     *,
     gels: tuple[str, ...] = GELS,
