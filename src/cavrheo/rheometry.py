@@ -1299,6 +1299,8 @@ DEFAULT_OPTIONS = {
     "clock_nuisance": True,
     "steady_sampling": True,
     "movie_collapse_se_frames": 0.2887,  # 1/sqrt(12): a uniform phase within the frame
+    "collapse_instant": "shrink",  # or "midpoint"
+    "movie_exposure_frames": 0.5,  # exposure / frame interval (1/480 s at 240 fps)
     "max_closure_ratio": 2.0,
 }
 
@@ -1324,6 +1326,10 @@ def check_options(options: dict | None) -> dict:
         raise ValueError(f"rheometry.critical_stretch must be one of {CRITICAL_STRETCH}")
     if opts["reference"] not in REFERENCES:
         raise ValueError(f"rheometry.reference must be one of {REFERENCES}")
+    if opts["collapse_instant"] not in ("shrink", "midpoint"):
+        raise ValueError("rheometry.collapse_instant must be 'shrink' or 'midpoint'")
+    if not 0.0 <= float(opts["movie_exposure_frames"]) <= 1.0:
+        raise ValueError("rheometry.movie_exposure_frames must lie in [0, 1]")
     if opts["mu_source"] not in ("compression", "e_nic"):
         raise ValueError("rheometry.mu_source must be 'compression' or 'e_nic'")
     if opts["elastic_model"] == "quadratic" and opts["critical_stretch"] == "instability":
@@ -1409,9 +1415,14 @@ def analyse_sample(
         reasons.append("balance: no aligned pressure")
     else:
         mu_fixed = mu_comp_kpa if opts["mu_source"] == "compression" else modulus.mu_kpa
+        movie_se = math.nan
+        if align.get("method", "collapse") == "collapse":
+            shift, movie_se = _sample_collapse_instant(opts, law, kinetics, frames, fps, align, record)
+            offset += shift
         pressure = (pressure_table, pressure_meta, align)
         fit = _sample_balance(
-            opts, law, (offset, t0, t_end, fps), geometry, gel, mu_fixed, pressure, record, reasons
+            opts, law, (offset, t0, t_end, fps, movie_se), geometry, gel, mu_fixed, pressure,
+            record, reasons,
         )
     balance = fit.table if fit is not None else pd.DataFrame()
 
@@ -1532,7 +1543,7 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
     from cavrheo.alignment import collapse_offset_se_s
 
     needle_radius_m, outer_radius_m, gamma = geometry
-    offset, t0, t_end, fps = window
+    offset, t0, t_end, fps, movie_se = window
     pressure_table, pressure_meta, align = pressure
     t_log = pressure_table["time_s"].to_numpy(float)
     t_g, inside, jitter = _sample_balance_times(opts, t_log, offset, t0, t_end, record)
@@ -1554,7 +1565,9 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
             stamp_jitter_s=stamp_jitter_s(t_log[inside]),
             pressure_dt_s=1.0 / _num(pressure_meta.get("sample_rate_hz")),
             frame_dt_s=1.0 / fps,
-            movie_se_frames=float(opts["movie_collapse_se_frames"]),
+            movie_se_frames=movie_se * fps
+            if np.isfinite(movie_se)
+            else float(opts["movie_collapse_se_frames"]),
         )
     fit = fit_balance(
         t_g,
@@ -1584,6 +1597,57 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
     if fit.ok and fit.eta_pa_s < 0:
         reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
     return fit
+
+
+def _sample_collapse_instant(opts, law, kinetics, frames, fps, align, record):
+    """The movie's collapse instant within its frame gap (:func:`cavrheo.window.
+    collapse_instant`, ``collapse_instant: shrink``) or the gap's midpoint: the change
+    of the clock offset (s, added to the alignment's, which used the midpoint) and the
+    instant's se (s; NaN with ``midpoint``: ``movie_collapse_se_frames`` then)."""
+    from cavrheo.growth import growth_law_mm
+    from cavrheo.window import collapse_instant, growth_frames
+
+    last = _num(kinetics.get("last_growth_frame"))
+    t0 = _num(kinetics.get("growth_t0_movie_s"))
+    if opts["collapse_instant"] != "shrink" or not (
+        np.isfinite(last) and np.isfinite(fps) and np.isfinite(t0)
+    ):
+        record["collapse_instant_method"] = "midpoint"
+        return 0.0, math.nan
+    r0, r1, tau, nu = law
+
+    def radius_mm(t_movie):
+        return growth_law_mm(np.asarray(t_movie) - t0, r0, r1, tau, nu=nu)
+
+    grow = growth_frames(frames, onset_frame=kinetics["onset_frame"], last_frame=int(last))
+    resid = grow["r_eff_mm"].to_numpy(float) / radius_mm(grow["time_s"].to_numpy(float)) - 1
+    rel_sd = float(np.sqrt(np.mean(resid**2))) if resid.size else 0.003
+    after = frames[frames["frame"] > last].sort_values("frame")
+    seen = (after["detected"] == 1) & after["r_eff_mm"].notna()
+    if "quality" in after:
+        seen &= after["quality"].isin(["ok", "clipped"])
+    # the run of frames that still show the bubble, up to the first that does not
+    run = after[np.cumprod(seen.to_numpy()) == 1]
+    at_last = frames.loc[frames["frame"] == last, "time_s"]
+    t_last = float(at_last.iloc[0]) if len(at_last) else last / fps
+    t_mid = _num(align.get("t_collapse_movie_s"))
+    t_mid = t_mid if np.isfinite(t_mid) else t_last + 0.5 / fps
+    est = collapse_instant(
+        run["time_s"].to_numpy(float)[:6],
+        run["r_eff_mm"].to_numpy(float)[:6],
+        t_last_s=t_last,
+        frame_dt_s=1.0 / fps,
+        peak_radius_mm=radius_mm,
+        radius_rel_sd=rel_sd,
+        exposure_frames=float(opts["movie_exposure_frames"]),
+    )
+    record.update(
+        collapse_instant_method=est.method,
+        collapse_instant_frames=est.n_frames,
+        collapse_instant_shift_ms=s_to_ms(t_mid - est.t_s),
+        collapse_instant_se_ms=s_to_ms(est.se_s),
+    )
+    return t_mid - est.t_s, est.se_s
 
 
 def _sample_sphericity(

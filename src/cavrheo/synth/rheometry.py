@@ -83,6 +83,7 @@ def simulate_experiment(
             "offset_s": alignment.offset_s if math.isfinite(alignment.offset_s) else None,
             "offset_se_s": alignment.offset_se_s,
             "method": alignment.method,
+            "t_collapse_movie_s": span.collapse_time_frames / truth.fps,
         },
         "frames": frames,
         "mechanics_table": pd.DataFrame(),
