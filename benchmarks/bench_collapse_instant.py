@@ -80,7 +80,11 @@ def draw(family: str, rng: np.random.Generator) -> dict:
         if family.startswith("blur"):
             read = t + rng.uniform(-0.5, 0.5) * EXPOSURE_FRAMES * DT
         # before the instant (the exposure can reach back across it) the growth radius
-        r = float(growth_mm(read)) if read < t_c else float(shrink_mm(family, np.array([(read - t_c) / DT]), r_c)[0])
+        r = (
+            float(growth_mm(read))
+            if read < t_c
+            else float(shrink_mm(family, np.array([(read - t_c) / DT]), r_c)[0])
+        )
         if r <= DETECT_MM:
             break
         times.append(t)

@@ -179,7 +179,8 @@ def clock_errors(seeds: int, pressure_model: str) -> pd.DataFrame:
 def collapse_errors(seeds: int) -> pd.DataFrame:
     """The pressure stage's collapse time against the generator's, with its stated se
     alone and with the stamp jitter added (``alignment.collapse_offset_se_s``, movie part
-    0): z = error / se, both pressure models."""
+    0; on steady times the stamps' term is left out, as the rheometry does): z = error /
+    se, both pressure models, the collapse fitted on the stamps and on steady times."""
     import os
     import tempfile
 
@@ -197,21 +198,25 @@ def collapse_errors(seeds: int) -> pd.DataFrame:
             fd, path = tempfile.mkstemp(suffix=".txt")
             with os.fdopen(fd, "w") as handle:
                 handle.write(sample_log(truth, seed=seed))
-            res = analyse_log(path, calibration=DEMO_CALIBRATION)
+            for steady in (False, True):
+                res = analyse_log(path, calibration=DEMO_CALIBRATION,
+                                  events={"steady_times": steady})  # fmt: skip
+                t = res.table["time_s"].to_numpy(float)
+                near = np.abs(t - res.t_collapse_s) < 0.1
+                on_steady = res.t_collapse_times == "steady"
+                se = collapse_offset_se_s(
+                    pressure_collapse_se_s=res.t_collapse_se_s,
+                    stamp_jitter_s=0.0 if on_steady else stamp_jitter_s(t[near]),
+                    pressure_dt_s=1.0 / res.sample_rate_hz,
+                    frame_dt_s=1.0 / truth.fps,
+                    movie_se_frames=0.0,
+                )
+                err = res.t_collapse_s - truth.t_collapse_s
+                rows.append({"pressure_model": model, "times": res.t_collapse_times,
+                             "asked_steady": steady, "pressure_rate_hz":
+                             truth.sample_rate_hz, "error_ms": 1e3 * err, "se_ms": 1e3 * se,
+                             "z_fit": err / res.t_collapse_se_s, "z_se": err / se})  # fmt: skip
             os.unlink(path)
-            t = res.table["time_s"].to_numpy(float)
-            near = np.abs(t - res.t_collapse_s) < 0.1
-            se = collapse_offset_se_s(
-                pressure_collapse_se_s=res.t_collapse_se_s,
-                stamp_jitter_s=stamp_jitter_s(t[near]),
-                pressure_dt_s=1.0 / res.sample_rate_hz,
-                frame_dt_s=1.0 / truth.fps,
-                movie_se_frames=0.0,
-            )
-            err = res.t_collapse_s - truth.t_collapse_s
-            rows.append({"pressure_model": model, "pressure_rate_hz":
-                         truth.sample_rate_hz, "error_ms": 1e3 * err,
-                         "z_fit": err / res.t_collapse_se_s, "z_se": err / se})  # fmt: skip
     return pd.DataFrame(rows)
 
 
@@ -230,10 +235,13 @@ def main() -> None:
     if args.collapse:
         table = collapse_errors(args.seeds)
         print(
-            table.groupby(["pressure_model", "pressure_rate_hz"])
+            table.groupby(["pressure_model", "asked_steady", "pressure_rate_hz"])
             .agg(
                 n=("error_ms", "size"),
+                n_steady=("times", lambda x: int((x == "steady").sum())),
                 sd_ms=("error_ms", "std"),
+                rms_ms=("error_ms", lambda e: float(np.sqrt(np.mean(e**2)))),
+                se_rms_ms=("se_ms", lambda e: float(np.sqrt(np.mean(e**2)))),
                 z_rms_fit=("z_fit", lambda z: float(np.sqrt(np.mean(z**2)))),
                 z_rms_se=("z_se", lambda z: float(np.sqrt(np.mean(z**2)))),
             )

@@ -99,12 +99,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike
 from scipy.ndimage import median_filter
 from scipy.optimize import least_squares
 
 from cavrheo.contract import PRESSURE_COLUMNS
 from cavrheo.robust import robust_sd
-from cavrheo.units import ms_to_s, psi_to_kpa, us_to_s
+from cavrheo.units import ms_to_s, psi_to_kpa, s_to_ms, us_to_s
 
 __all__ = [
     "CALIBRATION_DEFAULTS",
@@ -155,6 +156,7 @@ EVENTS_DEFAULTS: dict[str, object] = {
     "onset_min_slope_drop": 0.1,
     "onset_max_se_s": 0.01,
     "ramp_level": 0.85,
+    "steady_times": True,
 }
 """Event keys: ``baseline_s`` (length of the pre-inflation baseline from the log's first
 sample, s; ``None``: everything before the detected start), ``min_rise_kpa`` (smallest
@@ -162,7 +164,9 @@ rise above baseline that counts as an inflation), ``fit_window_s`` and ``min_fit
 (the Pc fit window), ``drop_level`` (fraction of the rise the collapse must fall below),
 ``onset_min_slope_drop`` (relative slope decrease at the onset kink for it to count as
 resolved), ``onset_max_se_s`` (largest standard error of a resolved kink, s),
-``ramp_level`` (fraction of the rise up to which the start-of-inflation hinge is fitted)."""
+``ramp_level`` (fraction of the rise up to which the start-of-inflation hinge is fitted),
+``steady_times`` (the collapse fit on the index line of the stamps around it,
+:func:`steady_times_s`, instead of the stamps themselves)."""
 
 _UNIT_S = {"ms": ms_to_s(1.0), "us": us_to_s(1.0)}
 _WRAP = 2**32
@@ -492,6 +496,9 @@ class EventTimes:
         Whether the kink is significant (see the module docstring).
     t_collapse_s, t_collapse_se_s : float
         Start of the collapse drop (s).
+    t_collapse_times : str
+        The times the collapse was fitted on: ``steady`` (the stamps' index line) or
+        ``stamps``.
     baseline_kpa : float
         Pre-inflation level (kPa): of the input series in :class:`Events`, the zero
         offset removed in :class:`PressureResult`.
@@ -506,6 +513,7 @@ class EventTimes:
     onset_resolved: bool = False
     t_collapse_s: float = math.nan
     t_collapse_se_s: float = math.nan
+    t_collapse_times: str = "stamps"
     baseline_kpa: float = math.nan
     noise_sd_kpa: float = math.nan
 
@@ -536,6 +544,89 @@ class Events(EventTimes):
     peak_kpa: float = math.nan
     peak_se_kpa: float = math.nan
     note: str = ""
+
+
+def stamp_jitter_s(time_s: ArrayLike) -> float:
+    """Clock jitter of a pressure log's stamps, s, measured in the log itself.
+
+    A logger samples at a steady rate, so the sorted stamps of a short window lie on a
+    line in the sample index; the scatter of the residuals is the stamp error, rounding
+    to whole ticks included (uniform rounding alone is 0.29 ms). The scatter is the rms
+    of the residuals within ``max(4 robust sd, 2 ticks)`` of their median (the tick: the
+    smallest step between distinct stamps): a dropped line shifts the later indices by
+    one and the trim leaves those out, while a MAD alone breaks down on integer stamps
+    (a logger in step with the millisecond gives residuals of +-0.5 ms only, whose MAD
+    can be 0; measured on the demo's stamps it gave 0.09-0.25 ms for a true 0.5-0.7).
+    """
+    t = np.sort(np.asarray(time_s, dtype=float))
+    t = t[np.isfinite(t)]
+    if t.size < 6:
+        return 0.0
+    index = np.arange(t.size, dtype=float)
+    return _trimmed_scatter(t - np.polyval(np.polyfit(index, t, 1), index), t)
+
+
+def steady_times_s(time_s: ArrayLike, *, max_steps: int = 3) -> tuple[np.ndarray, float, str]:
+    """Sample times of a steady logger from its sorted stamps: the line in the index.
+
+    The project's logger model (:mod:`cavrheo.pressure`): the ADC samples at a steady
+    rate and the printed stamp is read a variable time later, so each stamp is off by the
+    jitter (0.5-0.7 ms on the demo) while the index line through a window of n stamps is
+    good to about ``2 s_t / sqrt(n)``. A dropped line (half-written) shifts the later
+    indices by one: the split whose one-step index beats the plain line by 25 residual
+    variances moves the later indices by one, up to ``max_steps`` times.
+
+    Returns
+    -------
+    times : ndarray
+        The line's times, in the input's (sorted) order; the stamps when refused.
+    se : float
+        Their standard error, s (``2 s_t / sqrt(n)``); NaN when refused.
+    reason : str
+        Why the line was refused (fewer than 12 stamps, no steady rate, a step left over,
+        or scatter of a period or more: the order of the stamps is then not the order of
+        the samples).
+    """
+    t = np.asarray(time_s, dtype=float)
+    if t.size < 12 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        return t, math.nan, "fewer than 12 sorted stamps"
+    index = np.arange(t.size, dtype=float)
+    period = float(np.median(np.diff(t)))
+    if not period > 0:
+        period = float((t[-1] - t[0]) / (t.size - 1))
+    if not period > 0:
+        return t, math.nan, "no steady rate"
+
+    def rss(x):
+        c = np.polyfit(x, t, 1)
+        return float(np.sum((t - np.polyval(c, x)) ** 2))
+
+    for _ in range(max_steps + 1):
+        base = rss(index)
+        trials = [rss(index + (np.arange(t.size) >= m)) for m in range(2, t.size - 1)]
+        k = int(np.argmin(trials))
+        s2 = trials[k] / max(t.size - 3, 1)
+        # one index step (a dropped line) must beat the plain line by 25 variances
+        if not (base - trials[k]) > 25.0 * s2:
+            break
+        index[k + 2 :] += 1.0
+    else:
+        return t, math.nan, "steps left in the stamps after the dropped lines"
+    coef = np.polyfit(index, t, 1)
+    scatter = _trimmed_scatter(t - np.polyval(coef, index), t)
+    if not scatter < coef[0]:
+        return t, math.nan, f"stamp scatter {s_to_ms(scatter):.3g} ms >= the period"
+    return np.polyval(coef, index), 2.0 * scatter / math.sqrt(t.size), ""
+
+
+def _trimmed_scatter(resid: np.ndarray, stamps: np.ndarray) -> float:
+    """rms of residuals within max(4 robust sd, 2 ticks) of their median (the tick: the
+    smallest step between distinct stamps); :func:`stamp_jitter_s`."""
+    resid = resid - np.median(resid)
+    steps = np.diff(np.unique(stamps))
+    tick = float(steps.min()) if steps.size else 0.0
+    kept = resid[np.abs(resid) <= max(4.0 * robust_sd(resid), 2.0 * tick)]
+    return float(np.sqrt(np.mean(kept**2))) if kept.size else 0.0
 
 
 def _robust_line(t: np.ndarray, p: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
@@ -725,6 +816,7 @@ def detect_events(
     onset_max_se_s: float = 0.01,
     ramp_level: float = 0.85,
     resolution_kpa: float = 0.0,
+    steady_times: bool = True,
 ) -> Events:
     """Start of inflation, onset, collapse and the peak pressure of one inflation.
 
@@ -752,6 +844,10 @@ def detect_events(
         as much of the straight ramp as possible, below the onset's kink.
     resolution_kpa : float
         Quantisation step (kPa), the floor of the noise estimate.
+    steady_times : bool
+        Fit the collapse on the index line of the stamps around it (:func:`steady_times_s`;
+        the stamps where that line is refused): the drop is then placed by the logger's
+        steady sampling, not by the two stamps around it (0.5-0.7 ms of jitter each).
 
     Returns
     -------
@@ -781,11 +877,11 @@ def detect_events(
 
     collapse = _collapse_and_peak(
         t, p, float(smooth[i_peak]), i_peak, j_drop, rough_base, noise, rise, fit_window_s,
-        min_fit_points,
+        min_fit_points, steady_times,
     )  # fmt: skip
     if collapse is None:
         return Events(False, "no collapse: the log ends at the peak")
-    t_collapse, t_collapse_se, peak, peak_se = collapse
+    t_collapse, t_collapse_se, peak, peak_se, collapse_times = collapse
 
     i_half = int(np.flatnonzero(p[: i_peak + 1] >= rough_base + 0.5 * rise)[0])
     i_ramp = int(np.flatnonzero(smooth[: i_peak + 1] >= rough_base + ramp_level * rise)[0])
@@ -810,6 +906,7 @@ def detect_events(
         onset_resolved=resolved and t_onset_se <= onset_max_se_s,
         t_collapse_s=t_collapse,
         t_collapse_se_s=t_collapse_se,
+        t_collapse_times=collapse_times,
         peak_kpa=float(peak),
         peak_se_kpa=peak_se,
         note=note,
@@ -895,8 +992,10 @@ def _collapse_and_peak(
     rise: float,
     window_s: float,
     min_points: int,
-) -> tuple[float, float, float, float] | None:
-    """Collapse time and the pressure there, each with its se: (t_c, se, P_c, se).
+    steady_times: bool = False,
+) -> tuple[float, float, float, float, str] | None:
+    """Collapse time and the pressure there, each with its se, and the times fitted on:
+    (t_c, se, P_c, se, ``steady`` | ``stamps``).
 
     The last plateau sample is the latest one before ``j_drop`` within
     ``max(4 sd, 3 % of the rise)`` of the plateau maximum ``top`` (of the median-filtered
@@ -916,6 +1015,14 @@ def _collapse_and_peak(
     if _curved(t[i_lo : i_last + 1], p[i_lo : i_last + 1], noise):
         # The window reaches back across the onset's kink (fast ramps): halve it.
         i_lo = _window_start(t, i_last, window_s / 2, max(6, min_points // 2))
+    times, line_se = "stamps", 0.0
+    if steady_times:
+        stretch = slice(i_lo, min(i_last + 41, t.size))
+        steady, steady_se, _ = steady_times_s(t[stretch])
+        if math.isfinite(steady_se):
+            t = t.copy()
+            t[stretch] = steady
+            times, line_se = "steady", steady_se
     coef, cov = _robust_line(t[i_lo : i_last + 1], p[i_lo : i_last + 1], noise)
     floor = base + max(5 * noise, 0.05 * rise)
     after = p[i_last + 1 : i_last + 41]
@@ -926,7 +1033,8 @@ def _collapse_and_peak(
     if n_decay >= 3:
         joint = _joint_collapse_fit(t, p, i_lo, i_last + n_decay, t_a, coef, base, noise)
         if joint is not None:
-            return joint
+            tc, tc_se, level, level_se = joint
+            return tc, math.hypot(tc_se, line_se), level, level_se, times
     tc, tc_se = t_a + 0.5 * (t_d - t_a), bracket_se
     if n_decay >= 2 and coef[0] > base:
         td, y = t[i_last + 1 : i_last + 3], p[i_last + 1 : i_last + 3] - base
@@ -935,7 +1043,7 @@ def _collapse_and_peak(
             tc = float(np.clip(td[0] - math.log((coef[0] - base) / y[0]) / rate, t_a, t_d))
     dx = tc - t_a
     peak_se = math.sqrt(max(cov[0, 0] + 2 * dx * cov[0, 1] + dx**2 * cov[1, 1], 0.0))
-    return float(tc), tc_se, float(coef[0] + coef[1] * dx), peak_se
+    return float(tc), math.hypot(tc_se, line_se), float(coef[0] + coef[1] * dx), peak_se, times
 
 
 def _joint_collapse_fit(
@@ -1075,6 +1183,7 @@ class PressureResult(EventTimes):
             "onset_resolved": self.onset_resolved,
             "t_collapse_s": self.t_collapse_s,
             "t_collapse_se_s": self.t_collapse_se_s,
+            "t_collapse_times": self.t_collapse_times,
             "noise_sd_kpa": self.noise_sd_kpa,
             "flags": list(self.flags),
             "n_resets": self.n_resets,
@@ -1280,6 +1389,7 @@ def _events_of_run(parsed: ParsedLog, log: _CalibratedLog, opts: Mapping[str, ob
         onset_max_se_s=float(opts["onset_max_se_s"]),
         ramp_level=float(opts["ramp_level"]),
         resolution_kpa=_resolution_kpa(opts),
+        steady_times=bool(opts["steady_times"]),
     )
 
 

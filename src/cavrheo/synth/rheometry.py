@@ -113,6 +113,7 @@ def _pressure_stage(truth, seed: int) -> tuple[object, dict]:
         "noise_sd_kpa": res.noise_sd_kpa,
         "t_collapse_s": res.t_collapse_s,
         "t_collapse_se_s": res.t_collapse_se_s,
+        "t_collapse_times": res.t_collapse_times,
         "sample_rate_hz": res.sample_rate_hz,
     }
     return res, pressure_meta
