@@ -136,6 +136,11 @@ pressure:
   zero_from_baseline: true
   # Flag a sample whose log has more than this fraction of unparseable lines.
   max_dropped_fraction: 0.05
+  # Fit the collapse (the clock alignment's pressure side) on the index line of the
+  # stamps around it (a steady logger stamps each line a variable time later), not on
+  # the stamps: halves the collapse-time error on the demo (0.31 -> 0.17 ms rms at
+  # 1 kHz); the stamps are kept when they are not steady. The table keeps the stamps.
+  steady_times: true
 
 # Needle geometry.
 needle:
@@ -256,6 +261,28 @@ rheometry:
   # the collapse falls at an unknown moment between the last growth frame and the next;
   # 0: known, e.g. a trigger shared by camera and logger).
   movie_collapse_se_frames: 0.2887
+  # The movie's collapse instant: shrink (from the frames that catch the bubble
+  # shrinking, when three or more do; the uniform frame prior otherwise, see
+  # cavrheo.window.collapse_instant) or midpoint (the gap's midpoint with
+  # movie_collapse_se_frames).
+  collapse_instant: shrink
+  # Camera exposure over the frame interval (0.5 = 1/480 s at 240 fps): a shrinking
+  # frame's edge is read somewhere in its travel during the exposure.
+  movie_exposure_frames: 0.5
+  # Add the growth law's parameter covariance (from its Jacobian on the growth frames)
+  # to the balance's standard errors, by the delta method (refits with each parameter
+  # moved by its se).
+  growth_uncertainty: true
+  # Relative sd of a sample's shear modulus about the gel's fixed value (compression:
+  # 12.58 +- 0.62 kPa, 4.9 %, E gels; 13.09 +- 1.16, 8.9 %, VE); it enters the fixed-mu
+  # eta's se (0: the fixed mu taken as exact).
+  mu_fixed_rel_sd: 0.05
+  # Which eta a sample reports in eta_fit_pa_s (eta_fit_source names it): joint (the
+  # joint fit's eta wherever that fit is sound, even with an interval wider than
+  # max_rel_ci_eta; the fixed-mu eta otherwise), identified (the joint eta only where
+  # identified) or fixed_mu. eta_identified says whether its 95 % interval is within
+  # max_rel_ci_eta.
+  eta_reported: joint
   # The joint fit is also refused when its rms residual exceeds this multiple of the
   # noise model (sensor noise plus stamp jitter times the local slope): no closure.
   max_closure_ratio: 2.0

@@ -126,6 +126,7 @@ Limits measured on the balance demo (docs/notes/rheometry.md,
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -1218,6 +1219,9 @@ DEFAULT_OPTIONS = {
     "movie_collapse_se_frames": 0.2887,  # 1/sqrt(12): a uniform phase within the frame
     "collapse_instant": "shrink",  # or "midpoint"
     "movie_exposure_frames": 0.5,  # exposure / frame interval (1/480 s at 240 fps)
+    "growth_uncertainty": True,  # the growth law's covariance in the balance's se
+    "mu_fixed_rel_sd": 0.05,  # a sample's mu about the gel's fixed value (relative sd)
+    "eta_reported": "joint",  # joint | identified | fixed_mu (_reported_eta)
     "max_closure_ratio": 2.0,
 }
 
@@ -1243,6 +1247,10 @@ def check_options(options: dict | None) -> dict:
         raise ValueError(f"rheometry.critical_stretch must be one of {CRITICAL_STRETCH}")
     if opts["reference"] not in REFERENCES:
         raise ValueError(f"rheometry.reference must be one of {REFERENCES}")
+    if opts["eta_reported"] not in ETA_REPORTED:
+        raise ValueError(f"rheometry.eta_reported must be one of {ETA_REPORTED}")
+    if not float(opts["mu_fixed_rel_sd"]) >= 0:
+        raise ValueError("rheometry.mu_fixed_rel_sd must be >= 0")
     if opts["collapse_instant"] not in ("shrink", "midpoint"):
         raise ValueError("rheometry.collapse_instant must be 'shrink' or 'midpoint'")
     if not 0.0 <= float(opts["movie_exposure_frames"]) <= 1.0:
@@ -1339,10 +1347,11 @@ def analyse_sample(
             )
             offset += shift
         pressure = (pressure_table, pressure_meta, align)
+        growth_cov = _growth_covariance(law, kinetics, frames, t0)
         fit = _sample_balance(
             opts,
             law,
-            (offset, t0, t_end, fps, movie_se),
+            (offset, t0, t_end, fps, movie_se, growth_cov),
             geometry,
             gel,
             mu_fixed,
@@ -1469,21 +1478,11 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
     from cavrheo.alignment import collapse_offset_se_s
 
     needle_radius_m, outer_radius_m, gamma = geometry
-    offset, t0, t_end, fps, movie_se = window
+    offset, t0, t_end, fps, movie_se, growth_cov = window
     pressure_table, pressure_meta, align = pressure
     t_log = pressure_table["time_s"].to_numpy(float)
     t_g, inside, jitter = _sample_balance_times(opts, t_log, offset, t0, t_end, record)
     p_g = pressure_table["pressure_kpa"].to_numpy(float)[inside]
-    r, v, a = _law_m(t_g, law)
-    ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(law[0])
-    setup = BalanceSetup(
-        reference_radius_m=ref,
-        outer_radius_m=outer_radius_m,
-        surface_tension_n_m=gamma,
-        density_kg_m3=float(gel.get("density_kg_m3", 1000.0)),
-        model=opts["elastic_model"],
-        alpha=float(opts["quadratic_alpha"]),
-    )
     clock_se = 0.0  # a per-sample override is taken as exact (the align stage's se 0)
     if align.get("method", "collapse") == "collapse":
         clock_se = collapse_offset_se_s(
@@ -1498,34 +1497,197 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
             if np.isfinite(movie_se)
             else float(opts["movie_collapse_se_frames"]),
         )
-    fit = fit_balance(
-        t_g,
-        p_g,
-        r,
-        v,
-        a,
-        setup=setup,
-        mu_fixed_pa=kpa_to_pa(mu_fixed_kpa),
-        sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
-        max_condition=float(opts["max_condition"]),
-        max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
-        max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
-        min_points=int(opts["min_points"]),
-        radius_fn=lambda tt: _law_m(tt, law),
-        time_jitter_s=jitter,
-        max_closure_ratio=float(opts["max_closure_ratio"]),
-        clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
-    )
+
+    def run(law_i, mu_scale=1.0):
+        r, v, a = _law_m(t_g, law_i)
+        ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(law_i[0])
+        setup = BalanceSetup(
+            reference_radius_m=ref,
+            outer_radius_m=outer_radius_m,
+            surface_tension_n_m=gamma,
+            density_kg_m3=float(gel.get("density_kg_m3", 1000.0)),
+            model=opts["elastic_model"],
+            alpha=float(opts["quadratic_alpha"]),
+        )
+        return fit_balance(
+            t_g,
+            p_g,
+            r,
+            v,
+            a,
+            setup=setup,
+            mu_fixed_pa=kpa_to_pa(mu_fixed_kpa) * mu_scale,
+            sigma_kpa=_num(pressure_meta.get("noise_sd_kpa")),
+            max_condition=float(opts["max_condition"]),
+            max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
+            max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
+            min_points=int(opts["min_points"]),
+            radius_fn=lambda tt: _law_m(tt, law_i),
+            time_jitter_s=jitter,
+            max_closure_ratio=float(opts["max_closure_ratio"]),
+            clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
+        )
+
+    fit = run(law)
+    if opts["growth_uncertainty"] and fit.ok and growth_cov is not None:
+        fit = _with_growth_uncertainty(fit, law, growth_cov, run, opts, record)
+    rel_mu = float(opts["mu_fixed_rel_sd"])
+    if rel_mu > 0 and fit.ok and np.isfinite(fit.eta_pa_s):
+        # the fixed mu is the gel's, not this sample's: its spread enters eta's se
+        moved = run(law, 1.0 + rel_mu)
+        from_mu = abs(moved.eta_pa_s - fit.eta_pa_s) if np.isfinite(moved.eta_pa_s) else 0.0
+        record["eta_fixed_se_from_mu_pa_s"] = from_mu
+        se = math.hypot(fit.eta_se_pa_s, from_mu)
+        half = (fit.eta_ci95[1] - fit.eta_ci95[0]) / 2.0
+        tq = half / fit.eta_se_pa_s if fit.eta_se_pa_s > 0 else 1.96
+        fit = dataclasses.replace(
+            fit, eta_se_pa_s=se, eta_ci95=(fit.eta_pa_s - tq * se, fit.eta_pa_s + tq * se)
+        )
     record["balance_clock_se_ms"] = s_to_ms(clock_se)
     record["balance_time_jitter_ms"] = s_to_ms(jitter)
     record.update(fit.summary())
+    record.update(_reported_eta(opts, fit))
     if not fit.ok:
         reasons.append(f"balance: {fit.reason}")
     elif not fit.identified:
         reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
-    if fit.ok and fit.eta_pa_s < 0:
+    if fit.ok and fit.eta_pa_s < 0 and record["eta_fit_source"] == "fixed_mu":
         reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
     return fit
+
+
+ETA_REPORTED = ("joint", "identified", "fixed_mu")
+
+
+def _reported_eta(opts: dict, fit: BalanceFit) -> dict:
+    """The sample's eta in ``eta_fit_pa_s`` (its se, interval and ``closure_rms_kpa``
+    with it) and ``eta_fit_source``, by ``eta_reported``:
+
+    - ``joint`` (default): the joint fit's eta wherever that fit is sound (condition
+      number, closure, a physical mu and eta, the clock shift within 3 se) even when its
+      interval is wider than ``max_rel_ci_eta``; the fixed-mu eta otherwise. On the
+      balance demo it is 5 % off (median) where the fixed-mu eta is 55 % off: a 5 %
+      error of the gel's mu is a large error of eta, the elastic term dominating.
+    - ``identified``: the joint eta only where identified (``joint_identified``).
+    - ``fixed_mu``: always the fixed-mu eta.
+
+    ``eta_identified`` says whether the reported eta's 95 % interval passes the
+    identification limits (a fixed-mu eta: its own half-width within
+    ``max_rel_ci_eta``). The fixed-mu values stay in ``eta_fixed_mu_pa_s`` etc.
+    """
+    from scipy import stats
+
+    out = {
+        "eta_fixed_mu_pa_s": fit.eta_pa_s,
+        "eta_fixed_mu_se_pa_s": fit.eta_se_pa_s,
+        "closure_rms_fixed_kpa": fit.closure_rms_kpa,
+        "eta_fit_source": "fixed_mu",
+    }
+    fixed_rel = (fit.eta_ci95[1] - fit.eta_ci95[0]) / 2.0 / abs(fit.eta_pa_s)
+    out["eta_identified"] = bool(fit.ok and fixed_rel <= float(opts["max_rel_ci_eta"]))
+    if not np.isfinite(fit.eta_joint_pa_s):
+        return out
+    sound = not _joint_problems(
+        fit.condition_number, 0.0, 0.0, kpa_to_pa(fit.mu_joint_kpa), fit.eta_joint_pa_s,
+        fit.closure_ratio_joint, fit.shift_joint_ms, fit.clock_prior_ms or None,
+        (float(opts["max_condition"]), math.inf, math.inf, float(opts["max_closure_ratio"])),
+    )  # fmt: skip
+    choice = opts["eta_reported"]
+    if (choice == "joint" and sound) or (choice == "identified" and fit.identified):
+        tq = float(stats.t.ppf(0.975, max(fit.n_points - 2, 1)))
+        eta, se = fit.eta_joint_pa_s, fit.eta_joint_se_pa_s
+        out.update(
+            eta_fit_pa_s=eta,
+            eta_fit_se_pa_s=se,
+            eta_fit_ci95_lo_pa_s=eta - tq * se,
+            eta_fit_ci95_hi_pa_s=eta + tq * se,
+            closure_rms_kpa=fit.closure_rms_joint_kpa,
+            eta_fit_source="joint",
+            eta_identified=bool(fit.identified),
+        )
+    return out
+
+
+def _growth_covariance(law, kinetics, frames, t0):
+    """Covariance of the growth law's parameters ``(r0_mm, r1_mm, tau_ms[, nu])`` from
+    its Jacobian on the growth frames (``s^2 (J^T J)^-1``, frames beyond 4 robust sd of
+    the residuals left out, as the growth fit's outliers); None when it cannot be
+    formed."""
+    from cavrheo.growth import _covariance, _model_and_jac
+    from cavrheo.robust import robust_sd
+    from cavrheo.window import growth_frames
+
+    onset, last = kinetics.get("onset_frame"), _num(kinetics.get("last_growth_frame"))
+    if onset is None or not np.isfinite(last):
+        return None
+    grow = growth_frames(frames, onset_frame=onset, last_frame=int(last))
+    r0, r1, tau, nu = law
+    richards = abs(nu - 1.0) > 1e-12
+    params = np.array([r0, r1, tau, nu] if richards else [r0, r1, tau], dtype=float)
+    t_ms = s_to_ms(grow["time_s"].to_numpy(float) - t0)
+    model, jac = _model_and_jac(t_ms, params, richards)
+    resid = grow["r_eff_mm"].to_numpy(float) - model
+    keep = np.isfinite(resid)
+    if keep.sum() > params.size + 2:
+        keep &= np.abs(resid - np.median(resid[keep])) <= 4.0 * robust_sd(resid[keep])
+    cov = _covariance(jac[keep], resid[keep]) if keep.sum() > params.size else None
+    return cov if cov is not None and np.all(np.isfinite(cov)) else None
+
+
+def _with_growth_uncertainty(fit, law, cov, run, opts, record):
+    """``fit`` with the growth law's parameter covariance ``cov`` added to the standard
+    errors of eta (fixed mu), mu and eta (joint) by the delta method: each parameter
+    moved by its se, the balance refitted (``run(law)``), the slopes ``d est / d param``
+    through ``cov``. The joint fit's identification is judged again on the new se."""
+    from scipy import stats
+
+    base = np.array([fit.eta_pa_s, fit.mu_joint_kpa, fit.eta_joint_pa_s])
+    n_par = cov.shape[0]
+    slopes = np.zeros((3, n_par))
+    for i in range(n_par):
+        step = math.sqrt(max(cov[i, i], 0.0))
+        if not step > 0:
+            continue
+        moved = list(law)
+        moved[i] += step
+        other = run(tuple(moved))
+        est = np.array([other.eta_pa_s, other.mu_joint_kpa, other.eta_joint_pa_s])
+        slopes[:, i] = np.where(np.isfinite(est) & np.isfinite(base), (est - base) / step, 0.0)
+    var = np.einsum("ki,ij,kj->k", slopes, cov, slopes)
+    se_fixed = math.hypot(fit.eta_se_pa_s, math.sqrt(var[0]))
+    se_mu = math.hypot(fit.mu_joint_se_kpa, math.sqrt(var[1]))
+    se_eta = math.hypot(fit.eta_joint_se_pa_s, math.sqrt(var[2]))
+    record.update(
+        balance_growth_eta_fixed_se_pa_s=math.sqrt(var[0]),
+        balance_growth_mu_se_kpa=math.sqrt(var[1]),
+        balance_growth_eta_se_pa_s=math.sqrt(var[2]),
+    )
+    tq1 = float(stats.t.ppf(0.975, max(fit.n_points - 1, 1)))
+    tq2 = float(stats.t.ppf(0.975, max(fit.n_points - 2, 1)))
+    mu_j, eta_j = kpa_to_pa(fit.mu_joint_kpa), fit.eta_joint_pa_s
+    rel_mu = tq2 * kpa_to_pa(se_mu) / abs(mu_j) if mu_j else math.inf
+    rel_eta = tq2 * se_eta / abs(eta_j) if eta_j else math.inf
+    limits = (
+        float(opts["max_condition"]),
+        float(opts["max_rel_ci_mu"]),
+        float(opts["max_rel_ci_eta"]),
+        float(opts["max_closure_ratio"]),
+    )
+    problems = _joint_problems(
+        fit.condition_number, rel_mu, rel_eta, mu_j, eta_j, fit.closure_ratio_joint,
+        fit.shift_joint_ms, fit.clock_prior_ms or None, limits,
+    )  # fmt: skip
+    return dataclasses.replace(
+        fit,
+        eta_se_pa_s=se_fixed,
+        eta_ci95=(fit.eta_pa_s - tq1 * se_fixed, fit.eta_pa_s + tq1 * se_fixed),
+        mu_joint_se_kpa=se_mu,
+        eta_joint_se_pa_s=se_eta,
+        mu_ci_rel=rel_mu,
+        eta_ci_rel=rel_eta,
+        identified=not problems and np.isfinite(eta_j),
+        identify_reason="; ".join(problems),
+    )
 
 
 def _sample_collapse_instant(opts, law, kinetics, frames, fps, align, record):

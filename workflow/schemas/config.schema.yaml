@@ -107,6 +107,7 @@ properties:
       adc_ref_v: {$ref: "#/definitions/positive", default: 5.0}
       zero_from_baseline: {type: boolean, default: true}
       max_dropped_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      steady_times: {type: boolean, default: true}
   needle:
     type: object
     additionalProperties: false
@@ -164,5 +165,10 @@ properties:
       clock_nuisance: {type: boolean, default: true}
       steady_sampling: {type: boolean, default: true}
       movie_collapse_se_frames: {type: number, minimum: 0, default: 0.2887}
+      collapse_instant: {enum: [shrink, midpoint], default: shrink}
+      movie_exposure_frames: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      growth_uncertainty: {type: boolean, default: true}
+      mu_fixed_rel_sd: {type: number, minimum: 0, default: 0.05}
+      eta_reported: {enum: [joint, identified, fixed_mu], default: joint}
       max_closure_ratio: {type: number, exclusiveMinimum: 0, default: 2.0}
 required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics, rheometry]
