@@ -9,7 +9,9 @@ eta; the speed column is CPU per experiment (simulation and analysis apart).
     python benchmarks/bench_rheometry.py --seeds 5
 
 Writes results/benchmarks/rheometry_recovery.csv (one row per experiment),
-rheometry_summary.csv (per gel x pressure rate) and rheometry_speed_accuracy.png.
+rheometry_summary.csv (per gel x pressure rate), rheometry_reported_by_rate.csv (the
+reported ``eta_fit_pa_s`` and ``eta_identified`` per setting and log rate) and
+rheometry_speed_accuracy.png.
 """
 
 from __future__ import annotations
@@ -31,20 +33,33 @@ OUT = Path("results/benchmarks")
 
 # (label, rheometry options, use the generator's clock)
 SETTINGS = (
-    ("collapse, phase unknown", {}, False),
-    ("collapse, phase known", {"movie_collapse_se_frames": 0.0}, False),
+    ("collapse clock (default)", {}, False),
+    ("collapse, midpoint instant", {"collapse_instant": "midpoint"}, False),
+    ("collapse, phase known", {"collapse_instant": "midpoint", "movie_collapse_se_frames": 0.0},
+     False),
     ("collapse, no clock nuisance", {"clock_nuisance": False}, False),
     ("generator's clock", {}, True),
     ("generator's clock, fixed mu from E_nic", {"mu_source": "e_nic"}, True),
-)
+)  # fmt: skip
+DEFAULT = SETTINGS[0][0]
+_SIMULATED: dict = {}
+
+
+def _simulate(seed, sample, gel, batch, rate):
+    """One experiment's inputs (simulated once, shared by every setting) and CPU s."""
+    key = (seed, sample)
+    if key not in _SIMULATED:
+        start = time.process_time()
+        inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
+        _SIMULATED[key] = (inputs, truth, time.process_time() - start)
+    return _SIMULATED[key]
 
 
 def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd.DataFrame:
     rows = []
     for seed, sample, gel, batch, rate in demo_grid(seeds):
-        start = time.process_time()
-        inputs, truth = simulate_experiment(sample, gel, batch, rate, seed=seed)
-        sim = time.process_time() - start
+        inputs, truth, sim = _simulate(seed, sample, gel, batch, rate)
+        inputs = dict(inputs)
         if oracle_clock:  # the generator's clock offset instead of the estimate
             inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
         start = time.process_time()
@@ -76,8 +91,14 @@ def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd
                 else rec.get("eta_joint_unidentified_pa_s"),
                 "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
                 "n_points": rec.get("balance_n_points"),
-                "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
-                "eta_fixed_se_pa_s": rec.get("eta_fit_se_pa_s"),
+                "eta_fixed_pa_s": rec.get("eta_fixed_mu_pa_s"),
+                "eta_fixed_se_pa_s": rec.get("eta_fixed_mu_se_pa_s"),
+                "eta_reported_pa_s": rec.get("eta_fit_pa_s"),
+                "eta_reported_se_pa_s": rec.get("eta_fit_se_pa_s"),
+                "eta_source": rec.get("eta_fit_source"),
+                "eta_identified": bool(rec.get("eta_identified")),
+                "collapse_instant": rec.get("collapse_instant_method"),
+                "collapse_instant_se_ms": rec.get("collapse_instant_se_ms"),
                 "identified": bool(rec.get("joint_identified")),
                 "condition": rec.get("joint_condition_number"),
                 "closure_rms_kpa": rec.get("closure_rms_joint_kpa"),
@@ -89,7 +110,8 @@ def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd
         )
     table = pd.DataFrame(rows)
     cols = ("mu_fit_kpa", "mu_joint_any_kpa", "eta_joint_pa_s", "eta_fixed_pa_s",
-            "eta_joint_ci_rel", "n_points")  # fmt: skip
+            "eta_joint_ci_rel", "n_points", "eta_reported_pa_s", "eta_reported_se_pa_s",
+            "eta_fixed_se_pa_s")  # fmt: skip
     for col in cols:
         table[col] = pd.to_numeric(table[col], errors="coerce")
     table["mu_err"] = table["mu_joint_any_kpa"] / table["mu_true_kpa"] - 1
@@ -99,7 +121,41 @@ def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd
     tq = stats.t.ppf(0.975, np.maximum(table["n_points"].fillna(3) - 2, 1))
     se = table["eta_joint_ci_rel"] * table["eta_joint_pa_s"].abs() / tq
     table["eta_z"] = (table["eta_joint_pa_s"] - table["eta_true_pa_s"]) / se
+    table["eta_reported_err"] = table["eta_reported_pa_s"] / table["eta_true_pa_s"] - 1
+    table["eta_reported_z"] = (table["eta_reported_pa_s"] - table["eta_true_pa_s"]) / table[
+        "eta_reported_se_pa_s"
+    ]
+    table["eta_fixed_z"] = (table["eta_fixed_pa_s"] - table["eta_true_pa_s"]) / table[
+        "eta_fixed_se_pa_s"
+    ]
     return table
+
+
+def reported_by_rate(table: pd.DataFrame) -> pd.DataFrame:
+    """What a user reads: ``eta_fit_pa_s`` (and ``eta_identified``) per setting and log
+    rate, against the truth."""
+    rows = []
+    for keys, cell in table.groupby(["setting", "pressure_rate_hz"], sort=False):
+        ident = cell[cell["eta_identified"]]
+        rows.append(
+            {
+                "setting": keys[0],
+                "pressure_rate_hz": keys[1],
+                "n": len(cell),
+                "identified": len(ident),
+                "identified_fraction": len(ident) / len(cell),
+                "identified_within_10pct": (ident["eta_reported_err"].abs() < 0.10).mean()
+                if len(ident)
+                else np.nan,
+                "reported_from_joint": (cell["eta_source"] == "joint").mean(),
+                "reported_abs_err_median": cell["eta_reported_err"].abs().median(),
+                "reported_within_10pct": (cell["eta_reported_err"].abs() < 0.10).mean(),
+                "reported_z_rms": float(np.sqrt(np.nanmean(cell["eta_reported_z"] ** 2))),
+                "fixed_mu_abs_err_median": cell["eta_fixed_err"].abs().median(),
+                "fixed_mu_z_rms": float(np.sqrt(np.nanmean(cell["eta_fixed_z"] ** 2))),
+            }
+        )
+    return pd.DataFrame(rows)
 
 
 def summarise(table: pd.DataFrame) -> pd.DataFrame:
@@ -136,10 +192,10 @@ def chart(table: pd.DataFrame, path: Path) -> None:
 
     from cavrheo.io import save_figure
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4))
     # the fixed-mu setting repeats the generator's-clock joint fits: not drawn
     labels = [lab for lab, _, _ in SETTINGS if "fixed mu" not in lab]
-    markers = dict(zip(labels, "oxs+", strict=True))
+    markers = dict(zip(labels, "oxs+^", strict=True))
     for label, marker in markers.items():
         cell = table[(table["setting"] == label) & table["identified"]]
         for gel, colour in (("E", "tab:blue"), ("VE", "tab:red")):
@@ -156,6 +212,19 @@ def chart(table: pd.DataFrame, path: Path) -> None:
                 g["pressure_rate_hz"] * (1 + 0.05 * np.random.default_rng(1).normal(size=len(g))),
                 100 * g["mu_err"], marker, ms=3, color=colour, alpha=0.6,
             )  # fmt: skip
+    cell = table[table["setting"] == DEFAULT]
+    for ident, marker, name in ((True, "o", "identified"), (False, ".", "not identified")):
+        g = cell[cell["eta_identified"] == ident]
+        jitter = 1 + 0.05 * np.random.default_rng(2).normal(size=len(g))
+        axes[3].plot(g["pressure_rate_hz"] * jitter, 100 * g["eta_reported_err"], marker,
+                     ms=4, alpha=0.6, label=name)  # fmt: skip
+    axes[3].set_xscale("log")
+    axes[3].set_xlabel("pressure log rate (Hz)")
+    axes[3].set_ylabel("eta_fit_pa_s error (%), default")
+    axes[3].axhline(10, color="k", ls="--", lw=0.8)
+    axes[3].axhline(-10, color="k", ls="--", lw=0.8)
+    axes[3].set_ylim(-60, 60)
+    axes[3].legend(fontsize=7)
     axes[0].set_xlabel("analysis CPU per experiment (ms)")
     axes[0].set_ylabel("|eta error| (%)")
     axes[0].set_yscale("log")
@@ -191,9 +260,12 @@ def main() -> None:
     table.to_csv(OUT / "rheometry_recovery.csv", index=False)
     summary = summarise(table)
     summary.to_csv(OUT / "rheometry_summary.csv", index=False)
+    by_rate = reported_by_rate(table)
+    by_rate.to_csv(OUT / "rheometry_reported_by_rate.csv", index=False)
     chart(table, OUT / "rheometry_speed_accuracy.png")
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         print(summary.round(4).to_string(index=False))
+        print(by_rate.round(3).to_string(index=False))
         for label, cell in table.groupby("setting", sort=False):
             ident = cell[cell["identified"]]
             fast = cell[cell["pressure_rate_hz"] >= 500]

@@ -98,3 +98,47 @@ def test_collapse_offset_se_combines_both_sides():
         pressure_collapse_se_s=math.nan, stamp_jitter_s=0.6e-3, movie_se_frames=0.0, **kw
     )
     assert bare == pytest.approx(1e-3 / math.sqrt(12))
+
+
+def _shrink_frames(shape, phase, *, n_max=8, noise=0.003, seed=0):
+    """Frames after the last growth frame (t = 0.1 s) of a bubble whose radius follows
+    ``shape(age_frames)`` x R from the instant ``phase`` frames after it."""
+    from cavrheo.window import collapse_instant
+
+    rng = np.random.default_rng(seed)
+    t_last, r_peak = 0.1, 2.0
+    times, radii = [], []
+    for k in range(1, n_max + 1):
+        r = r_peak * shape(k - phase)
+        if r <= 0.1:
+            break
+        times.append(t_last + k * FRAME_DT_S)
+        radii.append(r * (1 + rng.normal(0, noise)))
+    est = collapse_instant(
+        times, radii, t_last_s=t_last, frame_dt_s=FRAME_DT_S,
+        peak_radius_mm=lambda t: np.full_like(np.asarray(t, dtype=float), r_peak),
+        radius_rel_sd=noise, exposure_frames=0.5,
+    )  # fmt: skip
+    return est, t_last + phase * FRAME_DT_S
+
+
+def test_collapse_instant_falls_back_to_the_frame_prior_without_information():
+    """A bubble gone in the next frame, or caught shrinking in one frame only: the
+    instant is the gap's midpoint with the uniform prior's sd."""
+    prior = FRAME_DT_S / math.sqrt(12)
+    for shape in (lambda a: 0.0, lambda a: max(1 - a / 1.0, 0.0)):
+        est, _ = _shrink_frames(shape, 0.3)
+        assert est.method == "frame_prior" and est.n_frames <= 1
+        assert est.t_s == pytest.approx(est.t_mid_s) and est.se_s == pytest.approx(prior)
+
+
+def test_collapse_instant_recovers_a_sub_frame_instant_from_a_resolved_shrink():
+    """Three or more shrinking frames (a linear shrink over 4 frames, an exponential one
+    of 2 frames): the instant within 3 se, the se well below the frame prior's."""
+    prior = FRAME_DT_S / math.sqrt(12)
+    for shape in (lambda a: max(1 - a / 4.0, 0.0), lambda a: math.exp(-a / 2.0)):
+        for phase in (0.15, 0.5, 0.85):
+            est, truth = _shrink_frames(shape, phase)
+            assert est.method == "shrink" and est.n_frames >= 3
+            assert abs(est.t_s - truth) < 3 * est.se_s
+            assert est.se_s < 0.7 * prior

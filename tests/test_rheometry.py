@@ -319,7 +319,7 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
         for phase in (0.2887, 0.0):
             record, balance, _ = analyse_sample(
                 **inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3,
-                options={"movie_collapse_se_frames": phase},
+                options={"collapse_instant": "midpoint", "movie_collapse_se_frames": phase},
             )  # fmt: skip
             mu = (
                 record["mu_fit_kpa"]
@@ -333,6 +333,17 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
                 assert abs(record["eta_joint_pa_s"] / truth.eta_pa_s - 1) < 0.10, sample
             else:
                 assert "eta 95 % half-width" in record["rheometry_reason"], sample
+        # The default: the reported eta is the sound joint fit's, honest about its interval.
+        record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
+        assert record["eta_fit_source"] == "joint", sample
+        err = record["eta_fit_pa_s"] - truth.eta_pa_s
+        assert abs(err) < 3 * record["eta_fit_se_pa_s"], sample
+        if record["eta_identified"]:
+            assert abs(err / truth.eta_pa_s) < 0.10, sample
+        # the fixed-mu eta carries the gel mu's 5 % spread: wide, and still covering
+        fixed = record["eta_fixed_mu_pa_s"] - truth.eta_pa_s
+        assert record["eta_fixed_mu_se_pa_s"] > record["eta_fit_se_pa_s"], sample
+        assert abs(fixed) < 3 * record["eta_fixed_mu_se_pa_s"], sample
         inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
         record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
         assert record["balance_clock_prior_ms"] == 0.0
