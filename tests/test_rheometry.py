@@ -443,3 +443,38 @@ def test_a_failed_sample_gives_a_flagged_record_not_an_exception():
     assert "no critical pressure" in record["rheometry_reason"]
     assert "no growth-law fit" in record["rheometry_reason"]
     assert balance.empty and sphericity.empty
+
+
+def test_growth_fit_covariance_enters_the_balance_standard_errors():
+    """The growth law's covariance (from its Jacobian on the growth frames) matches the
+    growth fit's own standard errors, and the delta method adds it to eta's se (and the
+    fixed mu's spread to the fixed-mu eta's): wider intervals, same estimates."""
+    from cavrheo.growth import fit_growth
+    from cavrheo.rheometry import _growth_covariance
+    from cavrheo.sidecar import growth_law
+    from cavrheo.synth.rheometry import simulate_experiment
+    from cavrheo.window import growth_frames
+
+    inputs, truth = simulate_experiment("VE_8000_b3", "VE", 3, 8000, seed=20261214)
+    kin, frames = inputs["kinetics"], inputs["frames"]
+    law = growth_law(kin)
+    cov = _growth_covariance((law.r0_mm, law.r1_mm, law.tau_ms, 1.0), kin, frames,
+                             kin["growth_t0_movie_s"])  # fmt: skip
+    grow = growth_frames(
+        frames, onset_frame=kin["onset_frame"], last_frame=kin["last_growth_frame"]
+    )
+    fit = fit_growth(grow["time_s"] - kin["growth_t0_movie_s"], grow["r_eff_mm"])
+    for i, name in enumerate(("r0_mm", "r1_mm", "tau_ms")):
+        assert math.sqrt(cov[i, i]) == pytest.approx(fit.se[name], rel=0.05), name
+    opts = {"mu_fixed_rel_sd": 0.0}
+    plain, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3,
+                                 options={**opts, "growth_uncertainty": False})  # fmt: skip
+    full, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3,
+                                options=opts)  # fmt: skip
+    assert full["eta_fit_pa_s"] == plain["eta_fit_pa_s"]
+    assert full["balance_growth_eta_se_pa_s"] > 0
+    assert full["eta_fit_se_pa_s"] == pytest.approx(
+        math.hypot(plain["eta_fit_se_pa_s"], full["balance_growth_eta_se_pa_s"])
+    )
+    spread, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
+    assert spread["eta_fixed_mu_se_pa_s"] > 3 * full["eta_fixed_mu_se_pa_s"]
