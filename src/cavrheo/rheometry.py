@@ -98,6 +98,30 @@ a change of eta by about ``mu delta``, 25-35 % per millisecond. Only the nonline
 the elastic law at finite stretch breaks the degeneracy, so the balance hardly narrows
 the prior: eta is only as good as the clock.
 
+The movie's side of ``s_c`` (``collapse_instant: shrink``, the default): the collapse
+instant within its frame gap from the frames that catch the bubble shrinking
+(:func:`cavrheo.window.collapse_instant`: shape and width of the shrink marginalised,
+the uniform frame prior where the frames carry no information, i.e. with fewer than
+three shrinking frames). The clock offset moves by that instant's difference from the
+gap's midpoint, and its posterior sd replaces ``movie_collapse_se_frames``. The pressure
+side: a collapse fitted on steady sample times (``pressure.steady_times``) carries the
+index line's se, and the stamps' ``s_t / sqrt(2)`` is left out.
+
+Growth-law uncertainty (``growth_uncertainty``): the growth law's parameter covariance
+(``s^2 (J^T J)^-1`` on the growth frames) is added to the se of mu and eta by the delta
+method, each parameter moved by its se and the balance refitted. The fixed mu is the
+gel's, not the sample's: its relative spread ``mu_fixed_rel_sd`` (5 %; compression
+12.58 +- 0.62 kPa) is added to the fixed-mu eta's se the same way. With the elastic term
+dominating, that spread alone is an se of 100-200 % of eta on the balance demo.
+
+What a sample reports (``eta_reported``): ``eta_fit_pa_s`` is the joint fit's eta
+wherever that fit is sound (condition number, closure, physical values, the clock shift
+within 3 s_c), with its honest se, even when its interval is wider than
+``max_rel_ci_eta``; else the fixed-mu eta. ``eta_fit_source`` names which,
+``eta_identified`` whether its 95 % interval passes the limits; the fixed-mu values stay
+as ``eta_fixed_mu_pa_s``. ``identified`` reports the joint eta only where identified,
+``fixed_mu`` the fixed-mu eta always (the behaviour before).
+
 Standard errors are scaled by the residual, never below the noise model when
 ``sigma_p`` is given (a fit cannot be less noisy than its sensor). They are also inflated
 by ``sqrt((1 + rho1) / (1 - rho1))`` for the lag-1 autocorrelation rho1 of the residuals
