@@ -14,8 +14,10 @@ gap (the demo always draws it mid-gap), and the shrinking frames of its shape:
   exposure (a blurred edge caught anywhere in its travel).
 
 Radius noise 0.3 % per frame (the segmenter's); a frame is detected while R_eff >
-0.1 mm (~3 px). Each estimate goes through ``cavrheo.window.collapse_instant``; z =
-(estimate - truth) / se.
+0.1 mm (~3 px). The growth window is found as the pipeline finds it
+(``cavrheo.window.growth_window``: a first shrinking frame within its 3 % drop counts as
+growth, ``window_late``), then ``cavrheo.window.collapse_instant``; z = (estimate -
+truth) / se.
 
     python benchmarks/bench_collapse_instant.py --draws 300
 
@@ -33,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cavrheo.window import collapse_instant
+from cavrheo.window import collapse_instant, growth_window
 
 OUT = Path("results/benchmarks")
 FPS = 240.0
@@ -73,7 +75,7 @@ def draw(family: str, rng: np.random.Generator) -> dict:
     phase = rng.uniform(0.0, 1.0)
     t_c = t_last + phase * DT
     r_c = float(growth_mm(t_c))
-    times, radii = [], []
+    times, radii = [], []  # the frames after the true last growth frame
     for k in range(1, 12):
         t = t_last + k * DT
         read = t
@@ -89,15 +91,24 @@ def draw(family: str, rng: np.random.Generator) -> dict:
             break
         times.append(t)
         radii.append(r * (1.0 + rng.normal(0.0, NOISE)))
+    # The growth window as the pipeline finds it (a first shrinking frame within its 3 %
+    # drop counts as growth: the gap searched is then a frame late).
+    frames = np.arange(N_GROWTH + 1 + len(times) + 1)
+    r_all = np.concatenate((growth_mm(frames[: N_GROWTH + 1] * DT)
+                            * (1 + rng.normal(0, NOISE, N_GROWTH + 1)), radii, [np.nan]))  # fmt: skip
+    span = growth_window(frames, r_all, np.isfinite(r_all), onset_frame=0,
+                         collapse_frame=int(frames[-1]))  # fmt: skip
+    after = slice(span.last_frame - N_GROWTH, None)
     start = time.process_time()
     est = collapse_instant(
-        times, radii, t_last_s=t_last, frame_dt_s=DT, peak_radius_mm=growth_mm,
-        radius_rel_sd=NOISE, exposure_frames=EXPOSURE_FRAMES,
+        times[after], radii[after], t_last_s=span.last_frame * DT, frame_dt_s=DT,
+        peak_radius_mm=growth_mm, radius_rel_sd=NOISE, exposure_frames=EXPOSURE_FRAMES,
     )  # fmt: skip
     cpu = time.process_time() - start
     return {
         "family": family,
         "phase": phase,
+        "window_late": span.last_frame > N_GROWTH,
         "n_frames": est.n_frames,
         "method": est.method,
         "error_ms": 1e3 * (est.t_s - t_c),
@@ -117,6 +128,7 @@ def summarise(table: pd.DataFrame) -> pd.DataFrame:
                 "n": len(cell),
                 "shrink_frames_median": cell["n_frames"].median(),
                 "fraction_sub_frame": (cell["method"] == "shrink").mean(),
+                "fraction_window_late": cell["window_late"].mean(),
                 "error_rms_ms": float(np.sqrt(np.mean(cell["error_ms"] ** 2))),
                 "se_rms_ms": float(np.sqrt(np.mean(cell["se_ms"] ** 2))),
                 "z_rms": float(np.sqrt(np.mean(cell["z"] ** 2))),

@@ -109,7 +109,9 @@ def run(seeds: int, options: dict) -> pd.DataFrame:
                         "mu_joint": rec.get("mu_fit_kpa")
                         if rec.get("joint_identified")
                         else rec.get("mu_joint_unidentified_kpa"),
-                        "eta_fixed": rec.get("eta_fit_pa_s"),
+                        "eta_fixed": rec.get("eta_fixed_mu_pa_s"),
+                        "eta_reported": rec.get("eta_fit_pa_s"),
+                        "eta_reported_se": rec.get("eta_fit_se_pa_s"),
                         "shift_ms": rec.get("balance_shift_ms"),
                         "offset_error_ms": 1e3
                         * (float(args["align"]["offset_s"]) - truth.clock_offset_s),
@@ -117,11 +119,13 @@ def run(seeds: int, options: dict) -> pd.DataFrame:
                         "mu_true": truth.mu_kpa,
                     }
                 else:
-                    row["eta_truemu"] = rec.get("eta_fit_pa_s")
+                    row["eta_truemu"] = rec.get("eta_fixed_mu_pa_s")
             rows.append(row)
     table = pd.DataFrame(rows)
-    for col in ("eta_joint", "mu_joint", "eta_fixed", "eta_truemu", "eta_joint_ci_rel"):
+    for col in ("eta_joint", "mu_joint", "eta_fixed", "eta_truemu", "eta_joint_ci_rel",
+                "eta_reported", "eta_reported_se"):  # fmt: skip
         table[col] = pd.to_numeric(table[col], errors="coerce")
+    table["eta_reported_z"] = (table["eta_reported"] - table["eta_true"]) / table["eta_reported_se"]
     table["eta_err"] = table["eta_joint"] / table["eta_true"] - 1
     table["mu_err"] = table["mu_joint"] / table["mu_true"] - 1
     table["eta_fixed_err"] = table["eta_fixed"] / table["eta_true"] - 1
@@ -140,7 +144,8 @@ def report(table: pd.DataFrame) -> None:
             f"{(acc['eta_err'].abs() < 0.1).mean():.2f}; mu |err| max "
             f"{cell['mu_err'].abs().max():.3f}; fixed true mu |err| median "
             f"{cell['eta_truemu_err'].abs().median():.3f}; fixed config mu |err| median "
-            f"{cell['eta_fixed_err'].abs().median():.3f}"
+            f"{cell['eta_fixed_err'].abs().median():.3f}; reported eta z rms "
+            f"{np.sqrt(np.nanmean(cell['eta_reported_z'] ** 2)):.2f}"
         )
         for hz, sub in cell.groupby("pressure_rate_hz"):
             a = sub[sub["identified"]]
@@ -170,7 +175,7 @@ def clock_errors(seeds: int, pressure_model: str) -> pd.DataFrame:
                 "closure_fixed_kpa": rec.get("closure_rms_kpa"),
                 "closure_joint_kpa": rec.get("closure_rms_joint_kpa"),
                 "joint_accepted": bool(rec.get("joint_identified")),
-                "eta_fixed_pa_s": rec.get("eta_fit_pa_s"),
+                "eta_fixed_pa_s": rec.get("eta_fixed_mu_pa_s"),
             }
         )
     return pd.DataFrame(rows)
