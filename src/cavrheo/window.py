@@ -218,7 +218,8 @@ def collapse_instant(
     peak_radius_mm,
     radius_rel_sd: float,
     exposure_frames: float = 0.5,
-    n_phase: int = 200,
+    min_frames: int = 3,
+    n_phase: int = 100,
     n_width: int = 300,
 ) -> CollapseInstant:
     """Sub-frame collapse instant from the frames that catch the bubble shrinking.
@@ -238,9 +239,11 @@ def collapse_instant(
       radius fits every instant with some width), leaves the prior: mean at the gap's
       midpoint, sd ``frame_dt / sqrt(12)``.
     - Two frames hardly move it: the shape is unknown, and two radii fit most instants
-      with some shape and width (measured: 1.1 ms rms against the prior's 1.2 on a
-      linear two-frame shrink). Three or more fix the instant to a fraction of a frame
-      when the shrink is sharp; a blurred one widens the posterior towards the prior.
+      with some shape and width (measured with ``min_frames=2``: 1.17 ms rms against
+      the prior's 1.17 on a linear two-frame shrink, 1.31 against 1.29 blurred), so
+      fewer than ``min_frames`` (3) shrinking frames give the prior without a fit.
+      Three or more fix the instant to a fraction of a frame when the shrink is sharp;
+      a blurred one widens the posterior towards the prior.
 
     Parameters
     ----------
@@ -255,6 +258,10 @@ def collapse_instant(
         Relative per-frame radius noise (the growth fit's rms residual over R).
     exposure_frames : float
         Exposure over the frame interval (0.5: 1/480 s at 240 fps).
+    min_frames : int
+        Fewest shrinking frames fitted; fewer give the frame prior.
+    n_phase, n_width : int
+        Grid sizes over the instant (within the gap) and over log w.
 
     Returns
     -------
@@ -275,7 +282,7 @@ def collapse_instant(
     r_k = np.asarray(shrink_r_mm, dtype=float)
     good = np.isfinite(t_k) & np.isfinite(r_k) & (r_k > 0) & (t_k > t_last_s)
     t_k, r_k = t_k[good], r_k[good]
-    if t_k.size < 2 or not (dt > 0):
+    if t_k.size < min_frames or not (dt > 0):
         return CollapseInstant(t_mid, prior_se, t_mid, int(t_k.size), "frame_prior")
     # Phase grid (fractions of the gap) and the anchor radius there.
     phase = (np.arange(n_phase) + 0.5) / n_phase
