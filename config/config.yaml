@@ -136,11 +136,6 @@ pressure:
   zero_from_baseline: true
   # Flag a sample whose log has more than this fraction of unparseable lines.
   max_dropped_fraction: 0.05
-  # Fit the collapse (the clock alignment's pressure side) on the index line of the
-  # stamps around it (a steady logger stamps each line a variable time later), not on
-  # the stamps: halves the collapse-time error on the demo (0.31 -> 0.17 ms rms at
-  # 1 kHz); the stamps are kept when they are not steady. The table keeps the stamps.
-  steady_times: true
 
 # Needle geometry.
 needle:

@@ -104,8 +104,9 @@ instant within its frame gap from the frames that catch the bubble shrinking
 the uniform frame prior where the frames carry no information, i.e. with fewer than
 three shrinking frames). The clock offset moves by that instant's difference from the
 gap's midpoint, and its posterior sd replaces ``movie_collapse_se_frames``. The pressure
-side: a collapse fitted on steady sample times (``pressure.steady_times``) carries the
-index line's se, and the stamps' ``s_t / sqrt(2)`` is left out.
+side: a collapse fitted on steady sample times (the pressure event option
+``steady_times``) carries the index line's se, and the stamps' ``s_t / sqrt(2)`` is
+left out.
 
 Growth-law uncertainty (``growth_uncertainty``): the growth law's parameter covariance
 (``s^2 (J^T J)^-1`` on the growth frames) is added to the se of mu and eta by the delta

@@ -107,7 +107,6 @@ properties:
       adc_ref_v: {$ref: "#/definitions/positive", default: 5.0}
       zero_from_baseline: {type: boolean, default: true}
       max_dropped_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
-      steady_times: {type: boolean, default: true}
   needle:
     type: object
     additionalProperties: false
