@@ -1,15 +1,18 @@
 # cavrheo: needle-induced cavitation rheology, from movies and pressure logs to
 # Pc, Gc, growth laws, AR turns, Rayleigh-Plesset and finite-element stresses.
 #
-# Stages (one rules file each, in the order data flows):
+# Rules files, in the order data flows. Per sample, five jobs (segment, timeline,
+# mechanics, summary, qc_movie): a long sheet plans in seconds.
 #   demo          the embedded demo dataset (only when no data_dir is given)
 #   segment       movies -> bubble outlines, ellipse fits, R_eff/AR per frame
-#   pressure      Arduino logs -> calibrated pressure, Pc, collapse
-#   align         pressure clock <-> movie clock, initiation time
-#   kinetics      growth-law fit, AR turn, GVG minimum
-#   summary       per-sample scalars: Gc, lengths, Deborah number, R_min
+#   timeline      one job, three stages: Arduino logs -> calibrated pressure, Pc,
+#                 collapse; pressure clock <-> movie clock, initiation time;
+#                 growth-law fit, AR turn, GVG minimum
 #   mechanics     material fits, RP terms, FE wall stresses, verification
-#   rheometry     E_nic from Pc; eta (and mu) from the pressure balance; sphericity
+#   summary       one job, two stages: per-sample scalars (Gc, lengths, Deborah
+#                 number, R_min); rheometry (E_nic from Pc, eta and mu from the
+#                 pressure balance, sphericity)
+#   rheometry     the rheometry figures across samples
 #   tables        samples.csv, qc.csv, tables 3 and 4
 #   figures       figures and QC montage for the report
 #   qc            QC overlay movies (growth window, outline, ellipse, quality)
@@ -21,11 +24,9 @@ configfile: "config/config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/demo.smk"
 include: "workflow/rules/segment.smk"
-include: "workflow/rules/pressure.smk"
-include: "workflow/rules/align.smk"
-include: "workflow/rules/kinetics.smk"
-include: "workflow/rules/summary.smk"
+include: "workflow/rules/timeline.smk"
 include: "workflow/rules/mechanics.smk"
+include: "workflow/rules/summary.smk"
 include: "workflow/rules/rheometry.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"

@@ -116,8 +116,9 @@ def test_editing_youngs_modulus_reruns_only_gc_and_tables(demo_run, tmp_path):
         demo_run, "-n", "--cores", "2", "--config", ONLY, extra_config=extra, check=True
     )
     plan = _plan(result)
-    # The rheometry reads the compression E (E_nic against it, Pc_elastic) as well.
-    allowed = {"summary", "rheometry", "rheometry_figures", "tables", "figures", "all"}
+    # The summary job (Gc) also runs the rheometry, which reads the compression E
+    # (E_nic against it, Pc_elastic) as well; the mechanics do not read E.
+    allowed = {"summary", "rheometry_figures", "tables", "figures", "all"}
     assert set(plan) <= allowed, plan
     assert plan.get("summary") == 2, plan  # the two E samples
     assert _planned_samples(result) == {"E_0500_b1", "E_4000_b2"}
@@ -129,7 +130,9 @@ def test_deleting_frames_reruns_only_that_sample(demo_run, tmp_path):
     (workdir / "results" / "frames" / "E_4000_b2.csv").unlink()
     result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
     plan = _plan(result)
-    assert plan.get("segment") == 1 and "pressure" not in plan and "demo_sample" not in plan
+    # The timeline job reads the frames; its pressure stage (milliseconds) comes along.
+    assert plan.get("segment") == 1 and plan.get("timeline") == 1, plan
+    assert "demo_sample" not in plan
     assert _planned_samples(result) == {"E_4000_b2"}
 
 
@@ -157,8 +160,9 @@ def test_mechanics_settings_rerun_only_mechanics(demo_run, tmp_path, setting):
     )
     plan = _plan(result)
     assert plan.get("mechanics") == len(SAMPLES), plan
-    # The rheometry compares the balance with the mechanics' FE wall stress.
-    allowed = {"mechanics", "rheometry", "rheometry_figures", "tables", "figures", "all"}
+    # The rheometry (in the summary job) compares the balance with the mechanics' FE
+    # wall stress.
+    allowed = {"mechanics", "summary", "rheometry_figures", "tables", "figures", "all"}
     assert set(plan) <= allowed, plan
 
 

@@ -129,10 +129,12 @@ def mechanics_material(wildcards):
     return {key: gel.get(key) for key in keys}
 
 
-def fitted_materials_input(wildcards):
-    if config["mechanics"]["use_fitted_materials"] and HAS_MATERIALS:
-        return {"fitted": "results/materials/fitted.json"}
-    return {}
+# The same for every sample: plain paths, no input function to call per job.
+FITTED_MATERIALS = (
+    {"fitted": "results/materials/fitted.json"}
+    if config["mechanics"]["use_fitted_materials"] and HAS_MATERIALS
+    else {}
+)
 
 
 def qc_movie_input(wildcards):
@@ -157,20 +159,6 @@ def _rheometry_options():
 
 
 RHEOMETRY_OPTIONS = _rheometry_options()
-
-
-def rheometry_gel(wildcards):
-    """The gel values the rheometry reads (E, C10, eta, gamma, rho, Prony)."""
-    gel = gel_of(wildcards)
-    keys = (
-        "youngs_modulus_kpa",
-        "c10_kpa",
-        "viscosity_pa_s",
-        "surface_tension_n_m",
-        "density_kg_m3",
-        "prony",
-    )
-    return {key: gel.get(key) for key in keys}
 
 
 def per_sample(pattern):

@@ -46,7 +46,7 @@ rule verification:
 
 rule mechanics:
     input:
-        unpack(fitted_materials_input),
+        **FITTED_MATERIALS,
         frames="results/frames/{sample}.csv",
         kinetics="results/kinetics/{sample}.json",
         align="results/align/{sample}.json",

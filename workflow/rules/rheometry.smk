@@ -1,33 +1,6 @@
-# Cavitation rheometry: each experiment's elastic cavitation modulus (from Pc) and its
-# viscosity (and shear modulus, where identified) from the pressure balance of the
-# growing bubble; the across-sample figures of what it finds.
-
-
-rule rheometry:
-    input:
-        unpack(fitted_materials_input),
-        pressure="results/pressure/{sample}.csv",
-        pressure_meta="results/pressure/{sample}.json",
-        kinetics="results/kinetics/{sample}.json",
-        align="results/align/{sample}.json",
-        frames="results/frames/{sample}.csv",
-        mechanics="results/mechanics/{sample}.csv",
-    output:
-        meta="results/rheometry/{sample}.json",
-        balance="results/rheometry/{sample}_balance.csv",
-        sphericity="results/rheometry/{sample}_sphericity.csv",
-    log:
-        "results/logs/rheometry/{sample}.log",
-    conda:
-        "../envs/cavrheo.yaml"
-    params:
-        gel_name=lambda w: ROWS[w.sample]["gel"],
-        gel=rheometry_gel,
-        needle_radius_um=config["needle"]["inner_radius_um"],
-        outer_radius_mm=config["mechanics"]["outer_radius_mm"],
-        options=RHEOMETRY_OPTIONS,
-    script:
-        "../../scripts/rheometry.py"
+# Cavitation rheometry across samples: the figures of what each experiment's elastic
+# cavitation modulus (from Pc) and viscosity (and shear modulus, where identified) come
+# to. The per-sample rheometry runs in the summary job (summary.smk).
 
 
 rule rheometry_figures:

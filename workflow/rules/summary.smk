@@ -1,18 +1,32 @@
-# Per-sample scalars that depend on gel constants: Gc, elasto-adhesive and
-# elasto-cohesive lengths, Deborah number, R_min. Editing a gel re-runs only this
-# and what reads it.
+# The end of each sample's chain, two stages in one job (one job a sample instead of
+# two in a 1000-sample dry run): the per-sample scalars that depend on gel constants
+# (Gc, elasto-adhesive and elasto-cohesive lengths, Deborah number, R_min;
+# cavrheo.summary) and the cavitation rheometry (E_nic from Pc, eta and mu from the
+# pressure balance, sphericity against the FE; cavrheo.rheometry). Each stage keeps its
+# own function, output files and log. Editing a gel re-runs this job and what reads it
+# (tables, figures), not the mechanics; an edit that only the summary reads (a sheet
+# row, work_of_fracture_kj_m3) also recomputes the rheometry, and one only the
+# rheometry reads also recomputes the summary (milliseconds).
 
 
 rule summary:
     input:
+        **FITTED_MATERIALS,
+        frames="results/frames/{sample}.csv",
         frames_meta="results/frames/{sample}.json",
+        pressure="results/pressure/{sample}.csv",
         pressure_meta="results/pressure/{sample}.json",
         align="results/align/{sample}.json",
         kinetics="results/kinetics/{sample}.json",
+        mechanics="results/mechanics/{sample}.csv",
     output:
-        "results/samples/{sample}.json",
+        summary="results/samples/{sample}.json",
+        rheometry="results/rheometry/{sample}.json",
+        balance="results/rheometry/{sample}_balance.csv",
+        sphericity="results/rheometry/{sample}_sphericity.csv",
     log:
-        "results/logs/summary/{sample}.log",
+        summary="results/logs/summary/{sample}.log",
+        rheometry="results/logs/rheometry/{sample}.log",
     conda:
         "../envs/cavrheo.yaml"
     params:
@@ -20,5 +34,7 @@ rule summary:
         gel=gel_of,
         needle=config["needle"],
         rayleigh_plesset=config["rayleigh_plesset"],
+        outer_radius_mm=config["mechanics"]["outer_radius_mm"],
+        rheometry=RHEOMETRY_OPTIONS,
     script:
         "../../scripts/summary.py"

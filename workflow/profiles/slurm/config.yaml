@@ -52,20 +52,17 @@ cores: 2
 # Fewer, larger cluster jobs: the short per-sample rules of one sample run as ONE
 # SLURM job (a group job; its time limit is the sum of its rules' runtimes, its memory
 # and CPUs the largest set of its rules run side by side). A sample's mechanics (FE,
-# heavier, own limits) and the rheometry that reads it are a second job: rheometry
-# cannot join the first group, which mechanics needs first. Across-sample rules stay
-# separate jobs. Only this profile groups: local runs and per-rule re-runs
-# (`--force results/frames/X.csv`) are unchanged.
+# heavier, own limits) and the summary job that reads it (scalars and rheometry) are a
+# second job: summary cannot join the first group, which mechanics needs first.
+# Across-sample rules stay separate jobs. Only this profile groups: local runs and
+# per-rule re-runs (`--force results/frames/X.csv`) are unchanged.
 groups:
   demo_sample: sample
   segment: sample
-  pressure: sample
-  align: sample
-  kinetics: sample
-  summary: sample
+  timeline: sample
   qc_movie: sample
   mechanics: mechanics
-  rheometry: mechanics
+  summary: mechanics
 # Samples per group job. With hundreds of short movies, raise them (say 4) to bundle
 # several samples' chains into one job, at the cost of a longer time limit.
 group-components:
