@@ -1,14 +1,14 @@
 # cavrheo: needle-induced cavitation rheology, from movies and pressure logs to
 # Pc, Gc, growth laws, AR turns, Rayleigh-Plesset and finite-element stresses.
 #
-# Rules files, in the order data flows. Per sample, five jobs (segment, timeline,
-# mechanics, summary, qc_movie): a long sheet plans in seconds.
+# Rules files, in the order data flows. Per sample, four jobs (segment, dynamics,
+# summary, qc_movie; two of them run several stages): a long sheet plans in seconds.
 #   demo          the embedded demo dataset (only when no data_dir is given)
 #   segment       movies -> bubble outlines, ellipse fits, R_eff/AR per frame
-#   timeline      one job, three stages: Arduino logs -> calibrated pressure, Pc,
+#   dynamics      one job, four stages: Arduino logs -> calibrated pressure, Pc,
 #                 collapse; pressure clock <-> movie clock, initiation time;
-#                 growth-law fit, AR turn, GVG minimum
-#   mechanics     material fits, RP terms, FE wall stresses, verification
+#                 growth-law fit, AR turn, GVG minimum; RP terms, FE wall stresses
+#   mechanics     material fits (Tables 1, 2), verification of the FE hierarchy
 #   summary       one job, two stages: per-sample scalars (Gc, lengths, Deborah
 #                 number, R_min); rheometry (E_nic from Pc, eta and mu from the
 #                 pressure balance, sphericity)
@@ -24,7 +24,7 @@ configfile: "config/config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/demo.smk"
 include: "workflow/rules/segment.smk"
-include: "workflow/rules/timeline.smk"
+include: "workflow/rules/dynamics.smk"
 include: "workflow/rules/mechanics.smk"
 include: "workflow/rules/summary.smk"
 include: "workflow/rules/rheometry.smk"

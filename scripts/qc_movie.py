@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cavrheo.io import open_log, read_json
+from cavrheo.io import open_log, read_json, timed_stage
 from cavrheo.qc_movie import write_qc_movie
 
 log = open_log(snakemake.log[0], "qc_movie")
@@ -16,18 +16,19 @@ try:
 except (OSError, ValueError) as err:  # an empty or broken table: a status movie
     log.error("cannot read %s: %s", snakemake.input.frames, err)
     frames = pd.DataFrame()
-result = write_qc_movie(
-    snakemake.input.movie,
-    frames,
-    snakemake.output.movie,
-    fps=p.fps,
-    um_per_px=p.um_per_px,
-    meta=meta,
-    outlines=snakemake.input.get("outlines"),
-    sample=snakemake.wildcards.sample,
-    margin_frames=p.options["margin_frames"],
-    max_width_px=p.options["max_width_px"],
-    crf=p.options["crf"],
-    movie_fps=p.options["fps"],
-)
+with timed_stage(log, "qc_movie"):
+    result = write_qc_movie(
+        snakemake.input.movie,
+        frames,
+        snakemake.output.movie,
+        fps=p.fps,
+        um_per_px=p.um_per_px,
+        meta=meta,
+        outlines=snakemake.input.get("outlines"),
+        sample=snakemake.wildcards.sample,
+        margin_frames=p.options["margin_frames"],
+        max_width_px=p.options["max_width_px"],
+        crf=p.options["crf"],
+        movie_fps=p.options["fps"],
+    )
 log.info("%s: %s", snakemake.output.movie, result)

@@ -1,20 +1,21 @@
 """Segment one movie: per-frame outline measures, outlines, onset, collapse and QC images."""
 
-from cavrheo.io import open_log, write_json
+from cavrheo.io import open_log, timed_stage, write_json
 from cavrheo.segment import segment_sample
 
 log = open_log(snakemake.log[0], "segment")
 out, p = snakemake.output, snakemake.params
-meta = segment_sample(
-    snakemake.input.movie,
-    fps=p.fps,
-    um_per_px=p.um_per_px,
-    options=p.options,
-    overrides=dict(p.overrides),
-    frames_csv=out.frames,
-    outlines_npz=out.outlines,
-    qc_dir=out.qc,
-    log=log,
-)
-write_json(out.meta, meta)
+with timed_stage(log, "segment"):
+    meta = segment_sample(
+        snakemake.input.movie,
+        fps=p.fps,
+        um_per_px=p.um_per_px,
+        options=p.options,
+        overrides=dict(p.overrides),
+        frames_csv=out.frames,
+        outlines_npz=out.outlines,
+        qc_dir=out.qc,
+        log=log,
+    )
+    write_json(out.meta, meta)
 log.info("%s: status %s %s", meta["movie"], meta["status"], meta["reason"])

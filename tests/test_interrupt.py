@@ -169,8 +169,8 @@ def test_second_run_is_locked_out_and_sigkill_resumes_after_unlock(lab, tmp_path
     samples = pd.read_csv(tmp_path / "results" / "samples.csv")
     assert list(samples["status"]) == ["ok", "ok"], samples[["sample", "reason"]]
     for rule, sample in done:
-        if rule in ("segment", "timeline"):
-            name = {"segment": "frames", "timeline": "pressure"}[rule] + f"/{sample}.csv"
+        if rule in ("segment", "dynamics"):
+            name = {"segment": "frames", "dynamics": "pressure"}[rule] + f"/{sample}.csv"
             assert _snapshot(tmp_path / "results")[name] == kept[name], f"{name} was redone"
 
 
@@ -209,7 +209,7 @@ def test_job_that_cannot_write_fails_naming_the_file_and_leaves_nothing(lab, tmp
     assert {rule for rule, _ in rerun} >= failed
     assert not (rerun & done), f"jobs finished under the limit were redone: {rerun & done}"
     now = _snapshot(results)
-    for rule, name in (("segment", "frames/E_8000_b1.csv"), ("timeline", "pressure/E_8000_b1.csv")):
+    for rule, name in (("segment", "frames/E_8000_b1.csv"), ("dynamics", "pressure/E_8000_b1.csv")):
         if (rule, "E_8000_b1") in done:
             assert now[name] == kept[name], f"{name} was redone"
     assert (results / "figures" / "qc_montage.png").stat().st_size > 0

@@ -82,7 +82,7 @@ def test_killed_run_restarts_where_it_stopped(tmp_path):
     planned = set(_jobs(restart.stdout).values())
     assert ("segment", done_sample) not in planned, "a finished job was planned again"
     assert ("demo_sample", done_sample) not in planned
-    assert ("timeline", done_sample) in planned, "the unfinished rest of the chain is missing"
+    assert ("dynamics", done_sample) in planned, "the unfinished rest of the chain is missing"
 
     final = subprocess.run(
         _command(tmp_path),

@@ -22,7 +22,7 @@ def _edit_sheet(folder: Path, old: str, new: str) -> None:
 def test_valid_lab_folder_plans_every_stage(lab_folder, tmp_path):
     result = run_snakemake(tmp_path, "-n", "--cores", "1", "--config", f"data_dir={lab_folder}")
     assert result.returncode == 0, result.stderr[-3000:]
-    for rule in ("segment", "timeline", "mechanics", "summary", "qc_movie", "tables"):
+    for rule in ("segment", "dynamics", "summary", "qc_movie", "tables"):
         assert rule in result.stdout, f"rule {rule} missing from the plan"
 
 

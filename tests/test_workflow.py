@@ -130,8 +130,8 @@ def test_deleting_frames_reruns_only_that_sample(demo_run, tmp_path):
     (workdir / "results" / "frames" / "E_4000_b2.csv").unlink()
     result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
     plan = _plan(result)
-    # The timeline job reads the frames; its pressure stage (milliseconds) comes along.
-    assert plan.get("segment") == 1 and plan.get("timeline") == 1, plan
+    # The dynamics job reads the frames; its pressure stage (milliseconds) comes along.
+    assert plan.get("segment") == 1 and plan.get("dynamics") == 1, plan
     assert "demo_sample" not in plan
     assert _planned_samples(result) == {"E_4000_b2"}
 
@@ -151,18 +151,19 @@ def test_html_report_is_self_contained(demo_run):
     "setting", ["mechanics: {level: closed_form}", "mechanics: {use_fitted_materials: true}"]
 )
 def test_mechanics_settings_rerun_only_mechanics(demo_run, tmp_path, setting):
-    """Forcing a level or feeding the fitted materials re-runs the mechanics and what
-    reads it, for every sample, and nothing upstream."""
+    """Forcing a level or feeding the fitted materials re-runs the mechanics (the
+    dynamics job: its pressure, clock and growth stages, milliseconds, come along) and
+    what reads it, for every sample, and nothing upstream."""
     extra = tmp_path / "mechanics.yaml"
     extra.write_text(setting + "\n")
     result = run_snakemake(
         demo_run, "-n", "--cores", "2", "--config", ONLY, extra_config=extra, check=True
     )
     plan = _plan(result)
-    assert plan.get("mechanics") == len(SAMPLES), plan
+    assert plan.get("dynamics") == len(SAMPLES), plan
     # The rheometry (in the summary job) compares the balance with the mechanics' FE
     # wall stress.
-    allowed = {"mechanics", "summary", "rheometry_figures", "tables", "figures", "all"}
+    allowed = {"dynamics", "summary", "rheometry_figures", "tables", "figures", "all"}
     assert set(plan) <= allowed, plan
 
 

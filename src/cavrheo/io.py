@@ -12,7 +12,8 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -176,3 +177,27 @@ def open_log(path: str | Path, name: str):
     logger.addHandler(handler)
     logger.propagate = False
     return logger
+
+
+@contextmanager
+def timed_stage(log, stage: str) -> Iterator[None]:
+    """Log one stage's wall and CPU time and the process's peak RSS when it ends.
+
+    What a rule's ``benchmark:`` file held, kept in the job's log: the result files stay
+    byte-identical, and a dry run does not pay that directive's cost for every job.
+    """
+    import resource
+    import time
+
+    wall, cpu = time.perf_counter(), time.process_time()
+    try:
+        yield
+    finally:
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        log.info(
+            "%s: wall %.3f s, CPU %.3f s, peak RSS %.0f MB",
+            stage,
+            time.perf_counter() - wall,
+            time.process_time() - cpu,
+            peak_mb,
+        )

@@ -135,7 +135,6 @@ import pandas as pd
 from numpy.typing import ArrayLike
 
 from cavrheo.robust import robust_sd
-from cavrheo.sidecar import growth_law
 from cavrheo.units import kpa_to_pa, min_to_s, mm_to_m, ms_to_s, pa_to_kpa, s_to_ms
 
 __all__ = [
@@ -1454,6 +1453,8 @@ def _law_m(tt, law):
 def _sample_growth(kinetics: dict, frames: pd.DataFrame):
     """Growth law ``(r0_mm, r1_mm, tau_ms, nu)`` of the kinetics record, the movie's
     frame rate, whether there is a growth fit and the window's end (s)."""
+    from cavrheo.sidecar import growth_law  # here: importing scipy costs each start-up
+
     law = growth_law(kinetics)
     r0, r1, tau = law.r0_mm, law.r1_mm, law.tau_ms
     nu = _num(law.nu)

@@ -314,7 +314,7 @@ def _group_rules(log: str) -> list[str]:
 
 def test_one_sample_is_few_cluster_jobs(slurm_run):
     """Per sample: one job per group of the profile (``sample``: demo_sample, segment,
-    timeline, qc_movie; ``mechanics``: mechanics, summary) and one per
+    qc_movie; ``mechanics``: dynamics, summary) and one per
     ungrouped per-sample rule (none); the rest of the jobs are across samples."""
     groups = _profile()["groups"]
     logs = list(slurm_run.jobs.values())
@@ -328,7 +328,7 @@ def test_one_sample_is_few_cluster_jobs(slurm_run):
     per_sample = len(set(groups.values())) + len(UNGROUPED_PER_SAMPLE)
     across = [log for log in logs if "/rule_" in log and not re.search(r"/rule_\w+/[\w.-]+/", log)]
     assert len(logs) == per_sample * len(SAMPLES) + len(across)
-    assert per_sample == 2  # six single jobs per sample without the groups
+    assert per_sample == 2  # five single jobs per sample without the groups
 
 
 def test_rerun_submits_nothing(slurm_run):

@@ -178,10 +178,10 @@ def final_outputs():
         *rules.rheometry_figures.output,
         *rules.qc_montage.output,
     ]
-    # Every per-sample contract file is a target, so deleting one (say a frames CSV)
-    # re-runs its producer and, through it, the rest of that sample's chain.
-    for pattern in ("frames", "pressure", "mechanics"):
-        outputs += per_sample(f"results/{pattern}/{{sample}}.csv")
+    # The per-sample contract files (frames, pressure, mechanics) are inputs of these
+    # targets, so deleting one re-runs its producer and, through it, the rest of that
+    # sample's chain; listing them here too would only cost every dry run 3 file
+    # lookups a sample. The QC movies are read by no other rule.
     if QC_MOVIE["movie"]:
         outputs += per_sample("results/qc/{sample}.mp4")
     if HAS_MATERIALS:

@@ -1,5 +1,5 @@
-# Material fits (Tables 1, 2), closed-form checks of the FE hierarchy, and per-sample
-# wall stresses: Rayleigh-Plesset terms against the chosen mechanics level.
+# Material fits (Tables 1, 2) and closed-form checks of the FE hierarchy. The per-sample
+# wall stresses run in the dynamics job (dynamics.smk).
 
 
 rule materials:
@@ -42,28 +42,3 @@ rule verification:
         outer_radius_mm=config["mechanics"]["outer_radius_mm"],
     script:
         "../../scripts/verification.py"
-
-
-rule mechanics:
-    input:
-        **FITTED_MATERIALS,
-        frames="results/frames/{sample}.csv",
-        kinetics="results/kinetics/{sample}.json",
-        align="results/align/{sample}.json",
-        pressure="results/pressure/{sample}.csv",
-    output:
-        table="results/mechanics/{sample}.csv",
-        meta="results/mechanics/{sample}.json",
-    log:
-        "results/logs/mechanics/{sample}.log",
-    benchmark:
-        "results/benchmarks/rules/mechanics/{sample}.tsv"
-    conda:
-        "../envs/cavrheo.yaml"
-    params:
-        gel=lambda w: ROWS[w.sample]["gel"],
-        material=mechanics_material,
-        options=config["mechanics"],
-        rayleigh_plesset=config["rayleigh_plesset"],
-    script:
-        "../../scripts/mechanics.py"

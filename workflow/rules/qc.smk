@@ -15,8 +15,6 @@ rule qc_movie:
         ),
     log:
         "results/logs/qc_movie/{sample}.log",
-    benchmark:
-        "results/benchmarks/rules/qc_movie/{sample}.tsv"
     conda:
         "../envs/cavrheo.yaml"
     threads: 1

@@ -11,8 +11,6 @@ rule segment:
         outlines="results/outlines/{sample}.npz",
     log:
         "results/logs/segment/{sample}.log",
-    benchmark:
-        "results/benchmarks/rules/segment/{sample}.tsv"
     conda:
         "../envs/cavrheo.yaml"
     threads: 1

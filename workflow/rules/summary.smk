@@ -3,7 +3,7 @@
 # (Gc, elasto-adhesive and elasto-cohesive lengths, Deborah number, R_min;
 # cavrheo.summary) and the cavitation rheometry (E_nic from Pc, eta and mu from the
 # pressure balance, sphericity against the FE; cavrheo.rheometry). Each stage keeps its
-# own function, output files and log. Editing a gel re-runs this job and what reads it
+# own function and output files (one log). Editing a gel re-runs this job and what reads it
 # (tables, figures), not the mechanics; an edit that only the summary reads (a sheet
 # row, work_of_fracture_kj_m3) also recomputes the rheometry, and one only the
 # rheometry reads also recomputes the summary (milliseconds).
@@ -25,8 +25,7 @@ rule summary:
         balance="results/rheometry/{sample}_balance.csv",
         sphericity="results/rheometry/{sample}_sphericity.csv",
     log:
-        summary="results/logs/summary/{sample}.log",
-        rheometry="results/logs/rheometry/{sample}.log",
+        "results/logs/summary/{sample}.log",
     conda:
         "../envs/cavrheo.yaml"
     params:

@@ -34,8 +34,9 @@ set-resources:
     # Decoding 1080p 240 fps movies: two decoder threads, frames streamed.
     runtime: 30
     mem_mb: 3000
-  mechanics:
-    # The 2D axisymmetric FE level, when chosen, takes up to a minute per sample.
+  dynamics:
+    # Pressure, clocks, growth fit (seconds) and the mechanics: the 2D axisymmetric FE
+    # level, when chosen, takes up to a minute per sample.
     runtime: 30
     mem_mb: 4000
   verification:
@@ -51,17 +52,16 @@ cores: 2
 
 # Fewer, larger cluster jobs: the short per-sample rules of one sample run as ONE
 # SLURM job (a group job; its time limit is the sum of its rules' runtimes, its memory
-# and CPUs the largest set of its rules run side by side). A sample's mechanics (FE,
-# heavier, own limits) and the summary job that reads it (scalars and rheometry) are a
-# second job: summary cannot join the first group, which mechanics needs first.
+# and CPUs the largest set of its rules run side by side). A sample's dynamics
+# (pressure, clocks, growth fit and the FE mechanics: heavier, own limits) and the
+# summary job that reads it (scalars and rheometry) are a second job.
 # Across-sample rules stay separate jobs. Only this profile groups: local runs and
 # per-rule re-runs (`--force results/frames/X.csv`) are unchanged.
 groups:
   demo_sample: sample
   segment: sample
-  timeline: sample
   qc_movie: sample
-  mechanics: mechanics
+  dynamics: mechanics
   summary: mechanics
 # Samples per group job. With hundreds of short movies, raise them (say 4) to bundle
 # several samples' chains into one job, at the cost of a longer time limit.
