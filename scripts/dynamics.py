@@ -23,7 +23,7 @@ with timed_stage(log, "pressure"):
     write_json(out.pressure_meta, meta)
 log.info("pressure: status %s %s", meta["status"], meta["reason"])
 with timed_stage(log, "align"):
-    override_s = parse_override_s(p.override_s)
+    override_s = parse_override_s(p.sample["override_s"])
     meta = align_sample(movie, read_json(out.pressure_meta), frames.copy(), override_s=override_s)
     write_json(out.align, meta)
 log.info("align: offset %s s, t_init %s s (%s)", meta["offset_s"], meta["t_init_s"], meta["reason"])
@@ -32,9 +32,9 @@ with timed_stage(log, "kinetics"):
     write_json(out.kinetics, meta)
 log.info("kinetics: status %s %s", meta["status"], meta["reason"])
 with timed_stage(log, "mechanics"):
-    material = dict(p.material)
+    material = dict(p.sample["material"])
     if inp.get("fitted"):
-        material = with_fitted_materials(material, read_json(inp.fitted), p.gel)
+        material = with_fitted_materials(material, read_json(inp.fitted), p.sample["gel"])
         log.info("mechanics: using fitted materials: %s", material)
     table, meta = sample_wall_stresses(read_json(out.kinetics), read_json(out.align), frames.copy(),
                                        pd.read_csv(out.pressure), material=material,

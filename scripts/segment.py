@@ -8,10 +8,10 @@ out, p = snakemake.output, snakemake.params
 with timed_stage(log, "segment"):
     meta = segment_sample(
         snakemake.input.movie,
-        fps=p.fps,
-        um_per_px=p.um_per_px,
+        fps=p.sample["fps"],
+        um_per_px=p.sample["um_per_px"],
         options=p.options,
-        overrides=dict(p.overrides),
+        overrides=dict(p.sample["overrides"]),
         frames_csv=out.frames,
         outlines_npz=out.outlines,
         qc_dir=out.qc,

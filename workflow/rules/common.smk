@@ -102,31 +102,48 @@ def pressure_input(wildcards):
     return {"log": str(DATA_DIR / log)} if log else {}
 
 
-def sample_fps(wildcards):
-    fps = ROWS[wildcards.sample]["fps"]
-    return float(fps) if fps == fps else float(config["camera"]["fps"])
+# Per-sample params: one function a rule returning all of that sample's values (each
+# params function costs every job of a dry run an inspect.signature call; the params
+# trigger compares a job's params as a whole, so one dict re-runs exactly as several).
+def _camera(row):
+    fps, scale = row["fps"], row["um_per_px"]
+    return {
+        "fps": float(fps) if fps == fps else float(config["camera"]["fps"]),
+        "um_per_px": float(scale) if scale == scale else float(config["camera"]["um_per_px"]),
+    }
 
 
-def sample_um_per_px(wildcards):
-    scale = ROWS[wildcards.sample]["um_per_px"]
-    return float(scale) if scale == scale else float(config["camera"]["um_per_px"])
+def camera(wildcards):
+    """Frame rate (frames/s) and image scale (um/px): the sheet's, else the config's."""
+    return _camera(ROWS[wildcards.sample])
+
+
+def segment_params(wildcards):
+    """The camera values and the sheet's onset_frame/end_frame/roi_px overrides."""
+    row = sample_row(wildcards)
+    return {**_camera(row), "overrides": checks.segment_overrides(row)}
 
 
 def gel_of(wildcards):
     return config["gels"][ROWS[wildcards.sample]["gel"]]
 
 
-def mechanics_material(wildcards):
-    """Only the gel values the mechanics use, so editing E does not re-run it."""
-    gel = gel_of(wildcards)
-    keys = (
-        "c10_kpa",
-        "viscosity_pa_s",
-        "surface_tension_n_m",
-        "density_kg_m3",
-        "prony",
-    )
-    return {key: gel.get(key) for key in keys}
+def dynamics_params(wildcards):
+    """The sheet's clock offset, the gel's name and only the gel values the mechanics
+    use (so editing E does not re-run them)."""
+    row = ROWS[wildcards.sample]
+    gel = config["gels"][row["gel"]]
+    keys = ("c10_kpa", "viscosity_pa_s", "surface_tension_n_m", "density_kg_m3", "prony")
+    return {
+        "override_s": row.get("clock_offset_s", ""),
+        "gel": row["gel"],
+        "material": {key: gel.get(key) for key in keys},
+    }
+
+
+def summary_params(wildcards):
+    """The sheet row and the gel's values (the summary and the rheometry read them)."""
+    return {"row": sample_row(wildcards), "gel": gel_of(wildcards)}
 
 
 # The same for every sample: plain paths, no input function to call per job.
@@ -135,18 +152,6 @@ FITTED_MATERIALS = (
     if config["mechanics"]["use_fitted_materials"] and HAS_MATERIALS
     else {}
 )
-
-
-def qc_movie_input(wildcards):
-    inputs = {
-        "movie": movie_path(wildcards),
-        "frames": f"results/frames/{wildcards.sample}.csv",
-        "meta": f"results/frames/{wildcards.sample}.json",
-    }
-    # The outlines file exists once the segment rule writes it.
-    if "outlines" in rules.segment.output.keys():
-        inputs["outlines"] = f"results/outlines/{wildcards.sample}.npz"
-    return inputs
 
 
 def _rheometry_options():

@@ -30,10 +30,8 @@ rule dynamics:
         "../envs/cavrheo.yaml"
     params:
         calibration=config["pressure"],
-        override_s=lambda w: ROWS[w.sample].get("clock_offset_s", ""),
+        sample=dynamics_params,
         kinetics=config["kinetics"],
-        gel=lambda w: ROWS[w.sample]["gel"],
-        material=mechanics_material,
         mechanics=config["mechanics"],
         rayleigh_plesset=config["rayleigh_plesset"],
     script:

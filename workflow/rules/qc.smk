@@ -4,7 +4,10 @@
 
 rule qc_movie:
     input:
-        unpack(qc_movie_input),
+        movie=movie_path,
+        frames="results/frames/{sample}.csv",
+        meta="results/frames/{sample}.json",
+        outlines="results/outlines/{sample}.npz",
     output:
         movie=report(
             "results/qc/{sample}.mp4",
@@ -19,8 +22,7 @@ rule qc_movie:
         "../envs/cavrheo.yaml"
     threads: 1
     params:
-        fps=sample_fps,
-        um_per_px=sample_um_per_px,
+        camera=camera,
         options=QC_MOVIE,
     script:
         "../../scripts/qc_movie.py"

@@ -15,9 +15,7 @@ rule segment:
         "../envs/cavrheo.yaml"
     threads: 1
     params:
-        fps=sample_fps,
-        um_per_px=sample_um_per_px,
+        sample=segment_params,
         options=config["segment"],
-        overrides=lambda w: checks.segment_overrides(sample_row(w)),
     script:
         "../../scripts/segment.py"

@@ -29,8 +29,7 @@ rule summary:
     conda:
         "../envs/cavrheo.yaml"
     params:
-        row=sample_row,
-        gel=gel_of,
+        sample=summary_params,
         needle=config["needle"],
         rayleigh_plesset=config["rayleigh_plesset"],
         outer_radius_mm=config["mechanics"]["outer_radius_mm"],
