@@ -3,11 +3,14 @@
 Run by hand (not by pytest), from the repository root:
 
     python benchmarks/bench_dryrun.py [--sizes 10 100 1000] [--repeats 2]
-        [--out results/benchmarks] [--profile] [--floor 8 4]
+        [--out results/benchmarks] [--profile] [--floor 8 4] [--no-workflow-profile]
 
 For each size, a lab folder with N rows (placeholder movie and log files: a dry run
 checks that they exist, never reads them) is planned with a dry run in a fresh working
-directory. Wall time and the CPU time of the snakemake process (user + system, from
+directory: what a user types, ``snakemake -n --cores 2 --config data_dir=FOLDER``, with
+the workflow's default profile (``profiles/default``, applied to every run);
+``--no-workflow-profile`` adds ``--workflow-profile none`` (how earlier sessions
+measured). Wall time and the CPU time of the snakemake process (user + system, from
 ``resource.getrusage`` of the child) are reported: on a loaded machine wall time counts
 other people's work too. ``--profile`` also writes a cProfile dump of the largest size
 (``dryrun_profile.prof``) and prints its top entries.
@@ -51,7 +54,9 @@ def lab_folder(root: Path, n: int) -> Path:
     return root
 
 
-def command(work: Path, data: Path, *, profile: Path | None = None) -> list[str]:
+def command(
+    work: Path, data: Path, *, profile: Path | None = None, workflow_profile: bool = True
+) -> list[str]:
     runner = [sys.executable]
     if profile is not None:
         runner += ["-m", "cProfile", "-o", str(profile)]
@@ -65,8 +70,7 @@ def command(work: Path, data: Path, *, profile: Path | None = None) -> list[str]
         str(ROOT / "config" / "config.yaml"),
         "--directory",
         str(work),
-        "--workflow-profile",
-        "none",
+        *([] if workflow_profile else ["--workflow-profile", "none"]),
         "-n",
         "--cores",
         "2",
@@ -75,13 +79,14 @@ def command(work: Path, data: Path, *, profile: Path | None = None) -> list[str]
     ]
 
 
-def dry_run(work: Path, data: Path, *, profile: Path | None = None) -> tuple[float, float, int]:
+def dry_run(
+    work: Path, data: Path, *, profile: Path | None = None, workflow_profile: bool = True
+) -> tuple[float, float, int]:
     """(wall s, CPU s, jobs planned) of one dry run."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    result = subprocess.run(
-        command(work, data, profile=profile), capture_output=True, text=True, check=True
-    )
+    cmd = command(work, data, profile=profile, workflow_profile=workflow_profile)
+    result = subprocess.run(cmd, capture_output=True, text=True, check=True)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -158,7 +163,13 @@ def main() -> None:
         metavar="RULES",
         help="also time bare Snakefiles with this many rules per sample (Snakemake's floor)",
     )
+    parser.add_argument(
+        "--no-workflow-profile",
+        action="store_true",
+        help="plan with --workflow-profile none (not what a user types)",
+    )
     args = parser.parse_args()
+    use_profile = not args.no_workflow_profile
     args.out.mkdir(parents=True, exist_ok=True)
     env_load = os.getloadavg()[0]
     rows = []
@@ -168,19 +179,22 @@ def main() -> None:
             for repeat in range(args.repeats):
                 work = Path(tmp) / f"work{n}_{repeat}"
                 work.mkdir()
-                wall, cpu, jobs = dry_run(work, data)
+                wall, cpu, jobs = dry_run(work, data, workflow_profile=use_profile)
                 rows.append(
                     {"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu, "jobs": jobs,
-                     "workflow": "cavrheo"}
+                     "workflow": "cavrheo" if use_profile else "cavrheo, no profile",
+                     "load_1min": os.getloadavg()[0]}
                 )  # fmt: skip
-                print(f"{n:5d} samples: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s")
+                print(f"{n:5d} samples: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s, "
+                      f"load {os.getloadavg()[0]:.1f}")  # fmt: skip
         for k in args.floor:
             for n in args.sizes:
                 for repeat in range(args.repeats):
                     root = Path(tmp) / f"floor{k}_{n}_{repeat}"
                     wall, cpu, jobs = floor_dry_run(root, n, k)
                     rows.append({"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu,
-                                 "jobs": jobs, "workflow": f"bare, {k} rules/sample"})  # fmt: skip
+                                 "jobs": jobs, "workflow": f"bare, {k} rules/sample",
+                                 "load_1min": os.getloadavg()[0]})  # fmt: skip
                     print(
                         f"{n:5d} samples, bare {k} rules: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s"
                     )
@@ -189,12 +203,11 @@ def main() -> None:
             work = Path(tmp) / "work_profile"
             work.mkdir()
             dump = args.out / "dryrun_profile.prof"
-            dry_run(work, Path(tmp) / f"lab{n}", profile=dump)
+            dry_run(work, Path(tmp) / f"lab{n}", profile=dump, workflow_profile=use_profile)
             import pstats
 
             pstats.Stats(str(dump)).sort_stats("cumulative").print_stats(25)
     table = pd.DataFrame(rows)
-    table["load_1min"] = env_load
     table["slurm_plugin_import_s"] = plugin_startup_s()
     print(
         f"of the wall time, SLURM plugin start-up: {table['slurm_plugin_import_s'].iloc[0]:.1f} s"
