@@ -183,10 +183,11 @@ def final_outputs():
         *rules.rheometry_figures.output,
         *rules.qc_montage.output,
     ]
-    # The per-sample contract files (frames, pressure, mechanics) are inputs of these
-    # targets, so deleting one re-runs its producer and, through it, the rest of that
-    # sample's chain; listing them here too would only cost every dry run 3 file
-    # lookups a sample. The QC movies are read by no other rule.
+    # Every per-sample contract file is a target, so deleting one (say a frames CSV)
+    # re-runs its producer and, through it, the rest of that sample's chain: Snakemake
+    # does not redo a missing file that is only an input of jobs that are up to date.
+    for pattern in ("frames", "pressure", "mechanics"):
+        outputs += per_sample(f"results/{pattern}/{{sample}}.csv")
     if QC_MOVIE["movie"]:
         outputs += per_sample("results/qc/{sample}.mp4")
     if HAS_MATERIALS:
