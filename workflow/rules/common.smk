@@ -76,7 +76,7 @@ SAMPLES = _load_samples()
 HAS_MATERIALS = _load_materials()
 SAMPLE_IDS = list(SAMPLES.index)
 # Plain per-sample records: the input and params functions below run once per job
-# (6 jobs a sample), and a dict lookup costs a microsecond where SAMPLES.loc costs
+# (4 jobs a sample), and a dict lookup costs a microsecond where SAMPLES.loc costs
 # ~0.1 ms (a 1000-sample dry run spent seconds in .loc).
 ROWS = {row["sample"]: row for row in SAMPLES.to_dict("records")}
 
