@@ -799,13 +799,17 @@ def sample_rays(
     # small upward bias does not matter, the levels are re-measured at the edge).
     tail = max(3, n_samples // 8)
     outer = ratio[:, -tail:][inside[:, -tail:]]
-    if outer.size < 8:
+    if outer.size < 8 and inside.sum() < 8 * tail:
         return None
     step_s = onset_step(frame.shape)
     small = frame[::step_s, ::step_s].astype(np.float32) / np.maximum(background.small, 1.0)
     flat = small.reshape(-1)
     k = int(0.9 * (len(flat) - 1))
-    gain = max(_median(outer), float(np.partition(flat, k)[k]))
+    # Rays longer than a strip frame (a bubble larger than its height) have no outer end
+    # inside it: then the frame's 90th percentile alone.
+    gain = float(np.partition(flat, k)[k])
+    if outer.size >= 8:
+        gain = max(_median(outer), gain)
     ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
     # produces no crossing there; such rays are marked clipped (classify_rays).
@@ -1755,6 +1759,30 @@ def _better(a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
     return a if (a.valid_fraction, -ja) >= (b.valid_fraction, -jb) else b
 
 
+def _equivalent_radius(shape: EllipseFit | PolarOutline | None) -> float:
+    """sqrt(a b) of an ellipse, the mean radius of a polar outline (0 for None), px."""
+    if shape is None:
+        return 0.0
+    if isinstance(shape, PolarOutline):
+        return float(np.sqrt(np.mean(shape.r_px**2)))
+    return math.sqrt(shape.a_px * shape.b_px)
+
+
+def _outside(x: np.ndarray, y: np.ndarray, frame_shape: tuple[int, int]) -> np.ndarray:
+    return (x < 0) | (x > frame_shape[1] - 1) | (y < 0) | (y > frame_shape[0] - 1)
+
+
+def _exit_directions(
+    shape: EllipseFit, frame_shape: tuple[int, int], n: int = 360
+) -> tuple[float, float, np.ndarray] | None:
+    """(cx, cy, directions in rad) along which ``shape`` lies outside the frame, or None
+    when it lies inside."""
+    theta = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    r = shape.polar_radius(theta)
+    out = _outside(shape.cx_px + r * np.cos(theta), shape.cy_px + r * np.sin(theta), frame_shape)
+    return (shape.cx_px, shape.cy_px, theta[out]) if out.any() else None
+
+
 class _MovieTracker:
     """The per-movie state machine: pre-roll, tracking, onset and collapse (steps 1, 11-13).
 
@@ -1794,12 +1822,17 @@ class _MovieTracker:
         self._prior: EllipseFit | PolarOutline | None = None
         self._size_px = 0.0  # equivalent radius of the last good outline
         self._growth_px = 0.0
+        self._shift_px = 0.0  # expected change of the radius to the next frame (signed)
         self._level: float | None = None
         self._candidate: int | None = None  # first frame of the current detected run
         self._gone: list[int] = []  # current run of gone frames
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+        # Where the last good outline ran past the frame: centre and directions (rad).
+        self._exits: tuple[float, float, np.ndarray] | None = None
+        self._reach_px = 0.0  # semi-axis of the last present, unmeasurable clipped frame
+        self._dark: deque = deque(maxlen=opts.n_confirm)  # footprint darkness, good clipped
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -1863,8 +1896,8 @@ class _MovieTracker:
                 centre_xy_px=(prior.cx_px, prior.cy_px),
                 radius_px=prior.a_px,
                 prior=prior,
-                band_px=max(4.0, 0.06 * prior.a_px, 2.0 * self._growth_px),
-                band_shift_px=self._growth_px,
+                band_px=max(4.0, 0.06 * prior.a_px, 2.0 * abs(self._shift_px)),
+                band_shift_px=self._shift_px,
                 level=self._level,
                 n_level_passes=1,
                 options=opts,
@@ -1877,17 +1910,37 @@ class _MovieTracker:
                          exclude=self.model.small_mask)  # fmt: skip
             # Robust path from the tracked centre first (a bubble larger than the frame
             # leaves the blob detector only a part of it), then from the blob.
-            starts = [] if prior is None else [((prior.cx_px, prior.cy_px), prior.a_px)]
+            # The search reaches as far as the clipped bubble was last seen while present.
+            reach = 0.0 if prior is None else max(prior.a_px, self._reach_px)
+            starts = [] if prior is None else [((prior.cx_px, prior.cy_px), reach)]
             if blob is not None:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
             for centre, radius in starts:
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
                                        options=opts, path="robust")  # fmt: skip
-                m = robust if m is None else _better(m, robust)
-                if m.ok:
+                m = robust if m is None else self._pick(m, robust)
+                if m.ok and not self._fallen(m):
                     break
         return m, blob
+
+    def _rank(self, m: FrameMeasure) -> int:
+        """2: a measure of the tracked bubble; 1: evidence that it is there, clipped and
+        unmeasurable (:meth:`_present`); 0: anything else (a remnant, a part of it)."""
+        if m.ok and not self._fallen(m):
+            return 2
+        return 1 if self._present(m) else 0
+
+    def _pick(self, a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
+        """The better of two measures of one frame: a measure of the tracked bubble before
+        evidence of it before anything else (e.g. the robust ellipse of one dark crescent of
+        a bubble larger than the frame, seen from a blob inside the crescent), then
+        :func:`_better`."""
+        if self._recent:
+            ra, rb = self._rank(a), self._rank(b)
+            if ra != rb:
+                return a if ra > rb else b
+        return _better(a, b)
 
     def _row(self, index: int, m: FrameMeasure | None, quality: str) -> dict:
         mm = self.mm_per_px
@@ -1954,7 +2007,10 @@ class _MovieTracker:
                 # not the tracked bubble (e.g. noise fitted after the collapse).
                 m = replace(m, ok=False, quality="unsure", measures="none", outline_lost=True,
                             reason=f"size jump {size:.0f} px > {limit:.0f} px")  # fmt: skip
+        presence = self._presence(frame, m)
         row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
+        if not row["detected"] and presence:
+            row.update(detected=1, quality="unsure")  # the clipped bubble is there
         if not row["detected"] and blob is not None and self._candidate is not None:
             # A tracked bubble still visible as a dark blob but without a measurable
             # outline (e.g. the motion-blurred frame of the collapse) is still there.
@@ -1964,15 +2020,16 @@ class _MovieTracker:
         self.rows.append(row)
         if m is not None and m.ellipse is not None and len(m.points_xy):
             self.outlines.append((index, (m.points_xy + self.offset).astype(np.float32)))
-        self._advance(index, frame, m, row)
+        self._advance(index, frame, m, row, presence)
 
-    def _advance(self, index: int, frame: np.ndarray, m: FrameMeasure | None, row: dict) -> None:
+    def _advance(self, index, frame, m: FrameMeasure | None, row: dict, presence: str) -> None:
         good = m is not None and m.ok
         if self.onset is None:
             # Onset counts every frame with an outline (an unsure, motion-blurred first
             # frame is still the first frame of the bubble); tracking needs good ones.
             if not row["detected"]:
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
+                self._shift_px = 0.0
                 self.qc.clear()
                 return
             self._candidate = index if self._candidate is None else self._candidate
@@ -1981,18 +2038,28 @@ class _MovieTracker:
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
             self._growth_px = 0.0 if self._prior is None else max(size - self._size_px, 0.0)
+            self._shift_px = self._growth_px
             self._size_px = size
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
             self._gone, self._unsure = [], []
             self._lost.clear()
+            self._reach_px = 0.0
+            self._remember_footprint(frame, m.shape_fit or m.ellipse)
             self.qc.offer(index, self._candidate, frame, row, m, self.model)
             return
+        if presence == "arcs" and self._recent:
+            # The search follows the arcs of a clipped bubble (prior, reach, footprint);
+            # sizes and areas stay the last good ones.
+            shape = m.shape_fit or m.ellipse
+            self._shift_px = _equivalent_radius(shape) - _equivalent_radius(self._prior)
+            self._prior, self._reach_px = shape, shape.a_px
+            self._remember_footprint(frame, shape)
         if self.onset is None or self.end_override is not None:
             return
         gone = self._is_gone(m)
-        if m is not None and not m.outline_lost and m.clipped and not gone:
+        if presence:
             # Larger than the frame: there, just not measurable; it may come back into view.
             self._gone = []
             return
@@ -2005,6 +2072,88 @@ class _MovieTracker:
         elif len(self._unsure) >= self.opts.max_unsure_run:
             self._set_collapse(self._unsure)
 
+    def _fallen(self, m: FrameMeasure) -> bool:
+        """A measured area below ``collapse_area_fraction`` of the recent areas (step 13)."""
+        if not self._recent:
+            return False
+        area_ref = float(np.median([a for a, _ in self._recent]))
+        return m.area_px2 < self.opts.collapse_area_fraction * area_ref
+
+    def _present(self, m: FrameMeasure | None) -> bool:
+        """Evidence that the tracked bubble is there, past the frame border, in a frame that
+        cannot be measured (too little of it inside, an uncertain arc model).
+
+        A remnant or a part of the bubble seen from inside it does not give all of it:
+
+        - an outline (not lost) that the frame clips, whose model runs past the border;
+        - not gone (:meth:`_is_gone`): its area and rim contrast are the tracked bubble's;
+        - no size jump: radius at most ``2 x last + 3 x last growth + 5`` px (as for a
+          measured frame);
+        - where the last good outline ran past the frame, this one does too (at least half
+          of those directions from its centre), as a bubble that stays or grows does.
+        """
+        if m is None or m.outline_lost or not m.clipped or m.ellipse is None:
+            return False
+        if not self._recent:
+            return True  # no good frame yet to compare with
+        shape = m.shape_fit or m.ellipse
+        if not m.visible_fraction < 1.0 or self._is_gone(m):
+            return False
+        seen = max(self._size_px, _equivalent_radius(self._prior))
+        if _equivalent_radius(shape) > 2.0 * seen + 3.0 * self._growth_px + 5.0:
+            return False
+        if self._exits is None:
+            return True
+        cx, cy, theta = self._exits
+        r = shape.radius_along(cx, cy, theta)
+        out = _outside(cx + r * np.cos(theta), cy + r * np.sin(theta), self.model.image.shape)
+        return bool(out.mean() >= 0.5)
+
+    def _presence(self, frame: np.ndarray, m: FrameMeasure | None) -> str:
+        """Why a frame without a good measure still holds the tracked bubble, clipped:
+        ``arcs`` (:meth:`_present`), ``footprint`` (its part inside the frame stays as dark
+        as in the last good frames, :meth:`_darkness`), or ``""`` (no evidence)."""
+        if self._candidate is None or self.end_override is not None or (m is not None and m.ok):
+            return ""
+        if self._present(m):
+            return "arcs"
+        if self._exits is None or not self._dark or self._prior is None:
+            return ""
+        ref = float(np.median(self._dark))
+        dark = self._darkness(frame, self._prior)
+        return "footprint" if dark >= self.opts.collapse_contrast_fraction * ref > 0 else ""
+
+    def _remember_footprint(self, frame: np.ndarray, shape: EllipseFit) -> None:
+        """Where the bubble seen in this frame (good, or present by its arcs) runs past the
+        frame, and how dark its part inside is: the references of :meth:`_presence`."""
+        exits = _exit_directions(shape, frame.shape)
+        dark = self._darkness(frame, shape) if exits is not None else math.nan
+        if math.isfinite(dark):
+            self._exits = exits
+            self._dark.append(dark)
+        else:
+            self._exits = None
+            self._dark.clear()
+
+    def _darkness(self, frame: np.ndarray, shape: EllipseFit | PolarOutline) -> float:
+        """Mean darkening ``1 - ratio / gain`` of the decimated ratio image (frame /
+        background, as the onset detector's) over the pixels inside ``shape``, the gain
+        the ratio's 90th percentile (as :func:`sample_rays`'); nan when none is inside."""
+        model = self.model
+        step = onset_step(frame.shape)
+        ratio = frame[::step, ::step].astype(np.float32) / np.maximum(model.small, 1.0)
+        flat = ratio.reshape(-1)
+        k = int(0.9 * (len(flat) - 1))
+        gain = max(float(np.partition(flat, k)[k]), 1e-6)
+        yy, xx = np.mgrid[0 : ratio.shape[0], 0 : ratio.shape[1]].astype(np.float32) * step
+        dx, dy = xx - shape.cx_px, yy - shape.cy_px
+        inside = np.hypot(dx, dy) < shape.polar_radius(np.arctan2(dy, dx))
+        if model.small_mask is not None:
+            inside &= ~model.small_mask
+        if not inside.any():
+            return math.nan
+        return 1.0 - float(np.mean(ratio[inside])) / gain
+
     def _is_gone(self, m: FrameMeasure | None) -> bool:
         """Step 13: the bubble vanished or broke up in this frame."""
         if m is None or m.ellipse is None or m.outline_lost:
@@ -2013,7 +2162,10 @@ class _MovieTracker:
             return False
         area_ref = float(np.median([a for a, _ in self._recent]))
         contrast_ref = float(np.median([c for _, c in self._recent]))
-        area = math.pi * m.ellipse.a_px * m.ellipse.b_px
+        # A clipped frame's size is its arc model's (step 9): the robust ellipse may follow
+        # one short arc of a bubble larger than the frame.
+        shape = m.shape_fit or m.ellipse
+        area = math.pi * shape.a_px * shape.b_px
         return (
             area < self.opts.collapse_area_fraction * area_ref
             or m.rim_contrast < self.opts.collapse_contrast_fraction * contrast_ref
