@@ -1783,6 +1783,103 @@ def _exit_directions(
     return (shape.cx_px, shape.cy_px, theta[out]) if out.any() else None
 
 
+@dataclass(frozen=True)
+class BorderCrossing:
+    """Where an outline crosses the frame border: ``side`` (0 top, 1 bottom, 2 left,
+    3 right), ``pos_px`` along it, ``inward`` (+1 or -1: the side along the border inside
+    the outline) and ``cos`` (of the angle between the border and the outline's normal
+    there, at least 0.2: a radial move of d px moves the crossing d / cos along it)."""
+
+    side: int
+    pos_px: float
+    inward: int
+    cos: float
+
+
+def _border_lines(shape: tuple[int, int]) -> tuple:
+    """(pixel lines next to each border, axis to average, fixed coordinate, along x?)."""
+    h, w = shape
+    d = max(1, min(3, h // 8, w // 8))
+    return (
+        (np.s_[:d, :], 0, 0.0, True),
+        (np.s_[h - d :, :], 0, h - 1.0, True),
+        (np.s_[:, :d], 1, 0.0, False),
+        (np.s_[:, w - d :], 1, w - 1.0, False),
+    )
+
+
+def border_crossings(
+    shape: EllipseFit | PolarOutline, frame_shape: tuple[int, int]
+) -> list[BorderCrossing]:
+    """The places where the outline ``shape`` crosses the frame border."""
+    out = []
+    for side, (_, _, fixed, along_x) in enumerate(_border_lines(frame_shape)):
+        pos = np.arange(frame_shape[1] if along_x else frame_shape[0], dtype=np.float64)
+        x, y = (pos, np.full_like(pos, fixed)) if along_x else (np.full_like(pos, fixed), pos)
+        dx, dy = x - shape.cx_px, y - shape.cy_px
+        theta = np.arctan2(dy, dx)
+        inside = np.hypot(dx, dy) < shape.polar_radius(theta)
+        for i in np.nonzero(inside[:-1] != inside[1:])[0]:
+            cos = abs(math.cos(theta[i])) if along_x else abs(math.sin(theta[i]))
+            out.append(BorderCrossing(side, i + 0.5, 1 if inside[i + 1] else -1, max(cos, 0.2)))
+    return out
+
+
+def find_border_edges(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    crossings: list[BorderCrossing],
+    *,
+    band_px: float,
+    level: float,
+) -> list[BorderCrossing | None]:
+    """The rim's edge along the frame border near each of ``crossings`` (the crossing at
+    its new place), or None where it is not found.
+
+    Along each border the profile is the mean of the pixel lines next to it (up to 3),
+    frame / background over the gain of :func:`sample_rays` (the ratio image's 90th
+    percentile). The edge is the crossing of ``level`` (the half level between rim and
+    background of the last good frame), dark on the crossing's inward side, nearest its
+    old place within ``band_px / cos`` (``band_px`` of radial motion), where 80 % of the
+    samples 2 to ``2 + band_px`` px inward are below the level and 80 % of those outward
+    above it: a rim, not a crack line narrower than the band, nor background. The needle
+    mask is left out.
+    """
+    if not crossings:
+        return []
+    step = onset_step(frame.shape)
+    small = frame[::step, ::step].astype(np.float32) / np.maximum(background.small, 1.0)
+    flat = small.reshape(-1)
+    k = int(0.9 * (len(flat) - 1))
+    gain = max(float(np.partition(flat, k)[k]), 1e-6)
+    lines = _border_lines(frame.shape)
+    profiles: dict[int, np.ndarray] = {}
+    n_in = max(3, int(math.ceil(band_px)))
+    out: list[BorderCrossing | None] = []
+    for c in crossings:
+        if c.side not in profiles:
+            sl, axis, _, _ = lines[c.side]
+            ratio = (frame[sl] / np.maximum(background.image[sl], 1.0)).mean(axis=axis) / gain
+            profiles[c.side] = np.where(background.needle_mask[sl].any(axis=axis), np.nan, ratio)
+        ratio = profiles[c.side]
+        n = len(ratio)
+        below = ratio < level  # nan: False
+        edges = np.nonzero(below[:-1] != below[1:])[0]  # between e and e + 1
+        near = np.abs(edges + 0.5 - c.pos_px) <= band_px / c.cos
+        cand = edges[near & (below[np.minimum(edges + 1, n - 1)] == (c.inward > 0))]
+        found = None
+        for e in cand[np.argsort(np.abs(cand + 0.5 - c.pos_px))]:
+            first_in, first_out = (e + 3, e - 2) if c.inward > 0 else (e - 2, e + 3)
+            a = ratio[np.clip(first_in + c.inward * np.arange(n_in), 0, n - 1)]
+            b = ratio[np.clip(first_out - c.inward * np.arange(n_in), 0, n - 1)]
+            a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+            if len(a) >= 3 and len(b) >= 3 and np.mean(a < level) >= 0.8 and np.mean(b > level) >= 0.8:
+                found = replace(c, pos_px=e + 0.5)
+                break
+        out.append(found)
+    return out
+
+
 class _MovieTracker:
     """The per-movie state machine: pre-roll, tracking, onset and collapse (steps 1, 11-13).
 
@@ -1832,7 +1929,8 @@ class _MovieTracker:
         # Where the last good outline ran past the frame: centre and directions (rad).
         self._exits: tuple[float, float, np.ndarray] | None = None
         self._reach_px = 0.0  # semi-axis of the last present, unmeasurable clipped frame
-        self._dark: deque = deque(maxlen=opts.n_confirm)  # footprint darkness, good clipped
+        self._present_area_px2 = 0.0  # ellipse area of that frame
+        self._crossings: list[BorderCrossing] = []  # the rim at the border, followed
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -1903,6 +2001,9 @@ class _MovieTracker:
                 options=opts,
             )
         blob = None
+        if m is not None and not m.ok and m.visible_fraction < opts.min_visible_fraction:
+            if self._recent and self._present(m):
+                return m, None  # the tracked bubble, too little of it inside to measure
         if m is None or not m.ok:
             blob = _blob(frame, self.model.small, opts.onset_contrast,
                          min_light_fraction=opts.min_light_fraction,
@@ -1982,7 +2083,7 @@ class _MovieTracker:
             return
         m, blob = self._measure(frame)
         if m is not None and m.ok and self._recent:
-            area_ref = float(np.median([a for a, _ in self._recent]))
+            area_ref = self._area_ref()
             if m.area_px2 < self.opts.collapse_area_fraction * area_ref:
                 # The area fell (step 13): a remnant, or a part of a bubble larger than
                 # the frame, not the tracked bubble; the last good areas stay the reference.
@@ -1993,7 +2094,7 @@ class _MovieTracker:
         elif m is not None and m.bridged_share > 0 and m.ellipse is not None and self._recent:
             # Unsure because the ellipse bridges most of it: a remnant too when even the
             # ellipse's area fell (as a measured outline's would, above).
-            area_ref = float(np.median([a for a, _ in self._recent]))
+            area_ref = self._area_ref()
             if (
                 math.pi * m.ellipse.a_px * m.ellipse.b_px
                 < self.opts.collapse_area_fraction * area_ref
@@ -2007,7 +2108,7 @@ class _MovieTracker:
                 # not the tracked bubble (e.g. noise fitted after the collapse).
                 m = replace(m, ok=False, quality="unsure", measures="none", outline_lost=True,
                             reason=f"size jump {size:.0f} px > {limit:.0f} px")  # fmt: skip
-        presence = self._presence(frame, m)
+        presence = self._presence(index, frame, m)
         row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
         if not row["detected"] and presence:
             row.update(detected=1, quality="unsure")  # the clipped bubble is there
@@ -2045,17 +2146,21 @@ class _MovieTracker:
             self._recent.append((m.area_px2, m.rim_contrast))
             self._gone, self._unsure = [], []
             self._lost.clear()
-            self._reach_px = 0.0
-            self._remember_footprint(frame, m.shape_fit or m.ellipse)
+            self._reach_px = self._present_area_px2 = 0.0
+            if m.clipped:
+                self._remember_crossings(frame, m.shape_fit or m.ellipse)
+            else:
+                self._exits, self._crossings = None, []
             self.qc.offer(index, self._candidate, frame, row, m, self.model)
             return
         if presence == "arcs" and self._recent:
-            # The search follows the arcs of a clipped bubble (prior, reach, footprint);
+            # The search follows the arcs of a clipped bubble (prior, reach, exits);
             # sizes and areas stay the last good ones.
             shape = m.shape_fit or m.ellipse
             self._shift_px = _equivalent_radius(shape) - _equivalent_radius(self._prior)
             self._prior, self._reach_px = shape, shape.a_px
-            self._remember_footprint(frame, shape)
+            self._present_area_px2 = math.pi * m.ellipse.a_px * m.ellipse.b_px
+            self._remember_crossings(frame, shape)
         if self.onset is None or self.end_override is not None:
             return
         gone = self._is_gone(m)
@@ -2076,8 +2181,13 @@ class _MovieTracker:
         """A measured area below ``collapse_area_fraction`` of the recent areas (step 13)."""
         if not self._recent:
             return False
-        area_ref = float(np.median([a for a, _ in self._recent]))
-        return m.area_px2 < self.opts.collapse_area_fraction * area_ref
+        return m.area_px2 < self.opts.collapse_area_fraction * self._area_ref()
+
+    def _area_ref(self) -> float:
+        """The tracked bubble's area, px2: the median of the last good frames', or that of
+        the last frame where it was present by its arcs (:meth:`_present`) when larger (a
+        bubble that grew on past the frame)."""
+        return max(float(np.median([a for a, _ in self._recent])), self._present_area_px2)
 
     def _present(self, m: FrameMeasure | None) -> bool:
         """Evidence that the tracked bubble is there, past the frame border, in a frame that
@@ -2109,50 +2219,33 @@ class _MovieTracker:
         out = _outside(cx + r * np.cos(theta), cy + r * np.sin(theta), self.model.image.shape)
         return bool(out.mean() >= 0.5)
 
-    def _presence(self, frame: np.ndarray, m: FrameMeasure | None) -> str:
+    def _presence(self, index: int, frame: np.ndarray, m: FrameMeasure | None) -> str:
         """Why a frame without a good measure still holds the tracked bubble, clipped:
-        ``arcs`` (:meth:`_present`), ``footprint`` (its part inside the frame stays as dark
-        as in the last good frames, :meth:`_darkness`), or ``""`` (no evidence)."""
+        ``arcs`` (:meth:`_present`), ``border`` (its rim still reaches the frame border
+        where the tracked outline left it, :func:`find_border_edges`, at at least half of
+        the places followed since the last frame with an outline), or ``""`` (none)."""
         if self._candidate is None or self.end_override is not None or (m is not None and m.ok):
             return ""
         if self._present(m):
             return "arcs"
-        if self._exits is None or not self._dark or self._prior is None:
+        if not self._crossings:
             return ""
-        ref = float(np.median(self._dark))
-        dark = self._darkness(frame, self._prior)
-        return "footprint" if dark >= self.opts.collapse_contrast_fraction * ref > 0 else ""
+        found = self._border_edges(frame, self._crossings)
+        self._crossings = [c for c in found if c is not None]
+        return "border" if 2 * len(self._crossings) >= len(found) else ""
 
-    def _remember_footprint(self, frame: np.ndarray, shape: EllipseFit) -> None:
-        """Where the bubble seen in this frame (good, or present by its arcs) runs past the
-        frame, and how dark its part inside is: the references of :meth:`_presence`."""
-        exits = _exit_directions(shape, frame.shape)
-        dark = self._darkness(frame, shape) if exits is not None else math.nan
-        if math.isfinite(dark):
-            self._exits = exits
-            self._dark.append(dark)
-        else:
-            self._exits = None
-            self._dark.clear()
+    def _border_edges(self, frame: np.ndarray, crossings: list) -> list:
+        """:func:`find_border_edges` with the tracking band of the cheap path."""
+        band = max(4.0, 0.06 * self._prior.a_px, 2.0 * abs(self._shift_px))
+        return find_border_edges(frame, self.model, crossings, band_px=band, level=self._level)
 
-    def _darkness(self, frame: np.ndarray, shape: EllipseFit | PolarOutline) -> float:
-        """Mean darkening ``1 - ratio / gain`` of the decimated ratio image (frame /
-        background, as the onset detector's) over the pixels inside ``shape``, the gain
-        the ratio's 90th percentile (as :func:`sample_rays`'); nan when none is inside."""
-        model = self.model
-        step = onset_step(frame.shape)
-        ratio = frame[::step, ::step].astype(np.float32) / np.maximum(model.small, 1.0)
-        flat = ratio.reshape(-1)
-        k = int(0.9 * (len(flat) - 1))
-        gain = max(float(np.partition(flat, k)[k]), 1e-6)
-        yy, xx = np.mgrid[0 : ratio.shape[0], 0 : ratio.shape[1]].astype(np.float32) * step
-        dx, dy = xx - shape.cx_px, yy - shape.cy_px
-        inside = np.hypot(dx, dy) < shape.polar_radius(np.arctan2(dy, dx))
-        if model.small_mask is not None:
-            inside &= ~model.small_mask
-        if not inside.any():
-            return math.nan
-        return 1.0 - float(np.mean(ratio[inside])) / gain
+    def _remember_crossings(self, frame: np.ndarray, shape: EllipseFit) -> None:
+        """Where the outline seen in this frame (good, or present by its arcs) leaves the
+        frame, and where its rim is seen to reach the border there: the places that
+        :meth:`_presence` follows when nothing else is seen."""
+        self._exits = _exit_directions(shape, frame.shape)
+        found = self._border_edges(frame, border_crossings(shape, frame.shape))
+        self._crossings = [c for c in found if c is not None]
 
     def _is_gone(self, m: FrameMeasure | None) -> bool:
         """Step 13: the bubble vanished or broke up in this frame."""
@@ -2160,12 +2253,9 @@ class _MovieTracker:
             return True
         if not self._recent:
             return False
-        area_ref = float(np.median([a for a, _ in self._recent]))
+        area_ref = self._area_ref()
         contrast_ref = float(np.median([c for _, c in self._recent]))
-        # A clipped frame's size is its arc model's (step 9): the robust ellipse may follow
-        # one short arc of a bubble larger than the frame.
-        shape = m.shape_fit or m.ellipse
-        area = math.pi * shape.a_px * shape.b_px
+        area = math.pi * m.ellipse.a_px * m.ellipse.b_px
         return (
             area < self.opts.collapse_area_fraction * area_ref
             or m.rim_contrast < self.opts.collapse_contrast_fraction * contrast_ref
