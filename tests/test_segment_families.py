@@ -169,3 +169,54 @@ def test_low_rim_contrast_is_detected_from_the_frame_noise(rim_level):
     assert segment.detect_blob(empty, model) is None
     m = segment.measure_frame(empty, model, centre_xy_px=(e.cx_px, e.cy_px), radius_px=60.0)
     assert not m.ok
+
+
+def _strip_movie(diameter_over_height: float, sample: str, seed: int, **variant):
+    """A 256x64 strip without a needle, the bubble's peak diameter that many frame heights
+    (``bench_vision_scenes.family_truth``'s ``diameter_over_height`` family, at half size)."""
+    gel, rate, batch = sample.split("_")
+    kw = dict(seed=seed, variant=V(ar_fixed=1.05, needle=False, **variant), width_px=256,
+              height_px=64)  # fmt: skip
+    truth = synth.sample_truth(sample, gel, int(batch[1:]), float(rate), **kw)
+    r_mm = float(synth.r_eff_mm(truth, truth.growth_window_s))
+    kw["um_per_px"] = 2e3 * r_mm / (diameter_over_height * 64)
+    truth = synth.sample_truth(sample, gel, int(batch[1:]), float(rate), **kw)
+    res = segment.segment_movie(synth.iter_sample_frames(truth), fps=truth.fps,
+                                um_per_px=truth.um_per_px)  # fmt: skip
+    return res, synth.frame_truth_table(truth), truth
+
+
+def test_bubble_four_times_the_frame_height_collapses_when_it_vanishes():
+    """From ~30 % of the outline inside on, the frames cannot be measured; the bubble stays
+    present by its arcs, then by its rim at the border where it left the frame. The code
+    before placed the collapse at frame 48 (a blob inside the dark crescent won over the
+    tracked arcs; truth: peak 91, collapse 94)."""
+    res, table, truth = _strip_movie(4.0, "VE_4000_b2", 0)
+    assert res.onset_frame == truth.onset_frame
+    assert truth.peak_frame < res.collapse_frame <= truth.collapse_frame + 1
+    rel = (res.frames.r_eff_mm / table.r_eff_mm - 1).abs().dropna()
+    assert len(rel) >= 5 and rel.max() < 0.03  # the frames measured are right
+    present = res.frames[(res.frames.frame > truth.onset_frame + 10)
+                         & (res.frames.frame <= truth.peak_frame)]  # fmt: skip
+    assert (present.detected == 1).all() and present.r_eff_mm.isna().mean() > 0.8
+
+
+@pytest.mark.parametrize(
+    "ratio, sample, seed, variant",
+    [
+        (4.0, "E_4000_b1", 1, dict(n_remnants=16, rebound_fraction=0.4)),
+        (4.0, "VE_4000_b2", 1, dict(n_remnants=8)),
+        (2.5, "E_4000_b1", 0, dict(n_remnants=16, rebound_fraction=0.4)),
+    ],
+    ids=["4x_remnants16_rebound", "4x_remnants8", "2.5x_remnants16_rebound"],
+)
+def test_remnants_of_a_bubble_larger_than_the_frame_are_not_reported(ratio, sample, seed, variant):
+    """Crack networks left where a strip-filling bubble was are no evidence that it is still
+    there. Taking a clipped frame's size from its arc model (33f752b, reverted) or the
+    darkness of the bubble's footprint kept the growth alive after the collapse (false
+    positives 0.19-1.0 of these frames); the code before ended the growth early (frame 26
+    to 55 for a peak at 53 to 91)."""
+    res, table, truth = _strip_movie(ratio, sample, seed, **variant)
+    assert truth.peak_frame < res.collapse_frame <= truth.collapse_frame + 1
+    post = res.frames[res.frames.frame >= truth.collapse_frame]
+    assert len(post) >= 10 and post.detected.mean() <= 0.02 and post.r_eff_mm.isna().all()

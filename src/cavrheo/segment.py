@@ -2001,9 +2001,6 @@ class _MovieTracker:
                 options=opts,
             )
         blob = None
-        if m is not None and not m.ok and m.visible_fraction < opts.min_visible_fraction:
-            if self._recent and self._present(m):
-                return m, None  # the tracked bubble, too little of it inside to measure
         if m is None or not m.ok:
             blob = _blob(frame, self.model.small, opts.onset_contrast,
                          min_light_fraction=opts.min_light_fraction,
