@@ -1920,6 +1920,7 @@ class _MovieTracker:
         self._size_px = 0.0  # equivalent radius of the last good outline
         self._growth_px = 0.0
         self._shift_px = 0.0  # expected change of the radius to the next frame (signed)
+        self._step_px = 0.0  # change of the radius between the last two good frames
         self._level: float | None = None
         self._candidate: int | None = None  # first frame of the current detected run
         self._gone: list[int] = []  # current run of gone frames
@@ -2081,7 +2082,7 @@ class _MovieTracker:
         m, blob = self._measure(frame)
         if m is not None and m.ok and self._recent:
             area_ref = self._area_ref()
-            if m.area_px2 < self.opts.collapse_area_fraction * area_ref:
+            if m.area_px2 < self.opts.collapse_area_fraction * area_ref and not self._shrinks(m):
                 # The area fell (step 13): a remnant, or a part of a bubble larger than
                 # the frame, not the tracked bubble; the last good areas stay the reference.
                 m = replace(m, ok=False, quality="unsure", measures="none",
@@ -2135,7 +2136,8 @@ class _MovieTracker:
                 self.onset = self._candidate
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
-            self._growth_px = 0.0 if self._prior is None else max(size - self._size_px, 0.0)
+            self._step_px = 0.0 if self._prior is None else size - self._size_px
+            self._growth_px = max(self._step_px, 0.0)
             self._shift_px = self._growth_px
             self._size_px = size
             self._prior = m.outline if m.outline is not None else m.shape_fit
@@ -2179,6 +2181,23 @@ class _MovieTracker:
         if not self._recent:
             return False
         return m.area_px2 < self.opts.collapse_area_fraction * self._area_ref()
+
+    def _shrinks(self, m: FrameMeasure) -> bool:
+        """A measured outline whose area fell is still the tracked bubble when that was
+        already shrinking between its last two good frames and this outline is a good
+        ellipse concentric with it (centre within ``max(4 px, 0.06 a)``, the tracking
+        band's width without growth; rim contrast kept): a bubble collapsing in view, not
+        a remnant or a part of it."""
+        prior = self._prior
+        if self._step_px >= 0 or prior is None or not self._recent or not m.ellipse_ok:
+            return False
+        shape = m.shape_fit or m.ellipse
+        band = max(4.0, 0.06 * prior.a_px)
+        contrast_ref = float(np.median([c for _, c in self._recent]))
+        return (
+            math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band
+            and m.rim_contrast >= self.opts.collapse_contrast_fraction * contrast_ref
+        )
 
     def _area_ref(self) -> float:
         """The tracked bubble's area, px2: the median of the last good frames', or that of
