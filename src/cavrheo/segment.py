@@ -75,8 +75,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 11. Cheap path, robust path (:class:`_MovieTracker`): a frame is first measured in a band
     (``max(4 px, 0.06 a, 2 x last growth)``) around the previous frame's smoothed outline
     grown by the last growth step, with one level pass. Only if that outline is not
-    reliable is the frame measured again on the robust path (re-acquisition by the blob
-    detector, rays over the full radius, two level passes); the better result is kept.
+    reliable is the frame measured again on the robust path (rays over the full radius
+    from the tracked centre, then from the blob detector's; two level passes). Of the
+    results, a measure of the tracked bubble (not fallen in area) comes first, then
+    evidence that it is there, clipped (step 13), then the more reliable outline: a blob
+    inside the dark crescent of a bubble larger than the frame loses to the tracked arcs.
 12. Quality: ``ok`` (reliable outline), ``clipped`` (outline leaves the frame: A, P from
     the arc model), ``unsure`` (an outline or blob is there, but it is not reliable: its
     measures are left empty rather than wrong), ``no_bubble`` (before the onset), ``lost``
@@ -91,6 +94,16 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     reliable outline (or the ``end_frame`` override); from it on, nothing is reported (a
     run of non-elliptic frames is reliable and never counts). The growth window is
     [onset, collapse).
+    A bubble running past the frame that cannot be measured (under
+    ``min_visible_fraction`` inside, an uncertain arc model) is present, never gone, on
+    evidence a remnant does not give: its arcs (an outline the frame clips, not lost,
+    area and rim contrast the tracked bubble's, no size jump, running past the border
+    where the tracked outline did; the search then follows them), else its rim still
+    reaching the frame border where the tracked outline left it (:func:`find_border_edges`,
+    followed frame to frame). The area reference is then the larger of the good frames'
+    and the last such arcs'. A measured outline whose area fell is a remnant unless the
+    bubble was already shrinking and it is a good ellipse concentric with it (a collapse
+    in view).
 14. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes ``ok=False``
     with the error (file, frame reached) as the reason, never an exception.
 
@@ -1873,7 +1886,12 @@ def find_border_edges(
             a = ratio[np.clip(first_in + c.inward * np.arange(n_in), 0, n - 1)]
             b = ratio[np.clip(first_out - c.inward * np.arange(n_in), 0, n - 1)]
             a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-            if len(a) >= 3 and len(b) >= 3 and np.mean(a < level) >= 0.8 and np.mean(b > level) >= 0.8:
+            if (
+                len(a) >= 3
+                and len(b) >= 3
+                and np.mean(a < level) >= 0.8
+                and np.mean(b > level) >= 0.8
+            ):
                 found = replace(c, pos_px=e + 0.5)
                 break
         out.append(found)
