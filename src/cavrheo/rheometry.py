@@ -160,12 +160,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
-<<<<<<< HEAD
-from cavrheo.pressure import stamp_jitter_s, steady_times_s
-from cavrheo.sidecar import growth_law
-=======
-from cavrheo.robust import robust_sd
->>>>>>> main
+from cavrheo.stamps import stamp_jitter_s, steady_times_s
 from cavrheo.units import kpa_to_pa, min_to_s, mm_to_m, ms_to_s, pa_to_kpa, s_to_ms
 
 __all__ = [
