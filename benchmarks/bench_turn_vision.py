@@ -10,6 +10,11 @@ around its own running median, and the ``noise_sd`` the turn measures on the cur
 the turn error in frames. Writes ``results/benchmarks/turn_vision.csv``::
 
     python benchmarks/bench_turn_vision.py --reps 4 --reps-1080 1
+    python benchmarks/bench_turn_vision.py --reps 4 --reps-1080 1 --renderer exact
+
+``--renderer exact`` draws the same scenes with the outline exact (``bvf.render(polar=)``):
+the default 4x4 polygon fill is itself off by up to ~0.05 px on a small bubble, which moves
+its AR by ~1e-3, i.e. part of the "measured minus true" AR is the truth's own error.
 """
 
 from __future__ import annotations
@@ -40,14 +45,14 @@ def true_minimum_frames(seed: int, w: int) -> float:
     return math.expm1(lt_m)
 
 
-def segment_series(reps: int, reps_1080: int) -> list[dict]:
+def segment_series(reps: int, reps_1080: int, renderer: str = "fill4") -> list[dict]:
     """Measured and true AR of the growth frames of every clip (segmenting is the cost)."""
     out = []
     sizes = [("640x360", 360, 640, reps), ("1920x1080", 1080, 1920, reps_1080)]
     for fam in [f for f in bvf.FAMILIES if f.elliptic]:
         for size, h, w, n_rep in sizes:
             for seed in range(n_rep):
-                path, truth = bvf.make_clip(fam, seed, h, w)
+                path, truth = bvf.make_clip(fam, seed, h, w, renderer=renderer)
                 res = segment.segment_movie(video.iter_frames(path), fps=FPS, um_per_px=23040 / w)
                 got = res.frames.set_index("frame").reindex(truth.frame)
                 grow = truth.phase.to_numpy() == "growth"
@@ -87,16 +92,23 @@ def main() -> None:
     parser.add_argument("--reps-1080", type=int, default=1, help="clips per family at 1080p")
     parser.add_argument("--methods", nargs="+", default=list(aspect_turn.TURN_METHODS))
     parser.add_argument("--reuse", action="store_true", help="reuse the segmented AR series")
+    parser.add_argument(
+        "--renderer",
+        default="fill4",
+        choices=["fill4", "exact"],
+        help="the families' 4x4 polygon fill, or the outline drawn exactly",
+    )
     args = parser.parse_args()
     bvf.OUT.mkdir(parents=True, exist_ok=True)
-    cache = bvf.OUT / "turn_vision_series.pkl"
+    tag = "" if args.renderer == "fill4" else f"_{args.renderer}"
+    cache = bvf.OUT / f"turn_vision_series{tag}.pkl"
     if args.reuse and cache.exists():
         series = pd.read_pickle(cache)
     else:
-        series = segment_series(args.reps, args.reps_1080)
+        series = segment_series(args.reps, args.reps_1080, args.renderer)
         pd.to_pickle(series, cache)
     df = run(series, args.methods)
-    df.to_csv(bvf.OUT / "turn_vision.csv", index=False, float_format="%.5g")
+    df.to_csv(bvf.OUT / f"turn_vision{tag}.csv", index=False, float_format="%.5g")
     g = df.groupby(["size", "method"])
     summary = pd.DataFrame(
         {

@@ -131,11 +131,56 @@ def _cracks(rng, cx, cy, radius, n):
     return out
 
 
+N_SUB = 16  # exact renderer: sub-samples per pixel side on the outline's band
+
+
+def _exact_transmission(trans, polar, *, fam, scale_px, interior, cracks):
+    """The bubble drawn from its polar outline ``polar = (cx, cy, theta, r_px)``: each
+    pixel's covered fraction from N_SUB x N_SUB sub-samples on a 2 px band about the
+    outline (1/256 of a pixel: the outline is exact to ~1e-3 px, where the 4x4 fill of
+    ``render`` is off by up to ~0.05 px, enough to move a small bubble's AR by 1e-3), the
+    lens of ``_lens`` by the radial distance, crack lines drawn at 4x."""
+    cx, cy, theta, r_px = polar
+    h, w = trans.shape
+    r_max = float(r_px.max())
+    x0, x1 = max(int(cx - r_max) - 4, 0), min(int(cx + r_max) + 5, w)
+    y0, y1 = max(int(cy - r_max) - 4, 0), min(int(cy + r_max) + 5, h)
+    if x1 <= x0 or y1 <= y0:
+        return
+    yy, xx = np.mgrid[y0:y1, x0:x1].astype(np.float64)
+
+    def outline_r(x, y):
+        return np.interp(np.arctan2(y - cy, x - cx) % (2 * np.pi), theta, r_px, period=2 * np.pi)
+
+    dist = outline_r(xx, yy) - np.hypot(xx - cx, yy - cy)  # radial, inside > 0, px
+    cover = (dist > 0).astype(np.float64)
+    band = np.abs(dist) < 2.0
+    sub = (np.arange(N_SUB) + 0.5) / N_SUB - 0.5
+    shape = (int(band.sum()), N_SUB, N_SUB)
+    sx = np.broadcast_to(xx[band][:, None, None] + sub[None, None, :], shape).reshape(-1)
+    sy = np.broadcast_to(yy[band][:, None, None] + sub[None, :, None], shape).reshape(-1)
+    inside = np.hypot(sx - cx, sy - cy) < outline_r(sx, sy)
+    cover[band] = inside.reshape(-1, N_SUB * N_SUB).mean(axis=1)
+    z = np.clip((np.maximum(dist, 0) / max(scale_px, 1) - 0.3) / 0.2 + 0.5, 0, 1)
+    t = fam.rim_level + (interior - fam.rim_level) * z * z * (3 - 2 * z)
+    if cracks:
+        lines = np.ones(((y1 - y0) * SS, (x1 - x0) * SS), np.float32)
+        _draw_lines(lines, cracks, np.array([x0, y0]), 0.55, 1.2)
+        t = t * cv2.resize(lines, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    trans[y0:y1, x0:x1] = 1 - cover * (1 - t)
+
+
 def render(h, w, poly, *, fam, scale_px, base, rng, cracks=(), remnant=(), remnant_level=1.0,
-           interior=0.95, flash=1.0):  # fmt: skip
-    """One frame: the bubble polygon (or None), remnant lines, needle, noise (uint8)."""
+           interior=0.95, flash=1.0, psf_px=0.8, polar=None):  # fmt: skip
+    """One frame: the bubble polygon (or None), remnant lines, needle, noise (uint8);
+    ``psf_px`` is the sd of the Gaussian PSF applied after the pixel integration. With
+    ``polar = (cx, cy, theta, r_px)`` the bubble is drawn exactly from its polar outline
+    (:func:`_exact_transmission`) instead of by the 4x4 polygon fill."""
     trans = np.ones((h, w), np.float32)
-    if poly is not None:
+    if poly is not None and polar is not None:
+        _exact_transmission(trans, polar, fam=fam, scale_px=scale_px, interior=interior,
+                            cracks=cracks)  # fmt: skip
+    elif poly is not None:
         x0 = max(int(math.floor(poly[:, 0].min())) - 4, 0)
         y0 = max(int(math.floor(poly[:, 1].min())) - 4, 0)
         x1 = min(int(math.ceil(poly[:, 0].max())) + 5, w)
@@ -166,7 +211,7 @@ def render(h, w, poly, *, fam, scale_px, base, rng, cracks=(), remnant=(), remna
             cv2.polylines(lines, [q], False, float(remnant_level), SS, cv2.LINE_AA, 4)
         trans *= cv2.resize(lines, (w, h), interpolation=cv2.INTER_AREA)
     img = base * trans * flash
-    img = cv2.GaussianBlur(img, (0, 0), 0.8)
+    img = cv2.GaussianBlur(img, (0, 0), psf_px)
     sigma = np.sqrt(1.5**2 + 0.034 * np.maximum(img, 0))
     img = img + sigma * rng.standard_normal(img.shape, dtype=np.float32)
     return np.clip(np.rint(img), 0, 255).astype(np.uint8)
@@ -186,9 +231,14 @@ def _static_base(h, w, rng, *, needle_xy, texture, needle_width_px):
     return base.astype(np.float32)
 
 
-def make_clip(fam: Family, seed: int, h: int, w: int, codec: str = "libx264"):
-    """Encode (once) one sample of a family; returns path and per-frame truth."""
-    tag = "" if codec == "libx264" else f"_{codec}"
+def make_clip(fam: Family, seed: int, h: int, w: int, codec: str = "libx264",
+              renderer: str = "fill4"):  # fmt: skip
+    """Encode (once) one sample of a family; returns path and per-frame truth.
+
+    ``renderer``: ``fill4`` (the 4x4 polygon fill, the families' clips so far) or
+    ``exact`` (the outline drawn exactly, ``render(polar=...)``); same draws either way.
+    """
+    tag = ("" if codec == "libx264" else f"_{codec}") + ("" if renderer == "fill4" else "_exact")
     path = CLIPS / f"family_{fam.name}_{w}x{h}_s{seed}{tag}.mp4"
     cached = path.exists()
     rng = np.random.default_rng([seed, w, 11])
@@ -213,7 +263,7 @@ def make_clip(fam: Family, seed: int, h: int, w: int, codec: str = "libx264"):
         t = i - N_PRE
         drift = 1 + 0.03 * math.sin(2 * math.pi * i / 480)
         poly, truth = None, dict(frame=i, phase="pre", r_eff_px=np.nan, ar=np.nan)
-        cracks = ()
+        cracks, polar = (), None
         if 0 <= t < N_GROWTH:
             lt = math.log1p(t)
             side = ar0 if lt < lt_m else ar_end
@@ -222,6 +272,7 @@ def make_clip(fam: Family, seed: int, h: int, w: int, codec: str = "libx264"):
             scale = r0 + r1 * (1 - math.exp(-t / tau))
             r = _outline(fam, shape_seed, theta, scale, ar, angle0 + 3 * math.sin(t / 9))
             poly = np.column_stack([cx + r * np.cos(theta), cy + r * np.sin(theta)])
+            polar = (cx, cy, theta, r) if renderer == "exact" else None
             area, perim = _area_perimeter(poly[:, 0], poly[:, 1])
             truth.update(
                 phase="growth", r_eff_px=2 * area / perim, ar=ar if fam.elliptic else np.nan
@@ -236,7 +287,7 @@ def make_clip(fam: Family, seed: int, h: int, w: int, codec: str = "libx264"):
             continue
         frame = render(h, w, poly, fam=fam, scale_px=(poly is not None) and scale or 1.0,
                        base=base * drift, rng=rng, cracks=cracks, remnant=remnant,
-                       remnant_level=remnant_level,
+                       remnant_level=remnant_level, polar=polar,
                        flash=1.25 if i == flash_frame else 1.0)  # fmt: skip
         frames.append(frame)
     if not cached:
@@ -471,6 +522,12 @@ def main() -> None:
     parser.add_argument("--laser", type=int, default=3, help="laser-style clips")
     parser.add_argument("--codec", default="libx264", choices=["libx264", "libx265"])
     parser.add_argument("--families", default="", help="comma-separated subset")
+    parser.add_argument(
+        "--renderer",
+        default="fill4",
+        choices=["fill4", "exact"],
+        help="4x4 polygon fill (default) or the outline drawn exactly",
+    )
     parser.add_argument("--contrast-sweep", type=int, default=0, metavar="REPS",
                         help="only the rim-contrast sweep, REPS clips per contrast")  # fmt: skip
     args = parser.parse_args()
@@ -482,11 +539,13 @@ def main() -> None:
     if not args.no_1080:
         sizes.append(("1920x1080", 1080, 1920, args.reps_1080))
     chosen = [f for f in FAMILIES if not args.families or f.name in args.families.split(",")]
-    suffix = "" if args.codec == "libx264" else f"_{args.codec}"
+    suffix = ("" if args.codec == "libx264" else f"_{args.codec}") + (
+        "" if args.renderer == "fill4" else f"_{args.renderer}"
+    )
     for fam in chosen:
         for size, h, w, reps in sizes:
             for seed in range(reps):
-                path, truth = make_clip(fam, seed, h, w, args.codec)
+                path, truth = make_clip(fam, seed, h, w, args.codec, args.renderer)
                 row, fr = score(fam, size, seed, path, truth, um=23040 / w)
                 rows.append(row)
                 frames.append(fr)

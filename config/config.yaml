@@ -102,6 +102,10 @@ segment:
   collapse_contrast_fraction: 0.5
   # This many frames in a row without a reliable outline also end the growth (frames).
   max_unsure_run: 12
+  # Remove the edge blur's bias from the axes and AR (true/false): a blurred edge's half
+  # level lies s^2 kappa / 2 inside a curved outline (s from the edge width measured in
+  # the frame, kappa the fitted ellipse's curvature), which lowers a small bubble's AR.
+  correct_edge_blur: true
 
 # QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
 # the fitted ellipse and the frame quality drawn.

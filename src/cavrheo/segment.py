@@ -171,6 +171,7 @@ class SegmentOptions:
     collapse_area_fraction: float = 0.5  # area below this x recent area: bubble gone
     collapse_contrast_fraction: float = 0.5  # rim contrast below this x recent: gone
     max_unsure_run: int = 12  # frames without a reliable outline that end the growth
+    correct_edge_blur: bool = True  # remove the blur's bias from the axes / AR (step 7b)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -340,6 +341,67 @@ def fit_ellipse_robust(
         if refit is not None:
             fit = refit
     return fit, inliers
+
+
+def _phi_cdf(x: np.ndarray) -> np.ndarray:
+    from scipy.special import ndtr
+
+    return ndtr(x)
+
+
+def rim_sample_bias(sigma_px: float, depth_px: np.ndarray, step_px: float) -> float:
+    """Fraction of the rim-to-background contrast by which the rim samples of
+    :func:`find_edge` read too bright: the background's blurred tail reaching a sample
+    ``depth_px`` inside the edge (the sample index rounded, so the depth is spread over
+    one ``step_px``), ``E[Phi(-(d + u) / s)]`` for u uniform over the step, averaged over
+    the rays. Matters only where the rim is sampled within ~3 s of the edge (small bubbles).
+    """
+    h = 0.5 * step_px
+    d = np.asarray(depth_px, dtype=np.float64)
+
+    def g(x):  # an antiderivative of Phi
+        return x * _phi_cdf(x) + np.exp(-0.5 * x * x) / math.sqrt(2 * math.pi)
+
+    if h <= 0:
+        return float(np.mean(_phi_cdf(-d / sigma_px)))
+    return float(np.mean(sigma_px / (2 * h) * (g(-(d - h) / sigma_px) - g(-(d + h) / sigma_px))))
+
+
+def correct_edge_blur(
+    fit: EllipseFit, points_xy: np.ndarray, *, sigma_px: float, level_bias: float
+) -> EllipseFit:
+    """The ellipse of the edge points with the blur's bias on their position removed.
+
+    A step blurred by a Gaussian of sd ``s`` (optics, pixel, bilinear sampling: the edge
+    width measured in the same frame, ``s = width_25-75 / 1.349``) crosses its half level
+    not on the outline but ``s^2 kappa / 2`` inside it (kappa the local curvature): more at
+    the ends of the major axis (``a / b^2``) than of the minor (``b / a^2``), so the raw
+    fit's AR is low by ``~ (s^2 / 2) (1 / b^2 - 1 / a^2)``, a bias that fades as the bubble
+    grows and so moves an AR minimum earlier. And where the rim is sampled close to the
+    edge, its level reads ``level_bias`` of the contrast too bright (:func:`rim_sample_bias`)
+    and the half level lies ``s Phi^-1(1/2 + level_bias / 2)`` outside the edge. Each point
+    is moved along the fitted ellipse's normal by both, with the ellipse's curvature at
+    it, and the ellipse refitted (:func:`fit_ellipse_direct`). Returns ``fit`` unchanged
+    when the correction cannot be made.
+    """
+    from scipy.special import ndtri
+
+    if not (math.isfinite(sigma_px) and sigma_px > 0 and len(points_xy) >= 6):
+        return fit
+    a, b = fit.a_px, fit.b_px
+    t0 = math.radians(fit.angle_deg)
+    c, s = math.cos(t0), math.sin(t0)
+    dx, dy = points_xy[:, 0] - fit.cx_px, points_xy[:, 1] - fit.cy_px
+    u, v = dx * c + dy * s, -dx * s + dy * c
+    t = np.arctan2(v / b, u / a)  # parametric angle of the nearby point on the ellipse
+    ct, st = np.cos(t), np.sin(t)
+    speed = np.sqrt((a * st) ** 2 + (b * ct) ** 2)
+    kappa = a * b / speed**3
+    nu, nv = b * ct / speed, a * st / speed  # outward unit normal, ellipse frame
+    shift = 0.5 * sigma_px**2 * kappa - sigma_px * float(ndtri(0.5 + 0.5 * level_bias))
+    corrected = points_xy + np.column_stack([nu * c - nv * s, nu * s + nv * c]) * shift[:, None]
+    refit = fit_ellipse_direct(corrected)
+    return fit if refit is None else replace(refit, residual_px=fit.residual_px)
 
 
 def ellipse_area_perimeter_px(a_px: float, b_px: float) -> tuple[float, float]:
@@ -572,13 +634,18 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def _outer_crossing(
-    profile: np.ndarray, level: float, confirm: bool = True
+    profile: np.ndarray,
+    level: float,
+    confirm: bool = True,
+    rim: float | None = None,
+    contrast: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Outermost upward crossing of ``level`` along each row of ``profile``; with
     ``confirm``, only after at least two samples below it.
 
-    Returns (sub-sample index, found) per row; the index is fractional (linear
-    interpolation between the two samples that straddle the level).
+    Returns (sub-sample index, found) per row; the index is fractional: between the two
+    samples that straddle the level, linearly interpolated, or, given the ``rim`` level
+    and the ``contrast`` to the background, by :func:`_probit_fraction`.
     """
     below = profile < level
     up = below[:, :-1] & ~below[:, 1:]
@@ -595,7 +662,34 @@ def _outer_crossing(
     p0 = profile[rows, last]
     p1 = profile[rows, last + 1]
     frac = _clamp((level - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
+    if contrast is not None and contrast > 0:
+        frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
     return last + frac, found
+
+
+def _probit_fraction(p0, p1, level, rim, contrast, linear):
+    """Where between two samples ``p0 < level <= p1`` a blurred step crosses ``level``.
+
+    A step from ``rim`` to ``rim + contrast`` blurred by a Gaussian is ``rim + contrast
+    Phi((x - x0) / s)``: its probit ``Phi^-1((p - rim) / contrast)`` is linear in x, so
+    interpolating the probits of the two samples finds the crossing of such an edge
+    exactly, whatever its width. A straight line through the two samples instead misses
+    it by up to 0.016 px at s = 1 sample (0.024 px at s = 0.8), by an amount that depends
+    on where the samples fall on the edge: a bias that drifts with the bubble's size and
+    growth, i.e. correlated from frame to frame (issue 9, benchmarks/bench_vision_ar_bias.py).
+    Samples within 2 % of either level (a step sharper than the sampling, noise) keep the
+    ``linear`` fraction.
+    """
+    from scipy.special import ndtri
+
+    q0 = (p0.astype(np.float64) - rim) / contrast
+    q1 = (p1.astype(np.float64) - rim) / contrast
+    ok = (q0 > 0.02) & (q1 < 0.98) & (q1 > q0)
+    z0 = ndtri(_clamp(q0, 0.02, 0.98))
+    z1 = ndtri(_clamp(q1, 0.02, 0.98))
+    z_level = float(ndtri(min(max((level - rim) / contrast, 0.02), 0.98)))
+    t = (z_level - z0) / np.where(ok, z1 - z0, 1.0)
+    return np.where(ok & (t >= 0.0) & (t <= 1.0), t, linear)
 
 
 @dataclass(frozen=True)
@@ -825,6 +919,11 @@ def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     return ratio, inside
 
 
+def _rim_depth_px(r_px: np.ndarray) -> np.ndarray:
+    """How far inside the edge :func:`find_edge` samples the rim: clip(0.15 r, 2, 4) px."""
+    return _clamp(0.15 * r_px, 2.0, 4.0)
+
+
 @dataclass(frozen=True)
 class EdgeCrossings:
     """Step 4: per-ray crossing index (fractional sample), found flag, levels."""
@@ -876,7 +975,7 @@ def find_edge(
             break
         # Rim clip(0.15 r, 2, 4) px inside (clear of the PSF tail, still on the rim of a
         # small bubble), background 4 px outside; the half level between.
-        d_in_px = _clamp(0.15 * r_first, 2.0, 4.0)
+        d_in_px = _rim_depth_px(r_first)
         i_in = _clamp(np.rint(idx - d_in_px / step).astype(int), 0, rays.n_samples - 1)
         i_out = _clamp(np.rint(idx + 4.0 / step).astype(int), 0, rays.n_samples - 1)
         inner = ratio[rows[clear], i_in[clear]]
@@ -892,7 +991,7 @@ def find_edge(
         if not (bg - rim) >= limit:
             return None, f"no rim (contrast {bg - rim:.3f} < {limit:.3f})"
         lev, bg_level = 0.5 * (rim + bg), bg
-        idx, found = _outer_crossing(ratio, lev)
+        idx, found = _outer_crossing(ratio, lev, rim=rim, contrast=bg - rim)
     if found.sum() < 6:
         return None, "no edge found"
     return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev)), ""
@@ -1018,7 +1117,8 @@ def refine_gaps(
     ratio, inside = _ray_ratio(frame, background, rays.cx, rays.cy, ux, uy, lo, n_samples, step)
     ratio /= rays.gain
     ratio[~inside] = 1.0
-    idx, found = _outer_crossing(ratio, edge.level)
+    rim_level = 2 * edge.level - edge.bg_level
+    idx, found = _outer_crossing(ratio, edge.level, rim=rim_level, contrast=edge.rim_contrast)
     r = lo + idx * step
     ex, ey = rays.cx + ux * r, rays.cy + uy * r
     height, width = frame.shape
@@ -1053,8 +1153,9 @@ def edge_width_noise(
     half = int(math.ceil(4.0 / step))
     cols = _clamp(np.rint(edge.idx).astype(int)[:, None] + np.arange(-half, half + 1), 0, n - 1)
     window = ratio[rows[:, None], cols]
-    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast, confirm=False)
-    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast, confirm=False)
+    levels = dict(confirm=False, rim=rim_level, contrast=contrast)
+    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast, **levels)
+    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast, **levels)
     both = select & f25 & f75
     width = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
     w = width if math.isfinite(width) else 1.0
@@ -1548,6 +1649,7 @@ def measure_frame(
     used = np.zeros(n_rays, dtype=bool)
     used[np.nonzero(rc.usable)[0][inl]] = True
     width_px, noise_px = edge_width_noise(rays, edge, used)
+    axes = _blur_corrected(fit, points[used], rays, edge, width_px, opts)
     clipped = bool(rc.clipped.any())
     visible = 1.0 - float(rc.clipped.mean())
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
@@ -1576,7 +1678,7 @@ def measure_frame(
         )
     points_out, used_out = _kept_points(points, used, edge, rc, extra)
     common = dict(
-        clipped=clipped, ellipse=fit, points_xy=points_out, used=used_out, n_rays=n_rays,
+        clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
         valid_fraction=float(rc.usable.mean()), needle_fraction=float(rc.on_needle.mean()),
         level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
@@ -1592,6 +1694,17 @@ def measure_frame(
         perimeter_px=perim, r_eff_px=2.0 * area / perim, measures=measures, r_eff_sd_px=sd,
         outline=outline, **common
     )  # fmt: skip
+
+
+def _blur_corrected(fit, points_used, rays, edge, width_px, opts) -> EllipseFit:
+    """Step 7b: the ellipse whose axes, AR and angle are reported (:func:`correct_edge_blur`
+    with the edge width and the rim depths of this frame), or ``fit`` when switched off."""
+    if not opts.correct_edge_blur or not math.isfinite(width_px):
+        return fit
+    sigma = width_px / (2 * 0.6745)  # 25-75 % width of a Gaussian-blurred step
+    r = np.hypot(points_used[:, 0] - rays.cx, points_used[:, 1] - rays.cy)
+    bias = rim_sample_bias(sigma, _rim_depth_px(r), rays.step)
+    return correct_edge_blur(fit, points_used, sigma_px=sigma, level_bias=bias)
 
 
 def _checked_frame(frame: np.ndarray, background: BackgroundModel, radius_px: float) -> np.ndarray:
