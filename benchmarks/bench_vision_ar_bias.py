@@ -2,29 +2,34 @@
 
 Issue 9: at 640x360 the AR turn came out early by ~0.6 frame, half of it from a measured
 AR error correlated with time (size). Here a bubble of FIXED true AR grows from b = 9 to
-80 px (log-spaced, one clip per condition) so that any size-dependent AR error shows as
-a trend. The frames are those of ``bench_vision_families.render`` (4x4 supersampled
-polygon, lens rim, needle bar, vignetting, Gaussian PSF of sd ``psf`` px, shot + read noise,
-libx264 CRF 16) with the PSF, the AR, the orientation and the needle varied. Each clip is
-segmented by ``cavrheo.segment.segment_movie`` (the production path); the points of every
-frame (``MovieResult.outlines``) are refitted by other ellipse fits (``cv2.fitEllipse``,
-``cv2.fitEllipseAMS``, ``skimage.measure.EllipseModel`` geometric) to separate the fit
-from the edge points. The curvature prediction for a blurred step: the 50 % crossing of a
-step blurred by a Gaussian of sd s moves inward by s^2 kappa / 2, so the ends of the major
-axis (kappa = a / b^2) come in more than those of the minor (b / a^2) and
+80 px (log-spaced, one clip per condition), so that any size-dependent AR error shows as
+a trend. The frames are those of ``bench_vision_families.render`` (lens rim, needle bar,
+vignetting, Gaussian PSF of sd ``psf`` px, shot + read noise, libx264 CRF 16) with the
+PSF, the AR, the orientation and the needle varied, the outline drawn either exactly
+(``renderer`` ``exact``: pixel coverage from 16 x 16 sub-samples) or by the families' 4x4
+polygon fill (``fill4``), and encoded (``h264``) or left noise-free and unencoded
+(``clean``: the deterministic part of the error). Each clip is segmented by
+``cavrheo.segment.segment_movie`` (the production path) with the blur correction on
+(``corrected``) and off (``uncorrected``, ``correct_edge_blur: false``) in the same run;
+the points of every frame (``MovieResult.outlines``) are refitted by other ellipse fits
+(``cv2.fitEllipse``, ``cv2.fitEllipseAMS``, a geometric fit by scipy least squares) to
+separate the fit from the edge points. The curvature prediction for a blurred step: the
+50 % crossing of a step blurred by a Gaussian of sd s moves inward by s^2 kappa / 2, so
+the ends of the major axis (kappa = a / b^2) come in more than those of the minor
+(b / a^2), and ``AR_measured / AR - 1 ~ -(s^2 / 2) (1 / b^2 - 1 / a^2)``.
 
-    AR_measured / AR - 1 ~ -(s^2 / 2) (1 / b^2 - 1 / a^2).
+Writes ``results/benchmarks/vision_ar_bias.csv`` (per frame and variant) and
+``vision_ar_bias.png`` (AR error against b: per PSF, per family, exact vs 4x4 fill, the
+other fits)::
 
-Writes ``results/benchmarks/vision_ar_bias.csv`` (per frame) and ``vision_ar_bias.png``
-(AR error against b, per PSF; per family)::
-
-    python benchmarks/bench_vision_ar_bias.py            # the default grid (~44 clips)
+    python benchmarks/bench_vision_ar_bias.py            # the grid (~60 clips)
     python benchmarks/bench_vision_ar_bias.py --quick    # 6 clips
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import math
 import pathlib
@@ -109,7 +114,8 @@ def _refits(points: np.ndarray) -> dict:
     pts = points.astype(np.float64)
     mean = pts.mean(axis=0)
     p32 = (pts - mean).astype(np.float32)
-    for name, fn in [("ls", cv2.fitEllipse), ("ams", cv2.fitEllipseAMS)]:
+    for name, fn in [("ls", cv2.fitEllipse), ("ams", cv2.fitEllipseAMS),
+                     ("points", cv2.fitEllipseDirect)]:  # fmt: skip
         (_, _), (w, h), _ = fn(p32)
         out[f"ar_{name}"] = max(w, h) / min(w, h)
     fit = segment.fit_ellipse_direct(pts - mean)
@@ -152,46 +158,65 @@ def _grid(quick: bool) -> list[tuple]:
                                   [True, False], ["exact"], ["h264"]))  # fmt: skip
     clean = list(itertools.product(["smooth"], [0.5, 0.8, 1.2, 1.6], [1.3], [30.0], [True],
                                    ["exact", "fill4"], ["clean"]))  # fmt: skip
-    other = list(itertools.product(["rough_1", "rough_2", "textured_rough_1", "low_contrast"],
+    other = list(itertools.product(["rough_0.5", "rough_1", "rough_2", "textured_rough_1",
+                                    "low_contrast"],
                                    [0.8], [1.05, 1.3], [0.0, 30.0], [True], ["exact"],
                                    ["h264"]))  # fmt: skip
     return core + clean + other
 
 
+def _median_by_b(sub: pd.DataFrame, col: str = "ar_rel_err") -> pd.Series:
+    return sub.groupby("b_px")[col].median()
+
+
 def chart(df: pd.DataFrame) -> None:
-    return  # TODO
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     g = df[df.phase == "growth"]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    ax = axes[0]
-    sm = g[(g.family == "smooth") & g.needle]
+    variants = list(dict.fromkeys(g.variant))
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9))
+    ax = axes[0, 0]
+    sm = g[(g.family == "smooth") & (g.encode == "h264")]
     for k, (psf, sub) in enumerate(sm.groupby("psf")):
-        m = sub.groupby("b_px").agg(err=("ar_rel_err", "median"), pred=("ar_rel_pred", "median"))
-        ax.plot(m.index, 1e3 * m.err, "o-", ms=3, color=f"C{k}", label=f"psf {psf:g} px")
-        ax.plot(m.index, 1e3 * m.pred, "--", color=f"C{k}", lw=1)
-    ax.set_title("smooth, with needle: AR/AR_true - 1 (dashed: -s^2/2 (1/b^2 - 1/a^2))",
+        for variant, ls in zip(variants, ["o-", "x--", "s:"], strict=False):
+            m = _median_by_b(sub[sub.variant == variant])
+            ax.plot(m.index, 1e3 * m, ls, ms=3, color=f"C{k}", label=f"psf {psf:g}, {variant}")
+        pred = _median_by_b(sub, "ar_rel_pred")
+        ax.plot(pred.index, 1e3 * pred, "-", color=f"C{k}", lw=0.6, alpha=0.6)
+    ax.set_title("smooth, H.264, 640x360 (thin: -(s^2/2)(1/b^2 - 1/a^2), s^2 = psf^2 + 1/4)",
                  fontsize=9)  # fmt: skip
-    ax = axes[1]
-    for k, (fam, sub) in enumerate(g[g.psf == 0.8].groupby("family")):
-        m = sub.groupby("b_px").ar_rel_err.median()
-        ax.plot(m.index, 1e3 * m, "o-", ms=3, color=f"C{k}", label=fam)
-    ax.set_title("families at psf 0.8 px", fontsize=9)
-    ax = axes[2]
-    for k, col in enumerate(["ar_meas", "ar_direct", "ar_ls", "ar_ams", "ar_geometric"]):
-        sub = g[(g.family == "smooth") & (g.psf == 0.8)]
-        m = (sub[col] / sub.ar - 1).groupby(sub.b_px).median()
-        ax.plot(m.index, 1e3 * m, "o-", ms=3, color=f"C{k}", label=col)
-    ax.set_title("smooth, psf 0.8: the fits on the same points", fontsize=9)
-    for ax in axes:
+    ax = axes[0, 1]
+    fam = g[(g.psf == 0.8) & (g.encode == "h264")]
+    for k, (name, sub) in enumerate(fam.groupby("family")):
+        for variant, ls in zip(variants, ["o-", "x--", "s:"], strict=False):
+            m = _median_by_b(sub[sub.variant == variant])
+            ax.plot(m.index, 1e3 * m, ls, ms=3, color=f"C{k}", label=f"{name}, {variant}")
+    ax.set_title("families, psf 0.8 px, H.264 (rough: the truth is the base ellipse)",
+                 fontsize=9)  # fmt: skip
+    ax = axes[1, 0]
+    clean = g[(g.encode == "clean") & (g.variant == variants[0])]
+    for k, ((renderer, psf), sub) in enumerate(clean.groupby(["renderer", "psf"])):
+        m = _median_by_b(sub)
+        ax.plot(m.index, 1e3 * m, "o-" if renderer == "exact" else "x--", ms=3,
+                color=f"C{k % 4}", label=f"{renderer}, psf {psf:g}")  # fmt: skip
+    ax.set_title(f"noise-free, {variants[0]}: exact outline vs the 4x4 polygon fill "
+                 "(the fill's own error)", fontsize=9)  # fmt: skip
+    ax = axes[1, 1]
+    sub = g[(g.family == "smooth") & (g.encode == "h264") & (g.variant == variants[0])]
+    for k, col in enumerate(["ar_ls", "ar_ams", "ar_geometric"]):
+        if col in sub:
+            m = ((sub[col] - sub.ar_points) / sub.ar).groupby(sub.b_px).median()
+            ax.plot(m.index, 1e3 * m, "o-", ms=3, color=f"C{k}", label=col[3:])
+    ax.set_title("other fits minus cv2.fitEllipseDirect, same points", fontsize=9)
+    for ax in axes.flat:
         ax.set_xscale("log")
         ax.axhline(0, color="k", lw=0.5)
         ax.set_xlabel("true semi-minor axis b (px)")
         ax.set_ylabel("AR relative error (x 1e-3)")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     fig.savefig(OUT / "vision_ar_bias.png", dpi=110, metadata={"Software": None})
 
@@ -199,24 +224,38 @@ def chart(df: pd.DataFrame) -> None:
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
     g = df[df.phase == "growth"].copy()
     g["b_bin"] = pd.cut(g.b_px, [8, 14, 22, 35, 55, 81])
-    return g.pivot_table(index=["family", "renderer", "encode", "psf", "needle"],
+    return g.pivot_table(index=["family", "renderer", "encode", "psf", "variant"],
                          columns="b_bin", values="ar_rel_err", aggfunc="median",
                          observed=True) * 1e3  # fmt: skip
 
 
-def run(grid: list[tuple], **options) -> pd.DataFrame:
+def _variants() -> dict[str, dict]:
+    """Segmenter settings compared in one run (an older segment.py without the switch:
+    the one it has)."""
+    if "correct_edge_blur" not in {f.name for f in dataclasses.fields(segment.SegmentOptions)}:
+        return {"as is": {}}
+    return {"corrected": {}, "uncorrected": {"correct_edge_blur": False}}
+
+
+def run(grid: list[tuple]) -> pd.DataFrame:
     parts = []
     for fam_name, psf, ar, angle, needle, renderer, encode in grid:
         source, truth = make_clip(FAMILIES[fam_name], psf=psf, ar=ar, angle_deg=angle,
                                   needle=needle, renderer=renderer, encode=encode)  # fmt: skip
-        one = score_clip(source, truth, **options)
-        for k, v in zip(KEYS, (fam_name, psf, ar, angle, needle, renderer, encode), strict=True):
-            one[k] = v
-        parts.append(one)
+        for variant, options in _variants().items():
+            one = score_clip(source, truth, **options)
+            keys = (fam_name, psf, ar, angle, needle, renderer, encode)
+            for k, v in zip(KEYS, keys, strict=True):
+                one[k] = v
+            one["variant"] = variant
+            parts.append(one)
         print(fam_name, psf, ar, angle, needle, renderer, encode, flush=True)
     df = pd.concat(parts, ignore_index=True)
     df["ar_rel_err"] = df.ar_meas / df.ar - 1
-    s2 = df.psf**2 + 1 / 12  # PSF and the pixel's own box
+    df["ar_err_abs"] = (df.ar_meas - df.ar).abs()
+    df["ar_rel_err_small"] = df.ar_rel_err.where(df.b_px < 22)
+    # PSF, the pixel's box (1/12) and the bilinear ray samples (1/6, on average).
+    s2 = df.psf**2 + 1 / 12 + 1 / 6
     df["ar_rel_pred"] = -s2 / 2 * (1 / df.b_px**2 - 1 / df.a_px**2)
     return df
 
@@ -229,9 +268,17 @@ def main() -> None:
     df = run(_grid(args.quick))
     df.to_csv(OUT / "vision_ar_bias.csv", index=False, float_format="%.6g")
     chart(df)
+    g = df[(df.phase == "growth") & df.ar_meas.notna()]
     with pd.option_context("display.width", 200):
         print("median AR relative error x 1e-3 by b (px):")
         print(summarise(df).to_string(float_format=lambda v: f"{v:.2f}"))
+        pooled = g.groupby(["renderer", "encode", "variant"]).agg(
+            frames=("ar_rel_err", "size"),
+            median_abs_ar_err=("ar_err_abs", "median"),
+            median_rel_err_1e3=("ar_rel_err", lambda e: 1e3 * e.median()),
+            b_under_22_rel_err_1e3=("ar_rel_err_small", lambda e: 1e3 * e.median()),
+        )  # fmt: skip
+        print(pooled.to_string(float_format=lambda v: f"{v:.4g}"))
 
 
 if __name__ == "__main__":
