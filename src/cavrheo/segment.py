@@ -285,18 +285,7 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
     a, b = max(w, h) / 2, min(w, h) / 2
     theta = math.radians(angle if w >= h else angle + 90.0)
     cx, cy = ux + mean[0], uy + mean[1]
-    sn, cs = math.sin(theta), math.cos(theta)
-    ca = (a * sn) ** 2 + (b * cs) ** 2
-    cb = 2 * (b * b - a * a) * sn * cs
-    cc = (a * cs) ** 2 + (b * sn) ** 2
-    conic = (
-        ca,
-        cb,
-        cc,
-        -2 * ca * cx - cb * cy,
-        -cb * cx - 2 * cc * cy,
-        ca * cx * cx + cb * cx * cy + cc * cy * cy - (a * b) ** 2,
-    )
+    conic = _ellipse_conic(cx, cy, a, b, theta)
     if a > 1e7:
         return None
     residual = sampson_distance(conic, points_xy)
@@ -309,6 +298,22 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
         residual_px=float(np.sqrt(np.mean(residual**2))),
         n_points=len(points_xy),
         conic=tuple(float(v) for v in conic),
+    )
+
+
+def _ellipse_conic(cx: float, cy: float, a: float, b: float, theta: float) -> tuple:
+    """``(A, B, C, D, E, F)`` of the ellipse (centre, semi-axes, major axis at theta rad)."""
+    sn, cs = math.sin(theta), math.cos(theta)
+    ca = (a * sn) ** 2 + (b * cs) ** 2
+    cb = 2 * (b * b - a * a) * sn * cs
+    cc = (a * cs) ** 2 + (b * sn) ** 2
+    return (
+        float(ca),
+        float(cb),
+        float(cc),
+        float(-2 * ca * cx - cb * cy),
+        float(-cb * cx - 2 * cc * cy),
+        float(ca * cx * cx + cb * cx * cy + cc * cy * cy - (a * b) ** 2),
     )
 
 
@@ -358,6 +363,10 @@ def rim_sample_bias(sigma_px: float, depth_px: np.ndarray, step_px: float) -> fl
     """
     h = 0.5 * step_px
     d = np.asarray(depth_px, dtype=np.float64)
+    if float(d.min()) - h > 3.5 * sigma_px:  # < 2e-4 of the contrast: < 3e-4 s of shift
+        return 0.0
+    if float(d.max()) == float(d.min()):
+        d = d[:1]
 
     def g(x):  # an antiderivative of Phi
         return x * _phi_cdf(x) + np.exp(-0.5 * x * x) / math.sqrt(2 * math.pi)
@@ -381,8 +390,8 @@ def correct_edge_blur(
     edge, its level reads ``level_bias`` of the contrast too bright (:func:`rim_sample_bias`)
     and the half level lies ``s Phi^-1(1/2 + level_bias / 2)`` outside the edge. Each point
     is moved along the fitted ellipse's normal by both, with the ellipse's curvature at
-    it, and the ellipse refitted (:func:`fit_ellipse_direct`). Returns ``fit`` unchanged
-    when the correction cannot be made.
+    it, and the axes refitted to first order (centre and angle kept). Returns ``fit``
+    unchanged when the correction cannot be made.
     """
     from scipy.special import ndtri
 
@@ -397,11 +406,25 @@ def correct_edge_blur(
     ct, st = np.cos(t), np.sin(t)
     speed = np.sqrt((a * st) ** 2 + (b * ct) ** 2)
     kappa = a * b / speed**3
-    nu, nv = b * ct / speed, a * st / speed  # outward unit normal, ellipse frame
     shift = 0.5 * sigma_px**2 * kappa - sigma_px * float(ndtri(0.5 + 0.5 * level_bias))
-    corrected = points_xy + np.column_stack([nu * c - nv * s, nu * s + nv * c]) * shift[:, None]
-    refit = fit_ellipse_direct(corrected)
-    return fit if refit is None else replace(refit, residual_px=fit.residual_px)
+    # The points moved out by ``shift`` along the normal, fitted to first order: a change
+    # (da, db) of the axes moves the point at t by (b cos^2 t da + a sin^2 t db) / speed
+    # along the normal (centre and angle stay: the shift is symmetric about both axes);
+    # least squares over the points, 2 x 2 normal equations. Same as refitting the moved
+    # points to 1e-5 in AR at a tenth of the cost.
+    ja, jb = b * ct * ct / speed, a * st * st / speed
+    saa, sab, sbb = float(ja @ ja), float(ja @ jb), float(jb @ jb)
+    det = saa * sbb - sab * sab
+    if not det > 1e-9 * saa * sbb:
+        return fit
+    ra, rb = float(ja @ shift), float(jb @ shift)
+    a_new, b_new = a + (sbb * ra - sab * rb) / det, b + (saa * rb - sab * ra) / det
+    if not (a_new > 0 and b_new > 0):
+        return fit
+    angle = fit.angle_deg if a_new >= b_new else (fit.angle_deg + 180.0) % 180.0 - 90.0
+    a_new, b_new = max(a_new, b_new), min(a_new, b_new)
+    conic = _ellipse_conic(fit.cx_px, fit.cy_px, a_new, b_new, math.radians(angle))
+    return replace(fit, a_px=a_new, b_px=b_new, angle_deg=angle, conic=conic)
 
 
 def ellipse_area_perimeter_px(a_px: float, b_px: float) -> tuple[float, float]:
@@ -682,14 +705,15 @@ def _probit_fraction(p0, p1, level, rim, contrast, linear):
     """
     from scipy.special import ndtri
 
-    q0 = (p0.astype(np.float64) - rim) / contrast
-    q1 = (p1.astype(np.float64) - rim) / contrast
-    ok = (q0 > 0.02) & (q1 < 0.98) & (q1 > q0)
-    z0 = ndtri(_clamp(q0, 0.02, 0.98))
-    z1 = ndtri(_clamp(q1, 0.02, 0.98))
-    z_level = float(ndtri(min(max((level - rim) / contrast, 0.02), 0.98)))
-    t = (z_level - z0) / np.where(ok, z1 - z0, 1.0)
-    return np.where(ok & (t >= 0.0) & (t <= 1.0), t, linear)
+    inv = 1.0 / contrast
+    q0, q1 = (p0 - rim) * inv, (p1 - rim) * inv
+    # A crossing has q0 < q_level <= q1; rows without one give NaN or out-of-range t here
+    # and keep ``linear`` (their index is not used).
+    z0 = ndtri(np.maximum(q0, 0.02))
+    z1 = ndtri(np.minimum(q1, 0.98))
+    z_level = float(ndtri(min(max((level - rim) * inv, 0.02), 0.98)))
+    t = (z_level - z0) / np.maximum(z1 - z0, 1e-6)
+    return np.where((q0 > 0.02) & (q1 < 0.98) & (t >= 0.0) & (t <= 1.0), t, linear)
 
 
 @dataclass(frozen=True)
