@@ -26,8 +26,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    the robust spread of that image)`` (this frame's noise), the needle bar left out.
 4. Edge (:func:`find_edge`): the edge point of a ray is the outermost upward crossing of
    the half level between rim and background after at least two samples below it,
-   linearly interpolated: one sub-pixel point per ray; searching from the outside in makes
-   the bright centre and crack lines inside the bubble irrelevant. The rim level is
+   interpolated between the two samples that straddle it in probit units (exact for a
+   Gaussian-blurred step, :func:`_probit_fraction`; a straight line would be off by up
+   to ~0.02 px depending on where the samples fall): one sub-pixel point per ray;
+   searching from the outside in makes the bright centre and crack lines inside the
+   bubble irrelevant. The rim level is
    re-measured ``clip(0.15 r, 2, 4)`` px inside the edge and the background 4 px outside it
    (medians over the rays off the needle); there is a rim when their difference is at
    least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there.
@@ -42,6 +45,12 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    implied by the rim contrast and the edge width).
 7. Ellipse (:func:`fit_ellipse_robust`): direct least squares (Fitzgibbon; Halir & Flusser),
    points farther than ``max(3 robust sigma, 0.5 px)`` dropped and the fit repeated.
+7b. Blur bias of the axes (:func:`correct_edge_blur`, ``correct_edge_blur``): a blurred
+    edge's half level lies ``s^2 kappa / 2`` inside a curved outline (s from the edge
+    width of step 6, kappa the ellipse's curvature) and, where the rim is sampled close
+    to the edge, outside it by the background's tail on the rim samples
+    (:func:`rim_sample_bias`); the reported axes, AR and angle are those of the points
+    moved back. The outline measures (A, P, R_eff) keep the raw points.
 8. Outline measures (:func:`outline_area_perimeter`): the polar curve r(theta) about the
    ellipse centre, gaps (needle, rejected rays) interpolated, smoothed by keeping its first
    ``n_harmonics`` Fourier harmonics (at most n_rays / 4); ``A = 1/2 int r^2``,
