@@ -8,7 +8,8 @@ vignetting, Gaussian PSF of sd ``psf`` px, shot + read noise, libx264 CRF 16) wi
 PSF, the AR, the orientation and the needle varied, the outline drawn either exactly
 (``renderer`` ``exact``: pixel coverage from 16 x 16 sub-samples) or by the families' 4x4
 polygon fill (``fill4``), and encoded (``h264``) or left noise-free and unencoded
-(``clean``: the deterministic part of the error). Each clip is segmented by
+(``clean``: the deterministic part of the error), or noisy but unencoded (``raw``: the
+codec's part is the difference to ``h264``). Each clip is segmented by
 ``cavrheo.segment.segment_movie`` (the production path) with the blur correction on
 (``corrected``) and off (``uncorrected``, ``correct_edge_blur: false``) in the same run;
 the points of every frame (``MovieResult.outlines``) are refitted by other ellipse fits
@@ -22,7 +23,7 @@ Writes ``results/benchmarks/vision_ar_bias.csv`` (per frame and variant) and
 ``vision_ar_bias.png`` (AR error against b: per PSF, per family, exact vs 4x4 fill, the
 other fits)::
 
-    python benchmarks/bench_vision_ar_bias.py            # the grid (~60 clips)
+    python benchmarks/bench_vision_ar_bias.py            # the grid (68 clips)
     python benchmarks/bench_vision_ar_bias.py --quick    # 6 clips
 """
 
@@ -158,11 +159,13 @@ def _grid(quick: bool) -> list[tuple]:
                                   [True, False], ["exact"], ["h264"]))  # fmt: skip
     clean = list(itertools.product(["smooth"], [0.5, 0.8, 1.2, 1.6], [1.3], [30.0], [True],
                                    ["exact", "fill4"], ["clean"]))  # fmt: skip
+    raw = list(itertools.product(["smooth"], [0.5, 0.8, 1.2, 1.6], [1.3], [0.0, 30.0], [True],
+                                 ["exact"], ["raw"]))  # fmt: skip
     other = list(itertools.product(["rough_0.5", "rough_1", "rough_2", "textured_rough_1",
                                     "low_contrast"],
                                    [0.8], [1.05, 1.3], [0.0, 30.0], [True], ["exact"],
                                    ["h264"]))  # fmt: skip
-    return core + clean + other
+    return core + clean + raw + other
 
 
 def _median_by_b(sub: pd.DataFrame, col: str = "ar_rel_err") -> pd.Series:
