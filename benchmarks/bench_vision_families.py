@@ -12,6 +12,9 @@ vignetting, drift, one flash frame, a Gaussian PSF, shot + read noise, and libx2
 After the collapse (the bubble is gone within one frame) crack-like remnant lines stay
 where the bubble was, fading. The truth is the exact polygon (2048 vertices): A, P,
 R_eff = 2A/P, and the base ellipse's AR (scored only on elliptic families).
+``--renderer exact`` draws the same scenes with the outline exact (pixel coverage from
+16 x 16 sub-samples; the 4x4 fill moves a small bubble's drawn AR by ~1e-3, see
+bench_vision_ar_bias.py); its clips and CSVs carry an ``_exact`` suffix.
 
 The "laser" family copies the real laser-bubble movie of issue 9: 512x128 px, the bubble
 grows far past the frame height (visible fraction of the outline from 100 % to ~20 %) and
