@@ -84,8 +84,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 11. Cheap path, robust path (:class:`_MovieTracker`): a frame is first measured in a band
     (``max(4 px, 0.06 a, 2 x last growth)``) around the previous frame's smoothed outline
     grown by the last growth step, with one level pass. Only if that outline is not
-    reliable is the frame measured again on the robust path (re-acquisition by the blob
-    detector, rays over the full radius, two level passes); the better result is kept.
+    reliable is the frame measured again on the robust path (rays over the full radius
+    from the tracked centre, then from the blob detector's; two level passes). Of the
+    results, a measure of the tracked bubble (not fallen in area) comes first, then
+    evidence that it is there, clipped (step 13), then the more reliable outline: a blob
+    inside the dark crescent of a bubble larger than the frame loses to the tracked arcs.
 12. Quality: ``ok`` (reliable outline), ``clipped`` (outline leaves the frame: A, P from
     the arc model), ``unsure`` (an outline or blob is there, but it is not reliable: its
     measures are left empty rather than wrong), ``no_bubble`` (before the onset), ``lost``
@@ -100,6 +103,16 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     reliable outline (or the ``end_frame`` override); from it on, nothing is reported (a
     run of non-elliptic frames is reliable and never counts). The growth window is
     [onset, collapse).
+    A bubble running past the frame that cannot be measured (under
+    ``min_visible_fraction`` inside, an uncertain arc model) is present, never gone, on
+    evidence a remnant does not give: its arcs (an outline the frame clips, not lost,
+    area and rim contrast the tracked bubble's, no size jump, running past the border
+    where the tracked outline did; the search then follows them), else its rim still
+    reaching the frame border where the tracked outline left it (:func:`find_border_edges`,
+    followed frame to frame). The area reference is then the larger of the good frames'
+    and the last such arcs'. A measured outline whose area fell is a remnant unless the
+    bubble was already shrinking and it is a good ellipse concentric with it (a collapse
+    in view).
 14. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes ``ok=False``
     with the error (file, frame reached) as the reason, never an exception.
 
@@ -926,13 +939,17 @@ def sample_rays(
     # small upward bias does not matter, the levels are re-measured at the edge).
     tail = max(3, n_samples // 8)
     outer = ratio[:, -tail:][inside[:, -tail:]]
-    if outer.size < 8:
+    if outer.size < 8 and inside.sum() < 8 * tail:
         return None
     step_s = onset_step(frame.shape)
     small = frame[::step_s, ::step_s].astype(np.float32) / np.maximum(background.small, 1.0)
     flat = small.reshape(-1)
     k = int(0.9 * (len(flat) - 1))
-    gain = max(_median(outer), float(np.partition(flat, k)[k]))
+    # Rays longer than a strip frame (a bubble larger than its height) have no outer end
+    # inside it: then the frame's 90th percentile alone.
+    gain = float(np.partition(flat, k)[k])
+    if outer.size >= 8:
+        gain = max(_median(outer), gain)
     ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
     # produces no crossing there; such rays are marked clipped (classify_rays).
@@ -1901,6 +1918,132 @@ def _better(a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
     return a if (a.valid_fraction, -ja) >= (b.valid_fraction, -jb) else b
 
 
+def _equivalent_radius(shape: EllipseFit | PolarOutline | None) -> float:
+    """sqrt(a b) of an ellipse, the mean radius of a polar outline (0 for None), px."""
+    if shape is None:
+        return 0.0
+    if isinstance(shape, PolarOutline):
+        return float(np.sqrt(np.mean(shape.r_px**2)))
+    return math.sqrt(shape.a_px * shape.b_px)
+
+
+def _outside(x: np.ndarray, y: np.ndarray, frame_shape: tuple[int, int]) -> np.ndarray:
+    return (x < 0) | (x > frame_shape[1] - 1) | (y < 0) | (y > frame_shape[0] - 1)
+
+
+def _exit_directions(
+    shape: EllipseFit, frame_shape: tuple[int, int], n: int = 360
+) -> tuple[float, float, np.ndarray] | None:
+    """(cx, cy, directions in rad) along which ``shape`` lies outside the frame, or None
+    when it lies inside."""
+    theta = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    r = shape.polar_radius(theta)
+    out = _outside(shape.cx_px + r * np.cos(theta), shape.cy_px + r * np.sin(theta), frame_shape)
+    return (shape.cx_px, shape.cy_px, theta[out]) if out.any() else None
+
+
+@dataclass(frozen=True)
+class BorderCrossing:
+    """Where an outline crosses the frame border: ``side`` (0 top, 1 bottom, 2 left,
+    3 right), ``pos_px`` along it, ``inward`` (+1 or -1: the side along the border inside
+    the outline) and ``cos`` (of the angle between the border and the outline's normal
+    there, at least 0.2: a radial move of d px moves the crossing d / cos along it)."""
+
+    side: int
+    pos_px: float
+    inward: int
+    cos: float
+
+
+def _border_lines(shape: tuple[int, int]) -> tuple:
+    """(pixel lines next to each border, axis to average, fixed coordinate, along x?)."""
+    h, w = shape
+    d = max(1, min(3, h // 8, w // 8))
+    return (
+        (np.s_[:d, :], 0, 0.0, True),
+        (np.s_[h - d :, :], 0, h - 1.0, True),
+        (np.s_[:, :d], 1, 0.0, False),
+        (np.s_[:, w - d :], 1, w - 1.0, False),
+    )
+
+
+def border_crossings(
+    shape: EllipseFit | PolarOutline, frame_shape: tuple[int, int]
+) -> list[BorderCrossing]:
+    """The places where the outline ``shape`` crosses the frame border."""
+    out = []
+    for side, (_, _, fixed, along_x) in enumerate(_border_lines(frame_shape)):
+        pos = np.arange(frame_shape[1] if along_x else frame_shape[0], dtype=np.float64)
+        x, y = (pos, np.full_like(pos, fixed)) if along_x else (np.full_like(pos, fixed), pos)
+        dx, dy = x - shape.cx_px, y - shape.cy_px
+        theta = np.arctan2(dy, dx)
+        inside = np.hypot(dx, dy) < shape.polar_radius(theta)
+        for i in np.nonzero(inside[:-1] != inside[1:])[0]:
+            cos = abs(math.cos(theta[i])) if along_x else abs(math.sin(theta[i]))
+            out.append(BorderCrossing(side, i + 0.5, 1 if inside[i + 1] else -1, max(cos, 0.2)))
+    return out
+
+
+def find_border_edges(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    crossings: list[BorderCrossing],
+    *,
+    band_px: float,
+    level: float,
+) -> list[BorderCrossing | None]:
+    """The rim's edge along the frame border near each of ``crossings`` (the crossing at
+    its new place), or None where it is not found.
+
+    Along each border the profile is the mean of the pixel lines next to it (up to 3),
+    frame / background over the gain of :func:`sample_rays` (the ratio image's 90th
+    percentile). The edge is the crossing of ``level`` (the half level between rim and
+    background of the last good frame), dark on the crossing's inward side, nearest its
+    old place within ``band_px / cos`` (``band_px`` of radial motion), where 80 % of the
+    samples 2 to ``2 + band_px`` px inward are below the level and 80 % of those outward
+    above it: a rim, not a crack line narrower than the band, nor background. The needle
+    mask is left out.
+    """
+    if not crossings:
+        return []
+    step = onset_step(frame.shape)
+    small = frame[::step, ::step].astype(np.float32) / np.maximum(background.small, 1.0)
+    flat = small.reshape(-1)
+    k = int(0.9 * (len(flat) - 1))
+    gain = max(float(np.partition(flat, k)[k]), 1e-6)
+    lines = _border_lines(frame.shape)
+    profiles: dict[int, np.ndarray] = {}
+    n_in = max(3, int(math.ceil(band_px)))
+    out: list[BorderCrossing | None] = []
+    for c in crossings:
+        if c.side not in profiles:
+            sl, axis, _, _ = lines[c.side]
+            ratio = (frame[sl] / np.maximum(background.image[sl], 1.0)).mean(axis=axis) / gain
+            profiles[c.side] = np.where(background.needle_mask[sl].any(axis=axis), np.nan, ratio)
+        ratio = profiles[c.side]
+        n = len(ratio)
+        below = ratio < level  # nan: False
+        edges = np.nonzero(below[:-1] != below[1:])[0]  # between e and e + 1
+        near = np.abs(edges + 0.5 - c.pos_px) <= band_px / c.cos
+        cand = edges[near & (below[np.minimum(edges + 1, n - 1)] == (c.inward > 0))]
+        found = None
+        for e in cand[np.argsort(np.abs(cand + 0.5 - c.pos_px))]:
+            first_in, first_out = (e + 3, e - 2) if c.inward > 0 else (e - 2, e + 3)
+            a = ratio[np.clip(first_in + c.inward * np.arange(n_in), 0, n - 1)]
+            b = ratio[np.clip(first_out - c.inward * np.arange(n_in), 0, n - 1)]
+            a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+            if (
+                len(a) >= 3
+                and len(b) >= 3
+                and np.mean(a < level) >= 0.8
+                and np.mean(b > level) >= 0.8
+            ):
+                found = replace(c, pos_px=e + 0.5)
+                break
+        out.append(found)
+    return out
+
+
 class _MovieTracker:
     """The per-movie state machine: pre-roll, tracking, onset and collapse (steps 1, 11-13).
 
@@ -1940,12 +2083,19 @@ class _MovieTracker:
         self._prior: EllipseFit | PolarOutline | None = None
         self._size_px = 0.0  # equivalent radius of the last good outline
         self._growth_px = 0.0
+        self._shift_px = 0.0  # expected change of the radius to the next frame (signed)
+        self._step_px = 0.0  # change of the radius between the last two good frames
         self._level: float | None = None
         self._candidate: int | None = None  # first frame of the current detected run
         self._gone: list[int] = []  # current run of gone frames
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+        # Where the last good outline ran past the frame: centre and directions (rad).
+        self._exits: tuple[float, float, np.ndarray] | None = None
+        self._reach_px = 0.0  # semi-axis of the last present, unmeasurable clipped frame
+        self._present_area_px2 = 0.0  # ellipse area of that frame
+        self._crossings: list[BorderCrossing] = []  # the rim at the border, followed
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -2009,8 +2159,8 @@ class _MovieTracker:
                 centre_xy_px=(prior.cx_px, prior.cy_px),
                 radius_px=prior.a_px,
                 prior=prior,
-                band_px=max(4.0, 0.06 * prior.a_px, 2.0 * self._growth_px),
-                band_shift_px=self._growth_px,
+                band_px=max(4.0, 0.06 * prior.a_px, 2.0 * abs(self._shift_px)),
+                band_shift_px=self._shift_px,
                 level=self._level,
                 n_level_passes=1,
                 options=opts,
@@ -2023,17 +2173,37 @@ class _MovieTracker:
                          exclude=self.model.small_mask)  # fmt: skip
             # Robust path from the tracked centre first (a bubble larger than the frame
             # leaves the blob detector only a part of it), then from the blob.
-            starts = [] if prior is None else [((prior.cx_px, prior.cy_px), prior.a_px)]
+            # The search reaches as far as the clipped bubble was last seen while present.
+            reach = 0.0 if prior is None else max(prior.a_px, self._reach_px)
+            starts = [] if prior is None else [((prior.cx_px, prior.cy_px), reach)]
             if blob is not None:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
             for centre, radius in starts:
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
                                        options=opts, path="robust")  # fmt: skip
-                m = robust if m is None else _better(m, robust)
-                if m.ok:
+                m = robust if m is None else self._pick(m, robust)
+                if m.ok and not self._fallen(m):
                     break
         return m, blob
+
+    def _rank(self, m: FrameMeasure) -> int:
+        """2: a measure of the tracked bubble; 1: evidence that it is there, clipped and
+        unmeasurable (:meth:`_present`); 0: anything else (a remnant, a part of it)."""
+        if m.ok and not self._fallen(m):
+            return 2
+        return 1 if self._present(m) else 0
+
+    def _pick(self, a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
+        """The better of two measures of one frame: a measure of the tracked bubble before
+        evidence of it before anything else (e.g. the robust ellipse of one dark crescent of
+        a bubble larger than the frame, seen from a blob inside the crescent), then
+        :func:`_better`."""
+        if self._recent:
+            ra, rb = self._rank(a), self._rank(b)
+            if ra != rb:
+                return a if ra > rb else b
+        return _better(a, b)
 
     def _row(self, index: int, m: FrameMeasure | None, quality: str) -> dict:
         mm = self.mm_per_px
@@ -2075,8 +2245,8 @@ class _MovieTracker:
             return
         m, blob = self._measure(frame)
         if m is not None and m.ok and self._recent:
-            area_ref = float(np.median([a for a, _ in self._recent]))
-            if m.area_px2 < self.opts.collapse_area_fraction * area_ref:
+            area_ref = self._area_ref()
+            if m.area_px2 < self.opts.collapse_area_fraction * area_ref and not self._shrinks(m):
                 # The area fell (step 13): a remnant, or a part of a bubble larger than
                 # the frame, not the tracked bubble; the last good areas stay the reference.
                 m = replace(m, ok=False, quality="unsure", measures="none",
@@ -2086,7 +2256,7 @@ class _MovieTracker:
         elif m is not None and m.bridged_share > 0 and m.ellipse is not None and self._recent:
             # Unsure because the ellipse bridges most of it: a remnant too when even the
             # ellipse's area fell (as a measured outline's would, above).
-            area_ref = float(np.median([a for a, _ in self._recent]))
+            area_ref = self._area_ref()
             if (
                 math.pi * m.ellipse.a_px * m.ellipse.b_px
                 < self.opts.collapse_area_fraction * area_ref
@@ -2100,7 +2270,10 @@ class _MovieTracker:
                 # not the tracked bubble (e.g. noise fitted after the collapse).
                 m = replace(m, ok=False, quality="unsure", measures="none", outline_lost=True,
                             reason=f"size jump {size:.0f} px > {limit:.0f} px")  # fmt: skip
+        presence = self._presence(index, frame, m)
         row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
+        if not row["detected"] and presence:
+            row.update(detected=1, quality="unsure")  # the clipped bubble is there
         if not row["detected"] and blob is not None and self._candidate is not None:
             # A tracked bubble still visible as a dark blob but without a measurable
             # outline (e.g. the motion-blurred frame of the collapse) is still there.
@@ -2110,15 +2283,16 @@ class _MovieTracker:
         self.rows.append(row)
         if m is not None and m.ellipse is not None and len(m.points_xy):
             self.outlines.append((index, (m.points_xy + self.offset).astype(np.float32)))
-        self._advance(index, frame, m, row)
+        self._advance(index, frame, m, row, presence)
 
-    def _advance(self, index: int, frame: np.ndarray, m: FrameMeasure | None, row: dict) -> None:
+    def _advance(self, index, frame, m: FrameMeasure | None, row: dict, presence: str) -> None:
         good = m is not None and m.ok
         if self.onset is None:
             # Onset counts every frame with an outline (an unsure, motion-blurred first
             # frame is still the first frame of the bubble); tracking needs good ones.
             if not row["detected"]:
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
+                self._shift_px = 0.0
                 self.qc.clear()
                 return
             self._candidate = index if self._candidate is None else self._candidate
@@ -2126,19 +2300,34 @@ class _MovieTracker:
                 self.onset = self._candidate
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
-            self._growth_px = 0.0 if self._prior is None else max(size - self._size_px, 0.0)
+            self._step_px = 0.0 if self._prior is None else size - self._size_px
+            self._growth_px = max(self._step_px, 0.0)
+            self._shift_px = self._growth_px
             self._size_px = size
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
             self._gone, self._unsure = [], []
             self._lost.clear()
+            self._reach_px = self._present_area_px2 = 0.0
+            if m.clipped:
+                self._remember_crossings(frame, m.shape_fit or m.ellipse)
+            else:
+                self._exits, self._crossings = None, []
             self.qc.offer(index, self._candidate, frame, row, m, self.model)
             return
+        if presence == "arcs" and self._recent:
+            # The search follows the arcs of a clipped bubble (prior, reach, exits);
+            # sizes and areas stay the last good ones.
+            shape = m.shape_fit or m.ellipse
+            self._shift_px = _equivalent_radius(shape) - _equivalent_radius(self._prior)
+            self._prior, self._reach_px = shape, shape.a_px
+            self._present_area_px2 = math.pi * m.ellipse.a_px * m.ellipse.b_px
+            self._remember_crossings(frame, shape)
         if self.onset is None or self.end_override is not None:
             return
         gone = self._is_gone(m)
-        if m is not None and not m.outline_lost and m.clipped and not gone:
+        if presence:
             # Larger than the frame: there, just not measurable; it may come back into view.
             self._gone = []
             return
@@ -2151,13 +2340,100 @@ class _MovieTracker:
         elif len(self._unsure) >= self.opts.max_unsure_run:
             self._set_collapse(self._unsure)
 
+    def _fallen(self, m: FrameMeasure) -> bool:
+        """A measured area below ``collapse_area_fraction`` of the recent areas (step 13)."""
+        if not self._recent:
+            return False
+        return m.area_px2 < self.opts.collapse_area_fraction * self._area_ref()
+
+    def _shrinks(self, m: FrameMeasure) -> bool:
+        """A measured outline whose area fell is still the tracked bubble when that was
+        already shrinking between its last two good frames and this outline is a good
+        ellipse concentric with it (centre within ``max(4 px, 0.06 a)``, the tracking
+        band's width without growth; rim contrast kept): a bubble collapsing in view, not
+        a remnant or a part of it."""
+        prior = self._prior
+        if self._step_px >= 0 or prior is None or not self._recent or not m.ellipse_ok:
+            return False
+        shape = m.shape_fit or m.ellipse
+        band = max(4.0, 0.06 * prior.a_px)
+        contrast_ref = float(np.median([c for _, c in self._recent]))
+        return (
+            math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band
+            and m.rim_contrast >= self.opts.collapse_contrast_fraction * contrast_ref
+        )
+
+    def _area_ref(self) -> float:
+        """The tracked bubble's area, px2: the median of the last good frames', or that of
+        the last frame where it was present by its arcs (:meth:`_present`) when larger (a
+        bubble that grew on past the frame)."""
+        return max(float(np.median([a for a, _ in self._recent])), self._present_area_px2)
+
+    def _present(self, m: FrameMeasure | None) -> bool:
+        """Evidence that the tracked bubble is there, past the frame border, in a frame that
+        cannot be measured (too little of it inside, an uncertain arc model).
+
+        A remnant or a part of the bubble seen from inside it does not give all of it:
+
+        - an outline (not lost) that the frame clips, whose model runs past the border;
+        - not gone (:meth:`_is_gone`): its area and rim contrast are the tracked bubble's;
+        - no size jump: radius at most ``2 x last + 3 x last growth + 5`` px (as for a
+          measured frame);
+        - where the last good outline ran past the frame, this one does too (at least half
+          of those directions from its centre), as a bubble that stays or grows does.
+        """
+        if m is None or m.outline_lost or not m.clipped or m.ellipse is None:
+            return False
+        if not self._recent:
+            return True  # no good frame yet to compare with
+        shape = m.shape_fit or m.ellipse
+        if not m.visible_fraction < 1.0 or self._is_gone(m):
+            return False
+        seen = max(self._size_px, _equivalent_radius(self._prior))
+        if _equivalent_radius(shape) > 2.0 * seen + 3.0 * self._growth_px + 5.0:
+            return False
+        if self._exits is None:
+            return True
+        cx, cy, theta = self._exits
+        r = shape.radius_along(cx, cy, theta)
+        out = _outside(cx + r * np.cos(theta), cy + r * np.sin(theta), self.model.image.shape)
+        return bool(out.mean() >= 0.5)
+
+    def _presence(self, index: int, frame: np.ndarray, m: FrameMeasure | None) -> str:
+        """Why a frame without a good measure still holds the tracked bubble, clipped:
+        ``arcs`` (:meth:`_present`), ``border`` (its rim still reaches the frame border
+        where the tracked outline left it, :func:`find_border_edges`, at at least half of
+        the places followed since the last frame with an outline), or ``""`` (none)."""
+        if self._candidate is None or self.end_override is not None or (m is not None and m.ok):
+            return ""
+        if self._present(m):
+            return "arcs"
+        if not self._crossings:
+            return ""
+        found = self._border_edges(frame, self._crossings)
+        self._crossings = [c for c in found if c is not None]
+        return "border" if 2 * len(self._crossings) >= len(found) else ""
+
+    def _border_edges(self, frame: np.ndarray, crossings: list) -> list:
+        """:func:`find_border_edges` with the tracking band of the cheap path."""
+        band = max(4.0, 0.06 * self._prior.a_px, 2.0 * abs(self._shift_px))
+        return find_border_edges(frame, self.model, crossings, band_px=band, level=self._level)
+
+    def _remember_crossings(self, frame: np.ndarray, shape: EllipseFit) -> None:
+        """Where the outline seen in this frame (good, or present by its arcs) leaves the
+        frame, and where its rim is seen to reach the border there: the places that
+        :meth:`_presence` follows when nothing else is seen."""
+        self._exits = _exit_directions(shape, frame.shape)
+        found = self._border_edges(frame, border_crossings(shape, frame.shape))
+        self._crossings = [c for c in found if c is not None]
+
     def _is_gone(self, m: FrameMeasure | None) -> bool:
         """Step 13: the bubble vanished or broke up in this frame."""
         if m is None or m.ellipse is None or m.outline_lost:
             return True
         if not self._recent:
             return False
-        area_ref = float(np.median([a for a, _ in self._recent]))
+        area_ref = self._area_ref()
         contrast_ref = float(np.median([c for _, c in self._recent]))
         area = math.pi * m.ellipse.a_px * m.ellipse.b_px
         return (
