@@ -438,41 +438,59 @@ def _piecewise_parabola_minimum(t: NDArray, y: NDArray, sigma: float) -> tuple[f
     return float(x[3]), se, float(x[0])
 
 
-def _split_design(u: NDArray, tm: float, shape: tuple[str, ...]) -> NDArray:
-    """Columns of a polynomial in ``d = u - tm`` with zero slope at ``tm``.
+def _warp(u: NDArray, off: float | None) -> NDArray:
+    """Time axis of the vertex polynomials: frames (``off`` None) or ``log(u + off)``,
+    log time counted from ``off`` frames before the first frame."""
+    return u if off is None else np.log(u + off)
+
+
+def _split_design(u: NDArray, tm: float, shape: tuple[str, ...], off=None) -> NDArray:
+    """Columns of a polynomial in ``d = s(u) - s(tm)`` with zero slope at ``tm``.
 
     ``shape`` names the terms: ``d2``, ``d3`` (both sides), ``Ld2``, ``Ld3`` (before the
-    vertex only), ``Rd2``, ``Rd3`` (after it only); the constant is always there.
+    vertex only), ``Rd2``, ``Rd3`` (after it only); the constant is always there. ``s`` is
+    the time axis of :func:`_warp`; a zero slope in ``s`` is a zero slope in time.
     """
-    d = u - tm
+    d = np.asarray(_warp(u, off) - _warp(np.asarray(tm, float), off))
     left = d < 0
     side = {"": 1.0, "L": left, "R": ~left}
-    cols = [np.ones_like(u)] + [side[n[:-2]] * d ** int(n[-1]) for n in shape]
-    return np.column_stack(cols)
+    cols = [np.ones_like(d)] + [side[n[:-2]] * d ** int(n[-1]) for n in shape]
+    return np.stack(cols, axis=-1)
 
 
-def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]):
-    """Vertex minimising the RSS profiled over it: (tm, rss, rss curvature, value)."""
+def _split_rss(u: NDArray, y: NDArray, grid: NDArray, shape: tuple[str, ...], off) -> NDArray:
+    """RSS of the zero-slope polynomial for every vertex of ``grid`` (one batched solve)."""
+    a = _split_design(u[None, :], grid[:, None], shape, off)
+    scale = np.abs(a).max(axis=1, keepdims=True)
+    a = a / np.where(scale > 0, scale, 1.0)
+    q, _ = np.linalg.qr(a)
+    r = y[None, :] - (q @ (q.transpose(0, 2, 1) @ y[None, :, None]))[..., 0]
+    return np.einsum("gn,gn->g", r, r)
+
+
+def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...], off=None):
+    """Vertex minimising the RSS profiled over it: (tm, rss, rss curvature, value, resid)."""
     grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.25)
     if grid.size < 3:
         return None
-    rss = np.empty(grid.size)
-    for i, tm in enumerate(grid):
-        a = _split_design(u, tm, shape)
-        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-        r = y - a @ coef
-        rss[i] = r @ r
+    rss = _split_rss(u, y, grid, shape, off)
     i = int(np.clip(np.argmin(rss), 1, grid.size - 2))
     r0, r1, r2 = rss[i - 1 : i + 2]
     curv = (r0 - 2.0 * r1 + r2) / 0.25**2
     shift = 0.5 * (r0 - r2) / (r0 - 2.0 * r1 + r2) if curv > 0 else 0.0
     tm = float(grid[i] + np.clip(shift, -1.0, 1.0) * 0.25)
-    a = _split_design(u, tm, shape)
+    a = _split_design(u, tm, shape, off)
     coef, *_ = np.linalg.lstsq(a, y, rcond=None)
     r = y - a @ coef
     return tm, float(r @ r), float(curv), float(coef[0]), r
 
 
+# Time axes of the vertex polynomials: frames, and log time counted from 1, 4 or 16 frames
+# before the first frame (a steep onset that flattens, as a log-time parabola; 64 or more
+# is frames again over a 24-77-frame window). AICc chooses, the warp counting as a
+# parameter. Measured on benchmarks/bench_turn.py: {1, 4, 16} did as well as 7 offsets
+# 1-64 at lower cost.
+_WARPS = (None, 1.0, 4.0, 16.0)
 # From one parabola to a cubic each side of the vertex: AICc picks the simplest that fits.
 _SHAPES = (
     ("d2",),
@@ -492,16 +510,17 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
     the choice made again once, as the robust-then-inliers passes of the other fits.
     """
     fits = []
-    for shape in _SHAPES:
-        if u.size < len(shape) + 4:
-            continue
-        fit = _split_profile(u, y, center, shape)
-        if fit is not None:
-            k = 2 + len(shape)  # value, the terms, the vertex
-            fits.append((_aicc(fit[1], u.size, k), fit, k))
+    for off in _WARPS:
+        for shape in _SHAPES:
+            if u.size < len(shape) + 4 + (off is not None):
+                continue
+            fit = _split_profile(u, y, center, shape, off)
+            if fit is not None:
+                k = 2 + len(shape) + (off is not None)  # value, terms, vertex, warp
+                fits.append((_aicc(fit[1], u.size, k), fit, k, off))
     if not fits:
         return None
-    _, (tm, rss, curv, value, resid), k = min(fits, key=lambda f: f[0])
+    _, (tm, rss, curv, value, resid), k, warp = min(fits, key=lambda f: f[0])
     off = np.abs(resid) > 4.0 * sigma
     # more than two frames off is the model misfitting (the window is too wide), not glitches
     if refit and 0 < off.sum() <= 2 and u.size - off.sum() >= k + 3:
@@ -509,13 +528,49 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
         if again is not None:
             return again
     se = sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan")
+    se = _selection_se(fits, tm, se, sigma)
     left = u < tm
     # excess of each side's RSS over what the noise allows, in its own sd (k shared out)
     excess = []
     for side in (left, ~left):
         dof = max(side.sum() * (1.0 - k / u.size), 1.0)
         excess.append((float(resid[side] @ resid[side]) / sigma**2 - dof) / np.sqrt(2.0 * dof))
-    return tm, se, value, rss, k, u.size, excess
+    return tm, se, value, rss, k, u.size, excess, warp
+
+
+def _selection_se(fits: list, tm: float, se: float, sigma: float) -> float:
+    """se of the chosen vertex with the choice among the candidate polynomials in it.
+
+    Burnham and Anderson's unconditional variance around the chosen vertex, with Akaike
+    weights ``w_i ~ exp(-AICc_i / 2)``: ``sum w_i (se_i^2 + (t_i - t)^2)``. Without the
+    spread of the candidates the stated se covered 46-90 % of the errors, not 95 %.
+    """
+    a = np.array([f[0] for f in fits])
+    ts = np.array([f[1][0] for f in fits])
+    curv = np.array([f[1][2] for f in fits])
+    ok = np.isfinite(a) & (curv > 0)
+    if not ok.any() or not np.isfinite(se):
+        return se
+    w = np.exp(-0.5 * (a[ok] - a[ok].min()))
+    var = sigma**2 * 2.0 / curv[ok] + (ts[ok] - tm) ** 2
+    return float(np.sqrt(max(w @ var / w.sum(), se**2)))
+
+
+def _window_se(u: NDArray, y: NDArray, sigma: float, best: tuple, lo: float, hi: float):
+    """(tm, se, value) with the window's own uncertainty added to the se.
+
+    The vertex is refitted (shape and axis chosen again) on the window cut by a fifth
+    each side; the narrower fit has less shape bias and more noise, and its shift from
+    the chosen vertex, added in quadrature, measures the bias the window leaves.
+    """
+    tm, se, value = best
+    sel = (u >= tm - 0.8 * (tm - lo) - 1e-9) & (u <= tm + 0.8 * (hi - tm) + 1e-9)
+    if np.sum(u[sel] < tm) < 4 or np.sum(u[sel] > tm) < 4:
+        return best
+    narrow = _best_shape(u[sel], y[sel], tm, sigma)
+    if narrow is None or abs(narrow[0] - tm) >= 4.0:
+        return best
+    return tm, float(np.hypot(se, narrow[0] - tm)), value
 
 
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
@@ -541,7 +596,7 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
         fit = _best_shape(us, ys, center, sigma)
         if fit is None:
             break
-        tm, se, value, rss, k, n_used, excess = fit
+        tm, se, value, rss, k, n_used, excess, _ = fit
         best = (tm, se, value)
         dof = n_used - k
         if dof <= 0 or max(excess) <= k_sigma:
@@ -555,6 +610,8 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
         else:
             break
         center = tm
+    if best is not None:
+        best = _window_se(u, y, sigma, best, lo, hi)
     return best
 
 
