@@ -527,33 +527,34 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
         again = _best_shape(u[~off], y[~off], tm, sigma, refit=False)
         if again is not None:
             return again
-    se = sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan")
-    se = _selection_se(fits, tm, se, sigma)
+    t_avg, se = _model_average(fits, sigma)
     left = u < tm
     # excess of each side's RSS over what the noise allows, in its own sd (k shared out)
     excess = []
     for side in (left, ~left):
         dof = max(side.sum() * (1.0 - k / u.size), 1.0)
         excess.append((float(resid[side] @ resid[side]) / sigma**2 - dof) / np.sqrt(2.0 * dof))
-    return tm, se, value, rss, k, u.size, excess, warp
+    return tm, se, value, rss, k, u.size, excess, t_avg
 
 
-def _selection_se(fits: list, tm: float, se: float, sigma: float) -> float:
-    """se of the chosen vertex with the choice among the candidate polynomials in it.
+def _model_average(fits: list, sigma: float) -> tuple[float, float]:
+    """Akaike-weighted vertex of the candidate polynomials and its unconditional se.
 
-    Burnham and Anderson's unconditional variance around the chosen vertex, with Akaike
-    weights ``w_i ~ exp(-AICc_i / 2)``: ``sum w_i (se_i^2 + (t_i - t)^2)``. Without the
-    spread of the candidates the stated se covered 46-90 % of the errors, not 95 %.
+    Weights ``w_i ~ exp(-AICc_i / 2)``; vertex ``sum w_i t_i``; variance (Burnham and
+    Anderson 2002) ``sum w_i (se_i^2 + (t_i - t)^2)``, which carries the choice among the
+    candidates. The choice alone (AICc-best, noise-only se) had its stated se cover 46-90 %
+    of the errors instead of 95 %, and a larger p95 (docs/notes/kinetics.md).
     """
     a = np.array([f[0] for f in fits])
     ts = np.array([f[1][0] for f in fits])
     curv = np.array([f[1][2] for f in fits])
     ok = np.isfinite(a) & (curv > 0)
-    if not ok.any() or not np.isfinite(se):
-        return se
+    if not ok.any():
+        return float("nan"), float("nan")
     w = np.exp(-0.5 * (a[ok] - a[ok].min()))
-    var = sigma**2 * 2.0 / curv[ok] + (ts[ok] - tm) ** 2
-    return float(np.sqrt(max(w @ var / w.sum(), se**2)))
+    w /= w.sum()
+    tm = float(w @ ts[ok])
+    return tm, float(np.sqrt(w @ (sigma**2 * 2.0 / curv[ok] + (ts[ok] - tm) ** 2)))
 
 
 def _window_se(u: NDArray, y: NDArray, sigma: float, best: tuple, lo: float, hi: float):
@@ -568,9 +569,9 @@ def _window_se(u: NDArray, y: NDArray, sigma: float, best: tuple, lo: float, hi:
     if np.sum(u[sel] < tm) < 4 or np.sum(u[sel] > tm) < 4:
         return best
     narrow = _best_shape(u[sel], y[sel], tm, sigma)
-    if narrow is None or abs(narrow[0] - tm) >= 4.0:
+    if narrow is None or abs(narrow[7] - tm) >= 4.0:
         return best
-    return tm, float(np.hypot(se, narrow[0] - tm)), value
+    return tm, float(np.hypot(se, narrow[7] - tm)), value
 
 
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
@@ -596,8 +597,10 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
         fit = _best_shape(us, ys, center, sigma)
         if fit is None:
             break
-        tm, se, value, rss, k, n_used, excess, _ = fit
-        best = (tm, se, value)
+        tm, se, value, rss, k, n_used, excess, t_avg = fit
+        if not np.isfinite(t_avg):
+            break
+        best = (t_avg, se, value)
         dof = n_used - k
         if dof <= 0 or max(excess) <= k_sigma:
             break
