@@ -48,10 +48,16 @@ Turn time of a minimum (sub-frame), by ``method``:
   by least squares with the vertex profiled on a quarter-frame grid; its terms range from
   one parabola to a separate parabola and cubic on each side (a jump of curvature at the
   vertex is allowed, as in the demo's E shape; the cubic terms take the asymmetry of a
-  log-time or cubic minimum), chosen by AICc. The window shrinks from the whole series,
+  cubic minimum), on one of four time axes: frames, or log time counted from 1, 4 or 16
+  frames before the first frame (a steep onset that flattens, as a log-time parabola; the
+  identity axis keeps every frames-only shape). The vertex is the Akaike-weighted mean of
+  the 28 candidates' vertices (AICc, the axis counted as a parameter): "model no more than
+  the data need", without betting on one shape. The window shrinks from the whole series,
   cutting the side whose RSS most exceeds what the measured noise allows, until both
-  sides pass (:func:`_split_minimum`). se from the curvature of the profiled RSS,
-  ``sigma sqrt(2 / RSS'')``.
+  sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
+  the candidates (each ``sigma sqrt(2 / RSS'')`` from the curvature of its profiled RSS,
+  plus their spread), and in quadrature the shift of the vertex when the window is cut by
+  a fifth each side (the bias the window leaves).
 * ``"lepski"``: the same zero-slope polynomials (smooth up to a quartic, or with a jump
   of curvature) on every pair of window half-widths (3-80 frames each side), the vertex
   chosen by Lepski's rule: the candidate of least se whose vertex agrees within
@@ -119,7 +125,9 @@ class ARTurn:
     ar_at_turn : float
         Aspect ratio at the turn (from the estimator's curve).
     t_se_ms : float
-        Standard error of ``t_ms``, ms (noise only; a smoothing bias is not included).
+        Standard error of ``t_ms``, ms. For "split_cubic" it carries the noise, the choice
+        among the candidate polynomials and the window (module docstring); for the other
+        methods the noise only.
     noise_sd : float
         Per-frame AR noise sd used by the test.
     method : str
@@ -504,7 +512,12 @@ _SHAPES = (
 
 
 def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
-    """(tm, se, value, rss, n_params, n_frames) of the AICc-best zero-slope polynomial.
+    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window.
+
+    Returns (tm, se, value, rss, n_params, n_frames, excess, t_avg): ``tm``, ``value``,
+    ``rss`` and ``excess`` (each side's RSS over what the noise allows, in its sd) of the
+    AICc-best candidate; ``t_avg`` and ``se`` the Akaike-weighted vertex and its
+    unconditional se (:func:`_model_average`).
 
     Frames more than 4 sd off the chosen fit (a glitch the smoother kept) are dropped and
     the choice made again once, as the robust-then-inliers passes of the other fits.
@@ -578,8 +591,10 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     """Vertex of a polynomial with zero slope there, over an adaptive window.
 
     The terms range from one parabola to a separate parabola and cubic on each side (a
-    jump of curvature at the vertex, as in the demo's E shape); AICc picks the simplest
-    the data support ("model no more than the data need"). The window starts as the
+    jump of curvature at the vertex, as in the demo's E shape), on a frames or a log-time
+    axis; the vertex is their Akaike-weighted mean (:func:`_best_shape`,
+    :func:`_model_average`). The residuals that test the window are those of the
+    AICc-best candidate (the vertex it centres the next window on). The window starts as the
     whole series. Each side of the vertex is tested on its own: while the RSS of either
     side exceeds what the measured noise allows (``RSS_side / sigma^2 > dof_side +
     k_sigma sqrt(2 dof_side)``, the parameters shared out by frame count), the side with
@@ -587,7 +602,7 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     curve that is not polynomial are left out rather than allowed to bend the vertex.
     (Cutting the longer side instead, as before, kept a steep log-time onset in the
     window and cut the well-fitted side: 5 frames early on 2 of 8 vision-style curves.)
-    se = ``sigma sqrt(2 / RSS'')`` from the RSS profiled over the vertex.
+    se: the model-averaged se, with the window's own shift added (:func:`_window_se`).
     """
     u, y, sigma = sm.u, sm.y, sm.sigma
     lo, hi, center, best = u[0], u[-1], u_low, None
