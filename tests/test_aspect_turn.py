@@ -284,7 +284,8 @@ def _log_split_offset(seed, off, n=40):
     tm = rng.uniform(0.3, 0.6) * n
     s = np.log(np.arange(float(n)) + off) - np.log(tm + off)
     left, right = np.log(off) - np.log(tm + off), np.log(n + off) - np.log(tm + off)
-    return ar_min + np.where(s < 0, (ar0 - ar_min) / left**2, (ar_end - ar_min) / right**2) * s**2, tm
+    scale = np.where(s < 0, (ar0 - ar_min) / left**2, (ar_end - ar_min) / right**2)
+    return ar_min + scale * s**2, tm
 
 
 def test_ar_turn_log_time_origin_off_the_axis_grid():
