@@ -11,15 +11,11 @@ rule segment:
         outlines="results/outlines/{sample}.npz",
     log:
         "results/logs/segment/{sample}.log",
-    benchmark:
-        "results/benchmarks/rules/segment/{sample}.tsv"
     conda:
         "../envs/cavrheo.yaml"
     threads: 1
     params:
-        fps=sample_fps,
-        um_per_px=sample_um_per_px,
+        sample=segment_params,
         options=config["segment"],
-        overrides=lambda w: checks.segment_overrides(sample_row(w)),
     script:
         "../../scripts/segment.py"
