@@ -102,6 +102,10 @@ segment:
   collapse_contrast_fraction: 0.5
   # This many frames in a row without a reliable outline also end the growth (frames).
   max_unsure_run: 12
+  # Remove the edge blur's bias from the axes and AR (true/false): a blurred edge's half
+  # level lies s^2 kappa / 2 inside a curved outline (s from the edge width measured in
+  # the frame, kappa the fitted ellipse's curvature), which lowers a small bubble's AR.
+  correct_edge_blur: true
 
 # QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
 # the fitted ellipse and the frame quality drawn.
@@ -180,7 +184,8 @@ kinetics:
   # Allow the Richards law where the information criterion asks for it.
   allow_richards: true
   # Estimator of the AR minimum's time: split_cubic (a parabola or cubic each side of the
-  # vertex, window cut per side until it fits the measured noise; the best measured),
+  # vertex on a frames or log-time axis, averaged by AICc weight, window cut per side
+  # until it fits the measured noise; the best measured),
   # lepski (Lepski's rule over polynomials and windows), local_cubic, spline (GCV
   # smoothing spline) or piecewise_parabola (the former model). See
   # docs/notes/kinetics.md for their accuracy and speed.

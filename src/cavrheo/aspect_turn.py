@@ -48,10 +48,16 @@ Turn time of a minimum (sub-frame), by ``method``:
   by least squares with the vertex profiled on a quarter-frame grid; its terms range from
   one parabola to a separate parabola and cubic on each side (a jump of curvature at the
   vertex is allowed, as in the demo's E shape; the cubic terms take the asymmetry of a
-  log-time or cubic minimum), chosen by AICc. The window shrinks from the whole series,
+  cubic minimum), on one of four time axes: frames, or log time counted from 1, 4 or 16
+  frames before the first frame (a steep onset that flattens, as a log-time parabola; the
+  identity axis keeps every frames-only shape). The vertex is the Akaike-weighted mean of
+  the 28 candidates' vertices (AICc, the axis counted as a parameter): "model no more than
+  the data need", without betting on one shape. The window shrinks from the whole series,
   cutting the side whose RSS most exceeds what the measured noise allows, until both
-  sides pass (:func:`_split_minimum`). se from the curvature of the profiled RSS,
-  ``sigma sqrt(2 / RSS'')``.
+  sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
+  the candidates (each ``sigma sqrt(2 / RSS'')`` from the curvature of its profiled RSS,
+  plus their spread), and in quadrature the shift of the vertex when the window is cut by
+  a fifth each side (the bias the window leaves).
 * ``"lepski"``: the same zero-slope polynomials (smooth up to a quartic, or with a jump
   of curvature) on every pair of window half-widths (3-80 frames each side), the vertex
   chosen by Lepski's rule: the candidate of least se whose vertex agrees within
@@ -119,7 +125,9 @@ class ARTurn:
     ar_at_turn : float
         Aspect ratio at the turn (from the estimator's curve).
     t_se_ms : float
-        Standard error of ``t_ms``, ms (noise only; a smoothing bias is not included).
+        Standard error of ``t_ms``, ms. For "split_cubic" it carries the noise, the choice
+        among the candidate polynomials and the window (module docstring); for the other
+        methods the noise only.
     noise_sd : float
         Per-frame AR noise sd used by the test.
     method : str
@@ -438,41 +446,59 @@ def _piecewise_parabola_minimum(t: NDArray, y: NDArray, sigma: float) -> tuple[f
     return float(x[3]), se, float(x[0])
 
 
-def _split_design(u: NDArray, tm: float, shape: tuple[str, ...]) -> NDArray:
-    """Columns of a polynomial in ``d = u - tm`` with zero slope at ``tm``.
+def _warp(u: NDArray, off: float | None) -> NDArray:
+    """Time axis of the vertex polynomials: frames (``off`` None) or ``log(u + off)``,
+    log time counted from ``off`` frames before the first frame."""
+    return u if off is None else np.log(u + off)
+
+
+def _split_design(u: NDArray, tm: float, shape: tuple[str, ...], off=None) -> NDArray:
+    """Columns of a polynomial in ``d = s(u) - s(tm)`` with zero slope at ``tm``.
 
     ``shape`` names the terms: ``d2``, ``d3`` (both sides), ``Ld2``, ``Ld3`` (before the
-    vertex only), ``Rd2``, ``Rd3`` (after it only); the constant is always there.
+    vertex only), ``Rd2``, ``Rd3`` (after it only); the constant is always there. ``s`` is
+    the time axis of :func:`_warp`; a zero slope in ``s`` is a zero slope in time.
     """
-    d = u - tm
+    d = np.asarray(_warp(u, off) - _warp(np.asarray(tm, float), off))
     left = d < 0
     side = {"": 1.0, "L": left, "R": ~left}
-    cols = [np.ones_like(u)] + [side[n[:-2]] * d ** int(n[-1]) for n in shape]
-    return np.column_stack(cols)
+    cols = [np.ones_like(d)] + [side[n[:-2]] * d ** int(n[-1]) for n in shape]
+    return np.stack(cols, axis=-1)
 
 
-def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...]):
-    """Vertex minimising the RSS profiled over it: (tm, rss, rss curvature, value)."""
+def _split_rss(u: NDArray, y: NDArray, grid: NDArray, shape: tuple[str, ...], off) -> NDArray:
+    """RSS of the zero-slope polynomial for every vertex of ``grid`` (one batched solve)."""
+    a = _split_design(u[None, :], grid[:, None], shape, off)
+    scale = np.abs(a).max(axis=1, keepdims=True)
+    a = a / np.where(scale > 0, scale, 1.0)
+    q, _ = np.linalg.qr(a)
+    r = y[None, :] - (q @ (q.transpose(0, 2, 1) @ y[None, :, None]))[..., 0]
+    return np.einsum("gn,gn->g", r, r)
+
+
+def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...], off=None):
+    """Vertex minimising the RSS profiled over it: (tm, rss, rss curvature, value, resid)."""
     grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.25)
     if grid.size < 3:
         return None
-    rss = np.empty(grid.size)
-    for i, tm in enumerate(grid):
-        a = _split_design(u, tm, shape)
-        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-        r = y - a @ coef
-        rss[i] = r @ r
+    rss = _split_rss(u, y, grid, shape, off)
     i = int(np.clip(np.argmin(rss), 1, grid.size - 2))
     r0, r1, r2 = rss[i - 1 : i + 2]
     curv = (r0 - 2.0 * r1 + r2) / 0.25**2
     shift = 0.5 * (r0 - r2) / (r0 - 2.0 * r1 + r2) if curv > 0 else 0.0
     tm = float(grid[i] + np.clip(shift, -1.0, 1.0) * 0.25)
-    a = _split_design(u, tm, shape)
+    a = _split_design(u, tm, shape, off)
     coef, *_ = np.linalg.lstsq(a, y, rcond=None)
     r = y - a @ coef
     return tm, float(r @ r), float(curv), float(coef[0]), r
 
 
+# Time axes of the vertex polynomials: frames, and log time counted from 1, 4 or 16 frames
+# before the first frame (a steep onset that flattens, as a log-time parabola; 64 or more
+# is frames again over a 24-77-frame window). AICc chooses, the warp counting as a
+# parameter. Measured on benchmarks/bench_turn.py: {1, 4, 16} did as well as 7 offsets
+# 1-64 at lower cost.
+_WARPS = (None, 1.0, 4.0, 16.0)
 # From one parabola to a cubic each side of the vertex: AICc picks the simplest that fits.
 _SHAPES = (
     ("d2",),
@@ -486,44 +512,89 @@ _SHAPES = (
 
 
 def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
-    """(tm, se, value, rss, n_params, n_frames) of the AICc-best zero-slope polynomial.
+    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window.
+
+    Returns (tm, se, value, rss, n_params, n_frames, excess, t_avg): ``tm``, ``value``,
+    ``rss`` and ``excess`` (each side's RSS over what the noise allows, in its sd) of the
+    AICc-best candidate; ``t_avg`` and ``se`` the Akaike-weighted vertex and its
+    unconditional se (:func:`_model_average`).
 
     Frames more than 4 sd off the chosen fit (a glitch the smoother kept) are dropped and
     the choice made again once, as the robust-then-inliers passes of the other fits.
     """
     fits = []
-    for shape in _SHAPES:
-        if u.size < len(shape) + 4:
-            continue
-        fit = _split_profile(u, y, center, shape)
-        if fit is not None:
-            k = 2 + len(shape)  # value, the terms, the vertex
-            fits.append((_aicc(fit[1], u.size, k), fit, k))
+    for off in _WARPS:
+        for shape in _SHAPES:
+            if u.size < len(shape) + 4 + (off is not None):
+                continue
+            fit = _split_profile(u, y, center, shape, off)
+            if fit is not None:
+                k = 2 + len(shape) + (off is not None)  # value, terms, vertex, warp
+                fits.append((_aicc(fit[1], u.size, k), fit, k, off))
     if not fits:
         return None
-    _, (tm, rss, curv, value, resid), k = min(fits, key=lambda f: f[0])
+    _, (tm, rss, curv, value, resid), k, warp = min(fits, key=lambda f: f[0])
     off = np.abs(resid) > 4.0 * sigma
     # more than two frames off is the model misfitting (the window is too wide), not glitches
     if refit and 0 < off.sum() <= 2 and u.size - off.sum() >= k + 3:
         again = _best_shape(u[~off], y[~off], tm, sigma, refit=False)
         if again is not None:
             return again
-    se = sigma * float(np.sqrt(2.0 / curv)) if curv > 0 else float("nan")
+    t_avg, se = _model_average(fits, sigma)
     left = u < tm
     # excess of each side's RSS over what the noise allows, in its own sd (k shared out)
     excess = []
     for side in (left, ~left):
         dof = max(side.sum() * (1.0 - k / u.size), 1.0)
         excess.append((float(resid[side] @ resid[side]) / sigma**2 - dof) / np.sqrt(2.0 * dof))
-    return tm, se, value, rss, k, u.size, excess
+    return tm, se, value, rss, k, u.size, excess, t_avg
+
+
+def _model_average(fits: list, sigma: float) -> tuple[float, float]:
+    """Akaike-weighted vertex of the candidate polynomials and its unconditional se.
+
+    Weights ``w_i ~ exp(-AICc_i / 2)``; vertex ``sum w_i t_i``; variance (Burnham and
+    Anderson 2002) ``sum w_i (se_i^2 + (t_i - t)^2)``, which carries the choice among the
+    candidates. The choice alone (AICc-best, noise-only se) had its stated se cover 46-90 %
+    of the errors instead of 95 %, and a larger p95 (docs/notes/kinetics.md).
+    """
+    a = np.array([f[0] for f in fits])
+    ts = np.array([f[1][0] for f in fits])
+    curv = np.array([f[1][2] for f in fits])
+    ok = np.isfinite(a) & (curv > 0)
+    if not ok.any():
+        return float("nan"), float("nan")
+    w = np.exp(-0.5 * (a[ok] - a[ok].min()))
+    w /= w.sum()
+    tm = float(w @ ts[ok])
+    return tm, float(np.sqrt(w @ (sigma**2 * 2.0 / curv[ok] + (ts[ok] - tm) ** 2)))
+
+
+def _window_se(u: NDArray, y: NDArray, sigma: float, best: tuple, lo: float, hi: float):
+    """(tm, se, value) with the window's own uncertainty added to the se.
+
+    The vertex is refitted (shape and axis chosen again) on the window cut by a fifth
+    each side; the narrower fit has less shape bias and more noise, and its shift from
+    the chosen vertex, added in quadrature, measures the bias the window leaves.
+    """
+    tm, se, value = best
+    sel = (u >= tm - 0.8 * (tm - lo) - 1e-9) & (u <= tm + 0.8 * (hi - tm) + 1e-9)
+    if np.sum(u[sel] < tm) < 4 or np.sum(u[sel] > tm) < 4:
+        return best
+    narrow = _best_shape(u[sel], y[sel], tm, sigma)
+    if narrow is None or abs(narrow[7] - tm) >= 4.0:
+        return best
+    return tm, float(np.hypot(se, narrow[7] - tm)), value
 
 
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
     """Vertex of a polynomial with zero slope there, over an adaptive window.
 
     The terms range from one parabola to a separate parabola and cubic on each side (a
-    jump of curvature at the vertex, as in the demo's E shape); AICc picks the simplest
-    the data support ("model no more than the data need"). The window starts as the
+    jump of curvature at the vertex, as in the demo's E shape), on a frames or a log-time
+    axis; the vertex is their Akaike-weighted mean (:func:`_best_shape`,
+    :func:`_model_average`). The residuals that test the window are those of the
+    AICc-best candidate (the vertex it centres the next window on). The window starts as the
     whole series. Each side of the vertex is tested on its own: while the RSS of either
     side exceeds what the measured noise allows (``RSS_side / sigma^2 > dof_side +
     k_sigma sqrt(2 dof_side)``, the parameters shared out by frame count), the side with
@@ -531,7 +602,7 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     curve that is not polynomial are left out rather than allowed to bend the vertex.
     (Cutting the longer side instead, as before, kept a steep log-time onset in the
     window and cut the well-fitted side: 5 frames early on 2 of 8 vision-style curves.)
-    se = ``sigma sqrt(2 / RSS'')`` from the RSS profiled over the vertex.
+    se: the model-averaged se, with the window's own shift added (:func:`_window_se`).
     """
     u, y, sigma = sm.u, sm.y, sm.sigma
     lo, hi, center, best = u[0], u[-1], u_low, None
@@ -541,8 +612,10 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
         fit = _best_shape(us, ys, center, sigma)
         if fit is None:
             break
-        tm, se, value, rss, k, n_used, excess = fit
-        best = (tm, se, value)
+        tm, se, value, rss, k, n_used, excess, t_avg = fit
+        if not np.isfinite(t_avg):
+            break
+        best = (t_avg, se, value)
         dof = n_used - k
         if dof <= 0 or max(excess) <= k_sigma:
             break
@@ -555,6 +628,8 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
         else:
             break
         center = tm
+    if best is not None:
+        best = _window_se(u, y, sigma, best, lo, hi)
     return best
 
 
