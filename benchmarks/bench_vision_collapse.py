@@ -24,10 +24,10 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pandas as pd
-from bench_vision_scenes import OUT, family_truth
-from bench_vision_stability import _visible_fraction
+from bench_vision_scenes import OUT
+from bench_vision_stability import _visible_fraction, production_run
 
-from cavrheo import segment, synth
+from cavrheo import synth
 
 DEFAULT_POINTS = [
     "diameter_over_height:1.5",
@@ -48,18 +48,8 @@ DEFAULT_POINTS = [
 def movie_row(job: tuple[str, float, int]) -> dict:
     """Scores of one movie of a family at one severity."""
     family, value, rep = job
-    truth = family_truth(family, value, rep)
-    frames = list(synth.iter_sample_frames(truth))
-    table = synth.frame_truth_table(truth)
-    res = segment.segment_movie(frames, fps=truth.fps, um_per_px=truth.um_per_px)
-    growth = table.index[table.phase == "growth"].to_numpy()
-    post = table.index[table.phase == "post"].to_numpy()
-    got = res.frames.set_index("frame").reindex(table.frame)
-    lo = res.onset_frame if res.onset_frame is not None else len(frames)
-    hi = res.collapse_frame if res.collapse_frame is not None else len(frames)
-    in_window = (growth >= lo) & (growth < hi)
-    rel = got.r_eff_mm.to_numpy()[growth] / table.r_eff_mm.to_numpy()[growth] - 1
-    rel = np.where(in_window, rel, np.nan)
+    run = production_run(family, value, rep)
+    truth, res, growth, rel = run.truth, run.res, run.growth, run.rel
     vis = np.array(
         [
             _visible_fraction(truth, synth.ellipse_at(truth, (f - truth.onset_frame) / truth.fps))
@@ -68,7 +58,7 @@ def movie_row(job: tuple[str, float, int]) -> dict:
     )
     v30 = vis >= 0.3
     err = 100 * np.abs(rel[np.isfinite(rel)])
-    detected = got.detected.fillna(0).to_numpy()[post] if len(post) else np.zeros(0)
+    detected = run.detected
     return dict(
         family=family,
         value=value,
@@ -79,10 +69,7 @@ def movie_row(job: tuple[str, float, int]) -> dict:
         collapse_true=truth.collapse_frame,
         onset=res.onset_frame,
         collapse=res.collapse_frame,
-        collapse_ok=int(
-            res.collapse_frame is not None
-            and truth.peak_frame < res.collapse_frame <= truth.collapse_frame
-        ),
+        collapse_ok=run.collapse_ok,
         n_growth=len(growth),
         recall=float(np.isfinite(rel).mean()),
         n_vis30=int(v30.sum()),

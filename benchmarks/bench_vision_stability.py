@@ -44,6 +44,7 @@ import math
 import time
 import zlib
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 
 import av
 import cv2
@@ -69,9 +70,28 @@ def _visible_fraction(truth, state) -> float:
     return float(inside.mean())
 
 
-def family_point(job: tuple[str, float, int]) -> list[dict]:
-    """Rows (one per method) for one movie of a family at one severity."""
-    family, value, rep = job
+@dataclass
+class ProductionRun:
+    """One family movie through ``segment.segment_movie``, scored against its truth."""
+
+    truth: object
+    frames: list
+    res: object
+    table: pd.DataFrame  # synth.frame_truth_table
+    growth: np.ndarray  # truth's growth frames
+    rel: np.ndarray  # R_eff relative error per growth frame, NaN outside the found window
+    detected: np.ndarray  # detected flag of the truth's post-collapse frames
+    cpu_ms: float  # segmentation CPU per frame
+
+    @property
+    def collapse_ok(self) -> int:
+        """The found collapse lies in (peak, collapse] of the truth."""
+        c = self.res.collapse_frame
+        return int(c is not None and self.truth.peak_frame < c <= self.truth.collapse_frame)
+
+
+def production_run(family: str, value: float, rep: int) -> ProductionRun:
+    """Render one movie of a family, segment it and score R_eff inside the found window."""
     truth = family_truth(family, value, rep)
     frames = list(synth.iter_sample_frames(truth))
     table = synth.frame_truth_table(truth)
@@ -87,6 +107,15 @@ def family_point(job: tuple[str, float, int]) -> list[dict]:
     rel = got.r_eff_mm.to_numpy()[growth] / table.r_eff_mm.to_numpy()[growth] - 1
     rel = np.where(in_window, rel, np.nan)
     detected = got.detected.fillna(0).to_numpy()[post] if len(post) else np.zeros(0)
+    return ProductionRun(truth, frames, res, table, growth, rel, detected, cpu_ms)
+
+
+def family_point(job: tuple[str, float, int]) -> list[dict]:
+    """Rows (one per method) for one movie of a family at one severity."""
+    family, value, rep = job
+    run = production_run(family, value, rep)
+    truth, frames, growth, table = run.truth, run.frames, run.growth, run.table
+    rel, detected, cpu_ms = run.rel, run.detected, run.cpu_ms
     vis = [
         _visible_fraction(truth, synth.ellipse_at(truth, (f - truth.onset_frame) / truth.fps))
         for f in growth[:: max(1, len(growth) // 8)]
@@ -105,10 +134,7 @@ def family_point(job: tuple[str, float, int]) -> list[dict]:
             "n": len(growth),
             "abs_rel": np.abs(rel).tolist(),
             "fp": float(np.mean(detected > 0)) if len(detected) else math.nan,
-            "collapse_ok": int(
-                res.collapse_frame is not None
-                and truth.peak_frame < res.collapse_frame <= truth.collapse_frame
-            ),
+            "collapse_ok": run.collapse_ok,
             "cpu_ms_per_frame": cpu_ms,
         }
     ]
