@@ -109,7 +109,9 @@ def _camera(row):
     fps, scale = row["fps"], row["um_per_px"]
     return {
         "fps": float(fps) if fps == fps else float(config["camera"]["fps"]),
-        "um_per_px": float(scale) if scale == scale else float(config["camera"]["um_per_px"]),
+        "um_per_px": (
+            float(scale) if scale == scale else float(config["camera"]["um_per_px"])
+        ),
     }
 
 
@@ -133,7 +135,13 @@ def dynamics_params(wildcards):
     use (so editing E does not re-run them)."""
     row = ROWS[wildcards.sample]
     gel = config["gels"][row["gel"]]
-    keys = ("c10_kpa", "viscosity_pa_s", "surface_tension_n_m", "density_kg_m3", "prony")
+    keys = (
+        "c10_kpa",
+        "viscosity_pa_s",
+        "surface_tension_n_m",
+        "density_kg_m3",
+        "prony",
+    )
     return {
         "override_s": row.get("clock_offset_s", ""),
         "gel": row["gel"],
