@@ -4,6 +4,7 @@ and its throughput against decoding alone. Run by hand, never by pytest::
     python benchmarks/bench_vision.py                 # demo (36 samples) + 1080p (3+3)
     python benchmarks/bench_vision.py --demo 6 --hard 2 --speed-reps 3
     python benchmarks/bench_vision.py --accuracy-only   (or --speed-only)
+    python benchmarks/bench_vision.py --speed-only --pre-s 2   (timing clips with a lab movie's 2 s still lead-in)
 
 Writes under results/benchmarks/:
 - vision_accuracy.csv: one row per (scene set, sample): onset/collapse found vs truth,
@@ -210,6 +211,9 @@ def main() -> None:
     parser.add_argument("--speed-reps", type=int, default=3, help="repetitions of the timing")
     parser.add_argument("--speed-only", action="store_true", help="skip the accuracy part")
     parser.add_argument("--accuracy-only", action="store_true", help="skip the timing part")
+    parser.add_argument("--pre-s", type=float, default=0.0,
+                        help="timing clips: seconds of still gel before the onset, as a lab "
+                             "movie records them (0: the demo's 20-40 frames)")  # fmt: skip
     parser.add_argument("--baseline", default="", metavar="SEGMENT_PY",
                         help="also time this segment.py, interleaved (before/after)")  # fmt: skip
     args = parser.parse_args()
@@ -218,6 +222,10 @@ def main() -> None:
     sets = scene_sets(args.demo, args.hard)
     hard = [c for c in sets if c[0].startswith("hard")]
     fast = [next(c for c in hard if "h264" in c[0]), next(c for c in hard if "hevc" in c[0])]
+    if args.pre_s > 0:  # the same clips with a lab movie's still lead-in before the onset
+        fast = [
+            (f"{name}_pre{args.pre_s:g}s", s, {**kw, "pre_s": args.pre_s}) for name, s, kw in fast
+        ]
     if args.speed_only:
         sp = speed(fast, args.speed_reps, baseline)
         sp.to_csv(OUT / "vision_speed.csv", index=False)

@@ -9,6 +9,7 @@ rendering.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -48,11 +49,21 @@ def clip(
     codec: str = "libx264",
     crf: int | None = 16,
     bitrate: str | None = None,
+    pre_s: float = 0.0,
 ) -> tuple[Path, synth.SampleTruth]:
-    """Encode (once) and return the path of a sample's movie and its truth."""
+    """Encode (once) and return the path of a sample's movie and its truth.
+
+    ``pre_s``: seconds recorded before the onset (0: the demo's 20-40 frames). A lab
+    movie starts before the pump, so seconds of still gel precede the bubble.
+    """
     truth = truth_of(sample, width_px, height_px)
+    pre_tag = ""
+    if pre_s > 0:
+        n_pre = round(pre_s * truth.fps)
+        truth = dataclasses.replace(truth, n_pre=n_pre)
+        pre_tag = f"_pre{n_pre}"
     rate_tag = f"crf{crf}" if bitrate is None else f"b{bitrate}"
-    path = CLIPS / f"{sample}_{width_px}x{height_px}_{codec}_{rate_tag}.mp4"
+    path = CLIPS / f"{sample}_{width_px}x{height_px}_{codec}_{rate_tag}{pre_tag}.mp4"
     if path.exists():
         return path, truth
     CLIPS.mkdir(parents=True, exist_ok=True)
