@@ -344,6 +344,9 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
         fixed = record["eta_fixed_mu_pa_s"] - truth.eta_pa_s
         assert record["eta_fixed_mu_se_pa_s"] > record["eta_fit_se_pa_s"], sample
         assert abs(fixed) < 3 * record["eta_fixed_mu_se_pa_s"], sample
+        # a negative fixed-mu eta is unphysical: flagged even when the joint eta is reported
+        negative = record["eta_fixed_mu_pa_s"] < 0
+        assert negative == ("eta with mu fixed is negative" in record["rheometry_reason"])
         inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
         record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
         assert record["balance_clock_prior_ms"] == 0.0

@@ -1577,8 +1577,13 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
         reasons.append(f"balance: {fit.reason}")
     elif not fit.identified:
         reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
-    if fit.ok and fit.eta_pa_s < 0 and record["eta_fit_source"] == "fixed_mu":
-        reasons.append(f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s)")
+    # A negative viscosity is unphysical whichever eta is reported: with the joint eta in
+    # eta_fit_pa_s it says the fixed mu (eta_fixed_mu_pa_s) does not fit this sample.
+    if fit.ok and fit.eta_pa_s < 0:
+        reasons.append(
+            f"eta with mu fixed is negative ({fit.eta_pa_s:.3g} Pa s): the fixed mu does "
+            "not fit this sample"
+        )
     return fit
 
 
