@@ -264,6 +264,16 @@ class EllipseFit:
             (self.b_px * np.cos(psi)) ** 2 + (self.a_px * np.sin(psi)) ** 2
         )
 
+    def perimeter_samples(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``n`` points at equal steps of the ellipse's parameter, and the arc length each
+        stands for: ``x, y, ds`` (px). Sums over ``ds`` weigh by perimeter, not angle."""
+        t = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+        th = math.radians(self.angle_deg)
+        u, v = self.a_px * np.cos(t), self.b_px * np.sin(t)
+        x = self.cx_px + u * math.cos(th) - v * math.sin(th)
+        y = self.cy_px + u * math.sin(th) + v * math.cos(th)
+        return x, y, np.hypot(np.gradient(x), np.gradient(y))
+
     def radius_along(self, cx_px: float, cy_px: float, theta: np.ndarray) -> np.ndarray:
         """Distance from (cx_px, cy_px) to the ellipse along the directions ``theta`` (rad)."""
         a, b, c, d, e, f = self.conic
@@ -896,6 +906,15 @@ class RaySamples:
         return self.ratio.shape[1]
 
 
+def _ratio_p90(frame: np.ndarray, background: BackgroundModel) -> float:
+    """90th percentile of frame / background on the decimated grid of the onset detector:
+    the background's level in a frame (background covers at least a tenth of any frame)."""
+    step = onset_step(frame.shape)
+    flat = (frame[::step, ::step].astype(np.float32) / np.maximum(background.small, 1.0)).ravel()
+    k = int(0.9 * (len(flat) - 1))
+    return float(np.partition(flat, k)[k])
+
+
 def sample_rays(
     frame: np.ndarray,
     background: BackgroundModel,
@@ -941,13 +960,9 @@ def sample_rays(
     outer = ratio[:, -tail:][inside[:, -tail:]]
     if outer.size < 8 and inside.sum() < 8 * tail:
         return None
-    step_s = onset_step(frame.shape)
-    small = frame[::step_s, ::step_s].astype(np.float32) / np.maximum(background.small, 1.0)
-    flat = small.reshape(-1)
-    k = int(0.9 * (len(flat) - 1))
     # Rays longer than a strip frame (a bubble larger than its height) have no outer end
     # inside it: then the frame's 90th percentile alone.
-    gain = float(np.partition(flat, k)[k])
+    gain = _ratio_p90(frame, background)
     if outer.size >= 8:
         gain = max(_median(outer), gain)
     ratio /= gain
@@ -1526,13 +1541,7 @@ def _ellipse_ar_reff(points_xy: np.ndarray) -> np.ndarray | None:
 
 def visible_fraction(shape: EllipseFit, frame_shape: tuple[int, int]) -> float:
     """Fraction of the perimeter of ``shape`` (ellipse or circle) inside the frame."""
-    t = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
-    th = math.radians(shape.angle_deg)
-    u, v = shape.a_px * np.cos(t), shape.b_px * np.sin(t)
-    x = shape.cx_px + u * math.cos(th) - v * math.sin(th)
-    y = shape.cy_px + u * math.sin(th) + v * math.cos(th)
-    # Weight by arc length so that the fraction is of the perimeter, not of the angle.
-    ds = np.hypot(np.gradient(x), np.gradient(y))
+    x, y, ds = shape.perimeter_samples(720)
     inside = (x >= 0) & (x <= frame_shape[1] - 1) & (y >= 0) & (y <= frame_shape[0] - 1)
     return float(ds[inside].sum() / ds.sum())
 
@@ -1551,12 +1560,7 @@ def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
     phi = np.sort(np.arctan2(points_xy[:, 1] - fit.cy_px, points_xy[:, 0] - fit.cx_px))
     step = np.diff(phi, append=phi[0] + 2 * math.pi)
     wide = step > 3.0 * _median(step)
-    t = np.linspace(0.0, 2 * math.pi, 1440, endpoint=False)
-    th = math.radians(fit.angle_deg)
-    u, v = fit.a_px * np.cos(t), fit.b_px * np.sin(t)
-    x = fit.cx_px + u * math.cos(th) - v * math.sin(th)
-    y = fit.cy_px + u * math.sin(th) + v * math.cos(th)
-    ds = np.hypot(np.gradient(x), np.gradient(y))
+    x, y, ds = fit.perimeter_samples(1440)
     ang = np.arctan2(y - fit.cy_px, x - fit.cx_px)
     k = np.searchsorted(phi, ang, side="right") - 1  # the point before, cyclically
     in_gap = wide[k % len(phi)]
@@ -2006,11 +2010,7 @@ def find_border_edges(
     """
     if not crossings:
         return []
-    step = onset_step(frame.shape)
-    small = frame[::step, ::step].astype(np.float32) / np.maximum(background.small, 1.0)
-    flat = small.reshape(-1)
-    k = int(0.9 * (len(flat) - 1))
-    gain = max(float(np.partition(flat, k)[k]), 1e-6)
+    gain = max(_ratio_p90(frame, background), 1e-6)
     lines = _border_lines(frame.shape)
     profiles: dict[int, np.ndarray] = {}
     n_in = max(3, int(math.ceil(band_px)))
