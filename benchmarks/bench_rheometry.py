@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from cavrheo.rheometry import analyse_sample
+from cavrheo.rheometry import analyse_sample, joint_estimates
 from cavrheo.synth.dataset import demo_grid
 from cavrheo.synth.rheometry import simulate_experiment
 
@@ -83,12 +83,8 @@ def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd
                 "mu_true_kpa": truth.mu_kpa,
                 "eta_true_pa_s": truth.eta_pa_s,
                 "mu_fit_kpa": rec.get("mu_fit_kpa"),
-                "mu_joint_any_kpa": rec.get("mu_fit_kpa")
-                if rec.get("joint_identified")
-                else rec.get("mu_joint_unidentified_kpa"),
-                "eta_joint_pa_s": rec.get("eta_joint_pa_s")
-                if rec.get("joint_identified")
-                else rec.get("eta_joint_unidentified_pa_s"),
+                "mu_joint_any_kpa": joint_estimates(rec)[0],
+                "eta_joint_pa_s": joint_estimates(rec)[1],
                 "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
                 "n_points": rec.get("balance_n_points"),
                 "eta_fixed_pa_s": rec.get("eta_fixed_mu_pa_s"),

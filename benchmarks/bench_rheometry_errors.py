@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cavrheo.rheometry import analyse_sample
+from cavrheo.rheometry import analyse_sample, joint_estimates
 from cavrheo.synth.dataset import balance_pressure_kpa, demo_grid
 from cavrheo.synth.rheometry import simulate_experiment
 
@@ -102,13 +102,9 @@ def run(seeds: int, options: dict) -> pd.DataFrame:
                         "pressure_rate_hz": truth.sample_rate_hz,
                         "source": source,
                         "identified": bool(rec.get("joint_identified")),
-                        "eta_joint": rec.get("eta_joint_pa_s")
-                        if rec.get("joint_identified")
-                        else rec.get("eta_joint_unidentified_pa_s", np.nan),
+                        "eta_joint": joint_estimates(rec)[1],
                         "eta_joint_ci_rel": rec.get("joint_eta_ci_rel"),
-                        "mu_joint": rec.get("mu_fit_kpa")
-                        if rec.get("joint_identified")
-                        else rec.get("mu_joint_unidentified_kpa"),
+                        "mu_joint": joint_estimates(rec)[0],
                         "eta_fixed": rec.get("eta_fixed_mu_pa_s"),
                         "eta_reported": rec.get("eta_fit_pa_s"),
                         "eta_reported_se": rec.get("eta_fit_se_pa_s"),

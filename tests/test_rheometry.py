@@ -29,6 +29,7 @@ from cavrheo.rheometry import (
     criterion_factor,
     fit_balance,
     instability,
+    joint_estimates,
     spherical_vs_axisym,
     stamp_jitter_s,
 )
@@ -321,11 +322,7 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
                 **inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3,
                 options={"collapse_instant": "midpoint", "movie_collapse_se_frames": phase},
             )  # fmt: skip
-            mu = (
-                record["mu_fit_kpa"]
-                if record["joint_identified"]
-                else record["mu_joint_unidentified_kpa"]
-            )
+            mu, _ = joint_estimates(record)
             assert abs(mu / truth.mu_kpa - 1) < 0.03, sample
             assert len(balance) == record["balance_n_points"]
             assert record["balance_clock_se_ms"] > (1.2 if phase else 0.0)

@@ -154,6 +154,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -181,6 +182,7 @@ __all__ = [
     "elastic_cavitation_pressure_kpa",
     "fit_balance",
     "instability",
+    "joint_estimates",
     "spherical_vs_axisym",
     "verification_rows",
 ]
@@ -554,6 +556,16 @@ class BalanceFit:
             "balance_shift_fixed_ms": self.shift_fixed_ms,
             "balance_clock_prior_ms": self.clock_prior_ms,
         }
+
+
+def joint_estimates(record: Mapping) -> tuple[float, float]:
+    """The joint fit's ``(mu_kpa, eta_pa_s)`` from an :func:`analyse_sample` record,
+    identified or not (the record keeps them under ``mu_fit_kpa`` / ``eta_joint_pa_s``
+    when identified, else under the ``*_unidentified`` keys); NaN where there is none."""
+    key = "" if record.get("joint_identified") else "_unidentified"
+    mu = record.get("mu_fit_kpa" if not key else "mu_joint_unidentified_kpa")
+    eta = record.get(f"eta_joint{key}_pa_s")
+    return (math.nan if mu is None else mu), (math.nan if eta is None else eta)
 
 
 def _ar1_inflation(resid: np.ndarray) -> float:
