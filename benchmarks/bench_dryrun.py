@@ -83,9 +83,13 @@ def dry_run(
     work: Path, data: Path, *, profile: Path | None = None, workflow_profile: bool = True
 ) -> tuple[float, float, int]:
     """(wall s, CPU s, jobs planned) of one dry run."""
+    return _timed_plan(command(work, data, profile=profile, workflow_profile=workflow_profile))
+
+
+def _timed_plan(cmd: list[str]) -> tuple[float, float, int]:
+    """(wall s, CPU s of the child, jobs in the plan's "total" line) of one ``snakemake -n``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    cmd = command(work, data, profile=profile, workflow_profile=workflow_profile)
     result = subprocess.run(cmd, capture_output=True, text=True, check=True)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -122,14 +126,7 @@ def floor_dry_run(root: Path, n: int, rules: int) -> tuple[float, float, int]:
     command = [sys.executable, "-m", "snakemake", "--snakefile", str(root / "Snakefile"),
                "--directory", str(root), "--workflow-profile", "none", "-n", "--cores", "2",
                "--config", f"n_samples={n}", f"n_rules={rules}"]  # fmt: skip
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True, check=True)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    match = re.search(r"^total\s+(\d+)", result.stdout, flags=re.MULTILINE)
-    return wall, cpu, int(match.group(1)) if match else -1
+    return _timed_plan(command)
 
 
 def plugin_startup_s() -> float:
