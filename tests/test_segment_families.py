@@ -76,17 +76,26 @@ def test_heavily_clipped_circle_is_measured_with_its_uncertainty():
         assert 0 < m.r_eff_sd_px < 0.01 * radius
 
 
-def _penny_frames(rim_level: float, n: int = 3):
-    """A pre-roll background and ``n`` frames of one penny crack seen edge-on (AR 4,
-    sharp tips, one tip near the needle side), rendered with sensor noise."""
-    from cavrheo.synth.scene import EllipseState, SceneStyle, penny_outline, render_frame
+def _needle_scene(rim_level: float, *, seed: int):
+    """The 640x360 scene of the penny and contrast tests: style, needle tip, the noise
+    generator after 8 rendered pre-roll frames, and the background built from them."""
+    from cavrheo.synth.scene import SceneStyle, render_frame
 
     style = SceneStyle(needle_width_px=19.4, rim_level=rim_level)
     tip = (320.0, 170.0)
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(seed)
     pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
            for _ in range(8)]  # fmt: skip
     model = segment.build_background(np.mean(pre, axis=0), n_frames=8)
+    return style, tip, rng, model
+
+
+def _penny_frames(rim_level: float, n: int = 3):
+    """A pre-roll background and ``n`` frames of one penny crack seen edge-on (AR 4,
+    sharp tips, one tip near the needle side), rendered with sensor noise."""
+    from cavrheo.synth.scene import EllipseState, penny_outline, render_frame
+
+    style, tip, rng, model = _needle_scene(rim_level, seed=5)
     e = EllipseState(321.4, 171.2, 150.0, 37.5, 27.0, shape=penny_outline(1.0))
     frames = [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
               for _ in range(n)]  # fmt: skip
@@ -118,15 +127,10 @@ def test_tiny_penny_under_the_needle_is_not_reported_good(angle_deg, tip_exponen
     most of it: the ellipse through the short visible arc ran along the needle and R_eff
     came out 26-44 % high, reported ok (tip exponent 2: not an ellipse, measured as an outline). The stretch the ellipse bridges is now measured
     by arc length and its jackknife uncertainty enters r_eff_sd: unsure, or within 3 %."""
-    from cavrheo.synth.scene import EllipseState, SceneStyle, penny_outline, render_frame
+    from cavrheo.synth.scene import EllipseState, penny_outline, render_frame
     from cavrheo.synth.scene import outline_area_perimeter as true_area_perimeter
 
-    style = SceneStyle(needle_width_px=19.4, rim_level=0.32)
-    tip = (320.0, 170.0)
-    rng = np.random.default_rng(5)
-    pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
-           for _ in range(8)]  # fmt: skip
-    model = segment.build_background(np.mean(pre, axis=0), n_frames=8)
+    style, tip, rng, model = _needle_scene(0.32, seed=5)
     e = EllipseState(320.7, 170.0, 30.0, 10.0, angle_deg, shape=penny_outline(tip_exponent))
     area, perim = true_area_perimeter(e.a_px, e.b_px, e.shape)
     r_true = 2 * area / perim
@@ -145,14 +149,9 @@ def test_tiny_penny_under_the_needle_is_not_reported_good(angle_deg, tip_exponen
 def test_low_rim_contrast_is_detected_from_the_frame_noise(rim_level):
     """Rim contrast 0.10 and 0.07 (the old fixed thresholds 0.15 / 0.12 saw nothing): the
     thresholds are multiples of the noise measured in the frame, and the outline is exact."""
-    from cavrheo.synth.scene import EllipseState, SceneStyle, ellipse_area_perimeter, render_frame
+    from cavrheo.synth.scene import EllipseState, ellipse_area_perimeter, render_frame
 
-    style = SceneStyle(needle_width_px=19.4, rim_level=rim_level)
-    tip = (320.0, 170.0)
-    rng = np.random.default_rng(8)
-    pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
-           for _ in range(8)]  # fmt: skip
-    model = segment.build_background(np.mean(pre, axis=0), n_frames=8)
+    style, tip, rng, model = _needle_scene(rim_level, seed=8)
     e = EllipseState(322.3, 171.8, 62.0, 50.0, 35.0)
     area, perim = ellipse_area_perimeter(e.a_px, e.b_px)
     r_true = 2 * area / perim
