@@ -616,9 +616,28 @@ def detect_blob(
                  onset_noise_k=onset_noise_k, exclude=background.small_mask)  # fmt: skip
 
 
+@dataclass(frozen=True)
+class _OnsetReference:
+    """What :func:`_blob` needs of a subsampled background, computed once per background:
+    the divisor ``max(small_bg, 1)`` and the samples whose ratio is replaced by the gain
+    (unlit ones below ``min_light_fraction`` x its median, and ``exclude``)."""
+
+    divisor: np.ndarray
+    fill: np.ndarray
+
+
+def _onset_reference(
+    small_bg: np.ndarray, min_light_fraction: float = 0.25, exclude: np.ndarray | None = None
+) -> _OnsetReference:
+    fill = small_bg < min_light_fraction * float(np.median(small_bg))
+    if exclude is not None:
+        fill |= exclude
+    return _OnsetReference(np.maximum(small_bg, 1.0), fill)
+
+
 def _blob(
     frame: np.ndarray,
-    small_bg: np.ndarray,
+    small_bg: np.ndarray | _OnsetReference,
     onset_contrast: float,
     min_radius_px: float = 4.0,
     min_light_fraction: float = 0.25,
@@ -626,16 +645,20 @@ def _blob(
     onset_noise_k: float = 6.0,
     exclude: np.ndarray | None = None,
 ) -> Blob | None:
+    """:func:`detect_blob` on a subsampled background (or its :class:`_OnsetReference`,
+    which then carries ``min_light_fraction`` and ``exclude``)."""
+    ref = small_bg
+    if not isinstance(ref, _OnsetReference):
+        ref = _onset_reference(small_bg, min_light_fraction, exclude)
     step = onset_step(frame.shape)
-    small = frame[::step, ::step].astype(np.float32)
-    ratio = small / np.maximum(small_bg, 1.0)
+    ratio = frame[::step, ::step].astype(np.float32)
+    np.divide(ratio, ref.divisor, out=ratio)
     gain = float(np.median(ratio[::4, ::4]))
     if not gain > 0:
         return None
-    # Unlit pixels (an opaque occluder, the needle's core) carry only noise in the ratio.
-    ratio[small_bg < min_light_fraction * float(np.median(small_bg))] = gain
-    if exclude is not None:  # the needle: the ratio of two dark values flickers
-        ratio[exclude] = gain
+    # Unlit pixels (an opaque occluder, the needle's core) carry only noise in the ratio;
+    # the needle: the ratio of two dark values flickers.
+    ratio[ref.fill] = gain
     ratio = cv2.blur(ratio, (3, 3))
     # The threshold comes from this frame's noise (robust spread of the smoothed ratio;
     # the bubble is a minority of the pixels), never below onset_contrast.
@@ -2109,13 +2132,16 @@ class _MovieTracker:
 
     def _freeze(self) -> None:
         self.model = build_background(
-            self._acc / np.float32(self._n_acc),
+            np.divide(self._acc, np.float32(self._n_acc), out=self._acc),  # no 2nd full frame
             n_frames=self._n_acc,
             needle_contrast=self.opts.needle_contrast,
             needle_margin_px=self.opts.needle_margin_px,
             min_light_fraction=self.opts.min_light_fraction,
         )
         self._acc = None
+        # The onset detector's reference on the frozen background, computed once.
+        self._onset_ref = _onset_reference(self.model.small, self.opts.min_light_fraction,
+                                           self.model.small_mask)  # fmt: skip
 
     def _pre_roll(self, index: int, frame: np.ndarray) -> bool:
         """Step 1: True when the frame was used as background (no bubble yet)."""
@@ -2167,10 +2193,8 @@ class _MovieTracker:
             )
         blob = None
         if m is None or not m.ok:
-            blob = _blob(frame, self.model.small, opts.onset_contrast,
-                         min_light_fraction=opts.min_light_fraction,
-                         onset_noise_k=opts.onset_noise_k,
-                         exclude=self.model.small_mask)  # fmt: skip
+            blob = _blob(frame, self._onset_ref, opts.onset_contrast,
+                         onset_noise_k=opts.onset_noise_k)  # fmt: skip
             # Robust path from the tracked centre first (a bubble larger than the frame
             # leaves the blob detector only a part of it), then from the blob.
             # The search reaches as far as the clipped bubble was last seen while present.
@@ -2583,11 +2607,17 @@ def segment_movie(
                             onset_frame=onset_frame, end_frame=end_frame,
                             robust_only=robust_only, frames_csv=frames_csv,
                             outlines_npz=outlines_npz)  # fmt: skip
+    # OpenCV's own threads cannot speed up calls on a few thousand ray samples, and their
+    # pool busy-waits after each call on the core the video decoder's threads need.
+    cv_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
     try:
         return _segment_frames(frames, tracker, roi_px)
     except BaseException:
         tracker.abort()
         raise
+    finally:
+        cv2.setNumThreads(cv_threads)
 
 
 def _segment_frames(frames, tracker: _MovieTracker, roi_px) -> MovieResult:

@@ -1,0 +1,178 @@
+"""Where the movie stage's CPU goes at 1080p, against another ``segment.py`` in the same run.
+
+By hand (the machine may be shared: CPU times, each the least of ``--reps`` interleaved
+repetitions, and ratios within one run)::
+
+    git show main:src/cavrheo/segment.py > /tmp/s0.py
+    python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --reps 7
+    python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --pre-s 2   # lab lead-in
+
+Part 1, the segmenter alone on pre-decoded frames (``segment_movie`` over a list): the
+thread CPU time of the whole movie and, inclusive, of its parts (the pre-roll
+accumulation, the background model, the onset detector, the per-frame measurement and
+its steps), per movie and per call, for both trees. Part 2, the stage as the workflow
+runs it: CPU (all threads) and wall time of decoding alone, of decoding + this tree's
+segmenter and of decoding + the baseline's, interleaved, and their ratios.
+
+Writes results/benchmarks/vision_stage_parts.csv and vision_stage.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import time
+from collections import defaultdict
+
+import numpy as np
+import pandas as pd
+from bench_vision import load_baseline
+from bench_vision_scenes import OUT, PHONE_BITRATE, clip
+
+from cavrheo import segment, video
+
+PARTS = (
+    "_MovieTracker._accumulate",
+    "_MovieTracker._freeze",
+    "_MovieTracker._pre_roll",
+    "_blob",
+    "measure_frame",
+    "sample_rays",
+    "_ray_ratio",
+    "_ratio_p90",
+    "find_edge",
+    "classify_rays",
+    "fit_ellipse_robust",
+    "edge_width_noise",
+    "_blur_corrected",
+    "_outline_and_gaps",
+    "_unclipped_r_eff_sd",
+    "_MovieTracker._row",
+    "_MovieTracker.settle",
+)
+
+
+def instrument(module, acc: dict, calls: dict) -> None:
+    """Wrap the parts of ``module`` that exist with inclusive thread-CPU timers."""
+    for name in PARTS:
+        owner, *path = [module, *name.split(".")]
+        for attr in path[:-1]:
+            owner = getattr(owner, attr, None)
+        f = getattr(owner, path[-1], None) if owner is not None else None
+        if f is None:
+            continue
+
+        def timed(*args, _f=f, _name=name, **kwargs):
+            t0 = time.thread_time()
+            try:
+                return _f(*args, **kwargs)
+            finally:
+                acc[_name] += time.thread_time() - t0
+                calls[_name] += 1
+
+        setattr(owner, path[-1], functools.wraps(f)(timed))
+
+
+def parts(modules: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
+    """Least thread CPU (ms) over ``reps`` of each part, per tree."""
+    rows = []
+    best = {tag: defaultdict(lambda: np.inf) for tag in modules}
+    counts = {}
+    for _ in range(reps):
+        for tag, mod in modules.items() if _ % 2 == 0 else reversed(modules.items()):
+            acc, calls = mod._bench_acc, mod._bench_calls
+            acc.clear()
+            calls.clear()
+            t0 = time.thread_time()
+            mod.segment_movie(iter(frames), **kw)
+            acc["TOTAL segment_movie"] = time.thread_time() - t0
+            calls["TOTAL segment_movie"] = 1
+            for k, v in acc.items():
+                best[tag][k] = min(best[tag][k], v)
+            counts[tag] = dict(calls)
+    for name in ("TOTAL segment_movie", *PARTS):
+        row = {"part": name}
+        for tag in modules:
+            n = counts[tag].get(name, 0)
+            ms = 1e3 * best[tag][name] if n else np.nan
+            row |= {
+                f"{tag}_calls": n,
+                f"{tag}_ms": ms,
+                f"{tag}_ms_per_call": ms / n if n else np.nan,
+            }
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def stage(modules: dict, path, kw: dict, reps: int) -> pd.DataFrame:
+    """Decoding alone and decoding + each segmenter, interleaved: CPU and wall per rep."""
+    rows = []
+    for rep in range(reps):
+        row = {"rep": rep}
+        order = [("decode", None), *modules.items()]
+        k = rep % len(order)  # each first in turn: no run always follows the same one
+        for tag, run in order[k:] + order[:k]:
+            t0, c0 = time.perf_counter(), time.process_time()
+            if run is None:
+                n = sum(1 for _ in video.iter_frames(path))
+            else:
+                run.segment_movie(video.iter_frames(path), **kw)
+            row[f"{tag}_cpu_ms"] = 1e3 * (time.process_time() - c0)
+            row[f"{tag}_wall_ms"] = 1e3 * (time.perf_counter() - t0)
+        row["n_frames"] = n
+        for tag in modules:
+            row[f"{tag}_cpu_ratio"] = row["decode_cpu_ms"] / row[f"{tag}_cpu_ms"]
+            row[f"{tag}_throughput_ratio"] = row["decode_wall_ms"] / row[f"{tag}_wall_ms"]
+            row[f"{tag}_added_cpu_ms_per_frame"] = (row[f"{tag}_cpu_ms"] - row["decode_cpu_ms"]) / n
+        row["load_avg_1min"] = os.getloadavg()[0]
+        rows.append(row)
+        print({k: round(v, 3) for k, v in row.items()}, flush=True)
+    return pd.DataFrame(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--baseline", default="", metavar="SEGMENT_PY")
+    parser.add_argument("--reps", type=int, default=7)
+    parser.add_argument("--codec", default="libx264", choices=sorted(PHONE_BITRATE))
+    parser.add_argument("--pre-s", type=float, default=0.0, help="lead-in before the onset, s")
+    parser.add_argument("--parts-only", action="store_true", help="skip the decoding part")
+    args = parser.parse_args()
+    sample = "E_8000_b1" if args.codec == "libx264" else "VE_4000_b1"
+    path, truth = clip(sample, width_px=1920, height_px=1080, codec=args.codec,
+                       bitrate=PHONE_BITRATE[args.codec], pre_s=args.pre_s)  # fmt: skip
+    kw = dict(fps=truth.fps, um_per_px=truth.um_per_px)
+    modules = {"new": segment}
+    if args.baseline:
+        modules["base"] = load_baseline(args.baseline)
+    for mod in modules.values():
+        mod._bench_acc, mod._bench_calls = defaultdict(float), defaultdict(int)
+        instrument(mod, mod._bench_acc, mod._bench_calls)
+    OUT.mkdir(parents=True, exist_ok=True)
+    frames = list(video.iter_frames(path))
+    table = parts(modules, frames, kw, args.reps)
+    n = len(frames)
+    del frames
+    for tag in modules:
+        table[f"{tag}_ms_per_frame"] = table[f"{tag}_ms"] / n
+    table.to_csv(OUT / "vision_stage_parts.csv", index=False)
+    print(f"{path.name}: {n} frames, load {os.getloadavg()[0]:.1f}")
+    print(table.round(3).to_string(index=False))
+    if args.parts_only:
+        return
+    for mod in modules.values():  # the stage untimed inside: no wrappers
+        for name in PARTS:
+            owner, *attrs = [mod, *name.split(".")]
+            for attr in attrs[:-1]:
+                owner = getattr(owner, attr, None)
+            f = getattr(owner, attrs[-1], None) if owner is not None else None
+            if f is not None and hasattr(f, "__wrapped__"):
+                setattr(owner, attrs[-1], f.__wrapped__)
+    sp = stage(modules, path, kw, args.reps)
+    sp.to_csv(OUT / "vision_stage.csv", index=False)
+    print(sp.median().round(3).to_string())
+
+
+if __name__ == "__main__":
+    main()
