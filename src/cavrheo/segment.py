@@ -124,6 +124,7 @@ index / ``fps`` (the capture rate, not the container's).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import tempfile
@@ -228,6 +229,27 @@ def onset_step(shape: tuple[int, ...]) -> int:
 _BORDER_PX = 1.5  # edge points closer than this to the frame border are not fitted
 
 
+@functools.lru_cache(maxsize=64)
+def _angle_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` equal angles over a turn (``linspace(0, 2 pi, n, endpoint=False)``), their
+    cosines and sines; computed once per ``n`` (read-only)."""
+    t = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    out = (t, np.cos(t), np.sin(t))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def _gradient(f: np.ndarray) -> np.ndarray:
+    """``np.gradient(f)`` of a 1-D array (unit spacing, first-order ends), the same
+    arithmetic without its per-call overhead."""
+    g = np.empty_like(f)
+    g[1:-1] = (f[2:] - f[:-2]) / 2.0
+    g[0] = f[1] - f[0]
+    g[-1] = f[-1] - f[-2]
+    return g
+
+
 @dataclass(frozen=True)
 class EllipseFit:
     """A fitted ellipse, px.
@@ -267,12 +289,12 @@ class EllipseFit:
     def perimeter_samples(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``n`` points at equal steps of the ellipse's parameter, and the arc length each
         stands for: ``x, y, ds`` (px). Sums over ``ds`` weigh by perimeter, not angle."""
-        t = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+        _, cos_t, sin_t = _angle_grid(n)
         th = math.radians(self.angle_deg)
-        u, v = self.a_px * np.cos(t), self.b_px * np.sin(t)
+        u, v = self.a_px * cos_t, self.b_px * sin_t
         x = self.cx_px + u * math.cos(th) - v * math.sin(th)
         y = self.cy_px + u * math.sin(th) + v * math.cos(th)
-        return x, y, np.hypot(np.gradient(x), np.gradient(y))
+        return x, y, np.hypot(_gradient(x), _gradient(y))
 
     def radius_along(self, cx_px: float, cy_px: float, theta: np.ndarray) -> np.ndarray:
         """Distance from (cx_px, cy_px) to the ellipse along the directions ``theta`` (rad)."""
@@ -312,7 +334,7 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
         (ux, uy), (w, h), angle = cv2.fitEllipseDirect((points_xy - mean).astype(np.float32))
     except cv2.error:
         return None
-    if not (np.isfinite([ux, uy, w, h, angle]).all() and min(w, h) > 0):
+    if not (all(math.isfinite(v) for v in (ux, uy, w, h, angle)) and min(w, h) > 0):
         return None
     a, b = max(w, h) / 2, min(w, h) / 2
     theta = math.radians(angle if w >= h else angle + 90.0)
@@ -329,7 +351,7 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
         angle_deg=(math.degrees(theta) + 90.0) % 180.0 - 90.0,
         residual_px=float(np.sqrt(np.mean(residual**2))),
         n_points=len(points_xy),
-        conic=tuple(float(v) for v in conic),
+        conic=tuple(map(float, conic)),
     )
 
 
@@ -736,9 +758,10 @@ def _outer_crossing(
     # Index of the last True per row (argmax on the reversed array).
     last = n - 1 - np.argmax(up[:, ::-1], axis=1)
     rows = np.arange(len(profile))
-    found = up[rows, last]
-    p0 = profile[rows, last]
-    p1 = profile[rows, last + 1]
+    at = rows * (n + 1) + last  # flat index of [row, last] in profile (n + 1 columns)
+    found = up.reshape(-1)[at - rows]
+    flat = profile.reshape(-1)
+    p0, p1 = flat[at], flat[at + 1]
     frac = _clamp((level - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
     if contrast is not None and contrast > 0:
         frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
@@ -785,7 +808,7 @@ class PolarOutline:
 
     def polar_radius(self, theta: np.ndarray) -> np.ndarray:
         """Distance from the centre to the outline along the directions ``theta`` (rad)."""
-        grid = np.linspace(0.0, 2 * math.pi, len(self.r_px), endpoint=False)
+        grid = _angle_grid(len(self.r_px))[0]
         return np.interp(np.asarray(theta) % (2 * math.pi), grid, self.r_px, period=2 * math.pi)
 
 
@@ -1318,7 +1341,7 @@ def outline_area_perimeter(
     index = index[np.argsort(np.asarray(theta_rays)[index] % (2 * math.pi), kind="stable")]
     phi = np.arctan2(ey[index] - cy, ex[index] - cx) % (2 * math.pi)
     rad = np.hypot(ex[index] - cx, ey[index] - cy)
-    grid = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    grid = _angle_grid(n)[0]
     n_keep = min(n_harmonics, n // 4)
     spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px)
     kept = np.zeros(len(usable), dtype=bool)
@@ -1581,7 +1604,9 @@ def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
     if len(points_xy) < 3:
         return 1.0
     phi = np.sort(np.arctan2(points_xy[:, 1] - fit.cy_px, points_xy[:, 0] - fit.cx_px))
-    step = np.diff(phi, append=phi[0] + 2 * math.pi)
+    step = np.empty_like(phi)  # np.diff(phi, append=phi[0] + 2 pi)
+    np.subtract(phi[1:], phi[:-1], out=step[:-1])
+    step[-1] = (phi[0] + 2 * math.pi) - phi[-1]
     wide = step > 3.0 * _median(step)
     x, y, ds = fit.perimeter_samples(1440)
     ang = np.arctan2(y - fit.cy_px, x - fit.cx_px)
