@@ -957,22 +957,15 @@ class RaySamples:
         return self.ratio.shape[1]
 
 
-def _ratio_p90(frame: np.ndarray, background: BackgroundModel, floor: float = -math.inf) -> float:
+def _ratio_p90(frame: np.ndarray, background: BackgroundModel) -> float:
     """90th percentile of frame / background on the decimated grid of the onset detector:
-    the background's level in a frame (background covers at least a tenth of any frame).
-
-    With ``floor``: ``max(floor, percentile)``, without sorting when fewer than a tenth of
-    the samples lie above ``floor`` (then the percentile cannot).
-    """
+    the background's level in a frame (background covers at least a tenth of any frame)."""
     step = onset_step(frame.shape)
     flat = frame[::step, ::step].astype(np.float32)
     np.divide(flat, background.small_divisor, out=flat)
     flat = flat.reshape(-1)
     k = int(0.9 * (len(flat) - 1))
-    # sorted[k] > floor exactly when at least len - k samples exceed floor.
-    if floor > -math.inf and np.count_nonzero(flat > np.float64(floor)) < len(flat) - k:
-        return floor
-    return max(floor, float(np.partition(flat, k)[k]))
+    return float(np.partition(flat, k)[k])
 
 
 def sample_rays(
@@ -1022,7 +1015,9 @@ def sample_rays(
         return None
     # Rays longer than a strip frame (a bubble larger than its height) have no outer end
     # inside it: then the frame's 90th percentile alone.
-    gain = _ratio_p90(frame, background, _median(outer) if outer.size >= 8 else -math.inf)
+    gain = _ratio_p90(frame, background)
+    if outer.size >= 8:
+        gain = max(_median(outer), gain)
     ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
     # produces no crossing there; such rays are marked clipped (classify_rays).
