@@ -680,7 +680,7 @@ def _blob(
     step = onset_step(frame.shape)
     ratio = frame[::step, ::step].astype(np.float32)
     np.divide(ratio, ref.divisor, out=ratio)
-    gain = float(np.median(ratio[::4, ::4]))
+    gain = _np_median(ratio[::4, ::4])
     if not gain > 0:
         return None
     # Unlit pixels (an opaque occluder, the needle's core) carry only noise in the ratio;
@@ -724,6 +724,21 @@ def _median(values: np.ndarray) -> float:
     """Median (upper for even sizes) by partition: np.median's overhead dominates here."""
     k = len(values) // 2
     return float(np.partition(values, k)[k])
+
+
+def _np_median(values: np.ndarray) -> float:
+    """``np.median(values)`` of a float array, the same arithmetic (the mean of the two
+    middle values in the array's dtype; NaN when any value is) without its per-call
+    overhead, which dominates on the few hundred values of the onset detector."""
+    flat = np.asarray(values).reshape(-1)
+    n = flat.size
+    k = n // 2
+    part = np.partition(flat, [k - 1, k, n - 1] if n % 2 == 0 else [k, n - 1])
+    if np.isnan(part[-1]):
+        return math.nan
+    if n % 2:
+        return float(part[k])
+    return float(part[k - 1] + part[k]) / 2.0
 
 
 def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -2413,7 +2428,7 @@ class _MovieTracker:
             return False
         shape = m.shape_fit or m.ellipse
         band = max(4.0, 0.06 * prior.a_px)
-        contrast_ref = float(np.median([c for _, c in self._recent]))
+        contrast_ref = _np_median(np.array([c for _, c in self._recent]))
         return (
             math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band
             and m.rim_contrast >= self.opts.collapse_contrast_fraction * contrast_ref
@@ -2423,7 +2438,7 @@ class _MovieTracker:
         """The tracked bubble's area, px2: the median of the last good frames', or that of
         the last frame where it was present by its arcs (:meth:`_present`) when larger (a
         bubble that grew on past the frame)."""
-        return max(float(np.median([a for a, _ in self._recent])), self._present_area_px2)
+        return max(_np_median(np.array([a for a, _ in self._recent])), self._present_area_px2)
 
     def _present(self, m: FrameMeasure | None) -> bool:
         """Evidence that the tracked bubble is there, past the frame border, in a frame that
@@ -2490,7 +2505,7 @@ class _MovieTracker:
         if not self._recent:
             return False
         area_ref = self._area_ref()
-        contrast_ref = float(np.median([c for _, c in self._recent]))
+        contrast_ref = _np_median(np.array([c for _, c in self._recent]))
         area = math.pi * m.ellipse.a_px * m.ellipse.b_px
         return (
             area < self.opts.collapse_area_fraction * area_ref
