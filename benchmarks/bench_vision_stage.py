@@ -7,6 +7,9 @@ repetitions, and ratios within one run)::
     python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --reps 7
     python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --pre-s 2   # lab lead-in
 
+Part 0 (``--hot``), per call on one frame, repeated (cache-hot, so the least sensitive to
+other processes): a pre-onset frame's onset test (``_blob``) and a tracked frame's
+``measure_frame`` (cheap path), each tree with its own arguments captured from its own run.
 Part 1, the segmenter alone on pre-decoded frames (``segment_movie`` over a list): the
 thread CPU time of the whole movie and, inclusive, of its parts (the pre-roll
 accumulation, the background model, the onset detector, the per-frame measurement and
@@ -23,6 +26,7 @@ import argparse
 import functools
 import os
 import time
+import timeit
 from collections import defaultdict
 
 import numpy as np
@@ -105,6 +109,54 @@ def parts(modules: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def capture(mod, frames: list, kw: dict, index: int) -> dict:
+    """The arguments of ``mod``'s calls on frame ``index`` (its onset test or its cheap
+    measurement), from a run of its own ``segment_movie``."""
+    got, seen = {}, {"frame": -1}
+    feed, blob, measure = mod._MovieTracker.feed, mod._blob, mod.measure_frame
+
+    def feed_w(self, i, frame):
+        seen["frame"] = i
+        return feed(self, i, frame)
+
+    def blob_w(*args, **kwargs):
+        if seen["frame"] == index and "_blob" not in got:
+            got["_blob"] = (args, kwargs)
+        return blob(*args, **kwargs)
+
+    def measure_w(*args, **kwargs):
+        if seen["frame"] == index and kwargs.get("path", "cheap") == "cheap":
+            got.setdefault("measure_frame", (args, kwargs))
+        return measure(*args, **kwargs)
+
+    mod._MovieTracker.feed, mod._blob, mod.measure_frame = feed_w, blob_w, measure_w
+    try:
+        mod.segment_movie(iter(frames), **kw)
+    finally:
+        mod._MovieTracker.feed, mod._blob, mod.measure_frame = feed, blob, measure
+    return got
+
+
+def hot(modules: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
+    """Least thread CPU per call (us) of the onset test on a pre-onset frame and of the
+    cheap measurement on a tracked frame, per tree."""
+    res = segment.segment_movie(iter(frames), **kw)
+    pre = max(0, res.onset_frame - 5)  # after the background froze (n_background = 10)
+    tracked = res.onset_frame + (res.collapse_frame - res.onset_frame) // 2
+    rows = []
+    for name, index in (("_blob", pre), ("measure_frame", tracked)):
+        row = {"call": f"{name} (frame {index})"}
+        for tag, mod in modules.items():
+            args, kwargs = capture(mod, frames, kw, index)[name]
+            f = getattr(mod, name)
+            n = 200
+            t = min(timeit.repeat(lambda f=f, a=args, k=kwargs: f(*a, **k), number=n, repeat=reps,
+                                  timer=time.thread_time)) / n  # fmt: skip
+            row[f"{tag}_us"] = 1e6 * t
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def stage(modules: dict, path, kw: dict, reps: int) -> pd.DataFrame:
     """Decoding alone and decoding + each segmenter, interleaved: CPU and wall per rep."""
     rows = []
@@ -138,6 +190,7 @@ def main() -> None:
     parser.add_argument("--codec", default="libx264", choices=sorted(PHONE_BITRATE))
     parser.add_argument("--pre-s", type=float, default=0.0, help="lead-in before the onset, s")
     parser.add_argument("--parts-only", action="store_true", help="skip the decoding part")
+    parser.add_argument("--hot", action="store_true", help="only the per-call part 0")
     args = parser.parse_args()
     sample = "E_8000_b1" if args.codec == "libx264" else "VE_4000_b1"
     path, truth = clip(sample, width_px=1920, height_px=1080, codec=args.codec,
@@ -146,11 +199,17 @@ def main() -> None:
     modules = {"new": segment}
     if args.baseline:
         modules["base"] = load_baseline(args.baseline)
+    OUT.mkdir(parents=True, exist_ok=True)
+    frames = list(video.iter_frames(path))
+    if args.hot:
+        calls = hot(modules, frames, kw, args.reps)
+        calls.to_csv(OUT / "vision_stage_hot.csv", index=False)
+        print(f"{path.name}: load {os.getloadavg()[0]:.1f}")
+        print(calls.round(1).to_string(index=False))
+        return
     for mod in modules.values():
         mod._bench_acc, mod._bench_calls = defaultdict(float), defaultdict(int)
         instrument(mod, mod._bench_acc, mod._bench_calls)
-    OUT.mkdir(parents=True, exist_ok=True)
-    frames = list(video.iter_frames(path))
     table = parts(modules, frames, kw, args.reps)
     n = len(frames)
     del frames
