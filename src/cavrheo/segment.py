@@ -136,7 +136,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pandas as pd
-from scipy.special import ellipe
+from scipy.special import ellipe, ndtr, ndtri
 
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.framestore import FrameOutlines, FrameRows
@@ -349,7 +349,7 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
         a_px=float(a),
         b_px=float(b),
         angle_deg=(math.degrees(theta) + 90.0) % 180.0 - 90.0,
-        residual_px=float(np.sqrt(np.mean(residual**2))),
+        residual_px=_rms(residual),
         n_points=len(points_xy),
         conic=tuple(map(float, conic)),
     )
@@ -403,8 +403,6 @@ def fit_ellipse_robust(
 
 
 def _phi_cdf(x: np.ndarray) -> np.ndarray:
-    from scipy.special import ndtr
-
     return ndtr(x)
 
 
@@ -447,8 +445,6 @@ def correct_edge_blur(
     it, and the axes refitted to first order (centre and angle kept). Returns ``fit``
     unchanged when the correction cannot be made.
     """
-    from scipy.special import ndtri
-
     if not (math.isfinite(sigma_px) and sigma_px > 0 and len(points_xy) >= 6):
         return fit
     a, b = fit.a_px, fit.b_px
@@ -715,6 +711,18 @@ def _blob(
     )
 
 
+def _fraction(mask: np.ndarray) -> float:
+    """``float(mask.mean())`` of a boolean array (the same division of the count by the
+    size) without np.mean's per-call overhead."""
+    return np.count_nonzero(mask) / mask.size if mask.size else math.nan
+
+
+def _rms(values: np.ndarray) -> float:
+    """``float(np.sqrt(np.mean(values**2)))`` of a float64 array, the same arithmetic
+    (pairwise sum, division by the size) without np.mean's per-call overhead."""
+    return math.sqrt(float(np.add.reduce(values * values)) / values.size)
+
+
 def _clamp(values, lo, hi):
     """``np.clip`` without its per-call overhead (it dominates on arrays this small)."""
     return np.minimum(np.maximum(values, lo), hi)
@@ -801,8 +809,6 @@ def _probit_fraction(p0, p1, level, rim, contrast, linear):
     Samples within 2 % of either level (a step sharper than the sampling, noise) keep the
     ``linear`` fraction.
     """
-    from scipy.special import ndtri
-
     inv = 1.0 / contrast
     q0, q1 = (p0 - rim) * inv, (p1 - rim) * inv
     # A crossing has q0 < q_level <= q1; rows without one give NaN or out-of-range t here
@@ -1775,13 +1781,13 @@ def measure_frame(
     width_px, noise_px = edge_width_noise(rays, edge, used)
     axes = _blur_corrected(fit, points[used], rays, edge, width_px, opts)
     clipped = bool(rc.clipped.any())
-    visible = 1.0 - float(rc.clipped.mean())
+    visible = 1.0 - _fraction(rc.clipped)
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
         frame, background, rays, edge, rc, fit, noise_px, opts
     )
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
     expected = ~(rc.clipped | rc.on_needle)
-    coverage = float(on_outline[expected].mean()) if expected.any() else 0.0
+    coverage = _fraction(on_outline[expected]) if expected.any() else 0.0
     radius = math.sqrt(fit.a_px * fit.b_px)
     reasons, lost = judge_outline(
         coverage=coverage, n_used=int(on_outline.sum()), edge_width_px=width_px,
@@ -1803,7 +1809,7 @@ def measure_frame(
     points_out, used_out = _kept_points(points, used, edge, rc, extra)
     common = dict(
         clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
-        valid_fraction=float(rc.usable.mean()), needle_fraction=float(rc.on_needle.mean()),
+        valid_fraction=_fraction(rc.usable), needle_fraction=_fraction(rc.on_needle),
         level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
         jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
@@ -1875,7 +1881,7 @@ def _unclipped_r_eff_sd(fit, points, on_outline, rc, jitter, noise_px, area, per
     sd = max(jitter, noise_px if math.isfinite(noise_px) else 0.0) / math.sqrt(on_outline.sum())
     # The stretch bridged by the ellipse (needle, an occluder, rejected rays) may leave
     # it as far as the rest of the outline does: its share of the uncertainty.
-    bridged = float(np.mean(~on_outline & ~rc.clipped))
+    bridged = _fraction(~on_outline & ~rc.clipped)
     sd = math.hypot(sd, fit.residual_px * bridged)
     # By arc length the bridged stretch can be far larger than its share of the rays
     # (a short visible arc, an ellipse running along the needle): the arc beyond the
