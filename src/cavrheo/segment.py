@@ -564,9 +564,10 @@ def build_background(
         if r > 0:
             disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
             mask[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], disk)
-    unlit = image < min_light_fraction * float(np.median(small))
+    needle_mask = image < min_light_fraction * float(np.median(small))  # unlit
+    needle_mask |= mask.view(bool)  # mask holds 0 and 1 only: no bool copy of it
     return BackgroundModel(
-        image=image, needle_mask=mask.astype(bool) | unlit, small=small, n_frames=int(n_frames),
+        image=image, needle_mask=needle_mask, small=small, n_frames=int(n_frames),
         small_mask=_small_mask(small, dark_small),
     )  # fmt: skip
 
