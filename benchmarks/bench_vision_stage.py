@@ -14,8 +14,9 @@ Part 1, the segmenter alone on pre-decoded frames (``segment_movie`` over a list
 thread CPU time of the whole movie and, inclusive, of its parts (the pre-roll
 accumulation, the background model, the onset detector, the per-frame measurement and
 its steps), per movie and per call, for both trees. Part 2, the stage as the workflow
-runs it: CPU (all threads) and wall time of decoding alone, of decoding + this tree's
-segmenter and of decoding + the baseline's, interleaved, and their ratios.
+runs it: CPU (all threads; the main thread's; the persistent pool threads') and wall time
+of decoding alone, of decoding + this tree's segmenter and of decoding + the baseline's,
+interleaved, and their ratios.
 
 Writes results/benchmarks/vision_stage_parts.csv and vision_stage.csv.
 """
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import threading
 import time
 import timeit
 from collections import defaultdict
@@ -157,21 +159,49 @@ def hot(modules: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _thread_cpu_ns() -> dict[int, int]:
+    """CPU time (ns) of each live thread of this process (Linux schedstat; {} elsewhere)."""
+    out = {}
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            with open(f"/proc/self/task/{tid}/schedstat") as handle:
+                out[int(tid)] = int(handle.read().split()[0])
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
 def stage(modules: dict, path, kw: dict, reps: int) -> pd.DataFrame:
-    """Decoding alone and decoding + each segmenter, interleaved: CPU and wall per rep."""
+    """Decoding alone and decoding + each segmenter, interleaved: CPU and wall per rep.
+
+    The CPU is also split: the main thread (Python, the segmenter, PyAV's share of the
+    decoding) and the threads that outlive a run (OpenCV's pool; FFmpeg's decoder threads
+    end with the movie), whose time would be busy-waiting.
+    """
     rows = []
+    main = threading.get_native_id()
     for rep in range(reps):
         row = {"rep": rep}
         order = [("decode", None), *modules.items()]
         k = rep % len(order)  # each first in turn: no run always follows the same one
         for tag, run in order[k:] + order[:k]:
-            t0, c0 = time.perf_counter(), time.process_time()
+            before = _thread_cpu_ns()
+            t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
             if run is None:
                 n = sum(1 for _ in video.iter_frames(path))
             else:
                 run.segment_movie(video.iter_frames(path), **kw)
+            row[f"{tag}_main_thread_cpu_ms"] = 1e3 * (time.thread_time() - m0)
             row[f"{tag}_cpu_ms"] = 1e3 * (time.process_time() - c0)
             row[f"{tag}_wall_ms"] = 1e3 * (time.perf_counter() - t0)
+            after = _thread_cpu_ns()
+            row[f"{tag}_pool_threads_cpu_ms"] = 1e-6 * sum(
+                after[t] - before[t] for t in before if t in after and t != main
+            )
         row["n_frames"] = n
         for tag in modules:
             row[f"{tag}_cpu_ratio"] = row["decode_cpu_ms"] / row[f"{tag}_cpu_ms"]
