@@ -93,10 +93,10 @@ def accuracy(sets) -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.DataFrame(rows), pd.concat(frames, ignore_index=True)
 
 
-def load_baseline(path: str):
+def load_baseline(path: str, name: str = "segment_baseline"):
     """Another ``segment.py`` (e.g. ``git show REF:src/cavrheo/segment.py > /tmp/s.py``),
     imported under its own name, to be timed side by side with this one."""
-    spec = importlib.util.spec_from_file_location("segment_baseline", path)
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up
     spec.loader.exec_module(module)

@@ -6,6 +6,7 @@ repetitions, and ratios within one run)::
     git show main:src/cavrheo/segment.py > /tmp/s0.py
     python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --reps 7
     python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --pre-s 2   # lab lead-in
+    python benchmarks/bench_vision_stage.py --new /tmp/s1.py --baseline /tmp/s0.py --hot
 
 Part 0 (``--hot``), per call on one frame, repeated (cache-hot, so the least sensitive to
 other processes): a pre-onset frame's onset test (``_blob``) and a tracked frame's
@@ -142,7 +143,7 @@ def capture(mod, frames: list, kw: dict, index: int) -> dict:
 def hot(modules: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
     """Least thread CPU per call (us) of the onset test on a pre-onset frame and of the
     cheap measurement on a tracked frame, per tree."""
-    res = segment.segment_movie(iter(frames), **kw)
+    res = modules["new"].segment_movie(iter(frames), **kw)
     pre = max(0, res.onset_frame - 5)  # after the background froze (n_background = 10)
     tracked = res.onset_frame + (res.collapse_frame - res.onset_frame) // 2
     rows = []
@@ -216,6 +217,9 @@ def stage(modules: dict, path, kw: dict, reps: int) -> pd.DataFrame:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--baseline", default="", metavar="SEGMENT_PY")
+    parser.add_argument("--new", default="", metavar="SEGMENT_PY",
+                        help="time this segment.py instead of the tree's (one lever: "
+                             "two consecutive commits' files as --new and --baseline)")  # fmt: skip
     parser.add_argument("--reps", type=int, default=7)
     parser.add_argument("--codec", default="libx264", choices=sorted(PHONE_BITRATE))
     parser.add_argument("--pre-s", type=float, default=0.0, help="lead-in before the onset, s")
@@ -226,7 +230,7 @@ def main() -> None:
     path, truth = clip(sample, width_px=1920, height_px=1080, codec=args.codec,
                        bitrate=PHONE_BITRATE[args.codec], pre_s=args.pre_s)  # fmt: skip
     kw = dict(fps=truth.fps, um_per_px=truth.um_per_px)
-    modules = {"new": segment}
+    modules = {"new": load_baseline(args.new, "segment_new") if args.new else segment}
     if args.baseline:
         modules["base"] = load_baseline(args.baseline)
     OUT.mkdir(parents=True, exist_ok=True)
