@@ -306,6 +306,24 @@ def test_events_with_a_long_slow_plateau(tmp_path, rate_hz):
     assert abs(result.t_collapse_s - truth["t_collapse_s"]) < 0.003  # as above
 
 
+@pytest.mark.parametrize(
+    ("seed", "sample", "rate_ul_min"),
+    [(20261214, "E_8000_b1", 8000), (4, "E_8000_b2", 8000), (1, "E_8000_b3", 8000)],
+)
+def test_collapse_after_an_onset_peak_is_the_final_drop(tmp_path, seed, sample, rate_ul_min):
+    """A log that peaks at the onset and falls to a lower growth plateau (the demo's
+    balance model at fast inflation): the collapse is the final drop, not the fall
+    after the onset peak (before: 110, 91 and 8 ms early, Pc the onset peak)."""
+    from cavrheo.synth.dataset import sample_log, sample_truth
+
+    gel, batch = sample.split("_")[0], int(sample[-1])
+    truth = sample_truth(sample, gel, batch, rate_ul_min, seed=seed, pressure_model="balance")
+    result = analyse_log(write_log(tmp_path, "log.txt", sample_log(truth, seed=seed)))
+    assert result.ok, result.reason
+    assert abs(result.t_collapse_s - truth.t_collapse_s) < 0.003  # as across rates
+    assert abs(result.pc_kpa - truth.pc_kpa) < 0.3  # spec tolerance
+
+
 def test_pc_beats_the_raw_maximum(tmp_path):
     """The raw maximum of a noisy plateau overshoots Pc; the local fit does not."""
     errors_fit, errors_max = [], []

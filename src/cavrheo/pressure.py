@@ -48,8 +48,12 @@ Calibration (:func:`calibrate`)
 Events (:func:`detect_events`)
 
 - Collapse: the drop is where two samples in a row after the (median-filtered) maximum
-  fall below ``baseline + drop_level * rise``; the last plateau sample is the latest one
-  before it within ``max(4 noise sd, 3 % of the rise)`` of the plateau maximum. With
+  fall below ``baseline + drop_level * rise``; the last plateau sample is where the
+  final descent into it begins (walking back from the drop while one of the three
+  samples before is more than ``max(4 noise sd, 3 % of the rise)`` higher), and, where
+  that plateau reaches the maximum, the latest sample within that of it. A log that
+  peaks at the onset and falls to a lower growth plateau thus keeps the final drop as
+  its collapse and the plateau there as Pc, not the onset's peak. With
   three or more decay samples above the baseline, one model is fitted by robust
   (Huber) least squares to the plateau window and the decay: a line up to the collapse
   time ``t_c``, then ``base + (Pc - base) exp(-(t - t_c) / tau)``; ``t_c`` and Pc come
@@ -898,6 +902,27 @@ def _window_start(t: np.ndarray, i_end: int, window_s: float, min_points: int) -
     return max(i_lo, 0)
 
 
+def _descent_start(p: np.ndarray, i_peak: int, j_drop: int, top: float, threshold: float) -> int:
+    """The last plateau sample: where the final descent into ``j_drop`` begins.
+
+    Walking back from the drop, a sample still lies on the descent while one of the
+    three samples before it is more than ``threshold`` higher. Where the plateau ends at
+    the global maximum (a ramp to the collapse) this is the latest sample within
+    ``threshold`` of ``top``, as before; where the pressure peaked earlier and fell to a
+    lower plateau (a peak at the onset, then growth against a falling pressure) the
+    plateau just before the drop is taken, not the peak at the onset.
+    """
+    i = j_drop - 1
+    while i > i_peak and float(np.max(p[max(i - 3, i_peak) : i])) > p[i] + threshold:
+        i -= 1
+    if p[i] >= top - threshold:
+        # The old rule's answer where the plateau reaches the top: the latest sample
+        # within the threshold of it (a single low sample inside the plateau is kept).
+        near_top = np.flatnonzero(p[i:j_drop] >= top - threshold)
+        i += int(near_top[-1])
+    return i
+
+
 def _collapse_and_peak(
     t: np.ndarray,
     p: np.ndarray,
@@ -914,9 +939,10 @@ def _collapse_and_peak(
     """Collapse time and the pressure there, each with its se, and the times fitted on:
     (t_c, se, P_c, se, ``steady`` | ``stamps``).
 
-    The last plateau sample is the latest one before ``j_drop`` within
-    ``max(4 sd, 3 % of the rise)`` of the plateau maximum ``top`` (of the median-filtered
-    series, so a spike does not set it). With three or more decay
+    The last plateau sample is where the final descent into ``j_drop`` begins
+    (:func:`_descent_start`, with ``threshold = max(4 sd, 3 % of the rise)`` against the
+    plateau maximum ``top`` of the median-filtered series, so a spike does not set it).
+    With three or more decay
     samples clearly above the baseline, one model is fitted (robust least squares) to
     the plateau window and the decay: a line up to ``t_c`` continued by
     ``base + (P_c - base) exp(-(t - t_c) / tau)``. With fewer, a robust line through the
@@ -924,8 +950,7 @@ def _collapse_and_peak(
     decay samples meets the plateau, or at the midpoint of the gap.
     """
     threshold = max(_DECAY_SIGMA * noise, 0.03 * rise)
-    near_top = np.flatnonzero(p[i_peak:j_drop] >= top - threshold)
-    i_last = i_peak + (int(near_top[-1]) if near_top.size else 0)
+    i_last = _descent_start(p, i_peak, j_drop, top, threshold)
     if i_last + 1 >= t.size:
         return None
     i_lo = _window_start(t, i_last, window_s, min_points)
