@@ -333,6 +333,10 @@ def test_module_recovers_mu_and_eta_on_generated_balance_experiments():
         # The default: the reported eta is the sound joint fit's, honest about its interval.
         record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
         assert record["eta_fit_source"] == "joint", sample
+        # the same fit's mu is reported beside its eta, identified to a few per cent
+        assert record["mu_fit_kpa"] == joint_estimates(record)[0], sample
+        assert abs(record["mu_fit_kpa"] / truth.mu_kpa - 1) < 0.03, sample
+        assert record["mu_identified"] and record["mu_fit_se_kpa"] > 0, sample
         err = record["eta_fit_pa_s"] - truth.eta_pa_s
         assert abs(err) < 3 * record["eta_fit_se_pa_s"], sample
         if record["eta_identified"]:

@@ -1617,6 +1617,10 @@ def _reported_eta(opts: dict, fit: BalanceFit) -> dict:
     ``eta_identified`` says whether the reported eta's 95 % interval passes the
     identification limits (a fixed-mu eta: its own half-width within
     ``max_rel_ci_eta``). The fixed-mu values stay in ``eta_fixed_mu_pa_s`` etc.
+    Where the joint eta is reported, ``mu_fit_kpa`` / ``mu_fit_se_kpa`` are the same
+    fit's mu (the pair the closure was computed with), and ``mu_identified`` says
+    whether its 95 % half-width is within ``max_rel_ci_mu``: mu is often identified
+    to a few per cent where eta is not.
     """
     from scipy import stats
 
@@ -1647,7 +1651,14 @@ def _reported_eta(opts: dict, fit: BalanceFit) -> dict:
             closure_rms_kpa=fit.closure_rms_joint_kpa,
             eta_fit_source="joint",
             eta_identified=bool(fit.identified),
+            # The same fit's mu beside its eta: a pair, whether or not eta is identified.
+            mu_fit_kpa=fit.mu_joint_kpa,
+            mu_fit_se_kpa=fit.mu_joint_se_kpa,
         )
+    out["mu_identified"] = bool(
+        np.isfinite(out.get("mu_fit_kpa", math.nan))
+        and fit.mu_ci_rel <= float(opts["max_rel_ci_mu"])
+    )
     return out
 
 

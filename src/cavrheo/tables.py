@@ -54,6 +54,7 @@ RHEOMETRY_EXTRAS = (
     "mu_fixed_kpa",
     "mu_fit_kpa",
     "mu_fit_se_kpa",
+    "mu_identified",
     "eta_joint_pa_s",
     "eta_joint_se_pa_s",
     "closure_rms_kpa",
