@@ -243,3 +243,30 @@ def test_fast_numpy_helpers_equal_numpy_bit_for_bit():
     t, cos_t, sin_t = segment._angle_grid(96)
     assert np.array_equal(t, np.linspace(0.0, 2 * math.pi, 96, endpoint=False))
     assert np.array_equal(cos_t, np.cos(t)) and not t.flags.writeable
+
+
+def test_segment_movie_runs_opencv_single_threaded_and_restores_it():
+    """OpenCV's pool is off while a movie is segmented (no call is big enough for it, and
+    it busy-waits on the decoder's core) and comes back as it was, also after an error."""
+    import cv2
+
+    seen = []
+
+    def frames(n, fail=False):
+        for _ in range(n):
+            seen.append(cv2.getNumThreads())
+            yield np.full((64, 96), 200, np.uint8)
+        if fail:
+            raise RuntimeError("reader failed")
+
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        res = segment.segment_movie(frames(12), fps=240.0, um_per_px=10.0)
+        assert not res.ok and res.n_frames == 12  # a still movie: no bubble
+        assert seen and set(seen) == {1} and cv2.getNumThreads() == 2
+        with pytest.raises(RuntimeError):
+            segment.segment_movie(frames(3, fail=True), fps=240.0, um_per_px=10.0)
+        assert cv2.getNumThreads() == 2
+    finally:
+        cv2.setNumThreads(before)
