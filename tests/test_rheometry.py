@@ -21,6 +21,7 @@ from cavrheo.rheometry import (
     BalanceSetup,
     Criterion,
     analyse_sample,
+    balance_bound,
     balance_columns,
     balance_pressure_pa,
     cavitation_modulus,
@@ -423,6 +424,68 @@ def test_clock_offset_is_estimated_as_a_nuisance_and_mu_eta_recovered():
         sigma_kpa=0.1, **kw,
     )  # fmt: skip
     assert not loud.identified and "eta 95 % half-width" in loud.identify_reason
+
+
+def _held_fn(tt):
+    """The growth law with the onset's state before t = 0 (as the rheometry reads it)."""
+    return _growth_fn(np.maximum(tt, 0.0))
+
+
+@pytest.mark.parametrize("shift_ms", [-1.0, -2.0])
+def test_a_clock_shift_either_way_is_recovered_from_a_start_at_zero(shift_ms):
+    """A noise-free 1 kHz balance history read ``shift_ms`` early (the first samples
+    precede the onset). A local search from a zero shift stopped at the kink a sample
+    crossing the law's t = 0 puts in the objective (main: shift 0.00 ms, eta 27 % low at
+    -1 ms); the profiled start (the shift on a grid, mu and eta linear) finds it."""
+    setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
+    t = np.arange(0.0, 0.11, 1e-3)
+    exact = balance_pressure_pa(
+        *_held_fn(t + 1e-3 * shift_ms), mu_pa=4190.0, eta_pa_s=6.0, setup=setup
+    )
+    fit = fit_balance(
+        t, exact / 1e3, *_held_fn(t), setup=setup, mu_fixed_pa=4190.0, sigma_kpa=0.115,
+        radius_fn=_held_fn, clock_se_s=1.2e-3,
+    )  # fmt: skip
+    assert fit.shift_joint_ms == pytest.approx(shift_ms, abs=0.05 * abs(shift_ms))
+    assert fit.eta_joint_pa_s == pytest.approx(6.0, rel=0.02)
+    assert fit.mu_joint_kpa == pytest.approx(4.19, rel=0.002)
+    assert fit.eta_pa_s == pytest.approx(6.0, rel=0.02)  # mu fixed, shift fitted
+
+
+@pytest.mark.parametrize(("rate_hz", "clock_se_s"), [(200, 0.0), (1000, 1.2e-3)])
+def test_balance_bound_is_the_fit_error_on_gaussian_noise(rate_hz, clock_se_s):
+    """The Cramer-Rao bound of eta (``balance_bound``) on a closed-form history (mu
+    4.19 kPa, eta 6 Pa s, the demo's 0.115 kPa noise): the joint fit's rms error over
+    150 noise draws is within 25 % of it, with the clock exact (200 Hz: an efficient
+    linear fit) and with the clock shift drawn from the fit's 1.2 ms prior (1 kHz; the
+    prior's shrinkage may go a little below). On main the fit with the clock prior
+    missed it by 3.4x (rms 25 % against 7.3 %: the local search stuck at zero shift)."""
+    setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
+    law = (0.87, 1.93, 27.6, 1.0)
+    t = np.arange(0.0, 0.11, 1.0 / rate_hz)
+    bound = balance_bound(t, law, setup=setup, mu_pa=4190.0, eta_pa_s=6.0, sigma_kpa=0.115,
+                          clock_se_s=clock_se_s)  # fmt: skip
+    rng = np.random.default_rng(5)
+    errors = []
+    for _ in range(150):
+        shift = rng.normal(0.0, clock_se_s) if clock_se_s else 0.0
+        p = balance_pressure_pa(*_held_fn(t + shift), mu_pa=4190.0, eta_pa_s=6.0, setup=setup)
+        fit = fit_balance(
+            t, p / 1e3 + rng.normal(0.0, 0.115, t.size), *_held_fn(t), setup=setup,
+            mu_fixed_pa=4190.0, sigma_kpa=0.115, radius_fn=_held_fn, clock_se_s=clock_se_s,
+        )  # fmt: skip
+        errors.append(fit.eta_joint_pa_s / 6.0 - 1.0)
+    rms = float(np.sqrt(np.mean(np.square(errors))))
+    assert 0.75 < rms / bound.eta_rel < 1.25, (rms, bound.eta_rel)
+    assert bound.n_points == t.size
+    # A growth law known from the frames only widens the bound; known exactly, not at all.
+    cov = np.diag([0.003, 0.01, 0.5]) ** 2
+    wide = balance_bound(t, law, setup=setup, mu_pa=4190.0, eta_pa_s=6.0, sigma_kpa=0.115,
+                         clock_se_s=clock_se_s, growth_cov=cov)  # fmt: skip
+    exact = balance_bound(t, law, setup=setup, mu_pa=4190.0, eta_pa_s=6.0, sigma_kpa=0.115,
+                          clock_se_s=clock_se_s, growth_cov=cov * 1e-12)  # fmt: skip
+    assert wide.eta_se_pa_s > bound.eta_se_pa_s
+    assert exact.eta_se_pa_s == pytest.approx(bound.eta_se_pa_s, rel=1e-3)
 
 
 def test_a_failed_sample_gives_a_flagged_record_not_an_exception():

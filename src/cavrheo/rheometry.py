@@ -166,10 +166,12 @@ from cavrheo.units import kpa_to_pa, min_to_s, mm_to_m, ms_to_s, pa_to_kpa, s_to
 
 __all__ = [
     "ELASTIC_MODELS",
+    "BalanceBound",
     "BalanceFit",
     "BalanceSetup",
     "CavitationModulus",
     "Criterion",
+    "balance_bound",
     "balance_columns",
     "analyse_sample",
     "stamp_jitter_s",
@@ -780,7 +782,33 @@ def _balance_model(t, cols0, setup, radius_fn):
         gg, hh, kk = columns(delta_ms)
         return mu_pa * gg + eta * hh + kk
 
+    model.columns = columns
     return model
+
+
+def _profile_start(fit, mu_fixed_pa=None):
+    """Start values ``(mu_pa, eta, delta_ms)`` of a fit with the clock shift: the shift
+    on a grid over +-4 prior sd (steps of 1/16 sd), mu and eta (or eta alone, with
+    ``mu_fixed_pa``) solved linearly at each, the lowest weighted RSS plus prior kept.
+    The balance is linear in (mu, eta) at a given shift, but not in the shift: a sample
+    crossing the growth law's t = 0 puts a kink in the objective, and a local search
+    from delta = 0 stops there (measured: a 1 ms shift of a 1 kHz log recovered as 0,
+    eta 27 % low, noise-free)."""
+    best = (math.inf, None)
+    for delta in np.linspace(-4.0, 4.0, 129) * fit.prior:
+        gg, hh, kk = fit.model.columns(delta)
+        y = fit.sw * (fit.p - kk)
+        if mu_fixed_pa is not None:
+            y = y - fit.sw * mu_fixed_pa * gg
+            design = (fit.sw * hh)[:, None]
+        else:
+            design = np.column_stack([fit.sw * gg, fit.sw * hh])
+        coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+        cost = float(np.sum((y - design @ coef) ** 2)) + (delta / fit.prior) ** 2
+        if np.all(np.isfinite(coef)) and cost < best[0]:
+            mu = float(mu_fixed_pa) if mu_fixed_pa is not None else float(coef[0])
+            best = (cost, (mu, float(coef[-1]), float(delta)))
+    return best[1]
 
 
 def _balance_table(t, p, cols0) -> pd.DataFrame:
@@ -825,8 +853,12 @@ def _fit_balance_fixed(fit: _BalanceProblem, mu_fixed: float, eta0: float):
     def fun_fixed(x):
         return sw * (p - model(mu_fixed, x[0], x[1] if prior else 0.0))
 
+    x0 = [eta0, *fit.extra]
+    start = _profile_start(fit, mu_fixed) if prior else None
+    if start is not None:
+        x0 = [start[1], start[2]]
     est, se, resid_w, _, infl = _fit(
-        fun_fixed, [eta0, *fit.extra], prior_sd=prior, n_core=1, floor_scale=fit.has_sigma
+        fun_fixed, x0, prior_sd=prior, n_core=1, floor_scale=fit.has_sigma
     )
     resid = resid_w / sw
     tq = float(stats.t.ppf(0.975, max(fit.n - 1, 1)))
@@ -860,6 +892,9 @@ def _fit_balance_joint(fit: _BalanceProblem, mu0: float, eta0: float, limits: tu
         return sw * (p - model(kpa_to_pa(x[0]), x[1], x[2] if prior else 0.0))
 
     x0 = [pa_to_kpa(mu0), eta0, *fit.extra]
+    start = _profile_start(fit) if prior else None
+    if start is not None and start[0] > 0:
+        x0 = [pa_to_kpa(start[0]), start[1], start[2]]
     est, se, resid_w, cond, _ = _fit(
         fun_joint, x0, prior_sd=prior, n_core=2, floor_scale=fit.has_sigma
     )
@@ -946,6 +981,117 @@ def _balance_slope(t, lin, cols, setup, radius_fn) -> np.ndarray:
             mean = np.bincount(inverse, start) / np.bincount(inverse)
             slope = np.gradient(mean, times)[inverse]
     return np.nan_to_num(slope, nan=0.0, posinf=0.0, neginf=0.0)
+
+
+# ------------------------------------------------------------- information limit
+
+
+@dataclass(frozen=True)
+class BalanceBound:
+    """Cramer-Rao bound of the balance fit (:func:`balance_bound`): the smallest standard
+    errors of mu (kPa) and eta (Pa s) any unbiased estimator can reach with the given
+    samples, noise, clock prior and growth-law uncertainty; the clock shift's (ms); the
+    number of pressure samples; eta's bound over eta."""
+
+    mu_se_kpa: float
+    eta_se_pa_s: float
+    shift_se_ms: float
+    n_points: int
+    eta_rel: float
+
+
+def balance_bound(
+    time_s: ArrayLike,
+    law: tuple[float, float, float, float],
+    *,
+    setup: BalanceSetup,
+    mu_pa: float,
+    eta_pa_s: float,
+    sigma_kpa: float,
+    time_jitter_s: float = 0.0,
+    clock_se_s: float = 0.0,
+    growth_cov: np.ndarray | None = None,
+    reference_is_r0: bool = True,
+) -> BalanceBound:
+    """Cramer-Rao bound of (mu, eta) from the pressure balance, with every nuisance free.
+
+    The parameters are ``theta = (mu, eta, delta, r0, r1, tau[, nu])``: the material,
+    the clock shift ``delta`` (the fit's ``p(t) = balance(R(t + delta))``) and the
+    growth law (``law = (r0_mm, r1_mm, tau_ms, nu)``; ``nu`` is a parameter only where
+    ``growth_cov`` is 4 x 4). The information is the pressure samples'
+    ``J^T W J``, ``W = diag 1 / (sigma^2 + (dp/dt s_t)^2)`` (the fit's noise model:
+    sensor noise plus stamp jitter through the local slope), plus the clock prior's
+    ``1 / clock_se^2`` on delta and the frames' information ``growth_cov^-1`` on the
+    growth law. The bound is the (mu, eta) block of the inverse.
+
+    Parameters
+    ----------
+    time_s : array_like
+        Growth times of the pressure samples (s, the true clock).
+    law : tuple
+        Growth law ``(r0_mm, r1_mm, tau_ms, nu)`` at which the bound is evaluated.
+    setup : BalanceSetup
+        Geometry; with ``reference_is_r0`` its reference radius follows r0 (the
+        ``growth_r0`` reference: A moves with the growth law's R0).
+    mu_pa, eta_pa_s : float
+        The material at which the bound is evaluated.
+    sigma_kpa : float
+        Pressure noise sd per sample, kPa.
+    time_jitter_s : float
+        Stamp jitter sd, s.
+    clock_se_s : float
+        Clock prior's sd, s: 0 = the clock exact (no delta), ``inf`` = delta free with
+        no prior.
+    growth_cov : ndarray, optional
+        Covariance of the growth law from the frames (3 x 3 or 4 x 4, mm, ms); None: the
+        growth law exact.
+    """
+    t = np.asarray(time_s, dtype=float)
+    t = t[np.isfinite(t)]
+    n = int(t.size)
+    r0, r1, tau, nu = (float(x) for x in law)
+    k_growth = 0 if growth_cov is None else int(np.shape(growth_cov)[0])
+    with_clock = clock_se_s > 0
+
+    def pressure(x):
+        mu, eta, delta = x[0], x[1], x[2]
+        g_law = [r0, r1, tau, nu]
+        g_law[:k_growth] = x[3 : 3 + k_growth]
+        ref = mm_to_m(g_law[0]) if reference_is_r0 else setup.reference_radius_m
+        s = dataclasses.replace(setup, reference_radius_m=ref)
+        return balance_pressure_pa(*_law_m(t + delta, g_law), mu_pa=mu, eta_pa_s=eta, setup=s)
+
+    x0 = np.array([mu_pa, eta_pa_s, 0.0, r0, r1, tau, nu][: 3 + k_growth], dtype=float)
+    steps = np.maximum(np.abs(x0) * 1e-6, 1e-9)
+    steps[2] = 1e-7  # s
+    jac = np.empty((n, x0.size))
+    for j, h in enumerate(steps):
+        up, down = x0.copy(), x0.copy()
+        up[j] += h
+        down[j] -= h
+        jac[:, j] = (pressure(up) - pressure(down)) / (2.0 * h)
+    var = kpa_to_pa(sigma_kpa) ** 2 + (jac[:, 2] * time_jitter_s) ** 2
+    info = jac.T @ (jac / var[:, None])
+    keep = np.ones(x0.size, dtype=bool)
+    if not with_clock:
+        keep[2] = False
+    elif np.isfinite(clock_se_s):
+        info[2, 2] += 1.0 / clock_se_s**2
+    if k_growth:
+        info[3:, 3:] += np.linalg.inv(np.asarray(growth_cov, dtype=float))
+    try:
+        cov = np.linalg.inv(info[np.ix_(keep, keep)])
+    except np.linalg.LinAlgError:
+        return BalanceBound(math.inf, math.inf, math.inf, n, math.inf)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    eta_se = float(se[1])
+    return BalanceBound(
+        mu_se_kpa=pa_to_kpa(float(se[0])),
+        eta_se_pa_s=eta_se,
+        shift_se_ms=s_to_ms(float(se[2])) if with_clock else 0.0,
+        n_points=n,
+        eta_rel=eta_se / abs(eta_pa_s) if eta_pa_s else math.inf,
+    )
 
 
 # --------------------------------------------------------- where sphericity is weak
@@ -1433,6 +1579,15 @@ def _law_m(tt, law):
     )
 
 
+def _law_onset_held(tt, law):
+    """:func:`_law_m` with the onset's state before the law's t = 0 (R, Rdot, Rddot of
+    t = 0): the balance's model of a sample the clock shift moves before the first
+    frame with the bubble, where the line pressure has just reached the onset pressure
+    (the law itself holds R at R0 there but lets Rdot grow as exp(-t/tau), a viscous
+    term no sample measures)."""
+    return _law_m(np.maximum(np.asarray(tt, dtype=float), 0.0), law)
+
+
 def _sample_growth(kinetics: dict, frames: pd.DataFrame):
     """Growth law ``(r0_mm, r1_mm, tau_ms, nu)`` of the kinetics record, the movie's
     frame rate, whether there is a growth fit and the window's end (s)."""
@@ -1537,7 +1692,7 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
         )
 
     def run(law_i, mu_scale=1.0):
-        r, v, a = _law_m(t_g, law_i)
+        r, v, a = _law_onset_held(t_g, law_i)
         ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(law_i[0])
         setup = BalanceSetup(
             reference_radius_m=ref,
@@ -1560,7 +1715,7 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
             max_rel_ci_mu=float(opts["max_rel_ci_mu"]),
             max_rel_ci_eta=float(opts["max_rel_ci_eta"]),
             min_points=int(opts["min_points"]),
-            radius_fn=lambda tt: _law_m(tt, law_i),
+            radius_fn=lambda tt: _law_onset_held(tt, law_i),
             time_jitter_s=jitter,
             max_closure_ratio=float(opts["max_closure_ratio"]),
             clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
