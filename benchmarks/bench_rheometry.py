@@ -38,6 +38,7 @@ SETTINGS = (
     ("collapse, phase known", {"collapse_instant": "midpoint", "movie_collapse_se_frames": 0.0},
      False),
     ("collapse, no clock nuisance", {"clock_nuisance": False}, False),
+    ("collapse, instant uniform in the gap", {}, "uniform"),
     ("generator's clock", {}, True),
     ("generator's clock, fixed mu from E_nic", {"mu_source": "e_nic"}, True),
 )  # fmt: skip
@@ -55,12 +56,19 @@ def _simulate(seed, sample, gel, batch, rate):
     return _SIMULATED[key]
 
 
-def run(seeds: int, label: str, options: dict, oracle_clock: bool = False) -> pd.DataFrame:
+def run(seeds: int, label: str, options: dict, oracle_clock: bool | str = False) -> pd.DataFrame:
     rows = []
     for seed, sample, gel, batch, rate in demo_grid(seeds):
         inputs, truth, sim = _simulate(seed, sample, gel, batch, rate)
         inputs = dict(inputs)
-        if oracle_clock:  # the generator's clock offset instead of the estimate
+        if oracle_clock == "uniform":
+            # the demo's collapse lies at the midpoint of its frame gap; a real one lies
+            # anywhere in it (what the clock prior says): the offset moved by u / fps
+            u = np.random.default_rng([seed, batch, rate, 5]).uniform(-0.5, 0.5)
+            align = dict(inputs["align"])
+            align["offset_s"] = float(align["offset_s"]) + u / truth.fps
+            inputs["align"] = align
+        elif oracle_clock:  # the generator's clock offset instead of the estimate
             inputs["align"] = {"offset_s": truth.clock_offset_s, "method": "override"}
         start = time.process_time()
         rec, _, _ = analyse_sample(
@@ -191,7 +199,7 @@ def chart(table: pd.DataFrame, path: Path) -> None:
     fig, axes = plt.subplots(1, 4, figsize=(17, 4))
     # the fixed-mu setting repeats the generator's-clock joint fits: not drawn
     labels = [lab for lab, _, _ in SETTINGS if "fixed mu" not in lab]
-    markers = dict(zip(labels, "oxs+^", strict=True))
+    markers = dict(zip(labels, "oxs+v^", strict=True))
     for label, marker in markers.items():
         cell = table[(table["setting"] == label) & table["identified"]]
         for gel, colour in (("E", "tab:blue"), ("VE", "tab:red")):

@@ -283,6 +283,12 @@ rheometry:
   # identified) or fixed_mu. eta_identified says whether its 95 % interval is within
   # max_rel_ci_eta.
   eta_reported: joint
+  # How eta_identified is decided for a joint-sourced eta: bound (the Cramer-Rao
+  # information limit at the estimate, with the fit's noise model, clock prior and
+  # growth covariance, gives 95 % half-widths within max_rel_ci_mu / max_rel_ci_eta:
+  # whether the data identify eta) or interval (the fit's own 95 % interval, which adds
+  # hedges to the bound and is 5-17 % wider on the balance demo).
+  identify_by: bound
   # The joint fit is also refused when its rms residual exceeds this multiple of the
   # noise model (sensor noise plus stamp jitter times the local slope): no closure.
   max_closure_ratio: 2.0

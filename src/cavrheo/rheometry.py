@@ -89,7 +89,12 @@ Gaussian prior ``delta ~ N(0, s_c^2)``. Here ``s_c`` is
 the stamp jitter over sqrt(2), and the collapse instant's uncertainty within the movie,
 ``movie_collapse_se_frames`` x the frame interval. Its default, 1/sqrt(12), is a collapse
 at an unknown moment between two frames. A per-sample override of the offset is taken as
-exact. The shift's covariance with eta enters eta's standard error.
+exact. The shift's covariance with eta enters eta's standard error. A sample the shift
+moves before the law's t = 0 reads the onset's state (R, Rdot, Rddot at t = 0: the line
+pressure has just reached the onset pressure; the law itself holds R at R0 there but
+not Rdot). The balance is linear in (mu, eta) at a given shift but not in the shift, and
+a sample crossing t = 0 puts a kink in the objective: both fits start from the shift of
+a grid over +-4 prior sd (mu and eta solved linearly at each), not from zero.
 
 Why the clock matters so much: a Kelvin-Voigt stress ``mu eps + eta eps_dot`` is, to
 first order, the elastic stress read ``eta / mu`` earlier. That lead is 1.4 ms for the E
@@ -123,11 +128,23 @@ within 3 s_c), with its honest se, even when its interval is wider than
 as ``eta_fixed_mu_pa_s``. ``identified`` reports the joint eta only where identified,
 ``fixed_mu`` the fixed-mu eta always (the behaviour before).
 
-Standard errors are scaled by the residual, never below the noise model when
-``sigma_p`` is given (a fit cannot be less noisy than its sensor). They are also inflated
+Standard errors come from the noise model when ``sigma_p`` is given (it is measured
+on the log's own baseline), and are scaled by the residual variance only where the
+residuals reject the noise model (the 95 % chi-square quantile of their degrees of
+freedom: the balance does not quite close, and the misfit widens the interval); without
+``sigma_p`` always by the residual variance. They are also inflated
 by ``sqrt((1 + rho1) / (1 - rho1))`` for the lag-1 autocorrelation rho1 of the residuals
 (an AR(1) effective sample size), so a smooth misfit is not mistaken for many independent
 samples. The prior's precision is added unscaled.
+
+Information limit (:func:`balance_bound`)
+-----------------------------------------
+The Cramer-Rao bound of eta with every nuisance free: the (eta, eta) element of the
+inverse of ``I = J^T W J + diag(0, 0, 1 / s_c^2, Sigma_g^-1)`` over
+``theta = (mu, eta, delta, r0, r1, tau)``, J the balance's Jacobian at the pressure
+samples, W the noise model's weights, s_c the clock prior, Sigma_g the growth law's
+covariance from the frames. ``benchmarks/bench_rheometry_bound.py`` compares the
+estimator's error with it per log rate.
 
 Departures from the paper
 -------------------------
@@ -525,6 +542,7 @@ class BalanceFit:
     shift_fixed_ms: float = 0.0
     shift_joint_ms: float = 0.0
     shift_joint_se_ms: float = 0.0
+    eta_profile_se_pa_s: float = math.nan
     clock_prior_ms: float = 0.0
     table: pd.DataFrame = field(default_factory=pd.DataFrame)
 
@@ -604,8 +622,15 @@ def _fit(fun, x0, *, prior_sd=None, n_core=None, floor_scale=False):
     n = resid_w.size
     jac = res.jac[:n]
     s2 = float(np.sum(resid_w**2) / max(n - n_core, 1))
-    if floor_scale:  # residuals in noise units: no fit is less noisy than the sensor
-        s2 = max(s2, 1.0)
+    if floor_scale:
+        # Residuals in noise units, the noise measured on the log's own baseline: the
+        # noise model holds unless the residuals reject it (above the 95 % chi-square
+        # quantile of their degrees of freedom); max(s2, 1) would inflate every se of a
+        # fit that closes by E[max(s2, 1)] (~1.1 at 20 samples).
+        from scipy import stats
+
+        dof = max(n - n_core, 1)
+        s2 = s2 if s2 > float(stats.chi2.ppf(0.95, dof)) / dof else 1.0
     infl = _ar1_inflation(resid_w)
     info = jac.T @ jac / max(s2 * infl**2, 1e-300)
     if prior_sd:
@@ -635,6 +660,7 @@ def fit_balance(
     time_jitter_s: float = 0.0,
     clock_se_s: float = 0.0,
     max_closure_ratio: float = 2.0,
+    shift_start_ms: tuple[float, float] | None = None,
 ) -> BalanceFit:
     """Fit the pressure balance (module docstring) to a measured pressure history.
 
@@ -677,6 +703,10 @@ def fit_balance(
         stress is the elastic stress read ``eta / mu`` earlier), so the balance itself
         hardly narrows the prior: eta is only as good as the clock.
 
+    shift_start_ms : (float, float), optional
+        Start the clock shifts of the fixed-mu and the joint fit here (a refit near a
+        known solution) instead of the grid search over +-4 prior sd.
+
     Returns
     -------
     BalanceFit
@@ -700,7 +730,7 @@ def fit_balance(
     mu0 = float(lin[0]) if lin[0] > 0 else 4e3
     eta0 = float(lin[1])
     prior = clock_ms or None
-    fit = _BalanceProblem(p, sw, model, n, prior, has_sigma)
+    fit = _BalanceProblem(p, sw, model, n, prior, has_sigma, shift_start_ms)
 
     limits = (max_condition, max_rel_ci_mu, max_rel_ci_eta, max_closure_ratio)
     reason, ident, why = _balance_fits(fit, g, h, float(mu_fixed_pa), mu0, eta0, limits, out, table)
@@ -786,16 +816,16 @@ def _balance_model(t, cols0, setup, radius_fn):
     return model
 
 
-def _profile_start(fit, mu_fixed_pa=None):
-    """Start values ``(mu_pa, eta, delta_ms)`` of a fit with the clock shift: the shift
-    on a grid over +-4 prior sd (steps of 1/16 sd), mu and eta (or eta alone, with
-    ``mu_fixed_pa``) solved linearly at each, the lowest weighted RSS plus prior kept.
-    The balance is linear in (mu, eta) at a given shift, but not in the shift: a sample
-    crossing the growth law's t = 0 puts a kink in the objective, and a local search
-    from delta = 0 stops there (measured: a 1 ms shift of a 1 kHz log recovered as 0,
-    eta 27 % low, noise-free)."""
-    best = (math.inf, None)
-    for delta in np.linspace(-4.0, 4.0, 129) * fit.prior:
+def _profile_grid(fit, mu_fixed_pa=None):
+    """The shift on a grid over +-4 prior sd (steps of 1/16 sd), mu and eta (or eta
+    alone, with ``mu_fixed_pa``) solved linearly at each: the shifts (ms), the weighted
+    RSS plus prior (noise units) and the (mu_pa, eta) at each."""
+    deltas = np.linspace(-4.0, 4.0, 129) * fit.prior
+    if fit.shift_start is not None:  # a refit near a known solution: no search
+        deltas = np.array([fit.shift_start[0 if mu_fixed_pa is not None else 1]])
+    costs = np.full(deltas.size, np.inf)
+    coefs = np.full((deltas.size, 2), np.nan)
+    for i, delta in enumerate(deltas):
         gg, hh, kk = fit.model.columns(delta)
         y = fit.sw * (fit.p - kk)
         if mu_fixed_pa is not None:
@@ -804,11 +834,43 @@ def _profile_start(fit, mu_fixed_pa=None):
         else:
             design = np.column_stack([fit.sw * gg, fit.sw * hh])
         coef, *_ = np.linalg.lstsq(design, y, rcond=None)
-        cost = float(np.sum((y - design @ coef) ** 2)) + (delta / fit.prior) ** 2
-        if np.all(np.isfinite(coef)) and cost < best[0]:
-            mu = float(mu_fixed_pa) if mu_fixed_pa is not None else float(coef[0])
-            best = (cost, (mu, float(coef[-1]), float(delta)))
-    return best[1]
+        if np.all(np.isfinite(coef)):
+            costs[i] = float(np.sum((y - design @ coef) ** 2)) + (delta / fit.prior) ** 2
+            coefs[i] = (mu_fixed_pa, coef[0]) if mu_fixed_pa is not None else coef
+    return deltas, costs, coefs
+
+
+def _profile_start(grid):
+    """Start values ``(mu_pa, eta, delta_ms)`` of a fit with the clock shift: the lowest
+    cost of :func:`_profile_grid` (None if none is finite). The balance is linear in
+    (mu, eta) at a given shift, but not in the shift: a sample crossing the growth
+    law's t = 0 puts a kink in the objective, and a local search from delta = 0 stops
+    there (measured: a 1 ms shift of a 1 kHz log recovered as 0, eta 27 % low,
+    noise-free)."""
+    deltas, costs, coefs = grid
+    if not np.any(np.isfinite(costs)):
+        return None
+    k = int(np.argmin(costs))
+    return float(coefs[k, 0]), float(coefs[k, 1]), float(deltas[k])
+
+
+def _profile_eta_se(fit, grid, delta_ms: float) -> float:
+    """eta's 95 % half-width from the profile over the clock shift (:func:`_profile_grid`
+    of the joint fit), expressed as an se (over 1.96; noise units): the half-range of
+    eta over the shifts within the 95 % chi-square quantile (3.84) of the lowest cost
+    plus prior, and 1.96 x eta's conditional se at the fitted shift, in quadrature.
+    Where the objective is not quadratic in the shift (a sample crossing the law's
+    t = 0 bends it) the local curvature, and with it the Cramer-Rao bound at the
+    estimate, is narrower than the data allow: measured on E_6000_b2 of the demo
+    (seed 0, 1 kHz), eta +22 % with a bound of 6 % (95 % half-width 9.8 %), the
+    profile's half-width 12 %."""
+    _, costs, coefs = grid
+    near = costs <= np.min(costs) + 3.841  # chi-square(1) 95 %
+    half = 0.5 * float(np.ptp(coefs[near, 1])) if near.any() else math.inf
+    gg, hh, _ = fit.model.columns(delta_ms)
+    design = np.column_stack([fit.sw * gg, fit.sw * hh])
+    cond = math.sqrt(float(np.linalg.pinv(design.T @ design)[1, 1]))
+    return math.hypot(half, 1.96 * cond) / 1.96
 
 
 def _balance_table(t, p, cols0) -> pd.DataFrame:
@@ -837,6 +899,7 @@ class _BalanceProblem:
     n: int
     prior: float | None
     has_sigma: bool
+    shift_start: tuple[float, float] | None = None
 
     @property
     def extra(self) -> list:
@@ -854,7 +917,7 @@ def _fit_balance_fixed(fit: _BalanceProblem, mu_fixed: float, eta0: float):
         return sw * (p - model(mu_fixed, x[0], x[1] if prior else 0.0))
 
     x0 = [eta0, *fit.extra]
-    start = _profile_start(fit, mu_fixed) if prior else None
+    start = _profile_start(_profile_grid(fit, mu_fixed)) if prior else None
     if start is not None:
         x0 = [start[1], start[2]]
     est, se, resid_w, _, infl = _fit(
@@ -892,7 +955,8 @@ def _fit_balance_joint(fit: _BalanceProblem, mu0: float, eta0: float, limits: tu
         return sw * (p - model(kpa_to_pa(x[0]), x[1], x[2] if prior else 0.0))
 
     x0 = [pa_to_kpa(mu0), eta0, *fit.extra]
-    start = _profile_start(fit) if prior else None
+    grid = _profile_grid(fit) if prior else None
+    start = _profile_start(grid) if prior else None
     if start is not None and start[0] > 0:
         x0 = [pa_to_kpa(start[0]), start[1], start[2]]
     est, se, resid_w, cond, _ = _fit(
@@ -910,6 +974,9 @@ def _fit_balance_joint(fit: _BalanceProblem, mu0: float, eta0: float, limits: tu
         cond, rel_mu, rel_eta, mu_j, eta_j, closure_ratio, shift, prior, limits
     )
     values = dict(
+        eta_profile_se_pa_s=_profile_eta_se(fit, grid, shift)
+        if prior and fit.shift_start is None
+        else math.nan,
         mu_joint_kpa=pa_to_kpa(mu_j),
         mu_joint_se_kpa=pa_to_kpa(se_mu),
         eta_joint_pa_s=eta_j,
@@ -1059,7 +1126,9 @@ def balance_bound(
         g_law[:k_growth] = x[3 : 3 + k_growth]
         ref = mm_to_m(g_law[0]) if reference_is_r0 else setup.reference_radius_m
         s = dataclasses.replace(setup, reference_radius_m=ref)
-        return balance_pressure_pa(*_law_m(t + delta, g_law), mu_pa=mu, eta_pa_s=eta, setup=s)
+        return balance_pressure_pa(
+            *_law_onset_held(t + delta, g_law), mu_pa=mu, eta_pa_s=eta, setup=s
+        )
 
     x0 = np.array([mu_pa, eta_pa_s, 0.0, r0, r1, tau, nu][: 3 + k_growth], dtype=float)
     steps = np.maximum(np.abs(x0) * 1e-6, 1e-9)
@@ -1404,6 +1473,7 @@ DEFAULT_OPTIONS = {
     "growth_uncertainty": True,  # the growth law's covariance in the balance's se
     "mu_fixed_rel_sd": 0.05,  # a sample's mu about the gel's fixed value (relative sd)
     "eta_reported": "joint",  # joint | identified | fixed_mu (_reported_eta)
+    "identify_by": "bound",  # bound | interval (_identified_by_bound)
     "max_closure_ratio": 2.0,
 }
 
@@ -1429,6 +1499,8 @@ def check_options(options: dict | None) -> dict:
         raise ValueError(f"rheometry.critical_stretch must be one of {CRITICAL_STRETCH}")
     if opts["reference"] not in REFERENCES:
         raise ValueError(f"rheometry.reference must be one of {REFERENCES}")
+    if opts["identify_by"] not in IDENTIFY_BY:
+        raise ValueError(f"rheometry.identify_by must be one of {IDENTIFY_BY}")
     if opts["eta_reported"] not in ETA_REPORTED:
         raise ValueError(f"rheometry.eta_reported must be one of {ETA_REPORTED}")
     if not float(opts["mu_fixed_rel_sd"]) >= 0:
@@ -1691,10 +1763,9 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
             else float(opts["movie_collapse_se_frames"]),
         )
 
-    def run(law_i, mu_scale=1.0):
-        r, v, a = _law_onset_held(t_g, law_i)
+    def setup_of(law_i):
         ref = needle_radius_m if opts["reference"] == "needle" else mm_to_m(law_i[0])
-        setup = BalanceSetup(
+        return BalanceSetup(
             reference_radius_m=ref,
             outer_radius_m=outer_radius_m,
             surface_tension_n_m=gamma,
@@ -1702,6 +1773,10 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
             model=opts["elastic_model"],
             alpha=float(opts["quadratic_alpha"]),
         )
+
+    def run(law_i, mu_scale=1.0, shift_start_ms=None):
+        r, v, a = _law_onset_held(t_g, law_i)
+        setup = setup_of(law_i)
         return fit_balance(
             t_g,
             p_g,
@@ -1719,15 +1794,17 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
             time_jitter_s=jitter,
             max_closure_ratio=float(opts["max_closure_ratio"]),
             clock_se_s=clock_se if opts["clock_nuisance"] else 0.0,
+            shift_start_ms=shift_start_ms,
         )
 
+    run.setup = setup_of
     fit = run(law)
     if opts["growth_uncertainty"] and fit.ok and growth_cov is not None:
         fit = _with_growth_uncertainty(fit, law, growth_cov, run, opts, record)
     rel_mu = float(opts["mu_fixed_rel_sd"])
     if rel_mu > 0 and fit.ok and np.isfinite(fit.eta_pa_s):
         # the fixed mu is the gel's, not this sample's: its spread enters eta's se
-        moved = run(law, 1.0 + rel_mu)
+        moved = run(law, 1.0 + rel_mu, (fit.shift_fixed_ms, fit.shift_joint_ms))
         from_mu = abs(moved.eta_pa_s - fit.eta_pa_s) if np.isfinite(moved.eta_pa_s) else 0.0
         record["eta_fixed_se_from_mu_pa_s"] = from_mu
         se = math.hypot(fit.eta_se_pa_s, from_mu)
@@ -1740,9 +1817,16 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
     record["balance_time_jitter_ms"] = s_to_ms(jitter)
     record.update(fit.summary())
     record.update(_reported_eta(opts, fit))
+    by_bound = opts["identify_by"] == "bound" and record["eta_fit_source"] == "joint"
+    if by_bound:
+        clock = clock_se if opts["clock_nuisance"] else 0.0
+        noise = (_num(pressure_meta.get("noise_sd_kpa")), jitter, clock)
+        record.update(_identified_by_bound(opts, fit, t_g, law, run, noise, growth_cov))
     if not fit.ok:
         reasons.append(f"balance: {fit.reason}")
-    elif not fit.identified:
+    elif by_bound and not record["eta_identified"]:
+        reasons.append(f"eta not identified: {record['eta_identify_reason']}")
+    elif not by_bound and not fit.identified:
         reasons.append(f"mu and eta not jointly identified: {fit.identify_reason}")
     # A negative viscosity is unphysical whichever eta is reported: with the joint eta in
     # eta_fit_pa_s it says the fixed mu (eta_fixed_mu_pa_s) does not fit this sample.
@@ -1755,6 +1839,55 @@ def _sample_balance(opts, law, window, geometry, gel, mu_fixed_kpa, pressure, re
 
 
 ETA_REPORTED = ("joint", "identified", "fixed_mu")
+IDENTIFY_BY = ("bound", "interval")
+
+
+def _identified_by_bound(opts, fit, t_g, law, run, noise, growth_cov) -> dict:
+    """``eta_identified`` of a joint-sourced eta by the information limit at the
+    estimate (``identify_by: bound``): the Cramer-Rao bound (:func:`balance_bound`) at
+    the joint fit's mu, eta and shift, with the fit's noise model, clock prior and the
+    growth law's covariance, gives 95 % half-widths of mu and eta within
+    ``max_rel_ci_mu`` / ``max_rel_ci_eta``. The fit's own se is the bound plus hedges
+    (the AR(1) inflation, a residual variance above the noise model, the delta method's
+    finite steps): on the balance demo 5-17 % above it (median per log rate) while the
+    error itself is at the bound, so the interval rule missed about half of the
+    identifiable samples. The soundness checks (condition, closure, physical values,
+    clock shift) have already passed where the eta is joint-sourced."""
+    from scipy import stats
+
+    sigma_kpa, jitter_s, clock_se_s = noise
+    setup = run.setup(law)
+    cov = growth_cov if opts["growth_uncertainty"] else None
+    mu_pa, eta = kpa_to_pa(fit.mu_joint_kpa), fit.eta_joint_pa_s
+    try:
+        bound = balance_bound(
+            t_g + ms_to_s(fit.shift_joint_ms), law, setup=setup, mu_pa=mu_pa, eta_pa_s=eta,
+            sigma_kpa=sigma_kpa, time_jitter_s=jitter_s, clock_se_s=clock_se_s,
+            growth_cov=cov, reference_is_r0=opts["reference"] == "growth_r0",
+        )  # fmt: skip
+    except (ValueError, np.linalg.LinAlgError) as err:
+        return {"eta_identified": False, "eta_identify_reason": f"no information bound: {err}"}
+    tq = float(stats.t.ppf(0.975, max(fit.n_points - 2, 1)))
+    # the bound is local: where the profile over the shift is wider, the profile's
+    profile = fit.eta_profile_se_pa_s if np.isfinite(fit.eta_profile_se_pa_s) else 0.0
+    se_eta = max(float(bound.eta_se_pa_s), float(profile))
+    rel_eta = tq * se_eta / abs(eta) if eta else math.inf
+    rel_mu = tq * kpa_to_pa(bound.mu_se_kpa) / abs(mu_pa) if mu_pa else math.inf
+    why = []
+    if not rel_eta <= float(opts["max_rel_ci_eta"]):
+        why.append(f"eta 95 % half-width {100 * rel_eta:.3g} % > "
+                   f"{100 * float(opts['max_rel_ci_eta']):g} % at the information limit")  # fmt: skip
+    if not rel_mu <= float(opts["max_rel_ci_mu"]):
+        why.append(f"mu 95 % half-width {100 * rel_mu:.3g} % > "
+                   f"{100 * float(opts['max_rel_ci_mu']):g} % at the information limit")  # fmt: skip
+    return {
+        "eta_bound_se_pa_s": bound.eta_se_pa_s,
+        "eta_profile_se_pa_s": fit.eta_profile_se_pa_s,
+        "mu_bound_se_kpa": bound.mu_se_kpa,
+        "eta_bound_ci_rel": rel_eta,
+        "eta_identified": not why,
+        "eta_identify_reason": "; ".join(why),
+    }
 
 
 def _reported_eta(opts: dict, fit: BalanceFit) -> dict:
@@ -1848,7 +1981,7 @@ def _with_growth_uncertainty(fit, law, cov, run, opts, record):
             continue
         moved = list(law)
         moved[i] += step
-        other = run(tuple(moved))
+        other = run(tuple(moved), 1.0, (fit.shift_fixed_ms, fit.shift_joint_ms))
         est = np.array([other.eta_pa_s, other.mu_joint_kpa, other.eta_joint_pa_s])
         slopes[:, i] = np.where(np.isfinite(est) & np.isfinite(base), (est - base) / step, 0.0)
     var = np.einsum("ki,ij,kj->k", slopes, cov, slopes)

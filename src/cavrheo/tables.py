@@ -48,6 +48,8 @@ RHEOMETRY_EXTRAS = (
     "eta_fit_se_pa_s",
     "eta_fit_source",
     "eta_identified",
+    "eta_bound_se_pa_s",
+    "eta_bound_ci_rel",
     "eta_fixed_mu_pa_s",
     "eta_fixed_mu_se_pa_s",
     "closure_rms_fixed_kpa",

@@ -170,5 +170,6 @@ properties:
       growth_uncertainty: {type: boolean, default: true}
       mu_fixed_rel_sd: {type: number, minimum: 0, default: 0.05}
       eta_reported: {enum: [joint, identified, fixed_mu], default: joint}
+      identify_by: {enum: [bound, interval], default: bound}
       max_closure_ratio: {type: number, exclusiveMinimum: 0, default: 2.0}
 required: [camera, needle, gels, pressure, demo, segment, materials, kinetics, rayleigh_plesset, mechanics, rheometry]
