@@ -134,8 +134,8 @@ residuals reject the noise model (the 95 % chi-square quantile of their degrees 
 freedom: the balance does not quite close, and the misfit widens the interval); without
 ``sigma_p`` always by the residual variance. They are also inflated
 by ``sqrt((1 + rho1) / (1 - rho1))`` for the lag-1 autocorrelation rho1 of the residuals
-(an AR(1) effective sample size), so a smooth misfit is not mistaken for many independent
-samples. The prior's precision is added unscaled.
+(an AR(1) effective sample size) where rho1 is significant (above 1.645 / sqrt(n)), so a
+smooth misfit is not mistaken for many independent samples. The prior's precision is added unscaled.
 
 Information limit (:func:`balance_bound`)
 -----------------------------------------
@@ -589,11 +589,17 @@ def joint_estimates(record: Mapping) -> tuple[float, float]:
 
 
 def _ar1_inflation(resid: np.ndarray) -> float:
+    """``sqrt((1 + rho1) / (1 - rho1))`` for the residuals' lag-1 autocorrelation rho1,
+    where it is significant (above 1.645 / sqrt(n), one-sided 95 % for white noise);
+    1 otherwise. Clipped at 0 but applied to any rho1 > 0, white noise was inflated by
+    ~1 + 0.4 / sqrt(n) on average (8 % at 22 samples, measured against the bound)."""
     if resid.size < 4 or not np.any(resid):
         return 1.0
     r = resid - resid.mean()
     rho = float(np.dot(r[1:], r[:-1]) / np.dot(r, r))
-    rho = min(max(rho, 0.0), 0.95)
+    if not rho > 1.645 / math.sqrt(resid.size):
+        return 1.0
+    rho = min(rho, 0.95)
     return math.sqrt((1.0 + rho) / (1.0 - rho))
 
 
