@@ -488,6 +488,37 @@ def test_balance_bound_is_the_fit_error_on_gaussian_noise(rate_hz, clock_se_s):
     assert exact.eta_se_pa_s == pytest.approx(bound.eta_se_pa_s, rel=1e-3)
 
 
+def test_eta_identified_by_the_information_limit_on_balance_experiments():
+    """Two 1 kHz balance-demo experiments (seed 0) through the stage functions.
+
+    VE_6000_b1: the fit's own 95 % interval (10.1 %) misses the +-10 % rule, the
+    information limit at the estimate (9.2 %) passes it, and eta is 4 % off: identified
+    by default (``identify_by: bound``; main: not), not with ``interval``. E_6000_b2: eta
+    is 22 % high (the data prefer a 0.8 ms clock shift); the bound at the estimate (9.8 %)
+    alone would pass, but the profile over the shift is wider (12 %): not identified."""
+    from cavrheo.synth.rheometry import simulate_experiment
+
+    inputs, truth = simulate_experiment("VE_6000_b1", "VE", 1, 6000, seed=0)
+    record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
+    assert record["eta_identified"] and record["eta_fit_source"] == "joint"
+    assert abs(record["eta_fit_pa_s"] / truth.eta_pa_s - 1) < 0.10
+    assert record["eta_bound_ci_rel"] < 0.10 < record["joint_eta_ci_rel"]
+    assert 0 < record["eta_bound_se_pa_s"] < record["eta_fit_se_pa_s"]
+    interval, _, _ = analyse_sample(
+        **inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3,
+        options={"identify_by": "interval"},
+    )  # fmt: skip
+    assert not interval["eta_identified"]
+    assert interval["eta_fit_pa_s"] == record["eta_fit_pa_s"]
+
+    inputs, truth = simulate_experiment("E_6000_b2", "E", 2, 6000, seed=0)
+    record, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
+    assert record["eta_fit_pa_s"] / truth.eta_pa_s - 1 > 0.15
+    assert not record["eta_identified"]
+    assert record["eta_profile_se_pa_s"] > record["eta_bound_se_pa_s"]
+    assert "at the information limit" in record["rheometry_reason"]
+
+
 def test_a_failed_sample_gives_a_flagged_record_not_an_exception():
     from cavrheo.synth.rheometry import DEMO_GELS
 

@@ -50,6 +50,7 @@ RHEOMETRY_EXTRAS = (
     "eta_identified",
     "eta_bound_se_pa_s",
     "eta_bound_ci_rel",
+    "eta_profile_se_pa_s",
     "eta_fixed_mu_pa_s",
     "eta_fixed_mu_se_pa_s",
     "closure_rms_fixed_kpa",
