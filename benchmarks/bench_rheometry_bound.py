@@ -23,6 +23,7 @@ Two clocks:
   per experiment, as a real collapse anywhere in its frame gap (what the prior says).
 
     python benchmarks/bench_rheometry_bound.py --seeds 4
+    python benchmarks/bench_rheometry_bound.py --ideal 200   (closed-form history only)
 
 Writes results/benchmarks/rheometry_bound.csv (one row per experiment and clock),
 rheometry_bound_by_rate.csv and rheometry_bound.png (estimator rms against the bound,
@@ -234,6 +235,50 @@ def chart(summary: pd.DataFrame, path: Path) -> None:
     save_figure(fig, path)
 
 
+def ideal(draws: int) -> pd.DataFrame:
+    """The fit on a closed-form history (E 500 ul/min-like growth, mu 4.19 kPa, eta
+    6 Pa s, the demo's 0.115 kPa noise, the growth law exact), the clock shift drawn
+    from the fit's prior: rms error and stated se of eta against the bound."""
+    from cavrheo.rheometry import balance_pressure_pa, fit_balance
+    from cavrheo.units import mm_to_m
+
+    law = (0.87, 1.93, 27.6)
+
+    def held(tt):
+        u = np.exp(-np.maximum(tt, 0.0) / (1e-3 * law[2]))
+        tau = 1e-3 * law[2]
+        return (mm_to_m(law[0] + law[1] * (1 - u)), mm_to_m(law[1] / tau * u),
+                mm_to_m(-law[1] / tau**2 * u))  # fmt: skip
+
+    setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
+    rows = []
+    for rate, clock in ((200, 0.0), (200, 1.2e-3), (1000, 0.0), (1000, 1.2e-3)):
+        t = np.arange(0.0, 0.11, 1.0 / rate)
+        b = balance_bound(t, (*law, 1.0), setup=setup, mu_pa=4190.0, eta_pa_s=6.0,
+                          sigma_kpa=SIGMA_KPA, clock_se_s=clock)  # fmt: skip
+        rng = np.random.default_rng([rate, int(1e4 * clock)])
+        err, se, wide = [], [], []
+        start = time.process_time()
+        for _ in range(draws):
+            shift = rng.normal(0.0, clock) if clock else 0.0
+            p = balance_pressure_pa(*held(t + shift), mu_pa=4190.0, eta_pa_s=6.0, setup=setup)
+            fit = fit_balance(
+                t, p / 1e3 + rng.normal(0.0, SIGMA_KPA, t.size), *held(t), setup=setup,
+                mu_fixed_pa=4190.0, sigma_kpa=SIGMA_KPA, radius_fn=held, clock_se_s=clock,
+            )  # fmt: skip
+            err.append(fit.eta_joint_pa_s / 6.0 - 1.0)
+            se.append(fit.eta_joint_se_pa_s / 6.0)
+            wide.append(max(fit.eta_joint_se_pa_s, np.nan_to_num(fit.eta_profile_se_pa_s)) / 6.0)
+        rows.append({
+            "rate_hz": rate, "clock_prior_ms": 1e3 * clock, "bound_rel": b.eta_rel,
+            "rms_rel": float(np.sqrt(np.mean(np.square(err)))), "mean_rel": float(np.mean(err)),
+            "stated_se_rms_rel": float(np.sqrt(np.mean(np.square(se)))),
+            "with_profile_se_rms_rel": float(np.sqrt(np.mean(np.square(wide)))),
+            "cpu_ms_per_fit": 1e3 * (time.process_time() - start) / draws,
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     import json
 
@@ -241,8 +286,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--options", default="{}", help="rheometry options, JSON")
     parser.add_argument("--tag", default="", help="suffix of the output files")
+    parser.add_argument("--ideal", type=int, default=0, help="only the closed-form check, draws")
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.ideal:
+        print(ideal(args.ideal).round(4).to_string(index=False))
+        return
     table = run(args.seeds, json.loads(args.options))
     table.to_csv(OUT / f"rheometry_bound{args.tag}.csv", index=False)
     summary = by_rate(table)
