@@ -432,11 +432,12 @@ def _held_fn(tt):
 
 
 @pytest.mark.parametrize("shift_ms", [-1.0, -2.0])
-def test_a_clock_shift_either_way_is_recovered_from_a_start_at_zero(shift_ms):
+def test_an_early_clock_is_recovered_from_a_start_at_zero(shift_ms):
     """A noise-free 1 kHz balance history read ``shift_ms`` early (the first samples
     precede the onset). A local search from a zero shift stopped at the kink a sample
     crossing the law's t = 0 puts in the objective (main: shift 0.00 ms, eta 27 % low at
-    -1 ms); the profiled start (the shift on a grid, mu and eta linear) finds it."""
+    -1 ms; +0.40 ms, 68 % low at -2 ms); the profiled start (the shift on a grid, mu
+    and eta linear) finds it."""
     setup = BalanceSetup(reference_radius_m=0.87e-3, outer_radius_m=7e-3)
     t = np.arange(0.0, 0.11, 1e-3)
     exact = balance_pressure_pa(

@@ -124,7 +124,9 @@ What a sample reports (``eta_reported``): ``eta_fit_pa_s`` is the joint fit's et
 wherever that fit is sound (condition number, closure, physical values, the clock shift
 within 3 s_c), with its honest se, even when its interval is wider than
 ``max_rel_ci_eta``; else the fixed-mu eta. ``eta_fit_source`` names which,
-``eta_identified`` whether its 95 % interval passes the limits; the fixed-mu values stay
+``eta_identified`` whether it is identified (``identify_by``: ``bound``, the
+information limit at the estimate, module section below; ``interval``, the fit's own
+95 % interval passes the limits); the fixed-mu values stay
 as ``eta_fixed_mu_pa_s``. ``identified`` reports the joint eta only where identified,
 ``fixed_mu`` the fixed-mu eta always (the behaviour before).
 
@@ -162,8 +164,15 @@ Limits measured on the balance demo (docs/notes/rheometry.md,
   next, the growth fit last.
 - Accepted joint fits (95 % interval within 10 %) are within 10 % of the truth.
 - Acceptance is limited by the clock's honest uncertainty. With the collapse instant
-  unknown within a 240 fps frame (1.2 ms), almost no eta is identified. With the clock
+  unknown within a 240 fps frame (1.2 ms), few eta are identified. With the clock
   exact, the 500-1000 Hz logs are identified.
+- The joint eta is at the Cramer-Rao bound (``bench_rheometry_bound.py``: error over
+  bound 0.8-1.2 rms per log rate), so eta's +-10 % at the demo's noise is a limit of
+  the data: the bound is 19 / 14 / 8.7 / 6.8 % at 100 / 200 / 500 / 1000 Hz with the
+  1.2 ms clock prior, 9.6 / 6.3 / 3.9 / 3.0 % with the clock exact.
+- ``eta_identified`` (``identify_by: bound``): the bound at the estimate, or the
+  profile over the clock shift where that is wider, gives a 95 % half-width within
+  ``max_rel_ci_eta``; every identified eta of the bench is within 10 %.
 """
 
 from __future__ import annotations
