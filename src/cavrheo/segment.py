@@ -750,7 +750,9 @@ def _probit_fraction(p0, p1, level, rim, contrast, linear):
 
 @dataclass(frozen=True)
 class PolarOutline:
-    """A closed outline as r(theta) about (cx_px, cy_px) on a uniform grid of angles, px.
+    """A closed outline as r(theta) about (cx_px, cy_px), px: on a uniform grid of angles,
+    or at the angles ``theta_rad`` (increasing, in [0, 2 pi)) of an outline through its
+    points (one with a feature the series cannot carry: a tip, a cusp; ``feature`` True).
 
     ``a_px`` is its largest radius (the size that sets a tracking band).
     """
@@ -759,11 +761,26 @@ class PolarOutline:
     cy_px: float
     r_px: np.ndarray
     a_px: float
+    theta_rad: np.ndarray | None = None
+    feature: bool = False
+
+    def angles(self) -> np.ndarray:
+        """The angles of ``r_px`` (rad)."""
+        if self.theta_rad is not None:
+            return self.theta_rad
+        return np.linspace(0.0, 2 * math.pi, len(self.r_px), endpoint=False)
 
     def polar_radius(self, theta: np.ndarray) -> np.ndarray:
         """Distance from the centre to the outline along the directions ``theta`` (rad)."""
-        grid = np.linspace(0.0, 2 * math.pi, len(self.r_px), endpoint=False)
-        return np.interp(np.asarray(theta) % (2 * math.pi), grid, self.r_px, period=2 * math.pi)
+        t = np.asarray(theta) % (2 * math.pi)
+        return np.interp(t, self.angles(), self.r_px, period=2 * math.pi)
+
+    def mean_square_radius(self) -> float:
+        """Mean of r^2 over the angle (px^2): ``A / pi``."""
+        if self.theta_rad is None:
+            return float(np.mean(self.r_px**2))
+        x, y = self.r_px * np.cos(self.theta_rad), self.r_px * np.sin(self.theta_rad)
+        return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))) / math.pi
 
 
 @dataclass(frozen=True)
@@ -932,7 +949,16 @@ def sample_rays(
         _clamp(round(2 * math.pi * radius_px / options.ray_spacing_px), options.min_rays,
                options.max_rays)
     )  # fmt: skip
-    theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
+    feature = (
+        band_px is not None
+        and isinstance(prior, PolarOutline)
+        and prior.feature
+        and (cx, cy) == (prior.cx_px, prior.cy_px)
+    )
+    if feature:
+        theta = arc_length_angles(prior, n_rays)
+    else:
+        theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
     ux, uy = np.cos(theta), np.sin(theta)
     if band_px is None:
         r_lo = np.zeros(n_rays)
@@ -946,7 +972,12 @@ def sample_rays(
             r_mid = prior.radius_along(cx, cy, theta)
         else:
             r_mid = np.full(n_rays, radius_px)
-        r_mid = r_mid + band_shift_px
+        if feature:
+            # A feature outline (a tip far beyond its mean radius) grows about its centre
+            # in proportion: the band follows r (1 + shift / R), R its mean radius.
+            r_mid = r_mid * (1.0 + band_shift_px / max(_equivalent_radius(prior), 1.0))
+        else:
+            r_mid = r_mid + band_shift_px
         r_lo = np.maximum(r_mid - band_px, 0.0)
         r_hi = r_mid + band_px
     step = float(options.sample_step_px)
@@ -970,6 +1001,29 @@ def sample_rays(
     # produces no crossing there; such rays are marked clipped (classify_rays).
     ratio[~inside] = 1.0
     return RaySamples(cx, cy, theta, ux, uy, r_lo, step, ratio, inside, gain)
+
+
+def arc_length_angles(outline: PolarOutline, n: int) -> np.ndarray:
+    """``n`` directions (rad, increasing in [0, 2 pi)) from the outline's centre that meet
+    it at equal steps of its arc length.
+
+    Rays at equal angles meet an outline with a tip far beyond its mean radius (a penny
+    crack seen edge-on, AR 8: 7 % of the perimeter between rays 128 equal angles apart)
+    at long intervals next to the tip, where it runs almost along them; at equal arc
+    length every stretch of the outline gets its share. The sequence starts at the
+    outline's farthest point (a tip), so that one ray meets it.
+    """
+    t = outline.angles()
+    r = outline.r_px
+    x, y = r * np.cos(t), r * np.sin(t)
+    seg = np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)
+    start = int(np.argmax(r))
+    t, seg = np.roll(t, -start), np.roll(seg, -start)
+    t_unwrapped = t[0] + np.r_[0.0, np.cumsum((np.diff(t)) % (2 * math.pi))]
+    s = np.r_[0.0, np.cumsum(seg)]
+    nodes = np.r_[t_unwrapped, t_unwrapped[0] + 2 * math.pi]
+    theta = np.interp(np.arange(n) * (s[-1] / n), s, nodes) % (2 * math.pi)
+    return np.sort(theta)
 
 
 def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
@@ -998,6 +1052,34 @@ class EdgeCrossings:
     level: float
     bg_level: float
     rim_contrast: float
+    normal_cos: np.ndarray | None = None  # cos(ray, outline normal) per ray (ray_normal_cosine)
+
+
+# Rays farther than this from the outline's normal (cos below 0.5, 60 deg) meet the edge so
+# obliquely that the samples a fixed distance along them inside and outside the edge
+# (rim, background) lie within half that distance of it, in the blur: they measure no
+# levels and no edge width while enough others do.
+_OBLIQUE_COS = 0.5
+
+
+def ray_normal_cosine(theta: np.ndarray, r_px: np.ndarray, found: np.ndarray) -> np.ndarray:
+    """Cosine of the angle between each ray and the outline's normal where it crosses it.
+
+    From the crossings themselves (``r_px`` along rays at angles ``theta``, increasing):
+    ``tan = (dr / dtheta) / r``, central differences over the neighbouring rays with a
+    crossing. 1 where unknown. An ordinary bubble (an ellipse up to AR 3.4) has every
+    ray within 60 deg of the normal; next to the sharp tip of a penny crack seen edge-on
+    the rays run almost along the outline.
+    """
+    cos = np.ones(len(theta))
+    index = np.nonzero(found)[0]
+    if len(index) < 3:
+        return cos
+    t, r = theta[index], r_px[index]
+    dt = (np.roll(t, -1) - np.roll(t, 1)) % (2 * math.pi)
+    tan = (np.roll(r, -1) - np.roll(r, 1)) / (np.maximum(dt, 1e-9) * np.maximum(r, 1e-9))
+    cos[index] = 1.0 / np.sqrt(1.0 + tan * tan)
+    return cos
 
 
 def find_edge(
@@ -1038,6 +1120,11 @@ def find_edge(
         clear = found & ~needle_mask[yi, xi]
         if clear.sum() < 6:
             break
+        # Levels from the rays that meet the edge near its normal (_OBLIQUE_COS), when
+        # enough do.
+        normal = clear & (ray_normal_cosine(rays.theta, r_first, found) >= _OBLIQUE_COS)
+        if normal.sum() >= 16:
+            clear = normal
         # Rim clip(0.15 r, 2, 4) px inside (clear of the PSF tail, still on the rim of a
         # small bubble), background 4 px outside; the half level between.
         d_in_px = _rim_depth_px(r_first)
@@ -1059,7 +1146,8 @@ def find_edge(
         idx, found = _outer_crossing(ratio, lev, rim=rim, contrast=bg - rim)
     if found.sum() < 6:
         return None, "no edge found"
-    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev)), ""
+    cos = ray_normal_cosine(rays.theta, rays.r_lo + idx * step, found)
+    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos), ""
 
 
 @dataclass(frozen=True)
@@ -1162,14 +1250,17 @@ def refine_gaps(
     wide = np.nonzero((skipped <= 4) & (wide | sharp))[0]
     if not len(wide):
         return None
+    # The budget goes to the sharp turns first (tips), then to the longest gaps.
+    wide = wide[np.lexsort((-gap[wide], ~sharp[wide]))]
     m = np.minimum(np.maximum(np.ceil(gap[wide] / spacing).astype(int) - 1, 6 * sharp[wide]), 15)
     keep = np.cumsum(m) <= max_extra
     wide, m = wide[keep], m[keep]
     if not len(wide):
         return None
-    dtheta = 2 * math.pi / n
+    # The rays need not be at equal angles (arc_length_angles): each gap's own span.
+    span = (rays.theta[nxt] - rays.theta[ray]) % (2 * math.pi)
     theta = np.concatenate(
-        [rays.theta[ray[i]] + dtheta * skipped[i] * np.arange(1, k + 1) / (k + 1)
+        [rays.theta[ray[i]] + span[i] * np.arange(1, k + 1) / (k + 1)
          for i, k in zip(wide, m, strict=True)]
     )  # fmt: skip
     r_edge = rays.r_lo + edge.idx * rays.step
@@ -1221,8 +1312,13 @@ def edge_width_noise(
     levels = dict(confirm=False, rim=rim_level, contrast=contrast)
     idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast, **levels)
     idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast, **levels)
+    # Along a ray at angle g to the outline's normal the edge is 1 / cos g wider: the width
+    # is measured on the normal, from the rays near it when enough are (_OBLIQUE_COS).
+    cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
+    if np.count_nonzero(select & (cos >= _OBLIQUE_COS)) >= 6:
+        select = select & (cos >= _OBLIQUE_COS)
     both = select & f25 & f75
-    width = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
+    width = _median(((idx75 - idx25) * cos)[both]) * step if both.sum() >= 6 else math.nan
     w = width if math.isfinite(width) else 1.0
     i_out = np.rint(edge.idx + max(4.0, 1.5 * w) / step).astype(int)
     ok = select & (i_out < n)
@@ -1329,6 +1425,15 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
         centre = _median(dev[fitted])
         jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
         side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
+        if not feature.any() and jitter > 4.0 * (noise_px if math.isfinite(noise_px) else 0.0):
+            local = _neighbour_deviation(phi, rad)
+            noise = max(local[1], noise_px if math.isfinite(noise_px) else 0.0)
+            if jitter > 4.0 * noise:
+                # The series misses what neighbouring points agree on (a thin lens with
+                # tips, where r(theta) is steep over most of the outline): the whole
+                # outline is a feature, less its spikes.
+                spike = _spikes(local[0], local[2], max(8.0 * noise, 0.25))
+                return spec, r_s, jitter, np.where(side == 0, 1, side), ~spike, ~spike
         long_run = np.zeros(len(side), dtype=bool)
         if np.count_nonzero(side) >= 3:
             long_run = (_run_lengths(side) >= 3) & (side != 0)
@@ -1350,6 +1455,40 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
             break
         keep, feature = new_keep, new_feature
     return spec, r_s, jitter, side, keep, feature
+
+
+def _neighbour_deviation(phi: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, float]:
+    """Signed distance (px, outward positive) of each point from the chord through its two
+    neighbours in angle, and the edge noise it implies (robust spread / sqrt(1.5)).
+
+    Measured across the outline, not along the rays: a ray meeting the outline at a
+    grazing angle (next to a tip) moves its point by the noise over the cosine, but not
+    off the line of its neighbours. On a smooth or straight stretch the distance is the
+    noise; a sharp tip gives one large value, a spike (speck, stray crossing) a large
+    value flanked by two of half its size and the other sign.
+    """
+    o = np.argsort(phi, kind="stable")
+    x, y = rad[o] * np.cos(phi[o]), rad[o] * np.sin(phi[o])
+    ax, ay, bx, by = np.roll(x, 1), np.roll(y, 1), np.roll(x, -1), np.roll(y, -1)
+    cx, cy = bx - ax, by - ay
+    d_sorted = (cx * (y - ay) - cy * (x - ax)) / np.maximum(np.hypot(cx, cy), 1e-9)
+    d_sorted = -d_sorted  # counter-clockwise order: the cross product is negative outside
+    noise = MAD_TO_SD * _median(np.abs(d_sorted - _median(d_sorted))) / math.sqrt(1.5)
+    d = np.empty_like(d_sorted)
+    d[o] = d_sorted
+    return d, noise, o
+
+
+def _spikes(dev: np.ndarray, order: np.ndarray, limit: float) -> np.ndarray:
+    """Points beyond ``limit`` from their neighbours' chord (``dev`` of
+    :func:`_neighbour_deviation`, ``order`` its angle order) whose two neighbours lie at
+    least a quarter as far on the other side: a single-point spike, not a tip."""
+    d = dev[order]
+    prev, nxt = np.roll(d, 1), np.roll(d, -1)
+    quarter = 0.25 * d * d
+    spike = np.empty(len(d), dtype=bool)
+    spike[order] = (np.abs(d) > limit) & (prev * d < -quarter) & (nxt * d < -quarter)
+    return spike
 
 
 def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
@@ -1377,8 +1516,10 @@ def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
         xk, yk = r_k * np.cos(p_k), r_k * np.sin(p_k)
         seg = np.hypot(np.roll(xk, -1) - xk, np.roll(yk, -1) - yk)
         perim -= noise**2 * float(np.sum(1.0 / np.maximum(seg, 4.0 * noise)))
-    r_grid = fit.polar_radius(grid) + np.interp(grid, p_k, resid, period=2 * math.pi)
-    return area, perim, jitter, PolarOutline(cx, cy, r_grid, float(r_all.max()))
+    # The prior of the next frame keeps the points' own angles (the tips between grid
+    # angles) and is marked a feature outline (rays along its arc length, sample_rays).
+    outline = PolarOutline(cx, cy, r_all, float(r_all.max()), theta_rad=ang, feature=True)
+    return area, perim, jitter, outline
 
 
 def judge_outline(
@@ -1927,7 +2068,7 @@ def _equivalent_radius(shape: EllipseFit | PolarOutline | None) -> float:
     if shape is None:
         return 0.0
     if isinstance(shape, PolarOutline):
-        return float(np.sqrt(np.mean(shape.r_px**2)))
+        return math.sqrt(shape.mean_square_radius())
     return math.sqrt(shape.a_px * shape.b_px)
 
 
