@@ -1194,14 +1194,29 @@ def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray
     return RayClasses(ex, ey, clipped, on_needle, usable)
 
 
+def beyond_band(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray) -> np.ndarray:
+    """Rays whose search band ends inside the lens: no crossing, the last sample in the
+    frame, off the needle and below the half level. The outline lies beyond the band
+    there (a tip that grew past the band about the previous outline): the band's measure
+    does not stand."""
+    height, width = needle_mask.shape
+    r_end = rays.r_lo + (rays.n_samples - 1) * rays.step
+    xi = _clamp(np.rint(rays.cx + rays.ux * r_end).astype(int), 0, width - 1)
+    yi = _clamp(np.rint(rays.cy + rays.uy * r_end).astype(int), 0, height - 1)
+    dark = rays.inside[:, -1] & (rays.ratio[:, -1] < edge.level)
+    return ~edge.found & dark & ~needle_mask[yi, xi]
+
+
 @dataclass(frozen=True)
 class ExtraRays:
-    """Step 5b: edge points of the rays cast into wide gaps of the outline (sharp tips)."""
+    """Step 5b: edge points of the rays cast into wide gaps of the outline (sharp tips);
+    ``clipped``: the outline reaches the frame border along the ray (a tip past it)."""
 
     theta: np.ndarray
     ex: np.ndarray
     ey: np.ndarray
     usable: np.ndarray
+    clipped: np.ndarray | None = None
 
 
 def refine_gaps(
@@ -1240,10 +1255,12 @@ def refine_gaps(
         return None
     # A pointed tip between two points on either side of it leaves a short chord but a
     # sharp turn: the segment after the gap turns by more than 60 deg from the one
-    # before it, both long enough (>= 2 px) that the edge noise cannot turn them.
+    # before it, both long enough (>= 2 px) that the edge noise cannot turn them. However
+    # short the chord, the tip may reach far beyond it (a wedge of half-angle a, 9.5 deg
+    # at AR 12, reaches chord / (2 tan a), 3 chords).
     s0x, s0y, s1x, s1y = np.roll(sx, 1), np.roll(sy, 1), np.roll(sx, -1), np.roll(sy, -1)
     g0, g1 = np.roll(gap, 1), np.roll(gap, -1)
-    sharp = (s0x * s1x + s0y * s1y < 0.5 * g0 * g1) & (g0 >= 2.0) & (g1 >= 2.0) & (gap >= 2.0)
+    sharp = (s0x * s1x + s0y * s1y < 0.5 * g0 * g1) & (g0 >= 2.0) & (g1 >= 2.0) & (gap > 0)
     # Gaps across at most 3 rejected rays (a needle or clipped stretch is a gap the
     # outline measure bridges with the ellipse; rays there would be rejected again).
     wide = (gap > 2.5 * spacing * skipped) & (gap > 3.0)
@@ -1265,8 +1282,13 @@ def refine_gaps(
     )  # fmt: skip
     r_edge = rays.r_lo + edge.idx * rays.step
     r1, r2 = r_edge[ray[wide]], r_edge[nxt[wide]]
+    # At a sharp turn the search reaches the apex where the two flanking segments meet.
+    det = s0x * s1y - s0y * s1x
+    t0 = np.where(np.abs(det) > 1e-9, (sx * s1y - sy * s1x) / np.where(det != 0, det, 1.0), 0.0)
+    t0 = np.where(sharp, _clamp(t0, 0.0, 1.0 + (g1 + gap) / np.maximum(g0, 1e-9)), 0.0)
+    r_apex = np.hypot(px + t0 * s0x - rays.cx, py + t0 * s0y - rays.cy)[wide]
     lo = np.repeat(np.maximum(np.minimum(r1, r2) - gap[wide] - 4.0, 0.0), m)
-    hi = np.repeat(np.maximum(r1, r2) + gap[wide] + 4.0, m)
+    hi = np.repeat(np.maximum(np.maximum(r1, r2), r_apex) + gap[wide] + 4.0, m)
     step = rays.step
     n_samples = int(math.ceil((hi - lo).max() / step)) + 1
     ux, uy = np.cos(theta), np.sin(theta)
@@ -1287,7 +1309,11 @@ def refine_gaps(
     eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
     usable = found & conf & in_frame & ~background.needle_mask[eyi, exi]
     usable &= (idx >= margin) & (idx <= n_samples - 1 - margin)
-    return ExtraRays(theta, ex, ey, usable)
+    # As classify_rays: the edge at the border, or the ray leaving the frame in the lens.
+    i_last = _clamp(inside.sum(axis=1) - 1, 0, n_samples - 1)
+    runs_out = ~inside[:, -1] & ((ratio[rows, i_last] < edge.level) | ~found)
+    clipped = (runs_out & ~found) | (found & (~in_frame | ~conf))
+    return ExtraRays(theta, ex, ey, usable, clipped)
 
 
 def edge_width_noise(
@@ -1491,6 +1517,49 @@ def _spikes(dev: np.ndarray, order: np.ndarray, limit: float) -> np.ndarray:
     return spike
 
 
+def _bridge_gaps(p_k: np.ndarray, r_k: np.ndarray, ang: np.ndarray, r_all: np.ndarray) -> None:
+    """Bridge the gaps between the points of a feature outline (``p_k``, ``r_k``, sorted
+    by angle) along the outline's own direction at both ends, in place on ``r_all``
+    (the outline at the angles ``ang``).
+
+    A gap (a chord over 4 x the median and 3 px: the needle, rejected rays) was bridged
+    by the ellipse plus a residual linear in angle; where the ellipse is not the outline's
+    shape (a thin lens: its flank hidden by a needle lying along it) that bulges by
+    percents of the area. Instead a cubic Hermite curve leaves each end along the chord
+    of the two points before it (after it), with tangents of the length of the circular
+    arc those directions imply: a straight flank stays straight, a circular arc stays
+    one (0.3 % of its radius off over 60 deg). Gaps whose ends turn by more than 60 deg
+    (a tip or cusp may hide there) or whose bridge does not run on in angle keep the
+    ellipse.
+    """
+    n = len(p_k)
+    x, y = r_k * np.cos(p_k), r_k * np.sin(p_k)
+    seg = np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)
+    for i in np.nonzero((seg > 4.0 * _median(seg)) & (seg > 3.0))[0]:
+        j, i_b, j_a = (i + 1) % n, (i - 2) % n, (i + 3) % n
+        d0 = np.array([x[i] - x[i_b], y[i] - y[i_b]])
+        d1 = np.array([x[j_a] - x[j], y[j_a] - y[j]])
+        n0, n1 = float(np.hypot(*d0)), float(np.hypot(*d1))
+        if not (0 < n0 < seg[i] and 0 < n1 < seg[i]):
+            continue  # the neighbours are gaps too
+        d0, d1 = d0 / n0, d1 / n1
+        turn = math.acos(max(-1.0, min(1.0, float(d0 @ d1))))
+        if turn > math.pi / 3:
+            continue  # a tip or a cusp may hide in the gap: no curve of two ends knows it
+        m = seg[i] * (0.5 * turn / math.sin(0.5 * turn) if turn > 1e-6 else 1.0)
+        t = np.linspace(0.0, 1.0, max(8, int(math.ceil(seg[i]))))[:, None]
+        h = ((2 * t**3 - 3 * t**2 + 1) * np.array([x[i], y[i]]) + (t**3 - 2 * t**2 + t) * m * d0
+             + (-2 * t**3 + 3 * t**2) * np.array([x[j], y[j]]) + (t**3 - t**2) * m * d1)  # fmt: skip
+        rel = np.unwrap(np.arctan2(h[:, 1], h[:, 0]) - p_k[i])
+        th = p_k[i] + rel - 2 * math.pi * round(rel[0] / (2 * math.pi))
+        span = (p_k[j] - p_k[i]) % (2 * math.pi)
+        if not (np.all(np.diff(th) > 0) and abs(th[-1] - th[0] - span) < 1e-6):
+            continue
+        inside = ((ang - p_k[i]) % (2 * math.pi) > 0) & ((ang - p_k[i]) % (2 * math.pi) < span)
+        a_rel = p_k[i] + (ang[inside] - p_k[i]) % (2 * math.pi)
+        r_all[inside] = np.interp(a_rel, th, np.hypot(h[:, 0], h[:, 1]))
+
+
 def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
     """The outline through the kept points themselves, for an outline with a feature
     (:func:`outline_area_perimeter`): area, perimeter, jitter and the polar outline."""
@@ -1508,6 +1577,7 @@ def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
     resid = r_k - fit.polar_radius(p_k)
     ang = np.sort(np.concatenate([grid, p_k]))
     r_all = fit.polar_radius(ang) + np.interp(ang, p_k, resid, period=2 * math.pi)
+    _bridge_gaps(p_k, r_k, ang, r_all)
     x, y = r_all * np.cos(ang), r_all * np.sin(ang)
     area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
     perim = float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
@@ -1850,6 +1920,8 @@ def measure_frame(
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
         frame, background, rays, edge, rc, fit, noise_px, opts
     )
+    # A tip that only the rays of step 5b reach may run past the frame border.
+    clipped = clipped or bool(extra is not None and extra.clipped.any())
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
     expected = ~(rc.clipped | rc.on_needle)
     coverage = float(on_outline[expected].mean()) if expected.any() else 0.0
@@ -1859,6 +1931,10 @@ def measure_frame(
         semi_minor_px=fit.b_px, jitter_px=jitter, edge_noise_px=noise_px, radius_px=radius,
         implausible=not fit.a_px < 4 * max(frame.shape), options=opts,
     )  # fmt: skip
+    if band_px is not None:
+        beyond = int(np.count_nonzero(beyond_band(rays, edge, needle)))
+        if beyond:
+            reasons.append(f"outline beyond the search band on {beyond} rays")
     ellipse_ok = judge_ellipse(fit, edge_noise_px=noise_px, radius_px=radius, options=opts)
     shape, sd, measures = fit, math.nan, "outline+ellipse" if ellipse_ok else "outline"
     too_bridged = 0.0
@@ -1867,6 +1943,10 @@ def measure_frame(
         arc = _clipped_measures(fit, points[used], ellipse_ok, frame.shape, opts, reasons)
         if arc is not None:
             shape, area, perim, sd, measures, visible = arc
+            if extra is not None and extra.clipped.any():
+                # The arc model may lie inside the frame where a tip does not (step 5b).
+                n_all = n_rays + len(extra.theta)
+                visible = min(visible, 1.0 - float(extra.clipped.sum()) / n_all)
     else:
         sd, too_bridged = _unclipped_r_eff_sd(
             fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons
@@ -2461,8 +2541,12 @@ class _MovieTracker:
             # The search follows the arcs of a clipped bubble (prior, reach, exits);
             # sizes and areas stay the last good ones.
             shape = m.shape_fit or m.ellipse
-            self._shift_px = _equivalent_radius(shape) - _equivalent_radius(self._prior)
-            self._prior, self._reach_px = shape, shape.a_px
+            if not (isinstance(self._prior, PolarOutline) and self._prior.feature):
+                self._shift_px = _equivalent_radius(shape) - _equivalent_radius(self._prior)
+                self._prior = shape
+            # (An outline with tips keeps its own prior: its arc model, an ellipse, is not
+            # its shape, and a band about it would cut the tips.)
+            self._reach_px = shape.a_px
             self._present_area_px2 = math.pi * m.ellipse.a_px * m.ellipse.b_px
             self._remember_crossings(frame, shape)
         if self.onset is None or self.end_override is not None:
