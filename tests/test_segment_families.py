@@ -121,6 +121,39 @@ def test_penny_crack_with_sharp_tips_keeps_its_r_eff():
         assert m.perimeter_px == pytest.approx(perim, rel=0.015)
 
 
+@pytest.mark.parametrize(("angle_deg", "seed"), [(36.0, 3), (-60.0, 4)])
+def test_growing_penny_at_ar_8_is_tracked_with_its_tips(angle_deg, seed):
+    """A penny crack seen edge-on, AR 8 (tip half-angle 14 deg), growing 4.4 px a frame at
+    its tips (a 150 -> 190 px): 128 rays at equal angles about the centre miss the tips
+    and the band about the previous outline cut them again (R_eff +4.7 to +6.1 % on every
+    frame); rays at equal arc length on the previous outline, a band that grows with it
+    and does not stand when the lens runs past it, and step 5b at the sharp turns keep
+    every frame within 1 %, on the tracked (cheap) path."""
+    from cavrheo.synth.scene import (
+        EllipseState,
+        SceneStyle,
+        outline_area_perimeter,
+        penny_outline,
+        render_frame,
+    )
+
+    style, tip = SceneStyle(needle_width_px=19.4), (320.0, 170.0)
+    rng = np.random.default_rng(seed)
+    frames = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+              for _ in range(10)]  # fmt: skip
+    states = [EllipseState(321.4, 171.2, a, a / 8.0, angle_deg, shape=penny_outline(1.0))
+              for a in np.linspace(150.0, 190.0, 10)]  # fmt: skip
+    frames += [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+               for e in states]  # fmt: skip
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    rows = res.frames.iloc[10:]
+    truth_px = [2 * np.divide(*outline_area_perimeter(e.a_px, e.b_px, e.shape)) for e in states]
+    rel = np.abs(rows.r_eff_mm.to_numpy() / np.array(truth_px) - 1)  # 1 mm = 1 px here
+    assert res.onset_frame == 10 and (rows.quality == "ok").all()
+    assert (rows.method == "rays-cheap").mean() >= 0.8
+    assert np.all(rel < 0.01), np.round(100 * rel, 2)
+
+
 @pytest.mark.parametrize(("angle_deg", "tip_exponent"), [(80.0, 1.0), (100.0, 1.0), (90.0, 2.0)])
 def test_tiny_penny_under_the_needle_is_not_reported_good(angle_deg, tip_exponent):
     """First frame of a penny crack (b 10 px, AR 3) lying along the needle, which hides
