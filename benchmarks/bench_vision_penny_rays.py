@@ -150,6 +150,12 @@ def cpu_part(clip: str, baseline, reps: int) -> None:
     frames = list(video.iter_frames(clip))
     trees = {"this": segment, **({"baseline": baseline} if baseline is not None else {})}
     cpu = {k: [] for k in trees}
+    # One untimed pass each (imports, caches); its tables are compared.
+    first = {k: m.segment_movie(iter(frames), fps=240.0, um_per_px=5.0) for k, m in trees.items()}
+    if "baseline" in first:
+        a, b = (first[k].frames.drop(columns=["method"]) for k in ("this", "baseline"))
+        print(f"frame tables identical: {a.equals(b)}; R_eff max |difference| "
+              f"{float((a.r_eff_mm - b.r_eff_mm).abs().max()):.3g} mm")  # fmt: skip
     for _ in range(reps):
         for tree, module in trees.items():
             t0 = time.process_time()

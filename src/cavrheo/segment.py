@@ -1071,14 +1071,22 @@ def ray_normal_cosine(theta: np.ndarray, r_px: np.ndarray, found: np.ndarray) ->
     ray within 60 deg of the normal; next to the sharp tip of a penny crack seen edge-on
     the rays run almost along the outline.
     """
+    every = bool(found.all())
+    index = None if every else np.flatnonzero(found)
+    t, r = (theta, r_px) if every else (theta[index], r_px[index])
+    if len(t) < 3:
+        return np.ones(len(theta))
+    # Central differences with the cyclic neighbours (slices: np.roll costs more here).
+    dt = np.concatenate(
+        ([t[1] - t[-1] + 2 * math.pi], t[2:] - t[:-2], [t[0] - t[-2] + 2 * math.pi])
+    )
+    dr = np.concatenate(([r[1] - r[-1]], r[2:] - r[:-2], [r[0] - r[-2]]))
+    tan = dr / (np.maximum(dt, 1e-9) * np.maximum(r, 1e-9))
+    cos_found = 1.0 / np.sqrt(1.0 + tan * tan)
+    if every:
+        return cos_found
     cos = np.ones(len(theta))
-    index = np.nonzero(found)[0]
-    if len(index) < 3:
-        return cos
-    t, r = theta[index], r_px[index]
-    dt = (np.roll(t, -1) - np.roll(t, 1)) % (2 * math.pi)
-    tan = (np.roll(r, -1) - np.roll(r, 1)) / (np.maximum(dt, 1e-9) * np.maximum(r, 1e-9))
-    cos[index] = 1.0 / np.sqrt(1.0 + tan * tan)
+    cos[index] = cos_found
     return cos
 
 
