@@ -2,6 +2,7 @@
 
     python benchmarks/bench_vision_stability.py [--reps 8]            # everything
     python benchmarks/bench_vision_stability.py --families-only [--quick] [--jobs 2]
+    python benchmarks/bench_vision_stability.py --families-only --families penny_ar
 
 Part 1, scene families the demo does not make (``bench_vision_scenes.FAMILIES``: boundary
 roughness, lobes, penny-shaped cracks, textured interiors, occlusion, rebounds, flash
@@ -167,9 +168,11 @@ def family_point(job: tuple[str, float, int]) -> list[dict]:
     return rows
 
 
-def families(reps: int, quick: bool, jobs: int) -> pd.DataFrame:
+def families(reps: int, quick: bool, jobs: int, only: list[str] | None = None) -> pd.DataFrame:
     todo = []
     for family, values in FAMILIES.items():
+        if only and family not in only:
+            continue
         vals = values[::2] if quick and len(values) > 3 else values
         if quick and values[-1] not in vals:
             vals = [*vals, values[-1]]
@@ -490,10 +493,12 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="families: 1 movie, fewer points")
     parser.add_argument("--families-only", action="store_true", help="skip part 2")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (families)")
+    parser.add_argument("--families", default="", help="comma-separated families (default all)")
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    raw = families(1 if args.quick else args.family_reps, args.quick, args.jobs)
+    only = [f for f in args.families.split(",") if f]
+    raw = families(1 if args.quick else args.family_reps, args.quick, args.jobs, only)
     fam = aggregate_families(raw)
     fam.to_csv(OUT / "vision_stability_families.csv", index=False)
     fb = family_breaks(fam)

@@ -1951,10 +1951,12 @@ def measure_frame(
         arc = _clipped_measures(fit, points[used], ellipse_ok, frame.shape, opts, reasons)
         if arc is not None:
             shape, area, perim, sd, measures, visible = arc
-            if extra is not None and extra.clipped.any():
-                # The arc model may lie inside the frame where a tip does not (step 5b).
-                n_all = n_rays + len(extra.theta)
-                visible = min(visible, 1.0 - float(extra.clipped.sum()) / n_all)
+            if visible >= 1.0:
+                # The arc model lies inside the frame where the rays saw the lens reach
+                # its border (the tips of a thin lens, some only by step 5b): the part
+                # of the rays that did.
+                ex = extra if extra is not None else ExtraRays(*(np.zeros(0),) * 4, np.zeros(0))
+                visible = 1.0 - (rc.clipped.sum() + ex.clipped.sum()) / (n_rays + len(ex.theta))
     else:
         sd, too_bridged = _unclipped_r_eff_sd(
             fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons
