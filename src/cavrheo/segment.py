@@ -16,7 +16,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    or at the onset. The needle is where the background is darker than
    ``1 - needle_contrast`` times its own grey-level closing, dilated by ``needle_margin_px``.
 2. Ray samples (:func:`sample_rays`): rays from the current centre estimate
-   (``clip(2 pi r / ray_spacing_px, min_rays, max_rays)`` of them); the ratio
+   (``clip(2 pi r / ray_spacing_px, min_rays, max_rays)`` of them), at equal angles, or
+   at equal arc length along the previous outline when that has a feature the series
+   could not carry (:func:`arc_length_angles`: a tip far beyond the mean radius); the ratio
    ``frame / background`` is sampled bilinearly every ``sample_step_px`` along each ray
    and divided by a scalar gain, the median ratio at the outer end of the rays (drift,
    flash frames). It is evaluated only at the ray samples, never on whole frames.
@@ -33,12 +35,17 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    bubble irrelevant. The rim level is
    re-measured ``clip(0.15 r, 2, 4)`` px inside the edge and the background 4 px outside it
    (medians over the rays off the needle); there is a rim when their difference is at
-   least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there.
+   least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there. Levels
+   (and the edge width, step 6) come from the rays within 60 deg of the outline's normal
+   (:func:`ray_normal_cosine`, from the crossings' slope) when at least 16 are: along a
+   grazing ray the samples 4 px inside and outside lie in the blur.
 5. Ray classes (:func:`classify_rays`): points on the needle mask, within 1.5 px of the
    frame border, at either end of the search band, or on a ray along which the bubble
    reaches the border (a clipped ray) are left out.
 5b. Tips (:func:`refine_gaps`): when points lie off the outline's series (step 8), more
-    rays are cast into wide gaps and sharp turns between usable neighbours.
+    rays are cast into wide gaps and sharp turns between usable neighbours (sharp turns
+    first, however short the chord, searched out to where the flanks meet); one that
+    meets the frame border makes the frame clipped.
 6. Edge quality (:func:`edge_width_noise`): the median 25-75 % edge width along the rays
    and the edge-position noise of this frame, ``sigma_ratio / slope`` (``sigma_ratio`` the
    robust spread of the background ratio 4 px outside the edge, ``slope`` the edge slope
@@ -56,8 +63,10 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    ``n_harmonics`` Fourier harmonics (at most n_rays / 4); ``A = 1/2 int r^2``,
    ``P = int sqrt(r^2 + r'^2)`` on the series. The jitter of the points about that smooth
    curve is the outline's own consistency check. A run of points off the series (a tip,
-   a cusp) makes A and P those of the curve through the points instead, its perimeter
-   corrected for the edge noise.
+   a cusp), or a series that misses what neighbouring points agree on (its jitter over
+   4 x their own, :func:`_neighbour_deviation`: a thin lens), makes A and P those of the
+   curve through the points instead, its perimeter corrected for the edge noise, its
+   gaps bridged along its own direction where they turn by at most 60 deg.
 9. Clipped outlines (:func:`fit_clipped`): when rays leave the frame, A and P come from a
    model of the visible arcs, an ellipse where the arcs constrain it (its AR standard
    deviation, from the linearised covariance of the geometric fit, at most
@@ -83,7 +92,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     ``ellipse`` (clipped, ellipse model), ``circle`` (clipped, circle model) or ``none``.
 11. Cheap path, robust path (:class:`_MovieTracker`): a frame is first measured in a band
     (``max(4 px, 0.06 a, 2 x last growth)``) around the previous frame's smoothed outline
-    grown by the last growth step, with one level pass. Only if that outline is not
+    grown by the last growth step (in proportion to the radius about an outline with
+    tips), with one level pass; where the band ends inside the lens (:func:`beyond_band`)
+    the outline ran past it and the measure does not stand. Only if that outline is not
     reliable is the frame measured again on the robust path (rays over the full radius
     from the tracked centre, then from the blob detector's; two level passes). Of the
     results, a measure of the tracked bubble (not fallen in area) comes first, then
