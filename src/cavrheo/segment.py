@@ -16,7 +16,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    or at the onset. The needle is where the background is darker than
    ``1 - needle_contrast`` times its own grey-level closing, dilated by ``needle_margin_px``.
 2. Ray samples (:func:`sample_rays`): rays from the current centre estimate
-   (``clip(2 pi r / ray_spacing_px, min_rays, max_rays)`` of them); the ratio
+   (``clip(2 pi r / ray_spacing_px, min_rays, max_rays)`` of them), at equal angles, or
+   at equal arc length along the previous outline when that has a feature the series
+   could not carry (:func:`arc_length_angles`: a tip far beyond the mean radius); the ratio
    ``frame / background`` is sampled bilinearly every ``sample_step_px`` along each ray
    and divided by a scalar gain, the median ratio at the outer end of the rays (drift,
    flash frames). It is evaluated only at the ray samples, never on whole frames.
@@ -33,12 +35,17 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    bubble irrelevant. The rim level is
    re-measured ``clip(0.15 r, 2, 4)`` px inside the edge and the background 4 px outside it
    (medians over the rays off the needle); there is a rim when their difference is at
-   least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there.
+   least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there. Levels
+   (and the edge width, step 6) come from the rays within 60 deg of the outline's normal
+   (:func:`ray_normal_cosine`, from the crossings' slope) when at least 16 are: along a
+   grazing ray the samples 4 px inside and outside lie in the blur.
 5. Ray classes (:func:`classify_rays`): points on the needle mask, within 1.5 px of the
    frame border, at either end of the search band, or on a ray along which the bubble
    reaches the border (a clipped ray) are left out.
 5b. Tips (:func:`refine_gaps`): when points lie off the outline's series (step 8), more
-    rays are cast into wide gaps and sharp turns between usable neighbours.
+    rays are cast into wide gaps and sharp turns between usable neighbours (sharp turns
+    first, however short the chord, searched out to where the flanks meet); one that
+    meets the frame border makes the frame clipped.
 6. Edge quality (:func:`edge_width_noise`): the median 25-75 % edge width along the rays
    and the edge-position noise of this frame, ``sigma_ratio / slope`` (``sigma_ratio`` the
    robust spread of the background ratio 4 px outside the edge, ``slope`` the edge slope
@@ -56,8 +63,10 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    ``n_harmonics`` Fourier harmonics (at most n_rays / 4); ``A = 1/2 int r^2``,
    ``P = int sqrt(r^2 + r'^2)`` on the series. The jitter of the points about that smooth
    curve is the outline's own consistency check. A run of points off the series (a tip,
-   a cusp) makes A and P those of the curve through the points instead, its perimeter
-   corrected for the edge noise.
+   a cusp), or a series that misses what neighbouring points agree on (its jitter over
+   4 x their own, :func:`_neighbour_deviation`: a thin lens), makes A and P those of the
+   curve through the points instead, its perimeter corrected for the edge noise, its
+   gaps bridged along its own direction where they turn by at most 60 deg.
 9. Clipped outlines (:func:`fit_clipped`): when rays leave the frame, A and P come from a
    model of the visible arcs, an ellipse where the arcs constrain it (its AR standard
    deviation, from the linearised covariance of the geometric fit, at most
@@ -83,7 +92,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     ``ellipse`` (clipped, ellipse model), ``circle`` (clipped, circle model) or ``none``.
 11. Cheap path, robust path (:class:`_MovieTracker`): a frame is first measured in a band
     (``max(4 px, 0.06 a, 2 x last growth)``) around the previous frame's smoothed outline
-    grown by the last growth step, with one level pass. Only if that outline is not
+    grown by the last growth step (in proportion to the radius about an outline with
+    tips), with one level pass; where the band ends inside the lens (:func:`beyond_band`)
+    the outline ran past it and the measure does not stand. Only if that outline is not
     reliable is the frame measured again on the robust path (rays over the full radius
     from the tracked centre, then from the blob detector's; two level passes). Of the
     results, a measure of the tracked bubble (not fallen in area) comes first, then
@@ -823,7 +834,9 @@ def _probit_fraction(p0, p1, level, rim, contrast, linear):
 
 @dataclass(frozen=True)
 class PolarOutline:
-    """A closed outline as r(theta) about (cx_px, cy_px) on a uniform grid of angles, px.
+    """A closed outline as r(theta) about (cx_px, cy_px), px: on a uniform grid of angles,
+    or at the angles ``theta_rad`` (increasing, in [0, 2 pi)) of an outline through its
+    points (one with a feature the series cannot carry: a tip, a cusp; ``feature`` True).
 
     ``a_px`` is its largest radius (the size that sets a tracking band).
     """
@@ -832,11 +845,26 @@ class PolarOutline:
     cy_px: float
     r_px: np.ndarray
     a_px: float
+    theta_rad: np.ndarray | None = None
+    feature: bool = False
+
+    def angles(self) -> np.ndarray:
+        """The angles of ``r_px`` (rad)."""
+        if self.theta_rad is not None:
+            return self.theta_rad
+        return _angle_grid(len(self.r_px))[0]
 
     def polar_radius(self, theta: np.ndarray) -> np.ndarray:
         """Distance from the centre to the outline along the directions ``theta`` (rad)."""
-        grid = _angle_grid(len(self.r_px))[0]
-        return np.interp(np.asarray(theta) % (2 * math.pi), grid, self.r_px, period=2 * math.pi)
+        t = np.asarray(theta) % (2 * math.pi)
+        return np.interp(t, self.angles(), self.r_px, period=2 * math.pi)
+
+    def mean_square_radius(self) -> float:
+        """Mean of r^2 over the angle (px^2): ``A / pi``."""
+        if self.theta_rad is None:
+            return float(np.mean(self.r_px**2))
+        x, y = self.r_px * np.cos(self.theta_rad), self.r_px * np.sin(self.theta_rad)
+        return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))) / math.pi
 
 
 @dataclass(frozen=True)
@@ -1007,7 +1035,16 @@ def sample_rays(
         _clamp(round(2 * math.pi * radius_px / options.ray_spacing_px), options.min_rays,
                options.max_rays)
     )  # fmt: skip
-    theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
+    feature = (
+        band_px is not None
+        and isinstance(prior, PolarOutline)
+        and prior.feature
+        and (cx, cy) == (prior.cx_px, prior.cy_px)
+    )
+    if feature:
+        theta = arc_length_angles(prior, n_rays)
+    else:
+        theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
     ux, uy = np.cos(theta), np.sin(theta)
     if band_px is None:
         r_lo = np.zeros(n_rays)
@@ -1021,7 +1058,12 @@ def sample_rays(
             r_mid = prior.radius_along(cx, cy, theta)
         else:
             r_mid = np.full(n_rays, radius_px)
-        r_mid = r_mid + band_shift_px
+        if feature:
+            # A feature outline (a tip far beyond its mean radius) grows about its centre
+            # in proportion: the band follows r (1 + shift / R), R its mean radius.
+            r_mid = r_mid * (1.0 + band_shift_px / max(_equivalent_radius(prior), 1.0))
+        else:
+            r_mid = r_mid + band_shift_px
         r_lo = np.maximum(r_mid - band_px, 0.0)
         r_hi = r_mid + band_px
     step = float(options.sample_step_px)
@@ -1045,6 +1087,29 @@ def sample_rays(
     # produces no crossing there; such rays are marked clipped (classify_rays).
     ratio[~inside] = 1.0
     return RaySamples(cx, cy, theta, ux, uy, r_lo, step, ratio, inside, gain)
+
+
+def arc_length_angles(outline: PolarOutline, n: int) -> np.ndarray:
+    """``n`` directions (rad, increasing in [0, 2 pi)) from the outline's centre that meet
+    it at equal steps of its arc length.
+
+    Rays at equal angles meet an outline with a tip far beyond its mean radius (a penny
+    crack seen edge-on, AR 8: 7 % of the perimeter between rays 128 equal angles apart)
+    at long intervals next to the tip, where it runs almost along them; at equal arc
+    length every stretch of the outline gets its share. The sequence starts at the
+    outline's farthest point (a tip), so that one ray meets it.
+    """
+    t = outline.angles()
+    r = outline.r_px
+    x, y = r * np.cos(t), r * np.sin(t)
+    seg = np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)
+    start = int(np.argmax(r))
+    t, seg = np.roll(t, -start), np.roll(seg, -start)
+    t_unwrapped = t[0] + np.r_[0.0, np.cumsum((np.diff(t)) % (2 * math.pi))]
+    s = np.r_[0.0, np.cumsum(seg)]
+    nodes = np.r_[t_unwrapped, t_unwrapped[0] + 2 * math.pi]
+    theta = np.interp(np.arange(n) * (s[-1] / n), s, nodes) % (2 * math.pi)
+    return np.sort(theta)
 
 
 def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
@@ -1073,6 +1138,42 @@ class EdgeCrossings:
     level: float
     bg_level: float
     rim_contrast: float
+    normal_cos: np.ndarray | None = None  # cos(ray, outline normal) per ray (ray_normal_cosine)
+
+
+# Rays farther than this from the outline's normal (cos below 0.5, 60 deg) meet the edge so
+# obliquely that the samples a fixed distance along them inside and outside the edge
+# (rim, background) lie within half that distance of it, in the blur: they measure no
+# levels and no edge width while enough others do.
+_OBLIQUE_COS = 0.5
+
+
+def ray_normal_cosine(theta: np.ndarray, r_px: np.ndarray, found: np.ndarray) -> np.ndarray:
+    """Cosine of the angle between each ray and the outline's normal where it crosses it.
+
+    From the crossings themselves (``r_px`` along rays at angles ``theta``, increasing):
+    ``tan = (dr / dtheta) / r``, central differences over the neighbouring rays with a
+    crossing. 1 where unknown. An ordinary bubble (an ellipse up to AR 3.4) has every
+    ray within 60 deg of the normal; next to the sharp tip of a penny crack seen edge-on
+    the rays run almost along the outline.
+    """
+    every = bool(found.all())
+    index = None if every else np.flatnonzero(found)
+    t, r = (theta, r_px) if every else (theta[index], r_px[index])
+    if len(t) < 3:
+        return np.ones(len(theta))
+    # Central differences with the cyclic neighbours (slices: np.roll costs more here).
+    dt = np.concatenate(
+        ([t[1] - t[-1] + 2 * math.pi], t[2:] - t[:-2], [t[0] - t[-2] + 2 * math.pi])
+    )
+    dr = np.concatenate(([r[1] - r[-1]], r[2:] - r[:-2], [r[0] - r[-2]]))
+    tan = dr / (np.maximum(dt, 1e-9) * np.maximum(r, 1e-9))
+    cos_found = 1.0 / np.sqrt(1.0 + tan * tan)
+    if every:
+        return cos_found
+    cos = np.ones(len(theta))
+    cos[index] = cos_found
+    return cos
 
 
 def find_edge(
@@ -1113,6 +1214,11 @@ def find_edge(
         clear = found & ~needle_mask[yi, xi]
         if clear.sum() < 6:
             break
+        # Levels from the rays that meet the edge near its normal (_OBLIQUE_COS), when
+        # enough do.
+        normal = clear & (ray_normal_cosine(rays.theta, r_first, found) >= _OBLIQUE_COS)
+        if normal.sum() >= 16:
+            clear = normal
         # Rim clip(0.15 r, 2, 4) px inside (clear of the PSF tail, still on the rim of a
         # small bubble), background 4 px outside; the half level between.
         d_in_px = _rim_depth_px(r_first)
@@ -1134,7 +1240,8 @@ def find_edge(
         idx, found = _outer_crossing(ratio, lev, rim=rim, contrast=bg - rim)
     if found.sum() < 6:
         return None, "no edge found"
-    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev)), ""
+    cos = ray_normal_cosine(rays.theta, rays.r_lo + idx * step, found)
+    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos), ""
 
 
 @dataclass(frozen=True)
@@ -1181,14 +1288,29 @@ def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray
     return RayClasses(ex, ey, clipped, on_needle, usable)
 
 
+def beyond_band(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray) -> np.ndarray:
+    """Rays whose search band ends inside the lens: no crossing, the last sample in the
+    frame, off the needle and below the half level. The outline lies beyond the band
+    there (a tip that grew past the band about the previous outline): the band's measure
+    does not stand."""
+    height, width = needle_mask.shape
+    r_end = rays.r_lo + (rays.n_samples - 1) * rays.step
+    xi = _clamp(np.rint(rays.cx + rays.ux * r_end).astype(int), 0, width - 1)
+    yi = _clamp(np.rint(rays.cy + rays.uy * r_end).astype(int), 0, height - 1)
+    dark = rays.inside[:, -1] & (rays.ratio[:, -1] < edge.level)
+    return ~edge.found & dark & ~needle_mask[yi, xi]
+
+
 @dataclass(frozen=True)
 class ExtraRays:
-    """Step 5b: edge points of the rays cast into wide gaps of the outline (sharp tips)."""
+    """Step 5b: edge points of the rays cast into wide gaps of the outline (sharp tips);
+    ``clipped``: the outline reaches the frame border along the ray (a tip past it)."""
 
     theta: np.ndarray
     ex: np.ndarray
     ey: np.ndarray
     usable: np.ndarray
+    clipped: np.ndarray | None = None
 
 
 def refine_gaps(
@@ -1227,30 +1349,40 @@ def refine_gaps(
         return None
     # A pointed tip between two points on either side of it leaves a short chord but a
     # sharp turn: the segment after the gap turns by more than 60 deg from the one
-    # before it, both long enough (>= 2 px) that the edge noise cannot turn them.
+    # before it, both long enough (>= 2 px) that the edge noise cannot turn them. However
+    # short the chord, the tip may reach far beyond it (a wedge of half-angle a, 9.5 deg
+    # at AR 12, reaches chord / (2 tan a), 3 chords).
     s0x, s0y, s1x, s1y = np.roll(sx, 1), np.roll(sy, 1), np.roll(sx, -1), np.roll(sy, -1)
     g0, g1 = np.roll(gap, 1), np.roll(gap, -1)
-    sharp = (s0x * s1x + s0y * s1y < 0.5 * g0 * g1) & (g0 >= 2.0) & (g1 >= 2.0) & (gap >= 2.0)
+    sharp = (s0x * s1x + s0y * s1y < 0.5 * g0 * g1) & (g0 >= 2.0) & (g1 >= 2.0) & (gap > 0)
     # Gaps across at most 3 rejected rays (a needle or clipped stretch is a gap the
     # outline measure bridges with the ellipse; rays there would be rejected again).
     wide = (gap > 2.5 * spacing * skipped) & (gap > 3.0)
     wide = np.nonzero((skipped <= 4) & (wide | sharp))[0]
     if not len(wide):
         return None
+    # The budget goes to the sharp turns first (tips), then to the longest gaps.
+    wide = wide[np.lexsort((-gap[wide], ~sharp[wide]))]
     m = np.minimum(np.maximum(np.ceil(gap[wide] / spacing).astype(int) - 1, 6 * sharp[wide]), 15)
     keep = np.cumsum(m) <= max_extra
     wide, m = wide[keep], m[keep]
     if not len(wide):
         return None
-    dtheta = 2 * math.pi / n
+    # The rays need not be at equal angles (arc_length_angles): each gap's own span.
+    span = (rays.theta[nxt] - rays.theta[ray]) % (2 * math.pi)
     theta = np.concatenate(
-        [rays.theta[ray[i]] + dtheta * skipped[i] * np.arange(1, k + 1) / (k + 1)
+        [rays.theta[ray[i]] + span[i] * np.arange(1, k + 1) / (k + 1)
          for i, k in zip(wide, m, strict=True)]
     )  # fmt: skip
     r_edge = rays.r_lo + edge.idx * rays.step
     r1, r2 = r_edge[ray[wide]], r_edge[nxt[wide]]
+    # At a sharp turn the search reaches the apex where the two flanking segments meet.
+    det = s0x * s1y - s0y * s1x
+    t0 = np.where(np.abs(det) > 1e-9, (sx * s1y - sy * s1x) / np.where(det != 0, det, 1.0), 0.0)
+    t0 = np.where(sharp, _clamp(t0, 0.0, 1.0 + (g1 + gap) / np.maximum(g0, 1e-9)), 0.0)
+    r_apex = np.hypot(px + t0 * s0x - rays.cx, py + t0 * s0y - rays.cy)[wide]
     lo = np.repeat(np.maximum(np.minimum(r1, r2) - gap[wide] - 4.0, 0.0), m)
-    hi = np.repeat(np.maximum(r1, r2) + gap[wide] + 4.0, m)
+    hi = np.repeat(np.maximum(np.maximum(r1, r2), r_apex) + gap[wide] + 4.0, m)
     step = rays.step
     n_samples = int(math.ceil((hi - lo).max() / step)) + 1
     ux, uy = np.cos(theta), np.sin(theta)
@@ -1271,7 +1403,11 @@ def refine_gaps(
     eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
     usable = found & conf & in_frame & ~background.needle_mask[eyi, exi]
     usable &= (idx >= margin) & (idx <= n_samples - 1 - margin)
-    return ExtraRays(theta, ex, ey, usable)
+    # As classify_rays: the edge at the border, or the ray leaving the frame in the lens.
+    i_last = _clamp(inside.sum(axis=1) - 1, 0, n_samples - 1)
+    runs_out = ~inside[:, -1] & ((ratio[rows, i_last] < edge.level) | ~found)
+    clipped = (runs_out & ~found) | (found & (~in_frame | ~conf))
+    return ExtraRays(theta, ex, ey, usable, clipped)
 
 
 def edge_width_noise(
@@ -1296,8 +1432,13 @@ def edge_width_noise(
     levels = dict(confirm=False, rim=rim_level, contrast=contrast)
     idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast, **levels)
     idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast, **levels)
+    # Along a ray at angle g to the outline's normal the edge is 1 / cos g wider: the width
+    # is measured on the normal, from the rays near it when enough are (_OBLIQUE_COS).
+    cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
+    if np.count_nonzero(select & (cos >= _OBLIQUE_COS)) >= 6:
+        select = select & (cos >= _OBLIQUE_COS)
     both = select & f25 & f75
-    width = _median((idx75 - idx25)[both]) * step if both.sum() >= 6 else math.nan
+    width = _median(((idx75 - idx25) * cos)[both]) * step if both.sum() >= 6 else math.nan
     w = width if math.isfinite(width) else 1.0
     i_out = np.rint(edge.idx + max(4.0, 1.5 * w) / step).astype(int)
     ok = select & (i_out < n)
@@ -1404,6 +1545,15 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
         centre = _median(dev[fitted])
         jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
         side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
+        if not feature.any() and jitter > 4.0 * (noise_px if math.isfinite(noise_px) else 0.0):
+            local = _neighbour_deviation(phi, rad)
+            noise = max(local[1], noise_px if math.isfinite(noise_px) else 0.0)
+            if jitter > 4.0 * noise:
+                # The series misses what neighbouring points agree on (a thin lens with
+                # tips, where r(theta) is steep over most of the outline): the whole
+                # outline is a feature, less its spikes.
+                spike = _spikes(local[0], local[2], max(8.0 * noise, 0.25))
+                return spec, r_s, jitter, np.where(side == 0, 1, side), ~spike, ~spike
         long_run = np.zeros(len(side), dtype=bool)
         if np.count_nonzero(side) >= 3:
             long_run = (_run_lengths(side) >= 3) & (side != 0)
@@ -1427,6 +1577,83 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
     return spec, r_s, jitter, side, keep, feature
 
 
+def _neighbour_deviation(phi: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, float]:
+    """Signed distance (px, outward positive) of each point from the chord through its two
+    neighbours in angle, and the edge noise it implies (robust spread / sqrt(1.5)).
+
+    Measured across the outline, not along the rays: a ray meeting the outline at a
+    grazing angle (next to a tip) moves its point by the noise over the cosine, but not
+    off the line of its neighbours. On a smooth or straight stretch the distance is the
+    noise; a sharp tip gives one large value, a spike (speck, stray crossing) a large
+    value flanked by two of half its size and the other sign.
+    """
+    o = np.argsort(phi, kind="stable")
+    x, y = rad[o] * np.cos(phi[o]), rad[o] * np.sin(phi[o])
+    ax, ay, bx, by = np.roll(x, 1), np.roll(y, 1), np.roll(x, -1), np.roll(y, -1)
+    cx, cy = bx - ax, by - ay
+    d_sorted = (cx * (y - ay) - cy * (x - ax)) / np.maximum(np.hypot(cx, cy), 1e-9)
+    d_sorted = -d_sorted  # counter-clockwise order: the cross product is negative outside
+    noise = MAD_TO_SD * _median(np.abs(d_sorted - _median(d_sorted))) / math.sqrt(1.5)
+    d = np.empty_like(d_sorted)
+    d[o] = d_sorted
+    return d, noise, o
+
+
+def _spikes(dev: np.ndarray, order: np.ndarray, limit: float) -> np.ndarray:
+    """Points beyond ``limit`` from their neighbours' chord (``dev`` of
+    :func:`_neighbour_deviation`, ``order`` its angle order) whose two neighbours lie at
+    least a quarter as far on the other side: a single-point spike, not a tip."""
+    d = dev[order]
+    prev, nxt = np.roll(d, 1), np.roll(d, -1)
+    quarter = 0.25 * d * d
+    spike = np.empty(len(d), dtype=bool)
+    spike[order] = (np.abs(d) > limit) & (prev * d < -quarter) & (nxt * d < -quarter)
+    return spike
+
+
+def _bridge_gaps(p_k: np.ndarray, r_k: np.ndarray, ang: np.ndarray, r_all: np.ndarray) -> None:
+    """Bridge the gaps between the points of a feature outline (``p_k``, ``r_k``, sorted
+    by angle) along the outline's own direction at both ends, in place on ``r_all``
+    (the outline at the angles ``ang``).
+
+    A gap (a chord over 4 x the median and 3 px: the needle, rejected rays) was bridged
+    by the ellipse plus a residual linear in angle; where the ellipse is not the outline's
+    shape (a thin lens: its flank hidden by a needle lying along it) that bulges by
+    percents of the area. Instead a cubic Hermite curve leaves each end along the chord
+    of the two points before it (after it), with tangents of the length of the circular
+    arc those directions imply: a straight flank stays straight, a circular arc stays
+    one (0.3 % of its radius off over 60 deg). Gaps whose ends turn by more than 60 deg
+    (a tip or cusp may hide there) or whose bridge does not run on in angle keep the
+    ellipse.
+    """
+    n = len(p_k)
+    x, y = r_k * np.cos(p_k), r_k * np.sin(p_k)
+    seg = np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)
+    for i in np.nonzero((seg > 4.0 * _median(seg)) & (seg > 3.0))[0]:
+        j, i_b, j_a = (i + 1) % n, (i - 2) % n, (i + 3) % n
+        d0 = np.array([x[i] - x[i_b], y[i] - y[i_b]])
+        d1 = np.array([x[j_a] - x[j], y[j_a] - y[j]])
+        n0, n1 = float(np.hypot(*d0)), float(np.hypot(*d1))
+        if not (0 < n0 < seg[i] and 0 < n1 < seg[i]):
+            continue  # the neighbours are gaps too
+        d0, d1 = d0 / n0, d1 / n1
+        turn = math.acos(max(-1.0, min(1.0, float(d0 @ d1))))
+        if turn > math.pi / 3:
+            continue  # a tip or a cusp may hide in the gap: no curve of two ends knows it
+        m = seg[i] * (0.5 * turn / math.sin(0.5 * turn) if turn > 1e-6 else 1.0)
+        t = np.linspace(0.0, 1.0, max(8, int(math.ceil(seg[i]))))[:, None]
+        h = ((2 * t**3 - 3 * t**2 + 1) * np.array([x[i], y[i]]) + (t**3 - 2 * t**2 + t) * m * d0
+             + (-2 * t**3 + 3 * t**2) * np.array([x[j], y[j]]) + (t**3 - t**2) * m * d1)  # fmt: skip
+        rel = np.unwrap(np.arctan2(h[:, 1], h[:, 0]) - p_k[i])
+        th = p_k[i] + rel - 2 * math.pi * round(rel[0] / (2 * math.pi))
+        span = (p_k[j] - p_k[i]) % (2 * math.pi)
+        if not (np.all(np.diff(th) > 0) and abs(th[-1] - th[0] - span) < 1e-6):
+            continue
+        inside = ((ang - p_k[i]) % (2 * math.pi) > 0) & ((ang - p_k[i]) % (2 * math.pi) < span)
+        a_rel = p_k[i] + (ang[inside] - p_k[i]) % (2 * math.pi)
+        r_all[inside] = np.interp(a_rel, th, np.hypot(h[:, 0], h[:, 1]))
+
+
 def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
     """The outline through the kept points themselves, for an outline with a feature
     (:func:`outline_area_perimeter`): area, perimeter, jitter and the polar outline."""
@@ -1444,6 +1671,7 @@ def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
     resid = r_k - fit.polar_radius(p_k)
     ang = np.sort(np.concatenate([grid, p_k]))
     r_all = fit.polar_radius(ang) + np.interp(ang, p_k, resid, period=2 * math.pi)
+    _bridge_gaps(p_k, r_k, ang, r_all)
     x, y = r_all * np.cos(ang), r_all * np.sin(ang)
     area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
     perim = float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
@@ -1452,8 +1680,10 @@ def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
         xk, yk = r_k * np.cos(p_k), r_k * np.sin(p_k)
         seg = np.hypot(np.roll(xk, -1) - xk, np.roll(yk, -1) - yk)
         perim -= noise**2 * float(np.sum(1.0 / np.maximum(seg, 4.0 * noise)))
-    r_grid = fit.polar_radius(grid) + np.interp(grid, p_k, resid, period=2 * math.pi)
-    return area, perim, jitter, PolarOutline(cx, cy, r_grid, float(r_all.max()))
+    # The prior of the next frame keeps the points' own angles (the tips between grid
+    # angles) and is marked a feature outline (rays along its arc length, sample_rays).
+    outline = PolarOutline(cx, cy, r_all, float(r_all.max()), theta_rad=ang, feature=True)
+    return area, perim, jitter, outline
 
 
 def judge_outline(
@@ -1786,6 +2016,8 @@ def measure_frame(
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
         frame, background, rays, edge, rc, fit, noise_px, opts
     )
+    # A tip that only the rays of step 5b reach may run past the frame border.
+    clipped = clipped or bool(extra is not None and extra.clipped.any())
     # Clipped and needle rays are expected gaps; judge the coverage on the others.
     expected = ~(rc.clipped | rc.on_needle)
     coverage = _fraction(on_outline[expected]) if expected.any() else 0.0
@@ -1795,6 +2027,10 @@ def measure_frame(
         semi_minor_px=fit.b_px, jitter_px=jitter, edge_noise_px=noise_px, radius_px=radius,
         implausible=not fit.a_px < 4 * max(frame.shape), options=opts,
     )  # fmt: skip
+    if band_px is not None:
+        beyond = int(np.count_nonzero(beyond_band(rays, edge, needle)))
+        if beyond:
+            reasons.append(f"outline beyond the search band on {beyond} rays")
     ellipse_ok = judge_ellipse(fit, edge_noise_px=noise_px, radius_px=radius, options=opts)
     shape, sd, measures = fit, math.nan, "outline+ellipse" if ellipse_ok else "outline"
     too_bridged = 0.0
@@ -1803,6 +2039,12 @@ def measure_frame(
         arc = _clipped_measures(fit, points[used], ellipse_ok, frame.shape, opts, reasons)
         if arc is not None:
             shape, area, perim, sd, measures, visible = arc
+            if visible >= 1.0:
+                # The arc model lies inside the frame where the rays saw the lens reach
+                # its border (the tips of a thin lens, some only by step 5b): the part
+                # of the rays that did.
+                ex = extra if extra is not None else ExtraRays(*(np.zeros(0),) * 4, np.zeros(0))
+                visible = 1.0 - (rc.clipped.sum() + ex.clipped.sum()) / (n_rays + len(ex.theta))
     else:
         sd, too_bridged = _unclipped_r_eff_sd(
             fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons
@@ -2004,7 +2246,7 @@ def _equivalent_radius(shape: EllipseFit | PolarOutline | None) -> float:
     if shape is None:
         return 0.0
     if isinstance(shape, PolarOutline):
-        return float(np.sqrt(np.mean(shape.r_px**2)))
+        return math.sqrt(shape.mean_square_radius())
     return math.sqrt(shape.a_px * shape.b_px)
 
 
@@ -2398,8 +2640,12 @@ class _MovieTracker:
             # The search follows the arcs of a clipped bubble (prior, reach, exits);
             # sizes and areas stay the last good ones.
             shape = m.shape_fit or m.ellipse
-            self._shift_px = _equivalent_radius(shape) - _equivalent_radius(self._prior)
-            self._prior, self._reach_px = shape, shape.a_px
+            if not (isinstance(self._prior, PolarOutline) and self._prior.feature):
+                self._shift_px = _equivalent_radius(shape) - _equivalent_radius(self._prior)
+                self._prior = shape
+            # (An outline with tips keeps its own prior: its arc model, an ellipse, is not
+            # its shape, and a band about it would cut the tips.)
+            self._reach_px = shape.a_px
             self._present_area_px2 = math.pi * m.ellipse.a_px * m.ellipse.b_px
             self._remember_crossings(frame, shape)
         if self.onset is None or self.end_override is not None:
