@@ -114,7 +114,7 @@ def _summarise(df: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([by_noise, overall], ignore_index=True)
 
 
-def _charts(df: pd.DataFrame, summary: pd.DataFrame) -> None:
+def _charts(df: pd.DataFrame, summary: pd.DataFrame, bounds: pd.DataFrame) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -144,12 +144,16 @@ def _charts(df: pd.DataFrame, summary: pd.DataFrame) -> None:
     fig.tight_layout()
     fig.savefig(OUT / "turn_speed_accuracy.png", dpi=120, metadata={"Software": None})
     plt.close(fig)
-    _noise_chart(summary, methods)
+    _noise_chart(summary, methods, bounds)
     _family_chart(summary, methods)
 
 
-def _noise_chart(summary: pd.DataFrame, methods: list[str]) -> None:
-    """p95 against AR noise per minimum family: estimators, the oracle fit and the CRB."""
+def _noise_chart(summary: pd.DataFrame, methods: list[str], bounds: pd.DataFrame) -> None:
+    """p95 against AR noise per minimum family: estimators, the oracle fit and the CRB.
+
+    The information limit: the oracle (the true family fitted) and the Cramér-Rao p95 of
+    the true family; the grey band starts at the noise where the Cramér-Rao p95 reaches
+    1 frame (``turn_bounds.csv``), beyond which no estimator meets the goal on average."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -170,6 +174,10 @@ def _noise_chart(summary: pd.DataFrame, methods: list[str]) -> None:
         crb = f[f["method"] == methods[0]].sort_values("noise")
         ax.plot(crb["noise"], crb["crb_p95_frames"], "k:", label="Cramér-Rao p95")
         ax.axhline(1.0, color="grey", ls="--", lw=0.8)
+        limit = bounds[(bounds["family"] == fam) & (bounds["frames"] == "all")]
+        if len(limit) and np.isfinite(limit["noise_for_crb_p95_1frame"].iloc[0]):
+            ax.axvspan(limit["noise_for_crb_p95_1frame"].iloc[0], max(f["noise"].max(), 0.01) * 1.2,
+                       color="grey", alpha=0.15, lw=0)  # fmt: skip
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_title(fam, fontsize=9)
@@ -179,6 +187,11 @@ def _noise_chart(summary: pd.DataFrame, methods: list[str]) -> None:
     axes[0, 0].legend(fontsize=6)
     fig.supxlabel("AR noise sd")
     fig.supylabel("p95 |turn error| (frames)")
+    fig.suptitle(
+        "AR turn p95 per family; grey: the true family's Cramér-Rao p95 exceeds 1 frame "
+        "(the goal is beyond the information in the data)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(OUT / "turn_p95_vs_noise.png", dpi=110, metadata={"Software": None})
     plt.close(fig)
@@ -256,7 +269,7 @@ def main() -> None:
     summary.to_csv(OUT / "turn_families.csv", index=False, float_format="%.4g")
     bounds = _bounds(df)
     bounds.to_csv(OUT / "turn_bounds.csv", index=False, float_format="%.4g")
-    _charts(df, summary)
+    _charts(df, summary, bounds)
     with pd.option_context("display.width", 200, "display.max_rows", 500):
         print(summary[summary["noise_sd"] == "all"].to_string(index=False))
         print(bounds.to_string(index=False))

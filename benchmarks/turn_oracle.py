@@ -6,7 +6,8 @@
   family; its errors are noise only.
 * ``crb_sd``: the Cramér-Rao bound on the argmin time for the same family, per unit AR
   noise sd: ``sd(t*) = sigma sqrt(g^T (J^T J)^-1 g)``, ``J`` the model's Jacobian in its
-  parameters at the truth on the observed frames, ``g = d t* / d theta`` (numerical). It
+  parameters at the truth on the observed frames, ``g = d t* / d theta`` (numerical; the
+  pseudo-inverse where the parameters are not all identifiable, as a drift on a cubic). It
   scales with sigma, so the noise at which its p95 reaches 1 frame follows from one number
   per curve.
 
@@ -47,10 +48,11 @@ def crb_sd(model, theta, t_ms: np.ndarray) -> float:
     t0 = _argmin(model, theta, lo, hi, 0.0)
     j = _jac(model, t_ms, theta)
     scale = np.linalg.norm(j, axis=0)  # columns differ by orders of magnitude
-    try:
-        cov = np.linalg.inv((j / scale).T @ (j / scale)) / np.outer(scale, scale)
-    except np.linalg.LinAlgError:
-        return float("nan")
+    # Pseudo-inverse: a drift on a polynomial base is not identifiable apart from the
+    # base's own terms (a cubic plus a line has 5 parameters for 4 coefficients), but the
+    # argmin, a function of the curve, is; its gradient lies in the identifiable span.
+    # (The plain inverse gave 60-50000 frames on the drift families.)
+    cov = np.linalg.pinv((j / scale).T @ (j / scale), rcond=1e-9) / np.outer(scale, scale)
     g = np.empty(theta.size)
     for k in range(theta.size):
         h = 1e-5 * abs(theta[k]) if theta[k] != 0 else 1e-9

@@ -326,3 +326,25 @@ def test_ar_turn_standard_error_covers_the_error():
     # into uselessness either (rms z above 0.5)
     assert sum(inside) >= 20, np.round(z, 2)
     assert np.sqrt(np.mean(np.square(z))) > 0.5, np.round(z, 2)
+
+
+def test_ar_turn_asymmetric_power_vertex():
+    """A minimum |t - tm|^p_L before and ^p_R after the vertex (p 1.7-2.5 each side: an
+    infinite or a zero curvature at the vertex, which no zero-slope polynomial follows)
+    is timed to the goal at AR noise 0.001, a third of the draws with random gaps. The
+    two-sided power law among split_cubic's candidates does it; before it, split_cubic
+    gave p95 ~1.5 frames on these shapes (benchmarks/bench_turn.py, asymmetric_power)."""
+    errors, inside = [], 0
+    for seed in range(15):
+        rng = np.random.default_rng([seed, 83])
+        t, fun, truth_ms = _family_curve("asymmetric", rng)
+        ar = fun(t) + rng.normal(0.0, 0.001, t.size)
+        keep = rng.random(t.size) > (0.1 if seed % 3 == 0 else 0.0)
+        turn = aspect_turn.ar_turn(t[keep], ar[keep])
+        assert turn.kind == "minimum", (seed, turn.reason)
+        errors.append((turn.t_ms - truth_ms) / FRAME_MS)
+        inside += abs(turn.t_ms - truth_ms) <= 1.96 * turn.t_se_ms
+    errors = np.array(errors)
+    assert abs(np.median(errors)) <= 0.5, errors
+    assert np.percentile(np.abs(errors), 95) <= 1.0, errors
+    assert inside >= 12, (inside, errors)

@@ -50,9 +50,14 @@ Turn time of a minimum (sub-frame), by ``method``:
   vertex is allowed, as in the demo's E shape; the cubic terms take the asymmetry of a
   cubic minimum), on one of four time axes: frames, or log time counted from 1, 4 or 16
   frames before the first frame (a steep onset that flattens, as a log-time parabola; the
-  identity axis keeps every frames-only shape). The vertex is the Akaike-weighted mean of
-  the 28 candidates' vertices (AICc, the axis counted as a parameter): "model no more than
-  the data need", without betting on one shape. The window shrinks from the whole series,
+  identity axis keeps every frames-only shape). One more candidate on the frames axis is
+  not a polynomial: a two-sided power law ``m + a_L |d|^p_L`` before the vertex and
+  ``m + a_R |d|^p_R`` after it (exponents in (1, 8], fitted by least squares with the
+  vertex; six parameters), for a vertex that is not analytic (``|t - tm|^1.6`` against
+  ``^2.4``: infinite or zero curvature, which no polynomial in the window follows). The
+  vertex is the Akaike-weighted mean of the 29 candidates' vertices (AICc, the axis
+  counted as a parameter): "model no more than the data need", without betting on one
+  shape. The window shrinks from the whole series,
   cutting the side whose RSS most exceeds what the measured noise allows, until both
   sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
   the candidates (each ``sigma sqrt(2 / RSS'')`` from the curvature of its profiled RSS,
@@ -511,8 +516,156 @@ _SHAPES = (
 )
 
 
+# Two-sided power law (:func:`_power_profile`): the exponent grid runs from nearly a V (1.1)
+# to a flat quartic bottom (4) and seeds a least-squares fit whose optimum must lie within
+# the bounds (an exponent <= 1 is a cusp, not a zero-slope vertex). With a cubic term each
+# side the exponent must stay below 3 (the power term then rules the vertex).
+_POWER_WARPS = (None,)
+_POWER_GRID = np.arange(1.1, 4.01, 0.1)
+_POWER_BOUNDS = (1.0, 8.0)
+_POWER_CUBIC_GRID = np.arange(1.1, 2.91, 0.1)
+_POWER_CUBIC_BOUNDS = (1.0, 3.0)
+_POWER_VARIANTS = (False, True)  # without, with a cubic term each side
+
+
+def _power_model(u: NDArray, x: NDArray, off) -> tuple[NDArray, NDArray]:
+    """Two-sided power law ``m + a_L |d|^p_L [+ c_L d^3]`` before the vertex and
+    ``m + a_R |d|^p_R [+ c_R d^3]`` after it, ``d = s(u) - s(tm)`` on the axis of
+    :func:`_warp`, and its Jacobian in ``x = (m, a_L, a_R, p_L, p_R, tm[, c_L, c_R])``."""
+    m, a_l, a_r, p_l, p_r, tm = x[:6]
+    s, s_m = _warp(u, off), float(_warp(np.asarray(tm, float), off))
+    d = s - s_m
+    left = d < 0
+    ad = np.abs(d)
+    p = np.where(left, p_l, p_r)
+    a = np.where(left, a_l, a_r)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pw = ad**p
+        lg = np.where(ad > 0, np.log(np.where(ad > 0, ad, 1.0)), 0.0)
+        dp = a * p * np.where(ad > 0, ad ** (p - 1.0), 0.0)  # a d|d|^p / d|d|
+    ds_dtm = 1.0 if off is None else 1.0 / (tm + off)
+    cols = [
+        np.ones_like(d),
+        np.where(left, pw, 0.0),
+        np.where(left, 0.0, pw),
+        np.where(left, a * pw * lg, 0.0),
+        np.where(left, 0.0, a * pw * lg),
+        np.where(left, 1.0, -1.0) * dp * ds_dtm,  # |d| grows with tm before the vertex
+    ]
+    fit = m + a * pw
+    if x.size == 8:
+        c = np.where(left, x[6], x[7])
+        fit = fit + c * d**3
+        cols[5] = cols[5] - 3.0 * c * d**2 * ds_dtm
+        cols += [np.where(left, d**3, 0.0), np.where(left, 0.0, d**3)]
+    return fit, np.column_stack(cols)
+
+
+def _power_grid(u: NDArray, y: NDArray, grid: NDArray, off, powers: NDArray, cubic: bool):
+    """RSS of the two-sided power law for every vertex of ``grid`` and every pair of
+    exponents of ``powers``, shape (vertex, p_L, p_R), and the solved linear coefficients
+    ``(m, a_L, a_R[, c_L, c_R])``. Closed form: the left and right columns have disjoint
+    support, so each side's block is solved on its own and the shared constant from
+    their Schur complements. The RSS is inf where a power coefficient is not positive
+    (not a minimum)."""
+    d = _warp(u, off)[None, :] - _warp(grid, off)[:, None]
+    scale = np.abs(d).max()
+    dn = d / scale  # conditioning only
+    ad = np.abs(dn)[:, None, :]  # (g, 1, n)
+    left = (d < 0)[:, None, :]
+    yc = y - y.mean()
+    pw = ad ** powers[None, :, None]  # (g, p, n)
+    sides = []
+    for side in (left, ~left):
+        cols = [np.where(side, pw, 0.0)]
+        if cubic:
+            cols.append(np.broadcast_to(np.where(side, dn[:, None, :] ** 3, 0.0), pw.shape))
+        x = np.stack(cols, axis=-1)  # (g, p, n, c)
+        gram = np.einsum("gpnc,gpnd->gpcd", x, x)
+        sums, f = x.sum(axis=2), np.einsum("gpnc,n->gpc", x, yc)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ginv = np.linalg.pinv(gram) if cubic else 1.0 / gram
+        q = np.einsum("gpc,gpcd,gpd->gp", sums, ginv, sums)
+        r = np.einsum("gpc,gpcd,gpd->gp", sums, ginv, f)
+        t = np.einsum("gpc,gpcd,gpd->gp", f, ginv, f)
+        sides.append((q, r, t, sums, f, ginv))
+    (ql, rl, tl, sl, fl, gl), (qr, rr, tr, sr, fr, gr) = sides
+    ql, rl, tl = ql[:, :, None], rl[:, :, None], tl[:, :, None]
+    qr, rr, tr = qr[:, None, :], rr[:, None, :], tr[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = y.size - ql - qr
+        m = -(rl + rr) / den
+        rss = float(yc @ yc) - tl - tr - (rl + rr) ** 2 / den
+        # each side's coefficients at the shared constant: G^-1 (f - m s)
+        b_l = np.einsum("gpcd,gpqd->gpqc", gl, fl[:, :, None, :] - m[..., None] * sl[:, :, None, :])
+        b_r = np.einsum("gqcd,gpqd->gpqc", gr, fr[:, None, :, :] - m[..., None] * sr[:, None, :, :])
+    good = (b_l[..., 0] > 0) & (b_r[..., 0] > 0) & np.isfinite(rss) & (den > 0)
+    rss = np.where(good, np.maximum(rss, 0.0), np.inf)
+    a_l = b_l[..., 0] / scale ** powers[None, :, None]
+    a_r = b_r[..., 0] / scale ** powers[None, None, :]
+    coef = [m + y.mean(), a_l, a_r]
+    if cubic:
+        coef += [b_l[..., 1] / scale**3, b_r[..., 1] / scale**3]
+    return rss, np.stack(np.broadcast_arrays(*coef), axis=-1)
+
+
+def _power_profile(u: NDArray, y: NDArray, center: float, off=None, cubic: bool = False):
+    """Vertex of the two-sided power law (a separate coefficient and exponent each side:
+    a vertex that is not analytic, such as ``|t - tm|^1.6`` against ``^2.4``; with
+    ``cubic`` a cubic term each side as well, as the split cubic's): the grid of
+    :func:`_power_grid` seeds a least-squares fit of all parameters. Returns (tm, rss,
+    rss curvature in tm, value, resid) as :func:`_split_profile`, the curvature from the
+    fit's Jacobian (``2 / [(J^T J)^-1]_tm``, the profiled RSS'' of the linearised model)."""
+    grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.5)
+    if grid.size < 3 or np.sum(u < center) < 3 or np.sum(u > center) < 3:
+        return None
+    powers, (p_lo, p_hi) = (
+        (_POWER_CUBIC_GRID, _POWER_CUBIC_BOUNDS) if cubic else (_POWER_GRID, _POWER_BOUNDS)
+    )
+    rss, coef = _power_grid(u, y, grid, off, powers, cubic)
+    if not np.isfinite(rss).any():
+        return None
+    g, i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
+    c = coef[g, i, j]
+    x0 = np.array([*c[:3], powers[i], powers[j], grid[g], *c[3:]])
+    lo = np.array([-np.inf, 0.0, 0.0, p_lo, p_lo, u[1]] + [-np.inf] * (x0.size - 6))
+    hi = np.array([np.inf, np.inf, np.inf, p_hi, p_hi, u[-2]] + [np.inf] * (x0.size - 6))
+
+    def fun(x):
+        return _power_model(u, x, off)[0] - y
+
+    def jac(x):
+        return _power_model(u, x, off)[1]
+
+    # Levenberg-Marquardt (MINPACK) from the grid's best point (3-4x faster than a
+    # bounded trust region). An optimum outside the bounds is not this candidate's: an
+    # exponent <= 1 is a cusp, not a zero-slope vertex, and the polynomials stand alone.
+    x = optimize.least_squares(fun, x0, jac=jac, method="lm", x_scale="jac").x
+    if not np.all((x > lo) & (x <= hi)):
+        return None
+    fit, jm = _power_model(u, x, off)
+    r = y - fit
+    try:
+        cov = np.linalg.inv(jm.T @ jm)
+    except np.linalg.LinAlgError:
+        return None
+    if not (cov[5, 5] > 0):
+        return None
+    return float(x[5]), float(r @ r), 2.0 / float(cov[5, 5]), float(x[0]), r
+
+
+_IC = "aicc"
+
+
+def _ic(rss, n, k):
+    if _IC == "bic":
+        return float(n * np.log(rss / n) + (k + 1) * np.log(n)) if rss > 0 else float("nan")
+    return _aicc(rss, n, k)
+
+
 def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
-    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window.
+    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window, and
+    the two-sided power law on the axes of ``_POWER_WARPS``.
 
     Returns (tm, se, value, rss, n_params, n_frames, excess, t_avg): ``tm``, ``value``,
     ``rss`` and ``excess`` (each side's RSS over what the noise allows, in its sd) of the
@@ -530,7 +683,13 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
             fit = _split_profile(u, y, center, shape, off)
             if fit is not None:
                 k = 2 + len(shape) + (off is not None)  # value, terms, vertex, warp
-                fits.append((_aicc(fit[1], u.size, k), fit, k, off))
+                fits.append((_ic(fit[1], u.size, k), fit, k, off))
+        for cubic in _POWER_VARIANTS if off in _POWER_WARPS else ():
+            # value, two coefficients, two exponents, vertex (and two cubic terms)
+            k = 6 + 2 * cubic + (off is not None)
+            fit = _power_profile(u, y, center, off, cubic) if u.size >= k + 4 else None
+            if fit is not None:
+                fits.append((_ic(fit[1], u.size, k), fit, k, off))
     if not fits:
         return None
     _, (tm, rss, curv, value, resid), k, warp = min(fits, key=lambda f: f[0])
