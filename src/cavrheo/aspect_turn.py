@@ -516,120 +516,100 @@ _SHAPES = (
 )
 
 
-# Two-sided power law (:func:`_power_profile`): the exponent grid runs from nearly a V (1.1)
-# to a flat quartic bottom (4) and seeds a least-squares fit whose optimum must lie within
-# the bounds (an exponent <= 1 is a cusp, not a zero-slope vertex). With a cubic term each
-# side the exponent must stay below 3 (the power term then rules the vertex).
+# Two-sided power law (:func:`_power_profile`). Exponents from 1.5 (between a V, 1, and a
+# parabola, 2) to a flat bottom (8); the grid 1.5-4 seeds a least-squares fit whose optimum
+# must lie inside these bounds. Below 1.5 the near-V law took the AICc weight on analytic
+# minima whose rise is concave on the frames axis (log-time curves, drifts): p95 at AR
+# noise 0.005 went 1.41 -> 1.79 frames (log time), 0.62 -> 1.01 (split log time) with
+# bounds (1, 8], and 1.41 / 0.64 with (1.5, 8] (benchmarks/bench_turn.py families, 20
+# curves per cell; docs/notes/kinetics.md). A vertex flatter than 1.5 is left to the
+# polynomials, as before. Tried and dropped: a cubic term each side as well (8
+# parameters; no better, 2x the CPU), the law on the log axes (never took weight).
 _POWER_WARPS = (None,)
-_POWER_GRID = np.arange(1.1, 4.01, 0.1)
-_POWER_BOUNDS = (1.0, 8.0)
-_POWER_CUBIC_GRID = np.arange(1.1, 2.91, 0.1)
-_POWER_CUBIC_BOUNDS = (1.0, 3.0)
-_POWER_VARIANTS = (False, True)  # without, with a cubic term each side
+_POWER_GRID = np.arange(1.5, 4.01, 0.1)
+_POWER_BOUNDS = (1.5, 8.0)
+# Fewest frames each side of the power law's vertex (its coefficient and exponent, and one
+# more), as the polynomials' per-side minimum.
+_POWER_MIN_SIDE = 3
 
 
 def _power_model(u: NDArray, x: NDArray, off) -> tuple[NDArray, NDArray]:
-    """Two-sided power law ``m + a_L |d|^p_L [+ c_L d^3]`` before the vertex and
-    ``m + a_R |d|^p_R [+ c_R d^3]`` after it, ``d = s(u) - s(tm)`` on the axis of
-    :func:`_warp`, and its Jacobian in ``x = (m, a_L, a_R, p_L, p_R, tm[, c_L, c_R])``."""
-    m, a_l, a_r, p_l, p_r, tm = x[:6]
+    """Two-sided power law ``m + a_L |d|^p_L`` before the vertex and ``m + a_R |d|^p_R``
+    after it, ``d = s(u) - s(tm)`` on the axis of :func:`_warp`, and its Jacobian in
+    ``x = (m, a_L, a_R, p_L, p_R, tm)``."""
+    m, a_l, a_r, p_l, p_r, tm = x
     s, s_m = _warp(u, off), float(_warp(np.asarray(tm, float), off))
     d = s - s_m
     left = d < 0
     ad = np.abs(d)
     p = np.where(left, p_l, p_r)
     a = np.where(left, a_l, a_r)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         pw = ad**p
         lg = np.where(ad > 0, np.log(np.where(ad > 0, ad, 1.0)), 0.0)
         dp = a * p * np.where(ad > 0, ad ** (p - 1.0), 0.0)  # a d|d|^p / d|d|
     ds_dtm = 1.0 if off is None else 1.0 / (tm + off)
-    cols = [
-        np.ones_like(d),
-        np.where(left, pw, 0.0),
-        np.where(left, 0.0, pw),
-        np.where(left, a * pw * lg, 0.0),
-        np.where(left, 0.0, a * pw * lg),
-        np.where(left, 1.0, -1.0) * dp * ds_dtm,  # |d| grows with tm before the vertex
-    ]
-    fit = m + a * pw
-    if x.size == 8:
-        c = np.where(left, x[6], x[7])
-        fit = fit + c * d**3
-        cols[5] = cols[5] - 3.0 * c * d**2 * ds_dtm
-        cols += [np.where(left, d**3, 0.0), np.where(left, 0.0, d**3)]
-    return fit, np.column_stack(cols)
+    jac = np.column_stack(
+        [
+            np.ones_like(d),
+            np.where(left, pw, 0.0),
+            np.where(left, 0.0, pw),
+            np.where(left, a * pw * lg, 0.0),
+            np.where(left, 0.0, a * pw * lg),
+            np.where(left, 1.0, -1.0) * dp * ds_dtm,  # |d| grows with tm before the vertex
+        ]
+    )
+    return m + a * pw, jac
 
 
-def _power_grid(u: NDArray, y: NDArray, grid: NDArray, off, powers: NDArray, cubic: bool):
+def _power_grid(u: NDArray, y: NDArray, grid: NDArray, off) -> tuple[NDArray, NDArray]:
     """RSS of the two-sided power law for every vertex of ``grid`` and every pair of
-    exponents of ``powers``, shape (vertex, p_L, p_R), and the solved linear coefficients
-    ``(m, a_L, a_R[, c_L, c_R])``. Closed form: the left and right columns have disjoint
-    support, so each side's block is solved on its own and the shared constant from
-    their Schur complements. The RSS is inf where a power coefficient is not positive
-    (not a minimum)."""
+    exponents of ``_POWER_GRID``, shape (vertex, p_L, p_R), and the solved (m, a_L, a_R).
+    Closed form: linear in m, a_L, a_R, and the left and right columns have disjoint
+    support. The RSS is inf where a coefficient is not positive (not a minimum)."""
     d = _warp(u, off)[None, :] - _warp(grid, off)[:, None]
     scale = np.abs(d).max()
-    dn = d / scale  # conditioning only
-    ad = np.abs(dn)[:, None, :]  # (g, 1, n)
+    ad = np.abs(d)[:, None, :] / scale  # (g, 1, n); conditioning only
     left = (d < 0)[:, None, :]
+    pw = ad ** _POWER_GRID[None, :, None]  # (g, p, n)
     yc = y - y.mean()
-    pw = ad ** powers[None, :, None]  # (g, p, n)
-    sides = []
+    sums = []
     for side in (left, ~left):
-        cols = [np.where(side, pw, 0.0)]
-        if cubic:
-            cols.append(np.broadcast_to(np.where(side, dn[:, None, :] ** 3, 0.0), pw.shape))
-        x = np.stack(cols, axis=-1)  # (g, p, n, c)
-        gram = np.einsum("gpnc,gpnd->gpcd", x, x)
-        sums, f = x.sum(axis=2), np.einsum("gpnc,n->gpc", x, yc)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ginv = np.linalg.pinv(gram) if cubic else 1.0 / gram
-        q = np.einsum("gpc,gpcd,gpd->gp", sums, ginv, sums)
-        r = np.einsum("gpc,gpcd,gpd->gp", sums, ginv, f)
-        t = np.einsum("gpc,gpcd,gpd->gp", f, ginv, f)
-        sides.append((q, r, t, sums, f, ginv))
-    (ql, rl, tl, sl, fl, gl), (qr, rr, tr, sr, fr, gr) = sides
-    ql, rl, tl = ql[:, :, None], rl[:, :, None], tl[:, :, None]
-    qr, rr, tr = qr[:, None, :], rr[:, None, :], tr[:, None, :]
+        c = np.where(side, pw, 0.0)
+        sums.append((c.sum(-1), (c * c).sum(-1), (c * yc).sum(-1)))  # (g, p) each
+    (a, c, f), (b, e, h) = sums
+    a, c, f = a[:, :, None], c[:, :, None], f[:, :, None]
+    b, e, h = b[:, None, :], e[:, None, :], h[:, None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
-        den = y.size - ql - qr
-        m = -(rl + rr) / den
-        rss = float(yc @ yc) - tl - tr - (rl + rr) ** 2 / den
-        # each side's coefficients at the shared constant: G^-1 (f - m s)
-        b_l = np.einsum("gpcd,gpqd->gpqc", gl, fl[:, :, None, :] - m[..., None] * sl[:, :, None, :])
-        b_r = np.einsum("gqcd,gpqd->gpqc", gr, fr[:, None, :, :] - m[..., None] * sr[:, None, :, :])
-    good = (b_l[..., 0] > 0) & (b_r[..., 0] > 0) & np.isfinite(rss) & (den > 0)
+        # normal equations [[n, a, b], [a, c, 0], [b, 0, e]] (m, a_L, a_R) = (0, f, h)
+        m = -(a * f / c + b * h / e) / (y.size - a * a / c - b * b / e)
+        a_l, a_r = (f - a * m) / c, (h - b * m) / e
+        rss = float(yc @ yc) - (a_l * f + a_r * h)
+    good = (a_l > 0) & (a_r > 0) & np.isfinite(rss)
     rss = np.where(good, np.maximum(rss, 0.0), np.inf)
-    a_l = b_l[..., 0] / scale ** powers[None, :, None]
-    a_r = b_r[..., 0] / scale ** powers[None, None, :]
-    coef = [m + y.mean(), a_l, a_r]
-    if cubic:
-        coef += [b_l[..., 1] / scale**3, b_r[..., 1] / scale**3]
-    return rss, np.stack(np.broadcast_arrays(*coef), axis=-1)
+    p = _POWER_GRID
+    coef = np.broadcast_arrays(
+        m + y.mean(), a_l / scale ** p[None, :, None], a_r / scale ** p[None, None, :]
+    )
+    return rss, np.stack(coef, axis=-1)
 
 
-def _power_profile(u: NDArray, y: NDArray, center: float, off=None, cubic: bool = False):
+def _power_profile(u: NDArray, y: NDArray, center: float, off=None):
     """Vertex of the two-sided power law (a separate coefficient and exponent each side:
-    a vertex that is not analytic, such as ``|t - tm|^1.6`` against ``^2.4``; with
-    ``cubic`` a cubic term each side as well, as the split cubic's): the grid of
-    :func:`_power_grid` seeds a least-squares fit of all parameters. Returns (tm, rss,
+    a vertex that is not analytic, such as ``|t - tm|^1.6`` against ``^2.4``): the grid of
+    :func:`_power_grid` seeds a least-squares fit of all six parameters. Returns (tm, rss,
     rss curvature in tm, value, resid) as :func:`_split_profile`, the curvature from the
     fit's Jacobian (``2 / [(J^T J)^-1]_tm``, the profiled RSS'' of the linearised model)."""
     grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.5)
-    if grid.size < 3 or np.sum(u < center) < 3 or np.sum(u > center) < 3:
+    if grid.size < 3 or min(np.sum(u < center), np.sum(u > center)) < _POWER_MIN_SIDE:
         return None
-    powers, (p_lo, p_hi) = (
-        (_POWER_CUBIC_GRID, _POWER_CUBIC_BOUNDS) if cubic else (_POWER_GRID, _POWER_BOUNDS)
-    )
-    rss, coef = _power_grid(u, y, grid, off, powers, cubic)
+    rss, coef = _power_grid(u, y, grid, off)
     if not np.isfinite(rss).any():
         return None
     g, i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
-    c = coef[g, i, j]
-    x0 = np.array([*c[:3], powers[i], powers[j], grid[g], *c[3:]])
-    lo = np.array([-np.inf, 0.0, 0.0, p_lo, p_lo, u[1]] + [-np.inf] * (x0.size - 6))
-    hi = np.array([np.inf, np.inf, np.inf, p_hi, p_hi, u[-2]] + [np.inf] * (x0.size - 6))
+    x0 = np.array([*coef[g, i, j], _POWER_GRID[i], _POWER_GRID[j], grid[g]])
+    lo = np.array([-np.inf, 0.0, 0.0, _POWER_BOUNDS[0], _POWER_BOUNDS[0], u[1]])
+    hi = np.array([np.inf, np.inf, np.inf, _POWER_BOUNDS[1], _POWER_BOUNDS[1], u[-2]])
 
     def fun(x):
         return _power_model(u, x, off)[0] - y
@@ -638,8 +618,8 @@ def _power_profile(u: NDArray, y: NDArray, center: float, off=None, cubic: bool 
         return _power_model(u, x, off)[1]
 
     # Levenberg-Marquardt (MINPACK) from the grid's best point (3-4x faster than a
-    # bounded trust region). An optimum outside the bounds is not this candidate's: an
-    # exponent <= 1 is a cusp, not a zero-slope vertex, and the polynomials stand alone.
+    # bounded trust region). An optimum outside the bounds is not this candidate's (an
+    # exponent at or below the lower bound: see _POWER_GRID); the polynomials stand alone.
     x = optimize.least_squares(fun, x0, jac=jac, method="lm", x_scale="jac").x
     if not np.all((x > lo) & (x <= hi)):
         return None
@@ -649,18 +629,9 @@ def _power_profile(u: NDArray, y: NDArray, center: float, off=None, cubic: bool 
         cov = np.linalg.inv(jm.T @ jm)
     except np.linalg.LinAlgError:
         return None
-    if not (cov[5, 5] > 0):
+    if not cov[5, 5] > 0 or min(np.sum(u < x[5]), np.sum(u > x[5])) < _POWER_MIN_SIDE:
         return None
     return float(x[5]), float(r @ r), 2.0 / float(cov[5, 5]), float(x[0]), r
-
-
-_IC = "aicc"
-
-
-def _ic(rss, n, k):
-    if _IC == "bic":
-        return float(n * np.log(rss / n) + (k + 1) * np.log(n)) if rss > 0 else float("nan")
-    return _aicc(rss, n, k)
 
 
 def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
@@ -683,13 +654,12 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
             fit = _split_profile(u, y, center, shape, off)
             if fit is not None:
                 k = 2 + len(shape) + (off is not None)  # value, terms, vertex, warp
-                fits.append((_ic(fit[1], u.size, k), fit, k, off))
-        for cubic in _POWER_VARIANTS if off in _POWER_WARPS else ():
-            # value, two coefficients, two exponents, vertex (and two cubic terms)
-            k = 6 + 2 * cubic + (off is not None)
-            fit = _power_profile(u, y, center, off, cubic) if u.size >= k + 4 else None
+                fits.append((_aicc(fit[1], u.size, k), fit, k, off))
+        k = 6 + (off is not None)  # value, two coefficients, two exponents, vertex
+        if off in _POWER_WARPS and u.size >= k + 4:
+            fit = _power_profile(u, y, center, off)
             if fit is not None:
-                fits.append((_ic(fit[1], u.size, k), fit, k, off))
+                fits.append((_aicc(fit[1], u.size, k), fit, k, off))
     if not fits:
         return None
     _, (tm, rss, curv, value, resid), k, warp = min(fits, key=lambda f: f[0])
