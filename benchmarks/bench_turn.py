@@ -40,7 +40,25 @@ NOISES = (0.0005, 0.001, 0.002, 0.005, 0.01)
 OUT = pathlib.Path("results/benchmarks")
 
 
-def _run(curves: int, methods: list[str], noises: tuple[float, ...]) -> pd.DataFrame:
+def _load_baseline(path: str):
+    """An older ``aspect_turn.py`` (e.g. ``git show main:src/cavrheo/aspect_turn.py``),
+    run as method "baseline" (its default estimator) on the same curves, interleaved."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("aspect_turn_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _turn(method: str, t, ar, baseline):
+    if method == "baseline":
+        return baseline.ar_turn(t, ar)
+    return aspect_turn.ar_turn(t, ar, method=method)
+
+
+def _run(curves: int, methods: list[str], noises: tuple[float, ...], baseline=None) -> pd.DataFrame:
     rows = []
     for family in tf.FAMILIES:
         fi = ALL_FAMILIES.index(family)  # the seed follows the family, not the subset
@@ -64,7 +82,7 @@ def _run(curves: int, methods: list[str], noises: tuple[float, ...]) -> pd.DataF
             # families run the default method only.
             for method in methods if kind == "minimum" else methods[:1]:
                 start = time.process_time()
-                turn = aspect_turn.ar_turn(t, ar, method=method)
+                turn = _turn(method, t, ar, baseline)
                 cpu = time.process_time() - start
                 err = (turn.t_ms - truth_ms) / tf.FRAME_MS if turn.kind == kind else np.nan
                 rows.append(
@@ -252,6 +270,9 @@ def main() -> None:
     parser.add_argument("--noises", nargs="+", type=float, default=list(NOISES))
     parser.add_argument("--families", nargs="+", default=None, help="subset of the families")
     parser.add_argument(
+        "--baseline", default=None, help="an older aspect_turn.py, run as method 'baseline'"
+    )
+    parser.add_argument(
         "--replot", action="store_true", help="redraw the family panels from the CSV only"
     )
     args = parser.parse_args()
@@ -263,7 +284,9 @@ def main() -> None:
         return
     if args.families:
         tf.FAMILIES = tuple(f for f in tf.FAMILIES if f in args.families)  # same seeds: by name
-    df = _run(args.curves, args.methods, tuple(args.noises))
+    baseline = _load_baseline(args.baseline) if args.baseline else None
+    methods = args.methods + (["baseline"] if baseline else [])
+    df = _run(args.curves, methods, tuple(args.noises), baseline)
     df.to_csv(OUT / "turn_curves.csv", index=False, float_format="%.5g")
     summary = _summarise(df)
     summary.to_csv(OUT / "turn_families.csv", index=False, float_format="%.4g")
