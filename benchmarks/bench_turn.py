@@ -275,7 +275,9 @@ def main() -> None:
     parser.add_argument(
         "--replot", action="store_true", help="redraw the family panels from the CSV only"
     )
+    parser.add_argument("--out", default=str(OUT), help="output folder")
     args = parser.parse_args()
+    globals()["OUT"] = pathlib.Path(args.out)
     OUT.mkdir(parents=True, exist_ok=True)
     if args.replot:
         summary = pd.read_csv(OUT / "turn_families.csv")

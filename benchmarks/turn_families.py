@@ -27,11 +27,12 @@ MINIMUM_FAMILIES = (
     "gaps_runs",
     "outliers",
     "log_split_parabola",
+    "asymmetric_power_wide",
 )
 PLATEAU_FAMILIES = ("plateau_exp", "plateau_stretched", "plateau_gaps")
 NONE_FAMILIES = ("none_flat", "none_rise", "none_drift")
 # Families added later go last, so that the earlier ones keep their random draws.
-_LATER = ("log_split_parabola",)
+_LATER = ("log_split_parabola", "asymmetric_power_wide")
 FAMILIES = (
     tuple(f for f in MINIMUM_FAMILIES if f not in _LATER)
     + PLATEAU_FAMILIES
@@ -130,6 +131,11 @@ def _minimum_curve(family, rng):
         model, theta = _log_split_model, [m, c_left, c_right, off, tm]
     elif base == "asymmetric_power":
         p1, p2 = rng.uniform(1.6, 2.6, 2)
+        model, theta = _power_model(big_t), [m, a0, a_end, tm, p1, p2]
+    elif base == "asymmetric_power_wide":
+        # exponents log-uniform over 1.2-4 each side: beyond the estimator's power-law
+        # bounds (1.5-8) at the low end, and flatter than the family above at the high end
+        p1, p2 = np.exp(rng.uniform(np.log(1.2), np.log(4.0), 2))
         model, theta = _power_model(big_t), [m, a0, a_end, tm, p1, p2]
     else:  # cubic: a d^2 + b d^3, the other stationary point outside the window
         d_end = max(tm, big_t - tm)

@@ -184,8 +184,9 @@ kinetics:
   # Allow the Richards law where the information criterion asks for it.
   allow_richards: true
   # Estimator of the AR minimum's time: split_cubic (a parabola or cubic each side of the
-  # vertex on a frames or log-time axis, averaged by AICc weight, window cut per side
-  # until it fits the measured noise; the best measured),
+  # vertex on a frames or log-time axis, and a power law with its own exponent each side,
+  # averaged by AICc weight, window cut per side until it fits the measured noise; the
+  # best measured),
   # lepski (Lepski's rule over polynomials and windows), local_cubic, spline (GCV
   # smoothing spline) or piecewise_parabola (the former model). See
   # docs/notes/kinetics.md for their accuracy and speed.

@@ -52,7 +52,7 @@ Turn time of a minimum (sub-frame), by ``method``:
   frames before the first frame (a steep onset that flattens, as a log-time parabola; the
   identity axis keeps every frames-only shape). One more candidate on the frames axis is
   not a polynomial: a two-sided power law ``m + a_L |d|^p_L`` before the vertex and
-  ``m + a_R |d|^p_R`` after it (exponents in (1, 8], fitted by least squares with the
+  ``m + a_R |d|^p_R`` after it (exponents in (1.5, 8], fitted by least squares with the
   vertex; six parameters), for a vertex that is not analytic (``|t - tm|^1.6`` against
   ``^2.4``: infinite or zero curvature, which no polynomial in the window follows). The
   vertex is the Akaike-weighted mean of the 29 candidates' vertices (AICc, the axis
