@@ -37,10 +37,11 @@ def _ar_minimum(t, t_m, *, ar_min=1.15, a_pre=0.25, a_post=0.25):
 def test_ar_turn_minimum(i, noise):
     """E convention: vertex time within one frame (1.5 frames at noise 0.01), AR_min within
     2 noise sd. At noise 0.01 on these 24-32-frame windows the se is 0.5-1.9 frames and
-    82 % of draws fall within 1 frame, with or without the power-law candidate (120 fresh
-    draws of this set-up: p95 1.74 / 1.85 frames, rms 0.853 / 0.858 before / after it;
-    docs/notes/kinetics.md): one frame there was a property of these seeds, and draw 2
-    went from 0.72 to 1.17 frames (se 1.87)."""
+    82 % of draws fall within 1 frame, with or without the power-law candidate (a
+    throwaway run of 120 fresh draws of this set-up: p95 1.74 / 1.85 frames, rms 0.853 /
+    0.858 before / after it; bench_turn.py's demo family at 0.01, 40 curves: p95 1.61 /
+    1.62): one frame there was a property of these seeds, and draw 2 went from 0.72 to
+    1.17 frames (se 1.87)."""
     rng = np.random.default_rng(200 + i)
     tau = TABLE4_E_TAU[i]
     t = np.arange(0.0, max(4 * tau, 100.0) * 1e-3, 1.0 / FPS)
