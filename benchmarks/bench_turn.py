@@ -40,7 +40,25 @@ NOISES = (0.0005, 0.001, 0.002, 0.005, 0.01)
 OUT = pathlib.Path("results/benchmarks")
 
 
-def _run(curves: int, methods: list[str], noises: tuple[float, ...]) -> pd.DataFrame:
+def _load_baseline(path: str):
+    """An older ``aspect_turn.py`` (e.g. ``git show main:src/cavrheo/aspect_turn.py``),
+    run as method "baseline" (its default estimator) on the same curves, interleaved."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("aspect_turn_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _turn(method: str, t, ar, baseline):
+    if method == "baseline":
+        return baseline.ar_turn(t, ar)
+    return aspect_turn.ar_turn(t, ar, method=method)
+
+
+def _run(curves: int, methods: list[str], noises: tuple[float, ...], baseline=None) -> pd.DataFrame:
     rows = []
     for family in tf.FAMILIES:
         fi = ALL_FAMILIES.index(family)  # the seed follows the family, not the subset
@@ -64,7 +82,7 @@ def _run(curves: int, methods: list[str], noises: tuple[float, ...]) -> pd.DataF
             # families run the default method only.
             for method in methods if kind == "minimum" else methods[:1]:
                 start = time.process_time()
-                turn = aspect_turn.ar_turn(t, ar, method=method)
+                turn = _turn(method, t, ar, baseline)
                 cpu = time.process_time() - start
                 err = (turn.t_ms - truth_ms) / tf.FRAME_MS if turn.kind == kind else np.nan
                 rows.append(
@@ -114,7 +132,7 @@ def _summarise(df: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([by_noise, overall], ignore_index=True)
 
 
-def _charts(df: pd.DataFrame, summary: pd.DataFrame) -> None:
+def _charts(df: pd.DataFrame, summary: pd.DataFrame, bounds: pd.DataFrame) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -144,12 +162,16 @@ def _charts(df: pd.DataFrame, summary: pd.DataFrame) -> None:
     fig.tight_layout()
     fig.savefig(OUT / "turn_speed_accuracy.png", dpi=120, metadata={"Software": None})
     plt.close(fig)
-    _noise_chart(summary, methods)
+    _noise_chart(summary, methods, bounds)
     _family_chart(summary, methods)
 
 
-def _noise_chart(summary: pd.DataFrame, methods: list[str]) -> None:
-    """p95 against AR noise per minimum family: estimators, the oracle fit and the CRB."""
+def _noise_chart(summary: pd.DataFrame, methods: list[str], bounds: pd.DataFrame) -> None:
+    """p95 against AR noise per minimum family: estimators, the oracle fit and the CRB.
+
+    The information limit: the oracle (the true family fitted) and the Cramér-Rao p95 of
+    the true family; the grey band starts at the noise where the Cramér-Rao p95 reaches
+    1 frame (``turn_bounds.csv``), beyond which no estimator meets the goal on average."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -170,6 +192,10 @@ def _noise_chart(summary: pd.DataFrame, methods: list[str]) -> None:
         crb = f[f["method"] == methods[0]].sort_values("noise")
         ax.plot(crb["noise"], crb["crb_p95_frames"], "k:", label="Cramér-Rao p95")
         ax.axhline(1.0, color="grey", ls="--", lw=0.8)
+        limit = bounds[(bounds["family"] == fam) & (bounds["frames"] == "all")]
+        if len(limit) and np.isfinite(limit["noise_for_crb_p95_1frame"].iloc[0]):
+            ax.axvspan(limit["noise_for_crb_p95_1frame"].iloc[0], max(f["noise"].max(), 0.01) * 1.2,
+                       color="grey", alpha=0.15, lw=0)  # fmt: skip
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_title(fam, fontsize=9)
@@ -179,6 +205,11 @@ def _noise_chart(summary: pd.DataFrame, methods: list[str]) -> None:
     axes[0, 0].legend(fontsize=6)
     fig.supxlabel("AR noise sd")
     fig.supylabel("p95 |turn error| (frames)")
+    fig.suptitle(
+        "AR turn p95 per family; grey: the true family's Cramér-Rao p95 exceeds 1 frame "
+        "(the goal is beyond the information in the data)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(OUT / "turn_p95_vs_noise.png", dpi=110, metadata={"Software": None})
     plt.close(fig)
@@ -239,9 +270,14 @@ def main() -> None:
     parser.add_argument("--noises", nargs="+", type=float, default=list(NOISES))
     parser.add_argument("--families", nargs="+", default=None, help="subset of the families")
     parser.add_argument(
+        "--baseline", default=None, help="an older aspect_turn.py, run as method 'baseline'"
+    )
+    parser.add_argument(
         "--replot", action="store_true", help="redraw the family panels from the CSV only"
     )
+    parser.add_argument("--out", default=str(OUT), help="output folder")
     args = parser.parse_args()
+    globals()["OUT"] = pathlib.Path(args.out)
     OUT.mkdir(parents=True, exist_ok=True)
     if args.replot:
         summary = pd.read_csv(OUT / "turn_families.csv")
@@ -250,13 +286,15 @@ def main() -> None:
         return
     if args.families:
         tf.FAMILIES = tuple(f for f in tf.FAMILIES if f in args.families)  # same seeds: by name
-    df = _run(args.curves, args.methods, tuple(args.noises))
+    baseline = _load_baseline(args.baseline) if args.baseline else None
+    methods = args.methods + (["baseline"] if baseline else [])
+    df = _run(args.curves, methods, tuple(args.noises), baseline)
     df.to_csv(OUT / "turn_curves.csv", index=False, float_format="%.5g")
     summary = _summarise(df)
     summary.to_csv(OUT / "turn_families.csv", index=False, float_format="%.4g")
     bounds = _bounds(df)
     bounds.to_csv(OUT / "turn_bounds.csv", index=False, float_format="%.4g")
-    _charts(df, summary)
+    _charts(df, summary, bounds)
     with pd.option_context("display.width", 200, "display.max_rows", 500):
         print(summary[summary["noise_sd"] == "all"].to_string(index=False))
         print(bounds.to_string(index=False))

@@ -50,9 +50,14 @@ Turn time of a minimum (sub-frame), by ``method``:
   vertex is allowed, as in the demo's E shape; the cubic terms take the asymmetry of a
   cubic minimum), on one of four time axes: frames, or log time counted from 1, 4 or 16
   frames before the first frame (a steep onset that flattens, as a log-time parabola; the
-  identity axis keeps every frames-only shape). The vertex is the Akaike-weighted mean of
-  the 28 candidates' vertices (AICc, the axis counted as a parameter): "model no more than
-  the data need", without betting on one shape. The window shrinks from the whole series,
+  identity axis keeps every frames-only shape). One more candidate on the frames axis is
+  not a polynomial: a two-sided power law ``m + a_L |d|^p_L`` before the vertex and
+  ``m + a_R |d|^p_R`` after it (exponents in (1.5, 8], fitted by least squares with the
+  vertex; six parameters), for a vertex that is not analytic (``|t - tm|^1.6`` against
+  ``^2.4``: infinite or zero curvature, which no polynomial in the window follows). The
+  vertex is the Akaike-weighted mean of the 29 candidates' vertices (AICc, the axis
+  counted as a parameter): "model no more than the data need", without betting on one
+  shape. The window shrinks from the whole series,
   cutting the side whose RSS most exceeds what the measured noise allows, until both
   sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
   the candidates (each ``sigma sqrt(2 / RSS'')`` from the curvature of its profiled RSS,
@@ -511,8 +516,127 @@ _SHAPES = (
 )
 
 
+# Two-sided power law (:func:`_power_profile`). Exponents from 1.5 (between a V, 1, and a
+# parabola, 2) to a flat bottom (8); the grid 1.5-4 seeds a least-squares fit whose optimum
+# must lie inside these bounds. Below 1.5 the near-V law took the AICc weight on analytic
+# minima whose rise is concave on the frames axis (log-time curves, drifts): p95 at AR
+# noise 0.005 went 1.41 -> 1.79 frames (log time), 0.62 -> 1.01 (split log time) with
+# bounds (1, 8], and 1.41 / 0.64 with (1.5, 8] (benchmarks/bench_turn.py families, 20
+# curves per cell; docs/notes/kinetics.md). A vertex flatter than 1.5 is left to the
+# polynomials, as before. Tried and dropped: a cubic term each side as well (8
+# parameters; no better, 2x the CPU), the law on the log axes (never took weight).
+_POWER_WARPS = (None,)
+_POWER_GRID = np.arange(1.5, 4.01, 0.1)
+_POWER_BOUNDS = (1.5, 8.0)
+# Fewest frames each side of the power law's vertex (its coefficient and exponent, and one
+# more), as the polynomials' per-side minimum.
+_POWER_MIN_SIDE = 3
+
+
+def _power_model(u: NDArray, x: NDArray, off) -> tuple[NDArray, NDArray]:
+    """Two-sided power law ``m + a_L |d|^p_L`` before the vertex and ``m + a_R |d|^p_R``
+    after it, ``d = s(u) - s(tm)`` on the axis of :func:`_warp`, and its Jacobian in
+    ``x = (m, a_L, a_R, p_L, p_R, tm)``."""
+    m, a_l, a_r, p_l, p_r, tm = x
+    s, s_m = _warp(u, off), float(_warp(np.asarray(tm, float), off))
+    d = s - s_m
+    left = d < 0
+    ad = np.abs(d)
+    p = np.where(left, p_l, p_r)
+    a = np.where(left, a_l, a_r)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        pw = ad**p
+        lg = np.where(ad > 0, np.log(np.where(ad > 0, ad, 1.0)), 0.0)
+        dp = a * p * np.where(ad > 0, ad ** (p - 1.0), 0.0)  # a d|d|^p / d|d|
+    ds_dtm = 1.0 if off is None else 1.0 / (tm + off)
+    jac = np.column_stack(
+        [
+            np.ones_like(d),
+            np.where(left, pw, 0.0),
+            np.where(left, 0.0, pw),
+            np.where(left, a * pw * lg, 0.0),
+            np.where(left, 0.0, a * pw * lg),
+            np.where(left, 1.0, -1.0) * dp * ds_dtm,  # |d| grows with tm before the vertex
+        ]
+    )
+    return m + a * pw, jac
+
+
+def _power_grid(u: NDArray, y: NDArray, grid: NDArray, off) -> tuple[NDArray, NDArray]:
+    """RSS of the two-sided power law for every vertex of ``grid`` and every pair of
+    exponents of ``_POWER_GRID``, shape (vertex, p_L, p_R), and the solved (m, a_L, a_R).
+    Closed form: linear in m, a_L, a_R, and the left and right columns have disjoint
+    support. The RSS is inf where a coefficient is not positive (not a minimum)."""
+    d = _warp(u, off)[None, :] - _warp(grid, off)[:, None]
+    scale = np.abs(d).max()
+    ad = np.abs(d)[:, None, :] / scale  # (g, 1, n); conditioning only
+    left = (d < 0)[:, None, :]
+    pw = ad ** _POWER_GRID[None, :, None]  # (g, p, n)
+    yc = y - y.mean()
+    sums = []
+    for side in (left, ~left):
+        c = np.where(side, pw, 0.0)
+        sums.append((c.sum(-1), (c * c).sum(-1), (c * yc).sum(-1)))  # (g, p) each
+    (a, c, f), (b, e, h) = sums
+    a, c, f = a[:, :, None], c[:, :, None], f[:, :, None]
+    b, e, h = b[:, None, :], e[:, None, :], h[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # normal equations [[n, a, b], [a, c, 0], [b, 0, e]] (m, a_L, a_R) = (0, f, h)
+        m = -(a * f / c + b * h / e) / (y.size - a * a / c - b * b / e)
+        a_l, a_r = (f - a * m) / c, (h - b * m) / e
+        rss = float(yc @ yc) - (a_l * f + a_r * h)
+    good = (a_l > 0) & (a_r > 0) & np.isfinite(rss)
+    rss = np.where(good, np.maximum(rss, 0.0), np.inf)
+    p = _POWER_GRID
+    coef = np.broadcast_arrays(
+        m + y.mean(), a_l / scale ** p[None, :, None], a_r / scale ** p[None, None, :]
+    )
+    return rss, np.stack(coef, axis=-1)
+
+
+def _power_profile(u: NDArray, y: NDArray, center: float, off=None):
+    """Vertex of the two-sided power law (a separate coefficient and exponent each side:
+    a vertex that is not analytic, such as ``|t - tm|^1.6`` against ``^2.4``): the grid of
+    :func:`_power_grid` seeds a least-squares fit of all six parameters. Returns (tm, rss,
+    rss curvature in tm, value, resid) as :func:`_split_profile`, the curvature from the
+    fit's Jacobian (``2 / [(J^T J)^-1]_tm``, the profiled RSS'' of the linearised model)."""
+    grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.5)
+    if grid.size < 3 or min(np.sum(u < center), np.sum(u > center)) < _POWER_MIN_SIDE:
+        return None
+    rss, coef = _power_grid(u, y, grid, off)
+    if not np.isfinite(rss).any():
+        return None
+    g, i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
+    x0 = np.array([*coef[g, i, j], _POWER_GRID[i], _POWER_GRID[j], grid[g]])
+    lo = np.array([-np.inf, 0.0, 0.0, _POWER_BOUNDS[0], _POWER_BOUNDS[0], u[1]])
+    hi = np.array([np.inf, np.inf, np.inf, _POWER_BOUNDS[1], _POWER_BOUNDS[1], u[-2]])
+
+    def fun(x):
+        return _power_model(u, x, off)[0] - y
+
+    def jac(x):
+        return _power_model(u, x, off)[1]
+
+    # Levenberg-Marquardt (MINPACK) from the grid's best point (3-4x faster than a
+    # bounded trust region). An optimum outside the bounds is not this candidate's (an
+    # exponent at or below the lower bound: see _POWER_GRID); the polynomials stand alone.
+    x = optimize.least_squares(fun, x0, jac=jac, method="lm", x_scale="jac").x
+    if not np.all((x > lo) & (x <= hi)):
+        return None
+    fit, jm = _power_model(u, x, off)
+    r = y - fit
+    try:
+        cov = np.linalg.inv(jm.T @ jm)
+    except np.linalg.LinAlgError:
+        return None
+    if not cov[5, 5] > 0 or min(np.sum(u < x[5]), np.sum(u > x[5])) < _POWER_MIN_SIDE:
+        return None
+    return float(x[5]), float(r @ r), 2.0 / float(cov[5, 5]), float(x[0]), r
+
+
 def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
-    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window.
+    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window, and
+    the two-sided power law on the axes of ``_POWER_WARPS``.
 
     Returns (tm, se, value, rss, n_params, n_frames, excess, t_avg): ``tm``, ``value``,
     ``rss`` and ``excess`` (each side's RSS over what the noise allows, in its sd) of the
@@ -530,6 +654,11 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
             fit = _split_profile(u, y, center, shape, off)
             if fit is not None:
                 k = 2 + len(shape) + (off is not None)  # value, terms, vertex, warp
+                fits.append((_aicc(fit[1], u.size, k), fit, k, off))
+        k = 6 + (off is not None)  # value, two coefficients, two exponents, vertex
+        if off in _POWER_WARPS and u.size >= k + 4:
+            fit = _power_profile(u, y, center, off)
+            if fit is not None:
                 fits.append((_aicc(fit[1], u.size, k), fit, k, off))
     if not fits:
         return None
