@@ -4,6 +4,7 @@ Run by hand (not by pytest), from the repository root:
 
     python benchmarks/bench_dryrun.py [--sizes 10 100 1000] [--repeats 2]
         [--out results/benchmarks] [--profile] [--floor 8 4] [--no-workflow-profile]
+        [--tree LABEL=DIR ...] [--variant LABEL=ARGS ...]
 
 For each size, a lab folder with N rows (placeholder movie and log files: a dry run
 checks that they exist, never reads them) is planned with a dry run in a fresh working
@@ -17,6 +18,13 @@ other people's work too. ``--profile`` also writes a cProfile dump of the larges
 
 ``--floor K`` also plans a bare Snakefile with K shell rules per sample (Snakemake's own
 per-job cost, the floor under any workflow with K jobs a sample).
+
+``--tree LABEL=DIR`` also plans the workflow of another checkout (say ``git worktree add
+/tmp/before HEAD~1``) and ``--variant LABEL=ARGS`` this workflow with extra command-line
+arguments (say ``quiet="--quiet rules"``): levers are compared in one invocation, the
+repeats interleaved (workflow, trees, variants, floors, then the next repeat), so that a
+change of machine load falls on all of them alike. The CSV's ``ratio_to_floor`` is each
+run's CPU time over the median CPU time of the smallest bare floor at its size.
 
 Writes ``dryrun.csv`` (samples, repeat, wall_s, cpu_s, jobs, workflow,
 slurm_plugin_import_s) and ``dryrun.png``.
@@ -55,7 +63,13 @@ def lab_folder(root: Path, n: int) -> Path:
 
 
 def command(
-    work: Path, data: Path, *, profile: Path | None = None, workflow_profile: bool = True
+    work: Path,
+    data: Path,
+    *,
+    profile: Path | None = None,
+    workflow_profile: bool = True,
+    root: Path = ROOT,
+    extra: tuple[str, ...] = (),
 ) -> list[str]:
     runner = [sys.executable]
     if profile is not None:
@@ -65,9 +79,9 @@ def command(
         "-m",
         "snakemake",
         "--snakefile",
-        str(ROOT / "Snakefile"),
+        str(root / "Snakefile"),
         "--configfile",
-        str(ROOT / "config" / "config.yaml"),
+        str(root / "config" / "config.yaml"),
         "--directory",
         str(work),
         *([] if workflow_profile else ["--workflow-profile", "none"]),
@@ -76,14 +90,13 @@ def command(
         "2",
         "--config",
         f"data_dir={data}",
+        *extra,
     ]
 
 
-def dry_run(
-    work: Path, data: Path, *, profile: Path | None = None, workflow_profile: bool = True
-) -> tuple[float, float, int]:
-    """(wall s, CPU s, jobs planned) of one dry run."""
-    return _timed_plan(command(work, data, profile=profile, workflow_profile=workflow_profile))
+def dry_run(work: Path, data: Path, **options) -> tuple[float, float, int]:
+    """(wall s, CPU s, jobs planned) of one dry run (``options``: those of ``command``)."""
+    return _timed_plan(command(work, data, **options))
 
 
 def _timed_plan(cmd: list[str]) -> tuple[float, float, int]:
@@ -165,36 +178,53 @@ def main() -> None:
         action="store_true",
         help="plan with --workflow-profile none (not what a user types)",
     )
+    parser.add_argument(
+        "--tree",
+        nargs="*",
+        default=[],
+        metavar="LABEL=DIR",
+        help="also plan the workflow of another checkout (same lab folder, same repeats)",
+    )
+    parser.add_argument(
+        "--variant",
+        nargs="*",
+        default=[],
+        metavar="LABEL=ARGS",
+        help="also plan this workflow with extra snakemake arguments (split on spaces)",
+    )
     args = parser.parse_args()
     use_profile = not args.no_workflow_profile
     args.out.mkdir(parents=True, exist_ok=True)
     env_load = os.getloadavg()[0]
+    name = "cavrheo" if use_profile else "cavrheo, no profile"
+    plans = [(name, {"root": ROOT})]
+    for spec in args.tree:
+        label, _, folder = spec.partition("=")
+        plans.append((label, {"root": Path(folder).resolve()}))
+    for spec in args.variant:
+        label, _, extra = spec.partition("=")
+        plans.append((label, {"root": ROOT, "extra": tuple(extra.split())}))
     rows = []
+
+    def record(n, repeat, label, timing):
+        wall, cpu, jobs = timing
+        rows.append({"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu, "jobs": jobs,
+                     "workflow": label, "load_1min": os.getloadavg()[0]})  # fmt: skip
+        print(f"{n:5d} samples, {label}: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s, "
+              f"load {os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
+
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.sizes:
             data = lab_folder(Path(tmp) / f"lab{n}", n)
             for repeat in range(args.repeats):
-                work = Path(tmp) / f"work{n}_{repeat}"
-                work.mkdir()
-                wall, cpu, jobs = dry_run(work, data, workflow_profile=use_profile)
-                rows.append(
-                    {"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu, "jobs": jobs,
-                     "workflow": "cavrheo" if use_profile else "cavrheo, no profile",
-                     "load_1min": os.getloadavg()[0]}
-                )  # fmt: skip
-                print(f"{n:5d} samples: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s, "
-                      f"load {os.getloadavg()[0]:.1f}")  # fmt: skip
-        for k in args.floor:
-            for n in args.sizes:
-                for repeat in range(args.repeats):
+                for i, (label, options) in enumerate(plans):
+                    work = Path(tmp) / f"work{n}_{repeat}_{i}"
+                    work.mkdir()
+                    timing = dry_run(work, data, workflow_profile=use_profile, **options)
+                    record(n, repeat, label, timing)
+                for k in args.floor:
                     root = Path(tmp) / f"floor{k}_{n}_{repeat}"
-                    wall, cpu, jobs = floor_dry_run(root, n, k)
-                    rows.append({"samples": n, "repeat": repeat, "wall_s": wall, "cpu_s": cpu,
-                                 "jobs": jobs, "workflow": f"bare, {k} rules/sample",
-                                 "load_1min": os.getloadavg()[0]})  # fmt: skip
-                    print(
-                        f"{n:5d} samples, bare {k} rules: {jobs} jobs, wall {wall:.2f} s, cpu {cpu:.2f} s"
-                    )
+                    record(n, repeat, f"bare, {k} rules/sample", floor_dry_run(root, n, k))
         if args.profile:
             n = max(args.sizes)
             work = Path(tmp) / "work_profile"
@@ -205,6 +235,10 @@ def main() -> None:
 
             pstats.Stats(str(dump)).sort_stats("cumulative").print_stats(25)
     table = pd.DataFrame(rows)
+    if args.floor:
+        floor = table[table["workflow"] == f"bare, {min(args.floor)} rules/sample"]
+        yardstick = floor.groupby("samples")["cpu_s"].median()
+        table["ratio_to_floor"] = table["cpu_s"] / table["samples"].map(yardstick)
     table["slurm_plugin_import_s"] = plugin_startup_s()
     print(
         f"of the wall time, SLURM plugin start-up: {table['slurm_plugin_import_s'].iloc[0]:.1f} s"
@@ -228,7 +262,9 @@ def main() -> None:
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(args.out / "dryrun.png", dpi=110, metadata={"Software": None})
-    print(table.groupby(["workflow", "samples"])[["wall_s", "cpu_s"]].agg(["min", "median"]))
+    columns = [c for c in ("wall_s", "cpu_s", "ratio_to_floor") if c in table]
+    with pd.option_context("display.width", 160):
+        print(table.groupby(["workflow", "samples"], sort=False)[columns].agg(["min", "median"]))
 
 
 if __name__ == "__main__":
