@@ -6,7 +6,7 @@ stage reads its inputs back from the files the previous ones wrote, as separate 
 import pandas as pd
 
 from cavrheo.alignment import align_sample, parse_override_s
-from cavrheo.io import open_log, read_json, timed_stage, write_csv, write_json
+from cavrheo.io import open_log, read_json, timed_stage, write_csv, write_json, write_manifest
 from cavrheo.kinetics import sample_kinetics
 from cavrheo.pressure import analyse_sample_log
 from cavrheo.sidecar import with_fitted_materials
@@ -45,3 +45,4 @@ with timed_stage(log, "mechanics"):
 log.info("mechanics: model %s (%s); level error estimates: %s", meta["model"],
          meta.get("model_reason", ""), meta.get("level_error_estimates"))  # fmt: skip
 log.info("mechanics: status %s %s", meta["status"], meta["reason"])
+write_manifest(out.manifest, {name: path for name, path in out.items() if name != "manifest"})

@@ -5,7 +5,7 @@ from pathlib import Path
 import pandas as pd
 
 from cavrheo import figures
-from cavrheo.io import open_log, read_json, write_bytes
+from cavrheo.io import manifest_paths, open_log, read_json, write_bytes
 
 log = open_log(snakemake.log[0], "figures")
 ids, inp, out = snakemake.params.sample_ids, snakemake.input, snakemake.output
@@ -13,6 +13,13 @@ ids, inp, out = snakemake.params.sample_ids, snakemake.input, snakemake.output
 
 def each(paths, read):
     return {s: read(p) for s, p in zip(ids, paths, strict=True)}
+
+
+dynamics = [manifest_paths(path) for path in inp.dynamics]  # each dynamics job's files
+
+
+def each_of(name, read):
+    return each([files[name] for files in dynamics], read)
 
 
 def save(path, job):
@@ -23,9 +30,9 @@ def save(path, job):
 
 
 samples = pd.read_csv(inp.samples)
-frames, traces = each(inp.frames, pd.read_csv), each(inp.pressure, pd.read_csv)
-aligns, kinetics = each(inp.align, read_json), each(inp.kinetics, read_json)
-mechanics, meta = each(inp.mechanics, pd.read_csv), each(inp.mechanics_meta, read_json)
+frames, traces = each(inp.frames, pd.read_csv), each_of("pressure", pd.read_csv)
+aligns, kinetics = each_of("align", read_json), each_of("kinetics", read_json)
+mechanics, meta = each_of("mechanics", pd.read_csv), each_of("mechanics_meta", read_json)
 truth = figures.demo_truth(snakemake.params.truth_dir, ids)
 per_sample = Path(out.per_sample)
 per_sample.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,7 @@
 import pandas as pd
 
 from cavrheo import plots
-from cavrheo.io import open_log, save_figure
+from cavrheo.io import manifest_paths, open_log, save_figure
 
 log = open_log(snakemake.log[0], "rheometry_figures")
 ids, p, out = snakemake.params.sample_ids, snakemake.params, snakemake.output
@@ -17,8 +17,9 @@ def read(path):
         return pd.DataFrame()
 
 
-balances = {s: read(f) for s, f in zip(ids, snakemake.input.balance, strict=True)}
-spheres = {s: read(f) for s, f in zip(ids, snakemake.input.sphericity, strict=True)}
+jobs = dict(zip(ids, map(manifest_paths, snakemake.input.summary), strict=True))  # their files
+balances = {s: read(files["balance"]) for s, files in jobs.items()}
+spheres = {s: read(files["sphericity"]) for s, files in jobs.items()}
 references = {gel: dict(ref) for gel, ref in p.references.items()}
 if "e_compression_kpa" in samples:  # the compression E the samples used (config or fit)
     for gel, value in samples.groupby("gel")["e_compression_kpa"].median().items():

@@ -2,12 +2,13 @@
 
 from cavrheo import tables
 from cavrheo.contract import TABLE3_QUANTITIES, TABLE4_QUANTITIES
-from cavrheo.io import open_log, read_json, write_csv, write_text
+from cavrheo.io import manifest_paths, open_log, read_json, write_csv, write_text
 
 log = open_log(snakemake.log[0], "tables")
-summaries = [read_json(path) for path in snakemake.input.summaries]
+jobs = [manifest_paths(path) for path in snakemake.input.summary]  # each summary job's files
+summaries = [read_json(files["summary"]) for files in jobs]
 mechanics = [read_json(path) for path in snakemake.input.mechanics]
-rheometry = [read_json(path) for path in snakemake.input.rheometry]
+rheometry = [read_json(files["rheometry"]) for files in jobs]
 samples = tables.samples_table(summaries, mechanics, rheometry)
 t3, t4, t5 = tables.table3(samples), tables.table4(samples), tables.table5(samples)
 write_csv(snakemake.output.samples, samples)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import re
 import shutil
+from pathlib import Path
 
 import av
 import numpy as np
@@ -195,3 +196,55 @@ def test_rheometry_outputs(demo_run):
         "eta_recovery_fe_1d_history",
     ):
         assert verification.loc[check, "rel_error"] < 1e-2, check
+
+
+def test_manifests_rerun_every_reader_of_a_changed_file(demo_run, tmp_path, monkeypatch):
+    """The across-sample jobs (and the summary) declare one manifest a producing job and
+    sample (``cavrheo.io.write_manifest``), not each of its files. A producer re-run
+    that rewrites one file differently rewrites its manifest differently, so every
+    reader re-runs (Snakemake's mtime trigger skips an input that is newer but of the
+    same checksum); a re-run that rewrites the same bytes re-runs no reader."""
+    from cavrheo.io import manifest_paths, write_manifest
+
+    workdir = tmp_path / "copy"
+    shutil.copytree(demo_run, workdir, symlinks=True)
+    monkeypatch.chdir(workdir)  # manifests list paths relative to the working directory
+    sample = "VE_8000_b3"
+    manifests = {
+        job: Path("results/manifests") / job / f"{sample}.json" for job in ("dynamics", "summary")
+    }
+    summary_files = manifest_paths(manifests["summary"])
+    assert set(summary_files) == {"summary", "rheometry", "balance", "sphericity"}
+    dynamics_files = manifest_paths(manifests["dynamics"])
+    assert set(dynamics_files) == {
+        "pressure", "pressure_meta", "align", "kinetics", "mechanics", "mechanics_meta"
+    }  # fmt: skip
+
+    def producer_rewrites(job, files, name, text):
+        before = manifests[job].read_bytes()
+        files[name].write_text(text)
+        write_manifest(manifests[job], files)  # what the job's script does last
+        return manifests[job].read_bytes() != before
+
+    # The same bytes again (a re-run that changed nothing): newer files, no reader re-runs.
+    assert not producer_rewrites("summary", summary_files, "sphericity",
+                                 summary_files["sphericity"].read_text())  # fmt: skip
+    result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
+    assert "Nothing to be done" in result.stdout + result.stderr
+    # The sphericity table (read only by the rheometry figures) changed.
+    text = summary_files["sphericity"].read_text()
+    assert producer_rewrites(
+        "summary", summary_files, "sphericity", text + text.splitlines()[-1] + "\n"
+    )
+    plan = _plan(run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True))
+    assert "rheometry_figures" in plan and "tables" in plan, plan
+    assert not {"segment", "dynamics", "summary", "qc_movie"} & set(plan), plan
+    # The growth fit (read by the summary and the figures) changed.
+    kinetics = json.loads(dynamics_files["kinetics"].read_text())
+    assert producer_rewrites(
+        "dynamics", dynamics_files, "kinetics", json.dumps({**kinetics, "edited": 1})
+    )
+    result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
+    plan = _plan(result)
+    assert plan.get("summary") == 1 and {"figures", "tables", "rheometry_figures"} <= set(plan)
+    assert _planned_samples(result) == {sample}

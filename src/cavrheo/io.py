@@ -118,6 +118,34 @@ def read_json(path: str | Path) -> dict[str, Any]:
         return json.load(handle)
 
 
+def write_manifest(path: str | Path, outputs: Mapping[str, str | Path]) -> None:
+    """Write a job's manifest: each of its other output files with its SHA-256.
+
+    A job that writes several files a sample (``dynamics``: pressure, clock, growth
+    and mechanics files; ``summary``: summary, rheometry, balance and sphericity) writes
+    its manifest last. A reader that needs several of them declares the manifest as
+    its one input from that job and finds the files with :func:`manifest_paths`, so a
+    1000-sample dry run resolves one file a job and sample instead of up to six.
+    The manifest changes exactly when one of the files does: Snakemake re-runs a reader
+    whose input is newer *and* differs in checksum, so a producer re-run that rewrites
+    a sibling differently re-runs every reader, and one that changes nothing re-runs
+    none (a sibling declared alone could be rewritten byte-identical while another
+    sibling changed, and the reader would be skipped).
+    """
+    import hashlib
+
+    entries = {}
+    for name, file in outputs.items():
+        digest = hashlib.sha256(Path(file).read_bytes()).hexdigest()
+        entries[name] = {"path": str(file), "sha256": digest}
+    write_json(path, {"outputs": entries})
+
+
+def manifest_paths(path: str | Path) -> dict[str, Path]:
+    """The output files a manifest (:func:`write_manifest`) lists, by name."""
+    return {name: Path(entry["path"]) for name, entry in read_json(path)["outputs"].items()}
+
+
 def figure_bytes(fig, *, fmt: str = "png", dpi: int = 110) -> bytes:
     """A matplotlib figure rendered to bytes, without timestamp metadata (deterministic).
 

@@ -1,8 +1,10 @@
 # Validation of the config and the sample sheets, and the small input helpers.
 # No science here: everything that computes lives in src/cavrheo/.
 
+import inspect
 from pathlib import Path
 
+from snakemake.common import overwrite_function_params
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
@@ -43,7 +45,9 @@ def _load_samples():
         sheet = checks.select_samples(sheet, config["only_samples"])
     except checks.SheetError as err:
         raise WorkflowError(f"Invalid input, nothing was run:\n{err}") from None
-    validate(sheet, schema="../schemas/samples.schema.yaml")
+    # The schema sets no defaults: set_default=False validates every row with one
+    # validator instead of building one a row.
+    validate(sheet, schema="../schemas/samples.schema.yaml", set_default=False)
     return sheet.set_index("sample", drop=False)
 
 
@@ -88,15 +92,28 @@ wildcard_constraints:
     sample=checks.id_pattern(SAMPLE_IDS),
 
 
+def per_job(func):
+    """Record ``func``'s signature once: Snakemake inspects an input, params or
+    resources function's signature at every call (two ``inspect.signature`` calls a
+    job and function: 14,000 in a 1000-sample dry run) unless it was given with
+    ``snakemake.common.overwrite_function_params``, as Snakemake's own wrappers
+    (``subpath``, ``as_py_module``) do."""
+    overwrite_function_params(func, inspect.signature(func).parameters)
+    return func
+
+
+@per_job
 def sample_row(wildcards):
     """The sample sheet row as plain values (NaN for empty numbers)."""
     return dict(ROWS[wildcards.sample])
 
 
+@per_job
 def movie_path(wildcards):
     return str(DATA_DIR / ROWS[wildcards.sample]["movie"])
 
 
+@per_job
 def pressure_input(wildcards):
     log = ROWS[wildcards.sample]["pressure"]
     return {"log": str(DATA_DIR / log)} if log else {}
@@ -115,11 +132,13 @@ def _camera(row):
     }
 
 
+@per_job
 def camera(wildcards):
     """Frame rate (frames/s) and image scale (um/px): the sheet's, else the config's."""
     return _camera(ROWS[wildcards.sample])
 
 
+@per_job
 def segment_params(wildcards):
     """The camera values and the sheet's onset_frame/end_frame/roi_px overrides."""
     row = sample_row(wildcards)
@@ -130,6 +149,7 @@ def gel_of(wildcards):
     return config["gels"][ROWS[wildcards.sample]["gel"]]
 
 
+@per_job
 def dynamics_params(wildcards):
     """The sheet's clock offset, the gel's name and only the gel values the mechanics
     use (so editing E does not re-run them)."""
@@ -149,6 +169,7 @@ def dynamics_params(wildcards):
     }
 
 
+@per_job
 def summary_params(wildcards):
     """The sheet row and the gel's values (the summary and the rheometry read them)."""
     return {"row": sample_row(wildcards), "gel": gel_of(wildcards)}

@@ -24,6 +24,7 @@ rule dynamics:
         kinetics="results/kinetics/{sample}.json",
         mechanics="results/mechanics/{sample}.csv",
         mechanics_meta="results/mechanics/{sample}.json",
+        manifest="results/manifests/dynamics/{sample}.json",
     log:
         "results/logs/dynamics/{sample}.log",
     conda:

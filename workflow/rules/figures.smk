@@ -6,11 +6,7 @@ rule figures:
     input:
         samples="results/samples.csv",
         frames=per_sample("results/frames/{sample}.csv"),
-        pressure=per_sample("results/pressure/{sample}.csv"),
-        align=per_sample("results/align/{sample}.json"),
-        kinetics=per_sample("results/kinetics/{sample}.json"),
-        mechanics=per_sample("results/mechanics/{sample}.csv"),
-        mechanics_meta=per_sample("results/mechanics/{sample}.json"),
+        dynamics=per_sample("results/manifests/dynamics/{sample}.json"),
     output:
         per_sample=report(
             directory("results/figures/samples"),

@@ -6,8 +6,7 @@
 rule rheometry_figures:
     input:
         samples="results/samples.csv",
-        balance=per_sample("results/rheometry/{sample}_balance.csv"),
-        sphericity=per_sample("results/rheometry/{sample}_sphericity.csv"),
+        summary=per_sample("results/manifests/summary/{sample}.json"),
     output:
         rate=report(
             "results/figures/rheometry_vs_rate.png",

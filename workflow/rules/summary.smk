@@ -14,16 +14,13 @@ rule summary:
         **FITTED_MATERIALS,
         frames="results/frames/{sample}.csv",
         frames_meta="results/frames/{sample}.json",
-        pressure="results/pressure/{sample}.csv",
-        pressure_meta="results/pressure/{sample}.json",
-        align="results/align/{sample}.json",
-        kinetics="results/kinetics/{sample}.json",
-        mechanics="results/mechanics/{sample}.csv",
+        dynamics="results/manifests/dynamics/{sample}.json",
     output:
         summary="results/samples/{sample}.json",
         rheometry="results/rheometry/{sample}.json",
         balance="results/rheometry/{sample}_balance.csv",
         sphericity="results/rheometry/{sample}_sphericity.csv",
+        manifest="results/manifests/summary/{sample}.json",
     log:
         "results/logs/summary/{sample}.log",
     conda:

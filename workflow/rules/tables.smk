@@ -4,9 +4,8 @@
 
 rule tables:
     input:
-        summaries=per_sample("results/samples/{sample}.json"),
+        summary=per_sample("results/manifests/summary/{sample}.json"),
         mechanics=per_sample("results/mechanics/{sample}.json"),
-        rheometry=per_sample("results/rheometry/{sample}.json"),
     output:
         samples=report(
             "results/samples.csv", category="Tables", caption="../report/samples.rst"
