@@ -26,6 +26,11 @@ repeats interleaved (workflow, trees, variants, floors, then the next repeat), s
 change of machine load falls on all of them alike. The CSV's ``ratio_to_floor`` is each
 run's CPU time over the median CPU time of the smallest bare floor at its size.
 
+``--calls`` also plans each workflow and floor once more under cProfile and writes the
+total number of Python function calls (``dryrun_calls.csv``): a count of the work done
+that the machine's load does not change (CPU time varied by +-20 % between identical
+runs on the shared 2-core machine), for levers worth a few per cent.
+
 Writes ``dryrun.csv`` (samples, repeat, wall_s, cpu_s, jobs, workflow,
 slurm_plugin_import_s) and ``dryrun.png``.
 """
@@ -131,15 +136,28 @@ for k, stage in enumerate(STAGES):
 """
 
 
-def floor_dry_run(root: Path, n: int, rules: int) -> tuple[float, float, int]:
-    """(wall, CPU, jobs) of Snakemake alone: ``rules`` bare shell rules per sample (one
+def floor_command(root: Path, n: int, rules: int, profile: Path | None = None) -> list[str]:
+    """``snakemake -n`` of Snakemake alone: ``rules`` bare shell rules per sample (one
     input, one output, no params, log, benchmark or conda), the same snakemake."""
     root.mkdir(parents=True, exist_ok=True)
     (root / "Snakefile").write_text(FLOOR_SNAKEFILE)
-    command = [sys.executable, "-m", "snakemake", "--snakefile", str(root / "Snakefile"),
-               "--directory", str(root), "--workflow-profile", "none", "-n", "--cores", "2",
-               "--config", f"n_samples={n}", f"n_rules={rules}"]  # fmt: skip
-    return _timed_plan(command)
+    runner = [sys.executable] + (["-m", "cProfile", "-o", str(profile)] if profile else [])
+    return [*runner, "-m", "snakemake", "--snakefile", str(root / "Snakefile"),
+            "--directory", str(root), "--workflow-profile", "none", "-n", "--cores", "2",
+            "--config", f"n_samples={n}", f"n_rules={rules}"]  # fmt: skip
+
+
+def floor_dry_run(root: Path, n: int, rules: int) -> tuple[float, float, int]:
+    """(wall, CPU, jobs) of the bare floor (:func:`floor_command`)."""
+    return _timed_plan(floor_command(root, n, rules))
+
+
+def profiled_calls(cmd: list[str], dump: Path) -> int:
+    """Python function calls (primitive and recursive) of one profiled dry run."""
+    import pstats
+
+    _timed_plan(cmd)
+    return pstats.Stats(str(dump)).total_calls
 
 
 def plugin_startup_s() -> float:
@@ -192,6 +210,11 @@ def main() -> None:
         metavar="LABEL=ARGS",
         help="also plan this workflow with extra snakemake arguments (split on spaces)",
     )
+    parser.add_argument(
+        "--calls",
+        action="store_true",
+        help="also count each plan's Python function calls once under cProfile",
+    )
     args = parser.parse_args()
     use_profile = not args.no_workflow_profile
     args.out.mkdir(parents=True, exist_ok=True)
@@ -225,6 +248,26 @@ def main() -> None:
                 for k in args.floor:
                     root = Path(tmp) / f"floor{k}_{n}_{repeat}"
                     record(n, repeat, f"bare, {k} rules/sample", floor_dry_run(root, n, k))
+        if args.calls:
+            n, counts = max(args.sizes), []
+            data, dump = Path(tmp) / f"lab{n}", Path(tmp) / "calls.prof"
+            for i, (label, options) in enumerate(plans):
+                work = Path(tmp) / f"calls{i}"
+                work.mkdir()
+                cmd = command(work, data, profile=dump, workflow_profile=use_profile, **options)
+                counts.append({"workflow": label, "samples": n, "calls": profiled_calls(cmd, dump)})
+                print(f"{label}: {counts[-1]['calls']} calls", flush=True)
+            for k in args.floor:
+                cmd = floor_command(Path(tmp) / f"calls_floor{k}", n, k, profile=dump)
+                counts.append({"workflow": f"bare, {k} rules/sample", "samples": n,
+                               "calls": profiled_calls(cmd, dump)})  # fmt: skip
+                print(f"bare {k}: {counts[-1]['calls']} calls", flush=True)
+            calls = pd.DataFrame(counts)
+            if args.floor:
+                floor_calls = calls["calls"].iloc[-len(args.floor)]
+                calls["ratio_to_floor"] = calls["calls"] / floor_calls
+            calls.to_csv(args.out / "dryrun_calls.csv", index=False)
+            print(calls.to_string(index=False))
         if args.profile:
             n = max(args.sizes)
             work = Path(tmp) / "work_profile"
@@ -263,7 +306,7 @@ def main() -> None:
     fig.tight_layout()
     fig.savefig(args.out / "dryrun.png", dpi=110, metadata={"Software": None})
     columns = [c for c in ("wall_s", "cpu_s", "ratio_to_floor") if c in table]
-    with pd.option_context("display.width", 160):
+    with pd.option_context("display.width", 200, "display.max_columns", None):
         print(table.groupby(["workflow", "samples"], sort=False)[columns].agg(["min", "median"]))
 
 
