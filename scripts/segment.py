@@ -1,6 +1,6 @@
 """Segment one movie: per-frame outline measures, outlines, onset, collapse and QC images."""
 
-from cavrheo.io import open_log, timed_stage, write_json
+from cavrheo.io import open_log, timed_stage, write_json, write_manifest
 from cavrheo.segment import segment_sample
 
 log = open_log(snakemake.log[0], "segment")
@@ -18,4 +18,5 @@ with timed_stage(log, "segment"):
         log=log,
     )
     write_json(out.meta, meta)
+write_manifest(out.manifest, {"frames": out.frames, "meta": out.meta, "outlines": out.outlines})
 log.info("%s: status %s %s", meta["movie"], meta["status"], meta["reason"])

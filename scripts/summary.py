@@ -13,7 +13,8 @@ inp, out, p = snakemake.input, snakemake.output, snakemake.params
 row, gel = p.sample["row"], p.sample["gel"]
 dynamics = io.manifest_paths(inp.dynamics)  # the dynamics job's files (cavrheo.io)
 side = {k: io.read_json(dynamics[k]) for k in ("pressure_meta", "align", "kinetics")}
-side["frames_meta"] = io.read_json(inp.frames_meta)
+segment = io.manifest_paths(inp.segment)
+side["frames_meta"] = io.read_json(segment["meta"])
 log = io.open_log(snakemake.log[0], "summary")
 with io.timed_stage(log, "summary"):
     record = sample_summary(row, gel, needle_radius_um=p.needle["inner_radius_um"],
@@ -27,7 +28,7 @@ with io.timed_stage(log, "rheometry"):
     try:
         record, balance, sphericity = analyse_sample(
             pressure_table=pd.read_csv(dynamics["pressure"]), pressure_meta=side["pressure_meta"],
-            kinetics=side["kinetics"], align=side["align"], frames=pd.read_csv(inp.frames),
+            kinetics=side["kinetics"], align=side["align"], frames=pd.read_csv(segment["frames"]),
             mechanics_table=pd.read_csv(dynamics["mechanics"]), gel=gel, fitted=fitted,
             needle_radius_m=um_to_m(p.needle["inner_radius_um"]),
             outer_radius_m=mm_to_m(p.outer_radius_mm), options=p.rheometry,

@@ -199,52 +199,68 @@ def test_rheometry_outputs(demo_run):
 
 
 def test_manifests_rerun_every_reader_of_a_changed_file(demo_run, tmp_path, monkeypatch):
-    """The across-sample jobs (and the summary) declare one manifest a producing job and
-    sample (``cavrheo.io.write_manifest``), not each of its files. A producer re-run
-    that rewrites one file differently rewrites its manifest differently, so every
-    reader re-runs (Snakemake's mtime trigger skips an input that is newer but of the
-    same checksum); a re-run that rewrites the same bytes re-runs no reader."""
+    """Readers of several of a job's files (summary, qc_movie, tables, figures, rheometry
+    figures) declare the job's manifest (``cavrheo.io.write_manifest``), not each file.
+    A producer re-run that rewrites one file differently rewrites its manifest
+    differently, so every reader re-runs (Snakemake's mtime trigger skips an input that
+    is newer but of the same checksum); a re-run that rewrites the same bytes re-runs
+    no reader."""
     from cavrheo.io import manifest_paths, write_manifest
 
     workdir = tmp_path / "copy"
     shutil.copytree(demo_run, workdir, symlinks=True)
     monkeypatch.chdir(workdir)  # manifests list paths relative to the working directory
     sample = "VE_8000_b3"
-    manifests = {
-        job: Path("results/manifests") / job / f"{sample}.json" for job in ("dynamics", "summary")
+    jobs = {
+        "segment": {"frames", "meta", "outlines"},
+        "dynamics": {
+            "pressure",
+            "pressure_meta",
+            "align",
+            "kinetics",
+            "mechanics",
+            "mechanics_meta",
+        },
+        "summary": {"summary", "rheometry", "balance", "sphericity"},
     }
-    summary_files = manifest_paths(manifests["summary"])
-    assert set(summary_files) == {"summary", "rheometry", "balance", "sphericity"}
-    dynamics_files = manifest_paths(manifests["dynamics"])
-    assert set(dynamics_files) == {
-        "pressure", "pressure_meta", "align", "kinetics", "mechanics", "mechanics_meta"
-    }  # fmt: skip
+    manifests = {job: Path("results/manifests") / job / f"{sample}.json" for job in jobs}
+    files = {job: manifest_paths(path) for job, path in manifests.items()}
+    for job, names in jobs.items():
+        assert set(files[job]) == names, job  # every output of the job but the folders
+        assert all(path.is_file() for path in files[job].values()), job
 
-    def producer_rewrites(job, files, name, text):
+    def rewrite(job, name, text):
+        """What a re-run of ``job`` that writes ``text`` to its file ``name`` leaves."""
         before = manifests[job].read_bytes()
-        files[name].write_text(text)
-        write_manifest(manifests[job], files)  # what the job's script does last
+        files[job][name].write_text(text)
+        write_manifest(manifests[job], files[job])  # what the job's script does last
         return manifests[job].read_bytes() != before
 
+    def plan():
+        result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
+        return _plan(result), _planned_samples(result), result.stdout + result.stderr
+
     # The same bytes again (a re-run that changed nothing): newer files, no reader re-runs.
-    assert not producer_rewrites("summary", summary_files, "sphericity",
-                                 summary_files["sphericity"].read_text())  # fmt: skip
-    result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
-    assert "Nothing to be done" in result.stdout + result.stderr
+    text = files["summary"]["sphericity"].read_text()
+    assert not rewrite("summary", "sphericity", text)
+    assert "Nothing to be done" in plan()[2]
     # The sphericity table (read only by the rheometry figures) changed.
-    text = summary_files["sphericity"].read_text()
-    assert producer_rewrites(
-        "summary", summary_files, "sphericity", text + text.splitlines()[-1] + "\n"
-    )
-    plan = _plan(run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True))
-    assert "rheometry_figures" in plan and "tables" in plan, plan
-    assert not {"segment", "dynamics", "summary", "qc_movie"} & set(plan), plan
+    assert rewrite("summary", "sphericity", text + text.splitlines()[-1] + "\n")
+    jobs_planned, _, _ = plan()
+    assert "rheometry_figures" in jobs_planned and "tables" in jobs_planned, jobs_planned
+    assert not {"segment", "dynamics", "summary", "qc_movie"} & set(jobs_planned), jobs_planned
     # The growth fit (read by the summary and the figures) changed.
-    kinetics = json.loads(dynamics_files["kinetics"].read_text())
-    assert producer_rewrites(
-        "dynamics", dynamics_files, "kinetics", json.dumps({**kinetics, "edited": 1})
-    )
-    result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
-    plan = _plan(result)
-    assert plan.get("summary") == 1 and {"figures", "tables", "rheometry_figures"} <= set(plan)
-    assert _planned_samples(result) == {sample}
+    kinetics = json.loads(files["dynamics"]["kinetics"].read_text())
+    assert rewrite("dynamics", "kinetics", json.dumps({**kinetics, "edited": 1}))
+    jobs_planned, samples, _ = plan()
+    assert jobs_planned.get("summary") == 1 and "dynamics" not in jobs_planned, jobs_planned
+    assert {"figures", "tables", "rheometry_figures"} <= set(jobs_planned), jobs_planned
+    assert samples == {sample}
+    # The movie's side file (read by dynamics directly, summary and qc_movie through
+    # the segment manifest) changed.
+    meta = json.loads(files["segment"]["meta"].read_text())
+    assert rewrite("segment", "meta", json.dumps({**meta, "edited": 1}))
+    jobs_planned, samples, _ = plan()
+    for job in ("dynamics", "summary", "qc_movie"):
+        assert jobs_planned.get(job) == 1, jobs_planned
+    assert "segment" not in jobs_planned and samples == {sample}

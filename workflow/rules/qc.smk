@@ -5,9 +5,7 @@
 rule qc_movie:
     input:
         movie=movie_path,
-        frames="results/frames/{sample}.csv",
-        meta="results/frames/{sample}.json",
-        outlines="results/outlines/{sample}.npz",
+        segment="results/manifests/segment/{sample}.json",
     output:
         movie=report(
             "results/qc/{sample}.mp4",

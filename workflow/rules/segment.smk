@@ -9,6 +9,7 @@ rule segment:
         meta="results/frames/{sample}.json",
         qc=directory("results/qc/{sample}"),
         outlines="results/outlines/{sample}.npz",
+        manifest="results/manifests/segment/{sample}.json",
     log:
         "results/logs/segment/{sample}.log",
     conda:

@@ -12,8 +12,7 @@
 rule summary:
     input:
         **FITTED_MATERIALS,
-        frames="results/frames/{sample}.csv",
-        frames_meta="results/frames/{sample}.json",
+        segment="results/manifests/segment/{sample}.json",
         dynamics="results/manifests/dynamics/{sample}.json",
     output:
         summary="results/samples/{sample}.json",
