@@ -264,8 +264,8 @@ def main() -> None:
                 print(f"bare {k}: {counts[-1]['calls']} calls", flush=True)
             calls = pd.DataFrame(counts)
             if args.floor:
-                floor_calls = calls["calls"].iloc[-len(args.floor)]
-                calls["ratio_to_floor"] = calls["calls"] / floor_calls
+                smallest = calls["workflow"] == f"bare, {min(args.floor)} rules/sample"
+                calls["ratio_to_floor"] = calls["calls"] / calls.loc[smallest, "calls"].iloc[0]
             calls.to_csv(args.out / "dryrun_calls.csv", index=False)
             print(calls.to_string(index=False))
         if args.profile:
