@@ -4,7 +4,7 @@ Run by hand (not by pytest), from the repository root:
 
     python benchmarks/bench_dryrun.py [--sizes 10 100 1000] [--repeats 2]
         [--out results/benchmarks] [--profile] [--floor 8 4] [--no-workflow-profile]
-        [--tree LABEL=DIR ...] [--variant LABEL=ARGS ...]
+        [--tree LABEL=DIR ...] [--variant LABEL=ARGS ...] [--calls] [--plot CSV]
 
 For each size, a lab folder with N rows (placeholder movie and log files: a dry run
 checks that they exist, never reads them) is planned with a dry run in a fresh working
@@ -30,6 +30,8 @@ run's CPU time over the median CPU time of the smallest bare floor at its size.
 total number of Python function calls (``dryrun_calls.csv``): a count of the work done
 that the machine's load does not change (CPU time varied by +-20 % between identical
 runs on the shared 2-core machine), for levers worth a few per cent.
+
+``--plot CSV`` only redraws ``dryrun.png`` from a ``dryrun.csv`` written before.
 
 Writes ``dryrun.csv`` (samples, repeat, wall_s, cpu_s, jobs, workflow,
 slurm_plugin_import_s) and ``dryrun.png``.
@@ -177,6 +179,48 @@ def plugin_startup_s() -> float:
     return time.perf_counter() - start
 
 
+def plot(table: pd.DataFrame, path: Path) -> None:
+    """Time against sheet length (several sizes), or, for one size, each workflow's CPU
+    and wall time as bars (median, whiskers min-max) with the CPU ratio to the floor."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    load = f"1-min load {table['load_1min'].min():.1f}-{table['load_1min'].max():.1f}"
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    if table["samples"].nunique() > 1:
+        for name, cell in table.groupby("workflow", sort=False):
+            summary = cell.groupby("samples")[["wall_s", "cpu_s"]].min()
+            ax.plot(summary.index, summary["wall_s"], "o-", label=f"{name}: wall (best)")
+            ax.plot(summary.index, summary["cpu_s"], "s--", label=f"{name}: CPU (best)")
+        ax.set_xscale("log")
+        ax.set_xlabel("samples in samples.tsv")
+    else:
+        names = list(dict.fromkeys(table["workflow"]))
+        for offset, column, label in ((-0.2, "cpu_s", "CPU"), (0.2, "wall_s", "wall")):
+            cells = [table.loc[table["workflow"] == name, column] for name in names]
+            median = [cell.median() for cell in cells]
+            spread = [[m - c.min() for m, c in zip(median, cells, strict=True)],
+                      [c.max() - m for m, c in zip(median, cells, strict=True)]]  # fmt: skip
+            x = [i + offset for i in range(len(names))]
+            ax.bar(x, median, width=0.4, yerr=spread, capsize=3, label=f"{label} (median, min-max)")
+        if "ratio_to_floor" in table:
+            for i, name in enumerate(names):
+                ratio = table.loc[table["workflow"] == name, "ratio_to_floor"].median()
+                cpu = table.loc[table["workflow"] == name, "cpu_s"].median()
+                ax.annotate(f"{ratio:.2f}x", (i - 0.2, cpu), ha="center", va="bottom", fontsize=7)
+        ax.set_xticks(range(len(names)), [n.replace(", ", "\n") for n in names], fontsize=7)
+        ax.set_xlabel(f"{table['samples'].iloc[0]} samples (CPU ratio to the smallest bare floor)")
+    ax.axhline(10, color="tab:red", lw=0.8, ls=":", label="goal: 10 s at 1000 samples")
+    ax.set_ylabel("snakemake -n (s)")
+    ax.set_title(f"dry-run time, {load}", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000])
@@ -215,10 +259,18 @@ def main() -> None:
         action="store_true",
         help="also count each plan's Python function calls once under cProfile",
     )
+    parser.add_argument(
+        "--plot",
+        type=Path,
+        metavar="CSV",
+        help="only redraw dryrun.png (in --out) from a dryrun.csv written before",
+    )
     args = parser.parse_args()
+    if args.plot:
+        plot(pd.read_csv(args.plot), args.out / "dryrun.png")
+        return
     use_profile = not args.no_workflow_profile
     args.out.mkdir(parents=True, exist_ok=True)
-    env_load = os.getloadavg()[0]
     name = "cavrheo" if use_profile else "cavrheo, no profile"
     plans = [(name, {"root": ROOT})]
     for spec in args.tree:
@@ -287,24 +339,7 @@ def main() -> None:
         f"of the wall time, SLURM plugin start-up: {table['slurm_plugin_import_s'].iloc[0]:.1f} s"
     )
     table.to_csv(args.out / "dryrun.csv", index=False)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    for name, cell in table.groupby("workflow", sort=False):
-        summary = cell.groupby("samples")[["wall_s", "cpu_s"]].min()
-        ax.plot(summary.index, summary["wall_s"], "o-", label=f"{name}: wall (best)")
-        ax.plot(summary.index, summary["cpu_s"], "s--", label=f"{name}: CPU (best)")
-    ax.axhline(10, color="tab:red", lw=0.8, ls=":", label="goal: 10 s at 1000 samples")
-    ax.set_xscale("log")
-    ax.set_xlabel("samples in samples.tsv")
-    ax.set_ylabel("snakemake -n (s)")
-    ax.set_title(f"dry-run time (1-min load {env_load:.1f} at start)", fontsize=9)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(args.out / "dryrun.png", dpi=110, metadata={"Software": None})
+    plot(table, args.out / "dryrun.png")
     columns = [c for c in ("wall_s", "cpu_s", "ratio_to_floor") if c in table]
     with pd.option_context("display.width", 200, "display.max_columns", None):
         print(table.groupby(["workflow", "samples"], sort=False)[columns].agg(["min", "median"]))
