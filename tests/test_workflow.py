@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import re
 import shutil
+from pathlib import Path
 
 import av
 import numpy as np
@@ -195,3 +196,71 @@ def test_rheometry_outputs(demo_run):
         "eta_recovery_fe_1d_history",
     ):
         assert verification.loc[check, "rel_error"] < 1e-2, check
+
+
+def test_manifests_rerun_every_reader_of_a_changed_file(demo_run, tmp_path, monkeypatch):
+    """Readers of several of a job's files (summary, qc_movie, tables, figures, rheometry
+    figures) declare the job's manifest (``cavrheo.io.write_manifest``), not each file.
+    A producer re-run that rewrites one file differently rewrites its manifest
+    differently, so every reader re-runs (Snakemake's mtime trigger skips an input that
+    is newer but of the same checksum); a re-run that rewrites the same bytes re-runs
+    no reader."""
+    from cavrheo.io import manifest_paths, write_manifest
+
+    workdir = tmp_path / "copy"
+    shutil.copytree(demo_run, workdir, symlinks=True)
+    monkeypatch.chdir(workdir)  # manifests list paths relative to the working directory
+    sample = "VE_8000_b3"
+    jobs = {
+        "segment": {"frames", "meta", "outlines"},
+        "dynamics": {
+            "pressure",
+            "pressure_meta",
+            "align",
+            "kinetics",
+            "mechanics",
+            "mechanics_meta",
+        },
+        "summary": {"summary", "rheometry", "balance", "sphericity"},
+    }
+    manifests = {job: Path("results/manifests") / job / f"{sample}.json" for job in jobs}
+    files = {job: manifest_paths(path) for job, path in manifests.items()}
+    for job, names in jobs.items():
+        assert set(files[job]) == names, job  # every output of the job but the folders
+        assert all(path.is_file() for path in files[job].values()), job
+
+    def rewrite(job, name, text):
+        """What a re-run of ``job`` that writes ``text`` to its file ``name`` leaves."""
+        before = manifests[job].read_bytes()
+        files[job][name].write_text(text)
+        write_manifest(manifests[job], files[job])  # what the job's script does last
+        return manifests[job].read_bytes() != before
+
+    def plan():
+        result = run_snakemake(workdir, "-n", "--cores", "2", "--config", ONLY, check=True)
+        return _plan(result), _planned_samples(result), result.stdout + result.stderr
+
+    # The same bytes again (a re-run that changed nothing): newer files, no reader re-runs.
+    text = files["summary"]["sphericity"].read_text()
+    assert not rewrite("summary", "sphericity", text)
+    assert "Nothing to be done" in plan()[2]
+    # The sphericity table (read only by the rheometry figures) changed.
+    assert rewrite("summary", "sphericity", text + text.splitlines()[-1] + "\n")
+    jobs_planned, _, _ = plan()
+    assert "rheometry_figures" in jobs_planned and "tables" in jobs_planned, jobs_planned
+    assert not {"segment", "dynamics", "summary", "qc_movie"} & set(jobs_planned), jobs_planned
+    # The growth fit (read by the summary and the figures) changed.
+    kinetics = json.loads(files["dynamics"]["kinetics"].read_text())
+    assert rewrite("dynamics", "kinetics", json.dumps({**kinetics, "edited": 1}))
+    jobs_planned, samples, _ = plan()
+    assert jobs_planned.get("summary") == 1 and "dynamics" not in jobs_planned, jobs_planned
+    assert {"figures", "tables", "rheometry_figures"} <= set(jobs_planned), jobs_planned
+    assert samples == {sample}
+    # The movie's side file (read by dynamics directly, summary and qc_movie through
+    # the segment manifest) changed.
+    meta = json.loads(files["segment"]["meta"].read_text())
+    assert rewrite("segment", "meta", json.dumps({**meta, "edited": 1}))
+    jobs_planned, samples, _ = plan()
+    for job in ("dynamics", "summary", "qc_movie"):
+        assert jobs_planned.get(job) == 1, jobs_planned
+    assert "segment" not in jobs_planned and samples == {sample}
