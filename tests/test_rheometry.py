@@ -577,3 +577,30 @@ def test_growth_fit_covariance_enters_the_balance_standard_errors():
     )
     spread, _, _ = analyse_sample(**inputs, needle_radius_m=R_NEEDLE, outer_radius_m=7e-3)
     assert spread["eta_fixed_mu_se_pa_s"] > 3 * full["eta_fixed_mu_se_pa_s"]
+
+
+def test_profile_grid_skips_shifts_where_the_growth_law_has_no_value():
+    """A clock shift that reads the growth law outside its domain gives non-finite
+    regressors there: that shift has no cost, the others are solved (a demo sample's
+    rheometry failed with "SVD did not converge" before)."""
+    from types import SimpleNamespace
+
+    from cavrheo.rheometry import _profile_grid, _profile_start
+
+    n = 40
+    g, h = np.linspace(1.0, 2.0, n), np.linspace(3.0, 1.0, n)
+    p = 4000.0 * g + 6.0 * h
+
+    def columns(delta_ms):
+        gg, hh = g.copy(), h.copy()
+        if delta_ms < -3.0:  # beyond the law's domain
+            gg[:5] = np.nan
+        return gg, hh, np.zeros(n)
+
+    fit = SimpleNamespace(
+        prior=1.0, shift_start=None, sw=np.ones(n), p=p, model=SimpleNamespace(columns=columns)
+    )
+    deltas, costs, coefs = _profile_grid(fit)
+    assert np.all(np.isinf(costs[deltas < -3.0])) and np.all(np.isfinite(costs[deltas >= -3.0]))
+    mu, eta, delta = _profile_start((deltas, costs, coefs))
+    assert mu == pytest.approx(4000.0) and eta == pytest.approx(6.0) and delta == 0.0

@@ -848,6 +848,8 @@ def _profile_grid(fit, mu_fixed_pa=None):
             design = (fit.sw * hh)[:, None]
         else:
             design = np.column_stack([fit.sw * gg, fit.sw * hh])
+        if not (np.all(np.isfinite(design)) and np.all(np.isfinite(y))):
+            continue  # a shift beyond the growth law's domain: no cost there
         coef, *_ = np.linalg.lstsq(design, y, rcond=None)
         if np.all(np.isfinite(coef)):
             costs[i] = float(np.sum((y - design @ coef) ** 2)) + (delta / fit.prior) ** 2
