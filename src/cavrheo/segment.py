@@ -3104,6 +3104,15 @@ def draw_qc(
     return rgb
 
 
+# Frames decoded ahead in a background thread while the segmenter measures (FFmpeg
+# decodes with the GIL released; cavrheo.video.iter_frames(prefetch=)). Measured on the
+# quiet 2-core machine, decoding alone / 1080p movie stage, medians of two runs of 20-30
+# interleaved repetitions (benchmarks/bench_vision_prefetch.py, docs/notes/vision.md):
+# H.264 0.828 / 0.887 without, 0.877 / 0.903 with; HEVC 0.887 / 0.897 without,
+# 0.883 / 0.937 with. Memory: 4 frames more (8 MB at 1080p).
+DECODE_PREFETCH_FRAMES = 4
+
+
 def segment_sample(
     movie: str,
     *,
@@ -3136,7 +3145,8 @@ def segment_sample(
         meta.update(width_px=info.width, height_px=info.height, codec=info.codec,
                     n_frames_reported=info.n_frames_reported, fps_container=info.fps_container,
                     rotation_deg=info.rotation_deg)  # fmt: skip
-        result = segment_movie(iter_frames(movie), fps=fps, um_per_px=um_per_px,
+        frames = iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES)
+        result = segment_movie(frames, fps=fps, um_per_px=um_per_px,
                                options=options, **dict(overrides), frames_csv=frames_csv,
                                outlines_npz=outlines_npz)  # fmt: skip
     except (MovieError, OSError, ValueError) as err:
