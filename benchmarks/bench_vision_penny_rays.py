@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from bench_vision import load_baseline  # noqa: E402
 from bench_vision_scenes import OUT, family_truth  # noqa: E402
+from bench_vision_stability import growth_rel_errors  # noqa: E402
 
 from cavrheo import segment, synth, video  # noqa: E402
 from cavrheo.synth import scene  # noqa: E402
@@ -88,13 +89,7 @@ def rays_part(ar: float, rays: list[int]) -> None:
 def _score(module, truth, frames, table) -> dict:
     """Recall and R_eff errors of one movie (growth frames inside the found window)."""
     res = module.segment_movie(frames, fps=truth.fps, um_per_px=truth.um_per_px)
-    growth = table.index[table.phase == "growth"].to_numpy()
-    got = res.frames.set_index("frame").reindex(table.frame)
-    lo = res.onset_frame if res.onset_frame is not None else len(frames)
-    hi = res.collapse_frame if res.collapse_frame is not None else len(frames)
-    inside = (growth >= lo) & (growth < hi)
-    rel = got.r_eff_mm.to_numpy()[growth] / table.r_eff_mm.to_numpy()[growth] - 1
-    rel = np.where(inside, rel, np.nan)
+    growth, rel, _ = growth_rel_errors(res, table, len(frames))
     return {"n_growth": len(growth), "rel": rel[np.isfinite(rel)]}
 
 

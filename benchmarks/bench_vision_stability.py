@@ -91,6 +91,19 @@ class ProductionRun:
         return int(c is not None and self.truth.peak_frame < c <= self.truth.collapse_frame)
 
 
+def growth_rel_errors(res, table, n_frames: int):
+    """Growth frames (indices), their relative R_eff errors (NaN outside the found
+    onset..collapse window or where unmeasured) and the measured rows reindexed on the
+    truth's frames, for a segment_movie result against its truth table."""
+    growth = table.index[table.phase == "growth"].to_numpy()
+    got = res.frames.set_index("frame").reindex(table.frame)
+    lo = res.onset_frame if res.onset_frame is not None else n_frames
+    hi = res.collapse_frame if res.collapse_frame is not None else n_frames
+    in_window = (growth >= lo) & (growth < hi)
+    rel = got.r_eff_mm.to_numpy()[growth] / table.r_eff_mm.to_numpy()[growth] - 1
+    return growth, np.where(in_window, rel, np.nan), got
+
+
 def production_run(family: str, value: float, rep: int) -> ProductionRun:
     """Render one movie of a family, segment it and score R_eff inside the found window."""
     truth = family_truth(family, value, rep)
@@ -99,14 +112,8 @@ def production_run(family: str, value: float, rep: int) -> ProductionRun:
     t0 = time.process_time()
     res = segment.segment_movie(frames, fps=truth.fps, um_per_px=truth.um_per_px)
     cpu_ms = 1e3 * (time.process_time() - t0) / len(frames)
-    growth = table.index[table.phase == "growth"].to_numpy()
+    growth, rel, got = growth_rel_errors(res, table, len(frames))
     post = table.index[table.phase == "post"].to_numpy()
-    got = res.frames.set_index("frame").reindex(table.frame)
-    lo = res.onset_frame if res.onset_frame is not None else len(frames)
-    hi = res.collapse_frame if res.collapse_frame is not None else len(frames)
-    in_window = (growth >= lo) & (growth < hi)
-    rel = got.r_eff_mm.to_numpy()[growth] / table.r_eff_mm.to_numpy()[growth] - 1
-    rel = np.where(in_window, rel, np.nan)
     detected = got.detected.fillna(0).to_numpy()[post] if len(post) else np.zeros(0)
     return ProductionRun(truth, frames, res, table, growth, rel, detected, cpu_ms)
 
