@@ -194,6 +194,10 @@ kinetics:
   # A fall or rise of AR counts when it exceeds this many standard errors (dimensionless;
   # the noise is measured per sample).
   ar_turn_k_sigma: 3.0
+  # A rise after the AR's lowest point makes it a minimum only when it is at least this
+  # fraction of the fall before it (dimensionless; a plateau's systematic drift of the
+  # measured AR is 0.2-0.5 % of its fall on the demo, an E gel's rise 120-670 %).
+  ar_turn_min_rise_fraction: 0.05
 
 # Rayleigh-Plesset terms and the minimum radius (eq. 2).
 rayleigh_plesset:

@@ -97,6 +97,25 @@ def test_ar_turn_plateau_noisier_within_its_standard_error():
     assert 0.5 < rms < 1.6
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_ar_turn_plateau_with_a_segmenter_drift_is_no_minimum(seed):
+    """A precise AR (noise 1e-4) whose plateau carries a systematic drift of +6e-4 over
+    the window's second half (0.25 % of the fall, the size the demo's VE movies show):
+    a plateau, not a minimum at the window's end (two demo samples of 36 were, with the
+    slope test alone; it fails 3 of these 4 draws), and its time within a frame."""
+    rng = np.random.default_rng(700 + seed)
+    t = np.arange(0.0, 0.25, 1.0 / FPS)
+    tau_ar = 0.025
+    drift = 6e-4 * np.clip(2 * t / t[-1] - 1.0, 0.0, None) ** 2
+    ar = 1.03 + 0.24 * np.exp(-t / tau_ar) + drift + rng.normal(0.0, 1e-4, t.size)
+    turn = aspect_turn.ar_turn(t, ar)
+    assert turn.kind == "plateau", (turn.kind, turn.rise, turn.rise_z)
+    assert abs(turn.t_ms - tau_ar * np.log(20.0) * 1e3) < FRAME_MS
+    # a real minimum, rising by a fifth of its fall, stays one
+    rise = 0.05 * np.clip(t - 0.12, 0.0, None) / (t[-1] - 0.12)
+    assert aspect_turn.ar_turn(t, ar + rise).kind == "minimum"
+
+
 def test_ar_turn_none_for_flat_series():
     rng = np.random.default_rng(11)
     t = np.arange(0.0, 0.1, 1.0 / FPS)

@@ -10,6 +10,7 @@ OPTIONS = {
     "allow_richards": True,
     "ar_turn_method": "split_cubic",
     "ar_turn_k_sigma": 3.0,
+    "ar_turn_min_rise_fraction": 0.05,
 }
 
 

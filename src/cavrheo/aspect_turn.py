@@ -34,9 +34,18 @@ tested against their standard errors from the measured noise,
 
 * "minimum" when ``t_low`` is interior, with at least ``min_side_points`` (3) frames on
   each side, and the least-squares slope of the frames before it is negative and that of
-  the frames after it positive, each beyond ``k_sigma`` (3) standard errors;
+  the frames after it positive, each beyond ``k_sigma`` (3) standard errors, and the AR
+  comes back up by at least ``min_rise_fraction`` (5 %) of its fall;
 * otherwise "plateau" when the slope over all frames is negative beyond ``k_sigma``
-  standard errors and the frames after ``t_low`` do not rise significantly;
+  standard errors and the frames after ``t_low`` do not rise significantly (by both
+  tests);
+
+The rise fraction is measured against the same series' fall. A segmenter's AR is
+precise to ~1e-4 frame to frame on smooth VE bubbles, and its systematic drift over a
+growth (~5e-4: the blur and pixel bias change with the radius) then passes a slope test
+against that noise: on the demo, two VE plateaus of 36 samples were called minima at
+the window's end with rises of 0.2-0.5 % of their falls, where the E gels' minima rise
+by 120-670 % of theirs.
 * otherwise "none" (``ok=False``): a rise only, or no change beyond the noise.
 
 ``k_sigma`` is a significance level, not a scale: on pure noise a slope passes it in
@@ -944,7 +953,9 @@ def _slope_z(u: NDArray, y: NDArray, sigma: float) -> float:
     return float((du @ y) / sxx / (sigma / np.sqrt(sxx))) if sxx > 0 else 0.0
 
 
-def _kind_tests(sm: _Smooth, min_side_points: int, k_sigma: float) -> dict:
+def _kind_tests(
+    sm: _Smooth, min_side_points: int, k_sigma: float, min_rise_fraction: float = 0.05
+) -> dict:
     """Lowest point of the spline, the slopes either side of it, and the kind they imply.
 
     A minimum needs a fall and a rise: the least-squares slope of the frames before the
@@ -966,7 +977,10 @@ def _kind_tests(sm: _Smooth, min_side_points: int, k_sigma: float) -> dict:
     fall_z = -_slope_z(sm.u[before], sm.y[before], sm.sigma)
     rise_z = _slope_z(sm.u[after], sm.y[after], sm.sigma)
     sides = min(int(before.sum()), int(after.sum()))
-    sig_fall, sig_rise = fall_z > k_sigma, rise_z > k_sigma
+    sig_fall = fall_z > k_sigma
+    # A rise also needs a size: at least min_rise_fraction of the fall (module docstring).
+    rise = ends[u_last] - g_low
+    sig_rise = rise_z > k_sigma and rise >= min_rise_fraction * max(ends[u_first] - g_low, 0.0)
     # A plateau's fall is tested by the slope over all frames, which no selected point
     # biases (AR falls, then stays; a minimum has been ruled out first).
     overall_fall = -_slope_z(sm.u, sm.y, sm.sigma) > k_sigma
@@ -995,6 +1009,7 @@ def ar_turn(
     *,
     method: str = "split_cubic",
     k_sigma: float = 3.0,
+    min_rise_fraction: float = 0.05,
     min_points: int = 10,
     min_side_points: int = 3,
     noise_ar: float | None = None,
@@ -1014,6 +1029,8 @@ def ar_turn(
         Estimator of a minimum's time (module docstring); default "split_cubic".
     k_sigma : float, optional
         A fall or rise counts when it exceeds ``k_sigma`` of its standard error.
+    min_rise_fraction : float, optional
+        A rise also counts only when it is at least this fraction of the fall.
     min_points : int, optional
         Fewest finite frames accepted.
     min_side_points : int, optional
@@ -1038,6 +1055,8 @@ def ar_turn(
     """
     if method not in TURN_METHODS:
         raise ValueError(f"method must be one of {TURN_METHODS}, got {method!r}")
+    if not 0.0 <= min_rise_fraction < 1.0:
+        raise ValueError(f"min_rise_fraction must lie in [0, 1), got {min_rise_fraction}")
     if min_points < 7:
         raise ValueError(f"min_points must be >= 7 (a local cubic + noise), got {min_points}")
     if noise_ar is not None and not (np.isfinite(noise_ar) and noise_ar > 0):
@@ -1049,7 +1068,7 @@ def ar_turn(
     u = (s_to_ms(t_s) - s_to_ms(t_s[0])) / frame_ms  # frames since the first one: conditioning
     u0_ms = s_to_ms(t_s[0])
     sm, keep, plateau_keep = _robust_smooth(u, y, noise_ar, outlier_k)
-    tests = _kind_tests(sm, min_side_points, k_sigma)
+    tests = _kind_tests(sm, min_side_points, k_sigma, min_rise_fraction)
     common = {
         "noise_sd": sm.sigma,
         "method": method,

@@ -28,7 +28,7 @@ def sample_kinetics(frames, movie: dict, options: dict) -> dict:
         Segmentation record: ``status``, ``fps``, ``onset_frame``, ``collapse_frame``.
     options : dict
         ``config["kinetics"]``: ``min_points``, ``allow_richards``, ``ar_turn_method``,
-        ``ar_turn_k_sigma``.
+        ``ar_turn_k_sigma``, ``ar_turn_min_rise_fraction``.
 
     Returns
     -------
@@ -65,7 +65,13 @@ def sample_kinetics(frames, movie: dict, options: dict) -> dict:
         meta.update(status="flagged", reason=f"growth fit: {fit.reason}")
     if np.isfinite(fit.tau_ms):
         meta["t_gvg_min_ms"] = gvg_min_ms(fit.r0_mm, fit.r1_mm, fit.tau_ms, nu=fit.nu or 1.0)
-    turn = ar_turn(t_s, ar, method=options["ar_turn_method"], k_sigma=options["ar_turn_k_sigma"])
+    turn = ar_turn(
+        t_s,
+        ar,
+        method=options["ar_turn_method"],
+        k_sigma=options["ar_turn_k_sigma"],
+        min_rise_fraction=options["ar_turn_min_rise_fraction"],
+    )
     meta.update(
         ar_turn_kind=turn.kind,
         t_ar_turn_ms=turn.t_ms,

@@ -133,6 +133,7 @@ properties:
         enum: [split_cubic, lepski, local_cubic, spline, piecewise_parabola]
         default: split_cubic
       ar_turn_k_sigma: {$ref: "#/definitions/positive", default: 3.0}
+      ar_turn_min_rise_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.05}
   rayleigh_plesset:
     type: object
     additionalProperties: false
