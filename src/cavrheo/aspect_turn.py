@@ -994,7 +994,7 @@ def _kind_tests(
         "kind": kind,
         "u_low": u_low,
         "fall": ends[u_first] - g_low,
-        "rise": ends[u_last] - g_low,
+        "rise": rise,
         "fall_z": fall_z,
         "rise_z": rise_z,
         "sig_rise": sig_rise,

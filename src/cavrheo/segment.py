@@ -251,6 +251,11 @@ def _angle_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return out
 
 
+def _polygon_area(x: np.ndarray, y: np.ndarray) -> float:
+    """Area of the closed polygon through the vertices ``(x, y)`` in order (shoelace), px^2."""
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
 def _gradient(f: np.ndarray) -> np.ndarray:
     """``np.gradient(f)`` of a 1-D array (unit spacing, first-order ends), the same
     arithmetic without its per-call overhead."""
@@ -864,7 +869,7 @@ class PolarOutline:
         if self.theta_rad is None:
             return float(np.mean(self.r_px**2))
         x, y = self.r_px * np.cos(self.theta_rad), self.r_px * np.sin(self.theta_rad)
-        return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))) / math.pi
+        return _polygon_area(x, y) / math.pi
 
 
 @dataclass(frozen=True)
@@ -1043,9 +1048,9 @@ def sample_rays(
     )
     if feature:
         theta = arc_length_angles(prior, n_rays)
+        ux, uy = np.cos(theta), np.sin(theta)
     else:
-        theta = np.linspace(0.0, 2 * math.pi, n_rays, endpoint=False)
-    ux, uy = np.cos(theta), np.sin(theta)
+        theta, ux, uy = _angle_grid(n_rays)  # cached per ray count (read-only)
     if band_px is None:
         r_lo = np.zeros(n_rays)
         r_hi = np.full(n_rays, 2.0 * radius_px + 10.0)
@@ -1577,9 +1582,10 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
     return spec, r_s, jitter, side, keep, feature
 
 
-def _neighbour_deviation(phi: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, float]:
+def _neighbour_deviation(phi: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
     """Signed distance (px, outward positive) of each point from the chord through its two
-    neighbours in angle, and the edge noise it implies (robust spread / sqrt(1.5)).
+    neighbours in angle, the edge noise it implies (robust spread / sqrt(1.5)) and the
+    points' order in angle.
 
     Measured across the outline, not along the rays: a ray meeting the outline at a
     grazing angle (next to a tip) moves its point by the noise over the cosine, but not
@@ -1673,7 +1679,7 @@ def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
     r_all = fit.polar_radius(ang) + np.interp(ang, p_k, resid, period=2 * math.pi)
     _bridge_gaps(p_k, r_k, ang, r_all)
     x, y = r_all * np.cos(ang), r_all * np.sin(ang)
-    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    area = _polygon_area(x, y)
     perim = float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
     noise = min(v for v in (noise_px, jitter, math.inf) if math.isfinite(v))
     if math.isfinite(noise) and noise > 0:
@@ -2043,8 +2049,10 @@ def measure_frame(
                 # The arc model lies inside the frame where the rays saw the lens reach
                 # its border (the tips of a thin lens, some only by step 5b): the part
                 # of the rays that did.
-                ex = extra if extra is not None else ExtraRays(*(np.zeros(0),) * 4, np.zeros(0))
-                visible = 1.0 - (rc.clipped.sum() + ex.clipped.sum()) / (n_rays + len(ex.theta))
+                n_ex, ex_clipped = (
+                    (0, 0) if extra is None else (len(extra.theta), extra.clipped.sum())
+                )
+                visible = 1.0 - (rc.clipped.sum() + ex_clipped) / (n_rays + n_ex)
     else:
         sd, too_bridged = _unclipped_r_eff_sd(
             fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons
