@@ -45,7 +45,7 @@ SPEED_COLS = [
     "peak_mib_half",
     "peak_mib_full",
 ]
-PREFETCH = 4  # frames decoded ahead in a thread (video.iter_frames(prefetch=...))
+PREFETCH = segment.DECODE_PREFETCH_FRAMES  # the workflow's decode-ahead (video.iter_frames)
 HARD = [("E_8000_b1", "VE_1000_b2", "E_2000_b3"), ("VE_4000_b1", "E_0500_b2", "VE_8000_b3")]
 
 

@@ -17,7 +17,8 @@ import time
 
 from cavrheo import segment, video
 
-VARIANTS = {"no prefetch": 0, f"prefetch {segment.DECODE_PREFETCH_FRAMES}": 4}
+AHEAD = segment.DECODE_PREFETCH_FRAMES
+VARIANTS = {"no prefetch": 0, f"prefetch {AHEAD}": AHEAD}
 
 
 def _decode(path: str) -> float:
