@@ -11,9 +11,10 @@ Writes under results/benchmarks/:
   R_eff median/p95 |relative error| (%), AR median/p95 |error|, measured fraction.
 - vision_accuracy_frames.csv: the per-frame errors behind it.
 - vision_speed.csv: per clip and repetition, decode-only and decode+segment wall times
-  (same file, same decoder, interleaved; the movie stage with and without decoding in a
-  prefetch thread), their ratios, and the peak traced memory of the movie stage over
-  the first half and the whole clip.
+  (same file, same decoder, interleaved; the movie stage as called by default, which
+  decodes ahead in a thread, and with ``prefetch=0``, decoding in the segmenter's
+  thread), their ratios, and the peak traced memory of the movie stage over the first
+  half and the whole clip.
 - vision_accuracy.png: per-frame |R_eff error| and AR error distributions per scene set.
 """
 
@@ -36,16 +37,16 @@ SPEED_COLS = [
     "decode_ms_per_frame",
     "movie_stage_ms_per_frame",
     "throughput_ratio",
-    "throughput_ratio_prefetch",
+    "throughput_ratio_no_prefetch",
     "throughput_ratio_best",
-    "throughput_ratio_prefetch_best",
+    "throughput_ratio_no_prefetch_best",
     "decode_cpu_ms_per_frame",
     "movie_stage_cpu_ms_per_frame",
     "cpu_ratio",
     "peak_mib_half",
     "peak_mib_full",
 ]
-PREFETCH = segment.DECODE_PREFETCH_FRAMES  # the workflow's decode-ahead (video.iter_frames)
+PREFETCH = segment.DECODE_PREFETCH_FRAMES  # segment_movie's decode-ahead of a generator
 HARD = [("E_8000_b1", "VE_1000_b2", "E_2000_b3"), ("VE_4000_b1", "E_0500_b2", "VE_8000_b3")]
 
 
@@ -116,9 +117,8 @@ def speed(clips, reps: int, baseline=None) -> pd.DataFrame:
             segment.segment_movie(video.iter_frames(path), fps=truth.fps, um_per_px=truth.um_per_px)
             t_full, c_full = time.perf_counter() - t0, time.process_time() - c0
             t0 = time.perf_counter()
-            segment.segment_movie(
-                video.iter_frames(path, prefetch=PREFETCH), fps=truth.fps, um_per_px=truth.um_per_px
-            )
+            segment.segment_movie(video.iter_frames(path), fps=truth.fps,
+                                  um_per_px=truth.um_per_px, prefetch=0)  # fmt: skip
             t_pre = time.perf_counter() - t0
             extra = {}
             if baseline is not None:  # the same stage with the other segment.py, interleaved
@@ -140,8 +140,8 @@ def speed(clips, reps: int, baseline=None) -> pd.DataFrame:
                     "decode_ms_per_frame": 1e3 * t_decode / n,
                     "movie_stage_ms_per_frame": 1e3 * t_full / n,
                     "throughput_ratio": t_decode / t_full,
-                    "movie_stage_prefetch_ms_per_frame": 1e3 * t_pre / n,
-                    "throughput_ratio_prefetch": t_decode / t_pre,
+                    "movie_stage_no_prefetch_ms_per_frame": 1e3 * t_pre / n,
+                    "throughput_ratio_no_prefetch": t_decode / t_pre,
                     # CPU seconds of all threads: what the stage adds to decoding, much
                     # less sensitive than wall time to other processes on a shared machine.
                     "decode_cpu_ms_per_frame": 1e3 * c_decode / n,
@@ -167,11 +167,11 @@ def speed(clips, reps: int, baseline=None) -> pd.DataFrame:
     table = pd.DataFrame(rows)
     # Best of the repetitions: the run least disturbed by other processes.
     best = table.groupby(["set", "sample"])[
-        ["decode_ms_per_frame", "movie_stage_ms_per_frame", "movie_stage_prefetch_ms_per_frame"]
+        ["decode_ms_per_frame", "movie_stage_ms_per_frame", "movie_stage_no_prefetch_ms_per_frame"]
     ].transform("min")
     table["throughput_ratio_best"] = best.decode_ms_per_frame / best.movie_stage_ms_per_frame
-    table["throughput_ratio_prefetch_best"] = (
-        best.decode_ms_per_frame / best.movie_stage_prefetch_ms_per_frame
+    table["throughput_ratio_no_prefetch_best"] = (
+        best.decode_ms_per_frame / best.movie_stage_no_prefetch_ms_per_frame
     )
     return table
 

@@ -1,54 +1,160 @@
-"""The movie stage with and without the decode prefetch thread, against decoding alone,
-interleaved on one clip (the workflow's choice: cavrheo.segment.DECODE_PREFETCH_FRAMES).
-Run by hand, never by pytest::
+"""The movie stage with and without decoding ahead in a thread, against decoding alone,
+interleaved on one clip (the workflow's choice: cavrheo.segment.DECODE_PREFETCH_FRAMES,
+which ``segment_movie`` applies to any generator of frames). Run by hand, never by pytest::
 
     python benchmarks/bench_vision_prefetch.py CLIP [--reps 30]
+    python benchmarks/bench_vision_prefetch.py CLIP --variants 0,4,4:si0.5,4:tc6
+    python benchmarks/bench_vision_prefetch.py CLIP --reps 40 --wait-quiet-s 3000
 
-Prints, per variant, the median and IQR of (decode-only wall time) / (movie stage wall
-time), each movie-stage run timed right after its own decode-only run. Clips:
+A variant is a prefetch depth (0: decoded in the segmenter's thread), optionally with
+``:siMS``, the interpreter's thread switch interval (``sys.setswitchinterval``, ms; 5 by
+default) while the stage runs: how long the decoding thread may wait for the GIL while
+the segmenter holds it, and ``:tcN``, FFmpeg's decoder threads (decoding alone of the
+pair too; default: automatic, cores + 1). ``--wait-quiet-s`` times a pair only when the
+rest of the machine has been idle for a second (a shared machine's quiet moments). Prints, per variant, the median and IQR of (decode-only wall
+time) / (movie stage wall time) and of the same ratio of process CPU times, each
+movie-stage run timed right after its own decode-only run, over all repetitions and
+over the quiet ones (the rest of the machine idle meanwhile, from /proc/stat: on a
+shared machine only those measure the overlap of decoding and segmenting). Writes
+results/benchmarks/vision_prefetch.csv (one row per variant and repetition). Clips:
 results/benchmarks/clips/ (made by ``bench_vision.py --speed-only``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import sys
 import time
+from pathlib import Path
+
+import pandas as pd
 
 from cavrheo import segment, video
 
 AHEAD = segment.DECODE_PREFETCH_FRAMES
-VARIANTS = {"no prefetch": 0, f"prefetch {AHEAD}": AHEAD}
+OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks"
 
 
-def _decode(path: str) -> float:
-    start = time.perf_counter()
-    for _ in video.iter_frames(path, gray=True):
+def _busy_jiffies() -> tuple[int, int]:
+    """(busy, total) CPU jiffies of the whole machine since boot (Linux /proc/stat)."""
+    try:
+        with open("/proc/stat") as handle:
+            values = [int(v) for v in handle.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    idle = values[3] + (values[4] if len(values) > 4 else 0)  # idle + iowait
+    return sum(values) - idle, sum(values)
+
+
+def _others_cores(seconds: float) -> float:
+    """Cores the rest of the machine keeps busy, sampled over ``seconds`` (this process
+    idle meanwhile)."""
+    busy0, _ = _busy_jiffies()
+    time.sleep(seconds)
+    busy1, _ = _busy_jiffies()
+    return (busy1 - busy0) / os.sysconf("SC_CLK_TCK") / seconds
+
+
+def _decode(path: str, thread_count: int) -> tuple[float, float]:
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in video.iter_frames(path, gray=True, thread_count=thread_count):
         pass
-    return time.perf_counter() - start
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
-def _stage(path: str, prefetch: int) -> float:
-    start = time.perf_counter()
-    frames = video.iter_frames(path, gray=True, prefetch=prefetch)
-    segment.segment_movie(frames, fps=240.0, um_per_px=5.0)
-    return time.perf_counter() - start
+def _stage(path: str, variant: dict, um_per_px: float) -> tuple[float, float]:
+    old = sys.getswitchinterval()
+    t0, c0 = time.perf_counter(), time.process_time()
+    if variant["si"] is not None:
+        sys.setswitchinterval(variant["si"])
+    try:
+        frames = video.iter_frames(path, gray=True, thread_count=variant["tc"])
+        segment.segment_movie(frames, fps=240.0, um_per_px=um_per_px, prefetch=variant["depth"])
+    finally:
+        sys.setswitchinterval(old)
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def _parse(spec: str) -> dict:
+    """``DEPTH[:siMS][:tcN]``: prefetch depth, switch interval (ms), decoder threads."""
+    depth, *opts = spec.split(":")
+    out = {"depth": int(depth), "si": None, "tc": 0}
+    for opt in opts:
+        if opt.startswith("si"):
+            out["si"] = float(opt[2:]) * 1e-3
+        elif opt.startswith("tc"):
+            out["tc"] = int(opt[2:])
+        else:
+            raise ValueError(f"unknown variant option {opt!r} in {spec!r}")
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("clip")
     parser.add_argument("--reps", type=int, default=30)
+    parser.add_argument("--variants", default=f"0,{AHEAD}",
+                        help="comma-separated DEPTH[:siMS] (default: 0 and the workflow's)")  # fmt: skip
+    parser.add_argument("--out", default="vision_prefetch.csv", help="CSV name")
+    parser.add_argument("--wait-quiet-s", type=float, default=0.0,
+                        help="time each pair only when the rest of the machine is quiet, "
+                             "waiting for such moments for at most this long (s)")  # fmt: skip
+    parser.add_argument("--um-per-px", type=float, default=12.0, help="the clip's scale")
+    parser.add_argument("--quiet-cores", type=float, default=0.1,
+                        help="a pair counts as quiet when the rest of the machine used at "
+                             "most this many cores meanwhile (/proc/stat)")  # fmt: skip
     args = parser.parse_args()
-    _decode(args.clip)  # warm the file cache and the imports
-    ratios: dict[str, list[float]] = {name: [] for name in VARIANTS}
-    for _ in range(args.reps):
-        for name, prefetch in VARIANTS.items():
-            decode_s = _decode(args.clip)
-            ratios[name].append(decode_s / _stage(args.clip, prefetch))
-    for name, values in ratios.items():
-        q = statistics.quantiles(values, n=4)
-        print(f"{name}: median {statistics.median(values):.3f}, IQR {q[0]:.3f}-{q[2]:.3f}")
+    variants = args.variants.split(",")
+    parsed = {spec: _parse(spec) for spec in variants}
+    _decode(args.clip, 0)  # warm the file cache and the imports
+    rows = []
+    deadline = time.time() + args.wait_quiet_s
+    for rep in range(args.reps):
+        k = rep % len(variants)  # each first in turn
+        for spec in variants[k:] + variants[:k]:
+            while args.wait_quiet_s and time.time() < deadline:
+                if _others_cores(1.0) <= args.quiet_cores:
+                    break
+                time.sleep(4.0)  # the machine is busy: wait for a quiet moment
+            if args.wait_quiet_s and time.time() >= deadline:
+                break
+            busy0, total0, mine0 = *_busy_jiffies(), time.process_time()
+            wall_d, cpu_d = _decode(args.clip, parsed[spec]["tc"])
+            wall_s, cpu_s = _stage(args.clip, parsed[spec], args.um_per_px)
+            busy1, total1, mine1 = *_busy_jiffies(), time.process_time()
+            # CPU the rest of the machine used meanwhile, in cores (0: a quiet machine).
+            ticks = os.sysconf("SC_CLK_TCK")
+            others = ((busy1 - busy0) / ticks - (mine1 - mine0)) / (wall_d + wall_s)
+            rows.append({"variant": spec, "rep": rep, "decode_wall_s": wall_d,
+                         "decode_cpu_s": cpu_d, "stage_wall_s": wall_s, "stage_cpu_s": cpu_s,
+                         "wall_ratio": wall_d / wall_s, "cpu_ratio": cpu_d / cpu_s,
+                         "others_cores": others,
+                         "load_avg_1min": os.getloadavg()[0]})  # fmt: skip
+        OUT.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(rows).to_csv(OUT / args.out, index=False)  # so far (long runs)
+    table = pd.DataFrame(rows)
+    loads = table.load_avg_1min
+    print(f"{Path(args.clip).name}: load {loads.min():.1f}-{loads.max():.1f}")
+    quiet = table[table.others_cores <= args.quiet_cores]
+    print(f"{len(quiet)} of {len(table)} pairs quiet (others <= {args.quiet_cores} cores)")
+    for name, sel in (("all", table), ("quiet", quiet)):
+        print(f"-- {name} repetitions")
+        _summary(sel, variants)
+
+
+def _summary(table: pd.DataFrame, variants: list[str]) -> None:
+    for spec in variants:
+        sub = table[table.variant == spec]
+        if len(sub) < 2:
+            print(f"prefetch {spec}: {len(sub)} repetitions")
+            continue
+        parts = []
+        for col in ("wall_ratio", "cpu_ratio"):
+            q = statistics.quantiles(sub[col], n=4)
+            parts.append(f"{col} median {sub[col].median():.3f} (IQR {q[0]:.3f}-{q[2]:.3f})")
+        print(f"prefetch {spec}: n {len(sub)}, " + ", ".join(parts))
 
 
 if __name__ == "__main__":

@@ -245,6 +245,42 @@ def test_fast_numpy_helpers_equal_numpy_bit_for_bit():
     assert np.array_equal(cos_t, np.cos(t)) and not t.flags.writeable
 
 
+def test_segment_movie_runs_a_generator_ahead_in_a_thread_with_the_same_results():
+    """A generator of frames is run in a decoding thread (segment_movie's ``prefetch``),
+    with the same results as in the caller's thread; a reader error still ends the movie
+    with the rows read, and a movie stopped early closes the generator (its thread)."""
+    import threading
+
+    rng = np.random.default_rng(3)
+    stack = [scene.render_frame(H, W, _ellipse(30 + 2 * max(0, i - 14), 1.2, 10.0) if i >= 14
+                                else None, style=STYLE, needle_tip_xy_px=TIP, rng=rng)
+             for i in range(24)]  # fmt: skip
+    threads, closed = set(), []
+
+    def frames(n=len(stack), fail=False, odd_size_at=None):
+        try:
+            for i in range(n):
+                threads.add(threading.current_thread().name)
+                yield stack[i][:, :-1] if i == odd_size_at else stack[i]
+            if fail:
+                raise video.MovieError("clip.mov", n, "decode error: boom")
+        finally:
+            closed.append(True)
+
+    ahead = segment.segment_movie(frames(), fps=240.0, um_per_px=36.0)
+    assert threads == {"cavrheo-decode"}
+    threads.clear()
+    here = segment.segment_movie(frames(), fps=240.0, um_per_px=36.0, prefetch=0)
+    assert threads == {threading.current_thread().name}
+    assert ahead.ok and ahead.onset_frame == here.onset_frame == 14
+    pd.testing.assert_frame_equal(ahead.frames, here.frames)
+    failed = segment.segment_movie(frames(20, fail=True), fps=240.0, um_per_px=36.0)
+    assert not failed.ok and "clip.mov" in failed.reason and len(failed.frames) == 20
+    closed.clear()
+    stopped = segment.segment_movie(frames(odd_size_at=5), fps=240.0, um_per_px=36.0)
+    assert not stopped.ok and "size" in stopped.reason and closed == [True]
+
+
 def test_segment_movie_runs_opencv_single_threaded_and_restores_it():
     """OpenCV's pool is off while a movie is segmented (no call is big enough for it, and
     it busy-waits on the decoder's core) and comes back as it was, also after an error."""

@@ -187,6 +187,13 @@ def test_prefetch_thread_gives_the_same_frames_and_errors(movie, tmp_path):
     assert seen > 0
     with pytest.raises(ValueError, match="prefetch"):
         video.iter_frames(movie, prefetch=-1)
+    assert video.is_prefetched(video.iter_frames(movie, prefetch=2))
+    assert not video.is_prefetched(video.iter_frames(movie))
+    # The decoder's thread count changes nothing in the frames.
+    two = list(video.iter_frames(movie, thread_count=2))
+    assert all(np.array_equal(a, b) for a, b in zip(two, plain, strict=True))
+    with pytest.raises(ValueError, match="thread_count"):
+        video.iter_frames(movie, thread_count=-1)
 
 
 def test_folder_of_4k_frames_is_measured(tmp_path):

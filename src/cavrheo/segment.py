@@ -136,6 +136,7 @@ index / ``fps`` (the capture rate, not the container's).
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import os
 import tempfile
@@ -153,7 +154,7 @@ from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.framestore import FrameOutlines, FrameRows
 from cavrheo.robust import MAD_TO_SD
 from cavrheo.units import m_to_mm, um_to_m
-from cavrheo.video import MovieError
+from cavrheo.video import MovieError, is_prefetched, prefetched
 
 EXTRA_COLUMNS = (
     "clipped",
@@ -2836,6 +2837,15 @@ class _MovieTracker:
         )
 
 
+# Frames decoded ahead in a background thread while the segmenter measures (FFmpeg
+# decodes with the GIL released; cavrheo.video.prefetched, which segment_movie applies
+# to any generator of frames it is given). Measured on the quiet 2-core machine, decoding alone / 1080p movie stage, medians of two runs of 20-30
+# interleaved repetitions (benchmarks/bench_vision_prefetch.py, docs/notes/vision.md):
+# H.264 0.828 / 0.887 without, 0.877 / 0.903 with; HEVC 0.887 / 0.897 without,
+# 0.883 / 0.937 with. Memory: 4 frames more (8 MB at 1080p).
+DECODE_PREFETCH_FRAMES = 4
+
+
 def _check_roi(roi_px, shape) -> tuple[int, int, int, int]:
     x0, y0, x1, y1 = (int(v) for v in roi_px)
     if not (0 <= x0 < x1 <= shape[1] and 0 <= y0 < y1 <= shape[0]):
@@ -2857,6 +2867,7 @@ def segment_movie(
     robust_only: bool = False,
     frames_csv: str | Path | None = None,
     outlines_npz: str | Path | None = None,
+    prefetch: int = DECODE_PREFETCH_FRAMES,
     **option_overrides,
 ) -> MovieResult:
     """Segment a streamed movie: background, onset, tracked outline, collapse.
@@ -2891,6 +2902,11 @@ def segment_movie(
         outlines (:func:`write_outlines`) to these files as the movie is read, so memory
         stays flat however long the movie; both appear (atomically) only when the movie
         ends. ``MovieResult.frames`` is then None and ``MovieResult.outlines`` empty.
+    prefetch : int
+        A generator (e.g. :func:`cavrheo.video.iter_frames`) is run in a background
+        thread up to this many frames ahead (:func:`cavrheo.video.prefetched`), so that
+        decoding overlaps the measurement; 0, a sequence's iterator, or an iterable that
+        already decodes ahead: consumed in the calling thread.
 
     Returns
     -------
@@ -2919,20 +2935,24 @@ def segment_movie(
     # pool busy-waits after each call on the core the video decoder's threads need.
     cv_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
+    iterator = iter(frames)
+    if prefetch > 0 and inspect.isgenerator(iterator) and not is_prefetched(iterator):
+        iterator = prefetched(iterator, prefetch)
     try:
-        return _segment_frames(frames, tracker, roi_px)
+        return _segment_frames(iterator, tracker, roi_px)
     except BaseException:
         tracker.abort()
         raise
     finally:
+        if iterator is not frames and hasattr(iterator, "close"):
+            iterator.close()  # stops a decoding thread left before the movie's end
         cv2.setNumThreads(cv_threads)
 
 
-def _segment_frames(frames, tracker: _MovieTracker, roi_px) -> MovieResult:
+def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
     """Feed the frames to the tracker (checking sizes and the ROI); its result."""
     roi = None
     ok, reason, shape, index = True, "", None, -1
-    iterator = iter(frames)
     while True:
         try:
             frame = next(iterator)
@@ -3110,15 +3130,6 @@ def draw_qc(
         label += f" Reff={row['r_eff_mm']:.3f}mm AR={row['ar']:.3f}"
     cv2.putText(rgb, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
     return rgb
-
-
-# Frames decoded ahead in a background thread while the segmenter measures (FFmpeg
-# decodes with the GIL released; cavrheo.video.iter_frames(prefetch=)). Measured on the
-# quiet 2-core machine, decoding alone / 1080p movie stage, medians of two runs of 20-30
-# interleaved repetitions (benchmarks/bench_vision_prefetch.py, docs/notes/vision.md):
-# H.264 0.828 / 0.887 without, 0.877 / 0.903 with; HEVC 0.887 / 0.897 without,
-# 0.883 / 0.937 with. Memory: 4 frames more (8 MB at 1080p).
-DECODE_PREFETCH_FRAMES = 4
 
 
 def segment_sample(

@@ -336,12 +336,16 @@ def _iter_folder(path: Path, *, gray: bool) -> Iterator[np.ndarray]:
         yield image
 
 
-def _iter_pyav(path: Path, *, gray: bool, threads: str) -> Iterator[np.ndarray]:
+def _iter_pyav(
+    path: Path, *, gray: bool, threads: str, thread_count: int = 0
+) -> Iterator[np.ndarray]:
     container = _open_container(path)
     n_done = 0
     try:
         stream = container.streams.video[0]
         stream.thread_type = threads
+        if thread_count:
+            stream.codec_context.thread_count = thread_count
         n_reported, exact = _reported_frames(stream)
         rotation = None
         try:
@@ -391,13 +395,27 @@ def _check_count(path: Path, n_done: int, n_reported: int, exact: bool) -> None:
         )
 
 
-def _prefetched(frames: Iterator[np.ndarray], depth: int) -> Iterator[np.ndarray]:
-    """Decode in a background thread, at most ``depth`` frames ahead of the consumer.
+def prefetched(frames: Iterator[np.ndarray], depth: int) -> Iterator[np.ndarray]:
+    """Run the iterator ``frames`` in a background thread, at most ``depth`` items ahead
+    of the consumer.
 
     FFmpeg decodes with the GIL released, so decoding the next frames overlaps the
     caller's work on this one. Errors are re-raised in the consumer, in order; closing
-    the iterator early stops the thread and closes the movie.
+    the returned iterator early stops the thread and closes ``frames`` (a movie).
+    The items must be independent arrays (no buffer reused between them).
     """
+    if depth < 1:
+        raise ValueError(f"prefetch depth must be >= 1, got {depth}")
+    return _prefetched(frames, depth)
+
+
+def is_prefetched(frames: object) -> bool:
+    """True for an iterator made by :func:`prefetched` (it decodes ahead already)."""
+    return getattr(frames, "gi_code", None) is _prefetched.__code__
+
+
+def _prefetched(frames: Iterator[np.ndarray], depth: int) -> Iterator[np.ndarray]:
+    """:func:`prefetched`'s generator (its code object marks :func:`is_prefetched`)."""
     buffer: queue.Queue = queue.Queue(depth)
     stop = threading.Event()
 
@@ -420,7 +438,9 @@ def _prefetched(frames: Iterator[np.ndarray], depth: int) -> Iterator[np.ndarray
         except BaseException as err:  # handed to the consumer, raised there
             put(("error", err))
         finally:
-            frames.close()
+            close = getattr(frames, "close", None)
+            if close is not None:
+                close()
 
     thread = threading.Thread(target=work, name="cavrheo-decode", daemon=True)
     thread.start()
@@ -445,6 +465,7 @@ def iter_frames(
     threads: str = "AUTO",
     backend: str = "pyav",
     prefetch: int = 0,
+    thread_count: int = 0,
 ) -> Iterator[np.ndarray]:
     """Stream the frames of a movie, rotation applied.
 
@@ -462,6 +483,9 @@ def iter_frames(
     prefetch : int
         Frames decoded ahead in a background thread (0: decode on demand). Memory is
         bounded by ``prefetch`` frames.
+    thread_count : int
+        FFmpeg decoder threads (PyAV ``thread_count``; 0: FFmpeg's automatic count,
+        cores + 1 frame threads). For benchmarks.
 
     Returns
     -------
@@ -484,11 +508,13 @@ def iter_frames(
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if prefetch < 0:
         raise ValueError(f"prefetch must be >= 0, got {prefetch}")
+    if thread_count < 0:
+        raise ValueError(f"thread_count must be >= 0, got {thread_count}")
     path = _check_path(path)
     if path.is_dir():
         frames = _iter_folder(path, gray=gray)
     elif backend == "cv2":
         frames = _iter_cv2(path, gray=gray)
     else:
-        frames = _iter_pyav(path, gray=gray, threads=threads)
+        frames = _iter_pyav(path, gray=gray, threads=threads, thread_count=thread_count)
     return _prefetched(frames, prefetch) if prefetch else frames
