@@ -120,10 +120,10 @@ def main() -> None:
                 time.sleep(4.0)  # the machine is busy: wait for a quiet moment
             if args.wait_quiet_s and time.time() >= deadline:
                 break
-            busy0, total0, mine0 = *_busy_jiffies(), time.process_time()
+            busy0, mine0 = _busy_jiffies()[0], time.process_time()
             wall_d, cpu_d = _decode(args.clip, parsed[spec]["tc"])
             wall_s, cpu_s = _stage(args.clip, parsed[spec], args.um_per_px)
-            busy1, total1, mine1 = *_busy_jiffies(), time.process_time()
+            busy1, mine1 = _busy_jiffies()[0], time.process_time()
             # CPU the rest of the machine used meanwhile, in cores (0: a quiet machine).
             ticks = os.sysconf("SC_CLK_TCK")
             others = ((busy1 - busy0) / ticks - (mine1 - mine0)) / (wall_d + wall_s)

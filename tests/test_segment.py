@@ -257,7 +257,7 @@ def test_segment_movie_runs_a_generator_ahead_in_a_thread_with_the_same_results(
              for i in range(24)]  # fmt: skip
     threads, closed = set(), []
 
-    def frames(n=len(stack), fail=False, odd_size_at=None):
+    def frames(n=24, fail=False, odd_size_at=None):
         try:
             for i in range(n):
                 threads.add(threading.current_thread().name)
