@@ -581,7 +581,7 @@ def build_background(
         if r > 0:
             disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
             mask[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], disk)
-    needle_mask = image < min_light_fraction * float(np.median(small))  # unlit
+    needle_mask = image < min_light_fraction * _np_median(small)  # unlit
     needle_mask |= mask.view(bool)  # mask holds 0 and 1 only: no bool copy of it
     return BackgroundModel(
         image=image, needle_mask=needle_mask, small=small, n_frames=int(n_frames),
@@ -670,7 +670,7 @@ class _OnsetReference:
 def _onset_reference(
     small_bg: np.ndarray, min_light_fraction: float = 0.25, exclude: np.ndarray | None = None
 ) -> _OnsetReference:
-    fill = small_bg < min_light_fraction * float(np.median(small_bg))
+    fill = small_bg < min_light_fraction * _np_median(small_bg)
     if exclude is not None:
         fill |= exclude
     return _OnsetReference(np.maximum(small_bg, 1.0), fill)
