@@ -16,7 +16,8 @@ time) / (movie stage wall time) and of the same ratio of process CPU times, each
 movie-stage run timed right after its own decode-only run, over all repetitions and
 over the quiet ones (the rest of the machine idle meanwhile, from /proc/stat: on a
 shared machine only those measure the overlap of decoding and segmenting). Writes
-results/benchmarks/vision_prefetch.csv (one row per variant and repetition). Clips:
+results/benchmarks/vision_prefetch.csv (one row per variant and repetition) and
+vision_prefetch.png (the ratios per variant; ``--out`` renames both). Clips:
 results/benchmarks/clips/ (made by ``bench_vision.py --speed-only``).
 """
 
@@ -142,6 +143,38 @@ def main() -> None:
     for name, sel in (("all", table), ("quiet", quiet)):
         print(f"-- {name} repetitions")
         _summary(sel, variants)
+    plot(table, variants, args.quiet_cores, OUT / Path(args.out).with_suffix(".png").name)
+
+
+def plot(table: pd.DataFrame, variants: list[str], quiet_cores: float, path: Path) -> None:
+    """Wall and CPU ratios per variant (boxes 25-75 %, whiskers 5-95 %): all repetitions,
+    and the quiet ones where there are any; the goal (0.85) and this branch's aim (0.93)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    quiet = table[table.others_cores <= quiet_cores]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for ax, col in zip(axes, ("wall_ratio", "cpu_ratio"), strict=True):
+        data, labels = [], []
+        for spec in variants:
+            for name, sel in (("all", table), ("quiet", quiet)):
+                values = sel.loc[sel.variant == spec, col].to_numpy()
+                if len(values) >= 2:
+                    data.append(values)
+                    labels.append(f"{spec}\n{name} ({len(values)})")
+        ax.boxplot(data, whis=(5, 95), showfliers=False)
+        ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
+        ax.axhline(0.85, color="tab:red", ls="--", lw=1, label="goal 0.85")
+        ax.axhline(0.93, color="tab:green", ls="--", lw=1, label="aim 0.93")
+        ax.set_title(col.replace("_", " ") + " (decoding alone / movie stage)", fontsize=9)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("ratio")
+    fig.suptitle("Movie stage against decoding alone, by prefetch variant (DEPTH[:siMS][:tcN])")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, metadata={"Software": None})
+    plt.close(fig)
 
 
 def _summary(table: pd.DataFrame, variants: list[str]) -> None:
