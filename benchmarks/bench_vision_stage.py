@@ -7,6 +7,7 @@ repetitions, and ratios within one run)::
     python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --reps 7
     python benchmarks/bench_vision_stage.py --baseline /tmp/s0.py --pre-s 2   # lab lead-in
     python benchmarks/bench_vision_stage.py --new /tmp/s1.py --baseline /tmp/s0.py --hot
+    python benchmarks/bench_vision_stage.py --streamed --reps 7   # decoding beside it
 
 Part 0 (``--hot``), per call on one frame, repeated (cache-hot, so the least sensitive to
 other processes): a pre-onset frame's onset test (``_blob``) and a tracked frame's
@@ -19,7 +20,11 @@ runs it: CPU (all threads; the main thread's; the persistent pool threads') and 
 of decoding alone, of decoding + this tree's segmenter and of decoding + the baseline's,
 interleaved, and their ratios.
 
-Writes results/benchmarks/vision_stage_parts.csv and vision_stage.csv.
+``--streamed``: part 1 of this tree on pre-decoded frames against frames decoded as
+the movie is read (in the segmenter's thread, and ahead in a thread).
+
+Writes results/benchmarks/vision_stage_parts.csv and vision_stage.csv
+(vision_stage_parts_streamed.csv with ``--streamed``).
 """
 
 from __future__ import annotations
@@ -110,6 +115,32 @@ def parts(modules: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
             }
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def parts_streamed(mod, frames: list, path, kw: dict, reps: int) -> pd.DataFrame:
+    """The same inclusive part timers (thread CPU of the segmenter's thread, least of
+    ``reps``) on pre-decoded frames and on frames decoded as the movie is read, in the
+    segmenter's thread (``prefetch=0``) and ahead in a thread (the default): what
+    decoding beside the segmenter costs the segmenter itself."""
+    modes = {
+        "predecoded": lambda: mod.segment_movie(iter(frames), **kw),
+        "decoded_in_thread": lambda: mod.segment_movie(video.iter_frames(path), **kw, prefetch=0),
+        "decoded_ahead": lambda: mod.segment_movie(video.iter_frames(path), **kw),
+    }
+    best = {m: defaultdict(lambda: np.inf) for m in modes}
+    acc = mod._bench_acc
+    for rep in range(reps):
+        for name in list(modes)[rep % 3 :] + list(modes)[: rep % 3]:
+            acc.clear()
+            t0 = time.thread_time()
+            modes[name]()
+            acc["TOTAL segmenter thread"] = time.thread_time() - t0
+            for k, v in acc.items():
+                best[name][k] = min(best[name][k], v)
+    rows = []
+    for part in ("TOTAL segmenter thread", *PARTS):
+        rows.append({"part": part, **{f"{m}_ms": 1e3 * best[m][part] for m in modes}})
+    return pd.DataFrame(rows).replace(np.inf, np.nan)
 
 
 def capture(mod, frames: list, kw: dict, index: int) -> dict:
@@ -225,6 +256,9 @@ def main() -> None:
     parser.add_argument("--pre-s", type=float, default=0.0, help="lead-in before the onset, s")
     parser.add_argument("--parts-only", action="store_true", help="skip the decoding part")
     parser.add_argument("--hot", action="store_true", help="only the per-call part 0")
+    parser.add_argument("--streamed", action="store_true",
+                        help="only the parts of this tree on pre-decoded and on streamed "
+                             "frames (decoded in the segmenter's thread, and ahead)")  # fmt: skip
     args = parser.parse_args()
     sample = "E_8000_b1" if args.codec == "libx264" else "VE_4000_b1"
     path, truth = clip(sample, width_px=1920, height_px=1080, codec=args.codec,
@@ -244,6 +278,13 @@ def main() -> None:
     for mod in modules.values():
         mod._bench_acc, mod._bench_calls = defaultdict(float), defaultdict(int)
         instrument(mod, mod._bench_acc, mod._bench_calls)
+    if args.streamed:
+        mod = modules["new"]
+        table = parts_streamed(mod, frames, path, kw, args.reps)
+        table.to_csv(OUT / "vision_stage_parts_streamed.csv", index=False)
+        print(f"{path.name}: {len(frames)} frames, load {os.getloadavg()[0]:.1f}")
+        print(table.round(2).to_string(index=False))
+        return
     table = parts(modules, frames, kw, args.reps)
     n = len(frames)
     del frames
