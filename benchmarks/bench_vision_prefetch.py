@@ -3,14 +3,15 @@ interleaved on one clip (the workflow's choice: cavrheo.segment.DECODE_PREFETCH_
 which ``segment_movie`` applies to any generator of frames). Run by hand, never by pytest::
 
     python benchmarks/bench_vision_prefetch.py CLIP [--reps 30]
-    python benchmarks/bench_vision_prefetch.py CLIP --variants 0,4,4:si0.5,4:tc6
+    python benchmarks/bench_vision_prefetch.py CLIP --variants 0,4,4:si0.5,4:tc6,4:nice5
     python benchmarks/bench_vision_prefetch.py CLIP --reps 40 --wait-quiet-s 3000
 
 A variant is a prefetch depth (0: decoded in the segmenter's thread), optionally with
 ``:siMS``, the interpreter's thread switch interval (``sys.setswitchinterval``, ms; 5 by
 default) while the stage runs: how long the decoding thread may wait for the GIL while
-the segmenter holds it, and ``:tcN``, FFmpeg's decoder threads (decoding alone of the
-pair too; default: automatic, cores + 1). ``--wait-quiet-s`` times a pair only when the
+the segmenter holds it, ``:tcN``, FFmpeg's decoder threads (decoding alone of the
+pair too; default: automatic, cores + 1), and ``:niceN``, the segmenter measuring in a
+thread N nice levels below the decoder's (``segment_movie(segmenter_nice=N)``). ``--wait-quiet-s`` times a pair only when the
 rest of the machine has been idle for a second (a shared machine's quiet moments). Prints, per variant, the median and IQR of (decode-only wall
 time) / (movie stage wall time) and of the same ratio of process CPU times, each
 movie-stage run timed right after its own decode-only run, over all repetitions and
@@ -72,21 +73,25 @@ def _stage(path: str, variant: dict, um_per_px: float) -> tuple[float, float]:
         sys.setswitchinterval(variant["si"])
     try:
         frames = video.iter_frames(path, gray=True, thread_count=variant["tc"])
-        segment.segment_movie(frames, fps=240.0, um_per_px=um_per_px, prefetch=variant["depth"])
+        segment.segment_movie(frames, fps=240.0, um_per_px=um_per_px, prefetch=variant["depth"],
+                              segmenter_nice=variant["nice"])  # fmt: skip
     finally:
         sys.setswitchinterval(old)
     return time.perf_counter() - t0, time.process_time() - c0
 
 
 def _parse(spec: str) -> dict:
-    """``DEPTH[:siMS][:tcN]``: prefetch depth, switch interval (ms), decoder threads."""
+    """``DEPTH[:siMS][:tcN][:niceN]``: prefetch depth, switch interval (ms), decoder
+    threads, the segmenter thread's lower priority."""
     depth, *opts = spec.split(":")
-    out = {"depth": int(depth), "si": None, "tc": 0}
+    out = {"depth": int(depth), "si": None, "tc": 0, "nice": 0}
     for opt in opts:
         if opt.startswith("si"):
             out["si"] = float(opt[2:]) * 1e-3
         elif opt.startswith("tc"):
             out["tc"] = int(opt[2:])
+        elif opt.startswith("nice"):
+            out["nice"] = int(opt[4:])
         else:
             raise ValueError(f"unknown variant option {opt!r} in {spec!r}")
     return out

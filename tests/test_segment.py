@@ -8,6 +8,8 @@ while a real regression (a biased edge, a staircase perimeter) still does.
 from __future__ import annotations
 
 import math
+import os
+import sys
 
 import numpy as np
 import pandas as pd
@@ -279,6 +281,20 @@ def test_segment_movie_runs_a_generator_ahead_in_a_thread_with_the_same_results(
     closed.clear()
     stopped = segment.segment_movie(frames(odd_size_at=5), fps=240.0, um_per_px=36.0)
     assert not stopped.ok and "size" in stopped.reason and closed == [True]
+    # Measured in a lower-priority thread (Linux nice), decoded in the caller's priority:
+    # the same results.
+    nices = []
+
+    def niced():
+        for frame in frames():
+            nices.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+            yield frame
+
+    low = segment.segment_movie(niced(), fps=240.0, um_per_px=36.0, prefetch=0,
+                                segmenter_nice=3)  # fmt: skip
+    pd.testing.assert_frame_equal(low.frames, here.frames)
+    if sys.platform.startswith("linux"):
+        assert set(nices) == {min(os.getpriority(os.PRIO_PROCESS, 0) + 3, 19)}
 
 
 def test_segment_movie_runs_opencv_single_threaded_and_restores_it():

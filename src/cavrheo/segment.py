@@ -140,6 +140,7 @@ import inspect
 import math
 import os
 import tempfile
+import threading
 from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -2844,6 +2845,11 @@ class _MovieTracker:
 # H.264 0.828 / 0.887 without, 0.877 / 0.903 with; HEVC 0.887 / 0.897 without,
 # 0.883 / 0.937 with. Memory: 4 frames more (8 MB at 1080p).
 DECODE_PREFETCH_FRAMES = 4
+# segment_movie(segmenter_nice=): measure in a thread of this much lower priority (Linux
+# nice), so that the decoder's threads, the stage's critical path, take a core first and
+# the measurement fills the cores they leave idle. 0 (off) until measured on a quiet
+# machine: benchmarks/bench_vision_prefetch.py CLIP --variants 4,4:nice5 (notes).
+SEGMENTER_NICE = 0
 
 
 def _check_roi(roi_px, shape) -> tuple[int, int, int, int]:
@@ -2868,6 +2874,7 @@ def segment_movie(
     frames_csv: str | Path | None = None,
     outlines_npz: str | Path | None = None,
     prefetch: int = DECODE_PREFETCH_FRAMES,
+    segmenter_nice: int = SEGMENTER_NICE,
     **option_overrides,
 ) -> MovieResult:
     """Segment a streamed movie: background, onset, tracked outline, collapse.
@@ -2907,6 +2914,10 @@ def segment_movie(
         thread up to this many frames ahead (:func:`cavrheo.video.prefetched`), so that
         decoding overlaps the measurement; 0, a sequence's iterator, or an iterable that
         already decodes ahead: consumed in the calling thread.
+    segmenter_nice : int
+        > 0: the frames are measured in a thread of this much lower scheduling priority
+        (Linux nice; the caller waits), while decoding keeps the caller's; elsewhere the
+        same priority.
 
     Returns
     -------
@@ -2939,6 +2950,10 @@ def segment_movie(
     if prefetch > 0 and inspect.isgenerator(iterator) and not is_prefetched(iterator):
         iterator = prefetched(iterator, prefetch)
     try:
+        if segmenter_nice > 0:
+            return _in_lower_priority_thread(
+                lambda: _segment_frames(iterator, tracker, roi_px), segmenter_nice
+            )
         return _segment_frames(iterator, tracker, roi_px)
     except BaseException:
         tracker.abort()
@@ -2947,6 +2962,30 @@ def segment_movie(
         if iterator is not frames and hasattr(iterator, "close"):
             iterator.close()  # stops a decoding thread left before the movie's end
         cv2.setNumThreads(cv_threads)
+
+
+def _in_lower_priority_thread(run, nice: int):
+    """``run()`` in a new thread whose nice value is raised by ``nice`` (Linux: per
+    thread; elsewhere unchanged); its result or its exception."""
+    out: dict = {}
+
+    def work() -> None:
+        try:
+            tid = threading.get_native_id()
+            os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + nice)
+        except (AttributeError, OSError):
+            pass  # no per-thread priority here: the same priority
+        try:
+            out["value"] = run()
+        except BaseException as err:  # raised in the caller
+            out["error"] = err
+
+    thread = threading.Thread(target=work, name="cavrheo-segment", daemon=True)
+    thread.start()
+    thread.join()
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
 
 
 def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:

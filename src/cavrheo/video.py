@@ -400,62 +400,84 @@ def prefetched(frames: Iterator[np.ndarray], depth: int) -> Iterator[np.ndarray]
     of the consumer.
 
     FFmpeg decodes with the GIL released, so decoding the next frames overlaps the
-    caller's work on this one. Errors are re-raised in the consumer, in order; closing
-    the returned iterator early stops the thread and closes ``frames`` (a movie).
-    The items must be independent arrays (no buffer reused between them).
+    caller's work on this one. The thread starts here, in the calling thread (it and the
+    decoder's threads inherit its scheduling priority). Errors are re-raised in the
+    consumer, in order; closing the returned iterator (or dropping it) stops the thread
+    and closes ``frames`` (a movie). The items must be independent arrays (no buffer
+    reused between them).
     """
     if depth < 1:
         raise ValueError(f"prefetch depth must be >= 1, got {depth}")
-    return _prefetched(frames, depth)
+    return _Prefetched(frames, depth)
 
 
 def is_prefetched(frames: object) -> bool:
     """True for an iterator made by :func:`prefetched` (it decodes ahead already)."""
-    return getattr(frames, "gi_code", None) is _prefetched.__code__
+    return isinstance(frames, _Prefetched)
 
 
-def _prefetched(frames: Iterator[np.ndarray], depth: int) -> Iterator[np.ndarray]:
-    """:func:`prefetched`'s generator (its code object marks :func:`is_prefetched`)."""
-    buffer: queue.Queue = queue.Queue(depth)
-    stop = threading.Event()
-
-    def put(item) -> bool:
-        while not stop.is_set():
-            try:
-                buffer.put(item, timeout=0.05)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def work() -> None:
+def _put(buffer: queue.Queue, stop: threading.Event, item) -> bool:
+    while not stop.is_set():
         try:
-            for frame in frames:
-                if not put(("frame", frame)):
-                    break
-            else:
-                put(("end", None))
-        except BaseException as err:  # handed to the consumer, raised there
-            put(("error", err))
-        finally:
-            close = getattr(frames, "close", None)
-            if close is not None:
-                close()
+            buffer.put(item, timeout=0.05)
+            return True
+        except queue.Full:
+            continue
+    return False
 
-    thread = threading.Thread(target=work, name="cavrheo-decode", daemon=True)
-    thread.start()
+
+def _prefetch_work(frames, buffer: queue.Queue, stop: threading.Event) -> None:
+    """The decoding thread (holds no reference to its :class:`_Prefetched`, so that
+    dropping that stops it)."""
     try:
-        while True:
-            kind, value = buffer.get()
-            if kind == "frame":
-                yield value
-            elif kind == "error":
-                raise value
-            else:
-                return
+        for frame in frames:
+            if not _put(buffer, stop, ("frame", frame)):
+                break
+        else:
+            _put(buffer, stop, ("end", None))
+    except BaseException as err:  # handed to the consumer, raised there
+        _put(buffer, stop, ("error", err))
     finally:
-        stop.set()
-        thread.join(timeout=5.0)
+        close = getattr(frames, "close", None)
+        if close is not None:
+            close()
+
+
+class _Prefetched:
+    """:func:`prefetched`'s iterator."""
+
+    def __init__(self, frames: Iterator[np.ndarray], depth: int) -> None:
+        self._buffer: queue.Queue = queue.Queue(depth)
+        self._stop = threading.Event()
+        self._done = False
+        self._thread = threading.Thread(target=_prefetch_work, name="cavrheo-decode",
+                                        args=(frames, self._buffer, self._stop), daemon=True)  # fmt: skip
+        self._thread.start()
+
+    def __iter__(self) -> _Prefetched:
+        return self
+
+    def __next__(self) -> np.ndarray:
+        if self._done:
+            raise StopIteration
+        kind, value = self._buffer.get()
+        if kind == "frame":
+            return value
+        self.close()
+        if kind == "error":
+            raise value
+        raise StopIteration
+
+    def close(self) -> None:
+        """Stop the decoding thread (it closes the movie) and wait for it."""
+        self._done = True
+        self._stop.set()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+
+    def __del__(self) -> None:
+        if getattr(self, "_thread", None) is not None:
+            self.close()
 
 
 def iter_frames(
@@ -517,4 +539,4 @@ def iter_frames(
         frames = _iter_cv2(path, gray=gray)
     else:
         frames = _iter_pyav(path, gray=gray, threads=threads, thread_count=thread_count)
-    return _prefetched(frames, prefetch) if prefetch else frames
+    return _Prefetched(frames, prefetch) if prefetch else frames
