@@ -176,7 +176,9 @@ def plot(table: pd.DataFrame, variants: list[str], quiet_cores: float, path: Pat
         ax.set_title(col.replace("_", " ") + " (decoding alone / movie stage)", fontsize=9)
         ax.legend(fontsize=7)
     axes[0].set_ylabel("ratio")
-    fig.suptitle("Movie stage against decoding alone, by prefetch variant (DEPTH[:siMS][:tcN])")
+    fig.suptitle(
+        "Movie stage against decoding alone, by prefetch variant (DEPTH[:siMS][:tcN][:niceN])"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120, metadata={"Software": None})
     plt.close(fig)
