@@ -477,7 +477,10 @@ class _Prefetched:
 
     def __del__(self) -> None:
         if getattr(self, "_thread", None) is not None:
-            self.close()
+            try:
+                self.close()
+            except Exception:  # interpreter shutdown: nothing left to stop
+                pass
 
 
 def iter_frames(
