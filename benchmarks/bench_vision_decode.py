@@ -1,6 +1,12 @@
 """Decoder choice: PyAV (threads AUTO / none, with and without prefetch) against OpenCV. By hand::
 
     python benchmarks/bench_vision_decode.py [--reps 5]
+    python benchmarks/bench_vision_decode.py --rotated-only [--reps 9]
+
+``--rotated``/``--rotated-only``: also the 1080p H.264 clip with a 90 degree display
+rotation (a phone held as for portrait; the same stream, ``ffmpeg -display_rotation 90
+-c copy``), decoded with the frames rotated by OpenCV (``video._rotate``) and by numpy's
+copy of ``np.rot90`` (the previous implementation), interleaved.
 
 Same clips as bench_vision (1080p H.264 64 Mb/s and HEVC 40 Mb/s, 640x360 H.264 CRF 16),
 full decode to gray frames through ``cavrheo.video.iter_frames``, interleaved repetitions.
@@ -11,8 +17,11 @@ and repetition.
 from __future__ import annotations
 
 import argparse
+import subprocess
 import time
 
+import imageio_ffmpeg
+import numpy as np
 import pandas as pd
 from bench_vision_scenes import OUT, PHONE_BITRATE, clip
 
@@ -31,18 +40,51 @@ CLIPS = [
 ]  # fmt: skip
 
 
+def _numpy_rotate(image: np.ndarray, rotation_deg: int) -> np.ndarray:
+    """The rotation before OpenCV's (for comparison)."""
+    k = (rotation_deg // 90) % 4
+    return np.ascontiguousarray(np.rot90(image, k=k)) if k else image
+
+
+def _rotated(path):
+    out = path.with_name(path.stem + "_rot90.mov")
+    if not out.exists():
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-y", "-display_rotation",
+               "90", "-i", str(path), "-c", "copy", str(out)]  # fmt: skip
+        subprocess.run(cmd, check=True)
+    return out
+
+
+def _decode(path, opts: dict) -> tuple[int, float, float]:
+    rotate = video._rotate
+    if opts.get("rotate") == "numpy":
+        video._rotate = _numpy_rotate
+    try:
+        kw = {k: v for k, v in opts.items() if k != "rotate"}
+        t0, c0 = time.perf_counter(), time.process_time()
+        n = sum(1 for _ in video.iter_frames(path, **kw))
+        return n, time.perf_counter() - t0, time.process_time() - c0
+    finally:
+        video._rotate = rotate
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--reps", type=int, default=5)
+    parser.add_argument("--rotated", action="store_true", help="also the rotated 1080p clip")
+    parser.add_argument("--rotated-only", action="store_true", help="only the rotated clip")
     args = parser.parse_args()
+    jobs = [] if args.rotated_only else [(clip(s, **kw)[0], DECODERS) for s, kw in CLIPS]
+    if args.rotated or args.rotated_only:
+        sample, kw = CLIPS[0]
+        rot = {"pyav_auto_rot_opencv": dict(backend="pyav", threads="AUTO"),
+               "pyav_auto_rot_numpy": dict(backend="pyav", threads="AUTO", rotate="numpy")}  # fmt: skip
+        jobs.append((_rotated(clip(sample, **kw)[0]), rot))
     rows = []
-    for sample, kw in CLIPS:
-        path, _ = clip(sample, **kw)
+    for path, decoders in jobs:
         for rep in range(args.reps):
-            for name, opts in DECODERS.items():
-                t0, c0 = time.perf_counter(), time.process_time()
-                n = sum(1 for _ in video.iter_frames(path, **opts))
-                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            for name, opts in decoders.items():
+                n, wall, cpu = _decode(path, opts)
                 rows.append(
                     {
                         "clip": path.name,

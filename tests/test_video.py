@@ -90,6 +90,20 @@ def test_rotation_metadata_applied_like_ffmpeg(movie, tmp_path):
         assert np.array_equal(first > 140, expected > 140)
 
 
+def test_rotation_by_opencv_is_numpys_rot90():
+    """The frames are rotated by OpenCV (faster): the same pixels as np.rot90, gray and
+    RGB, every quarter turn, also from a view with a row stride."""
+    rng = np.random.default_rng(2)
+    gray = rng.integers(0, 256, (7, 12), dtype=np.uint8)
+    rgb = rng.integers(0, 256, (7, 12, 3), dtype=np.uint8)
+    view = rng.integers(0, 256, (7, 16), dtype=np.uint8)[:, :12]
+    for image in (gray, rgb, view):
+        for deg in (0, 90, 180, 270, 450):
+            got = video._rotate(image, deg)
+            assert np.array_equal(got, np.rot90(image, k=(deg // 90) % 4))
+            assert got.flags.c_contiguous or deg % 360 == 0
+
+
 def test_folder_of_frames_sorted_naturally_and_16_bit_scaled(tmp_path):
     folder = tmp_path / "frames"
     folder.mkdir()
