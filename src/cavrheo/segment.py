@@ -1455,6 +1455,151 @@ def edge_width_noise(
     return width, sigma_ratio * max(w, 0.5) / (0.54 * contrast)
 
 
+@dataclass(frozen=True)
+class EdgeProfile:
+    """Step 6b: the blurred-lens model fitted to the pooled edge profile of a frame."""
+
+    offset_px: float  # true edge (outer step) relative to the half-level crossings, px
+    offset_sd_px: float  # its standard error (linearised covariance), px
+    sigma_px: float  # blur sd of the outer step, px
+    contrast: float  # background - rim of the unblurred step (ratio units)
+    rms: float  # residual RMS of the binned profile (ratio units)
+    rim_width_px: float = math.nan  # width of the dark rim before the interior rises, px
+
+
+def _profile_model(x, p):
+    """Background, a step down to the rim at ``x0`` and a step up to the interior ``d``
+    further in, both blurred by a Gaussian of sd ``s`` (x outward, px)."""
+    x0, bg, c, s, c_in, d = p
+    return bg - c * ndtr((x0 - x) / s) + c_in * ndtr((x0 - d - x) / s)
+
+
+def fit_edge_profile(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    rays: RaySamples,
+    edge: EdgeCrossings,
+    select: np.ndarray,
+    width_px: float,
+) -> EdgeProfile | None:
+    """Step 6b: where the unblurred edge lies relative to the half-level crossings.
+
+    The half level of step 4 is halfway between the background and the rim sampled a
+    fixed depth inside the edge. On a small bubble the dark rim is no wider than the blur
+    there (the lens's rim scales with its radius): the rim sample reads too bright (the
+    background's tail from outside, the bright interior from inside), the half level lies
+    too high and every crossing too far out, by up to a few tenths of a px. The frame is
+    sampled anew along the selected rays (near the outline's normal) at the same
+    distances from each ray's crossing on the normal, every half pixel from
+    ``min(8, 0.6 r)`` px inside to 4.5 px outside; the mean profile over the rays is
+    fitted (least squares) by background - rim step + interior step
+    (:func:`_profile_model`: edge ``x0``, background, rim contrast, blur sd, interior
+    rise and rim width). Returns the fitted ``x0`` and its standard error (the
+    linearised covariance, the residual variance of the mean profile), or None when
+    fewer than 16 rays qualify or the fit fails. Model no more than the frame needs:
+    called only where the rim is not flat (:func:`rim_unresolved`).
+    """
+    from scipy.optimize import least_squares
+
+    cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
+    sel = select & (cos >= _OBLIQUE_COS)
+    if sel.sum() < 16:
+        return None
+    rows = np.nonzero(sel)[0]
+    r_cross = rays.r_lo[rows] + edge.idx[rows] * rays.step
+    x_in = min(8.0, 0.6 * float(np.median(r_cross)))
+    xb = np.arange(-x_in, 4.5 + 1e-9, 0.5)
+    dist = np.maximum(r_cross[:, None] + xb[None, :] / cos[rows, None], 0.0)
+    xs = (rays.cx + rays.ux[rows, None] * dist).astype(np.float32)
+    ys = (rays.cy + rays.uy[rows, None] * dist).astype(np.float32)
+    height, width = frame.shape
+    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
+    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+    ratio = ratio / rays.gain
+    full = inside.all(axis=1)
+    if full.sum() < 16:
+        return None
+    yb = ratio[full].mean(axis=0)
+    s0 = width_px / 1.349 if math.isfinite(width_px) else 1.0
+    c0 = max(edge.rim_contrast, 0.02)
+    rim = edge.bg_level - c0
+    inner = yb[xb < -0.5 * x_in]
+    c_in0 = max(float(inner.mean()) - rim, 0.0) if inner.size else 0.0
+    p0 = np.array([0.0, edge.bg_level, c0, min(max(s0, 0.4), 3.0), c_in0,
+                   float(_rim_depth_px(np.median(r_cross)))])  # fmt: skip
+    lo = np.array([-3.0, edge.bg_level - 0.5, 0.005, 0.3, 0.0, 0.2])
+    hi = np.array([3.0, edge.bg_level + 0.5, 2.0, 4.0, 2.0, x_in + 4.0])
+    p0 = np.clip(p0, lo + 1e-6, hi - 1e-6)
+    try:
+        res = least_squares(lambda p: _profile_model(xb, p) - yb, p0, bounds=(lo, hi),
+                            x_scale=np.array([0.2, 0.02, 0.05, 0.2, 0.05, 0.5]))  # fmt: skip
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not res.success:
+        return None
+    s2 = float(res.fun @ res.fun) / max(len(yb) - len(p0), 1)
+    try:
+        cov = np.linalg.pinv(res.jac.T @ res.jac) * s2
+    except np.linalg.LinAlgError:
+        return None
+    x0, _, c, s, c_in, d = res.x
+    rms = math.sqrt(float(np.mean(res.fun**2)))
+    # No interior rise within the window: the rim is at least as wide as the window.
+    rim_width = float(d) if c_in > 0.05 * c else x_in
+    sd = math.sqrt(max(float(cov[0, 0]), 0.0))
+    return EdgeProfile(float(x0), sd, float(s), float(c), rms, rim_width)
+
+
+def rim_unresolved(
+    rays: RaySamples, edge: EdgeCrossings, select: np.ndarray, width_px: float
+) -> bool:
+    """Whether the rim is not flat where step 4 sampled it: the ratio twice as deep
+    inside the edge (median over the selected rays) is brighter than the rim sample by
+    more than a twentieth of the contrast (a shift of the half level by 0.025 of the
+    contrast, ~0.06 edge sd), or the background's blurred tail reaches the rim sample
+    (:func:`rim_sample_bias` over 1 %). Then the half level is off and
+    :func:`fit_edge_profile` places the edge."""
+    if select.sum() < 6:
+        return False
+    rows = np.nonzero(select)[0]
+    step = rays.step
+    r_cross = rays.r_lo[rows] + edge.idx[rows] * step
+    depth = _rim_depth_px(r_cross)
+    i1 = _clamp(np.rint(edge.idx[rows] - depth / step).astype(int), 0, rays.n_samples - 1)
+    i2 = _clamp(np.rint(edge.idx[rows] - 2 * depth / step).astype(int), 0, rays.n_samples - 1)
+    rim1 = _median(rays.ratio[rows, i1])
+    rim2 = _median(rays.ratio[rows, i2])
+    if rim2 - rim1 > 0.05 * edge.rim_contrast:
+        return True
+    sigma = width_px / 1.349 if math.isfinite(width_px) else math.nan
+    return bool(math.isfinite(sigma) and rim_sample_bias(sigma, depth, step) > 0.01)
+
+
+def _ellipse_curvature(fit: EllipseFit, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Curvature (1/px) of the ellipse at the points nearest (by parametric angle) to
+    (x, y), as :func:`correct_edge_blur` takes it."""
+    t0 = math.radians(fit.angle_deg)
+    c, s = math.cos(t0), math.sin(t0)
+    dx, dy = x - fit.cx_px, y - fit.cy_px
+    u, v = dx * c + dy * s, -dx * s + dy * c
+    a, b = fit.a_px, fit.b_px
+    t = np.arctan2(v / b, u / a)
+    speed = np.sqrt((a * np.sin(t)) ** 2 + (b * np.cos(t)) ** 2)
+    return a * b / speed**3
+
+
+def profile_corrected(rays, edge, rc, fit, profile: EdgeProfile) -> RayClasses:
+    """Step 6b: the edge points moved along their rays onto the fitted edge: by the
+    profile's offset and outward by the blur's curvature bias ``s^2 kappa / 2`` (the half
+    level of a blurred curved edge lies inside it; kappa the ellipse's), both on the
+    normal, i.e. / cos along a ray."""
+    cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
+    cos = np.maximum(cos, _OBLIQUE_COS)
+    kappa = _ellipse_curvature(fit, rc.ex, rc.ey)
+    shift = (profile.offset_px + 0.5 * profile.sigma_px**2 * kappa) / cos
+    return replace(rc, ex=rc.ex + rays.ux * shift, ey=rc.ey + rays.uy * shift)
+
+
 def _smooth_polar(phi, rad, fit, grid, n_keep):
     """r(theta) on ``grid``: residuals to the ellipse interpolated periodically, added back,
     Fourier-truncated; returns the series' spectrum and the smooth curve."""
@@ -1692,6 +1837,71 @@ def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
     return area, perim, jitter, outline
 
 
+def _half_crossings(image, ox, oy, ss, cx, cy, phi, r, t):
+    """Outermost downward crossing of 1/2 of ``image`` (a patch supersampled ``ss`` x from
+    origin (ox, oy), px) along the rays from (cx, cy) at angles ``phi``, searched at
+    ``r + t``; the crossing's distance from ``r`` (px, NaN where none)."""
+    d = r[:, None] + t[None, :]
+    x = cx + np.cos(phi)[:, None] * d
+    y = cy + np.sin(phi)[:, None] * d
+    v = _bilinear(image, ((x - ox + 0.5) * ss - 0.5).astype(np.float32),
+                  ((y - oy + 0.5) * ss - 0.5).astype(np.float32))  # fmt: skip
+    above = v >= 0.5
+    down = above[:, :-1] & ~above[:, 1:]
+    n = down.shape[1]
+    last = n - 1 - np.argmax(down[:, ::-1], axis=1)
+    rows = np.arange(len(r))
+    found = down[rows, last]
+    v0, v1 = v[rows, last], v[rows, last + 1]
+    frac = (v0 - 0.5) / np.where(v0 != v1, v0 - v1, 1.0)
+    dt = t[1] - t[0]
+    return np.where(found, t[last] + frac * dt, np.nan)
+
+
+def deblurred_outline(outline: PolarOutline, sigma_px: float, n_iter: int = 3) -> PolarOutline:
+    """The outline whose blurred image crosses half its contrast where ``outline`` lies.
+
+    The half-level outline of a shape blurred by a Gaussian of sd ``s`` lies inside the
+    shape by ``s^2 kappa / 2`` where it is gently curved, and far more at a sharp tip: the
+    blur rounds the last few px of a tip of half-angle ~10 deg (a penny crack seen edge
+    on), and A and P of the measured outline miss them. A forward model, for any shape:
+    the candidate outline (at first the measured one) is filled at 4 x 4 sub-pixels
+    (anti-aliased), blurred by ``s`` (the edge width measured in the frame), and its half
+    crossings found along the same rays from the centre; each vertex is then put where
+    the measured radius plus the offset the model predicts there places it (a fixed-point
+    iteration, ``n_iter`` times). The offsets are taken against the same fill blurred by
+    a quarter pixel, so that the fill's own rasterisation cancels.
+    """
+    if not (math.isfinite(sigma_px) and sigma_px > 0) or outline.theta_rad is None:
+        return outline
+    ss = 4
+    cx, cy, phi = outline.cx_px, outline.cy_px, outline.theta_rad
+    r_meas = outline.r_px
+    pad = 4.0 * sigma_px + 3.0
+    t = np.arange(-pad, pad + 1e-9, 0.05)
+    r = r_meas.copy()
+    for _ in range(n_iter):
+        x, y = cx + r * np.cos(phi), cy + r * np.sin(phi)
+        ox, oy = math.floor(x.min() - pad), math.floor(y.min() - pad)
+        w = int(math.ceil(x.max() + pad)) - ox + 1
+        h = int(math.ceil(y.max() + pad)) - oy + 1
+        if w * h * ss * ss > 4e6:  # larger than any tip needs: leave it
+            return outline
+        mask = np.zeros((h * ss, w * ss), np.float32)
+        pts = np.rint(np.column_stack([(x - ox + 0.5) * ss - 0.5, (y - oy + 0.5) * ss - 0.5])
+                      * 16).astype(np.int32)  # fmt: skip
+        cv2.fillPoly(mask, [pts], 1.0, cv2.LINE_AA, 4)
+        sharp = cv2.GaussianBlur(mask, (0, 0), 0.25 * ss)
+        blurred = cv2.GaussianBlur(mask, (0, 0), math.sqrt(max(sigma_px**2 - 0.0625, 1e-4)) * ss)
+        c0 = _half_crossings(sharp, ox, oy, ss, cx, cy, phi, r, t)
+        c1 = _half_crossings(blurred, ox, oy, ss, cx, cy, phi, r, t)
+        offset = c1 - c0
+        if not np.isfinite(offset).all():
+            return outline
+        r = np.maximum(r_meas - offset, 0.0)
+    return replace(outline, r_px=r, a_px=float(r.max()))
+
+
 def judge_outline(
     *,
     coverage: float,
@@ -1703,12 +1913,16 @@ def judge_outline(
     radius_px: float,
     implausible: bool,
     options: SegmentOptions,
+    profile: EdgeProfile | None = None,
 ) -> tuple[list[str], bool]:
     """Step 10: reasons the outline is not reliable, and whether the outline is lost.
 
     Lost (the bubble is gone or broken up, for the collapse) means too few rays saw the
     edge or the points do not form one smooth outline; a blurred or small outline is
-    unreliable but still there.
+    unreliable but still there. Where the edge was placed by the fitted profile (step 6b)
+    the blur's bias is modelled: the edge width is then judged against
+    ``max_edge_width_px`` alone (motion blur) and the edge offset's standard error
+    against ``max_clipped_r_eff_sd_fraction`` of the radius (R_eff moves with it).
     """
     reasons, lost = [], False
     if coverage < options.min_coverage or n_used < 8:
@@ -1724,9 +1938,18 @@ def judge_outline(
         lost = True
     if semi_minor_px < options.min_semi_minor_px:
         reasons.append(f"too small (b = {semi_minor_px:.1f} px < {options.min_semi_minor_px})")
-    width_limit = max(
-        min(options.max_edge_width_px, options.max_edge_width_fraction * semi_minor_px), 1.5
-    )
+    if profile is not None:
+        width_limit = options.max_edge_width_px
+        sd_limit = options.max_clipped_r_eff_sd_fraction * radius_px
+        if not profile.offset_sd_px <= sd_limit:
+            reasons.append(
+                f"edge profile uncertain (offset sd {profile.offset_sd_px:.2f} px > "
+                f"{sd_limit:.2f})"
+            )
+    else:
+        width_limit = max(
+            min(options.max_edge_width_px, options.max_edge_width_fraction * semi_minor_px), 1.5
+        )
     if edge_width_px > width_limit:
         reasons.append(f"edge width {edge_width_px:.1f} px > {width_limit:.1f} (blurred)")
     return reasons, lost
@@ -2019,8 +2242,14 @@ def measure_frame(
     axes = _blur_corrected(fit, points[used], rays, edge, width_px, opts)
     clipped = bool(rc.clipped.any())
     visible = 1.0 - _fraction(rc.clipped)
+    # Step 6b: a rim no wider than the blur (a small bubble) puts the half level off.
+    profile = None
+    if rim_unresolved(rays, edge, used, width_px):
+        profile = fit_edge_profile(frame, background, rays, edge, used, width_px)
+    rc_outline = rc if profile is None else profile_corrected(rays, edge, rc, fit, profile)
+    sigma = profile.sigma_px if profile is not None else width_px / 1.349
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
-        frame, background, rays, edge, rc, fit, noise_px, opts
+        frame, background, rays, edge, rc_outline, fit, noise_px, opts, sigma
     )
     # A tip that only the rays of step 5b reach may run past the frame border.
     clipped = clipped or bool(extra is not None and extra.clipped.any())
@@ -2028,10 +2257,13 @@ def measure_frame(
     expected = ~(rc.clipped | rc.on_needle)
     coverage = _fraction(on_outline[expected]) if expected.any() else 0.0
     radius = math.sqrt(fit.a_px * fit.b_px)
+    semi_minor = fit.b_px
+    if profile is not None:  # the size of the outline the profile placed (step 6b)
+        semi_minor += profile.offset_px + 0.5 * profile.sigma_px**2 * fit.b_px / fit.a_px**2
     reasons, lost = judge_outline(
         coverage=coverage, n_used=int(on_outline.sum()), edge_width_px=width_px,
-        semi_minor_px=fit.b_px, jitter_px=jitter, edge_noise_px=noise_px, radius_px=radius,
-        implausible=not fit.a_px < 4 * max(frame.shape), options=opts,
+        semi_minor_px=semi_minor, jitter_px=jitter, edge_noise_px=noise_px, radius_px=radius,
+        implausible=not fit.a_px < 4 * max(frame.shape), options=opts, profile=profile,
     )  # fmt: skip
     if band_px is not None:
         beyond = int(np.count_nonzero(beyond_band(rays, edge, needle)))
@@ -2057,6 +2289,8 @@ def measure_frame(
         sd, too_bridged = _unclipped_r_eff_sd(
             fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons
         )
+        if profile is not None:  # R_eff moves with the edge offset (step 6b)
+            sd = math.hypot(sd, profile.offset_sd_px)
     points_out, used_out = _kept_points(points, used, edge, rc, extra)
     common = dict(
         clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
@@ -2100,7 +2334,7 @@ def _checked_frame(frame: np.ndarray, background: BackgroundModel, radius_px: fl
     return frame
 
 
-def _outline_and_gaps(frame, background, rays, edge, rc, fit, noise_px, opts):
+def _outline_and_gaps(frame, background, rays, edge, rc, fit, noise_px, opts, sigma_px=math.nan):
     """Step 5 of :func:`measure_frame`: the outline series, refined in its gaps (step 5b).
 
     Returns area, perimeter, jitter, outline, on_outline (per ray) and the extra tip
@@ -2119,7 +2353,22 @@ def _outline_and_gaps(frame, background, rays, edge, rc, fit, noise_px, opts):
             opts.n_harmonics, n_grid=n_rays, noise_px=noise_px,
         )  # fmt: skip
         on_outline = on_all[:n_rays]
+    if outline is not None and outline.feature and math.isfinite(sigma_px):
+        # A tip the blur rounds (step 8b): A and P of the deblurred outline, the
+        # perimeter keeping its noise correction.
+        sharp = deblurred_outline(outline, sigma_px)
+        if sharp is not outline:
+            a0, p0 = _polar_area_perimeter(outline)
+            a1, p1 = _polar_area_perimeter(sharp)
+            area, perim, outline = area + (a1 - a0), perim + (p1 - p0), sharp
     return area, perim, jitter, outline, on_outline, extra
+
+
+def _polar_area_perimeter(outline: PolarOutline) -> tuple[float, float]:
+    """Area and perimeter (px) of the polygon through an outline's points."""
+    ang = outline.angles()
+    x, y = outline.r_px * np.cos(ang), outline.r_px * np.sin(ang)
+    return _polygon_area(x, y), float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
 
 
 def _unclipped_r_eff_sd(fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons):
@@ -2661,6 +2910,11 @@ class _MovieTracker:
         gone = self._is_gone(m)
         if presence:
             # Larger than the frame: there, just not measurable; it may come back into view.
+            self._gone = []
+            return
+        if not self._recent and m is not None and m.ellipse is not None and not m.outline_lost:
+            # Before its first good frame a bubble still too small or too blurred to
+            # measure is there all the same: no run of such frames is a collapse.
             self._gone = []
             return
         self._unsure.append(index)
