@@ -106,6 +106,20 @@ segment:
   # level lies s^2 kappa / 2 inside a curved outline (s from the edge width measured in
   # the frame, kappa the fitted ellipse's curvature), which lowers a small bubble's AR.
   correct_edge_blur: true
+  # Small bubbles (true/false): where the dark rim is no wider than the blur, the rim
+  # sampled inside the edge reads too bright and the half level puts the edge too far
+  # out (+1 to +5 % in R_eff at b 9-12 px); the edge is then placed by a blurred
+  # rim-and-interior profile fitted to the frame's mean edge profile, and its offset's
+  # standard error must stay within max_clipped_r_eff_sd_fraction of the radius.
+  fit_edge_profile: true
+  # When is the rim not flat (fraction of the rim contrast): the ratio 1.5 blur sd
+  # deeper than the rim sample is brighter by more than this (a half-level shift of
+  # half of it, ~0.06 edge sd at 0.05).
+  rim_flat_fraction: 0.05
+  # Tips (true/false): A and P of an outline with a tip (penny crack seen edge-on) from
+  # the outline whose blurred image crosses half contrast at the measured points (a
+  # forward model with the blur measured in the frame): the blur rounds a sharp tip.
+  deblur_tips: true
 
 # QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
 # the fitted ellipse and the frame quality drawn.

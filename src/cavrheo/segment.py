@@ -50,6 +50,17 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    and the edge-position noise of this frame, ``sigma_ratio / slope`` (``sigma_ratio`` the
    robust spread of the background ratio 4 px outside the edge, ``slope`` the edge slope
    implied by the rim contrast and the edge width).
+6b. Small bubbles (:func:`rim_unresolved`, :func:`fit_edge_profile`, ``fit_edge_profile``):
+    where the rim is not flat at its sample (the background's blurred tail reaches it,
+    or the ratio 1.5 blur sd deeper is brighter by over ``rim_flat_fraction`` of the
+    contrast: a dark rim no wider than the blur, as on a bubble of b ~ 10 px), the half
+    level is off and the crossings lie too far out. The frame's mean edge profile (rays
+    near the normal, sampled anew at the same distances from their crossings) is fitted
+    by background - blurred rim step + blurred interior rise; the outline points are
+    moved onto the fitted edge and out by the blur's ``s^2 kappa / 2``
+    (:func:`profile_corrected`); the offset's standard error enters ``r_eff_sd_mm``
+    and must be within ``max_clipped_r_eff_sd_fraction`` of the radius; the edge width
+    is then judged against ``max_edge_width_px`` only and b is the corrected outline's.
 7. Ellipse (:func:`fit_ellipse_robust`): direct least squares (Fitzgibbon; Halir & Flusser),
    points farther than ``max(3 robust sigma, 0.5 px)`` dropped and the fit repeated.
 7b. Blur bias of the axes (:func:`correct_edge_blur`, ``correct_edge_blur``): a blurred
@@ -67,6 +78,10 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    4 x their own, :func:`_neighbour_deviation`: a thin lens), makes A and P those of the
    curve through the points instead, its perimeter corrected for the edge noise, its
    gaps bridged along its own direction where they turn by at most 60 deg.
+8b. Tips (:func:`deblurred_outline`, ``deblur_tips``): an outline through its points (a
+    tip) is replaced, for A and P, by the outline whose blurred image (a forward model:
+    4 x 4 sub-pixel fill, the frame's blur sd) crosses half contrast at the measured
+    points, so that the blur no longer rounds the tips off.
 9. Clipped outlines (:func:`fit_clipped`): when rays leave the frame, A and P come from a
    model of the visible arcs, an ellipse where the arcs constrain it (its AR standard
    deviation, from the linearised covariance of the geometric fit, at most
@@ -112,7 +127,8 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     ``collapse_contrast_fraction`` of the last good frames'. The collapse is the first frame
     of a run of ``n_confirm`` gone frames, or of ``max_unsure_run`` frames without a
     reliable outline (or the ``end_frame`` override); from it on, nothing is reported (a
-    run of non-elliptic frames is reliable and never counts). The growth window is
+    run of non-elliptic frames is reliable and never counts, nor do the frames before
+    the first good one that show an outline: a bubble still too small to measure). The growth window is
     [onset, collapse).
     A bubble running past the frame that cannot be measured (under
     ``min_visible_fraction`` inside, an uncertain arc model) is present, never gone, on
@@ -206,6 +222,9 @@ class SegmentOptions:
     collapse_contrast_fraction: float = 0.5  # rim contrast below this x recent: gone
     max_unsure_run: int = 12  # frames without a reliable outline that end the growth
     correct_edge_blur: bool = True  # remove the blur's bias from the axes / AR (step 7b)
+    fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
+    rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
+    deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -1465,11 +1484,12 @@ class EdgeProfile:
     contrast: float  # background - rim of the unblurred step (ratio units)
     rms: float  # residual RMS of the binned profile (ratio units)
     rim_width_px: float = math.nan  # width of the dark rim before the interior rises, px
+    dip_fraction: float = math.nan  # how much of the fitted contrast the profile shows
 
 
 def _profile_model(x, p):
-    """Background, a step down to the rim at ``x0`` and a step up to the interior ``d``
-    further in, both blurred by a Gaussian of sd ``s`` (x outward, px)."""
+    """Background, a step down to the rim at ``x0`` blurred by a Gaussian of sd ``s``, and
+    a rise to the interior ``d`` further in, blurred alike (x outward, px)."""
     x0, bg, c, s, c_in, d = p
     return bg - c * ndtr((x0 - x) / s) + c_in * ndtr((x0 - d - x) / s)
 
@@ -1525,7 +1545,8 @@ def fit_edge_profile(
     rim = edge.bg_level - c0
     inner = yb[xb < -0.5 * x_in]
     c_in0 = max(float(inner.mean()) - rim, 0.0) if inner.size else 0.0
-    p0 = np.array([0.0, edge.bg_level, c0, min(max(s0, 0.4), 3.0), c_in0,
+    s0 = min(max(s0, 0.4), 3.0)
+    p0 = np.array([0.0, edge.bg_level, c0, s0, c_in0,
                    float(_rim_depth_px(np.median(r_cross)))])  # fmt: skip
     lo = np.array([-3.0, edge.bg_level - 0.5, 0.005, 0.3, 0.0, 0.2])
     hi = np.array([3.0, edge.bg_level + 0.5, 2.0, 4.0, 2.0, x_in + 4.0])
@@ -1547,18 +1568,24 @@ def fit_edge_profile(
     # No interior rise within the window: the rim is at least as wide as the window.
     rim_width = float(d) if c_in > 0.05 * c else x_in
     sd = math.sqrt(max(float(cov[0, 0]), 0.0))
-    return EdgeProfile(float(x0), sd, float(s), float(c), rms, rim_width)
+    dip = (float(res.x[1]) - float(yb.min())) / float(c)
+    return EdgeProfile(float(x0), sd, float(s), float(c), rms, rim_width, dip)
 
 
 def rim_unresolved(
-    rays: RaySamples, edge: EdgeCrossings, select: np.ndarray, width_px: float
+    rays: RaySamples,
+    edge: EdgeCrossings,
+    select: np.ndarray,
+    width_px: float,
+    flat_fraction: float = 0.05,
 ) -> bool:
-    """Whether the rim is not flat where step 4 sampled it: the ratio twice as deep
-    inside the edge (median over the selected rays) is brighter than the rim sample by
-    more than a twentieth of the contrast (a shift of the half level by 0.025 of the
-    contrast, ~0.06 edge sd), or the background's blurred tail reaches the rim sample
-    (:func:`rim_sample_bias` over 1 %). Then the half level is off and
-    :func:`fit_edge_profile` places the edge."""
+    """Whether the rim is not flat where step 4 sampled it: the background's blurred tail
+    reaches the rim sample (:func:`rim_sample_bias` over 1 % of the contrast), or the
+    ratio 1.5 blur sd deeper (median over the selected rays whose samples reach there)
+    is brighter than the rim sample by more than a twentieth of the contrast (the
+    interior's rise within the blur's reach: a shift of the half level by 0.025 of the
+    contrast, ~0.06 edge sd). The blur sd ``s`` is the edge width / 1.349. Then the half
+    level is off and :func:`fit_edge_profile` places the edge."""
     if select.sum() < 6:
         return False
     rows = np.nonzero(select)[0]
@@ -1566,13 +1593,20 @@ def rim_unresolved(
     r_cross = rays.r_lo[rows] + edge.idx[rows] * step
     depth = _rim_depth_px(r_cross)
     i1 = _clamp(np.rint(edge.idx[rows] - depth / step).astype(int), 0, rays.n_samples - 1)
-    i2 = _clamp(np.rint(edge.idx[rows] - 2 * depth / step).astype(int), 0, rays.n_samples - 1)
-    rim1 = _median(rays.ratio[rows, i1])
-    rim2 = _median(rays.ratio[rows, i2])
-    if rim2 - rim1 > 0.05 * edge.rim_contrast:
-        return True
     sigma = width_px / 1.349 if math.isfinite(width_px) else math.nan
-    return bool(math.isfinite(sigma) and rim_sample_bias(sigma, depth, step) > 0.01)
+    if not math.isfinite(sigma):
+        return False
+    if rim_sample_bias(sigma, depth, step) > 0.01:
+        return True
+    # Deeper by 1.5 s (within the band; the cheap path's may not reach): the interior's
+    # rise, blurred, would reach the rim sample.
+    i2 = np.rint(edge.idx[rows] - (depth + 1.5 * sigma) / step).astype(int)
+    inb = i2 >= 0
+    if inb.sum() < 6:
+        return False
+    rim1 = _median(rays.ratio[rows[inb], i1[inb]])
+    rim2 = _median(rays.ratio[rows[inb], i2[inb]])
+    return bool(rim2 - rim1 > flat_fraction * edge.rim_contrast)
 
 
 def _ellipse_curvature(fit: EllipseFit, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -1943,8 +1977,7 @@ def judge_outline(
         sd_limit = options.max_clipped_r_eff_sd_fraction * radius_px
         if not profile.offset_sd_px <= sd_limit:
             reasons.append(
-                f"edge profile uncertain (offset sd {profile.offset_sd_px:.2f} px > "
-                f"{sd_limit:.2f})"
+                f"edge profile uncertain (offset sd {profile.offset_sd_px:.2f} px > {sd_limit:.2f})"
             )
     else:
         width_limit = max(
@@ -2244,7 +2277,8 @@ def measure_frame(
     visible = 1.0 - _fraction(rc.clipped)
     # Step 6b: a rim no wider than the blur (a small bubble) puts the half level off.
     profile = None
-    if rim_unresolved(rays, edge, used, width_px):
+    if opts.fit_edge_profile and rim_unresolved(rays, edge, used, width_px,
+                                                opts.rim_flat_fraction):  # fmt: skip
         profile = fit_edge_profile(frame, background, rays, edge, used, width_px)
     rc_outline = rc if profile is None else profile_corrected(rays, edge, rc, fit, profile)
     sigma = profile.sigma_px if profile is not None else width_px / 1.349
@@ -2353,7 +2387,7 @@ def _outline_and_gaps(frame, background, rays, edge, rc, fit, noise_px, opts, si
             opts.n_harmonics, n_grid=n_rays, noise_px=noise_px,
         )  # fmt: skip
         on_outline = on_all[:n_rays]
-    if outline is not None and outline.feature and math.isfinite(sigma_px):
+    if opts.deblur_tips and outline is not None and outline.feature and math.isfinite(sigma_px):
         # A tip the blur rounds (step 8b): A and P of the deblurred outline, the
         # perimeter keeping its noise correction.
         sharp = deblurred_outline(outline, sigma_px)
@@ -2368,7 +2402,9 @@ def _polar_area_perimeter(outline: PolarOutline) -> tuple[float, float]:
     """Area and perimeter (px) of the polygon through an outline's points."""
     ang = outline.angles()
     x, y = outline.r_px * np.cos(ang), outline.r_px * np.sin(ang)
-    return _polygon_area(x, y), float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
+    return _polygon_area(x, y), float(
+        np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum()
+    )
 
 
 def _unclipped_r_eff_sd(fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons):

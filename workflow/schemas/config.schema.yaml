@@ -86,6 +86,9 @@ properties:
       collapse_contrast_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       max_unsure_run: {type: integer, minimum: 1, default: 12}
       correct_edge_blur: {type: boolean, default: true}
+      fit_edge_profile: {type: boolean, default: true}
+      rim_flat_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
+      deblur_tips: {type: boolean, default: true}
   qc:
     type: object
     additionalProperties: false

@@ -1,0 +1,109 @@
+"""Small bubbles and blurred tips (issue 9): the edge placed by a fitted blurred-rim profile
+(segment step 6b), tips restored by a blur model (step 8b), no collapse before the first
+measurable frame. Scenes from ``cavrheo.synth.scene`` (its own lens profile and PSF)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cavrheo import segment
+
+
+def _small_scene(psf_px: float, seed: int, needle_px: float = 8.0):
+    from cavrheo.synth.scene import SceneStyle, render_frame
+
+    style = SceneStyle(needle_width_px=needle_px, psf_sigma_px=psf_px)
+    tip = (320.0, 170.0)
+    rng = np.random.default_rng(seed)
+    pre = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+           for _ in range(8)]  # fmt: skip
+    return style, tip, rng, segment.build_background(np.mean(pre, axis=0), n_frames=8)
+
+
+def _small_r_eff_error(psf_px, b_px, seed, **options):
+    from cavrheo.synth.scene import EllipseState, ellipse_area_perimeter, render_frame
+
+    style, tip, rng, model = _small_scene(psf_px, seed)
+    e = EllipseState(320.6 + 0.3 * seed, 170.4, 1.2 * b_px, b_px, 25.0 + 20.0 * seed)
+    area, perim = ellipse_area_perimeter(e.a_px, e.b_px)
+    frame = render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+    blob = segment.detect_blob(frame, model)
+    m = segment.measure_frame(frame, model, centre_xy_px=(blob.cx_px, blob.cy_px),
+                              radius_px=blob.radius_px,
+                              options=segment.SegmentOptions(**options))  # fmt: skip
+    return m, m.r_eff_px / (2 * area / perim) - 1
+
+
+@pytest.mark.parametrize(
+    ("psf_px", "b_px", "seed"), [(1.0, 11.0, 0), (1.0, 13.0, 1), (1.3, 13.0, 2)]
+)
+def test_small_bubble_edge_from_its_fitted_profile(psf_px, b_px, seed):
+    """A bubble at needle-tip size (b 11-13 px, 8 px needle): its dark rim (0.2 b) is
+    hardly wider than the blur, the rim sample reads bright and the half level put the
+    edge too far out: R_eff +0.4 to +0.7 % at PSF 1 px, and at PSF 1.3 px the edge
+    width test (0.1 b) left the frame unsure. The fitted rim profile places the edge:
+    within 0.3 % (0.45 % at PSF 1.3)."""
+    m, rel = _small_r_eff_error(psf_px, b_px, seed)
+    assert m.ok, m.reason
+    assert abs(rel) < (0.003 if psf_px <= 1.0 else 0.0045), rel
+    old, rel_old = _small_r_eff_error(psf_px, b_px, seed, fit_edge_profile=False)
+    assert not old.ok or rel_old > 0.003  # the half-level edge alone: biased or unsure
+
+
+def test_bubble_too_small_to_measure_is_not_a_collapse():
+    """A bubble that stays at b ~ 7 px (under min_semi_minor_px: every frame unsure) for
+    14 frames after its onset, then grows: the run of unsure frames before its first
+    measurable frame is no collapse (it was, after max_unsure_run = 12 frames, and the
+    growth was lost); the later frames are measured."""
+    from cavrheo.synth.scene import EllipseState, ellipse_area_perimeter, render_frame
+
+    style, tip, rng, _ = _small_scene(0.8, 7)
+    frames = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+              for _ in range(10)]  # fmt: skip
+    b = [7.0] * 14 + list(np.linspace(12.0, 20.0, 6))
+    states = [EllipseState(320.6, 170.8, 1.15 * v, v, 30.0) for v in b]
+    frames += [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+               for e in states]  # fmt: skip
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    assert res.onset_frame is not None and res.onset_frame <= 12
+    assert res.collapse_frame is None
+    rows = res.frames.iloc[24:]
+    truth = [2 * np.divide(*ellipse_area_perimeter(e.a_px, e.b_px)) for e in states[14:]]
+    rel = rows.r_eff_mm.to_numpy() / np.array(truth) - 1
+    assert np.isfinite(rel).all() and np.all(np.abs(rel) < 0.01), rel
+
+
+def test_penny_tips_deblurred_at_ar_8():
+    """A penny crack seen edge-on at AR 8 (tip half-angle 14 deg): the blur rounds the
+    last px of each tip and R_eff came out +0.3 to +0.8 % on every frame (the perimeter
+    short by the tips). A and P from the outline whose blurred image crosses half
+    contrast at the measured points: median |error| within 0.3 % and smaller than
+    without (``deblur_tips`` false)."""
+    from cavrheo.synth.scene import (
+        EllipseState,
+        SceneStyle,
+        outline_area_perimeter,
+        penny_outline,
+        render_frame,
+    )
+
+    style, tip = SceneStyle(needle_width_px=19.4), (320.0, 170.0)
+    rng = np.random.default_rng(3)
+    frames = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+              for _ in range(10)]  # fmt: skip
+    states = [EllipseState(321.4, 171.2, a, a / 8.0, 36.0, shape=penny_outline(1.0))
+              for a in np.linspace(150.0, 190.0, 8)]  # fmt: skip
+    frames += [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+               for e in states]  # fmt: skip
+    truth = np.array([2 * np.divide(*outline_area_perimeter(e.a_px, e.b_px, e.shape))
+                      for e in states])  # fmt: skip
+    errors = {}
+    for deblur in (True, False):
+        opts = segment.SegmentOptions(deblur_tips=deblur)
+        res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0, options=opts)
+        rel = res.frames.r_eff_mm.to_numpy()[10:] / truth - 1
+        assert np.isfinite(rel).all()
+        errors[deblur] = float(np.median(np.abs(rel)))
+    assert errors[True] < 0.003, errors
+    assert errors[False] > 0.003 and errors[True] < errors[False], errors
