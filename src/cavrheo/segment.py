@@ -1494,6 +1494,20 @@ def _profile_model(x, p):
     return bg - c * ndtr((x0 - x) / s) + c_in * ndtr((x0 - d - x) / s)
 
 
+def _profile_jacobian(x, p):
+    """Derivatives of :func:`_profile_model` by its parameters, (len(x), 6)."""
+    x0, _, c, s, c_in, d = p
+    u, v = (x0 - x) / s, (x0 - d - x) / s
+    pu, pv = (
+        np.exp(-0.5 * u * u) / math.sqrt(2 * math.pi),
+        np.exp(-0.5 * v * v) / math.sqrt(2 * math.pi),
+    )
+    return np.column_stack([
+        (c_in * pv - c * pu) / s, np.ones_like(x), -ndtr(u), (c * pu * u - c_in * pv * v) / s,
+        ndtr(v), -c_in * pv / s,
+    ])  # fmt: skip
+
+
 def fit_edge_profile(
     frame: np.ndarray,
     background: BackgroundModel,
@@ -1553,6 +1567,7 @@ def fit_edge_profile(
     p0 = np.clip(p0, lo + 1e-6, hi - 1e-6)
     try:
         res = least_squares(lambda p: _profile_model(xb, p) - yb, p0, bounds=(lo, hi),
+                            jac=lambda p: _profile_jacobian(xb, p),
                             x_scale=np.array([0.2, 0.02, 0.05, 0.2, 0.05, 0.5]))  # fmt: skip
     except (ValueError, np.linalg.LinAlgError):
         return None
@@ -1579,13 +1594,14 @@ def rim_unresolved(
     width_px: float,
     flat_fraction: float = 0.05,
 ) -> bool:
-    """Whether the rim is not flat where step 4 sampled it: the background's blurred tail
-    reaches the rim sample (:func:`rim_sample_bias` over 1 % of the contrast), or the
-    ratio 1.5 blur sd deeper (median over the selected rays whose samples reach there)
-    is brighter than the rim sample by more than a twentieth of the contrast (the
-    interior's rise within the blur's reach: a shift of the half level by 0.025 of the
-    contrast, ~0.06 edge sd). The blur sd ``s`` is the edge width / 1.349. Then the half
-    level is off and :func:`fit_edge_profile` places the edge."""
+    """Whether the rim is not flat where step 4 sampled it: the ratio 1.5 blur sd deeper
+    (median over the selected rays whose samples reach there) is brighter than the rim
+    sample by more than ``flat_fraction`` of the contrast (``rim_flat_fraction``, 0.05:
+    a shift of the half level by half of it, ~0.06 edge sd). That is a rim no wider
+    than the blur: the interior's rise reaches the rim sample. The blur sd ``s`` is the
+    edge width / 1.349. Then the half level is off and :func:`fit_edge_profile` places
+    the edge. (A wide edge alone, motion blur on a large bubble, whose rim is flat, is
+    not such a case: a Gaussian profile would not describe it.)"""
     if select.sum() < 6:
         return False
     rows = np.nonzero(select)[0]
@@ -1596,8 +1612,6 @@ def rim_unresolved(
     sigma = width_px / 1.349 if math.isfinite(width_px) else math.nan
     if not math.isfinite(sigma):
         return False
-    if rim_sample_bias(sigma, depth, step) > 0.01:
-        return True
     # Deeper by 1.5 s (within the band; the cheap path's may not reach): the interior's
     # rise, blurred, would reach the rim sample.
     i2 = np.rint(edge.idx[rows] - (depth + 1.5 * sigma) / step).astype(int)
