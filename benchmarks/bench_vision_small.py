@@ -4,6 +4,7 @@
     python benchmarks/bench_vision_small.py --reps 1 --psfs 0.8
     git show main:src/cavrheo/segment.py > /tmp/seg_main.py
     python benchmarks/bench_vision_small.py --baseline /tmp/seg_main.py
+    python benchmarks/bench_vision_small.py --single 3           # single frames, no codec
 
 A family the demo does not make: at 640x360 (36 um/px) a thin needle (8 px, a 30G needle's
 0.31 mm) ends at the centre of a bubble whose semi-minor axis b grows geometrically from
@@ -244,12 +245,57 @@ def chart(table: pd.DataFrame, brk: pd.DataFrame, path) -> None:
     fig.savefig(path, dpi=110, metadata={"Software": None})
 
 
+def single_frames(seeds: int) -> pd.DataFrame:
+    """Part 0 (``--single``): one frame, no codec, measured from the true centre
+    (``measure_frame``, ``min_semi_minor_px`` 0) with the edge profile fit (step 6b) on
+    and off: the R_eff error against b and the PSF by itself."""
+    rows = []
+    fam = Family("small")
+    theta = np.linspace(0, 2 * np.pi, 2048, endpoint=False)
+    for psf in (0.7, 1.0, 1.4):
+        for b in (6.0, 8.0, 10.0, 12.0, 14.0, 20.0, 30.0):
+            for seed in range(seeds):
+                rng = np.random.default_rng([seed, int(10 * b), int(10 * psf)])
+                cx, cy = 320.3 + rng.uniform(-1, 1), 180.6 + rng.uniform(-1, 1)
+                base = _static_base(H, W, rng, needle_xy=(cx, cy), texture=False,
+                                    needle_width_px=NEEDLE_PX)  # fmt: skip
+                scale = b * math.sqrt(1.2)
+                r = _outline(fam, seed, theta, scale, 1.2, rng.uniform(-90, 90))
+                poly = np.column_stack([cx + r * np.cos(theta), cy + r * np.sin(theta)])
+                area, perim = _area_perimeter(poly[:, 0], poly[:, 1])
+                pre = [render(H, W, None, fam=fam, scale_px=1.0, base=base, rng=rng,
+                              psf_px=psf) for _ in range(10)]  # fmt: skip
+                model = segment.build_background(np.mean(pre, axis=0), n_frames=10)
+                frame = render(H, W, poly, fam=fam, scale_px=scale, base=base, rng=rng,
+                               psf_px=psf, polar=(cx, cy, theta, r))  # fmt: skip
+                for fit in (False, True):
+                    opts = segment.SegmentOptions(min_semi_minor_px=0.0, fit_edge_profile=fit)
+                    m = segment.measure_frame(frame, model, centre_xy_px=(cx, cy),
+                                              radius_px=scale, options=opts)  # fmt: skip
+                    rows.append(dict(psf_px=psf, b_px=b, seed=seed, profile_fit=fit,
+                                     ok=m.ok, edge_width_px=m.edge_width_px,
+                                     r_eff_rel=m.r_eff_px / (2 * area / perim) - 1))  # fmt: skip
+    table = pd.DataFrame(rows)
+    table.to_csv(OUT / "vision_small_single.csv", index=False)
+    agg = table.groupby(["psf_px", "b_px", "profile_fit"]).agg(
+        ok=("ok", "mean"), signed_median_pct=("r_eff_rel", lambda v: 100 * v.median()),
+        width_px=("edge_width_px", "median"),
+    )  # fmt: skip
+    print(agg.unstack("profile_fit").round(3).to_string())
+    return table
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--reps", type=int, default=2)
     parser.add_argument("--psfs", default="0.7,1.0,1.4", help="PSF sd values, px")
     parser.add_argument("--baseline", default="", help="another segment.py, same clips")
+    parser.add_argument("--single", type=int, default=0, metavar="SEEDS",
+                        help="only part 0: single frames, profile fit on / off")  # fmt: skip
     args = parser.parse_args()
+    if args.single:
+        single_frames(args.single)
+        return
     trees = [("this", segment)]
     if args.baseline:
         trees.insert(0, ("baseline", load_baseline(args.baseline)))
