@@ -108,7 +108,7 @@ segment:
   correct_edge_blur: true
   # Small bubbles (true/false): where the dark rim is no wider than the blur, the rim
   # sampled inside the edge reads too bright and the half level puts the edge too far
-  # out (+1 to +5 % in R_eff at b 9-12 px); the edge is then placed by a blurred
+  # out (+0.6 to +1.8 % in R_eff at b = 10 px, PSF 0.7-1 px); the edge is placed by a blurred
   # rim-and-interior profile fitted to the frame's mean edge profile, and its offset's
   # standard error must stay within max_clipped_r_eff_sd_fraction of the radius.
   fit_edge_profile: true
