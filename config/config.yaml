@@ -106,6 +106,11 @@ segment:
   # level lies s^2 kappa / 2 inside a curved outline (s from the edge width measured in
   # the frame, kappa the fitted ellipse's curvature), which lowers a small bubble's AR.
   correct_edge_blur: true
+  # After the collapse, measure a bubble that re-grows where the collapsed one was (a laser
+  # bubble's rebound): frames of reliable, elliptic outlines centred within its radius, with
+  # at least collapse_contrast_fraction of its rim contrast, n_confirm in a row; they are
+  # reported with quality "rebound", outside the growth window (true/false).
+  measure_rebounds: true
 
 # QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
 # the fitted ellipse and the frame quality drawn.

@@ -51,6 +51,7 @@ QUALITY_COLOURS: dict[str, tuple[int, int, int]] = {
     "no_bubble": (150, 150, 150),
     "lost": (230, 0, 0),
     "collapsed": (90, 140, 255),
+    "rebound": (0, 200, 200),
 }
 _OTHER = (230, 0, 230)
 _HEADER_PX = 34

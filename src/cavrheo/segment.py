@@ -165,7 +165,7 @@ EXTRA_COLUMNS = (
     "edge_noise_px",
     "r_eff_sd_mm",
 )
-QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed")
+QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed", "rebound")
 MEASURES = ("outline+ellipse", "outline", "ellipse", "circle", "none")
 
 
@@ -206,6 +206,7 @@ class SegmentOptions:
     collapse_contrast_fraction: float = 0.5  # rim contrast below this x recent: gone
     max_unsure_run: int = 12  # frames without a reliable outline that end the growth
     correct_edge_blur: bool = True  # remove the blur's bias from the axes / AR (step 7b)
+    measure_rebounds: bool = True  # measure a bubble re-growing after the collapse (13b)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -1144,6 +1145,7 @@ class EdgeCrossings:
     bg_level: float
     rim_contrast: float
     normal_cos: np.ndarray | None = None  # cos(ray, outline normal) per ray (ray_normal_cosine)
+    rim_depth_px: np.ndarray | None = None  # per ray, how far inside the edge the rim was read
 
 
 # Rays farther than this from the outline's normal (cos below 0.5, 60 deg) meet the edge so
@@ -1208,7 +1210,7 @@ def find_edge(
     else:
         lev = float(level)
     rows = np.arange(rays.n_rays)
-    bg_level = 1.0
+    bg_level, rim_depth = 1.0, None
     idx, found = _outer_crossing(ratio, lev)
     for _ in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
@@ -1224,14 +1226,14 @@ def find_edge(
         normal = clear & (ray_normal_cosine(rays.theta, r_first, found) >= _OBLIQUE_COS)
         if normal.sum() >= 16:
             clear = normal
-        # Rim clip(0.15 r, 2, 4) px inside (clear of the PSF tail, still on the rim of a
-        # small bubble), background 4 px outside; the half level between.
-        d_in_px = _rim_depth_px(r_first)
-        i_in = _clamp(np.rint(idx - d_in_px / step).astype(int), 0, rays.n_samples - 1)
-        i_out = _clamp(np.rint(idx + 4.0 / step).astype(int), 0, rays.n_samples - 1)
-        inner = ratio[rows[clear], i_in[clear]]
-        outside = ratio[rows[clear], i_out[clear]]
-        rim, bg = _median(inner), _median(outside)
+        # Rim: the darkest of the rays' median levels 1 px ... clip(0.15 r, 2, 4) px inside
+        # (the PSF tail makes the first samples brighter; a lens whose dark rim is thin or
+        # fades inward is darkest near the edge, and a level sampled deeper would put the
+        # half level outside the outline: _rim_levels); background 4 px outside; the half
+        # level between.
+        i_in, rim = _rim_levels(ratio, idx, rows, clear, -_rim_depth_px(r_first), step)
+        i_out, bg = _rim_levels(ratio, idx, rows, clear, np.full(len(idx), 4.0), step)
+        rim_depth = (idx - i_in) * step
         # Per-sample noise from both sides of the edge (each ray must see the edge), over
         # at least 16 rays (all rays with a crossing if too few are off the needle).
         sel = clear if clear.sum() >= 16 else found
@@ -1246,7 +1248,29 @@ def find_edge(
     if found.sum() < 6:
         return None, "no edge found"
     cos = ray_normal_cosine(rays.theta, rays.r_lo + idx * step, found)
-    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos), ""
+    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos, rim_depth), ""
+
+
+def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
+    """Level samples of :func:`find_edge` on one side of the edge: inside (``d_max_px``
+    negative: the rim, darkest) or outside (positive: the background, brightest). Per ray
+    the sample index ``d`` px from the edge and the level, for the distance ``d`` (1 px,
+    2 px, ... up to each ray's ``|d_max_px|``) whose median over the ``clear`` rays is the
+    extreme one. A flat rim and background give the farthest levels, as single distances
+    did (the PSF tail makes the nearer samples less extreme); a thin dark rim or one fading
+    inward gives the level at its darkest, and sharpening's undershoot inside the edge is
+    met by its overshoot outside, so the half level stays on the edge."""
+    n = ratio.shape[1]
+    sign = 1.0 if float(np.max(d_max_px)) > 0 else -1.0
+    reach = np.abs(d_max_px)
+    best_i, best = None, -math.inf
+    for k in range(1, int(math.ceil(float(np.max(reach)) / step)) + 1):
+        d = np.minimum(k * step, reach)
+        i_k = _clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
+        level = sign * _median(ratio[rows[clear], i_k[clear]])
+        if level > best:
+            best_i, best = i_k, level
+    return best_i, sign * best
 
 
 @dataclass(frozen=True)
@@ -2083,8 +2107,11 @@ def _blur_corrected(fit, points_used, rays, edge, width_px, opts) -> EllipseFit:
     if not opts.correct_edge_blur or not math.isfinite(width_px):
         return fit
     sigma = width_px / (2 * 0.6745)  # 25-75 % width of a Gaussian-blurred step
-    r = np.hypot(points_used[:, 0] - rays.cx, points_used[:, 1] - rays.cy)
-    bias = rim_sample_bias(sigma, _rim_depth_px(r), rays.step)
+    if edge.rim_depth_px is not None:
+        depth = edge.rim_depth_px[edge.found]
+    else:
+        depth = _rim_depth_px(np.hypot(points_used[:, 0] - rays.cx, points_used[:, 1] - rays.cy))
+    bias = rim_sample_bias(sigma, depth, rays.step)
     return correct_edge_blur(fit, points_used, sigma_px=sigma, level_bias=bias)
 
 
@@ -2423,6 +2450,12 @@ class _MovieTracker:
         self._reach_px = 0.0  # semi-axis of the last present, unmeasurable clipped frame
         self._present_area_px2 = 0.0  # ellipse area of that frame
         self._crossings: list[BorderCrossing] = []  # the rim at the border, followed
+        # After the collapse (step 13b): the bubble before it (centre x, y, radius px, rim
+        # contrast), the current run of rebound frames (index, measure) and whether it
+        # was confirmed.
+        self._before_collapse: tuple[float, float, float, float] | None = None
+        self._rebound: list[tuple[int, FrameMeasure]] = []
+        self._rebounding = False
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -2567,7 +2600,7 @@ class _MovieTracker:
             if index >= self.end_override:
                 self.collapse = self.end_override
         if self.collapse is not None:
-            self.rows.append(self._row(index, None, "collapsed"))
+            self._after_collapse(index, frame)
             return
         if self._pre_roll(index, frame):
             return
@@ -2785,6 +2818,65 @@ class _MovieTracker:
             self.rows[i] = self._row(i, None, "collapsed")
         self.outlines.drop_from(self.collapse)
         self.qc.drop_from(self.collapse)
+        if self.opts.measure_rebounds and self._recent and self._prior is not None:
+            contrast = _np_median(np.array([c for _, c in self._recent]))
+            reach = max(self._size_px, _equivalent_radius(self._prior))
+            self._before_collapse = (self._prior.cx_px, self._prior.cy_px, reach, contrast)
+        # A rebound is searched for afresh (blob detector, robust path).
+        self._prior, self._level, self._shift_px, self._growth_px = None, None, 0.0, 0.0
+        self._recent.clear()
+        self._exits, self._crossings = None, []
+        self._reach_px = self._present_area_px2 = 0.0
+
+    # -- after the collapse (step 13b) ----------------------------------------------------
+    def _after_collapse(self, index: int, frame: np.ndarray) -> None:
+        """A frame after the collapse: ``collapsed``, unless the bubble rebounds.
+
+        A rebound is a run of ``n_confirm`` frames whose outline is reliable and a good
+        ellipse (or, clipped, the arc model stands), centred within the radius of the
+        bubble before the collapse, with at least ``collapse_contrast_fraction`` of its rim
+        contrast, and no size jump within the run; its frames are reported with quality
+        ``rebound`` (outside the growth window). A crack network or a crumpled remnant is
+        not an ellipse, and is not reported.
+        """
+        self.rows.append(self._row(index, None, "collapsed"))
+        if self._before_collapse is None or self.end_override is not None:
+            return
+        m, _ = self._measure(frame)
+        if not self._rebound_frame(m):
+            self._rebound, self._rebounding = [], False
+            self._prior, self._level, self._shift_px = None, None, 0.0
+            return
+        self._rebound.append((index, m))
+        size = math.sqrt(m.area_px2 / math.pi)
+        self._shift_px = max(size - self._size_px, 0.0) if self._prior is not None else 0.0
+        self._prior = m.outline if m.outline is not None else m.shape_fit
+        self._size_px, self._level = size, m.level
+        if not self._rebounding and len(self._rebound) < self.opts.n_confirm:
+            return
+        for i, mi in self._rebound if not self._rebounding else self._rebound[-1:]:
+            row = self._row(i, mi, "rebound")
+            row["quality"] = "rebound"
+            self.rows[i] = row
+            if mi.ellipse is not None and len(mi.points_xy):
+                self.outlines.append((i, (mi.points_xy + self.offset).astype(np.float32)))
+        self._rebounding = True
+
+    def _rebound_frame(self, m: FrameMeasure | None) -> bool:
+        """Whether a measure after the collapse belongs to a rebound (:meth:`_after_collapse`)."""
+        if m is None or not m.ok or m.measures not in ("outline+ellipse", "ellipse", "circle"):
+            return False
+        cx, cy, reach, contrast = self._before_collapse
+        shape = m.shape_fit or m.ellipse
+        if math.hypot(shape.cx_px - cx, shape.cy_px - cy) > reach:
+            return False
+        if m.rim_contrast < self.opts.collapse_contrast_fraction * contrast:
+            return False
+        if self._rebound:
+            size, last = math.sqrt(m.area_px2 / math.pi), self._size_px
+            if not 0.5 * last - 3.0 <= size <= 2.0 * last + 5.0:
+                return False
+        return True
 
     # -- row collection -----------------------------------------------------------------
     def settle(self) -> None:
@@ -2794,7 +2886,10 @@ class _MovieTracker:
         of unsure (or gone) frames on; after the collapse nothing changes.
         """
         if self.collapse is not None:
-            before = len(self.rows)
+            # an unconfirmed rebound run may still be rewritten
+            before = (
+                self._rebound[0][0] if self._rebound and not self._rebounding else len(self.rows)
+            )
         else:
             before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
         self.rows.settle(before)

@@ -86,6 +86,7 @@ properties:
       collapse_contrast_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       max_unsure_run: {type: integer, minimum: 1, default: 12}
       correct_edge_blur: {type: boolean, default: true}
+      measure_rebounds: {type: boolean, default: true}
   qc:
     type: object
     additionalProperties: false
