@@ -613,8 +613,8 @@ def make_laser(seed: int, folder: Path) -> tuple[Path, pd.DataFrame]:
 
 
 # --------------------------------------------------------------------------- pipeline
-def load_config() -> dict:
-    return yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
+def load_config(path: Path | None = None) -> dict:
+    return yaml.safe_load((path or ROOT / "config" / "config.yaml").read_text())
 
 
 def run_stage(path: Path, fps: float, um: float, work: Path, cfg: dict):
@@ -880,9 +880,10 @@ def main() -> None:
     ap.add_argument("--tag", default="", help="suffix of the output files (e.g. _before)")
     ap.add_argument("--keep", default="", help="folder to keep the movies in")
     ap.add_argument("--reuse", action="store_true", help="reuse the movies kept in --keep")
+    ap.add_argument("--config", default="", help="config file (default config/config.yaml)")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
-    cfg = load_config()
+    cfg = load_config(Path(args.config) if args.config else None)
     scenes = family_scenes(args.reps, not args.no_1080)
     if args.families:
         keep = set(args.families.split(","))
