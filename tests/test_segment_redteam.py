@@ -174,3 +174,71 @@ def test_crack_remnants_after_the_collapse_are_no_rebound():
     assert res.collapse_frame == 24
     post = res.frames[res.frames.frame >= 24]
     assert post.detected.eq(0).all() and "rebound" not in set(post.quality)
+
+
+def _particle_then_bubble(rng, n_pre=12, n_particle=5, n_bubble=12):
+    """Background frames, then a dark gel particle (a Gaussian spot without a rim) drifting
+    in from the border for a few frames, then the bubble elsewhere."""
+    yy, xx = np.mgrid[0:H, 0:W].astype(float)
+    frames = [np.full((H, W), LEVEL, np.float32) for _ in range(n_pre)]
+    for k in range(n_particle):
+        px, py = W - 6.0 - 1.5 * k, 20.0 + 0.5 * k
+        spot = 1 - 0.4 * np.exp(-((xx - px) ** 2 + (yy - py) ** 2) / (2 * 4.5**2))
+        frames.append((LEVEL * spot).astype(np.float32))
+    cx, cy = 110.0, 120.0
+    for k in range(n_bubble):
+        r = 22.0 + 3.0 * k
+        frames.append(_lens(cx, cy, r, _fading_rim(r)))
+    out = [np.clip(np.rint(f + rng.normal(0, 1.5, f.shape)), 0, 255).astype(np.uint8)
+           for f in frames]  # fmt: skip
+    return out, n_pre + n_particle
+
+
+def test_a_drifting_particle_is_no_onset():
+    """A dark particle drifting through the field before the bubble is an unsure blob for a
+    few frames. The code before took its frames for the bubble's first ones (onset 5 frames
+    early on the redteam 1080p phone scene: growth time zero off by 21 ms); an onset run
+    now stays in one place and holds a good frame."""
+    frames, onset = _particle_then_bubble(np.random.default_rng(2))
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=20.0)
+    assert res.onset_frame == onset
+    assert res.frames[res.frames.frame < onset].r_eff_mm.isna().all()
+
+
+def _crack_network_movie(seed: int, n_lines: int = 8, r_max: float = 85.0):
+    """A bubble grows to r_max, then collapses into a network of branching dark crack lines
+    spread over its footprint (reaching the frame border), which stay."""
+    rng, lines_rng = np.random.default_rng(seed), np.random.default_rng(seed + 1)
+    cx, cy = 120.0, 100.0
+    frames = [np.full((H, W), LEVEL, np.float32) for _ in range(10)]
+    for k in range(14):
+        r = 25.0 + (r_max - 25.0) * k / 13
+        frames.append(_lens(cx, cy, r, _fading_rim(r)))
+    lines = []
+    for _ in range(n_lines):
+        x, y = cx + lines_rng.normal(0, 0.3 * r_max), cy + lines_rng.normal(0, 0.3 * r_max)
+        ang, pts = lines_rng.uniform(0, 2 * np.pi), [(x, y)]
+        for _ in range(14):
+            ang += lines_rng.normal(0, 0.35)
+            step = lines_rng.uniform(0.03, 0.07) * r_max
+            x, y = x + step * math.cos(ang), y + step * math.sin(ang)
+            pts.append((x, y))
+        lines.append(np.int32(np.array(pts) * 4))
+    canvas = np.ones((H * 4, W * 4), np.float32)
+    cv2.polylines(canvas, lines, False, 0.5, 6, cv2.LINE_AA)
+    remnant = LEVEL * cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
+    frames += [remnant] * 12
+    return [np.clip(np.rint(f + rng.normal(0, 1.5, f.shape)), 0, 255).astype(np.uint8)
+            for f in frames]  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_collapse_into_a_crack_network_starts_at_its_first_frame(seed):
+    """The ellipse of a crack network the frame border clips (an uncertain arc model, its
+    area a fifth of the bubble's) was an outline of the bubble to the collapse rule: the
+    collapse came a frame late and that frame was reported detected (seed 3). An ellipse
+    below collapse_area_fraction of the bubble's area is a remnant's."""
+    res = segment.segment_movie(_crack_network_movie(seed), fps=240.0, um_per_px=20.0)
+    assert res.onset_frame == 10 and res.collapse_frame == 24
+    post = res.frames[res.frames.frame >= 24]
+    assert post.detected.eq(0).all() and post.r_eff_mm.isna().all()

@@ -2441,6 +2441,8 @@ class _MovieTracker:
         self._step_px = 0.0  # change of the radius between the last two good frames
         self._level: float | None = None
         self._candidate: int | None = None  # first frame of the current detected run
+        self._run_at: tuple | None = None  # (x, y, r) px of that run's last detection
+        self._run_good = False  # whether that run holds a good frame
         self._gone: list[int] = []  # current run of gone frames
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
@@ -2623,6 +2625,11 @@ class _MovieTracker:
                 < self.opts.collapse_area_fraction * area_ref
             ):
                 self._lost.add(index)
+            elif m.bridged_share > 1.0 - self.opts.min_coverage:
+                # Edge points on less than min_coverage of the ellipse: the remnant's lines
+                # of a bubble that collapsed, not its outline (the ellipse of crack lines).
+                m = replace(m, outline_lost=True)
+                self._lost.add(index)
         if m is not None and m.ok and self._size_px > 0:
             size = math.sqrt(m.area_px2 / math.pi)
             limit = 2.0 * self._size_px + 3.0 * self._growth_px + 5.0
@@ -2651,13 +2658,19 @@ class _MovieTracker:
         if self.onset is None:
             # Onset counts every frame with an outline (an unsure, motion-blurred first
             # frame is still the first frame of the bubble); tracking needs good ones.
-            if not row["detected"]:
+            # The run must stay in one place (a detection elsewhere starts a new run) and
+            # hold a good frame: a drifting gel particle or a speck, seen as an unsure
+            # dark blob for a few frames, is no onset.
+            here = self._detection_at(row, m)
+            if not row["detected"] or not self._same_place(here):
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
-                self._shift_px = 0.0
+                self._shift_px, self._run_at, self._run_good = 0.0, None, False
                 self.qc.clear()
-                return
+                if not row["detected"]:
+                    return
             self._candidate = index if self._candidate is None else self._candidate
-            if index - self._candidate + 1 >= self.opts.n_confirm:
+            self._run_at, self._run_good = here, self._run_good or good
+            if index - self._candidate + 1 >= self.opts.n_confirm and self._run_good:
                 self.onset = self._candidate
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
@@ -2698,12 +2711,51 @@ class _MovieTracker:
             return
         self._unsure.append(index)
         self._gone = [*self._gone, index] if gone else []
-        if m is None or m.outline_lost:
+        if m is None or m.outline_lost or (gone and self._ellipse_fell(m)):
+            # (an ellipse below collapse_area_fraction of the bubble's area, e.g. that of a
+            # crack network the frame border clips: a remnant, where the collapse starts)
             self._lost.add(index)
         if len(self._gone) >= self.opts.n_confirm:
             self._set_collapse(self._gone)
         elif len(self._unsure) >= self.opts.max_unsure_run:
             self._set_collapse(self._unsure)
+
+    def _ellipse_fell(self, m: FrameMeasure) -> bool:
+        """The measure's ellipse area is below ``collapse_area_fraction`` of the bubble's,
+        and it is not the bubble shrinking in view (it was already shrinking between its
+        last two good frames, and this ellipse is concentric with it: :meth:`_shrinks`'
+        centre test)."""
+        if not self._recent or m.ellipse is None:
+            return False
+        if math.pi * m.ellipse.a_px * m.ellipse.b_px >= (
+            self.opts.collapse_area_fraction * self._area_ref()
+        ):
+            return False
+        prior = self._prior
+        if self._step_px < 0 and prior is not None:
+            shape = m.shape_fit or m.ellipse
+            band = max(4.0, 0.06 * prior.a_px)
+            if math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band:
+                return False
+        return True
+
+    def _detection_at(self, row: dict, m: FrameMeasure | None) -> tuple | None:
+        """Centre (px, in the analysed frame) and radius (px, 0 when unknown) of a
+        detection before the onset; None without a centre."""
+        x, y = row["centroid_x_mm"], row["centroid_y_mm"]
+        if not (np.isfinite(x) and np.isfinite(y)):
+            return None
+        shape = None if m is None else (m.shape_fit or m.ellipse)
+        radius = 0.0 if shape is None else _equivalent_radius(shape)
+        return x / self.mm_per_px - self.offset[0], y / self.mm_per_px - self.offset[1], radius
+
+    def _same_place(self, here: tuple | None) -> bool:
+        """Whether a detection lies where the current pre-onset run's last one was: centres
+        closer than the sum of their radii plus 3 px (unknown centres never split a run)."""
+        last = self._run_at
+        if here is None or last is None:
+            return True
+        return math.hypot(here[0] - last[0], here[1] - last[1]) <= here[2] + last[2] + 3.0
 
     def _fallen(self, m: FrameMeasure) -> bool:
         """A measured area below ``collapse_area_fraction`` of the recent areas (step 13)."""
