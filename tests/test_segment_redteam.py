@@ -156,7 +156,7 @@ def test_crack_remnants_after_the_collapse_are_no_rebound():
         frames.append(np.full((H, W), LEVEL, np.uint8))
     for k in range(14):
         frames.append(_lens(cx, cy, 25.0 + 4.0 * k, _fading_rim(25.0 + 4.0 * k)).astype(np.uint8))
-    for k in range(12):
+    for _ in range(12):
         canvas = np.full((H * 4, W * 4), 1.0, np.float32)
         for j in range(5):
             ang = 2 * np.pi * j / 5 + 0.3
