@@ -163,7 +163,10 @@ def family_scenes(reps: int, with_1080: bool) -> list[Scene]:
             needle_side="bottom",
             needle_angle_deg=-35.0,
         ),
-    }
+        # the bubble grows past the top and bottom of the frame (phone, CRF 24, rough 0.8 %)
+        "past_frame": dict(codec="phone", crf=24, r1_px=240.0, tau_frames=18.0,
+                           rough_rms=0.008, needle_side="right", needle_angle_deg=8.0),
+    }  # fmt: skip
     scenes = []
     for i, (fam, kw) in enumerate(base.items()):
         for rep in range(reps):
@@ -748,8 +751,9 @@ def run_workflow(items: list, work: Path) -> pd.DataFrame:
     (data / "samples.tsv").write_text("\n".join(rows) + "\n")
     run = work / "run"
     run.mkdir(exist_ok=True)
-    cmd = ["snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(run),
-           "--cores", "2", "--workflow-profile", "none", "--config", f"data_dir={data}"]  # fmt: skip
+    cmd = ["snakemake", "--snakefile", str(ROOT / "Snakefile"), "--configfile",
+           str(ROOT / "config" / "config.yaml"), "--directory", str(run), "--cores", "2",
+           "--workflow-profile", "none", "--config", f"data_dir={data}"]  # fmt: skip
     print(" ".join(cmd), flush=True)
     t0 = time.time()
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
@@ -822,7 +826,7 @@ def summarise(samples: pd.DataFrame, frames: pd.DataFrame, laser: pd.DataFrame) 
     return pd.DataFrame(out)
 
 
-def chart(fam: pd.DataFrame, path: Path, title: str) -> None:
+def chart(fam: pd.DataFrame, path: Path, title: str, before: pd.DataFrame | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -860,10 +864,18 @@ def chart(fam: pd.DataFrame, path: Path, title: str) -> None:
                     fontsize=7,
                     color="tab:red",
                 )
+        if before is not None and col in before:
+            old = fam[["family", "size"]].merge(before, on=["family", "size"], how="left")[col]
+            ax.plot(x, old.to_numpy(dtype=float), "kx", ms=7, label="before (b1c07a3)")
         ax.set_ylabel(lab, fontsize=8)
+        ax.set_ylim(bottom=0)
         if col.startswith("r_eff") or col == "turn_max_err_frames":
             ax.set_yscale("symlog", linthresh=0.1)
+        if col == "recall":
+            ax.set_ylim(0, 1.05)
     axes[0].set_title(title, fontsize=9)
+    if before is not None:
+        axes[0].legend(fontsize=7, loc="lower left")
     axes[-1].set_xticks(x, labels, fontsize=7, rotation=45, ha="right")
     fig.tight_layout()
     fig.savefig(path, dpi=110, metadata={"Software": None})
@@ -930,7 +942,9 @@ def main() -> None:
     fam.to_csv(OUT / f"redteam_families{tag}.csv", index=False)
     with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(fam.drop(columns=[c for c in fam if c.startswith("pass_")]).round(4).to_string())
-    chart(fam, OUT / f"redteam{tag}.png", "independent scenes (redteam); red = breaks a goal")
+    before = OUT / "redteam_families_before.csv"
+    chart(fam, OUT / f"redteam{tag}.png", "independent scenes (redteam); red = breaks a goal",
+          pd.read_csv(before) if before.exists() and tag != "_before" else None)  # fmt: skip
     if args.workflow:
         wf = run_workflow(items[: args.workflow], tmp / "workflow")
         wf.to_csv(OUT / f"redteam_workflow{tag}.csv", index=False)

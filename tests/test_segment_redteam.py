@@ -242,3 +242,58 @@ def test_collapse_into_a_crack_network_starts_at_its_first_frame(seed):
     assert res.onset_frame == 10 and res.collapse_frame == 24
     post = res.frames[res.frames.frame >= 24]
     assert post.detected.eq(0).all() and post.r_eff_mm.isna().all()
+
+
+def _rough_movie(rng, rms=0.01):
+    """A rough bubble (modes 3-20, ``rms`` of the radius) growing past the frame's top and
+    bottom; frames and the exact R_eff = 2A/P of each growth frame's outline (0 before)."""
+    k = np.arange(3, 21).astype(float)
+    amp = rng.normal(size=k.size) / k**0.75
+    amp *= rms / math.sqrt(0.5 * float(np.sum(amp**2)))
+    phase = rng.uniform(0, 2 * np.pi, k.size)
+    cx, cy = 121.2, 99.4
+
+    def radius(theta, r0):
+        return r0 * (1.0 + np.cos(np.multiply.outer(theta, k) + phase) @ amp)
+
+    yy, xx = np.mgrid[0:H, 0:W].astype(float)
+    off = (np.arange(SUB) + 0.5) / SUB - 0.5
+    ox, oy = np.meshgrid(off, off)
+    frames, truth = [np.full((H, W), LEVEL, np.float32) for _ in range(10)], [0.0] * 10
+    for r0 in np.linspace(60.0, 126.0, 24):
+
+        def field(x, y, r0=r0):
+            rho, th = np.hypot(x - cx, y - cy), np.arctan2(y - cy, x - cx)
+            rr = radius(th, r0)
+            return np.where(rho < rr, 0.3 + 0.62 * np.clip((rr - rho) / (0.4 * rr), 0, 1), 1.0)
+
+        t = field(xx, yy)
+        band = np.abs(np.hypot(xx - cx, yy - cy) - r0) < 1.5 + 4 * rms * r0
+        t[band] = field(xx[band][:, None] + ox.ravel(), yy[band][:, None] + oy.ravel()).mean(1)
+        frames.append(cv2.filter2D(LEVEL * t, -1, _pillbox(1.5), borderType=cv2.BORDER_REFLECT))
+        th = np.linspace(0, 2 * np.pi, 4096, endpoint=False)
+        x, y = radius(th, r0) * np.cos(th), radius(th, r0) * np.sin(th)
+        area = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+        truth.append(2 * area / np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
+    out = [np.clip(np.rint(f + rng.normal(0, 1.5, f.shape)), 0, 255).astype(np.uint8)
+           for f in frames]  # fmt: skip
+    return out, np.array(truth)
+
+
+def test_rough_bubble_past_the_frame_keeps_its_roughness():
+    """A clipped frame's A and P come from an ellipse or circle fitted to the visible arcs,
+    which has no roughness: R_eff = 2A/P came out 0.3-0.6 % high on a 0.8-1 % RMS rough
+    bubble running past the frame (redteam past_frame family, median 0.37 %; here 0.4-1.4 %,
+    0.5 % with >= 80 % of the outline in view). The
+    perimeter excess of the outline over its ellipse, measured on the last unclipped
+    frames, now scales the model's perimeter."""
+    frames, truth = _rough_movie(np.random.default_rng(11))
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=20.0)
+    got = res.frames.set_index("frame")
+    clipped = got.index[(got.clipped == 1) & got.r_eff_mm.notna()]
+    assert len(clipped) >= 8
+    err = (got.r_eff_mm[clipped] / 0.02 / truth[clipped] - 1).abs()
+    # (less visible, the roughness' low modes also bend the arc model: stated in its sd)
+    mild = got.visible_fraction[clipped] >= 0.8
+    assert mild.sum() >= 3 and err[mild].median() < 0.003  # was 0.5 %
+    assert err.max() < 0.015

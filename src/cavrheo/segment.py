@@ -33,8 +33,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    to ~0.02 px depending on where the samples fall): one sub-pixel point per ray;
    searching from the outside in makes the bright centre and crack lines inside the
    bubble irrelevant. The rim level is
-   re-measured ``clip(0.15 r, 2, 4)`` px inside the edge and the background 4 px outside it
-   (medians over the rays off the needle); there is a rim when their difference is at
+   re-measured 1 px ... ``clip(0.15 r, 2, 4)`` px inside the edge, at the depth whose
+   median over the rays off the needle is darkest, and the background 1 ... 4 px outside
+   it, at the brightest (:func:`_rim_levels`: a thin dark rim, or one fading inward, is
+   read at its darkest; sharpening's undershoot is met by its overshoot); there is a rim
+   when their difference is at
    least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there. Levels
    (and the edge width, step 6) come from the rays within 60 deg of the outline's normal
    (:func:`ray_normal_cosine`, from the crossings' slope) when at least 16 are: along a
@@ -103,11 +106,14 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 12. Quality: ``ok`` (reliable outline), ``clipped`` (outline leaves the frame: A, P from
     the arc model), ``unsure`` (an outline or blob is there, but it is not reliable: its
     measures are left empty rather than wrong), ``no_bubble`` (before the onset), ``lost``
-    (after the onset, nothing found), ``collapsed`` (from the collapse on). ``detected`` is
-    1 for ok, clipped and unsure.
-13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames (or
-    the sample's ``onset_frame`` override). Collapse is the bubble vanishing or breaking up:
-    a frame is "gone" when it has no outline, when its outline is lost (coverage, jitter),
+    (after the onset, nothing found), ``collapsed`` (from the collapse on), ``rebound``
+    (step 13b). ``detected`` is 1 for ok, clipped, unsure and rebound.
+13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
+    one place (each centre within the sum of the radii + 3 px of the last) holding a good
+    frame (a drifting gel particle's unsure blob is no onset), or the sample's
+    ``onset_frame`` override. Collapse is the bubble vanishing or breaking up:
+    a frame is "gone" when it has no outline, when its outline is lost (coverage, jitter,
+    edge points on less than ``min_coverage`` of its ellipse),
     or when its area or rim contrast falls below ``collapse_area_fraction`` /
     ``collapse_contrast_fraction`` of the last good frames'. The collapse is the first frame
     of a run of ``n_confirm`` gone frames, or of ``max_unsure_run`` frames without a
@@ -123,7 +129,15 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     followed frame to frame). The area reference is then the larger of the good frames'
     and the last such arcs'. A measured outline whose area fell is a remnant unless the
     bubble was already shrinking and it is a good ellipse concentric with it (a collapse
-    in view).
+    in view). An ellipse below ``collapse_area_fraction`` of the bubble's area that is not
+    such a concentric shrink (e.g. a crack network the border clips) is a remnant: the
+    collapse starts there.
+13b. Rebound (``measure_rebounds``): after the collapse, a run of ``n_confirm`` frames with
+    a reliable outline that is a good ellipse (or a clipped arc model that stands), centred
+    within the radius of the bubble before the collapse, with at least
+    ``collapse_contrast_fraction`` of its rim contrast and no size jump, is the bubble
+    re-growing (a laser bubble's rebound): its frames are measured, ``quality`` ``rebound``,
+    outside the growth window; crack and crumpled remnants are no ellipse.
 14. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes ``ok=False``
     with the error (file, frame reached) as the reason, never an exception.
 
@@ -2447,6 +2461,9 @@ class _MovieTracker:
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+        # Outline perimeter / its ellipse's perimeter of the last good unclipped frames: the
+        # roughness a clipped frame's arc model cannot see (step 9).
+        self._excess: deque = deque(maxlen=opts.n_confirm)
         # Where the last good outline ran past the frame: centre and directions (rad).
         self._exits: tuple[float, float, np.ndarray] | None = None
         self._reach_px = 0.0  # semi-axis of the last present, unmeasurable clipped frame
@@ -2638,6 +2655,12 @@ class _MovieTracker:
                 # not the tracked bubble (e.g. noise fitted after the collapse).
                 m = replace(m, ok=False, quality="unsure", measures="none", outline_lost=True,
                             reason=f"size jump {size:.0f} px > {limit:.0f} px")  # fmt: skip
+        if m is not None and m.ok and m.clipped and self._excess:
+            # The arc model is an ellipse or a circle: its perimeter lacks the outline's
+            # roughness, measured on the last unclipped frames (perimeter over that of their
+            # ellipse); R_eff = 2A/P of the rough outline.
+            excess = max(_np_median(np.array(self._excess)), 1.0)
+            m = replace(m, perimeter_px=m.perimeter_px * excess, r_eff_px=m.r_eff_px / excess)
         presence = self._presence(index, frame, m)
         row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
         if not row["detected"] and presence:
@@ -2681,6 +2704,9 @@ class _MovieTracker:
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
+            if not m.clipped and m.shape_fit is not None:
+                perim = ellipse_area_perimeter_px(m.shape_fit.a_px, m.shape_fit.b_px)[1]
+                self._excess.append(m.perimeter_px / perim)
             self._gone, self._unsure = [], []
             self._lost.clear()
             self._reach_px = self._present_area_px2 = 0.0
