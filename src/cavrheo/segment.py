@@ -2475,6 +2475,7 @@ class _MovieTracker:
         self._before_collapse: tuple[float, float, float, float] | None = None
         self._rebound: list[tuple[int, FrameMeasure]] = []
         self._rebounding = False
+        self._rejected: Blob | None = None  # the last blob measured and found no rebound
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -2920,8 +2921,24 @@ class _MovieTracker:
         self.rows.append(self._row(index, None, "collapsed"))
         if self._before_collapse is None or self.end_override is not None:
             return
-        m, _ = self._measure(frame)
+        blob = None
+        if self._prior is None:
+            # Not tracking a rebound: the blob detector alone (as in the pre-roll), and a
+            # measure only of a blob where the bubble was that is not the one rejected last
+            # (a remnant that stays: its blob keeps its place and, within the collapse
+            # fraction, its area), so that a long tail after the collapse stays cheap.
+            blob = _blob(frame, self._onset_ref, self.opts.onset_contrast,
+                         onset_noise_k=self.opts.onset_noise_k)  # fmt: skip
+            if blob is None or not self._rebound_blob(blob):
+                self._rejected = None if blob is None else self._rejected
+                self._rebound = []
+                return
+            m = measure_frame(frame, self.model, centre_xy_px=(blob.cx_px, blob.cy_px),
+                              radius_px=blob.radius_px, options=self.opts, path="robust")  # fmt: skip
+        else:
+            m, _ = self._measure(frame)
         if not self._rebound_frame(m):
+            self._rejected = blob
             self._rebound, self._rebounding = [], False
             self._prior, self._level, self._shift_px = None, None, 0.0
             return
@@ -2939,6 +2956,20 @@ class _MovieTracker:
             if mi.ellipse is not None and len(mi.points_xy):
                 self.outlines.append((i, (mi.points_xy + self.offset).astype(np.float32)))
         self._rebounding = True
+
+    def _rebound_blob(self, blob: Blob) -> bool:
+        """Whether a blob after the collapse is worth measuring: within the collapsed
+        bubble's radius (plus its own) of its centre, and not the last rejected blob again
+        (centre within that one's radius, area within ``collapse_area_fraction`` of it)."""
+        cx, cy, reach, _ = self._before_collapse
+        if math.hypot(blob.cx_px - cx, blob.cy_px - cy) > reach + blob.radius_px:
+            return False
+        old = self._rejected
+        if old is None:
+            return True
+        f = self.opts.collapse_area_fraction
+        same_place = math.hypot(blob.cx_px - old.cx_px, blob.cy_px - old.cy_px) <= old.radius_px
+        return not (same_place and f * old.area_px2 <= blob.area_px2 <= old.area_px2 / f)
 
     def _rebound_frame(self, m: FrameMeasure | None) -> bool:
         """Whether a measure after the collapse belongs to a rebound (:meth:`_after_collapse`)."""
