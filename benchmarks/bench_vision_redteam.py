@@ -114,6 +114,9 @@ class Scene:
     needle_side: str = "left"  # left | right | top | bottom
     needle_angle_deg: float = 12.0  # tilt from the side's normal
     full_well: float = 4000.0
+    needle_half_px: float = 6.0  # needle half-width at 640x360
+    rolling_shutter: float = 0.0  # row readout time across the frame, frame intervals
+    flash_gain: float = 0.0  # two flash frames (growth frames 10 and 30) this much brighter
 
     @property
     def name(self) -> str:
@@ -166,6 +169,14 @@ def family_scenes(reps: int, with_1080: bool) -> list[Scene]:
         # the bubble grows past the top and bottom of the frame (phone, CRF 24, rough 0.8 %)
         "past_frame": dict(codec="phone", crf=24, r1_px=240.0, tau_frames=18.0,
                            rough_rms=0.008, needle_side="right", needle_angle_deg=8.0),
+        # phone rolling shutter (readout 0.8 frame) during a fast onset
+        "rolling_shutter": dict(codec="phone", crf=22, rolling_shutter=0.8, tau_frames=8.0,
+                                r0_px=22.0),
+        # a needle 2.5x as wide (a thick gauge or a closer view), from the top at an angle
+        "wide_needle": dict(codec="gray264", crf=22, needle_half_px=15.0, needle_side="top",
+                            needle_angle_deg=-15.0),
+        # two flash frames 60 % brighter (clipped highlights), flicker, HEVC .MOV
+        "flash": dict(codec="hevc_mov", crf=24, flash_gain=0.6, flicker=0.02),
     }  # fmt: skip
     scenes = []
     for i, (fam, kw) in enumerate(base.items()):
@@ -495,7 +506,7 @@ def make_movie(sc: Scene, folder: Path, render: bool = True) -> tuple[Path, pd.D
     rng = np.random.default_rng(sc.seed)
     h, w = sc.height, sc.width
     tip, ndir = needle_geometry(sc)
-    needle = needle_field(h, w, tip, ndir, 6.0 * sc.scale)
+    needle = needle_field(h, w, tip, ndir, sc.needle_half_px * sc.scale)
     illum = illumination(sc, rng)
     particles = Particles(sc, rng)
     rough = roughness(np.random.default_rng(sc.seed + 3), sc.rough_rms)
@@ -524,8 +535,18 @@ def make_movie(sc: Scene, folder: Path, render: bool = True) -> tuple[Path, pd.D
             speed = (size_px(sc, t + 0.5) - size_px(sc, t - 0.5)) * 0.25  # px per exposure
             n_sub = max(1, int(math.ceil(speed / 0.4))) if sc.motion else 1
             subs = [t] if n_sub == 1 else list(t + 0.25 * (np.arange(n_sub) + 0.5) / n_sub - 0.125)
-            T = np.mean([render_bubble(Outline(sc, s, rough, tip, ndir), sc.lens, h, w)
-                         for s in subs], axis=0)  # fmt: skip
+            if sc.rolling_shutter:
+                # rows read out top to bottom over rolling_shutter frame intervals, centred
+                # on the frame time: 12 bands of rows, each rendered at its own time
+                T = np.ones((h, w))
+                edges = np.linspace(0, h, 13).astype(int)
+                for j in range(12):
+                    tj = t + sc.rolling_shutter * ((edges[j] + edges[j + 1]) / (2 * h) - 0.5)
+                    band = render_bubble(Outline(sc, tj, rough, tip, ndir), sc.lens, h, w)
+                    T[edges[j] : edges[j + 1]] = band[edges[j] : edges[j + 1]]
+            else:
+                T = np.mean([render_bubble(Outline(sc, s, rough, tip, ndir), sc.lens, h, w)
+                             for s in subs], axis=0)  # fmt: skip
         elif not render:
             rows.append(row)
             continue
@@ -536,10 +557,11 @@ def make_movie(sc: Scene, folder: Path, render: bool = True) -> tuple[Path, pd.D
         particles.step()
         lin = illum * T * needle * particles.field()
         lin = cv2.filter2D(lin, -1, kernel, borderType=cv2.BORDER_REFLECT)
+        g = gain * (1 + sc.flash_gain) if sc.flash_gain and t in (10, 30) else gain
         if colour:
-            img = np.stack([expose(lin * c, sc, rng, gain) for c in TINT], axis=-1)
+            img = np.stack([expose(lin * c, sc, rng, g) for c in TINT], axis=-1)
         else:
-            img = expose(lin, sc, rng, gain)
+            img = expose(lin, sc, rng, g)
         proc.stdin.write(np.ascontiguousarray(img).tobytes())
         rows.append(row)
     if proc is not None:
@@ -718,20 +740,29 @@ def score_laser(seed: int, truth: pd.DataFrame, frames: pd.DataFrame, meta) -> p
 
 # --------------------------------------------------------------------------- workflow
 def pressure_log(path: Path, n_frames: int, onset_frame: int, rng) -> None:
-    """Arduino-style log: a ramp to Pc at the onset, a fall, the bubble's collapse; ADC counts
-    of an ASDX 0-30 psi sensor at 5 V (10-90 % of the supply), ~100 Hz, a boot line."""
-    lines = ["ASDX logger v1.2 ready", "millis,adc"]
-    t_onset_ms = 20000.0
-    for k in range(0, 2600):
-        ms = k * 10.0
-        if ms < t_onset_ms:
-            kpa = 35.0 * ms / t_onset_ms
+    """Arduino-style log (tab-separated, CRLF, a boot banner and one half-written line):
+    4 s at zero, a linear rise to 0.96 Pc over 15 s, a slower rise to Pc while the bubble
+    grows (the movie's growth frames at 240 fps), then the collapse (tau 20 ms). ADC
+    counts of an ASDX 0-30 psi gauge sensor (10-90 % of the supply), ~100 Hz, noise 0.6."""
+    pc_kpa, t0_s = 32.0, 4.0
+    t_on = t0_s + 15.0
+    t_col = t_on + (N_GROW / FPS)
+    lines = ["\x00\xffboot", "ASDX logger v1.2 ready", "millis\tadc"]
+    for k in range(int((t_col + 3.0) * 100)):
+        t = k / 100.0 + rng.uniform(0, 0.002)
+        if t < t0_s:
+            kpa = 0.0
+        elif t < t_on:
+            kpa = 0.96 * pc_kpa * (t - t0_s) / (t_on - t0_s)
+        elif t < t_col:
+            kpa = pc_kpa * (0.96 + 0.04 * (t - t_on) / (t_col - t_on))
         else:
-            kpa = 35.0 * math.exp(-(ms - t_onset_ms) / 400.0) + 2.0
-        psi = kpa / 6.894757
-        counts = 1023 * (0.1 + 0.8 * psi / 30.0) + rng.normal(0, 0.6)
-        lines.append(f"{int(ms)},{int(round(counts))}")
-    path.write_text("\r\n".join(lines) + "\r\n")
+            kpa = pc_kpa * math.exp(-(t - t_col) / 0.02)
+        counts = 1024 * (0.1 + 0.8 * kpa / 206.843) + rng.normal(0, 0.6)
+        lines.append(f"{int(t * 1000)}\t{int(np.clip(counts, 0, 1023))}")
+        if k == 777:
+            lines.append(f"{int(t * 1000) + 3}\t")
+    path.write_text("\r\n".join(lines) + "\r\n", encoding="latin-1")
 
 
 def run_workflow(items: list, work: Path) -> pd.DataFrame:
