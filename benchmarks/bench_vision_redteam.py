@@ -116,6 +116,7 @@ class Scene:
     full_well: float = 4000.0
     needle_half_px: float = 6.0  # needle half-width at 640x360
     rolling_shutter: float = 0.0  # row readout time across the frame, frame intervals
+    tip_offset: float = 0.28  # bubble centre ahead of the needle tip, fraction of its radius
     flash_gain: float = 0.0  # two flash frames (growth frames 10 and 30) this much brighter
 
     @property
@@ -177,6 +178,11 @@ def family_scenes(reps: int, with_1080: bool) -> list[Scene]:
                             needle_angle_deg=-15.0),
         # two flash frames 60 % brighter (clipped highlights), flicker, HEVC .MOV
         "flash": dict(codec="hevc_mov", crf=24, flash_gain=0.6, flicker=0.02),
+        # low light: full well 600 e- (shot noise 4 % at the background), phone CRF 26
+        "low_light": dict(codec="phone", crf=26, full_well=600.0),
+        # the needle tip near the bubble's edge (centre 0.75 R ahead of it)
+        "tip_at_edge": dict(codec="gray264", crf=22, tip_offset=0.75, needle_side="left",
+                            needle_angle_deg=-20.0),
     }  # fmt: skip
     scenes = []
     for i, (fam, kw) in enumerate(base.items()):
@@ -194,6 +200,8 @@ def family_scenes(reps: int, with_1080: bool) -> list[Scene]:
             )
             if fam == "rough_ve":
                 extra["rough_rms"] = [0.005, 0.012, 0.02][rep % 3]
+            if "full_well" in kw:
+                extra.pop("full_well")
             scenes.append(Scene(family=fam, seed=seed, **{**kw, **extra}))
     if with_1080:
         for fam in ("phone", "rough_ve", "hevc_thin"):
@@ -248,7 +256,7 @@ class Outline:
         # the bubble grows mostly ahead of the needle tip and a little sideways
         d = np.asarray(needle_dir)
         perp = np.array([-d[1], d[0]])
-        c = np.asarray(tip_xy) - 0.28 * s * d + 0.12 * s * perp
+        c = np.asarray(tip_xy) - sc.tip_offset * s * d + 0.12 * s * perp
         self.cx, self.cy = float(c[0]), float(c[1])
 
     def radius(self, theta: np.ndarray) -> np.ndarray:
@@ -924,6 +932,8 @@ def main() -> None:
     ap.add_argument("--keep", default="", help="folder to keep the movies in")
     ap.add_argument("--reuse", action="store_true", help="reuse the movies kept in --keep")
     ap.add_argument("--config", default="", help="config file (default config/config.yaml)")
+    ap.add_argument("--gamma", type=float, default=0.0, help="override every scene's gamma")
+    ap.add_argument("--no-sharpen", action="store_true", help="no phone sharpening")
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     cfg = load_config(Path(args.config) if args.config else None)
@@ -931,6 +941,10 @@ def main() -> None:
     if args.families:
         keep = set(args.families.split(","))
         scenes = [s for s in scenes if s.family in keep]
+    if args.gamma:
+        scenes = [replace(s, gamma=args.gamma) for s in scenes]
+    if args.no_sharpen:
+        scenes = [replace(s, sharpen=0.0) for s in scenes]
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="redteam_"))
     tmp.mkdir(parents=True, exist_ok=True)
     samples, frames, laser, items = [], [], [], []
