@@ -106,6 +106,11 @@ segment:
   # level lies s^2 kappa / 2 inside a curved outline (s from the edge width measured in
   # the frame, kappa the fitted ellipse's curvature), which lowers a small bubble's AR.
   correct_edge_blur: true
+  # After the collapse, measure a bubble that re-grows where the collapsed one was (a laser
+  # bubble's rebound): frames of reliable, elliptic outlines centred within its radius, with
+  # at least collapse_contrast_fraction of its rim contrast, n_confirm in a row; they are
+  # reported with quality "rebound", outside the growth window (true/false).
+  measure_rebounds: true
   # Small bubbles (true/false): where the dark rim is no wider than the blur, the rim
   # sampled inside the edge reads too bright and the half level puts the edge too far
   # out (+0.6 to +1.8 % in R_eff at b = 10 px, PSF 0.7-1 px); the edge is placed by a blurred

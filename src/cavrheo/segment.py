@@ -33,8 +33,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
    to ~0.02 px depending on where the samples fall): one sub-pixel point per ray;
    searching from the outside in makes the bright centre and crack lines inside the
    bubble irrelevant. The rim level is
-   re-measured ``clip(0.15 r, 2, 4)`` px inside the edge and the background 4 px outside it
-   (medians over the rays off the needle); there is a rim when their difference is at
+   re-measured 1 px ... ``clip(0.15 r, 2, 4)`` px inside the edge, at the depth whose
+   median over the rays off the needle is darkest, and the background 1 ... 4 px outside
+   it, at the brightest (:func:`_rim_levels`: a thin dark rim, or one fading inward, is
+   read at its darkest; sharpening's undershoot is met by its overshoot); there is a rim
+   when their difference is at
    least ``min_rim_contrast`` and ``rim_noise_k`` x the per-sample spread there. Levels
    (and the edge width, step 6) come from the rays within 60 deg of the outline's normal
    (:func:`ray_normal_cosine`, from the crossings' slope) when at least 16 are: along a
@@ -118,11 +121,14 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 12. Quality: ``ok`` (reliable outline), ``clipped`` (outline leaves the frame: A, P from
     the arc model), ``unsure`` (an outline or blob is there, but it is not reliable: its
     measures are left empty rather than wrong), ``no_bubble`` (before the onset), ``lost``
-    (after the onset, nothing found), ``collapsed`` (from the collapse on). ``detected`` is
-    1 for ok, clipped and unsure.
-13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames (or
-    the sample's ``onset_frame`` override). Collapse is the bubble vanishing or breaking up:
-    a frame is "gone" when it has no outline, when its outline is lost (coverage, jitter),
+    (after the onset, nothing found), ``collapsed`` (from the collapse on), ``rebound``
+    (step 13b). ``detected`` is 1 for ok, clipped, unsure and rebound.
+13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
+    one place (each centre within the sum of the radii + 3 px of the last) holding a good
+    frame (a drifting gel particle's unsure blob is no onset), or the sample's
+    ``onset_frame`` override. Collapse is the bubble vanishing or breaking up:
+    a frame is "gone" when it has no outline, when its outline is lost (coverage, jitter,
+    edge points on less than ``min_coverage`` of its ellipse),
     or when its area or rim contrast falls below ``collapse_area_fraction`` /
     ``collapse_contrast_fraction`` of the last good frames'. The collapse is the first frame
     of a run of ``n_confirm`` gone frames, or of ``max_unsure_run`` frames without a
@@ -139,7 +145,15 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     followed frame to frame). The area reference is then the larger of the good frames'
     and the last such arcs'. A measured outline whose area fell is a remnant unless the
     bubble was already shrinking and it is a good ellipse concentric with it (a collapse
-    in view).
+    in view). An ellipse below ``collapse_area_fraction`` of the bubble's area that is not
+    such a concentric shrink (e.g. a crack network the border clips) is a remnant: the
+    collapse starts there.
+13b. Rebound (``measure_rebounds``): after the collapse, a run of ``n_confirm`` frames with
+    a reliable outline that is a good ellipse (or a clipped arc model that stands), centred
+    within the radius of the bubble before the collapse, with at least
+    ``collapse_contrast_fraction`` of its rim contrast and no size jump, is the bubble
+    re-growing (a laser bubble's rebound): its frames are measured, ``quality`` ``rebound``,
+    outside the growth window; crack and crumpled remnants are no ellipse.
 14. A :class:`cavrheo.video.MovieError` raised by the frame iterable becomes ``ok=False``
     with the error (file, frame reached) as the reason, never an exception.
 
@@ -183,7 +197,7 @@ EXTRA_COLUMNS = (
     "edge_noise_px",
     "r_eff_sd_mm",
 )
-QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed")
+QUALITIES = ("ok", "clipped", "unsure", "no_bubble", "lost", "collapsed", "rebound")
 MEASURES = ("outline+ellipse", "outline", "ellipse", "circle", "none")
 
 
@@ -224,6 +238,7 @@ class SegmentOptions:
     collapse_contrast_fraction: float = 0.5  # rim contrast below this x recent: gone
     max_unsure_run: int = 12  # frames without a reliable outline that end the growth
     correct_edge_blur: bool = True  # remove the blur's bias from the axes / AR (step 7b)
+    measure_rebounds: bool = True  # measure a bubble re-growing after the collapse (13b)
     fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
@@ -1165,6 +1180,7 @@ class EdgeCrossings:
     bg_level: float
     rim_contrast: float
     normal_cos: np.ndarray | None = None  # cos(ray, outline normal) per ray (ray_normal_cosine)
+    rim_depth_px: np.ndarray | None = None  # per ray, how far inside the edge the rim was read
 
 
 # Rays farther than this from the outline's normal (cos below 0.5, 60 deg) meet the edge so
@@ -1229,7 +1245,7 @@ def find_edge(
     else:
         lev = float(level)
     rows = np.arange(rays.n_rays)
-    bg_level = 1.0
+    bg_level, rim_depth = 1.0, None
     idx, found = _outer_crossing(ratio, lev)
     for _ in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
@@ -1245,14 +1261,14 @@ def find_edge(
         normal = clear & (ray_normal_cosine(rays.theta, r_first, found) >= _OBLIQUE_COS)
         if normal.sum() >= 16:
             clear = normal
-        # Rim clip(0.15 r, 2, 4) px inside (clear of the PSF tail, still on the rim of a
-        # small bubble), background 4 px outside; the half level between.
-        d_in_px = _rim_depth_px(r_first)
-        i_in = _clamp(np.rint(idx - d_in_px / step).astype(int), 0, rays.n_samples - 1)
-        i_out = _clamp(np.rint(idx + 4.0 / step).astype(int), 0, rays.n_samples - 1)
-        inner = ratio[rows[clear], i_in[clear]]
-        outside = ratio[rows[clear], i_out[clear]]
-        rim, bg = _median(inner), _median(outside)
+        # Rim: the darkest of the rays' median levels 1 px ... clip(0.15 r, 2, 4) px inside
+        # (the PSF tail makes the first samples brighter; a lens whose dark rim is thin or
+        # fades inward is darkest near the edge, and a level sampled deeper would put the
+        # half level outside the outline: _rim_levels); background 4 px outside; the half
+        # level between.
+        i_in, rim = _rim_levels(ratio, idx, rows, clear, -_rim_depth_px(r_first), step)
+        i_out, bg = _rim_levels(ratio, idx, rows, clear, np.full(len(idx), 4.0), step)
+        rim_depth = (idx - i_in) * step
         # Per-sample noise from both sides of the edge (each ray must see the edge), over
         # at least 16 rays (all rays with a crossing if too few are off the needle).
         sel = clear if clear.sum() >= 16 else found
@@ -1267,7 +1283,29 @@ def find_edge(
     if found.sum() < 6:
         return None, "no edge found"
     cos = ray_normal_cosine(rays.theta, rays.r_lo + idx * step, found)
-    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos), ""
+    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos, rim_depth), ""
+
+
+def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
+    """Level samples of :func:`find_edge` on one side of the edge: inside (``d_max_px``
+    negative: the rim, darkest) or outside (positive: the background, brightest). Per ray
+    the sample index ``d`` px from the edge and the level, for the distance ``d`` (1 px,
+    2 px, ... up to each ray's ``|d_max_px|``) whose median over the ``clear`` rays is the
+    extreme one. A flat rim and background give the farthest levels, as single distances
+    did (the PSF tail makes the nearer samples less extreme); a thin dark rim or one fading
+    inward gives the level at its darkest, and sharpening's undershoot inside the edge is
+    met by its overshoot outside, so the half level stays on the edge."""
+    n = ratio.shape[1]
+    sign = 1.0 if float(np.max(d_max_px)) > 0 else -1.0
+    reach = np.abs(d_max_px)
+    best_i, best = None, -math.inf
+    for k in range(1, int(math.ceil(float(np.max(reach)) / step)) + 1):
+        d = np.minimum(k * step, reach)
+        i_k = _clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
+        level = sign * _median(ratio[rows[clear], i_k[clear]])
+        if level > best:
+            best_i, best = i_k, level
+    return best_i, sign * best
 
 
 @dataclass(frozen=True)
@@ -2367,8 +2405,11 @@ def _blur_corrected(fit, points_used, rays, edge, width_px, opts) -> EllipseFit:
     if not opts.correct_edge_blur or not math.isfinite(width_px):
         return fit
     sigma = width_px / (2 * 0.6745)  # 25-75 % width of a Gaussian-blurred step
-    r = np.hypot(points_used[:, 0] - rays.cx, points_used[:, 1] - rays.cy)
-    bias = rim_sample_bias(sigma, _rim_depth_px(r), rays.step)
+    if edge.rim_depth_px is not None:
+        depth = edge.rim_depth_px[edge.found]
+    else:
+        depth = _rim_depth_px(np.hypot(points_used[:, 0] - rays.cx, points_used[:, 1] - rays.cy))
+    bias = rim_sample_bias(sigma, depth, rays.step)
     return correct_edge_blur(fit, points_used, sigma_px=sigma, level_bias=bias)
 
 
@@ -2715,15 +2756,27 @@ class _MovieTracker:
         self._step_px = 0.0  # change of the radius between the last two good frames
         self._level: float | None = None
         self._candidate: int | None = None  # first frame of the current detected run
+        self._run_at: tuple | None = None  # (x, y, r) px of that run's last detection
+        self._run_good = False  # whether that run holds a good frame
         self._gone: list[int] = []  # current run of gone frames
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+        # Outline perimeter / its ellipse's perimeter of the last good unclipped frames: the
+        # roughness a clipped frame's arc model cannot see (step 9).
+        self._excess: deque = deque(maxlen=opts.n_confirm)
         # Where the last good outline ran past the frame: centre and directions (rad).
         self._exits: tuple[float, float, np.ndarray] | None = None
         self._reach_px = 0.0  # semi-axis of the last present, unmeasurable clipped frame
         self._present_area_px2 = 0.0  # ellipse area of that frame
         self._crossings: list[BorderCrossing] = []  # the rim at the border, followed
+        # After the collapse (step 13b): the bubble before it (centre x, y, radius px, rim
+        # contrast), the current run of rebound frames (index, measure) and whether it
+        # was confirmed.
+        self._before_collapse: tuple[float, float, float, float] | None = None
+        self._rebound: list[tuple[int, FrameMeasure]] = []
+        self._rebounding = False
+        self._rejected: Blob | None = None  # the last blob measured and found no rebound
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -2868,7 +2921,7 @@ class _MovieTracker:
             if index >= self.end_override:
                 self.collapse = self.end_override
         if self.collapse is not None:
-            self.rows.append(self._row(index, None, "collapsed"))
+            self._after_collapse(index, frame)
             return
         if self._pre_roll(index, frame):
             return
@@ -2891,6 +2944,11 @@ class _MovieTracker:
                 < self.opts.collapse_area_fraction * area_ref
             ):
                 self._lost.add(index)
+            elif m.bridged_share > 1.0 - self.opts.min_coverage:
+                # Edge points on less than min_coverage of the ellipse: the remnant's lines
+                # of a bubble that collapsed, not its outline (the ellipse of crack lines).
+                m = replace(m, outline_lost=True)
+                self._lost.add(index)
         if m is not None and m.ok and self._size_px > 0:
             size = math.sqrt(m.area_px2 / math.pi)
             limit = 2.0 * self._size_px + 3.0 * self._growth_px + 5.0
@@ -2899,6 +2957,12 @@ class _MovieTracker:
                 # not the tracked bubble (e.g. noise fitted after the collapse).
                 m = replace(m, ok=False, quality="unsure", measures="none", outline_lost=True,
                             reason=f"size jump {size:.0f} px > {limit:.0f} px")  # fmt: skip
+        if m is not None and m.ok and m.clipped and self._excess:
+            # The arc model is an ellipse or a circle: its perimeter lacks the outline's
+            # roughness, measured on the last unclipped frames (perimeter over that of their
+            # ellipse); R_eff = 2A/P of the rough outline.
+            excess = max(_np_median(np.array(self._excess)), 1.0)
+            m = replace(m, perimeter_px=m.perimeter_px * excess, r_eff_px=m.r_eff_px / excess)
         presence = self._presence(index, frame, m)
         row = self._row(index, m, "no_bubble" if self.onset is None else "lost")
         if not row["detected"] and presence:
@@ -2919,13 +2983,19 @@ class _MovieTracker:
         if self.onset is None:
             # Onset counts every frame with an outline (an unsure, motion-blurred first
             # frame is still the first frame of the bubble); tracking needs good ones.
-            if not row["detected"]:
+            # The run must stay in one place (a detection elsewhere starts a new run) and
+            # hold a good frame: a drifting gel particle or a speck, seen as an unsure
+            # dark blob for a few frames, is no onset.
+            here = self._detection_at(row, m)
+            if not row["detected"] or not self._same_place(here):
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
-                self._shift_px = 0.0
+                self._shift_px, self._run_at, self._run_good = 0.0, None, False
                 self.qc.clear()
-                return
+                if not row["detected"]:
+                    return
             self._candidate = index if self._candidate is None else self._candidate
-            if index - self._candidate + 1 >= self.opts.n_confirm:
+            self._run_at, self._run_good = here, self._run_good or good
+            if index - self._candidate + 1 >= self.opts.n_confirm and self._run_good:
                 self.onset = self._candidate
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
@@ -2936,6 +3006,9 @@ class _MovieTracker:
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
+            if not m.clipped and m.shape_fit is not None:
+                perim = ellipse_area_perimeter_px(m.shape_fit.a_px, m.shape_fit.b_px)[1]
+                self._excess.append(m.perimeter_px / perim)
             self._gone, self._unsure = [], []
             self._lost.clear()
             self._reach_px = self._present_area_px2 = 0.0
@@ -2971,12 +3044,51 @@ class _MovieTracker:
             return
         self._unsure.append(index)
         self._gone = [*self._gone, index] if gone else []
-        if m is None or m.outline_lost:
+        if m is None or m.outline_lost or (gone and self._ellipse_fell(m)):
+            # (an ellipse below collapse_area_fraction of the bubble's area, e.g. that of a
+            # crack network the frame border clips: a remnant, where the collapse starts)
             self._lost.add(index)
         if len(self._gone) >= self.opts.n_confirm:
             self._set_collapse(self._gone)
         elif len(self._unsure) >= self.opts.max_unsure_run:
             self._set_collapse(self._unsure)
+
+    def _ellipse_fell(self, m: FrameMeasure) -> bool:
+        """The measure's ellipse area is below ``collapse_area_fraction`` of the bubble's,
+        and it is not the bubble shrinking in view (it was already shrinking between its
+        last two good frames, and this ellipse is concentric with it: :meth:`_shrinks`'
+        centre test)."""
+        if not self._recent or m.ellipse is None:
+            return False
+        if math.pi * m.ellipse.a_px * m.ellipse.b_px >= (
+            self.opts.collapse_area_fraction * self._area_ref()
+        ):
+            return False
+        prior = self._prior
+        if self._step_px < 0 and prior is not None:
+            shape = m.shape_fit or m.ellipse
+            band = max(4.0, 0.06 * prior.a_px)
+            if math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band:
+                return False
+        return True
+
+    def _detection_at(self, row: dict, m: FrameMeasure | None) -> tuple | None:
+        """Centre (px, in the analysed frame) and radius (px, 0 when unknown) of a
+        detection before the onset; None without a centre."""
+        x, y = row["centroid_x_mm"], row["centroid_y_mm"]
+        if not (np.isfinite(x) and np.isfinite(y)):
+            return None
+        shape = None if m is None else (m.shape_fit or m.ellipse)
+        radius = 0.0 if shape is None else _equivalent_radius(shape)
+        return x / self.mm_per_px - self.offset[0], y / self.mm_per_px - self.offset[1], radius
+
+    def _same_place(self, here: tuple | None) -> bool:
+        """Whether a detection lies where the current pre-onset run's last one was: centres
+        closer than the sum of their radii plus 3 px (unknown centres never split a run)."""
+        last = self._run_at
+        if here is None or last is None:
+            return True
+        return math.hypot(here[0] - last[0], here[1] - last[1]) <= here[2] + last[2] + 3.0
 
     def _fallen(self, m: FrameMeasure) -> bool:
         """A measured area below ``collapse_area_fraction`` of the recent areas (step 13)."""
@@ -3091,6 +3203,95 @@ class _MovieTracker:
             self.rows[i] = self._row(i, None, "collapsed")
         self.outlines.drop_from(self.collapse)
         self.qc.drop_from(self.collapse)
+        if self.opts.measure_rebounds and self._recent and self._prior is not None:
+            contrast = _np_median(np.array([c for _, c in self._recent]))
+            reach = max(self._size_px, _equivalent_radius(self._prior))
+            self._before_collapse = (self._prior.cx_px, self._prior.cy_px, reach, contrast)
+        # A rebound is searched for afresh (blob detector, robust path).
+        self._prior, self._level, self._shift_px, self._growth_px = None, None, 0.0, 0.0
+        self._recent.clear()
+        self._exits, self._crossings = None, []
+        self._reach_px = self._present_area_px2 = 0.0
+
+    # -- after the collapse (step 13b) ----------------------------------------------------
+    def _after_collapse(self, index: int, frame: np.ndarray) -> None:
+        """A frame after the collapse: ``collapsed``, unless the bubble rebounds.
+
+        A rebound is a run of ``n_confirm`` frames whose outline is reliable and a good
+        ellipse (or, clipped, the arc model stands), centred within the radius of the
+        bubble before the collapse, with at least ``collapse_contrast_fraction`` of its rim
+        contrast, and no size jump within the run; its frames are reported with quality
+        ``rebound`` (outside the growth window). A crack network or a crumpled remnant is
+        not an ellipse, and is not reported.
+        """
+        self.rows.append(self._row(index, None, "collapsed"))
+        if self._before_collapse is None or self.end_override is not None:
+            return
+        blob = None
+        if self._prior is None:
+            # Not tracking a rebound: the blob detector alone (as in the pre-roll), and a
+            # measure only of a blob where the bubble was that is not the one rejected last
+            # (a remnant that stays: its blob keeps its place and, within the collapse
+            # fraction, its area), so that a long tail after the collapse stays cheap.
+            blob = _blob(frame, self._onset_ref, self.opts.onset_contrast,
+                         onset_noise_k=self.opts.onset_noise_k)  # fmt: skip
+            if blob is None or not self._rebound_blob(blob):
+                self._rejected = None if blob is None else self._rejected
+                self._rebound = []
+                return
+            m = measure_frame(frame, self.model, centre_xy_px=(blob.cx_px, blob.cy_px),
+                              radius_px=blob.radius_px, options=self.opts, path="robust")  # fmt: skip
+        else:
+            m, _ = self._measure(frame)
+        if not self._rebound_frame(m):
+            self._rejected = blob
+            self._rebound, self._rebounding = [], False
+            self._prior, self._level, self._shift_px = None, None, 0.0
+            return
+        self._rebound.append((index, m))
+        size = math.sqrt(m.area_px2 / math.pi)
+        self._shift_px = max(size - self._size_px, 0.0) if self._prior is not None else 0.0
+        self._prior = m.outline if m.outline is not None else m.shape_fit
+        self._size_px, self._level = size, m.level
+        if not self._rebounding and len(self._rebound) < self.opts.n_confirm:
+            return
+        for i, mi in self._rebound if not self._rebounding else self._rebound[-1:]:
+            row = self._row(i, mi, "rebound")
+            row["quality"] = "rebound"
+            self.rows[i] = row
+            if mi.ellipse is not None and len(mi.points_xy):
+                self.outlines.append((i, (mi.points_xy + self.offset).astype(np.float32)))
+        self._rebounding = True
+
+    def _rebound_blob(self, blob: Blob) -> bool:
+        """Whether a blob after the collapse is worth measuring: within the collapsed
+        bubble's radius (plus its own) of its centre, and not the last rejected blob again
+        (centre within that one's radius, area within ``collapse_area_fraction`` of it)."""
+        cx, cy, reach, _ = self._before_collapse
+        if math.hypot(blob.cx_px - cx, blob.cy_px - cy) > reach + blob.radius_px:
+            return False
+        old = self._rejected
+        if old is None:
+            return True
+        f = self.opts.collapse_area_fraction
+        same_place = math.hypot(blob.cx_px - old.cx_px, blob.cy_px - old.cy_px) <= old.radius_px
+        return not (same_place and f * old.area_px2 <= blob.area_px2 <= old.area_px2 / f)
+
+    def _rebound_frame(self, m: FrameMeasure | None) -> bool:
+        """Whether a measure after the collapse belongs to a rebound (:meth:`_after_collapse`)."""
+        if m is None or not m.ok or m.measures not in ("outline+ellipse", "ellipse", "circle"):
+            return False
+        cx, cy, reach, contrast = self._before_collapse
+        shape = m.shape_fit or m.ellipse
+        if math.hypot(shape.cx_px - cx, shape.cy_px - cy) > reach:
+            return False
+        if m.rim_contrast < self.opts.collapse_contrast_fraction * contrast:
+            return False
+        if self._rebound:
+            size, last = math.sqrt(m.area_px2 / math.pi), self._size_px
+            if not 0.5 * last - 3.0 <= size <= 2.0 * last + 5.0:
+                return False
+        return True
 
     # -- row collection -----------------------------------------------------------------
     def settle(self) -> None:
@@ -3100,7 +3301,10 @@ class _MovieTracker:
         of unsure (or gone) frames on; after the collapse nothing changes.
         """
         if self.collapse is not None:
-            before = len(self.rows)
+            # an unconfirmed rebound run may still be rewritten
+            before = (
+                self._rebound[0][0] if self._rebound and not self._rebounding else len(self.rows)
+            )
         else:
             before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
         self.rows.settle(before)
