@@ -276,9 +276,20 @@ def main() -> None:
         "--replot", action="store_true", help="redraw the family panels from the CSV only"
     )
     parser.add_argument("--out", default=str(OUT), help="output folder")
+    parser.add_argument(
+        "--merge",
+        nargs="+",
+        default=None,
+        help="folders of runs on disjoint --families (run in parallel): merge their "
+        "turn_curves.csv and write the summaries and charts to --out",
+    )
     args = parser.parse_args()
     globals()["OUT"] = pathlib.Path(args.out)
     OUT.mkdir(parents=True, exist_ok=True)
+    if args.merge:
+        df = pd.concat([pd.read_csv(pathlib.Path(d) / "turn_curves.csv") for d in args.merge])
+        _write(df.reset_index(drop=True))
+        return
     if args.replot:
         summary = pd.read_csv(OUT / "turn_families.csv")
         summary["noise_sd"] = summary["noise_sd"].astype(str)
@@ -288,7 +299,11 @@ def main() -> None:
         tf.FAMILIES = tuple(f for f in tf.FAMILIES if f in args.families)  # same seeds: by name
     baseline = _load_baseline(args.baseline) if args.baseline else None
     methods = args.methods + (["baseline"] if baseline else [])
-    df = _run(args.curves, methods, tuple(args.noises), baseline)
+    _write(_run(args.curves, methods, tuple(args.noises), baseline))
+
+
+def _write(df: pd.DataFrame) -> None:
+    """The per-curve CSV, the summaries, the bounds and the charts of one run."""
     df.to_csv(OUT / "turn_curves.csv", index=False, float_format="%.5g")
     summary = _summarise(df)
     summary.to_csv(OUT / "turn_families.csv", index=False, float_format="%.4g")

@@ -28,11 +28,13 @@ MINIMUM_FAMILIES = (
     "outliers",
     "log_split_parabola",
     "asymmetric_power_wide",
+    "gaussian_dip",
+    "logistic_rise",
 )
 PLATEAU_FAMILIES = ("plateau_exp", "plateau_stretched", "plateau_gaps")
 NONE_FAMILIES = ("none_flat", "none_rise", "none_drift")
 # Families added later go last, so that the earlier ones keep their random draws.
-_LATER = ("log_split_parabola", "asymmetric_power_wide")
+_LATER = ("log_split_parabola", "asymmetric_power_wide", "gaussian_dip", "logistic_rise")
 FAMILIES = (
     tuple(f for f in MINIMUM_FAMILIES if f not in _LATER)
     + PLATEAU_FAMILIES
@@ -94,6 +96,22 @@ def _cubic_model(x, th):
     return m + a * d**2 + b * d**3
 
 
+def _gaussian_dip_model(big_t):
+    def model(x, th):
+        a0, a_end, depth, tc, w = th
+        return a0 + (a_end - a0) * x / big_t - depth * np.exp(-0.5 * ((x - tc) / w) ** 2)
+
+    return model
+
+
+def _logistic_rise_model(big_t):
+    def model(x, th):
+        m, fall, tc, w, rise, q = th
+        return m + fall / (1.0 + np.exp((x - tc) / w)) + rise * (x / big_t) ** q
+
+    return model
+
+
 def _with_drift(model, shape):
     def drifted(x, th):
         return model(x, th[:-1]) + th[-1] * shape(x)
@@ -137,6 +155,21 @@ def _minimum_curve(family, rng):
         # bounds (1.5-8) at the low end, and flatter than the family above at the high end
         p1, p2 = np.exp(rng.uniform(np.log(1.2), np.log(4.0), 2))
         model, theta = _power_model(big_t), [m, a0, a_end, tm, p1, p2]
+    elif base == "gaussian_dip":
+        # a Gaussian dip on a straight baseline from AR(0) to AR(T): flat ends, a
+        # sigmoidal fall and rise; the sloped baseline moves the minimum off the centre
+        w = tm / rng.uniform(2.5, 3.5)
+        depth = a0 + (a_end - a0) * tm / big_t - m
+        model, theta = _gaussian_dip_model(big_t), [a0, a_end, depth, tm, w]
+    elif base == "logistic_rise":
+        # a falling logistic plus a rising power of time: the minimum is where the two
+        # slopes cancel, neither a vertex of either nor a polynomial
+        # (the logistic's centre 1.5-2.5 widths before tm, most of the fall done by then)
+        w = tm * rng.uniform(0.12, 0.25)
+        tc = tm - rng.uniform(1.5, 2.5) * w
+        q = rng.uniform(1.5, 3.0)
+        fall = (a0 - m) * (1.0 + np.exp(-tc / w))
+        model, theta = _logistic_rise_model(big_t), [m, fall, tc, w, a_end - m, q]
     else:  # cubic: a d^2 + b d^3, the other stationary point outside the window
         d_end = max(tm, big_t - tm)
         a = (a0 - m) / tm**2

@@ -55,8 +55,10 @@ def test_ar_turn_minimum(i, noise):
     assert abs(turn.t_ms - E_TURN_MS[i]) < (1.0 if noise < 0.01 else 1.5) * FRAME_MS
     assert abs(turn.ar_at_turn - 1.15) < 2 * noise
     # the se carries the noise, the choice of polynomial and the window: finite, below
-    # 2 frames here, and covering the error
-    assert 0 < turn.t_se_ms < 2 * FRAME_MS
+    # 2 frames here (3 at noise 0.01: draw 2 has 2.5 frames since the power law plus a
+    # line joined the candidates, 1.9 before; its error is 1.4 frames), and covering the
+    # error
+    assert 0 < turn.t_se_ms < (2.0 if noise < 0.01 else 3.0) * FRAME_MS
     assert abs(turn.t_ms - E_TURN_MS[i]) <= 3 * turn.t_se_ms
     # ~24-30 residuals give the sd to ~15-25 %; a glitch of 8 sd that the spline half
     # absorbs can stay in (one of these 12 draws: 1.56x): allow -40 % / +65 % around the
@@ -373,3 +375,46 @@ def test_ar_turn_asymmetric_power_vertex():
     assert abs(np.median(errors)) <= 0.5, errors
     assert np.percentile(np.abs(errors), 95) <= 1.0, errors
     assert inside >= 12, (inside, errors)
+
+
+def _demo_shape(t_end, tm, ar0=1.3, m=1.05, ar_end=1.4):
+    return lambda x: np.where(
+        x <= tm,
+        m + (ar0 - m) * (1 - x / tm) ** 2,
+        m + (ar_end - m) * ((x - tm) / (t_end - tm)) ** 2,
+    )
+
+
+def test_ar_turn_minimum_with_a_linear_drift_at_low_noise():
+    """A linear drift on a minimum whose curvature jumps at its vertex (the demo's split
+    parabola, or asymmetric powers p 1.7-2.5 each side) moves the minimum off that vertex,
+    where no zero-slope candidate has its own: the power law plus a line times it. At the
+    segmenter's AR noise (5e-4 at 640x360), 16 draws, a third with random gaps: p95 0.19,
+    largest 0.20 frame; main's code before it gave p95 0.73, largest 1.28 frames."""
+    errors, inside = [], 0
+    for seed in range(16):
+        rng = np.random.default_rng([seed, 89])
+        t_end = rng.uniform(0.1, 0.3)
+        tm = rng.uniform(0.3, 0.5) * t_end
+        base = (
+            _demo_shape(t_end, tm)
+            if seed % 2
+            else _asymmetric(t_end, tm, *rng.uniform(1.7, 2.5, 2))
+        )
+        slope = rng.choice([-1, 1]) * rng.uniform(0.03, 0.06) / t_end
+
+        def fun(x, base=base, slope=slope):
+            return base(x) + slope * x
+
+        t = np.arange(0.0, t_end, 1.0 / FPS)
+        truth_ms = _grid_argmin(fun, t_end)
+        ar = fun(t) + rng.normal(0.0, 5e-4, t.size)
+        keep = rng.random(t.size) > (0.1 if seed % 3 == 0 else 0.0)
+        turn = aspect_turn.ar_turn(t[keep], ar[keep])
+        assert turn.kind == "minimum", (seed, turn.reason)
+        errors.append((turn.t_ms - truth_ms) / FRAME_MS)
+        inside += abs(turn.t_ms - truth_ms) <= 1.96 * turn.t_se_ms
+    errors = np.array(errors)
+    assert abs(np.median(errors)) <= 0.25, errors
+    assert np.max(np.abs(errors)) <= 0.5, errors
+    assert inside >= 13, (inside, errors)

@@ -63,10 +63,16 @@ Turn time of a minimum (sub-frame), by ``method``:
   not a polynomial: a two-sided power law ``m + a_L |d|^p_L`` before the vertex and
   ``m + a_R |d|^p_R`` after it (exponents in (1.5, 8], fitted by least squares with the
   vertex; six parameters), for a vertex that is not analytic (``|t - tm|^1.6`` against
-  ``^2.4``: infinite or zero curvature, which no polynomial in the window follows). The
-  vertex is the Akaike-weighted mean of the 29 candidates' vertices (AICc, the axis
-  counted as a parameter): "model no more than the data need", without betting on one
-  shape. The window shrinks from the whole series,
+  ``^2.4``: infinite or zero curvature, which no polynomial in the window follows); and
+  the same law plus a line ``s d`` (seven parameters), whose minimum is not at its knot
+  but where the slope meets the power law's own, ``p a |d|^(p-1) = |s|``: a slow drift
+  on a minimum whose curvature jumps (the demo's shape, asymmetric powers) moves the
+  minimum off the jump, where no zero-slope candidate has a vertex (its se by the delta
+  method). The vertex is the mean of the 30 candidates' minima weighted by
+  ``exp(-BIC / 2)`` (Schwarz weights, the axis counted as a parameter): "model no more
+  than the data need", without betting on one shape. (Akaike weights, used before, put
+  more weight on flexible candidates whose vertices scatter at AR noise 0.005.) The
+  AICc-best candidate's residuals test the window. The window shrinks from the whole series,
   cutting the side whose RSS most exceeds what the measured noise allows, until both
   sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
   the candidates (each ``sigma sqrt(2 / RSS'')`` from the curvature of its profiled RSS,
@@ -483,11 +489,11 @@ def _split_design(u: NDArray, tm: float, shape: tuple[str, ...], off=None) -> ND
 def _split_rss(u: NDArray, y: NDArray, grid: NDArray, shape: tuple[str, ...], off) -> NDArray:
     """RSS of the zero-slope polynomial for every vertex of ``grid`` (one batched solve)."""
     a = _split_design(u[None, :], grid[:, None], shape, off)
-    scale = np.abs(a).max(axis=1, keepdims=True)
+    scale = np.abs(a).max(axis=-2, keepdims=True)
     a = a / np.where(scale > 0, scale, 1.0)
     q, _ = np.linalg.qr(a)
-    r = y[None, :] - (q @ (q.transpose(0, 2, 1) @ y[None, :, None]))[..., 0]
-    return np.einsum("gn,gn->g", r, r)
+    r = y - (q @ (np.swapaxes(q, -1, -2) @ y[:, None]))[..., 0]
+    return np.einsum("...n,...n->...", r, r)
 
 
 def _split_profile(u: NDArray, y: NDArray, center: float, shape: tuple[str, ...], off=None):
@@ -643,13 +649,157 @@ def _power_profile(u: NDArray, y: NDArray, center: float, off=None):
     return float(x[5]), float(r @ r), 2.0 / float(cov[5, 5]), float(x[0]), r
 
 
+# Two-sided power law plus a line (:func:`_power_drift_profile`): its seeding grid of
+# exponents is coarser than the plain law's (4 linear coefficients per point).
+_DRIFT_GRID = np.arange(1.5, 4.01, 0.2)
+
+
+def _power_drift_model(u: NDArray, x: NDArray) -> tuple[NDArray, NDArray]:
+    """``m + a_L |d|^p_L`` before the knot, ``m + a_R |d|^p_R`` after it, plus ``s d``
+    (``d = u - t_k``, frames): the two-sided power law with a slope at its knot, so that
+    its minimum is not at the knot. Values and Jacobian in ``x = (m, a_L, a_R, s, p_L,
+    p_R, t_k)``."""
+    m, a_l, a_r, sl, p_l, p_r, tk = x
+    d = u - tk
+    left = d < 0
+    ad = np.abs(d)
+    p = np.where(left, p_l, p_r)
+    a = np.where(left, a_l, a_r)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        pw = ad**p
+        lg = np.where(ad > 0, np.log(np.where(ad > 0, ad, 1.0)), 0.0)
+        dp = a * p * np.where(ad > 0, ad ** (p - 1.0), 0.0)
+    jac = np.column_stack(
+        [
+            np.ones_like(d),
+            np.where(left, pw, 0.0),
+            np.where(left, 0.0, pw),
+            d,
+            np.where(left, a * pw * lg, 0.0),
+            np.where(left, 0.0, a * pw * lg),
+            np.where(left, 1.0, -1.0) * dp - sl,
+        ]
+    )
+    return m + a * pw + sl * d, jac
+
+
+def _power_drift_minimum(x: NDArray) -> float:
+    """Minimum of :func:`_power_drift_model`: where the slope ``s`` meets the power law's
+    own slope ``p a |d|^(p-1)`` on the side it points away from."""
+    _, a_l, a_r, sl, p_l, p_r, tk = x
+    if sl > 0 and a_l > 0 and p_l > 1:
+        return float(tk - (sl / (p_l * a_l)) ** (1.0 / (p_l - 1.0)))
+    if sl < 0 and a_r > 0 and p_r > 1:
+        return float(tk + (-sl / (p_r * a_r)) ** (1.0 / (p_r - 1.0)))
+    return float(tk) if sl == 0 else float("nan")
+
+
+def _power_drift_grid(u: NDArray, y: NDArray, grid: NDArray) -> tuple[NDArray, NDArray]:
+    """RSS of the power law plus a line for every knot of ``grid`` and pair of exponents
+    of ``_DRIFT_GRID`` (linear in m, a_L, a_R, s: batched 4 x 4 normal equations), and the
+    solved coefficients; inf where a coefficient a is not positive."""
+    d = u[None, :] - grid[:, None]
+    scale = np.abs(d).max()
+    ds = d / scale
+    ad = np.abs(ds)[:, None, :]
+    left = (d < 0)[:, None, :]
+    pw = ad ** _DRIFT_GRID[None, :, None]
+    lc, rc = np.where(left, pw, 0.0), np.where(left, 0.0, pw)  # (g, p, n)
+    yc = y - y.mean()
+    g_n, n_p = grid.size, _DRIFT_GRID.size
+    gram = np.zeros((g_n, n_p, n_p, 4, 4))
+    rhs = np.zeros((g_n, n_p, n_p, 4))
+    # columns: 0 constant, 1 left power, 2 right power, 3 line
+    s1d, sdd = ds.sum(-1), (ds * ds).sum(-1)
+    sl, sll, sld, sly = lc.sum(-1), (lc * lc).sum(-1), (lc * ds[:, None, :]).sum(-1), lc @ yc
+    sr, srr, srd, sry = rc.sum(-1), (rc * rc).sum(-1), (rc * ds[:, None, :]).sum(-1), rc @ yc
+    gram[..., 0, 0] = y.size
+    gram[..., 0, 1] = gram[..., 1, 0] = sl[:, :, None]
+    gram[..., 0, 2] = gram[..., 2, 0] = sr[:, None, :]
+    gram[..., 0, 3] = gram[..., 3, 0] = s1d[:, None, None]
+    gram[..., 1, 1] = sll[:, :, None]
+    gram[..., 2, 2] = srr[:, None, :]
+    gram[..., 3, 3] = sdd[:, None, None]
+    gram[..., 1, 3] = gram[..., 3, 1] = sld[:, :, None]
+    gram[..., 2, 3] = gram[..., 3, 2] = srd[:, None, :]
+    rhs[..., 1] = sly[:, :, None]
+    rhs[..., 2] = sry[:, None, :]
+    rhs[..., 3] = (ds @ yc)[:, None, None]
+    try:
+        coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return np.full((g_n, n_p, n_p), np.inf), np.zeros((g_n, n_p, n_p, 4))
+    rss = float(yc @ yc) - np.einsum("...k,...k->...", coef, rhs)
+    good = (coef[..., 1] > 0) & (coef[..., 2] > 0) & np.isfinite(rss)
+    rss = np.where(good, np.maximum(rss, 0.0), np.inf)
+    p = _DRIFT_GRID
+    out = np.stack(
+        np.broadcast_arrays(
+            coef[..., 0] + y.mean(),
+            coef[..., 1] / scale ** p[None, :, None],
+            coef[..., 2] / scale ** p[None, None, :],
+            coef[..., 3] / scale,
+        ),
+        axis=-1,
+    )
+    return rss, out
+
+
+def _power_drift_profile(u: NDArray, y: NDArray, center: float):
+    """Minimum of the two-sided power law plus a line (:func:`_power_drift_model`), fitted
+    by least squares from the best point of :func:`_power_drift_grid`. The minimum is a
+    function of the parameters; its se by the delta method on ``(J^T J)^-1``. Returns
+    (t_min, rss, curvature ``2 / var``, value, resid) as :func:`_split_profile`."""
+    grid = np.arange(max(u[1], center - 4.0), min(u[-2], center + 4.0) + 1e-9, 0.5)
+    if grid.size < 3 or min(np.sum(u < center), np.sum(u > center)) < _POWER_MIN_SIDE:
+        return None
+    rss, coef = _power_drift_grid(u, y, grid)
+    if not np.isfinite(rss).any():
+        return None
+    g, i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
+    x0 = np.array([*coef[g, i, j], _DRIFT_GRID[i], _DRIFT_GRID[j], grid[g]])
+    lo = np.array([-np.inf, 0.0, 0.0, -np.inf, _POWER_BOUNDS[0], _POWER_BOUNDS[0], u[1]])
+    hi = np.array([np.inf, np.inf, np.inf, np.inf, _POWER_BOUNDS[1], _POWER_BOUNDS[1], u[-2]])
+    x = optimize.least_squares(
+        lambda x_: _power_drift_model(u, x_)[0] - y,
+        x0,
+        jac=lambda x_: _power_drift_model(u, x_)[1],
+        method="lm",
+        x_scale="jac",
+    ).x
+    if not np.all((x > lo) & (x <= hi)):
+        return None
+    t_min = _power_drift_minimum(x)
+    fit, jm = _power_drift_model(u, x)
+    r = y - fit
+    try:
+        cov = np.linalg.inv(jm.T @ jm)
+    except np.linalg.LinAlgError:
+        return None
+    grad = np.zeros(x.size)
+    for k in range(x.size):
+        h = 1e-6 * max(abs(x[k]), 1e-3)
+        up, dn = x.copy(), x.copy()
+        up[k] += h
+        dn[k] -= h
+        grad[k] = (_power_drift_minimum(up) - _power_drift_minimum(dn)) / (2.0 * h)
+    var = float(grad @ cov @ grad)
+    if not (var > 0 and np.isfinite(t_min)) or not u[1] <= t_min <= u[-2]:
+        return None
+    if min(np.sum(u < t_min), np.sum(u > t_min)) < _POWER_MIN_SIDE:
+        return None
+    value = float(_power_drift_model(np.array([t_min]), x)[0][0])
+    return t_min, float(r @ r), 2.0 / var, value, r
+
+
 def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
-    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window, and
-    the two-sided power law on the axes of ``_POWER_WARPS``.
+    """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window, the
+    two-sided power law on the axes of ``_POWER_WARPS``, and that law plus a line on the
+    frames axis (:func:`_power_drift_profile`).
 
     Returns (tm, se, value, rss, n_params, n_frames, excess, t_avg): ``tm``, ``value``,
     ``rss`` and ``excess`` (each side's RSS over what the noise allows, in its sd) of the
-    AICc-best candidate; ``t_avg`` and ``se`` the Akaike-weighted vertex and its
+    AICc-best candidate; ``t_avg`` and ``se`` the BIC-weighted vertex and its
     unconditional se (:func:`_model_average`).
 
     Frames more than 4 sd off the chosen fit (a glitch the smoother kept) are dropped and
@@ -669,6 +819,10 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
             fit = _power_profile(u, y, center, off)
             if fit is not None:
                 fits.append((_aicc(fit[1], u.size, k), fit, k, off))
+        if off is None and u.size >= 7 + 4:  # value, coefficients, exponents, slope, knot
+            fit = _power_drift_profile(u, y, center)
+            if fit is not None:
+                fits.append((_aicc(fit[1], u.size, 7), fit, 7, off))
     if not fits:
         return None
     _, (tm, rss, curv, value, resid), k, warp = min(fits, key=lambda f: f[0])
@@ -688,15 +842,28 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
     return tm, se, value, rss, k, u.size, excess, t_avg
 
 
-def _model_average(fits: list, sigma: float) -> tuple[float, float]:
-    """Akaike-weighted vertex of the candidate polynomials and its unconditional se.
+def _bic(rss: float, n: int, n_params: int) -> float:
+    """BIC of a Gaussian least-squares fit; the noise variance counts as a parameter."""
+    if rss <= 0 or n <= n_params + 1:
+        return float("nan")
+    return float(n * np.log(rss / n) + (n_params + 1) * np.log(n))
 
-    Weights ``w_i ~ exp(-AICc_i / 2)``; vertex ``sum w_i t_i``; variance (Burnham and
+
+def _model_average(fits: list, sigma: float) -> tuple[float, float]:
+    """BIC-weighted vertex of the candidates and its unconditional se.
+
+    Weights ``w_i ~ exp(-BIC_i / 2)``; vertex ``sum w_i t_i``; variance (Burnham and
     Anderson 2002) ``sum w_i (se_i^2 + (t_i - t)^2)``, which carries the choice among the
     candidates. The choice alone (AICc-best, noise-only se) had its stated se cover 46-90 %
-    of the errors instead of 95 %, and a larger p95 (docs/notes/kinetics.md).
+    of the errors instead of 95 %, and a larger p95 (docs/notes/kinetics.md). BIC, not
+    AICc, since the fifth pass: at AR noise 0.005 the Akaike weights put 10-30 % each on
+    candidates with a free curvature jump whose vertices scatter (the log-time parabola's
+    own shape had p95 0.47-0.70 frame, their average 1.30); BIC's log(n) per parameter
+    gave p95 1.32 -> 1.20 pooled there, and no level or family worse by more than the
+    draw's noise below 0.01 (docs/notes/kinetics.md, fifth pass).
     """
-    a = np.array([f[0] for f in fits])
+    n = fits[0][1][4].size
+    a = np.array([_bic(f[1][1], n, f[2]) if np.isfinite(f[0]) else np.nan for f in fits])
     ts = np.array([f[1][0] for f in fits])
     curv = np.array([f[1][2] for f in fits])
     ok = np.isfinite(a) & (curv > 0)
@@ -730,7 +897,7 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
 
     The terms range from one parabola to a separate parabola and cubic on each side (a
     jump of curvature at the vertex, as in the demo's E shape), on a frames or a log-time
-    axis; the vertex is their Akaike-weighted mean (:func:`_best_shape`,
+    axis; the vertex is their BIC-weighted mean (:func:`_best_shape`,
     :func:`_model_average`). The residuals that test the window are those of the
     AICc-best candidate (the vertex it centres the next window on). The window starts as the
     whole series. Each side of the vertex is tested on its own: while the RSS of either
