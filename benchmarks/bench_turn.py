@@ -3,7 +3,9 @@
 For every family of ``turn_families`` (minima: the demo's piecewise parabola, a parabola in
 log-time, asymmetric powers, cubic minima, linear and log drifts, random gaps, runs of
 missing frames, glitches; plateaus: exponential, stretched exponential, with gaps; none:
-flat, rise only, a drift within the noise) and AR noise sd 0.002, 0.005 and 0.01 in turn,
+flat, rise only, a drift within the noise; and two no candidate was designed for, a
+Gaussian dip on a sloped baseline and a falling logistic plus a rising power) and AR noise
+sd 0.0005, 0.001, 0.002, 0.005 and 0.01 in turn,
 ``--curves`` curves per family are drawn at 240 fps and analysed by
 ``cavrheo.aspect_turn.ar_turn`` with each method. Errors are in frames (turn time minus
 the truth). Writes ``results/benchmarks/turn_families.csv`` (one row per family, method
@@ -12,6 +14,9 @@ against the p95 error over the minimum families, per noise level) and
 ``turn_family_errors.png`` (bias and p95 per family and method).
 
     python benchmarks/bench_turn.py --curves 200
+
+Disjoint ``--families`` subsets can run in parallel, each with its own ``--out``; then
+``--merge DIR1 DIR2 ...`` writes the summaries and charts of all of them to ``--out``.
 
 "piecewise_parabola" is the vertex model used before; here it runs behind the new kind
 test (the old rule's AICc comparison is gone), so its row measures the vertex model only.

@@ -6,7 +6,10 @@ minimum 1.03-1.08, AR(T) 1.30-1.50; turn at 0.25-0.65 T). The true time of a min
 the argmin of the noiseless curve on a 1/1000-frame grid (drifts move it); of a plateau,
 the time at which 95 % of the excess has decayed. ``draw`` adds Gaussian noise and, for
 the gap families, removes frames ("none_drift": a drift of at most one noise sd over the
-window, which no test can tell from noise, is added there too).
+window, which no test can tell from noise, is added there too). "gaussian_dip" and
+"logistic_rise" (added in the fifth pass) are shapes none of ``aspect_turn``'s candidates
+was designed for: flat ends and a sigmoidal fall, and a minimum where a logistic's tail
+and a rising power of time balance (its curvature changes within 1-2 frames).
 """
 
 from __future__ import annotations
