@@ -2713,6 +2713,16 @@ def find_border_edges(
     return out
 
 
+def _seen_radius(m: FrameMeasure | None, blob: Blob | None) -> float:
+    """Equivalent radius (px) of what a frame showed: its outline, else its ellipse, else
+    its blob; 0 when it showed nothing."""
+    if m is not None and math.isfinite(m.area_px2) and m.area_px2 > 0:
+        return math.sqrt(m.area_px2 / math.pi)
+    if m is not None and m.ellipse is not None:
+        return math.sqrt(m.ellipse.a_px * m.ellipse.b_px)
+    return blob.radius_px if blob is not None else 0.0
+
+
 class _MovieTracker:
     """The per-movie state machine: pre-roll, tracking, onset and collapse (steps 1, 11-13).
 
@@ -2751,6 +2761,7 @@ class _MovieTracker:
         self._n_acc = 0
         self._prior: EllipseFit | PolarOutline | None = None
         self._size_px = 0.0  # equivalent radius of the last good outline
+        self._seen_px = 0.0  # equivalent radius of the last frame's outline or blob (0: none)
         self._growth_px = 0.0
         self._shift_px = 0.0  # expected change of the radius to the next frame (signed)
         self._step_px = 0.0  # change of the radius between the last two good frames
@@ -2957,6 +2968,9 @@ class _MovieTracker:
                 # not the tracked bubble (e.g. noise fitted after the collapse).
                 m = replace(m, ok=False, quality="unsure", measures="none", outline_lost=True,
                             reason=f"size jump {size:.0f} px > {limit:.0f} px")  # fmt: skip
+        if m is not None and m.ok and not m.clipped and m.ellipse is not None:
+            m = self._motion_blur_check(m)
+        self._seen_px = _seen_radius(m, blob)
         if m is not None and m.ok and m.clipped and self._excess:
             # The arc model is an ellipse or a circle: its perimeter lacks the outline's
             # roughness, measured on the last unclipped frames (perimeter over that of their
@@ -2977,6 +2991,28 @@ class _MovieTracker:
         if m is not None and m.ellipse is not None and len(m.points_xy):
             self.outlines.append((index, (m.points_xy + self.offset).astype(np.float32)))
         self._advance(index, frame, m, row, presence)
+
+    def _motion_blur_check(self, m: FrameMeasure) -> FrameMeasure:
+        """An edge wider than the plain width limit (``max_edge_width_fraction`` b, at
+        least 1.5 px) passes only where the fitted profile placed it (step 6b) and the
+        bubble grew by less than that width since the previous frame: blur that growth
+        cannot have smeared is the optics', which the profile models. A bubble that grows
+        by more than its edge width in a frame (or a first frame, whose growth is
+        unknown) may be motion-blurred, which the profile's Gaussian does not model (the
+        demo's E_8000_b3 onset + 1, b = 23 px, growing 13 px a frame: -0.9 % in R_eff,
+        and -7 % in its growth law's R0)."""
+        opts = self.opts
+        b_px = m.ellipse.b_px
+        limit = max(min(opts.max_edge_width_px, opts.max_edge_width_fraction * b_px), 1.5)
+        if not m.edge_width_px > limit:
+            return m
+        size = math.sqrt(m.area_px2 / math.pi)
+        growth = size - self._seen_px if self._seen_px > 0 else math.inf
+        if abs(growth) < m.edge_width_px:
+            return m
+        return replace(m, ok=False, quality="unsure", measures="none",
+                       reason=f"edge width {m.edge_width_px:.1f} px > {limit:.1f} (blurred) while"
+                       f" the radius moved {growth:.1f} px since the last frame")  # fmt: skip
 
     def _advance(self, index, frame, m: FrameMeasure | None, row: dict, presence: str) -> None:
         good = m is not None and m.ok
