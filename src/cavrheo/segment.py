@@ -2997,8 +2997,9 @@ class _MovieTracker:
         least 1.5 px) passes only where the fitted profile placed it (step 6b) and the
         bubble grew by less than that width since the previous frame: blur that growth
         cannot have smeared is the optics', which the profile models. A bubble that grows
-        by more than its edge width in a frame (or a first frame, whose growth is
-        unknown) may be motion-blurred, which the profile's Gaussian does not model (the
+        by more than its edge width in a frame may be motion-blurred, which the profile's
+        Gaussian does not model; a first frame after one that showed nothing carries no
+        evidence of its growth and keeps its measure (the
         demo's E_8000_b3 onset + 1, b = 23 px, growing 13 px a frame: -0.9 % in R_eff,
         and -7 % in its growth law's R0)."""
         opts = self.opts
@@ -3007,7 +3008,9 @@ class _MovieTracker:
         if not m.edge_width_px > limit:
             return m
         size = math.sqrt(m.area_px2 / math.pi)
-        growth = size - self._seen_px if self._seen_px > 0 else math.inf
+        if not self._seen_px > 0:
+            return m  # the previous frame showed nothing: no evidence of the growth
+        growth = size - self._seen_px
         if abs(growth) < m.edge_width_px:
             return m
         return replace(m, ok=False, quality="unsure", measures="none",
