@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cavrheo import segment
+from cavrheo import segment, synth
 
 
 def _small_scene(psf_px: float, seed: int, needle_px: float = 8.0):
@@ -107,3 +107,28 @@ def test_penny_tips_deblurred_at_ar_8():
         errors[deblur] = float(np.median(np.abs(rel)))
     assert errors[True] < 0.003, errors
     assert errors[False] > 0.003 and errors[True] < errors[False], errors
+
+
+def test_motion_blurred_fast_growth_frame_is_not_measured_by_the_profile(monkeypatch):
+    """The demo's E_8000 growth doubles the radius in the frame after the onset
+    (b ~ 23 px, motion blur widens its edge past 0.1 b). The fitted rim profile (a
+    Gaussian blur) would place that edge -1.1 % off, which moved the growth law's R0 by
+    -7 % on the demo's E_8000_b3; the frame is unsure, as the width test made it before
+    step 6b. Every frame measured in the first ten of the growth is within 0.3 %."""
+    truth = synth.sample_truth("E_8000_b3", "E", 3, 8000.0, seed=0)
+    true_r = synth.frame_truth_table(truth).set_index("frame")["r_eff_mm"]
+    kw = {"fps": truth.fps, "um_per_px": truth.um_per_px}
+
+    def first_frames():
+        res = segment.segment_movie(synth.iter_sample_frames(truth), **kw)
+        f = res.frames.set_index("frame")
+        rows = range(res.onset_frame, res.onset_frame + 10)
+        return f.loc[rows, "quality"], (f.loc[rows, "r_eff_mm"] / true_r.loc[rows] - 1).abs()
+
+    quality, err = first_frames()
+    assert quality.iloc[1] == "unsure"
+    assert (quality.iloc[2:] == "ok").all()
+    assert err.max() < 0.003, err
+    monkeypatch.setattr(segment._MovieTracker, "_motion_blur_check", lambda self, m: m)
+    quality, err = first_frames()
+    assert quality.iloc[1] == "ok" and err.iloc[1] > 0.008  # the profile's edge, blurred
