@@ -418,3 +418,20 @@ def test_ar_turn_minimum_with_a_linear_drift_at_low_noise():
     assert abs(np.median(errors)) <= 0.25, errors
     assert np.max(np.abs(errors)) <= 0.5, errors
     assert inside >= 13, (inside, errors)
+
+
+def test_ar_turn_plateau_fit_of_a_series_no_exponential_follows():
+    """A fall of 6.4 -> 1.0 as a power law with a rise of 1 % of the fall is a plateau by
+    the rise-fraction rule, and no exponential follows it within 4 sd of any frame: the
+    plateau fit's inlier refit was handed no frame and raised IndexError (a crash of the
+    sample's dynamics job). It keeps the robust fit now, and the turn lies in the window."""
+    rng = np.random.default_rng(1)
+    for _ in range(8):  # the 8th draw of this generator is the one that raised
+        tm = rng.uniform(20, 40)
+        p_l, p_r = rng.uniform(1.6, 3, 2)
+        d = np.arange(60) - tm
+        y = 1.0 + np.where(d < 0, 2e-4 * np.abs(d) ** p_l, 3e-4 * np.abs(d) ** p_r)
+        y = y + 7e-4 * d / 60 + rng.normal(0, 0.001, 60)
+    turn = aspect_turn.ar_turn(np.arange(60) / 240.0, y)
+    assert turn.kind == "plateau"
+    assert 0 < turn.t_ms < 60 / 0.240

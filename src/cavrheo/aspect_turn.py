@@ -548,13 +548,10 @@ _POWER_BOUNDS = (1.5, 8.0)
 _POWER_MIN_SIDE = 3
 
 
-def _power_model(u: NDArray, x: NDArray, off) -> tuple[NDArray, NDArray]:
-    """Two-sided power law ``m + a_L |d|^p_L`` before the vertex and ``m + a_R |d|^p_R``
-    after it, ``d = s(u) - s(tm)`` on the axis of :func:`_warp`, and its Jacobian in
-    ``x = (m, a_L, a_R, p_L, p_R, tm)``."""
-    m, a_l, a_r, p_l, p_r, tm = x
-    s, s_m = _warp(u, off), float(_warp(np.asarray(tm, float), off))
-    d = s - s_m
+def _two_sided_power(d: NDArray, a_l, a_r, p_l, p_r):
+    """Terms of ``a_L |d|^p_L`` (d < 0) and ``a_R |d|^p_R`` (d >= 0): the side mask, the
+    coefficient per point, ``|d|^p``, ``log |d|`` (0 at d = 0) and ``a p |d|^(p-1)``
+    (the derivative by ``|d|``)."""
     left = d < 0
     ad = np.abs(d)
     p = np.where(left, p_l, p_r)
@@ -562,7 +559,18 @@ def _power_model(u: NDArray, x: NDArray, off) -> tuple[NDArray, NDArray]:
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         pw = ad**p
         lg = np.where(ad > 0, np.log(np.where(ad > 0, ad, 1.0)), 0.0)
-        dp = a * p * np.where(ad > 0, ad ** (p - 1.0), 0.0)  # a d|d|^p / d|d|
+        dp = a * p * np.where(ad > 0, ad ** (p - 1.0), 0.0)
+    return left, a, pw, lg, dp
+
+
+def _power_model(u: NDArray, x: NDArray, off) -> tuple[NDArray, NDArray]:
+    """Two-sided power law ``m + a_L |d|^p_L`` before the vertex and ``m + a_R |d|^p_R``
+    after it, ``d = s(u) - s(tm)`` on the axis of :func:`_warp`, and its Jacobian in
+    ``x = (m, a_L, a_R, p_L, p_R, tm)``."""
+    m, a_l, a_r, p_l, p_r, tm = x
+    s, s_m = _warp(u, off), float(_warp(np.asarray(tm, float), off))
+    d = s - s_m
+    left, a, pw, lg, dp = _two_sided_power(d, a_l, a_r, p_l, p_r)
     ds_dtm = 1.0 if off is None else 1.0 / (tm + off)
     jac = np.column_stack(
         [
@@ -661,14 +669,7 @@ def _power_drift_model(u: NDArray, x: NDArray) -> tuple[NDArray, NDArray]:
     p_R, t_k)``."""
     m, a_l, a_r, sl, p_l, p_r, tk = x
     d = u - tk
-    left = d < 0
-    ad = np.abs(d)
-    p = np.where(left, p_l, p_r)
-    a = np.where(left, a_l, a_r)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        pw = ad**p
-        lg = np.where(ad > 0, np.log(np.where(ad > 0, ad, 1.0)), 0.0)
-        dp = a * p * np.where(ad > 0, ad ** (p - 1.0), 0.0)
+    left, a, pw, lg, dp = _two_sided_power(d, a_l, a_r, p_l, p_r)
     jac = np.column_stack(
         [
             np.ones_like(d),
@@ -1095,12 +1096,15 @@ def _plateau_time(t: NDArray, y: NDArray, sigma: float) -> tuple[float, float, f
         f_scale=sigma,
         x_scale="jac",
     ).x
-    # plain least squares on the frames within 4 sd of the robust fit (outliers out)
+    # plain least squares on the frames within 4 sd of the robust fit (outliers out); a
+    # series the exponential does not follow at all (fewer than 4 frames within 4 sd: the
+    # kind test called a plateau what is no decay) keeps every frame and the robust fit
     keep = np.abs(y - _decay(t, x)) <= 4.0 * sigma
-    t, y = t[keep], y[keep]
-    x = optimize.least_squares(
-        lambda x_: _decay(t, x_) - y, x, jac=lambda x_: _decay_jac(t, x_), bounds=(lower, upper)
-    ).x
+    if keep.sum() >= 4:
+        t, y = t[keep], y[keep]
+        x = optimize.least_squares(
+            lambda x_: _decay(t, x_) - y, x, jac=lambda x_: _decay_jac(t, x_), bounds=(lower, upper)
+        ).x
     cov = _covariance(_decay_jac(t, x), y - _decay(t, x))
     se = float(np.sqrt(cov[2, 2])) if cov is not None and cov[2, 2] >= 0 else float("nan")
     decay = float(x[1] * (np.exp(-t[0] / x[2]) - np.exp(-t[-1] / x[2])))

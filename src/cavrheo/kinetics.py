@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cavrheo.aspect_turn import ar_turn
+from cavrheo.aspect_turn import ARTurn, ar_turn
 from cavrheo.growth import fit_growth, gvg_from_data, gvg_min_ms
 from cavrheo.window import growth_frames, sample_growth_window
 
@@ -65,13 +65,18 @@ def sample_kinetics(frames, movie: dict, options: dict) -> dict:
         meta.update(status="flagged", reason=f"growth fit: {fit.reason}")
     if np.isfinite(fit.tau_ms):
         meta["t_gvg_min_ms"] = gvg_min_ms(fit.r0_mm, fit.r1_mm, fit.tau_ms, nu=fit.nu or 1.0)
-    turn = ar_turn(
-        t_s,
-        ar,
-        method=options["ar_turn_method"],
-        k_sigma=options["ar_turn_k_sigma"],
-        min_rise_fraction=options["ar_turn_min_rise_fraction"],
-    )
+    try:
+        turn = ar_turn(
+            t_s,
+            ar,
+            method=options["ar_turn_method"],
+            k_sigma=options["ar_turn_k_sigma"],
+            min_rise_fraction=options["ar_turn_min_rise_fraction"],
+        )
+    except (ValueError, IndexError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        # A series the estimator cannot handle leaves the turn empty with its reason; the
+        # sample's other results stand (a bad series never fails the dynamics job).
+        turn = ARTurn(False, f"AR turn estimator failed: {type(exc).__name__}: {exc}")
     meta.update(
         ar_turn_kind=turn.kind,
         t_ar_turn_ms=turn.t_ms,
