@@ -82,7 +82,11 @@ def test_killed_run_restarts_where_it_stopped(tmp_path):
     planned = set(_jobs(restart.stdout).values())
     assert ("segment", done_sample) not in planned, "a finished job was planned again"
     assert ("demo_sample", done_sample) not in planned
-    assert ("dynamics", done_sample) in planned, "the unfinished rest of the chain is missing"
+    assert ("dynamics", done_sample) in planned, (
+        "the unfinished rest of the chain is missing: "
+        + restart.stdout[-2000:]
+        + restart.stderr[-2000:]
+    )
 
     final = subprocess.run(
         _command(tmp_path),
