@@ -63,7 +63,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     moved onto the fitted edge and out by the blur's ``s^2 kappa / 2``
     (:func:`profile_corrected`); the offset's standard error enters ``r_eff_sd_mm``
     and must be within ``max_clipped_r_eff_sd_fraction`` of the radius; the edge width
-    is then judged against ``max_edge_width_px`` only and b is the corrected outline's.
+    is then judged against ``max_edge_width_px`` only (while the bubble moved by less
+    than that width since the last frame; else the plain limit: motion blur,
+    ``_MovieTracker._motion_blur_check``) and b is the corrected outline's.
 7. Ellipse (:func:`fit_ellipse_robust`): direct least squares (Fitzgibbon; Halir & Flusser),
    points farther than ``max(3 robust sigma, 0.5 px)`` dropped and the fit repeated.
 7b. Blur bias of the axes (:func:`correct_edge_blur`, ``correct_edge_blur``): a blurred
@@ -287,6 +289,11 @@ def _angle_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return out
 
 
+def _polygon_perimeter(x: np.ndarray, y: np.ndarray) -> float:
+    """Perimeter of the closed polygon through (x, y)."""
+    return float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
+
+
 def _polygon_area(x: np.ndarray, y: np.ndarray) -> float:
     """Area of the closed polygon through the vertices ``(x, y)`` in order (shoelace), px^2."""
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
@@ -500,14 +507,7 @@ def correct_edge_blur(
     if not (math.isfinite(sigma_px) and sigma_px > 0 and len(points_xy) >= 6):
         return fit
     a, b = fit.a_px, fit.b_px
-    t0 = math.radians(fit.angle_deg)
-    c, s = math.cos(t0), math.sin(t0)
-    dx, dy = points_xy[:, 0] - fit.cx_px, points_xy[:, 1] - fit.cy_px
-    u, v = dx * c + dy * s, -dx * s + dy * c
-    t = np.arctan2(v / b, u / a)  # parametric angle of the nearby point on the ellipse
-    ct, st = np.cos(t), np.sin(t)
-    speed = np.sqrt((a * st) ** 2 + (b * ct) ** 2)
-    kappa = a * b / speed**3
+    ct, st, speed, kappa = _ellipse_at(fit, points_xy[:, 0], points_xy[:, 1])
     shift = 0.5 * sigma_px**2 * kappa - sigma_px * float(ndtri(0.5 + 0.5 * level_bias))
     # The points moved out by ``shift`` along the normal, fitted to first order: a change
     # (da, db) of the axes moves the point at t by (b cos^2 t da + a sin^2 t db) / speed
@@ -1663,17 +1663,18 @@ def rim_unresolved(
     return bool(rim2 - rim1 > flat_fraction * edge.rim_contrast)
 
 
-def _ellipse_curvature(fit: EllipseFit, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Curvature (1/px) of the ellipse at the points nearest (by parametric angle) to
-    (x, y), as :func:`correct_edge_blur` takes it."""
+def _ellipse_at(fit: EllipseFit, x: np.ndarray, y: np.ndarray):
+    """cos t, sin t, the speed |dr/dt| and the curvature (1/px) of the ellipse at the
+    parametric angles t of the points nearest to (x, y)."""
     t0 = math.radians(fit.angle_deg)
     c, s = math.cos(t0), math.sin(t0)
     dx, dy = x - fit.cx_px, y - fit.cy_px
     u, v = dx * c + dy * s, -dx * s + dy * c
     a, b = fit.a_px, fit.b_px
     t = np.arctan2(v / b, u / a)
-    speed = np.sqrt((a * np.sin(t)) ** 2 + (b * np.cos(t)) ** 2)
-    return a * b / speed**3
+    ct, st = np.cos(t), np.sin(t)
+    speed = np.sqrt((a * st) ** 2 + (b * ct) ** 2)
+    return ct, st, speed, a * b / speed**3
 
 
 def profile_corrected(rays, edge, rc, fit, profile: EdgeProfile) -> RayClasses:
@@ -1683,7 +1684,7 @@ def profile_corrected(rays, edge, rc, fit, profile: EdgeProfile) -> RayClasses:
     normal, i.e. / cos along a ray."""
     cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
     cos = np.maximum(cos, _OBLIQUE_COS)
-    kappa = _ellipse_curvature(fit, rc.ex, rc.ey)
+    kappa = _ellipse_at(fit, rc.ex, rc.ey)[3]
     shift = (profile.offset_px + 0.5 * profile.sigma_px**2 * kappa) / cos
     return replace(rc, ex=rc.ex + rays.ux * shift, ey=rc.ey + rays.uy * shift)
 
@@ -1913,7 +1914,7 @@ def _feature_outline(phi_kept, rad_kept, fit, grid, noise_px):
     _bridge_gaps(p_k, r_k, ang, r_all)
     x, y = r_all * np.cos(ang), r_all * np.sin(ang)
     area = _polygon_area(x, y)
-    perim = float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
+    perim = _polygon_perimeter(x, y)
     noise = min(v for v in (noise_px, jitter, math.inf) if math.isfinite(v))
     if math.isfinite(noise) and noise > 0:
         xk, yk = r_k * np.cos(p_k), r_k * np.sin(p_k)
@@ -2009,8 +2010,10 @@ def judge_outline(
     edge or the points do not form one smooth outline; a blurred or small outline is
     unreliable but still there. Where the edge was placed by the fitted profile (step 6b)
     the blur's bias is modelled: the edge width is then judged against
-    ``max_edge_width_px`` alone (motion blur) and the edge offset's standard error
-    against ``max_clipped_r_eff_sd_fraction`` of the radius (R_eff moves with it).
+    ``max_edge_width_px`` alone (the tracker keeps the plain limit where the bubble grew
+    by more than the edge width since the last frame: ``_motion_blur_check``) and the
+    edge offset's standard error against ``max_clipped_r_eff_sd_fraction`` of the radius
+    (R_eff moves with it).
     """
     reasons, lost = [], False
     if coverage < options.min_coverage or n_used < 8:
@@ -2034,12 +2037,17 @@ def judge_outline(
                 f"edge profile uncertain (offset sd {profile.offset_sd_px:.2f} px > {sd_limit:.2f})"
             )
     else:
-        width_limit = max(
-            min(options.max_edge_width_px, options.max_edge_width_fraction * semi_minor_px), 1.5
-        )
+        width_limit = _plain_width_limit(semi_minor_px, options)
     if edge_width_px > width_limit:
         reasons.append(f"edge width {edge_width_px:.1f} px > {width_limit:.1f} (blurred)")
     return reasons, lost
+
+
+def _plain_width_limit(semi_minor_px: float, options: SegmentOptions) -> float:
+    """The edge width (px) above which an outline is blurred beyond measure (motion
+    blur): ``max_edge_width_fraction`` of b, at least 1.5 px, at most
+    ``max_edge_width_px``."""
+    return max(min(options.max_edge_width_px, options.max_edge_width_fraction * semi_minor_px), 1.5)
 
 
 def judge_ellipse(
@@ -2459,9 +2467,7 @@ def _polar_area_perimeter(outline: PolarOutline) -> tuple[float, float]:
     """Area and perimeter (px) of the polygon through an outline's points."""
     ang = outline.angles()
     x, y = outline.r_px * np.cos(ang), outline.r_px * np.sin(ang)
-    return _polygon_area(x, y), float(
-        np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum()
-    )
+    return _polygon_area(x, y), _polygon_perimeter(x, y)
 
 
 def _unclipped_r_eff_sd(fit, points, on_outline, rc, jitter, noise_px, area, perim, opts, reasons):
@@ -3002,15 +3008,12 @@ class _MovieTracker:
         evidence of its growth and keeps its measure (the
         demo's E_8000_b3 onset + 1, b = 23 px, growing 13 px a frame: -0.9 % in R_eff,
         and -7 % in its growth law's R0)."""
-        opts = self.opts
-        b_px = m.ellipse.b_px
-        limit = max(min(opts.max_edge_width_px, opts.max_edge_width_fraction * b_px), 1.5)
+        limit = _plain_width_limit(m.ellipse.b_px, self.opts)
         if not m.edge_width_px > limit:
             return m
-        size = math.sqrt(m.area_px2 / math.pi)
         if not self._seen_px > 0:
             return m  # the previous frame showed nothing: no evidence of the growth
-        growth = size - self._seen_px
+        growth = math.sqrt(m.area_px2 / math.pi) - self._seen_px
         if abs(growth) < m.edge_width_px:
             return m
         return replace(m, ok=False, quality="unsure", measures="none",
@@ -3096,20 +3099,14 @@ class _MovieTracker:
         """The measure's ellipse area is below ``collapse_area_fraction`` of the bubble's,
         and it is not the bubble shrinking in view (it was already shrinking between its
         last two good frames, and this ellipse is concentric with it: :meth:`_shrinks`'
-        centre test)."""
+        centre test, :meth:`_in_place_of_shrinking`)."""
         if not self._recent or m.ellipse is None:
             return False
         if math.pi * m.ellipse.a_px * m.ellipse.b_px >= (
             self.opts.collapse_area_fraction * self._area_ref()
         ):
             return False
-        prior = self._prior
-        if self._step_px < 0 and prior is not None:
-            shape = m.shape_fit or m.ellipse
-            band = max(4.0, 0.06 * prior.a_px)
-            if math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band:
-                return False
-        return True
+        return not self._in_place_of_shrinking(m)
 
     def _detection_at(self, row: dict, m: FrameMeasure | None) -> tuple | None:
         """Centre (px, in the analysed frame) and radius (px, 0 when unknown) of a
@@ -3141,16 +3138,20 @@ class _MovieTracker:
         ellipse concentric with it (centre within ``max(4 px, 0.06 a)``, the tracking
         band's width without growth; rim contrast kept): a bubble collapsing in view, not
         a remnant or a part of it."""
+        if not self._recent or not m.ellipse_ok or not self._in_place_of_shrinking(m):
+            return False
+        contrast_ref = _np_median(np.array([c for _, c in self._recent]))
+        return m.rim_contrast >= self.opts.collapse_contrast_fraction * contrast_ref
+
+    def _in_place_of_shrinking(self, m: FrameMeasure) -> bool:
+        """The bubble was shrinking between its last two good frames and this measure's
+        shape is concentric with it (centre within ``max(4 px, 0.06 a)``)."""
         prior = self._prior
-        if self._step_px >= 0 or prior is None or not self._recent or not m.ellipse_ok:
+        if self._step_px >= 0 or prior is None:
             return False
         shape = m.shape_fit or m.ellipse
         band = max(4.0, 0.06 * prior.a_px)
-        contrast_ref = _np_median(np.array([c for _, c in self._recent]))
-        return (
-            math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band
-            and m.rim_contrast >= self.opts.collapse_contrast_fraction * contrast_ref
-        )
+        return math.hypot(shape.cx_px - prior.cx_px, shape.cy_px - prior.cy_px) <= band
 
     def _area_ref(self) -> float:
         """The tracked bubble's area, px2: the median of the last good frames', or that of
