@@ -668,20 +668,10 @@ def _power_drift_model(u: NDArray, x: NDArray) -> tuple[NDArray, NDArray]:
     its minimum is not at the knot. Values and Jacobian in ``x = (m, a_L, a_R, s, p_L,
     p_R, t_k)``."""
     m, a_l, a_r, sl, p_l, p_r, tk = x
+    value, jac = _power_model(u, np.array([m, a_l, a_r, p_l, p_r, tk]), None)
+    jac[:, 5] -= sl  # the line's own slope moves with the knot too
     d = u - tk
-    left, a, pw, lg, dp = _two_sided_power(d, a_l, a_r, p_l, p_r)
-    jac = np.column_stack(
-        [
-            np.ones_like(d),
-            np.where(left, pw, 0.0),
-            np.where(left, 0.0, pw),
-            d,
-            np.where(left, a * pw * lg, 0.0),
-            np.where(left, 0.0, a * pw * lg),
-            np.where(left, 1.0, -1.0) * dp - sl,
-        ]
-    )
-    return m + a * pw + sl * d, jac
+    return value + sl * d, np.column_stack([jac[:, :3], d, jac[:, 3:]])
 
 
 def _power_drift_minimum(x: NDArray) -> float:
