@@ -179,3 +179,30 @@ def good_run(fault_lab, tmp_path_factory) -> Path:
         )  # fmt: skip
 
     return build_once(tmp_path_factory, "good_run", build)
+
+
+def growing_penny_movie(seed: int, angle_deg: float, n_growth: int):
+    """A penny crack seen edge-on at AR 8 growing from a = 150 to 190 px at 640x360 under a
+    19.4 px needle, after 10 background frames: the frames and the true R_eff (px) of the
+    n_growth growth frames."""
+    import numpy as np
+
+    from cavrheo.synth.scene import (
+        EllipseState,
+        SceneStyle,
+        outline_area_perimeter,
+        penny_outline,
+        render_frame,
+    )
+
+    style, tip = SceneStyle(needle_width_px=19.4), (320.0, 170.0)
+    rng = np.random.default_rng(seed)
+    frames = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
+              for _ in range(10)]  # fmt: skip
+    states = [EllipseState(321.4, 171.2, a, a / 8.0, angle_deg, shape=penny_outline(1.0))
+              for a in np.linspace(150.0, 190.0, n_growth)]  # fmt: skip
+    frames += [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
+               for e in states]  # fmt: skip
+    truth = np.array([2 * np.divide(*outline_area_perimeter(e.a_px, e.b_px, e.shape))
+                      for e in states])  # fmt: skip
+    return frames, truth

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import growing_penny_movie
 
 from cavrheo import segment, synth
 
@@ -129,26 +130,10 @@ def test_growing_penny_at_ar_8_is_tracked_with_its_tips(angle_deg, seed):
     frame); rays at equal arc length on the previous outline, a band that grows with it
     and does not stand when the lens runs past it, and step 5b at the sharp turns keep
     every frame within 1 %, on the tracked (cheap) path."""
-    from cavrheo.synth.scene import (
-        EllipseState,
-        SceneStyle,
-        outline_area_perimeter,
-        penny_outline,
-        render_frame,
-    )
-
-    style, tip = SceneStyle(needle_width_px=19.4), (320.0, 170.0)
-    rng = np.random.default_rng(seed)
-    frames = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
-              for _ in range(10)]  # fmt: skip
-    states = [EllipseState(321.4, 171.2, a, a / 8.0, angle_deg, shape=penny_outline(1.0))
-              for a in np.linspace(150.0, 190.0, 10)]  # fmt: skip
-    frames += [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
-               for e in states]  # fmt: skip
+    frames, truth_px = growing_penny_movie(seed, angle_deg, 10)
     res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
     rows = res.frames.iloc[10:]
-    truth_px = [2 * np.divide(*outline_area_perimeter(e.a_px, e.b_px, e.shape)) for e in states]
-    rel = np.abs(rows.r_eff_mm.to_numpy() / np.array(truth_px) - 1)  # 1 mm = 1 px here
+    rel = np.abs(rows.r_eff_mm.to_numpy() / truth_px - 1)  # 1 mm = 1 px here
     assert res.onset_frame == 10 and (rows.quality == "ok").all()
     assert (rows.method == "rays-cheap").mean() >= 0.8
     assert np.all(rel < 0.01), np.round(100 * rel, 2)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import growing_penny_movie
 
 from cavrheo import segment, synth
 
@@ -80,24 +81,7 @@ def test_penny_tips_deblurred_at_ar_8():
     short by the tips). A and P from the outline whose blurred image crosses half
     contrast at the measured points: median |error| within 0.3 % and smaller than
     without (``deblur_tips`` false)."""
-    from cavrheo.synth.scene import (
-        EllipseState,
-        SceneStyle,
-        outline_area_perimeter,
-        penny_outline,
-        render_frame,
-    )
-
-    style, tip = SceneStyle(needle_width_px=19.4), (320.0, 170.0)
-    rng = np.random.default_rng(3)
-    frames = [render_frame(360, 640, None, style=style, needle_tip_xy_px=tip, rng=rng)
-              for _ in range(10)]  # fmt: skip
-    states = [EllipseState(321.4, 171.2, a, a / 8.0, 36.0, shape=penny_outline(1.0))
-              for a in np.linspace(150.0, 190.0, 8)]  # fmt: skip
-    frames += [render_frame(360, 640, e, style=style, needle_tip_xy_px=tip, rng=rng)
-               for e in states]  # fmt: skip
-    truth = np.array([2 * np.divide(*outline_area_perimeter(e.a_px, e.b_px, e.shape))
-                      for e in states])  # fmt: skip
+    frames, truth = growing_penny_movie(3, 36.0, 8)
     errors = {}
     for deblur in (True, False):
         opts = segment.SegmentOptions(deblur_tips=deblur)
