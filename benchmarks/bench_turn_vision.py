@@ -11,6 +11,11 @@ the turn error in frames. Writes ``results/benchmarks/turn_vision.csv``::
 
     python benchmarks/bench_turn_vision.py --reps 4 --reps-1080 1
     python benchmarks/bench_turn_vision.py --reps 4 --reps-1080 1 --renderer exact
+    python benchmarks/bench_turn_vision.py --reuse --methods split_cubic \
+        --baseline /tmp/main_aspect_turn.py
+
+``--baseline`` runs an older ``aspect_turn.py`` (its default estimator) as method
+"baseline" on the same series.
 
 ``--renderer exact`` draws the same scenes with the outline exact (``bvf.render(polar=)``):
 the default 4x4 polygon fill is itself off by up to ~0.05 px on a small bubble, which moves
@@ -62,7 +67,7 @@ def segment_series(reps: int, reps_1080: int, renderer: str = "fill4") -> list[d
     return out
 
 
-def run(series: list[dict], methods: list[str]) -> pd.DataFrame:
+def run(series: list[dict], methods: list[str], baseline=None) -> pd.DataFrame:
     rows = []
     for one in series:
         if True:
@@ -77,8 +82,11 @@ def run(series: list[dict], methods: list[str]) -> pd.DataFrame:
                 row = dict(family=fam_name, size=size, seed=seed, n_frames=int(fin.sum()),
                            true_min_frame=tm, ar_noise_sd=robust_sd(d) / math.sqrt(1 + math.pi / 10),
                            ar_bias=float(np.median(err)))  # fmt: skip
-                for method in methods:
-                    turn = aspect_turn.ar_turn(t_frames[fin] / FPS, ar[fin], method=method)
+                for method in methods + (["baseline"] if baseline else []):
+                    if method == "baseline":
+                        turn = baseline.ar_turn(t_frames[fin] / FPS, ar[fin])
+                    else:
+                        turn = aspect_turn.ar_turn(t_frames[fin] / FPS, ar[fin], method=method)
                     e = turn.t_ms * FPS / 1e3 - tm if turn.kind == "minimum" else np.nan
                     rows.append({**row, "method": method, "kind": turn.kind,
                                  "error_frames": e, "se_frames": turn.t_se_ms * FPS / 1e3,
@@ -98,6 +106,9 @@ def main() -> None:
         choices=["fill4", "exact"],
         help="the families' 4x4 polygon fill, or the outline drawn exactly",
     )
+    parser.add_argument(
+        "--baseline", default=None, help="an older aspect_turn.py, run as method 'baseline'"
+    )
     args = parser.parse_args()
     bvf.OUT.mkdir(parents=True, exist_ok=True)
     tag = "" if args.renderer == "fill4" else f"_{args.renderer}"
@@ -107,7 +118,13 @@ def main() -> None:
     else:
         series = segment_series(args.reps, args.reps_1080, args.renderer)
         pd.to_pickle(series, cache)
-    df = run(series, args.methods)
+    baseline = None
+    if args.baseline:
+        sys.path.insert(0, str(pathlib.Path(__file__).parent))
+        from bench_turn import _load_baseline
+
+        baseline = _load_baseline(args.baseline)
+    df = run(series, args.methods, baseline)
     df.to_csv(bvf.OUT / f"turn_vision{tag}.csv", index=False, float_format="%.5g")
     g = df.groupby(["size", "method"])
     summary = pd.DataFrame(
@@ -118,6 +135,10 @@ def main() -> None:
             "p95_abs_frames": g["error_frames"].apply(lambda e: e.abs().quantile(0.95)),
             "max_abs_frames": g["error_frames"].apply(lambda e: e.abs().max()),
             "within_1_frame": g["error_frames"].apply(lambda e: (e.abs() <= 1).mean()),
+            "coverage_95": g.apply(
+                lambda x: (x["error_frames"].abs() <= 1.96 * x["se_frames"]).mean(),
+                include_groups=False,
+            ),
             "ar_noise_sd_median": g["ar_noise_sd"].median(),
             "turn_noise_sd_median": g["turn_noise_sd"].median(),
         }

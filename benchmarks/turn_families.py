@@ -10,6 +10,8 @@ window, which no test can tell from noise, is added there too). "gaussian_dip" a
 "logistic_rise" (added in the fifth pass) are shapes none of ``aspect_turn``'s candidates
 was designed for: flat ends and a sigmoidal fall, and a minimum where a logistic's tail
 and a rising power of time balance (its curvature changes within 1-2 frames).
+"biexp_rise" (sixth pass) is held out: a fall by two exponentials and a saturating
+(concave) rise; nothing in ``aspect_turn`` was tuned on it.
 """
 
 from __future__ import annotations
@@ -33,11 +35,18 @@ MINIMUM_FAMILIES = (
     "asymmetric_power_wide",
     "gaussian_dip",
     "logistic_rise",
+    "biexp_rise",
 )
 PLATEAU_FAMILIES = ("plateau_exp", "plateau_stretched", "plateau_gaps")
 NONE_FAMILIES = ("none_flat", "none_rise", "none_drift")
 # Families added later go last, so that the earlier ones keep their random draws.
-_LATER = ("log_split_parabola", "asymmetric_power_wide", "gaussian_dip", "logistic_rise")
+_LATER = (
+    "log_split_parabola",
+    "asymmetric_power_wide",
+    "gaussian_dip",
+    "logistic_rise",
+    "biexp_rise",
+)
 FAMILIES = (
     tuple(f for f in MINIMUM_FAMILIES if f not in _LATER)
     + PLATEAU_FAMILIES
@@ -115,6 +124,35 @@ def _logistic_rise_model(big_t):
     return model
 
 
+def _biexp_rise_model(x, th):
+    c, amp, f, tau1, tau2, tau_r, b = th
+    fall = f * np.exp(-x / tau1) + (1.0 - f) * np.exp(-x / tau2)
+    return c + amp * (fall + b * (1.0 - np.exp(-x / tau_r)))
+
+
+def _biexp_rise(rng, big_t, tm, a0, m):
+    """A fall by two exponentials (time constants 0.2-0.5 and 0.6-1.5 tm) plus a
+    saturating rise ``b (1 - exp(-t / tau_r))`` (tau_r 0.5-2 times the time after the
+    minimum), ``b`` set so that the slopes cancel at ``tm``; redrawn until the curve has
+    one minimum and a rise of 0.25-2.5 times its fall (the held-out family of the sixth
+    pass: a concave rise, and a fall whose curvature is no power of anything)."""
+    while True:
+        tau1, tau2 = tm * rng.uniform(0.2, 0.5), tm * rng.uniform(0.6, 1.5)
+        tau_r, f = (big_t - tm) * rng.uniform(0.5, 2.0), rng.uniform(0.3, 0.8)
+        slope = f / tau1 * np.exp(-tm / tau1) + (1 - f) / tau2 * np.exp(-tm / tau2)
+        b = slope * tau_r * np.exp(tm / tau_r)
+        x = np.linspace(0.0, big_t, 2001)
+        g = _biexp_rise_model(x, [0.0, 1.0, f, tau1, tau2, tau_r, b])
+        dg = np.diff(g)
+        ratio = (g[-1] - g.min()) / max(g[0] - g.min(), 1e-12)
+        if np.sum((dg[:-1] < 0) & (dg[1:] >= 0)) == 1 and 0.25 <= ratio <= 2.5:
+            break
+        tm = rng.uniform(0.25, 0.65) * big_t
+    g_m = float(_biexp_rise_model(np.array(tm), [0.0, 1.0, f, tau1, tau2, tau_r, b]))
+    amp = (a0 - m) / (g[0] - g_m)
+    return [m - amp * g_m, amp, f, tau1, tau2, tau_r, b]
+
+
 def _with_drift(model, shape):
     def drifted(x, th):
         return model(x, th[:-1]) + th[-1] * shape(x)
@@ -173,6 +211,8 @@ def _minimum_curve(family, rng):
         q = rng.uniform(1.5, 3.0)
         fall = (a0 - m) * (1.0 + np.exp(-tc / w))
         model, theta = _logistic_rise_model(big_t), [m, fall, tc, w, a_end - m, q]
+    elif base == "biexp_rise":
+        model, theta = _biexp_rise_model, _biexp_rise(rng, big_t, tm, a0, m)
     else:  # cubic: a d^2 + b d^3, the other stationary point outside the window
         d_end = max(tm, big_t - tm)
         a = (a0 - m) / tm**2

@@ -69,9 +69,11 @@ Turn time of a minimum (sub-frame), by ``method``:
   on a minimum whose curvature jumps (the demo's shape, asymmetric powers) moves the
   minimum off the jump, where no zero-slope candidate has a vertex (its se by the delta
   method). The vertex is the mean of the 30 candidates' minima weighted by
-  ``exp(-BIC / 2)`` (Schwarz weights, the axis counted as a parameter): "model no more
-  than the data need", without betting on one shape. (Akaike weights, used before, put
-  more weight on flexible candidates whose vertices scatter at AR noise 0.005.) The
+  ``exp(-BIC / 2)`` (Schwarz weights, the axis counted as a parameter) times the
+  precision of each candidate's vertex, ``1 / se_i^2``: "model no more than the data
+  need", without betting on one shape, and among the shapes that fit, the ones that pin
+  the vertex (:func:`_model_average`). (Akaike weights, used before, put more weight on
+  flexible candidates whose vertices scatter at AR noise 0.005.) The
   AICc-best candidate's residuals test the window. The window shrinks from the whole series,
   cutting the side whose RSS most exceeds what the measured noise allows, until both
   sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
@@ -790,7 +792,7 @@ def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: b
 
     Returns (tm, se, value, rss, n_params, n_frames, excess, t_avg): ``tm``, ``value``,
     ``rss`` and ``excess`` (each side's RSS over what the noise allows, in its sd) of the
-    AICc-best candidate; ``t_avg`` and ``se`` the BIC-weighted vertex and its
+    AICc-best candidate; ``t_avg`` and ``se`` the BIC- and precision-weighted vertex and its
     unconditional se (:func:`_model_average`).
 
     Frames more than 4 sd off the chosen fit (a glitch the smoother kept) are dropped and
@@ -841,17 +843,29 @@ def _bic(rss: float, n: int, n_params: int) -> float:
 
 
 def _model_average(fits: list, sigma: float) -> tuple[float, float]:
-    """BIC-weighted vertex of the candidates and its unconditional se.
+    """Vertex of the candidates weighted by their BIC and their vertex precision, and its
+    unconditional se.
 
-    Weights ``w_i ~ exp(-BIC_i / 2)``; vertex ``sum w_i t_i``; variance (Burnham and
-    Anderson 2002) ``sum w_i (se_i^2 + (t_i - t)^2)``, which carries the choice among the
-    candidates. The choice alone (AICc-best, noise-only se) had its stated se cover 46-90 %
-    of the errors instead of 95 %, and a larger p95 (docs/notes/kinetics.md). BIC, not
-    AICc, since the fifth pass: at AR noise 0.005 the Akaike weights put 10-30 % each on
-    candidates with a free curvature jump whose vertices scatter (the log-time parabola's
-    own shape had p95 0.47-0.70 frame, their average 1.30); BIC's log(n) per parameter
-    gave p95 1.32 -> 1.20 pooled there, and no level or family worse by more than the
-    draw's noise below 0.01 (docs/notes/kinetics.md, fifth pass).
+    Weights ``w_i ~ exp(-BIC_i / 2) / se_i^2`` (``se_i`` the candidate's own vertex se
+    from the noise): the posterior weight of the candidate times the information it
+    carries on the vertex, a choice focused on the vertex rather than on the fit of the
+    whole curve. Candidates that fit equally well (within ~2 BIC units at AR noise 0.005:
+    a free curvature jump at the vertex, six-parameter shapes) but pin the vertex 2-10x
+    less well no longer pull it by their scatter; one that misfits is still ruled out by
+    its BIC. Measured (docs/notes/kinetics.md, sixth pass): at noise 0.005 the pooled p95
+    went 1.32 -> 1.27 frames and the families with p95 <= 1 from 3 to 5 of 10 (cubic
+    0.70 -> 0.29, log drift 1.42 -> 0.59, log time 1.32 -> 1.00); the price is on
+    asymmetric powers and linear drifts, whose right candidate (the power law) has the
+    loosest vertex. Focused information criteria (Claeskens and Hjort 2003: the bias
+    against the widest polynomial on each axis, plus the variance) and an inverse
+    estimated-MSE weighting were tried and were worse (same notes).
+
+    se (Burnham and Anderson 2002): ``sqrt(sum b_i (se_i^2 + (t_i - t)^2))`` with the BIC
+    weights ``b_i ~ exp(-BIC_i / 2)``: the spread of the candidates the data support
+    around the reported vertex, which carries the choice among them. (The choice alone,
+    AICc-best with a noise-only se, covered 46-90 % of the errors instead of 95 %.) BIC,
+    not AICc, since the fifth pass: Akaike weights put 10-30 % each on the curvature-jump
+    candidates at noise 0.005.
     """
     n = fits[0][1][4].size
     a = np.array([_bic(f[1][1], n, f[2]) if np.isfinite(f[0]) else np.nan for f in fits])
@@ -860,10 +874,13 @@ def _model_average(fits: list, sigma: float) -> tuple[float, float]:
     ok = np.isfinite(a) & (curv > 0)
     if not ok.any():
         return float("nan"), float("nan")
-    w = np.exp(-0.5 * (a[ok] - a[ok].min()))
+    var = sigma**2 * 2.0 / curv[ok]
+    b = np.exp(-0.5 * (a[ok] - a[ok].min()))
+    b /= b.sum()
+    w = b * var.min() / var
     w /= w.sum()
     tm = float(w @ ts[ok])
-    return tm, float(np.sqrt(w @ (sigma**2 * 2.0 / curv[ok] + (ts[ok] - tm) ** 2)))
+    return tm, float(np.sqrt(b @ (var + (ts[ok] - tm) ** 2)))
 
 
 def _window_se(u: NDArray, y: NDArray, sigma: float, best: tuple, lo: float, hi: float):
@@ -888,7 +905,7 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
 
     The terms range from one parabola to a separate parabola and cubic on each side (a
     jump of curvature at the vertex, as in the demo's E shape), on a frames or a log-time
-    axis; the vertex is their BIC-weighted mean (:func:`_best_shape`,
+    axis; the vertex is their BIC- and precision-weighted mean (:func:`_best_shape`,
     :func:`_model_average`). The residuals that test the window are those of the
     AICc-best candidate (the vertex it centres the next window on). The window starts as the
     whole series. Each side of the vertex is tested on its own: while the RSS of either
