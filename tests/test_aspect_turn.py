@@ -420,6 +420,40 @@ def test_ar_turn_minimum_with_a_linear_drift_at_low_noise():
     assert inside >= 13, (inside, errors)
 
 
+def test_ar_turn_cubic_minimum_at_noise_0005_weights_the_vertex_precision():
+    """A cubic minimum ``a d^2 + b d^3`` (|b| up to 0.6 a over the longer side) at AR noise
+    0.005, 16 draws of 30-69 frames: the model average weights each candidate by its BIC
+    times its vertex precision, so the split-curvature and six-parameter shapes, which
+    fit as well but scatter their vertices by 1-2 frames, no longer pull the vertex. Now
+    p95 0.56, largest 0.82 frame; main's BIC weights alone gave p95 1.04, largest 1.11
+    (benchmarks/bench_turn.py, cubic at 0.005: 0.70 -> 0.29 over 40 curves)."""
+    errors, inside = [], 0
+    for seed in range(16):
+        rng = np.random.default_rng([seed, 7])
+        n = int(rng.integers(30, 70))
+        t_ms = np.arange(n) * FRAME_MS
+        tm = rng.uniform(0.3, 0.6) * t_ms[-1]
+        ar0, m = rng.uniform(1.25, 1.35), rng.uniform(1.03, 1.08)
+        a = (ar0 - m) / tm**2
+        b = rng.uniform(-0.6, 0.6) * a / max(tm, t_ms[-1] - tm)
+
+        def fun(x, a=a, b=b, m=m, tm=tm):
+            return m + a * (x - tm) ** 2 + b * (x - tm) ** 3
+
+        grid = np.linspace(0.0, t_ms[-1], 200001)
+        truth_ms = grid[np.argmin(fun(grid))]
+        ar = fun(t_ms) + rng.normal(0.0, 0.005, n)
+        turn = aspect_turn.ar_turn(t_ms * 1e-3, ar)
+        assert turn.kind == "minimum", (seed, turn.reason)
+        errors.append((turn.t_ms - truth_ms) / FRAME_MS)
+        inside += abs(turn.t_ms - truth_ms) <= 1.96 * turn.t_se_ms
+    errors = np.array(errors)
+    assert abs(np.median(errors)) <= 0.25, errors
+    assert np.percentile(np.abs(errors), 95) <= 0.75, errors
+    assert np.max(np.abs(errors)) <= 1.0, errors
+    assert inside >= 14, (inside, errors)
+
+
 def test_ar_turn_plateau_fit_of_a_series_no_exponential_follows():
     """A fall of 6.4 -> 1.0 as a power law with a rise of 1 % of the fall is a plateau by
     the rise-fraction rule, and no exponential follows it within 4 sd of any frame: the
