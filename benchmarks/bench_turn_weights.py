@@ -94,7 +94,7 @@ def record(families, curves: int) -> list[dict]:
                     if final:
                         cands, _, sigma, n = final[-1]
                         row.update(truth=(truth_ms - t[0] * 1e3) / tf.FRAME_MS, cands=cands,
-                                   sigma=sigma, n=n)  # fmt: skip
+                                   sigma=sigma, n=n, se=turn.t_se_ms / tf.FRAME_MS)  # fmt: skip
                 rows.append(row)
     finally:
         at._split_profile, at._power_profile, at._power_drift_profile = split, power, drift
@@ -169,6 +169,28 @@ def _rules() -> dict:
     return rules
 
 
+def coverage(rows: list[dict]) -> pd.DataFrame:
+    """Share of |error| <= 1.96 se of the recorded run (``se``) and, approximately, of the
+    precision-weighted rule: its unconditional se (BIC weights around its vertex) with the
+    recorded run's window part (``se^2`` minus the recorded rule's unconditional
+    variance) carried over; the window part is a refit that this replay does not make."""
+    out = []
+    for row in rows:
+        if row.get("cands") is None or "se" not in row:
+            continue
+        d = _table(row)
+        t, v = d["tm"].values, d["v"].values
+        b = np.exp(-0.5 * (d["bic"].values - d["bic"].min()))
+        b /= b.sum()
+        t_rec, t_new = float(b @ t), _rules()["bic_prec1"](d)
+        window = max(row["se"] ** 2 - b @ (v + (t - t_rec) ** 2), 0.0)
+        se_new = float(np.sqrt(b @ (v + (t - t_new) ** 2) + window))
+        out.append(dict(family=row["family"], noise=row["noise"],
+                        recorded=abs(t_rec - row["truth"]) <= 1.96 * row["se"],
+                        bic_prec1=abs(t_new - row["truth"]) <= 1.96 * se_new))  # fmt: skip
+    return pd.DataFrame(out)
+
+
 def score(rows: list[dict]) -> pd.DataFrame:
     rules, out = _rules(), []
     for row in rows:
@@ -213,6 +235,11 @@ def main() -> None:
         counts = (ten["p95_abs_frames"] <= 1.0).groupby([ten["noise"], ten["rule"]]).sum()
         print(counts.unstack()[order].to_string())
         print(summary["p95_abs_frames"].unstack()[order].round(2).to_string())
+        cov = coverage(rows)
+        if len(cov):
+            print("se coverage_95 over the ten families (bic_prec1: approximate)")
+            ten_cov = cov[cov["family"].isin(TEN)]
+            print(ten_cov.groupby("noise")[["recorded", "bic_prec1"]].mean().round(3).T.to_string())
 
 
 if __name__ == "__main__":
