@@ -1298,14 +1298,19 @@ def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
     n = ratio.shape[1]
     sign = 1.0 if float(np.max(d_max_px)) > 0 else -1.0
     reach = np.abs(d_max_px)
-    best_i, best = None, -math.inf
-    for k in range(1, int(math.ceil(float(np.max(reach)) / step)) + 1):
-        d = np.minimum(k * step, reach)
-        i_k = _clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
-        level = sign * _median(ratio[rows[clear], i_k[clear]])
-        if level > best:
-            best_i, best = i_k, level
-    return best_i, sign * best
+    # All distances at once (one row each), the same arithmetic as one at a time: the
+    # median of each row is its middle order statistic (_median), the first largest wins.
+    d = np.minimum(np.arange(1, int(math.ceil(float(np.max(reach)) / step)) + 1)[:, None] * step,
+                   reach)  # fmt: skip
+    i_all = _clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
+    values = ratio[rows[clear], i_all[:, clear]]
+    m = values.shape[1] // 2
+    levels = sign * np.partition(values, m, axis=1)[:, m].astype(np.float64)
+    levels[np.isnan(levels)] = -math.inf  # a NaN level never won
+    k = int(np.argmax(levels))
+    if not levels[k] > -math.inf:
+        return None, sign * -math.inf
+    return i_all[k], sign * float(levels[k])
 
 
 @dataclass(frozen=True)
