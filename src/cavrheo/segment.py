@@ -810,8 +810,12 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     adds 0.29 grey levels RMS, against ~3 of sensor noise and ~130 of edge contrast
     (0.006 px per edge point).
     """
-    out = cv2.remap(image, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return out.astype(np.float32, copy=False)
+    return _remap(image, x, y).astype(np.float32, copy=False)
+
+
+def _remap(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`_bilinear` in the image's own dtype (uint8 samples rounded to grey levels)."""
+    return cv2.remap(image, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def _outer_crossing(
@@ -1115,7 +1119,9 @@ def sample_rays(
     # the decimated frame ratio (background covers at least a tenth of any frame; the
     # small upward bias does not matter, the levels are re-measured at the edge).
     tail = max(3, n_samples // 8)
-    outer = ratio[:, -tail:][inside[:, -tail:]]
+    # Straight rays: both ends in the frame, every sample in it (_in_frame).
+    every = bool(inside[:, 0].all()) and bool(inside[:, -1].all())
+    outer = ratio[:, -tail:].reshape(-1) if every else ratio[:, -tail:][inside[:, -tail:]]
     if outer.size < 8 and inside.sum() < 8 * tail:
         return None
     # Rays longer than a strip frame (a bubble larger than its height) have no outer end
@@ -1126,7 +1132,8 @@ def sample_rays(
     ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
     # produces no crossing there; such rays are marked clipped (classify_rays).
-    ratio[~inside] = 1.0
+    if not every:
+        ratio[~inside] = 1.0
     return RaySamples(cx, cy, theta, ux, uy, r_lo, step, ratio, inside, gain)
 
 
@@ -1160,9 +1167,22 @@ def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
     xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
     ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
-    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
-    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
-    return ratio, inside
+    inside = _in_frame(xs, ys, width, height)
+    bg = _bilinear(background.image, xs, ys)  # a new float32 array: the divisor in place
+    np.maximum(bg, 1.0, out=bg)
+    if frame.dtype == np.uint8:  # the grey levels cast to float32 inside the division
+        return np.divide(_remap(frame, xs, ys), bg, dtype=np.float32), inside
+    return _bilinear(frame, xs, ys) / bg, inside
+
+
+def _in_frame(xs: np.ndarray, ys: np.ndarray, width: int, height: int) -> np.ndarray:
+    """``(xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)`` of samples along
+    rays (rows). Along a ray the float32 coordinates are monotonic (rounding is), so a ray
+    whose two ends lie in the frame lies in it: then no test per sample."""
+    ex, ey = xs[:, [0, -1]], ys[:, [0, -1]]
+    if ((ex >= 0) & (ex <= width - 1) & (ey >= 0) & (ey <= height - 1)).all():
+        return np.ones(xs.shape, dtype=bool)
+    return (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
 
 
 def _rim_depth_px(r_px: np.ndarray) -> np.ndarray:
