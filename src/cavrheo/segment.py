@@ -600,28 +600,42 @@ def build_background(
     step = onset_step(image.shape)
     small = np.ascontiguousarray(image[::step, ::step])
     flat_small, dark_small = _dark_small(small, needle_contrast)
-    mask = np.zeros(image.shape, dtype=np.uint8)
     r = int(math.ceil(needle_margin_px))
+    needle_mask = image < min_light_fraction * _np_median(small)  # unlit
     if dark_small.any():
         # Full-resolution comparison only around the dark region found subsampled.
         rows, cols = np.nonzero(dark_small)
         pad = 2 * step + r + 2
         y0, y1 = max(0, rows.min() * step - pad), min(image.shape[0], rows.max() * step + pad)
         x0, x1 = max(0, cols.min() * step - pad), min(image.shape[1], cols.max() * step + pad)
-        flat = cv2.resize(
-            flat_small, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_LINEAR
-        )
-        box = image[y0:y1, x0:x1] < (1.0 - needle_contrast) * flat[y0:y1, x0:x1]
-        mask[y0:y1, x0:x1] = box
+        flat = _upsampled_columns(flat_small, image.shape, x0, x1)
+        mask = (image[y0:y1, x0:x1] < (1.0 - needle_contrast) * flat[y0:y1]).astype(np.uint8)
         if r > 0:
             disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-            mask[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], disk)
-    needle_mask = image < min_light_fraction * _np_median(small)  # unlit
-    needle_mask |= mask.view(bool)  # mask holds 0 and 1 only: no bool copy of it
+            mask = cv2.dilate(mask, disk)
+        needle_mask[y0:y1, x0:x1] |= mask.view(bool)  # mask holds 0 and 1 only
     return BackgroundModel(
         image=image, needle_mask=needle_mask, small=small, n_frames=int(n_frames),
         small_mask=_small_mask(small, dark_small),
     )  # fmt: skip
+
+
+def _upsampled_columns(small: np.ndarray, shape: tuple[int, int], x0: int, x1: int) -> np.ndarray:
+    """Columns ``x0:x1`` of ``cv2.resize(small, (shape[1], shape[0]), INTER_LINEAR)``
+    without the whole frame: the resize is separable, so the rows are resized to the full
+    width first (the height kept: weights 1 and 0, exact), then only those columns to the
+    full height (the width kept), the same weights on the same values. OpenCV resizes
+    arrays a few columns wide by another path (not the same rounding): at least 16
+    columns are resized."""
+    height, width = shape
+    lo = max(0, min(x0, width - 16))
+    hi = min(width, max(x1, lo + 16))
+    if hi - lo < 16:
+        return cv2.resize(small, (width, height), interpolation=cv2.INTER_LINEAR)[:, x0:x1]
+    wide = cv2.resize(small, (width, small.shape[0]), interpolation=cv2.INTER_LINEAR)
+    cols = np.ascontiguousarray(wide[:, lo:hi])
+    out = cv2.resize(cols, (hi - lo, height), interpolation=cv2.INTER_LINEAR)
+    return out[:, x0 - lo : x1 - lo]
 
 
 def _dark_small(small: np.ndarray, needle_contrast: float) -> tuple[np.ndarray, np.ndarray]:
@@ -2865,13 +2879,24 @@ class _MovieTracker:
             blob = _blob(frame, small, self.opts.onset_contrast,
                          min_light_fraction=self.opts.min_light_fraction,
                          onset_noise_k=self.opts.onset_noise_k,
-                         exclude=_small_mask(small, _dark_small(small, self.opts.needle_contrast)[1]))  # fmt: skip
+                         exclude=self._pre_roll_exclude(small))  # fmt: skip
         if blob is None:
             self._accumulate(frame)
             self.rows.append(self._row(index, None, "no_bubble"))
             return True
         self._freeze()
         return False
+
+    def _pre_roll_exclude(self, small: np.ndarray) -> np.ndarray:
+        """The needle on the running mean (:func:`_small_mask` of its dark samples); the
+        last one again while the dark samples are the same (it depends on them alone)."""
+        dark = _dark_small(small, self.opts.needle_contrast)[1]
+        cached = getattr(self, "_exclude_cache", None)
+        if cached is not None and np.array_equal(cached[0], dark):
+            return cached[1]
+        mask = _small_mask(small, dark)
+        self._exclude_cache = (dark, mask)
+        return mask
 
     # -- measuring --------------------------------------------------------------------
     def _measure(self, frame: np.ndarray) -> tuple[FrameMeasure | None, Blob | None]:
