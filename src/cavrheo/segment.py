@@ -824,12 +824,8 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     adds 0.29 grey levels RMS, against ~3 of sensor noise and ~130 of edge contrast
     (0.006 px per edge point).
     """
-    return _remap(image, x, y).astype(np.float32, copy=False)
-
-
-def _remap(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """:func:`_bilinear` in the image's own dtype (uint8 samples rounded to grey levels)."""
-    return cv2.remap(image, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    out = cv2.remap(image, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out.astype(np.float32, copy=False)
 
 
 def _outer_crossing(
@@ -1133,8 +1129,7 @@ def sample_rays(
     # the decimated frame ratio (background covers at least a tenth of any frame; the
     # small upward bias does not matter, the levels are re-measured at the edge).
     tail = max(3, n_samples // 8)
-    # Straight rays: both ends in the frame, every sample in it (_in_frame).
-    every = bool(inside[:, 0].all()) and bool(inside[:, -1].all())
+    every = bool(inside.all())  # then no mask to apply
     outer = ratio[:, -tail:].reshape(-1) if every else ratio[:, -tail:][inside[:, -tail:]]
     if outer.size < 8 and inside.sum() < 8 * tail:
         return None
@@ -1182,19 +1177,18 @@ def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
     ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
     inside = _in_frame(xs, ys, width, height)
-    bg = _bilinear(background.image, xs, ys)  # a new float32 array: the divisor in place
-    np.maximum(bg, 1.0, out=bg)
-    if frame.dtype == np.uint8:  # the grey levels cast to float32 inside the division
-        return np.divide(_remap(frame, xs, ys), bg, dtype=np.float32), inside
-    return _bilinear(frame, xs, ys) / bg, inside
+    bg = _bilinear(background.image, xs, ys)  # new arrays: the division in place
+    ratio = _bilinear(frame, xs, ys)
+    return np.divide(ratio, np.maximum(bg, 1.0, out=bg), out=ratio), inside
 
 
 def _in_frame(xs: np.ndarray, ys: np.ndarray, width: int, height: int) -> np.ndarray:
-    """``(xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)`` of samples along
-    rays (rows). Along a ray the float32 coordinates are monotonic (rounding is), so a ray
-    whose two ends lie in the frame lies in it: then no test per sample."""
-    ex, ey = xs[:, [0, -1]], ys[:, [0, -1]]
-    if ((ex >= 0) & (ex <= width - 1) & (ey >= 0) & (ey <= height - 1)).all():
+    """``(xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)``; on the many
+    samples of rays from the centre (robust path) first by their extremes, which decide
+    it at once when every sample lies in the frame."""
+    if xs.size >= 16384 and (
+        xs.min() >= 0 and xs.max() <= width - 1 and ys.min() >= 0 and ys.max() <= height - 1
+    ):
         return np.ones(xs.shape, dtype=bool)
     return (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
 
