@@ -798,7 +798,9 @@ def _clamp(values, lo, hi):
 def _median(values: np.ndarray) -> float:
     """Median (upper for even sizes) by partition: np.median's overhead dominates here."""
     k = len(values) // 2
-    return float(np.partition(values, k)[k])
+    part = values.copy()  # np.partition without its dispatch: a copy partitioned in place
+    part.partition(k)
+    return float(part[k])
 
 
 def _np_median(values: np.ndarray) -> float:
@@ -843,15 +845,14 @@ def _outer_crossing(
     and the ``contrast`` to the background, by :func:`_probit_fraction`.
     """
     below = profile < level
-    up = below[:, :-1] & ~below[:, 1:]
+    up = below[:, :-1] > below[:, 1:]  # below, then not below (booleans: a & ~b)
     # Only a rim at least two samples wide counts: a single sample of noise below the
     # level beyond the edge (low rim contrast) is not an edge.
     if confirm:
         up[:, 1:] &= below[:, :-2]
         up[:, 0] = False
     n = up.shape[1]
-    # Index of the last True per row (argmax on the reversed array).
-    last = n - 1 - np.argmax(up[:, ::-1], axis=1)
+    last = _last_true(up)
     rows = np.arange(len(profile))
     at = rows * (n + 1) + last  # flat index of [row, last] in profile (n + 1 columns)
     found = up.reshape(-1)[at - rows]
@@ -861,6 +862,24 @@ def _outer_crossing(
     if contrast is not None and contrast > 0:
         frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
     return last + frac, found
+
+
+def _last_true(up: np.ndarray) -> np.ndarray:
+    """Index of the last True of each row of a 2-D boolean array (n - 1 for a row without
+    one): ``n - 1 - argmax(up[:, ::-1], axis=1)``. On the robust path's long rays from the
+    Trues' flat indices (few: the crossings), as argmax on a reversed view is slow there."""
+    m, n = up.shape
+    if up.size < 16384:
+        return n - 1 - np.argmax(up[:, ::-1], axis=1)
+    last = np.full(m, n - 1, dtype=np.intp)
+    at = np.flatnonzero(up)
+    if at.size:
+        row = at // n
+        end = np.empty(at.size, dtype=bool)  # the last True of its row
+        np.not_equal(row[1:], row[:-1], out=end[:-1])
+        end[-1] = True
+        last[row[end]] = at[end] - row[end] * n
+    return last
 
 
 def _probit_fraction(p0, p1, level, rim, contrast, linear):
