@@ -826,8 +826,21 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     adds 0.29 grey levels RMS, against ~3 of sensor noise and ~130 of edge contrast
     (0.006 px per edge point).
     """
+    shape = np.shape(x)
+    if len(shape) == 2:  # rays as a few long rows: OpenCV's cost is per row (same samples)
+        wide = _long_rows(shape)
+        x, y = np.reshape(x, wide), np.reshape(y, wide)
     out = cv2.remap(image, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return out.astype(np.float32, copy=False)
+    return out.reshape(shape).astype(np.float32, copy=False)
+
+
+@functools.lru_cache(maxsize=256)
+def _long_rows(shape: tuple[int, int]) -> tuple[int, int]:
+    """The shape of fewest rows (each under OpenCV's 32767 columns) that ``shape``'s rows
+    join into: ``shape[0] / g`` rows of ``g`` rays, g the largest divisor that fits."""
+    rows, cols = shape
+    g = max((d for d in range(1, rows + 1) if rows % d == 0 and d * cols < 32767), default=1)
+    return rows // g, g * cols
 
 
 def _outer_crossing(
