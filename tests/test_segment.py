@@ -247,6 +247,67 @@ def test_fast_numpy_helpers_equal_numpy_bit_for_bit():
     assert np.array_equal(cos_t, np.cos(t)) and not t.flags.writeable
 
 
+def test_fast_array_helpers_equal_their_plain_spelling_bit_for_bit():
+    """The segmenter's faster spellings (sixth session) give the plain ones' values
+    exactly: remaps of rays joined into long rows, the last True per row, the frame test
+    by extremes, the needle's illumination resized over a few columns, and the rim levels
+    of all distances at once (against the loop over distances)."""
+    import cv2
+
+    rng = np.random.default_rng(11)
+
+    def remap(im, x, y):
+        out = cv2.remap(im, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return out.astype(np.float32, copy=False)
+
+    for h, w in ((1080, 1920), (360, 640), (37, 53)):
+        images = (rng.integers(0, 256, (h, w), dtype=np.uint8),
+                  (rng.random((h, w)) * 200 + 20).astype(np.float32))  # fmt: skip
+        for shape in ((128, 30), (128, 505), (7, 3), (300, 9), (1, 1)):
+            xs = (rng.random(shape) * (w + 20) - 10).astype(np.float32)
+            ys = (rng.random(shape) * (h + 20) - 10).astype(np.float32)
+            for im in images:
+                assert np.array_equal(segment._bilinear(im, xs, ys), remap(im, xs, ys))
+            want = (xs >= 0) & (xs <= w - 1) & (ys >= 0) & (ys <= h - 1)
+            assert np.array_equal(segment._in_frame(xs, ys, w, h), want)
+            inner = (np.clip(xs, 0, w - 1), np.clip(ys, 0, h - 1))
+            assert segment._in_frame(*inner, w, h).all()
+    for shape in ((128, 505), (200, 300), (128, 30), (1, 20000)):
+        for p in (0.0, 0.001, 0.05, 1.0):
+            up = rng.random(shape) < p
+            want = shape[1] - 1 - np.argmax(up[:, ::-1], axis=1)
+            assert np.array_equal(segment._last_true(up), want)
+    for h, w in ((1080, 1920), (360, 640), (128, 512), (563, 1000), (20, 15)):
+        step = segment.onset_step((h, w))
+        small = (rng.random((-(-h // step), -(-w // step))) * 200).astype(np.float32)
+        full = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
+        for x0, x1 in ((0, w), (w // 3, w // 3 + 1), (w - 2, w), (w // 5, w // 2)):
+            assert np.array_equal(segment._upsampled_columns(small, (h, w), x0, x1), full[:, x0:x1])
+
+    def rim_levels_loop(ratio, idx, rows, clear, d_max_px, step):
+        n = ratio.shape[1]
+        sign = 1.0 if float(np.max(d_max_px)) > 0 else -1.0
+        reach, best_i, best = np.abs(d_max_px), None, -math.inf
+        for k in range(1, int(math.ceil(float(np.max(reach)) / step)) + 1):
+            d = np.minimum(k * step, reach)
+            i_k = np.clip(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
+            values = ratio[rows[clear], i_k[clear]]
+            level = sign * float(np.partition(values, len(values) // 2)[len(values) // 2])
+            if level > best:
+                best_i, best = i_k, level
+        return best_i, sign * best
+
+    for _ in range(40):
+        ratio = np.round(rng.random((128, 26)), 2).astype(np.float32)  # ties
+        idx = rng.random(128) * 20 + 3
+        rows, clear = np.arange(128), rng.random(128) > 0.2
+        for d_max in (-segment._rim_depth_px(rng.random(128) * 40), np.full(128, 4.0)):
+            for step in (1.0, 0.5):
+                want = rim_levels_loop(ratio, idx, rows, clear, d_max, step)
+                got = segment._rim_levels(ratio, idx, rows, clear, d_max, step)
+                assert np.array_equal(got[0], want[0]) and got[1] == want[1]
+
+
 def test_segment_movie_runs_a_generator_ahead_in_a_thread_with_the_same_results():
     """A generator of frames is run in a decoding thread (segment_movie's ``prefetch``),
     with the same results as in the caller's thread; a reader error still ends the movie
