@@ -2862,10 +2862,15 @@ class _MovieTracker:
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
+        # The onset grid summed on its own too (exact integer sums, the same values as the
+        # full sum's): the pre-roll's onset test reads it, not a strided 8 MB float sum.
+        grid = frame[:: onset_step(frame.shape), :: onset_step(frame.shape)]
         if self._acc is None:
             self._acc = frame.astype(np.float32)
+            self._acc_grid = grid.astype(np.float32)
         else:
             cv2.accumulate(frame, self._acc)  # in place; 4x faster than cv2.add to uint16
+            self._acc_grid += grid
         self._n_acc += 1
         if self._n_acc >= self.opts.n_background:
             self._freeze()
@@ -2901,7 +2906,7 @@ class _MovieTracker:
         step = onset_step(frame.shape)
         blob = None
         if self._acc is not None:
-            small = self._acc[::step, ::step] / np.float32(self._n_acc)
+            small = self._acc_grid / np.float32(self._n_acc)  # = self._acc[::step, ::step] / n
             blob = _blob(frame, small, self.opts.onset_contrast,
                          min_light_fraction=self.opts.min_light_fraction,
                          onset_noise_k=self.opts.onset_noise_k,
