@@ -2864,7 +2864,8 @@ class _MovieTracker:
     def _accumulate(self, frame: np.ndarray) -> None:
         # The onset grid summed on its own too (exact integer sums, the same values as the
         # full sum's): the pre-roll's onset test reads it, not a strided 8 MB float sum.
-        grid = frame[:: onset_step(frame.shape), :: onset_step(frame.shape)]
+        step = onset_step(frame.shape)
+        grid = frame[::step, ::step]
         if self._acc is None:
             self._acc = frame.astype(np.float32)
             self._acc_grid = grid.astype(np.float32)
@@ -2903,10 +2904,9 @@ class _MovieTracker:
             return False
         if self.model is not None:
             return False
-        step = onset_step(frame.shape)
         blob = None
         if self._acc is not None:
-            small = self._acc_grid / np.float32(self._n_acc)  # = self._acc[::step, ::step] / n
+            small = self._acc_grid / np.float32(self._n_acc)  # = the full sum's grid / n
             blob = _blob(frame, small, self.opts.onset_contrast,
                          min_light_fraction=self.opts.min_light_fraction,
                          onset_noise_k=self.opts.onset_noise_k,
