@@ -125,6 +125,16 @@ segment:
   # the outline whose blurred image crosses half contrast at the measured points (a
   # forward model with the blur measured in the frame): the blur rounds a sharp tip.
   deblur_tips: true
+  # Rolling shutter (phones read their rows one after the other, a few ms at 240 fps):
+  # `auto` estimates the readout time from the movie (the apparent centre shift of the
+  # growing bubble along the readout, against its growth rate) and, when it is
+  # distinguishable from zero, moves every outline point to the frame time (the middle
+  # row's); a number is the camera's known readout time (ms, over the full frame height),
+  # applied as given; 0 is a global shutter (never corrected). Recorded in the side JSON
+  # (results/frames/{sample}.json, "rolling_shutter").
+  rolling_shutter_readout_ms: auto
+  # ... distinguishable from zero: |estimate| >= this x its standard error (dimensionless).
+  rolling_shutter_min_significance: 4.0
 
 # QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
 # the fitted ellipse and the frame quality drawn.

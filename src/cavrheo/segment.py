@@ -3738,9 +3738,11 @@ def segment_sample(
     probe's and the segmenter's facts. A movie that cannot be read fails the sample with
     a reason naming the file; a decode failure mid-movie keeps the rows read before it.
     """
+    from cavrheo import rolling_shutter
     from cavrheo.io import write_csv, write_png
     from cavrheo.video import iter_frames, probe
 
+    options, shutter = rolling_shutter.split_options(options)
     qc_dir = Path(qc_dir)
     qc_dir.mkdir(parents=True, exist_ok=True)
     meta = {"movie": movie, "fps": fps, "um_per_px": um_per_px, "status": "ok", "reason": ""}
@@ -3771,6 +3773,11 @@ def segment_sample(
         meta.update(status="failed", reason=reason)
     elif result.reason:
         meta.update(status="flagged", reason=f"movie {movie}: {result.reason}")
+    if result.ok:  # the readout estimated and removed (cavrheo.rolling_shutter)
+        meta["rolling_shutter"] = rolling_shutter.correct_sample(
+            frames_csv, outlines_npz, fps=fps, um_per_px=um_per_px, width_px=info.width,
+            height_px=info.height, rotation_deg=info.rotation_deg, onset_frame=result.onset_frame,
+            collapse_frame=result.collapse_frame, setting=shutter)  # fmt: skip
     for qc in result.qc:
         drawn = draw_qc(qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px,
                         points_xy=qc.points_xy, offset_xy=qc.offset_xy)  # fmt: skip

@@ -1,0 +1,278 @@
+"""Rolling shutter (issue 9): the readout estimated from the movie, and the outline corrected.
+
+Run by hand::
+
+    python benchmarks/bench_vision_shutter.py              # the grid + the breaking cases
+    python benchmarks/bench_vision_shutter.py --quick      # 640x360 only, one seed
+
+Scenes: ``bench_vision_redteam.py``'s renderer (imported: phone colour video, thick rim,
+particles, gradient, noise, gamma, libx264), but each row band of ``--band-rows`` rows
+(default 2 px at 640x360) is rendered at its own readout time
+``t + T (y_band / H - 1/2)`` (``T`` the readout time, frame intervals; truth at the frame
+time = the middle row's), where the redteam family uses 12 bands. Grid: T in 0, 0.25,
+0.5, 0.9; a fast onset (tau 8 frames) and a slower one (tau 14); 640x360 and 1280x720.
+Breaking cases: little growth (r0 60 -> r1 80 px), a bubble near the top edge
+(centre at 0.2 H), a drifting bubble (0.6 px/frame down, 0.3 across, on top of its growth).
+
+Each movie is segmented twice by the workflow's movie stage (``segment_sample`` and
+``sample_kinetics`` through ``bench_vision_redteam.run_stage``): ``before`` with
+``rolling_shutter_readout_ms: 0`` (no correction: main's behaviour) and ``after`` with the
+config's (``auto``: estimated, corrected when distinguishable from zero). Measured against
+truth: readout estimate and its sd, applied or not, R_eff error (median, p95, signed median
+over the first 10 growth frames), AR error, AR-minimum time error.
+
+Writes results/benchmarks/vision_shutter.csv (one row per movie and variant) and
+vision_shutter.png (estimate vs truth; AR-minimum time error and R_eff error before/after).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from bench_vision_redteam import (
+    FPS, N_GROW, N_POST, N_PRE, OUT, SUB, TINT, Outline, Particles, Scene, bubble_field,
+    expose, ffmpeg_writer, illumination, load_config, needle_field, needle_geometry, pillbox,
+    remnant_field, roughness, run_stage, score_scene,
+)  # fmt: skip
+
+
+def render_rows(ol: Outline, kind: str, y0: int, y1: int, w: int) -> np.ndarray:
+    """Pixel-averaged bubble transmission of rows y0..y1-1 (1 outside the bubble)."""
+    t = np.ones((y1 - y0, w))
+    rm = ol.r_max() + 3
+    x0, x1 = max(int(ol.cx - rm), 0), min(int(ol.cx + rm) + 2, w)
+    ya, yb = max(int(ol.cy - rm), y0), min(int(ol.cy + rm) + 2, y1)
+    if x1 <= x0 or yb <= ya:
+        return t
+    yy, xx = np.mgrid[ya:yb, x0:x1].astype(float)
+    val, d1, _ = bubble_field(ol, kind, xx.ravel(), yy.ravel())
+    band = np.abs(d1) < 1.5
+    if band.any():
+        off = (np.arange(SUB) + 0.5) / SUB - 0.5
+        ox, oy = np.meshgrid(off, off)
+        bx = (xx.ravel()[band][:, None] + ox.ravel()[None, :]).ravel()
+        by = (yy.ravel()[band][:, None] + oy.ravel()[None, :]).ravel()
+        sv, _, _ = bubble_field(ol, kind, bx, by)
+        val[band] = sv.reshape(-1, SUB * SUB).mean(axis=1)
+    t[ya - y0 : yb - y0, x0:x1] = val.reshape(yy.shape)
+    return t
+
+
+class Drifting(Outline):
+    """An outline whose centre also drifts at a constant velocity (px/frame)."""
+
+    drift = (0.0, 0.0)
+
+    def __init__(self, sc, t, rough, tip, ndir):
+        super().__init__(sc, t, rough, tip, ndir)
+        self.cx += self.drift[0] * max(t, 0.0)
+        self.cy += self.drift[1] * max(t, 0.0)
+
+
+def make_shutter_movie(sc: Scene, folder: Path, readout: float, band_rows: int,
+                       tip_y: float | None = None, drift=(0.0, 0.0)):  # fmt: skip
+    """``bench_vision_redteam.make_movie`` with a fine rolling shutter (module doc)."""
+    rng = np.random.default_rng(sc.seed)
+    h, w = sc.height, sc.width
+    tip, ndir = needle_geometry(sc)
+    if tip_y is not None:
+        tip = np.array([tip[0], tip_y * h])
+    needle = needle_field(h, w, tip, ndir, sc.needle_half_px * sc.scale)
+    illum = illumination(sc, rng)
+    particles = Particles(sc, rng)
+    rough = roughness(np.random.default_rng(sc.seed + 3), sc.rough_rms)
+    kernel = pillbox(sc.psf_px)
+    path = folder / f"{sc.name}.mp4"
+    proc = ffmpeg_writer(path, sc, True)
+    cls = type("D", (Drifting,), {"drift": tuple(drift)})
+    rows, last = [], None
+    edges = list(range(0, h, band_rows)) + [h]
+    for i in range(N_PRE + N_GROW + N_POST):
+        t = i - N_PRE
+        row = dict(frame=i, phase="pre" if t < 0 else "growth" if t < N_GROW else "post")
+        if 0 <= t < N_GROW:
+            ol = cls(sc, t, rough, tip, ndir)
+            area, perim, r_eff = ol.truth()
+            row.update(area_px2=area, perimeter_px=perim, r_eff_px=r_eff, ar=ol.ar,
+                       cx_px=ol.cx, cy_px=ol.cy)  # fmt: skip
+            last = ol
+            T = np.ones((h, w))
+            for y0, y1 in zip(edges[:-1], edges[1:], strict=True):
+                tj = t + readout * ((y0 + y1) / (2 * h) - 0.5)
+                T[y0:y1] = render_rows(cls(sc, tj, rough, tip, ndir), sc.lens, y0, y1, w)
+        elif t >= N_GROW:
+            T = remnant_field(sc, rng, np.array([last.cx, last.cy]), last.r_max(), t - N_GROW)
+        else:
+            T = np.ones((h, w))
+        particles.step()
+        lin = illum * T * needle * particles.field()
+        lin = cv2.filter2D(lin, -1, kernel, borderType=cv2.BORDER_REFLECT)
+        img = np.stack([expose(lin * c, sc, rng, 1.0) for c in TINT], axis=-1)
+        proc.stdin.write(np.ascontiguousarray(img).tobytes())
+        rows.append(row)
+    proc.stdin.close()
+    if proc.wait() != 0:
+        raise RuntimeError(f"ffmpeg failed for {path}")
+    return path, pd.DataFrame(rows)
+
+
+def cases(quick: bool) -> list[dict]:
+    """(label, scene, readout, tip_y, drift) of every movie."""
+    out = []
+    seeds = [0] if quick else [0, 1]
+    sizes = [(640, 360)] if quick else [(640, 360), (1280, 720)]
+    for (w, h), seed, tau, readout in (
+        (s, sd, tau, r) for s in sizes for sd in seeds for tau in (8.0, 14.0)
+        for r in (0.0, 0.25, 0.5, 0.9)
+    ):  # fmt: skip
+        if w > 640 and (seed > 0 or tau > 8):
+            continue
+        rng = np.random.default_rng(900 + seed)
+        k = w / 640
+        sc = Scene(family="shutter", seed=900 + seed + int(100 * readout) + int(tau) * 1000,
+                   width=w, height=h, um_per_px=20.0 / k, codec="phone", crf=22,
+                   tau_frames=tau, r0_px=22.0 * k, r1_px=115.0 * k, psf_px=1.5 * k,
+                   ar_kind="logparab", angle_deg=float(rng.uniform(0, 180)),
+                   ar_min=float(rng.uniform(1.06, 1.14)), ar_start=float(rng.uniform(1.28, 1.4)),
+                   t_min_frames=float(rng.uniform(13, 22)))  # fmt: skip
+        out.append(dict(case="grid", scene=sc, readout=readout, tip_y=None, drift=(0.0, 0.0)))
+    base = out[0]["scene"]
+    for readout in (0.0, 0.9):
+        sd = 5000 + int(100 * readout)
+        out += [
+            dict(case="little_growth", readout=readout, tip_y=None, drift=(0.0, 0.0),
+                 scene=replace(base, seed=sd + 1, r0_px=60.0, r1_px=80.0, tau_frames=8.0)),
+            dict(case="near_top", readout=readout, tip_y=0.2, drift=(0.0, 0.0),
+                 scene=replace(base, seed=sd + 2, needle_side="top", needle_angle_deg=0.0,
+                               r1_px=60.0)),
+            dict(case="drifting", readout=readout, tip_y=None, drift=(0.3, 0.6),
+                 scene=replace(base, seed=sd + 3)),
+        ]  # fmt: skip
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="640x360, one seed")
+    ap.add_argument("--band-rows", type=int, default=2, help="rows per readout band (640x360)")
+    ap.add_argument("--keep", default="", help="folder to keep the movies in")
+    ap.add_argument("--reuse", action="store_true", help="reuse movies kept in --keep")
+    ap.add_argument("--tag", default="")
+    args = ap.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    cfg = load_config()
+    before = {**cfg, "segment": {**cfg["segment"], "rolling_shutter_readout_ms": 0}}
+    tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="shutter_"))
+    tmp.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for c in cases(args.quick):
+        sc = c["scene"]
+        sc = replace(sc, family=f"{c['case']}_r{c['readout']:g}")
+        t0 = time.time()
+        band = max(1, int(round(args.band_rows * sc.scale)))
+        folder = tmp / "movies"
+        folder.mkdir(exist_ok=True)
+        if args.reuse and (folder / f"{sc.name}.mp4").exists():
+            path = folder / f"{sc.name}.mp4"
+            truth = pd.read_csv(folder / f"{sc.name}_truth.csv")
+        else:
+            path, truth = make_shutter_movie(sc, folder, c["readout"], band, c["tip_y"],
+                                             c["drift"])  # fmt: skip
+            truth.to_csv(folder / f"{sc.name}_truth.csv", index=False)
+        t_render = time.time() - t0
+        for variant, conf in (("before", before), ("after", cfg)):
+            work = tmp / variant
+            work.mkdir(exist_ok=True)
+            fr, meta, kin, cpu = run_stage(path, FPS, sc.um_per_px, work, conf)
+            row, pf = score_scene(sc, truth, fr, meta, kin, cpu)
+            g = pf[pf.r_eff_px.notna()]
+            early = g[g.frame < N_PRE + 10]
+            signed = (early.r_eff_px / early.r_eff_true_px - 1) * 100
+            shut = meta.get("rolling_shutter", {})
+            rows.append({
+                "case": c["case"], "scene": sc.name, "size": f"{sc.width}x{sc.height}",
+                "tau_frames": sc.tau_frames, "readout_true": c["readout"], "variant": variant,
+                "readout_est": shut.get("readout_frames_estimate", math.nan),
+                "readout_sd": shut.get("readout_sd_frames", math.nan),
+                "significance": shut.get("significance", math.nan),
+                "applied": bool(shut.get("applied", False)),
+                "readout_applied": shut.get("readout_ms_applied", 0.0) * FPS / 1000.0,
+                "recall": row["recall"], "r_eff_median_pct": row["r_eff_median_pct"],
+                "r_eff_p95_pct": row["r_eff_p95_pct"],
+                "r_eff_early_signed_pct": float(signed.median()) if len(signed) else math.nan,
+                "ar_median": row["ar_median"], "turn_kind": row["turn_kind"],
+                "turn_err_frames": row["turn_err_frames"], "cpu_s": cpu,
+                "shutter_reason": shut.get("reason", ""),
+            })  # fmt: skip
+            r = rows[-1]
+            print(f"{sc.name:34s} {variant:6s} render {t_render:5.1f}s T {c['readout']:.2f} "
+                  f"est {r['readout_est']:+.3f}+-{r['readout_sd']:.3f} applied {r['applied']!s:5s} "
+                  f"R_eff med {r['r_eff_median_pct']:.3f}% p95 {r['r_eff_p95_pct']:.3f}% "
+                  f"early {r['r_eff_early_signed_pct']:+.3f}% AR {r['ar_median']:.4f} "
+                  f"turn {r['turn_kind']} {r['turn_err_frames']:+.2f}", flush=True)  # fmt: skip
+    df = pd.DataFrame(rows)
+    df.to_csv(OUT / f"vision_shutter{args.tag}.csv", index=False)
+    chart(df, OUT / f"vision_shutter{args.tag}.png")
+    summary(df)
+
+
+def summary(df: pd.DataFrame) -> None:
+    a = df[df.variant == "after"]
+    b = df[df.variant == "before"].set_index("scene")
+    for (case, size, ro), g in a.groupby(["case", "size", "readout_true"]):
+        bb = b.loc[g.scene]
+        print(f"{case:14s} {size:9s} T {ro:.2f}: est {g.readout_est.mean():+.3f} "
+              f"(sd {g.readout_sd.mean():.3f}) applied {int(g.applied.sum())}/{len(g)}; "
+              f"|turn err| {bb.turn_err_frames.abs().max():.2f} -> {g.turn_err_frames.abs().max():.2f}; "
+              f"R_eff med {bb.r_eff_median_pct.median():.3f} -> {g.r_eff_median_pct.median():.3f} %; "
+              f"early signed {bb.r_eff_early_signed_pct.median():+.3f} -> "
+              f"{g.r_eff_early_signed_pct.median():+.3f} %")  # fmt: skip
+
+
+def chart(df: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = df[df.variant == "after"].reset_index(drop=True)
+    b = df[df.variant == "before"].set_index("scene").loc[a.scene].reset_index()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    ax = axes[0]
+    for case, m in (("grid", "o"), ("little_growth", "s"), ("near_top", "^"), ("drifting", "x")):
+        g = a[a.case == case]
+        ax.errorbar(g.readout_true + 0.01 * (g.tau_frames > 8), g.readout_est, yerr=g.readout_sd,
+                    fmt=m, ms=5, capsize=2, label=case, ls="none")  # fmt: skip
+    ax.plot([0, 1], [0, 1], "k--", lw=0.8)
+    ax.set_xlabel("readout time, truth (frame intervals)")
+    ax.set_ylabel("estimated from the movie")
+    ax.legend(fontsize=7)
+    x = np.arange(len(a))
+    for ax, col, lab, goal in (
+        (axes[1], "turn_err_frames", "AR-minimum time error (frames)", 1.0),
+        (axes[2], "r_eff_early_signed_pct", "R_eff signed error, first 10 frames (%)", 0.3),
+    ):
+        ax.plot(x, b[col], "kx", label="before (no correction)")
+        ax.plot(x, a[col], "o", color="tab:blue", label="after")
+        for gl in (goal, -goal):
+            ax.axhline(gl, color="r", ls="--", lw=0.8)
+        ax.set_xticks(x, [f"{c[:6]} {s[:4]} T{r:g}" for c, s, r in
+                          zip(a.case, a["size"], a.readout_true, strict=True)],
+                      rotation=90, fontsize=6)  # fmt: skip
+        ax.set_ylabel(lab, fontsize=8)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
