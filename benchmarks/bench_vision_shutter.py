@@ -34,17 +34,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import bench_vision_redteam as rt
 import cv2
 import numpy as np
 import pandas as pd
-from bench_vision_redteam import (
-    FPS, N_GROW, N_POST, N_PRE, OUT, SUB, TINT, Outline, Particles, Scene, bubble_field,
-    expose, ffmpeg_writer, illumination, load_config, needle_field, needle_geometry, pillbox,
-    remnant_field, roughness, run_stage, score_scene,
-)  # fmt: skip
 
 
-def render_rows(ol: Outline, kind: str, y0: int, y1: int, w: int) -> np.ndarray:
+def render_rows(ol: rt.Outline, kind: str, y0: int, y1: int, w: int) -> np.ndarray:
     """Pixel-averaged bubble transmission of rows y0..y1-1 (1 outside the bubble)."""
     t = np.ones((y1 - y0, w))
     rm = ol.r_max() + 3
@@ -53,20 +49,20 @@ def render_rows(ol: Outline, kind: str, y0: int, y1: int, w: int) -> np.ndarray:
     if x1 <= x0 or yb <= ya:
         return t
     yy, xx = np.mgrid[ya:yb, x0:x1].astype(float)
-    val, d1, _ = bubble_field(ol, kind, xx.ravel(), yy.ravel())
+    val, d1, _ = rt.bubble_field(ol, kind, xx.ravel(), yy.ravel())
     band = np.abs(d1) < 1.5
     if band.any():
-        off = (np.arange(SUB) + 0.5) / SUB - 0.5
+        off = (np.arange(rt.SUB) + 0.5) / rt.SUB - 0.5
         ox, oy = np.meshgrid(off, off)
         bx = (xx.ravel()[band][:, None] + ox.ravel()[None, :]).ravel()
         by = (yy.ravel()[band][:, None] + oy.ravel()[None, :]).ravel()
-        sv, _, _ = bubble_field(ol, kind, bx, by)
-        val[band] = sv.reshape(-1, SUB * SUB).mean(axis=1)
+        sv, _, _ = rt.bubble_field(ol, kind, bx, by)
+        val[band] = sv.reshape(-1, rt.SUB * rt.SUB).mean(axis=1)
     t[ya - y0 : yb - y0, x0:x1] = val.reshape(yy.shape)
     return t
 
 
-class Drifting(Outline):
+class Drifting(rt.Outline):
     """An outline whose centre also drifts at a constant velocity (px/frame)."""
 
     drift = (0.0, 0.0)
@@ -77,28 +73,28 @@ class Drifting(Outline):
         self.cy += self.drift[1] * max(t, 0.0)
 
 
-def make_shutter_movie(sc: Scene, folder: Path, readout: float, band_rows: int,
+def make_shutter_movie(sc: rt.Scene, folder: Path, readout: float, band_rows: int,
                        tip_y: float | None = None, drift=(0.0, 0.0)):  # fmt: skip
     """``bench_vision_redteam.make_movie`` with a fine rolling shutter (module doc)."""
     rng = np.random.default_rng(sc.seed)
     h, w = sc.height, sc.width
-    tip, ndir = needle_geometry(sc)
+    tip, ndir = rt.needle_geometry(sc)
     if tip_y is not None:
         tip = np.array([tip[0], tip_y * h])
-    needle = needle_field(h, w, tip, ndir, sc.needle_half_px * sc.scale)
-    illum = illumination(sc, rng)
-    particles = Particles(sc, rng)
-    rough = roughness(np.random.default_rng(sc.seed + 3), sc.rough_rms)
-    kernel = pillbox(sc.psf_px)
+    needle = rt.needle_field(h, w, tip, ndir, sc.needle_half_px * sc.scale)
+    illum = rt.illumination(sc, rng)
+    particles = rt.Particles(sc, rng)
+    rough = rt.roughness(np.random.default_rng(sc.seed + 3), sc.rough_rms)
+    kernel = rt.pillbox(sc.psf_px)
     path = folder / f"{sc.name}.mp4"
-    proc = ffmpeg_writer(path, sc, True)
+    proc = rt.ffmpeg_writer(path, sc, True)
     cls = type("D", (Drifting,), {"drift": tuple(drift)})
     rows, last = [], None
     edges = list(range(0, h, band_rows)) + [h]
-    for i in range(N_PRE + N_GROW + N_POST):
-        t = i - N_PRE
-        row = dict(frame=i, phase="pre" if t < 0 else "growth" if t < N_GROW else "post")
-        if 0 <= t < N_GROW:
+    for i in range(rt.N_PRE + rt.N_GROW + rt.N_POST):
+        t = i - rt.N_PRE
+        row = dict(frame=i, phase="pre" if t < 0 else "growth" if t < rt.N_GROW else "post")
+        if 0 <= t < rt.N_GROW:
             ol = cls(sc, t, rough, tip, ndir)
             area, perim, r_eff = ol.truth()
             row.update(area_px2=area, perimeter_px=perim, r_eff_px=r_eff, ar=ol.ar,
@@ -108,14 +104,14 @@ def make_shutter_movie(sc: Scene, folder: Path, readout: float, band_rows: int,
             for y0, y1 in zip(edges[:-1], edges[1:], strict=True):
                 tj = t + readout * ((y0 + y1) / (2 * h) - 0.5)
                 T[y0:y1] = render_rows(cls(sc, tj, rough, tip, ndir), sc.lens, y0, y1, w)
-        elif t >= N_GROW:
-            T = remnant_field(sc, rng, np.array([last.cx, last.cy]), last.r_max(), t - N_GROW)
+        elif t >= rt.N_GROW:
+            T = rt.remnant_field(sc, rng, np.array([last.cx, last.cy]), last.r_max(), t - rt.N_GROW)
         else:
             T = np.ones((h, w))
         particles.step()
         lin = illum * T * needle * particles.field()
         lin = cv2.filter2D(lin, -1, kernel, borderType=cv2.BORDER_REFLECT)
-        img = np.stack([expose(lin * c, sc, rng, 1.0) for c in TINT], axis=-1)
+        img = np.stack([rt.expose(lin * c, sc, rng, 1.0) for c in rt.TINT], axis=-1)
         proc.stdin.write(np.ascontiguousarray(img).tobytes())
         rows.append(row)
     proc.stdin.close()
@@ -137,7 +133,7 @@ def cases(quick: bool) -> list[dict]:
             continue
         rng = np.random.default_rng(900 + seed)
         k = w / 640
-        sc = Scene(family="shutter", seed=900 + seed + int(100 * readout) + int(tau) * 1000,
+        sc = rt.Scene(family="shutter", seed=900 + seed + int(100 * readout) + int(tau) * 1000,
                    width=w, height=h, um_per_px=20.0 / k, codec="phone", crf=22,
                    tau_frames=tau, r0_px=22.0 * k, r1_px=115.0 * k, psf_px=1.5 * k,
                    ar_kind="logparab", angle_deg=float(rng.uniform(0, 180)),
@@ -167,8 +163,8 @@ def main() -> None:
     ap.add_argument("--reuse", action="store_true", help="reuse movies kept in --keep")
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
-    OUT.mkdir(parents=True, exist_ok=True)
-    cfg = load_config()
+    rt.OUT.mkdir(parents=True, exist_ok=True)
+    cfg = rt.load_config()
     before = {**cfg, "segment": {**cfg["segment"], "rolling_shutter_readout_ms": 0}}
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="shutter_"))
     tmp.mkdir(parents=True, exist_ok=True)
@@ -191,10 +187,10 @@ def main() -> None:
         for variant, conf in (("before", before), ("after", cfg)):
             work = tmp / variant
             work.mkdir(exist_ok=True)
-            fr, meta, kin, cpu = run_stage(path, FPS, sc.um_per_px, work, conf)
-            row, pf = score_scene(sc, truth, fr, meta, kin, cpu)
+            fr, meta, kin, cpu = rt.run_stage(path, rt.FPS, sc.um_per_px, work, conf)
+            row, pf = rt.score_scene(sc, truth, fr, meta, kin, cpu)
             g = pf[pf.r_eff_px.notna()]
-            early = g[g.frame < N_PRE + 10]
+            early = g[g.frame < rt.N_PRE + 10]
             signed = (early.r_eff_px / early.r_eff_true_px - 1) * 100
             shut = meta.get("rolling_shutter", {})
             rows.append({
@@ -204,7 +200,7 @@ def main() -> None:
                 "readout_sd": shut.get("readout_sd_frames", math.nan),
                 "significance": shut.get("significance", math.nan),
                 "applied": bool(shut.get("applied", False)),
-                "readout_applied": shut.get("readout_ms_applied", 0.0) * FPS / 1000.0,
+                "readout_applied": shut.get("readout_ms_applied", 0.0) * rt.FPS / 1000.0,
                 "recall": row["recall"], "r_eff_median_pct": row["r_eff_median_pct"],
                 "r_eff_p95_pct": row["r_eff_p95_pct"],
                 "r_eff_early_signed_pct": float(signed.median()) if len(signed) else math.nan,
@@ -219,8 +215,8 @@ def main() -> None:
                   f"early {r['r_eff_early_signed_pct']:+.3f}% AR {r['ar_median']:.4f} "
                   f"turn {r['turn_kind']} {r['turn_err_frames']:+.2f}", flush=True)  # fmt: skip
     df = pd.DataFrame(rows)
-    df.to_csv(OUT / f"vision_shutter{args.tag}.csv", index=False)
-    chart(df, OUT / f"vision_shutter{args.tag}.png")
+    df.to_csv(rt.OUT / f"vision_shutter{args.tag}.csv", index=False)
+    chart(df, rt.OUT / f"vision_shutter{args.tag}.png")
     summary(df)
 
 

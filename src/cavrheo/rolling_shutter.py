@@ -16,16 +16,18 @@ faithfully. With the boundary moving at the velocity field ``v(p)``, a point ima
    (a circle: ``G = (R'/R) I``). To first order a growing circle of radius R is imaged as
    a circle shifted along the readout by ``T R' R / L`` (the rows of its far side are
    read later, when it is bigger); a moving one is sheared, which changes its AR and area.
-   The predicted centre shift per unit T, ``u`` (computed by distorting the frame's own
-   outline points with T = 1 relative to its centre row and refitting), is regressed
-   with the measured centres: ``c_i = c_0 + K s_i + T u_i`` on both axes, where
-   ``c_0 + K s`` (``s = sqrt(a b)``, the equivalent-area radius) is the centre path of a
-   bubble that grows self-similarly from a fixed point such as a needle tip. The standard
-   error of T is the least-squares one, inflated by the residuals' lag-1 autocorrelation
-   (``sqrt((1 + rho) / (1 - rho))``: consecutive centres share their errors). T is
-   **distinguishable from zero** when ``|T| >= min_significance x sd``, and plausible
-   when ``|T| <= 1 + 3 sd`` (a readout cannot outlast the frame interval; a larger value
-   is centre motion the model does not explain, e.g. a drifting bubble).
+   T is the readout for which the outlines mapped to the frame time (step 2) have centres
+   on the path of a bubble growing self-similarly from a fixed point such as a needle
+   tip, ``c = c_0 + K s`` on both axes (``s = sqrt(a b)``, the equivalent-area radius):
+   Gauss-Newton steps on T, the derivatives of the corrected centres and sizes with T
+   taken numerically, each a weighted least-squares fit of ``c_0, K`` and the step. Its
+   standard error is the least-squares one, inflated by the residuals' lag-1
+   autocorrelation (``sqrt((1 + rho) / (1 - rho))``: consecutive centres share their
+   errors). T is **distinguishable from zero** when ``T >= min_significance x sd``, and
+   plausible when ``T <= 1 + 3 sd`` (a readout cannot outlast the frame interval; a larger
+   or a significantly negative value is centre motion the model does not explain, e.g. a
+   drifting bubble: not applied). The onset frame is left out of the estimate and the
+   correction (its first rows were read before the bubble was there).
 2. **Corrects** (:func:`correct_frames`): each outline point is moved to the frame time,
    ``p = p' - T tau(p') v(p')``, with ``v`` from the corrected series (three passes); an
    ellipse is fitted to the raw and to the corrected points of each frame, and the frames
@@ -39,8 +41,7 @@ faithfully. With the boundary moving at the velocity field ``v(p)``, a point ima
 The readout axis: sensor rows top to bottom of the stored image, turned with the
 movie's display rotation (``cavrheo.video`` rotates frames counter-clockwise by
 ``rotation_deg``): 0 -> rows top to bottom, 90 -> columns left to right, 180 -> rows
-bottom to top, 270 -> columns right to left. A signed estimate is kept (a sensor mounted
-upside down reads the other way).
+bottom to top, 270 -> columns right to left. The signed estimate is recorded.
 
 Config (``segment:``): ``rolling_shutter_readout_ms`` (``auto``: estimate and correct when
 distinguishable from zero; a number >= 0: the camera's known readout, applied as given;
@@ -51,7 +52,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,8 @@ RATE_HALF_WINDOW = 2  # frames either side in the local quadratic fits of the ra
 MIN_POINTS = 12  # fewest outline points of a frame that is used
 MIN_FRAMES = 8  # fewest growth frames for an estimate
 N_PASSES = 3  # correction passes (rates from the corrected series)
+MAX_ITER = 6  # Gauss-Newton steps of the estimate
+STEP_FRAMES = 0.05  # readout step of the numerical derivative, frame intervals
 
 
 @dataclass(frozen=True)
@@ -90,7 +93,9 @@ def parse_readout_ms(value) -> float | None:
     try:
         ms = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"rolling_shutter_readout_ms must be 'auto' or ms >= 0, got {value!r}")
+        raise ValueError(
+            f"rolling_shutter_readout_ms must be 'auto' or ms >= 0, got {value!r}"
+        ) from None
     if not (math.isfinite(ms) and ms >= 0):
         raise ValueError(f"rolling_shutter_readout_ms must be 'auto' or ms >= 0, got {value!r}")
     return ms
@@ -137,7 +142,7 @@ def _shape(points: np.ndarray):
 
 def _rates(t: np.ndarray, values: np.ndarray) -> np.ndarray:
     """d values / dt (per frame) by local quadratic fits over +-RATE_HALF_WINDOW frames
-    (lines with 2-3 neighbours); NaN where a frame has no neighbour."""
+    (a line with 2 frames); NaN where a frame has no neighbour."""
     out = np.full(values.shape, np.nan)
     for i, ti in enumerate(t):
         near = np.abs(t - ti) <= RATE_HALF_WINDOW
@@ -145,7 +150,7 @@ def _rates(t: np.ndarray, values: np.ndarray) -> np.ndarray:
         if n < 2:
             continue
         dt = t[near] - ti
-        deg = 2 if n >= 4 else 1
+        deg = 2 if n >= 3 else 1
         basis = np.vander(dt, deg + 1, increasing=True)
         coef, *_ = np.linalg.lstsq(basis, values[near], rcond=None)
         out[i] = coef[1]
@@ -193,7 +198,7 @@ def _growth_shapes(outlines: Mapping[int, np.ndarray], frames: list[int]):
             continue
         got = _shape(np.asarray(pts, dtype=np.float64))
         if got is not None and np.all(np.isfinite(got[1])):
-            rows.append((f, np.asarray(pts, dtype=np.float64), got[0], got[1]))
+            rows.append((f, np.asarray(pts, dtype=np.float64), got[0], got[1], got[2]))
     return rows
 
 
@@ -220,33 +225,33 @@ def estimate_readout(
     if n < MIN_FRAMES:
         return ReadoutEstimate(math.nan, math.nan, math.nan, n, False, False,
                                f"too few growth frames with an outline ({n} < {MIN_FRAMES})")  # fmt: skip
-    t = np.array([r[0] for r in rows], dtype=float)
-    centres = np.array([r[2] for r in rows])
-    shapes = np.array([r[3] for r in rows])
-    dc, g = _velocity_fields(t, centres, shapes)
-    u = np.full((n, 2), np.nan)
-    for i, (_, pts, c, _) in enumerate(rows):
-        if not (np.all(np.isfinite(dc[i])) and np.all(np.isfinite(g[i]))):
-            continue
-        w = axis.tau(pts) - axis.tau(c)  # relative to the bubble's own centre row
-        got = _shape(_displace(pts, c, dc[i], g[i], w))
-        if got is not None:
-            u[i] = got[0] - c
-    ok = np.all(np.isfinite(u), axis=1)
-    n_ok = int(ok.sum())
-    if n_ok < MIN_FRAMES:
-        return ReadoutEstimate(math.nan, math.nan, math.nan, n_ok, False, False,
-                               f"too few growth frames with a growth rate ({n_ok} < {MIN_FRAMES})")  # fmt: skip
-    size = np.sqrt(np.sqrt(np.clip(np.linalg.det(shapes[ok]), 0, None)))
-    t_hat, sd = _regress(centres[ok], size, u[ok])
+    t_hat, sd, k_prev = 0.0, math.nan, None
+    for _ in range(MAX_ITER):  # Gauss-Newton on T (module doc, 1)
+        c0, s0, _ = _corrected_series(rows, axis, t_hat)
+        c1, s1, _ = _corrected_series(rows, axis, t_hat + STEP_FRAMES)
+        size0, size1 = _size(s0), _size(s1)
+        dc = (c1 - c0) / STEP_FRAMES
+        dsize = (size1 - size0) / STEP_FRAMES
+        step, sd, k_prev = _regress(c0, size0, dsize, dc, k_prev)
+        if not np.isfinite(step):
+            break
+        t_hat += step
+        if abs(step) < 1e-3:
+            break
+        if abs(t_hat) > 5.0:  # far outside any readout: centre motion of another kind
+            break
+    n_ok = n
     if not np.isfinite(sd) or sd <= 0:
         return ReadoutEstimate(t_hat, sd, math.nan, n_ok, False, False,
                                "the growth does not separate a readout from the centre path")  # fmt: skip
     z = abs(t_hat) / sd
     detected = z >= min_significance
-    plausible = abs(t_hat) <= 1.0 + 3.0 * sd
+    plausible = -3.0 * sd <= t_hat <= 1.0 + 3.0 * sd
     if not detected:
         reason = f"readout {t_hat:.3f} +- {sd:.3f} frame not distinguishable from zero"
+    elif t_hat < 0:
+        reason = (f"readout {t_hat:.3f} +- {sd:.3f} frame is negative (against the sensor's "
+                  "row order): centre motion a readout does not explain")  # fmt: skip
     elif not plausible:
         reason = (f"readout {t_hat:.3f} +- {sd:.3f} frame exceeds the frame interval: "
                   "centre motion a readout does not explain (a drifting bubble?)")  # fmt: skip
@@ -256,16 +261,25 @@ def estimate_readout(
                            bool(plausible), reason)  # fmt: skip
 
 
-def _regress(centres: np.ndarray, size: np.ndarray, u: np.ndarray) -> tuple[float, float]:
-    """T and its sd from c_axis = c0_axis + K_axis s + T u_axis on both axes (WLS by the
-    per-axis residual scatter, the sd inflated by the residuals' lag-1 autocorrelation)."""
+def _size(shapes: np.ndarray) -> np.ndarray:
+    """Equivalent-area radius sqrt(a b) of shape matrices (n, 2, 2)."""
+    return np.sqrt(np.sqrt(np.clip(np.linalg.det(shapes), 0, None)))
+
+
+def _regress(centres, size, dsize, dc, k_prev):
+    """One Gauss-Newton step: (dT, sd of T, K) from centres = c0 + K size + dT (K dsize -
+    dc) on both axes (weights from each axis' residual scatter; the sd inflated by the
+    residuals' lag-1 autocorrelation). ``k_prev`` None: K from a first fit with dT = 0."""
     n = len(size)
     one, zero = np.ones(n), np.zeros(n)
-    x = np.vstack([
-        np.column_stack([one, size, zero, zero, u[:, 0]]),
-        np.column_stack([zero, zero, one, size, u[:, 1]]),
-    ])  # fmt: skip
     y = np.concatenate([centres[:, 0], centres[:, 1]])
+    nuisance = np.vstack([np.column_stack([one, size, zero, zero]),
+                          np.column_stack([zero, zero, one, size])])  # fmt: skip
+    if k_prev is None:
+        coef, *_ = np.linalg.lstsq(nuisance, y, rcond=None)
+        k_prev = (coef[1], coef[3])
+    xt = np.concatenate([k_prev[0] * dsize - dc[:, 0], k_prev[1] * dsize - dc[:, 1]])
+    x = np.column_stack([nuisance, xt])
     w = np.ones(2 * n)
     for _ in range(2):  # OLS, then weights from each axis' residual scatter
         coef, *_ = np.linalg.lstsq(x * w[:, None], y * w, rcond=None)
@@ -279,16 +293,39 @@ def _regress(centres: np.ndarray, size: np.ndarray, u: np.ndarray) -> tuple[floa
     try:
         cov = np.linalg.inv(xw.T @ xw) * sigma2
     except np.linalg.LinAlgError:
-        return float(coef[-1]), math.nan
+        return float(coef[-1]), math.nan, (coef[1], coef[3])
     rho = []
     for part in (res[:n] * w[:n], res[n:] * w[n:]):
         den = float(np.dot(part, part))
         rho.append(float(np.dot(part[1:], part[:-1])) / den if den > 0 else 0.0)
     r = min(max(float(np.mean(rho)), 0.0), 0.9)
-    return float(coef[-1]), float(math.sqrt(max(cov[-1, -1], 0.0)) * math.sqrt((1 + r) / (1 - r)))
+    sd = float(math.sqrt(max(cov[-1, -1], 0.0)) * math.sqrt((1 + r) / (1 - r)))
+    return float(coef[-1]), sd, (coef[1], coef[3])
 
 
 # --------------------------------------------------------------------------- correction
+def _corrected_series(rows: list, axis: ReadoutAxis, readout_frames: float):
+    """(centres, shapes, fits) of the outline points mapped to the frame time; ``fits``:
+    frame -> (raw fit, corrected fit), for the frames that could be corrected."""
+    t = np.array([r[0] for r in rows], dtype=float)
+    centres = np.array([r[2] for r in rows])
+    shapes = np.array([r[3] for r in rows])
+    fits: dict[int, tuple] = {}
+    for _ in range(N_PASSES):
+        dc, g = _velocity_fields(t, centres, shapes)
+        new_c, new_s = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
+        for i, (f, pts, *_) in enumerate(rows):
+            if not (np.all(np.isfinite(dc[i])) and np.all(np.isfinite(g[i]))):
+                continue
+            w = -readout_frames * axis.tau(pts)
+            got = _shape(_displace(pts, centres[i], dc[i], g[i], w))
+            if got is not None:
+                new_c[i], new_s[i] = got[0], got[1]
+                fits[f] = (rows[i][4], got[2])
+        centres, shapes = new_c, new_s
+    return centres, shapes, fits
+
+
 def corrected_shapes(outlines: Mapping[int, np.ndarray], frames: list[int], axis: ReadoutAxis,
                      readout_frames: float) -> dict[int, tuple]:  # fmt: skip
     """Per frame: (raw fit, corrected fit) (:class:`cavrheo.segment.EllipseFit`) of the
@@ -296,27 +333,12 @@ def corrected_shapes(outlines: Mapping[int, np.ndarray], frames: list[int], axis
     rows = _growth_shapes(outlines, frames)
     if len(rows) < 2:
         return {}
-    t = np.array([r[0] for r in rows], dtype=float)
-    centres = np.array([r[2] for r in rows])
-    shapes = np.array([r[3] for r in rows])
-    raw = {r[0]: _shape(r[1])[2] for r in rows}
-    fixed: dict[int, tuple] = {}
-    for _ in range(N_PASSES):
-        dc, g = _velocity_fields(t, centres, shapes)
-        new_c, new_s = centres.copy(), shapes.copy()
-        for i, (f, pts, _, _) in enumerate(rows):
-            if not (np.all(np.isfinite(dc[i])) and np.all(np.isfinite(g[i]))):
-                continue
-            w = -readout_frames * axis.tau(pts)
-            got = _shape(_displace(pts, centres[i], dc[i], g[i], w))
-            if got is not None:
-                new_c[i], new_s[i] = got[0], got[1]
-                fixed[f] = (raw[f], got[2])
-        centres, shapes = new_c, new_s
-    return fixed
+    return _corrected_series(rows, axis, readout_frames)[2]
 
 
-def correct_frames(table: pd.DataFrame, fits: Mapping[int, tuple], mm_per_px: float) -> pd.DataFrame:
+def correct_frames(
+    table: pd.DataFrame, fits: Mapping[int, tuple], mm_per_px: float
+) -> pd.DataFrame:
     """The frames table with each corrected frame moved by its fits' difference."""
     from cavrheo.segment import ellipse_area_perimeter_px
 
@@ -405,6 +427,10 @@ def correct_sample(
     table = pd.read_csv(frames_csv)
     outlines = read_outlines(outlines_npz)
     frames = growth_frames(table, onset_frame, collapse_frame)
+    # the onset frame's first rows were read before (or as) the bubble appeared: its
+    # shape follows no growth law, so the estimate and the correction (and their rates)
+    # start one frame later; the onset frame keeps its imaged shape
+    frames = frames[1:]
     est = estimate_readout(outlines, frames, axis, setting.min_significance)
     rec.update(readout_frames_estimate=est.readout_frames, readout_sd_frames=est.sd_frames,
                readout_ms_estimate=est.readout_frames * ms_per_frame,
@@ -428,8 +454,3 @@ def correct_sample(
     rec.update(applied=True, readout_ms_applied=readout * ms_per_frame,
                n_frames_corrected=len(fits))  # fmt: skip
     return rec
-
-
-def record_fields() -> tuple[str, ...]:
-    """Names of :class:`ReadoutEstimate`'s fields (for tables of estimates)."""
-    return tuple(asdict(ReadoutEstimate(0, 0, 0, 0, False, False, "")))

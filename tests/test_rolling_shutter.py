@@ -1,0 +1,127 @@
+"""Rolling-shutter readout (cavrheo.rolling_shutter): estimated from the movie, removed from
+the frames table, and nothing changed on a global-shutter movie."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from cavrheo import rolling_shutter
+from cavrheo.segment import segment_sample
+from cavrheo.synth.scene import EllipseState, SceneStyle, ellipse_area_perimeter, render_frame
+
+H, W, N_BG, N_GROW, N_POST = 240, 320, 10, 30, 6
+TIP = (150.0, 110.0)
+
+
+def _state(t: float) -> EllipseState:
+    """The bubble t frames after the onset: a fast onset (tau 6 frames), AR 1.3 -> 1.1,
+    the centre moving ahead of the needle tip as it grows (0.3 R along x, 0.25 R down)."""
+    t = max(t, 0.0)
+    s = 75.0 - 60.0 * math.exp(-t / 6.0)
+    ar = 1.1 + 0.2 * math.exp(-t / 8.0)
+    return EllipseState(TIP[0] + 0.3 * s, TIP[1] + 0.25 * s, s * math.sqrt(ar), s / math.sqrt(ar),
+                        30.0)  # fmt: skip
+
+
+def _movie(folder, readout: float, seed: int = 4):
+    """PNG frames (lossless) with rows read over ``readout`` frame intervals (20 bands of
+    12 rows, each rendered at its band's time; the frame time is the middle row's); the
+    true R_eff (px) and AR of the growth frames at the frame time."""
+    folder.mkdir()
+    style, rng = SceneStyle(needle_width_px=10.0), np.random.default_rng(seed)
+    for i in range(N_BG + N_GROW + N_POST):
+        t = i - N_BG
+        if 0 <= t < N_GROW:
+            img = np.empty((H, W), np.float32)
+            for y0 in range(0, H, 12):
+                tj = t + readout * ((y0 + 6) / H - 0.5)
+                band = render_frame(H, W, _state(tj), style=style, needle_tip_xy_px=TIP,
+                                    quantize=False)  # fmt: skip
+                img[y0 : y0 + 12] = band[y0 : y0 + 12]
+        else:
+            img = render_frame(H, W, None, style=style, needle_tip_xy_px=TIP, quantize=False)
+        img += rng.normal(0, 1.5, img.shape).astype(np.float32)
+        cv2.imwrite(str(folder / f"f{i:04d}.png"), np.clip(np.rint(img), 0, 255).astype(np.uint8))
+    truth = []
+    for t in range(N_GROW):
+        e = _state(t)
+        area, perim = ellipse_area_perimeter(e.a_px, e.b_px)
+        truth.append((2 * area / perim, e.a_px / e.b_px))
+    return np.array(truth)
+
+
+def _segment(tmp_path, name, folder, options=None):
+    out = tmp_path / name
+    meta = segment_sample(str(folder), fps=240.0, um_per_px=10.0, options=options,
+                          overrides={}, frames_csv=out / "frames.csv",
+                          outlines_npz=out / "outlines.npz", qc_dir=out / "qc")  # fmt: skip
+    frames = pd.read_csv(out / "frames.csv").set_index("frame")
+    g = frames.loc[N_BG : N_BG + N_GROW - 1]
+    return meta, g, (out / "frames.csv").read_bytes()
+
+
+@pytest.fixture(scope="module")
+def movies(tmp_path_factory):
+    base = tmp_path_factory.mktemp("shutter")
+    return base, {r: (base / f"T{r:g}", _movie(base / f"T{r:g}", r)) for r in (0.0, 0.8)}
+
+
+def test_readout_is_estimated_and_the_outline_moved_to_the_frame_time(movies, tmp_path):
+    _, mv = movies
+    folder, truth = mv[0.8]
+    meta, g, _ = _segment(tmp_path, "auto", folder)
+    rec = meta["rolling_shutter"]
+    assert rec["applied"], rec
+    assert abs(rec["readout_frames_estimate"] - 0.8) < 0.15, rec
+    assert rec["readout_ms_applied"] == pytest.approx(rec["readout_ms_estimate"])
+    json.dumps(rec)  # the side JSON can hold it
+    _, raw, _ = _segment(tmp_path, "off", folder, {"rolling_shutter_readout_ms": 0})
+    r_px = g["r_eff_mm"].to_numpy() * 100.0
+    r_raw = raw["r_eff_mm"].to_numpy() * 100.0
+    err, err_raw = np.abs(r_px / truth[:, 0] - 1), np.abs(r_raw / truth[:, 0] - 1)
+    ok = np.isfinite(err) & np.isfinite(err_raw)
+    assert ok.sum() >= 25
+    # frames 1-12 (the onset frame keeps its imaged shape): the readout biases R_eff by
+    # ~0.2 % (the shear of the moving centre, the late middle row); corrected, < 0.1 %
+    e, e_raw = err[1:13], err_raw[1:13]
+    assert np.median(e_raw) > 0.0015
+    assert np.median(e) < 0.4 * np.median(e_raw)
+    assert np.max(e) < 0.002
+    ar, ar_raw = g["ar"].to_numpy(), raw["ar"].to_numpy()
+    m = np.isfinite(ar) & np.isfinite(ar_raw)
+    assert np.median(np.abs(ar[m] - truth[m, 1])) < 0.5 * np.median(np.abs(ar_raw[m] - truth[m, 1]))
+    # a known readout from the config is applied as given
+    meta_k, g_k, _ = _segment(tmp_path, "known", folder, {"rolling_shutter_readout_ms": 0.8 / 0.24})
+    assert meta_k["rolling_shutter"]["applied"]
+    assert meta_k["rolling_shutter"]["readout_ms_applied"] == pytest.approx(0.8 / 0.24)
+    err_k = np.abs(g_k["r_eff_mm"].to_numpy() * 100.0 / truth[:, 0] - 1)
+    assert np.max(err_k[1:13]) < 0.002
+
+
+def test_global_shutter_movie_is_not_corrected(movies, tmp_path):
+    _, mv = movies
+    folder, _ = mv[0.0]
+    meta, _, data = _segment(tmp_path, "auto", folder)
+    rec = meta["rolling_shutter"]
+    assert not rec["applied"], rec
+    assert rec["significance"] < 4.0
+    assert abs(rec["readout_frames_estimate"]) < 0.1
+    _, _, data_off = _segment(tmp_path, "off", folder, {"rolling_shutter_readout_ms": 0})
+    assert data == data_off  # byte-identical frames table
+
+
+def test_readout_setting_is_validated():
+    assert rolling_shutter.parse_readout_ms("auto") is None
+    assert rolling_shutter.parse_readout_ms(3.5) == 3.5
+    for bad in (-1, "fast", math.nan):
+        with pytest.raises(ValueError, match="rolling_shutter_readout_ms"):
+            rolling_shutter.parse_readout_ms(bad)
+    axis = rolling_shutter.readout_axis(640, 360, 180)
+    assert axis.name == "rows bottom to top"
+    assert axis.tau(np.array([[0.0, 359.0]]))[0] == pytest.approx(-0.5 * 359 / 360)
