@@ -4,12 +4,14 @@ Run by hand::
 
     python benchmarks/bench_vision_shutter.py              # the grid + the breaking cases
     python benchmarks/bench_vision_shutter.py --quick      # 640x360 only, one seed
+    python benchmarks/bench_vision_shutter.py --same       # global-shutter identity, 9 movies
 
 Scenes: ``bench_vision_redteam.py``'s renderer (imported: phone colour video, thick rim,
 particles, gradient, noise, gamma, libx264), but each row band of ``--band-rows`` rows
 (default 2 px at 640x360) is rendered at its own readout time
 ``t + T (y_band / H - 1/2)`` (``T`` the readout time, frame intervals; truth at the frame
-time = the middle row's), where the redteam family uses 12 bands. Grid: T in 0, 0.25,
+time = the middle row's), where the redteam family uses 12 bands. Grid (each scene at every T,
+the same seed: T = 0 is its global-shutter twin): T in 0, 0.25,
 0.5, 0.9; a fast onset (tau 8 frames) and a slower one (tau 14); 640x360 and 1280x720.
 Breaking cases: little growth (r0 60 -> r1 80 px), a bubble near the top edge
 (centre at 0.2 H), a drifting bubble (0.6 px/frame down, 0.3 across, on top of its growth).
@@ -20,6 +22,10 @@ Each movie is segmented twice by the workflow's movie stage (``segment_sample`` 
 config's (``auto``: estimated, corrected when distinguishable from zero). Measured against
 truth: readout estimate and its sd, applied or not, R_eff error (median, p95, signed median
 over the first 10 growth frames), AR error, AR-minimum time error.
+
+``--same``: the 9 global-shutter movies of ``bench_vision_same.py`` (demo 1080p H.264/HEVC,
+demo 640x360, four independent families, the laser strip) segmented with ``auto`` and with
+0: estimate, applied, frames tables byte-identical (results/benchmarks/vision_shutter_same.csv).
 
 Writes results/benchmarks/vision_shutter.csv (one row per movie and variant) and
 vision_shutter.png (estimate vs truth; AR-minimum time error and R_eff error before/after).
@@ -133,7 +139,7 @@ def cases(quick: bool) -> list[dict]:
             continue
         rng = np.random.default_rng(900 + seed)
         k = w / 640
-        sc = rt.Scene(family="shutter", seed=900 + seed + int(100 * readout) + int(tau) * 1000,
+        sc = rt.Scene(family="shutter", seed=900 + seed + int(tau) * 1000,
                    width=w, height=h, um_per_px=20.0 / k, codec="phone", crf=22,
                    tau_frames=tau, r0_px=22.0 * k, r1_px=115.0 * k, psf_px=1.5 * k,
                    ar_kind="logparab", angle_deg=float(rng.uniform(0, 180)),
@@ -142,7 +148,7 @@ def cases(quick: bool) -> list[dict]:
         out.append(dict(case="grid", scene=sc, readout=readout, tip_y=None, drift=(0.0, 0.0)))
     base = out[0]["scene"]
     for readout in (0.0, 0.9):
-        sd = 5000 + int(100 * readout)
+        sd = 5000  # the same scene at both readouts
         out += [
             dict(case="little_growth", readout=readout, tip_y=None, drift=(0.0, 0.0),
                  scene=replace(base, seed=sd + 1, r0_px=60.0, r1_px=80.0, tau_frames=8.0)),
@@ -162,12 +168,16 @@ def main() -> None:
     ap.add_argument("--keep", default="", help="folder to keep the movies in")
     ap.add_argument("--reuse", action="store_true", help="reuse movies kept in --keep")
     ap.add_argument("--tag", default="")
+    ap.add_argument("--same", action="store_true", help="only the global-shutter identity")
     args = ap.parse_args()
     rt.OUT.mkdir(parents=True, exist_ok=True)
     cfg = rt.load_config()
     before = {**cfg, "segment": {**cfg["segment"], "rolling_shutter_readout_ms": 0}}
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="shutter_"))
     tmp.mkdir(parents=True, exist_ok=True)
+    if args.same:
+        identity(tmp)
+        return
     rows = []
     for c in cases(args.quick):
         sc = c["scene"]
@@ -218,6 +228,34 @@ def main() -> None:
     df.to_csv(rt.OUT / f"vision_shutter{args.tag}.csv", index=False)
     chart(df, rt.OUT / f"vision_shutter{args.tag}.png")
     summary(df)
+
+
+def identity(tmp: Path) -> None:
+    """The 9 global-shutter movies of bench_vision_same.py through ``segment_sample`` with
+    the config's ``auto`` and with ``rolling_shutter_readout_ms: 0``: estimate, applied,
+    and whether the frames tables are byte-identical."""
+    from bench_vision_same import movies
+
+    from cavrheo.segment import segment_sample
+
+    seg = rt.load_config()["segment"]
+    rows = []
+    for name, path, fps, um in movies(0.0):
+        out = {}
+        for variant, opts in (("auto", seg), ("off", {**seg, "rolling_shutter_readout_ms": 0})):
+            work = tmp / "same" / name / variant
+            meta = segment_sample(str(path), fps=fps, um_per_px=um, options=opts, overrides={},
+                                  frames_csv=work / "frames.csv", outlines_npz=work / "o.npz",
+                                  qc_dir=work / "qc")  # fmt: skip
+            out[variant] = (meta, (work / "frames.csv").read_bytes())
+        rec = out["auto"][0].get("rolling_shutter", {})
+        rows.append({"movie": name, "readout_est": rec.get("readout_frames_estimate"),
+                     "readout_sd": rec.get("readout_sd_frames"),
+                     "significance": rec.get("significance"), "applied": rec.get("applied"),
+                     "identical": out["auto"][1] == out["off"][1],
+                     "reason": rec.get("reason", "")})  # fmt: skip
+        print(rows[-1], flush=True)
+    pd.DataFrame(rows).to_csv(rt.OUT / "vision_shutter_same.csv", index=False)
 
 
 def summary(df: pd.DataFrame) -> None:

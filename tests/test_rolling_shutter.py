@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cavrheo import rolling_shutter
+from cavrheo import rolling_shutter, validate
 from cavrheo.segment import segment_sample
 from cavrheo.synth.scene import EllipseState, SceneStyle, ellipse_area_perimeter, render_frame
 
@@ -56,10 +56,10 @@ def _movie(folder, readout: float, seed: int = 4):
     return np.array(truth)
 
 
-def _segment(tmp_path, name, folder, options=None):
+def _segment(tmp_path, name, folder, options=None, overrides=None):
     out = tmp_path / name
     meta = segment_sample(str(folder), fps=240.0, um_per_px=10.0, options=options,
-                          overrides={}, frames_csv=out / "frames.csv",
+                          overrides=overrides or {}, frames_csv=out / "frames.csv",
                           outlines_npz=out / "outlines.npz", qc_dir=out / "qc")  # fmt: skip
     frames = pd.read_csv(out / "frames.csv").set_index("frame")
     g = frames.loc[N_BG : N_BG + N_GROW - 1]
@@ -112,8 +112,11 @@ def test_global_shutter_movie_is_not_corrected(movies, tmp_path):
     assert not rec["applied"], rec
     assert rec["significance"] < 4.0
     assert abs(rec["readout_frames_estimate"]) < 0.1
-    _, _, data_off = _segment(tmp_path, "off", folder, {"rolling_shutter_readout_ms": 0})
+    # the sample sheet's readout_ms = 0 (a global shutter) over the config's auto
+    meta_off, _, data_off = _segment(tmp_path, "off", folder, None, {"readout_ms": 0.0})
     assert data == data_off  # byte-identical frames table
+    assert meta_off["overrides"]["readout_ms"] == 0.0
+    assert not meta_off["rolling_shutter"]["applied"]
 
 
 def test_readout_setting_is_validated():
@@ -122,6 +125,11 @@ def test_readout_setting_is_validated():
     for bad in (-1, "fast", math.nan):
         with pytest.raises(ValueError, match="rolling_shutter_readout_ms"):
             rolling_shutter.parse_readout_ms(bad)
+    assert validate.segment_overrides({"readout_ms": " 3.5"})["readout_ms"] == 3.5
+    assert validate.segment_overrides({"readout_ms": "auto"})["readout_ms"] == "auto"
+    assert "readout_ms" not in validate.segment_overrides({"readout_ms": ""})
+    (problem,) = validate._override_problems({"readout_ms": "-2"}, "samples.tsv: row 2")
+    assert "row 2, column readout_ms" in problem
     axis = rolling_shutter.readout_axis(640, 360, 180)
     assert axis.name == "rows bottom to top"
     assert axis.tau(np.array([[0.0, 359.0]]))[0] == pytest.approx(-0.5 * 359 / 360)

@@ -57,7 +57,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.linalg import solve_continuous_lyapunov
 
 # config.yaml segment: keys read here (popped before the segmenter's own options)
 OPTION_KEYS = ("rolling_shutter_readout_ms", "rolling_shutter_min_significance")
@@ -78,12 +77,16 @@ class ShutterSetting:
     min_significance: float = DEFAULT_MIN_SIGNIFICANCE
 
 
-def split_options(options: Mapping | None) -> tuple[dict, ShutterSetting]:
-    """The segmenter's options without this module's keys, and the shutter setting."""
-    opts = dict(options or {})
+def split_options(options: Mapping | None, overrides: Mapping) -> tuple[dict, dict, ShutterSetting]:
+    """The segmenter's options and per-sample overrides without this module's keys, and
+    the shutter setting: the config's ``rolling_shutter_readout_ms``, replaced by the
+    sample sheet's ``readout_ms`` where that cell is filled."""
+    opts, over = dict(options or {}), dict(overrides or {})
     raw = opts.pop("rolling_shutter_readout_ms", "auto")
     sig = float(opts.pop("rolling_shutter_min_significance", DEFAULT_MIN_SIGNIFICANCE))
-    return opts, ShutterSetting(parse_readout_ms(raw), sig)
+    if "readout_ms" in over:
+        raw = over.pop("readout_ms")
+    return opts, over, ShutterSetting(parse_readout_ms(raw), sig)
 
 
 def parse_readout_ms(value) -> float | None:
@@ -159,6 +162,8 @@ def _rates(t: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 def _velocity_fields(t, centres, shapes):
     """(c', G) per frame: centre rate (px/frame) and the symmetric rate matrix."""
+    from scipy.linalg import solve_continuous_lyapunov
+
     flat = np.stack([shapes[:, 0, 0], shapes[:, 0, 1], shapes[:, 1, 1]], axis=1)
     dc = _rates(t, centres)
     ds = _rates(t, flat)

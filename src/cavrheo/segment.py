@@ -3735,14 +3735,16 @@ def segment_sample(
 
     Writes the frames table and outlines (streamed, atomic), the QC frames under
     ``qc_dir``, and returns ``movie, fps, um_per_px, status, reason, overrides`` plus the
-    probe's and the segmenter's facts. A movie that cannot be read fails the sample with
-    a reason naming the file; a decode failure mid-movie keeps the rows read before it.
+    probe's and the segmenter's facts, and ``rolling_shutter`` (the readout estimated and,
+    when distinguishable from zero or given, removed: :mod:`cavrheo.rolling_shutter`). A
+    movie that cannot be read fails the sample with a reason naming the file; a decode
+    failure mid-movie keeps the rows read before it.
     """
     from cavrheo import rolling_shutter
     from cavrheo.io import write_csv, write_png
     from cavrheo.video import iter_frames, probe
 
-    options, shutter = rolling_shutter.split_options(options)
+    options, movie_overrides, shutter = rolling_shutter.split_options(options, overrides)
     qc_dir = Path(qc_dir)
     qc_dir.mkdir(parents=True, exist_ok=True)
     meta = {"movie": movie, "fps": fps, "um_per_px": um_per_px, "status": "ok", "reason": ""}
@@ -3755,7 +3757,7 @@ def segment_sample(
                     rotation_deg=info.rotation_deg)  # fmt: skip
         frames = iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES)
         result = segment_movie(frames, fps=fps, um_per_px=um_per_px,
-                               options=options, **dict(overrides), frames_csv=frames_csv,
+                               options=options, **movie_overrides, frames_csv=frames_csv,
                                outlines_npz=outlines_npz)  # fmt: skip
     except (MovieError, OSError, ValueError) as err:
         if log is not None:

@@ -15,10 +15,12 @@ from pathlib import Path
 
 import pandas as pd
 
+from cavrheo.rolling_shutter import parse_readout_ms
+
 SAMPLE_COLUMNS = ("sample", "gel", "batch", "rate_ul_min", "movie")
 OPTIONAL_SAMPLE_COLUMNS = ("pressure", "fps", "um_per_px")
 # Per-sample segmentation overrides (README "Per-sample overrides"): text cells, "" = auto.
-SEGMENT_OVERRIDE_COLUMNS = ("onset_frame", "end_frame", "roi_px")
+SEGMENT_OVERRIDE_COLUMNS = ("onset_frame", "end_frame", "roi_px", "readout_ms")
 MATERIAL_COLUMNS = ("gel", "specimen", "test", "path")
 SAMPLE_ID = re.compile(r"^[A-Za-z0-9_.-]+$")
 MOVIE_SUFFIXES = (".mov", ".mp4", ".avi", ".mkv", ".m4v")
@@ -352,6 +354,13 @@ def _override_problems(row: Mapping[str, str], where: str) -> list[str]:
             f"{where}, column roi_px: {row['roi_px']!r} is not x0,y0,x1,y1 "
             "(whole px, x0 + 8 <= x1, y0 + 8 <= y1)"
         )
+    try:
+        parse_readout_ms(row.get("readout_ms") or "")
+    except ValueError:
+        problems.append(
+            f"{where}, column readout_ms: {row['readout_ms']!r} is not a rolling-shutter "
+            "readout time in ms >= 0 (empty or auto: estimated from the movie)"
+        )
     return problems
 
 
@@ -362,13 +371,19 @@ def segment_overrides(row: Mapping[str, str]) -> dict:
     -------
     dict
         ``onset_frame``, ``end_frame`` (int or None) and ``roi_px`` (list of 4 int or
-        None), as :func:`cavrheo.segment.segment_movie` takes them.
+        None), as :func:`cavrheo.segment.segment_movie` takes them; ``readout_ms`` (float,
+        or ``"auto"``) only where that cell is filled (:mod:`cavrheo.rolling_shutter`).
     """
-    return {
+    out = {
         "onset_frame": _frame_number(str(row.get("onset_frame") or "")),
         "end_frame": _frame_number(str(row.get("end_frame") or "")),
         "roi_px": _roi(str(row.get("roi_px") or "")),
     }
+    readout = str(row.get("readout_ms") or "").strip()
+    if readout:
+        ms = parse_readout_ms(readout)
+        out["readout_ms"] = "auto" if ms is None else ms
+    return out
 
 
 def check_materials_sheet(
