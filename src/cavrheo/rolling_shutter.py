@@ -161,17 +161,22 @@ def _rates(t: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 def _velocity_fields(t, centres, shapes):
-    """(c', G) per frame: centre rate (px/frame) and the symmetric rate matrix."""
-    from scipy.linalg import solve_continuous_lyapunov
-
+    """(c', G) per frame: centre rate (px/frame) and the symmetric rate matrix G with
+    G S + S G = S' (three linear equations in g11, g12, g22)."""
     flat = np.stack([shapes[:, 0, 0], shapes[:, 0, 1], shapes[:, 1, 1]], axis=1)
     dc = _rates(t, centres)
     ds = _rates(t, flat)
+    s11, s12, s22 = flat.T
+    zero = np.zeros_like(s11)
+    m = np.stack([np.stack([2 * s11, 2 * s12, zero], -1),
+                  np.stack([s12, s11 + s22, s12], -1),
+                  np.stack([zero, 2 * s12, 2 * s22], -1)], axis=1)  # fmt: skip
     g = np.full(shapes.shape, np.nan)
-    for i in range(len(t)):
-        if np.all(np.isfinite(ds[i])):
-            sdot = np.array([[ds[i, 0], ds[i, 1]], [ds[i, 1], ds[i, 2]]])
-            g[i] = solve_continuous_lyapunov(shapes[i], sdot)
+    ok = np.all(np.isfinite(ds), axis=1)
+    if ok.any():
+        sol = np.linalg.solve(m[ok], ds[ok][..., None])[..., 0]
+        g[ok] = np.stack([np.stack([sol[:, 0], sol[:, 1]], -1),
+                          np.stack([sol[:, 1], sol[:, 2]], -1)], axis=1)  # fmt: skip
     return dc, g
 
 
