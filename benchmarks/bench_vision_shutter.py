@@ -224,7 +224,7 @@ def main() -> None:
                   f"R_eff med {r['r_eff_median_pct']:.3f}% p95 {r['r_eff_p95_pct']:.3f}% "
                   f"early {r['r_eff_early_signed_pct']:+.3f}% AR {r['ar_median']:.4f} "
                   f"turn {r['turn_kind']} {r['turn_err_frames']:+.2f}", flush=True)  # fmt: skip
-    df = pd.DataFrame(rows)
+    df = twin_errors(pd.DataFrame(rows), tmp)
     df.to_csv(rt.OUT / f"vision_shutter{args.tag}.csv", index=False)
     chart(df, rt.OUT / f"vision_shutter{args.tag}.png")
     summary(df)
@@ -258,6 +258,27 @@ def identity(tmp: Path) -> None:
     pd.DataFrame(rows).to_csv(rt.OUT / "vision_shutter_same.csv", index=False)
 
 
+def twin_errors(df: pd.DataFrame, tmp: Path) -> pd.DataFrame:
+    """The readout's own error: each movie against its global-shutter twin (the same
+    scene, seed and noise at T = 0, measured with the config), over the first 10 growth
+    frames: median |R_eff - R_eff twin| / R_eff true (%) and median |AR - AR twin|."""
+    out = df.copy()
+    out["twin_r_eff_pct"], out["twin_ar"] = math.nan, math.nan
+    for k, r in out.iterrows():
+        twin = r.scene.replace(f"_r{r.readout_true:g}_", "_r0_")
+        path, tpath = tmp / r.variant / f"{r.scene}.csv", tmp / "after" / f"{twin}.csv"
+        if not (path.exists() and tpath.exists()):
+            continue
+        truth = pd.read_csv(tmp / "movies" / f"{r.scene}_truth.csv").set_index("frame")
+        g = truth[truth.phase == "growth"].index[:10]
+        a, b = pd.read_csv(path).set_index("frame"), pd.read_csv(tpath).set_index("frame")
+        px = int(r["size"].split("x")[0]) / 640 / 0.020  # px per mm (20 um/px at 640)
+        dr = ((a.r_eff_mm[g] - b.r_eff_mm[g]) * px / truth.r_eff_px[g]).abs() * 100
+        out.loc[k, "twin_r_eff_pct"] = float(dr.median())
+        out.loc[k, "twin_ar"] = float((a.ar[g] - b.ar[g]).abs().median())
+    return out
+
+
 def summary(df: pd.DataFrame) -> None:
     a = df[df.variant == "after"]
     b = df[df.variant == "before"].set_index("scene")
@@ -268,7 +289,9 @@ def summary(df: pd.DataFrame) -> None:
               f"|turn err| {bb.turn_err_frames.abs().max():.2f} -> {g.turn_err_frames.abs().max():.2f}; "
               f"R_eff med {bb.r_eff_median_pct.median():.3f} -> {g.r_eff_median_pct.median():.3f} %; "
               f"early signed {bb.r_eff_early_signed_pct.median():+.3f} -> "
-              f"{g.r_eff_early_signed_pct.median():+.3f} %")  # fmt: skip
+              f"{g.r_eff_early_signed_pct.median():+.3f} %; vs twin R_eff "
+              f"{bb.twin_r_eff_pct.median():.3f} -> {g.twin_r_eff_pct.median():.3f} %, AR "
+              f"{bb.twin_ar.median():.4f} -> {g.twin_ar.median():.4f}")  # fmt: skip
 
 
 def chart(df: pd.DataFrame, path: Path) -> None:
