@@ -235,23 +235,14 @@ def estimate_readout(
     if n < MIN_FRAMES:
         return ReadoutEstimate(math.nan, math.nan, math.nan, n, False, False,
                                f"too few growth frames with an outline ({n} < {MIN_FRAMES})")  # fmt: skip
-    t_hat, sd, k_prev = 0.0, math.nan, None
-    for _ in range(MAX_ITER):  # Gauss-Newton on T (module doc, 1)
-        c0, s0, _ = _corrected_series(rows, axis, t_hat)
-        c1, s1, _ = _corrected_series(rows, axis, t_hat + STEP_FRAMES)
-        size0, size1 = _size(s0), _size(s1)
-        dc = (c1 - c0) / STEP_FRAMES
-        dsize = (size1 - size0) / STEP_FRAMES
-        step, sd, k_prev = _regress(c0, size0, dsize, dc, k_prev)
-        if not np.isfinite(step):
-            break
-        t_hat += step
-        if abs(step) < 1e-3:
-            break
-        if abs(t_hat) > 5.0:  # far outside any readout: centre motion of another kind
-            break
+    t_hat, sd = _gauss_newton(rows, axis, drift=False)
+    path = "self-similar"
+    if not (abs(t_hat) <= 2.0 and -3.0 * sd <= t_hat <= 1.0 + 3.0 * sd):
+        # the plain path does not explain the centres: allow a constant drift as well
+        t_hat, sd = _gauss_newton(rows, axis, drift=True)
+        path = "self-similar + drift"
     n_ok = n
-    if not np.isfinite(sd) or sd <= 0:
+    if not (np.isfinite(sd) and sd > 0 and np.isfinite(t_hat)):
         return ReadoutEstimate(t_hat, sd, math.nan, n_ok, False, False,
                                "the growth does not separate a readout from the centre path")  # fmt: skip
     z = abs(t_hat) / sd
@@ -267,8 +258,28 @@ def estimate_readout(
                   "centre motion a readout does not explain (a drifting bubble?)")  # fmt: skip
     else:
         reason = f"readout {t_hat:.3f} +- {sd:.3f} frame ({z:.1f} sd)"
+    reason += f"; centre path {path}"
     return ReadoutEstimate(float(t_hat), float(sd), float(z), n_ok, bool(detected),
                            bool(plausible), reason)  # fmt: skip
+
+
+def _gauss_newton(rows: list, axis: ReadoutAxis, drift: bool) -> tuple[float, float]:
+    """(T, sd): Gauss-Newton steps on T (module doc, 1); ``drift`` adds c_1 t to the path."""
+    t = np.array([r[0] for r in rows], dtype=float)
+    t_hat, sd, k_prev = 0.0, math.nan, None
+    for _ in range(MAX_ITER):
+        c0, s0, _ = _corrected_series(rows, axis, t_hat)
+        c1, s1, _ = _corrected_series(rows, axis, t_hat + STEP_FRAMES)
+        size0, size1 = _size(s0), _size(s1)
+        dc = (c1 - c0) / STEP_FRAMES
+        dsize = (size1 - size0) / STEP_FRAMES
+        step, sd, k_prev = _regress(c0, size0, dsize, dc, k_prev, t if drift else None)
+        if not np.isfinite(step):
+            break
+        t_hat += step
+        if abs(step) < 1e-3 or abs(t_hat) > 5.0:  # converged, or far outside any readout
+            break
+    return float(t_hat), float(sd)
 
 
 def _size(shapes: np.ndarray) -> np.ndarray:
@@ -276,7 +287,7 @@ def _size(shapes: np.ndarray) -> np.ndarray:
     return np.sqrt(np.sqrt(np.clip(np.linalg.det(shapes), 0, None)))
 
 
-def _regress(centres, size, dsize, dc, k_prev):
+def _regress(centres, size, dsize, dc, k_prev, t=None):
     """One Gauss-Newton step: (dT, sd of T, K) from centres = c0 + K size + dT (K dsize -
     dc) on both axes (weights from each axis' residual scatter; the sd inflated by the
     residuals' lag-1 autocorrelation). ``k_prev`` None: K from a first fit with dT = 0."""
@@ -285,6 +296,8 @@ def _regress(centres, size, dsize, dc, k_prev):
     y = np.concatenate([centres[:, 0], centres[:, 1]])
     nuisance = np.vstack([np.column_stack([one, size, zero, zero]),
                           np.column_stack([zero, zero, one, size])])  # fmt: skip
+    if t is not None:
+        nuisance = np.column_stack([nuisance, np.concatenate([t, zero]), np.concatenate([zero, t])])
     if k_prev is None:
         coef, *_ = np.linalg.lstsq(nuisance, y, rcond=None)
         k_prev = (coef[1], coef[3])
