@@ -133,3 +133,45 @@ def test_readout_setting_is_validated():
     axis = rolling_shutter.readout_axis(640, 360, 180)
     assert axis.name == "rows bottom to top"
     assert axis.tau(np.array([[0.0, 359.0]]))[0] == pytest.approx(-0.5 * 359 / 360)
+
+
+def _imaged_outlines(readout: float, drift_px: float = 0.0, n: int = 180) -> dict:
+    """Exact rolling-shutter images of _state's ellipse (no rendering): each outline point
+    at the time its row is read (fixed point), the centre drifting drift_px per frame down."""
+    axis = rolling_shutter.readout_axis(W, H, 0)
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+
+    def at(times):
+        pts = []
+        for tk, thk in zip(times, th, strict=True):
+            e = _state(tk)
+            a = math.radians(e.angle_deg)
+            u, v = e.a_px * math.cos(thk), e.b_px * math.sin(thk)
+            pts.append((e.cx_px + u * math.cos(a) - v * math.sin(a),
+                        e.cy_px + drift_px * tk + u * math.sin(a) + v * math.cos(a)))  # fmt: skip
+        return np.array(pts)
+
+    out = {}
+    for t in range(1, N_GROW):
+        q = at(np.full(n, float(t)))
+        for _ in range(8):
+            q = at(t + readout * axis.tau(q))
+        out[t] = q
+    return out
+
+
+@pytest.mark.parametrize(("readout", "drift_px"), [(0.0, 0.0), (0.8, 0.0), (0.8, 0.6), (0.0, 0.6)])
+def test_readout_estimate_recovers_the_truth_on_exact_outlines(readout, drift_px):
+    axis = rolling_shutter.readout_axis(W, H, 0)
+    outlines = _imaged_outlines(readout, drift_px)
+    est = rolling_shutter.estimate_readout(outlines, sorted(outlines), axis)
+    applied = est.detected and est.plausible
+    assert applied == (readout > 0), est
+    assert abs(est.readout_frames - readout) < 0.05, est
+    assert ("drift" in est.reason) == (drift_px > 0), est
+    if readout:
+        fits = rolling_shutter.corrected_shapes(outlines, sorted(outlines), axis, readout)
+        for t in (3, 6, 12):  # the corrected ellipse is the bubble at the frame time
+            e, fit = _state(t), fits[t][1]
+            assert fit.cy_px == pytest.approx(e.cy_px + drift_px * t, abs=0.03)
+            assert fit.a_px / fit.b_px == pytest.approx(e.a_px / e.b_px, abs=5e-4)
