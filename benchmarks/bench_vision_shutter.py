@@ -5,6 +5,7 @@ Run by hand::
     python benchmarks/bench_vision_shutter.py              # the grid + the breaking cases
     python benchmarks/bench_vision_shutter.py --quick      # 640x360 only, one seed
     python benchmarks/bench_vision_shutter.py --same       # global-shutter identity, 9 movies
+    python benchmarks/bench_vision_shutter.py --redteam 2  # the redteam rolling_shutter family
 
 Scenes: ``bench_vision_redteam.py``'s renderer (imported: phone colour video, thick rim,
 particles, gradient, noise, gamma, libx264), but each row band of ``--band-rows`` rows
@@ -169,6 +170,9 @@ def main() -> None:
     ap.add_argument("--reuse", action="store_true", help="reuse movies kept in --keep")
     ap.add_argument("--tag", default="")
     ap.add_argument("--same", action="store_true", help="only the global-shutter identity")
+    ap.add_argument("--redteam", type=int, default=0, help="only N redteam rolling_shutter movies")
+    ap.add_argument("--rescore", action="store_true", help="twin errors, chart, summary again "
+                    "from vision_shutter{tag}.csv and the kept files")  # fmt: skip
     args = ap.parse_args()
     rt.OUT.mkdir(parents=True, exist_ok=True)
     cfg = rt.load_config()
@@ -177,6 +181,15 @@ def main() -> None:
     tmp.mkdir(parents=True, exist_ok=True)
     if args.same:
         identity(tmp)
+        return
+    if args.redteam:
+        redteam(tmp, args.redteam)
+        return
+    if args.rescore:
+        df = twin_errors(pd.read_csv(rt.OUT / f"vision_shutter{args.tag}.csv"), tmp)
+        df.to_csv(rt.OUT / f"vision_shutter{args.tag}.csv", index=False)
+        chart(df, rt.OUT / f"vision_shutter{args.tag}.png")
+        summary(df)
         return
     rows = []
     for c in cases(args.quick):
@@ -258,14 +271,48 @@ def identity(tmp: Path) -> None:
     pd.DataFrame(rows).to_csv(rt.OUT / "vision_shutter_same.csv", index=False)
 
 
+def redteam(tmp: Path, reps: int) -> None:
+    """bench_vision_redteam.py's rolling_shutter family (12 bands, readout 0.8 frame), before
+    (readout 0) and after (auto): readout estimate, AR-minimum time, R_eff and AR errors."""
+    cfg = rt.load_config()
+    before = {**cfg, "segment": {**cfg["segment"], "rolling_shutter_readout_ms": 0}}
+    rows = []
+    for sc in [s for s in rt.family_scenes(reps, False) if s.family == "rolling_shutter"]:
+        folder = tmp / "redteam"
+        folder.mkdir(parents=True, exist_ok=True)
+        kept = (folder / f"{sc.name}.mp4").exists()
+        path, truth = rt.make_movie(sc, folder, render=not kept)
+        for variant, conf in (("before", before), ("after", cfg)):
+            work = folder / variant
+            work.mkdir(exist_ok=True)
+            fr, meta, kin, cpu = rt.run_stage(path, rt.FPS, sc.um_per_px, work, conf)
+            row, _ = rt.score_scene(sc, truth, fr, meta, kin, cpu)
+            shut = meta.get("rolling_shutter", {})
+            rows.append({"scene": sc.name, "variant": variant, "readout_true": sc.rolling_shutter,
+                         "readout_est": shut.get("readout_frames_estimate"),
+                         "readout_sd": shut.get("readout_sd_frames"),
+                         "applied": shut.get("applied"), "turn_kind": row["turn_kind"],
+                         "turn_kind_true": row["turn_kind_true"],
+                         "turn_err_frames": row["turn_err_frames"],
+                         "r_eff_median_pct": row["r_eff_median_pct"],
+                         "r_eff_p95_pct": row["r_eff_p95_pct"], "ar_median": row["ar_median"],
+                         "cpu_s": cpu})  # fmt: skip
+            print(rows[-1], flush=True)
+    pd.DataFrame(rows).to_csv(rt.OUT / "vision_shutter_redteam.csv", index=False)
+
+
 def twin_errors(df: pd.DataFrame, tmp: Path) -> pd.DataFrame:
     """The readout's own error: each movie against its global-shutter twin (the same
     scene, seed and noise at T = 0, measured with the config), over the first 10 growth
-    frames: median |R_eff - R_eff twin| / R_eff true (%) and median |AR - AR twin|."""
+    frames: median |R_eff - R_eff twin| / R_eff true (%) and median |AR - AR twin|; and
+    the AR-minimum time less the twin's (frames)."""
     out = df.copy()
-    out["twin_r_eff_pct"], out["twin_ar"] = math.nan, math.nan
+    out["twin_r_eff_pct"], out["twin_ar"], out["twin_turn_frames"] = math.nan, math.nan, math.nan
     for k, r in out.iterrows():
         twin = r.scene.replace(f"_r{r.readout_true:g}_", "_r0_")
+        tw = out[(out.scene == twin) & (out.variant == "after")]
+        if len(tw):
+            out.loc[k, "twin_turn_frames"] = r.turn_err_frames - float(tw.turn_err_frames.iloc[0])
         path, tpath = tmp / r.variant / f"{r.scene}.csv", tmp / "after" / f"{twin}.csv"
         if not (path.exists() and tpath.exists()):
             continue
@@ -291,7 +338,8 @@ def summary(df: pd.DataFrame) -> None:
               f"early signed {bb.r_eff_early_signed_pct.median():+.3f} -> "
               f"{g.r_eff_early_signed_pct.median():+.3f} %; vs twin R_eff "
               f"{bb.twin_r_eff_pct.median():.3f} -> {g.twin_r_eff_pct.median():.3f} %, AR "
-              f"{bb.twin_ar.median():.4f} -> {g.twin_ar.median():.4f}")  # fmt: skip
+              f"{bb.twin_ar.median():.4f} -> {g.twin_ar.median():.4f}, |turn - twin| max "
+              f"{bb.twin_turn_frames.abs().max():.2f} -> {g.twin_turn_frames.abs().max():.2f}")  # fmt: skip
 
 
 def chart(df: pd.DataFrame, path: Path) -> None:
@@ -302,28 +350,33 @@ def chart(df: pd.DataFrame, path: Path) -> None:
 
     a = df[df.variant == "after"].reset_index(drop=True)
     b = df[df.variant == "before"].set_index("scene").loc[a.scene].reset_index()
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4.4))
     ax = axes[0]
     for case, m in (("grid", "o"), ("little_growth", "s"), ("near_top", "^"), ("drifting", "x")):
         g = a[a.case == case]
         ax.errorbar(g.readout_true + 0.01 * (g.tau_frames > 8), g.readout_est, yerr=g.readout_sd,
                     fmt=m, ms=5, capsize=2, label=case, ls="none")  # fmt: skip
     ax.plot([0, 1], [0, 1], "k--", lw=0.8)
+    ax.set_ylim(-0.3, 1.4)
     ax.set_xlabel("readout time, truth (frame intervals)")
-    ax.set_ylabel("estimated from the movie")
+    ax.set_ylabel("estimated from the movie (+- sd)")
     ax.legend(fontsize=7)
-    x = np.arange(len(a))
+    keep = a.readout_true > 0
+    x = np.arange(int(keep.sum()))
+    labels = [f"{c[:6]} {s[:4]} tau{t:g} T{r:g}" for c, s, t, r in
+              zip(a.case[keep], a["size"][keep], a.tau_frames[keep], a.readout_true[keep],
+                  strict=True)]  # fmt: skip
     for ax, col, lab, goal in (
-        (axes[1], "turn_err_frames", "AR-minimum time error (frames)", 1.0),
-        (axes[2], "r_eff_early_signed_pct", "R_eff signed error, first 10 frames (%)", 0.3),
+        (axes[1], "turn_err_frames", "AR-minimum time error vs truth (frames)", 1.0),
+        (axes[2], "twin_r_eff_pct", "|R_eff - global-shutter twin|, first 10 frames (%)", None),
+        (axes[3], "twin_ar", "|AR - global-shutter twin|, first 10 frames", None),
     ):
-        ax.plot(x, b[col], "kx", label="before (no correction)")
-        ax.plot(x, a[col], "o", color="tab:blue", label="after")
-        for gl in (goal, -goal):
-            ax.axhline(gl, color="r", ls="--", lw=0.8)
-        ax.set_xticks(x, [f"{c[:6]} {s[:4]} T{r:g}" for c, s, r in
-                          zip(a.case, a["size"], a.readout_true, strict=True)],
-                      rotation=90, fontsize=6)  # fmt: skip
+        ax.plot(x, b[col][keep], "kx", label="before (no correction)")
+        ax.plot(x, a[col][keep], "o", color="tab:blue", label="after")
+        if goal is not None:
+            for gl in (goal, -goal):
+                ax.axhline(gl, color="r", ls="--", lw=0.8)
+        ax.set_xticks(x, labels, rotation=90, fontsize=6)
         ax.set_ylabel(lab, fontsize=8)
         ax.legend(fontsize=7)
     fig.tight_layout()
