@@ -175,3 +175,16 @@ def test_readout_estimate_recovers_the_truth_on_exact_outlines(readout, drift_px
             e, fit = _state(t), fits[t][1]
             assert fit.cy_px == pytest.approx(e.cy_px + drift_px * t, abs=0.03)
             assert fit.a_px / fit.b_px == pytest.approx(e.a_px / e.b_px, abs=5e-4)
+
+
+def test_a_broken_outlines_file_leaves_the_frames_as_segmented(tmp_path):
+    frames = tmp_path / "frames.csv"
+    frames.write_text("frame,r_eff_mm\n0,\n1,0.2\n")
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    rec = rolling_shutter.correct_sample(
+        frames, tmp_path / "bad.npz", fps=240.0, um_per_px=10.0, width_px=64, height_px=48,
+        rotation_deg=0, onset_frame=1, collapse_frame=None,
+        setting=rolling_shutter.ShutterSetting(readout_ms=3.0),
+    )  # fmt: skip
+    assert not rec["applied"] and "not estimated" in rec["reason"]
+    assert frames.read_text() == "frame,r_eff_mm\n0,\n1,0.2\n"

@@ -447,33 +447,40 @@ def correct_sample(
            "readout_frames_estimate": math.nan, "readout_sd_frames": math.nan,
            "significance": math.nan, "n_frames_used": 0, "applied": False,
            "readout_ms_applied": 0.0, "n_frames_corrected": 0, "reason": ""}  # fmt: skip
-    table = pd.read_csv(frames_csv)
-    outlines = read_outlines(outlines_npz)
-    frames = growth_frames(table, onset_frame, collapse_frame)
-    # the onset frame's first rows were read before (or as) the bubble appeared: its
-    # shape follows no growth law, so the estimate and the correction (and their rates)
-    # start one frame later; the onset frame keeps its imaged shape
-    frames = frames[1:]
-    est = estimate_readout(outlines, frames, axis, setting.min_significance)
-    rec.update(readout_frames_estimate=est.readout_frames, readout_sd_frames=est.sd_frames,
-               readout_ms_estimate=est.readout_frames * ms_per_frame,
-               readout_sd_ms=est.sd_frames * ms_per_frame, significance=est.significance,
-               n_frames_used=est.n_frames, reason=est.reason)  # fmt: skip
-    if setting.readout_ms is None:
-        if not (est.detected and est.plausible):
+    try:
+        table = pd.read_csv(frames_csv)
+        outlines = read_outlines(outlines_npz)
+        frames = growth_frames(table, onset_frame, collapse_frame)
+        # the onset frame's first rows were read before (or as) the bubble appeared: its
+        # shape follows no growth law, so the estimate and the correction (and their rates)
+        # start one frame later; the onset frame keeps its imaged shape
+        frames = frames[1:]
+        est = estimate_readout(outlines, frames, axis, setting.min_significance)
+        rec.update(readout_frames_estimate=est.readout_frames, readout_sd_frames=est.sd_frames,
+                   readout_ms_estimate=est.readout_frames * ms_per_frame,
+                   readout_sd_ms=est.sd_frames * ms_per_frame, significance=est.significance,
+                   n_frames_used=est.n_frames, reason=est.reason)  # fmt: skip
+        if setting.readout_ms is None:
+            if not (est.detected and est.plausible):
+                return rec
+            readout = est.readout_frames
+        else:
+            readout = setting.readout_ms / ms_per_frame
+            rec["reason"] = f"readout {setting.readout_ms:g} ms given; estimate: {est.reason}"
+            if readout == 0:
+                return rec
+        fits = corrected_shapes(outlines, frames, axis, readout)
+        if not fits:
+            rec["reason"] += "; too few frames to correct"
             return rec
-        readout = est.readout_frames
-    else:
-        readout = setting.readout_ms / ms_per_frame
-        rec["reason"] = f"readout {setting.readout_ms:g} ms from the config; estimate: {est.reason}"
-        if readout == 0:
-            return rec
-    fits = corrected_shapes(outlines, frames, axis, readout)
-    if not fits:
-        rec["reason"] += "; too few frames to correct"
+        mm_per_px = um_per_px / 1000.0
+        write_csv(frames_csv, correct_frames(table, fits, mm_per_px))
+        rec.update(applied=True, readout_ms_applied=readout * ms_per_frame,
+                   n_frames_corrected=len(fits))  # fmt: skip
         return rec
-    mm_per_px = um_per_px / 1000.0
-    write_csv(frames_csv, correct_frames(table, fits, mm_per_px))
-    rec.update(applied=True, readout_ms_applied=readout * ms_per_frame,
-               n_frames_corrected=len(fits))  # fmt: skip
-    return rec
+    except (ValueError, KeyError, OSError, np.linalg.LinAlgError) as err:
+        rec.update(applied=False, readout_ms_applied=0.0, n_frames_corrected=0)
+        rec["reason"] = (
+            f"rolling shutter not estimated ({type(err).__name__}: {err}); frames as segmented"
+        )
+        return rec
