@@ -6,6 +6,7 @@ Run by hand::
     python benchmarks/bench_vision_shutter.py --quick      # 640x360 only, one seed
     python benchmarks/bench_vision_shutter.py --same       # global-shutter identity, 9 movies
     python benchmarks/bench_vision_shutter.py --redteam 2  # the redteam rolling_shutter family
+    python benchmarks/bench_vision_shutter.py --redteam 1 --redteam-families all   # every family
 
 Scenes: ``bench_vision_redteam.py``'s renderer (imported: phone colour video, thick rim,
 particles, gradient, noise, gamma, libx264), but each row band of ``--band-rows`` rows
@@ -170,7 +171,8 @@ def main() -> None:
     ap.add_argument("--reuse", action="store_true", help="reuse movies kept in --keep")
     ap.add_argument("--tag", default="")
     ap.add_argument("--same", action="store_true", help="only the global-shutter identity")
-    ap.add_argument("--redteam", type=int, default=0, help="only N redteam rolling_shutter movies")
+    ap.add_argument("--redteam", type=int, default=0, help="only N redteam movies per family")
+    ap.add_argument("--redteam-families", default="rolling_shutter", help="comma list or all")
     ap.add_argument("--rescore", action="store_true", help="twin errors, chart, summary again "
                     "from vision_shutter{tag}.csv and the kept files")  # fmt: skip
     args = ap.parse_args()
@@ -183,7 +185,7 @@ def main() -> None:
         identity(tmp)
         return
     if args.redteam:
-        redteam(tmp, args.redteam)
+        redteam(tmp, args.redteam, args.redteam_families)
         return
     if args.rescore:
         df = twin_errors(pd.read_csv(rt.OUT / f"vision_shutter{args.tag}.csv"), tmp)
@@ -271,16 +273,20 @@ def identity(tmp: Path) -> None:
     pd.DataFrame(rows).to_csv(rt.OUT / "vision_shutter_same.csv", index=False)
 
 
-def redteam(tmp: Path, reps: int) -> None:
-    """bench_vision_redteam.py's rolling_shutter family (12 bands, readout 0.8 frame), before
-    (readout 0) and after (auto): readout estimate, AR-minimum time, R_eff and AR errors."""
+def redteam(tmp: Path, reps: int, families: str) -> None:
+    """bench_vision_redteam.py's families at 640x360 (``rolling_shutter``: 12 bands, readout
+    0.8 frame; ``all``: every family, the others global-shutter), before (readout 0) and
+    after (auto): readout estimate, applied, AR-minimum time, R_eff and AR errors."""
     cfg = rt.load_config()
     before = {**cfg, "segment": {**cfg["segment"], "rolling_shutter_readout_ms": 0}}
     rows = []
-    for sc in [s for s in rt.family_scenes(reps, False) if s.family == "rolling_shutter"]:
+    scenes = rt.family_scenes(reps, False)
+    if families != "all":
+        scenes = [s for s in scenes if s.family in families.split(",")]
+    for sc in scenes:
         folder = tmp / "redteam"
         folder.mkdir(parents=True, exist_ok=True)
-        kept = (folder / f"{sc.name}.mp4").exists()
+        kept = (folder / f"{sc.name}{'.mov' if sc.codec == 'hevc_mov' else '.mp4'}").exists()
         path, truth = rt.make_movie(sc, folder, render=not kept)
         for variant, conf in (("before", before), ("after", cfg)):
             work = folder / variant
@@ -288,7 +294,7 @@ def redteam(tmp: Path, reps: int) -> None:
             fr, meta, kin, cpu = rt.run_stage(path, rt.FPS, sc.um_per_px, work, conf)
             row, _ = rt.score_scene(sc, truth, fr, meta, kin, cpu)
             shut = meta.get("rolling_shutter", {})
-            rows.append({"scene": sc.name, "variant": variant, "readout_true": sc.rolling_shutter,
+            rows.append({"scene": sc.name, "family": sc.family, "variant": variant, "readout_true": sc.rolling_shutter,
                          "readout_est": shut.get("readout_frames_estimate"),
                          "readout_sd": shut.get("readout_sd_frames"),
                          "applied": shut.get("applied"), "turn_kind": row["turn_kind"],
@@ -298,7 +304,8 @@ def redteam(tmp: Path, reps: int) -> None:
                          "r_eff_p95_pct": row["r_eff_p95_pct"], "ar_median": row["ar_median"],
                          "cpu_s": cpu})  # fmt: skip
             print(rows[-1], flush=True)
-    pd.DataFrame(rows).to_csv(rt.OUT / "vision_shutter_redteam.csv", index=False)
+    tag = "" if families == "rolling_shutter" else f"_{families.replace(',', '_')}"
+    pd.DataFrame(rows).to_csv(rt.OUT / f"vision_shutter_redteam{tag}.csv", index=False)
 
 
 def twin_errors(df: pd.DataFrame, tmp: Path) -> pd.DataFrame:
