@@ -58,7 +58,7 @@ def test_end_before_onset_and_bad_segment_key_are_named(lab_folder, tmp_path):
 
 
 def test_override_columns_run_and_are_recorded(tmp_path):
-    """One encoded demo sample through the segment rule with all three overrides."""
+    """One encoded demo sample through the segment rule with all four overrides."""
     lab = tmp_path / "lab"
     row = {"sample": "E_4000_b1", "gel": "E", "batch": 1, "rate_ul_min": 4000,
            "movie": "movies/E_4000_b1.mp4", "pressure": "logs/E_4000_b1.txt"}  # fmt: skip
@@ -66,9 +66,10 @@ def test_override_columns_run_and_are_recorded(tmp_path):
     truth = synth.sample_truth("E_4000_b1", "E", 1, 4000.0, seed=3)
     end = truth.onset_frame + truth.n_growth - 3
     (lab / "samples.tsv").write_text(
-        "sample\tgel\tbatch\trate_ul_min\tmovie\tpressure\tonset_frame\tend_frame\troi_px\n"
+        "sample\tgel\tbatch\trate_ul_min\tmovie\tpressure\tonset_frame\tend_frame\troi_px"
+        "\treadout_ms\n"
         f"E_4000_b1\tE\t1\t4000\tmovies/E_4000_b1.mp4\t\t{truth.onset_frame}\t{end}\t"
-        "100,20,600,350\n"
+        "100,20,600,350\t0\n"
     )
     work = tmp_path / "work"
     work.mkdir()
@@ -76,7 +77,9 @@ def test_override_columns_run_and_are_recorded(tmp_path):
     run_snakemake(work, "--cores", "1", "--config", f"data_dir={lab}", "--", target, check=True)
     meta = json.loads((work / target).read_text())
     assert meta["overrides"] == {"onset_frame": truth.onset_frame, "end_frame": end,
-                                 "roi_px": [100, 20, 600, 350]}  # fmt: skip
+                                 "roi_px": [100, 20, 600, 350], "readout_ms": 0.0}  # fmt: skip
+    # readout_ms 0 (a global shutter) replaces the config's auto: estimated, not applied
+    assert meta["rolling_shutter"]["setting"] == 0.0 and not meta["rolling_shutter"]["applied"]
     assert meta["onset_frame"] == truth.onset_frame and meta["collapse_frame"] == end
     with np.load(work / "results" / "outlines" / "E_4000_b1.npz") as npz:
         index, offsets, x, y = (npz[k] for k in ("frame_index", "offsets", "x_px", "y_px"))
