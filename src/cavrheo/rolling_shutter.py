@@ -23,10 +23,12 @@ faithfully. With the boundary moving at the velocity field ``v(p)``, a point ima
    taken numerically, each a weighted least-squares fit of ``c_0, K`` and the step. Its
    standard error is the least-squares one, inflated by the residuals' lag-1
    autocorrelation (``sqrt((1 + rho) / (1 - rho))``: consecutive centres share their
-   errors). T is **distinguishable from zero** when ``T >= min_significance x sd``, and
-   plausible when ``T <= 1 + 3 sd`` (a readout cannot outlast the frame interval; a larger
-   or a significantly negative value is centre motion the model does not explain, e.g. a
-   drifting bubble: not applied). The onset frame is left out of the estimate and the
+   errors). When that path does not explain the centres (``|T| > 2`` or T outside
+   ``[-3 sd, 1 + 3 sd]``), a constant drift ``c_1 t`` is added to it (a bubble carried
+   along as it grows). T is **distinguishable from zero** when
+   ``T >= min_significance x sd``, and plausible when ``T <= 1 + 3 sd`` (a readout cannot
+   outlast the frame interval; a larger or a significantly negative value is centre
+   motion the model does not explain: not applied). The onset frame is left out of the estimate and the
    correction (its first rows were read before the bubble was there).
 2. **Corrects** (:func:`correct_frames`): each outline point is moved to the frame time,
    ``p = p' - T tau(p') v(p')``, with ``v`` from the corrected series (three passes); an
@@ -45,7 +47,9 @@ bottom to top, 270 -> columns right to left. The signed estimate is recorded.
 
 Config (``segment:``): ``rolling_shutter_readout_ms`` (``auto``: estimate and correct when
 distinguishable from zero; a number >= 0: the camera's known readout, applied as given;
-0: a global shutter, never corrected) and ``rolling_shutter_min_significance``.
+0: a global shutter, never corrected) and ``rolling_shutter_min_significance``; the
+sample sheet's ``readout_ms`` replaces the first for one sample. Measured in
+``benchmarks/bench_vision_shutter.py`` (docs/notes/vision.md, sixth session).
 """
 
 from __future__ import annotations
@@ -58,8 +62,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-# config.yaml segment: keys read here (popped before the segmenter's own options)
-OPTION_KEYS = ("rolling_shutter_readout_ms", "rolling_shutter_min_significance")
 DEFAULT_MIN_SIGNIFICANCE = 4.0
 RATE_HALF_WINDOW = 2  # frames either side in the local quadratic fits of the rates
 MIN_POINTS = 12  # fewest outline points of a frame that is used
