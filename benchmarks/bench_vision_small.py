@@ -82,9 +82,12 @@ def variants(psfs: list[float]) -> list[Variant]:
     ]
 
 
+INTRA = False  # --intra: every frame a key frame (no temporal prediction)
+
+
 def make_small_clip(v: Variant, seed: int):
     """Encode (once) one movie of a variant; returns its path and per-frame truth."""
-    path = CLIPS / f"small_{v.name}_s{seed}_exact.mp4"
+    path = CLIPS / f"small_{v.name}_s{seed}_exact{'_intra' if INTRA else ''}.mp4"
     cached = path.exists()
     rng = np.random.default_rng([seed, int(100 * v.psf_px), v.crf, int(1000 * v.rough_rms), 5])
     b0, b1 = rng.uniform(4.5, 5.5), rng.uniform(38, 42)
@@ -123,11 +126,29 @@ def make_small_clip(v: Variant, seed: int):
             noisy = frame + v.noise_extra * rng.standard_normal(frame.shape)
             frame = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
         frames.append(frame)
-    if not cached:
+    if not cached and INTRA:
+        CLIPS.mkdir(parents=True, exist_ok=True)
+        _write_intra(path, frames, v.crf)
+    elif not cached:
         CLIPS.mkdir(parents=True, exist_ok=True)
         synth.write_movie(path, iter(frames), width_px=W, height_px=H, n_frames=len(frames),
                           crf=v.crf)  # fmt: skip
     return path, pd.DataFrame(rows)
+
+
+def _write_intra(path, frames, crf: int) -> None:
+    """The same libx264 encoding as synth.write_movie, every frame intra-coded."""
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(
+        str(path), (W, H), pix_fmt_in="gray", pix_fmt_out="yuv420p", fps=synth.FPS,
+        codec="libx264", quality=None, macro_block_size=2, ffmpeg_log_level="error",
+        output_params=["-crf", str(int(crf)), "-preset", "veryfast", "-g", "1"],
+    )  # fmt: skip
+    writer.send(None)
+    for f in frames:
+        writer.send(np.ascontiguousarray(f))
+    writer.close()
 
 
 def run(module, path) -> tuple[pd.DataFrame, segment.MovieResult]:
@@ -292,7 +313,12 @@ def main() -> None:
     parser.add_argument("--baseline", default="", help="another segment.py, same clips")
     parser.add_argument("--single", type=int, default=0, metavar="SEEDS",
                         help="only part 0: single frames, profile fit on / off")  # fmt: skip
+    parser.add_argument("--intra", action="store_true",
+                        help="encode every frame intra (isolates the codec's temporal "
+                        "prediction); clips and CSVs get an _intra suffix")  # fmt: skip
     args = parser.parse_args()
+    global INTRA
+    INTRA = args.intra
     if args.single:
         single_frames(args.single)
         return
@@ -312,13 +338,14 @@ def main() -> None:
                       f"{100 * g.r_eff_rel.abs().max():.2f} %, onset/collapse err "
                       f"{g.onset_err.iloc[0]}/{g.collapse_err.iloc[0]}", flush=True)  # fmt: skip
     frames = pd.concat(out, ignore_index=True)
+    sfx = "_intra" if INTRA else ""
     OUT.mkdir(parents=True, exist_ok=True)
-    frames.to_csv(OUT / "vision_small_frames.csv", index=False)
+    frames.to_csv(OUT / f"vision_small_frames{sfx}.csv", index=False)
     table = summarise(frames)
-    table.to_csv(OUT / "vision_small.csv", index=False)
+    table.to_csv(OUT / f"vision_small{sfx}.csv", index=False)
     brk = breaks(table)
-    brk.to_csv(OUT / "vision_small_breaks.csv", index=False)
-    chart(table, brk, OUT / "vision_small.png")
+    brk.to_csv(OUT / f"vision_small_breaks{sfx}.csv", index=False)
+    chart(table, brk, OUT / f"vision_small{sfx}.png")
     pooled = frames[frames.phase == "growth"]
     for tree, s in pooled.groupby("tree", sort=False):
         m = s[np.isfinite(s.r_eff_rel)]
