@@ -559,9 +559,11 @@ def main() -> None:
     summary.to_csv(OUT / f"vision_families{suffix}.csv", index=False)
     allf = pd.concat(frames, ignore_index=True)
     allf.to_csv(OUT / f"vision_families_frames{suffix}.csv", index=False)
-    laser = pd.concat([score_laser(s) for s in range(args.laser)], ignore_index=True)
-    laser.to_csv(OUT / "vision_families_clipped.csv", index=False)
-    _chart(summary, laser, suffix)
+    laser = pd.concat([score_laser(s) for s in range(args.laser)] or [pd.DataFrame()],
+                      ignore_index=True)  # fmt: skip
+    if args.laser:
+        laser.to_csv(OUT / "vision_families_clipped.csv", index=False)
+        _chart(summary, laser, suffix)
     for size in summary["size"].unique():
         f = allf[(allf["size"] == size) & (allf.phase == "growth")]
         m = f[np.isfinite(f.r_eff_rel)]
@@ -573,6 +575,8 @@ def main() -> None:
               f"{f.ar.notna().sum()} elliptic frames), post-collapse FP "
               f"{(post.detected == 1).mean():.3f}, too-few-frames samples "
               f"{int(summary[summary['size'] == size].too_few_frames.sum())}")  # fmt: skip
+    if not args.laser:
+        return
     g = laser[(laser.phase == "growth") & (laser.visible_true >= 0.3)]
     ok = np.isfinite(g.r_eff_rel)
     within = ok & (g.r_eff_rel.abs() <= 0.03)
