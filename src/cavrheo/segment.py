@@ -600,28 +600,42 @@ def build_background(
     step = onset_step(image.shape)
     small = np.ascontiguousarray(image[::step, ::step])
     flat_small, dark_small = _dark_small(small, needle_contrast)
-    mask = np.zeros(image.shape, dtype=np.uint8)
     r = int(math.ceil(needle_margin_px))
+    needle_mask = image < min_light_fraction * _np_median(small)  # unlit
     if dark_small.any():
         # Full-resolution comparison only around the dark region found subsampled.
         rows, cols = np.nonzero(dark_small)
         pad = 2 * step + r + 2
         y0, y1 = max(0, rows.min() * step - pad), min(image.shape[0], rows.max() * step + pad)
         x0, x1 = max(0, cols.min() * step - pad), min(image.shape[1], cols.max() * step + pad)
-        flat = cv2.resize(
-            flat_small, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_LINEAR
-        )
-        box = image[y0:y1, x0:x1] < (1.0 - needle_contrast) * flat[y0:y1, x0:x1]
-        mask[y0:y1, x0:x1] = box
+        flat = _upsampled_columns(flat_small, image.shape, x0, x1)
+        mask = (image[y0:y1, x0:x1] < (1.0 - needle_contrast) * flat[y0:y1]).astype(np.uint8)
         if r > 0:
             disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-            mask[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], disk)
-    needle_mask = image < min_light_fraction * _np_median(small)  # unlit
-    needle_mask |= mask.view(bool)  # mask holds 0 and 1 only: no bool copy of it
+            mask = cv2.dilate(mask, disk)
+        needle_mask[y0:y1, x0:x1] |= mask.view(bool)  # mask holds 0 and 1 only
     return BackgroundModel(
         image=image, needle_mask=needle_mask, small=small, n_frames=int(n_frames),
         small_mask=_small_mask(small, dark_small),
     )  # fmt: skip
+
+
+def _upsampled_columns(small: np.ndarray, shape: tuple[int, int], x0: int, x1: int) -> np.ndarray:
+    """Columns ``x0:x1`` of ``cv2.resize(small, (shape[1], shape[0]), INTER_LINEAR)``
+    without the whole frame: the resize is separable, so the rows are resized to the full
+    width first (the height kept: weights 1 and 0, exact), then only those columns to the
+    full height (the width kept), the same weights on the same values. OpenCV resizes
+    arrays a few columns wide by another path (not the same rounding): at least 16
+    columns are resized."""
+    height, width = shape
+    lo = max(0, min(x0, width - 16))
+    hi = min(width, max(x1, lo + 16))
+    if hi - lo < 16:
+        return cv2.resize(small, (width, height), interpolation=cv2.INTER_LINEAR)[:, x0:x1]
+    wide = cv2.resize(small, (width, small.shape[0]), interpolation=cv2.INTER_LINEAR)
+    cols = np.ascontiguousarray(wide[:, lo:hi])
+    out = cv2.resize(cols, (hi - lo, height), interpolation=cv2.INTER_LINEAR)
+    return out[:, x0 - lo : x1 - lo]
 
 
 def _dark_small(small: np.ndarray, needle_contrast: float) -> tuple[np.ndarray, np.ndarray]:
@@ -784,7 +798,9 @@ def _clamp(values, lo, hi):
 def _median(values: np.ndarray) -> float:
     """Median (upper for even sizes) by partition: np.median's overhead dominates here."""
     k = len(values) // 2
-    return float(np.partition(values, k)[k])
+    part = values.copy()  # np.partition without its dispatch: a copy partitioned in place
+    part.partition(k)
+    return float(part[k])
 
 
 def _np_median(values: np.ndarray) -> float:
@@ -810,8 +826,21 @@ def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     adds 0.29 grey levels RMS, against ~3 of sensor noise and ~130 of edge contrast
     (0.006 px per edge point).
     """
+    shape = np.shape(x)
+    if len(shape) == 2:  # rays as a few long rows: OpenCV's cost is per row (same samples)
+        wide = _long_rows(shape)
+        x, y = np.reshape(x, wide), np.reshape(y, wide)
     out = cv2.remap(image, x, y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return out.astype(np.float32, copy=False)
+    return out.reshape(shape).astype(np.float32, copy=False)
+
+
+@functools.lru_cache(maxsize=256)
+def _long_rows(shape: tuple[int, int]) -> tuple[int, int]:
+    """The shape of fewest rows (each under OpenCV's 32767 columns) that ``shape``'s rows
+    join into: ``shape[0] / g`` rows of ``g`` rays, g the largest divisor that fits."""
+    rows, cols = shape
+    g = max((d for d in range(1, rows + 1) if rows % d == 0 and d * cols < 32767), default=1)
+    return rows // g, g * cols
 
 
 def _outer_crossing(
@@ -829,15 +858,14 @@ def _outer_crossing(
     and the ``contrast`` to the background, by :func:`_probit_fraction`.
     """
     below = profile < level
-    up = below[:, :-1] & ~below[:, 1:]
+    up = below[:, :-1] > below[:, 1:]  # below, then not below (booleans: a & ~b)
     # Only a rim at least two samples wide counts: a single sample of noise below the
     # level beyond the edge (low rim contrast) is not an edge.
     if confirm:
         up[:, 1:] &= below[:, :-2]
         up[:, 0] = False
     n = up.shape[1]
-    # Index of the last True per row (argmax on the reversed array).
-    last = n - 1 - np.argmax(up[:, ::-1], axis=1)
+    last = _last_true(up)
     rows = np.arange(len(profile))
     at = rows * (n + 1) + last  # flat index of [row, last] in profile (n + 1 columns)
     found = up.reshape(-1)[at - rows]
@@ -847,6 +875,24 @@ def _outer_crossing(
     if contrast is not None and contrast > 0:
         frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
     return last + frac, found
+
+
+def _last_true(up: np.ndarray) -> np.ndarray:
+    """Index of the last True of each row of a 2-D boolean array (n - 1 for a row without
+    one): ``n - 1 - argmax(up[:, ::-1], axis=1)``. On the robust path's long rays from the
+    Trues' flat indices (few: the crossings), as argmax on a reversed view is slow there."""
+    m, n = up.shape
+    if up.size < 16384:
+        return n - 1 - np.argmax(up[:, ::-1], axis=1)
+    last = np.full(m, n - 1, dtype=np.intp)
+    at = np.flatnonzero(up)
+    if at.size:
+        row = at // n
+        end = np.empty(at.size, dtype=bool)  # the last True of its row
+        np.not_equal(row[1:], row[:-1], out=end[:-1])
+        end[-1] = True
+        last[row[end]] = at[end] - row[end] * n
+    return last
 
 
 def _probit_fraction(p0, p1, level, rim, contrast, linear):
@@ -1115,7 +1161,8 @@ def sample_rays(
     # the decimated frame ratio (background covers at least a tenth of any frame; the
     # small upward bias does not matter, the levels are re-measured at the edge).
     tail = max(3, n_samples // 8)
-    outer = ratio[:, -tail:][inside[:, -tail:]]
+    every = bool(inside.all())  # then no mask to apply
+    outer = ratio[:, -tail:].reshape(-1) if every else ratio[:, -tail:][inside[:, -tail:]]
     if outer.size < 8 and inside.sum() < 8 * tail:
         return None
     # Rays longer than a strip frame (a bubble larger than its height) have no outer end
@@ -1126,7 +1173,8 @@ def sample_rays(
     ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
     # produces no crossing there; such rays are marked clipped (classify_rays).
-    ratio[~inside] = 1.0
+    if not every:
+        ratio[~inside] = 1.0
     return RaySamples(cx, cy, theta, ux, uy, r_lo, step, ratio, inside, gain)
 
 
@@ -1160,9 +1208,21 @@ def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
     xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
     ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
-    inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
-    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
-    return ratio, inside
+    inside = _in_frame(xs, ys, width, height)
+    bg = _bilinear(background.image, xs, ys)  # new arrays: the division in place
+    ratio = _bilinear(frame, xs, ys)
+    return np.divide(ratio, np.maximum(bg, 1.0, out=bg), out=ratio), inside
+
+
+def _in_frame(xs: np.ndarray, ys: np.ndarray, width: int, height: int) -> np.ndarray:
+    """``(xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)``; on the many
+    samples of rays from the centre (robust path) first by their extremes, which decide
+    it at once when every sample lies in the frame."""
+    if xs.size >= 16384 and (
+        xs.min() >= 0 and xs.max() <= width - 1 and ys.min() >= 0 and ys.max() <= height - 1
+    ):
+        return np.ones(xs.shape, dtype=bool)
+    return (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
 
 
 def _rim_depth_px(r_px: np.ndarray) -> np.ndarray:
@@ -1298,14 +1358,19 @@ def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
     n = ratio.shape[1]
     sign = 1.0 if float(np.max(d_max_px)) > 0 else -1.0
     reach = np.abs(d_max_px)
-    best_i, best = None, -math.inf
-    for k in range(1, int(math.ceil(float(np.max(reach)) / step)) + 1):
-        d = np.minimum(k * step, reach)
-        i_k = _clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
-        level = sign * _median(ratio[rows[clear], i_k[clear]])
-        if level > best:
-            best_i, best = i_k, level
-    return best_i, sign * best
+    # All distances at once (one row each), the same arithmetic as one at a time: the
+    # median of each row is its middle order statistic (_median), the first largest wins.
+    d = np.minimum(np.arange(1, int(math.ceil(float(np.max(reach)) / step)) + 1)[:, None] * step,
+                   reach)  # fmt: skip
+    i_all = _clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
+    values = ratio[rows[clear], i_all[:, clear]]
+    m = values.shape[1] // 2
+    levels = sign * np.partition(values, m, axis=1)[:, m].astype(np.float64)
+    levels[np.isnan(levels)] = -math.inf  # a NaN level never won
+    k = int(np.argmax(levels))
+    if not levels[k] > -math.inf:
+        return None, sign * -math.inf
+    return i_all[k], sign * float(levels[k])
 
 
 @dataclass(frozen=True)
@@ -2797,10 +2862,16 @@ class _MovieTracker:
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
+        # The onset grid summed on its own too (exact integer sums, the same values as the
+        # full sum's): the pre-roll's onset test reads it, not a strided 8 MB float sum.
+        step = onset_step(frame.shape)
+        grid = frame[::step, ::step]
         if self._acc is None:
             self._acc = frame.astype(np.float32)
+            self._acc_grid = grid.astype(np.float32)
         else:
             cv2.accumulate(frame, self._acc)  # in place; 4x faster than cv2.add to uint16
+            self._acc_grid += grid
         self._n_acc += 1
         if self._n_acc >= self.opts.n_background:
             self._freeze()
@@ -2833,20 +2904,30 @@ class _MovieTracker:
             return False
         if self.model is not None:
             return False
-        step = onset_step(frame.shape)
         blob = None
         if self._acc is not None:
-            small = self._acc[::step, ::step] / np.float32(self._n_acc)
+            small = self._acc_grid / np.float32(self._n_acc)  # = the full sum's grid / n
             blob = _blob(frame, small, self.opts.onset_contrast,
                          min_light_fraction=self.opts.min_light_fraction,
                          onset_noise_k=self.opts.onset_noise_k,
-                         exclude=_small_mask(small, _dark_small(small, self.opts.needle_contrast)[1]))  # fmt: skip
+                         exclude=self._pre_roll_exclude(small))  # fmt: skip
         if blob is None:
             self._accumulate(frame)
             self.rows.append(self._row(index, None, "no_bubble"))
             return True
         self._freeze()
         return False
+
+    def _pre_roll_exclude(self, small: np.ndarray) -> np.ndarray:
+        """The needle on the running mean (:func:`_small_mask` of its dark samples); the
+        last one again while the dark samples are the same (it depends on them alone)."""
+        dark = _dark_small(small, self.opts.needle_contrast)[1]
+        cached = getattr(self, "_exclude_cache", None)
+        if cached is not None and np.array_equal(cached[0], dark):
+            return cached[1]
+        mask = _small_mask(small, dark)
+        self._exclude_cache = (dark, mask)
+        return mask
 
     # -- measuring --------------------------------------------------------------------
     def _measure(self, frame: np.ndarray) -> tuple[FrameMeasure | None, Blob | None]:
@@ -3735,12 +3816,16 @@ def segment_sample(
 
     Writes the frames table and outlines (streamed, atomic), the QC frames under
     ``qc_dir``, and returns ``movie, fps, um_per_px, status, reason, overrides`` plus the
-    probe's and the segmenter's facts. A movie that cannot be read fails the sample with
-    a reason naming the file; a decode failure mid-movie keeps the rows read before it.
+    probe's and the segmenter's facts, and ``rolling_shutter`` (the readout estimated and,
+    when distinguishable from zero or given, removed: :mod:`cavrheo.rolling_shutter`). A
+    movie that cannot be read fails the sample with a reason naming the file; a decode
+    failure mid-movie keeps the rows read before it.
     """
+    from cavrheo import rolling_shutter
     from cavrheo.io import write_csv, write_png
     from cavrheo.video import iter_frames, probe
 
+    options, movie_overrides, shutter = rolling_shutter.split_options(options, overrides)
     qc_dir = Path(qc_dir)
     qc_dir.mkdir(parents=True, exist_ok=True)
     meta = {"movie": movie, "fps": fps, "um_per_px": um_per_px, "status": "ok", "reason": ""}
@@ -3753,7 +3838,7 @@ def segment_sample(
                     rotation_deg=info.rotation_deg)  # fmt: skip
         frames = iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES)
         result = segment_movie(frames, fps=fps, um_per_px=um_per_px,
-                               options=options, **dict(overrides), frames_csv=frames_csv,
+                               options=options, **movie_overrides, frames_csv=frames_csv,
                                outlines_npz=outlines_npz)  # fmt: skip
     except (MovieError, OSError, ValueError) as err:
         if log is not None:
@@ -3771,6 +3856,11 @@ def segment_sample(
         meta.update(status="failed", reason=reason)
     elif result.reason:
         meta.update(status="flagged", reason=f"movie {movie}: {result.reason}")
+    if result.ok:  # the readout estimated and removed (cavrheo.rolling_shutter)
+        meta["rolling_shutter"] = rolling_shutter.correct_sample(
+            frames_csv, outlines_npz, fps=fps, um_per_px=um_per_px, width_px=info.width,
+            height_px=info.height, rotation_deg=info.rotation_deg, onset_frame=result.onset_frame,
+            collapse_frame=result.collapse_frame, setting=shutter)  # fmt: skip
     for qc in result.qc:
         drawn = draw_qc(qc.image, qc.row, needle_mask=qc.needle_mask, um_per_px=um_per_px,
                         points_xy=qc.points_xy, offset_xy=qc.offset_xy)  # fmt: skip
