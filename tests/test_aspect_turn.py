@@ -428,7 +428,7 @@ def test_ar_turn_cubic_minimum_at_noise_0005_weights_the_vertex_precision():
     times its vertex precision, so the split-curvature and six-parameter shapes, which
     fit as well but scatter their vertices by 1-2 frames, no longer pull the vertex. Now
     p95 0.56, largest 0.82 frame; main's BIC weights alone gave p95 1.04, largest 1.11
-    (benchmarks/bench_turn.py, cubic at 0.005: 0.70 -> 0.29 over 40 curves)."""
+    (benchmarks/bench_turn_weights.py, cubic at 0.005: 0.70 -> 0.29 over 40 curves)."""
     errors, inside = [], 0
     for seed in range(16):
         rng = np.random.default_rng([seed, 7])
