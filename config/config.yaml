@@ -125,6 +125,10 @@ segment:
   # the outline whose blurred image crosses half contrast at the measured points (a
   # forward model with the blur measured in the frame): the blur rounds a sharp tip.
   deblur_tips: true
+  # Dark field (true/false): the bubble is brighter than the gel (lit from the side or
+  # seen by its scattered light); the frames are inverted before the segmentation, so
+  # the bright rim is found as a dark one. False: transmitted light (a dark rim).
+  bright_bubble: false
 
 # QC overlay movies, results/qc/{sample}.mp4 (H.264): the growth window with the outline,
 # the fitted ellipse and the frame quality drawn.

@@ -244,6 +244,7 @@ class SegmentOptions:
     fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
+    bright_bubble: bool = False  # dark field: the bubble brighter than the gel (frames inverted)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -622,6 +623,97 @@ def build_background(
         image=image, needle_mask=needle_mask, small=small, n_frames=int(n_frames),
         small_mask=_small_mask(small, dark_small),
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class NeedleProfiles:
+    """Step 1b: profiles across the needle bar of the background, to follow the camera.
+
+    ``x_px``, ``y_px`` (K, M): sample positions on K stations along the bar, M samples
+    ``step_px`` apart along its unit normal (``nx``, ``ny``), reaching ``reach_px``
+    beyond either side of the bar; ``ref`` the background there.
+    """
+
+    x_px: np.ndarray
+    y_px: np.ndarray
+    ref: np.ndarray
+    nx: float
+    ny: float
+    step_px: float
+    reach_px: float
+
+
+def needle_profiles(model: BackgroundModel, reach_px: float) -> NeedleProfiles | None:
+    """Profiles across the largest elongated region of the needle mask (None: no bar).
+
+    The bar's axis is the principal axis of its pixels; 12 stations between the 5th and
+    95th percentiles of its length, ``reach_px`` beyond its edges each side."""
+    mask = model.needle_mask.view(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n < 2:
+        return None
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    ys, xs = np.nonzero(labels == k)
+    if xs.size < 50:
+        return None
+    mx, my = xs.mean(), ys.mean()
+    evals, evecs = np.linalg.eigh(np.cov(np.stack([xs - mx, ys - my])))
+    ux, uy = evecs[:, 1]
+    along = (xs - mx) * ux + (ys - my) * uy
+    across = -(xs - mx) * uy + (ys - my) * ux
+    lo, hi = np.percentile(along, [5, 95])
+    half = float(np.percentile(np.abs(across), 98))
+    if hi - lo < 4 * (2 * half + 1):  # not a bar
+        return None
+    step = 0.5
+    t = np.arange(-(half + reach_px), half + reach_px + step / 2, step)
+    a = np.linspace(lo, hi, 12)
+    x = (mx + a[:, None] * ux - t[None, :] * uy).astype(np.float32)
+    y = (my + a[:, None] * uy + t[None, :] * ux).astype(np.float32)
+    h, w = mask.shape
+    keep = ((x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)).all(axis=1)
+    if keep.sum() < 4:
+        return None
+    x, y = x[keep], y[keep]
+    return NeedleProfiles(x, y, _bilinear(model.image, x, y), float(-uy), float(ux), step,
+                          float(reach_px))  # fmt: skip
+
+
+def needle_offset(frame: np.ndarray, prof: NeedleProfiles) -> float:
+    """Displacement (px, along the bar's normal) of the needle in ``frame`` against the
+    background: per station the shift minimising the squared difference of its profile
+    (gain-normalised) against the background's, refined by a parabola; the median over
+    the stations that match best (half of them: the bubble covers the others)."""
+    vals = _bilinear(frame, prof.x_px, prof.y_px)
+    ref = prof.ref
+    vals = vals * (np.median(ref) / max(float(np.median(vals)), 1.0))
+    j_max = int(prof.reach_px / prof.step_px) - 1
+    m = ref.shape[1]
+    core = ref[:, j_max : m - j_max]
+    ssd = np.stack([((vals[:, j_max + j : m - j_max + j] - core) ** 2).mean(axis=1)
+                    for j in range(-j_max, j_max + 1)], axis=1)  # fmt: skip
+    best = np.argmin(ssd, axis=1)
+    rows = np.arange(len(best))
+    inner = (best > 0) & (best < ssd.shape[1] - 1)
+    b = np.clip(best, 1, ssd.shape[1] - 2)
+    s0, s1, s2 = ssd[rows, b - 1], ssd[rows, b], ssd[rows, b + 1]
+    den = s0 - 2 * s1 + s2
+    frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
+    shift = (best - j_max + frac) * prof.step_px
+    good = ssd[rows, best] <= np.median(ssd[rows, best])
+    return float(np.median(shift[good]))
+
+
+def followed_needle(
+    model: BackgroundModel, prof: NeedleProfiles, offset_px: float
+) -> BackgroundModel:
+    """``model`` with its needle mask moved by ``offset_px`` along the bar's normal (whole
+    pixels; the frame border replicated)."""
+    dx, dy = round(offset_px * prof.nx), round(offset_px * prof.ny)
+    moved = cv2.warpAffine(model.needle_mask.view(np.uint8), np.float32([[1, 0, dx], [0, 1, dy]]),
+                           model.needle_mask.shape[::-1], flags=cv2.INTER_NEAREST,
+                           borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    return replace(model, needle_mask=moved.view(bool))
 
 
 def _dark_small(small: np.ndarray, needle_contrast: float) -> tuple[np.ndarray, np.ndarray]:
@@ -2764,6 +2856,7 @@ class _MovieTracker:
         self.collapse: int | None = None
         self.qc = _QCKeeper(opts.n_qc_frames, offset_xy)
         self._acc: np.ndarray | None = None
+        self._needle: NeedleProfiles | None = None  # the bar followed (step 1b)
         self._n_acc = 0
         self._prior: EllipseFit | PolarOutline | None = None
         self._size_px = 0.0  # equivalent radius of the last good outline
@@ -2814,6 +2907,10 @@ class _MovieTracker:
             min_light_fraction=self.opts.min_light_fraction,
         )
         self._acc = None
+        # Camera shake (step 1b): the needle bar is followed across its normal, up to 3 %
+        # of the frame's short side, and the mask moves with it.
+        self._base_model = self.model
+        self._needle = needle_profiles(self.model, max(4.0, 0.03 * min(self.model.image.shape)))
         # The onset detector's reference on the frozen background, computed once.
         self._onset_ref = _onset_reference(self.model.small, self.opts.min_light_fraction,
                                            self.model.small_mask)  # fmt: skip
@@ -2847,6 +2944,17 @@ class _MovieTracker:
             return True
         self._freeze()
         return False
+
+    def _follow_needle(self, frame: np.ndarray) -> None:
+        """Step 1b: the needle mask follows the bar when the camera moved it by more than
+        half the mask's margin (a shift within that leaves the PSF tails covered)."""
+        if self._needle is None:
+            return
+        offset = needle_offset(frame, self._needle)
+        if abs(offset) > 0.5 * self.opts.needle_margin_px:
+            self.model = followed_needle(self._base_model, self._needle, offset)
+        else:
+            self.model = self._base_model
 
     # -- measuring --------------------------------------------------------------------
     def _measure(self, frame: np.ndarray) -> tuple[FrameMeasure | None, Blob | None]:
@@ -2942,6 +3050,7 @@ class _MovieTracker:
             return
         if self._pre_roll(index, frame):
             return
+        self._follow_needle(frame)
         m, blob = self._measure(frame)
         if m is not None and m.ok and self._recent:
             area_ref = self._area_ref()
@@ -3536,6 +3645,14 @@ def _in_lower_priority_thread(run, nice: int):
     return out["value"]
 
 
+def _inverted(frame: np.ndarray) -> np.ndarray:
+    """A dark-field frame as a bright-field one (``bright_bubble``): integer frames
+    mirrored in their type's range, float frames in 0..255."""
+    if np.issubdtype(frame.dtype, np.integer):
+        return np.iinfo(frame.dtype).max - frame
+    return np.float32(255.0) - frame.astype(np.float32, copy=False)
+
+
 def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
     """Feed the frames to the tracker (checking sizes and the ROI); its result."""
     roi = None
@@ -3565,6 +3682,8 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
         index += 1
         if roi is not None:
             frame = frame[roi[1] : roi[3], roi[0] : roi[2]]
+        if tracker.opts.bright_bubble:
+            frame = _inverted(frame)
         tracker.feed(index, frame)
         tracker.settle()
     return tracker.result(index + 1, ok, reason)

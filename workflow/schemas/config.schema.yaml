@@ -90,6 +90,7 @@ properties:
       fit_edge_profile: {type: boolean, default: true}
       rim_flat_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
       deblur_tips: {type: boolean, default: true}
+      bright_bubble: {type: boolean, default: false}
   qc:
     type: object
     additionalProperties: false

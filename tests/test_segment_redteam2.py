@@ -1,0 +1,102 @@
+"""Failures found on the independent scenes of benchmarks/bench_vision_redteam2.py (issue 9).
+
+Small clips drawn here: a circular lens (dark rim, brighter centre) on a flat gel with an
+opaque needle bar, pixel coverage from 4 x 4 sub-samples, a Gaussian PSF, linear light;
+R_eff of a circle is its radius.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from cavrheo import segment
+
+H, W = 200, 260
+LEVEL = 180.0
+
+
+def _frame(cx, cy, r, shift_xy=(0.0, 0.0), rng=None):
+    """Gel, needle from the left to (cx, cy), and a bubble of radius r (None: none),
+    everything moved by ``shift_xy`` (the camera), 4 x 4 sub-pixel coverage, PSF 1 px."""
+    dx, dy = shift_xy
+    off = (np.arange(4) + 0.5) / 4 - 0.5
+    ys = (np.arange(H)[:, None] + off).ravel() - dy
+    xs = (np.arange(W)[:, None] + off).ravel() - dx
+    gx, gy = np.meshgrid(xs, ys)
+    t = np.ones_like(gx)
+    if r is not None:
+        u = np.hypot(gx - cx, gy - cy) / r
+        t = np.where(u < 1.0, np.where(u < 0.6, 0.85, 0.2), 1.0)
+    needle = (gx < cx) & (np.abs(gy - cy) < 6.0)
+    t = np.where(needle, 0.05, t)
+    img = cv2.resize(t.astype(np.float32), (W, H), interpolation=cv2.INTER_AREA)
+    img = cv2.GaussianBlur(LEVEL * img, (0, 0), 1.0)
+    if rng is not None:
+        img = img + rng.normal(0, 1.5, img.shape).astype(np.float32)
+    return img.astype(np.float32)
+
+
+def _radii(n_grow=24, r0=14.0, r1=70.0):
+    return [r1 - (r1 - r0) * math.exp(-k / 7.0) for k in range(n_grow)]
+
+
+def test_needle_mask_follows_a_shaking_camera():
+    """Camera shake of 2-4 px across the needle (a tripod's sway; fifth-session main had
+    no motion model): the background's needle mask, 2 px wider than the bar, no longer
+    covered it, the rays along the bar's uncovered edge found it as a tip of the outline
+    and R_eff came out 5-27 % small (shake_1080 p95 23 %). The mask now follows the bar
+    (step 1b): every growth frame within 0.5 % of the radius."""
+    rng = np.random.default_rng(4)
+    cx, cy = 140.3, 99.6
+    frames = [_frame(cx, cy, None, rng=rng) for _ in range(12)]
+    radii = _radii()
+    shifts = [(0.6 * math.sin(k), 3.5 * (-1) ** k * (0.6 + 0.4 * math.cos(0.7 * k)))
+              for k in range(len(radii))]  # fmt: skip
+    frames += [_frame(cx, cy, r, s, rng) for r, s in zip(radii, shifts, strict=True)]
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    assert res.onset_frame == 12
+    f = res.frames.set_index("frame")
+    r_eff = f["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+    err = np.abs(r_eff / np.array(radii) - 1)
+    # the first frames are small (b = 14-20 px): the blur limit, not this test's point
+    assert np.nanmax(err[3:]) < 0.005, np.round(100 * err, 2)
+    assert np.isfinite(r_eff[3:]).all()
+
+
+def test_still_camera_keeps_the_mask_in_place():
+    """Without shake the needle offset is measured as ~0 and the mask is not moved."""
+    rng = np.random.default_rng(5)
+    frames = [_frame(130.0, 100.0, None, rng=rng) for _ in range(10)]
+    model = segment.build_background(np.mean(frames, axis=0), n_frames=10)
+    prof = segment.needle_profiles(model, 6.0)
+    assert prof is not None and abs(abs(prof.ny) - 1.0) < 1e-3  # a horizontal bar
+    assert abs(segment.needle_offset(_frame(130.0, 100.0, 40.0, rng=rng), prof)) < 0.1
+    moved = segment.needle_offset(_frame(130.0, 100.0, 40.0, (0.0, 2.5), rng), prof)
+    assert abs(abs(moved) - 2.5) < 0.2
+
+
+@pytest.mark.parametrize("bright", [False, True])
+def test_dark_field_bubble_with_bright_bubble_option(bright):
+    """A dark-field movie: the gel dim, the bubble bright (its rim scatters light in).
+    The segmenter only knows dark rims: "no bubble detected". With ``bright_bubble`` the
+    frames are inverted first and the radius comes back."""
+    rng = np.random.default_rng(6)
+    cx, cy = 140.3, 99.6
+    radii = _radii(16, 22.0, 60.0)
+    frames = [255.0 - 0.9 * _frame(cx, cy, None, rng=rng) for _ in range(12)]
+    frames += [255.0 - 0.9 * _frame(cx, cy, r, rng=rng) for r in radii]
+    frames = [np.clip(f, 0, 255).astype(np.uint8) for f in frames]
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0,
+                                options={"bright_bubble": bright})  # fmt: skip
+    if not bright:
+        assert res.onset_frame is None
+        return
+    assert res.onset_frame == 12
+    r_eff = res.frames.set_index("frame")["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+    err = np.abs(r_eff / np.array(radii) - 1)
+    assert np.isfinite(r_eff).mean() >= 0.9
+    assert np.nanmedian(err) < 0.005
