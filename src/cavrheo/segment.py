@@ -690,8 +690,9 @@ def needle_offset(frame: np.ndarray, prof: NeedleProfiles) -> float:
     j_max = int(prof.reach_px / prof.step_px) - 1
     m = ref.shape[1]
     core = ref[:, j_max : m - j_max]
-    ssd = np.stack([((vals[:, j_max + j : m - j_max + j] - core) ** 2).mean(axis=1)
-                    for j in range(-j_max, j_max + 1)], axis=1)  # fmt: skip
+    windows = np.lib.stride_tricks.sliding_window_view(vals, core.shape[1], axis=1)
+    diff = windows - core[:, None, :]  # (stations, 2 j_max + 1 shifts, samples)
+    ssd = np.einsum("ksm,ksm->ks", diff, diff) / core.shape[1]
     best = np.argmin(ssd, axis=1)
     rows = np.arange(len(best))
     inner = (best > 0) & (best < ssd.shape[1] - 1)
@@ -2986,6 +2987,7 @@ class _MovieTracker:
             if blob is not None:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
+            starts += self._run_start(prior)
             for centre, radius in starts:
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
                                        options=opts, path="robust")  # fmt: skip
@@ -2993,6 +2995,16 @@ class _MovieTracker:
                 if m.ok and not self._fallen(m):
                     break
         return m, blob
+
+    def _run_start(self, prior) -> list:
+        """Before the onset, without a tracked outline: where the current run's last
+        (unsure) detection was, tried after the blob. The blob detector takes the largest
+        dark region, which may be something else (a fibre drifting across the field)
+        while the bubble is still small."""
+        if prior is not None or self.onset is not None or self._run_at is None:
+            return []
+        x, y, r = self._run_at
+        return [((x, y), r)] if r > 0 else []
 
     def _rank(self, m: FrameMeasure) -> int:
         """2: a measure of the tracked bubble; 1: evidence that it is there, clipped and
