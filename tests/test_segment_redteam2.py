@@ -100,3 +100,38 @@ def test_dark_field_bubble_with_bright_bubble_option(bright):
     err = np.abs(r_eff / np.array(radii) - 1)
     assert np.isfinite(r_eff).mean() >= 0.9
     assert np.nanmedian(err) < 0.005
+
+
+def _fibre_movie(rng, n_pre=12, n_grow=14):
+    """A small bubble (PSF 1.6 px: its first frames are too blurred to measure) and an
+    out-of-focus fibre across the field that drifts in two frames later."""
+    cx, cy = 150.3, 100.6
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    frames, radii = [], []
+    for k in range(n_pre + n_grow):
+        j = k - n_pre
+        r = None if j < 0 else 11.0 + 2.5 * j
+        img = _frame(cx, cy, r)  # noise-free, PSF 1 px
+        img = cv2.GaussianBlur(img, (0, 0), 1.25)  # total blur sd 1.6 px
+        if j >= 2:  # the fibre drifts into the field two frames after the bubble
+            x_f = 70.0 + 1.5 * (j - 2)
+            img = img * (1.0 - 0.45 * np.exp(-0.5 * ((xx - x_f - 0.1 * yy) / 1.8) ** 2))
+        frames.append((img + rng.normal(0, 1.5, img.shape)).astype(np.float32))
+        if r is not None:
+            radii.append(r)
+    return frames, radii
+
+
+def test_fibre_across_the_field_does_not_delay_the_onset():
+    """While the bubble's first frames are unsure (too blurred for their size) there is no
+    tracked outline, and the blob detector took the fibre, the largest dark region: the
+    bubble's place was not measured, the run of detections broke and the onset came two
+    frames late (fibre_640 of bench_vision_redteam2). The run's last detection is now
+    measured too."""
+    frames, radii = _fibre_movie(np.random.default_rng(8))
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    assert res.onset_frame == 12
+    r_eff = res.frames.set_index("frame")["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+    first = int(np.argmax(np.isfinite(r_eff)))
+    assert first <= 5 and np.isfinite(r_eff[first:]).all()  # then every frame, the bubble's
+    assert np.max(np.abs(r_eff[first:] / np.array(radii[first:]) - 1)) < 0.01

@@ -2987,24 +2987,37 @@ class _MovieTracker:
             if blob is not None:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
-            starts += self._run_start(prior)
             for centre, radius in starts:
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
                                        options=opts, path="robust")  # fmt: skip
                 m = robust if m is None else self._pick(m, robust)
                 if m.ok and not self._fallen(m):
                     break
+            m = self._at_run(frame, prior, m)
         return m, blob
 
-    def _run_start(self, prior) -> list:
-        """Before the onset, without a tracked outline: where the current run's last
-        (unsure) detection was, tried after the blob. The blob detector takes the largest
-        dark region, which may be something else (a fibre drifting across the field)
-        while the bubble is still small."""
+    def _at_run(self, frame: np.ndarray, prior, m: FrameMeasure | None) -> FrameMeasure | None:
+        """Before the onset, without a tracked outline and a good measure: the frame is
+        measured also where the current run's last (unsure) detection was. The blob
+        detector takes the largest dark region, which may be something else (a fibre
+        drifting across the field) while the bubble is still small; the measure there
+        wins when it is good, or when the other one lies elsewhere."""
         if prior is not None or self.onset is not None or self._run_at is None:
-            return []
+            return m
+        if m is not None and m.ok:
+            return m
         x, y, r = self._run_at
-        return [((x, y), r)] if r > 0 else []
+        if not r > 0:
+            return m
+        there = measure_frame(frame, self.model, centre_xy_px=(x, y), radius_px=r,
+                              options=self.opts, path="robust")  # fmt: skip
+        if m is None or there.ok:
+            return there
+        shape = m.shape_fit or m.ellipse
+        elsewhere = shape is None or not self._same_place(
+            (shape.cx_px, shape.cy_px, _equivalent_radius(shape))
+        )
+        return there if elsewhere and there.ellipse is not None else _better(m, there)
 
     def _rank(self, m: FrameMeasure) -> int:
         """2: a measure of the tracked bubble; 1: evidence that it is there, clipped and
