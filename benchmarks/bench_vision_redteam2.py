@@ -560,7 +560,8 @@ def run_stage(path: Path, sc: Scene, work: Path, cfg: dict):
     from cavrheo.segment import SegmentOptions, segment_sample
 
     known = set(SegmentOptions.__dataclass_fields__)
-    opts = {**cfg["segment"], **{k: v for k, v in sc.options if k in known}}
+    # keys this segmenter does not know are dropped (a "before" run on an older tree)
+    opts = {k: v for k, v in [*cfg["segment"].items(), *sc.options] if k in known}
     t0 = time.process_time()
     meta = segment_sample(str(path), fps=sc.fps, um_per_px=sc.um_per_px, options=opts,
                           overrides={}, frames_csv=work / f"{sc.name}.csv",

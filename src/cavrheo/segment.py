@@ -2997,27 +2997,25 @@ class _MovieTracker:
         return m, blob
 
     def _at_run(self, frame: np.ndarray, prior, m: FrameMeasure | None) -> FrameMeasure | None:
-        """Before the onset, without a tracked outline and a good measure: the frame is
-        measured also where the current run's last (unsure) detection was. The blob
-        detector takes the largest dark region, which may be something else (a fibre
-        drifting across the field) while the bubble is still small; the measure there
-        wins when it is good, or when the other one lies elsewhere."""
+        """Before the onset, without a tracked outline, when the frame's measure is not
+        good and lies elsewhere (or there is none): the frame is measured where the
+        current run's last (unsure) detection was, and that measure wins if it has an
+        ellipse. The blob detector takes the largest dark region, which may be something
+        else (a fibre drifting across the field) while the bubble is still small."""
         if prior is not None or self.onset is not None or self._run_at is None:
             return m
         if m is not None and m.ok:
             return m
         x, y, r = self._run_at
-        if not r > 0:
+        shape = None if m is None else (m.shape_fit or m.ellipse)
+        if not r > 0 or (
+            shape is not None
+            and self._same_place((shape.cx_px, shape.cy_px, _equivalent_radius(shape)))
+        ):
             return m
         there = measure_frame(frame, self.model, centre_xy_px=(x, y), radius_px=r,
                               options=self.opts, path="robust")  # fmt: skip
-        if m is None or there.ok:
-            return there
-        shape = m.shape_fit or m.ellipse
-        elsewhere = shape is None or not self._same_place(
-            (shape.cx_px, shape.cy_px, _equivalent_radius(shape))
-        )
-        return there if elsewhere and there.ellipse is not None else _better(m, there)
+        return there if there.ellipse is not None or m is None else m
 
     def _rank(self, m: FrameMeasure) -> int:
         """2: a measure of the tracked bubble; 1: evidence that it is there, clipped and
