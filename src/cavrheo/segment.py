@@ -679,13 +679,21 @@ def needle_profiles(model: BackgroundModel, reach_px: float) -> NeedleProfiles |
                           float(reach_px))  # fmt: skip
 
 
-def needle_offset(frame: np.ndarray, prof: NeedleProfiles) -> float:
+def needle_offset(frame: np.ndarray, prof: NeedleProfiles, avoid=None) -> float:
     """Displacement (px, along the bar's normal) of the needle in ``frame`` against the
     background: per station the shift minimising the squared difference of its profile
     (gain-normalised) against the background's, refined by a parabola; the median over
-    the stations that match best (half of them: the bubble covers the others)."""
-    vals = _bilinear(frame, prof.x_px, prof.y_px)
-    ref = prof.ref
+    the stations that match best (half of them). ``avoid`` (x, y, r px): the tracked
+    bubble; stations that come within r + ``reach_px`` of its centre are left out (0
+    when fewer than 3 remain: no evidence)."""
+    x_px, y_px, ref = prof.x_px, prof.y_px, prof.ref
+    if avoid is not None:
+        ax, ay, ar = avoid
+        far = (np.hypot(x_px - ax, y_px - ay) > ar + prof.reach_px).all(axis=1)
+        if far.sum() < 3:
+            return 0.0
+        x_px, y_px, ref = x_px[far], y_px[far], ref[far]
+    vals = _bilinear(frame, x_px, y_px)
     vals = vals * (np.median(ref) / max(float(np.median(vals)), 1.0))
     j_max = int(prof.reach_px / prof.step_px) - 1
     m = ref.shape[1]
@@ -2951,7 +2959,9 @@ class _MovieTracker:
         half the mask's margin (a shift within that leaves the PSF tails covered)."""
         if self._needle is None:
             return
-        offset = needle_offset(frame, self._needle)
+        prior = self._prior
+        avoid = None if prior is None else (prior.cx_px, prior.cy_px, prior.a_px)
+        offset = needle_offset(frame, self._needle, avoid)
         if abs(offset) > 0.5 * self.opts.needle_margin_px:
             self.model = followed_needle(self._base_model, self._needle, offset)
         else:
