@@ -244,6 +244,7 @@ class SegmentOptions:
     fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
+    bright_bubble: bool = False  # dark field: the bubble brighter than the gel (frames inverted)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -618,6 +619,106 @@ def build_background(
         image=image, needle_mask=needle_mask, small=small, n_frames=int(n_frames),
         small_mask=_small_mask(small, dark_small),
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class NeedleProfiles:
+    """Step 1b: profiles across the needle bar of the background, to follow the camera.
+
+    ``x_px``, ``y_px`` (K, M): sample positions on K stations along the bar, M samples
+    ``step_px`` apart along its unit normal (``nx``, ``ny``), reaching ``reach_px``
+    beyond either side of the bar; ``ref`` the background there.
+    """
+
+    x_px: np.ndarray
+    y_px: np.ndarray
+    ref: np.ndarray
+    nx: float
+    ny: float
+    step_px: float
+    reach_px: float
+
+
+def needle_profiles(model: BackgroundModel, reach_px: float) -> NeedleProfiles | None:
+    """Profiles across the largest elongated region of the needle mask (None: no bar).
+
+    The bar's axis is the principal axis of its pixels; 12 stations between the 5th and
+    95th percentiles of its length, ``reach_px`` beyond its edges each side."""
+    mask = model.needle_mask.view(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n < 2:
+        return None
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    ys, xs = np.nonzero(labels == k)
+    if xs.size < 50:
+        return None
+    mx, my = xs.mean(), ys.mean()
+    evals, evecs = np.linalg.eigh(np.cov(np.stack([xs - mx, ys - my])))
+    ux, uy = evecs[:, 1]
+    along = (xs - mx) * ux + (ys - my) * uy
+    across = -(xs - mx) * uy + (ys - my) * ux
+    lo, hi = np.percentile(along, [5, 95])
+    half = float(np.percentile(np.abs(across), 98))
+    if hi - lo < 4 * (2 * half + 1):  # not a bar
+        return None
+    step = 0.5
+    t = np.arange(-(half + reach_px), half + reach_px + step / 2, step)
+    a = np.linspace(lo, hi, 12)
+    x = (mx + a[:, None] * ux - t[None, :] * uy).astype(np.float32)
+    y = (my + a[:, None] * uy + t[None, :] * ux).astype(np.float32)
+    h, w = mask.shape
+    keep = ((x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)).all(axis=1)
+    if keep.sum() < 4:
+        return None
+    x, y = x[keep], y[keep]
+    return NeedleProfiles(x, y, _bilinear(model.image, x, y), float(-uy), float(ux), step,
+                          float(reach_px))  # fmt: skip
+
+
+def needle_offset(frame: np.ndarray, prof: NeedleProfiles, avoid=None) -> float:
+    """Displacement (px, along the bar's normal) of the needle in ``frame`` against the
+    background: per station the shift minimising the squared difference of its profile
+    (gain-normalised) against the background's, refined by a parabola; the median over
+    the stations that match best (half of them). ``avoid`` (x, y, r px): the tracked
+    bubble; stations that come within r + ``reach_px`` of its centre are left out (0
+    when fewer than 3 remain: no evidence)."""
+    x_px, y_px, ref = prof.x_px, prof.y_px, prof.ref
+    if avoid is not None:
+        ax, ay, ar = avoid
+        far = (np.hypot(x_px - ax, y_px - ay) > ar + prof.reach_px).all(axis=1)
+        if far.sum() < 3:
+            return 0.0
+        x_px, y_px, ref = x_px[far], y_px[far], ref[far]
+    vals = _bilinear(frame, x_px, y_px)
+    vals = vals * (np.median(ref) / max(float(np.median(vals)), 1.0))
+    j_max = int(prof.reach_px / prof.step_px) - 1
+    m = ref.shape[1]
+    core = ref[:, j_max : m - j_max]
+    windows = np.lib.stride_tricks.sliding_window_view(vals, core.shape[1], axis=1)
+    diff = windows - core[:, None, :]  # (stations, 2 j_max + 1 shifts, samples)
+    ssd = np.einsum("ksm,ksm->ks", diff, diff) / core.shape[1]
+    best = np.argmin(ssd, axis=1)
+    rows = np.arange(len(best))
+    inner = (best > 0) & (best < ssd.shape[1] - 1)
+    b = np.clip(best, 1, ssd.shape[1] - 2)
+    s0, s1, s2 = ssd[rows, b - 1], ssd[rows, b], ssd[rows, b + 1]
+    den = s0 - 2 * s1 + s2
+    frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
+    shift = (best - j_max + frac) * prof.step_px
+    good = ssd[rows, best] <= np.median(ssd[rows, best])
+    return float(np.median(shift[good]))
+
+
+def followed_needle(
+    model: BackgroundModel, prof: NeedleProfiles, offset_px: float
+) -> BackgroundModel:
+    """``model`` with its needle mask moved by ``offset_px`` along the bar's normal (whole
+    pixels; the frame border replicated)."""
+    dx, dy = round(offset_px * prof.nx), round(offset_px * prof.ny)
+    moved = cv2.warpAffine(model.needle_mask.view(np.uint8), np.float32([[1, 0, dx], [0, 1, dy]]),
+                           model.needle_mask.shape[::-1], flags=cv2.INTER_NEAREST,
+                           borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    return replace(model, needle_mask=moved.view(bool))
 
 
 def _upsampled_columns(small: np.ndarray, shape: tuple[int, int], x0: int, x1: int) -> np.ndarray:
@@ -2829,6 +2930,7 @@ class _MovieTracker:
         self.collapse: int | None = None
         self.qc = _QCKeeper(opts.n_qc_frames, offset_xy)
         self._acc: np.ndarray | None = None
+        self._needle: NeedleProfiles | None = None  # the bar followed (step 1b)
         self._n_acc = 0
         self._prior: EllipseFit | PolarOutline | None = None
         self._size_px = 0.0  # equivalent radius of the last good outline
@@ -2885,6 +2987,10 @@ class _MovieTracker:
             min_light_fraction=self.opts.min_light_fraction,
         )
         self._acc = None
+        # Camera shake (step 1b): the needle bar is followed across its normal, up to 3 %
+        # of the frame's short side, and the mask moves with it.
+        self._base_model = self.model
+        self._needle = needle_profiles(self.model, max(4.0, 0.03 * min(self.model.image.shape)))
         # The onset detector's reference on the frozen background, computed once.
         self._onset_ref = _onset_reference(self.model.small, self.opts.min_light_fraction,
                                            self.model.small_mask)  # fmt: skip
@@ -2917,6 +3023,19 @@ class _MovieTracker:
             return True
         self._freeze()
         return False
+
+    def _follow_needle(self, frame: np.ndarray) -> None:
+        """Step 1b: the needle mask follows the bar when the camera moved it by more than
+        half the mask's margin (a shift within that leaves the PSF tails covered)."""
+        if self._needle is None:
+            return
+        prior = self._prior
+        avoid = None if prior is None else (prior.cx_px, prior.cy_px, prior.a_px)
+        offset = needle_offset(frame, self._needle, avoid)
+        if abs(offset) > 0.5 * self.opts.needle_margin_px:
+            self.model = followed_needle(self._base_model, self._needle, offset)
+        else:
+            self.model = self._base_model
 
     def _pre_roll_exclude(self, small: np.ndarray) -> np.ndarray:
         """The needle on the running mean (:func:`_small_mask` of its dark samples); the
@@ -2965,7 +3084,29 @@ class _MovieTracker:
                 m = robust if m is None else self._pick(m, robust)
                 if m.ok and not self._fallen(m):
                     break
+            m = self._at_run(frame, prior, m)
         return m, blob
+
+    def _at_run(self, frame: np.ndarray, prior, m: FrameMeasure | None) -> FrameMeasure | None:
+        """Before the onset, without a tracked outline, when the frame's measure is not
+        good and lies elsewhere (or there is none): the frame is measured where the
+        current run's last (unsure) detection was, and that measure wins if it has an
+        ellipse. The blob detector takes the largest dark region, which may be something
+        else (a fibre drifting across the field) while the bubble is still small."""
+        if prior is not None or self.onset is not None or self._run_at is None:
+            return m
+        if m is not None and m.ok:
+            return m
+        x, y, r = self._run_at
+        shape = None if m is None else (m.shape_fit or m.ellipse)
+        if not r > 0 or (
+            shape is not None
+            and self._same_place((shape.cx_px, shape.cy_px, _equivalent_radius(shape)))
+        ):
+            return m
+        there = measure_frame(frame, self.model, centre_xy_px=(x, y), radius_px=r,
+                              options=self.opts, path="robust")  # fmt: skip
+        return there if there.ellipse is not None or m is None else m
 
     def _rank(self, m: FrameMeasure) -> int:
         """2: a measure of the tracked bubble; 1: evidence that it is there, clipped and
@@ -3023,6 +3164,7 @@ class _MovieTracker:
             return
         if self._pre_roll(index, frame):
             return
+        self._follow_needle(frame)
         m, blob = self._measure(frame)
         if m is not None and m.ok and self._recent:
             area_ref = self._area_ref()
@@ -3617,6 +3759,14 @@ def _in_lower_priority_thread(run, nice: int):
     return out["value"]
 
 
+def _inverted(frame: np.ndarray) -> np.ndarray:
+    """A dark-field frame as a bright-field one (``bright_bubble``): integer frames
+    mirrored in their type's range, float frames in 0..255."""
+    if np.issubdtype(frame.dtype, np.integer):
+        return np.iinfo(frame.dtype).max - frame
+    return np.float32(255.0) - frame.astype(np.float32, copy=False)
+
+
 def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
     """Feed the frames to the tracker (checking sizes and the ROI); its result."""
     roi = None
@@ -3646,6 +3796,8 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
         index += 1
         if roi is not None:
             frame = frame[roi[1] : roi[3], roi[0] : roi[2]]
+        if tracker.opts.bright_bubble:
+            frame = _inverted(frame)
         tracker.feed(index, frame)
         tracker.settle()
     return tracker.result(index + 1, ok, reason)
