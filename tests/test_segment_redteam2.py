@@ -79,6 +79,24 @@ def test_still_camera_keeps_the_mask_in_place():
     assert abs(abs(moved) - 2.5) < 0.2
 
 
+def test_needle_offset_searched_near_the_last_one_equals_the_full_search():
+    """The follower searches first within a few px of the last frame's offset (a seventh
+    of the CPU at 1080p) and falls back to every shift when a station's minimum lies on
+    that window's edge: the same offset as the full search for small and large jumps,
+    from a right or a wrong previous offset."""
+    rng = np.random.default_rng(6)
+    frames = [_frame(130.0, 100.0, None, rng=rng) for _ in range(10)]
+    model = segment.build_background(np.mean(frames, axis=0), n_frames=10)
+    prof = segment.needle_profiles(model, 12.0)
+    assert prof is not None
+    for dy in (0.0, 0.7, 2.4, -5.2, 9.6):
+        frame = _frame(130.0, 100.0, 40.0, (0.0, dy), rng)
+        full = segment.needle_offset(frame, prof)
+        assert abs(abs(full) - abs(dy)) < 0.25, (dy, full)
+        for near in (0.0, full, -full, 8.0):
+            assert segment.needle_offset(frame, prof, near_px=near) == full, (dy, near)
+
+
 @pytest.mark.parametrize("bright", [False, True])
 def test_dark_field_bubble_with_bright_bubble_option(bright):
     """A dark-field movie: the gel dim, the bubble bright (its rim scatters light in).

@@ -621,6 +621,10 @@ def build_background(
     )  # fmt: skip
 
 
+# Step 1b: how far (px) from the last frame's needle offset the next is searched first.
+_NEEDLE_NEAR_PX = 4.0
+
+
 @dataclass(frozen=True)
 class NeedleProfiles:
     """Step 1b: profiles across the needle bar of the background, to follow the camera.
@@ -645,11 +649,19 @@ def needle_profiles(model: BackgroundModel, reach_px: float) -> NeedleProfiles |
     The bar's axis is the principal axis of its pixels; 12 stations between the 5th and
     95th percentiles of its length, ``reach_px`` beyond its edges each side."""
     mask = model.needle_mask.view(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    # The components of the mask's bounding box (cv2.boundingRect: of its nonzero
+    # pixels) are the whole frame's: a full 1080p frame's labels cost ~12 ms.
+    x0, y0, bw, bh = cv2.boundingRect(mask)
+    if bw == 0 or bh == 0:
+        return None
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(
+        np.ascontiguousarray(mask[y0 : y0 + bh, x0 : x0 + bw]), connectivity=8
+    )
     if n < 2:
         return None
     k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     ys, xs = np.nonzero(labels == k)
+    xs, ys = xs + x0, ys + y0
     if xs.size < 50:
         return None
     mx, my = xs.mean(), ys.mean()
@@ -675,13 +687,18 @@ def needle_profiles(model: BackgroundModel, reach_px: float) -> NeedleProfiles |
                           float(reach_px))  # fmt: skip
 
 
-def needle_offset(frame: np.ndarray, prof: NeedleProfiles, avoid=None) -> float:
+def needle_offset(
+    frame: np.ndarray, prof: NeedleProfiles, avoid=None, near_px: float | None = None
+) -> float:
     """Displacement (px, along the bar's normal) of the needle in ``frame`` against the
     background: per station the shift minimising the squared difference of its profile
     (gain-normalised) against the background's, refined by a parabola; the median over
     the stations that match best (half of them). ``avoid`` (x, y, r px): the tracked
     bubble; stations that come within r + ``reach_px`` of its centre are left out (0
-    when fewer than 3 remain: no evidence)."""
+    when fewer than 3 remain: no evidence). ``near_px`` (the last frame's offset): the
+    shifts within ``_NEEDLE_NEAR_PX`` of it are searched first, all of them when a
+    station's minimum lies on that window's edge (the same minimum as the full search
+    whenever it lies inside the window; a seventh of the CPU)."""
     x_px, y_px, ref = prof.x_px, prof.y_px, prof.ref
     if avoid is not None:
         ax, ay, ar = avoid
@@ -690,23 +707,37 @@ def needle_offset(frame: np.ndarray, prof: NeedleProfiles, avoid=None) -> float:
             return 0.0
         x_px, y_px, ref = x_px[far], y_px[far], ref[far]
     vals = _bilinear(frame, x_px, y_px)
-    vals = vals * (np.median(ref) / max(float(np.median(vals)), 1.0))
+    vals = vals * (_np_median(ref) / max(_np_median(vals), 1.0))  # np.median's arithmetic
     j_max = int(prof.reach_px / prof.step_px) - 1
     m = ref.shape[1]
     core = ref[:, j_max : m - j_max]
     windows = np.lib.stride_tricks.sliding_window_view(vals, core.shape[1], axis=1)
-    diff = windows - core[:, None, :]  # (stations, 2 j_max + 1 shifts, samples)
-    ssd = np.einsum("ksm,ksm->ks", diff, diff) / core.shape[1]
-    best = np.argmin(ssd, axis=1)
+    n_shifts = windows.shape[1]  # 2 j_max + 1
+    lo, hi = 0, n_shifts
+    if near_px is not None and math.isfinite(near_px):
+        c = int(round(near_px / prof.step_px)) + j_max
+        w = int(math.ceil(_NEEDLE_NEAR_PX / prof.step_px))
+        lo, hi = max(0, c - w), min(n_shifts, c + w + 1)
+        if hi - lo < 3:
+            lo, hi = 0, n_shifts
+    while True:
+        diff = windows[:, lo:hi] - core[:, None, :]  # (stations, shifts, samples)
+        ssd = np.einsum("ksm,ksm->ks", diff, diff) / core.shape[1]
+        local = np.argmin(ssd, axis=1)
+        edge = ((local == 0) & (lo > 0)) | ((local == hi - lo - 1) & (hi < n_shifts))
+        if not edge.any():
+            break
+        lo, hi = 0, n_shifts  # a minimum at the window's edge: search every shift
+    best = local + lo
     rows = np.arange(len(best))
-    inner = (best > 0) & (best < ssd.shape[1] - 1)
-    b = np.clip(best, 1, ssd.shape[1] - 2)
+    inner = (best > 0) & (best < n_shifts - 1)
+    b = np.clip(local, 1, ssd.shape[1] - 2) if ssd.shape[1] >= 3 else local
     s0, s1, s2 = ssd[rows, b - 1], ssd[rows, b], ssd[rows, b + 1]
     den = s0 - 2 * s1 + s2
     frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
     shift = (best - j_max + frac) * prof.step_px
-    good = ssd[rows, best] <= np.median(ssd[rows, best])
-    return float(np.median(shift[good]))
+    good = ssd[rows, local] <= _np_median(ssd[rows, local])
+    return _np_median(shift[good])
 
 
 def followed_needle(
@@ -3031,7 +3062,8 @@ class _MovieTracker:
             return
         prior = self._prior
         avoid = None if prior is None else (prior.cx_px, prior.cy_px, prior.a_px)
-        offset = needle_offset(frame, self._needle, avoid)
+        offset = needle_offset(frame, self._needle, avoid, getattr(self, "_needle_px", None))
+        self._needle_px = offset
         if abs(offset) > 0.5 * self.opts.needle_margin_px:
             self.model = followed_needle(self._base_model, self._needle, offset)
         else:
