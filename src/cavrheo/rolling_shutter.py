@@ -243,9 +243,8 @@ def estimate_readout(
         # the plain path does not explain the centres: allow a constant drift as well
         t_hat, sd = _gauss_newton(rows, axis, drift=True)
         path = "self-similar + drift"
-    n_ok = n
     if not (np.isfinite(sd) and sd > 0 and np.isfinite(t_hat)):
-        return ReadoutEstimate(t_hat, sd, math.nan, n_ok, False, False,
+        return ReadoutEstimate(t_hat, sd, math.nan, n, False, False,
                                "the growth does not separate a readout from the centre path")  # fmt: skip
     z = abs(t_hat) / sd
     detected = z >= min_significance
@@ -261,7 +260,7 @@ def estimate_readout(
     else:
         reason = f"readout {t_hat:.3f} +- {sd:.3f} frame ({z:.1f} sd)"
     reason += f"; centre path {path}"
-    return ReadoutEstimate(float(t_hat), float(sd), float(z), n_ok, bool(detected),
+    return ReadoutEstimate(float(t_hat), float(sd), float(z), n, bool(detected),
                            bool(plausible), reason)  # fmt: skip
 
 
@@ -401,14 +400,6 @@ def correct_frames(
 
 
 # --------------------------------------------------------------------------- the sample
-def read_outlines(path: str | Path) -> dict[int, np.ndarray]:
-    """frame -> (N, 2) float64 points of a :func:`cavrheo.segment.write_outlines` file."""
-    with np.load(path) as z:
-        idx, off = z["frame_index"], z["offsets"]
-        xy = np.column_stack([z["x_px"], z["y_px"]]).astype(np.float64)
-    return {int(f): xy[off[k] : off[k + 1]] for k, f in enumerate(idx)}
-
-
 def growth_frames(table: pd.DataFrame, onset: int | None, collapse: int | None) -> list[int]:
     """Frames from the onset to before the collapse with a measured R_eff."""
     if onset is None:
@@ -440,6 +431,7 @@ def correct_sample(
     ``significance``, ``n_frames_used``, ``applied`` (bool), ``readout_ms_applied``,
     ``n_frames_corrected`` and ``reason``."""
     from cavrheo.io import write_csv
+    from cavrheo.qc_movie import read_outlines
 
     axis = readout_axis(width_px, height_px, rotation_deg)
     ms_per_frame = 1000.0 / fps
