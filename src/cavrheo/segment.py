@@ -720,18 +720,21 @@ def needle_offset(
         lo, hi = max(0, c - w), min(n_shifts, c + w + 1)
         if hi - lo < 3:
             lo, hi = 0, n_shifts
-    while True:
-        diff = windows[:, lo:hi] - core[:, None, :]  # (stations, shifts, samples)
-        ssd = np.einsum("ksm,ksm->ks", diff, diff) / core.shape[1]
+
+    def mean_sq_diff(lo: int, hi: int) -> np.ndarray:  # (stations, shifts lo..hi-1)
+        diff = windows[:, lo:hi] - core[:, None, :]
+        return np.einsum("ksm,ksm->ks", diff, diff) / core.shape[1]
+
+    ssd = mean_sq_diff(lo, hi)
+    local = np.argmin(ssd, axis=1)
+    if (((local == 0) & (lo > 0)) | ((local == hi - lo - 1) & (hi < n_shifts))).any():
+        lo = 0  # a minimum on the window's edge: search every shift
+        ssd = mean_sq_diff(0, n_shifts)
         local = np.argmin(ssd, axis=1)
-        edge = ((local == 0) & (lo > 0)) | ((local == hi - lo - 1) & (hi < n_shifts))
-        if not edge.any():
-            break
-        lo, hi = 0, n_shifts  # a minimum at the window's edge: search every shift
     best = local + lo
     rows = np.arange(len(best))
     inner = (best > 0) & (best < n_shifts - 1)
-    b = np.clip(local, 1, ssd.shape[1] - 2) if ssd.shape[1] >= 3 else local
+    b = np.clip(local, 1, ssd.shape[1] - 2)  # the window has >= 3 shifts
     s0, s1, s2 = ssd[rows, b - 1], ssd[rows, b], ssd[rows, b + 1]
     den = s0 - 2 * s1 + s2
     frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
@@ -2962,6 +2965,9 @@ class _MovieTracker:
         self.qc = _QCKeeper(opts.n_qc_frames, offset_xy)
         self._acc: np.ndarray | None = None
         self._needle: NeedleProfiles | None = None  # the bar followed (step 1b)
+        self._needle_px: float | None = None  # its offset in the last frame (px)
+        self._base_model: BackgroundModel | None = None  # the model with the bar unmoved
+        self._exclude_cache: tuple[np.ndarray, np.ndarray] | None = None  # _pre_roll_exclude
         self._n_acc = 0
         self._prior: EllipseFit | PolarOutline | None = None
         self._size_px = 0.0  # equivalent radius of the last good outline
@@ -3062,7 +3068,7 @@ class _MovieTracker:
             return
         prior = self._prior
         avoid = None if prior is None else (prior.cx_px, prior.cy_px, prior.a_px)
-        offset = needle_offset(frame, self._needle, avoid, getattr(self, "_needle_px", None))
+        offset = needle_offset(frame, self._needle, avoid, self._needle_px)
         self._needle_px = offset
         if abs(offset) > 0.5 * self.opts.needle_margin_px:
             self.model = followed_needle(self._base_model, self._needle, offset)
@@ -3073,7 +3079,7 @@ class _MovieTracker:
         """The needle on the running mean (:func:`_small_mask` of its dark samples); the
         last one again while the dark samples are the same (it depends on them alone)."""
         dark = _dark_small(small, self.opts.needle_contrast)[1]
-        cached = getattr(self, "_exclude_cache", None)
+        cached = self._exclude_cache
         if cached is not None and np.array_equal(cached[0], dark):
             return cached[1]
         mask = _small_mask(small, dark)
