@@ -337,9 +337,13 @@ def make_laser_clip(seed: int, h: int = 128, w: int = 512):
     return path, pd.DataFrame(rows)
 
 
+SEGMENT_SET: dict = {}  # --set: segment options replaced for the run (e.g. transfer=linear)
+
+
 def score(fam: Family, size: str, seed: int, path, truth: pd.DataFrame, um: float):
     t0 = time.process_time()
-    res = segment.segment_movie(video.iter_frames(path), fps=240.0, um_per_px=um)
+    res = segment.segment_movie(video.iter_frames(path), fps=240.0, um_per_px=um,
+                                options=segment.SegmentOptions.from_mapping(SEGMENT_SET))  # fmt: skip
     cpu = time.process_time() - t0
     got = res.frames.set_index("frame").reindex(truth.frame)
     frames = truth.copy()
@@ -533,7 +537,13 @@ def main() -> None:
     )
     parser.add_argument("--contrast-sweep", type=int, default=0, metavar="REPS",
                         help="only the rim-contrast sweep, REPS clips per contrast")  # fmt: skip
+    parser.add_argument("--set", default="", metavar="KEY=VALUE,...",
+                        help="segment options for the run, e.g. transfer=linear,fading_rim=0")
+    parser.add_argument("--tag", default="", help="suffix of the output files")
     args = parser.parse_args()
+    for item in filter(None, args.set.split(",")):
+        key, _, value = item.partition("=")
+        SEGMENT_SET[key.strip()] = value.strip() if key.strip() == "transfer" else float(value)
     if args.contrast_sweep:
         contrast_sweep(args.contrast_sweep)
         return
@@ -544,7 +554,7 @@ def main() -> None:
     chosen = [f for f in FAMILIES if not args.families or f.name in args.families.split(",")]
     suffix = ("" if args.codec == "libx264" else f"_{args.codec}") + (
         "" if args.renderer == "fill4" else f"_{args.renderer}"
-    )
+    ) + args.tag
     for fam in chosen:
         for size, h, w, reps in sizes:
             for seed in range(reps):

@@ -129,6 +129,21 @@ segment:
   # seen by its scattered light); the frames are inverted before the segmentation, so
   # the bright rim is found as a dark one. False: transmitted light (a dark rim).
   bright_bubble: false
+  # Transfer curve of the grey levels (how the camera encoded light), used only where the
+  # sub-pixel edge is placed: the half level between rim and background is taken in
+  # light, g((g^-1(rim) + g^-1(background)) / 2), and step 6b's edge profile is fitted in
+  # light (a blurred step is symmetric in light, not in gamma-encoded grey levels: BT.709
+  # puts the grey-level half level ~0.3 PSF sd inside the edge). `auto`: the curve the
+  # container declares (color_trc), else the untagged default (bt709, chosen by
+  # measurement); or linear, bt709 (also BT.601 / BT.2020), srgb, hlg (ARIB STD-B67), a
+  # gamma number x (grey = light^(1/x)); `:full` / `:limited` sets the code range (default:
+  # the file's). The sample sheet's `transfer` column overrides it for one sample. Recorded
+  # in the side JSON (results/frames/{sample}.json, "transfer").
+  transfer: auto
+  # Rims that fade inward (true/false): the half level from the rim extrapolated to 0.8
+  # blur sd inside the edge and the background, both read past the blur (2.5 sd + 1 px),
+  # in light; a thick lens' rim brightening toward its centre otherwise puts the edge out.
+  fading_rim: true
   # Rolling shutter (phones read their rows one after the other, a few ms at 240 fps):
   # `auto` estimates the readout time from the movie (the apparent centre shift of the
   # growing bubble along the readout, against its growth rate) and, when it is

@@ -186,6 +186,7 @@ from scipy.special import ellipe, ndtr, ndtri
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.framestore import FrameOutlines, FrameRows
 from cavrheo.robust import MAD_TO_SD
+from cavrheo.transfer import UNTAGGED, Transfer, check_transfer, parse_transfer
 from cavrheo.units import m_to_mm, um_to_m
 from cavrheo.video import MovieError, is_prefetched, prefetched
 
@@ -245,9 +246,17 @@ class SegmentOptions:
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
     bright_bubble: bool = False  # dark field: the bubble brighter than the gel (frames inverted)
+    transfer: str = "auto"  # grey level -> light where the edge is placed (cavrheo.transfer)
+    fading_rim: bool = True  # half level from the rim extrapolated to the edge (step 4)
 
     def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "transfer", check_transfer(self.transfer))
+        except ValueError as err:
+            raise ValueError(f"segment option transfer: {err}") from None
         for f in fields(self):
+            if f.name == "transfer":
+                continue
             value = getattr(self, f.name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"segment option {f.name} must be a number >= 0, got {value!r}")
@@ -984,13 +993,16 @@ def _outer_crossing(
     confirm: bool = True,
     rim: float | None = None,
     contrast: float | None = None,
+    light=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Outermost upward crossing of ``level`` along each row of ``profile``; with
     ``confirm``, only after at least two samples below it.
 
     Returns (sub-sample index, found) per row; the index is fractional: between the two
     samples that straddle the level, linearly interpolated, or, given the ``rim`` level
-    and the ``contrast`` to the background, by :func:`_probit_fraction`.
+    and the ``contrast`` to the background, by :func:`_probit_fraction`; with ``light``
+    (a map of ratios to light, :class:`_Light`) ``rim`` and ``contrast`` are in light and
+    the probits are taken there (the blurred step is Gaussian in light).
     """
     below = profile < level
     up = below[:, :-1] > below[:, 1:]  # below, then not below (booleans: a & ~b)
@@ -1008,6 +1020,8 @@ def _outer_crossing(
     p0, p1 = flat[at], flat[at + 1]
     frac = _clamp((level - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
     if contrast is not None and contrast > 0:
+        if light is not None:
+            p0, p1, level = light(p0), light(p1), float(light(level))
         frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
     return last + frac, found
 
@@ -1376,6 +1390,13 @@ class EdgeCrossings:
     rim_contrast: float
     normal_cos: np.ndarray | None = None  # cos(ray, outline normal) per ray (ray_normal_cosine)
     rim_depth_px: np.ndarray | None = None  # per ray, how far inside the edge the rim was read
+    rim_level: float | None = None  # the rim read (ratio); None: 2 level - bg_level
+    light: _Light | None = None  # ratio -> light of this frame (a non-linear transfer)
+
+    @property
+    def rim(self) -> float:
+        """The rim level read (ratio units)."""
+        return 2.0 * self.level - self.bg_level if self.rim_level is None else self.rim_level
 
 
 # Rays farther than this from the outline's normal (cos below 0.5, 60 deg) meet the edge so
@@ -1413,6 +1434,95 @@ def ray_normal_cosine(theta: np.ndarray, r_px: np.ndarray, found: np.ndarray) ->
     return cos
 
 
+class _Light:
+    """Ratio samples (frame / background / gain) to light ratios under a transfer curve:
+    ``light(r B) / light(B)``, ``B`` the background's grey level at the edge (x gain),
+    so that the background is 1 in both; :meth:`ratio` is the inverse."""
+
+    def __init__(self, transfer: Transfer, grey_bg: float) -> None:
+        self.transfer, self.grey = transfer, float(grey_bg)
+        self.l_bg = max(float(transfer.light(self.grey)), 1e-6)
+
+    def __call__(self, ratio):
+        return self.transfer.light(np.asarray(ratio) * self.grey) / self.l_bg
+
+    def ratio(self, light):
+        return self.transfer.code(np.asarray(light) * self.l_bg) / self.grey
+
+
+def _transfer_of(options: SegmentOptions) -> Transfer:
+    """The transfer curve the options name; ``auto`` unresolved (no container to read:
+    :func:`segment_movie` called directly) is the untagged default, limited range."""
+    spec = options.transfer
+    return parse_transfer(UNTAGGED if spec == "auto" else spec)
+
+
+def _edge_light(rays, background, xi, yi, sel, transfer) -> _Light | None:
+    """:class:`_Light` of a frame from the background's grey level at the crossings
+    ``(xi, yi)`` of the ``sel`` rays (their median, x gain); None for a linear curve
+    (every level of the edge is then invariant to the affine code range)."""
+    if transfer is None or transfer.is_linear or background is None:
+        return None
+    grey = float(np.median(background.image[yi[sel], xi[sel]])) * rays.gain
+    return _Light(transfer, max(grey, transfer.black + 1.0))
+
+
+def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
+    """The rim and background levels (light) that put the half level on the edge of a
+    rim whose transmission rises inward (a thick lens fading toward its centre), or
+    ``(rim_l, bg_l)``.
+
+    Blurred by a Gaussian of sd s, a step from a rim ``T(x) = t0 + m |x|`` (x inside) to
+    the background crosses ``(bg + T(0.8 s)) / 2`` at the edge, to first order in m
+    (``int_0^inf u phi(u / s) du / s = 0.399 s``): the level is taken from the rim
+    extrapolated linearly to 0.8 s from its medians 2.5 s + 1 px and max(1.5 s, 2 px)
+    deeper (past the blur; fresh samples along the rays near the normal, on the normal),
+    s from the light's 25-75 % crossings; the background 2.5 s + 1 px outside. Both are
+    read past the blur, so the level no longer depends on where the pass put the crossing
+    (at 1080p the PSF reaches past step 4's 4 px caps). Where the rim is read well inside
+    the bubble (both depths within 0.4 of the radius) and is no thin dark line (the first
+    sample within a quarter of the contrast of the rim read); extrapolated only where it
+    rises inward."""
+    ratio, step = rays.ratio, rays.step
+    c_l = bg_l - rim_l
+    if not c_l > 0 or sel.sum() < 16:
+        return rim_l, bg_l
+    to_ratio = (lambda v: v) if light is None else light.ratio
+    rows = np.nonzero(sel)[0]
+    n = rays.n_samples
+    half = int(math.ceil(4.0 / step))
+    cols = _clamp(np.rint(idx[rows]).astype(int)[:, None] + np.arange(-half, half + 1), 0, n - 1)
+    window = ratio[rows[:, None], cols]
+    i25, f25 = _outer_crossing(window, float(to_ratio(rim_l + 0.25 * c_l)), confirm=False)
+    i75, f75 = _outer_crossing(window, float(to_ratio(rim_l + 0.75 * c_l)), confirm=False)
+    both = f25 & f75
+    if both.sum() < 16:
+        return rim_l, bg_l
+    s = _median(((i75 - i25) * cos[rows])[both]) * step / 1.349
+    if not (math.isfinite(s) and s > 0):
+        return rim_l, bg_l
+    d1 = 2.5 * s + 1.0
+    d2 = d1 + max(1.5 * s, 2.0)
+    r_cross = rays.r_lo[rows] + idx[rows] * step
+    if not d2 <= 0.4 * float(np.median(r_cross)):
+        return rim_l, bg_l
+    c = np.maximum(cos[rows], _OBLIQUE_COS)
+    dist = np.maximum(r_cross[None, :] + np.array([[-d1], [-d2], [d1]]) / c[None, :], 0.0)
+    xs = (rays.cx + rays.ux[rows][None, :] * dist).astype(np.float32)
+    ys = (rays.cy + rays.uy[rows][None, :] * dist).astype(np.float32)
+    height, width = frame.shape
+    inside = ((xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)).all(axis=0)
+    if inside.sum() < 16:
+        return rim_l, bg_l
+    vals = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+    m1, m2, b1 = (float(v) for v in np.median(vals[:, inside], axis=1) / rays.gain)
+    if light is not None:
+        m1, m2, b1 = float(light(m1)), float(light(m2)), float(light(b1))
+    if not m1 - rim_l < 0.25 * c_l:
+        return rim_l, bg_l
+    return max(m1 - max(m2 - m1, 0.0) * (d1 - 0.8 * s) / (d2 - d1), 0.0), b1
+
+
 def find_edge(
     rays: RaySamples,
     needle_mask: np.ndarray,
@@ -1421,13 +1531,20 @@ def find_edge(
     n_level_passes: int,
     min_rim_contrast: float,
     rim_noise_k: float = 4.0,
+    transfer: Transfer | None = None,
+    frame: np.ndarray | None = None,
+    background: BackgroundModel | None = None,
+    fading_rim: bool = False,
 ) -> tuple[EdgeCrossings | None, str]:
     """Step 4: outermost crossings of the half level between rim and background.
 
     There is a rim when ``background - rim`` is at least ``min_rim_contrast`` and
     ``rim_noise_k`` times the robust spread of the background samples (this frame's
     noise, ratio units). Returns the crossings, or None and the reason (no rim contrast,
-    no edge).
+    no edge). With a non-linear ``transfer`` (and the ``background``) the half level is
+    the light's, ``g((g^-1(rim) + g^-1(bg)) / 2)``, and the crossings are interpolated
+    in light; with ``fading_rim`` (and ``frame``) the last pass's rim level is that of
+    :func:`_fading_rim`.
     """
     ratio, step = rays.ratio, rays.step
     height, width = needle_mask.shape
@@ -1440,9 +1557,9 @@ def find_edge(
     else:
         lev = float(level)
     rows = np.arange(rays.n_rays)
-    bg_level, rim_depth = 1.0, None
+    bg_level, rim_depth, rim_read, light = 1.0, None, None, None
     idx, found = _outer_crossing(ratio, lev)
-    for _ in range(n_level_passes):
+    for k in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
         # across the bar's sharp edges is not the ratio of the underlying images.
         r_first = rays.r_lo + idx * step
@@ -1473,12 +1590,28 @@ def find_edge(
         limit = max(min_rim_contrast, rim_noise_k * noise)
         if not (bg - rim) >= limit:
             return None, f"no rim (contrast {bg - rim:.3f} < {limit:.3f})"
-        lev, bg_level = 0.5 * (rim + bg), bg
-        idx, found = _outer_crossing(ratio, lev, rim=rim, contrast=bg - rim)
+        light = _edge_light(rays, background, xi, yi, clear, transfer)
+        if light is None and not fading_rim:
+            lev, bg_level = 0.5 * (rim + bg), bg
+            idx, found = _outer_crossing(ratio, lev, rim=rim, contrast=bg - rim)
+            continue
+        rim_read, bg_level = rim, bg
+        rim_l, bg_l = (rim, bg) if light is None else (float(light(rim)), float(light(bg)))
+        if fading_rim and frame is not None and k == n_level_passes - 1:
+            cos_pass = ray_normal_cosine(rays.theta, r_first, found)
+            rim_l, bg_l = _fading_rim(frame, background, rays, idx, clear, rim_l, bg_l, light,
+                                      cos_pass)  # fmt: skip
+        half_l = 0.5 * (rim_l + bg_l)
+        lev = half_l if light is None else float(light.ratio(half_l))
+        idx, found = _outer_crossing(ratio, lev, rim=rim_l, contrast=bg_l - rim_l, light=light)
     if found.sum() < 6:
         return None, "no edge found"
     cos = ray_normal_cosine(rays.theta, rays.r_lo + idx * step, found)
-    return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos, rim_depth), ""
+    if rim_read is None:
+        return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos,
+                             rim_depth), ""  # fmt: skip
+    return EdgeCrossings(idx, found, lev, bg_level, bg_level - rim_read, cos, rim_depth,
+                         rim_read, light), ""  # fmt: skip
 
 
 def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
@@ -1653,7 +1786,7 @@ def refine_gaps(
     ratio, inside = _ray_ratio(frame, background, rays.cx, rays.cy, ux, uy, lo, n_samples, step)
     ratio /= rays.gain
     ratio[~inside] = 1.0
-    rim_level = 2 * edge.level - edge.bg_level
+    rim_level = edge.rim
     idx, found = _outer_crossing(ratio, edge.level, rim=rim_level, contrast=edge.rim_contrast)
     r = lo + idx * step
     ex, ey = rays.cx + ux * r, rays.cy + uy * r
@@ -1688,7 +1821,7 @@ def edge_width_noise(
         return math.nan, math.nan
     ratio, step, n = rays.ratio, rays.step, rays.n_samples
     rows = np.arange(rays.n_rays)
-    rim_level = 2 * edge.level - edge.bg_level
+    rim_level = edge.rim
     contrast = edge.bg_level - rim_level
     half = int(math.ceil(4.0 / step))
     cols = _clamp(np.rint(edge.idx).astype(int)[:, None] + np.arange(-half, half + 1), 0, n - 1)
@@ -1788,22 +1921,28 @@ def fit_edge_profile(
     ys = (rays.cy + rays.uy[rows, None] * dist).astype(np.float32)
     height, width = frame.shape
     inside = (xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)
-    ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
-    ratio = ratio / rays.gain
     full = inside.all(axis=1)
     if full.sum() < 16:
         return None
+    bg_level, c0 = edge.bg_level, max(edge.rim_contrast, 0.02)
+    if edge.light is None:
+        ratio = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
+        ratio = ratio / rays.gain
+    else:  # the profile in light (the blur acts on light): the model is fitted there
+        ratio = _linear_ratio(frame, background, xs[full], ys[full], rays.gain, edge.light)
+        full = np.ones(len(ratio), dtype=bool)
+        bg_level = float(edge.light(edge.bg_level))
+        c0 = max(bg_level - float(edge.light(edge.rim)), 0.02)
     yb = ratio[full].mean(axis=0)
     s0 = width_px / 1.349 if math.isfinite(width_px) else 1.0
-    c0 = max(edge.rim_contrast, 0.02)
-    rim = edge.bg_level - c0
+    rim = bg_level - c0
     inner = yb[xb < -0.5 * x_in]
     c_in0 = max(float(inner.mean()) - rim, 0.0) if inner.size else 0.0
     s0 = min(max(s0, 0.4), 3.0)
-    p0 = np.array([0.0, edge.bg_level, c0, s0, c_in0,
+    p0 = np.array([0.0, bg_level, c0, s0, c_in0,
                    float(_rim_depth_px(np.median(r_cross)))])  # fmt: skip
-    lo = np.array([-3.0, edge.bg_level - 0.5, 0.005, 0.3, 0.0, 0.2])
-    hi = np.array([3.0, edge.bg_level + 0.5, 2.0, 4.0, 2.0, x_in + 4.0])
+    lo = np.array([-3.0, bg_level - 0.5, 0.005, 0.3, 0.0, 0.2])
+    hi = np.array([3.0, bg_level + 0.5, 2.0, 4.0, 2.0, x_in + 4.0])
     p0 = np.clip(p0, lo + 1e-6, hi - 1e-6)
     try:
         res = least_squares(lambda p: _profile_model(xb, p) - yb, p0, bounds=(lo, hi),
@@ -1825,6 +1964,15 @@ def fit_edge_profile(
     sd = math.sqrt(max(float(cov[0, 0]), 0.0))
     dip = (float(res.x[1]) - float(yb.min())) / float(c)
     return EdgeProfile(float(x0), sd, float(s), float(c), rms, rim_width, dip)
+
+
+def _linear_ratio(frame, background, xs, ys, gain, light: _Light) -> np.ndarray:
+    """Light ratio of the frame to the background (x gain) at float32 points: each grey
+    level through the transfer, ``g^-1(frame) / g^-1(gain background)``."""
+    t = light.transfer
+    f = t.light(_bilinear(frame, xs, ys))
+    b = t.light(gain * np.maximum(_bilinear(background.image, xs, ys), 1.0))
+    return f / np.maximum(b, 1e-6)
 
 
 def rim_unresolved(
@@ -2520,7 +2668,9 @@ def measure_frame(
         return _no_measure("rays leave the frame", "unsure", 0, path)
     edge, why = find_edge(rays, needle, level=level, n_level_passes=n_level_passes,
                           min_rim_contrast=opts.min_rim_contrast,
-                          rim_noise_k=opts.rim_noise_k)  # fmt: skip
+                          rim_noise_k=opts.rim_noise_k, transfer=_transfer_of(opts),
+                          frame=frame, background=background,
+                          fading_rim=opts.fading_rim)  # fmt: skip
     if edge is None:
         return _no_measure(why, "no_bubble", rays.n_rays, path)
     rc = classify_rays(rays, edge, needle)
@@ -3990,6 +4140,18 @@ def draw_qc(
     return rgb
 
 
+def _transfer_record(setting, setting_source: str, info) -> dict:
+    """The side-JSON record of the transfer curve a movie is measured with: the setting
+    (``auto`` or a curve) and where it came from, the container's tag, the curve used and
+    its source (``tag``, ``config``, ``sample sheet`` or ``default (untagged)``)."""
+    from cavrheo.transfer import resolve_transfer
+
+    used, source = resolve_transfer(setting, info.transfer, info.code_range)
+    return {"setting": str(setting), "declared": info.transfer or "untagged",
+            "color_trc": info.color_trc, "code_range": info.code_range, "used": used,
+            "source": setting_source if source == "setting" else source}  # fmt: skip
+
+
 def segment_sample(
     movie: str,
     *,
@@ -4016,6 +4178,9 @@ def segment_sample(
     from cavrheo.video import iter_frames, probe
 
     options, movie_overrides, shutter = rolling_shutter.split_options(options, overrides)
+    setting, setting_source = options.get("transfer", "auto"), "config"
+    if "transfer" in movie_overrides:
+        setting, setting_source = movie_overrides.pop("transfer"), "sample sheet"
     qc_dir = Path(qc_dir)
     qc_dir.mkdir(parents=True, exist_ok=True)
     meta = {"movie": movie, "fps": fps, "um_per_px": um_per_px, "status": "ok", "reason": ""}
@@ -4026,6 +4191,8 @@ def segment_sample(
         meta.update(width_px=info.width, height_px=info.height, codec=info.codec,
                     n_frames_reported=info.n_frames_reported, fps_container=info.fps_container,
                     rotation_deg=info.rotation_deg)  # fmt: skip
+        meta["transfer"] = _transfer_record(setting, setting_source, info)
+        options = {**options, "transfer": meta["transfer"]["used"]}
         frames = iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES)
         result = segment_movie(frames, fps=fps, um_per_px=um_per_px,
                                options=options, **movie_overrides, frames_csv=frames_csv,

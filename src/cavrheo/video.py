@@ -43,6 +43,8 @@ import av
 import cv2
 import numpy as np
 
+from cavrheo.transfer import from_container
+
 FRAME_SUFFIXES = (".tif", ".tiff", ".png")
 THREAD_TYPES = ("AUTO", "FRAME", "SLICE", "NONE")
 BACKENDS = ("pyav", "cv2")
@@ -90,6 +92,15 @@ class MovieInfo:
         Counter-clockwise display rotation applied to the frames (0, 90, 180, 270).
     codec : str
         Decoder name (``h264``, ``hevc``, ``mjpeg``, ...) or ``"frames"`` for a folder.
+    transfer : str
+        The transfer curve the container declares (its ``color_trc``), as a
+        :func:`cavrheo.transfer.parse_transfer` name (``bt709``, ``linear``, ...); ``""``
+        when untagged (a folder of frames) or not modelled.
+    code_range : str
+        ``limited`` (video Y' 16..235) or ``full`` (``color_range`` JPEG, a ``yuvj`` or
+        gray format, a folder of frames).
+    color_trc : int
+        FFmpeg's transfer code of the stream (2: unspecified; -1 for a folder).
     """
 
     path: str
@@ -100,6 +111,9 @@ class MovieInfo:
     fps: float
     rotation_deg: int
     codec: str
+    transfer: str = ""
+    code_range: str = "limited"
+    color_trc: int = 2
 
 
 def _natural_key(name: str) -> list:
@@ -280,6 +294,8 @@ def probe(path: str | Path, *, fps: float | None = None) -> MovieInfo:
             fps=float(fps) if fps is not None else float("nan"),
             rotation_deg=0,
             codec="frames",
+            code_range="full",
+            color_trc=-1,
         )
     container = _open_container(path)
     try:
@@ -297,6 +313,12 @@ def probe(path: str | Path, *, fps: float | None = None) -> MovieInfo:
         if rotation in (90, 270):
             width, height = height, width
         fps_container = float(rate)
+        # The stream's tags, else the first frame's (2, 0: unspecified).
+        trc = _int_or(stream.codec_context.color_trc, 2)
+        trc = trc if trc != 2 else _int_or(getattr(first, "color_trc", None), 2)
+        rng = _int_or(stream.codec_context.color_range, 0)
+        rng = rng if rng != 0 else _int_or(getattr(first, "color_range", None), 0)
+        full_format = first.format.name.startswith(("yuvj", "gray"))
         return MovieInfo(
             path=str(path),
             width=int(width),
@@ -306,9 +328,20 @@ def probe(path: str | Path, *, fps: float | None = None) -> MovieInfo:
             fps=float(fps) if fps is not None else fps_container,
             rotation_deg=rotation,
             codec=stream.codec_context.name,
+            transfer=from_container(trc),
+            code_range="full" if rng == 2 or (rng != 1 and full_format) else "limited",
+            color_trc=trc,
         )
     finally:
         container.close()
+
+
+def _int_or(value, default: int) -> int:
+    """An FFmpeg enum value (PyAV gives ints) as int, or ``default``."""
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        return default
 
 
 def _luma(frame: av.VideoFrame) -> np.ndarray:

@@ -91,6 +91,13 @@ properties:
       rim_flat_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
       deblur_tips: {type: boolean, default: true}
       bright_bubble: {type: boolean, default: false}
+      transfer:
+        type: [string, number]
+        pattern: "^(auto|((linear|bt709|srgb|hlg|(gamma ?)?[0-9]+(\\.[0-9]+)?)(:(limited|full))?))$"
+        minimum: 0.2
+        maximum: 5
+        default: auto
+      fading_rim: {type: boolean, default: true}
       rolling_shutter_readout_ms: {type: [string, number], pattern: "^auto$", minimum: 0, default: auto}
       rolling_shutter_min_significance: {$ref: "#/definitions/positive", default: 4.0}
   qc:

@@ -1,0 +1,171 @@
+"""Video transfer curves: grey level <-> light, where the sub-pixel edge is placed.
+
+A camera stores ``Y' = black + (white - black) E'(L)``: the light ``L`` (0..1 of the
+white) through an opto-electronic transfer function (OETF) ``E'``, then the code range
+(limited-range video: 16..235 of 255; full range and image files 0..255). The
+segmenter takes its edge levels between rim and background; on a blurred step in light
+the half level of the grey levels lies on the dark side of the light's under any concave
+``E'`` (BT.709 with rim 0.16: ~0.28 PSF sd inside the edge, docs/notes/vision.md). So
+:mod:`cavrheo.segment` converts the few level samples it places the edge with, and the
+mean edge profile of step 6b, to light with :meth:`Transfer.light` (never whole frames).
+
+Curves (the ``segment: transfer`` config key, the sample sheet's ``transfer`` column):
+
+- ``linear``: ``E' = L`` (scientific cameras, the project's synthetic movies);
+- ``bt709``: ITU-R BT.709 / BT.601 / BT.2020 OETF, ``4.5 L`` below 0.018, else
+  ``1.099 L^0.45 - 0.099`` (phones, camcorders);
+- ``srgb``: IEC 61966-2-1, ``12.92 L`` below 0.0031308, else ``1.055 L^(1/2.4) - 0.055``;
+- ``hlg``: ARIB STD-B67 (BT.2100 HLG), ``sqrt(3 L)`` up to 1/12, else
+  ``a ln(12 L - b) + c`` (HDR phone video);
+- a number ``x`` (or ``gamma x``): a pure power ``E' = L^(1/x)``.
+
+A suffix ``:limited`` or ``:full`` gives the code range (default limited: 8-bit video);
+:func:`from_container` maps a container's ``color_trc`` tag to a curve,
+:func:`resolve_transfer` picks the one used (setting, tag, untagged default).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# FFmpeg's AVColorTransferCharacteristic codes (libavutil/pixfmt.h) -> curve.
+_TRC_CODES = {
+    1: "bt709",  # BT709
+    4: "2.2",  # GAMMA22 (BT.470 M)
+    5: "2.8",  # GAMMA28 (BT.470 BG)
+    6: "bt709",  # SMPTE170M (BT.601): the same OETF
+    7: "bt709",  # SMPTE240M: 1.1115 L^0.45 - 0.1115, within 0.3 % of BT.709's
+    8: "linear",  # LINEAR
+    11: "bt709",  # IEC61966-2-4 (xvYCC): BT.709's curve
+    13: "srgb",  # IEC61966-2-1
+    14: "bt709",  # BT2020_10
+    15: "bt709",  # BT2020_12
+    18: "hlg",  # ARIB_STD_B67
+}
+_HLG = (0.17883277, 0.28466892, 0.55991073)
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """One transfer curve and code range; ``light`` / ``code`` map grey levels (0..255
+    scale, floats) to light (0..1) and back. ``kind`` linear, bt709, srgb, hlg or power."""
+
+    kind: str = "linear"
+    gamma: float = 1.0  # power: E' = L^(1 / gamma)
+    black: float = 16.0  # grey level of L = 0
+    white: float = 235.0  # grey level of L = 1
+
+    @property
+    def is_linear(self) -> bool:
+        return self.kind == "linear" or (self.kind == "power" and self.gamma == 1.0)
+
+    @property
+    def spec(self) -> str:
+        name = f"{self.gamma:g}" if self.kind == "power" else self.kind
+        return f"{name}:{'full' if self.black == 0.0 else 'limited'}"
+
+    def light(self, grey):
+        """Light (0..1, clipped at 0) of grey levels (array or float)."""
+        e = np.maximum((np.asarray(grey, dtype=np.float64) - self.black) / (self.white - self.black),
+                       0.0)  # fmt: skip
+        k = self.kind
+        if k == "linear":
+            return e
+        if k == "power":
+            return e**self.gamma
+        if k == "bt709":
+            return np.where(e < 0.081, e / 4.5, ((e + 0.099) / 1.099) ** (1.0 / 0.45))
+        if k == "srgb":
+            return np.where(e <= 0.04045, e / 12.92, ((e + 0.055) / 1.055) ** 2.4)
+        a, b, c = _HLG
+        return np.where(e <= 0.5, e * e / 3.0, (np.exp((e - c) / a) + b) / 12.0)
+
+    def code(self, light):
+        """Grey levels of light values (the inverse of :meth:`light` for light >= 0)."""
+        x = np.maximum(np.asarray(light, dtype=np.float64), 0.0)
+        k = self.kind
+        if k == "linear":
+            e = x
+        elif k == "power":
+            e = x ** (1.0 / self.gamma)
+        elif k == "bt709":
+            e = np.where(x < 0.018, 4.5 * x, 1.099 * np.maximum(x, 0.018) ** 0.45 - 0.099)
+        elif k == "srgb":
+            e = np.where(x <= 0.0031308, 12.92 * x,
+                         1.055 * np.maximum(x, 0.0031308) ** (1.0 / 2.4) - 0.055)  # fmt: skip
+        else:
+            a, b, c = _HLG
+            e = np.where(x <= 1.0 / 12.0, np.sqrt(3.0 * x),
+                         a * np.log(np.maximum(12.0 * x - b, 1e-12)) + c)  # fmt: skip
+        return self.black + (self.white - self.black) * e
+
+
+LINEAR = Transfer()
+
+
+@functools.lru_cache(maxsize=64)
+def parse_transfer(spec: str) -> Transfer:
+    """A :class:`Transfer` from a spec (``linear``, ``bt709``, ``srgb``, ``hlg``, ``2.2``,
+    ``gamma 2.2``, each with an optional ``:limited`` / ``:full``). ``auto`` is not a
+    curve (:func:`resolve_transfer`). ValueError naming the spec otherwise."""
+    text = str(spec).strip().lower()
+    name, _, rng = text.partition(":")
+    name = name.strip()
+    rng = rng.strip() or "limited"
+    if rng not in ("limited", "full"):
+        raise ValueError(f"transfer {spec!r}: code range must be limited or full, not {rng!r}")
+    black, white = (16.0, 235.0) if rng == "limited" else (0.0, 255.0)
+    if name in ("linear", "bt709", "srgb", "hlg"):
+        return Transfer(name, 1.0, black, white)
+    if name.startswith("gamma"):
+        name = name[5:].strip()
+    try:
+        gamma = float(name)
+    except ValueError:
+        raise ValueError(
+            f"transfer {spec!r} is not auto, linear, bt709, srgb, hlg or a gamma number"
+        ) from None
+    if not (math.isfinite(gamma) and 0.2 <= gamma <= 5.0):
+        raise ValueError(f"transfer {spec!r}: gamma must be within 0.2..5")
+    return Transfer("power", gamma, black, white)
+
+
+def check_transfer(value) -> str:
+    """The setting as a string (``auto`` or a valid spec); ValueError otherwise."""
+    text = str(value).strip().lower()
+    if text != "auto":
+        parse_transfer(text)
+    return text
+
+
+def from_container(color_trc: int | None) -> str:
+    """The curve a container declares (FFmpeg's ``color_trc`` code) as a spec name, or
+    "" when untagged or a curve not modelled (PQ, log)."""
+    return _TRC_CODES.get(int(color_trc), "") if color_trc is not None else ""
+
+
+def resolve_transfer(setting: str, declared: str, code_range: str) -> tuple[str, str]:
+    """The curve used for a movie and its source: the ``setting`` (config or sample
+    sheet) unless ``auto``; then the container's ``declared`` curve (``tag``), else
+    :data:`UNTAGGED` (``default (untagged)``). The ``code_range`` is the file's unless
+    the setting names one. Returns (spec, source)."""
+    text = check_transfer(setting)
+    if text != "auto":
+        name, source = text, "setting"
+    elif declared:
+        name, source = declared, "tag"
+    else:
+        name, source = UNTAGGED, "default (untagged)"
+    if ":" not in name:
+        name = f"{name}:{code_range}"
+    return parse_transfer(name).spec, source
+
+
+# The curve assumed for a movie whose container declares none (segment: transfer: auto),
+# chosen by measurement over linear-light, gamma-2.2 and BT.709 scene sets: the one whose
+# worst pooled R_eff median is smallest (docs/notes/vision.md, seventh session).
+UNTAGGED = "bt709"
