@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 from bench_vision_scenes import CLIPS, OUT
 
-from cavrheo import segment, synth, video
+from cavrheo import segment, synth, transfer, video
 
 SS = 4  # sub-pixel supersampling of the outline
 N_PRE, N_GROWTH, N_POST = 15, 40, 20
@@ -342,8 +342,11 @@ SEGMENT_SET: dict = {}  # --set: segment options replaced for the run (e.g. tran
 
 def score(fam: Family, size: str, seed: int, path, truth: pd.DataFrame, um: float):
     t0 = time.process_time()
-    res = segment.segment_movie(video.iter_frames(path), fps=240.0, um_per_px=um,
-                                options=segment.SegmentOptions.from_mapping(SEGMENT_SET))  # fmt: skip
+    info = video.probe(path)  # transfer auto: the container's tag, as segment_sample reads it
+    curve = transfer.resolve_transfer(SEGMENT_SET.get("transfer", "auto"), info.transfer,
+                                      info.code_range)[0]  # fmt: skip
+    opts = segment.SegmentOptions.from_mapping({**SEGMENT_SET, "transfer": curve})
+    res = segment.segment_movie(video.iter_frames(path), fps=240.0, um_per_px=um, options=opts)
     cpu = time.process_time() - t0
     got = res.frames.set_index("frame").reindex(truth.frame)
     frames = truth.copy()
@@ -537,8 +540,12 @@ def main() -> None:
     )
     parser.add_argument("--contrast-sweep", type=int, default=0, metavar="REPS",
                         help="only the rim-contrast sweep, REPS clips per contrast")  # fmt: skip
-    parser.add_argument("--set", default="", metavar="KEY=VALUE,...",
-                        help="segment options for the run, e.g. transfer=linear,fading_rim=0")
+    parser.add_argument(
+        "--set",
+        default="",
+        metavar="KEY=VALUE,...",
+        help="segment options for the run, e.g. transfer=linear,fading_rim=0",
+    )
     parser.add_argument("--tag", default="", help="suffix of the output files")
     args = parser.parse_args()
     for item in filter(None, args.set.split(",")):
@@ -552,9 +559,11 @@ def main() -> None:
     if not args.no_1080:
         sizes.append(("1920x1080", 1080, 1920, args.reps_1080))
     chosen = [f for f in FAMILIES if not args.families or f.name in args.families.split(",")]
-    suffix = ("" if args.codec == "libx264" else f"_{args.codec}") + (
-        "" if args.renderer == "fill4" else f"_{args.renderer}"
-    ) + args.tag
+    suffix = (
+        ("" if args.codec == "libx264" else f"_{args.codec}")
+        + ("" if args.renderer == "fill4" else f"_{args.renderer}")
+        + args.tag
+    )
     for fam in chosen:
         for size, h, w, reps in sizes:
             for seed in range(reps):

@@ -33,6 +33,7 @@ def _add_columns(folder, header: str, a1: str, b1: str) -> None:
         ("end_frame", "2.5", "row 2, column end_frame: '2.5' is not a frame number >= 1"),
         ("roi_px", "1,2,3", "row 2, column roi_px: '1,2,3' is not x0,y0,x1,y1"),
         ("roi_px", "10,10,12,90", "row 2, column roi_px: '10,10,12,90' is not x0,y0,x1,y1"),
+        ("transfer", "gama", "row 2, column transfer: 'gama' is not a transfer curve"),
     ],
 )
 def test_bad_override_cell_stops_before_any_job(lab_folder, tmp_path, header, a1, expected):
@@ -55,10 +56,14 @@ def test_end_before_onset_and_bad_segment_key_are_named(lab_folder, tmp_path):
     folder2.mkdir()
     result = run_snakemake(folder2, "-n", "--config", "data_dir=x", extra_config=extra)
     assert result.returncode != 0 and "min_coverage" in result.stdout + result.stderr
+    extra.write_text("segment: {transfer: gama}\n")  # not a curve: the key is named
+    result = run_snakemake(folder2, "-n", "--config", "data_dir=x", extra_config=extra)
+    message = result.stdout + result.stderr
+    assert result.returncode != 0 and "'gama'" in message and "transfer" in message
 
 
 def test_override_columns_run_and_are_recorded(tmp_path):
-    """One encoded demo sample through the segment rule with all four overrides."""
+    """One encoded demo sample through the segment rule with all five overrides."""
     lab = tmp_path / "lab"
     row = {"sample": "E_4000_b1", "gel": "E", "batch": 1, "rate_ul_min": 4000,
            "movie": "movies/E_4000_b1.mp4", "pressure": "logs/E_4000_b1.txt"}  # fmt: skip
@@ -67,9 +72,9 @@ def test_override_columns_run_and_are_recorded(tmp_path):
     end = truth.onset_frame + truth.n_growth - 3
     (lab / "samples.tsv").write_text(
         "sample\tgel\tbatch\trate_ul_min\tmovie\tpressure\tonset_frame\tend_frame\troi_px"
-        "\treadout_ms\n"
+        "\treadout_ms\ttransfer\n"
         f"E_4000_b1\tE\t1\t4000\tmovies/E_4000_b1.mp4\t\t{truth.onset_frame}\t{end}\t"
-        "100,20,600,350\t0\n"
+        "100,20,600,350\t0\tbt709\n"
     )
     work = tmp_path / "work"
     work.mkdir()
@@ -77,7 +82,11 @@ def test_override_columns_run_and_are_recorded(tmp_path):
     run_snakemake(work, "--cores", "1", "--config", f"data_dir={lab}", "--", target, check=True)
     meta = json.loads((work / target).read_text())
     assert meta["overrides"] == {"onset_frame": truth.onset_frame, "end_frame": end,
-                                 "roi_px": [100, 20, 600, 350], "readout_ms": 0.0}  # fmt: skip
+                                 "roi_px": [100, 20, 600, 350], "readout_ms": 0.0,
+                                 "transfer": "bt709"}  # fmt: skip
+    # The sheet's transfer replaces the curve the (linear-light) demo movie declares.
+    assert meta["transfer"]["declared"] == "linear" and meta["transfer"]["used"] == "bt709:limited"
+    assert meta["transfer"]["source"] == "sample sheet"
     # readout_ms 0 (a global shutter) replaces the config's auto: estimated, not applied
     assert meta["rolling_shutter"]["setting"] == 0.0 and not meta["rolling_shutter"]["applied"]
     assert meta["onset_frame"] == truth.onset_frame and meta["collapse_frame"] == end

@@ -1452,9 +1452,11 @@ class _Light:
 
 def _transfer_of(options: SegmentOptions) -> Transfer:
     """The transfer curve the options name; ``auto`` unresolved (no container to read:
-    :func:`segment_movie` called directly) is the untagged default, limited range."""
+    :func:`segment_movie` called directly) is the untagged default, limited range; for
+    ``bright_bubble`` (frames inverted) the curve of the inverted grey levels."""
     spec = options.transfer
-    return parse_transfer(UNTAGGED if spec == "auto" else spec)
+    curve = parse_transfer(UNTAGGED if spec == "auto" else spec)
+    return replace(curve, inverted=True) if options.bright_bubble else curve
 
 
 def _edge_light(rays, background, xi, yi, sel, transfer) -> _Light | None:
@@ -2008,6 +2010,10 @@ def rim_unresolved(
         return False
     rim1 = _median(rays.ratio[rows[inb], i1[inb]])
     rim2 = _median(rays.ratio[rows[inb], i2[inb]])
+    if edge.light is not None:  # compared in light, as the profile is fitted (6b)
+        rim1, rim2 = float(edge.light(rim1)), float(edge.light(rim2))
+        contrast = float(edge.light(edge.bg_level)) - float(edge.light(edge.rim))
+        return bool(rim2 - rim1 > flat_fraction * contrast)
     return bool(rim2 - rim1 > flat_fraction * edge.rim_contrast)
 
 

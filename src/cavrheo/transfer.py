@@ -58,6 +58,7 @@ class Transfer:
     gamma: float = 1.0  # power: E' = L^(1 / gamma)
     black: float = 16.0  # grey level of L = 0
     white: float = 235.0  # grey level of L = 1
+    inverted: bool = False  # frames inverted (255 - grey: dark field), light measured 1 - L
 
     @property
     def is_linear(self) -> bool:
@@ -69,7 +70,19 @@ class Transfer:
         return f"{name}:{'full' if self.black == 0.0 else 'limited'}"
 
     def light(self, grey):
-        """Light (0..1, clipped at 0) of grey levels (array or float)."""
+        """Light (0..1, clipped at 0) of grey levels (array or float); of an inverted
+        frame (``255 - grey``), ``1 -`` the light of the grey level it came from."""
+        if self.inverted:
+            return 1.0 - self._light(255.0 - np.asarray(grey, dtype=np.float64))
+        return self._light(grey)
+
+    def code(self, light):
+        """Grey levels of light values (the inverse of :meth:`light`)."""
+        if self.inverted:
+            return 255.0 - self._code(1.0 - np.asarray(light, dtype=np.float64))
+        return self._code(light)
+
+    def _light(self, grey):
         e = np.maximum((np.asarray(grey, dtype=np.float64) - self.black) / (self.white - self.black),
                        0.0)  # fmt: skip
         k = self.kind
@@ -84,8 +97,7 @@ class Transfer:
         a, b, c = _HLG
         return np.where(e <= 0.5, e * e / 3.0, (np.exp((e - c) / a) + b) / 12.0)
 
-    def code(self, light):
-        """Grey levels of light values (the inverse of :meth:`light` for light >= 0)."""
+    def _code(self, light):
         x = np.maximum(np.asarray(light, dtype=np.float64), 0.0)
         k = self.kind
         if k == "linear":

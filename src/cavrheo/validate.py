@@ -16,11 +16,12 @@ from pathlib import Path
 import pandas as pd
 
 from cavrheo.rolling_shutter import parse_readout_ms
+from cavrheo.transfer import check_transfer
 
 SAMPLE_COLUMNS = ("sample", "gel", "batch", "rate_ul_min", "movie")
 OPTIONAL_SAMPLE_COLUMNS = ("pressure", "fps", "um_per_px")
 # Per-sample segmentation overrides (README "Per-sample overrides"): text cells, "" = auto.
-SEGMENT_OVERRIDE_COLUMNS = ("onset_frame", "end_frame", "roi_px", "readout_ms")
+SEGMENT_OVERRIDE_COLUMNS = ("onset_frame", "end_frame", "roi_px", "readout_ms", "transfer")
 MATERIAL_COLUMNS = ("gel", "specimen", "test", "path")
 SAMPLE_ID = re.compile(r"^[A-Za-z0-9_.-]+$")
 MOVIE_SUFFIXES = (".mov", ".mp4", ".avi", ".mkv", ".m4v")
@@ -361,6 +362,13 @@ def _override_problems(row: Mapping[str, str], where: str) -> list[str]:
             f"{where}, column readout_ms: {row['readout_ms']!r} is not a rolling-shutter "
             "readout time in ms >= 0 (empty or auto: estimated from the movie)"
         )
+    try:
+        check_transfer(row.get("transfer") or "auto")
+    except ValueError:
+        problems.append(
+            f"{where}, column transfer: {row['transfer']!r} is not a transfer curve (auto, "
+            "linear, bt709, srgb, hlg or a gamma number, optionally :limited or :full)"
+        )
     return problems
 
 
@@ -372,7 +380,8 @@ def segment_overrides(row: Mapping[str, str]) -> dict:
     dict
         ``onset_frame``, ``end_frame`` (int or None) and ``roi_px`` (list of 4 int or
         None), as :func:`cavrheo.segment.segment_movie` takes them; ``readout_ms`` (float,
-        or ``"auto"``) only where that cell is filled (:mod:`cavrheo.rolling_shutter`).
+        or ``"auto"``) only where that cell is filled (:mod:`cavrheo.rolling_shutter`);
+        ``transfer`` (a curve or ``auto``, :mod:`cavrheo.transfer`) likewise.
     """
     out = {
         "onset_frame": _frame_number(str(row.get("onset_frame") or "")),
@@ -383,6 +392,9 @@ def segment_overrides(row: Mapping[str, str]) -> dict:
     if readout:
         ms = parse_readout_ms(readout)
         out["readout_ms"] = "auto" if ms is None else ms
+    transfer = str(row.get("transfer") or "").strip()
+    if transfer:
+        out["transfer"] = check_transfer(transfer)
     return out
 
 

@@ -1043,6 +1043,10 @@ def write_movie(
         out_params += ["-preset", "veryfast"]
     if codec == "libx265":
         out_params += ["-x265-params", "log-level=error", "-tag:v", "hvc1"]
+    # The frames are rendered in linear light: declared (color_trc), so that the
+    # segmenter's transfer `auto` reads the truth (cavrheo.transfer); the grey levels
+    # are unchanged (ffmpeg's full-to-limited luma as before).
+    out_params += ["-vf", "setparams=color_trc=linear"]
     try:
         writer = imageio_ffmpeg.write_frames(
             tmp,

@@ -1,0 +1,126 @@
+"""The transfer curve where the sub-pixel edge is placed (cavrheo.transfer, segment step 4/6b).
+
+A lens rendered in light, blurred, then encoded with a known transfer (no codec): the
+grey-level half level puts the edge ~0.3 PSF sd inside it (R_eff -0.4 to -0.6 %); with the
+curve given the error is ~0. The curve a container declares is read from a tiny ffmpeg
+clip's ``color_trc``; a bad setting names the key or the sheet's cell.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+
+import cv2
+import numpy as np
+import pytest
+
+from cavrheo import segment, transfer, video
+
+
+def _lens_light(radius_px, sigma_px, *, fade=0.0, shape=(360, 640), ss=4):
+    """Light image (background 0.8) of a lens: a dark rim (transmission 0.16, rising by
+    ``fade`` toward its inner end at 0.4 r) around a bright centre (0.8), a Gaussian PSF
+    of sd ``sigma_px``; 4 x 4 sub-pixel fill. Returns the image and the centre."""
+    h, w = shape
+    cx, cy = w / 2 + 0.17, h / 2 + 0.3
+    yy, xx = np.mgrid[0 : h * ss, 0 : w * ss]
+    r = np.hypot((xx + 0.5) / ss - 0.5 - cx, (yy + 0.5) / ss - 0.5 - cy)
+    inner = 0.4 * radius_px
+    t = np.ones_like(r)
+    rim = (r <= radius_px) & (r > inner)
+    t[rim] = 0.16 + fade * (radius_px - r[rim]) / (radius_px - inner)
+    t[r <= inner] = 0.8
+    light = cv2.resize(t, (w, h), interpolation=cv2.INTER_AREA) * 0.8
+    return cv2.GaussianBlur(light, (0, 0), sigma_px), (cx, cy)
+
+
+def _r_eff_error_pct(light, centre, radius_px, encode: str, **options) -> float:
+    curve = transfer.parse_transfer(encode)
+    frame = np.clip(np.rint(curve.code(light)), 0, 255).astype(np.uint8)
+    bg = np.full(light.shape, float(np.rint(curve.code(0.8))), dtype=np.float32)
+    opts = segment.SegmentOptions(**options)
+    m = segment.measure_frame(frame, segment.build_background(bg), centre_xy_px=centre,
+                              radius_px=radius_px, options=opts, path="robust")  # fmt: skip
+    assert m.ok, m.reason
+    return 100.0 * (m.r_eff_px / radius_px - 1.0)
+
+
+@pytest.mark.parametrize("encode", ["bt709", "2.2"])
+def test_known_transfer_removes_the_half_level_bias(encode):
+    light, centre = _lens_light(60.0, 1.2)
+    before = _r_eff_error_pct(light, centre, 60.0, encode, transfer="linear", fading_rim=False)
+    after = _r_eff_error_pct(light, centre, 60.0, encode, transfer=encode)
+    # Grey-level half level: ~0.3 PSF sd (0.36 px) inside the edge.
+    assert before < -0.4, before
+    assert abs(after) < 0.06, after
+    # In linear light the linear curve is already right, and the curve changes nothing.
+    linear = _r_eff_error_pct(light, centre, 60.0, "linear", transfer="linear")
+    assert abs(linear) < 0.06, linear
+
+
+def test_fading_rim_level_puts_the_edge_back():
+    """A rim brightening inward (a thick lens) puts the half level outside the edge."""
+    light, centre = _lens_light(60.0, 1.2, fade=0.6)
+    off = _r_eff_error_pct(light, centre, 60.0, "bt709", transfer="bt709", fading_rim=False)
+    on = _r_eff_error_pct(light, centre, 60.0, "bt709", transfer="bt709", fading_rim=True)
+    assert off > 0.1, off
+    assert abs(on) < 0.5 * off, (off, on)
+
+
+def test_transfer_curves_round_trip_and_parse():
+    grey = np.linspace(16.0, 235.0, 50)
+    for spec in ("linear", "bt709", "srgb", "hlg", "2.2", "gamma 2.4:full"):
+        curve = transfer.parse_transfer(spec)
+        g = grey if curve.black == 16.0 else np.linspace(0.0, 255.0, 50)
+        assert np.allclose(curve.code(curve.light(g)), g, atol=1e-9), spec
+    bt709 = transfer.parse_transfer("bt709")
+    assert bt709.light(16 + 219 * 0.081) == pytest.approx(0.018, rel=5e-3)  # the linear toe
+    assert transfer.parse_transfer("gamma 2.2") == transfer.parse_transfer("2.2")
+    for bad in ("gama", "bt709:tv", "9", ""):
+        with pytest.raises(ValueError, match="transfer"):
+            transfer.parse_transfer(bad)
+    with pytest.raises(ValueError, match="segment option transfer"):
+        segment.SegmentOptions(transfer="bt.709")
+    assert segment.SegmentOptions.from_mapping({"transfer": 2.2}).transfer == "2.2"
+
+
+def _clip(path, trc: str | None, full: bool = False) -> None:
+    import imageio_ffmpeg
+
+    params = [f"color_trc={trc}"] if trc else []
+    if full:
+        params.append("range=pc")
+    vf = ["-vf", "setparams=" + ":".join(params)] if params else []
+    subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "lavfi", "-i",
+         "color=gray:s=64x48:d=0.08", *vf, "-c:v", "libx264", "-pix_fmt", "yuv420p",
+         str(path)],
+        check=True,
+    )  # fmt: skip
+
+
+def test_container_tag_is_read_and_resolved(tmp_path):
+    """ffmpeg's tags (``setparams``: this ffmpeg ignores ``-color_trc`` as an output
+    option) reach the probe; ``auto`` takes them, else the untagged default."""
+    cases = {"bt709": ("bt709", "limited"), "linear": ("linear", "limited"),
+             "iec61966-2-1": ("srgb", "limited"), "arib-std-b67": ("hlg", "limited"),
+             None: ("", "limited")}  # fmt: skip
+    for trc, (name, rng) in cases.items():
+        path = tmp_path / f"c_{trc}.mp4"
+        _clip(path, trc)
+        info = video.probe(path)
+        assert (info.transfer, info.code_range) == (name, rng), trc
+    _clip(tmp_path / "full.mp4", "linear", full=True)
+    info = video.probe(tmp_path / "full.mp4")
+    assert (info.transfer, info.code_range) == ("linear", "full")
+    assert transfer.resolve_transfer("auto", "linear", "full") == ("linear:full", "tag")
+    assert transfer.resolve_transfer("auto", "", "limited") == (
+        f"{transfer.UNTAGGED}:limited", "default (untagged)")  # fmt: skip
+    assert transfer.resolve_transfer("2.2", "bt709", "limited") == ("2.2:limited", "setting")
+    info = video.probe(tmp_path / "c_bt709.mp4")
+    rec = segment._transfer_record("auto", "config", info)
+    assert rec["used"] == "bt709:limited" and rec["source"] == "tag"
+    rec = segment._transfer_record("linear", "sample sheet", info)
+    assert rec["used"] == "linear:limited" and rec["source"] == "sample sheet"
+    assert math.isfinite(float(rec["color_trc"]))
