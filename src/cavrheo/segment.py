@@ -186,7 +186,7 @@ from scipy.special import ellipe, ndtr, ndtri
 from cavrheo.contract import FRAME_COLUMNS
 from cavrheo.framestore import FrameOutlines, FrameRows
 from cavrheo.robust import MAD_TO_SD
-from cavrheo.transfer import UNTAGGED, Transfer, check_transfer, parse_transfer
+from cavrheo.transfer import UNTAGGED, Transfer, check_transfer, grey_table, parse_transfer
 from cavrheo.units import m_to_mm, um_to_m
 from cavrheo.video import MovieError, is_prefetched, prefetched
 
@@ -1021,7 +1021,8 @@ def _outer_crossing(
     frac = _clamp((level - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
     if contrast is not None and contrast > 0:
         if light is not None:
-            p0, p1, level = light(p0), light(p1), float(light(level))
+            p0, p1 = light.pair(p0, p1)
+            level = light.of_levels(level)[0]
         frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
     return last + frac, found
 
@@ -1392,6 +1393,8 @@ class EdgeCrossings:
     rim_depth_px: np.ndarray | None = None  # per ray, how far inside the edge the rim was read
     rim_level: float | None = None  # the rim read (ratio); None: 2 level - bg_level
     light: _Light | None = None  # ratio -> light of this frame (a non-linear transfer)
+    rim_resolved: float = 0.0  # blur sd (px, light) where the rim was read past it
+    # (_fading_rim): no step 6b, the outline moved out by the blur's curvature bias
 
     @property
     def rim(self) -> float:
@@ -1441,13 +1444,29 @@ class _Light:
 
     def __init__(self, transfer: Transfer, grey_bg: float) -> None:
         self.transfer, self.grey = transfer, float(grey_bg)
-        self.l_bg = max(float(transfer.light(self.grey)), 1e-6)
+        self.table = grey_table(transfer)  # np.interp, not the curve's powers (speed)
+        self.l_bg = max(transfer.light1(self.grey), 1e-6)
 
     def __call__(self, ratio):
-        return self.transfer.light(np.asarray(ratio) * self.grey) / self.l_bg
+        return np.interp(np.asarray(ratio) * self.grey, *self.table) / self.l_bg
 
     def ratio(self, light):
-        return self.transfer.code(np.asarray(light) * self.l_bg) / self.grey
+        grey, lut = self.table
+        return np.interp(np.asarray(light) * self.l_bg, lut, grey) / self.grey
+
+    def pair(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Two arrays of ratios in light, by one interpolation."""
+        both = self(np.concatenate([a, b]))
+        return both[: len(a)], both[len(a) :]
+
+    def of_levels(self, *ratios: float) -> tuple[float, ...]:
+        """Scalar ratios in light (the curve itself, no array overhead)."""
+        t = self.transfer
+        return tuple(t.light1(r * self.grey) / self.l_bg for r in ratios)
+
+    def ratio_of(self, light: float) -> float:
+        """The ratio of a scalar light level."""
+        return self.transfer.code1(light * self.l_bg) / self.grey
 
 
 def _transfer_of(options: SegmentOptions) -> Transfer:
@@ -1465,7 +1484,7 @@ def _edge_light(rays, background, xi, yi, sel, transfer) -> _Light | None:
     (every level of the edge is then invariant to the affine code range)."""
     if transfer is None or transfer.is_linear or background is None:
         return None
-    grey = float(np.median(background.image[yi[sel], xi[sel]])) * rays.gain
+    grey = _median(background.image[yi[sel], xi[sel]]) * rays.gain
     return _Light(transfer, max(grey, transfer.black + 1.0))
 
 
@@ -1479,35 +1498,33 @@ def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
     (``int_0^inf u phi(u / s) du / s = 0.399 s``): the level is taken from the rim
     extrapolated linearly to 0.8 s from its medians 2.5 s + 1 px and max(1.5 s, 2 px)
     deeper (past the blur; fresh samples along the rays near the normal, on the normal),
-    s from the light's 25-75 % crossings; the background 2.5 s + 1 px outside. Both are
+    s from the light's slope at the crossings; the background 2.5 s + 1 px outside. Both are
     read past the blur, so the level no longer depends on where the pass put the crossing
     (at 1080p the PSF reaches past step 4's 4 px caps). Where the rim is read well inside
     the bubble (both depths within 0.4 of the radius) and is no thin dark line (the first
-    sample within a quarter of the contrast of the rim read); extrapolated only where it
-    rises inward."""
+    sample within a quarter of the contrast of the rim read, the second within a quarter
+    of the first: else the interior's rise is in reach, step 6b's case); extrapolated
+    only where it rises inward. Returns the levels and the blur sd (0: not read)."""
     ratio, step = rays.ratio, rays.step
     c_l = bg_l - rim_l
     if not c_l > 0 or sel.sum() < 16:
-        return rim_l, bg_l
-    to_ratio = (lambda v: v) if light is None else light.ratio
+        return rim_l, bg_l, 0.0
     rows = np.nonzero(sel)[0]
-    n = rays.n_samples
-    half = int(math.ceil(4.0 / step))
-    cols = _clamp(np.rint(idx[rows]).astype(int)[:, None] + np.arange(-half, half + 1), 0, n - 1)
-    window = ratio[rows[:, None], cols]
-    i25, f25 = _outer_crossing(window, float(to_ratio(rim_l + 0.25 * c_l)), confirm=False)
-    i75, f75 = _outer_crossing(window, float(to_ratio(rim_l + 0.75 * c_l)), confirm=False)
-    both = f25 & f75
-    if both.sum() < 16:
-        return rim_l, bg_l
-    s = _median(((i75 - i25) * cos[rows])[both]) * step / 1.349
-    if not (math.isfinite(s) and s > 0):
-        return rim_l, bg_l
+    # s from the light's slope between the two samples that straddle each crossing, on
+    # the normal: a blurred step rises by c (Phi(h / 2s) - Phi(-h / 2s)) over h = step.
+    i0 = _clamp(np.floor(idx[rows]).astype(int), 0, rays.n_samples - 2)
+    p0, p1 = ratio[rows, i0], ratio[rows, i0 + 1]
+    if light is not None:
+        p0, p1 = light.pair(p0, p1)
+    rise = _median((p1 - p0) / np.maximum(cos[rows], _OBLIQUE_COS)) / c_l
+    if not (math.isfinite(rise) and rise > 0):
+        return rim_l, bg_l, 0.0
+    s = step / (2.0 * float(ndtri(0.5 + 0.5 * min(rise, 0.98))))
     d1 = 2.5 * s + 1.0
     d2 = d1 + max(1.5 * s, 2.0)
     r_cross = rays.r_lo[rows] + idx[rows] * step
-    if not d2 <= 0.4 * float(np.median(r_cross)):
-        return rim_l, bg_l
+    if not d2 <= 0.4 * _median(r_cross):
+        return rim_l, bg_l, 0.0
     c = np.maximum(cos[rows], _OBLIQUE_COS)
     dist = np.maximum(r_cross[None, :] + np.array([[-d1], [-d2], [d1]]) / c[None, :], 0.0)
     xs = (rays.cx + rays.ux[rows][None, :] * dist).astype(np.float32)
@@ -1515,14 +1532,14 @@ def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
     height, width = frame.shape
     inside = ((xs >= 0) & (xs <= width - 1) & (ys >= 0) & (ys <= height - 1)).all(axis=0)
     if inside.sum() < 16:
-        return rim_l, bg_l
+        return rim_l, bg_l, 0.0
     vals = _bilinear(frame, xs, ys) / np.maximum(_bilinear(background.image, xs, ys), 1.0)
-    m1, m2, b1 = (float(v) for v in np.median(vals[:, inside], axis=1) / rays.gain)
+    m1, m2, b1 = (_median(v[inside]) / rays.gain for v in vals)
     if light is not None:
-        m1, m2, b1 = float(light(m1)), float(light(m2)), float(light(b1))
-    if not m1 - rim_l < 0.25 * c_l:
-        return rim_l, bg_l
-    return max(m1 - max(m2 - m1, 0.0) * (d1 - 0.8 * s) / (d2 - d1), 0.0), b1
+        m1, m2, b1 = light.of_levels(m1, m2, b1)
+    if not (m1 - rim_l < 0.25 * c_l and m2 - m1 < 0.25 * c_l):  # a thin rim: step 6b
+        return rim_l, bg_l, 0.0
+    return max(m1 - max(m2 - m1, 0.0) * (d1 - 0.8 * s) / (d2 - d1), 0.0), b1, s
 
 
 def find_edge(
@@ -1559,7 +1576,7 @@ def find_edge(
     else:
         lev = float(level)
     rows = np.arange(rays.n_rays)
-    bg_level, rim_depth, rim_read, light = 1.0, None, None, None
+    bg_level, rim_depth, rim_read, light, resolved = 1.0, None, None, None, 0.0
     idx, found = _outer_crossing(ratio, lev)
     for k in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
@@ -1572,7 +1589,8 @@ def find_edge(
             break
         # Levels from the rays that meet the edge near its normal (_OBLIQUE_COS), when
         # enough do.
-        normal = clear & (ray_normal_cosine(rays.theta, r_first, found) >= _OBLIQUE_COS)
+        cos_pass = ray_normal_cosine(rays.theta, r_first, found)
+        normal = clear & (cos_pass >= _OBLIQUE_COS)
         if normal.sum() >= 16:
             clear = normal
         # Rim: the darkest of the rays' median levels 1 px ... clip(0.15 r, 2, 4) px inside
@@ -1598,13 +1616,12 @@ def find_edge(
             idx, found = _outer_crossing(ratio, lev, rim=rim, contrast=bg - rim)
             continue
         rim_read, bg_level = rim, bg
-        rim_l, bg_l = (rim, bg) if light is None else (float(light(rim)), float(light(bg)))
+        rim_l, bg_l = (rim, bg) if light is None else light.of_levels(rim, bg)
         if fading_rim and frame is not None and k == n_level_passes - 1:
-            cos_pass = ray_normal_cosine(rays.theta, r_first, found)
-            rim_l, bg_l = _fading_rim(frame, background, rays, idx, clear, rim_l, bg_l, light,
-                                      cos_pass)  # fmt: skip
+            rim_l, bg_l, resolved = _fading_rim(frame, background, rays, idx, clear, rim_l,
+                                                bg_l, light, cos_pass)  # fmt: skip
         half_l = 0.5 * (rim_l + bg_l)
-        lev = half_l if light is None else float(light.ratio(half_l))
+        lev = half_l if light is None else light.ratio_of(half_l)
         idx, found = _outer_crossing(ratio, lev, rim=rim_l, contrast=bg_l - rim_l, light=light)
     if found.sum() < 6:
         return None, "no edge found"
@@ -1613,7 +1630,7 @@ def find_edge(
         return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos,
                              rim_depth), ""  # fmt: skip
     return EdgeCrossings(idx, found, lev, bg_level, bg_level - rim_read, cos, rim_depth,
-                         rim_read, light), ""  # fmt: skip
+                         rim_read, light, resolved), ""  # fmt: skip
 
 
 def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
@@ -2695,10 +2712,14 @@ def measure_frame(
     visible = 1.0 - _fraction(rc.clipped)
     # Step 6b: a rim no wider than the blur (a small bubble) puts the half level off.
     profile = None
-    if opts.fit_edge_profile and rim_unresolved(rays, edge, used, width_px,
-                                                opts.rim_flat_fraction):  # fmt: skip
+    if (opts.fit_edge_profile and not edge.rim_resolved
+            and rim_unresolved(rays, edge, used, width_px, opts.rim_flat_fraction)):  # fmt: skip
         profile = fit_edge_profile(frame, background, rays, edge, used, width_px)
     rc_outline = rc if profile is None else profile_corrected(rays, edge, rc, fit, profile)
+    if profile is None and edge.rim_resolved:  # the half level of a blurred curved edge
+        # lies s^2 kappa / 2 inside it (step 4 read the levels past the blur)
+        flat = EdgeProfile(0.0, 0.0, edge.rim_resolved, math.nan, math.nan)
+        rc_outline = profile_corrected(rays, edge, rc, fit, flat)
     sigma = profile.sigma_px if profile is not None else width_px / 1.349
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
         frame, background, rays, edge, rc_outline, fit, noise_px, opts, sigma

@@ -82,6 +82,48 @@ class Transfer:
             return 255.0 - self._code(1.0 - np.asarray(light, dtype=np.float64))
         return self._code(light)
 
+    def light1(self, grey: float) -> float:
+        """:meth:`light` of one grey level (math, not numpy: the few scalar levels)."""
+        if self.inverted:
+            return 1.0 - self._light1(255.0 - grey)
+        return self._light1(grey)
+
+    def code1(self, light: float) -> float:
+        """:meth:`code` of one light value."""
+        if self.inverted:
+            return 255.0 - self._code1(1.0 - light)
+        return self._code1(light)
+
+    def _light1(self, grey: float) -> float:
+        e = max((float(grey) - self.black) / (self.white - self.black), 0.0)
+        k = self.kind
+        if k == "linear":
+            return e
+        if k == "power":
+            return e**self.gamma
+        if k == "bt709":
+            return e / 4.5 if e < 0.081 else ((e + 0.099) / 1.099) ** (1.0 / 0.45)
+        if k == "srgb":
+            return e / 12.92 if e <= 0.04045 else ((e + 0.055) / 1.055) ** 2.4
+        a, b, c = _HLG
+        return e * e / 3.0 if e <= 0.5 else (math.exp((e - c) / a) + b) / 12.0
+
+    def _code1(self, light: float) -> float:
+        x = max(float(light), 0.0)
+        k = self.kind
+        if k == "linear":
+            e = x
+        elif k == "power":
+            e = x ** (1.0 / self.gamma)
+        elif k == "bt709":
+            e = 4.5 * x if x < 0.018 else 1.099 * x**0.45 - 0.099
+        elif k == "srgb":
+            e = 12.92 * x if x <= 0.0031308 else 1.055 * x ** (1.0 / 2.4) - 0.055
+        else:
+            a, b, c = _HLG
+            e = math.sqrt(3.0 * x) if x <= 1.0 / 12.0 else a * math.log(max(12.0 * x - b, 1e-12)) + c
+        return self.black + (self.white - self.black) * e
+
     def _light(self, grey):
         e = np.maximum((np.asarray(grey, dtype=np.float64) - self.black) / (self.white - self.black),
                        0.0)  # fmt: skip
@@ -117,6 +159,19 @@ class Transfer:
 
 
 LINEAR = Transfer()
+LUT_STEP = 0.125  # grey levels between the table's nodes (grey_table)
+
+
+@functools.lru_cache(maxsize=32)
+def grey_table(curve: Transfer) -> tuple[np.ndarray, np.ndarray]:
+    """Grey levels -1..256 every :data:`LUT_STEP` and their light: ``np.interp`` on it
+    replaces the curve's powers on the few values the segmenter converts per frame
+    (within 1e-5 of the light on every curve; both columns increase)."""
+    grey = np.arange(-1.0, 256.0 + LUT_STEP / 2, LUT_STEP)
+    light = np.asarray(curve.light(grey), dtype=np.float64)
+    # Strictly increasing (the clip at black): a tiny ramp below black keeps the inverse.
+    light = light + 1e-9 * np.arange(len(grey))
+    return grey, light
 
 
 @functools.lru_cache(maxsize=64)
