@@ -50,6 +50,7 @@ CANDIDATES = {
     "709fade": ("bt709", True),
     "709nofade": ("bt709", False),
     "g13fade": ("1.3", True),
+    "g135fade": ("1.35", True),
     "g14fade": ("1.4", True),
     "g15fade": ("1.5", True),
     "g17fade": ("1.7", True),

@@ -1523,7 +1523,7 @@ def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
     d1 = 2.5 * s + 1.0
     d2 = d1 + max(1.5 * s, 2.0)
     r_cross = rays.r_lo[rows] + idx[rows] * step
-    if not d2 <= 0.4 * _median(r_cross):
+    if not d2 <= 0.2 * _median(r_cross):
         return rim_l, bg_l, 0.0
     c = np.maximum(cos[rows], _OBLIQUE_COS)
     dist = np.maximum(r_cross[None, :] + np.array([[-d1], [-d2], [d1]]) / c[None, :], 0.0)
@@ -1537,7 +1537,7 @@ def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
     m1, m2, b1 = (_median(v[inside]) / rays.gain for v in vals)
     if light is not None:
         m1, m2, b1 = light.of_levels(m1, m2, b1)
-    if not (m1 - rim_l < 0.25 * c_l and m2 - m1 < 0.25 * c_l):  # a thin rim: step 6b
+    if not (m1 - rim_l < 0.1 * c_l and m2 - m1 < 0.1 * c_l):  # a thin rim: step 6b
         return rim_l, bg_l, 0.0
     return max(m1 - max(m2 - m1, 0.0) * (d1 - 0.8 * s) / (d2 - d1), 0.0), b1, s
 
