@@ -166,6 +166,11 @@ def main() -> None:
     worst = table.groupby("candidate")["median_pct"].max().sort_values()
     print("worst pooled median |error| over sets and sizes, %:")
     print(worst.round(4).to_string())
+    print("\n| candidate | set | size | recall | median / p95 % | signed median % |")
+    print("|---|---|---|---|---|---|")
+    for r in table.itertuples():
+        print(f"| {r.candidate} | {r.set} | {r.size} | {r.recall:.3f} | "
+              f"{r.median_pct:.3f} / {r.p95_pct:.3f} | {r.signed_median_pct:+.3f} |")
     chart(table)
 
 

@@ -134,10 +134,11 @@ segment:
   # light, g((g^-1(rim) + g^-1(background)) / 2), and step 6b's edge profile is fitted in
   # light (a blurred step is symmetric in light, not in gamma-encoded grey levels: BT.709
   # puts the grey-level half level ~0.3 PSF sd inside the edge). `auto`: the curve the
-  # container declares (color_trc), else the untagged default (bt709, chosen by
-  # measurement); or linear, bt709 (also BT.601 / BT.2020), srgb, hlg (ARIB STD-B67), a
-  # gamma number x (grey = light^(1/x)); `:full` / `:limited` sets the code range (default:
-  # the file's). The sample sheet's `transfer` column overrides it for one sample. Recorded
+  # container declares (color_trc), else the untagged default (a power 1.35, chosen by
+  # measurement: the least worst bias over linear-light and gamma-encoded scenes, about
+  # 0.26 % in R_eff either way; set the curve when the files are untagged); or linear,
+  # bt709 (also BT.601 / BT.2020), srgb, hlg (ARIB STD-B67), a gamma number x (grey =
+  # light^(1/x)); `:full` / `:limited` sets the code range (default: the file's). The sample sheet's `transfer` column overrides it for one sample. Recorded
   # in the side JSON (results/frames/{sample}.json, "transfer").
   transfer: auto
   # Rims that fade inward (true/false): the half level from the rim extrapolated to 0.8

@@ -234,5 +234,8 @@ def resolve_transfer(setting: str, declared: str, code_range: str) -> tuple[str,
 
 # The curve assumed for a movie whose container declares none (segment: transfer: auto),
 # chosen by measurement over linear-light, gamma-2.2 and BT.709 scene sets: the one whose
-# worst pooled R_eff median is smallest (docs/notes/vision.md, seventh session).
-UNTAGGED = "bt709"
+# worst pooled R_eff median is smallest (benchmarks/bench_vision_transfer.py; a power
+# 1.35, halfway in effect between linear light and BT.709: +0.26 % on linear scenes,
+# -0.26 % on BT.709 ones; docs/notes/vision.md, seventh session). The curve cannot be
+# read from a frame: tag the files or set `transfer` to do better.
+UNTAGGED = "1.35"
