@@ -1537,7 +1537,7 @@ def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
     m1, m2, b1 = (_median(v[inside]) / rays.gain for v in vals)
     if light is not None:
         m1, m2, b1 = light.of_levels(m1, m2, b1)
-    if not (m1 - rim_l < 0.1 * c_l and m2 - m1 < 0.1 * c_l):  # a thin rim: step 6b
+    if not (m1 - rim_l < 0.25 * c_l and m2 - m1 < 0.25 * c_l):  # a thin rim: step 6b
         return rim_l, bg_l, 0.0
     return max(m1 - max(m2 - m1, 0.0) * (d1 - 0.8 * s) / (d2 - d1), 0.0), b1, s
 
