@@ -1147,6 +1147,10 @@ class FrameMeasure:
     bridged_share : float
         Share of the ellipse's perimeter (arc length) the ellipse bridges without edge
         points (:func:`bridged_share`) when that makes the frame unsure, else 0.
+    blurred : FrameMeasure or None
+        Of a frame unsure only by its edge width (the plain width limit or the motion-blur
+        check): the measure it would be without that limit. A bubble's first frames may
+        take it back (step 12b, ``_MovieTracker._take_back``).
     """
 
     ok: bool
@@ -1176,6 +1180,7 @@ class FrameMeasure:
     shape_fit: EllipseFit | None = None
     outline_lost: bool = True
     bridged_share: float = 0.0
+    blurred: FrameMeasure | None = None
 
 
 def _no_measure(
@@ -2596,9 +2601,17 @@ def measure_frame(
         jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
     )  # fmt: skip
     if reasons:
+        blurred = None
+        if all(r.startswith("edge width ") for r in reasons):  # step 12b may take it back
+            blurred = FrameMeasure(
+                ok=True, reason="", quality="clipped" if clipped else "ok", area_px2=area,
+                perimeter_px=perim, r_eff_px=2.0 * area / perim, measures=measures,
+                r_eff_sd_px=sd, outline=outline, **common
+            )  # fmt: skip
         return FrameMeasure(
             ok=False, reason="; ".join(reasons), quality="unsure", area_px2=math.nan,
-            perimeter_px=math.nan, r_eff_px=math.nan, measures="none", **common
+            perimeter_px=math.nan, r_eff_px=math.nan, measures="none", blurred=blurred,
+            **common
         )  # fmt: skip
     return FrameMeasure(
         ok=True, reason="", quality="clipped" if clipped else "ok", area_px2=area,
@@ -2998,6 +3011,15 @@ class _MovieTracker:
         self._rebound: list[tuple[int, FrameMeasure]] = []
         self._rebounding = False
         self._rejected: Blob | None = None  # the last blob measured and found no rebound
+        # Step 12b: frames unsure only by their edge width, held until the next good frame
+        # and the movie's static edge width are known: [index, the measure without that
+        # limit, the last good size before it (px; 0: none), the next good frame (centre
+        # x, y, size px, rim contrast) or None]; the widths of good frames that grew by
+        # less than their edge width (px), and the width limit they set (px; 0: not yet).
+        self._held: list[list] = []
+        self._static_px: list[float] = []
+        self._static_limit_px = 0.0
+        self._static_w0_px = 0.0
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -3277,7 +3299,7 @@ class _MovieTracker:
         growth = math.sqrt(m.area_px2 / math.pi) - self._seen_px
         if abs(growth) < m.edge_width_px:
             return m
-        return replace(m, ok=False, quality="unsure", measures="none",
+        return replace(m, ok=False, quality="unsure", measures="none", blurred=m,
                        reason=f"edge width {m.edge_width_px:.1f} px > {limit:.1f} (blurred) while"
                        f" the radius moved {growth:.1f} px since the last frame")  # fmt: skip
 
@@ -3294,15 +3316,19 @@ class _MovieTracker:
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
                 self._shift_px, self._run_at, self._run_good = 0.0, None, False
                 self.qc.clear()
+                self._held = []
                 if not row["detected"]:
                     return
             self._candidate = index if self._candidate is None else self._candidate
             self._run_at, self._run_good = here, self._run_good or good
             if index - self._candidate + 1 >= self.opts.n_confirm and self._run_good:
                 self.onset = self._candidate
+        if not good and m is not None and m.blurred is not None:
+            self._held.append([index, m.blurred, self._size_px if self._recent else 0.0, None])
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
             self._step_px = 0.0 if self._prior is None else size - self._size_px
+            self._static_blur(m, size, self._prior is not None)
             self._growth_px = max(self._step_px, 0.0)
             self._shift_px = self._growth_px
             self._size_px = size
@@ -3355,6 +3381,65 @@ class _MovieTracker:
             self._set_collapse(self._gone)
         elif len(self._unsure) >= self.opts.max_unsure_run:
             self._set_collapse(self._unsure)
+
+    # -- step 12b: frames blurred for their size ----------------------------------------
+    def _static_blur(self, m: FrameMeasure, size: float, has_step: bool) -> None:
+        """A good frame: the next good frame of the held frames that have none yet; until
+        ``2 n_confirm + 1`` are in, one that grew by less than its edge width since the
+        last good frame (no motion smear longer than that width) gives a width of the
+        movie's static blur. Then the held frames are judged (:meth:`_take_back`)."""
+        if not self._static_limit_px and has_step and abs(self._step_px) < m.edge_width_px:
+            self._static_px.append(m.edge_width_px)
+        if not self._held:
+            return
+        shape = m.shape_fit or m.ellipse
+        for held in self._held:
+            if held[3] is None:
+                held[3] = (shape.cx_px, shape.cy_px, size, m.rim_contrast)
+        if self._static_limit_px or len(self._static_px) >= 2 * self.opts.n_confirm + 1:
+            self._take_back(final=False)
+
+    def _take_back(self, final: bool) -> None:
+        """Step 12b: a held frame (unsure only by its edge width: the plain limit
+        ``max_edge_width_fraction`` b, or the motion-blur check) is measured after all
+        when its edge is no wider than the movie's static blur allows and it is the bubble
+        between its good neighbours. The static width W0 is the median of the reference
+        widths (:meth:`_static_blur`), ``s_W`` their robust sd. A motion smear no longer
+        than W0 (the motion-blur check's own bound: growth within the edge width) widens a
+        Gaussian edge of 25-75 % width W0 to ``W0 sqrt(1 + 1.349^2 / 12)``; the frame
+        passes when its width is within that plus ``3 s_W``, its size between the last
+        good frame's before it and the next one's, its centre within that growth plus W0
+        of the next good frame's, and its rim contrast at least
+        ``collapse_contrast_fraction`` of that frame's. The tracking never used these
+        frames, and does not now. ``final`` (collapse, end of the movie): the limit from
+        at least ``n_confirm`` widths; frames without a next good frame stay unsure."""
+        if not self._held:
+            return
+        if not self._static_limit_px and len(self._static_px) >= self.opts.n_confirm:
+            widths = np.array(self._static_px)
+            w0 = _np_median(widths)
+            s_w = MAD_TO_SD * _np_median(np.abs(widths - w0))
+            self._static_limit_px = w0 * math.sqrt(1.0 + 1.349**2 / 12.0) + 3.0 * s_w
+            self._static_w0_px = w0
+        if not self._static_limit_px:
+            if final:
+                self._held = []
+            return
+        limit, w0 = self._static_limit_px, self._static_w0_px
+        for index, h, before, after in self._held:
+            if after is None:
+                continue
+            gx, gy, g_size, g_contrast = after
+            shape = h.shape_fit or h.ellipse
+            size = math.sqrt(h.area_px2 / math.pi)
+            if (
+                h.edge_width_px <= limit
+                and before <= size <= g_size
+                and math.hypot(shape.cx_px - gx, shape.cy_px - gy) <= g_size - size + w0
+                and h.rim_contrast >= self.opts.collapse_contrast_fraction * g_contrast
+            ):
+                self.rows[index] = self._row(index, h, "lost")
+        self._held = [] if final else [held for held in self._held if held[3] is None]
 
     def _ellipse_fell(self, m: FrameMeasure) -> bool:
         """The measure's ellipse area is below ``collapse_area_fraction`` of the bubble's,
@@ -3496,6 +3581,7 @@ class _MovieTracker:
         """The collapse is the run's first frame without an outline of the bubble (none, a
         lost one, or one of a remnant below ``collapse_area_fraction`` of the recent area),
         else its first frame; nothing is reported from it on."""
+        self._take_back(final=True)
         no_outline = [
             i for i in run if i in self._lost or not np.isfinite(self.rows[i]["fit_residual_px"])
         ]
@@ -3608,6 +3694,8 @@ class _MovieTracker:
             )
         else:
             before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
+        if self._held:  # step 12b may rewrite them
+            before = min(before, self._held[0][0])
         self.rows.settle(before)
         self.outlines.settle(before)
 
@@ -3625,6 +3713,7 @@ class _MovieTracker:
         return table, []
 
     def result(self, n_frames: int, ok: bool, reason: str) -> MovieResult:
+        self._take_back(final=True)
         onset = self.onset
         if onset is None and self._candidate is not None:
             onset = self._candidate  # a bubble seen in the last frames, too few to confirm
