@@ -153,3 +153,62 @@ def test_fibre_across_the_field_does_not_delay_the_onset():
     first = int(np.argmax(np.isfinite(r_eff)))
     assert first <= 5 and np.isfinite(r_eff[first:]).all()  # then every frame, the bubble's
     assert np.max(np.abs(r_eff[first:] / np.array(radii[first:]) - 1)) < 0.01
+
+
+def _small_fast_movie(exposure, seed, n_pre=12, n_grow=22, n_sub=3):
+    """A bubble born at r = 11 px growing 4.9 px a frame at first (slowing with tau 12
+    frames), PSF sd 1.3 px (its static edge is 1.87 px wide: wider than max(0.1 b,
+    1.5 px) on the first frames), linear light. ``exposure``: the fraction of the frame
+    interval the shutter is open; the frame averages ``n_sub`` renders over it (the
+    motion smear of the growth)."""
+    rng = np.random.default_rng(seed)
+    cx, cy, r0, r1, tau = 140.3, 99.6, 11.0, 70.0, 12.0
+
+    def radius(t):
+        return r1 - (r1 - r0) * math.exp(-t / tau)
+
+    frames, radii = [], []
+    for k in range(n_pre + n_grow):
+        j = k - n_pre
+        if j < 0:
+            img = _frame(cx, cy, None)
+        else:
+            times = [j + exposure * ((s + 0.5) / n_sub - 0.5) for s in range(n_sub)]
+            img = np.mean([_frame(cx, cy, radius(t)) for t in times], axis=0)
+            radii.append(radius(j))
+        img = cv2.GaussianBlur(img, (0, 0), math.sqrt(1.3**2 - 1.0))  # PSF sd 1.3 px
+        frames.append((img + rng.normal(0, 1.5, img.shape)).astype(np.float32))
+    return frames, np.array(radii)
+
+
+def test_first_frames_of_a_small_blurred_bubble_are_measured():
+    """redteam2's 240 fps scenes (PSF sd 1.1-1.3 px): the first 1-4 growth frames were
+    unsure, their static edge (1.6-1.9 px) wider than the plain limit max(0.1 b, 1.5 px)
+    or, growing faster than their edge width, taken for motion blur. Step 12b measures the
+    movie's blur on its good frames (edge width against growth: static width 1.87 px,
+    no widening, so no smear) and takes those frames back: every growth frame is
+    measured, the first ones within 2 % (main: the first two frames empty)."""
+    frames, radii = _small_fast_movie(0.0, seed=10)
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    assert res.onset_frame == 12
+    f = res.frames.set_index("frame")
+    r_eff = f["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+    assert np.isfinite(r_eff).all(), f["quality"].to_numpy()[12:16]
+    err = np.abs(r_eff / radii - 1)
+    assert err[:2].max() < 0.02 and np.median(err) < 0.003, np.round(100 * err, 2)
+
+
+def test_motion_smeared_first_frames_stay_unsure():
+    """The same bubble filmed with the shutter open the whole frame interval: the growth
+    smears the first edges by 4-5 px, and such a frame measures +6 % (a first version of
+    step 12b, with the edge width alone against the static one, took it back: the smear
+    narrows a thin rim's contrast rather than widening its edge). The edge widths of the
+    good frames fall as the growth slows, which gives the exposure (~1), and the first
+    frames stay unsure; every measured frame is within 0.5 %."""
+    frames, radii = _small_fast_movie(1.0, seed=9)
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    f = res.frames.set_index("frame")
+    r_eff = f["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+    assert not np.isfinite(r_eff[:2]).any()
+    assert np.isfinite(r_eff[3:]).all()
+    assert np.nanmax(np.abs(r_eff / radii - 1)) < 0.005

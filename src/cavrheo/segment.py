@@ -125,6 +125,15 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     measures are left empty rather than wrong), ``no_bubble`` (before the onset), ``lost``
     (after the onset, nothing found), ``collapsed`` (from the collapse on), ``rebound``
     (step 13b). ``detected`` is 1 for ok, clipped, unsure and rebound.
+12b. Frames unsure only by their edge width (``_MovieTracker._take_back``): the plain
+    limit ``max_edge_width_fraction`` b stands in for motion blur, which a small bubble's
+    static blur also exceeds. Such frames are held (tracking never uses them) until the
+    movie's blur is known from its good frames: their edge width W against their growth
+    g a frame, ``W^2 = W0^2 + (1.349^2 / 12) e^2 g^2`` (a Gaussian edge of static width W0
+    smeared by e g, e the exposure's fraction of the frame interval, bounded above by two
+    standard errors). A held frame is measured after all when its smear ``e g`` is within
+    W0 (the motion-blur check's bound), its width within that of W0 so smeared, and it
+    lies between its good neighbours (size, centre, rim contrast).
 13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
     one place (each centre within the sum of the radii + 3 px of the last) holding a good
     frame (a drifting gel particle's unsure blob is no onset), or the sample's
@@ -3012,14 +3021,16 @@ class _MovieTracker:
         self._rebounding = False
         self._rejected: Blob | None = None  # the last blob measured and found no rebound
         # Step 12b: frames unsure only by their edge width, held until the next good frame
-        # and the movie's static edge width are known: [index, the measure without that
-        # limit, the last good size before it (px; 0: none), the next good frame (centre
-        # x, y, size px, rim contrast) or None]; the widths of good frames that grew by
-        # less than their edge width (px), and the width limit they set (px; 0: not yet).
+        # and the movie's blur are known: [index, the measure without that limit, the last
+        # good frame before it (index, size px) or None, the next good frame (index,
+        # centre x, y, size px, rim contrast) or None]; (growth px / frame, edge width px)
+        # of the good frames, how many grew by less than their edge width, and the blur
+        # model they give (static width px, its sd px, exposure fraction) once known.
         self._held: list[list] = []
-        self._static_px: list[float] = []
-        self._static_limit_px = 0.0
-        self._static_w0_px = 0.0
+        self._blur_pairs: list[tuple[float, float]] = []
+        self._n_slow = 0
+        self._blur_model: tuple[float, float, float] | None = None
+        self._last_good: tuple[int, float] | None = None
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -3324,11 +3335,11 @@ class _MovieTracker:
             if index - self._candidate + 1 >= self.opts.n_confirm and self._run_good:
                 self.onset = self._candidate
         if not good and m is not None and m.blurred is not None:
-            self._held.append([index, m.blurred, self._size_px if self._recent else 0.0, None])
+            self._held.append([index, m.blurred, self._last_good if self._recent else None, None])
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
             self._step_px = 0.0 if self._prior is None else size - self._size_px
-            self._static_blur(m, size, self._prior is not None)
+            self._static_blur(index, m, size, self._prior is not None)
             self._growth_px = max(self._step_px, 0.0)
             self._shift_px = self._growth_px
             self._size_px = size
@@ -3383,58 +3394,83 @@ class _MovieTracker:
             self._set_collapse(self._unsure)
 
     # -- step 12b: frames blurred for their size ----------------------------------------
-    def _static_blur(self, m: FrameMeasure, size: float, has_step: bool) -> None:
+    def _static_blur(self, index: int, m: FrameMeasure, size: float, has_step: bool) -> None:
         """A good frame: the next good frame of the held frames that have none yet; until
-        ``2 n_confirm + 1`` are in, one that grew by less than its edge width since the
-        last good frame (no motion smear longer than that width) gives a width of the
-        movie's static blur. Then the held frames are judged (:meth:`_take_back`)."""
-        if not self._static_limit_px and has_step and abs(self._step_px) < m.edge_width_px:
-            self._static_px.append(m.edge_width_px)
+        ``2 n_confirm + 1`` of them grew by less than their edge width, its growth per
+        frame since the last good frame and its edge width are evidence of the movie's
+        blur (:meth:`_take_back`)."""
+        if self._blur_model is None and has_step and self._last_good is not None:
+            growth = abs(self._step_px) / max(index - self._last_good[0], 1)
+            self._blur_pairs.append((growth, m.edge_width_px))
+            self._n_slow += growth < m.edge_width_px
+        self._last_good = (index, size)
         if not self._held:
             return
         shape = m.shape_fit or m.ellipse
         for held in self._held:
             if held[3] is None:
-                held[3] = (shape.cx_px, shape.cy_px, size, m.rim_contrast)
-        if self._static_limit_px or len(self._static_px) >= 2 * self.opts.n_confirm + 1:
+                held[3] = (index, shape.cx_px, shape.cy_px, size, m.rim_contrast)
+        if self._blur_model is not None or self._n_slow >= 2 * self.opts.n_confirm + 1:
             self._take_back(final=False)
+
+    def _movie_blur(self) -> tuple[float, float, float] | None:
+        """The movie's blur from its good frames: the 25-75 % edge width of a Gaussian edge
+        of sd s smeared over L px is ~``1.349 sqrt(s^2 + L^2 / 12)``, and the smear is the
+        growth g per frame times the exposure's fraction e of the frame interval, so
+        ``W^2 = W0^2 + (1.349^2 / 12) e^2 g^2``: a least-squares line of W^2 against g^2
+        gives the static width W0 (intercept), the sd of the widths about it, and e from
+        the slope plus two standard errors (an upper bound: a movie whose edges do not
+        widen with the growth has e ~ 0). None before ``n_confirm`` frames."""
+        if len(self._blur_pairs) < self.opts.n_confirm:
+            return None
+        g, w = np.array(self._blur_pairs).T
+        x, y = g * g, w * w
+        slope, icpt, slope_hi = 0.0, float(np.mean(y)), 0.0
+        if len(x) >= 3 and np.ptp(x) > 0:
+            slope, icpt = (float(v) for v in np.polyfit(x, y, 1))
+            resid = y - (icpt + slope * x)
+            se = math.sqrt(float(resid @ resid) / (len(x) - 2) / float(((x - x.mean()) ** 2).sum()))
+            slope_hi = max(slope + 2.0 * se, 0.0)
+        w0 = math.sqrt(icpt if icpt > 0 else float(np.min(y)))
+        s_w = MAD_TO_SD * _np_median(np.abs(w - np.sqrt(np.maximum(icpt + slope * x, 0.0))))
+        return w0, s_w, math.sqrt(slope_hi / (1.349**2 / 12.0))
 
     def _take_back(self, final: bool) -> None:
         """Step 12b: a held frame (unsure only by its edge width: the plain limit
         ``max_edge_width_fraction`` b, or the motion-blur check) is measured after all
-        when its edge is no wider than the movie's static blur allows and it is the bubble
-        between its good neighbours. The static width W0 is the median of the reference
-        widths (:meth:`_static_blur`), ``s_W`` their robust sd. A motion smear no longer
-        than W0 (the motion-blur check's own bound: growth within the edge width) widens a
-        Gaussian edge of 25-75 % width W0 to ``W0 sqrt(1 + 1.349^2 / 12)``; the frame
-        passes when its width is within that plus ``3 s_W``, its size between the last
-        good frame's before it and the next one's, its centre within that growth plus W0
-        of the next good frame's, and its rim contrast at least
-        ``collapse_contrast_fraction`` of that frame's. The tracking never used these
-        frames, and does not now. ``final`` (collapse, end of the movie): the limit from
-        at least ``n_confirm`` widths; frames without a next good frame stay unsure."""
+        when the movie's blur (:meth:`_movie_blur`: static width W0, exposure fraction e)
+        says its edge is not smeared beyond W0 (the motion-blur check's own bound, growth
+        within the edge width): ``e g <= W0`` with g its growth per frame to its good
+        neighbours, and its width within ``1.349 sqrt(s0^2 + W0^2 / 12) + 3 sd``; and
+        when it is the bubble between them: its size between theirs, its centre within
+        that growth plus W0 of the next one's, its rim contrast at least
+        ``collapse_contrast_fraction`` of that one's. The tracking never used these
+        frames, and does not now. ``final`` (collapse, end of the movie): the blur from
+        at least ``n_confirm`` good frames; frames without a next good frame stay unsure."""
         if not self._held:
             return
-        if not self._static_limit_px and len(self._static_px) >= self.opts.n_confirm:
-            widths = np.array(self._static_px)
-            w0 = _np_median(widths)
-            s_w = MAD_TO_SD * _np_median(np.abs(widths - w0))
-            self._static_limit_px = w0 * math.sqrt(1.0 + 1.349**2 / 12.0) + 3.0 * s_w
-            self._static_w0_px = w0
-        if not self._static_limit_px:
+        if self._blur_model is None:
+            self._blur_model = self._movie_blur()
+        if self._blur_model is None:
             if final:
                 self._held = []
             return
-        limit, w0 = self._static_limit_px, self._static_w0_px
+        w0, s_w, e = self._blur_model
+        limit = w0 * math.sqrt(1.0 + 1.349**2 / 12.0) + 3.0 * s_w
         for index, h, before, after in self._held:
             if after is None:
                 continue
-            gx, gy, g_size, g_contrast = after
+            g_index, gx, gy, g_size, g_contrast = after
             shape = h.shape_fit or h.ellipse
             size = math.sqrt(h.area_px2 / math.pi)
+            growth = (g_size - size) / (g_index - index)
+            if before is not None:
+                growth = max(growth, (size - before[1]) / (index - before[0]))
             if (
-                h.edge_width_px <= limit
-                and before <= size <= g_size
+                e * growth <= w0
+                and h.edge_width_px <= limit
+                and (before is None or before[1] <= size)
+                and size <= g_size
                 and math.hypot(shape.cx_px - gx, shape.cy_px - gy) <= g_size - size + w0
                 and h.rim_contrast >= self.opts.collapse_contrast_fraction * g_contrast
             ):
@@ -3685,7 +3721,8 @@ class _MovieTracker:
         """Pass on the rows and outlines no later decision can rewrite.
 
         Only a collapse rewrites earlier frames, from the first frame of the current run
-        of unsure (or gone) frames on; after the collapse nothing changes.
+        of unsure (or gone) frames on, and step 12b its held frames; after the collapse
+        nothing changes.
         """
         if self.collapse is not None:
             # an unconfirmed rebound run may still be rewritten
