@@ -555,13 +555,17 @@ def make_movie(sc: Scene, folder: Path, render: bool = True) -> tuple[Path, pd.D
 
 
 # --------------------------------------------------------------------------- scoring
+DROPPED_OPTIONS: set[str] = set()  # scene options a lab would set, left out (--auto-polarity)
+
+
 def run_stage(path: Path, sc: Scene, work: Path, cfg: dict):
     from cavrheo.kinetics import sample_kinetics
     from cavrheo.segment import SegmentOptions, segment_sample
 
     known = set(SegmentOptions.__dataclass_fields__)
     # keys this segmenter does not know are dropped (a "before" run on an older tree)
-    opts = {k: v for k, v in [*cfg["segment"].items(), *sc.options] if k in known}
+    scene = [(k, v) for k, v in sc.options if k not in DROPPED_OPTIONS]
+    opts = {k: v for k, v in [*cfg["segment"].items(), *scene] if k in known}
     t0 = time.process_time()
     meta = segment_sample(str(path), fps=sc.fps, um_per_px=sc.um_per_px, options=opts,
                           overrides={}, frames_csv=work / f"{sc.name}.csv",
@@ -758,7 +762,11 @@ def main() -> None:
     ap.add_argument("--baseline", default="", help="tag of an earlier run to chart as before")
     ap.add_argument("--workflow", type=int, default=0, help="run N samples through the CLI")
     ap.add_argument("--linear", action="store_true", help="linear light (no BT.709 OETF)")
+    ap.add_argument("--auto-polarity", action="store_true",
+                    help="the lab sets no bright_bubble: the config's (default auto) decides")  # fmt: skip
     args = ap.parse_args()
+    if args.auto_polarity:
+        DROPPED_OPTIONS.add("bright_bubble")
     OETF["bt709"] = not args.linear
     cfg = yaml.safe_load((args.config or ROOT / "config" / "config.yaml").read_text())
     scenes = family_scenes(args.reps, not args.no_1080)

@@ -125,10 +125,14 @@ segment:
   # the outline whose blurred image crosses half contrast at the measured points (a
   # forward model with the blur measured in the frame): the blur rounds a sharp tip.
   deblur_tips: true
-  # Dark field (true/false): the bubble is brighter than the gel (lit from the side or
-  # seen by its scattered light); the frames are inverted before the segmentation, so
-  # the bright rim is found as a dark one. False: transmitted light (a dark rim).
-  bright_bubble: false
+  # Dark field (true/false/auto): the bubble is brighter than the gel (lit from the side
+  # or seen by its scattered light); the frames are inverted before the segmentation, so
+  # the bright rim is found as a dark one. False: transmitted light (a dark rim). `auto`
+  # decides from the movie: the sign of the change against the pre-roll background in
+  # the first region that departs from it for n_confirm frames, significant at
+  # onset_noise_k x the frame's noise; no decision: transmitted light. Recorded in the
+  # side JSON (results/frames/{sample}.json, "polarity").
+  bright_bubble: auto
   # Rolling shutter (phones read their rows one after the other, a few ms at 240 fps):
   # `auto` estimates the readout time from the movie (the apparent centre shift of the
   # growing bubble along the readout, against its growth rate) and, when it is

@@ -186,16 +186,17 @@ def test_first_frames_of_a_small_blurred_bubble_are_measured():
     unsure, their static edge (1.6-1.9 px) wider than the plain limit max(0.1 b, 1.5 px)
     or, growing faster than their edge width, taken for motion blur. Step 12b measures the
     movie's blur on its good frames (edge width against growth: static width 1.87 px,
-    no widening, so no smear) and takes those frames back: every growth frame is
-    measured, the first ones within 2 % (main: the first two frames empty)."""
+    no widening, so no smear) and takes back the frames whose static-blur bias
+    (s0 / b)^2 is within 1 %: the second frame (b = 15.7 px) is measured, within 1 %
+    (main: empty); the first (b = 11 px, (s0 / b)^2 = 1.6 %) stays unsure."""
     frames, radii = _small_fast_movie(0.0, seed=10)
     res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
     assert res.onset_frame == 12
     f = res.frames.set_index("frame")
     r_eff = f["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
-    assert np.isfinite(r_eff).all(), f["quality"].to_numpy()[12:16]
+    assert np.isnan(r_eff[0]) and np.isfinite(r_eff[1:]).all(), f["quality"].to_numpy()[12:16]
     err = np.abs(r_eff / radii - 1)
-    assert err[:2].max() < 0.02 and np.median(err) < 0.003, np.round(100 * err, 2)
+    assert err[1] < 0.01 and np.nanmedian(err) < 0.003, np.round(100 * err, 2)
 
 
 def test_motion_smeared_first_frames_stay_unsure():

@@ -132,8 +132,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     g a frame, ``W^2 = W0^2 + (1.349^2 / 12) e^2 g^2`` (a Gaussian edge of static width W0
     smeared by e g, e the exposure's fraction of the frame interval, bounded above by two
     standard errors). A held frame is measured after all when its smear ``e g`` is within
-    W0 (the motion-blur check's bound), its width within that of W0 so smeared, and it
-    lies between its good neighbours (size, centre, rim contrast).
+    W0 (the motion-blur check's bound), its width within that of W0 so smeared, the
+    static blur's bias ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``,
+    and it lies between its good neighbours (size, centre, rim contrast).
 13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
     one place (each centre within the sum of the radii + 3 px of the last) holding a good
     frame (a drifting gel particle's unsure blob is no onset), or the sample's
@@ -253,11 +254,20 @@ class SegmentOptions:
     fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
-    bright_bubble: bool = False  # dark field: the bubble brighter than the gel (frames inverted)
+    # dark field: the bubble brighter than the gel (frames inverted); "auto": decided
+    # from the movie (_PolarityProbe)
+    bright_bubble: bool | str = "auto"
 
     def __post_init__(self) -> None:
+        if self.bright_bubble not in (True, False, "auto"):
+            raise ValueError(f"segment option bright_bubble must be true, false or auto, got "
+                             f"{self.bright_bubble!r}")  # fmt: skip
+        if self.bright_bubble != "auto":
+            object.__setattr__(self, "bright_bubble", bool(self.bright_bubble))
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "bright_bubble":
+                continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"segment option {f.name} must be a number >= 0, got {value!r}")
         if self.n_background < 1 or self.n_confirm < 1 or self.max_unsure_run < 1:
@@ -276,6 +286,7 @@ class SegmentOptions:
         if unknown:
             raise ValueError(f"unknown segment option(s): {', '.join(unknown)}")
         types = {f.name: type(getattr(cls(), f.name)) for f in fields(cls)}
+        types["bright_bubble"] = lambda v: v  # true, false or "auto" (checked)
         return cls(**{k: types[k](v) for k, v in values.items()})
 
 
@@ -2790,6 +2801,9 @@ class MovieResult:
     outlines : list of (int, (N, 2) float32 array)
         Sub-pixel outline points (x, y; full-frame px) of every frame with an outline
         before the collapse (:func:`write_outlines`).
+    polarity : dict
+        ``bright_bubble`` as set and as used, and with ``auto`` the evidence
+        (:class:`_PolarityProbe`).
     """
 
     frames: pd.DataFrame
@@ -2801,6 +2815,7 @@ class MovieResult:
     qc: list = field(default_factory=list)
     background: BackgroundModel | None = None
     outlines: list = field(default_factory=list)
+    polarity: dict = field(default_factory=dict)
 
     @property
     def qc_frames(self) -> list:
@@ -3020,6 +3035,7 @@ class _MovieTracker:
         self._rebound: list[tuple[int, FrameMeasure]] = []
         self._rebounding = False
         self._rejected: Blob | None = None  # the last blob measured and found no rebound
+        self.polarity: dict = {}  # bright_bubble as set and as used (_segment_frames)
         # Step 12b: frames unsure only by their edge width, held until the next good frame
         # and the movie's blur are known: [index, the measure without that limit, the last
         # good frame before it (index, size px) or None, the next good frame (index,
@@ -3107,6 +3123,22 @@ class _MovieTracker:
             self.model = followed_needle(self._base_model, self._needle, offset)
         else:
             self.model = self._base_model
+
+    def invert_background(self, top: float) -> None:
+        """The frames fed so far as if inverted (``top - frame``, :func:`_inverted`): a
+        dark-field movie found by :class:`_PolarityProbe` before any bubble was fed. The
+        pre-roll sum, or the frozen background (rebuilt), are those of the inverted
+        frames."""
+        if self._acc is not None:
+            n = np.float32(top * self._n_acc)
+            self._acc = n - self._acc
+            self._acc_grid = n - self._acc_grid
+            self._exclude_cache = None
+        elif self.model is not None:
+            base = self._base_model if self._base_model is not None else self.model
+            self._n_acc = base.n_frames
+            self._acc = (np.float32(top) - base.image) * np.float32(self._n_acc)
+            self._freeze()
 
     def _pre_roll_exclude(self, small: np.ndarray) -> np.ndarray:
         """The needle on the running mean (:func:`_small_mask` of its dark samples); the
@@ -3441,7 +3473,11 @@ class _MovieTracker:
         when the movie's blur (:meth:`_movie_blur`: static width W0, exposure fraction e)
         says its edge is not smeared beyond W0 (the motion-blur check's own bound, growth
         within the edge width): ``e g <= W0`` with g its growth per frame to its good
-        neighbours, and its width within ``1.349 sqrt(s0^2 + W0^2 / 12) + 3 sd``; and
+        neighbours, and its width within ``1.349 sqrt(s0^2 + W0^2 / 12) + 3 sd``; when
+        the static blur's bias on the outline, of order ``(s0 / b)^2`` (s0 = W0 / 1.349; a
+        blurred curved edge's half level moves by ``s^2 kappa / 2``, the rim's sample
+        alike), is within ``max_clipped_r_eff_sd_fraction`` (the bound on R_eff's stated
+        sd: a small rim under the measured blur reads +1-3 % at s0 / b 0.12-0.14); and
         when it is the bubble between them: its size between theirs, its centre within
         that growth plus W0 of the next one's, its rim contrast at least
         ``collapse_contrast_fraction`` of that one's. The tracking never used these
@@ -3468,6 +3504,7 @@ class _MovieTracker:
                 growth = max(growth, (size - before[1]) / (index - before[0]))
             if (
                 e * growth <= w0
+                and (w0 / 1.349 / shape.b_px) ** 2 <= self.opts.max_clipped_r_eff_sd_fraction
                 and h.edge_width_px <= limit
                 and (before is None or before[1] <= size)
                 and size <= g_size
@@ -3770,6 +3807,7 @@ class _MovieTracker:
             qc=self.qc.frames(),
             background=self.model,
             outlines=outlines,
+            polarity=dict(self.polarity),
         )
 
 
@@ -3931,10 +3969,134 @@ def _inverted(frame: np.ndarray) -> np.ndarray:
     return np.float32(255.0) - frame.astype(np.float32, copy=False)
 
 
+def _inversion_top(frame: np.ndarray) -> float:
+    """The value :func:`_inverted` mirrors ``frame`` in."""
+    return float(np.iinfo(frame.dtype).max) if np.issubdtype(frame.dtype, np.integer) else 255.0
+
+
+class _PolarityProbe:
+    """Step 0 (``bright_bubble: auto``): is the bubble darker than the gel (transmitted
+    light) or brighter (dark field)?
+
+    On the onset detector's grid (:func:`onset_step`), the mean of the first
+    ``n_background`` frames is the background (needle and unlit samples left out, as for
+    the onset detector). Each later frame's ratio to it (divided by its median: drift,
+    flash frames; a 3x3 mean) departs where ``|ratio - 1|`` exceeds the onset detector's
+    threshold, ``max(onset_contrast, onset_noise_k x`` the frame's robust noise). The
+    largest departing region, of at least the onset detector's size, gives a z-score of
+    the mean change in it, ``mean(ratio - 1) sqrt(n / 9) / noise`` (a 3x3 mean keeps ~n / 9
+    independent samples; the noise at least ``onset_contrast / onset_noise_k``), whose
+    sign is the polarity. A departure seen in ``n_confirm``
+    consecutive frames in one place (each centre within the sum of the sizes of the last)
+    decides: bright when the combined z (sum / sqrt(n_confirm)) is at least
+    ``onset_noise_k``, dark when at most ``-onset_noise_k``; otherwise the search goes on
+    (a movie without a decision is taken as transmitted light). Until the first
+    departure the background is the running mean of the frames (as the tracker's
+    pre-roll), frozen at ``n_background`` frames or at it. The frames of a
+    departure run are held by :func:`_segment_frames` (at most ``n_confirm``) and fed to
+    the tracker once decided, inverted if bright: the tracker sees the frames it would
+    see with the option set."""
+
+    def __init__(self, opts: SegmentOptions) -> None:
+        self.opts = opts
+        self._sum: np.ndarray | None = None
+        self._n = 0
+        self._ref: _OnsetReference | None = None
+        self.run: list[dict] = []  # the current departure run (frame, z, x, y, r px)
+        self.bright: bool | None = None  # the decision; None: not yet
+        self.z = math.nan  # the combined z-score that decided
+
+    def offer(self, index: int, frame: np.ndarray) -> str:
+        """``none`` (no departure), ``departure`` (a run goes on: hold the frame),
+        ``lapsed`` (the run ended without a decision: release the held frames; a new run
+        may start with this frame) or ``decided`` (:attr:`bright` set)."""
+        step = onset_step(frame.shape)
+        grid = frame[::step, ::step].astype(np.float32)
+        frozen = self._n >= self.opts.n_background or bool(self.run)
+        here = None
+        if self._n >= 2 or frozen:  # the running mean of the pre-roll, as the tracker's
+            if self._ref is None or not frozen:
+                bg = self._sum / np.float32(self._n)
+                self._ref = _onset_reference(
+                    bg, self.opts.min_light_fraction,
+                    _small_mask(bg, _dark_small(bg, self.opts.needle_contrast)[1]),
+                )  # fmt: skip
+            here = self._departure(grid, step)
+        if here is None and not frozen:
+            self._sum = grid if self._sum is None else self._sum + grid
+            self._n += 1
+        if here is None or (self.run and not self._same_place(here)):
+            lapsed = bool(self.run)
+            self.run = [] if here is None else [dict(frame=index, **here)]
+            return "lapsed" if lapsed else ("departure" if here is not None else "none")
+        self.run.append(dict(frame=index, **here))
+        if len(self.run) < self.opts.n_confirm:
+            return "departure"
+        z = sum(r["z"] for r in self.run) / math.sqrt(len(self.run))
+        if abs(z) < self.opts.onset_noise_k:  # no evidence either way: go on looking
+            self.run = []
+            return "lapsed"
+        self.bright, self.z = bool(z > 0), z
+        return "decided"
+
+    def _departure(self, grid: np.ndarray, step: int) -> dict | None:
+        ref = self._ref
+        ratio = grid / ref.divisor
+        gain = _np_median(ratio[::4, ::4])
+        if not gain > 0:
+            return None
+        ratio = ratio / np.float32(gain)
+        ratio[ref.fill] = 1.0
+        ratio = cv2.blur(ratio, (3, 3))
+        flat = ratio[::2, ::2].reshape(-1)
+        sigma = MAD_TO_SD * _median(np.abs(flat - _median(flat)))
+        threshold = max(self.opts.onset_contrast, self.opts.onset_noise_k * sigma)
+        mask = (np.abs(ratio - 1.0) > threshold).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if n <= 1:
+            return None
+        i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        w, h = stats[i, cv2.CC_STAT_WIDTH] * step, stats[i, cv2.CC_STAT_HEIGHT] * step
+        radius = 0.25 * (w + h)
+        if radius < 4.0:  # the onset detector's smallest blob
+            return None
+        inside = labels == i
+        area = int(stats[i, cv2.CC_STAT_AREA])
+        change = float(np.mean(ratio[inside] - 1.0))
+        x0, y0 = stats[i, cv2.CC_STAT_LEFT] * step, stats[i, cv2.CC_STAT_TOP] * step
+        # (a change below onset_contrast is no evidence: the noise at least that / k)
+        noise = max(sigma, self.opts.onset_contrast / self.opts.onset_noise_k)
+        return dict(z=change * math.sqrt(area / 9.0) / noise, change=change, noise=sigma,
+                    x_px=float(x0 + (w - step) / 2), y_px=float(y0 + (h - step) / 2),
+                    r_px=float(radius))  # fmt: skip
+
+    def _same_place(self, here: dict) -> bool:
+        last = self.run[-1]
+        d = math.hypot(here["x_px"] - last["x_px"], here["y_px"] - last["y_px"])
+        return d <= here["r_px"] + last["r_px"]
+
+    def evidence(self) -> dict:
+        """What the side JSON records of the decision."""
+        if self.bright is None:
+            return {"decided": False, "reason": "no departure from the background in "
+                    f"{self.opts.n_confirm} consecutive frames with |z| >= "
+                    f"{self.opts.onset_noise_k}: transmitted light assumed"}  # fmt: skip
+        return {
+            "decided": True, "z": round(self.z, 2), "z_needed": self.opts.onset_noise_k,
+            "frames": [r["frame"] for r in self.run],
+            "change": [round(r["change"], 4) for r in self.run],
+            "noise": [round(r["noise"], 5) for r in self.run],
+            "centre_px": [round(self.run[-1]["x_px"], 1), round(self.run[-1]["y_px"], 1)],
+        }  # fmt: skip
+
+
 def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
     """Feed the frames to the tracker (checking sizes and the ROI); its result."""
     roi = None
     ok, reason, shape, index = True, "", None, -1
+    invert = tracker.opts.bright_bubble is True
+    probe = _PolarityProbe(tracker.opts) if tracker.opts.bright_bubble == "auto" else None
+    probe_done, held = None, []
     while True:
         try:
             frame = next(iterator)
@@ -3960,11 +4122,36 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
         index += 1
         if roi is not None:
             frame = frame[roi[1] : roi[3], roi[0] : roi[2]]
-        if tracker.opts.bright_bubble:
-            frame = _inverted(frame)
-        tracker.feed(index, frame)
-        tracker.settle()
+        if probe is not None:
+            held.append((index, frame))
+            state = probe.offer(index, frame)
+            if state == "departure":
+                continue  # held until the run decides (at most n_confirm frames)
+            if state == "lapsed" and probe.run:  # a new run starts with this frame
+                _feed(tracker, held[:-1], invert)
+                held = held[-1:]
+                continue
+            if state == "decided":
+                # (a tracker already following a dark bubble keeps it)
+                invert = probe.bright and tracker.onset is None and tracker._candidate is None
+                if invert:
+                    tracker.invert_background(_inversion_top(frame))
+                probe_done, probe = probe, None
+            _feed(tracker, held, invert)
+            held = []
+            continue
+        _feed(tracker, [(index, frame)], invert)
+    _feed(tracker, held, invert)  # a run the movie's end cut short: undecided
+    tracker.polarity = {"bright_bubble": tracker.opts.bright_bubble, "inverted": bool(invert)}
+    if tracker.opts.bright_bubble == "auto":
+        tracker.polarity["evidence"] = (probe_done or probe).evidence()
     return tracker.result(index + 1, ok, reason)
+
+
+def _feed(tracker: _MovieTracker, frames: list, invert: bool) -> None:
+    for index, frame in frames:
+        tracker.feed(index, _inverted(frame) if invert else frame)
+        tracker.settle()
 
 
 def write_outlines(path: str | Path, outlines: list[tuple[int, np.ndarray]]) -> None:
@@ -4167,6 +4354,7 @@ def segment_sample(
         return meta
     meta.update(n_frames=result.n_frames, onset_frame=result.onset_frame,
                 collapse_frame=result.collapse_frame, segment_reason=result.reason)  # fmt: skip
+    meta["polarity"] = result.polarity  # bright_bubble as set, as used, and why (auto)
     if not result.ok:
         reason = result.reason if movie in result.reason else f"movie {movie}: {result.reason}"
         meta.update(status="failed", reason=reason)

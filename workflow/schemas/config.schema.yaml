@@ -90,7 +90,7 @@ properties:
       fit_edge_profile: {type: boolean, default: true}
       rim_flat_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
       deblur_tips: {type: boolean, default: true}
-      bright_bubble: {type: boolean, default: false}
+      bright_bubble: {type: [string, boolean], pattern: "^auto$", default: auto}
       rolling_shutter_readout_ms: {type: [string, number], pattern: "^auto$", minimum: 0, default: auto}
       rolling_shutter_min_significance: {$ref: "#/definitions/positive", default: 4.0}
   qc:
