@@ -11,6 +11,7 @@ import math
 
 import cv2
 import numpy as np
+import pandas as pd
 import pytest
 
 from cavrheo import segment
@@ -213,3 +214,38 @@ def test_motion_smeared_first_frames_stay_unsure():
     assert not np.isfinite(r_eff[:2]).any()
     assert np.isfinite(r_eff[3:]).all()
     assert np.nanmax(np.abs(r_eff / radii - 1)) < 0.005
+
+
+def test_dark_field_detected_under_the_default_config():
+    """``bright_bubble: auto`` (the default): the polarity comes from the movie, the sign
+    of the first lasting departure from the pre-roll background (main: a dark-field movie
+    under the default config was "no bubble detected"). The dark-field movie is measured
+    as with ``bright_bubble: true`` (frame for frame), the same bubble in transmitted
+    light as with ``false``, and the side record says which and why."""
+    rng = np.random.default_rng(6)
+    cx, cy = 140.3, 99.6
+    radii = _radii(16, 22.0, 60.0)
+    light = [_frame(cx, cy, None, rng=rng) for _ in range(12)]
+    light += [_frame(cx, cy, r, rng=rng) for r in radii]
+    dark = [np.clip(255.0 - 0.9 * f, 0, 255).astype(np.uint8) for f in light]
+    for frames, bright in ((dark, True), (light, False)):
+        res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+        assert res.onset_frame == 12
+        assert res.polarity["bright_bubble"] == "auto" and res.polarity["inverted"] is bright
+        evidence = res.polarity["evidence"]
+        assert evidence["decided"] and evidence["frames"][0] == 12
+        assert (evidence["z"] >= 6.0) if bright else (evidence["z"] <= -6.0)
+        given = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0,
+                                      options={"bright_bubble": bright})  # fmt: skip
+        pd.testing.assert_frame_equal(res.frames, given.frames)
+        r_eff = res.frames.set_index("frame")["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+        assert np.isfinite(r_eff).mean() >= 0.9
+        assert np.nanmedian(np.abs(r_eff / np.array(radii) - 1)) < 0.005
+
+
+def test_bright_bubble_is_true_false_or_auto():
+    assert segment.SegmentOptions().bright_bubble == "auto"
+    assert segment.SegmentOptions.from_mapping({"bright_bubble": True}).bright_bubble is True
+    assert segment.SegmentOptions.from_mapping({"bright_bubble": 0}).bright_bubble is False
+    with pytest.raises(ValueError, match="bright_bubble"):
+        segment.SegmentOptions.from_mapping({"bright_bubble": "yes"})
