@@ -169,8 +169,10 @@ def main() -> None:
     print("\n| candidate | set | size | recall | median / p95 % | signed median % |")
     print("|---|---|---|---|---|---|")
     for r in table.itertuples():
-        print(f"| {r.candidate} | {r.set} | {r.size} | {r.recall:.3f} | "
-              f"{r.median_pct:.3f} / {r.p95_pct:.3f} | {r.signed_median_pct:+.3f} |")
+        print(
+            f"| {r.candidate} | {r.set} | {r.size} | {r.recall:.3f} | "
+            f"{r.median_pct:.3f} / {r.p95_pct:.3f} | {r.signed_median_pct:+.3f} |"
+        )
     chart(table)
 
 

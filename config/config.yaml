@@ -125,10 +125,14 @@ segment:
   # the outline whose blurred image crosses half contrast at the measured points (a
   # forward model with the blur measured in the frame): the blur rounds a sharp tip.
   deblur_tips: true
-  # Dark field (true/false): the bubble is brighter than the gel (lit from the side or
-  # seen by its scattered light); the frames are inverted before the segmentation, so
-  # the bright rim is found as a dark one. False: transmitted light (a dark rim).
-  bright_bubble: false
+  # Dark field (true/false/auto): the bubble is brighter than the gel (lit from the side
+  # or seen by its scattered light); the frames are inverted before the segmentation, so
+  # the bright rim is found as a dark one. False: transmitted light (a dark rim). `auto`
+  # decides from the movie: the sign of the change against the pre-roll background in
+  # the first region that departs from it for n_confirm frames, significant at
+  # onset_noise_k x the frame's noise; no decision: transmitted light. Recorded in the
+  # side JSON (results/frames/{sample}.json, "polarity").
+  bright_bubble: auto
   # Transfer curve of the grey levels (how the camera encoded light), used only where the
   # sub-pixel edge is placed: the half level between rim and background is taken in
   # light, g((g^-1(rim) + g^-1(background)) / 2), and step 6b's edge profile is fitted in
@@ -138,8 +142,9 @@ segment:
   # measurement: the least worst bias over linear-light and gamma-encoded scenes, about
   # 0.26 % in R_eff either way; set the curve when the files are untagged); or linear,
   # bt709 (also BT.601 / BT.2020), srgb, hlg (ARIB STD-B67), a gamma number x (grey =
-  # light^(1/x)); `:full` / `:limited` sets the code range (default: the file's). The sample sheet's `transfer` column overrides it for one sample. Recorded
-  # in the side JSON (results/frames/{sample}.json, "transfer").
+  # light^(1/x)); `:full` / `:limited` sets the code range (default: the file's). The
+  # sample sheet's `transfer` column overrides it for one sample. Recorded in the side
+  # JSON (results/frames/{sample}.json, "transfer").
   transfer: auto
   # Rims that fade inward (true/false): the half level from the rim extrapolated to 0.8
   # blur sd inside the edge and the background, both read past the blur (2.5 sd + 1 px),

@@ -11,6 +11,7 @@ import math
 
 import cv2
 import numpy as np
+import pandas as pd
 import pytest
 
 from cavrheo import segment
@@ -153,3 +154,98 @@ def test_fibre_across_the_field_does_not_delay_the_onset():
     first = int(np.argmax(np.isfinite(r_eff)))
     assert first <= 5 and np.isfinite(r_eff[first:]).all()  # then every frame, the bubble's
     assert np.max(np.abs(r_eff[first:] / np.array(radii[first:]) - 1)) < 0.01
+
+
+def _small_fast_movie(exposure, seed, n_pre=12, n_grow=22, n_sub=3):
+    """A bubble born at r = 11 px growing 4.9 px a frame at first (slowing with tau 12
+    frames), PSF sd 1.3 px (its static edge is 1.87 px wide: wider than max(0.1 b,
+    1.5 px) on the first frames), linear light. ``exposure``: the fraction of the frame
+    interval the shutter is open; the frame averages ``n_sub`` renders over it (the
+    motion smear of the growth)."""
+    rng = np.random.default_rng(seed)
+    cx, cy, r0, r1, tau = 140.3, 99.6, 11.0, 70.0, 12.0
+
+    def radius(t):
+        return r1 - (r1 - r0) * math.exp(-t / tau)
+
+    frames, radii = [], []
+    for k in range(n_pre + n_grow):
+        j = k - n_pre
+        if j < 0:
+            img = _frame(cx, cy, None)
+        else:
+            times = [j + exposure * ((s + 0.5) / n_sub - 0.5) for s in range(n_sub)]
+            img = np.mean([_frame(cx, cy, radius(t)) for t in times], axis=0)
+            radii.append(radius(j))
+        img = cv2.GaussianBlur(img, (0, 0), math.sqrt(1.3**2 - 1.0))  # PSF sd 1.3 px
+        frames.append((img + rng.normal(0, 1.5, img.shape)).astype(np.float32))
+    return frames, np.array(radii)
+
+
+def test_first_frames_of_a_small_blurred_bubble_are_measured():
+    """redteam2's 240 fps scenes (PSF sd 1.1-1.3 px): the first 1-4 growth frames were
+    unsure, their static edge (1.6-1.9 px) wider than the plain limit max(0.1 b, 1.5 px)
+    or, growing faster than their edge width, taken for motion blur. Step 12b measures the
+    movie's blur on its good frames (edge width against growth: static width 1.87 px,
+    no widening, so no smear) and takes back the frames whose static-blur bias
+    (s0 / b)^2 is within 1 %: the second frame (b = 15.7 px) is measured, within 1 %
+    (main: empty); the first (b = 11 px, (s0 / b)^2 = 1.6 %) stays unsure."""
+    frames, radii = _small_fast_movie(0.0, seed=10)
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    assert res.onset_frame == 12
+    f = res.frames.set_index("frame")
+    r_eff = f["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+    assert np.isnan(r_eff[0]) and np.isfinite(r_eff[1:]).all(), f["quality"].to_numpy()[12:16]
+    err = np.abs(r_eff / radii - 1)
+    assert err[1] < 0.01 and np.nanmedian(err) < 0.003, np.round(100 * err, 2)
+
+
+def test_motion_smeared_first_frames_stay_unsure():
+    """The same bubble filmed with the shutter open the whole frame interval: the growth
+    smears the first edges by 4-5 px, and such a frame measures +6 % (a first version of
+    step 12b, with the edge width alone against the static one, took it back: the smear
+    narrows a thin rim's contrast rather than widening its edge). The edge widths of the
+    good frames fall as the growth slows, which gives the exposure (~1), and the first
+    frames stay unsure; every measured frame is within 0.5 %."""
+    frames, radii = _small_fast_movie(1.0, seed=9)
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    f = res.frames.set_index("frame")
+    r_eff = f["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+    assert not np.isfinite(r_eff[:2]).any()
+    assert np.isfinite(r_eff[3:]).all()
+    assert np.nanmax(np.abs(r_eff / radii - 1)) < 0.005
+
+
+def test_dark_field_detected_under_the_default_config():
+    """``bright_bubble: auto`` (the default): the polarity comes from the movie, the sign
+    of the first lasting departure from the pre-roll background (main: a dark-field movie
+    under the default config was "no bubble detected"). The dark-field movie is measured
+    as with ``bright_bubble: true`` (frame for frame), the same bubble in transmitted
+    light as with ``false``, and the side record says which and why."""
+    rng = np.random.default_rng(6)
+    cx, cy = 140.3, 99.6
+    radii = _radii(16, 22.0, 60.0)
+    light = [_frame(cx, cy, None, rng=rng) for _ in range(12)]
+    light += [_frame(cx, cy, r, rng=rng) for r in radii]
+    dark = [np.clip(255.0 - 0.9 * f, 0, 255).astype(np.uint8) for f in light]
+    for frames, bright in ((dark, True), (light, False)):
+        res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+        assert res.onset_frame == 12
+        assert res.polarity["bright_bubble"] == "auto" and res.polarity["inverted"] is bright
+        evidence = res.polarity["evidence"]
+        assert evidence["decided"] and evidence["frames"][0] == 12
+        assert (evidence["z"] >= 6.0) if bright else (evidence["z"] <= -6.0)
+        given = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0,
+                                      options={"bright_bubble": bright})  # fmt: skip
+        pd.testing.assert_frame_equal(res.frames, given.frames)
+        r_eff = res.frames.set_index("frame")["r_eff_mm"].to_numpy()[12 : 12 + len(radii)]
+        assert np.isfinite(r_eff).mean() >= 0.9
+        assert np.nanmedian(np.abs(r_eff / np.array(radii) - 1)) < 0.005
+
+
+def test_bright_bubble_is_true_false_or_auto():
+    assert segment.SegmentOptions().bright_bubble == "auto"
+    assert segment.SegmentOptions.from_mapping({"bright_bubble": True}).bright_bubble is True
+    assert segment.SegmentOptions.from_mapping({"bright_bubble": 0}).bright_bubble is False
+    with pytest.raises(ValueError, match="bright_bubble"):
+        segment.SegmentOptions.from_mapping({"bright_bubble": "yes"})

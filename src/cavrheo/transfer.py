@@ -121,7 +121,11 @@ class Transfer:
             e = 12.92 * x if x <= 0.0031308 else 1.055 * x ** (1.0 / 2.4) - 0.055
         else:
             a, b, c = _HLG
-            e = math.sqrt(3.0 * x) if x <= 1.0 / 12.0 else a * math.log(max(12.0 * x - b, 1e-12)) + c
+            e = (
+                math.sqrt(3.0 * x)
+                if x <= 1.0 / 12.0
+                else a * math.log(max(12.0 * x - b, 1e-12)) + c
+            )
         return self.black + (self.white - self.black) * e
 
     def _light(self, grey):
