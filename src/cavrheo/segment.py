@@ -4489,9 +4489,14 @@ def _transfer_record(setting, setting_source: str, info) -> dict:
     """The side-JSON record of the transfer curve a movie is measured with: the setting
     (``auto`` or a curve) and where it came from, the container's tag, the curve used and
     its source (``tag``, ``config``, ``sample sheet`` or ``default (untagged)``)."""
-    from cavrheo.transfer import resolve_transfer
+    from cavrheo.transfer import UNTAGGED, resolve_transfer
 
-    used, source = resolve_transfer(setting, info.transfer, info.code_range)
+    # A folder of frames carries no curve: scientific cameras write raw (linear) frames.
+    folder = info.codec == "frames"
+    used, source = resolve_transfer(setting, info.transfer, info.code_range,
+                                    untagged="linear" if folder else UNTAGGED)  # fmt: skip
+    if source == "default (untagged)" and folder:
+        source = "default (frames folder: linear)"
     return {"setting": str(setting), "declared": info.transfer or "untagged",
             "color_trc": info.color_trc, "code_range": info.code_range, "used": used,
             "source": setting_source if source == "setting" else source}  # fmt: skip

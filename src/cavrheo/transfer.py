@@ -219,18 +219,20 @@ def from_container(color_trc: int | None) -> str:
     return _TRC_CODES.get(int(color_trc), "") if color_trc is not None else ""
 
 
-def resolve_transfer(setting: str, declared: str, code_range: str) -> tuple[str, str]:
+def resolve_transfer(
+    setting: str, declared: str, code_range: str, untagged: str | None = None
+) -> tuple[str, str]:
     """The curve used for a movie and its source: the ``setting`` (config or sample
     sheet) unless ``auto``; then the container's ``declared`` curve (``tag``), else
-    :data:`UNTAGGED` (``default (untagged)``). The ``code_range`` is the file's unless
-    the setting names one. Returns (spec, source)."""
+    ``untagged`` (default :data:`UNTAGGED`; ``default (untagged)``). The ``code_range``
+    is the file's unless the setting names one. Returns (spec, source)."""
     text = check_transfer(setting)
     if text != "auto":
         name, source = text, "setting"
     elif declared:
         name, source = declared, "tag"
     else:
-        name, source = UNTAGGED, "default (untagged)"
+        name, source = untagged or UNTAGGED, "default (untagged)"
     if ":" not in name:
         name = f"{name}:{code_range}"
     return parse_transfer(name).spec, source
