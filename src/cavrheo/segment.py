@@ -1528,7 +1528,8 @@ def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
     s from the light's slope at the crossings; the background 2.5 s + 1 px outside. Both are
     read past the blur, so the level no longer depends on where the pass put the crossing
     (at 1080p the PSF reaches past step 4's 4 px caps). Where the rim is read well inside
-    the bubble (both depths within 0.4 of the radius) and is no thin dark line (the first
+    the bubble (both depths within 0.2 of the radius, its 10th percentile over the rays:
+    an elongated lens' flanks) and is no thin dark line (the first
     sample within a quarter of the contrast of the rim read, the second within a quarter
     of the first: else the interior's rise is in reach, step 6b's case); extrapolated
     only where it rises inward. Returns the levels and the blur sd (0: not read)."""
@@ -1550,7 +1551,8 @@ def _fading_rim(frame, background, rays, idx, sel, rim_l, bg_l, light, cos):
     d1 = 2.5 * s + 1.0
     d2 = d1 + max(1.5 * s, 2.0)
     r_cross = rays.r_lo[rows] + idx[rows] * step
-    if not d2 <= 0.2 * _median(r_cross):
+    # Within 0.2 of the smallest radii (10th percentile: the flanks of an elongated lens).
+    if not d2 <= 0.2 * float(np.partition(r_cross, len(r_cross) // 10)[len(r_cross) // 10]):
         return rim_l, bg_l, 0.0
     c = np.maximum(cos[rows], _OBLIQUE_COS)
     dist = np.maximum(r_cross[None, :] + np.array([[-d1], [-d2], [d1]]) / c[None, :], 0.0)
@@ -2744,9 +2746,12 @@ def measure_frame(
         profile = fit_edge_profile(frame, background, rays, edge, used, width_px)
     rc_outline = rc if profile is None else profile_corrected(rays, edge, rc, fit, profile)
     if profile is None and edge.rim_resolved:  # the half level of a blurred curved edge
-        # lies s^2 kappa / 2 inside it (step 4 read the levels past the blur)
-        flat = EdgeProfile(0.0, 0.0, edge.rim_resolved, math.nan, math.nan)
-        rc_outline = profile_corrected(rays, edge, rc, fit, flat)
+        # lies s^2 kappa / 2 inside it (step 4 read the levels past the blur); kappa the
+        # mean curvature 1 / sqrt(a b): an elongated outline's tips are step 8b's
+        cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
+        shift = 0.5 * edge.rim_resolved**2 / math.sqrt(fit.a_px * fit.b_px)
+        shift = shift / np.maximum(cos, _OBLIQUE_COS)
+        rc_outline = replace(rc, ex=rc.ex + rays.ux * shift, ey=rc.ey + rays.uy * shift)
     sigma = profile.sigma_px if profile is not None else width_px / 1.349
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
         frame, background, rays, edge, rc_outline, fit, noise_px, opts, sigma
