@@ -190,7 +190,8 @@ def grow_radius(sc: Scene, t: float) -> float:
 def aspect_ratio(sc: Scene, t: float) -> float:
     if sc.ar_kind == "plateau":  # monotone approach, no minimum
         return sc.ar_min + (sc.ar_start - sc.ar_min) * math.exp(-t / 9.0)
-    return sc.ar_min + (sc.ar_start - sc.ar_min) * _dip((t - sc.t_min) / (sc.t_min / 2.2)) / _dip(-2.2)
+    x = (t - sc.t_min) / (sc.t_min / 2.2)
+    return sc.ar_min + (sc.ar_start - sc.ar_min) * _dip(x) / _dip(-2.2)
 
 
 def _dip(x: float) -> float:
@@ -464,7 +465,7 @@ def make_movie(sc: Scene, folder: Path, reuse: bool) -> tuple[Path, pd.DataFrame
         sig = transfer(e / sc.full_well, sc.transfer)
         if sc.ae_pump:  # centre-weighted metering, fed back with the 3-frame lag: pumping
             h3, w3 = sc.height // 3, sc.width // 3
-            m = float(np.mean(img[h3:2 * h3, w3:2 * w3])) * gain
+            m = float(np.mean(img[h3 : 2 * h3, w3 : 2 * w3])) * gain
             ref_mean = ref_mean or m
             gains.append(float(np.clip(gains[-1] * (ref_mean / m) ** 0.6, 0.7, 1.5)))
         if sc.denoise:  # motion-adaptive temporal recursion (in the encoded domain)
