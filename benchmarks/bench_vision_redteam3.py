@@ -87,7 +87,7 @@ class Scene:
     codec: str = "x264"  # x264 | x264_rate | x265_hlg | mov_vfr
     crf: int = 17
     rate_kbps: int = 0
-    transfer: str = "srgb"  # srgb | bt709 | hlg
+    transfer: str = "srgb"  # srgb | bt709 | hlg | linear (--linear)
     r0: float = 7.0  # px at 640 wide
     r1: float = 95.0
     tau: float = 14.0  # frames
@@ -144,6 +144,9 @@ def scenes(reps: int, big: bool) -> list[Scene]:
         "dyed_gel": {"dyed": True, "crf": 16},
         "wrinkled": {"wrinkle": 0.05, "rough": 0.006},
         "rotating": {"ar_min": 1.32, "ar_start": 1.9, "turn_deg": 55.0, "t_min": 22.4},
+        # harsher variants (appended: the seeds above stay)
+        "lowbit_1m": {"codec": "x264_rate", "rate_kbps": 1200},
+        "ae_clip": {"ae_pump": True, "transfer": "bt709", "extra": {"gain_max": 1.9}},
     }
     out = []
     for i, (fam, kw) in enumerate(base.items()):
@@ -328,9 +331,13 @@ def illumination(sc: Scene) -> np.ndarray:
         light *= (1 + (rho / rv) ** 2) ** -2
     light *= 1 + sc.gradient * ((xx / w - 0.5) * 0.8 + (yy / h - 0.5) * 0.6)
     if sc.meniscus:  # a dish-wall reflection: bright line beside its shadow, a big arc
-        ox, oy, rr = -0.9 * w, 1.6 * h, 1.62 * w
-        dist = np.hypot(xx - ox, yy - oy) - rr
+        # a big arc that passes 0.6 of the final radius from the tip: the growing rim
+        # crosses it
         k = sc.k
+        tx, ty = tip_point(sc)
+        ox, oy = -0.9 * w, 1.6 * h
+        rr = math.hypot(tx - ox, ty - oy) - 0.6 * sc.r1 * k
+        dist = np.hypot(xx - ox, yy - oy) - rr
         light *= 1 + 0.55 * np.exp(-0.5 * (dist / (2.2 * k)) ** 2) \
             - 0.35 * np.exp(-0.5 * ((dist - 9 * k) / (5 * k)) ** 2)  # fmt: skip
     return light
@@ -355,6 +362,8 @@ def damage_ring(img: np.ndarray, sc: Scene, ol: Outline, fade: float) -> None:
 
 def transfer(v: np.ndarray, kind: str) -> np.ndarray:
     v = np.clip(v, 0, 1)
+    if kind == "linear":
+        return v
     if kind == "srgb":
         return np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055)
     if kind == "bt709":
@@ -378,7 +387,9 @@ class Encoder:
         pix_in = "rgb24" if color else ("gray16le" if deep else "gray")
         cmd = [FFMPEG, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", pix_in,
                "-s", f"{sc.width}x{sc.height}", "-r", f"{FPS:g}", "-i", "-"]  # fmt: skip
-        tags = ["-color_primaries", "bt709", "-color_trc", "bt709", "-colorspace", "bt709",
+        # phones tag BT.709 whatever curve they applied (sRGB here); --linear tags linear
+        trc = "linear" if sc.transfer == "linear" else "bt709"
+        tags = ["-color_primaries", "bt709", "-color_trc", trc, "-colorspace", "bt709",
                 "-color_range", "tv"]  # fmt: skip
         if sc.codec == "x264":
             cmd += ["-c:v", "libx264", "-preset", "fast", "-crf", str(sc.crf), "-pix_fmt",
@@ -467,7 +478,8 @@ def make_movie(sc: Scene, folder: Path, reuse: bool) -> tuple[Path, pd.DataFrame
             h3, w3 = sc.height // 3, sc.width // 3
             m = float(np.mean(img[h3 : 2 * h3, w3 : 2 * w3])) * gain
             ref_mean = ref_mean or m
-            gains.append(float(np.clip(gains[-1] * (ref_mean / m) ** 0.6, 0.7, 1.5)))
+            top_gain = sc.extra.get("gain_max", 1.5)  # 1.9: the gel clips at full scale
+            gains.append(float(np.clip(gains[-1] * (ref_mean / m) ** 0.6, 0.7, top_gain)))
         if sc.denoise:  # motion-adaptive temporal recursion (in the encoded domain)
             if prev is not None:
                 diff = np.abs(sig - prev)
@@ -695,9 +707,13 @@ def main() -> None:
     ap.add_argument("--baseline", default="", help="tag of an earlier run (chart's x)")
     ap.add_argument("--workflow", type=int, default=0, help="N samples through the CLI too")
     ap.add_argument("--workflow-families", default="lens_spot,lowbit,hlg_1080")
+    ap.add_argument("--linear", action="store_true",
+                    help="no transfer curve (isolates the known gamma offset; own --keep)")  # fmt: skip
     args = ap.parse_args()
     cfg = yaml.safe_load((args.config or ROOT / "config" / "config.yaml").read_text())
     todo = scenes(args.reps, not args.no_big)
+    if args.linear:
+        todo = [replace(s, transfer="linear") for s in todo]
     if args.families:
         pick = set(args.families.split(","))
         todo = [s for s in todo if s.family in pick]
