@@ -30,12 +30,12 @@ Imaging chain: geometry in units of a 640-wide frame times k (1, 2 at 720p, 3 at
   illumination: vignette (1 + (rho / rv)^2)^-2 times a linear gradient; a meniscus band
   (bright line beside a dark shadow along a large circle); a post-collapse damage ring;
 - optics: a Gaussian PSF (sigma 0.9-1.2 px at 640, x k);
-- sensor: Poisson (full well 3000-9000 e-) + Gaussian read noise (4 e-), an exposure gain
+- sensor: Poisson (full well 700-1500 e-: high gain) + Gaussian read noise (4 e-), a gain
   (the AE loop: the gain follows the frame's mean with a 3-frame lag), then the transfer
   curve (sRGB, BT.709 or HLG), 8 bit (10 bit for HEVC Main10);
 - phone processing (where asked): motion-adaptive temporal recursion (denoise), unsharp
   mask (amount 1.0-1.4, sigma 1.6 px x k);
-- encoding (imageio-ffmpeg's ffmpeg): libx264 CRF 14-18, libx264 at 2.5 / 20 Mb/s,
+- encoding (imageio-ffmpeg's ffmpeg): libx264 CRF 12-15, libx264 at 0.6-2.5 / 20 Mb/s,
   libx265 Main10 HLG tagged bt2020 / arib-std-b67, a .mov at time base 1/600 with PTS
   jittered by +-0.3 frame (``-fps_mode passthrough``); the dyed gel is RGB converted to
   yuv420p BT.709 limited range by ffmpeg's scaler.
@@ -98,7 +98,7 @@ class Scene:
     angle0_deg: float = 20.0
     turn_deg: float = 0.0  # axis rotation over the growth
     psf: float = 1.0  # sigma px at 640
-    full_well: float = 5000.0
+    full_well: float = 1200.0  # e- at full scale: a 240 fps phone's high gain
     spot: bool = False  # thick lens: small saturating spot, wide dark annulus
     vignette: float = 0.15  # corner fall-off (0: none)
     gradient: float = 0.1
@@ -147,6 +147,10 @@ def scenes(reps: int, big: bool) -> list[Scene]:
         # harsher variants (appended: the seeds above stay)
         "lowbit_1m": {"codec": "x264_rate", "rate_kbps": 1200},
         "ae_clip": {"ae_pump": True, "transfer": "bt709", "extra": {"gain_max": 1.9}},
+        # break points (run with --reps 1): the dyed gel's luma rim, the bitrate
+        "dyed_gel_8": {"dyed": True, "crf": 16, "extra": {"luma_rim": 0.08}},
+        "dyed_gel_4": {"dyed": True, "crf": 16, "extra": {"luma_rim": 0.04}},
+        "lowbit_600k": {"codec": "x264_rate", "rate_kbps": 600},
     }
     out = []
     for i, (fam, kw) in enumerate(base.items()):
@@ -158,20 +162,20 @@ def scenes(reps: int, big: bool) -> list[Scene]:
                 r0=float(rng.uniform(6, 9)), r1=float(rng.uniform(80, 105)),
                 tau=float(rng.uniform(11, 17)), t_min=float(rng.uniform(14, 24)),
                 angle0_deg=float(rng.uniform(0, 180)), psf=float(rng.uniform(0.9, 1.2)),
-                full_well=float(rng.uniform(3000, 9000)),
+                full_well=float(rng.uniform(700, 1500)),
                 needle_deg=float(rng.choice([0.0, 180.0, 90.0, 270.0])) + float(rng.uniform(-12, 12)),
-                crf=int(rng.integers(14, 19)),
+                crf=int(rng.integers(12, 16)),
             )  # fmt: skip
             out.append(replace(sc, **kw))
     if big:
         out += [
-            Scene("vfr_720", 3900, 1280, 720, codec="mov_vfr", crf=17, transfer="bt709",
+            Scene("vfr_720", 3900, 1280, 720, codec="mov_vfr", crf=14, transfer="bt709",
                   vfr=True, psf=1.0, r1=90.0, tau=13.0, t_min=18.2, needle_deg=8.0),
-            Scene("vfr_720", 3901, 1280, 720, codec="mov_vfr", crf=16, transfer="bt709",
+            Scene("vfr_720", 3901, 1280, 720, codec="mov_vfr", crf=13, transfer="bt709",
                   vfr=True, psf=1.1, r1=100.0, tau=15.0, ar_kind="plateau", needle_deg=185.0),
-            Scene("hlg_1080", 3910, 1920, 1080, codec="x265_hlg", crf=16, transfer="hlg",
+            Scene("hlg_1080", 3910, 1920, 1080, codec="x265_hlg", crf=14, transfer="hlg",
                   psf=1.0, r1=92.0, tau=14.0, t_min=19.1, needle_deg=175.0),
-            Scene("hlg_1080", 3911, 1920, 1080, codec="x265_hlg", crf=18, transfer="hlg",
+            Scene("hlg_1080", 3911, 1920, 1080, codec="x265_hlg", crf=15, transfer="hlg",
                   psf=1.1, r1=85.0, tau=12.0, ar_kind="plateau", needle_deg=-5.0,
                   vignette=0.5, gradient=0.3),
             Scene("phone_1080", 3920, 1920, 1080, codec="x264_rate", rate_kbps=20000,
@@ -291,7 +295,7 @@ def render_bubble(img: np.ndarray, ol: Outline, sc: Scene, fn=lens) -> None:
     y0, y1 = max(int(ol.cy - rmax), 0), min(int(ol.cy + rmax) + 2, h)
     if x1 <= x0 or y1 <= y0:
         return
-    ss = 4 if sc.k == 1 else 3
+    ss = 4 if sc.k == 1 else 2
     xs = x0 + (np.arange((x1 - x0) * ss) + 0.5) / ss - 0.5
     ys = y0 + (np.arange((y1 - y0) * ss) + 0.5) / ss - 0.5
     gx, gy = np.meshgrid(xs - ol.cx, ys - ol.cy)
@@ -460,7 +464,7 @@ def make_movie(sc: Scene, folder: Path, reuse: bool) -> tuple[Path, pd.DataFrame
                 mask = np.ones_like(img)
                 render_bubble(mask, ol, sc, fn=lambda u, _: (u >= 1).astype(np.float64))
                 mask = 1 - mask
-                img = 1 - 0.15 * (1 - img)
+                img = 1 - sc.extra.get("luma_rim", 0.15) * (1 - img)
         elif i >= PRE + GROW:
             damage_ring(img, sc, last, math.exp(-(i - PRE - GROW) / 10))
         img *= needle
@@ -514,10 +518,22 @@ def stage(path: Path, sc: Scene, work: Path, cfg: dict):
                           outlines_npz=work / f"{sc.name}.npz", qc_dir=work / f"{sc.name}_qc")  # fmt: skip
     cpu = time.process_time() - c0
     frames = pd.read_csv(work / f"{sc.name}.csv")
+    meta["noise_levels"] = decoded_noise(path)
     kin = {"status": "failed", "reason": meta["reason"]}
     if meta["status"] != "failed":
         kin = sample_kinetics(frames.copy(), meta, cfg["kinetics"])
     return frames, meta, kin, cpu
+
+
+def decoded_noise(path: Path) -> float:
+    """Temporal noise that survived the codec (8-bit levels): robust sd of the difference
+    of two pre-roll frames (a static scene) over sqrt 2."""
+    from cavrheo.video import iter_frames
+
+    it = iter_frames(str(path))
+    a, b = (next(it).astype(np.float64) for _ in range(2))
+    d = (b - a).ravel()
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2))
 
 
 def turn_truth(sc: Scene) -> float:
@@ -558,6 +574,7 @@ def score(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta: dict, kin:
         "turn_err": t_turn - turn_truth(sc) if sc.ar_kind == "minimum" else math.nan,
         "flagged": ("too few" in reason) or ("no growth" in reason),
         "cpu_ms_per_frame": 1000 * cpu / max(len(frames), 1),
+        "noise_levels": meta.get("noise_levels", math.nan),
     }  # fmt: skip
     per = pd.DataFrame({
         "scene": sc.name, "family": sc.family, "frame": g.index,
@@ -735,7 +752,8 @@ def main() -> None:
               f"{row['r_eff_median_pct']:.3f} p95 {row['r_eff_p95_pct']:.3f} signed "
               f"{row['r_eff_signed_pct']:+.3f} % AR {row['ar_median']:.4f} FP {row['fp_post']:.3f} "
               f"onset {row['onset_err']} collapse {row['collapse_err']} turn {row['turn_err']:+.2f} "
-              f"[{row['turn_kind']}/{sc.ar_kind}] {row['kinetics_status']} {row['reason'][:80]}",
+              f"[{row['turn_kind']}/{sc.ar_kind}] noise {row['noise_levels']:.2f} "
+              f"{row['kinetics_status']} {row['reason'][:80]}",
               flush=True)  # fmt: skip
     samples, frames = pd.DataFrame(rows), pd.concat(pers, ignore_index=True)
     fam = families(samples, frames)
