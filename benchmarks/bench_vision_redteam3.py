@@ -257,13 +257,16 @@ class Outline:
             r = r * (1 - sc.wrinkle * dep)
         return r
 
-    def truth(self, n: int = 4096) -> tuple[float, float]:
+    def truth(self, n: int = 4096) -> tuple[float, float, float]:
+        """A, P of the exact polygon, and the AR of the ellipse fitted to its vertices
+        (cv2.fitEllipseDirect): the outline's own AR where it is not an ellipse."""
         th = np.linspace(0, 2 * np.pi, n, endpoint=False)
         r = self.radius(th)
         x, y = r * np.cos(th), r * np.sin(th)
         area = 0.5 * abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
         per = float(np.sum(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0]))))
-        return area, per
+        (_, _), (d1, d2), _ = cv2.fitEllipseDirect(np.column_stack([x, y]).astype(np.float32))
+        return area, per, max(d1, d2) / min(d1, d2)
 
 
 def tip_point(sc: Scene) -> tuple[float, float]:
@@ -301,7 +304,9 @@ def render_bubble(img: np.ndarray, ol: Outline, sc: Scene, fn=lens) -> None:
     gx, gy = np.meshgrid(xs - ol.cx, ys - ol.cy)
     rho = np.hypot(gx, gy)
     th = np.arctan2(gy, gx)
-    tr = fn(rho / ol.radius(th.ravel()).reshape(th.shape), sc)
+    grid = np.linspace(-np.pi, np.pi, 8193)  # r(theta) tabulated: 8192 angles, periodic
+    r_th = np.interp(th, grid, ol.radius(grid))
+    tr = fn(rho / r_th, sc)
     tr = tr.reshape(y1 - y0, ss, x1 - x0, ss).mean(axis=(1, 3))
     img[y0:y1, x0:x1] *= tr
 
@@ -438,8 +443,8 @@ def make_movie(sc: Scene, folder: Path, reuse: bool) -> tuple[Path, pd.DataFrame
         row = {"frame": i, "phase": phase}
         if phase == "growth":
             ol = Outline(sc, t)
-            a, p = ol.truth()
-            row.update(area_px=a, perim_px=p, r_eff_px=2 * a / p, ar=ol.ar)
+            a, p, ar_fit = ol.truth()
+            row.update(area_px=a, perim_px=p, r_eff_px=2 * a / p, ar=ol.ar, ar_fit=ar_fit)
         rows.append(row)
     truth = pd.DataFrame(rows)
     if reuse and path.exists():
@@ -565,6 +570,7 @@ def score(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta: dict, kin:
         "r_eff_p95_pct": float(signed[ok].abs().quantile(0.95)) if ok.any() else math.nan,
         "r_eff_signed_pct": float(signed[ok].median()) if ok.any() else math.nan,
         "ar_median": float(ar_err.dropna().median()) if ar_err.notna().any() else math.nan,
+        "ar_fit_median": float((ar - g.ar_fit).abs().median()) if ar.notna().any() else math.nan,
         "fp_post": float(fp.mean()),
         "onset_err": on - PRE if on is not None else math.nan,
         "collapse_err": col - (PRE + GROW) if col is not None else math.nan,
@@ -580,6 +586,7 @@ def score(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta: dict, kin:
         "scene": sc.name, "family": sc.family, "frame": g.index,
         "r_eff_true_px": g.r_eff_px.to_numpy(), "r_eff_px": r.to_numpy(),
         "signed_pct": signed.to_numpy(), "ar_true": g.ar.to_numpy(), "ar": ar.to_numpy(),
+        "ar_fit_true": g.ar_fit.to_numpy(),
         "quality": f["quality"].reindex(g.index).to_numpy(),
         "measures": f["measures"].reindex(g.index).to_numpy(),
     })  # fmt: skip
@@ -601,6 +608,7 @@ def families(samples: pd.DataFrame, frames: pd.DataFrame) -> pd.DataFrame:
             "r_eff_p95_pct": float(e.quantile(0.95)) if e.size else math.nan,
             "r_eff_signed_pct": float(fr.signed_pct[ok].median()) if e.size else math.nan,
             "ar_median": float(ae.median()) if ae.size else math.nan,
+            "ar_fit_median": float((fr.ar - fr.ar_fit_true).abs().median()) if ae.size else math.nan,
             "fp_post": float(s.fp_post.mean()), "flagged": int(s.flagged.sum()),
             "turn_max_err": float(te.max()) if te.size else math.nan,
             "kind_right": int(((s.turn_kind == "minimum") == (s.ar_kind == "minimum")).sum()),
