@@ -1953,6 +1953,9 @@ def outline_area_perimeter(
     grid = _angle_grid(n)[0]
     n_keep = min(n_harmonics, n // 4)
     spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px)
+    more = _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, keep & ~feature)
+    if more > n_keep and not feature.any():
+        spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, more, noise_px)
     kept = np.zeros(len(usable), dtype=bool)
     kept[index[keep]] = True
     irregular = bool(np.any(side != 0))
@@ -1965,6 +1968,27 @@ def outline_area_perimeter(
         return area, perim, jitter, PolarOutline(cx, cy, r_s, float(r_s.max())), kept, irregular
     area, perim, jitter, outline = _feature_outline(phi[keep], rad[keep], fit, grid, noise_px)
     return area, perim, jitter, outline, kept, True
+
+
+def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
+    """Harmonics the series needs: ``n_keep``, or more (up to a quarter of the grid) where
+    the outline's spectrum above ``n_keep`` stands out of this frame's edge noise.
+
+    A folded or finely rough outline carries structure past the configured harmonics; cut
+    there, its perimeter is short (7 narrow folds of 5 % of R: R_eff +0.2-0.6 % at 24
+    harmonics). With N points of noise ``noise_px`` a harmonic's amplitude from noise
+    alone is Rayleigh with scale ``noise sqrt(2 / N)``; one beyond 4 x that (chance
+    exp(-8) ~ 3e-4 per harmonic) is the outline's. Returns the highest such harmonic (at
+    least ``n_keep``); ``n_keep`` when the noise was not measured.
+    """
+    n_max = len(grid) // 4
+    n_pts = int(np.count_nonzero(fitted))
+    if n_max <= n_keep or not (math.isfinite(noise_px) and noise_px > 0) or n_pts < 2 * n_max:
+        return n_keep
+    spec, _ = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_max)
+    amp = 2.0 * np.abs(spec[n_keep + 1 : n_max + 1]) / len(grid)
+    above = np.nonzero(amp > 4.0 * noise_px * math.sqrt(2.0 / n_pts))[0]
+    return n_keep + int(above[-1]) + 1 if len(above) else n_keep
 
 
 def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
