@@ -1953,7 +1953,8 @@ def outline_area_perimeter(
     grid = _angle_grid(n)[0]
     n_keep = min(n_harmonics, n // 4)
     spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px)
-    more = _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, keep & ~feature)
+    scatter = max(jitter, noise_px) if math.isfinite(noise_px) else jitter
+    more = _resolved_harmonics(phi, rad, fit, grid, n_keep, scatter, keep & ~feature)
     if more > n_keep and not feature.any():
         spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, more, noise_px)
     kept = np.zeros(len(usable), dtype=bool)
@@ -1972,14 +1973,19 @@ def outline_area_perimeter(
 
 def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
     """Harmonics the series needs: ``n_keep``, or more (up to a quarter of the grid) where
-    the outline's spectrum above ``n_keep`` stands out of this frame's edge noise.
+    the outline's spectrum above ``n_keep`` carries perimeter that matters.
 
     A folded or finely rough outline carries structure past the configured harmonics; cut
     there, its perimeter is short (7 narrow folds of 5 % of R: R_eff +0.2-0.6 % at 24
-    harmonics). With N points of noise ``noise_px`` a harmonic's amplitude from noise
-    alone is Rayleigh with scale ``noise sqrt(2 / N)``; one beyond 4 x that (chance
-    exp(-8) ~ 3e-4 per harmonic) is the outline's. Returns the highest such harmonic (at
-    least ``n_keep``); ``n_keep`` when the noise was not measured.
+    harmonics). ``noise_px`` is the points' scatter: the larger of the frame's edge noise
+    and the robust jitter about the configured series (a fold's few points do not move
+    a median). With N points of that noise a harmonic's amplitude from noise alone is
+    Rayleigh with scale ``s = noise sqrt(2 / N)`` (mean square 2 s^2). Harmonic k of
+    amplitude a_k adds k^2 a_k^2 / (4 R^2) to P / P; the harmonics beyond ``n_keep`` are
+    kept when their perimeter less the noise's expectation exceeds the relative standard
+    error the edge noise leaves on R_eff, ``noise / (R sqrt N)``: then up to the highest
+    one beyond 4 s (chance exp(-8) ~ 3e-4 per harmonic from noise alone). Returns
+    ``n_keep`` when the noise was not measured.
     """
     n_max = len(grid) // 4
     n_pts = int(np.count_nonzero(fitted))
@@ -1987,7 +1993,13 @@ def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
         return n_keep
     spec, _ = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_max)
     amp = 2.0 * np.abs(spec[n_keep + 1 : n_max + 1]) / len(grid)
-    above = np.nonzero(amp > 4.0 * noise_px * math.sqrt(2.0 / n_pts))[0]
+    k = np.arange(n_keep + 1, n_max + 1)
+    scale = noise_px * math.sqrt(2.0 / n_pts)
+    radius = math.sqrt(fit.a_px * fit.b_px)
+    excess = float(np.sum(k**2 * (amp**2 - 2.0 * scale**2))) / (4.0 * radius**2)
+    if not excess > noise_px / (radius * math.sqrt(n_pts)):
+        return n_keep
+    above = np.nonzero(amp > 4.0 * scale)[0]
     return n_keep + int(above[-1]) + 1 if len(above) else n_keep
 
 
