@@ -266,7 +266,8 @@ class SegmentOptions:
         unknown = sorted(set(values) - names)
         if unknown:
             raise ValueError(f"unknown segment option(s): {', '.join(unknown)}")
-        types = {f.name: type(getattr(cls(), f.name)) for f in fields(cls)}
+        defaults = cls()  # once: each construction validates every field
+        types = {f.name: type(getattr(defaults, f.name)) for f in fields(cls)}
         return cls(**{k: types[k](v) for k, v in values.items()})
 
 
@@ -384,24 +385,30 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
     EllipseFit or None
         None when the points do not determine an ellipse.
     """
+    return _fit_ellipse_direct(points_xy)[0]
+
+
+def _fit_ellipse_direct(points_xy: np.ndarray) -> tuple[EllipseFit | None, np.ndarray | None]:
+    """:func:`fit_ellipse_direct` and the points' Sampson distances to its conic (None
+    without a fit): :func:`fit_ellipse_robust` needs them too."""
     points_xy = np.asarray(points_xy, dtype=np.float64)
     if points_xy.ndim != 2 or points_xy.shape[1] != 2:
         raise ValueError(f"points_xy must have shape (N, 2), got {points_xy.shape}")
     if len(points_xy) < 6:
-        return None
-    mean = points_xy.mean(axis=0)
+        return None, None
+    mean = np.add.reduce(points_xy, axis=0) / len(points_xy)  # = points_xy.mean(axis=0)
     try:
         (ux, uy), (w, h), angle = cv2.fitEllipseDirect((points_xy - mean).astype(np.float32))
     except cv2.error:
-        return None
+        return None, None
     if not (all(math.isfinite(v) for v in (ux, uy, w, h, angle)) and min(w, h) > 0):
-        return None
+        return None, None
     a, b = max(w, h) / 2, min(w, h) / 2
     theta = math.radians(angle if w >= h else angle + 90.0)
     cx, cy = ux + mean[0], uy + mean[1]
     conic = _ellipse_conic(cx, cy, a, b, theta)
     if a > 1e7:
-        return None
+        return None, None
     residual = sampson_distance(conic, points_xy)
     return EllipseFit(
         cx_px=float(cx),
@@ -412,7 +419,7 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
         residual_px=_rms(residual),
         n_points=len(points_xy),
         conic=tuple(map(float, conic)),
-    )
+    ), residual
 
 
 def _ellipse_conic(cx: float, cy: float, a: float, b: float, theta: float) -> tuple:
@@ -449,10 +456,11 @@ def fit_ellipse_robust(
     Returns the fit and the boolean inlier mask over ``points_xy``.
     """
     inliers = np.ones(len(points_xy), dtype=bool)
-    fit = fit_ellipse_direct(points_xy)
+    fit, dist = _fit_ellipse_direct(points_xy)  # dist: sampson_distance(fit.conic, points)
     if fit is None:
         return None, inliers
-    dist = sampson_distance(fit.conic, points_xy)
+    if np.asarray(points_xy).dtype != np.float64:  # the fit's distances are on float64 points
+        dist = sampson_distance(fit.conic, points_xy)
     sigma = MAD_TO_SD * _median(dist)
     inliers = dist <= max(n_sigma * sigma, floor_px)
     if inliers.sum() < len(points_xy) and inliers.sum() >= 6:
@@ -700,18 +708,22 @@ def needle_offset(
     station's minimum lies on that window's edge (the same minimum as the full search
     whenever it lies inside the window; a seventh of the CPU)."""
     x_px, y_px, ref = prof.x_px, prof.y_px, prof.ref
+    far = None
     if avoid is not None:
         ax, ay, ar = avoid
         far = (np.hypot(x_px - ax, y_px - ay) > ar + prof.reach_px).all(axis=1)
         if far.sum() < 3:
             return 0.0
-        x_px, y_px, ref = x_px[far], y_px[far], ref[far]
+        if far.all():
+            far = None  # every station: the whole arrays, as without a bubble
+        else:
+            x_px, y_px, ref = x_px[far], y_px[far], ref[far]
     vals = _bilinear(frame, x_px, y_px)
-    vals = vals * (_np_median(ref) / max(_np_median(vals), 1.0))  # np.median's arithmetic
+    vals = vals * (_ref_median(prof, far) / max(_np_median(vals), 1.0))  # np.median's arithmetic
     j_max = int(prof.reach_px / prof.step_px) - 1
     m = ref.shape[1]
     core = ref[:, j_max : m - j_max]
-    windows = np.lib.stride_tricks.sliding_window_view(vals, core.shape[1], axis=1)
+    windows = _windows(vals, core.shape[1])
     n_shifts = windows.shape[1]  # 2 j_max + 1
     lo, hi = 0, n_shifts
     if near_px is not None and math.isfinite(near_px):
@@ -734,13 +746,38 @@ def needle_offset(
     best = local + lo
     rows = np.arange(len(best))
     inner = (best > 0) & (best < n_shifts - 1)
-    b = np.clip(local, 1, ssd.shape[1] - 2)  # the window has >= 3 shifts
-    s0, s1, s2 = ssd[rows, b - 1], ssd[rows, b], ssd[rows, b + 1]
+    b = _clamp(local, 1, ssd.shape[1] - 2)  # the window has >= 3 shifts
+    s0, s1, s2 = ssd[rows[:, None], b[:, None] + _THREE].T  # ssd[rows, b - 1], [b], [b + 1]
     den = s0 - 2 * s1 + s2
     frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
     shift = (best - j_max + frac) * prof.step_px
-    good = ssd[rows, local] <= _np_median(ssd[rows, local])
+    at_min = ssd[rows, local]
+    good = at_min <= _np_median(at_min)
     return _np_median(shift[good])
+
+
+_THREE = np.array([-1, 0, 1])
+
+
+def _ref_median(prof: NeedleProfiles, far: np.ndarray | None) -> float:
+    """``_np_median(prof.ref[far])`` (all stations for None), computed once per set of
+    stations: the background's profiles do not change."""
+    key = None if far is None else far.tobytes()
+    cache = prof.__dict__.setdefault("_median_cache", {})  # frozen: not via setattr
+    if key not in cache:
+        cache[key] = _np_median(prof.ref if far is None else prof.ref[far])
+    return cache[key]
+
+
+def _windows(vals: np.ndarray, width: int) -> np.ndarray:
+    """``sliding_window_view(vals, width, axis=1)`` of a C-contiguous 2-D array (the same
+    read-only view, without its per-call overhead)."""
+    k, m = vals.shape
+    s0, s1 = vals.strides
+    view = np.ndarray((k, m - width + 1, width), dtype=vals.dtype, buffer=vals,
+                      strides=(s0, s1, s1))  # fmt: skip
+    view.flags.writeable = False
+    return view
 
 
 def followed_needle(
@@ -945,6 +982,15 @@ def _np_median(values: np.ndarray) -> float:
     flat = np.asarray(values).reshape(-1)
     n = flat.size
     k = n // 2
+    if n >= 2048:
+        # One selection: the k smallest lie left of part[k], the NaNs (sorted last) right
+        # of it; a partition on three indices costs 5x as much on 14400 values.
+        part = np.partition(flat, k)
+        if np.isnan(part[k:].max()):
+            return math.nan
+        if n % 2:
+            return float(part[k])
+        return float(part[:k].max() + part[k]) / 2.0
     part = np.partition(flat, [k - 1, k, n - 1] if n % 2 == 0 else [k, n - 1])
     if np.isnan(part[-1]):
         return math.nan
