@@ -1385,6 +1385,11 @@ def arc_length_angles(outline: PolarOutline, n: int) -> np.ndarray:
 def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     """frame / background sampled along rays from (cx, cy) (not yet gain-corrected), and
     which samples lie inside the frame."""
+    if len(ux) * n_samples >= 16384:  # the robust path's long rays: often the same again
+        xs, ys, inside, bg = _robust_ray_geometry(frame.shape, background, cx, cy, ux, uy,
+                                                  r_lo, n_samples, step)  # fmt: skip
+        ratio = _bilinear(frame, xs, ys)
+        return np.divide(ratio, bg, out=ratio), inside
     height, width = frame.shape
     s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
     xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
@@ -1393,6 +1398,33 @@ def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     bg = _bilinear(background.image, xs, ys)  # new arrays: the division in place
     ratio = _bilinear(frame, xs, ys)
     return np.divide(ratio, np.maximum(bg, 1.0, out=bg), out=ratio), inside
+
+
+def _robust_ray_geometry(shape, background, cx, cy, ux, uy, r_lo, n_samples, step):
+    """The sample positions of :func:`_ray_ratio`, which of them lie in the frame and
+    ``max(background there, 1)``, all read-only; the last ones again when the rays are
+    the same (the robust calls from a tracked centre that stays put while the frames
+    fail: a collapse, a lost run; a frame's second call starts from the blob), kept on
+    the background model (the last two sets)."""
+    key = (shape, float(cx), float(cy), int(n_samples), float(step), ux.tobytes(),
+           uy.tobytes(), np.asarray(r_lo, dtype=np.float64).tobytes())  # fmt: skip
+    cache = background.__dict__.setdefault("_ray_geometry", {})  # frozen: not via setattr
+    if key in cache:
+        cache[key] = cache.pop(key)  # the most recent last
+        return cache[key]
+    height, width = shape
+    s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
+    xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
+    ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
+    inside = _in_frame(xs, ys, width, height)
+    bg = _bilinear(background.image, xs, ys)
+    np.maximum(bg, 1.0, out=bg)
+    for a in (xs, ys, inside, bg):
+        a.flags.writeable = False
+    cache[key] = (xs, ys, inside, bg)
+    if len(cache) > 2:
+        del cache[next(iter(cache))]  # the least recent
+    return xs, ys, inside, bg
 
 
 def _in_frame(xs: np.ndarray, ys: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -1575,19 +1607,22 @@ def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray
     # A ray is clipped when the bubble reaches the frame border along it: no crossing and
     # the last sample in the frame still below the level, or the edge at the border, or
     # background not confirmed inside the frame beyond the edge.
-    i_last = _clamp(rays.inside.sum(axis=1) - 1, 0, n - 1)
-    runs_out = ~rays.inside[:, -1] & (rays.ratio[rows, i_last] < edge.level)
-    conf_inside = rays.inside[rows, _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n - 1)]
     near_border = (
         (ex < _BORDER_PX)
         | (ex > width - 1 - _BORDER_PX)
         | (ey < _BORDER_PX)
         | (ey > height - 1 - _BORDER_PX)
     )
-    # A ray whose search band leaves the frame without a crossing cannot see the edge
-    # either (a bubble far larger than the frame): clipped too.
-    runs_out |= ~rays.inside[:, -1] & ~found
-    clipped = (runs_out & ~found) | (found & (near_border | ~conf_inside))
+    if rays.inside.all():  # no ray leaves the frame: only the edge at the border clips
+        clipped = found & near_border
+    else:
+        i_last = _clamp(rays.inside.sum(axis=1) - 1, 0, n - 1)
+        runs_out = ~rays.inside[:, -1] & (rays.ratio[rows, i_last] < edge.level)
+        conf_inside = rays.inside[rows, _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n - 1)]
+        # A ray whose search band leaves the frame without a crossing cannot see the edge
+        # either (a bubble far larger than the frame): clipped too.
+        runs_out |= ~rays.inside[:, -1] & ~found
+        clipped = (runs_out & ~found) | (found & (near_border | ~conf_inside))
     exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
     eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
     on_needle = found & needle_mask[eyi, exi]
@@ -1604,11 +1639,14 @@ def beyond_band(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray) 
     there (a tip that grew past the band about the previous outline): the band's measure
     does not stand."""
     height, width = needle_mask.shape
+    dark = rays.inside[:, -1] & (rays.ratio[:, -1] < edge.level)
+    beyond = ~edge.found & dark
+    if not beyond.any():  # the usual case: no ray to look up on the needle
+        return beyond
     r_end = rays.r_lo + (rays.n_samples - 1) * rays.step
     xi = _clamp(np.rint(rays.cx + rays.ux * r_end).astype(int), 0, width - 1)
     yi = _clamp(np.rint(rays.cy + rays.uy * r_end).astype(int), 0, height - 1)
-    dark = rays.inside[:, -1] & (rays.ratio[:, -1] < edge.level)
-    return ~edge.found & dark & ~needle_mask[yi, xi]
+    return beyond & ~needle_mask[yi, xi]
 
 
 @dataclass(frozen=True)
@@ -1752,7 +1790,8 @@ def edge_width_noise(
     w = width if math.isfinite(width) else 1.0
     i_out = np.rint(edge.idx + max(4.0, 1.5 * w) / step).astype(int)
     ok = select & (i_out < n)
-    ok[ok] &= rays.inside[rows[ok], i_out[ok]]
+    if not rays.inside.all():  # else every sample is in the frame
+        ok[ok] &= rays.inside[rows[ok], i_out[ok]]
     if ok.sum() < 6 or not contrast > 0:
         return width, math.nan
     out = ratio[rows[ok], i_out[ok]]
@@ -2437,6 +2476,8 @@ def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
     np.subtract(phi[1:], phi[:-1], out=step[:-1])
     step[-1] = (phi[0] + 2 * math.pi) - phi[-1]
     wide = step > 3.0 * _median(step)
+    if not wide.any():  # no gap: 0 of a positive perimeter (a fitted ellipse has a, b > 0)
+        return 0.0
     x, y, ds = fit.perimeter_samples(1440)
     ang = np.arctan2(y - fit.cy_px, x - fit.cx_px)
     k = np.searchsorted(phi, ang, side="right") - 1  # the point before, cyclically
