@@ -291,6 +291,32 @@ def _angle_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _periodic_grid(n: int) -> np.ndarray | None:
+    """The abscissae ``np.interp(x, _angle_grid(n)[0], fp, period=2 pi)`` builds (the grid
+    normalised, sorted and padded by one period each side; read-only), or None when its
+    sort is not the identity (then the caller calls np.interp)."""
+    period = 2 * math.pi
+    xp = _angle_grid(n)[0] % period
+    if not np.array_equal(np.argsort(xp), np.arange(n)):
+        return None
+    out = np.concatenate((xp[-1:] - period, xp, xp[0:1] + period))
+    out.flags.writeable = False
+    return out
+
+
+def _interp_on_grid(x: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(x, _angle_grid(len(fp))[0], fp, period=2 pi)``, the same call of
+    numpy's compiled interpolation without re-normalising and sorting the grid each time
+    (it is sorted in [0, 2 pi): the sort leaves fp in place)."""
+    fp = np.asarray(fp)
+    xp = _periodic_grid(len(fp)) if fp.ndim == 1 and fp.dtype == np.float64 else None
+    if xp is None:
+        return np.interp(x, _angle_grid(len(fp))[0], fp, period=2 * math.pi)
+    x = np.asarray(x, dtype=np.float64) % (2 * math.pi)
+    return np.interp(x, xp, np.concatenate((fp[-1:], fp, fp[0:1])))
+
+
 def _polygon_perimeter(x: np.ndarray, y: np.ndarray) -> float:
     """Perimeter of the closed polygon through (x, y)."""
     return float(np.hypot(np.diff(x, append=x[0]), np.diff(y, append=y[0])).sum())
@@ -1125,6 +1151,8 @@ class PolarOutline:
     def polar_radius(self, theta: np.ndarray) -> np.ndarray:
         """Distance from the centre to the outline along the directions ``theta`` (rad)."""
         t = np.asarray(theta) % (2 * math.pi)
+        if self.theta_rad is None:
+            return _interp_on_grid(t, self.r_px)
         return np.interp(t, self.angles(), self.r_px, period=2 * math.pi)
 
     def mean_square_radius(self) -> float:
@@ -2065,7 +2093,7 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
     for _ in range(3):
         fitted = keep & ~feature
         spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
-        dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
+        dev = rad - _interp_on_grid(phi, r_s)  # grid is _angle_grid(len(r_s))[0]
         centre = _median(dev[fitted])
         jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
         side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
