@@ -699,10 +699,11 @@ def needle_profiles(model: BackgroundModel, reach_px: float) -> NeedleProfiles |
     if xs.size < 50:
         return None
     mx, my = xs.mean(), ys.mean()
-    evals, evecs = np.linalg.eigh(np.cov(np.stack([xs - mx, ys - my])))
+    dx, dy = xs - mx, ys - my  # once (the same values each time)
+    evals, evecs = np.linalg.eigh(np.cov(np.stack([dx, dy])))
     ux, uy = evecs[:, 1]
-    along = (xs - mx) * ux + (ys - my) * uy
-    across = -(xs - mx) * uy + (ys - my) * ux
+    along = dx * ux + dy * uy
+    across = -dx * uy + dy * ux
     lo, hi = np.percentile(along, [5, 95])
     half = float(np.percentile(np.abs(across), 98))
     if hi - lo < 4 * (2 * half + 1):  # not a bar
