@@ -308,6 +308,54 @@ def test_fast_array_helpers_equal_their_plain_spelling_bit_for_bit():
                 assert np.array_equal(got[0], want[0]) and got[1] == want[1]
 
 
+def test_seventh_session_spellings_equal_the_plain_ones_bit_for_bit():
+    """The seventh session's faster spellings give the plain ones' values exactly: the
+    median by one selection on >= 2048 values, periodic interpolation on the ray grid,
+    the needle profiles' sliding windows, the robust path's cached ray geometry (a second
+    call on the same rays) and the robust ellipse fit's reused distances."""
+    rng = np.random.default_rng(13)
+    for t in range(60):
+        n = int(rng.integers(2048, 20000))
+        a = (rng.normal(size=n) * 50).astype([np.float32, np.float64][t % 2])
+        if t % 3 == 0:
+            a = np.round(a)  # ties
+        if t % 7 == 0:
+            a[rng.integers(0, n, int(rng.integers(1, n)))] = np.nan
+        view = a[: n - n % 2].reshape(-1, 2)[:, 0] if t % 4 == 0 else a
+        want, got = float(np.median(view)), segment._np_median(view)
+        assert (math.isnan(want) and math.isnan(got)) or want == got
+    for n in (8, 96, 127, 128):
+        fp = rng.normal(size=n) * 5 + 40
+        x = np.r_[rng.uniform(-7, 14, 200), 0.0, 2 * math.pi, -1e-20]
+        want = np.interp(x, segment._angle_grid(n)[0], fp, period=2 * math.pi)
+        assert np.array_equal(segment._interp_on_grid(x, fp), want)
+    vals = rng.random((12, 255)).astype(np.float32)
+    want = np.lib.stride_tricks.sliding_window_view(vals, 129, axis=1)
+    assert np.array_equal(segment._windows(vals, 129), want)
+    image = (rng.random((360, 640)) * 200 + 20).astype(np.float32)
+    model = segment.build_background(image)
+    frame = rng.integers(0, 256, (360, 640), dtype=np.uint8)
+    t, ux, uy = segment._angle_grid(128)
+    for cx, cy, n in ((300.0, 180.0, 200), (20.5, 30.25, 400), (300.0, 180.0, 200)):
+        r_lo = np.zeros(128)
+        got = segment._ray_ratio(frame, model, cx, cy, ux, uy, r_lo, n, 1.0)  # cached ray sets
+        s = (r_lo[:, None] + np.arange(n)[None, :]).astype(np.float32)
+        xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
+        ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
+        bg = np.maximum(segment._bilinear(model.image, xs, ys), 1.0)
+        assert np.array_equal(got[0], segment._bilinear(frame, xs, ys) / bg)
+        assert np.array_equal(got[1], (xs >= 0) & (xs <= 639) & (ys >= 0) & (ys <= 359))
+    theta = rng.uniform(0, 2 * math.pi, 90)
+    pts = np.column_stack([200 + 40 * np.cos(theta), 150 + 25 * np.sin(theta)])
+    pts += rng.normal(0.0, 0.3, pts.shape)
+    pts[::17] += 6.0  # outliers: a refit
+    fit, inl = segment.fit_ellipse_robust(pts)
+    first = segment.fit_ellipse_direct(pts)
+    dist = segment.sampson_distance(first.conic, pts)
+    assert np.array_equal(inl, dist <= max(3.0 * segment.MAD_TO_SD * segment._median(dist), 0.5))
+    assert fit == segment.fit_ellipse_direct(pts[inl]) and not inl.all()
+
+
 def test_segment_movie_runs_a_generator_ahead_in_a_thread_with_the_same_results():
     """A generator of frames is run in a decoding thread (segment_movie's ``prefetch``),
     with the same results as in the caller's thread; a reader error still ends the movie
