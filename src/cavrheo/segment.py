@@ -1310,9 +1310,10 @@ def _ratio_p90(frame: np.ndarray, background: BackgroundModel) -> float:
     step = onset_step(frame.shape)
     flat = frame[::step, ::step].astype(np.float32)
     np.divide(flat, background.small_divisor, out=flat)
-    flat = flat.reshape(-1)
+    flat = flat.reshape(-1)  # a new array (astype): partitioned in place
     k = int(0.9 * (len(flat) - 1))
-    return float(np.partition(flat, k)[k])
+    flat.partition(k)
+    return float(flat[k])
 
 
 def sample_rays(
