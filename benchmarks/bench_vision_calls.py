@@ -5,7 +5,7 @@ By hand::
 
     git show main:src/cavrheo/segment.py > /tmp/s0.py
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py              # frame 50
-    python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --frame 64   # a collapse frame
+    python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --frame 64 --nth 2  # robust
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --frame 20 --only needle_offset
 
 Each tree runs its own ``segment_movie`` once on the pre-decoded frames, with every
@@ -36,14 +36,14 @@ from bench_vision_scenes import OUT, PHONE_BITRATE, clip
 from cavrheo import segment, video
 
 
-def capture(mod, frames: list, kw: dict, index: int, only: set | None) -> tuple[dict, dict]:
-    """The functions of ``mod`` (unwrapped) and the arguments of their first call while
+def capture(mod, frames: list, kw: dict, index: int, only: set | None, nth: int = 1):
+    """The functions of ``mod`` (unwrapped) and the arguments of their ``nth`` call while
     frame ``index`` is fed."""
     names = [n for n, f in vars(mod).items()
              if inspect.isfunction(f) and f.__module__ == mod.__name__
              and n != "segment_movie" and (only is None or n in only)]  # fmt: skip
     origs = {n: getattr(mod, n) for n in names}
-    got, seen = {}, {"frame": -1}
+    got, seen, count = {}, {"frame": -1}, dict.fromkeys(names, 0)
     feed = mod._MovieTracker.feed
 
     def feed_w(self, i, frame):
@@ -52,8 +52,10 @@ def capture(mod, frames: list, kw: dict, index: int, only: set | None) -> tuple[
 
     def wrap(name, f):
         def w(*args, **kwargs):
-            if seen["frame"] == index and name not in got:
-                got[name] = (args, kwargs)
+            if seen["frame"] == index:
+                count[name] += 1
+                if count[name] == nth:
+                    got[name] = (args, kwargs)
             return f(*args, **kwargs)
 
         return w
@@ -75,6 +77,7 @@ def main() -> None:
     parser.add_argument("--baseline", required=True, metavar="SEGMENT_PY")
     parser.add_argument("--frame", type=int, default=50, help="frame index (50: growth)")
     parser.add_argument("--only", default="", help="comma-separated function names")
+    parser.add_argument("--nth", type=int, default=1, help="which call at the frame (1: first)")
     parser.add_argument("--reps", type=int, default=9)
     parser.add_argument("--number", type=int, default=100, help="calls per repetition")
     args = parser.parse_args()
@@ -84,7 +87,7 @@ def main() -> None:
     frames = list(video.iter_frames(path))
     only = set(args.only.split(",")) if args.only else None
     trees = {"new": segment, "base": load_baseline(args.baseline)}
-    caps = {tag: capture(mod, frames, kw, args.frame, only) for tag, mod in trees.items()}
+    caps = {tag: capture(mod, frames, kw, args.frame, only, args.nth) for tag, mod in trees.items()}
     rows = []
     for name in sorted(set(caps["new"][1]) & set(caps["base"][1])):
         best = dict.fromkeys(trees, float("inf"))
