@@ -5,13 +5,16 @@ which ``segment_movie`` applies to any generator of frames). Run by hand, never 
     python benchmarks/bench_vision_prefetch.py CLIP [--reps 30]
     python benchmarks/bench_vision_prefetch.py CLIP --variants 0,4,4:si0.5,4:tc6,4:nice5
     python benchmarks/bench_vision_prefetch.py CLIP --reps 40 --wait-quiet-s 3000
+    python benchmarks/bench_vision_prefetch.py CLIP --variants 4,4:base --baseline /tmp/s0.py
 
 A variant is a prefetch depth (0: decoded in the segmenter's thread), optionally with
 ``:siMS``, the interpreter's thread switch interval (``sys.setswitchinterval``, ms; 5 by
 default) while the stage runs: how long the decoding thread may wait for the GIL while
 the segmenter holds it, ``:tcN``, FFmpeg's decoder threads (decoding alone of the
 pair too; default: automatic, cores + 1), and ``:niceN``, the segmenter measuring in a
-thread N nice levels below the decoder's (``segment_movie(segmenter_nice=N)``). ``--wait-quiet-s`` times a pair only when the
+thread N nice levels below the decoder's (``segment_movie(segmenter_nice=N)``), and
+``:base``, the segmenter of another ``segment.py`` (``--baseline``: before and after a
+change, interleaved in one run). ``--wait-quiet-s`` times a pair only when the
 rest of the machine has been idle for a second (a shared machine's quiet moments). Prints, per variant, the median and IQR of (decode-only wall
 time) / (movie stage wall time) and of the same ratio of process CPU times, each
 movie-stage run timed right after its own decode-only run, over all repetitions and
@@ -66,27 +69,30 @@ def _decode(path: str, thread_count: int) -> tuple[float, float]:
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def _stage(path: str, variant: dict, um_per_px: float) -> tuple[float, float]:
+def _stage(path: str, variant: dict, um_per_px: float, base=None) -> tuple[float, float]:
+    seg = base if variant["base"] else segment
     old = sys.getswitchinterval()
     t0, c0 = time.perf_counter(), time.process_time()
     if variant["si"] is not None:
         sys.setswitchinterval(variant["si"])
     try:
         frames = video.iter_frames(path, gray=True, thread_count=variant["tc"])
-        segment.segment_movie(frames, fps=240.0, um_per_px=um_per_px, prefetch=variant["depth"],
-                              segmenter_nice=variant["nice"])  # fmt: skip
+        seg.segment_movie(frames, fps=240.0, um_per_px=um_per_px, prefetch=variant["depth"],
+                          segmenter_nice=variant["nice"])  # fmt: skip
     finally:
         sys.setswitchinterval(old)
     return time.perf_counter() - t0, time.process_time() - c0
 
 
 def _parse(spec: str) -> dict:
-    """``DEPTH[:siMS][:tcN][:niceN]``: prefetch depth, switch interval (ms), decoder
-    threads, the segmenter thread's lower priority."""
+    """``DEPTH[:siMS][:tcN][:niceN][:base]``: prefetch depth, switch interval (ms), decoder
+    threads, the segmenter thread's lower priority, the baseline's segmenter."""
     depth, *opts = spec.split(":")
-    out = {"depth": int(depth), "si": None, "tc": 0, "nice": 0}
+    out = {"depth": int(depth), "si": None, "tc": 0, "nice": 0, "base": False}
     for opt in opts:
-        if opt.startswith("si"):
+        if opt == "base":
+            out["base"] = True
+        elif opt.startswith("si"):
             out["si"] = float(opt[2:]) * 1e-3
         elif opt.startswith("tc"):
             out["tc"] = int(opt[2:])
@@ -108,12 +114,21 @@ def main() -> None:
                         help="time each pair only when the rest of the machine is quiet, "
                              "waiting for such moments for at most this long (s)")  # fmt: skip
     parser.add_argument("--um-per-px", type=float, default=12.0, help="the clip's scale")
+    parser.add_argument("--baseline", default="", metavar="SEGMENT_PY",
+                        help="the segment.py of the :base variants")  # fmt: skip
     parser.add_argument("--quiet-cores", type=float, default=0.1,
                         help="a pair counts as quiet when the rest of the machine used at "
                              "most this many cores meanwhile (/proc/stat)")  # fmt: skip
     args = parser.parse_args()
     variants = args.variants.split(",")
     parsed = {spec: _parse(spec) for spec in variants}
+    base = None
+    if any(v["base"] for v in parsed.values()):
+        if not args.baseline:
+            parser.error("a :base variant needs --baseline SEGMENT_PY")
+        from bench_vision import load_baseline
+
+        base = load_baseline(args.baseline)
     _decode(args.clip, 0)  # warm the file cache and the imports
     rows = []
     deadline = time.time() + args.wait_quiet_s
@@ -128,7 +143,7 @@ def main() -> None:
                 break
             busy0, mine0 = _busy_jiffies()[0], time.process_time()
             wall_d, cpu_d = _decode(args.clip, parsed[spec]["tc"])
-            wall_s, cpu_s = _stage(args.clip, parsed[spec], args.um_per_px)
+            wall_s, cpu_s = _stage(args.clip, parsed[spec], args.um_per_px, base)
             busy1, mine1 = _busy_jiffies()[0], time.process_time()
             # CPU the rest of the machine used meanwhile, in cores (0: a quiet machine).
             ticks = os.sysconf("SC_CLK_TCK")
