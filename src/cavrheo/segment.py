@@ -2095,7 +2095,10 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
     for _ in range(3):
         fitted = keep & ~feature
         spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
-        dev = rad - _interp_on_grid(phi, r_s)  # grid is _angle_grid(len(r_s))[0]
+        if grid is _angle_grid(len(grid))[0]:  # (outline_area_perimeter's)
+            dev = rad - _interp_on_grid(phi, r_s)
+        else:
+            dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
         centre = _median(dev[fitted])
         jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
         side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
