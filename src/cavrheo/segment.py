@@ -1379,7 +1379,9 @@ def sample_rays(
     # Rays longer than a strip frame (a bubble larger than its height) have no outer end
     # inside it: then the frame's 90th percentile alone.
     gain = _ratio_p90(frame, background)
-    if outer.size >= 8:
+    # The outer median (_median: the upper one) can only win when at most half the outer
+    # samples are <= the 90th percentile; else max() keeps that (usual on this clip).
+    if outer.size >= 8 and np.count_nonzero(outer <= np.float64(gain)) <= len(outer) // 2:
         gain = max(_median(outer), gain)
     ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
