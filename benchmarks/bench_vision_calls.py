@@ -7,6 +7,7 @@ By hand::
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py              # frame 50
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --frame 64 --nth 2  # robust
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --frame 20 --only needle_offset
+    python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --per-frame   # feed, per frame
 
 Each tree runs its own ``segment_movie`` once on the pre-decoded frames, with every
 module-level function wrapped to capture the arguments of its first call at ``--frame``;
@@ -18,7 +19,11 @@ lever that keeps the frames bit-identical they are the same. A function that cac
 results of earlier calls (e.g. the robust rays' geometry) is timed on the cache's state
 after the movie, i.e. as its repeated calls run.
 
-Writes results/benchmarks/vision_calls.csv.
+``--per-frame``: instead, the thread CPU of ``_MovieTracker.feed`` for every frame of the
+movie (least of ``--reps`` whole movies, the trees alternating), i.e. where a movie's
+CPU goes frame by frame (the pre-roll, the onset, the growth, the collapse).
+
+Writes results/benchmarks/vision_calls.csv (vision_calls_frames.csv with ``--per-frame``).
 """
 
 from __future__ import annotations
@@ -72,6 +77,30 @@ def capture(mod, frames: list, kw: dict, index: int, only: set | None, nth: int 
     return origs, got
 
 
+def per_frame(trees: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
+    """Least thread CPU (ms) of each frame's ``feed`` over ``reps`` movies, per tree."""
+    best = {tag: [float("inf")] * len(frames) for tag in trees}
+    for rep in range(reps):
+        for tag in list(trees) if rep % 2 == 0 else list(trees)[::-1]:
+            mod = trees[tag]
+            feed = mod._MovieTracker.feed
+
+            def timed(self, i, frame, _feed=feed, _best=best[tag]):
+                t0 = time.thread_time()
+                try:
+                    return _feed(self, i, frame)
+                finally:
+                    _best[i] = min(_best[i], time.thread_time() - t0)
+
+            mod._MovieTracker.feed = timed
+            try:
+                mod.segment_movie(iter(frames), **kw)
+            finally:
+                mod._MovieTracker.feed = feed
+    return pd.DataFrame({"frame": range(len(frames)),
+                         **{f"{tag}_ms": [1e3 * t for t in best[tag]] for tag in trees}})  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--baseline", required=True, metavar="SEGMENT_PY")
@@ -80,6 +109,7 @@ def main() -> None:
     parser.add_argument("--nth", type=int, default=1, help="which call at the frame (1: first)")
     parser.add_argument("--reps", type=int, default=9)
     parser.add_argument("--number", type=int, default=100, help="calls per repetition")
+    parser.add_argument("--per-frame", action="store_true", help="feed's CPU, frame by frame")
     args = parser.parse_args()
     path, truth = clip("E_8000_b1", width_px=1920, height_px=1080, codec="libx264",
                        bitrate=PHONE_BITRATE["libx264"])  # fmt: skip
@@ -87,6 +117,14 @@ def main() -> None:
     frames = list(video.iter_frames(path))
     only = set(args.only.split(",")) if args.only else None
     trees = {"new": segment, "base": load_baseline(args.baseline)}
+    if args.per_frame:
+        table = per_frame(trees, frames, kw, args.reps)
+        OUT.mkdir(parents=True, exist_ok=True)
+        table.to_csv(OUT / "vision_calls_frames.csv", index=False)
+        print(f"{path.name}: load {os.getloadavg()[0]:.1f}")
+        print(table.round(3).to_string(index=False))
+        print("sum", table[["new_ms", "base_ms"]].sum().round(2).to_dict())
+        return
     caps = {tag: capture(mod, frames, kw, args.frame, only, args.nth) for tag, mod in trees.items()}
     rows = []
     for name in sorted(set(caps["new"][1]) & set(caps["base"][1])):
