@@ -4127,6 +4127,7 @@ class _PolarityProbe:
         self.run: list[dict] = []  # the current departure run (frame, z, x, y, r px)
         self.bright: bool | None = None  # the decision; None: not yet
         self.z = math.nan  # the combined z-score that decided
+        self._exclude_cache: tuple[np.ndarray, np.ndarray] | None = None  # _exclude
 
     def offer(self, index: int, frame: np.ndarray) -> str:
         """``none`` (no departure), ``departure`` (a run goes on: hold the frame),
@@ -4139,10 +4140,8 @@ class _PolarityProbe:
         if self._n >= 2 or frozen:  # the running mean of the pre-roll, as the tracker's
             if self._ref is None or not frozen:
                 bg = self._sum / np.float32(self._n)
-                self._ref = _onset_reference(
-                    bg, self.opts.min_light_fraction,
-                    _small_mask(bg, _dark_small(bg, self.opts.needle_contrast)[1]),
-                )  # fmt: skip
+                self._ref = _onset_reference(bg, self.opts.min_light_fraction,
+                                             self._exclude(bg))  # fmt: skip
             here = self._departure(grid, step)
         if here is None and not frozen:
             self._sum = grid if self._sum is None else self._sum + grid
@@ -4161,6 +4160,18 @@ class _PolarityProbe:
         self.bright, self.z = bool(z > 0), z
         return "decided"
 
+    def _exclude(self, bg: np.ndarray) -> np.ndarray:
+        """``_small_mask(bg, dark)`` of the running mean's dark samples; the last one again
+        while they are the same (it depends on them alone, as the tracker's
+        :meth:`_MovieTracker._pre_roll_exclude`)."""
+        dark = _dark_small(bg, self.opts.needle_contrast)[1]
+        cached = self._exclude_cache
+        if cached is not None and np.array_equal(cached[0], dark):
+            return cached[1]
+        mask = _small_mask(bg, dark)
+        self._exclude_cache = (dark, mask)
+        return mask
+
     def _departure(self, grid: np.ndarray, step: int) -> dict | None:
         ref = self._ref
         ratio = grid / ref.divisor
@@ -4174,6 +4185,8 @@ class _PolarityProbe:
         sigma = MAD_TO_SD * _median(np.abs(flat - _median(flat)))
         threshold = max(self.opts.onset_contrast, self.opts.onset_noise_k * sigma)
         mask = (np.abs(ratio - 1.0) > threshold).astype(np.uint8)
+        if not mask.any():  # no component: as n <= 1 below, without labelling
+            return None
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
