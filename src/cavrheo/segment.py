@@ -285,7 +285,8 @@ class SegmentOptions:
         unknown = sorted(set(values) - names)
         if unknown:
             raise ValueError(f"unknown segment option(s): {', '.join(unknown)}")
-        types = {f.name: type(getattr(cls(), f.name)) for f in fields(cls)}
+        defaults = cls()  # once: each construction validates every field
+        types = {f.name: type(getattr(defaults, f.name)) for f in fields(cls)}
         types["bright_bubble"] = lambda v: v  # true, false or "auto" (checked)
         return cls(**{k: types[k](v) for k, v in values.items()})
 
@@ -308,6 +309,32 @@ def _angle_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for a in out:
         a.flags.writeable = False
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _periodic_grid(n: int) -> np.ndarray | None:
+    """The abscissae ``np.interp(x, _angle_grid(n)[0], fp, period=2 pi)`` builds (the grid
+    normalised, sorted and padded by one period each side; read-only), or None when its
+    sort is not the identity (then the caller calls np.interp)."""
+    period = 2 * math.pi
+    xp = _angle_grid(n)[0] % period
+    if not np.array_equal(np.argsort(xp), np.arange(n)):
+        return None
+    out = np.concatenate((xp[-1:] - period, xp, xp[0:1] + period))
+    out.flags.writeable = False
+    return out
+
+
+def _interp_on_grid(x: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(x, _angle_grid(len(fp))[0], fp, period=2 pi)``, the same call of
+    numpy's compiled interpolation without re-normalising and sorting the grid each time
+    (it is sorted in [0, 2 pi): the sort leaves fp in place)."""
+    fp = np.asarray(fp)
+    xp = _periodic_grid(len(fp)) if fp.ndim == 1 and fp.dtype == np.float64 else None
+    if xp is None:
+        return np.interp(x, _angle_grid(len(fp))[0], fp, period=2 * math.pi)
+    x = np.asarray(x, dtype=np.float64) % (2 * math.pi)
+    return np.interp(x, xp, np.concatenate((fp[-1:], fp, fp[0:1])))
 
 
 def _polygon_perimeter(x: np.ndarray, y: np.ndarray) -> float:
@@ -404,24 +431,30 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
     EllipseFit or None
         None when the points do not determine an ellipse.
     """
+    return _fit_ellipse_direct(points_xy)[0]
+
+
+def _fit_ellipse_direct(points_xy: np.ndarray) -> tuple[EllipseFit | None, np.ndarray | None]:
+    """:func:`fit_ellipse_direct` and the points' Sampson distances to its conic (None
+    without a fit): :func:`fit_ellipse_robust` needs them too."""
     points_xy = np.asarray(points_xy, dtype=np.float64)
     if points_xy.ndim != 2 or points_xy.shape[1] != 2:
         raise ValueError(f"points_xy must have shape (N, 2), got {points_xy.shape}")
     if len(points_xy) < 6:
-        return None
-    mean = points_xy.mean(axis=0)
+        return None, None
+    mean = np.add.reduce(points_xy, axis=0) / len(points_xy)  # = points_xy.mean(axis=0)
     try:
         (ux, uy), (w, h), angle = cv2.fitEllipseDirect((points_xy - mean).astype(np.float32))
     except cv2.error:
-        return None
+        return None, None
     if not (all(math.isfinite(v) for v in (ux, uy, w, h, angle)) and min(w, h) > 0):
-        return None
+        return None, None
     a, b = max(w, h) / 2, min(w, h) / 2
     theta = math.radians(angle if w >= h else angle + 90.0)
     cx, cy = ux + mean[0], uy + mean[1]
     conic = _ellipse_conic(cx, cy, a, b, theta)
     if a > 1e7:
-        return None
+        return None, None
     residual = sampson_distance(conic, points_xy)
     return EllipseFit(
         cx_px=float(cx),
@@ -432,7 +465,7 @@ def fit_ellipse_direct(points_xy: np.ndarray) -> EllipseFit | None:
         residual_px=_rms(residual),
         n_points=len(points_xy),
         conic=tuple(map(float, conic)),
-    )
+    ), residual
 
 
 def _ellipse_conic(cx: float, cy: float, a: float, b: float, theta: float) -> tuple:
@@ -469,10 +502,11 @@ def fit_ellipse_robust(
     Returns the fit and the boolean inlier mask over ``points_xy``.
     """
     inliers = np.ones(len(points_xy), dtype=bool)
-    fit = fit_ellipse_direct(points_xy)
+    fit, dist = _fit_ellipse_direct(points_xy)  # dist: sampson_distance(fit.conic, points)
     if fit is None:
         return None, inliers
-    dist = sampson_distance(fit.conic, points_xy)
+    if np.asarray(points_xy).dtype != np.float64:  # the fit's distances are on float64 points
+        dist = sampson_distance(fit.conic, points_xy)
     sigma = MAD_TO_SD * _median(dist)
     inliers = dist <= max(n_sigma * sigma, floor_px)
     if inliers.sum() < len(points_xy) and inliers.sum() >= 6:
@@ -685,10 +719,11 @@ def needle_profiles(model: BackgroundModel, reach_px: float) -> NeedleProfiles |
     if xs.size < 50:
         return None
     mx, my = xs.mean(), ys.mean()
-    evals, evecs = np.linalg.eigh(np.cov(np.stack([xs - mx, ys - my])))
+    dx, dy = xs - mx, ys - my  # once (the same values each time)
+    evals, evecs = np.linalg.eigh(np.cov(np.stack([dx, dy])))
     ux, uy = evecs[:, 1]
-    along = (xs - mx) * ux + (ys - my) * uy
-    across = -(xs - mx) * uy + (ys - my) * ux
+    along = dx * ux + dy * uy
+    across = -dx * uy + dy * ux
     lo, hi = np.percentile(along, [5, 95])
     half = float(np.percentile(np.abs(across), 98))
     if hi - lo < 4 * (2 * half + 1):  # not a bar
@@ -720,18 +755,22 @@ def needle_offset(
     station's minimum lies on that window's edge (the same minimum as the full search
     whenever it lies inside the window; a seventh of the CPU)."""
     x_px, y_px, ref = prof.x_px, prof.y_px, prof.ref
+    far = None
     if avoid is not None:
         ax, ay, ar = avoid
         far = (np.hypot(x_px - ax, y_px - ay) > ar + prof.reach_px).all(axis=1)
         if far.sum() < 3:
             return 0.0
-        x_px, y_px, ref = x_px[far], y_px[far], ref[far]
+        if far.all():
+            far = None  # every station: the whole arrays, as without a bubble
+        else:
+            x_px, y_px, ref = x_px[far], y_px[far], ref[far]
     vals = _bilinear(frame, x_px, y_px)
-    vals = vals * (_np_median(ref) / max(_np_median(vals), 1.0))  # np.median's arithmetic
+    vals = vals * (_ref_median(prof, far) / max(_np_median(vals), 1.0))  # np.median's arithmetic
     j_max = int(prof.reach_px / prof.step_px) - 1
     m = ref.shape[1]
     core = ref[:, j_max : m - j_max]
-    windows = np.lib.stride_tricks.sliding_window_view(vals, core.shape[1], axis=1)
+    windows = _windows(vals, core.shape[1])
     n_shifts = windows.shape[1]  # 2 j_max + 1
     lo, hi = 0, n_shifts
     if near_px is not None and math.isfinite(near_px):
@@ -754,13 +793,38 @@ def needle_offset(
     best = local + lo
     rows = np.arange(len(best))
     inner = (best > 0) & (best < n_shifts - 1)
-    b = np.clip(local, 1, ssd.shape[1] - 2)  # the window has >= 3 shifts
-    s0, s1, s2 = ssd[rows, b - 1], ssd[rows, b], ssd[rows, b + 1]
+    b = _clamp(local, 1, ssd.shape[1] - 2)  # the window has >= 3 shifts
+    s0, s1, s2 = ssd[rows[:, None], b[:, None] + _THREE].T  # ssd[rows, b - 1], [b], [b + 1]
     den = s0 - 2 * s1 + s2
     frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
     shift = (best - j_max + frac) * prof.step_px
-    good = ssd[rows, local] <= _np_median(ssd[rows, local])
+    at_min = ssd[rows, local]
+    good = at_min <= _np_median(at_min)
     return _np_median(shift[good])
+
+
+_THREE = np.array([-1, 0, 1])
+
+
+def _ref_median(prof: NeedleProfiles, far: np.ndarray | None) -> float:
+    """``_np_median(prof.ref[far])`` (all stations for None), computed once per set of
+    stations: the background's profiles do not change."""
+    key = None if far is None else far.tobytes()
+    cache = prof.__dict__.setdefault("_median_cache", {})  # frozen: not via setattr
+    if key not in cache:
+        cache[key] = _np_median(prof.ref if far is None else prof.ref[far])
+    return cache[key]
+
+
+def _windows(vals: np.ndarray, width: int) -> np.ndarray:
+    """``sliding_window_view(vals, width, axis=1)`` of a C-contiguous 2-D array (the same
+    read-only view, without its per-call overhead)."""
+    k, m = vals.shape
+    s0, s1 = vals.strides
+    view = np.ndarray((k, m - width + 1, width), dtype=vals.dtype, buffer=vals,
+                      strides=(s0, s1, s1))  # fmt: skip
+    view.flags.writeable = False
+    return view
 
 
 def followed_needle(
@@ -965,6 +1029,15 @@ def _np_median(values: np.ndarray) -> float:
     flat = np.asarray(values).reshape(-1)
     n = flat.size
     k = n // 2
+    if n >= 2048:
+        # One selection: the k smallest lie left of part[k], the NaNs (sorted last) right
+        # of it; a partition on three indices costs 5x as much on 14400 values.
+        part = np.partition(flat, k)
+        if np.isnan(part[k:].max()):
+            return math.nan
+        if n % 2:
+            return float(part[k])
+        return float(part[:k].max() + part[k]) / 2.0
     part = np.partition(flat, [k - 1, k, n - 1] if n % 2 == 0 else [k, n - 1])
     if np.isnan(part[-1]):
         return math.nan
@@ -1099,6 +1172,8 @@ class PolarOutline:
     def polar_radius(self, theta: np.ndarray) -> np.ndarray:
         """Distance from the centre to the outline along the directions ``theta`` (rad)."""
         t = np.asarray(theta) % (2 * math.pi)
+        if self.theta_rad is None:
+            return _interp_on_grid(t, self.r_px)
         return np.interp(t, self.angles(), self.r_px, period=2 * math.pi)
 
     def mean_square_radius(self) -> float:
@@ -1260,9 +1335,10 @@ def _ratio_p90(frame: np.ndarray, background: BackgroundModel) -> float:
     step = onset_step(frame.shape)
     flat = frame[::step, ::step].astype(np.float32)
     np.divide(flat, background.small_divisor, out=flat)
-    flat = flat.reshape(-1)
+    flat = flat.reshape(-1)  # a new array (astype): partitioned in place
     k = int(0.9 * (len(flat) - 1))
-    return float(np.partition(flat, k)[k])
+    flat.partition(k)
+    return float(flat[k])
 
 
 def sample_rays(
@@ -1328,7 +1404,9 @@ def sample_rays(
     # Rays longer than a strip frame (a bubble larger than its height) have no outer end
     # inside it: then the frame's 90th percentile alone.
     gain = _ratio_p90(frame, background)
-    if outer.size >= 8:
+    # The outer median (_median: the upper one) can only win when at most half the outer
+    # samples are <= the 90th percentile; else max() keeps that (usual on this clip).
+    if outer.size >= 8 and np.count_nonzero(outer <= np.float64(gain)) <= len(outer) // 2:
         gain = max(_median(outer), gain)
     ratio /= gain
     # Outside the frame the profile is background, so that a ray leaving the frame
@@ -1364,6 +1442,11 @@ def arc_length_angles(outline: PolarOutline, n: int) -> np.ndarray:
 def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     """frame / background sampled along rays from (cx, cy) (not yet gain-corrected), and
     which samples lie inside the frame."""
+    if len(ux) * n_samples >= 16384:  # the robust path's long rays: often the same again
+        xs, ys, inside, bg = _robust_ray_geometry(frame.shape, background, cx, cy, ux, uy,
+                                                  r_lo, n_samples, step)  # fmt: skip
+        ratio = _bilinear(frame, xs, ys)
+        return np.divide(ratio, bg, out=ratio), inside
     height, width = frame.shape
     s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
     xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
@@ -1372,6 +1455,33 @@ def _ray_ratio(frame, background, cx, cy, ux, uy, r_lo, n_samples, step):
     bg = _bilinear(background.image, xs, ys)  # new arrays: the division in place
     ratio = _bilinear(frame, xs, ys)
     return np.divide(ratio, np.maximum(bg, 1.0, out=bg), out=ratio), inside
+
+
+def _robust_ray_geometry(shape, background, cx, cy, ux, uy, r_lo, n_samples, step):
+    """The sample positions of :func:`_ray_ratio`, which of them lie in the frame and
+    ``max(background there, 1)``, all read-only; the last ones again when the rays are
+    the same (the robust calls from a tracked centre that stays put while the frames
+    fail: a collapse, a lost run; a frame's second call starts from the blob), kept on
+    the background model (the last two sets)."""
+    key = (shape, float(cx), float(cy), int(n_samples), float(step), ux.tobytes(),
+           uy.tobytes(), np.asarray(r_lo, dtype=np.float64).tobytes())  # fmt: skip
+    cache = background.__dict__.setdefault("_ray_geometry", {})  # frozen: not via setattr
+    if key in cache:
+        cache[key] = cache.pop(key)  # the most recent last
+        return cache[key]
+    height, width = shape
+    s = (r_lo[:, None] + step * np.arange(n_samples)[None, :]).astype(np.float32)
+    xs = np.float32(cx) + ux[:, None].astype(np.float32) * s
+    ys = np.float32(cy) + uy[:, None].astype(np.float32) * s
+    inside = _in_frame(xs, ys, width, height)
+    bg = _bilinear(background.image, xs, ys)
+    np.maximum(bg, 1.0, out=bg)
+    for a in (xs, ys, inside, bg):
+        a.flags.writeable = False
+    cache[key] = (xs, ys, inside, bg)
+    if len(cache) > 2:
+        del cache[next(iter(cache))]  # the least recent
+    return xs, ys, inside, bg
 
 
 def _in_frame(xs: np.ndarray, ys: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -1554,19 +1664,22 @@ def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray
     # A ray is clipped when the bubble reaches the frame border along it: no crossing and
     # the last sample in the frame still below the level, or the edge at the border, or
     # background not confirmed inside the frame beyond the edge.
-    i_last = _clamp(rays.inside.sum(axis=1) - 1, 0, n - 1)
-    runs_out = ~rays.inside[:, -1] & (rays.ratio[rows, i_last] < edge.level)
-    conf_inside = rays.inside[rows, _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n - 1)]
     near_border = (
         (ex < _BORDER_PX)
         | (ex > width - 1 - _BORDER_PX)
         | (ey < _BORDER_PX)
         | (ey > height - 1 - _BORDER_PX)
     )
-    # A ray whose search band leaves the frame without a crossing cannot see the edge
-    # either (a bubble far larger than the frame): clipped too.
-    runs_out |= ~rays.inside[:, -1] & ~found
-    clipped = (runs_out & ~found) | (found & (near_border | ~conf_inside))
+    if rays.inside.all():  # no ray leaves the frame: only the edge at the border clips
+        clipped = found & near_border
+    else:
+        i_last = _clamp(rays.inside.sum(axis=1) - 1, 0, n - 1)
+        runs_out = ~rays.inside[:, -1] & (rays.ratio[rows, i_last] < edge.level)
+        conf_inside = rays.inside[rows, _clamp(np.ceil(idx + 3.0 / step).astype(int), 0, n - 1)]
+        # A ray whose search band leaves the frame without a crossing cannot see the edge
+        # either (a bubble far larger than the frame): clipped too.
+        runs_out |= ~rays.inside[:, -1] & ~found
+        clipped = (runs_out & ~found) | (found & (near_border | ~conf_inside))
     exi = _clamp(np.rint(ex).astype(int), 0, width - 1)
     eyi = _clamp(np.rint(ey).astype(int), 0, height - 1)
     on_needle = found & needle_mask[eyi, exi]
@@ -1583,11 +1696,14 @@ def beyond_band(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray) 
     there (a tip that grew past the band about the previous outline): the band's measure
     does not stand."""
     height, width = needle_mask.shape
+    dark = rays.inside[:, -1] & (rays.ratio[:, -1] < edge.level)
+    beyond = ~edge.found & dark
+    if not beyond.any():  # the usual case: no ray to look up on the needle
+        return beyond
     r_end = rays.r_lo + (rays.n_samples - 1) * rays.step
     xi = _clamp(np.rint(rays.cx + rays.ux * r_end).astype(int), 0, width - 1)
     yi = _clamp(np.rint(rays.cy + rays.uy * r_end).astype(int), 0, height - 1)
-    dark = rays.inside[:, -1] & (rays.ratio[:, -1] < edge.level)
-    return ~edge.found & dark & ~needle_mask[yi, xi]
+    return beyond & ~needle_mask[yi, xi]
 
 
 @dataclass(frozen=True)
@@ -1731,7 +1847,8 @@ def edge_width_noise(
     w = width if math.isfinite(width) else 1.0
     i_out = np.rint(edge.idx + max(4.0, 1.5 * w) / step).astype(int)
     ok = select & (i_out < n)
-    ok[ok] &= rays.inside[rows[ok], i_out[ok]]
+    if not rays.inside.all():  # else every sample is in the frame
+        ok[ok] &= rays.inside[rows[ok], i_out[ok]]
     if ok.sum() < 6 or not contrast > 0:
         return width, math.nan
     out = ratio[rows[ok], i_out[ok]]
@@ -2041,7 +2158,10 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
     for _ in range(3):
         fitted = keep & ~feature
         spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
-        dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
+        if grid is _angle_grid(len(grid))[0]:  # (outline_area_perimeter's)
+            dev = rad - _interp_on_grid(phi, r_s)
+        else:
+            dev = rad - np.interp(phi, grid, r_s, period=2 * math.pi)
         centre = _median(dev[fitted])
         jitter = MAD_TO_SD * _median(np.abs(dev[fitted] - centre))
         side = np.sign(dev - centre) * (np.abs(dev - centre) > max(4.0 * jitter, 0.25))
@@ -2452,6 +2572,8 @@ def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
     np.subtract(phi[1:], phi[:-1], out=step[:-1])
     step[-1] = (phi[0] + 2 * math.pi) - phi[-1]
     wide = step > 3.0 * _median(step)
+    if not wide.any():  # no gap: 0 of a positive perimeter (a fitted ellipse has a, b > 0)
+        return 0.0
     x, y, ds = fit.perimeter_samples(1440)
     ang = np.arctan2(y - fit.cy_px, x - fit.cx_px)
     k = np.searchsorted(phi, ang, side="right") - 1  # the point before, cyclically
@@ -4041,6 +4163,7 @@ class _PolarityProbe:
         self.run: list[dict] = []  # the current departure run (frame, z, x, y, r px)
         self.bright: bool | None = None  # the decision; None: not yet
         self.z = math.nan  # the combined z-score that decided
+        self._exclude_cache: tuple[np.ndarray, np.ndarray] | None = None  # _exclude
 
     def offer(self, index: int, frame: np.ndarray) -> str:
         """``none`` (no departure), ``departure`` (a run goes on: hold the frame),
@@ -4053,10 +4176,8 @@ class _PolarityProbe:
         if self._n >= 2 or frozen:  # the running mean of the pre-roll, as the tracker's
             if self._ref is None or not frozen:
                 bg = self._sum / np.float32(self._n)
-                self._ref = _onset_reference(
-                    bg, self.opts.min_light_fraction,
-                    _small_mask(bg, _dark_small(bg, self.opts.needle_contrast)[1]),
-                )  # fmt: skip
+                self._ref = _onset_reference(bg, self.opts.min_light_fraction,
+                                             self._exclude(bg))  # fmt: skip
             here = self._departure(grid, step)
         if here is None and not frozen:
             self._sum = grid if self._sum is None else self._sum + grid
@@ -4075,6 +4196,18 @@ class _PolarityProbe:
         self.bright, self.z = bool(z > 0), z
         return "decided"
 
+    def _exclude(self, bg: np.ndarray) -> np.ndarray:
+        """``_small_mask(bg, dark)`` of the running mean's dark samples; the last one again
+        while they are the same (it depends on them alone, as the tracker's
+        :meth:`_MovieTracker._pre_roll_exclude`)."""
+        dark = _dark_small(bg, self.opts.needle_contrast)[1]
+        cached = self._exclude_cache
+        if cached is not None and np.array_equal(cached[0], dark):
+            return cached[1]
+        mask = _small_mask(bg, dark)
+        self._exclude_cache = (dark, mask)
+        return mask
+
     def _departure(self, grid: np.ndarray, step: int) -> dict | None:
         ref = self._ref
         ratio = grid / ref.divisor
@@ -4088,6 +4221,8 @@ class _PolarityProbe:
         sigma = MAD_TO_SD * _median(np.abs(flat - _median(flat)))
         threshold = max(self.opts.onset_contrast, self.opts.onset_noise_k * sigma)
         mask = (np.abs(ratio - 1.0) > threshold).astype(np.uint8)
+        if not mask.any():  # no component: as n <= 1 below, without labelling
+            return None
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
