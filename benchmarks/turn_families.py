@@ -11,7 +11,9 @@ window, which no test can tell from noise, is added there too). "gaussian_dip" a
 was designed for: flat ends and a sigmoidal fall, and a minimum where a logistic's tail
 and a rising power of time balance (its curvature changes within 1-2 frames).
 "biexp_rise" (sixth pass) is held out: a fall by two exponentials and a saturating
-(concave) rise; nothing in ``aspect_turn`` was tuned on it.
+(concave) rise; nothing in ``aspect_turn`` was tuned on it. "linex_minimum" (seventh pass)
+is held out the same way: the LINEX curve ``c (exp(k d) - 1 - k d) / k^2``, smooth and
+analytic at its vertex but exponential on one side and nearly straight on the other.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ MINIMUM_FAMILIES = (
     "gaussian_dip",
     "logistic_rise",
     "biexp_rise",
+    "linex_minimum",
 )
 PLATEAU_FAMILIES = ("plateau_exp", "plateau_stretched", "plateau_gaps")
 NONE_FAMILIES = ("none_flat", "none_rise", "none_drift")
@@ -46,6 +49,7 @@ _LATER = (
     "gaussian_dip",
     "logistic_rise",
     "biexp_rise",
+    "linex_minimum",
 )
 FAMILIES = (
     tuple(f for f in MINIMUM_FAMILIES if f not in _LATER)
@@ -153,6 +157,25 @@ def _biexp_rise(rng, big_t, tm, a0, m):
     return [m - amp * g_m, amp, f, tau1, tau2, tau_r, b]
 
 
+def _linex_model(x, th):
+    m, c, k, tm = th
+    kd = k * (x - tm)
+    return m + c * (np.expm1(kd) - kd) / k**2
+
+
+def _linex(rng, big_t, tm, a0, m, a_end):
+    """LINEX minimum at ``tm``: exponential on the side ``k`` points to (``|k| L`` of
+    1.5-4 over that side's length L), nearly linear on the other; scaled so that the
+    exponential side's end takes its target AR (the held-out family of the seventh pass)."""
+    sign = rng.choice([-1.0, 1.0])
+    length = big_t - tm if sign > 0 else tm
+    k = sign * rng.uniform(1.5, 4.0) / length
+    d_end = (big_t - tm) if sign > 0 else -tm
+    target = a_end if sign > 0 else a0
+    c = (target - m) * k**2 / (np.expm1(k * d_end) - k * d_end)
+    return [m, c, k, tm]
+
+
 def _with_drift(model, shape):
     def drifted(x, th):
         return model(x, th[:-1]) + th[-1] * shape(x)
@@ -213,6 +236,8 @@ def _minimum_curve(family, rng):
         model, theta = _logistic_rise_model(big_t), [m, fall, tc, w, a_end - m, q]
     elif base == "biexp_rise":
         model, theta = _biexp_rise_model, _biexp_rise(rng, big_t, tm, a0, m)
+    elif base == "linex_minimum":
+        model, theta = _linex_model, _linex(rng, big_t, tm, a0, m, a_end)
     else:  # cubic: a d^2 + b d^3, the other stationary point outside the window
         d_end = max(tm, big_t - tm)
         a = (a0 - m) / tm**2

@@ -79,7 +79,15 @@ Turn time of a minimum (sub-frame), by ``method``:
   sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
   the candidates (each ``sigma sqrt(2 / RSS'')`` from the curvature of its profiled RSS,
   plus their spread), and in quadrature the shift of the vertex when the window is cut by
-  a fifth each side (the bias the window leaves).
+  a fifth each side (the bias the window leaves). The window is searched a second time
+  with the smooth shapes alone (one parabola, + cubic, + quartic, no jump of curvature);
+  where the two windows' vertices differ beyond the noise (a Hausman-type test at
+  ``_WINDOW_Z`` = 2 sd of their difference), the narrower, smooth-fitting window's
+  vertex stands (:func:`_smooth_window_check`): a jump of curvature or a free exponent
+  fits a smooth curve whose curvature changes within a few frames (an exponential tail
+  meeting a slower rise) over a wide window to the noise, with its vertex early. A
+  minimum whose 95 % interval is wider than +-1 frame is reported with
+  ``uncertain=True`` and a reason.
 * ``"lepski"``: the same zero-slope polynomials (smooth up to a quartic, or with a jump
   of curvature) on every pair of window half-widths (3-80 frames each side), the vertex
   chosen by Lepski's rule: the candidate of least se whose vertex agrees within
@@ -140,6 +148,8 @@ class ARTurn:
     ----------
     ok, reason : bool, str
         False (with the reason) for kind "none" and for a plateau not reached in the window.
+        A minimum whose 95 % interval is wider than one frame each side keeps ``ok`` and
+        says so in ``reason`` (see ``uncertain``).
     kind : str
         "minimum" (E-like), "plateau" (VE-like) or "none".
     t_ms : float
@@ -163,6 +173,12 @@ class ARTurn:
         Decay of the fitted exponential over the window (plateau only).
     n_outliers : int
         Frames dropped as outliers.
+    uncertain : bool
+        A minimum whose time is not known to within one frame: ``1.96 t_se_ms`` exceeds
+        one frame interval (or the se could not be had). The frame interval is the
+        measurement's own time resolution, not a tuned constant: where the information in
+        the curve (its noise, its flatness) does not fix the turn to a frame, the record
+        says so rather than reporting a sub-frame time as if it were known.
     """
 
     ok: bool
@@ -179,6 +195,7 @@ class ARTurn:
     rise_z: float = float("nan")
     decay: float = float("nan")
     n_outliers: int = 0
+    uncertain: bool = False
 
 
 # --------------------------------------------------------------------------- smoother
@@ -1310,7 +1327,17 @@ def ar_turn(
     }
     if tests["kind"] == "minimum":
         u_t, se, value = _minimum_time(sm, tests["u_low"], method, ici_z, k_sigma)
-        return ARTurn(True, "", "minimum", u0_ms + u_t * frame_ms, value, se * frame_ms, **common)
+        uncertain = not 1.96 * se <= 1.0  # se in frames; NaN is uncertain too
+        note = (
+            f"turn time uncertain: se {se * frame_ms:.2g} ms ({se:.2g} frames), the 95 % "
+            f"interval is wider than +-1 frame (AR noise sd {sm.sigma:.2g})"
+            if uncertain
+            else ""
+        )
+        t_ms = u0_ms + u_t * frame_ms
+        return ARTurn(
+            True, note, "minimum", t_ms, value, se * frame_ms, uncertain=uncertain, **common
+        )
     if tests["kind"] == "plateau":
         u_t, se, value, decay = _plateau_time(u[plateau_keep], y[plateau_keep], sm.sigma)
         t_ms = u0_ms + u_t * frame_ms
