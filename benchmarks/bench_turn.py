@@ -4,7 +4,8 @@ For every family of ``turn_families`` (minima: the demo's piecewise parabola, a 
 log-time, asymmetric powers, cubic minima, linear and log drifts, random gaps, runs of
 missing frames, glitches; plateaus: exponential, stretched exponential, with gaps; none:
 flat, rise only, a drift within the noise; and two no candidate was designed for, a
-Gaussian dip on a sloped baseline and a falling logistic plus a rising power) and AR noise
+Gaussian dip on a sloped baseline and a falling logistic plus a rising power; the held-out
+biexp_rise and linex_minimum) and AR noise
 sd 0.0005, 0.001, 0.002, 0.005 and 0.01 in turn,
 ``--curves`` curves per family are drawn at 240 fps and analysed by
 ``cavrheo.aspect_turn.ar_turn`` with each method. Errors are in frames (turn time minus
