@@ -892,6 +892,27 @@ def _small_mask(small: np.ndarray, dark_small: np.ndarray) -> np.ndarray:
     return cv2.dilate(bar, np.ones((3, 3), np.uint8)).astype(bool)
 
 
+class _NeedleMaskCache:
+    """:func:`_small_mask` of a running mean's dark samples (:func:`_dark_small`); the
+    last mask again while the dark samples are the same (it depends on them alone). The
+    tracker's pre-roll and the polarity probe each keep one."""
+
+    def __init__(self, needle_contrast: float) -> None:
+        self.needle_contrast = needle_contrast
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __call__(self, small: np.ndarray) -> np.ndarray:
+        dark = _dark_small(small, self.needle_contrast)[1]
+        if self._last is not None and np.array_equal(self._last[0], dark):
+            return self._last[1]
+        mask = _small_mask(small, dark)
+        self._last = (dark, mask)
+        return mask
+
+    def clear(self) -> None:
+        self._last = None
+
+
 @dataclass(frozen=True)
 class Blob:
     """Coarse detection: centre (px), radius from the bounding box (px), area (px^2)."""
@@ -3346,7 +3367,7 @@ class _MovieTracker:
         self._needle: NeedleProfiles | None = None  # the bar followed (step 1b)
         self._needle_px: float | None = None  # its offset in the last frame (px)
         self._base_model: BackgroundModel | None = None  # the model with the bar unmoved
-        self._exclude_cache: tuple[np.ndarray, np.ndarray] | None = None  # _pre_roll_exclude
+        self._pre_roll_exclude = _NeedleMaskCache(opts.needle_contrast)
         self._n_acc = 0
         self._prior: EllipseFit | PolarOutline | None = None
         self._size_px = 0.0  # equivalent radius of the last good outline
@@ -3475,23 +3496,12 @@ class _MovieTracker:
             n = np.float32(top * self._n_acc)
             self._acc = n - self._acc
             self._acc_grid = n - self._acc_grid
-            self._exclude_cache = None
+            self._pre_roll_exclude.clear()
         elif self.model is not None:
             base = self._base_model if self._base_model is not None else self.model
             self._n_acc = base.n_frames
             self._acc = (np.float32(top) - base.image) * np.float32(self._n_acc)
             self._freeze()
-
-    def _pre_roll_exclude(self, small: np.ndarray) -> np.ndarray:
-        """The needle on the running mean (:func:`_small_mask` of its dark samples); the
-        last one again while the dark samples are the same (it depends on them alone)."""
-        dark = _dark_small(small, self.opts.needle_contrast)[1]
-        cached = self._exclude_cache
-        if cached is not None and np.array_equal(cached[0], dark):
-            return cached[1]
-        mask = _small_mask(small, dark)
-        self._exclude_cache = (dark, mask)
-        return mask
 
     # -- measuring --------------------------------------------------------------------
     def _measure(self, frame: np.ndarray) -> tuple[FrameMeasure | None, Blob | None]:
@@ -4347,7 +4357,7 @@ class _PolarityProbe:
         self.run: list[dict] = []  # the current departure run (frame, z, x, y, r px)
         self.bright: bool | None = None  # the decision; None: not yet
         self.z = math.nan  # the combined z-score that decided
-        self._exclude_cache: tuple[np.ndarray, np.ndarray] | None = None  # _exclude
+        self._exclude = _NeedleMaskCache(opts.needle_contrast)
 
     def offer(self, index: int, frame: np.ndarray) -> str:
         """``none`` (no departure), ``departure`` (a run goes on: hold the frame),
@@ -4379,18 +4389,6 @@ class _PolarityProbe:
             return "lapsed"
         self.bright, self.z = bool(z > 0), z
         return "decided"
-
-    def _exclude(self, bg: np.ndarray) -> np.ndarray:
-        """``_small_mask(bg, dark)`` of the running mean's dark samples; the last one again
-        while they are the same (it depends on them alone, as the tracker's
-        :meth:`_MovieTracker._pre_roll_exclude`)."""
-        dark = _dark_small(bg, self.opts.needle_contrast)[1]
-        cached = self._exclude_cache
-        if cached is not None and np.array_equal(cached[0], dark):
-            return cached[1]
-        mask = _small_mask(bg, dark)
-        self._exclude_cache = (dark, mask)
-        return mask
 
     def _departure(self, grid: np.ndarray, step: int) -> dict | None:
         ref = self._ref
