@@ -131,8 +131,11 @@ segment:
   # decides from the movie: the sign of the change against the pre-roll background in
   # the first region that departs from it for n_confirm frames, significant at
   # onset_noise_k x the frame's noise; no decision: transmitted light. Recorded in the
-  # side JSON (results/frames/{sample}.json, "polarity").
-  bright_bubble: auto
+  # side JSON (results/frames/{sample}.json, "polarity"). The default is false: `auto`
+  # inverted a low-bitrate transmitted-light movie (0.6 Mb/s, no noise left after the
+  # codec) on a faint brightening and then found no bubble (docs/notes/vision.md, lead,
+  # seventh session); set auto or true for dark-field movies.
+  bright_bubble: false
   # Transfer curve of the grey levels (how the camera encoded light), used only where the
   # sub-pixel edge is placed: the half level between rim and background is taken in
   # light, g((g^-1(rim) + g^-1(background)) / 2), and step 6b's edge profile is fitted in

@@ -216,8 +216,8 @@ def test_motion_smeared_first_frames_stay_unsure():
     assert np.nanmax(np.abs(r_eff / radii - 1)) < 0.005
 
 
-def test_dark_field_detected_under_the_default_config():
-    """``bright_bubble: auto`` (the default): the polarity comes from the movie, the sign
+def test_dark_field_detected_with_bright_bubble_auto():
+    """``bright_bubble: auto``: the polarity comes from the movie, the sign
     of the first lasting departure from the pre-roll background (main: a dark-field movie
     under the default config was "no bubble detected"). The dark-field movie is measured
     as with ``bright_bubble: true`` (frame for frame), the same bubble in transmitted
@@ -229,7 +229,8 @@ def test_dark_field_detected_under_the_default_config():
     light += [_frame(cx, cy, r, rng=rng) for r in radii]
     dark = [np.clip(255.0 - 0.9 * f, 0, 255).astype(np.uint8) for f in light]
     for frames, bright in ((dark, True), (light, False)):
-        res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+        res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0,
+                                    options={"bright_bubble": "auto"})  # fmt: skip
         assert res.onset_frame == 12
         assert res.polarity["bright_bubble"] == "auto" and res.polarity["inverted"] is bright
         evidence = res.polarity["evidence"]
@@ -244,7 +245,8 @@ def test_dark_field_detected_under_the_default_config():
 
 
 def test_bright_bubble_is_true_false_or_auto():
-    assert segment.SegmentOptions().bright_bubble == "auto"
+    assert segment.SegmentOptions().bright_bubble is False
+    assert segment.SegmentOptions.from_mapping({"bright_bubble": "auto"}).bright_bubble == "auto"
     assert segment.SegmentOptions.from_mapping({"bright_bubble": True}).bright_bubble is True
     assert segment.SegmentOptions.from_mapping({"bright_bubble": 0}).bright_bubble is False
     with pytest.raises(ValueError, match="bright_bubble"):

@@ -257,7 +257,7 @@ class SegmentOptions:
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
     # dark field: the bubble brighter than the gel (frames inverted); "auto": decided
     # from the movie (_PolarityProbe)
-    bright_bubble: bool | str = "auto"
+    bright_bubble: bool | str = False  # or "auto": _PolarityProbe decides
     transfer: str = "auto"  # grey level -> light where the edge is placed (cavrheo.transfer)
     fading_rim: bool = True  # half level from the rim extrapolated to the edge (step 4)
 

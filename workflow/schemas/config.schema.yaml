@@ -90,7 +90,7 @@ properties:
       fit_edge_profile: {type: boolean, default: true}
       rim_flat_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
       deblur_tips: {type: boolean, default: true}
-      bright_bubble: {type: [string, boolean], pattern: "^auto$", default: auto}
+      bright_bubble: {type: [string, boolean], pattern: "^auto$", default: false}
       transfer:
         type: [string, number]
         pattern: "^(auto|((linear|bt709|srgb|hlg|(gamma ?)?[0-9]+(\\.[0-9]+)?)(:(limited|full))?))$"
