@@ -473,47 +473,6 @@ def test_ar_turn_plateau_fit_of_a_series_no_exponential_follows():
     assert 0 < turn.t_ms < 60 / 0.240
 
 
-def _logistic_rise(seed: int, noise: float):
-    """A falling logistic plus a rising power of time (``turn_families.logistic_rise``'s
-    shape, own draws, 40-77 frames): the minimum is where the logistic's exponential tail
-    and the rise balance, a smooth vertex whose curvature changes within a few frames."""
-    rng = np.random.default_rng([seed, 11])
-    n = int(rng.integers(40, 78))
-    t_ms = np.arange(n) * FRAME_MS
-    big_t = t_ms[-1]
-    tm = rng.uniform(0.3, 0.6) * big_t
-    w = tm * rng.uniform(0.12, 0.25)
-    tc = tm - rng.uniform(1.5, 2.5) * w
-    q = rng.uniform(1.5, 3.0)
-    a0, m, a_end = rng.uniform(1.25, 1.35), rng.uniform(1.03, 1.08), rng.uniform(1.3, 1.5)
-    fall = (a0 - m) * (1.0 + np.exp(-tc / w))
-
-    def fun(x):
-        return m + fall / (1.0 + np.exp((x - tc) / w)) + (a_end - m) * (x / big_t) ** q
-
-    grid = np.linspace(0.0, big_t, 200001)
-    truth_ms = grid[np.argmin(fun(grid))]
-    return t_ms * 1e-3, fun(t_ms) + rng.normal(0.0, noise, n), truth_ms
-
-
-def test_ar_turn_logistic_rise_is_not_early():
-    """20 logistic rises at AR noise 0.001. A split cubic or a power law fits the whole
-    curve to the noise with its vertex early by 5-10 of its se; the second window search
-    with smooth shapes and the Hausman-type test between the windows' vertices take the
-    narrower window's vertex where the two disagree. Now median -0.41, p95 0.83, largest
-    1.10 frames; main's code gave -0.76 / 1.22 / 1.57 (bench_turn.py logistic_rise at
-    0.001, 20 curves: median -0.44 -> -0.04)."""
-    errors = []
-    for seed in range(20):
-        t_s, ar, truth_ms = _logistic_rise(seed, 0.001)
-        turn = aspect_turn.ar_turn(t_s, ar)
-        assert turn.kind == "minimum", (seed, turn.reason)
-        errors.append((turn.t_ms - truth_ms) / FRAME_MS)
-    errors = np.array(errors)
-    assert abs(np.median(errors)) <= 0.5, errors
-    assert np.percentile(np.abs(errors), 95) <= 1.0, errors
-
-
 def test_ar_turn_uncertain_minimum_is_flagged():
     """The demo's E shape on 24-32-frame windows: at AR noise 0.01 the information in the
     curve does not fix the vertex to a frame (Cramer-Rao p95 above 1 frame on most

@@ -79,15 +79,8 @@ Turn time of a minimum (sub-frame), by ``method``:
   sides pass (:func:`_split_minimum`). se: Burnham and Anderson's unconditional se over
   the candidates (each ``sigma sqrt(2 / RSS'')`` from the curvature of its profiled RSS,
   plus their spread), and in quadrature the shift of the vertex when the window is cut by
-  a fifth each side (the bias the window leaves). The window is searched a second time
-  with the smooth shapes alone (one parabola, + cubic, + quartic, no jump of curvature);
-  where the two windows' vertices differ beyond the noise (a Hausman-type test at
-  ``_WINDOW_Z`` = 2 sd of their difference), the narrower, smooth-fitting window's
-  vertex stands (:func:`_smooth_window_check`): a jump of curvature or a free exponent
-  fits a smooth curve whose curvature changes within a few frames (an exponential tail
-  meeting a slower rise) over a wide window to the noise, with its vertex early. A
-  minimum whose 95 % interval is wider than +-1 frame is reported with
-  ``uncertain=True`` and a reason.
+  a fifth each side (the bias the window leaves). A minimum whose 95 % interval is wider
+  than +-1 frame is reported with ``uncertain=True`` and a reason.
 * ``"lepski"``: the same zero-slope polynomials (smooth up to a quartic, or with a jump
   of curvature) on every pair of window half-widths (3-80 frames each side), the vertex
   chosen by Lepski's rule: the candidate of least se whose vertex agrees within
@@ -548,14 +541,6 @@ _SHAPES = (
     ("Ld2", "Rd2", "Rd3"),
     ("Ld2", "Rd2", "Ld3", "Rd3"),
 )
-# Smooth shapes (no jump of curvature at the vertex, up to a quartic) for the window of
-# :func:`_split_minimum`'s second search: the widest window in which the curve is smooth at
-# its vertex to within the noise. (A curvature jump or a power law also fits a smooth curve
-# whose curvature changes fast, such as an exponential tail meeting a slower rise, over a
-# wide window, to the noise but with its vertex early by 5-10 of its se.)
-_SMOOTH_SHAPES = (("d2",), ("d2", "d3"), ("d2", "d3", "d4"))
-# Hausman-type test between the two windows' vertices (a significance level, as k_sigma).
-_WINDOW_Z = 2.0
 
 
 # Two-sided power law (:func:`_power_profile`). Exponents from 1.5 (between a V, 1, and a
@@ -810,13 +795,10 @@ def _power_drift_profile(u: NDArray, y: NDArray, center: float):
     return t_min, float(r @ r), 2.0 / var, value, r
 
 
-def _best_shape(
-    u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True, smooth=False
-):
+def _best_shape(u: NDArray, y: NDArray, center: float, sigma: float, *, refit: bool = True):
     """Zero-slope polynomials on every axis and shape of ``_SHAPES`` in one window, the
     two-sided power law on the axes of ``_POWER_WARPS``, and that law plus a line on the
-    frames axis (:func:`_power_drift_profile`); with ``smooth``, the shapes of
-    ``_SMOOTH_SHAPES`` on every axis only.
+    frames axis (:func:`_power_drift_profile`).
 
     Returns (tm, se, value, rss, n_params, n_frames, excess, t_avg): ``tm``, ``value``,
     ``rss`` and ``excess`` (each side's RSS over what the noise allows, in its sd) of the
@@ -828,15 +810,13 @@ def _best_shape(
     """
     fits = []
     for off in _WARPS:
-        for shape in _SMOOTH_SHAPES if smooth else _SHAPES:
+        for shape in _SHAPES:
             if u.size < len(shape) + 4 + (off is not None):
                 continue
             fit = _split_profile(u, y, center, shape, off)
             if fit is not None:
                 k = 2 + len(shape) + (off is not None)  # value, terms, vertex, warp
                 fits.append((_aicc(fit[1], u.size, k), fit, k, off))
-        if smooth:
-            continue
         k = 6 + (off is not None)  # value, two coefficients, two exponents, vertex
         if off in _POWER_WARPS and u.size >= k + 4:
             fit = _power_profile(u, y, center, off)
@@ -852,7 +832,7 @@ def _best_shape(
     off = np.abs(resid) > 4.0 * sigma
     # more than two frames off is the model misfitting (the window is too wide), not glitches
     if refit and 0 < off.sum() <= 2 and u.size - off.sum() >= k + 3:
-        again = _best_shape(u[~off], y[~off], tm, sigma, refit=False, smooth=smooth)
+        again = _best_shape(u[~off], y[~off], tm, sigma, refit=False)
         if again is not None:
             return again
     t_avg, se = _model_average(fits, sigma)
@@ -930,66 +910,6 @@ def _window_se(u: NDArray, y: NDArray, sigma: float, best: tuple, lo: float, hi:
     return tm, float(np.hypot(se, narrow[7] - tm)), value
 
 
-def _window_search(u: NDArray, y: NDArray, sigma: float, center: float, k_sigma: float, smooth):
-    """The window rule of :func:`_split_minimum` with the candidates of :func:`_best_shape`
-    (``smooth``: the smooth shapes only). Returns ((t_avg, se, value) or None, lo, hi,
-    whether the last window passed the noise test)."""
-    lo, hi, best, passed = u[0], u[-1], None, False
-    for _ in range(20):
-        sel = (u >= lo - 1e-9) & (u <= hi + 1e-9)
-        us, ys = u[sel], y[sel]
-        fit = _best_shape(us, ys, center, sigma, smooth=smooth)
-        if fit is None:
-            break
-        tm, se, value, rss, k, n_used, excess, t_avg = fit
-        if not np.isfinite(t_avg):
-            break
-        best = (t_avg, se, value)
-        dof = n_used - k
-        if dof <= 0 or max(excess) <= k_sigma:
-            passed = dof > 0
-            break
-        worse_left = excess[0] > excess[1]
-        n_left, n_right = np.sum(us < tm), np.sum(us > tm)
-        if (worse_left or n_right <= 4) and n_left > 4:
-            lo = tm - 0.8 * (tm - lo)
-        elif n_right > 4:
-            hi = tm + 0.8 * (hi - tm)
-        else:
-            break
-        center = tm
-    return best, lo, hi, passed
-
-
-def _smooth_window_check(u: NDArray, y: NDArray, sigma: float, best: tuple, lo, hi, u_low, k_sigma):
-    """The vertex in the widest window where a smooth shape fits, if it differs from
-    ``best`` (the window of all candidates) beyond the noise; else ``best``.
-
-    The window rule keeps the widest window that some candidate fits to the noise. A
-    candidate with a jump of curvature or a free exponent at the vertex can fit a smooth
-    curve whose curvature changes within a few frames (an exponential tail meeting a slower
-    rise) over the whole series, with its vertex early by 5-10 of its se: the RSS test
-    does not see a misfit of ~1 sd on the 3-4 frames around the vertex. So the window is
-    searched again with the smooth shapes alone (``_SMOOTH_SHAPES``); where that window is
-    narrower, all candidates are fitted in it, and a Hausman-type test decides: the
-    narrower window's vertex is the robust one, the wider one's the efficient one, so the
-    wider stands unless the two differ by more than ``_WINDOW_Z`` sd of their difference,
-    ``sqrt(se_narrow^2 - se_wide^2)`` (or ``se_narrow`` if that is not positive).
-    Returns ((t, se, value), lo, hi).
-    """
-    smooth, lo_s, hi_s, passed = _window_search(u, y, sigma, u_low, k_sigma, smooth=True)
-    if smooth is None or not passed or (lo_s <= lo + 0.5 and hi_s >= hi - 0.5):
-        return best, lo, hi
-    sel = (u >= lo_s - 1e-9) & (u <= hi_s + 1e-9)
-    fit = _best_shape(u[sel], y[sel], smooth[0], sigma)
-    if fit is None or not np.isfinite(fit[7]):
-        return best, lo, hi
-    se_diff = np.sqrt(fit[1] ** 2 - best[1] ** 2) if fit[1] > best[1] else fit[1]
-    if abs(fit[7] - best[0]) > _WINDOW_Z * se_diff:
-        return (fit[7], fit[1], fit[2]), lo_s, hi_s
-    return best, lo, hi
-
-
 def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, float, float] | None:
     """Vertex of a polynomial with zero slope there, over an adaptive window.
 
@@ -1005,17 +925,35 @@ def _split_minimum(sm: _Smooth, u_low: float, k_sigma: float) -> tuple[float, fl
     curve that is not polynomial are left out rather than allowed to bend the vertex.
     (Cutting the longer side instead, as before, kept a steep log-time onset in the
     window and cut the well-fitted side: 5 frames early on 2 of 8 vision-style curves.)
-    The same rule with the smooth shapes alone gives a second window; where the two
-    windows' vertices differ beyond the noise, the narrower one's stands
-    (:func:`_smooth_window_check`).
     se: the model-averaged se, with the window's own shift added (:func:`_window_se`).
     """
     u, y, sigma = sm.u, sm.y, sm.sigma
-    best, lo, hi, _ = _window_search(u, y, sigma, u_low, k_sigma, smooth=False)
-    if best is None:
-        return None
-    best, lo, hi = _smooth_window_check(u, y, sigma, best, lo, hi, u_low, k_sigma)
-    return _window_se(u, y, sigma, best, lo, hi)
+    lo, hi, center, best = u[0], u[-1], u_low, None
+    for _ in range(20):
+        sel = (u >= lo - 1e-9) & (u <= hi + 1e-9)
+        us, ys = u[sel], y[sel]
+        fit = _best_shape(us, ys, center, sigma)
+        if fit is None:
+            break
+        tm, se, value, rss, k, n_used, excess, t_avg = fit
+        if not np.isfinite(t_avg):
+            break
+        best = (t_avg, se, value)
+        dof = n_used - k
+        if dof <= 0 or max(excess) <= k_sigma:
+            break
+        worse_left = excess[0] > excess[1]
+        n_left, n_right = np.sum(us < tm), np.sum(us > tm)
+        if (worse_left or n_right <= 4) and n_left > 4:
+            lo = tm - 0.8 * (tm - lo)
+        elif n_right > 4:
+            hi = tm + 0.8 * (hi - tm)
+        else:
+            break
+        center = tm
+    if best is not None:
+        best = _window_se(u, y, sigma, best, lo, hi)
+    return best
 
 
 # --------------------------------------------------------------------------- adaptive minimum
