@@ -43,10 +43,11 @@ def _command(workdir, *args: str) -> list[str]:
     )
 
 
-def test_killed_run_restarts_where_it_stopped(tmp_path):
-    command = _command(tmp_path)
+def _interrupted_run(workdir) -> tuple[str, subprocess.CompletedProcess]:
+    """Start the run, SIGINT it at its first finished segmentation; (that sample, the
+    dry run of the restart)."""
     process = subprocess.Popen(
-        command,
+        _command(workdir),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -70,15 +71,28 @@ def test_killed_run_restarts_where_it_stopped(tmp_path):
             os.killpg(process.pid, signal.SIGKILL)
             raise
     assert finished is not None, log[-3000:]
-    done_sample = _jobs(log)[finished][1]
-
     restart = subprocess.run(
-        _command(tmp_path, "-n"),
+        _command(workdir, "-n"),
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert restart.returncode == 0, restart.stderr[-3000:]
+    return _jobs(log)[finished][1], restart
+
+
+def test_killed_run_restarts_where_it_stopped(tmp_path):
+    # Snakemake's log can lag behind its jobs: the SIGINT sent at the first "Finished
+    # ... segment" line has (rarely, seen 4 times in ~30 suites) landed after the last
+    # job, and the restart then has "Nothing to be done". That says nothing about the
+    # restart logic, so the scene is played once more in a fresh folder; a second such
+    # landing, or any other outcome, is judged as it is.
+    for attempt in range(2):
+        workdir = tmp_path / f"run{attempt}"
+        workdir.mkdir()
+        done_sample, restart = _interrupted_run(workdir)
+        if "Nothing to be done" not in restart.stdout + restart.stderr:
+            break
     planned = set(_jobs(restart.stdout).values())
     assert ("segment", done_sample) not in planned, "a finished job was planned again"
     assert ("demo_sample", done_sample) not in planned
@@ -89,10 +103,10 @@ def test_killed_run_restarts_where_it_stopped(tmp_path):
     )
 
     final = subprocess.run(
-        _command(tmp_path),
+        _command(workdir),
         capture_output=True,
         text=True,
         timeout=900,
     )
     assert final.returncode == 0, final.stderr[-3000:]
-    assert (tmp_path / "results" / "samples.csv").exists()
+    assert (workdir / "results" / "samples.csv").exists()
