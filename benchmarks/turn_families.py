@@ -42,15 +42,9 @@ MINIMUM_FAMILIES = (
 )
 PLATEAU_FAMILIES = ("plateau_exp", "plateau_stretched", "plateau_gaps")
 NONE_FAMILIES = ("none_flat", "none_rise", "none_drift")
-# Families added later go last, so that the earlier ones keep their random draws.
-_LATER = (
-    "log_split_parabola",
-    "asymmetric_power_wide",
-    "gaussian_dip",
-    "logistic_rise",
-    "biexp_rise",
-    "linex_minimum",
-)
+# Families added later go last, so that the earlier ones keep their random draws: the
+# tail of MINIMUM_FAMILIES from log_split_parabola on (new ones are appended there).
+_LATER = MINIMUM_FAMILIES[MINIMUM_FAMILIES.index("log_split_parabola") :]
 FAMILIES = (
     tuple(f for f in MINIMUM_FAMILIES if f not in _LATER)
     + PLATEAU_FAMILIES
