@@ -10,16 +10,22 @@ smallest wins (minimax). The sets:
 - ``redteam1`` (gamma 2.2, phone sharpening, pillbox defocus): ``bench_vision_redteam.py``
   on its kept movies;
 - ``redteam2`` (BT.709 OETF): ``bench_vision_redteam2.py --reps 2`` on its kept movies;
-- ``redteam2_linear`` (the same generator without the OETF): ``--reps 1 --no-1080 --linear``.
+- ``redteam2_linear`` (the same generator without the OETF): ``--reps 1 --no-1080 --linear``;
+- ``redteam3`` (sRGB / BT.709 / HLG, phone processing; its files are untagged although
+  the generator meant BT.709: this ffmpeg drops ``-color_trc``): ``bench_vision_redteam3.py``.
+
+``--sets`` picks a subset (comma-separated); frame sizes are pooled in three classes
+(640-class: 640x360 and 360x640; 1280x720; 1920x1080).
 
 Usage::
 
     python benchmarks/bench_vision_transfer.py --run main,709fade,linfade,g15fade \
-        --rt1 /tmp/blur/rt --rt2 /tmp/rt2/m1 --rt2-linear /tmp/rt2/lin
+        --rt1 /tmp/blur/rt --rt2 /tmp/rt2/m1 --rt2-linear /tmp/rt2/lin --rt3 /tmp/redteam3/m
+    python benchmarks/bench_vision_transfer.py --run linfade --sets redteam3
     python benchmarks/bench_vision_transfer.py            # summarise the CSVs only
 
 Candidates (``--run`` names): ``main`` (linear, fading off: the segmenter before this
-change), ``linfade``, ``709fade``, ``709nofade``, ``g13fade`` ... ``g17fade`` (power 1.3 - 1.7
+change), ``linfade``, ``709fade``, ``709nofade``, ``g11fade`` ... ``g17fade`` (power 1.1 - 1.7
 with the fading rim). Each set's benchmark writes its CSVs with the tag ``_tr_<name>``
 (``_trlin_<name>`` for the linear redteam2 renders); this script pools the growth frames
 per set and frame size (640-class: 640x360 and 360x640; 1920x1080) and writes
@@ -49,16 +55,19 @@ CANDIDATES = {
     "linfade": ("linear", True),
     "709fade": ("bt709", True),
     "709nofade": ("bt709", False),
+    "g11fade": ("1.1", True),
+    "g115fade": ("1.15", True),
+    "g12fade": ("1.2", True),
     "g13fade": ("1.3", True),
     "g135fade": ("1.35", True),
     "g14fade": ("1.4", True),
     "g15fade": ("1.5", True),
     "g17fade": ("1.7", True),
 }
-SETS = ("families", "redteam1", "redteam2", "redteam2_linear")
+SETS = ("families", "redteam1", "redteam2", "redteam2_linear", "redteam3")
 
 
-def _run(name: str, rt1: str, rt2: str, rt2_linear: str) -> None:
+def _run(name: str, rt1: str, rt2: str, rt2_linear: str, rt3: str, sets: tuple) -> None:
     curve, fading = CANDIDATES[name]
     cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
     cfg["segment"].update(transfer=curve, fading_rim=fading)
@@ -66,22 +75,26 @@ def _run(name: str, rt1: str, rt2: str, rt2_linear: str) -> None:
         path = Path(tmp) / "config.yaml"
         path.write_text(yaml.safe_dump(cfg))
         py, b = sys.executable, ROOT / "benchmarks"
-        runs = [
-            [py, b / "bench_vision_redteam2.py", "--reps", "2", "--keep", rt2, "--reuse",
-             "--tag", f"_tr_{name}", "--config", path],
-            [py, b / "bench_vision_redteam2.py", "--reps", "1", "--no-1080", "--linear",
-             "--keep", rt2_linear, "--reuse", "--tag", f"_trlin_{name}", "--config", path],
-            [py, b / "bench_vision_redteam.py", "--keep", rt1, "--reuse", "--tag", f"_tr_{name}",
-             "--config", path],
-            [py, b / "bench_vision_families.py", "--reps", "1", "--laser", "0", "--set",
-             f"transfer={curve},fading_rim={int(fading)}", "--tag", f"_tr_{name}"],
-        ]  # fmt: skip
-        for cmd in runs:
-            subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
+        runs = {
+            "redteam2": [py, b / "bench_vision_redteam2.py", "--reps", "2", "--keep", rt2,
+                         "--reuse", "--tag", f"_tr_{name}", "--config", path],
+            "redteam2_linear": [py, b / "bench_vision_redteam2.py", "--reps", "1", "--no-1080",
+                                "--linear", "--keep", rt2_linear, "--reuse", "--tag",
+                                f"_trlin_{name}", "--config", path],
+            "redteam1": [py, b / "bench_vision_redteam.py", "--laser", "0", "--keep", rt1,
+                         "--reuse", "--tag", f"_tr_{name}", "--config", path],
+            "families": [py, b / "bench_vision_families.py", "--reps", "1", "--laser", "0",
+                         "--set", f"transfer={curve},fading_rim={int(fading)}", "--tag",
+                         f"_tr_{name}"],
+            "redteam3": [py, b / "bench_vision_redteam3.py", "--keep", rt3, "--reuse", "--tag",
+                         f"_tr_{name}", "--config", path],
+        }  # fmt: skip
+        for set_name in sets:
+            subprocess.run([str(c) for c in runs[set_name]], check=True, cwd=ROOT)
 
 
 def _size_class(text: str) -> str:
-    return "1920x1080" if "1920" in text else "640x360"
+    return "1920x1080" if "1920" in text else ("1280x720" if "1280" in text else "640x360")
 
 
 def _frames(set_name: str, name: str) -> pd.DataFrame | None:
@@ -100,6 +113,14 @@ def _frames(set_name: str, name: str) -> pd.DataFrame | None:
         d = pd.read_csv(path)
         signed = 100 * (d["r_eff_px"] / d["r_eff_true_px"] - 1)
         return pd.DataFrame({"size": d["size"].map(_size_class), "signed": signed})
+    if set_name == "redteam3":
+        path = OUT / f"redteam3_frames_tr_{name}.csv"
+        if not path.exists():
+            return None
+        d = pd.read_csv(path)
+        sizes = pd.read_csv(OUT / f"redteam3_samples_tr_{name}.csv").set_index("scene")["size"]
+        size = d["scene"].map(sizes).map(_size_class)
+        return pd.DataFrame({"size": size, "signed": d["signed_pct"]})
     tag = "_tr_" if set_name == "redteam2" else "_trlin_"
     path = OUT / f"redteam2_frames{tag}{name}.csv"
     if not path.exists():
@@ -126,10 +147,10 @@ def summarise() -> pd.DataFrame:
 
 
 def chart(table: pd.DataFrame) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5), sharey=True)
     names = [c for c in CANDIDATES if c in set(table.candidate)]
     width = 0.8 / max(len(names), 1)
-    for ax, size in zip(axes, ("640x360", "1920x1080"), strict=True):
+    for ax, size in zip(axes, ("640x360", "1280x720", "1920x1080"), strict=True):
         sub = table[table["size"] == size]
         sets = [s for s in SETS if s in set(sub["set"])]
         for k, name in enumerate(names):
@@ -155,9 +176,15 @@ def main() -> None:
     ap.add_argument("--rt1", default="/tmp/blur/rt", help="kept redteam1 movies")
     ap.add_argument("--rt2", default="/tmp/rt2/m1", help="kept redteam2 movies")
     ap.add_argument("--rt2-linear", default="/tmp/rt2/lin", help="kept linear redteam2 movies")
+    ap.add_argument("--rt3", default="/tmp/redteam3/m", help="kept redteam3 movies")
+    ap.add_argument("--sets", default=",".join(SETS), help="comma-separated sets to run")
     args = ap.parse_args()
+    sets = tuple(filter(None, args.sets.split(",")))
+    for set_name in sets:
+        if set_name not in SETS:
+            ap.error(f"--sets: unknown set {set_name!r} (one of {', '.join(SETS)})")
     for name in filter(None, args.run.split(",")):
-        _run(name, args.rt1, args.rt2, args.rt2_linear)
+        _run(name, args.rt1, args.rt2, args.rt2_linear, args.rt3, sets)
     table = summarise()
     OUT.mkdir(parents=True, exist_ok=True)
     table.to_csv(OUT / "vision_transfer.csv", index=False)

@@ -141,13 +141,14 @@ segment:
   # light, g((g^-1(rim) + g^-1(background)) / 2), and step 6b's edge profile is fitted in
   # light (a blurred step is symmetric in light, not in gamma-encoded grey levels: BT.709
   # puts the grey-level half level ~0.3 PSF sd inside the edge). `auto`: the curve the
-  # container declares (color_trc), else the untagged default (a power 1.35, chosen by
-  # measurement: the least worst bias over linear-light and gamma-encoded scenes, about
-  # 0.26 % in R_eff either way; set the curve when the files are untagged); or linear,
-  # bt709 (also BT.601 / BT.2020), srgb, hlg (ARIB STD-B67), a gamma number x (grey =
-  # light^(1/x)); `:full` / `:limited` sets the code range (default: the file's). The
-  # sample sheet's `transfer` column overrides it for one sample. Recorded in the side
-  # JSON (results/frames/{sample}.json, "transfer").
+  # container declares (color_trc: phones and camcorders tag BT.709 / HLG / PQ), else
+  # linear (the grey levels as they are: renderers, scientific cameras; an untagged
+  # BT.709 movie then reads ~0.3-0.4 % small in R_eff); or linear, bt709 (also BT.601 /
+  # BT.2020), srgb, hlg (ARIB STD-B67), pq (SMPTE ST 2084), a gamma number x (grey =
+  # light^(1/x)); `:full` / `:limited` sets the code range (default: the file's). Set
+  # bt709 when phone movies lost their tag (re-exported by a tool that drops it, e.g. an
+  # MJPEG AVI out of Fiji / MATLAB). The sample sheet's `transfer` column overrides it
+  # for one sample. Recorded in the side JSON (results/frames/{sample}.json, "transfer").
   transfer: auto
   # Rims that fade inward (true/false): the half level from the rim extrapolated to 0.8
   # blur sd inside the edge and the background, both read past the blur (2.5 sd + 1 px),

@@ -2,8 +2,9 @@
 
 A lens rendered in light, blurred, then encoded with a known transfer (no codec): the
 grey-level half level puts the edge ~0.3 PSF sd inside it (R_eff -0.4 to -0.6 %); with the
-curve given the error is ~0. The curve a container declares is read from a tiny ffmpeg
-clip's ``color_trc``; a bad setting names the key or the sheet's cell.
+curve given the error is ~0. The curve a container or bitstream declares is read from a
+tiny ffmpeg clip's ``color_trc`` (H.264 / HEVC VUI written by x264 / x265, MJPEG's full
+range); an untagged file is linear; a bad setting names the key or the sheet's cell.
 """
 
 from __future__ import annotations
@@ -70,10 +71,12 @@ def test_fading_rim_level_puts_the_edge_back():
 
 def test_transfer_curves_round_trip_and_parse():
     grey = np.linspace(16.0, 235.0, 50)
-    for spec in ("linear", "bt709", "srgb", "hlg", "2.2", "gamma 2.4:full"):
+    for spec in ("linear", "bt709", "srgb", "hlg", "pq", "2.2", "gamma 2.4:full"):
         curve = transfer.parse_transfer(spec)
         g = grey if curve.black == 16.0 else np.linspace(0.0, 255.0, 50)
-        assert np.allclose(curve.code(curve.light(g)), g, atol=1e-9), spec
+        # PQ's inverse EOTF at L = 0 is c1^m2 = 7e-7 (its EOTF clips it to 0): 2e-4 grey
+        atol = 1e-3 if spec == "pq" else 1e-9
+        assert np.allclose(curve.code(curve.light(g)), g, atol=atol), spec
     bt709 = transfer.parse_transfer("bt709")
     assert bt709.light(16 + 219 * 0.081) == pytest.approx(0.018, rel=5e-3)  # the linear toe
     assert transfer.parse_transfer("gamma 2.2") == transfer.parse_transfer("2.2")
@@ -83,6 +86,85 @@ def test_transfer_curves_round_trip_and_parse():
     with pytest.raises(ValueError, match="segment option transfer"):
         segment.SegmentOptions(transfer="bt.709")
     assert segment.SegmentOptions.from_mapping({"transfer": 2.2}).transfer == "2.2"
+
+
+def test_pq_curve_and_edge():
+    """SMPTE ST 2084: the EOTF's reference points (display light, E' = 1 at 1); a lens at
+    200 cd/m^2 encoded with PQ reads ~1 % small in grey levels, right with ``pq``."""
+    pq = transfer.parse_transfer("pq")
+    assert pq.light1(16 + 219 * 0.5) == pytest.approx(92.2457e-4, rel=1e-4)
+    assert pq.light1(16 + 219 * 0.5807) == pytest.approx(203.0e-4, rel=1e-3)  # BT.2408 white
+    assert pq.light1(235.0) == pytest.approx(1.0) and pq.light1(16.0) == 0.0
+    assert pq.code1(pq.light1(100.0)) == pytest.approx(100.0)
+    light, centre = _lens_light(60.0, 1.2)
+    light = light * 0.025  # background 0.02 of 10000 cd/m^2
+    before = _r_eff_error_pct(light * 1.0, centre, 60.0, "pq", transfer="linear")
+    after = _r_eff_error_pct(light, centre, 60.0, "pq", transfer="pq")
+    assert before < -0.8, before
+    assert abs(after) < 0.15, after
+
+
+def test_trc_codes_and_the_untagged_default():
+    """H.273 codes: PQ, BT.1361 (BT.709's curve on 0..1), SMPTE 428 (a power 2.6) are
+    modelled; the two log curves are read but not modelled (untagged, with the reason);
+    an untagged file is linear, the grey levels as they are."""
+    assert transfer.UNTAGGED == "linear"
+    codes = {1: "bt709", 12: "bt709", 16: "pq", 17: "2.6", 18: "hlg", 8: "linear", 2: "",
+             9: "", 10: ""}  # fmt: skip
+    for code, name in codes.items():
+        assert transfer.from_container(code) == name, code
+    assert "log" in transfer.container_note(9) and "log" in transfer.container_note(10)
+    assert transfer.container_note(1) == "" and transfer.container_note(None) == ""
+    assert transfer.resolve_transfer("auto", "", "full") == ("linear:full", "default (untagged)")
+
+
+def _ffmpeg(path, *args, size="64x48") -> None:
+    import imageio_ffmpeg
+
+    subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "lavfi", "-i",
+         f"color=gray:s={size}:d=0.05", *args, str(path)],
+        check=True,
+    )  # fmt: skip
+
+
+def test_bitstream_tags_are_read(tmp_path):
+    """Tags written into the bitstream by the encoder (x264 / x265 VUI; this ffmpeg
+    ignores ``-color_trc`` as an output option), also in raw elementary streams (no
+    container to carry them), reach ``probe``; MJPEG (yuvj420p) is full range, untagged."""
+    x264 = ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-x264-params"]
+    x265 = ["-c:v", "libx265", "-x265-params"]
+    cases = {
+        "h264_709.mp4": (x264 + ["transfer=bt709:colorprim=bt709:colormatrix=bt709"],
+                         ("bt709", "limited", 1)),
+        "h264_709.h264": (x264 + ["transfer=bt709"], ("bt709", "limited", 1)),
+        "h264_full.mp4": (x264 + ["transfer=bt709:fullrange=on"], ("bt709", "full", 1)),
+        "h264_601.mp4": (x264 + ["transfer=smpte170m"], ("bt709", "limited", 6)),
+        "hevc_pq.mp4": (["-pix_fmt", "yuv420p10le"] + x265
+                        + ["log-level=error:transfer=smpte2084:colorprim=bt2020:colormatrix=bt2020nc"],
+                        ("pq", "limited", 16)),
+        "hevc_pq.hevc": (["-pix_fmt", "yuv420p"] + x265 + ["log-level=error:transfer=smpte2084"],
+                         ("pq", "limited", 16)),
+        "hevc_hlg.mp4": (["-pix_fmt", "yuv420p"] + x265 + ["log-level=error:transfer=arib-std-b67"],
+                         ("hlg", "limited", 18)),
+        "hevc_log.mp4": (["-pix_fmt", "yuv420p"] + x265 + ["log-level=error:transfer=log100"],
+                         ("", "limited", 9)),
+        "mjpeg.avi": (["-c:v", "mjpeg", "-pix_fmt", "yuvj420p"], ("", "full", 2)),
+    }  # fmt: skip
+    for name, (args, want) in cases.items():
+        _ffmpeg(tmp_path / name, *args)
+        info = video.probe(tmp_path / name)
+        assert (info.transfer, info.code_range, info.color_trc) == want, name
+    rec = segment._transfer_record("auto", "config", video.probe(tmp_path / "hevc_pq.mp4"))
+    assert (rec["used"], rec["source"], rec["declared"]) == ("pq:limited", "tag", "pq")
+    rec = segment._transfer_record("auto", "config", video.probe(tmp_path / "hevc_log.mp4"))
+    assert rec["used"] == "linear:limited" and rec["source"] == "default (untagged)"
+    assert rec["declared"].startswith("log 100:1") and "not modelled" in rec["declared"]
+    rec = segment._transfer_record("auto", "config", video.probe(tmp_path / "mjpeg.avi"))
+    assert (rec["used"], rec["declared"]) == ("linear:full", "untagged")
+    # a lab's re-exported phone movie: the sheet's (or config's) bt709 wins over untagged
+    rec = segment._transfer_record("bt709", "sample sheet", video.probe(tmp_path / "mjpeg.avi"))
+    assert (rec["used"], rec["source"]) == ("bt709:full", "sample sheet")
 
 
 def _clip(path, trc: str | None, full: bool = False) -> None:
@@ -116,7 +198,7 @@ def test_container_tag_is_read_and_resolved(tmp_path):
     assert (info.transfer, info.code_range) == ("linear", "full")
     assert transfer.resolve_transfer("auto", "linear", "full") == ("linear:full", "tag")
     assert transfer.resolve_transfer("auto", "", "limited") == (
-        f"{transfer.UNTAGGED}:limited", "default (untagged)")  # fmt: skip
+        "linear:limited", "default (untagged)")  # fmt: skip
     assert transfer.resolve_transfer("2.2", "bt709", "limited") == ("2.2:limited", "setting")
     info = video.probe(tmp_path / "c_bt709.mp4")
     rec = segment._transfer_record("auto", "config", info)

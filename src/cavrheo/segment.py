@@ -4663,7 +4663,7 @@ def _transfer_record(setting, setting_source: str, info) -> dict:
     """The side-JSON record of the transfer curve a movie is measured with: the setting
     (``auto`` or a curve) and where it came from, the container's tag, the curve used and
     its source (``tag``, ``config``, ``sample sheet`` or ``default (untagged)``)."""
-    from cavrheo.transfer import UNTAGGED, resolve_transfer
+    from cavrheo.transfer import UNTAGGED, container_note, resolve_transfer
 
     # A folder of frames carries no curve: scientific cameras write raw (linear) frames.
     folder = info.codec == "frames"
@@ -4671,7 +4671,10 @@ def _transfer_record(setting, setting_source: str, info) -> dict:
                                     untagged="linear" if folder else UNTAGGED)  # fmt: skip
     if source == "default (untagged)" and folder:
         source = "default (frames folder: linear)"
-    return {"setting": str(setting), "declared": info.transfer or "untagged",
+    declared = info.transfer or container_note(info.color_trc)
+    if not info.transfer and declared:
+        declared += ": not modelled"
+    return {"setting": str(setting), "declared": declared or "untagged",
             "color_trc": info.color_trc, "code_range": info.code_range, "used": used,
             "source": setting_source if source == "setting" else source}  # fmt: skip
 

@@ -8,15 +8,24 @@ the half level of the grey levels lies on the dark side of the light's under any
 ``E'`` (BT.709 with rim 0.16: ~0.28 PSF sd inside the edge, docs/notes/vision.md). So
 :mod:`cavrheo.segment` converts the few level samples it places the edge with, and the
 mean edge profile of step 6b, to light with :meth:`Transfer.light` (never whole frames).
+Only ratios and means of light enter those levels, so a curve's light scale (what light
+1 means) never matters: only its shape does.
 
 Curves (the ``segment: transfer`` config key, the sample sheet's ``transfer`` column):
 
-- ``linear``: ``E' = L`` (scientific cameras, the project's synthetic movies);
+- ``linear``: ``E' = L``, the grey levels as they are (scientific cameras, simple
+  renderers, the project's synthetic movies; the default for untagged files,
+  :data:`UNTAGGED`);
 - ``bt709``: ITU-R BT.709 / BT.601 / BT.2020 OETF, ``4.5 L`` below 0.018, else
   ``1.099 L^0.45 - 0.099`` (phones, camcorders);
 - ``srgb``: IEC 61966-2-1, ``12.92 L`` below 0.0031308, else ``1.055 L^(1/2.4) - 0.055``;
 - ``hlg``: ARIB STD-B67 (BT.2100 HLG), ``sqrt(3 L)`` up to 1/12, else
-  ``a ln(12 L - b) + c`` (HDR phone video);
+  ``a ln(12 L - b) + c`` (HDR phone video; scene light, the inverse OETF);
+- ``pq``: SMPTE ST 2084 (BT.2100 PQ, HDR10 phone video), its EOTF
+  ``L = (max(E'^(1/m2) - c1, 0) / (c2 - c3 E'^(1/m2)))^(1/m1)``: display light, the
+  signal's white (E' = 1, 10000 cd/m^2) at L = 1 as the other curves' white (the scale
+  cancels, above); the camera's own tone mapping from scene to display light is not
+  undone (it is not in the file);
 - a number ``x`` (or ``gamma x``): a pure power ``E' = L^(1/x)``.
 
 A suffix ``:limited`` or ``:full`` gives the code range (default limited: 8-bit video);
@@ -32,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# FFmpeg's AVColorTransferCharacteristic codes (libavutil/pixfmt.h) -> curve.
+# FFmpeg's AVColorTransferCharacteristic codes (libavutil/pixfmt.h, = ITU-T H.273) -> curve.
 _TRC_CODES = {
     1: "bt709",  # BT709
     4: "2.2",  # GAMMA22 (BT.470 M)
@@ -41,18 +50,32 @@ _TRC_CODES = {
     7: "bt709",  # SMPTE240M: 1.1115 L^0.45 - 0.1115, within 0.3 % of BT.709's
     8: "linear",  # LINEAR
     11: "bt709",  # IEC61966-2-4 (xvYCC): BT.709's curve
+    12: "bt709",  # BT1361_ECG: BT.709's curve on 0..1 (extended only below 0 and above 1)
     13: "srgb",  # IEC61966-2-1
     14: "bt709",  # BT2020_10
     15: "bt709",  # BT2020_12
+    16: "pq",  # SMPTE2084 (PQ, HDR10)
+    17: "2.6",  # SMPTE428 (D-Cinema): E' = (48 L / 52.37)^(1 / 2.6), a power 2.6 (scale cancels)
     18: "hlg",  # ARIB_STD_B67
 }
+# Tags read but not modelled (the untagged default is used; the reason is recorded in the
+# side JSON's "declared"): H.273's two log curves clip the light below 1 % / 0.32 % of the
+# white (a dark rim's level is lost) and no camera writes them (camera log profiles, S-Log,
+# V-Log, C-Log, are not these curves and are tagged bt709 or left untagged).
+_TRC_NOT_MODELLED = {
+    9: "log 100:1 (H.273 LOG)",
+    10: "log 316:1 (H.273 LOG_SQRT)",
+}
 _HLG = (0.17883277, 0.28466892, 0.55991073)
+# SMPTE ST 2084: m1, m2, c1, c2, c3
+_PQ = (2610 / 16384, 2523 / 4096 * 128, 3424 / 4096, 2413 / 4096 * 32, 2392 / 4096 * 32)
 
 
 @dataclass(frozen=True)
 class Transfer:
     """One transfer curve and code range; ``light`` / ``code`` map grey levels (0..255
-    scale, floats) to light (0..1) and back. ``kind`` linear, bt709, srgb, hlg or power."""
+    scale, floats) to light (0..1) and back. ``kind`` linear, bt709, srgb, hlg, pq or
+    power."""
 
     kind: str = "linear"
     gamma: float = 1.0  # power: E' = L^(1 / gamma)
@@ -105,6 +128,10 @@ class Transfer:
             return e / 4.5 if e < 0.081 else ((e + 0.099) / 1.099) ** (1.0 / 0.45)
         if k == "srgb":
             return e / 12.92 if e <= 0.04045 else ((e + 0.055) / 1.055) ** 2.4
+        if k == "pq":
+            m1, m2, c1, c2, c3 = _PQ
+            p = e ** (1.0 / m2)
+            return (max(p - c1, 0.0) / (c2 - c3 * p)) ** (1.0 / m1)
         a, b, c = _HLG
         return e * e / 3.0 if e <= 0.5 else (math.exp((e - c) / a) + b) / 12.0
 
@@ -119,6 +146,10 @@ class Transfer:
             e = 4.5 * x if x < 0.018 else 1.099 * x**0.45 - 0.099
         elif k == "srgb":
             e = 12.92 * x if x <= 0.0031308 else 1.055 * x ** (1.0 / 2.4) - 0.055
+        elif k == "pq":
+            m1, m2, c1, c2, c3 = _PQ
+            y = x**m1
+            e = ((c1 + c2 * y) / (1.0 + c3 * y)) ** m2
         else:
             a, b, c = _HLG
             e = (
@@ -140,6 +171,10 @@ class Transfer:
             return np.where(e < 0.081, e / 4.5, ((e + 0.099) / 1.099) ** (1.0 / 0.45))
         if k == "srgb":
             return np.where(e <= 0.04045, e / 12.92, ((e + 0.055) / 1.055) ** 2.4)
+        if k == "pq":
+            m1, m2, c1, c2, c3 = _PQ
+            p = e ** (1.0 / m2)  # c2 - c3 p > 0 up to E' = 1.99 (grey 451 limited)
+            return (np.maximum(p - c1, 0.0) / (c2 - c3 * p)) ** (1.0 / m1)
         a, b, c = _HLG
         return np.where(e <= 0.5, e * e / 3.0, (np.exp((e - c) / a) + b) / 12.0)
 
@@ -155,6 +190,10 @@ class Transfer:
         elif k == "srgb":
             e = np.where(x <= 0.0031308, 12.92 * x,
                          1.055 * np.maximum(x, 0.0031308) ** (1.0 / 2.4) - 0.055)  # fmt: skip
+        elif k == "pq":
+            m1, m2, c1, c2, c3 = _PQ
+            y = x**m1
+            e = ((c1 + c2 * y) / (1.0 + c3 * y)) ** m2
         else:
             a, b, c = _HLG
             e = np.where(x <= 1.0 / 12.0, np.sqrt(3.0 * x),
@@ -180,7 +219,7 @@ def grey_table(curve: Transfer) -> tuple[np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=64)
 def parse_transfer(spec: str) -> Transfer:
-    """A :class:`Transfer` from a spec (``linear``, ``bt709``, ``srgb``, ``hlg``, ``2.2``,
+    """A :class:`Transfer` from a spec (``linear``, ``bt709``, ``srgb``, ``hlg``, ``pq``, ``2.2``,
     ``gamma 2.2``, each with an optional ``:limited`` / ``:full``). ``auto`` is not a
     curve (:func:`resolve_transfer`). ValueError naming the spec otherwise."""
     text = str(spec).strip().lower()
@@ -190,7 +229,7 @@ def parse_transfer(spec: str) -> Transfer:
     if rng not in ("limited", "full"):
         raise ValueError(f"transfer {spec!r}: code range must be limited or full, not {rng!r}")
     black, white = (16.0, 235.0) if rng == "limited" else (0.0, 255.0)
-    if name in ("linear", "bt709", "srgb", "hlg"):
+    if name in ("linear", "bt709", "srgb", "hlg", "pq"):
         return Transfer(name, 1.0, black, white)
     if name.startswith("gamma"):
         name = name[5:].strip()
@@ -198,7 +237,7 @@ def parse_transfer(spec: str) -> Transfer:
         gamma = float(name)
     except ValueError:
         raise ValueError(
-            f"transfer {spec!r} is not auto, linear, bt709, srgb, hlg or a gamma number"
+            f"transfer {spec!r} is not auto, linear, bt709, srgb, hlg, pq or a gamma number"
         ) from None
     if not (math.isfinite(gamma) and 0.2 <= gamma <= 5.0):
         raise ValueError(f"transfer {spec!r}: gamma must be within 0.2..5")
@@ -215,8 +254,15 @@ def check_transfer(value) -> str:
 
 def from_container(color_trc: int | None) -> str:
     """The curve a container declares (FFmpeg's ``color_trc`` code) as a spec name, or
-    "" when untagged or a curve not modelled (PQ, log)."""
+    "" when untagged or a curve not modelled (H.273's log curves, 9 and 10:
+    :func:`container_note`)."""
     return _TRC_CODES.get(int(color_trc), "") if color_trc is not None else ""
+
+
+def container_note(color_trc: int | None) -> str:
+    """What an unmodelled tag declares (``"log 100:1 (H.273 LOG)"`` for 9), for the side
+    JSON; "" for a modelled or absent tag."""
+    return _TRC_NOT_MODELLED.get(int(color_trc), "") if color_trc is not None else ""
 
 
 def resolve_transfer(
@@ -238,10 +284,14 @@ def resolve_transfer(
     return parse_transfer(name).spec, source
 
 
-# The curve assumed for a movie whose container declares none (segment: transfer: auto),
-# chosen by measurement over linear-light, gamma-2.2 and BT.709 scene sets: the one whose
-# worst pooled R_eff median is smallest (benchmarks/bench_vision_transfer.py; a power
-# 1.35, halfway in effect between linear light and BT.709: +0.26 % on linear scenes,
-# -0.26 % on BT.709 ones; docs/notes/vision.md, seventh session). The curve cannot be
-# read from a frame: tag the files or set `transfer` to do better.
-UNTAGGED = "1.35"
+# The curve assumed for a movie whose container declares none (segment: transfer: auto):
+# linear, the grey levels as they are. The curve cannot be read from a frame; phones and
+# camcorders tag their files (BT.709 / BT.601 / HLG / PQ: read), so an untagged movie is
+# most likely a renderer's or a scientific camera's, whose blur and noise are in code
+# values; the issue's own measurements on its hidden scenes match linear light (rough
+# 640x360 scenes 0.07 % median with the grey levels, against 0.44 % on BT.709 scenes).
+# The seventh session's minimax power 1.35 cost +0.13 to +0.26 % on linear scenes for
+# -0.17 % on BT.709 ones (docs/notes/vision.md, eighth session: untagged). A movie
+# re-exported by a tool that drops the tag (an MJPEG AVI out of Fiji / MATLAB from a phone
+# movie) needs `transfer: bt709` set (config or the sample sheet's column).
+UNTAGGED = "linear"

@@ -92,8 +92,13 @@ properties:
       deblur_tips: {type: boolean, default: true}
       bright_bubble: {type: [string, boolean], pattern: "^auto$", default: false}
       transfer:
+        description: >-
+          Transfer curve of the grey levels, used where the sub-pixel edge is placed:
+          auto (the file's color_trc tag, else linear: the grey levels as they are), or
+          linear, bt709, srgb, hlg, pq, a gamma number; optional :limited / :full.
+          Set bt709 for phone movies whose tag was lost (re-exported, e.g. MJPEG AVI).
         type: [string, number]
-        pattern: "^(auto|((linear|bt709|srgb|hlg|(gamma ?)?[0-9]+(\\.[0-9]+)?)(:(limited|full))?))$"
+        pattern: "^(auto|((linear|bt709|srgb|hlg|pq|(gamma ?)?[0-9]+(\\.[0-9]+)?)(:(limited|full))?))$"
         minimum: 0.2
         maximum: 5
         default: auto
