@@ -14,7 +14,8 @@ smallest wins (minimax). The sets:
 - ``redteam3`` (sRGB / BT.709 / HLG, phone processing; its files are untagged although
   the generator meant BT.709: this ffmpeg drops ``-color_trc``): ``bench_vision_redteam3.py``.
 
-``--sets`` picks a subset (comma-separated); frame sizes are pooled in three classes
+``--sets`` picks a subset (comma-separated); ``--quick`` runs one movie per family on the
+three red-team sets (``--reps 1``: their first seeds, a subset of the full run); frame sizes are pooled in three classes
 (640-class: 640x360 and 360x640; 1280x720; 1920x1080).
 
 Usage::
@@ -67,7 +68,8 @@ CANDIDATES = {
 SETS = ("families", "redteam1", "redteam2", "redteam2_linear", "redteam3")
 
 
-def _run(name: str, rt1: str, rt2: str, rt2_linear: str, rt3: str, sets: tuple) -> None:
+def _run(name: str, rt1: str, rt2: str, rt2_linear: str, rt3: str, sets: tuple,
+         quick: bool = False) -> None:  # fmt: skip
     curve, fading = CANDIDATES[name]
     cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
     cfg["segment"].update(transfer=curve, fading_rim=fading)
@@ -75,18 +77,19 @@ def _run(name: str, rt1: str, rt2: str, rt2_linear: str, rt3: str, sets: tuple) 
         path = Path(tmp) / "config.yaml"
         path.write_text(yaml.safe_dump(cfg))
         py, b = sys.executable, ROOT / "benchmarks"
+        reps = "1" if quick else "2"
         runs = {
-            "redteam2": [py, b / "bench_vision_redteam2.py", "--reps", "2", "--keep", rt2,
+            "redteam2": [py, b / "bench_vision_redteam2.py", "--reps", reps, "--keep", rt2,
                          "--reuse", "--tag", f"_tr_{name}", "--config", path],
             "redteam2_linear": [py, b / "bench_vision_redteam2.py", "--reps", "1", "--no-1080",
                                 "--linear", "--keep", rt2_linear, "--reuse", "--tag",
                                 f"_trlin_{name}", "--config", path],
-            "redteam1": [py, b / "bench_vision_redteam.py", "--laser", "0", "--keep", rt1,
+            "redteam1": [py, b / "bench_vision_redteam.py", "--reps", reps, "--laser", "0", "--keep", rt1,
                          "--reuse", "--tag", f"_tr_{name}", "--config", path],
             "families": [py, b / "bench_vision_families.py", "--reps", "1", "--laser", "0",
                          "--set", f"transfer={curve},fading_rim={int(fading)}", "--tag",
                          f"_tr_{name}"],
-            "redteam3": [py, b / "bench_vision_redteam3.py", "--keep", rt3, "--reuse", "--tag",
+            "redteam3": [py, b / "bench_vision_redteam3.py", "--reps", reps, "--keep", rt3, "--reuse", "--tag",
                          f"_tr_{name}", "--config", path],
         }  # fmt: skip
         for set_name in sets:
@@ -178,13 +181,14 @@ def main() -> None:
     ap.add_argument("--rt2-linear", default="/tmp/rt2/lin", help="kept linear redteam2 movies")
     ap.add_argument("--rt3", default="/tmp/redteam3/m", help="kept redteam3 movies")
     ap.add_argument("--sets", default=",".join(SETS), help="comma-separated sets to run")
+    ap.add_argument("--quick", action="store_true", help="one movie per red-team family")
     args = ap.parse_args()
     sets = tuple(filter(None, args.sets.split(",")))
     for set_name in sets:
         if set_name not in SETS:
             ap.error(f"--sets: unknown set {set_name!r} (one of {', '.join(SETS)})")
     for name in filter(None, args.run.split(",")):
-        _run(name, args.rt1, args.rt2, args.rt2_linear, args.rt3, sets)
+        _run(name, args.rt1, args.rt2, args.rt2_linear, args.rt3, sets, args.quick)
     table = summarise()
     OUT.mkdir(parents=True, exist_ok=True)
     table.to_csv(OUT / "vision_transfer.csv", index=False)

@@ -88,20 +88,42 @@ def test_transfer_curves_round_trip_and_parse():
     assert segment.SegmentOptions.from_mapping({"transfer": 2.2}).transfer == "2.2"
 
 
+def _pq_movie_grey(scene_light):
+    """BT.2100's reference PQ chain, written from the standard: scene light (0..1) ->
+    display cd/m^2 = 100 E'709(59.5208 L)^2.4 (the OOTF) -> ST 2084 inverse EOTF ->
+    limited-range grey levels."""
+    x = 59.5208 * np.asarray(scene_light, dtype=np.float64)
+    v = np.where(x < 0.018, 4.5 * x, 1.099 * np.maximum(x, 0.018) ** 0.45 - 0.099)
+    y = (100.0 * v**2.4 / 10000.0) ** (2610 / 16384)
+    e = ((0.8359375 + 18.8515625 * y) / (1.0 + 18.6875 * y)) ** 78.84375
+    return 16.0 + 219.0 * e
+
+
 def test_pq_curve_and_edge():
-    """SMPTE ST 2084: the EOTF's reference points (display light, E' = 1 at 1); a lens at
-    200 cd/m^2 encoded with PQ reads ~1 % small in grey levels, right with ``pq``."""
+    """SMPTE ST 2084 read back to scene light: the EOTF's reference points through the
+    reference OOTF; a lens at 200 cd/m^2 in a PQ movie reads ~1 % small in grey levels
+    and right with ``pq`` (display light alone would read +0.25 %)."""
     pq = transfer.parse_transfer("pq")
-    assert pq.light1(16 + 219 * 0.5) == pytest.approx(92.2457e-4, rel=1e-4)
-    assert pq.light1(16 + 219 * 0.5807) == pytest.approx(203.0e-4, rel=1e-3)  # BT.2408 white
-    assert pq.light1(235.0) == pytest.approx(1.0) and pq.light1(16.0) == 0.0
+    for signal, cd_m2 in ((0.5, 92.2457), (0.5807, 203.02), (0.75, 983.378)):
+        grey = 16.0 + 219.0 * signal
+        assert _pq_movie_grey(pq.light1(grey)) == pytest.approx(grey, abs=1e-3), signal
+        x = 59.5208 * pq.light1(grey)
+        assert 100.0 * (1.099 * x**0.45 - 0.099) ** 2.4 == pytest.approx(cd_m2, rel=1e-4)
+    assert pq.light1(235.0) == pytest.approx(1.0, abs=1e-5) and pq.light1(16.0) == 0.0
     assert pq.code1(pq.light1(100.0)) == pytest.approx(100.0)
     light, centre = _lens_light(60.0, 1.2)
-    light = light * 0.025  # background 0.02 of 10000 cd/m^2
-    before = _r_eff_error_pct(light * 1.0, centre, 60.0, "pq", transfer="linear")
-    after = _r_eff_error_pct(light, centre, 60.0, "pq", transfer="pq")
-    assert before < -0.8, before
-    assert abs(after) < 0.15, after
+    scene = light / 0.8 * 0.0303  # background 0.0303: 200 cd/m^2 on the display
+    frame = np.clip(np.rint(_pq_movie_grey(scene)), 0, 255).astype(np.uint8)
+    bg = np.full(light.shape, float(np.rint(_pq_movie_grey(0.0303))), dtype=np.float32)
+    err = {}
+    for curve in ("linear", "pq"):
+        m = segment.measure_frame(frame, segment.build_background(bg), centre_xy_px=centre,
+                                  radius_px=60.0, options=segment.SegmentOptions(transfer=curve),
+                                  path="robust")  # fmt: skip
+        assert m.ok, m.reason
+        err[curve] = 100.0 * (m.r_eff_px / 60.0 - 1.0)
+    assert err["linear"] < -0.8, err
+    assert abs(err["pq"]) < 0.15, err
 
 
 def test_trc_codes_and_the_untagged_default():

@@ -21,11 +21,15 @@ Curves (the ``segment: transfer`` config key, the sample sheet's ``transfer`` co
 - ``srgb``: IEC 61966-2-1, ``12.92 L`` below 0.0031308, else ``1.055 L^(1/2.4) - 0.055``;
 - ``hlg``: ARIB STD-B67 (BT.2100 HLG), ``sqrt(3 L)`` up to 1/12, else
   ``a ln(12 L - b) + c`` (HDR phone video; scene light, the inverse OETF);
-- ``pq``: SMPTE ST 2084 (BT.2100 PQ, HDR10 phone video), its EOTF
-  ``L = (max(E'^(1/m2) - c1, 0) / (c2 - c3 E'^(1/m2)))^(1/m1)``: display light, the
-  signal's white (E' = 1, 10000 cd/m^2) at L = 1 as the other curves' white (the scale
-  cancels, above); the camera's own tone mapping from scene to display light is not
-  undone (it is not in the file);
+- ``pq``: SMPTE ST 2084 (BT.2100 PQ, HDR10 phone video): its EOTF
+  ``D = (max(E'^(1/m2) - c1, 0) / (c2 - c3 E'^(1/m2)))^(1/m1)`` gives display light
+  (1 at 10000 cd/m^2); PQ is display-referred, so the scene light (where the optics
+  blurred the edge) is taken back through BT.2100's reference PQ OOTF inverted
+  (``D = E'709(59.5208 L)^2.4 / 100``, ``E'709`` BT.709's OETF extended above 1), scaled
+  so that the signal's white (E' = 1) is L = 1 as the other curves' white (the scale
+  cancels, above). A phone's own tone mapping, if it differs, is not in the file. A lens
+  (R 60 px, PSF 1.2 px) at 200 cd/m^2 in a reference-OOTF movie reads R_eff -1.05 % in
+  grey levels, +0.25 % in display light, +0.10 % in this scene light;
 - a number ``x`` (or ``gamma x``): a pure power ``E' = L^(1/x)``.
 
 A suffix ``:limited`` or ``:full`` gives the code range (default limited: 8-bit video);
@@ -69,6 +73,28 @@ _TRC_NOT_MODELLED = {
 _HLG = (0.17883277, 0.28466892, 0.55991073)
 # SMPTE ST 2084: m1, m2, c1, c2, c3
 _PQ = (2610 / 16384, 2523 / 4096 * 128, 3424 / 4096, 2413 / 4096 * 32, 2392 / 4096 * 32)
+
+
+def _pq_scene(e: float) -> float:
+    """Scene light of a PQ signal ``e`` (0..1): the ST 2084 EOTF (display light, 1 at
+    10000 cd/m^2), then BT.2100's reference PQ OOTF inverted (display = 100 cd/m^2
+    ``E'709(59.5208 E)^2.4``), scaled so that ``e = 1`` gives 1 (``_PQ_SCENE_WHITE``)."""
+    m1, m2, c1, c2, c3 = _PQ
+    p = e ** (1.0 / m2)
+    v = (100.0 * (max(p - c1, 0.0) / (c2 - c3 * p)) ** (1.0 / m1)) ** (1.0 / 2.4)
+    return (v / 4.5 if v < 0.081 else ((v + 0.099) / 1.099) ** (1.0 / 0.45)) / 59.5208
+
+
+def _pq_signal(x: float) -> float:
+    """The PQ signal of scene light ``x`` (the inverse of :func:`_pq_scene`, unscaled)."""
+    m1, m2, c1, c2, c3 = _PQ
+    x = 59.5208 * x
+    v = 4.5 * x if x < 0.018 else 1.099 * x**0.45 - 0.099
+    y = (v**2.4 / 100.0) ** m1
+    return ((c1 + c2 * y) / (1.0 + c3 * y)) ** m2
+
+
+_PQ_SCENE_WHITE = _pq_scene(1.0)  # 1.0000006: E' = 1 (10000 cd/m^2) is scene light ~1
 
 
 @dataclass(frozen=True)
@@ -129,9 +155,7 @@ class Transfer:
         if k == "srgb":
             return e / 12.92 if e <= 0.04045 else ((e + 0.055) / 1.055) ** 2.4
         if k == "pq":
-            m1, m2, c1, c2, c3 = _PQ
-            p = e ** (1.0 / m2)
-            return (max(p - c1, 0.0) / (c2 - c3 * p)) ** (1.0 / m1)
+            return _pq_scene(e) / _PQ_SCENE_WHITE
         a, b, c = _HLG
         return e * e / 3.0 if e <= 0.5 else (math.exp((e - c) / a) + b) / 12.0
 
@@ -147,9 +171,7 @@ class Transfer:
         elif k == "srgb":
             e = 12.92 * x if x <= 0.0031308 else 1.055 * x ** (1.0 / 2.4) - 0.055
         elif k == "pq":
-            m1, m2, c1, c2, c3 = _PQ
-            y = x**m1
-            e = ((c1 + c2 * y) / (1.0 + c3 * y)) ** m2
+            e = _pq_signal(x * _PQ_SCENE_WHITE)
         else:
             a, b, c = _HLG
             e = (
@@ -171,10 +193,12 @@ class Transfer:
             return np.where(e < 0.081, e / 4.5, ((e + 0.099) / 1.099) ** (1.0 / 0.45))
         if k == "srgb":
             return np.where(e <= 0.04045, e / 12.92, ((e + 0.055) / 1.055) ** 2.4)
-        if k == "pq":
+        if k == "pq":  # _pq_scene on arrays; c2 - c3 p > 0 up to E' = 1.99 (grey 451 limited)
             m1, m2, c1, c2, c3 = _PQ
-            p = e ** (1.0 / m2)  # c2 - c3 p > 0 up to E' = 1.99 (grey 451 limited)
-            return (np.maximum(p - c1, 0.0) / (c2 - c3 * p)) ** (1.0 / m1)
+            p = e ** (1.0 / m2)
+            v = (100.0 * (np.maximum(p - c1, 0.0) / (c2 - c3 * p)) ** (1.0 / m1)) ** (1.0 / 2.4)
+            scene = np.where(v < 0.081, v / 4.5, ((v + 0.099) / 1.099) ** (1.0 / 0.45))
+            return scene / (59.5208 * _PQ_SCENE_WHITE)
         a, b, c = _HLG
         return np.where(e <= 0.5, e * e / 3.0, (np.exp((e - c) / a) + b) / 12.0)
 
@@ -190,9 +214,11 @@ class Transfer:
         elif k == "srgb":
             e = np.where(x <= 0.0031308, 12.92 * x,
                          1.055 * np.maximum(x, 0.0031308) ** (1.0 / 2.4) - 0.055)  # fmt: skip
-        elif k == "pq":
+        elif k == "pq":  # _pq_signal on arrays
             m1, m2, c1, c2, c3 = _PQ
-            y = x**m1
+            x = 59.5208 * _PQ_SCENE_WHITE * x
+            v = np.where(x < 0.018, 4.5 * x, 1.099 * np.maximum(x, 0.018) ** 0.45 - 0.099)
+            y = (v**2.4 / 100.0) ** m1
             e = ((c1 + c2 * y) / (1.0 + c3 * y)) ** m2
         else:
             a, b, c = _HLG
