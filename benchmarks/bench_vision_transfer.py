@@ -100,35 +100,39 @@ def _size_class(text: str) -> str:
     return "1920x1080" if "1920" in text else ("1280x720" if "1280" in text else "640x360")
 
 
+def _read(stem: str) -> pd.DataFrame | None:
+    """``OUT/<stem>.csv`` and its parts ``OUT/<stem>__<part>.csv`` (runs on subsets of a
+    set's families or sizes, by hand: the tag ``_tr_<name>__<part>``), concatenated."""
+    paths = [OUT / f"{stem}.csv", *sorted(OUT.glob(f"{stem}__*.csv"))]
+    frames = [pd.read_csv(p) for p in paths if p.exists()]
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
 def _frames(set_name: str, name: str) -> pd.DataFrame | None:
     """Growth frames of one set and candidate: size class, signed error % (NaN: missed)."""
     if set_name == "families":
-        path = OUT / f"vision_families_frames_tr_{name}.csv"
-        if not path.exists():
+        d = _read(f"vision_families_frames_tr_{name}")
+        if d is None:
             return None
-        d = pd.read_csv(path)
         d = d[d["phase"] == "growth"]
         return pd.DataFrame({"size": d["size"], "signed": 100 * d["r_eff_rel"]})
     if set_name == "redteam1":
-        path = OUT / f"redteam_frames_tr_{name}.csv"
-        if not path.exists():
+        d = _read(f"redteam_frames_tr_{name}")
+        if d is None:
             return None
-        d = pd.read_csv(path)
         signed = 100 * (d["r_eff_px"] / d["r_eff_true_px"] - 1)
         return pd.DataFrame({"size": d["size"].map(_size_class), "signed": signed})
     if set_name == "redteam3":
-        path = OUT / f"redteam3_frames_tr_{name}.csv"
-        if not path.exists():
+        d = _read(f"redteam3_frames_tr_{name}")
+        if d is None:
             return None
-        d = pd.read_csv(path)
-        sizes = pd.read_csv(OUT / f"redteam3_samples_tr_{name}.csv").set_index("scene")["size"]
+        sizes = _read(f"redteam3_samples_tr_{name}").set_index("scene")["size"]
         size = d["scene"].map(sizes).map(_size_class)
         return pd.DataFrame({"size": size, "signed": d["signed_pct"]})
     tag = "_tr_" if set_name == "redteam2" else "_trlin_"
-    path = OUT / f"redteam2_frames{tag}{name}.csv"
-    if not path.exists():
+    d = _read(f"redteam2_frames{tag}{name}")
+    if d is None:
         return None
-    d = pd.read_csv(path)
     return pd.DataFrame({"size": d["scene"].map(_size_class), "signed": d["r_eff_signed_pct"]})
 
 
