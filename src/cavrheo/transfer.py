@@ -314,10 +314,12 @@ def resolve_transfer(
 # linear, the grey levels as they are. The curve cannot be read from a frame; phones and
 # camcorders tag their files (BT.709 / BT.601 / HLG / PQ: read), so an untagged movie is
 # most likely a renderer's or a scientific camera's, whose blur and noise are in code
-# values; the issue's own measurements on its hidden scenes match linear light (rough
-# 640x360 scenes 0.07 % median with the grey levels, against 0.44 % on BT.709 scenes).
-# The seventh session's minimax power 1.35 cost +0.13 to +0.26 % on linear scenes for
-# -0.17 % on BT.709 ones (docs/notes/vision.md, eighth session: untagged). A movie
-# re-exported by a tool that drops the tag (an MJPEG AVI out of Fiji / MATLAB from a phone
-# movie) needs `transfer: bt709` set (config or the sample sheet's column).
+# values. The issue's own measurements on its hidden scenes match linear light: rough
+# 640x360 scenes 0.07 % median in grey levels, like this project's linear-light sets
+# (0.05 %), unlike its BT.709 set (0.44 %). The seventh session's minimax power 1.35
+# costs +0.07 to +0.27 % median on linear scenes to save 0.06-0.16 % on untagged
+# gamma-encoded ones, which reach the right curve's ~0.05 % only with the tag or the
+# setting (docs/notes/vision.md, eighth session: untagged; bench_vision_transfer.py). A
+# movie re-exported by a tool that drops the tag (an MJPEG AVI out of Fiji / MATLAB from
+# a phone movie) needs `transfer: bt709` (config or the sample sheet's column).
 UNTAGGED = "linear"
