@@ -1,10 +1,12 @@
 """R_eff edge bias by scene set and transfer-curve choice (segment: transfer, fading_rim).
 
 The transfer curve of an untagged movie cannot be read from its frames, so the default
-for ``segment: transfer: auto`` on an untagged file is chosen by measurement: each
-candidate (a curve and the fading-rim level on or off) is run on four scene sets made by
-three generators, and the one whose worst pooled median |R_eff error| over the sets is
-smallest wins (minimax). The sets:
+for ``segment: transfer: auto`` on an untagged file is a bet on where such files come
+from; this script measures what each candidate (a curve and the fading-rim level on or
+off) costs on five scene sets made by four generators, linear-light and gamma-encoded,
+and prints the worst pooled median |R_eff error| per candidate (the seventh session's
+minimax picked the power 1.35; the eighth chose ``linear``, the grey levels as they are,
+because the issue's own scenes behave like linear light: docs/notes/vision.md). The sets:
 
 - ``families`` (linear light, Gaussian PSF): ``bench_vision_families.py --reps 1 --laser 0``;
 - ``redteam1`` (gamma 2.2, phone sharpening, pillbox defocus): ``bench_vision_redteam.py``

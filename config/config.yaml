@@ -143,7 +143,7 @@ segment:
   # puts the grey-level half level ~0.3 PSF sd inside the edge). `auto`: the curve the
   # container declares (color_trc: phones and camcorders tag BT.709 / HLG / PQ), else
   # linear (the grey levels as they are: renderers, scientific cameras; an untagged
-  # BT.709 movie then reads ~0.3-0.4 % small in R_eff); or linear, bt709 (also BT.601 /
+  # BT.709 or sRGB movie then reads ~0.3-0.5 % small in R_eff); or linear, bt709 (BT.601 /
   # BT.2020), srgb, hlg (ARIB STD-B67), pq (SMPTE ST 2084), a gamma number x (grey =
   # light^(1/x)); `:full` / `:limited` sets the code range (default: the file's). Set
   # bt709 when phone movies lost their tag (re-exported by a tool that drops it, e.g. an
