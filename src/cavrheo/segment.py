@@ -1867,6 +1867,48 @@ def classify_rays(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray
     return RayClasses(ex, ey, clipped, on_needle, usable)
 
 
+def needle_hidden(
+    rays: RaySamples,
+    edge: EdgeCrossings,
+    rc: RayClasses,
+    fit: EllipseFit,
+    used: np.ndarray,
+    needle_mask: np.ndarray,
+) -> RayClasses:
+    """Step 5c: a usable ray off the robust ellipse (not an inlier) whose samples beyond
+    its crossing enter the needle inside that ellipse is a needle ray.
+
+    The needle is in front of the bubble: a ray that runs into it before the ellipse of
+    the other rays cannot see the outline, and its outermost crossing is a line inside the
+    bubble (a crack, the edge of a speck: a run of such rays beside the needle was taken
+    for an inward feature of the outline, R_eff -20 %, carried on by the prior). A ray
+    whose crossing lies on the ellipse (an inlier), or whose needle lies beyond it (a
+    bubble beside the tip), keeps its crossing. Returns ``rc`` with those rays moved from
+    usable to on_needle (the same object when there is none).
+    """
+    cand = np.nonzero(rc.usable & ~used)[0]
+    if not cand.size or not needle_mask.any():
+        return rc
+    height, width = needle_mask.shape
+    j = np.arange(rays.n_samples)
+    beyond = j[None, :] > edge.idx[cand, None]
+    r = rays.r_lo[cand, None] + j[None, :] * rays.step
+    x = rays.cx + rays.ux[cand, None] * r
+    y = rays.cy + rays.uy[cand, None] * r
+    c, s = math.cos(math.radians(fit.angle_deg)), math.sin(math.radians(fit.angle_deg))
+    dx, dy = x - fit.cx_px, y - fit.cy_px
+    inside = ((dx * c + dy * s) / fit.a_px) ** 2 + ((dy * c - dx * s) / fit.b_px) ** 2 < 1.0
+    xi = _clamp(np.rint(x).astype(int), 0, width - 1)
+    yi = _clamp(np.rint(y).astype(int), 0, height - 1)
+    hidden = (beyond & inside & rays.inside[cand] & needle_mask[yi, xi]).any(axis=1)
+    if not hidden.any():
+        return rc
+    usable, on_needle = rc.usable.copy(), rc.on_needle.copy()
+    usable[cand[hidden]] = False
+    on_needle[cand[hidden]] = True
+    return replace(rc, usable=usable, on_needle=on_needle)
+
+
 def beyond_band(rays: RaySamples, edge: EdgeCrossings, needle_mask: np.ndarray) -> np.ndarray:
     """Rays whose search band ends inside the lens: no crossing, the last sample in the
     frame, off the needle and below the half level. The outline lies beyond the band
@@ -2914,6 +2956,7 @@ def measure_frame(
     n_rays = rays.n_rays
     used = np.zeros(n_rays, dtype=bool)
     used[np.nonzero(rc.usable)[0][inl]] = True
+    rc = needle_hidden(rays, edge, rc, fit, used, needle)
     width_px, noise_px = edge_width_noise(rays, edge, used)
     axes = _blur_corrected(fit, points[used], rays, edge, width_px, opts)
     clipped = bool(rc.clipped.any())
