@@ -812,11 +812,13 @@ def families(samples: pd.DataFrame, frames: pd.DataFrame) -> pd.DataFrame:
     for (fam, size), s in samples.groupby(["family", "size"], sort=False):
         fr = frames[frames.scene.isin(s.scene)]
         ok = fr.r_eff_px.notna()
+        # frames the segmenter may measure: true semi-minor axis >= min_semi_minor_px (9)
+        big = fr.r_eff_true_px / np.sqrt(fr.ar_true.fillna(fr.ar_moment_true)) >= 9.0
         e = fr.signed_pct[ok].abs()
         te = s.turn_err.dropna().abs()
         rows.append({
             "family": fam, "size": size, "style": s["style"].iloc[0], "codec": s.codec.iloc[0],
-            "movies": len(s), "recall": ok.mean(),
+            "movies": len(s), "recall": ok.mean(), "recall_b9": ok[big].mean() if big.any() else math.nan,
             "r_eff_median_pct": e.median() if ok.any() else math.nan,
             "r_eff_p95_pct": e.quantile(0.95) if ok.any() else math.nan,
             "signed_median_pct": fr.signed_pct[ok].median() if ok.any() else math.nan,
