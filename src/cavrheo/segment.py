@@ -2227,14 +2227,64 @@ def profile_corrected(rays, edge, rc, fit, profile: EdgeProfile) -> RayClasses:
     return replace(rc, ex=rc.ex + rays.ux * shift, ey=rc.ey + rays.uy * shift)
 
 
-def _smooth_polar(phi, rad, fit, grid, n_keep):
-    """r(theta) on ``grid``: residuals to the ellipse interpolated periodically, added back,
-    Fourier-truncated; returns the series' spectrum and the smooth curve."""
+def _polar_spectrum(phi, rad, fit, grid):
+    """The untruncated spectrum of :func:`_smooth_polar`'s r(theta) on ``grid``."""
     resid = rad - fit.polar_radius(phi)
-    r = fit.polar_radius(grid) + np.interp(grid, phi, resid, period=2 * math.pi)
-    spec = np.fft.rfft(r)
+    return np.fft.rfft(fit.polar_radius(grid) + np.interp(grid, phi, resid, period=2 * math.pi))
+
+
+def _smooth_polar(phi, rad, fit, grid, n_keep, full=None):
+    """r(theta) on ``grid``: residuals to the ellipse interpolated periodically, added back,
+    Fourier-truncated; returns the series' spectrum and the smooth curve. ``full``: the
+    untruncated spectrum of these points, already known (:class:`_PolarSeries`)."""
+    spec = _polar_spectrum(phi, rad, fit, grid) if full is None else full.copy()
     spec[n_keep + 1 :] = 0.0
     return spec, np.fft.irfft(spec, len(grid))
+
+
+class _PolarSeries:
+    """:func:`_polar_spectrum` of subsets of one set of points (the refits of
+    :func:`_fit_series`, :func:`_resolved_harmonics`), each subset's spectrum computed
+    once, by the same arithmetic as ``np.interp(grid, phi[f], resid[f], period=2 pi)``
+    with the points normalised and sorted once: without ties in the normalised angles
+    the sort of any subset is this sort restricted to it, so the interpolation's inputs
+    are the same arrays (with a tie: the plain call). The ellipse's radii on the grid are
+    computed once per fit, the residuals once (both elementwise)."""
+
+    def __init__(self, phi: np.ndarray, rad: np.ndarray, fit: EllipseFit, grid: np.ndarray):
+        self.phi, self.rad, self.fit, self.grid = phi, rad, fit, grid
+        period = 2 * math.pi
+        xp = np.asarray(phi, dtype=np.float64) % period
+        self.order = np.argsort(xp)
+        self.xs = xp[self.order]
+        self.sorted = bool(np.all(self.xs[1:] > self.xs[:-1]))
+        self.resid = (rad - fit.polar_radius(phi))[self.order]
+        self.x = np.asarray(grid, dtype=np.float64) % period
+        cache = fit.__dict__.setdefault("_grid_radius", {})  # frozen: not via setattr
+        key = (len(grid), grid.tobytes()) if grid is not _angle_grid(len(grid))[0] else len(grid)
+        if key not in cache:
+            cache[key] = fit.polar_radius(grid)
+        self.r_grid = cache[key]
+        self._spectra: dict[bytes, np.ndarray] = {}
+
+    def spectrum(self, fitted: np.ndarray) -> np.ndarray:
+        """The untruncated spectrum of the points ``fitted`` (read-only)."""
+        key = fitted.tobytes()
+        full = self._spectra.get(key)
+        if full is not None:
+            return full
+        if not self.sorted:
+            full = _polar_spectrum(self.phi[fitted], self.rad[fitted], self.fit, self.grid)
+        else:
+            m = fitted[self.order]
+            xp, fp = self.xs[m], self.resid[m]
+            period = 2 * math.pi
+            xp = np.concatenate((xp[-1:] - period, xp, xp[0:1] + period))
+            fp = np.concatenate((fp[-1:], fp, fp[0:1]))
+            full = np.fft.rfft(self.r_grid + np.interp(self.x, xp, fp))
+        full.flags.writeable = False
+        self._spectra[key] = full
+        return full
 
 
 def _run_lengths(values: np.ndarray) -> np.ndarray:
@@ -2290,11 +2340,14 @@ def outline_area_perimeter(
     rad = np.hypot(ex[index] - cx, ey[index] - cy)
     grid = _angle_grid(n)[0]
     n_keep = min(n_harmonics, n // 4)
-    spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px)
+    series = _PolarSeries(phi, rad, fit, grid)
+    spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px,
+                                                         series)  # fmt: skip
     scatter = max(jitter, noise_px) if math.isfinite(noise_px) else jitter
-    more = _resolved_harmonics(phi, rad, fit, grid, n_keep, scatter, keep & ~feature)
+    more = _resolved_harmonics(phi, rad, fit, grid, n_keep, scatter, keep & ~feature, series)
     if more > n_keep and not feature.any():
-        spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, more, noise_px)
+        spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, more,
+                                                             noise_px, series)  # fmt: skip
     kept = np.zeros(len(usable), dtype=bool)
     kept[index[keep]] = True
     irregular = bool(np.any(side != 0))
@@ -2309,7 +2362,7 @@ def outline_area_perimeter(
     return area, perim, jitter, outline, kept, True
 
 
-def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
+def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted, series=None) -> int:
     """Harmonics the series needs: ``n_keep``, or more (up to a quarter of the grid) where
     the outline's spectrum above ``n_keep`` carries perimeter that matters.
 
@@ -2329,7 +2382,11 @@ def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
     n_pts = int(np.count_nonzero(fitted))
     if n_max <= n_keep or not (math.isfinite(noise_px) and noise_px > 0) or n_pts < 2 * n_max:
         return n_keep
-    spec, _ = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_max)
+    # (the harmonics up to n_max: those of the untruncated spectrum; ``series``: the same)
+    if series is not None:
+        spec = series.spectrum(fitted)
+    else:
+        spec = _polar_spectrum(phi[fitted], rad[fitted], fit, grid)
     amp = 2.0 * np.abs(spec[n_keep + 1 : n_max + 1]) / len(grid)
     k = np.arange(n_keep + 1, n_max + 1)
     scale = noise_px * math.sqrt(2.0 / n_pts)
@@ -2341,7 +2398,7 @@ def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
     return n_keep + int(above[-1]) + 1 if len(above) else n_keep
 
 
-def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
+def _fit_series(phi, rad, fit, grid, n_keep, noise_px, series=None):
     """The series of :func:`outline_area_perimeter`, refitted (at most 3 times) without
     the outliers and features.
 
@@ -2353,7 +2410,10 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
     feature = np.zeros(len(phi), dtype=bool)
     for _ in range(3):
         fitted = keep & ~feature
-        spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
+        if series is not None:  # the same spectrum, each subset's once
+            spec, r_s = _smooth_polar(None, None, fit, grid, n_keep, series.spectrum(fitted))
+        else:
+            spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
         if grid is _angle_grid(len(grid))[0]:  # (outline_area_perimeter's)
             dev = rad - _interp_on_grid(phi, r_s)
         else:
