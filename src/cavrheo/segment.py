@@ -590,7 +590,9 @@ def correct_edge_blur(
     angle = fit.angle_deg if a_new >= b_new else (fit.angle_deg + 180.0) % 180.0 - 90.0
     a_new, b_new = max(a_new, b_new), min(a_new, b_new)
     conic = _ellipse_conic(fit.cx_px, fit.cy_px, a_new, b_new, math.radians(angle))
-    return replace(fit, a_px=a_new, b_px=b_new, angle_deg=angle, conic=conic)
+    # (the fields in order: dataclasses.replace's introspection costs more than the fit)
+    return EllipseFit(fit.cx_px, fit.cy_px, a_new, b_new, angle, fit.residual_px, fit.n_points,
+                      conic)  # fmt: skip
 
 
 def ellipse_area_perimeter_px(a_px: float, b_px: float) -> tuple[float, float]:
@@ -1127,9 +1129,9 @@ def _outer_crossing(
         up[:, 0] = False
     n = up.shape[1]
     last = _last_true(up)
-    rows = np.arange(len(profile))
-    at = rows * (n + 1) + last  # flat index of [row, last] in profile (n + 1 columns)
-    found = up.reshape(-1)[at - rows]
+    up_start, start = _row_starts(len(profile), n)
+    at = start + last  # flat index of [row, last] in profile (n + 1 columns)
+    found = up.reshape(-1)[up_start + last]
     flat = profile.reshape(-1)
     p0, p1 = flat[at], flat[at + 1]
     frac = _clamp((level - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
@@ -1139,6 +1141,17 @@ def _outer_crossing(
             level = light.of_levels(level)[0]
         frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
     return last + frac, found
+
+
+@functools.lru_cache(maxsize=64)
+def _row_starts(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of the rows' first elements in an (m, n) and an (m, n + 1) array
+    (``arange(m) * n``, ``arange(m) * (n + 1)``; read-only)."""
+    rows = np.arange(m)
+    out = (rows * n, rows * (n + 1))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _last_true(up: np.ndarray) -> np.ndarray:
@@ -2990,7 +3003,8 @@ def measure_frame(
         cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
         shift = 0.5 * edge.rim_resolved**2 / math.sqrt(fit.a_px * fit.b_px)
         shift = shift / np.maximum(cos, _OBLIQUE_COS)
-        rc_outline = replace(rc, ex=rc.ex + rays.ux * shift, ey=rc.ey + rays.uy * shift)
+        rc_outline = RayClasses(rc.ex + rays.ux * shift, rc.ey + rays.uy * shift, rc.clipped,
+                                rc.on_needle, rc.usable)  # fmt: skip
     sigma = profile.sigma_px if profile is not None else width_px / 1.349
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
         frame, background, rays, edge, rc_outline, fit, noise_px, opts, sigma
