@@ -14,7 +14,9 @@ the segmenter holds it, ``:tcN``, FFmpeg's decoder threads (decoding alone of th
 pair too; default: automatic, cores + 1), and ``:niceN``, the segmenter measuring in a
 thread N nice levels below the decoder's (``segment_movie(segmenter_nice=N)``), and
 ``:base``, the segmenter of another ``segment.py`` (``--baseline``: before and after a
-change, interleaved in one run). ``--wait-quiet-s`` times a pair only when the
+change, interleaved in one run), and ``:trSPEC``, the segment option ``transfer`` (e.g.
+``:tr1.35``, the untagged default's power curve, against the linear path ``segment_movie``
+takes on frames without a file). ``--wait-quiet-s`` times a pair only when the
 rest of the machine has been idle for a second (a shared machine's quiet moments). Prints, per variant, the median and IQR of (decode-only wall
 time) / (movie stage wall time) and of the same ratio of process CPU times, each
 movie-stage run timed right after its own decode-only run, over all repetitions and
@@ -77,21 +79,26 @@ def _stage(path: str, variant: dict, um_per_px: float, base=None) -> tuple[float
         sys.setswitchinterval(variant["si"])
     try:
         frames = video.iter_frames(path, gray=True, thread_count=variant["tc"])
+        extra = {} if variant["tr"] is None else {"transfer": variant["tr"]}
         seg.segment_movie(frames, fps=240.0, um_per_px=um_per_px, prefetch=variant["depth"],
-                          segmenter_nice=variant["nice"])  # fmt: skip
+                          segmenter_nice=variant["nice"], **extra)  # fmt: skip
     finally:
         sys.setswitchinterval(old)
     return time.perf_counter() - t0, time.process_time() - c0
 
 
 def _parse(spec: str) -> dict:
-    """``DEPTH[:siMS][:tcN][:niceN][:base]``: prefetch depth, switch interval (ms), decoder
-    threads, the segmenter thread's lower priority, the baseline's segmenter."""
+    """``DEPTH[:siMS][:tcN][:niceN][:base][:trSPEC]``: prefetch depth, switch interval (ms),
+    decoder threads, the segmenter thread's lower priority, the baseline's segmenter, the
+    segment option ``transfer`` (e.g. ``tr1.35``, ``trbt709``; default: ``auto``, which
+    ``segment_movie`` reads as linear)."""
     depth, *opts = spec.split(":")
-    out = {"depth": int(depth), "si": None, "tc": 0, "nice": 0, "base": False}
+    out = {"depth": int(depth), "si": None, "tc": 0, "nice": 0, "base": False, "tr": None}
     for opt in opts:
         if opt == "base":
             out["base"] = True
+        elif opt.startswith("tr"):
+            out["tr"] = opt[2:]
         elif opt.startswith("si"):
             out["si"] = float(opt[2:]) * 1e-3
         elif opt.startswith("tc"):
