@@ -7,6 +7,7 @@ while a real regression (a biased edge, a staircase perimeter) still does.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -354,6 +355,47 @@ def test_seventh_session_spellings_equal_the_plain_ones_bit_for_bit():
     dist = segment.sampson_distance(first.conic, pts)
     assert np.array_equal(inl, dist <= max(3.0 * segment.MAD_TO_SD * segment._median(dist), 0.5))
     assert fit == segment.fit_ellipse_direct(pts[inl]) and not inl.all()
+
+
+def test_eighth_session_spellings_equal_the_plain_ones_bit_for_bit():
+    """The outline series' shared sort (each subset's spectrum equals the plain
+    ``np.interp(..., period)`` one, with ties and angles at 2 pi), the crossing search's
+    cached row offsets, and the blur correction built without dataclasses.replace."""
+    rng = np.random.default_rng(8)
+    for t in range(300):
+        n = int(rng.integers(8, 260))
+        grid = segment._angle_grid(int(rng.choice([64, 128, 256])))[0]
+        phi = rng.uniform(-0.1, 2 * math.pi + 0.1, n) % (2 * math.pi)
+        if t % 5 == 0:
+            phi[3] = phi[7]  # a tie: the plain call
+        if t % 7 == 0:
+            phi[0] = np.nextafter(2 * math.pi, 0)
+        rad = rng.uniform(50, 60, n)
+        fit = segment.EllipseFit(0.0, 0.0, float(rng.uniform(50, 60)), 49.0,
+                                 float(rng.uniform(-90, 90)), 0.1, n, (0.0,) * 6)  # fmt: skip
+        series = segment._PolarSeries(phi, rad, fit, grid)
+        for _ in range(3):
+            f = rng.random(n) < 0.8
+            want = np.fft.rfft(fit.polar_radius(grid) + np.interp(
+                grid, phi[f], rad[f] - fit.polar_radius(phi[f]), period=2 * math.pi))  # fmt: skip
+            assert np.array_equal(series.spectrum(f), want)
+            assert np.array_equal(series.spectrum(f), want)  # the kept one
+    for m, n in ((128, 29), (128, 504), (7, 2)):
+        profile = rng.random((m, n + 1)).astype(np.float32)
+        below = profile < 0.5
+        up = below[:, :-1] > below[:, 1:]
+        last = n - 1 - np.argmax(up[:, ::-1], axis=1)
+        rows = np.arange(m)
+        p0, p1 = profile[rows, last], profile[rows, last + 1]
+        frac = np.clip((0.5 - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
+        idx, found = segment._outer_crossing(profile, 0.5, confirm=False)
+        assert np.array_equal(found, up[rows, last]) and np.array_equal(idx, last + frac)
+    pts = np.column_stack([200 + 40 * np.cos(phi), 150 + 25 * np.sin(phi)])
+    fit = segment.fit_ellipse_direct(pts)
+    got = segment.correct_edge_blur(fit, pts, sigma_px=1.2, level_bias=0.01)
+    assert type(got) is segment.EllipseFit and got != fit
+    assert got == dataclasses.replace(fit, a_px=got.a_px, b_px=got.b_px,
+                                      angle_deg=got.angle_deg, conic=got.conic)  # fmt: skip
 
 
 def test_segment_movie_runs_a_generator_ahead_in_a_thread_with_the_same_results():
