@@ -2597,6 +2597,58 @@ def _half_crossings(image, ox, oy, ss, cx, cy, phi, r, t):
     return np.where(found, t[last] + frac * dt, np.nan)
 
 
+_BLUR_BLOCK = 32  # side (px of the supersampled patch) of the blocks _blur_where blurs
+
+
+def _sampled_blocks(shape, ox, oy, ss, cx, cy, phi, r, t) -> np.ndarray:
+    """Which ``_BLUR_BLOCK``-square blocks of a patch :func:`_half_crossings` reads (the
+    pixels about each sample, 2 px of slack for the remap's rounding), as a bool grid:
+    from every 8th sample along the rays and the last (each ray's samples lie on a line,
+    consecutive ones ``ss`` x the step of ``t`` apart), with that much more slack."""
+    tt = np.r_[t[::8], t[-1:]]
+    d = r[:, None] + tt[None, :]
+    xs = ((cx + np.cos(phi)[:, None] * d - ox + 0.5) * ss - 0.5).reshape(-1)
+    ys = ((cy + np.sin(phi)[:, None] * d - oy + 0.5) * ss - 0.5).reshape(-1)
+    h, w = shape
+    b = _BLUR_BLOCK
+    gap = 8.0 * ss * float(t[1] - t[0]) if len(t) > 1 else 0.0
+    need = np.zeros((-(-h // b), -(-w // b)), dtype=bool)
+    for dx in (-2.0 - gap, 3.0 + gap):
+        for dy in (-2.0 - gap, 3.0 + gap):
+            bx = np.clip(np.floor(xs + dx), 0, w - 1).astype(np.intp) // b
+            by = np.clip(np.floor(ys + dy), 0, h - 1).astype(np.intp) // b
+            need[by, bx] = True
+    return need
+
+
+def _blur_where(image: np.ndarray, sigma: float, need: np.ndarray) -> np.ndarray:
+    """``cv2.GaussianBlur(image, (0, 0), sigma)`` on the blocks ``need`` marks (zero
+    elsewhere): each run of blocks along a block row is blurred with a margin of the
+    kernel's reach (OpenCV's kernel size for float images, ``8 sigma + 1``), and with the
+    patch's own border where it reaches it, so its pixels see the inputs the whole
+    patch's blur gives them."""
+    h, w = image.shape
+    b = _BLUR_BLOCK
+    if need.mean() > 0.5:  # most of the patch: at once
+        return cv2.GaussianBlur(image, (0, 0), sigma)
+    m = (int(round(sigma * 8 + 1)) | 1) // 2 + 2
+    g = max(1, -(-4 * m // b))  # block rows per strip: its margins at most half of it
+    out = np.zeros_like(image)
+    for s0 in range(0, need.shape[0], g):
+        row = need[s0 : s0 + g].any(axis=0)
+        if not row.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.r_[0, row.view(np.int8), 0]))
+        y0, y1 = s0 * b, min(h, (s0 + g) * b)
+        ya, yb = max(0, y0 - m), min(h, y1 + m)
+        for k0, k1 in zip(edges[::2], edges[1::2], strict=True):
+            x0, x1 = k0 * b, min(w, k1 * b)
+            xa, xb = max(0, x0 - m), min(w, x1 + m)
+            part = cv2.GaussianBlur(image[ya:yb, xa:xb], (0, 0), sigma)
+            out[y0:y1, x0:x1] = part[y0 - ya : y1 - ya, x0 - xa : x1 - xa]
+    return out
+
+
 def deblurred_outline(outline: PolarOutline, sigma_px: float, n_iter: int = 3) -> PolarOutline:
     """The outline whose blurred image crosses half its contrast where ``outline`` lies.
 
@@ -2630,8 +2682,11 @@ def deblurred_outline(outline: PolarOutline, sigma_px: float, n_iter: int = 3) -
         pts = np.rint(np.column_stack([(x - ox + 0.5) * ss - 0.5, (y - oy + 0.5) * ss - 0.5])
                       * 16).astype(np.int32)  # fmt: skip
         cv2.fillPoly(mask, [pts], 1.0, cv2.LINE_AA, 4)
+        # Both blurs only where the rays read them (a band about the outline; the rest of
+        # the patch is its flat inside and outside): the same values there.
         sharp = cv2.GaussianBlur(mask, (0, 0), 0.25 * ss)
-        blurred = cv2.GaussianBlur(mask, (0, 0), math.sqrt(max(sigma_px**2 - 0.0625, 1e-4)) * ss)
+        need = _sampled_blocks(mask.shape, ox, oy, ss, cx, cy, phi, r, t)
+        blurred = _blur_where(mask, math.sqrt(max(sigma_px**2 - 0.0625, 1e-4)) * ss, need)
         c0 = _half_crossings(sharp, ox, oy, ss, cx, cy, phi, r, t)
         c1 = _half_crossings(blurred, ox, oy, ss, cx, cy, phi, r, t)
         offset = c1 - c0
