@@ -390,6 +390,20 @@ def test_eighth_session_spellings_equal_the_plain_ones_bit_for_bit():
         frac = np.clip((0.5 - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
         idx, found = segment._outer_crossing(profile, 0.5, confirm=False)
         assert np.array_equal(found, up[rows, last]) and np.array_equal(idx, last + frac)
+    import cv2
+
+    for t in range(8):  # step 8b's blur on the blocks the rays read
+        h, w = int(rng.integers(100, 500)), int(rng.integers(100, 500))
+        mask = np.zeros((h, w), np.float32)
+        ang = np.linspace(0, 2 * math.pi, 90, endpoint=False)
+        rr = 0.4 * min(h, w) * (1 + 0.1 * np.sin(5 * ang))
+        pts = np.column_stack([w / 2 + rr * np.cos(ang), h / 2 + rr * np.sin(ang)])
+        cv2.fillPoly(mask, [np.rint(pts * 16).astype(np.int32)], 1.0, cv2.LINE_AA, 4)
+        need = rng.random((-(-h // 32), -(-w // 32))) < 0.3
+        sigma = float(rng.uniform(1.0, 8.0))
+        got, want = segment._blur_where(mask, sigma, need), cv2.GaussianBlur(mask, (0, 0), sigma)
+        blocks = np.kron(need, np.ones((32, 32), dtype=bool))[:h, :w]
+        assert np.array_equal(got[blocks], want[blocks])
     pts = np.column_stack([200 + 40 * np.cos(phi), 150 + 25 * np.sin(phi)])
     fit = segment.fit_ellipse_direct(pts)
     got = segment.correct_edge_blur(fit, pts, sigma_px=1.2, level_bias=0.01)

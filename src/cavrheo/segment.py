@@ -2626,7 +2626,10 @@ def _blur_where(image: np.ndarray, sigma: float, need: np.ndarray) -> np.ndarray
     elsewhere): each run of blocks along a block row is blurred with a margin of the
     kernel's reach (OpenCV's kernel size for float images, ``8 sigma + 1``), and with the
     patch's own border where it reaches it, so its pixels see the inputs the whole
-    patch's blur gives them."""
+    patch's blur gives them, and from a column that is a multiple of 64 to one (or to the
+    patch's right edge), so that OpenCV's vector loop and its scalar tail meet each
+    column as in the whole patch (a run ending at the edge otherwise differs there by an
+    ulp)."""
     h, w = image.shape
     b = _BLUR_BLOCK
     if need.mean() > 0.5:  # most of the patch: at once
@@ -2643,7 +2646,9 @@ def _blur_where(image: np.ndarray, sigma: float, need: np.ndarray) -> np.ndarray
         ya, yb = max(0, y0 - m), min(h, y1 + m)
         for k0, k1 in zip(edges[::2], edges[1::2], strict=True):
             x0, x1 = k0 * b, min(w, k1 * b)
-            xa, xb = max(0, x0 - m), min(w, x1 + m)
+            # Columns from and to multiples of 64 (or the patch's edge): the row filter's
+            # vector chunks and its tail fall on the same columns as in the whole patch.
+            xa, xb = max(0, (x0 - m) // 64 * 64), min(w, -(-(x1 + m) // 64) * 64)
             part = cv2.GaussianBlur(image[ya:yb, xa:xb], (0, 0), sigma)
             out[y0:y1, x0:x1] = part[y0 - ya : y1 - ya, x0 - xa : x1 - xa]
     return out
