@@ -392,7 +392,7 @@ def test_eighth_session_spellings_equal_the_plain_ones_bit_for_bit():
         assert np.array_equal(found, up[rows, last]) and np.array_equal(idx, last + frac)
     import cv2
 
-    for t in range(8):  # step 8b's blur on the blocks the rays read
+    for _ in range(8):  # step 8b's blur on the blocks the rays read
         h, w = int(rng.integers(100, 500)), int(rng.integers(100, 500))
         mask = np.zeros((h, w), np.float32)
         ang = np.linspace(0, 2 * math.pi, 90, endpoint=False)
