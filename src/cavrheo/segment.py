@@ -258,6 +258,8 @@ class SegmentOptions:
     # dark field: the bubble brighter than the gel (frames inverted); "auto": decided
     # from the movie (_PolarityProbe)
     bright_bubble: bool | str = False  # or "auto": _PolarityProbe decides
+    polarity_min_fill: float = 0.4  # auto: a growing region's filled area / its box, least
+    polarity_max_aspect: float = 4.0  # auto: ... and its box's length / width, at most
     transfer: str = "auto"  # grey level -> light where the edge is placed (cavrheo.transfer)
     fading_rim: bool = True  # half level from the rim extrapolated to the edge (step 4)
 
@@ -4328,119 +4330,271 @@ def _inversion_top(frame: np.ndarray) -> float:
 
 class _PolarityProbe:
     """Step 0 (``bright_bubble: auto``): is the bubble darker than the gel (transmitted
-    light) or brighter (dark field)?
+    light) or brighter (dark field)? Decided only on a departure from the pre-roll that
+    grows like a bubble; otherwise undecided, taken as transmitted light (``false``).
 
-    On the onset detector's grid (:func:`onset_step`), the mean of the first
-    ``n_background`` frames is the background (needle and unlit samples left out, as for
-    the onset detector). Each later frame's ratio to it (divided by its median: drift,
-    flash frames; a 3x3 mean) departs where ``|ratio - 1|`` exceeds the onset detector's
-    threshold, ``max(onset_contrast, onset_noise_k x`` the frame's robust noise). The
-    largest departing region, of at least the onset detector's size, gives a z-score of
-    the mean change in it, ``mean(ratio - 1) sqrt(n / 9) / noise`` (a 3x3 mean keeps ~n / 9
-    independent samples; the noise at least ``onset_contrast / onset_noise_k``), whose
-    sign is the polarity. A departure seen in ``n_confirm``
-    consecutive frames in one place (each centre within the sum of the sizes of the last)
-    decides: bright when the combined z (sum / sqrt(n_confirm)) is at least
-    ``onset_noise_k``, dark when at most ``-onset_noise_k``; otherwise the search goes on
-    (a movie without a decision is taken as transmitted light). Until the first
-    departure the background is the running mean of the frames (as the tracker's
-    pre-roll), frozen at ``n_background`` frames or at it. The frames of a
-    departure run are held by :func:`_segment_frames` (at most ``n_confirm``) and fed to
-    the tracker once decided, inverted if bright: the tracker sees the frames it would
-    see with the option set."""
+    On the onset detector's grid (:func:`onset_step`) the background is the running mean
+    of the pre-roll (as the tracker's: until ``n_background`` frames or the first
+    departure; needle and unlit samples left out), and the pre-roll's **temporal noise**
+    the pooled per-sample sd of its 3x3 means (each frame divided by its median; the
+    median of the per-sample variances, unbiased by the chi-square median), at least the
+    **quantisation floor**: one grey level over the sample's background (a movie whose
+    codec left no noise changes by whole levels). A later frame's ratio to the background
+    (divided by its median: flash frames, exposure pumping and drift; a 3x3 mean) departs
+    where ``|ratio - 1|`` exceeds ``max(onset_contrast, onset_noise_k x`` that noise).
+    The departing regions of each sign are candidates when they are:
+
+    - at least the onset detector's size (4 px) and not touching the frame's edge;
+    - compact: holes filled (a dark rim's bright centre), at least ``polarity_min_fill``
+      of the bounding box, which is at most ``polarity_max_aspect`` long / wide;
+    - where the tracker seeds: within the region's radius + 2 samples of the needle's
+      tip when a needle is found (the needle sample farthest from where it enters);
+    - of one contrast sign: that sign carries most of the departing contrast within 1.5
+      radii of the region's centre (a dark rim's bright centre or a halo is the minority);
+    - a step, not a gradient: the mean |change| in it at least twice the threshold (a
+      step of contrast c is cut at its half level by a threshold c / 2).
+
+    The candidate of the largest |change| x area is followed from frame to frame (same
+    sign, centres within the sum of the radii). A bubble is decided when the last
+    ``n_confirm`` frames of the run grew: the filled area strictly increasing frame to
+    frame and the equivalent radius larger by at least one grid sample (dust that
+    drifts, a lens spot, codec blocks and an illumination change do not grow so). The
+    frames of a run are held by :func:`_segment_frames` (at most ``n_confirm``) and fed
+    to the tracker once decided, inverted if bright: the tracker sees the frames it would
+    see with the option set. Once the tracker has found a (dark) bubble in the frames
+    fed to it the probe stops: it keeps it."""
 
     def __init__(self, opts: SegmentOptions) -> None:
         self.opts = opts
-        self._sum: np.ndarray | None = None
+        self._sum: np.ndarray | None = None  # pre-roll grids (the background)
+        self._sum_n: np.ndarray | None = None  # their 3x3 means / median, and squares
+        self._sq_n: np.ndarray | None = None
         self._n = 0
         self._ref: _OnsetReference | None = None
-        self.run: list[dict] = []  # the current departure run (frame, z, x, y, r px)
+        self._thr: np.ndarray | None = None
+        self._level = 1.0  # one grey level of the frames
+        self._step = 1  # the grid's subsampling
+        self.noise = math.nan  # pooled temporal noise of the pre-roll (fraction)
+        self.floor = math.nan  # its quantisation floor (median over the samples)
+        self.tip: tuple[float, float] | None = None  # needle tip on the grid (row, col)
+        self.run: list[dict] = []  # the current run (frame, sign, area, r, x, y px)
         self.bright: bool | None = None  # the decision; None: not yet
-        self.z = math.nan  # the combined z-score that decided
+        self.z = math.nan  # the decided region's mean change / noise x sqrt(samples / 9)
+        self.stopped = ""  # why the probe stopped undecided (the tracker's onset)
+        self.rejected = dict.fromkeys(("edge", "shape", "tip", "sign", "gradient"), 0)
+        self.lapses = {"no_growth": 0, "lost": 0}  # windows that did not grow, runs lost
         self._exclude = _NeedleMaskCache(opts.needle_contrast)
 
     def offer(self, index: int, frame: np.ndarray) -> str:
-        """``none`` (no departure), ``departure`` (a run goes on: hold the frame),
+        """``none`` (no candidate), ``departure`` (a run goes on: hold the frame),
         ``lapsed`` (the run ended without a decision: release the held frames; a new run
         may start with this frame) or ``decided`` (:attr:`bright` set)."""
-        step = onset_step(frame.shape)
+        self._step = step = onset_step(frame.shape)
         grid = frame[::step, ::step].astype(np.float32)
+        if self._sum is None and not np.issubdtype(frame.dtype, np.integer):
+            steps = np.diff(np.unique(grid))  # float frames: their smallest level step
+            self._level = float(steps[steps > 0].min()) if (steps > 0).any() else 1.0
         frozen = self._n >= self.opts.n_background or bool(self.run)
-        here = None
+        departs, here = False, None
         if self._n >= 2 or frozen:  # the running mean of the pre-roll, as the tracker's
             if self._ref is None or not frozen:
-                bg = self._sum / np.float32(self._n)
-                self._ref = _onset_reference(bg, self.opts.min_light_fraction,
-                                             self._exclude(bg))  # fmt: skip
-            here = self._departure(grid, step)
-        if here is None and not frozen:
-            self._sum = grid if self._sum is None else self._sum + grid
-            self._n += 1
+                self._reference(frame)
+            departs, here = self._candidate(grid, step)
+        if not departs and not frozen:
+            self._accumulate(grid)
         if here is None or (self.run and not self._same_place(here)):
             lapsed = bool(self.run)
+            if lapsed:
+                self.lapses["lost"] += 1
             self.run = [] if here is None else [dict(frame=index, **here)]
             return "lapsed" if lapsed else ("departure" if here is not None else "none")
         self.run.append(dict(frame=index, **here))
-        if len(self.run) < self.opts.n_confirm:
+        n = self.opts.n_confirm
+        if len(self.run) < n:
             return "departure"
-        z = sum(r["z"] for r in self.run) / math.sqrt(len(self.run))
-        if abs(z) < self.opts.onset_noise_k:  # no evidence either way: go on looking
-            self.run = []
-            return "lapsed"
-        self.bright, self.z = bool(z > 0), z
+        last = self.run[-n:]
+        areas = [r["area"] for r in last]
+        grew = (
+            all(b > a for a, b in zip(areas, areas[1:], strict=False))
+            and math.sqrt(areas[-1] / math.pi) - math.sqrt(areas[0] / math.pi) >= 1.0
+            # the area, not only the contrast: a brightening bump's region grows as its
+            # contrast grows (at most as its square for a dome or a Gaussian)
+            and areas[-1] / areas[0] > (last[-1]["change"] / last[0]["change"]) ** 2
+        )
+        if not grew:
+            self.lapses["no_growth"] += 1
+            if len(self.run) > n:  # the oldest frame leaves the window (released)
+                self.run = self.run[1:]
+            return "departure"
+        self.run = last
+        self.bright, self.z = bool(last[-1]["sign"] > 0), float(last[-1]["z"])
         return "decided"
 
-    def _departure(self, grid: np.ndarray, step: int) -> dict | None:
-        ref = self._ref
+    def stop(self, reason: str) -> None:
+        self.stopped = reason
+
+    def _accumulate(self, grid: np.ndarray) -> None:
+        g = cv2.blur(grid, (3, 3))
+        g = (g / np.float32(max(_np_median(g[::4, ::4]), 1e-6))).astype(np.float64)
+        if self._sum is None:
+            self._sum, self._sum_n, self._sq_n = grid.copy(), g, g * g
+        else:
+            self._sum += grid
+            self._sum_n += g
+            self._sq_n += g * g
+        self._n += 1
+
+    def _reference(self, frame: np.ndarray) -> None:
+        """Background, threshold map, noise and needle tip from the pre-roll so far."""
+        bg = self._sum / np.float32(self._n)
+        mask = self._exclude(bg)
+        self._ref = ref = _onset_reference(bg, self.opts.min_light_fraction, mask)
+        n = self._n
+        mean = self._sum_n / n
+        var = np.maximum(self._sq_n / n - mean * mean, 0.0) * (n / max(n - 1, 1))
+        var = var / np.maximum(mean * mean, 1e-12)
+        use = ~ref.fill
+        nu = max(n - 1, 1)
+        chi_median = (1.0 - 2.0 / (9.0 * nu)) ** 3  # median of chi2_nu / nu
+        self.noise = math.sqrt(_np_median(var[use]) / chi_median) if use.any() else 0.0
+        floor = np.float32(self._level) / ref.divisor
+        self.floor = float(_np_median(floor[use])) if use.any() else 0.0
+        self._thr = np.maximum(np.float32(self.opts.onset_contrast),
+                               np.float32(self.opts.onset_noise_k)
+                               * np.maximum(np.float32(self.noise), floor))  # fmt: skip
+        self.tip = _needle_tip(mask)
+
+    def _candidate(self, grid: np.ndarray, step: int) -> tuple[bool, dict | None]:
+        """(any departing region of the onset detector's size, the best candidate)."""
+        ref, opts = self._ref, self.opts
         ratio = grid / ref.divisor
         gain = _np_median(ratio[::4, ::4])
         if not gain > 0:
-            return None
-        ratio = ratio / np.float32(gain)
-        ratio[ref.fill] = 1.0
-        ratio = cv2.blur(ratio, (3, 3))
-        flat = ratio[::2, ::2].reshape(-1)
-        sigma = MAD_TO_SD * _median(np.abs(flat - _median(flat)))
-        threshold = max(self.opts.onset_contrast, self.opts.onset_noise_k * sigma)
-        mask = (np.abs(ratio - 1.0) > threshold).astype(np.uint8)
-        if not mask.any():  # no component: as n <= 1 below, without labelling
-            return None
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if n <= 1:
-            return None
-        i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        w, h = stats[i, cv2.CC_STAT_WIDTH] * step, stats[i, cv2.CC_STAT_HEIGHT] * step
-        radius = 0.25 * (w + h)
-        if radius < 4.0:  # the onset detector's smallest blob
-            return None
-        inside = labels == i
-        area = int(stats[i, cv2.CC_STAT_AREA])
-        change = float(np.mean(ratio[inside] - 1.0))
-        x0, y0 = stats[i, cv2.CC_STAT_LEFT] * step, stats[i, cv2.CC_STAT_TOP] * step
-        # (a change below onset_contrast is no evidence: the noise at least that / k)
-        noise = max(sigma, self.opts.onset_contrast / self.opts.onset_noise_k)
-        return dict(z=change * math.sqrt(area / 9.0) / noise, change=change, noise=sigma,
-                    x_px=float(x0 + (w - step) / 2), y_px=float(y0 + (h - step) / 2),
-                    r_px=float(radius))  # fmt: skip
+            return False, None
+        ratio = ratio / np.float32(gain) - np.float32(1.0)
+        ratio[ref.fill] = 0.0
+        d = cv2.blur(ratio, (3, 3))
+        thr = self._thr
+        hgt, wid = d.shape
+        departs, best = False, None
+        for sign in (1.0, -1.0):
+            mask = (d > thr) if sign > 0 else (d < -thr)
+            if not mask.any():
+                continue
+            n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8),
+                                                                   connectivity=8)  # fmt: skip
+            for i in range(1, n):
+                x0, y0, w, h, area = (int(v) for v in stats[i])
+                radius = 0.25 * (w + h) * step
+                if radius < 4.0:  # the onset detector's smallest blob
+                    continue
+                departs = True
+                if x0 == 0 or y0 == 0 or x0 + w >= wid or y0 + h >= hgt:
+                    self.rejected["edge"] += 1
+                    continue
+                sub = labels[y0 : y0 + h, x0 : x0 + w] == i
+                filled = _filled_area(sub)
+                if filled < opts.polarity_min_fill * w * h or max(w, h) > (
+                    opts.polarity_max_aspect * min(w, h)
+                ):
+                    self.rejected["shape"] += 1
+                    continue
+                r_s = 0.25 * (w + h)  # radius in grid samples
+                cy, cx = y0 + (h - 1) / 2, x0 + (w - 1) / 2
+                if self.tip is not None:
+                    ys, xs = np.nonzero(sub)
+                    near = np.min(np.hypot(ys + y0 - self.tip[0], xs + x0 - self.tip[1]))
+                    if near > r_s + 2.0:
+                        self.rejected["tip"] += 1
+                        continue
+                vals = d[y0 : y0 + h, x0 : x0 + w][sub]
+                change = float(np.mean(vals))
+                if abs(change) < 2.0 * float(np.mean(thr[y0 : y0 + h, x0 : x0 + w][sub])):
+                    self.rejected["gradient"] += 1
+                    continue
+                if not self._one_sign(d, thr, cx, cy, r_s, sign):
+                    self.rejected["sign"] += 1
+                    continue
+                mass = abs(change) * area
+                if best is None or mass > best["mass"]:
+                    noise = max(self.noise, self.floor, 1e-6)
+                    best = dict(sign=sign, area=filled, mass=mass, change=change,
+                                z=change * math.sqrt(area / 9.0) / noise,
+                                x_px=float(cx * step), y_px=float(cy * step),
+                                r_px=float(r_s * step))  # fmt: skip
+        if best is not None:
+            best.pop("mass")
+        return departs, best
+
+    @staticmethod
+    def _one_sign(d, thr, cx, cy, r_s, sign) -> bool:
+        """Most of the departing contrast within 1.5 radii of the centre has this sign."""
+        hgt, wid = d.shape
+        reach = 1.5 * r_s + 1.0
+        y0, y1 = max(int(cy - reach), 0), min(int(cy + reach) + 2, hgt)
+        x0, x1 = max(int(cx - reach), 0), min(int(cx + reach) + 2, wid)
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        disc = np.hypot(yy - cy, xx - cx) <= reach
+        win, t = d[y0:y1, x0:x1], thr[y0:y1, x0:x1]
+        pos = float(np.sum(win[disc & (win > t)]))
+        neg = -float(np.sum(win[disc & (win < -t)]))
+        return (pos > neg) if sign > 0 else (neg > pos)
 
     def _same_place(self, here: dict) -> bool:
         last = self.run[-1]
         d = math.hypot(here["x_px"] - last["x_px"], here["y_px"] - last["y_px"])
-        return d <= here["r_px"] + last["r_px"]
+        return here["sign"] == last["sign"] and d <= here["r_px"] + last["r_px"]
 
     def evidence(self) -> dict:
         """What the side JSON records of the decision."""
-        if self.bright is None:
-            return {"decided": False, "reason": "no departure from the background in "
-                    f"{self.opts.n_confirm} consecutive frames with |z| >= "
-                    f"{self.opts.onset_noise_k}: transmitted light assumed"}  # fmt: skip
-        return {
-            "decided": True, "z": round(self.z, 2), "z_needed": self.opts.onset_noise_k,
-            "frames": [r["frame"] for r in self.run],
-            "change": [round(r["change"], 4) for r in self.run],
-            "noise": [round(r["noise"], 5) for r in self.run],
-            "centre_px": [round(self.run[-1]["x_px"], 1), round(self.run[-1]["y_px"], 1)],
+        measured = {
+            "noise": round(self.noise, 5) if math.isfinite(self.noise) else None,
+            "floor": round(self.floor, 5) if math.isfinite(self.floor) else None,
+            "needle_tip_px": None if self.tip is None else [
+                round(self.tip[1] * self._step, 1), round(self.tip[0] * self._step, 1)],
+            "rejected": dict(self.rejected), "lapsed": dict(self.lapses),
         }  # fmt: skip
+        if self.bright is None:
+            why = self.stopped or (
+                f"no compact region of one contrast sign near the needle tip grew over "
+                f"{self.opts.n_confirm} consecutive frames")
+            return {"decided": False, "reason": f"{why}: transmitted light assumed",
+                    **measured}  # fmt: skip
+        return {
+            "decided": True, "bright": self.bright, "z": round(self.z, 2),
+            "frames": [r["frame"] for r in self.run],
+            "area_px2": [round(r["area"] * self._step**2, 1) for r in self.run],
+            "change": [round(r["change"], 4) for r in self.run],
+            "centre_px": [round(self.run[-1]["x_px"], 1), round(self.run[-1]["y_px"], 1)],
+            **measured,
+        }  # fmt: skip
+
+
+
+def _filled_area(sub: np.ndarray) -> int:
+    """Samples of a region with its holes filled: its box less what a flood fill from the
+    padded border reaches (4-connected, so an 8-connected rim stays closed)."""
+    h, w = sub.shape
+    pad = np.zeros((h + 2, w + 2), np.uint8)
+    pad[1:-1, 1:-1] = sub
+    cv2.floodFill(pad, None, (0, 0), 2)
+    return int(np.count_nonzero(pad[1:-1, 1:-1] != 2))
+
+
+def _needle_tip(mask: np.ndarray) -> tuple[float, float] | None:
+    """(row, col) of the needle's tip on a grid: the mask sample farthest from the
+    centroid of the samples where it enters the frame; None without a needle (or one
+    that does not enter from an edge)."""
+    if not mask.any():
+        return None
+    ys, xs = np.nonzero(mask)
+    h, w = mask.shape
+    edge = (ys == 0) | (xs == 0) | (ys == h - 1) | (xs == w - 1)
+    if not edge.any():
+        return None
+    ey, ex = ys[edge].mean(), xs[edge].mean()
+    k = int(np.argmax(np.hypot(ys - ey, xs - ex)))
+    return float(ys[k]), float(xs[k])
 
 
 def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
@@ -4479,11 +4633,16 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
         if probe is not None:
             held.append((index, frame))
             state = probe.offer(index, frame)
-            if state == "departure":
-                continue  # held until the run decides (at most n_confirm frames)
-            if state == "lapsed" and probe.run:  # a new run starts with this frame
-                _feed(tracker, held[:-1], invert)
-                held = held[-1:]
+            if state != "decided":
+                # the frames of the run are held (at most n_confirm), the others fed
+                extra = len(held) - len(probe.run)
+                if extra > 0:
+                    _feed(tracker, held[:extra], invert)
+                    held = held[extra:]
+                if not probe.run and tracker.onset is not None:  # the tracker keeps it
+                    probe.stop(f"the tracker found a dark bubble (onset frame {tracker.onset}) "
+                               "before a growing region decided")  # fmt: skip
+                    probe_done, probe = probe, None
                 continue
             if state == "decided":
                 # (a tracker already following a dark bubble keeps it)
