@@ -4,7 +4,7 @@ Run by hand::
 
     python benchmarks/bench_vision_polarity.py --make-only         # render the movies
     python benchmarks/bench_vision_polarity.py                     # decide + compare
-    python benchmarks/bench_vision_polarity.py --sources redteam3 --no-compare
+    python benchmarks/bench_vision_polarity.py --sources redteam3 --compare bright
 
 Movies (kept under ``--keep``, default /tmp/polarity/m; rendered once): every movie of
 the three red-team generators (``bench_vision_redteam.py`` incl. its laser strips,
@@ -166,18 +166,17 @@ SOURCES = {"redteam1": _redteam1, "redteam2": _redteam2, "redteam3": _redteam3,
            "families": _families, "demo": _demo}  # fmt: skip
 
 
-def probe_only(frames: list, opts) -> tuple[dict, float]:
-    """The probe's decision on the frames as ``_segment_frames`` offers them (no tracker:
-    it stops at its decision or the movie's end) and its CPU seconds."""
-    from cavrheo.segment import _PolarityProbe
-
+def probe_only(module, frames: list, opts) -> tuple[bool | None, dict, float]:
+    """A segment module's probe on the frames as ``_segment_frames`` offers them (no
+    tracker: it stops at its decision or the movie's end): (bright or None, its evidence,
+    CPU seconds)."""
     t0 = time.process_time()
-    probe = _PolarityProbe(opts)
+    probe = module._PolarityProbe(opts)
     for index, frame in enumerate(frames):
         if probe.offer(index, frame) == "decided":
             break
     cpu = time.process_time() - t0
-    return probe.evidence(), cpu
+    return probe.bright, probe.evidence(), cpu
 
 
 def main() -> None:
@@ -185,8 +184,12 @@ def main() -> None:
     ap.add_argument("--keep", type=Path, default=Path("/tmp/polarity/m"))
     ap.add_argument("--sources", default=",".join(SOURCES), help="comma-separated subset")
     ap.add_argument("--make-only", action="store_true", help="render the movies, no more")
-    ap.add_argument("--no-compare", action="store_true", help="decisions only (no segmenting)")
+    ap.add_argument("--compare", default="all", choices=["all", "bright", "none"],
+                    help="segment with auto and the known setting and compare: every movie, "
+                    "those decided or known bright, none")  # fmt: skip
     ap.add_argument("--tag", default="", help="suffix of the output files")
+    ap.add_argument("--baseline", default="", metavar="SEGMENT_PY",
+                    help="another segment.py whose probe is run and timed beside this one")  # fmt: skip
     args = ap.parse_args()
     import yaml
 
@@ -196,6 +199,15 @@ def main() -> None:
     known = set(segment.SegmentOptions.__dataclass_fields__)  # (rolling_shutter_*: the stage's)
     cfg = {k: v for k, v in cfg.items() if k in known}
     opts = segment.SegmentOptions.from_mapping(cfg, bright_bubble="auto")
+    base = base_opts = None
+    if args.baseline:
+        from bench_vision import load_baseline
+
+        base = load_baseline(args.baseline)
+        names = set(base.SegmentOptions.__dataclass_fields__)
+        base_opts = base.SegmentOptions.from_mapping(
+            {k: v for k, v in cfg.items() if k in names}, bright_bubble="auto"
+        )
     rows = []
     for name in args.sources.split(","):
         for item in SOURCES[name](args.keep):
@@ -203,8 +215,8 @@ def main() -> None:
                 print(f"{item['source']:12s} {item['movie']}", flush=True)
                 continue
             frames = list(video.iter_frames(str(item["path"])))
-            ev, cpu = probe_only(frames, opts)
-            decided = "undecided" if not ev["decided"] else ("bright" if ev["bright"] else "dark")
+            bright, ev, cpu = probe_only(segment, frames, opts)
+            decided = {None: "undecided", True: "bright", False: "dark"}[bright]
             want = "bright" if item["bright"] else "dark"
             row = {k: v for k, v in item.items() if k != "path"}
             row.update(n_frames=len(frames), size=f"{frames[0].shape[1]}x{frames[0].shape[0]}",
@@ -213,7 +225,14 @@ def main() -> None:
                        probe_cpu_ms=1000 * cpu, z=ev.get("z", np.nan),
                        frames_decided=str(ev.get("frames", "")),
                        reason=str(ev.get("reason", ""))[:160])  # fmt: skip
-            if not args.no_compare:
+            if base is not None:  # the other probe, interleaved (same frames, same load)
+                b_bright, b_ev, b_cpu = probe_only(base, frames, base_opts)
+                row.update(base_decided={None: "undecided", True: "bright", False: "dark"}[b_bright],
+                           base_probe_cpu_ms=1000 * b_cpu, base_z=b_ev.get("z", np.nan))  # fmt: skip
+            compared = args.compare == "all" or (
+                args.compare == "bright" and (item["bright"] or decided == "bright")
+            )
+            if compared:
                 kw = dict(fps=item["fps"], um_per_px=item["um_per_px"], prefetch=0,
                           segmenter_nice=0)  # fmt: skip
                 t0 = time.process_time()
@@ -234,7 +253,9 @@ def main() -> None:
             print(f"{row['source']:12s} {row['movie']:34s} {decided:9s} want {want:6s} "
                   f"z {row['z']:9.1f} frames {row['frames_decided']:14s} probe "
                   f"{row['probe_cpu_ms']:6.1f} ms"
-                  + ("" if args.no_compare else
+                  + ("" if base is None else
+                     f" (base {row['base_decided']} {row['base_probe_cpu_ms']:6.1f} ms)")
+                  + ("" if not compared else
                      f"  same {row['identical']} onset {row['onset']} {row['differs'][:80]}")
                   + (f"  [{row['reason'][:90]}]" if decided == "undecided" else ""),
                   flush=True)  # fmt: skip
@@ -259,11 +280,20 @@ def tally_of(table: pd.DataFrame) -> pd.DataFrame:
                "undecided": int((t.decided == "undecided").sum()),
                "wrong": int(t.wrong.sum()), "bright_missed": int(t.missed.sum()),
                "probe_cpu_ms_median": round(float(t.probe_cpu_ms.median()), 2)}  # fmt: skip
+        if "base_decided" in t:
+            row["base_wrong"] = int((t.base_decided == ("dark" if want else "bright")).sum())
+            row["base_bright_missed"] = int(((t.base_decided != "bright") & want).sum())
+            row["base_probe_cpu_ms_median"] = round(float(t.base_probe_cpu_ms.median()), 2)
         if "identical" in t:
-            row["frames_differ"] = int((~t.identical.astype(bool)).sum())
+            done = t.identical.notna()
+            row["compared"] = int(done.sum())
+            row["frames_differ"] = int((t.identical[done] == False).sum())  # noqa: E712
         out.append(row)
     total = pd.DataFrame(out)
-    sums = total.drop(columns=["source", "polarity", "probe_cpu_ms_median"]).sum()
+    sums = total.drop(
+        columns=["source", "polarity", "probe_cpu_ms_median", "base_probe_cpu_ms_median"],
+        errors="ignore",
+    ).sum()
     return pd.concat([total, pd.DataFrame([{"source": "all", "polarity": "", **sums}])],
                      ignore_index=True)  # fmt: skip
 

@@ -128,14 +128,21 @@ segment:
   # Dark field (true/false/auto): the bubble is brighter than the gel (lit from the side
   # or seen by its scattered light); the frames are inverted before the segmentation, so
   # the bright rim is found as a dark one. False: transmitted light (a dark rim). `auto`
-  # decides from the movie: the sign of the change against the pre-roll background in
-  # the first region that departs from it for n_confirm frames, significant at
-  # onset_noise_k x the frame's noise; no decision: transmitted light. Recorded in the
-  # side JSON (results/frames/{sample}.json, "polarity"). The default is false: `auto`
-  # inverted a low-bitrate transmitted-light movie (0.6 Mb/s, no noise left after the
-  # codec) on a faint brightening and then found no bubble (docs/notes/vision.md, lead,
-  # seventh session); set auto or true for dark-field movies.
+  # decides from the movie, only on a departure from the pre-roll background that grows
+  # like a bubble: a compact region (below) of one contrast sign, away from the frame's
+  # edge, at the needle tip when a needle is found, a step of at least twice the onset
+  # threshold (max(onset_contrast, onset_noise_k x the pre-roll's temporal noise, at
+  # least one grey level)), whose area grows over n_confirm frames (by one grid sample
+  # of radius, faster than its contrast); bright when its sign is. Otherwise undecided:
+  # transmitted light. Recorded in the side JSON (results/frames/{sample}.json,
+  # "polarity", with the reason and what was turned down).
   bright_bubble: false
+  # `auto`: a growing region's filled area (holes filled) / its bounding box, at least
+  # (a disc or an ellipse along the axes 0.79, AR 2 at 45 degrees 0.63; a line, an arc:
+  # less) (fraction).
+  polarity_min_fill: 0.4
+  # `auto`: ... and its bounding box's length / width, at most (a band along an edge).
+  polarity_max_aspect: 4.0
   # Transfer curve of the grey levels (how the camera encoded light), used only where the
   # sub-pixel edge is placed: the half level between rim and background is taken in
   # light, g((g^-1(rim) + g^-1(background)) / 2), and step 6b's edge profile is fitted in

@@ -30,7 +30,9 @@ def _scene(r, needle=True):
     """Transmission (H, W) of the gel, the needle from the left to the bubble's centre
     (``needle``) and a bubble of radius r px (None: none)."""
     off = (np.arange(4) + 0.5) / 4 - 0.5
-    gx, gy = np.meshgrid((np.arange(W)[:, None] + off).ravel(), (np.arange(H)[:, None] + off).ravel())
+    gx, gy = np.meshgrid(
+        (np.arange(W)[:, None] + off).ravel(), (np.arange(H)[:, None] + off).ravel()
+    )
     t = np.ones_like(gx)
     if r is not None:
         u = np.hypot(gx - CX, gy - CY) / r
@@ -150,6 +152,22 @@ def _dome(k, img):
     return img * (1.0 + max(k - 10, 0) * 0.012 * np.exp(-rho2)).astype(np.float32)
 
 
+def _bump(k, img):
+    """A spot of light at the tip whose amplitude grows 40 % a frame up to +38 % (a
+    lamp's hot spot warming up, short of clipping): a bright, compact region at the tip
+    that grows, by less than its peak."""
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    spot = np.exp(-((xx - CX - 6) ** 2 + (yy - CY) ** 2) / (2 * 14.0**2))
+    return img * (1.0 + min(0.01 * 1.4 ** max(k - 8, 0), 0.38) * spot).astype(np.float32)
+
+
+def _vignette_ramp(k, img):
+    """A slow exposure ramp through a vignette into clipping: the clipped centre grows."""
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    vig = 1.0 / (1.0 + ((xx - W / 2) ** 2 + (yy - H / 2) ** 2) / 150.0**2) ** 2
+    return np.minimum(img * vig * np.float32(1.0 + 0.03 * k), 255.0)
+
+
 def _lens_spot(k, img):
     """A flare spot near the tip that brightens and fades (AE pumping on a clipped spot)."""
     yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
@@ -166,17 +184,22 @@ def _dust(k, img):
 
 @pytest.mark.parametrize("needle", [True, False])
 @pytest.mark.parametrize("noise", [1.5, 0.0])
-@pytest.mark.parametrize("extra", [_flash, _pumping, _ramp, _dome, _lens_spot, _dust,
-                                   _edge_brightening])  # fmt: skip
+@pytest.mark.parametrize("extra", [_flash, _pumping, _ramp, _vignette_ramp, _dome, _bump,
+                                   _lens_spot, _dust, _edge_brightening])  # fmt: skip
 def test_changes_that_do_not_grow_like_a_bubble_decide_nothing(extra, noise, needle):
     """No bubble, only a change: flash frames, exposure pumping, a slow ramp, a growing
     dome of light at the tip, a pulsing lens spot, drifting dust, an edge brightening;
-    with and without a needle (then a bubble could be anywhere). None is decided (the
-    side record says why): the movie stays transmitted light."""
+    with and without a needle (then a bubble could be anywhere). None is decided bright;
+    all but one stay undecided (the side record says why): transmitted light. The ramp
+    into clipping is decided dark, correctly for its polarity: the clipped centre can
+    no longer follow the gain, so it reads as a dark disc growing with the ramp."""
     ev = _probe(_movie(noise=noise, extra=extra, bubble=False, needle=needle))
+    assert ev["noise"] is not None and ev["floor"] > 0
+    if extra is _vignette_ramp:
+        assert ev["decided"] and not ev["bright"], ev
+        return
     assert not ev["decided"], ev
     assert "transmitted light assumed" in ev["reason"]
-    assert ev["noise"] is not None and ev["floor"] > 0
 
 
 @pytest.mark.parametrize("extra", [_flash, _pumping, _dust])

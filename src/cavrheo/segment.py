@@ -4357,8 +4357,11 @@ class _PolarityProbe:
     The candidate of the largest |change| x area is followed from frame to frame (same
     sign, centres within the sum of the radii). A bubble is decided when the last
     ``n_confirm`` frames of the run grew: the filled area strictly increasing frame to
-    frame and the equivalent radius larger by at least one grid sample (dust that
-    drifts, a lens spot, codec blocks and an illumination change do not grow so). The
+    frame, the equivalent radius larger by at least one grid sample, and the area by
+    a larger factor than the region's peak change (a bump of light whose amplitude grows
+    grows its region by less than its peak: a dome, a cone or a Gaussian whose mean
+    change is twice the threshold; a bubble's peak is its rim's). Dust that drifts, a
+    lens spot, codec blocks and an illumination change do not grow so. The
     frames of a run are held by :func:`_segment_frames` (at most ``n_confirm``) and fed
     to the tracker once decided, inverted if bright: the tracker sees the frames it would
     see with the option set. Once the tracker has found a (dark) bubble in the frames
@@ -4417,9 +4420,10 @@ class _PolarityProbe:
         grew = (
             all(b > a for a, b in zip(areas, areas[1:], strict=False))
             and math.sqrt(areas[-1] / math.pi) - math.sqrt(areas[0] / math.pi) >= 1.0
-            # the area, not only the contrast: a brightening bump's region grows as its
-            # contrast grows (at most as its square for a dome or a Gaussian)
-            and areas[-1] / areas[0] > (last[-1]["change"] / last[0]["change"]) ** 2
+            # the area, not only the contrast: a bump of light whose amplitude grows
+            # grows its region by less than its peak (a dome, a cone, a Gaussian once
+            # its mean is twice the threshold); a bubble's peak is its rim's
+            and areas[-1] / areas[0] > last[-1]["peak"] / last[0]["peak"]
         )
         if not grew:
             self.lapses["no_growth"] += 1
@@ -4508,7 +4512,7 @@ class _PolarityProbe:
                         self.rejected["tip"] += 1
                         continue
                 vals = d[y0 : y0 + h, x0 : x0 + w][sub]
-                change = float(np.mean(vals))
+                change, peak = float(np.mean(vals)), float(np.max(np.abs(vals)))
                 if abs(change) < 2.0 * float(np.mean(thr[y0 : y0 + h, x0 : x0 + w][sub])):
                     self.rejected["gradient"] += 1
                     continue
@@ -4518,7 +4522,7 @@ class _PolarityProbe:
                 mass = abs(change) * area
                 if best is None or mass > best["mass"]:
                     noise = max(self.noise, self.floor, 1e-6)
-                    best = dict(sign=sign, area=filled, mass=mass, change=change,
+                    best = dict(sign=sign, area=filled, mass=mass, change=change, peak=peak,
                                 z=change * math.sqrt(area / 9.0) / noise,
                                 x_px=float(cx * step), y_px=float(cy * step),
                                 r_px=float(r_s * step))  # fmt: skip
@@ -4557,7 +4561,8 @@ class _PolarityProbe:
         if self.bright is None:
             why = self.stopped or (
                 f"no compact region of one contrast sign near the needle tip grew over "
-                f"{self.opts.n_confirm} consecutive frames")
+                f"{self.opts.n_confirm} consecutive frames"
+            )
             return {"decided": False, "reason": f"{why}: transmitted light assumed",
                     **measured}  # fmt: skip
         return {
@@ -4568,7 +4573,6 @@ class _PolarityProbe:
             "centre_px": [round(self.run[-1]["x_px"], 1), round(self.run[-1]["y_px"], 1)],
             **measured,
         }  # fmt: skip
-
 
 
 def _filled_area(sub: np.ndarray) -> int:
@@ -4583,8 +4587,9 @@ def _filled_area(sub: np.ndarray) -> int:
 
 def _needle_tip(mask: np.ndarray) -> tuple[float, float] | None:
     """(row, col) of the needle's tip on a grid: the mask sample farthest from the
-    centroid of the samples where it enters the frame; None without a needle (or one
-    that does not enter from an edge)."""
+    centroid of the samples where it enters the frame; None without a needle: no mask,
+    one that does not enter from an edge, or one no longer than twice its mean width
+    (area / length: a dark patch at the edge, not a bar)."""
     if not mask.any():
         return None
     ys, xs = np.nonzero(mask)
@@ -4593,7 +4598,11 @@ def _needle_tip(mask: np.ndarray) -> tuple[float, float] | None:
     if not edge.any():
         return None
     ey, ex = ys[edge].mean(), xs[edge].mean()
-    k = int(np.argmax(np.hypot(ys - ey, xs - ex)))
+    reach = np.hypot(ys - ey, xs - ex)
+    k = int(np.argmax(reach))
+    length = float(reach[k]) + 1.0
+    if length < 2.0 * ys.size / length:
+        return None
     return float(ys[k]), float(xs[k])
 
 

@@ -91,6 +91,8 @@ properties:
       rim_flat_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
       deblur_tips: {type: boolean, default: true}
       bright_bubble: {type: [string, boolean], pattern: "^auto$", default: false}
+      polarity_min_fill: {type: number, minimum: 0, maximum: 1, default: 0.4}
+      polarity_max_aspect: {type: number, minimum: 1, default: 4.0}
       transfer:
         type: [string, number]
         pattern: "^(auto|((linear|bt709|srgb|hlg|(gamma ?)?[0-9]+(\\.[0-9]+)?)(:(limited|full))?))$"
