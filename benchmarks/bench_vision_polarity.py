@@ -59,11 +59,15 @@ def _redteam1(keep: Path):
     for sc in rt.family_scenes(2, True):
         ext = ".mov" if sc.codec == "hevc_mov" else ".mp4"
         path = folder / f"{sc.name}{ext}"
+        if _missing(path):
+            continue
         if not path.exists():
             rt.make_movie(sc, folder, render=True)
         yield dict(source="redteam1", family=sc.family, movie=sc.name, path=path, fps=rt.FPS,
                    um_per_px=sc.um_per_px, bright=False)  # fmt: skip
     for seed in (1000, 1001):
+        if NO_RENDER["on"] and not list(folder.glob(f"laser_*{seed}*")):
+            continue
         path, _ = rt.make_laser(seed, folder)
         yield dict(source="redteam1", family="laser", movie=path.stem, path=path,
                    fps=rt.LASER["fps"], um_per_px=rt.LASER["um_per_px"], bright=False)  # fmt: skip
@@ -74,6 +78,8 @@ def _redteam2(keep: Path):
 
     folder = keep / "redteam2"
     for sc in rt2.family_scenes(2, True):
+        if _missing(folder / f"{sc.name}{rt2.suffix(sc)}"):
+            continue
         path, _ = rt2.make_movie(sc, folder, render=True)
         yield dict(source="redteam2", family=sc.family, movie=sc.name, path=path, fps=sc.fps,
                    um_per_px=sc.um_per_px, bright=sc.lens == "bright")  # fmt: skip
@@ -101,6 +107,8 @@ def _redteam3(keep: Path):
     folder = keep / "redteam3"
     todo = rt3.scenes(2, True)
     for sc in todo:
+        if _missing(rt3.movie_path(sc, folder)):
+            continue
         path, _ = rt3.make_movie(sc, folder, reuse=True)
         yield dict(source="redteam3", family=sc.family, movie=sc.name, path=path, fps=rt3.FPS,
                    um_per_px=sc.px_um, bright=False)  # fmt: skip
@@ -109,6 +117,8 @@ def _redteam3(keep: Path):
         if sc.family not in RT3_INVERTED:
             continue
         inv = replace(sc, family=f"{sc.family}_inv")
+        if _missing(rt3.movie_path(inv, folder)):
+            continue
         rt3.Encoder = lambda path, s, color: _InvertingEncoder(base, path, s, color)
         try:
             path, _ = rt3.make_movie(inv, folder, reuse=True)
@@ -125,10 +135,14 @@ def _families(keep: Path):
     for fam in fam_bench.FAMILIES:
         for h, w, seeds in ((360, 640, range(3)), (1080, 1920, range(1))):
             for seed in seeds:
+                if _missing(fam_bench.CLIPS / f"family_{fam.name}_{w}x{h}_s{seed}.mp4"):
+                    continue
                 path, _ = fam_bench.make_clip(fam, seed, h, w)
                 yield dict(source="families", family=fam.name, movie=path.stem, path=path,
                            fps=240.0, um_per_px=23040 / w, bright=False)  # fmt: skip
     for seed in range(3):
+        if _missing(fam_bench.CLIPS / f"family_laser_512x128_s{seed}.mp4"):
+            continue
         path, _ = fam_bench.make_laser_clip(seed)
         yield dict(source="families", family="laser", movie=path.stem, path=path, fps=240.0,
                    um_per_px=10.0, bright=False)  # fmt: skip
@@ -162,6 +176,13 @@ def _demo(keep: Path):
                    bright=True)  # fmt: skip
 
 
+NO_RENDER = {"on": False}  # --no-render: movies not yet on disk are left out
+
+
+def _missing(path: Path) -> bool:
+    return NO_RENDER["on"] and not path.exists()
+
+
 SOURCES = {"redteam1": _redteam1, "redteam2": _redteam2, "redteam3": _redteam3,
            "families": _families, "demo": _demo}  # fmt: skip
 
@@ -190,7 +211,10 @@ def main() -> None:
     ap.add_argument("--tag", default="", help="suffix of the output files")
     ap.add_argument("--baseline", default="", metavar="SEGMENT_PY",
                     help="another segment.py whose probe is run and timed beside this one")  # fmt: skip
+    ap.add_argument("--no-render", action="store_true",
+                    help="leave out the movies not yet rendered (another run renders them)")  # fmt: skip
     args = ap.parse_args()
+    NO_RENDER["on"] = args.no_render
     import yaml
 
     from cavrheo import segment, video
@@ -214,7 +238,11 @@ def main() -> None:
             if args.make_only:
                 print(f"{item['source']:12s} {item['movie']}", flush=True)
                 continue
-            frames = list(video.iter_frames(str(item["path"])))
+            try:
+                frames = list(video.iter_frames(str(item["path"])))
+            except video.MovieError as err:  # (a movie another run is still writing)
+                print(f"skipped {item['movie']}: {err}", flush=True)
+                continue
             bright, ev, cpu = probe_only(segment, frames, opts)
             decided = {None: "undecided", True: "bright", False: "dark"}[bright]
             want = "bright" if item["bright"] else "dark"

@@ -3489,11 +3489,11 @@ class _MovieTracker:
         else:
             self.model = self._base_model
 
-    def invert_background(self, top: float) -> None:
+    def invert_background(self, top: float, integer: bool = False) -> None:
         """The frames fed so far as if inverted (``top - frame``, :func:`_inverted`): a
         dark-field movie found by :class:`_PolarityProbe` before any bubble was fed. The
         pre-roll sum, or the frozen background (rebuilt), are those of the inverted
-        frames."""
+        frames (``integer``: integer frames, whose frozen sum is recovered exactly)."""
         if self._acc is not None:
             n = np.float32(top * self._n_acc)
             self._acc = n - self._acc
@@ -3501,8 +3501,13 @@ class _MovieTracker:
             self._pre_roll_exclude.clear()
         elif self.model is not None:
             base = self._base_model if self._base_model is not None else self.model
-            self._n_acc = base.n_frames
-            self._acc = (np.float32(top) - base.image) * np.float32(self._n_acc)
+            self._n_acc = n = base.n_frames
+            if integer:  # the sum of integer frames is an integer: recovered exactly, so
+                # the inverted mean is bit for bit that of the inverted frames
+                total = np.rint(base.image.astype(np.float64) * n)
+                self._acc = (top * n - total).astype(np.float32)
+            else:
+                self._acc = (np.float32(top) - base.image) * np.float32(n)
             self._freeze()
 
     # -- measuring --------------------------------------------------------------------
@@ -4657,7 +4662,8 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
                 # (a tracker already following a dark bubble keeps it)
                 invert = probe.bright and tracker.onset is None and tracker._candidate is None
                 if invert:
-                    tracker.invert_background(_inversion_top(frame))
+                    tracker.invert_background(_inversion_top(frame),
+                                              np.issubdtype(frame.dtype, np.integer))  # fmt: skip
                     # the inverted grey levels' transfer curve from here on (_transfer_of)
                     tracker.opts = replace(tracker.opts, bright_bubble=True)
                 probe_done, probe = probe, None
