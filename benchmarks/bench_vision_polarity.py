@@ -211,10 +211,22 @@ def main() -> None:
     ap.add_argument("--tag", default="", help="suffix of the output files")
     ap.add_argument("--baseline", default="", metavar="SEGMENT_PY",
                     help="another segment.py whose probe is run and timed beside this one")  # fmt: skip
+    ap.add_argument("--merge", default="", metavar="TAG,...",
+                    help="only combine earlier runs' polarity_movies{TAG}.csv (a run that "
+                    "compared the movie wins, then the first) into the --tag tally and chart")  # fmt: skip
     ap.add_argument("--no-render", action="store_true",
                     help="leave out the movies not yet rendered (another run renders them)")  # fmt: skip
     args = ap.parse_args()
     NO_RENDER["on"] = args.no_render
+    if args.merge:
+        parts = [pd.read_csv(OUT / f"polarity_movies{t}.csv") for t in args.merge.split(",")]
+        table = pd.concat(parts, ignore_index=True)
+        if "identical" in table:  # a run that compared the movie wins, then the first
+            order = table.identical.isna().astype(int)
+            table = table.iloc[np.argsort(order.to_numpy(), kind="stable")]
+        table = table.drop_duplicates("movie", keep="first")
+        write(table, args.tag)
+        return
     import yaml
 
     from cavrheo import segment, video
@@ -287,16 +299,18 @@ def main() -> None:
                      f"  same {row['identical']} onset {row['onset']} {row['differs'][:80]}")
                   + (f"  [{row['reason'][:90]}]" if decided == "undecided" else ""),
                   flush=True)  # fmt: skip
-    if args.make_only:
-        return
-    table = pd.DataFrame(rows)
+    if not args.make_only:
+        write(pd.DataFrame(rows), args.tag)
+
+
+def write(table: pd.DataFrame, tag: str) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
-    table.to_csv(OUT / f"polarity_movies{args.tag}.csv", index=False)
+    table.to_csv(OUT / f"polarity_movies{tag}.csv", index=False)
     tally = tally_of(table)
-    tally.to_csv(OUT / f"polarity_tally{args.tag}.csv", index=False)
-    with pd.option_context("display.width", 200):
+    tally.to_csv(OUT / f"polarity_tally{tag}.csv", index=False)
+    with pd.option_context("display.width", 250, "display.max_columns", 30):
         print(tally.to_string(index=False))
-    chart(tally, OUT / f"polarity{args.tag}.png")
+    chart(tally, OUT / f"polarity{tag}.png")
 
 
 def tally_of(table: pd.DataFrame) -> pd.DataFrame:

@@ -130,7 +130,7 @@ segment:
   # the bright rim is found as a dark one. False: transmitted light (a dark rim). `auto`
   # decides from the movie, only on a departure from the pre-roll background that grows
   # like a bubble: a compact region (below) of one contrast sign, away from the frame's
-  # edge, at the needle tip when a needle is found, a step of at least twice the onset
+  # edge (whether at the needle tip is recorded), a step of at least twice the onset
   # threshold (max(onset_contrast, onset_noise_k x the pre-roll's temporal noise, at
   # least one grey level)), whose area grows over n_confirm frames (by one grid sample
   # of radius, faster than its contrast); bright when its sign is. Otherwise undecided:

@@ -96,6 +96,8 @@ def test_known_polarity_recovered(bright, noise):
     assert ev["decided"] and ev["bright"] is bright, ev
     assert N_PRE <= ev["frames"][0] <= N_PRE + 3, ev
     assert math.hypot(ev["centre_px"][0] - CX, ev["centre_px"][1] - CY) < 12.0, ev
+    # recorded: at the tip (the dark-field scene's needle is bright: no needle found)
+    assert ev["at_needle_tip"] is (None if bright else True), ev
     assert res.onset_frame == N_PRE
     r_eff = res.frames.set_index("frame")["r_eff_mm"].to_numpy()[N_PRE + 3 : N_PRE + 18]
     assert np.isfinite(r_eff).mean() >= 0.9
@@ -121,7 +123,7 @@ def test_low_bitrate_edge_brightening_is_not_a_bubble(needle):
     frame's edge three frames before the bubble gave the old probe z 58-66 (its noise
     term at the floor); the movie was decided dark field (here: frames 11-13, centre
     x = 25 px) and then "no bubble detected". The brightening touches the frame's edge
-    (and is far from the needle tip), so the transmitted bubble decides: dark, the
+    (and is no step), so the transmitted bubble decides: dark, the
     frames as with ``false``."""
     frames = _movie(noise=0.0, extra=_edge_brightening, needle=needle)
     ev = _probe(frames)

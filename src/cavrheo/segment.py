@@ -4352,12 +4352,15 @@ class _PolarityProbe:
     - at least the onset detector's size (4 px) and not touching the frame's edge;
     - compact: holes filled (a dark rim's bright centre), at least ``polarity_min_fill``
       of the bounding box, which is at most ``polarity_max_aspect`` long / wide;
-    - where the tracker seeds: within the region's radius + 2 samples of the needle's
-      tip when a needle is found (the needle sample farthest from where it enters);
     - of one contrast sign: that sign carries most of the departing contrast within 1.5
       radii of the region's centre (a dark rim's bright centre or a halo is the minority);
     - a step, not a gradient: the mean |change| in it at least twice the threshold (a
       step of contrast c is cut at its half level by a threshold c / 2).
+
+    Whether it lies at the needle's tip (within its radius + 2 samples of the needle
+    sample farthest from where the bar enters) is recorded, not required: on dark-field
+    frames the needle is often bright and the dark bar found is a patch of the gel
+    (redteam3's movies inverted: 7 of 9 missed when it was required).
 
     The candidate of the largest |change| x area is followed from frame to frame (same
     sign, centres within the sum of the radii). A bubble is decided when the last
@@ -4389,7 +4392,7 @@ class _PolarityProbe:
         self.bright: bool | None = None  # the decision; None: not yet
         self.z = math.nan  # the decided region's mean change / noise x sqrt(samples / 9)
         self.stopped = ""  # why the probe stopped undecided (the tracker's onset)
-        self.rejected = dict.fromkeys(("edge", "shape", "tip", "sign", "gradient"), 0)
+        self.rejected = dict.fromkeys(("edge", "shape", "sign", "gradient"), 0)
         self.lapses = {"no_growth": 0, "lost": 0}  # windows that did not grow, runs lost
         self._exclude = _NeedleMaskCache(opts.needle_contrast)
 
@@ -4510,12 +4513,11 @@ class _PolarityProbe:
                     continue
                 r_s = 0.25 * (w + h)  # radius in grid samples
                 cy, cx = y0 + (h - 1) / 2, x0 + (w - 1) / 2
-                if self.tip is not None:
+                at_tip = None  # recorded, not required (a dark-field frame's "needle"
+                if self.tip is not None:  # is often a dark patch: a bright needle)
                     ys, xs = np.nonzero(sub)
                     near = np.min(np.hypot(ys + y0 - self.tip[0], xs + x0 - self.tip[1]))
-                    if near > r_s + 2.0:
-                        self.rejected["tip"] += 1
-                        continue
+                    at_tip = bool(near <= r_s + 2.0)
                 vals = d[y0 : y0 + h, x0 : x0 + w][sub]
                 change, peak = float(np.mean(vals)), float(np.max(np.abs(vals)))
                 if abs(change) < 2.0 * float(np.mean(thr[y0 : y0 + h, x0 : x0 + w][sub])):
@@ -4528,6 +4530,7 @@ class _PolarityProbe:
                 if best is None or mass > best["mass"]:
                     noise = max(self.noise, self.floor, 1e-6)
                     best = dict(sign=sign, area=filled, mass=mass, change=change, peak=peak,
+                                at_tip=at_tip,
                                 z=change * math.sqrt(area / 9.0) / noise,
                                 x_px=float(cx * step), y_px=float(cy * step),
                                 r_px=float(r_s * step))  # fmt: skip
@@ -4565,7 +4568,7 @@ class _PolarityProbe:
         }  # fmt: skip
         if self.bright is None:
             why = self.stopped or (
-                f"no compact region of one contrast sign near the needle tip grew over "
+                f"no compact region of one contrast sign grew over "
                 f"{self.opts.n_confirm} consecutive frames"
             )
             return {"decided": False, "reason": f"{why}: transmitted light assumed",
@@ -4576,6 +4579,7 @@ class _PolarityProbe:
             "area_px2": [round(r["area"] * self._step**2, 1) for r in self.run],
             "change": [round(r["change"], 4) for r in self.run],
             "centre_px": [round(self.run[-1]["x_px"], 1), round(self.run[-1]["y_px"], 1)],
+            "at_needle_tip": self.run[-1]["at_tip"],
             **measured,
         }  # fmt: skip
 
