@@ -361,10 +361,15 @@ def chart(tally: pd.DataFrame, path: Path) -> None:
         if w or m:
             ax.text(xi, bottom[xi] + 0.5, f"wrong {w}, missed {m}", ha="center", color="red",
                     fontsize=7)  # fmt: skip
+    if "compared" in t:
+        for xi, (c, d) in enumerate(zip(t.compared, t.frames_differ, strict=True)):
+            if c:
+                ax.text(xi, bottom[xi] + 2.0, f"frames != set: {d}/{c}", ha="center",
+                        color="red" if d else "k", fontsize=7)  # fmt: skip
     ax.set_xticks(x, labels, fontsize=7)
     ax.set_ylabel("movies")
-    ax.set_title("bright_bubble: auto, decision per movie (red: wrong polarity or a missed "
-                 "dark field)", fontsize=9)  # fmt: skip
+    ax.set_title("bright_bubble: auto, decision per movie (red: wrong polarity, a missed "
+                 "dark field, frames unlike the option set by hand)", fontsize=9)  # fmt: skip
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90, metadata={"Software": None})
