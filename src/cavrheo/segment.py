@@ -592,7 +592,9 @@ def correct_edge_blur(
     angle = fit.angle_deg if a_new >= b_new else (fit.angle_deg + 180.0) % 180.0 - 90.0
     a_new, b_new = max(a_new, b_new), min(a_new, b_new)
     conic = _ellipse_conic(fit.cx_px, fit.cy_px, a_new, b_new, math.radians(angle))
-    return replace(fit, a_px=a_new, b_px=b_new, angle_deg=angle, conic=conic)
+    # (the fields in order: dataclasses.replace's introspection costs more than the fit)
+    return EllipseFit(fit.cx_px, fit.cy_px, a_new, b_new, angle, fit.residual_px, fit.n_points,
+                      conic)  # fmt: skip
 
 
 def ellipse_area_perimeter_px(a_px: float, b_px: float) -> tuple[float, float]:
@@ -1129,9 +1131,9 @@ def _outer_crossing(
         up[:, 0] = False
     n = up.shape[1]
     last = _last_true(up)
-    rows = np.arange(len(profile))
-    at = rows * (n + 1) + last  # flat index of [row, last] in profile (n + 1 columns)
-    found = up.reshape(-1)[at - rows]
+    up_start, start = _row_starts(len(profile), n)
+    at = start + last  # flat index of [row, last] in profile (n + 1 columns)
+    found = up.reshape(-1)[up_start + last]
     flat = profile.reshape(-1)
     p0, p1 = flat[at], flat[at + 1]
     frac = _clamp((level - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
@@ -1141,6 +1143,17 @@ def _outer_crossing(
             level = light.of_levels(level)[0]
         frac = _probit_fraction(p0, p1, level, rim, contrast, frac)
     return last + frac, found
+
+
+@functools.lru_cache(maxsize=64)
+def _row_starts(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of the rows' first elements in an (m, n) and an (m, n + 1) array
+    (``arange(m) * n``, ``arange(m) * (n + 1)``; read-only)."""
+    rows = np.arange(m)
+    out = (rows * n, rows * (n + 1))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _last_true(up: np.ndarray) -> np.ndarray:
@@ -2229,14 +2242,64 @@ def profile_corrected(rays, edge, rc, fit, profile: EdgeProfile) -> RayClasses:
     return replace(rc, ex=rc.ex + rays.ux * shift, ey=rc.ey + rays.uy * shift)
 
 
-def _smooth_polar(phi, rad, fit, grid, n_keep):
-    """r(theta) on ``grid``: residuals to the ellipse interpolated periodically, added back,
-    Fourier-truncated; returns the series' spectrum and the smooth curve."""
+def _polar_spectrum(phi, rad, fit, grid):
+    """The untruncated spectrum of :func:`_smooth_polar`'s r(theta) on ``grid``."""
     resid = rad - fit.polar_radius(phi)
-    r = fit.polar_radius(grid) + np.interp(grid, phi, resid, period=2 * math.pi)
-    spec = np.fft.rfft(r)
+    return np.fft.rfft(fit.polar_radius(grid) + np.interp(grid, phi, resid, period=2 * math.pi))
+
+
+def _smooth_polar(phi, rad, fit, grid, n_keep, full=None):
+    """r(theta) on ``grid``: residuals to the ellipse interpolated periodically, added back,
+    Fourier-truncated; returns the series' spectrum and the smooth curve. ``full``: the
+    untruncated spectrum of these points, already known (:class:`_PolarSeries`)."""
+    spec = _polar_spectrum(phi, rad, fit, grid) if full is None else full.copy()
     spec[n_keep + 1 :] = 0.0
     return spec, np.fft.irfft(spec, len(grid))
+
+
+class _PolarSeries:
+    """:func:`_polar_spectrum` of subsets of one set of points (the refits of
+    :func:`_fit_series`, :func:`_resolved_harmonics`), each subset's spectrum computed
+    once, by the same arithmetic as ``np.interp(grid, phi[f], resid[f], period=2 pi)``
+    with the points normalised and sorted once: without ties in the normalised angles
+    the sort of any subset is this sort restricted to it, so the interpolation's inputs
+    are the same arrays (with a tie: the plain call). The ellipse's radii on the grid are
+    computed once per fit, the residuals once (both elementwise)."""
+
+    def __init__(self, phi: np.ndarray, rad: np.ndarray, fit: EllipseFit, grid: np.ndarray):
+        self.phi, self.rad, self.fit, self.grid = phi, rad, fit, grid
+        period = 2 * math.pi
+        xp = np.asarray(phi, dtype=np.float64) % period
+        self.order = np.argsort(xp)
+        self.xs = xp[self.order]
+        self.sorted = bool(np.all(self.xs[1:] > self.xs[:-1]))
+        self.resid = (rad - fit.polar_radius(phi))[self.order]
+        self.x = np.asarray(grid, dtype=np.float64) % period
+        cache = fit.__dict__.setdefault("_grid_radius", {})  # frozen: not via setattr
+        key = (len(grid), grid.tobytes()) if grid is not _angle_grid(len(grid))[0] else len(grid)
+        if key not in cache:
+            cache[key] = fit.polar_radius(grid)
+        self.r_grid = cache[key]
+        self._spectra: dict[bytes, np.ndarray] = {}
+
+    def spectrum(self, fitted: np.ndarray) -> np.ndarray:
+        """The untruncated spectrum of the points ``fitted`` (read-only)."""
+        key = fitted.tobytes()
+        full = self._spectra.get(key)
+        if full is not None:
+            return full
+        if not self.sorted:
+            full = _polar_spectrum(self.phi[fitted], self.rad[fitted], self.fit, self.grid)
+        else:
+            m = fitted[self.order]
+            xp, fp = self.xs[m], self.resid[m]
+            period = 2 * math.pi
+            xp = np.concatenate((xp[-1:] - period, xp, xp[0:1] + period))
+            fp = np.concatenate((fp[-1:], fp, fp[0:1]))
+            full = np.fft.rfft(self.r_grid + np.interp(self.x, xp, fp))
+        full.flags.writeable = False
+        self._spectra[key] = full
+        return full
 
 
 def _run_lengths(values: np.ndarray) -> np.ndarray:
@@ -2292,11 +2355,14 @@ def outline_area_perimeter(
     rad = np.hypot(ex[index] - cx, ey[index] - cy)
     grid = _angle_grid(n)[0]
     n_keep = min(n_harmonics, n // 4)
-    spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px)
+    series = _PolarSeries(phi, rad, fit, grid)
+    spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, n_keep, noise_px,
+                                                         series)  # fmt: skip
     scatter = max(jitter, noise_px) if math.isfinite(noise_px) else jitter
-    more = _resolved_harmonics(phi, rad, fit, grid, n_keep, scatter, keep & ~feature)
+    more = _resolved_harmonics(phi, rad, fit, grid, n_keep, scatter, keep & ~feature, series)
     if more > n_keep and not feature.any():
-        spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, more, noise_px)
+        spec, r_s, jitter, side, keep, feature = _fit_series(phi, rad, fit, grid, more,
+                                                             noise_px, series)  # fmt: skip
     kept = np.zeros(len(usable), dtype=bool)
     kept[index[keep]] = True
     irregular = bool(np.any(side != 0))
@@ -2311,7 +2377,7 @@ def outline_area_perimeter(
     return area, perim, jitter, outline, kept, True
 
 
-def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
+def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted, series=None) -> int:
     """Harmonics the series needs: ``n_keep``, or more (up to a quarter of the grid) where
     the outline's spectrum above ``n_keep`` carries perimeter that matters.
 
@@ -2331,7 +2397,11 @@ def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
     n_pts = int(np.count_nonzero(fitted))
     if n_max <= n_keep or not (math.isfinite(noise_px) and noise_px > 0) or n_pts < 2 * n_max:
         return n_keep
-    spec, _ = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_max)
+    # (the harmonics up to n_max: those of the untruncated spectrum; ``series``: the same)
+    if series is not None:
+        spec = series.spectrum(fitted)
+    else:
+        spec = _polar_spectrum(phi[fitted], rad[fitted], fit, grid)
     amp = 2.0 * np.abs(spec[n_keep + 1 : n_max + 1]) / len(grid)
     k = np.arange(n_keep + 1, n_max + 1)
     scale = noise_px * math.sqrt(2.0 / n_pts)
@@ -2343,7 +2413,7 @@ def _resolved_harmonics(phi, rad, fit, grid, n_keep, noise_px, fitted) -> int:
     return n_keep + int(above[-1]) + 1 if len(above) else n_keep
 
 
-def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
+def _fit_series(phi, rad, fit, grid, n_keep, noise_px, series=None):
     """The series of :func:`outline_area_perimeter`, refitted (at most 3 times) without
     the outliers and features.
 
@@ -2355,7 +2425,10 @@ def _fit_series(phi, rad, fit, grid, n_keep, noise_px):
     feature = np.zeros(len(phi), dtype=bool)
     for _ in range(3):
         fitted = keep & ~feature
-        spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
+        if series is not None:  # the same spectrum, each subset's once
+            spec, r_s = _smooth_polar(None, None, fit, grid, n_keep, series.spectrum(fitted))
+        else:
+            spec, r_s = _smooth_polar(phi[fitted], rad[fitted], fit, grid, n_keep)
         if grid is _angle_grid(len(grid))[0]:  # (outline_area_perimeter's)
             dev = rad - _interp_on_grid(phi, r_s)
         else:
@@ -2526,6 +2599,63 @@ def _half_crossings(image, ox, oy, ss, cx, cy, phi, r, t):
     return np.where(found, t[last] + frac * dt, np.nan)
 
 
+_BLUR_BLOCK = 32  # side (px of the supersampled patch) of the blocks _blur_where blurs
+
+
+def _sampled_blocks(shape, ox, oy, ss, cx, cy, phi, r, t) -> np.ndarray:
+    """Which ``_BLUR_BLOCK``-square blocks of a patch :func:`_half_crossings` reads (the
+    pixels about each sample, 2 px of slack for the remap's rounding), as a bool grid:
+    from every 8th sample along the rays and the last (each ray's samples lie on a line,
+    consecutive ones ``ss`` x the step of ``t`` apart), with that much more slack."""
+    tt = np.r_[t[::8], t[-1:]]
+    d = r[:, None] + tt[None, :]
+    xs = ((cx + np.cos(phi)[:, None] * d - ox + 0.5) * ss - 0.5).reshape(-1)
+    ys = ((cy + np.sin(phi)[:, None] * d - oy + 0.5) * ss - 0.5).reshape(-1)
+    h, w = shape
+    b = _BLUR_BLOCK
+    gap = 8.0 * ss * float(t[1] - t[0]) if len(t) > 1 else 0.0
+    need = np.zeros((-(-h // b), -(-w // b)), dtype=bool)
+    for dx in (-2.0 - gap, 3.0 + gap):
+        for dy in (-2.0 - gap, 3.0 + gap):
+            bx = np.clip(np.floor(xs + dx), 0, w - 1).astype(np.intp) // b
+            by = np.clip(np.floor(ys + dy), 0, h - 1).astype(np.intp) // b
+            need[by, bx] = True
+    return need
+
+
+def _blur_where(image: np.ndarray, sigma: float, need: np.ndarray) -> np.ndarray:
+    """``cv2.GaussianBlur(image, (0, 0), sigma)`` on the blocks ``need`` marks (zero
+    elsewhere): each run of blocks along a block row is blurred with a margin of the
+    kernel's reach (OpenCV's kernel size for float images, ``8 sigma + 1``), and with the
+    patch's own border where it reaches it, so its pixels see the inputs the whole
+    patch's blur gives them, and from a column that is a multiple of 64 to one (or to the
+    patch's right edge), so that OpenCV's vector loop and its scalar tail meet each
+    column as in the whole patch (a run ending at the edge otherwise differs there by an
+    ulp)."""
+    h, w = image.shape
+    b = _BLUR_BLOCK
+    if need.mean() > 0.5:  # most of the patch: at once
+        return cv2.GaussianBlur(image, (0, 0), sigma)
+    m = (int(round(sigma * 8 + 1)) | 1) // 2 + 2
+    g = max(1, -(-4 * m // b))  # block rows per strip: its margins at most half of it
+    out = np.zeros_like(image)
+    for s0 in range(0, need.shape[0], g):
+        row = need[s0 : s0 + g].any(axis=0)
+        if not row.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.r_[0, row.view(np.int8), 0]))
+        y0, y1 = s0 * b, min(h, (s0 + g) * b)
+        ya, yb = max(0, y0 - m), min(h, y1 + m)
+        for k0, k1 in zip(edges[::2], edges[1::2], strict=True):
+            x0, x1 = k0 * b, min(w, k1 * b)
+            # Columns from and to multiples of 64 (or the patch's edge): the row filter's
+            # vector chunks and its tail fall on the same columns as in the whole patch.
+            xa, xb = max(0, (x0 - m) // 64 * 64), min(w, -(-(x1 + m) // 64) * 64)
+            part = cv2.GaussianBlur(image[ya:yb, xa:xb], (0, 0), sigma)
+            out[y0:y1, x0:x1] = part[y0 - ya : y1 - ya, x0 - xa : x1 - xa]
+    return out
+
+
 def deblurred_outline(outline: PolarOutline, sigma_px: float, n_iter: int = 3) -> PolarOutline:
     """The outline whose blurred image crosses half its contrast where ``outline`` lies.
 
@@ -2559,8 +2689,11 @@ def deblurred_outline(outline: PolarOutline, sigma_px: float, n_iter: int = 3) -
         pts = np.rint(np.column_stack([(x - ox + 0.5) * ss - 0.5, (y - oy + 0.5) * ss - 0.5])
                       * 16).astype(np.int32)  # fmt: skip
         cv2.fillPoly(mask, [pts], 1.0, cv2.LINE_AA, 4)
+        # Both blurs only where the rays read them (a band about the outline; the rest of
+        # the patch is its flat inside and outside): the same values there.
         sharp = cv2.GaussianBlur(mask, (0, 0), 0.25 * ss)
-        blurred = cv2.GaussianBlur(mask, (0, 0), math.sqrt(max(sigma_px**2 - 0.0625, 1e-4)) * ss)
+        need = _sampled_blocks(mask.shape, ox, oy, ss, cx, cy, phi, r, t)
+        blurred = _blur_where(mask, math.sqrt(max(sigma_px**2 - 0.0625, 1e-4)) * ss, need)
         c0 = _half_crossings(sharp, ox, oy, ss, cx, cy, phi, r, t)
         c1 = _half_crossings(blurred, ox, oy, ss, cx, cy, phi, r, t)
         offset = c1 - c0
@@ -2932,7 +3065,8 @@ def measure_frame(
         cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
         shift = 0.5 * edge.rim_resolved**2 / math.sqrt(fit.a_px * fit.b_px)
         shift = shift / np.maximum(cos, _OBLIQUE_COS)
-        rc_outline = replace(rc, ex=rc.ex + rays.ux * shift, ey=rc.ey + rays.uy * shift)
+        rc_outline = RayClasses(rc.ex + rays.ux * shift, rc.ey + rays.uy * shift, rc.clipped,
+                                rc.on_needle, rc.usable)  # fmt: skip
     sigma = profile.sigma_px if profile is not None else width_px / 1.349
     area, perim, jitter, outline, on_outline, extra = _outline_and_gaps(
         frame, background, rays, edge, rc_outline, fit, noise_px, opts, sigma
