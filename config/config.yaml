@@ -135,7 +135,10 @@ segment:
   # least one grey level)), whose area grows over n_confirm frames (by one grid sample
   # of radius, faster than its contrast); bright when its sign is. Otherwise undecided:
   # transmitted light. Recorded in the side JSON (results/frames/{sample}.json,
-  # "polarity", with the reason and what was turned down).
+  # "polarity", with the reason and what was turned down). The default is false: the
+  # decision is right on every generator, but the frames before it reach the tracker
+  # un-inverted, so a dark-field movie is not always segmented as with true (8 of 20; 3
+  # "no bubble detected": docs/notes/vision.md, eighth session, polarity).
   bright_bubble: false
   # `auto`: a growing region's filled area (holes filled) / its bounding box, at least
   # (a disc or an ellipse along the axes 0.79, AR 2 at 45 degrees 0.63; a line, an arc:
