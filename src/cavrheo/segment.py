@@ -191,6 +191,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pandas as pd
+from scipy import ndimage
 from scipy.special import ellipe, ndtr, ndtri
 
 from cavrheo.contract import FRAME_COLUMNS
@@ -4762,13 +4763,9 @@ class _PolarityProbe:
 
 
 def _filled_area(sub: np.ndarray) -> int:
-    """Samples of a region with its holes filled: its box less what a flood fill from the
-    padded border reaches (4-connected, so an 8-connected rim stays closed)."""
-    h, w = sub.shape
-    pad = np.zeros((h + 2, w + 2), np.uint8)
-    pad[1:-1, 1:-1] = sub
-    cv2.floodFill(pad, None, (0, 0), 2)
-    return int(np.count_nonzero(pad[1:-1, 1:-1] != 2))
+    """Samples of a region with its holes filled (the background reached from the border
+    4-connected, so an 8-connected rim stays closed)."""
+    return int(np.count_nonzero(ndimage.binary_fill_holes(sub)))
 
 
 def _needle_tip(mask: np.ndarray) -> tuple[float, float] | None:
@@ -4839,15 +4836,14 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
                                "before a growing region decided")  # fmt: skip
                     probe_done, probe = probe, None
                 continue
-            if state == "decided":
-                # (a tracker already following a dark bubble keeps it)
-                invert = probe.bright and tracker.onset is None and tracker._candidate is None
-                if invert:
-                    tracker.invert_background(_inversion_top(frame),
-                                              np.issubdtype(frame.dtype, np.integer))  # fmt: skip
-                    # the inverted grey levels' transfer curve from here on (_transfer_of)
-                    tracker.opts = replace(tracker.opts, bright_bubble=True)
-                probe_done, probe = probe, None
+            # decided (a tracker already following a dark bubble keeps it)
+            invert = probe.bright and tracker.onset is None and tracker._candidate is None
+            if invert:
+                tracker.invert_background(_inversion_top(frame),
+                                          np.issubdtype(frame.dtype, np.integer))  # fmt: skip
+                # the inverted grey levels' transfer curve from here on (_transfer_of)
+                tracker.opts = replace(tracker.opts, bright_bubble=True)
+            probe_done, probe = probe, None
             _feed(tracker, held, invert)
             held = []
             continue
