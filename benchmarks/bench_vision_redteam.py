@@ -55,6 +55,7 @@ import argparse
 import math
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, replace
@@ -67,6 +68,9 @@ import pandas as pd
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))
+from lab_run import run_lab_folder  # noqa: E402
+
 OUT = ROOT / "results" / "benchmarks"
 FPS = 240.0
 SUB = 8  # sub-samples per pixel side in the edge bands
@@ -789,17 +793,7 @@ def run_workflow(items: list, work: Path) -> pd.DataFrame:
         )
     (data / "samples.tsv").write_text("\n".join(rows) + "\n")
     run = work / "run"
-    run.mkdir(exist_ok=True)
-    cmd = ["snakemake", "--snakefile", str(ROOT / "Snakefile"), "--configfile",
-           str(ROOT / "config" / "config.yaml"), "--directory", str(run), "--cores", "2",
-           "--workflow-profile", "none", "--config", f"data_dir={data}"]  # fmt: skip
-    print(" ".join(cmd), flush=True)
-    t0 = time.time()
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    print(f"snakemake exit {res.returncode} in {time.time() - t0:.0f} s", flush=True)
-    if res.returncode != 0:
-        print(res.stderr[-3000:])
-    table = pd.read_csv(run / "results" / "samples.csv")
+    table = run_lab_folder(data, run)
     truth = pd.DataFrame([{"sample": sc.name, "turn_kind_true": turn_truth(sc)[0],
                            "t_min_true_ms": 1000 * turn_truth(sc)[1] / FPS}
                           for sc, _, _ in items])  # fmt: skip

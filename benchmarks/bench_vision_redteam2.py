@@ -57,6 +57,7 @@ import argparse
 import math
 import shutil
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +69,9 @@ import pandas as pd
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))
+from lab_run import run_lab_folder  # noqa: E402
+
 OUT = ROOT / "results" / "benchmarks"
 FF = imageio_ffmpeg.get_ffmpeg_exe()
 GOALS = {"recall": 0.98, "r_eff_median_pct": 0.3, "r_eff_p95_pct": 1.5, "ar_median": 0.01,
@@ -725,17 +729,7 @@ def run_workflow(items, work: Path) -> pd.DataFrame:
                     f"\tlogs/{sc.name}.csv\t{sc.fps:g}\t{sc.um_per_px:g}")  # fmt: skip
     (data / "samples.tsv").write_text("\n".join(rows) + "\n")
     run = work / "run"
-    run.mkdir(exist_ok=True)
-    cmd = ["snakemake", "--snakefile", str(ROOT / "Snakefile"), "--configfile",
-           str(ROOT / "config" / "config.yaml"), "--directory", str(run), "--cores", "2",
-           "--workflow-profile", "none", "--config", f"data_dir={data}"]  # fmt: skip
-    print(" ".join(cmd), flush=True)
-    t0 = time.time()
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    print(f"snakemake exit {res.returncode} in {time.time() - t0:.0f} s", flush=True)
-    if res.returncode != 0:
-        print(res.stderr[-3000:])
-    table = pd.read_csv(run / "results" / "samples.csv")
+    table = run_lab_folder(data, run)
     extra = []
     for sc, _, tr in items:
         fr = pd.read_csv(run / "results" / "frames" / f"{sc.name}.csv").set_index("frame")

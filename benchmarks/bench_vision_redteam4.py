@@ -47,6 +47,7 @@ import json
 import math
 import shutil
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -63,6 +64,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))
+from lab_run import run_lab_folder  # noqa: E402
+
 OUT = ROOT / "results" / "benchmarks"
 FFMPEG = imageio_ffmpeg.get_ffmpeg_exe()
 PRE, GROW, POST = 14, 44, 24
@@ -911,17 +915,7 @@ def workflow(items, work: Path) -> pd.DataFrame:
         b"\xff\xfe" + ("\r\n".join(rows) + "\r\n\r\n").encode("utf-16-le")
     )
     run = work / "run"
-    run.mkdir(exist_ok=True)
-    cmd = ["snakemake", "--snakefile", str(ROOT / "Snakefile"), "--configfile",
-           str(ROOT / "config" / "config.yaml"), "--directory", str(run), "--cores", "2",
-           "--workflow-profile", "none", "--config", f"data_dir={data}"]  # fmt: skip
-    print(" ".join(cmd), flush=True)
-    t0 = time.time()
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    print(f"snakemake exit {res.returncode} in {time.time() - t0:.0f} s", flush=True)
-    if res.returncode != 0:
-        print(res.stderr[-4000:])
-    table = pd.read_csv(run / "results" / "samples.csv")
+    table = run_lab_folder(data, run, stderr_tail=4000)
     extra = []
     for k, (sc, _, tr) in enumerate(items):
         fr = pd.read_csv(run / "results" / "frames" / f"{sc.name}.csv").set_index("frame")
