@@ -21,9 +21,15 @@ Conventions
 - Rotation: the display-matrix rotation is applied to every frame (counter-clockwise, as
   ``ffmpeg`` does by default), whatever the backend, so ``width``/``height`` of
   :class:`MovieInfo` are those of the frames :func:`iter_frames` yields.
-- Time: frame index / capture fps. Containers written with a QuickTime time base of 600
-  report rates such as 239.8 fps for a 240 fps capture, so the capture fps (sample
-  sheet, else config) is passed in and wins over the container's rate.
+- Time: capture slot / capture fps. :func:`iter_frames` records each decoded frame's
+  presentation stamp (PTS) in a :class:`FrameClock` while decoding (no second pass);
+  :func:`capture_slots` places the frames on the movie's own frame grid (the nominal
+  stamp step measured from the stamps), so a dropped frame (a phone under thermal load)
+  leaves an empty slot instead of shifting every later frame a frame early. The capture
+  fps (sample sheet, else config) sets the scale and wins over the container's rate
+  (QuickTime's time base of 600 reports 239.8 fps for a 240 fps capture; a slow-motion
+  file stores 240 fps frames at 30 fps). Stamps that cannot be trusted (missing, not
+  increasing, off the grid) give slot = frame index, and the record says why.
 - Failure: an empty, undecodable or truncated movie raises :class:`MovieError` naming the
   file and the frame reached. Truncation is detected after the last frame: a truncated
   ``.MOV`` opens cleanly, reports its full frame count, then stops early.
@@ -34,8 +40,8 @@ from __future__ import annotations
 import queue
 import re
 import threading
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
@@ -114,6 +120,171 @@ class MovieInfo:
     transfer: str = ""
     code_range: str = "limited"
     color_trc: int = 2
+
+
+@dataclass
+class FrameClock:
+    """The presentation stamps of the frames :func:`iter_frames` yields, filled while
+    decoding (pass one as ``iter_frames(..., clock=)``).
+
+    Attributes
+    ----------
+    pts : list of int or None
+        Frame i's stamp in ``time_base`` ticks (None where the container gives none), in
+        the order the frames are yielded.
+    time_base : Fraction or None
+        Seconds per tick of the video stream; None for a folder of frames or the ``cv2``
+        backend (no stamps).
+    """
+
+    pts: list = field(default_factory=list)
+    time_base: Fraction | None = None
+
+    def slots(self, n_frames: int | None = None) -> CaptureClock:
+        """:func:`capture_slots` of the stamps of the first ``n_frames`` frames."""
+        stamps = self.pts if n_frames is None else self.pts[:n_frames]
+        if n_frames is not None and len(stamps) < n_frames:
+            return _index_clock(n_frames, f"stamps for {len(stamps)} of {n_frames} frames")
+        if self.time_base is None:
+            return _index_clock(len(stamps), "no stamps (frame folder or cv2 backend)")
+        return capture_slots(stamps, self.time_base)
+
+
+@dataclass(frozen=True)
+class CaptureClock:
+    """Frames placed on the capture grid (:func:`capture_slots`).
+
+    Attributes
+    ----------
+    slots : ndarray of int
+        Capture slot of each frame (slot 0 = the first frame); ``time_s = slot / fps``.
+    source : str
+        ``pts`` (slots from the stamps) or ``index`` (slot = frame index).
+    reason : str
+        Why the stamps were not used (``""`` with ``pts``).
+    step_s : float
+        The nominal stamp step measured (s; the container's frame interval: 1/30 s for a
+        slow-motion file stored at 30 fps); NaN with ``index``.
+    """
+
+    slots: np.ndarray
+    source: str
+    reason: str = ""
+    step_s: float = float("nan")
+
+    @property
+    def n_missing_slots(self) -> int:
+        """Slots between the first and last frame that hold no frame (dropped frames)."""
+        s = self.slots
+        return int(s[-1] - s[0] + 1 - s.size) if s.size else 0
+
+    @property
+    def largest_gap_slots(self) -> int:
+        """The longest run of empty slots between two frames (0: none dropped)."""
+        return int(np.max(np.diff(self.slots)) - 1) if self.slots.size > 1 else 0
+
+    def record(self) -> dict:
+        """The side-JSON record (``clock``)."""
+        return {"source": self.source, "reason": self.reason, "n_slots":
+                int(self.slots[-1] + 1) if self.slots.size else 0,
+                "n_missing_slots": self.n_missing_slots,
+                "largest_gap_slots": self.largest_gap_slots, "step_s": self.step_s}  # fmt: skip
+
+
+def _index_clock(n: int, reason: str) -> CaptureClock:
+    return CaptureClock(np.arange(n, dtype=np.int64), "index", reason)
+
+
+# Frames over which the stamps' lattice offset is averaged when the next frame is placed
+# (capture_slots): long enough to average a jitter of a few tenths of a frame down to a
+# few hundredths, short enough to follow a drifting muxer clock.
+_OFFSET_FRAMES = 16
+
+
+def capture_slots(pts: Sequence[int | None], time_base: Fraction | float) -> CaptureClock:
+    """Place decoded frames on the capture grid from their presentation stamps.
+
+    The nominal step d (ticks per capture frame) is measured from the stamps: the median
+    of the two-frame steps, halved (robust to dropped frames, and exact for QuickTime's
+    600 time base at 240 fps, whose steps alternate 2 and 3 ticks), then refined by least
+    squares of stamp against slot. Frames are placed in order: slot_i = round((pts_i - b)
+    / d), b the lattice offset over the last frames placed, and at least one slot after
+    the previous frame. The slots are accepted when every stamp lies within half a step
+    of its slot on the fitted line: a jitter of up to +-0.3 frame passes, and so does a
+    coarse time base whose rounded stamps stay within half a step (240 fps in ticks of
+    1/600 s: 0.2 step); a stamp half a step off cannot be placed. Otherwise, and when a
+    stamp is missing or the stamps do not increase, slot = frame index, with the reason.
+
+    Parameters
+    ----------
+    pts : sequence of int or None
+        Stamps of the frames in display order (ticks).
+    time_base : Fraction or float
+        Seconds per tick.
+
+    Returns
+    -------
+    CaptureClock
+    """
+    n = len(pts)
+    if n < 3:
+        return _index_clock(n, f"{n} frames: too few stamps to measure a frame step")
+    missing = [i for i, p in enumerate(pts) if p is None]
+    if missing:
+        return _index_clock(n, f"{len(missing)} frames without a stamp (first: frame {missing[0]})")
+    x = np.asarray(pts, dtype=np.float64)
+    x -= x[0]
+    steps = np.diff(x)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        what = "repeats" if steps[bad[0]] == 0 else "goes back from"
+        return _index_clock(n, f"stamps not increasing: frame {i}'s stamp {what} frame {i - 1}'s")
+    # Two-frame steps: 2 and 3 ticks alternating (QuickTime 600 at 240 fps) sum to 5;
+    # then the mean of those without a drop (a drop's pair is 3 steps long: with drops the
+    # median of jittered pairs lies above 2 steps).
+    pairs = x[2:] - x[:-2]
+    d = float(np.median(pairs)) / 2.0
+    clean = pairs[pairs < 2.75 * d]
+    d = float(np.mean(clean)) / 2.0 if clean.size else d
+    if np.all(steps == steps[0]):  # evenly stamped: nothing to place
+        slots = np.arange(n, dtype=np.int64)
+    else:
+        # placed with the estimate, then with the step fitted to those slots
+        slots = _place(x, _slope(_place(x, d), x))
+    d_fit, b_fit = np.polyfit(slots.astype(np.float64), x, 1)
+    n_gaps = int(np.count_nonzero(np.diff(slots) > 1))
+    if 2 * n_gaps > n - 1:  # a grid of half steps fits any stamps: not the frame grid
+        return _index_clock(n, f"stamps do not resolve a frame step: {n_gaps} of {n - 1} "
+                               f"steps would skip a slot (step {d_fit:.3g} ticks)")  # fmt: skip
+    off = np.abs(x - (b_fit + d_fit * slots)) / d_fit
+    if off.max() >= 0.5:
+        i = int(np.argmax(off))
+        return _index_clock(n, f"frame {i}'s stamp lies {off[i]:.2f} of a frame step off "
+                               "the capture grid (>= 0.5: its slot is ambiguous)")  # fmt: skip
+    return CaptureClock(slots, "pts", "", float(d_fit * float(time_base)))
+
+
+def _slope(slots: np.ndarray, x: np.ndarray) -> float:
+    return float(np.polyfit(slots.astype(np.float64), x, 1)[0])
+
+
+def _place(x: np.ndarray, d: float) -> np.ndarray:
+    """Slots of stamps ``x`` (ticks from the first) for a step ``d``: each frame rounded on
+    the lattice through the last frames placed (their mean offset), at least one slot
+    after the previous frame."""
+    k = _OFFSET_FRAMES
+    slots = np.zeros(x.size, dtype=np.int64)
+    total = 0.0  # sum of x_j - d s_j over the window lo..i-1 (frame 0: 0)
+    resid = np.zeros(x.size)
+    for i in range(1, x.size):
+        b = total / (i - max(0, i - k))
+        s = max(int(round((x[i] - b) / d)), int(slots[i - 1]) + 1)
+        slots[i], resid[i] = s, x[i] - d * s
+        total += resid[i]
+        if i >= k:
+            total -= resid[i - k]
+    return slots
 
 
 def _natural_key(name: str) -> list:
@@ -375,7 +546,7 @@ def _iter_folder(path: Path, *, gray: bool) -> Iterator[np.ndarray]:
 
 
 def _iter_pyav(
-    path: Path, *, gray: bool, threads: str, thread_count: int = 0
+    path: Path, *, gray: bool, threads: str, thread_count: int = 0, clock: FrameClock | None = None
 ) -> Iterator[np.ndarray]:
     container = _open_container(path)
     n_done = 0
@@ -385,12 +556,17 @@ def _iter_pyav(
         if thread_count:
             stream.codec_context.thread_count = thread_count
         n_reported, exact = _reported_frames(stream)
+        stamps = None
+        if clock is not None:
+            clock.time_base, stamps = stream.time_base, clock.pts
         rotation = None
         try:
             for frame in container.decode(stream):
                 if rotation is None:
                     rotation = _normalise_rotation(frame.rotation)
                 image = _luma(frame) if gray else frame.to_ndarray(format="rgb24")
+                if stamps is not None:
+                    stamps.append(frame.pts)
                 yield _rotate(image, rotation)
                 n_done += 1
         except av.error.FFmpegError as err:
@@ -529,6 +705,7 @@ def iter_frames(
     backend: str = "pyav",
     prefetch: int = 0,
     thread_count: int = 0,
+    clock: FrameClock | None = None,
 ) -> Iterator[np.ndarray]:
     """Stream the frames of a movie, rotation applied.
 
@@ -549,6 +726,9 @@ def iter_frames(
     thread_count : int
         FFmpeg decoder threads (PyAV ``thread_count``; 0: FFmpeg's automatic count,
         cores + 1 frame threads). For benchmarks.
+    clock : FrameClock, optional
+        Filled with each frame's presentation stamp as it is decoded (PyAV backend; a
+        folder or ``cv2`` leaves it without a time base): :meth:`FrameClock.slots`.
 
     Returns
     -------
@@ -579,5 +759,6 @@ def iter_frames(
     elif backend == "cv2":
         frames = _iter_cv2(path, gray=gray)
     else:
-        frames = _iter_pyav(path, gray=gray, threads=threads, thread_count=thread_count)
+        frames = _iter_pyav(path, gray=gray, threads=threads, thread_count=thread_count,
+                            clock=clock)  # fmt: skip
     return _Prefetched(frames, prefetch) if prefetch else frames
