@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from cavrheo.io import number
-from cavrheo.window import sample_growth_window
+from cavrheo.window import collapse_time_s, frame_time_s, sample_growth_window
 
 __all__ = [
     "ClockAlignment",
@@ -264,9 +264,9 @@ def align_sample(
     fps = movie["fps"]
     t_collapse_pressure = number(pressure.get("t_collapse_s"))
     span = sample_growth_window(frames, movie)
-    t_collapse_movie = span.collapse_time_frames / fps
-    onset_frame = movie.get("onset_frame")
-    t_onset_movie = onset_frame / fps if onset_frame is not None else math.nan
+    # the frames' own clock (time_s: capture slot / fps, dropped frames counted)
+    t_collapse_movie, collapse_gap_s = collapse_time_s(frames, span, fps)
+    t_onset_movie = frame_time_s(frames, movie.get("onset_frame"), fps)
 
     if override_s is None and not (
         math.isfinite(t_collapse_pressure) and math.isfinite(t_collapse_movie)
@@ -283,7 +283,7 @@ def align_sample(
             t_collapse_pressure,
             t_collapse_movie,
             pressure_dt_s=1.0 / number(pressure.get("sample_rate_hz") or math.nan),
-            frame_dt_s=1.0 / fps,
+            frame_dt_s=collapse_gap_s if math.isfinite(collapse_gap_s) else 1.0 / fps,
             override_s=override_s,
         )
         meta.update(

@@ -89,6 +89,29 @@ class FrameRows:
         while min(before, len(self)) - self._first >= CHUNK_ROWS:
             self._flush(CHUNK_ROWS)
 
+    def retime(self, column: str, values: np.ndarray) -> None:
+        """Replace ``column`` of every row (``values[i]`` for frame i), settled ones too: a
+        streamed file is rewritten (its other cells kept as text) before :meth:`finish`."""
+        for i, row in enumerate(self._recent, start=self._first):
+            row[column] = float(values[i])
+        start = 0
+        for table in self._chunks:
+            table[column] = values[start : start + len(table)]
+            start += len(table)
+        if self._file is None or self._header:
+            return
+        self._file.handle.close()
+        old, self._file = self._file, AtomicFile(self._file.path)
+        try:
+            reader = pd.read_csv(old.tmp, dtype=str, keep_default_na=False, chunksize=CHUNK_ROWS)
+            for chunk in reader:
+                chunk[column] = values[start : start + len(chunk)]
+                start += len(chunk)
+                chunk.to_csv(self._file.handle, index=False, header=start <= len(chunk),
+                             lineterminator="\n")  # fmt: skip
+        finally:
+            old.abort()
+
     def finish(self) -> pd.DataFrame | None:
         """Settle every row. The whole table (in memory), or None once the file is in place."""
         if self._recent or (self._header and self._file is not None):

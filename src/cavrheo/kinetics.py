@@ -11,7 +11,7 @@ import numpy as np
 
 from cavrheo.aspect_turn import ARTurn, ar_turn
 from cavrheo.growth import fit_growth, gvg_from_data, gvg_min_ms
-from cavrheo.window import growth_frames, sample_growth_window
+from cavrheo.window import frame_time_s, growth_frames, sample_growth_window
 
 __all__ = ["sample_kinetics"]
 
@@ -37,7 +37,7 @@ def sample_kinetics(frames, movie: dict, options: dict) -> dict:
         :meth:`cavrheo.growth.GrowthFit.summary`, ``t_gvg_min_ms``, the AR turn
         (``ar_turn_kind``, ``t_ar_turn_ms``, ``t_ar_turn_se_ms``, ``ar_at_turn``,
         ``ar_noise_sd``, ``ar_turn_reason``, ``ar_turn_method``) and the model-free GVG
-        cross-check when the window has no gaps.
+        cross-check when the window has no gaps (no frame undetected, none dropped).
     """
     meta = {"status": "ok", "reason": ""}
     span = sample_growth_window(frames, movie)
@@ -46,7 +46,8 @@ def sample_kinetics(frames, movie: dict, options: dict) -> dict:
         reason = "" if movie["status"] == "failed" else f"no growth window: {span.reason}"
         return {"status": "failed", "reason": reason}
     window = growth_frames(frames, onset_frame=span.onset_frame, last_frame=span.last_frame)
-    t0 = span.onset_frame / movie["fps"]
+    # growth time zero on the frames' own clock (capture slot / fps: dropped frames count)
+    t0 = frame_time_s(frames, span.onset_frame, movie["fps"])
     t_s = window["time_s"].to_numpy() - t0
     r_mm, ar = window["r_eff_mm"].to_numpy(), window["ar"].to_numpy()
     meta.update(
@@ -86,7 +87,15 @@ def sample_kinetics(frames, movie: dict, options: dict) -> dict:
         ar_turn_reason=turn.reason,
         ar_turn_method=turn.method,
     )
-    if len(window) > 1 and np.all(np.diff(window["frame"].to_numpy()) == 1):
+    if len(window) > 1 and np.all(np.diff(window["frame"].to_numpy()) == 1) and _even(t_s):
         gvg = gvg_from_data(t_s, r_mm)
         meta.update(t_gvg_min_data_ms=gvg.t_min_ms, gvg_data_reason=gvg.reason)
     return meta
+
+
+def _even(t_s) -> bool:
+    """No frame missing from the clock (a dropped frame leaves a double step)."""
+    steps = np.diff(np.asarray(t_s, dtype=float))
+    return bool(steps.size) and bool(
+        np.all(np.abs(steps - np.median(steps)) <= 0.01 * np.median(steps))
+    )

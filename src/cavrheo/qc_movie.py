@@ -365,7 +365,7 @@ def _overlay_frames(
             row = rows.get(index, {})
             quality = str(row.get("quality", "")) if row else "no row"
             colour = QUALITY_COLOURS.get(quality, _OTHER)
-            lines = _overlay_lines(row, quality, index, fps, onset, sample)
+            lines = _overlay_lines(row, quality, index, fps, onset, sample, rows.get(onset))
             out = canvas.compose(gray, lines, colour)
             canvas.draw(out, row, points.get(index), mm_to_px, colour)
             yield out
@@ -376,11 +376,27 @@ def _overlay_frames(
 
 
 def _overlay_lines(
-    row: Mapping[str, Any], quality: str, index: int, fps: float, onset: Any, sample: str
+    row: Mapping[str, Any],
+    quality: str,
+    index: int,
+    fps: float,
+    onset: Any,
+    sample: str,
+    onset_row: Mapping[str, Any] | None = None,
 ) -> list[str]:
-    """The two text lines of one frame: sample, frame, time; quality and measures."""
-    t_ms = s_to_ms(index / fps)
-    since = f" ({s_to_ms((index - onset) / fps):+.1f} ms from onset)" if onset else ""
+    """The two text lines of one frame: sample, frame, time (the table's ``time_s``,
+    which counts dropped frames; else frame / fps); quality and measures."""
+
+    def time_s(r, i):
+        t = _num((r or {}).get("time_s"))
+        return t if np.isfinite(t) else i / fps
+
+    t_ms = s_to_ms(time_s(row, index))
+    since = (
+        f" ({s_to_ms(time_s(row, index) - time_s(onset_row, onset)):+.1f} ms from onset)"
+        if onset
+        else ""
+    )
     r_eff, ar = _num(row.get("r_eff_mm")), _num(row.get("ar"))
     stands = row.get("measures")  # which measures stand, when the table says
     measures = f" ({stands})" if isinstance(stands, str) and stands else ""

@@ -1693,6 +1693,11 @@ def _sample_growth(kinetics: dict, frames: pd.DataFrame):
         fps = 1.0 / float(np.median(np.diff(frames["time_s"].to_numpy(float))))
     has_growth = np.isfinite(r0) and np.isfinite(r1) and np.isfinite(tau) and n_frames >= 2
     t_end = (n_frames - 1) / fps if has_growth and np.isfinite(fps) else math.nan
+    last, t0 = _num(kinetics.get("last_growth_frame")), _num(kinetics.get("growth_t0_movie_s"))
+    if np.isfinite(t_end) and np.isfinite(last) and np.isfinite(t0):
+        from cavrheo.window import frame_time_s
+
+        t_end = frame_time_s(frames, int(last), fps) - t0  # the frames' clock: drops counted
     return (r0, r1, tau, nu), fps, has_growth, t_end
 
 

@@ -171,8 +171,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 
 Pixel coordinates: x = column, y = row, pixel centres at integers (as ``cavrheo.synth.scene``),
 in the full frame (a ``roi_px`` crop is shifted back); millimetres are pixels x
-``um_per_px`` / 1000 from the same origin (the top-left pixel centre). Time is frame
-index / ``fps`` (the capture rate, not the container's).
+``um_per_px`` / 1000 from the same origin (the top-left pixel centre). Time is capture
+slot / ``fps`` (the capture rate, not the container's): the slot is the frame index,
+unless the frames' stamps show dropped frames (:func:`cavrheo.video.capture_slots`).
 """
 
 from __future__ import annotations
@@ -3347,6 +3348,10 @@ class MovieResult:
     polarity : dict
         ``bright_bubble`` as set and as used, and with ``auto`` the evidence
         (:class:`_PolarityProbe`).
+    clock : dict
+        Where ``time_s`` comes from (:meth:`cavrheo.video.CaptureClock.record`):
+        ``source`` (``pts`` or ``index``), ``reason``, ``n_slots``, ``n_missing_slots``,
+        ``largest_gap_slots``, ``step_s``.
     """
 
     frames: pd.DataFrame
@@ -3359,6 +3364,7 @@ class MovieResult:
     background: BackgroundModel | None = None
     outlines: list = field(default_factory=list)
     polarity: dict = field(default_factory=dict)
+    clock: dict = field(default_factory=dict)
 
     @property
     def qc_frames(self) -> list:
@@ -3528,8 +3534,10 @@ class _MovieTracker:
         robust_only: bool = False,
         frames_csv: str | Path | None = None,
         outlines_npz: str | Path | None = None,
+        clock=None,
     ) -> None:
         self.opts, self.fps, self.mm_per_px = opts, fps, mm_per_px
+        self.clock = clock  # a cavrheo.video.FrameClock: time_s from the frames' stamps
         self.offset = np.array(offset_xy, dtype=np.float64)
         self.onset_override, self.end_override = onset_frame, end_frame
         self.robust_only = robust_only
@@ -4323,11 +4331,23 @@ class _MovieTracker:
         self.outlines.write_npz(self.outlines_npz)
         return table, []
 
+    def _retime(self, n_frames: int) -> dict:
+        """``time_s`` = capture slot / fps (:func:`cavrheo.video.capture_slots`; rows are
+        written with frame index / fps, rewritten only when a frame is off its index); the
+        side-JSON ``clock`` record."""
+        if self.clock is None:
+            return {"source": "index", "reason": "no stamps given"}
+        clock = self.clock.slots(n_frames)
+        if clock.source == "pts" and clock.n_missing_slots:
+            self.rows.retime("time_s", clock.slots / self.fps)
+        return clock.record()
+
     def result(self, n_frames: int, ok: bool, reason: str) -> MovieResult:
         self._take_back(final=True)
         onset = self.onset
         if onset is None and self._candidate is not None:
             onset = self._candidate  # a bubble seen in the last frames, too few to confirm
+        clock = self._retime(len(self.rows))
         table, outlines = self._collected()
         if ok and n_frames == 0:
             ok, reason = False, "no frames"
@@ -4345,6 +4365,7 @@ class _MovieTracker:
             background=self.model,
             outlines=outlines,
             polarity=dict(self.polarity),
+            clock=clock,
         )
 
 
@@ -4385,6 +4406,7 @@ def segment_movie(
     outlines_npz: str | Path | None = None,
     prefetch: int = DECODE_PREFETCH_FRAMES,
     segmenter_nice: int = SEGMENTER_NICE,
+    clock=None,
     **option_overrides,
 ) -> MovieResult:
     """Segment a streamed movie: background, onset, tracked outline, collapse.
@@ -4397,7 +4419,8 @@ def segment_movie(
         ``ok=False`` and its message as the reason (the rows read so far are kept).
         QC frames are kept by reference: the iterable must yield a new array per frame.
     fps : float
-        Capture frame rate, frames/s (time = frame index / fps).
+        Capture frame rate, frames/s (time = capture slot / fps; the slot is the frame
+        index unless ``clock`` places the frames otherwise).
     um_per_px : float
         Image scale, micrometres per pixel.
     options : SegmentOptions or mapping, optional
@@ -4428,6 +4451,11 @@ def segment_movie(
         > 0: the frames are measured in a thread of this much lower scheduling priority
         (Linux nice; the caller waits), while decoding keeps the caller's; elsewhere the
         same priority.
+    clock : cavrheo.video.FrameClock, optional
+        The stamps of ``frames`` (``iter_frames(..., clock=)``): ``time_s`` = capture slot
+        / fps (:func:`cavrheo.video.capture_slots`), so that dropped frames leave their
+        time empty; without it, or with stamps that cannot be trusted, slot = frame index.
+        ``MovieResult.clock`` records which.
 
     Returns
     -------
@@ -4451,7 +4479,7 @@ def segment_movie(
                             offset_xy=(0, 0) if roi_px is None else (int(roi_px[0]), int(roi_px[1])),
                             onset_frame=onset_frame, end_frame=end_frame,
                             robust_only=robust_only, frames_csv=frames_csv,
-                            outlines_npz=outlines_npz)  # fmt: skip
+                            outlines_npz=outlines_npz, clock=clock)  # fmt: skip
     # OpenCV's own threads cannot speed up calls on a few thousand ray samples, and their
     # pool busy-waits after each call on the core the video decoder's threads need.
     cv_threads = cv2.getNumThreads()
@@ -5053,7 +5081,7 @@ def segment_sample(
     """
     from cavrheo import rolling_shutter
     from cavrheo.io import write_csv, write_png
-    from cavrheo.video import iter_frames, probe
+    from cavrheo.video import FrameClock, iter_frames, probe
 
     options, movie_overrides, shutter = rolling_shutter.split_options(options, overrides)
     setting, setting_source = options.get("transfer", "auto"), "config"
@@ -5071,10 +5099,11 @@ def segment_sample(
                     rotation_deg=info.rotation_deg)  # fmt: skip
         meta["transfer"] = _transfer_record(setting, setting_source, info)
         options = {**options, "transfer": meta["transfer"]["used"]}
-        frames = iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES)
+        clock = FrameClock()
+        frames = iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES, clock=clock)
         result = segment_movie(frames, fps=fps, um_per_px=um_per_px,
                                options=options, **movie_overrides, frames_csv=frames_csv,
-                               outlines_npz=outlines_npz)  # fmt: skip
+                               outlines_npz=outlines_npz, clock=clock)  # fmt: skip
     except (MovieError, OSError, ValueError) as err:
         if log is not None:
             log.error("cannot read %s: %s", movie, err)
@@ -5087,6 +5116,7 @@ def segment_sample(
     meta.update(n_frames=result.n_frames, onset_frame=result.onset_frame,
                 collapse_frame=result.collapse_frame, segment_reason=result.reason)  # fmt: skip
     meta["polarity"] = result.polarity  # bright_bubble as set, as used, and why (auto)
+    meta["clock"] = result.clock  # time_s from the stamps (pts) or the frame index
     if not result.ok:
         reason = result.reason if movie in result.reason else f"movie {movie}: {result.reason}"
         meta.update(status="failed", reason=reason)

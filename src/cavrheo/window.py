@@ -146,6 +146,33 @@ def smooth_aspect_ratio(time_s, ar, *, window_frames: int = 9, polyorder: int = 
     return np.maximum(filled, 1.0)
 
 
+def frame_time_s(frames, frame, fps: float) -> float:
+    """Movie time (s) of frame ``frame``: its ``time_s`` in the frames table (the capture
+    clock, which counts dropped frames: :func:`cavrheo.video.capture_slots`), else
+    ``frame / fps`` (a table without that row); NaN for no frame."""
+    if frame is None or not np.isfinite(frame):
+        return math.nan
+    if "time_s" not in frames:
+        return float(frame) / fps
+    at = frames.loc[frames["frame"] == frame, "time_s"].to_numpy(float)
+    return float(at[0]) if at.size and np.isfinite(at[0]) else float(frame) / fps
+
+
+def collapse_time_s(frames, span: GrowthWindow, fps: float) -> tuple[float, float]:
+    """The collapse's movie time (s) and the width of the interval it lies in (s): the
+    midpoint between the last growing frame and the next frame read (a dropped frame
+    widens the interval), or half a frame after the last one at the movie's end; NaN, NaN
+    when not seen."""
+    if not np.isfinite(span.collapse_time_frames):
+        return math.nan, math.nan
+    t_last = frame_time_s(frames, span.last_frame, fps)
+    has_next = bool((frames["frame"] == span.last_frame + 1).any())
+    t_next = frame_time_s(frames, span.last_frame + 1, fps) if has_next else t_last + 1.0 / fps
+    if t_last == span.last_frame / fps and t_next == (span.last_frame + 1) / fps:
+        return span.collapse_time_frames / fps, 1.0 / fps  # no frame dropped there
+    return 0.5 * (t_last + t_next), t_next - t_last
+
+
 def sample_growth_window(frames, movie: dict) -> GrowthWindow:
     """:func:`growth_window` of a frames table and its segmentation record (JSON side file)."""
     return growth_window(
