@@ -757,8 +757,13 @@ def score(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta: dict, kin:
         # time after the first growth frame, in frames (the movie clock is frame / fps)
         t_turn = (kin["growth_t0_movie_s"] + tt / 1000.0) * FPS - first_growth
     tmin = ar_min_time(sc)
-    # a gaps movie: the stage's clock counts decoded frames; truth is the capture clock
-    if sc.gaps and np.isfinite(t_turn):
+    # a gaps movie: truth is the capture clock. A stage timed from the stamps (side JSON
+    # clock.source pts) is on it already; one that counts decoded frames is mapped back.
+    pts_clock = (meta.get("clock") or {}).get("source") == "pts"
+    if sc.gaps and np.isfinite(t_turn) and pts_clock:
+        rendered = truth.set_index("frame").rendered_frame
+        t_turn = t_turn + first_growth - rendered[first_growth]
+    elif sc.gaps and np.isfinite(t_turn):
         rendered = truth.set_index("frame").rendered_frame
         pos = first_growth + t_turn
         lo = int(math.floor(pos))
