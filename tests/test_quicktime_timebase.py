@@ -1,8 +1,9 @@
-"""A phone .MOV with a QuickTime time base of 600: the container lies, frame index wins.
+"""A phone .MOV with a QuickTime time base of 600: the container's rate lies, the frames
+keep their slots.
 
 240 fps in ticks of 1/600 s gives stamps 2 and 3 ticks apart, and the container reports
-238.1 fps (OpenCV too). Time must come from frame index / capture fps: the same frames
-table, to the bit, as from the evenly stamped original.
+238.1 fps (OpenCV too). Time must be capture slot / capture fps, the slots consecutive:
+the same frames table, to the bit, as from the evenly stamped original.
 """
 
 from __future__ import annotations
@@ -51,3 +52,10 @@ def test_time_base_600_movie_is_timed_by_frame_index(tmp_path):
     np.testing.assert_array_equal(result.frames["time_s"], np.arange(result.n_frames) / 240.0)
     reference = segment_movie(video.iter_frames(original), fps=240.0, um_per_px=row["um_per_px"])
     pd.testing.assert_frame_equal(result.frames, reference.frames)
+    # its stamps (2 and 3 ticks apart) place every frame in the next slot: no gap, no repeat
+    clock = video.FrameClock()
+    n = sum(1 for _ in video.iter_frames(quicktime, clock=clock))
+    assert sorted(set(np.diff(clock.pts))) == [2, 3]
+    slots = clock.slots()
+    assert slots.source == "pts" and slots.n_missing_slots == 0, slots.reason
+    np.testing.assert_array_equal(slots.slots, np.arange(n))
