@@ -66,6 +66,8 @@ def test_contract_files_and_columns(demo_run):
         assert len(list((results / "qc" / sample).glob("*.png"))) >= 1
         # The QC overlay movie: H.264, the growth window plus 6 frames either side.
         meta = json.loads((results / "frames" / f"{sample}.json").read_text())
+        # the demo's movies drop no frame: their stamps agree with the index
+        assert meta["clock"]["source"] == "pts" and meta["clock"]["n_missing_slots"] == 0
         with av.open(str(results / "qc" / f"{sample}.mp4")) as movie:
             assert movie.streams.video[0].codec_context.name == "h264"
             n = sum(1 for _ in movie.decode(video=0))
