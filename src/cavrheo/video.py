@@ -213,7 +213,8 @@ def capture_slots(pts: Sequence[int | None], time_base: Fraction | float) -> Cap
     of its slot on the fitted line: a jitter of up to +-0.3 frame passes, and so does a
     coarse time base whose rounded stamps stay within half a step (240 fps in ticks of
     1/600 s: 0.2 step); a stamp half a step off cannot be placed. Otherwise, and when a
-    stamp is missing or the stamps do not increase, slot = frame index, with the reason.
+    stamp is missing, the stamps do not increase, or a frame lasts under 2 ticks and not a
+    whole number of them (480 fps in 1/600 s), slot = frame index, with the reason.
 
     Parameters
     ----------
@@ -247,6 +248,10 @@ def capture_slots(pts: Sequence[int | None], time_base: Fraction | float) -> Cap
     d = float(np.median(pairs)) / 2.0
     clean = pairs[pairs < 2.75 * d]
     d = float(np.mean(clean)) / 2.0 if clean.size else d
+    if d < 2.0 and abs(d - round(d)) > 0.01:
+        # under 2 ticks a frame, off a whole number: a rounded stamp can be a slot off
+        # (480 fps in 1/600 s ticks: 1.25 ticks), which no grid shows
+        return _index_clock(n, f"time base too coarse: {d:.3g} ticks per frame")
     if np.all(steps == steps[0]):  # evenly stamped: nothing to place
         slots = np.arange(n, dtype=np.int64)
     else:
