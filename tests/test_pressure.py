@@ -209,7 +209,8 @@ def _is_data_line(line: str) -> bool:
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    st.lists(st.integers(0, 1023), min_size=1, max_size=60),
+    # A pressure trace: a walk of small steps (a lone far reading is a value glitch).
+    st.lists(st.integers(-3, 3), min_size=1, max_size=60).map(lambda d: list(500 + np.cumsum(d))),
     st.lists(junk_line.filter(lambda s: "\n" not in s and "\r" not in s), max_size=40),
     st.randoms(use_true_random=False),
     st.sampled_from([",", ";", "\t", " "]),
@@ -615,3 +616,53 @@ def test_collapse_on_steady_times_is_closer_to_the_truth_than_on_the_stamps(tmp_
                 assert abs(err) < 3 * res.t_collapse_se_s, sample
     rms = {k: math.sqrt(np.mean(np.square(v))) for k, v in errors.items()}
     assert rms[True] < rms[False]
+
+
+@pytest.mark.parametrize("cut", ["10", "1", "5"])
+def test_parser_drops_a_line_cut_inside_its_value(cut):
+    """``1100,4`` for ``1100,410``: a lone reading far from both neighbours is a glitch."""
+    rng = np.random.default_rng(3)
+    values = np.round(410 + rng.normal(0, 0.7, 200)).astype(int)
+    lines = [f"{1000 + 10 * i},{v}" for i, v in enumerate(values)]
+    lines[100] = f"{1000 + 10 * 100},{cut}"
+    parsed = parse_log("\n".join(lines))
+    assert parsed.dropped == {"value_glitch": 1}
+    assert parsed.value.size == 199 and parsed.value.min() >= 400
+
+
+def test_parser_keeps_steps_ramps_and_a_sharp_peak():
+    """A collapse (a step down), a fast rise and a one-sample peak are not glitches."""
+    t = np.arange(300)
+    values = np.where(t < 150, 205 + 2 * t, 100).astype(float)  # ramp, then a step down
+    values[149] = values[148] + 40  # the sharp peak right before the step
+    values[200] = 100 + 3  # a small wobble after it
+    parsed = parse_log("\n".join(f"{1000 + 10 * i},{v:.0f}" for i, v in enumerate(values)))
+    assert parsed.dropped == {}
+    np.testing.assert_array_equal(parsed.value, values)
+
+
+@pytest.mark.parametrize("where", ["baseline", "ramp", "peak"])
+def test_a_cut_value_neither_flags_the_sample_nor_moves_pc(tmp_path, where):
+    """A line cut inside its value (below the sensor band, or a low reading at the peak)
+    is dropped and counted; no "outside the sensor band" flag, Pc and the events hold."""
+    rng = np.random.default_rng(21)
+    truth = draw_truth(rng)
+    text = simulate_arduino_log(**truth, sample_rate_hz=100, rng=rng, junk_rate=0.0)
+    at = {
+        "baseline": truth["t_start_s"] / 2,
+        "ramp": (truth["t_start_s"] + truth["t_onset_s"]) / 2,
+        "peak": truth["t_collapse_s"] - 0.02,
+    }[where]
+    lines = text.splitlines()
+    data = [i for i, line in enumerate(lines) if _is_data_line(line)]
+    stamps = np.array([int(lines[i].split(",")[0]) for i in data])
+    i = data[int(np.argmin(np.abs(stamps * 1e-3 - at)))]
+    stamp, value = lines[i].split(",")
+    lines[i] = f"{stamp},{value[:-1]}"  # the last digit never reached the port
+    clean = analyse_log(write_log(tmp_path, "clean.txt", text))
+    cut = analyse_log(write_log(tmp_path, "cut.txt", "\n".join(lines) + "\n"))
+    assert cut.ok and cut.reason == clean.reason, cut.reason
+    assert cut.dropped.get("value_glitch") == 1 and cut.saturated == 0
+    assert cut.pc_kpa == pytest.approx(clean.pc_kpa, abs=0.05)
+    assert cut.t_collapse_s == pytest.approx(clean.t_collapse_s, abs=1e-3)
+    assert abs(cut.pc_kpa - truth["pc_kpa"]) < 0.3

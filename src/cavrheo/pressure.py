@@ -19,7 +19,10 @@ Parsing (:func:`parse_log`)
   of the previous data line, only when the stamps step by at least 2 units, since at
   higher rates two true samples can share a stamp and value); ``time_glitch`` (a stamp
   that leaves its neighbours by more than ``max(1 s, 100 typical steps)`` while they
-  agree with each other: a line fused with a half-written one); ``out_of_range``
+  agree with each other: a line fused with a half-written one); ``value_glitch`` (a
+  lone reading that leaves both neighbours, in one direction, by more than 10 x the log's
+  sample-to-sample spread while they agree: a line cut inside its value, ``1234,10`` for
+  ``1234,102``); ``out_of_range``
   (counts outside ``0 .. 2**adc_bits - 1``, impossible for the ADC).
 - Clock: a backward step of more than ``max(0.1 s, 10 typical steps)`` is a wrap of the
   32-bit counter when adding ``2**32`` makes it a forward step of at most
@@ -369,16 +372,48 @@ def _unroll_clock(
         stamp = stamp + np.cumsum(correction)
 
     order = np.argsort(stamp, kind="stable")
+    stamp, value, segment = stamp[order], value[order], np.cumsum(reset_at)[order]
+    glitch = _value_glitches(value)
+    _add(dropped, "value_glitch", np.count_nonzero(glitch))
+    keep = ~glitch
     return ParsedLog(
         # millis()/micros() truncate: a sample lies on average half a tick after its stamp.
-        time_s=(stamp[order] + 0.5) * unit_s,
-        value=value[order],
+        time_s=(stamp[keep] + 0.5) * unit_s,
+        value=value[keep],
         n_lines=n_lines,
         dropped=dropped,
         n_resets=n_resets,
         n_wraps=n_wraps,
-        segment=np.cumsum(reset_at)[order],
+        segment=segment[keep],
     )
+
+
+def _value_glitches(value: np.ndarray) -> np.ndarray:
+    """Lone readings that leave both neighbours far, in one direction, while they agree.
+
+    A serial line cut inside its value (``1234,10`` for ``1234,102``) parses as a sample.
+    Far is more than ``10 x`` the log's own sample-to-sample spread (the robust sd of the
+    first differences, at least one quantisation step: the smallest non-zero difference)
+    and more than 4x the neighbours' own difference. A pressure line cannot leave a level
+    for one sample and come back; a step (onset, collapse) has neighbours that disagree.
+    """
+    glitch = np.zeros(value.size, dtype=bool)
+    if value.size < 3:
+        return glitch
+    diffs = np.diff(value)
+    nonzero = np.abs(diffs[diffs != 0])
+    quantum = float(nonzero.min()) if nonzero.size else 0.0
+    far = 10.0 * max(robust_sd(diffs), quantum)
+    if far <= 0:
+        return glitch
+    before, after = value[1:-1] - value[:-2], value[1:-1] - value[2:]
+    nearest = np.minimum(np.abs(before), np.abs(after))
+    glitch[1:-1] = (
+        (np.sign(before) == np.sign(after))
+        & (nearest > far)
+        & (np.abs(value[2:] - value[:-2]) < 0.25 * nearest)
+    )
+    return glitch
 
 
 # ----------------------------------------------------------------------- calibration
