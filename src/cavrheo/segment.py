@@ -4337,7 +4337,11 @@ class _MovieTracker:
         side-JSON ``clock`` record."""
         if self.clock is None:
             return {"source": "index", "reason": "no stamps given"}
-        clock = self.clock.slots(n_frames)
+        try:
+            clock = self.clock.slots(n_frames)
+        except (ValueError, TypeError, OverflowError, np.linalg.LinAlgError) as err:
+            # stamps no one foresaw never stop the movie: the index, and why
+            return {"source": "index", "reason": f"stamps unusable: {type(err).__name__}: {err}"}
         if clock.source == "pts" and clock.n_missing_slots:
             self.rows.retime("time_s", clock.slots / self.fps)
         return clock.record()
