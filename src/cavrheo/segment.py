@@ -1294,10 +1294,20 @@ class FrameMeasure:
     bridged_share : float
         Share of the ellipse's perimeter (arc length) the ellipse bridges without edge
         points (:func:`bridged_share`) when that makes the frame unsure, else 0.
+    rim_noise : float
+        Per-sample noise of the ray samples beside the edge where the rim and background
+        levels were read (ratio units; NaN without a rim): ``rim_contrast`` over it is how
+        far the rim stands out of this frame's noise.
     blurred : FrameMeasure or None
         Of a frame unsure only by its edge width (the plain width limit or the motion-blur
         check): the measure it would be without that limit. A bubble's first frames may
         take it back (step 12b, ``_MovieTracker._take_back``).
+    small : FrameMeasure or None
+        Of a frame unsure only by ``min_semi_minor_px`` whose static blur's bias on the
+        outline, ``(s / b)^2`` (s the blur sd measured in the frame), is within
+        ``max_clipped_r_eff_sd_fraction``: the measure it would be without that floor.
+        A bubble's first frames may take it back once the next good frame confirms them
+        (step 12c, ``_MovieTracker._confirm_small``).
     """
 
     ok: bool
@@ -1327,7 +1337,9 @@ class FrameMeasure:
     shape_fit: EllipseFit | None = None
     outline_lost: bool = True
     bridged_share: float = 0.0
+    rim_noise: float = math.nan
     blurred: FrameMeasure | None = None
+    small: FrameMeasure | None = None
 
 
 def _no_measure(
@@ -1567,6 +1579,7 @@ class EdgeCrossings:
     light: _Light | None = None  # ratio -> light of this frame (a non-linear transfer)
     rim_resolved: float = 0.0  # blur sd (px, light) where the rim was read past it
     # (_fading_rim): no step 6b, the outline moved out by the blur's curvature bias
+    rim_noise: float = math.nan  # per-sample noise of the levels' last pass (ratio units)
 
     @property
     def rim(self) -> float:
@@ -1753,6 +1766,7 @@ def find_edge(
         lev = float(level)
     rows = np.arange(rays.n_rays)
     bg_level, rim_depth, rim_read, light, resolved = 1.0, None, None, None, 0.0
+    noise = math.nan
     idx, found = _outer_crossing(ratio, lev)
     for k in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
@@ -1804,9 +1818,9 @@ def find_edge(
     cos = ray_normal_cosine(rays.theta, rays.r_lo + idx * step, found)
     if rim_read is None:
         return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos,
-                             rim_depth), ""  # fmt: skip
+                             rim_depth, rim_noise=noise), ""  # fmt: skip
     return EdgeCrossings(idx, found, lev, bg_level, bg_level - rim_read, cos, rim_depth,
-                         rim_read, light, resolved), ""  # fmt: skip
+                         rim_read, light, resolved, noise), ""  # fmt: skip
 
 
 def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
@@ -3159,22 +3173,27 @@ def measure_frame(
     common = dict(
         clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
         valid_fraction=_fraction(rc.usable), needle_fraction=_fraction(rc.on_needle),
-        level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
+        level=edge.level, rim_contrast=edge.rim_contrast, rim_noise=edge.rim_noise, path=path,
+        edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
         jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
     )  # fmt: skip
     if reasons:
-        blurred = None
-        if all(r.startswith("edge width ") for r in reasons):  # step 12b may take it back
-            blurred = FrameMeasure(
+        blurred = small = None
+        if all(r.startswith("edge width ") for r in reasons) or (  # step 12b may take it back
+            all(r.startswith("too small ") for r in reasons)  # step 12c may: the blur's
+            and (sigma / semi_minor) ** 2 <= opts.max_clipped_r_eff_sd_fraction  # bias bound
+        ):
+            held = FrameMeasure(
                 ok=True, reason="", quality="clipped" if clipped else "ok", area_px2=area,
                 perimeter_px=perim, r_eff_px=2.0 * area / perim, measures=measures,
                 r_eff_sd_px=sd, outline=outline, **common
             )  # fmt: skip
+            blurred, small = (held, None) if reasons[0].startswith("edge width ") else (None, held)
         return FrameMeasure(
             ok=False, reason="; ".join(reasons), quality="unsure", area_px2=math.nan,
             perimeter_px=math.nan, r_eff_px=math.nan, measures="none", blurred=blurred,
-            **common
+            small=small, **common
         )  # fmt: skip
     return FrameMeasure(
         ok=True, reason="", quality="clipped" if clipped else "ok", area_px2=area,
@@ -3563,6 +3582,7 @@ class _MovieTracker:
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+        self._rim_noise: deque = deque(maxlen=opts.n_confirm)  # their rim noise (ratio)
         # Outline perimeter / its ellipse's perimeter of the last good unclipped frames: the
         # roughness a clipped frame's arc model cannot see (step 9).
         self._excess: deque = deque(maxlen=opts.n_confirm)
@@ -3590,6 +3610,10 @@ class _MovieTracker:
         self._n_slow = 0
         self._blur_model: tuple[float, float, float] | None = None
         self._last_good: tuple[int, float] | None = None
+        # Step 12c: frames before the bubble's first good frame unsure only by
+        # min_semi_minor_px, within the blur's bias bound: (index, the measure without the
+        # floor), until the next good frame confirms or a new run drops them.
+        self._small: list[tuple[int, FrameMeasure]] = []
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -3896,7 +3920,7 @@ class _MovieTracker:
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
                 self._shift_px, self._run_at, self._run_good = 0.0, None, False
                 self.qc.clear()
-                self._held = []
+                self._held, self._small = [], []
                 if not row["detected"]:
                     return
             self._candidate = index if self._candidate is None else self._candidate
@@ -3905,8 +3929,12 @@ class _MovieTracker:
                 self.onset = self._candidate
         if not good and m is not None and m.blurred is not None:
             self._held.append([index, m.blurred, self._last_good if self._recent else None, None])
+        if not good and m is not None and m.small is not None and not self._recent:
+            self._small.append((index, m.small))
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
+            if self._small:
+                self._confirm_small(m, size)
             self._step_px = 0.0 if self._prior is None else size - self._size_px
             self._static_blur(index, m, size, self._prior is not None)
             self._growth_px = max(self._step_px, 0.0)
@@ -3915,6 +3943,8 @@ class _MovieTracker:
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
+            if math.isfinite(m.rim_noise):
+                self._rim_noise.append(m.rim_noise)
             if not m.clipped and m.shape_fit is not None:
                 perim = ellipse_area_perimeter_px(m.shape_fit.a_px, m.shape_fit.b_px)[1]
                 self._excess.append(m.perimeter_px / perim)
@@ -3953,9 +3983,11 @@ class _MovieTracker:
             return
         self._unsure.append(index)
         self._gone = [*self._gone, index] if gone else []
-        if m is None or m.outline_lost or (gone and self._ellipse_fell(m)):
+        if m is None or m.outline_lost or (gone and (self._ellipse_fell(m) or self._at_noise(m))):
             # (an ellipse below collapse_area_fraction of the bubble's area, e.g. that of a
-            # crack network the frame border clips: a remnant, where the collapse starts)
+            # crack network the frame border clips: a remnant, where the collapse starts;
+            # or one whose rim stands no more out of the noise than the search for a rim
+            # makes noise alone stand out: the gel after the bubble vanished)
             self._lost.add(index)
         if len(self._gone) >= self.opts.n_confirm:
             self._set_collapse(self._gone)
@@ -4051,6 +4083,34 @@ class _MovieTracker:
                 self.rows[index] = self._row(index, h, "lost")
         self._held = [] if final else [held for held in self._held if held[3] is None]
 
+    # -- step 12c: first frames below the size floor -------------------------------------
+    def _confirm_small(self, m: FrameMeasure, size: float) -> None:
+        """Step 12c: the bubble's first good frame ``m`` (equivalent radius ``size`` px)
+        confirms the frames of its run held before it for their size alone
+        (:attr:`FrameMeasure.small`: b below ``min_semi_minor_px``, but the static blur's
+        bias ``(s / b)^2`` within ``max_clipped_r_eff_sd_fraction``) that are the bubble
+        growing into it: sizes that do not shrink from frame to frame up to ``size``, each
+        centre within the growth to it plus its edge width of ``m``'s centre (a bubble
+        that grows in place), a rim contrast at least ``collapse_contrast_fraction`` of
+        ``m``'s. Those are measured after all; the others stay unsure. The tracking never
+        used these frames (no prior, size or level: a tiny outline would start a track
+        the next frame's growth breaks), nor does it now, and the onset is decided as
+        before (they were detected frames already)."""
+        shape = m.shape_fit or m.ellipse
+        last = 0.0
+        for index, h in self._small:
+            h_shape = h.shape_fit or h.ellipse
+            h_size = math.sqrt(h.area_px2 / math.pi)
+            off = math.hypot(h_shape.cx_px - shape.cx_px, h_shape.cy_px - shape.cy_px)
+            if (
+                last <= h_size <= size
+                and off <= size - h_size + m.edge_width_px
+                and h.rim_contrast >= self.opts.collapse_contrast_fraction * m.rim_contrast
+            ):
+                self.rows[index] = self._row(index, h, "lost")
+                last = h_size
+        self._small = []
+
     def _ellipse_fell(self, m: FrameMeasure) -> bool:
         """The measure's ellipse area is below ``collapse_area_fraction`` of the bubble's,
         and it is not the bubble shrinking in view (it was already shrinking between its
@@ -4063,6 +4123,22 @@ class _MovieTracker:
         ):
             return False
         return not self._in_place_of_shrinking(m)
+
+    def _at_noise(self, m: FrameMeasure) -> bool:
+        """The measure's rim contrast fell to the noise: below ``rim_noise_k`` times the
+        per-sample noise beside the rim, the larger of this frame's and the median of the
+        last good frames' (step 4's own gate, against the noise measured where the
+        tracked rim was read). Noise alone passes step 4's gate in this frame when the
+        outermost crossings and the darkest rim samples are picked out of it (an ellipse
+        fitted to the gel after an elongated bubble vanished: 4.3-5.5 x its own noise,
+        1.9-3.5 x the tracked rim's), a bubble's rim (35-70 x) does not: that frame has
+        no outline of the bubble, where the collapse starts (:meth:`_set_collapse`)."""
+        if not self._rim_noise or m.ellipse is None:
+            return False
+        noise = _np_median(np.array(self._rim_noise))
+        if math.isfinite(m.rim_noise):
+            noise = max(noise, m.rim_noise)
+        return m.rim_contrast < self.opts.rim_noise_k * noise
 
     def _detection_at(self, row: dict, m: FrameMeasure | None) -> tuple | None:
         """Centre (px, in the analysed frame) and radius (px, 0 when unknown) of a
@@ -4192,6 +4268,7 @@ class _MovieTracker:
         lost one, or one of a remnant below ``collapse_area_fraction`` of the recent area),
         else its first frame; nothing is reported from it on."""
         self._take_back(final=True)
+        self._small = []
         no_outline = [
             i for i in run if i in self._lost or not np.isfinite(self.rows[i]["fit_residual_px"])
         ]
@@ -4207,6 +4284,7 @@ class _MovieTracker:
         # A rebound is searched for afresh (blob detector, robust path).
         self._prior, self._level, self._shift_px, self._growth_px = None, None, 0.0, 0.0
         self._recent.clear()
+        self._rim_noise.clear()
         self._exits, self._crossings = None, []
         self._reach_px = self._present_area_px2 = 0.0
 
@@ -4307,6 +4385,8 @@ class _MovieTracker:
             before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
         if self._held:  # step 12b may rewrite them
             before = min(before, self._held[0][0])
+        if self._small:  # and step 12c
+            before = min(before, self._small[0][0])
         self.rows.settle(before)
         self.outlines.settle(before)
 
@@ -4325,6 +4405,7 @@ class _MovieTracker:
 
     def result(self, n_frames: int, ok: bool, reason: str) -> MovieResult:
         self._take_back(final=True)
+        self._small = []
         onset = self.onset
         if onset is None and self._candidate is not None:
             onset = self._candidate  # a bubble seen in the last frames, too few to confirm
