@@ -81,6 +81,9 @@ segment:
   max_edge_width_px: 4.0
   max_edge_width_fraction: 0.10
   # Smallest semi-minor axis measured (px): thinner rims cannot be sampled clear of the PSF.
+  # A bubble's first frames below it are measured after all where the blur measured in
+  # the frame allows it, (blur sd / b)^2 <= max_clipped_r_eff_sd_fraction, and its next
+  # good frame confirms them (step 12c; the tracking never uses them).
   min_semi_minor_px: 9.0
   # Outline jitter about its smoothed self allowed: max(this x edge noise, fraction x radius).
   max_jitter_noise: 4.0
@@ -97,7 +100,10 @@ segment:
   # A clipped frame whose R_eff standard deviation exceeds this fraction of R_eff is unsure.
   max_clipped_r_eff_sd_fraction: 0.01
   # Collapse: a frame without outline, with a lost outline, or whose area / rim contrast
-  # falls below these fractions of the last good frames' is "gone" (fractions).
+  # falls below these fractions of the last good frames' is "gone" (fractions). The
+  # collapse is the first gone frame without an outline of the bubble; an outline whose
+  # rim contrast is under rim_noise_k x the noise beside the rim (this frame's, or the
+  # good frames', the larger) is none: an ellipse fitted to the gel's noise.
   collapse_area_fraction: 0.5
   collapse_contrast_fraction: 0.5
   # This many frames in a row without a reliable outline also end the growth (frames).

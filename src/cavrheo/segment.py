@@ -135,6 +135,14 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     W0 (the motion-blur check's bound), its width within that of W0 so smeared, the
     static blur's bias ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``,
     and it lies between its good neighbours (size, centre, rim contrast).
+12c. First frames below the size floor (``_MovieTracker._confirm_small``): a frame before
+    the bubble's first good frame that is unsure only by ``min_semi_minor_px``, but whose
+    static blur's bias ``(s / b)^2`` (s the blur sd measured in the frame: the fitted
+    profile's, else the edge width / 1.349) is within ``max_clipped_r_eff_sd_fraction``,
+    is held; the first good frame measures it after all when it is the bubble growing
+    into that frame (sizes not shrinking up to it, centre within the growth plus its edge
+    width, rim contrast at least ``collapse_contrast_fraction`` of its). The tracking never
+    uses such frames; a new detection run (a speck that vanishes, one elsewhere) drops them.
 13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
     one place (each centre within the sum of the radii + 3 px of the last) holding a good
     frame (a drifting gel particle's unsure blob is no onset), or the sample's
@@ -142,8 +150,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     a frame is "gone" when it has no outline, when its outline is lost (coverage, jitter,
     edge points on less than ``min_coverage`` of its ellipse),
     or when its area or rim contrast falls below ``collapse_area_fraction`` /
-    ``collapse_contrast_fraction`` of the last good frames'. The collapse is the first frame
-    of a run of ``n_confirm`` gone frames, or of ``max_unsure_run`` frames without a
+    ``collapse_contrast_fraction`` of the last good frames'. The collapse is, in a run of
+    ``n_confirm`` gone frames, its first frame without an outline of the bubble (none, a
+    lost one, a remnant's, or one whose rim contrast is under ``rim_noise_k`` x the noise
+    beside the rim, this frame's or the good frames': the gel's noise), else the run's
+    first frame; or the first of ``max_unsure_run`` frames without a
     reliable outline (or the ``end_frame`` override); from it on, nothing is reported (a
     run of non-elliptic frames is reliable and never counts, nor do the frames before
     the first good one that show an outline: a bubble still too small to measure). The growth window is
