@@ -81,9 +81,10 @@ segment:
   max_edge_width_px: 4.0
   max_edge_width_fraction: 0.10
   # Smallest semi-minor axis measured (px): thinner rims cannot be sampled clear of the PSF.
-  # A bubble's first frames below it are measured after all where the blur measured in
-  # the frame allows it, (blur sd / b)^2 <= max_clipped_r_eff_sd_fraction, and its next
-  # good frame confirms them (step 12c; the tracking never uses them).
+  # A bubble's first frames below it are measured after all where the blur allows it,
+  # (blur sd / b)^2 <= max_clipped_r_eff_sd_fraction for the frame's own blur and the
+  # movie's static blur, and the next good frame confirms them (step 12c, judged as the
+  # frames of step 12b; the tracking never uses them).
   min_semi_minor_px: 9.0
   # Outline jitter about its smoothed self allowed: max(this x edge noise, fraction x radius).
   max_jitter_noise: 4.0

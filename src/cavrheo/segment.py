@@ -135,14 +135,16 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     W0 (the motion-blur check's bound), its width within that of W0 so smeared, the
     static blur's bias ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``,
     and it lies between its good neighbours (size, centre, rim contrast).
-12c. First frames below the size floor (``_MovieTracker._confirm_small``): a frame before
-    the bubble's first good frame that is unsure only by ``min_semi_minor_px``, but whose
-    static blur's bias ``(s / b)^2`` (s the blur sd measured in the frame: the fitted
-    profile's, else the edge width / 1.349) is within ``max_clipped_r_eff_sd_fraction``,
-    is held; the first good frame measures it after all when it is the bubble growing
-    into that frame (sizes not shrinking up to it, centre within the growth plus its edge
-    width, rim contrast at least ``collapse_contrast_fraction`` of its). The tracking never
-    uses such frames; a new detection run (a speck that vanishes, one elsewhere) drops them.
+12c. First frames below the size floor: a frame before the bubble's first good frame that
+    is unsure only by ``min_semi_minor_px``, but whose static blur's bias ``(s / b)^2`` (s
+    the blur sd measured in the frame: the fitted profile's, else the edge width / 1.349)
+    is within ``max_clipped_r_eff_sd_fraction``, is held and judged as step 12b's frames
+    are: measured once the movie's blur is known when its smear, its width, the bias
+    ``(W0 / 1.349 b)^2`` of the movie's static width W0 (the frame's own width
+    underestimates a thin rim's blur) and its place before the next good frame (size,
+    centre, rim contrast) say it is the bubble growing. The tracking never uses such
+    frames (a tiny outline as the prior made the next frame's growth a size jump); a new
+    detection run (a speck that vanishes, one elsewhere) drops them.
 13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
     one place (each centre within the sum of the radii + 3 px of the last) holding a good
     frame (a drifting gel particle's unsure blob is no onset), or the sample's
@@ -1317,8 +1319,8 @@ class FrameMeasure:
         Of a frame unsure only by ``min_semi_minor_px`` whose static blur's bias on the
         outline, ``(s / b)^2`` (s the blur sd measured in the frame), is within
         ``max_clipped_r_eff_sd_fraction``: the measure it would be without that floor.
-        A bubble's first frames may take it back once the next good frame confirms them
-        (step 12c, ``_MovieTracker._confirm_small``).
+        A bubble's first frames may take it back as step 12b's do (step 12c,
+        ``_MovieTracker._take_back``).
     """
 
     ok: bool
@@ -3621,10 +3623,6 @@ class _MovieTracker:
         self._n_slow = 0
         self._blur_model: tuple[float, float, float] | None = None
         self._last_good: tuple[int, float] | None = None
-        # Step 12c: frames before the bubble's first good frame unsure only by
-        # min_semi_minor_px, within the blur's bias bound: (index, the measure without the
-        # floor), until the next good frame confirms or a new run drops them.
-        self._small: list[tuple[int, FrameMeasure]] = []
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -3931,7 +3929,7 @@ class _MovieTracker:
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
                 self._shift_px, self._run_at, self._run_good = 0.0, None, False
                 self.qc.clear()
-                self._held, self._small = [], []
+                self._held = []
                 if not row["detected"]:
                     return
             self._candidate = index if self._candidate is None else self._candidate
@@ -3941,11 +3939,10 @@ class _MovieTracker:
         if not good and m is not None and m.blurred is not None:
             self._held.append([index, m.blurred, self._last_good if self._recent else None, None])
         if not good and m is not None and m.small is not None and not self._recent:
-            self._small.append((index, m.small))
+            # Step 12c: a first frame below min_semi_minor_px is judged as step 12b's are
+            self._held.append([index, m.small, None, None])
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
-            if self._small:
-                self._confirm_small(m, size)
             self._step_px = 0.0 if self._prior is None else size - self._size_px
             self._static_blur(index, m, size, self._prior is not None)
             self._growth_px = max(self._step_px, 0.0)
@@ -4093,34 +4090,6 @@ class _MovieTracker:
             ):
                 self.rows[index] = self._row(index, h, "lost")
         self._held = [] if final else [held for held in self._held if held[3] is None]
-
-    # -- step 12c: first frames below the size floor -------------------------------------
-    def _confirm_small(self, m: FrameMeasure, size: float) -> None:
-        """Step 12c: the bubble's first good frame ``m`` (equivalent radius ``size`` px)
-        confirms the frames of its run held before it for their size alone
-        (:attr:`FrameMeasure.small`: b below ``min_semi_minor_px``, but the static blur's
-        bias ``(s / b)^2`` within ``max_clipped_r_eff_sd_fraction``) that are the bubble
-        growing into it: sizes that do not shrink from frame to frame up to ``size``, each
-        centre within the growth to it plus its edge width of ``m``'s centre (a bubble
-        that grows in place), a rim contrast at least ``collapse_contrast_fraction`` of
-        ``m``'s. Those are measured after all; the others stay unsure. The tracking never
-        used these frames (no prior, size or level: a tiny outline would start a track
-        the next frame's growth breaks), nor does it now, and the onset is decided as
-        before (they were detected frames already)."""
-        shape = m.shape_fit or m.ellipse
-        last = 0.0
-        for index, h in self._small:
-            h_shape = h.shape_fit or h.ellipse
-            h_size = math.sqrt(h.area_px2 / math.pi)
-            off = math.hypot(h_shape.cx_px - shape.cx_px, h_shape.cy_px - shape.cy_px)
-            if (
-                last <= h_size <= size
-                and off <= size - h_size + m.edge_width_px
-                and h.rim_contrast >= self.opts.collapse_contrast_fraction * m.rim_contrast
-            ):
-                self.rows[index] = self._row(index, h, "lost")
-                last = h_size
-        self._small = []
 
     def _ellipse_fell(self, m: FrameMeasure) -> bool:
         """The measure's ellipse area is below ``collapse_area_fraction`` of the bubble's,
@@ -4279,7 +4248,6 @@ class _MovieTracker:
         lost one, or one of a remnant below ``collapse_area_fraction`` of the recent area),
         else its first frame; nothing is reported from it on."""
         self._take_back(final=True)
-        self._small = []
         no_outline = [
             i for i in run if i in self._lost or not np.isfinite(self.rows[i]["fit_residual_px"])
         ]
@@ -4396,8 +4364,7 @@ class _MovieTracker:
             before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
         if self._held:  # step 12b may rewrite them
             before = min(before, self._held[0][0])
-        if self._small:  # and step 12c
-            before = min(before, self._small[0][0])
+
         self.rows.settle(before)
         self.outlines.settle(before)
 
@@ -4416,7 +4383,6 @@ class _MovieTracker:
 
     def result(self, n_frames: int, ok: bool, reason: str) -> MovieResult:
         self._take_back(final=True)
-        self._small = []
         onset = self.onset
         if onset is None and self._candidate is not None:
             onset = self._candidate  # a bubble seen in the last frames, too few to confirm
