@@ -65,9 +65,9 @@ def test_first_frame_below_the_floor_is_measured_once_confirmed():
 
 def test_first_frame_too_blurred_for_its_size_stays_unsure():
     """The same first frame at PSF 1.0 px (edge width ~1.4 px): the bias bound (s / b)^2
-    ~ 2 % fails, the frame stays unsure (measured without the floor it reads +1 to +4 %,
-    as redteam4's first frames read -7 to +11 %); the onset does not move. (A guard: main
-    never measures it.)"""
+    ~ 2 % fails and the frame stays unsure (redteam4's first frames, (s / b)^2 1.9-4 %,
+    read -7 to +11 % without the floor); the onset does not move. (A guard: main never
+    measures it.)"""
     states = _growing([7.0, 20.0, 26.0, 31.0])
     res = segment.segment_movie(_sharp_movie(states, 4, psf_px=1.0), fps=240.0,
                                 um_per_px=1000.0)  # fmt: skip
