@@ -4111,7 +4111,7 @@ class _MovieTracker:
         tracked rim was read). Noise alone passes step 4's gate in this frame when the
         outermost crossings and the darkest rim samples are picked out of it (an ellipse
         fitted to the gel after an elongated bubble vanished: 4.3-5.5 x its own noise,
-        1.9-3.5 x the tracked rim's), a bubble's rim (35-70 x) does not: that frame has
+        1.9-3.5 x the tracked rim's; redteam4), a bubble's rim (34-69 x there) does not: that frame has
         no outline of the bubble, where the collapse starts (:meth:`_set_collapse`)."""
         if not self._rim_noise or m.ellipse is None:
             return False
@@ -4364,7 +4364,6 @@ class _MovieTracker:
             before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
         if self._held:  # step 12b may rewrite them
             before = min(before, self._held[0][0])
-
         self.rows.settle(before)
         self.outlines.settle(before)
 
