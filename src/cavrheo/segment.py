@@ -135,6 +135,16 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     W0 (the motion-blur check's bound), its width within that of W0 so smeared, the
     static blur's bias ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``,
     and it lies between its good neighbours (size, centre, rim contrast).
+12c. First frames below the size floor: a frame before the bubble's first good frame that
+    is unsure only by ``min_semi_minor_px``, but whose static blur's bias ``(s / b)^2`` (s
+    the blur sd measured in the frame: the fitted profile's, else the edge width / 1.349)
+    is within ``max_clipped_r_eff_sd_fraction``, is held and judged as step 12b's frames
+    are: measured once the movie's blur is known when its smear, its width, the bias
+    ``(W0 / 1.349 b)^2`` of the movie's static width W0 (the frame's own width
+    underestimates a thin rim's blur) and its place before the next good frame (size,
+    centre, rim contrast) say it is the bubble growing. The tracking never uses such
+    frames (a tiny outline as the prior made the next frame's growth a size jump); a new
+    detection run (a speck that vanishes, one elsewhere) drops them.
 13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
     one place (each centre within the sum of the radii + 3 px of the last) holding a good
     frame (a drifting gel particle's unsure blob is no onset), or the sample's
@@ -142,8 +152,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     a frame is "gone" when it has no outline, when its outline is lost (coverage, jitter,
     edge points on less than ``min_coverage`` of its ellipse),
     or when its area or rim contrast falls below ``collapse_area_fraction`` /
-    ``collapse_contrast_fraction`` of the last good frames'. The collapse is the first frame
-    of a run of ``n_confirm`` gone frames, or of ``max_unsure_run`` frames without a
+    ``collapse_contrast_fraction`` of the last good frames'. The collapse is, in a run of
+    ``n_confirm`` gone frames, its first frame without an outline of the bubble (none, a
+    lost one, a remnant's, or one whose rim contrast is under ``rim_noise_k`` x the noise
+    beside the rim, this frame's or the good frames': the gel's noise), else the run's
+    first frame; or the first of ``max_unsure_run`` frames without a
     reliable outline (or the ``end_frame`` override); from it on, nothing is reported (a
     run of non-elliptic frames is reliable and never counts, nor do the frames before
     the first good one that show an outline: a bubble still too small to measure). The growth window is
@@ -1295,10 +1308,20 @@ class FrameMeasure:
     bridged_share : float
         Share of the ellipse's perimeter (arc length) the ellipse bridges without edge
         points (:func:`bridged_share`) when that makes the frame unsure, else 0.
+    rim_noise : float
+        Per-sample noise of the ray samples beside the edge where the rim and background
+        levels were read (ratio units; NaN without a rim): ``rim_contrast`` over it is how
+        far the rim stands out of this frame's noise.
     blurred : FrameMeasure or None
         Of a frame unsure only by its edge width (the plain width limit or the motion-blur
         check): the measure it would be without that limit. A bubble's first frames may
         take it back (step 12b, ``_MovieTracker._take_back``).
+    small : FrameMeasure or None
+        Of a frame unsure only by ``min_semi_minor_px`` whose static blur's bias on the
+        outline, ``(s / b)^2`` (s the blur sd measured in the frame), is within
+        ``max_clipped_r_eff_sd_fraction``: the measure it would be without that floor.
+        A bubble's first frames may take it back as step 12b's do (step 12c,
+        ``_MovieTracker._take_back``).
     """
 
     ok: bool
@@ -1328,7 +1351,9 @@ class FrameMeasure:
     shape_fit: EllipseFit | None = None
     outline_lost: bool = True
     bridged_share: float = 0.0
+    rim_noise: float = math.nan
     blurred: FrameMeasure | None = None
+    small: FrameMeasure | None = None
 
 
 def _no_measure(
@@ -1568,6 +1593,7 @@ class EdgeCrossings:
     light: _Light | None = None  # ratio -> light of this frame (a non-linear transfer)
     rim_resolved: float = 0.0  # blur sd (px, light) where the rim was read past it
     # (_fading_rim): no step 6b, the outline moved out by the blur's curvature bias
+    rim_noise: float = math.nan  # per-sample noise of the levels' last pass (ratio units)
 
     @property
     def rim(self) -> float:
@@ -1754,6 +1780,7 @@ def find_edge(
         lev = float(level)
     rows = np.arange(rays.n_rays)
     bg_level, rim_depth, rim_read, light, resolved = 1.0, None, None, None, 0.0
+    noise = math.nan
     idx, found = _outer_crossing(ratio, lev)
     for k in range(n_level_passes):
         # Levels are measured off the needle: there the ratio of two bilinear samples
@@ -1805,9 +1832,9 @@ def find_edge(
     cos = ray_normal_cosine(rays.theta, rays.r_lo + idx * step, found)
     if rim_read is None:
         return EdgeCrossings(idx, found, lev, bg_level, 2.0 * (bg_level - lev), cos,
-                             rim_depth), ""  # fmt: skip
+                             rim_depth, rim_noise=noise), ""  # fmt: skip
     return EdgeCrossings(idx, found, lev, bg_level, bg_level - rim_read, cos, rim_depth,
-                         rim_read, light, resolved), ""  # fmt: skip
+                         rim_read, light, resolved, noise), ""  # fmt: skip
 
 
 def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
@@ -3160,22 +3187,27 @@ def measure_frame(
     common = dict(
         clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
         valid_fraction=_fraction(rc.usable), needle_fraction=_fraction(rc.on_needle),
-        level=edge.level, rim_contrast=edge.rim_contrast, path=path, edge_width_px=width_px,
+        level=edge.level, rim_contrast=edge.rim_contrast, rim_noise=edge.rim_noise, path=path,
+        edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
         jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
     )  # fmt: skip
     if reasons:
-        blurred = None
-        if all(r.startswith("edge width ") for r in reasons):  # step 12b may take it back
-            blurred = FrameMeasure(
+        blurred = small = None
+        if all(r.startswith("edge width ") for r in reasons) or (  # step 12b may take it back
+            all(r.startswith("too small ") for r in reasons)  # step 12c may: the blur's
+            and (sigma / semi_minor) ** 2 <= opts.max_clipped_r_eff_sd_fraction  # bias bound
+        ):
+            held = FrameMeasure(
                 ok=True, reason="", quality="clipped" if clipped else "ok", area_px2=area,
                 perimeter_px=perim, r_eff_px=2.0 * area / perim, measures=measures,
                 r_eff_sd_px=sd, outline=outline, **common
             )  # fmt: skip
+            blurred, small = (held, None) if reasons[0].startswith("edge width ") else (None, held)
         return FrameMeasure(
             ok=False, reason="; ".join(reasons), quality="unsure", area_px2=math.nan,
             perimeter_px=math.nan, r_eff_px=math.nan, measures="none", blurred=blurred,
-            **common
+            small=small, **common
         )  # fmt: skip
     return FrameMeasure(
         ok=True, reason="", quality="clipped" if clipped else "ok", area_px2=area,
@@ -3571,6 +3603,7 @@ class _MovieTracker:
         self._unsure: list[int] = []  # frames since the last reliable outline
         self._lost: set[int] = set()  # frames of the current gone run whose outline is lost
         self._recent: deque = deque(maxlen=opts.n_confirm)  # (area, contrast) of good ones
+        self._rim_noise: deque = deque(maxlen=opts.n_confirm)  # their rim noise (ratio)
         # Outline perimeter / its ellipse's perimeter of the last good unclipped frames: the
         # roughness a clipped frame's arc model cannot see (step 9).
         self._excess: deque = deque(maxlen=opts.n_confirm)
@@ -3913,6 +3946,9 @@ class _MovieTracker:
                 self.onset = self._candidate
         if not good and m is not None and m.blurred is not None:
             self._held.append([index, m.blurred, self._last_good if self._recent else None, None])
+        if not good and m is not None and m.small is not None and not self._recent:
+            # Step 12c: a first frame below min_semi_minor_px is judged as step 12b's are
+            self._held.append([index, m.small, None, None])
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
             self._step_px = 0.0 if self._prior is None else size - self._size_px
@@ -3923,6 +3959,8 @@ class _MovieTracker:
             self._prior = m.outline if m.outline is not None else m.shape_fit
             self._level = m.level
             self._recent.append((m.area_px2, m.rim_contrast))
+            if math.isfinite(m.rim_noise):
+                self._rim_noise.append(m.rim_noise)
             if not m.clipped and m.shape_fit is not None:
                 perim = ellipse_area_perimeter_px(m.shape_fit.a_px, m.shape_fit.b_px)[1]
                 self._excess.append(m.perimeter_px / perim)
@@ -3961,9 +3999,11 @@ class _MovieTracker:
             return
         self._unsure.append(index)
         self._gone = [*self._gone, index] if gone else []
-        if m is None or m.outline_lost or (gone and self._ellipse_fell(m)):
+        if m is None or m.outline_lost or (gone and (self._ellipse_fell(m) or self._at_noise(m))):
             # (an ellipse below collapse_area_fraction of the bubble's area, e.g. that of a
-            # crack network the frame border clips: a remnant, where the collapse starts)
+            # crack network the frame border clips: a remnant, where the collapse starts;
+            # or one whose rim stands no more out of the noise than the search for a rim
+            # makes noise alone stand out: the gel after the bubble vanished)
             self._lost.add(index)
         if len(self._gone) >= self.opts.n_confirm:
             self._set_collapse(self._gone)
@@ -4071,6 +4111,22 @@ class _MovieTracker:
         ):
             return False
         return not self._in_place_of_shrinking(m)
+
+    def _at_noise(self, m: FrameMeasure) -> bool:
+        """The measure's rim contrast fell to the noise: below ``rim_noise_k`` times the
+        per-sample noise beside the rim, the larger of this frame's and the median of the
+        last good frames' (step 4's own gate, against the noise measured where the
+        tracked rim was read). Noise alone passes step 4's gate in this frame when the
+        outermost crossings and the darkest rim samples are picked out of it (an ellipse
+        fitted to the gel after an elongated bubble vanished: 4.3-5.5 x its own noise,
+        1.9-3.5 x the tracked rim's; redteam4), a bubble's rim (34-69 x there) does not: that frame has
+        no outline of the bubble, where the collapse starts (:meth:`_set_collapse`)."""
+        if not self._rim_noise or m.ellipse is None:
+            return False
+        noise = _np_median(np.array(self._rim_noise))
+        if math.isfinite(m.rim_noise):
+            noise = max(noise, m.rim_noise)
+        return m.rim_contrast < self.opts.rim_noise_k * noise
 
     def _detection_at(self, row: dict, m: FrameMeasure | None) -> tuple | None:
         """Centre (px, in the analysed frame) and radius (px, 0 when unknown) of a
@@ -4215,6 +4271,7 @@ class _MovieTracker:
         # A rebound is searched for afresh (blob detector, robust path).
         self._prior, self._level, self._shift_px, self._growth_px = None, None, 0.0, 0.0
         self._recent.clear()
+        self._rim_noise.clear()
         self._exits, self._crossings = None, []
         self._reach_px = self._present_area_px2 = 0.0
 
