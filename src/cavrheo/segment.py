@@ -256,6 +256,7 @@ class SegmentOptions:
     fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
+    tip_curvature_blur: float = 0.2  # kappa x blur sd above which 8b models a tip
     # dark field: the bubble brighter than the gel (frames inverted); "auto": decided
     # from the movie (_PolarityProbe)
     bright_bubble: bool | str = False  # or "auto": _PolarityProbe decides
@@ -2699,50 +2700,139 @@ def _blur_where(image: np.ndarray, sigma: float, need: np.ndarray) -> np.ndarray
     return out
 
 
-def deblurred_outline(outline: PolarOutline, sigma_px: float, n_iter: int = 3) -> PolarOutline:
+def _blur_turning(x: np.ndarray, y: np.ndarray, reach_px: float):
+    """The turning (rad) of a closed polygon over the arc ``+-reach_px`` about each vertex,
+    its tangent taken at the blur's scale (the chord over ``+-reach_px / 2`` of arc: the
+    points' jitter at a spacing finer than the blur does not turn it), each vertex's arc
+    position and the perimeter (px)."""
+    seg = np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)
+    s = np.r_[0.0, np.cumsum(seg)]
+    perim = float(s[-1])
+    sv = s[:-1]
+    xs, ys = np.r_[x, x[:1]], np.r_[y, y[:1]]
+
+    def at(u):  # the polygon at arc positions u (periodic)
+        u = u % perim
+        return np.interp(u, s, xs), np.interp(u, s, ys)
+
+    def tangent(u):
+        xa, ya = at(u - 0.5 * reach_px)
+        xb, yb = at(u + 0.5 * reach_px)
+        return xb - xa, yb - ya
+
+    tx0, ty0 = tangent(sv - reach_px)
+    tx1, ty1 = tangent(sv)
+    tx2, ty2 = tangent(sv + reach_px)
+    # In two halves, each less than pi: a tip turns by up to ~pi within the reach.
+    turn = (np.arctan2(tx0 * ty1 - ty0 * tx1, tx0 * tx1 + ty0 * ty1)
+            + np.arctan2(tx1 * ty2 - ty1 * tx2, tx1 * tx2 + ty1 * ty2))  # fmt: skip
+    return turn, sv, perim
+
+
+def _tip_windows(turn, arc, perim, reach_px, tip_turn) -> list[np.ndarray]:
+    """Runs of vertices (index arrays, in order, wrapping) within ``2 reach_px`` of arc
+    of a vertex whose turning over ``+-reach_px`` exceeds ``tip_turn`` (rad)."""
+    tip = np.abs(turn) > tip_turn
+    if not tip.any():
+        return []
+    n = len(turn)
+    a = arc[tip]
+    # Distance in arc (periodic) from each vertex to the nearest tip vertex.
+    k = np.searchsorted(a, arc)
+    lo, hi = a[(k - 1) % len(a)], a[k % len(a)]
+    dist = np.minimum(np.abs((arc - lo + perim / 2) % perim - perim / 2),
+                      np.abs((hi - arc + perim / 2) % perim - perim / 2))  # fmt: skip
+    win = dist <= 2.0 * reach_px
+    if win.all():
+        return [np.arange(n)]
+    # Runs of True, rotated so that none wraps.
+    first = int(np.argmin(win))  # a vertex outside every window
+    idx = (np.arange(n) + first) % n
+    w = win[idx]
+    edges = np.flatnonzero(np.diff(np.r_[0, w.view(np.int8), 0]))
+    return [idx[k0:k1] for k0, k1 in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def deblurred_outline(
+    outline: PolarOutline, sigma_px: float, n_iter: int = 3, tip_curvature: float = 0.2
+) -> PolarOutline:
     """The outline whose blurred image crosses half its contrast where ``outline`` lies.
 
     The half-level outline of a shape blurred by a Gaussian of sd ``s`` lies inside the
-    shape by ``s^2 kappa / 2`` where it is gently curved, and far more at a sharp tip: the
-    blur rounds the last few px of a tip of half-angle ~10 deg (a penny crack seen edge
-    on), and A and P of the measured outline miss them. A forward model, for any shape:
-    the candidate outline (at first the measured one) is filled at 4 x 4 sub-pixels
-    (anti-aliased), blurred by ``s`` (the edge width measured in the frame), and its half
-    crossings found along the same rays from the centre; each vertex is then put where
-    the measured radius plus the offset the model predicts there places it (a fixed-point
-    iteration, ``n_iter`` times). The offsets are taken against the same fill blurred by
-    a quarter pixel, so that the fill's own rasterisation cancels.
+    shape by ``s^2 kappa / 2`` where it is gently curved (``kappa s`` <= ``tip_curvature``,
+    the mean curvature over +-2 s of arc: a disc of that curvature has its half level
+    there to within 1.7 % of the shift, 0.002 s), and far more at a sharp tip: the blur
+    rounds the last few px of a tip of half-angle ~10 deg (a penny crack seen edge on),
+    and A and P of the measured outline miss them. Gently curved stretches (a circle, a
+    fold of a rough outline) move out by ``s^2 kappa / 2`` along their normal. About each
+    tip (every vertex within 4 s of arc of one) a forward model, for any shape: the
+    candidate outline (the measured one, shifted as above away from the tips) is filled
+    at 4 x 4 sub-pixels (anti-aliased) in a patch covering that stretch's rays and the
+    blur's reach, blurred by ``s`` (the edge width measured in the frame), and its half
+    crossings found along the same rays from the centre; each vertex of the stretch is
+    then put where the measured radius plus the offset the model predicts there places
+    it (a fixed-point iteration, ``n_iter`` times). The offsets are taken against the
+    same fill blurred by a quarter pixel, so that the fill's own rasterisation cancels.
     """
     if not (math.isfinite(sigma_px) and sigma_px > 0) or outline.theta_rad is None:
         return outline
     ss = 4
     cx, cy, phi = outline.cx_px, outline.cy_px, outline.theta_rad
     r_meas = outline.r_px
+    x, y = r_meas * np.cos(phi), r_meas * np.sin(phi)
+    reach = 2.0 * sigma_px
+    turn, arc, perim = _blur_turning(x, y, reach)
+    if not (math.isfinite(perim) and perim > 0):
+        return outline
+    # Gently curved: the shift s^2 kappa / 2 along the normal, radially 1 / cos of the
+    # angle between ray and normal (bounded: where the ray runs along the outline the
+    # tip's forward model applies).
+    kappa = turn / (2.0 * reach)
+    # Outward normals (the angles increase: counter-clockwise in x, y).
+    nx, ny = np.roll(y, -1) - np.roll(y, 1), np.roll(x, 1) - np.roll(x, -1)
+    nn = np.hypot(nx, ny)
+    cos_b = (nx * np.cos(phi) + ny * np.sin(phi)) / np.where(nn > 0, nn, 1.0)
+    r_lin = r_meas + 0.5 * sigma_px**2 * kappa / np.maximum(cos_b, 0.25)
+    r = np.maximum(r_lin, 0.0)
     pad = 4.0 * sigma_px + 3.0
     t = np.arange(-pad, pad + 1e-9, 0.05)
-    r = r_meas.copy()
-    for _ in range(n_iter):
-        x, y = cx + r * np.cos(phi), cy + r * np.sin(phi)
-        ox, oy = math.floor(x.min() - pad), math.floor(y.min() - pad)
-        w = int(math.ceil(x.max() + pad)) - ox + 1
-        h = int(math.ceil(y.max() + pad)) - oy + 1
-        if w * h * ss * ss > 4e6:  # larger than any tip needs: leave it
-            return outline
-        mask = np.zeros((h * ss, w * ss), np.float32)
-        pts = np.rint(np.column_stack([(x - ox + 0.5) * ss - 0.5, (y - oy + 0.5) * ss - 0.5])
-                      * 16).astype(np.int32)  # fmt: skip
-        cv2.fillPoly(mask, [pts], 1.0, cv2.LINE_AA, 4)
-        # Both blurs only where the rays read them (a band about the outline; the rest of
-        # the patch is its flat inside and outside): the same values there.
-        sharp = cv2.GaussianBlur(mask, (0, 0), 0.25 * ss)
-        need = _sampled_blocks(mask.shape, ox, oy, ss, cx, cy, phi, r, t)
-        blurred = _blur_where(mask, math.sqrt(max(sigma_px**2 - 0.0625, 1e-4)) * ss, need)
-        c0 = _half_crossings(sharp, ox, oy, ss, cx, cy, phi, r, t)
-        c1 = _half_crossings(blurred, ox, oy, ss, cx, cy, phi, r, t)
-        offset = c1 - c0
-        if not np.isfinite(offset).all():
-            return outline
-        r = np.maximum(r_meas - offset, 0.0)
+    margin = 4.0 * sigma_px + 2.0  # the wide blur's reach (px) and the remap's neighbours
+    for win in _tip_windows(turn, arc, perim, reach, 2.0 * reach * tip_curvature / sigma_px):
+        pw, rw = phi[win], r_meas[win]
+        r_try = r.copy()
+        ok = True
+        for _ in range(n_iter):
+            xs, ys = cx + r_try * np.cos(phi), cy + r_try * np.sin(phi)
+            rr = r_try[win]
+            lo_x = cx + np.cos(pw) * (rr + t[0])
+            hi_x = cx + np.cos(pw) * (rr + t[-1])
+            lo_y = cy + np.sin(pw) * (rr + t[0])
+            hi_y = cy + np.sin(pw) * (rr + t[-1])
+            ox = math.floor(min(lo_x.min(), hi_x.min()) - margin)
+            oy = math.floor(min(lo_y.min(), hi_y.min()) - margin)
+            w = int(math.ceil(max(lo_x.max(), hi_x.max()) + margin)) - ox + 1
+            h = int(math.ceil(max(lo_y.max(), hi_y.max()) + margin)) - oy + 1
+            if w * h * ss * ss > 4e6:  # larger than any tip needs: leave it
+                ok = False
+                break
+            mask = np.zeros((h * ss, w * ss), np.float32)
+            pts = np.rint(np.column_stack([(xs - ox + 0.5) * ss - 0.5, (ys - oy + 0.5) * ss - 0.5])
+                          * 16).astype(np.int32)  # fmt: skip
+            cv2.fillPoly(mask, [pts], 1.0, cv2.LINE_AA, 4)
+            # Both blurs only where the rays read them (a band about the outline; the rest
+            # of the patch is its flat inside and outside): the same values there.
+            sharp = cv2.GaussianBlur(mask, (0, 0), 0.25 * ss)
+            need = _sampled_blocks(mask.shape, ox, oy, ss, cx, cy, pw, rr, t)
+            blurred = _blur_where(mask, math.sqrt(max(sigma_px**2 - 0.0625, 1e-4)) * ss, need)
+            c0 = _half_crossings(sharp, ox, oy, ss, cx, cy, pw, rr, t)
+            c1 = _half_crossings(blurred, ox, oy, ss, cx, cy, pw, rr, t)
+            offset = c1 - c0
+            if not np.isfinite(offset).all():
+                ok = False
+                break
+            r_try[win] = np.maximum(rw - offset, 0.0)
+        if ok:
+            r = r_try
     return replace(outline, r_px=r, a_px=float(r.max()))
 
 
@@ -3231,7 +3321,7 @@ def _outline_and_gaps(frame, background, rays, edge, rc, fit, noise_px, opts, si
     if opts.deblur_tips and outline is not None and outline.feature and math.isfinite(sigma_px):
         # A tip the blur rounds (step 8b): A and P of the deblurred outline, the
         # perimeter keeping its noise correction.
-        sharp = deblurred_outline(outline, sigma_px)
+        sharp = deblurred_outline(outline, sigma_px, tip_curvature=opts.tip_curvature_blur)
         if sharp is not outline:
             a0, p0 = _polar_area_perimeter(outline)
             a1, p1 = _polar_area_perimeter(sharp)
