@@ -116,3 +116,84 @@ def test_motion_blurred_fast_growth_frame_is_not_measured_by_the_profile(monkeyp
     monkeypatch.setattr(segment._MovieTracker, "_motion_blur_check", lambda self, m: m)
     quality, err = first_frames()
     assert quality.iloc[1] == "ok" and err.iloc[1] > 0.008  # the profile's edge, blurred
+
+
+def _half_level_outline(r_of_theta, sigma_px, ss=4, step_px=1.0):
+    """A shape ``r(theta)`` about (0, 0) filled at ``ss`` x (no anti-aliasing), blurred by
+    ``sigma_px``, its half-level crossings found along rays ``step_px`` apart in arc
+    length: the measured outline (a feature outline through its points), and the true
+    area and perimeter of the shape as filled (fillPoly's own outward bias of ~1/(2 ss)
+    px taken from the filled area)."""
+    import cv2
+
+    th_d = np.linspace(0, 2 * np.pi, 20000, endpoint=False)
+    r_d = r_of_theta(th_d)
+    pad = 8.0 * sigma_px + 12.0
+    cx, cy = r_d.max() + pad + 0.3, r_d.max() + pad + 0.7
+    side = int(2 * (r_d.max() + pad)) + 2
+    x_d, y_d = r_d * np.cos(th_d), r_d * np.sin(th_d)
+    area = segment._polygon_area(x_d, y_d)
+    perim = segment._polygon_perimeter(x_d, y_d)
+    mask = np.zeros((side * ss, side * ss), np.float32)
+    pts = np.column_stack([(cx + x_d + 0.5) * ss - 0.5, (cy + y_d + 0.5) * ss - 0.5])
+    cv2.fillPoly(mask, [np.rint(pts * 16).astype(np.int32)], 1.0, cv2.LINE_8, 4)
+    shift = (float(mask.sum()) / ss**2 - area) / perim
+    area, perim = area + shift * perim, perim + 2 * np.pi * shift
+    blurred = cv2.GaussianBlur(mask, (0, 0), sigma_px * ss)
+    arc = np.r_[0.0, np.cumsum(np.hypot(np.diff(x_d), np.diff(y_d)))]
+    theta = np.interp(np.arange(0.0, arc[-1], step_px), arc, th_d)
+    r0 = r_of_theta(theta)
+    t = np.arange(-6.0, 6.0, 0.02)
+    r = r0 + segment._half_crossings(blurred, 0, 0, ss, cx, cy, theta, r0, t)
+    outline = segment.PolarOutline(cx, cy, r, float(r.max()), theta_rad=theta, feature=True)
+    return outline, 2 * area / perim
+
+
+def _r_eff(outline):
+    a, p = segment._polar_area_perimeter(outline)
+    return 2 * a / p
+
+
+def test_deblurred_penny_tips_recover_r_eff_on_a_clean_outline():
+    """Step 8b on the exact half-level outline of a blurred penny (AR 12, b = 16 px, blur
+    sd 1 px, no noise): the measured outline reads R_eff +0.09 % (the tips rounded
+    off); the tips found by their curvature x blur sd (> ``tip_curvature_blur``) and
+    modelled there, the rest moved out by s^2 kappa / 2, give it within 0.03 %. (The
+    whole outline's forward model of the eighth session gave -0.13 %.)"""
+    a, b = 192.0, 16.0
+
+    def penny(th):
+        return 1.0 / np.hypot(np.cos(th) / a, np.sin(th) / b)
+
+    outline, truth = _half_level_outline(penny, 1.0, ss=8)
+    before = _r_eff(outline) / truth - 1
+    sharp = segment.deblurred_outline(outline, 1.0)
+    after = _r_eff(sharp) / truth - 1
+    assert before > 0.0006, before
+    assert abs(after) < 0.0003, (before, after)
+    # The tips are the only stretches modelled: two windows, at the two ends.
+    x, y = outline.r_px * np.cos(outline.theta_rad), outline.r_px * np.sin(outline.theta_rad)
+    turn, arc, perim = segment._blur_turning(x, y, 2.0)
+    windows = segment._tip_windows(turn, arc, perim, 2.0, 4 * 0.2)
+    assert len(windows) == 2
+    ends = [np.cos(outline.theta_rad[w]).mean() for w in windows]
+    assert sorted(np.sign(ends)) == [-1.0, 1.0], ends
+
+
+def test_folded_outline_is_no_tip():
+    """A folded rough outline at 1080p (redteam3's ``wrinkled``: folds 5 % of R, R 250 px,
+    blur sd 2.4 px) has no stretch whose curvature x blur sd reaches
+    ``tip_curvature_blur``: no forward model runs (on such movies it cost ~10 x the
+    decoding). The blur flattens the folds (R_eff of the half-level outline +0.2 %); moved
+    out by s^2 kappa / 2 the outline is within 0.05 % of the truth."""
+
+    def folded(th):
+        return 250.0 * (1 + 0.05 * np.sin(9 * th + 0.4) + 0.02 * np.sin(23 * th))
+
+    outline, truth = _half_level_outline(folded, 2.4, ss=2, step_px=2.0)
+    x, y = outline.r_px * np.cos(outline.theta_rad), outline.r_px * np.sin(outline.theta_rad)
+    turn, arc, perim = segment._blur_turning(x, y, 4.8)
+    assert not segment._tip_windows(turn, arc, perim, 4.8, 4 * 0.2)
+    before = _r_eff(outline) / truth - 1
+    after = _r_eff(segment.deblurred_outline(outline, 2.4)) / truth - 1
+    assert before > 0.0015 and abs(after) < 0.0005, (before, after)

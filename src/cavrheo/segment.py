@@ -86,7 +86,10 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
 8b. Tips (:func:`deblurred_outline`, ``deblur_tips``): an outline through its points (a
     tip) is replaced, for A and P, by the outline whose blurred image (a forward model:
     4 x 4 sub-pixel fill, the frame's blur sd) crosses half contrast at the measured
-    points, so that the blur no longer rounds the tips off.
+    points, so that the blur no longer rounds the tips off. The model runs about the
+    tips only: stretches whose curvature over +-2 blur sd, times the blur sd, exceeds
+    ``tip_curvature_blur``; elsewhere (a fold of a rough outline, a gently curved flank)
+    the outline moves out by ``sd^2 kappa / 2``.
 9. Clipped outlines (:func:`fit_clipped`): when rays leave the frame, A and P come from a
    model of the visible arcs, an ellipse where the arcs constrain it (its AR standard
    deviation, from the linearised covariance of the geometric fit, at most
