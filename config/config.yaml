@@ -130,7 +130,7 @@ segment:
   # scale), times the blur sd measured in the frame, exceeds this, the forward model runs
   # about that stretch; elsewhere the outline moves out by sd^2 x curvature / 2 (a disc of
   # this curvature has its half level there to within 1.7 % of that shift, 0.002 sd). A
-  # fold of a rough outline (kappa x sd <= 0.12 on redteam3's wrinkled 1080p) is no tip.
+  # fold of a rough outline (kappa x sd <= 0.16 on redteam3's wrinkled 1080p) is no tip.
   tip_curvature_blur: 0.2
   # Dark field (true/false/auto): the bubble is brighter than the gel (lit from the side
   # or seen by its scattered light); the frames are inverted before the segmentation, so
