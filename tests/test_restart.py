@@ -64,12 +64,7 @@ def _interrupted_run(workdir) -> tuple[str, subprocess.CompletedProcess]:
                 break
             assert time.monotonic() < deadline, "no segmentation finished in time"
     finally:
-        os.killpg(process.pid, signal.SIGINT)
-        try:
-            process.wait(timeout=120)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            raise
+        _interrupt(process)
     assert finished is not None, log[-3000:]
     restart = subprocess.run(
         _command(workdir, "-n"),
@@ -79,6 +74,23 @@ def _interrupted_run(workdir) -> tuple[str, subprocess.CompletedProcess]:
     )
     assert restart.returncode == 0, restart.stderr[-3000:]
     return _jobs(log)[finished][1], restart
+
+
+def _interrupt(process: subprocess.Popen) -> None:
+    """Ctrl-C as a user presses it: SIGINT to the process group, and again (every 20 s,
+    a graceful stop takes a few) while Snakemake still runs: a SIGINT that lands while
+    Snakemake is busy between jobs can be swallowed, and the run then finished the whole
+    chain (the restart had "Nothing to be done" in both attempts of one loaded suite)."""
+    for _ in range(6):
+        os.killpg(process.pid, signal.SIGINT)
+        try:
+            process.wait(timeout=20)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    raise AssertionError("snakemake did not stop on SIGINT within 120 s")
 
 
 def test_killed_run_restarts_where_it_stopped(tmp_path):
