@@ -43,6 +43,10 @@ def _command(workdir, *args: str) -> list[str]:
     )
 
 
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupted_run(workdir) -> tuple[str, subprocess.CompletedProcess]:
     """Start the run, SIGINT it at its first finished segmentation; (that sample, the
     dry run of the restart)."""
@@ -52,6 +56,11 @@ def _interrupted_run(workdir) -> tuple[str, subprocess.CompletedProcess]:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # A suite started in the background of a non-interactive shell (`cmd &`, nohup)
+        # inherits SIGINT ignored, and Python then leaves it ignored: the Ctrl-C below
+        # would reach no process, and the run would finish its chain ("Nothing to be
+        # done" on the restart). Ctrl-C as a user's terminal delivers it: default action.
+        preexec_fn=_sigint_default,
     )
     log, finished = "", None
     deadline = time.monotonic() + 300
@@ -64,7 +73,12 @@ def _interrupted_run(workdir) -> tuple[str, subprocess.CompletedProcess]:
                 break
             assert time.monotonic() < deadline, "no segmentation finished in time"
     finally:
-        _interrupt(process)
+        os.killpg(process.pid, signal.SIGINT)
+        try:
+            process.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            raise
     assert finished is not None, log[-3000:]
     restart = subprocess.run(
         _command(workdir, "-n"),
@@ -74,23 +88,6 @@ def _interrupted_run(workdir) -> tuple[str, subprocess.CompletedProcess]:
     )
     assert restart.returncode == 0, restart.stderr[-3000:]
     return _jobs(log)[finished][1], restart
-
-
-def _interrupt(process: subprocess.Popen) -> None:
-    """Ctrl-C as a user presses it: SIGINT to the process group, and again (every 20 s,
-    a graceful stop takes a few) while Snakemake still runs: a SIGINT that lands while
-    Snakemake is busy between jobs can be swallowed, and the run then finished the whole
-    chain (the restart had "Nothing to be done" in both attempts of one loaded suite)."""
-    for _ in range(6):
-        os.killpg(process.pid, signal.SIGINT)
-        try:
-            process.wait(timeout=20)
-            return
-        except subprocess.TimeoutExpired:
-            continue
-    os.killpg(process.pid, signal.SIGKILL)
-    process.wait()
-    raise AssertionError("snakemake did not stop on SIGINT within 120 s")
 
 
 def test_killed_run_restarts_where_it_stopped(tmp_path):
