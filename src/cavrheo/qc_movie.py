@@ -391,12 +391,9 @@ def _overlay_lines(
         t = _num((r or {}).get("time_s"))
         return t if np.isfinite(t) else i / fps
 
-    t_ms = s_to_ms(time_s(row, index))
-    since = (
-        f" ({s_to_ms(time_s(row, index) - time_s(onset_row, onset)):+.1f} ms from onset)"
-        if onset
-        else ""
-    )
+    t_s = time_s(row, index)
+    t_ms = s_to_ms(t_s)
+    since = f" ({s_to_ms(t_s - time_s(onset_row, onset)):+.1f} ms from onset)" if onset else ""
     r_eff, ar = _num(row.get("r_eff_mm")), _num(row.get("ar"))
     stands = row.get("measures")  # which measures stand, when the table says
     measures = f" ({stands})" if isinstance(stands, str) and stands else ""

@@ -189,6 +189,7 @@ from numpy.typing import ArrayLike
 
 from cavrheo.stamps import stamp_jitter_s, steady_times_s
 from cavrheo.units import kpa_to_pa, min_to_s, mm_to_m, ms_to_s, pa_to_kpa, s_to_ms
+from cavrheo.window import frame_time_s
 
 __all__ = [
     "ELASTIC_MODELS",
@@ -1695,8 +1696,6 @@ def _sample_growth(kinetics: dict, frames: pd.DataFrame):
     t_end = (n_frames - 1) / fps if has_growth and np.isfinite(fps) else math.nan
     last, t0 = _num(kinetics.get("last_growth_frame")), _num(kinetics.get("growth_t0_movie_s"))
     if np.isfinite(t_end) and np.isfinite(last) and np.isfinite(t0):
-        from cavrheo.window import frame_time_s
-
         t_end = frame_time_s(frames, int(last), fps) - t0  # the frames' clock: drops counted
     return (r0, r1, tau, nu), fps, has_growth, t_end
 
