@@ -132,6 +132,13 @@ segment:
   # the outline whose blurred image crosses half contrast at the measured points (a
   # forward model with the blur measured in the frame): the blur rounds a sharp tip.
   deblur_tips: true
+  # First frames below min_semi_minor_px (true/false; step 12d): before the bubble's first
+  # good frame, a frame unsure by the size floor is measured by an image-model fit (an
+  # ellipse with a dark rim and a bright interior, blurred by a fitted Gaussian PSF,
+  # least squares on the pixels around it) and reported (method image-fit) only where
+  # the fit's own R_eff sd (Jacobian x the larger of the measured noise and the residual,
+  # x the noise's correlation) is within max_clipped_r_eff_sd_fraction of R_eff.
+  fit_small_bubbles: true
   # Which stretches of such an outline are tips (curvature x blur sd, dimensionless): where
   # the outline's mean curvature over +-2 blur sd of arc (its tangents taken at the blur's
   # scale), times the blur sd measured in the frame, exceeds this, the forward model runs

@@ -273,6 +273,7 @@ class SegmentOptions:
     fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
+    fit_small_bubbles: bool = True  # first frames under min_semi_minor_px by an image fit (12d)
     tip_curvature_blur: float = 0.2  # kappa x blur sd above which 8b models a tip
     # dark field: the bubble brighter than the gel (frames inverted); "auto": decided
     # from the movie (_PolarityProbe)
@@ -3417,6 +3418,279 @@ def _kept_points(points, used, edge, rc, extra):
     return points_out, used_out
 
 
+# --------------------------------------------------------------------- step 12d: image fit
+@dataclass(frozen=True)
+class BlobFit:
+    """A small bubble measured by an image-model fit (step 12d, :func:`fit_small_bubble`).
+
+    Attributes
+    ----------
+    ellipse : EllipseFit
+        The fitted outer ellipse (full-frame px; ``residual_px`` the fit's RMS residual
+        over the measured noise, ``n_points`` the pixels fitted, ``conic`` zeros).
+    area_px2, perimeter_px, r_eff_px : float
+        ``pi a b``, the ellipse's exact perimeter and ``2A/P``.
+    r_eff_sd_px, ar_sd : float
+        Standard deviations from the fit's Jacobian, scaled by the larger of the noise
+        measured in the patch's bubble-free ring and the residual's RMS about the bubble,
+        times the noise's correlation (its autocorrelation summed over +-2 px).
+    sigma_px : float
+        Blur sd (Gaussian PSF) of the fit: the movie's, or fitted about it.
+    rim_contrast : float
+        Background level minus rim level (ratio units).
+    noise : float
+        Per-pixel noise of the ratio in the ring (ratio units).
+    residual_ratio : float
+        RMS residual within the bubble's reach over ``noise``.
+    inflation : float
+        The correlated noise's variance factor (>= 1).
+    """
+
+    ellipse: EllipseFit
+    area_px2: float
+    perimeter_px: float
+    r_eff_px: float
+    r_eff_sd_px: float
+    ar_sd: float
+    sigma_px: float
+    rim_contrast: float
+    noise: float
+    residual_ratio: float
+    inflation: float
+
+
+_BLOB_SUPER = 4  # sub-pixels per pixel (each way) of the rendered model
+
+
+def _blob_shape(p: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Centre (x, y), semi-axes a >= b and angle (rad) of the parameters ``(cx, cy,
+    ln sqrt(a b), eta cos 2 theta, eta sin 2 theta, ...)`` with ``a / b = exp(2 eta)``
+    (smooth through the circle, where the angle is undefined)."""
+    r, eta = math.exp(p[2]), math.hypot(p[3], p[4])
+    return float(p[0]), float(p[1]), r * math.exp(eta), r * math.exp(-eta), 0.5 * math.atan2(p[4], p[3])
+
+
+def _blob_coverage(xs, ys, p: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel coverage of the outer ellipse and of the inner one (scale ``q``), each
+    anti-aliased over one sub-pixel by the first-order distance to its edge."""
+    cx, cy, a, b, th = _blob_shape(p)
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = xs - cx, ys - cy
+    xr, yr = c * dx + s * dy, -s * dx + c * dy
+    u = np.sqrt((xr / a) ** 2 + (yr / b) ** 2)
+    g = np.sqrt((xr / a**2) ** 2 + (yr / b**2) ** 2) / np.maximum(u, 1e-9)
+    g = np.maximum(g, 1e-9)
+    q = p[5]
+    return (np.clip(0.5 - (u - 1.0) / g * scale, 0.0, 1.0),
+            np.clip(0.5 - (u - q) / g * scale, 0.0, 1.0))  # fmt: skip
+
+
+def _blob_render(xs, ys, p, sigma_px, shape_px) -> tuple[np.ndarray, np.ndarray]:
+    """The outer and inner ellipses' coverage blurred by the PSF (sd ``sigma_px``) at the
+    sub-pixel grid, then integrated over each pixel: (pixels,) arrays."""
+    k = _BLOB_SUPER
+    h, w = shape_px
+    out = []
+    for cov in _blob_coverage(xs, ys, p, k):
+        img = cv2.GaussianBlur(cov.reshape(h * k, w * k), (0, 0), max(sigma_px, 0.05) * k,
+                               borderType=cv2.BORDER_REPLICATE)  # fmt: skip
+        out.append(img.reshape(h, k, w, k).mean(axis=(1, 3)).ravel())
+    return out[0], out[1]
+
+
+def _noise_inflation(resid: np.ndarray, keep: np.ndarray, reach: int = 2) -> float:
+    """Variance factor of a smooth estimate under spatially correlated noise: the
+    residual's autocorrelation summed over lags up to ``reach`` px (1 for white noise),
+    from the kept pixels only."""
+    r = np.where(keep, resid, 0.0)
+    m = keep.astype(np.float64)
+    var = float((r * r).sum() / max(m.sum(), 1.0))
+    if var <= 0:
+        return 1.0
+    h, w = r.shape
+    total = 0.0
+    for dy in range(-reach, reach + 1):
+        for dx in range(-reach, reach + 1):
+            a = r[max(dy, 0) : h + min(dy, 0), max(dx, 0) : w + min(dx, 0)]
+            b = r[max(-dy, 0) : h + min(-dy, 0), max(-dx, 0) : w + min(-dx, 0)]
+            ma = m[max(dy, 0) : h + min(dy, 0), max(dx, 0) : w + min(dx, 0)]
+            mb = m[max(-dy, 0) : h + min(-dy, 0), max(-dx, 0) : w + min(-dx, 0)]
+            n = float((ma * mb).sum())
+            if n > 0:
+                total += float((a * b).sum()) / n / var
+    return max(total, 1.0)
+
+
+def fit_small_bubble(
+    ratio: np.ndarray,
+    keep: np.ndarray,
+    origin_xy_px: tuple[float, float],
+    start: EllipseFit,
+    sigma_px: float,
+) -> BlobFit | None:
+    """Step 12d: a small bubble's outline by fitting an image model to the pixels.
+
+    The model (ratio units, per pixel): ``B + gx x + gy y + (D - B) O + (C - D) I``, with
+    O the outer ellipse (centre, semi-axes, angle) and I the inner one (the same ellipse
+    scaled by ``q``: the lens's bright interior), each rendered by sub-pixel coverage
+    (:data:`_BLOB_SUPER` x :data:`_BLOB_SUPER` per pixel, anti-aliased over one sub-pixel),
+    blurred by a Gaussian PSF of sd s and integrated over the pixel. The levels B, gx,
+    gy, D, C enter linearly and are solved inside each evaluation (variable projection);
+    the centre, axes, angle, q and s by least squares (scipy), s starting from
+    ``sigma_px``. The standard deviations come from the Jacobian at the solution (the
+    projected one: the levels' uncertainty is in it), scaled by the larger of the noise
+    in the patch's ring beyond the bubble's reach and the residual's RMS within it (a
+    model that does not describe the blob inflates its own sd), times the noise's
+    correlation (:func:`_noise_inflation`: a codec's or a blur's correlated noise).
+
+    Parameters
+    ----------
+    ratio : (h, w) float array
+        The frame over the background in light (1 = gel), a patch around the bubble.
+    keep : (h, w) bool
+        Pixels to fit (off the needle's shadow, lit).
+    origin_xy_px : (float, float)
+        Full-frame coordinates of the patch's pixel (0, 0).
+    start : EllipseFit
+        Start (full-frame px): the frame's outline ellipse.
+    sigma_px : float
+        Start of the PSF's sd (px): the edge width / 1.349 of a good frame.
+
+    Returns
+    -------
+    BlobFit or None
+        None when too few pixels are kept, the fit fails, no dark rim is fitted, the ring
+        or the bubble's reach holds too few kept pixels, or the covariance is singular.
+    """
+    from scipy.optimize import least_squares
+
+    h, w = ratio.shape
+    if keep.sum() < 30 or h < 8 or w < 8:
+        return None
+    k = _BLOB_SUPER
+    sub = (np.arange(w * k) + 0.5) / k - 0.5
+    xs, ys = np.meshgrid(sub, (np.arange(h * k) + 0.5) / k - 0.5)
+    px, py = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    sel = keep.ravel()
+    data = ratio.ravel().astype(np.float64)[sel]
+    basis0 = np.column_stack([np.ones(sel.sum()), (px.ravel()[sel] - w / 2) / w,
+                              (py.ravel()[sel] - h / 2) / h])  # fmt: skip
+
+    def levels(p):
+        o, i = _blob_render(xs, ys, p, p[6], (h, w))
+        basis = np.column_stack([basis0, o[sel], i[sel]])
+        coef = np.linalg.lstsq(basis, data, rcond=None)[0]
+        return coef, basis
+
+    def residual(p):
+        coef, basis = levels(p)
+        return basis @ coef - data
+
+    ox, oy = origin_xy_px
+    eta = 0.5 * math.log(max(start.a_px, 1.0) / max(start.b_px, 0.5))
+    th = 2 * math.radians(start.angle_deg)
+    r0 = math.sqrt(max(start.a_px * start.b_px, 1.0))
+    p0 = np.array([start.cx_px - ox, start.cy_px - oy, math.log(r0), eta * math.cos(th),
+                   eta * math.sin(th), 0.5, sigma_px])  # fmt: skip
+    lo = [p0[0] - 0.5 * r0 - 2, p0[1] - 0.5 * r0 - 2, math.log(0.8), -1.5, -1.5, 0.02, 0.3 * sigma_px]
+    hi = [p0[0] + 0.5 * r0 + 2, p0[1] + 0.5 * r0 + 2, math.log(3 * r0 + 2), 1.5, 1.5, 0.95,
+          3.0 * sigma_px + 0.5]  # fmt: skip
+    try:
+        res = least_squares(residual, p0, bounds=(lo, hi), x_scale="jac", diff_step=1e-4,
+                            max_nfev=200)  # fmt: skip
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    p = res.x
+    contrast = -float(levels(p)[0][3])  # B - D
+    if not contrast > 0:
+        return None
+    cx, cy, a, b, th = _blob_shape(p)
+    resid = np.zeros(h * w)
+    resid[sel] = res.fun
+    resid = resid.reshape(h, w)
+    dist = np.hypot(px - cx, py - cy)
+    reach = a + 3.0 * p[6] + 1.0
+    ring, inner = keep & (dist > reach), keep & (dist <= reach)
+    if ring.sum() < 20 or inner.sum() < 10:
+        return None
+    noise = float(np.sqrt(np.mean(resid[ring] ** 2)))
+    inner_rms = float(np.sqrt(np.mean(resid[inner] ** 2)))
+    if not noise > 0:
+        return None
+    infl = _noise_inflation(resid, keep)
+    try:
+        cov = np.linalg.inv(res.jac.T @ res.jac) * max(noise, inner_rms) ** 2 * infl
+    except np.linalg.LinAlgError:
+        return None
+
+    def measures(q):
+        _, _, qa, qb, _ = _blob_shape(q)
+        area, perim = ellipse_area_perimeter_px(qa, qb)
+        return np.array([2 * area / perim, qa / qb])
+
+    grad = np.zeros((2, len(p)))
+    for j in range(len(p)):
+        dp = np.zeros(len(p))
+        dp[j] = 1e-5 * max(abs(p[j]), 1.0)
+        grad[:, j] = (measures(p + dp) - measures(p - dp)) / (2 * dp[j])
+    var = np.einsum("ij,jk,ik->i", grad, cov, grad)
+    if not (np.all(np.isfinite(var)) and np.all(var >= 0)):
+        return None
+    area, perim = ellipse_area_perimeter_px(a, b)
+    ellipse = EllipseFit(cx_px=cx + ox, cy_px=cy + oy, a_px=a, b_px=b,
+                         angle_deg=(math.degrees(th) + 90.0) % 180.0 - 90.0,
+                         residual_px=math.nan, n_points=int(sel.sum()), conic=(0.0,) * 6)  # fmt: skip
+    return BlobFit(ellipse=ellipse, area_px2=area, perimeter_px=perim,
+                   r_eff_px=2.0 * area / perim, r_eff_sd_px=float(math.sqrt(var[0])),
+                   ar_sd=float(math.sqrt(var[1])), sigma_px=float(p[6]), rim_contrast=contrast,
+                   noise=noise, residual_ratio=inner_rms / noise, inflation=infl)  # fmt: skip
+
+
+def small_bubble_patch(
+    frame: np.ndarray,
+    background: BackgroundModel,
+    start: EllipseFit,
+    sigma_px: float,
+    options: SegmentOptions,
+) -> tuple[np.ndarray, np.ndarray, tuple[float, float]] | None:
+    """The patch :func:`fit_small_bubble` fits: ``(ratio, keep, origin)``.
+
+    The square ``a + 3 s + 5`` px about the start ellipse's centre (None when it leaves
+    the frame), the frame over the background in light (the options' transfer curve).
+    Pixels are kept where the background is lit (``min_light_fraction``) and the needle's
+    shadow on it, ``1 - background / gel`` (gel: the median background off the needle
+    mask), is under ``rim_noise_k`` x the ratio's per-pixel noise there (the robust spread
+    of neighbour differences / sqrt 2): where the shadow stands out of the noise, the
+    ratio is that of a blurred product, not the bubble's transmission.
+    """
+    half = int(math.ceil(start.a_px + 3.0 * sigma_px + 5.0))
+    x0, y0 = int(round(start.cx_px)) - half, int(round(start.cy_px)) - half
+    height, width = frame.shape[:2]
+    if x0 < 0 or y0 < 0 or x0 + 2 * half + 1 > width or y0 + 2 * half + 1 > height:
+        return None
+    window = np.s_[y0 : y0 + 2 * half + 1, x0 : x0 + 2 * half + 1]
+    grey = frame[window].astype(np.float64)
+    bg = background.image[window].astype(np.float64)
+    transfer = _transfer_of(options)
+    if transfer.is_linear:
+        ratio = grey / np.maximum(bg, 1.0)
+    else:
+        ratio = transfer.light(grey) / np.maximum(transfer.light(np.maximum(bg, 1.0)), 1e-6)
+    off = ~background.needle_mask[window]
+    if off.sum() < 30:
+        return None
+    gel = _np_median(bg[off])
+    d = np.diff(np.where(off, ratio, np.nan), axis=1)
+    d = d[np.isfinite(d)]
+    if len(d) < 20:
+        return None
+    noise = MAD_TO_SD * _np_median(np.abs(d - _np_median(d))) / math.sqrt(2.0)
+    keep = (bg >= options.min_light_fraction * gel) & (
+        1.0 - bg / gel <= options.rim_noise_k * noise
+    )
+    return ratio, keep, (float(x0), float(y0))
+
+
 @dataclass(frozen=True)
 class QCFrame:
     """One frame kept for a QC drawing.
@@ -3724,6 +3998,10 @@ class _MovieTracker:
         self._n_slow = 0
         self._blur_model: tuple[float, float, float] | None = None
         self._last_good: tuple[int, float] | None = None
+        # Step 12d: first frames unsure by min_semi_minor_px, held for the image-model fit
+        # until the bubble's first good frame: [index, the measure, its patch (ratio,
+        # keep, origin)] (:meth:`_fit_first_frames`).
+        self._tiny: list[list] = []
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -4030,7 +4308,7 @@ class _MovieTracker:
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
                 self._shift_px, self._run_at, self._run_good = 0.0, None, False
                 self.qc.clear()
-                self._held = []
+                self._held, self._tiny = [], []
                 if not row["detected"]:
                     return
             self._candidate = index if self._candidate is None else self._candidate
@@ -4042,8 +4320,12 @@ class _MovieTracker:
         if not good and m is not None and m.small is not None and not self._recent:
             # Step 12c: a first frame below min_semi_minor_px is judged as step 12b's are
             self._held.append([index, m.small, None, None])
+        if not good and not self._recent and self.opts.fit_small_bubbles:
+            self._hold_first_frame(index, frame, m)
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
+            if not self._recent and self._tiny:
+                self._fit_first_frames(index, m, size)
             self._step_px = 0.0 if self._prior is None else size - self._size_px
             self._static_blur(index, m, size, self._prior is not None)
             self._growth_px = max(self._step_px, 0.0)
@@ -4191,6 +4473,63 @@ class _MovieTracker:
             ):
                 self.rows[index] = self._row(index, h, "lost")
         self._held = [] if final else [held for held in self._held if held[3] is None]
+
+    # -- step 12d: first frames below the size floor, by an image-model fit ---------------
+    def _hold_first_frame(self, index: int, frame: np.ndarray, m: FrameMeasure | None) -> None:
+        """Before the bubble's first good frame: a frame unsure by ``min_semi_minor_px``
+        (among other reasons of the outline method, which the image fit does not use) with
+        an outline, not lost, keeps its patch (:func:`small_bubble_patch`) for
+        :meth:`_fit_first_frames`."""
+        if m is None or m.ok or m.ellipse is None or m.outline_lost or m.clipped:
+            return
+        if not any(r.startswith("too small ") for r in m.reason.split("; ")):
+            return
+        sigma = m.edge_width_px / 1.349 if math.isfinite(m.edge_width_px) else 1.0
+        patch = small_bubble_patch(frame, self.model, m.ellipse, max(sigma, 0.5), self.opts)
+        if patch is not None:
+            self._tiny.append([index, m, patch])
+
+    def _fit_first_frames(self, index: int, good: FrameMeasure, size: float) -> None:
+        """Step 12d: at the bubble's first good frame, each held first frame is measured
+        by :func:`fit_small_bubble` (the blur started from this frame's edge width / 1.349)
+        and taken when the fit's own R_eff sd is within ``max_clipped_r_eff_sd_fraction``
+        of R_eff, its semi-minor axis below ``min_semi_minor_px`` (larger blobs are the
+        outline method's), and it is the bubble before this frame: its equivalent radius
+        not above this one's, its centre within that growth plus this frame's edge width
+        of this one's, its rim contrast at least ``collapse_contrast_fraction`` of this
+        one's. Its row: quality ``ok``, ``method`` ``image-fit``, ``measures``
+        ``ellipse`` (A, P, R_eff of the fitted ellipse, axes / AR / angle too where the AR
+        sd is within ``max_clipped_ar_sd``) or ``outline`` (R_eff only). The tracking never
+        uses these frames; the onset does not move (they were detections)."""
+        held, self._tiny = self._tiny, []
+        shape = good.shape_fit or good.ellipse
+        width = good.edge_width_px if math.isfinite(good.edge_width_px) else 0.0
+        sigma = max(width / 1.349, 0.5)
+        for i, m, patch in held:
+            if i >= index:
+                continue
+            fit = fit_small_bubble(*patch, m.ellipse, sigma)
+            if fit is None:
+                continue
+            e = fit.ellipse
+            radius = math.sqrt(fit.area_px2 / math.pi)
+            if not (
+                fit.r_eff_sd_px <= self.opts.max_clipped_r_eff_sd_fraction * fit.r_eff_px
+                and e.b_px < self.opts.min_semi_minor_px
+                and radius <= size
+                and math.hypot(e.cx_px - shape.cx_px, e.cy_px - shape.cy_px) <= size - radius + width
+                and fit.rim_contrast >= self.opts.collapse_contrast_fraction * good.rim_contrast
+            ):
+                continue
+            measures = "ellipse" if fit.ar_sd <= self.opts.max_clipped_ar_sd else "outline"
+            fm = replace(m, ok=True, reason="", quality="ok", area_px2=fit.area_px2,
+                         perimeter_px=fit.perimeter_px, r_eff_px=fit.r_eff_px, ellipse=e,
+                         shape_fit=e, r_eff_sd_px=fit.r_eff_sd_px, measures=measures,
+                         ellipse_ok=measures == "ellipse", small=None, blurred=None)  # fmt: skip
+            row = self._row(i, fm, "lost")
+            row["method"] = "image-fit"
+            self.rows[i] = row
+            self._held = [h for h in self._held if h[0] != i]  # not step 12c's too
 
     def _ellipse_fell(self, m: FrameMeasure) -> bool:
         """The measure's ellipse area is below ``collapse_area_fraction`` of the bubble's,
@@ -4465,6 +4804,8 @@ class _MovieTracker:
             before = min([*self._unsure[:1], *self._gone[:1], len(self.rows)])
         if self._held:  # step 12b may rewrite them
             before = min(before, self._held[0][0])
+        if self._tiny:  # ... and step 12d
+            before = min(before, self._tiny[0][0])
         self.rows.settle(before)
         self.outlines.settle(before)
 
