@@ -3467,7 +3467,13 @@ def _blob_shape(p: np.ndarray) -> tuple[float, float, float, float, float]:
     ln sqrt(a b), eta cos 2 theta, eta sin 2 theta, ...)`` with ``a / b = exp(2 eta)``
     (smooth through the circle, where the angle is undefined)."""
     r, eta = math.exp(p[2]), math.hypot(p[3], p[4])
-    return float(p[0]), float(p[1]), r * math.exp(eta), r * math.exp(-eta), 0.5 * math.atan2(p[4], p[3])
+    return (
+        float(p[0]),
+        float(p[1]),
+        r * math.exp(eta),
+        r * math.exp(-eta),
+        0.5 * math.atan2(p[4], p[3]),
+    )
 
 
 def _blob_coverage(xs, ys, p: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
@@ -3592,7 +3598,15 @@ def fit_small_bubble(
     r0 = math.sqrt(max(start.a_px * start.b_px, 1.0))
     p0 = np.array([start.cx_px - ox, start.cy_px - oy, math.log(r0), eta * math.cos(th),
                    eta * math.sin(th), 0.5, sigma_px])  # fmt: skip
-    lo = [p0[0] - 0.5 * r0 - 2, p0[1] - 0.5 * r0 - 2, math.log(0.8), -1.5, -1.5, 0.02, 0.3 * sigma_px]
+    lo = [
+        p0[0] - 0.5 * r0 - 2,
+        p0[1] - 0.5 * r0 - 2,
+        math.log(0.8),
+        -1.5,
+        -1.5,
+        0.02,
+        0.3 * sigma_px,
+    ]
     hi = [p0[0] + 0.5 * r0 + 2, p0[1] + 0.5 * r0 + 2, math.log(3 * r0 + 2), 1.5, 1.5, 0.95,
           3.0 * sigma_px + 0.5]  # fmt: skip
     try:
@@ -4517,7 +4531,8 @@ class _MovieTracker:
                 fit.r_eff_sd_px <= self.opts.max_clipped_r_eff_sd_fraction * fit.r_eff_px
                 and e.b_px < self.opts.min_semi_minor_px
                 and radius <= size
-                and math.hypot(e.cx_px - shape.cx_px, e.cy_px - shape.cy_px) <= size - radius + width
+                and math.hypot(e.cx_px - shape.cx_px, e.cy_px - shape.cy_px)
+                <= size - radius + width
                 and fit.rim_contrast >= self.opts.collapse_contrast_fraction * good.rim_contrast
             ):
                 continue
