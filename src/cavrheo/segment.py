@@ -3491,17 +3491,26 @@ def _blob_coverage(xs, ys, p: np.ndarray, scale: float) -> tuple[np.ndarray, np.
             np.clip(0.5 - (u - q) / g * scale, 0.0, 1.0))  # fmt: skip
 
 
-def _blob_render(xs, ys, p, sigma_px, shape_px) -> tuple[np.ndarray, np.ndarray]:
-    """The outer and inner ellipses' coverage blurred by the PSF (sd ``sigma_px``) at the
-    sub-pixel grid, then integrated over each pixel: (pixels,) arrays."""
+def _blob_render(xs, ys, p, sigma_px, shape_px, needle=None) -> tuple[np.ndarray, ...]:
+    """The outer and inner ellipses' coverage, times the needle's transmission at the
+    sub-pixel grid (``needle``, None: no needle), blurred by the PSF (sd ``sigma_px``) and
+    integrated over each pixel, each over the needle's so blurred image (the frame over
+    the background: light passes bubble and needle): (pixels,) arrays."""
     k = _BLOB_SUPER
     h, w = shape_px
-    out = []
-    for cov in _blob_coverage(xs, ys, p, k):
-        img = cv2.GaussianBlur(cov.reshape(h * k, w * k), (0, 0), max(sigma_px, 0.05) * k,
-                               borderType=cv2.BORDER_REPLICATE)  # fmt: skip
-        out.append(img.reshape(h, k, w, k).mean(axis=(1, 3)).ravel())
-    return out[0], out[1]
+    sd = max(sigma_px, 0.05) * k
+
+    def blurred(img):
+        img = cv2.GaussianBlur(
+            img.reshape(h * k, w * k), (0, 0), sd, borderType=cv2.BORDER_REPLICATE
+        )
+        return img.reshape(h, k, w, k).mean(axis=(1, 3)).ravel()
+
+    outer, inner = _blob_coverage(xs, ys, p, k)
+    if needle is None:
+        return blurred(outer), blurred(inner)
+    shade = np.maximum(blurred(needle), 1e-3)
+    return blurred(outer * needle) / shade, blurred(inner * needle) / shade
 
 
 def _noise_inflation(resid: np.ndarray, keep: np.ndarray, reach: int = 2) -> float:
@@ -3529,7 +3538,8 @@ def _noise_inflation(resid: np.ndarray, keep: np.ndarray, reach: int = 2) -> flo
 
 def fit_small_bubble(
     ratio: np.ndarray,
-    keep: np.ndarray,
+    light: np.ndarray,
+    needle: np.ndarray | None,
     origin_xy_px: tuple[float, float],
     start: EllipseFit,
     sigma_px: float,
@@ -3540,7 +3550,9 @@ def fit_small_bubble(
     O the outer ellipse (centre, semi-axes, angle) and I the inner one (the same ellipse
     scaled by ``q``: the lens's bright interior), each rendered by sub-pixel coverage
     (:data:`_BLOB_SUPER` x :data:`_BLOB_SUPER` per pixel, anti-aliased over one sub-pixel),
-    blurred by a Gaussian PSF of sd s and integrated over the pixel. The levels B, gx,
+    multiplied by the needle's transmission (light passes both: the needle hides the
+    bubble), blurred by a Gaussian PSF of sd s, integrated over the pixel and divided by
+    the needle's image so blurred (as the frame is by the background). The levels B, gx,
     gy, D, C enter linearly and are solved inside each evaluation (variable projection);
     the centre, axes, angle, q and s by least squares (scipy), s starting from
     ``sigma_px``. The standard deviations come from the Jacobian at the solution (the
@@ -3553,8 +3565,12 @@ def fit_small_bubble(
     ----------
     ratio : (h, w) float array
         The frame over the background in light (1 = gel), a patch around the bubble.
-    keep : (h, w) bool
-        Pixels to fit (off the needle's shadow, lit).
+    light : (h, w) float array
+        The background over the gel's level: each pixel's weight (the ratio's noise goes
+        as its inverse); 0 leaves a pixel out (unlit).
+    needle : (h k, w k) float array or None
+        The needle's transmission at the model's sub-pixel grid (k = :data:`_BLOB_SUPER`),
+        1 off it; None without a needle in the patch.
     origin_xy_px : (float, float)
         Full-frame coordinates of the patch's pixel (0, 0).
     start : EllipseFit
@@ -3571,6 +3587,7 @@ def fit_small_bubble(
     from scipy.optimize import least_squares
 
     h, w = ratio.shape
+    keep = light > 0
     if keep.sum() < 30 or h < 8 or w < 8:
         return None
     k = _BLOB_SUPER
@@ -3578,19 +3595,20 @@ def fit_small_bubble(
     xs, ys = np.meshgrid(sub, (np.arange(h * k) + 0.5) / k - 0.5)
     px, py = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     sel = keep.ravel()
+    wt = light.ravel().astype(np.float64)[sel]
     data = ratio.ravel().astype(np.float64)[sel]
     basis0 = np.column_stack([np.ones(sel.sum()), (px.ravel()[sel] - w / 2) / w,
                               (py.ravel()[sel] - h / 2) / h])  # fmt: skip
 
     def levels(p):
-        o, i = _blob_render(xs, ys, p, p[6], (h, w))
+        o, i = _blob_render(xs, ys, p, p[6], (h, w), needle)
         basis = np.column_stack([basis0, o[sel], i[sel]])
-        coef = np.linalg.lstsq(basis, data, rcond=None)[0]
+        coef = np.linalg.lstsq(basis * wt[:, None], data * wt, rcond=None)[0]
         return coef, basis
 
     def residual(p):
         coef, basis = levels(p)
-        return basis @ coef - data
+        return (basis @ coef - data) * wt
 
     ox, oy = origin_xy_px
     eta = 0.5 * math.log(max(start.a_px, 1.0) / max(start.b_px, 0.5))
@@ -3666,16 +3684,18 @@ def small_bubble_patch(
     start: EllipseFit,
     sigma_px: float,
     options: SegmentOptions,
-) -> tuple[np.ndarray, np.ndarray, tuple[float, float]] | None:
-    """The patch :func:`fit_small_bubble` fits: ``(ratio, keep, origin)``.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[float, float]] | None:
+    """The patch :func:`fit_small_bubble` fits: ``(ratio, light, needle, origin)``.
 
     The square ``a + 3 s + 5`` px about the start ellipse's centre (None when it leaves
-    the frame), the frame over the background in light (the options' transfer curve).
-    Pixels are kept where the background is lit (``min_light_fraction``) and the needle's
-    shadow on it, ``1 - background / gel`` (gel: the median background off the needle
-    mask), is under ``rim_noise_k`` x the ratio's per-pixel noise there (the robust spread
-    of neighbour differences / sqrt 2): where the shadow stands out of the noise, the
-    ratio is that of a blurred product, not the bubble's transmission.
+    the frame); the frame over the background in light (the options' transfer curve);
+    ``light`` the background over the gel's level (the median background off the needle
+    mask), 0 where under ``min_light_fraction`` (unlit, the needle's core). The needle's
+    transmission at the model's sub-pixel grid is the background's (bilinear) cut at half
+    way between the gel and the needle's level (its 1st percentile in the patch): a
+    straight blurred edge crosses half its step where the edge is. None where the needle's
+    level is within ``rim_noise_k`` x the ratio's per-pixel noise (neighbour differences,
+    robust, / sqrt 2) of the gel: no needle in the patch.
     """
     half = int(math.ceil(start.a_px + 3.0 * sigma_px + 5.0))
     x0, y0 = int(round(start.cx_px)) - half, int(round(start.cy_px)) - half
@@ -3684,25 +3704,31 @@ def small_bubble_patch(
         return None
     window = np.s_[y0 : y0 + 2 * half + 1, x0 : x0 + 2 * half + 1]
     grey = frame[window].astype(np.float64)
-    bg = background.image[window].astype(np.float64)
+    bg = np.maximum(background.image[window].astype(np.float64), 1.0)
     transfer = _transfer_of(options)
     if transfer.is_linear:
-        ratio = grey / np.maximum(bg, 1.0)
+        ratio, bg_light = grey / bg, bg
     else:
-        ratio = transfer.light(grey) / np.maximum(transfer.light(np.maximum(bg, 1.0)), 1e-6)
+        bg_light = np.maximum(transfer.light(bg), 1e-6)
+        ratio = transfer.light(grey) / bg_light
     off = ~background.needle_mask[window]
     if off.sum() < 30:
         return None
-    gel = _np_median(bg[off])
+    shade = bg_light / _np_median(bg_light[off])
     d = np.diff(np.where(off, ratio, np.nan), axis=1)
     d = d[np.isfinite(d)]
     if len(d) < 20:
         return None
     noise = MAD_TO_SD * _np_median(np.abs(d - _np_median(d))) / math.sqrt(2.0)
-    keep = (bg >= options.min_light_fraction * gel) & (
-        1.0 - bg / gel <= options.rim_noise_k * noise
-    )
-    return ratio, keep, (float(x0), float(y0))
+    level = float(np.percentile(shade, 1))
+    light = np.where(shade >= 1.0 - options.rim_noise_k * noise, shade, 0.0)
+    needle = None
+    if 1.0 - level > options.rim_noise_k * noise:
+        k = _BLOB_SUPER
+        n = shade.shape[0]
+        fine = cv2.resize(shade, (n * k, n * k), interpolation=cv2.INTER_LINEAR)
+        needle = np.where(fine < 0.5 * (1.0 + level), max(level, 0.0), 1.0)
+    return ratio, light, needle, (float(x0), float(y0))
 
 
 @dataclass(frozen=True)
