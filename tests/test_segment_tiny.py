@@ -67,10 +67,11 @@ def test_first_frame_too_blurred_for_its_size_stays_unsure():
     """The same first frame at PSF 1.0 px (edge width ~1.4 px): the bias bound (s / b)^2
     ~ 2 % fails and the frame stays unsure (redteam4's first frames, (s / b)^2 1.9-4 %,
     read -7 to +11 % without the floor); the onset does not move. (A guard: main never
-    measures it.)"""
+    measures it. Step 12d's image fit, switched off here, measures it: +1.3 % at a stated
+    sd of 0.64 %, tests/test_segment_imagefit.py.)"""
     states = _growing([7.0, 20.0, 26.0, 31.0])
     res = segment.segment_movie(_sharp_movie(states, 4, psf_px=1.0), fps=240.0,
-                                um_per_px=1000.0)  # fmt: skip
+                                um_per_px=1000.0, fit_small_bubbles=False)  # fmt: skip
     rows = res.frames.set_index("frame")
     assert res.onset_frame == N_PRE
     assert rows.quality.loc[N_PRE] == "unsure" and np.isnan(rows.r_eff_mm.loc[N_PRE])
