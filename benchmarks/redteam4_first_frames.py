@@ -7,7 +7,8 @@ workflow does (config/config.yaml ``segment:``); each frame whose measure is uns
 "too small" among its reasons is measured again from the same start with
 ``min_semi_minor_px`` 0, and that measure is compared with the movie's truth CSV. Writes
 results/benchmarks/redteam4_first_frames.csv (one row per such measure: path, reasons
-without the floor, b, R_eff and its error, edge width, the blur's bias (s / b)^2).
+without the floor, b, R_eff and its error, edge width, the blur's bias (s / b)^2; and
+whether step 12d's image fit measured the frame: its error and stated sd).
 """
 
 from __future__ import annotations
@@ -66,8 +67,15 @@ def main(folder: Path) -> None:
             S.segment_sample(str(mv), fps=240.0, um_per_px=10.0, options=opts, overrides={},
                              frames_csv=Path(tmp) / f"{name}.csv", outlines_npz=Path(tmp) / f"{name}.npz",
                              qc_dir=Path(tmp) / f"{name}_qc")  # fmt: skip
+            fr = pd.read_csv(Path(tmp) / f"{name}.csv").set_index("frame")
             for r in found:
                 t = truth.loc[r["frame"]]
+                row = fr.loc[r["frame"]]
+                r.update(image_fit=row["method"] == "image-fit",
+                         image_fit_err_pct=100 * (row["r_eff_mm"] / 0.01 / t.r_eff_px - 1)
+                         if row["method"] == "image-fit" else math.nan,
+                         image_fit_sd_pct=100 * row["r_eff_sd_mm"] / row["r_eff_mm"]
+                         if row["method"] == "image-fit" else math.nan)  # fmt: skip
                 r.update(scene=name, phase=t.phase, r_eff_true_px=t.r_eff_px,
                          err_pct=100 * (r["r_eff_px"] / t.r_eff_px - 1))  # fmt: skip
                 rows.append(r)
@@ -80,6 +88,11 @@ def main(folder: Path) -> None:
     print(f"{len(df)} measures too small; {len(ok)} growth-frame measures ok without the floor: |error| "
           f"median {ok.err_pct.abs().median():.2f} %, max {ok.err_pct.abs().max():.2f} %; bias bound "
           f"(s / b)^2 {df.bias_bound.min():.4f}-{df.bias_bound.max():.4f}; kept by step 12c {int(df.small_kept.sum())}")  # fmt: skip
+    fit = df[df.image_fit & (df.phase == "growth")]
+    print(f"measured by the image fit (step 12d): {len(fit)} of {int((df.phase == 'growth').sum())} growth-frame "
+          f"measures; |error| median {fit.image_fit_err_pct.abs().median():.2f} %, max "
+          f"{fit.image_fit_err_pct.abs().max():.2f} %; stated sd {fit.image_fit_sd_pct.min():.2f}-"
+          f"{fit.image_fit_sd_pct.max():.2f} %")  # fmt: skip
 
 
 if __name__ == "__main__":
