@@ -3491,26 +3491,25 @@ def _blob_coverage(xs, ys, p: np.ndarray, scale: float) -> tuple[np.ndarray, np.
             np.clip(0.5 - (u - q) / g * scale, 0.0, 1.0))  # fmt: skip
 
 
-def _blob_render(xs, ys, p, sigma_px, shape_px, needle=None) -> tuple[np.ndarray, ...]:
+def _blob_render(xs, ys, p, shape_px, needle=None) -> tuple[np.ndarray, ...]:
     """The outer and inner ellipses' coverage, times the needle's transmission at the
-    sub-pixel grid (``needle``, None: no needle), blurred by the PSF (sd ``sigma_px``) and
-    integrated over each pixel, each over the needle's so blurred image (the frame over
-    the background: light passes bubble and needle): (pixels,) arrays."""
+    sub-pixel grid (``needle``, None: no needle), blurred by the PSF (sd ``p[6]``; the
+    inner edge by ``p[7]``: a lens whose interior rises gradually) and integrated over
+    each pixel, each over the needle's image blurred by the PSF (the frame over the
+    background: light passes bubble and needle): (pixels,) arrays."""
     k = _BLOB_SUPER
     h, w = shape_px
-    sd = max(sigma_px, 0.05) * k
 
-    def blurred(img):
-        img = cv2.GaussianBlur(
-            img.reshape(h * k, w * k), (0, 0), sd, borderType=cv2.BORDER_REPLICATE
-        )
+    def blurred(img, sd):
+        img = cv2.GaussianBlur(img.reshape(h * k, w * k), (0, 0), max(sd, 0.05) * k,
+                               borderType=cv2.BORDER_REPLICATE)  # fmt: skip
         return img.reshape(h, k, w, k).mean(axis=(1, 3)).ravel()
 
     outer, inner = _blob_coverage(xs, ys, p, k)
     if needle is None:
-        return blurred(outer), blurred(inner)
-    shade = np.maximum(blurred(needle), 1e-3)
-    return blurred(outer * needle) / shade, blurred(inner * needle) / shade
+        return blurred(outer, p[6]), blurred(inner, p[7])
+    shade = np.maximum(blurred(needle, p[6]), 1e-3)
+    return blurred(outer * needle, p[6]) / shade, blurred(inner * needle, p[7]) / shade
 
 
 def _noise_inflation(resid: np.ndarray, keep: np.ndarray, reach: int = 2) -> float:
@@ -3601,7 +3600,7 @@ def fit_small_bubble(
                               (py.ravel()[sel] - h / 2) / h])  # fmt: skip
 
     def levels(p):
-        o, i = _blob_render(xs, ys, p, p[6], (h, w), needle)
+        o, i = _blob_render(xs, ys, p, (h, w), needle)
         basis = np.column_stack([basis0, o[sel], i[sel]])
         coef = np.linalg.lstsq(basis * wt[:, None], data * wt, rcond=None)[0]
         return coef, basis
@@ -3615,18 +3614,11 @@ def fit_small_bubble(
     th = 2 * math.radians(start.angle_deg)
     r0 = math.sqrt(max(start.a_px * start.b_px, 1.0))
     p0 = np.array([start.cx_px - ox, start.cy_px - oy, math.log(r0), eta * math.cos(th),
-                   eta * math.sin(th), 0.5, sigma_px])  # fmt: skip
-    lo = [
-        p0[0] - 0.5 * r0 - 2,
-        p0[1] - 0.5 * r0 - 2,
-        math.log(0.8),
-        -1.5,
-        -1.5,
-        0.02,
-        0.3 * sigma_px,
-    ]
+                   eta * math.sin(th), 0.5, sigma_px, sigma_px])  # fmt: skip
+    lo = [p0[0] - 0.5 * r0 - 2, p0[1] - 0.5 * r0 - 2, math.log(0.8), -1.5, -1.5, 0.02,
+          0.3 * sigma_px, 0.3 * sigma_px]  # fmt: skip
     hi = [p0[0] + 0.5 * r0 + 2, p0[1] + 0.5 * r0 + 2, math.log(3 * r0 + 2), 1.5, 1.5, 0.95,
-          3.0 * sigma_px + 0.5]  # fmt: skip
+          3.0 * sigma_px + 0.5, 4.0 * sigma_px + 1.0]  # fmt: skip
     try:
         res = least_squares(residual, p0, bounds=(lo, hi), x_scale="jac", diff_step=1e-4,
                             max_nfev=200)  # fmt: skip
