@@ -3459,7 +3459,11 @@ class BlobFit:
     inflation: float
 
 
-_BLOB_SUPER = 4  # sub-pixels per pixel (each way) of the rendered model
+def _blob_super(a_px: float) -> int:
+    """Sub-pixels per pixel (each way) of the rendered model: 4 for a small bubble (semi-
+    major axis under 12 px), 2 above (its edge's curvature over a sub-pixel is less; the
+    check of step 12d on the first good frame, 4 x fewer renderings' pixels)."""
+    return 4 if a_px < 12.0 else 2
 
 
 def _blob_shape(p: np.ndarray) -> tuple[float, float, float, float, float]:
@@ -3497,8 +3501,8 @@ def _blob_render(xs, ys, p, shape_px, needle=None) -> tuple[np.ndarray, ...]:
     inner edge by ``p[7]``: a lens whose interior rises gradually) and integrated over
     each pixel, each over the needle's image blurred by the PSF (the frame over the
     background: light passes bubble and needle): (pixels,) arrays."""
-    k = _BLOB_SUPER
     h, w = shape_px
+    k = xs.shape[1] // w
 
     def blurred(img, sd):
         img = cv2.GaussianBlur(img.reshape(h * k, w * k), (0, 0), max(sd, 0.05) * k,
@@ -3548,7 +3552,7 @@ def fit_small_bubble(
     The model (ratio units, per pixel): ``B + gx x + gy y + (D - B) O + (C - D) I``, with
     O the outer ellipse (centre, semi-axes, angle) and I the inner one (the same ellipse
     scaled by ``q``: the lens's bright interior), each rendered by sub-pixel coverage
-    (:data:`_BLOB_SUPER` x :data:`_BLOB_SUPER` per pixel, anti-aliased over one sub-pixel),
+    (:func:`_blob_super` each way per pixel, anti-aliased over one sub-pixel),
     multiplied by the needle's transmission (light passes both: the needle hides the
     bubble), blurred by a Gaussian PSF of sd s, integrated over the pixel and divided by
     the needle's image so blurred (as the frame is by the background). The levels B, gx,
@@ -3568,7 +3572,7 @@ def fit_small_bubble(
         The background over the gel's level: each pixel's weight (the ratio's noise goes
         as its inverse); 0 leaves a pixel out (unlit).
     needle : (h k, w k) float array or None
-        The needle's transmission at the model's sub-pixel grid (k = :data:`_BLOB_SUPER`),
+        The needle's transmission at the model's sub-pixel grid (k = :func:`_blob_super` of the start),
         1 off it; None without a needle in the patch.
     origin_xy_px : (float, float)
         Full-frame coordinates of the patch's pixel (0, 0).
@@ -3589,7 +3593,7 @@ def fit_small_bubble(
     keep = light > 0
     if keep.sum() < 30 or h < 8 or w < 8:
         return None
-    k = _BLOB_SUPER
+    k = _blob_super(start.a_px)
     sub = (np.arange(w * k) + 0.5) / k - 0.5
     xs, ys = np.meshgrid(sub, (np.arange(h * k) + 0.5) / k - 0.5)
     px, py = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
@@ -3716,7 +3720,7 @@ def small_bubble_patch(
     light = np.where(shade >= 1.0 - options.rim_noise_k * noise, shade, 0.0)
     needle = None
     if 1.0 - level > options.rim_noise_k * noise:
-        k = _BLOB_SUPER
+        k = _blob_super(start.a_px)
         n = shade.shape[0]
         fine = cv2.resize(shade, (n * k, n * k), interpolation=cv2.INTER_LINEAR)
         needle = np.where(fine < 0.5 * (1.0 + level), max(level, 0.0), 1.0)
@@ -4357,7 +4361,7 @@ class _MovieTracker:
         if good:
             size = math.sqrt(m.area_px2 / math.pi)
             if not self._recent and self._tiny:
-                self._fit_first_frames(index, m, size)
+                self._fit_first_frames(index, frame, m, size)
             self._step_px = 0.0 if self._prior is None else size - self._size_px
             self._static_blur(index, m, size, self._prior is not None)
             self._growth_px = max(self._step_px, 0.0)
@@ -4521,7 +4525,7 @@ class _MovieTracker:
         if patch is not None:
             self._tiny.append([index, m, patch])
 
-    def _fit_first_frames(self, index: int, good: FrameMeasure, size: float) -> None:
+    def _fit_first_frames(self, index: int, frame, good: FrameMeasure, size: float) -> None:
         """Step 12d: at the bubble's first good frame, each held first frame is measured
         by :func:`fit_small_bubble` (the blur started from this frame's edge width / 1.349)
         and taken when the fit's own R_eff sd is within ``max_clipped_r_eff_sd_fraction``
@@ -4529,7 +4533,11 @@ class _MovieTracker:
         outline method's), and it is the bubble before this frame: its equivalent radius
         not above this one's, its centre within that growth plus this frame's edge width
         of this one's, its rim contrast at least ``collapse_contrast_fraction`` of this
-        one's. Its row: quality ``ok``, ``method`` ``image-fit``, ``measures``
+        one's. The model must first describe this movie's bubble: fitted to this good frame
+        too, its R_eff within 3 combined sds (the fit's and the frame's stated one) of the
+        outline method's (a lens whose look the model does not have, e.g. a rim-to-centre
+        ramp, reads 2-5 % high at PSF 1-1.4 px with a stated sd under 1 %; at b 9-14 px
+        the good frame shows that bias too). Its row: quality ``ok``, ``method`` ``image-fit``, ``measures``
         ``ellipse`` (A, P, R_eff of the fitted ellipse, axes / AR / angle too where the AR
         sd is within ``max_clipped_ar_sd``) or ``outline`` (R_eff only). The tracking never
         uses these frames; the onset does not move (they were detections)."""
@@ -4537,9 +4545,16 @@ class _MovieTracker:
         shape = good.shape_fit or good.ellipse
         width = good.edge_width_px if math.isfinite(good.edge_width_px) else 0.0
         sigma = max(width / 1.349, 0.5)
+        held = [h for h in held if h[0] < index]
+        if not held or good.clipped:
+            return
+        patch = small_bubble_patch(frame, self.model, good.ellipse, sigma, self.opts)
+        check = None if patch is None else fit_small_bubble(*patch, good.ellipse, sigma)
+        if check is None or not abs(check.r_eff_px - good.r_eff_px) <= 3.0 * math.hypot(
+            check.r_eff_sd_px, good.r_eff_sd_px if math.isfinite(good.r_eff_sd_px) else 0.0
+        ):
+            return
         for i, m, patch in held:
-            if i >= index:
-                continue
             fit = fit_small_bubble(*patch, m.ellipse, sigma)
             if fit is None:
                 continue
