@@ -188,3 +188,25 @@ def test_a_broken_outlines_file_leaves_the_frames_as_segmented(tmp_path):
     )  # fmt: skip
     assert not rec["applied"] and "not estimated" in rec["reason"]
     assert frames.read_text() == "frame,r_eff_mm\n0,\n1,0.2\n"
+
+
+def test_readout_estimate_keeps_capture_time_across_dropped_frames():
+    """Frames dropped by the phone: the decoded index skips capture slots, so the rates are
+    taken against the slots (``time_s`` x fps), not the index."""
+    axis = rolling_shutter.readout_axis(W, H, 0)
+    imaged = _imaged_outlines(0.8, 0.6)
+    slots = [t for t in sorted(imaged) if t not in (5, 6, 11, 12, 13)]
+    decoded = {k: imaged[t] for k, t in enumerate(slots)}  # decoded index -> outline
+    table = pd.DataFrame({"frame": list(decoded), "time_s": [t / 240.0 for t in slots]})
+    times = rolling_shutter.capture_times(table, 240.0)
+    assert times == {k: float(t) for k, t in enumerate(slots)}
+    est = rolling_shutter.estimate_readout(decoded, sorted(decoded), axis, times=times)
+    assert est.detected and est.plausible and abs(est.readout_frames - 0.8) < 0.05, est
+    by_index = rolling_shutter.estimate_readout(decoded, sorted(decoded), axis)
+    assert abs(by_index.readout_frames - 0.8) > 0.1, by_index  # the index alone is wrong
+    fits = rolling_shutter.corrected_shapes(decoded, sorted(decoded), axis, 0.8, times)
+    for k, t in enumerate(slots):
+        if t in (3, 8, 15):  # the corrected ellipse is the bubble at its capture time
+            e, fit = _state(t), fits[k][1]
+            assert fit.cy_px == pytest.approx(e.cy_px + 0.6 * t, abs=0.03)
+            assert fit.a_px / fit.b_px == pytest.approx(e.a_px / e.b_px, abs=5e-4)

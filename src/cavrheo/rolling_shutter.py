@@ -202,7 +202,14 @@ class ReadoutEstimate:
     reason: str
 
 
-def _growth_shapes(outlines: Mapping[int, np.ndarray], frames: list[int]):
+def _growth_shapes(
+    outlines: Mapping[int, np.ndarray],
+    frames: list[int],
+    times: Mapping[int, float] | None = None,
+):
+    """Rows (frame, points, centre, shape, fit, t) of the frames with an outline; ``t`` the
+    frame's capture time in frame intervals (``times``; the decoded index without it, or
+    where a frame has none: a movie without dropped frames)."""
     rows = []
     for f in frames:
         pts = outlines.get(f)
@@ -210,8 +217,20 @@ def _growth_shapes(outlines: Mapping[int, np.ndarray], frames: list[int]):
             continue
         got = _shape(np.asarray(pts, dtype=np.float64))
         if got is not None and np.all(np.isfinite(got[1])):
-            rows.append((f, np.asarray(pts, dtype=np.float64), got[0], got[1], got[2]))
+            t = float(times.get(f, f)) if times is not None else float(f)
+            rows.append((f, np.asarray(pts, dtype=np.float64), got[0], got[1], got[2], t))
     return rows
+
+
+def capture_times(table: pd.DataFrame, fps: float) -> dict[int, float]:
+    """frame -> capture time in frame intervals (``time_s`` x fps) of a frames table: the
+    slots of the capture grid, so the rates stay right across dropped frames."""
+    if "time_s" not in table.columns or not (fps > 0):
+        return {}
+    t = pd.to_numeric(table["time_s"], errors="coerce").to_numpy(dtype=float) * fps
+    f = table["frame"].to_numpy()
+    t = np.where(np.abs(t - np.round(t)) < 1e-6, np.round(t), t)  # slots are whole numbers
+    return {int(a): float(b) for a, b in zip(f, t, strict=True) if np.isfinite(b)}
 
 
 def estimate_readout(
@@ -219,6 +238,7 @@ def estimate_readout(
     frames: list[int],
     axis: ReadoutAxis,
     min_significance: float = DEFAULT_MIN_SIGNIFICANCE,
+    times: Mapping[int, float] | None = None,
 ) -> ReadoutEstimate:
     """Readout time from the apparent centre shifts of the growth frames (module doc, 1).
 
@@ -231,8 +251,10 @@ def estimate_readout(
     axis : ReadoutAxis
     min_significance : float
         ``|T| / sd`` from which T is distinguishable from zero.
+    times : mapping frame -> capture time in frame intervals, optional
+        (:func:`capture_times`); the decoded index without it.
     """
-    rows = _growth_shapes(outlines, frames)
+    rows = _growth_shapes(outlines, frames, times)
     n = len(rows)
     if n < MIN_FRAMES:
         return ReadoutEstimate(math.nan, math.nan, math.nan, n, False, False,
@@ -266,7 +288,7 @@ def estimate_readout(
 
 def _gauss_newton(rows: list, axis: ReadoutAxis, drift: bool) -> tuple[float, float]:
     """(T, sd): Gauss-Newton steps on T (module doc, 1); ``drift`` adds c_1 t to the path."""
-    t = np.array([r[0] for r in rows], dtype=float)
+    t = np.array([r[5] for r in rows], dtype=float)
     t_hat, sd, k_prev = 0.0, math.nan, None
     for _ in range(MAX_ITER):
         c0, s0, _ = _corrected_series(rows, axis, t_hat)
@@ -331,7 +353,7 @@ def _regress(centres, size, dsize, dc, k_prev, t=None):
 def _corrected_series(rows: list, axis: ReadoutAxis, readout_frames: float):
     """(centres, shapes, fits) of the outline points mapped to the frame time; ``fits``:
     frame -> (raw fit, corrected fit), for the frames that could be corrected."""
-    t = np.array([r[0] for r in rows], dtype=float)
+    t = np.array([r[5] for r in rows], dtype=float)
     centres = np.array([r[2] for r in rows])
     shapes = np.array([r[3] for r in rows])
     fits: dict[int, tuple] = {}
@@ -351,10 +373,12 @@ def _corrected_series(rows: list, axis: ReadoutAxis, readout_frames: float):
 
 
 def corrected_shapes(outlines: Mapping[int, np.ndarray], frames: list[int], axis: ReadoutAxis,
-                     readout_frames: float) -> dict[int, tuple]:  # fmt: skip
+                     readout_frames: float,
+                     times: Mapping[int, float] | None = None) -> dict[int, tuple]:  # fmt: skip
     """Per frame: (raw fit, corrected fit) (:class:`cavrheo.segment.EllipseFit`) of the
-    outline points mapped to the frame time (module doc, 2)."""
-    rows = _growth_shapes(outlines, frames)
+    outline points mapped to the frame time (module doc, 2); ``times`` as in
+    :func:`estimate_readout`."""
+    rows = _growth_shapes(outlines, frames, times)
     if len(rows) < 2:
         return {}
     return _corrected_series(rows, axis, readout_frames)[2]
@@ -449,7 +473,8 @@ def correct_sample(
         # shape follows no growth law, so the estimate and the correction (and their rates)
         # start one frame later; the onset frame keeps its imaged shape
         frames = frames[1:]
-        est = estimate_readout(outlines, frames, axis, setting.min_significance)
+        times = capture_times(table, fps)  # slots: rates across dropped frames
+        est = estimate_readout(outlines, frames, axis, setting.min_significance, times)
         rec.update(readout_frames_estimate=est.readout_frames, readout_sd_frames=est.sd_frames,
                    readout_ms_estimate=est.readout_frames * ms_per_frame,
                    readout_sd_ms=est.sd_frames * ms_per_frame, significance=est.significance,
@@ -463,7 +488,7 @@ def correct_sample(
             rec["reason"] = f"readout {setting.readout_ms:g} ms given; estimate: {est.reason}"
             if readout == 0:
                 return rec
-        fits = corrected_shapes(outlines, frames, axis, readout)
+        fits = corrected_shapes(outlines, frames, axis, readout, times)
         if not fits:
             rec["reason"] += "; too few frames to correct"
             return rec
