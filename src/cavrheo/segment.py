@@ -4538,8 +4538,9 @@ class _MovieTracker:
         outline method's (a lens whose look the model does not have, e.g. a rim-to-centre
         ramp, reads 2-5 % high at PSF 1-1.4 px with a stated sd under 1 %; at b 9-14 px
         the good frame shows that bias too). Its row: quality ``ok``, ``method`` ``image-fit``, ``measures``
-        ``ellipse`` (A, P, R_eff of the fitted ellipse, axes / AR / angle too where the AR
-        sd is within ``max_clipped_ar_sd``) or ``outline`` (R_eff only). The tracking never
+        ``outline`` (A, P, R_eff of the fitted ellipse; not its axes and AR: their sd,
+        0.01-0.06 on redteam4's first frames, is that of a 5 px blob, and an AR 0.02 off
+        moved an AR-minimum time from -0.14 to -0.54 frame). The tracking never
         uses these frames; the onset does not move (they were detections)."""
         held, self._tiny = self._tiny, []
         shape = good.shape_fit or good.ellipse
@@ -4569,11 +4570,10 @@ class _MovieTracker:
                 and fit.rim_contrast >= self.opts.collapse_contrast_fraction * good.rim_contrast
             ):
                 continue
-            measures = "ellipse" if fit.ar_sd <= self.opts.max_clipped_ar_sd else "outline"
             fm = replace(m, ok=True, reason="", quality="ok", area_px2=fit.area_px2,
                          perimeter_px=fit.perimeter_px, r_eff_px=fit.r_eff_px, ellipse=e,
-                         shape_fit=e, r_eff_sd_px=fit.r_eff_sd_px, measures=measures,
-                         ellipse_ok=measures == "ellipse", small=None, blurred=None)  # fmt: skip
+                         shape_fit=e, r_eff_sd_px=fit.r_eff_sd_px, measures="outline",
+                         ellipse_ok=False, small=None, blurred=None)  # fmt: skip
             row = self._row(i, fm, "lost")
             row["method"] = "image-fit"
             self.rows[i] = row
