@@ -9,7 +9,7 @@ than the frame: none of that is an error, and R_eff = 2A/P is defined on the out
 
 Every threshold below is a field of :class:`SegmentOptions` (config.yaml ``segment:``).
 
-Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
+Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-fit``: 12d)
 -----------------------------------------------------------------------
 1. Background model (:func:`build_background`): the mean of the pre-roll frames,
    accumulated while the onset detector sees nothing, frozen after ``n_background`` frames
@@ -148,6 +148,17 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``)
     centre, rim contrast) say it is the bubble growing. The tracking never uses such
     frames (a tiny outline as the prior made the next frame's growth a size jump); a new
     detection run (a speck that vanishes, one elsewhere) drops them.
+12d. First frames below the size floor by an image-model fit (``fit_small_bubbles``;
+    :func:`fit_small_bubble`, :meth:`_MovieTracker._fit_first_frames`): a frame before
+    the first good frame unsure by ``min_semi_minor_px`` (whatever its other reasons) keeps
+    a patch of its pixels; at the first good frame a model (a dark-rimmed ellipse with a
+    bright interior, times the needle's transmission, blurred by a fitted Gaussian PSF,
+    over the needle so blurred) is fitted to them by least squares. Taken (``method``
+    ``image-fit``, R_eff only) when the model fitted to the good frame agrees with its
+    outline measure, its own R_eff sd (Jacobian x the larger of the measured noise and
+    the residual, x the noise's correlation) is within ``max_clipped_r_eff_sd_fraction``,
+    and it lies before the good frame (size, centre, rim contrast). The tracking never
+    uses it; the onset does not move.
 13. Onset: the first detected frame that starts a run of ``n_confirm`` detected frames in
     one place (each centre within the sum of the radii + 3 px of the last) holding a good
     frame (a drifting gel particle's unsure blob is no onset), or the sample's
