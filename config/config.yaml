@@ -137,8 +137,10 @@ segment:
   # ellipse with a dark rim and a bright interior, blurred by a fitted Gaussian PSF,
   # least squares on the pixels around it) and reported (method image-fit) only where
   # the fit's own R_eff sd (Jacobian x the larger of the measured noise and the residual,
-  # x the noise's correlation) is within max_clipped_r_eff_sd_fraction of R_eff.
-  fit_small_bubbles: true
+  # x the noise's correlation) is within max_clipped_r_eff_sd_fraction of R_eff. Off by
+  # default: on redteam4 it measures 5 first frames within 1 %, on bench_vision_small's
+  # lens 2 of 9 taken frames read -3.7 / +4.8 % (docs/notes/vision.md, tenth session).
+  fit_small_bubbles: false
   # Which stretches of such an outline are tips (curvature x blur sd, dimensionless): where
   # the outline's mean curvature over +-2 blur sd of arc (its tangents taken at the blur's
   # scale), times the blur sd measured in the frame, exceeds this, the forward model runs

@@ -119,7 +119,7 @@ def test_first_frame_below_the_floor_by_the_image_fit_in_a_movie():
 
     states = [EllipseState(320.4, 170.3, 1.3 * b, b, 30.0) for b in (6.0, 18.0, 24.0, 29.0, 33.0)]
     frames = _synth_movie(states, 21, 0.5)
-    on = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    on = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0, fit_small_bubbles=True)
     off = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0, fit_small_bubbles=False)
     rows, base = on.frames.set_index("frame"), off.frames.set_index("frame")
     assert on.onset_frame == off.onset_frame == 10

@@ -148,7 +148,7 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-
     centre, rim contrast) say it is the bubble growing. The tracking never uses such
     frames (a tiny outline as the prior made the next frame's growth a size jump); a new
     detection run (a speck that vanishes, one elsewhere) drops them.
-12d. First frames below the size floor by an image-model fit (``fit_small_bubbles``;
+12d. First frames below the size floor by an image-model fit (``fit_small_bubbles``, off by default;
     :func:`fit_small_bubble`, :meth:`_MovieTracker._fit_first_frames`): a frame before
     the first good frame unsure by ``min_semi_minor_px`` (whatever its other reasons) keeps
     a patch of its pixels; at the first good frame a model (a dark-rimmed ellipse with a
@@ -284,7 +284,7 @@ class SegmentOptions:
     fit_edge_profile: bool = True  # place a small bubble's edge by its fitted profile (6b)
     rim_flat_fraction: float = 0.05  # rim rise (x contrast) 1.5 blur sd deeper: not flat
     deblur_tips: bool = True  # A, P of a tipped outline from its deblurred outline (8b)
-    fit_small_bubbles: bool = True  # first frames under min_semi_minor_px by an image fit (12d)
+    fit_small_bubbles: bool = False  # first frames under min_semi_minor_px by an image fit (12d)
     tip_curvature_blur: float = 0.2  # kappa x blur sd above which 8b models a tip
     # dark field: the bubble brighter than the gel (frames inverted); "auto": decided
     # from the movie (_PolarityProbe)

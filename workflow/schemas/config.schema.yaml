@@ -90,7 +90,7 @@ properties:
       fit_edge_profile: {type: boolean, default: true}
       rim_flat_fraction: {type: number, minimum: 0, maximum: 1, default: 0.05}
       deblur_tips: {type: boolean, default: true}
-      fit_small_bubbles: {type: boolean, default: true}
+      fit_small_bubbles: {type: boolean, default: false}
       tip_curvature_blur: {type: number, exclusiveMinimum: 0, default: 0.2}
       bright_bubble: {type: [string, boolean], pattern: "^auto$", default: false}
       polarity_min_fill: {type: number, minimum: 0, maximum: 1, default: 0.4}
