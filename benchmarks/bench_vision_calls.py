@@ -8,6 +8,7 @@ By hand::
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --frame 64 --nth 2  # robust
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --frame 20 --only needle_offset
     python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --per-frame   # feed, per frame
+    python benchmarks/bench_vision_calls.py --baseline /tmp/s0.py --per-frame --lead-in-frames 480
 
 Each tree runs its own ``segment_movie`` once on the pre-decoded frames, with every
 module-level function wrapped to capture the arguments of its first call at ``--frame``;
@@ -21,7 +22,12 @@ after the movie, i.e. as its repeated calls run.
 
 ``--per-frame``: instead, the thread CPU of ``_MovieTracker.feed`` for every frame of the
 movie (least of ``--reps`` whole movies, the trees alternating), i.e. where a movie's
-CPU goes frame by frame (the pre-roll, the onset, the growth, the collapse).
+CPU goes frame by frame (the pre-roll, the onset, the growth, the collapse), and its
+sums and means by phase (from the truth's onset and collapse frames and each tree's own).
+
+``--lead-in-frames N``: the clip with N still frames before the onset instead of the
+demo's (``bench_vision_scenes.clip(lead_in_frames=N)``, written once under
+results/benchmarks/clips/; 480 = 2 s at 240 fps, as a lab movie films the pressure ramp).
 
 Writes results/benchmarks/vision_calls.csv (vision_calls_frames.csv with ``--per-frame``).
 """
@@ -101,6 +107,26 @@ def per_frame(trees: dict, frames: list, kw: dict, reps: int) -> pd.DataFrame:
                          **{f"{tag}_ms": [1e3 * t for t in best[tag]] for tag in trees}})  # fmt: skip
 
 
+def phases(table: pd.DataFrame, n_background: int, onset: int, collapse: int) -> pd.DataFrame:
+    """Per tree, feed's CPU summed and per frame over the pre-roll (the background's
+    frames), pre-onset, growth (onset to collapse) and after-collapse frames."""
+    f = table["frame"]
+    parts = {
+        "pre-roll": f < n_background,
+        "pre-onset": (f >= n_background) & (f < onset),
+        "growth": (f >= onset) & (f < collapse),
+        "after": f >= collapse,
+    }
+    rows = []
+    for name, sel in parts.items():
+        row = {"phase": name, "frames": int(sel.sum())}
+        for col in [c for c in table if c.endswith("_ms")]:
+            row[f"{col}_sum"] = table.loc[sel, col].sum()
+            row[f"{col}_per_frame"] = table.loc[sel, col].mean() if sel.any() else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--baseline", required=True, metavar="SEGMENT_PY")
@@ -110,9 +136,12 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=9)
     parser.add_argument("--number", type=int, default=100, help="calls per repetition")
     parser.add_argument("--per-frame", action="store_true", help="feed's CPU, frame by frame")
+    parser.add_argument("--lead-in-frames", type=int, default=0,
+                        help="still frames before the onset (0: the demo's)")  # fmt: skip
     args = parser.parse_args()
     path, truth = clip("E_8000_b1", width_px=1920, height_px=1080, codec="libx264",
-                       bitrate=PHONE_BITRATE["libx264"])  # fmt: skip
+                       bitrate=PHONE_BITRATE["libx264"],
+                       lead_in_frames=args.lead_in_frames)  # fmt: skip
     kw = dict(fps=truth.fps, um_per_px=truth.um_per_px)
     frames = list(video.iter_frames(path))
     only = set(args.only.split(",")) if args.only else None
@@ -120,9 +149,18 @@ def main() -> None:
     if args.per_frame:
         table = per_frame(trees, frames, kw, args.reps)
         OUT.mkdir(parents=True, exist_ok=True)
-        table.to_csv(OUT / "vision_calls_frames.csv", index=False)
+        tag = f"_pre{args.lead_in_frames}" if args.lead_in_frames else ""
+        table.to_csv(OUT / f"vision_calls_frames{tag}.csv", index=False)
         print(f"{path.name}: load {os.getloadavg()[0]:.1f}")
-        print(table.round(3).to_string(index=False))
+        if len(table) <= 200:
+            print(table.round(3).to_string(index=False))
+        res = segment.segment_movie(iter(frames), **kw)
+        print(f"onset {res.onset_frame} collapse {res.collapse_frame} (truth onset "
+              f"{truth.onset_frame}, collapse {truth.collapse_frame})")  # fmt: skip
+        n_bg = segment.SegmentOptions().n_background
+        print(
+            phases(table, n_bg, res.onset_frame, res.collapse_frame).round(3).to_string(index=False)
+        )
         print("sum", table[["new_ms", "base_ms"]].sum().round(2).to_dict())
         return
     caps = {tag: capture(mod, frames, kw, args.frame, only, args.nth) for tag, mod in trees.items()}

@@ -50,16 +50,20 @@ def clip(
     crf: int | None = 16,
     bitrate: str | None = None,
     pre_s: float = 0.0,
+    lead_in_frames: int = 0,
 ) -> tuple[Path, synth.SampleTruth]:
     """Encode (once) and return the path of a sample's movie and its truth.
 
     ``pre_s``: seconds recorded before the onset (0: the demo's 20-40 frames). A lab
     movie starts before the pump, so seconds of still gel precede the bubble.
+    ``lead_in_frames``: the same as a frame count (overrides ``pre_s``; e.g. 480 = 2 s at
+    240 fps): still gel, the needle and fresh sensor noise in every frame, then the
+    sample's growth.
     """
     truth = truth_of(sample, width_px, height_px)
     pre_tag = ""
-    if pre_s > 0:
-        n_pre = round(pre_s * truth.fps)
+    if lead_in_frames > 0 or pre_s > 0:
+        n_pre = int(lead_in_frames) if lead_in_frames > 0 else round(pre_s * truth.fps)
         truth = dataclasses.replace(truth, n_pre=n_pre)
         pre_tag = f"_pre{n_pre}"
     rate_tag = f"crf{crf}" if bitrate is None else f"b{bitrate}"
