@@ -709,6 +709,9 @@ def build_background(
 
 # Step 1b: how far (px) from the last frame's needle offset the next is searched first.
 _NEEDLE_NEAR_PX = 4.0
+# The pre-roll's frames are summed over blocks of rows whose float32 sum is this large
+# (bytes: with the frames' rows it stays in a core's L2 cache).
+_SUM_BLOCK_BYTES = 1 << 18
 
 
 @dataclass(frozen=True)
@@ -817,25 +820,35 @@ def needle_offset(
         return np.einsum("ksm,ksm->ks", diff, diff) / core.shape[1]
 
     ssd = mean_sq_diff(lo, hi)
-    local = np.argmin(ssd, axis=1)
-    if (((local == 0) & (lo > 0)) | ((local == hi - lo - 1) & (hi < n_shifts))).any():
+    if not math.isfinite(float(ssd.sum())):
+        return math.nan  # a NaN sample (float frames): no evidence, the mask stays
+    # The few stations' minima, parabolas and medians in Python floats (numpy's per-call
+    # overhead dominates on 12 x 17 values; float64 here, the float32 ssd's values).
+    table = ssd.tolist()
+    local = [row.index(min(row)) for row in table]
+    if (lo > 0 and 0 in local) or (hi < n_shifts and hi - lo - 1 in local):
         lo = 0  # a minimum on the window's edge: search every shift
-        ssd = mean_sq_diff(0, n_shifts)
-        local = np.argmin(ssd, axis=1)
-    best = local + lo
-    rows = np.arange(len(best))
-    inner = (best > 0) & (best < n_shifts - 1)
-    b = _clamp(local, 1, ssd.shape[1] - 2)  # the window has >= 3 shifts
-    s0, s1, s2 = ssd[rows[:, None], b[:, None] + _THREE].T  # ssd[rows, b - 1], [b], [b + 1]
-    den = s0 - 2 * s1 + s2
-    frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
-    shift = (best - j_max + frac) * prof.step_px
-    at_min = ssd[rows, local]
-    good = at_min <= _np_median(at_min)
-    return _np_median(shift[good])
+        table = mean_sq_diff(0, n_shifts).tolist()
+        local = [row.index(min(row)) for row in table]
+    shifts, at_min = [], []
+    for row, j in zip(table, local, strict=True):
+        best, frac = j + lo, 0.0
+        if 0 < best < n_shifts - 1:  # a parabola through the minimum and its neighbours
+            s0, s1, s2 = row[j - 1], row[j], row[j + 1]
+            den = s0 - 2.0 * s1 + s2
+            if den > 0:
+                frac = 0.5 * (s0 - s2) / den
+        shifts.append((best - j_max + frac) * prof.step_px)
+        at_min.append(row[j])
+    limit = _list_median(at_min)
+    return _list_median([s for s, a in zip(shifts, at_min, strict=True) if a <= limit])
 
 
-_THREE = np.array([-1, 0, 1])
+def _list_median(values: list[float]) -> float:
+    """np.median of a few finite floats (the mean of the two middle ones), by sorting."""
+    v = sorted(values)
+    k = len(v) // 2
+    return v[k] if len(v) % 2 else (v[k - 1] + v[k]) / 2.0
 
 
 def _ref_median(prof: NeedleProfiles, far: np.ndarray | None) -> float:
@@ -3676,7 +3689,8 @@ class _MovieTracker:
         self.onset: int | None = None
         self.collapse: int | None = None
         self.qc = _QCKeeper(opts.n_qc_frames, offset_xy)
-        self._acc: np.ndarray | None = None
+        self._acc: np.ndarray | None = None  # the pre-roll sum (float32), once summed
+        self._pre_frames: list[np.ndarray] = []  # pre-roll frames not yet in it
         self._needle: NeedleProfiles | None = None  # the bar followed (step 1b)
         self._needle_px: float | None = None  # its offset in the last frame (px)
         self._base_model: BackgroundModel | None = None  # the model with the bar unmoved
@@ -3727,21 +3741,46 @@ class _MovieTracker:
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
-        # The onset grid summed on its own too (exact integer sums, the same values as the
-        # full sum's): the pre-roll's onset test reads it, not a strided 8 MB float sum.
+        # The onset grid summed on its own (exact integer sums, the same values as the
+        # full sum's): the pre-roll's onset test reads it. The frames themselves are kept
+        # (references, no copies) and summed once, when the background freezes
+        # (_pre_roll_sum), not into an 8 MB float sum per frame.
         step = onset_step(frame.shape)
         grid = frame[::step, ::step]
-        if self._acc is None:
-            self._acc = frame.astype(np.float32)
+        if self._n_acc == 0:
             self._acc_grid = grid.astype(np.float32)
         else:
-            cv2.accumulate(frame, self._acc)  # in place; 4x faster than cv2.add to uint16
             self._acc_grid += grid
+        self._pre_frames.append(frame)
         self._n_acc += 1
         if self._n_acc >= self.opts.n_background:
             self._freeze()
 
+    def _pre_roll_sum(self) -> np.ndarray | None:
+        """The pre-roll frames kept since the last sum added to it (float32): the first
+        frame as float32, then ``cv2.accumulate`` of each later one, the same operations
+        on each pixel in the same order as a running sum, but over blocks of rows that
+        stay in the cache (one pass over the frames and the sum, not one per frame)."""
+        frames, acc = self._pre_frames, self._acc
+        self._pre_frames = []
+        if not frames:
+            return acc
+        first = acc is None
+        if first:
+            acc = np.empty(frames[0].shape, dtype=np.float32)
+        rows = max(1, _SUM_BLOCK_BYTES // (4 * acc.shape[1]))
+        for r0 in range(0, acc.shape[0], rows):
+            block = acc[r0 : r0 + rows]
+            later = frames
+            if first:
+                block[...] = frames[0][r0 : r0 + rows]  # = astype(np.float32)
+                later = frames[1:]
+            for frame in later:
+                cv2.accumulate(frame[r0 : r0 + rows], block)  # in place
+        return acc
+
     def _freeze(self) -> None:
+        self._acc = self._pre_roll_sum()
         self.model = build_background(
             np.divide(self._acc, np.float32(self._n_acc), out=self._acc),  # no 2nd full frame
             n_frames=self._n_acc,
@@ -3774,7 +3813,7 @@ class _MovieTracker:
         if self.model is not None:
             return False
         blob = None
-        if self._acc is not None:
+        if self._n_acc > 0:  # accumulating (the model is not frozen yet)
             small = self._acc_grid / np.float32(self._n_acc)  # = the full sum's grid / n
             blob = _blob(frame, small, self.opts.onset_contrast,
                          min_light_fraction=self.opts.min_light_fraction,
@@ -3806,9 +3845,9 @@ class _MovieTracker:
         dark-field movie found by :class:`_PolarityProbe` before any bubble was fed. The
         pre-roll sum, or the frozen background (rebuilt), are those of the inverted
         frames (``integer``: integer frames, whose frozen sum is recovered exactly)."""
-        if self._acc is not None:
+        if self.model is None and self._n_acc > 0:  # accumulating
             n = np.float32(top * self._n_acc)
-            self._acc = n - self._acc
+            self._acc = n - self._pre_roll_sum()
             self._acc_grid = n - self._acc_grid
             self._pre_roll_exclude.clear()
         elif self.model is not None:
