@@ -3692,7 +3692,9 @@ class _MovieTracker:
         self._acc: np.ndarray | None = None  # the pre-roll sum (float32), once summed
         self._pre_frames: list[np.ndarray] = []  # pre-roll frames not yet in it
         self._needle: NeedleProfiles | None = None  # the bar followed (step 1b)
-        self._needle_px: float | None = None  # its offset in the last frame (px)
+        self._needle_px: float | None = None  # its offset in the last frame followed (px)
+        self._needle_at = -2  # the index of that frame
+        self._index = -1  # the frame being measured (feed)
         self._base_model: BackgroundModel | None = None  # the model with the bar unmoved
         self._pre_roll_exclude = _NeedleMaskCache(opts.needle_contrast)
         self._n_acc = 0
@@ -3828,12 +3830,19 @@ class _MovieTracker:
 
     def _follow_needle(self, frame: np.ndarray) -> None:
         """Step 1b: the needle mask follows the bar when the camera moved it by more than
-        half the mask's margin (a shift within that leaves the PSF tails covered)."""
-        if self._needle is None:
+        half the mask's margin (a shift within that leaves the PSF tails covered).
+
+        Called before the frame's mask is first used (a measurement, the border search),
+        once a frame: a frame nothing is measured in (before the onset, no blob) leaves
+        the mask unread, so it is not followed there. The search starts near the last
+        frame's offset only when that frame was followed, else it tries every shift."""
+        if self._needle is None or self._needle_at == self._index:
             return
+        near = self._needle_px if self._needle_at == self._index - 1 else None
+        self._needle_at = self._index
         prior = self._prior
         avoid = None if prior is None else (prior.cx_px, prior.cy_px, prior.a_px)
-        offset = needle_offset(frame, self._needle, avoid, self._needle_px)
+        offset = needle_offset(frame, self._needle, avoid, near)
         self._needle_px = offset
         if abs(offset) > 0.5 * self.opts.needle_margin_px:
             self.model = followed_needle(self._base_model, self._needle, offset)
@@ -3867,6 +3876,7 @@ class _MovieTracker:
         m = None
         prior, opts = self._prior, self.opts
         if prior is not None and not self.robust_only:
+            self._follow_needle(frame)
             m = measure_frame(
                 frame,
                 self.model,
@@ -3892,6 +3902,7 @@ class _MovieTracker:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
             for centre, radius in starts:
+                self._follow_needle(frame)
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
                                        options=opts, path="robust")  # fmt: skip
                 m = robust if m is None else self._pick(m, robust)
@@ -3917,6 +3928,7 @@ class _MovieTracker:
             and self._same_place((shape.cx_px, shape.cy_px, _equivalent_radius(shape)))
         ):
             return m
+        self._follow_needle(frame)
         there = measure_frame(frame, self.model, centre_xy_px=(x, y), radius_px=r,
                               options=self.opts, path="robust")  # fmt: skip
         return there if there.ellipse is not None or m is None else m
@@ -3977,7 +3989,7 @@ class _MovieTracker:
             return
         if self._pre_roll(index, frame):
             return
-        self._follow_needle(frame)
+        self._index = index  # the needle is followed once its mask is needed (_follow_needle)
         m, blob = self._measure(frame)
         if m is not None and m.ok and self._recent:
             area_ref = self._area_ref()
@@ -4359,6 +4371,7 @@ class _MovieTracker:
     def _border_edges(self, frame: np.ndarray, crossings: list) -> list:
         """:func:`find_border_edges` with the tracking band of the cheap path."""
         band = max(4.0, 0.06 * self._prior.a_px, 2.0 * abs(self._shift_px))
+        self._follow_needle(frame)
         return find_border_edges(frame, self.model, crossings, band_px=band, level=self._level)
 
     def _remember_crossings(self, frame: np.ndarray, shape: EllipseFit) -> None:
