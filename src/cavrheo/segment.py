@@ -1035,6 +1035,10 @@ def _blob(
     # the needle: the ratio of two dark values flickers.
     ratio[ref.fill] = gain
     ratio = cv2.blur(ratio, (3, 3))
+    if float(ratio.min()) >= (1.0 - onset_contrast) * gain:
+        # Nothing darker than the least threshold (below: at least onset_contrast): the
+        # mask below would be empty whatever this frame's noise (a still pre-onset frame).
+        return None
     # The threshold comes from this frame's noise (robust spread of the smoothed ratio;
     # the bubble is a minority of the pixels), never below onset_contrast.
     flat = ratio[::2, ::2].reshape(-1)
