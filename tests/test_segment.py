@@ -12,6 +12,7 @@ import math
 import os
 import sys
 
+import cv2
 import numpy as np
 import pandas as pd
 import pytest
@@ -487,3 +488,83 @@ def test_segment_movie_runs_opencv_single_threaded_and_restores_it():
         assert cv2.getNumThreads() == 2
     finally:
         cv2.setNumThreads(before)
+
+
+def _needle_offset_plain(frame, prof, near_px=None):
+    """needle_offset of the ninth session (numpy throughout; no bubble to avoid)."""
+    vals = segment._bilinear(frame, prof.x_px, prof.y_px)
+    vals = vals * (float(np.median(prof.ref)) / max(float(np.median(vals)), 1.0))
+    j_max = int(prof.reach_px / prof.step_px) - 1
+    core = prof.ref[:, j_max : prof.ref.shape[1] - j_max]
+    win = np.lib.stride_tricks.sliding_window_view(vals, core.shape[1], axis=1)
+    n_shifts = win.shape[1]
+    lo, hi = 0, n_shifts
+    if near_px is not None:
+        c = int(round(near_px / prof.step_px)) + j_max
+        w = int(math.ceil(segment._NEEDLE_NEAR_PX / prof.step_px))
+        lo, hi = max(0, c - w), min(n_shifts, c + w + 1)
+
+    def msd(lo, hi):
+        d = win[:, lo:hi] - core[:, None, :]
+        return np.einsum("ksm,ksm->ks", d, d) / core.shape[1]
+
+    ssd = msd(lo, hi)
+    local = np.argmin(ssd, axis=1)
+    if (((local == 0) & (lo > 0)) | ((local == hi - lo - 1) & (hi < n_shifts))).any():
+        lo, ssd = 0, msd(0, n_shifts)
+        local = np.argmin(ssd, axis=1)
+    best, rows = local + lo, np.arange(len(local))
+    b = np.clip(local, 1, ssd.shape[1] - 2)
+    s0, s1, s2 = ssd[rows, b - 1], ssd[rows, b], ssd[rows, b + 1]
+    den = s0 - 2 * s1 + s2
+    inner = (best > 0) & (best < n_shifts - 1)
+    frac = np.where(inner & (den > 0), 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
+    shift = (best - j_max + frac) * prof.step_px
+    at_min = ssd[rows, local]
+    return float(np.median(shift[at_min <= np.median(at_min)]))
+
+
+def test_tenth_session_spellings_equal_the_plain_ones(background):
+    """The tenth session's spellings: the pre-roll frames summed once over row blocks
+    give the running cv2.accumulate sum bit for bit (uint8 and float32 frames, blocks
+    that do not divide the height, a sum taken midway); needle_offset's Python minima,
+    parabolas and medians give the numpy spelling's offset within float noise (the
+    bar moved by 0-9 px, searched near a right or a wrong last offset); the onset test's
+    early return leaves a flat frame without a blob and still finds a dark disc."""
+    rng = np.random.default_rng(21)
+    old = segment._SUM_BLOCK_BYTES
+    try:
+        for dtype, shape, block in ((np.uint8, (97, 64), 4 * 64 * 7), (np.float32, (60, 33), 1)):
+            segment._SUM_BLOCK_BYTES = block
+            frames = [(rng.random(shape) * 250).astype(dtype) for _ in range(5)]
+            tracker = segment._MovieTracker(segment.SegmentOptions(), fps=240.0, mm_per_px=0.01)
+            for f in frames[:3]:
+                tracker._accumulate(f)
+            want = frames[0].astype(np.float32)
+            for f in frames[1:3]:
+                cv2.accumulate(f, want)
+            tracker._acc = tracker._pre_roll_sum()
+            assert np.array_equal(tracker._acc, want)
+            for f in frames[3:]:
+                tracker._accumulate(f)
+                cv2.accumulate(f, want)
+            assert np.array_equal(tracker._pre_roll_sum(), want)
+    finally:
+        segment._SUM_BLOCK_BYTES = old
+    prof = segment.needle_profiles(background, 12.0)
+    assert prof is not None
+    for dy in (0.0, 0.7, 2.4, -5.2, 9.1):
+        tip = (TIP[0], TIP[1] + dy)
+        frame = scene.render_frame(H, W, None, style=STYLE, needle_tip_xy_px=tip, rng=rng)
+        for near in (None, 0.0, dy, 8.0):
+            want = _needle_offset_plain(frame, prof, near)
+            got = segment.needle_offset(frame, prof, near_px=near)
+            assert abs(got - want) < 1e-4, (dy, near, got, want)
+    flat = (150.0 + rng.normal(0, 1.5, (H, W))).astype(np.float32)
+    step = segment.onset_step(flat.shape)
+    ref = segment._onset_reference(np.full(flat[::step, ::step].shape, 150.0, np.float32))
+    assert segment._blob(flat, ref, 0.02) is None
+    yy, xx = np.mgrid[0:H, 0:W]
+    disc = np.where(np.hypot(xx - 300, yy - 180) < 40, 0.9 * flat, flat).astype(np.float32)
+    blob = segment._blob(disc, ref, 0.02)
+    assert blob is not None and abs(blob.cx_px - 300) < 8 and abs(blob.radius_px - 40) < 10

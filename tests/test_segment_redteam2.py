@@ -251,3 +251,23 @@ def test_bright_bubble_is_true_false_or_auto():
     assert segment.SegmentOptions.from_mapping({"bright_bubble": 0}).bright_bubble is False
     with pytest.raises(ValueError, match="bright_bubble"):
         segment.SegmentOptions.from_mapping({"bright_bubble": "yes"})
+
+
+def test_needle_followed_after_still_frames_it_was_not_needed_in():
+    """The follower runs only in frames whose mask is read (tenth session): before the
+    onset, a frame without a blob skips it. The camera moves the bar by 3 px while no
+    bubble is there; the first frame measured then searches every shift, and the grown
+    bubble at the moved place comes back within 0.5 % (with the mask left unmoved the
+    bar's uncovered edge joins the outline: 39 % off)."""
+    rng = np.random.default_rng(8)
+    cx, cy = 140.3, 99.6
+    frames = [_frame(cx, cy, None, rng=rng) for _ in range(12)]
+    frames += [_frame(cx, cy, None, (0.0, min(0.25 * k, 3.0)), rng) for k in range(1, 25)]
+    radii = _radii(20)
+    frames += [_frame(cx, cy, r, (0.0, 3.0), rng) for r in radii]
+    res = segment.segment_movie(frames, fps=240.0, um_per_px=1000.0)
+    assert res.onset_frame in (35, 36)  # 35: the moved bar's edge the frame before (main too)
+    r_eff = res.frames.set_index("frame")["r_eff_mm"].to_numpy()[36:]
+    err = np.abs(r_eff / np.array(radii) - 1)
+    assert np.isfinite(r_eff[3:]).all()
+    assert np.nanmax(err[3:]) < 0.005, np.round(100 * err, 2)
