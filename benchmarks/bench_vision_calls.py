@@ -23,7 +23,8 @@ after the movie, i.e. as its repeated calls run.
 ``--per-frame``: instead, the thread CPU of ``_MovieTracker.feed`` for every frame of the
 movie (least of ``--reps`` whole movies, the trees alternating), i.e. where a movie's
 CPU goes frame by frame (the pre-roll, the onset, the growth, the collapse), and its
-sums and means by phase (from the truth's onset and collapse frames and each tree's own).
+sums and means by phase (pre-roll, pre-onset, growth, from the collapse on: the onset and
+collapse frames this tree finds).
 
 ``--lead-in-frames N``: the clip with N still frames before the onset instead of the
 demo's (``bench_vision_scenes.clip(lead_in_frames=N)``, written once under
