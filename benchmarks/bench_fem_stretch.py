@@ -23,8 +23,15 @@ and a radially refined one (24 x 8), level forced; the CSV has the stretch each 
 the CPU, and the largest fe_1d vs fe_axisym difference of the total wall stress over the
 part fe_axisym converged on (a fraction of its peak: the cost of the 1D model there).
 
+``--walls`` compares the wall conditions of ``cylinder_axisym`` (bonded, sliding, area)
+in one invocation; the CSV then has a ``wall`` column and the largest tangential over
+normal nodal wall force of each run (``wall_tangential_ratio``: zero for the sliding
+wall, the shear a prescribed tangential motion carries otherwise).
+
     python benchmarks/bench_fem_stretch.py            # writes results/benchmarks/fe_stretch.{csv,png}
     python benchmarks/bench_fem_stretch.py --quick    # stretches 3, 6, 12; one mesh
+    python benchmarks/bench_fem_stretch.py --walls bonded,sliding,area --meshes 12x8 \
+        --out fe_stretch_walls                        # the tenth session's comparison
 """
 
 from __future__ import annotations
@@ -74,23 +81,33 @@ PATHS = ("sphere", "const_1.9", "fall_1.9_1.15", "rise_1.1_2.0", "turn_1.9_1.15_
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="stretches 3, 6, 12; mesh 12x8 only")
+    ap.add_argument("--walls", default="bonded", help="comma-separated wall conditions")
+    ap.add_argument("--paths", default=",".join(PATHS), help="comma-separated AR paths")
+    ap.add_argument("--stretches", default="", help="comma-separated final stretches")
+    ap.add_argument("--meshes", default="", help="comma-separated meshes, e.g. 12x8,24x8")
+    ap.add_argument("--out", default="fe_stretch", help="output stem under results/benchmarks")
     args = ap.parse_args()
     stretches = (3.0, 6.0, 12.0) if args.quick else (3.0, 4.5, 6.0, 8.0, 12.0, 16.0)
     meshes = ((12, 8),) if args.quick else ((12, 8), (24, 8))
+    if args.stretches:
+        stretches = tuple(float(x) for x in args.stretches.split(","))
+    if args.meshes:
+        meshes = tuple(tuple(int(n) for n in m.split("x")) for m in args.meshes.split(","))
+    walls = args.walls.split(",")
     # Table 1's E gel (mu = 2 C10), Kelvin-Voigt eta 7 Pa s, no relaxation.
     material = Material(mu_pa=2 * 2095.0, eta_pa_s=7.0)
     rows = []
-    for path in PATHS:
+    for path in args.paths.split(","):
         for stretch in stretches:
             t, r, v = history(stretch)
             ar = ar_path(path, t)
             one = wall_stress_history(t, r, ar, material=material, level="fe_1d", velocity_m_s=v)
             total_1d = one.wall_stress_elastic_pa + one.wall_stress_viscous_pa
-            for mesh in meshes:
+            for mesh, wall in ((m, w) for m in meshes for w in walls):
                 start = time.process_time()
                 res = wall_stress_history(
                     t, r, ar, material=material, level="fe_axisym", velocity_m_s=v,
-                    mesh_axisym=mesh,
+                    mesh_axisym=mesh, wall_axisym=wall,
                 )  # fmt: skip
                 cpu = time.process_time() - start
                 total = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
@@ -106,24 +123,28 @@ def main() -> None:
                         "ar_path": path,
                         "stretch_final": stretch,
                         "mesh": f"{mesh[0]}x{mesh[1]}",
+                        "wall": wall,
                         "ok": res.ok,
                         "stretch_reached": res.max_stretch_reached,
                         "fraction_reached": res.max_stretch_reached / stretch,
                         "cpu_s": cpu,
                         "fe_1d_vs_axisym_rel": diff,
+                        "peak_wall_stress_pa": float(np.nanmax(total)),
+                        "wall_tangential_ratio": res.wall_tangential_ratio,
                         "reason": res.reason,
                     }
                 )
                 print(
-                    f"{path:18s} stretch {stretch:5.1f} {rows[-1]['mesh']:5s} ok={res.ok!s:5s} "
-                    f"reached {res.max_stretch_reached:6.2f}  1d-vs-2d {diff:7.3%}  "
+                    f"{path:18s} stretch {stretch:5.1f} {rows[-1]['mesh']:5s} {wall:7s} "
+                    f"ok={res.ok!s:5s} reached {res.max_stretch_reached:6.2f}  "
+                    f"1d-vs-2d {diff:7.3%}  tang {res.wall_tangential_ratio:8.2e}  "
                     f"cpu {cpu:5.1f} s",
                     flush=True,
                 )
     OUT.mkdir(parents=True, exist_ok=True)
     table = pd.DataFrame(rows)
-    table.to_csv(OUT / "fe_stretch.csv", index=False)
-    plot(table, OUT / "fe_stretch.png")
+    table.to_csv(OUT / f"{args.out}.csv", index=False)
+    plot(table, OUT / f"{args.out}.png")
 
 
 def plot(table: pd.DataFrame, path: Path) -> None:
@@ -133,10 +154,14 @@ def plot(table: pd.DataFrame, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for (name, mesh), grp in table.groupby(["ar_path", "mesh"], sort=False):
-        style = "-" if mesh == "12x8" else ":"
+    styles = {"bonded": "-", "sliding": "--", "area": "-."}
+    for (name, mesh, wall), grp in table.groupby(["ar_path", "mesh", "wall"], sort=False):
+        style = styles.get(wall, "-") if mesh == "12x8" else ":"
         axes[0].plot(
-            grp["stretch_final"], grp["stretch_reached"], "o" + style, label=f"{name} {mesh}"
+            grp["stretch_final"],
+            grp["stretch_reached"],
+            "o" + style,
+            label=f"{name} {mesh} {wall}",
         )
         axes[1].plot(grp["stretch_final"], grp["fe_1d_vs_axisym_rel"] * 100, "o" + style)
     top = table["stretch_final"].max()

@@ -71,6 +71,9 @@ from skfem import (
 
 from cavrheo.units import m_to_mm
 
+# Conditions of the 2D cavity wall (see ``cylinder_axisym``).
+WALL_KINDS = ("sliding", "bonded", "area")
+
 # Complex-step increment: far below round-off of the real part, so the tangent is exact.
 _CSTEP = 1e-30
 
@@ -226,6 +229,10 @@ class Discretisation:
     description: str
     dof_theta: np.ndarray | None = None  # parametric angle of every u dof (2D only)
     reference_ar: float = 1.0  # aspect ratio of the stress-free cavity
+    # 2D: the (r, z) dofs of the wall nodes between the pole and the equator, shape
+    # (2, n), and how they move on the spheroid (``cylinder_axisym``'s ``wall``).
+    slide_dofs: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), dtype=int))
+    wall_kind: str = "bonded"
 
     def __post_init__(self) -> None:
         n_loc_u, n_loc_p = self.dofs_u.shape[0], self.dofs_p.shape[0]
@@ -236,6 +243,11 @@ class Discretisation:
         self._cols = np.broadcast_to(allloc[None, :, :], (n_loc, n_loc, allloc.shape[1])).ravel()
         self.n_qp_total = self.dV.size
         self.free_dofs = np.setdiff1d(np.arange(self.n_u + self.n_p), self.fixed_dofs)
+        # Position of each sliding node's (r, z) dofs inside ``wall_dofs``.
+        pos = {d: i for i, d in enumerate(self.wall_dofs)}
+        self.slide_pos = np.array(
+            [[pos[d] for d in row] for row in self.slide_dofs], dtype=int
+        ).reshape(2, -1)
 
     def fields(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Active F components (n_comp, n_el, n_qp) and p (n_el, n_qp) from ``x``."""
@@ -246,6 +258,15 @@ class Discretisation:
             if idx[0][0] == idx[0][1]:
                 comps[c] += 1.0
         return comps, np.einsum("iEq,iE->Eq", self.Np, pe)
+
+    @property
+    def wall_slides(self) -> bool:
+        """True when the wall nodes' angles are unknowns (tangentially free wall)."""
+        return self.wall_kind == "sliding"
+
+    def min_jacobian(self, x: np.ndarray) -> float:
+        """Smallest J = det F over the quadrature points at ``x``."""
+        return float(np.min(_det3(self.full_f(self.fields(x)[0]))))
 
     def full_f(self, comps: np.ndarray) -> np.ndarray:
         n = comps[0].size
@@ -302,6 +323,112 @@ class StepOutcome:
     reason: str
 
 
+def wall_angles(disc: Discretisation, x: np.ndarray, a_m: float, ar: float) -> np.ndarray:
+    """Parametric angle of the node of every wall dof (rad), read from the wall positions
+    in ``x`` on the spheroid (a, ar); a bonded wall keeps its reference angles."""
+    th = disc.wall_angle.copy()
+    if disc.wall_kind == "bonded":
+        return th
+    ir, iz = disc.slide_dofs
+    X = disc.doflocs_u
+    phi = np.arctan2(
+        (X[0, ir] + x[ir]) / (a_m * ar ** (-1 / 3)), (X[1, iz] + x[iz]) / (a_m * ar ** (2 / 3))
+    )
+    th[disc.slide_pos[0]] = phi
+    th[disc.slide_pos[1]] = phi
+    return th
+
+
+def area_fraction(ar: float, theta: np.ndarray) -> np.ndarray:
+    """Share of the half spheroid's surface (aspect ratio ``ar``) between the pole and
+    the parametric angle ``theta``."""
+    grid = np.linspace(0.0, np.pi / 2, 4001)
+    b, c = ar ** (-1 / 3), ar ** (2 / 3)
+    dA = b * np.sin(grid) * np.hypot(b * np.cos(grid), c * np.sin(grid))
+    area = np.r_[0.0, np.cumsum(0.5 * (dA[1:] + dA[:-1]) * np.diff(grid))]
+    return np.interp(theta, grid, area / area[-1])
+
+
+def area_wall_angles(disc: Discretisation, ar: float) -> np.ndarray:
+    """Wall angles (per wall dof) at aspect ratio ``ar`` of the ``"area"`` wall: each
+    node keeps the share of the cavity surface between it and the pole that it had in
+    the stress-free state (so a change of shape does not crowd the surface stretch at
+    the pole or at the equator); at the reference AR, the reference angles."""
+    if ar == disc.reference_ar:
+        return disc.wall_angle.copy()
+    grid = np.linspace(0.0, np.pi / 2, 4001)
+    share = area_fraction(disc.reference_ar, disc.wall_angle)
+    return np.interp(share, area_fraction(ar, grid), grid)
+
+
+def _target_angles(disc: Discretisation, angle_now: np.ndarray, ar: float) -> np.ndarray:
+    """Wall angles (per wall dof) to start a step to aspect ratio ``ar`` from."""
+    if disc.wall_kind == "area":
+        return area_wall_angles(disc, ar)
+    return angle_now
+
+
+def _wall_tangents(disc: Discretisation, phi: np.ndarray, a_m: float, ar: float):
+    """First and second derivatives of the spheroid point (r, z) in the parametric angle
+    at the sliding nodes' angles ``phi``: ((dr, dz), (d2r, d2z))."""
+    ea, ec = a_m * ar ** (-1 / 3), a_m * ar ** (2 / 3)
+    return (ea * np.cos(phi), -ec * np.sin(phi)), (-ea * np.sin(phi), -ec * np.cos(phi))
+
+
+def wall_tangential_ratio(disc: Discretisation, x: np.ndarray, r: np.ndarray, target) -> float:
+    """Largest tangential nodal force at the wall over the largest normal one.
+
+    ``r`` the internal nodal forces (the wall reaction); tangential = along the spheroid
+    at the node. Zero for a wall free to slide (to the Newton tolerance), the shear the
+    bond carries otherwise; NaN in 1D.
+    """
+    if disc.slide_dofs.shape[1] == 0:
+        return float("nan")
+    ir, iz = disc.slide_dofs
+    phi = wall_angles(disc, x, target.a_m, target.ar)[disc.slide_pos[0]]
+    (dr, dz), _ = _wall_tangents(disc, phi, target.a_m, target.ar)
+    norm = np.hypot(dr, dz)
+    tr, tz = dr / norm, dz / norm
+    f_t = r[ir] * tr + r[iz] * tz
+    f_n = r[ir] * tz - r[iz] * tr
+    big = np.max(np.abs(f_n))
+    return float(np.max(np.abs(f_t)) / big) if big > 0 else 0.0
+
+
+def reduced_system(disc: Discretisation, x: np.ndarray, r: np.ndarray, K, target):
+    """The Newton system in the unknowns of a sliding wall: the free dofs and the angle
+    of each sliding wall node.
+
+    ``T`` maps their increments to increments of ``x`` (identity on the free dofs, the
+    spheroid's tangent ``dS/dphi`` on the wall node's two dofs); the tangent is
+    ``T^T K T`` plus the geometric term ``r . d2S/dphi2`` on the angles, the residual
+    ``T^T r``: its angle rows are the tangential nodal forces. Returns ``(T, K_red,
+    r_red, phi)``.
+    """
+    free = disc.free_dofs
+    nf = free.size
+    ir, iz = disc.slide_dofs
+    ns = ir.size
+    phi = wall_angles(disc, x, target.a_m, target.ar)[disc.slide_pos[0]]
+    (dr, dz), (d2r, d2z) = _wall_tangents(disc, phi, target.a_m, target.ar)
+    cols = np.r_[np.arange(nf), nf + np.arange(ns), nf + np.arange(ns)]
+    T = sp.csc_matrix(
+        (np.r_[np.ones(nf), dr, dz], (np.r_[free, ir, iz], cols)), shape=(r.size, nf + ns)
+    )
+    geo = np.r_[np.zeros(nf), r[ir] * d2r + r[iz] * d2z]
+    K_red = (T.T @ K @ T + sp.diags(geo)).tocsc()
+    return T, K_red, T.T @ r, phi
+
+
+def _factorise(disc: Discretisation, x, r, K, target):
+    """LU of the Newton system on the unknowns: ``(lu, T)``, ``T`` None when bonded."""
+    if disc.wall_slides:
+        T, K_red, _, _ = reduced_system(disc, x, r, K, target)
+        return splu(K_red), T
+    free = disc.free_dofs
+    return splu(K[free][:, free]), None
+
+
 def newton_step(
     disc: Discretisation,
     law: MaterialLaw,
@@ -312,17 +439,27 @@ def newton_step(
     max_iter: int = 20,
     u_tol: float = 1e-7,
     p_tol: float = 1e-6,
+    max_backtracks: int = 4,
 ):
-    """Newton iterations at fixed Dirichlet values (already set in ``x``).
+    """Newton iterations at the prescribed wall (already set in ``x``).
 
-    Converged when the last increment is below ``u_tol * r0`` in displacement and
+    A bonded wall's dofs are Dirichlet values; a sliding wall's nodes stay on the
+    target spheroid and their parametric angles are unknowns too (tangentially
+    traction-free), read from ``x`` at the start (see :func:`reduced_system`).
+    Converged when the last increment is below ``u_tol * r0`` in displacement (a wall
+    angle counts as the arc it moves, at most its change times the major semi-axis) and
     ``p_tol * mu`` in pressure: the tangent is exact, so convergence is quadratic and the
-    error left after such an increment is of the order of its square.
+    error left after such an increment is of the order of its square. An increment that
+    would invert an element (J <= 0 at a quadrature point) is halved, up to
+    ``max_backtracks`` times, before it is taken.
     Returns ``(x, outcome, pieces, residual, tangent)``; ``pieces`` as in ``assemble``,
-    ``tangent`` = (K, LU of its free block) for :func:`volume_mode`.
+    ``tangent`` = (K, LU of the system on the unknowns, T or None) for
+    :func:`volume_mode`.
     """
     free = disc.free_dofs
     is_u = free < disc.n_u
+    nf = free.size
+    semi_major = target.a_m * max(target.ar ** (2 / 3), target.ar ** (-1 / 3))
     pieces: tuple = ()
     r = np.zeros(0)
     tangent = None
@@ -332,34 +469,59 @@ def newton_step(
             why = "element inverted (J <= 0) or non-finite"
             return x, StepOutcome(False, it, why), pieces, r, tangent
         try:
-            lu = splu(K[free][:, free])
+            if disc.wall_slides:
+                T, K_red, r_red, phi = reduced_system(disc, x, r, K, target)
+                lu = splu(K_red)
+            else:
+                T, r_red = None, r[free]
+                lu = splu(K[free][:, free])
         except RuntimeError as exc:
             return x, StepOutcome(False, it, f"singular tangent ({exc})"), pieces, r, tangent
-        dx = lu.solve(-r[free])
+        dx = lu.solve(-r_red)
         if not np.all(np.isfinite(dx)):
             return x, StepOutcome(False, it, "non-finite Newton increment"), pieces, r, tangent
-        x = x.copy()
-        x[free] += dx
-        du = np.max(np.abs(dx[is_u]), initial=0.0)
-        dp = np.max(np.abs(dx[~is_u]), initial=0.0)
+        x_old = x
+        for _ in range(max_backtracks + 1):  # shorten an increment that inverts an element
+            x = x_old.copy()
+            x[free] += dx[:nf]
+            if T is not None:
+                th = disc.wall_angle.copy()
+                th[disc.slide_pos[0]] = th[disc.slide_pos[1]] = phi + dx[nf:]
+                x[disc.wall_dofs] = wall_motion(disc, target.a_m, target.ar, th)[0]
+            if disc.min_jacobian(x) > 0:
+                break
+            dx = 0.5 * dx
+        du = np.max(np.abs(dx[:nf][is_u]), initial=0.0)
+        dp = np.max(np.abs(dx[:nf][~is_u]), initial=0.0)
+        if T is not None:
+            du = max(du, semi_major * np.max(np.abs(dx[nf:]), initial=0.0))
         if du < u_tol * disc.r0_m and dp < p_tol * law.mu_pa:
             r, K, pieces = disc.assemble(law, x, state, target)
             if np.min(pieces[4]) <= 0:
                 return x, StepOutcome(False, it, "element inverted (J <= 0)"), pieces, r, tangent
             # The factorisation is one (tiny) increment old; the volume mode it gives is
             # accurate to that increment.
-            return x, StepOutcome(True, it, ""), pieces, r, (K, lu)
+            return x, StepOutcome(True, it, ""), pieces, r, (K, lu, T)
     why = f"no convergence in {max_iter} Newton steps"
     return x, StepOutcome(False, max_iter, why), pieces, r, tangent
 
 
 def volume_mode(disc: Discretisation, tangent, direction: np.ndarray) -> np.ndarray:
-    """Linear response ``dx/da`` to a unit wall motion ``direction`` at fixed shape."""
-    K, lu = tangent
+    """Linear response ``dx/da`` to a unit wall motion ``direction`` at fixed shape.
+
+    ``direction`` moves the wall nodes at fixed parametric angle; a sliding wall's
+    nodes also slide in response (``T`` of :func:`reduced_system`). The change of the
+    tangent with ``a`` adds ``r . dS'/da = (tangential force) / a``, zero at equilibrium.
+    """
+    K, lu, T = tangent
     free = disc.free_dofs
     mode = np.zeros(disc.n_u + disc.n_p)
     mode[disc.wall_dofs] = direction
-    mode[free] = lu.solve(-(K[free][:, disc.wall_dofs] @ direction))
+    load = K[:, disc.wall_dofs] @ direction
+    if T is None:
+        mode[free] = lu.solve(-load[free])
+    else:
+        mode += T @ lu.solve(-(T.T @ load))
     return mode
 
 
@@ -499,6 +661,7 @@ def cylinder_axisym(
     n_theta: int = 12,
     grading: float = 1.0,
     reference_ar: float = 1.0,
+    wall: str = "bonded",
 ) -> Discretisation:
     """Q2-Q1 mesh of a quarter cylinder section with a centred cavity.
 
@@ -509,7 +672,24 @@ def cylinder_axisym(
     wall nodes, log-spaced along each ray (``grading`` > 1 crowds them further towards
     the cavity); the ray through the outer corner is a mesh line so the corner stays
     sharp.
+
+    ``wall``, how the wall nodes follow the prescribed spheroid:
+
+    - ``"bonded"`` (default): each keeps its parametric angle; at constant AR the wall
+      moves homothetically. The wall carries a tangential traction (the shape is
+      prescribed), and with a falling AR at stretch ~7-8 an element at the pole inverts.
+    - ``"sliding"``: free to slide along the spheroid (its angle an unknown), so the
+      tangential traction is zero, as a gas loads the wall. Measured (tenth session,
+      docs/notes/mechanics.md): material then streams from the pole towards the
+      equator (a stagnation point at the pole, converged under refinement), and the
+      pole elements invert at stretch ~3 for AR 1.9, earlier than bonded.
+    - ``"area"``: each keeps the share of the cavity surface between it and the pole it
+      had in the stress-free state (bonded at constant AR; a change of AR does not crowd
+      the surface stretch at the pole); still a prescribed tangential motion.
     """
+    if wall not in WALL_KINDS:
+        raise ValueError(f"wall must be one of {WALL_KINDS}, got {wall!r}")
+    wall_kind = wall
     q = float(reference_ar)
     if not q >= 1:
         raise ValueError(f"reference_ar must be >= 1, got {reference_ar}")
@@ -528,6 +708,15 @@ def cylinder_axisym(
     Np = np.stack([np.asarray(phi[0]) for phi in bp.basis])
     comp, wall, fixed, pk = _cylinder_boundary_dofs(m2, elem, bu, n_theta)
     wall_theta = np.interp(pk[wall], np.arange(n_theta + 1.0), th)
+    # Wall nodes strictly between the pole (k = 0) and the equator (k = n_theta): their
+    # r dof paired with the z dof at the same k.
+    inner = wall[(pk[wall] > 1e-12) & (pk[wall] < n_theta - 1e-12)]
+    dof_r = inner[comp[inner] == 0]
+    dof_r = dof_r[np.argsort(pk[dof_r], kind="stable")]
+    dof_z = inner[comp[inner] == 1]
+    dof_z = dof_z[np.argsort(pk[dof_z], kind="stable")]
+    if dof_r.size != 2 * n_theta - 1 or not np.allclose(pk[dof_r], pk[dof_z]):
+        raise RuntimeError("cavity wall nodes could not be paired into (r, z) dofs")
     return Discretisation(
         comp_index=[[(0, 0)], [(0, 1)], [(1, 0)], [(1, 1)], [(2, 2)]],
         Bu=Bu,
@@ -544,25 +733,31 @@ def cylinder_axisym(
         wall_angle=wall_theta,
         r0_m=r0_m,
         description=(
-            f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, "
+            f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, {wall_kind} wall, "
             f"sample {m_to_mm(2 * radius_m):.3g} x {m_to_mm(2 * half_height_m):.3g} mm"
         ),
         dof_theta=np.interp(pk, np.arange(n_theta + 1.0), th),
         reference_ar=q,
+        slide_dofs=np.vstack([dof_r, dof_z]),
+        wall_kind=wall_kind,
     )
 
 
 # ------------------------------------------------------------------------- histories
 
 
-def predictor_field(disc: Discretisation, a_m: float, ar: float) -> np.ndarray:
+def predictor_field(
+    disc: Discretisation, a_m: float, ar: float, angle: np.ndarray | None = None
+) -> np.ndarray:
     """A volume-preserving guess of the displacement for wall state (a, ar).
 
     Each reference ray maps as ``r^3 = rho^3 + |x_w|^3 - |X_w|^3`` (the incompressible
     sphere, exact in 1D), ``X_w`` and ``x_w`` the reference and current wall points of
     the ray, in a direction that turns from ``x_w``'s to the ray's own as
     ``(|X_w|/rho)^3``, so a spheroidal wall does not drag the far field. Newton
-    corrects the rest.
+    corrects the rest. ``angle``: the parametric angle of the ray's wall node on the
+    current spheroid, per wall dof as in :func:`wall_motion` (a sliding wall; default
+    the reference angles), interpolated between the rays.
     """
     X = disc.doflocs_u
     rho = np.sqrt(np.sum(X**2, axis=0))
@@ -571,7 +766,11 @@ def predictor_field(disc: Discretisation, a_m: float, ar: float) -> np.ndarray:
     ref_len = np.sqrt(
         np.sum(spheroid_point(disc.r0_m, disc.reference_ar, disc.dof_theta) ** 2, axis=0)
     )
-    wall = spheroid_point(a_m, ar, disc.dof_theta)
+    th = disc.dof_theta
+    if angle is not None:
+        order = np.argsort(disc.wall_angle, kind="stable")
+        th = np.interp(th, disc.wall_angle[order], angle[order])
+    wall = spheroid_point(a_m, ar, th)
     wall_len = np.sqrt(np.sum(wall**2, axis=0))
     ray = X / rho
     blend = ray + (wall / wall_len - ray) * (ref_len / rho) ** 3
@@ -581,20 +780,24 @@ def predictor_field(disc: Discretisation, a_m: float, ar: float) -> np.ndarray:
     return u[disc.comp_of_dof, np.arange(X.shape[1])]
 
 
-def wall_motion(disc: Discretisation, a_m: float, ar: float) -> tuple[np.ndarray, np.ndarray]:
+def wall_motion(
+    disc: Discretisation, a_m: float, ar: float, angle: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Prescribed displacement of the wall dofs and its derivative in ``a``.
 
     The wall is the spheroid of ``spheroid_point`` (prolate for ar > 1, about the z
-    axis, volume of the sphere of radius ``a``); a wall point keeps its parametric
-    angle.
+    axis, volume of the sphere of radius ``a``); each wall dof's node sits at the
+    parametric angle ``angle`` (per wall dof; default its reference angle, the bonded
+    wall), and the derivative is taken at that angle.
     """
     if disc.doflocs_u.shape[0] == 1:
         return np.array([a_m - disc.r0_m]), np.array([1.0])
-    th = disc.wall_angle
+    th_ref = disc.wall_angle
+    th = th_ref if angle is None else angle
     comp = disc.comp_of_dof[disc.wall_dofs]
     cols = np.arange(th.size)
     d = spheroid_point(1.0, ar, th)[comp, cols]
-    ref = spheroid_point(disc.r0_m, disc.reference_ar, th)[comp, cols]
+    ref = spheroid_point(disc.r0_m, disc.reference_ar, th_ref)[comp, cols]
     return a_m * d - ref, d
 
 
@@ -608,20 +811,28 @@ class HistoryResult:
     n_steps: int
     n_cutbacks: int
     newton_iterations: int
+    # Largest tangential over normal nodal wall force over the output steps (NaN in 1D).
+    wall_tangential_ratio: float = float("nan")
 
 
 def _trial_state(disc, x, state, target, ar_last):
     """Newton's start for ``target``: the previous solution moved by the predictor field,
-    with the symmetry dofs zero and the wall at the prescribed spheroid; and the wall's
-    outward direction."""
+    with the symmetry dofs zero and the wall at the prescribed spheroid (a sliding wall's
+    nodes at their last converged angles)."""
+    angle = wall_angles(disc, x, state.a_hist[-1], ar_last)
+    new = _target_angles(disc, angle, target.ar)
     trial = x.copy()
-    trial[: disc.n_u] += predictor_field(disc, target.a_m, target.ar) - predictor_field(
-        disc, state.a_hist[-1], ar_last
+    trial[: disc.n_u] += predictor_field(disc, target.a_m, target.ar, new) - predictor_field(
+        disc, state.a_hist[-1], ar_last, angle
     )
-    u_wall, direction = wall_motion(disc, target.a_m, target.ar)
     trial[disc.fixed_dofs] = 0.0
-    trial[disc.wall_dofs] = u_wall
-    return trial, direction
+    trial[disc.wall_dofs] = wall_motion(disc, target.a_m, target.ar, new)[0]
+    return trial
+
+
+def wall_direction(disc: Discretisation, x: np.ndarray, target) -> np.ndarray:
+    """``dx_wall/da`` at fixed shape and at the wall nodes' angles in ``x``."""
+    return wall_motion(disc, target.a_m, target.ar, wall_angles(disc, x, target.a_m, target.ar))[1]
 
 
 def _wall_stresses(disc, law, r, direction, tangent, F, tau_v, a_m) -> tuple[float, float]:
@@ -696,6 +907,7 @@ class _HistoryMarch:
         self.n_steps = self.n_cuts = self.n_newton = 0
         self.early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
         self.ar_last = float(aspect_ratio[0])
+        self.tangential = float("nan") if disc.slide_dofs.shape[1] == 0 else 0.0
 
     def result(self, ok: bool, reason: str) -> HistoryResult:
         return HistoryResult(
@@ -707,6 +919,7 @@ class _HistoryMarch:
             self.n_steps,
             self.n_cuts,
             self.n_newton,
+            self.tangential,
         )
 
     def output_step(self, n: int, *, max_da_frac: float, max_cutbacks: int) -> str:
@@ -719,7 +932,7 @@ class _HistoryMarch:
         cuts_here = 0
         while pending:
             t_try = float(pending[-1])
-            target, direction, (x_new, outcome, pieces, r, tangent) = self._try(t_try)
+            target, (x_new, outcome, pieces, r, tangent) = self._try(t_try)
             self.n_newton += outcome.iterations
             if not outcome.converged:
                 if cuts_here >= max_cutbacks:
@@ -734,20 +947,24 @@ class _HistoryMarch:
                 continue
             if len(pending) == 1:  # an output step: report its wall stress
                 F, tau_v = pieces[0], pieces[3]
+                direction = wall_direction(self.disc, x_new, target)
                 self.elastic[n], self.viscous[n] = _wall_stresses(
                     self.disc, self.law, r, direction, tangent, F, tau_v, target.a_m
                 )
+                if self.disc.slide_dofs.shape[1]:
+                    ratio = wall_tangential_ratio(self.disc, x_new, r, target)
+                    self.tangential = max(self.tangential, ratio)
             self._accept(target, x_new, pieces)
             pending.pop()
         return ""
 
     def _try(self, t_try: float):
-        """Newton on the sub-step ending at ``t_try``: the target, the wall direction and
+        """Newton on the sub-step ending at ``t_try``: the target and
         :func:`newton_step`'s outcome."""
         ar_try = float(np.interp(t_try, self.time_s, self.aspect_ratio))
         target = Target(t_try, float(self.a_of_t(t_try)), float(self.adot_of_t(t_try)), ar_try)
-        trial, direction = _trial_state(self.disc, self.x, self.state, target, self.ar_last)
-        return target, direction, newton_step(self.disc, self.law, trial, self.state, target)
+        trial = _trial_state(self.disc, self.x, self.state, target, self.ar_last)
+        return target, newton_step(self.disc, self.law, trial, self.state, target)
 
     def _accept(self, target: Target, x_new: np.ndarray, pieces) -> None:
         """Make a converged sub-step the current state."""
@@ -780,10 +997,10 @@ def _initial_viscous(disc, law, t0, a0, adot0, ar0, early) -> float:
     tau_v = 2.0 * law.eta_pa_s * (D - _tr(D) / 3.0 * eye)
     elastic_law = MaterialLaw(law.mu_pa, law.kappa_pa, 0.0, (0.0, 0.0), (1.0, 1.0))
     state0 = MaterialState.undeformed(disc.n_qp_total, t0, a0)
-    _, K, _ = disc.assemble(
-        elastic_law, np.zeros(disc.n_u + disc.n_p), state0, Target(t0 + 1.0, a0, 0.0, ar0)
-    )
+    x0 = np.zeros(disc.n_u + disc.n_p)
+    target0 = Target(t0 + 1.0, a0, 0.0, ar0)
+    r, K, _ = disc.assemble(elastic_law, x0, state0, target0)
     direction = wall_motion(disc, a0, ar0)[1]
-    mode = volume_mode(disc, (K, splu(K[disc.free_dofs][:, disc.free_dofs])), direction)
+    mode = volume_mode(disc, (K, *_factorise(disc, x0, r, K, target0)), direction)
     F0 = np.repeat(eye, disc.n_qp_total, axis=2)
     return viscous_wall_stress(disc, F0, tau_v, mode, a0)

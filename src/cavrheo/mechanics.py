@@ -175,6 +175,8 @@ class MechanicsResult:
     stretch: np.ndarray = field(default_factory=lambda: np.zeros(0))
     estimates: dict = field(default_factory=dict)
     mesh: str = ""
+    # fe_axisym: largest tangential over normal nodal force at the wall (NaN otherwise).
+    wall_tangential_ratio: float = float("nan")
 
 
 # ------------------------------------------------------------------------ closed forms
@@ -346,8 +348,10 @@ class _Levels:
         sample_radius_m: float,
         sample_half_height_m: float,
         n_elements_1d: int,
+        wall_axisym: str = "bonded",
     ) -> None:
         self.history = history
+        self.wall_axisym = wall_axisym
         self.material = material
         self.outer_radius_m = outer_radius_m
         self.sample_radius_m = sample_radius_m
@@ -380,10 +384,13 @@ class _Levels:
             n_radial=mesh[0],
             n_theta=mesh[1],
             reference_ar=float(self.history.ar[0]),
+            wall=self.wall_axisym,
         )
         return self._solve(disc, idx), disc.description
 
-    def result(self, ok, reason, model, stresses, reached, error, estimates=None, mesh=""):
+    def result(
+        self, ok, reason, model, stresses, reached, error, estimates=None, mesh="", tangential=np.nan
+    ):
         """The :class:`MechanicsResult` of the level ``model`` with ``(elastic, viscous)``."""
         h = self.history
         return MechanicsResult(
@@ -399,6 +406,7 @@ class _Levels:
             h.stretch,
             {} if estimates is None else estimates,
             mesh,
+            tangential,
         )
 
 
@@ -421,7 +429,7 @@ def _disc_1d(r0, outer, n_elements):
     return sphere_1d(r0, b, n_elements=n_elements)
 
 
-# Long by its numpydoc (14 parameters); the body is ~30 lines over _History and _Levels.
+# Long by its numpydoc (15 parameters); the body is ~30 lines over _History and _Levels.
 def wall_stress_history(
     time_s,
     radius_m,
@@ -438,6 +446,7 @@ def wall_stress_history(
     mesh_axisym: tuple[int, int] = (12, 8),
     mesh_axisym_coarse: tuple[int, int] = (8, 6),
     n_estimate_steps: int = 8,
+    wall_axisym: str = "bonded",
 ) -> MechanicsResult:
     """Elastic and viscous wall stress for a prescribed cavity-radius history.
 
@@ -473,6 +482,9 @@ def wall_stress_history(
         (radial, angular) elements of the full and of the error-estimate 2D meshes.
     n_estimate_steps : int, optional
         Output steps of the sub-sampled history the 2D error estimate runs on.
+    wall_axisym : {"bonded", "sliding", "area"}, optional
+        How ``fe_axisym``'s wall nodes follow the prescribed spheroid (see
+        ``cavrheo.fe_cavity.cylinder_axisym``).
 
     Returns
     -------
@@ -498,6 +510,7 @@ def wall_stress_history(
         sample_radius_m=sample_radius_m,
         sample_half_height_m=sample_half_height_m,
         n_elements_1d=n_elements_1d,
+        wall_axisym=wall_axisym,
     )
     if level == "closed_form":
         return levels.result(
@@ -507,7 +520,14 @@ def wall_stress_history(
         res, desc = levels.fe_1d() if level == "fe_1d" else levels.fe_axisym(mesh_axisym)
         why = "level forced" if res.ok else res.reason
         return levels.result(
-            res.ok, why, level, _stresses(res), res.max_stretch_reached, np.nan, mesh=desc
+            res.ok,
+            why,
+            level,
+            _stresses(res),
+            res.max_stretch_reached,
+            np.nan,
+            mesh=desc,
+            tangential=res.wall_tangential_ratio,
         )
     return _auto_level(
         levels,
@@ -588,5 +608,13 @@ def _axisym_level(levels, coarse, idx, err_1d_2d, estimates, *, mesh_axisym, tol
     else:
         reason = f"fe_axisym: {r2.reason}"
     return levels.result(
-        r2.ok, reason, "fe_axisym", _stresses(r2), r2.max_stretch_reached, own, estimates, desc2
+        r2.ok,
+        reason,
+        "fe_axisym",
+        _stresses(r2),
+        r2.max_stretch_reached,
+        own,
+        estimates,
+        desc2,
+        r2.wall_tangential_ratio,
     )
