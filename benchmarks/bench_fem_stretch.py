@@ -23,14 +23,14 @@ and a radially refined one (24 x 8), level forced; the CSV has the stretch each 
 the CPU, and the largest fe_1d vs fe_axisym difference of the total wall stress over the
 part fe_axisym converged on (a fraction of its peak: the cost of the 1D model there).
 
-``--walls`` compares the wall conditions of ``cylinder_axisym`` (bonded, sliding, area)
-in one invocation; the CSV then has a ``wall`` column and the largest tangential over
+``--walls`` compares the wall conditions of ``cylinder_axisym`` (bonded, sliding) in
+one invocation; the CSV then has a ``wall`` column and the largest tangential over
 normal nodal wall force of each run (``wall_tangential_ratio``: zero for the sliding
 wall, the shear a prescribed tangential motion carries otherwise).
 
     python benchmarks/bench_fem_stretch.py            # writes results/benchmarks/fe_stretch.{csv,png}
     python benchmarks/bench_fem_stretch.py --quick    # stretches 3, 6, 12; one mesh
-    python benchmarks/bench_fem_stretch.py --walls bonded,sliding,area --meshes 12x8 \
+    python benchmarks/bench_fem_stretch.py --walls bonded,sliding --meshes 12x8 \
         --out fe_stretch_walls                        # the tenth session's comparison
 """
 
@@ -154,7 +154,7 @@ def plot(table: pd.DataFrame, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    styles = {"bonded": "-", "sliding": "--", "area": "-."}
+    styles = {"bonded": "-", "sliding": "--"}
     for (name, mesh, wall), grp in table.groupby(["ar_path", "mesh", "wall"], sort=False):
         style = styles.get(wall, "-") if mesh == "12x8" else ":"
         axes[0].plot(

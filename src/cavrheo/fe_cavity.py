@@ -72,7 +72,7 @@ from skfem import (
 from cavrheo.units import m_to_mm
 
 # Conditions of the 2D cavity wall (see ``cylinder_axisym``).
-WALL_KINDS = ("sliding", "bonded", "area")
+WALL_KINDS = ("bonded", "sliding")
 
 # Complex-step increment: far below round-off of the real part, so the tangent is exact.
 _CSTEP = 1e-30
@@ -233,6 +233,9 @@ class Discretisation:
     # (2, n), and how they move on the spheroid (``cylinder_axisym``'s ``wall``).
     slide_dofs: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), dtype=int))
     wall_kind: str = "bonded"
+    # d(angle of each of those nodes) / d(angle of each interior arc vertex): identity on
+    # the vertices, 1/2 to each end on an edge's midside node (kept at the middle).
+    slip_map: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __post_init__(self) -> None:
         n_loc_u, n_loc_p = self.dofs_u.shape[0], self.dofs_p.shape[0]
@@ -339,35 +342,6 @@ def wall_angles(disc: Discretisation, x: np.ndarray, a_m: float, ar: float) -> n
     return th
 
 
-def area_fraction(ar: float, theta: np.ndarray) -> np.ndarray:
-    """Share of the half spheroid's surface (aspect ratio ``ar``) between the pole and
-    the parametric angle ``theta``."""
-    grid = np.linspace(0.0, np.pi / 2, 4001)
-    b, c = ar ** (-1 / 3), ar ** (2 / 3)
-    dA = b * np.sin(grid) * np.hypot(b * np.cos(grid), c * np.sin(grid))
-    area = np.r_[0.0, np.cumsum(0.5 * (dA[1:] + dA[:-1]) * np.diff(grid))]
-    return np.interp(theta, grid, area / area[-1])
-
-
-def area_wall_angles(disc: Discretisation, ar: float) -> np.ndarray:
-    """Wall angles (per wall dof) at aspect ratio ``ar`` of the ``"area"`` wall: each
-    node keeps the share of the cavity surface between it and the pole that it had in
-    the stress-free state (so a change of shape does not crowd the surface stretch at
-    the pole or at the equator); at the reference AR, the reference angles."""
-    if ar == disc.reference_ar:
-        return disc.wall_angle.copy()
-    grid = np.linspace(0.0, np.pi / 2, 4001)
-    share = area_fraction(disc.reference_ar, disc.wall_angle)
-    return np.interp(share, area_fraction(ar, grid), grid)
-
-
-def _target_angles(disc: Discretisation, angle_now: np.ndarray, ar: float) -> np.ndarray:
-    """Wall angles (per wall dof) to start a step to aspect ratio ``ar`` from."""
-    if disc.wall_kind == "area":
-        return area_wall_angles(disc, ar)
-    return angle_now
-
-
 def _wall_tangents(disc: Discretisation, phi: np.ndarray, a_m: float, ar: float):
     """First and second derivatives of the spheroid point (r, z) in the parametric angle
     at the sliding nodes' angles ``phi``: ((dr, dz), (d2r, d2z))."""
@@ -375,48 +349,62 @@ def _wall_tangents(disc: Discretisation, phi: np.ndarray, a_m: float, ar: float)
     return (ea * np.cos(phi), -ec * np.sin(phi)), (-ea * np.sin(phi), -ec * np.cos(phi))
 
 
-def wall_tangential_ratio(disc: Discretisation, x: np.ndarray, r: np.ndarray, target) -> float:
-    """Largest tangential nodal force at the wall over the largest normal one.
+def _slip_forces(disc: Discretisation, x: np.ndarray, r: np.ndarray, target):
+    """Wall angles of the interior wall nodes, the spheroid's tangent there, and the
+    generalised tangential forces ``r . dx/dpsi`` of the arc vertices' angles ``psi``."""
+    ir, iz = disc.slide_dofs
+    phi = wall_angles(disc, x, target.a_m, target.ar)[disc.slide_pos[0]]
+    d1, d2 = _wall_tangents(disc, phi, target.a_m, target.ar)
+    f_t = r[ir] * d1[0] + r[iz] * d1[1]  # per node: force . dS/dphi
+    return phi, d1, d2, disc.slip_map.T @ f_t
 
-    ``r`` the internal nodal forces (the wall reaction); tangential = along the spheroid
-    at the node. Zero for a wall free to slide (to the Newton tolerance), the shear the
-    bond carries otherwise; NaN in 1D.
+
+def wall_tangential_ratio(disc: Discretisation, x: np.ndarray, r: np.ndarray, target) -> float:
+    """Largest tangential force at the wall over the largest normal nodal force.
+
+    ``r`` the internal nodal forces (the wall reaction). Tangential: the generalised force
+    of each arc vertex's slide (its own node and half of each neighbouring midside node,
+    the slip field of the sliding wall) over the length of the tangent ``|dS/dphi|``;
+    normal: the nodal force across the spheroid. Zero for the sliding wall (to the Newton
+    tolerance); the shear a prescribed tangential motion carries otherwise; NaN in 1D.
     """
     if disc.slide_dofs.shape[1] == 0:
         return float("nan")
     ir, iz = disc.slide_dofs
-    phi = wall_angles(disc, x, target.a_m, target.ar)[disc.slide_pos[0]]
-    (dr, dz), _ = _wall_tangents(disc, phi, target.a_m, target.ar)
+    phi, (dr, dz), _, q = _slip_forces(disc, x, r, target)
     norm = np.hypot(dr, dz)
-    tr, tz = dr / norm, dz / norm
-    f_t = r[ir] * tr + r[iz] * tz
-    f_n = r[ir] * tz - r[iz] * tr
+    f_n = (r[ir] * dz - r[iz] * dr) / norm
+    vertex = np.argmax(disc.slip_map, axis=0)  # the node of each vertex unknown
     big = np.max(np.abs(f_n))
-    return float(np.max(np.abs(f_t)) / big) if big > 0 else 0.0
+    return float(np.max(np.abs(q / norm[vertex])) / big) if big > 0 else 0.0
 
 
 def reduced_system(disc: Discretisation, x: np.ndarray, r: np.ndarray, K, target):
     """The Newton system in the unknowns of a sliding wall: the free dofs and the angle
-    of each sliding wall node.
+    ``psi`` of each interior arc vertex (a midside node stays at the middle angle of its
+    edge: sliding it freely lets it run to the quarter point, where the Q2 map
+    degenerates, and the wall nodes cross).
 
     ``T`` maps their increments to increments of ``x`` (identity on the free dofs, the
-    spheroid's tangent ``dS/dphi`` on the wall node's two dofs); the tangent is
-    ``T^T K T`` plus the geometric term ``r . d2S/dphi2`` on the angles, the residual
-    ``T^T r``: its angle rows are the tangential nodal forces. Returns ``(T, K_red,
-    r_red, phi)``.
+    spheroid's tangent ``dS/dphi`` times ``slip_map`` on the wall nodes' dofs); the
+    tangent is ``T^T K T`` plus the geometric term ``W^T diag(r . d2S/dphi2) W`` on the
+    angles, the residual ``T^T r``: its angle rows are the tangential forces. Returns
+    ``(T, K_red, r_red, phi)``, ``phi`` the interior wall nodes' angles.
     """
     free = disc.free_dofs
     nf = free.size
     ir, iz = disc.slide_dofs
-    ns = ir.size
-    phi = wall_angles(disc, x, target.a_m, target.ar)[disc.slide_pos[0]]
-    (dr, dz), (d2r, d2z) = _wall_tangents(disc, phi, target.a_m, target.ar)
-    cols = np.r_[np.arange(nf), nf + np.arange(ns), nf + np.arange(ns)]
-    T = sp.csc_matrix(
-        (np.r_[np.ones(nf), dr, dz], (np.r_[free, ir, iz], cols)), shape=(r.size, nf + ns)
-    )
-    geo = np.r_[np.zeros(nf), r[ir] * d2r + r[iz] * d2z]
-    K_red = (T.T @ K @ T + sp.diags(geo)).tocsc()
+    W = disc.slip_map
+    phi, (dr, dz), (d2r, d2z), _ = _slip_forces(disc, x, r, target)
+    nv = W.shape[1]
+    node, vert = np.nonzero(W)
+    w = W[node, vert]
+    rows = np.r_[free, ir[node], iz[node]]
+    cols = np.r_[np.arange(nf), nf + vert, nf + vert]
+    vals = np.r_[np.ones(nf), dr[node] * w, dz[node] * w]
+    T = sp.csc_matrix((vals, (rows, cols)), shape=(r.size, nf + nv))
+    geo = W.T @ ((r[ir] * d2r + r[iz] * d2z)[:, None] * W)
+    K_red = (T.T @ K @ T).tocsc() + sp.block_diag([sp.csc_matrix((nf, nf)), geo]).tocsc()
     return T, K_red, T.T @ r, phi
 
 
@@ -486,7 +474,7 @@ def newton_step(
             x[free] += dx[:nf]
             if T is not None:
                 th = disc.wall_angle.copy()
-                th[disc.slide_pos[0]] = th[disc.slide_pos[1]] = phi + dx[nf:]
+                th[disc.slide_pos[0]] = th[disc.slide_pos[1]] = phi + disc.slip_map @ dx[nf:]
                 x[disc.wall_dofs] = wall_motion(disc, target.a_m, target.ar, th)[0]
             if disc.min_jacobian(x) > 0:
                 break
@@ -652,6 +640,21 @@ def _cylinder_boundary_dofs(m2, elem, bu: Basis, n_theta: int):
     return comp, wall, fixed, pk
 
 
+def _slip_map(n_theta: int) -> np.ndarray:
+    """``slip_map`` of the interior wall nodes (k = 0.5, 1, ..., n_theta - 0.5) against the
+    interior arc vertices (k = 1, ..., n_theta - 1); the pole and equator stay put."""
+    W = np.zeros((2 * n_theta - 1, n_theta - 1))
+    for j in range(2 * n_theta - 1):
+        k = (j + 1) / 2
+        if j % 2:  # a vertex
+            W[j, int(k) - 1] = 1.0
+        else:  # a midside node between vertices floor(k) and ceil(k)
+            for v in (int(np.floor(k)), int(np.ceil(k))):
+                if 1 <= v <= n_theta - 1:
+                    W[j, v - 1] = 0.5
+    return W
+
+
 def cylinder_axisym(
     r0_m: float,
     radius_m: float,
@@ -683,9 +686,6 @@ def cylinder_axisym(
       docs/notes/mechanics.md): material then streams from the pole towards the
       equator (a stagnation point at the pole, converged under refinement), and the
       pole elements invert at stretch ~3 for AR 1.9, earlier than bonded.
-    - ``"area"``: each keeps the share of the cavity surface between it and the pole it
-      had in the stress-free state (bonded at constant AR; a change of AR does not crowd
-      the surface stretch at the pole); still a prescribed tangential motion.
     """
     if wall not in WALL_KINDS:
         raise ValueError(f"wall must be one of {WALL_KINDS}, got {wall!r}")
@@ -739,6 +739,7 @@ def cylinder_axisym(
         dof_theta=np.interp(pk, np.arange(n_theta + 1.0), th),
         reference_ar=q,
         slide_dofs=np.vstack([dof_r, dof_z]),
+        slip_map=_slip_map(n_theta),
         wall_kind=wall_kind,
     )
 
@@ -815,19 +816,44 @@ class HistoryResult:
     wall_tangential_ratio: float = float("nan")
 
 
-def _trial_state(disc, x, state, target, ar_last):
-    """Newton's start for ``target``: the previous solution moved by the predictor field,
-    with the symmetry dofs zero and the wall at the prescribed spheroid (a sliding wall's
-    nodes at their last converged angles)."""
-    angle = wall_angles(disc, x, state.a_hist[-1], ar_last)
-    new = _target_angles(disc, angle, target.ar)
-    trial = x.copy()
-    trial[: disc.n_u] += predictor_field(disc, target.a_m, target.ar, new) - predictor_field(
-        disc, state.a_hist[-1], ar_last, angle
-    )
-    trial[disc.fixed_dofs] = 0.0
-    trial[disc.wall_dofs] = wall_motion(disc, target.a_m, target.ar, new)[0]
-    return trial
+def _trial_state(disc, x, state, target, ar_last, prev=None, tangent=None):
+    """Newton's start for ``target``, with the symmetry dofs zero and the wall on the
+    prescribed spheroid.
+
+    Up to three guesses, tried in this order: the linear response of the last converged
+    state to the wall's move (its ``tangent``, as in :func:`volume_mode`: the thin
+    squashed layer at the wall moves with the wall, a sliding wall's nodes slide with
+    it); for a sliding wall the secant along the load path through the last two
+    converged states (``prev`` = (x, a, ar) of the one before the last); the previous
+    solution moved by the predictor field. The first that inverts no element is taken,
+    else the one whose smallest J is largest.
+    """
+    a_last = state.a_hist[-1]
+    angle = wall_angles(disc, x, a_last, ar_last)
+    guesses = []
+    if tangent is not None:
+        step = wall_motion(disc, target.a_m, target.ar, angle)[0] - x[disc.wall_dofs]
+        linear = x + volume_mode(disc, tangent, step)
+        # A sliding wall: back onto the spheroid at the angles the slide reached.
+        guesses.append((linear, wall_angles(disc, linear, target.a_m, target.ar)))
+    if disc.wall_slides and prev is not None and prev[1] != a_last:
+        h = (target.a_m - a_last) / (a_last - prev[1])
+        guesses.append((x + h * (x - prev[0]), angle + h * (angle - wall_angles(disc, *prev))))
+    moved = x.copy()
+    moved[: disc.n_u] += predictor_field(
+        disc, target.a_m, target.ar, angle
+    ) - predictor_field(disc, a_last, ar_last, angle)
+    guesses.append((moved, angle))
+    best, best_j = guesses[0][0], -np.inf
+    for trial, new in guesses:
+        trial[disc.fixed_dofs] = 0.0
+        trial[disc.wall_dofs] = wall_motion(disc, target.a_m, target.ar, new)[0]
+        j = disc.min_jacobian(trial)
+        if j > 0:
+            return trial
+        if j > best_j:
+            best, best_j = trial, j
+    return best
 
 
 def wall_direction(disc: Discretisation, x: np.ndarray, target) -> np.ndarray:
@@ -903,6 +929,8 @@ class _HistoryMarch:
         self.elastic[0] = 0.0
         self.state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]), disc.r0_m)
         self.x = np.zeros(disc.n_u + disc.n_p)
+        self.prev: tuple | None = None  # (x, a, ar) of the state before the last
+        self.tangent = None  # newton_step's tangent of the last converged state
         self.stretch_max = 1.0
         self.n_steps = self.n_cuts = self.n_newton = 0
         self.early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
@@ -955,6 +983,7 @@ class _HistoryMarch:
                     ratio = wall_tangential_ratio(self.disc, x_new, r, target)
                     self.tangential = max(self.tangential, ratio)
             self._accept(target, x_new, pieces)
+            self.tangent = tangent
             pending.pop()
         return ""
 
@@ -963,7 +992,9 @@ class _HistoryMarch:
         :func:`newton_step`'s outcome."""
         ar_try = float(np.interp(t_try, self.time_s, self.aspect_ratio))
         target = Target(t_try, float(self.a_of_t(t_try)), float(self.adot_of_t(t_try)), ar_try)
-        trial = _trial_state(self.disc, self.x, self.state, target, self.ar_last)
+        trial = _trial_state(
+            self.disc, self.x, self.state, target, self.ar_last, self.prev, self.tangent
+        )
         return target, newton_step(self.disc, self.law, trial, self.state, target)
 
     def _accept(self, target: Target, x_new: np.ndarray, pieces) -> None:
@@ -975,6 +1006,7 @@ class _HistoryMarch:
         self.state = MaterialState(
             S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], target.time_s
         )
+        self.prev = (self.x, state.a_hist[-1], self.ar_last)
         self.x, self.ar_last = x_new, target.ar
         self.stretch_max = max(self.stretch_max, target.a_m / self.disc.r0_m)
         self.n_steps += 1

@@ -482,7 +482,7 @@ def wall_stress_history(
         (radial, angular) elements of the full and of the error-estimate 2D meshes.
     n_estimate_steps : int, optional
         Output steps of the sub-sampled history the 2D error estimate runs on.
-    wall_axisym : {"bonded", "sliding", "area"}, optional
+    wall_axisym : {"bonded", "sliding"}, optional
         How ``fe_axisym``'s wall nodes follow the prescribed spheroid (see
         ``cavrheo.fe_cavity.cylinder_axisym``).
 
