@@ -304,6 +304,10 @@ mechanics:
   # the real cylinder within ~1 % for the paper's bubbles (docs/notes/mechanics.md);
   # half the height (5 mm) is 6-14 % too soft.
   outer_radius_mm: 7.0
+  # Cavity wall of the 2D axisymmetric FE: sliding (the nodes slide along the measured
+  # spheroid, no tangential traction, as the gas loads the wall) or bonded (each wall
+  # node keeps its parametric angle; the condition before the tenth session).
+  wall: sliding
 
 # Cavitation rheometry (cavrheo.rheometry): E_nic from Pc, eta (and mu) from the pressure
 # balance of the growing bubble. Results are extra columns of samples.csv and Table 5.

@@ -7,11 +7,14 @@ import pytest
 from scipy.integrate import quad
 
 from cavrheo.fe_cavity import (
+    MaterialLaw,
     MaterialState,
     Target,
+    _HistoryMarch,
     cylinder_axisym,
     newton_step,
     predictor_field,
+    solve_history,
     wall_motion,
 )
 from cavrheo.materials import neo_hookean_nominal_stress, shear_modulus_pa
@@ -130,14 +133,16 @@ def test_auto_goes_to_axisym_for_a_spheroid_filling_the_sample():
 
 
 def test_extreme_stretch_is_reported_not_hidden():
-    """Stretch 15 on a coarse mesh inverts the wall elements (measured: the last
-    converged stretch is ~8.8); the result must say so instead of returning numbers."""
+    """Stretch 250 (20 um to 5 mm) in five frames on a coarse mesh: Newton gives up
+    (measured: the last converged stretch is ~37); the result must say so instead of
+    returning numbers. (Stretch 15, the case of this test before the tenth session's
+    tangent predictor, now runs through.)"""
     mat = Material(mu_pa=MU_PA)
     t = np.linspace(0, 1, 6)
-    a = 1e-3 * np.linspace(1, 15, 6)
+    a = np.geomspace(2e-5, 5e-3, 6)
     res = wall_stress_history(t, a, material=mat, level="fe_axisym", mesh_axisym=(6, 4))
     assert not res.ok and "stretch" in res.reason
-    assert 2.0 < res.max_stretch_reached < 15
+    assert 10.0 < res.max_stretch_reached < 250
     assert f"{res.max_stretch_reached:.4g}" in res.reason
     assert np.isfinite(res.wall_stress_elastic_pa[1]) and np.isnan(res.wall_stress_elastic_pa[-1])
 
@@ -148,11 +153,9 @@ def test_spheroid_wall_stress_is_work_conjugate_to_volume():
     Checked by the generalised force of two nearby prescribed states against the
     energy difference (central difference, error ~ (da)^2).
     """
-    from cavrheo.fe_cavity import MaterialLaw
-
     r0 = 1e-3
     law = MaterialLaw(MU_PA, 1e4 * MU_PA, 0.0, (0.0, 0.0), (1.0, 1.0))
-    disc = cylinder_axisym(r0, 8e-3, 5e-3, n_radial=8, n_theta=6)
+    disc = cylinder_axisym(r0, 8e-3, 5e-3, n_radial=8, n_theta=6, wall="bonded")
     ar = 1.3
 
     def solve(a_m):
@@ -222,3 +225,105 @@ def test_shape_change_at_constant_volume_is_not_volume_viscosity():
     assert np.max(diff) < 0.01 * peak
     # The shape change does stiffen the elastic share (a spheroid stores more energy).
     assert turning.wall_stress_elastic_pa[-1] > sphere.wall_stress_elastic_pa[-1]
+
+
+def _march(disc, law, t, a, ar, v):
+    """The converged end state of a history (fe_cavity's march, for the energy)."""
+    march = _HistoryMarch(disc, law, t, a, ar, v)
+    for n in range(1, t.size):
+        assert not march.output_step(n, max_da_frac=0.1, max_cutbacks=6)
+    return march
+
+
+def _stored_energy(disc, law, x) -> float:
+    comps, p = disc.fields(x)
+    F = disc.full_f(comps)
+    J = np.linalg.det(np.moveaxis(F, (0, 1), (-2, -1)))
+    i1 = np.einsum("ij...,ij...->...", F, F)
+    w = (
+        law.mu_pa / 2 * (J ** (-2 / 3) * i1 - 3)
+        + p.ravel() * (J - 1)
+        - p.ravel() ** 2 / (2 * law.kappa_pa)
+    )
+    return float(np.sum(w.reshape(disc.dV.shape) * disc.dV))
+
+
+def test_sliding_wall_on_a_sphere_changes_nothing():
+    """A sphere in a large body: no tangential traction by symmetry, so the sliding wall
+    gives the bonded wall's pressure (measured 1e-5 of the peak, the cylinder's corner
+    breaking the symmetry slightly) and the exact mu/2 (5 - 4/l - 1/l^4) to the mesh
+    error (3.3e-3 on 8 x 6, docs/notes/mechanics.md)."""
+    mat = Material(mu_pa=MU_PA)
+    t = np.linspace(0.0, 1.0, 5)
+    a = 1e-3 * np.linspace(1.0, 3.0, 5)
+    kw = dict(
+        material=mat,
+        level="fe_axisym",
+        mesh_axisym=(8, 6),
+        outer_radius_m=0.1,
+        sample_radius_m=0.06,
+        sample_half_height_m=0.06,
+        velocity_m_s=np.full_like(a, 2e-3),
+    )
+    sliding = wall_stress_history(t, a, **kw)
+    bonded = wall_stress_history(t, a, wall_axisym="bonded", **kw)
+    assert sliding.ok and bonded.ok
+    exact = cavity_pressure_infinite_pa(a / a[0], MU_PA)
+    peak = exact[-1]
+    assert np.max(np.abs(sliding.wall_stress_elastic_pa - bonded.wall_stress_elastic_pa)) < (
+        1e-4 * peak
+    )
+    assert np.max(np.abs(sliding.wall_stress_elastic_pa - exact)) < 5e-3 * peak
+    assert sliding.wall_tangential_ratio < 1e-9
+
+
+def test_sliding_wall_is_traction_free_minimises_energy_and_is_work_conjugate():
+    """Elastic spheroid (AR 1.5 throughout) blown to stretch 1.6: the sliding wall carries
+    no tangential force, stores less energy than the bonded wall (it minimises over more
+    freedom; measured 3 % less), and its wall stress is dW/dV (central difference)."""
+    law = MaterialLaw(MU_PA, 1e4 * MU_PA, 0.0, (0.0, 0.0), (1.0, 1.0))
+    r0, n = 1e-3, 7
+    t = np.arange(n, dtype=float)
+
+    def solve(a_end, wall):
+        disc = cylinder_axisym(r0, 8e-3, 5e-3, n_radial=8, n_theta=6, reference_ar=1.5, wall=wall)
+        a = np.linspace(r0, a_end, n)
+        march = _march(disc, law, t, a, np.full(n, 1.5), np.zeros(n))
+        return disc, march
+
+    a, da = 1.6e-3, 1e-6
+    disc_s, sliding = solve(a, "sliding")
+    disc_b, bonded = solve(a, "bonded")
+    e_sliding = _stored_energy(disc_s, law, sliding.x)
+    e_bonded = _stored_energy(disc_b, law, bonded.x)
+    assert e_sliding < 0.99 * e_bonded
+    disc_p, plus = solve(a + da, "sliding")
+    disc_m, minus = solve(a - da, "sliding")
+    e_plus = _stored_energy(disc_p, law, plus.x)
+    e_minus = _stored_energy(disc_m, law, minus.x)
+    dvolume = ((a + da) ** 3 - (a - da) ** 3) / 3  # per radian, half space
+    assert sliding.elastic[-1] == pytest.approx((e_plus - e_minus) / dvolume, rel=1e-5)
+    assert sliding.elastic[-1] < bonded.elastic[-1]
+    assert sliding.tangential < 1e-9 and bonded.tangential > 0.05
+
+
+def test_falling_aspect_ratio_reaches_large_stretch():
+    """AR 1.9 -> 1.15 while the cavity grows 12-fold (the paper's AR minimum seen from a
+    small R0): before the tenth session fe_axisym inverted a pole element at stretch
+    7.0 on this history (mesh 8 x 6, every other frame). Now it reaches the end with
+    J > 0 everywhere and no tangential force on the wall."""
+    tau, r1 = 28e-3, 0.9e-3
+    t = np.arange(0.0, 5 * tau, 2 / 240.0)
+    r0 = r1 / 12
+    u = np.exp(-t / tau)
+    a, v = r1 - (r1 - r0) * u, (r1 - r0) / tau * u
+    ar = 1.9 + (1.15 - 1.9) * t / t[-1]
+    mat = Material(mu_pa=MU_PA, eta_pa_s=7.0)
+    disc = cylinder_axisym(a[0], 8e-3, 5e-3, n_radial=8, n_theta=6, reference_ar=ar[0])
+    res = solve_history(disc, mat.law(), t, a, ar, v)
+    assert res.ok, res.reason
+    assert res.max_stretch_reached == pytest.approx(a[-1] / a[0])
+    assert res.min_jacobian > 0.1
+    assert res.wall_tangential_ratio < 1e-8
+    total = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
+    assert np.all(np.isfinite(total)) and np.all(total[1:] > 0)

@@ -664,7 +664,7 @@ def cylinder_axisym(
     n_theta: int = 12,
     grading: float = 1.0,
     reference_ar: float = 1.0,
-    wall: str = "bonded",
+    wall: str = "sliding",
 ) -> Discretisation:
     """Q2-Q1 mesh of a quarter cylinder section with a centred cavity.
 
@@ -678,14 +678,15 @@ def cylinder_axisym(
 
     ``wall``, how the wall nodes follow the prescribed spheroid:
 
-    - ``"bonded"`` (default): each keeps its parametric angle; at constant AR the wall
-      moves homothetically. The wall carries a tangential traction (the shape is
-      prescribed), and with a falling AR at stretch ~7-8 an element at the pole inverts.
-    - ``"sliding"``: free to slide along the spheroid (its angle an unknown), so the
-      tangential traction is zero, as a gas loads the wall. Measured (tenth session,
-      docs/notes/mechanics.md): material then streams from the pole towards the
-      equator (a stagnation point at the pole, converged under refinement), and the
-      pole elements invert at stretch ~3 for AR 1.9, earlier than bonded.
+    - ``"sliding"`` (default): free to slide along the spheroid, so the wall carries no
+      tangential traction, as a gas loads it (only normally). The unknowns are the
+      parametric angles of the arc's vertices; an edge's midside node stays at the
+      middle angle (a free midside node runs to the quarter point, where the Q2 map
+      degenerates). Material streams from the pole towards the equator as an elongated
+      cavity grows (converged under refinement; docs/notes/mechanics.md).
+    - ``"bonded"``: each wall node keeps its parametric angle (the condition before the
+      tenth session); at constant AR the wall moves homothetically, and the wall
+      carries the tangential traction that this prescribed slip needs.
     """
     if wall not in WALL_KINDS:
         raise ValueError(f"wall must be one of {WALL_KINDS}, got {wall!r}")
@@ -814,6 +815,8 @@ class HistoryResult:
     newton_iterations: int
     # Largest tangential over normal nodal wall force over the output steps (NaN in 1D).
     wall_tangential_ratio: float = float("nan")
+    # Smallest J = det F over the quadrature points of all converged steps.
+    min_jacobian: float = float("nan")
 
 
 def _trial_state(disc, x, state, target, ar_last, prev=None, tangent=None):
@@ -936,6 +939,7 @@ class _HistoryMarch:
         self.early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
         self.ar_last = float(aspect_ratio[0])
         self.tangential = float("nan") if disc.slide_dofs.shape[1] == 0 else 0.0
+        self.min_j = 1.0
 
     def result(self, ok: bool, reason: str) -> HistoryResult:
         return HistoryResult(
@@ -948,6 +952,7 @@ class _HistoryMarch:
             self.n_cuts,
             self.n_newton,
             self.tangential,
+            self.min_j,
         )
 
     def output_step(self, n: int, *, max_da_frac: float, max_cutbacks: int) -> str:
@@ -999,7 +1004,8 @@ class _HistoryMarch:
 
     def _accept(self, target: Target, x_new: np.ndarray, pieces) -> None:
         """Make a converged sub-step the current state."""
-        F, S0, q_new, _, _ = pieces
+        F, S0, q_new, _, J = pieces
+        self.min_j = min(self.min_j, float(np.min(J)))
         if len(self.early) < 2:
             self.early.append((target.a_m, F))
         state = self.state

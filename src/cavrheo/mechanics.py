@@ -348,7 +348,7 @@ class _Levels:
         sample_radius_m: float,
         sample_half_height_m: float,
         n_elements_1d: int,
-        wall_axisym: str = "bonded",
+        wall_axisym: str = "sliding",
     ) -> None:
         self.history = history
         self.wall_axisym = wall_axisym
@@ -446,7 +446,7 @@ def wall_stress_history(
     mesh_axisym: tuple[int, int] = (12, 8),
     mesh_axisym_coarse: tuple[int, int] = (8, 6),
     n_estimate_steps: int = 8,
-    wall_axisym: str = "bonded",
+    wall_axisym: str = "sliding",
 ) -> MechanicsResult:
     """Elastic and viscous wall stress for a prescribed cavity-radius history.
 
@@ -482,9 +482,10 @@ def wall_stress_history(
         (radial, angular) elements of the full and of the error-estimate 2D meshes.
     n_estimate_steps : int, optional
         Output steps of the sub-sampled history the 2D error estimate runs on.
-    wall_axisym : {"bonded", "sliding"}, optional
-        How ``fe_axisym``'s wall nodes follow the prescribed spheroid (see
-        ``cavrheo.fe_cavity.cylinder_axisym``).
+    wall_axisym : {"sliding", "bonded"}, optional
+        How ``fe_axisym``'s wall follows the prescribed spheroid: free to slide along it
+        (no tangential traction, the default) or each node at a fixed parametric angle
+        (see ``cavrheo.fe_cavity.cylinder_axisym``).
 
     Returns
     -------

@@ -145,6 +145,7 @@ def _wall_stresses(kinetics, align, frames, trace, *, material, options, rp, met
         level=options["level"],
         tol=options["tolerance"],
         velocity_m_s=v,
+        wall_axisym=options.get("wall", "sliding"),
     )
     # The level estimates quantify what each simplification costs on this history:
     # closed_form_vs_fe_1d is the finite-size / viscoelastic effect of the thick sphere,

@@ -171,6 +171,7 @@ properties:
       tolerance: {$ref: "#/definitions/positive", default: 0.01}
       use_fitted_materials: {type: boolean, default: false}
       outer_radius_mm: {$ref: "#/definitions/positive", default: 7.0}
+      wall: {enum: [sliding, bonded], default: sliding}
   rheometry:
     type: object
     additionalProperties: false
