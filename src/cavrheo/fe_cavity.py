@@ -843,9 +843,9 @@ def _trial_state(disc, x, state, target, ar_last, prev=None, tangent=None):
         h = (target.a_m - a_last) / (a_last - prev[1])
         guesses.append((x + h * (x - prev[0]), angle + h * (angle - wall_angles(disc, *prev))))
     moved = x.copy()
-    moved[: disc.n_u] += predictor_field(
-        disc, target.a_m, target.ar, angle
-    ) - predictor_field(disc, a_last, ar_last, angle)
+    moved[: disc.n_u] += predictor_field(disc, target.a_m, target.ar, angle) - predictor_field(
+        disc, a_last, ar_last, angle
+    )
     guesses.append((moved, angle))
     best, best_j = guesses[0][0], -np.inf
     for trial, new in guesses:

@@ -389,7 +389,16 @@ class _Levels:
         return self._solve(disc, idx), disc.description
 
     def result(
-        self, ok, reason, model, stresses, reached, error, estimates=None, mesh="", tangential=np.nan
+        self,
+        ok,
+        reason,
+        model,
+        stresses,
+        reached,
+        error,
+        estimates=None,
+        mesh="",
+        tangential=np.nan,
     ):
         """The :class:`MechanicsResult` of the level ``model`` with ``(elastic, viscous)``."""
         h = self.history
