@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import sys
 import time
 from pathlib import Path
 
@@ -85,6 +86,7 @@ def histories():
 def _load_base(path: str):
     spec = importlib.util.spec_from_file_location("fe_cavity_base", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules["fe_cavity_base"] = module  # dataclasses look their module up
     spec.loader.exec_module(module)
     return module
 
@@ -140,7 +142,10 @@ def main() -> None:
                     "cpu_s": cpu,
                     "peak_wall_stress_pa": float(np.nanmax(total)),
                     "change_vs_base_rel": change,
-                    "peak_change_vs_base_rel": float(np.nanmax(total) / np.nanmax(ref) - 1),
+                    # Only where base reached the end (else the peaks span different parts).
+                    "peak_change_vs_base_rel": float(np.nanmax(total) / np.nanmax(ref) - 1)
+                    if np.isfinite(ref[-1])
+                    else np.nan,
                     "wall_tangential_ratio": getattr(res, "wall_tangential_ratio", np.nan),
                     "min_jacobian": getattr(res, "min_jacobian", np.nan),
                     "newton_iterations": res.newton_iterations,
