@@ -71,6 +71,9 @@ from skfem import (
 
 from cavrheo.units import m_to_mm
 
+# Conditions of the 2D cavity wall (see ``cylinder_axisym``).
+WALL_KINDS = ("bonded", "sliding")
+
 # Complex-step increment: far below round-off of the real part, so the tangent is exact.
 _CSTEP = 1e-30
 
@@ -226,6 +229,13 @@ class Discretisation:
     description: str
     dof_theta: np.ndarray | None = None  # parametric angle of every u dof (2D only)
     reference_ar: float = 1.0  # aspect ratio of the stress-free cavity
+    # 2D: the (r, z) dofs of the wall nodes between the pole and the equator, shape
+    # (2, n), and how they move on the spheroid (``cylinder_axisym``'s ``wall``).
+    slide_dofs: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), dtype=int))
+    wall_kind: str = "bonded"
+    # d(angle of each of those nodes) / d(angle of each interior arc vertex): identity on
+    # the vertices, 1/2 to each end on an edge's midside node (kept at the middle).
+    slip_map: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __post_init__(self) -> None:
         n_loc_u, n_loc_p = self.dofs_u.shape[0], self.dofs_p.shape[0]
@@ -236,6 +246,11 @@ class Discretisation:
         self._cols = np.broadcast_to(allloc[None, :, :], (n_loc, n_loc, allloc.shape[1])).ravel()
         self.n_qp_total = self.dV.size
         self.free_dofs = np.setdiff1d(np.arange(self.n_u + self.n_p), self.fixed_dofs)
+        # Position of each sliding node's (r, z) dofs inside ``wall_dofs``.
+        pos = {d: i for i, d in enumerate(self.wall_dofs)}
+        self.slide_pos = np.array(
+            [[pos[d] for d in row] for row in self.slide_dofs], dtype=int
+        ).reshape(2, -1)
 
     def fields(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Active F components (n_comp, n_el, n_qp) and p (n_el, n_qp) from ``x``."""
@@ -246,6 +261,15 @@ class Discretisation:
             if idx[0][0] == idx[0][1]:
                 comps[c] += 1.0
         return comps, np.einsum("iEq,iE->Eq", self.Np, pe)
+
+    @property
+    def wall_slides(self) -> bool:
+        """True when the wall nodes' angles are unknowns (tangentially free wall)."""
+        return self.wall_kind == "sliding"
+
+    def min_jacobian(self, x: np.ndarray) -> float:
+        """Smallest J = det F over the quadrature points at ``x``."""
+        return float(np.min(_det3(self.full_f(self.fields(x)[0]))))
 
     def full_f(self, comps: np.ndarray) -> np.ndarray:
         n = comps[0].size
@@ -302,6 +326,97 @@ class StepOutcome:
     reason: str
 
 
+def wall_angles(disc: Discretisation, x: np.ndarray, a_m: float, ar: float) -> np.ndarray:
+    """Parametric angle of the node of every wall dof (rad), read from the wall positions
+    in ``x`` on the spheroid (a, ar); a bonded wall keeps its reference angles."""
+    th = disc.wall_angle.copy()
+    if disc.wall_kind == "bonded":
+        return th
+    ir, iz = disc.slide_dofs
+    X = disc.doflocs_u
+    phi = np.arctan2(
+        (X[0, ir] + x[ir]) / (a_m * ar ** (-1 / 3)), (X[1, iz] + x[iz]) / (a_m * ar ** (2 / 3))
+    )
+    th[disc.slide_pos[0]] = phi
+    th[disc.slide_pos[1]] = phi
+    return th
+
+
+def _wall_tangents(disc: Discretisation, phi: np.ndarray, a_m: float, ar: float):
+    """First and second derivatives of the spheroid point (r, z) in the parametric angle
+    at the sliding nodes' angles ``phi``: ((dr, dz), (d2r, d2z))."""
+    ea, ec = a_m * ar ** (-1 / 3), a_m * ar ** (2 / 3)
+    return (ea * np.cos(phi), -ec * np.sin(phi)), (-ea * np.sin(phi), -ec * np.cos(phi))
+
+
+def _slip_forces(disc: Discretisation, x: np.ndarray, r: np.ndarray, target):
+    """Wall angles of the interior wall nodes, the spheroid's tangent there, and the
+    generalised tangential forces ``r . dx/dpsi`` of the arc vertices' angles ``psi``."""
+    ir, iz = disc.slide_dofs
+    phi = wall_angles(disc, x, target.a_m, target.ar)[disc.slide_pos[0]]
+    d1, d2 = _wall_tangents(disc, phi, target.a_m, target.ar)
+    f_t = r[ir] * d1[0] + r[iz] * d1[1]  # per node: force . dS/dphi
+    return phi, d1, d2, disc.slip_map.T @ f_t
+
+
+def wall_tangential_ratio(disc: Discretisation, x: np.ndarray, r: np.ndarray, target) -> float:
+    """Largest tangential force at the wall over the largest normal nodal force.
+
+    ``r`` the internal nodal forces (the wall reaction). Tangential: the generalised force
+    of each arc vertex's slide (its own node and half of each neighbouring midside node,
+    the slip field of the sliding wall) over the length of the tangent ``|dS/dphi|``;
+    normal: the nodal force across the spheroid. Zero for the sliding wall (to the Newton
+    tolerance); the shear a prescribed tangential motion carries otherwise; NaN in 1D.
+    """
+    if disc.slide_dofs.shape[1] == 0:
+        return float("nan")
+    ir, iz = disc.slide_dofs
+    phi, (dr, dz), _, q = _slip_forces(disc, x, r, target)
+    norm = np.hypot(dr, dz)
+    f_n = (r[ir] * dz - r[iz] * dr) / norm
+    vertex = np.argmax(disc.slip_map, axis=0)  # the node of each vertex unknown
+    big = np.max(np.abs(f_n))
+    return float(np.max(np.abs(q / norm[vertex])) / big) if big > 0 else 0.0
+
+
+def reduced_system(disc: Discretisation, x: np.ndarray, r: np.ndarray, K, target):
+    """The Newton system in the unknowns of a sliding wall: the free dofs and the angle
+    ``psi`` of each interior arc vertex (a midside node stays at the middle angle of its
+    edge: sliding it freely lets it run to the quarter point, where the Q2 map
+    degenerates, and the wall nodes cross).
+
+    ``T`` maps their increments to increments of ``x`` (identity on the free dofs, the
+    spheroid's tangent ``dS/dphi`` times ``slip_map`` on the wall nodes' dofs); the
+    tangent is ``T^T K T`` plus the geometric term ``W^T diag(r . d2S/dphi2) W`` on the
+    angles, the residual ``T^T r``: its angle rows are the tangential forces. Returns
+    ``(T, K_red, r_red, phi)``, ``phi`` the interior wall nodes' angles.
+    """
+    free = disc.free_dofs
+    nf = free.size
+    ir, iz = disc.slide_dofs
+    W = disc.slip_map
+    phi, (dr, dz), (d2r, d2z), _ = _slip_forces(disc, x, r, target)
+    nv = W.shape[1]
+    node, vert = np.nonzero(W)
+    w = W[node, vert]
+    rows = np.r_[free, ir[node], iz[node]]
+    cols = np.r_[np.arange(nf), nf + vert, nf + vert]
+    vals = np.r_[np.ones(nf), dr[node] * w, dz[node] * w]
+    T = sp.csc_matrix((vals, (rows, cols)), shape=(r.size, nf + nv))
+    geo = W.T @ ((r[ir] * d2r + r[iz] * d2z)[:, None] * W)
+    K_red = (T.T @ K @ T).tocsc() + sp.block_diag([sp.csc_matrix((nf, nf)), geo]).tocsc()
+    return T, K_red, T.T @ r, phi
+
+
+def _factorise(disc: Discretisation, x, r, K, target):
+    """LU of the Newton system on the unknowns: ``(lu, T)``, ``T`` None when bonded."""
+    if disc.wall_slides:
+        T, K_red, _, _ = reduced_system(disc, x, r, K, target)
+        return splu(K_red), T
+    free = disc.free_dofs
+    return splu(K[free][:, free]), None
+
+
 def newton_step(
     disc: Discretisation,
     law: MaterialLaw,
@@ -312,17 +427,27 @@ def newton_step(
     max_iter: int = 20,
     u_tol: float = 1e-7,
     p_tol: float = 1e-6,
+    max_backtracks: int = 4,
 ):
-    """Newton iterations at fixed Dirichlet values (already set in ``x``).
+    """Newton iterations at the prescribed wall (already set in ``x``).
 
-    Converged when the last increment is below ``u_tol * r0`` in displacement and
+    A bonded wall's dofs are Dirichlet values; a sliding wall's nodes stay on the
+    target spheroid and their parametric angles are unknowns too (tangentially
+    traction-free), read from ``x`` at the start (see :func:`reduced_system`).
+    Converged when the last increment is below ``u_tol * r0`` in displacement (a wall
+    angle counts as the arc it moves, at most its change times the major semi-axis) and
     ``p_tol * mu`` in pressure: the tangent is exact, so convergence is quadratic and the
-    error left after such an increment is of the order of its square.
+    error left after such an increment is of the order of its square. An increment that
+    would invert an element (J <= 0 at a quadrature point) is halved, up to
+    ``max_backtracks`` times, before it is taken.
     Returns ``(x, outcome, pieces, residual, tangent)``; ``pieces`` as in ``assemble``,
-    ``tangent`` = (K, LU of its free block) for :func:`volume_mode`.
+    ``tangent`` = (K, LU of the system on the unknowns, T or None) for
+    :func:`volume_mode`.
     """
     free = disc.free_dofs
     is_u = free < disc.n_u
+    nf = free.size
+    semi_major = target.a_m * max(target.ar ** (2 / 3), target.ar ** (-1 / 3))
     pieces: tuple = ()
     r = np.zeros(0)
     tangent = None
@@ -332,34 +457,59 @@ def newton_step(
             why = "element inverted (J <= 0) or non-finite"
             return x, StepOutcome(False, it, why), pieces, r, tangent
         try:
-            lu = splu(K[free][:, free])
+            if disc.wall_slides:
+                T, K_red, r_red, phi = reduced_system(disc, x, r, K, target)
+                lu = splu(K_red)
+            else:
+                T, r_red = None, r[free]
+                lu = splu(K[free][:, free])
         except RuntimeError as exc:
             return x, StepOutcome(False, it, f"singular tangent ({exc})"), pieces, r, tangent
-        dx = lu.solve(-r[free])
+        dx = lu.solve(-r_red)
         if not np.all(np.isfinite(dx)):
             return x, StepOutcome(False, it, "non-finite Newton increment"), pieces, r, tangent
-        x = x.copy()
-        x[free] += dx
-        du = np.max(np.abs(dx[is_u]), initial=0.0)
-        dp = np.max(np.abs(dx[~is_u]), initial=0.0)
+        x_old = x
+        for _ in range(max_backtracks + 1):  # shorten an increment that inverts an element
+            x = x_old.copy()
+            x[free] += dx[:nf]
+            if T is not None:
+                th = disc.wall_angle.copy()
+                th[disc.slide_pos[0]] = th[disc.slide_pos[1]] = phi + disc.slip_map @ dx[nf:]
+                x[disc.wall_dofs] = wall_motion(disc, target.a_m, target.ar, th)[0]
+            if disc.min_jacobian(x) > 0:
+                break
+            dx = 0.5 * dx
+        du = np.max(np.abs(dx[:nf][is_u]), initial=0.0)
+        dp = np.max(np.abs(dx[:nf][~is_u]), initial=0.0)
+        if T is not None:
+            du = max(du, semi_major * np.max(np.abs(dx[nf:]), initial=0.0))
         if du < u_tol * disc.r0_m and dp < p_tol * law.mu_pa:
             r, K, pieces = disc.assemble(law, x, state, target)
             if np.min(pieces[4]) <= 0:
                 return x, StepOutcome(False, it, "element inverted (J <= 0)"), pieces, r, tangent
             # The factorisation is one (tiny) increment old; the volume mode it gives is
             # accurate to that increment.
-            return x, StepOutcome(True, it, ""), pieces, r, (K, lu)
+            return x, StepOutcome(True, it, ""), pieces, r, (K, lu, T)
     why = f"no convergence in {max_iter} Newton steps"
     return x, StepOutcome(False, max_iter, why), pieces, r, tangent
 
 
 def volume_mode(disc: Discretisation, tangent, direction: np.ndarray) -> np.ndarray:
-    """Linear response ``dx/da`` to a unit wall motion ``direction`` at fixed shape."""
-    K, lu = tangent
+    """Linear response ``dx/da`` to a unit wall motion ``direction`` at fixed shape.
+
+    ``direction`` moves the wall nodes at fixed parametric angle; a sliding wall's
+    nodes also slide in response (``T`` of :func:`reduced_system`). The change of the
+    tangent with ``a`` adds ``r . dS'/da = (tangential force) / a``, zero at equilibrium.
+    """
+    K, lu, T = tangent
     free = disc.free_dofs
     mode = np.zeros(disc.n_u + disc.n_p)
     mode[disc.wall_dofs] = direction
-    mode[free] = lu.solve(-(K[free][:, disc.wall_dofs] @ direction))
+    load = K[:, disc.wall_dofs] @ direction
+    if T is None:
+        mode[free] = lu.solve(-load[free])
+    else:
+        mode += T @ lu.solve(-(T.T @ load))
     return mode
 
 
@@ -490,6 +640,21 @@ def _cylinder_boundary_dofs(m2, elem, bu: Basis, n_theta: int):
     return comp, wall, fixed, pk
 
 
+def _slip_map(n_theta: int) -> np.ndarray:
+    """``slip_map`` of the interior wall nodes (k = 0.5, 1, ..., n_theta - 0.5) against the
+    interior arc vertices (k = 1, ..., n_theta - 1); the pole and equator stay put."""
+    W = np.zeros((2 * n_theta - 1, n_theta - 1))
+    for j in range(2 * n_theta - 1):
+        k = (j + 1) / 2
+        if j % 2:  # a vertex
+            W[j, int(k) - 1] = 1.0
+        else:  # a midside node between vertices floor(k) and ceil(k)
+            for v in (int(np.floor(k)), int(np.ceil(k))):
+                if 1 <= v <= n_theta - 1:
+                    W[j, v - 1] = 0.5
+    return W
+
+
 def cylinder_axisym(
     r0_m: float,
     radius_m: float,
@@ -499,6 +664,7 @@ def cylinder_axisym(
     n_theta: int = 12,
     grading: float = 1.0,
     reference_ar: float = 1.0,
+    wall: str = "sliding",
 ) -> Discretisation:
     """Q2-Q1 mesh of a quarter cylinder section with a centred cavity.
 
@@ -509,7 +675,22 @@ def cylinder_axisym(
     wall nodes, log-spaced along each ray (``grading`` > 1 crowds them further towards
     the cavity); the ray through the outer corner is a mesh line so the corner stays
     sharp.
+
+    ``wall``, how the wall nodes follow the prescribed spheroid:
+
+    - ``"sliding"`` (default): free to slide along the spheroid, so the wall carries no
+      tangential traction, as a gas loads it (only normally). The unknowns are the
+      parametric angles of the arc's vertices; an edge's midside node stays at the
+      middle angle (a free midside node runs to the quarter point, where the Q2 map
+      degenerates). Material streams from the pole towards the equator as an elongated
+      cavity grows (converged under refinement; docs/notes/mechanics.md).
+    - ``"bonded"``: each wall node keeps its parametric angle (the condition before the
+      tenth session); at constant AR the wall moves homothetically, and the wall
+      carries the tangential traction that this prescribed slip needs.
     """
+    if wall not in WALL_KINDS:
+        raise ValueError(f"wall must be one of {WALL_KINDS}, got {wall!r}")
+    wall_kind = wall
     q = float(reference_ar)
     if not q >= 1:
         raise ValueError(f"reference_ar must be >= 1, got {reference_ar}")
@@ -528,6 +709,15 @@ def cylinder_axisym(
     Np = np.stack([np.asarray(phi[0]) for phi in bp.basis])
     comp, wall, fixed, pk = _cylinder_boundary_dofs(m2, elem, bu, n_theta)
     wall_theta = np.interp(pk[wall], np.arange(n_theta + 1.0), th)
+    # Wall nodes strictly between the pole (k = 0) and the equator (k = n_theta): their
+    # r dof paired with the z dof at the same k.
+    inner = wall[(pk[wall] > 1e-12) & (pk[wall] < n_theta - 1e-12)]
+    dof_r = inner[comp[inner] == 0]
+    dof_r = dof_r[np.argsort(pk[dof_r], kind="stable")]
+    dof_z = inner[comp[inner] == 1]
+    dof_z = dof_z[np.argsort(pk[dof_z], kind="stable")]
+    if dof_r.size != 2 * n_theta - 1 or not np.allclose(pk[dof_r], pk[dof_z]):
+        raise RuntimeError("cavity wall nodes could not be paired into (r, z) dofs")
     return Discretisation(
         comp_index=[[(0, 0)], [(0, 1)], [(1, 0)], [(1, 1)], [(2, 2)]],
         Bu=Bu,
@@ -544,25 +734,32 @@ def cylinder_axisym(
         wall_angle=wall_theta,
         r0_m=r0_m,
         description=(
-            f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, "
+            f"axisymmetric Q2-Q1, {n_radial}x{n_theta} elements, {wall_kind} wall, "
             f"sample {m_to_mm(2 * radius_m):.3g} x {m_to_mm(2 * half_height_m):.3g} mm"
         ),
         dof_theta=np.interp(pk, np.arange(n_theta + 1.0), th),
         reference_ar=q,
+        slide_dofs=np.vstack([dof_r, dof_z]),
+        slip_map=_slip_map(n_theta),
+        wall_kind=wall_kind,
     )
 
 
 # ------------------------------------------------------------------------- histories
 
 
-def predictor_field(disc: Discretisation, a_m: float, ar: float) -> np.ndarray:
+def predictor_field(
+    disc: Discretisation, a_m: float, ar: float, angle: np.ndarray | None = None
+) -> np.ndarray:
     """A volume-preserving guess of the displacement for wall state (a, ar).
 
     Each reference ray maps as ``r^3 = rho^3 + |x_w|^3 - |X_w|^3`` (the incompressible
     sphere, exact in 1D), ``X_w`` and ``x_w`` the reference and current wall points of
     the ray, in a direction that turns from ``x_w``'s to the ray's own as
     ``(|X_w|/rho)^3``, so a spheroidal wall does not drag the far field. Newton
-    corrects the rest.
+    corrects the rest. ``angle``: the parametric angle of the ray's wall node on the
+    current spheroid, per wall dof as in :func:`wall_motion` (a sliding wall; default
+    the reference angles), interpolated between the rays.
     """
     X = disc.doflocs_u
     rho = np.sqrt(np.sum(X**2, axis=0))
@@ -571,7 +768,11 @@ def predictor_field(disc: Discretisation, a_m: float, ar: float) -> np.ndarray:
     ref_len = np.sqrt(
         np.sum(spheroid_point(disc.r0_m, disc.reference_ar, disc.dof_theta) ** 2, axis=0)
     )
-    wall = spheroid_point(a_m, ar, disc.dof_theta)
+    th = disc.dof_theta
+    if angle is not None:
+        order = np.argsort(disc.wall_angle, kind="stable")
+        th = np.interp(th, disc.wall_angle[order], angle[order])
+    wall = spheroid_point(a_m, ar, th)
     wall_len = np.sqrt(np.sum(wall**2, axis=0))
     ray = X / rho
     blend = ray + (wall / wall_len - ray) * (ref_len / rho) ** 3
@@ -581,20 +782,24 @@ def predictor_field(disc: Discretisation, a_m: float, ar: float) -> np.ndarray:
     return u[disc.comp_of_dof, np.arange(X.shape[1])]
 
 
-def wall_motion(disc: Discretisation, a_m: float, ar: float) -> tuple[np.ndarray, np.ndarray]:
+def wall_motion(
+    disc: Discretisation, a_m: float, ar: float, angle: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Prescribed displacement of the wall dofs and its derivative in ``a``.
 
     The wall is the spheroid of ``spheroid_point`` (prolate for ar > 1, about the z
-    axis, volume of the sphere of radius ``a``); a wall point keeps its parametric
-    angle.
+    axis, volume of the sphere of radius ``a``); each wall dof's node sits at the
+    parametric angle ``angle`` (per wall dof; default its reference angle, the bonded
+    wall), and the derivative is taken at that angle.
     """
     if disc.doflocs_u.shape[0] == 1:
         return np.array([a_m - disc.r0_m]), np.array([1.0])
-    th = disc.wall_angle
+    th_ref = disc.wall_angle
+    th = th_ref if angle is None else angle
     comp = disc.comp_of_dof[disc.wall_dofs]
     cols = np.arange(th.size)
     d = spheroid_point(1.0, ar, th)[comp, cols]
-    ref = spheroid_point(disc.r0_m, disc.reference_ar, th)[comp, cols]
+    ref = spheroid_point(disc.r0_m, disc.reference_ar, th_ref)[comp, cols]
     return a_m * d - ref, d
 
 
@@ -608,20 +813,55 @@ class HistoryResult:
     n_steps: int
     n_cutbacks: int
     newton_iterations: int
+    # Largest tangential over normal nodal wall force over the output steps (NaN in 1D).
+    wall_tangential_ratio: float = float("nan")
+    # Smallest J = det F over the quadrature points of all converged steps.
+    min_jacobian: float = float("nan")
 
 
-def _trial_state(disc, x, state, target, ar_last):
-    """Newton's start for ``target``: the previous solution moved by the predictor field,
-    with the symmetry dofs zero and the wall at the prescribed spheroid; and the wall's
-    outward direction."""
-    trial = x.copy()
-    trial[: disc.n_u] += predictor_field(disc, target.a_m, target.ar) - predictor_field(
-        disc, state.a_hist[-1], ar_last
+def _trial_state(disc, x, state, target, ar_last, prev=None, tangent=None):
+    """Newton's start for ``target``, with the symmetry dofs zero and the wall on the
+    prescribed spheroid.
+
+    Up to three guesses, tried in this order: the linear response of the last converged
+    state to the wall's move (its ``tangent``, as in :func:`volume_mode`: the thin
+    squashed layer at the wall moves with the wall, a sliding wall's nodes slide with
+    it); for a sliding wall the secant along the load path through the last two
+    converged states (``prev`` = (x, a, ar) of the one before the last); the previous
+    solution moved by the predictor field. The first that inverts no element is taken,
+    else the one whose smallest J is largest.
+    """
+    a_last = state.a_hist[-1]
+    angle = wall_angles(disc, x, a_last, ar_last)
+    guesses = []
+    if tangent is not None:
+        step = wall_motion(disc, target.a_m, target.ar, angle)[0] - x[disc.wall_dofs]
+        linear = x + volume_mode(disc, tangent, step)
+        # A sliding wall: back onto the spheroid at the angles the slide reached.
+        guesses.append((linear, wall_angles(disc, linear, target.a_m, target.ar)))
+    if disc.wall_slides and prev is not None and prev[1] != a_last:
+        h = (target.a_m - a_last) / (a_last - prev[1])
+        guesses.append((x + h * (x - prev[0]), angle + h * (angle - wall_angles(disc, *prev))))
+    moved = x.copy()
+    moved[: disc.n_u] += predictor_field(disc, target.a_m, target.ar, angle) - predictor_field(
+        disc, a_last, ar_last, angle
     )
-    u_wall, direction = wall_motion(disc, target.a_m, target.ar)
-    trial[disc.fixed_dofs] = 0.0
-    trial[disc.wall_dofs] = u_wall
-    return trial, direction
+    guesses.append((moved, angle))
+    best, best_j = guesses[0][0], -np.inf
+    for trial, new in guesses:
+        trial[disc.fixed_dofs] = 0.0
+        trial[disc.wall_dofs] = wall_motion(disc, target.a_m, target.ar, new)[0]
+        j = disc.min_jacobian(trial)
+        if j > 0:
+            return trial
+        if j > best_j:
+            best, best_j = trial, j
+    return best
+
+
+def wall_direction(disc: Discretisation, x: np.ndarray, target) -> np.ndarray:
+    """``dx_wall/da`` at fixed shape and at the wall nodes' angles in ``x``."""
+    return wall_motion(disc, target.a_m, target.ar, wall_angles(disc, x, target.a_m, target.ar))[1]
 
 
 def _wall_stresses(disc, law, r, direction, tangent, F, tau_v, a_m) -> tuple[float, float]:
@@ -692,10 +932,14 @@ class _HistoryMarch:
         self.elastic[0] = 0.0
         self.state = MaterialState.undeformed(disc.n_qp_total, float(time_s[0]), disc.r0_m)
         self.x = np.zeros(disc.n_u + disc.n_p)
+        self.prev: tuple | None = None  # (x, a, ar) of the state before the last
+        self.tangent = None  # newton_step's tangent of the last converged state
         self.stretch_max = 1.0
         self.n_steps = self.n_cuts = self.n_newton = 0
         self.early: list[tuple[float, np.ndarray]] = []  # first two converged (a, F)
         self.ar_last = float(aspect_ratio[0])
+        self.tangential = float("nan") if disc.slide_dofs.shape[1] == 0 else 0.0
+        self.min_j = 1.0
 
     def result(self, ok: bool, reason: str) -> HistoryResult:
         return HistoryResult(
@@ -707,6 +951,8 @@ class _HistoryMarch:
             self.n_steps,
             self.n_cuts,
             self.n_newton,
+            self.tangential,
+            self.min_j,
         )
 
     def output_step(self, n: int, *, max_da_frac: float, max_cutbacks: int) -> str:
@@ -719,7 +965,7 @@ class _HistoryMarch:
         cuts_here = 0
         while pending:
             t_try = float(pending[-1])
-            target, direction, (x_new, outcome, pieces, r, tangent) = self._try(t_try)
+            target, (x_new, outcome, pieces, r, tangent) = self._try(t_try)
             self.n_newton += outcome.iterations
             if not outcome.converged:
                 if cuts_here >= max_cutbacks:
@@ -734,30 +980,39 @@ class _HistoryMarch:
                 continue
             if len(pending) == 1:  # an output step: report its wall stress
                 F, tau_v = pieces[0], pieces[3]
+                direction = wall_direction(self.disc, x_new, target)
                 self.elastic[n], self.viscous[n] = _wall_stresses(
                     self.disc, self.law, r, direction, tangent, F, tau_v, target.a_m
                 )
+                if self.disc.slide_dofs.shape[1]:
+                    ratio = wall_tangential_ratio(self.disc, x_new, r, target)
+                    self.tangential = max(self.tangential, ratio)
             self._accept(target, x_new, pieces)
+            self.tangent = tangent
             pending.pop()
         return ""
 
     def _try(self, t_try: float):
-        """Newton on the sub-step ending at ``t_try``: the target, the wall direction and
+        """Newton on the sub-step ending at ``t_try``: the target and
         :func:`newton_step`'s outcome."""
         ar_try = float(np.interp(t_try, self.time_s, self.aspect_ratio))
         target = Target(t_try, float(self.a_of_t(t_try)), float(self.adot_of_t(t_try)), ar_try)
-        trial, direction = _trial_state(self.disc, self.x, self.state, target, self.ar_last)
-        return target, direction, newton_step(self.disc, self.law, trial, self.state, target)
+        trial = _trial_state(
+            self.disc, self.x, self.state, target, self.ar_last, self.prev, self.tangent
+        )
+        return target, newton_step(self.disc, self.law, trial, self.state, target)
 
     def _accept(self, target: Target, x_new: np.ndarray, pieces) -> None:
         """Make a converged sub-step the current state."""
-        F, S0, q_new, _, _ = pieces
+        F, S0, q_new, _, J = pieces
+        self.min_j = min(self.min_j, float(np.min(J)))
         if len(self.early) < 2:
             self.early.append((target.a_m, F))
         state = self.state
         self.state = MaterialState(
             S0, q_new, (state.f_hist + [F])[-2:], (state.a_hist + [target.a_m])[-2:], target.time_s
         )
+        self.prev = (self.x, state.a_hist[-1], self.ar_last)
         self.x, self.ar_last = x_new, target.ar
         self.stretch_max = max(self.stretch_max, target.a_m / self.disc.r0_m)
         self.n_steps += 1
@@ -780,10 +1035,10 @@ def _initial_viscous(disc, law, t0, a0, adot0, ar0, early) -> float:
     tau_v = 2.0 * law.eta_pa_s * (D - _tr(D) / 3.0 * eye)
     elastic_law = MaterialLaw(law.mu_pa, law.kappa_pa, 0.0, (0.0, 0.0), (1.0, 1.0))
     state0 = MaterialState.undeformed(disc.n_qp_total, t0, a0)
-    _, K, _ = disc.assemble(
-        elastic_law, np.zeros(disc.n_u + disc.n_p), state0, Target(t0 + 1.0, a0, 0.0, ar0)
-    )
+    x0 = np.zeros(disc.n_u + disc.n_p)
+    target0 = Target(t0 + 1.0, a0, 0.0, ar0)
+    r, K, _ = disc.assemble(elastic_law, x0, state0, target0)
     direction = wall_motion(disc, a0, ar0)[1]
-    mode = volume_mode(disc, (K, splu(K[disc.free_dofs][:, disc.free_dofs])), direction)
+    mode = volume_mode(disc, (K, *_factorise(disc, x0, r, K, target0)), direction)
     F0 = np.repeat(eye, disc.n_qp_total, axis=2)
     return viscous_wall_stress(disc, F0, tau_v, mode, a0)
