@@ -26,13 +26,12 @@ reason. Writes ``results/benchmarks/fe_walls.{csv,png}``.
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from bench_vision import load_baseline
 
 from cavrheo import fe_cavity
 from cavrheo.mechanics import Material
@@ -83,14 +82,6 @@ def histories():
     yield "turn_1.9_1.15_1.5_stretch16", t, a, v, _turn(t), E_GEL
 
 
-def _load_base(path: str):
-    spec = importlib.util.spec_from_file_location("fe_cavity_base", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["fe_cavity_base"] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
 def _solve(module, wall, t, a, v, ar, material, mesh):
     kw = {} if wall is None else {"wall": wall}
     disc = module.cylinder_axisym(
@@ -107,7 +98,7 @@ def main() -> None:
     ap.add_argument("--mesh", default="12x8", help="radial x angular elements")
     ap.add_argument("--only", default="", help="comma-separated history names")
     args = ap.parse_args()
-    base = _load_base(args.base)
+    base = load_baseline(args.base, "fe_cavity_base")
     mesh = tuple(int(n) for n in args.mesh.split("x"))
     codes = (
         ("base", base, None),

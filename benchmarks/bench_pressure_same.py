@@ -14,23 +14,14 @@ from __future__ import annotations
 
 import argparse
 import glob
-import importlib.util
-import sys
 from pathlib import Path
 
 import yaml
+from bench_vision import load_baseline
 
 import cavrheo.pressure as current
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def load(path: str):
-    spec = importlib.util.spec_from_file_location("base_pressure", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["base_pressure"] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
 def main() -> None:
@@ -39,7 +30,7 @@ def main() -> None:
     ap.add_argument("logs", nargs="+", help="glob patterns of Arduino logs")
     args = ap.parse_args()
     cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["pressure"]
-    base = load(args.baseline)
+    base = load_baseline(args.baseline, "base_pressure")
     files = sorted({f for pattern in args.logs for f in glob.glob(pattern)})
     n_diff = 0
     for f in files:
