@@ -49,6 +49,16 @@ OUT = Path("results/benchmarks")
 R1_MM, TAU_MS, FPS = 0.9, 28.0, 240.0
 
 
+def max_change_rel(total: np.ndarray, ref: np.ndarray) -> float:
+    """Largest |total - ref| over the steps where both are finite, over the largest |ref|
+    there (step 0, the stress-free reference state, left out); NaN with no such step."""
+    both = np.isfinite(ref) & np.isfinite(total)
+    both[0] = False
+    if not both.any():
+        return np.nan
+    return float(np.max(np.abs(total[both] - ref[both])) / np.max(np.abs(ref[both])))
+
+
 def history(stretch: float):
     tau = TAU_MS * 1e-3
     t = np.arange(0.0, 5 * tau, 1 / FPS)
@@ -111,13 +121,7 @@ def main() -> None:
                 )  # fmt: skip
                 cpu = time.process_time() - start
                 total = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
-                ok = np.isfinite(total)
-                ok[0] = False  # the reference state: no stress, nothing to compare
-                diff = (
-                    float(np.max(np.abs(total[ok] - total_1d[ok])) / np.max(np.abs(total[ok])))
-                    if ok.any()
-                    else np.nan
-                )
+                diff = max_change_rel(total_1d, total)
                 rows.append(
                     {
                         "ar_path": path,

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from bench_fem_stretch import max_change_rel
 from bench_vision import load_baseline
 
 from cavrheo import fe_cavity
@@ -115,13 +116,7 @@ def main() -> None:
             total = res.wall_stress_elastic_pa + res.wall_stress_viscous_pa
             totals[code] = total
             ref = totals["base"]
-            both = np.isfinite(ref) & np.isfinite(total)
-            both[0] = False
-            change = (
-                float(np.max(np.abs(total[both] - ref[both])) / np.max(np.abs(ref[both])))
-                if both.any()
-                else np.nan
-            )
+            change = max_change_rel(total, ref)
             rows.append(
                 {
                     "history": name,

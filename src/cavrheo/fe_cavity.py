@@ -330,7 +330,7 @@ def wall_angles(disc: Discretisation, x: np.ndarray, a_m: float, ar: float) -> n
     """Parametric angle of the node of every wall dof (rad), read from the wall positions
     in ``x`` on the spheroid (a, ar); a bonded wall keeps its reference angles."""
     th = disc.wall_angle.copy()
-    if disc.wall_kind == "bonded":
+    if not disc.wall_slides:
         return th
     ir, iz = disc.slide_dofs
     X = disc.doflocs_u
@@ -409,12 +409,14 @@ def reduced_system(disc: Discretisation, x: np.ndarray, r: np.ndarray, K, target
 
 
 def _factorise(disc: Discretisation, x, r, K, target):
-    """LU of the Newton system on the unknowns: ``(lu, T)``, ``T`` None when bonded."""
+    """The Newton system on the unknowns: ``(lu, T, r_red, phi)``, its LU, the map ``T``
+    and residual ``r_red`` of :func:`reduced_system` and the sliding nodes' angles
+    ``phi``; ``T`` and ``phi`` None when bonded (the unknowns are the free dofs)."""
     if disc.wall_slides:
-        T, K_red, _, _ = reduced_system(disc, x, r, K, target)
-        return splu(K_red), T
+        T, K_red, r_red, phi = reduced_system(disc, x, r, K, target)
+        return splu(K_red), T, r_red, phi
     free = disc.free_dofs
-    return splu(K[free][:, free]), None
+    return splu(K[free][:, free]), None, r[free], None
 
 
 def newton_step(
@@ -457,12 +459,7 @@ def newton_step(
             why = "element inverted (J <= 0) or non-finite"
             return x, StepOutcome(False, it, why), pieces, r, tangent
         try:
-            if disc.wall_slides:
-                T, K_red, r_red, phi = reduced_system(disc, x, r, K, target)
-                lu = splu(K_red)
-            else:
-                T, r_red = None, r[free]
-                lu = splu(K[free][:, free])
+            lu, T, r_red, phi = _factorise(disc, x, r, K, target)
         except RuntimeError as exc:
             return x, StepOutcome(False, it, f"singular tangent ({exc})"), pieces, r, tangent
         dx = lu.solve(-r_red)
@@ -1039,6 +1036,6 @@ def _initial_viscous(disc, law, t0, a0, adot0, ar0, early) -> float:
     target0 = Target(t0 + 1.0, a0, 0.0, ar0)
     r, K, _ = disc.assemble(elastic_law, x0, state0, target0)
     direction = wall_motion(disc, a0, ar0)[1]
-    mode = volume_mode(disc, (K, *_factorise(disc, x0, r, K, target0)), direction)
+    mode = volume_mode(disc, (K, *_factorise(disc, x0, r, K, target0)[:2]), direction)
     F0 = np.repeat(eye, disc.n_qp_total, axis=2)
     return viscous_wall_stress(disc, F0, tau_v, mode, a0)

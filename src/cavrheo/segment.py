@@ -4067,7 +4067,7 @@ class _MovieTracker:
         self._last_good: tuple[int, float] | None = None
         # Step 12d: first frames unsure by min_semi_minor_px, held for the image-model fit
         # until the bubble's first good frame: [index, the measure, its patch (ratio,
-        # keep, origin)] (:meth:`_fit_first_frames`).
+        # light, needle, origin: small_bubble_patch)] (:meth:`_fit_first_frames`).
         self._tiny: list[list] = []
 
     # -- pre-roll ---------------------------------------------------------------------
