@@ -131,6 +131,12 @@ def build_once(tmp_path_factory, name: str, build: Callable[[Path], None]) -> Pa
     return folder
 
 
+# The verification table (closed-form checks of the mechanics, ~40 s CPU) depends on no
+# input: runs that test the plumbing (faults, paths, interrupts, restarts) leave it out
+# with Snakemake's own flag; demo_run, the fault lab's every-row run (test_faults) and
+# test_verification keep it.
+WITHOUT_VERIFICATION = ("--omit-from", "verification")
+
 DEMO_SAMPLES = ["E_0500_b1", "E_4000_b2", "VE_8000_b3"]
 DEMO_ONLY = "only_samples=[" + ",".join(DEMO_SAMPLES) + "]"
 
@@ -174,8 +180,9 @@ def good_run(fault_lab, tmp_path_factory) -> Path:
 
     def build(workdir: Path) -> None:
         run_snakemake(
-            workdir, "--cores", "2", "--config", f"data_dir={fault_lab.lab}",
-            f"only_samples={list(GOOD)}", extra_config=fault_lab.fast, check=True,
+            workdir, "--cores", "2", *WITHOUT_VERIFICATION, "--config",
+            f"data_dir={fault_lab.lab}", f"only_samples={list(GOOD)}",
+            extra_config=fault_lab.fast, check=True,
         )  # fmt: skip
 
     return build_once(tmp_path_factory, "good_run", build)

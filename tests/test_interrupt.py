@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import snakemake_command
+from conftest import WITHOUT_VERIFICATION, snakemake_command
 
 from cavrheo.synth import demo_sample_table, write_sample
 
@@ -59,8 +59,9 @@ def lab(tmp_path_factory) -> tuple[Path, Path]:
 def _command(work: Path, lab: Path, fast: Path, *args: str, only: str = "") -> list[str]:
     config = [f"data_dir={lab}"] + ([f"only_samples=[{only}]"] if only else [])
     return snakemake_command(
-        work, "--cores", "2", *args, "--config", *config, extra_config=fast, profile=True
-    )
+        work, "--cores", "2", *WITHOUT_VERIFICATION, *args, "--config", *config,
+        extra_config=fast, profile=True,
+    )  # fmt: skip
 
 
 def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:

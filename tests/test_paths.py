@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 
 import pandas as pd
-from conftest import run_snakemake
+from conftest import WITHOUT_VERIFICATION, run_snakemake
 from faultlab import HEADER
 
 
@@ -38,7 +38,7 @@ def test_spaces_non_ascii_and_symlinks_everywhere(tmp_path, fault_lab, good_run)
     os.symlink(work_real, work_link)
 
     result = run_snakemake(
-        work_link, "--cores", "2", "--config", f"data_dir={data_link}",
+        work_link, "--cores", "2", *WITHOUT_VERIFICATION, "--config", f"data_dir={data_link}",
         extra_config=fault_lab.fast,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-4000:]

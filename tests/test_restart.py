@@ -17,7 +17,7 @@ import signal
 import subprocess
 import time
 
-from conftest import snakemake_command
+from conftest import WITHOUT_VERIFICATION, snakemake_command
 
 ONLY = "only_samples=[E_1000_b1,VE_1000_b1]"
 SMALL = "demo:\n  width_px: 320\n  height_px: 180\nmechanics:\n  level: closed_form\n"
@@ -39,8 +39,9 @@ def _command(workdir, *args: str) -> list[str]:
     small = workdir / "small.yaml"  # beside the results, read by no rule
     small.write_text(SMALL)
     return snakemake_command(
-        workdir, "--cores", "2", *args, "--config", ONLY, extra_config=small, profile=True
-    )
+        workdir, "--cores", "2", *WITHOUT_VERIFICATION, *args, "--config", ONLY,
+        extra_config=small, profile=True,
+    )  # fmt: skip
 
 
 def _sigint_default() -> None:
