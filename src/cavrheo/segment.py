@@ -1193,6 +1193,39 @@ def _outer_crossing(
     return last + frac, found
 
 
+def _outer_crossings(
+    profile: np.ndarray, levels: tuple[float, ...], rim: float, contrast: float
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``[_outer_crossing(profile, lv, confirm=False, rim=rim, contrast=contrast) for lv in
+    levels]`` in one pass over the rows stacked once per level: the same arithmetic (each
+    level cast to the profile's dtype as a Python float is in the single call, its probit
+    level to that of the probits), without a pass's ~25 numpy calls per level. Levels
+    that are not Python floats (a numpy scalar is not cast down) take the single calls."""
+    if not all(type(v) is float for v in (*levels, rim, contrast)):
+        return [_outer_crossing(profile, lv, confirm=False, rim=rim, contrast=contrast)
+                for lv in levels]  # fmt: skip
+    m = len(profile)
+    stacked = np.concatenate((profile,) * len(levels))
+    lev = np.repeat(np.array(levels, dtype=np.float64).astype(profile.dtype), m)
+    below = stacked < lev[:, None]
+    up = below[:, :-1] > below[:, 1:]
+    n = up.shape[1]
+    last = _last_true(up)
+    up_start, start = _row_starts(len(stacked), n)
+    at = start + last
+    found = up.reshape(-1)[up_start + last]
+    flat = stacked.reshape(-1)
+    p0, p1 = flat[at], flat[at + 1]
+    frac = _clamp((lev - p0) / np.where(p1 != p0, p1 - p0, 1.0), 0.0, 1.0)
+    if contrast is not None and contrast > 0:
+        inv = 1.0 / contrast
+        z = [float(ndtri(min(max((lv - rim) * inv, 0.02), 0.98))) for lv in levels]
+        z_level = np.repeat(np.array(z, dtype=np.float64).astype(p0.dtype), m)
+        frac = _probit_fraction(p0, p1, None, rim, contrast, frac, z_level=z_level)
+    idx = last + frac
+    return [(idx[i * m : (i + 1) * m], found[i * m : (i + 1) * m]) for i in range(len(levels))]
+
+
 @functools.lru_cache(maxsize=64)
 def _row_starts(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Flat indices of the rows' first elements in an (m, n) and an (m, n + 1) array
@@ -1222,7 +1255,7 @@ def _last_true(up: np.ndarray) -> np.ndarray:
     return last
 
 
-def _probit_fraction(p0, p1, level, rim, contrast, linear):
+def _probit_fraction(p0, p1, level, rim, contrast, linear, z_level=None):
     """Where between two samples ``p0 < level <= p1`` a blurred step crosses ``level``.
 
     A step from ``rim`` to ``rim + contrast`` blurred by a Gaussian is ``rim + contrast
@@ -1233,7 +1266,8 @@ def _probit_fraction(p0, p1, level, rim, contrast, linear):
     on where the samples fall on the edge: a bias that drifts with the bubble's size and
     growth, i.e. correlated from frame to frame (issue 9, benchmarks/bench_vision_ar_bias.py).
     Samples within 2 % of either level (a step sharper than the sampling, noise) keep the
-    ``linear`` fraction.
+    ``linear`` fraction. ``z_level``: the level's probit, given (per row: an array in the
+    probits' dtype) instead of ``level``.
     """
     inv = 1.0 / contrast
     q0, q1 = (p0 - rim) * inv, (p1 - rim) * inv
@@ -1241,7 +1275,8 @@ def _probit_fraction(p0, p1, level, rim, contrast, linear):
     # and keep ``linear`` (their index is not used).
     z0 = ndtri(np.maximum(q0, 0.02))
     z1 = ndtri(np.minimum(q1, 0.98))
-    z_level = float(ndtri(min(max((level - rim) * inv, 0.02), 0.98)))
+    if z_level is None:
+        z_level = float(ndtri(min(max((level - rim) * inv, 0.02), 0.98)))
     t = (z_level - z0) / np.maximum(z1 - z0, 1e-6)
     return np.where((q0 > 0.02) & (q1 < 0.98) & (t >= 0.0) & (t <= 1.0), t, linear)
 
@@ -1835,8 +1870,9 @@ def find_edge(
         # fades inward is darkest near the edge, and a level sampled deeper would put the
         # half level outside the outline: _rim_levels); background 4 px outside; the half
         # level between.
-        i_in, rim = _rim_levels(ratio, idx, rows, clear, -_rim_depth_px(r_first), step)
-        i_out, bg = _rim_levels(ratio, idx, rows, clear, np.full(len(idx), 4.0), step)
+        (i_in, rim), (i_out, bg) = _rim_levels_sides(
+            ratio, idx, rows, clear, (-_rim_depth_px(r_first), np.full(len(idx), 4.0)), step
+        )
         rim_depth = (idx - i_in) * step
         # Per-sample noise from both sides of the edge (each ray must see the edge), over
         # at least 16 rays (all rays with a crossing if too few are off the needle).
@@ -1879,22 +1915,40 @@ def _rim_levels(ratio, idx, rows, clear, d_max_px, step):
     did (the PSF tail makes the nearer samples less extreme); a thin dark rim or one fading
     inward gives the level at its darkest, and sharpening's undershoot inside the edge is
     met by its overshoot outside, so the half level stays on the edge."""
+    return _rim_levels_sides(ratio, idx, rows, clear, (d_max_px,), step)[0]
+
+
+def _rim_levels_sides(ratio, idx, rows, clear, d_maxes, step):
+    """:func:`_rim_levels` for each of ``d_maxes`` (both sides of the edge), the samples of
+    all of them gathered and their medians taken in one call each (rows of one
+    partition are independent: the same order statistics)."""
     n = ratio.shape[1]
-    sign = 1.0 if float(np.max(d_max_px)) > 0 else -1.0
-    reach = np.abs(d_max_px)
-    # All distances at once (one row each), the same arithmetic as one at a time: the
-    # median of each row is its middle order statistic (_median), the first largest wins.
-    d = np.minimum(np.arange(1, int(math.ceil(float(np.max(reach)) / step)) + 1)[:, None] * step,
-                   reach)  # fmt: skip
-    i_all = _clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1)
+    signs, i_sides = [], []
+    for d_max_px in d_maxes:
+        sign = 1.0 if float(np.max(d_max_px)) > 0 else -1.0
+        reach = np.abs(d_max_px)
+        # All distances at once (one row each), the same arithmetic as one at a time: the
+        # median of each row is its middle order statistic (_median), the first largest wins.
+        d = np.minimum(
+            np.arange(1, int(math.ceil(float(np.max(reach)) / step)) + 1)[:, None] * step, reach
+        )
+        signs.append(sign)
+        i_sides.append(_clamp(np.rint(idx + sign * d / step).astype(int), 0, n - 1))
+    i_all = i_sides[0] if len(i_sides) == 1 else np.concatenate(i_sides)
     values = ratio[rows[clear], i_all[:, clear]]
     m = values.shape[1] // 2
-    levels = sign * np.partition(values, m, axis=1)[:, m].astype(np.float64)
-    levels[np.isnan(levels)] = -math.inf  # a NaN level never won
-    k = int(np.argmax(levels))
-    if not levels[k] > -math.inf:
-        return None, sign * -math.inf
-    return i_all[k], sign * float(levels[k])
+    medians = np.partition(values, m, axis=1)[:, m].astype(np.float64)
+    out, start = [], 0
+    for sign, i_side in zip(signs, i_sides, strict=True):
+        levels = sign * medians[start : start + len(i_side)]
+        start += len(i_side)
+        levels[np.isnan(levels)] = -math.inf  # a NaN level never won
+        k = int(np.argmax(levels))
+        if not levels[k] > -math.inf:
+            out.append((None, sign * -math.inf))
+        else:
+            out.append((i_side[k], sign * float(levels[k])))
+    return out
 
 
 @dataclass(frozen=True)
@@ -2130,9 +2184,9 @@ def edge_width_noise(
     half = int(math.ceil(4.0 / step))
     cols = _clamp(np.rint(edge.idx).astype(int)[:, None] + np.arange(-half, half + 1), 0, n - 1)
     window = ratio[rows[:, None], cols]
-    levels = dict(confirm=False, rim=rim_level, contrast=contrast)
-    idx25, f25 = _outer_crossing(window, rim_level + 0.25 * contrast, **levels)
-    idx75, f75 = _outer_crossing(window, rim_level + 0.75 * contrast, **levels)
+    (idx25, f25), (idx75, f75) = _outer_crossings(
+        window, (rim_level + 0.25 * contrast, rim_level + 0.75 * contrast), rim_level, contrast
+    )
     # Along a ray at angle g to the outline's normal the edge is 1 / cos g wider: the width
     # is measured on the normal, from the rays near it when enough are (_OBLIQUE_COS).
     cos = edge.normal_cos if edge.normal_cos is not None else np.ones(rays.n_rays)
@@ -3080,7 +3134,12 @@ def visible_fraction(shape: EllipseFit, frame_shape: tuple[int, int]) -> float:
     return float(ds[inside].sum() / ds.sum())
 
 
-def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
+_SHARE_SAMPLES = 1440  # perimeter samples of bridged_share
+
+
+def bridged_share(
+    fit: EllipseFit, points_xy: np.ndarray, *, exceeding: float | None = None
+) -> float:
     """Share of the ellipse's perimeter (by arc length) in the angular gaps between the
     measured edge points (polar angles about the ellipse centre; a gap is wider than 3 x
     the median angle between neighbours): the part of the outline the model supplies.
@@ -3088,6 +3147,10 @@ def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
     Rays cast at equal angles see a stretch hidden under the needle as a few rays, but an
     ellipse fitted to a short visible arc may run far along the needle: by arc length that
     stretch can be most of the perimeter.
+
+    ``exceeding``: only whether the share exceeds this matters to the caller; 0 is
+    returned without the perimeter sums when the gaps' angles bound it to at most that
+    (:func:`_share_bound`), else the share as without it.
     """
     if len(points_xy) < 3:
         return 1.0
@@ -3098,11 +3161,32 @@ def bridged_share(fit: EllipseFit, points_xy: np.ndarray) -> float:
     wide = step > 3.0 * _median(step)
     if not wide.any():  # no gap: 0 of a positive perimeter (a fitted ellipse has a, b > 0)
         return 0.0
-    x, y, ds = fit.perimeter_samples(1440)
+    if exceeding is not None and _share_bound(fit, step[wide]) <= exceeding:
+        return 0.0
+    x, y, ds = fit.perimeter_samples(_SHARE_SAMPLES)
     ang = np.arctan2(y - fit.cy_px, x - fit.cx_px)
     k = np.searchsorted(phi, ang, side="right") - 1  # the point before, cyclically
     in_gap = wide[k % len(phi)]
     return float(ds[in_gap].sum() / ds.sum())
+
+
+def _share_bound(fit: EllipseFit, gaps_rad: np.ndarray) -> float:
+    """An upper bound of :func:`bridged_share` from the widths (rad) of its gaps alone.
+
+    Its ``n`` perimeter samples lie at parameter steps ``h = 2 pi / n``; each stands for
+    ``ds <= a h`` (central differences: ``sin h`` x the speed, ``<= a``; the ends' one-sided
+    chord ``2 sin(h / 2) a``) and ``ds >= b sin h``, so the sum is at least ``n b sin h``.
+    Their polar angles about the centre advance by at least ``h b / a`` a sample (``d phi /
+    dt = a b / (a^2 cos^2 t + b^2 sin^2 t)``), so a gap of width ``w`` holds at most
+    ``w a / (h b) + 1`` of them (one more for the rounding of the angles). Hence share <=
+    ``sum_gaps (w a / (h b) + 2) a h / (n b sin h)``, inflated by 1e-9 for rounding."""
+    if not fit.b_px > 0:
+        return math.inf
+    n = _SHARE_SAMPLES
+    h = 2 * math.pi / n
+    ar = fit.a_px / fit.b_px
+    count = float(gaps_rad.sum()) * ar / h + 2.0 * len(gaps_rad)
+    return count * ar * h / (n * math.sin(h)) * (1.0 + 1e-9)
 
 
 def fit_clipped(
@@ -3418,7 +3502,7 @@ def _unclipped_r_eff_sd(fit, points, on_outline, rc, jitter, noise_px, area, per
     # rays' share is the model's alone, uncertain by how far the ellipse moves when
     # arcs of the data are left out (block jackknife of its R_eff).
     pts = points[on_outline]
-    share = bridged_share(fit, pts) if bridged > 0 else 0.0
+    share = bridged_share(fit, pts, exceeding=2.0 * bridged) if bridged > 0 else 0.0
     # The usual needle gap has share ~ bridged (their difference is the resolution
     # of the two measures; for a lobed outline the ellipse's jackknife is its misfit,
     # large): only an arc at least twice what the rays say is the model's alone.
