@@ -568,3 +568,69 @@ def test_tenth_session_spellings_equal_the_plain_ones(background):
     disc = np.where(np.hypot(xx - 300, yy - 180) < 40, 0.9 * flat, flat).astype(np.float32)
     blob = segment._blob(disc, ref, 0.02)
     assert blob is not None and abs(blob.cx_px - 300) < 8 and abs(blob.radius_px - 40) < 10
+
+
+def test_eleventh_session_spellings_equal_the_plain_ones():
+    """The eleventh session's spellings: edge_width_noise's two crossing searches in one
+    stacked pass give each single search's indices and flags bit for bit (ties at the
+    level, negative contrast, a numpy-scalar level); find_edge's rim and background
+    levels from one gather give _rim_levels' of each side; bridged_share's bound from
+    the gaps' angles is never below the share, and with ``exceeding`` the share is
+    skipped only where it cannot exceed that (the caller's test unchanged)."""
+    rng = np.random.default_rng(111)
+    for t in range(150):
+        m, n = int(rng.integers(8, 160)), int(rng.integers(3, 14))
+        rim, c = float(rng.uniform(0.2, 0.6)), float(rng.uniform(0.1, 0.6))
+        x = np.linspace(-3.0, 3.0, n) + rng.normal(0, 1, (m, 1))
+        prof = rim + c * segment.ndtr(x / rng.uniform(0.3, 2.0)) + rng.normal(0, 0.02, (m, n))
+        prof = prof.astype(np.float32)
+        if t % 7 == 0:
+            prof[int(rng.integers(0, m)), :] = np.float32(rim + 0.25 * c)  # ties at a level
+        if t % 11 == 0:
+            c = -c
+        levels = (rim + 0.25 * c, rim + 0.75 * c)
+        if t % 13 == 0:
+            levels = (np.float64(levels[0]), levels[1])  # a numpy scalar: not cast down
+        got = segment._outer_crossings(prof, levels, rim, c)
+        for (g_idx, g_found), level in zip(got, levels, strict=True):
+            w_idx, w_found = segment._outer_crossing(prof, level, confirm=False, rim=rim,
+                                                     contrast=c)  # fmt: skip
+            assert g_idx.dtype == w_idx.dtype and np.array_equal(g_idx, w_idx, equal_nan=True)
+            assert np.array_equal(g_found, w_found)
+    for t in range(40):
+        ratio = np.round(rng.random((128, 26)), 2).astype(np.float32)  # ties
+        if t % 5 == 0:
+            ratio[rng.integers(0, 128, 10), rng.integers(0, 26, 10)] = np.nan
+        idx = rng.random(128) * 20 + 3
+        rows, clear = np.arange(128), rng.random(128) > 0.2
+        sides = (-segment._rim_depth_px(rng.random(128) * 40), np.full(128, 4.0))
+        for step in (1.0, 0.5):
+            both = segment._rim_levels_sides(ratio, idx, rows, clear, sides, step)
+            for got, d_max in zip(both, sides, strict=True):
+                want = segment._rim_levels(ratio, idx, rows, clear, d_max, step)
+                assert np.array_equal(got[0], want[0]) and got[1] == want[1]
+    skipped = 0
+    for _ in range(400):
+        a = float(rng.uniform(5.0, 400.0))
+        b = a / float(rng.uniform(1.0, 12.0) if rng.random() < 0.5 else rng.uniform(1.0, 1.2))
+        fit = segment.EllipseFit(500.0, 400.0, a, b, float(rng.uniform(-90, 90)), 0.1, 10,
+                                 (0.0,) * 6)  # fmt: skip
+        th = np.sort(rng.uniform(-math.pi, math.pi, int(rng.integers(24, 200))))
+        for _ in range(int(rng.integers(1, 4))):  # arcs without points (needle, occluders)
+            centre, width = rng.uniform(-math.pi, math.pi), rng.uniform(0.0, 2.5)
+            th = th[np.abs(np.angle(np.exp(1j * (th - centre)))) > width / 2]
+        if len(th) < 3:
+            continue
+        r = fit.polar_radius(th)
+        pts = np.column_stack([fit.cx_px + r * np.cos(th), fit.cy_px + r * np.sin(th)])
+        share = segment.bridged_share(fit, pts)
+        phi = np.sort(np.arctan2(pts[:, 1] - fit.cy_px, pts[:, 0] - fit.cx_px))
+        step = np.diff(phi, append=phi[0] + 2 * math.pi)
+        wide = step > 3.0 * segment._median(step)
+        if wide.any():
+            assert share <= segment._share_bound(fit, step[wide])
+        limit = float(rng.uniform(0.0, 0.6))
+        got = segment.bridged_share(fit, pts, exceeding=limit)
+        assert (got > limit) == (share > limit) and (got == share or got == 0.0)
+        skipped += got != share
+    assert skipped >= 5  # the bound does skip (a bound of 1 everywhere would not)
