@@ -103,6 +103,16 @@ def lab_folder(tmp_path: Path) -> Path:
     return data
 
 
+def check_sheet(lab: Path):
+    """The lab's samples.tsv as the workflow's validation sees it (workflow/rules/
+    common.smk calls the same functions), without the CLI: fast. Raises
+    ``cavrheo.validate.SheetError`` with the message the CLI prints."""
+    from cavrheo import validate
+
+    sheet = validate.read_sheet(lab / "samples.tsv")
+    return validate.check_sample_sheet(sheet, path="samples.tsv", gels=["E", "VE"], data_dir=lab)
+
+
 def copy_tree(src: Path, dst: Path) -> Path:
     shutil.copytree(src, dst)
     return dst

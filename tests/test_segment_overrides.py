@@ -1,7 +1,7 @@
 """Per-sample overrides (onset_frame, end_frame, roi_px), segment config keys, outlines.
 
-The sheet and config checks run through the CLI (a bad cell stops the run before any job,
-naming row and column); the overrides' effect is checked on a rendered demo sample and,
+A bad cell is named by row and column (on the validation the workflow calls); through
+the CLI, an end frame before the onset and a bad segment key stop the run before any job; the overrides' effect is checked on a rendered demo sample and,
 end to end, on one encoded sample through the segment rule.
 """
 
@@ -11,9 +11,10 @@ import json
 
 import numpy as np
 import pytest
-from conftest import run_snakemake
+from conftest import check_sheet, run_snakemake
 
 from cavrheo import segment, synth
+from cavrheo.validate import SheetError
 
 
 def _add_columns(folder, header: str, a1: str, b1: str) -> None:
@@ -36,12 +37,11 @@ def _add_columns(folder, header: str, a1: str, b1: str) -> None:
         ("transfer", "gama", "row 2, column transfer: 'gama' is not a transfer curve"),
     ],
 )
-def test_bad_override_cell_stops_before_any_job(lab_folder, tmp_path, header, a1, expected):
+def test_bad_override_cell_is_named(lab_folder, header, a1, expected):
     _add_columns(lab_folder, header, a1, "")
-    result = run_snakemake(tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}")
-    assert result.returncode != 0
-    assert expected in result.stderr, result.stderr[-3000:]
-    assert not (tmp_path / "results").exists()
+    with pytest.raises(SheetError) as err:
+        check_sheet(lab_folder)
+    assert expected in str(err.value)
 
 
 def test_end_before_onset_and_bad_segment_key_are_named(lab_folder, tmp_path):

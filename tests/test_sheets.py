@@ -1,4 +1,4 @@
-"""Sample sheets as labs save them, through the CLI.
+"""Sample sheets as labs save them: on the validation the workflow calls, and through the CLI.
 
 Accepted: UTF-8 with or without a BOM, UTF-16 with a BOM (Excel "Unicode Text"), CRLF
 line ends, trailing blank lines and trailing blank columns; the dry run then plans every
@@ -10,7 +10,7 @@ file. No results/ folder is created on a refused sheet.
 from __future__ import annotations
 
 import pytest
-from conftest import run_snakemake
+from conftest import check_sheet, run_snakemake
 
 from cavrheo import validate
 
@@ -28,12 +28,6 @@ def _text(sep="\t", rows=ROWS, header=HEADER, newline="\n", tail=""):
 
 def _plan(lab, tmp_path):
     return run_snakemake(tmp_path, "-n", "--cores", "1", "--config", f"data_dir={lab}")
-
-
-def _check(lab):
-    """The sheet as the workflow's validation sees it (no CLI: fast)."""
-    sheet = validate.read_sheet(lab / "samples.tsv")
-    return validate.check_sample_sheet(sheet, path="samples.tsv", gels=["E", "VE"], data_dir=lab)
 
 
 UTF16_CRLF = _text(newline="\r\n").encode("utf-16")  # Excel "Unicode Text"
@@ -56,16 +50,17 @@ ACCEPTED = {
 @pytest.mark.parametrize("name", list(ACCEPTED))
 def test_sheets_as_spreadsheets_save_them_read_the_same(lab_folder, name):
     (lab_folder / "samples.tsv").write_bytes(ACCEPTED["utf8"])
-    reference = _check(lab_folder)
+    reference = check_sheet(lab_folder)
     (lab_folder / "samples.tsv").write_bytes(ACCEPTED[name])
-    table = _check(lab_folder)
+    table = check_sheet(lab_folder)
     assert list(table.columns) == list(reference.columns)
     assert table.fillna(-1).equals(reference.fillna(-1)), table
 
 
-@pytest.mark.parametrize("data", [UTF16_CRLF, BLANKS], ids=["utf16_bom_crlf", "blanks"])
-def test_excel_sheets_plan_every_sample_through_the_cli(lab_folder, tmp_path, data):
-    (lab_folder / "samples.tsv").write_bytes(data)
+def test_excel_sheet_plans_every_sample_through_the_cli(lab_folder, tmp_path):
+    """UTF-16 with a BOM and CRLF (Excel "Unicode Text"): the other accepted forms are
+    checked above on the function the workflow calls; one CLI run shows the wiring."""
+    (lab_folder / "samples.tsv").write_bytes(UTF16_CRLF)
     result = _plan(lab_folder, tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     for sample in ("a1", "b1"):
@@ -76,6 +71,10 @@ def test_excel_sheets_plan_every_sample_through_the_cli(lab_folder, tmp_path, da
     ("data", "expected"),
     [
         (_text(sep=";"), "line 1 (the header) holds no tab but 7 semicolons"),
+        (
+            _text(rows=[ROWS[0], [*ROWS[1][:6], "239,8", "36"]]),
+            "row 3, column fps: '239,8' has a decimal comma: write '239.8'",
+        ),
         (
             _text(rows=[[*ROWS[0][:3], "500,5", *ROWS[0][4:]], ROWS[1]]),
             "row 2, column rate_ul_min: '500,5' has a decimal comma: write '500.5'",
@@ -102,7 +101,7 @@ def test_excel_sheets_plan_every_sample_through_the_cli(lab_folder, tmp_path, da
 def test_misformatted_sheets_are_named(lab_folder, data, expected):
     (lab_folder / "samples.tsv").write_text(data)
     with pytest.raises(validate.SheetError) as err:
-        _check(lab_folder)
+        check_sheet(lab_folder)
     assert expected in str(err.value)
 
 
@@ -110,21 +109,12 @@ def test_latin1_sheet_names_the_line_and_byte(lab_folder):
     rows = [ROWS[0], ["b1", "VE", "Müller", *ROWS[1][3:]]]
     (lab_folder / "samples.tsv").write_bytes(_text(rows=rows).encode("latin-1"))
     with pytest.raises(validate.SheetError, match="line 3, character 8: byte 0xfc is not UTF-8"):
-        _check(lab_folder)
+        check_sheet(lab_folder)
 
 
-@pytest.mark.parametrize(
-    ("data", "expected"),
-    [
-        (_text(sep=","), "line 1 (the header) holds no tab but 7 commas"),
-        (
-            _text(rows=[ROWS[0], [*ROWS[1][:6], "239,8", "36"]]),
-            "row 3, column fps: '239,8' has a decimal comma: write '239.8'",
-        ),
-    ],
-    ids=["comma_separated", "decimal_comma"],
-)
-def test_misformatted_sheet_stops_the_cli_before_any_job(lab_folder, tmp_path, data, expected):
+def test_misformatted_sheet_stops_the_cli_before_any_job(lab_folder, tmp_path):
+    """One refused sheet through the CLI (each refusal's message is checked above)."""
+    data, expected = _text(sep=","), "line 1 (the header) holds no tab but 7 commas"
     (lab_folder / "samples.tsv").write_text(data)
     result = run_snakemake(tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}")
     assert result.returncode != 0

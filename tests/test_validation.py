@@ -1,7 +1,9 @@
 """A bad config or sample sheet stops the run before any job, naming the key/row/column.
 
-Each case edits one cell of a valid lab folder and asserts that a dry run fails with a
-message naming what is wrong, and that no result file was written.
+Each case edits one cell of a valid lab folder. The sheet's cells are checked on the
+validation the workflow calls (``conftest.check_sheet``: fast); one bad sheet, every bad
+config and the cross-field checks go through the CLI, which must fail with the message
+and write no result file.
 """
 
 from __future__ import annotations
@@ -9,7 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from conftest import run_snakemake
+from conftest import check_sheet, run_snakemake
+
+from cavrheo.validate import SheetError
 
 
 def _edit_sheet(folder: Path, old: str, new: str) -> None:
@@ -44,9 +48,17 @@ def test_valid_lab_folder_plans_every_stage(lab_folder, tmp_path):
         ("logs/a1.txt", "logs/nolog.txt", "row 2, column pressure: file not found"),
     ],
 )
-def test_bad_sheet_stops_before_any_job(lab_folder, tmp_path, old, new, expected):
+def test_bad_sheet_cell_is_named(lab_folder, old, new, expected):
     _edit_sheet(lab_folder, old, new)
+    with pytest.raises(SheetError) as err:
+        check_sheet(lab_folder)
+    assert expected in str(err.value)
+
+
+def test_bad_sheet_stops_before_any_job(lab_folder, tmp_path):
+    _edit_sheet(lab_folder, "movies/b1.mp4", "movies/missing.mp4")
     result = run_snakemake(tmp_path, "--cores", "1", "--config", f"data_dir={lab_folder}")
+    expected = "row 3, column movie: file not found"
     assert result.returncode != 0
     assert expected in result.stderr, result.stderr[-3000:]
     assert not (tmp_path / "results").exists(), "a job ran despite the invalid sheet"
