@@ -19,7 +19,7 @@ import time
 
 from conftest import WITHOUT_VERIFICATION, snakemake_command
 
-ONLY = "only_samples=[E_1000_b1,VE_1000_b1]"
+ONLY = "only_samples=[E_1000_b1]"  # one sample: after its segmentation, its chain is left
 SMALL = "demo:\n  width_px: 320\n  height_px: 180\nmechanics:\n  level: closed_form\n"
 
 
