@@ -356,6 +356,7 @@ def score(fam: Family, size: str, seed: int, path, truth: pd.DataFrame, um: floa
     frames["detected"] = got["detected"].to_numpy()
     frames["measures"] = got["measures"].to_numpy()
     frames["quality"] = got["quality"].to_numpy()
+    frames["r_eff_sd_pct"] = 100 * (got["r_eff_sd_mm"] / got["r_eff_mm"]).to_numpy()
     grow = frames[frames.phase == "growth"]
     post = frames[frames.phase == "post"]
     meas = grow[np.isfinite(grow.r_eff_rel)]

@@ -704,6 +704,7 @@ def score_scene(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta, kin,
         "measures": f["measures"].reindex(g.index).to_numpy(),
         "fit_residual_px": f["fit_residual_px"].reindex(g.index).to_numpy(),
         "edge_noise_px": f["edge_noise_px"].reindex(g.index).to_numpy(),
+        "r_eff_sd_pct": (100 * f["r_eff_sd_mm"] / f["r_eff_mm"]).reindex(g.index).to_numpy(),
     })  # fmt: skip
     row = {
         "scene": sc.name, "family": sc.family, "size": f"{sc.width}x{sc.height}",

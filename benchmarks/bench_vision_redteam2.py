@@ -604,6 +604,7 @@ def score(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta, kin, cpu):
         "ar_true": g.ar.to_numpy(), "ar": ar.to_numpy(), "ar_err": ar_err.to_numpy(),
         "quality": f["quality"].reindex(g.index).to_numpy(),
         "measures": f["measures"].reindex(g.index).to_numpy(),
+        "r_eff_sd_pct": (100 * f["r_eff_sd_mm"] / f["r_eff_mm"]).reindex(g.index).to_numpy(),
     })  # fmt: skip
     m = r.notna()
     reason = str(kin.get("reason", ""))

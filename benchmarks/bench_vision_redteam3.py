@@ -593,6 +593,7 @@ def score(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta: dict, kin:
         "ar_fit_true": g.ar_fit.to_numpy(),
         "quality": f["quality"].reindex(g.index).to_numpy(),
         "measures": f["measures"].reindex(g.index).to_numpy(),
+        "r_eff_sd_pct": (100 * f["r_eff_sd_mm"] / f["r_eff_mm"]).reindex(g.index).to_numpy(),
     })  # fmt: skip
     return row, per
 

@@ -303,16 +303,29 @@ def centre(sc: Scene, t: float, R: float) -> tuple[float, float]:
 
 
 def needle_coverage(sc: Scene) -> np.ndarray:
+    """The bar's pixel coverage from s x s sub-samples, evaluated only over the box of
+    pixels whose centre lies within 1 px of the bar (the sub-samples of any other pixel
+    are within 0.71 px of its centre: coverage 0); the same values as over the full frame."""
     s = 6 if sc.k <= 1 else 3
     w, h, k = sc.width, sc.height, sc.k
     tip, d = needle_geometry(sc)
-    ys, xs = np.mgrid[0 : h * s, 0 : w * s]
-    xs = (xs + 0.5) / s
-    ys = (ys + 0.5) / s
-    along = (xs - tip[0]) * d[0] + (ys - tip[1]) * d[1]  # < 0 behind the tip
-    across = -(xs - tip[0]) * d[1] + (ys - tip[1]) * d[0]
-    inside = (along <= 0) & (np.abs(across) <= 5.5 * k)
-    return inside.reshape(h, s, w, s).mean(axis=(1, 3))
+
+    def inside(xs, ys, margin):
+        along = (xs - tip[0]) * d[0] + (ys - tip[1]) * d[1]  # < 0 behind the tip
+        across = -(xs - tip[0]) * d[1] + (ys - tip[1]) * d[0]
+        return (along <= margin) & (np.abs(across) <= 5.5 * k + margin)
+
+    py, px = np.mgrid[0:h, 0:w]
+    near = inside(px.astype(float), py.astype(float), 1.0)
+    cov = np.zeros((h, w))
+    if not near.any():
+        return cov
+    rows, cols = np.nonzero(near.any(axis=1))[0], np.nonzero(near.any(axis=0))[0]
+    y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    ys, xs = np.mgrid[y0 * s : y1 * s, x0 * s : x1 * s]
+    fine = inside((xs + 0.5) / s, (ys + 0.5) / s, 0.0)
+    cov[y0:y1, x0:x1] = fine.reshape(y1 - y0, s, x1 - x0, s).mean(axis=(1, 3))
+    return cov
 
 
 def occluder_coverage(sc: Scene) -> np.ndarray:
@@ -803,6 +816,7 @@ def score(sc: Scene, truth: pd.DataFrame, frames: pd.DataFrame, meta: dict, kin:
         "signed_pct": signed.to_numpy(), "ar_true": g.ar.to_numpy(), "ar": ar.to_numpy(),
         "ar_moment_true": g.ar_moment.to_numpy(), "visible": g.visible.to_numpy(),
         "quality": f["quality"].reindex(g.index).to_numpy(),
+        "r_eff_sd_pct": (100 * f["r_eff_sd_mm"] / f["r_eff_mm"]).reindex(g.index).to_numpy(),
     })  # fmt: skip
     return row, per
 

@@ -181,6 +181,7 @@ def score(v: Variant, seed: int, tree: str, module) -> pd.DataFrame:
     out["r_eff_rel"] = got["r_eff_mm"].to_numpy() / (out.r_eff_px * UM_PER_PX / 1000) - 1
     for col in ("quality", "measures", "reason", "edge_width_px", "detected", "edge_noise_px"):
         out[col] = got[col].to_numpy()
+    out["r_eff_sd_pct"] = 100 * (got["r_eff_sd_mm"] / got["r_eff_mm"]).to_numpy()
     out["in_window"] = (out.frame >= (res.onset_frame if res.onset_frame is not None else 1e9)) & (
         out.frame < (res.collapse_frame if res.collapse_frame is not None else 1e9)
     )

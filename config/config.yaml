@@ -100,6 +100,12 @@ segment:
   max_clipped_ar_sd: 0.02
   # A clipped frame whose R_eff standard deviation exceeds this fraction of R_eff is unsure.
   max_clipped_r_eff_sd_fraction: 0.01
+  # An unclipped frame whose own R_eff standard deviation (1 sigma: outline noise, the
+  # stretch the ellipse bridges, the fitted edge profile's offset) exceeds this fraction
+  # of R_eff is unsure (fraction of R_eff; 0.015 = the R_eff p95 goal, 1.5 %: such a frame
+  # cannot claim it), its detection kept (the onset does not move): e.g. an interlaced
+  # onset frame whose one field has no bubble yet (docs/notes/vision.md, eleventh session).
+  max_unclipped_r_eff_sd_fraction: 0.015
   # Collapse: a frame without outline, with a lost outline, or whose area / rim contrast
   # falls below these fractions of the last good frames' is "gone" (fractions). The
   # collapse is the first gone frame without an outline of the bubble; an outline whose

@@ -111,6 +111,11 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-
     - the ellipse is good when its RMS residual is below ``max(max_ellipse_residual_noise
       x edge noise, max_ellipse_residual_fraction x radius)``: only then do the axes, AR
       and angle stand. Rough, lobed and penny-shaped outlines keep their R_eff.
+    - an unclipped outline whose own R_eff sd (1 sigma, the sum of step 9's terms and
+      step 6b's offset sd) exceeds ``max_unclipped_r_eff_sd_fraction`` of R_eff cannot
+      claim the p95 goal (1.5 %) and is unsure (:func:`_r_eff_sd_gate`; an interlaced
+      onset frame, one field without the bubble yet, states ~12 %); the frame stays a
+      detection (the onset does not move) and the tracking does not use it.
     The ``measures`` column says which stand: ``outline+ellipse``, ``outline``,
     ``ellipse`` (clipped, ellipse model), ``circle`` (clipped, circle model) or ``none``.
 11. Cheap path, robust path (:class:`_MovieTracker`): a frame is first measured in a band
@@ -276,6 +281,7 @@ class SegmentOptions:
     min_visible_fraction: float = 0.3  # smallest part of the outline inside the frame
     max_clipped_ar_sd: float = 0.02  # AR sd of a clipped ellipse fit; above: circle model
     max_clipped_r_eff_sd_fraction: float = 0.01  # R_eff sd / R_eff of a clipped frame, at most
+    max_unclipped_r_eff_sd_fraction: float = 0.015  # ... of an unclipped frame, at most (10)
     collapse_area_fraction: float = 0.5  # area below this x recent area: bubble gone
     collapse_contrast_fraction: float = 0.5  # rim contrast below this x recent: gone
     max_unsure_run: int = 12  # frames without a reliable outline that end the growth
@@ -3305,6 +3311,8 @@ def measure_frame(
         )
         if profile is not None:  # R_eff moves with the edge offset (step 6b)
             sd = math.hypot(sd, profile.offset_sd_px)
+        if not too_bridged:
+            _r_eff_sd_gate(sd, 2.0 * area / perim if perim > 0 else math.nan, opts, reasons)
     points_out, used_out = _kept_points(points, used, edge, rc, extra)
     common = dict(
         clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
@@ -3433,6 +3441,16 @@ def _unclipped_r_eff_sd(fit, points, on_outline, rc, jitter, noise_px, area, per
                 f"{share:.0%} of the outline bridged by the ellipse (R_eff sd {sd / r_eff:.1%})"
             )
     return sd, too_bridged
+
+
+def _r_eff_sd_gate(sd_px: float, r_eff_px: float, opts: SegmentOptions, reasons: list) -> None:
+    """Step 10: an unclipped outline whose own R_eff sd (1 sigma) exceeds
+    ``max_unclipped_r_eff_sd_fraction`` of R_eff cannot claim its R_eff (e.g. an interlaced
+    onset frame, one field without the bubble yet): a reason naming the sd and the bound
+    is appended to ``reasons``. A sd that is not a number gates nothing."""
+    limit = opts.max_unclipped_r_eff_sd_fraction
+    if r_eff_px > 0 and sd_px > limit * r_eff_px:
+        reasons.append(f"R_eff sd {sd_px / r_eff_px:.2%} of R_eff > {limit:.2%}")
 
 
 def _kept_points(points, used, edge, rc, extra):

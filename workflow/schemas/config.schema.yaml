@@ -82,6 +82,7 @@ properties:
       min_visible_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.3}
       max_clipped_ar_sd: {$ref: "#/definitions/positive", default: 0.02}
       max_clipped_r_eff_sd_fraction: {$ref: "#/definitions/positive", default: 0.01}
+      max_unclipped_r_eff_sd_fraction: {$ref: "#/definitions/positive", default: 0.015}
       collapse_area_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       collapse_contrast_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
       max_unsure_run: {type: integer, minimum: 1, default: 12}
