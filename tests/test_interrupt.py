@@ -175,6 +175,8 @@ def test_second_run_is_locked_out_and_sigkill_resumes_after_unlock(lab, tmp_path
             assert _snapshot(tmp_path / "results")[name] == kept[name], f"{name} was redone"
 
 
+# 64 kB: the segmentation's QC frames (~50 kB), the QC movie, the dynamics' tables and the
+# small figures fit; the figures job's largest figure (~70 kB) does not.
 def _limit_file_size(limit: int):
     return lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
@@ -183,7 +185,7 @@ def test_job_that_cannot_write_fails_naming_the_file_and_leaves_nothing(lab, tmp
     data, fast = lab
     command = _command(tmp_path, data, fast, only="E_8000_b1")
     limited = subprocess.run(
-        command, capture_output=True, text=True, timeout=900, preexec_fn=_limit_file_size(40_000)
+        command, capture_output=True, text=True, timeout=900, preexec_fn=_limit_file_size(64_000)
     )
     assert limited.returncode != 0, "files over the size limit were written"
     assert "File too large" in limited.stderr, limited.stderr[-3000:]
