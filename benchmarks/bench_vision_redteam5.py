@@ -659,16 +659,17 @@ def families(samples: pd.DataFrame, frames: pd.DataFrame) -> pd.DataFrame:
             "collapse_exact": int((s.collapse_err == 0).sum()), "flagged": int(s.flagged.sum()),
         })  # fmt: skip
     fam = pd.DataFrame(rows)
-    big = fam["size"] != "640x360"
-    fam["pass"] = (
-        (fam.recall >= 0.98)
-        & (fam.r_eff_median_pct <= np.where(big, 0.3, 0.3))
+    rest = (
+        (fam.r_eff_median_pct <= 0.3)
         & (fam.r_eff_p95_pct <= 1.5)
         & (fam.ar_median.fillna(1) <= 0.01)
         & (fam.fp_post <= 0.02)
         & (fam.turn_err_max.fillna(99) <= 1.0)
         & (fam.flagged == 0)
     )
+    fam["pass"] = (fam.recall >= 0.98) & rest
+    # recall over the frames above the size floor (the 640x360 first frame, b ~ 6.5 px)
+    fam["pass_b9"] = (fam.recall_b9 >= 0.98) & rest
     return fam
 
 
