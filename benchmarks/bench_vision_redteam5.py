@@ -683,6 +683,9 @@ def chart(fam: pd.DataFrame, path: Path, tag: str) -> None:
         bad = ~np.isfinite(v) | ((v > goal) if upper else (v < goal))
         ax.bar(x, np.nan_to_num(np.minimum(v, 5 * goal) if upper else v),
                color=np.where(bad, "tab:red", "tab:blue"))  # fmt: skip
+        if c == "recall" and "recall_b9" in fam:
+            ax.plot(x, fam.recall_b9, "kx", label="recall, b >= 9 px")
+            ax.legend(fontsize=7, loc="lower right")
         ax.axhline(goal, color="k", lw=0.8, ls="--")
         ax.set_ylabel(c + (" (clipped at 5x)" if upper else ""), fontsize=7)
     axes[-1].set_xticks(x)
