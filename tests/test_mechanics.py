@@ -147,6 +147,16 @@ def test_extreme_stretch_is_reported_not_hidden():
     assert np.isfinite(res.wall_stress_elastic_pa[1]) and np.isnan(res.wall_stress_elastic_pa[-1])
 
 
+def test_history_from_zero_radius_fails_with_a_reason():
+    """A degenerate growth fit (R0 ~1e-13 m, seen on a defocused red-team movie) once
+    asked for 1e13 sub-steps and died of a MemoryError: it must fail with a reason."""
+    t = np.linspace(0, 0.05, 6)
+    a = np.array([1e-13, 2e-4, 4e-4, 6e-4, 8e-4, 1e-3])
+    res = wall_stress_history(t, a, material=Material(mu_pa=MU_PA), level="fe_1d")
+    assert not res.ok and "sub-steps" in res.reason, res.reason
+    assert np.isnan(res.wall_stress_elastic_pa[-1])
+
+
 def test_spheroid_wall_stress_is_work_conjugate_to_volume():
     """Elastic and quasi-static: the wall stress equals dW/dV, W the stored energy.
 

@@ -872,6 +872,12 @@ def _wall_stresses(disc, law, r, direction, tangent, F, tau_v, a_m) -> tuple[flo
     return total - visc, visc
 
 
+# Sub-steps allowed in one output interval. A growth-law fit whose R0 came out ~1e-13 m
+# (redteam5's defocus_640x360_5020) asked for 1e13 and the job died of a MemoryError; no
+# history the solver can follow comes near this (stretch 250 in 5 frames is ~55 a step).
+MAX_SUB_STEPS = 10_000
+
+
 def solve_history(
     disc: Discretisation,
     law: MaterialLaw,
@@ -957,6 +963,12 @@ class _HistoryMarch:
         t0, t1 = float(self.time_s[n - 1]), float(self.time_s[n])
         a0 = float(self.radius_m[n - 1])
         growth = abs(float(self.radius_m[n]) - a0) / (max_da_frac * a0)
+        if not growth <= MAX_SUB_STEPS:  # also NaN: a history from (near) zero radius
+            return (
+                f"the radius goes from {a0:.4g} m to {float(self.radius_m[n]):.4g} m between "
+                f"t = {t0:.6g} and {t1:.6g} s: more than {MAX_SUB_STEPS} sub-steps of "
+                f"{max_da_frac:g} of the radius; last converged stretch {self.stretch_max:.4g}"
+            )
         n_sub = max(1, int(np.ceil(growth)))
         pending = list(np.linspace(t0, t1, n_sub + 1)[:0:-1])  # latest first
         cuts_here = 0
