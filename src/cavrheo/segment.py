@@ -969,12 +969,19 @@ class _NeedleMaskCache:
 
 @dataclass(frozen=True)
 class Blob:
-    """Coarse detection: centre (px), radius from the bounding box (px), area (px^2)."""
+    """Coarse detection: centre (px), radius from the bounding box (px), area (px^2).
+
+    ``hull`` (centre x, y, radius px) is the bounding box of the dark regions that reach
+    within the largest's radius of its box, where it differs from the largest's (a dark
+    ring cut into arcs by a bright centre and the needle bar: the largest arc's centre
+    lies on the ring, the hull's inside it), else None.
+    """
 
     cx_px: float
     cy_px: float
     radius_px: float
     area_px2: float
+    hull: tuple[float, float, float] | None = None
 
 
 def detect_blob(
@@ -1082,7 +1089,33 @@ def _blob(
         cy_px=float(y0 + (h - step) / 2),
         radius_px=float(radius),
         area_px2=float(stats[i, cv2.CC_STAT_AREA] * step**2),
+        hull=_blob_hull(stats[1:], i - 1, step) if n > 2 else None,
     )
+
+
+def _blob_hull(stats: np.ndarray, i: int, step: int) -> tuple[float, float, float] | None:
+    """(centre x, y, radius) px of the bounding box of the regions (``stats`` rows of
+    :func:`cv2.connectedComponentsWithStats`, subsampled px) whose boxes come within the
+    largest's (row ``i``) radius of its box, or None where that box is the largest's."""
+    x0, y0 = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
+    x1, y1 = x0 + stats[:, cv2.CC_STAT_WIDTH], y0 + stats[:, cv2.CC_STAT_HEIGHT]
+    reach = 0.25 * (stats[i, cv2.CC_STAT_WIDTH] + stats[i, cv2.CC_STAT_HEIGHT])
+    near = (
+        (x0 <= x1[i] + reach)
+        & (x1 >= x0[i] - reach)
+        & (y0 <= y1[i] + reach)
+        & (y1 >= y0[i] - reach)
+    )
+    if np.count_nonzero(near) < 2:
+        return None
+    lx, ly, hx, hy = (
+        int(x0[near].min()),
+        int(y0[near].min()),
+        int(x1[near].max()),
+        int(y1[near].max()),
+    )
+    w, h = (hx - lx) * step, (hy - ly) * step
+    return float(lx * step + (w - step) / 2), float(ly * step + (h - step) / 2), 0.25 * (w + h)
 
 
 def _fraction(mask: np.ndarray) -> float:
@@ -1359,6 +1392,9 @@ class FrameMeasure:
         ``cheap`` or ``robust``.
     edge_width_px : float
         Median 25-75 % width of the edge along the rays, px.
+    blur_sd_px : float
+        The frame's blur sd, px, as its outline was placed with it: step 6b's fitted
+        profile's where one was fitted, else ``edge_width_px / 1.349``.
     measures : str
         Which measures stand (:data:`MEASURES`).
     ellipse_ok : bool
@@ -1415,6 +1451,7 @@ class FrameMeasure:
     rim_contrast: float
     path: str = "cheap"
     edge_width_px: float = math.nan
+    blur_sd_px: float = math.nan
     measures: str = "none"
     ellipse_ok: bool = False
     visible_fraction: float = math.nan
@@ -3402,7 +3439,7 @@ def measure_frame(
         clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
         valid_fraction=_fraction(rc.usable), needle_fraction=_fraction(rc.on_needle),
         level=edge.level, rim_contrast=edge.rim_contrast, rim_noise=edge.rim_noise, path=path,
-        edge_width_px=width_px,
+        edge_width_px=width_px, blur_sd_px=sigma,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
         jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
     )  # fmt: skip
@@ -4332,6 +4369,11 @@ class _MovieTracker:
             if blob is not None:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
+                if prior is None and blob.hull is not None:
+                    # No tracked outline yet (the onset): then from the centre of the dark
+                    # regions about the largest (a ring the bright centre and the needle
+                    # cut into arcs, the largest arc's centre on the ring itself).
+                    starts.append((blob.hull[:2], blob.hull[2]))
             for centre, radius in starts:
                 self._follow_needle(frame)
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
@@ -4520,10 +4562,15 @@ class _MovieTracker:
             if index - self._candidate + 1 >= self.opts.n_confirm and self._run_good:
                 self.onset = self._candidate
         if not good and m is not None and m.blurred is not None:
-            self._held.append([index, m.blurred, self._last_good if self._recent else None, None])
+            # (whether the frame before showed the bubble: then it was there through this
+            # frame's whole exposure, and a smear over its growth is centred on the outline)
+            seen = self._candidate is not None and self._candidate < index
+            last = self._last_good if self._recent else None
+            self._held.append([index, m.blurred, last, None, True, seen])
         if not good and m is not None and m.small is not None and not self._recent:
             # Step 12c: a first frame below min_semi_minor_px is judged as step 12b's are
-            self._held.append([index, m.small, None, None])
+            # (the bias bound with the movie's static width: a thin rim's own underreads)
+            self._held.append([index, m.small, None, None, False, False])
         if not good and not self._recent and self.opts.fit_small_bubbles:
             self._hold_first_frame(index, frame, m)
         if good:
@@ -4656,19 +4703,26 @@ class _MovieTracker:
                 self._held = []
             return
         w0, s_w, e = self._blur_model
-        limit = w0 * math.sqrt(1.0 + 1.349**2 / 12.0) + 3.0 * s_w
-        for index, h, before, after in self._held:
+        for index, h, before, after, own_blur, seen in self._held:
             if after is None:
                 continue
+            # The static blur's bias from the blur this frame's outline was placed with
+            # (step 12b, b >= min_semi_minor_px) or from the movie's (step 12c).
+            s_bias = h.blur_sd_px if own_blur else w0 / 1.349
             g_index, gx, gy, g_size, g_contrast = after
             shape = h.shape_fit or h.ellipse
             size = math.sqrt(h.area_px2 / math.pi)
             growth = (g_size - size) / (g_index - index)
             if before is not None:
                 growth = max(growth, (size - before[1]) / (index - before[0]))
+            # The smear e g within W0; beyond it only where the frame before showed the
+            # bubble and the bias bound is the frame's own (its width holds the smear).
+            smear = e * growth
+            if smear > w0 and not (seen and own_blur):
+                continue
+            limit = math.hypot(w0, 1.349 / math.sqrt(12.0) * max(smear, w0)) + 3.0 * s_w
             if (
-                e * growth <= w0
-                and (w0 / 1.349 / shape.b_px) ** 2 <= self.opts.max_clipped_r_eff_sd_fraction
+                (s_bias / shape.b_px) ** 2 <= self.opts.max_clipped_r_eff_sd_fraction
                 and h.edge_width_px <= limit
                 and (before is None or before[1] <= size)
                 and size <= g_size
