@@ -124,7 +124,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-
     tips), with one level pass; where the band ends inside the lens (:func:`beyond_band`)
     the outline ran past it and the measure does not stand. Only if that outline is not
     reliable is the frame measured again on the robust path (rays over the full radius
-    from the tracked centre, then from the blob detector's; two level passes). Of the
+    from the tracked centre, then from the blob detector's, then, with no tracked outline
+    yet, from the centre of the dark regions about the blob's (:func:`_blob_hull`: a thick
+    ring the bright centre and the needle cut into arcs); two level passes). Of the
     results, a measure of the tracked bubble (not fallen in area) comes first, then
     evidence that it is there, clipped (step 13), then the more reliable outline: a blob
     inside the dark crescent of a bubble larger than the frame loses to the tracked arcs.
@@ -140,9 +142,13 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-
     g a frame, ``W^2 = W0^2 + (1.349^2 / 12) e^2 g^2`` (a Gaussian edge of static width W0
     smeared by e g, e the exposure's fraction of the frame interval, bounded above by two
     standard errors). A held frame is measured after all when its smear ``e g`` is within
-    W0 (the motion-blur check's bound), its width within that of W0 so smeared, the
-    static blur's bias ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``,
-    and it lies between its good neighbours (size, centre, rim contrast).
+    W0 (the motion-blur check's bound; beyond it only when the frame before showed the
+    bubble, which was then there through the whole exposure), its width within that of W0
+    so smeared (by the larger of W0 and ``e g``), the static blur's bias ``(s / b)^2``
+    within ``max_clipped_r_eff_sd_fraction`` (s the blur the frame's own outline was
+    placed with: step 6b's profile's, else its edge width / 1.349; the movie's W0 comes
+    from the larger frames, more defocused in a defocus), and it lies between its good
+    neighbours (size, centre, rim contrast).
 12c. First frames below the size floor: a frame before the bubble's first good frame that
     is unsure only by ``min_semi_minor_px``, but whose static blur's bias ``(s / b)^2`` (s
     the blur sd measured in the frame: the fitted profile's, else the edge width / 1.349)
@@ -4684,11 +4690,18 @@ class _MovieTracker:
         when the movie's blur (:meth:`_movie_blur`: static width W0, exposure fraction e)
         says its edge is not smeared beyond W0 (the motion-blur check's own bound, growth
         within the edge width): ``e g <= W0`` with g its growth per frame to its good
-        neighbours, and its width within ``1.349 sqrt(s0^2 + W0^2 / 12) + 3 sd``; when
-        the static blur's bias on the outline, of order ``(s0 / b)^2`` (s0 = W0 / 1.349; a
+        neighbours, or, where the frame before showed the bubble (then there through this
+        frame's whole exposure: a smear over its growth is centred on the outline at
+        mid-exposure; an onset frame's bubble may have appeared during it), any smear;
+        its width within ``1.349 sqrt(s0^2 + L^2 / 12) + 3 sd`` (L the larger of W0 and
+        ``e g``); when the static blur's bias on the outline, of order ``(s / b)^2`` (a
         blurred curved edge's half level moves by ``s^2 kappa / 2``, the rim's sample
         alike), is within ``max_clipped_r_eff_sd_fraction`` (the bound on R_eff's stated
-        sd: a small rim under the measured blur reads +1-3 % at s0 / b 0.12-0.14); and
+        sd: a small rim under the measured blur reads +1-3 % at s / b 0.12-0.14), s the
+        blur sd the frame's own outline was placed with (``blur_sd_px``; a smear widens
+        it) for step 12b's frames, s0 = W0 / 1.349 for step 12c's (below the size floor a
+        thin rim's own width underreads its blur: redteam5 ``pc_10bit_rot_5110``'s first
+        frame, own bound 0.009, W0's 0.026, reads +3.5 %); and
         when it is the bubble between them: its size between theirs, its centre within
         that growth plus W0 of the next one's, its rim contrast at least
         ``collapse_contrast_fraction`` of that one's. The tracking never used these
