@@ -125,7 +125,8 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-
     the outline ran past it and the measure does not stand. Only if that outline is not
     reliable is the frame measured again on the robust path (rays over the full radius
     from the tracked centre, then from the blob detector's, then, with no tracked outline
-    yet, from the centre of the dark regions about the blob's (:func:`_blob_hull`: a thick
+    yet and the edge found from the blob's centre on fewer than ``min_coverage`` of the
+    rays, from the centre of the dark regions about the blob (:func:`_blob_hull`: a thick
     ring the bright centre and the needle cut into arcs); two level passes). Of the
     results, a measure of the tracked bubble (not fallen in area) comes first, then
     evidence that it is there, clipped (step 13), then the more reliable outline: a blob
@@ -4375,11 +4376,6 @@ class _MovieTracker:
             if blob is not None:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
-                if prior is None and blob.hull is not None:
-                    # No tracked outline yet (the onset): then from the centre of the dark
-                    # regions about the largest (a ring the bright centre and the needle
-                    # cut into arcs, the largest arc's centre on the ring itself).
-                    starts.append((blob.hull[:2], blob.hull[2]))
             for centre, radius in starts:
                 self._follow_needle(frame)
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
@@ -4387,8 +4383,23 @@ class _MovieTracker:
                 m = robust if m is None else self._pick(m, robust)
                 if m.ok and not self._fallen(m):
                     break
+            if prior is None and blob is not None and blob.hull is not None and m is not None:
+                m = self._from_hull(frame, blob, m)
             m = self._at_run(frame, prior, m)
         return m, blob
+
+    def _from_hull(self, frame: np.ndarray, blob: Blob, m: FrameMeasure) -> FrameMeasure:
+        """No tracked outline yet (the onset), and the rays from the blob's centre found
+        the edge on fewer than ``min_coverage`` of them (the origin is not inside the
+        bubble: the largest dark region is one arc of a thick ring the bright centre and
+        the needle cut, its box centre on the ring or beyond it): the frame is measured
+        from the centre of the hull of the dark regions about it (:func:`_blob_hull`)."""
+        if m.ok or not m.valid_fraction < self.opts.min_coverage:
+            return m
+        self._follow_needle(frame)
+        there = measure_frame(frame, self.model, centre_xy_px=blob.hull[:2],
+                              radius_px=blob.hull[2], options=self.opts, path="robust")  # fmt: skip
+        return self._pick(m, there)
 
     def _at_run(self, frame: np.ndarray, prior, m: FrameMeasure | None) -> FrameMeasure | None:
         """Before the onset, without a tracked outline, when the frame's measure is not
