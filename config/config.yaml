@@ -78,9 +78,6 @@ segment:
   # Outline reliable only if the edge is found on this fraction of the rays that can see it.
   min_coverage: 0.5
   # Edge blurred (motion) above a 25-75 % width of min(px, fraction x semi-minor axis).
-  # A bubble's first frames over the fraction are held and measured after all once the
-  # movie's blur is known (step 12b): the bias bound (blur sd / b)^2 <=
-  # max_clipped_r_eff_sd_fraction with the blur the frame's own outline was placed with.
   max_edge_width_px: 4.0
   max_edge_width_fraction: 0.10
   # Smallest semi-minor axis measured (px): thinner rims cannot be sampled clear of the PSF.

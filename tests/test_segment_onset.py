@@ -1,54 +1,19 @@
-"""The bubble's first frames (steps 11, 12b): a first frame held for its edge width is
-judged by the blur its own outline was placed with, and the robust path of an onset frame
-starts from the hull of the dark regions when the largest is one arc of a cut ring.
-
-The first test runs the frames of ``benchmarks/bench_vision_redteam5.py``'s generator (no
-codec) for ``defocus_640x360_5020``: its second growth frame (b ~ 13 px, edge width 1.7
-px against the plain limit 1.5) is held by step 12b; the movie's static width W0 (2.4 px,
-from the larger, more defocused frames) put the bias bound at (W0 / 1.349 / b)^2 ~ 0.019
-and refused it; its own blur gives ~0.009.
+"""The bubble's onset frame (step 11): with no tracked outline yet, a frame whose rays from
+the blob's centre find the edge on too few of them is measured from the hull of the dark
+regions about the blob (:func:`cavrheo.segment._blob_hull`). A back-lit bubble's thick dark
+ring, cut into arcs by the needle and a bright stretch, leaves the onset detector only
+one arc as its largest dark region (redteam5's ``backlit_ring_1920x1080_5900``, frame 12:
+the arc's box centre 29 px from the bubble's, the edge found on 27 % of the rays).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
 
 from cavrheo import segment
-
-
-def _redteam5_frames(family: str, seed: int, n: int):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import bench_vision_redteam5 as rt5
-
-    sc = next(s for s in rt5.scenes(False) if s.family == family and s.seed == seed)
-    out = []
-    for code, truth in itertools.islice(rt5.Renderer(sc).frames(), n):
-        grey = code[..., 0] if code.ndim == 3 else code
-        out.append((np.round(grey * 255).astype(np.uint8), truth))  # full-range BT.709
-    return out, rt5.PRE
-
-
-def test_first_frame_held_for_its_width_is_measured_by_its_own_blur():
-    """The defocused movie's second growth frame is measured (main: unsure, "edge width
-    1.7 px > 1.5 (blurred)") within 1 % of the truth, as is every later frame; the
-    first growth frame (b ~ 7 px, below the floor) stays unmeasured; onset exact."""
-    frames, pre = _redteam5_frames("defocus", 5020, 22)
-    res = segment.segment_movie(
-        iter([f for f, _ in frames]), fps=240.0, um_per_px=1000.0, transfer="bt709:full"
-    )
-    tab = res.frames
-    assert res.onset_frame == pre
-    assert math.isnan(tab.r_eff_mm.iloc[pre])
-    for i in range(pre + 1, len(frames)):
-        row, truth = tab.iloc[i], frames[i][1]["r_eff_px"]
-        assert row.quality == "ok", (i, row.quality)
-        assert abs(row.r_eff_mm / truth - 1) < 0.01, (i, row.r_eff_mm, truth)
 
 
 def _cover(d: np.ndarray) -> np.ndarray:

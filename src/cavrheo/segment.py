@@ -145,11 +145,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-
     standard errors). A held frame is measured after all when its smear ``e g`` is within
     W0 (the motion-blur check's bound; beyond it only when the frame before showed the
     bubble, which was then there through the whole exposure), its width within that of W0
-    so smeared (by the larger of W0 and ``e g``), the static blur's bias ``(s / b)^2``
-    within ``max_clipped_r_eff_sd_fraction`` (s the blur the frame's own outline was
-    placed with: step 6b's profile's, else its edge width / 1.349; the movie's W0 comes
-    from the larger frames, more defocused in a defocus), and it lies between its good
-    neighbours (size, centre, rim contrast).
+    so smeared (by the larger of W0 and ``e g``), the static blur's bias
+    ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``, and it lies between
+    its good neighbours (size, centre, rim contrast).
 12c. First frames below the size floor: a frame before the bubble's first good frame that
     is unsure only by ``min_semi_minor_px``, but whose static blur's bias ``(s / b)^2`` (s
     the blur sd measured in the frame: the fitted profile's, else the edge width / 1.349)
@@ -1399,9 +1397,6 @@ class FrameMeasure:
         ``cheap`` or ``robust``.
     edge_width_px : float
         Median 25-75 % width of the edge along the rays, px.
-    blur_sd_px : float
-        The frame's blur sd, px, as its outline was placed with it: step 6b's fitted
-        profile's where one was fitted, else ``edge_width_px / 1.349``.
     measures : str
         Which measures stand (:data:`MEASURES`).
     ellipse_ok : bool
@@ -1458,7 +1453,6 @@ class FrameMeasure:
     rim_contrast: float
     path: str = "cheap"
     edge_width_px: float = math.nan
-    blur_sd_px: float = math.nan
     measures: str = "none"
     ellipse_ok: bool = False
     visible_fraction: float = math.nan
@@ -3446,7 +3440,7 @@ def measure_frame(
         clipped=clipped, ellipse=axes, points_xy=points_out, used=used_out, n_rays=n_rays,
         valid_fraction=_fraction(rc.usable), needle_fraction=_fraction(rc.on_needle),
         level=edge.level, rim_contrast=edge.rim_contrast, rim_noise=edge.rim_noise, path=path,
-        edge_width_px=width_px, blur_sd_px=sigma,
+        edge_width_px=width_px,
         ellipse_ok=ellipse_ok, visible_fraction=visible, edge_noise_px=noise_px,
         jitter_px=jitter, shape_fit=shape, outline_lost=lost, bridged_share=too_bridged,
     )  # fmt: skip
@@ -4586,7 +4580,6 @@ class _MovieTracker:
             self._held.append([index, m.blurred, last, None, True, seen])
         if not good and m is not None and m.small is not None and not self._recent:
             # Step 12c: a first frame below min_semi_minor_px is judged as step 12b's are
-            # (the bias bound with the movie's static width: a thin rim's own underreads)
             self._held.append([index, m.small, None, None, False, False])
         if not good and not self._recent and self.opts.fit_small_bubbles:
             self._hold_first_frame(index, frame, m)
@@ -4705,14 +4698,12 @@ class _MovieTracker:
         frame's whole exposure: a smear over its growth is centred on the outline at
         mid-exposure; an onset frame's bubble may have appeared during it), any smear;
         its width within ``1.349 sqrt(s0^2 + L^2 / 12) + 3 sd`` (L the larger of W0 and
-        ``e g``); when the static blur's bias on the outline, of order ``(s / b)^2`` (a
-        blurred curved edge's half level moves by ``s^2 kappa / 2``, the rim's sample
-        alike), is within ``max_clipped_r_eff_sd_fraction`` (the bound on R_eff's stated
-        sd: a small rim under the measured blur reads +1-3 % at s / b 0.12-0.14), s the
-        blur sd the frame's own outline was placed with (``blur_sd_px``; a smear widens
-        it) for step 12b's frames, s0 = W0 / 1.349 for step 12c's (below the size floor a
-        thin rim's own width underreads its blur: redteam5 ``pc_10bit_rot_5110``'s first
-        frame, own bound 0.009, W0's 0.026, reads +3.5 %); and
+        ``e g``); when the static blur's bias on the outline, of order ``(s0 / b)^2`` (s0 =
+        W0 / 1.349; a blurred curved edge's half level moves by ``s^2 kappa / 2``, the
+        rim's sample alike), is within ``max_clipped_r_eff_sd_fraction`` (the bound on
+        R_eff's stated sd: a small rim under the measured blur reads +1-3 % at s0 / b
+        0.12-0.14; the frame's own width in place of W0 took redteam3 first frames reading
+        -2 to -4 %, docs/notes/vision.md, twelfth session); and
         when it is the bubble between them: its size between theirs, its centre within
         that growth plus W0 of the next one's, its rim contrast at least
         ``collapse_contrast_fraction`` of that one's. The tracking never used these
@@ -4727,12 +4718,9 @@ class _MovieTracker:
                 self._held = []
             return
         w0, s_w, e = self._blur_model
-        for index, h, before, after, own_blur, seen in self._held:
+        for index, h, before, after, by_width, seen in self._held:
             if after is None:
                 continue
-            # The static blur's bias from the blur this frame's outline was placed with
-            # (step 12b, b >= min_semi_minor_px) or from the movie's (step 12c).
-            s_bias = h.blur_sd_px if own_blur else w0 / 1.349
             g_index, gx, gy, g_size, g_contrast = after
             shape = h.shape_fit or h.ellipse
             size = math.sqrt(h.area_px2 / math.pi)
@@ -4740,13 +4728,13 @@ class _MovieTracker:
             if before is not None:
                 growth = max(growth, (size - before[1]) / (index - before[0]))
             # The smear e g within W0; beyond it only where the frame before showed the
-            # bubble and the bias bound is the frame's own (its width holds the smear).
+            # bubble (step 12b's frames: then there through this frame's whole exposure).
             smear = e * growth
-            if smear > w0 and not (seen and own_blur):
+            if smear > w0 and not (seen and by_width):
                 continue
             limit = math.hypot(w0, 1.349 / math.sqrt(12.0) * max(smear, w0)) + 3.0 * s_w
             if (
-                (s_bias / shape.b_px) ** 2 <= self.opts.max_clipped_r_eff_sd_fraction
+                (w0 / 1.349 / shape.b_px) ** 2 <= self.opts.max_clipped_r_eff_sd_fraction
                 and h.edge_width_px <= limit
                 and (before is None or before[1] <= size)
                 and size <= g_size
