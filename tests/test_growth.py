@@ -151,6 +151,25 @@ def test_fit_growth_flags_too_few_points():
     assert np.isnan(fit.tau_ms)
 
 
+@pytest.mark.parametrize("first_frame", [0, 2, 3])
+def test_fit_growth_flags_r0_on_its_zero_bound(first_frame):
+    # A growth curve outside eq. 12's family (R0 + dR (t / (t + 14 frames))**0.9, the
+    # shape of a red-team scene) whose first growth frames went unmeasured: the Richards
+    # fit extrapolates R(onset) to ~1e-14 mm, on r0's zero bound. Flagged, not ok; with
+    # every frame measured the same curve is fitted within 10 % of R0 (-6 %: not its law).
+    frames = np.arange(first_frame, 40)
+    r_mm = 0.064 + (0.73 - 0.064) * (frames / (frames + 14.0)) ** 0.9
+    r_mm = r_mm + np.random.default_rng(0).normal(0.0, 0.0005, frames.size)
+    fit = growth.fit_growth(frames / 240.0, r_mm)
+    if first_frame == 0:
+        assert fit.ok, fit.reason
+        assert fit.r0_mm == pytest.approx(0.064, rel=0.1)
+    else:
+        assert fit.r0_mm < 1e-9
+        assert not fit.ok
+        assert fit.reason == "growth fit parameter(s) on a bound: r0_mm"
+
+
 def test_fit_growth_flags_missing_plateau():
     """A window of 0.8 tau never shows the plateau: tau is not determined."""
     r0, r1, tau = TABLE4_VE[5]
