@@ -4,8 +4,8 @@ The full-workflow runs are the suite's cost (each run pays every job's interpret
 and the across-sample jobs), so the runs several files assert on are session fixtures here,
 built once per session even across pytest-xdist workers (``build_once``): ``demo_run``
 (three demo samples: test_workflow, tests/cluster) and ``fault_lab`` / ``good_run`` (the
-small lab with its bad inputs and a clean run of its good samples: test_faults,
-test_paths). New tests should assert on these runs instead of starting their own.
+small lab with its bad inputs and a clean run of its good samples: test_faults). New
+tests should assert on these runs instead of starting their own.
 """
 
 from __future__ import annotations
@@ -31,7 +31,6 @@ LONGEST_FIRST = (
     "test_workflow.py",
     "test_interrupt.py",
     "test_restart.py",
-    "test_paths.py",
     "test_validation.py",
     "test_segment_overrides.py",
     "test_properties.py",
@@ -143,8 +142,7 @@ def build_once(tmp_path_factory, name: str, build: Callable[[Path], None]) -> Pa
 
 # The verification table (closed-form checks of the mechanics, ~40 s CPU) depends on no
 # input: runs that test the plumbing (faults, paths, interrupts, restarts) leave it out
-# with Snakemake's own flag; demo_run, the fault lab's every-row run (test_faults) and
-# test_verification keep it.
+# with Snakemake's own flag; demo_run and test_verification keep it.
 WITHOUT_VERIFICATION = ("--omit-from", "verification")
 
 DEMO_SAMPLES = ["E_0500_b1", "E_4000_b2", "VE_8000_b3"]

@@ -7,12 +7,13 @@ expects to be *measured*, not failed: a 16-bit TIFF folder, a folder mixing colo
 grey frames (both hold exactly the source's pixels), and a phone movie with a 90-degree
 display-matrix rotation. Pressure logs: only a header, binary garbage, volts where counts
 are configured, a log whose pressure never rises, and no log at all. To keep the batch
-short (every sample costs eight jobs), the three movies that must be measured carry three
-of the bad logs: such a sample's one reason is its log's.
+short (every sample costs four jobs), the three movies that must be measured carry three
+of the bad logs: such a sample's one reason is its log's. One more row is a good sample
+behind awkward paths: its movie and log are symlinks in folders named with spaces and
+non-ASCII letters.
 
 Built once per test session (``conftest.fault_lab``): test_faults runs every row of the
-sheet, test_faults and test_paths compare with one clean run of the good samples alone
-(``conftest.good_run``).
+sheet and compares with one clean run of the good samples alone (``conftest.good_run``).
 """
 
 from __future__ import annotations
@@ -50,6 +51,11 @@ LOG_FAULTS = {
 }
 # A good movie whose sheet row leaves the pressure cell empty: measured, flagged.
 NO_LOG = "no_log"
+# A good movie and its log in folders named with spaces and non-ASCII letters, each file
+# a symlink to the source's (the run reaches the lab and its working directory through
+# such names too): measured exactly as its source, byte for byte.
+PATHS = "paths"
+PATHS_MOVIE, PATHS_LOG = "Filme é ñ/Blase 1 ß.mp4", "Drück Logs/log 1 µ.txt"
 FAST = "mechanics:\n  level: closed_form\n"
 
 
@@ -120,6 +126,10 @@ def build_fault_lab(root: Path) -> dict[str, str]:
 
     for sample in GOOD:
         line(sample, sample, rows[sample]["movie"], rows[sample]["pressure"])
+    for name, column in ((PATHS_MOVIE, "movie"), (PATHS_LOG, "pressure")):
+        (lab / name).parent.mkdir()
+        (lab / name).symlink_to(lab / rows[GOOD[0]][column])
+    line(PATHS, GOOD[0], PATHS_MOVIE, PATHS_LOG)
     for fault, base in source.items():
         folder = f"faults/{base}"
         if fault == NO_LOG:

@@ -7,13 +7,15 @@ garbage bytes under .mov and under .mp4, 2 frames, 1x1 px), movies that must be 
 the source's pixels, so their frames tables must equal the source's; a phone movie with a
 90-degree display-matrix rotation), bad pressure logs (only a header, binary garbage,
 volts where counts are configured, a log whose pressure never rises) and a movie without
-any log. Bad input never crashes the batch and never loses data:
+any log; and a good sample whose movie and log are symlinks in folders named with spaces
+and non-ASCII letters, the lab and the working directory reached through such symlinks
+too. Bad input never crashes the batch and never loses data:
 
 The run exits 0 and builds every across-sample output and the report; every good
 sample's per-sample outputs are byte-identical to a clean run of the good samples alone
 (session fixture ``good_run``); every bad sample has one reason, naming its file; the
 video results of a sample with a bad or missing log are kept, and so are the frames a
-truncated movie decoded before its cut.
+truncated movie decoded before its cut; awkward paths change no byte of a result.
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ import subprocess
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import run_snakemake, snakemake_command
-from faultlab import GOOD, LOG_FAULTS, MOVIE_FAULTS, NO_LOG, PAIRED
+from conftest import WITHOUT_VERIFICATION, run_snakemake, snakemake_command
+from faultlab import GOOD, LOG_FAULTS, MOVIE_FAULTS, NO_LOG, PAIRED, PATHS
 
 PER_SAMPLE = (
     "frames/{s}.csv",
@@ -42,28 +44,40 @@ PER_SAMPLE = (
 
 @pytest.fixture(scope="module")
 def fault_runs(fault_lab, good_run, tmp_path_factory):
-    lab, fast = fault_lab.lab, fault_lab.fast
-    every = tmp_path_factory.mktemp("every")
-    # About 120 jobs: minutes on a quiet 2-core machine, more under load, hence the
+    fast = fault_lab.fast
+    root = tmp_path_factory.mktemp("every")
+    # The lab and the working directory are reached through symlinks named with spaces
+    # and non-ASCII letters (the verification table, which reads no input, is left out).
+    lab = root / "Labor Daten – Müller ü"
+    lab.symlink_to(fault_lab.lab)
+    every = root / "Arbeits Ordner ø"
+    every.mkdir()
+    work = root / "work link"
+    work.symlink_to(every)
+    config = ("--config", f"data_dir={lab}")
+    # About 60 jobs: minutes on a quiet 2-core machine, more under load, hence the
     # generous timeout (conftest's run_snakemake stops at 15 min).
     result = subprocess.run(
-        snakemake_command(every, "--cores", "2", "--config", f"data_dir={lab}", extra_config=fast),
+        snakemake_command(work, "--cores", "2", *WITHOUT_VERIFICATION, *config, extra_config=fast),
         capture_output=True,
         text=True,
         timeout=2400,
     )
     assert result.returncode == 0, result.stderr[-6000:]
     report = run_snakemake(
-        every, "--report", "report.html", "--config", f"data_dir={lab}", extra_config=fast
+        work, "--report", "report.html", *WITHOUT_VERIFICATION, *config, extra_config=fast
     )
     assert report.returncode == 0, report.stderr[-4000:]
     return {"every": every, "good": good_run, "source": fault_lab.source, "lab": lab}
 
 
 def _without_timings(data: bytes) -> bytes:
-    """A JSON side file minus its CPU-time entries (a measurement, never equal twice)."""
+    """A JSON side file minus its CPU-time entries (a measurement, never equal twice) and
+    the input's path as the run was given it (this run reaches the lab by another name)."""
     record = json.loads(data)
-    return json.dumps({k: v for k, v in record.items() if k != "cpu_s"}).encode()
+    return json.dumps(
+        {k: v for k, v in record.items() if k not in ("cpu_s", "movie", "log")}
+    ).encode()
 
 
 def test_good_samples_are_byte_identical_to_a_clean_run(fault_runs):
@@ -83,7 +97,7 @@ def test_good_samples_are_byte_identical_to_a_clean_run(fault_runs):
 def test_every_across_sample_output_and_the_report_exist(fault_runs):
     results = fault_runs["every"] / "results"
     samples = pd.read_csv(results / "samples.csv")
-    assert len(samples) == len(GOOD) + len(MOVIE_FAULTS) + len(LOG_FAULTS) + 1
+    assert len(samples) == len(GOOD) + len(MOVIE_FAULTS) + len(LOG_FAULTS) + 2
     for name in (
         "qc.csv",
         "tables/table3.csv",
@@ -140,3 +154,18 @@ def test_inputs_a_scientist_expects_measured_are_measured(fault_runs):
             pd.testing.assert_frame_equal(mine, theirs)
         else:  # turned by its display matrix: a portrait movie
             assert (meta["rotation_deg"], meta["width_px"], meta["height_px"]) == (90, 180, 320)
+
+
+def test_spaces_non_ascii_and_symlinks_everywhere(fault_runs):
+    # The lab folder, the working directory, the movie's and the log's folders have
+    # spaces and non-ASCII names; the lab, the working directory and both files are
+    # symlinks. The sample is measured exactly as its source from plain paths.
+    results, source = fault_runs["every"] / "results", GOOD[0]
+    samples = pd.read_csv(results / "samples.csv").set_index("sample")
+    assert samples.loc[PATHS, "status"] == "ok", samples.loc[PATHS, "reason"]
+    expected = pd.read_csv(fault_runs["good"] / "results" / "samples.csv").set_index("sample")
+    for column in ("pc_kpa", "r0_mm", "r1_mm", "tau_ms", "t_init_s"):
+        assert samples.loc[PATHS, column] == expected.loc[source, column], column
+    for folder in ("frames", "pressure", "mechanics"):
+        mine = (results / folder / f"{PATHS}.csv").read_bytes()
+        assert mine == (fault_runs["good"] / "results" / folder / f"{source}.csv").read_bytes()
