@@ -143,11 +143,9 @@ Method (production; ``method`` column ``rays-cheap`` / ``rays-robust``; ``image-
     g a frame, ``W^2 = W0^2 + (1.349^2 / 12) e^2 g^2`` (a Gaussian edge of static width W0
     smeared by e g, e the exposure's fraction of the frame interval, bounded above by two
     standard errors). A held frame is measured after all when its smear ``e g`` is within
-    W0 (the motion-blur check's bound; beyond it only when the frame before showed the
-    bubble, which was then there through the whole exposure), its width within that of W0
-    so smeared (by the larger of W0 and ``e g``), the static blur's bias
-    ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``, and it lies between
-    its good neighbours (size, centre, rim contrast).
+    W0 (the motion-blur check's bound), its width within that of W0 so smeared, the
+    static blur's bias ``(W0 / 1.349 b)^2`` within ``max_clipped_r_eff_sd_fraction``,
+    and it lies between its good neighbours (size, centre, rim contrast).
 12c. First frames below the size floor: a frame before the bubble's first good frame that
     is unsure only by ``min_semi_minor_px``, but whose static blur's bias ``(s / b)^2`` (s
     the blur sd measured in the frame: the fitted profile's, else the edge width / 1.349)
@@ -4573,14 +4571,10 @@ class _MovieTracker:
             if index - self._candidate + 1 >= self.opts.n_confirm and self._run_good:
                 self.onset = self._candidate
         if not good and m is not None and m.blurred is not None:
-            # (whether the frame before showed the bubble: then it was there through this
-            # frame's whole exposure, and a smear over its growth is centred on the outline)
-            seen = self._candidate is not None and self._candidate < index
-            last = self._last_good if self._recent else None
-            self._held.append([index, m.blurred, last, None, True, seen])
+            self._held.append([index, m.blurred, self._last_good if self._recent else None, None])
         if not good and m is not None and m.small is not None and not self._recent:
             # Step 12c: a first frame below min_semi_minor_px is judged as step 12b's are
-            self._held.append([index, m.small, None, None, False, False])
+            self._held.append([index, m.small, None, None])
         if not good and not self._recent and self.opts.fit_small_bubbles:
             self._hold_first_frame(index, frame, m)
         if good:
@@ -4694,16 +4688,13 @@ class _MovieTracker:
         when the movie's blur (:meth:`_movie_blur`: static width W0, exposure fraction e)
         says its edge is not smeared beyond W0 (the motion-blur check's own bound, growth
         within the edge width): ``e g <= W0`` with g its growth per frame to its good
-        neighbours, or, where the frame before showed the bubble (then there through this
-        frame's whole exposure: a smear over its growth is centred on the outline at
-        mid-exposure; an onset frame's bubble may have appeared during it), any smear;
-        its width within ``1.349 sqrt(s0^2 + L^2 / 12) + 3 sd`` (L the larger of W0 and
-        ``e g``); when the static blur's bias on the outline, of order ``(s0 / b)^2`` (s0 =
-        W0 / 1.349; a blurred curved edge's half level moves by ``s^2 kappa / 2``, the
-        rim's sample alike), is within ``max_clipped_r_eff_sd_fraction`` (the bound on
-        R_eff's stated sd: a small rim under the measured blur reads +1-3 % at s0 / b
-        0.12-0.14; the frame's own width in place of W0 took redteam3 first frames reading
-        -2 to -4 %, docs/notes/vision.md, twelfth session); and
+        neighbours, and its width within ``1.349 sqrt(s0^2 + W0^2 / 12) + 3 sd``; when
+        the static blur's bias on the outline, of order ``(s0 / b)^2`` (s0 = W0 / 1.349; a
+        blurred curved edge's half level moves by ``s^2 kappa / 2``, the rim's sample
+        alike), is within ``max_clipped_r_eff_sd_fraction`` (the bound on R_eff's stated
+        sd: a small rim under the measured blur reads +1-3 % at s0 / b 0.12-0.14; the
+        frame's own width in place of W0 took redteam3 first frames reading -2 to -4 %,
+        docs/notes/vision.md, twelfth session); and
         when it is the bubble between them: its size between theirs, its centre within
         that growth plus W0 of the next one's, its rim contrast at least
         ``collapse_contrast_fraction`` of that one's. The tracking never used these
@@ -4718,7 +4709,8 @@ class _MovieTracker:
                 self._held = []
             return
         w0, s_w, e = self._blur_model
-        for index, h, before, after, by_width, seen in self._held:
+        limit = w0 * math.sqrt(1.0 + 1.349**2 / 12.0) + 3.0 * s_w
+        for index, h, before, after in self._held:
             if after is None:
                 continue
             g_index, gx, gy, g_size, g_contrast = after
@@ -4727,14 +4719,9 @@ class _MovieTracker:
             growth = (g_size - size) / (g_index - index)
             if before is not None:
                 growth = max(growth, (size - before[1]) / (index - before[0]))
-            # The smear e g within W0; beyond it only where the frame before showed the
-            # bubble (step 12b's frames: then there through this frame's whole exposure).
-            smear = e * growth
-            if smear > w0 and not (seen and by_width):
-                continue
-            limit = math.hypot(w0, 1.349 / math.sqrt(12.0) * max(smear, w0)) + 3.0 * s_w
             if (
-                (w0 / 1.349 / shape.b_px) ** 2 <= self.opts.max_clipped_r_eff_sd_fraction
+                e * growth <= w0
+                and (w0 / 1.349 / shape.b_px) ** 2 <= self.opts.max_clipped_r_eff_sd_fraction
                 and h.edge_width_px <= limit
                 and (before is None or before[1] <= size)
                 and size <= g_size
