@@ -30,7 +30,6 @@ LONGEST_FIRST = (
     "test_faults.py",
     "test_workflow.py",
     "test_interrupt.py",
-    "test_restart.py",
     "test_validation.py",
     "test_segment_overrides.py",
     "test_properties.py",

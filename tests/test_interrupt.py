@@ -4,7 +4,8 @@
   Snakemake's lock message, runs nothing and changes no file.
 - A SIGKILL of the whole run (Snakemake and its job scripts: what a crash or a power cut
   does) leaves the lock; `--unlock` and the same command again redo only the jobs that
-  had not finished, and the run completes.
+  had not finished. That run stopped by a Ctrl-C (SIGINT to the process group) releases
+  the lock, the same command again plans only what is left, and the run completes.
 - A job that cannot write its output fails with a message naming the file, and leaves
   no partial file that a later run could take for a result. As root a read-only folder
   does not stop a write, and `chattr +i` needs a capability containers lack; a file-size
@@ -107,6 +108,45 @@ def _planned(text: str) -> set[tuple[str, str]]:
     return planned
 
 
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _ctrl_c_at_first_finished_job(command: list[str]) -> set[tuple[str, str]]:
+    """Run ``command``, SIGINT its process group at its first finished job; the (rule,
+    sample) of every job it reported finished."""
+    process = subprocess.Popen(
+        command,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        # A suite started in the background of a non-interactive shell (`cmd &`, nohup)
+        # inherits SIGINT ignored, and Python then leaves it ignored: the Ctrl-C below
+        # would reach no process. Ctrl-C as a user's terminal delivers it: default action.
+        preexec_fn=_sigint_default,
+    )
+    log = ""
+    deadline = time.monotonic() + 300
+    try:
+        for line in process.stderr:
+            log += line
+            if re.search(r"Finished jobid: \d+", line):
+                break
+            assert time.monotonic() < deadline, "no job finished in time"
+    finally:
+        os.killpg(process.pid, signal.SIGINT)
+        try:
+            process.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            raise
+        log += process.stderr.read()
+    finished = _finished(log)
+    assert finished, log[-3000:]
+    return finished
+
+
 def test_second_run_is_locked_out_and_sigkill_resumes_after_unlock(lab, tmp_path):
     data, fast = lab
     first = subprocess.Popen(
@@ -162,6 +202,19 @@ def test_second_run_is_locked_out_and_sigkill_resumes_after_unlock(lab, tmp_path
     assert plan.returncode == 0, plan.stderr[-3000:]
     planned = _planned(plan.stdout)
     assert not (planned & done), f"finished jobs planned again: {planned & done}"
+    assert ("tables", "") in planned
+
+    # The resumed run is stopped as a user's Ctrl-C does it (SIGINT to the whole process
+    # group, the running job scripts included) at its first finished job: Snakemake
+    # releases its lock, and the same command plans only what is still to do.
+    interrupted = _ctrl_c_at_first_finished_job(_command(tmp_path, data, fast))
+    plan = subprocess.run(
+        _command(tmp_path, data, fast, "-n"), capture_output=True, text=True, timeout=300
+    )
+    assert plan.returncode == 0, plan.stderr[-3000:]
+    planned = _planned(plan.stdout)
+    again = planned & (done | interrupted)
+    assert not again, f"finished jobs planned again: {again}"
     assert ("tables", "") in planned
     final = subprocess.run(
         _command(tmp_path, data, fast), capture_output=True, text=True, timeout=900
