@@ -634,3 +634,32 @@ def test_eleventh_session_spellings_equal_the_plain_ones():
         assert (got > limit) == (share > limit) and (got == share or got == 0.0)
         skipped += got != share
     assert skipped >= 5  # the bound does skip (a bound of 1 everywhere would not)
+
+
+def test_collapse_frame_skips_the_blob_start_that_repeats_the_tracked_one(monkeypatch):
+    """Step 11 at the collapse: when the robust measure from the tracked centre is an
+    outline (fallen) whose ellipse holds the blob's centre and the blob's start reaches no
+    farther, the blob's robust call is skipped; the movie's results are those with the
+    call made (rendered demo sample: onset, collapse, every column of the frames table)."""
+    gel, rate, batch = "E_8000_b1".split("_")
+    truth = synth.sample_truth("E_8000_b1", gel, int(batch[1:]), float(rate), seed=7)
+    frames = list(synth.iter_sample_frames(truth))
+    skips = []
+    repeats = segment._repeats_start
+    monkeypatch.setattr(segment, "_repeats_start",
+                        lambda *a: skips.append(repeats(*a)) or skips[-1])  # fmt: skip
+    kw = dict(fps=truth.fps, um_per_px=truth.um_per_px)
+    res = segment.segment_movie(iter(frames), **kw)
+    assert sum(skips) >= 1
+    monkeypatch.setattr(segment, "_repeats_start", lambda *a: False)
+    full = segment.segment_movie(iter(frames), **kw)
+    assert (res.onset_frame, res.collapse_frame) == (full.onset_frame, full.collapse_frame)
+    assert abs(res.collapse_frame - truth.collapse_frame) <= 1
+    pd.testing.assert_frame_equal(res.frames, full.frames)
+    fit = segment.EllipseFit(100.0, 80.0, 30.0, 20.0, 30.0, 0.1, 50,
+                             segment._ellipse_conic(100.0, 80.0, 30.0, 20.0, math.radians(30.0)))  # fmt: skip
+    m = dataclasses.replace(segment._no_measure("", "ok", 128, "robust"), ok=True, ellipse=fit)
+    assert repeats(m, (110.0, 85.0), 50.0, 50.0)
+    assert not repeats(m, (135.0, 80.0), 50.0, 50.0)  # outside the ellipse
+    assert not repeats(m, (110.0, 85.0), 60.0, 50.0)  # reaches farther
+    assert not repeats(dataclasses.replace(m, ok=False), (110.0, 85.0), 50.0, 50.0)

@@ -3948,6 +3948,21 @@ def _better(a: FrameMeasure, b: FrameMeasure) -> FrameMeasure:
     return a if (a.valid_fraction, -ja) >= (b.valid_fraction, -jb) else b
 
 
+def _repeats_start(m: FrameMeasure, centre: tuple[float, float], radius: float,
+                   reached: float) -> bool:  # fmt: skip
+    """Step 11: whether a robust start at ``centre`` (the blob's) would measure the outline
+    ``m`` (the robust measure from the tracked centre, fallen: a collapse) again: ``m`` is
+    an outline (ok) whose ellipse holds ``centre``, and the start reaches no farther
+    (``radius`` at most the ``reached`` radius of ``m``'s start). Rays from any point
+    inside one outline meet it, out to the same reach, so the blob's rays would find it
+    again (the demo's collapse frame: areas 51877 / 51906 px2, the same ellipse to 0.1 px)."""
+    if not m.ok or m.ellipse is None or not radius <= reached:
+        return False
+    a, b, c, d, e, f = m.ellipse.conic
+    x, y = centre
+    return a * x * x + b * x * y + c * y * y + d * x + e * y + f < 0.0
+
+
 def _equivalent_radius(shape: EllipseFit | PolarOutline | None) -> float:
     """sqrt(a b) of an ellipse, the mean radius of a polar outline (0 for None), px."""
     if shape is None:
@@ -4332,7 +4347,11 @@ class _MovieTracker:
             if blob is not None:
                 radius = max(blob.radius_px, prior.a_px if prior is not None else 0.0)
                 starts.append(((blob.cx_px, blob.cy_px), radius))
+            robust, reached = None, 0.0
             for centre, radius in starts:
+                if robust is not None and _repeats_start(robust, centre, radius, reached):
+                    break  # the blob is the region the tracked centre's rays measured
+                reached = radius
                 self._follow_needle(frame)
                 robust = measure_frame(frame, self.model, centre_xy_px=centre, radius_px=radius,
                                        options=opts, path="robust")  # fmt: skip
