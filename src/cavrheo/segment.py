@@ -216,6 +216,7 @@ import math
 import os
 import tempfile
 import threading
+import warnings
 from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -297,6 +298,9 @@ class SegmentOptions:
     bright_bubble: bool | str = False  # or "auto": _PolarityProbe decides
     polarity_min_fill: float = 0.4  # auto: a growing region's filled area / its box, least
     polarity_max_aspect: float = 4.0  # auto: ... and its box's length / width, at most
+    # front light (step 14): a ring brighter than the gel outside the found edge says the
+    # edge found is a bright rim's inner one; looked for out to this x R (0: no check)
+    front_rim_reach: float = 0.3
     transfer: str = "auto"  # grey level -> light where the edge is placed (cavrheo.transfer)
     fading_rim: bool = True  # half level from the rim extrapolated to the edge (step 4)
 
@@ -4070,6 +4074,89 @@ def find_border_edges(
     return out
 
 
+FRONT_PROFILE_SAMPLES = 37  # step 14: samples along each ray, from -reach to 2 reach
+FRONT_MAX_RAYS = 256  # ... on at most this many of the outline's points (evenly spread)
+
+
+def front_light_profile(frame: np.ndarray, model: BackgroundModel, m: FrameMeasure,
+                        options: SegmentOptions) -> dict | None:  # fmt: skip
+    """Step 14: is the edge found a bright rim's inner edge (front light)?
+
+    A front-lit bubble is a grey interior in a bright specular rim on a darker gel; seen
+    as a dark bubble (``bright_bubble: false``) its edge is found where the interior meets
+    the rim, inside the outline by the rim's width. Along the outward normal of each
+    outline point (from the ellipse centre; at most :data:`FRONT_MAX_RAYS` points) the
+    frame's ratio to the background is sampled from ``-reach`` to ``2 reach``, ``reach =
+    max(front_rim_reach x R, 3 x the frame's edge width)``; off-frame and needle samples
+    are left out. Over the rays (medians), in the same frame:
+
+    - the gel's level: the profile beyond ``1.25 reach``;
+    - the **excess**: the profile's highest point within ``reach`` outside the edge over
+      the gel's level, minus 1;
+    - the interior's **departure**: 1 minus the profile inside the edge over the gel's;
+    - the **threshold**: ``max(onset_contrast, onset_noise_k x`` the gel's per-sample
+      noise there (the spread over the rays, IQR / 1.349, relative to its level)).
+
+    ``front`` when the excess exceeds the threshold (a ring that stands out of the noise
+    as an onset does) **and** the interior's departure: the brightest feature by the
+    outline is a ring outside it, brighter than the bubble is dark. A back-lit bubble's
+    edge meets the gel (excess ~0); a sharpening halo's overshoot is a fraction of the
+    step it sits on (the departure). None when the outline has too few points (8) or the
+    windows too few samples."""
+    e, pts = m.ellipse, m.points_xy
+    if e is None or len(pts) < 8 or not m.area_px2 > 0:
+        return None
+    radius = math.sqrt(m.area_px2 / math.pi)
+    width = m.edge_width_px if math.isfinite(m.edge_width_px) else 1.0
+    reach = max(options.front_rim_reach * radius, 3.0 * width)
+    if len(pts) > FRONT_MAX_RAYS:
+        pts = pts[:: int(math.ceil(len(pts) / FRONT_MAX_RAYS))]
+    d = pts - np.array([e.cx_px, e.cy_px])
+    r = np.hypot(d[:, 0], d[:, 1])
+    keep = r > 0
+    pts, d, r = pts[keep], d[keep], r[keep]
+    if len(pts) < 8:
+        return None
+    n = d / r[:, None]
+    s = np.linspace(-reach, 2.0 * reach, FRONT_PROFILE_SAMPLES)
+    xs = (pts[:, :1] + s[None, :] * n[:, :1]).astype(np.float32)
+    ys = (pts[:, 1:] + s[None, :] * n[:, 1:]).astype(np.float32)
+    hgt, wid = frame.shape[:2]
+    x0, x1 = max(int(np.floor(xs.min())), 0), min(int(np.ceil(xs.max())) + 2, wid)
+    y0, y1 = max(int(np.floor(ys.min())), 0), min(int(np.ceil(ys.max())) + 2, hgt)
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        return None
+    crop = frame[y0:y1, x0:x1].astype(np.float32)
+    bgc = model.image[y0:y1, x0:x1]
+    mx, my = xs - np.float32(x0), ys - np.float32(y0)
+    f = cv2.remap(crop, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    b = cv2.remap(bgc, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    needle = cv2.remap(np.ascontiguousarray(model.needle_mask[y0:y1, x0:x1]).view(np.uint8), mx, my,
+                       cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    valid = (xs >= 0) & (xs <= wid - 1) & (ys >= 0) & (ys <= hgt - 1) & (needle == 0) & (b > 0)
+    q = np.where(valid, f / np.maximum(b, np.float32(1e-6)), np.float32(np.nan))
+    counts = valid.sum(axis=0)
+    if (counts < 8).sum() > len(s) // 2:
+        return None
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN column: no sample
+        prof = np.nanmedian(q, axis=0)
+        q25, q75 = np.nanpercentile(q, [25.0, 75.0], axis=0)
+    far, rim, inner = s > 1.25 * reach, (s > 0) & (s <= reach), s < 0
+    gel = float(np.nanmedian(prof[far]))
+    if not (np.isfinite(gel) and gel > 0) or not np.isfinite(prof[rim]).any():
+        return None
+    excess = float(np.nanmax(prof[rim])) / gel - 1.0
+    departure = 1.0 - float(np.nanmedian(prof[inner])) / gel
+    noise = float(np.nanmedian((q75 - q25)[far])) / 1.349 / gel
+    threshold = max(options.onset_contrast, options.onset_noise_k * noise)
+    if not (math.isfinite(excess) and math.isfinite(departure) and math.isfinite(threshold)):
+        return None
+    front = excess > threshold and excess > departure
+    return {"front": bool(front), "excess": excess, "departure": departure,
+            "threshold": threshold, "reach_px": reach}  # fmt: skip
+
+
 def _seen_radius(m: FrameMeasure | None, blob: Blob | None) -> float:
     """Equivalent radius (px) of what a frame showed: its outline, else its ellipse, else
     its blob; 0 when it showed nothing."""
@@ -4171,6 +4258,9 @@ class _MovieTracker:
         # until the bubble's first good frame: [index, the measure, its patch (ratio,
         # light, needle, origin: small_bubble_patch)] (:meth:`_fit_first_frames`).
         self._tiny: list[list] = []
+        # Step 14: front light, judged on the first 2 n_confirm + 1 good unclipped frames
+        # (frame index, front_light_profile's record).
+        self._front: list[tuple[int, dict]] = []
 
     # -- pre-roll ---------------------------------------------------------------------
     def _accumulate(self, frame: np.ndarray) -> None:
@@ -4512,7 +4602,7 @@ class _MovieTracker:
                 self._candidate, self._prior, self._growth_px = None, None, 0.0
                 self._shift_px, self._run_at, self._run_good = 0.0, None, False
                 self.qc.clear()
-                self._held, self._tiny = [], []
+                self._held, self._tiny, self._front = [], [], []
                 if not row["detected"]:
                     return
             self._candidate = index if self._candidate is None else self._candidate
@@ -4543,6 +4633,14 @@ class _MovieTracker:
             if not m.clipped and m.shape_fit is not None:
                 perim = ellipse_area_perimeter_px(m.shape_fit.a_px, m.shape_fit.b_px)[1]
                 self._excess.append(m.perimeter_px / perim)
+            if (
+                not m.clipped
+                and self.opts.front_rim_reach > 0
+                and len(self._front) < (2 * self.opts.n_confirm + 1)
+            ):
+                check = front_light_profile(frame, self.model, m, self.opts)
+                if check is not None:
+                    self._front.append((index, check))
             self._gone, self._unsure = [], []
             self._lost.clear()
             self._reach_px = self._present_area_px2 = 0.0
@@ -5005,6 +5103,33 @@ class _MovieTracker:
         return True
 
     # -- row collection -----------------------------------------------------------------
+    # -- step 14: front light --------------------------------------------------------
+    def front_light(self) -> dict:
+        """The rim check's record (side JSON ``polarity.rim_check``): ``verdict``
+        ``front-lit`` when most of the first ``2 n_confirm + 1`` good unclipped frames
+        checked (:func:`front_light_profile`; at least one) have a ring brighter than the
+        gel outside the found edge, ``as set`` when fewer, ``not checked`` without such a
+        frame; ``decided`` once the verdict can no longer change."""
+        n_max = 2 * self.opts.n_confirm + 1
+        if self.opts.front_rim_reach <= 0:
+            return {"verdict": "off", "decided": True}
+        checked = self._front
+        if not checked:
+            return {"verdict": "not checked", "decided": False}
+        n_front = sum(c["front"] for _, c in checked)
+        verdict = "front-lit" if n_front > len(checked) / 2 else "as set"
+        decided = n_front > n_max / 2 or len(checked) - n_front >= n_max / 2
+        med = {k: round(float(np.median([c[k] for _, c in checked])), 4)
+               for k in ("excess", "departure", "threshold")}  # fmt: skip
+        return {"verdict": verdict, "decided": bool(decided or len(checked) >= n_max),
+                "n_checked": len(checked), "n_front": int(n_front),
+                "frames": [i for i, _ in checked], **med}  # fmt: skip
+
+    def front_lit_now(self) -> bool:
+        """The rim check has decided: front light."""
+        rec = self.front_light()
+        return rec["verdict"] == "front-lit" and rec["decided"]
+
     def settle(self) -> None:
         """Pass on the rows and outlines no later decision can rewrite.
 
@@ -5065,6 +5190,20 @@ class _MovieTracker:
             ok, reason = False, "no frames"
         elif ok and onset is None:
             ok, reason = False, "no bubble detected"
+        rim = self.front_light()
+        if rim["verdict"] == "front-lit":
+            # measured all the same (no frame dropped): flagged, with the key to set
+            dark = self.opts.bright_bubble is True  # the frames were inverted
+            flag = (
+                f"polarity: a ring {'darker' if dark else 'brighter'} than the gel outside the "
+                f"found edge on {rim['n_front']} of {rim['n_checked']} frames checked (rim "
+                f"{rim['excess']:+.3f} of the gel against the interior's {rim['departure']:+.3f}"
+                f", noise threshold {rim['threshold']:.3f}): the edge found is the "
+                f"{'dark' if dark else 'bright'} rim's inner one, R_eff reads low; "
+                f"{'transmitted light' if dark else 'front light'}? set segment: bright_bubble: "
+                f"{'false' if dark else 'true'} (or auto)"
+            )
+            reason = f"{reason}; {flag}" if reason else flag
         collapse = self.collapse if self.collapse is None or self.collapse < n_frames else None
         return MovieResult(
             frames=table,
@@ -5119,6 +5258,7 @@ def segment_movie(
     prefetch: int = DECODE_PREFETCH_FRAMES,
     segmenter_nice: int = SEGMENTER_NICE,
     clock=None,
+    reopen=None,
     **option_overrides,
 ) -> MovieResult:
     """Segment a streamed movie: background, onset, tracked outline, collapse.
@@ -5168,6 +5308,12 @@ def segment_movie(
         / fps (:func:`cavrheo.video.capture_slots`), so that dropped frames leave their
         time empty; without it, or with stamps that cannot be trusted, slot = frame index.
         ``MovieResult.clock`` records which.
+    reopen : callable, optional
+        ``reopen()`` -> (frames, clock): the same movie from its first frame again. With
+        ``bright_bubble: auto``, a movie whose rim check (step 14,
+        :func:`front_light_profile`) finds the edge a rim's inner one is segmented again
+        with the other polarity (once; ``polarity.restarted`` says why). A sequence of
+        frames (list, tuple, array) is its own; without either the sample is flagged.
 
     Returns
     -------
@@ -5187,6 +5333,42 @@ def segment_movie(
         raise ValueError(f"onset_frame must be >= 1 (frame 0 is background), got {onset_frame}")
     if end_frame is not None and onset_frame is not None and end_frame <= onset_frame:
         raise ValueError(f"end_frame {end_frame} must be after onset_frame {onset_frame}")
+    if reopen is None and isinstance(frames, list | tuple | np.ndarray):
+        reopen = lambda: (frames, clock)  # noqa: E731  (a sequence is read again)
+    restart = opts.bright_bubble == "auto" and reopen is not None
+    first = _segment_pass(frames, opts, fps, um_per_px, onset_frame, end_frame, roi_px,
+                          robust_only, frames_csv, outlines_npz, prefetch, segmenter_nice,
+                          clock, stop_on_front=restart)  # fmt: skip
+    if not isinstance(first, _MovieTracker):
+        return first
+    # Step 14 under auto: the edge found was a rim's inner one. Again, the other way.
+    inverted = first.opts.bright_bubble is True
+    frames, clock = reopen()
+    result = _segment_pass(frames, replace(opts, bright_bubble=not inverted), fps, um_per_px,
+                           onset_frame, end_frame, roi_px, robust_only, frames_csv,
+                           outlines_npz, prefetch, segmenter_nice, clock)  # fmt: skip
+    rim = first.front_light()
+    polarity = {
+        "bright_bubble": "auto", "inverted": not inverted,
+        "evidence": first.polarity.get("evidence", {}), "rim_check_first": rim,
+        "rim_check": result.polarity.get("rim_check", {}),
+        "restarted": (
+            f"segmented {'inverted' if inverted else 'as read'} first: a ring "
+            f"{'darker' if inverted else 'brighter'} than the gel outside the found edge on "
+            f"{rim['n_front']} of {rim['n_checked']} frames (frames {rim['frames']}): "
+            f"again {'as read' if inverted else 'inverted'} (bright_bubble "
+            f"{'false' if inverted else 'true'})"
+        ),
+    }  # fmt: skip
+    return replace(result, polarity=polarity)
+
+
+def _segment_pass(frames, opts, fps, um_per_px, onset_frame, end_frame, roi_px, robust_only,
+                  frames_csv, outlines_npz, prefetch, segmenter_nice, clock,
+                  stop_on_front: bool = False):  # fmt: skip
+    """One pass of :func:`segment_movie` over ``frames``: its result, or, with
+    ``stop_on_front``, the tracker stopped once the rim check decided front light (its
+    streamed files removed)."""
     tracker = _MovieTracker(opts, fps=fps, mm_per_px=m_to_mm(um_to_m(um_per_px)),
                             offset_xy=(0, 0) if roi_px is None else (int(roi_px[0]), int(roi_px[1])),
                             onset_frame=onset_frame, end_frame=end_frame,
@@ -5201,10 +5383,15 @@ def segment_movie(
         iterator = prefetched(iterator, prefetch)
     try:
         if segmenter_nice > 0:
-            return _in_lower_priority_thread(
-                lambda: _segment_frames(iterator, tracker, roi_px), segmenter_nice
+            result = _in_lower_priority_thread(
+                lambda: _segment_frames(iterator, tracker, roi_px, stop_on_front), segmenter_nice
             )
-        return _segment_frames(iterator, tracker, roi_px)
+        else:
+            result = _segment_frames(iterator, tracker, roi_px, stop_on_front)
+        if result is None:
+            tracker.abort()
+            return tracker
+        return result
     except BaseException:
         tracker.abort()
         raise
@@ -5529,8 +5716,11 @@ def _needle_tip(mask: np.ndarray) -> tuple[float, float] | None:
     return float(ys[k]), float(xs[k])
 
 
-def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
-    """Feed the frames to the tracker (checking sizes and the ROI); its result."""
+def _segment_frames(iterator, tracker: _MovieTracker, roi_px,
+                    stop_on_front: bool = False) -> MovieResult | None:  # fmt: skip
+    """Feed the frames to the tracker (checking sizes and the ROI); its result. With
+    ``stop_on_front`` None as soon as the rim check (step 14) has decided front light
+    (the caller segments the movie again with the other polarity)."""
     roi = None
     ok, reason, shape, index = True, "", None, -1
     setting = tracker.opts.bright_bubble
@@ -5538,6 +5728,10 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
     probe = _PolarityProbe(tracker.opts) if setting == "auto" else None
     probe_done, held = None, []
     while True:
+        if stop_on_front and tracker.front_lit_now():
+            if setting == "auto":
+                tracker.polarity["evidence"] = (probe_done or probe).evidence()
+            return None
         try:
             frame = next(iterator)
         except StopIteration:
@@ -5592,6 +5786,9 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px) -> MovieResult:
     tracker.polarity = {"bright_bubble": setting, "inverted": bool(invert)}
     if setting == "auto":
         tracker.polarity["evidence"] = (probe_done or probe).evidence()
+    if stop_on_front and tracker.front_light()["verdict"] == "front-lit":
+        return None
+    tracker.polarity["rim_check"] = tracker.front_light()
     return tracker.result(index + 1, ok, reason)
 
 
@@ -5811,11 +6008,15 @@ def segment_sample(
                     rotation_deg=info.rotation_deg)  # fmt: skip
         meta["transfer"] = _transfer_record(setting, setting_source, info)
         options = {**options, "transfer": meta["transfer"]["used"]}
-        clock = FrameClock()
-        frames = iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES, clock=clock)
+
+        def reopen():
+            clock = FrameClock()
+            return iter_frames(movie, prefetch=DECODE_PREFETCH_FRAMES, clock=clock), clock
+
+        frames, clock = reopen()
         result = segment_movie(frames, fps=fps, um_per_px=um_per_px,
                                options=options, **movie_overrides, frames_csv=frames_csv,
-                               outlines_npz=outlines_npz, clock=clock)  # fmt: skip
+                               outlines_npz=outlines_npz, clock=clock, reopen=reopen)  # fmt: skip
     except (MovieError, OSError, ValueError) as err:
         if log is not None:
             log.error("cannot read %s: %s", movie, err)
