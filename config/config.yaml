@@ -175,6 +175,18 @@ segment:
   polarity_min_fill: 0.4
   # `auto`: ... and its bounding box's length / width, at most (a band along an edge).
   polarity_max_aspect: 4.0
+  # Front light (step 14): a front-lit bubble is a grey interior in a bright specular rim
+  # on a darker gel; seen as a dark bubble its edge is found at the rim's inner edge and
+  # R_eff reads low by the rim's width (~7 %). On the first 2 n_confirm + 1 good frames
+  # the profile across the found edge is read (ratio to the background, medians over the
+  # rays): a ring outside the edge brighter than the gel by more than max(onset_contrast,
+  # onset_noise_k x the gel's per-sample noise there) and by more than the interior is
+  # darker, on most of them, is front light. With bright_bubble false (or true: the same
+  # test on the inverted frames) the sample is flagged with the key to set, every frame
+  # kept; with auto the movie is segmented again with the other polarity (side JSON
+  # "polarity": rim_check, restarted). This is how far out the ring is looked for
+  # (fraction of the found radius, at least 3 edge widths; 0: no check).
+  front_rim_reach: 0.3
   # Transfer curve of the grey levels (how the camera encoded light), used only where the
   # sub-pixel edge is placed: the half level between rim and background is taken in
   # light, g((g^-1(rim) + g^-1(background)) / 2), and step 6b's edge profile is fitted in

@@ -96,6 +96,7 @@ properties:
       bright_bubble: {type: [string, boolean], pattern: "^auto$", default: false}
       polarity_min_fill: {type: number, minimum: 0, maximum: 1, default: 0.4}
       polarity_max_aspect: {type: number, minimum: 1, default: 4.0}
+      front_rim_reach: {type: number, minimum: 0, maximum: 1, default: 0.3}
       transfer:
         description: >-
           Transfer curve of the grey levels, used where the sub-pixel edge is placed:
