@@ -31,6 +31,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -231,6 +232,104 @@ def run(path: Path, truth: pd.DataFrame, mode, work: Path, px_um: float = 8.0) -
     }  # fmt: skip
 
 
+CORPUS = (  # kept movies of earlier sessions (folder, glob)
+    ("/tmp/redteam5/m", "*.m*"),
+    ("/tmp/redteam4/m", "*.m*"),
+    ("/tmp/redteam4/m", "*.avi"),
+    ("/tmp/polarity/m/demo", "*.mp4"),
+    ("/tmp/polarity/m/families", "*.mp4"),
+    ("/tmp/polarity/m/redteam1", "*.m*"),
+    ("/tmp/polarity/m/redteam2", "*.m*"),
+    ("/tmp/polarity/m/redteam2", "*.avi"),
+    ("/tmp/polarity/m/redteam3", "*.m*"),
+    ("/tmp/lead9", "clip_E8000.mp4"),
+    ("/tmp/frontlit/fl", "*.mp4"),
+)
+
+
+def known_polarity(path: Path) -> str:
+    """front (front-lit), dark (dark field) or transmitted, from the generator's name."""
+    name = path.name
+    if (
+        "frontlit" in str(path.parent)
+        or name.startswith("frontlit_")
+        or (name.startswith("needle_tilt_shadow_1920x1080"))
+    ):
+        return "front"
+    if "_inv" in name or name.startswith("bright_"):
+        return "dark"
+    return "transmitted"
+
+
+def corpus(modes, tag: str, only: str) -> None:
+    """Every kept movie with each mode: the rim check's verdict, the polarity used, and
+    whether that is the right one for the movie's known lighting."""
+    from cavrheo.segment import segment_movie
+    from cavrheo.video import iter_frames
+
+    paths = []
+    for folder, pattern in CORPUS:
+        paths += sorted(p for p in Path(folder).glob(pattern) if "_truth" not in p.name)
+    if only:
+        paths = [p for p in paths if any(k in str(p) for k in only.split(","))]
+    rows = []
+    for path in paths:
+        try:
+            frames = list(iter_frames(str(path)))
+        except Exception as err:  # noqa: BLE001  (a benchmark records, never stops)
+            print(f"{path}: {err}", flush=True)
+            continue
+        known = known_polarity(path)
+        right_mode = known != "transmitted"  # the setting this lighting needs
+        runs = list(modes) + ([right_mode] if right_mode not in modes else [])
+        tables = {}
+        for mode in runs:
+            t0 = time.process_time()
+            res = segment_movie(frames, fps=FPS, um_per_px=8.0, options={"bright_bubble": mode})
+            cpu = time.process_time() - t0
+            pol = res.polarity
+            rim = pol.get("rim_check", {})
+            first = pol.get("rim_check_first", {})
+            inverted = bool(pol.get("inverted"))
+            right = inverted == (known in ("front", "dark"))
+            flagged = "bright_bubble:" in res.reason
+            det = res.frames["r_eff_mm"].notna().sum() if res.frames is not None else 0
+            tables[str(mode)] = res.frames
+            row = {
+                "movie": str(path), "known": known, "mode": str(mode).lower(),
+                "inverted": inverted, "right": right, "flagged": flagged,
+                "restarted": "restarted" in pol, "verdict": rim.get("verdict", ""),
+                "n_front": rim.get("n_front", 0), "n_checked": rim.get("n_checked", 0),
+                "excess": rim.get("excess", math.nan), "departure": rim.get("departure", math.nan),
+                "threshold": rim.get("threshold", math.nan),
+                "first_excess": first.get("excess", math.nan),
+                "first_departure": first.get("departure", math.nan),
+                "onset": res.onset_frame, "measured": int(det), "ok": res.ok,
+                "reason": res.reason[:120], "cpu_s": round(cpu, 3),
+            }  # fmt: skip
+            rows.append(row)
+            print(f"{path.name:48s} {known:11s} {row['mode']:5s} inv {inverted!s:5s} "
+                  f"{'RIGHT' if right else 'wrong'} flag {flagged!s:5s} rst {row['restarted']!s:5s} "
+                  f"{row['verdict']:11s} {row['n_front']}/{row['n_checked']} ex {row['excess']:.3f} "
+                  f"dep {row['departure']:.3f} thr {row['threshold']:.3f} on {row['onset']} "
+                  f"meas {det} cpu {cpu:.2f}", flush=True)  # fmt: skip
+        ref = tables[str(right_mode)]
+        for mode, row in zip(runs, rows[-len(runs) :], strict=True):
+            row["same_as_right"] = bool(tables[str(mode)].equals(ref))  # frames table
+        print(f"    frames == {right_mode}'s: "
+              + ", ".join(f"{r['mode']} {r['same_as_right']}" for r in rows[-len(runs) :]))  # fmt: skip
+    tab = pd.DataFrame(rows)
+    OUT.mkdir(parents=True, exist_ok=True)
+    tab.to_csv(OUT / f"frontlit_corpus{tag}.csv", index=False)
+    summary = tab.groupby(["known", "mode"]).agg(
+        movies=("movie", "size"), right=("right", "sum"), flagged=("flagged", "sum"),
+        restarted=("restarted", "sum"), same_as_right=("same_as_right", "sum"),
+        front_verdicts=("verdict", lambda v: (v == "front-lit").sum()),
+    )  # fmt: skip
+    print(summary.to_string())
+    summary.to_csv(OUT / f"frontlit_corpus_tally{tag}.csv")
+
+
 def chart(tab: pd.DataFrame, path: Path, tag: str) -> None:
     fig, axes = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
     modes = list(dict.fromkeys(tab["mode"]))
@@ -261,8 +360,14 @@ def main() -> None:
     ap.add_argument("--modes", default="false,auto,true")
     ap.add_argument("--scenes", default="", help="comma-separated names (tags) subset")
     ap.add_argument("--tag", default="")
+    ap.add_argument(
+        "--corpus", action="store_true", help="the kept movies of earlier sessions (CORPUS) instead"
+    )
+    ap.add_argument("--only", default="", help="--corpus: paths containing any of these")
     args = ap.parse_args()
     modes = [{"false": False, "true": True}.get(m, m) for m in args.modes.split(",")]
+    if args.corpus:
+        return corpus(modes, args.tag, args.only)
     todo = scenes(not args.no_big)
     if args.scenes:
         pick = set(args.scenes.split(","))

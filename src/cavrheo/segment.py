@@ -5610,7 +5610,9 @@ class _PolarityProbe:
                     self.rejected["edge"] += 1
                     continue
                 sub = labels[y0 : y0 + h, x0 : x0 + w] == i
-                filled = _filled_area(sub)
+                # holes filled with the needle's samples as a wall: a rim the needle cuts
+                # (a front-lit or dark-field ring crossed by the bar) still closes
+                filled = _filled_area(sub, ref.fill[y0 : y0 + h, x0 : x0 + w])
                 if filled < opts.polarity_min_fill * w * h or max(w, h) > (
                     opts.polarity_max_aspect * min(w, h)
                 ):
@@ -5689,10 +5691,14 @@ class _PolarityProbe:
         }  # fmt: skip
 
 
-def _filled_area(sub: np.ndarray) -> int:
+def _filled_area(sub: np.ndarray, wall: np.ndarray | None = None) -> int:
     """Samples of a region with its holes filled (the background reached from the border
-    4-connected, so an 8-connected rim stays closed)."""
-    return int(np.count_nonzero(ndimage.binary_fill_holes(sub)))
+    4-connected, so an 8-connected rim stays closed). ``wall`` (the needle's and unlit
+    samples, which never depart) closes the region where it cuts it; the wall's own
+    samples are not counted."""
+    if wall is None or not wall.any():
+        return int(np.count_nonzero(ndimage.binary_fill_holes(sub)))
+    return int(np.count_nonzero(ndimage.binary_fill_holes(sub | wall) & ~(wall & ~sub)))
 
 
 def _needle_tip(mask: np.ndarray) -> tuple[float, float] | None:
