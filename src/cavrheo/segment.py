@@ -5336,39 +5336,55 @@ def segment_movie(
     if reopen is None and isinstance(frames, list | tuple | np.ndarray):
         reopen = lambda: (frames, clock)  # noqa: E731  (a sequence is read again)
     restart = opts.bright_bubble == "auto" and reopen is not None
-    first = _segment_pass(frames, opts, fps, um_per_px, onset_frame, end_frame, roi_px,
-                          robust_only, frames_csv, outlines_npz, prefetch, segmenter_nice,
-                          clock, stop_on_front=restart)  # fmt: skip
+    run = functools.partial(_segment_pass, fps=fps, um_per_px=um_per_px,
+                            onset_frame=onset_frame, end_frame=end_frame, roi_px=roi_px,
+                            robust_only=robust_only, frames_csv=frames_csv,
+                            outlines_npz=outlines_npz, prefetch=prefetch,
+                            segmenter_nice=segmenter_nice)  # fmt: skip
+    first = run(frames, opts, clock=clock, restartable=restart)
     if not isinstance(first, _MovieTracker):
         return first
-    # Step 14 under auto: the edge found was a rim's inner one. Again, the other way.
-    inverted = first.opts.bright_bubble is True
-    frames, clock = reopen()
-    result = _segment_pass(frames, replace(opts, bright_bubble=not inverted), fps, um_per_px,
-                           onset_frame, end_frame, roi_px, robust_only, frames_csv,
-                           outlines_npz, prefetch, segmenter_nice, clock)  # fmt: skip
-    rim = first.front_light()
-    polarity = {
-        "bright_bubble": "auto", "inverted": not inverted,
-        "evidence": first.polarity.get("evidence", {}), "rim_check_first": rim,
-        "rim_check": result.polarity.get("rim_check", {}),
-        "restarted": (
-            f"segmented {'inverted' if inverted else 'as read'} first: a ring "
-            f"{'darker' if inverted else 'brighter'} than the gel outside the found edge on "
-            f"{rim['n_front']} of {rim['n_checked']} frames (frames {rim['frames']}): "
-            f"again {'as read' if inverted else 'inverted'} (bright_bubble "
-            f"{'false' if inverted else 'true'})"
-        ),
-    }  # fmt: skip
+    # auto, again from the first frame with the other polarity: the probe decided dark
+    # field (inverted, as with true), or the rim check found the edge a rim's inner one
+    # (step 14). A movie decided dark field whose rim check then finds the same once more
+    # is segmented a third time as read.
+    evidence = first.polarity.get("evidence", {})
+    records, stopped = [], first
+    for _ in range(2):
+        pol = stopped.polarity
+        if pol["stop"] == "bright":
+            invert = True
+            records.append(f"decided dark field on frames {evidence.get('frames')}: "
+                           "segmented again inverted from the first frame (as with true)")  # fmt: skip
+        else:
+            rim = stopped.front_light()
+            invert = not pol["inverted"]
+            records.append(
+                f"segmented {'inverted' if pol['inverted'] else 'as read'}: a ring "
+                f"{'darker' if pol['inverted'] else 'brighter'} than the gel outside the found "
+                f"edge on {rim['n_front']} of {rim['n_checked']} frames (frames {rim['frames']}): "
+                f"again {'inverted' if invert else 'as read'} (as with {str(invert).lower()})"
+            )  # fmt: skip
+        frames, clock = reopen()
+        stopped = run(frames, replace(opts, bright_bubble=invert), clock=clock,
+                      restartable=pol["stop"] == "bright")  # fmt: skip
+        if not isinstance(stopped, _MovieTracker):
+            break
+    result = stopped
+    polarity = {"bright_bubble": "auto", "inverted": invert, "evidence": evidence,
+                "rim_check": result.polarity.get("rim_check", {}),
+                "restarted": "; ".join(records)}  # fmt: skip
+    if first.polarity["stop"] == "front":
+        polarity["rim_check_first"] = first.front_light()
     return replace(result, polarity=polarity)
 
 
-def _segment_pass(frames, opts, fps, um_per_px, onset_frame, end_frame, roi_px, robust_only,
+def _segment_pass(frames, opts, *, fps, um_per_px, onset_frame, end_frame, roi_px, robust_only,
                   frames_csv, outlines_npz, prefetch, segmenter_nice, clock,
-                  stop_on_front: bool = False):  # fmt: skip
+                  restartable: bool = False):  # fmt: skip
     """One pass of :func:`segment_movie` over ``frames``: its result, or, with
-    ``stop_on_front``, the tracker stopped once the rim check decided front light (its
-    streamed files removed)."""
+    ``restartable``, the tracker stopped where :func:`_segment_frames` stops (its streamed
+    files removed)."""
     tracker = _MovieTracker(opts, fps=fps, mm_per_px=m_to_mm(um_to_m(um_per_px)),
                             offset_xy=(0, 0) if roi_px is None else (int(roi_px[0]), int(roi_px[1])),
                             onset_frame=onset_frame, end_frame=end_frame,
@@ -5384,10 +5400,10 @@ def _segment_pass(frames, opts, fps, um_per_px, onset_frame, end_frame, roi_px, 
     try:
         if segmenter_nice > 0:
             result = _in_lower_priority_thread(
-                lambda: _segment_frames(iterator, tracker, roi_px, stop_on_front), segmenter_nice
+                lambda: _segment_frames(iterator, tracker, roi_px, restartable), segmenter_nice
             )
         else:
-            result = _segment_frames(iterator, tracker, roi_px, stop_on_front)
+            result = _segment_frames(iterator, tracker, roi_px, restartable)
         if result is None:
             tracker.abort()
             return tracker
@@ -5723,10 +5739,12 @@ def _needle_tip(mask: np.ndarray) -> tuple[float, float] | None:
 
 
 def _segment_frames(iterator, tracker: _MovieTracker, roi_px,
-                    stop_on_front: bool = False) -> MovieResult | None:  # fmt: skip
+                    restartable: bool = False) -> MovieResult | None:  # fmt: skip
     """Feed the frames to the tracker (checking sizes and the ROI); its result. With
-    ``stop_on_front`` None as soon as the rim check (step 14) has decided front light
-    (the caller segments the movie again with the other polarity)."""
+    ``restartable`` None instead, ``tracker.polarity["stop"]`` saying why, as soon as the
+    movie is known to need the other polarity from its first frame: ``bright`` when the
+    probe decides dark field (the caller segments it again inverted, as with ``true``),
+    ``front`` when the rim check (step 14) finds the edge a rim's inner one."""
     roi = None
     ok, reason, shape, index = True, "", None, -1
     setting = tracker.opts.bright_bubble
@@ -5734,7 +5752,9 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px,
     probe = _PolarityProbe(tracker.opts) if setting == "auto" else None
     probe_done, held = None, []
     while True:
-        if stop_on_front and tracker.front_lit_now():
+        if restartable and tracker.front_lit_now():
+            tracker.polarity = {"bright_bubble": setting, "inverted": bool(invert),
+                                "stop": "front"}  # fmt: skip
             if setting == "auto":
                 tracker.polarity["evidence"] = (probe_done or probe).evidence()
             return None
@@ -5778,6 +5798,13 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px,
                 continue
             # decided (a tracker already following a dark bubble keeps it)
             invert = probe.bright and tracker.onset is None and tracker._candidate is None
+            if probe.bright and tracker.onset is None and restartable:
+                # again from the first frame, inverted (also when the tracker holds an
+                # unconfirmed dark candidate, e.g. a dark-field bubble's dark centre: a
+                # transmitted movie so decided wrongly is caught by the rim check)
+                tracker.polarity = {"bright_bubble": setting, "inverted": False,
+                                    "stop": "bright", "evidence": probe.evidence()}  # fmt: skip
+                return None
             if invert:
                 tracker.invert_background(_inversion_top(frame),
                                           np.issubdtype(frame.dtype, np.integer))  # fmt: skip
@@ -5792,7 +5819,8 @@ def _segment_frames(iterator, tracker: _MovieTracker, roi_px,
     tracker.polarity = {"bright_bubble": setting, "inverted": bool(invert)}
     if setting == "auto":
         tracker.polarity["evidence"] = (probe_done or probe).evidence()
-    if stop_on_front and tracker.front_light()["verdict"] == "front-lit":
+    if restartable and tracker.front_light()["verdict"] == "front-lit":
+        tracker.polarity["stop"] = "front"
         return None
     tracker.polarity["rim_check"] = tracker.front_light()
     return tracker.result(index + 1, ok, reason)
