@@ -20,7 +20,16 @@ Each movie is run through ``segment_sample`` with ``bright_bubble`` false, auto 
 (``--modes``); per movie and mode: recall, R_eff error median / p95 / signed median,
 status, reason, and the side JSON's ``polarity`` (inverted, the rim check's verdict).
 
-Outputs (results/benchmarks/): ``frontlit_samples{tag}.csv``, ``frontlit{tag}.png``.
+``--corpus`` instead runs every movie kept by earlier sessions (:data:`CORPUS`: redteam5,
+redteam4, the polarity bench's demo / families / redteam1-3 movies incl. the dark-field
+``*_inv`` ones, the demo's 1080p clip, and this bench's own) through ``segment_movie`` on
+the decoded frames with each mode and the setting the movie's known lighting needs (by
+its name: front-lit, dark field or transmitted), and records the rim check's verdict, the
+polarity used, whether it is right, and whether the frames table is identical to the
+right setting's.
+
+Outputs (results/benchmarks/): ``frontlit_samples{tag}.csv``, ``frontlit{tag}.png``;
+``--corpus``: ``frontlit_corpus{tag}.csv``, ``frontlit_corpus_tally{tag}.csv``.
 Exact commands in docs/notes/vision.md (twelfth session, frontlit).
 """
 
