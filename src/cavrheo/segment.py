@@ -5310,10 +5310,12 @@ def segment_movie(
         ``MovieResult.clock`` records which.
     reopen : callable, optional
         ``reopen()`` -> (frames, clock): the same movie from its first frame again. With
-        ``bright_bubble: auto``, a movie whose rim check (step 14,
-        :func:`front_light_profile`) finds the edge a rim's inner one is segmented again
-        with the other polarity (once; ``polarity.restarted`` says why). A sequence of
-        frames (list, tuple, array) is its own; without either the sample is flagged.
+        ``bright_bubble: auto`` a movie the probe decides dark field is segmented again
+        inverted from its first frame (its frames those of ``true``), and one whose rim
+        check (step 14, :func:`front_light_profile`) finds the edge a rim's inner one
+        again with the other polarity (at most three passes; ``polarity.restarted`` says
+        why). A sequence of frames (list, tuple, array) is its own; without either, the
+        probe's decision is taken mid-movie as before and a front-lit verdict flagged.
 
     Returns
     -------
