@@ -112,36 +112,46 @@ def _sigint_default() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _ctrl_c_at_first_finished_job(command: list[str]) -> set[tuple[str, str]]:
-    """Run ``command``, SIGINT its process group at its first finished job; the (rule,
-    sample) of every job it reported finished."""
+def _start_until(command: list[str], pattern: str, **popen) -> tuple[subprocess.Popen, str]:
+    """Start ``command`` in its own process group; read its log until a line matches
+    ``pattern`` (5 min at most). The running process and the log read so far."""
     process = subprocess.Popen(
         command,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
-        # A suite started in the background of a non-interactive shell (`cmd &`, nohup)
-        # inherits SIGINT ignored, and Python then leaves it ignored: the Ctrl-C below
-        # would reach no process. Ctrl-C as a user's terminal delivers it: default action.
-        preexec_fn=_sigint_default,
+        **popen,
     )
     log = ""
     deadline = time.monotonic() + 300
     try:
         for line in process.stderr:
             log += line
-            if re.search(r"Finished jobid: \d+", line):
+            if re.search(pattern, line):
                 break
-            assert time.monotonic() < deadline, "no job finished in time"
-    finally:
-        os.killpg(process.pid, signal.SIGINT)
-        try:
-            process.wait(timeout=120)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            raise
-        log += process.stderr.read()
+            assert time.monotonic() < deadline, f"no line {pattern!r} in time"
+    except BaseException:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait(timeout=60)
+        raise
+    return process, log
+
+
+def _ctrl_c_at_first_finished_job(command: list[str]) -> set[tuple[str, str]]:
+    """Run ``command``, SIGINT its process group at its first finished job; the (rule,
+    sample) of every job it reported finished."""
+    # A suite started in the background of a non-interactive shell (`cmd &`, nohup)
+    # inherits SIGINT ignored, and Python then leaves it ignored: the Ctrl-C below would
+    # reach no process. Ctrl-C as a user's terminal delivers it: default action.
+    process, log = _start_until(command, r"Finished jobid: \d+", preexec_fn=_sigint_default)
+    os.killpg(process.pid, signal.SIGINT)
+    try:
+        process.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        raise
+    log += process.stderr.read()
     finished = _finished(log)
     assert finished, log[-3000:]
     return finished
@@ -149,21 +159,10 @@ def _ctrl_c_at_first_finished_job(command: list[str]) -> set[tuple[str, str]]:
 
 def test_second_run_is_locked_out_and_sigkill_resumes_after_unlock(lab, tmp_path):
     data, fast = lab
-    first = subprocess.Popen(
-        _command(tmp_path, data, fast),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
+    first, log = _start_until(
+        _command(tmp_path, data, fast), r"Finished jobid: \d+ \(Rule: segment\)"
     )
-    log = ""
-    deadline = time.monotonic() + 600
     try:
-        for line in first.stderr:
-            log += line
-            if re.search(r"Finished jobid: \d+ \(Rule: segment\)", line):
-                break
-            assert time.monotonic() < deadline, "no segmentation finished in time"
         # The run is going: a second one in the same folder must stop at the lock. The
         # first run is paused meanwhile (it keeps its lock), so that any change to a
         # result file can only come from the second run.
