@@ -4192,14 +4192,17 @@ def front_light_profile(frame: np.ndarray, model: BackgroundModel, m: FrameMeasu
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN column: no sample
         prof = np.nanmedian(q, axis=0)
-        q25, q75 = np.nanpercentile(q, [25.0, 75.0], axis=0)
     far, rim, inner = s > 1.25 * reach, (s > 0) & (s <= reach), s < 0
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        # only the gel's columns: nanpercentile goes column by column (~8 ms a frame on all)
+        q25, q75 = np.nanpercentile(q[:, far], [25.0, 75.0], axis=0)
     gel = float(np.nanmedian(prof[far]))
     if not (np.isfinite(gel) and gel > 0) or not np.isfinite(prof[rim]).any():
         return None
     excess = float(np.nanmax(prof[rim])) / gel - 1.0
     departure = 1.0 - float(np.nanmedian(prof[inner])) / gel
-    noise = float(np.nanmedian((q75 - q25)[far])) / 1.349 / gel
+    noise = float(np.nanmedian(q75 - q25)) / 1.349 / gel
     threshold = max(options.onset_contrast, options.onset_noise_k * noise)
     if not (math.isfinite(excess) and math.isfinite(departure) and math.isfinite(threshold)):
         return None
