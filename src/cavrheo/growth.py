@@ -646,13 +646,15 @@ def _fit_refusal(
 ) -> str:
     """Reason the final fit is not trustworthy (solver, bound, plateau, tau); "" if it is."""
     params = best.x
-    # Within 1e-6 of the bound's own interval: a relative tolerance alone is zero at the
-    # zero bounds of r0 and r1, where a fit extrapolating below its first measured frame
-    # (first growth frames unmeasured) ends at r0 ~ 1e-13 mm.
+    # Within 1e-6 of the bound's own interval (of the value where a bound is infinite): a
+    # relative tolerance alone is zero at the zero bounds of r0 and r1, where a fit
+    # extrapolating below its first measured frame (first growth frames unmeasured) ends
+    # at r0 ~ 1e-13 mm.
     on_bound = [
         nm
         for nm, p, lo_, hi_ in zip(names, params, *bounds, strict=True)
-        if min(p - lo_, hi_ - p) <= 1e-6 * (hi_ - lo_)
+        if min(p - lo_, hi_ - p)
+        <= 1e-6 * (hi_ - lo_ if np.isfinite(hi_ - lo_) else max(abs(p), 1e-12))
     ]
     tau = float(params[2])
     if not best.success:
