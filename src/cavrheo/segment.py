@@ -5185,25 +5185,34 @@ class _MovieTracker:
         checked (:func:`front_light_profile`; at least one) have a ring brighter than the
         gel outside the found edge, ``as set`` when fewer, ``not checked`` without such a
         frame; ``decided`` once the verdict can no longer change."""
-        n_max = 2 * self.opts.n_confirm + 1
-        if self.opts.front_rim_reach <= 0:
-            return {"verdict": "off", "decided": True}
+        verdict, decided, n_front = self._front_verdict()
+        if verdict in ("off", "not checked"):
+            return {"verdict": verdict, "decided": decided}
         checked = self._front
-        if not checked:
-            return {"verdict": "not checked", "decided": False}
-        n_front = sum(c["front"] for _, c in checked)
-        verdict = "front-lit" if n_front > len(checked) / 2 else "as set"
-        decided = n_front > n_max / 2 or len(checked) - n_front >= n_max / 2
         med = {k: round(float(np.median([c[k] for _, c in checked])), 4)
                for k in ("excess", "departure", "threshold")}  # fmt: skip
-        return {"verdict": verdict, "decided": bool(decided or len(checked) >= n_max),
+        return {"verdict": verdict, "decided": decided,
                 "n_checked": len(checked), "n_front": int(n_front),
                 "frames": [i for i, _ in checked], **med}  # fmt: skip
 
+    def _front_verdict(self) -> tuple[str, bool, int]:
+        """(verdict, decided, frames front-lit) of :meth:`front_light`, without its medians."""
+        n_max = 2 * self.opts.n_confirm + 1
+        if self.opts.front_rim_reach <= 0:
+            return "off", True, 0
+        checked = self._front
+        if not checked:
+            return "not checked", False, 0
+        n_front = sum(c["front"] for _, c in checked)
+        verdict = "front-lit" if n_front > len(checked) / 2 else "as set"
+        decided = n_front > n_max / 2 or len(checked) - n_front >= n_max / 2
+        return verdict, bool(decided or len(checked) >= n_max), n_front
+
     def front_lit_now(self) -> bool:
-        """The rim check has decided: front light."""
-        rec = self.front_light()
-        return rec["verdict"] == "front-lit" and rec["decided"]
+        """The rim check has decided: front light (asked every frame under ``auto``: the
+        counts only)."""
+        verdict, decided, _ = self._front_verdict()
+        return verdict == "front-lit" and decided
 
     def settle(self) -> None:
         """Pass on the rows and outlines no later decision can rewrite.
